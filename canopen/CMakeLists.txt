@@ -1,0 +1,15 @@
+# joule::canopen: CAN transport and, later, the CiA 301 protocol. Standard library and Linux only.
+add_library(joule_canopen
+  src/frame.cpp
+  src/bus_error.cpp
+  src/bus.cpp
+  src/tx_retry.cpp
+  src/socketcan_bus.cpp
+  src/loopback_bus.cpp
+  src/candump_log.cpp)
+add_library(joule::canopen ALIAS joule_canopen)
+target_include_directories(joule_canopen PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_compile_features(joule_canopen PUBLIC cxx_std_20)
+target_link_libraries(joule_canopen PRIVATE joule::warnings)

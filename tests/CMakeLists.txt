@@ -1,0 +1,44 @@
+# Two kinds of tests, told apart by ctest label:
+#   unit  - in-process, on LoopbackBus and pure functions; one ctest entry per GoogleTest case;
+#   vcan  - on real SocketCAN; each binary runs under tests/harness/vcan-run, natively where the
+#           kernel has vcan, else inside user-mode-linux (one boot per binary).
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+set(JOULE_VCAN_RUN ${CMAKE_CURRENT_SOURCE_DIR}/harness/vcan-run)
+
+add_library(joule_test_support STATIC support/subprocess.cpp)
+target_include_directories(joule_test_support PUBLIC support)
+target_link_libraries(joule_test_support PRIVATE joule::warnings)
+
+# joule_unit_test(NAME SOURCES... LIBS ...)
+function(joule_unit_test name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest_main GTest::gmock joule::warnings)
+  gtest_discover_tests(${name} PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+endfunction()
+
+# joule_vcan_test(NAME SOURCES... LIBS ...): one ctest entry for the whole binary.
+function(joule_vcan_test name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_LIBS} joule_test_support GTest::gtest_main joule::warnings)
+  add_test(NAME vcan.${name} COMMAND ${JOULE_VCAN_RUN} $<TARGET_FILE:${name}> --gtest_color=no)
+  # Natively the tests share vcan0/vcan1, so they take turns.
+  set_tests_properties(vcan.${name} PROPERTIES LABELS vcan SKIP_RETURN_CODE 77 TIMEOUT 900
+    RESOURCE_LOCK vcan)
+endfunction()
+
+joule_unit_test(canopen_unit_tests
+  SOURCES
+    unit/canopen/frame_test.cpp
+    unit/canopen/candump_log_test.cpp
+    unit/canopen/loopback_bus_test.cpp
+    unit/canopen/bus_error_test.cpp
+    unit/canopen/tx_retry_test.cpp
+  LIBS joule::canopen)
+
+joule_vcan_test(socketcan_vcan_tests
+  SOURCES vcan/socketcan_test.cpp
+  LIBS joule::canopen)
