@@ -24,7 +24,12 @@ option(JOULE_WERROR "Treat compiler warnings as errors (default ON when CI=true)
 include(cmake/JouleWarnings.cmake)
 
 # Dependencies point one way: profiles and canopen at the bottom, daemon on top.
+add_subdirectory(profiles)
 add_subdirectory(canopen)
+
+if(JOULE_BUILD_BENCHMARKS)
+  add_subdirectory(benchmarks)
+endif()
 
 if(JOULE_BUILD_TESTS)
   enable_testing()

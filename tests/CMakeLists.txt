@@ -42,3 +42,12 @@ joule_unit_test(canopen_unit_tests
 joule_vcan_test(socketcan_vcan_tests
   SOURCES vcan/socketcan_test.cpp
   LIBS joule::canopen)
+
+joule_unit_test(profiles_unit_tests
+  SOURCES
+    unit/profiles/profile_test.cpp
+    unit/profiles/paper_values_test.cpp
+    unit/profiles/plan_test.cpp
+    unit/profiles/energy_test.cpp
+  LIBS joule::profiles)
+target_include_directories(profiles_unit_tests PRIVATE support)

@@ -1,0 +1,21 @@
+# joule::profiles: acc/dec profiles, their energy, and energy-optimal timing. Pure computation.
+add_library(joule_profiles
+  src/kind.cpp
+  src/profile.cpp
+  src/shape.cpp
+  src/optimal.cpp
+  src/energy.cpp
+  src/plan.cpp
+  src/paper_table.cpp)
+add_library(joule::profiles ALIAS joule_profiles)
+target_include_directories(joule_profiles PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_compile_features(joule_profiles PUBLIC cxx_std_20)
+target_link_libraries(joule_profiles PRIVATE joule::warnings)
+
+find_package(CLI11 REQUIRED)
+find_package(nlohmann_json REQUIRED)
+add_executable(joule-profile tools/joule_profile.cpp tools/svg_plot.cpp)
+target_link_libraries(joule-profile PRIVATE joule::profiles CLI11::CLI11 nlohmann_json::nlohmann_json joule::warnings)
+install(TARGETS joule-profile RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -1,0 +1,97 @@
+#pragma once
+// Energy-optimal timing: for a kind, a move (θ, T), the axis limits and optionally the motor,
+// the time parameters that minimise the copper energy (the motor's J²∫α² + b²∫ω²; ∫α² alone
+// without a motor), found by bracketed minimisation over the feasible parameters.
+//
+// Choices where the paper is silent:
+// - S- and AS-curves have their infimum at the trapezoid as x1 -> 0. Without a jerk limit x1 is
+//   held at the paper's floor 0.01 (kJerkTimeFloor) and the plan's note says so; with a jerk limit
+//   x1 is the shortest jerk time the limit allows (for the AS-curve the limit applies to both the
+//   acceleration and the R2-scaled deceleration jerk).
+// - The parabola and the trapezoid step their acceleration: no finite jerk limit can be met.
+// - The AS-curve's R2 is searched within [1/64, 64].
+
+#include <optional>
+#include <span>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "joule/profiles/energy.hpp"
+#include "joule/profiles/kind.hpp"
+#include "joule/profiles/profile.hpp"
+
+namespace joule::profiles {
+
+inline constexpr double kJerkTimeFloor = 0.01;
+
+enum class TimingMode { kOptimal, kPaper };
+
+struct Plan {
+  Profile profile;
+  std::string note;  // what was chosen and why, for humans; empty when nothing to say
+};
+
+// A move that no parameters of the kind can do under the limits.
+class InfeasibleMove : public std::invalid_argument {
+ public:
+  InfeasibleMove(const std::string& what, std::string binding_limit, double minimum_duration_s);
+  // "velocity", "acceleration", "jerk" or several joined by " and ".
+  const std::string& binding_limit() const noexcept { return binding_; }
+  // The shortest feasible duration for this kind (infinity when no duration helps).
+  double minimum_duration_s() const noexcept { return minimum_duration_; }
+
+ private:
+  std::string binding_;
+  double minimum_duration_;
+};
+
+// Throws std::invalid_argument for bad input (θ, T, limits, motor), InfeasibleMove when the
+// limits cannot be met.
+Plan plan_move(Kind kind, double theta_rad, double duration_s, const Limits& limits = {},
+               const std::optional<Motor>& motor = std::nullopt, TimingMode mode = TimingMode::kOptimal);
+
+// Explicit timing, checked against the limits.
+Plan plan_move(Kind kind, const Timing& timing, double theta_rad, double duration_s, const Limits& limits = {});
+
+// The shortest duration for which plan_move(kind, ...) succeeds, and the limits binding there.
+struct MinimumDuration {
+  double duration_s = 0.0;
+  std::string binding_limit;
+};
+MinimumDuration minimum_duration(Kind kind, double theta_rad, const Limits& limits,
+                                 TimingMode mode = TimingMode::kOptimal);
+
+// Energy-optimal duration: the T that minimises the energy drawn with regeneration plus standby,
+// electrical_j + P0·T, no longer than `deadline_s` when given. Needs fixed losses (standby power
+// or constant torque) or a deadline, else the energy keeps falling as T grows.
+struct DurationPlan {
+  Plan plan;
+  Energy energy;
+  bool deadline_bound = false;  // the deadline, not the energy minimum, set T
+};
+DurationPlan optimize_duration(Kind kind, double theta_rad, const Limits& limits, const Motor& motor,
+                               std::optional<double> deadline_s = std::nullopt,
+                               TimingMode mode = TimingMode::kOptimal);
+
+// Several axes moving together share one duration; each has its own θ, limits and motor.
+struct AxisMove {
+  Kind kind = Kind::kOptimal;
+  double theta_rad = 0.0;
+  Limits limits{};
+  Motor motor{};
+};
+struct MultiAxisPlan {
+  double duration_s = 0.0;
+  std::vector<Plan> plans;
+  std::vector<Energy> energies;
+  bool deadline_bound = false;
+};
+// With `duration_s`, plans every axis for it; the shortest feasible duration is the longest of
+// the axes' minimums.
+MultiAxisPlan plan_axes(std::span<const AxisMove> axes, double duration_s, TimingMode mode = TimingMode::kOptimal);
+// Chooses the shared duration that minimises the axes' summed energy.
+MultiAxisPlan optimize_axes_duration(std::span<const AxisMove> axes, std::optional<double> deadline_s = std::nullopt,
+                                     TimingMode mode = TimingMode::kOptimal);
+
+}  // namespace joule::profiles

@@ -1,0 +1,101 @@
+#pragma once
+// A rest-to-rest move as a sequence of constant-jerk segments. Acceleration may step between
+// segments (parabola, trapezoid, unlimited-jerk optimum); such steps make the peak jerk infinite.
+// Evaluation is exact and allocates nothing.
+
+#include <array>
+#include <cstddef>
+#include <span>
+#include <string>
+
+#include "joule/profiles/kind.hpp"
+
+namespace joule::profiles {
+
+struct State {
+  double position = 0.0;      // rad from the start of the move
+  double velocity = 0.0;      // rad/s
+  double acceleration = 0.0;  // rad/s²
+  double jerk = 0.0;          // rad/s³
+};
+
+struct Segment {
+  double start_s = 0.0;
+  double duration_s = 0.0;
+  double position = 0.0;      // state at the start of the segment
+  double velocity = 0.0;
+  double acceleration = 0.0;
+  double jerk = 0.0;          // constant over the segment
+};
+
+// One piece of a shape in normalised units (θ = T = 1): duration, starting acceleration, jerk.
+struct Piece {
+  double duration = 0.0;
+  double acceleration = 0.0;
+  double jerk = 0.0;
+};
+
+inline constexpr std::size_t kMaxSegments = 8;
+
+class Profile {
+ public:
+  Profile() = default;
+
+  // Builds the move from a normalised shape (θ = T = 1) scaled to `theta_rad` (any sign, or zero)
+  // and `duration_s` > 0. The shape's pieces must end at rest at position 1.
+  static Profile from_shape(Kind kind, const Timing& timing, std::span<const Piece> shape,
+                            double theta_rad, double duration_s) noexcept;
+
+  Kind kind() const noexcept { return kind_; }
+  const Timing& timing() const noexcept { return timing_; }
+  double theta() const noexcept { return theta_; }
+  double duration() const noexcept { return duration_; }
+  std::span<const Segment> segments() const noexcept { return {segments_.data(), count_}; }
+
+  // Position, velocity, acceleration and jerk at `t_s`; at rest before 0 and after T.
+  // At a segment boundary the later segment's values are returned.
+  State at(double t_s) const noexcept;
+
+  double peak_velocity() const noexcept { return peak_velocity_; }
+  double peak_acceleration() const noexcept { return peak_acceleration_; }
+  // Infinity when the acceleration steps anywhere (parabola, trapezoid).
+  double peak_jerk() const noexcept { return peak_jerk_; }
+
+  // Exact integrals over the move: ∫α² dt (rad²/s³) and ∫ω² dt (rad²/s).
+  double integral_acceleration_squared() const noexcept { return int_acc_sq_; }
+  double integral_velocity_squared() const noexcept { return int_vel_sq_; }
+
+  // The paper's normalised energy coefficient M = (T³/θ²)∫α² dt: a property of the shape only,
+  // defined for θ = 0 too.
+  double m() const noexcept { return m_; }
+
+ private:
+  Kind kind_ = Kind::kParabolic;
+  Timing timing_{};
+  double theta_ = 0.0;
+  double duration_ = 0.0;
+  std::array<Segment, kMaxSegments> segments_{};
+  std::size_t count_ = 0;
+  double peak_velocity_ = 0.0;
+  double peak_acceleration_ = 0.0;
+  double peak_jerk_ = 0.0;
+  double int_acc_sq_ = 0.0;
+  double int_vel_sq_ = 0.0;
+  double m_ = 0.0;
+};
+
+// The normalised shape of a paper kind (not `optimal`, whose shape depends on the limits).
+// Returns the number of pieces written to `out`, 0 if the timing is invalid for the kind.
+std::size_t paper_shape(Kind kind, const Timing& timing, std::array<Piece, kMaxSegments>& out) noexcept;
+
+// A paper kind at explicit timing. Throws std::invalid_argument naming the bad parameter and its
+// valid range (timing, θ not finite, T <= 0 or not finite).
+Profile make_profile(Kind kind, const Timing& timing, double theta_rad, double duration_s);
+
+// The paper's closed form of M for each kind (notes table); the parabola is 12.
+double closed_form_m(Kind kind, const Timing& timing) noexcept;
+
+// Checks θ and T; empty when valid.
+std::string validate_move(double theta_rad, double duration_s);
+
+}  // namespace joule::profiles

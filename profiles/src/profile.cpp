@@ -1,0 +1,163 @@
+#include "joule/profiles/profile.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <stdexcept>
+
+namespace joule::profiles {
+namespace {
+
+// ∫(a0 + jτ)² dτ over [0, d].
+double acc_sq(double a0, double j, double d) noexcept {
+  return a0 * a0 * d + a0 * j * d * d + j * j * d * d * d / 3.0;
+}
+
+// ∫(v0 + a0τ + jτ²/2)² dτ over [0, d].
+double vel_sq(double v0, double a0, double j, double d) noexcept {
+  const double d2 = d * d, d3 = d2 * d, d4 = d3 * d, d5 = d4 * d;
+  return v0 * v0 * d + v0 * a0 * d2 + (a0 * a0 + v0 * j) * d3 / 3.0 + a0 * j * d4 / 4.0 + j * j * d5 / 20.0;
+}
+
+State eval(const Segment& s, double tau) noexcept {
+  return {s.position + tau * (s.velocity + tau * (s.acceleration / 2.0 + tau * s.jerk / 6.0)),
+          s.velocity + tau * (s.acceleration + tau * s.jerk / 2.0), s.acceleration + tau * s.jerk, s.jerk};
+}
+
+}  // namespace
+
+Profile Profile::from_shape(Kind kind, const Timing& timing, std::span<const Piece> shape, double theta_rad,
+                            double duration_s) noexcept {
+  Profile p;
+  p.kind_ = kind;
+  p.timing_ = timing;
+  p.theta_ = theta_rad;
+  p.duration_ = duration_s;
+  const double T = duration_s;
+  const double a_scale = theta_rad / (T * T);
+  const double j_scale = a_scale / T;
+
+  double t = 0.0, pos = 0.0, vel = 0.0, m = 0.0;
+  double prev_acc_end = 0.0;
+  bool steps = false;
+  double peak_j = 0.0;
+  for (const Piece& piece : shape) {
+    if (piece.duration <= 0.0 || p.count_ == kMaxSegments) continue;
+    m += acc_sq(piece.acceleration, piece.jerk, piece.duration);
+    Segment s{t * T, piece.duration * T, pos, vel, piece.acceleration * a_scale, piece.jerk * j_scale};
+    const double tol = 1e-9 * (std::abs(piece.acceleration) + std::abs(prev_acc_end) + 1.0);
+    if (std::abs(piece.acceleration - prev_acc_end) > tol) steps = true;
+    peak_j = std::max(peak_j, std::abs(s.jerk));
+    const State end = eval(s, s.duration_s);
+    p.int_acc_sq_ += acc_sq(s.acceleration, s.jerk, s.duration_s);
+    p.int_vel_sq_ += vel_sq(s.velocity, s.acceleration, s.jerk, s.duration_s);
+    p.peak_acceleration_ = std::max({p.peak_acceleration_, std::abs(s.acceleration), std::abs(end.acceleration)});
+    p.peak_velocity_ = std::max({p.peak_velocity_, std::abs(s.velocity), std::abs(end.velocity)});
+    if (s.jerk != 0.0) {
+      const double tau = -s.acceleration / s.jerk;
+      if (tau > 0.0 && tau < s.duration_s) p.peak_velocity_ = std::max(p.peak_velocity_, std::abs(eval(s, tau).velocity));
+    }
+    p.segments_[p.count_++] = s;
+    t += piece.duration;
+    pos = end.position;
+    vel = end.velocity;
+    prev_acc_end = piece.acceleration + piece.jerk * piece.duration;
+  }
+  if (std::abs(prev_acc_end) > 1e-9 * (std::abs(prev_acc_end) + 1.0)) steps = true;
+  p.m_ = m;
+  p.peak_jerk_ = (steps && theta_rad != 0.0) ? std::numeric_limits<double>::infinity() : peak_j;
+  return p;
+}
+
+State Profile::at(double t_s) const noexcept {
+  if (count_ == 0 || !(t_s > 0.0)) {
+    State rest;
+    if (count_ > 0 && t_s == 0.0) rest.acceleration = segments_[0].acceleration, rest.jerk = segments_[0].jerk;
+    return rest;
+  }
+  if (t_s >= duration_) return {theta_, 0.0, 0.0, 0.0};
+  std::size_t i = 0;
+  while (i + 1 < count_ && t_s >= segments_[i + 1].start_s) ++i;
+  return eval(segments_[i], t_s - segments_[i].start_s);
+}
+
+std::size_t paper_shape(Kind kind, const Timing& timing, std::array<Piece, kMaxSegments>& out) noexcept {
+  const double x1 = timing.x1, x2 = timing.x2, r2 = timing.r2;
+  switch (kind) {
+    case Kind::kParabolic:
+      out[0] = {1.0, 6.0, -12.0};
+      return 1;
+    case Kind::kTrapezoid: {
+      const double a = 1.0 / (x1 * (1.0 - x1));
+      out[0] = {x1, a, 0.0};
+      out[1] = {1.0 - 2.0 * x1, 0.0, 0.0};
+      out[2] = {x1, -a, 0.0};
+      return 3;
+    }
+    case Kind::kQuadraticSpline:
+    case Kind::kSCurve:
+    case Kind::kAsCurve: {
+      const double y2 = kind == Kind::kQuadraticSpline ? x1 : x2;
+      const double r = kind == Kind::kAsCurve ? r2 : 1.0;
+      const double v = 2.0 / (2.0 - (x1 + y2) * (1.0 + r));
+      const double a = v / y2;
+      const double j = a / x1;
+      out[0] = {x1, 0.0, j};
+      out[1] = {y2 - x1, a, 0.0};
+      out[2] = {x1, a, -j};
+      out[3] = {1.0 - (x1 + y2) * (1.0 + r), 0.0, 0.0};
+      out[4] = {r * x1, 0.0, -j / (r * r)};
+      out[5] = {r * (y2 - x1), -a / r, 0.0};
+      out[6] = {r * x1, -a / r, j / (r * r)};
+      return 7;
+    }
+    case Kind::kOptimal:
+      return 0;
+  }
+  return 0;
+}
+
+std::string validate_move(double theta_rad, double duration_s) {
+  if (!std::isfinite(theta_rad)) return "theta must be a finite number of radians";
+  if (!std::isfinite(duration_s) || !(duration_s > 0.0)) {
+    char buffer[96];
+    std::snprintf(buffer, sizeof buffer, "duration = %g s is outside 0 < duration < infinity", duration_s);
+    return buffer;
+  }
+  return {};
+}
+
+Profile make_profile(Kind kind, const Timing& timing, double theta_rad, double duration_s) {
+  if (kind == Kind::kOptimal) {
+    throw std::invalid_argument("optimal: its shape follows from the limits; use plan_move()");
+  }
+  if (std::string e = validate_move(theta_rad, duration_s); !e.empty()) throw std::invalid_argument(e);
+  if (std::string e = validate(kind, timing); !e.empty()) throw std::invalid_argument(e);
+  std::array<Piece, kMaxSegments> shape{};
+  const std::size_t n = paper_shape(kind, timing, shape);
+  return Profile::from_shape(kind, timing, std::span(shape.data(), n), theta_rad, duration_s);
+}
+
+double closed_form_m(Kind kind, const Timing& t) noexcept {
+  const double x1 = t.x1, x2 = t.x2, r2 = t.r2;
+  switch (kind) {
+    case Kind::kParabolic:
+      return 12.0;
+    case Kind::kTrapezoid:
+      return 2.0 / (x1 * (1.0 - x1) * (1.0 - x1));
+    case Kind::kQuadraticSpline:
+      return 4.0 / (3.0 * x1 * (1.0 - 2.0 * x1) * (1.0 - 2.0 * x1));
+    case Kind::kSCurve:
+      return 2.0 * (3.0 * x2 - x1) / (3.0 * x2 * x2 * (1.0 - x1 - x2) * (1.0 - x1 - x2));
+    case Kind::kAsCurve: {
+      const double d = 2.0 - (x1 + x2) * (r2 + 1.0);
+      return 4.0 / (d * d) * (3.0 * x2 - x1) / (3.0 * x2 * x2) * (1.0 + 1.0 / r2);
+    }
+    case Kind::kOptimal:
+      break;
+  }
+  return std::numeric_limits<double>::quiet_NaN();
+}
+
+}  // namespace joule::profiles

@@ -1,0 +1,19 @@
+#pragma once
+// A small SVG writer for velocity and acceleration against time, one curve per profile.
+
+#include <string>
+#include <vector>
+
+#include "joule/profiles/profile.hpp"
+
+namespace joule::profiles::tools {
+
+struct Curve {
+  const Profile* profile;
+  std::string label;  // shown in the legend, e.g. "trapezoid  M 13.5  0.42 J"
+};
+
+// Velocity (rad/s) above, acceleration (rad/s²) below, time in s on both.
+std::string plot_svg(const std::vector<Curve>& curves, const std::string& title);
+
+}  // namespace joule::profiles::tools
