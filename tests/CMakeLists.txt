@@ -51,3 +51,10 @@ joule_unit_test(profiles_unit_tests
     unit/profiles/energy_test.cpp
   LIBS joule::profiles)
 target_include_directories(profiles_unit_tests PRIVATE support)
+
+find_package(nlohmann_json REQUIRED)
+joule_unit_test(tools_unit_tests
+  SOURCES tools/joule_profile_cli_test.cpp
+  LIBS joule_test_support nlohmann_json::nlohmann_json)
+target_compile_definitions(tools_unit_tests PRIVATE JOULE_PROFILE_EXE="$<TARGET_FILE:joule-profile>")
+add_dependencies(tools_unit_tests joule-profile)

@@ -405,21 +405,19 @@ double fixed_power_w(const Motor& m) {
 MultiAxisPlan plan_axes(std::span<const AxisMove> axes, double T, TimingMode mode) {
   MultiAxisPlan out;
   out.duration_s = T;
-  double longest = 0.0;
-  std::string binding;
-  for (const AxisMove& a : axes) {
+  for (std::size_t i = 0; i < axes.size(); ++i) {
+    const AxisMove& a = axes[i];
     try {
       out.plans.push_back(plan_move(a.kind, a.theta_rad, T, a.limits, a.motor, mode));
       out.energies.push_back(energy(out.plans.back().profile, a.motor));
     } catch (const InfeasibleMove& e) {
-      if (e.minimum_duration_s() > longest) longest = e.minimum_duration_s(), binding = e.binding_limit();
+      if (axes.size() == 1) throw;
+      double longest = 0.0;
+      for (const AxisMove& b : axes) longest = std::max(longest, minimum_duration(b.kind, b.theta_rad, b.limits, mode).duration_s);
+      throw InfeasibleMove("axis " + std::to_string(i) + ": " + e.what() + "; the shortest feasible shared duration is " +
+                               fmt(longest) + " s",
+                           e.binding_limit(), longest);
     }
-  }
-  if (out.plans.size() != axes.size()) {
-    for (const AxisMove& a : axes) longest = std::max(longest, minimum_duration(a.kind, a.theta_rad, a.limits, mode).duration_s);
-    throw InfeasibleMove("a multi-axis move in " + fmt(T) + " s exceeds the " + binding +
-                             " limit of an axis; the shortest feasible shared duration is " + fmt(longest) + " s",
-                         binding, longest);
   }
   return out;
 }
@@ -435,7 +433,7 @@ MultiAxisPlan optimize_axes_duration(std::span<const AxisMove> axes, std::option
     const double K = a.motor.torque_constant_nm_a, n = a.motor.gear_ratio;
     dynamic += 12.0 * a.motor.resistance_ohm * std::pow(a.motor.inertia_kg_m2 * n * a.theta_rad / K, 2.0);
   }
-  if (std::isinf(t_min)) return plan_axes(axes, 1.0, mode);  // throws the reason
+  if (std::isinf(t_min)) plan_axes(axes, 1.0, mode);  // throws the axis' reason
   if (deadline) {
     if (!(*deadline > 0.0) || !std::isfinite(*deadline)) {
       throw std::invalid_argument("deadline = " + fmt(*deadline) + " s is outside 0 < deadline < infinity");

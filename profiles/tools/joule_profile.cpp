@@ -411,7 +411,9 @@ int main(int argc, char** argv) {
   Options o;
   auto* table = app.add_subcommand("table", "the paper's Table 2 recomputed beside the published values");
   table->add_flag("--json", o.json, "machine-readable output");
-  auto* energy = app.add_subcommand("energy", "M, its numeric check and, with a motor, the energy of one profile");
+  auto* energy = app.add_subcommand(
+      "energy", "M, its numeric check and, with a motor, the energy of one profile (at the energy-optimal timing unless "
+                "--x1/--x2/--r2 are given)");
   add_move(energy, o, true);
   auto* optimize = app.add_subcommand("optimize", "energy-optimal timing of one kind or all");
   add_move(optimize, o, false);

@@ -332,7 +332,7 @@ TEST(Plan, axes_share_one_duration_and_the_slowest_sets_the_minimum) {
     FAIL();
   } catch (const InfeasibleMove& e) {
     EXPECT_GE(e.minimum_duration_s(), 1.0);  // axis 0 needs more than θ/V = 1 s
-    EXPECT_THAT(e.what(), HasSubstr("shortest feasible shared duration"));
+    EXPECT_THAT(e.what(), HasSubstr("axis 0: optimal"));
   }
 }
 
