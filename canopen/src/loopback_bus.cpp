@@ -9,6 +9,8 @@
 #include <cstdint>
 #include <system_error>
 
+#include "poll_wait.hpp"
+
 namespace joule::canopen {
 
 LoopbackNetwork::LoopbackNetwork(Clock clock) : clock_(std::move(clock)) {}
@@ -88,15 +90,7 @@ bool LoopbackBus::receive(ReceivedFrame& out, std::error_code& ec) noexcept {
 bool LoopbackBus::wait(std::chrono::nanoseconds timeout, std::error_code& ec) noexcept {
   ec.clear();
   if (pending() > 0) return true;
-  pollfd pfd{event_fd_, POLLIN, 0};
-  if (timeout < std::chrono::nanoseconds::zero()) timeout = std::chrono::nanoseconds::zero();
-  timespec ts{};
-  ts.tv_sec = static_cast<time_t>(timeout.count() / 1'000'000'000);
-  ts.tv_nsec = static_cast<long>(timeout.count() % 1'000'000'000);
-  if (::ppoll(&pfd, 1, &ts, nullptr) < 0 && errno != EINTR) {
-    ec.assign(errno, std::system_category());
-    return false;
-  }
+  detail::poll_readable(event_fd_, timeout, ec);
   return pending() > 0;
 }
 

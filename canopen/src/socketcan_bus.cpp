@@ -14,6 +14,8 @@
 #include <cerrno>
 #include <cstring>
 
+#include "poll_wait.hpp"
+
 namespace joule::canopen {
 namespace {
 
@@ -191,26 +193,12 @@ bool SocketCanBus::receive(ReceivedFrame& out, std::error_code& ec) noexcept {
 }
 
 bool SocketCanBus::wait(std::chrono::nanoseconds timeout, std::error_code& ec) noexcept {
-  pollfd pfd{fd_, POLLIN, 0};
-  if (timeout < std::chrono::nanoseconds::zero()) timeout = std::chrono::nanoseconds::zero();
-  timespec ts{};
-  ts.tv_sec = static_cast<time_t>(timeout.count() / 1'000'000'000);
-  ts.tv_nsec = static_cast<long>(timeout.count() % 1'000'000'000);
-  const int n = ::ppoll(&pfd, 1, &ts, nullptr);
-  if (n < 0) {
-    if (errno == EINTR) {
-      ec.clear();
-      return false;
-    }
-    ec.assign(errno, std::system_category());
-    return false;
-  }
-  ec.clear();
-  if (n > 0 && (pfd.revents & (POLLERR | POLLNVAL)) != 0 && (pfd.revents & POLLIN) == 0) {
+  const short revents = detail::poll_readable(fd_, timeout, ec);
+  if ((revents & (POLLERR | POLLNVAL)) != 0 && (revents & POLLIN) == 0) {
     ec = std::make_error_code(std::errc::network_down);
     return false;
   }
-  return n > 0;
+  return (revents & POLLIN) != 0;
 }
 
 std::error_code SocketCanBus::set_filters(std::span<const Filter> filters) noexcept {
