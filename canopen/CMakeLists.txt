@@ -6,7 +6,9 @@ add_library(joule_canopen
   src/tx_retry.cpp
   src/socketcan_bus.cpp
   src/loopback_bus.cpp
-  src/candump_log.cpp)
+  src/candump_log.cpp
+  src/sdo_abort.cpp
+  src/sdo_client.cpp)
 add_library(joule::canopen ALIAS joule_canopen)
 target_include_directories(joule_canopen PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

@@ -37,6 +37,7 @@ joule_unit_test(canopen_unit_tests
     unit/canopen/loopback_bus_test.cpp
     unit/canopen/bus_error_test.cpp
     unit/canopen/tx_retry_test.cpp
+    unit/canopen/sdo_client_test.cpp
   LIBS joule::canopen)
 
 joule_vcan_test(socketcan_vcan_tests
