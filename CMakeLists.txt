@@ -26,6 +26,7 @@ include(cmake/JouleWarnings.cmake)
 # Dependencies point one way: profiles and canopen at the bottom, daemon on top.
 add_subdirectory(profiles)
 add_subdirectory(canopen)
+add_subdirectory(drives)
 
 if(JOULE_BUILD_BENCHMARKS)
   add_subdirectory(benchmarks)

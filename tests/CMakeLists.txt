@@ -59,3 +59,7 @@ joule_unit_test(tools_unit_tests
   LIBS joule_test_support nlohmann_json::nlohmann_json)
 target_compile_definitions(tools_unit_tests PRIVATE JOULE_PROFILE_EXE="$<TARGET_FILE:joule-profile>")
 add_dependencies(tools_unit_tests joule-profile)
+
+joule_unit_test(drives_unit_tests
+  SOURCES unit/drives/cia402_test.cpp
+  LIBS joule::drives)
