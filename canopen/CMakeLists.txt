@@ -8,7 +8,9 @@ add_library(joule_canopen
   src/loopback_bus.cpp
   src/candump_log.cpp
   src/sdo_abort.cpp
-  src/sdo_client.cpp)
+  src/sdo_client.cpp
+  src/nmt.cpp
+  src/emcy.cpp)
 add_library(joule::canopen ALIAS joule_canopen)
 target_include_directories(joule_canopen PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
