@@ -1,4 +1,4 @@
-# joule::canopen: CAN transport and, later, the CiA 301 protocol. Standard library and Linux only.
+# joule::canopen: CAN transport and the CiA 301 services. Standard library and Linux headers only.
 add_library(joule_canopen
   src/frame.cpp
   src/bus_error.cpp
@@ -10,7 +10,8 @@ add_library(joule_canopen
   src/sdo_abort.cpp
   src/sdo_client.cpp
   src/nmt.cpp
-  src/emcy.cpp)
+  src/emcy.cpp
+  src/pdo.cpp)
 add_library(joule::canopen ALIAS joule_canopen)
 target_include_directories(joule_canopen PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

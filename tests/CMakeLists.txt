@@ -39,6 +39,7 @@ joule_unit_test(canopen_unit_tests
     unit/canopen/tx_retry_test.cpp
     unit/canopen/sdo_client_test.cpp
     unit/canopen/nmt_test.cpp
+    unit/canopen/pdo_test.cpp
   LIBS joule::canopen)
 
 joule_vcan_test(socketcan_vcan_tests
