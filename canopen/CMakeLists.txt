@@ -11,7 +11,8 @@ add_library(joule_canopen
   src/sdo_client.cpp
   src/nmt.cpp
   src/emcy.cpp
-  src/pdo.cpp)
+  src/pdo.cpp
+  src/eds.cpp)
 add_library(joule::canopen ALIAS joule_canopen)
 target_include_directories(joule_canopen PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

@@ -40,7 +40,9 @@ joule_unit_test(canopen_unit_tests
     unit/canopen/sdo_client_test.cpp
     unit/canopen/nmt_test.cpp
     unit/canopen/pdo_test.cpp
+    unit/canopen/eds_test.cpp
   LIBS joule::canopen)
+target_compile_definitions(canopen_unit_tests PRIVATE JOULE_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
 
 joule_vcan_test(socketcan_vcan_tests
   SOURCES vcan/socketcan_test.cpp
