@@ -1,7 +1,8 @@
 # joule::drives: the master-side CiA 402 driver, on top of joule::canopen.
 add_library(joule_drives
   src/cia402.cpp
-  src/enabler.cpp)
+  src/enabler.cpp
+  src/units.cpp)
 add_library(joule::drives ALIAS joule_drives)
 target_include_directories(joule_drives PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
