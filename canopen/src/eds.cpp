@@ -80,49 +80,6 @@ std::string object_name(std::uint16_t index, std::uint8_t sub) {
 
 }  // namespace
 
-const char* to_string(DataType t) noexcept {
-  switch (t) {
-    case DataType::kBoolean: return "BOOLEAN";
-    case DataType::kInteger8: return "INTEGER8";
-    case DataType::kInteger16: return "INTEGER16";
-    case DataType::kInteger32: return "INTEGER32";
-    case DataType::kUnsigned8: return "UNSIGNED8";
-    case DataType::kUnsigned16: return "UNSIGNED16";
-    case DataType::kUnsigned32: return "UNSIGNED32";
-    case DataType::kReal32: return "REAL32";
-    case DataType::kVisibleString: return "VISIBLE_STRING";
-    case DataType::kOctetString: return "OCTET_STRING";
-    case DataType::kUnicodeString: return "UNICODE_STRING";
-    case DataType::kTimeOfDay: return "TIME_OF_DAY";
-    case DataType::kTimeDifference: return "TIME_DIFFERENCE";
-    case DataType::kDomain: return "DOMAIN";
-    case DataType::kInteger24: return "INTEGER24";
-    case DataType::kReal64: return "REAL64";
-    case DataType::kInteger64: return "INTEGER64";
-    case DataType::kUnsigned24: return "UNSIGNED24";
-    case DataType::kUnsigned64: return "UNSIGNED64";
-  }
-  return "unknown";
-}
-
-std::optional<unsigned> bit_size(DataType t) noexcept {
-  switch (t) {
-    case DataType::kBoolean: return 1;
-    case DataType::kInteger8: case DataType::kUnsigned8: return 8;
-    case DataType::kInteger16: case DataType::kUnsigned16: return 16;
-    case DataType::kInteger24: case DataType::kUnsigned24: return 24;
-    case DataType::kInteger32: case DataType::kUnsigned32: case DataType::kReal32: return 32;
-    case DataType::kTimeOfDay: case DataType::kTimeDifference: return 48;
-    case DataType::kInteger64: case DataType::kUnsigned64: case DataType::kReal64: return 64;
-    default: return std::nullopt;
-  }
-}
-
-bool is_signed(DataType t) noexcept {
-  return t == DataType::kInteger8 || t == DataType::kInteger16 || t == DataType::kInteger24 ||
-         t == DataType::kInteger32 || t == DataType::kInteger64;
-}
-
 const char* to_string(Access a) noexcept {
   switch (a) {
     case Access::kReadOnly: return "ro";

@@ -12,36 +12,10 @@
 #include <vector>
 
 #include "joule/canopen/cia301.hpp"
+#include "joule/canopen/data_type.hpp"
 #include "joule/canopen/pdo.hpp"
 
 namespace joule::canopen {
-
-// CiA 301 static data types (7.4.7.1).
-enum class DataType : std::uint16_t {
-  kBoolean = 0x0001,
-  kInteger8 = 0x0002,
-  kInteger16 = 0x0003,
-  kInteger32 = 0x0004,
-  kUnsigned8 = 0x0005,
-  kUnsigned16 = 0x0006,
-  kUnsigned32 = 0x0007,
-  kReal32 = 0x0008,
-  kVisibleString = 0x0009,
-  kOctetString = 0x000A,
-  kUnicodeString = 0x000B,
-  kTimeOfDay = 0x000C,
-  kTimeDifference = 0x000D,
-  kDomain = 0x000F,
-  kInteger24 = 0x0010,
-  kReal64 = 0x0011,
-  kInteger64 = 0x0015,
-  kUnsigned24 = 0x0016,
-  kUnsigned64 = 0x001B,
-};
-const char* to_string(DataType type) noexcept;
-// Bits of a fixed-size type; nothing for strings and domains.
-std::optional<unsigned> bit_size(DataType type) noexcept;
-bool is_signed(DataType type) noexcept;
 
 enum class Access { kReadOnly, kWriteOnly, kReadWrite, kReadWriteRead, kReadWriteWrite, kConst };
 const char* to_string(Access access) noexcept;
