@@ -13,7 +13,8 @@ add_library(joule_canopen
   src/emcy.cpp
   src/pdo.cpp
   src/eds.cpp
-  src/data_type.cpp)
+  src/data_type.cpp
+  src/trace.cpp)
 add_library(joule::canopen ALIAS joule_canopen)
 target_include_directories(joule_canopen PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

@@ -68,3 +68,9 @@ add_dependencies(tools_unit_tests joule-profile)
 joule_unit_test(drives_unit_tests
   SOURCES unit/drives/cia402_test.cpp unit/drives/units_test.cpp
   LIBS joule::drives)
+
+joule_vcan_test(joulectl_vcan_tests
+  SOURCES vcan/joulectl_test.cpp
+  LIBS joule::canopen)
+target_compile_definitions(joulectl_vcan_tests PRIVATE JOULECTL_EXE="$<TARGET_FILE:joulectl>")
+add_dependencies(joulectl_vcan_tests joulectl)
