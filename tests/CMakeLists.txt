@@ -67,8 +67,9 @@ target_compile_definitions(tools_unit_tests PRIVATE JOULE_PROFILE_EXE="$<TARGET_
 add_dependencies(tools_unit_tests joule-profile)
 
 joule_unit_test(drives_unit_tests
-  SOURCES unit/drives/cia402_test.cpp unit/drives/units_test.cpp
+  SOURCES unit/drives/cia402_test.cpp unit/drives/units_test.cpp unit/drives/setup_test.cpp
   LIBS joule::drives)
+target_include_directories(drives_unit_tests PRIVATE support)
 
 joule_vcan_test(joulectl_vcan_tests
   SOURCES vcan/joulectl_test.cpp

@@ -1,0 +1,55 @@
+#pragma once
+// Drive setup over SDO, before the cycle starts: check that the node is a CiA 402 drive that
+// supports the streaming mode, read its rated current, then configure the PDOs the cycle uses
+// (RPDO: controlword + target position or velocity; TPDO: statusword + position + velocity +
+// current, or torque where the drive has no current object), the interpolation period, the mode
+// and the heartbeat producer. Setup code: blocking, throws with the node and the step.
+
+#include <chrono>
+#include <cstdint>
+#include <stdexcept>
+#include <vector>
+
+#include "joule/canopen/bus.hpp"
+#include "joule/canopen/pdo.hpp"
+#include "joule/canopen/sdo_client.hpp"
+#include "joule/drives/cia402.hpp"
+
+namespace joule::drives {
+
+enum class StreamMode { kCsp, kCsv };
+Mode to_mode(StreamMode mode) noexcept;
+
+struct DriveSetupConfig {
+  canopen::NodeId node = 1;
+  StreamMode mode = StreamMode::kCsp;
+  std::chrono::microseconds sync_period{10000};
+  std::chrono::milliseconds heartbeat{100};  // producer time 0x1017; 0 disables
+  unsigned pdo = 1;                          // which RPDO/TPDO number to use
+};
+
+struct DriveInfo {
+  std::uint32_t device_type = 0;        // 0x1000
+  std::uint32_t supported_modes = 0;    // 0x6502
+  std::uint32_t rated_current_ma = 0;   // 0x6075
+  bool has_current_actual = false;      // 0x6078 exists (else 0x6077 is streamed)
+};
+
+class DriveSetupError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+// 0x60C2: the period as value × 10^index s, value 1..255, index -6..0, in milliseconds where it
+// can be. Throws for a period that has no such form (e.g. 0 or 300.5 ms).
+std::pair<std::uint8_t, std::int8_t> interpolation_period(std::chrono::microseconds period);
+
+canopen::PdoConfig cycle_rpdo(const DriveSetupConfig& config);
+canopen::PdoConfig cycle_tpdo(const DriveSetupConfig& config, bool current_actual);
+
+// Every SDO write of the setup in order, after the checks.
+std::vector<canopen::SdoWrite> setup_writes(const DriveSetupConfig& config, bool current_actual);
+
+DriveInfo setup_drive(canopen::Bus& bus, const DriveSetupConfig& config, const canopen::SdoConfig& sdo = {});
+
+}  // namespace joule::drives

@@ -1,0 +1,140 @@
+#include "joule/drives/setup.hpp"
+
+#include <array>
+#include <cstdio>
+
+namespace joule::drives {
+
+using namespace joule::canopen;
+
+namespace {
+
+std::string hex32(std::uint32_t v) {
+  char b[16];
+  std::snprintf(b, sizeof b, "0x%08X", v);
+  return b;
+}
+
+std::string modes_list(std::uint32_t bits) {
+  std::string out;
+  for (Mode m : {Mode::kProfilePosition, Mode::kVelocity, Mode::kProfileVelocity, Mode::kProfileTorque, Mode::kHoming,
+                 Mode::kInterpolatedPosition, Mode::kCyclicSynchronousPosition, Mode::kCyclicSynchronousVelocity,
+                 Mode::kCyclicSynchronousTorque}) {
+    if ((bits & supported_mode_bit(m)) != 0) out += (out.empty() ? "" : ", ") + std::string(to_string(m));
+  }
+  return out.empty() ? "none" : out;
+}
+
+std::uint32_t read_u32(Bus& bus, NodeId node, std::uint16_t index, std::uint8_t sub, const SdoConfig& sdo, const char* what,
+                       std::error_code* soft = nullptr) {
+  std::vector<std::uint8_t> v;
+  if (std::error_code ec = sdo_upload(bus, node, index, sub, v, sdo, SdoMode::kSegmented)) {
+    if (soft) {
+      *soft = ec;
+      return 0;
+    }
+    char b[32];
+    std::snprintf(b, sizeof b, " 0x%04X:%02X", index, sub);
+    throw DriveSetupError("node " + std::to_string(node) + ": reading " + what + b + ": " + ec.message());
+  }
+  std::uint32_t out = 0;
+  for (std::size_t i = 0; i < v.size() && i < 4; ++i) out |= std::uint32_t{v[i]} << (8 * i);
+  return out;
+}
+
+}  // namespace
+
+Mode to_mode(StreamMode mode) noexcept {
+  return mode == StreamMode::kCsp ? Mode::kCyclicSynchronousPosition : Mode::kCyclicSynchronousVelocity;
+}
+
+std::pair<std::uint8_t, std::int8_t> interpolation_period(std::chrono::microseconds period) {
+  const long long us = period.count();
+  if (us > 0) {
+    // Milliseconds first: the unit every drive implements (many implement no other), then finer.
+    constexpr std::array<int, 7> kOrder{-3, -4, -5, -6, -2, -1, 0};
+    for (int index : kOrder) {
+      long long unit_us = 1;  // µs in 10^index s
+      for (int e = index; e > -6; --e) unit_us *= 10;
+      if (us % unit_us == 0 && us / unit_us >= 1 && us / unit_us <= 255) {
+        return {static_cast<std::uint8_t>(us / unit_us), static_cast<std::int8_t>(index)};
+      }
+    }
+  }
+  throw std::invalid_argument("a SYNC period of " + std::to_string(us) +
+                              " us cannot be written to 0x60C2 (value 1..255 times 10^-6..10^0 s)");
+}
+
+PdoConfig cycle_rpdo(const DriveSetupConfig& c) {
+  PdoConfig p;
+  p.direction = PdoDirection::kReceive;
+  p.number = c.pdo;
+  p.transmission_type = 1;  // act on every SYNC
+  p.mapping = PdoMapping::of({{od::kControlword, 0, 16},
+                              {c.mode == StreamMode::kCsp ? od::kTargetPosition : od::kTargetVelocity, 0, 32}});
+  return p;
+}
+
+PdoConfig cycle_tpdo(const DriveSetupConfig& c, bool current_actual) {
+  PdoConfig p;
+  p.direction = PdoDirection::kTransmit;
+  p.number = c.pdo;
+  p.transmission_type = 1;  // answer every SYNC
+  p.mapping = PdoMapping::of({{od::kStatusword, 0, 16},
+                              {od::kPositionActualValue, 0, 32},
+                              {current_actual ? od::kCurrentActualValue : od::kTorqueActualValue, 0, 16}});
+  return p;
+}
+
+std::vector<SdoWrite> setup_writes(const DriveSetupConfig& c, bool current_actual) {
+  std::vector<SdoWrite> w = pdo_configuration(cycle_rpdo(c), c.node);
+  const auto t = pdo_configuration(cycle_tpdo(c, current_actual), c.node);
+  w.insert(w.end(), t.begin(), t.end());
+  // A second TPDO carries the velocity: 2+4+2 bytes leave no room for 0x606C in the first.
+  PdoConfig v = cycle_tpdo(c, current_actual);
+  v.number = c.pdo + 1;
+  v.mapping = PdoMapping::of({{od::kVelocityActualValue, 0, 32}});
+  const auto tv = pdo_configuration(v, c.node);
+  w.insert(w.end(), tv.begin(), tv.end());
+  const auto [value, index] = interpolation_period(c.sync_period);
+  w.push_back({od::kInterpolationTimePeriod, 1, value, 1});
+  w.push_back({od::kInterpolationTimePeriod, 2, static_cast<std::uint8_t>(index), 1});
+  w.push_back({od::kModesOfOperation, 0, static_cast<std::uint8_t>(static_cast<std::int8_t>(to_mode(c.mode))), 1});
+  w.push_back({canopen::od::kProducerHeartbeatTime, 0, static_cast<std::uint32_t>(c.heartbeat.count()), 2});
+  return w;
+}
+
+DriveInfo setup_drive(Bus& bus, const DriveSetupConfig& c, const SdoConfig& sdo) {
+  const std::string who = "node " + std::to_string(c.node);
+  DriveInfo info;
+  info.device_type = read_u32(bus, c.node, canopen::od::kDeviceType, 0, sdo, "the device type");
+  if ((info.device_type & 0xFFFF) != 402) {
+    throw DriveSetupError(who + " is not a CiA 402 drive (0x1000 = " + hex32(info.device_type) + ", profile " +
+                          std::to_string(info.device_type & 0xFFFF) + ")");
+  }
+  info.supported_modes = read_u32(bus, c.node, od::kSupportedDriveModes, 0, sdo, "the supported drive modes");
+  const Mode mode = to_mode(c.mode);
+  if ((info.supported_modes & supported_mode_bit(mode)) == 0) {
+    throw DriveSetupError(who + " does not support " + std::string(to_string(mode)) + "; 0x6502 = " +
+                          hex32(info.supported_modes) + " (" + modes_list(info.supported_modes) + ")");
+  }
+  info.rated_current_ma = read_u32(bus, c.node, od::kMotorRatedCurrent, 0, sdo, "the motor rated current");
+  std::error_code no_current;
+  read_u32(bus, c.node, od::kCurrentActualValue, 0, sdo, "the current actual value", &no_current);
+  info.has_current_actual = !no_current;
+  if (!info.has_current_actual && no_current != SdoAbort::kObjectDoesNotExist) {
+    throw DriveSetupError(who + ": reading the current actual value 0x6078:00: " + no_current.message());
+  }
+  for (const SdoWrite& w : setup_writes(c, info.has_current_actual)) {
+    std::array<std::uint8_t, 4> bytes{};
+    for (std::size_t i = 0; i < w.size; ++i) bytes[i] = static_cast<std::uint8_t>(w.value >> (8 * i));
+    if (std::error_code ec = sdo_download(bus, c.node, w.index, w.sub, std::span(bytes.data(), w.size), sdo, SdoMode::kSegmented)) {
+      char b[64];
+      std::snprintf(b, sizeof b, ": writing 0x%04X:%02X = 0x%X: ", w.index, w.sub, w.value);
+      throw DriveSetupError(who + b + ec.message());
+    }
+  }
+  return info;
+}
+
+}  // namespace joule::drives

@@ -1,0 +1,132 @@
+// Drive setup: the checks and the SDO writes, against a scripted node.
+#include "joule/drives/setup.hpp"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "scripted_sdo_node.hpp"
+
+namespace joule::drives {
+namespace {
+
+using namespace std::chrono_literals;
+using ::testing::HasSubstr;
+using Objects = std::map<joule::testing::ScriptedSdoNode::Key, std::vector<std::uint8_t>>;
+
+Objects drive_objects(std::uint32_t modes = 0x00000385) {
+  return {{{0x1000, 0}, {0x92, 0x01, 0x02, 0x00}},
+          {{0x6502, 0}, {static_cast<std::uint8_t>(modes), static_cast<std::uint8_t>(modes >> 8), 0, 0}},
+          {{0x6075, 0}, {0xB8, 0x0B, 0x00, 0x00}},  // 3000 mA
+          {{0x6078, 0}, {0x00, 0x00}}};
+}
+
+TEST(DriveSetup, interpolation_period_in_milliseconds_where_it_can_be) {
+  EXPECT_EQ(interpolation_period(10ms), (std::pair<std::uint8_t, std::int8_t>{10, -3}));
+  EXPECT_EQ(interpolation_period(1ms), (std::pair<std::uint8_t, std::int8_t>{1, -3}));
+  EXPECT_EQ(interpolation_period(2500us), (std::pair<std::uint8_t, std::int8_t>{25, -4}));
+  EXPECT_EQ(interpolation_period(250us), (std::pair<std::uint8_t, std::int8_t>{25, -5}));
+  EXPECT_EQ(interpolation_period(std::chrono::microseconds{500'000}), (std::pair<std::uint8_t, std::int8_t>{50, -2}));
+  EXPECT_EQ(interpolation_period(std::chrono::microseconds{1'000'000}), (std::pair<std::uint8_t, std::int8_t>{100, -2}));
+  EXPECT_THROW(interpolation_period(0us), std::invalid_argument);
+  EXPECT_THROW(interpolation_period(std::chrono::microseconds{300'500}), std::invalid_argument);
+}
+
+TEST(DriveSetup, csp_maps_target_position_and_streams_current) {
+  DriveSetupConfig c;
+  c.node = 2;
+  const auto r = cycle_rpdo(c);
+  EXPECT_EQ(r.mapping.entries()[1].index, od::kTargetPosition);
+  c.mode = StreamMode::kCsv;
+  EXPECT_EQ(cycle_rpdo(c).mapping.entries()[1].index, od::kTargetVelocity);
+  EXPECT_EQ(cycle_tpdo(c, true).mapping.entries()[2].index, od::kCurrentActualValue);
+  EXPECT_EQ(cycle_tpdo(c, false).mapping.entries()[2].index, od::kTorqueActualValue);
+}
+
+TEST(DriveSetup, a_csp_drive_is_checked_then_configured_in_order) {
+  canopen::LoopbackNetwork net;
+  auto master = net.connect("master");
+  joule::testing::ScriptedSdoNode node(net, 2, drive_objects());
+  DriveSetupConfig c;
+  c.node = 2;
+  c.sync_period = 10ms;
+  c.heartbeat = 100ms;
+  const DriveInfo info = setup_drive(*master, c);
+  EXPECT_EQ(info.device_type, 0x00020192U);
+  EXPECT_EQ(info.rated_current_ma, 3000U);
+  EXPECT_TRUE(info.has_current_actual);
+  const auto req = node.requests();
+  ASSERT_GE(req.size(), 4U);
+  EXPECT_EQ(std::vector<std::string>(req.begin(), req.begin() + 4),
+            (std::vector<std::string>{"602#4000100000000000", "602#4002650000000000", "602#4075600000000000",
+                                      "602#4078600000000000"}));
+  EXPECT_EQ(node.object(0x1600, 1), (std::vector<std::uint8_t>{0x10, 0x00, 0x40, 0x60}));
+  EXPECT_EQ(node.object(0x1600, 2), (std::vector<std::uint8_t>{0x20, 0x00, 0x7A, 0x60}));
+  EXPECT_EQ(node.object(0x1A00, 3), (std::vector<std::uint8_t>{0x10, 0x00, 0x78, 0x60}));
+  EXPECT_EQ(node.object(0x1A01, 1), (std::vector<std::uint8_t>{0x20, 0x00, 0x6C, 0x60}));
+  EXPECT_EQ(node.object(0x60C2, 1), (std::vector<std::uint8_t>{10}));
+  EXPECT_EQ(node.object(0x60C2, 2), (std::vector<std::uint8_t>{0xFD}));  // -3
+  EXPECT_EQ(node.object(0x6060, 0), (std::vector<std::uint8_t>{8}));
+  EXPECT_EQ(node.object(0x1017, 0), (std::vector<std::uint8_t>{100, 0}));
+  EXPECT_EQ(node.object(0x1400, 1), (std::vector<std::uint8_t>{0x02, 0x02, 0x00, 0x00}));  // valid again
+  EXPECT_EQ(req.back(), "602#2B1710006400000" "0");
+}
+
+TEST(DriveSetup, a_drive_without_0x6078_streams_torque_instead) {
+  canopen::LoopbackNetwork net;
+  auto master = net.connect("master");
+  auto objects = drive_objects();
+  objects.erase({0x6078, 0});
+  joule::testing::ScriptedSdoNode node(net, 3, objects);
+  DriveSetupConfig c;
+  c.node = 3;
+  const DriveInfo info = setup_drive(*master, c);
+  EXPECT_FALSE(info.has_current_actual);
+  EXPECT_EQ(node.object(0x1A00, 3), (std::vector<std::uint8_t>{0x10, 0x00, 0x77, 0x60}));
+}
+
+TEST(DriveSetup, a_node_that_is_not_a_402_drive_or_lacks_the_mode_is_refused_by_name) {
+  canopen::LoopbackNetwork net;
+  auto master = net.connect("master");
+  {
+    auto objects = drive_objects();
+    objects[{0x1000, 0}] = {0x91, 0x01, 0x00, 0x00};
+    joule::testing::ScriptedSdoNode node(net, 4, objects);
+    DriveSetupConfig c;
+    c.node = 4;
+    try {
+      setup_drive(*master, c);
+      FAIL();
+    } catch (const DriveSetupError& e) {
+      EXPECT_THAT(e.what(), HasSubstr("node 4 is not a CiA 402 drive (0x1000 = 0x00000191, profile 401)"));
+    }
+  }
+  {
+    joule::testing::ScriptedSdoNode node(net, 5, drive_objects(0x00000005));  // pp and pv only
+    DriveSetupConfig c;
+    c.node = 5;
+    c.mode = StreamMode::kCsv;
+    try {
+      setup_drive(*master, c);
+      FAIL();
+    } catch (const DriveSetupError& e) {
+      EXPECT_THAT(e.what(), HasSubstr("node 5 does not support cyclic synchronous velocity (csv)"));
+      EXPECT_THAT(e.what(), HasSubstr("profile position (pp), profile velocity (pv)"));
+    }
+  }
+  {
+    auto objects = drive_objects();
+    objects.erase({0x6075, 0});
+    joule::testing::ScriptedSdoNode node(net, 6, objects);
+    DriveSetupConfig c;
+    c.node = 6;
+    try {
+      setup_drive(*master, c);
+      FAIL();
+    } catch (const DriveSetupError& e) {
+      EXPECT_THAT(e.what(), HasSubstr("node 6: reading the motor rated current 0x6075:00: SDO abort 0x06020000"));
+    }
+  }
+}
+
+}  // namespace
+}  // namespace joule::drives
