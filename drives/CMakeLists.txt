@@ -3,7 +3,8 @@ add_library(joule_drives
   src/cia402.cpp
   src/enabler.cpp
   src/units.cpp
-  src/setup.cpp)
+  src/setup.cpp
+  src/cyclic_drive.cpp)
 add_library(joule::drives ALIAS joule_drives)
 target_include_directories(joule_drives PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
