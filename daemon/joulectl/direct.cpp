@@ -65,7 +65,9 @@ int sdo_read(Bus& bus, const DirectOptions& o, unsigned node, std::uint16_t inde
     if (!t) throw std::invalid_argument("unknown type '" + type + "': expected u8 u16 u32 u64 i8 i16 i32 i64 f32 f64 string domain");
   }
   std::vector<std::uint8_t> data;
-  if (int rc = report(sdo_upload(bus, node_id(node), index, sub, data, o.sdo, o.mode), node, index, sub)) return rc;
+  // A domain is large data: block transfer unless told otherwise (the size is unknown before).
+  const SdoMode mode = o.mode == SdoMode::kAuto && t == DataType::kDomain ? SdoMode::kBlock : o.mode;
+  if (int rc = report(sdo_upload(bus, node_id(node), index, sub, data, o.sdo, mode), node, index, sub)) return rc;
   if (t == DataType::kDomain) {
     if (file.empty() || file == "-") {
       std::cout.write(reinterpret_cast<const char*>(data.data()), static_cast<std::streamsize>(data.size()));
