@@ -1,5 +1,6 @@
 #include "joule/canopen/pdo.hpp"
 
+#include <algorithm>
 #include <cstdio>
 #include <stdexcept>
 
@@ -88,17 +89,24 @@ std::vector<SdoWrite> pdo_configuration(const PdoConfig& c, NodeId node) {
   return w;
 }
 
+std::error_code perform(Bus& bus, NodeId node, const SdoWrite& w, const SdoConfig& sdo) {
+  std::array<std::uint8_t, 4> bytes{};
+  for (std::size_t i = 0; i < w.size && i < bytes.size(); ++i) bytes[i] = static_cast<std::uint8_t>(w.value >> (8 * i));
+  return sdo_download(bus, node, w.index, w.sub, std::span(bytes.data(), std::min<std::size_t>(w.size, 4)), sdo,
+                      SdoMode::kSegmented);
+}
+
+std::string describe_failure(const SdoWrite& w, const std::error_code& ec) {
+  char what[64];
+  std::snprintf(what, sizeof what, "writing 0x%04X:%02X = 0x%X: ", w.index, w.sub, w.value);
+  return what + ec.message();
+}
+
 void configure_pdo(Bus& bus, NodeId node, const PdoConfig& config, const SdoConfig& sdo) {
   const std::string name = std::string(config.direction == PdoDirection::kReceive ? "RPDO" : "TPDO") +
                            std::to_string(config.number) + " of node " + std::to_string(node);
   for (const SdoWrite& w : pdo_configuration(config, node)) {
-    std::array<std::uint8_t, 4> bytes{};
-    for (std::size_t i = 0; i < w.size; ++i) bytes[i] = static_cast<std::uint8_t>(w.value >> (8 * i));
-    if (std::error_code ec = sdo_download(bus, node, w.index, w.sub, std::span(bytes.data(), w.size), sdo, SdoMode::kSegmented)) {
-      char what[64];
-      std::snprintf(what, sizeof what, ": writing 0x%04X:%02X = 0x%X: ", w.index, w.sub, w.value);
-      throw std::system_error(ec, name + what + ec.message());
-    }
+    if (std::error_code ec = perform(bus, node, w, sdo)) throw std::system_error(ec, name + ": " + describe_failure(w, ec));
   }
 }
 

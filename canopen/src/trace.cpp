@@ -4,6 +4,7 @@
 
 #include "joule/canopen/bus_error.hpp"
 #include "joule/canopen/cia301.hpp"
+#include "joule/canopen/data_type.hpp"
 #include "joule/canopen/emcy.hpp"
 #include "joule/canopen/nmt.hpp"
 #include "joule/canopen/sdo_abort.hpp"
@@ -11,15 +12,7 @@
 namespace joule::canopen {
 namespace {
 
-std::string hex_bytes(std::span<const std::uint8_t> bytes) {
-  std::string out;
-  char b[4];
-  for (std::uint8_t x : bytes) {
-    std::snprintf(b, sizeof b, "%02X", x);
-    out += (out.empty() ? "" : " ") + std::string(b);
-  }
-  return out;
-}
+std::string hex_bytes(std::span<const std::uint8_t> bytes) { return format_value(DataType::kDomain, bytes); }
 
 std::string multiplexer(const Frame& f) {
   char b[16];

@@ -126,13 +126,7 @@ DriveInfo setup_drive(Bus& bus, const DriveSetupConfig& c, const SdoConfig& sdo)
     throw DriveSetupError(who + ": reading the current actual value 0x6078:00: " + no_current.message());
   }
   for (const SdoWrite& w : setup_writes(c, info.has_current_actual)) {
-    std::array<std::uint8_t, 4> bytes{};
-    for (std::size_t i = 0; i < w.size; ++i) bytes[i] = static_cast<std::uint8_t>(w.value >> (8 * i));
-    if (std::error_code ec = sdo_download(bus, c.node, w.index, w.sub, std::span(bytes.data(), w.size), sdo, SdoMode::kSegmented)) {
-      char b[64];
-      std::snprintf(b, sizeof b, ": writing 0x%04X:%02X = 0x%X: ", w.index, w.sub, w.value);
-      throw DriveSetupError(who + b + ec.message());
-    }
+    if (std::error_code ec = perform(bus, c.node, w, sdo)) throw DriveSetupError(who + ": " + describe_failure(w, ec));
   }
   return info;
 }

@@ -75,6 +75,11 @@ struct SdoWrite {
   friend bool operator==(const SdoWrite&, const SdoWrite&) = default;
 };
 
+// Performs one write as an expedited download (blocking, for setup).
+std::error_code perform(Bus& bus, NodeId node, const SdoWrite& write, const SdoConfig& sdo = {});
+// "writing 0x1600:01 = 0x60400010: SDO abort ..." for messages about a failed write.
+std::string describe_failure(const SdoWrite& write, const std::error_code& ec);
+
 // The writes that configure `config` on node `node`: invalidate the COB-ID (bit 31), the
 // transmission parameters, mapping count 0, the entries, the count, then the valid COB-ID.
 // Throws std::invalid_argument for a PDO number, transmission type or COB-ID out of range.
