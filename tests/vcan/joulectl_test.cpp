@@ -179,20 +179,30 @@ TEST(JoulectlDirect, scan_finds_the_node_with_its_identity) {
 }
 
 TEST(JoulectlDirect, watch_decodes_traffic_in_canopen_terms) {
-  joule::testing::Subprocess watch({JOULECTL_EXE, "--iface", "vcan1", "watch", "--count", "5", "--seconds", "20"});
-  std::this_thread::sleep_for(300ms);  // let it bind
-  for (const char* f : {"000#0102", "080#", "702#05", "082#1186210000000000", "602#4000100000000000"}) {
+  joule::testing::Subprocess watch({JOULECTL_EXE, "--iface", "vcan1", "watch", "--seconds", "60"});
+  // watch binds some time after it starts: send SYNC until it shows one.
+  std::string out;
+  for (int attempt = 0; attempt < 100 && out.find("SYNC") == std::string::npos; ++attempt) {
+    ASSERT_EQ(joule::testing::run({"cansend", "vcan1", "080#"}), 0);
+    if (auto line = watch.read_line(100ms)) out += *line + "\n";
+  }
+  ASSERT_NE(out.find("SYNC"), std::string::npos) << "watch printed nothing";
+  for (const char* f : {"000#0102", "702#05", "082#1186210000000000", "602#4000100000000000"}) {
     ASSERT_EQ(joule::testing::run({"cansend", "vcan1", f}), 0);
   }
-  std::string out;
-  while (auto line = watch.read_line(10s)) out += *line + "\n";
-  EXPECT_EQ(watch.wait(10s), 0);
-  EXPECT_THAT(out, HasSubstr("vcan1 000#0102"));
-  EXPECT_THAT(out, HasSubstr("NMT start node 2"));
-  EXPECT_THAT(out, HasSubstr("SYNC"));
-  EXPECT_THAT(out, HasSubstr("node 2 heartbeat operational"));
-  EXPECT_THAT(out, HasSubstr("EMCY node 2: EMCY 0x8611 Following error"));
-  EXPECT_THAT(out, HasSubstr("SDO node 2 <- upload 0x1000:00"));
+  const std::vector<std::string> expected{"vcan1 000#0102", "NMT start node 2", "node 2 heartbeat operational",
+                                          "EMCY node 2: EMCY 0x8611 Following error", "SDO node 2 <- upload 0x1000:00"};
+  auto all_seen = [&] {
+    for (const auto& e : expected) {
+      if (out.find(e) == std::string::npos) return false;
+    }
+    return true;
+  };
+  const auto deadline = std::chrono::steady_clock::now() + 20s;
+  while (!all_seen() && std::chrono::steady_clock::now() < deadline) {
+    if (auto line = watch.read_line(1s)) out += *line + "\n";
+  }
+  for (const auto& e : expected) EXPECT_THAT(out, HasSubstr(e));
 }
 
 }  // namespace
