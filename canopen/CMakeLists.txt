@@ -15,7 +15,8 @@ add_library(joule_canopen
   src/eds.cpp
   src/data_type.cpp
   src/trace.cpp
-  src/master.cpp)
+  src/master.cpp
+  src/sdo_server.cpp)
 add_library(joule::canopen ALIAS joule_canopen)
 target_include_directories(joule_canopen PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

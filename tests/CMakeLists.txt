@@ -44,6 +44,7 @@ joule_unit_test(canopen_unit_tests
     unit/canopen/data_type_test.cpp
     unit/canopen/trace_test.cpp
     unit/canopen/master_test.cpp
+    unit/canopen/sdo_server_test.cpp
   LIBS joule::canopen)
 target_compile_definitions(canopen_unit_tests PRIVATE JOULE_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
 

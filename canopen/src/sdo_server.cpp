@@ -1,0 +1,252 @@
+#include "joule/canopen/sdo_server.hpp"
+
+#include <algorithm>
+#include <array>
+
+#include "joule/canopen/sdo_client.hpp"  // sdo_block_crc
+
+namespace joule::canopen {
+namespace {
+
+std::uint32_t le32(const Frame& f, std::size_t at) noexcept {
+  return std::uint32_t{f[at]} | std::uint32_t{f[at + 1]} << 8 | std::uint32_t{f[at + 2]} << 16 |
+         std::uint32_t{f[at + 3]} << 24;
+}
+
+constexpr std::array<std::uint8_t, 7> kNothing{};
+
+}  // namespace
+
+SdoServer::SdoServer(Bus& bus, NodeId node, ObjectDictionary& od, const SdoServerConfig& config)
+    : bus_(bus), node_(node), od_(od), config_(config) {}
+
+void SdoServer::respond(std::uint8_t command, std::span<const std::uint8_t, 7> rest) {
+  std::array<std::uint8_t, 8> b{command};
+  std::copy(rest.begin(), rest.end(), b.begin() + 1);
+  (void)bus_.send(Frame::data(cob::sdo_tx(node_), b));
+}
+
+void SdoServer::respond_multiplexed(std::uint8_t command, std::uint32_t value) {
+  const std::array<std::uint8_t, 7> rest{static_cast<std::uint8_t>(index_), static_cast<std::uint8_t>(index_ >> 8), sub_,
+                                         static_cast<std::uint8_t>(value),  static_cast<std::uint8_t>(value >> 8),
+                                         static_cast<std::uint8_t>(value >> 16), static_cast<std::uint8_t>(value >> 24)};
+  respond(command, rest);
+}
+
+void SdoServer::abort(SdoAbort code) {
+  respond_multiplexed(0x80, static_cast<std::uint32_t>(code));
+  ++stats_.aborted_locally;
+  state_ = State::kIdle;
+}
+
+void SdoServer::finish() noexcept {
+  ++stats_.completed;
+  state_ = State::kIdle;
+}
+
+bool SdoServer::on_frame(const Frame& f, TimePoint now) {
+  if (f.kind() != FrameKind::kData || f.extended() || f.id() != cob::sdo_rx(node_)) return false;
+  if (f.dlc() != 8) {
+    ++stats_.bad_frames;
+    return true;
+  }
+  deadline_ = now + config_.timeout;
+  handle(f);
+  return true;
+}
+
+void SdoServer::poll(TimePoint now) {
+  if (busy() && now >= deadline_) abort(SdoAbort::kProtocolTimedOut);
+}
+
+void SdoServer::send_upload_block() {
+  std::size_t pos = offset_;
+  sent_in_block_ = 0;
+  for (std::uint8_t seq = 1; seq <= block_size_; ++seq) {
+    const std::size_t len = std::min<std::size_t>(7, data_.size() - pos);
+    const bool last = pos + len == data_.size();
+    std::array<std::uint8_t, 7> rest{};
+    std::copy_n(data_.begin() + static_cast<std::ptrdiff_t>(pos), len, rest.begin());
+    respond(static_cast<std::uint8_t>((last ? 0x80 : 0x00) | seq), rest);
+    pos += len;
+    sent_in_block_ = seq;
+    if (last) {
+      last_seen_ = true;
+      break;
+    }
+  }
+}
+
+void SdoServer::handle(const Frame& f) {
+  const std::uint8_t b0 = f[0];
+  if (b0 == 0x80) {  // the client aborts: nothing to answer
+    if (busy()) ++stats_.aborted_by_client;
+    state_ = State::kIdle;
+    return;
+  }
+  // Block download segments carry a sequence number in byte 0, not a command specifier.
+  if (state_ == State::kBlockDownload) {
+    const std::uint8_t seq = b0 & 0x7F;
+    const bool last = (b0 & 0x80) != 0;
+    if (seq == sequence_ + 1) {
+      data_.insert(data_.end(), f.payload().begin() + 1, f.payload().end());
+      sequence_ = seq;
+      last_seen_ = last;
+    }
+    if (seq >= block_size_ || last) {
+      const std::array<std::uint8_t, 7> rest{sequence_, config_.block_size};
+      respond(0xA2, rest);
+      state_ = last_seen_ ? State::kBlockDownloadEnd : State::kBlockDownload;
+      sequence_ = 0;
+      block_size_ = config_.block_size;
+    }
+    return;
+  }
+  const std::uint8_t ccs = b0 >> 5;
+  const auto index = static_cast<std::uint16_t>(f[1] | f[2] << 8);
+  const std::uint8_t sub = f[3];
+  switch (ccs) {
+    case 2: {  // initiate upload
+      index_ = index;
+      sub_ = sub;
+      data_.clear();
+      if (std::error_code ec = od_.read(index_, sub_, data_)) return abort(static_cast<SdoAbort>(ec.value()));
+      if (!data_.empty() && data_.size() <= 4) {
+        std::uint32_t v = 0;
+        for (std::size_t i = 0; i < data_.size(); ++i) v |= std::uint32_t{data_[i]} << (8 * i);
+        respond_multiplexed(static_cast<std::uint8_t>(0x43 | ((4 - data_.size()) << 2)), v);
+        return finish();
+      }
+      respond_multiplexed(0x41, static_cast<std::uint32_t>(data_.size()));
+      offset_ = 0;
+      toggle_ = false;
+      state_ = State::kUploadSegment;
+      return;
+    }
+    case 3: {  // upload segment
+      if (state_ != State::kUploadSegment) return abort(SdoAbort::kInvalidCommandSpecifier);
+      if (((b0 & 0x10) != 0) != toggle_) return abort(SdoAbort::kToggleBitNotAlternated);
+      const std::size_t len = std::min<std::size_t>(7, data_.size() - offset_);
+      const bool last = offset_ + len == data_.size();
+      std::array<std::uint8_t, 7> rest{};
+      std::copy_n(data_.begin() + static_cast<std::ptrdiff_t>(offset_), len, rest.begin());
+      respond(static_cast<std::uint8_t>((toggle_ ? 0x10 : 0) | ((7 - len) << 1) | (last ? 1 : 0)), rest);
+      offset_ += len;
+      toggle_ = !toggle_;
+      if (last) finish();
+      return;
+    }
+    case 1: {  // initiate download
+      index_ = index;
+      sub_ = sub;
+      if ((b0 & 0x02) != 0) {  // expedited
+        const std::size_t n = (b0 & 0x01) != 0 ? 4U - ((b0 >> 2) & 3U) : 4U;
+        if (std::error_code ec = od_.write(index_, sub_, f.payload().subspan(4, n))) return abort(static_cast<SdoAbort>(ec.value()));
+        respond_multiplexed(0x60, 0);
+        return finish();
+      }
+      size_indicated_ = (b0 & 0x01) != 0;
+      expected_size_ = size_indicated_ ? le32(f, 4) : 0;
+      data_.clear();
+      toggle_ = false;
+      respond_multiplexed(0x60, 0);
+      state_ = State::kDownloadSegment;
+      return;
+    }
+    case 0: {  // download segment
+      if (state_ != State::kDownloadSegment) return abort(SdoAbort::kInvalidCommandSpecifier);
+      if (((b0 & 0x10) != 0) != toggle_) return abort(SdoAbort::kToggleBitNotAlternated);
+      const std::size_t len = 7U - ((b0 >> 1) & 7U);
+      data_.insert(data_.end(), f.payload().begin() + 1, f.payload().begin() + 1 + static_cast<std::ptrdiff_t>(len));
+      if (size_indicated_ && data_.size() > expected_size_) return abort(SdoAbort::kLengthTooHigh);
+      const std::uint8_t ack = toggle_ ? 0x30 : 0x20;
+      toggle_ = !toggle_;
+      if ((b0 & 0x01) != 0) {
+        if (size_indicated_ && data_.size() != expected_size_) return abort(SdoAbort::kLengthTooLow);
+        if (std::error_code ec = od_.write(index_, sub_, data_)) return abort(static_cast<SdoAbort>(ec.value()));
+        respond(ack, kNothing);
+        return finish();
+      }
+      respond(ack, kNothing);
+      return;
+    }
+    case 6: {  // block download: initiate or end
+      if ((b0 & 0x01) == 0) {
+        index_ = index;
+        sub_ = sub;
+        client_crc_ = (b0 & 0x04) != 0;
+        size_indicated_ = (b0 & 0x02) != 0;
+        expected_size_ = size_indicated_ ? le32(f, 4) : 0;
+        data_.clear();
+        sequence_ = 0;
+        last_seen_ = false;
+        block_size_ = config_.block_size;
+        respond_multiplexed(0xA4, config_.block_size);  // CRC supported; blksize in byte 4
+        state_ = State::kBlockDownload;
+        return;
+      }
+      if (state_ != State::kBlockDownloadEnd) return abort(SdoAbort::kInvalidCommandSpecifier);
+      const std::size_t unused = (b0 >> 2) & 7U;
+      if (unused > data_.size()) return abort(SdoAbort::kLengthTooLow);
+      data_.resize(data_.size() - unused);
+      if (size_indicated_ && data_.size() != expected_size_) return abort(SdoAbort::kLengthMismatch);
+      if (client_crc_ && sdo_block_crc(data_) != (f[1] | f[2] << 8)) return abort(SdoAbort::kCrcError);
+      if (std::error_code ec = od_.write(index_, sub_, data_)) return abort(static_cast<SdoAbort>(ec.value()));
+      respond(0xA1, kNothing);
+      return finish();
+    }
+    case 5: {  // block upload: initiate, start, ack, end
+      switch (b0 & 0x03) {
+        case 0: {
+          index_ = index;
+          sub_ = sub;
+          client_crc_ = (b0 & 0x04) != 0;
+          if (f[4] < 1 || f[4] > 127) return abort(SdoAbort::kInvalidBlockSize);
+          block_size_ = f[4];
+          data_.clear();
+          if (std::error_code ec = od_.read(index_, sub_, data_)) return abort(static_cast<SdoAbort>(ec.value()));
+          respond_multiplexed(0xC6, static_cast<std::uint32_t>(data_.size()));  // CRC, size indicated
+          offset_ = 0;
+          last_seen_ = false;
+          state_ = State::kBlockUploadStart;
+          return;
+        }
+        case 3:
+          if (state_ != State::kBlockUploadStart) return abort(SdoAbort::kInvalidCommandSpecifier);
+          send_upload_block();
+          state_ = State::kBlockUploadAck;
+          return;
+        case 2: {
+          if (state_ != State::kBlockUploadAck) return abort(SdoAbort::kInvalidCommandSpecifier);
+          const std::uint8_t ackseq = f[1];
+          if (ackseq > sent_in_block_) return abort(SdoAbort::kInvalidSequenceNumber);
+          if (f[2] < 1 || f[2] > 127) return abort(SdoAbort::kInvalidBlockSize);
+          const bool all = last_seen_ && ackseq == sent_in_block_;
+          offset_ = std::min(data_.size(), offset_ + 7U * ackseq);
+          block_size_ = f[2];
+          if (all) {
+            const std::size_t tail = data_.size() % 7;
+            const std::size_t unused = data_.empty() ? 7 : (tail == 0 ? 0 : 7 - tail);
+            const std::uint16_t crc = client_crc_ ? sdo_block_crc(data_) : 0;
+            const std::array<std::uint8_t, 7> rest{static_cast<std::uint8_t>(crc), static_cast<std::uint8_t>(crc >> 8)};
+            respond(static_cast<std::uint8_t>(0xC1 | (unused << 2)), rest);
+            state_ = State::kBlockUploadEnd;
+            return;
+          }
+          last_seen_ = false;
+          send_upload_block();
+          return;
+        }
+        default:
+          if (state_ != State::kBlockUploadEnd) return abort(SdoAbort::kInvalidCommandSpecifier);
+          return finish();
+      }
+    }
+    default:  // answer with the multiplexer the request carried
+      index_ = index;
+      sub_ = sub;
+      return abort(SdoAbort::kInvalidCommandSpecifier);
+  }
+}
+
+}  // namespace joule::canopen
