@@ -19,6 +19,10 @@ namespace joule::canopen {
 
 enum class Access { kReadOnly, kWriteOnly, kReadWrite, kReadWriteRead, kReadWriteWrite, kConst };
 const char* to_string(Access access) noexcept;
+constexpr bool is_readable(Access a) noexcept { return a != Access::kWriteOnly; }
+constexpr bool is_writable(Access a) noexcept {
+  return a == Access::kWriteOnly || a == Access::kReadWrite || a == Access::kReadWriteRead || a == Access::kReadWriteWrite;
+}
 
 struct EdsObject {
   std::uint16_t index = 0;
@@ -29,11 +33,8 @@ struct EdsObject {
   Access access = Access::kReadOnly;
   std::string default_value;      // as written, e.g. "$NODEID+0x180"
   bool pdo_mappable = false;
-  bool readable() const noexcept { return access != Access::kWriteOnly; }
-  bool writable() const noexcept {
-    return access == Access::kWriteOnly || access == Access::kReadWrite || access == Access::kReadWriteRead ||
-           access == Access::kReadWriteWrite;
-  }
+  bool readable() const noexcept { return is_readable(access); }
+  bool writable() const noexcept { return is_writable(access); }
 };
 
 class EdsError : public std::runtime_error {
