@@ -46,6 +46,7 @@ joule_unit_test(canopen_unit_tests
     unit/canopen/master_test.cpp
     unit/canopen/sdo_server_test.cpp
     unit/canopen/slave_test.cpp
+    unit/canopen/pdo_slave_test.cpp
   LIBS joule::canopen)
 target_compile_definitions(canopen_unit_tests PRIVATE JOULE_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
 
