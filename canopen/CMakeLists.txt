@@ -19,7 +19,8 @@ add_library(joule_canopen
   src/sdo_server.cpp
   src/dictionary.cpp
   src/nmt_slave.cpp
-  src/pdo_slave.cpp)
+  src/pdo_slave.cpp
+  src/emcy_producer.cpp)
 add_library(joule::canopen ALIAS joule_canopen)
 target_include_directories(joule_canopen PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

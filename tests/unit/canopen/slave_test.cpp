@@ -149,3 +149,45 @@ TEST_F(NmtSlaveTest, a_silent_node_sends_nothing) {
 
 }  // namespace
 }  // namespace joule::canopen
+
+#include "joule/canopen/emcy_producer.hpp"
+
+namespace joule::canopen {
+namespace {
+
+TEST(EmcyProducer, sends_records_and_clears_errors_within_the_inhibit_time) {
+  LoopbackNetwork net;
+  auto node = net.connect();
+  auto wire = net.connect();
+  Dictionary od;
+  EmcyProducer emcy(*node, 2, od);
+  const auto t = EmcyProducer::TimePoint{};
+  auto sent = [&] {
+    std::vector<std::string> out;
+    ReceivedFrame r;
+    std::error_code ec;
+    while (wire->receive(r, ec)) out.push_back(format_frame(r.frame));
+    return out;
+  };
+  od.write(0x1015, 0, Bytes{100, 0});  // 10 ms
+  emcy.raise(0x8611, error_register::kDeviceProfile, t, {1, 2, 3, 4, 5});
+  emcy.raise(0x2310, error_register::kCurrent, t + 5ms);  // inhibited
+  EXPECT_EQ(sent(), (std::vector<std::string>{"082#1186210102030405"}));
+  emcy.poll(t + 9ms);
+  EXPECT_TRUE(sent().empty());
+  emcy.poll(t + 10ms);
+  EXPECT_EQ(sent(), (std::vector<std::string>{"082#1023230000000000"}));
+  EXPECT_EQ(od.get_int(0x1001, 0), 0x23);
+  EXPECT_EQ(od.get_int(0x1003, 0), 2);
+  EXPECT_EQ(od.get_int(0x1003, 1), 0x2310);  // newest first
+  EXPECT_EQ(od.get_int(0x1003, 2), 0x8611);
+  EXPECT_EQ(od.write(0x1003, 0, Bytes{1}), SdoAbort::kInvalidValue);
+  ASSERT_FALSE(od.write(0x1003, 0, Bytes{0}));
+  EXPECT_EQ(od.get_int(0x1003, 1), 0);
+  emcy.clear(t + 50ms);
+  EXPECT_EQ(sent(), (std::vector<std::string>{"082#0000000000000000"}));
+  EXPECT_EQ(od.get_int(0x1001, 0), 0);
+}
+
+}  // namespace
+}  // namespace joule::canopen
