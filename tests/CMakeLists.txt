@@ -73,7 +73,8 @@ add_dependencies(tools_unit_tests joule-profile)
 joule_unit_test(drives_unit_tests
   SOURCES unit/drives/cia402_test.cpp unit/drives/units_test.cpp unit/drives/setup_test.cpp
           unit/drives/cyclic_drive_test.cpp unit/drives/cia402_slave_test.cpp unit/drives/motor_model_test.cpp
-  LIBS joule::drives)
+          unit/drives/servo_loop_test.cpp
+  LIBS joule::drives joule::profiles)
 target_include_directories(drives_unit_tests PRIVATE support)
 
 joule_vcan_test(joulectl_vcan_tests

@@ -1,0 +1,63 @@
+#pragma once
+// The virtual drive's own control cascade, as a real servo drive runs it at its internal rate:
+// position loop (P, with velocity feed-forward) → velocity loop (PI, with torque feed-forward)
+// → current (a first-order lag for the current loop), on the exact motor model. CSP targets
+// arrive once per SYNC; the drive interpolates them with cubic Hermite (Catmull-Rom) segments over
+// the interpolation period (0x60C2), one period behind, so that demanded velocity is continuous
+// and the velocity and torque feed-forwards are exact rather than steps at every SYNC. CSV targets
+// drive the velocity loop directly. Gains follow from the motor and a bandwidth.
+
+#include <array>
+#include <cstdint>
+
+#include "joule/drives/motor_model.hpp"
+
+namespace joule::drives {
+
+struct ServoTuning {
+  double velocity_bandwidth_hz = 150.0;  // velocity loop crossover
+  double position_bandwidth_hz = 30.0;   // position loop, well inside the velocity loop
+  double current_time_constant_s = 2e-4; // current loop lag
+  bool feed_forward = true;
+};
+
+class ServoLoop {
+ public:
+  ServoLoop(const MotorParameters& motor, const ServoTuning& tuning = {}) noexcept;
+
+  // A new CSP target (rad) to be reached one interpolation period from now.
+  void set_position_target(double target_rad, double period_s) noexcept;
+  // A new CSV target (rad/s).
+  void set_velocity_target(double target_rad_s) noexcept;
+  // Holds the present position (used when the drive is enabled, or on quick stop).
+  void hold() noexcept;
+  // Power stage off: no current, the motor coasts.
+  void release() noexcept { enabled_ = false; }
+  bool enabled() const noexcept { return enabled_; }
+
+  // One internal step of `dt_s`.
+  void step(double dt_s) noexcept;
+
+  double following_error_rad() const noexcept { return demand_position_ - motor_.position_rad(); }
+  double demand_position_rad() const noexcept { return demand_position_; }
+  const MotorModel& motor() const noexcept { return motor_; }
+  MotorModel& motor() noexcept { return motor_; }
+
+ private:
+  enum class Mode { kPosition, kVelocity };
+  MotorModel motor_;
+  double kp_position_, kp_velocity_, ki_velocity_, tau_current_;
+  bool feed_forward_;
+  Mode mode_ = Mode::kPosition;
+  bool enabled_ = false;
+  double demand_position_ = 0.0;    // interpolated position demand
+  double demand_velocity_ = 0.0;    // its rate (feed-forward), or the CSV target
+  double demand_acceleration_ = 0.0;
+  std::array<double, 4> knots_{};   // the last four targets, oldest first; the segment is 1 -> 2
+  double period_s_ = 1e-3;
+  double segment_time_s_ = 0.0;     // time into the current segment
+  double integral_ = 0.0;
+  double current_ = 0.0;
+};
+
+}  // namespace joule::drives

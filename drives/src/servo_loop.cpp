@@ -1,0 +1,76 @@
+#include "joule/drives/servo_loop.hpp"
+
+#include <algorithm>
+#include <numbers>
+
+namespace joule::drives {
+
+ServoLoop::ServoLoop(const MotorParameters& motor, const ServoTuning& t) noexcept
+    : motor_(motor),
+      kp_position_(2.0 * std::numbers::pi * t.position_bandwidth_hz),
+      kp_velocity_(motor.inertia_kg_m2 * 2.0 * std::numbers::pi * t.velocity_bandwidth_hz / motor.torque_constant_nm_a),
+      ki_velocity_(kp_velocity_ * 2.0 * std::numbers::pi * t.velocity_bandwidth_hz / 4.0),
+      tau_current_(t.current_time_constant_s),
+      feed_forward_(t.feed_forward) {}
+
+void ServoLoop::set_position_target(double target_rad, double period_s) noexcept {
+  if (!enabled_) hold();
+  mode_ = Mode::kPosition;
+  period_s_ = std::max(period_s, 1e-6);
+  knots_ = {knots_[1], knots_[2], knots_[3], target_rad};
+  segment_time_s_ = 0.0;
+}
+
+void ServoLoop::set_velocity_target(double target_rad_s) noexcept {
+  if (!enabled_) hold();
+  mode_ = Mode::kVelocity;
+  demand_velocity_ = target_rad_s;
+}
+
+void ServoLoop::hold() noexcept {
+  enabled_ = true;
+  mode_ = Mode::kPosition;
+  demand_position_ = motor_.position_rad();
+  demand_velocity_ = 0.0;
+  demand_acceleration_ = 0.0;
+  knots_.fill(demand_position_);
+  segment_time_s_ = period_s_;
+  integral_ = 0.0;
+}
+
+void ServoLoop::step(double dt) noexcept {
+  if (!enabled_) {
+    current_ += (0.0 - current_) * std::min(1.0, dt / tau_current_);
+    motor_.step(current_, dt);
+    return;
+  }
+  double velocity_command = 0.0, accel = 0.0;
+  if (mode_ == Mode::kPosition) {
+    // Catmull-Rom segment from knot 1 to knot 2; past its end the demand rests at knot 2.
+    segment_time_s_ = std::min(segment_time_s_ + dt, period_s_);
+    const double T = period_s_, u = segment_time_s_ / T;
+    const double p1 = knots_[1], p2 = knots_[2];
+    const double m1 = (knots_[2] - knots_[0]) / 2.0, m2 = (knots_[3] - knots_[1]) / 2.0;  // per segment
+    const double u2 = u * u, u3 = u2 * u;
+    demand_position_ = (2 * u3 - 3 * u2 + 1) * p1 + (u3 - 2 * u2 + u) * m1 + (-2 * u3 + 3 * u2) * p2 + (u3 - u2) * m2;
+    const bool resting = segment_time_s_ >= T && knots_[3] == knots_[2];
+    demand_velocity_ = resting ? 0.0 : ((6 * u2 - 6 * u) * p1 + (3 * u2 - 4 * u + 1) * m1 + (-6 * u2 + 6 * u) * p2 + (3 * u2 - 2 * u) * m2) / T;
+    demand_acceleration_ = resting ? 0.0 : ((12 * u - 6) * p1 + (6 * u - 4) * m1 + (-12 * u + 6) * p2 + (6 * u - 2) * m2) / (T * T);
+    accel = demand_acceleration_;
+    velocity_command = (feed_forward_ ? demand_velocity_ : 0.0) + kp_position_ * (demand_position_ - motor_.position_rad());
+  } else {
+    velocity_command = demand_velocity_;
+    demand_position_ = motor_.position_rad();
+  }
+  const double J = motor_.parameters().inertia_kg_m2, K = motor_.parameters().torque_constant_nm_a;
+  const double accel_ff = feed_forward_ ? accel : 0.0;
+  const double error = velocity_command - motor_.velocity_rad_s();
+  const double limit = motor_.parameters().current_limit_a;
+  double command = kp_velocity_ * error + integral_ + J * accel_ff / K;
+  if (std::abs(command) < limit) integral_ += ki_velocity_ * error * dt;  // no wind-up at the limit
+  command = std::clamp(command, -limit, limit);
+  current_ += (command - current_) * std::min(1.0, dt / tau_current_);
+  motor_.step(current_, dt);
+}
+
+}  // namespace joule::drives

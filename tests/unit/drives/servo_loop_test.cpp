@@ -1,0 +1,87 @@
+// The virtual drive's cascade tracking joule's own profiles in CSP, SYNC by SYNC.
+#include "joule/drives/servo_loop.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "joule/profiles/energy.hpp"
+#include "joule/profiles/plan.hpp"
+
+namespace joule::drives {
+namespace {
+
+MotorParameters small_servo() {
+  MotorParameters m;
+  m.inertia_kg_m2 = 1.2e-4;
+  m.resistance_ohm = 0.9;
+  m.torque_constant_nm_a = 0.11;
+  m.viscous_nm_s_rad = 2e-5;
+  m.coulomb_nm = 0.005;
+  m.current_limit_a = 20.0;
+  return m;
+}
+
+struct Tracked {
+  double max_following_error = 0.0;
+  double final_error = 0.0;
+  double copper_j = 0.0;
+};
+
+Tracked track(const profiles::Profile& p, const MotorParameters& m, double sync_s, int substeps) {
+  ServoLoop loop(m);
+  loop.hold();
+  Tracked r;
+  const double dt = sync_s / substeps;
+  const auto move_cycles = static_cast<int>(std::ceil(p.duration() / sync_s));
+  const int cycles = move_cycles + static_cast<int>(0.2 / sync_s);
+  for (int k = 1; k <= cycles; ++k) {
+    loop.set_position_target(p.at(std::min(k * sync_s, p.duration())).position, sync_s);
+    for (int s = 0; s < substeps; ++s) {
+      loop.step(dt);
+      r.max_following_error = std::max(r.max_following_error, std::abs(loop.following_error_rad()));
+    }
+    // The drive interpolates one period behind: the move ends a period after its last target.
+    if (k == move_cycles + 1) r.copper_j = loop.motor().energy().copper_j;
+  }
+  r.final_error = loop.motor().position_rad() - p.theta();
+  return r;
+}
+
+TEST(ServoLoop, tracks_every_profile_kind_in_csp_with_bounded_following_error) {
+  const MotorParameters m = small_servo();
+  profiles::Motor motor;
+  motor.inertia_kg_m2 = m.inertia_kg_m2;
+  motor.resistance_ohm = m.resistance_ohm;
+  motor.torque_constant_nm_a = m.torque_constant_nm_a;
+  motor.viscous_nm_s_rad = m.viscous_nm_s_rad;
+  motor.constant_torque_nm = m.coulomb_nm;
+  for (profiles::Kind k : {profiles::Kind::kTrapezoid, profiles::Kind::kQuadraticSpline, profiles::Kind::kSCurve,
+                           profiles::Kind::kAsCurve, profiles::Kind::kOptimal}) {
+    const profiles::Limits l{profiles::Limits::kNone, profiles::Limits::kNone,
+                             k == profiles::Kind::kTrapezoid ? profiles::Limits::kNone : 5000.0};
+    const auto plan = profiles::plan_move(k, 6.2832, 0.8, l);
+    const Tracked t = track(plan.profile, m, 1e-3, 8);
+    const double predicted = profiles::energy(plan.profile, motor).copper_j;
+    std::printf("%-16s max following error %.5f rad, final %.2e rad, copper %.5f J (model %.5f J, %+.1f %%)\n",
+                std::string(profiles::to_string(k)).c_str(), t.max_following_error, t.final_error, t.copper_j, predicted,
+                (t.copper_j / predicted - 1) * 100);
+    EXPECT_LT(t.max_following_error, 0.02) << profiles::to_string(k);
+    EXPECT_LT(std::abs(t.final_error), 1e-3) << profiles::to_string(k);
+    EXPECT_NEAR(t.copper_j, predicted, 0.03 * predicted) << profiles::to_string(k);
+  }
+}
+
+TEST(ServoLoop, csv_reaches_the_commanded_velocity) {
+  ServoLoop loop(small_servo());
+  loop.hold();
+  loop.set_velocity_target(50.0);
+  for (int s = 0; s < 4000; ++s) loop.step(1.25e-4);
+  EXPECT_NEAR(loop.motor().velocity_rad_s(), 50.0, 0.05);
+  loop.release();
+  for (int s = 0; s < 80000; ++s) loop.step(1.25e-4);
+  EXPECT_EQ(loop.motor().velocity_rad_s(), 0.0);  // coasts to rest on friction
+}
+
+}  // namespace
+}  // namespace joule::drives
