@@ -27,6 +27,7 @@ include(cmake/JouleWarnings.cmake)
 add_subdirectory(profiles)
 add_subdirectory(canopen)
 add_subdirectory(drives)
+add_subdirectory(vdrive)
 add_subdirectory(daemon)
 
 if(JOULE_BUILD_BENCHMARKS)

@@ -82,3 +82,9 @@ joule_vcan_test(joulectl_vcan_tests
   LIBS joule::canopen)
 target_compile_definitions(joulectl_vcan_tests PRIVATE JOULECTL_EXE="$<TARGET_FILE:joulectl>")
 add_dependencies(joulectl_vcan_tests joulectl)
+
+joule_vcan_test(vdrive_vcan_tests
+  SOURCES vcan/vdrive_test.cpp
+  LIBS joule::drives joule::canopen)
+target_compile_definitions(vdrive_vcan_tests PRIVATE JOULE_VDRIVE_EXE="$<TARGET_FILE:joule-vdrive>" JOULECTL_EXE="$<TARGET_FILE:joulectl>")
+add_dependencies(vdrive_vcan_tests joule-vdrive joulectl)

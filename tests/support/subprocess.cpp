@@ -82,6 +82,10 @@ int Subprocess::wait(std::chrono::milliseconds timeout) {
   return status_;
 }
 
+void Subprocess::signal(int sig) {
+  if (!exited_ && pid_ > 0) ::kill(pid_, sig);
+}
+
 int run(const std::vector<std::string>& argv, std::chrono::milliseconds timeout) {
   Subprocess p(argv);
   return p.wait(timeout);

@@ -24,6 +24,8 @@ class Subprocess {
   std::optional<std::string> read_line(std::chrono::milliseconds timeout);
   // Waits for the exit status (kills the child after `timeout`); -1 if it was killed.
   int wait(std::chrono::milliseconds timeout);
+  // Sends a signal (SIGTERM, SIGUSR1, ...).
+  void signal(int sig);
 
  private:
   pid_t pid_ = -1;

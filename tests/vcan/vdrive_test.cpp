@@ -1,0 +1,155 @@
+// joule-vdrive on real SocketCAN: seen by candump, answered to cansend, commissioned by joulectl,
+// and brought to Operation Enabled in CSP and CSV by joule's own master side.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <csignal>
+#include <fstream>
+#include <sstream>
+#include <thread>
+
+#include "joule/canopen/candump_log.hpp"
+#include "joule/canopen/master.hpp"
+#include "joule/canopen/socketcan_bus.hpp"
+#include "joule/drives/cyclic_drive.hpp"
+#include "joule/drives/setup.hpp"
+#include "subprocess.hpp"
+
+namespace joule {
+namespace {
+
+using namespace std::chrono_literals;
+using ::testing::HasSubstr;
+using testing::Subprocess;
+
+std::string energy_path() { return ::testing::TempDir() + "vdrive_energy.jsonl"; }
+
+Subprocess start_vdrive(const char* iface = "vcan0") {
+  return Subprocess({JOULE_VDRIVE_EXE, "--iface", iface, "--node", "2", "--heartbeat-ms", "50", "--energy-file", energy_path()});
+}
+
+// Reads candump lines until one contains `what`, poking the bus with `poke` between reads.
+std::optional<std::string> candump_until(Subprocess& candump, const std::string& what, const std::vector<std::string>& poke) {
+  for (int attempt = 0; attempt < 50; ++attempt) {
+    if (!poke.empty()) testing::run(poke);
+    while (auto line = candump.read_line(200ms)) {
+      if (line->find(what) != std::string::npos) return line;
+    }
+  }
+  return std::nullopt;
+}
+
+TEST(Vdrive, boot_up_and_heartbeat_are_seen_by_candump) {
+  Subprocess candump({"candump", "-L", "vcan0,702:7FF"});
+  std::this_thread::sleep_for(200ms);
+  Subprocess vdrive = start_vdrive();
+  // If candump bound after the boot-up went out, an NMT reset node boots the drive again.
+  const auto boot = candump_until(candump, "702#00", {"cansend", "vcan0", "000#8102"});
+  ASSERT_TRUE(boot) << "no boot-up";
+  const auto beat = candump_until(candump, "702#7F", {});
+  ASSERT_TRUE(beat) << "no pre-operational heartbeat";
+  EXPECT_EQ(canopen::parse_log_line(*beat).frame, canopen::parse_frame("702#7F"));
+  vdrive.signal(SIGTERM);
+  EXPECT_EQ(vdrive.wait(10s), 0);
+}
+
+TEST(Vdrive, an_sdo_upload_sent_with_cansend_is_answered) {
+  Subprocess vdrive = start_vdrive();
+  Subprocess candump({"candump", "-L", "vcan0,582:7FF"});
+  const auto answer = candump_until(candump, "582#", {"cansend", "vcan0", "602#4000100000000000"});
+  ASSERT_TRUE(answer);
+  EXPECT_THAT(*answer, HasSubstr("582#4300100092010200"));
+}
+
+TEST(Vdrive, joulectl_commissions_it) {
+  Subprocess vdrive = start_vdrive();
+  std::this_thread::sleep_for(300ms);
+  auto run = [](std::vector<std::string> args) {
+    args.insert(args.begin(), {JOULECTL_EXE, "--iface", "vcan0"});
+    Subprocess p(args);
+    std::string out;
+    while (auto line = p.read_line(10s)) out += *line + "\n";
+    return std::pair<int, std::string>{p.wait(10s), out};
+  };
+  auto [status, out] = run({"scan"});
+  EXPECT_EQ(status, 0) << out;
+  EXPECT_THAT(out, HasSubstr("2     0x00020192   402"));
+  EXPECT_THAT(out, HasSubstr("0x4A4F554C"));
+  std::tie(status, out) = run({"sdo", "read", "2", "0x1008", "0", "string"});
+  EXPECT_EQ(out, "joule-vdrive\n");
+  std::tie(status, out) = run({"sdo", "write", "2", "0x6060", "0", "i8", "9"});
+  EXPECT_EQ(status, 0) << out;
+  std::tie(status, out) = run({"sdo", "read", "2", "0x6061", "0", "i8"});
+  EXPECT_EQ(out, "9\n");
+  std::tie(status, out) = run({"sdo", "write", "2", "0x6060", "0", "i8", "5"});
+  EXPECT_EQ(status, 1);
+  EXPECT_THAT(out, HasSubstr("SDO abort 0x06090030"));
+  std::tie(status, out) = run({"sdo", "read", "2", "0x2000", "1", "f64"});
+  EXPECT_EQ(status, 0) << out;
+  std::tie(status, out) = run({"--block", "sdo", "read", "2", "0x1008", "0", "string"});
+  EXPECT_EQ(out, "joule-vdrive\n");  // block upload from the drive's server
+}
+
+class VdriveMaster : public ::testing::Test {
+ protected:
+  // Enables node 2 in `mode` and runs `cycles` SYNC cycles of 5 ms with `setpoint` (rad, rad/s).
+  drives::Feedback run(drives::StreamMode mode, double setpoint, int cycles) {
+    canopen::SocketCanBus bus("vcan0");
+    drives::DriveSetupConfig cfg;
+    cfg.node = 2;
+    cfg.mode = mode;
+    cfg.sync_period = 5ms;
+    cfg.heartbeat = 50ms;
+    const drives::DriveInfo info = drives::setup_drive(bus, cfg);
+    EXPECT_TRUE(info.has_current_actual);
+    canopen::Master master(bus);
+    master.add_node(2, {}, 200ms);
+    EXPECT_FALSE(master.nmt().command(canopen::NmtCommand::kStart, 2));
+    drives::DriveUnits units;
+    units.increments_per_revolution = 4096;
+    units.rated_current_a = info.rated_current_ma / 1000.0;
+    drives::CyclicDrive drive(2, mode, units, info.has_current_actual);
+    auto t = std::chrono::steady_clock::now();
+    drive.enable(t);
+    canopen::ReceivedFrame r;
+    std::error_code ec;
+    bool enabled_seen = false;
+    for (int k = 0; k < cycles + 400 && (!enabled_seen || cycles-- > 0); ++k) {
+      canopen::Frame rpdo;
+      drive.make_rpdo(setpoint, t, rpdo);
+      bus.send(rpdo);
+      bus.send(master.sync().next());
+      std::this_thread::sleep_for(5ms);
+      t = std::chrono::steady_clock::now();
+      while (bus.receive(r, ec)) drive.on_frame(r.frame, t);
+      enabled_seen = enabled_seen || drive.enabler().status() == drives::EnableStatus::kEnabled;
+    }
+    EXPECT_TRUE(enabled_seen) << drives::describe(drive.enabler().failure(), 2000ms);
+    EXPECT_EQ(drive.feedback().state, drives::State::kOperationEnabled);
+    return drive.feedback();
+  }
+};
+
+TEST_F(VdriveMaster, a_drive_is_brought_to_operation_enabled_in_csp_and_moves) {
+  Subprocess vdrive = start_vdrive();
+  std::this_thread::sleep_for(300ms);
+  const drives::Feedback f = run(drives::StreamMode::kCsp, 1.0, 200);  // 1 rad, held for 1 s of SYNCs
+  EXPECT_NEAR(f.position_rad, 1.0, 0.01);
+  vdrive.signal(SIGTERM);
+  EXPECT_EQ(vdrive.wait(10s), 0);
+  std::ifstream in(energy_path());
+  std::stringstream s;
+  s << in.rdbuf();
+  EXPECT_THAT(s.str(), HasSubstr("\"node\":2"));
+  EXPECT_THAT(s.str(), HasSubstr("\"copper_j\":"));
+}
+
+TEST_F(VdriveMaster, a_drive_is_brought_to_operation_enabled_in_csv_and_turns) {
+  Subprocess vdrive = start_vdrive();
+  std::this_thread::sleep_for(300ms);
+  const drives::Feedback f = run(drives::StreamMode::kCsv, 10.0, 100);
+  EXPECT_NEAR(f.velocity_rad_s, 10.0, 0.5);
+}
+
+}  // namespace
+}  // namespace joule

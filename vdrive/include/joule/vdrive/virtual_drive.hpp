@@ -1,0 +1,116 @@
+#pragma once
+// joule-vdrive's drive: a CiA 402 servo on a CAN bus that any standard CANopen master can use.
+// It is a full CiA 301 slave (NMT, heartbeat, node guarding, SDO server, dynamic PDOs, EMCY with
+// error history) over a dictionary with the objects a CSP/CSV drive has, runs the drive state
+// machine, and moves an exact motor model through its own servo cascade, stepped a SYNC period
+// per SYNC so that every run is deterministic. It knows the true energy of what it did.
+//
+// Manufacturer objects:
+//   0x2000 true energy since power-on or reset, REAL64 J, read-only: 1 copper, 2 mechanical,
+//          3 electrical with regeneration, 4 electrical without, 5 kinetic now, 6 viscous,
+//          7 Coulomb, 8 load.  0x2001 (UNSIGNED8, wo): writing 1 resets them.
+//   0x2100 fault injection: 1 heartbeat on (u8 rw), 2 silent (u8 rw), 3 raise a fault with this
+//          EMCY code (u16 wo), 4 ignore RPDOs for N SYNC cycles (u32 wo), 5 delay SDO answers by
+//          N ms (u16 rw).
+
+#include <chrono>
+#include <cstdint>
+#include <deque>
+#include <string>
+
+#include "joule/canopen/bus.hpp"
+#include "joule/canopen/dictionary.hpp"
+#include "joule/canopen/emcy_producer.hpp"
+#include "joule/canopen/nmt_slave.hpp"
+#include "joule/canopen/pdo_slave.hpp"
+#include "joule/canopen/sdo_server.hpp"
+#include "joule/drives/cia402.hpp"
+#include "joule/drives/servo_loop.hpp"
+
+namespace joule::vdrive {
+
+struct VirtualDriveConfig {
+  canopen::NodeId node = 2;
+  std::string name = "joule-vdrive";
+  std::uint32_t serial = 1;
+  drives::MotorParameters motor{};
+  drives::ServoTuning tuning{};
+  double increments_per_revolution = 4096.0;  // encoder resolution (0x608F)
+  double rated_current_a = 3.0;               // 0x6075
+  double rated_torque_nm = 0.33;              // 0x6076
+  int substeps = 8;                           // servo steps per SYNC period
+  double following_error_window_rad = 0.1;    // 0x6065 default, converted to increments
+  std::chrono::milliseconds following_error_timeout{10};  // 0x6066
+};
+
+class VirtualDrive {
+ public:
+  using TimePoint = std::chrono::steady_clock::time_point;
+
+  VirtualDrive(canopen::Bus& bus, const VirtualDriveConfig& config);
+
+  void boot(TimePoint now);
+  // Every received frame; SYNC steps the drive by one interpolation period.
+  void on_frame(const canopen::Frame& frame, TimePoint now);
+  // Heartbeats, event TPDOs, delayed SDO answers, timeouts.
+  void poll(TimePoint now);
+
+  drives::State state() const noexcept { return state_; }
+  const drives::MotorModel& motor() const noexcept { return servo_.motor(); }
+  canopen::Dictionary& dictionary() noexcept { return od_; }
+  canopen::NodeId node() const noexcept { return config_.node; }
+  // "energy of node 2: copper 0.123 J, ..." for the energy file.
+  std::string energy_report() const;
+
+ private:
+  void build_dictionary();
+  void step_sync(TimePoint now);
+  void raise_fault(std::uint16_t code, TimePoint now);
+  double period_s() const noexcept;
+
+  // SDO answers can be delayed (fault injection): the drive's server speaks through this bus.
+  class DelayBus final : public canopen::Bus {
+   public:
+    DelayBus(canopen::Bus& inner) : inner_(inner) {}
+    std::error_code send(const canopen::Frame& frame) noexcept override;
+    bool receive(canopen::ReceivedFrame& out, std::error_code& ec) noexcept override { return inner_.receive(out, ec); }
+    bool wait(std::chrono::nanoseconds t, std::error_code& ec) noexcept override { return inner_.wait(t, ec); }
+    std::error_code set_filters(std::span<const canopen::Filter> f) noexcept override { return inner_.set_filters(f); }
+    std::error_code set_error_frames(bool e) noexcept override { return inner_.set_error_frames(e); }
+    const canopen::BusStats& stats() const noexcept override { return inner_.stats(); }
+    std::string_view name() const noexcept override { return inner_.name(); }
+    int native_handle() const noexcept override { return inner_.native_handle(); }
+    void flush(TimePoint now);
+    std::chrono::milliseconds delay{0};
+    TimePoint now{};
+    bool silent = false;
+
+   private:
+    canopen::Bus& inner_;
+    std::deque<std::pair<TimePoint, canopen::Frame>> queue_;
+  };
+
+  VirtualDriveConfig config_;
+  canopen::Bus& bus_;
+  DelayBus sdo_bus_;
+  canopen::Dictionary od_;
+  canopen::SdoServer sdo_;
+  canopen::NmtSlave nmt_;
+  canopen::PdoSlave pdo_;
+  canopen::EmcyProducer emcy_;
+  drives::ServoLoop servo_;
+  drives::State state_ = drives::State::kNotReadyToSwitchOn;
+  std::uint16_t last_controlword_ = 0;
+  bool fault_ = false;
+  std::uint16_t fault_code_ = 0;
+  double following_error_since_s_ = -1.0;
+  double time_s_ = 0.0;
+  bool was_enabled_ = false;
+  bool prev_bit7_ = false;
+  bool prev_bit4_ = false;
+  bool setpoint_ack_ = false;
+  double pp_start_ = 0.0, pp_target_ = 0.0, pp_position_ = 0.0, pp_velocity_ = 0.0;
+  double pv_velocity_ = 0.0;
+};
+
+}  // namespace joule::vdrive

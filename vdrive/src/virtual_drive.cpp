@@ -1,0 +1,361 @@
+#include "joule/vdrive/virtual_drive.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <numbers>
+
+#include "joule/drives/cia402_slave.hpp"
+
+namespace joule::vdrive {
+
+using namespace joule::canopen;
+using namespace joule::drives;
+namespace dod = joule::drives::od;
+
+namespace {
+
+ObjectEntry string_entry(std::uint16_t index, const std::string& name, const std::string& value) {
+  ObjectEntry e;
+  e.index = index;
+  e.name = name;
+  e.type = DataType::kVisibleString;
+  e.access = Access::kConst;
+  e.value.assign(value.begin(), value.end());
+  return e;
+}
+
+ObjectEntry real64_entry(std::uint16_t index, std::uint8_t sub, const std::string& name) {
+  ObjectEntry e;
+  e.index = index;
+  e.sub = sub;
+  e.name = name;
+  e.type = DataType::kReal64;
+  e.access = Access::kReadOnly;
+  e.value.assign(8, 0);
+  return e;
+}
+
+void store_real64(ObjectEntry& e, double v) {
+  std::uint64_t raw = 0;
+  std::memcpy(&raw, &v, 8);
+  for (std::size_t i = 0; i < 8; ++i) e.value[i] = static_cast<std::uint8_t>(raw >> (8 * i));
+}
+
+}  // namespace
+
+std::error_code VirtualDrive::DelayBus::send(const Frame& frame) noexcept {
+  if (silent) return {};
+  if (delay.count() == 0) return inner_.send(frame);
+  try {
+    queue_.emplace_back(now + delay, frame);
+  } catch (...) {
+    return std::make_error_code(std::errc::not_enough_memory);
+  }
+  return {};
+}
+
+void VirtualDrive::DelayBus::flush(TimePoint t) {
+  while (!queue_.empty() && queue_.front().first <= t) {
+    if (!silent) (void)inner_.send(queue_.front().second);
+    queue_.pop_front();
+  }
+}
+
+VirtualDrive::VirtualDrive(Bus& bus, const VirtualDriveConfig& config)
+    : config_(config),
+      bus_(bus),
+      sdo_bus_(bus),
+      sdo_(sdo_bus_, config.node, od_),
+      nmt_(bus, config.node, od_),
+      pdo_(bus, config.node, od_),
+      emcy_(bus, config.node, od_),
+      servo_(config.motor, config.tuning) {
+  build_dictionary();
+  nmt_.on_reset = [this](NmtCommand c) {
+    if (c == NmtCommand::kResetNode) {
+      state_ = State::kNotReadyToSwitchOn;
+      fault_ = false;
+      servo_.release();
+    }
+  };
+  pdo_.on_error = [this](std::uint16_t code) { emcy_.raise(code, error_register::kCommunication, sdo_bus_.now); };
+}
+
+double VirtualDrive::period_s() const noexcept {
+  const auto value = static_cast<double>(od_.get_int(dod::kInterpolationTimePeriod, 1));
+  const auto index = static_cast<int>(od_.get_int(dod::kInterpolationTimePeriod, 2));
+  const double p = value * std::pow(10.0, index);
+  return p > 0.0 ? p : 1e-3;
+}
+
+void VirtualDrive::build_dictionary() {
+  const double inc_per_rad = config_.increments_per_revolution / (2.0 * std::numbers::pi);
+  od_.add(canopen::od::kDeviceType, 0, "Device type", DataType::kUnsigned32, Access::kReadOnly, 0x00020192);
+  od_.add(string_entry(canopen::od::kManufacturerDeviceName, "Manufacturer device name", config_.name));
+  od_.add(string_entry(canopen::od::kManufacturerHardwareVersion, "Manufacturer hardware version", "virtual"));
+  od_.add(string_entry(canopen::od::kManufacturerSoftwareVersion, "Manufacturer software version", "joule 0.1"));
+  od_.add(canopen::od::kProducerHeartbeatTime, 0, "Producer heartbeat time", DataType::kUnsigned16, Access::kReadWrite, 0);
+  od_.add(canopen::od::kIdentityObject, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly, 4);
+  od_.add(canopen::od::kIdentityObject, 1, "Vendor-ID", DataType::kUnsigned32, Access::kReadOnly, 0x4A4F554C);  // "JOUL"
+  od_.add(canopen::od::kIdentityObject, 2, "Product code", DataType::kUnsigned32, Access::kReadOnly, 0x00000402);
+  od_.add(canopen::od::kIdentityObject, 3, "Revision number", DataType::kUnsigned32, Access::kReadOnly, 0x00010000);
+  od_.add(canopen::od::kIdentityObject, 4, "Serial number", DataType::kUnsigned32, Access::kReadOnly, config_.serial);
+
+  od_.add(dod::kErrorCode, 0, "Error code", DataType::kUnsigned16, Access::kReadOnly, 0, true);
+  auto& cw = od_.add(dod::kControlword, 0, "Controlword", DataType::kUnsigned16, Access::kReadWriteWrite, 0, true);
+  cw.on_write = [this](const ObjectEntry& e) -> std::error_code {
+    last_controlword_ = static_cast<std::uint16_t>(e.value[0] | e.value[1] << 8);
+    return {};
+  };
+  auto& sw = od_.add(dod::kStatusword, 0, "Statusword", DataType::kUnsigned16, Access::kReadOnly, 0, true);
+  sw.on_read = [this](ObjectEntry& e) {
+    std::uint16_t other = statusword::kRemote;
+    if (std::abs(servo_.following_error_rad()) < 0.01 && std::abs(motor().velocity_rad_s()) < 0.05) other |= statusword::kTargetReached;
+    const std::uint16_t w = slave_statusword(state_, other);
+    e.value = {static_cast<std::uint8_t>(w), static_cast<std::uint8_t>(w >> 8)};
+  };
+  od_.add(dod::kQuickStopOptionCode, 0, "Quick stop option code", DataType::kInteger16, Access::kReadWrite, 2);
+  auto& mode = od_.add(dod::kModesOfOperation, 0, "Modes of operation", DataType::kInteger8, Access::kReadWrite, 8);
+  mode.on_write = [this](const ObjectEntry& e) -> std::error_code {
+    const auto m = static_cast<std::int8_t>(e.value[0]);
+    if (m != 1 && m != 3 && m != 8 && m != 9) return SdoAbort::kInvalidValue;
+    od_.set_int(dod::kModesOfOperationDisplay, 0, m);
+    return {};
+  };
+  od_.add(dod::kModesOfOperationDisplay, 0, "Modes of operation display", DataType::kInteger8, Access::kReadOnly, 8, true);
+  auto& pos = od_.add(dod::kPositionActualValue, 0, "Position actual value", DataType::kInteger32, Access::kReadOnly, 0, true);
+  pos.on_read = [this, inc_per_rad](ObjectEntry& e) {
+    const auto v = static_cast<std::uint32_t>(static_cast<std::int32_t>(std::floor(motor().position_rad() * inc_per_rad)));
+    e.value = {static_cast<std::uint8_t>(v), static_cast<std::uint8_t>(v >> 8), static_cast<std::uint8_t>(v >> 16), static_cast<std::uint8_t>(v >> 24)};
+  };
+  od_.add(dod::kFollowingErrorWindow, 0, "Following error window", DataType::kUnsigned32, Access::kReadWrite,
+          static_cast<std::int64_t>(config_.following_error_window_rad * inc_per_rad));
+  od_.add(dod::kFollowingErrorTimeOut, 0, "Following error time out", DataType::kUnsigned16, Access::kReadWrite,
+          config_.following_error_timeout.count());
+  auto& vel = od_.add(dod::kVelocityActualValue, 0, "Velocity actual value", DataType::kInteger32, Access::kReadOnly, 0, true);
+  vel.on_read = [this, inc_per_rad](ObjectEntry& e) {
+    const auto v = static_cast<std::uint32_t>(static_cast<std::int32_t>(std::lround(motor().velocity_rad_s() * inc_per_rad)));
+    e.value = {static_cast<std::uint8_t>(v), static_cast<std::uint8_t>(v >> 8), static_cast<std::uint8_t>(v >> 16), static_cast<std::uint8_t>(v >> 24)};
+  };
+  od_.add(dod::kMotorRatedCurrent, 0, "Motor rated current", DataType::kUnsigned32, Access::kReadWrite,
+          std::lround(config_.rated_current_a * 1000.0));
+  od_.add(dod::kMotorRatedTorque, 0, "Motor rated torque", DataType::kUnsigned32, Access::kReadWrite,
+          std::lround(config_.rated_torque_nm * 1000.0));
+  auto per_mille = [](ObjectEntry& e, double value, double rated) {
+    const double pm = std::clamp(std::round(value / rated * 1000.0), -32768.0, 32767.0);
+    const auto v = static_cast<std::uint16_t>(static_cast<std::int16_t>(pm));
+    e.value = {static_cast<std::uint8_t>(v), static_cast<std::uint8_t>(v >> 8)};
+  };
+  auto& torque = od_.add(dod::kTorqueActualValue, 0, "Torque actual value", DataType::kInteger16, Access::kReadOnly, 0, true);
+  torque.on_read = [this, per_mille](ObjectEntry& e) {
+    per_mille(e, motor().torque_nm(), static_cast<double>(od_.get_int(dod::kMotorRatedTorque, 0)) / 1000.0);
+  };
+  auto& current = od_.add(dod::kCurrentActualValue, 0, "Current actual value", DataType::kInteger16, Access::kReadOnly, 0, true);
+  current.on_read = [this, per_mille](ObjectEntry& e) {
+    per_mille(e, motor().current_a(), static_cast<double>(od_.get_int(dod::kMotorRatedCurrent, 0)) / 1000.0);
+  };
+  od_.add(dod::kDcLinkCircuitVoltage, 0, "DC link circuit voltage", DataType::kUnsigned32, Access::kReadOnly, 48000, true);
+  od_.add(dod::kTargetPosition, 0, "Target position", DataType::kInteger32, Access::kReadWriteWrite, 0, true);
+  od_.add(dod::kSoftwarePositionLimit, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly, 2);
+  od_.add(dod::kSoftwarePositionLimit, 1, "Min position limit", DataType::kInteger32, Access::kReadWrite, INT32_MIN);
+  od_.add(dod::kSoftwarePositionLimit, 2, "Max position limit", DataType::kInteger32, Access::kReadWrite, INT32_MAX);
+  od_.add(dod::kProfileVelocity, 0, "Profile velocity", DataType::kUnsigned32, Access::kReadWrite, 40000);
+  od_.add(dod::kProfileAcceleration, 0, "Profile acceleration", DataType::kUnsigned32, Access::kReadWrite, 400000);
+  od_.add(dod::kProfileDeceleration, 0, "Profile deceleration", DataType::kUnsigned32, Access::kReadWrite, 400000);
+  od_.add(dod::kQuickStopDeceleration, 0, "Quick stop deceleration", DataType::kUnsigned32, Access::kReadWrite, 800000);
+  od_.add(dod::kPositionEncoderResolution, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly, 2);
+  od_.add(dod::kPositionEncoderResolution, 1, "Encoder increments", DataType::kUnsigned32, Access::kReadOnly,
+          std::lround(config_.increments_per_revolution));
+  od_.add(dod::kPositionEncoderResolution, 2, "Motor revolutions", DataType::kUnsigned32, Access::kReadOnly, 1);
+  od_.add(dod::kInterpolationTimePeriod, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly, 2);
+  od_.add(dod::kInterpolationTimePeriod, 1, "Interpolation time period value", DataType::kUnsigned8, Access::kReadWrite, 1);
+  auto& idx = od_.add(dod::kInterpolationTimePeriod, 2, "Interpolation time index", DataType::kInteger8, Access::kReadWrite, -3);
+  idx.min = -6;
+  idx.max = 0;
+  od_.add(dod::kTargetVelocity, 0, "Target velocity", DataType::kInteger32, Access::kReadWriteWrite, 0, true);
+  od_.add(dod::kSupportedDriveModes, 0, "Supported drive modes", DataType::kUnsigned32, Access::kReadOnly,
+          supported_mode_bit(Mode::kProfilePosition) | supported_mode_bit(Mode::kProfileVelocity) |
+              supported_mode_bit(Mode::kCyclicSynchronousPosition) | supported_mode_bit(Mode::kCyclicSynchronousVelocity));
+
+  od_.add(0x2000, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly, 8);
+  const char* energy_names[] = {"Copper loss", "Mechanical work", "Electrical energy", "Electrical energy without regeneration",
+                                "Kinetic energy", "Viscous friction loss", "Coulomb friction loss", "Load work"};
+  for (std::uint8_t s = 1; s <= 8; ++s) {
+    auto& e = od_.add(real64_entry(0x2000, s, energy_names[s - 1]));
+    e.on_read = [this, s](ObjectEntry& entry) {
+      const MotorEnergy& m = motor().energy();
+      const double values[] = {m.copper_j, m.mechanical_j, m.electrical_j, m.electrical_noregen_j, motor().kinetic_j(),
+                               m.viscous_j, m.coulomb_j, m.load_j};
+      store_real64(entry, values[s - 1]);
+    };
+  }
+  auto& reset = od_.add(0x2001, 0, "Reset energy", DataType::kUnsigned8, Access::kWriteOnly, 0);
+  reset.on_write = [this](const ObjectEntry& e) -> std::error_code {
+    if (e.value[0] != 1) return SdoAbort::kInvalidValue;
+    servo_.motor().reset_energy();
+    return {};
+  };
+  od_.add(0x2100, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly, 5);
+  auto& hb = od_.add(0x2100, 1, "Heartbeat enabled", DataType::kUnsigned8, Access::kReadWrite, 1);
+  hb.on_write = [this](const ObjectEntry& e) -> std::error_code {
+    nmt_.set_heartbeat_enabled(e.value[0] != 0);
+    return {};
+  };
+  auto& silent = od_.add(0x2100, 2, "Silent", DataType::kUnsigned8, Access::kReadWrite, 0);
+  silent.on_write = [this](const ObjectEntry& e) -> std::error_code {
+    const bool s = e.value[0] != 0;
+    nmt_.set_silent(s);
+    emcy_.set_silent(s);
+    sdo_bus_.silent = s;
+    return {};
+  };
+  auto& fault = od_.add(0x2100, 3, "Raise fault", DataType::kUnsigned16, Access::kWriteOnly, 0);
+  fault.on_write = [this](const ObjectEntry& e) -> std::error_code {
+    raise_fault(static_cast<std::uint16_t>(e.value[0] | e.value[1] << 8), sdo_bus_.now);
+    return {};
+  };
+  auto& ignore = od_.add(0x2100, 4, "Ignore RPDOs for cycles", DataType::kUnsigned32, Access::kWriteOnly, 0);
+  ignore.on_write = [this](const ObjectEntry& e) -> std::error_code {
+    pdo_.ignore_rpdos_for(static_cast<std::uint32_t>(e.value[0] | e.value[1] << 8 | e.value[2] << 16) | std::uint32_t{e.value[3]} << 24);
+    return {};
+  };
+  auto& delay = od_.add(0x2100, 5, "SDO response delay ms", DataType::kUnsigned16, Access::kReadWrite, 0);
+  delay.on_write = [this](const ObjectEntry& e) -> std::error_code {
+    sdo_bus_.delay = std::chrono::milliseconds{e.value[0] | e.value[1] << 8};
+    return {};
+  };
+}
+
+void VirtualDrive::boot(TimePoint now) {
+  sdo_bus_.now = now;
+  state_ = State::kNotReadyToSwitchOn;
+  nmt_.boot(now);
+}
+
+void VirtualDrive::raise_fault(std::uint16_t code, TimePoint now) {
+  if (fault_) return;
+  fault_ = true;
+  fault_code_ = code;
+  od_.set_int(dod::kErrorCode, 0, code);
+  const std::uint8_t reg = (code & 0xF000) == 0x2000 ? error_register::kCurrent : error_register::kDeviceProfile;
+  emcy_.raise(code, reg, now);
+}
+
+void VirtualDrive::on_frame(const Frame& frame, TimePoint now) {
+  sdo_bus_.now = now;
+  if (sdo_bus_.silent) return;  // a crashed node hears nothing
+  if (sdo_.on_frame(frame, now)) return;
+  if (nmt_.on_frame(frame, now)) return;
+  const bool operational = nmt_.state() == NmtState::kOperational;
+  if (pdo_.on_frame(frame, now, operational) && frame.id() == cob::kSync) step_sync(now);
+}
+
+void VirtualDrive::step_sync(TimePoint now) {
+  const double T = period_s();
+  SlaveEvents e;
+  e.fault = fault_;
+  e.fault_reaction_done = state_ == State::kFaultReactionActive;
+  e.quick_stop_done = state_ == State::kQuickStopActive && std::abs(motor().velocity_rad_s()) < 1e-3;
+  e.quick_stop_option = static_cast<std::int16_t>(od_.get_int(dod::kQuickStopOptionCode, 0));
+  static_cast<void>(now);
+  const bool bit7 = (last_controlword_ & 0x80) != 0;
+  e.fault_reset_edge = bit7 && !prev_bit7_;
+  prev_bit7_ = bit7;
+  if (state_ == State::kFault && e.fault_reset_edge) {
+    fault_ = false;  // the fault is cleared by the reset (injected faults do not persist)
+    e.fault = false;
+    od_.set_int(dod::kErrorCode, 0, 0);
+    emcy_.clear(now);
+  }
+  state_ = slave_next_state(state_, last_controlword_, e);
+
+  const double inc_per_rad = config_.increments_per_revolution / (2.0 * std::numbers::pi);
+  const auto mode = static_cast<int>(od_.get_int(dod::kModesOfOperationDisplay, 0));
+  if (state_ == State::kOperationEnabled) {
+    if (!was_enabled_) servo_.hold();
+    was_enabled_ = true;
+    if (mode == 8) {
+      servo_.set_position_target(static_cast<double>(od_.get_int(dod::kTargetPosition, 0)) / inc_per_rad, T);
+    } else if (mode == 9) {
+      servo_.set_velocity_target(static_cast<double>(od_.get_int(dod::kTargetVelocity, 0)) / inc_per_rad);
+    } else if (mode == 3) {  // pv: ramp to the target with the profile acceleration
+      const double target = static_cast<double>(od_.get_int(dod::kTargetVelocity, 0)) / inc_per_rad;
+      const double a = static_cast<double>(od_.get_int(dod::kProfileAcceleration, 0)) / inc_per_rad;
+      pv_velocity_ += std::clamp(target - pv_velocity_, -a * T, a * T);
+      servo_.set_velocity_target(pv_velocity_);
+    } else if (mode == 1) {  // pp: new setpoint on the rising edge of bit 4, trapezoid to it
+      const bool bit4 = (last_controlword_ & 0x10) != 0;
+      if (bit4 && !prev_bit4_) {
+        pp_start_ = pp_position_;
+        pp_target_ = static_cast<double>(od_.get_int(dod::kTargetPosition, 0)) / inc_per_rad;
+        if ((last_controlword_ & controlword::kRelative) != 0) pp_target_ += pp_position_;
+        pp_velocity_ = 0.0;
+        setpoint_ack_ = true;
+      }
+      if (!bit4) setpoint_ack_ = false;
+      prev_bit4_ = bit4;
+      const double vmax = static_cast<double>(od_.get_int(dod::kProfileVelocity, 0)) / inc_per_rad;
+      const double amax = static_cast<double>(od_.get_int(dod::kProfileAcceleration, 0)) / inc_per_rad;
+      const double left = pp_target_ - pp_position_;
+      const double dir = left >= 0 ? 1.0 : -1.0;
+      const double stop_v = std::sqrt(2.0 * amax * std::abs(left));  // the speed from which it can still stop
+      const double want = dir * std::min(vmax, stop_v);
+      pp_velocity_ += std::clamp(want - pp_velocity_, -amax * T, amax * T);
+      if (std::abs(left) <= std::abs(pp_velocity_) * T) pp_position_ = pp_target_, pp_velocity_ = 0.0;
+      else pp_position_ += pp_velocity_ * T;
+      servo_.set_position_target(pp_position_, T);
+    }
+  } else if (state_ == State::kQuickStopActive) {
+    const double a = static_cast<double>(od_.get_int(dod::kQuickStopDeceleration, 0)) / inc_per_rad;
+    const double v = motor().velocity_rad_s();
+    servo_.set_velocity_target(v - std::clamp(v, -a * T, a * T));
+  } else {
+    servo_.release();
+    was_enabled_ = false;
+    pp_position_ = motor().position_rad();
+    pp_target_ = pp_position_;
+    pv_velocity_ = 0.0;
+  }
+  if (state_ != State::kOperationEnabled || mode != 1) pp_position_ = motor().position_rad(), pp_target_ = pp_position_;
+  const double dt = T / config_.substeps;
+  for (int s = 0; s < config_.substeps; ++s) servo_.step(dt);
+  time_s_ += T;
+
+  // Following error: outside the window (0x6065) for longer than 0x6066 is a fault.
+  if (state_ == State::kOperationEnabled && (mode == 8 || mode == 1)) {
+    const double window = static_cast<double>(od_.get_int(dod::kFollowingErrorWindow, 0)) / inc_per_rad;
+    if (std::abs(servo_.following_error_rad()) > window) {
+      if (following_error_since_s_ < 0.0) following_error_since_s_ = time_s_;
+      if (time_s_ - following_error_since_s_ >= static_cast<double>(od_.get_int(dod::kFollowingErrorTimeOut, 0)) / 1000.0) {
+        raise_fault(0x8611, now);
+      }
+    } else {
+      following_error_since_s_ = -1.0;
+    }
+  }
+  if (std::abs(motor().current_a()) >= config_.motor.current_limit_a * 1.5) raise_fault(0x2310, now);
+}
+
+void VirtualDrive::poll(TimePoint now) {
+  sdo_bus_.now = now;
+  sdo_bus_.flush(now);
+  if (sdo_bus_.silent) return;
+  sdo_.poll(now);
+  nmt_.poll(now);
+  emcy_.poll(now);
+  pdo_.poll(now, nmt_.state() == NmtState::kOperational);
+}
+
+std::string VirtualDrive::energy_report() const {
+  const MotorEnergy& e = motor().energy();
+  char b[400];
+  std::snprintf(b, sizeof b,
+                "{\"node\":%u,\"copper_j\":%.9g,\"mechanical_j\":%.9g,\"electrical_j\":%.9g,\"electrical_noregen_j\":%.9g,"
+                "\"kinetic_j\":%.9g,\"viscous_j\":%.9g,\"coulomb_j\":%.9g,\"load_j\":%.9g,\"position_rad\":%.9g}",
+                config_.node, e.copper_j, e.mechanical_j, e.electrical_j, e.electrical_noregen_j, motor().kinetic_j(),
+                e.viscous_j, e.coulomb_j, e.load_j, motor().position_rad());
+  return b;
+}
+
+}  // namespace joule::vdrive

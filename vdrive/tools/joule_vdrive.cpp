@@ -1,0 +1,103 @@
+// joule-vdrive: virtual CiA 402 servo drives on a SocketCAN interface, for tests, the demo and
+// debugging with candump/cansend. Each --node is a full CANopen slave with motor physics.
+//   joule-vdrive --iface vcan0 --node 2 --node 3 [--energy-file FILE]
+// SIGUSR1 writes the true energy of every drive to the energy file (one JSON object per line);
+// SIGINT/SIGTERM write it and exit 0.
+
+#include <CLI/CLI.hpp>
+
+#include <csignal>
+#include <cstdio>
+#include <fstream>
+#include <memory>
+#include <vector>
+
+#include "joule/canopen/socketcan_bus.hpp"
+#include "joule/vdrive/virtual_drive.hpp"
+
+namespace {
+
+volatile std::sig_atomic_t g_stop = 0;
+volatile std::sig_atomic_t g_dump = 0;
+
+void on_signal(int s) {
+  if (s == SIGUSR1) {
+    g_dump = 1;
+  } else {
+    g_stop = 1;
+  }
+}
+
+bool write_energy(const std::string& path, const std::vector<std::unique_ptr<joule::vdrive::VirtualDrive>>& drives) {
+  if (path.empty()) return true;
+  std::ofstream out(path, std::ios::trunc);
+  for (const auto& d : drives) out << d->energy_report() << '\n';
+  out.flush();
+  return static_cast<bool>(out);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"joule-vdrive: virtual CiA 402 servo drives with motor physics on SocketCAN"};
+  std::string iface = "vcan0", energy_file;
+  std::vector<unsigned> nodes;
+  joule::vdrive::VirtualDriveConfig base;
+  unsigned heartbeat_ms = 0;
+  app.add_option("--iface,-i", iface, "CAN interface");
+  app.add_option("--node,-n", nodes, "node id of a drive (repeat for several)")->required();
+  app.add_option("--energy-file", energy_file, "where SIGUSR1 and exit write the true energy (JSON lines)");
+  app.add_option("--heartbeat-ms", heartbeat_ms, "initial producer heartbeat time 0x1017 (0: off, as the standard's default)");
+  app.add_option("--inertia", base.motor.inertia_kg_m2, "rotor plus load inertia, kg m^2");
+  app.add_option("--resistance", base.motor.resistance_ohm, "winding resistance, ohm");
+  app.add_option("--torque-constant", base.motor.torque_constant_nm_a, "N m/A");
+  app.add_option("--viscous", base.motor.viscous_nm_s_rad, "N m s/rad");
+  app.add_option("--coulomb", base.motor.coulomb_nm, "dry friction, N m");
+  app.add_option("--load", base.motor.load_nm, "constant load torque, N m");
+  app.add_option("--current-limit", base.motor.current_limit_a, "A");
+  app.add_option("--encoder", base.increments_per_revolution, "increments per motor revolution");
+  CLI11_PARSE(app, argc, argv);
+  if (base.motor.current_limit_a > 1e8) base.motor.current_limit_a = 3.0 * base.rated_current_a;
+
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+  std::signal(SIGUSR1, on_signal);
+  try {
+    joule::canopen::SocketCanBus bus(iface);
+    std::vector<std::unique_ptr<joule::vdrive::VirtualDrive>> drives;
+    for (unsigned n : nodes) {
+      if (!joule::canopen::valid_node_id(n)) throw std::invalid_argument("node " + std::to_string(n) + " is outside 1..127");
+      auto c = base;
+      c.node = static_cast<joule::canopen::NodeId>(n);
+      c.serial = n;
+      drives.push_back(std::make_unique<joule::vdrive::VirtualDrive>(bus, c));
+      drives.back()->dictionary().set_int(joule::canopen::od::kProducerHeartbeatTime, 0, heartbeat_ms);
+    }
+    const auto start = std::chrono::steady_clock::now();
+    for (auto& d : drives) d->boot(start);
+    std::fprintf(stderr, "joule-vdrive: %zu drive(s) on %s\n", drives.size(), iface.c_str());
+    joule::canopen::ReceivedFrame r;
+    std::error_code ec;
+    while (!g_stop) {
+      bus.wait(std::chrono::milliseconds{1}, ec);
+      while (bus.receive(r, ec)) {
+        const auto now = std::chrono::steady_clock::now();
+        for (auto& d : drives) d->on_frame(r.frame, now);
+      }
+      const auto now = std::chrono::steady_clock::now();
+      for (auto& d : drives) d->poll(now);
+      if (g_dump) {
+        g_dump = 0;
+        if (!write_energy(energy_file, drives)) std::fprintf(stderr, "joule-vdrive: cannot write %s\n", energy_file.c_str());
+      }
+    }
+    if (!write_energy(energy_file, drives)) {
+      std::fprintf(stderr, "joule-vdrive: cannot write %s\n", energy_file.c_str());
+      return 1;
+    }
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "joule-vdrive: %s\n", e.what());
+    return 1;
+  }
+}
