@@ -73,8 +73,9 @@ add_dependencies(tools_unit_tests joule-profile)
 joule_unit_test(drives_unit_tests
   SOURCES unit/drives/cia402_test.cpp unit/drives/units_test.cpp unit/drives/setup_test.cpp
           unit/drives/cyclic_drive_test.cpp unit/drives/cia402_slave_test.cpp unit/drives/motor_model_test.cpp
-          unit/drives/servo_loop_test.cpp
-  LIBS joule::drives joule::profiles)
+          unit/drives/servo_loop_test.cpp unit/drives/vdrive_test.cpp
+  LIBS joule::drives joule::profiles joule::vdrive)
+target_compile_definitions(drives_unit_tests PRIVATE JOULE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_include_directories(drives_unit_tests PRIVATE support)
 
 joule_vcan_test(joulectl_vcan_tests

@@ -130,3 +130,71 @@ void Dictionary::reset(std::uint16_t first, std::uint16_t last) {
 }
 
 }  // namespace joule::canopen
+
+namespace joule::canopen {
+
+void write_eds(std::ostream& out, const Dictionary& d, const std::string& product, const std::string& vendor) {
+  std::map<std::uint16_t, std::vector<std::pair<const ObjectEntry*, std::vector<std::uint8_t>>>> by_index;
+  d.for_each([&](const ObjectEntry& e, const std::vector<std::uint8_t>& def) { by_index[e.index].push_back({&e, def}); });
+  out << "; Generated from the object dictionary by joule (canopen::write_eds)\n"
+      << "[FileInfo]\nFileName=" << product << ".eds\nFileVersion=1\nDescription=" << product << "\n\n"
+      << "[DeviceInfo]\nVendorName=" << vendor << "\nProductName=" << product << "\nBaudRate_125=1\nBaudRate_250=1\n"
+      << "BaudRate_500=1\nBaudRate_1000=1\nSimpleBootUpSlave=1\nGranularity=8\nNrOfRXPDO=4\nNrOfTXPDO=4\n\n";
+  std::vector<std::uint16_t> mandatory, optional, manufacturer;
+  for (const auto& [index, _] : by_index) {
+    if (index == 0x1000 || index == 0x1001 || index == 0x1018) mandatory.push_back(index);
+    else if (index >= 0x2000 && index < 0x6000) manufacturer.push_back(index);
+    else optional.push_back(index);
+  }
+  auto list = [&](const char* name, const std::vector<std::uint16_t>& v) {
+    out << "[" << name << "]\nSupportedObjects=" << v.size() << "\n";
+    char b[16];
+    for (std::size_t i = 0; i < v.size(); ++i) {
+      std::snprintf(b, sizeof b, "0x%04X", v[i]);
+      out << i + 1 << "=" << b << "\n";
+    }
+    out << "\n";
+  };
+  list("MandatoryObjects", mandatory);
+  list("OptionalObjects", optional);
+  list("ManufacturerObjects", manufacturer);
+  auto value_text = [](const ObjectEntry& e, const std::vector<std::uint8_t>& def) {
+    if (e.type == DataType::kVisibleString) return std::string(def.begin(), def.end());
+    if (e.type == DataType::kReal32 || e.type == DataType::kReal64) return format_value(e.type, def);
+    std::uint64_t raw = 0;
+    for (std::size_t i = 0; i < def.size() && i < 8; ++i) raw |= std::uint64_t{def[i]} << (8 * i);
+    if (is_signed(e.type)) {
+      const unsigned shift = 64 - bit_size(e.type).value_or(64);
+      return std::to_string(static_cast<std::int64_t>(raw << shift) >> shift);
+    }
+    char b[24];
+    std::snprintf(b, sizeof b, "0x%0*llX", static_cast<int>(def.size() * 2), static_cast<unsigned long long>(raw));
+    return std::string(b);
+  };
+  auto body = [&](const ObjectEntry& e, const std::vector<std::uint8_t>& def) {
+    char t[16];
+    std::snprintf(t, sizeof t, "0x%04X", static_cast<unsigned>(e.type));
+    out << "ParameterName=" << e.name << "\nObjectType=0x7\nDataType=" << t << "\nAccessType=" << to_string(e.access)
+        << "\nDefaultValue=" << value_text(e, def) << "\nPDOMapping=" << (e.pdo_mappable ? 1 : 0) << "\n\n";
+  };
+  for (const auto& [index, entries] : by_index) {
+    char name[16];
+    std::snprintf(name, sizeof name, "%04X", index);
+    const bool var = entries.size() == 1 && entries.front().first->sub == 0;
+    if (var) {
+      out << "[" << name << "]\n";
+      body(*entries.front().first, entries.front().second);
+      continue;
+    }
+    out << "[" << name << "]\nParameterName=" << entries.front().first->name << "\nObjectType=0x9\nSubNumber=" << entries.size()
+        << "\n\n";
+    for (const auto& [e, def] : entries) {
+      char sub[8];
+      std::snprintf(sub, sizeof sub, "%X", e->sub);
+      out << "[" << name << "sub" << sub << "]\n";
+      body(*e, def);
+    }
+  }
+}
+
+}  // namespace joule::canopen

@@ -74,7 +74,7 @@ VirtualDrive::VirtualDrive(Bus& bus, const VirtualDriveConfig& config)
   build_dictionary();
   nmt_.on_reset = [this](NmtCommand c) {
     if (c == NmtCommand::kResetNode) {
-      state_ = State::kNotReadyToSwitchOn;
+      state_ = State::kSwitchOnDisabled;
       fault_ = false;
       servo_.release();
     }
@@ -111,7 +111,10 @@ void VirtualDrive::build_dictionary() {
   auto& sw = od_.add(dod::kStatusword, 0, "Statusword", DataType::kUnsigned16, Access::kReadOnly, 0, true);
   sw.on_read = [this](ObjectEntry& e) {
     std::uint16_t other = statusword::kRemote;
-    if (std::abs(servo_.following_error_rad()) < 0.01 && std::abs(motor().velocity_rad_s()) < 0.05) other |= statusword::kTargetReached;
+    const bool pp = od_.get_int(dod::kModesOfOperationDisplay, 0) == 1;
+    const bool settled = std::abs(servo_.following_error_rad()) < 0.01 && std::abs(motor().velocity_rad_s()) < 0.05;
+    if (settled && (!pp || pp_position_ == pp_target_)) other |= statusword::kTargetReached;
+    if (pp && setpoint_ack_) other |= statusword::kSetpointAcknowledge;
     const std::uint16_t w = slave_statusword(state_, other);
     e.value = {static_cast<std::uint8_t>(w), static_cast<std::uint8_t>(w >> 8)};
   };
@@ -229,7 +232,7 @@ void VirtualDrive::build_dictionary() {
 
 void VirtualDrive::boot(TimePoint now) {
   sdo_bus_.now = now;
-  state_ = State::kNotReadyToSwitchOn;
+  state_ = State::kSwitchOnDisabled;  // transition 1: the virtual drive's self-test is instant
   nmt_.boot(now);
 }
 
@@ -334,7 +337,6 @@ void VirtualDrive::step_sync(TimePoint now) {
       following_error_since_s_ = -1.0;
     }
   }
-  if (std::abs(motor().current_a()) >= config_.motor.current_limit_a * 1.5) raise_fault(0x2310, now);
 }
 
 void VirtualDrive::poll(TimePoint now) {

@@ -12,6 +12,7 @@
 #include <memory>
 #include <vector>
 
+#include "joule/canopen/loopback_bus.hpp"
 #include "joule/canopen/socketcan_bus.hpp"
 #include "joule/vdrive/virtual_drive.hpp"
 
@@ -44,8 +45,10 @@ int main(int argc, char** argv) {
   std::vector<unsigned> nodes;
   joule::vdrive::VirtualDriveConfig base;
   unsigned heartbeat_ms = 0;
+  std::string eds_out;
+  app.add_option("--write-eds", eds_out, "write the drive's EDS to FILE and exit");
   app.add_option("--iface,-i", iface, "CAN interface");
-  app.add_option("--node,-n", nodes, "node id of a drive (repeat for several)")->required();
+  auto* node_opt = app.add_option("--node,-n", nodes, "node id of a drive (repeat for several)");
   app.add_option("--energy-file", energy_file, "where SIGUSR1 and exit write the true energy (JSON lines)");
   app.add_option("--heartbeat-ms", heartbeat_ms, "initial producer heartbeat time 0x1017 (0: off, as the standard's default)");
   app.add_option("--inertia", base.motor.inertia_kg_m2, "rotor plus load inertia, kg m^2");
@@ -57,6 +60,22 @@ int main(int argc, char** argv) {
   app.add_option("--current-limit", base.motor.current_limit_a, "A");
   app.add_option("--encoder", base.increments_per_revolution, "increments per motor revolution");
   CLI11_PARSE(app, argc, argv);
+  if (!eds_out.empty()) {
+    joule::canopen::LoopbackNetwork net;
+    auto bus = net.connect();
+    joule::vdrive::VirtualDrive drive(*bus, base);
+    std::ofstream out(eds_out);
+    joule::canopen::write_eds(out, drive.dictionary(), "joule-vdrive", "joule");
+    if (!out.flush()) {
+      std::fprintf(stderr, "joule-vdrive: cannot write %s\n", eds_out.c_str());
+      return 1;
+    }
+    return 0;
+  }
+  if (node_opt->count() == 0) {
+    std::fprintf(stderr, "joule-vdrive: give at least one --node\n");
+    return 2;
+  }
   if (base.motor.current_limit_a > 1e8) base.motor.current_limit_a = 3.0 * base.rated_current_a;
 
   std::signal(SIGINT, on_signal);

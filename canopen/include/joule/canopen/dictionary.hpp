@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <functional>
 #include <map>
+#include <ostream>
 #include <optional>
 #include <span>
 #include <string>
@@ -59,6 +60,11 @@ class Dictionary final : public ObjectDictionary {
   void reset(std::uint16_t first = 0x0000, std::uint16_t last = 0xFFFF);
 
   std::size_t size() const noexcept { return entries_.size(); }
+  // Every entry in index/sub-index order, with its power-on value.
+  template <typename F>
+  void for_each(F&& f) const {
+    for (const auto& [k, stored] : entries_) f(stored.entry, stored.default_value);
+  }
 
  private:
   struct Stored {
@@ -67,5 +73,13 @@ class Dictionary final : public ObjectDictionary {
   };
   std::map<std::uint32_t, Stored> entries_;
 };
+
+}  // namespace joule::canopen
+
+namespace joule::canopen {
+
+// The dictionary as an EDS (CiA 306) that Eds::parse reads back: [DeviceInfo], the object lists,
+// and a section per object with its type, access, default value and PDO mapping flag.
+void write_eds(std::ostream& out, const Dictionary& dictionary, const std::string& product, const std::string& vendor);
 
 }  // namespace joule::canopen

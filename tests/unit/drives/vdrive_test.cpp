@@ -1,0 +1,96 @@
+// joule-vdrive's drive on a loopback bus: its EDS, SDO aborts of its dictionary, fault
+// injection and the following-error fault with its EMCY, deterministic SYNC by SYNC.
+#include "joule/vdrive/virtual_drive.hpp"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <sstream>
+
+#include "joule/canopen/candump_log.hpp"
+#include "joule/canopen/eds.hpp"
+#include "joule/canopen/loopback_bus.hpp"
+#include "joule/drives/setup.hpp"
+
+namespace joule::vdrive {
+namespace {
+
+using namespace std::chrono_literals;
+using ::testing::HasSubstr;
+
+TEST(Vdrive, the_shipped_eds_is_the_dictionarys_and_the_reader_accepts_it) {
+  canopen::LoopbackNetwork net;
+  auto bus = net.connect();
+  VirtualDrive drive(*bus, VirtualDriveConfig{});
+  std::ostringstream generated;
+  canopen::write_eds(generated, drive.dictionary(), "joule-vdrive", "joule");
+  std::ifstream shipped(JOULE_SOURCE_DIR "/drives/joule-vdrive.eds");
+  std::stringstream file;
+  file << shipped.rdbuf();
+  EXPECT_EQ(file.str(), generated.str()) << "regenerate: build/vdrive/joule-vdrive --write-eds drives/joule-vdrive.eds";
+  const canopen::Eds eds = canopen::Eds::load(JOULE_SOURCE_DIR "/drives/joule-vdrive.eds");
+  EXPECT_EQ(eds.device_info("ProductName"), "joule-vdrive");
+  EXPECT_EQ(canopen::evaluate_eds_value(eds.find(0x1000, 0)->default_value, 2), 0x00020192);
+  drives::DriveSetupConfig c;
+  EXPECT_THAT(canopen::check_mapping(eds, drives::cycle_rpdo(c).mapping, canopen::PdoDirection::kReceive), ::testing::IsEmpty());
+  EXPECT_THAT(canopen::check_mapping(eds, drives::cycle_tpdo(c, true).mapping, canopen::PdoDirection::kTransmit),
+              ::testing::IsEmpty());
+  EXPECT_EQ(eds.find(0x6041, 0)->access, canopen::Access::kReadOnly);
+  EXPECT_TRUE(eds.find(0x607A, 0)->pdo_mappable);
+}
+
+class VdriveUnit : public ::testing::Test {
+ protected:
+  canopen::LoopbackNetwork net;
+  std::unique_ptr<canopen::LoopbackBus> drive_bus = net.connect("drive");
+  std::unique_ptr<canopen::LoopbackBus> master = net.connect("master");
+  VirtualDrive drive{*drive_bus, VirtualDriveConfig{}};
+  VirtualDrive::TimePoint t{};
+
+  std::vector<std::string> exchange(const std::vector<std::string>& frames) {
+    for (const auto& f : frames) drive.on_frame(canopen::parse_frame(f), t);
+    drive.poll(t);
+    std::vector<std::string> out;
+    canopen::ReceivedFrame r;
+    std::error_code ec;
+    while (master->receive(r, ec)) out.push_back(canopen::format_frame(r.frame));
+    return out;
+  }
+};
+
+TEST_F(VdriveUnit, answers_the_standard_sdo_requests_and_aborts) {
+  drive.boot(t);
+  EXPECT_EQ(exchange({}), (std::vector<std::string>{"702#00"}));
+  EXPECT_EQ(exchange({"602#4000100000000000"}), (std::vector<std::string>{"582#4300100092010200"}));
+  EXPECT_EQ(exchange({"602#4000300000000000"}), (std::vector<std::string>{"582#8000300000000206"}));  // no object
+  EXPECT_EQ(exchange({"602#4018100900000000"}), (std::vector<std::string>{"582#8018100911000906"}));  // no sub-index
+  EXPECT_EQ(exchange({"602#2300100001000000"}), (std::vector<std::string>{"582#8000100002000106"}));  // read-only
+  EXPECT_EQ(exchange({"602#4001200000000000"}), (std::vector<std::string>{"582#8001200001000106"}));  // write-only
+  EXPECT_EQ(exchange({"602#2F60600005000000"}), (std::vector<std::string>{"582#8060600030000906"}));  // mode 5
+  EXPECT_EQ(exchange({"602#2B60600008000000"}), (std::vector<std::string>{"582#8060600012000706"}));  // 2 bytes to an i8
+}
+
+TEST_F(VdriveUnit, is_enabled_by_hand_faults_on_request_with_its_emcy_and_resets) {
+  drive.boot(t);
+  exchange({"000#0102"});  // operational
+  // Shutdown, switch on, enable operation, each taking effect at a SYNC.
+  for (const char* cw : {"602#2B40600006000000", "602#2B40600007000000", "602#2B4060000F000000"}) {
+    exchange({cw, "080#"});
+  }
+  EXPECT_EQ(drive.state(), drives::State::kOperationEnabled);
+  EXPECT_EQ(exchange({"602#4041600000000000"}), (std::vector<std::string>{"582#4B41600037060000"}));
+  const auto out = exchange({"602#2B00210311860000"});  // 0x2100:3 = 0x8611: a following error
+  ASSERT_EQ(out.size(), 2U);
+  EXPECT_EQ(out[0], "082#1186210000000000");  // EMCY, error register: generic + device profile
+  exchange({"080#", "080#"});                  // fault reaction, then Fault
+  EXPECT_EQ(drive.state(), drives::State::kFault);
+  EXPECT_EQ(exchange({"602#403F600000000000"}), (std::vector<std::string>{"582#4B3F600011860000"}));  // 0x603F
+  exchange({"602#2B40600000000000", "080#"});
+  const auto reset = exchange({"602#2B40600080000000", "080#"});  // fault reset, rising edge
+  EXPECT_EQ(drive.state(), drives::State::kSwitchOnDisabled);
+  EXPECT_EQ(reset.back(), "082#0000000000000000");  // error reset EMCY
+}
+
+}  // namespace
+}  // namespace joule::vdrive
