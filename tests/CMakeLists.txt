@@ -89,3 +89,9 @@ joule_vcan_test(vdrive_vcan_tests
   LIBS joule::drives joule::canopen)
 target_compile_definitions(vdrive_vcan_tests PRIVATE JOULE_VDRIVE_EXE="$<TARGET_FILE:joule-vdrive>" JOULECTL_EXE="$<TARGET_FILE:joulectl>")
 add_dependencies(vdrive_vcan_tests joule-vdrive joulectl)
+
+# An independent client: Debian's python3-can driving joule-vdrive by raw frames.
+add_test(NAME vcan.vdrive_python_can_client
+  COMMAND ${JOULE_VCAN_RUN} ${CMAKE_CURRENT_SOURCE_DIR}/vcan/python_can_client.sh $<TARGET_FILE:joule-vdrive>)
+set_tests_properties(vcan.vdrive_python_can_client PROPERTIES LABELS vcan SKIP_RETURN_CODE 77 TIMEOUT 900
+  RESOURCE_LOCK vcan)
