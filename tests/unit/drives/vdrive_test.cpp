@@ -92,5 +92,30 @@ TEST_F(VdriveUnit, is_enabled_by_hand_faults_on_request_with_its_emcy_and_resets
   EXPECT_EQ(reset.back(), "082#0000000000000000");  // error reset EMCY
 }
 
+TEST_F(VdriveUnit, profile_position_runs_the_new_setpoint_handshake_to_the_target) {
+  drive.boot(t);
+  exchange({"000#0102", "602#2F60600001000000"});  // pp
+  for (const char* cw : {"602#2B40600006000000", "602#2B40600007000000", "602#2B4060000F000000"}) exchange({cw, "080#"});
+  ASSERT_EQ(drive.state(), drives::State::kOperationEnabled);
+  exchange({"602#237A600000200000"});              // target 8192 increments: two turns
+  exchange({"602#2B4060001F000000", "080#"});      // new setpoint (bit 4)
+  EXPECT_EQ(exchange({"602#4041600000000000"})[0].substr(0, 16), "582#4B4160003712");  // bit 12: acknowledged, moving
+  exchange({"602#2B4060000F000000", "080#"});
+  for (int k = 0; k < 3000; ++k) drive.on_frame(canopen::parse_frame("080#"), t);
+  EXPECT_NEAR(drive.motor().position_rad(), 4 * 3.141592653589793, 2e-3);
+  EXPECT_EQ(exchange({"602#4041600000000000"})[0].substr(0, 16), "582#4B4160003706");  // bit 10: target reached
+}
+
+TEST_F(VdriveUnit, profile_velocity_ramps_to_the_target) {
+  drive.boot(t);
+  exchange({"000#0102", "602#2F60600003000000"});  // pv
+  for (const char* cw : {"602#2B40600006000000", "602#2B40600007000000", "602#2B4060000F000000"}) exchange({cw, "080#"});
+  exchange({"602#23FF600000100000"});  // 4096 inc/s
+  drive.on_frame(canopen::parse_frame("080#"), t);
+  EXPECT_LT(drive.motor().velocity_rad_s(), 1.0);  // the ramp has only begun
+  for (int k = 0; k < 500; ++k) drive.on_frame(canopen::parse_frame("080#"), t);
+  EXPECT_NEAR(drive.motor().velocity_rad_s(), 2 * 3.141592653589793, 0.01);
+}
+
 }  // namespace
 }  // namespace joule::vdrive
