@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <csignal>
+#include <cstdio>
 #include <fstream>
 #include <sstream>
 #include <thread>
@@ -131,10 +132,21 @@ class VdriveMaster : public ::testing::Test {
 };
 
 TEST_F(VdriveMaster, a_drive_is_brought_to_operation_enabled_in_csp_and_moves) {
+  std::remove(energy_path().c_str());  // what SIGUSR1 writes must be this run's
   Subprocess vdrive = start_vdrive();
   std::this_thread::sleep_for(300ms);
   const drives::Feedback f = run(drives::StreamMode::kCsp, 1.0, 200);  // 1 rad, held for 1 s of SYNCs
   EXPECT_NEAR(f.position_rad, 1.0, 0.01);
+  vdrive.signal(SIGUSR1);  // the energy file, written while running
+  std::string dumped;
+  for (int i = 0; i < 50 && dumped.find("copper_j") == std::string::npos; ++i) {
+    std::this_thread::sleep_for(100ms);
+    std::ifstream f1(energy_path());
+    std::stringstream s1;
+    s1 << f1.rdbuf();
+    dumped = s1.str();
+  }
+  EXPECT_THAT(dumped, HasSubstr("\"position_rad\":"));
   vdrive.signal(SIGTERM);
   EXPECT_EQ(vdrive.wait(10s), 0);
   std::ifstream in(energy_path());

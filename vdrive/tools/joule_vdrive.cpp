@@ -10,10 +10,13 @@
 #include <cstdio>
 #include <fstream>
 #include <memory>
+#include <array>
+#include <span>
 #include <vector>
 
 #include "joule/canopen/loopback_bus.hpp"
 #include "joule/canopen/socketcan_bus.hpp"
+#include "joule/vdrive/config.hpp"
 #include "joule/vdrive/virtual_drive.hpp"
 
 namespace {
@@ -45,7 +48,13 @@ int main(int argc, char** argv) {
   std::vector<unsigned> nodes;
   joule::vdrive::VirtualDriveConfig base;
   unsigned heartbeat_ms = 0;
-  std::string eds_out;
+  std::string eds_out, config_file;
+  bool no_heartbeat = false, silent = false;
+  unsigned sdo_delay_ms = 0;
+  app.add_option("--config", config_file, "YAML file with one entry per drive (instead of --node)");
+  app.add_flag("--no-heartbeat", no_heartbeat, "fault injection: the drives never send heartbeats");
+  app.add_flag("--silent", silent, "fault injection: the drives boot silent, like crashed nodes");
+  app.add_option("--sdo-delay-ms", sdo_delay_ms, "fault injection: delay every SDO answer");
   app.add_option("--write-eds", eds_out, "write the drive's EDS to FILE and exit");
   app.add_option("--iface,-i", iface, "CAN interface");
   auto* node_opt = app.add_option("--node,-n", nodes, "node id of a drive (repeat for several)");
@@ -72,8 +81,8 @@ int main(int argc, char** argv) {
     }
     return 0;
   }
-  if (node_opt->count() == 0) {
-    std::fprintf(stderr, "joule-vdrive: give at least one --node\n");
+  if (node_opt->count() == 0 && config_file.empty()) {
+    std::fprintf(stderr, "joule-vdrive: give at least one --node, or --config FILE\n");
     return 2;
   }
   if (base.motor.current_limit_a > 1e8) base.motor.current_limit_a = 3.0 * base.rated_current_a;
@@ -83,14 +92,28 @@ int main(int argc, char** argv) {
   std::signal(SIGUSR1, on_signal);
   try {
     joule::canopen::SocketCanBus bus(iface);
-    std::vector<std::unique_ptr<joule::vdrive::VirtualDrive>> drives;
+    std::vector<joule::vdrive::DriveEntry> entries;
+    if (!config_file.empty()) entries = joule::vdrive::load_config(config_file);
     for (unsigned n : nodes) {
       if (!joule::canopen::valid_node_id(n)) throw std::invalid_argument("node " + std::to_string(n) + " is outside 1..127");
-      auto c = base;
-      c.node = static_cast<joule::canopen::NodeId>(n);
-      c.serial = n;
-      drives.push_back(std::make_unique<joule::vdrive::VirtualDrive>(bus, c));
-      drives.back()->dictionary().set_int(joule::canopen::od::kProducerHeartbeatTime, 0, heartbeat_ms);
+      joule::vdrive::DriveEntry e{base, heartbeat_ms};
+      e.config.node = static_cast<joule::canopen::NodeId>(n);
+      e.config.serial = n;
+      entries.push_back(e);
+    }
+    std::vector<std::unique_ptr<joule::vdrive::VirtualDrive>> drives;
+    for (const auto& e : entries) {
+      drives.push_back(std::make_unique<joule::vdrive::VirtualDrive>(bus, e.config));
+      auto& od = drives.back()->dictionary();
+      od.set_int(joule::canopen::od::kProducerHeartbeatTime, 0, e.heartbeat_ms);
+      // Fault injection from the command line goes through the same objects as over SDO.
+      const std::uint8_t off = 0, on = 1;
+      if (no_heartbeat) od.write(0x2100, 1, std::span(&off, 1));
+      if (silent) od.write(0x2100, 2, std::span(&on, 1));
+      if (sdo_delay_ms > 0) {
+        const std::array<std::uint8_t, 2> d{static_cast<std::uint8_t>(sdo_delay_ms), static_cast<std::uint8_t>(sdo_delay_ms >> 8)};
+        od.write(0x2100, 5, d);
+      }
     }
     const auto start = std::chrono::steady_clock::now();
     for (auto& d : drives) d->boot(start);

@@ -12,6 +12,7 @@
 #include "joule/canopen/eds.hpp"
 #include "joule/canopen/loopback_bus.hpp"
 #include "joule/drives/setup.hpp"
+#include "joule/vdrive/config.hpp"
 
 namespace joule::vdrive {
 namespace {
@@ -115,6 +116,57 @@ TEST_F(VdriveUnit, profile_velocity_ramps_to_the_target) {
   EXPECT_LT(drive.motor().velocity_rad_s(), 1.0);  // the ramp has only begun
   for (int k = 0; k < 500; ++k) drive.on_frame(canopen::parse_frame("080#"), t);
   EXPECT_NEAR(drive.motor().velocity_rad_s(), 2 * 3.141592653589793, 0.01);
+}
+
+TEST_F(VdriveUnit, a_following_error_outside_the_window_trips_fault_8611_with_its_emcy) {
+  drive.boot(t);
+  exchange({"000#0102", "602#2F60600008000000", "602#2365600001000000"});  // csp, window 1 increment
+  for (const char* cw : {"602#2B40600006000000", "602#2B40600007000000", "602#2B4060000F000000"}) exchange({cw, "080#"});
+  ASSERT_EQ(drive.state(), drives::State::kOperationEnabled);
+  exchange({"602#237A600010270000"});  // 10000 increments away in one SYNC
+  std::vector<std::string> out;
+  for (int k = 0; k < 20; ++k) {
+    const auto f = exchange({"080#"});
+    out.insert(out.end(), f.begin(), f.end());
+  }
+  EXPECT_NE(std::find(out.begin(), out.end(), "082#1186210000000000"), out.end());
+  EXPECT_EQ(drive.state(), drives::State::kFault);
+}
+
+TEST(VdriveConfig, a_yaml_file_gives_each_drive_its_motor) {
+  const auto drives = parse_config(R"(drives:
+  - node: 2
+    name: lift
+    motor: {inertia: 2.0e-4, resistance: 0.9, torque_constant: 0.11, coulomb: 0.005, load: 0.02}
+    encoder: 10000
+    heartbeat_ms: 100
+  - node: 3
+)");
+  ASSERT_EQ(drives.size(), 2U);
+  EXPECT_EQ(drives[0].config.node, 2);
+  EXPECT_EQ(drives[0].config.name, "lift");
+  EXPECT_DOUBLE_EQ(drives[0].config.motor.inertia_kg_m2, 2e-4);
+  EXPECT_DOUBLE_EQ(drives[0].config.motor.load_nm, 0.02);
+  EXPECT_DOUBLE_EQ(drives[0].config.increments_per_revolution, 10000);
+  EXPECT_EQ(drives[0].heartbeat_ms, 100U);
+  EXPECT_EQ(drives[1].config.node, 3);
+}
+
+TEST(VdriveConfig, mistakes_are_refused_with_file_line_column_and_key) {
+  auto message = [](const std::string& text) {
+    try {
+      parse_config(text, "vdrive.yaml");
+    } catch (const ConfigError& e) {
+      return std::string(e.what());
+    }
+    return std::string("(accepted)");
+  };
+  EXPECT_THAT(message("drives:\n  - node: 2\n    motor: {inertai: 1e-4}\n"), HasSubstr("vdrive.yaml:3:13: unknown key 'inertai' in motor"));
+  EXPECT_THAT(message("drives:\n  - node: 2\n  - node: 2\n"), HasSubstr("vdrive.yaml:3:11: node 2 is defined twice"));
+  EXPECT_THAT(message("drives:\n  - node: 200\n"), HasSubstr("node must be an integer 1..127"));
+  EXPECT_THAT(message("drives:\n  - node: 2\n    motor: {resistance: -1}\n"), HasSubstr("resistance = -1 must be >= 0"));
+  EXPECT_THAT(message("drivers: []\n"), HasSubstr("unknown key 'drivers'"));
+  EXPECT_THAT(message("drives: [\n"), HasSubstr("vdrive.yaml:"));
 }
 
 }  // namespace
