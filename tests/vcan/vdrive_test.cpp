@@ -91,6 +91,56 @@ TEST(Vdrive, joulectl_commissions_it) {
   EXPECT_EQ(out, "joule-vdrive\n");  // block upload from the drive's server
 }
 
+TEST(Vdrive, joulectl_writes_and_reads_back_every_type_and_a_large_domain_by_block_transfer) {
+  Subprocess vdrive = start_vdrive();
+  std::this_thread::sleep_for(300ms);
+  auto run = [](std::vector<std::string> args) {
+    args.insert(args.begin(), {JOULECTL_EXE, "--iface", "vcan0"});
+    Subprocess p(args);
+    std::string out;
+    while (auto line = p.read_line(20s)) out += *line + "\n";
+    return std::pair<int, std::string>{p.wait(20s), out};
+  };
+  const std::vector<std::tuple<const char*, const char*, const char*, const char*>> cases{
+      {"1", "u8", "200", "200 (0xC8)"},
+      {"2", "u16", "0xBEEF", "48879 (0xBEEF)"},
+      {"3", "u32", "4000000000", "4000000000 (0xEE6B2800)"},
+      {"4", "u64", "18446744073709551615", "18446744073709551615 (0xFFFFFFFFFFFFFFFF)"},
+      {"5", "i8", "-128", "-128"},
+      {"6", "i16", "-30000", "-30000"},
+      {"7", "i32", "-2000000000", "-2000000000"},
+      {"8", "i64", "-9000000000000000000", "-9000000000000000000"},
+      {"9", "f32", "1.5", "1.5"},
+      {"10", "f64", "-0.125", "-0.125"},
+      {"11", "string", "a name longer than four bytes", "a name longer than four bytes"},
+  };
+  for (const auto& [sub, type, value, shown] : cases) {
+    auto [w, wout] = run({"sdo", "write", "2", "0x2200", sub, type, value});
+    EXPECT_EQ(w, 0) << type << ": " << wout;
+    auto [r, rout] = run({"sdo", "read", "2", "0x2200", sub, type});
+    EXPECT_EQ(r, 0) << type;
+    EXPECT_EQ(rout, std::string(shown) + "\n") << type;
+  }
+  // 40 000 bytes: block download (auto, above 64 bytes), block upload (domain reads), compared.
+  const std::string in = ::testing::TempDir() + "vdrive_domain.bin", out = ::testing::TempDir() + "vdrive_domain.out";
+  {
+    std::ofstream f(in, std::ios::binary);
+    for (int i = 0; i < 40000; ++i) f.put(static_cast<char>((i * 7 + i / 256) & 0xFF));
+  }
+  auto [w, wout] = run({"sdo", "write", "2", "0x2200", "12", "domain", in});
+  EXPECT_EQ(w, 0) << wout;
+  auto [r, rout] = run({"sdo", "read", "2", "0x2200", "12", "domain", out});
+  EXPECT_EQ(r, 0) << rout;
+  std::ifstream a(in, std::ios::binary), b(out, std::ios::binary);
+  std::stringstream sa, sb;
+  sa << a.rdbuf();
+  sb << b.rdbuf();
+  EXPECT_EQ(sa.str().size(), 40000U);
+  EXPECT_EQ(sa.str(), sb.str());
+  auto [n, nout] = run({"--no-block", "sdo", "read", "2", "0x2200", "12", "domain", out});  // segmented, same bytes
+  EXPECT_EQ(n, 0) << nout;
+}
+
 class VdriveMaster : public ::testing::Test {
  protected:
   // Enables node 2 in `mode` and runs `cycles` SYNC cycles of 5 ms with `setpoint` (rad, rad/s).

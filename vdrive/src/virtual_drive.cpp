@@ -199,6 +199,42 @@ void VirtualDrive::build_dictionary() {
     servo_.motor().reset_energy();
     return {};
   };
+  // 0x2200: one read-write object of every CiA 301 type, for commissioning tools and their tests.
+  od_.add(0x2200, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly, 12);
+  const std::pair<DataType, const char*> types[] = {
+      {DataType::kUnsigned8, "u8"},   {DataType::kUnsigned16, "u16"}, {DataType::kUnsigned32, "u32"},
+      {DataType::kUnsigned64, "u64"}, {DataType::kInteger8, "i8"},    {DataType::kInteger16, "i16"},
+      {DataType::kInteger32, "i32"},  {DataType::kInteger64, "i64"},  {DataType::kReal32, "f32"},
+      {DataType::kReal64, "f64"}};
+  std::uint8_t sub = 1;
+  for (const auto& [type, label] : types) {
+    ObjectEntry e;
+    e.index = 0x2200;
+    e.sub = sub++;
+    e.name = std::string("Test ") + label;
+    e.type = type;
+    e.access = Access::kReadWrite;
+    e.value.assign(bit_size(type).value_or(8) / 8, 0);
+    od_.add(std::move(e));
+  }
+  ObjectEntry text;
+  text.index = 0x2200;
+  text.sub = 11;
+  text.name = "Test string";
+  text.type = DataType::kVisibleString;
+  text.access = Access::kReadWrite;
+  od_.add(std::move(text));
+  ObjectEntry domain;
+  domain.index = 0x2200;
+  domain.sub = 12;
+  domain.name = "Test domain (up to 64 KiB)";
+  domain.type = DataType::kDomain;
+  domain.access = Access::kReadWrite;
+  domain.on_write = [](const ObjectEntry& e) -> std::error_code {
+    return e.value.size() <= 65536 ? std::error_code() : std::error_code(SdoAbort::kLengthTooHigh);
+  };
+  od_.add(std::move(domain));
+
   od_.add(0x2100, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly, 5);
   auto& hb = od_.add(0x2100, 1, "Heartbeat enabled", DataType::kUnsigned8, Access::kReadWrite, 1);
   hb.on_write = [this](const ObjectEntry& e) -> std::error_code {

@@ -53,8 +53,11 @@ int main(int argc, char** argv) {
   unsigned sdo_delay_ms = 0;
   app.add_option("--config", config_file, "YAML file with one entry per drive (instead of --node)");
   app.add_flag("--no-heartbeat", no_heartbeat, "fault injection: the drives never send heartbeats");
-  app.add_flag("--silent", silent, "fault injection: the drives boot silent, like crashed nodes");
+  app.add_flag("--silent", silent, "fault injection: the drives fall silent after their boot-up, like crashed nodes");
   app.add_option("--sdo-delay-ms", sdo_delay_ms, "fault injection: delay every SDO answer");
+  unsigned ignore_rpdos = 0, raise_fault = 0;
+  app.add_option("--ignore-rpdos", ignore_rpdos, "fault injection: drop RPDOs for the first N SYNC cycles");
+  app.add_option("--raise-fault", raise_fault, "fault injection: start in fault with this EMCY code (e.g. 0x2310)");
   app.add_option("--write-eds", eds_out, "write the drive's EDS to FILE and exit");
   app.add_option("--iface,-i", iface, "CAN interface");
   auto* node_opt = app.add_option("--node,-n", nodes, "node id of a drive (repeat for several)");
@@ -106,17 +109,29 @@ int main(int argc, char** argv) {
       drives.push_back(std::make_unique<joule::vdrive::VirtualDrive>(bus, e.config));
       auto& od = drives.back()->dictionary();
       od.set_int(joule::canopen::od::kProducerHeartbeatTime, 0, e.heartbeat_ms);
+    }
+    const auto start = std::chrono::steady_clock::now();
+    for (auto& d : drives) {
+      d->boot(start);
+      auto& od = d->dictionary();
       // Fault injection from the command line goes through the same objects as over SDO.
       const std::uint8_t off = 0, on = 1;
       if (no_heartbeat) od.write(0x2100, 1, std::span(&off, 1));
       if (silent) od.write(0x2100, 2, std::span(&on, 1));
+      if (ignore_rpdos > 0) {
+        const std::array<std::uint8_t, 4> n{static_cast<std::uint8_t>(ignore_rpdos), static_cast<std::uint8_t>(ignore_rpdos >> 8),
+                                            static_cast<std::uint8_t>(ignore_rpdos >> 16), static_cast<std::uint8_t>(ignore_rpdos >> 24)};
+        od.write(0x2100, 4, n);
+      }
+      if (raise_fault > 0) {
+        const std::array<std::uint8_t, 2> c{static_cast<std::uint8_t>(raise_fault), static_cast<std::uint8_t>(raise_fault >> 8)};
+        od.write(0x2100, 3, c);
+      }
       if (sdo_delay_ms > 0) {
-        const std::array<std::uint8_t, 2> d{static_cast<std::uint8_t>(sdo_delay_ms), static_cast<std::uint8_t>(sdo_delay_ms >> 8)};
-        od.write(0x2100, 5, d);
+        const std::array<std::uint8_t, 2> delay{static_cast<std::uint8_t>(sdo_delay_ms), static_cast<std::uint8_t>(sdo_delay_ms >> 8)};
+        od.write(0x2100, 5, delay);
       }
     }
-    const auto start = std::chrono::steady_clock::now();
-    for (auto& d : drives) d->boot(start);
     std::fprintf(stderr, "joule-vdrive: %zu drive(s) on %s\n", drives.size(), iface.c_str());
     joule::canopen::ReceivedFrame r;
     std::error_code ec;

@@ -12,6 +12,8 @@
 //   0x2100 fault injection: 1 heartbeat on (u8 rw), 2 silent (u8 rw), 3 raise a fault with this
 //          EMCY code (u16 wo), 4 ignore RPDOs for N SYNC cycles (u32 wo), 5 delay SDO answers by
 //          N ms (u16 rw).
+//   0x2200 one read-write object of every type: 1 u8 .. 4 u64, 5 i8 .. 8 i64, 9 f32, 10 f64,
+//          11 string, 12 domain (up to 64 KiB), for tools and their tests.
 
 #include <chrono>
 #include <cstdint>
