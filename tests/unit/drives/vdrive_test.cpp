@@ -133,6 +133,28 @@ TEST_F(VdriveUnit, a_following_error_outside_the_window_trips_fault_8611_with_it
   EXPECT_EQ(drive.state(), drives::State::kFault);
 }
 
+TEST_F(VdriveUnit, injected_sdo_delay_and_heartbeat_loss) {
+  drive.boot(t);
+  exchange({"602#2B00210532000000"});  // 0x2100:5 = 50 ms (its own answer is the first to wait)
+  t += 50ms;
+  exchange({});
+  EXPECT_TRUE(exchange({"602#4000100000000000"}).empty());
+  t += 49ms;
+  EXPECT_TRUE(exchange({}).empty());
+  t += 1ms;
+  EXPECT_EQ(exchange({}), (std::vector<std::string>{"582#4300100092010200"}));
+  exchange({"602#2B00210500000000"});  // no delay
+  t += 50ms;
+  exchange({"602#2B17100064000000"});  // heartbeat every 100 ms
+  t += 100ms;
+  EXPECT_EQ(exchange({}), (std::vector<std::string>{"702#7F"}));
+  exchange({"602#2F00210100000000"});  // 0x2100:1 = 0: the heartbeat stops
+  for (int i = 0; i < 5; ++i) {
+    t += 100ms;
+    EXPECT_TRUE(exchange({}).empty());
+  }
+}
+
 TEST(VdriveConfig, a_yaml_file_gives_each_drive_its_motor) {
   const auto drives = parse_config(R"(drives:
   - node: 2
