@@ -29,6 +29,15 @@ Subprocess start_vdrive(const char* iface = "vcan0") {
   return Subprocess({JOULE_VDRIVE_EXE, "--iface", iface, "--node", "2", "--heartbeat-ms", "50", "--energy-file", energy_path()});
 }
 
+// joulectl direct mode on vcan0: exit status and output.
+std::pair<int, std::string> run(std::vector<std::string> args) {
+  args.insert(args.begin(), {JOULECTL_EXE, "--iface", "vcan0"});
+  Subprocess p(args);
+  std::string out;
+  while (auto line = p.read_line(20s)) out += *line + "\n";
+  return {p.wait(20s), out};
+}
+
 // Reads candump lines until one contains `what`, poking the bus with `poke` between reads.
 std::optional<std::string> candump_until(Subprocess& candump, const std::string& what, const std::vector<std::string>& poke) {
   for (int attempt = 0; attempt < 50; ++attempt) {
@@ -65,13 +74,6 @@ TEST(Vdrive, an_sdo_upload_sent_with_cansend_is_answered) {
 TEST(Vdrive, joulectl_commissions_it) {
   Subprocess vdrive = start_vdrive();
   std::this_thread::sleep_for(300ms);
-  auto run = [](std::vector<std::string> args) {
-    args.insert(args.begin(), {JOULECTL_EXE, "--iface", "vcan0"});
-    Subprocess p(args);
-    std::string out;
-    while (auto line = p.read_line(10s)) out += *line + "\n";
-    return std::pair<int, std::string>{p.wait(10s), out};
-  };
   auto [status, out] = run({"scan"});
   EXPECT_EQ(status, 0) << out;
   EXPECT_THAT(out, HasSubstr("2     0x00020192   402"));
@@ -94,13 +96,6 @@ TEST(Vdrive, joulectl_commissions_it) {
 TEST(Vdrive, joulectl_writes_and_reads_back_every_type_and_a_large_domain_by_block_transfer) {
   Subprocess vdrive = start_vdrive();
   std::this_thread::sleep_for(300ms);
-  auto run = [](std::vector<std::string> args) {
-    args.insert(args.begin(), {JOULECTL_EXE, "--iface", "vcan0"});
-    Subprocess p(args);
-    std::string out;
-    while (auto line = p.read_line(20s)) out += *line + "\n";
-    return std::pair<int, std::string>{p.wait(20s), out};
-  };
   const std::vector<std::tuple<const char*, const char*, const char*, const char*>> cases{
       {"1", "u8", "200", "200 (0xC8)"},
       {"2", "u16", "0xBEEF", "48879 (0xBEEF)"},
