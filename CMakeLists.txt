@@ -28,6 +28,7 @@ add_subdirectory(profiles)
 add_subdirectory(canopen)
 add_subdirectory(drives)
 add_subdirectory(vdrive)
+add_subdirectory(config)
 add_subdirectory(daemon)
 
 if(JOULE_BUILD_BENCHMARKS)

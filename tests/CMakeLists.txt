@@ -95,3 +95,8 @@ add_test(NAME vcan.vdrive_python_can_client
   COMMAND ${JOULE_VCAN_RUN} ${CMAKE_CURRENT_SOURCE_DIR}/vcan/python_can_client.sh $<TARGET_FILE:joule-vdrive>)
 set_tests_properties(vcan.vdrive_python_can_client PROPERTIES LABELS vcan SKIP_RETURN_CODE 77 TIMEOUT 900
   RESOURCE_LOCK vcan)
+
+joule_unit_test(config_unit_tests
+  SOURCES unit/config/config_test.cpp
+  LIBS joule::config)
+target_compile_definitions(config_unit_tests PRIVATE JOULE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

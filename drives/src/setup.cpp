@@ -86,15 +86,21 @@ PdoConfig cycle_tpdo(const DriveSetupConfig& c, bool current_actual) {
   return p;
 }
 
+PdoConfig cycle_velocity_tpdo(const DriveSetupConfig& c) {
+  // 2 + 4 + 2 bytes leave no room for 0x606C in the first TPDO.
+  PdoConfig p;
+  p.direction = PdoDirection::kTransmit;
+  p.number = c.pdo + 1;
+  p.transmission_type = 1;
+  p.mapping = PdoMapping::of({{od::kVelocityActualValue, 0, 32}});
+  return p;
+}
+
 std::vector<SdoWrite> setup_writes(const DriveSetupConfig& c, bool current_actual) {
   std::vector<SdoWrite> w = pdo_configuration(cycle_rpdo(c), c.node);
   const auto t = pdo_configuration(cycle_tpdo(c, current_actual), c.node);
   w.insert(w.end(), t.begin(), t.end());
-  // A second TPDO carries the velocity: 2+4+2 bytes leave no room for 0x606C in the first.
-  PdoConfig v = cycle_tpdo(c, current_actual);
-  v.number = c.pdo + 1;
-  v.mapping = PdoMapping::of({{od::kVelocityActualValue, 0, 32}});
-  const auto tv = pdo_configuration(v, c.node);
+  const auto tv = pdo_configuration(cycle_velocity_tpdo(c), c.node);
   w.insert(w.end(), tv.begin(), tv.end());
   const auto [value, index] = interpolation_period(c.sync_period);
   w.push_back({od::kInterpolationTimePeriod, 1, value, 1});

@@ -46,6 +46,8 @@ std::pair<std::uint8_t, std::int8_t> interpolation_period(std::chrono::microseco
 
 canopen::PdoConfig cycle_rpdo(const DriveSetupConfig& config);
 canopen::PdoConfig cycle_tpdo(const DriveSetupConfig& config, bool current_actual);
+// The second TPDO: velocity actual value (the first has no room for it).
+canopen::PdoConfig cycle_velocity_tpdo(const DriveSetupConfig& config);
 
 // Every SDO write of the setup in order, after the checks.
 std::vector<canopen::SdoWrite> setup_writes(const DriveSetupConfig& config, bool current_actual);

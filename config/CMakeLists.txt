@@ -1,0 +1,9 @@
+# joule::config: jouled's YAML configuration into plain structs, checked before the bus is touched.
+find_package(yaml-cpp REQUIRED)
+add_library(joule_config src/config.cpp)
+add_library(joule::config ALIAS joule_config)
+target_include_directories(joule_config PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(joule_config PUBLIC joule::profiles joule::drives PRIVATE yaml-cpp joule::warnings)
+install(FILES joule.yaml demo.yaml DESTINATION ${CMAKE_INSTALL_SYSCONFDIR}/joule)

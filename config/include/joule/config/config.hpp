@@ -1,0 +1,95 @@
+#pragma once
+// jouled's configuration: the YAML file, read into plain structs and checked before anything
+// touches the bus. Unknown keys are errors (typos must not pass silently); every error names
+// file:line:column, the key, and what was expected. The reference is in the README.
+
+#include <chrono>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "joule/drives/setup.hpp"
+#include "joule/profiles/energy.hpp"
+#include "joule/profiles/kind.hpp"
+#include "joule/profiles/plan.hpp"
+
+namespace joule::config {
+
+struct BusConfig {
+  std::string interface = "can0";
+  unsigned bitrate = 500000;
+  std::chrono::microseconds sync_period{10000};
+  std::chrono::milliseconds boot_timeout{5000};
+  std::chrono::milliseconds sdo_timeout{500};
+};
+
+struct AxisLimits {
+  double position_min_rad = -1e300, position_max_rad = 1e300;
+  profiles::Limits motion{};                  // velocity, acceleration, jerk (axis side)
+  double current_a = 1e300;
+};
+
+struct MotorConfig {
+  profiles::Motor model{};        // inertia, resistance, torque constant, friction, gear, standby
+  double rated_current_a = 0.0;   // 0: read 0x6075 from the drive
+};
+
+struct AxisConfig {
+  std::string name;
+  unsigned node = 0;
+  drives::StreamMode mode = drives::StreamMode::kCsp;
+  std::string eds;                // optional: the mapping is checked against it
+  double encoder_increments = 4096;
+  double gear_ratio = 1.0;
+  MotorConfig motor{};
+  AxisLimits limits{};
+  std::chrono::milliseconds heartbeat_timeout{300};
+  profiles::Kind profile = profiles::Kind::kOptimal;
+  profiles::TimingMode timing = profiles::TimingMode::kOptimal;
+};
+
+struct ControlConfig {
+  std::string socket = "/run/joule/jouled.sock";
+  unsigned mode = 0660;
+  std::string group = "joule";
+};
+
+struct LogConfig {
+  std::string directory = "/var/log/joule";
+  bool trace_csv = false;
+  bool trace_candump = false;
+};
+
+struct RealtimeConfig {
+  int priority = 80;      // SCHED_FIFO priority, 1..99
+  int cpu = -1;           // -1: any
+};
+
+struct Config {
+  BusConfig bus;
+  std::vector<AxisConfig> axes;
+  ControlConfig control;
+  LogConfig log;
+  RealtimeConfig realtime;
+  std::vector<std::string> warnings;  // e.g. a bus load above 70 %
+  double bus_load = 0.0;              // fraction of the bitrate the cycle needs
+};
+
+class ConfigError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+// Parses and checks; throws ConfigError. `source` names the file in messages; relative EDS paths
+// are taken from `base_dir` (load() uses the file's own directory).
+Config parse(const std::string& yaml, const std::string& source = "config", const std::string& base_dir = "");
+Config load(const std::string& path);
+
+// Bits on the wire for a classic frame of `dlc` bytes with an 11-bit id, worst-case stuffing.
+unsigned frame_bits(unsigned dlc) noexcept;
+// The cycle's bus load: per SYNC the SYNC frame and, per axis, its RPDO (6 bytes) and two TPDOs
+// (8 and 4 bytes), as drive setup configures them.
+double cycle_bus_load(const Config& config) noexcept;
+
+}  // namespace joule::config

@@ -1,0 +1,56 @@
+# jouled on a real robot: two CiA 402 drives on can0. Every key is in the README's reference.
+bus:
+  interface: can0
+  bitrate: 500000
+  sync_period_ms: 5
+  boot_timeout_ms: 10000
+  sdo_timeout_ms: 500
+
+axes:
+  - name: lift
+    node: 2
+    mode: csp
+    # eds: /etc/joule/lift-drive.eds   # when given, the cycle's PDO mapping is checked against it
+    encoder_increments: 4096           # per motor revolution
+    gear_ratio: 50                     # motor revolutions per axis revolution
+    motor:
+      inertia: 1.2e-4                  # kg m^2 at the motor shaft, load included
+      resistance: 0.9                  # ohm, copper loss = r i^2 of the reported current
+      torque_constant: 0.11            # N m/A
+      rated_current: 3.0               # A; omit to read 0x6075
+      viscous: 2.0e-5                  # N m s/rad
+      constant_torque: 0.01            # N m, Coulomb friction plus load
+      standby_power: 2.0               # W
+    limits:
+      position_min: -0.1               # rad, axis side
+      position_max: 3.2
+      velocity: 0.5                    # rad/s
+      acceleration: 2.0                # rad/s^2
+      jerk: 20.0                       # rad/s^3
+      current: 8.0                     # A
+    heartbeat_timeout_ms: 300
+    profile: optimal
+    timing: optimal
+
+  - name: turn
+    node: 3
+    mode: csv
+    encoder_increments: 16384
+    gear_ratio: 30
+    motor: {inertia: 3.0e-4, resistance: 0.6, torque_constant: 0.2, standby_power: 2.0}
+    limits: {velocity: 1.0, acceleration: 4.0, jerk: 40.0}
+    profile: s-curve
+
+control:
+  socket: /run/joule/jouled.sock
+  mode: "0660"
+  group: joule
+
+log:
+  directory: /var/log/joule
+  trace_csv: false
+  trace_candump: false
+
+realtime:
+  priority: 80
+  cpu: 1

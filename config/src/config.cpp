@@ -1,0 +1,253 @@
+#include "joule/config/config.hpp"
+
+#include <yaml-cpp/yaml.h>
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+#include "joule/canopen/eds.hpp"
+
+namespace joule::config {
+namespace {
+
+class Reader {
+ public:
+  explicit Reader(std::string source) : source_(std::move(source)) {}
+
+  [[noreturn]] void fail(const YAML::Node& n, const std::string& what) const {
+    const YAML::Mark m = n.Mark();
+    throw ConfigError(source_ + ":" + std::to_string(m.line + 1) + ":" + std::to_string(m.column + 1) + ": " + what);
+  }
+
+  // Throws for a key that is not in `allowed`, naming it and what was expected.
+  void keys(const YAML::Node& map, const std::string& where, const std::set<std::string>& allowed) const {
+    if (!map.IsMap()) fail(map, where + " must be a mapping of keys");
+    for (const auto& kv : map) {
+      const std::string key = kv.first.as<std::string>();
+      if (allowed.count(key) != 0) continue;
+      std::string list;
+      for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
+      fail(kv.first, "unknown key '" + key + "' in " + where + " (expected one of: " + list + ")");
+    }
+  }
+
+  double number(const YAML::Node& n, const std::string& key, double lo, double hi) const {
+    double v = 0;
+    try {
+      v = n.as<double>();
+    } catch (const YAML::Exception&) {
+      fail(n, key + ": expected a number, got '" + scalar(n) + "'");
+    }
+    if (!std::isfinite(v) || v < lo || v > hi) {
+      char range[96];
+      std::snprintf(range, sizeof range, "%g..%g", lo, hi);
+      fail(n, key + " = " + scalar(n) + " is outside " + range);
+    }
+    return v;
+  }
+
+  long integer(const YAML::Node& n, const std::string& key, long lo, long hi) const {
+    const double v = number(n, key, static_cast<double>(lo), static_cast<double>(hi));
+    if (v != std::floor(v)) fail(n, key + " = " + scalar(n) + " must be a whole number");
+    return static_cast<long>(v);
+  }
+
+  std::string text(const YAML::Node& n, const std::string& key) const {
+    if (!n.IsScalar()) fail(n, key + ": expected a string");
+    return n.as<std::string>();
+  }
+
+  bool boolean(const YAML::Node& n, const std::string& key) const {
+    try {
+      return n.as<bool>();
+    } catch (const YAML::Exception&) {
+      fail(n, key + ": expected true or false, got '" + scalar(n) + "'");
+    }
+  }
+
+  static std::string scalar(const YAML::Node& n) { return n.IsScalar() ? n.as<std::string>() : std::string("(not a value)"); }
+  const std::string& source() const { return source_; }
+
+ private:
+  std::string source_;
+};
+
+void read_bus(const Reader& r, const YAML::Node& n, BusConfig& b) {
+  r.keys(n, "bus", {"interface", "bitrate", "sync_period_ms", "boot_timeout_ms", "sdo_timeout_ms"});
+  if (n["interface"]) b.interface = r.text(n["interface"], "bus.interface");
+  if (b.interface.empty() || b.interface.size() > 15) r.fail(n, "bus.interface must have 1..15 characters");
+  if (n["bitrate"]) {
+    b.bitrate = static_cast<unsigned>(r.integer(n["bitrate"], "bus.bitrate", 10000, 1000000));
+    static const std::set<unsigned> standard{10000, 20000, 50000, 125000, 250000, 500000, 800000, 1000000};
+    if (standard.count(b.bitrate) == 0) r.fail(n["bitrate"], "bus.bitrate = " + std::to_string(b.bitrate) + " is not a CiA 301 bit rate (10k, 20k, 50k, 125k, 250k, 500k, 800k, 1M)");
+  }
+  if (n["sync_period_ms"]) {
+    b.sync_period = std::chrono::microseconds{std::lround(r.number(n["sync_period_ms"], "bus.sync_period_ms", 0.25, 1000) * 1000.0)};
+  }
+  if (n["boot_timeout_ms"]) b.boot_timeout = std::chrono::milliseconds{r.integer(n["boot_timeout_ms"], "bus.boot_timeout_ms", 1, 600000)};
+  if (n["sdo_timeout_ms"]) b.sdo_timeout = std::chrono::milliseconds{r.integer(n["sdo_timeout_ms"], "bus.sdo_timeout_ms", 1, 60000)};
+}
+
+void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {
+  r.keys(n, "an axis", {"name", "node", "mode", "eds", "encoder_increments", "gear_ratio", "motor", "limits",
+                        "heartbeat_timeout_ms", "profile", "timing"});
+  if (!n["name"]) r.fail(n, "an axis needs 'name'");
+  if (!n["node"]) r.fail(n, "an axis needs 'node' (1..127)");
+  a.name = r.text(n["name"], "name");
+  a.node = static_cast<unsigned>(r.integer(n["node"], "node", 1, 127));
+  if (n["mode"]) {
+    const std::string m = r.text(n["mode"], "mode");
+    if (m == "csp") a.mode = drives::StreamMode::kCsp;
+    else if (m == "csv") a.mode = drives::StreamMode::kCsv;
+    else r.fail(n["mode"], "mode = " + m + ": expected csp or csv");
+  }
+  if (n["eds"]) a.eds = r.text(n["eds"], "eds");
+  if (n["encoder_increments"]) a.encoder_increments = r.number(n["encoder_increments"], "encoder_increments", 1, 1e12);
+  if (n["gear_ratio"]) a.gear_ratio = r.number(n["gear_ratio"], "gear_ratio", 1e-6, 1e6);
+  a.motor.model.gear_ratio = a.gear_ratio;
+  if (const YAML::Node m = n["motor"]) {
+    r.keys(m, "motor", {"inertia", "resistance", "torque_constant", "rated_current", "viscous", "constant_torque", "standby_power"});
+    auto& p = a.motor.model;
+    if (m["inertia"]) p.inertia_kg_m2 = r.number(m["inertia"], "motor.inertia", 0, 1e3);
+    if (m["resistance"]) p.resistance_ohm = r.number(m["resistance"], "motor.resistance", 0, 1e4);
+    if (m["torque_constant"]) p.torque_constant_nm_a = r.number(m["torque_constant"], "motor.torque_constant", 1e-9, 1e3);
+    if (m["rated_current"]) a.motor.rated_current_a = r.number(m["rated_current"], "motor.rated_current", 0, 1e4);
+    if (m["viscous"]) p.viscous_nm_s_rad = r.number(m["viscous"], "motor.viscous", 0, 1e3);
+    if (m["constant_torque"]) p.constant_torque_nm = r.number(m["constant_torque"], "motor.constant_torque", 0, 1e4);
+    if (m["standby_power"]) p.standby_power_w = r.number(m["standby_power"], "motor.standby_power", 0, 1e6);
+  } else {
+    r.fail(n, "axis '" + a.name + "' needs 'motor' (at least inertia, resistance, torque_constant)");
+  }
+  if (a.motor.model.torque_constant_nm_a <= 0) r.fail(n["motor"], "motor.torque_constant is required and must be > 0");
+  if (const YAML::Node l = n["limits"]) {
+    r.keys(l, "limits", {"position_min", "position_max", "velocity", "acceleration", "jerk", "current"});
+    if (l["position_min"]) a.limits.position_min_rad = r.number(l["position_min"], "limits.position_min", -1e12, 1e12);
+    if (l["position_max"]) a.limits.position_max_rad = r.number(l["position_max"], "limits.position_max", -1e12, 1e12);
+    if (a.limits.position_min_rad >= a.limits.position_max_rad) r.fail(l, "limits.position_min must be below limits.position_max");
+    if (l["velocity"]) a.limits.motion.velocity = r.number(l["velocity"], "limits.velocity", 1e-9, 1e9);
+    if (l["acceleration"]) a.limits.motion.acceleration = r.number(l["acceleration"], "limits.acceleration", 1e-9, 1e12);
+    if (l["jerk"]) a.limits.motion.jerk = r.number(l["jerk"], "limits.jerk", 1e-9, 1e15);
+    if (l["current"]) a.limits.current_a = r.number(l["current"], "limits.current", 1e-9, 1e4);
+  }
+  if (n["heartbeat_timeout_ms"]) a.heartbeat_timeout = std::chrono::milliseconds{r.integer(n["heartbeat_timeout_ms"], "heartbeat_timeout_ms", 1, 60000)};
+  if (n["profile"]) {
+    const std::string k = r.text(n["profile"], "profile");
+    const auto kind = profiles::parse_kind(k);
+    if (!kind) r.fail(n["profile"], "profile = " + k + ": expected parabolic, trapezoid, quadratic-spline, s-curve, as-curve or optimal");
+    a.profile = *kind;
+  }
+  if (n["timing"]) {
+    const std::string t = r.text(n["timing"], "timing");
+    if (t == "optimal") a.timing = profiles::TimingMode::kOptimal;
+    else if (t == "paper") a.timing = profiles::TimingMode::kPaper;
+    else r.fail(n["timing"], "timing = " + t + ": expected optimal or paper");
+  }
+}
+
+}  // namespace
+
+unsigned frame_bits(unsigned dlc) noexcept {
+  // SOF, 11-bit id, RTR, IDE, r0, DLC, data, CRC 15 = 34 + 8 dlc bits that are stuffed, plus CRC
+  // delimiter, ACK, EOF and interframe space (13); worst case one stuff bit per 4 bits.
+  const unsigned stuffed = 34 + 8 * dlc;
+  return stuffed + (stuffed - 1) / 4 + 13;
+}
+
+double cycle_bus_load(const Config& c) noexcept {
+  const double bits = frame_bits(0) + static_cast<double>(c.axes.size()) * (frame_bits(6) + frame_bits(8) + frame_bits(4));
+  const double period_s = static_cast<double>(c.bus.sync_period.count()) / 1e6;
+  return bits / (static_cast<double>(c.bus.bitrate) * period_s);
+}
+
+Config parse(const std::string& text, const std::string& source, const std::string& base_dir) {
+  const Reader r(source);
+  YAML::Node root;
+  try {
+    root = YAML::Load(text);
+  } catch (const YAML::ParserException& e) {
+    throw ConfigError(source + ":" + std::to_string(e.mark.line + 1) + ":" + std::to_string(e.mark.column + 1) + ": " + e.msg);
+  }
+  if (!root.IsMap()) throw ConfigError(source + ": the file must be a mapping with bus, axes, control, log, realtime");
+  r.keys(root, "the file", {"bus", "axes", "control", "log", "realtime"});
+  Config c;
+  if (root["bus"]) read_bus(r, root["bus"], c.bus);
+  const YAML::Node axes = root["axes"];
+  if (!axes || !axes.IsSequence() || axes.size() == 0) r.fail(axes ? axes : root, "axes: expected a list of at least one axis");
+  std::set<unsigned> nodes;
+  std::set<std::string> names;
+  for (const YAML::Node& n : axes) {
+    AxisConfig a;
+    read_axis(r, n, a);
+    if (!nodes.insert(a.node).second) r.fail(n["node"], "node " + std::to_string(a.node) + " is used by two axes");
+    if (!names.insert(a.name).second) r.fail(n["name"], "axis name '" + a.name + "' is used twice");
+    if (!a.eds.empty()) {
+      if (a.eds.front() != '/' && !base_dir.empty()) a.eds = base_dir + "/" + a.eds;
+      canopen::Eds eds;
+      try {
+        eds = canopen::Eds::load(a.eds);
+      } catch (const canopen::EdsError& e) {
+        r.fail(n["eds"], std::string("eds: ") + e.what());
+      }
+      drives::DriveSetupConfig dc;
+      dc.node = static_cast<canopen::NodeId>(a.node);
+      dc.mode = a.mode;
+      std::vector<std::string> problems = canopen::check_mapping(eds, drives::cycle_rpdo(dc).mapping, canopen::PdoDirection::kReceive);
+      const bool current = eds.find(0x6078, 0) != nullptr;
+      for (const auto& pdo : {drives::cycle_tpdo(dc, current), drives::cycle_velocity_tpdo(dc)}) {
+        for (auto& p : canopen::check_mapping(eds, pdo.mapping, canopen::PdoDirection::kTransmit)) problems.push_back(std::move(p));
+      }
+      if (!problems.empty()) {
+        std::string all;
+        for (const auto& p : problems) all += "\n  " + p;
+        r.fail(n["eds"], "axis '" + a.name + "': the cycle's PDO mapping does not fit " + a.eds + ":" + all);
+      }
+    }
+    c.axes.push_back(a);
+  }
+  if (const YAML::Node n = root["control"]) {
+    r.keys(n, "control", {"socket", "mode", "group"});
+    if (n["socket"]) c.control.socket = r.text(n["socket"], "control.socket");
+    if (n["mode"]) {
+      const std::string m = r.text(n["mode"], "control.mode");
+      char* end = nullptr;
+      const unsigned long v = std::strtoul(m.c_str(), &end, 8);
+      if (m.empty() || *end != '\0' || v > 0777) r.fail(n["mode"], "control.mode = " + m + ": expected an octal mode such as \"0660\"");
+      c.control.mode = static_cast<unsigned>(v);
+    }
+    if (n["group"]) c.control.group = r.text(n["group"], "control.group");
+  }
+  if (const YAML::Node n = root["log"]) {
+    r.keys(n, "log", {"directory", "trace_csv", "trace_candump"});
+    if (n["directory"]) c.log.directory = r.text(n["directory"], "log.directory");
+    if (n["trace_csv"]) c.log.trace_csv = r.boolean(n["trace_csv"], "log.trace_csv");
+    if (n["trace_candump"]) c.log.trace_candump = r.boolean(n["trace_candump"], "log.trace_candump");
+  }
+  if (const YAML::Node n = root["realtime"]) {
+    r.keys(n, "realtime", {"priority", "cpu"});
+    if (n["priority"]) c.realtime.priority = static_cast<int>(r.integer(n["priority"], "realtime.priority", 1, 99));
+    if (n["cpu"]) c.realtime.cpu = static_cast<int>(r.integer(n["cpu"], "realtime.cpu", -1, 1023));
+  }
+  c.bus_load = cycle_bus_load(c);
+  char load[160];
+  std::snprintf(load, sizeof load, "bus load %.0f %% (%zu axes, SYNC every %.3g ms at %u bit/s)", c.bus_load * 100.0, c.axes.size(),
+                static_cast<double>(c.bus.sync_period.count()) / 1000.0, c.bus.bitrate);
+  if (c.bus_load > 1.0) {
+    throw ConfigError(source + ": " + load + " exceeds the bus: lengthen bus.sync_period_ms, raise bus.bitrate or use fewer axes");
+  }
+  if (c.bus_load > 0.7) c.warnings.push_back(std::string(load) + " is above 70 %: SDO and EMCY traffic may be delayed");
+  return c;
+}
+
+Config load(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw ConfigError("cannot read the configuration file '" + path + "'");
+  std::stringstream s;
+  s << in.rdbuf();
+  const auto slash = path.find_last_of('/');
+  return parse(s.str(), path, slash == std::string::npos ? std::string(".") : path.substr(0, slash));
+}
+
+}  // namespace joule::config

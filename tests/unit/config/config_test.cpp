@@ -1,0 +1,121 @@
+// jouled's configuration: the shipped examples, every kind of mistake with its file:line:column,
+// the EDS check, and the bus load.
+#include "joule/config/config.hpp"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <fstream>
+
+namespace joule::config {
+namespace {
+
+using namespace std::chrono_literals;
+using ::testing::HasSubstr;
+
+std::string error_of(const std::string& yaml) {
+  try {
+    parse(yaml, "jouled.yaml", JOULE_SOURCE_DIR "/config");
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "(accepted)";
+}
+
+const std::string kAxis = R"(axes:
+  - name: lift
+    node: 2
+    motor: {inertia: 1.0e-4, resistance: 1.0, torque_constant: 0.1}
+)";
+
+TEST(Config, the_shipped_examples_load) {
+  const Config real = load(JOULE_SOURCE_DIR "/config/joule.yaml");
+  ASSERT_EQ(real.axes.size(), 2U);
+  EXPECT_EQ(real.bus.interface, "can0");
+  EXPECT_EQ(real.bus.sync_period, 5ms);
+  EXPECT_EQ(real.axes[0].name, "lift");
+  EXPECT_EQ(real.axes[0].mode, drives::StreamMode::kCsp);
+  EXPECT_DOUBLE_EQ(real.axes[0].motor.model.gear_ratio, 50);
+  EXPECT_DOUBLE_EQ(real.axes[0].limits.motion.jerk, 20.0);
+  EXPECT_EQ(real.axes[1].mode, drives::StreamMode::kCsv);
+  EXPECT_EQ(real.axes[1].profile, profiles::Kind::kSCurve);
+  EXPECT_EQ(real.control.mode, 0660U);
+  EXPECT_EQ(real.realtime.cpu, 1);
+  EXPECT_TRUE(real.warnings.empty());
+  const Config demo = load(JOULE_SOURCE_DIR "/config/demo.yaml");
+  EXPECT_EQ(demo.bus.interface, "vcan0");
+  EXPECT_THAT(demo.axes[0].eds, HasSubstr("drives/joule-vdrive.eds"));  // checked against the vdrive's EDS
+}
+
+TEST(Config, a_typo_is_refused_with_its_line_column_and_the_keys_expected) {
+  EXPECT_THAT(error_of(kAxis + "bus:\n  bitrat: 500000\n"),
+              HasSubstr("jouled.yaml:6:3: unknown key 'bitrat' in bus (expected one of: bitrate, boot_timeout_ms"));
+  EXPECT_THAT(error_of(R"(axes:
+  - name: lift
+    node: 2
+    motr: {}
+)"), HasSubstr("jouled.yaml:4:5: unknown key 'motr' in an axis"));
+  EXPECT_THAT(error_of(kAxis + "realtime: {priorty: 3}\n"), HasSubstr("unknown key 'priorty' in realtime"));
+}
+
+TEST(Config, wrong_values_name_the_key_and_what_was_expected) {
+  EXPECT_THAT(error_of(kAxis + "bus: {bitrate: 300000}\n"), HasSubstr("not a CiA 301 bit rate"));
+  EXPECT_THAT(error_of(kAxis + "bus: {sync_period_ms: fast}\n"), HasSubstr("bus.sync_period_ms: expected a number, got 'fast'"));
+  EXPECT_THAT(error_of(R"(axes:
+  - {name: a, node: 200, motor: {torque_constant: 0.1}}
+)"), HasSubstr("jouled.yaml:2:21: node = 200 is outside 1..127"));
+  EXPECT_THAT(error_of(R"(axes:
+  - {name: a, node: 2, mode: cst, motor: {torque_constant: 0.1}}
+)"), HasSubstr("mode = cst: expected csp or csv"));
+  EXPECT_THAT(error_of(R"(axes:
+  - {name: a, node: 2, motor: {torque_constant: 0.1}}
+  - {name: b, node: 2, motor: {torque_constant: 0.1}}
+)"), HasSubstr("jouled.yaml:3:21: node 2 is used by two axes"));
+  EXPECT_THAT(error_of(R"(axes:
+  - {name: a, node: 2, profile: spline, motor: {torque_constant: 0.1}}
+)"), HasSubstr("profile = spline: expected parabolic"));
+  EXPECT_THAT(error_of(R"(axes:
+  - {name: a, node: 2, motor: {inertia: 1e-4}}
+)"), HasSubstr("motor.torque_constant is required"));
+  EXPECT_THAT(error_of(kAxis + "control: {mode: \"0999\"}\n"), HasSubstr("expected an octal mode"));
+  EXPECT_THAT(error_of(kAxis + "log: {trace_csv: maybe}\n"), HasSubstr("log.trace_csv: expected true or false"));
+  EXPECT_THAT(error_of("axes: [\n"), HasSubstr("jouled.yaml:"));
+  EXPECT_THAT(error_of("bus: {}\n"), HasSubstr("axes: expected a list"));
+}
+
+TEST(Config, the_mapping_is_checked_against_the_axis_eds) {
+  EXPECT_EQ(error_of(kAxis + "    eds: ../drives/joule-vdrive.eds\n"), "(accepted)");
+  EXPECT_THAT(error_of(kAxis + "    eds: ../tests/data/missing.eds\n"), HasSubstr("eds: cannot open EDS file"));
+  EXPECT_EQ(error_of(kAxis + "    eds: ../tests/data/cia402_drive.eds\n"), "(accepted)");
+  // A drive whose target position cannot be mapped cannot run CSP.
+  const std::string eds = ::testing::TempDir() + "no_csp.eds";
+  {
+    std::ofstream f(eds);
+    f << "[6040]\nParameterName=Controlword\nDataType=0x0006\nAccessType=rww\nPDOMapping=1\n"
+         "[607A]\nParameterName=Target position\nDataType=0x0004\nAccessType=rw\nPDOMapping=0\n"
+         "[6041]\nParameterName=Statusword\nDataType=0x0006\nAccessType=ro\nPDOMapping=1\n"
+         "[6064]\nParameterName=Position actual value\nDataType=0x0004\nAccessType=ro\nPDOMapping=1\n"
+         "[6077]\nParameterName=Torque actual value\nDataType=0x0003\nAccessType=ro\nPDOMapping=1\n"
+         "[606C]\nParameterName=Velocity actual value\nDataType=0x0004\nAccessType=ro\nPDOMapping=1\n";
+  }
+  const std::string e = error_of(kAxis + "    eds: " + eds + "\n");
+  EXPECT_THAT(e, HasSubstr("jouled.yaml:5:10: axis 'lift': the cycle's PDO mapping does not fit"));
+  EXPECT_THAT(e, HasSubstr("0x607A:00 (Target position) is not PDO-mappable"));
+}
+
+TEST(Config, the_bus_load_is_computed_warned_and_refused) {
+  EXPECT_EQ(frame_bits(8), 34U + 64U + (34U + 64U - 1U) / 4U + 13U);
+  Config c = parse(kAxis + "bus: {bitrate: 1000000, sync_period_ms: 1}\n");
+  EXPECT_NEAR(c.bus_load, (frame_bits(0) + frame_bits(6) + frame_bits(8) + frame_bits(4)) / 1000.0, 1e-12);
+  EXPECT_TRUE(c.warnings.empty());
+  std::string many = "bus: {bitrate: 500000, sync_period_ms: 2}\naxes:\n";
+  for (int n = 2; n <= 3; ++n) many += "  - {name: a" + std::to_string(n) + ", node: " + std::to_string(n) + ", motor: {torque_constant: 0.1}}\n";
+  c = parse(many);
+  ASSERT_EQ(c.warnings.size(), 1U);
+  EXPECT_THAT(c.warnings[0], HasSubstr("above 70 %"));
+  many += "  - {name: a4, node: 4, motor: {torque_constant: 0.1}}\n";
+  EXPECT_THAT(error_of(many), HasSubstr("exceeds the bus"));
+}
+
+}  // namespace
+}  // namespace joule::config
