@@ -88,15 +88,10 @@ std::error_code SdoClient::send_initiate() noexcept {
   }
 }
 
-std::error_code SdoClient::start_upload(std::uint16_t index, std::uint8_t sub, TimePoint now, SdoMode mode) {
-  if (busy()) return std::make_error_code(std::errc::device_or_resource_busy);
+std::error_code SdoClient::begin(std::uint16_t index, std::uint8_t sub, State state, TimePoint now) noexcept {
   index_ = index;
   sub_ = sub;
-  data_.clear();
-  size_indicated_ = false;
-  expected_size_ = 0;
-  block_ = mode == SdoMode::kBlock;
-  state_ = block_ ? State::kBlockUploadInitiate : State::kUploadInitiate;
+  state_ = state;
   retries_left_ = config_.retries;
   now_ = now;
   deadline_ = now + config_.timeout;
@@ -107,24 +102,23 @@ std::error_code SdoClient::start_upload(std::uint16_t index, std::uint8_t sub, T
   return {};
 }
 
+std::error_code SdoClient::start_upload(std::uint16_t index, std::uint8_t sub, TimePoint now, SdoMode mode) {
+  if (busy()) return std::make_error_code(std::errc::device_or_resource_busy);
+  data_.clear();
+  size_indicated_ = false;
+  expected_size_ = 0;
+  block_ = mode == SdoMode::kBlock;
+  return begin(index, sub, block_ ? State::kBlockUploadInitiate : State::kUploadInitiate, now);
+}
+
 std::error_code SdoClient::start_download(std::uint16_t index, std::uint8_t sub, std::span<const std::uint8_t> data,
                                           TimePoint now, SdoMode mode) {
   if (busy()) return std::make_error_code(std::errc::device_or_resource_busy);
   if (data.size() > 0xFFFF'FFFFU) return std::make_error_code(std::errc::value_too_large);
-  index_ = index;
-  sub_ = sub;
   data_.assign(data.begin(), data.end());
   offset_ = 0;
   block_ = mode == SdoMode::kBlock || (mode == SdoMode::kAuto && data.size() > config_.block_threshold);
-  state_ = block_ ? State::kBlockDownloadInitiate : State::kDownloadInitiate;
-  retries_left_ = config_.retries;
-  now_ = now;
-  deadline_ = now + config_.timeout;
-  if (std::error_code ec = send_initiate()) {
-    state_ = State::kIdle;
-    return ec;
-  }
-  return {};
+  return begin(index, sub, block_ ? State::kBlockDownloadInitiate : State::kDownloadInitiate, now);
 }
 
 std::error_code SdoClient::send_download_segment() noexcept {

@@ -73,7 +73,10 @@ Profile Profile::from_shape(Kind kind, const Timing& timing, std::span<const Pie
 State Profile::at(double t_s) const noexcept {
   if (count_ == 0 || !(t_s > 0.0)) {
     State rest;
-    if (count_ > 0 && t_s == 0.0) rest.acceleration = segments_[0].acceleration, rest.jerk = segments_[0].jerk;
+    if (count_ > 0 && t_s == 0.0) {  // the start belongs to the first segment: an acceleration step shows
+      rest.acceleration = segments_[0].acceleration;
+      rest.jerk = segments_[0].jerk;
+    }
     return rest;
   }
   if (t_s >= duration_) return {theta_, 0.0, 0.0, 0.0};

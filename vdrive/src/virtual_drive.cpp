@@ -297,7 +297,6 @@ void VirtualDrive::step_sync(TimePoint now) {
   e.fault_reaction_done = state_ == State::kFaultReactionActive;
   e.quick_stop_done = state_ == State::kQuickStopActive && std::abs(motor().velocity_rad_s()) < 1e-3;
   e.quick_stop_option = static_cast<std::int16_t>(od_.get_int(dod::kQuickStopOptionCode, 0));
-  static_cast<void>(now);
   const bool bit7 = (last_controlword_ & 0x80) != 0;
   e.fault_reset_edge = bit7 && !prev_bit7_;
   prev_bit7_ = bit7;
@@ -326,7 +325,6 @@ void VirtualDrive::step_sync(TimePoint now) {
     } else if (mode == 1) {  // pp: new setpoint on the rising edge of bit 4, trapezoid to it
       const bool bit4 = (last_controlword_ & 0x10) != 0;
       if (bit4 && !prev_bit4_) {
-        pp_start_ = pp_position_;
         pp_target_ = static_cast<double>(od_.get_int(dod::kTargetPosition, 0)) / inc_per_rad;
         if ((last_controlword_ & controlword::kRelative) != 0) pp_target_ += pp_position_;
         pp_velocity_ = 0.0;
@@ -341,8 +339,12 @@ void VirtualDrive::step_sync(TimePoint now) {
       const double stop_v = std::sqrt(2.0 * amax * std::abs(left));  // the speed from which it can still stop
       const double want = dir * std::min(vmax, stop_v);
       pp_velocity_ += std::clamp(want - pp_velocity_, -amax * T, amax * T);
-      if (std::abs(left) <= std::abs(pp_velocity_) * T) pp_position_ = pp_target_, pp_velocity_ = 0.0;
-      else pp_position_ += pp_velocity_ * T;
+      if (std::abs(left) <= std::abs(pp_velocity_) * T) {
+        pp_position_ = pp_target_;
+        pp_velocity_ = 0.0;
+      } else {
+        pp_position_ += pp_velocity_ * T;
+      }
       servo_.set_position_target(pp_position_, T);
     }
   } else if (state_ == State::kQuickStopActive) {
@@ -352,11 +354,12 @@ void VirtualDrive::step_sync(TimePoint now) {
   } else {
     servo_.release();
     was_enabled_ = false;
-    pp_position_ = motor().position_rad();
-    pp_target_ = pp_position_;
     pv_velocity_ = 0.0;
   }
-  if (state_ != State::kOperationEnabled || mode != 1) pp_position_ = motor().position_rad(), pp_target_ = pp_position_;
+  if (state_ != State::kOperationEnabled || mode != 1) {  // pp starts from where the motor is
+    pp_position_ = motor().position_rad();
+    pp_target_ = pp_position_;
+  }
   const double dt = T / config_.substeps;
   for (int s = 0; s < config_.substeps; ++s) servo_.step(dt);
   time_s_ += T;

@@ -82,6 +82,7 @@ class SdoClient {
     kBlockUploadEnd,
   };
 
+  std::error_code begin(std::uint16_t index, std::uint8_t sub, State state, TimePoint now) noexcept;
   std::error_code send(std::uint8_t command, std::span<const std::uint8_t, 7> rest) noexcept;
   std::error_code send_multiplexed(std::uint8_t command, std::uint32_t value) noexcept;
   std::error_code send_initiate() noexcept;

@@ -46,8 +46,14 @@ class CyclicDrive {
   // The drive's TPDOs; true when the frame was one of them.
   bool on_frame(const canopen::Frame& frame, TimePoint now) noexcept;
 
-  void enable(TimePoint now) noexcept { want_enabled_ = true, enabler_.start(now); }
-  void disable() noexcept { want_enabled_ = false, quick_stop_ = false; }
+  void enable(TimePoint now) noexcept {
+    want_enabled_ = true;
+    enabler_.start(now);
+  }
+  void disable() noexcept {
+    want_enabled_ = false;
+    quick_stop_ = false;
+  }
   void quick_stop() noexcept { quick_stop_ = true; }
 
   // The RPDO for this cycle. `setpoint` is rad (CSP) or rad/s (CSV). While the drive is not

@@ -111,7 +111,7 @@ class VirtualDrive {
   bool prev_bit7_ = false;
   bool prev_bit4_ = false;
   bool setpoint_ack_ = false;
-  double pp_start_ = 0.0, pp_target_ = 0.0, pp_position_ = 0.0, pp_velocity_ = 0.0;
+  double pp_target_ = 0.0, pp_position_ = 0.0, pp_velocity_ = 0.0;
   double pv_velocity_ = 0.0;
 };
 
