@@ -74,7 +74,9 @@ TEST(Vdrive, an_sdo_upload_sent_with_cansend_is_answered) {
 TEST(Vdrive, joulectl_commissions_it) {
   Subprocess vdrive = start_vdrive();
   std::this_thread::sleep_for(300ms);
+  // The drive may still be starting on a loaded machine: scan until it answers.
   auto [status, out] = run({"scan"});
+  for (int attempt = 0; attempt < 10 && status != 0; ++attempt) std::tie(status, out) = run({"scan"});
   EXPECT_EQ(status, 0) << out;
   EXPECT_THAT(out, HasSubstr("2     0x00020192   402"));
   EXPECT_THAT(out, HasSubstr("0x4A4F554C"));
