@@ -1,3 +1,5 @@
 find_package(benchmark REQUIRED)
 add_executable(profiles_bench profiles_bench.cpp)
 target_link_libraries(profiles_bench PRIVATE joule::profiles benchmark::benchmark joule::warnings)
+add_executable(cycle_bench cycle_bench.cpp)
+target_link_libraries(cycle_bench PRIVATE joule::drives benchmark::benchmark joule::warnings)
