@@ -1,5 +1,7 @@
 #include "joule/canopen/pdo_slave.hpp"
 
+#include "joule/canopen/little_endian.hpp"
+
 namespace joule::canopen {
 namespace {
 
@@ -24,8 +26,7 @@ PdoSlave::PdoSlave(Bus& bus, NodeId node, Dictionary& d) : bus_(bus), node_(node
                        rx ? cob::rpdo(n, node) : cob::tpdo(n, node));
       // An 11-bit identifier with bit 31 (invalid) as the only flag joule's slave accepts.
       id.on_write = [](const ObjectEntry& e) -> std::error_code {
-        const std::uint32_t v = static_cast<std::uint32_t>(e.value[0] | e.value[1] << 8 | e.value[2] << 16) |
-                                std::uint32_t{e.value[3]} << 24;
+        const std::uint32_t v = load_le32(e.value);
         if ((v & 0x3FFF'F800U) != 0) return SdoAbort::kInvalidValue;  // 29-bit or reserved bits
         return {};
       };

@@ -1,5 +1,7 @@
 #include "joule/canopen/sdo_client.hpp"
 
+#include "joule/canopen/little_endian.hpp"
+
 #include <algorithm>
 #include <array>
 #include <new>
@@ -29,10 +31,7 @@ constexpr std::uint8_t kScsBlockDownload = 0xA0;
 constexpr std::uint8_t kScsBlockUpload = 0xC0;
 constexpr std::size_t kMaxReserve = 1 << 20;  // an indicated size is a hint, not a promise
 
-std::uint32_t le32(const Frame& f, std::size_t at) noexcept {
-  return std::uint32_t{f[at]} | std::uint32_t{f[at + 1]} << 8 | std::uint32_t{f[at + 2]} << 16 |
-         std::uint32_t{f[at + 3]} << 24;
-}
+std::uint32_t le32(const Frame& f, std::size_t at) noexcept { return load_le32(f.payload().subspan(at)); }
 
 }  // namespace
 

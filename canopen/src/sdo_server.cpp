@@ -3,15 +3,13 @@
 #include <algorithm>
 #include <array>
 
+#include "joule/canopen/little_endian.hpp"
 #include "joule/canopen/sdo_client.hpp"  // sdo_block_crc
 
 namespace joule::canopen {
 namespace {
 
-std::uint32_t le32(const Frame& f, std::size_t at) noexcept {
-  return std::uint32_t{f[at]} | std::uint32_t{f[at + 1]} << 8 | std::uint32_t{f[at + 2]} << 16 |
-         std::uint32_t{f[at + 3]} << 24;
-}
+std::uint32_t le32(const Frame& f, std::size_t at) noexcept { return load_le32(f.payload().subspan(at)); }
 
 constexpr std::array<std::uint8_t, 7> kNothing{};
 

@@ -6,6 +6,7 @@
 #include "joule/canopen/cia301.hpp"
 #include "joule/canopen/data_type.hpp"
 #include "joule/canopen/emcy.hpp"
+#include "joule/canopen/little_endian.hpp"
 #include "joule/canopen/nmt.hpp"
 #include "joule/canopen/sdo_abort.hpp"
 
@@ -20,9 +21,7 @@ std::string multiplexer(const Frame& f) {
   return b;
 }
 
-std::uint32_t le32(const Frame& f) {
-  return std::uint32_t{f[4]} | std::uint32_t{f[5]} << 8 | std::uint32_t{f[6]} << 16 | std::uint32_t{f[7]} << 24;
-}
+std::uint32_t le32(const Frame& f) { return load_le32(f.payload().subspan(4)); }
 
 std::string sdo(const Frame& f, bool request) {
   if (f.dlc() != 8) return "malformed SDO (DLC " + std::to_string(f.dlc()) + ")";

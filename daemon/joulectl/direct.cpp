@@ -11,6 +11,7 @@
 
 #include "joule/canopen/candump_log.hpp"
 #include "joule/canopen/data_type.hpp"
+#include "joule/canopen/little_endian.hpp"
 #include "joule/canopen/nmt.hpp"
 #include "joule/canopen/trace.hpp"
 
@@ -164,7 +165,7 @@ int scan(Bus& bus, const DirectOptions& o, std::chrono::milliseconds timeout) {
   for (auto& c : clients) {
     if (!c->result() && c->data().size() == 4) {
       const auto& d = c->data();
-      found.emplace_back(c->server(), std::uint32_t{d[0]} | std::uint32_t{d[1]} << 8 | std::uint32_t{d[2]} << 16 | std::uint32_t{d[3]} << 24);
+      found.emplace_back(c->server(), load_le32(d));
     }
   }
   if (found.empty()) {
@@ -178,7 +179,7 @@ int scan(Bus& bus, const DirectOptions& o, std::chrono::milliseconds timeout) {
       std::vector<std::uint8_t> v;
       SdoConfig c = o.sdo;
       if (!sdo_upload(bus, node, 0x1018, sub, v, c, SdoMode::kSegmented) && v.size() == 4) {
-        std::printf(" 0x%08X ", std::uint32_t{v[0]} | std::uint32_t{v[1]} << 8 | std::uint32_t{v[2]} << 16 | std::uint32_t{v[3]} << 24);
+        std::printf(" 0x%08X ", load_le32(v));
       } else {
         std::printf(" %-11s", "-");
       }

@@ -1,5 +1,7 @@
 #include "joule/drives/cyclic_drive.hpp"
 
+#include "joule/canopen/little_endian.hpp"
+
 #include <array>
 #include <cmath>
 #include <limits>
@@ -11,8 +13,7 @@ using namespace joule::canopen;
 namespace {
 
 std::int32_t le32(const Frame& f, std::size_t at) noexcept {
-  return static_cast<std::int32_t>(std::uint32_t{f[at]} | std::uint32_t{f[at + 1]} << 8 | std::uint32_t{f[at + 2]} << 16 |
-                                   std::uint32_t{f[at + 3]} << 24);
+  return static_cast<std::int32_t>(load_le32(f.payload().subspan(at)));
 }
 
 }  // namespace

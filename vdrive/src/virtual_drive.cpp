@@ -5,6 +5,7 @@
 #include <cstring>
 #include <numbers>
 
+#include "joule/canopen/little_endian.hpp"
 #include "joule/drives/cia402_slave.hpp"
 
 namespace joule::vdrive {
@@ -207,29 +208,19 @@ void VirtualDrive::build_dictionary() {
       {DataType::kInteger32, "i32"},  {DataType::kInteger64, "i64"},  {DataType::kReal32, "f32"},
       {DataType::kReal64, "f64"}};
   std::uint8_t sub = 1;
-  for (const auto& [type, label] : types) {
+  auto test_entry = [](std::uint8_t s, std::string name, DataType type) {
     ObjectEntry e;
     e.index = 0x2200;
-    e.sub = sub++;
-    e.name = std::string("Test ") + label;
+    e.sub = s;
+    e.name = std::move(name);
     e.type = type;
     e.access = Access::kReadWrite;
-    e.value.assign(bit_size(type).value_or(8) / 8, 0);
-    od_.add(std::move(e));
-  }
-  ObjectEntry text;
-  text.index = 0x2200;
-  text.sub = 11;
-  text.name = "Test string";
-  text.type = DataType::kVisibleString;
-  text.access = Access::kReadWrite;
-  od_.add(std::move(text));
-  ObjectEntry domain;
-  domain.index = 0x2200;
-  domain.sub = 12;
-  domain.name = "Test domain (up to 64 KiB)";
-  domain.type = DataType::kDomain;
-  domain.access = Access::kReadWrite;
+    if (const auto bits = bit_size(type)) e.value.assign(*bits / 8, 0);
+    return e;
+  };
+  for (const auto& [type, label] : types) od_.add(test_entry(sub++, std::string("Test ") + label, type));
+  od_.add(test_entry(11, "Test string", DataType::kVisibleString));
+  ObjectEntry domain = test_entry(12, "Test domain (up to 64 KiB)", DataType::kDomain);
   domain.on_write = [](const ObjectEntry& e) -> std::error_code {
     return e.value.size() <= 65536 ? std::error_code() : std::error_code(SdoAbort::kLengthTooHigh);
   };
@@ -256,7 +247,7 @@ void VirtualDrive::build_dictionary() {
   };
   auto& ignore = od_.add(0x2100, 4, "Ignore RPDOs for cycles", DataType::kUnsigned32, Access::kWriteOnly, 0);
   ignore.on_write = [this](const ObjectEntry& e) -> std::error_code {
-    pdo_.ignore_rpdos_for(static_cast<std::uint32_t>(e.value[0] | e.value[1] << 8 | e.value[2] << 16) | std::uint32_t{e.value[3]} << 24);
+    pdo_.ignore_rpdos_for(load_le32(e.value));
     return {};
   };
   auto& delay = od_.add(0x2100, 5, "SDO response delay ms", DataType::kUnsigned16, Access::kReadWrite, 0);
