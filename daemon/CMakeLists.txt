@@ -1,5 +1,18 @@
-# daemon/: jouled (issue 6) and joulectl. Today joulectl's direct mode only.
+# daemon/: joule::daemon (the real-time cycle, move planning, the energy log, the control
+# protocol, systemd notification), and on it the executables jouled and joulectl.
 find_package(CLI11 REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
+find_package(Threads REQUIRED)
+
+add_library(joule_daemon
+  src/cycle.cpp)
+add_library(joule::daemon ALIAS joule_daemon)
+target_include_directories(joule_daemon PUBLIC include)
+target_link_libraries(joule_daemon PUBLIC joule::drives joule::profiles joule::canopen joule::config
+  PRIVATE joule::warnings)
+
 add_executable(joulectl joulectl/main.cpp joulectl/direct.cpp)
 target_link_libraries(joulectl PRIVATE joule::canopen joule::drives CLI11::CLI11 joule::warnings)
 install(TARGETS joulectl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

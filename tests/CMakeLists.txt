@@ -100,3 +100,7 @@ joule_unit_test(config_unit_tests
   SOURCES unit/config/config_test.cpp
   LIBS joule::config)
 target_compile_definitions(config_unit_tests PRIVATE JOULE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+joule_unit_test(daemon_unit_tests
+  SOURCES unit/daemon/cycle_test.cpp
+  LIBS joule::daemon joule::vdrive)

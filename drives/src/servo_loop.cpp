@@ -21,10 +21,14 @@ void ServoLoop::set_position_target(double target_rad, double period_s) noexcept
   segment_time_s_ = 0.0;
 }
 
-void ServoLoop::set_velocity_target(double target_rad_s) noexcept {
+void ServoLoop::set_velocity_target(double target_rad_s, double period_s) noexcept {
   if (!enabled_) hold();
   mode_ = Mode::kVelocity;
-  demand_velocity_ = target_rad_s;
+  velocity_from_ = demand_velocity_;
+  velocity_to_ = target_rad_s;
+  velocity_ramp_s_ = std::max(period_s, 0.0);
+  segment_time_s_ = 0.0;
+  if (velocity_ramp_s_ == 0.0) demand_velocity_ = target_rad_s;
 }
 
 void ServoLoop::hold() noexcept {
@@ -33,6 +37,7 @@ void ServoLoop::hold() noexcept {
   demand_position_ = motor_.position_rad();
   demand_velocity_ = 0.0;
   demand_acceleration_ = 0.0;
+  velocity_from_ = velocity_to_ = 0.0;
   knots_.fill(demand_position_);
   segment_time_s_ = period_s_;
   integral_ = 0.0;
@@ -59,6 +64,13 @@ void ServoLoop::step(double dt) noexcept {
     accel = demand_acceleration_;
     velocity_command = (feed_forward_ ? demand_velocity_ : 0.0) + kp_position_ * (demand_position_ - motor_.position_rad());
   } else {
+    if (velocity_ramp_s_ > 0.0 && segment_time_s_ < velocity_ramp_s_) {
+      segment_time_s_ = std::min(segment_time_s_ + dt, velocity_ramp_s_);
+      accel = (velocity_to_ - velocity_from_) / velocity_ramp_s_;
+      demand_velocity_ = velocity_from_ + accel * segment_time_s_;
+    } else {
+      demand_velocity_ = velocity_to_;
+    }
     velocity_command = demand_velocity_;
     demand_position_ = motor_.position_rad();
   }

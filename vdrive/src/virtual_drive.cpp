@@ -307,7 +307,7 @@ void VirtualDrive::step_sync(TimePoint now) {
     if (mode == 8) {
       servo_.set_position_target(static_cast<double>(od_.get_int(dod::kTargetPosition, 0)) / inc_per_rad, T);
     } else if (mode == 9) {
-      servo_.set_velocity_target(static_cast<double>(od_.get_int(dod::kTargetVelocity, 0)) / inc_per_rad);
+      servo_.set_velocity_target(static_cast<double>(od_.get_int(dod::kTargetVelocity, 0)) / inc_per_rad, T);
     } else if (mode == 3) {  // pv: ramp to the target with the profile acceleration
       const double target = static_cast<double>(od_.get_int(dod::kTargetVelocity, 0)) / inc_per_rad;
       const double a = static_cast<double>(od_.get_int(dod::kProfileAcceleration, 0)) / inc_per_rad;

@@ -27,8 +27,9 @@ class ServoLoop {
 
   // A new CSP target (rad) to be reached one interpolation period from now.
   void set_position_target(double target_rad, double period_s) noexcept;
-  // A new CSV target (rad/s).
-  void set_velocity_target(double target_rad_s) noexcept;
+  // A new CSV target (rad/s). With a period the demand ramps to it linearly over that period,
+  // with acceleration feed-forward, as drives interpolate CSV; without, it steps.
+  void set_velocity_target(double target_rad_s, double period_s = 0.0) noexcept;
   // Holds the present position (used when the drive is enabled, or on quick stop).
   void hold() noexcept;
   // Power stage off: no current, the motor coasts.
@@ -54,6 +55,8 @@ class ServoLoop {
   double demand_velocity_ = 0.0;    // its rate (feed-forward), or the CSV target
   double demand_acceleration_ = 0.0;
   std::array<double, 4> knots_{};   // the last four targets, oldest first; the segment is 1 -> 2
+  double velocity_from_ = 0.0, velocity_to_ = 0.0;  // the CSV ramp of this period
+  double velocity_ramp_s_ = 0.0;
   double period_s_ = 1e-3;
   double segment_time_s_ = 0.0;     // time into the current segment
   double integral_ = 0.0;

@@ -1,0 +1,268 @@
+#pragma once
+// jouled's real-time cycle, one SYNC period per step(): take the drives' TPDOs, heartbeats and
+// EMCYs; run every axis (its move, stop ramp or hold, the CiA 402 state machine, the energy
+// integral of its current feedback, following-error and limit checks); send the RPDOs, then SYNC.
+// The worker thread talks to it only through lock-free queues and a triple-buffered status, so
+// step() allocates nothing, never waits and never throws. It knows nothing of threads or clocks:
+// the real-time thread (rt_thread.hpp) calls it, and so do the tests, with a virtual drive on a
+// loopback bus, SYNC by SYNC.
+
+#include <array>
+#include <chrono>
+#include <cstdint>
+#include <optional>
+#include <string_view>
+#include <vector>
+
+#include "joule/canopen/bus.hpp"
+#include "joule/canopen/master.hpp"
+#include "joule/daemon/spsc_queue.hpp"
+#include "joule/drives/cyclic_drive.hpp"
+#include "joule/profiles/energy.hpp"
+#include "joule/profiles/profile.hpp"
+
+namespace joule::daemon {
+
+inline constexpr std::size_t kMaxAxes = 16;
+using AxisMask = std::uint32_t;
+static_assert(kMaxAxes <= 32);
+
+struct AxisSetup {
+  canopen::NodeId node = 1;
+  drives::StreamMode mode = drives::StreamMode::kCsp;
+  drives::DriveUnits units{};
+  bool current_actual = true;                 // 0x6078 is streamed (else torque 0x6077)
+  profiles::Motor motor{};                    // r, K_M and gear for the energy integral
+  profiles::Limits motion{};                  // v/a/j: the stop ramp keeps within them
+  double position_min_rad = -1e300, position_max_rad = 1e300;
+  double current_limit_a = 1e300;
+  double position_tolerance_rad = 2e-3;       // a move is complete within this of its target
+  double following_error_rad = 0.5;           // more than this between reference and actual: fault
+  std::chrono::milliseconds settle_timeout{500};
+  std::chrono::milliseconds heartbeat_timeout{300};
+  drives::EnablerConfig enabler{};
+};
+
+struct CycleSetup {
+  std::chrono::nanoseconds period{std::chrono::milliseconds{10}};
+  std::vector<AxisSetup> axes;
+};
+
+enum class MoveResult : std::uint8_t { kCompleted, kStopped, kFault };
+std::string_view to_string(MoveResult result) noexcept;
+
+// Why a move ended other than by completing, or why the cycle refused one.
+enum class Reason : std::uint8_t {
+  kNone,
+  kStopCommand,
+  kShutdown,
+  kDisabled,
+  kDriveFault,       // the drive went to Fault (its EMCY code is in the record)
+  kHeartbeatLost,
+  kFollowingError,
+  kPositionLimit,
+  kCurrentLimit,
+  kOtherAxis,        // another axis of the machine faulted or was lost
+  kNotEnabled,       // refused: an axis is not in Operation Enabled
+  kBusy,             // refused: an axis is moving
+  kLost,             // refused: an axis's heartbeat is lost
+  kSetpointRange,    // a setpoint did not fit the drive's integer
+};
+std::string_view to_string(Reason reason) noexcept;
+
+// What the worker asks of the cycle. A move carries every axis's profile, planned by the worker
+// (profiles are values: fixed-size segments), and starts them all in the same cycle.
+struct Command {
+  enum class Type : std::uint8_t { kMove, kStop, kEnable, kDisable, kFaultReset, kShutdown };
+  Type type = Type::kStop;
+  std::uint32_t move_id = 0;
+  AxisMask axes = 0;
+  std::array<profiles::Profile, kMaxAxes> profiles{};
+};
+
+struct MoveMeasurement {
+  double copper_j = 0.0;
+  double mechanical_j = 0.0;
+  double electrical_j = 0.0;
+  double electrical_noregen_j = 0.0;
+  double peak_current_a = 0.0;
+  double max_following_error_rad = 0.0;
+  double start_position_rad = 0.0;
+  double final_position_rad = 0.0;
+  double elapsed_s = 0.0;              // from the first setpoint to the end, settling included
+  bool settled = false;                // ended within the position tolerance
+};
+
+struct Event {
+  enum class Type : std::uint8_t {
+    kMoveFinished,     // axis, move_id, result, reason, measurement
+    kMoveRefused,      // move_id, reason, axis (the first that refused)
+    kEnabled,          // axis
+    kEnableFailed,     // axis, failure
+    kDriveFault,       // axis, error_code (0x603F or EMCY)
+    kEmcy,             // axis, error_code, error_register
+    kHeartbeatLost,    // axis
+    kHeartbeatRecovered,
+    kBooted,           // axis: the node sent a boot-up and must be configured again
+    kShutdownComplete,
+  };
+  Type type = Type::kMoveFinished;
+  std::uint8_t axis = 0;
+  std::uint32_t move_id = 0;
+  MoveResult result = MoveResult::kCompleted;
+  Reason reason = Reason::kNone;
+  std::uint16_t error_code = 0;
+  std::uint8_t error_register = 0;
+  drives::EnableFailure failure{};
+  MoveMeasurement measurement{};
+};
+
+enum class Phase : std::uint8_t { kHolding, kMoving, kSettling, kStopping };
+std::string_view to_string(Phase phase) noexcept;
+
+struct AxisStatus {
+  drives::State state = drives::State::kNotReadyToSwitchOn;
+  std::uint16_t statusword = 0;
+  drives::EnableStatus enable = drives::EnableStatus::kIdle;
+  std::uint8_t nmt_state = 0;    // the last NMT state heard (0: boot-up or nothing yet)
+  bool nmt_heard = false;
+  bool lost = false;             // heartbeat lost
+  bool needs_setup = false;      // it booted again: the worker reconfigures it before it moves
+  Phase phase = Phase::kHolding;
+  std::uint32_t move_id = 0;     // while moving, settling or stopping
+  double position_rad = 0.0;
+  double velocity_rad_s = 0.0;
+  double current_a = 0.0;
+  double reference_rad = 0.0;    // what the cycle commands (CSP target, or the CSV reference)
+  std::uint16_t last_error_code = 0;
+  std::uint64_t tpdos = 0;
+  double copper_j = 0.0;         // since the daemon started
+  double electrical_j = 0.0;
+};
+
+// Latency of the cycle's wake-up against its absolute deadline.
+inline constexpr std::array<std::uint32_t, 8> kLatencyBucketsUs{10, 20, 50, 100, 200, 500, 1000, 5000};
+
+struct CycleStats {
+  std::uint64_t cycles = 0;
+  std::uint64_t overruns = 0;          // cycles that started a whole period or more late
+  std::int64_t worst_latency_ns = 0;
+  std::int64_t last_latency_ns = 0;
+  std::int64_t worst_work_ns = 0;      // time spent inside step()
+  std::array<std::uint64_t, kLatencyBucketsUs.size() + 1> latency_histogram{};  // last: above 5 ms
+  std::uint64_t command_queue_full = 0;
+  std::uint64_t event_queue_full = 0;
+  std::uint64_t trace_dropped = 0;
+  std::uint64_t send_errors = 0;
+  std::uint64_t setpoint_range_errors = 0;
+};
+
+struct Status {
+  std::uint64_t cycle = 0;
+  std::uint8_t axis_count = 0;
+  bool shutting_down = false;
+  std::array<AxisStatus, kMaxAxes> axes{};
+  CycleStats stats{};
+};
+
+// One row of the optional per-cycle trace.
+struct TraceSample {
+  std::uint64_t cycle = 0;
+  std::uint8_t axis = 0;
+  double reference_rad = 0.0;
+  double setpoint = 0.0;               // rad (CSP) or rad/s (CSV) as sent
+  double position_rad = 0.0;
+  double velocity_rad_s = 0.0;
+  double current_a = 0.0;
+  std::uint16_t statusword = 0;
+};
+
+class Cycle final : private canopen::MasterListener {
+ public:
+  using TimePoint = std::chrono::steady_clock::time_point;
+
+  // Setup: throws std::invalid_argument for a setup it cannot run (no axes, too many, bad units).
+  Cycle(canopen::Bus& bus, const CycleSetup& setup, bool trace = false);
+
+  // --- the real-time side
+  void step(TimePoint now) noexcept;
+  // The RT thread reports how late this cycle woke and how long step() took.
+  void record_timing(std::chrono::nanoseconds latency, std::chrono::nanoseconds work) noexcept;
+  bool shutdown_complete() const noexcept { return shutdown_complete_; }
+
+  // --- the worker side
+  bool submit(const Command& command) noexcept;
+  bool next_event(Event& out) noexcept { return events_.pop(out); }
+  bool next_trace(TraceSample& out) noexcept { return trace_.pop(out); }
+  const Status& status() noexcept { return status_.read(); }
+
+  std::chrono::nanoseconds period() const noexcept { return period_; }
+  std::size_t axis_count() const noexcept { return axes_.size(); }
+
+ private:
+  struct Axis {
+    AxisSetup setup;
+    drives::CyclicDrive drive;
+    Phase phase = Phase::kHolding;
+    bool lost = false;
+    bool needs_setup = false;
+    bool faulted = false;
+    bool disable_after_stop = false;
+    drives::EnableStatus last_enable = drives::EnableStatus::kIdle;
+    std::uint16_t last_error_code = 0;
+    std::uint64_t last_tpdos = 0;
+    std::uint64_t cycles_since_sample = 0;
+    unsigned current_over = 0;
+    // the reference (rad, rad/s, rad/s²): what the axis should do this cycle
+    double ref_position = 0.0, ref_velocity = 0.0, ref_acceleration = 0.0;
+    std::array<double, 4> ref_history{};  // reference positions of the last cycles, for following error
+    // the move
+    std::uint32_t move_id = 0;
+    profiles::Profile profile{};
+    double start_rad = 0.0;
+    std::uint64_t move_cycle = 0;       // cycles since the move started
+    std::uint64_t settle_cycles = 0;
+    MoveResult pending_result = MoveResult::kStopped;
+    Reason pending_reason = Reason::kNone;
+    MoveMeasurement m{};
+    double stop_acceleration = 0.0;
+    double copper_total_j = 0.0, electrical_total_j = 0.0;
+  };
+
+  void OnEmcy(const canopen::Emergency& emcy) noexcept override;
+  void OnFrame(const canopen::ReceivedFrame& frame) noexcept override;
+  void OnBoot(canopen::NodeId node) noexcept override;
+  void OnHeartbeatLost(canopen::NodeId node) noexcept override;
+  void OnHeartbeatRecovered(canopen::NodeId node) noexcept override;
+
+  Axis* axis_of(canopen::NodeId node) noexcept;
+  void execute(const Command& command, TimePoint now) noexcept;
+  void start_move(const Command& command) noexcept;
+  void run_axis(std::size_t index, TimePoint now) noexcept;
+  void integrate_energy(Axis& a) noexcept;
+  void check_limits(std::size_t index) noexcept;
+  void advance_reference(Axis& a) noexcept;
+  void stop(Axis& a, MoveResult result, Reason reason) noexcept;
+  void fault_axis(std::size_t index, Reason reason, std::uint16_t code) noexcept;
+  void finish_move(std::size_t index, MoveResult result, Reason reason) noexcept;
+  void emit(const Event& event) noexcept;
+  void publish() noexcept;
+  double dt() const noexcept;
+
+  std::chrono::nanoseconds period_;
+  canopen::Master master_;
+  std::vector<Axis> axes_;
+  bool trace_enabled_;
+  SpscQueue<Command, 8> commands_;
+  SpscQueue<Event, 256> events_;
+  SpscQueue<TraceSample, 8192> trace_;
+  TripleBuffer<Status> status_;
+  CycleStats stats_{};
+  std::uint64_t cycle_ = 0;
+  bool shutting_down_ = false;
+  bool shutdown_complete_ = false;
+  std::uint64_t shutdown_cycles_ = 0;
+  TimePoint now_{};
+};
+
+}  // namespace joule::daemon

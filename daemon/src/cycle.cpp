@@ -1,0 +1,539 @@
+#include "joule/daemon/cycle.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace joule::daemon {
+namespace {
+
+// The reference a drive's reported position is compared with: the target it got this many
+// cycles ago (RPDO before SYNC k, interpolated until SYNC k+1, reported in the TPDO of SYNC k+1,
+// read by the master in cycle k+2).
+// CSP adds a period: the drive's cubic interpolation runs a period behind its newest target.
+constexpr std::size_t kCsvFeedbackDelayCycles = 2;
+constexpr std::size_t kCspFeedbackDelayCycles = 3;
+// Consecutive cycles above the current limit before the axis is stopped: one sample is noise.
+constexpr unsigned kCurrentOverCycles = 5;
+// How long shutdown waits for the drives to leave Operation Enabled.
+constexpr std::chrono::milliseconds kShutdownDisableTimeout{1000};
+
+bool enabled_state(drives::State s) noexcept { return s == drives::State::kOperationEnabled; }
+bool fault_state(drives::State s) noexcept {
+  return s == drives::State::kFault || s == drives::State::kFaultReactionActive;
+}
+
+}  // namespace
+
+std::string_view to_string(MoveResult result) noexcept {
+  switch (result) {
+    case MoveResult::kCompleted: return "completed";
+    case MoveResult::kStopped: return "stopped";
+    case MoveResult::kFault: return "fault";
+  }
+  return "?";
+}
+
+std::string_view to_string(Reason reason) noexcept {
+  switch (reason) {
+    case Reason::kNone: return "";
+    case Reason::kStopCommand: return "stop command";
+    case Reason::kShutdown: return "daemon shutting down";
+    case Reason::kDisabled: return "drive disabled";
+    case Reason::kDriveFault: return "drive fault";
+    case Reason::kHeartbeatLost: return "heartbeat lost";
+    case Reason::kFollowingError: return "following error above the limit";
+    case Reason::kPositionLimit: return "position outside the limits";
+    case Reason::kCurrentLimit: return "current above the limit";
+    case Reason::kOtherAxis: return "another axis faulted";
+    case Reason::kNotEnabled: return "axis not in Operation Enabled";
+    case Reason::kBusy: return "axis is moving";
+    case Reason::kLost: return "axis heartbeat lost";
+    case Reason::kSetpointRange: return "setpoint outside the drive's range";
+  }
+  return "?";
+}
+
+std::string_view to_string(Phase phase) noexcept {
+  switch (phase) {
+    case Phase::kHolding: return "holding";
+    case Phase::kMoving: return "moving";
+    case Phase::kSettling: return "settling";
+    case Phase::kStopping: return "stopping";
+  }
+  return "?";
+}
+
+Cycle::Cycle(canopen::Bus& bus, const CycleSetup& setup, bool trace)
+    : period_(setup.period), master_(bus, this), trace_enabled_(trace) {
+  if (setup.axes.empty()) throw std::invalid_argument("the cycle needs at least one axis");
+  if (setup.axes.size() > kMaxAxes) {
+    throw std::invalid_argument("at most " + std::to_string(kMaxAxes) + " axes, got " + std::to_string(setup.axes.size()));
+  }
+  if (period_ <= std::chrono::nanoseconds::zero()) throw std::invalid_argument("the cycle period must be positive");
+  axes_.reserve(setup.axes.size());
+  for (const AxisSetup& s : setup.axes) {
+    if (const std::string bad = s.units.validate(); !bad.empty()) {
+      throw std::invalid_argument("node " + std::to_string(s.node) + ": " + bad);
+    }
+    master_.add_node(s.node, {}, s.heartbeat_timeout);
+    axes_.push_back(Axis{s, drives::CyclicDrive(s.node, s.mode, s.units, s.current_actual, 1, s.enabler)});
+  }
+  status_.back().axis_count = static_cast<std::uint8_t>(axes_.size());
+}
+
+double Cycle::dt() const noexcept { return std::chrono::duration<double>(period_).count(); }
+
+bool Cycle::submit(const Command& command) noexcept {
+  if (commands_.push(command)) return true;
+  return false;
+}
+
+void Cycle::emit(const Event& event) noexcept {
+  if (!events_.push(event)) ++stats_.event_queue_full;
+}
+
+Cycle::Axis* Cycle::axis_of(canopen::NodeId node) noexcept {
+  for (Axis& a : axes_) {
+    if (a.setup.node == node) return &a;
+  }
+  return nullptr;
+}
+
+void Cycle::OnFrame(const canopen::ReceivedFrame& frame) noexcept {
+  for (Axis& a : axes_) {
+    if (a.drive.on_frame(frame.frame, now_)) return;
+  }
+}
+
+void Cycle::OnEmcy(const canopen::Emergency& emcy) noexcept {
+  Axis* a = axis_of(emcy.node);
+  if (a == nullptr) return;
+  if (emcy.error_code != 0) {
+    a->last_error_code = emcy.error_code;
+    a->drive.enabler().set_error_code(emcy.error_code);
+  }
+  Event e{};
+  e.type = Event::Type::kEmcy;
+  e.axis = static_cast<std::uint8_t>(a - axes_.data());
+  e.error_code = emcy.error_code;
+  e.error_register = emcy.error_register;
+  emit(e);
+}
+
+void Cycle::OnBoot(canopen::NodeId node) noexcept {
+  Axis* a = axis_of(node);
+  if (a == nullptr) return;
+  a->needs_setup = true;
+  a->drive.disable();
+  Event e{};
+  e.type = Event::Type::kBooted;
+  e.axis = static_cast<std::uint8_t>(a - axes_.data());
+  emit(e);
+}
+
+void Cycle::OnHeartbeatLost(canopen::NodeId node) noexcept {
+  Axis* a = axis_of(node);
+  if (a == nullptr || a->lost) return;
+  a->lost = true;
+  const auto index = static_cast<std::size_t>(a - axes_.data());
+  Event e{};
+  e.type = Event::Type::kHeartbeatLost;
+  e.axis = static_cast<std::uint8_t>(index);
+  emit(e);
+  fault_axis(index, Reason::kHeartbeatLost, 0);
+}
+
+void Cycle::OnHeartbeatRecovered(canopen::NodeId node) noexcept {
+  Axis* a = axis_of(node);
+  if (a == nullptr || !a->lost) return;
+  a->lost = false;
+  Event e{};
+  e.type = Event::Type::kHeartbeatRecovered;
+  e.axis = static_cast<std::uint8_t>(a - axes_.data());
+  emit(e);
+}
+
+void Cycle::execute(const Command& c, TimePoint now) noexcept {
+  using T = Command::Type;
+  if (c.type == T::kMove) {
+    start_move(c);
+    return;
+  }
+  if (c.type == T::kShutdown) shutting_down_ = true;
+  for (std::size_t i = 0; i < axes_.size(); ++i) {
+    Axis& a = axes_[i];
+    if (c.type != T::kShutdown && (c.axes & (AxisMask{1} << i)) == 0) continue;
+    switch (c.type) {
+      case T::kStop:
+        if (a.phase == Phase::kMoving || a.phase == Phase::kSettling) stop(a, MoveResult::kStopped, Reason::kStopCommand);
+        break;
+      case T::kEnable:
+      case T::kFaultReset:
+        if (shutting_down_) break;
+        a.needs_setup = false;
+        a.faulted = false;
+        a.drive.enable(now);
+        break;
+      case T::kDisable:
+      case T::kShutdown:
+        if (a.phase == Phase::kMoving || a.phase == Phase::kSettling) {
+          stop(a, MoveResult::kStopped, c.type == T::kShutdown ? Reason::kShutdown : Reason::kDisabled);
+        }
+        a.disable_after_stop = true;
+        break;
+      case T::kMove: break;
+    }
+  }
+}
+
+void Cycle::start_move(const Command& c) noexcept {
+  Event refused{};
+  refused.type = Event::Type::kMoveRefused;
+  refused.move_id = c.move_id;
+  for (std::size_t i = 0; i < axes_.size(); ++i) {
+    if ((c.axes & (AxisMask{1} << i)) == 0) continue;
+    const Axis& a = axes_[i];
+    Reason r = Reason::kNone;
+    if (a.lost || a.needs_setup) r = Reason::kLost;
+    else if (a.phase != Phase::kHolding) r = Reason::kBusy;
+    else if (shutting_down_) r = Reason::kShutdown;
+    else if (!enabled_state(a.drive.feedback().state) || a.drive.enabler().status() != drives::EnableStatus::kEnabled) r = Reason::kNotEnabled;
+    if (r != Reason::kNone) {
+      refused.axis = static_cast<std::uint8_t>(i);
+      refused.reason = r;
+      emit(refused);
+      return;
+    }
+  }
+  if ((c.axes >> axes_.size()) != 0 || c.axes == 0) {
+    refused.reason = Reason::kNone;
+    emit(refused);
+    return;
+  }
+  for (std::size_t i = 0; i < axes_.size(); ++i) {
+    if ((c.axes & (AxisMask{1} << i)) == 0) continue;
+    Axis& a = axes_[i];
+    a.phase = Phase::kMoving;
+    a.move_id = c.move_id;
+    a.profile = c.profiles[i];
+    a.start_rad = a.ref_position;
+    a.move_cycle = 0;
+    a.settle_cycles = 0;
+    a.m = MoveMeasurement{};
+    a.m.start_position_rad = a.drive.feedback().position_rad;
+  }
+}
+
+void Cycle::stop(Axis& a, MoveResult result, Reason reason) noexcept {
+  if (a.phase == Phase::kHolding || a.phase == Phase::kStopping) return;
+  a.pending_result = result;
+  a.pending_reason = reason;
+  // Decelerate within the limits; an axis without an acceleration limit stops as hard as its own
+  // move accelerated.
+  a.stop_acceleration = a.setup.motion.has_acceleration() ? a.setup.motion.acceleration
+                                                            : std::max(a.profile.peak_acceleration(), std::abs(a.ref_acceleration));
+  if (!(a.stop_acceleration > 0.0)) a.stop_acceleration = 1.0;
+  a.phase = Phase::kStopping;
+}
+
+void Cycle::finish_move(std::size_t index, MoveResult result, Reason reason) noexcept {
+  Axis& a = axes_[index];
+  if (a.phase == Phase::kHolding) return;
+  a.m.final_position_rad = a.drive.feedback().position_rad;
+  a.m.elapsed_s = static_cast<double>(a.move_cycle) * dt();
+  Event e{};
+  e.type = Event::Type::kMoveFinished;
+  e.axis = static_cast<std::uint8_t>(index);
+  e.move_id = a.move_id;
+  e.result = result;
+  e.reason = reason;
+  e.error_code = reason == Reason::kDriveFault ? a.last_error_code : 0;
+  e.measurement = a.m;
+  emit(e);
+  a.phase = Phase::kHolding;
+  a.ref_velocity = 0.0;
+  a.ref_acceleration = 0.0;
+  a.move_id = 0;
+}
+
+void Cycle::fault_axis(std::size_t index, Reason reason, std::uint16_t code) noexcept {
+  Axis& a = axes_[index];
+  const bool uncontrollable = reason == Reason::kDriveFault || reason == Reason::kHeartbeatLost;
+  if (uncontrollable) {
+    finish_move(index, MoveResult::kFault, reason);
+    a.ref_position = a.drive.feedback().position_rad;
+  } else if (a.phase == Phase::kStopping) {
+    a.pending_result = MoveResult::kFault;
+    a.pending_reason = reason;
+  } else {
+    stop(a, MoveResult::kFault, reason);
+  }
+  if (reason == Reason::kDriveFault) {
+    Event e{};
+    e.type = Event::Type::kDriveFault;
+    e.axis = static_cast<std::uint8_t>(index);
+    e.error_code = code;
+    emit(e);
+  }
+  // One axis of a machine failing stops the others with a ramp.
+  for (std::size_t i = 0; i < axes_.size(); ++i) {
+    if (i != index) stop(axes_[i], MoveResult::kStopped, Reason::kOtherAxis);
+  }
+}
+
+void Cycle::integrate_energy(Axis& a) noexcept {
+  const drives::Feedback& f = a.drive.feedback();
+  ++a.cycles_since_sample;
+  if (f.tpdos == a.last_tpdos) return;
+  a.last_tpdos = f.tpdos;
+  // A missed TPDO leaves a gap the next sample covers, but never more than a few periods.
+  const double dt_s = static_cast<double>(std::min<std::uint64_t>(a.cycles_since_sample, 4)) * dt();
+  a.cycles_since_sample = 0;
+  const profiles::Motor& m = a.setup.motor;
+  double i = f.current_a;
+  if (!std::isfinite(i)) i = m.torque_constant_nm_a > 0 ? f.torque_nm / m.torque_constant_nm_a : 0.0;
+  const double omega_m = f.velocity_rad_s * m.gear_ratio;
+  const double copper_w = m.resistance_ohm * i * i;
+  const double mechanical_w = m.torque_constant_nm_a * i * omega_m;
+  a.copper_total_j += copper_w * dt_s;
+  a.electrical_total_j += (copper_w + mechanical_w) * dt_s;
+  if (a.phase == Phase::kHolding) return;
+  a.m.copper_j += copper_w * dt_s;
+  a.m.mechanical_j += mechanical_w * dt_s;
+  a.m.electrical_j += (copper_w + mechanical_w) * dt_s;
+  a.m.electrical_noregen_j += std::max(0.0, copper_w + mechanical_w) * dt_s;
+  a.m.peak_current_a = std::max(a.m.peak_current_a, std::abs(i));
+}
+
+void Cycle::advance_reference(Axis& a) noexcept {
+  const double h = dt();
+  switch (a.phase) {
+    case Phase::kHolding:
+      a.ref_velocity = 0.0;
+      a.ref_acceleration = 0.0;
+      break;
+    case Phase::kMoving: {
+      const double t = static_cast<double>(a.move_cycle) * h;
+      const profiles::State s = a.profile.at(t);
+      a.ref_position = a.start_rad + s.position;
+      a.ref_velocity = s.velocity;
+      a.ref_acceleration = s.acceleration;
+      if (t >= a.profile.duration()) a.phase = Phase::kSettling;
+      break;
+    }
+    case Phase::kSettling:
+      a.ref_position = a.start_rad + a.profile.theta();
+      a.ref_velocity = 0.0;
+      a.ref_acceleration = 0.0;
+      break;
+    case Phase::kStopping: {
+      // Brake to rest: the acceleration follows -sign(v)·min(A, sqrt(2J|v|)), so it reaches zero
+      // with the velocity, and changes by at most J·h per cycle.
+      const double A = a.stop_acceleration;
+      const double J = a.setup.motion.jerk;
+      const double v = a.ref_velocity, acc = a.ref_acceleration;
+      const double sign = v > 0 ? 1.0 : v < 0 ? -1.0 : 0.0;
+      double target = -sign * A;
+      if (std::isfinite(J)) target = -sign * std::min(A, std::sqrt(2.0 * J * std::abs(v)));
+      const double step = std::isfinite(J) ? J * h : 1e300;
+      double acc_next = acc + std::clamp(target - acc, -step, step);
+      double v_next = v + 0.5 * (acc + acc_next) * h;
+      if (sign == 0.0 || v_next * sign <= 0.0) {
+        v_next = 0.0;
+        if (std::abs(acc_next) <= step || !std::isfinite(J)) acc_next = 0.0;
+      }
+      a.ref_position += 0.5 * (v + v_next) * h;
+      a.ref_velocity = v_next;
+      a.ref_acceleration = acc_next;
+      if (v_next == 0.0 && acc_next == 0.0) {
+        const auto index = static_cast<std::size_t>(&a - axes_.data());
+        ++a.move_cycle;
+        finish_move(index, a.pending_result, a.pending_reason);
+        return;
+      }
+      break;
+    }
+  }
+  if (a.phase != Phase::kHolding) ++a.move_cycle;
+}
+
+void Cycle::check_limits(std::size_t index) noexcept {
+  Axis& a = axes_[index];
+  const drives::Feedback& f = a.drive.feedback();
+  const double error = std::abs(a.ref_history[a.setup.mode == drives::StreamMode::kCsp ? kCspFeedbackDelayCycles : kCsvFeedbackDelayCycles] - f.position_rad);
+  if (a.phase == Phase::kHolding) {
+    a.current_over = 0;
+    return;
+  }
+  a.m.max_following_error_rad = std::max(a.m.max_following_error_rad, error);
+  if (a.phase == Phase::kStopping && a.pending_result == MoveResult::kFault) return;
+  if (error > a.setup.following_error_rad) {
+    fault_axis(index, Reason::kFollowingError, 0);
+    return;
+  }
+  const double tol = a.setup.position_tolerance_rad;
+  if (f.position_rad < a.setup.position_min_rad - tol || f.position_rad > a.setup.position_max_rad + tol) {
+    fault_axis(index, Reason::kPositionLimit, 0);
+    return;
+  }
+  a.current_over = std::abs(f.current_a) > a.setup.current_limit_a ? a.current_over + 1 : 0;
+  if (a.current_over >= kCurrentOverCycles) fault_axis(index, Reason::kCurrentLimit, 0);
+}
+
+void Cycle::run_axis(std::size_t index, TimePoint now) noexcept {
+  Axis& a = axes_[index];
+  const drives::Feedback& f = a.drive.feedback();
+  integrate_energy(a);
+
+  // The drive's state machine: faults, and leaving Operation Enabled in the middle of a move.
+  if (fault_state(f.state) && f.tpdos > 0 && !a.needs_setup) {
+    if (!a.faulted) {
+      a.faulted = true;
+      if (a.last_error_code == 0) a.last_error_code = 0xFF00;
+      fault_axis(index, Reason::kDriveFault, a.last_error_code);
+    }
+  } else if (a.faulted && !fault_state(f.state)) {
+    a.faulted = false;
+  }
+  const bool controllable = enabled_state(f.state) && !a.lost && !a.needs_setup;
+  if (!controllable && a.phase != Phase::kHolding) finish_move(index, MoveResult::kFault, a.lost ? Reason::kHeartbeatLost : Reason::kNotEnabled);
+
+  const drives::EnableStatus es = a.drive.enabler().status();
+  if (es != a.last_enable) {
+    Event e{};
+    e.axis = static_cast<std::uint8_t>(index);
+    if (es == drives::EnableStatus::kEnabled) {
+      e.type = Event::Type::kEnabled;
+      emit(e);
+    } else if (es == drives::EnableStatus::kFailed) {
+      e.type = Event::Type::kEnableFailed;
+      e.failure = a.drive.enabler().failure();
+      emit(e);
+    }
+    a.last_enable = es;
+  }
+
+  if (!controllable) {
+    a.ref_position = f.position_rad;  // nothing jumps when the drive comes back
+    a.ref_velocity = a.ref_acceleration = 0.0;
+  } else {
+    advance_reference(a);
+  }
+  std::rotate(a.ref_history.rbegin(), a.ref_history.rbegin() + 1, a.ref_history.rend());
+  a.ref_history[0] = a.ref_position;
+  if (controllable) check_limits(index);
+  else a.ref_history.fill(a.ref_position);
+
+  if (a.disable_after_stop && a.phase == Phase::kHolding) {
+    a.drive.disable();
+    a.disable_after_stop = false;
+  }
+
+  double setpoint = a.ref_position;
+  if (a.setup.mode == drives::StreamMode::kCsv) {
+    // Velocity feed-forward plus a position correction, so that a CSV axis ends where it should.
+    const double gain = std::min(50.0, 0.1 / dt());
+    setpoint = a.ref_velocity + gain * (a.ref_history[a.setup.mode == drives::StreamMode::kCsp ? kCspFeedbackDelayCycles : kCsvFeedbackDelayCycles] - f.position_rad);
+    if (!controllable) setpoint = 0.0;
+  }
+  canopen::Frame rpdo;
+  const drives::CycleResult r = a.drive.make_rpdo(setpoint, now, rpdo);
+  if (r == drives::CycleResult::kSetpointOutOfRange) {
+    ++stats_.setpoint_range_errors;
+    if (a.phase != Phase::kHolding && a.phase != Phase::kStopping) fault_axis(index, Reason::kSetpointRange, 0);
+  }
+  if (master_.bus().send(rpdo)) ++stats_.send_errors;
+
+  if (a.phase == Phase::kSettling) {
+    const double error = std::abs(a.start_rad + a.profile.theta() - f.position_rad);
+    const auto timeout_cycles = static_cast<std::uint64_t>(std::chrono::duration<double>(a.setup.settle_timeout).count() / dt());
+    if (error <= a.setup.position_tolerance_rad) {
+      a.m.settled = true;
+      finish_move(index, MoveResult::kCompleted, Reason::kNone);
+    } else if (++a.settle_cycles > timeout_cycles) {
+      finish_move(index, MoveResult::kCompleted, Reason::kNone);
+    }
+  }
+
+  if (trace_enabled_) {
+    TraceSample s{cycle_, static_cast<std::uint8_t>(index), a.ref_position, setpoint, f.position_rad, f.velocity_rad_s,
+                  f.current_a, f.statusword};
+    if (!trace_.push(s)) ++stats_.trace_dropped;
+  }
+}
+
+void Cycle::step(TimePoint now) noexcept {
+  now_ = now;
+  ++cycle_;
+  master_.process(now);
+  Command c;
+  while (commands_.pop(c)) execute(c, now);
+  for (std::size_t i = 0; i < axes_.size(); ++i) run_axis(i, now);
+  if (master_.sync().produce(master_.bus())) ++stats_.send_errors;
+
+  if (shutting_down_ && !shutdown_complete_) {
+    ++shutdown_cycles_;
+    bool done = true;
+    for (const Axis& a : axes_) {
+      if (a.phase != Phase::kHolding || (enabled_state(a.drive.feedback().state) && !a.lost)) done = false;
+    }
+    const auto limit = static_cast<std::uint64_t>(std::chrono::duration<double>(kShutdownDisableTimeout).count() / dt());
+    bool moving = false;
+    for (const Axis& a : axes_) moving = moving || a.phase != Phase::kHolding;
+    if (done || (!moving && shutdown_cycles_ > limit)) {
+      shutdown_complete_ = true;
+      Event e{};
+      e.type = Event::Type::kShutdownComplete;
+      emit(e);
+    }
+  }
+  publish();
+}
+
+void Cycle::record_timing(std::chrono::nanoseconds latency, std::chrono::nanoseconds work) noexcept {
+  const std::int64_t ns = latency.count();
+  stats_.last_latency_ns = ns;
+  stats_.worst_latency_ns = std::max(stats_.worst_latency_ns, ns);
+  stats_.worst_work_ns = std::max(stats_.worst_work_ns, work.count());
+  std::size_t bucket = 0;
+  while (bucket < kLatencyBucketsUs.size() && ns > static_cast<std::int64_t>(kLatencyBucketsUs[bucket]) * 1000) ++bucket;
+  ++stats_.latency_histogram[bucket];
+  if (latency >= period_) ++stats_.overruns;
+}
+
+void Cycle::publish() noexcept {
+  Status& s = status_.back();
+  s.cycle = cycle_;
+  s.axis_count = static_cast<std::uint8_t>(axes_.size());
+  s.shutting_down = shutting_down_;
+  stats_.cycles = cycle_;
+  for (std::size_t i = 0; i < axes_.size(); ++i) {
+    const Axis& a = axes_[i];
+    const drives::Feedback& f = a.drive.feedback();
+    AxisStatus& o = s.axes[i];
+    o.state = f.state;
+    o.statusword = f.statusword;
+    o.enable = a.drive.enabler().status();
+    const auto nmt = master_.nmt().state(a.setup.node);
+    o.nmt_heard = nmt.has_value();
+    o.nmt_state = nmt ? static_cast<std::uint8_t>(*nmt) : 0;
+    o.lost = a.lost;
+    o.needs_setup = a.needs_setup;
+    o.phase = a.phase;
+    o.move_id = a.move_id;
+    o.position_rad = f.position_rad;
+    o.velocity_rad_s = f.velocity_rad_s;
+    o.current_a = f.current_a;
+    o.reference_rad = a.ref_position;
+    o.last_error_code = a.last_error_code;
+    o.tpdos = f.tpdos;
+    o.copper_j = a.copper_total_j;
+    o.electrical_j = a.electrical_total_j;
+  }
+  s.stats = stats_;
+  status_.publish();
+}
+
+}  // namespace joule::daemon

@@ -1,0 +1,308 @@
+// jouled's real-time cycle against joule-vdrive's drive on a loopback bus, stepped SYNC by SYNC
+// in virtual time: moves of every kind in CSP and CSV, the energy estimate against the drive's
+// true energy, refusals, stop ramps, faults and lost heartbeats.
+#include "joule/daemon/cycle.hpp"
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cstdio>
+#include <cmath>
+#include <thread>
+
+#include "joule/canopen/loopback_bus.hpp"
+#include "joule/canopen/nmt.hpp"
+#include "joule/canopen/sdo_client.hpp"
+#include "joule/drives/setup.hpp"
+#include "joule/profiles/plan.hpp"
+#include "joule/vdrive/virtual_drive.hpp"
+
+namespace joule::daemon {
+namespace {
+
+using namespace std::chrono_literals;
+using Clock = std::chrono::steady_clock;
+
+constexpr auto kPeriod = 2ms;
+
+struct Node {
+  std::unique_ptr<canopen::LoopbackBus> bus;
+  std::unique_ptr<vdrive::VirtualDrive> drive;
+};
+
+class CycleTest : public ::testing::Test {
+ protected:
+  canopen::LoopbackNetwork net;
+  std::unique_ptr<canopen::LoopbackBus> master_bus = net.connect("master");
+  std::vector<Node> nodes;
+  std::unique_ptr<Cycle> cycle;
+  Clock::time_point t{};
+  std::vector<Event> events;
+
+  // Drives on nodes 2, 3, ... configured over SDO as jouled does, then started.
+  void start(std::vector<drives::StreamMode> modes, profiles::Limits limits = {}) {
+    CycleSetup setup;
+    setup.period = kPeriod;
+    for (std::size_t i = 0; i < modes.size(); ++i) {
+      const auto id = static_cast<canopen::NodeId>(2 + i);
+      vdrive::VirtualDriveConfig vc;
+      vc.node = id;
+      vc.increments_per_revolution = 1 << 20;  // a 20-bit encoder: 4096 increments make the CSP target jitter
+      nodes.push_back({net.connect("drive"), nullptr});
+      nodes.back().drive = std::make_unique<vdrive::VirtualDrive>(*nodes.back().bus, vc);
+      nodes.back().drive->boot(t);
+      drain_drives();
+      // Setup is blocking SDO with the steady clock: serve the drive from a thread meanwhile.
+      std::atomic<bool> done{false};
+      std::thread server([&] {
+        Node& n = nodes.back();
+        while (!done) {
+          std::error_code ec;
+          canopen::ReceivedFrame r;
+          if (n.bus->wait(5ms, ec)) {
+            while (n.bus->receive(r, ec)) n.drive->on_frame(r.frame, t);
+          }
+          n.drive->poll(t);
+        }
+      });
+      drives::DriveSetupConfig dc;
+      dc.node = id;
+      dc.mode = modes[i];
+      dc.sync_period = kPeriod;
+      dc.heartbeat = 100ms;
+      const drives::DriveInfo info = drives::setup_drive(*master_bus, dc);
+      done = true;
+      server.join();
+      AxisSetup a;
+      a.node = id;
+      a.mode = modes[i];
+      a.units.rated_current_a = info.rated_current_ma / 1000.0;
+      a.units.increments_per_revolution = vc.increments_per_revolution;
+      a.current_actual = info.has_current_actual;
+      a.motor.inertia_kg_m2 = vc.motor.inertia_kg_m2;
+      a.motor.resistance_ohm = vc.motor.resistance_ohm;
+      a.motor.torque_constant_nm_a = vc.motor.torque_constant_nm_a;
+      a.motion = limits;
+      setup.axes.push_back(a);
+    }
+    drain_master();
+    cycle = std::make_unique<Cycle>(*master_bus, setup);
+    for (auto& n : nodes) n.drive->on_frame(canopen::nmt_frame(canopen::NmtCommand::kStart, n.drive->node()), t);
+    drain_master();
+    command(Command::Type::kEnable, all());
+    run_until([&] { return count(Event::Type::kEnabled) == nodes.size(); }, 2s);
+  }
+
+  AxisMask all() const { return static_cast<AxisMask>((1U << nodes.size()) - 1); }
+
+  void drain_master() {
+    canopen::ReceivedFrame r;
+    std::error_code ec;
+    while (master_bus->receive(r, ec)) {
+    }
+  }
+  void drain_drives() {
+    for (auto& n : nodes) {
+      canopen::ReceivedFrame r;
+      std::error_code ec;
+      while (n.bus->receive(r, ec)) n.drive->on_frame(r.frame, t);
+      n.drive->poll(t);
+    }
+  }
+
+  void tick() {
+    cycle->step(t);
+    drain_drives();
+    Event e;
+    while (cycle->next_event(e)) events.push_back(e);
+    t += kPeriod;
+  }
+  template <typename F>
+  bool run_until(F done, std::chrono::milliseconds limit) {
+    for (auto left = limit; left > 0ms; left -= kPeriod) {
+      if (done()) return true;
+      tick();
+    }
+    return done();
+  }
+  std::size_t count(Event::Type type) const {
+    std::size_t n = 0;
+    for (const Event& e : events) n += e.type == type;
+    return n;
+  }
+  const Event* finished(std::uint32_t move, std::uint8_t axis) const {
+    for (const Event& e : events) {
+      if (e.type == Event::Type::kMoveFinished && e.move_id == move && e.axis == axis) return &e;
+    }
+    return nullptr;
+  }
+  void command(Command::Type type, AxisMask axes) {
+    Command c;
+    c.type = type;
+    c.axes = axes;
+    ASSERT_TRUE(cycle->submit(c));
+  }
+  std::uint32_t move(AxisMask axes, const std::vector<profiles::Profile>& p) {
+    static std::uint32_t id = 0;
+    Command c;
+    c.type = Command::Type::kMove;
+    c.move_id = ++id;
+    c.axes = axes;
+    for (std::size_t i = 0, k = 0; i < kMaxAxes; ++i) {
+      if (axes & (1U << i)) c.profiles[i] = p[k++];
+    }
+    EXPECT_TRUE(cycle->submit(c));
+    return c.move_id;
+  }
+};
+
+profiles::Motor vdrive_motor() {
+  profiles::Motor m;
+  const drives::MotorParameters p{};
+  m.inertia_kg_m2 = p.inertia_kg_m2;
+  m.resistance_ohm = p.resistance_ohm;
+  m.torque_constant_nm_a = p.torque_constant_nm_a;
+  return m;
+}
+
+class EveryKind : public CycleTest, public ::testing::WithParamInterface<std::tuple<drives::StreamMode, profiles::Kind>> {};
+
+TEST_P(EveryKind, reaches_the_target_and_measures_the_copper_loss_within_3_percent_of_the_truth) {
+  const auto [mode, kind] = GetParam();
+  start({mode});
+  // Currents near a third of the rated 3 A: 0x6078 counts per mille, so small currents are coarse.
+  const double theta = 30.0;
+  const profiles::Plan plan = profiles::plan_move(kind, theta, 0.4, {}, vdrive_motor());
+  nodes[0].drive->dictionary();  // the truth is the drive's own motor model
+  const double before = nodes[0].drive->motor().energy().copper_j;
+  const double start_rad = cycle->status().axes[0].position_rad;
+  const std::uint32_t id = move(1, {plan.profile});
+  ASSERT_TRUE(run_until([&] { return finished(id, 0) != nullptr; }, 3s));
+  const Event& e = *finished(id, 0);
+  const double truth = nodes[0].drive->motor().energy().copper_j - before;
+  const double predicted = profiles::energy(plan.profile, vdrive_motor()).copper_j;
+  EXPECT_EQ(e.result, MoveResult::kCompleted) << to_string(e.reason);
+  EXPECT_TRUE(e.measurement.settled);
+  EXPECT_NEAR(e.measurement.final_position_rad, start_rad + theta, 2e-3);
+  std::printf("%s %-16s copper measured %.5f J, true %.5f J (%+.2f %%), model %.5f J; following error %.4f rad\n",
+              mode == drives::StreamMode::kCsp ? "csp" : "csv", std::string(profiles::to_string(kind)).c_str(),
+              e.measurement.copper_j, truth, (e.measurement.copper_j / truth - 1) * 100, predicted,
+              e.measurement.max_following_error_rad);
+  EXPECT_NEAR(e.measurement.copper_j, truth, 0.03 * truth) << "predicted " << predicted;
+  EXPECT_NEAR(truth, predicted, 0.10 * predicted);
+  EXPECT_GT(e.measurement.peak_current_a, 0.0);
+  EXPECT_LT(e.measurement.max_following_error_rad, 0.1);
+  EXPECT_GT(e.measurement.electrical_noregen_j, e.measurement.electrical_j - 1e-9);
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    CspAndCsv, EveryKind,
+    ::testing::Combine(::testing::Values(drives::StreamMode::kCsp, drives::StreamMode::kCsv),
+                       ::testing::ValuesIn(profiles::kAllKinds)),
+    [](const auto& param_info) {
+      std::string name = std::string(std::get<0>(param_info.param) == drives::StreamMode::kCsp ? "csp_" : "csv_") +
+                         std::string(profiles::to_string(std::get<1>(param_info.param)));
+      for (char& c : name) c = c == '-' ? '_' : c;
+      return name;
+    });
+
+TEST_F(CycleTest, refuses_a_move_to_a_moving_axis_and_stops_within_the_limits) {
+  profiles::Limits limits;
+  limits.acceleration = 200;
+  limits.jerk = 20000;
+  start({drives::StreamMode::kCsp}, limits);
+  const profiles::Plan plan = profiles::plan_move(profiles::Kind::kOptimal, 6.0, 1.0, limits);
+  const std::uint32_t first = move(1, {plan.profile});
+  tick();
+  const std::uint32_t second = move(1, {plan.profile});
+  tick();
+  ASSERT_EQ(count(Event::Type::kMoveRefused), 1U);
+  EXPECT_EQ(events.back().move_id, second);
+  EXPECT_EQ(events.back().reason, Reason::kBusy);
+  run_until([] { return false; }, 400ms);
+  command(Command::Type::kStop, 1);
+  double last_v = cycle->status().axes[0].velocity_rad_s;
+  double peak_decel = 0;
+  ASSERT_TRUE(run_until([&] {
+    const double v = cycle->status().axes[0].velocity_rad_s;
+    peak_decel = std::max(peak_decel, (last_v - v) / 0.002);
+    last_v = v;
+    return finished(first, 0) != nullptr;
+  }, 2s));
+  EXPECT_EQ(finished(first, 0)->result, MoveResult::kStopped);
+  EXPECT_EQ(finished(first, 0)->reason, Reason::kStopCommand);
+  EXPECT_LT(finished(first, 0)->measurement.final_position_rad, 6.0);
+  EXPECT_LT(peak_decel, 1.2 * limits.acceleration);  // measured: the drive's servo adds its own ripple
+  run_until([] { return false; }, 200ms);
+  EXPECT_NEAR(cycle->status().axes[0].velocity_rad_s, 0.0, 0.05);
+}
+
+TEST_F(CycleTest, a_drive_fault_in_a_two_axis_move_stops_the_other_axis_and_fault_reset_recovers) {
+  start({drives::StreamMode::kCsp, drives::StreamMode::kCsv});
+  const profiles::Plan a = profiles::plan_move(profiles::Kind::kSCurve, 5.0, 1.0);
+  const profiles::Plan b = profiles::plan_move(profiles::Kind::kSCurve, -5.0, 1.0);
+  const std::uint32_t id = move(3, {a.profile, b.profile});
+  run_until([] { return false; }, 300ms);
+  // The drive of node 2 raises 0x5530 (its EMCY comes with it).
+  std::vector<std::uint8_t> code{0x30, 0x55};
+  nodes[0].drive->dictionary();
+  canopen::SdoClient sdo(*master_bus, 2);
+  ASSERT_FALSE(sdo.start_download(0x2100, 3, code, t));
+  ASSERT_TRUE(run_until([&] { return finished(id, 0) && finished(id, 1); }, 2s));
+  EXPECT_EQ(finished(id, 0)->result, MoveResult::kFault);
+  EXPECT_EQ(finished(id, 0)->reason, Reason::kDriveFault);
+  EXPECT_EQ(finished(id, 0)->error_code, 0x5530);
+  EXPECT_EQ(finished(id, 1)->result, MoveResult::kStopped);
+  EXPECT_EQ(finished(id, 1)->reason, Reason::kOtherAxis);
+  EXPECT_EQ(count(Event::Type::kDriveFault), 1U);
+  EXPECT_EQ(cycle->status().axes[0].state, drives::State::kFault);
+  // Refused while faulted, then reset and moving again.
+  const std::uint32_t refused = move(1, {a.profile});
+  tick();
+  EXPECT_EQ(events.back().type, Event::Type::kMoveRefused);
+  EXPECT_EQ(events.back().move_id, refused);
+  command(Command::Type::kFaultReset, 1);
+  ASSERT_TRUE(run_until([&] { return cycle->status().axes[0].state == drives::State::kOperationEnabled; }, 2s));
+  const std::uint32_t again = move(1, {a.profile});
+  ASSERT_TRUE(run_until([&] { return finished(again, 0) != nullptr; }, 3s));
+  EXPECT_EQ(finished(again, 0)->result, MoveResult::kCompleted);
+}
+
+TEST_F(CycleTest, a_lost_heartbeat_marks_the_axis_lost_and_refuses_moves_until_it_returns) {
+  start({drives::StreamMode::kCsp});
+  ASSERT_TRUE(run_until([&] { return cycle->status().axes[0].nmt_heard; }, 1s));
+  canopen::SdoClient sdo(*master_bus, 2);
+  std::vector<std::uint8_t> off{0};
+  ASSERT_FALSE(sdo.start_download(0x2100, 1, off, t));
+  ASSERT_TRUE(run_until([&] { return cycle->status().axes[0].lost; }, 1s));
+  EXPECT_EQ(count(Event::Type::kHeartbeatLost), 1U);
+  const std::uint32_t id = move(1, {profiles::plan_move(profiles::Kind::kOptimal, 1.0, 0.5).profile});
+  tick();
+  ASSERT_EQ(events.back().type, Event::Type::kMoveRefused) << static_cast<int>(events.back().type);
+  EXPECT_EQ(events.back().move_id, id);
+  EXPECT_EQ(events.back().reason, Reason::kLost);
+  std::vector<std::uint8_t> on{1};
+  tick();
+  ASSERT_FALSE(sdo.start_download(0x2100, 1, on, t));
+  ASSERT_TRUE(run_until([&] { return !cycle->status().axes[0].lost; }, 1s));
+  EXPECT_EQ(count(Event::Type::kHeartbeatRecovered), 1U);
+  const std::uint32_t again = move(1, {profiles::plan_move(profiles::Kind::kOptimal, 1.0, 0.5).profile});
+  ASSERT_TRUE(run_until([&] { return finished(again, 0) != nullptr; }, 2s));
+  EXPECT_EQ(finished(again, 0)->result, MoveResult::kCompleted);
+}
+
+TEST_F(CycleTest, shutdown_ramps_a_moving_axis_down_disables_it_and_completes) {
+  start({drives::StreamMode::kCsp});
+  const std::uint32_t id = move(1, {profiles::plan_move(profiles::Kind::kTrapezoid, 8.0, 1.0).profile});
+  run_until([] { return false; }, 300ms);
+  command(Command::Type::kShutdown, 0);
+  ASSERT_TRUE(run_until([&] { return cycle->shutdown_complete(); }, 3s));
+  ASSERT_NE(finished(id, 0), nullptr);
+  EXPECT_EQ(finished(id, 0)->result, MoveResult::kStopped);
+  EXPECT_EQ(finished(id, 0)->reason, Reason::kShutdown);
+  EXPECT_NE(cycle->status().axes[0].state, drives::State::kOperationEnabled);
+  EXPECT_EQ(count(Event::Type::kShutdownComplete), 1U);
+}
+
+}  // namespace
+}  // namespace joule::daemon
