@@ -283,7 +283,8 @@ TEST_F(CycleTest, a_lost_heartbeat_marks_the_axis_lost_and_refuses_moves_until_i
   EXPECT_EQ(events.back().reason, Reason::kLost);
   std::vector<std::uint8_t> on{1};
   tick();
-  ASSERT_FALSE(sdo.start_download(0x2100, 1, on, t));
+  canopen::SdoClient again_sdo(*master_bus, 2);  // the first never hears its answer: the cycle takes it
+  ASSERT_FALSE(again_sdo.start_download(0x2100, 1, on, t));
   ASSERT_TRUE(run_until([&] { return !cycle->status().axes[0].lost; }, 1s));
   EXPECT_EQ(count(Event::Type::kHeartbeatRecovered), 1U);
   const std::uint32_t again = move(1, {profiles::plan_move(profiles::Kind::kOptimal, 1.0, 0.5).profile});
