@@ -7,12 +7,22 @@ pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
 find_package(Threads REQUIRED)
 
 add_library(joule_daemon
-  src/cycle.cpp)
+  src/cycle.cpp
+  src/rt_thread.cpp
+  src/planner.cpp
+  src/logs.cpp
+  src/control_server.cpp
+  src/notify.cpp
+  src/daemon.cpp)
 add_library(joule::daemon ALIAS joule_daemon)
 target_include_directories(joule_daemon PUBLIC include)
 target_link_libraries(joule_daemon PUBLIC joule::drives joule::profiles joule::canopen joule::config
-  PRIVATE joule::warnings)
+  nlohmann_json::nlohmann_json Threads::Threads PRIVATE PkgConfig::SYSTEMD joule::warnings)
 
-add_executable(joulectl joulectl/main.cpp joulectl/direct.cpp)
-target_link_libraries(joulectl PRIVATE joule::canopen joule::drives CLI11::CLI11 joule::warnings)
+add_executable(jouled jouled/main.cpp)
+target_link_libraries(jouled PRIVATE joule::daemon CLI11::CLI11 joule::warnings)
+install(TARGETS jouled RUNTIME DESTINATION ${CMAKE_INSTALL_SBINDIR})
+
+add_executable(joulectl joulectl/main.cpp joulectl/direct.cpp joulectl/client.cpp)
+target_link_libraries(joulectl PRIVATE joule::canopen joule::drives CLI11::CLI11 nlohmann_json::nlohmann_json joule::warnings)
 install(TARGETS joulectl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

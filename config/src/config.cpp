@@ -93,7 +93,8 @@ void read_bus(const Reader& r, const YAML::Node& n, BusConfig& b) {
 
 void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {
   r.keys(n, "an axis", {"name", "node", "mode", "eds", "encoder_increments", "gear_ratio", "motor", "limits",
-                        "heartbeat_timeout_ms", "profile", "timing"});
+                        "heartbeat_timeout_ms", "profile", "timing", "position_tolerance",
+                        "settle_timeout_ms"});
   if (!n["name"]) r.fail(n, "an axis needs 'name'");
   if (!n["node"]) r.fail(n, "an axis needs 'node' (1..127)");
   a.name = r.text(n["name"], "name");
@@ -123,7 +124,8 @@ void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {
   }
   if (a.motor.model.torque_constant_nm_a <= 0) r.fail(n["motor"], "motor.torque_constant is required and must be > 0");
   if (const YAML::Node l = n["limits"]) {
-    r.keys(l, "limits", {"position_min", "position_max", "velocity", "acceleration", "jerk", "current"});
+    r.keys(l, "limits", {"position_min", "position_max", "velocity", "acceleration", "jerk", "current",
+                        "following_error"});
     if (l["position_min"]) a.limits.position_min_rad = r.number(l["position_min"], "limits.position_min", -1e12, 1e12);
     if (l["position_max"]) a.limits.position_max_rad = r.number(l["position_max"], "limits.position_max", -1e12, 1e12);
     if (a.limits.position_min_rad >= a.limits.position_max_rad) r.fail(l, "limits.position_min must be below limits.position_max");
@@ -131,7 +133,10 @@ void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {
     if (l["acceleration"]) a.limits.motion.acceleration = r.number(l["acceleration"], "limits.acceleration", 1e-9, 1e12);
     if (l["jerk"]) a.limits.motion.jerk = r.number(l["jerk"], "limits.jerk", 1e-9, 1e15);
     if (l["current"]) a.limits.current_a = r.number(l["current"], "limits.current", 1e-9, 1e4);
+    if (l["following_error"]) a.limits.following_error_rad = r.number(l["following_error"], "limits.following_error", 1e-9, 1e6);
   }
+  if (n["position_tolerance"]) a.position_tolerance_rad = r.number(n["position_tolerance"], "position_tolerance", 1e-9, 1e3);
+  if (n["settle_timeout_ms"]) a.settle_timeout = std::chrono::milliseconds{r.integer(n["settle_timeout_ms"], "settle_timeout_ms", 0, 60000)};
   if (n["heartbeat_timeout_ms"]) a.heartbeat_timeout = std::chrono::milliseconds{r.integer(n["heartbeat_timeout_ms"], "heartbeat_timeout_ms", 1, 60000)};
   if (n["profile"]) {
     const std::string k = r.text(n["profile"], "profile");
@@ -176,6 +181,7 @@ Config parse(const std::string& text, const std::string& source, const std::stri
   if (root["bus"]) read_bus(r, root["bus"], c.bus);
   const YAML::Node axes = root["axes"];
   if (!axes || !axes.IsSequence() || axes.size() == 0) r.fail(axes ? axes : root, "axes: expected a list of at least one axis");
+  if (axes.size() > kMaxAxes) r.fail(axes, "axes: at most " + std::to_string(kMaxAxes) + " axes, got " + std::to_string(axes.size()));
   std::set<unsigned> nodes;
   std::set<std::string> names;
   for (const YAML::Node& n : axes) {

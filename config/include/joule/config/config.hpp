@@ -16,6 +16,8 @@
 
 namespace joule::config {
 
+inline constexpr std::size_t kMaxAxes = 16;  // the real-time cycle's fixed capacity
+
 struct BusConfig {
   std::string interface = "can0";
   unsigned bitrate = 500000;
@@ -28,6 +30,7 @@ struct AxisLimits {
   double position_min_rad = -1e300, position_max_rad = 1e300;
   profiles::Limits motion{};                  // velocity, acceleration, jerk (axis side)
   double current_a = 1e300;
+  double following_error_rad = 0.5;           // reference minus actual; above it the axis stops
 };
 
 struct MotorConfig {
@@ -45,6 +48,8 @@ struct AxisConfig {
   MotorConfig motor{};
   AxisLimits limits{};
   std::chrono::milliseconds heartbeat_timeout{300};
+  double position_tolerance_rad = 2e-3;       // a move is complete within this of its target
+  std::chrono::milliseconds settle_timeout{500};  // after T, how long the axis may take to get there
   profiles::Kind profile = profiles::Kind::kOptimal;
   profiles::TimingMode timing = profiles::TimingMode::kOptimal;
 };

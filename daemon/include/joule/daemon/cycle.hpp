@@ -16,6 +16,7 @@
 
 #include "joule/canopen/bus.hpp"
 #include "joule/canopen/master.hpp"
+#include "joule/config/config.hpp"
 #include "joule/daemon/spsc_queue.hpp"
 #include "joule/drives/cyclic_drive.hpp"
 #include "joule/profiles/energy.hpp"
@@ -23,7 +24,7 @@
 
 namespace joule::daemon {
 
-inline constexpr std::size_t kMaxAxes = 16;
+inline constexpr std::size_t kMaxAxes = config::kMaxAxes;
 using AxisMask = std::uint32_t;
 static_assert(kMaxAxes <= 32);
 

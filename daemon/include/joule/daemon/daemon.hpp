@@ -1,0 +1,127 @@
+#pragma once
+// jouled: start-up (boot-up of every configured node, with NMT reset and one retry; drive setup
+// over SDO; NMT start; the real-time cycle; enabling), then the worker loop: the control socket,
+// the cycle's events (the energy log, faults, lost and recovered nodes), SDO and NMT on behalf of
+// clients, the traces, and systemd notification. SIGTERM ramps moving axes down, disables the
+// drives and exits 0; SIGHUP reopens the logs.
+
+#include <chrono>
+#include <deque>
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "joule/canopen/data_type.hpp"
+#include "joule/canopen/master.hpp"
+#include "joule/canopen/socketcan_bus.hpp"
+#include "joule/config/config.hpp"
+#include "joule/daemon/control_server.hpp"
+#include "joule/daemon/cycle.hpp"
+#include "joule/daemon/logs.hpp"
+#include "joule/daemon/notify.hpp"
+#include "joule/daemon/planner.hpp"
+#include "joule/daemon/rt_thread.hpp"
+
+namespace joule::daemon {
+
+class Daemon final : private ControlHandler {
+ public:
+  explicit Daemon(config::Config config);
+  ~Daemon() override;
+  // Runs until SIGTERM/SIGINT; the exit status. Start-up failures throw std::runtime_error.
+  int run();
+
+ private:
+  using Clock = std::chrono::steady_clock;
+  using Json = nlohmann::json;
+
+  struct InFlight {
+    PlannedMove plan;
+    std::optional<ClientId> client;  // waiting for the end
+    Json request_id;
+    std::vector<std::optional<Json>> records;  // per planned axis
+    std::string started_at;
+  };
+  struct Waiter {
+    enum class Kind { kEnabled, kDisabled, kHolding };
+    Kind kind;
+    ClientId client;
+    Json id;
+    AxisMask axes;
+    Clock::time_point deadline;
+  };
+  struct SdoJob {
+    ClientId client;
+    Json id;
+    bool upload;
+    std::uint16_t index;
+    std::uint8_t sub;
+    canopen::DataType type;
+    std::vector<std::uint8_t> data;
+    bool started;  // on the bus; answered when the client is idle again
+  };
+
+  // start-up
+  void wait_for_boot();
+  void configure(std::size_t axis);
+  void enable_all();
+  // the loop
+  void loop();
+  void handle_events();
+  void handle_event(const Event& e);
+  void finish_record(const Event& e);
+  void check_waiters();
+  void run_sdo_jobs();
+  void send_watch_updates();
+  void drain_traces();
+  void handle_signals();
+  void update_notify();
+  // control
+  void on_line(ClientId client, std::string_view line) override;
+  void on_oversized(ClientId client) override;
+  void on_close(ClientId client) override;
+  Json dispatch(ClientId client, const Json& request, bool& deferred);
+  Json cmd_move(ClientId client, const Json& request, bool& deferred);
+  Json cmd_axes_command(ClientId client, const Json& request, Command::Type type, bool& deferred);
+  Json cmd_sdo(ClientId client, const Json& request, bool upload, bool& deferred);
+  Json cmd_nmt(const Json& request);
+  Json cmd_energy(const Json& request) const;
+  Json status_json();
+  AxisMask axes_of(const Json& request) const;
+  void reply(ClientId client, const Json& id, Json body);
+  void broadcast(const Json& event);
+  void log(int priority, const std::string& message);
+
+  config::Config config_;
+  Notifier notify_;
+  std::unique_ptr<ControlServer> control_;
+  std::unique_ptr<canopen::SocketCanBus> rt_bus_;
+  std::unique_ptr<canopen::SocketCanBus> worker_bus_;
+  std::unique_ptr<canopen::SocketCanBus> trace_bus_;
+  std::unique_ptr<canopen::Master> worker_;
+  std::unique_ptr<Cycle> cycle_;
+  std::unique_ptr<RealtimeThread> rt_;
+  std::vector<bool> current_actual_;
+  std::vector<drives::DriveUnits> units_;
+  LogFile moves_log_, trace_csv_, trace_candump_;
+  std::deque<Json> history_;  // the last finished moves, newest last
+  std::map<std::uint32_t, InFlight> in_flight_;
+  std::uint32_t next_move_id_ = 1;
+  std::vector<Waiter> waiters_;
+  std::map<canopen::NodeId, std::deque<SdoJob>> sdo_jobs_;
+  std::map<ClientId, std::pair<Json, std::chrono::milliseconds>> watchers_;
+  Clock::time_point next_watch_{};
+  int signal_fd_ = -1;
+  bool stopping_ = false;
+  bool stopped_ = false;
+  Clock::time_point stop_deadline_{};
+  Clock::time_point last_watchdog_{};
+  std::uint64_t watchdog_cycle_ = 0;
+  Clock::time_point next_status_{};
+};
+
+}  // namespace joule::daemon

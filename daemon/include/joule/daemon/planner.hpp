@@ -1,0 +1,80 @@
+#pragma once
+// Move planning on the worker thread: a request (axes and targets in SI units, absolute or
+// relative, a duration or `auto` within a deadline, a profile kind and timing) checked against
+// the axes' limits and their state, and turned into the cycle's move command. Nothing is sent
+// for a move that cannot be done: it is refused with the reason and, where a longer duration
+// would do, the shortest feasible one. A move to an axis that is moving is refused, not queued:
+// the caller decides what comes next, and a queued move could start from a position nobody
+// expected.
+
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "joule/config/config.hpp"
+#include "joule/daemon/cycle.hpp"
+#include "joule/profiles/plan.hpp"
+
+namespace joule::daemon {
+
+struct MoveTarget {
+  std::string axis;
+  double value_rad = 0.0;  // the target, or the distance when the move is relative
+};
+
+struct MoveRequest {
+  std::vector<MoveTarget> targets;
+  bool relative = false;
+  std::optional<double> duration_s;        // nothing: the energy-optimal duration (`auto`)
+  std::optional<double> deadline_s;        // for `auto`
+  std::optional<profiles::Kind> kind;      // default: each axis's configured profile
+  std::optional<profiles::TimingMode> timing_mode;  // default: each axis's configured timing
+  std::optional<profiles::Timing> timing;  // explicit x1/x2/r2 (needs a duration and a paper kind)
+  profiles::Limits limits{};               // tightens the axes' limits for this move, never widens them
+};
+
+struct PlannedAxis {
+  std::size_t index = 0;
+  std::string name;
+  canopen::NodeId node = 0;
+  profiles::Plan plan;
+  profiles::Energy predicted{};
+  double peak_current_a = 0.0;  // predicted by the motor model
+  double start_rad = 0.0;
+  double target_rad = 0.0;
+  std::string timing;           // "optimal", "paper" or "explicit"
+};
+
+struct PlannedMove {
+  double duration_s = 0.0;
+  bool deadline_bound = false;
+  std::vector<PlannedAxis> axes;
+};
+
+class MoveRefused : public std::runtime_error {
+ public:
+  explicit MoveRefused(const std::string& what, std::optional<double> minimum_duration_s = std::nullopt,
+                       std::string binding_limit = {})
+      : std::runtime_error(what), minimum_duration_s_(minimum_duration_s), binding_limit_(std::move(binding_limit)) {}
+  std::optional<double> minimum_duration_s() const noexcept { return minimum_duration_s_; }
+  const std::string& binding_limit() const noexcept { return binding_limit_; }
+
+ private:
+  std::optional<double> minimum_duration_s_;
+  std::string binding_limit_;
+};
+
+// The motor of an axis as the energy model sees it (gear included).
+profiles::Motor axis_motor(const config::AxisConfig& axis);
+// The axis limits for planning: the configured v/a/j, tightened by the request, and an
+// acceleration limit implied by the current limit (K·I − τ0 − b·ω_max at the motor over J·gear).
+profiles::Limits planning_limits(const config::AxisConfig& axis, const profiles::Limits& tighten);
+// The largest motor current the model predicts for a profile.
+double predicted_peak_current_a(const profiles::Profile& profile, const profiles::Motor& motor);
+
+// Throws MoveRefused.
+PlannedMove plan_move(const config::Config& config, const Status& status, const MoveRequest& request);
+Command move_command(const PlannedMove& move, std::uint32_t move_id);
+
+}  // namespace joule::daemon

@@ -1,0 +1,40 @@
+// jouled: the joule daemon. Reads the YAML configuration, brings the drives up and runs the
+// real-time cycle until SIGTERM. `--check` validates a configuration without touching the bus.
+
+#include <CLI/CLI.hpp>
+
+#include <cstdio>
+
+#include "joule/config/config.hpp"
+#include "joule/daemon/daemon.hpp"
+
+int main(int argc, char** argv) {
+  CLI::App app{"jouled: CAN-bus drive controller daemon with energy-optimal motion profiles"};
+  std::string path = "/etc/joule/joule.yaml";
+  bool check = false;
+  app.add_option("--config,-c", path, "the YAML configuration")->capture_default_str();
+  app.add_flag("--check", check, "check the configuration (and the bus load it implies) and exit");
+  app.set_version_flag("--version", "jouled 0.1.0");
+  CLI11_PARSE(app, argc, argv);
+
+  joule::config::Config config;
+  try {
+    config = joule::config::load(path);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "jouled: %s\n", e.what());
+    return 2;
+  }
+  if (check) {
+    for (const auto& w : config.warnings) std::fprintf(stderr, "jouled: warning: %s\n", w.c_str());
+    std::printf("%s: %zu axes on %s, SYNC every %.3g ms, bus load %.1f %%\n", path.c_str(), config.axes.size(),
+                config.bus.interface.c_str(), static_cast<double>(config.bus.sync_period.count()) / 1000.0, config.bus_load * 100.0);
+    return 0;
+  }
+  try {
+    joule::daemon::Daemon daemon(std::move(config));
+    return daemon.run();
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "jouled: error: %s\n", e.what());
+    return 1;
+  }
+}

@@ -1,0 +1,168 @@
+#include "joule/daemon/planner.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <set>
+
+namespace joule::daemon {
+namespace {
+
+std::string fmt(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.6g", v);
+  return b;
+}
+
+std::size_t find_axis(const config::Config& c, const std::string& name) {
+  for (std::size_t i = 0; i < c.axes.size(); ++i) {
+    if (c.axes[i].name == name) return i;
+  }
+  std::string names;
+  for (const auto& a : c.axes) names += (names.empty() ? "" : ", ") + a.name;
+  throw MoveRefused("unknown axis '" + name + "' (axes: " + names + ")");
+}
+
+void check_ready(const config::AxisConfig& a, const AxisStatus& s) {
+  if (s.lost) throw MoveRefused("axis '" + a.name + "' is lost: no heartbeat from node " + std::to_string(a.node));
+  if (s.needs_setup) throw MoveRefused("axis '" + a.name + "' rebooted and is being configured again");
+  if (s.phase != Phase::kHolding) throw MoveRefused("axis '" + a.name + "' is " + std::string(to_string(s.phase)) + " (move " + std::to_string(s.move_id) + "); moves are refused, not queued");
+  if (s.state == drives::State::kFault || s.state == drives::State::kFaultReactionActive) {
+    char code[16];
+    std::snprintf(code, sizeof code, "0x%04X", s.last_error_code);
+    throw MoveRefused("axis '" + a.name + "' is in Fault (error code " + code + "): fault-reset first");
+  }
+  if (s.state != drives::State::kOperationEnabled || s.enable != drives::EnableStatus::kEnabled) {
+    throw MoveRefused("axis '" + a.name + "' is not enabled (state " + std::string(drives::to_string(s.state)) + "): enable it first");
+  }
+}
+
+}  // namespace
+
+profiles::Motor axis_motor(const config::AxisConfig& a) {
+  profiles::Motor m = a.motor.model;
+  m.gear_ratio = a.gear_ratio;
+  return m;
+}
+
+profiles::Limits planning_limits(const config::AxisConfig& a, const profiles::Limits& t) {
+  profiles::Limits l = a.limits.motion;
+  l.velocity = std::min(l.velocity, t.velocity);
+  l.acceleration = std::min(l.acceleration, t.acceleration);
+  l.jerk = std::min(l.jerk, t.jerk);
+  const profiles::Motor m = axis_motor(a);
+  if (std::isfinite(a.limits.current_a) && m.inertia_kg_m2 > 0) {
+    const double omega_m = l.has_velocity() ? l.velocity * m.gear_ratio : 0.0;
+    const double torque = m.torque_constant_nm_a * a.limits.current_a - m.constant_torque_nm - m.viscous_nm_s_rad * omega_m;
+    const double accel = torque / (m.inertia_kg_m2 * m.gear_ratio);
+    if (accel > 0) l.acceleration = std::min(l.acceleration, accel);
+  }
+  return l;
+}
+
+double predicted_peak_current_a(const profiles::Profile& p, const profiles::Motor& m) {
+  if (p.duration() <= 0 || m.torque_constant_nm_a <= 0) return 0.0;
+  double peak = 0.0;
+  const double sign = p.theta() >= 0 ? 1.0 : -1.0;
+  auto at = [&](double t) {
+    const profiles::State s = p.at(t);
+    const double torque = m.inertia_kg_m2 * s.acceleration * m.gear_ratio + m.viscous_nm_s_rad * s.velocity * m.gear_ratio +
+                          (p.theta() != 0 ? sign * m.constant_torque_nm : 0.0);
+    peak = std::max(peak, std::abs(torque / m.torque_constant_nm_a));
+  };
+  constexpr int kSamples = 400;
+  for (int k = 0; k <= kSamples; ++k) at(p.duration() * k / kSamples);
+  for (const auto& seg : p.segments()) {
+    at(seg.start_s);
+    at(std::max(0.0, seg.start_s + seg.duration_s - 1e-12));
+  }
+  return peak;
+}
+
+PlannedMove plan_move(const config::Config& c, const Status& status, const MoveRequest& r) {
+  if (r.targets.empty()) throw MoveRefused("a move needs at least one axis and target");
+  if (r.duration_s && !(std::isfinite(*r.duration_s) && *r.duration_s > 0)) {
+    throw MoveRefused("duration = " + fmt(*r.duration_s) + " s is outside 0 < duration < infinity");
+  }
+  if (r.timing && !r.duration_s) throw MoveRefused("explicit timing (x1/x2/r2) needs a duration, not auto");
+  if (r.duration_s && r.deadline_s) throw MoveRefused("a deadline goes with an auto duration only");
+  for (double l : {r.limits.velocity, r.limits.acceleration, r.limits.jerk}) {
+    if (!(l > 0)) throw MoveRefused("a move's limits must be > 0, got " + fmt(l));
+  }
+  PlannedMove out;
+  std::set<std::size_t> seen;
+  std::vector<profiles::AxisMove> moves;
+  std::vector<profiles::TimingMode> modes;
+  for (const MoveTarget& t : r.targets) {
+    const std::size_t i = find_axis(c, t.axis);
+    if (!seen.insert(i).second) throw MoveRefused("axis '" + t.axis + "' is named twice");
+    const config::AxisConfig& a = c.axes[i];
+    check_ready(a, status.axes[i]);
+    if (!std::isfinite(t.value_rad)) throw MoveRefused("axis '" + a.name + "': the target is not a number");
+    PlannedAxis p;
+    p.index = i;
+    p.name = a.name;
+    p.node = static_cast<canopen::NodeId>(a.node);
+    p.start_rad = status.axes[i].reference_rad;
+    p.target_rad = r.relative ? p.start_rad + t.value_rad : t.value_rad;
+    if (p.target_rad < a.limits.position_min_rad || p.target_rad > a.limits.position_max_rad) {
+      throw MoveRefused("axis '" + a.name + "': target " + fmt(p.target_rad) + " rad is outside its position limits " +
+                        fmt(a.limits.position_min_rad) + " .. " + fmt(a.limits.position_max_rad) + " rad");
+    }
+    const profiles::Kind kind = r.kind.value_or(a.profile);
+    const profiles::TimingMode mode = r.timing_mode.value_or(a.timing);
+    p.timing = r.timing ? "explicit" : mode == profiles::TimingMode::kPaper ? "paper" : "optimal";
+    moves.push_back({kind, p.target_rad - p.start_rad, planning_limits(a, r.limits), axis_motor(a)});
+    modes.push_back(mode);
+    out.axes.push_back(std::move(p));
+  }
+  // Axes of one move share the timing mode of the first (the request's, or the first axis's).
+  const profiles::TimingMode mode = modes.front();
+  try {
+    if (r.timing) {
+      for (std::size_t k = 0; k < moves.size(); ++k) {
+        out.axes[k].plan = profiles::plan_move(moves[k].kind, *r.timing, moves[k].theta_rad, *r.duration_s, moves[k].limits);
+      }
+      out.duration_s = *r.duration_s;
+    } else if (r.duration_s) {
+      profiles::MultiAxisPlan m = profiles::plan_axes(moves, *r.duration_s, mode);
+      for (std::size_t k = 0; k < moves.size(); ++k) out.axes[k].plan = std::move(m.plans[k]);
+      out.duration_s = m.duration_s;
+    } else {
+      profiles::MultiAxisPlan m = profiles::optimize_axes_duration(moves, r.deadline_s, mode);
+      for (std::size_t k = 0; k < moves.size(); ++k) out.axes[k].plan = std::move(m.plans[k]);
+      out.duration_s = m.duration_s;
+      out.deadline_bound = m.deadline_bound;
+    }
+  } catch (const profiles::InfeasibleMove& e) {
+    std::optional<double> shortest;
+    if (std::isfinite(e.minimum_duration_s())) shortest = e.minimum_duration_s();
+    throw MoveRefused(e.what(), shortest, e.binding_limit());
+  } catch (const std::invalid_argument& e) {
+    throw MoveRefused(e.what());
+  }
+  for (std::size_t k = 0; k < moves.size(); ++k) {
+    PlannedAxis& p = out.axes[k];
+    const config::AxisConfig& a = c.axes[p.index];
+    p.predicted = profiles::energy(p.plan.profile, moves[k].motor);
+    p.peak_current_a = predicted_peak_current_a(p.plan.profile, moves[k].motor);
+    if (p.peak_current_a > a.limits.current_a * (1 + 1e-9)) {
+      throw MoveRefused("axis '" + a.name + "': the move needs " + fmt(p.peak_current_a) + " A, above its current limit " +
+                        fmt(a.limits.current_a) + " A; take longer or choose another profile", std::nullopt, "current");
+    }
+  }
+  return out;
+}
+
+Command move_command(const PlannedMove& move, std::uint32_t move_id) {
+  Command c;
+  c.type = Command::Type::kMove;
+  c.move_id = move_id;
+  for (const PlannedAxis& p : move.axes) {
+    c.axes |= AxisMask{1} << p.index;
+    c.profiles[p.index] = p.plan.profile;
+  }
+  return c;
+}
+
+}  // namespace joule::daemon
