@@ -30,6 +30,7 @@ add_subdirectory(drives)
 add_subdirectory(vdrive)
 add_subdirectory(config)
 add_subdirectory(daemon)
+add_subdirectory(systemd)
 
 if(JOULE_BUILD_BENCHMARKS)
   add_subdirectory(benchmarks)

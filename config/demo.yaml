@@ -1,9 +1,11 @@
-# The demo: one joule-vdrive servo (node 2) on vcan0.
+# The demo: one joule-vdrive servo (node 2) on vcan0, run by scripts/demo. A small servo: rotor
+# and load 1e-4 kg m^2, 1 ohm, 0.1 N m/A, rated 3 A; a 20-bit encoder. No jerk limit, so that
+# every profile of the paper (the parabola and the trapezoid step their acceleration) can run.
 bus:
   interface: vcan0
   bitrate: 1000000
   sync_period_ms: 2
-  boot_timeout_ms: 5000
+  boot_timeout_ms: 3000
   sdo_timeout_ms: 500
 
 axes:
@@ -11,10 +13,11 @@ axes:
     node: 2
     mode: csp
     eds: ../drives/joule-vdrive.eds
-    encoder_increments: 4096
+    encoder_increments: 1048576
     gear_ratio: 1
     motor: {inertia: 1.0e-4, resistance: 1.0, torque_constant: 0.1, rated_current: 3.0, standby_power: 0.5}
-    limits: {velocity: 40, acceleration: 400, jerk: 20000, current: 9}
+    limits: {velocity: 150, acceleration: 3000, current: 9, following_error: 0.5}
+    position_tolerance: 0.002
     heartbeat_timeout_ms: 300
 
 control:

@@ -104,3 +104,10 @@ target_compile_definitions(config_unit_tests PRIVATE JOULE_SOURCE_DIR="${PROJECT
 joule_unit_test(daemon_unit_tests
   SOURCES unit/daemon/cycle_test.cpp
   LIBS joule::daemon joule::vdrive)
+
+joule_vcan_test(jouled_vcan_tests
+  SOURCES vcan/jouled_test.cpp
+  LIBS nlohmann_json::nlohmann_json)
+target_include_directories(jouled_vcan_tests PRIVATE support)
+target_compile_definitions(jouled_vcan_tests PRIVATE JOULE_VDRIVE_EXE="$<TARGET_FILE:joule-vdrive>" JOULED_EXE="$<TARGET_FILE:jouled>")
+add_dependencies(jouled_vcan_tests joule-vdrive jouled)

@@ -12,7 +12,7 @@
 namespace joule::joulectl {
 
 struct DirectOptions {
-  std::string iface = "can0";
+  std::string iface;  // empty: daemon mode
   canopen::SdoConfig sdo{};
   canopen::SdoMode mode = canopen::SdoMode::kAuto;
 };

@@ -19,6 +19,14 @@ constexpr unsigned kCurrentOverCycles = 5;
 // How long shutdown waits for the drives to leave Operation Enabled.
 constexpr std::chrono::milliseconds kShutdownDisableTimeout{1000};
 
+// The reference the latest feedback sample belongs to: the pipeline delay, plus the cycles since
+// that sample came (a TPDO that missed its cycle is older than it looks).
+template <typename A>
+std::size_t feedback_delay(const A& a) noexcept {
+  const std::size_t base = a.setup.mode == drives::StreamMode::kCsp ? kCspFeedbackDelayCycles : kCsvFeedbackDelayCycles;
+  return std::min<std::size_t>(base + a.cycles_since_sample, std::tuple_size_v<decltype(a.ref_history)> - 1);
+}
+
 bool enabled_state(drives::State s) noexcept { return s == drives::State::kOperationEnabled; }
 bool fault_state(drives::State s) noexcept {
   return s == drives::State::kFault || s == drives::State::kFaultReactionActive;
@@ -295,15 +303,22 @@ void Cycle::integrate_energy(Axis& a) noexcept {
   double i = f.current_a;
   if (!std::isfinite(i)) i = m.torque_constant_nm_a > 0 ? f.torque_nm / m.torque_constant_nm_a : 0.0;
   const double omega_m = f.velocity_rad_s * m.gear_ratio;
+  // Trapezoidal rule over the samples: the drive's current ramps within a period wherever the
+  // interpolated acceleration does, and the endpoint rule would count every ramp half a period off.
   const double copper_w = m.resistance_ohm * i * i;
   const double mechanical_w = m.torque_constant_nm_a * i * omega_m;
-  a.copper_total_j += copper_w * dt_s;
-  a.electrical_total_j += (copper_w + mechanical_w) * dt_s;
+  const double copper = 0.5 * (copper_w + a.last_copper_w) * dt_s;
+  const double mechanical = 0.5 * (mechanical_w + a.last_mechanical_w) * dt_s;
+  const double noregen = 0.5 * (std::max(0.0, copper_w + mechanical_w) + std::max(0.0, a.last_copper_w + a.last_mechanical_w)) * dt_s;
+  a.last_copper_w = copper_w;
+  a.last_mechanical_w = mechanical_w;
+  a.copper_total_j += copper;
+  a.electrical_total_j += copper + mechanical;
   if (a.phase == Phase::kHolding) return;
-  a.m.copper_j += copper_w * dt_s;
-  a.m.mechanical_j += mechanical_w * dt_s;
-  a.m.electrical_j += (copper_w + mechanical_w) * dt_s;
-  a.m.electrical_noregen_j += std::max(0.0, copper_w + mechanical_w) * dt_s;
+  a.m.copper_j += copper;
+  a.m.mechanical_j += mechanical;
+  a.m.electrical_j += copper + mechanical;
+  a.m.electrical_noregen_j += noregen;
   a.m.peak_current_a = std::max(a.m.peak_current_a, std::abs(i));
 }
 
@@ -362,7 +377,7 @@ void Cycle::advance_reference(Axis& a) noexcept {
 void Cycle::check_limits(std::size_t index) noexcept {
   Axis& a = axes_[index];
   const drives::Feedback& f = a.drive.feedback();
-  const double error = std::abs(a.ref_history[a.setup.mode == drives::StreamMode::kCsp ? kCspFeedbackDelayCycles : kCsvFeedbackDelayCycles] - f.position_rad);
+  const double error = std::abs(a.ref_history[feedback_delay(a)] - f.position_rad);
   if (a.phase == Phase::kHolding) {
     a.current_over = 0;
     return;
@@ -433,9 +448,12 @@ void Cycle::run_axis(std::size_t index, TimePoint now) noexcept {
 
   double setpoint = a.ref_position;
   if (a.setup.mode == drives::StreamMode::kCsv) {
-    // Velocity feed-forward plus a position correction, so that a CSV axis ends where it should.
-    const double gain = std::min(50.0, 0.1 / dt());
-    setpoint = a.ref_velocity + gain * (a.ref_history[a.setup.mode == drives::StreamMode::kCsp ? kCspFeedbackDelayCycles : kCsvFeedbackDelayCycles] - f.position_rad);
+    // While the reference moves, the velocity alone: a position loop closed over the bus would
+    // act on feedback of unknown age (a late TPDO) and push the axis. Once the reference rests,
+    // age does not matter, and a gentle position correction brings the axis onto its target.
+    const double gain = std::min(25.0, 0.05 / dt());
+    const bool resting = a.phase == Phase::kHolding || a.phase == Phase::kSettling;
+    setpoint = resting ? gain * (a.ref_position - f.position_rad) : a.ref_velocity;
     if (!controllable) setpoint = 0.0;
   }
   canopen::Frame rpdo;

@@ -216,7 +216,7 @@ class Cycle final : private canopen::MasterListener {
     unsigned current_over = 0;
     // the reference (rad, rad/s, rad/s²): what the axis should do this cycle
     double ref_position = 0.0, ref_velocity = 0.0, ref_acceleration = 0.0;
-    std::array<double, 4> ref_history{};  // reference positions of the last cycles, for following error
+    std::array<double, 8> ref_history{};  // reference positions of the last cycles, for following error
     // the move
     std::uint32_t move_id = 0;
     profiles::Profile profile{};
@@ -228,6 +228,7 @@ class Cycle final : private canopen::MasterListener {
     MoveMeasurement m{};
     double stop_acceleration = 0.0;
     double copper_total_j = 0.0, electrical_total_j = 0.0;
+    double last_copper_w = 0.0, last_mechanical_w = 0.0;  // the previous sample, for the trapezoidal rule
   };
 
   void OnEmcy(const canopen::Emergency& emcy) noexcept override;

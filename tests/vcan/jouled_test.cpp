@@ -1,0 +1,399 @@
+// jouled end to end on real SocketCAN: joule-vdrive drives, the daemon with a YAML config, its
+// control socket (as joulectl speaks it) and a real systemd notify socket. Moves of every kind
+// in CSP and CSV, the energy estimate against the emulator's true energy, refusals, faults,
+// lost heartbeats, SIGTERM in the middle of a move, and garbage on the control socket.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <sys/un.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <sstream>
+#include <thread>
+
+#include <nlohmann/json.hpp>
+
+#include "seed.hpp"
+#include "subprocess.hpp"
+
+namespace joule {
+namespace {
+
+using namespace std::chrono_literals;
+using ::testing::HasSubstr;
+using testing::Subprocess;
+using Json = nlohmann::json;
+
+struct AxisSpec {
+  std::string name;
+  unsigned node;
+  std::string mode = "csp";
+};
+
+std::string config_text(const std::string& dir, const std::vector<AxisSpec>& axes, const std::string& limits) {
+  std::ostringstream y;
+  y << "bus: {interface: vcan0, bitrate: 1000000, sync_period_ms: 2, boot_timeout_ms: 3000, sdo_timeout_ms: 500}\n"
+    << "axes:\n";
+  for (const auto& a : axes) {
+    y << "  - name: " << a.name << "\n    node: " << a.node << "\n    mode: " << a.mode
+      << "\n    encoder_increments: 1048576\n"
+      << "    motor: {inertia: 1.0e-4, resistance: 1.0, torque_constant: 0.1, rated_current: 3.0, standby_power: 0.5}\n"
+      << "    limits: " << limits << "\n    heartbeat_timeout_ms: 300\n";
+  }
+  y << "control: {socket: " << dir << "/jouled.sock, mode: \"0660\", group: root}\n"
+    << "log: {directory: " << dir << "/log, trace_candump: true}\n"
+    << "realtime: {priority: 50}\n";
+  return y.str();
+}
+
+// A datagram socket standing in for systemd's NOTIFY_SOCKET.
+class NotifySocket {
+ public:
+  explicit NotifySocket(std::string path) : path_(std::move(path)) {
+    ::unlink(path_.c_str());
+    fd_ = ::socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+    sockaddr_un a{};
+    a.sun_family = AF_UNIX;
+    std::snprintf(a.sun_path, sizeof a.sun_path, "%s", path_.c_str());
+    EXPECT_EQ(::bind(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
+  }
+  ~NotifySocket() {
+    ::close(fd_);
+    ::unlink(path_.c_str());
+  }
+  // Messages until one contains `what`, or nothing within `timeout`.
+  std::optional<std::string> until(const std::string& what, std::chrono::milliseconds timeout) {
+    const auto end = std::chrono::steady_clock::now() + timeout;
+    while (std::chrono::steady_clock::now() < end) {
+      pollfd p{fd_, POLLIN, 0};
+      if (::poll(&p, 1, 100) <= 0) continue;
+      char b[4096];
+      const ssize_t n = ::recv(fd_, b, sizeof b, 0);
+      if (n <= 0) continue;
+      std::string m(b, static_cast<std::size_t>(n));
+      all += m + "\n";
+      if (m.find(what) != std::string::npos) return m;
+    }
+    return std::nullopt;
+  }
+  std::string all;
+
+ private:
+  std::string path_;
+  int fd_ = -1;
+};
+
+class Control {
+ public:
+  explicit Control(const std::string& path) {
+    fd_ = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    sockaddr_un a{};
+    a.sun_family = AF_UNIX;
+    std::snprintf(a.sun_path, sizeof a.sun_path, "%s", path.c_str());
+    connected_ = ::connect(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
+  }
+  ~Control() { ::close(fd_); }
+  bool connected() const { return connected_; }
+  void send_raw(const std::string& bytes) { (void)!::send(fd_, bytes.data(), bytes.size(), MSG_NOSIGNAL); }
+  std::optional<Json> next(std::chrono::milliseconds timeout) {
+    const auto end = std::chrono::steady_clock::now() + timeout;
+    for (;;) {
+      if (const auto nl = buffer_.find('\n'); nl != std::string::npos) {
+        const std::string line = buffer_.substr(0, nl);
+        buffer_.erase(0, nl + 1);
+        return Json::parse(line, nullptr, false);
+      }
+      const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(end - std::chrono::steady_clock::now());
+      if (left <= 0ms) return std::nullopt;
+      pollfd p{fd_, POLLIN, 0};
+      if (::poll(&p, 1, static_cast<int>(left.count())) <= 0) continue;
+      char b[65536];
+      const ssize_t n = ::read(fd_, b, sizeof b);
+      if (n <= 0) return std::nullopt;
+      buffer_.append(b, static_cast<std::size_t>(n));
+    }
+  }
+  // One request; the answer with the same id (events in between are skipped).
+  Json call(Json request, std::chrono::milliseconds timeout = 15s) {
+    request["id"] = ++id_;
+    send_raw(request.dump() + "\n");
+    while (auto a = next(timeout)) {
+      if (a->is_object() && a->contains("id") && (*a)["id"] == id_ && !a->value("accepted", false)) return *a;
+    }
+    return Json{{"ok", false}, {"error", "no answer"}};
+  }
+
+ private:
+  int fd_ = -1;
+  bool connected_ = false;
+  int id_ = 0;
+  std::string buffer_;
+};
+
+class Jouled : public ::testing::Test {
+ protected:
+  std::string dir;
+  std::unique_ptr<Subprocess> vdrive, daemon;
+  std::unique_ptr<NotifySocket> notify;
+  std::unique_ptr<Control> control;
+
+  void SetUp() override {
+    static int count = 0;  // short: a Unix socket path has at most 107 characters
+    dir = ::testing::TempDir() + "jouled-" + std::to_string(::getpid()) + "-" + std::to_string(++count);
+    std::filesystem::remove_all(dir);
+    std::filesystem::create_directories(dir);
+  }
+  void TearDown() override {
+    control.reset();
+    if (daemon) {
+      daemon->signal(SIGTERM);
+      daemon->wait(15s);
+    }
+    if (vdrive) {
+      vdrive->signal(SIGTERM);
+      vdrive->wait(5s);
+    }
+  }
+
+  void start(const std::vector<AxisSpec>& axes, const std::string& limits = "{velocity: 200, acceleration: 4000, current: 9}") {
+    // The emulated drive is hardware with its own clock: where we may, it runs above the daemon's
+    // real-time priority so that a shared, single-CPU test machine does not make it late.
+    std::vector<std::string> v;
+    if (::geteuid() == 0) v = {"chrt", "-f", "70"};
+    for (const char* a : {JOULE_VDRIVE_EXE, "--iface", "vcan0", "--encoder", "1048576"}) v.push_back(a);
+    for (const auto& a : axes) {
+      v.push_back("--node");
+      v.push_back(std::to_string(a.node));
+    }
+    vdrive = std::make_unique<Subprocess>(v);
+    std::this_thread::sleep_for(300ms);
+    std::ofstream(dir + "/joule.yaml") << config_text(dir, axes, limits);
+    notify = std::make_unique<NotifySocket>(dir + "/notify");
+    ::setenv("NOTIFY_SOCKET", (dir + "/notify").c_str(), 1);
+    ::setenv("WATCHDOG_USEC", "1000000", 1);
+    daemon = std::make_unique<Subprocess>(std::vector<std::string>{JOULED_EXE, "--config", dir + "/joule.yaml"});
+    ::unsetenv("NOTIFY_SOCKET");
+    ::unsetenv("WATCHDOG_USEC");
+    ASSERT_TRUE(notify->until("READY=1", 20s)) << "jouled did not become ready:\n" << output();
+    control = std::make_unique<Control>(dir + "/jouled.sock");
+    ASSERT_TRUE(control->connected());
+  }
+  std::string output() {
+    std::string out;
+    if (daemon) {
+      while (auto l = daemon->read_line(100ms)) out += *l + "\n";
+    }
+    return out;
+  }
+  double true_copper(unsigned node) {
+    const Json a = control->call({{"cmd", "sdo-read"}, {"node", node}, {"index", "0x2000"}, {"sub", 1}, {"type", "f64"}});
+    EXPECT_TRUE(a.value("ok", false)) << a.dump();
+    return std::stod(a.value("value", "nan"));
+  }
+  Json move(Json targets, Json extra = Json::object()) {
+    Json r = {{"cmd", "move"}, {"targets", targets}, {"wait", true}};
+    for (auto& [k, v] : extra.items()) r[k] = v;
+    return control->call(r, 20s);
+  }
+  std::size_t logged_moves() {
+    std::ifstream in(dir + "/log/moves.jsonl");
+    std::size_t n = 0;
+    std::string line;
+    while (std::getline(in, line)) n += !line.empty();
+    return n;
+  }
+};
+
+class EveryKind : public Jouled, public ::testing::WithParamInterface<std::string> {};
+
+TEST_P(EveryKind, every_kind_reaches_its_target_and_measures_copper_within_3_percent_of_the_emulators_truth) {
+  ASSERT_NO_FATAL_FAILURE(start({{"a", 2, GetParam()}}));
+  std::map<std::string, double> measured;
+  double target = 0;
+  for (const char* kind : {"parabolic", "trapezoid", "quadratic-spline", "s-curve", "as-curve", "optimal"}) {
+    target = target == 0 ? 12.0 : 0.0;
+    const double before = true_copper(2);
+    const Json a = move({{"a", target}}, {{"duration", 0.3}, {"profile", kind}});
+    const double truth = true_copper(2) - before;
+    ASSERT_TRUE(a.value("ok", false)) << kind << ": " << a.dump();
+    const Json& r = a["records"][0];
+    const double copper = r["measured_copper_j"].get<double>();
+    std::printf("%s %-16s measured %.5f J, true %.5f J (%+.2f %%), predicted %.5f J, final %.5f rad\n", GetParam().c_str(), kind,
+                copper, truth, (copper / truth - 1) * 100, r["predicted_copper_j"].get<double>(), r["final_position_rad"].get<double>());
+    EXPECT_EQ(r["result"], "completed");
+    EXPECT_NEAR(r["final_position_rad"].get<double>(), target, 2e-3) << kind;
+    EXPECT_NEAR(copper, truth, 0.03 * truth) << kind;
+    for (const char* field : {"axis", "node_id", "profile", "x1", "x2", "r2", "theta_rad", "duration_s", "predicted_copper_j",
+                              "measured_mechanical_j", "measured_electrical_j", "measured_electrical_noregen_j", "peak_current_a",
+                              "max_following_error_rad"}) {
+      EXPECT_TRUE(r.contains(field)) << field;
+    }
+    measured[kind] = copper;
+  }
+  // The paper's ordering, measured: parabola < trapezoid (1/3) < quadratic spline (1/6).
+  EXPECT_LT(measured["parabolic"], measured["trapezoid"]);
+  EXPECT_LT(measured["trapezoid"], measured["quadratic-spline"]);
+  EXPECT_EQ(logged_moves(), 6U);
+}
+
+INSTANTIATE_TEST_SUITE_P(CspAndCsv, EveryKind, ::testing::Values("csp", "csv"));
+
+TEST_F(Jouled, under_a_jerk_limit_optimal_costs_less_than_the_s_curve_and_a_move_beyond_the_limits_is_refused) {
+  ASSERT_NO_FATAL_FAILURE(start({{"a", 2}}));
+  const Json limits = {{"jerk", 200000}};
+  const Json s = move({{"a", 10.0}}, {{"duration", 0.3}, {"profile", "s-curve"}, {"limits", limits}});
+  const Json o = move({{"a", 0.0}}, {{"duration", 0.3}, {"profile", "optimal"}, {"limits", limits}});
+  ASSERT_TRUE(s.value("ok", false)) << s.dump();
+  ASSERT_TRUE(o.value("ok", false)) << o.dump();
+  EXPECT_LT(o["records"][0]["measured_copper_j"].get<double>(), s["records"][0]["measured_copper_j"].get<double>());
+  // 100 rad in 0.1 s is far beyond 200 rad/s: refused with the shortest feasible duration.
+  const std::size_t logged = logged_moves();
+  const Json before = control->call({{"cmd", "status"}});
+  const Json refused = move({{"a", 100.0}}, {{"duration", 0.1}});
+  EXPECT_FALSE(refused.value("ok", true));
+  EXPECT_THAT(refused.value("error", ""), HasSubstr("velocity"));
+  EXPECT_GT(refused.value("minimum_duration_s", 0.0), 0.5);
+  EXPECT_FALSE(move({{"a", 1.0}}, {{"duration", 0.3}, {"profile", "parabolic"}, {"limits", limits}}).value("ok", true));
+  EXPECT_FALSE(move({{"nope", 1.0}}).value("ok", true));
+  std::this_thread::sleep_for(200ms);
+  const Json after = control->call({{"cmd", "status"}});
+  EXPECT_EQ(after["axes"][0]["phase"], "holding");
+  EXPECT_NEAR(after["axes"][0]["reference_rad"].get<double>(), before["axes"][0]["reference_rad"].get<double>(), 1e-12);
+  EXPECT_EQ(logged_moves(), logged);
+}
+
+TEST_F(Jouled, a_config_with_a_typo_is_refused_with_its_line_before_the_bus_is_touched) {
+  std::string text = config_text(dir, {{"a", 2}}, "{velocity: 200, acceleration: 4000}");
+  const std::size_t at = text.find("heartbeat_timeout_ms");
+  text.replace(at, 20, "heartbeat_timeout_sm");
+  const auto line = 1 + std::count(text.begin(), text.begin() + static_cast<std::ptrdiff_t>(at), '\n');
+  std::ofstream(dir + "/typo.yaml") << text;
+  Subprocess p({JOULED_EXE, "--config", dir + "/typo.yaml"});
+  std::string out;
+  while (auto l = p.read_line(5s)) out += *l + "\n";
+  EXPECT_EQ(p.wait(10s), 2);
+  EXPECT_THAT(out, HasSubstr("typo.yaml:" + std::to_string(line) + ":5: unknown key"));
+  EXPECT_THAT(out, HasSubstr("unknown key 'heartbeat_timeout_sm'"));
+}
+
+TEST_F(Jouled, a_drive_fault_in_a_two_axis_move_ramps_the_other_axis_down_and_fault_reset_recovers) {
+  ASSERT_NO_FATAL_FAILURE(start({{"a", 2}, {"b", 3, "csv"}}));
+  control->send_raw(Json{{"id", 99}, {"cmd", "move"}, {"targets", {{"a", 20.0}, {"b", -20.0}}}, {"duration", 1.0}, {"wait", true}}.dump() + "\n");
+  std::this_thread::sleep_for(400ms);
+  Control other(dir + "/jouled.sock");  // a second client at the same time
+  EXPECT_TRUE(other.call({{"cmd", "sdo-write"}, {"node", 2}, {"index", "0x2100"}, {"sub", 3}, {"type", "u16"}, {"value", "0x5530"}})
+                  .value("ok", false));
+  std::optional<Json> end;
+  while (auto a = control->next(10s)) {
+    if (a->value("id", 0) == 99 && !a->value("accepted", false)) {
+      end = a;
+      break;
+    }
+  }
+  ASSERT_TRUE(end) << output();
+  EXPECT_FALSE(end->value("ok", true));
+  std::map<std::string, Json> by_axis;
+  for (const Json& r : (*end)["records"]) by_axis[r["axis"]] = r;
+  EXPECT_EQ(by_axis["a"]["result"], "fault");
+  EXPECT_EQ(by_axis["a"]["emcy_code"], "0x5530");
+  EXPECT_EQ(by_axis["b"]["result"], "stopped");
+  EXPECT_EQ(by_axis["b"]["reason"], "another axis faulted");
+  EXPECT_FALSE(move({{"a", 0.0}}, {{"duration", 1.0}}).value("ok", true));  // refused while in fault
+  EXPECT_TRUE(control->call({{"cmd", "fault-reset"}, {"axes", {"a"}}}).value("ok", false));
+  const Json again = move({{"a", 0.0}, {"b", 0.0}}, {{"duration", 1.0}});
+  EXPECT_TRUE(again.value("ok", false)) << again.dump();
+}
+
+TEST_F(Jouled, a_lost_heartbeat_marks_the_axis_lost_and_refuses_moves_until_it_returns) {
+  ASSERT_NO_FATAL_FAILURE(start({{"a", 2}, {"b", 3}}));
+  ASSERT_TRUE(control->call({{"cmd", "sdo-write"}, {"node", 3}, {"index", "0x2100"}, {"sub", 1}, {"type", "u8"}, {"value", 0}}).value("ok", false));
+  bool lost = false;
+  for (int i = 0; i < 80 && !lost; ++i) {
+    std::this_thread::sleep_for(50ms);
+    lost = control->call({{"cmd", "status"}})["axes"][1].value("lost", false);
+  }
+  ASSERT_TRUE(lost);
+  const Json refused = move({{"b", 1.0}}, {{"duration", 0.5}});
+  EXPECT_FALSE(refused.value("ok", true));
+  EXPECT_THAT(refused.value("error", ""), HasSubstr("lost"));
+  ASSERT_TRUE(control->call({{"cmd", "sdo-write"}, {"node", 3}, {"index", "0x2100"}, {"sub", 1}, {"type", "u8"}, {"value", 1}}).value("ok", false));
+  for (int i = 0; i < 80 && lost; ++i) {
+    std::this_thread::sleep_for(50ms);
+    lost = control->call({{"cmd", "status"}})["axes"][1].value("lost", false);
+  }
+  EXPECT_FALSE(lost);
+  EXPECT_TRUE(move({{"b", 1.0}}, {{"duration", 0.5}}).value("ok", false));
+}
+
+TEST_F(Jouled, sigterm_in_the_middle_of_a_move_ramps_down_logs_it_stopped_and_exits_0_with_the_notify_protocol) {
+  ASSERT_NO_FATAL_FAILURE(start({{"a", 2}}));
+  EXPECT_TRUE(notify->until("WATCHDOG=1", 3s)) << notify->all;
+  control->send_raw(Json{{"id", 7}, {"cmd", "move"}, {"targets", {{"a", 40.0}}}, {"duration", 2.0}}.dump() + "\n");
+  std::this_thread::sleep_for(700ms);
+  daemon->signal(SIGTERM);
+  EXPECT_TRUE(notify->until("STOPPING=1", 5s));
+  EXPECT_EQ(daemon->wait(15s), 0) << output();
+  daemon.reset();
+  std::ifstream in(dir + "/log/moves.jsonl");
+  std::string line;
+  std::getline(in, line);
+  const Json r = Json::parse(line);
+  EXPECT_EQ(r["result"], "stopped");
+  EXPECT_EQ(r["reason"], "daemon shutting down");
+  EXPECT_LT(r["final_position_rad"].get<double>(), 40.0);
+  EXPECT_GT(r["final_position_rad"].get<double>(), 1.0);
+  // The bus trace is candump -L: the SYNCs are there.
+  std::ifstream bus(dir + "/log/bus.log");
+  std::stringstream s;
+  s << bus.rdbuf();
+  EXPECT_THAT(s.str(), HasSubstr(" vcan0 080#"));
+}
+
+TEST_F(Jouled, a_thousand_random_and_malformed_lines_are_answered_or_dropped_and_the_daemon_still_moves) {
+  ASSERT_NO_FATAL_FAILURE(start({{"a", 2}}));
+  const std::uint64_t seed = testing::test_seed("control_socket_garbage");
+  std::mt19937_64 rng(seed);
+  const std::vector<std::string> samples{"{", "}", "[]", "null", "{\"cmd\":1}", "{\"cmd\":\"move\"}", "{\"cmd\":\"move\",\"targets\":{\"a\":\"x\"}}",
+                                         "{\"cmd\":\"move\",\"targets\":{\"a\":1e400}}", "{\"cmd\":\"sdo-read\",\"node\":200}",
+                                         "{\"cmd\":\"nmt\",\"command\":\"explode\",\"node\":2}", "{\"cmd\":\"energy\",\"last\":-1}",
+                                         "\xff\xfe\x00garbage", "{\"id\":{\"nested\":[1,2]},\"cmd\":\"nope\"}"};
+  std::size_t sent = 0;
+  std::string batch;
+  for (int i = 0; i < 1000; ++i) {
+    std::string line;
+    if (rng() % 3 == 0) {
+      const std::size_t n = rng() % 200;
+      for (std::size_t k = 0; k < n; ++k) {
+        char c = static_cast<char>(rng() % 256);
+        if (c == '\n') c = ' ';
+        line += c;
+      }
+    } else {
+      line = samples[rng() % samples.size()];
+    }
+    batch += line + "\n";
+    ++sent;
+  }
+  batch += std::string(70000, 'x') + "\n";  // oversized: one error, the connection lives on
+  control->send_raw(batch);
+  std::size_t answers = 0;
+  while (auto a = control->next(2s)) {
+    ++answers;
+    if (answers > sent) break;
+  }
+  std::printf("seed %llu: %zu lines, %zu answers\n", static_cast<unsigned long long>(seed), sent + 1, answers);
+  EXPECT_GE(answers, sent * 9 / 10);  // blank or whitespace-only lines are dropped, all else answered
+  EXPECT_LE(answers, sent + 1);
+  const Json ok = move({{"a", 3.0}}, {{"duration", 0.5}});
+  EXPECT_TRUE(ok.value("ok", false)) << ok.dump();
+}
+
+}  // namespace
+}  // namespace joule
