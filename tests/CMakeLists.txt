@@ -111,3 +111,8 @@ joule_vcan_test(jouled_vcan_tests
 target_include_directories(jouled_vcan_tests PRIVATE support)
 target_compile_definitions(jouled_vcan_tests PRIVATE JOULE_VDRIVE_EXE="$<TARGET_FILE:joule-vdrive>" JOULED_EXE="$<TARGET_FILE:jouled>")
 add_dependencies(jouled_vcan_tests joule-vdrive jouled)
+
+# The systemd unit: verify prints nothing; the offline security exposure stays low (1.6 today).
+add_test(NAME unit.systemd_unit COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/systemd/check_unit.sh
+  ${PROJECT_SOURCE_DIR}/systemd/jouled.service $<TARGET_FILE:jouled> 2.0)
+set_tests_properties(unit.systemd_unit PROPERTIES LABELS unit)
