@@ -8,11 +8,7 @@
 namespace joule::daemon {
 namespace {
 
-std::string fmt(double v) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%.6g", v);
-  return b;
-}
+std::string fmt(double v) { return profiles::format_number(v); }
 
 std::size_t find_axis(const config::Config& c, const std::string& name) {
   for (std::size_t i = 0; i < c.axes.size(); ++i) {

@@ -3,13 +3,16 @@
 #include <cstdio>
 
 namespace joule::profiles {
-namespace {
 
-std::string number(double v) {
+std::string format_number(double v) {
   char buffer[32];
   std::snprintf(buffer, sizeof buffer, "%.6g", v);
   return buffer;
 }
+
+namespace {
+
+std::string number(double v) { return format_number(v); }
 
 bool finite(const Timing& t) { return std::isfinite(t.x1) && std::isfinite(t.x2) && std::isfinite(t.r2); }
 

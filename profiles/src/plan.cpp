@@ -198,11 +198,7 @@ Search search(Kind kind, const NormLimits& lim, const Weights& w) {
   return {};
 }
 
-std::string fmt(double v) {
-  char buffer[32];
-  std::snprintf(buffer, sizeof buffer, "%.6g", v);
-  return buffer;
-}
+std::string fmt(double v) { return format_number(v); }
 
 std::string join_binding(const ShapeMetrics& m, const NormLimits& lim, double tolerance) {
   std::vector<const char*> names;

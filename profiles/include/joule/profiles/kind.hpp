@@ -45,6 +45,9 @@ struct Limits {
 // e.g. "trapezoid: x1 = 0.6 is outside 0 < x1 <= 1/2".
 std::string validate(Kind kind, const Timing& timing);
 
+// A number as error messages print it (%.6g).
+std::string format_number(double value);
+
 // The timing the paper publishes as optimal for each kind (Table 2, first row).
 Timing paper_timing(Kind kind) noexcept;
 
