@@ -157,12 +157,12 @@ int Daemon::run() {
   worker_bus_ = std::make_unique<canopen::SocketCanBus>(config_.bus.interface);
   rt_bus_ = std::make_unique<canopen::SocketCanBus>(config_.bus.interface);
   if (config_.log.trace_candump) trace_bus_ = std::make_unique<canopen::SocketCanBus>(config_.bus.interface);
-  // The cycle's socket sees what the cycle uses: SYNC and EMCY, TPDOs, heartbeats, error frames.
-  const std::array<canopen::Filter, 3> rt_filters{canopen::Filter::standard(0x080, 0x780), canopen::Filter::standard(0x180, 0x780),
-                                                  canopen::Filter::standard(0x700, 0x780)};
-  std::vector<canopen::Filter> tpdo_filters(rt_filters.begin(), rt_filters.end());
-  for (std::uint32_t base : {0x200U, 0x280U, 0x300U, 0x380U, 0x400U, 0x480U}) tpdo_filters.push_back(canopen::Filter::standard(base, 0x780));
-  if (auto ec = rt_bus_->set_filters(tpdo_filters)) throw std::runtime_error("cannot set CAN filters: " + ec.message());
+  // The cycle's socket sees what the cycle uses: SYNC and EMCY, the four TPDOs, heartbeats (and
+  // error frames), never the SDO traffic of the worker and of commissioning tools.
+  const std::array<canopen::Filter, 6> rt_filters{
+      canopen::Filter::standard(0x080, 0x780), canopen::Filter::standard(0x180, 0x780), canopen::Filter::standard(0x280, 0x780),
+      canopen::Filter::standard(0x380, 0x780), canopen::Filter::standard(0x480, 0x780), canopen::Filter::standard(0x700, 0x780)};
+  if (auto ec = rt_bus_->set_filters(rt_filters)) throw std::runtime_error("cannot set CAN filters: " + ec.message());
 
   notify_.status("waiting for boot-up");
   wait_for_boot();
