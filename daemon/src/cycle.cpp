@@ -93,10 +93,7 @@ Cycle::Cycle(canopen::Bus& bus, const CycleSetup& setup, bool trace)
 
 double Cycle::dt() const noexcept { return std::chrono::duration<double>(period_).count(); }
 
-bool Cycle::submit(const Command& command) noexcept {
-  if (commands_.push(command)) return true;
-  return false;
-}
+bool Cycle::submit(const Command& command) noexcept { return commands_.push(command); }
 
 void Cycle::emit(const Event& event) noexcept {
   if (!events_.push(event)) ++stats_.event_queue_full;

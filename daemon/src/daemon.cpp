@@ -14,6 +14,7 @@
 #include "joule/canopen/candump_log.hpp"
 #include "joule/canopen/data_type.hpp"
 #include "joule/canopen/emcy.hpp"
+#include "joule/canopen/little_endian.hpp"
 #include "joule/canopen/nmt.hpp"
 #include "joule/canopen/sdo_abort.hpp"
 #include "joule/drives/setup.hpp"
@@ -287,7 +288,7 @@ void Daemon::configure(std::size_t i) {
   if (!info.has_current_actual) {
     std::vector<std::uint8_t> bytes;
     if (!canopen::sdo_upload(*worker_bus_, dc.node, 0x6076, 0, bytes, sdo) && bytes.size() >= 4) {
-      u.rated_torque_nm = static_cast<double>(bytes[0] | bytes[1] << 8 | bytes[2] << 16 | static_cast<std::uint32_t>(bytes[3]) << 24) / 1000.0;
+      u.rated_torque_nm = static_cast<double>(canopen::load_le32(bytes)) / 1000.0;
     }
     log(4, "axis '" + a.name + "': the drive has no current actual value (0x6078); current is estimated from torque (0x6077)");
   }
@@ -382,6 +383,7 @@ void Daemon::handle_signals() {
 }
 
 void Daemon::update_notify() {
+  notify_.flush();
   const Status& s = cycle_->status();
   const auto now = Clock::now();
   if (const auto interval = notify_.watchdog_interval()) {
@@ -808,12 +810,12 @@ Daemon::Json Daemon::cmd_move(ClientId client, const Json& r, bool& deferred) {
   return accepted;
 }
 
-Daemon::Json Daemon::cmd_energy(const Json& r) const {
+Daemon::Json Daemon::cmd_energy(const Json& r) {
   std::size_t last = r.contains("last") ? parse_unsigned(r["last"], "last", kHistory) : 10;
   Json out = Json::array();
   const std::size_t from = history_.size() > last ? history_.size() - last : 0;
   for (std::size_t i = from; i < history_.size(); ++i) out.push_back(history_[i]);
-  const Status& s = const_cast<Daemon*>(this)->cycle_->status();
+  const Status& s = cycle_->status();
   Json totals = Json::array();
   for (std::size_t i = 0; i < config_.axes.size(); ++i) {
     totals.push_back({{"axis", config_.axes[i].name}, {"copper_j", s.axes[i].copper_j}, {"electrical_j", s.axes[i].electrical_j}});

@@ -153,8 +153,12 @@ class Jouled : public ::testing::Test {
   void TearDown() override {
     control.reset();
     if (daemon) {
+      const auto t0 = std::chrono::steady_clock::now();
       daemon->signal(SIGTERM);
-      daemon->wait(15s);
+      const int status = daemon->wait(15s);
+      EXPECT_EQ(status, 0) << "jouled did not stop cleanly on SIGTERM:\n" << output();
+      std::printf("jouled stopped in %.2f s, %zu bytes of log\n", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(),
+                  output().size());
     }
     if (vdrive) {
       vdrive->signal(SIGTERM);
@@ -178,7 +182,9 @@ class Jouled : public ::testing::Test {
     notify = std::make_unique<NotifySocket>(dir + "/notify");
     ::setenv("NOTIFY_SOCKET", (dir + "/notify").c_str(), 1);
     ::setenv("WATCHDOG_USEC", "1000000", 1);
-    daemon = std::make_unique<Subprocess>(std::vector<std::string>{JOULED_EXE, "--config", dir + "/joule.yaml"});
+    // jouled's log goes to a file: a pipe nobody reads would fill and block the daemon's logging.
+    daemon = std::make_unique<Subprocess>(
+        std::vector<std::string>{"sh", "-c", std::string("exec ") + JOULED_EXE + " --config " + dir + "/joule.yaml 2>" + dir + "/jouled.log"});
     ::unsetenv("NOTIFY_SOCKET");
     ::unsetenv("WATCHDOG_USEC");
     ASSERT_TRUE(notify->until("READY=1", 20s)) << "jouled did not become ready:\n" << output();
@@ -186,11 +192,10 @@ class Jouled : public ::testing::Test {
     ASSERT_TRUE(control->connected());
   }
   std::string output() {
-    std::string out;
-    if (daemon) {
-      while (auto l = daemon->read_line(100ms)) out += *l + "\n";
-    }
-    return out;
+    std::ifstream in(dir + "/jouled.log");
+    std::stringstream s;
+    s << in.rdbuf();
+    return s.str();
   }
   double true_copper(unsigned node) {
     const Json a = control->call({{"cmd", "sdo-read"}, {"node", node}, {"index", "0x2000"}, {"sub", 1}, {"type", "f64"}});
@@ -382,17 +387,20 @@ TEST_F(Jouled, a_thousand_random_and_malformed_lines_are_answered_or_dropped_and
     ++sent;
   }
   batch += std::string(70000, 'x') + "\n";  // oversized: one error, the connection lives on
+  const auto t0 = std::chrono::steady_clock::now();
   control->send_raw(batch);
   std::size_t answers = 0;
   while (auto a = control->next(2s)) {
     ++answers;
     if (answers > sent) break;
   }
-  std::printf("seed %llu: %zu lines, %zu answers\n", static_cast<unsigned long long>(seed), sent + 1, answers);
+  std::printf("seed %llu: %zu lines, %zu answers in %.2f s\n", static_cast<unsigned long long>(seed), sent + 1, answers,
+              std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
   EXPECT_GE(answers, sent * 9 / 10);  // blank or whitespace-only lines are dropped, all else answered
   EXPECT_LE(answers, sent + 1);
   const Json ok = move({{"a", 3.0}}, {{"duration", 0.5}});
-  EXPECT_TRUE(ok.value("ok", false)) << ok.dump();
+  std::printf("move answered after %.2f s\n", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  EXPECT_TRUE(ok.value("ok", false)) << ok.dump() << "\njouled said:\n" << output();
 }
 
 }  // namespace

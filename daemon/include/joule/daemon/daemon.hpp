@@ -89,7 +89,7 @@ class Daemon final : private ControlHandler {
   Json cmd_axes_command(ClientId client, const Json& request, Command::Type type, bool& deferred);
   Json cmd_sdo(ClientId client, const Json& request, bool upload, bool& deferred);
   Json cmd_nmt(const Json& request);
-  Json cmd_energy(const Json& request) const;
+  Json cmd_energy(const Json& request);
   Json status_json();
   AxisMask axes_of(const Json& request) const;
   void reply(ClientId client, const Json& id, Json body);
