@@ -490,14 +490,15 @@ void Cycle::step(TimePoint now) noexcept {
 
   if (shutting_down_ && !shutdown_complete_) {
     ++shutdown_cycles_;
-    bool done = true;
+    // Done when every axis is at rest and out of Operation Enabled; a drive that will not leave
+    // it is given up on after the timeout, a moving axis never is.
+    bool moving = false, enabled = false;
     for (const Axis& a : axes_) {
-      if (a.phase != Phase::kHolding || (enabled_state(a.drive.feedback().state) && !a.lost)) done = false;
+      moving = moving || a.phase != Phase::kHolding;
+      enabled = enabled || (enabled_state(a.drive.feedback().state) && !a.lost);
     }
     const auto limit = static_cast<std::uint64_t>(std::chrono::duration<double>(kShutdownDisableTimeout).count() / dt());
-    bool moving = false;
-    for (const Axis& a : axes_) moving = moving || a.phase != Phase::kHolding;
-    if (done || (!moving && shutdown_cycles_ > limit)) {
+    if (!moving && (!enabled || shutdown_cycles_ > limit)) {
       shutdown_complete_ = true;
       Event e{};
       e.type = Event::Type::kShutdownComplete;

@@ -467,7 +467,7 @@ void Daemon::handle_event(const Event& e) {
       break;
     case Event::Type::kEmcy:
       log(e.error_code == 0 ? 6 : 4, who + ": EMCY " + hex4(e.error_code) + " " + canopen::error_code_name(e.error_code) +
-                                         ", error register " + hex4(e.error_register).substr(4));
+                                         ", error register 0x" + hex4(e.error_register).substr(4));
       broadcast({{"event", "emcy"}, {"axis", name}, {"error_code", hex4(e.error_code)}, {"error", canopen::error_code_name(e.error_code)}});
       break;
     case Event::Type::kHeartbeatLost:
