@@ -6,6 +6,7 @@ add_library(joule_profiles
   src/optimal.cpp
   src/energy.cpp
   src/plan.cpp
+  src/timing_search.cpp
   src/paper_table.cpp)
 add_library(joule::profiles ALIAS joule_profiles)
 target_include_directories(joule_profiles PUBLIC

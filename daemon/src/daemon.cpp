@@ -539,7 +539,7 @@ void Daemon::finish_record(const Event& e) {
       r["emcy_code"] = hex4(e.error_code);
       r["emcy"] = canopen::error_code_name(e.error_code);
     }
-    if (!p.plan.note.empty()) r["note"] = p.plan.note;
+    if (!p.plan.notes) r["note"] = p.plan.note();
     f.records[k] = std::move(r);
   }
   for (const auto& r : f.records) {
@@ -793,7 +793,7 @@ Daemon::Json Daemon::cmd_move(ClientId client, const Json& r, bool& deferred) {
               {"x1", t.x1}, {"x2", t.x2}, {"r2", t.r2}, {"m", p.plan.profile.m()}, {"theta_rad", p.plan.profile.theta()},
               {"start_rad", p.start_rad}, {"target_rad", p.target_rad}, {"predicted_copper_j", p.predicted.copper_j},
               {"predicted_electrical_j", p.predicted.electrical_j}, {"predicted_peak_current_a", p.peak_current_a}};
-    if (!p.plan.note.empty()) a["note"] = p.plan.note;
+    if (!p.plan.notes) a["note"] = p.plan.note();
     axes.push_back(std::move(a));
   }
   const bool wait = r.value("wait", false);

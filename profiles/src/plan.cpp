@@ -8,32 +8,24 @@
 
 #include "joule/profiles/optimal.hpp"
 #include "joule/profiles/scalar_search.hpp"
-#include "joule/profiles/shape.hpp"
+#include "timing_search.hpp"
 
 namespace joule::profiles {
 namespace {
 
-constexpr double kInf = std::numeric_limits<double>::infinity();
-constexpr double kTiny = 1e-9;
-constexpr double kMinR2 = 1.0 / 64.0;
-constexpr double kMaxR2 = 64.0;
+using detail::kInf;
+using detail::NormLimits;
+using detail::Weights;
 
-// Limits in normalised units (θ = T = 1).
-struct NormLimits {
-  double v = kInf, a = kInf, j = kInf;
-};
+// A plan's timing is solved to rounding; a peak may land this far (relative) above its limit.
+constexpr double kLimitSlack = 1e-10;
 
-NormLimits normalise(const Limits& l, double theta, double T) {
+NormLimits normalise(const Limits& l, double theta, double T) noexcept {
   const double th = std::abs(theta);
   return {l.velocity * T / th, l.acceleration * T * T / th, l.jerk * T * T * T / th};
 }
 
-// Weights of ∫α² and ∫ω² in the normalised objective: the motor's J²/T³ and b²/T.
-struct Weights {
-  double acc = 1.0, vel = 0.0;
-};
-
-Weights weights_for(const std::optional<Motor>& motor, double T) {
+Weights weights_for(const std::optional<Motor>& motor, double T) noexcept {
   if (!motor) return {};
   const double J = motor->inertia_kg_m2, b = motor->viscous_nm_s_rad;
   Weights w{J * J / (T * T * T), b * b / T};
@@ -41,179 +33,7 @@ Weights weights_for(const std::optional<Motor>& motor, double T) {
   return w;
 }
 
-ShapeMetrics metrics(Kind kind, const Timing& t) {
-  std::array<Piece, kMaxSegments> pieces{};
-  const std::size_t n = paper_shape(kind, t, pieces);
-  return measure_shape(std::span(pieces.data(), n));
-}
-
-double ratio(double value, double limit) { return std::isinf(limit) ? 0.0 : value / limit; }
-
-// Peaks computed from the shape land a few ulps off a limit they were solved to meet.
-constexpr double kLimitSlack = 1e-11;
-
-// log of the largest constraint ratio: <= 0 feasible. Continuous, so brackets can be found.
-double violation(Kind kind, const Timing& t, const NormLimits& lim) {
-  const ShapeMetrics m = metrics(kind, t);
-  double r = std::max({ratio(m.peak_velocity, lim.v), ratio(m.peak_acceleration, lim.a)});
-  if (std::isfinite(lim.j)) r = std::max(r, m.peak_jerk / lim.j);
-  if (kind == Kind::kSCurve || kind == Kind::kAsCurve) {
-    r = std::max({r, t.x1 / t.x2, (t.x1 + t.x2) * (1.0 + t.r2)});
-  }
-  return std::log(std::max(r, 1e-300)) - kLimitSlack;
-}
-
-double objective(Kind kind, const Timing& t, const Weights& w) {
-  if (w.vel == 0.0) return w.acc * closed_form_m(kind, t);
-  const ShapeMetrics m = metrics(kind, t);
-  return w.acc * m.m + w.vel * m.w;
-}
-
-// The S/AS-curve's jerk time x1 for given x2 and r2: the paper's floor without a jerk limit, else
-// the shortest the limit allows (where none does, the x1 of least jerk, so that the violation
-// stays continuous).
-double jerk_time(double x2, double r2, double jn) {
-  if (std::isinf(jn)) return kJerkTimeFloor;
-  const double g = std::max(1.0, 1.0 / (r2 * r2));
-  const double B = 2.0 - x2 * (1.0 + r2);
-  const double Q = 2.0 * g / (jn * x2);
-  const double disc = B * B - 4.0 * (1.0 + r2) * Q;
-  if (disc < 0.0 || B <= 0.0) return std::max(B, kTiny) / (2.0 * (1.0 + r2));
-  return 2.0 * Q / (B + std::sqrt(disc));
-}
-
-struct Interval {
-  double lo = 0.0, hi = 0.0;
-};
-
-// Where h <= 0 on [a, b]. The violation can have several valleys (structural and limit ratios
-// take turns), so the deepest is bracketed by a coarse pass before Brent refines it; the interval
-// returned is the feasible component around it.
-template <typename H>
-std::optional<Interval> feasible_interval(H&& h, double a, double b, double tol) {
-  constexpr int kProbes = 48;
-  int best_i = 0;
-  double best_h = std::numeric_limits<double>::max();
-  std::array<double, kProbes + 1> xs{};
-  for (int i = 0; i <= kProbes; ++i) {
-    xs[static_cast<std::size_t>(i)] = a + (b - a) * i / kProbes;
-    const double v = h(xs[static_cast<std::size_t>(i)]);
-    if (v < best_h) best_h = v, best_i = i;
-  }
-  const double lo = xs[static_cast<std::size_t>(std::max(best_i - 1, 0))];
-  const double hi = xs[static_cast<std::size_t>(std::min(best_i + 1, kProbes))];
-  auto best = minimize_bracketed(h, lo, hi, tol);
-  if (best_h < best.value) best = {xs[static_cast<std::size_t>(best_i)], best_h, 0};
-  if (!(best.value <= 0.0)) return std::nullopt;
-  Interval iv{a, b};
-  if (h(a) > 0.0) iv.lo = find_root(h, a, best.x, tol).x;
-  if (h(b) > 0.0) iv.hi = find_root(h, best.x, b, tol).x;
-  if (std::isnan(iv.lo)) iv.lo = best.x;
-  if (std::isnan(iv.hi)) iv.hi = best.x;
-  return iv;
-}
-
-struct Search {
-  bool feasible = false;
-  Timing timing{};
-};
-
-// One free parameter with an unconstrained closed-form optimum `x_star` (NaN: none).
-template <typename MakeTiming>
-Search search_1d(Kind kind, MakeTiming make, double a, double b, double x_star, const NormLimits& lim,
-                 const Weights& w, double tol) {
-  auto h = [&](double x) { return violation(kind, make(x), lim); };
-  const bool closed = w.vel == 0.0 && !std::isnan(x_star);
-  if (closed && h(x_star) <= 0.0) return {true, make(x_star)};
-  const auto iv = feasible_interval(h, a, b, tol);
-  if (!iv) return {};
-  if (closed) return {true, make(std::clamp(x_star, iv->lo, iv->hi))};
-  const auto best = minimize_bracketed([&](double x) { return objective(kind, make(x), w); }, iv->lo, iv->hi, tol);
-  return {true, make(best.x)};
-}
-
-// S-curve x2 minimising the closed form with x1 fixed: 9x2² − (3s + 4x1)x2 + 2x1s = 0, s = 1 − x1.
-double s_curve_x2_star(double x1) {
-  const double s = 1.0 - x1, b = 3.0 * s + 4.0 * x1;
-  return (b + std::sqrt(b * b - 72.0 * x1 * s)) / 18.0;
-}
-
-Search search(Kind kind, const NormLimits& lim, const Weights& w) {
-  constexpr double tol = 1e-11;
-  switch (kind) {
-    case Kind::kParabolic:
-      return {violation(kind, {}, lim) <= 0.0, {}};
-    case Kind::kTrapezoid:
-      return search_1d(kind, [](double x) { return Timing{x, 0.0, 1.0}; }, kTiny, 0.5, 1.0 / 3.0, lim, w, tol);
-    case Kind::kQuadraticSpline:
-      return search_1d(kind, [](double x) { return Timing{x, 0.0, 1.0}; }, kTiny, 0.25, 1.0 / 6.0, lim, w, tol);
-    case Kind::kSCurve: {
-      auto make = [&](double x2) { return Timing{jerk_time(x2, 1.0, lim.j), x2, 1.0}; };
-      const double star = std::isinf(lim.j) ? s_curve_x2_star(kJerkTimeFloor) : std::nan("");
-      return search_1d(kind, make, kTiny, 0.5, star, lim, w, tol);
-    }
-    case Kind::kAsCurve: {
-      if (w.vel == 0.0 && std::isinf(lim.j)) {
-        // With x1 at the floor, ∂M/∂R2 = 0 gives 2s·R2² + 3s·R2 + s − 2 = 0 (s = x1 + x2): R2 in
-        // closed form for each x2, leaving one bracketed search. Used when no limit binds.
-        const double x1 = kJerkTimeFloor;
-        auto make = [x1](double x2) {
-          const double sum = x1 + x2;
-          return Timing{x1, x2, (-3.0 * sum + std::sqrt(sum * sum + 16.0 * sum)) / (4.0 * sum)};
-        };
-        const auto best = minimize_bracketed(
-            [&](double x2) {
-              const Timing t = make(x2);
-              return (t.x1 + t.x2) * (1.0 + t.r2) < 1.0 ? closed_form_m(kind, t) : std::numeric_limits<double>::max();
-            },
-            x1, 0.5, tol);
-        if (violation(kind, make(best.x), lim) <= 0.0) return {true, make(best.x)};
-      }
-      auto make_for = [&](double r2) {
-        return [&lim, r2](double x2) { return Timing{jerk_time(x2, r2, lim.j), x2, r2}; };
-      };
-      auto inner_violation = [&](double u) {
-        const double r2 = std::exp(u);
-        auto make = make_for(r2);
-        return minimize_bracketed([&](double x2) { return violation(kind, make(x2), lim); }, kTiny,
-                                  1.0 / (1.0 + r2), tol).value;
-      };
-      auto inner_best = [&](double u) -> Search {
-        const double r2 = std::exp(u);
-        return search_1d(kind, make_for(r2), kTiny, 1.0 / (1.0 + r2), std::nan(""), lim, w, tol);
-      };
-      const auto iv = feasible_interval(inner_violation, std::log(kMinR2), std::log(kMaxR2), 1e-10);
-      if (!iv) return {};
-      const auto best = minimize_bracketed(
-          [&](double u) {
-            const Search s = inner_best(u);
-            return s.feasible ? objective(kind, s.timing, w) : std::numeric_limits<double>::max();
-          },
-          iv->lo, iv->hi, 1e-10);
-      return inner_best(best.x);
-    }
-    case Kind::kOptimal:
-      break;
-  }
-  return {};
-}
-
 std::string fmt(double v) { return format_number(v); }
-
-std::string join_binding(const ShapeMetrics& m, const NormLimits& lim, double tolerance) {
-  std::vector<const char*> names;
-  auto add = [&](const char* name, double value, double limit) {
-    if (std::isfinite(limit) && value >= limit * (1.0 - tolerance)) names.push_back(name);
-  };
-  add("velocity", m.peak_velocity, lim.v);
-  add("acceleration", m.peak_acceleration, lim.a);
-  add("jerk", m.peak_jerk, lim.j);
-  std::string out;
-  for (std::size_t i = 0; i < names.size(); ++i) {
-    out += (i == 0 ? "" : i + 1 == names.size() ? " and " : ", ") + std::string(names[i]);
-  }
-  return out;
-}
 
 void check_inputs(double theta, double T, const Limits& limits, const std::optional<Motor>& motor) {
   if (std::string e = validate_move(theta, T); !e.empty()) throw std::invalid_argument(e);
@@ -228,22 +48,96 @@ void check_inputs(double theta, double T, const Limits& limits, const std::optio
   }
 }
 
-bool steps_acceleration(Kind kind) { return kind == Kind::kParabolic || kind == Kind::kTrapezoid; }
+bool steps_acceleration(Kind kind) noexcept { return kind == Kind::kParabolic || kind == Kind::kTrapezoid; }
 
-// Whether any timing of the kind can do |θ| in T under the limits.
-bool feasible(Kind kind, double theta, double T, const Limits& limits, TimingMode mode) {
-  const NormLimits lim = normalise(limits, theta, T);
-  if (kind == Kind::kOptimal) return solve_optimal_shape(lim.v, lim.a, lim.j).feasible;
-  if (mode == TimingMode::kPaper || kind == Kind::kParabolic) {
-    return violation(kind, kind == Kind::kParabolic ? Timing{} : paper_timing(kind), lim) <= 0.0;
-  }
-  return search(kind, lim, Weights{}).feasible;
-}
-
-Profile build(Kind kind, const Timing& t, double theta, double T) {
+Profile build(Kind kind, const Timing& t, double theta, double T) noexcept {
   std::array<Piece, kMaxSegments> pieces{};
   const std::size_t n = paper_shape(kind, t, pieces);
   return Profile::from_shape(kind, t, std::span(pieces.data(), n), theta, T);
+}
+
+Profile build(const OptimalShape& s, double theta, double T) noexcept {
+  return Profile::from_shape(Kind::kOptimal, s.timing, std::span(s.pieces.data(), s.count), theta, T);
+}
+
+bool within_limits(Kind kind, const Timing& t, const NormLimits& lim) noexcept {
+  return detail::worst_ratio(kind, t, lim) <= 1.0 + kLimitSlack;
+}
+
+// The quadratic spline's shortest duration: half-phase t1 = max(v/A, √(v/J)), T = 2t1 + θ/v,
+// decreasing in the peak velocity v up to V or to where the cruise vanishes (v·t1 = θ/2).
+double spline_minimum(double th, const Limits& l) noexcept {
+  const double v_a = l.has_acceleration() ? std::sqrt(th * l.acceleration / 2.0) : kInf;
+  const double v_j = l.has_jerk() ? std::pow(th * std::sqrt(l.jerk) / 2.0, 2.0 / 3.0) : kInf;
+  const double v = std::min({l.velocity, v_a, v_j});
+  if (std::isinf(v)) return 0.0;
+  const double t1 = std::max(l.has_acceleration() ? v / l.acceleration : 0.0, l.has_jerk() ? std::sqrt(v / l.jerk) : 0.0);
+  return 2.0 * t1 + th / v;
+}
+
+// The paper's timing at duration T meets the limits for T >= this.
+double paper_minimum(Kind kind, double th, const Limits& l) noexcept {
+  const detail::Peaks p = detail::peaks(kind, kind == Kind::kParabolic ? Timing{} : paper_timing(kind));
+  const double tv = l.has_velocity() ? p.v * th / l.velocity : 0.0;
+  const double ta = l.has_acceleration() ? std::sqrt(p.a * th / l.acceleration) : 0.0;
+  const double tj = l.has_jerk() ? std::cbrt(p.j * th / l.jerk) : 0.0;
+  return std::max({tv, ta, tj});
+}
+
+// The shortest duration of the kind. Closed forms where the family has one; the S- and AS-curve
+// by bisection in T of their closed-form feasibility (monotone: normalised limits grow with T),
+// bounded to 200 steps. Infinite where no duration helps.
+double shortest(Kind kind, double th, const Limits& l, TimingMode mode) noexcept {
+  if (th == 0.0) return 0.0;
+  if (steps_acceleration(kind) && l.has_jerk()) return kInf;
+  if (mode == TimingMode::kPaper && kind != Kind::kOptimal) return paper_minimum(kind, th, l);
+  switch (kind) {
+    case Kind::kOptimal:
+      return time_optimal_duration(th, l);
+    case Kind::kParabolic:
+      return paper_minimum(kind, th, l);
+    case Kind::kTrapezoid:
+      return time_optimal_duration(th, {l.velocity, l.acceleration, kInf});
+    case Kind::kQuadraticSpline:
+      return spline_minimum(th, l);
+    case Kind::kSCurve:
+    case Kind::kAsCurve:
+      break;
+  }
+  double lo = time_optimal_duration(th, l);
+  double hi = std::max(lo, 1e-300) * 2.0;
+  int steps = 0;
+  while (!detail::any_timing(kind, normalise(l, th, hi))) {
+    lo = hi;
+    hi *= 2.0;
+    if (++steps > 200 || std::isinf(hi)) return kInf;
+  }
+  for (int i = 0; i < 200 && hi - lo > 2e-16 * hi; ++i) {
+    const double mid = lo > 0.0 ? std::sqrt(lo * hi) : hi / 2.0;
+    (detail::any_timing(kind, normalise(l, th, mid)) ? hi : lo) = mid;
+  }
+  return hi;
+}
+
+// "a", "a and b", "a, b and c".
+std::string join_names(const std::array<const char*, 3>& names, int count) {
+  std::string out;
+  for (int i = 0; i < count; ++i) out += (i == 0 ? "" : i + 1 == count ? " and " : ", ") + std::string(names[static_cast<std::size_t>(i)]);
+  return out;
+}
+
+// Limits whose removal shortens the minimum: the ones that bind there.
+std::string binding_at_minimum(Kind kind, double th, const Limits& l, TimingMode mode, double t_min) {
+  std::array<const char*, 3> names{};
+  int count = 0;
+  auto add = [&](const char* name, Limits without) {
+    if (shortest(kind, th, without, mode) < t_min * (1.0 - 1e-9)) names[static_cast<std::size_t>(count++)] = name;
+  };
+  if (l.has_velocity()) add("velocity", {kInf, l.acceleration, l.jerk});
+  if (l.has_acceleration()) add("acceleration", {l.velocity, kInf, l.jerk});
+  if (l.has_jerk()) add("jerk", {l.velocity, l.acceleration, kInf});
+  if (count == 0) return l.has_jerk() ? "jerk" : l.has_acceleration() ? "acceleration" : "velocity";
+  return join_names(names, count);
 }
 
 [[noreturn]] void throw_infeasible(Kind kind, double theta, double T, const Limits& limits, TimingMode mode) {
@@ -261,10 +155,51 @@ Profile build(Kind kind, const Timing& t, double theta, double T) {
   throw InfeasibleMove(what, min.binding_limit, min.duration_s);
 }
 
+// A feasible timing of a paper kind at a duration just above its minimum, for a T the solver
+// refused only by rounding: the shape is feasible at any longer duration (peaks scale as 1/T^k).
+detail::TimingResult frontier_timing(Kind kind, double th, const Limits& limits, double t_min, const Weights& w) noexcept {
+  for (double rel = 1e-15; rel <= 1e-9; rel *= 10.0) {
+    const NormLimits lim = normalise(limits, th, t_min * (1.0 + rel));
+    const detail::TimingResult r = detail::best_timing(kind, lim, w);
+    if (r.feasible && within_limits(kind, r.timing, lim)) return r;
+  }
+  return {};
+}
+
+unsigned binding_notes(const Profile& p, const Limits& l) noexcept {
+  unsigned out = 0;
+  auto binds = [](double value, double limit) { return std::isfinite(limit) && value >= limit * (1.0 - 1e-7); };
+  if (binds(p.peak_velocity(), l.velocity)) out |= Plan::kVelocityBinds;
+  if (binds(p.peak_acceleration(), l.acceleration)) out |= Plan::kAccelerationBinds;
+  if (binds(p.peak_jerk(), l.jerk)) out |= Plan::kJerkBinds;
+  return out;
+}
+
 }  // namespace
 
 InfeasibleMove::InfeasibleMove(const std::string& what, std::string binding_limit, double minimum_duration_s)
     : std::invalid_argument(what), binding_(std::move(binding_limit)), minimum_duration_(minimum_duration_s) {}
+
+std::string Plan::note() const {
+  std::string out;
+  auto add = [&out](const char* text) { out += (out.empty() ? "" : "; ") + std::string(text); };
+  if (notes & kZeroMove) add("zero move: nothing moves");
+  if (notes & kViscousNotInShape) {
+    add("optimal minimises the inertial copper loss (integral of acceleration squared); viscous friction is not in its shape");
+  }
+  if (notes & kPaperTiming) add("the paper's published timing");
+  if (notes & kJerkTimeFromLimit) add("x1 is the shortest jerk time the jerk limit allows");
+  if (notes & kJerkTimeAtFloor) {
+    add("x1 held at the paper's floor 0.01: without a jerk limit the energy falls toward the trapezoid's as x1 -> 0");
+  }
+  std::array<const char*, 3> names{};
+  int count = 0;
+  if (notes & kVelocityBinds) names[static_cast<std::size_t>(count++)] = "velocity";
+  if (notes & kAccelerationBinds) names[static_cast<std::size_t>(count++)] = "acceleration";
+  if (notes & kJerkBinds) names[static_cast<std::size_t>(count++)] = "jerk";
+  if (count > 0) add(("the " + join_names(names, count) + (count > 1 ? " limits bind" : " limit binds")).c_str());
+  return out;
+}
 
 Plan plan_move(Kind kind, double theta, double T, const Limits& limits, const std::optional<Motor>& motor,
                TimingMode mode) {
@@ -272,51 +207,44 @@ Plan plan_move(Kind kind, double theta, double T, const Limits& limits, const st
   Plan plan;
   if (theta == 0.0) {
     // Nothing moves; keep the unconstrained optimal timing so the shape is still described.
-    const Timing t = kind == Kind::kOptimal || kind == Kind::kParabolic ? Timing{}
-                     : mode == TimingMode::kPaper                      ? paper_timing(kind)
-                                                                       : search(kind, {}, Weights{}).timing;
     if (kind == Kind::kOptimal) {
-      const OptimalShape s = solve_optimal_shape(kInf, kInf, kInf);
-      plan.profile = Profile::from_shape(kind, s.timing, std::span(s.pieces.data(), s.count), 0.0, T);
+      plan.profile = build(solve_optimal_shape(kInf, kInf, kInf), 0.0, T);
     } else {
+      const Timing t = kind == Kind::kParabolic     ? Timing{}
+                       : mode == TimingMode::kPaper ? paper_timing(kind)
+                                                    : detail::best_timing(kind, {}, {}).timing;
       plan.profile = build(kind, t, 0.0, T);
     }
-    plan.note = "zero move: nothing moves";
+    plan.notes = Plan::kZeroMove;
     return plan;
   }
+  const double th = std::abs(theta);
   const NormLimits lim = normalise(limits, theta, T);
   if (kind == Kind::kOptimal) {
-    const OptimalShape s = solve_optimal_shape(lim.v, lim.a, lim.j);
+    OptimalShape s = solve_optimal_shape(lim.v, lim.a, lim.j);
+    if (!s.feasible && T >= time_optimal_duration(th, limits)) s = time_optimal_shape(th, limits);
     if (!s.feasible) throw_infeasible(kind, theta, T, limits, mode);
-    plan.profile = Profile::from_shape(kind, s.timing, std::span(s.pieces.data(), s.count), theta, T);
-    if (motor && motor->viscous_nm_s_rad > 0.0) {
-      plan.note = "optimal minimises the inertial copper loss (integral of acceleration squared); viscous friction is not in its shape";
-    }
-  } else {
-    Timing t{};
-    if (mode == TimingMode::kPaper && kind != Kind::kParabolic) {
-      t = paper_timing(kind);
-      if (violation(kind, t, lim) > 0.0) throw_infeasible(kind, theta, T, limits, mode);
-      plan.note = "the paper's published timing";
-    } else {
-      const Search s = search(kind, lim, weights_for(motor, T));
-      if (!s.feasible) throw_infeasible(kind, theta, T, limits, mode);
-      t = s.timing;
-      if (kind == Kind::kSCurve || kind == Kind::kAsCurve) {
-        plan.note = limits.has_jerk()
-                        ? "x1 is the shortest jerk time the jerk limit allows"
-                        : "x1 held at the paper's floor 0.01: without a jerk limit the energy falls toward the trapezoid's as x1 -> 0";
-      }
-    }
+    plan.profile = build(s, theta, T);
+    if (motor && motor->viscous_nm_s_rad > 0.0) plan.notes |= Plan::kViscousNotInShape;
+  } else if (mode == TimingMode::kPaper && kind != Kind::kParabolic) {
+    const Timing t = paper_timing(kind);
+    if (!within_limits(kind, t, lim) && T < paper_minimum(kind, th, limits)) throw_infeasible(kind, theta, T, limits, mode);
     plan.profile = build(kind, t, theta, T);
+    plan.notes |= Plan::kPaperTiming;
+  } else {
+    const Weights w = weights_for(motor, T);
+    detail::TimingResult r = detail::best_timing(kind, lim, w);
+    if (!r.feasible || !within_limits(kind, r.timing, lim)) {
+      const double t_min = shortest(kind, th, limits, mode);
+      r = T >= t_min ? frontier_timing(kind, th, limits, t_min, w) : detail::TimingResult{};
+      if (!r.feasible) throw_infeasible(kind, theta, T, limits, mode);
+    }
+    plan.profile = build(kind, r.timing, theta, T);
+    if (kind == Kind::kSCurve || kind == Kind::kAsCurve) {
+      plan.notes |= limits.has_jerk() ? Plan::kJerkTimeFromLimit : Plan::kJerkTimeAtFloor;
+    }
   }
-  const ShapeMetrics m{plan.profile.m(), 0.0, plan.profile.peak_velocity() * T / std::abs(theta),
-                       plan.profile.peak_acceleration() * T * T / std::abs(theta),
-                       plan.profile.peak_jerk() * T * T * T / std::abs(theta), 1.0, 0.0};
-  if (std::string binding = join_binding(m, lim, 1e-7); !binding.empty()) {
-    const bool several = binding.find(" and ") != std::string::npos;
-    plan.note += (plan.note.empty() ? "" : "; ") + std::string("the ") + binding + (several ? " limits bind" : " limit binds");
-  }
+  plan.notes |= binding_notes(plan.profile, limits);
   return plan;
 }
 
@@ -326,13 +254,13 @@ Plan plan_move(Kind kind, const Timing& timing, double theta, double T, const Li
   Plan plan;
   if (kind == Kind::kOptimal) return plan_move(kind, theta, T, limits);
   plan.profile = make_profile(kind, timing, theta, T);
-  if (theta != 0.0 && violation(kind, timing, normalise(limits, theta, T)) > 0.0) {
+  if (theta != 0.0 && !within_limits(kind, timing, normalise(limits, theta, T))) {
     // Explicit timing: the shortest duration is that of this timing.
-    const ShapeMetrics m = metrics(kind, timing);
+    const detail::Peaks p = detail::peaks(kind, timing);
     const double th = std::abs(theta);
-    const double tv = limits.has_velocity() ? m.peak_velocity * th / limits.velocity : 0.0;
-    const double ta = limits.has_acceleration() ? std::sqrt(m.peak_acceleration * th / limits.acceleration) : 0.0;
-    const double tj = limits.has_jerk() ? std::cbrt(m.peak_jerk * th / limits.jerk) : 0.0;
+    const double tv = limits.has_velocity() ? p.v * th / limits.velocity : 0.0;
+    const double ta = limits.has_acceleration() ? std::sqrt(p.a * th / limits.acceleration) : 0.0;
+    const double tj = limits.has_jerk() ? std::cbrt(p.j * th / limits.jerk) : 0.0;
     const double tmin = std::max({tv, ta, tj});
     const char* binding = tmin == tv ? "velocity" : tmin == ta ? "acceleration" : "jerk";
     std::string what = std::string(to_string(kind)) + " with this timing: a move of " + fmt(theta) + " rad in " + fmt(T) +
@@ -345,40 +273,15 @@ Plan plan_move(Kind kind, const Timing& timing, double theta, double T, const Li
 
 MinimumDuration minimum_duration(Kind kind, double theta, const Limits& limits, TimingMode mode) {
   MinimumDuration out;
-  if (theta == 0.0) return out;
   const double th = std::abs(theta);
-  if (steps_acceleration(kind) && limits.has_jerk()) return {kInf, "jerk"};
-  double lo = time_optimal_duration(th, limits);
-  if (kind == Kind::kOptimal) {
-    out.duration_s = lo;
-  } else {
-    double hi = std::max(lo, 1e-6);
-    int doublings = 0;
-    while (!feasible(kind, th, hi, limits, mode)) {
-      lo = hi;
-      hi *= 2.0;
-      if (++doublings > 200) return {kInf, "jerk"};
-    }
-    for (int i = 0; i < 200 && hi - lo > 1e-12 * hi; ++i) {
-      const double mid = lo == 0.0 ? hi / 2.0 : std::sqrt(lo * hi);
-      (feasible(kind, th, mid, limits, mode) ? hi : lo) = mid;
-    }
-    out.duration_s = hi;
-  }
+  if (th == 0.0 || !std::isfinite(th)) return out;
+  out.duration_s = shortest(kind, th, limits, mode);
   if (out.duration_s == 0.0) return out;
-  // The limits that bind: those the plan just above the minimum reaches.
-  const double T = out.duration_s * (1.0 + 1e-6);
-  try {
-    const Plan p = plan_move(kind, th, T, limits, std::nullopt, mode);
-    const NormLimits lim = normalise(limits, th, T);
-    const ShapeMetrics m{p.profile.m(), 0.0, p.profile.peak_velocity() * T / th, p.profile.peak_acceleration() * T * T / th,
-                         p.profile.peak_jerk() * T * T * T / th, 1.0, 0.0};
-    out.binding_limit = join_binding(m, lim, 1e-3);
-  } catch (const InfeasibleMove&) {
+  if (std::isinf(out.duration_s) && steps_acceleration(kind) && limits.has_jerk()) {
+    out.binding_limit = "jerk";
+    return out;
   }
-  if (out.binding_limit.empty()) {
-    out.binding_limit = limits.has_jerk() ? "jerk" : limits.has_acceleration() ? "acceleration" : "velocity";
-  }
+  out.binding_limit = binding_at_minimum(kind, th, limits, mode, out.duration_s);
   return out;
 }
 

@@ -133,7 +133,7 @@ json describe(const jp::Plan& plan, const std::optional<jp::Motor>& motor) {
          {"percent_above_parabola", (p.m() / 12.0 - 1.0) * 100.0},
          {"energy_j", nullptr}};
   if (p.kind() == jp::Kind::kQuadraticSpline) j["x2"] = p.timing().x1;
-  if (!plan.note.empty()) j["note"] = plan.note;
+  if (plan.notes) j["note"] = plan.note();
   if (motor) {
     const jp::Energy e = jp::energy(p, *motor);
     j["energy_j"] = e.copper_j;

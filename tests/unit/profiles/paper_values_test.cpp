@@ -47,7 +47,7 @@ TEST(PaperValues, s_curve_optimum_at_the_floor_is_x2_0_32773_m_13_77222_and_says
   EXPECT_DOUBLE_EQ(p.profile.timing().x1, kJerkTimeFloor);
   EXPECT_NEAR(p.profile.timing().x2, 0.32773, 5e-6);
   EXPECT_NEAR(p.profile.m(), 13.77222, 5e-6);
-  EXPECT_NE(p.note.find("floor 0.01"), std::string::npos) << p.note;
+  EXPECT_NE(p.note().find("floor 0.01"), std::string::npos) << p.note();
 }
 
 TEST(PaperValues, s_curve_infimum_is_the_trapezoid_as_x1_goes_to_zero) {

@@ -236,12 +236,12 @@ TEST(Plan, a_binding_limit_moves_the_optimum_onto_it) {
   const Plan p = plan_move(Kind::kTrapezoid, 2.0, 1.0, Limits{2.6, Limits::kNone, Limits::kNone});
   EXPECT_NEAR(p.profile.peak_velocity(), 2.6, 1e-9);
   EXPECT_NEAR(p.profile.timing().x1, 1.0 - 1.0 / 1.3, 1e-9);
-  EXPECT_THAT(p.note, HasSubstr("velocity limit binds"));
+  EXPECT_THAT(p.note(), HasSubstr("velocity limit binds"));
   const double free_a = plan_move(Kind::kSCurve, 1.0, 1.0, Limits{Limits::kNone, Limits::kNone, 300.0}).profile.peak_acceleration();
   const Plan s = plan_move(Kind::kSCurve, 1.0, 1.0, Limits{Limits::kNone, 0.98 * free_a, 300.0});
   EXPECT_NEAR(s.profile.peak_acceleration(), 0.98 * free_a, 1e-8);
   EXPECT_NEAR(s.profile.peak_jerk(), 300.0, 1e-6);
-  EXPECT_THAT(s.note, HasSubstr("acceleration and jerk limits bind"));
+  EXPECT_THAT(s.note(), HasSubstr("acceleration and jerk limits bind"));
 }
 
 TEST(Plan, paper_timing_gives_the_published_parameters) {

@@ -36,4 +36,9 @@ OptimalShape solve_optimal_shape(double vn, double an, double jn, bool closed_fo
 // 7-segment time optimum). With only a velocity limit it is an infimum (θ/V), never reached.
 double time_optimal_duration(double theta_rad, const Limits& limits) noexcept;
 
+// That time-optimal move as a normalised shape (θ = T = 1 at its own duration): it meets the
+// limits at every T >= time_optimal_duration. Not feasible where the optimum is only an infimum
+// (no acceleration or jerk limit).
+OptimalShape time_optimal_shape(double theta_rad, const Limits& limits) noexcept;
+
 }  // namespace joule::profiles

@@ -1,7 +1,12 @@
 #pragma once
 // Energy-optimal timing: for a kind, a move (θ, T), the axis limits and optionally the motor,
 // the time parameters that minimise the copper energy (the motor's J²∫α² + b²∫ω²; ∫α² alone
-// without a motor), found by bracketed minimisation over the feasible parameters.
+// without a motor), over the feasible parameters.
+//
+// Feasibility is decided by the kind's exact shortest duration (closed form for the optimum, the
+// parabola, the trapezoid and the spline; for the S- and AS-curve a bisection of their closed-form
+// feasibility): every T at or above it is planned, within every limit to 1e-10 relative, and
+// every T below it refused with that duration. Nothing recurses; every loop is bounded.
 //
 // Choices where the paper is silent:
 // - S- and AS-curves have their infimum at the trapezoid as x1 -> 0. Without a jerk limit x1 is
@@ -9,7 +14,9 @@
 //   x1 is the shortest jerk time the limit allows (for the AS-curve the limit applies to both the
 //   acceleration and the R2-scaled deceleration jerk).
 // - The parabola and the trapezoid step their acceleration: no finite jerk limit can be met.
-// - The AS-curve's R2 is searched within [1/64, 64].
+// - The AS-curve's R2 is searched within [1/64, 64], in the feasible interval around 1: the
+//   limits are symmetric, so an AS-curve is feasible only where the S-curve is, and both share
+//   one shortest duration.
 
 #include <optional>
 #include <span>
@@ -27,9 +34,24 @@ inline constexpr double kJerkTimeFloor = 0.01;
 
 enum class TimingMode { kOptimal, kPaper };
 
+// A plan is a fixed-size value: planning allocates nothing unless it fails (the exception's
+// message) or a caller asks for the note.
 struct Plan {
+  enum Note : unsigned {
+    kZeroMove = 1u << 0,
+    kViscousNotInShape = 1u << 1,
+    kPaperTiming = 1u << 2,
+    kJerkTimeFromLimit = 1u << 3,
+    kJerkTimeAtFloor = 1u << 4,
+    kVelocityBinds = 1u << 5,
+    kAccelerationBinds = 1u << 6,
+    kJerkBinds = 1u << 7,
+  };
   Profile profile;
-  std::string note;  // what was chosen and why, for humans; empty when nothing to say
+  unsigned notes = 0;  // Note bits
+
+  // What was chosen and why, for humans; empty when nothing to say.
+  std::string note() const;
 };
 
 // A move that no parameters of the kind can do under the limits.

@@ -1,0 +1,293 @@
+#include "timing_search.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+
+#include "joule/profiles/plan.hpp"
+#include "joule/profiles/scalar_search.hpp"
+#include "joule/profiles/shape.hpp"
+
+namespace joule::profiles::detail {
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kMinR2 = 1.0 / 64.0;
+constexpr double kMaxR2 = 64.0;
+constexpr double kTol = 1e-12;
+
+double ratio(double value, double limit) noexcept { return std::isinf(limit) ? 0.0 : value / limit; }
+
+// The smaller positive root of x²(1 − k·x) = c, on (0, 2/(3k)] where the left side increases;
+// NaN when c is above its maximum there. Safeguarded Newton from x = √c (exact as c → 0).
+double cubic_lower_root(double c, double k) noexcept {
+  const double top = 2.0 / (3.0 * k);
+  if (!(c <= top * top * (1.0 - k * top))) return kNaN;
+  if (c <= 0.0) return 0.0;
+  double lo = 0.0, hi = top, x = std::min(std::sqrt(c), top);
+  for (int i = 0; i < 100; ++i) {
+    const double f = x * x * (1.0 - k * x) - c;
+    if (f == 0.0) return x;
+    (f < 0.0 ? lo : hi) = x;
+    double next = x - f / (x * (2.0 - 3.0 * k * x));
+    if (!(next > lo && next < hi)) next = 0.5 * (lo + hi);
+    const bool done = std::abs(next - x) <= 4e-16 * x;
+    x = next;
+    if (done) break;
+  }
+  return x;
+}
+
+double objective(Kind kind, const Timing& t, const Weights& w) noexcept {
+  if (w.vel == 0.0) return w.acc * closed_form_m(kind, t);
+  std::array<Piece, kMaxSegments> pieces{};
+  const std::size_t n = paper_shape(kind, t, pieces);
+  const ShapeMetrics m = measure_shape(std::span(pieces.data(), n));
+  return w.acc * m.m + w.vel * m.w;
+}
+
+// Minimises the objective of `make(x)` over [lo, hi]; `star` is the unconstrained optimum when it
+// has a closed form (NaN when not), which then only needs clamping.
+template <typename Make>
+Timing minimise_1d(Kind kind, Make make, double lo, double hi, double star, const Weights& w) noexcept {
+  if (w.vel == 0.0 && !std::isnan(star)) return make(std::clamp(star, lo, std::max(lo, hi)));
+  if (!(hi > lo)) return make(lo);
+  const auto best = minimize_bracketed([&](double x) { return objective(kind, make(x), w); }, lo, hi, 1e-11);
+  return make(best.x);
+}
+
+TimingResult trapezoid(const NormLimits& lim, const Weights& w) noexcept {
+  if (std::isfinite(lim.j)) return {};
+  const double hi = std::min(0.5, 1.0 - 1.0 / lim.v);
+  double lo = 0.0;
+  if (std::isfinite(lim.a)) {
+    if (!(lim.a >= 4.0)) return {};
+    lo = 2.0 / (lim.a * (1.0 + std::sqrt(1.0 - 4.0 / lim.a)));  // x1(1 − x1) = 1/a, smaller root
+  }
+  if (!(hi > 0.0)) return {};
+  lo = std::min(std::max(lo, 1e-300), hi);  // a crossing of a few ulps: the two bounds coincide
+  auto make = [](double x) { return Timing{x, 0.0, 1.0}; };
+  return {true, minimise_1d(Kind::kTrapezoid, make, lo, hi, 1.0 / 3.0, w)};
+}
+
+bool trapezoid_feasible(const NormLimits& lim) noexcept {
+  if (std::isfinite(lim.j) || !(1.0 - 1.0 / lim.v > 0.0)) return false;
+  if (!std::isfinite(lim.a)) return true;
+  return lim.a >= 4.0 && 2.0 / (lim.a * (1.0 + std::sqrt(1.0 - 4.0 / lim.a))) <= std::min(0.5, 1.0 - 1.0 / lim.v);
+}
+
+struct Interval {
+  bool ok = false;
+  double lo = 0.0, hi = 0.0;
+};
+
+Interval spline_interval(const NormLimits& lim) noexcept {
+  const double hi = std::min(0.25, (1.0 - 1.0 / lim.v) / 2.0);
+  double lo = 0.0;
+  if (std::isfinite(lim.a)) {
+    if (!(lim.a >= 8.0)) return {};
+    lo = 2.0 / (lim.a * (1.0 + std::sqrt(1.0 - 8.0 / lim.a)));  // x1(1 − 2x1) = 1/a
+  }
+  if (std::isfinite(lim.j)) {
+    const double x = cubic_lower_root(1.0 / lim.j, 2.0);  // x1²(1 − 2x1) = 1/j
+    if (std::isnan(x)) return {};
+    lo = std::max(lo, x);
+  }
+  return {hi > 0.0 && lo <= hi, lo, hi};
+}
+
+TimingResult spline(const NormLimits& lim, const Weights& w) noexcept {
+  const Interval iv = spline_interval(lim);
+  if (!iv.ok) return {};
+  auto make = [](double x) { return Timing{x, 0.0, 1.0}; };
+  return {true, minimise_1d(Kind::kQuadraticSpline, make, std::max(iv.lo, 1e-300), iv.hi, 1.0 / 6.0, w)};
+}
+
+// The S-curve family (r2 = 1) and the AS-curve at a fixed r2, over x2. x1 is the paper's floor
+// without a jerk limit, else the shortest jerk time the limit allows at x2.
+struct Curve {
+  const NormLimits& lim;
+  double r2;
+  double R = 1.0 + r2;             // the acceleration plus deceleration phase is (x1 + x2)·R
+  double kappa = 0.0;              // x1·x2·(2 − (x1 + x2)·R) >= kappa holds the jerk limit
+  double q_min = 0.0;              // x2·(2 − (x1 + x2)·R) >= q_min holds the acceleration limit
+
+  Curve(const NormLimits& l, double r) : lim(l), r2(r) {
+    kappa = std::isfinite(l.j) ? 2.0 * std::max(1.0, 1.0 / (r * r)) / l.j : 0.0;
+    q_min = std::isfinite(l.a) ? 2.0 * std::max(1.0, 1.0 / r) / l.a : 0.0;
+  }
+
+  double x1(double x2) const noexcept {
+    if (kappa == 0.0) return kJerkTimeFloor;
+    const double B = 2.0 - x2 * R, Q = kappa / x2;
+    const double disc = B * B - 4.0 * R * Q;
+    if (!(disc >= 0.0) || !(B > 0.0)) return kNaN;
+    return 2.0 * Q / (B + std::sqrt(disc));
+  }
+
+  Timing timing(double x2) const noexcept { return {x1(x2), x2, r2}; }
+
+  // x2·(2 − (x1 + x2)·R) − q_min: >= 0 where the acceleration limit holds.
+  double accel_margin(double x2) const noexcept {
+    const double x = x1(x2);
+    if (std::isnan(x)) return -1.0;
+    return x2 * (2.0 - (x + x2) * R) - q_min;
+  }
+
+  // The x2 where every limit and the structure hold: x1 <= x2 gives a lower end, the velocity
+  // limit and a non-negative cruise an upper end ((x1 + x2) grows with x2 along the curve), and
+  // the acceleration limit a superlevel set of a unimodal function.
+  Interval interval() const noexcept {
+    double lo = kJerkTimeFloor;
+    const double d_max = std::min(1.0, 2.0 - 2.0 / lim.v);  // (x1 + x2)·R at most
+    if (!(d_max > 0.0)) return {};
+    const double sigma = d_max / R;
+    double hi = sigma - kJerkTimeFloor;
+    if (kappa > 0.0) {
+      lo = cubic_lower_root(kappa / 2.0, R);  // x1 = x2
+      const double disc = sigma * sigma - 4.0 * kappa / (2.0 - d_max);
+      if (std::isnan(lo) || !(disc >= 0.0)) return {};
+      hi = (sigma + std::sqrt(disc)) / 2.0;
+    }
+    if (!(lo <= hi)) return {};
+    if (q_min == 0.0) return {true, lo, hi};
+    auto g = [this](double x2) { return accel_margin(x2); };
+    const double g_lo = g(lo), g_hi = g(hi);
+    if (g_lo >= 0.0 && g_hi >= 0.0) return {true, lo, hi};
+    if (g_hi >= 0.0) return {true, root_or(g, lo, hi, hi), hi};
+    if (g_lo >= 0.0) return {true, lo, root_or(g, lo, hi, lo)};
+    const auto top = minimize_bracketed([&](double x2) { return -g(x2); }, lo, hi, 1e-13);
+    if (!(-top.value >= 0.0)) return {};
+    return {true, root_or(g, lo, top.x, top.x), root_or(g, top.x, hi, top.x)};
+  }
+
+  template <typename G>
+  static double root_or(G& g, double a, double b, double fallback) noexcept {
+    const auto r = find_root(g, a, b, 1e-16);
+    return std::isnan(r.x) ? fallback : r.x;
+  }
+
+  // Energy-optimal x2 on the interval.
+  TimingResult best(Kind kind, const Weights& w, double* value = nullptr) const noexcept {
+    const Interval iv = interval();
+    if (!iv.ok) return {};
+    double star = kNaN;
+    if (kappa == 0.0 && r2 == 1.0) {
+      // ∂M/∂x2 = 0 with x1 fixed: 9x2² − (3s + 4x1)x2 + 2x1s = 0, s = 1 − x1.
+      const double x = kJerkTimeFloor, s = 1.0 - x, b = 3.0 * s + 4.0 * x;
+      star = (b + std::sqrt(b * b - 72.0 * x * s)) / 18.0;
+    }
+    const Timing t = minimise_1d(kind, [this](double x2) { return timing(x2); }, iv.lo, iv.hi, star, w);
+    if (value) *value = objective(kind, t, w);
+    return {true, t};
+  }
+};
+
+TimingResult as_curve(const NormLimits& lim, const Weights& w) noexcept {
+  if (!Curve(lim, 1.0).interval().ok) return {};  // no r2 helps where the symmetric curve fails
+  if (w.vel == 0.0 && std::isinf(lim.j)) {
+    // With x1 at the floor, ∂M/∂R2 = 0 gives 2s·R2² + 3s·R2 + s − 2 = 0 (s = x1 + x2): R2 in
+    // closed form for each x2, one search; taken when no limit binds there.
+    const double x1 = kJerkTimeFloor;
+    auto make = [x1](double x2) {
+      const double s = x1 + x2;
+      return Timing{x1, x2, (-3.0 * s + std::sqrt(s * s + 16.0 * s)) / (4.0 * s)};
+    };
+    const auto best = minimize_bracketed([&](double x2) { return closed_form_m(Kind::kAsCurve, make(x2)); }, x1,
+                                         0.5 - x1, 1e-11);
+    const Timing t = make(best.x);
+    if (worst_ratio(Kind::kAsCurve, t, lim) <= 1.0) return {true, t};
+  }
+  // r2 from its feasible interval around 1 (bisected in log r2), then Brent on the energy.
+  auto feasible_at = [&](double u) { return Curve(lim, std::exp(u)).interval().ok; };
+  auto edge = [&](double far) {
+    if (feasible_at(far)) return far;
+    double in = 0.0, out = far;
+    for (int i = 0; i < 30 && std::abs(out - in) > 1e-6; ++i) {
+      const double mid = 0.5 * (in + out);
+      (feasible_at(mid) ? in : out) = mid;
+    }
+    return in;
+  };
+  const double u_lo = edge(std::log(kMinR2)), u_hi = edge(std::log(kMaxR2));
+  auto energy_at = [&](double u) {
+    double value = std::numeric_limits<double>::max();
+    return Curve(lim, std::exp(u)).best(Kind::kAsCurve, w, &value).feasible ? value
+                                                                             : std::numeric_limits<double>::max();
+  };
+  const auto best = minimize_bracketed(energy_at, u_lo, u_hi, 1e-9);
+  const TimingResult r = Curve(lim, std::exp(best.x)).best(Kind::kAsCurve, w);
+  return r.feasible ? r : Curve(lim, 1.0).best(Kind::kAsCurve, w);
+}
+
+}  // namespace
+
+Peaks peaks(Kind kind, const Timing& t) noexcept {
+  switch (kind) {
+    case Kind::kParabolic:
+      return {1.5, 6.0, kInf};
+    case Kind::kTrapezoid: {
+      const double v = 1.0 / (1.0 - t.x1);
+      return {v, v / t.x1, kInf};
+    }
+    case Kind::kQuadraticSpline: {
+      const double v = 1.0 / (1.0 - 2.0 * t.x1), a = v / t.x1;
+      return {v, a, a / t.x1};
+    }
+    case Kind::kSCurve:
+    case Kind::kAsCurve: {
+      const double r = kind == Kind::kAsCurve ? t.r2 : 1.0;
+      const double v = 2.0 / (2.0 - (t.x1 + t.x2) * (1.0 + r));
+      const double a = v / t.x2;
+      return {v, a * std::max(1.0, 1.0 / r), a / t.x1 * std::max(1.0, 1.0 / (r * r))};
+    }
+    case Kind::kOptimal:
+      break;
+  }
+  return {kInf, kInf, kInf};
+}
+
+double worst_ratio(Kind kind, const Timing& t, const NormLimits& lim) noexcept {
+  const Peaks p = peaks(kind, t);
+  double r = std::max({ratio(p.v, lim.v), ratio(p.a, lim.a), ratio(p.j, lim.j)});
+  if (kind == Kind::kSCurve) r = std::max({r, t.x1 / t.x2, 2.0 * (t.x1 + t.x2)});
+  if (kind == Kind::kAsCurve) r = std::max({r, t.x1 / t.x2, (t.x1 + t.x2) * (1.0 + t.r2)});
+  return std::isnan(r) ? kInf : r;
+}
+
+bool any_timing(Kind kind, const NormLimits& lim) noexcept {
+  switch (kind) {
+    case Kind::kParabolic:
+      return std::isinf(lim.j) && lim.v >= 1.5 && lim.a >= 6.0;
+    case Kind::kTrapezoid:
+      return trapezoid_feasible(lim);
+    case Kind::kQuadraticSpline:
+      return spline_interval(lim).ok;
+    case Kind::kSCurve:
+    case Kind::kAsCurve:
+      return Curve(lim, 1.0).interval().ok;
+    case Kind::kOptimal:
+      break;
+  }
+  return false;
+}
+
+TimingResult best_timing(Kind kind, const NormLimits& lim, const Weights& w) noexcept {
+  switch (kind) {
+    case Kind::kParabolic:
+      return {any_timing(kind, lim), {}};
+    case Kind::kTrapezoid:
+      return trapezoid(lim, w);
+    case Kind::kQuadraticSpline:
+      return spline(lim, w);
+    case Kind::kSCurve:
+      return Curve(lim, 1.0).best(Kind::kSCurve, w);
+    case Kind::kAsCurve:
+      return as_curve(lim, w);
+    case Kind::kOptimal:
+      break;
+  }
+  return {};
+}
+
+}  // namespace joule::profiles::detail

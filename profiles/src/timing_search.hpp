@@ -1,0 +1,48 @@
+#pragma once
+// The feasible timings of the paper's kinds under normalised limits (θ = T = 1), and the
+// energy-optimal one among them. Private to joule::profiles.
+//
+// Each kind's constraints are written in closed form over its free parameter, so the feasible set
+// is an interval found from closed forms (trapezoid, spline) or from one bracketed root of a
+// monotone or unimodal closed-form function (S- and AS-curve); nothing is sampled.
+
+#include <limits>
+
+#include "joule/profiles/kind.hpp"
+
+namespace joule::profiles::detail {
+
+inline constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// Limits in normalised units: v·T/θ, a·T²/θ, j·T³/θ (infinity for none).
+struct NormLimits {
+  double v = kInf, a = kInf, j = kInf;
+};
+
+// Weights of ∫α² and ∫ω² in the normalised objective (the motor's J²/T³ and b²/T).
+struct Weights {
+  double acc = 1.0, vel = 0.0;
+};
+
+struct TimingResult {
+  bool feasible = false;
+  Timing timing{};
+};
+
+// The energy-optimal timing of a paper kind (not `optimal`) under the limits.
+TimingResult best_timing(Kind kind, const NormLimits& lim, const Weights& w) noexcept;
+
+// Whether any timing of the kind meets the limits (cheaper than best_timing).
+bool any_timing(Kind kind, const NormLimits& lim) noexcept;
+
+// Largest ratio of a peak to its limit (and of the structural bounds to 1) of a paper kind at an
+// explicit timing: <= 1 when the timing is feasible.
+double worst_ratio(Kind kind, const Timing& t, const NormLimits& lim) noexcept;
+
+// Normalised peaks of a paper kind at a timing, in closed form.
+struct Peaks {
+  double v = 0.0, a = 0.0, j = 0.0;
+};
+Peaks peaks(Kind kind, const Timing& t) noexcept;
+
+}  // namespace joule::profiles::detail
