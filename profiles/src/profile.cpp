@@ -41,12 +41,18 @@ Profile Profile::from_shape(Kind kind, const Timing& timing, std::span<const Pie
   double t = 0.0, pos = 0.0, vel = 0.0, m = 0.0;
   double prev_acc_end = 0.0;
   bool steps = false;
+  // A step is a jump the size of the shape's accelerations, not the rounding of a jerk segment
+  // that ends at zero (short jerk times make the normalised accelerations large).
+  double scale = 1.0;
+  for (const Piece& piece : shape) {
+    scale = std::max({scale, std::abs(piece.acceleration), std::abs(piece.acceleration + piece.jerk * piece.duration)});
+  }
   double peak_j = 0.0;
   for (const Piece& piece : shape) {
     if (piece.duration <= 0.0 || p.count_ == kMaxSegments) continue;
     m += acc_sq(piece.acceleration, piece.jerk, piece.duration);
     Segment s{t * T, piece.duration * T, pos, vel, piece.acceleration * a_scale, piece.jerk * j_scale};
-    const double tol = 1e-9 * (std::abs(piece.acceleration) + std::abs(prev_acc_end) + 1.0);
+    const double tol = 1e-9 * scale;
     if (std::abs(piece.acceleration - prev_acc_end) > tol) steps = true;
     peak_j = std::max(peak_j, std::abs(s.jerk));
     const State end = eval(s, s.duration_s);
@@ -64,7 +70,7 @@ Profile Profile::from_shape(Kind kind, const Timing& timing, std::span<const Pie
     vel = end.velocity;
     prev_acc_end = piece.acceleration + piece.jerk * piece.duration;
   }
-  if (std::abs(prev_acc_end) > 1e-9 * (std::abs(prev_acc_end) + 1.0)) steps = true;
+  if (std::abs(prev_acc_end) > 1e-9 * scale) steps = true;
   p.m_ = m;
   p.peak_jerk_ = (steps && theta_rad != 0.0) ? std::numeric_limits<double>::infinity() : peak_j;
   return p;
