@@ -2,6 +2,11 @@
 // Run: build/benchmarks/profiles_bench
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
+#include <chrono>
+#include <random>
+#include <vector>
+
 #include "joule/profiles/plan.hpp"
 
 namespace jp = joule::profiles;
@@ -60,6 +65,51 @@ void BM_OptimizeWithMotor(benchmark::State& state) {
   label(state, " (motor with viscous friction)");
 }
 BENCHMARK(BM_OptimizeWithMotor)->DenseRange(0, 5)->Unit(benchmark::kMicrosecond);
+
+// The random limited moves (θ in [0.1, 20] rad, V in [0.5, 10], A in [1, 50], J in
+// [5, 500], T between 1 and 2 times the kind's shortest duration), each call timed on its own:
+// the counters are the median and p99 of one plan_move. range(1) = 1 keeps the moves where the
+// velocity limit binds, 0 the others.
+void BM_PlanRandomLimited(benchmark::State& state) {
+  const jp::Kind k = kind_of(state);
+  const bool velocity_binds = state.range(1) == 1;
+  struct Move {
+    double theta, T;
+    jp::Limits limits;
+  };
+  std::vector<Move> moves;
+  std::mt19937_64 rng(20261215);
+  auto log_uniform = [&](double lo, double hi) {
+    return std::exp(std::uniform_real_distribution<double>(std::log(lo), std::log(hi))(rng));
+  };
+  for (int tries = 0; tries < 100000 && moves.size() < 2000; ++tries) {
+    Move m{log_uniform(0.1, 20.0), 0.0, {log_uniform(0.5, 10.0), log_uniform(1.0, 50.0), log_uniform(5.0, 500.0)}};
+    if (k == jp::Kind::kParabolic || k == jp::Kind::kTrapezoid) m.limits.jerk = jp::Limits::kNone;
+    m.T = jp::minimum_duration(k, m.theta, m.limits).duration_s * (1.0 + std::uniform_real_distribution<double>(1e-9, 1.0)(rng));
+    const jp::Plan p = jp::plan_move(k, m.theta, m.T, m.limits);
+    if (((p.notes & jp::Plan::kVelocityBinds) != 0) == velocity_binds) moves.push_back(m);
+  }
+  if (moves.size() < 100) {
+    state.SkipWithError("the velocity limit (almost) never binds for this kind");
+    return;
+  }
+  std::vector<double> ns;
+  ns.reserve(moves.size());
+  for (auto _ : state) {
+    ns.clear();
+    for (const Move& m : moves) {
+      const auto t0 = std::chrono::steady_clock::now();
+      benchmark::DoNotOptimize(jp::plan_move(k, m.theta, m.T, m.limits));
+      ns.push_back(std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count());
+    }
+  }
+  std::sort(ns.begin(), ns.end());
+  state.counters["median_us"] = ns[ns.size() / 2] / 1e3;
+  state.counters["p99_us"] = ns[ns.size() * 99 / 100] / 1e3;
+  state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(moves.size()));
+  label(state, velocity_binds ? " (random v, a, j; velocity binds)" : " (random v, a, j; velocity free)");
+}
+BENCHMARK(BM_PlanRandomLimited)->ArgsProduct({{0, 1, 2, 3, 4, 5}, {0, 1}})->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

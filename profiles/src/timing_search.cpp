@@ -52,7 +52,7 @@ template <typename Make>
 Timing minimise_1d(Kind kind, Make make, double lo, double hi, double star, const Weights& w) noexcept {
   if (w.vel == 0.0 && !std::isnan(star)) return make(std::clamp(star, lo, std::max(lo, hi)));
   if (!(hi > lo)) return make(lo);
-  const auto best = minimize_bracketed([&](double x) { return objective(kind, make(x), w); }, lo, hi, 1e-11);
+  const auto best = minimize_bracketed([&](double x) { return objective(kind, make(x), w); }, lo, hi, 1e-9);
   return make(best.x);
 }
 
@@ -203,7 +203,7 @@ TimingResult as_curve(const NormLimits& lim, const Weights& w) noexcept {
   auto edge = [&](double far) {
     if (feasible_at(far)) return far;
     double in = 0.0, out = far;
-    for (int i = 0; i < 30 && std::abs(out - in) > 1e-6; ++i) {
+    for (int i = 0; i < 30 && std::abs(out - in) > 1e-4; ++i) {
       const double mid = 0.5 * (in + out);
       (feasible_at(mid) ? in : out) = mid;
     }
@@ -215,7 +215,7 @@ TimingResult as_curve(const NormLimits& lim, const Weights& w) noexcept {
     return Curve(lim, std::exp(u)).best(Kind::kAsCurve, w, &value).feasible ? value
                                                                              : std::numeric_limits<double>::max();
   };
-  const auto best = minimize_bracketed(energy_at, u_lo, u_hi, 1e-9);
+  const auto best = minimize_bracketed(energy_at, u_lo, u_hi, 1e-7);
   const TimingResult r = Curve(lim, std::exp(best.x)).best(Kind::kAsCurve, w);
   return r.feasible ? r : Curve(lim, 1.0).best(Kind::kAsCurve, w);
 }

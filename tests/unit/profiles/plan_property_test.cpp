@@ -9,6 +9,7 @@
 
 #include "joule/profiles/optimal.hpp"
 #include "joule/profiles/plan.hpp"
+#include "allocation_counter.hpp"
 #include "seed.hpp"
 
 namespace joule::profiles {
@@ -146,6 +147,21 @@ INSTANTIATE_TEST_SUITE_P(Property, EveryKind, ::testing::ValuesIn(kAllKinds),
                            for (char& c : s) c = c == '-' ? '_' : c;
                            return s;
                          });
+
+TEST(PlanEdges, planning_a_feasible_move_allocates_nothing) {
+  std::mt19937_64 rng(joule::testing::test_seed("plan_property_allocations"));
+  for (Kind kind : kAllKinds) {
+    for (int i = 0; i < 300; ++i) {
+      const Move m = random_move(rng, kind);
+      const double T = minimum_duration(kind, m.theta, m.limits).duration_s * (1.0 + uniform(rng, 1e-12, 1.0));
+      const long before = joule::testing::allocations();
+      const Plan p = plan_move(kind, m.theta, T, m.limits);
+      const long made = joule::testing::allocations() - before;
+      ASSERT_EQ(made, 0) << to_string(kind) << " case " << i << " allocated " << made << " times";
+      ASSERT_GT(p.profile.duration(), 0.0);
+    }
+  }
+}
 
 TEST(PlanEdges, tiny_and_huge_moves_and_limits_six_decades_apart_are_planned_at_the_frontier_and_refused_below) {
   const std::array<Move, 6> moves{{
