@@ -75,13 +75,21 @@ double spline_minimum(double th, const Limits& l) noexcept {
   return 2.0 * t1 + th / v;
 }
 
+// The shortest duration at which a fixed timing meets each limit (its peaks scale as θ/T^k), and
+// the largest of them.
+struct TimingMinimum {
+  double velocity_s = 0.0, acceleration_s = 0.0, jerk_s = 0.0;
+  double longest() const noexcept { return std::max({velocity_s, acceleration_s, jerk_s}); }
+};
+TimingMinimum timing_minimum(Kind kind, const Timing& t, double th, const Limits& l) noexcept {
+  const detail::Peaks p = detail::peaks(kind, t);
+  return {l.has_velocity() ? p.v * th / l.velocity : 0.0, l.has_acceleration() ? std::sqrt(p.a * th / l.acceleration) : 0.0,
+          l.has_jerk() ? std::cbrt(p.j * th / l.jerk) : 0.0};
+}
+
 // The paper's timing at duration T meets the limits for T >= this.
 double paper_minimum(Kind kind, double th, const Limits& l) noexcept {
-  const detail::Peaks p = detail::peaks(kind, kind == Kind::kParabolic ? Timing{} : paper_timing(kind));
-  const double tv = l.has_velocity() ? p.v * th / l.velocity : 0.0;
-  const double ta = l.has_acceleration() ? std::sqrt(p.a * th / l.acceleration) : 0.0;
-  const double tj = l.has_jerk() ? std::cbrt(p.j * th / l.jerk) : 0.0;
-  return std::max({tv, ta, tj});
+  return timing_minimum(kind, kind == Kind::kParabolic ? Timing{} : paper_timing(kind), th, l).longest();
 }
 
 // The shortest duration of the kind. Closed forms where the family has one; the S- and AS-curve
@@ -256,13 +264,9 @@ Plan plan_move(Kind kind, const Timing& timing, double theta, double T, const Li
   plan.profile = make_profile(kind, timing, theta, T);
   if (theta != 0.0 && !within_limits(kind, timing, normalise(limits, theta, T))) {
     // Explicit timing: the shortest duration is that of this timing.
-    const detail::Peaks p = detail::peaks(kind, timing);
-    const double th = std::abs(theta);
-    const double tv = limits.has_velocity() ? p.v * th / limits.velocity : 0.0;
-    const double ta = limits.has_acceleration() ? std::sqrt(p.a * th / limits.acceleration) : 0.0;
-    const double tj = limits.has_jerk() ? std::cbrt(p.j * th / limits.jerk) : 0.0;
-    const double tmin = std::max({tv, ta, tj});
-    const char* binding = tmin == tv ? "velocity" : tmin == ta ? "acceleration" : "jerk";
+    const TimingMinimum m = timing_minimum(kind, timing, std::abs(theta), limits);
+    const double tmin = m.longest();
+    const char* binding = tmin == m.velocity_s ? "velocity" : tmin == m.acceleration_s ? "acceleration" : "jerk";
     std::string what = std::string(to_string(kind)) + " with this timing: a move of " + fmt(theta) + " rad in " + fmt(T) +
                        " s exceeds the " + binding + " limit";
     what += std::isinf(tmin) ? " at any duration" : "; the shortest feasible duration is " + fmt(tmin) + " s";
