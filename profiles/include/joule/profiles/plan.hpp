@@ -5,7 +5,7 @@
 //
 // Feasibility is decided by the kind's exact shortest duration (closed form for the optimum, the
 // parabola, the trapezoid and the spline; for the S- and AS-curve a bisection of their closed-form
-// feasibility): every T at or above it is planned, within every limit to 1e-10 relative, and
+// feasibility): every T at or above it is planned, within every limit to 1e-9 relative, and
 // every T below it refused with that duration. Nothing recurses; every loop is bounded.
 //
 // Choices where the paper is silent:
