@@ -14,7 +14,6 @@ namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kMinR2 = 1.0 / 64.0;
 constexpr double kMaxR2 = 64.0;
-constexpr double kTol = 1e-12;
 
 double ratio(double value, double limit) noexcept { return std::isinf(limit) ? 0.0 : value / limit; }
 
@@ -56,7 +55,12 @@ Timing minimise_1d(Kind kind, Make make, double lo, double hi, double star, cons
   return make(best.x);
 }
 
-TimingResult trapezoid(const NormLimits& lim, const Weights& w) noexcept {
+struct Interval {
+  bool ok = false;
+  double lo = 0.0, hi = 0.0;
+};
+
+Interval trapezoid_interval(const NormLimits& lim) noexcept {
   if (std::isfinite(lim.j)) return {};
   const double hi = std::min(0.5, 1.0 - 1.0 / lim.v);
   double lo = 0.0;
@@ -64,22 +68,15 @@ TimingResult trapezoid(const NormLimits& lim, const Weights& w) noexcept {
     if (!(lim.a >= 4.0)) return {};
     lo = 2.0 / (lim.a * (1.0 + std::sqrt(1.0 - 4.0 / lim.a)));  // x1(1 − x1) = 1/a, smaller root
   }
-  if (!(hi > 0.0)) return {};
-  lo = std::min(std::max(lo, 1e-300), hi);  // a crossing of a few ulps: the two bounds coincide
+  return {hi > 0.0 && lo <= hi, lo, hi};
+}
+
+TimingResult trapezoid(const NormLimits& lim, const Weights& w) noexcept {
+  const Interval iv = trapezoid_interval(lim);
+  if (!iv.ok) return {};
   auto make = [](double x) { return Timing{x, 0.0, 1.0}; };
-  return {true, minimise_1d(Kind::kTrapezoid, make, lo, hi, 1.0 / 3.0, w)};
+  return {true, minimise_1d(Kind::kTrapezoid, make, std::max(iv.lo, 1e-300), iv.hi, 1.0 / 3.0, w)};
 }
-
-bool trapezoid_feasible(const NormLimits& lim) noexcept {
-  if (std::isfinite(lim.j) || !(1.0 - 1.0 / lim.v > 0.0)) return false;
-  if (!std::isfinite(lim.a)) return true;
-  return lim.a >= 4.0 && 2.0 / (lim.a * (1.0 + std::sqrt(1.0 - 4.0 / lim.a))) <= std::min(0.5, 1.0 - 1.0 / lim.v);
-}
-
-struct Interval {
-  bool ok = false;
-  double lo = 0.0, hi = 0.0;
-};
 
 Interval spline_interval(const NormLimits& lim) noexcept {
   const double hi = std::min(0.25, (1.0 - 1.0 / lim.v) / 2.0);
@@ -260,7 +257,7 @@ bool any_timing(Kind kind, const NormLimits& lim) noexcept {
     case Kind::kParabolic:
       return std::isinf(lim.j) && lim.v >= 1.5 && lim.a >= 6.0;
     case Kind::kTrapezoid:
-      return trapezoid_feasible(lim);
+      return trapezoid_interval(lim).ok;
     case Kind::kQuadraticSpline:
       return spline_interval(lim).ok;
     case Kind::kSCurve:
