@@ -14,16 +14,21 @@ namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kMinR2 = 1.0 / 64.0;
 constexpr double kMaxR2 = 64.0;
+constexpr double kSearchTol = 1e-6;
+constexpr double kOuterTol = 1e-5;
 
 double ratio(double value, double limit) noexcept { return std::isinf(limit) ? 0.0 : value / limit; }
 
 // The smaller positive root of x²(1 − k·x) = c, on (0, 2/(3k)] where the left side increases;
-// NaN when c is above its maximum there. Safeguarded Newton from x = √c (exact as c → 0).
+// NaN when c is above its maximum there. Safeguarded Newton from the root's series in
+// u = k·√c (x = √c·(1 + u/2 + 5u²/8 + u³ + 231u⁴/128 + 7u⁵/2 + …), u <= 0.385 on the branch).
 double cubic_lower_root(double c, double k) noexcept {
   const double top = 2.0 / (3.0 * k);
   if (!(c <= top * top * (1.0 - k * top))) return kNaN;
   if (c <= 0.0) return 0.0;
-  double lo = 0.0, hi = top, x = std::min(std::sqrt(c), top);
+  const double rc = std::sqrt(c), u = k * rc;
+  const double series = 1.0 + u * (0.5 + u * (0.625 + u * (1.0 + u * (231.0 / 128.0 + u * 3.5))));
+  double lo = 0.0, hi = top, x = std::min(rc * series, top);
   for (int i = 0; i < 100; ++i) {
     const double f = x * x * (1.0 - k * x) - c;
     if (f == 0.0) return x;
@@ -48,10 +53,11 @@ double objective(Kind kind, const Timing& t, const Weights& w) noexcept {
 // Minimises the objective of `make(x)` over [lo, hi]; `star` is the unconstrained optimum when it
 // has a closed form (NaN when not), which then only needs clamping.
 template <typename Make>
-Timing minimise_1d(Kind kind, Make make, double lo, double hi, double star, const Weights& w) noexcept {
+Timing minimise_1d(Kind kind, Make make, double lo, double hi, double star, const Weights& w,
+                   double tol = 1e-9) noexcept {
   if (w.vel == 0.0 && !std::isnan(star)) return make(std::clamp(star, lo, std::max(lo, hi)));
   if (!(hi > lo)) return make(lo);
-  const auto best = minimize_bracketed([&](double x) { return objective(kind, make(x), w); }, lo, hi, 1e-9);
+  const auto best = minimize_bracketed([&](double x) { return objective(kind, make(x), w); }, lo, hi, tol);
   return make(best.x);
 }
 
@@ -124,16 +130,9 @@ struct Curve {
 
   Timing timing(double x2) const noexcept { return {x1(x2), x2, r2}; }
 
-  // x2·(2 − (x1 + x2)·R) − q_min: >= 0 where the acceleration limit holds.
-  double accel_margin(double x2) const noexcept {
-    const double x = x1(x2);
-    if (std::isnan(x)) return -1.0;
-    return x2 * (2.0 - (x + x2) * R) - q_min;
-  }
-
   // The x2 where every limit and the structure hold: x1 <= x2 gives a lower end, the velocity
   // limit and a non-negative cruise an upper end ((x1 + x2) grows with x2 along the curve), and
-  // the acceleration limit a superlevel set of a unimodal function.
+  // the acceleration limit, x2·(2 − (x1 + x2)·R) >= q_min, an interval in closed form.
   Interval interval() const noexcept {
     double lo = kJerkTimeFloor;
     const double d_max = std::min(1.0, 2.0 - 2.0 / lim.v);  // (x1 + x2)·R at most
@@ -146,26 +145,37 @@ struct Curve {
       if (std::isnan(lo) || !(disc >= 0.0)) return {};
       hi = (sigma + std::sqrt(disc)) / 2.0;
     }
-    if (!(lo <= hi)) return {};
-    if (q_min == 0.0) return {true, lo, hi};
-    auto g = [this](double x2) { return accel_margin(x2); };
-    const double g_lo = g(lo), g_hi = g(hi);
-    if (g_lo >= 0.0 && g_hi >= 0.0) return {true, lo, hi};
-    if (g_hi >= 0.0) return {true, root_or(g, lo, hi, hi), hi};
-    if (g_lo >= 0.0) return {true, lo, root_or(g, lo, hi, lo)};
-    const auto top = minimize_bracketed([&](double x2) { return -g(x2); }, lo, hi, 1e-13);
-    if (!(-top.value >= 0.0)) return {};
-    return {true, root_or(g, lo, top.x, top.x), root_or(g, top.x, hi, top.x)};
+    if (q_min > 0.0) {
+      const Interval a = accel_interval();
+      lo = std::max(lo, a.lo);
+      hi = std::min(hi, a.hi);
+    }
+    return {lo <= hi, lo, hi};
   }
 
-  template <typename G>
-  static double root_or(G& g, double a, double b, double fallback) noexcept {
-    const auto r = find_root(g, a, b, 1e-16);
-    return std::isnan(r.x) ? fallback : r.x;
+  // The acceleration limit's x2. Without a jerk limit x1 is constant and the margin a concave
+  // quadratic in x2. With one, x1·x2·(2 − (x1 + x2)·R) = kappa makes the margin kappa/x1 − q_min,
+  // so the limit holds where x1(x2) <= X = kappa/q_min: where R·X² − (2 − x2·R)·X + kappa/x2 <= 0
+  // (X between the roots of x1's quadratic), i.e. R·x2² − (2 − R·X)·x2 + kappa/X <= 0, or where
+  // x1's vertex (2 − x2·R)/(2R) is at most X, i.e. x2 >= 2/R − 2X.
+  Interval accel_interval() const noexcept {
+    if (kappa == 0.0) {
+      const double b = 2.0 - kJerkTimeFloor * R, disc = b * b - 4.0 * R * q_min;
+      if (!(disc >= 0.0)) return {};
+      const double root = std::sqrt(disc);
+      return {true, 2.0 * q_min / (b + root), (b + root) / (2.0 * R)};
+    }
+    const double X = kappa / q_min, b = 2.0 - R * X, disc = b * b - 4.0 * R * kappa / X;
+    const double vertex_lo = 2.0 / R - 2.0 * X;
+    if (!(disc >= 0.0) || !(b > 0.0)) return {true, vertex_lo, kInf};
+    const double root = std::sqrt(disc);
+    const double h_lo = 2.0 * kappa / X / (b + root), h_hi = (b + root) / (2.0 * R);
+    if (vertex_lo <= h_hi) return {true, std::min(h_lo, vertex_lo), kInf};
+    return {true, h_lo, h_hi};
   }
 
   // Energy-optimal x2 on the interval.
-  TimingResult best(Kind kind, const Weights& w, double* value = nullptr) const noexcept {
+  TimingResult best(Kind kind, const Weights& w, double* value = nullptr, double tol = 1e-9) const noexcept {
     const Interval iv = interval();
     if (!iv.ok) return {};
     double star = kNaN;
@@ -174,7 +184,7 @@ struct Curve {
       const double x = kJerkTimeFloor, s = 1.0 - x, b = 3.0 * s + 4.0 * x;
       star = (b + std::sqrt(b * b - 72.0 * x * s)) / 18.0;
     }
-    const Timing t = minimise_1d(kind, [this](double x2) { return timing(x2); }, iv.lo, iv.hi, star, w);
+    const Timing t = minimise_1d(kind, [this](double x2) { return timing(x2); }, iv.lo, iv.hi, star, w, tol);
     if (value) *value = objective(kind, t, w);
     return {true, t};
   }
@@ -209,10 +219,10 @@ TimingResult as_curve(const NormLimits& lim, const Weights& w) noexcept {
   const double u_lo = edge(std::log(kMinR2)), u_hi = edge(std::log(kMaxR2));
   auto energy_at = [&](double u) {
     double value = std::numeric_limits<double>::max();
-    return Curve(lim, std::exp(u)).best(Kind::kAsCurve, w, &value).feasible ? value
+    return Curve(lim, std::exp(u)).best(Kind::kAsCurve, w, &value, kSearchTol).feasible ? value
                                                                              : std::numeric_limits<double>::max();
   };
-  const auto best = minimize_bracketed(energy_at, u_lo, u_hi, 1e-7);
+  const auto best = minimize_bracketed(energy_at, u_lo, u_hi, kOuterTol);
   const TimingResult r = Curve(lim, std::exp(best.x)).best(Kind::kAsCurve, w);
   return r.feasible ? r : Curve(lim, 1.0).best(Kind::kAsCurve, w);
 }

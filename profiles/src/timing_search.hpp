@@ -3,8 +3,8 @@
 // energy-optimal one among them. Private to joule::profiles.
 //
 // Each kind's constraints are written in closed form over its free parameter, so the feasible set
-// is an interval found from closed forms (trapezoid, spline) or from one bracketed root of a
-// monotone or unimodal closed-form function (S- and AS-curve); nothing is sampled.
+// is an interval found in closed form (for the S- and AS-curve at each r2; the AS-curve's r2
+// range is bisected); nothing is sampled.
 
 #include <limits>
 
