@@ -104,7 +104,7 @@ joule_unit_test(config_unit_tests
 target_compile_definitions(config_unit_tests PRIVATE JOULE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 joule_unit_test(daemon_unit_tests
-  SOURCES unit/daemon/cycle_test.cpp unit/daemon/notify_test.cpp
+  SOURCES unit/daemon/cycle_test.cpp unit/daemon/energy_truth_test.cpp unit/daemon/notify_test.cpp
   LIBS joule::daemon joule::vdrive)
 
 joule_vcan_test(jouled_vcan_tests

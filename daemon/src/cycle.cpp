@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <numbers>
 #include <stdexcept>
 #include <string>
 
@@ -87,6 +89,19 @@ Cycle::Cycle(canopen::Bus& bus, const CycleSetup& setup, bool trace)
     }
     master_.add_node(s.node, {}, s.heartbeat_timeout);
     axes_.push_back(Axis{s, drives::CyclicDrive(s.node, s.mode, s.units, s.current_actual, 1, s.enabler)});
+    EnergyMeterSetup e;
+    e.resistance_ohm = s.motor.resistance_ohm;
+    e.torque_constant_nm_a = s.motor.torque_constant_nm_a;
+    e.radians_per_increment = 2.0 * std::numbers::pi / s.units.increments_per_revolution;
+    // One count of 0x6078 is a per mille of the rated current; of 0x6077 a per mille of the
+    // rated torque, over K.
+    e.current_resolution_a = s.current_actual ? s.units.rated_current_a / 1000.0
+                             : s.motor.torque_constant_nm_a > 0.0 ? s.units.rated_torque_nm / 1000.0 / s.motor.torque_constant_nm_a
+                                                                  : 0.0;
+    e.current_delay_s = s.current_delay_s;
+    e.period_s = dt();
+    axes_.back().meter = EnergyMeter(e);
+    axes_.back().drive.stream_current_mean(s.current_mean);
   }
   status_.back().axis_count = static_cast<std::uint8_t>(axes_.size());
 }
@@ -132,6 +147,7 @@ void Cycle::OnBoot(canopen::NodeId node) noexcept {
   if (a == nullptr) return;
   a->needs_setup = true;
   a->drive.disable();
+  a->meter.restart();  // its position counts from a new origin
   Event e{};
   e.type = Event::Type::kBooted;
   e.axis = static_cast<std::uint8_t>(a - axes_.data());
@@ -228,6 +244,8 @@ void Cycle::start_move(const Command& c) noexcept {
     a.settle_cycles = 0;
     a.m = MoveMeasurement{};
     a.m.start_position_rad = a.drive.feedback().position_rad;
+    a.m.mechanical_uncertainty_j = a.m.electrical_uncertainty_j = a.m.electrical_noregen_uncertainty_j =
+        a.meter.boundary_uncertainty_j();
   }
 }
 
@@ -247,6 +265,10 @@ void Cycle::finish_move(std::size_t index, MoveResult result, Reason reason) noe
   Axis& a = axes_[index];
   if (a.phase == Phase::kHolding) return;
   a.m.final_position_rad = a.drive.feedback().position_rad;
+  const double boundary = a.meter.boundary_uncertainty_j();
+  a.m.mechanical_uncertainty_j += boundary;
+  a.m.electrical_uncertainty_j += boundary;
+  a.m.electrical_noregen_uncertainty_j += boundary;
   a.m.elapsed_s = static_cast<double>(a.move_cycle) * dt();
   Event e{};
   e.type = Event::Type::kMoveFinished;
@@ -293,29 +315,32 @@ void Cycle::integrate_energy(Axis& a) noexcept {
   ++a.cycles_since_sample;
   if (f.tpdos == a.last_tpdos) return;
   a.last_tpdos = f.tpdos;
-  // A missed TPDO leaves a gap the next sample covers, but never more than a few periods.
-  const double dt_s = static_cast<double>(std::min<std::uint64_t>(a.cycles_since_sample, 4)) * dt();
+  // A missed TPDO leaves a gap the next sample covers (its bound grows with the gap).
+  const auto periods = static_cast<unsigned>(std::min<std::uint64_t>(a.cycles_since_sample, 1000));
   a.cycles_since_sample = 0;
   const profiles::Motor& m = a.setup.motor;
   double i = f.current_a;
   if (!std::isfinite(i)) i = m.torque_constant_nm_a > 0 ? f.torque_nm / m.torque_constant_nm_a : 0.0;
-  const double omega_m = f.velocity_rad_s * m.gear_ratio;
-  // Trapezoidal rule over the samples: the drive's current ramps within a period wherever the
-  // interpolated acceleration does, and the endpoint rule would count every ramp half a period off.
-  const double copper_w = m.resistance_ohm * i * i;
-  const double mechanical_w = m.torque_constant_nm_a * i * omega_m;
-  const double copper = 0.5 * (copper_w + a.last_copper_w) * dt_s;
-  const double mechanical = 0.5 * (mechanical_w + a.last_mechanical_w) * dt_s;
-  const double noregen = 0.5 * (std::max(0.0, copper_w + mechanical_w) + std::max(0.0, a.last_copper_w + a.last_mechanical_w)) * dt_s;
-  a.last_copper_w = copper_w;
-  a.last_mechanical_w = mechanical_w;
-  a.copper_total_j += copper;
-  a.electrical_total_j += copper + mechanical;
+  const double mean = a.setup.current_mean && f.mean_tpdos == f.tpdos ? f.current_mean_a
+                                                                      : std::numeric_limits<double>::quiet_NaN();
+  // Without the mean, the current inside the interval may leave the line between its samples by
+  // the inertial current of the setpoints' acceleration change around it.
+  const auto [lo, hi] = std::minmax_element(a.acc_history.begin(), a.acc_history.end());
+  const double hidden = m.torque_constant_nm_a > 0.0
+                            ? m.inertia_kg_m2 * m.gear_ratio * (*hi - *lo) / m.torque_constant_nm_a
+                            : 0.0;
+  const EnergySums e = a.meter.sample(f.position_increments, i, mean, periods, hidden);
+  a.total.add(e);
   if (a.phase == Phase::kHolding) return;
-  a.m.copper_j += copper;
-  a.m.mechanical_j += mechanical;
-  a.m.electrical_j += copper + mechanical;
-  a.m.electrical_noregen_j += noregen;
+  a.m.copper_j += e.copper_j;
+  a.m.mechanical_j += e.mechanical_j;
+  a.m.electrical_j += e.electrical_j;
+  a.m.electrical_noregen_j += e.electrical_noregen_j;
+  a.m.copper_uncertainty_j += e.copper_uncertainty_j;
+  a.m.mechanical_uncertainty_j += e.mechanical_uncertainty_j;
+  a.m.electrical_uncertainty_j += e.electrical_uncertainty_j;
+  a.m.electrical_noregen_uncertainty_j += e.electrical_noregen_uncertainty_j;
+  a.m.samples += e.intervals;
   a.m.peak_current_a = std::max(a.m.peak_current_a, std::abs(i));
 }
 
@@ -435,6 +460,8 @@ void Cycle::run_axis(std::size_t index, TimePoint now) noexcept {
   }
   std::rotate(a.ref_history.rbegin(), a.ref_history.rbegin() + 1, a.ref_history.rend());
   a.ref_history[0] = a.ref_position;
+  std::rotate(a.acc_history.rbegin(), a.acc_history.rbegin() + 1, a.acc_history.rend());
+  a.acc_history[0] = a.ref_acceleration;
   if (controllable) check_limits(index);
   else a.ref_history.fill(a.ref_position);
 
@@ -545,8 +572,8 @@ void Cycle::publish() noexcept {
     o.reference_rad = a.ref_position;
     o.last_error_code = a.last_error_code;
     o.tpdos = f.tpdos;
-    o.copper_j = a.copper_total_j;
-    o.electrical_j = a.electrical_total_j;
+    o.copper_j = a.total.copper_j;
+    o.electrical_j = a.total.electrical_j;
   }
   s.stats = stats_;
   status_.publish();

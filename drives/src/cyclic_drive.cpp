@@ -45,6 +45,10 @@ bool CyclicDrive::on_frame(const Frame& f, TimePoint now) noexcept {
     if (f.dlc() < 4) return true;
     feedback_.velocity_units = le32(f, 0);
     feedback_.velocity_rad_s = units_.velocity_from_drive(feedback_.velocity_units);
+    if (current_mean_ && f.dlc() >= 8) {
+      feedback_.current_mean_a = le32(f, 4) / 1000.0;  // mA
+      feedback_.mean_tpdos = feedback_.tpdos;  // the mean of the period that TPDO 1 ended
+    }
     return true;
   }
   return false;

@@ -80,6 +80,7 @@ void ServoLoop::step(double dt) noexcept {
   const double limit = motor_.parameters().current_limit_a;
   double command = kp_velocity_ * error + integral_ + J * accel_ff / K;
   if (std::abs(command) < limit) integral_ += ki_velocity_ * error * dt;  // no wind-up at the limit
+  else saturated_s_ += dt;
   command = std::clamp(command, -limit, limit);
   current_ += (command - current_) * std::min(1.0, dt / tau_current_);
   motor_.step(current_, dt);

@@ -92,7 +92,9 @@ PdoConfig cycle_velocity_tpdo(const DriveSetupConfig& c) {
   p.direction = PdoDirection::kTransmit;
   p.number = c.pdo + 1;
   p.transmission_type = 1;
-  p.mapping = PdoMapping::of({{od::kVelocityActualValue, 0, 32}});
+  p.mapping = c.current_mean_index == 0
+                  ? PdoMapping::of({{od::kVelocityActualValue, 0, 32}})
+                  : PdoMapping::of({{od::kVelocityActualValue, 0, 32}, {c.current_mean_index, c.current_mean_sub, 32}});
   return p;
 }
 
@@ -130,6 +132,19 @@ DriveInfo setup_drive(Bus& bus, const DriveSetupConfig& c, const SdoConfig& sdo)
   info.has_current_actual = !no_current;
   if (!info.has_current_actual && no_current != SdoAbort::kObjectDoesNotExist) {
     throw DriveSetupError(who + ": reading the current actual value 0x6078:00: " + no_current.message());
+  }
+  if (c.current_mean_index != 0) {
+    std::vector<std::uint8_t> v;
+    if (std::error_code ec = sdo_upload(bus, c.node, c.current_mean_index, c.current_mean_sub, v, sdo, SdoMode::kSegmented)) {
+      char b[48];
+      std::snprintf(b, sizeof b, "0x%04X:%02X", c.current_mean_index, c.current_mean_sub);
+      throw DriveSetupError(who + ": the configured current_mean object " + b + " cannot be read: " + ec.message() +
+                            " (remove current_mean to use 0x6078 alone)");
+    }
+    if (v.size() != 4) {
+      throw DriveSetupError(who + ": the configured current_mean object holds " + std::to_string(v.size()) +
+                            " bytes; it must be an INTEGER32 in mA");
+    }
   }
   for (const SdoWrite& w : setup_writes(c, info.has_current_actual)) {
     if (std::error_code ec = perform(bus, c.node, w, sdo)) throw DriveSetupError(who + ": " + describe_failure(w, ec));

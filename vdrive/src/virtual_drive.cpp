@@ -1,5 +1,6 @@
 #include "joule/vdrive/virtual_drive.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -158,6 +159,15 @@ void VirtualDrive::build_dictionary() {
   auto& current = od_.add(dod::kCurrentActualValue, 0, "Current actual value", DataType::kInteger16, Access::kReadOnly, 0, true);
   current.on_read = [this, per_mille](ObjectEntry& e) {
     per_mille(e, motor().current_a(), static_cast<double>(od_.get_int(dod::kMotorRatedCurrent, 0)) / 1000.0);
+  };
+  // A vendor object as drives with an averaging current measurement offer it (e.g. an "averaged
+  // current actual value" in mA): the current's mean over the last SYNC period, INTEGER32 mA.
+  auto& mean = od_.add(kCurrentMeanObject, 0, "Current actual value averaged over the SYNC period (mA)",
+                       DataType::kInteger32, Access::kReadOnly, 0, true);
+  mean.on_read = [this](ObjectEntry& e) {
+    const auto v = static_cast<std::uint32_t>(static_cast<std::int32_t>(std::clamp(std::round(mean_current_a_ * 1000.0), -2e9, 2e9)));
+    e.value = {static_cast<std::uint8_t>(v), static_cast<std::uint8_t>(v >> 8), static_cast<std::uint8_t>(v >> 16),
+               static_cast<std::uint8_t>(v >> 24)};
   };
   od_.add(dod::kDcLinkCircuitVoltage, 0, "DC link circuit voltage", DataType::kUnsigned32, Access::kReadOnly, 48000, true);
   od_.add(dod::kTargetPosition, 0, "Target position", DataType::kInteger32, Access::kReadWriteWrite, 0, true);
@@ -351,8 +361,14 @@ void VirtualDrive::step_sync(TimePoint now) {
     pp_position_ = motor().position_rad();
     pp_target_ = pp_position_;
   }
-  const double dt = T / config_.substeps;
-  for (int s = 0; s < config_.substeps; ++s) servo_.step(dt);
+  const int steps = static_cast<int>(std::clamp(std::round(T * config_.servo_rate_hz), 1.0, 1e5));
+  const double dt = T / steps;
+  double current_sum = 0.0;
+  for (int s = 0; s < steps; ++s) {
+    servo_.step(dt);
+    current_sum += motor().current_a();
+  }
+  mean_current_a_ = current_sum / steps;
   time_s_ += T;
 
   // Following error: outside the window (0x6065) for longer than 0x6066 is a fault.

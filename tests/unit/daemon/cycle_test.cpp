@@ -2,6 +2,7 @@
 // in virtual time: moves of every kind in CSP and CSV, the energy estimate against the drive's
 // true energy, refusals, stop ramps, faults and lost heartbeats.
 #include "joule/daemon/cycle.hpp"
+#include "cycle_harness.hpp"
 
 #include <gtest/gtest.h>
 
@@ -22,139 +23,7 @@ namespace {
 
 using namespace std::chrono_literals;
 using Clock = std::chrono::steady_clock;
-
-constexpr auto kPeriod = 2ms;
-
-struct Node {
-  std::unique_ptr<canopen::LoopbackBus> bus;
-  std::unique_ptr<vdrive::VirtualDrive> drive;
-};
-
-class CycleTest : public ::testing::Test {
- protected:
-  canopen::LoopbackNetwork net;
-  std::unique_ptr<canopen::LoopbackBus> master_bus = net.connect("master");
-  std::vector<Node> nodes;
-  std::unique_ptr<Cycle> cycle;
-  Clock::time_point t{};
-  std::vector<Event> events;
-
-  // Drives on nodes 2, 3, ... configured over SDO as jouled does, then started.
-  void start(std::vector<drives::StreamMode> modes, profiles::Limits limits = {}) {
-    CycleSetup setup;
-    setup.period = kPeriod;
-    for (std::size_t i = 0; i < modes.size(); ++i) {
-      const auto id = static_cast<canopen::NodeId>(2 + i);
-      vdrive::VirtualDriveConfig vc;
-      vc.node = id;
-      vc.increments_per_revolution = 1 << 20;  // a 20-bit encoder: 4096 increments make the CSP target jitter
-      nodes.push_back({net.connect("drive"), nullptr});
-      nodes.back().drive = std::make_unique<vdrive::VirtualDrive>(*nodes.back().bus, vc);
-      nodes.back().drive->boot(t);
-      drain_drives();
-      // Setup is blocking SDO with the steady clock: serve the drive from a thread meanwhile.
-      std::atomic<bool> done{false};
-      std::thread server([&] {
-        Node& n = nodes.back();
-        while (!done) {
-          std::error_code ec;
-          canopen::ReceivedFrame r;
-          if (n.bus->wait(5ms, ec)) {
-            while (n.bus->receive(r, ec)) n.drive->on_frame(r.frame, t);
-          }
-          n.drive->poll(t);
-        }
-      });
-      drives::DriveSetupConfig dc;
-      dc.node = id;
-      dc.mode = modes[i];
-      dc.sync_period = kPeriod;
-      dc.heartbeat = 100ms;
-      const drives::DriveInfo info = drives::setup_drive(*master_bus, dc);
-      done = true;
-      server.join();
-      AxisSetup a;
-      a.node = id;
-      a.mode = modes[i];
-      a.units.rated_current_a = info.rated_current_ma / 1000.0;
-      a.units.increments_per_revolution = vc.increments_per_revolution;
-      a.current_actual = info.has_current_actual;
-      a.motor.inertia_kg_m2 = vc.motor.inertia_kg_m2;
-      a.motor.resistance_ohm = vc.motor.resistance_ohm;
-      a.motor.torque_constant_nm_a = vc.motor.torque_constant_nm_a;
-      a.motion = limits;
-      setup.axes.push_back(a);
-    }
-    drain_master();
-    cycle = std::make_unique<Cycle>(*master_bus, setup);
-    for (auto& n : nodes) n.drive->on_frame(canopen::nmt_frame(canopen::NmtCommand::kStart, n.drive->node()), t);
-    drain_master();
-    command(Command::Type::kEnable, all());
-    run_until([&] { return count(Event::Type::kEnabled) == nodes.size(); }, 2s);
-  }
-
-  AxisMask all() const { return static_cast<AxisMask>((1U << nodes.size()) - 1); }
-
-  void drain_master() {
-    canopen::ReceivedFrame r;
-    std::error_code ec;
-    while (master_bus->receive(r, ec)) {
-    }
-  }
-  void drain_drives() {
-    for (auto& n : nodes) {
-      canopen::ReceivedFrame r;
-      std::error_code ec;
-      while (n.bus->receive(r, ec)) n.drive->on_frame(r.frame, t);
-      n.drive->poll(t);
-    }
-  }
-
-  void tick() {
-    cycle->step(t);
-    drain_drives();
-    Event e;
-    while (cycle->next_event(e)) events.push_back(e);
-    t += kPeriod;
-  }
-  template <typename F>
-  bool run_until(F done, std::chrono::milliseconds limit) {
-    for (auto left = limit; left > 0ms; left -= kPeriod) {
-      if (done()) return true;
-      tick();
-    }
-    return done();
-  }
-  std::size_t count(Event::Type type) const {
-    std::size_t n = 0;
-    for (const Event& e : events) n += e.type == type;
-    return n;
-  }
-  const Event* finished(std::uint32_t move, std::uint8_t axis) const {
-    for (const Event& e : events) {
-      if (e.type == Event::Type::kMoveFinished && e.move_id == move && e.axis == axis) return &e;
-    }
-    return nullptr;
-  }
-  void command(Command::Type type, AxisMask axes) {
-    Command c;
-    c.type = type;
-    c.axes = axes;
-    ASSERT_TRUE(cycle->submit(c));
-  }
-  std::uint32_t move(AxisMask axes, const std::vector<profiles::Profile>& p) {
-    static std::uint32_t id = 0;
-    Command c;
-    c.type = Command::Type::kMove;
-    c.move_id = ++id;
-    c.axes = axes;
-    for (std::size_t i = 0, k = 0; i < kMaxAxes; ++i) {
-      if (axes & (1U << i)) c.profiles[i] = p[k++];
-    }
-    EXPECT_TRUE(cycle->submit(c));
-    return c.move_id;
-  }
-};
+using testing::CycleTest;
 
 profiles::Motor vdrive_motor() {
   profiles::Motor m;

@@ -18,6 +18,7 @@
 #include "joule/canopen/master.hpp"
 #include "joule/config/config.hpp"
 #include "joule/daemon/spsc_queue.hpp"
+#include "joule/daemon/energy_meter.hpp"
 #include "joule/drives/cyclic_drive.hpp"
 #include "joule/profiles/energy.hpp"
 #include "joule/profiles/profile.hpp"
@@ -34,6 +35,8 @@ struct AxisSetup {
   drives::DriveUnits units{};
   bool current_actual = true;                 // 0x6078 is streamed (else torque 0x6077)
   profiles::Motor motor{};                    // r, K_M and gear for the energy integral
+  double current_delay_s = 0.0;               // how long before the SYNC the drive samples its current
+  bool current_mean = false;                  // the second TPDO carries the current's period mean
   profiles::Limits motion{};                  // v/a/j: the stop ramp keeps within them
   double position_min_rad = -1e300, position_max_rad = 1e300;
   double current_limit_a = 1e300;
@@ -86,6 +89,13 @@ struct MoveMeasurement {
   double mechanical_j = 0.0;
   double electrical_j = 0.0;
   double electrical_noregen_j = 0.0;
+  // Bounds of each figure's error: current and encoder resolution, and the current's unobserved
+  // shape inside a period (energy_meter.hpp).
+  double copper_uncertainty_j = 0.0;
+  double mechanical_uncertainty_j = 0.0;
+  double electrical_uncertainty_j = 0.0;
+  double electrical_noregen_uncertainty_j = 0.0;
+  std::uint32_t samples = 0;           // feedback intervals integrated
   double peak_current_a = 0.0;
   double max_following_error_rad = 0.0;
   double start_position_rad = 0.0;
@@ -217,6 +227,7 @@ class Cycle final : private canopen::MasterListener {
     // the reference (rad, rad/s, rad/s²): what the axis should do this cycle
     double ref_position = 0.0, ref_velocity = 0.0, ref_acceleration = 0.0;
     std::array<double, 8> ref_history{};  // reference positions of the last cycles, for following error
+    std::array<double, 4> acc_history{};  // reference accelerations of the last cycles, for the energy bound
     // the move
     std::uint32_t move_id = 0;
     profiles::Profile profile{};
@@ -227,8 +238,8 @@ class Cycle final : private canopen::MasterListener {
     Reason pending_reason = Reason::kNone;
     MoveMeasurement m{};
     double stop_acceleration = 0.0;
-    double copper_total_j = 0.0, electrical_total_j = 0.0;
-    double last_copper_w = 0.0, last_mechanical_w = 0.0;  // the previous sample, for the trapezoidal rule
+    EnergyMeter meter{};
+    EnergySums total{};                 // since the daemon started
   };
 
   void OnEmcy(const canopen::Emergency& emcy) noexcept override;

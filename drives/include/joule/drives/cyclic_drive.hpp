@@ -25,7 +25,9 @@ struct Feedback {
   double velocity_rad_s = 0.0;
   double current_a = 0.0;              // from 0x6078; NaN when only torque is streamed
   double torque_nm = 0.0;              // from 0x6077 when streamed
+  double current_mean_a = 0.0;         // the current's mean over the last SYNC period, where streamed
   std::uint64_t tpdos = 0;             // received since start
+  std::uint64_t mean_tpdos = 0;        // second TPDOs that carried the mean current
   std::chrono::steady_clock::time_point stamp{};
 };
 
@@ -55,6 +57,8 @@ class CyclicDrive {
     quick_stop_ = false;
   }
   void quick_stop() noexcept { quick_stop_ = true; }
+  // The second TPDO carries the mean current after the velocity (setup maps it).
+  void stream_current_mean(bool on) noexcept { current_mean_ = on; }
 
   // The RPDO for this cycle. `setpoint` is rad (CSP) or rad/s (CSV). While the drive is not
   // enabled a CSP target is the actual position (no jump on enable) and a CSV target is zero.
@@ -76,6 +80,7 @@ class CyclicDrive {
   Feedback feedback_{};
   bool want_enabled_ = false;
   bool quick_stop_ = false;
+  bool current_mean_ = false;
   std::int32_t last_target_ = 0;
 };
 

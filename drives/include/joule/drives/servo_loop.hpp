@@ -41,6 +41,8 @@ class ServoLoop {
 
   double following_error_rad() const noexcept { return demand_position_ - motor_.position_rad(); }
   double demand_position_rad() const noexcept { return demand_position_; }
+  // Time the current command spent at the current limit since start: the drive saturated.
+  double saturated_s() const noexcept { return saturated_s_; }
   const MotorModel& motor() const noexcept { return motor_; }
   MotorModel& motor() noexcept { return motor_; }
 
@@ -60,6 +62,7 @@ class ServoLoop {
   double period_s_ = 1e-3;
   double segment_time_s_ = 0.0;     // time into the current segment
   double integral_ = 0.0;
+  double saturated_s_ = 0.0;
   double current_ = 0.0;
 };
 

@@ -26,6 +26,10 @@ struct DriveSetupConfig {
   std::chrono::microseconds sync_period{10000};
   std::chrono::milliseconds heartbeat{100};  // producer time 0x1017; 0 disables
   unsigned pdo = 1;                          // which RPDO/TPDO number to use
+  // A vendor object holding the current's mean over the SYNC period (INTEGER32, mA), streamed
+  // beside the velocity in the second TPDO; index 0: none.
+  std::uint16_t current_mean_index = 0;
+  std::uint8_t current_mean_sub = 0;
 };
 
 struct DriveInfo {
@@ -46,7 +50,8 @@ std::pair<std::uint8_t, std::int8_t> interpolation_period(std::chrono::microseco
 
 canopen::PdoConfig cycle_rpdo(const DriveSetupConfig& config);
 canopen::PdoConfig cycle_tpdo(const DriveSetupConfig& config, bool current_actual);
-// The second TPDO: velocity actual value (the first has no room for it).
+// The second TPDO: velocity actual value (the first has no room for it), and the mean current
+// where the config names its object.
 canopen::PdoConfig cycle_velocity_tpdo(const DriveSetupConfig& config);
 
 // Every SDO write of the setup in order, after the checks.

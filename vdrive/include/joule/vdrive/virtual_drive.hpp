@@ -12,6 +12,9 @@
 //   0x2100 fault injection: 1 heartbeat on (u8 rw), 2 silent (u8 rw), 3 raise a fault with this
 //          EMCY code (u16 wo), 4 ignore RPDOs for N SYNC cycles (u32 wo), 5 delay SDO answers by
 //          N ms (u16 rw).
+//   0x2010 the current's mean over the last SYNC period (INTEGER32 mA, PDO-mappable), as drives
+//          with an averaged current object offer it; jouled may stream it (an axis's
+//          `current_mean`). The other objects here are the emulator's own.
 //   0x2200 one read-write object of every type: 1 u8 .. 4 u64, 5 i8 .. 8 i64, 9 f32, 10 f64,
 //          11 string, 12 domain (up to 64 KiB), for tools and their tests.
 
@@ -31,6 +34,8 @@
 
 namespace joule::vdrive {
 
+inline constexpr std::uint16_t kCurrentMeanObject = 0x2010;
+
 struct VirtualDriveConfig {
   canopen::NodeId node = 2;
   std::string name = "joule-vdrive";
@@ -40,7 +45,9 @@ struct VirtualDriveConfig {
   double increments_per_revolution = 4096.0;  // encoder resolution (0x608F)
   double rated_current_a = 3.0;               // 0x6075
   double rated_torque_nm = 0.33;              // 0x6076
-  int substeps = 8;                           // servo steps per SYNC period
+  // The servo (current and velocity loops) runs at a fixed rate, as a real drive's does, whatever
+  // the SYNC period: 0x6078 reports the current of the last servo step before the SYNC.
+  double servo_rate_hz = 16000.0;
   double following_error_window_rad = 0.1;    // 0x6065 default, converted to increments
   std::chrono::milliseconds following_error_timeout{10};  // 0x6066
 };
@@ -59,6 +66,7 @@ class VirtualDrive {
 
   drives::State state() const noexcept { return state_; }
   const drives::MotorModel& motor() const noexcept { return servo_.motor(); }
+  const drives::ServoLoop& servo() const noexcept { return servo_; }
   canopen::Dictionary& dictionary() noexcept { return od_; }
   canopen::NodeId node() const noexcept { return config_.node; }
   // "energy of node 2: copper 0.123 J, ..." for the energy file.
@@ -107,6 +115,7 @@ class VirtualDrive {
   std::uint16_t fault_code_ = 0;
   double following_error_since_s_ = -1.0;
   double time_s_ = 0.0;
+  double mean_current_a_ = 0.0;  // over the servo steps of the last SYNC period (0x2010)
   bool was_enabled_ = false;
   bool prev_bit7_ = false;
   bool prev_bit4_ = false;

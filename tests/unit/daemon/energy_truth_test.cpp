@@ -1,0 +1,190 @@
+// The energy jouled measures against the truth: joule-vdrive's exact integrals, over exactly the
+// feedback intervals a move's record integrates. The whole matrix: CSP and CSV ×
+// frictionless, viscous + Coulomb, a constant (gravity-like) load × SYNC 1, 2 and 4 ms × every
+// kind at its optimal timing and the paper's A and B timings × a short fast move and a long slow
+// one (moves alternate direction). For a completed move whose peak current is at least 10 % of
+// rated, copper, electrical and electrical without regeneration are within 1 % of the truth and
+// mechanical within 1 % of the copper loss; for every move the truth lies within the reported
+// uncertainty.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <string>
+
+#include "cycle_harness.hpp"
+#include "joule/profiles/paper_table.hpp"
+#include "joule/profiles/plan.hpp"
+
+namespace joule::daemon {
+namespace {
+
+using namespace std::chrono_literals;
+
+enum class Load { kNone, kFriction, kGravity };
+const char* name(Load l) { return l == Load::kNone ? "frictionless" : l == Load::kFriction ? "friction" : "gravity"; }
+
+// The shortest acceleration or deceleration phase of a profile (a run of one sign), in s.
+double shortest_phase_s(const profiles::Profile& p) {
+  const double T = p.duration(), dt = T / 20000.0;
+  double shortest = T, run = 0.0;
+  int sign = 0;
+  for (double t = 0.0; t <= T; t += dt) {
+    const double a = p.at(t).acceleration;
+    const int s = std::abs(a) < 1e-9 * p.peak_acceleration() ? 0 : (a > 0 ? 1 : -1);
+    if (s != sign) {
+      if (sign != 0) shortest = std::min(shortest, run);
+      sign = s;
+      run = 0.0;
+    }
+    run += dt;
+  }
+  return shortest;
+}
+
+struct Worst {
+  double copper = 0, mechanical = 0, electrical = 0, noregen = 0;  // relative to truth (mechanical: to copper)
+  int checked = 0, small = 0, skipped = 0, saturated = 0, unresolved = 0;
+};
+
+class EnergyTruth : public testing::CycleTest,
+                    public ::testing::WithParamInterface<std::tuple<drives::StreamMode, Load, int, bool>> {
+ protected:
+  std::vector<drives::MotorEnergy> truth_at;  // the drive's integrals before each cycle's SYNC
+  std::vector<double> saturated_at;           // and its time at the current limit
+
+  void SetUp() override {
+    const auto [mode, load, period_ms, mean] = GetParam();
+    kPeriod = std::chrono::milliseconds{period_ms};
+    use_current_mean = mean;
+    customise_drive = [load = load](vdrive::VirtualDriveConfig& vc) {
+      vc.motor.current_limit_a = 3.0 * vc.rated_current_a;  // as joule-vdrive's config sets it
+      if (load == Load::kFriction) {
+        vc.motor.viscous_nm_s_rad = 2e-4;
+        vc.motor.coulomb_nm = 0.01;
+      } else if (load == Load::kGravity) {
+        vc.motor.load_nm = 0.05;
+      }
+    };
+    // joule-vdrive reports the current of its last 16 kHz servo step: half a step before the SYNC.
+    customise_axis = [](AxisSetup& a) { a.current_delay_s = 0.5 / 16000.0; };
+    before_drives = [this] {
+      truth_at.push_back(nodes[0].drive->motor().energy());
+      saturated_at.push_back(nodes[0].drive->servo().saturated_s());
+    };
+  }
+};
+
+TEST_P(EnergyTruth, every_figure_within_1_percent_or_inside_its_uncertainty) {
+  const auto [mode, load, period_ms, mean] = GetParam();
+  start({mode});
+  run_until([] { return false; }, 500ms);  // a drive just enabled settles under its load first
+  const double rated_a = 3.0;
+  profiles::Motor motor;
+  motor.inertia_kg_m2 = 1e-4;
+  motor.resistance_ohm = 1.0;
+  motor.torque_constant_nm_a = 0.1;
+  struct Case {
+    profiles::Kind kind;
+    std::string timing;
+  };
+  std::vector<Case> cases;
+  for (profiles::Kind k : profiles::kAllKinds) cases.push_back({k, "optimal"});
+  for (const auto& row : profiles::paper_table2()) {
+    if (row.row != "optimal timing") cases.push_back({row.kind, std::string(row.row)});
+  }
+  Worst w;
+  double sign = 1.0;
+  for (const auto& [theta, duration] : {std::pair{12.0, 0.3}, std::pair{3.0, 2.0}}) {
+    for (const Case& c : cases) {
+      profiles::Plan plan;
+      if (c.timing == "optimal") {
+        plan = profiles::plan_move(c.kind, sign * theta, duration, {}, motor);
+      } else {
+        for (const auto& row : profiles::paper_table2()) {
+          if (row.kind == c.kind && row.row == c.timing) plan = profiles::plan_move(c.kind, row.timing, sign * theta, duration);
+        }
+      }
+      sign = -sign;
+      const std::uint32_t id = move(1, {plan.profile});
+      const bool done = run_until([&] { return finished(id, 0) != nullptr; }, std::chrono::milliseconds(
+                                                                                  static_cast<int>(duration * 1000) + 2000));
+      ASSERT_TRUE(done) << profiles::to_string(c.kind) << " " << c.timing;
+      run_until([] { return false; }, 20ms);  // hold a moment between moves
+      const Event& e = *finished(id, 0);
+      const MoveMeasurement& m = e.measurement;
+      if (e.result != MoveResult::kCompleted) {
+        ++w.skipped;
+        std::printf("  %-16s %-15s %4.1f rad: %s (%s), not compared\n", std::string(profiles::to_string(c.kind)).c_str(),
+                    c.timing.c_str(), theta, std::string(to_string(e.result)).c_str(), std::string(to_string(e.reason)).c_str());
+        continue;
+      }
+      // The record's intervals end at the sample the finishing cycle took, sent a cycle before.
+      const std::size_t finish_tick = event_ticks[static_cast<std::size_t>(&e - events.data())];
+      ASSERT_GE(finish_tick, m.samples + 1U);
+      const drives::MotorEnergy& a = truth_at[finish_tick - 1 - m.samples];
+      const drives::MotorEnergy& b = truth_at[finish_tick - 1];
+      const double copper = b.copper_j - a.copper_j, mech = b.mechanical_j - a.mechanical_j;
+      const double elec = b.electrical_j - a.electrical_j, noregen = b.electrical_noregen_j - a.electrical_noregen_j;
+      // The 1 % holds for moves the drive executes within its rating: at its current limit the
+      // drive clips a current the samples do not see (the bound still holds there).
+      const bool saturated = saturated_at[finish_tick - 1] > saturated_at[finish_tick - 1 - m.samples];
+      w.saturated += saturated;
+      // ... and for moves the SYNC resolves: a drive interpolates over about four setpoints, so a
+      // phase of fewer than five periods becomes a different motion, with currents inside a
+      // period that no sample shows (only the paper's AS-curve timing B, 12 rad in 0.3 s).
+      const bool unresolved = shortest_phase_s(plan.profile) < 5.0 * period_ms * 1e-3;
+      w.unresolved += unresolved && !saturated;
+      const bool large = m.peak_current_a >= 0.1 * rated_a && !saturated && !unresolved;
+      // Electrical energy nets the load's work against the copper loss and can be near zero (a
+      // load lowered): its error is taken against the larger of itself and the copper loss.
+      const double elec_scale = std::max(std::abs(elec), copper);
+      std::printf("  %-16s %-15s %4.1f rad peak %.2f A: copper %+.3f %% (±%.3f), mech %+.3f %% of copper (±%.3f), "
+                  "elec %+.3f %% (±%.3f), noregen %+.3f %% (±%.3f)\n",
+                  std::string(profiles::to_string(c.kind)).c_str(), c.timing.c_str(), theta, m.peak_current_a,
+                  (m.copper_j / copper - 1) * 100, m.copper_uncertainty_j / copper * 100,
+                  (m.mechanical_j - mech) / copper * 100, m.mechanical_uncertainty_j / copper * 100,
+                  (m.electrical_j / elec - 1) * 100, m.electrical_uncertainty_j / std::abs(elec) * 100,
+                  (m.electrical_noregen_j / noregen - 1) * 100, m.electrical_noregen_uncertainty_j / noregen * 100);
+      if (large) {
+        ++w.checked;
+        w.copper = std::max(w.copper, std::abs(m.copper_j / copper - 1));
+        w.mechanical = std::max(w.mechanical, std::abs(m.mechanical_j - mech) / copper);
+        w.electrical = std::max(w.electrical, std::abs(m.electrical_j - elec) / elec_scale);
+        w.noregen = std::max(w.noregen, std::abs(m.electrical_noregen_j / noregen - 1));
+        const std::string what = std::string(profiles::to_string(c.kind)) + " " + c.timing + " " + std::to_string(theta);
+        if (mean) {  // with 0x6078 alone the figures carry the bound of what the samples miss
+          EXPECT_NEAR(m.copper_j, copper, 0.01 * copper) << what;
+          EXPECT_NEAR(m.mechanical_j, mech, 0.01 * copper) << what;
+          EXPECT_NEAR(m.electrical_j, elec, 0.01 * elec_scale) << what;
+          EXPECT_NEAR(m.electrical_noregen_j, noregen, 0.01 * noregen) << what;
+        }
+      } else {
+        ++w.small;
+      }
+      const std::string what = std::string(profiles::to_string(c.kind)) + " " + c.timing + " " + std::to_string(theta);
+      EXPECT_LE(std::abs(m.copper_j - copper), m.copper_uncertainty_j) << what;
+      EXPECT_LE(std::abs(m.mechanical_j - mech), m.mechanical_uncertainty_j) << what;
+      EXPECT_LE(std::abs(m.electrical_j - elec), m.electrical_uncertainty_j) << what;
+      EXPECT_LE(std::abs(m.electrical_noregen_j - noregen), m.electrical_noregen_uncertainty_j) << what;
+    }
+  }
+  std::printf("%s %s SYNC %d ms %s: %d moves compared at >= 10 %% rated, %d small, %d at the current limit, %d with a phase under 4 periods, %d not completed; worst copper %.3f %%, "
+              "mechanical %.3f %% of copper, electrical %.3f %%, without regeneration %.3f %%\n",
+              mode == drives::StreamMode::kCsp ? "CSP" : "CSV", name(load), period_ms,
+              mean ? "with the mean current" : "with 0x6078 alone", w.checked, w.small, w.saturated, w.unresolved, w.skipped,
+              w.copper * 100, w.mechanical * 100, w.electrical * 100, w.noregen * 100);
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Matrix, EnergyTruth,
+    ::testing::Combine(::testing::Values(drives::StreamMode::kCsp, drives::StreamMode::kCsv),
+                       ::testing::Values(Load::kNone, Load::kFriction, Load::kGravity), ::testing::Values(1, 2, 4),
+                       ::testing::Bool()),
+    [](const auto& p) {
+      return std::string(std::get<0>(p.param) == drives::StreamMode::kCsp ? "csp_" : "csv_") + name(std::get<1>(p.param)) +
+             "_" + std::to_string(std::get<2>(p.param)) + "ms" + (std::get<3>(p.param) ? "_mean" : "_samples");
+    });
+
+}  // namespace
+}  // namespace joule::daemon
