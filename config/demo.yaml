@@ -19,6 +19,9 @@ axes:
     limits: {velocity: 150, acceleration: 3000, current: 9, following_error: 0.5}
     position_tolerance: 0.002
     heartbeat_timeout_ms: 300
+    # joule-vdrive streams its period-mean current (0x2010, mA) and samples 0x6078 at its last
+    # 16 kHz servo step, half a step before the SYNC.
+    feedback: {current_mean: "0x2010:00", current_delay_us: 31.25}
 
 control:
   socket: /tmp/joule-demo/jouled.sock

@@ -31,6 +31,10 @@ axes:
     heartbeat_timeout_ms: 300
     profile: optimal
     timing: optimal
+    feedback:                          # how the drive reports its current (see its manual)
+      # current_mean: "0x2010:00"      # a vendor object: the current's mean over the SYNC period
+      #                                # (INTEGER32 mA); without it the energy bounds are wider
+      current_delay_us: 0              # how long before the SYNC it samples 0x6078
 
   - name: turn
     node: 3

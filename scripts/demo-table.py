@@ -2,9 +2,10 @@
 """The paper's Table 2 measured on the emulated drive, through jouled's control socket.
 
 The same move (12 rad in 0.3 s, back and forth) with every profile at its energy-optimal
-timing and at the paper's "larger energy" timings. For each: M in theory, the copper loss
-jouled measured from the drive's current feedback, the percent above the parabola (measured
-and in theory), and the emulator's true copper loss (0x2000:1) with the estimate's error.
+timing and at the paper's "larger energy" timings. For each: M in theory, the percent above the
+parabola (measured and in theory), and what jouled measured from the drive's feedback (copper
+loss with its bound, electrical energy with and without regeneration) beside the error of each
+against the emulator's true integrals (0x2000:1, 3, 4, read over SDO before and after the move).
 An SVG of velocity and current against time for each profile goes to the path given."""
 import json, socket, sys, os
 
@@ -28,8 +29,9 @@ def call(req):
             return a
 
 def truth():
-    a = call({"cmd": "sdo-read", "node": 2, "index": "0x2000", "sub": 1, "type": "f64"})
-    return float(a["value"])
+    """The emulator's copper, electrical and electrical-without-regeneration integrals."""
+    return [float(call({"cmd": "sdo-read", "node": 2, "index": "0x2000", "sub": sub, "type": "f64"})["value"])
+            for sub in (1, 3, 4)]
 
 def trace_rows():
     try:
@@ -59,7 +61,7 @@ for kind, label, timing, limits in rows:
     before_rows = len(trace_rows())
     before = truth()
     a = call(req)
-    true_j = truth() - before
+    true_j = [after - b for after, b in zip(truth(), before)]
     if not a.get("ok"):
         print(f"  {kind:17s} {label:9s} refused or failed: {a.get('error', a)}")
         continue
@@ -69,14 +71,23 @@ for kind, label, timing, limits in rows:
         samples = [line.split(",") for line in trace_rows()[before_rows:]]
         curves[f"{kind} ({label})"] = samples
 
+def err(measured, true):
+    return f"{(measured / true - 1) * 100:+6.2f}%" if true != 0 else "   n/a"
+
 parabola = next(r for k, l, r, _ in results if k == "parabolic")["measured_copper_j"]
-print(f"{'profile':17s} {'timing':9s} {'x1':>7s} {'x2':>7s} {'r2':>6s} {'M theory':>9s} {'copper J':>9s} "
-      f"{'+% meas':>8s} {'+% theory':>9s} {'true J':>9s} {'est. err':>8s}  result")
+print(f"{'profile':17s} {'timing':9s} {'M theory':>8s} {'+% theory':>9s} {'+% meas':>8s} {'copper J':>17s} {'err':>7s} "
+      f"{'electrical J':>12s} {'err':>7s} {'no regen J':>10s} {'err':>7s}  result")
+worst = [0.0, 0.0, 0.0]
 for kind, label, r, true_j in results:
     m = r["m"]
-    meas = r["measured_copper_j"]
-    print(f"{kind:17s} {label:9s} {r['x1']:7.4f} {r['x2']:7.4f} {r['r2']:6.3f} {m:9.4f} {meas:9.5f} "
-          f"{(meas / parabola - 1) * 100:+7.1f}% {(m / 12 - 1) * 100:+8.1f}% {true_j:9.5f} {(meas / true_j - 1) * 100:+7.2f}%  {r['result']}")
+    meas = [r["measured_copper_j"], r["measured_electrical_j"], r["measured_electrical_noregen_j"]]
+    if r["result"] == "completed":
+        worst = [max(w, abs(x / t - 1)) if t else w for w, x, t in zip(worst, meas, true_j)]
+    copper = f"{meas[0]:.5f}±{r.get('measured_copper_j_uncertainty', 0):.1g}"
+    print(f"{kind:17s} {label:9s} {m:8.4f} {(m / 12 - 1) * 100:+8.1f}% {(meas[0] / parabola - 1) * 100:+7.1f}% {copper:>17s} "
+          f"{err(meas[0], true_j[0])} {meas[1]:12.5f} {err(meas[1], true_j[1])} {meas[2]:10.5f} {err(meas[2], true_j[2])}  {r['result']}")
+print(f"worst error against the truth: copper {worst[0] * 100:.2f} %, electrical {worst[1] * 100:.2f} %, "
+      f"without regeneration {worst[2] * 100:.2f} %")
 
 # The SVG: velocity and current against time, one line per profile at its optimal timing.
 W, H, PAD = 900, 300, 50

@@ -104,8 +104,10 @@ joule_unit_test(config_unit_tests
 target_compile_definitions(config_unit_tests PRIVATE JOULE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 joule_unit_test(daemon_unit_tests
-  SOURCES unit/daemon/cycle_test.cpp unit/daemon/energy_truth_test.cpp unit/daemon/notify_test.cpp
+  SOURCES unit/daemon/cycle_test.cpp unit/daemon/energy_meter_test.cpp unit/daemon/energy_truth_test.cpp
+          unit/daemon/notify_test.cpp
   LIBS joule::daemon joule::vdrive)
+target_include_directories(daemon_unit_tests PRIVATE support)
 
 joule_vcan_test(jouled_vcan_tests
   SOURCES vcan/jouled_test.cpp

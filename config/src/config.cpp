@@ -94,7 +94,7 @@ void read_bus(const Reader& r, const YAML::Node& n, BusConfig& b) {
 void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {
   r.keys(n, "an axis", {"name", "node", "mode", "eds", "encoder_increments", "gear_ratio", "motor", "limits",
                         "heartbeat_timeout_ms", "profile", "timing", "position_tolerance",
-                        "settle_timeout_ms"});
+                        "settle_timeout_ms", "feedback"});
   if (!n["name"]) r.fail(n, "an axis needs 'name'");
   if (!n["node"]) r.fail(n, "an axis needs 'node' (1..127)");
   a.name = r.text(n["name"], "name");
@@ -135,6 +135,23 @@ void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {
     if (l["current"]) a.limits.current_a = r.number(l["current"], "limits.current", 1e-9, 1e4);
     if (l["following_error"]) a.limits.following_error_rad = r.number(l["following_error"], "limits.following_error", 1e-9, 1e6);
   }
+  if (const YAML::Node f = n["feedback"]) {
+    r.keys(f, "feedback", {"current_mean", "current_delay_us"});
+    if (f["current_mean"]) {
+      const std::string text = r.text(f["current_mean"], "feedback.current_mean");
+      unsigned index = 0, sub = 0;
+      int used = -1;
+      const bool with_sub = std::sscanf(text.c_str(), "0x%4x:%2x%n", &index, &sub, &used) == 2;
+      if (!with_sub) std::sscanf(text.c_str(), "0x%4x%n", &index, &used);
+      if (used != static_cast<int>(text.size()) || index < 0x2000 || index > 0xFFFF) {
+        r.fail(f["current_mean"], "feedback.current_mean = " + text +
+                                      ": expected a manufacturer object as 0xIIII:SS (0x2000..0xFFFF), e.g. 0x2010:00");
+      }
+      a.current_mean_index = static_cast<std::uint16_t>(index);
+      a.current_mean_sub = static_cast<std::uint8_t>(sub);
+    }
+    if (f["current_delay_us"]) a.current_delay_s = r.number(f["current_delay_us"], "feedback.current_delay_us", 0, 1e5) * 1e-6;
+  }
   if (n["position_tolerance"]) a.position_tolerance_rad = r.number(n["position_tolerance"], "position_tolerance", 1e-9, 1e3);
   if (n["settle_timeout_ms"]) a.settle_timeout = std::chrono::milliseconds{r.integer(n["settle_timeout_ms"], "settle_timeout_ms", 0, 60000)};
   if (n["heartbeat_timeout_ms"]) a.heartbeat_timeout = std::chrono::milliseconds{r.integer(n["heartbeat_timeout_ms"], "heartbeat_timeout_ms", 1, 60000)};
@@ -162,7 +179,10 @@ unsigned frame_bits(unsigned dlc) noexcept {
 }
 
 double cycle_bus_load(const Config& c) noexcept {
-  const double bits = frame_bits(0) + static_cast<double>(c.axes.size()) * (frame_bits(6) + frame_bits(8) + frame_bits(4));
+  // SYNC, then per axis the RPDO (6 bytes), TPDO 1 (8) and TPDO 2 (velocity, and the mean current
+  // where configured).
+  double bits = frame_bits(0);
+  for (const AxisConfig& a : c.axes) bits += frame_bits(6) + frame_bits(8) + frame_bits(a.current_mean_index != 0 ? 8 : 4);
   const double period_s = static_cast<double>(c.bus.sync_period.count()) / 1e6;
   return bits / (static_cast<double>(c.bus.bitrate) * period_s);
 }
@@ -200,6 +220,8 @@ Config parse(const std::string& text, const std::string& source, const std::stri
       drives::DriveSetupConfig dc;
       dc.node = static_cast<canopen::NodeId>(a.node);
       dc.mode = a.mode;
+      dc.current_mean_index = a.current_mean_index;
+      dc.current_mean_sub = a.current_mean_sub;
       std::vector<std::string> problems = canopen::check_mapping(eds, drives::cycle_rpdo(dc).mapping, canopen::PdoDirection::kReceive);
       const bool current = eds.find(0x6078, 0) != nullptr;
       for (const auto& pdo : {drives::cycle_tpdo(dc, current), drives::cycle_velocity_tpdo(dc)}) {

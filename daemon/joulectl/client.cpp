@@ -58,15 +58,23 @@ void print_status(const Json& s) {
   }
 }
 
+// "0.1234±0.0012": a measured energy with its bound.
+std::string with_bound(const Json& r, const char* field) {
+  std::string out = num(r[field], "%.5g");
+  const std::string bound = std::string(field) + "_uncertainty";
+  if (r.contains(bound)) out += "±" + num(r[bound], "%.2g");
+  return out;
+}
+
 void print_records(const Json& records) {
-  std::printf("%-5s %-10s %-16s %-8s %8s %7s %12s %12s %12s %10s %9s %-9s\n", "move", "axis", "profile", "timing", "theta", "T_s",
-              "predicted_J", "copper_J", "electric_J", "peak_A", "final", "result");
+  std::printf("%-5s %-10s %-16s %-8s %8s %7s %12s %18s %18s %18s %8s %9s %-9s\n", "move", "axis", "profile", "timing", "theta", "T_s",
+              "predicted_J", "copper_J", "electric_J", "no_regen_J", "peak_A", "final", "result");
   for (const Json& r : records) {
-    std::printf("%-5s %-10s %-16s %-8s %8s %7s %12s %12s %12s %10s %9s %-9s %s\n", num(r["move"], "%.0f").c_str(), r.value("axis", "").c_str(),
+    std::printf("%-5s %-10s %-16s %-8s %8s %7s %12s %18s %18s %18s %8s %9s %-9s %s\n", num(r["move"], "%.0f").c_str(), r.value("axis", "").c_str(),
                 r.value("profile", "").c_str(), r.value("timing", "").c_str(), num(r["theta_rad"]).c_str(), num(r["duration_s"]).c_str(),
-                num(r["predicted_copper_j"], "%.5g").c_str(), num(r["measured_copper_j"], "%.5g").c_str(),
-                num(r["measured_electrical_j"], "%.5g").c_str(), num(r["peak_current_a"], "%.3g").c_str(),
-                num(r["final_position_rad"], "%.4f").c_str(), r.value("result", "").c_str(),
+                num(r["predicted_copper_j"], "%.5g").c_str(), with_bound(r, "measured_copper_j").c_str(),
+                with_bound(r, "measured_electrical_j").c_str(), with_bound(r, "measured_electrical_noregen_j").c_str(),
+                num(r["peak_current_a"], "%.3g").c_str(), num(r["final_position_rad"], "%.4f").c_str(), r.value("result", "").c_str(),
                 r.contains("reason") ? ("(" + r["reason"].get<std::string>() + (r.contains("emcy_code") ? " " + r["emcy_code"].get<std::string>() : "") + ")").c_str() : "");
   }
 }

@@ -16,6 +16,8 @@ namespace {
 // CSP adds a period: the drive's cubic interpolation runs a period behind its newest target.
 constexpr std::size_t kCsvFeedbackDelayCycles = 2;
 constexpr std::size_t kCspFeedbackDelayCycles = 3;
+// Consecutive samples at rest in the position tolerance that complete a move.
+constexpr unsigned kRestCycles = 3;
 // Consecutive cycles above the current limit before the axis is stopped: one sample is noise.
 constexpr unsigned kCurrentOverCycles = 5;
 // How long shutdown waits for the drives to leave Operation Enabled.
@@ -242,6 +244,7 @@ void Cycle::start_move(const Command& c) noexcept {
     a.start_rad = a.ref_position;
     a.move_cycle = 0;
     a.settle_cycles = 0;
+    a.rest_cycles = 0;
     a.m = MoveMeasurement{};
     a.m.start_position_rad = a.drive.feedback().position_rad;
     a.m.mechanical_uncertainty_j = a.m.electrical_uncertainty_j = a.m.electrical_noregen_uncertainty_j =
@@ -491,7 +494,12 @@ void Cycle::run_axis(std::size_t index, TimePoint now) noexcept {
   if (a.phase == Phase::kSettling) {
     const double error = std::abs(a.start_rad + a.profile.theta() - f.position_rad);
     const auto timeout_cycles = static_cast<std::uint64_t>(std::chrono::duration<double>(a.setup.settle_timeout).count() / dt());
-    if (error <= a.setup.position_tolerance_rad) {
+    // At rest within the tolerance for a few samples: the drive interpolates its setpoints a
+    // period or two late, and the move's energy runs until it has stopped.
+    const bool at_rest = error <= a.setup.position_tolerance_rad &&
+                         std::abs(f.velocity_rad_s) * dt() <= a.setup.position_tolerance_rad;
+    a.rest_cycles = at_rest ? a.rest_cycles + 1 : 0;
+    if (a.rest_cycles >= kRestCycles) {
       a.m.settled = true;
       finish_move(index, MoveResult::kCompleted, Reason::kNone);
     } else if (++a.settle_cycles > timeout_cycles) {

@@ -180,6 +180,8 @@ int Daemon::run() {
     s.mode = a.mode;
     s.units = units_[i];
     s.current_actual = current_actual_[i];
+    s.current_mean = a.current_mean_index != 0;
+    s.current_delay_s = a.current_delay_s;
     s.motor = axis_motor(a);
     s.motion = a.limits.motion;
     s.position_min_rad = a.limits.position_min_rad;
@@ -260,6 +262,8 @@ void Daemon::configure(std::size_t i) {
   dc.mode = a.mode;
   dc.sync_period = config_.bus.sync_period;
   dc.heartbeat = std::max(std::chrono::milliseconds{1}, a.heartbeat_timeout / 3);
+  dc.current_mean_index = a.current_mean_index;
+  dc.current_mean_sub = a.current_mean_sub;
   canopen::SdoConfig sdo;
   sdo.timeout = config_.bus.sdo_timeout;
   sdo.retries = 2;
@@ -526,6 +530,11 @@ void Daemon::finish_record(const Event& e) {
               {"measured_mechanical_j", m.mechanical_j},
               {"measured_electrical_j", m.electrical_j},
               {"measured_electrical_noregen_j", m.electrical_noregen_j},
+              {"measured_copper_j_uncertainty", m.copper_uncertainty_j},
+              {"measured_mechanical_j_uncertainty", m.mechanical_uncertainty_j},
+              {"measured_electrical_j_uncertainty", m.electrical_uncertainty_j},
+              {"measured_electrical_noregen_j_uncertainty", m.electrical_noregen_uncertainty_j},
+              {"feedback_samples", m.samples},
               {"peak_current_a", m.peak_current_a},
               {"max_following_error_rad", m.max_following_error_rad},
               {"final_position_rad", m.final_position_rad},
@@ -539,7 +548,7 @@ void Daemon::finish_record(const Event& e) {
       r["emcy_code"] = hex4(e.error_code);
       r["emcy"] = canopen::error_code_name(e.error_code);
     }
-    if (!p.plan.notes) r["note"] = p.plan.note();
+    if (p.plan.notes != 0) r["note"] = p.plan.note();
     f.records[k] = std::move(r);
   }
   for (const auto& r : f.records) {
@@ -793,7 +802,7 @@ Daemon::Json Daemon::cmd_move(ClientId client, const Json& r, bool& deferred) {
               {"x1", t.x1}, {"x2", t.x2}, {"r2", t.r2}, {"m", p.plan.profile.m()}, {"theta_rad", p.plan.profile.theta()},
               {"start_rad", p.start_rad}, {"target_rad", p.target_rad}, {"predicted_copper_j", p.predicted.copper_j},
               {"predicted_electrical_j", p.predicted.electrical_j}, {"predicted_peak_current_a", p.peak_current_a}};
-    if (!p.plan.notes) a["note"] = p.plan.note();
+    if (p.plan.notes != 0) a["note"] = p.plan.note();
     axes.push_back(std::move(a));
   }
   const bool wait = r.value("wait", false);

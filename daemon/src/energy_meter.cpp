@@ -56,16 +56,19 @@ EnergySums EnergyMeter::sample(std::int32_t position_increments, double current_
     last_step_rad_ = 0.0;
     return e;
   }
-  // The sample was taken current_delay_s before the SYNC: continue its slope to the SYNC.
-  const double b = current_a + (current_a - last_raw_current_) * std::min(1.0, s_.current_delay_s / h);
+  // A mean describes one period: after a gap the samples are all there is.
+  const bool have_mean = std::isfinite(mean_current_a) && periods == 1;
+  // The sample was taken current_delay_s before the SYNC: continue its slope to the SYNC. With a
+  // mean that is the slope inside the period (the line from 2m − i to i), else the slope between
+  // the samples.
+  const double slope_h = have_mean ? 2.0 * (current_a - mean_current_a) : current_a - last_raw_current_;
+  const double b = current_a + slope_h * std::min(1.0, s_.current_delay_s / h);
   // Position increments wrap at 32 bits; their difference does not (unsigned arithmetic).
   const auto steps = static_cast<std::int32_t>(static_cast<std::uint32_t>(position_increments) -
                                                static_cast<std::uint32_t>(last_position_));
   const double dtheta = steps * s_.radians_per_increment;
   const double r = s_.resistance_ohm, K = s_.torque_constant_nm_a;
   const double qi = 0.5 * s_.current_resolution_a, qp = s_.radians_per_increment;
-  // A mean describes one period: after a gap the samples are all there is.
-  const bool have_mean = std::isfinite(mean_current_a) && periods == 1;
   const double mean = have_mean ? mean_current_a : 0.5 * (last_current_ + b);
   const double start = have_mean ? 2.0 * mean - b : last_current_;
   const double spread = (b - mean) * (b - mean) / 3.0;  // the variance of the line from start to b

@@ -10,6 +10,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <array>
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
@@ -45,7 +46,8 @@ std::string config_text(const std::string& dir, const std::vector<AxisSpec>& axe
     y << "  - name: " << a.name << "\n    node: " << a.node << "\n    mode: " << a.mode
       << "\n    encoder_increments: 1048576\n"
       << "    motor: {inertia: 1.0e-4, resistance: 1.0, torque_constant: 0.1, rated_current: 3.0, standby_power: 0.5}\n"
-      << "    limits: " << limits << "\n    heartbeat_timeout_ms: 300\n";
+      << "    limits: " << limits << "\n    heartbeat_timeout_ms: 300\n"
+      << "    feedback: {current_mean: \"0x2010:00\", current_delay_us: 31.25}\n";
   }
   y << "control: {socket: " << dir << "/jouled.sock, mode: \"0660\", group: root}\n"
     << "log: {directory: " << dir << "/log, trace_candump: true}\n"
@@ -197,11 +199,12 @@ class Jouled : public ::testing::Test {
     s << in.rdbuf();
     return s.str();
   }
-  double true_copper(unsigned node) {
-    const Json a = control->call({{"cmd", "sdo-read"}, {"node", node}, {"index", "0x2000"}, {"sub", 1}, {"type", "f64"}});
+  double true_energy(unsigned node, unsigned sub) {
+    const Json a = control->call({{"cmd", "sdo-read"}, {"node", node}, {"index", "0x2000"}, {"sub", sub}, {"type", "f64"}});
     EXPECT_TRUE(a.value("ok", false)) << a.dump();
     return std::stod(a.value("value", "nan"));
   }
+  double true_copper(unsigned node) { return true_energy(node, 1); }
   Json move(Json targets, Json extra = Json::object()) {
     Json r = {{"cmd", "move"}, {"targets", targets}, {"wait", true}};
     for (auto& [k, v] : extra.items()) r[k] = v;
@@ -218,29 +221,54 @@ class Jouled : public ::testing::Test {
 
 class EveryKind : public Jouled, public ::testing::WithParamInterface<std::string> {};
 
-TEST_P(EveryKind, every_kind_reaches_its_target_and_measures_copper_within_3_percent_of_the_emulators_truth) {
+TEST_P(EveryKind, every_kind_reaches_its_target_and_measures_its_energy_within_1_percent_of_the_emulators_truth) {
   ASSERT_NO_FATAL_FAILURE(start({{"a", 2, GetParam()}}));
   std::map<std::string, double> measured;
   double target = 0;
+  // The emulator's integrals (0x2000: 1 copper, 2 mechanical, 3 electrical, 4 without
+  // regeneration) over SDO before and after each move, as a user would check the record.
+  auto truth = [&] {
+    std::array<double, 4> t{};
+    for (unsigned sub = 1; sub <= 4; ++sub) t[sub - 1] = true_energy(2, sub);
+    return t;
+  };
   for (const char* kind : {"parabolic", "trapezoid", "quadratic-spline", "s-curve", "as-curve", "optimal"}) {
     target = target == 0 ? 12.0 : 0.0;
-    const double before = true_copper(2);
+    const auto before = truth();
     const Json a = move({{"a", target}}, {{"duration", 0.3}, {"profile", kind}});
-    const double truth = true_copper(2) - before;
+    const auto after = truth();
     ASSERT_TRUE(a.value("ok", false)) << kind << ": " << a.dump();
     const Json& r = a["records"][0];
-    const double copper = r["measured_copper_j"].get<double>();
-    std::printf("%s %-16s measured %.5f J, true %.5f J (%+.2f %%), predicted %.5f J, final %.5f rad\n", GetParam().c_str(), kind,
-                copper, truth, (copper / truth - 1) * 100, r["predicted_copper_j"].get<double>(), r["final_position_rad"].get<double>());
+    for (const char* field : {"axis", "profile", "result"}) ASSERT_TRUE(r.contains(field) && r[field].is_string()) << field;
+    if (r.contains("note")) {
+      EXPECT_FALSE(r["note"].get<std::string>().empty()) << "an empty note: " << r.dump();
+    }
+    for (const char* field : {"node_id", "x1", "x2", "r2", "theta_rad", "duration_s", "predicted_copper_j",
+                              "measured_copper_j", "measured_mechanical_j", "measured_electrical_j",
+                              "measured_electrical_noregen_j", "measured_copper_j_uncertainty",
+                              "measured_mechanical_j_uncertainty", "measured_electrical_j_uncertainty",
+                              "measured_electrical_noregen_j_uncertainty", "feedback_samples", "peak_current_a",
+                              "max_following_error_rad"}) {
+      ASSERT_TRUE(r.contains(field) && r[field].is_number()) << field << " in " << r.dump();
+    }
+    const double copper = after[0] - before[0], mech = after[1] - before[1];
+    const double elec = after[2] - before[2], noregen = after[3] - before[3];
+    const double m_copper = r["measured_copper_j"].get<double>(), m_mech = r["measured_mechanical_j"].get<double>();
+    const double m_elec = r["measured_electrical_j"].get<double>(), m_noregen = r["measured_electrical_noregen_j"].get<double>();
+    std::printf("%s %-16s copper %.5f J (%+.2f %% ±%.2f %%), mechanical %+.2f %% of copper, electrical %+.2f %%, without "
+                "regeneration %+.2f %%; predicted copper %.5f J\n",
+                GetParam().c_str(), kind, m_copper, (m_copper / copper - 1) * 100,
+                r["measured_copper_j_uncertainty"].get<double>() / copper * 100, (m_mech - mech) / copper * 100,
+                (m_elec / elec - 1) * 100, (m_noregen / noregen - 1) * 100, r["predicted_copper_j"].get<double>());
     EXPECT_EQ(r["result"], "completed");
     EXPECT_NEAR(r["final_position_rad"].get<double>(), target, 2e-3) << kind;
-    EXPECT_NEAR(copper, truth, 0.03 * truth) << kind;
-    for (const char* field : {"axis", "node_id", "profile", "x1", "x2", "r2", "theta_rad", "duration_s", "predicted_copper_j",
-                              "measured_mechanical_j", "measured_electrical_j", "measured_electrical_noregen_j", "peak_current_a",
-                              "max_following_error_rad"}) {
-      EXPECT_TRUE(r.contains(field)) << field;
-    }
-    measured[kind] = copper;
+    EXPECT_NEAR(m_copper, copper, 0.01 * copper) << kind;
+    EXPECT_NEAR(m_mech, mech, 0.01 * copper) << kind;
+    EXPECT_NEAR(m_elec, elec, 0.01 * std::max(std::abs(elec), copper)) << kind;
+    EXPECT_NEAR(m_noregen, noregen, 0.01 * noregen) << kind;
+    EXPECT_LE(std::abs(m_copper - copper), r["measured_copper_j_uncertainty"].get<double>()) << kind;
+    EXPECT_LE(std::abs(m_elec - elec), r["measured_electrical_j_uncertainty"].get<double>()) << kind;
+    measured[kind] = m_copper;
   }
   // The paper's ordering, measured: parabola < trapezoid (1/3) < quadratic spline (1/6).
   EXPECT_LT(measured["parabolic"], measured["trapezoid"]);

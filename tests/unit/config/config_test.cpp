@@ -103,6 +103,28 @@ TEST(Config, the_mapping_is_checked_against_the_axis_eds) {
   EXPECT_THAT(e, HasSubstr("0x607A:00 (Target position) is not PDO-mappable"));
 }
 
+TEST(Config, the_current_feedback_names_a_manufacturer_object_checked_against_the_eds) {
+  const Config c = parse(kAxis + "    feedback: {current_mean: \"0x2010:00\", current_delay_us: 31.25}\n", "jouled.yaml", "");
+  EXPECT_EQ(c.axes[0].current_mean_index, 0x2010);
+  EXPECT_EQ(c.axes[0].current_mean_sub, 0);
+  EXPECT_DOUBLE_EQ(c.axes[0].current_delay_s, 31.25e-6);
+  EXPECT_EQ(parse(kAxis + "    feedback: {current_mean: \"0x2010\"}\n", "jouled.yaml", "").axes[0].current_mean_index, 0x2010);
+  for (const char* bad : {"0x20100", "0x1000:00", "0x2010:", "2010:00", "0x2010:00 x", "current"}) {
+    EXPECT_THAT(error_of(kAxis + "    feedback: {current_mean: \"" + bad + "\"}\n"),
+                HasSubstr("expected a manufacturer object as 0xIIII:SS"))
+        << bad;
+  }
+  EXPECT_THAT(error_of(kAxis + "    feedback: {current_delay_us: -1}\n"), HasSubstr("feedback.current_delay_us"));
+  EXPECT_THAT(error_of(kAxis + "    feedback: {delay: 1}\n"), HasSubstr("delay"));
+  // The vdrive's EDS has 0x2010 PDO-mappable; an object it lacks is refused.
+  EXPECT_EQ(error_of(kAxis + "    eds: ../drives/joule-vdrive.eds\n    feedback: {current_mean: \"0x2010:00\"}\n"), "(accepted)");
+  EXPECT_THAT(error_of(kAxis + "    eds: ../drives/joule-vdrive.eds\n    feedback: {current_mean: \"0x2011:00\"}\n"),
+              HasSubstr("0x2011:00"));
+  // The mean current makes the second TPDO 8 bytes long.
+  EXPECT_GT(parse(kAxis + "    feedback: {current_mean: \"0x2010:00\"}\n", "jouled.yaml", "").bus_load,
+            parse(kAxis, "jouled.yaml", "").bus_load);
+}
+
 TEST(Config, the_bus_load_is_computed_warned_and_refused) {
   EXPECT_EQ(frame_bits(8), 34U + 64U + (34U + 64U - 1U) / 4U + 13U);
   Config c = parse(kAxis + "bus: {bitrate: 1000000, sync_period_ms: 1}\n");

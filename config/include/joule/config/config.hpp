@@ -52,6 +52,10 @@ struct AxisConfig {
   std::chrono::milliseconds settle_timeout{500};  // after T, how long the axis may take to get there
   profiles::Kind profile = profiles::Kind::kOptimal;
   profiles::TimingMode timing = profiles::TimingMode::kOptimal;
+  // How the drive's feedback describes its current, for the energy it reports.
+  std::uint16_t current_mean_index = 0;       // a vendor object: the current's mean over the SYNC period (INTEGER32 mA)
+  std::uint8_t current_mean_sub = 0;
+  double current_delay_s = 0.0;               // how long before the SYNC the drive samples 0x6078
 };
 
 struct ControlConfig {

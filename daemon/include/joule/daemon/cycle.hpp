@@ -234,6 +234,7 @@ class Cycle final : private canopen::MasterListener {
     double start_rad = 0.0;
     std::uint64_t move_cycle = 0;       // cycles since the move started
     std::uint64_t settle_cycles = 0;
+    unsigned rest_cycles = 0;           // consecutive samples at rest within the tolerance
     MoveResult pending_result = MoveResult::kStopped;
     Reason pending_reason = Reason::kNone;
     MoveMeasurement m{};
