@@ -179,7 +179,7 @@ TEST_P(EnergyTruth, every_figure_within_1_percent_or_inside_its_uncertainty) {
       EXPECT_LE(std::abs(m.electrical_noregen_j - noregen), m.electrical_noregen_uncertainty_j) << what;
     }
   }
-  std::printf("%s %s SYNC %d ms %s: %d moves compared at >= 10 %% rated, %d small, %d at the current limit, %d with a phase under 4 periods, %d not completed; worst copper %.3f %%, "
+  std::printf("%s %s SYNC %d ms %s: %d moves compared at >= 10 %% rated, %d small, %d at the current limit, %d with a phase under 5 periods, %d not completed; worst copper %.3f %%, "
               "mechanical %.3f %% of copper, electrical %.3f %%, without regeneration %.3f %%\n",
               mode == drives::StreamMode::kCsp ? "CSP" : "CSV", name(load), period_ms,
               mean ? "with the mean current" : "with 0x6078 alone", w.checked, w.small, w.saturated, w.unresolved, w.skipped,
