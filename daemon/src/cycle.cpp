@@ -58,6 +58,7 @@ std::string_view to_string(Reason reason) noexcept {
     case Reason::kFollowingError: return "following error above the limit";
     case Reason::kPositionLimit: return "position outside the limits";
     case Reason::kCurrentLimit: return "current above the limit";
+    case Reason::kFeedback: return "implausible feedback from the drive";
     case Reason::kOtherAxis: return "another axis faulted";
     case Reason::kNotEnabled: return "axis not in Operation Enabled";
     case Reason::kBusy: return "axis is moving";
@@ -104,6 +105,10 @@ Cycle::Cycle(canopen::Bus& bus, const CycleSetup& setup, bool trace)
     e.period_s = dt();
     axes_.back().meter = EnergyMeter(e);
     axes_.back().drive.stream_current_mean(s.current_mean);
+    // A sample further than the axis can move in a period is not believed: 1.5 times the
+    // velocity limit, or 20 000 rpm at the motor without one, plus two increments.
+    const double v_motor = s.motion.has_velocity() ? 1.5 * s.motion.velocity * s.units.gear_ratio + 0.5 : 2094.0;
+    axes_.back().drive.set_max_step(v_motor * dt() * s.units.increments_per_revolution / (2.0 * std::numbers::pi) + 2.0);
   }
   status_.back().axis_count = static_cast<std::uint8_t>(axes_.size());
 }
@@ -148,7 +153,7 @@ void Cycle::OnBoot(canopen::NodeId node) noexcept {
   Axis* a = axis_of(node);
   if (a == nullptr) return;
   a->needs_setup = true;
-  a->drive.disable();
+  a->drive.reset();    // nothing from before the boot: statusword, position, enabler
   a->meter.restart();  // its position counts from a new origin
   Event e{};
   e.type = Event::Type::kBooted;
@@ -399,6 +404,38 @@ void Cycle::advance_reference(Axis& a) noexcept {
   if (a.phase != Phase::kHolding) ++a.move_cycle;
 }
 
+// Feedback the drive layer rejected (wrong length, undefined statusword, impossible state
+// change, a jump the axis cannot make): reported, and a moving axis is stopped from its
+// reference with a ramp. A new origin the drive showed three times in a row is reported too.
+void Cycle::check_feedback(std::size_t index) noexcept {
+  Axis& a = axes_[index];
+  const drives::Feedback& f = a.drive.feedback();
+  if (f.rejected != a.rejected_seen) {
+    const auto fresh = static_cast<std::uint32_t>(f.rejected - a.rejected_seen);
+    a.rejected_seen = f.rejected;
+    if (a.phase != Phase::kHolding) a.m.feedback_faults += fresh;
+    Event e{};
+    e.type = Event::Type::kFeedbackRejected;
+    e.axis = static_cast<std::uint8_t>(index);
+    e.error_code = static_cast<std::uint16_t>(f.last_fault);
+    e.move_id = static_cast<std::uint32_t>(std::min<std::uint64_t>(f.rejected, UINT32_MAX));
+    emit(e);
+    if (a.phase == Phase::kMoving || a.phase == Phase::kSettling) fault_axis(index, Reason::kFeedback, 0);
+  }
+  if (f.position_jumps != a.jumps_seen) {
+    a.jumps_seen = f.position_jumps;
+    a.meter.restart();
+    Event e{};
+    e.type = Event::Type::kPositionJump;
+    e.axis = static_cast<std::uint8_t>(index);
+    e.measurement.start_position_rad = a.last_good_rad;
+    e.measurement.final_position_rad = f.position_rad;
+    emit(e);
+    if (a.phase == Phase::kMoving || a.phase == Phase::kSettling) fault_axis(index, Reason::kFeedback, 0);
+  }
+  if (f.fresh_tpdos > 0) a.last_good_rad = f.position_rad;
+}
+
 void Cycle::check_limits(std::size_t index) noexcept {
   Axis& a = axes_[index];
   const drives::Feedback& f = a.drive.feedback();
@@ -425,6 +462,7 @@ void Cycle::check_limits(std::size_t index) noexcept {
 void Cycle::run_axis(std::size_t index, TimePoint now) noexcept {
   Axis& a = axes_[index];
   const drives::Feedback& f = a.drive.feedback();
+  check_feedback(index);
   integrate_energy(a);
 
   // The drive's state machine: faults, and leaving Operation Enabled in the middle of a move.
@@ -437,8 +475,22 @@ void Cycle::run_axis(std::size_t index, TimePoint now) noexcept {
   } else if (a.faulted && !fault_state(f.state)) {
     a.faulted = false;
   }
-  const bool controllable = enabled_state(f.state) && !a.lost && !a.needs_setup;
+  const bool controllable = enabled_state(f.state) && !a.lost && !a.needs_setup && a.drive.hold_captured();
   if (!controllable && a.phase != Phase::kHolding) finish_move(index, MoveResult::kFault, a.lost ? Reason::kHeartbeatLost : Reason::kNotEnabled);
+  if (a.was_controllable && !controllable && f.fresh_tpdos > 0) {
+    Event e{};
+    e.type = Event::Type::kLeftEnabled;
+    e.axis = static_cast<std::uint8_t>(index);
+    e.error_code = f.statusword;
+    emit(e);
+  }
+  // Coming back under control: the reference starts at the position the drive layer captured
+  // (checked, after the enable), never at a sample taken on trust.
+  if (controllable && !a.was_controllable) {
+    a.ref_position = a.setup.units.position_from_drive(a.drive.hold_increments());
+    a.ref_history.fill(a.ref_position);
+  }
+  a.was_controllable = controllable;
 
   const drives::EnableStatus es = a.drive.enabler().status();
   if (es != a.last_enable) {
@@ -456,8 +508,7 @@ void Cycle::run_axis(std::size_t index, TimePoint now) noexcept {
   }
 
   if (!controllable) {
-    a.ref_position = f.position_rad;  // nothing jumps when the drive comes back
-    a.ref_velocity = a.ref_acceleration = 0.0;
+    a.ref_velocity = a.ref_acceleration = 0.0;  // the position holds; it restarts from the drive's hold
   } else {
     advance_reference(a);
   }

@@ -107,6 +107,12 @@ Daemon::~Daemon() {
   if (signal_fd_ >= 0) ::close(signal_fd_);
 }
 
+void Daemon::log_limited(int priority, const std::string& key, const std::string& message) {
+  std::uint64_t suppressed = 0;
+  if (!limiter_.allow(key, Clock::now(), suppressed)) return;
+  log(priority, suppressed == 0 ? message : message + " (" + std::to_string(suppressed) + " more like it suppressed)");
+}
+
 void Daemon::log(int priority, const std::string& message) {
   // Under systemd the <N> prefix sets the journal priority (sd-daemon(3)); elsewhere, a word.
   if (std::getenv("JOURNAL_STREAM") != nullptr) {
@@ -465,12 +471,12 @@ void Daemon::handle_event(const Event& e) {
       break;
     }
     case Event::Type::kDriveFault:
-      log(3, who + ": drive fault, error code " + hex4(e.error_code) + " " + canopen::error_code_name(e.error_code) +
+      log_limited(3, "fault " + name, who + ": drive fault, error code " + hex4(e.error_code) + " " + canopen::error_code_name(e.error_code) +
                  "; the other axes ramp down");
       broadcast({{"event", "fault"}, {"axis", name}, {"error_code", hex4(e.error_code)}, {"error", canopen::error_code_name(e.error_code)}});
       break;
     case Event::Type::kEmcy:
-      log(e.error_code == 0 ? 6 : 4, who + ": EMCY " + hex4(e.error_code) + " " + canopen::error_code_name(e.error_code) +
+      log_limited(e.error_code == 0 ? 6 : 4, "emcy " + name, who + ": EMCY " + hex4(e.error_code) + " " + canopen::error_code_name(e.error_code) +
                                          ", error register 0x" + hex4(e.error_register).substr(4));
       broadcast({{"event", "emcy"}, {"axis", name}, {"error_code", hex4(e.error_code)}, {"error", canopen::error_code_name(e.error_code)}});
       break;
@@ -497,6 +503,28 @@ void Daemon::handle_event(const Event& e) {
         log(3, who + ": reconfiguration failed: " + ex.what());
       }
       break;
+    case Event::Type::kFeedbackRejected: {
+      const std::string why(drives::to_string(static_cast<drives::FeedbackFault>(e.error_code)));
+      log_limited(4, "feedback " + name, who + ": feedback rejected (" + why + "; " + std::to_string(e.move_id) +
+                                               " so far): not used, never sent back; a moving axis is stopped");
+      broadcast({{"event", "feedback-rejected"}, {"axis", name}, {"error", why}, {"count", e.move_id}});
+      break;
+    }
+    case Event::Type::kLeftEnabled: {
+      const std::string state(drives::to_string(drives::decode_state(e.error_code)));
+      log_limited(4, "left " + name, who + ": left Operation Enabled (statusword " + hex4(e.error_code) + ", " + state + ")");
+      broadcast({{"event", "left-enabled"}, {"axis", name}, {"state", state}});
+      break;
+    }
+    case Event::Type::kPositionJump: {
+      char b[240];
+      std::snprintf(b, sizeof b, "%s: the drive's position jumped from %.6g to %.6g rad (rehomed, or rebooted unseen); check "
+                    "the position before the next move", who.c_str(), e.measurement.start_position_rad, e.measurement.final_position_rad);
+      log(4, b);
+      broadcast({{"event", "position-jump"}, {"axis", name}, {"from_rad", e.measurement.start_position_rad},
+                 {"to_rad", e.measurement.final_position_rad}});
+      break;
+    }
     case Event::Type::kShutdownComplete: break;
   }
 }
@@ -535,6 +563,7 @@ void Daemon::finish_record(const Event& e) {
               {"measured_electrical_j_uncertainty", m.electrical_uncertainty_j},
               {"measured_electrical_noregen_j_uncertainty", m.electrical_noregen_uncertainty_j},
               {"feedback_samples", m.samples},
+              {"feedback_faults", m.feedback_faults},
               {"peak_current_a", m.peak_current_a},
               {"max_following_error_rad", m.max_following_error_rad},
               {"final_position_rad", m.final_position_rad},

@@ -10,6 +10,22 @@
 
 namespace joule::daemon {
 
+bool LogLimiter::allow(const std::string& key, Clock::time_point now, std::uint64_t& suppressed) {
+  Kind& k = kinds_[key];
+  if (k.lines == 0 || now - k.since >= window_) {
+    k.since = now;
+    k.lines = 0;
+  }
+  if (k.lines >= burst_) {
+    ++k.suppressed;
+    return false;
+  }
+  ++k.lines;
+  suppressed = k.suppressed;
+  k.suppressed = 0;
+  return true;
+}
+
 LogFile::LogFile(std::string path, std::string header) : path_(std::move(path)), header_(std::move(header)) {}
 LogFile::~LogFile() { close(); }
 LogFile::LogFile(LogFile&& o) noexcept : path_(std::move(o.path_)), header_(std::move(o.header_)), file_(std::exchange(o.file_, nullptr)) {}

@@ -34,6 +34,7 @@ class CycleTest : public ::testing::Test {
   std::function<void(vdrive::VirtualDriveConfig&)> customise_drive;
   std::function<void(AxisSetup&)> customise_axis;
   bool use_current_mean = false;  // stream joule-vdrive's period-mean current (0x2010)
+  std::function<void(const canopen::Frame&)> on_drive_frame;  // every frame a drive receives
   // Called each cycle after the master's step, before the drives take its frames (and sample).
   std::function<void()> before_drives;
   canopen::LoopbackNetwork net;
@@ -115,7 +116,10 @@ class CycleTest : public ::testing::Test {
     for (auto& n : nodes) {
       canopen::ReceivedFrame r;
       std::error_code ec;
-      while (n.bus->receive(r, ec)) n.drive->on_frame(r.frame, t);
+      while (n.bus->receive(r, ec)) {
+        if (on_drive_frame) on_drive_frame(r.frame);
+        n.drive->on_frame(r.frame, t);
+      }
       n.drive->poll(t);
     }
   }

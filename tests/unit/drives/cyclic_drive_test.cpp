@@ -73,7 +73,7 @@ TEST(CyclicDrive, csp_holds_the_actual_position_until_enabled_then_streams_the_s
   EXPECT_EQ(format_frame(out), "202#0F0000080000");  // the last target kept
   d.quick_stop();
   d.make_rpdo(std::numbers::pi, t, out);
-  EXPECT_EQ(format_frame(out), "202#0200E8030000");  // quick stop: the drive ramps, the target holds the actual
+  EXPECT_EQ(format_frame(out), "202#020000080000");  // quick stop: the drive ramps; the target holds the last one sent
   d.disable();
   d.on_frame(tpdo1(0x0637, 2048, 0), t += 10ms);
   d.make_rpdo(0.0, t, out);
@@ -106,6 +106,70 @@ TEST(NewSetpointHandshake, raises_until_acknowledged_then_lowers_until_cleared) 
   EXPECT_EQ(h.step(0x1637), 0);
   EXPECT_EQ(h.step(0x0637), 0);
   EXPECT_FALSE(h.busy());
+}
+
+
+// Feedback is checked before it is used: a TPDO of the wrong length, a statusword CiA 402 does
+// not define, a state change its state machine does not have, or a position further than the
+// axis can move is counted and dropped; nothing received is ever sent back as the target.
+TEST(CyclicDrive, implausible_feedback_is_rejected_and_never_becomes_a_target) {
+  CyclicDrive d(2, StreamMode::kCsp, units(), true);
+  d.set_max_step(100.0);  // increments per period
+  auto t = CyclicDrive::TimePoint{};
+  canopen::Frame out;
+  d.enable(t);
+  d.on_frame(tpdo1(0x0250, 1000, 0), t);
+  d.make_rpdo(0.0, t, out);
+  d.on_frame(tpdo1(0x0231, 1000, 0), t);
+  d.make_rpdo(0.0, t, out);
+  d.on_frame(tpdo1(0x0233, 1000, 0), t);
+  d.make_rpdo(0.0, t, out);
+  d.on_frame(tpdo1(0x0637, 1000, 0), t);
+  ASSERT_EQ(d.make_rpdo(1000.0 / 651.8986469044033, t, out), CycleResult::kOk);  // 1000 increments = the hold
+  EXPECT_EQ(d.feedback().rejected, 0U);
+  // A far-off position: rejected; the state and position stay the last good ones.
+  d.on_frame(tpdo1(0x0637, 5'000'000, 0), t);
+  EXPECT_EQ(d.feedback().rejected, 1U);
+  EXPECT_EQ(d.feedback().last_fault, FeedbackFault::kPositionJump);
+  EXPECT_EQ(d.feedback().position_increments, 1000);
+  // Operation Enabled → Not Ready To Switch On does not exist; 0x0001 is no CiA 402 pattern.
+  d.on_frame(tpdo1(0x0200, 1000, 0), t);
+  EXPECT_EQ(d.feedback().last_fault, FeedbackFault::kTransition);
+  d.on_frame(tpdo1(0x0001, 1000, 0), t);
+  EXPECT_EQ(d.feedback().last_fault, FeedbackFault::kStatusword);
+  std::error_code ec;
+  const std::array<std::uint8_t, 6> short_pdo{0x37, 0x06, 0xE8, 0x03, 0, 0};
+  d.on_frame(canopen::Frame::data(canopen::cob::tpdo(1, 2), short_pdo, canopen::IdFormat::kStandard, ec), t);
+  EXPECT_EQ(d.feedback().last_fault, FeedbackFault::kLength);
+  EXPECT_EQ(d.feedback().rejected, 4U);
+  EXPECT_EQ(d.feedback().state, State::kOperationEnabled);
+  // A fault in between (garbage saying "Switch On Disabled" is plausible): the target is the
+  // last one sent, not the sample.
+  d.on_frame(tpdo1(0x0250, 1010, 0), t);
+  d.make_rpdo(0.0, t, out);
+  EXPECT_EQ(format_frame(out), "202#0000E8030000");  // the drive left Operation Enabled: target the held 1000
+  // A drive that truly moved (three agreeing samples at a new origin) is accepted and counted.
+  for (int i = 0; i < 3; ++i) d.on_frame(tpdo1(0x0250, 900'000 + i, 0), t);
+  EXPECT_EQ(d.feedback().position_jumps, 1U);
+  EXPECT_EQ(d.feedback().position_increments, 900'002);
+}
+
+TEST(CyclicDrive, a_reset_forgets_the_drive_until_a_fresh_sample) {
+  CyclicDrive d(2, StreamMode::kCsp, units(), true);
+  auto t = CyclicDrive::TimePoint{};
+  canopen::Frame out;
+  d.enable(t);
+  d.on_frame(tpdo1(0x0637, 1000, 0), t);
+  EXPECT_EQ(d.make_rpdo(1000.0 / 651.8986469044033, t, out), CycleResult::kOk);
+  d.reset();  // a boot-up
+  EXPECT_EQ(d.make_rpdo(0.0, t, out), CycleResult::kNoFeedback);
+  EXPECT_EQ(format_frame(out), "202#0000E8030000");  // disable voltage; the target the last held
+  EXPECT_FALSE(d.hold_captured());
+  d.enable(t);
+  d.on_frame(tpdo1(0x0250, 0, 0), t);  // after the boot the drive counts from 0: a new origin, no jump
+  EXPECT_TRUE(d.hold_captured());
+  EXPECT_EQ(d.hold_increments(), 0);
+  EXPECT_EQ(d.feedback().rejected, 0U);
 }
 
 }  // namespace

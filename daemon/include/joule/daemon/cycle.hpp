@@ -71,6 +71,7 @@ enum class Reason : std::uint8_t {
   kBusy,             // refused: an axis is moving
   kLost,             // refused: an axis's heartbeat is lost
   kSetpointRange,    // a setpoint did not fit the drive's integer
+  kFeedback,         // the drive's feedback failed its checks (the record's feedback_faults)
 };
 std::string_view to_string(Reason reason) noexcept;
 
@@ -96,6 +97,7 @@ struct MoveMeasurement {
   double electrical_uncertainty_j = 0.0;
   double electrical_noregen_uncertainty_j = 0.0;
   std::uint32_t samples = 0;           // feedback intervals integrated
+  std::uint32_t feedback_faults = 0;   // TPDOs rejected during the move (its energy is then flagged)
   double peak_current_a = 0.0;
   double max_following_error_rad = 0.0;
   double start_position_rad = 0.0;
@@ -115,6 +117,9 @@ struct Event {
     kHeartbeatLost,    // axis
     kHeartbeatRecovered,
     kBooted,           // axis: the node sent a boot-up and must be configured again
+    kFeedbackRejected, // axis, error_code = drives::FeedbackFault, move_id = how many so far
+    kLeftEnabled,      // axis: a holding axis left Operation Enabled (error_code = the statusword)
+    kPositionJump,     // axis: a new position origin (measurement.start/final_position_rad)
     kShutdownComplete,
   };
   Type type = Type::kMoveFinished;
@@ -228,6 +233,10 @@ class Cycle final : private canopen::MasterListener {
     double ref_position = 0.0, ref_velocity = 0.0, ref_acceleration = 0.0;
     std::array<double, 8> ref_history{};  // reference positions of the last cycles, for following error
     std::array<double, 4> acc_history{};  // reference accelerations of the last cycles, for the energy bound
+    std::uint64_t rejected_seen = 0;      // feedback_.rejected already reported
+    std::uint64_t jumps_seen = 0;         // feedback_.position_jumps already reported
+    double last_good_rad = 0.0;           // the last accepted position, for a jump's report
+    bool was_controllable = false;
     // the move
     std::uint32_t move_id = 0;
     profiles::Profile profile{};
@@ -254,6 +263,7 @@ class Cycle final : private canopen::MasterListener {
   void start_move(const Command& command) noexcept;
   void run_axis(std::size_t index, TimePoint now) noexcept;
   void integrate_energy(Axis& a) noexcept;
+  void check_feedback(std::size_t index) noexcept;
   void check_limits(std::size_t index) noexcept;
   void advance_reference(Axis& a) noexcept;
   void stop(Axis& a, MoveResult result, Reason reason) noexcept;

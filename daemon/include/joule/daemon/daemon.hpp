@@ -108,6 +108,9 @@ class Daemon final : private ControlHandler {
   std::vector<bool> current_actual_;
   std::vector<drives::DriveUnits> units_;
   LogFile moves_log_, trace_csv_, trace_candump_;
+  LogLimiter limiter_;
+  // A line of a kind that may repeat fast (EMCY, faults, feedback), through the limiter.
+  void log_limited(int priority, const std::string& key, const std::string& message);
   std::deque<Json> history_;  // the last finished moves, newest last
   std::map<std::uint32_t, InFlight> in_flight_;
   std::uint32_t next_move_id_ = 1;

@@ -4,7 +4,10 @@
 // per-cycle trace.csv and the optional candump -L trace bus.log. reopen() is for SIGHUP after a
 // log rotation. Worker thread only.
 
+#include <chrono>
+#include <cstdint>
 #include <cstdio>
+#include <map>
 #include <string>
 
 #include "joule/canopen/bus.hpp"
@@ -35,6 +38,27 @@ class LogFile {
   std::string path_;
   std::string header_;  // written when the file is new or empty
   std::FILE* file_ = nullptr;
+};
+
+// Repeated log lines of one kind (an EMCY flood, feedback garbage): at most `burst` lines per
+// `window`, then silence, and the next line that gets through says how many were suppressed.
+class LogLimiter {
+ public:
+  using Clock = std::chrono::steady_clock;
+  explicit LogLimiter(unsigned burst = 5, std::chrono::seconds window = std::chrono::seconds{10}) noexcept
+      : burst_(burst), window_(window) {}
+  // True when this line may be logged now; `suppressed` is then the count held back before it.
+  bool allow(const std::string& key, Clock::time_point now, std::uint64_t& suppressed);
+
+ private:
+  struct Kind {
+    Clock::time_point since{};
+    unsigned lines = 0;
+    std::uint64_t suppressed = 0;
+  };
+  unsigned burst_;
+  std::chrono::seconds window_;
+  std::map<std::string, Kind> kinds_;
 };
 
 // Creates the directory (and its parents) when missing; throws naming it when it cannot.

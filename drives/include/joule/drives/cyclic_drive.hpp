@@ -6,6 +6,7 @@
 
 #include <chrono>
 #include <cstdint>
+#include <string_view>
 
 #include "joule/canopen/cia301.hpp"
 #include "joule/canopen/frame.hpp"
@@ -14,6 +15,21 @@
 #include "joule/drives/units.hpp"
 
 namespace joule::drives {
+
+// Why a TPDO was not used.
+enum class FeedbackFault : std::uint8_t {
+  kNone,
+  kLength,        // shorter or longer than the configured mapping
+  kStatusword,    // a pattern CiA 402 does not define
+  kTransition,    // a state change the CiA 402 state machine does not have
+  kPositionJump,  // further than the velocity bound allows since the last sample
+};
+std::string_view to_string(FeedbackFault fault) noexcept;
+
+// Whether CiA 402's state machine can go from `from` to `to` between two samples: along the
+// enabling chain (a drive may take several steps in one period), back towards Switch On
+// Disabled, into quick stop from Operation Enabled, and from anywhere into fault handling.
+bool plausible_transition(State from, State to) noexcept;
 
 struct Feedback {
   std::uint16_t statusword = 0;
@@ -26,9 +42,14 @@ struct Feedback {
   double current_a = 0.0;              // from 0x6078; NaN when only torque is streamed
   double torque_nm = 0.0;              // from 0x6077 when streamed
   double current_mean_a = 0.0;         // the current's mean over the last SYNC period, where streamed
-  std::uint64_t tpdos = 0;             // received since start
+  std::uint64_t tpdos = 0;             // accepted since start
+  std::uint64_t fresh_tpdos = 0;       // accepted since the last reset (a boot-up)
   std::uint64_t mean_tpdos = 0;        // second TPDOs that carried the mean current
   std::chrono::steady_clock::time_point stamp{};
+  // Feedback that failed its checks: counted, never used (the last good values stay).
+  std::uint64_t rejected = 0;
+  FeedbackFault last_fault = FeedbackFault::kNone;
+  std::uint64_t position_jumps = 0;    // a new position origin accepted (see CyclicDrive)
 };
 
 enum class CycleResult : std::uint8_t {
@@ -50,6 +71,7 @@ class CyclicDrive {
 
   void enable(TimePoint now) noexcept {
     want_enabled_ = true;
+    capture_hold_ = true;
     enabler_.start(now);
   }
   void disable() noexcept {
@@ -59,6 +81,17 @@ class CyclicDrive {
   void quick_stop() noexcept { quick_stop_ = true; }
   // The second TPDO carries the mean current after the velocity (setup maps it).
   void stream_current_mean(bool on) noexcept { current_mean_ = on; }
+  // The largest position change per SYNC period a real sample can show (from the velocity
+  // limit); 0 turns the check off.
+  void set_max_step(double increments_per_period) noexcept { max_step_ = increments_per_period; }
+  // The node booted again: forget its statusword, position and enabler; enabling waits for a
+  // fresh TPDO.
+  void reset() noexcept;
+  // The CSP target while the drive does not follow the setpoint: the actual position captured
+  // from the first sample after enable() (or a reset), else the last target sent. Never a
+  // sample taken on trust.
+  std::int32_t hold_increments() const noexcept { return hold_; }
+  bool hold_captured() const noexcept { return !capture_hold_ && have_position_; }
 
   // The RPDO for this cycle. `setpoint` is rad (CSP) or rad/s (CSV). While the drive is not
   // enabled a CSP target is the actual position (no jump on enable) and a CSV target is zero.
@@ -76,12 +109,22 @@ class CyclicDrive {
   DriveUnits units_;
   bool current_actual_;
   unsigned pdo_;
+  EnablerConfig enabler_config_;
   Enabler enabler_;
   Feedback feedback_{};
   bool want_enabled_ = false;
   bool quick_stop_ = false;
   bool current_mean_ = false;
   std::int32_t last_target_ = 0;
+  double max_step_ = 0.0;
+  bool have_position_ = false;
+  bool capture_hold_ = true;
+  std::int32_t hold_ = 0;
+  unsigned cycles_since_sample_ = 0;    // make_rpdo calls since the last accepted TPDO
+  // Rejected jumps that agree with each other: three in a row are a new origin (a drive that
+  // rehomed or rebooted unseen), accepted and counted.
+  unsigned agreeing_jumps_ = 0;
+  std::int32_t jump_position_ = 0;
 };
 
 // Profile position (pp) new-setpoint handshake (CiA 402, 12.2): raise bit 4 with the target in
