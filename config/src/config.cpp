@@ -125,7 +125,7 @@ void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {
   if (a.motor.model.torque_constant_nm_a <= 0) r.fail(n["motor"], "motor.torque_constant is required and must be > 0");
   if (const YAML::Node l = n["limits"]) {
     r.keys(l, "limits", {"position_min", "position_max", "velocity", "acceleration", "jerk", "current",
-                        "following_error"});
+                        "following_error", "max_duration_s"});
     if (l["position_min"]) a.limits.position_min_rad = r.number(l["position_min"], "limits.position_min", -1e12, 1e12);
     if (l["position_max"]) a.limits.position_max_rad = r.number(l["position_max"], "limits.position_max", -1e12, 1e12);
     if (a.limits.position_min_rad >= a.limits.position_max_rad) r.fail(l, "limits.position_min must be below limits.position_max");
@@ -133,6 +133,7 @@ void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {
     if (l["acceleration"]) a.limits.motion.acceleration = r.number(l["acceleration"], "limits.acceleration", 1e-9, 1e12);
     if (l["jerk"]) a.limits.motion.jerk = r.number(l["jerk"], "limits.jerk", 1e-9, 1e15);
     if (l["current"]) a.limits.current_a = r.number(l["current"], "limits.current", 1e-9, 1e4);
+    if (l["max_duration_s"]) a.limits.max_duration_s = r.number(l["max_duration_s"], "limits.max_duration_s", 0.001, 86400);
     if (l["following_error"]) a.limits.following_error_rad = r.number(l["following_error"], "limits.following_error", 1e-9, 1e6);
   }
   if (const YAML::Node f = n["feedback"]) {

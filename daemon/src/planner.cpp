@@ -2,6 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <utility>
+#include <numbers>
+#include <limits>
 #include <cstdio>
 #include <set>
 
@@ -85,6 +88,15 @@ PlannedMove plan_move(const config::Config& c, const Status& status, const MoveR
   for (double l : {r.limits.velocity, r.limits.acceleration, r.limits.jerk}) {
     if (!(l > 0)) throw MoveRefused("a move's limits must be > 0, got " + fmt(l));
   }
+  // Every number a client sends is bounded: the duration and the deadline by the shortest
+  // max_duration_s of the axes named, the target by the drive's 32-bit position.
+  double max_duration_s = std::numeric_limits<double>::infinity();
+  for (const MoveTarget& t : r.targets) max_duration_s = std::min(max_duration_s, c.axes[find_axis(c, t.axis)].limits.max_duration_s);
+  for (const auto& [what, v] : {std::pair{"duration", r.duration_s}, std::pair{"deadline", r.deadline_s}}) {
+    if (v && !(*v <= max_duration_s)) {
+      throw MoveRefused(std::string(what) + " = " + fmt(*v) + " s is above limits.max_duration_s = " + fmt(max_duration_s) + " s");
+    }
+  }
   PlannedMove out;
   std::set<std::size_t> seen;
   std::vector<profiles::AxisMove> moves;
@@ -101,6 +113,11 @@ PlannedMove plan_move(const config::Config& c, const Status& status, const MoveR
     p.node = static_cast<canopen::NodeId>(a.node);
     p.start_rad = status.axes[i].reference_rad;
     p.target_rad = r.relative ? p.start_rad + t.value_rad : t.value_rad;
+    const double increments = p.target_rad * a.encoder_increments * a.gear_ratio / (2.0 * std::numbers::pi);
+    if (!(std::abs(increments) < 2147483647.0)) {
+      throw MoveRefused("axis '" + a.name + "': target " + fmt(p.target_rad) + " rad does not fit the drive's 32-bit position (" +
+                        fmt(2147483647.0 / (a.encoder_increments * a.gear_ratio / (2.0 * std::numbers::pi))) + " rad at most)");
+    }
     if (p.target_rad < a.limits.position_min_rad || p.target_rad > a.limits.position_max_rad) {
       throw MoveRefused("axis '" + a.name + "': target " + fmt(p.target_rad) + " rad is outside its position limits " +
                         fmt(a.limits.position_min_rad) + " .. " + fmt(a.limits.position_max_rad) + " rad");
@@ -137,10 +154,17 @@ PlannedMove plan_move(const config::Config& c, const Status& status, const MoveR
   } catch (const std::invalid_argument& e) {
     throw MoveRefused(e.what());
   }
+  if (!(out.duration_s <= max_duration_s)) {
+    throw MoveRefused("the energy-optimal duration " + fmt(out.duration_s) + " s is above limits.max_duration_s = " +
+                      fmt(max_duration_s) + " s; give a duration or a deadline");
+  }
   for (std::size_t k = 0; k < moves.size(); ++k) {
     PlannedAxis& p = out.axes[k];
     const config::AxisConfig& a = c.axes[p.index];
     p.predicted = profiles::energy(p.plan.profile, moves[k].motor);
+    for (double v : {p.predicted.copper_j, p.predicted.electrical_j, p.predicted.total_j()}) {
+      if (!std::isfinite(v)) throw MoveRefused("axis '" + a.name + "': the predicted energy is not finite; the move is refused");
+    }
     p.peak_current_a = predicted_peak_current_a(p.plan.profile, moves[k].motor);
     if (p.peak_current_a > a.limits.current_a * (1 + 1e-9)) {
       throw MoveRefused("axis '" + a.name + "': the move needs " + fmt(p.peak_current_a) + " A, above its current limit " +

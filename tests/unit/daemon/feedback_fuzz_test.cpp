@@ -23,7 +23,6 @@ class FeedbackFuzz : public testing::CycleTest {};
 
 TEST_F(FeedbackFuzz, a_million_random_frames_never_make_a_target_outside_the_plan) {
   const std::uint64_t seed = joule::testing::test_seed("feedback_fuzz");
-  std::printf("seed %llu\n", static_cast<unsigned long long>(seed));
   std::mt19937_64 rng(seed);
   start({drives::StreamMode::kCsp});
   const double inc_per_rad = (1 << 20) / (2.0 * std::numbers::pi);

@@ -31,6 +31,7 @@ struct AxisLimits {
   profiles::Limits motion{};                  // velocity, acceleration, jerk (axis side)
   double current_a = 1e300;
   double following_error_rad = 0.5;           // reference minus actual; above it the axis stops
+  double max_duration_s = 300.0;              // no move (nor an auto duration, nor a deadline) is longer
 };
 
 struct MotorConfig {
