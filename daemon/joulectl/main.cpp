@@ -31,6 +31,7 @@ std::uint16_t parse_u16(const std::string& s, const char* what) {
 int main(int argc, char** argv) {
   CLI::App app{"joulectl: command jouled, or (--iface) talk CANopen on the bus directly."};
   app.require_subcommand(1);
+  app.fallthrough();  // the global options (--block, --timeout, --iface, ...) also after a subcommand
   joule::joulectl::DirectOptions o;
   joule::joulectl::ClientOptions c;
   if (const char* s = std::getenv("JOULE_SOCKET")) c.socket = s;

@@ -93,6 +93,8 @@ TEST(Vdrive, joulectl_commissions_it) {
   EXPECT_EQ(status, 0) << out;
   std::tie(status, out) = run({"--block", "sdo", "read", "2", "0x1008", "0", "string"});
   EXPECT_EQ(out, "joule-vdrive\n");  // block upload from the drive's server
+  std::tie(status, out) = run({"sdo", "read", "2", "0x1008", "0", "string", "--block"});
+  EXPECT_EQ(out, "joule-vdrive\n");  // the global options are taken after the subcommand too
 }
 
 TEST(Vdrive, joulectl_writes_and_reads_back_every_type_and_a_large_domain_by_block_transfer) {

@@ -121,7 +121,7 @@ void VirtualDrive::build_dictionary() {
     e.value = {static_cast<std::uint8_t>(w), static_cast<std::uint8_t>(w >> 8)};
   };
   od_.add(dod::kQuickStopOptionCode, 0, "Quick stop option code", DataType::kInteger16, Access::kReadWrite, 2);
-  auto& mode = od_.add(dod::kModesOfOperation, 0, "Modes of operation", DataType::kInteger8, Access::kReadWrite, 8);
+  auto& mode = od_.add(dod::kModesOfOperation, 0, "Modes of operation", DataType::kInteger8, Access::kReadWrite, 8, true);
   mode.on_write = [this](const ObjectEntry& e) -> std::error_code {
     const auto m = static_cast<std::int8_t>(e.value[0]);
     if (m != 1 && m != 3 && m != 8 && m != 9) return SdoAbort::kInvalidValue;

@@ -39,6 +39,14 @@ TEST(Vdrive, the_shipped_eds_is_the_dictionarys_and_the_reader_accepts_it) {
               ::testing::IsEmpty());
   EXPECT_EQ(eds.find(0x6041, 0)->access, canopen::Access::kReadOnly);
   EXPECT_TRUE(eds.find(0x607A, 0)->pdo_mappable);
+  // CiA 402 lets a master switch modes by PDO: 0x6060 maps into an RPDO (python-canopen does).
+  EXPECT_TRUE(eds.find(0x6060, 0)->pdo_mappable);
+  canopen::PdoMapping m = canopen::PdoMapping::of({{0x6040, 0, 16}, {0x6060, 0, 8}});
+  EXPECT_THAT(canopen::check_mapping(eds, m, canopen::PdoDirection::kReceive), ::testing::IsEmpty());
+  // The period-mean current streams beside the velocity in TPDO 2.
+  c.current_mean_index = kCurrentMeanObject;
+  EXPECT_THAT(canopen::check_mapping(eds, drives::cycle_velocity_tpdo(c).mapping, canopen::PdoDirection::kTransmit),
+              ::testing::IsEmpty());
 }
 
 class VdriveUnit : public ::testing::Test {
