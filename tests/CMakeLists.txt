@@ -114,8 +114,9 @@ joule_vcan_test(jouled_vcan_tests
   SOURCES vcan/jouled_test.cpp
   LIBS nlohmann_json::nlohmann_json)
 target_include_directories(jouled_vcan_tests PRIVATE support)
-target_compile_definitions(jouled_vcan_tests PRIVATE JOULE_VDRIVE_EXE="$<TARGET_FILE:joule-vdrive>" JOULED_EXE="$<TARGET_FILE:jouled>")
-add_dependencies(jouled_vcan_tests joule-vdrive jouled)
+target_compile_definitions(jouled_vcan_tests PRIVATE JOULE_VDRIVE_EXE="$<TARGET_FILE:joule-vdrive>" JOULED_EXE="$<TARGET_FILE:jouled>"
+  JOULECTL_EXE="$<TARGET_FILE:joulectl>")
+add_dependencies(jouled_vcan_tests joule-vdrive jouled joulectl)
 
 # The systemd unit: verify prints nothing; the offline security exposure stays low (1.6 today).
 add_test(NAME unit.systemd_unit COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/systemd/check_unit.sh

@@ -76,7 +76,12 @@ class Reader {
 };
 
 void read_bus(const Reader& r, const YAML::Node& n, BusConfig& b) {
-  r.keys(n, "bus", {"interface", "bitrate", "sync_period_ms", "boot_timeout_ms", "sdo_timeout_ms"});
+  r.keys(n, "bus", {"interface", "bitrate", "sync_period_ms", "boot_timeout_ms", "sdo_timeout_ms", "master_node_id",
+                    "master_heartbeat_ms"});
+  if (n["master_node_id"]) b.master_node_id = static_cast<unsigned>(r.integer(n["master_node_id"], "bus.master_node_id", 1, 127));
+  if (n["master_heartbeat_ms"]) {
+    b.master_heartbeat = std::chrono::milliseconds{r.integer(n["master_heartbeat_ms"], "bus.master_heartbeat_ms", 0, 20000)};
+  }
   if (n["interface"]) b.interface = r.text(n["interface"], "bus.interface");
   if (b.interface.empty() || b.interface.size() > 15) r.fail(n, "bus.interface must have 1..15 characters");
   if (n["bitrate"]) {
@@ -94,7 +99,7 @@ void read_bus(const Reader& r, const YAML::Node& n, BusConfig& b) {
 void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {
   r.keys(n, "an axis", {"name", "node", "mode", "eds", "encoder_increments", "gear_ratio", "motor", "limits",
                         "heartbeat_timeout_ms", "profile", "timing", "position_tolerance",
-                        "settle_timeout_ms", "feedback"});
+                        "settle_timeout_ms", "feedback", "on_master_lost"});
   if (!n["name"]) r.fail(n, "an axis needs 'name'");
   if (!n["node"]) r.fail(n, "an axis needs 'node' (1..127)");
   a.name = r.text(n["name"], "name");
@@ -135,6 +140,14 @@ void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {
     if (l["current"]) a.limits.current_a = r.number(l["current"], "limits.current", 1e-9, 1e4);
     if (l["max_duration_s"]) a.limits.max_duration_s = r.number(l["max_duration_s"], "limits.max_duration_s", 0.001, 86400);
     if (l["following_error"]) a.limits.following_error_rad = r.number(l["following_error"], "limits.following_error", 1e-9, 1e6);
+  }
+  if (n["on_master_lost"]) {
+    const std::string m = r.text(n["on_master_lost"], "on_master_lost");
+    if (m == "quick_stop") a.on_master_lost = MasterLost::kQuickStop;
+    else if (m == "disable") a.on_master_lost = MasterLost::kDisable;
+    else if (m == "fault") a.on_master_lost = MasterLost::kFault;
+    else if (m == "none") a.on_master_lost = MasterLost::kNone;
+    else r.fail(n["on_master_lost"], "on_master_lost = " + m + ": expected quick_stop, disable, fault or none");
   }
   if (const YAML::Node f = n["feedback"]) {
     r.keys(f, "feedback", {"current_mean", "current_delay_us"});
@@ -209,6 +222,9 @@ Config parse(const std::string& text, const std::string& source, const std::stri
     AxisConfig a;
     read_axis(r, n, a);
     if (!nodes.insert(a.node).second) r.fail(n["node"], "node " + std::to_string(a.node) + " is used by two axes");
+    if (a.node == c.bus.master_node_id) {
+      r.fail(n["node"], "node " + std::to_string(a.node) + " is jouled's own (bus.master_node_id); choose another");
+    }
     if (!names.insert(a.name).second) r.fail(n["name"], "axis name '" + a.name + "' is used twice");
     if (!a.eds.empty()) {
       if (a.eds.front() != '/' && !base_dir.empty()) a.eds = base_dir + "/" + a.eds;

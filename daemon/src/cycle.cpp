@@ -79,7 +79,8 @@ std::string_view to_string(Phase phase) noexcept {
 }
 
 Cycle::Cycle(canopen::Bus& bus, const CycleSetup& setup, bool trace)
-    : period_(setup.period), master_(bus, this), trace_enabled_(trace) {
+    : period_(setup.period), master_(bus, this), trace_enabled_(trace), master_node_(setup.master_node),
+      master_heartbeat_(setup.master_heartbeat) {
   if (setup.axes.empty()) throw std::invalid_argument("the cycle needs at least one axis");
   if (setup.axes.size() > kMaxAxes) {
     throw std::invalid_argument("at most " + std::to_string(kMaxAxes) + " axes, got " + std::to_string(setup.axes.size()));
@@ -573,6 +574,14 @@ void Cycle::step(TimePoint now) noexcept {
   while (commands_.pop(c)) execute(c, now);
   for (std::size_t i = 0; i < axes_.size(); ++i) run_axis(i, now);
   if (master_.sync().produce(master_.bus())) ++stats_.send_errors;
+  if (master_node_ != 0 && master_heartbeat_.count() > 0 && now >= next_heartbeat_) {
+    // jouled's heartbeat: while it comes, the drives (0x1016) know their master is alive.
+    const std::array<std::uint8_t, 1> operational{0x05};
+    std::error_code ec;
+    const canopen::Frame hb = canopen::Frame::data(0x700U + master_node_, operational, canopen::IdFormat::kStandard, ec);
+    if (!ec && master_.bus().send(hb)) ++stats_.send_errors;
+    next_heartbeat_ = now + master_heartbeat_;
+  }
 
   if (shutting_down_ && !shutdown_complete_) {
     ++shutdown_cycles_;

@@ -179,6 +179,8 @@ int Daemon::run() {
 
   CycleSetup setup;
   setup.period = config_.bus.sync_period;
+  setup.master_node = static_cast<canopen::NodeId>(config_.bus.master_node_id);
+  setup.master_heartbeat = config_.bus.master_heartbeat;
   for (std::size_t i = 0; i < config_.axes.size(); ++i) {
     const config::AxisConfig& a = config_.axes[i];
     AxisSetup s;
@@ -269,6 +271,11 @@ void Daemon::configure(std::size_t i) {
   dc.sync_period = config_.bus.sync_period;
   dc.heartbeat = std::max(std::chrono::milliseconds{1}, a.heartbeat_timeout / 3);
   dc.current_mean_index = a.current_mean_index;
+  if (config_.bus.master_heartbeat.count() > 0) {
+    dc.master_node = static_cast<canopen::NodeId>(config_.bus.master_node_id);
+    dc.master_timeout = 3 * config_.bus.master_heartbeat;  // three heartbeats missed
+    dc.abort_connection_option = static_cast<std::int16_t>(a.on_master_lost);
+  }
   dc.current_mean_sub = a.current_mean_sub;
   canopen::SdoConfig sdo;
   sdo.timeout = config_.bus.sdo_timeout;
@@ -282,6 +289,10 @@ void Daemon::configure(std::size_t i) {
   drives::DriveUnits u;
   u.increments_per_revolution = a.encoder_increments;
   u.gear_ratio = a.gear_ratio;
+  if (dc.master_node != 0 && !info.supervised) {
+    log(4, "axis '" + a.name + "': the drive does not consume jouled's heartbeat (" + info.supervision_problem +
+               "): it will not stop by itself if jouled dies");
+  }
   double rated = info.rated_current_ma / 1000.0;
   if (rated <= 0) rated = a.motor.rated_current_a;
   if (rated <= 0) {

@@ -72,6 +72,7 @@ bool defined_statusword(std::uint16_t sw) noexcept {
 }  // namespace
 
 void CyclicDrive::reset() noexcept {
+  streaming_ = false;
   feedback_.statusword = 0;
   feedback_.state = State::kNotReadyToSwitchOn;
   feedback_.fresh_tpdos = 0;
@@ -127,7 +128,9 @@ bool CyclicDrive::on_frame(const Frame& f, TimePoint now) noexcept {
       feedback_.torque_nm = units_.torque_from_drive(feedback_.current_per_mille);
     }
     have_position_ = true;
-    if (capture_hold_) {
+    // While the drive does not follow the setpoint, the hold is where it is (a checked sample),
+    // so that enabling it does not make it jump; while it follows, the last target sent.
+    if (capture_hold_ || !streaming_) {
       hold_ = position;
       capture_hold_ = false;
     }
@@ -185,6 +188,7 @@ CycleResult CyclicDrive::make_rpdo(double setpoint, TimePoint now, Frame& out) n
   }
   last_target_ = target;
   if (streaming && mode_ == StreamMode::kCsp) hold_ = target;  // a later hold keeps the last target
+  streaming_ = streaming;
   const auto t = static_cast<std::uint32_t>(target);
   const std::array<std::uint8_t, 6> bytes{static_cast<std::uint8_t>(controlword), static_cast<std::uint8_t>(controlword >> 8),
                                           static_cast<std::uint8_t>(t),           static_cast<std::uint8_t>(t >> 8),

@@ -149,6 +149,20 @@ DriveInfo setup_drive(Bus& bus, const DriveSetupConfig& c, const SdoConfig& sdo)
   for (const SdoWrite& w : setup_writes(c, info.has_current_actual)) {
     if (std::error_code ec = perform(bus, c.node, w, sdo)) throw DriveSetupError(who + ": " + describe_failure(w, ec));
   }
+  // Supervision of the master: a drive without 0x1016 or 0x6007 still runs, and is reported.
+  if (c.master_node != 0 && c.master_timeout.count() > 0) {
+    const auto ms = static_cast<std::uint32_t>(std::min<long long>(c.master_timeout.count(), 0xFFFF));
+    const SdoWrite consumer{canopen::od::kConsumerHeartbeatTime, 1, (std::uint32_t{c.master_node} << 16) | ms, 4};
+    const SdoWrite reaction{od::kAbortConnectionOptionCode, 0, static_cast<std::uint16_t>(c.abort_connection_option), 2};
+    info.supervised = true;
+    for (const SdoWrite& w : {consumer, reaction}) {
+      if (std::error_code ec = perform(bus, c.node, w, sdo)) {
+        info.supervised = false;
+        info.supervision_problem = describe_failure(w, ec);
+        break;
+      }
+    }
+  }
   return info;
 }
 

@@ -168,12 +168,15 @@ class Jouled : public ::testing::Test {
     }
   }
 
+  std::vector<std::string> vdrive_extra;  // more joule-vdrive options (e.g. --real-time)
+
   void start(const std::vector<AxisSpec>& axes, const std::string& limits = "{velocity: 200, acceleration: 4000, current: 9}") {
     // The emulated drive is hardware with its own clock: where we may, it runs above the daemon's
     // real-time priority so that a shared, single-CPU test machine does not make it late.
     std::vector<std::string> v;
     if (::geteuid() == 0) v = {"chrt", "-f", "70"};
     for (const char* a : {JOULE_VDRIVE_EXE, "--iface", "vcan0", "--encoder", "1048576"}) v.push_back(a);
+    for (const auto& a : vdrive_extra) v.push_back(a);
     for (const auto& a : axes) {
       v.push_back("--node");
       v.push_back(std::to_string(a.node));
@@ -387,6 +390,40 @@ TEST_F(Jouled, sigterm_in_the_middle_of_a_move_ramps_down_logs_it_stopped_and_ex
   std::stringstream s;
   s << bus.rdbuf();
   EXPECT_THAT(s.str(), HasSubstr(" vcan0 080#"));
+}
+
+// The issue's case 3: kill -9 jouled in the middle of a move. The drive runs on its own clock
+// (--real-time), consumes jouled's heartbeat (0x1016, set up by jouled: 3 x 100 ms) and quick
+// stops itself (0x6007 = 3) once it is gone. Read back over the bus by joulectl's direct mode.
+TEST_F(Jouled, kill_9_in_a_move_and_the_drive_stops_itself_when_the_master_heartbeat_is_lost) {
+  vdrive_extra = {"--real-time"};
+  ASSERT_NO_FATAL_FAILURE(start({{"a", 2, "csv"}}));
+  auto direct = [](const std::string& index, const char* type) {
+    Subprocess p({JOULECTL_EXE, "--iface", "vcan0", "--timeout", "500", "sdo", "read", "2", index, "0", type});
+    std::string out;
+    while (auto line = p.read_line(3s)) out += *line;
+    p.wait(5s);
+    return out;
+  };
+  EXPECT_EQ(direct("0x6007", "i16"), "3");  // jouled configured the reaction: quick stop
+  control->send_raw(Json{{"id", 7}, {"cmd", "move"}, {"targets", {{"a", 40.0}}}, {"duration", 4.0}}.dump() + "\n");
+  std::this_thread::sleep_for(1s);
+  daemon->signal(SIGKILL);
+  daemon->wait(5s);
+  daemon.reset();
+  // Moving when jouled died; then the drive's own reaction brings it to rest.
+  bool stopped = false;
+  std::string sw, v;
+  for (int i = 0; i < 40 && !stopped; ++i) {
+    std::this_thread::sleep_for(250ms);
+    v = direct("0x606C", "i32");
+    sw = direct("0x6041", "u16");
+    stopped = !v.empty() && std::abs(std::stod(v)) < 1000;  // below 1000 inc/s: at rest
+  }
+  EXPECT_TRUE(stopped) << "velocity " << v << " inc/s, statusword " << sw;
+  // Quick stop active (0x07 in bits 0-3 and 5, bit 5 low) or already disabled by it.
+  const unsigned word = sw.empty() ? 0xFFFF : static_cast<unsigned>(std::stoul(sw, nullptr, 0));
+  EXPECT_TRUE((word & 0x6F) == 0x07 || (word & 0x4F) == 0x40) << "statusword " << sw;
 }
 
 TEST_F(Jouled, a_thousand_random_and_malformed_lines_are_answered_or_dropped_and_the_daemon_still_moves) {

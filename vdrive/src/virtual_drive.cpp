@@ -105,6 +105,22 @@ void VirtualDrive::build_dictionary() {
   od_.add(canopen::od::kIdentityObject, 4, "Serial number", DataType::kUnsigned32, Access::kReadOnly, config_.serial);
 
   od_.add(dod::kErrorCode, 0, "Error code", DataType::kUnsigned16, Access::kReadOnly, 0, true);
+  // Heartbeat consumer: one entry, node id in bits 16-23 and the time in ms in bits 0-15.
+  od_.add(canopen::od::kConsumerHeartbeatTime, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly, 1);
+  auto& consumer = od_.add(canopen::od::kConsumerHeartbeatTime, 1, "Consumer heartbeat time", DataType::kUnsigned32,
+                           Access::kReadWrite, 0);
+  consumer.on_write = [this](const ObjectEntry& e) -> std::error_code {
+    const std::uint32_t v = load_le32(e.value);
+    const unsigned node = (v >> 16) & 0xFF;
+    if ((v >> 24) != 0 || (node == 0 && (v & 0xFFFF) != 0) || node > 127) return SdoAbort::kInvalidValue;
+    master_armed_ = master_lost_ = false;
+    return {};
+  };
+  // What losing the master does (CiA 402): 0 nothing, 1 fault, 2 disable voltage, 3 quick stop.
+  auto& abort = od_.add(dod::kAbortConnectionOptionCode, 0, "Abort connection option code", DataType::kInteger16,
+                        Access::kReadWrite, 1);
+  abort.min = 0;
+  abort.max = 3;
   auto& cw = od_.add(dod::kControlword, 0, "Controlword", DataType::kUnsigned16, Access::kReadWriteWrite, 0, true);
   cw.on_write = [this](const ObjectEntry& e) -> std::error_code {
     last_controlword_ = static_cast<std::uint16_t>(e.value[0] | e.value[1] << 8);
@@ -285,8 +301,25 @@ void VirtualDrive::raise_fault(std::uint16_t code, TimePoint now) {
 void VirtualDrive::on_frame(const Frame& frame, TimePoint now) {
   sdo_bus_.now = now;
   if (sdo_bus_.silent) return;  // a crashed node hears nothing
+  if (config_.real_time) advance_to(now);
+  const std::uint32_t consumer = static_cast<std::uint32_t>(od_.get_int(canopen::od::kConsumerHeartbeatTime, 1));
+  const unsigned master = (consumer >> 16) & 0xFF;
+  if (master != 0 && frame.kind() == canopen::FrameKind::kData && frame.id() == 0x700U + master && frame.dlc() >= 1) {
+    master_heard_ = now;
+    master_armed_ = true;
+    if (master_lost_) {
+      master_lost_ = false;
+      emcy_.clear(now);
+    }
+  }
   if (sdo_.on_frame(frame, now)) return;
   if (nmt_.on_frame(frame, now)) return;
+  if (config_.real_time && frame.id() == cob::kSync && nmt_.state() == NmtState::kOperational) {
+    // The mean current of the period that this SYNC ends, for the TPDO it triggers.
+    if (current_steps_ > 0) mean_current_a_ = current_sum_ / current_steps_;
+    current_sum_ = 0.0;
+    current_steps_ = 0;
+  }
   const bool operational = nmt_.state() == NmtState::kOperational;
   if (pdo_.on_frame(frame, now, operational) && frame.id() == cob::kSync) step_sync(now);
 }
@@ -361,14 +394,13 @@ void VirtualDrive::step_sync(TimePoint now) {
     pp_position_ = motor().position_rad();
     pp_target_ = pp_position_;
   }
-  const int steps = static_cast<int>(std::clamp(std::round(T * config_.servo_rate_hz), 1.0, 1e5));
-  const double dt = T / steps;
-  double current_sum = 0.0;
-  for (int s = 0; s < steps; ++s) {
-    servo_.step(dt);
-    current_sum += motor().current_a();
+  if (!config_.real_time) {
+    const int steps = static_cast<int>(std::clamp(std::round(T * config_.servo_rate_hz), 1.0, 1e5));
+    current_sum_ = 0.0;
+    current_steps_ = 0;
+    servo_steps(steps, T / steps);
+    mean_current_a_ = current_sum_ / steps;
   }
-  mean_current_a_ = current_sum / steps;
   time_s_ += T;
 
   // Following error: outside the window (0x6065) for longer than 0x6066 is a fault.
@@ -385,10 +417,61 @@ void VirtualDrive::step_sync(TimePoint now) {
   }
 }
 
+void VirtualDrive::servo_steps(int steps, double dt) {
+  for (int s = 0; s < steps; ++s) {
+    if (state_ == State::kQuickStopActive && master_lost_) {
+      // A quick stop with nobody sending SYNC: the drive ramps down on its own clock.
+      const double a = static_cast<double>(od_.get_int(dod::kQuickStopDeceleration, 0)) * 2.0 * std::numbers::pi /
+                       config_.increments_per_revolution;
+      quick_stop_velocity_ -= std::clamp(quick_stop_velocity_, -a * dt, a * dt);
+      servo_.set_velocity_target(quick_stop_velocity_);
+    }
+    servo_.step(dt);
+    current_sum_ += motor().current_a();
+    ++current_steps_;
+  }
+}
+
+void VirtualDrive::advance_to(TimePoint now) {
+  if (!physics_started_) {
+    physics_at_ = now;
+    physics_started_ = true;
+    return;
+  }
+  const double dt = 1.0 / config_.servo_rate_hz;
+  const double behind = std::chrono::duration<double>(now - physics_at_).count();
+  if (!(behind >= dt)) return;
+  // At most one second per call: a drive process that was stopped for longer does not replay it.
+  const int steps = static_cast<int>(std::min(std::floor(behind / dt), config_.servo_rate_hz));
+  servo_steps(steps, dt);
+  physics_at_ = behind > 1.0 ? now : physics_at_ + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                                        std::chrono::duration<double>(steps * dt));
+}
+
+void VirtualDrive::supervise(TimePoint now) {
+  const std::uint32_t consumer = static_cast<std::uint32_t>(od_.get_int(canopen::od::kConsumerHeartbeatTime, 1));
+  const auto timeout = std::chrono::milliseconds{consumer & 0xFFFF};
+  if (!master_armed_ || master_lost_ || timeout.count() == 0 || now - master_heard_ <= timeout) return;
+  master_lost_ = true;
+  emcy_.raise(0x8130, error_register::kCommunication, now);  // heartbeat error
+  if (state_ != State::kOperationEnabled) return;
+  switch (od_.get_int(dod::kAbortConnectionOptionCode, 0)) {
+    case 1: raise_fault(0x8130, now); state_ = State::kFault; servo_.release(); break;
+    case 2: state_ = State::kSwitchOnDisabled; servo_.release(); break;
+    case 3:
+      state_ = State::kQuickStopActive;
+      quick_stop_velocity_ = motor().velocity_rad_s();  // the ramp starts where the motor is
+      break;
+    default: break;
+  }
+}
+
 void VirtualDrive::poll(TimePoint now) {
   sdo_bus_.now = now;
   sdo_bus_.flush(now);
   if (sdo_bus_.silent) return;
+  if (config_.real_time) advance_to(now);
+  supervise(now);
   sdo_.poll(now);
   nmt_.poll(now);
   emcy_.poll(now);

@@ -71,6 +71,10 @@ int main(int argc, char** argv) {
   app.add_option("--load", base.motor.load_nm, "constant load torque, N m");
   app.add_option("--current-limit", base.motor.current_limit_a, "A");
   app.add_option("--encoder", base.increments_per_revolution, "increments per motor revolution");
+  // The physics steps by 0x60C2 per SYNC unless asked otherwise: a master whose SYNC jitters by
+  // more than a period (user-mode-linux) would otherwise make every move ragged.
+  app.add_flag("--real-time", base.real_time,
+               "run the physics on the drive's own clock, as a real drive: without SYNC it keeps doing what it was told");
   CLI11_PARSE(app, argc, argv);
   if (!eds_out.empty()) {
     joule::canopen::LoopbackNetwork net;
@@ -105,7 +109,8 @@ int main(int argc, char** argv) {
       entries.push_back(e);
     }
     std::vector<std::unique_ptr<joule::vdrive::VirtualDrive>> drives;
-    for (const auto& e : entries) {
+    for (auto& e : entries) {
+      e.config.real_time = base.real_time;
       drives.push_back(std::make_unique<joule::vdrive::VirtualDrive>(bus, e.config));
       auto& od = drives.back()->dictionary();
       od.set_int(joule::canopen::od::kProducerHeartbeatTime, 0, e.heartbeat_ms);

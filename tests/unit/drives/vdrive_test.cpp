@@ -101,6 +101,63 @@ TEST_F(VdriveUnit, is_enabled_by_hand_faults_on_request_with_its_emcy_and_resets
   EXPECT_EQ(reset.back(), "082#0000000000000000");  // error reset EMCY
 }
 
+// The master's heartbeat consumed (0x1016): when it stops, EMCY 0x8130 and the reaction of
+// 0x6007, here quick stop, on the drive's own clock: a CSV axis told to run at 2 turns/s, whose
+// master then died, ramps to rest by itself.
+TEST(VdriveSupervision, a_lost_master_heartbeat_quick_stops_the_drive_on_its_own_clock) {
+  canopen::LoopbackNetwork net;
+  auto drive_bus = net.connect("drive");
+  auto master = net.connect("master");
+  VirtualDriveConfig config;
+  config.real_time = true;
+  VirtualDrive drive(*drive_bus, config);
+  using namespace std::chrono_literals;
+  VirtualDrive::TimePoint t{};
+  auto send = [&](const char* f) { drive.on_frame(canopen::parse_frame(f), t); };
+  auto drain = [&] {
+    std::vector<std::string> out;
+    canopen::ReceivedFrame r;
+    std::error_code ec;
+    while (master->receive(r, ec)) out.push_back(canopen::format_frame(r.frame));
+    return out;
+  };
+  drive.boot(t);
+  send("000#0102");
+  send("602#2B07600003000000");  // 0x6007 = 3: quick stop
+  send("602#2316100164007F00");  // 0x1016:1 = 0x007F0064: node 127's heartbeat within 100 ms
+  send("602#2F60600009000000");  // CSV
+  for (const char* cw : {"602#2B40600006000000", "602#2B40600007000000", "602#2B4060000F000000"}) {
+    send(cw);
+    send("080#");
+  }
+  ASSERT_EQ(drive.state(), drives::State::kOperationEnabled);
+  send("602#23FF600000200000");  // 8192 inc/s: two turns a second
+  // 0.5 s of SYNC and master heartbeat at 2 ms.
+  for (int k = 0; k < 250; ++k) {
+    t += 2ms;
+    send("080#");
+    if (k % 50 == 49) send("77F#05");  // every 100 ms, the last one now
+    drive.poll(t);
+  }
+  EXPECT_NEAR(drive.motor().velocity_rad_s(), 4 * 3.141592653589793, 0.2);
+  drain();
+  // The master dies: no SYNC, no heartbeat. The drive keeps running on its own clock until the
+  // consumer time passes, then quick-stops with 0x6085 and reports it.
+  std::vector<std::string> frames;
+  double v_at_timeout = -1;
+  for (int k = 0; k < 1000; ++k) {
+    t += 1ms;
+    drive.poll(t);
+    for (auto& f : drain()) frames.push_back(f);
+    if (k == 90) v_at_timeout = drive.motor().velocity_rad_s();
+  }
+  EXPECT_NEAR(v_at_timeout, 4 * 3.141592653589793, 0.2);  // still running before the timeout
+  EXPECT_EQ(drive.state(), drives::State::kQuickStopActive);
+  EXPECT_NEAR(drive.motor().velocity_rad_s(), 0.0, 0.05);   // 0x6085 = 800 000 inc/s²: stopped in ~70 ms
+  ASSERT_FALSE(frames.empty());
+  EXPECT_EQ(frames.front().substr(0, 10), "082#308111");  // EMCY 0x8130, error register communication
+}
+
 TEST_F(VdriveUnit, profile_position_runs_the_new_setpoint_handshake_to_the_target) {
   drive.boot(t);
   exchange({"000#0102", "602#2F60600001000000"});  // pp

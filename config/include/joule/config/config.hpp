@@ -24,7 +24,13 @@ struct BusConfig {
   std::chrono::microseconds sync_period{10000};
   std::chrono::milliseconds boot_timeout{5000};
   std::chrono::milliseconds sdo_timeout{500};
+  // jouled's own heartbeat, which every drive consumes (0x1016) to stop itself when jouled dies.
+  unsigned master_node_id = 127;
+  std::chrono::milliseconds master_heartbeat{100};  // 0: none (the drives are not supervised)
 };
+
+// What a drive does when it loses jouled's heartbeat (0x6007, CiA 402).
+enum class MasterLost : std::int16_t { kNone = 0, kFault = 1, kDisable = 2, kQuickStop = 3 };
 
 struct AxisLimits {
   double position_min_rad = -1e300, position_max_rad = 1e300;
@@ -57,6 +63,7 @@ struct AxisConfig {
   std::uint16_t current_mean_index = 0;       // a vendor object: the current's mean over the SYNC period (INTEGER32 mA)
   std::uint8_t current_mean_sub = 0;
   double current_delay_s = 0.0;               // how long before the SYNC the drive samples 0x6078
+  MasterLost on_master_lost = MasterLost::kQuickStop;
 };
 
 struct ControlConfig {

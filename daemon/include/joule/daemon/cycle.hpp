@@ -50,6 +50,9 @@ struct AxisSetup {
 struct CycleSetup {
   std::chrono::nanoseconds period{std::chrono::milliseconds{10}};
   std::vector<AxisSetup> axes;
+  // The master's own heartbeat (0x700 + node, state operational), which the drives consume.
+  canopen::NodeId master_node = 0;                      // 0: none
+  std::chrono::milliseconds master_heartbeat{100};
 };
 
 enum class MoveResult : std::uint8_t { kCompleted, kStopped, kFault };
@@ -287,6 +290,9 @@ class Cycle final : private canopen::MasterListener {
   bool shutdown_complete_ = false;
   std::uint64_t shutdown_cycles_ = 0;
   TimePoint now_{};
+  canopen::NodeId master_node_ = 0;
+  std::chrono::milliseconds master_heartbeat_{0};
+  TimePoint next_heartbeat_{};
 };
 
 }  // namespace joule::daemon

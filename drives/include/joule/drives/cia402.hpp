@@ -10,6 +10,7 @@
 namespace joule::drives {
 
 namespace od {
+inline constexpr std::uint16_t kAbortConnectionOptionCode = 0x6007;
 inline constexpr std::uint16_t kErrorCode = 0x603F;
 inline constexpr std::uint16_t kControlword = 0x6040;
 inline constexpr std::uint16_t kStatusword = 0x6041;

@@ -87,9 +87,9 @@ class CyclicDrive {
   // The node booted again: forget its statusword, position and enabler; enabling waits for a
   // fresh TPDO.
   void reset() noexcept;
-  // The CSP target while the drive does not follow the setpoint: the actual position captured
-  // from the first sample after enable() (or a reset), else the last target sent. Never a
-  // sample taken on trust.
+  // The CSP target while the drive does not follow the setpoint: its position from the last
+  // checked sample while it does not follow (so that enabling does not make it jump), the last
+  // target sent once it did. Never a sample that failed its checks.
   std::int32_t hold_increments() const noexcept { return hold_; }
   bool hold_captured() const noexcept { return !capture_hold_ && have_position_; }
 
@@ -119,6 +119,7 @@ class CyclicDrive {
   double max_step_ = 0.0;
   bool have_position_ = false;
   bool capture_hold_ = true;
+  bool streaming_ = false;              // the last RPDO carried the setpoint
   std::int32_t hold_ = 0;
   unsigned cycles_since_sample_ = 0;    // make_rpdo calls since the last accepted TPDO
   // Rejected jumps that agree with each other: three in a row are a new origin (a drive that

@@ -30,6 +30,11 @@ struct DriveSetupConfig {
   // beside the velocity in the second TPDO; index 0: none.
   std::uint16_t current_mean_index = 0;
   std::uint8_t current_mean_sub = 0;
+  // The master's heartbeat for the drive to consume (0x1016:1) and what losing it does
+  // (0x6007: 0 nothing, 1 fault, 2 disable voltage, 3 quick stop). Node 0: not supervised.
+  canopen::NodeId master_node = 0;
+  std::chrono::milliseconds master_timeout{0};
+  std::int16_t abort_connection_option = 3;
 };
 
 struct DriveInfo {
@@ -37,6 +42,8 @@ struct DriveInfo {
   std::uint32_t supported_modes = 0;    // 0x6502
   std::uint32_t rated_current_ma = 0;   // 0x6075
   bool has_current_actual = false;      // 0x6078 exists (else 0x6077 is streamed)
+  bool supervised = false;              // 0x1016 and 0x6007 took the master's heartbeat
+  std::string supervision_problem;      // why not, for the log
 };
 
 class DriveSetupError : public std::runtime_error {

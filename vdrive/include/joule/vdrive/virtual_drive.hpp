@@ -48,6 +48,10 @@ struct VirtualDriveConfig {
   // The servo (current and velocity loops) runs at a fixed rate, as a real drive's does, whatever
   // the SYNC period: 0x6078 reports the current of the last servo step before the SYNC.
   double servo_rate_hz = 16000.0;
+  // true: the physics runs on the drive's own clock (poll() and each frame advance it to `now`),
+  // as a real drive's does, so a drive nobody sends SYNC to keeps doing what it was told. false:
+  // each SYNC steps it by one interpolation period (deterministic, for unit tests).
+  bool real_time = false;
   double following_error_window_rad = 0.1;    // 0x6065 default, converted to increments
   std::chrono::milliseconds following_error_timeout{10};  // 0x6066
 };
@@ -75,6 +79,11 @@ class VirtualDrive {
  private:
   void build_dictionary();
   void step_sync(TimePoint now);
+  // Real time: the servo from the last step to `now`, in servo steps (bounded per call).
+  void advance_to(TimePoint now);
+  void servo_steps(int steps, double dt);
+  // The heartbeat consumer (0x1016) and the abort connection option (0x6007).
+  void supervise(TimePoint now);
   void raise_fault(std::uint16_t code, TimePoint now);
   double period_s() const noexcept;
 
@@ -116,6 +125,15 @@ class VirtualDrive {
   double following_error_since_s_ = -1.0;
   double time_s_ = 0.0;
   double mean_current_a_ = 0.0;  // over the servo steps of the last SYNC period (0x2010)
+  double current_sum_ = 0.0;     // real time: the servo steps since the last SYNC
+  int current_steps_ = 0;
+  TimePoint physics_at_{};       // real time: where the physics is
+  bool physics_started_ = false;
+  // The master's heartbeat as 0x1016:1 consumes it: armed by its first heartbeat (CiA 301).
+  TimePoint master_heard_{};
+  bool master_armed_ = false;
+  bool master_lost_ = false;
+  double quick_stop_velocity_ = 0.0;  // the quick stop's demand when no SYNC drives it
   bool was_enabled_ = false;
   bool prev_bit7_ = false;
   bool prev_bit4_ = false;
