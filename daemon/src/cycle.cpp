@@ -59,6 +59,7 @@ std::string_view to_string(Reason reason) noexcept {
     case Reason::kPositionLimit: return "position outside the limits";
     case Reason::kCurrentLimit: return "current above the limit";
     case Reason::kFeedback: return "implausible feedback from the drive";
+    case Reason::kBusDown: return "the CAN bus is down";
     case Reason::kOtherAxis: return "another axis faulted";
     case Reason::kNotEnabled: return "axis not in Operation Enabled";
     case Reason::kBusy: return "axis is moving";
@@ -115,6 +116,56 @@ Cycle::Cycle(canopen::Bus& bus, const CycleSetup& setup, bool trace)
 }
 
 double Cycle::dt() const noexcept { return std::chrono::duration<double>(period_).count(); }
+
+std::string_view to_string(BusState state) noexcept {
+  switch (state) {
+    case BusState::kUp: return "up";
+    case BusState::kDown: return "down";
+    case BusState::kBusOff: return "bus-off";
+  }
+  return "?";
+}
+
+void Cycle::send(const canopen::Frame& frame) noexcept {
+  const std::error_code ec = master_.bus().send(frame);
+  if (!ec) {
+    sent_ok_ = true;
+    return;
+  }
+  ++stats_.send_errors;
+  if (ec == std::errc::network_down || ec == std::errc::no_such_device || ec == std::errc::network_unreachable) {
+    send_failed_down_ = true;
+  }
+}
+
+// Once per cycle, after its sends: the interface down (sends fail with ENETDOWN), or the
+// controller bus-off (an error frame said so, and nothing has been received since), ends every
+// move with a named reason; the return is reported too.
+void Cycle::update_bus_state() noexcept {
+  const canopen::BusStats& s = master_.bus().stats();
+  BusState next = bus_state_;
+  if (send_failed_down_ && !sent_ok_) {
+    next = BusState::kDown;
+  } else if (s.bus_off != bus_off_seen_) {
+    bus_off_seen_ = s.bus_off;
+    next = BusState::kBusOff;
+  } else if (sent_ok_ && (bus_state_ == BusState::kDown || s.rx_frames != rx_seen_)) {
+    next = BusState::kUp;  // frames go out again (down), or come in again (bus-off recovered)
+  }
+  rx_seen_ = s.rx_frames;
+  send_failed_down_ = sent_ok_ = false;
+  if (next == bus_state_) return;
+  bus_state_ = next;
+  Event e{};
+  e.type = Event::Type::kBusChanged;
+  e.error_code = static_cast<std::uint16_t>(next);
+  emit(e);
+  if (next != BusState::kUp) {
+    for (std::size_t i = 0; i < axes_.size(); ++i) {
+      if (axes_[i].phase != Phase::kHolding) finish_move(i, MoveResult::kFault, Reason::kBusDown);
+    }
+  }
+}
 
 bool Cycle::submit(const Command& command) noexcept { return commands_.push(command); }
 
@@ -478,7 +529,7 @@ void Cycle::run_axis(std::size_t index, TimePoint now) noexcept {
   }
   const bool controllable = enabled_state(f.state) && !a.lost && !a.needs_setup && a.drive.hold_captured();
   if (!controllable && a.phase != Phase::kHolding) finish_move(index, MoveResult::kFault, a.lost ? Reason::kHeartbeatLost : Reason::kNotEnabled);
-  if (a.was_controllable && !controllable && f.fresh_tpdos > 0) {
+  if (a.was_controllable && !controllable && f.fresh_tpdos > 0 && !enabled_state(f.state)) {
     Event e{};
     e.type = Event::Type::kLeftEnabled;
     e.axis = static_cast<std::uint8_t>(index);
@@ -541,7 +592,7 @@ void Cycle::run_axis(std::size_t index, TimePoint now) noexcept {
     ++stats_.setpoint_range_errors;
     if (a.phase != Phase::kHolding && a.phase != Phase::kStopping) fault_axis(index, Reason::kSetpointRange, 0);
   }
-  if (master_.bus().send(rpdo)) ++stats_.send_errors;
+  send(rpdo);
 
   if (a.phase == Phase::kSettling) {
     const double error = std::abs(a.start_rad + a.profile.theta() - f.position_rad);
@@ -573,15 +624,24 @@ void Cycle::step(TimePoint now) noexcept {
   Command c;
   while (commands_.pop(c)) execute(c, now);
   for (std::size_t i = 0; i < axes_.size(); ++i) run_axis(i, now);
-  if (master_.sync().produce(master_.bus())) ++stats_.send_errors;
+  {
+    std::error_code sync_ec = master_.sync().produce(master_.bus());
+    if (!sync_ec) sent_ok_ = true;
+    else {
+      ++stats_.send_errors;
+      if (sync_ec == std::errc::network_down || sync_ec == std::errc::no_such_device) send_failed_down_ = true;
+    }
+  }
   if (master_node_ != 0 && master_heartbeat_.count() > 0 && now >= next_heartbeat_) {
     // jouled's heartbeat: while it comes, the drives (0x1016) know their master is alive.
     const std::array<std::uint8_t, 1> operational{0x05};
     std::error_code ec;
     const canopen::Frame hb = canopen::Frame::data(0x700U + master_node_, operational, canopen::IdFormat::kStandard, ec);
-    if (!ec && master_.bus().send(hb)) ++stats_.send_errors;
+    if (!ec) send(hb);
     next_heartbeat_ = now + master_heartbeat_;
   }
+
+  update_bus_state();
 
   if (shutting_down_ && !shutdown_complete_) {
     ++shutdown_cycles_;
@@ -619,6 +679,7 @@ void Cycle::publish() noexcept {
   s.cycle = cycle_;
   s.axis_count = static_cast<std::uint8_t>(axes_.size());
   s.shutting_down = shutting_down_;
+  s.bus = bus_state_;
   stats_.cycles = cycle_;
   for (std::size_t i = 0; i < axes_.size(); ++i) {
     const Axis& a = axes_[i];

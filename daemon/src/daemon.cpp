@@ -536,6 +536,18 @@ void Daemon::handle_event(const Event& e) {
                  {"to_rad", e.measurement.final_position_rad}});
       break;
     }
+    case Event::Type::kBusChanged: {
+      const auto state = static_cast<BusState>(e.error_code);
+      const std::string& bus = config_.bus.interface;
+      if (state == BusState::kUp) {
+        log(5, bus + " is up again; enable or fault-reset the axes that stopped before moving them");
+      } else {
+        log(2, bus + (state == BusState::kDown ? " is down" : " is bus-off") +
+                   ": every move ended, moves are refused until it returns (check the link, the wiring, termination)");
+      }
+      broadcast({{"event", "bus"}, {"interface", bus}, {"state", std::string(to_string(state))}});
+      break;
+    }
     case Event::Type::kShutdownComplete: break;
   }
 }
@@ -583,7 +595,11 @@ void Daemon::finish_record(const Event& e) {
               {"result", std::string(to_string(e.result))},
               {"started_at", f.started_at},
               {"finished_at", utc_now()}};
-    if (e.reason != Reason::kNone) r["reason"] = std::string(to_string(e.reason));
+    if (e.reason == Reason::kBusDown) {
+      r["reason"] = config_.bus.interface + (cycle_->status().bus == BusState::kBusOff ? " is bus-off" : " is down");
+    } else if (e.reason != Reason::kNone) {
+      r["reason"] = std::string(to_string(e.reason));
+    }
     if (e.error_code != 0) {
       r["emcy_code"] = hex4(e.error_code);
       r["emcy"] = canopen::error_code_name(e.error_code);
@@ -981,6 +997,7 @@ Daemon::Json Daemon::status_json() {
   }
   return {{"ok", true},
           {"interface", config_.bus.interface},
+          {"bus", std::string(to_string(s.bus))},
           {"period_ms", std::chrono::duration<double, std::milli>(cycle_->period()).count()},
           {"realtime", rt_ && rt_->realtime()},
           {"stopping", stopping_},

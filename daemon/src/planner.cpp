@@ -80,6 +80,9 @@ double predicted_peak_current_a(const profiles::Profile& p, const profiles::Moto
 
 PlannedMove plan_move(const config::Config& c, const Status& status, const MoveRequest& r) {
   if (r.targets.empty()) throw MoveRefused("a move needs at least one axis and target");
+  if (status.bus != BusState::kUp) {
+    throw MoveRefused(c.bus.interface + " is " + std::string(to_string(status.bus)) + ": no move until it returns");
+  }
   if (r.duration_s && !(std::isfinite(*r.duration_s) && *r.duration_s > 0)) {
     throw MoveRefused("duration = " + fmt(*r.duration_s) + " s is outside 0 < duration < infinity");
   }

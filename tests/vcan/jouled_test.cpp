@@ -13,6 +13,7 @@
 #include <array>
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -424,6 +425,45 @@ TEST_F(Jouled, kill_9_in_a_move_and_the_drive_stops_itself_when_the_master_heart
   // Quick stop active (0x07 in bits 0-3 and 5, bit 5 low) or already disabled by it.
   const unsigned word = sw.empty() ? 0xFFFF : static_cast<unsigned>(std::stoul(sw, nullptr, 0));
   EXPECT_TRUE((word & 0x6F) == 0x07 || (word & 0x4F) == 0x40) << "statusword " << sw;
+}
+
+// The case 6: `ip link set vcan0 down` for 1.5 s in a move. The move ends as a fault
+// whose reason names the interface, the log says so and when it returns, moves are refused
+// while it is down, and after a fault reset the axis moves again.
+TEST_F(Jouled, the_interface_going_down_in_a_move_is_named_in_the_record_and_the_log) {
+  ASSERT_NO_FATAL_FAILURE(start({{"a", 2}}));
+  control->send_raw(Json{{"id", 7}, {"cmd", "move"}, {"targets", {{"a", 30.0}}}, {"duration", 3.0}, {"wait", true}}.dump() + "\n");
+  std::this_thread::sleep_for(500ms);
+  ASSERT_EQ(std::system("ip link set vcan0 down"), 0);
+  std::this_thread::sleep_for(700ms);
+  Control other(dir + "/jouled.sock");  // the first client waits for its move's end
+  const Json refused = other.call({{"cmd", "move"}, {"targets", {{"a", 0.0}}}, {"duration", 1.0}});
+  std::this_thread::sleep_for(800ms);
+  ASSERT_EQ(std::system("ip link set vcan0 up"), 0);
+  std::optional<Json> end;
+  while (auto a = control->next(10s)) {
+    if (a->value("id", 0) == 7 && !a->value("accepted", false)) {
+      end = a;
+      break;
+    }
+  }
+  ASSERT_TRUE(end) << output();
+  const Json& r = (*end)["records"][0];
+  EXPECT_EQ(r["result"], "fault") << r.dump();
+  EXPECT_EQ(r["reason"], "vcan0 is down") << r.dump();
+  EXPECT_FALSE(refused.value("ok", true));
+  EXPECT_THAT(refused.value("error", ""), HasSubstr("vcan0 is down")) << refused.dump();
+  for (int i = 0; i < 40 && output().find("vcan0 is up again") == std::string::npos; ++i) std::this_thread::sleep_for(100ms);
+  EXPECT_THAT(output(), HasSubstr("vcan0 is down: every move ended"));
+  EXPECT_THAT(output(), HasSubstr("vcan0 is up again"));
+  // The drive lost jouled's heartbeat meanwhile and quick-stopped: reset, and it moves again.
+  bool moved = false;
+  for (int i = 0; i < 20 && !moved; ++i) {
+    control->call({{"cmd", "fault-reset"}, {"axes", {"a"}}});
+    std::this_thread::sleep_for(300ms);
+    moved = move({{"a", 0.0}}, {{"duration", 1.0}}).value("ok", false);
+  }
+  EXPECT_TRUE(moved) << output();
 }
 
 TEST_F(Jouled, a_thousand_random_and_malformed_lines_are_answered_or_dropped_and_the_daemon_still_moves) {

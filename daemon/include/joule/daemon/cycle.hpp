@@ -75,7 +75,12 @@ enum class Reason : std::uint8_t {
   kLost,             // refused: an axis's heartbeat is lost
   kSetpointRange,    // a setpoint did not fit the drive's integer
   kFeedback,         // the drive's feedback failed its checks (the record's feedback_faults)
+  kBusDown,          // the CAN interface is down or bus-off: nothing can be sent
 };
+
+// The bus as the cycle sees it: up, or why it is not.
+enum class BusState : std::uint8_t { kUp, kDown, kBusOff };
+std::string_view to_string(BusState state) noexcept;
 std::string_view to_string(Reason reason) noexcept;
 
 // What the worker asks of the cycle. A move carries every axis's profile, planned by the worker
@@ -123,6 +128,7 @@ struct Event {
     kFeedbackRejected, // axis, error_code = drives::FeedbackFault, move_id = how many so far
     kLeftEnabled,      // axis: a holding axis left Operation Enabled (error_code = the statusword)
     kPositionJump,     // axis: a new position origin (measurement.start/final_position_rad)
+    kBusChanged,       // error_code = the new BusState
     kShutdownComplete,
   };
   Type type = Type::kMoveFinished;
@@ -180,6 +186,7 @@ struct Status {
   std::uint64_t cycle = 0;
   std::uint8_t axis_count = 0;
   bool shutting_down = false;
+  BusState bus = BusState::kUp;
   std::array<AxisStatus, kMaxAxes> axes{};
   CycleStats stats{};
 };
@@ -273,6 +280,9 @@ class Cycle final : private canopen::MasterListener {
   void fault_axis(std::size_t index, Reason reason, std::uint16_t code) noexcept;
   void finish_move(std::size_t index, MoveResult result, Reason reason) noexcept;
   void emit(const Event& event) noexcept;
+  // Every send of the cycle: an interface that is down or bus-off is a bus state, not a count.
+  void send(const canopen::Frame& frame) noexcept;
+  void update_bus_state() noexcept;
   void publish() noexcept;
   double dt() const noexcept;
 
@@ -293,6 +303,11 @@ class Cycle final : private canopen::MasterListener {
   canopen::NodeId master_node_ = 0;
   std::chrono::milliseconds master_heartbeat_{0};
   TimePoint next_heartbeat_{};
+  BusState bus_state_ = BusState::kUp;
+  bool send_failed_down_ = false;       // a send this cycle found the interface down
+  bool sent_ok_ = false;                // a send this cycle went out
+  std::uint64_t bus_off_seen_ = 0;      // BusStats::bus_off already acted on
+  std::uint64_t rx_seen_ = 0;           // BusStats::rx_frames at the last check
 };
 
 }  // namespace joule::daemon
