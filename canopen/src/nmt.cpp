@@ -40,6 +40,13 @@ void NmtMaster::watch(NodeId node, std::chrono::milliseconds timeout) noexcept {
   nodes_[node].timeout = timeout;
 }
 
+void NmtMaster::assume_heard(NodeId node, TimePoint now) noexcept {
+  if (!valid_node_id(node) || !nodes_[node].watched || nodes_[node].heard) return;
+  nodes_[node].heard = true;
+  nodes_[node].state = NmtState::kPreOperational;
+  nodes_[node].last = now;
+}
+
 void NmtMaster::unwatch(NodeId node) noexcept {
   if (valid_node_id(node)) nodes_[node] = Node{};
 }

@@ -60,6 +60,7 @@ std::string_view to_string(Reason reason) noexcept {
     case Reason::kCurrentLimit: return "current above the limit";
     case Reason::kFeedback: return "implausible feedback from the drive";
     case Reason::kBusDown: return "the CAN bus is down";
+    case Reason::kOtherMaster: return "another master on the bus";
     case Reason::kOtherAxis: return "another axis faulted";
     case Reason::kNotEnabled: return "axis not in Operation Enabled";
     case Reason::kBusy: return "axis is moving";
@@ -180,9 +181,35 @@ Cycle::Axis* Cycle::axis_of(canopen::NodeId node) noexcept {
   return nullptr;
 }
 
+void Cycle::assume_booted(TimePoint now) noexcept {
+  for (const Axis& a : axes_) master_.nmt().assume_heard(a.setup.node, now);
+}
+
 void Cycle::OnFrame(const canopen::ReceivedFrame& frame) noexcept {
+  const canopen::Frame& f = frame.frame;
+  // A SYNC here is never jouled's (a socket does not hear itself); an NMT command is, when the
+  // worker said it would send one. Anything else is another master: every axis ramps down.
+  const bool sync = f.kind() == canopen::FrameKind::kData && !f.extended() && f.id() == canopen::cob::kSync;
+  bool nmt = f.kind() == canopen::FrameKind::kData && !f.extended() && f.id() == 0x000;
+  if (nmt) {
+    unsigned expected = own_nmt_.load(std::memory_order_acquire);
+    while (expected > 0 && !own_nmt_.compare_exchange_weak(expected, expected - 1, std::memory_order_acq_rel)) {
+    }
+    nmt = expected == 0;
+  }
+  if (sync || nmt) {
+    Event e{};
+    e.type = Event::Type::kOtherMaster;
+    e.error_code = static_cast<std::uint16_t>(f.id());
+    e.error_register = f.dlc() > 0 ? f[0] : 0;
+    emit(e);
+    for (std::size_t i = 0; i < axes_.size(); ++i) {
+      if (axes_[i].phase == Phase::kMoving || axes_[i].phase == Phase::kSettling) fault_axis(i, Reason::kOtherMaster, 0);
+    }
+    return;
+  }
   for (Axis& a : axes_) {
-    if (a.drive.on_frame(frame.frame, now_)) return;
+    if (a.drive.on_frame(f, now_)) return;
   }
 }
 

@@ -107,6 +107,11 @@ Daemon::~Daemon() {
   if (signal_fd_ >= 0) ::close(signal_fd_);
 }
 
+std::error_code Daemon::send_nmt(canopen::NmtCommand command, unsigned node) {
+  if (cycle_) cycle_->expect_own_nmt();  // the cycle hears it and must know it is jouled's
+  return worker_bus_->send(canopen::nmt_frame(command, static_cast<canopen::NodeId>(node)));
+}
+
 void Daemon::log_limited(int priority, const std::string& key, const std::string& message) {
   std::uint64_t suppressed = 0;
   if (!limiter_.allow(key, Clock::now(), suppressed)) return;
@@ -166,11 +171,13 @@ int Daemon::run() {
   if (config_.log.trace_candump) trace_bus_ = std::make_unique<canopen::SocketCanBus>(config_.bus.interface);
   // The cycle's socket sees what the cycle uses: SYNC and EMCY, the four TPDOs, heartbeats (and
   // error frames), never the SDO traffic of the worker and of commissioning tools.
-  const std::array<canopen::Filter, 6> rt_filters{
-      canopen::Filter::standard(0x080, 0x780), canopen::Filter::standard(0x180, 0x780), canopen::Filter::standard(0x280, 0x780),
+  const std::array<canopen::Filter, 7> rt_filters{
+      canopen::Filter::standard(0x000, 0x7FF), canopen::Filter::standard(0x080, 0x780), canopen::Filter::standard(0x180, 0x780), canopen::Filter::standard(0x280, 0x780),
       canopen::Filter::standard(0x380, 0x780), canopen::Filter::standard(0x480, 0x780), canopen::Filter::standard(0x700, 0x780)};
   if (auto ec = rt_bus_->set_filters(rt_filters)) throw std::runtime_error("cannot set CAN filters: " + ec.message());
 
+  notify_.status("listening for another master");
+  listen_for_other_masters();
   notify_.status("waiting for boot-up");
   wait_for_boot();
   units_.resize(config_.axes.size());
@@ -201,8 +208,16 @@ int Daemon::run() {
     s.heartbeat_timeout = a.heartbeat_timeout;
     setup.axes.push_back(s);
   }
+  // What the cycle's socket queued during set-up (jouled's own resets, the boot-ups) is old news.
+  {
+    canopen::ReceivedFrame old;
+    std::error_code ec;
+    for (int i = 0; i < 100000 && rt_bus_->receive(old, ec); ++i) {
+    }
+  }
   cycle_ = std::make_unique<Cycle>(*rt_bus_, setup, config_.log.trace_csv);
-  for (const auto& a : config_.axes) worker_bus_->send(canopen::nmt_frame(canopen::NmtCommand::kStart, static_cast<canopen::NodeId>(a.node)));
+  cycle_->assume_booted(Clock::now());  // a node silent from now on is lost after its timeout
+  for (const auto& a : config_.axes) send_nmt(canopen::NmtCommand::kStart, a.node);
 
   // Only SDO answers reach the worker's socket from now on.
   const std::array<canopen::Filter, 1> sdo_filter{canopen::Filter::standard(0x580, 0x780)};
@@ -227,6 +242,35 @@ int Daemon::run() {
   notify_.ready(ready);
   loop();
   return 0;
+}
+
+void Daemon::listen_for_other_masters() {
+  const auto listen = std::max<std::chrono::milliseconds>(
+      std::chrono::milliseconds{300}, std::chrono::duration_cast<std::chrono::milliseconds>(3 * config_.bus.sync_period));
+  const auto deadline = Clock::now() + listen;
+  const unsigned own_heartbeat = 0x700 + config_.bus.master_node_id;
+  while (Clock::now() < deadline) {
+    std::error_code ec;
+    if (!worker_bus_->wait(std::chrono::milliseconds{10}, ec)) continue;
+    canopen::ReceivedFrame r;
+    for (int i = 0; i < 10000 && worker_bus_->receive(r, ec); ++i) {
+      const canopen::Frame& f = r.frame;
+      if (f.kind() != canopen::FrameKind::kData || f.extended()) continue;
+      const std::uint32_t id = f.id();
+      const char* what = id == canopen::cob::kSync ? "a SYNC"
+                         : id == 0x000               ? "an NMT command"
+                         : id > 0x600 && id < 0x680  ? "an SDO request"
+                         : id == own_heartbeat       ? "a heartbeat from bus.master_node_id"
+                                                     : nullptr;
+      if (what == nullptr) continue;
+      char b[320];
+      std::snprintf(b, sizeof b,
+                    "another master is on %s: it sent %s (COB-ID 0x%03X) while jouled listened before sending anything; "
+                    "stop it (another jouled? systemctl status jouled), or give this jouled its own bus",
+                    config_.bus.interface.c_str(), what, id);
+      throw std::runtime_error(b);
+    }
+  }
 }
 
 void Daemon::wait_for_boot() {
@@ -505,7 +549,7 @@ void Daemon::handle_event(const Event& e) {
       try {
         // The cycle runs on meanwhile; setup speaks on the worker's socket.
         configure(e.axis);
-        worker_bus_->send(canopen::nmt_frame(canopen::NmtCommand::kStart, static_cast<canopen::NodeId>(config_.axes[e.axis].node)));
+        send_nmt(canopen::NmtCommand::kStart, config_.axes[e.axis].node);
         Command c;
         c.type = Command::Type::kEnable;
         c.axes = AxisMask{1} << e.axis;
@@ -546,6 +590,15 @@ void Daemon::handle_event(const Event& e) {
                    ": every move ended, moves are refused until it returns (check the link, the wiring, termination)");
       }
       broadcast({{"event", "bus"}, {"interface", bus}, {"state", std::string(to_string(state))}});
+      break;
+    }
+    case Event::Type::kOtherMaster: {
+      char b[200];
+      std::snprintf(b, sizeof b, "another master on %s: %s (COB-ID 0x%03X) that jouled did not send; every moving axis ramps down. "
+                    "One bus has one master: stop the other one", config_.bus.interface.c_str(),
+                    e.error_code == 0x080 ? "a SYNC" : "an NMT command", e.error_code);
+      log_limited(2, "other master", b);
+      broadcast({{"event", "other-master"}, {"cob_id", e.error_code}});
       break;
     }
     case Event::Type::kShutdownComplete: break;
@@ -899,7 +952,7 @@ Daemon::Json Daemon::cmd_nmt(const Json& r) {
   else throw std::invalid_argument("nmt command '" + c + "': expected start, stop, preop, reset or reset-comm");
   if (!r.contains("node")) throw std::invalid_argument("nmt needs \"node\": 1..127 or \"all\"");
   const unsigned node = r["node"] == "all" ? 0U : static_cast<unsigned>(parse_unsigned(r["node"], "node", 127));
-  if (auto ec = worker_bus_->send(canopen::nmt_frame(cmd, static_cast<canopen::NodeId>(node)))) throw std::runtime_error(ec.message());
+  if (auto ec = send_nmt(cmd, node)) throw std::runtime_error(ec.message());
   return {{"ok", true}};
 }
 

@@ -356,7 +356,7 @@ TEST_F(Jouled, a_lost_heartbeat_marks_the_axis_lost_and_refuses_moves_until_it_r
     std::this_thread::sleep_for(50ms);
     lost = control->call({{"cmd", "status"}})["axes"][1].value("lost", false);
   }
-  ASSERT_TRUE(lost);
+  ASSERT_TRUE(lost) << output();
   const Json refused = move({{"b", 1.0}}, {{"duration", 0.5}});
   EXPECT_FALSE(refused.value("ok", true));
   EXPECT_THAT(refused.value("error", ""), HasSubstr("lost"));
@@ -464,6 +464,46 @@ TEST_F(Jouled, the_interface_going_down_in_a_move_is_named_in_the_record_and_the
     moved = move({{"a", 0.0}}, {{"duration", 1.0}}).value("ok", false);
   }
   EXPECT_TRUE(moved) << output();
+}
+
+// The issue's case 4: a second master. Another jouled (its own socket) on the same bus listens
+// first, hears the SYNC and refuses to start, leaving the first one's move alone; a foreign
+// SYNC (cansend) in a move ramps the axis down with the reason named.
+TEST_F(Jouled, another_master_is_refused_at_start_and_a_foreign_sync_stops_the_move) {
+  ASSERT_NO_FATAL_FAILURE(start({{"a", 2}}));
+  control->send_raw(Json{{"id", 7}, {"cmd", "move"}, {"targets", {{"a", 20.0}}}, {"duration", 2.0}, {"wait", true}}.dump() + "\n");
+  const std::string second = dir + "/second";
+  std::filesystem::create_directories(second);
+  std::ofstream(second + "/joule.yaml") << config_text(second, {{"a", 2}}, "{velocity: 200}");
+  Subprocess other({"sh", "-c", std::string("exec ") + JOULED_EXE + " --config " + second + "/joule.yaml 2>&1"});
+  std::string said;
+  while (auto line = other.read_line(10s)) said += *line + "\n";
+  EXPECT_EQ(other.wait(10s), 1) << said;
+  EXPECT_THAT(said, HasSubstr("another master is on vcan0: it sent a SYNC (COB-ID 0x080)"));
+  std::optional<Json> end;
+  while (auto a = control->next(10s)) {
+    if (a->value("id", 0) == 7 && !a->value("accepted", false)) {
+      end = a;
+      break;
+    }
+  }
+  ASSERT_TRUE(end) << output();
+  EXPECT_EQ((*end)["records"][0]["result"], "completed") << end->dump();  // the second jouled sent nothing
+  // A SYNC jouled did not send, in the middle of a move.
+  control->send_raw(Json{{"id", 8}, {"cmd", "move"}, {"targets", {{"a", 0.0}}}, {"duration", 2.0}, {"wait", true}}.dump() + "\n");
+  std::this_thread::sleep_for(500ms);
+  ASSERT_EQ(std::system("cansend vcan0 080#"), 0);
+  end.reset();
+  while (auto a = control->next(10s)) {
+    if (a->value("id", 0) == 8 && !a->value("accepted", false)) {
+      end = a;
+      break;
+    }
+  }
+  ASSERT_TRUE(end) << output();
+  EXPECT_EQ((*end)["records"][0]["result"], "fault") << end->dump();
+  EXPECT_EQ((*end)["records"][0]["reason"], "another master on the bus") << end->dump();
+  EXPECT_THAT(output(), HasSubstr("another master on vcan0: a SYNC (COB-ID 0x080)"));
 }
 
 TEST_F(Jouled, a_thousand_random_and_malformed_lines_are_answered_or_dropped_and_the_daemon_still_moves) {

@@ -50,6 +50,9 @@ class NmtMaster {
   // zero watches the state without timing it. Heartbeats of unwatched nodes are counted only.
   void watch(NodeId node, std::chrono::milliseconds timeout) noexcept;
   void unwatch(NodeId node) noexcept;
+  // The node was heard by other means (its boot-up, on another socket): supervise it from now,
+  // in pre-operational until its first heartbeat says otherwise.
+  void assume_heard(NodeId node, TimePoint now) noexcept;
 
   // A received frame; true when it was an NMT error control (boot-up or heartbeat) frame.
   bool on_frame(const Frame& frame, TimePoint now) noexcept;

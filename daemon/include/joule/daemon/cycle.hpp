@@ -8,6 +8,7 @@
 // loopback bus, SYNC by SYNC.
 
 #include <array>
+#include <atomic>
 #include <chrono>
 #include <cstdint>
 #include <optional>
@@ -76,6 +77,7 @@ enum class Reason : std::uint8_t {
   kSetpointRange,    // a setpoint did not fit the drive's integer
   kFeedback,         // the drive's feedback failed its checks (the record's feedback_faults)
   kBusDown,          // the CAN interface is down or bus-off: nothing can be sent
+  kOtherMaster,      // a SYNC or NMT command that jouled did not send
 };
 
 // The bus as the cycle sees it: up, or why it is not.
@@ -129,6 +131,7 @@ struct Event {
     kLeftEnabled,      // axis: a holding axis left Operation Enabled (error_code = the statusword)
     kPositionJump,     // axis: a new position origin (measurement.start/final_position_rad)
     kBusChanged,       // error_code = the new BusState
+    kOtherMaster,      // error_code = the COB-ID of the foreign SYNC or NMT, error_register = its first byte
     kShutdownComplete,
   };
   Type type = Type::kMoveFinished;
@@ -221,6 +224,11 @@ class Cycle final : private canopen::MasterListener {
   bool next_event(Event& out) noexcept { return events_.pop(out); }
   bool next_trace(TraceSample& out) noexcept { return trace_.pop(out); }
   const Status& status() noexcept { return status_.read(); }
+  // The worker sends an NMT command: the cycle hears it too, and must not take it for another
+  // master's. Called before the send.
+  void expect_own_nmt() noexcept { own_nmt_.fetch_add(1, std::memory_order_release); }
+  // Before the cycle runs: the worker saw every node boot, so each is supervised from `now`.
+  void assume_booted(TimePoint now) noexcept;
 
   std::chrono::nanoseconds period() const noexcept { return period_; }
   std::size_t axis_count() const noexcept { return axes_.size(); }
@@ -304,6 +312,7 @@ class Cycle final : private canopen::MasterListener {
   std::chrono::milliseconds master_heartbeat_{0};
   TimePoint next_heartbeat_{};
   BusState bus_state_ = BusState::kUp;
+  std::atomic<unsigned> own_nmt_{0};
   bool send_failed_down_ = false;       // a send this cycle found the interface down
   bool sent_ok_ = false;                // a send this cycle went out
   std::uint64_t bus_off_seen_ = 0;      // BusStats::bus_off already acted on

@@ -95,6 +95,11 @@ class Daemon final : private ControlHandler {
   void reply(ClientId client, const Json& id, Json body);
   void broadcast(const Json& event);
   void log(int priority, const std::string& message);
+  // Every NMT command jouled sends, so that the cycle can tell it from another master's.
+  std::error_code send_nmt(canopen::NmtCommand command, unsigned node);
+  // Before jouled sends anything: another master's SYNC, NMT, SDO requests or heartbeat on
+  // the bus make it refuse to start.
+  void listen_for_other_masters();
 
   config::Config config_;
   Notifier notify_;
