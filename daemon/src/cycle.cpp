@@ -233,6 +233,7 @@ void Cycle::OnBoot(canopen::NodeId node) noexcept {
   if (a == nullptr) return;
   a->needs_setup = true;
   a->drive.reset();    // nothing from before the boot: statusword, position, enabler
+  a->boot_report = true;
   a->meter.restart();  // its position counts from a new origin
   Event e{};
   e.type = Event::Type::kBooted;
@@ -511,6 +512,18 @@ void Cycle::check_feedback(std::size_t index) noexcept {
     e.measurement.final_position_rad = f.position_rad;
     emit(e);
     if (a.phase == Phase::kMoving || a.phase == Phase::kSettling) fault_axis(index, Reason::kFeedback, 0);
+  }
+  // The first sample after a boot-up: where the drive now says it is, against where it was.
+  if (a.boot_report && f.fresh_tpdos > 0) {
+    a.boot_report = false;
+    if (std::abs(f.position_rad - a.last_good_rad) > a.setup.position_tolerance_rad) {
+      Event e{};
+      e.type = Event::Type::kPositionJump;
+      e.axis = static_cast<std::uint8_t>(index);
+      e.measurement.start_position_rad = a.last_good_rad;
+      e.measurement.final_position_rad = f.position_rad;
+      emit(e);
+    }
   }
   if (f.fresh_tpdos > 0) a.last_good_rad = f.position_rad;
 }

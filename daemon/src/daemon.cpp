@@ -392,6 +392,39 @@ void Daemon::enable_all() {
   }
 }
 
+// A node that booted again is configured again; a failure (another master, a drive still
+// starting) is retried with a growing pause (0.5 s doubling to 30 s) and each attempt logged.
+void Daemon::retry_reconfigurations() {
+  const auto now = Clock::now();
+  for (auto it = reconfigure_.begin(); it != reconfigure_.end();) {
+    Reconfigure& r = it->second;
+    if (now < r.next) {
+      ++it;
+      continue;
+    }
+    const std::size_t axis = it->first;
+    const std::string who = "axis '" + config_.axes[axis].name + "' (node " + std::to_string(config_.axes[axis].node) + ")";
+    ++r.attempts;
+    try {
+      // The cycle runs on meanwhile; setup speaks on the worker's socket.
+      configure(axis);
+      send_nmt(canopen::NmtCommand::kStart, config_.axes[axis].node);
+      Command c;
+      c.type = Command::Type::kEnable;
+      c.axes = AxisMask{1} << axis;
+      cycle_->submit(c);
+      if (r.attempts > 1) log(5, who + ": configured again after " + std::to_string(r.attempts) + " attempts");
+      it = reconfigure_.erase(it);
+    } catch (const std::exception& ex) {
+      log(3, who + ": reconfiguration failed (attempt " + std::to_string(r.attempts) + "): " + ex.what() + "; next in " +
+                 std::to_string(r.delay.count()) + " ms");
+      r.next = now + r.delay;
+      r.delay = std::min(2 * r.delay, std::chrono::milliseconds{30000});
+      ++it;
+    }
+  }
+}
+
 void Daemon::loop() {
   std::vector<pollfd> fds;
   while (!stopped_) {
@@ -406,6 +439,7 @@ void Daemon::loop() {
     run_sdo_jobs();
     control_->handle(fds, *this);
     handle_events();
+    if (!stopping_) retry_reconfigurations();
     drain_traces();
     check_waiters();
     send_watch_updates();
@@ -546,17 +580,8 @@ void Daemon::handle_event(const Event& e) {
     case Event::Type::kBooted:
       if (stopping_) break;
       log(4, who + ": booted again (reset or power cycle); configuring it again");
-      try {
-        // The cycle runs on meanwhile; setup speaks on the worker's socket.
-        configure(e.axis);
-        send_nmt(canopen::NmtCommand::kStart, config_.axes[e.axis].node);
-        Command c;
-        c.type = Command::Type::kEnable;
-        c.axes = AxisMask{1} << e.axis;
-        cycle_->submit(c);
-      } catch (const std::exception& ex) {
-        log(3, who + ": reconfiguration failed: " + ex.what());
-      }
+      reconfigure_[e.axis] = Reconfigure{Clock::now(), std::chrono::milliseconds{500}, 0};
+      retry_reconfigurations();
       break;
     case Event::Type::kFeedbackRejected: {
       const std::string why(drives::to_string(static_cast<drives::FeedbackFault>(e.error_code)));
@@ -573,8 +598,9 @@ void Daemon::handle_event(const Event& e) {
     }
     case Event::Type::kPositionJump: {
       char b[240];
-      std::snprintf(b, sizeof b, "%s: the drive's position jumped from %.6g to %.6g rad (rehomed, or rebooted unseen); check "
-                    "the position before the next move", who.c_str(), e.measurement.start_position_rad, e.measurement.final_position_rad);
+      std::snprintf(b, sizeof b, "%s: the drive's position changed from %.6g to %.6g rad (a reboot or a rehoming: an encoder "
+                    "that is not absolute counts from a new origin); check the position before the next move", who.c_str(),
+                    e.measurement.start_position_rad, e.measurement.final_position_rad);
       log(4, b);
       broadcast({{"event", "position-jump"}, {"axis", name}, {"from_rad", e.measurement.start_position_rad},
                  {"to_rad", e.measurement.final_position_rad}});

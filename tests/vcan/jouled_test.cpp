@@ -506,6 +506,34 @@ TEST_F(Jouled, another_master_is_refused_at_start_and_a_foreign_sync_stops_the_m
   EXPECT_THAT(output(), HasSubstr("another master on vcan0: a SYNC (COB-ID 0x080)"));
 }
 
+// The case 2: the drive reboots (its process killed and started again: a power cycle).
+// jouled configures it again, enables it only on a statusword from after the reboot, says so,
+// reports the position's jump, and moves it again.
+TEST_F(Jouled, a_rebooted_drive_is_configured_and_enabled_again_and_its_position_jump_reported) {
+  ASSERT_NO_FATAL_FAILURE(start({{"a", 2}}));
+  ASSERT_TRUE(move({{"a", 4.0}}, {{"duration", 0.5}}).value("ok", false));
+  vdrive->signal(SIGKILL);
+  vdrive->wait(5s);
+  std::this_thread::sleep_for(500ms);
+  std::vector<std::string> v;
+  for (const char* a : {JOULE_VDRIVE_EXE, "--iface", "vcan0", "--encoder", "1048576", "--node", "2"}) v.push_back(a);
+  vdrive = std::make_unique<Subprocess>(v);
+  bool enabled = false;
+  Json st;
+  for (int i = 0; i < 100 && !enabled; ++i) {
+    std::this_thread::sleep_for(100ms);
+    st = control->call({{"cmd", "status"}});
+    const Json& a = st["axes"][0];
+    enabled = a.value("state", "") == "Operation enabled" && a.value("enable", "") == "enabled" && !a.value("lost", true);
+  }
+  EXPECT_TRUE(enabled) << st.dump() << "\n" << output();
+  EXPECT_THAT(output(), HasSubstr("booted again"));
+  EXPECT_THAT(output(), ::testing::ContainsRegex("position changed from (4|3.9999[0-9]*) to 0 rad"));
+  const Json m = move({{"a", 1.0}}, {{"duration", 0.5}});
+  EXPECT_TRUE(m.value("ok", false)) << m.dump();
+  EXPECT_NEAR(m["records"][0]["final_position_rad"].get<double>(), 1.0, 2e-3);
+}
+
 TEST_F(Jouled, a_thousand_random_and_malformed_lines_are_answered_or_dropped_and_the_daemon_still_moves) {
   ASSERT_NO_FATAL_FAILURE(start({{"a", 2}}));
   const std::uint64_t seed = testing::test_seed("control_socket_garbage");

@@ -255,6 +255,7 @@ class Cycle final : private canopen::MasterListener {
     std::uint64_t jumps_seen = 0;         // feedback_.position_jumps already reported
     double last_good_rad = 0.0;           // the last accepted position, for a jump's report
     bool was_controllable = false;
+    bool boot_report = false;             // compare the first sample after a boot-up with the last before
     // the move
     std::uint32_t move_id = 0;
     profiles::Profile profile{};

@@ -100,6 +100,13 @@ class Daemon final : private ControlHandler {
   // Before jouled sends anything: another master's SYNC, NMT, SDO requests or heartbeat on
   // the bus make it refuse to start.
   void listen_for_other_masters();
+  void retry_reconfigurations();
+  struct Reconfigure {
+    std::chrono::steady_clock::time_point next;
+    std::chrono::milliseconds delay;
+    unsigned attempts;
+  };
+  std::map<std::size_t, Reconfigure> reconfigure_;  // axes that booted again, until configured
 
   config::Config config_;
   Notifier notify_;
