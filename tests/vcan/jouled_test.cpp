@@ -534,6 +534,56 @@ TEST_F(Jouled, a_rebooted_drive_is_configured_and_enabled_again_and_its_position
   EXPECT_NEAR(m["records"][0]["final_position_rad"].get<double>(), 1.0, 2e-3);
 }
 
+// The issue's case 1: random frames on the drive's TPDO id during a move (cangen). jouled drops
+// them, ramps the axis down, never commands a target outside the move (its own candump trace of
+// the bus is read back), counts them in the record, and limits its log lines about them.
+TEST_F(Jouled, garbage_on_the_drives_tpdo_id_is_rejected_and_never_becomes_a_target) {
+  ASSERT_NO_FATAL_FAILURE(start({{"a", 2}}));
+  control->send_raw(Json{{"id", 7}, {"cmd", "move"}, {"targets", {{"a", 12.0}}}, {"duration", 3.0}, {"wait", true}}.dump() + "\n");
+  std::this_thread::sleep_for(500ms);
+  ASSERT_EQ(std::system("cangen vcan0 -g 0 -I 182 -L 8 -D r -n 20000"), 0);
+  std::optional<Json> end;
+  while (auto a = control->next(15s)) {
+    if (a->value("id", 0) == 7 && !a->value("accepted", false)) {
+      end = a;
+      break;
+    }
+  }
+  ASSERT_TRUE(end) << output();
+  const Json& r = (*end)["records"][0];
+  EXPECT_EQ(r["result"], "fault") << r.dump();
+  EXPECT_EQ(r["reason"], "implausible feedback from the drive") << r.dump();
+  EXPECT_GT(r["feedback_faults"].get<int>(), 0);
+  EXPECT_LT(r["final_position_rad"].get<double>(), 12.5);
+  daemon->signal(SIGTERM);
+  EXPECT_EQ(daemon->wait(15s), 0);
+  daemon.reset();
+  // Every target jouled sent (RPDO 1 of node 2: controlword, then the target in increments).
+  std::ifstream bus(dir + "/log/bus.log");
+  std::string line;
+  std::size_t rpdos = 0;
+  double lo = 1e300, hi = -1e300;
+  while (std::getline(bus, line)) {
+    const auto at = line.find(" 202#");
+    if (at == std::string::npos || line.size() < at + 17) continue;
+    const std::string data = line.substr(at + 5);
+    std::uint32_t t = 0;
+    for (int k = 3; k >= 0; --k) t = t << 8 | static_cast<std::uint32_t>(std::stoul(data.substr(4 + 2 * static_cast<std::size_t>(k), 2), nullptr, 16));
+    const double rad = static_cast<std::int32_t>(t) / (1048576.0 / (2 * 3.141592653589793));
+    lo = std::min(lo, rad);
+    hi = std::max(hi, rad);
+    ++rpdos;
+  }
+  EXPECT_GT(rpdos, 100U);
+  EXPECT_GE(lo, -0.01);
+  EXPECT_LE(hi, 12.01) << "a target beyond the move";
+  // 20 000 bad frames, a handful of log lines.
+  std::size_t lines = 0;
+  std::istringstream log(output());
+  while (std::getline(log, line)) lines += line.find("feedback rejected") != std::string::npos;
+  EXPECT_LE(lines, 5U) << output();  // at most 5 per 10 s
+}
+
 TEST_F(Jouled, a_thousand_random_and_malformed_lines_are_answered_or_dropped_and_the_daemon_still_moves) {
   ASSERT_NO_FATAL_FAILURE(start({{"a", 2}}));
   const std::uint64_t seed = testing::test_seed("control_socket_garbage");
