@@ -99,7 +99,7 @@ void read_bus(const Reader& r, const YAML::Node& n, BusConfig& b) {
 void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {
   r.keys(n, "an axis", {"name", "node", "mode", "eds", "encoder_increments", "gear_ratio", "motor", "limits",
                         "heartbeat_timeout_ms", "profile", "timing", "position_tolerance",
-                        "settle_timeout_ms", "feedback", "on_master_lost"});
+                        "settle_timeout_ms", "feedback", "on_master_lost", "encoder_type"});
   if (!n["name"]) r.fail(n, "an axis needs 'name'");
   if (!n["node"]) r.fail(n, "an axis needs 'node' (1..127)");
   a.name = r.text(n["name"], "name");
@@ -140,6 +140,11 @@ void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {
     if (l["current"]) a.limits.current_a = r.number(l["current"], "limits.current", 1e-9, 1e4);
     if (l["max_duration_s"]) a.limits.max_duration_s = r.number(l["max_duration_s"], "limits.max_duration_s", 0.001, 86400);
     if (l["following_error"]) a.limits.following_error_rad = r.number(l["following_error"], "limits.following_error", 1e-9, 1e6);
+  }
+  if (n["encoder_type"]) {
+    const std::string e = r.text(n["encoder_type"], "encoder_type");
+    if (e != "absolute" && e != "incremental") r.fail(n["encoder_type"], "encoder_type = " + e + ": expected absolute or incremental");
+    a.absolute_encoder = e == "absolute";
   }
   if (n["on_master_lost"]) {
     const std::string m = r.text(n["on_master_lost"], "on_master_lost");

@@ -86,7 +86,8 @@ int main(int argc, char** argv) {
   auto* disable = app.add_subcommand("disable", "jouled: ramp down and disable axes");
   auto* stop = app.add_subcommand("stop", "jouled: decelerate within the limits and hold");
   auto* reset = app.add_subcommand("fault-reset", "jouled: reset a fault and enable again");
-  for (auto* s : {enable, disable, stop, reset}) s->add_option("axes", axes, "axis names");
+  auto* confirm = app.add_subcommand("confirm-position", "jouled: the position of axes that rebooted is right (incremental encoders)");
+  for (auto* s : {enable, disable, stop, reset, confirm}) s->add_option("axes", axes, "axis names");
   auto* move = app.add_subcommand("move", "jouled: move lift --to 1.57 --duration 2, or move lift=1.0 turn=-0.5 --auto");
   std::vector<std::string> targets;
   std::optional<double> to, by, duration, deadline, x1, x2, r2, vmax, amax, jmax;
@@ -133,6 +134,7 @@ int main(int argc, char** argv) {
       if (disable->parsed()) return joule::joulectl::request(c, {{"cmd", "disable"}, {"axes", axes_json()}});
       if (stop->parsed()) return joule::joulectl::request(c, {{"cmd", "stop"}, {"axes", axes_json()}});
       if (reset->parsed()) return joule::joulectl::request(c, {{"cmd", "fault-reset"}, {"axes", axes_json()}});
+      if (confirm->parsed()) return joule::joulectl::request(c, {{"cmd", "confirm-position"}, {"axes", axes_json()}});
       if (energy->parsed()) return joule::joulectl::request(c, {{"cmd", "energy"}, {"last", last}});
       if (watch->parsed()) {
         return joule::joulectl::request(c, {{"cmd", "watch"}, {"period_ms", watch_period}}, true, count, seconds);

@@ -234,6 +234,7 @@ void Cycle::OnBoot(canopen::NodeId node) noexcept {
   a->needs_setup = true;
   a->drive.reset();    // nothing from before the boot: statusword, position, enabler
   a->boot_report = true;
+  if (!a->setup.absolute_encoder) a->position_unverified = true;  // it counts from a new origin
   a->meter.restart();  // its position counts from a new origin
   Event e{};
   e.type = Event::Type::kBooted;
@@ -290,6 +291,9 @@ void Cycle::execute(const Command& c, TimePoint now) noexcept {
           stop(a, MoveResult::kStopped, c.type == T::kShutdown ? Reason::kShutdown : Reason::kDisabled);
         }
         a.disable_after_stop = true;
+        break;
+      case T::kConfirmPosition:
+        a.position_unverified = false;
         break;
       case T::kMove: break;
     }
@@ -727,6 +731,7 @@ void Cycle::publish() noexcept {
     AxisStatus& o = s.axes[i];
     o.state = f.state;
     o.statusword = f.statusword;
+    o.position_unverified = a.position_unverified;
     o.enable = a.drive.enabler().status();
     const auto nmt = master_.nmt().state(a.setup.node);
     o.nmt_heard = nmt.has_value();

@@ -196,6 +196,7 @@ int Daemon::run() {
     s.units = units_[i];
     s.current_actual = current_actual_[i];
     s.current_mean = a.current_mean_index != 0;
+    s.absolute_encoder = a.absolute_encoder;
     s.current_delay_s = a.current_delay_s;
     s.motor = axis_motor(a);
     s.motion = a.limits.motion;
@@ -783,6 +784,16 @@ Daemon::Json Daemon::dispatch(ClientId client, const Json& r, bool& deferred) {
   if (cmd == "enable") return cmd_axes_command(client, r, Command::Type::kEnable, deferred);
   if (cmd == "disable") return cmd_axes_command(client, r, Command::Type::kDisable, deferred);
   if (cmd == "fault-reset") return cmd_axes_command(client, r, Command::Type::kFaultReset, deferred);
+  if (cmd == "confirm-position") {
+    Command c;
+    c.type = Command::Type::kConfirmPosition;
+    c.axes = axes_of(r);
+    if (!cycle_->submit(c)) throw std::runtime_error("the cycle's command queue is full; try again");
+    for (std::size_t i = 0; i < config_.axes.size(); ++i) {
+      if (c.axes & (AxisMask{1} << i)) log(5, "axis '" + config_.axes[i].name + "': position confirmed by a client");
+    }
+    return {{"ok", true}};
+  }
   if (cmd == "energy") return cmd_energy(r);
   if (cmd == "nmt") return cmd_nmt(r);
   if (cmd == "sdo-read") return cmd_sdo(client, r, true, deferred);
@@ -1064,7 +1075,7 @@ Daemon::Json Daemon::status_json() {
     axes.push_back({{"axis", c.name}, {"node_id", c.node}, {"mode", mode_name(c.mode)}, {"state", std::string(drives::to_string(a.state))},
                     {"statusword", hex4(a.statusword)}, {"enable", enable_name(a.enable)},
                     {"nmt", a.nmt_heard ? std::string(canopen::to_string(static_cast<canopen::NmtState>(a.nmt_state))) : "unknown"},
-                    {"lost", a.lost}, {"phase", std::string(to_string(a.phase))}, {"move", a.move_id}, {"position_rad", a.position_rad},
+                    {"lost", a.lost}, {"position_unverified", a.position_unverified}, {"phase", std::string(to_string(a.phase))}, {"move", a.move_id}, {"position_rad", a.position_rad},
                     {"velocity_rad_s", a.velocity_rad_s}, {"current_a", std::isfinite(a.current_a) ? Json(a.current_a) : Json()},
                     {"reference_rad", a.reference_rad}, {"last_error_code", hex4(a.last_error_code)}, {"copper_j", a.copper_j},
                     {"electrical_j", a.electrical_j}});

@@ -25,6 +25,10 @@ std::size_t find_axis(const config::Config& c, const std::string& name) {
 void check_ready(const config::AxisConfig& a, const AxisStatus& s) {
   if (s.lost) throw MoveRefused("axis '" + a.name + "' is lost: no heartbeat from node " + std::to_string(a.node));
   if (s.needs_setup) throw MoveRefused("axis '" + a.name + "' rebooted and is being configured again");
+  if (s.position_unverified) {
+    throw MoveRefused("axis '" + a.name + "' rebooted and its incremental encoder counts from a new origin (now " + fmt(s.position_rad) +
+                      " rad): check where it is, then confirm-position (or set encoder_type: absolute)");
+  }
   if (s.phase != Phase::kHolding) throw MoveRefused("axis '" + a.name + "' is " + std::string(to_string(s.phase)) + " (move " + std::to_string(s.move_id) + "); moves are refused, not queued");
   if (s.state == drives::State::kFault || s.state == drives::State::kFaultReactionActive) {
     char code[16];

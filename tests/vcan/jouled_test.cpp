@@ -529,6 +529,11 @@ TEST_F(Jouled, a_rebooted_drive_is_configured_and_enabled_again_and_its_position
   EXPECT_TRUE(enabled) << st.dump() << "\n" << output();
   EXPECT_THAT(output(), HasSubstr("booted again"));
   EXPECT_THAT(output(), ::testing::ContainsRegex("position changed from (4|3.9999[0-9]*) to 0 rad"));
+  // An incremental encoder counts from a new origin: no move until a person confirms it.
+  const Json refused = move({{"a", 1.0}}, {{"duration", 0.5}});
+  EXPECT_THAT(refused.value("error", ""), HasSubstr("counts from a new origin")) << refused.dump();
+  EXPECT_TRUE(control->call({{"cmd", "confirm-position"}, {"axes", {"a"}}}).value("ok", false));
+  std::this_thread::sleep_for(50ms);
   const Json m = move({{"a", 1.0}}, {{"duration", 0.5}});
   EXPECT_TRUE(m.value("ok", false)) << m.dump();
   EXPECT_NEAR(m["records"][0]["final_position_rad"].get<double>(), 1.0, 2e-3);

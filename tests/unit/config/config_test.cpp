@@ -125,6 +125,23 @@ TEST(Config, the_current_feedback_names_a_manufacturer_object_checked_against_th
             parse(kAxis, "jouled.yaml", "").bus_load);
 }
 
+TEST(Config, supervision_and_encoder_keys_are_read_and_checked) {
+  const Config c = parse("bus: {master_node_id: 100, master_heartbeat_ms: 50}\n" + kAxis +
+                             "    on_master_lost: disable\n    encoder_type: absolute\n    limits: {max_duration_s: 20}\n",
+                         "jouled.yaml", "");
+  EXPECT_EQ(c.bus.master_node_id, 100U);
+  EXPECT_EQ(c.bus.master_heartbeat, 50ms);
+  EXPECT_EQ(c.axes[0].on_master_lost, MasterLost::kDisable);
+  EXPECT_TRUE(c.axes[0].absolute_encoder);
+  EXPECT_DOUBLE_EQ(c.axes[0].limits.max_duration_s, 20.0);
+  EXPECT_FALSE(parse(kAxis, "jouled.yaml", "").axes[0].absolute_encoder);  // incremental unless said
+  EXPECT_THAT(error_of(kAxis + "    on_master_lost: explode\n"), HasSubstr("expected quick_stop, disable, fault or none"));
+  EXPECT_THAT(error_of(kAxis + "    encoder_type: optical\n"), HasSubstr("expected absolute or incremental"));
+  EXPECT_THAT(error_of("bus: {master_node_id: 2}\n" + kAxis), HasSubstr("is jouled's own (bus.master_node_id)"));
+  EXPECT_THAT(error_of("bus: {master_node_id: 0}\n" + kAxis), HasSubstr("bus.master_node_id"));
+  EXPECT_THAT(error_of(kAxis + "    limits: {max_duration_s: 1e9}\n"), HasSubstr("limits.max_duration_s"));
+}
+
 TEST(Config, the_bus_load_is_computed_warned_and_refused) {
   EXPECT_EQ(frame_bits(8), 34U + 64U + (34U + 64U - 1U) / 4U + 13U);
   Config c = parse(kAxis + "bus: {bitrate: 1000000, sync_period_ms: 1}\n");

@@ -64,6 +64,7 @@ struct AxisConfig {
   std::uint8_t current_mean_sub = 0;
   double current_delay_s = 0.0;               // how long before the SYNC the drive samples 0x6078
   MasterLost on_master_lost = MasterLost::kQuickStop;
+  bool absolute_encoder = false;              // encoder_type: absolute (the position survives a reboot)
 };
 
 struct ControlConfig {

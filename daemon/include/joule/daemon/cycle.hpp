@@ -38,6 +38,7 @@ struct AxisSetup {
   profiles::Motor motor{};                    // r, K_M and gear for the energy integral
   double current_delay_s = 0.0;               // how long before the SYNC the drive samples its current
   bool current_mean = false;                  // the second TPDO carries the current's period mean
+  bool absolute_encoder = false;              // its position survives a reboot (else it must be confirmed)
   profiles::Limits motion{};                  // v/a/j: the stop ramp keeps within them
   double position_min_rad = -1e300, position_max_rad = 1e300;
   double current_limit_a = 1e300;
@@ -88,7 +89,7 @@ std::string_view to_string(Reason reason) noexcept;
 // What the worker asks of the cycle. A move carries every axis's profile, planned by the worker
 // (profiles are values: fixed-size segments), and starts them all in the same cycle.
 struct Command {
-  enum class Type : std::uint8_t { kMove, kStop, kEnable, kDisable, kFaultReset, kShutdown };
+  enum class Type : std::uint8_t { kMove, kStop, kEnable, kDisable, kFaultReset, kShutdown, kConfirmPosition };
   Type type = Type::kStop;
   std::uint32_t move_id = 0;
   AxisMask axes = 0;
@@ -156,6 +157,7 @@ struct AxisStatus {
   bool nmt_heard = false;
   bool lost = false;             // heartbeat lost
   bool needs_setup = false;      // it booted again: the worker reconfigures it before it moves
+  bool position_unverified = false;  // an incremental encoder rebooted: moves wait for a confirmation
   Phase phase = Phase::kHolding;
   std::uint32_t move_id = 0;     // while moving, settling or stopping
   double position_rad = 0.0;
@@ -256,6 +258,7 @@ class Cycle final : private canopen::MasterListener {
     double last_good_rad = 0.0;           // the last accepted position, for a jump's report
     bool was_controllable = false;
     bool boot_report = false;             // compare the first sample after a boot-up with the last before
+    bool position_unverified = false;
     // the move
     std::uint32_t move_id = 0;
     profiles::Profile profile{};
