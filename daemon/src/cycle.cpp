@@ -724,6 +724,7 @@ void Cycle::publish() noexcept {
   s.axis_count = static_cast<std::uint8_t>(axes_.size());
   s.shutting_down = shutting_down_;
   s.bus = bus_state_;
+  s.bus_stats = master_.bus().stats();
   stats_.cycles = cycle_;
   for (std::size_t i = 0; i < axes_.size(); ++i) {
     const Axis& a = axes_[i];

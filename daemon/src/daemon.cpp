@@ -167,7 +167,10 @@ int Daemon::run() {
   notify_.status("opening " + config_.bus.interface);
 
   worker_bus_ = std::make_unique<canopen::SocketCanBus>(config_.bus.interface);
-  rt_bus_ = std::make_unique<canopen::SocketCanBus>(config_.bus.interface);
+  // The cycle never waits: a full transmit queue fails its send at once (counted), no retry pause.
+  canopen::SocketCanOptions rt_options;
+  rt_options.tx_retry.max_retries = 0;
+  rt_bus_ = std::make_unique<canopen::SocketCanBus>(config_.bus.interface, rt_options);
   if (config_.log.trace_candump) trace_bus_ = std::make_unique<canopen::SocketCanBus>(config_.bus.interface);
   // The cycle's socket sees what the cycle uses: SYNC and EMCY, the four TPDOs, heartbeats (and
   // error frames), never the SDO traffic of the worker and of commissioning tools.
@@ -1097,8 +1100,8 @@ Daemon::Json Daemon::status_json() {
                      {"last_latency_us", static_cast<double>(s.stats.last_latency_ns) / 1000.0}, {"worst_work_us", static_cast<double>(s.stats.worst_work_ns) / 1000.0},
                      {"latency_histogram_us", hist}, {"event_queue_full", s.stats.event_queue_full},
                      {"trace_dropped", s.stats.trace_dropped}, {"send_errors", s.stats.send_errors},
-                     {"tx_failed", rt_bus_->stats().tx_failed}, {"rx_dropped", rt_bus_->stats().rx_dropped},
-                     {"bus_off", rt_bus_->stats().bus_off}, {"error_passive", rt_bus_->stats().error_passive}}},
+                     {"tx_failed", s.bus_stats.tx_failed}, {"rx_dropped", s.bus_stats.rx_dropped},
+                     {"bus_off", s.bus_stats.bus_off}, {"error_passive", s.bus_stats.error_passive}}},
           {"axes", axes}};
 }
 

@@ -192,6 +192,7 @@ struct Status {
   std::uint8_t axis_count = 0;
   bool shutting_down = false;
   BusState bus = BusState::kUp;
+  canopen::BusStats bus_stats{};   // the cycle's socket, copied by the cycle (never read across threads)
   std::array<AxisStatus, kMaxAxes> axes{};
   CycleStats stats{};
 };
