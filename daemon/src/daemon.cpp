@@ -429,6 +429,25 @@ void Daemon::retry_reconfigurations() {
   }
 }
 
+// The cycle's socket, as the cycle copied its counters: error-passive and bus-off episodes and
+// failed sends are named in the log (rate limited), not only counted in status.
+void Daemon::report_bus_health() {
+  const canopen::BusStats& s = cycle_->status().bus_stats;
+  const std::string& bus = config_.bus.interface;
+  if (s.error_passive > seen_bus_.error_passive) {
+    log_limited(4, "passive", bus + ": the CAN controller is error-passive (" + std::to_string(s.error_passive) +
+                                   " times so far): check termination, wiring and bit rate");
+  }
+  if (s.error_warning > seen_bus_.error_warning) {
+    log_limited(5, "warning", bus + ": the CAN controller reached its error warning level");
+  }
+  if (s.tx_failed > seen_bus_.tx_failed) {
+    log_limited(4, "tx", bus + ": " + std::to_string(s.tx_failed - seen_bus_.tx_failed) + " frames could not be sent (" +
+                              std::to_string(s.tx_failed) + " so far): the transmit queue is full or the bus is down");
+  }
+  seen_bus_ = s;
+}
+
 void Daemon::loop() {
   std::vector<pollfd> fds;
   while (!stopped_) {
@@ -444,6 +463,7 @@ void Daemon::loop() {
     control_->handle(fds, *this);
     handle_events();
     if (!stopping_) retry_reconfigurations();
+    report_bus_health();
     drain_traces();
     check_waiters();
     send_watch_updates();
@@ -670,6 +690,7 @@ void Daemon::finish_record(const Event& e) {
               {"measured_electrical_noregen_j_uncertainty", m.electrical_noregen_uncertainty_j},
               {"feedback_samples", m.samples},
               {"feedback_faults", m.feedback_faults},
+              {"measured_energy_reliable", m.feedback_faults == 0},
               {"peak_current_a", m.peak_current_a},
               {"max_following_error_rad", m.max_following_error_rad},
               {"final_position_rad", m.final_position_rad},

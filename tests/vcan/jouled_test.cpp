@@ -546,6 +546,7 @@ TEST_F(Jouled, garbage_on_the_drives_tpdo_id_is_rejected_and_never_becomes_a_tar
   ASSERT_NO_FATAL_FAILURE(start({{"a", 2}}));
   control->send_raw(Json{{"id", 7}, {"cmd", "move"}, {"targets", {{"a", 12.0}}}, {"duration", 3.0}, {"wait", true}}.dump() + "\n");
   std::this_thread::sleep_for(500ms);
+  const auto flood_start = std::chrono::steady_clock::now();
   ASSERT_EQ(std::system("cangen vcan0 -g 0 -I 182 -L 8 -D r -n 20000"), 0);
   std::optional<Json> end;
   while (auto a = control->next(15s)) {
@@ -563,6 +564,7 @@ TEST_F(Jouled, garbage_on_the_drives_tpdo_id_is_rejected_and_never_becomes_a_tar
   daemon->signal(SIGTERM);
   EXPECT_EQ(daemon->wait(15s), 0);
   daemon.reset();
+  const auto windows = 1 + static_cast<std::size_t>((std::chrono::steady_clock::now() - flood_start) / 10s);
   // Every target jouled sent (RPDO 1 of node 2: controlword, then the target in increments).
   std::ifstream bus(dir + "/log/bus.log");
   std::string line;
@@ -586,7 +588,23 @@ TEST_F(Jouled, garbage_on_the_drives_tpdo_id_is_rejected_and_never_becomes_a_tar
   std::size_t lines = 0;
   std::istringstream log(output());
   while (std::getline(log, line)) lines += line.find("feedback rejected") != std::string::npos;
-  EXPECT_LE(lines, 5U) << output();  // at most 5 per 10 s
+  EXPECT_LE(lines, 5 * windows) << output();  // at most 5 per 10 s, however slow this machine is
+}
+
+// The case 5: durations and targets a client may send are bounded, and refused with why.
+TEST_F(Jouled, an_endless_duration_or_an_unreachable_target_is_refused_and_nothing_moves) {
+  ASSERT_NO_FATAL_FAILURE(start({{"a", 2}}));
+  const Json endless = move({{"a", 1.0}}, {{"duration", 1e308}});
+  EXPECT_FALSE(endless.value("ok", true));
+  EXPECT_THAT(endless.value("error", ""), HasSubstr("above limits.max_duration_s = 300 s"));
+  const Json far = move({{"a", 1e12}}, {{"duration", 1.0}});
+  EXPECT_THAT(far.value("error", ""), HasSubstr("does not fit the drive's 32-bit position"));
+  const Json late = move({{"a", 1.0}}, {{"duration", "auto"}, {"deadline", 1e9}});
+  EXPECT_THAT(late.value("error", ""), HasSubstr("deadline"));
+  const Json st = control->call({{"cmd", "status"}});
+  EXPECT_EQ(st["axes"][0].value("phase", ""), "holding");  // still free for the next move
+  EXPECT_EQ(logged_moves(), 0U);
+  EXPECT_TRUE(move({{"a", 1.0}}, {{"duration", 0.5}}).value("ok", false));
 }
 
 TEST_F(Jouled, a_thousand_random_and_malformed_lines_are_answered_or_dropped_and_the_daemon_still_moves) {

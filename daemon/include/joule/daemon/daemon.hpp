@@ -101,6 +101,8 @@ class Daemon final : private ControlHandler {
   // the bus make it refuse to start.
   void listen_for_other_masters();
   void retry_reconfigurations();
+  void report_bus_health();
+  canopen::BusStats seen_bus_{};
   struct Reconfigure {
     std::chrono::steady_clock::time_point next;
     std::chrono::milliseconds delay;
