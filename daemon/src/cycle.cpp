@@ -127,8 +127,9 @@ std::string_view to_string(BusState state) noexcept {
   return "?";
 }
 
-void Cycle::send(const canopen::Frame& frame) noexcept {
-  const std::error_code ec = master_.bus().send(frame);
+void Cycle::send(const canopen::Frame& frame) noexcept { note_send(master_.bus().send(frame)); }
+
+void Cycle::note_send(const std::error_code& ec) noexcept {
   if (!ec) {
     sent_ok_ = true;
     return;
@@ -668,14 +669,7 @@ void Cycle::step(TimePoint now) noexcept {
   Command c;
   while (commands_.pop(c)) execute(c, now);
   for (std::size_t i = 0; i < axes_.size(); ++i) run_axis(i, now);
-  {
-    std::error_code sync_ec = master_.sync().produce(master_.bus());
-    if (!sync_ec) sent_ok_ = true;
-    else {
-      ++stats_.send_errors;
-      if (sync_ec == std::errc::network_down || sync_ec == std::errc::no_such_device) send_failed_down_ = true;
-    }
-  }
+  note_send(master_.sync().produce(master_.bus()));
   if (master_node_ != 0 && master_heartbeat_.count() > 0 && now >= next_heartbeat_) {
     // jouled's heartbeat: while it comes, the drives (0x1016) know their master is alive.
     const std::array<std::uint8_t, 1> operational{0x05};

@@ -170,6 +170,13 @@ class Jouled : public ::testing::Test {
   }
 
   std::vector<std::string> vdrive_extra;  // more joule-vdrive options (e.g. --real-time)
+  // The final answer (not the "accepted" one) to a request sent with send_raw and this id.
+  std::optional<Json> final_reply(int id, std::chrono::seconds timeout) {
+    while (auto a = control->next(timeout)) {
+      if (a->value("id", 0) == id && !a->value("accepted", false)) return a;
+    }
+    return std::nullopt;
+  }
 
   void start(const std::vector<AxisSpec>& axes, const std::string& limits = "{velocity: 200, acceleration: 4000, current: 9}") {
     // The emulated drive is hardware with its own clock: where we may, it runs above the daemon's
@@ -327,13 +334,7 @@ TEST_F(Jouled, a_drive_fault_in_a_two_axis_move_ramps_the_other_axis_down_and_fa
   Control other(dir + "/jouled.sock");  // a second client at the same time
   EXPECT_TRUE(other.call({{"cmd", "sdo-write"}, {"node", 2}, {"index", "0x2100"}, {"sub", 3}, {"type", "u16"}, {"value", "0x5530"}})
                   .value("ok", false));
-  std::optional<Json> end;
-  while (auto a = control->next(10s)) {
-    if (a->value("id", 0) == 99 && !a->value("accepted", false)) {
-      end = a;
-      break;
-    }
-  }
+  std::optional<Json> end = final_reply(99, 10s);
   ASSERT_TRUE(end) << output();
   EXPECT_FALSE(end->value("ok", true));
   std::map<std::string, Json> by_axis;
@@ -440,13 +441,7 @@ TEST_F(Jouled, the_interface_going_down_in_a_move_is_named_in_the_record_and_the
   const Json refused = other.call({{"cmd", "move"}, {"targets", {{"a", 0.0}}}, {"duration", 1.0}});
   std::this_thread::sleep_for(800ms);
   ASSERT_EQ(std::system("ip link set vcan0 up"), 0);
-  std::optional<Json> end;
-  while (auto a = control->next(10s)) {
-    if (a->value("id", 0) == 7 && !a->value("accepted", false)) {
-      end = a;
-      break;
-    }
-  }
+  std::optional<Json> end = final_reply(7, 10s);
   ASSERT_TRUE(end) << output();
   const Json& r = (*end)["records"][0];
   EXPECT_EQ(r["result"], "fault") << r.dump();
@@ -480,26 +475,14 @@ TEST_F(Jouled, another_master_is_refused_at_start_and_a_foreign_sync_stops_the_m
   while (auto line = other.read_line(10s)) said += *line + "\n";
   EXPECT_EQ(other.wait(10s), 1) << said;
   EXPECT_THAT(said, HasSubstr("another master is on vcan0: it sent a SYNC (COB-ID 0x080)"));
-  std::optional<Json> end;
-  while (auto a = control->next(10s)) {
-    if (a->value("id", 0) == 7 && !a->value("accepted", false)) {
-      end = a;
-      break;
-    }
-  }
+  std::optional<Json> end = final_reply(7, 10s);
   ASSERT_TRUE(end) << output();
   EXPECT_EQ((*end)["records"][0]["result"], "completed") << end->dump();  // the second jouled sent nothing
   // A SYNC jouled did not send, in the middle of a move.
   control->send_raw(Json{{"id", 8}, {"cmd", "move"}, {"targets", {{"a", 0.0}}}, {"duration", 2.0}, {"wait", true}}.dump() + "\n");
   std::this_thread::sleep_for(500ms);
   ASSERT_EQ(std::system("cansend vcan0 080#"), 0);
-  end.reset();
-  while (auto a = control->next(10s)) {
-    if (a->value("id", 0) == 8 && !a->value("accepted", false)) {
-      end = a;
-      break;
-    }
-  }
+  end = final_reply(8, 10s);
   ASSERT_TRUE(end) << output();
   EXPECT_EQ((*end)["records"][0]["result"], "fault") << end->dump();
   EXPECT_EQ((*end)["records"][0]["reason"], "another master on the bus") << end->dump();
@@ -548,13 +531,7 @@ TEST_F(Jouled, garbage_on_the_drives_tpdo_id_is_rejected_and_never_becomes_a_tar
   std::this_thread::sleep_for(500ms);
   const auto flood_start = std::chrono::steady_clock::now();
   ASSERT_EQ(std::system("cangen vcan0 -g 0 -I 182 -L 8 -D r -n 20000"), 0);
-  std::optional<Json> end;
-  while (auto a = control->next(15s)) {
-    if (a->value("id", 0) == 7 && !a->value("accepted", false)) {
-      end = a;
-      break;
-    }
-  }
+  std::optional<Json> end = final_reply(7, 15s);
   ASSERT_TRUE(end) << output();
   const Json& r = (*end)["records"][0];
   EXPECT_EQ(r["result"], "fault") << r.dump();

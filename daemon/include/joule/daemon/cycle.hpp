@@ -295,6 +295,7 @@ class Cycle final : private canopen::MasterListener {
   void emit(const Event& event) noexcept;
   // Every send of the cycle: an interface that is down or bus-off is a bus state, not a count.
   void send(const canopen::Frame& frame) noexcept;
+  void note_send(const std::error_code& ec) noexcept;
   void update_bus_state() noexcept;
   void publish() noexcept;
   double dt() const noexcept;
