@@ -50,6 +50,7 @@ class CycleTest : public ::testing::Test {
   void start(std::vector<drives::StreamMode> modes, profiles::Limits limits = {}) {
     CycleSetup setup;
     setup.period = kPeriod;
+    setup.master_node = 127;  // jouled's heartbeat, every 100 ms
     for (std::size_t i = 0; i < modes.size(); ++i) {
       const auto id = static_cast<canopen::NodeId>(2 + i);
       vdrive::VirtualDriveConfig vc;

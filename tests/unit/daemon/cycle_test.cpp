@@ -161,6 +161,39 @@ TEST_F(CycleTest, a_lost_heartbeat_marks_the_axis_lost_and_refuses_moves_until_i
   EXPECT_EQ(finished(again, 0)->result, MoveResult::kCompleted);
 }
 
+TEST_F(CycleTest, sends_its_own_heartbeat_and_a_foreign_sync_or_nmt_ends_the_move_but_its_own_nmt_does_not) {
+  start({drives::StreamMode::kCsp});
+  std::size_t heartbeats = 0;
+  on_drive_frame = [&](const canopen::Frame& f) { heartbeats += f.id() == 0x77F && f.dlc() == 1 && f[0] == 0x05; };
+  run_until([] { return false; }, 1000ms);
+  EXPECT_GE(heartbeats, 9U);
+  EXPECT_LE(heartbeats, 11U);
+  auto other = net.connect("another master");
+  const profiles::Plan plan = profiles::plan_move(profiles::Kind::kSCurve, 5.0, 1.0);
+  // jouled's own NMT command (the worker says so first) changes nothing.
+  std::uint32_t id = move(1, {plan.profile});
+  run_until([] { return false; }, 100ms);
+  cycle->expect_own_nmt();
+  ASSERT_FALSE(other->send(canopen::nmt_frame(canopen::NmtCommand::kStart, 2)));
+  run_until([&] { return finished(id, 0) != nullptr; }, 2s);
+  ASSERT_NE(finished(id, 0), nullptr);
+  EXPECT_EQ(finished(id, 0)->result, MoveResult::kCompleted);
+  EXPECT_EQ(count(Event::Type::kOtherMaster), 0U);
+  // Another master's SYNC in a move: the move ends with the reason, the axis ramps down.
+  for (const bool sync : {true, false}) {
+    id = move(1, {profiles::plan_move(profiles::Kind::kSCurve, sync ? -5.0 : 5.0, 1.0).profile});
+    run_until([] { return false; }, 200ms);
+    ASSERT_FALSE(other->send(sync ? canopen::Frame::data(0x080, {}, canopen::IdFormat::kStandard)
+                                  : canopen::nmt_frame(canopen::NmtCommand::kStart, 5)));  // to a node not ours
+    run_until([&] { return finished(id, 0) != nullptr; }, 2s);
+    ASSERT_NE(finished(id, 0), nullptr);
+    EXPECT_EQ(finished(id, 0)->result, MoveResult::kFault);
+    EXPECT_EQ(finished(id, 0)->reason, Reason::kOtherMaster);
+    run_until([] { return false; }, 500ms);
+  }
+  EXPECT_EQ(count(Event::Type::kOtherMaster), 2U);
+}
+
 TEST_F(CycleTest, shutdown_ramps_a_moving_axis_down_disables_it_and_completes) {
   start({drives::StreamMode::kCsp});
   const std::uint32_t id = move(1, {profiles::plan_move(profiles::Kind::kTrapezoid, 8.0, 1.0).profile});
