@@ -138,7 +138,16 @@ void write_eds(std::ostream& out, const Dictionary& d, const std::string& produc
   d.for_each([&](const ObjectEntry& e, const std::vector<std::uint8_t>& def) { by_index[e.index].push_back({&e, def}); });
   out << "; Generated from the object dictionary by joule (canopen::write_eds)\n"
       << "[FileInfo]\nFileName=" << product << ".eds\nFileVersion=1\nDescription=" << product << "\n\n"
-      << "[DeviceInfo]\nVendorName=" << vendor << "\nProductName=" << product << "\nBaudRate_125=1\nBaudRate_250=1\n"
+      << "[DeviceInfo]\nVendorName=" << vendor << "\nProductName=" << product << "\n";
+  // The identity (0x1018:1-3) as DS 306 names it, so that a master can check a node against it.
+  const std::pair<const char*, std::uint8_t> identity[] = {{"VendorNumber", 1}, {"ProductNumber", 2}, {"RevisionNumber", 3}};
+  for (const auto& [key, sub] : identity) {
+    if (d.find(od::kIdentityObject, sub) == nullptr) continue;
+    char hex[16];
+    std::snprintf(hex, sizeof hex, "0x%08X", static_cast<unsigned>(d.get_int(od::kIdentityObject, sub)));
+    out << key << "=" << hex << "\n";
+  }
+  out << "BaudRate_125=1\nBaudRate_250=1\n"
       << "BaudRate_500=1\nBaudRate_1000=1\nSimpleBootUpSlave=1\nGranularity=8\nNrOfRXPDO=4\nNrOfTXPDO=4\n\n";
   std::vector<std::uint16_t> mandatory, optional, manufacturer;
   for (const auto& [index, _] : by_index) {

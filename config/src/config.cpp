@@ -2,7 +2,9 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <cerrno>
 #include <cmath>
+#include <cstdlib>
 #include <cstdio>
 #include <fstream>
 #include <set>
@@ -55,6 +57,18 @@ class Reader {
     return static_cast<long>(v);
   }
 
+  // A 32-bit value as CANopen writes them: decimal or 0x hex.
+  std::uint32_t u32(const YAML::Node& n, const std::string& key) const {
+    const std::string t = n.IsScalar() ? n.as<std::string>() : std::string();
+    char* end = nullptr;
+    errno = 0;
+    const unsigned long long v = t.empty() ? 0 : std::strtoull(t.c_str(), &end, 0);
+    if (t.empty() || t[0] == '-' || errno != 0 || end == nullptr || *end != '\0' || v > 0xFFFFFFFFULL) {
+      fail(n, key + " = " + scalar(n) + ": expected a 32-bit number (decimal or 0x hex)");
+    }
+    return static_cast<std::uint32_t>(v);
+  }
+
   std::string text(const YAML::Node& n, const std::string& key) const {
     if (!n.IsScalar()) fail(n, key + ": expected a string");
     return n.as<std::string>();
@@ -99,7 +113,7 @@ void read_bus(const Reader& r, const YAML::Node& n, BusConfig& b) {
 void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {
   r.keys(n, "an axis", {"name", "node", "mode", "eds", "encoder_increments", "gear_ratio", "motor", "limits",
                         "heartbeat_timeout_ms", "profile", "timing", "position_tolerance",
-                        "settle_timeout_ms", "feedback", "on_master_lost", "encoder_type"});
+                        "settle_timeout_ms", "feedback", "on_master_lost", "encoder_type", "identity"});
   if (!n["name"]) r.fail(n, "an axis needs 'name'");
   if (!n["node"]) r.fail(n, "an axis needs 'node' (1..127)");
   a.name = r.text(n["name"], "name");
@@ -140,6 +154,14 @@ void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {
     if (l["current"]) a.limits.current_a = r.number(l["current"], "limits.current", 1e-9, 1e4);
     if (l["max_duration_s"]) a.limits.max_duration_s = r.number(l["max_duration_s"], "limits.max_duration_s", 0.001, 86400);
     if (l["following_error"]) a.limits.following_error_rad = r.number(l["following_error"], "limits.following_error", 1e-9, 1e6);
+  }
+  if (const YAML::Node id = n["identity"]) {
+    r.keys(id, "identity", {"device_type", "vendor_id", "product_code", "revision", "serial"});
+    if (id["device_type"]) a.identity.device_type = r.u32(id["device_type"], "identity.device_type");
+    if (id["vendor_id"]) a.identity.vendor_id = r.u32(id["vendor_id"], "identity.vendor_id");
+    if (id["product_code"]) a.identity.product_code = r.u32(id["product_code"], "identity.product_code");
+    if (id["revision"]) a.identity.revision = r.u32(id["revision"], "identity.revision");
+    if (id["serial"]) a.identity.serial = r.u32(id["serial"], "identity.serial");
   }
   if (n["encoder_type"]) {
     const std::string e = r.text(n["encoder_type"], "encoder_type");
@@ -238,6 +260,24 @@ Config parse(const std::string& text, const std::string& source, const std::stri
         eds = canopen::Eds::load(a.eds);
       } catch (const canopen::EdsError& e) {
         r.fail(n["eds"], std::string("eds: ") + e.what());
+      }
+      // The EDS names the drive the axis is for: its identity is checked at start-up as well.
+      const std::pair<const char*, std::optional<std::uint32_t>*> from_eds[] = {
+          {"VendorNumber", &a.identity.vendor_id}, {"ProductNumber", &a.identity.product_code},
+          {"RevisionNumber", &a.identity.revision}};
+      for (const auto& [key, field] : from_eds) {
+        const std::string v = eds.device_info(key);
+        if (v.empty()) continue;
+        char* end = nullptr;
+        const unsigned long long value = std::strtoull(v.c_str(), &end, 0);
+        if (end == v.c_str() || *end != '\0' || value == 0 || value > 0xFFFFFFFFULL) continue;  // 0: not given
+        if (*field && **field != value) {
+          char b[240];
+          std::snprintf(b, sizeof b, "axis '%s': identity says 0x%08X but the EDS's %s is 0x%08llX", a.name.c_str(), **field,
+                        key, value);
+          r.fail(n["eds"], b);
+        }
+        *field = static_cast<std::uint32_t>(value);
       }
       drives::DriveSetupConfig dc;
       dc.node = static_cast<canopen::NodeId>(a.node);

@@ -319,6 +319,7 @@ void Daemon::configure(std::size_t i) {
   dc.sync_period = config_.bus.sync_period;
   dc.heartbeat = std::max(std::chrono::milliseconds{1}, a.heartbeat_timeout / 3);
   dc.current_mean_index = a.current_mean_index;
+  dc.identity = a.identity;
   if (config_.bus.master_heartbeat.count() > 0) {
     dc.master_node = static_cast<canopen::NodeId>(config_.bus.master_node_id);
     dc.master_timeout = 3 * config_.bus.master_heartbeat;  // three heartbeats missed

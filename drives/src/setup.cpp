@@ -116,6 +116,24 @@ DriveInfo setup_drive(Bus& bus, const DriveSetupConfig& c, const SdoConfig& sdo)
   const std::string who = "node " + std::to_string(c.node);
   DriveInfo info;
   info.device_type = read_u32(bus, c.node, canopen::od::kDeviceType, 0, sdo, "the device type");
+  // The node must be the drive this axis is configured for: a swapped drive must not move with
+  // another drive's tuning.
+  const std::pair<const std::optional<std::uint32_t>*, std::pair<std::uint8_t, const char*>> identity[] = {
+      {&c.identity.vendor_id, {1, "vendor-ID"}}, {&c.identity.product_code, {2, "product code"}},
+      {&c.identity.revision, {3, "revision number"}}, {&c.identity.serial, {4, "serial number"}}};
+  if (c.identity.device_type && *c.identity.device_type != info.device_type) {
+    throw DriveSetupError(who + " is not the drive this axis is configured for: its device type 0x1000 is " +
+                          hex32(info.device_type) + ", identity.device_type says " + hex32(*c.identity.device_type));
+  }
+  for (const auto& [expected, what] : identity) {
+    if (!*expected) continue;
+    const std::uint32_t actual = read_u32(bus, c.node, canopen::od::kIdentityObject, what.first, sdo, what.second);
+    if (actual != **expected) {
+      throw DriveSetupError(who + " is not the drive this axis is configured for: its " + what.second + " (0x1018:0" +
+                            std::to_string(what.first) + ") is " + hex32(actual) + ", the config says " + hex32(**expected) +
+                            "; a swapped drive must not move with another drive's tuning");
+    }
+  }
   if ((info.device_type & 0xFFFF) != 402) {
     throw DriveSetupError(who + " is not a CiA 402 drive (0x1000 = " + hex32(info.device_type) + ", profile " +
                           std::to_string(info.device_type & 0xFFFF) + ")");

@@ -584,6 +584,26 @@ TEST_F(Jouled, an_endless_duration_or_an_unreachable_target_is_refused_and_nothi
   EXPECT_TRUE(move({{"a", 1.0}}, {{"duration", 0.5}}).value("ok", false));
 }
 
+// A swapped drive: the config says another product code than the node's 0x1018:2. jouled
+// refuses to start and prints both values.
+TEST(JouledIdentity, a_node_that_is_not_the_configured_drive_is_refused_with_both_values) {
+  const std::string dir = ::testing::TempDir() + "jouled-identity";
+  std::filesystem::create_directories(dir);
+  Subprocess drive({JOULE_VDRIVE_EXE, "--iface", "vcan0", "--node", "2"});
+  std::this_thread::sleep_for(300ms);
+  std::string config = config_text(dir, {{"a", 2}}, "{velocity: 200}");
+  config.replace(config.find("    heartbeat_timeout_ms"), 0, "    identity: {vendor_id: 0x4A4F554C, product_code: 0x403}\n");
+  std::ofstream(dir + "/joule.yaml") << config;
+  Subprocess jouled({"sh", "-c", std::string("exec ") + JOULED_EXE + " --config " + dir + "/joule.yaml 2>&1"});
+  std::string said;
+  while (auto line = jouled.read_line(15s)) said += *line + "\n";
+  EXPECT_EQ(jouled.wait(15s), 1) << said;
+  EXPECT_THAT(said, HasSubstr("is not the drive this axis is configured for: its product code (0x1018:02) is 0x00000402, "
+                              "the config says 0x00000403"));
+  drive.signal(SIGTERM);
+  drive.wait(5s);
+}
+
 TEST_F(Jouled, a_thousand_random_and_malformed_lines_are_answered_or_dropped_and_the_daemon_still_moves) {
   ASSERT_NO_FATAL_FAILURE(start({{"a", 2}}));
   const std::uint64_t seed = testing::test_seed("control_socket_garbage");

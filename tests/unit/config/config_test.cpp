@@ -142,6 +142,24 @@ TEST(Config, supervision_and_encoder_keys_are_read_and_checked) {
   EXPECT_THAT(error_of(kAxis + "    limits: {max_duration_s: 1e9}\n"), HasSubstr("limits.max_duration_s"));
 }
 
+TEST(Config, an_axis_names_the_identity_of_its_drive_and_its_eds_adds_to_it) {
+  const Config c = parse(kAxis + "    identity: {vendor_id: 0x4A4F554C, product_code: 1026, serial: \"0x2\"}\n", "jouled.yaml", "");
+  EXPECT_EQ(c.axes[0].identity.vendor_id, 0x4A4F554Cu);
+  EXPECT_EQ(c.axes[0].identity.product_code, 1026u);
+  EXPECT_EQ(c.axes[0].identity.serial, 2u);
+  EXPECT_FALSE(c.axes[0].identity.revision.has_value());
+  EXPECT_THAT(error_of(kAxis + "    identity: {vendor_id: -1}\n"), HasSubstr("expected a 32-bit number"));
+  EXPECT_THAT(error_of(kAxis + "    identity: {vendor_id: 0x1FFFFFFFF}\n"), HasSubstr("expected a 32-bit number"));
+  EXPECT_THAT(error_of(kAxis + "    identity: {vendor: 1}\n"), HasSubstr("unknown key 'vendor'"));
+  // joule-vdrive's EDS says who it is (0x1018:1-3): an axis with it expects that drive.
+  const Config e = parse(kAxis + "    eds: ../drives/joule-vdrive.eds\n", "jouled.yaml", JOULE_SOURCE_DIR "/config");
+  EXPECT_EQ(e.axes[0].identity.vendor_id, 0x4A4F554Cu);
+  EXPECT_EQ(e.axes[0].identity.product_code, 0x402u);
+  EXPECT_EQ(e.axes[0].identity.revision, 0x00010000u);
+  EXPECT_THAT(error_of(kAxis + "    eds: ../drives/joule-vdrive.eds\n    identity: {product_code: 0x403}\n"),
+              HasSubstr("identity says 0x00000403 but the EDS's ProductNumber is 0x00000402"));
+}
+
 TEST(Config, the_bus_load_is_computed_warned_and_refused) {
   EXPECT_EQ(frame_bits(8), 34U + 64U + (34U + 64U - 1U) / 4U + 13U);
   Config c = parse(kAxis + "bus: {bitrate: 1000000, sync_period_ms: 1}\n");

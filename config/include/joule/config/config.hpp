@@ -65,6 +65,7 @@ struct AxisConfig {
   double current_delay_s = 0.0;               // how long before the SYNC the drive samples 0x6078
   MasterLost on_master_lost = MasterLost::kQuickStop;
   bool absolute_encoder = false;              // encoder_type: absolute (the position survives a reboot)
+  drives::ExpectedIdentity identity{};        // 0x1000 and 0x1018 the node must show
 };
 
 struct ControlConfig {

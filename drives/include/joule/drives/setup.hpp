@@ -6,6 +6,7 @@
 // and the heartbeat producer. Setup code: blocking, throws with the node and the step.
 
 #include <chrono>
+#include <optional>
 #include <cstdint>
 #include <stdexcept>
 #include <vector>
@@ -19,6 +20,11 @@ namespace joule::drives {
 
 enum class StreamMode { kCsp, kCsv };
 Mode to_mode(StreamMode mode) noexcept;
+
+// What a node must be (0x1000, 0x1018:1-4) for an axis to use it; an unset field is not checked.
+struct ExpectedIdentity {
+  std::optional<std::uint32_t> device_type, vendor_id, product_code, revision, serial;
+};
 
 struct DriveSetupConfig {
   canopen::NodeId node = 1;
@@ -35,6 +41,7 @@ struct DriveSetupConfig {
   canopen::NodeId master_node = 0;
   std::chrono::milliseconds master_timeout{0};
   std::int16_t abort_connection_option = 3;
+  ExpectedIdentity identity{};
 };
 
 struct DriveInfo {
