@@ -717,7 +717,7 @@ void Daemon::finish_record(const Event& e) {
   }
   Json all = Json::array();
   for (auto& r : f.records) {
-    moves_log_.write(r->dump());
+    (void)moves_log_.write(r->dump());  // a failure is reported once the move's lines are synced
     history_.push_back(*r);
     if (history_.size() > kHistory) history_.pop_front();
     char b[300];
@@ -727,7 +727,11 @@ void Daemon::finish_record(const Event& e) {
     log(6, b);
     all.push_back(std::move(*r));
   }
-  moves_log_.sync();
+  if (const std::error_code ec = moves_log_.sync()) {
+    log_limited(3, "moves.jsonl", "cannot write " + moves_log_.path() + ": " + ec.message() + "; " +
+                                      std::to_string(moves_log_.held()) +
+                                      " lines held in memory and written when it can take them (joulectl energy has the records)");
+  }
   broadcast({{"event", "move"}, {"move", e.move_id}, {"records", all}});
   if (f.client) {
     bool completed = true;
@@ -1118,6 +1122,7 @@ Daemon::Json Daemon::status_json() {
           {"stopping", stopping_},
           {"cycle", s.cycle},
           {"bus_load", config_.bus_load},
+          {"moves_log", {{"held_lines", moves_log_.held()}, {"dropped_lines", moves_log_.dropped()}}},
           {"stats", {{"cycles", s.stats.cycles}, {"overruns", s.stats.overruns}, {"worst_latency_us", static_cast<double>(s.stats.worst_latency_ns) / 1000.0},
                      {"last_latency_us", static_cast<double>(s.stats.last_latency_ns) / 1000.0}, {"worst_work_us", static_cast<double>(s.stats.worst_work_ns) / 1000.0},
                      {"latency_histogram_us", hist}, {"event_queue_full", s.stats.event_queue_full},

@@ -1,5 +1,6 @@
 #include "joule/daemon/logs.hpp"
 
+#include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -28,41 +29,67 @@ bool LogLimiter::allow(const std::string& key, Clock::time_point now, std::uint6
 
 LogFile::LogFile(std::string path, std::string header) : path_(std::move(path)), header_(std::move(header)) {}
 LogFile::~LogFile() { close(); }
-LogFile::LogFile(LogFile&& o) noexcept : path_(std::move(o.path_)), header_(std::move(o.header_)), file_(std::exchange(o.file_, nullptr)) {}
+LogFile::LogFile(LogFile&& o) noexcept
+    : path_(std::move(o.path_)), header_(std::move(o.header_)), fd_(std::exchange(o.fd_, -1)), held_(std::move(o.held_)),
+      dropped_(o.dropped_) {}
 LogFile& LogFile::operator=(LogFile&& o) noexcept {
   if (this != &o) {
     close();
     path_ = std::move(o.path_);
     header_ = std::move(o.header_);
-    file_ = std::exchange(o.file_, nullptr);
+    fd_ = std::exchange(o.fd_, -1);
+    held_ = std::move(o.held_);
+    dropped_ = o.dropped_;
   }
   return *this;
 }
 
 void LogFile::open() {
-  if (file_) return;
-  file_ = std::fopen(path_.c_str(), "a");
-  if (!file_) throw std::runtime_error("cannot open '" + path_ + "' for appending: " + std::strerror(errno));
-  if (!header_.empty() && std::ftell(file_) == 0) write(header_);
+  if (fd_ >= 0) return;
+  fd_ = ::open(path_.c_str(), O_WRONLY | O_APPEND | O_CREAT | O_CLOEXEC, 0644);
+  if (fd_ < 0) throw std::runtime_error("cannot open '" + path_ + "' for appending: " + std::strerror(errno));
+  struct stat st {};
+  if (!header_.empty() && ::fstat(fd_, &st) == 0 && st.st_size == 0) (void)write(header_);
 }
 
 void LogFile::close() {
-  if (!file_) return;
-  sync();
-  std::fclose(file_);
-  file_ = nullptr;
+  if (fd_ < 0) return;
+  (void)sync();
+  ::close(fd_);
+  fd_ = -1;
 }
 
-void LogFile::write(const std::string& line) {
-  if (!file_) return;
-  std::fwrite(line.data(), 1, line.size(), file_);
-  std::fputc('\n', file_);
+std::error_code LogFile::flush_held() {
+  // Each line whole, in order; a short or failed write stops here and the rest waits.
+  for (int attempts = 0; !held_.empty() && attempts < 100000; ++attempts) {
+    const std::string& line = held_.front();
+    const ssize_t n = ::write(fd_, line.data(), line.size());
+    if (n == static_cast<ssize_t>(line.size())) {
+      held_.pop_front();
+      continue;
+    }
+    if (n < 0 && errno == EINTR) continue;
+    return {n < 0 ? errno : ENOSPC, std::system_category()};
+  }
+  return {};
 }
 
-void LogFile::sync() {
-  if (!file_) return;
-  std::fflush(file_);
-  ::fsync(fileno(file_));
+std::error_code LogFile::write(const std::string& line) {
+  if (fd_ < 0) return std::make_error_code(std::errc::bad_file_descriptor);
+  constexpr std::size_t kHeldLines = 10000;
+  if (held_.size() >= kHeldLines) {
+    held_.pop_front();
+    ++dropped_;
+  }
+  held_.push_back(line + "\n");
+  return flush_held();
+}
+
+std::error_code LogFile::sync() {
+  if (fd_ < 0) return {};
+  if (std::error_code ec = flush_held()) return ec;
+  if (::fsync(fd_) != 0 && errno != EINVAL && errno != EROFS) return {errno, std::system_category()};
+  return {};
 }
 
 void make_directories(const std::string& path) {

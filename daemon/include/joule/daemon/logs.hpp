@@ -7,8 +7,10 @@
 #include <chrono>
 #include <cstdint>
 #include <cstdio>
+#include <deque>
 #include <map>
 #include <string>
+#include <system_error>
 
 #include "joule/canopen/bus.hpp"
 #include "joule/daemon/cycle.hpp"
@@ -29,15 +31,23 @@ class LogFile {
   void open();
   void reopen() { close(); open(); }
   void close();
-  void write(const std::string& line);  // one line; the newline is added
-  void sync();                          // flush and fsync
+  // One line (the newline is added), appended whole. A line the file cannot take (a full disk)
+  // is kept and written before the next one: nothing is lost while memory holds (10 000 lines;
+  // beyond that the oldest are dropped and counted). Returns the error of this attempt.
+  std::error_code write(const std::string& line);
+  std::error_code sync();               // the held lines, then fsync
   const std::string& path() const noexcept { return path_; }
-  bool is_open() const noexcept { return file_ != nullptr; }
+  bool is_open() const noexcept { return fd_ >= 0; }
+  std::size_t held() const noexcept { return held_.size(); }
+  std::uint64_t dropped() const noexcept { return dropped_; }
 
  private:
+  std::error_code flush_held();
   std::string path_;
   std::string header_;  // written when the file is new or empty
-  std::FILE* file_ = nullptr;
+  int fd_ = -1;
+  std::deque<std::string> held_;
+  std::uint64_t dropped_ = 0;
 };
 
 // Repeated log lines of one kind (an EMCY flood, feedback garbage): at most `burst` lines per
