@@ -425,15 +425,7 @@ void Cycle::integrate_energy(Axis& a) noexcept {
   const EnergySums e = a.meter.sample(f.position_increments, i, mean, periods, hidden);
   a.total.add(e);
   if (a.phase == Phase::kHolding) return;
-  a.m.copper_j += e.copper_j;
-  a.m.mechanical_j += e.mechanical_j;
-  a.m.electrical_j += e.electrical_j;
-  a.m.electrical_noregen_j += e.electrical_noregen_j;
-  a.m.copper_uncertainty_j += e.copper_uncertainty_j;
-  a.m.mechanical_uncertainty_j += e.mechanical_uncertainty_j;
-  a.m.electrical_uncertainty_j += e.electrical_uncertainty_j;
-  a.m.electrical_noregen_uncertainty_j += e.electrical_noregen_uncertainty_j;
-  a.m.samples += e.intervals;
+  a.m.add(e);
   a.m.peak_current_a = std::max(a.m.peak_current_a, std::abs(i));
 }
 
@@ -510,27 +502,27 @@ void Cycle::check_feedback(std::size_t index) noexcept {
   if (f.position_jumps != a.jumps_seen) {
     a.jumps_seen = f.position_jumps;
     a.meter.restart();
-    Event e{};
-    e.type = Event::Type::kPositionJump;
-    e.axis = static_cast<std::uint8_t>(index);
-    e.measurement.start_position_rad = a.last_good_rad;
-    e.measurement.final_position_rad = f.position_rad;
-    emit(e);
-    if (a.phase == Phase::kMoving || a.phase == Phase::kSettling) fault_axis(index, Reason::kFeedback, 0);
+    report_position_jump(index);
+    // The reference meant the old origin: a move ends, and the hold restarts where the drive is.
+    if (a.phase != Phase::kHolding) finish_move(index, MoveResult::kFault, Reason::kFeedback);
+    a.ref_position = f.position_rad;
+    a.ref_history.fill(a.ref_position);
   }
   // The first sample after a boot-up: where the drive now says it is, against where it was.
   if (a.boot_report && f.fresh_tpdos > 0) {
     a.boot_report = false;
-    if (std::abs(f.position_rad - a.last_good_rad) > a.setup.position_tolerance_rad) {
-      Event e{};
-      e.type = Event::Type::kPositionJump;
-      e.axis = static_cast<std::uint8_t>(index);
-      e.measurement.start_position_rad = a.last_good_rad;
-      e.measurement.final_position_rad = f.position_rad;
-      emit(e);
-    }
+    if (std::abs(f.position_rad - a.last_good_rad) > a.setup.position_tolerance_rad) report_position_jump(index);
   }
   if (f.fresh_tpdos > 0) a.last_good_rad = f.position_rad;
+}
+
+void Cycle::report_position_jump(std::size_t index) noexcept {
+  Event e{};
+  e.type = Event::Type::kPositionJump;
+  e.axis = static_cast<std::uint8_t>(index);
+  e.measurement.start_position_rad = axes_[index].last_good_rad;
+  e.measurement.final_position_rad = axes_[index].drive.feedback().position_rad;
+  emit(e);
 }
 
 void Cycle::check_limits(std::size_t index) noexcept {

@@ -689,7 +689,7 @@ void Daemon::finish_record(const Event& e) {
               {"measured_mechanical_j_uncertainty", m.mechanical_uncertainty_j},
               {"measured_electrical_j_uncertainty", m.electrical_uncertainty_j},
               {"measured_electrical_noregen_j_uncertainty", m.electrical_noregen_uncertainty_j},
-              {"feedback_samples", m.samples},
+              {"feedback_samples", m.intervals},
               {"feedback_faults", m.feedback_faults},
               {"measured_energy_reliable", m.feedback_faults == 0},
               {"peak_current_a", m.peak_current_a},

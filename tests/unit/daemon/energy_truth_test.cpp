@@ -123,14 +123,14 @@ TEST_P(EnergyTruth, every_figure_within_1_percent_or_inside_its_uncertainty) {
       }
       // The record's intervals end at the sample the finishing cycle took, sent a cycle before.
       const std::size_t finish_tick = event_ticks[static_cast<std::size_t>(&e - events.data())];
-      ASSERT_GE(finish_tick, m.samples + 1U);
-      const drives::MotorEnergy& a = truth_at[finish_tick - 1 - m.samples];
+      ASSERT_GE(finish_tick, m.intervals + 1U);
+      const drives::MotorEnergy& a = truth_at[finish_tick - 1 - m.intervals];
       const drives::MotorEnergy& b = truth_at[finish_tick - 1];
       const double copper = b.copper_j - a.copper_j, mech = b.mechanical_j - a.mechanical_j;
       const double elec = b.electrical_j - a.electrical_j, noregen = b.electrical_noregen_j - a.electrical_noregen_j;
       // The 1 % holds for moves the drive executes within its rating: at its current limit the
       // drive clips a current the samples do not see (the bound still holds there).
-      const bool saturated = saturated_at[finish_tick - 1] > saturated_at[finish_tick - 1 - m.samples];
+      const bool saturated = saturated_at[finish_tick - 1] > saturated_at[finish_tick - 1 - m.intervals];
       w.saturated += saturated;
       // ... and for moves the SYNC resolves: a drive interpolates over about four setpoints, so a
       // phase of fewer than five periods becomes a different motion, with currents inside a

@@ -96,18 +96,9 @@ struct Command {
   std::array<profiles::Profile, kMaxAxes> profiles{};
 };
 
-struct MoveMeasurement {
-  double copper_j = 0.0;
-  double mechanical_j = 0.0;
-  double electrical_j = 0.0;
-  double electrical_noregen_j = 0.0;
-  // Bounds of each figure's error: current and encoder resolution, and the current's unobserved
-  // shape inside a period (energy_meter.hpp).
-  double copper_uncertainty_j = 0.0;
-  double mechanical_uncertainty_j = 0.0;
-  double electrical_uncertainty_j = 0.0;
-  double electrical_noregen_uncertainty_j = 0.0;
-  std::uint32_t samples = 0;           // feedback intervals integrated
+// The energies, their error bounds and the feedback intervals integrated come from EnergySums
+// (energy_meter.hpp); the rest is the move's.
+struct MoveMeasurement : EnergySums {
   std::uint32_t feedback_faults = 0;   // TPDOs rejected during the move (its energy is then flagged)
   double peak_current_a = 0.0;
   double max_following_error_rad = 0.0;
@@ -287,6 +278,7 @@ class Cycle final : private canopen::MasterListener {
   void run_axis(std::size_t index, TimePoint now) noexcept;
   void integrate_energy(Axis& a) noexcept;
   void check_feedback(std::size_t index) noexcept;
+  void report_position_jump(std::size_t index) noexcept;
   void check_limits(std::size_t index) noexcept;
   void advance_reference(Axis& a) noexcept;
   void stop(Axis& a, MoveResult result, Reason reason) noexcept;
