@@ -86,12 +86,12 @@ void CyclicDrive::reset() noexcept {
 
 bool CyclicDrive::on_frame(const Frame& f, TimePoint now) noexcept {
   if (f.kind() != FrameKind::kData || f.extended()) return false;
+  auto reject = [this](FeedbackFault why) {
+    ++feedback_.rejected;
+    feedback_.last_fault = why;
+    return true;
+  };
   if (f.id() == cob::tpdo(pdo_, node_)) {
-    auto reject = [this](FeedbackFault why) {
-      ++feedback_.rejected;
-      feedback_.last_fault = why;
-      return true;
-    };
     if (f.dlc() != 8) return reject(FeedbackFault::kLength);  // statusword 2 + position 4 + current 2
     const auto sw = static_cast<std::uint16_t>(f[0] | f[1] << 8);
     if (!defined_statusword(sw)) return reject(FeedbackFault::kStatusword);
@@ -141,11 +141,7 @@ bool CyclicDrive::on_frame(const Frame& f, TimePoint now) noexcept {
     return true;
   }
   if (f.id() == cob::tpdo(pdo_ + 1, node_)) {
-    if (f.dlc() != (current_mean_ ? 8 : 4)) {
-      ++feedback_.rejected;
-      feedback_.last_fault = FeedbackFault::kLength;
-      return true;
-    }
+    if (f.dlc() != (current_mean_ ? 8 : 4)) return reject(FeedbackFault::kLength);
     feedback_.velocity_units = le32(f, 0);
     feedback_.velocity_rad_s = units_.velocity_from_drive(feedback_.velocity_units);
     if (current_mean_) {

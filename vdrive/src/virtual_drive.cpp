@@ -302,8 +302,7 @@ void VirtualDrive::on_frame(const Frame& frame, TimePoint now) {
   sdo_bus_.now = now;
   if (sdo_bus_.silent) return;  // a crashed node hears nothing
   if (config_.real_time) advance_to(now);
-  const std::uint32_t consumer = static_cast<std::uint32_t>(od_.get_int(canopen::od::kConsumerHeartbeatTime, 1));
-  const unsigned master = (consumer >> 16) & 0xFF;
+  const unsigned master = heartbeat_consumer().node;
   if (master != 0 && frame.kind() == canopen::FrameKind::kData && frame.id() == 0x700U + master && frame.dlc() >= 1) {
     master_heard_ = now;
     master_armed_ = true;
@@ -448,9 +447,14 @@ void VirtualDrive::advance_to(TimePoint now) {
                                                         std::chrono::duration<double>(steps * dt));
 }
 
+VirtualDrive::Consumer VirtualDrive::heartbeat_consumer() const noexcept {
+  // 0x1016:1, read each time: a reset restores it without a write.
+  const auto v = static_cast<std::uint32_t>(od_.get_int(canopen::od::kConsumerHeartbeatTime, 1));
+  return {(v >> 16) & 0xFF, std::chrono::milliseconds{v & 0xFFFF}};
+}
+
 void VirtualDrive::supervise(TimePoint now) {
-  const std::uint32_t consumer = static_cast<std::uint32_t>(od_.get_int(canopen::od::kConsumerHeartbeatTime, 1));
-  const auto timeout = std::chrono::milliseconds{consumer & 0xFFFF};
+  const auto timeout = heartbeat_consumer().timeout;
   if (!master_armed_ || master_lost_ || timeout.count() == 0 || now - master_heard_ <= timeout) return;
   master_lost_ = true;
   emcy_.raise(0x8130, error_register::kCommunication, now);  // heartbeat error

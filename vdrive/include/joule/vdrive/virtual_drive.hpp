@@ -84,6 +84,11 @@ class VirtualDrive {
   void servo_steps(int steps, double dt);
   // The heartbeat consumer (0x1016) and the abort connection option (0x6007).
   void supervise(TimePoint now);
+  struct Consumer {
+    unsigned node;                      // whose heartbeat (0: none)
+    std::chrono::milliseconds timeout;
+  };
+  Consumer heartbeat_consumer() const noexcept;
   void raise_fault(std::uint16_t code, TimePoint now);
   double period_s() const noexcept;
 
