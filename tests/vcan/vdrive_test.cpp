@@ -38,13 +38,17 @@ std::pair<int, std::string> run(std::vector<std::string> args) {
   return {p.wait(20s), out};
 }
 
-// Reads candump lines until one contains `what`, poking the bus with `poke` between reads.
+// Reads candump lines until one contains `what`, poking the bus with `poke` after each read that
+// did not find it (never before: a reset node would also reset the drive's heartbeat time).
 std::optional<std::string> candump_until(Subprocess& candump, const std::string& what, const std::vector<std::string>& poke) {
   for (int attempt = 0; attempt < 50; ++attempt) {
-    if (!poke.empty()) testing::run(poke);
-    while (auto line = candump.read_line(200ms)) {
+    // A bounded read: heartbeats keep coming while the line looked for may have been missed.
+    for (int lines = 0; lines < 20; ++lines) {
+      const auto line = candump.read_line(200ms);
+      if (!line) break;
       if (line->find(what) != std::string::npos) return line;
     }
+    if (!poke.empty()) testing::run(poke);
   }
   return std::nullopt;
 }
