@@ -5,6 +5,7 @@ add_library(joule_canopen
   src/bus.cpp
   src/tx_retry.cpp
   src/socketcan_bus.cpp
+  src/kernel_sync.cpp
   src/loopback_bus.cpp
   src/candump_log.cpp
   src/sdo_abort.cpp

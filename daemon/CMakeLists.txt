@@ -10,6 +10,7 @@ add_library(joule_daemon
   src/cycle.cpp
   src/energy_meter.cpp
   src/rt_thread.cpp
+  src/sync_steering.cpp
   src/planner.cpp
   src/logs.cpp
   src/control_server.cpp

@@ -107,7 +107,7 @@ joule_unit_test(daemon_unit_tests
   SOURCES unit/daemon/cycle_test.cpp unit/daemon/energy_meter_test.cpp unit/daemon/energy_truth_test.cpp
           unit/daemon/feedback_fuzz_test.cpp unit/daemon/planner_test.cpp unit/daemon/log_limiter_test.cpp
           unit/daemon/log_file_test.cpp
-          unit/daemon/notify_test.cpp
+          unit/daemon/notify_test.cpp unit/daemon/sync_steering_test.cpp
   LIBS joule::daemon joule::vdrive)
 target_include_directories(daemon_unit_tests PRIVATE support)
 

@@ -28,7 +28,7 @@ void LoopbackNetwork::inject(const Frame& frame) { deliver(nullptr, frame); }
 
 void LoopbackNetwork::deliver(const LoopbackBus* sender, const Frame& frame) {
   std::lock_guard lock(mutex_);
-  const ReceivedFrame received{frame, clock_ ? clock_() : Timestamp{}};
+  const ReceivedFrame received{frame, clock_ ? clock_() : Timestamp{}, sender != nullptr};
   for (LoopbackBus* endpoint : endpoints_) {
     if (endpoint != sender) endpoint->enqueue(received);
   }

@@ -172,6 +172,7 @@ bool SocketCanBus::receive(ReceivedFrame& out, std::error_code& ec) noexcept {
   }
   ec.clear();
   out.timestamp = Timestamp{};
+  out.local = (msg.msg_flags & MSG_DONTROUTE) != 0;
   for (cmsghdr* c = CMSG_FIRSTHDR(&msg); c != nullptr; c = CMSG_NXTHDR(&msg, c)) {
     if (c->cmsg_level != SOL_SOCKET) continue;
     if (c->cmsg_type == SO_TIMESTAMPNS) {

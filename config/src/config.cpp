@@ -2,6 +2,7 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
@@ -91,7 +92,18 @@ class Reader {
 
 void read_bus(const Reader& r, const YAML::Node& n, BusConfig& b) {
   r.keys(n, "bus", {"interface", "bitrate", "sync_period_ms", "boot_timeout_ms", "sdo_timeout_ms", "master_node_id",
-                    "master_heartbeat_ms"});
+                    "master_heartbeat_ms", "sync", "sync_counter"});
+  if (n["sync"]) {
+    const std::string v = r.text(n["sync"], "bus.sync");
+    if (v == "auto") b.sync = BusConfig::SyncSource::kAuto;
+    else if (v == "kernel") b.sync = BusConfig::SyncSource::kKernel;
+    else if (v == "user") b.sync = BusConfig::SyncSource::kUser;
+    else r.fail(n["sync"], "bus.sync = " + v + ": expected auto, kernel (CAN_BCM) or user");
+  }
+  if (n["sync_counter"]) {
+    b.sync_counter = static_cast<unsigned>(r.integer(n["sync_counter"], "bus.sync_counter", 0, 240));
+    if (b.sync_counter == 1) r.fail(n["sync_counter"], "bus.sync_counter = 1: the counter's overflow is 2..240, or 0 for none");
+  }
   if (n["master_node_id"]) b.master_node_id = static_cast<unsigned>(r.integer(n["master_node_id"], "bus.master_node_id", 1, 127));
   if (n["master_heartbeat_ms"]) {
     b.master_heartbeat = std::chrono::milliseconds{r.integer(n["master_heartbeat_ms"], "bus.master_heartbeat_ms", 0, 20000)};
@@ -219,13 +231,37 @@ unsigned frame_bits(unsigned dlc) noexcept {
   return stuffed + (stuffed - 1) / 4 + 13;
 }
 
+namespace {
+struct CycleBits {
+  double sync = 0, tpdos = 0, rpdos = 0;
+};
+// SYNC (with its counter where configured), then per axis the RPDO (6 bytes), TPDO 1 (8) and
+// TPDO 2 (velocity, and the mean current where configured).
+CycleBits cycle_bits(const Config& c) noexcept {
+  CycleBits b;
+  b.sync = frame_bits(c.bus.sync_counter != 0 ? 1 : 0);
+  for (const AxisConfig& a : c.axes) {
+    b.rpdos += frame_bits(6);
+    b.tpdos += frame_bits(8) + frame_bits(a.current_mean_index != 0 ? 8 : 4);
+  }
+  return b;
+}
+}  // namespace
+
 double cycle_bus_load(const Config& c) noexcept {
-  // SYNC, then per axis the RPDO (6 bytes), TPDO 1 (8) and TPDO 2 (velocity, and the mean current
-  // where configured).
-  double bits = frame_bits(0);
-  for (const AxisConfig& a : c.axes) bits += frame_bits(6) + frame_bits(8) + frame_bits(a.current_mean_index != 0 ? 8 : 4);
+  const CycleBits b = cycle_bits(c);
   const double period_s = static_cast<double>(c.bus.sync_period.count()) / 1e6;
-  return bits / (static_cast<double>(c.bus.bitrate) * period_s);
+  return (b.sync + b.tpdos + b.rpdos) / (static_cast<double>(c.bus.bitrate) * period_s);
+}
+
+std::chrono::nanoseconds cycle_phase(const Config& c) noexcept {
+  const CycleBits b = cycle_bits(c);
+  const double period_ns = static_cast<double>(c.bus.sync_period.count()) * 1e3;
+  const double ns_per_bit = 1e9 / static_cast<double>(c.bus.bitrate);
+  const double tpdos_end = (b.sync + b.tpdos) * ns_per_bit;
+  const double rpdos_start = period_ns - b.rpdos * ns_per_bit;
+  const double phase = std::clamp(0.5 * (tpdos_end + rpdos_start), 0.1 * period_ns, 0.9 * period_ns);
+  return std::chrono::nanoseconds{static_cast<std::int64_t>(phase)};
 }
 
 Config parse(const std::string& text, const std::string& source, const std::string& base_dir) {

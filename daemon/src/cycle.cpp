@@ -81,8 +81,8 @@ std::string_view to_string(Phase phase) noexcept {
 }
 
 Cycle::Cycle(canopen::Bus& bus, const CycleSetup& setup, bool trace)
-    : period_(setup.period), master_(bus, this), trace_enabled_(trace), master_node_(setup.master_node),
-      master_heartbeat_(setup.master_heartbeat) {
+    : period_(setup.period), master_(bus, this, setup.sync_counter), trace_enabled_(trace), master_node_(setup.master_node),
+      master_heartbeat_(setup.master_heartbeat), kernel_sync_(setup.kernel_sync), sync_counter_(setup.sync_counter) {
   if (setup.axes.empty()) throw std::invalid_argument("the cycle needs at least one axis");
   if (setup.axes.size() > kMaxAxes) {
     throw std::invalid_argument("at most " + std::to_string(kMaxAxes) + " axes, got " + std::to_string(setup.axes.size()));
@@ -188,9 +188,11 @@ void Cycle::assume_booted(TimePoint now) noexcept {
 
 void Cycle::OnFrame(const canopen::ReceivedFrame& frame) noexcept {
   const canopen::Frame& f = frame.frame;
-  // A SYNC here is never jouled's (a socket does not hear itself); an NMT command is, when the
-  // worker said it would send one. Anything else is another master: every axis ramps down.
+  // A SYNC here is jouled's only when the kernel produces it (a socket does not hear itself); an
+  // NMT command is, when the worker said it would send one. Anything else is another master:
+  // every axis ramps down.
   const bool sync = f.kind() == canopen::FrameKind::kData && !f.extended() && f.id() == canopen::cob::kSync;
+  if (sync && kernel_sync_ && own_sync(frame)) return;
   bool nmt = f.kind() == canopen::FrameKind::kData && !f.extended() && f.id() == 0x000;
   if (nmt) {
     unsigned expected = own_nmt_.load(std::memory_order_acquire);
@@ -210,8 +212,38 @@ void Cycle::OnFrame(const canopen::ReceivedFrame& frame) noexcept {
     return;
   }
   for (Axis& a : axes_) {
-    if (a.drive.on_frame(f, now_)) return;
+    if (!a.drive.on_frame(f, now_)) continue;
+    // Each complete sample is integrated as it comes: a cycle that ran late finds two.
+    const drives::Feedback& fb = a.drive.feedback();
+    if (fb.tpdos != a.last_tpdos && (!a.setup.current_mean || fb.mean_tpdos == fb.tpdos)) integrate_energy(a);
+    return;
   }
+}
+
+// jouled's kernel SYNC comes back from this host (on a real bus, a SYNC from the wire is never
+// jouled's), with jouled's length and counter sequence, and no faster than the kernel timer can
+// send it: the steering keeps its interval above 3/4 of the period, so 16 of them span at least
+// 11 periods; another producer at any rate near ours packs 16 into fewer than 9.
+bool Cycle::own_sync(const canopen::ReceivedFrame& frame) noexcept {
+  const canopen::Frame& f = frame.frame;
+  if (!frame.local) return false;
+  const bool counter = sync_counter_ >= 2 && sync_counter_ <= 240;
+  if (f.dlc() != (counter ? 1U : 0U)) return false;
+  if (counter && own_syncs_ > 0) {
+    const std::uint8_t next = last_counter_ >= sync_counter_ ? 1 : static_cast<std::uint8_t>(last_counter_ + 1);
+    if (f[0] != next) return false;
+  }
+  const std::size_t slot = own_syncs_ % recent_syncs_.size();
+  if (own_syncs_ >= recent_syncs_.size() && frame.timestamp != canopen::Timestamp{}) {
+    const auto span = frame.timestamp - recent_syncs_[slot];  // over the last 16 intervals
+    if (span < 9 * period_) return false;
+  }
+  recent_syncs_[slot] = frame.timestamp;
+  if (counter) last_counter_ = f[0];
+  ++own_syncs_;
+  ++syncs_;
+  last_own_sync_ = frame.timestamp;
+  return true;
 }
 
 void Cycle::OnEmcy(const canopen::Emergency& emcy) noexcept {
@@ -405,12 +437,12 @@ void Cycle::fault_axis(std::size_t index, Reason reason, std::uint16_t code) noe
 
 void Cycle::integrate_energy(Axis& a) noexcept {
   const drives::Feedback& f = a.drive.feedback();
-  ++a.cycles_since_sample;
   if (f.tpdos == a.last_tpdos) return;
   a.last_tpdos = f.tpdos;
-  // A missed TPDO leaves a gap the next sample covers (its bound grows with the gap).
-  const auto periods = static_cast<unsigned>(std::min<std::uint64_t>(a.cycles_since_sample, 1000));
-  a.cycles_since_sample = 0;
+  // A missed TPDO leaves a gap the next sample covers (its bound grows with the gap): the SYNCs
+  // since the last sample, one at least.
+  const auto periods = static_cast<unsigned>(std::clamp<std::uint64_t>(syncs_ - a.sample_sync, 1, 1000));
+  a.sample_sync = syncs_;
   const profiles::Motor& m = a.setup.motor;
   double i = f.current_a;
   if (!std::isfinite(i)) i = m.torque_constant_nm_a > 0 ? f.torque_nm / m.torque_constant_nm_a : 0.0;
@@ -552,7 +584,9 @@ void Cycle::run_axis(std::size_t index, TimePoint now) noexcept {
   Axis& a = axes_[index];
   const drives::Feedback& f = a.drive.feedback();
   check_feedback(index);
-  integrate_energy(a);
+  a.cycles_since_sample = f.tpdos != a.seen_tpdos ? 0 : a.cycles_since_sample + 1;
+  a.seen_tpdos = f.tpdos;
+  integrate_energy(a);  // a sample still without its mean current (it did not come)
 
   // The drive's state machine: faults, and leaving Operation Enabled in the middle of a move.
   if (fault_state(f.state) && f.tpdos > 0 && !a.needs_setup) {
@@ -661,7 +695,10 @@ void Cycle::step(TimePoint now) noexcept {
   Command c;
   while (commands_.pop(c)) execute(c, now);
   for (std::size_t i = 0; i < axes_.size(); ++i) run_axis(i, now);
-  note_send(master_.sync().produce(master_.bus()));
+  if (!kernel_sync_) {
+    note_send(master_.sync().produce(master_.bus()));
+    ++syncs_;
+  }
   if (master_node_ != 0 && master_heartbeat_.count() > 0 && now >= next_heartbeat_) {
     // jouled's heartbeat: while it comes, the drives (0x1016) know their master is alive.
     const std::array<std::uint8_t, 1> operational{0x05};
@@ -693,15 +730,62 @@ void Cycle::step(TimePoint now) noexcept {
   publish();
 }
 
-void Cycle::record_timing(std::chrono::nanoseconds latency, std::chrono::nanoseconds work) noexcept {
+void Cycle::record_timing(std::chrono::nanoseconds latency, std::chrono::nanoseconds work, bool late,
+                          std::uint64_t skipped) noexcept {
   const std::int64_t ns = latency.count();
   stats_.last_latency_ns = ns;
   stats_.worst_latency_ns = std::max(stats_.worst_latency_ns, ns);
   stats_.worst_work_ns = std::max(stats_.worst_work_ns, work.count());
-  std::size_t bucket = 0;
-  while (bucket < kLatencyBucketsUs.size() && ns > static_cast<std::int64_t>(kLatencyBucketsUs[bucket]) * 1000) ++bucket;
-  ++stats_.latency_histogram[bucket];
+  stats_.latency.add(ns);
   if (latency >= period_) ++stats_.overruns;
+  if (late) ++stats_.late_cycles;
+  stats_.skipped_periods += skipped;
+}
+
+void Cycle::record_steering(std::int64_t phase_ns, std::int64_t worst_phase_ns, std::int64_t interval_us,
+                            std::int64_t latency_estimate_ns) noexcept {
+  stats_.sync_phase_ns = phase_ns;
+  stats_.sync_worst_phase_ns = worst_phase_ns;
+  stats_.sync_interval_us = interval_us;
+  stats_.sync_latency_estimate_ns = latency_estimate_ns;
+}
+
+std::size_t LatencyHistogram::bin(std::int64_t ns) noexcept {
+  const std::int64_t us = std::max<std::int64_t>(0, ns) / 1000;
+  if (us < 200) return static_cast<std::size_t>(us);
+  if (us < 2000) return 200 + static_cast<std::size_t>((us - 200) / 10);
+  if (us < 20000) return 380 + static_cast<std::size_t>((us - 2000) / 100);
+  return kBins - 1;
+}
+
+std::int64_t LatencyHistogram::upper_ns(std::size_t b) noexcept {
+  if (b < 200) return static_cast<std::int64_t>(b + 1) * 1000;
+  if (b < 380) return (200 + static_cast<std::int64_t>(b - 199) * 10) * 1000;
+  if (b < kBins - 1) return (2000 + static_cast<std::int64_t>(b - 379) * 100) * 1000;
+  return std::numeric_limits<std::int64_t>::max();
+}
+
+void LatencyHistogram::add(std::int64_t ns) noexcept {
+  std::uint32_t& c = counts[bin(ns)];
+  if (c < std::numeric_limits<std::uint32_t>::max()) ++c;
+  ++total;
+}
+
+std::int64_t LatencyHistogram::quantile_ns(double q) const noexcept {
+  std::uint64_t n = 0;
+  for (const std::uint32_t c : counts) n += c;
+  if (n == 0) return 0;
+  const auto rank = static_cast<std::uint64_t>(std::ceil(std::clamp(q, 0.0, 1.0) * static_cast<double>(n)));
+  std::uint64_t seen = 0;
+  for (std::size_t b = 0; b < kBins; ++b) {
+    seen += counts[b];
+    if (seen >= std::max<std::uint64_t>(rank, 1)) return upper_ns(b);
+  }
+  return upper_ns(kBins - 1);
+}
+
+std::string_view to_string(SyncSource source) noexcept {
+  return source == SyncSource::kKernel ? "kernel (CAN_BCM)" : "user space";
 }
 
 void Cycle::publish() noexcept {
@@ -710,6 +794,8 @@ void Cycle::publish() noexcept {
   s.axis_count = static_cast<std::uint8_t>(axes_.size());
   s.shutting_down = shutting_down_;
   s.bus = bus_state_;
+  s.sync_source = kernel_sync_ ? SyncSource::kKernel : SyncSource::kUserSpace;
+  stats_.own_syncs = own_syncs_;
   s.bus_stats = master_.bus().stats();
   stats_.cycles = cycle_;
   for (std::size_t i = 0; i < axes_.size(); ++i) {

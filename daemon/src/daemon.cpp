@@ -219,6 +219,19 @@ int Daemon::run() {
     for (int i = 0; i < 100000 && rt_bus_->receive(old, ec); ++i) {
     }
   }
+  // The SYNC from the kernel's timer where it can (CAN_BCM), else from the cycle.
+  if (config_.bus.sync != config::BusConfig::SyncSource::kUser) {
+    try {
+      kernel_sync_ = std::make_unique<canopen::KernelSync>(config_.bus.interface);
+    } catch (const std::system_error& e) {
+      if (config_.bus.sync == config::BusConfig::SyncSource::kKernel) {
+        throw std::runtime_error(std::string("bus.sync is kernel but ") + e.what());
+      }
+      log(4, std::string("SYNC from user space: ") + e.what() + "; a late cycle then delays its SYNC");
+    }
+  }
+  setup.kernel_sync = kernel_sync_ != nullptr;
+  setup.sync_counter = static_cast<std::uint8_t>(config_.bus.sync_counter);
   cycle_ = std::make_unique<Cycle>(*rt_bus_, setup, config_.log.trace_csv);
   cycle_->assume_booted(Clock::now());  // a node silent from now on is lost after its timeout
   for (const auto& a : config_.axes) send_nmt(canopen::NmtCommand::kStart, a.node);
@@ -235,13 +248,17 @@ int Daemon::run() {
   RealtimeOptions rto;
   rto.priority = config_.realtime.priority;
   rto.cpu = config_.realtime.cpu;
+  rto.kernel_sync = kernel_sync_.get();
+  rto.phase = config::cycle_phase(config_);
+  rto.sync_counter = static_cast<std::uint8_t>(config_.bus.sync_counter);
   rt_ = std::make_unique<RealtimeThread>(*cycle_, rto);
   for (const auto& w : rt_->warnings()) log(4, w);
 
   enable_all();
   char ready[200];
-  std::snprintf(ready, sizeof ready, "%zu axes enabled, SYNC every %.3g ms on %s", config_.axes.size(),
-                std::chrono::duration<double, std::milli>(config_.bus.sync_period).count(), config_.bus.interface.c_str());
+  std::snprintf(ready, sizeof ready, "%zu axes enabled, SYNC every %.3g ms on %s from %s", config_.axes.size(),
+                std::chrono::duration<double, std::milli>(config_.bus.sync_period).count(), config_.bus.interface.c_str(),
+                kernel_sync_ ? "the kernel (CAN_BCM)" : "user space");
   log(6, std::string("ready: ") + ready + ", control socket " + config_.control.socket);
   notify_.ready(ready);
   loop();
@@ -1109,10 +1126,20 @@ Daemon::Json Daemon::status_json() {
                     {"reference_rad", a.reference_rad}, {"last_error_code", hex4(a.last_error_code)}, {"copper_j", a.copper_j},
                     {"electrical_j", a.electrical_j}});
   }
-  Json hist = Json::object();
-  for (std::size_t b = 0; b < s.stats.latency_histogram.size(); ++b) {
-    const std::string key = b < kLatencyBucketsUs.size() ? "<=" + std::to_string(kLatencyBucketsUs[b]) : ">" + std::to_string(kLatencyBucketsUs.back());
-    hist[key] = s.stats.latency_histogram[b];
+  // Percentiles of the wake-up latency, each the upper edge of its bin (1 µs wide to 200 µs).
+  const LatencyHistogram& h = s.stats.latency;
+  auto us = [](std::int64_t ns) { return static_cast<double>(ns) / 1000.0; };
+  const Json latency = {{"p50_us", us(h.quantile_ns(0.5))}, {"p99_us", us(h.quantile_ns(0.99))},
+                        {"p999_us", us(h.quantile_ns(0.999))}, {"max_us", us(s.stats.worst_latency_ns)},
+                        {"samples", h.total}};
+  Json sync = {{"source", std::string(to_string(s.sync_source))}, {"counter", config_.bus.sync_counter}};
+  if (s.sync_source == SyncSource::kKernel) {
+    sync["heard"] = s.stats.own_syncs;
+    sync["interval_us"] = s.stats.sync_interval_us;
+    sync["phase_us"] = us(s.stats.sync_phase_ns);
+    sync["worst_phase_us"] = us(s.stats.sync_worst_phase_ns);
+    sync["timer_latency_us"] = us(s.stats.sync_latency_estimate_ns);
+    sync["cycle_offset_us"] = us(config::cycle_phase(config_).count());
   }
   return {{"ok", true},
           {"interface", config_.bus.interface},
@@ -1122,10 +1149,12 @@ Daemon::Json Daemon::status_json() {
           {"stopping", stopping_},
           {"cycle", s.cycle},
           {"bus_load", config_.bus_load},
+          {"sync", sync},
           {"moves_log", {{"held_lines", moves_log_.held()}, {"dropped_lines", moves_log_.dropped()}}},
           {"stats", {{"cycles", s.stats.cycles}, {"overruns", s.stats.overruns}, {"worst_latency_us", static_cast<double>(s.stats.worst_latency_ns) / 1000.0},
                      {"last_latency_us", static_cast<double>(s.stats.last_latency_ns) / 1000.0}, {"worst_work_us", static_cast<double>(s.stats.worst_work_ns) / 1000.0},
-                     {"latency_histogram_us", hist}, {"event_queue_full", s.stats.event_queue_full},
+                     {"latency", latency}, {"late_cycles", s.stats.late_cycles}, {"skipped_periods", s.stats.skipped_periods},
+                     {"event_queue_full", s.stats.event_queue_full},
                      {"trace_dropped", s.stats.trace_dropped}, {"send_errors", s.stats.send_errors},
                      {"tx_failed", s.bus_stats.tx_failed}, {"rx_dropped", s.bus_stats.rx_dropped},
                      {"bus_off", s.bus_stats.bus_off}, {"error_passive", s.bus_stats.error_passive}}},

@@ -7,6 +7,10 @@
 
 #include <cerrno>
 #include <cstring>
+#include <optional>
+#include <stdexcept>
+
+#include "joule/daemon/sync_steering.hpp"
 
 namespace joule::daemon {
 namespace {
@@ -23,10 +27,21 @@ std::int64_t monotonic_ns() noexcept {
   clock_gettime(CLOCK_MONOTONIC, &t);
   return to_ns(t);
 }
+std::int64_t realtime_ns() noexcept {
+  timespec t{};
+  clock_gettime(CLOCK_REALTIME, &t);
+  return to_ns(t);
+}
 
 }  // namespace
 
-RealtimeThread::RealtimeThread(Cycle& cycle, const RealtimeOptions& o) : cycle_(cycle) {
+RealtimeThread::RealtimeThread(Cycle& cycle, const RealtimeOptions& o) : cycle_(cycle), options_(o) {
+  if ((o.kernel_sync != nullptr) != cycle.kernel_sync()) {
+    throw std::invalid_argument("the cycle and the real-time thread disagree on who sends the SYNC");
+  }
+  if (o.kernel_sync != nullptr && (o.phase <= std::chrono::nanoseconds::zero() || o.phase >= cycle.period())) {
+    throw std::invalid_argument("the cycle's phase after the SYNC must be inside the period");
+  }
   if (o.lock_memory && mlockall(MCL_CURRENT | MCL_FUTURE) != 0) {
     warnings_.push_back(std::string("mlockall failed (") + std::strerror(errno) +
                         "): memory may be paged out under pressure; raise LimitMEMLOCK (the unit sets infinity)");
@@ -63,18 +78,51 @@ void RealtimeThread::stop() {
 
 void RealtimeThread::run() noexcept {
   const std::int64_t period = cycle_.period().count();
-  std::int64_t next = monotonic_ns() + period;
+  canopen::KernelSync* kernel = options_.kernel_sync;
+  std::int64_t origin = monotonic_ns() + period;  // the grid: instant k is origin + k·period
+  std::optional<SyncSteering> steering;
+  if (kernel != nullptr) {
+    origin = monotonic_ns();
+    const auto interval = std::chrono::microseconds{period / 1000};
+    if (!kernel->start(interval, options_.sync_counter)) steering.emplace(cycle_.period(), std::chrono::nanoseconds{origin});
+  }
+  const std::int64_t offset = kernel != nullptr ? options_.phase.count() : 0;
+  std::uint64_t k = kernel != nullptr ? 0 : 1;
+  std::uint64_t seen_syncs = 0;
   while (!stop_.load(std::memory_order_acquire) && !cycle_.shutdown_complete()) {
-    const timespec deadline = from_ns(next);
+    const std::int64_t due = origin + static_cast<std::int64_t>(k) * period + offset;
+    const timespec deadline = from_ns(due);
     while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &deadline, nullptr) == EINTR) {
     }
     const std::int64_t woke = monotonic_ns();
     cycle_.step(std::chrono::steady_clock::time_point{std::chrono::nanoseconds{woke}});
     const std::int64_t done = monotonic_ns();
-    cycle_.record_timing(std::chrono::nanoseconds{woke - next}, std::chrono::nanoseconds{done - woke});
-    next += period;
-    if (next <= done) next = done + period;  // overrun: counted in record_timing, never made up in a burst
+    if (steering) {
+      // The SYNCs heard since the last cycle: the newest one's time, on the monotonic clock.
+      const Cycle::OwnSync s = cycle_.own_sync();
+      if (s.count > seen_syncs && s.at != canopen::Timestamp{}) {
+        seen_syncs = s.count;
+        const std::int64_t at = s.at.time_since_epoch().count() - (realtime_ns() - monotonic_ns());
+        const auto interval = steering->observe(s.count - 1, std::chrono::nanoseconds{at});
+        (void)kernel->set_interval(interval);  // a failure leaves the last interval: counted in the phase
+        const SteeringStats& st = steering->stats();
+        cycle_.record_steering(st.last_phase_ns, st.worst_phase_ns, st.interval_us, st.latency_estimate_ns);
+      }
+    }
+    // Late with a kernel SYNC: the next SYNC went before the RPDOs.
+    const bool late = kernel != nullptr && done > due - offset + period;
+    // More than two periods behind: on to the next instant of the grid, the missed ones counted.
+    std::uint64_t next = k + 1;
+    std::uint64_t skipped = 0;
+    const std::int64_t behind = done - (origin + static_cast<std::int64_t>(next) * period + offset);
+    if (behind > 2 * period) {
+      skipped = static_cast<std::uint64_t>(behind / period);
+      next += skipped;
+    }
+    cycle_.record_timing(std::chrono::nanoseconds{woke - due}, std::chrono::nanoseconds{done - woke}, late, skipped);
+    k = next;
   }
+  if (kernel != nullptr) (void)kernel->stop();
   running_.store(false, std::memory_order_release);
 }
 

@@ -18,6 +18,9 @@ using Timestamp = std::chrono::time_point<std::chrono::system_clock, std::chrono
 struct ReceivedFrame {
   Frame frame;
   Timestamp timestamp{};
+  // Sent by a socket of this host (the kernel's MSG_DONTROUTE), not received from the wire. On
+  // vcan every frame is local.
+  bool local = false;
 };
 
 // A receive filter with the kernel's semantics: a frame passes when

@@ -27,6 +27,13 @@ struct BusConfig {
   // jouled's own heartbeat, which every drive consumes (0x1016) to stop itself when jouled dies.
   unsigned master_node_id = 127;
   std::chrono::milliseconds master_heartbeat{100};  // 0: none (the drives are not supervised)
+  // Who produces the SYNC: the kernel (a CAN_BCM cyclic job, regular whatever user space does),
+  // jouled's cycle, or the kernel where the kernel has CAN_BCM (auto).
+  enum class SyncSource : std::uint8_t { kAuto, kKernel, kUser };
+  SyncSource sync = SyncSource::kAuto;
+  unsigned sync_counter = 0;  // the SYNC counter's overflow value 2..240 (0x1019); 0: no counter
+  // A simulated bus (interface: sim): in-process virtual drives instead of CAN.
+  bool simulated() const noexcept { return interface == "sim"; }
 };
 
 // What a drive does when it loses jouled's heartbeat (0x6007, CiA 402).
@@ -110,5 +117,8 @@ unsigned frame_bits(unsigned dlc) noexcept;
 // The cycle's bus load: per SYNC the SYNC frame and, per axis, its RPDO (6 bytes) and two TPDOs
 // (8 and 4 bytes), as drive setup configures them.
 double cycle_bus_load(const Config& config) noexcept;
+// With a kernel SYNC, how long after each SYNC the cycle runs: after every TPDO of that SYNC has
+// had its time on the wire, in the middle of what is left before the RPDOs must go out.
+std::chrono::nanoseconds cycle_phase(const Config& config) noexcept;
 
 }  // namespace joule::config

@@ -55,6 +55,10 @@ struct CycleSetup {
   // The master's own heartbeat (0x700 + node, state operational), which the drives consume.
   canopen::NodeId master_node = 0;                      // 0: none
   std::chrono::milliseconds master_heartbeat{100};
+  // true: the kernel produces the SYNC (canopen::KernelSync) and the cycle runs between SYNCs;
+  // false: the cycle sends it, after its RPDOs.
+  bool kernel_sync = false;
+  std::uint8_t sync_counter = 0;  // SYNC counter overflow 2..240 (0x1019); 0: no counter
 };
 
 enum class MoveResult : std::uint8_t { kCompleted, kStopped, kFault };
@@ -161,16 +165,38 @@ struct AxisStatus {
   double electrical_j = 0.0;
 };
 
-// Latency of the cycle's wake-up against its absolute deadline.
-inline constexpr std::array<std::uint32_t, 8> kLatencyBucketsUs{10, 20, 50, 100, 200, 500, 1000, 5000};
+// The cycle's wake-up latency against its absolute deadline: 1 µs bins to 200 µs, 10 µs bins to
+// 2 ms, 100 µs bins to 20 ms, then one bin for everything later.
+struct LatencyHistogram {
+  static constexpr std::size_t kBins = 200 + 180 + 180 + 1;
+  std::array<std::uint32_t, kBins> counts{};
+  std::uint64_t total = 0;
+
+  static std::size_t bin(std::int64_t ns) noexcept;
+  static std::int64_t upper_ns(std::size_t bin) noexcept;  // the bin's upper edge (max for the last)
+  void add(std::int64_t ns) noexcept;
+  // The upper edge of the bin that holds the q-quantile (0 when empty).
+  std::int64_t quantile_ns(double q) const noexcept;
+};
+
+enum class SyncSource : std::uint8_t { kUserSpace, kKernel };
+std::string_view to_string(SyncSource source) noexcept;
 
 struct CycleStats {
   std::uint64_t cycles = 0;
   std::uint64_t overruns = 0;          // cycles that started a whole period or more late
+  std::uint64_t late_cycles = 0;       // kernel SYNC: RPDOs sent after the SYNC they were for
+  std::uint64_t skipped_periods = 0;   // periods with no cycle at all (the thread was that late)
   std::int64_t worst_latency_ns = 0;
   std::int64_t last_latency_ns = 0;
   std::int64_t worst_work_ns = 0;      // time spent inside step()
-  std::array<std::uint64_t, kLatencyBucketsUs.size() + 1> latency_histogram{};  // last: above 5 ms
+  LatencyHistogram latency{};
+  // Kernel SYNC: the steering of the kernel timer (sync_steering.hpp).
+  std::uint64_t own_syncs = 0;         // jouled's SYNCs heard back
+  std::int64_t sync_phase_ns = 0;      // the last SYNC against its slot on the grid
+  std::int64_t sync_worst_phase_ns = 0;
+  std::int64_t sync_interval_us = 0;   // the kernel timer's interval now
+  std::int64_t sync_latency_estimate_ns = 0;
   std::uint64_t command_queue_full = 0;
   std::uint64_t event_queue_full = 0;
   std::uint64_t trace_dropped = 0;
@@ -183,6 +209,7 @@ struct Status {
   std::uint8_t axis_count = 0;
   bool shutting_down = false;
   BusState bus = BusState::kUp;
+  SyncSource sync_source = SyncSource::kUserSpace;
   canopen::BusStats bus_stats{};   // the cycle's socket, copied by the cycle (never read across threads)
   std::array<AxisStatus, kMaxAxes> axes{};
   CycleStats stats{};
@@ -209,8 +236,20 @@ class Cycle final : private canopen::MasterListener {
 
   // --- the real-time side
   void step(TimePoint now) noexcept;
-  // The RT thread reports how late this cycle woke and how long step() took.
-  void record_timing(std::chrono::nanoseconds latency, std::chrono::nanoseconds work) noexcept;
+  // The RT thread reports how late this cycle woke and how long step() took, whether it missed
+  // the SYNC its RPDOs were for, and how many periods before it had no cycle.
+  void record_timing(std::chrono::nanoseconds latency, std::chrono::nanoseconds work, bool late = false,
+                     std::uint64_t skipped = 0) noexcept;
+  // Kernel SYNC: jouled's own SYNCs heard on the cycle's socket (another master's are not
+  // counted), and when the last came; the RT thread steers the kernel timer with them.
+  struct OwnSync {
+    std::uint64_t count = 0;
+    canopen::Timestamp at{};
+  };
+  OwnSync own_sync() const noexcept { return {own_syncs_, last_own_sync_}; }
+  void record_steering(std::int64_t phase_ns, std::int64_t worst_phase_ns, std::int64_t interval_us,
+                       std::int64_t latency_estimate_ns) noexcept;
+  bool kernel_sync() const noexcept { return kernel_sync_; }
   bool shutdown_complete() const noexcept { return shutdown_complete_; }
 
   // --- the worker side
@@ -238,7 +277,9 @@ class Cycle final : private canopen::MasterListener {
     bool disable_after_stop = false;
     drives::EnableStatus last_enable = drives::EnableStatus::kIdle;
     std::uint16_t last_error_code = 0;
-    std::uint64_t last_tpdos = 0;
+    std::uint64_t last_tpdos = 0;         // the sample the energy integral took last
+    std::uint64_t seen_tpdos = 0;         // the sample the last cycle saw
+    std::uint64_t sample_sync = 0;        // syncs_ when the energy integral took its last sample
     std::uint64_t cycles_since_sample = 0;
     unsigned current_over = 0;
     // the reference (rad, rad/s, rad/s²): what the axis should do this cycle
@@ -269,6 +310,8 @@ class Cycle final : private canopen::MasterListener {
   void OnEmcy(const canopen::Emergency& emcy) noexcept override;
   void OnFrame(const canopen::ReceivedFrame& frame) noexcept override;
   void OnBoot(canopen::NodeId node) noexcept override;
+  // A SYNC on the cycle's socket: jouled's own (kernel SYNC) or another master's.
+  bool own_sync(const canopen::ReceivedFrame& frame) noexcept;
   void OnHeartbeatLost(canopen::NodeId node) noexcept override;
   void OnHeartbeatRecovered(canopen::NodeId node) noexcept override;
 
@@ -315,6 +358,13 @@ class Cycle final : private canopen::MasterListener {
   bool sent_ok_ = false;                // a send this cycle went out
   std::uint64_t bus_off_seen_ = 0;      // BusStats::bus_off already acted on
   std::uint64_t rx_seen_ = 0;           // BusStats::rx_frames at the last check
+  bool kernel_sync_ = false;
+  std::uint8_t sync_counter_ = 0;
+  std::uint64_t syncs_ = 0;             // SYNCs so far: sent (user space) or heard back (kernel)
+  std::uint64_t own_syncs_ = 0;
+  canopen::Timestamp last_own_sync_{};
+  std::uint8_t last_counter_ = 0;
+  std::array<canopen::Timestamp, 16> recent_syncs_{};  // ring of the last own SYNCs' times
 };
 
 }  // namespace joule::daemon

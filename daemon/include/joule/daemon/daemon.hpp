@@ -16,6 +16,7 @@
 #include <nlohmann/json.hpp>
 
 #include "joule/canopen/data_type.hpp"
+#include "joule/canopen/kernel_sync.hpp"
 #include "joule/canopen/master.hpp"
 #include "joule/canopen/socketcan_bus.hpp"
 #include "joule/config/config.hpp"
@@ -117,6 +118,7 @@ class Daemon final : private ControlHandler {
   std::unique_ptr<canopen::SocketCanBus> worker_bus_;
   std::unique_ptr<canopen::SocketCanBus> trace_bus_;
   std::unique_ptr<canopen::Master> worker_;
+  std::unique_ptr<canopen::KernelSync> kernel_sync_;  // before the cycle: the RT thread uses it
   std::unique_ptr<Cycle> cycle_;
   std::unique_ptr<RealtimeThread> rt_;
   std::vector<bool> current_actual_;

@@ -1,15 +1,23 @@
 #pragma once
 // The thread that runs the cycle: SCHED_FIFO at the configured priority where permitted (else a
 // warning and normal scheduling), pinned to a CPU when asked, woken at absolute deadlines by
-// clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME). A cycle that wakes a period or more late is
-// counted as an overrun and the schedule moves on from now: late cycles are never made up in a
-// burst. Memory is locked (mlockall) before the thread starts.
+// clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME) on a fixed grid origin + k·period. Memory is
+// locked (mlockall) before the thread starts.
+//
+// With a kernel SYNC (canopen::KernelSync) the thread starts it, steers its timer onto the grid
+// (sync_steering.hpp) and runs each cycle `phase` after the SYNC: the TPDOs of that SYNC are in,
+// and the RPDOs reach the drives before the next. A cycle that wakes after the next SYNC is
+// counted late. Without one, the cycle sends the SYNC itself at the grid's instants, and a late
+// cycle runs at once so that the SYNC keeps its mean rate. Either way a thread more than two
+// periods behind skips to the next instant of the grid (the skipped periods are counted): it
+// never makes them up in a burst.
 
 #include <atomic>
 #include <string>
 #include <thread>
 #include <vector>
 
+#include "joule/canopen/kernel_sync.hpp"
 #include "joule/daemon/cycle.hpp"
 
 namespace joule::daemon {
@@ -18,6 +26,9 @@ struct RealtimeOptions {
   int priority = 80;  // SCHED_FIFO 1..99; 0: normal scheduling
   int cpu = -1;       // -1: any
   bool lock_memory = true;
+  canopen::KernelSync* kernel_sync = nullptr;  // with a kernel SYNC (the cycle must be set up for it)
+  std::chrono::nanoseconds phase{0};           // kernel SYNC: how long after each SYNC the cycle runs
+  std::uint8_t sync_counter = 0;
 };
 
 class RealtimeThread {
@@ -38,6 +49,7 @@ class RealtimeThread {
   void run() noexcept;
 
   Cycle& cycle_;
+  RealtimeOptions options_;
   std::atomic<bool> stop_{false};
   std::atomic<bool> running_{true};
   std::vector<std::string> warnings_;
