@@ -5,6 +5,10 @@ bus:
   interface: vcan0
   bitrate: 1000000
   sync_period_ms: 2
+  # The demo runs in user-mode-linux, whose user space often wakes more than a period late: with
+  # the kernel's SYNC the drive would then miss setpoints. jouled's own SYNC waits for them, and
+  # joule-vdrive steps its physics per SYNC, so every move is exact. On a real can0: auto.
+  sync: user
   boot_timeout_ms: 3000
   sdo_timeout_ms: 500
 

@@ -255,12 +255,16 @@ double cycle_bus_load(const Config& c) noexcept {
 }
 
 std::chrono::nanoseconds cycle_phase(const Config& c) noexcept {
+  // As early as the TPDOs allow: the RPDOs then go in the synchronous window after the SYNC, as
+  // CiA 301 has synchronous PDOs, and a late wake-up has the rest of the period before it misses
+  // the next SYNC.
   const CycleBits b = cycle_bits(c);
   const double period_ns = static_cast<double>(c.bus.sync_period.count()) * 1e3;
   const double ns_per_bit = 1e9 / static_cast<double>(c.bus.bitrate);
   const double tpdos_end = (b.sync + b.tpdos) * ns_per_bit;
-  const double rpdos_start = period_ns - b.rpdos * ns_per_bit;
-  const double phase = std::clamp(0.5 * (tpdos_end + rpdos_start), 0.1 * period_ns, 0.9 * period_ns);
+  const double rpdos = b.rpdos * ns_per_bit;
+  const double margin = std::max(100e3, 0.1 * period_ns);
+  const double phase = std::clamp(tpdos_end + margin, 0.1 * period_ns, std::max(0.1 * period_ns, period_ns - rpdos - margin));
   return std::chrono::nanoseconds{static_cast<std::int64_t>(phase)};
 }
 

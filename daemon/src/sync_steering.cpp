@@ -7,11 +7,12 @@
 namespace joule::daemon {
 namespace {
 
-// How fast L follows the measured latency (per SYNC), and the pull on the phase, at most 1 % of
+// How fast L follows the measured latency (per SYNC), and the pull on the phase, at most 5 % of
 // the period or the usual latency per SYNC.
 constexpr double kAlpha = 0.01;
 constexpr double kKp = 0.02;
-constexpr double kMaxPull = 0.01;  // of the period, per SYNC
+constexpr double kKi = 3e-5;       // the phase's slow correction of L (its samples are clipped, so biased)
+constexpr double kMaxPull = 0.05;  // of the period, per SYNC
 
 }  // namespace
 
@@ -37,8 +38,11 @@ std::chrono::microseconds SyncSteering::observe(std::uint64_t index, Ns at, bool
     // intervals by a part of itself); the pull on the phase repays it, gently.
     const double cap = std::min(static_cast<double>(t), 4.0 * latency_ns_ + 20'000.0);
     const double latency = std::clamp(static_cast<double>(since - returned_ns_[0]), 0.0, cap);
-    latency_ns_ += kAlpha * (latency - latency_ns_);
+    // A running mean for the first hundred, then exponential.
+    const double alpha = std::max(kAlpha, 1.0 / static_cast<double>(stats_.observed));
+    latency_ns_ += alpha * (latency - latency_ns_);
   }
+  latency_ns_ = std::clamp(latency_ns_ + kKi * static_cast<double>(e), 0.0, 0.25 * static_cast<double>(t));
   last_at_ns_ = at.count();
   last_index_ = index;
   ++stats_.observed;
@@ -46,7 +50,7 @@ std::chrono::microseconds SyncSteering::observe(std::uint64_t index, Ns at, bool
   if (at - origin_ > std::chrono::seconds{1}) stats_.worst_phase_ns = std::max<std::int64_t>(stats_.worst_phase_ns, std::llabs(e));
   stats_.latency_estimate_ns = static_cast<std::int64_t>(latency_ns_);
   // The pull moves an interval by no more than the usual latency (a drive sees that jitter
-  // anyway), and never by more than 1 % of the period.
+  // anyway), and never by more than 5 % of the period.
   const double max_pull = std::min(kMaxPull * static_cast<double>(t), std::max(2'000.0, latency_ns_));
   const double pull = std::clamp(kKp * static_cast<double>(e), -max_pull, max_pull);
   const double wanted_us = (static_cast<double>(t) - latency_ns_ - pull) / 1000.0 + carry_us_;

@@ -39,9 +39,13 @@ struct AxisSpec {
   std::string mode = "csp";
 };
 
-std::string config_text(const std::string& dir, const std::vector<AxisSpec>& axes, const std::string& limits) {
+// sync: user unless a test asks for the kernel's: in user-mode-linux the cycle often wakes more
+// than a period late, and with a kernel SYNC the SYNC-stepped emulator would then miss setpoints.
+std::string config_text(const std::string& dir, const std::vector<AxisSpec>& axes, const std::string& limits,
+                        const std::string& sync = "user") {
   std::ostringstream y;
-  y << "bus: {interface: vcan0, bitrate: 1000000, sync_period_ms: 2, boot_timeout_ms: 3000, sdo_timeout_ms: 500}\n"
+  y << "bus: {interface: vcan0, bitrate: 1000000, sync_period_ms: 2, boot_timeout_ms: 3000, sdo_timeout_ms: 500, sync: "
+    << sync << "}\n"
     << "axes:\n";
   for (const auto& a : axes) {
     y << "  - name: " << a.name << "\n    node: " << a.node << "\n    mode: " << a.mode
@@ -170,6 +174,7 @@ class Jouled : public ::testing::Test {
   }
 
   std::vector<std::string> vdrive_extra;  // more joule-vdrive options (e.g. --real-time)
+  std::string sync = "user";              // bus.sync
   // The final answer (not the "accepted" one) to a request sent with send_raw and this id.
   std::optional<Json> final_reply(int id, std::chrono::seconds timeout) {
     while (auto a = control->next(timeout)) {
@@ -191,7 +196,7 @@ class Jouled : public ::testing::Test {
     }
     vdrive = std::make_unique<Subprocess>(v);
     std::this_thread::sleep_for(300ms);
-    std::ofstream(dir + "/joule.yaml") << config_text(dir, axes, limits);
+    std::ofstream(dir + "/joule.yaml") << config_text(dir, axes, limits, sync);
     notify = std::make_unique<NotifySocket>(dir + "/notify");
     ::setenv("NOTIFY_SOCKET", (dir + "/notify").c_str(), 1);
     ::setenv("WATCHDOG_USEC", "1000000", 1);
@@ -426,6 +431,48 @@ TEST_F(Jouled, kill_9_in_a_move_and_the_drive_stops_itself_when_the_master_heart
   // Quick stop active (0x07 in bits 0-3 and 5, bit 5 low) or already disabled by it.
   const unsigned word = sw.empty() ? 0xFFFF : static_cast<unsigned>(std::stoul(sw, nullptr, 0));
   EXPECT_TRUE((word & 0x6F) == 0x07 || (word & 0x4F) == 0x40) << "statusword " << sw;
+}
+
+// SYNC from the kernel (CAN_BCM): status says so, the SYNC comes at its rate while the cycle
+// runs between SYNCs and a move completes, another producer's SYNC on the bus (a master sending
+// its own at 2 ms) ends a move, and the SYNC stops the moment jouled dies (the kernel deletes the
+// job with its socket). Timing is measured by scripts/measure-sync, never asserted here.
+TEST_F(Jouled, with_the_kernels_sync_moves_complete_another_producer_is_caught_and_the_sync_dies_with_jouled) {
+  sync = "kernel";
+  ASSERT_NO_FATAL_FAILURE(start({{"a", 2, "csv"}}));
+  const Json st = control->call({{"cmd", "status"}});
+  ASSERT_EQ(st["sync"]["source"], "kernel (CAN_BCM)") << st.dump();
+  auto count_syncs = [](std::chrono::milliseconds for_how_long) {
+    Subprocess dump({"candump", "-L", "vcan0,080:7FF"});
+    std::this_thread::sleep_for(for_how_long);
+    dump.signal(SIGINT);
+    std::size_t n = 0;
+    while (auto line = dump.read_line(500ms)) n += line->find(" vcan0 080#") != std::string::npos;
+    dump.wait(2s);
+    return n;
+  };
+  const std::size_t syncs = count_syncs(1000ms);
+  EXPECT_GT(syncs, 100U) << "a 2 ms SYNC for 1 s";
+  EXPECT_LT(syncs, 1000U);
+  const Json a = move({{"a", 6.0}}, {{"duration", 0.6}, {"profile", "s-curve"}});
+  ASSERT_TRUE(a.value("ok", false)) << a.dump();
+  EXPECT_EQ(a["records"][0]["result"], "completed") << a.dump();
+  EXPECT_NEAR(a["records"][0]["final_position_rad"].get<double>(), 6.0, 2e-3);
+  EXPECT_GT(control->call({{"cmd", "status"}})["sync"]["heard"].get<double>(), 100.0);
+
+  control->send_raw(Json{{"id", 8}, {"cmd", "move"}, {"targets", {{"a", 0.0}}}, {"duration", 2.0}, {"wait", true}}.dump() + "\n");
+  std::this_thread::sleep_for(300ms);
+  ASSERT_EQ(testing::run({"cangen", "vcan0", "-I", "080", "-L", "0", "-g", "2", "-n", "60"}), 0);
+  std::optional<Json> end = final_reply(8, 10s);
+  ASSERT_TRUE(end) << output();
+  EXPECT_EQ((*end)["records"][0]["result"], "fault") << end->dump();
+  EXPECT_EQ((*end)["records"][0]["reason"], "another master on the bus") << end->dump();
+
+  daemon->signal(SIGKILL);
+  daemon->wait(5s);
+  daemon.reset();
+  std::this_thread::sleep_for(100ms);
+  EXPECT_EQ(count_syncs(500ms), 0U) << "the SYNC outlived jouled";
 }
 
 // The issue's case 6: `ip link set vcan0 down` for 1.5 s in a move. The move ends as a fault

@@ -5,8 +5,9 @@
 // 2 ms SYNC in user-mode-linux). From each SYNC's reception time the steering learns the timer's
 // latency (each SYNC's time since the last, less the interval that was in force) and shortens
 // the interval by its running mean L; a weak pull on the phase against the grid
-// origin + k·period, at most 1 % of the period per SYNC, keeps the phase bounded:
-//   interval = period − L − clamp(kp·e)
+// origin + k·period, at most the usual latency per SYNC, keeps the phase bounded, and the phase
+// slowly corrects L's bias (its samples are clipped against spikes):
+//   interval = period − L − clamp(kp·e),   L ← L + α·(sample − L) + ki·e
 // A latency spike raises L for a while, and the SYNCs that follow repay it: the mean period is
 // the configured one, while no interval moves by more than a small part of a spike. Pure
 // arithmetic (no clocks, no I/O): the real-time thread feeds it reception times on
