@@ -15,13 +15,21 @@ add_library(joule_daemon
   src/logs.cpp
   src/control_server.cpp
   src/notify.cpp
+  src/simulation.cpp
   src/daemon.cpp)
 add_library(joule::daemon ALIAS joule_daemon)
 target_include_directories(joule_daemon PUBLIC include)
 target_link_libraries(joule_daemon PUBLIC joule::drives joule::profiles joule::canopen joule::config
   nlohmann_json::nlohmann_json Threads::Threads PRIVATE PkgConfig::SYSTEMD joule::warnings)
 
+# Where bus.interface: sim finds the simulation module: a path, not a link (jouled links no
+# emulator code); building jouled builds the module too.
+target_compile_definitions(joule_daemon PRIVATE
+  JOULE_SIM_MODULE_BUILD="$<TARGET_FILE:joule-sim>"
+  JOULE_SIM_MODULE_INSTALLED="${CMAKE_INSTALL_FULL_LIBDIR}/joule/joule-sim.so")
+
 add_executable(jouled jouled/main.cpp)
+add_dependencies(jouled joule-sim)
 target_link_libraries(jouled PRIVATE joule::daemon CLI11::CLI11 joule::warnings)
 install(TARGETS jouled RUNTIME DESTINATION ${CMAKE_INSTALL_SBINDIR})
 

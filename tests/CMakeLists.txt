@@ -119,6 +119,14 @@ target_compile_definitions(jouled_vcan_tests PRIVATE JOULE_VDRIVE_EXE="$<TARGET_
   JOULECTL_EXE="$<TARGET_FILE:joulectl>")
 add_dependencies(jouled_vcan_tests joule-vdrive jouled joulectl)
 
+# jouled natively on the simulated bus: a unit test, no CAN needed.
+joule_unit_test(jouled_sim_tests
+  SOURCES unit/daemon/jouled_sim_test.cpp
+  LIBS joule_test_support nlohmann_json::nlohmann_json)
+target_include_directories(jouled_sim_tests PRIVATE support)
+target_compile_definitions(jouled_sim_tests PRIVATE JOULED_EXE="$<TARGET_FILE:jouled>")
+add_dependencies(jouled_sim_tests jouled)
+
 # The systemd unit: verify prints nothing; the offline security exposure stays low (1.6 today).
 add_test(NAME unit.systemd_unit COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/systemd/check_unit.sh
   ${PROJECT_SOURCE_DIR}/systemd/jouled.service $<TARGET_FILE:jouled> 2.0)

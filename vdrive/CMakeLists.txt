@@ -11,3 +11,10 @@ find_package(CLI11 REQUIRED)
 add_executable(joule-vdrive tools/joule_vdrive.cpp)
 target_link_libraries(joule-vdrive PRIVATE joule::vdrive CLI11::CLI11 joule::warnings)
 install(TARGETS joule-vdrive RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+# joule-sim.so: the drives as a module that jouled loads for bus.interface: sim (it links none
+# of this itself). Installed beside jouled's other files; jouled knows both places.
+add_library(joule-sim MODULE sim/sim_module.cpp)
+set_target_properties(joule-sim PROPERTIES PREFIX "" CXX_VISIBILITY_PRESET hidden)
+target_link_libraries(joule-sim PRIVATE joule::vdrive joule::warnings)
+install(TARGETS joule-sim LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}/joule)

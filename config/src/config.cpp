@@ -120,6 +120,9 @@ void read_bus(const Reader& r, const YAML::Node& n, BusConfig& b) {
   }
   if (n["boot_timeout_ms"]) b.boot_timeout = std::chrono::milliseconds{r.integer(n["boot_timeout_ms"], "bus.boot_timeout_ms", 1, 600000)};
   if (n["sdo_timeout_ms"]) b.sdo_timeout = std::chrono::milliseconds{r.integer(n["sdo_timeout_ms"], "bus.sdo_timeout_ms", 1, 60000)};
+  if (b.simulated() && b.sync == BusConfig::SyncSource::kKernel) {
+    r.fail(n["sync"], "bus.sync = kernel needs a CAN interface; the simulated bus (interface: sim) has jouled's own SYNC");
+  }
 }
 
 void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {

@@ -4,12 +4,14 @@
 #include <sys/signalfd.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <ctime>
 #include <fstream>
 #include <set>
 #include <stdexcept>
+#include <thread>
 
 #include "joule/canopen/candump_log.hpp"
 #include "joule/canopen/data_type.hpp"
@@ -166,12 +168,14 @@ int Daemon::run() {
   control_ = std::make_unique<ControlServer>(config_.control.socket, config_.control.mode, config_.control.group);
   notify_.status("opening " + config_.bus.interface);
 
-  worker_bus_ = std::make_unique<canopen::SocketCanBus>(config_.bus.interface);
-  // The cycle never waits: a full transmit queue fails its send at once (counted), no retry pause.
-  canopen::SocketCanOptions rt_options;
-  rt_options.tx_retry.max_retries = 0;
-  rt_bus_ = std::make_unique<canopen::SocketCanBus>(config_.bus.interface, rt_options);
-  if (config_.log.trace_candump) trace_bus_ = std::make_unique<canopen::SocketCanBus>(config_.bus.interface);
+  if (config_.bus.simulated()) {
+    notify_.status("starting the simulated drives");
+    simulation_ = std::make_unique<Simulation>(config_);
+    log(5, "bus.interface is sim: " + simulation_->describe());
+  }
+  worker_bus_ = open_bus(false);
+  rt_bus_ = open_bus(true);
+  if (config_.log.trace_candump) trace_bus_ = open_bus(false);
   // The cycle's socket sees what the cycle uses: SYNC and EMCY, the four TPDOs, heartbeats (and
   // error frames), never the SDO traffic of the worker and of commissioning tools.
   const std::array<canopen::Filter, 7> rt_filters{
@@ -220,7 +224,7 @@ int Daemon::run() {
     }
   }
   // The SYNC from the kernel's timer where it can (CAN_BCM), else from the cycle.
-  if (config_.bus.sync != config::BusConfig::SyncSource::kUser) {
+  if (config_.bus.sync != config::BusConfig::SyncSource::kUser && !config_.bus.simulated()) {
     try {
       kernel_sync_ = std::make_unique<canopen::KernelSync>(config_.bus.interface);
     } catch (const std::system_error& e) {
@@ -328,36 +332,48 @@ void Daemon::wait_for_boot() {
   }
 }
 
-void Daemon::configure(std::size_t i) {
-  const config::AxisConfig& a = config_.axes[i];
+std::unique_ptr<canopen::Bus> Daemon::open_bus(bool realtime) const {
+  if (simulation_) return simulation_->connect(realtime ? "jouled-rt" : "jouled");
+  canopen::SocketCanOptions options;
+  // The cycle never waits: a full transmit queue fails its send at once (counted), no retry pause.
+  if (realtime) options.tx_retry.max_retries = 0;
+  return std::make_unique<canopen::SocketCanBus>(config_.bus.interface, options);
+}
+
+namespace {
+
+// Drive setup over SDO on `bus`: blocking, and it touches nothing of the daemon's, so that a
+// node that booted again is configured on its own thread. What it would log comes back with it.
+Configured setup_axis(canopen::Bus& bus, const config::AxisConfig& a, const config::BusConfig& b) {
+  Configured out;
   drives::DriveSetupConfig dc;
   dc.node = static_cast<canopen::NodeId>(a.node);
   dc.mode = a.mode;
-  dc.sync_period = config_.bus.sync_period;
+  dc.sync_period = b.sync_period;
   dc.heartbeat = std::max(std::chrono::milliseconds{1}, a.heartbeat_timeout / 3);
   dc.current_mean_index = a.current_mean_index;
   dc.identity = a.identity;
-  if (config_.bus.master_heartbeat.count() > 0) {
-    dc.master_node = static_cast<canopen::NodeId>(config_.bus.master_node_id);
-    dc.master_timeout = 3 * config_.bus.master_heartbeat;  // three heartbeats missed
+  if (b.master_heartbeat.count() > 0) {
+    dc.master_node = static_cast<canopen::NodeId>(b.master_node_id);
+    dc.master_timeout = 3 * b.master_heartbeat;  // three heartbeats missed
     dc.abort_connection_option = static_cast<std::int16_t>(a.on_master_lost);
   }
   dc.current_mean_sub = a.current_mean_sub;
   canopen::SdoConfig sdo;
-  sdo.timeout = config_.bus.sdo_timeout;
+  sdo.timeout = b.sdo_timeout;
   sdo.retries = 2;
   drives::DriveInfo info;
   try {
-    info = drives::setup_drive(*worker_bus_, dc, sdo);
+    info = drives::setup_drive(bus, dc, sdo);
   } catch (const std::exception& e) {
     throw std::runtime_error("axis '" + a.name + "': " + e.what());
   }
-  drives::DriveUnits u;
+  drives::DriveUnits& u = out.units;
   u.increments_per_revolution = a.encoder_increments;
   u.gear_ratio = a.gear_ratio;
   if (dc.master_node != 0 && !info.supervised) {
-    log(4, "axis '" + a.name + "': the drive does not consume jouled's heartbeat (" + info.supervision_problem +
-               "): it will not stop by itself if jouled dies");
+    out.notes.emplace_back(4, "axis '" + a.name + "': the drive does not consume jouled's heartbeat (" + info.supervision_problem +
+                                  "): it will not stop by itself if jouled dies");
   }
   double rated = info.rated_current_ma / 1000.0;
   if (rated <= 0) rated = a.motor.rated_current_a;
@@ -366,24 +382,35 @@ void Daemon::configure(std::size_t i) {
                              " reports rated current 0 (0x6075) and motor.rated_current is not set: the current feedback cannot be scaled");
   }
   if (a.motor.rated_current_a > 0 && std::abs(a.motor.rated_current_a - rated) > 0.01 * rated) {
-    char b[200];
-    std::snprintf(b, sizeof b, "axis '%s': motor.rated_current %.4g A differs from the drive's 0x6075 %.4g A; the drive's value scales the feedback",
+    char m[200];
+    std::snprintf(m, sizeof m, "axis '%s': motor.rated_current %.4g A differs from the drive's 0x6075 %.4g A; the drive's value scales the feedback",
                   a.name.c_str(), a.motor.rated_current_a, rated);
-    log(4, b);
+    out.notes.emplace_back(4, m);
   }
   u.rated_current_a = rated;
   if (!info.has_current_actual) {
     std::vector<std::uint8_t> bytes;
-    if (!canopen::sdo_upload(*worker_bus_, dc.node, 0x6076, 0, bytes, sdo) && bytes.size() >= 4) {
+    if (!canopen::sdo_upload(bus, dc.node, 0x6076, 0, bytes, sdo) && bytes.size() >= 4) {
       u.rated_torque_nm = static_cast<double>(canopen::load_le32(bytes)) / 1000.0;
     }
-    log(4, "axis '" + a.name + "': the drive has no current actual value (0x6078); current is estimated from torque (0x6077)");
+    out.notes.emplace_back(4, "axis '" + a.name + "': the drive has no current actual value (0x6078); current is estimated from torque (0x6077)");
   }
   if (const std::string bad = u.validate(); !bad.empty()) throw std::runtime_error("axis '" + a.name + "': " + bad);
-  units_[i] = u;
-  current_actual_[i] = info.has_current_actual;
+  out.current_actual = info.has_current_actual;
+  return out;
+}
+
+}  // namespace
+
+void Daemon::apply(std::size_t i, const Configured& c) {
+  const config::AxisConfig& a = config_.axes[i];
+  for (const auto& [priority, message] : c.notes) log(priority, message);
+  units_[i] = c.units;
+  current_actual_[i] = c.current_actual;
   log(6, "axis '" + a.name + "' (node " + std::to_string(a.node) + ", " + mode_name(a.mode) + "): configured");
 }
+
+void Daemon::configure(std::size_t i) { apply(i, setup_axis(*worker_bus_, config_.axes[i], config_.bus)); }
 
 void Daemon::enable_all() {
   Command c;
@@ -414,31 +441,69 @@ void Daemon::enable_all() {
   }
 }
 
-// A node that booted again is configured again; a failure (another master, a drive still
-// starting) is retried with a growing pause (0.5 s doubling to 30 s) and each attempt logged.
+// A node that booted again is configured again, on a thread of its own with its own socket (its
+// ~25 SDO transfers would stall the control socket and the watchdog); clients' SDO jobs for that
+// node wait until it is done. A failure (another master, a drive still starting) is retried with
+// a growing pause (0.5 s doubling to 30 s) and each attempt logged.
 void Daemon::retry_reconfigurations() {
   const auto now = Clock::now();
   for (auto it = reconfigure_.begin(); it != reconfigure_.end();) {
     Reconfigure& r = it->second;
-    if (now < r.next) {
+    const std::size_t axis = it->first;
+    const config::AxisConfig& a = config_.axes[axis];
+    const std::string who = "axis '" + a.name + "' (node " + std::to_string(a.node) + ")";
+    if (!r.job) {
+      if (now >= r.next) {
+        ++r.attempts;
+        r.job = std::make_shared<ReconfigureJob>();
+        std::unique_ptr<canopen::Bus> bus;
+        try {
+          bus = open_bus(false);
+          const std::array<canopen::Filter, 1> answers{canopen::Filter::standard(0x580U + a.node)};
+          if (auto ec = bus->set_filters(answers)) throw std::runtime_error("cannot set its CAN filter: " + ec.message());
+          (void)bus->set_error_frames(false);
+        } catch (const std::exception& e) {
+          r.job->error = e.what();
+          r.job->done.store(true, std::memory_order_release);
+        }
+        if (bus) {
+          // The thread owns copies of what it needs and the job's state: it may outlive the loop.
+          std::thread([job = r.job, bus = std::move(bus), axis_config = a, bus_config = config_.bus]() mutable {
+            try {
+              job->result = setup_axis(*bus, axis_config, bus_config);
+            } catch (const std::exception& e) {
+              job->error = e.what();
+            }
+            job->done.store(true, std::memory_order_release);
+          }).detach();
+        }
+      }
       ++it;
       continue;
     }
-    const std::size_t axis = it->first;
-    const std::string who = "axis '" + config_.axes[axis].name + "' (node " + std::to_string(config_.axes[axis].node) + ")";
-    ++r.attempts;
-    try {
-      // The cycle runs on meanwhile; setup speaks on the worker's socket.
-      configure(axis);
-      send_nmt(canopen::NmtCommand::kStart, config_.axes[axis].node);
+    if (!r.job->done.load(std::memory_order_acquire)) {
+      ++it;
+      continue;
+    }
+    const std::shared_ptr<ReconfigureJob> job = std::move(r.job);
+    r.job.reset();
+    if (r.again) {
+      r.again = false;
+      r.next = now;  // at once, on the next pass
+      ++it;
+      continue;
+    }
+    if (job->error.empty()) {
+      apply(axis, job->result);
+      send_nmt(canopen::NmtCommand::kStart, a.node);
       Command c;
       c.type = Command::Type::kEnable;
       c.axes = AxisMask{1} << axis;
       cycle_->submit(c);
       if (r.attempts > 1) log(5, who + ": configured again after " + std::to_string(r.attempts) + " attempts");
       it = reconfigure_.erase(it);
-    } catch (const std::exception& ex) {
-      log(3, who + ": reconfiguration failed (attempt " + std::to_string(r.attempts) + "): " + ex.what() + "; next in " +
+    } else {
+      log(3, who + ": reconfiguration failed (attempt " + std::to_string(r.attempts) + "): " + job->error + "; next in " +
                  std::to_string(r.delay.count()) + " ms");
       r.next = now + r.delay;
       r.delay = std::min(2 * r.delay, std::chrono::milliseconds{30000});
@@ -492,6 +557,14 @@ void Daemon::loop() {
     }
   }
   rt_->stop();
+  // A setup still running on its thread uses the bus (the simulated one lives in this object):
+  // given a bounded time to end.
+  for (int i = 0; i < 300 && std::any_of(reconfigure_.begin(), reconfigure_.end(), [](const auto& r) {
+                    return r.second.job && !r.second.job->done.load(std::memory_order_acquire);
+                  });
+       ++i) {
+    ::usleep(10000);
+  }
   handle_events();
   drain_traces();
   for (auto& [id, f] : in_flight_) {
@@ -622,7 +695,11 @@ void Daemon::handle_event(const Event& e) {
     case Event::Type::kBooted:
       if (stopping_) break;
       log(4, who + ": booted again (reset or power cycle); configuring it again");
-      reconfigure_[e.axis] = Reconfigure{Clock::now(), std::chrono::milliseconds{500}, 0};
+      if (auto it = reconfigure_.find(e.axis); it != reconfigure_.end()) {
+        if (it->second.job) it->second.again = true;  // what the running setup did is lost with the reboot
+      } else {
+        reconfigure_[e.axis] = Reconfigure{Clock::now(), std::chrono::milliseconds{500}, 0, nullptr};
+      }
       retry_reconfigurations();
       break;
     case Event::Type::kFeedbackRejected: {
@@ -1066,6 +1143,7 @@ Daemon::Json Daemon::cmd_sdo(ClientId client, const Json& r, bool upload, bool& 
 void Daemon::run_sdo_jobs() {
   const auto now = Clock::now();
   for (auto& [node, jobs] : sdo_jobs_) {
+    if (reconfiguring(node)) continue;  // its SDO server is busy with the setup
     canopen::SdoClient* c = worker_->sdo(node);
     while (c != nullptr && !jobs.empty() && !c->busy()) {
       SdoJob& j = jobs.front();
@@ -1098,6 +1176,13 @@ void Daemon::run_sdo_jobs() {
       j.started = true;
     }
   }
+}
+
+bool Daemon::reconfiguring(canopen::NodeId node) const {
+  for (const auto& [axis, r] : reconfigure_) {
+    if (r.job && config_.axes[axis].node == node) return true;
+  }
+  return false;
 }
 
 void Daemon::send_watch_updates() {

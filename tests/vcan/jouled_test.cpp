@@ -22,6 +22,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "control_client.hpp"
 #include "seed.hpp"
 #include "subprocess.hpp"
 
@@ -30,6 +31,7 @@ namespace {
 
 using namespace std::chrono_literals;
 using ::testing::HasSubstr;
+using testing::Control;
 using testing::Subprocess;
 using Json = nlohmann::json;
 
@@ -95,53 +97,6 @@ class NotifySocket {
  private:
   std::string path_;
   int fd_ = -1;
-};
-
-class Control {
- public:
-  explicit Control(const std::string& path) {
-    fd_ = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
-    sockaddr_un a{};
-    a.sun_family = AF_UNIX;
-    std::snprintf(a.sun_path, sizeof a.sun_path, "%s", path.c_str());
-    connected_ = ::connect(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
-  }
-  ~Control() { ::close(fd_); }
-  bool connected() const { return connected_; }
-  void send_raw(const std::string& bytes) { (void)!::send(fd_, bytes.data(), bytes.size(), MSG_NOSIGNAL); }
-  std::optional<Json> next(std::chrono::milliseconds timeout) {
-    const auto end = std::chrono::steady_clock::now() + timeout;
-    for (;;) {
-      if (const auto nl = buffer_.find('\n'); nl != std::string::npos) {
-        const std::string line = buffer_.substr(0, nl);
-        buffer_.erase(0, nl + 1);
-        return Json::parse(line, nullptr, false);
-      }
-      const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(end - std::chrono::steady_clock::now());
-      if (left <= 0ms) return std::nullopt;
-      pollfd p{fd_, POLLIN, 0};
-      if (::poll(&p, 1, static_cast<int>(left.count())) <= 0) continue;
-      char b[65536];
-      const ssize_t n = ::read(fd_, b, sizeof b);
-      if (n <= 0) return std::nullopt;
-      buffer_.append(b, static_cast<std::size_t>(n));
-    }
-  }
-  // One request; the answer with the same id (events in between are skipped).
-  Json call(Json request, std::chrono::milliseconds timeout = 15s) {
-    request["id"] = ++id_;
-    send_raw(request.dump() + "\n");
-    while (auto a = next(timeout)) {
-      if (a->is_object() && a->contains("id") && (*a)["id"] == id_ && !a->value("accepted", false)) return *a;
-    }
-    return Json{{"ok", false}, {"error", "no answer"}};
-  }
-
- private:
-  int fd_ = -1;
-  bool connected_ = false;
-  int id_ = 0;
-  std::string buffer_;
 };
 
 class Jouled : public ::testing::Test {
@@ -548,6 +503,13 @@ TEST_F(Jouled, a_rebooted_drive_is_configured_and_enabled_again_and_its_position
   std::vector<std::string> v;
   for (const char* a : {JOULE_VDRIVE_EXE, "--iface", "vcan0", "--encoder", "1048576", "--node", "2"}) v.push_back(a);
   vdrive = std::make_unique<Subprocess>(v);
+  // The reconfiguration runs on its own thread and socket: a client's SDO request for the node
+  // meanwhile waits for it, then gets its answer (none is lost to the setup's traffic).
+  for (int i = 0; i < 100 && output().find("booted again") == std::string::npos; ++i) std::this_thread::sleep_for(50ms);
+  control->send_raw(Json{{"id", 41}, {"cmd", "sdo-read"}, {"node", 2}, {"index", "0x1018"}, {"sub", 1}, {"type", "u32"}}.dump() + "\n");
+  const std::optional<Json> identity = final_reply(41, 20s);
+  ASSERT_TRUE(identity) << output();
+  EXPECT_TRUE(identity->value("ok", false)) << identity->dump();
   bool enabled = false;
   Json st;
   for (int i = 0; i < 100 && !enabled; ++i) {

@@ -5,6 +5,7 @@
 // clients, the traces, and systemd notification. SIGTERM ramps moving axes down, disables the
 // drives and exits 0; SIGHUP reopens the logs.
 
+#include <atomic>
 #include <chrono>
 #include <deque>
 #include <map>
@@ -26,8 +27,16 @@
 #include "joule/daemon/notify.hpp"
 #include "joule/daemon/planner.hpp"
 #include "joule/daemon/rt_thread.hpp"
+#include "joule/daemon/simulation.hpp"
 
 namespace joule::daemon {
+
+// What setting up a drive found (its units, whether it has 0x6078) and what to log about it.
+struct Configured {
+  drives::DriveUnits units{};
+  bool current_actual = true;
+  std::vector<std::pair<int, std::string>> notes;  // priority, message
+};
 
 class Daemon final : private ControlHandler {
  public:
@@ -69,6 +78,10 @@ class Daemon final : private ControlHandler {
   // start-up
   void wait_for_boot();
   void configure(std::size_t axis);
+  void apply(std::size_t axis, const Configured& configured);
+  // A bus endpoint: a SocketCAN socket on bus.interface, or one on the simulated network.
+  std::unique_ptr<canopen::Bus> open_bus(bool realtime) const;
+  bool reconfiguring(canopen::NodeId node) const;
   void enable_all();
   // the loop
   void loop();
@@ -104,19 +117,28 @@ class Daemon final : private ControlHandler {
   void retry_reconfigurations();
   void report_bus_health();
   canopen::BusStats seen_bus_{};
+  // A setup running on its own thread; `done` is set last.
+  struct ReconfigureJob {
+    std::atomic<bool> done{false};
+    Configured result;
+    std::string error;
+  };
   struct Reconfigure {
     std::chrono::steady_clock::time_point next;
     std::chrono::milliseconds delay;
     unsigned attempts;
+    std::shared_ptr<ReconfigureJob> job;  // while one runs
+    bool again = false;                   // it booted again meanwhile: configure it once more
   };
   std::map<std::size_t, Reconfigure> reconfigure_;  // axes that booted again, until configured
 
   config::Config config_;
   Notifier notify_;
   std::unique_ptr<ControlServer> control_;
-  std::unique_ptr<canopen::SocketCanBus> rt_bus_;
-  std::unique_ptr<canopen::SocketCanBus> worker_bus_;
-  std::unique_ptr<canopen::SocketCanBus> trace_bus_;
+  std::unique_ptr<Simulation> simulation_;  // bus.interface: sim (before the buses that use it)
+  std::unique_ptr<canopen::Bus> rt_bus_;
+  std::unique_ptr<canopen::Bus> worker_bus_;
+  std::unique_ptr<canopen::Bus> trace_bus_;
   std::unique_ptr<canopen::Master> worker_;
   std::unique_ptr<canopen::KernelSync> kernel_sync_;  // before the cycle: the RT thread uses it
   std::unique_ptr<Cycle> cycle_;

@@ -1,0 +1,121 @@
+// jouled without CAN (bus.interface: sim), end to end and natively: the daemon loads the
+// simulation module, brings two simulated drives to Operation Enabled over the same CANopen it
+// speaks on a real bus, moves them, logs the energy, answers status and stops on SIGTERM. The
+// simulated drives' own integrals (0x2000, read through jouled's sdo-read) are the truth.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <csignal>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include "control_client.hpp"
+#include "subprocess.hpp"
+
+namespace joule {
+namespace {
+
+using namespace std::chrono_literals;
+using ::testing::HasSubstr;
+using testing::Control;
+using testing::Json;
+using testing::Subprocess;
+
+class JouledSim : public ::testing::Test {
+ protected:
+  std::string dir;
+  std::unique_ptr<Subprocess> daemon;
+  std::unique_ptr<Control> control;
+
+  void SetUp() override {
+    dir = ::testing::TempDir() + "jouled-sim-" + std::to_string(::getpid());
+    std::filesystem::remove_all(dir);
+    std::filesystem::create_directories(dir);
+  }
+  void TearDown() override {
+    control.reset();
+    if (daemon) {
+      daemon->signal(SIGTERM);
+      EXPECT_EQ(daemon->wait(15s), 0) << output();
+    }
+  }
+  void start(const std::string& bus_extra = "") {
+    std::ofstream(dir + "/joule.yaml")
+        << "bus: {interface: sim, sync_period_ms: 2" << bus_extra << "}\n"
+        << "axes:\n";
+    for (const char* name : {"lift", "turn"}) {
+      std::ofstream(dir + "/joule.yaml", std::ios::app)
+          << "  - name: " << name << "\n    node: " << (name[0] == 'l' ? 2 : 3) << "\n    mode: " << (name[0] == 'l' ? "csp" : "csv")
+          << "\n    encoder_increments: 1048576\n"
+          << "    motor: {inertia: 1.0e-4, resistance: 1.0, torque_constant: 0.1, rated_current: 3.0}\n"
+          << "    limits: {velocity: 200, acceleration: 4000, current: 9}\n"
+          << "    feedback: {current_mean: \"0x2010:00\", current_delay_us: 31.25}\n";
+    }
+    std::ofstream(dir + "/joule.yaml", std::ios::app)
+        << "control: {socket: " << dir << "/jouled.sock, mode: \"0660\", group: root}\n"
+        << "log: {directory: " << dir << "/log}\n"
+        << "realtime: {priority: 50}\n";
+    daemon = std::make_unique<Subprocess>(
+        std::vector<std::string>{"sh", "-c", std::string("exec ") + JOULED_EXE + " --config " + dir + "/joule.yaml 2>" + dir + "/jouled.log"});
+    for (int i = 0; i < 200 && !std::filesystem::exists(dir + "/jouled.sock"); ++i) std::this_thread::sleep_for(50ms);
+    for (int i = 0; i < 300 && output().find("ready:") == std::string::npos && output().find("error") == std::string::npos; ++i) {
+      std::this_thread::sleep_for(50ms);
+    }
+    ASSERT_THAT(output(), HasSubstr("ready:"));
+    control = std::make_unique<Control>(dir + "/jouled.sock");
+    ASSERT_TRUE(control->connected());
+  }
+  std::string output() {
+    std::ifstream in(dir + "/jouled.log");
+    std::stringstream s;
+    s << in.rdbuf();
+    return s.str();
+  }
+  double truth(unsigned node, unsigned sub) {
+    const Json a = control->call({{"cmd", "sdo-read"}, {"node", node}, {"index", "0x2000"}, {"sub", sub}, {"type", "f64"}});
+    EXPECT_TRUE(a.value("ok", false)) << a.dump();
+    return std::stod(a.value("value", "nan"));
+  }
+};
+
+TEST_F(JouledSim, moves_two_simulated_drives_and_measures_their_energy_against_the_simulations_truth) {
+  ASSERT_NO_FATAL_FAILURE(start());
+  EXPECT_THAT(output(), HasSubstr("2 simulated joule-vdrive drive(s), node 2, 3"));
+  const Json st = control->call({{"cmd", "status"}});
+  EXPECT_EQ(st["interface"], "sim");
+  EXPECT_EQ(st["sync"]["source"], "user space");
+  ASSERT_EQ(st["axes"].size(), 2U);
+  for (const auto& a : st["axes"]) EXPECT_EQ(a["state"], "Operation enabled") << a.dump();
+  const double before_lift = truth(2, 1), before_turn = truth(3, 1);
+  const Json m = control->call({{"cmd", "move"}, {"targets", {{"lift", 8.0}, {"turn", -5.0}}}, {"duration", 0.4}, {"wait", true}}, 20s);
+  ASSERT_TRUE(m.value("ok", false)) << m.dump();
+  ASSERT_EQ(m["records"].size(), 2U);
+  const double true_lift = truth(2, 1) - before_lift, true_turn = truth(3, 1) - before_turn;
+  for (const auto& r : m["records"]) {
+    EXPECT_EQ(r["result"], "completed") << r.dump();
+    const double truth_j = r["axis"] == "lift" ? true_lift : true_turn;
+    EXPECT_NEAR(r["measured_copper_j"].get<double>(), truth_j, 0.01 * truth_j) << r.dump();
+  }
+  EXPECT_NEAR(m["records"][0]["final_position_rad"].get<double>(), m["records"][0]["axis"] == "lift" ? 8.0 : -5.0, 2e-3);
+  const Json after = control->call({{"cmd", "status"}});
+  EXPECT_GT(after["stats"]["latency"]["samples"].get<double>(), 100.0) << after.dump();
+}
+
+TEST_F(JouledSim, a_missing_module_and_a_kernel_sync_on_the_simulated_bus_are_refused_with_what_to_do) {
+  std::ofstream(dir + "/bad.yaml") << "bus: {interface: sim, sync: kernel}\naxes:\n  - {name: a, node: 2, motor: {inertia: 1e-4, resistance: 1, torque_constant: 0.1}}\n";
+  Subprocess check({"sh", "-c", std::string(JOULED_EXE) + " --check --config " + dir + "/bad.yaml 2>&1"});
+  std::string said;
+  while (auto line = check.read_line(5s)) said += *line;
+  EXPECT_EQ(check.wait(10s), 2);
+  EXPECT_THAT(said, HasSubstr("bus.sync = kernel needs a CAN interface"));
+
+  ::setenv("JOULE_SIM_MODULE", (dir + "/nowhere/joule-sim.so").c_str(), 1);
+  start();  // the module is found in the build tree after the one named is not
+  ::unsetenv("JOULE_SIM_MODULE");
+}
+
+}  // namespace
+}  // namespace joule
