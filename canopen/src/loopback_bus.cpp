@@ -26,7 +26,7 @@ std::unique_ptr<LoopbackBus> LoopbackNetwork::connect(std::string name) {
 
 void LoopbackNetwork::inject(const Frame& frame) { deliver(nullptr, frame); }
 
-void LoopbackNetwork::deliver(const LoopbackBus* sender, const Frame& frame) {
+void LoopbackNetwork::deliver(const LoopbackBus* sender, const Frame& frame) noexcept {
   std::lock_guard lock(mutex_);
   const ReceivedFrame received{frame, clock_ ? clock_() : Timestamp{}, sender != nullptr};
   for (LoopbackBus* endpoint : endpoints_) {
@@ -40,7 +40,7 @@ void LoopbackNetwork::detach(LoopbackBus* endpoint) {
 }
 
 LoopbackBus::LoopbackBus(LoopbackNetwork& network, std::string name)
-    : network_(network), name_(std::move(name)) {
+    : network_(network), name_(std::move(name)), queue_(std::make_unique<std::array<ReceivedFrame, kQueueFrames>>()) {
   event_fd_ = ::eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
   if (event_fd_ < 0) throw std::system_error(errno, std::system_category(), "eventfd");
 }
@@ -51,23 +51,20 @@ LoopbackBus::~LoopbackBus() {
 }
 
 std::error_code LoopbackBus::send(const Frame& frame) noexcept {
-  try {
-    network_.deliver(this, frame);
-  } catch (const std::bad_alloc&) {
-    ++stats_.tx_failed;
-    return std::make_error_code(std::errc::no_buffer_space);
-  } catch (const std::system_error& e) {
-    ++stats_.tx_failed;
-    return e.code();
-  }
+  network_.deliver(this, frame);
   ++stats_.tx_frames;
   return {};
 }
 
-void LoopbackBus::enqueue(const ReceivedFrame& received) {
+void LoopbackBus::enqueue(const ReceivedFrame& received) noexcept {
   std::lock_guard lock(mutex_);
   if (received.frame.is_error() ? !error_frames_ : !matches_any(filters_, received.frame)) return;
-  queue_.push_back(received);
+  if (size_ == kQueueFrames) {
+    ++dropped_;  // counted into rx_dropped by the receiver, as the kernel reports it
+    return;
+  }
+  (*queue_)[(head_ + size_) % kQueueFrames] = received;
+  ++size_;
   const std::uint64_t one = 1;
   [[maybe_unused]] const ssize_t n = ::write(event_fd_, &one, sizeof one);
 }
@@ -75,10 +72,13 @@ void LoopbackBus::enqueue(const ReceivedFrame& received) {
 bool LoopbackBus::receive(ReceivedFrame& out, std::error_code& ec) noexcept {
   ec.clear();
   std::lock_guard lock(mutex_);
-  if (queue_.empty()) return false;
-  out = queue_.front();
-  queue_.pop_front();
-  if (queue_.empty()) {
+  stats_.rx_dropped += dropped_;
+  dropped_ = 0;
+  if (size_ == 0) return false;
+  out = (*queue_)[head_];
+  head_ = (head_ + 1) % kQueueFrames;
+  --size_;
+  if (size_ == 0) {
     std::uint64_t count = 0;
     [[maybe_unused]] const ssize_t n = ::read(event_fd_, &count, sizeof count);
   }
@@ -112,7 +112,7 @@ std::error_code LoopbackBus::set_error_frames(bool enabled) noexcept {
 
 std::size_t LoopbackBus::pending() const {
   std::lock_guard lock(mutex_);
-  return queue_.size();
+  return size_;
 }
 
 }  // namespace joule::canopen

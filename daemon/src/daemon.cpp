@@ -1214,9 +1214,13 @@ Daemon::Json Daemon::status_json() {
   // Percentiles of the wake-up latency, each the upper edge of its bin (1 µs wide to 200 µs).
   const LatencyHistogram& h = s.stats.latency;
   auto us = [](std::int64_t ns) { return static_cast<double>(ns) / 1000.0; };
+  Json bins = Json::array();  // [upper edge µs, count] of the bins that are not empty
+  for (std::size_t b = 0; b < h.counts.size(); ++b) {
+    if (h.counts[b] != 0) bins.push_back({b + 1 < h.counts.size() ? us(LatencyHistogram::upper_ns(b)) : -1.0, h.counts[b]});
+  }
   const Json latency = {{"p50_us", us(h.quantile_ns(0.5))}, {"p99_us", us(h.quantile_ns(0.99))},
                         {"p999_us", us(h.quantile_ns(0.999))}, {"max_us", us(s.stats.worst_latency_ns)},
-                        {"samples", h.total}};
+                        {"samples", h.total}, {"histogram", bins}};
   Json sync = {{"source", std::string(to_string(s.sync_source))}, {"counter", config_.bus.sync_counter}};
   if (s.sync_source == SyncSource::kKernel) {
     sync["heard"] = s.stats.own_syncs;

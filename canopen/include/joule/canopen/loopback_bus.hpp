@@ -1,9 +1,11 @@
 #pragma once
-// An in-process CAN bus for unit tests: every frame sent on one endpoint is delivered, in send
-// order, to every other endpoint whose filters pass it, stamped by an injected clock. Thread-safe,
-// but a test that drives all endpoints from one thread is fully deterministic.
+// An in-process CAN bus for unit tests and jouled's simulated bus: every frame sent on one
+// endpoint is delivered, in send order, to every other endpoint whose filters pass it, stamped by
+// an injected clock. Thread-safe, but a test that drives all endpoints from one thread is fully
+// deterministic. Sending allocates nothing and its locks inherit priority; like a socket, an
+// endpoint holds a bounded queue (kQueueFrames) and drops what does not fit (rx_dropped).
 
-#include <deque>
+#include <array>
 #include <functional>
 #include <memory>
 #include <mutex>
@@ -11,6 +13,7 @@
 #include <vector>
 
 #include "joule/canopen/bus.hpp"
+#include "joule/canopen/pi_mutex.hpp"
 
 namespace joule::canopen {
 
@@ -35,11 +38,11 @@ class LoopbackNetwork {
 
  private:
   friend class LoopbackBus;
-  void deliver(const LoopbackBus* sender, const Frame& frame);
+  void deliver(const LoopbackBus* sender, const Frame& frame) noexcept;
   void detach(LoopbackBus* endpoint);
 
   Clock clock_;
-  std::mutex mutex_;
+  PiMutex mutex_;
   std::vector<LoopbackBus*> endpoints_;
 };
 
@@ -62,13 +65,19 @@ class LoopbackBus final : public Bus {
  private:
   friend class LoopbackNetwork;
   LoopbackBus(LoopbackNetwork& network, std::string name);
-  void enqueue(const ReceivedFrame& frame);  // called with the network's mutex held
+  void enqueue(const ReceivedFrame& frame) noexcept;  // called with the network's mutex held
 
+ public:
+  static constexpr std::size_t kQueueFrames = 8192;
+
+ private:
   LoopbackNetwork& network_;
   std::string name_;
   int event_fd_ = -1;
-  mutable std::mutex mutex_;
-  std::deque<ReceivedFrame> queue_;
+  mutable PiMutex mutex_;
+  std::unique_ptr<std::array<ReceivedFrame, kQueueFrames>> queue_;
+  std::size_t head_ = 0, size_ = 0;
+  std::uint64_t dropped_ = 0;
   std::vector<Filter> filters_{Filter::all()};
   bool error_frames_ = true;
   BusStats stats_{};
