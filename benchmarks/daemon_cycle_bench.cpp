@@ -1,22 +1,27 @@
 // jouled's whole cycle for N axes in the middle of a move: TPDOs taken, each axis run (profile,
-// state machine, energy, checks), RPDOs and SYNC sent. The bus is the in-process loopback, whose
-// mutex and eventfd are part of the figure. Run: build/benchmarks/daemon_cycle_bench
+// state machine, energy, checks), RPDOs and SYNC sent. The bus is part of the figure: the
+// in-process loopback (its locks and eventfd), or SocketCAN on vcan0 where there is one (the
+// cycle's frames go out in one sendmmsg and come in by recvmmsg; the drives' side of the bus is
+// another socket, fed and drained outside the timing).
+//   build/benchmarks/daemon_cycle_bench
+//   tests/harness/vcan-run build/benchmarks/daemon_cycle_bench --benchmark_filter=SocketCan
 #include <benchmark/benchmark.h>
 
 #include "joule/canopen/candump_log.hpp"
 #include "joule/canopen/loopback_bus.hpp"
+#include "joule/canopen/socketcan_bus.hpp"
 #include "joule/daemon/cycle.hpp"
 #include "joule/profiles/plan.hpp"
 
 namespace {
 
 using namespace joule;
+std::error_code ec_;
 
-void BM_CycleStep(benchmark::State& state) {
+void run_cycle(benchmark::State& state, canopen::Bus& bus, canopen::Bus& drive_side, const char* what) {
   const auto axes = static_cast<std::size_t>(state.range(0));
-  canopen::LoopbackNetwork net;
-  auto master = net.connect("master");
-  auto drives = net.connect("drives");
+  canopen::Bus* master = &bus;
+  canopen::Bus* drives = &drive_side;
   daemon::CycleSetup setup;
   setup.period = std::chrono::milliseconds{2};
   for (std::size_t i = 0; i < axes; ++i) {
@@ -62,18 +67,45 @@ void BM_CycleStep(benchmark::State& state) {
   for (std::size_t i = 0; i < axes; ++i) move.profiles[i] = profiles::plan_move(profiles::Kind::kOptimal, 1e6, 1e6).profile;
   cycle.submit(move);
   for (auto _ : state) {
+    state.PauseTiming();
     feed();
+    if (!master->wait(std::chrono::milliseconds{100}, ec_)) state.SkipWithError("no TPDO arrived");
+    state.ResumeTiming();
     cycle.step(t);
+    state.PauseTiming();
     drain();
     t += setup.period;
+    state.ResumeTiming();
   }
   daemon::Event e;
   std::size_t finished = 0;
   while (cycle.next_event(e)) finished += e.type == daemon::Event::Type::kMoveFinished;
   if (finished != 0) state.SkipWithError("the move ended early");
-  state.SetLabel(std::to_string(axes) + " axes, loopback bus included");
+  state.SetLabel(std::to_string(axes) + " moving axes, " + what);
 }
-BENCHMARK(BM_CycleStep)->Arg(1)->Arg(4)->Arg(16);
+
+void BM_CycleStep(benchmark::State& state) {
+  canopen::LoopbackNetwork net;
+  auto master = net.connect("master");
+  auto drives = net.connect("drives");
+  run_cycle(state, *master, *drives, "loopback bus included");
+}
+BENCHMARK(BM_CycleStep)->Arg(1)->Arg(4)->Arg(8)->Arg(16);
+
+void BM_CycleStepSocketCan(benchmark::State& state) {
+  std::unique_ptr<canopen::SocketCanBus> master, drives;
+  try {
+    canopen::SocketCanOptions rt;
+    rt.tx_retry.max_retries = 0;
+    master = std::make_unique<canopen::SocketCanBus>("vcan0", rt);
+    drives = std::make_unique<canopen::SocketCanBus>("vcan0");
+  } catch (const std::exception& e) {
+    state.SkipWithError(e.what());
+    return;
+  }
+  run_cycle(state, *master, *drives, "SocketCAN (vcan0) included");
+}
+BENCHMARK(BM_CycleStepSocketCan)->Arg(1)->Arg(8)->Arg(16);
 
 }  // namespace
 

@@ -28,6 +28,26 @@ bool matches_any(std::span<const Filter> filters, const Frame& frame) noexcept {
   return false;
 }
 
+std::size_t Bus::send_batch(std::span<const Frame> frames, std::error_code& ec) noexcept {
+  ec.clear();
+  std::size_t sent = 0;
+  for (const Frame& f : frames) {
+    if (const std::error_code e = send(f)) {
+      if (!ec) ec = e;
+    } else {
+      ++sent;
+    }
+  }
+  return sent;
+}
+
+std::size_t Bus::receive_batch(std::span<ReceivedFrame> out, std::error_code& ec) noexcept {
+  ec.clear();
+  std::size_t n = 0;
+  while (n < out.size() && receive(out[n], ec)) ++n;
+  return n;
+}
+
 void Bus::count_error_frame(BusStats& stats, const Frame& frame) noexcept {
   const auto error = decode_bus_error(frame);
   if (!error) return;

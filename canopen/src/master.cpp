@@ -1,5 +1,7 @@
 #include "joule/canopen/master.hpp"
 
+#include <array>
+
 namespace joule::canopen {
 
 Master::Master(Bus& bus, MasterListener* listener, std::uint8_t sync_counter_overflow)
@@ -40,9 +42,14 @@ void Master::dispatch(const ReceivedFrame& r, TimePoint now) noexcept {
 }
 
 void Master::process(TimePoint now) noexcept {
-  ReceivedFrame r;
+  // In batches (one recvmmsg on SocketCAN), bounded: a flood cannot hold the cycle here for ever.
+  std::array<ReceivedFrame, 32> batch;
   std::error_code ec;
-  while (bus_.receive(r, ec)) dispatch(r, now);
+  for (int round = 0; round < 64; ++round) {
+    const std::size_t n = bus_.receive_batch(batch, ec);
+    for (std::size_t i = 0; i < n; ++i) dispatch(batch[i], now);
+    if (n < batch.size()) break;
+  }
   if (ec) ++stats_.receive_errors;
   for (auto& c : clients_) {
     if (c) c->poll(now);

@@ -10,6 +10,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <array>
 #include <cerrno>
 #include <cstring>
@@ -145,35 +146,30 @@ std::error_code SocketCanBus::send(const Frame& frame) noexcept {
       sleep_for_backoff, options_.tx_retry, stats_);
 }
 
-bool SocketCanBus::receive(ReceivedFrame& out, std::error_code& ec) noexcept {
-  can_frame raw{};
-  iovec iov{&raw, sizeof raw};
-  alignas(cmsghdr) std::array<char, CMSG_SPACE(sizeof(timespec)) + CMSG_SPACE(sizeof(std::uint32_t))>
-      control{};
-  msghdr msg{};
-  msg.msg_iov = &iov;
-  msg.msg_iovlen = 1;
-  msg.msg_control = control.data();
-  msg.msg_controllen = control.size();
+namespace {
 
-  const ssize_t n = ::recvmsg(fd_, &msg, MSG_DONTWAIT);
-  if (n < 0) {
-    const int err = errno;
-    if (err == EAGAIN || err == EWOULDBLOCK || err == EINTR) {
-      ec.clear();
-    } else {
-      ec.assign(err, std::system_category());
-    }
-    return false;
+// One message's control buffer: the receive timestamp and the drop counter.
+using Control = std::array<char, CMSG_SPACE(sizeof(timespec)) + CMSG_SPACE(sizeof(std::uint32_t))>;
+constexpr std::size_t kBatch = 64;  // frames per sendmmsg / recvmmsg
+
+bool read_error(std::error_code& ec) noexcept {
+  const int err = errno;
+  if (err == EAGAIN || err == EWOULDBLOCK || err == EINTR) {
+    ec.clear();
+  } else {
+    ec.assign(err, std::system_category());
   }
-  if (n != static_cast<ssize_t>(sizeof raw)) {
-    ec = std::make_error_code(std::errc::message_size);
-    return false;
-  }
-  ec.clear();
+  return false;
+}
+
+}  // namespace
+
+void SocketCanBus::decode(const void* raw_frame, const void* message, ReceivedFrame& out) noexcept {
+  const auto& raw = *static_cast<const can_frame*>(raw_frame);
+  const auto& msg = *static_cast<const msghdr*>(message);
   out.timestamp = Timestamp{};
   out.local = (msg.msg_flags & MSG_DONTROUTE) != 0;
-  for (cmsghdr* c = CMSG_FIRSTHDR(&msg); c != nullptr; c = CMSG_NXTHDR(&msg, c)) {
+  for (cmsghdr* c = CMSG_FIRSTHDR(&msg); c != nullptr; c = CMSG_NXTHDR(const_cast<msghdr*>(&msg), c)) {
     if (c->cmsg_level != SOL_SOCKET) continue;
     if (c->cmsg_type == SO_TIMESTAMPNS) {
       timespec ts{};
@@ -190,7 +186,85 @@ bool SocketCanBus::receive(ReceivedFrame& out, std::error_code& ec) noexcept {
   out.frame = from_kernel(raw);
   ++stats_.rx_frames;
   if (out.frame.is_error()) count_error_frame(stats_, out.frame);
+}
+
+bool SocketCanBus::receive(ReceivedFrame& out, std::error_code& ec) noexcept {
+  can_frame raw{};
+  iovec iov{&raw, sizeof raw};
+  alignas(cmsghdr) Control control{};
+  msghdr msg{};
+  msg.msg_iov = &iov;
+  msg.msg_iovlen = 1;
+  msg.msg_control = control.data();
+  msg.msg_controllen = control.size();
+
+  const ssize_t n = ::recvmsg(fd_, &msg, MSG_DONTWAIT);
+  if (n < 0) return read_error(ec);
+  if (n != static_cast<ssize_t>(sizeof raw)) {
+    ec = std::make_error_code(std::errc::message_size);
+    return false;
+  }
+  ec.clear();
+  decode(&raw, &msg, out);
   return true;
+}
+
+std::size_t SocketCanBus::receive_batch(std::span<ReceivedFrame> out, std::error_code& ec) noexcept {
+  std::array<can_frame, kBatch> raw{};
+  std::array<iovec, kBatch> iov{};
+  alignas(cmsghdr) std::array<Control, kBatch> control{};
+  std::array<mmsghdr, kBatch> msgs{};
+  const std::size_t want = std::min(out.size(), kBatch);
+  for (std::size_t i = 0; i < want; ++i) {
+    iov[i] = {&raw[i], sizeof raw[i]};
+    msgs[i].msg_hdr.msg_iov = &iov[i];
+    msgs[i].msg_hdr.msg_iovlen = 1;
+    msgs[i].msg_hdr.msg_control = control[i].data();
+    msgs[i].msg_hdr.msg_controllen = control[i].size();
+  }
+  const int n = ::recvmmsg(fd_, msgs.data(), static_cast<unsigned>(want), MSG_DONTWAIT, nullptr);
+  if (n < 0) return read_error(ec);
+  ec.clear();
+  std::size_t taken = 0;
+  for (int i = 0; i < n; ++i) {
+    if (msgs[static_cast<std::size_t>(i)].msg_len != sizeof(can_frame)) {
+      ec = std::make_error_code(std::errc::message_size);
+      continue;
+    }
+    decode(&raw[static_cast<std::size_t>(i)], &msgs[static_cast<std::size_t>(i)].msg_hdr, out[taken++]);
+  }
+  return taken;
+}
+
+std::size_t SocketCanBus::send_batch(std::span<const Frame> frames, std::error_code& ec) noexcept {
+  ec.clear();
+  std::size_t sent = 0;
+  while (sent < frames.size()) {
+    std::array<can_frame, kBatch> raw{};
+    std::array<iovec, kBatch> iov{};
+    std::array<mmsghdr, kBatch> msgs{};
+    const std::size_t n = std::min(frames.size() - sent, kBatch);
+    for (std::size_t i = 0; i < n; ++i) {
+      raw[i] = to_kernel(frames[sent + i]);
+      iov[i] = {&raw[i], sizeof raw[i]};
+      msgs[i].msg_hdr.msg_iov = &iov[i];
+      msgs[i].msg_hdr.msg_iovlen = 1;
+    }
+    const int k = ::sendmmsg(fd_, msgs.data(), static_cast<unsigned>(n), MSG_DONTWAIT);
+    const std::size_t went = k > 0 ? static_cast<std::size_t>(k) : 0;
+    stats_.tx_frames += went;
+    sent += went;
+    if (went == n) continue;
+    // The queue filled or the interface failed at frame `sent`: that one through the retry
+    // policy (none on the cycle's socket), then on with the batch.
+    if (const std::error_code e = send(frames[sent])) {
+      ec = e;
+      stats_.tx_failed += frames.size() - sent - 1;  // send() counted its own
+      return sent;
+    }
+    ++sent;
+  }
+  return sent;
 }
 
 bool SocketCanBus::wait(std::chrono::nanoseconds timeout, std::error_code& ec) noexcept {

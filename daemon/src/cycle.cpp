@@ -127,14 +127,19 @@ std::string_view to_string(BusState state) noexcept {
   return "?";
 }
 
-void Cycle::send(const canopen::Frame& frame) noexcept { note_send(master_.bus().send(frame)); }
+void Cycle::send(const canopen::Frame& frame) noexcept {
+  if (tx_count_ == tx_.size()) flush();
+  tx_[tx_count_++] = frame;
+}
 
-void Cycle::note_send(const std::error_code& ec) noexcept {
-  if (!ec) {
-    sent_ok_ = true;
-    return;
-  }
-  ++stats_.send_errors;
+// The cycle's frames go out together, in order (one sendmmsg on SocketCAN).
+void Cycle::flush() noexcept {
+  if (tx_count_ == 0) return;
+  std::error_code ec;
+  const std::size_t sent = master_.bus().send_batch(std::span<const canopen::Frame>(tx_.data(), tx_count_), ec);
+  if (sent > 0) sent_ok_ = true;
+  stats_.send_errors += tx_count_ - sent;
+  tx_count_ = 0;
   if (ec == std::errc::network_down || ec == std::errc::no_such_device || ec == std::errc::network_unreachable) {
     send_failed_down_ = true;
   }
@@ -696,7 +701,7 @@ void Cycle::step(TimePoint now) noexcept {
   while (commands_.pop(c)) execute(c, now);
   for (std::size_t i = 0; i < axes_.size(); ++i) run_axis(i, now);
   if (!kernel_sync_) {
-    note_send(master_.sync().produce(master_.bus()));
+    send(master_.sync().next());  // after the RPDOs, in the same batch
     ++syncs_;
   }
   if (master_node_ != 0 && master_heartbeat_.count() > 0 && now >= next_heartbeat_) {
@@ -707,7 +712,7 @@ void Cycle::step(TimePoint now) noexcept {
     if (!ec) send(hb);
     next_heartbeat_ = now + master_heartbeat_;
   }
-
+  flush();
   update_bus_state();
 
   if (shutting_down_ && !shutdown_complete_) {

@@ -79,6 +79,13 @@ class Bus {
   // (then `ec` is set). Error frames are delivered like any other frame (Frame::is_error()).
   virtual bool receive(ReceivedFrame& out, std::error_code& ec) noexcept = 0;
 
+  // Sends `frames` in order, as one batch where the transport can (SocketCAN: one sendmmsg).
+  // Returns how many went out; `ec` says why the rest did not (each counted in tx_failed).
+  virtual std::size_t send_batch(std::span<const Frame> frames, std::error_code& ec) noexcept;
+  // Takes up to out.size() waiting frames at once (SocketCAN: one recvmmsg); 0 when none is
+  // waiting, or on error (`ec`).
+  virtual std::size_t receive_batch(std::span<ReceivedFrame> out, std::error_code& ec) noexcept;
+
   // Blocks until a frame can be received or `timeout` passes; true when one is waiting.
   virtual bool wait(std::chrono::nanoseconds timeout, std::error_code& ec) noexcept = 0;
 

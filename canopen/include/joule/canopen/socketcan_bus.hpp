@@ -26,6 +26,8 @@ class SocketCanBus final : public Bus {
 
   std::error_code send(const Frame& frame) noexcept override;
   bool receive(ReceivedFrame& out, std::error_code& ec) noexcept override;
+  std::size_t send_batch(std::span<const Frame> frames, std::error_code& ec) noexcept override;
+  std::size_t receive_batch(std::span<ReceivedFrame> out, std::error_code& ec) noexcept override;
   bool wait(std::chrono::nanoseconds timeout, std::error_code& ec) noexcept override;
   std::error_code set_filters(std::span<const Filter> filters) noexcept override;
   std::error_code set_error_frames(bool enabled) noexcept override;
@@ -38,6 +40,7 @@ class SocketCanBus final : public Bus {
   SocketCanOptions options_;
   int fd_ = -1;
   std::uint32_t last_drop_count_ = 0;
+  void decode(const void* raw, const void* msg, ReceivedFrame& out) noexcept;
   BusStats stats_{};
 };
 

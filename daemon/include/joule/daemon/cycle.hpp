@@ -328,9 +328,10 @@ class Cycle final : private canopen::MasterListener {
   void fault_axis(std::size_t index, Reason reason, std::uint16_t code) noexcept;
   void finish_move(std::size_t index, MoveResult result, Reason reason) noexcept;
   void emit(const Event& event) noexcept;
-  // Every send of the cycle: an interface that is down or bus-off is a bus state, not a count.
+  // Every send of the cycle is queued and flushed as one batch at the end of step(): an
+  // interface that is down or bus-off is a bus state, not a count.
   void send(const canopen::Frame& frame) noexcept;
-  void note_send(const std::error_code& ec) noexcept;
+  void flush() noexcept;
   void update_bus_state() noexcept;
   void publish() noexcept;
   double dt() const noexcept;
@@ -360,6 +361,8 @@ class Cycle final : private canopen::MasterListener {
   std::uint64_t rx_seen_ = 0;           // BusStats::rx_frames at the last check
   bool kernel_sync_ = false;
   std::uint8_t sync_counter_ = 0;
+  std::array<canopen::Frame, kMaxAxes + 4> tx_{};  // this cycle's frames: RPDOs, SYNC, heartbeat
+  std::size_t tx_count_ = 0;
   std::uint64_t syncs_ = 0;             // SYNCs so far: sent (user space) or heard back (kernel)
   std::uint64_t own_syncs_ = 0;
   canopen::Timestamp last_own_sync_{};
