@@ -28,3 +28,20 @@ joule_build() {
   cmake -S "$JOULE_ROOT" -B "$JOULE_BUILD" "${generator[@]}" -DCMAKE_BUILD_TYPE="${JOULE_BUILD_TYPE:-RelWithDebInfo}" >/dev/null
   cmake --build "$JOULE_BUILD" --parallel "$(nproc)"
 }
+
+# The daemon's tests under ThreadSanitizer, in their own build tree: the CANopen layer, the
+# daemon (cycle, queues, steering, logs) and jouled end to end on the simulated bus, whose
+# real-time thread, worker, reconfiguration threads and simulated drives all run at once.
+joule_tsan_tests() {
+  local dir=${JOULE_TSAN_BUILD:-$JOULE_ROOT/build-tsan} flags=-fsanitize=thread t
+  joule_log "ThreadSanitizer build in $dir"
+  local generator=()
+  [ -f "$dir/CMakeCache.txt" ] || generator=(-G Ninja)
+  cmake -S "$JOULE_ROOT" -B "$dir" "${generator[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DJOULE_BUILD_BENCHMARKS=OFF \
+    -DCMAKE_CXX_FLAGS="$flags" -DCMAKE_EXE_LINKER_FLAGS="$flags" -DCMAKE_MODULE_LINKER_FLAGS="$flags" >/dev/null
+  cmake --build "$dir" --parallel "$(nproc)" --target canopen_unit_tests daemon_unit_tests jouled_sim_tests jouled joule-sim
+  for t in canopen_unit_tests daemon_unit_tests jouled_sim_tests; do
+    joule_log "ThreadSanitizer: $t"
+    TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1" "$dir/tests/$t" --gtest_brief=1 || return 1
+  done
+}

@@ -715,7 +715,7 @@ void Cycle::step(TimePoint now) noexcept {
   flush();
   update_bus_state();
 
-  if (shutting_down_ && !shutdown_complete_) {
+  if (shutting_down_ && !shutdown_complete_.load(std::memory_order_relaxed)) {
     ++shutdown_cycles_;
     // Done when every axis is at rest and out of Operation Enabled; a drive that will not leave
     // it is given up on after the timeout, a moving axis never is.
@@ -726,7 +726,7 @@ void Cycle::step(TimePoint now) noexcept {
     }
     const auto limit = static_cast<std::uint64_t>(std::chrono::duration<double>(kShutdownDisableTimeout).count() / dt());
     if (!moving && (!enabled || shutdown_cycles_ > limit)) {
-      shutdown_complete_ = true;
+      shutdown_complete_.store(true, std::memory_order_release);
       Event e{};
       e.type = Event::Type::kShutdownComplete;
       emit(e);

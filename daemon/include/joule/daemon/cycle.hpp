@@ -250,7 +250,8 @@ class Cycle final : private canopen::MasterListener {
   void record_steering(std::int64_t phase_ns, std::int64_t worst_phase_ns, std::int64_t interval_us,
                        std::int64_t latency_estimate_ns) noexcept;
   bool kernel_sync() const noexcept { return kernel_sync_; }
-  bool shutdown_complete() const noexcept { return shutdown_complete_; }
+  // Read by the worker and the RT thread, set by the cycle.
+  bool shutdown_complete() const noexcept { return shutdown_complete_.load(std::memory_order_acquire); }
 
   // --- the worker side
   bool submit(const Command& command) noexcept;
@@ -347,7 +348,7 @@ class Cycle final : private canopen::MasterListener {
   CycleStats stats_{};
   std::uint64_t cycle_ = 0;
   bool shutting_down_ = false;
-  bool shutdown_complete_ = false;
+  std::atomic<bool> shutdown_complete_{false};
   std::uint64_t shutdown_cycles_ = 0;
   TimePoint now_{};
   canopen::NodeId master_node_ = 0;
