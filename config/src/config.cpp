@@ -257,6 +257,15 @@ double cycle_bus_load(const Config& c) noexcept {
   return (b.sync + b.tpdos + b.rpdos) / (static_cast<double>(c.bus.bitrate) * period_s);
 }
 
+std::size_t max_axes(const Config& c) noexcept {
+  const CycleBits b = cycle_bits(c);
+  double heaviest = 0.0;
+  for (const AxisConfig& a : c.axes) heaviest = std::max(heaviest, double(frame_bits(6) + frame_bits(8) + frame_bits(a.current_mean_index != 0 ? 8 : 4)));
+  if (heaviest <= 0.0) return 0;
+  const double budget = static_cast<double>(c.bus.bitrate) * static_cast<double>(c.bus.sync_period.count()) / 1e6 - b.sync;
+  return budget <= 0.0 ? 0 : static_cast<std::size_t>(budget / heaviest);
+}
+
 std::chrono::nanoseconds cycle_phase(const Config& c) noexcept {
   // As early as the TPDOs allow: the RPDOs then go in the synchronous window after the SYNC, as
   // CiA 301 has synchronous PDOs, and a late wake-up has the rest of the period before it misses
@@ -368,7 +377,8 @@ Config parse(const std::string& text, const std::string& source, const std::stri
   std::snprintf(load, sizeof load, "bus load %.0f %% (%zu axes, SYNC every %.3g ms at %u bit/s)", c.bus_load * 100.0, c.axes.size(),
                 static_cast<double>(c.bus.sync_period.count()) / 1000.0, c.bus.bitrate);
   if (c.bus_load > 1.0) {
-    throw ConfigError(source + ": " + load + " exceeds the bus: lengthen bus.sync_period_ms, raise bus.bitrate or use fewer axes");
+    throw ConfigError(source + ": " + load + " exceeds the bus (" + std::to_string(max_axes(c)) +
+                      " such axes fit): lengthen bus.sync_period_ms, raise bus.bitrate or use fewer axes");
   }
   if (c.bus_load > 0.7) c.warnings.push_back(std::string(load) + " is above 70 %: SDO and EMCY traffic may be delayed");
   return c;

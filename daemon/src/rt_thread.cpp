@@ -89,8 +89,12 @@ void RealtimeThread::run() noexcept {
   const std::int64_t offset = kernel != nullptr ? options_.phase.count() : 0;
   std::uint64_t k = kernel != nullptr ? 0 : 1;
   std::uint64_t seen_syncs = 0;
+  std::int64_t last_sync = 0;  // the last SYNC heard, on the monotonic clock
   while (!stop_.load(std::memory_order_acquire) && !cycle_.shutdown_complete()) {
-    const std::int64_t due = origin + static_cast<std::int64_t>(k) * period + offset;
+    // On the grid, or after the SYNC that is due next when the kernel's timer lags behind the
+    // grid (the steering pulls it back): one cycle per SYNC either way.
+    const std::int64_t due = std::max(origin + static_cast<std::int64_t>(k) * period + offset,
+                                      last_sync > 0 ? last_sync + period + offset : 0);
     const timespec deadline = from_ns(due);
     while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &deadline, nullptr) == EINTR) {
     }
@@ -103,6 +107,7 @@ void RealtimeThread::run() noexcept {
       if (s.count > seen_syncs && s.at != canopen::Timestamp{}) {
         seen_syncs = s.count;
         const std::int64_t at = s.at.time_since_epoch().count() - (realtime_ns() - monotonic_ns());
+        last_sync = at;
         const auto interval = steering->observe(s.count - 1, std::chrono::nanoseconds{at});
         (void)kernel->set_interval(interval);  // a failure leaves the last interval: counted in the phase
         const SteeringStats& st = steering->stats();
@@ -114,7 +119,7 @@ void RealtimeThread::run() noexcept {
     // More than two periods behind: on to the next instant of the grid, the missed ones counted.
     std::uint64_t next = k + 1;
     std::uint64_t skipped = 0;
-    const std::int64_t behind = done - (origin + static_cast<std::int64_t>(next) * period + offset);
+    const std::int64_t behind = done - std::max(origin + static_cast<std::int64_t>(next) * period + offset, due + period);
     if (behind > 2 * period) {
       skipped = static_cast<std::uint64_t>(behind / period);
       next += skipped;

@@ -5,6 +5,8 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <regex>
+
 #include <fstream>
 
 namespace joule::config {
@@ -170,8 +172,34 @@ TEST(Config, the_bus_load_is_computed_warned_and_refused) {
   c = parse(many);
   ASSERT_EQ(c.warnings.size(), 1U);
   EXPECT_THAT(c.warnings[0], HasSubstr("above 70 %"));
+  EXPECT_EQ(max_axes(c), 2U);  // (1000 - 55) / 345 bits per axis at 500 kbit/s and 2 ms
   many += "  - {name: a4, node: 4, motor: {torque_constant: 0.1}}\n";
-  EXPECT_THAT(error_of(many), HasSubstr("exceeds the bus"));
+  EXPECT_THAT(error_of(many), HasSubstr("exceeds the bus (2 such axes fit)"));
+  // At 1 Mbit/s: an axis with the mean current takes 115 + 135 + 135 bits, the SYNC 55.
+  const std::string mean = "bus: {bitrate: 1000000, sync_period_ms: PERIOD}\naxes:\n  - {name: a, node: 2, motor: {torque_constant: 0.1}, "
+                           "feedback: {current_mean: \"0x2010:00\"}}\n";
+  auto with_period = [&](const char* p) { return std::regex_replace(mean, std::regex("PERIOD"), p); };
+  EXPECT_EQ(max_axes(parse(with_period("1"))), 2U);
+  EXPECT_EQ(max_axes(parse(with_period("2"))), 5U);
+  EXPECT_EQ(max_axes(parse(with_period("4"))), 10U);
+}
+
+TEST(Config, the_sync_source_and_counter_are_read_and_checked) {
+  EXPECT_EQ(parse(kAxis).bus.sync, BusConfig::SyncSource::kAuto);
+  EXPECT_EQ(parse(kAxis + "bus: {sync: kernel, sync_counter: 16}\n").bus.sync, BusConfig::SyncSource::kKernel);
+  EXPECT_EQ(parse(kAxis + "bus: {sync: user}\n").bus.sync, BusConfig::SyncSource::kUser);
+  EXPECT_EQ(parse(kAxis + "bus: {sync_counter: 240}\n").bus.sync_counter, 240U);
+  EXPECT_THAT(error_of(kAxis + "bus: {sync: bcm}\n"), HasSubstr("bus.sync = bcm: expected auto, kernel (CAN_BCM) or user"));
+  EXPECT_THAT(error_of(kAxis + "bus: {sync_counter: 1}\n"), HasSubstr("overflow is 2..240"));
+  EXPECT_THAT(error_of(kAxis + "bus: {sync_counter: 241}\n"), HasSubstr("bus.sync_counter"));
+  EXPECT_THAT(error_of(kAxis + "bus: {interface: sim, sync: kernel}\n"), HasSubstr("needs a CAN interface"));
+  // The counter's byte counts in the load; the cycle's phase after a kernel SYNC lies after the
+  // TPDOs and before the period's end.
+  const Config c = parse(kAxis + "bus: {bitrate: 1000000, sync_period_ms: 2, sync_counter: 10}\n");
+  EXPECT_NEAR(c.bus_load, (frame_bits(1) + frame_bits(6) + frame_bits(8) + frame_bits(4)) / 2000.0, 1e-12);
+  const auto phase = cycle_phase(c);
+  EXPECT_GT(phase, std::chrono::nanoseconds{(frame_bits(1) + frame_bits(8) + frame_bits(4)) * 1000});
+  EXPECT_LT(phase, std::chrono::microseconds{2000});
 }
 
 }  // namespace

@@ -117,6 +117,9 @@ unsigned frame_bits(unsigned dlc) noexcept;
 // The cycle's bus load: per SYNC the SYNC frame and, per axis, its RPDO (6 bytes) and two TPDOs
 // (8 and 4 bytes), as drive setup configures them.
 double cycle_bus_load(const Config& config) noexcept;
+// How many axes like the configured ones (the heaviest of them) fit in a SYNC period at the
+// bitrate, by the arithmetic of cycle_bus_load.
+std::size_t max_axes(const Config& config) noexcept;
 // With a kernel SYNC, how long after each SYNC the cycle runs: once every TPDO of that SYNC has
 // had its time on the wire, plus a margin (a tenth of the period, 100 µs at least).
 std::chrono::nanoseconds cycle_phase(const Config& config) noexcept;

@@ -6,8 +6,9 @@
 //
 // With a kernel SYNC (canopen::KernelSync) the thread starts it, steers its timer onto the grid
 // (sync_steering.hpp) and runs each cycle `phase` after the SYNC: the TPDOs of that SYNC are in,
-// and the RPDOs reach the drives before the next. A cycle that wakes after the next SYNC is
-// counted late. Without one, the cycle sends the SYNC itself at the grid's instants, and a late
+// and the RPDOs reach the drives before the next; when the kernel's timer lags behind the grid,
+// the cycle waits for the SYNC instead, one cycle per SYNC. A cycle that wakes after the next
+// SYNC is counted late. Without one, the cycle sends the SYNC itself at the grid's instants, and a late
 // cycle runs at once so that the SYNC keeps its mean rate. Either way a thread more than two
 // periods behind skips to the next instant of the grid (the skipped periods are counted): it
 // never makes them up in a burst.
