@@ -2,6 +2,9 @@
 // One thread serves every drive on its loopback endpoint, as joule-vdrive's main loop does on a
 // SocketCAN interface: frames as they come, heartbeats and timers every 200 µs.
 
+#include <pthread.h>
+#include <sched.h>
+
 #include <atomic>
 #include <chrono>
 #include <memory>
@@ -27,6 +30,12 @@ class Drives final : public joule::canopen::SimulatedNodes {
     const auto now = std::chrono::steady_clock::now();
     for (auto& d : drives_) d->boot(now);
     thread_ = std::thread([this] { run(); });
+    // The drives are hardware: at the lowest real-time priority they never wait behind the
+    // daemon's other threads (nor hold the bus's locks while doing so), and never preempt its
+    // cycle. Without the privilege they run at normal priority.
+    sched_param p{};
+    p.sched_priority = 1;
+    (void)pthread_setschedparam(thread_.native_handle(), SCHED_FIFO, &p);
   }
   ~Drives() override {
     stop_.store(true);
