@@ -128,7 +128,10 @@ class Jouled : public ::testing::Test {
     }
   }
 
-  std::vector<std::string> vdrive_extra;  // more joule-vdrive options (e.g. --real-time)
+  // More joule-vdrive options. By default it steps its physics per SYNC (--sync-stepped): in
+  // user-mode-linux jouled's SYNC comes as late as its cycle, and a drive on its own clock would
+  // see that as ragged setpoints. --real-time is what a real drive does.
+  std::vector<std::string> vdrive_extra{"--sync-stepped"};
   std::string sync = "user";              // bus.sync
   // The final answer (not the "accepted" one) to a request sent with send_raw and this id.
   std::optional<Json> final_reply(int id, std::chrono::seconds timeout) {
@@ -358,7 +361,7 @@ TEST_F(Jouled, sigterm_in_the_middle_of_a_move_ramps_down_logs_it_stopped_and_ex
 // (--real-time), consumes jouled's heartbeat (0x1016, set up by jouled: 3 x 100 ms) and quick
 // stops itself (0x6007 = 3) once it is gone. Read back over the bus by joulectl's direct mode.
 TEST_F(Jouled, kill_9_in_a_move_and_the_drive_stops_itself_when_the_master_heartbeat_is_lost) {
-  vdrive_extra = {"--real-time"};
+  vdrive_extra = {"--real-time"};  // a real drive: it keeps going without SYNC, until its own reaction
   ASSERT_NO_FATAL_FAILURE(start({{"a", 2, "csv"}}));
   auto direct = [](const std::string& index, const char* type) {
     Subprocess p({JOULECTL_EXE, "--iface", "vcan0", "--timeout", "500", "sdo", "read", "2", index, "0", type});
@@ -501,7 +504,7 @@ TEST_F(Jouled, a_rebooted_drive_is_configured_and_enabled_again_and_its_position
   vdrive->wait(5s);
   std::this_thread::sleep_for(500ms);
   std::vector<std::string> v;
-  for (const char* a : {JOULE_VDRIVE_EXE, "--iface", "vcan0", "--encoder", "1048576", "--node", "2"}) v.push_back(a);
+  for (const char* a : {JOULE_VDRIVE_EXE, "--iface", "vcan0", "--encoder", "1048576", "--node", "2", "--sync-stepped"}) v.push_back(a);
   vdrive = std::make_unique<Subprocess>(v);
   // The reconfiguration runs on its own thread and socket: a client's SDO request for the node
   // meanwhile waits for it, then gets its answer (none is lost to the setup's traffic).

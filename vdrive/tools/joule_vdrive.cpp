@@ -71,11 +71,16 @@ int main(int argc, char** argv) {
   app.add_option("--load", base.motor.load_nm, "constant load torque, N m");
   app.add_option("--current-limit", base.motor.current_limit_a, "A");
   app.add_option("--encoder", base.increments_per_revolution, "increments per motor revolution");
-  // The physics steps by 0x60C2 per SYNC unless asked otherwise: a master whose SYNC jitters by
-  // more than a period (user-mode-linux) would otherwise make every move ragged.
-  app.add_flag("--real-time", base.real_time,
-               "run the physics on the drive's own clock, as a real drive: without SYNC it keeps doing what it was told");
+  // The physics runs on the drive's own clock, as a real drive's does. --sync-stepped steps it by
+  // 0x60C2 per SYNC instead: deterministic, for a master whose setpoints come late (user-mode-linux).
+  base.real_time = true;
+  bool sync_stepped = false;
+  app.add_flag("--real-time", base.real_time, "run the physics on the drive's own clock (the default)");
+  app.add_flag("--sync-stepped", sync_stepped,
+               "step the physics by one interpolation period (0x60C2) per SYNC instead: deterministic, for a master "
+               "that cannot keep time (user-mode-linux)");
   CLI11_PARSE(app, argc, argv);
+  if (sync_stepped) base.real_time = false;
   if (!eds_out.empty()) {
     joule::canopen::LoopbackNetwork net;
     auto bus = net.connect();
