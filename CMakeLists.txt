@@ -34,6 +34,11 @@ add_subdirectory(config)
 add_subdirectory(daemon)
 add_subdirectory(systemd)
 
+# jouled and joulectl link no emulator code (the simulated bus loads joule-sim.so at run time).
+include(cmake/JouleLinkCheck.cmake)
+joule_forbid_links(TARGETS jouled joulectl joule_daemon
+                   FORBIDDEN joule::vdrive joule::canopen_slave joule-sim)
+
 if(JOULE_BUILD_BENCHMARKS)
   add_subdirectory(benchmarks)
 endif()

@@ -6,7 +6,7 @@
 #include "joule/canopen/loopback_bus.hpp"
 #include "joule/canopen/sdo_client.hpp"
 #include "joule/drives/cyclic_drive.hpp"
-#include "joule/drives/servo_loop.hpp"
+#include "joule/vdrive/servo_loop.hpp"
 
 namespace {
 
@@ -32,10 +32,10 @@ void BM_CyclicDriveCycle(benchmark::State& state) {
 BENCHMARK(BM_CyclicDriveCycle);
 
 void BM_MotorStep(benchmark::State& state) {
-  drives::MotorParameters p;
+  vdrive::MotorParameters p;
   p.viscous_nm_s_rad = 1e-4;
   p.coulomb_nm = 0.005;
-  drives::MotorModel m(p);
+  vdrive::MotorModel m(p);
   double i = 1.0;
   for (auto _ : state) {
     m.step(i, 1.25e-4);
@@ -46,7 +46,7 @@ void BM_MotorStep(benchmark::State& state) {
 BENCHMARK(BM_MotorStep);
 
 void BM_ServoLoopSync(benchmark::State& state) {
-  drives::ServoLoop loop(drives::MotorParameters{});
+  vdrive::ServoLoop loop(vdrive::MotorParameters{});
   loop.hold();
   double target = 0.0;
   for (auto _ : state) {

@@ -1,4 +1,5 @@
-# joule::canopen: CAN transport and the CiA 301 services. Standard library and Linux headers only.
+# joule::canopen: the master side of CANopen: CAN transport and the CiA 301 services a master uses.
+# Standard library and Linux headers only. The drive side (joule::canopen_slave) is in slave/.
 add_library(joule_canopen
   src/frame.cpp
   src/bus_error.cpp
@@ -16,15 +17,12 @@ add_library(joule_canopen
   src/eds.cpp
   src/data_type.cpp
   src/trace.cpp
-  src/master.cpp
-  src/sdo_server.cpp
-  src/dictionary.cpp
-  src/nmt_slave.cpp
-  src/pdo_slave.cpp
-  src/emcy_producer.cpp)
+  src/master.cpp)
 add_library(joule::canopen ALIAS joule_canopen)
 target_include_directories(joule_canopen PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_compile_features(joule_canopen PUBLIC cxx_std_20)
 target_link_libraries(joule_canopen PRIVATE joule::warnings)
+
+add_subdirectory(slave)

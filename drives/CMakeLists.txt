@@ -4,10 +4,7 @@ add_library(joule_drives
   src/enabler.cpp
   src/units.cpp
   src/setup.cpp
-  src/cyclic_drive.cpp
-  src/cia402_slave.cpp
-  src/motor_model.cpp
-  src/servo_loop.cpp)
+  src/cyclic_drive.cpp)
 add_library(joule::drives ALIAS joule_drives)
 target_include_directories(joule_drives PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

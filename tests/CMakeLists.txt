@@ -44,11 +44,16 @@ joule_unit_test(canopen_unit_tests
     unit/canopen/data_type_test.cpp
     unit/canopen/trace_test.cpp
     unit/canopen/master_test.cpp
-    unit/canopen/sdo_server_test.cpp
-    unit/canopen/slave_test.cpp
-    unit/canopen/pdo_slave_test.cpp
   LIBS joule::canopen)
 target_compile_definitions(canopen_unit_tests PRIVATE JOULE_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
+
+joule_unit_test(canopen_slave_unit_tests
+  SOURCES
+    unit/canopen_slave/sdo_server_test.cpp
+    unit/canopen_slave/slave_test.cpp
+    unit/canopen_slave/pdo_slave_test.cpp
+  LIBS joule::canopen_slave)
+target_compile_definitions(canopen_slave_unit_tests PRIVATE JOULE_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
 
 joule_vcan_test(socketcan_vcan_tests
   SOURCES vcan/socketcan_test.cpp
@@ -74,11 +79,16 @@ add_dependencies(tools_unit_tests joule-profile)
 
 joule_unit_test(drives_unit_tests
   SOURCES unit/drives/cia402_test.cpp unit/drives/units_test.cpp unit/drives/setup_test.cpp
-          unit/drives/cyclic_drive_test.cpp unit/drives/cia402_slave_test.cpp unit/drives/motor_model_test.cpp
-          unit/drives/servo_loop_test.cpp unit/drives/vdrive_test.cpp
-  LIBS joule::drives joule::profiles joule::vdrive)
-target_compile_definitions(drives_unit_tests PRIVATE JOULE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+          unit/drives/cyclic_drive_test.cpp
+  LIBS joule::drives joule::profiles)
+
+joule_unit_test(vdrive_unit_tests
+  SOURCES unit/vdrive/cia402_slave_test.cpp unit/vdrive/motor_model_test.cpp unit/vdrive/servo_loop_test.cpp
+          unit/vdrive/vdrive_test.cpp
+  LIBS joule::vdrive joule::drives joule::profiles)
+target_compile_definitions(vdrive_unit_tests PRIVATE JOULE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_include_directories(drives_unit_tests PRIVATE support)
+target_include_directories(vdrive_unit_tests PRIVATE support)
 
 joule_vcan_test(joulectl_vcan_tests
   SOURCES vcan/joulectl_test.cpp
@@ -131,3 +141,14 @@ add_dependencies(jouled_sim_tests jouled)
 add_test(NAME unit.systemd_unit COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/systemd/check_unit.sh
   ${PROJECT_SOURCE_DIR}/systemd/jouled.service $<TARGET_FILE:jouled> 2.0)
 set_tests_properties(unit.systemd_unit PROPERTIES LABELS unit)
+
+# jouled and joulectl hold no emulator code (the configure also checks their link closure:
+# cmake/JouleLinkCheck.cmake). The emulator's own binary must hold it, or the check means nothing.
+add_test(NAME architecture.production_holds_no_emulator_code
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/architecture/no_emulator_symbols.sh
+          $<TARGET_FILE:jouled> $<TARGET_FILE:joulectl>)
+add_test(NAME architecture.the_symbol_check_finds_the_emulator
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/architecture/no_emulator_symbols.sh $<TARGET_FILE:joule-vdrive>)
+set_tests_properties(architecture.the_symbol_check_finds_the_emulator PROPERTIES WILL_FAIL TRUE)
+set_tests_properties(architecture.production_holds_no_emulator_code architecture.the_symbol_check_finds_the_emulator
+  PROPERTIES LABELS unit)

@@ -7,11 +7,12 @@
 #include <numbers>
 
 #include "joule/canopen/little_endian.hpp"
-#include "joule/drives/cia402_slave.hpp"
+#include "joule/vdrive/cia402_slave.hpp"
 
 namespace joule::vdrive {
 
 using namespace joule::canopen;
+using namespace joule::canopen::slave;
 using namespace joule::drives;
 namespace dod = joule::drives::od;
 

@@ -86,7 +86,7 @@ int main(int argc, char** argv) {
     auto bus = net.connect();
     joule::vdrive::VirtualDrive drive(*bus, base);
     std::ofstream out(eds_out);
-    joule::canopen::write_eds(out, drive.dictionary(), "joule-vdrive", "joule");
+    joule::canopen::slave::write_eds(out, drive.dictionary(), "joule-vdrive", "joule");
     if (!out.flush()) {
       std::fprintf(stderr, "joule-vdrive: cannot write %s\n", eds_out.c_str());
       return 1;

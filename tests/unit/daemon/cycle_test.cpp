@@ -27,7 +27,7 @@ using testing::CycleTest;
 
 profiles::Motor vdrive_motor() {
   profiles::Motor m;
-  const drives::MotorParameters p{};
+  const vdrive::MotorParameters p{};
   m.inertia_kg_m2 = p.inertia_kg_m2;
   m.resistance_ohm = p.resistance_ohm;
   m.torque_constant_nm_a = p.torque_constant_nm_a;

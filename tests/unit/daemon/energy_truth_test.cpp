@@ -50,7 +50,7 @@ struct Worst {
 class EnergyTruth : public testing::CycleTest,
                     public ::testing::WithParamInterface<std::tuple<drives::StreamMode, Load, int, bool>> {
  protected:
-  std::vector<drives::MotorEnergy> truth_at;  // the drive's integrals before each cycle's SYNC
+  std::vector<vdrive::MotorEnergy> truth_at;  // the drive's integrals before each cycle's SYNC
   std::vector<double> saturated_at;           // and its time at the current limit
   std::vector<double> kinetic_at;             // and its kinetic energy
 
@@ -124,8 +124,8 @@ TEST_P(EnergyTruth, every_figure_within_1_percent_or_inside_its_uncertainty) {
       // The record's intervals end at the sample the finishing cycle took, sent a cycle before.
       const std::size_t finish_tick = event_ticks[static_cast<std::size_t>(&e - events.data())];
       ASSERT_GE(finish_tick, m.intervals + 1U);
-      const drives::MotorEnergy& a = truth_at[finish_tick - 1 - m.intervals];
-      const drives::MotorEnergy& b = truth_at[finish_tick - 1];
+      const vdrive::MotorEnergy& a = truth_at[finish_tick - 1 - m.intervals];
+      const vdrive::MotorEnergy& b = truth_at[finish_tick - 1];
       const double copper = b.copper_j - a.copper_j, mech = b.mechanical_j - a.mechanical_j;
       const double elec = b.electrical_j - a.electrical_j, noregen = b.electrical_noregen_j - a.electrical_noregen_j;
       // The 1 % holds for moves the drive executes within its rating: at its current limit the

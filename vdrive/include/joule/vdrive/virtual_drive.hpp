@@ -24,13 +24,13 @@
 #include <string>
 
 #include "joule/canopen/bus.hpp"
-#include "joule/canopen/dictionary.hpp"
-#include "joule/canopen/emcy_producer.hpp"
-#include "joule/canopen/nmt_slave.hpp"
-#include "joule/canopen/pdo_slave.hpp"
-#include "joule/canopen/sdo_server.hpp"
+#include "joule/canopen/slave/dictionary.hpp"
+#include "joule/canopen/slave/emcy_producer.hpp"
+#include "joule/canopen/slave/nmt_slave.hpp"
+#include "joule/canopen/slave/pdo_slave.hpp"
+#include "joule/canopen/slave/sdo_server.hpp"
 #include "joule/drives/cia402.hpp"
-#include "joule/drives/servo_loop.hpp"
+#include "joule/vdrive/servo_loop.hpp"
 
 namespace joule::vdrive {
 
@@ -40,8 +40,8 @@ struct VirtualDriveConfig {
   canopen::NodeId node = 2;
   std::string name = "joule-vdrive";
   std::uint32_t serial = 1;
-  drives::MotorParameters motor{};
-  drives::ServoTuning tuning{};
+  vdrive::MotorParameters motor{};
+  vdrive::ServoTuning tuning{};
   double increments_per_revolution = 4096.0;  // encoder resolution (0x608F)
   double rated_current_a = 3.0;               // 0x6075
   double rated_torque_nm = 0.33;              // 0x6076
@@ -69,9 +69,9 @@ class VirtualDrive {
   void poll(TimePoint now);
 
   drives::State state() const noexcept { return state_; }
-  const drives::MotorModel& motor() const noexcept { return servo_.motor(); }
-  const drives::ServoLoop& servo() const noexcept { return servo_; }
-  canopen::Dictionary& dictionary() noexcept { return od_; }
+  const vdrive::MotorModel& motor() const noexcept { return servo_.motor(); }
+  const vdrive::ServoLoop& servo() const noexcept { return servo_; }
+  canopen::slave::Dictionary& dictionary() noexcept { return od_; }
   canopen::NodeId node() const noexcept { return config_.node; }
   // "energy of node 2: copper 0.123 J, ..." for the energy file.
   std::string energy_report() const;
@@ -117,12 +117,12 @@ class VirtualDrive {
   VirtualDriveConfig config_;
   canopen::Bus& bus_;
   DelayBus sdo_bus_;
-  canopen::Dictionary od_;
-  canopen::SdoServer sdo_;
-  canopen::NmtSlave nmt_;
-  canopen::PdoSlave pdo_;
-  canopen::EmcyProducer emcy_;
-  drives::ServoLoop servo_;
+  canopen::slave::Dictionary od_;
+  canopen::slave::SdoServer sdo_;
+  canopen::slave::NmtSlave nmt_;
+  canopen::slave::PdoSlave pdo_;
+  canopen::slave::EmcyProducer emcy_;
+  vdrive::ServoLoop servo_;
   drives::State state_ = drives::State::kNotReadyToSwitchOn;
   std::uint16_t last_controlword_ = 0;
   bool fault_ = false;

@@ -9,9 +9,9 @@
 
 #include "joule/canopen/bus.hpp"
 #include "joule/canopen/cia301.hpp"
-#include "joule/canopen/dictionary.hpp"
+#include "joule/canopen/slave/dictionary.hpp"
 
-namespace joule::canopen {
+namespace joule::canopen::slave {
 
 struct NmtSlaveStats {
   std::uint64_t commands = 0;
@@ -57,4 +57,4 @@ class NmtSlave {
   NmtSlaveStats stats_{};
 };
 
-}  // namespace joule::canopen
+}  // namespace joule::canopen::slave

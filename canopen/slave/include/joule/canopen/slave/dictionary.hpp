@@ -15,9 +15,9 @@
 
 #include "joule/canopen/data_type.hpp"
 #include "joule/canopen/eds.hpp"
-#include "joule/canopen/sdo_server.hpp"
+#include "joule/canopen/slave/sdo_server.hpp"
 
-namespace joule::canopen {
+namespace joule::canopen::slave {
 
 struct ObjectEntry {
   std::uint16_t index = 0;
@@ -74,12 +74,12 @@ class Dictionary final : public ObjectDictionary {
   std::map<std::uint32_t, Stored> entries_;
 };
 
-}  // namespace joule::canopen
+}  // namespace joule::canopen::slave
 
-namespace joule::canopen {
+namespace joule::canopen::slave {
 
 // The dictionary as an EDS (CiA 306) that Eds::parse reads back: [DeviceInfo], the object lists,
 // and a section per object with its type, access, default value and PDO mapping flag.
 void write_eds(std::ostream& out, const Dictionary& dictionary, const std::string& product, const std::string& vendor);
 
-}  // namespace joule::canopen
+}  // namespace joule::canopen::slave

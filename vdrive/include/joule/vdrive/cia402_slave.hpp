@@ -6,7 +6,7 @@
 
 #include "joule/drives/cia402.hpp"
 
-namespace joule::drives {
+namespace joule::vdrive {
 
 struct SlaveEvents {
   bool fault = false;                  // a fault is present (transition 13)
@@ -17,10 +17,10 @@ struct SlaveEvents {
 };
 
 // One transition at most per call, as a drive processes one controlword per cycle.
-State slave_next_state(State state, std::uint16_t controlword, const SlaveEvents& events) noexcept;
+drives::State slave_next_state(drives::State state, std::uint16_t controlword, const SlaveEvents& events) noexcept;
 
 // The state bits (0-3, 5, 6) and voltage enabled (4), with `other` bits (remote, target reached,
 // mode-specific, warning) or-ed in.
-std::uint16_t slave_statusword(State state, std::uint16_t other = statusword::kRemote) noexcept;
+std::uint16_t slave_statusword(drives::State state, std::uint16_t other = drives::statusword::kRemote) noexcept;
 
-}  // namespace joule::drives
+}  // namespace joule::vdrive

@@ -25,7 +25,7 @@ TEST(Vdrive, the_shipped_eds_is_the_dictionarys_and_the_reader_accepts_it) {
   auto bus = net.connect();
   VirtualDrive drive(*bus, VirtualDriveConfig{});
   std::ostringstream generated;
-  canopen::write_eds(generated, drive.dictionary(), "joule-vdrive", "joule");
+  canopen::slave::write_eds(generated, drive.dictionary(), "joule-vdrive", "joule");
   std::ifstream shipped(JOULE_SOURCE_DIR "/drives/joule-vdrive.eds");
   std::stringstream file;
   file << shipped.rdbuf();

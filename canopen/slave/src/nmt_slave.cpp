@@ -1,6 +1,6 @@
-#include "joule/canopen/nmt_slave.hpp"
+#include "joule/canopen/slave/nmt_slave.hpp"
 
-namespace joule::canopen {
+namespace joule::canopen::slave {
 
 void NmtSlave::send_state(std::uint8_t value) noexcept {
   if (silent_) return;
@@ -69,4 +69,4 @@ void NmtSlave::poll(TimePoint now) noexcept {
   if (next_heartbeat_ <= now) next_heartbeat_ = now + period;  // after a pause, no burst
 }
 
-}  // namespace joule::canopen
+}  // namespace joule::canopen::slave

@@ -3,11 +3,11 @@
 #include <gtest/gtest.h>
 
 #include "joule/canopen/candump_log.hpp"
-#include "joule/canopen/dictionary.hpp"
+#include "joule/canopen/slave/dictionary.hpp"
 #include "joule/canopen/loopback_bus.hpp"
-#include "joule/canopen/nmt_slave.hpp"
+#include "joule/canopen/slave/nmt_slave.hpp"
 
-namespace joule::canopen {
+namespace joule::canopen::slave {
 namespace {
 
 using namespace std::chrono_literals;
@@ -148,11 +148,11 @@ TEST_F(NmtSlaveTest, a_silent_node_sends_nothing) {
 }
 
 }  // namespace
-}  // namespace joule::canopen
+}  // namespace joule::canopen::slave
 
-#include "joule/canopen/emcy_producer.hpp"
+#include "joule/canopen/slave/emcy_producer.hpp"
 
-namespace joule::canopen {
+namespace joule::canopen::slave {
 namespace {
 
 TEST(EmcyProducer, sends_records_and_clears_errors_within_the_inhibit_time) {
@@ -190,4 +190,4 @@ TEST(EmcyProducer, sends_records_and_clears_errors_within_the_inhibit_time) {
 }
 
 }  // namespace
-}  // namespace joule::canopen
+}  // namespace joule::canopen::slave

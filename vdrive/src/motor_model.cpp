@@ -1,9 +1,9 @@
-#include "joule/drives/motor_model.hpp"
+#include "joule/vdrive/motor_model.hpp"
 
 #include <algorithm>
 #include <cmath>
 
-namespace joule::drives {
+namespace joule::vdrive {
 namespace {
 
 // ω(t) = w_inf + (w0 − w_inf)·e^(−k t) for k > 0, ω(t) = w0 + a t for k = 0.
@@ -98,4 +98,4 @@ void MotorModel::step(double current_a, double dt_s) noexcept {
   }
 }
 
-}  // namespace joule::drives
+}  // namespace joule::vdrive

@@ -1,8 +1,8 @@
-#include "joule/canopen/pdo_slave.hpp"
+#include "joule/canopen/slave/pdo_slave.hpp"
 
 #include "joule/canopen/little_endian.hpp"
 
-namespace joule::canopen {
+namespace joule::canopen::slave {
 namespace {
 
 constexpr std::uint32_t kInvalid = 0x8000'0000U;
@@ -190,4 +190,4 @@ void PdoSlave::trigger(unsigned n, bool operational) noexcept {
   if (operational && n >= 1 && n <= kPdos && transmission_type(false, n) >= 254) send_tpdo(n);
 }
 
-}  // namespace joule::canopen
+}  // namespace joule::canopen::slave

@@ -1,5 +1,5 @@
 // The virtual drive's cascade tracking joule's own profiles in CSP, SYNC by SYNC.
-#include "joule/drives/servo_loop.hpp"
+#include "joule/vdrive/servo_loop.hpp"
 
 #include <gtest/gtest.h>
 
@@ -8,7 +8,7 @@
 #include "joule/profiles/energy.hpp"
 #include "joule/profiles/plan.hpp"
 
-namespace joule::drives {
+namespace joule::vdrive {
 namespace {
 
 MotorParameters small_servo() {
@@ -84,4 +84,4 @@ TEST(ServoLoop, csv_reaches_the_commanded_velocity) {
 }
 
 }  // namespace
-}  // namespace joule::drives
+}  // namespace joule::vdrive

@@ -1,6 +1,7 @@
-#include "joule/drives/cia402_slave.hpp"
+#include "joule/vdrive/cia402_slave.hpp"
 
-namespace joule::drives {
+namespace joule::vdrive {
+using namespace joule::drives;
 namespace {
 
 // Device control commands by their bit patterns (bits 0-3 and 7).
@@ -62,4 +63,4 @@ std::uint16_t slave_statusword(State s, std::uint16_t other) noexcept {
   return static_cast<std::uint16_t>(bits | (other & ~0x007FU));
 }
 
-}  // namespace joule::drives
+}  // namespace joule::vdrive

@@ -11,9 +11,9 @@
 
 #include "joule/canopen/bus.hpp"
 #include "joule/canopen/cia301.hpp"
-#include "joule/canopen/dictionary.hpp"
+#include "joule/canopen/slave/dictionary.hpp"
 
-namespace joule::canopen {
+namespace joule::canopen::slave {
 
 struct PdoSlaveStats {
   std::uint64_t syncs = 0;
@@ -69,4 +69,4 @@ class PdoSlave {
   PdoSlaveStats stats_{};
 };
 
-}  // namespace joule::canopen
+}  // namespace joule::canopen::slave

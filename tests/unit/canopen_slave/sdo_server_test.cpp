@@ -1,6 +1,6 @@
 // SDO server against the SDO client on a loopback bus: every transfer type and size in both
 // directions, aborts with their codes, lost block segments repeated, and byte-exact answers.
-#include "joule/canopen/sdo_server.hpp"
+#include "joule/canopen/slave/sdo_server.hpp"
 
 #include <gtest/gtest.h>
 
@@ -12,7 +12,7 @@
 #include "joule/canopen/loopback_bus.hpp"
 #include "joule/canopen/sdo_client.hpp"
 
-namespace joule::canopen {
+namespace joule::canopen::slave {
 namespace {
 
 using namespace std::chrono_literals;
@@ -193,4 +193,4 @@ TEST_F(SdoServerTest, bad_requests_are_refused_not_fatal) {
 }
 
 }  // namespace
-}  // namespace joule::canopen
+}  // namespace joule::canopen::slave

@@ -1,9 +1,9 @@
-#include "joule/drives/servo_loop.hpp"
+#include "joule/vdrive/servo_loop.hpp"
 
 #include <algorithm>
 #include <numbers>
 
-namespace joule::drives {
+namespace joule::vdrive {
 
 ServoLoop::ServoLoop(const MotorParameters& motor, const ServoTuning& t) noexcept
     : motor_(motor),
@@ -86,4 +86,4 @@ void ServoLoop::step(double dt) noexcept {
   motor_.step(current_, dt);
 }
 
-}  // namespace joule::drives
+}  // namespace joule::vdrive

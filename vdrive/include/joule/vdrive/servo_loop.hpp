@@ -10,9 +10,9 @@
 #include <array>
 #include <cstdint>
 
-#include "joule/drives/motor_model.hpp"
+#include "joule/vdrive/motor_model.hpp"
 
-namespace joule::drives {
+namespace joule::vdrive {
 
 struct ServoTuning {
   double velocity_bandwidth_hz = 150.0;  // velocity loop crossover
@@ -66,4 +66,4 @@ class ServoLoop {
   double current_ = 0.0;
 };
 
-}  // namespace joule::drives
+}  // namespace joule::vdrive

@@ -1,5 +1,5 @@
 // The virtual drive's motor against analytic solutions and its own energy balance.
-#include "joule/drives/motor_model.hpp"
+#include "joule/vdrive/motor_model.hpp"
 
 #include <gtest/gtest.h>
 
@@ -7,7 +7,7 @@
 
 #include "seed.hpp"
 
-namespace joule::drives {
+namespace joule::vdrive {
 namespace {
 
 TEST(MotorModel, constant_torque_from_rest_is_the_parabola_of_newton) {
@@ -88,4 +88,4 @@ TEST(MotorModel, energy_balances_to_rounding_for_random_currents_friction_and_lo
 }
 
 }  // namespace
-}  // namespace joule::drives
+}  // namespace joule::vdrive

@@ -1,11 +1,12 @@
 // The drive-side state machine, table by table, and the master's enabler driving it.
-#include "joule/drives/cia402_slave.hpp"
+#include "joule/vdrive/cia402_slave.hpp"
 
 #include <gtest/gtest.h>
 
 #include "joule/drives/enabler.hpp"
 
-namespace joule::drives {
+namespace joule::vdrive {
+using namespace joule::drives;
 namespace {
 
 using namespace std::chrono_literals;
@@ -95,4 +96,4 @@ TEST(Cia402Slave, the_masters_enabler_brings_it_to_operation_enabled_and_through
 }
 
 }  // namespace
-}  // namespace joule::drives
+}  // namespace joule::vdrive

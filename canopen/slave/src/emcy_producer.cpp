@@ -1,6 +1,6 @@
-#include "joule/canopen/emcy_producer.hpp"
+#include "joule/canopen/slave/emcy_producer.hpp"
 
-namespace joule::canopen {
+namespace joule::canopen::slave {
 
 EmcyProducer::EmcyProducer(Bus& bus, NodeId node, Dictionary& d) : bus_(bus), node_(node), od_(d) {
   if (!d.find(od::kErrorRegister, 0)) d.add(od::kErrorRegister, 0, "Error register", DataType::kUnsigned8, Access::kReadOnly, 0, true);
@@ -57,4 +57,4 @@ void EmcyProducer::poll(TimePoint now) {
   send(p.code, p.reg, p.manufacturer, now);
 }
 
-}  // namespace joule::canopen
+}  // namespace joule::canopen::slave

@@ -1,9 +1,9 @@
-#include "joule/canopen/dictionary.hpp"
+#include "joule/canopen/slave/dictionary.hpp"
 
 #include <cstdio>
 #include <stdexcept>
 
-namespace joule::canopen {
+namespace joule::canopen::slave {
 namespace {
 
 constexpr std::uint32_t key(std::uint16_t index, std::uint8_t sub) noexcept { return std::uint32_t{index} << 8 | sub; }
@@ -129,9 +129,9 @@ void Dictionary::reset(std::uint16_t first, std::uint16_t last) {
   }
 }
 
-}  // namespace joule::canopen
+}  // namespace joule::canopen::slave
 
-namespace joule::canopen {
+namespace joule::canopen::slave {
 
 void write_eds(std::ostream& out, const Dictionary& d, const std::string& product, const std::string& vendor) {
   std::map<std::uint16_t, std::vector<std::pair<const ObjectEntry*, std::vector<std::uint8_t>>>> by_index;
@@ -206,4 +206,4 @@ void write_eds(std::ostream& out, const Dictionary& d, const std::string& produc
   }
 }
 
-}  // namespace joule::canopen
+}  // namespace joule::canopen::slave

@@ -13,7 +13,7 @@
 #include "joule/canopen/cia301.hpp"
 #include "joule/canopen/sdo_abort.hpp"
 
-namespace joule::canopen {
+namespace joule::canopen::slave {
 
 // What the server reads and writes. Errors are SdoAbort codes (kObjectDoesNotExist,
 // kSubIndexDoesNotExist, kReadOfWriteOnly, kWriteOfReadOnly, kLengthMismatch, kValueTooHigh, ...).
@@ -80,4 +80,4 @@ class SdoServer {
   SdoServerStats stats_{};
 };
 
-}  // namespace joule::canopen
+}  // namespace joule::canopen::slave

@@ -1,4 +1,4 @@
-#include "joule/canopen/sdo_server.hpp"
+#include "joule/canopen/slave/sdo_server.hpp"
 
 #include <algorithm>
 #include <array>
@@ -6,7 +6,7 @@
 #include "joule/canopen/little_endian.hpp"
 #include "joule/canopen/sdo_client.hpp"  // sdo_block_crc
 
-namespace joule::canopen {
+namespace joule::canopen::slave {
 namespace {
 
 std::uint32_t le32(const Frame& f, std::size_t at) noexcept { return load_le32(f.payload().subspan(at)); }
@@ -247,4 +247,4 @@ void SdoServer::handle(const Frame& f) {
   }
 }
 
-}  // namespace joule::canopen
+}  // namespace joule::canopen::slave

@@ -8,7 +8,7 @@
 
 #include <cstdint>
 
-namespace joule::drives {
+namespace joule::vdrive {
 
 struct MotorParameters {
   double inertia_kg_m2 = 1e-4;
@@ -57,4 +57,4 @@ class MotorModel {
   MotorEnergy energy_{};
 };
 
-}  // namespace joule::drives
+}  // namespace joule::vdrive

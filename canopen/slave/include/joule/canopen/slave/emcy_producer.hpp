@@ -10,9 +10,9 @@
 
 #include "joule/canopen/bus.hpp"
 #include "joule/canopen/cia301.hpp"
-#include "joule/canopen/dictionary.hpp"
+#include "joule/canopen/slave/dictionary.hpp"
 
-namespace joule::canopen {
+namespace joule::canopen::slave {
 
 // Error register 0x1001 bits.
 namespace error_register {
@@ -56,4 +56,4 @@ class EmcyProducer {
   bool silent_ = false;
 };
 
-}  // namespace joule::canopen
+}  // namespace joule::canopen::slave

@@ -1,6 +1,6 @@
 // The slave's PDOs: remapped by the master's configure_pdo over a real SDO server, then SYNC
 // gives the mapped data byte for byte; refused mappings carry their abort codes.
-#include "joule/canopen/pdo_slave.hpp"
+#include "joule/canopen/slave/pdo_slave.hpp"
 
 #include <gtest/gtest.h>
 
@@ -10,9 +10,9 @@
 #include "joule/canopen/candump_log.hpp"
 #include "joule/canopen/loopback_bus.hpp"
 #include "joule/canopen/pdo.hpp"
-#include "joule/canopen/sdo_server.hpp"
+#include "joule/canopen/slave/sdo_server.hpp"
 
-namespace joule::canopen {
+namespace joule::canopen::slave {
 namespace {
 
 using namespace std::chrono_literals;
@@ -148,4 +148,4 @@ TEST_F(PdoSlaveTest, event_driven_tpdos_follow_their_timer) {
 }
 
 }  // namespace
-}  // namespace joule::canopen
+}  // namespace joule::canopen::slave
