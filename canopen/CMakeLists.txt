@@ -2,6 +2,7 @@
 # Standard library and Linux headers only. The drive side (joule::canopen_slave) is in slave/.
 add_library(joule_canopen
   src/frame.cpp
+  src/hex.cpp
   src/bus_error.cpp
   src/bus.cpp
   src/tx_retry.cpp

@@ -16,7 +16,12 @@ add_library(joule_daemon
   src/control_server.cpp
   src/notify.cpp
   src/simulation.cpp
-  src/daemon.cpp)
+  src/control_protocol.cpp
+  src/sdo_jobs.cpp
+  src/move_log.cpp
+  src/startup.cpp
+  src/daemon.cpp
+  src/daemon_control.cpp)
 add_library(joule::daemon ALIAS joule_daemon)
 target_include_directories(joule_daemon PUBLIC include)
 target_link_libraries(joule_daemon PUBLIC joule::drives joule::profiles joule::canopen joule::config

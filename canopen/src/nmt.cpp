@@ -51,6 +51,15 @@ void NmtMaster::unwatch(NodeId node) noexcept {
   if (valid_node_id(node)) nodes_[node] = Node{};
 }
 
+std::optional<ErrorControl> parse_error_control(const Frame& frame) noexcept {
+  if (frame.kind() != FrameKind::kData || frame.extended() || frame.dlc() != 1) return std::nullopt;
+  const std::uint32_t id = frame.id();
+  if (id <= cob::kHeartbeatBase || id > cob::kHeartbeatBase + kMaxNodeId) return std::nullopt;
+  const auto raw = static_cast<std::uint8_t>(frame[0] & 0x7F);  // bit 7: node guarding toggle
+  if (raw != 0x00 && raw != 0x04 && raw != 0x05 && raw != 0x7F) return std::nullopt;
+  return ErrorControl{static_cast<NodeId>(id - cob::kHeartbeatBase), static_cast<NmtState>(raw)};
+}
+
 bool NmtMaster::on_frame(const Frame& frame, TimePoint now) noexcept {
   if (frame.kind() != FrameKind::kData || frame.extended()) return false;
   const std::uint32_t id = frame.id();

@@ -1,5 +1,7 @@
 #include "joule/daemon/logs.hpp"
 
+#include <filesystem>
+
 #include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -94,15 +96,10 @@ std::error_code LogFile::sync() {
 
 void make_directories(const std::string& path) {
   if (path.empty()) return;
-  for (std::size_t pos = 1; pos <= path.size(); ++pos) {
-    if (pos != path.size() && path[pos] != '/') continue;
-    const std::string part = path.substr(0, pos);
-    if (::mkdir(part.c_str(), 0755) != 0 && errno != EEXIST) {
-      throw std::runtime_error("cannot create the directory '" + part + "': " + std::strerror(errno));
-    }
-  }
-  struct stat st{};
-  if (::stat(path.c_str(), &st) != 0 || !S_ISDIR(st.st_mode)) throw std::runtime_error("'" + path + "' is not a directory");
+  std::error_code ec;
+  std::filesystem::create_directories(path, ec);
+  if (ec) throw std::runtime_error("cannot create the directory '" + path + "': " + ec.message());
+  if (!std::filesystem::is_directory(path, ec)) throw std::runtime_error("'" + path + "' is not a directory");
 }
 
 std::string trace_csv_header() {

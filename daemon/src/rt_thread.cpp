@@ -5,6 +5,7 @@
 #include <sys/mman.h>
 #include <time.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstring>
 #include <optional>
@@ -90,17 +91,21 @@ void RealtimeThread::run() noexcept {
   std::uint64_t k = kernel != nullptr ? 0 : 1;
   std::uint64_t seen_syncs = 0;
   std::int64_t last_sync = 0;  // the last SYNC heard, on the monotonic clock
+  // Between two cycles the thread always sleeps a little, even when it is behind: an overloaded
+  // cycle at SCHED_FIFO must not starve the worker (signals, clients, the watchdog).
+  const std::int64_t min_gap = std::min<std::int64_t>(period / 10, 200'000);
+  std::int64_t done = 0;
   while (!stop_.load(std::memory_order_acquire) && !cycle_.shutdown_complete()) {
     // On the grid, or after the SYNC that is due next when the kernel's timer lags behind the
     // grid (the steering pulls it back): one cycle per SYNC either way.
-    const std::int64_t due = std::max(origin + static_cast<std::int64_t>(k) * period + offset,
-                                      last_sync > 0 ? last_sync + period + offset : 0);
+    const std::int64_t due = std::max({origin + static_cast<std::int64_t>(k) * period + offset,
+                                       last_sync > 0 ? last_sync + period + offset : 0, done > 0 ? done + min_gap : 0});
     const timespec deadline = from_ns(due);
     while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &deadline, nullptr) == EINTR) {
     }
     const std::int64_t woke = monotonic_ns();
     cycle_.step(std::chrono::steady_clock::time_point{std::chrono::nanoseconds{woke}});
-    const std::int64_t done = monotonic_ns();
+    done = monotonic_ns();
     if (steering) {
       // The SYNCs heard since the last cycle: the newest one's time, on the monotonic clock.
       const Cycle::OwnSync s = cycle_.own_sync();

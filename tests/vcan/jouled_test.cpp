@@ -392,8 +392,8 @@ TEST_F(Jouled, kill_9_in_a_move_and_the_drive_stops_itself_when_the_master_heart
 }
 
 // SYNC from the kernel (CAN_BCM): status says so, the SYNC comes at its rate while the cycle
-// runs between SYNCs and a move completes, another producer's SYNC on the bus (a master sending
-// its own at 2 ms) ends a move, and the SYNC stops the moment jouled dies (the kernel deletes the
+// runs between SYNCs and a move completes, a burst of another producer's SYNCs on the bus
+// ends a move, and the SYNC stops the moment jouled dies (the kernel deletes the
 // job with its socket). Timing is measured by scripts/measure-sync, never asserted here.
 TEST_F(Jouled, with_the_kernels_sync_moves_complete_another_producer_is_caught_and_the_sync_dies_with_jouled) {
   sync = "kernel";
@@ -420,7 +420,9 @@ TEST_F(Jouled, with_the_kernels_sync_moves_complete_another_producer_is_caught_a
 
   control->send_raw(Json{{"id", 8}, {"cmd", "move"}, {"targets", {{"a", 0.0}}}, {"duration", 2.0}, {"wait", true}}.dump() + "\n");
   std::this_thread::sleep_for(300ms);
-  ASSERT_EQ(testing::run({"cangen", "vcan0", "-I", "080", "-L", "0", "-g", "2", "-n", "60"}), 0);
+  // A burst: in user-mode-linux a paced producer's gaps stretch to the kernel's SYNC period, and
+  // a foreign SYNC is told by the SYNCs coming faster than jouled's own.
+  ASSERT_EQ(testing::run({"cangen", "vcan0", "-I", "080", "-L", "0", "-g", "0", "-i", "-n", "100"}), 0);
   std::optional<Json> end = final_reply(8, 10s);
   ASSERT_TRUE(end) << output();
   EXPECT_EQ((*end)["records"][0]["result"], "fault") << end->dump();

@@ -20,6 +20,7 @@ inline constexpr std::uint32_t kRpdo1Base = 0x200;        // + node; RPDO2 0x300
 inline constexpr std::uint32_t kSdoTxBase = 0x580;        // server -> client, + node
 inline constexpr std::uint32_t kSdoRxBase = 0x600;        // client -> server, + node
 inline constexpr std::uint32_t kHeartbeatBase = 0x700;    // NMT error control, + node
+inline constexpr std::uint32_t kFunctionCodeMask = 0x780;  // the 4-bit function code of an 11-bit COB-ID
 
 constexpr std::uint32_t emcy(NodeId n) noexcept { return kEmcyBase + n; }
 constexpr std::uint32_t tpdo(unsigned pdo, NodeId n) noexcept { return kTpdo1Base + 0x100U * (pdo - 1) + n; }
@@ -27,6 +28,11 @@ constexpr std::uint32_t rpdo(unsigned pdo, NodeId n) noexcept { return kRpdo1Bas
 constexpr std::uint32_t sdo_tx(NodeId n) noexcept { return kSdoTxBase + n; }
 constexpr std::uint32_t sdo_rx(NodeId n) noexcept { return kSdoRxBase + n; }
 constexpr std::uint32_t heartbeat(NodeId n) noexcept { return kHeartbeatBase + n; }
+// The function code's range, node 1..127 (node 0 is not a node's COB-ID).
+constexpr bool in_range(std::uint32_t id, std::uint32_t base) noexcept { return id > base && id <= base + kMaxNodeId; }
+constexpr bool is_sdo_rx(std::uint32_t id) noexcept { return in_range(id, kSdoRxBase); }
+constexpr bool is_sdo_tx(std::uint32_t id) noexcept { return in_range(id, kSdoTxBase); }
+constexpr bool is_heartbeat(std::uint32_t id) noexcept { return in_range(id, kHeartbeatBase); }
 }  // namespace cob
 
 // NMT module control command specifiers (CiA 301, 7.2.8.3.1).

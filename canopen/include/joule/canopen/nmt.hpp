@@ -21,6 +21,14 @@ std::string_view to_string(NmtCommand command) noexcept;
 // The NMT command frame: COB-ID 0, [command, node] with node 0 for all nodes.
 Frame nmt_frame(NmtCommand command, NodeId node) noexcept;
 
+// An NMT error control frame (0x700 + node, one byte): a boot-up or a heartbeat, bit 7 (the node
+// guarding toggle) masked off. Nothing for any other frame or a state CiA 301 does not define.
+struct ErrorControl {
+  NodeId node = 0;
+  NmtState state = NmtState::kBootUp;
+};
+std::optional<ErrorControl> parse_error_control(const Frame& frame) noexcept;
+
 class NmtListener {
  public:
   virtual ~NmtListener() = default;

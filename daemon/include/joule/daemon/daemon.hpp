@@ -1,9 +1,11 @@
 #pragma once
-// jouled: start-up (boot-up of every configured node, with NMT reset and one retry; drive setup
-// over SDO; NMT start; the real-time cycle; enabling), then the worker loop: the control socket,
-// the cycle's events (the energy log, faults, lost and recovered nodes), SDO and NMT on behalf of
-// clients, the traces, and systemd notification. SIGTERM ramps moving axes down, disables the
-// drives and exits 0; SIGHUP reopens the logs.
+// jouled: start-up (startup.cpp: boot-up of every configured node, with NMT reset and one retry;
+// drive setup over SDO; NMT start; the real-time cycle; enabling), then the worker loop
+// (daemon.cpp: the cycle's events, faults, lost and recovered nodes, the traces, systemd
+// notification) and the control socket's requests (daemon_control.cpp, parsed by
+// control_protocol.hpp), with the SDO job queue (sdo_jobs.hpp) and the move records
+// (move_log.hpp). SIGTERM ramps moving axes down, disables the drives and exits 0; SIGHUP reopens
+// the logs.
 
 #include <atomic>
 #include <chrono>
@@ -21,12 +23,15 @@
 #include "joule/canopen/master.hpp"
 #include "joule/canopen/socketcan_bus.hpp"
 #include "joule/config/config.hpp"
+#include "joule/daemon/control_protocol.hpp"
 #include "joule/daemon/control_server.hpp"
 #include "joule/daemon/cycle.hpp"
 #include "joule/daemon/logs.hpp"
+#include "joule/daemon/move_log.hpp"
 #include "joule/daemon/notify.hpp"
 #include "joule/daemon/planner.hpp"
 #include "joule/daemon/rt_thread.hpp"
+#include "joule/daemon/sdo_jobs.hpp"
 #include "joule/daemon/simulation.hpp"
 
 namespace joule::daemon {
@@ -37,6 +42,15 @@ struct Configured {
   bool current_actual = true;
   std::vector<std::pair<int, std::string>> notes;  // priority, message
 };
+
+// Drive setup over SDO on `bus` (blocking): mapping, heartbeats, units, the notes to log. It
+// touches nothing of the daemon's, so that a node that booted again is set up on its own thread.
+// Throws std::runtime_error naming the axis.
+Configured setup_axis(canopen::Bus& bus, const config::AxisConfig& axis, const config::BusConfig& bus_config);
+
+// The cycle's view of an axis, from its configuration and what its setup found: the one place
+// AxisSetup is filled.
+AxisSetup axis_setup(const config::AxisConfig& axis, const drives::DriveUnits& units, bool current_actual);
 
 class Daemon final : private ControlHandler {
  public:
@@ -64,18 +78,10 @@ class Daemon final : private ControlHandler {
     AxisMask axes;
     Clock::time_point deadline;
   };
-  struct SdoJob {
-    ClientId client;
-    Json id;
-    bool upload;
-    std::uint16_t index;
-    std::uint8_t sub;
-    canopen::DataType type;
-    std::vector<std::uint8_t> data;
-    bool started;  // on the bus; answered when the client is idle again
-  };
-
   // start-up
+  void open_logs();
+  void open_buses();
+  void start_cycle();  // the cycle, its SYNC, the worker's master and the real-time thread
   void wait_for_boot();
   void configure(std::size_t axis);
   void apply(std::size_t axis, const Configured& configured);
@@ -98,15 +104,18 @@ class Daemon final : private ControlHandler {
   void on_line(ClientId client, std::string_view line) override;
   void on_oversized(ClientId client) override;
   void on_close(ClientId client) override;
-  Json dispatch(ClientId client, const Json& request, bool& deferred);
-  Json cmd_move(ClientId client, const Json& request, bool& deferred);
-  Json cmd_axes_command(ClientId client, const Json& request, Command::Type type, bool& deferred);
-  Json cmd_sdo(ClientId client, const Json& request, bool upload, bool& deferred);
-  Json cmd_nmt(const Json& request);
-  Json cmd_energy(const Json& request);
+  // One per request type; `deferred` when the answer comes later (a wait, an SDO transfer).
+  Json handle(ClientId client, const Json& id, const protocol::StatusRequest& r, bool& deferred);
+  Json handle(ClientId client, const Json& id, const protocol::MoveCommand& r, bool& deferred);
+  Json handle(ClientId client, const Json& id, const protocol::AxesCommand& r, bool& deferred);
+  Json handle(ClientId client, const Json& id, const protocol::ConfirmPosition& r, bool& deferred);
+  Json handle(ClientId client, const Json& id, const protocol::EnergyQuery& r, bool& deferred);
+  Json handle(ClientId client, const Json& id, const protocol::NmtRequest& r, bool& deferred);
+  Json handle(ClientId client, const Json& id, const protocol::SdoRequest& r, bool& deferred);
+  Json handle(ClientId client, const Json& id, const protocol::Watch& r, bool& deferred);
+  Json handle(ClientId client, const Json& id, const protocol::Unwatch& r, bool& deferred);
   Json status_json();
-  AxisMask axes_of(const Json& request) const;
-  void reply(ClientId client, const Json& id, Json body);
+  void reply(ClientId client, const Json& id, const Json& body);
   void broadcast(const Json& event);
   void log(int priority, const std::string& message);
   // Every NMT command jouled sends, so that the cycle can tell it from another master's.
@@ -133,6 +142,7 @@ class Daemon final : private ControlHandler {
   std::map<std::size_t, Reconfigure> reconfigure_;  // axes that booted again, until configured
 
   config::Config config_;
+  std::vector<std::string> axis_names_;  // config_.axes' names, in order, for the protocol
   Notifier notify_;
   std::unique_ptr<ControlServer> control_;
   std::unique_ptr<Simulation> simulation_;  // bus.interface: sim (before the buses that use it)
@@ -145,15 +155,15 @@ class Daemon final : private ControlHandler {
   std::unique_ptr<RealtimeThread> rt_;
   std::vector<bool> current_actual_;
   std::vector<drives::DriveUnits> units_;
-  LogFile moves_log_, trace_csv_, trace_candump_;
+  MoveLog moves_;
+  LogFile trace_csv_, trace_candump_;
   LogLimiter limiter_;
   // A line of a kind that may repeat fast (EMCY, faults, feedback), through the limiter.
   void log_limited(int priority, const std::string& key, const std::string& message);
-  std::deque<Json> history_;  // the last finished moves, newest last
   std::map<std::uint32_t, InFlight> in_flight_;
   std::uint32_t next_move_id_ = 1;
   std::vector<Waiter> waiters_;
-  std::map<canopen::NodeId, std::deque<SdoJob>> sdo_jobs_;
+  SdoJobQueue sdo_jobs_;
   std::map<ClientId, std::pair<Json, std::chrono::milliseconds>> watchers_;
   Clock::time_point next_watch_{};
   int signal_fd_ = -1;

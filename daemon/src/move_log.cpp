@@ -1,0 +1,104 @@
+#include "joule/daemon/move_log.hpp"
+
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+
+#include "joule/canopen/emcy.hpp"
+#include "joule/canopen/hex.hpp"
+
+namespace joule::daemon {
+
+std::string utc_timestamp() {
+  timespec ts{};
+  clock_gettime(CLOCK_REALTIME, &ts);
+  tm t{};
+  gmtime_r(&ts.tv_sec, &t);
+  char b[64];
+  std::snprintf(b, sizeof b, "%04d-%02d-%02dT%02d:%02d:%02d.%03ldZ", t.tm_year + 1900, t.tm_mon + 1, t.tm_mday, t.tm_hour,
+                t.tm_min, t.tm_sec, ts.tv_nsec / 1000000);
+  return b;
+}
+
+void MoveLog::open() {
+  file_.open();
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(file_.path(), ec)) return;
+  std::ifstream old(file_.path());
+  std::string line;
+  while (std::getline(old, line)) {
+    Json j = Json::parse(line, nullptr, false);
+    if (j.is_discarded() || !j.is_object()) continue;
+    history_.push_back(std::move(j));
+    if (history_.size() > kHistory) history_.pop_front();
+  }
+}
+
+MoveLog::Json MoveLog::record(const Event& e, const PlannedAxis& p, const std::string& reason, const std::string& started_at,
+                              const std::string& finished_at) {
+  const MoveMeasurement& m = e.measurement;
+  const profiles::Timing& t = p.plan.profile.timing();
+  Json r = {{"move", e.move_id},
+            {"axis", p.name},
+            {"node_id", p.node},
+            {"profile", std::string(profiles::to_string(p.plan.profile.kind()))},
+            {"timing", p.timing},
+            {"x1", t.x1},
+            {"x2", t.x2},
+            {"r2", t.r2},
+            {"m", p.plan.profile.m()},
+            {"theta_rad", p.plan.profile.theta()},
+            {"duration_s", p.plan.profile.duration()},
+            {"start_rad", p.start_rad},
+            {"target_rad", p.target_rad},
+            {"predicted_copper_j", p.predicted.copper_j},
+            {"predicted_electrical_j", p.predicted.electrical_j},
+            {"predicted_peak_current_a", p.peak_current_a},
+            {"measured_copper_j", m.copper_j},
+            {"measured_mechanical_j", m.mechanical_j},
+            {"measured_electrical_j", m.electrical_j},
+            {"measured_electrical_noregen_j", m.electrical_noregen_j},
+            {"measured_copper_j_uncertainty", m.copper_uncertainty_j},
+            {"measured_mechanical_j_uncertainty", m.mechanical_uncertainty_j},
+            {"measured_electrical_j_uncertainty", m.electrical_uncertainty_j},
+            {"measured_electrical_noregen_j_uncertainty", m.electrical_noregen_uncertainty_j},
+            {"feedback_samples", m.intervals},
+            {"feedback_faults", m.feedback_faults},
+            {"measured_energy_reliable", m.feedback_faults == 0},
+            {"peak_current_a", m.peak_current_a},
+            {"max_following_error_rad", m.max_following_error_rad},
+            {"final_position_rad", m.final_position_rad},
+            {"settled", m.settled},
+            {"elapsed_s", m.elapsed_s},
+            {"result", std::string(to_string(e.result))},
+            {"started_at", started_at},
+            {"finished_at", finished_at}};
+  if (!reason.empty()) r["reason"] = reason;
+  if (e.error_code != 0) {
+    r["emcy_code"] = canopen::hex16(e.error_code);
+    r["emcy"] = canopen::error_code_name(e.error_code);
+  }
+  if (p.plan.notes != 0) r["note"] = p.plan.note();
+  return r;
+}
+
+std::error_code MoveLog::append(const std::vector<Json>& records) {
+  std::error_code first;
+  for (const Json& r : records) {
+    const std::error_code ec = file_.write(r.dump(-1, ' ', false, Json::error_handler_t::replace));
+    if (ec && !first) first = ec;
+    history_.push_back(r);
+    if (history_.size() > kHistory) history_.pop_front();
+  }
+  const std::error_code synced = file_.sync();
+  return synced ? synced : first;
+}
+
+MoveLog::Json MoveLog::last(std::size_t n) const {
+  Json out = Json::array();
+  const std::size_t from = history_.size() > n ? history_.size() - n : 0;
+  for (std::size_t i = from; i < history_.size(); ++i) out.push_back(history_[i]);
+  return out;
+}
+
+}  // namespace joule::daemon
