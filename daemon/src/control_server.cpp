@@ -85,7 +85,7 @@ void ControlServer::accept_clients() {
       ::close(fd);
       continue;
     }
-    clients_[next_id_++] = Client{fd, {}, {}, false};
+    clients_.emplace(next_id_++, Client{fd, LineFramer(kMaxLine), {}});
   }
 }
 
@@ -101,37 +101,17 @@ void ControlServer::read_client(ClientId id, Client& c, ControlHandler& handler)
       if (errno == EINTR) continue;
       return;
     }
-    std::string_view data(buffer, static_cast<std::size_t>(n));
-    while (!data.empty()) {
-      const auto nl = data.find('\n');
-      if (c.discarding) {
-        if (nl == std::string_view::npos) break;
-        c.discarding = false;
-        data.remove_prefix(nl + 1);
-        continue;
-      }
-      if (nl == std::string_view::npos) {
-        c.in.append(data);
-        if (c.in.size() > kMaxLine) {
-          c.in.clear();
-          c.discarding = true;
+    const bool alive = c.framer.feed(
+        std::string_view(buffer, static_cast<std::size_t>(n)),
+        [&](std::string_view line) {
+          handler.on_line(id, line);
+          return clients_.count(id) != 0;
+        },
+        [&] {
           handler.on_oversized(id);
-        }
-        break;
-      }
-      c.in.append(data.substr(0, nl));
-      data.remove_prefix(nl + 1);
-      if (c.in.size() > kMaxLine) {
-        handler.on_oversized(id);
-      } else {
-        std::string line;
-        line.swap(c.in);
-        if (!line.empty() && line.back() == '\r') line.pop_back();
-        handler.on_line(id, line);
-        if (!clients_.count(id)) return;
-      }
-      c.in.clear();
-    }
+          return clients_.count(id) != 0;
+        });
+    if (!alive) return;
   }
 }
 

@@ -117,5 +117,25 @@ TEST_F(JouledSim, a_missing_module_and_a_kernel_sync_on_the_simulated_bus_are_re
   ::unsetenv("JOULE_SIM_MODULE");
 }
 
+// A full disk under moves.jsonl (here: the file is /dev/full): the move's answer and the journal
+// say the records could not be written, status counts them held, `energy` still has them, and
+// jouled keeps moving.
+TEST_F(JouledSim, a_log_that_cannot_be_written_is_reported_to_the_client_and_the_records_are_kept) {
+  std::filesystem::create_directories(dir + "/log");
+  std::filesystem::create_symlink("/dev/full", dir + "/log/moves.jsonl");
+  ASSERT_NO_FATAL_FAILURE(start());
+  for (int move = 0; move < 2; ++move) {
+    const Json m = control->call({{"cmd", "move"}, {"targets", {{"lift", move == 0 ? 2.0 : 0.0}}}, {"duration", 0.3}, {"wait", true}}, 20s);
+    ASSERT_TRUE(m.value("ok", false)) << m.dump();
+    EXPECT_THAT(m.value("log_error", ""), HasSubstr("No space left on device")) << m.dump();
+  }
+  const Json st = control->call({{"cmd", "status"}});
+  EXPECT_EQ(st["moves_log"]["held_lines"], 2) << st.dump();
+  const Json energy = control->call({{"cmd", "energy"}});
+  ASSERT_EQ(energy["moves"].size(), 2U) << energy.dump();
+  EXPECT_EQ(energy["moves"][1]["target_rad"], 0.0);
+  EXPECT_THAT(output(), HasSubstr("cannot write " + dir + "/log/moves.jsonl: No space left on device"));
+}
+
 }  // namespace
 }  // namespace joule

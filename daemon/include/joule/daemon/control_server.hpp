@@ -12,6 +12,8 @@
 #include <string_view>
 #include <vector>
 
+#include "joule/daemon/line_framer.hpp"
+
 namespace joule::daemon {
 
 using ClientId = std::uint64_t;
@@ -49,9 +51,8 @@ class ControlServer {
  private:
   struct Client {
     int fd = -1;
-    std::string in;
+    LineFramer framer;
     std::string out;
-    bool discarding = false;  // inside an oversized line
   };
   void accept_clients();
   void read_client(ClientId id, Client& c, ControlHandler& handler);
