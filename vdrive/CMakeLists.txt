@@ -1,13 +1,13 @@
 # joule::vdrive: the emulator: the drive side of CiA 402, the motor and servo models, the virtual
 # drive on joule::canopen_slave, and joule-vdrive. Production code never links it.
-find_package(yaml-cpp REQUIRED)
+find_package(nlohmann_json REQUIRED)
 add_library(joule_vdrive src/virtual_drive.cpp src/config.cpp src/cia402_slave.cpp src/motor_model.cpp
   src/servo_loop.cpp)
 add_library(joule::vdrive ALIAS joule_vdrive)
 target_include_directories(joule_vdrive PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(joule_vdrive PUBLIC joule::drives joule::canopen_slave joule::canopen PRIVATE yaml-cpp joule::warnings)
+target_link_libraries(joule_vdrive PUBLIC joule::drives joule::canopen_slave joule::canopen joule::config PRIVATE nlohmann_json::nlohmann_json joule::warnings)
 
 find_package(CLI11 REQUIRED)
 add_executable(joule-vdrive tools/joule_vdrive.cpp)

@@ -1,4 +1,5 @@
 #include "joule/canopen/eds.hpp"
+#include "joule/canopen/hex.hpp"
 
 #include <algorithm>
 #include <cctype>
@@ -72,11 +73,7 @@ std::optional<Access> parse_access(const std::string& text) {
   return std::nullopt;
 }
 
-std::string object_name(std::uint16_t index, std::uint8_t sub) {
-  char b[16];
-  std::snprintf(b, sizeof b, "0x%04X:%02X", index, sub);
-  return b;
-}
+std::string object_name(std::uint16_t index, std::uint8_t sub) { return object_address(index, sub); }
 
 }  // namespace
 

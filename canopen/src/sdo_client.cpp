@@ -9,26 +9,27 @@
 namespace joule::canopen {
 namespace {
 
-// Command bytes (CiA 301, 7.2.4.3): client command specifier in bits 7..5.
-constexpr std::uint8_t kAbort = 0x80;
-constexpr std::uint8_t kUploadInitiate = 0x40;
-constexpr std::uint8_t kUploadSegment = 0x60;
-constexpr std::uint8_t kDownloadInitiateSized = 0x21;
-constexpr std::uint8_t kDownloadExpedited = 0x23;
-constexpr std::uint8_t kBlockDownloadInitiate = 0xC6;  // ccs 6, CRC supported, size indicated
-constexpr std::uint8_t kBlockDownloadEnd = 0xC1;
-constexpr std::uint8_t kBlockUploadInitiate = 0xA4;    // ccs 5, CRC supported
-constexpr std::uint8_t kBlockUploadStart = 0xA3;
-constexpr std::uint8_t kBlockUploadAck = 0xA2;
-constexpr std::uint8_t kBlockUploadEnd = 0xA1;
-// Server command bytes as masks and values.
-constexpr std::uint8_t kScsMask = 0xE0;
-constexpr std::uint8_t kScsUploadInitiate = 0x40;
-constexpr std::uint8_t kScsUploadSegment = 0x00;
-constexpr std::uint8_t kScsDownloadInitiate = 0x60;
-constexpr std::uint8_t kScsDownloadSegment = 0x20;
-constexpr std::uint8_t kScsBlockDownload = 0xA0;
-constexpr std::uint8_t kScsBlockUpload = 0xC0;
+// The command bytes this client sends and the server's it expects (cia301.hpp names them).
+constexpr std::uint8_t kAbort = sdo::kAbort;
+constexpr std::uint8_t kUploadInitiate = sdo::kCcsUploadInitiate;
+constexpr std::uint8_t kUploadSegment = sdo::kCcsUploadSegment;
+constexpr std::uint8_t kDownloadInitiateSized = sdo::kCcsDownloadInitiate | sdo::kSizeIndicated;
+constexpr std::uint8_t kDownloadExpedited = sdo::kCcsDownloadInitiate | sdo::kExpedited | sdo::kSizeIndicated;
+constexpr std::uint8_t kBlockDownloadInitiate = sdo::kCcsBlockDownload | sdo::kBlockCrc | sdo::kBlockSizeIndicated;
+constexpr std::uint8_t kBlockDownloadEnd = sdo::kCcsBlockDownload | sdo::kBlockEnd;
+constexpr std::uint8_t kBlockUploadInitiate = sdo::kCcsBlockUpload | sdo::kBlockCrc;
+constexpr std::uint8_t kBlockUploadStart = sdo::kCcsBlockUpload | sdo::kBlockUploadStart;
+constexpr std::uint8_t kBlockUploadAck = sdo::kCcsBlockUpload | sdo::kBlockAck;
+constexpr std::uint8_t kBlockUploadEnd = sdo::kCcsBlockUpload | sdo::kBlockEnd;
+constexpr std::uint8_t kScsMask = sdo::kSpecifierMask;
+constexpr std::uint8_t kScsUploadInitiate = sdo::kScsUploadInitiate;
+constexpr std::uint8_t kScsUploadSegment = sdo::kScsUploadSegment;
+constexpr std::uint8_t kScsDownloadInitiate = sdo::kScsDownloadInitiate;
+constexpr std::uint8_t kScsDownloadSegment = sdo::kScsDownloadSegment;
+constexpr std::uint8_t kScsBlockDownload = sdo::kScsBlockDownload;
+constexpr std::uint8_t kScsBlockUpload = sdo::kScsBlockUpload;
+static_assert(kDownloadExpedited == 0x23 && kBlockDownloadInitiate == 0xC6 && kBlockUploadInitiate == 0xA4 &&
+              kBlockUploadStart == 0xA3 && kBlockUploadAck == 0xA2 && kBlockUploadEnd == 0xA1 && kBlockDownloadEnd == 0xC1);
 constexpr std::size_t kMaxReserve = 1 << 20;  // an indicated size is a hint, not a promise
 
 std::uint32_t le32(const Frame& f, std::size_t at) noexcept { return load_le32(f.payload().subspan(at)); }

@@ -12,83 +12,12 @@
 #include <sstream>
 
 #include "joule/canopen/eds.hpp"
+#include "joule/config/strict_yaml.hpp"
 
 namespace joule::config {
 namespace {
 
-class Reader {
- public:
-  explicit Reader(std::string source) : source_(std::move(source)) {}
-
-  [[noreturn]] void fail(const YAML::Node& n, const std::string& what) const {
-    const YAML::Mark m = n.Mark();
-    throw ConfigError(source_ + ":" + std::to_string(m.line + 1) + ":" + std::to_string(m.column + 1) + ": " + what);
-  }
-
-  // Throws for a key that is not in `allowed`, naming it and what was expected.
-  void keys(const YAML::Node& map, const std::string& where, const std::set<std::string>& allowed) const {
-    if (!map.IsMap()) fail(map, where + " must be a mapping of keys");
-    for (const auto& kv : map) {
-      const std::string key = kv.first.as<std::string>();
-      if (allowed.count(key) != 0) continue;
-      std::string list;
-      for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
-      fail(kv.first, "unknown key '" + key + "' in " + where + " (expected one of: " + list + ")");
-    }
-  }
-
-  double number(const YAML::Node& n, const std::string& key, double lo, double hi) const {
-    double v = 0;
-    try {
-      v = n.as<double>();
-    } catch (const YAML::Exception&) {
-      fail(n, key + ": expected a number, got '" + scalar(n) + "'");
-    }
-    if (!std::isfinite(v) || v < lo || v > hi) {
-      char range[96];
-      std::snprintf(range, sizeof range, "%g..%g", lo, hi);
-      fail(n, key + " = " + scalar(n) + " is outside " + range);
-    }
-    return v;
-  }
-
-  long integer(const YAML::Node& n, const std::string& key, long lo, long hi) const {
-    const double v = number(n, key, static_cast<double>(lo), static_cast<double>(hi));
-    if (v != std::floor(v)) fail(n, key + " = " + scalar(n) + " must be a whole number");
-    return static_cast<long>(v);
-  }
-
-  // A 32-bit value as CANopen writes them: decimal or 0x hex.
-  std::uint32_t u32(const YAML::Node& n, const std::string& key) const {
-    const std::string t = n.IsScalar() ? n.as<std::string>() : std::string();
-    char* end = nullptr;
-    errno = 0;
-    const unsigned long long v = t.empty() ? 0 : std::strtoull(t.c_str(), &end, 0);
-    if (t.empty() || t[0] == '-' || errno != 0 || end == nullptr || *end != '\0' || v > 0xFFFFFFFFULL) {
-      fail(n, key + " = " + scalar(n) + ": expected a 32-bit number (decimal or 0x hex)");
-    }
-    return static_cast<std::uint32_t>(v);
-  }
-
-  std::string text(const YAML::Node& n, const std::string& key) const {
-    if (!n.IsScalar()) fail(n, key + ": expected a string");
-    return n.as<std::string>();
-  }
-
-  bool boolean(const YAML::Node& n, const std::string& key) const {
-    try {
-      return n.as<bool>();
-    } catch (const YAML::Exception&) {
-      fail(n, key + ": expected true or false, got '" + scalar(n) + "'");
-    }
-  }
-
-  static std::string scalar(const YAML::Node& n) { return n.IsScalar() ? n.as<std::string>() : std::string("(not a value)"); }
-  const std::string& source() const { return source_; }
-
- private:
-  std::string source_;
-};
+using Reader = StrictYaml;
 
 void read_bus(const Reader& r, const YAML::Node& n, BusConfig& b) {
   r.keys(n, "bus", {"interface", "bitrate", "sync_period_ms", "boot_timeout_ms", "sdo_timeout_ms", "master_node_id",
@@ -282,12 +211,7 @@ std::chrono::nanoseconds cycle_phase(const Config& c) noexcept {
 
 Config parse(const std::string& text, const std::string& source, const std::string& base_dir) {
   const Reader r(source);
-  YAML::Node root;
-  try {
-    root = YAML::Load(text);
-  } catch (const YAML::ParserException& e) {
-    throw ConfigError(source + ":" + std::to_string(e.mark.line + 1) + ":" + std::to_string(e.mark.column + 1) + ": " + e.msg);
-  }
+  const YAML::Node root = r.parse(text);
   if (!root.IsMap()) throw ConfigError(source + ": the file must be a mapping with bus, axes, control, log, realtime");
   r.keys(root, "the file", {"bus", "axes", "control", "log", "realtime"});
   Config c;

@@ -1,4 +1,5 @@
 #include "joule/drives/setup.hpp"
+#include "joule/canopen/hex.hpp"
 
 #include <array>
 #include <cstdio>
@@ -8,12 +9,6 @@ namespace joule::drives {
 using namespace joule::canopen;
 
 namespace {
-
-std::string hex32(std::uint32_t v) {
-  char b[16];
-  std::snprintf(b, sizeof b, "0x%08X", v);
-  return b;
-}
 
 std::string modes_list(std::uint32_t bits) {
   std::string out;
@@ -33,9 +28,8 @@ std::uint32_t read_u32(Bus& bus, NodeId node, std::uint16_t index, std::uint8_t 
       *soft = ec;
       return 0;
     }
-    char b[32];
-    std::snprintf(b, sizeof b, " 0x%04X:%02X", index, sub);
-    throw DriveSetupError("node " + std::to_string(node) + ": reading " + what + b + ": " + ec.message());
+    throw DriveSetupError("node " + std::to_string(node) + ": reading " + what + " " + object_address(index, sub) + ": " +
+                          ec.message());
   }
   std::uint32_t out = 0;
   for (std::size_t i = 0; i < v.size() && i < 4; ++i) out |= std::uint32_t{v[i]} << (8 * i);
@@ -154,9 +148,8 @@ DriveInfo setup_drive(Bus& bus, const DriveSetupConfig& c, const SdoConfig& sdo)
   if (c.current_mean_index != 0) {
     std::vector<std::uint8_t> v;
     if (std::error_code ec = sdo_upload(bus, c.node, c.current_mean_index, c.current_mean_sub, v, sdo, SdoMode::kSegmented)) {
-      char b[48];
-      std::snprintf(b, sizeof b, "0x%04X:%02X", c.current_mean_index, c.current_mean_sub);
-      throw DriveSetupError(who + ": the configured current_mean object " + b + " cannot be read: " + ec.message() +
+      throw DriveSetupError(who + ": the configured current_mean object " + object_address(c.current_mean_index, c.current_mean_sub) +
+                            " cannot be read: " + ec.message() +
                             " (remove current_mean to use 0x6078 alone)");
     }
     if (v.size() != 4) {

@@ -6,6 +6,8 @@
 #include <cstring>
 #include <numbers>
 
+#include <nlohmann/json.hpp>
+
 #include "joule/canopen/little_endian.hpp"
 #include "joule/vdrive/cia402_slave.hpp"
 
@@ -485,13 +487,12 @@ void VirtualDrive::poll(TimePoint now) {
 
 std::string VirtualDrive::energy_report() const {
   const MotorEnergy& e = motor().energy();
-  char b[400];
-  std::snprintf(b, sizeof b,
-                "{\"node\":%u,\"copper_j\":%.9g,\"mechanical_j\":%.9g,\"electrical_j\":%.9g,\"electrical_noregen_j\":%.9g,"
-                "\"kinetic_j\":%.9g,\"viscous_j\":%.9g,\"coulomb_j\":%.9g,\"load_j\":%.9g,\"position_rad\":%.9g}",
-                config_.node, e.copper_j, e.mechanical_j, e.electrical_j, e.electrical_noregen_j, motor().kinetic_j(),
-                e.viscous_j, e.coulomb_j, e.load_j, motor().position_rad());
-  return b;
+  const nlohmann::json report = {{"node", config_.node},          {"copper_j", e.copper_j},
+                                 {"mechanical_j", e.mechanical_j}, {"electrical_j", e.electrical_j},
+                                 {"electrical_noregen_j", e.electrical_noregen_j}, {"kinetic_j", motor().kinetic_j()},
+                                 {"viscous_j", e.viscous_j},       {"coulomb_j", e.coulomb_j},
+                                 {"load_j", e.load_j},             {"position_rad", motor().position_rad()}};
+  return report.dump();
 }
 
 }  // namespace joule::vdrive

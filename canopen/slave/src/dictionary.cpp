@@ -1,4 +1,5 @@
 #include "joule/canopen/slave/dictionary.hpp"
+#include "joule/canopen/hex.hpp"
 
 #include <cstdio>
 #include <stdexcept>
@@ -32,11 +33,10 @@ bool fixed_size(DataType type) { return bit_size(type).has_value(); }
 }  // namespace
 
 ObjectEntry& Dictionary::add(ObjectEntry entry) {
-  char where[16];
-  std::snprintf(where, sizeof where, "0x%04X:%02X", entry.index, entry.sub);
-  if (entries_.count(key(entry.index, entry.sub)) != 0) throw std::invalid_argument(std::string("object ") + where + " defined twice");
+  const std::string where = object_address(entry.index, entry.sub);
+  if (entries_.count(key(entry.index, entry.sub)) != 0) throw std::invalid_argument("object " + where + " defined twice");
   if (const auto bits = bit_size(entry.type); bits && entry.value.size() != std::max(1U, *bits / 8)) {
-    throw std::invalid_argument(std::string("object ") + where + ": a " + to_string(entry.type) + " value has " +
+    throw std::invalid_argument("object " + where + ": a " + to_string(entry.type) + " value has " +
                                 std::to_string(std::max(1U, *bits / 8)) + " bytes");
   }
   const auto k = key(entry.index, entry.sub);

@@ -32,7 +32,7 @@ void SdoServer::respond_multiplexed(std::uint8_t command, std::uint32_t value) {
 }
 
 void SdoServer::abort(SdoAbort code) {
-  respond_multiplexed(0x80, static_cast<std::uint32_t>(code));
+  respond_multiplexed(sdo::kAbort, static_cast<std::uint32_t>(code));
   ++stats_.aborted_locally;
   state_ = State::kIdle;
 }
@@ -65,7 +65,7 @@ void SdoServer::send_upload_block() {
     const bool last = pos + len == data_.size();
     std::array<std::uint8_t, 7> rest{};
     std::copy_n(data_.begin() + static_cast<std::ptrdiff_t>(pos), len, rest.begin());
-    respond(static_cast<std::uint8_t>((last ? 0x80 : 0x00) | seq), rest);
+    respond(static_cast<std::uint8_t>((last ? sdo::kLastBlockSegment : 0) | seq), rest);
     pos += len;
     sent_in_block_ = seq;
     if (last) {
@@ -77,7 +77,7 @@ void SdoServer::send_upload_block() {
 
 void SdoServer::handle(const Frame& f) {
   const std::uint8_t b0 = f[0];
-  if (b0 == 0x80) {  // the client aborts: nothing to answer
+  if (b0 == sdo::kAbort) {  // the client aborts: nothing to answer
     if (busy()) ++stats_.aborted_by_client;
     state_ = State::kIdle;
     return;
@@ -85,7 +85,7 @@ void SdoServer::handle(const Frame& f) {
   // Block download segments carry a sequence number in byte 0, not a command specifier.
   if (state_ == State::kBlockDownload) {
     const std::uint8_t seq = b0 & 0x7F;
-    const bool last = (b0 & 0x80) != 0;
+    const bool last = (b0 & sdo::kLastBlockSegment) != 0;
     if (seq == sequence_ + 1) {
       data_.insert(data_.end(), f.payload().begin() + 1, f.payload().end());
       sequence_ = seq;
@@ -93,7 +93,7 @@ void SdoServer::handle(const Frame& f) {
     }
     if (seq >= block_size_ || last) {
       const std::array<std::uint8_t, 7> rest{sequence_, config_.block_size};
-      respond(0xA2, rest);
+      respond(sdo::kScsBlockDownload | sdo::kBlockAck, rest);
       state_ = last_seen_ ? State::kBlockDownloadEnd : State::kBlockDownload;
       sequence_ = 0;
       block_size_ = config_.block_size;
@@ -112,10 +112,12 @@ void SdoServer::handle(const Frame& f) {
       if (!data_.empty() && data_.size() <= 4) {
         std::uint32_t v = 0;
         for (std::size_t i = 0; i < data_.size(); ++i) v |= std::uint32_t{data_[i]} << (8 * i);
-        respond_multiplexed(static_cast<std::uint8_t>(0x43 | ((4 - data_.size()) << 2)), v);
+        respond_multiplexed(static_cast<std::uint8_t>(sdo::kScsUploadInitiate | sdo::kExpedited | sdo::kSizeIndicated |
+                                                      sdo::unused_bytes(4 - data_.size(), 2)),
+                            v);
         return finish();
       }
-      respond_multiplexed(0x41, static_cast<std::uint32_t>(data_.size()));
+      respond_multiplexed(sdo::kScsUploadInitiate | sdo::kSizeIndicated, static_cast<std::uint32_t>(data_.size()));
       offset_ = 0;
       toggle_ = false;
       state_ = State::kUploadSegment;
@@ -128,7 +130,9 @@ void SdoServer::handle(const Frame& f) {
       const bool last = offset_ + len == data_.size();
       std::array<std::uint8_t, 7> rest{};
       std::copy_n(data_.begin() + static_cast<std::ptrdiff_t>(offset_), len, rest.begin());
-      respond(static_cast<std::uint8_t>((toggle_ ? 0x10 : 0) | ((7 - len) << 1) | (last ? 1 : 0)), rest);
+      respond(static_cast<std::uint8_t>(sdo::kScsUploadSegment | (toggle_ ? sdo::kToggle : 0) | sdo::unused_bytes(7 - len, 1) |
+                                        (last ? sdo::kNoMoreSegments : 0)),
+              rest);
       offset_ += len;
       toggle_ = !toggle_;
       if (last) finish();
@@ -137,17 +141,17 @@ void SdoServer::handle(const Frame& f) {
     case 1: {  // initiate download
       index_ = index;
       sub_ = sub;
-      if ((b0 & 0x02) != 0) {  // expedited
-        const std::size_t n = (b0 & 0x01) != 0 ? 4U - ((b0 >> 2) & 3U) : 4U;
+      if ((b0 & sdo::kExpedited) != 0) {
+        const std::size_t n = (b0 & sdo::kSizeIndicated) != 0 ? 4U - ((b0 >> 2) & 3U) : 4U;
         if (std::error_code ec = od_.write(index_, sub_, f.payload().subspan(4, n))) return abort(static_cast<SdoAbort>(ec.value()));
-        respond_multiplexed(0x60, 0);
+        respond_multiplexed(sdo::kScsDownloadInitiate, 0);
         return finish();
       }
-      size_indicated_ = (b0 & 0x01) != 0;
+      size_indicated_ = (b0 & sdo::kSizeIndicated) != 0;
       expected_size_ = size_indicated_ ? le32(f, 4) : 0;
       data_.clear();
       toggle_ = false;
-      respond_multiplexed(0x60, 0);
+      respond_multiplexed(sdo::kScsDownloadInitiate, 0);
       state_ = State::kDownloadSegment;
       return;
     }
@@ -157,9 +161,9 @@ void SdoServer::handle(const Frame& f) {
       const std::size_t len = 7U - ((b0 >> 1) & 7U);
       data_.insert(data_.end(), f.payload().begin() + 1, f.payload().begin() + 1 + static_cast<std::ptrdiff_t>(len));
       if (size_indicated_ && data_.size() > expected_size_) return abort(SdoAbort::kLengthTooHigh);
-      const std::uint8_t ack = toggle_ ? 0x30 : 0x20;
+      const std::uint8_t ack = sdo::kScsDownloadSegment | (toggle_ ? sdo::kToggle : 0);
       toggle_ = !toggle_;
-      if ((b0 & 0x01) != 0) {
+      if ((b0 & sdo::kNoMoreSegments) != 0) {
         if (size_indicated_ && data_.size() != expected_size_) return abort(SdoAbort::kLengthTooLow);
         if (std::error_code ec = od_.write(index_, sub_, data_)) return abort(static_cast<SdoAbort>(ec.value()));
         respond(ack, kNothing);
@@ -169,17 +173,17 @@ void SdoServer::handle(const Frame& f) {
       return;
     }
     case 6: {  // block download: initiate or end
-      if ((b0 & 0x01) == 0) {
+      if ((b0 & sdo::kBlockEnd) == 0) {
         index_ = index;
         sub_ = sub;
-        client_crc_ = (b0 & 0x04) != 0;
-        size_indicated_ = (b0 & 0x02) != 0;
+        client_crc_ = (b0 & sdo::kBlockCrc) != 0;
+        size_indicated_ = (b0 & sdo::kBlockSizeIndicated) != 0;
         expected_size_ = size_indicated_ ? le32(f, 4) : 0;
         data_.clear();
         sequence_ = 0;
         last_seen_ = false;
         block_size_ = config_.block_size;
-        respond_multiplexed(0xA4, config_.block_size);  // CRC supported; blksize in byte 4
+        respond_multiplexed(sdo::kScsBlockDownload | sdo::kBlockCrc, config_.block_size);  // blksize in byte 4
         state_ = State::kBlockDownload;
         return;
       }
@@ -190,7 +194,7 @@ void SdoServer::handle(const Frame& f) {
       if (size_indicated_ && data_.size() != expected_size_) return abort(SdoAbort::kLengthMismatch);
       if (client_crc_ && sdo_block_crc(data_) != (f[1] | f[2] << 8)) return abort(SdoAbort::kCrcError);
       if (std::error_code ec = od_.write(index_, sub_, data_)) return abort(static_cast<SdoAbort>(ec.value()));
-      respond(0xA1, kNothing);
+      respond(sdo::kScsBlockDownload | sdo::kBlockEnd, kNothing);
       return finish();
     }
     case 5: {  // block upload: initiate, start, ack, end
@@ -198,12 +202,12 @@ void SdoServer::handle(const Frame& f) {
         case 0: {
           index_ = index;
           sub_ = sub;
-          client_crc_ = (b0 & 0x04) != 0;
+          client_crc_ = (b0 & sdo::kBlockCrc) != 0;
           if (f[4] < 1 || f[4] > 127) return abort(SdoAbort::kInvalidBlockSize);
           block_size_ = f[4];
           data_.clear();
           if (std::error_code ec = od_.read(index_, sub_, data_)) return abort(static_cast<SdoAbort>(ec.value()));
-          respond_multiplexed(0xC6, static_cast<std::uint32_t>(data_.size()));  // CRC, size indicated
+          respond_multiplexed(sdo::kScsBlockUpload | sdo::kBlockCrc | sdo::kBlockSizeIndicated, static_cast<std::uint32_t>(data_.size()));
           offset_ = 0;
           last_seen_ = false;
           state_ = State::kBlockUploadStart;
@@ -227,7 +231,7 @@ void SdoServer::handle(const Frame& f) {
             const std::size_t unused = data_.empty() ? 7 : (tail == 0 ? 0 : 7 - tail);
             const std::uint16_t crc = client_crc_ ? sdo_block_crc(data_) : 0;
             const std::array<std::uint8_t, 7> rest{static_cast<std::uint8_t>(crc), static_cast<std::uint8_t>(crc >> 8)};
-            respond(static_cast<std::uint8_t>(0xC1 | (unused << 2)), rest);
+            respond(static_cast<std::uint8_t>(sdo::kScsBlockUpload | sdo::kBlockEnd | sdo::unused_bytes(unused, 2)), rest);
             state_ = State::kBlockUploadEnd;
             return;
           }

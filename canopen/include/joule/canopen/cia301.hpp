@@ -2,6 +2,7 @@
 // CiA 301 names in one place: function codes and COB-IDs of the predefined connection set, NMT
 // commands and states, and the communication objects of the object dictionary.
 
+#include <cstddef>
 #include <cstdint>
 
 namespace joule::canopen {
@@ -34,6 +35,41 @@ constexpr bool is_sdo_rx(std::uint32_t id) noexcept { return in_range(id, kSdoRx
 constexpr bool is_sdo_tx(std::uint32_t id) noexcept { return in_range(id, kSdoTxBase); }
 constexpr bool is_heartbeat(std::uint32_t id) noexcept { return in_range(id, kHeartbeatBase); }
 }  // namespace cob
+
+// SDO command bytes (CiA 301, 7.2.4.3): the command specifier in bits 7..5, then per service the
+// toggle (bit 4), the unused bytes n, expedited e (bit 1) and size indicated s (bit 0). Block
+// transfers (CiA 301, 7.2.4.3.9-15) carry sub-commands and a CRC flag in the low bits, and their
+// data segments a sequence number 1..127 with bit 7 set on the last.
+namespace sdo {
+inline constexpr std::uint8_t kSpecifierMask = 0xE0;
+inline constexpr std::uint8_t kAbort = 0x80;  // abort transfer, either side
+// client command specifiers (ccs << 5)
+inline constexpr std::uint8_t kCcsDownloadSegment = 0x00;
+inline constexpr std::uint8_t kCcsDownloadInitiate = 0x20;
+inline constexpr std::uint8_t kCcsUploadInitiate = 0x40;
+inline constexpr std::uint8_t kCcsUploadSegment = 0x60;
+inline constexpr std::uint8_t kCcsBlockUpload = 0xA0;
+inline constexpr std::uint8_t kCcsBlockDownload = 0xC0;
+// server command specifiers (scs << 5)
+inline constexpr std::uint8_t kScsUploadSegment = 0x00;
+inline constexpr std::uint8_t kScsDownloadSegment = 0x20;
+inline constexpr std::uint8_t kScsUploadInitiate = 0x40;
+inline constexpr std::uint8_t kScsDownloadInitiate = 0x60;
+inline constexpr std::uint8_t kScsBlockDownload = 0xA0;
+inline constexpr std::uint8_t kScsBlockUpload = 0xC0;
+// the low bits
+inline constexpr std::uint8_t kToggle = 0x10;
+inline constexpr std::uint8_t kExpedited = 0x02;
+inline constexpr std::uint8_t kSizeIndicated = 0x01;
+inline constexpr std::uint8_t kNoMoreSegments = 0x01;       // c, in a segment's command byte
+inline constexpr std::uint8_t kBlockCrc = 0x04;             // cc / sc: CRC supported
+inline constexpr std::uint8_t kBlockSizeIndicated = 0x02;   // s, in a block download initiate
+inline constexpr std::uint8_t kBlockEnd = 0x01;             // cs/ss 1: end of a block download or upload
+inline constexpr std::uint8_t kBlockUploadStart = 0x03;     // cs 3
+inline constexpr std::uint8_t kBlockAck = 0x02;             // cs/ss 2: a block's acknowledgement
+inline constexpr std::uint8_t kLastBlockSegment = 0x80;     // bit 7 of a block data segment
+constexpr std::uint8_t unused_bytes(std::size_t n, unsigned shift) noexcept { return static_cast<std::uint8_t>(n << shift); }
+}  // namespace sdo
 
 // NMT module control command specifiers (CiA 301, 7.2.8.3.1).
 enum class NmtCommand : std::uint8_t {

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "joule/config/error.hpp"
 #include "joule/drives/setup.hpp"
 #include "joule/profiles/energy.hpp"
 #include "joule/profiles/kind.hpp"
@@ -100,11 +101,6 @@ struct Config {
   RealtimeConfig realtime;
   std::vector<std::string> warnings;  // e.g. a bus load above 70 %
   double bus_load = 0.0;              // fraction of the bitrate the cycle needs
-};
-
-class ConfigError : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
 };
 
 // Parses and checks; throws ConfigError. `source` names the file in messages; relative EDS paths

@@ -12,10 +12,10 @@
 //       rated_torque: 0.33       # N m (0x6076)
 //       heartbeat_ms: 100        # initial 0x1017
 
-#include <stdexcept>
 #include <string>
 #include <vector>
 
+#include "joule/config/error.hpp"
 #include "joule/vdrive/virtual_drive.hpp"
 
 namespace joule::vdrive {
@@ -25,10 +25,8 @@ struct DriveEntry {
   unsigned heartbeat_ms = 0;
 };
 
-class ConfigError : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-};
+// The same strict reader and error as jouled's configuration (joule::config::StrictYaml).
+using ConfigError = config::ConfigError;
 
 std::vector<DriveEntry> load_config(const std::string& path);
 std::vector<DriveEntry> parse_config(const std::string& text, const std::string& source = "config");
