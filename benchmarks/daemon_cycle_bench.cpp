@@ -48,8 +48,7 @@ void run_cycle(benchmark::State& state, canopen::Bus& bus, canopen::Bus& drive_s
   auto drain = [&] {
     canopen::ReceivedFrame r;
     std::error_code ec;
-    while (drives->receive(r, ec)) {
-    }
+    while (drives->receive(r, ec)) {}
   };
   daemon::Command enable;
   enable.type = daemon::Command::Type::kEnable;
@@ -64,7 +63,8 @@ void run_cycle(benchmark::State& state, canopen::Bus& bus, canopen::Bus& drive_s
   move.type = daemon::Command::Type::kMove;
   move.move_id = 1;
   move.axes = enable.axes;
-  for (std::size_t i = 0; i < axes; ++i) move.profiles[i] = profiles::plan_move(profiles::Kind::kOptimal, 1e6, 1e6).profile;
+  for (std::size_t i = 0; i < axes; ++i)
+    move.profiles[i] = profiles::plan_move(profiles::Kind::kOptimal, 1e6, 1e6).profile;
   cycle.submit(move);
   for (auto _ : state) {
     state.PauseTiming();

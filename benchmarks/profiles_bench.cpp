@@ -23,7 +23,8 @@ void label(benchmark::State& state, const char* extra = "") {
 }
 
 void BM_Sample(benchmark::State& state) {
-  const jp::Limits limits{jp::Limits::kNone, jp::Limits::kNone, kind_of(state) == jp::Kind::kOptimal ? 200.0 : jp::Limits::kNone};
+  const jp::Limits limits{jp::Limits::kNone, jp::Limits::kNone,
+                          kind_of(state) == jp::Kind::kOptimal ? 200.0 : jp::Limits::kNone};
   const jp::Plan plan = jp::plan_move(kind_of(state), 2.0, 1.0, limits);
   double t = 0.0;
   for (auto _ : state) {
@@ -85,7 +86,8 @@ void BM_PlanRandomLimited(benchmark::State& state) {
   for (int tries = 0; tries < 100000 && moves.size() < 2000; ++tries) {
     Move m{log_uniform(0.1, 20.0), 0.0, {log_uniform(0.5, 10.0), log_uniform(1.0, 50.0), log_uniform(5.0, 500.0)}};
     if (k == jp::Kind::kParabolic || k == jp::Kind::kTrapezoid) m.limits.jerk = jp::Limits::kNone;
-    m.T = jp::minimum_duration(k, m.theta, m.limits).duration_s * (1.0 + std::uniform_real_distribution<double>(1e-9, 1.0)(rng));
+    m.T = jp::minimum_duration(k, m.theta, m.limits).duration_s *
+          (1.0 + std::uniform_real_distribution<double>(1e-9, 1.0)(rng));
     const jp::Plan p = jp::plan_move(k, m.theta, m.T, m.limits);
     if (((p.notes & jp::Plan::kVelocityBinds) != 0) == velocity_binds) moves.push_back(m);
   }

@@ -8,14 +8,10 @@ namespace joule::canopen {
 
 const char* to_string(ControllerState state) noexcept {
   switch (state) {
-    case ControllerState::kActive:
-      return "error-active";
-    case ControllerState::kWarning:
-      return "error-warning";
-    case ControllerState::kPassive:
-      return "error-passive";
-    case ControllerState::kBusOff:
-      return "bus-off";
+    case ControllerState::kActive: return "error-active";
+    case ControllerState::kWarning: return "error-warning";
+    case ControllerState::kPassive: return "error-passive";
+    case ControllerState::kBusOff: return "bus-off";
   }
   return "unknown";
 }
@@ -69,9 +65,8 @@ std::string describe(const BusError& e) {
   if (e.restarted) parts.emplace_back("controller restarted");
   if (e.tx_timeout) parts.emplace_back("TX timeout");
   if (e.lost_arbitration) {
-    parts.emplace_back(e.lost_arbitration_bit
-                           ? "lost arbitration at bit " + std::to_string(*e.lost_arbitration_bit)
-                           : std::string("lost arbitration"));
+    parts.emplace_back(e.lost_arbitration_bit ? "lost arbitration at bit " + std::to_string(*e.lost_arbitration_bit)
+                                              : std::string("lost arbitration"));
   }
   if (e.controller_problem) {
     std::string s = "controller:";
@@ -86,18 +81,19 @@ std::string describe(const BusError& e) {
     parts.push_back(s);
   }
   if (e.protocol_violation) {
-    parts.push_back("protocol violation (type 0x" + [&] {
-      char b[8];
-      std::snprintf(b, sizeof b, "%02X", e.protocol_type);
-      return std::string(b);
-    }() + ", location " + std::to_string(e.protocol_location) + ")");
+    parts.push_back("protocol violation (type 0x" +
+                    [&] {
+                      char b[8];
+                      std::snprintf(b, sizeof b, "%02X", e.protocol_type);
+                      return std::string(b);
+                    }() +
+                    ", location " + std::to_string(e.protocol_location) + ")");
   }
   if (e.transceiver_problem) parts.emplace_back("transceiver problem");
   if (e.no_ack) parts.emplace_back("no ACK on transmission");
   if (e.bus_error) parts.emplace_back("bus error");
   if (e.counters_valid || e.tx_error_count != 0 || e.rx_error_count != 0) {
-    parts.push_back("tec=" + std::to_string(e.tx_error_count) +
-                    " rec=" + std::to_string(e.rx_error_count));
+    parts.push_back("tec=" + std::to_string(e.tx_error_count) + " rec=" + std::to_string(e.rx_error_count));
   }
   if (parts.empty()) return "error frame without a known class";
   std::string out = parts.front();

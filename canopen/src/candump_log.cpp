@@ -44,8 +44,7 @@ Frame parse_frame(std::string_view text) {
     throw std::invalid_argument("frame " + quoted(text) + " is a CAN FD frame; joule speaks classic CAN only");
   }
   if (id_text.size() != 3 && id_text.size() != 8) {
-    throw std::invalid_argument("identifier " + quoted(id_text) +
-                                " must have 3 (standard) or 8 (extended) hex digits");
+    throw std::invalid_argument("identifier " + quoted(id_text) + " must have 3 (standard) or 8 (extended) hex digits");
   }
   const std::uint32_t raw_id = parse_hex_id(id_text);
   const bool eight = id_text.size() == 8;
@@ -148,9 +147,8 @@ LogEntry parse_log_line(std::string_view line, std::size_t line_number) {
   std::int64_t fraction = 0;
   const auto r1 = std::from_chars(secs.data(), secs.data() + secs.size(), seconds);
   const auto r2 = std::from_chars(frac.data(), frac.data() + frac.size(), fraction);
-  if (secs.empty() || frac.empty() || frac.size() > 9 || r1.ec != std::errc{} ||
-      r1.ptr != secs.data() + secs.size() || r2.ec != std::errc{} || r2.ptr != frac.data() + frac.size() ||
-      seconds < 0 || fraction < 0) {
+  if (secs.empty() || frac.empty() || frac.size() > 9 || r1.ec != std::errc{} || r1.ptr != secs.data() + secs.size() ||
+      r2.ec != std::errc{} || r2.ptr != frac.data() + frac.size() || seconds < 0 || fraction < 0) {
     throw fail("timestamp " + quoted(stamp) + " must look like (1436509052.249713)");
   }
   for (std::size_t i = frac.size(); i < 9; ++i) fraction *= 10;

@@ -15,18 +15,20 @@ struct TypeName {
   const char* name;
 };
 constexpr TypeName kTypeNames[] = {
-    {DataType::kUnsigned8, "u8"},   {DataType::kUnsigned16, "u16"}, {DataType::kUnsigned32, "u32"},
-    {DataType::kUnsigned64, "u64"}, {DataType::kInteger8, "i8"},    {DataType::kInteger16, "i16"},
-    {DataType::kInteger32, "i32"},  {DataType::kInteger64, "i64"},  {DataType::kReal32, "f32"},
+    {DataType::kUnsigned8, "u8"},   {DataType::kUnsigned16, "u16"},       {DataType::kUnsigned32, "u32"},
+    {DataType::kUnsigned64, "u64"}, {DataType::kInteger8, "i8"},          {DataType::kInteger16, "i16"},
+    {DataType::kInteger32, "i32"},  {DataType::kInteger64, "i64"},        {DataType::kReal32, "f32"},
     {DataType::kReal64, "f64"},     {DataType::kVisibleString, "string"}, {DataType::kDomain, "domain"},
 };
 
 std::string range_of(DataType t) {
   const unsigned bits = *bit_size(t);
   if (is_signed(t)) {
-    return "-" + std::to_string(std::uint64_t{1} << (bits - 1)) + ".." + std::to_string((std::uint64_t{1} << (bits - 1)) - 1);
+    return "-" + std::to_string(std::uint64_t{1} << (bits - 1)) + ".." +
+           std::to_string((std::uint64_t{1} << (bits - 1)) - 1);
   }
-  return "0.." + std::to_string(bits == 64 ? std::numeric_limits<std::uint64_t>::max() : (std::uint64_t{1} << bits) - 1);
+  return "0.." +
+         std::to_string(bits == 64 ? std::numeric_limits<std::uint64_t>::max() : (std::uint64_t{1} << bits) - 1);
 }
 
 [[noreturn]] void bad(std::string_view text, DataType t, const std::string& why) {
@@ -63,12 +65,20 @@ const char* to_string(DataType t) noexcept {
 std::optional<unsigned> bit_size(DataType t) noexcept {
   switch (t) {
     case DataType::kBoolean: return 1;
-    case DataType::kInteger8: case DataType::kUnsigned8: return 8;
-    case DataType::kInteger16: case DataType::kUnsigned16: return 16;
-    case DataType::kInteger24: case DataType::kUnsigned24: return 24;
-    case DataType::kInteger32: case DataType::kUnsigned32: case DataType::kReal32: return 32;
-    case DataType::kTimeOfDay: case DataType::kTimeDifference: return 48;
-    case DataType::kInteger64: case DataType::kUnsigned64: case DataType::kReal64: return 64;
+    case DataType::kInteger8:
+    case DataType::kUnsigned8: return 8;
+    case DataType::kInteger16:
+    case DataType::kUnsigned16: return 16;
+    case DataType::kInteger24:
+    case DataType::kUnsigned24: return 24;
+    case DataType::kInteger32:
+    case DataType::kUnsigned32:
+    case DataType::kReal32: return 32;
+    case DataType::kTimeOfDay:
+    case DataType::kTimeDifference: return 48;
+    case DataType::kInteger64:
+    case DataType::kUnsigned64:
+    case DataType::kReal64: return 64;
     default: return std::nullopt;
   }
 }
@@ -123,13 +133,15 @@ std::vector<std::uint8_t> encode_value(DataType type, std::string_view text) {
     }
     std::uint64_t magnitude = 0;
     const auto r = std::from_chars(t.data(), t.data() + t.size(), magnitude, base);
-    if (t.empty() || r.ec != std::errc{} || r.ptr != t.data() + t.size()) bad(text, type, "expected an integer, range " + range_of(type));
+    if (t.empty() || r.ec != std::errc{} || r.ptr != t.data() + t.size())
+      bad(text, type, "expected an integer, range " + range_of(type));
     if (is_signed(type)) {
       const std::uint64_t limit = std::uint64_t{1} << (*bits - 1);
       if (negative ? magnitude > limit : magnitude >= limit) bad(text, type, "out of range " + range_of(type));
       raw = negative ? ~magnitude + 1 : magnitude;
     } else {
-      if (negative || (*bits < 64 && magnitude >= (std::uint64_t{1} << *bits))) bad(text, type, "out of range " + range_of(type));
+      if (negative || (*bits < 64 && magnitude >= (std::uint64_t{1} << *bits)))
+        bad(text, type, "out of range " + range_of(type));
       raw = magnitude;
     }
   }
@@ -151,8 +163,8 @@ std::string format_value(DataType type, std::span<const std::uint8_t> bytes) {
     return hex;
   }
   if (bytes.size() != *bits / 8) {
-    throw std::invalid_argument(std::string("a ") + type_name(type) + " has " + std::to_string(*bits / 8) + " bytes, got " +
-                                std::to_string(bytes.size()));
+    throw std::invalid_argument(std::string("a ") + type_name(type) + " has " + std::to_string(*bits / 8) +
+                                " bytes, got " + std::to_string(bytes.size()));
   }
   std::uint64_t raw = 0;
   for (std::size_t i = 0; i < bytes.size(); ++i) raw |= std::uint64_t{bytes[i]} << (8 * i);
@@ -171,8 +183,8 @@ std::string format_value(DataType type, std::span<const std::uint8_t> bytes) {
     const auto v = static_cast<std::int64_t>(raw << shift) >> shift;
     std::snprintf(b, sizeof b, "%lld", static_cast<long long>(v));
   } else {
-    std::snprintf(b, sizeof b, "%llu (0x%0*llX)", static_cast<unsigned long long>(raw), static_cast<int>(bytes.size() * 2),
-                  static_cast<unsigned long long>(raw));
+    std::snprintf(b, sizeof b, "%llu (0x%0*llX)", static_cast<unsigned long long>(raw),
+                  static_cast<int>(bytes.size() * 2), static_cast<unsigned long long>(raw));
   }
   return b;
 }

@@ -101,9 +101,10 @@ const char* error_code_name(std::uint16_t code) noexcept {
 
 std::string describe(const Emergency& e) {
   char buffer[160];
-  std::snprintf(buffer, sizeof buffer, "node %u: EMCY 0x%04X %s, error register 0x%02X, manufacturer %02X %02X %02X %02X %02X",
-                e.node, e.error_code, error_code_name(e.error_code), e.error_register, e.manufacturer[0],
-                e.manufacturer[1], e.manufacturer[2], e.manufacturer[3], e.manufacturer[4]);
+  std::snprintf(buffer, sizeof buffer,
+                "node %u: EMCY 0x%04X %s, error register 0x%02X, manufacturer %02X %02X %02X %02X %02X", e.node,
+                e.error_code, error_code_name(e.error_code), e.error_register, e.manufacturer[0], e.manufacturer[1],
+                e.manufacturer[2], e.manufacturer[3], e.manufacturer[4]);
   return buffer;
 }
 

@@ -12,10 +12,8 @@ class FrameCategory final : public std::error_category {
   const char* name() const noexcept override { return "joule.can.frame"; }
   std::string message(int value) const override {
     switch (static_cast<FrameErrc>(value)) {
-      case FrameErrc::kIdOutOfRange:
-        return "CAN identifier out of range";
-      case FrameErrc::kDlcOutOfRange:
-        return "CAN DLC out of range (0-8)";
+      case FrameErrc::kIdOutOfRange: return "CAN identifier out of range";
+      case FrameErrc::kDlcOutOfRange: return "CAN DLC out of range (0-8)";
     }
     return "unknown CAN frame error";
   }
@@ -32,10 +30,9 @@ std::string hex(std::uint32_t value) {
 }
 
 [[noreturn]] void throw_id_error(std::uint32_t id, IdFormat format) {
-  throw std::invalid_argument(
-      "CAN identifier " + hex(id) + " out of range: " +
-      (format == IdFormat::kExtended ? "extended identifiers are 0x0-0x1FFFFFFF"
-                                     : "standard identifiers are 0x0-0x7FF"));
+  throw std::invalid_argument("CAN identifier " + hex(id) + " out of range: " +
+                              (format == IdFormat::kExtended ? "extended identifiers are 0x0-0x1FFFFFFF"
+                                                             : "standard identifiers are 0x0-0x7FF"));
 }
 
 [[noreturn]] void throw_dlc_error(std::size_t dlc) {
@@ -50,9 +47,7 @@ const std::error_category& frame_category() noexcept {
   return category;
 }
 
-std::error_code make_error_code(FrameErrc e) noexcept {
-  return {static_cast<int>(e), frame_category()};
-}
+std::error_code make_error_code(FrameErrc e) noexcept { return {static_cast<int>(e), frame_category()}; }
 
 Frame Frame::data(std::uint32_t id, std::span<const std::uint8_t> payload, IdFormat format,
                   std::error_code& ec) noexcept {
@@ -73,8 +68,7 @@ Frame Frame::data(std::uint32_t id, std::span<const std::uint8_t> payload, IdFor
   return frame;
 }
 
-Frame Frame::remote(std::uint32_t id, std::uint8_t dlc, IdFormat format,
-                    std::error_code& ec) noexcept {
+Frame Frame::remote(std::uint32_t id, std::uint8_t dlc, IdFormat format, std::error_code& ec) noexcept {
   if (!id_in_range(id, format)) {
     ec = FrameErrc::kIdOutOfRange;
     return {};
@@ -92,8 +86,7 @@ Frame Frame::remote(std::uint32_t id, std::uint8_t dlc, IdFormat format,
   return frame;
 }
 
-Frame Frame::error(std::uint32_t error_class, std::span<const std::uint8_t, 8> payload,
-                   std::error_code& ec) noexcept {
+Frame Frame::error(std::uint32_t error_class, std::span<const std::uint8_t, 8> payload, std::error_code& ec) noexcept {
   if (error_class > kMaxExtendedId) {
     ec = FrameErrc::kIdOutOfRange;
     return {};

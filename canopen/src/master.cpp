@@ -29,7 +29,8 @@ void Master::dispatch(const ReceivedFrame& r, TimePoint now) noexcept {
     }
     return;
   }
-  if (f.kind() == FrameKind::kData && !f.extended() && f.id() > cob::kSdoTxBase && f.id() <= cob::kSdoTxBase + kMaxNodeId) {
+  if (f.kind() == FrameKind::kData && !f.extended() && f.id() > cob::kSdoTxBase &&
+      f.id() <= cob::kSdoTxBase + kMaxNodeId) {
     const auto node = static_cast<NodeId>(f.id() - cob::kSdoTxBase);
     if (clients_[node]) {
       clients_[node]->on_frame(f, now);

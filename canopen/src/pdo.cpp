@@ -20,7 +20,8 @@ PdoMapping PdoMapping::of(std::initializer_list<MappedObject> objects) {
     bits += o.bits;
     m.objects[m.count++] = o;
   }
-  if (bits > 64) throw std::invalid_argument("the mapped objects need " + std::to_string(bits) + " bits; a PDO carries 64");
+  if (bits > 64)
+    throw std::invalid_argument("the mapped objects need " + std::to_string(bits) + " bits; a PDO carries 64");
   return m;
 }
 
@@ -37,7 +38,8 @@ std::error_code encode_pdo(const PdoMapping& mapping, std::span<const std::uint6
   std::size_t at = 0;
   for (std::size_t i = 0; i < mapping.count; ++i) {
     const std::size_t n = mapping.objects[i].bits / 8U;
-    for (std::size_t b = 0; b < n && at < bytes.size(); ++b) bytes[at++] = static_cast<std::uint8_t>(values[i] >> (8 * b));
+    for (std::size_t b = 0; b < n && at < bytes.size(); ++b)
+      bytes[at++] = static_cast<std::uint8_t>(values[i] >> (8 * b));
   }
   std::error_code ec;
   out = Frame::data(cob_id, std::span(bytes.data(), at), IdFormat::kStandard, ec);
@@ -60,7 +62,8 @@ std::error_code decode_pdo(const PdoMapping& mapping, const Frame& frame, std::s
 bool valid_transmission_type(std::uint8_t t) noexcept { return t <= 240 || t >= 252; }
 
 std::vector<SdoWrite> pdo_configuration(const PdoConfig& c, NodeId node) {
-  if (c.number < 1 || c.number > 512) throw std::invalid_argument("PDO number " + std::to_string(c.number) + " is outside 1..512");
+  if (c.number < 1 || c.number > 512)
+    throw std::invalid_argument("PDO number " + std::to_string(c.number) + " is outside 1..512");
   if (!valid_transmission_type(c.transmission_type)) {
     throw std::invalid_argument("transmission type " + std::to_string(c.transmission_type) +
                                 " is reserved: use 0, 1..240 (synchronous), 252/253 (RTR) or 254/255 (event)");
@@ -68,11 +71,14 @@ std::vector<SdoWrite> pdo_configuration(const PdoConfig& c, NodeId node) {
   const bool rx = c.direction == PdoDirection::kReceive;
   std::uint32_t cob_id = c.cob_id;
   if (cob_id == 0) {
-    if (c.number > 4) throw std::invalid_argument("PDO " + std::to_string(c.number) + " has no predefined COB-ID: give one");
+    if (c.number > 4)
+      throw std::invalid_argument("PDO " + std::to_string(c.number) + " has no predefined COB-ID: give one");
     cob_id = rx ? cob::rpdo(c.number, node) : cob::tpdo(c.number, node);
   }
-  if (cob_id > kMaxStandardId) throw std::invalid_argument("PDO COB-ID " + std::to_string(cob_id) + " is not an 11-bit identifier");
-  const auto comm = static_cast<std::uint16_t>((rx ? od::kRpdoCommunicationBase : od::kTpdoCommunicationBase) + c.number - 1);
+  if (cob_id > kMaxStandardId)
+    throw std::invalid_argument("PDO COB-ID " + std::to_string(cob_id) + " is not an 11-bit identifier");
+  const auto comm =
+      static_cast<std::uint16_t>((rx ? od::kRpdoCommunicationBase : od::kTpdoCommunicationBase) + c.number - 1);
   const auto map = static_cast<std::uint16_t>((rx ? od::kRpdoMappingBase : od::kTpdoMappingBase) + c.number - 1);
   constexpr std::uint32_t kInvalid = 0x8000'0000U;
   std::vector<SdoWrite> w;
@@ -106,7 +112,8 @@ void configure_pdo(Bus& bus, NodeId node, const PdoConfig& config, const SdoConf
   const std::string name = std::string(config.direction == PdoDirection::kReceive ? "RPDO" : "TPDO") +
                            std::to_string(config.number) + " of node " + std::to_string(node);
   for (const SdoWrite& w : pdo_configuration(config, node)) {
-    if (std::error_code ec = perform(bus, node, w, sdo)) throw std::system_error(ec, name + ": " + describe_failure(w, ec));
+    if (std::error_code ec = perform(bus, node, w, sdo))
+      throw std::system_error(ec, name + ": " + describe_failure(w, ec));
   }
 }
 

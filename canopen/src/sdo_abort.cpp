@@ -8,7 +8,9 @@ namespace {
 class SdoCategory final : public std::error_category {
  public:
   const char* name() const noexcept override { return "canopen.sdo"; }
-  std::string message(int value) const override { return to_string(static_cast<SdoAbort>(static_cast<std::uint32_t>(value))); }
+  std::string message(int value) const override {
+    return to_string(static_cast<SdoAbort>(static_cast<std::uint32_t>(value)));
+  }
 };
 
 }  // namespace
@@ -27,7 +29,8 @@ const char* description(SdoAbort code) noexcept {
     case SdoAbort::kWriteOfReadOnly: return "Attempt to write a read only object";
     case SdoAbort::kObjectDoesNotExist: return "Object does not exist in the object dictionary";
     case SdoAbort::kObjectNotMappable: return "Object cannot be mapped to the PDO";
-    case SdoAbort::kPdoLengthExceeded: return "The number and length of the objects to be mapped would exceed PDO length";
+    case SdoAbort::kPdoLengthExceeded:
+      return "The number and length of the objects to be mapped would exceed PDO length";
     case SdoAbort::kParameterIncompatibility: return "General parameter incompatibility reason";
     case SdoAbort::kInternalIncompatibility: return "General internal incompatibility in the device";
     case SdoAbort::kHardwareError: return "Access failed due to a hardware error";

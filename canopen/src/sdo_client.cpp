@@ -29,7 +29,8 @@ constexpr std::uint8_t kScsDownloadSegment = sdo::kScsDownloadSegment;
 constexpr std::uint8_t kScsBlockDownload = sdo::kScsBlockDownload;
 constexpr std::uint8_t kScsBlockUpload = sdo::kScsBlockUpload;
 static_assert(kDownloadExpedited == 0x23 && kBlockDownloadInitiate == 0xC6 && kBlockUploadInitiate == 0xA4 &&
-              kBlockUploadStart == 0xA3 && kBlockUploadAck == 0xA2 && kBlockUploadEnd == 0xA1 && kBlockDownloadEnd == 0xC1);
+              kBlockUploadStart == 0xA3 && kBlockUploadAck == 0xA2 && kBlockUploadEnd == 0xA1 &&
+              kBlockDownloadEnd == 0xC1);
 constexpr std::size_t kMaxReserve = 1 << 20;  // an indicated size is a hint, not a promise
 
 std::uint32_t le32(const Frame& f, std::size_t at) noexcept { return load_le32(f.payload().subspan(at)); }
@@ -40,7 +41,8 @@ std::uint16_t sdo_block_crc(std::span<const std::uint8_t> data, std::uint16_t cr
   for (std::uint8_t byte : data) {
     crc = static_cast<std::uint16_t>(crc ^ (std::uint16_t{byte} << 8));
     for (int bit = 0; bit < 8; ++bit) {
-      crc = (crc & 0x8000U) != 0 ? static_cast<std::uint16_t>((crc << 1) ^ 0x1021U) : static_cast<std::uint16_t>(crc << 1);
+      crc = (crc & 0x8000U) != 0 ? static_cast<std::uint16_t>((crc << 1) ^ 0x1021U)
+                                 : static_cast<std::uint16_t>(crc << 1);
     }
   }
   return crc;
@@ -58,17 +60,19 @@ std::error_code SdoClient::send(std::uint8_t command, std::span<const std::uint8
 }
 
 std::error_code SdoClient::send_multiplexed(std::uint8_t command, std::uint32_t value) noexcept {
-  const std::array<std::uint8_t, 7> rest{static_cast<std::uint8_t>(index_),         static_cast<std::uint8_t>(index_ >> 8),
+  const std::array<std::uint8_t, 7> rest{static_cast<std::uint8_t>(index_),
+                                         static_cast<std::uint8_t>(index_ >> 8),
                                          sub_,
-                                         static_cast<std::uint8_t>(value),          static_cast<std::uint8_t>(value >> 8),
-                                         static_cast<std::uint8_t>(value >> 16),    static_cast<std::uint8_t>(value >> 24)};
+                                         static_cast<std::uint8_t>(value),
+                                         static_cast<std::uint8_t>(value >> 8),
+                                         static_cast<std::uint8_t>(value >> 16),
+                                         static_cast<std::uint8_t>(value >> 24)};
   return send(command, rest);
 }
 
 std::error_code SdoClient::send_initiate() noexcept {
   switch (state_) {
-    case State::kUploadInitiate:
-      return send_multiplexed(kUploadInitiate, 0);
+    case State::kUploadInitiate: return send_multiplexed(kUploadInitiate, 0);
     case State::kBlockUploadInitiate:
       // blksize in byte 4, protocol switch threshold 0 (never switch) in byte 5.
       return send_multiplexed(kBlockUploadInitiate, config_.block_size);
@@ -83,8 +87,7 @@ std::error_code SdoClient::send_initiate() noexcept {
     }
     case State::kBlockDownloadInitiate:
       return send_multiplexed(kBlockDownloadInitiate, static_cast<std::uint32_t>(data_.size()));
-    default:
-      return {};
+    default: return {};
   }
 }
 
@@ -238,7 +241,8 @@ void SdoClient::handle(const Frame& f) noexcept {
         }
         toggle_ = !toggle_;
         const std::array<std::uint8_t, 7> none{};
-        if (send(static_cast<std::uint8_t>(kUploadSegment | (toggle_ ? 0x10 : 0x00)), none)) return fail(SdoAbort::kGeneralError);
+        if (send(static_cast<std::uint8_t>(kUploadSegment | (toggle_ ? 0x10 : 0x00)), none))
+          return fail(SdoAbort::kGeneralError);
         return;
       }
       case State::kDownloadInitiate: {
@@ -284,7 +288,8 @@ void SdoClient::handle(const Frame& f) noexcept {
           const std::uint16_t crc = server_crc_ ? sdo_block_crc(data_) : 0;
           const std::array<std::uint8_t, 7> rest{static_cast<std::uint8_t>(crc), static_cast<std::uint8_t>(crc >> 8)};
           state_ = State::kBlockDownloadEnd;
-          if (send(static_cast<std::uint8_t>(kBlockDownloadEnd | (unused << 2)), rest)) return fail(SdoAbort::kGeneralError);
+          if (send(static_cast<std::uint8_t>(kBlockDownloadEnd | (unused << 2)), rest))
+            return fail(SdoAbort::kGeneralError);
           return;
         }
         if (send_block()) return fail(SdoAbort::kGeneralError);
@@ -339,8 +344,7 @@ void SdoClient::handle(const Frame& f) noexcept {
         (void)send(kBlockUploadEnd, none);
         return finish({}, false);
       }
-      case State::kIdle:
-        return;
+      case State::kIdle: return;
     }
   } catch (const std::bad_alloc&) {
     fail(SdoAbort::kOutOfMemory);

@@ -3,8 +3,8 @@
 #include <linux/can.h>
 #include <linux/can/error.h>
 #include <linux/can/raw.h>
-#include <net/if_arp.h>
 #include <net/if.h>
+#include <net/if_arp.h>
 #include <poll.h>
 #include <sys/ioctl.h>
 #include <sys/socket.h>
@@ -28,14 +28,9 @@ can_frame to_kernel(const Frame& frame) noexcept {
   can_frame out{};
   out.can_id = frame.id();
   switch (frame.kind()) {
-    case FrameKind::kError:
-      out.can_id |= CAN_ERR_FLAG;
-      break;
-    case FrameKind::kRemote:
-      out.can_id |= CAN_RTR_FLAG;
-      break;
-    case FrameKind::kData:
-      break;
+    case FrameKind::kError: out.can_id |= CAN_ERR_FLAG; break;
+    case FrameKind::kRemote: out.can_id |= CAN_RTR_FLAG; break;
+    case FrameKind::kData: break;
   }
   if (frame.extended() && !frame.is_error()) out.can_id |= CAN_EFF_FLAG;
   out.len = frame.dlc();
@@ -82,17 +77,16 @@ SocketCanBus::SocketCanBus(const std::string& interface, const SocketCanOptions&
     if (::ioctl(fd_, SIOCGIFINDEX, &ifr) < 0) {
       fail(errno, "CAN interface '" + interface +
                       "' does not exist (list them with 'ip link show type can' or 'type vcan'; "
-                      "a virtual one: ip link add dev " + interface +
-                      " type vcan && ip link set up " + interface + ")");
+                      "a virtual one: ip link add dev " +
+                      interface + " type vcan && ip link set up " + interface + ")");
     }
     const int index = ifr.ifr_ifindex;
     if (::ioctl(fd_, SIOCGIFHWADDR, &ifr) == 0 && ifr.ifr_hwaddr.sa_family != ARPHRD_CAN) {
       fail(ENODEV, "interface '" + interface + "' is not a CAN interface");
     }
     if (::ioctl(fd_, SIOCGIFFLAGS, &ifr) == 0 && (ifr.ifr_flags & IFF_UP) == 0) {
-      fail(ENETDOWN, "CAN interface '" + interface + "' is down (bring it up: ip link set " +
-                         interface + " up type can bitrate 500000, or for vcan: ip link set up " +
-                         interface + ")");
+      fail(ENETDOWN, "CAN interface '" + interface + "' is down (bring it up: ip link set " + interface +
+                         " up type can bitrate 500000, or for vcan: ip link set up " + interface + ")");
     }
 
     const int on = 1;
@@ -284,8 +278,7 @@ std::error_code SocketCanBus::set_filters(std::span<const Filter> filters) noexc
     raw[i].can_mask = filters[i].mask;
   }
   const auto size = static_cast<socklen_t>(filters.size() * sizeof(can_filter));
-  if (int err = set_option(fd_, SOL_CAN_RAW, CAN_RAW_FILTER, filters.empty() ? nullptr : raw.data(), size);
-      err != 0) {
+  if (int err = set_option(fd_, SOL_CAN_RAW, CAN_RAW_FILTER, filters.empty() ? nullptr : raw.data(), size); err != 0) {
     return {err, std::system_category()};
   }
   return {};

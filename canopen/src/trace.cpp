@@ -37,7 +37,9 @@ std::string describe_sdo(const Frame& f, bool request) {
       case 0: return "download segment, " + std::to_string(7 - ((b0 >> 1) & 7)) + " bytes" + ((b0 & 1) ? ", last" : "");
       case 2: return "upload " + multiplexer(f);
       case 3: return std::string("upload segment request, toggle ") + ((b0 & 0x10) ? "1" : "0");
-      case 6: return (b0 & 1) ? "block download end" : "block download " + multiplexer(f) + ", " + std::to_string(le32(f)) + " bytes";
+      case 6:
+        return (b0 & 1) ? "block download end"
+                        : "block download " + multiplexer(f) + ", " + std::to_string(le32(f)) + " bytes";
       case 5:
         if ((b0 & 3) == 0) return "block upload " + multiplexer(f) + ", blksize " + std::to_string(f[4]);
         if ((b0 & 3) == 2) return "block upload ack " + std::to_string(f[1]) + ", blksize " + std::to_string(f[2]);
@@ -56,7 +58,9 @@ std::string describe_sdo(const Frame& f, bool request) {
       if ((b0 & 3) == 0) return "block download " + multiplexer(f) + " ok, blksize " + std::to_string(f[4]);
       if ((b0 & 3) == 2) return "block ack " + std::to_string(f[1]) + ", blksize " + std::to_string(f[2]);
       return "block download end ok";
-    case 6: return (b0 & 1) ? "block upload end" : "block upload " + multiplexer(f) + ", " + std::to_string(le32(f)) + " bytes";
+    case 6:
+      return (b0 & 1) ? "block upload end"
+                      : "block upload " + multiplexer(f) + ", " + std::to_string(le32(f)) + " bytes";
     default: return "segment 0x" + domain_text(f.payload().subspan(0, 1));
   }
 }
@@ -76,8 +80,11 @@ std::string describe_frame(const Frame& f) {
     if (f.dlc() != 2) return "NMT malformed (DLC " + std::to_string(f.dlc()) + ")";
     const std::string target = f[1] == 0 ? "all nodes" : "node " + std::to_string(f[1]);
     switch (f[0]) {
-      case 0x01: case 0x02: case 0x80: case 0x81: case 0x82:
-        return "NMT " + std::string(to_string(static_cast<NmtCommand>(f[0]))) + " " + target;
+      case 0x01:
+      case 0x02:
+      case 0x80:
+      case 0x81:
+      case 0x82: return "NMT " + std::string(to_string(static_cast<NmtCommand>(f[0]))) + " " + target;
       default: return "NMT unknown command 0x" + domain_text(f.payload().subspan(0, 1)) + " " + target;
     }
   }
@@ -91,16 +98,20 @@ std::string describe_frame(const Frame& f) {
     const unsigned fc = id & 0x780;
     const bool tx = (fc - 0x180) % 0x100 == 0;
     const unsigned number = (fc - (tx ? 0x180 : 0x200)) / 0x100 + 1;
-    return (tx ? "TPDO" : "RPDO") + std::to_string(number) + " node " + n + (f.is_remote() ? " request" : " " + domain_text(f.payload()));
+    return (tx ? "TPDO" : "RPDO") + std::to_string(number) + " node " + n +
+           (f.is_remote() ? " request" : " " + domain_text(f.payload()));
   }
-  if (id > cob::kSdoTxBase && id <= cob::kSdoTxBase + kMaxNodeId) return "SDO node " + n + " -> " + describe_sdo(f, false);
-  if (id > cob::kSdoRxBase && id <= cob::kSdoRxBase + kMaxNodeId) return "SDO node " + n + " <- " + describe_sdo(f, true);
+  if (id > cob::kSdoTxBase && id <= cob::kSdoTxBase + kMaxNodeId)
+    return "SDO node " + n + " -> " + describe_sdo(f, false);
+  if (id > cob::kSdoRxBase && id <= cob::kSdoRxBase + kMaxNodeId)
+    return "SDO node " + n + " <- " + describe_sdo(f, true);
   if (id > cob::kHeartbeatBase && id <= cob::kHeartbeatBase + kMaxNodeId) {
     if (f.is_remote()) return "node guarding request to node " + n;
     if (f.dlc() != 1) return "heartbeat node " + n + " malformed (DLC " + std::to_string(f.dlc()) + ")";
     const unsigned s = f[0] & 0x7F;
     if (s == 0) return "node " + n + " boot-up";
-    if (s == 0x04 || s == 0x05 || s == 0x7F) return "node " + n + " heartbeat " + std::string(to_string(static_cast<NmtState>(s)));
+    if (s == 0x04 || s == 0x05 || s == 0x7F)
+      return "node " + n + " heartbeat " + std::string(to_string(static_cast<NmtState>(s)));
     return "heartbeat node " + n + " unknown state 0x" + domain_text(f.payload());
   }
   return "id " + cob_id_hex(id) + " " + domain_text(f.payload());

@@ -18,8 +18,7 @@ void sleep_for_backoff(std::chrono::microseconds duration) noexcept {
   timespec remaining{};
   remaining.tv_sec = static_cast<time_t>(duration.count() / 1'000'000);
   remaining.tv_nsec = static_cast<long>((duration.count() % 1'000'000) * 1000);
-  while (clock_nanosleep(CLOCK_MONOTONIC, 0, &remaining, &remaining) == EINTR) {
-  }
+  while (clock_nanosleep(CLOCK_MONOTONIC, 0, &remaining, &remaining) == EINTR) {}
 }
 
 }  // namespace joule::canopen

@@ -5,8 +5,8 @@
 #include <algorithm>
 #include <cerrno>
 #include <cmath>
-#include <cstdlib>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <set>
 #include <sstream>
@@ -20,64 +20,85 @@ namespace {
 using Reader = StrictYaml;
 
 void read_bus(const Reader& r, const YAML::Node& n, BusConfig& b) {
-  r.keys(n, "bus", {"interface", "bitrate", "sync_period_ms", "boot_timeout_ms", "sdo_timeout_ms", "master_node_id",
-                    "master_heartbeat_ms", "sync", "sync_counter"});
+  r.keys(n, "bus",
+         {"interface", "bitrate", "sync_period_ms", "boot_timeout_ms", "sdo_timeout_ms", "master_node_id",
+          "master_heartbeat_ms", "sync", "sync_counter"});
   if (n["sync"]) {
     const std::string v = r.text(n["sync"], "bus.sync");
-    if (v == "auto") b.sync = BusConfig::SyncSource::kAuto;
-    else if (v == "kernel") b.sync = BusConfig::SyncSource::kKernel;
-    else if (v == "user") b.sync = BusConfig::SyncSource::kUser;
-    else r.fail(n["sync"], "bus.sync = " + v + ": expected auto, kernel (CAN_BCM) or user");
+    if (v == "auto")
+      b.sync = BusConfig::SyncSource::kAuto;
+    else if (v == "kernel")
+      b.sync = BusConfig::SyncSource::kKernel;
+    else if (v == "user")
+      b.sync = BusConfig::SyncSource::kUser;
+    else
+      r.fail(n["sync"], "bus.sync = " + v + ": expected auto, kernel (CAN_BCM) or user");
   }
   if (n["sync_counter"]) {
     b.sync_counter = static_cast<unsigned>(r.integer(n["sync_counter"], "bus.sync_counter", 0, 240));
-    if (b.sync_counter == 1) r.fail(n["sync_counter"], "bus.sync_counter = 1: the counter's overflow is 2..240, or 0 for none");
+    if (b.sync_counter == 1)
+      r.fail(n["sync_counter"], "bus.sync_counter = 1: the counter's overflow is 2..240, or 0 for none");
   }
-  if (n["master_node_id"]) b.master_node_id = static_cast<unsigned>(r.integer(n["master_node_id"], "bus.master_node_id", 1, 127));
+  if (n["master_node_id"])
+    b.master_node_id = static_cast<unsigned>(r.integer(n["master_node_id"], "bus.master_node_id", 1, 127));
   if (n["master_heartbeat_ms"]) {
-    b.master_heartbeat = std::chrono::milliseconds{r.integer(n["master_heartbeat_ms"], "bus.master_heartbeat_ms", 0, 20000)};
+    b.master_heartbeat =
+        std::chrono::milliseconds{r.integer(n["master_heartbeat_ms"], "bus.master_heartbeat_ms", 0, 20000)};
   }
   if (n["interface"]) b.interface = r.text(n["interface"], "bus.interface");
   if (b.interface.empty() || b.interface.size() > 15) r.fail(n, "bus.interface must have 1..15 characters");
   if (n["bitrate"]) {
     b.bitrate = static_cast<unsigned>(r.integer(n["bitrate"], "bus.bitrate", 10000, 1000000));
     static const std::set<unsigned> standard{10000, 20000, 50000, 125000, 250000, 500000, 800000, 1000000};
-    if (standard.count(b.bitrate) == 0) r.fail(n["bitrate"], "bus.bitrate = " + std::to_string(b.bitrate) + " is not a CiA 301 bit rate (10k, 20k, 50k, 125k, 250k, 500k, 800k, 1M)");
+    if (standard.count(b.bitrate) == 0)
+      r.fail(n["bitrate"], "bus.bitrate = " + std::to_string(b.bitrate) +
+                               " is not a CiA 301 bit rate (10k, 20k, 50k, 125k, 250k, 500k, 800k, 1M)");
   }
   if (n["sync_period_ms"]) {
-    b.sync_period = std::chrono::microseconds{std::lround(r.number(n["sync_period_ms"], "bus.sync_period_ms", 0.25, 1000) * 1000.0)};
+    b.sync_period = std::chrono::microseconds{
+        std::lround(r.number(n["sync_period_ms"], "bus.sync_period_ms", 0.25, 1000) * 1000.0)};
   }
-  if (n["boot_timeout_ms"]) b.boot_timeout = std::chrono::milliseconds{r.integer(n["boot_timeout_ms"], "bus.boot_timeout_ms", 1, 600000)};
-  if (n["sdo_timeout_ms"]) b.sdo_timeout = std::chrono::milliseconds{r.integer(n["sdo_timeout_ms"], "bus.sdo_timeout_ms", 1, 60000)};
+  if (n["boot_timeout_ms"])
+    b.boot_timeout = std::chrono::milliseconds{r.integer(n["boot_timeout_ms"], "bus.boot_timeout_ms", 1, 600000)};
+  if (n["sdo_timeout_ms"])
+    b.sdo_timeout = std::chrono::milliseconds{r.integer(n["sdo_timeout_ms"], "bus.sdo_timeout_ms", 1, 60000)};
   if (b.simulated() && b.sync == BusConfig::SyncSource::kKernel) {
-    r.fail(n["sync"], "bus.sync = kernel needs a CAN interface; the simulated bus (interface: sim) has jouled's own SYNC");
+    r.fail(n["sync"],
+           "bus.sync = kernel needs a CAN interface; the simulated bus (interface: sim) has jouled's own SYNC");
   }
 }
 
 void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {
-  r.keys(n, "an axis", {"name", "node", "mode", "eds", "encoder_increments", "gear_ratio", "motor", "limits",
-                        "heartbeat_timeout_ms", "profile", "timing", "position_tolerance",
-                        "settle_timeout_ms", "feedback", "on_master_lost", "encoder_type", "identity"});
+  r.keys(n, "an axis",
+         {"name", "node", "mode", "eds", "encoder_increments", "gear_ratio", "motor", "limits", "heartbeat_timeout_ms",
+          "profile", "timing", "position_tolerance", "settle_timeout_ms", "feedback", "on_master_lost", "encoder_type",
+          "identity"});
   if (!n["name"]) r.fail(n, "an axis needs 'name'");
   if (!n["node"]) r.fail(n, "an axis needs 'node' (1..127)");
   a.name = r.text(n["name"], "name");
   a.node = static_cast<unsigned>(r.integer(n["node"], "node", 1, 127));
   if (n["mode"]) {
     const std::string m = r.text(n["mode"], "mode");
-    if (m == "csp") a.mode = drives::StreamMode::kCsp;
-    else if (m == "csv") a.mode = drives::StreamMode::kCsv;
-    else r.fail(n["mode"], "mode = " + m + ": expected csp or csv");
+    if (m == "csp")
+      a.mode = drives::StreamMode::kCsp;
+    else if (m == "csv")
+      a.mode = drives::StreamMode::kCsv;
+    else
+      r.fail(n["mode"], "mode = " + m + ": expected csp or csv");
   }
   if (n["eds"]) a.eds = r.text(n["eds"], "eds");
   if (n["encoder_increments"]) a.encoder_increments = r.number(n["encoder_increments"], "encoder_increments", 1, 1e12);
   if (n["gear_ratio"]) a.gear_ratio = r.number(n["gear_ratio"], "gear_ratio", 1e-6, 1e6);
   a.motor.model.gear_ratio = a.gear_ratio;
   if (const YAML::Node m = n["motor"]) {
-    r.keys(m, "motor", {"inertia", "resistance", "torque_constant", "rated_current", "viscous", "constant_torque", "standby_power"});
+    r.keys(
+        m, "motor",
+        {"inertia", "resistance", "torque_constant", "rated_current", "viscous", "constant_torque", "standby_power"});
     auto& p = a.motor.model;
     if (m["inertia"]) p.inertia_kg_m2 = r.number(m["inertia"], "motor.inertia", 0, 1e3);
     if (m["resistance"]) p.resistance_ohm = r.number(m["resistance"], "motor.resistance", 0, 1e4);
-    if (m["torque_constant"]) p.torque_constant_nm_a = r.number(m["torque_constant"], "motor.torque_constant", 1e-9, 1e3);
+    if (m["torque_constant"])
+      p.torque_constant_nm_a = r.number(m["torque_constant"], "motor.torque_constant", 1e-9, 1e3);
     if (m["rated_current"]) a.motor.rated_current_a = r.number(m["rated_current"], "motor.rated_current", 0, 1e4);
     if (m["viscous"]) p.viscous_nm_s_rad = r.number(m["viscous"], "motor.viscous", 0, 1e3);
     if (m["constant_torque"]) p.constant_torque_nm = r.number(m["constant_torque"], "motor.constant_torque", 0, 1e4);
@@ -87,17 +108,22 @@ void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {
   }
   if (a.motor.model.torque_constant_nm_a <= 0) r.fail(n["motor"], "motor.torque_constant is required and must be > 0");
   if (const YAML::Node l = n["limits"]) {
-    r.keys(l, "limits", {"position_min", "position_max", "velocity", "acceleration", "jerk", "current",
-                        "following_error", "max_duration_s"});
+    r.keys(l, "limits",
+           {"position_min", "position_max", "velocity", "acceleration", "jerk", "current", "following_error",
+            "max_duration_s"});
     if (l["position_min"]) a.limits.position_min_rad = r.number(l["position_min"], "limits.position_min", -1e12, 1e12);
     if (l["position_max"]) a.limits.position_max_rad = r.number(l["position_max"], "limits.position_max", -1e12, 1e12);
-    if (a.limits.position_min_rad >= a.limits.position_max_rad) r.fail(l, "limits.position_min must be below limits.position_max");
+    if (a.limits.position_min_rad >= a.limits.position_max_rad)
+      r.fail(l, "limits.position_min must be below limits.position_max");
     if (l["velocity"]) a.limits.motion.velocity = r.number(l["velocity"], "limits.velocity", 1e-9, 1e9);
-    if (l["acceleration"]) a.limits.motion.acceleration = r.number(l["acceleration"], "limits.acceleration", 1e-9, 1e12);
+    if (l["acceleration"])
+      a.limits.motion.acceleration = r.number(l["acceleration"], "limits.acceleration", 1e-9, 1e12);
     if (l["jerk"]) a.limits.motion.jerk = r.number(l["jerk"], "limits.jerk", 1e-9, 1e15);
     if (l["current"]) a.limits.current_a = r.number(l["current"], "limits.current", 1e-9, 1e4);
-    if (l["max_duration_s"]) a.limits.max_duration_s = r.number(l["max_duration_s"], "limits.max_duration_s", 0.001, 86400);
-    if (l["following_error"]) a.limits.following_error_rad = r.number(l["following_error"], "limits.following_error", 1e-9, 1e6);
+    if (l["max_duration_s"])
+      a.limits.max_duration_s = r.number(l["max_duration_s"], "limits.max_duration_s", 0.001, 86400);
+    if (l["following_error"])
+      a.limits.following_error_rad = r.number(l["following_error"], "limits.following_error", 1e-9, 1e6);
   }
   if (const YAML::Node id = n["identity"]) {
     r.keys(id, "identity", {"device_type", "vendor_id", "product_code", "revision", "serial"});
@@ -109,16 +135,22 @@ void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {
   }
   if (n["encoder_type"]) {
     const std::string e = r.text(n["encoder_type"], "encoder_type");
-    if (e != "absolute" && e != "incremental") r.fail(n["encoder_type"], "encoder_type = " + e + ": expected absolute or incremental");
+    if (e != "absolute" && e != "incremental")
+      r.fail(n["encoder_type"], "encoder_type = " + e + ": expected absolute or incremental");
     a.absolute_encoder = e == "absolute";
   }
   if (n["on_master_lost"]) {
     const std::string m = r.text(n["on_master_lost"], "on_master_lost");
-    if (m == "quick_stop") a.on_master_lost = MasterLost::kQuickStop;
-    else if (m == "disable") a.on_master_lost = MasterLost::kDisable;
-    else if (m == "fault") a.on_master_lost = MasterLost::kFault;
-    else if (m == "none") a.on_master_lost = MasterLost::kNone;
-    else r.fail(n["on_master_lost"], "on_master_lost = " + m + ": expected quick_stop, disable, fault or none");
+    if (m == "quick_stop")
+      a.on_master_lost = MasterLost::kQuickStop;
+    else if (m == "disable")
+      a.on_master_lost = MasterLost::kDisable;
+    else if (m == "fault")
+      a.on_master_lost = MasterLost::kFault;
+    else if (m == "none")
+      a.on_master_lost = MasterLost::kNone;
+    else
+      r.fail(n["on_master_lost"], "on_master_lost = " + m + ": expected quick_stop, disable, fault or none");
   }
   if (const YAML::Node f = n["feedback"]) {
     r.keys(f, "feedback", {"current_mean", "current_delay_us"});
@@ -135,22 +167,32 @@ void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {
       a.current_mean_index = static_cast<std::uint16_t>(index);
       a.current_mean_sub = static_cast<std::uint8_t>(sub);
     }
-    if (f["current_delay_us"]) a.current_delay_s = r.number(f["current_delay_us"], "feedback.current_delay_us", 0, 1e5) * 1e-6;
+    if (f["current_delay_us"])
+      a.current_delay_s = r.number(f["current_delay_us"], "feedback.current_delay_us", 0, 1e5) * 1e-6;
   }
-  if (n["position_tolerance"]) a.position_tolerance_rad = r.number(n["position_tolerance"], "position_tolerance", 1e-9, 1e3);
-  if (n["settle_timeout_ms"]) a.settle_timeout = std::chrono::milliseconds{r.integer(n["settle_timeout_ms"], "settle_timeout_ms", 0, 60000)};
-  if (n["heartbeat_timeout_ms"]) a.heartbeat_timeout = std::chrono::milliseconds{r.integer(n["heartbeat_timeout_ms"], "heartbeat_timeout_ms", 1, 60000)};
+  if (n["position_tolerance"])
+    a.position_tolerance_rad = r.number(n["position_tolerance"], "position_tolerance", 1e-9, 1e3);
+  if (n["settle_timeout_ms"])
+    a.settle_timeout = std::chrono::milliseconds{r.integer(n["settle_timeout_ms"], "settle_timeout_ms", 0, 60000)};
+  if (n["heartbeat_timeout_ms"])
+    a.heartbeat_timeout =
+        std::chrono::milliseconds{r.integer(n["heartbeat_timeout_ms"], "heartbeat_timeout_ms", 1, 60000)};
   if (n["profile"]) {
     const std::string k = r.text(n["profile"], "profile");
     const auto kind = profiles::parse_kind(k);
-    if (!kind) r.fail(n["profile"], "profile = " + k + ": expected parabolic, trapezoid, quadratic-spline, s-curve, as-curve or optimal");
+    if (!kind)
+      r.fail(n["profile"],
+             "profile = " + k + ": expected parabolic, trapezoid, quadratic-spline, s-curve, as-curve or optimal");
     a.profile = *kind;
   }
   if (n["timing"]) {
     const std::string t = r.text(n["timing"], "timing");
-    if (t == "optimal") a.timing = profiles::TimingMode::kOptimal;
-    else if (t == "paper") a.timing = profiles::TimingMode::kPaper;
-    else r.fail(n["timing"], "timing = " + t + ": expected optimal or paper");
+    if (t == "optimal")
+      a.timing = profiles::TimingMode::kOptimal;
+    else if (t == "paper")
+      a.timing = profiles::TimingMode::kPaper;
+    else
+      r.fail(n["timing"], "timing = " + t + ": expected optimal or paper");
   }
 }
 
@@ -189,9 +231,12 @@ double cycle_bus_load(const Config& c) noexcept {
 std::size_t max_axes(const Config& c) noexcept {
   const CycleBits b = cycle_bits(c);
   double heaviest = 0.0;
-  for (const AxisConfig& a : c.axes) heaviest = std::max(heaviest, double(frame_bits(6) + frame_bits(8) + frame_bits(a.current_mean_index != 0 ? 8 : 4)));
+  for (const AxisConfig& a : c.axes)
+    heaviest =
+        std::max(heaviest, double(frame_bits(6) + frame_bits(8) + frame_bits(a.current_mean_index != 0 ? 8 : 4)));
   if (heaviest <= 0.0) return 0;
-  const double budget = static_cast<double>(c.bus.bitrate) * static_cast<double>(c.bus.sync_period.count()) / 1e6 - b.sync;
+  const double budget =
+      static_cast<double>(c.bus.bitrate) * static_cast<double>(c.bus.sync_period.count()) / 1e6 - b.sync;
   return budget <= 0.0 ? 0 : static_cast<std::size_t>(budget / heaviest);
 }
 
@@ -205,7 +250,8 @@ std::chrono::nanoseconds cycle_phase(const Config& c) noexcept {
   const double tpdos_end = (b.sync + b.tpdos) * ns_per_bit;
   const double rpdos = b.rpdos * ns_per_bit;
   const double margin = std::max(100e3, 0.1 * period_ns);
-  const double phase = std::clamp(tpdos_end + margin, 0.1 * period_ns, std::max(0.1 * period_ns, period_ns - rpdos - margin));
+  const double phase =
+      std::clamp(tpdos_end + margin, 0.1 * period_ns, std::max(0.1 * period_ns, period_ns - rpdos - margin));
   return std::chrono::nanoseconds{static_cast<std::int64_t>(phase)};
 }
 
@@ -217,8 +263,10 @@ Config parse(const std::string& text, const std::string& source, const std::stri
   Config c;
   if (root["bus"]) read_bus(r, root["bus"], c.bus);
   const YAML::Node axes = root["axes"];
-  if (!axes || !axes.IsSequence() || axes.size() == 0) r.fail(axes ? axes : root, "axes: expected a list of at least one axis");
-  if (axes.size() > kMaxAxes) r.fail(axes, "axes: at most " + std::to_string(kMaxAxes) + " axes, got " + std::to_string(axes.size()));
+  if (!axes || !axes.IsSequence() || axes.size() == 0)
+    r.fail(axes ? axes : root, "axes: expected a list of at least one axis");
+  if (axes.size() > kMaxAxes)
+    r.fail(axes, "axes: at most " + std::to_string(kMaxAxes) + " axes, got " + std::to_string(axes.size()));
   std::set<unsigned> nodes;
   std::set<std::string> names;
   for (const YAML::Node& n : axes) {
@@ -239,7 +287,8 @@ Config parse(const std::string& text, const std::string& source, const std::stri
       }
       // The EDS names the drive the axis is for: its identity is checked at start-up as well.
       const std::pair<const char*, std::optional<std::uint32_t>*> from_eds[] = {
-          {"VendorNumber", &a.identity.vendor_id}, {"ProductNumber", &a.identity.product_code},
+          {"VendorNumber", &a.identity.vendor_id},
+          {"ProductNumber", &a.identity.product_code},
           {"RevisionNumber", &a.identity.revision}};
       for (const auto& [key, field] : from_eds) {
         const std::string v = eds.device_info(key);
@@ -249,8 +298,8 @@ Config parse(const std::string& text, const std::string& source, const std::stri
         if (end == v.c_str() || *end != '\0' || value == 0 || value > 0xFFFFFFFFULL) continue;  // 0: not given
         if (*field && **field != value) {
           char b[240];
-          std::snprintf(b, sizeof b, "axis '%s': identity says 0x%08X but the EDS's %s is 0x%08llX", a.name.c_str(), **field,
-                        key, value);
+          std::snprintf(b, sizeof b, "axis '%s': identity says 0x%08X but the EDS's %s is 0x%08llX", a.name.c_str(),
+                        **field, key, value);
           r.fail(n["eds"], b);
         }
         *field = static_cast<std::uint32_t>(value);
@@ -260,10 +309,12 @@ Config parse(const std::string& text, const std::string& source, const std::stri
       dc.mode = a.mode;
       dc.current_mean_index = a.current_mean_index;
       dc.current_mean_sub = a.current_mean_sub;
-      std::vector<std::string> problems = canopen::check_mapping(eds, drives::cycle_rpdo(dc).mapping, canopen::PdoDirection::kReceive);
+      std::vector<std::string> problems =
+          canopen::check_mapping(eds, drives::cycle_rpdo(dc).mapping, canopen::PdoDirection::kReceive);
       const bool current = eds.find(0x6078, 0) != nullptr;
       for (const auto& pdo : {drives::cycle_tpdo(dc, current), drives::cycle_velocity_tpdo(dc)}) {
-        for (auto& p : canopen::check_mapping(eds, pdo.mapping, canopen::PdoDirection::kTransmit)) problems.push_back(std::move(p));
+        for (auto& p : canopen::check_mapping(eds, pdo.mapping, canopen::PdoDirection::kTransmit))
+          problems.push_back(std::move(p));
       }
       if (!problems.empty()) {
         std::string all;
@@ -280,7 +331,8 @@ Config parse(const std::string& text, const std::string& source, const std::stri
       const std::string m = r.text(n["mode"], "control.mode");
       char* end = nullptr;
       const unsigned long v = std::strtoul(m.c_str(), &end, 8);
-      if (m.empty() || *end != '\0' || v > 0777) r.fail(n["mode"], "control.mode = " + m + ": expected an octal mode such as \"0660\"");
+      if (m.empty() || *end != '\0' || v > 0777)
+        r.fail(n["mode"], "control.mode = " + m + ": expected an octal mode such as \"0660\"");
       c.control.mode = static_cast<unsigned>(v);
     }
     if (n["group"]) c.control.group = r.text(n["group"], "control.group");
@@ -298,8 +350,8 @@ Config parse(const std::string& text, const std::string& source, const std::stri
   }
   c.bus_load = cycle_bus_load(c);
   char load[160];
-  std::snprintf(load, sizeof load, "bus load %.0f %% (%zu axes, SYNC every %.3g ms at %u bit/s)", c.bus_load * 100.0, c.axes.size(),
-                static_cast<double>(c.bus.sync_period.count()) / 1000.0, c.bus.bitrate);
+  std::snprintf(load, sizeof load, "bus load %.0f %% (%zu axes, SYNC every %.3g ms at %u bit/s)", c.bus_load * 100.0,
+                c.axes.size(), static_cast<double>(c.bus.sync_period.count()) / 1000.0, c.bus.bitrate);
   if (c.bus_load > 1.0) {
     throw ConfigError(source + ": " + load + " exceeds the bus (" + std::to_string(max_axes(c)) +
                       " such axes fit): lengthen bus.sync_period_ms, raise bus.bitrate or use fewer axes");

@@ -22,7 +22,8 @@ YAML::Node StrictYaml::parse(const std::string& text) const {
   try {
     return YAML::Load(text);
   } catch (const YAML::ParserException& e) {
-    throw ConfigError(source_ + ":" + std::to_string(e.mark.line + 1) + ":" + std::to_string(e.mark.column + 1) + ": " + e.msg);
+    throw ConfigError(source_ + ":" + std::to_string(e.mark.line + 1) + ":" + std::to_string(e.mark.column + 1) + ": " +
+                      e.msg);
   }
 }
 
@@ -109,6 +110,8 @@ bool StrictYaml::boolean(const YAML::Node& n, const std::string& key) const {
   }
 }
 
-std::string StrictYaml::scalar(const YAML::Node& n) { return n.IsScalar() ? n.as<std::string>() : std::string("(not a value)"); }
+std::string StrictYaml::scalar(const YAML::Node& n) {
+  return n.IsScalar() ? n.as<std::string>() : std::string("(not a value)");
+}
 
 }  // namespace joule::config

@@ -5,8 +5,8 @@
 #include <sys/un.h>
 #include <unistd.h>
 
-#include <chrono>
 #include <cerrno>
+#include <chrono>
 #include <cstdio>
 #include <cstring>
 #include <stdexcept>
@@ -44,17 +44,18 @@ std::string num(const Json& v, const char* f = "%.4g") {
 
 void print_status(const Json& s) {
   std::printf("%s, SYNC %s ms, cycle %s, %s; latency worst %s us, %s overruns\n", s.value("interface", "?").c_str(),
-              num(s["period_ms"]).c_str(), num(s["cycle"], "%.0f").c_str(), s.value("realtime", false) ? "SCHED_FIFO" : "not real-time",
+              num(s["period_ms"]).c_str(), num(s["cycle"], "%.0f").c_str(),
+              s.value("realtime", false) ? "SCHED_FIFO" : "not real-time",
               num(s["stats"]["worst_latency_us"], "%.0f").c_str(), num(s["stats"]["overruns"], "%.0f").c_str());
-  std::printf("%-10s %4s %4s %-22s %-8s %-9s %12s %12s %9s %s\n", "axis", "node", "mode", "state", "nmt", "phase", "position_rad",
-              "velocity", "current_a", "");
+  std::printf("%-10s %4s %4s %-22s %-8s %-9s %12s %12s %9s %s\n", "axis", "node", "mode", "state", "nmt", "phase",
+              "position_rad", "velocity", "current_a", "");
   for (const Json& a : s["axes"]) {
     std::string flags = a.value("lost", false) ? "LOST" : "";
     if (a.value("last_error_code", "0x0000") != "0x0000") flags += " last error " + a.value("last_error_code", "");
-    std::printf("%-10s %4s %4s %-22s %-8s %-9s %12s %12s %9s %s\n", a.value("axis", "").c_str(), num(a["node_id"], "%.0f").c_str(),
-                a.value("mode", "").c_str(), a.value("state", "").c_str(), a.value("nmt", "").c_str(), a.value("phase", "").c_str(),
-                num(a["position_rad"], "%.5f").c_str(), num(a["velocity_rad_s"], "%.4f").c_str(), num(a["current_a"], "%.3f").c_str(),
-                flags.c_str());
+    std::printf("%-10s %4s %4s %-22s %-8s %-9s %12s %12s %9s %s\n", a.value("axis", "").c_str(),
+                num(a["node_id"], "%.0f").c_str(), a.value("mode", "").c_str(), a.value("state", "").c_str(),
+                a.value("nmt", "").c_str(), a.value("phase", "").c_str(), num(a["position_rad"], "%.5f").c_str(),
+                num(a["velocity_rad_s"], "%.4f").c_str(), num(a["current_a"], "%.3f").c_str(), flags.c_str());
   }
 }
 
@@ -67,15 +68,19 @@ std::string with_bound(const Json& r, const char* field) {
 }
 
 void print_records(const Json& records) {
-  std::printf("%-5s %-10s %-16s %-8s %8s %7s %12s %18s %18s %18s %8s %9s %-9s\n", "move", "axis", "profile", "timing", "theta", "T_s",
-              "predicted_J", "copper_J", "electric_J", "no_regen_J", "peak_A", "final", "result");
+  std::printf("%-5s %-10s %-16s %-8s %8s %7s %12s %18s %18s %18s %8s %9s %-9s\n", "move", "axis", "profile", "timing",
+              "theta", "T_s", "predicted_J", "copper_J", "electric_J", "no_regen_J", "peak_A", "final", "result");
   for (const Json& r : records) {
-    std::printf("%-5s %-10s %-16s %-8s %8s %7s %12s %18s %18s %18s %8s %9s %-9s %s\n", num(r["move"], "%.0f").c_str(), r.value("axis", "").c_str(),
-                r.value("profile", "").c_str(), r.value("timing", "").c_str(), num(r["theta_rad"]).c_str(), num(r["duration_s"]).c_str(),
-                num(r["predicted_copper_j"], "%.5g").c_str(), with_bound(r, "measured_copper_j").c_str(),
-                with_bound(r, "measured_electrical_j").c_str(), with_bound(r, "measured_electrical_noregen_j").c_str(),
-                num(r["peak_current_a"], "%.3g").c_str(), num(r["final_position_rad"], "%.4f").c_str(), r.value("result", "").c_str(),
-                r.contains("reason") ? ("(" + r["reason"].get<std::string>() + (r.contains("emcy_code") ? " " + r["emcy_code"].get<std::string>() : "") + ")").c_str() : "");
+    std::printf("%-5s %-10s %-16s %-8s %8s %7s %12s %18s %18s %18s %8s %9s %-9s %s\n", num(r["move"], "%.0f").c_str(),
+                r.value("axis", "").c_str(), r.value("profile", "").c_str(), r.value("timing", "").c_str(),
+                num(r["theta_rad"]).c_str(), num(r["duration_s"]).c_str(), num(r["predicted_copper_j"], "%.5g").c_str(),
+                with_bound(r, "measured_copper_j").c_str(), with_bound(r, "measured_electrical_j").c_str(),
+                with_bound(r, "measured_electrical_noregen_j").c_str(), num(r["peak_current_a"], "%.3g").c_str(),
+                num(r["final_position_rad"], "%.4f").c_str(), r.value("result", "").c_str(),
+                r.contains("reason") ? ("(" + r["reason"].get<std::string>() +
+                                        (r.contains("emcy_code") ? " " + r["emcy_code"].get<std::string>() : "") + ")")
+                                           .c_str()
+                                     : "");
   }
 }
 
@@ -84,9 +89,10 @@ void print_plan(const Json& a) {
               a.value("deadline_bound", false) ? " (the deadline)" : "");
   for (const Json& x : a["axes"]) {
     std::printf("  %-10s %-16s %-8s x1 %.4g x2 %.4g r2 %.4g  M %.5g  %s -> %s rad, predicted copper %s J, peak %s A\n",
-                x.value("axis", "").c_str(), x.value("profile", "").c_str(), x.value("timing", "").c_str(), x.value("x1", 0.0),
-                x.value("x2", 0.0), x.value("r2", 0.0), x.value("m", 0.0), num(x["start_rad"]).c_str(), num(x["target_rad"]).c_str(),
-                num(x["predicted_copper_j"], "%.5g").c_str(), num(x["predicted_peak_current_a"], "%.3g").c_str());
+                x.value("axis", "").c_str(), x.value("profile", "").c_str(), x.value("timing", "").c_str(),
+                x.value("x1", 0.0), x.value("x2", 0.0), x.value("r2", 0.0), x.value("m", 0.0),
+                num(x["start_rad"]).c_str(), num(x["target_rad"]).c_str(), num(x["predicted_copper_j"], "%.5g").c_str(),
+                num(x["predicted_peak_current_a"], "%.3g").c_str());
     if (x.contains("note")) std::printf("  %-10s note: %s\n", "", x["note"].get<std::string>().c_str());
   }
 }
@@ -106,20 +112,25 @@ bool print_human(const Json& cmd, const Json& a) {
   } else if (event == "move") {
     print_records(a["records"]);
   } else if (!event.empty()) {
-    std::printf("%s %s %s %s\n", event.c_str(), a.value("axis", "").c_str(), a.value("error_code", "").c_str(), a.value("error", "").c_str());
+    std::printf("%s %s %s %s\n", event.c_str(), a.value("axis", "").c_str(), a.value("error_code", "").c_str(),
+                a.value("error", "").c_str());
   } else if (cmd == "status") {
     print_status(a);
   } else if (cmd == "move") {
-    if (a.contains("records")) print_records(a["records"]);
-    else print_plan(a);
+    if (a.contains("records"))
+      print_records(a["records"]);
+    else
+      print_plan(a);
   } else if (cmd == "energy") {
     print_records(a["moves"]);
     for (const Json& t : a["since_start"]) {
-      std::printf("since start %-10s copper %s J, electrical %s J\n", t.value("axis", "").c_str(), num(t["copper_j"], "%.5g").c_str(),
-                  num(t["electrical_j"], "%.5g").c_str());
+      std::printf("since start %-10s copper %s J, electrical %s J\n", t.value("axis", "").c_str(),
+                  num(t["copper_j"], "%.5g").c_str(), num(t["electrical_j"], "%.5g").c_str());
     }
   } else if (cmd == "sdo-read") {
-    std::printf("%s\n", a.contains("value") ? (a["value"].is_string() ? a["value"].get<std::string>() : a["value"].dump()).c_str() : "");
+    std::printf("%s\n", a.contains("value")
+                            ? (a["value"].is_string() ? a["value"].get<std::string>() : a["value"].dump()).c_str()
+                            : "");
   } else if (cmd != "watch") {
     std::printf("ok\n");
   }
@@ -128,7 +139,8 @@ bool print_human(const Json& cmd, const Json& a) {
 
 }  // namespace
 
-int request(const ClientOptions& o, Json req, bool stream, std::optional<unsigned long> count, std::optional<double> seconds) {
+int request(const ClientOptions& o, Json req, bool stream, std::optional<unsigned long> count,
+            std::optional<double> seconds) {
   const int fd = connect_to(o.socket);
   req["id"] = 1;
   const std::string cmd = req.value("cmd", "");
@@ -176,7 +188,8 @@ int request(const ClientOptions& o, Json req, bool stream, std::optional<unsigne
         continue;
       }
       const bool good = o.json ? a.value("ok", true) : print_human(cmd, a);
-      if (!good && o.json && a.contains("error")) std::fprintf(stderr, "joulectl: %s\n", a["error"].get<std::string>().c_str());
+      if (!good && o.json && a.contains("error"))
+        std::fprintf(stderr, "joulectl: %s\n", a["error"].get<std::string>().c_str());
       ok = ok && good;
       std::fflush(stdout);
       ++lines;

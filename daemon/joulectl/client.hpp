@@ -18,7 +18,7 @@ struct ClientOptions {
 // Sends `request` and prints the answer (or, with `stream`, every line until `count` lines or
 // `seconds` pass). Exit status: 0 ok, 1 the daemon refused or the move did not complete, or
 // jouled is not reachable.
-int request(const ClientOptions& o, nlohmann::json request, bool stream = false, std::optional<unsigned long> count = {},
-            std::optional<double> seconds = {});
+int request(const ClientOptions& o, nlohmann::json request, bool stream = false,
+            std::optional<unsigned long> count = {}, std::optional<double> seconds = {});
 
 }  // namespace joule::joulectl

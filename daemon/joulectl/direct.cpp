@@ -36,12 +36,19 @@ NodeId node_id(unsigned node) {
 
 int nmt(Bus& bus, const std::string& command, const std::string& node) {
   NmtCommand c;
-  if (command == "start") c = NmtCommand::kStart;
-  else if (command == "stop") c = NmtCommand::kStop;
-  else if (command == "preop") c = NmtCommand::kEnterPreOperational;
-  else if (command == "reset") c = NmtCommand::kResetNode;
-  else if (command == "reset-comm") c = NmtCommand::kResetCommunication;
-  else throw std::invalid_argument("unknown NMT command '" + command + "': expected start, stop, preop, reset, reset-comm");
+  if (command == "start")
+    c = NmtCommand::kStart;
+  else if (command == "stop")
+    c = NmtCommand::kStop;
+  else if (command == "preop")
+    c = NmtCommand::kEnterPreOperational;
+  else if (command == "reset")
+    c = NmtCommand::kResetNode;
+  else if (command == "reset-comm")
+    c = NmtCommand::kResetCommunication;
+  else
+    throw std::invalid_argument("unknown NMT command '" + command +
+                                "': expected start, stop, preop, reset, reset-comm");
   unsigned n = 0;
   if (node != "all") {
     try {
@@ -58,12 +65,14 @@ int nmt(Bus& bus, const std::string& command, const std::string& node) {
   return 0;
 }
 
-int sdo_read(Bus& bus, const DirectOptions& o, unsigned node, std::uint16_t index, std::uint8_t sub, const std::string& type,
-             const std::string& file) {
+int sdo_read(Bus& bus, const DirectOptions& o, unsigned node, std::uint16_t index, std::uint8_t sub,
+             const std::string& type, const std::string& file) {
   std::optional<DataType> t;
   if (!type.empty()) {
     t = parse_type_name(type);
-    if (!t) throw std::invalid_argument("unknown type '" + type + "': expected u8 u16 u32 u64 i8 i16 i32 i64 f32 f64 string domain");
+    if (!t)
+      throw std::invalid_argument("unknown type '" + type +
+                                  "': expected u8 u16 u32 u64 i8 i16 i32 i64 f32 f64 string domain");
   }
   std::vector<std::uint8_t> data;
   // A domain is large data: block transfer unless told otherwise (the size is unknown before).
@@ -85,7 +94,10 @@ int sdo_read(Bus& bus, const DirectOptions& o, unsigned node, std::uint16_t inde
     const std::size_t n = data.size();
     const std::string hex = format_value(DataType::kDomain, data);
     if (n == 1 || n == 2 || n == 4 || n == 8) {
-      const DataType u = n == 1 ? DataType::kUnsigned8 : n == 2 ? DataType::kUnsigned16 : n == 4 ? DataType::kUnsigned32 : DataType::kUnsigned64;
+      const DataType u = n == 1   ? DataType::kUnsigned8
+                         : n == 2 ? DataType::kUnsigned16
+                         : n == 4 ? DataType::kUnsigned32
+                                  : DataType::kUnsigned64;
       std::printf("%s\n", format_value(u, data).c_str());
     } else {
       std::printf("%s\n", hex.c_str());
@@ -102,10 +114,12 @@ int sdo_read(Bus& bus, const DirectOptions& o, unsigned node, std::uint16_t inde
   return 0;
 }
 
-int sdo_write(Bus& bus, const DirectOptions& o, unsigned node, std::uint16_t index, std::uint8_t sub, const std::string& type,
-              const std::string& value) {
+int sdo_write(Bus& bus, const DirectOptions& o, unsigned node, std::uint16_t index, std::uint8_t sub,
+              const std::string& type, const std::string& value) {
   const auto t = parse_type_name(type);
-  if (!t) throw std::invalid_argument("unknown type '" + type + "': expected u8 u16 u32 u64 i8 i16 i32 i64 f32 f64 string domain");
+  if (!t)
+    throw std::invalid_argument("unknown type '" + type +
+                                "': expected u8 u16 u32 u64 i8 i16 i32 i64 f32 f64 string domain");
   std::vector<std::uint8_t> data;
   if (*t == DataType::kDomain) {
     std::ifstream in(value, std::ios::binary);
@@ -126,7 +140,8 @@ int scan(Bus& bus, const DirectOptions& o, std::chrono::milliseconds timeout) {
   quick.timeout = timeout;
   quick.retries = 0;
   std::vector<std::unique_ptr<SdoClient>> clients;
-  for (unsigned n = 1; n <= kMaxNodeId; ++n) clients.push_back(std::make_unique<SdoClient>(bus, static_cast<NodeId>(n), quick));
+  for (unsigned n = 1; n <= kMaxNodeId; ++n)
+    clients.push_back(std::make_unique<SdoClient>(bus, static_cast<NodeId>(n), quick));
   auto pump = [&] {
     ReceivedFrame r;
     std::error_code ec;
@@ -172,7 +187,8 @@ int scan(Bus& bus, const DirectOptions& o, std::chrono::milliseconds timeout) {
     std::printf("no node answered on %s\n", std::string(bus.name()).c_str());
     return 1;
   }
-  std::printf("%-5s %-12s %-8s %-11s %-11s %-11s %-11s\n", "node", "0x1000", "profile", "vendor", "product", "revision", "serial");
+  std::printf("%-5s %-12s %-8s %-11s %-11s %-11s %-11s\n", "node", "0x1000", "profile", "vendor", "product", "revision",
+              "serial");
   for (const auto& [node, type] : found) {
     std::printf("%-5u 0x%08X   %-8u", node, type, type & 0xFFFF);
     for (std::uint8_t sub = 1; sub <= 4; ++sub) {
@@ -191,13 +207,15 @@ int scan(Bus& bus, const DirectOptions& o, std::chrono::milliseconds timeout) {
 
 int watch(Bus& bus, std::optional<std::uint64_t> count, std::optional<double> seconds) {
   const auto start = std::chrono::steady_clock::now();
-  const auto end = seconds ? start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(*seconds))
+  const auto end = seconds ? start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                         std::chrono::duration<double>(*seconds))
                            : std::chrono::steady_clock::time_point::max();
   std::uint64_t seen = 0;
   ReceivedFrame r;
   std::error_code ec;
   while ((!count || seen < *count) && std::chrono::steady_clock::now() < end) {
-    const auto left = std::min<std::chrono::steady_clock::duration>(end - std::chrono::steady_clock::now(), std::chrono::milliseconds{200});
+    const auto left = std::min<std::chrono::steady_clock::duration>(end - std::chrono::steady_clock::now(),
+                                                                    std::chrono::milliseconds{200});
     bus.wait(left, ec);
     if (ec) {
       std::fprintf(stderr, "joulectl: %s: %s\n", std::string(bus.name()).c_str(), ec.message().c_str());

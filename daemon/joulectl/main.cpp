@@ -86,9 +86,11 @@ int main(int argc, char** argv) {
   auto* disable = app.add_subcommand("disable", "jouled: ramp down and disable axes");
   auto* stop = app.add_subcommand("stop", "jouled: decelerate within the limits and hold");
   auto* reset = app.add_subcommand("fault-reset", "jouled: reset a fault and enable again");
-  auto* confirm = app.add_subcommand("confirm-position", "jouled: the position of axes that rebooted is right (incremental encoders)");
+  auto* confirm = app.add_subcommand("confirm-position",
+                                     "jouled: the position of axes that rebooted is right (incremental encoders)");
   for (auto* s : {enable, disable, stop, reset, confirm}) s->add_option("axes", axes, "axis names");
-  auto* move = app.add_subcommand("move", "jouled: move lift --to 1.57 --duration 2, or move lift=1.0 turn=-0.5 --auto");
+  auto* move =
+      app.add_subcommand("move", "jouled: move lift --to 1.57 --duration 2, or move lift=1.0 turn=-0.5 --auto");
   std::vector<std::string> targets;
   std::optional<double> to, by, duration, deadline, x1, x2, r2, vmax, amax, jmax;
   std::string profile, timing;
@@ -119,7 +121,9 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "joulectl: --block and --no-block exclude each other\n");
     return 2;
   }
-  o.mode = block ? joule::canopen::SdoMode::kBlock : no_block ? joule::canopen::SdoMode::kSegmented : joule::canopen::SdoMode::kAuto;
+  o.mode = block      ? joule::canopen::SdoMode::kBlock
+           : no_block ? joule::canopen::SdoMode::kSegmented
+                      : joule::canopen::SdoMode::kAuto;
 
   try {
     using Json = nlohmann::json;
@@ -144,13 +148,15 @@ int main(int argc, char** argv) {
         Json t = Json::object();
         if (to && by) throw std::invalid_argument("--to and --by exclude each other");
         if (to || by) {
-          if (targets.size() != 1 || targets[0].find('=') != std::string::npos) throw std::invalid_argument("--to/--by take one axis name");
+          if (targets.size() != 1 || targets[0].find('=') != std::string::npos)
+            throw std::invalid_argument("--to/--by take one axis name");
           t[targets[0]] = to ? *to : *by;
           r["relative"] = by.has_value();
         } else {
           for (const auto& a : targets) {
             const auto eq = a.find('=');
-            if (eq == std::string::npos || eq == 0) throw std::invalid_argument("'" + a + "': expected AXIS=POSITION, or one AXIS with --to");
+            if (eq == std::string::npos || eq == 0)
+              throw std::invalid_argument("'" + a + "': expected AXIS=POSITION, or one AXIS with --to");
             std::size_t end = 0;
             double v = 0;
             try {
@@ -158,7 +164,8 @@ int main(int argc, char** argv) {
             } catch (const std::logic_error&) {
               end = 0;
             }
-            if (end == 0 || end != a.size() - eq - 1) throw std::invalid_argument("'" + a + "': the position is not a number");
+            if (end == 0 || end != a.size() - eq - 1)
+              throw std::invalid_argument("'" + a + "': the position is not a number");
             t[a.substr(0, eq)] = v;
           }
           r["relative"] = relative;
@@ -189,7 +196,8 @@ int main(int argc, char** argv) {
         return joule::joulectl::request(c, {{"cmd", "nmt"}, {"command", nmt_cmd}, {"node", target}});
       }
       if (read->parsed() || write->parsed()) {
-        Json r = {{"cmd", read->parsed() ? "sdo-read" : "sdo-write"}, {"node", node}, {"index", index_s}, {"sub", sub_s}};
+        Json r = {
+            {"cmd", read->parsed() ? "sdo-read" : "sdo-write"}, {"node", node}, {"index", index_s}, {"sub", sub_s}};
         if (!type.empty()) r["type"] = type;
         if (write->parsed()) r["value"] = value;
         return joule::joulectl::request(c, r);
@@ -206,7 +214,8 @@ int main(int argc, char** argv) {
       const std::uint16_t index = parse_u16(index_s, "index");
       const std::uint16_t sub = parse_u16(sub_s, "sub-index");
       if (sub > 0xFF) throw std::invalid_argument("sub-index '" + sub_s + "' is not 0..0xFF");
-      if (read->parsed()) return joule::joulectl::sdo_read(bus, o, node, index, static_cast<std::uint8_t>(sub), type, value);
+      if (read->parsed())
+        return joule::joulectl::sdo_read(bus, o, node, index, static_cast<std::uint8_t>(sub), type, value);
       return joule::joulectl::sdo_write(bus, o, node, index, static_cast<std::uint8_t>(sub), type, value);
     }
     if (scan->parsed()) return joule::joulectl::scan(bus, o, std::chrono::milliseconds{scan_ms});

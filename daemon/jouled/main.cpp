@@ -26,9 +26,10 @@ int main(int argc, char** argv) {
   }
   if (check) {
     for (const auto& w : config.warnings) std::fprintf(stderr, "jouled: warning: %s\n", w.c_str());
-    std::printf("%s: %zu axes on %s, SYNC every %.3g ms, bus load %.1f %% (at most %zu such axes at %u bit/s)\n", path.c_str(),
-                config.axes.size(), config.bus.interface.c_str(), static_cast<double>(config.bus.sync_period.count()) / 1000.0,
-                config.bus_load * 100.0, joule::config::max_axes(config), config.bus.bitrate);
+    std::printf("%s: %zu axes on %s, SYNC every %.3g ms, bus load %.1f %% (at most %zu such axes at %u bit/s)\n",
+                path.c_str(), config.axes.size(), config.bus.interface.c_str(),
+                static_cast<double>(config.bus.sync_period.count()) / 1000.0, config.bus_load * 100.0,
+                joule::config::max_axes(config), config.bus.bitrate);
     return 0;
   }
   try {

@@ -11,7 +11,8 @@ namespace joule::daemon::protocol {
 namespace {
 
 constexpr const char* kCommands =
-    "status, enable, disable, move, stop, fault-reset, confirm-position, energy, watch, unwatch, nmt, sdo-read, sdo-write";
+    "status, enable, disable, move, stop, fault-reset, confirm-position, energy, watch, unwatch, nmt, sdo-read, "
+    "sdo-write";
 
 // A number, or a string in decimal or 0x hex.
 unsigned long parse_unsigned(const Json& v, const char* what, unsigned long max) {
@@ -67,7 +68,8 @@ MoveCommand parse_move(const Json& r) {
     if (!v.is_number()) throw std::invalid_argument("target of '" + name + "' must be a number (rad)");
     m.targets.push_back({name, v.get<double>()});
   }
-  if (r.contains("relative") && !r["relative"].is_boolean()) throw std::invalid_argument("relative must be true or false");
+  if (r.contains("relative") && !r["relative"].is_boolean())
+    throw std::invalid_argument("relative must be true or false");
   m.relative = r.value("relative", false);
   if (r.contains("duration")) {
     const Json& d = r["duration"];
@@ -101,10 +103,14 @@ MoveCommand parse_move(const Json& r) {
       profiles::Timing tm;
       for (auto& [k, v] : t.items()) {
         if (!v.is_number()) throw std::invalid_argument("timing." + k + " must be a number");
-        if (k == "x1") tm.x1 = v.get<double>();
-        else if (k == "x2") tm.x2 = v.get<double>();
-        else if (k == "r2") tm.r2 = v.get<double>();
-        else throw std::invalid_argument("timing: unknown key '" + k + "' (x1, x2, r2)");
+        if (k == "x1")
+          tm.x1 = v.get<double>();
+        else if (k == "x2")
+          tm.x2 = v.get<double>();
+        else if (k == "r2")
+          tm.r2 = v.get<double>();
+        else
+          throw std::invalid_argument("timing: unknown key '" + k + "' (x1, x2, r2)");
       }
       m.timing = tm;
     } else {
@@ -115,10 +121,14 @@ MoveCommand parse_move(const Json& r) {
     if (!r["limits"].is_object()) throw std::invalid_argument("limits must be an object");
     for (auto& [k, v] : r["limits"].items()) {
       if (!v.is_number()) throw std::invalid_argument("limits." + k + " must be a number");
-      if (k == "velocity") m.limits.velocity = v.get<double>();
-      else if (k == "acceleration") m.limits.acceleration = v.get<double>();
-      else if (k == "jerk") m.limits.jerk = v.get<double>();
-      else throw std::invalid_argument("limits: unknown key '" + k + "' (velocity, acceleration, jerk)");
+      if (k == "velocity")
+        m.limits.velocity = v.get<double>();
+      else if (k == "acceleration")
+        m.limits.acceleration = v.get<double>();
+      else if (k == "jerk")
+        m.limits.jerk = v.get<double>();
+      else
+        throw std::invalid_argument("limits: unknown key '" + k + "' (velocity, acceleration, jerk)");
     }
   }
   if (r.contains("wait") && !r["wait"].is_boolean()) throw std::invalid_argument("wait must be true or false");
@@ -130,12 +140,18 @@ NmtRequest parse_nmt(const Json& r) {
   const Json& command = r.contains("command") ? r["command"] : Json();
   const std::string c = command.is_string() ? command.get<std::string>() : command.is_null() ? "" : command.dump();
   NmtRequest out;
-  if (c == "start") out.command = canopen::NmtCommand::kStart;
-  else if (c == "stop") out.command = canopen::NmtCommand::kStop;
-  else if (c == "preop") out.command = canopen::NmtCommand::kEnterPreOperational;
-  else if (c == "reset") out.command = canopen::NmtCommand::kResetNode;
-  else if (c == "reset-comm") out.command = canopen::NmtCommand::kResetCommunication;
-  else throw std::invalid_argument("nmt command '" + c + "': expected start, stop, preop, reset or reset-comm");
+  if (c == "start")
+    out.command = canopen::NmtCommand::kStart;
+  else if (c == "stop")
+    out.command = canopen::NmtCommand::kStop;
+  else if (c == "preop")
+    out.command = canopen::NmtCommand::kEnterPreOperational;
+  else if (c == "reset")
+    out.command = canopen::NmtCommand::kResetNode;
+  else if (c == "reset-comm")
+    out.command = canopen::NmtCommand::kResetCommunication;
+  else
+    throw std::invalid_argument("nmt command '" + c + "': expected start, stop, preop, reset or reset-comm");
   if (!r.contains("node")) throw std::invalid_argument("nmt needs \"node\": 1..127 or \"all\"");
   if (r["node"] == "all") return out;
   out.node = static_cast<unsigned>(parse_unsigned(r["node"], "node", 127));  // 0 is every node, as on the bus
@@ -143,7 +159,8 @@ NmtRequest parse_nmt(const Json& r) {
 }
 
 SdoRequest parse_sdo(const Json& r, bool upload) {
-  if (!r.contains("node") || !r.contains("index")) throw std::invalid_argument("sdo needs \"node\", \"index\", \"sub\" and \"type\"");
+  if (!r.contains("node") || !r.contains("index"))
+    throw std::invalid_argument("sdo needs \"node\", \"index\", \"sub\" and \"type\"");
   SdoRequest j;
   j.upload = upload;
   j.node = static_cast<canopen::NodeId>(parse_unsigned(r["node"], "node", 127));
@@ -154,7 +171,8 @@ SdoRequest parse_sdo(const Json& r, bool upload) {
   if (!type_field.is_string()) throw std::invalid_argument("type must be a name such as \"u16\"");
   const std::string type = type_field.get<std::string>();
   const auto t = canopen::parse_type_name(type);
-  if (!t) throw std::invalid_argument("type '" + type + "': expected u8 u16 u32 u64 i8 i16 i32 i64 f32 f64 string domain");
+  if (!t)
+    throw std::invalid_argument("type '" + type + "': expected u8 u16 u32 u64 i8 i16 i32 i64 f32 f64 string domain");
   j.type = *t;
   if (!upload) {
     if (!r.contains("value")) throw std::invalid_argument("sdo-write needs \"value\" (domain: hex)");
@@ -179,7 +197,8 @@ Body parse_body(const std::string& cmd, const Json& r, std::span<const std::stri
   if (cmd == "disable") return axes_command(Command::Type::kDisable);
   if (cmd == "fault-reset") return axes_command(Command::Type::kFaultReset);
   if (cmd == "confirm-position") return ConfirmPosition{axes_of(r, axes)};
-  if (cmd == "energy") return EnergyQuery{r.contains("last") ? parse_unsigned(r["last"], "last", kMaxEnergyRecords) : 10};
+  if (cmd == "energy")
+    return EnergyQuery{r.contains("last") ? parse_unsigned(r["last"], "last", kMaxEnergyRecords) : 10};
   if (cmd == "nmt") return parse_nmt(r);
   if (cmd == "sdo-read") return parse_sdo(r, true);
   if (cmd == "sdo-write") return parse_sdo(r, false);
@@ -261,7 +280,9 @@ Json sdo_upload_body(canopen::DataType type, std::span<const std::uint8_t> data)
 
 Json sdo_abort_body(std::error_code abort, bool by_server) {
   const std::string code = canopen::hex32(static_cast<std::uint32_t>(abort.value()));
-  return {{"ok", false}, {"error", "SDO abort " + code + ": " + abort.message()}, {"abort_code", code},
+  return {{"ok", false},
+          {"error", "SDO abort " + code + ": " + abort.message()},
+          {"abort_code", code},
           {"by_server", by_server}};
 }
 

@@ -20,7 +20,8 @@ sockaddr_un address(const std::string& path) {
   sockaddr_un a{};
   a.sun_family = AF_UNIX;
   if (path.empty() || path.size() >= sizeof a.sun_path) {
-    throw std::runtime_error("control.socket '" + path + "' must have 1.." + std::to_string(sizeof a.sun_path - 1) + " characters");
+    throw std::runtime_error("control.socket '" + path + "' must have 1.." + std::to_string(sizeof a.sun_path - 1) +
+                             " characters");
   }
   std::memcpy(a.sun_path, path.c_str(), path.size() + 1);
   return a;
@@ -32,8 +33,9 @@ std::string errno_text() { return std::strerror(errno); }
 
 ControlServer::ControlServer(std::string path, unsigned mode, const std::string& group) : path_(std::move(path)) {
   const sockaddr_un a = address(path_);
-  if (const auto slash = path_.find_last_of('/'); slash != std::string::npos && slash > 0) make_directories(path_.substr(0, slash));
-  struct stat st{};
+  if (const auto slash = path_.find_last_of('/'); slash != std::string::npos && slash > 0)
+    make_directories(path_.substr(0, slash));
+  struct stat st {};
   if (::lstat(path_.c_str(), &st) == 0) {
     if (!S_ISSOCK(st.st_mode)) throw std::runtime_error("control.socket '" + path_ + "' exists and is not a socket");
     const int probe = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
@@ -49,11 +51,14 @@ ControlServer::ControlServer(std::string path, unsigned mode, const std::string&
     ::close(listen_fd_);
     throw std::runtime_error("cannot bind the control socket '" + path_ + "': " + e);
   }
-  if (::chmod(path_.c_str(), static_cast<mode_t>(mode)) != 0) throw std::runtime_error("cannot chmod '" + path_ + "': " + errno_text());
+  if (::chmod(path_.c_str(), static_cast<mode_t>(mode)) != 0)
+    throw std::runtime_error("cannot chmod '" + path_ + "': " + errno_text());
   if (!group.empty()) {
     const struct group* g = ::getgrnam(group.c_str());
     if (g == nullptr) {
-      throw std::runtime_error("control.group '" + group + "' does not exist: create it (systemd-sysusers installs 'joule') or change control.group");
+      throw std::runtime_error(
+          "control.group '" + group +
+          "' does not exist: create it (systemd-sysusers installs 'joule') or change control.group");
     }
     if (::chown(path_.c_str(), static_cast<uid_t>(-1), g->gr_gid) != 0) {
       throw std::runtime_error("cannot give '" + path_ + "' to group '" + group + "': " + errno_text());
@@ -72,7 +77,8 @@ ControlServer::~ControlServer() {
 
 void ControlServer::add_pollfds(std::vector<pollfd>& fds) const {
   fds.push_back({listen_fd_, POLLIN, 0});
-  for (const auto& [id, c] : clients_) fds.push_back({c.fd, static_cast<short>(POLLIN | (c.out.empty() ? 0 : POLLOUT)), 0});
+  for (const auto& [id, c] : clients_)
+    fds.push_back({c.fd, static_cast<short>(POLLIN | (c.out.empty() ? 0 : POLLOUT)), 0});
 }
 
 void ControlServer::accept_clients() {

@@ -81,11 +81,17 @@ std::string_view to_string(Phase phase) noexcept {
 }
 
 Cycle::Cycle(canopen::Bus& bus, const CycleSetup& setup, bool trace)
-    : period_(setup.period), master_(bus, this, setup.sync_counter), trace_enabled_(trace), master_node_(setup.master_node),
-      master_heartbeat_(setup.master_heartbeat), kernel_sync_(setup.kernel_sync), sync_counter_(setup.sync_counter) {
+    : period_(setup.period),
+      master_(bus, this, setup.sync_counter),
+      trace_enabled_(trace),
+      master_node_(setup.master_node),
+      master_heartbeat_(setup.master_heartbeat),
+      kernel_sync_(setup.kernel_sync),
+      sync_counter_(setup.sync_counter) {
   if (setup.axes.empty()) throw std::invalid_argument("the cycle needs at least one axis");
   if (setup.axes.size() > kMaxAxes) {
-    throw std::invalid_argument("at most " + std::to_string(kMaxAxes) + " axes, got " + std::to_string(setup.axes.size()));
+    throw std::invalid_argument("at most " + std::to_string(kMaxAxes) + " axes, got " +
+                                std::to_string(setup.axes.size()));
   }
   if (period_ <= std::chrono::nanoseconds::zero()) throw std::invalid_argument("the cycle period must be positive");
   axes_.reserve(setup.axes.size());
@@ -102,8 +108,9 @@ Cycle::Cycle(canopen::Bus& bus, const CycleSetup& setup, bool trace)
     // One count of 0x6078 is a per mille of the rated current; of 0x6077 a per mille of the
     // rated torque, over K.
     e.current_resolution_a = s.current_actual ? s.units.rated_current_a / 1000.0
-                             : s.motor.torque_constant_nm_a > 0.0 ? s.units.rated_torque_nm / 1000.0 / s.motor.torque_constant_nm_a
-                                                                  : 0.0;
+                             : s.motor.torque_constant_nm_a > 0.0
+                                 ? s.units.rated_torque_nm / 1000.0 / s.motor.torque_constant_nm_a
+                                 : 0.0;
     e.current_delay_s = s.current_delay_s;
     e.period_s = dt();
     axes_.back().meter = EnergyMeter(e);
@@ -111,7 +118,8 @@ Cycle::Cycle(canopen::Bus& bus, const CycleSetup& setup, bool trace)
     // A sample further than the axis can move in a period is not believed: 1.5 times the
     // velocity limit, or 20 000 rpm at the motor without one, plus two increments.
     const double v_motor = s.motion.has_velocity() ? 1.5 * s.motion.velocity * s.units.gear_ratio + 0.5 : 2094.0;
-    axes_.back().drive.set_max_step(v_motor * dt() * s.units.increments_per_revolution / (2.0 * std::numbers::pi) + 2.0);
+    axes_.back().drive.set_max_step(v_motor * dt() * s.units.increments_per_revolution / (2.0 * std::numbers::pi) +
+                                    2.0);
   }
   status_.back().axis_count = static_cast<std::uint8_t>(axes_.size());
 }
@@ -201,8 +209,7 @@ void Cycle::OnFrame(const canopen::ReceivedFrame& frame) noexcept {
   bool nmt = f.kind() == canopen::FrameKind::kData && !f.extended() && f.id() == 0x000;
   if (nmt) {
     unsigned expected = own_nmt_.load(std::memory_order_acquire);
-    while (expected > 0 && !own_nmt_.compare_exchange_weak(expected, expected - 1, std::memory_order_acq_rel)) {
-    }
+    while (expected > 0 && !own_nmt_.compare_exchange_weak(expected, expected - 1, std::memory_order_acq_rel)) {}
     nmt = expected == 0;
   }
   if (sync || nmt) {
@@ -212,7 +219,8 @@ void Cycle::OnFrame(const canopen::ReceivedFrame& frame) noexcept {
     e.error_register = f.dlc() > 0 ? f[0] : 0;
     emit(e);
     for (std::size_t i = 0; i < axes_.size(); ++i) {
-      if (axes_[i].phase == Phase::kMoving || axes_[i].phase == Phase::kSettling) fault_axis(i, Reason::kOtherMaster, 0);
+      if (axes_[i].phase == Phase::kMoving || axes_[i].phase == Phase::kSettling)
+        fault_axis(i, Reason::kOtherMaster, 0);
     }
     return;
   }
@@ -270,10 +278,10 @@ void Cycle::OnBoot(canopen::NodeId node) noexcept {
   Axis* a = axis_of(node);
   if (a == nullptr) return;
   a->needs_setup = true;
-  a->drive.reset();    // nothing from before the boot: statusword, position, enabler
+  a->drive.reset();  // nothing from before the boot: statusword, position, enabler
   a->boot_report = true;
   if (!a->setup.absolute_encoder) a->position_unverified = true;  // it counts from a new origin
-  a->meter.restart();  // its position counts from a new origin
+  a->meter.restart();                                             // its position counts from a new origin
   Event e{};
   e.type = Event::Type::kBooted;
   e.axis = static_cast<std::uint8_t>(a - axes_.data());
@@ -314,7 +322,8 @@ void Cycle::execute(const Command& c, TimePoint now) noexcept {
     if (c.type != T::kShutdown && (c.axes & (AxisMask{1} << i)) == 0) continue;
     switch (c.type) {
       case T::kStop:
-        if (a.phase == Phase::kMoving || a.phase == Phase::kSettling) stop(a, MoveResult::kStopped, Reason::kStopCommand);
+        if (a.phase == Phase::kMoving || a.phase == Phase::kSettling)
+          stop(a, MoveResult::kStopped, Reason::kStopCommand);
         break;
       case T::kEnable:
       case T::kFaultReset:
@@ -330,9 +339,7 @@ void Cycle::execute(const Command& c, TimePoint now) noexcept {
         }
         a.disable_after_stop = true;
         break;
-      case T::kConfirmPosition:
-        a.position_unverified = false;
-        break;
+      case T::kConfirmPosition: a.position_unverified = false; break;
       case T::kMove: break;
     }
   }
@@ -346,10 +353,14 @@ void Cycle::start_move(const Command& c) noexcept {
     if ((c.axes & (AxisMask{1} << i)) == 0) continue;
     const Axis& a = axes_[i];
     Reason r = Reason::kNone;
-    if (a.lost || a.needs_setup) r = Reason::kLost;
-    else if (a.phase != Phase::kHolding) r = Reason::kBusy;
-    else if (shutting_down_) r = Reason::kShutdown;
-    else if (!enabled_state(a.drive.feedback().state) || a.drive.enabler().status() != drives::EnableStatus::kEnabled) r = Reason::kNotEnabled;
+    if (a.lost || a.needs_setup)
+      r = Reason::kLost;
+    else if (a.phase != Phase::kHolding)
+      r = Reason::kBusy;
+    else if (shutting_down_)
+      r = Reason::kShutdown;
+    else if (!enabled_state(a.drive.feedback().state) || a.drive.enabler().status() != drives::EnableStatus::kEnabled)
+      r = Reason::kNotEnabled;
     if (r != Reason::kNone) {
       refused.axis = static_cast<std::uint8_t>(i);
       refused.reason = r;
@@ -385,8 +396,9 @@ void Cycle::stop(Axis& a, MoveResult result, Reason reason) noexcept {
   a.pending_reason = reason;
   // Decelerate within the limits; an axis without an acceleration limit stops as hard as its own
   // move accelerated.
-  a.stop_acceleration = a.setup.motion.has_acceleration() ? a.setup.motion.acceleration
-                                                            : std::max(a.profile.peak_acceleration(), std::abs(a.ref_acceleration));
+  a.stop_acceleration = a.setup.motion.has_acceleration()
+                            ? a.setup.motion.acceleration
+                            : std::max(a.profile.peak_acceleration(), std::abs(a.ref_acceleration));
   if (!(a.stop_acceleration > 0.0)) a.stop_acceleration = 1.0;
   a.phase = Phase::kStopping;
 }
@@ -451,14 +463,13 @@ void Cycle::integrate_energy(Axis& a) noexcept {
   const profiles::Motor& m = a.setup.motor;
   double i = f.current_a;
   if (!std::isfinite(i)) i = m.torque_constant_nm_a > 0 ? f.torque_nm / m.torque_constant_nm_a : 0.0;
-  const double mean = a.setup.current_mean && f.mean_tpdos == f.tpdos ? f.current_mean_a
-                                                                      : std::numeric_limits<double>::quiet_NaN();
+  const double mean =
+      a.setup.current_mean && f.mean_tpdos == f.tpdos ? f.current_mean_a : std::numeric_limits<double>::quiet_NaN();
   // Without the mean, the current inside the interval may leave the line between its samples by
   // the inertial current of the setpoints' acceleration change around it.
   const auto [lo, hi] = std::minmax_element(a.acc_history.begin(), a.acc_history.end());
-  const double hidden = m.torque_constant_nm_a > 0.0
-                            ? m.inertia_kg_m2 * m.gear_ratio * (*hi - *lo) / m.torque_constant_nm_a
-                            : 0.0;
+  const double hidden =
+      m.torque_constant_nm_a > 0.0 ? m.inertia_kg_m2 * m.gear_ratio * (*hi - *lo) / m.torque_constant_nm_a : 0.0;
   const EnergySums e = a.meter.sample(f.position_increments, i, mean, periods, hidden);
   a.total.add(e);
   if (a.phase == Phase::kHolding) return;
@@ -604,7 +615,8 @@ void Cycle::run_axis(std::size_t index, TimePoint now) noexcept {
     a.faulted = false;
   }
   const bool controllable = enabled_state(f.state) && !a.lost && !a.needs_setup && a.drive.hold_captured();
-  if (!controllable && a.phase != Phase::kHolding) finish_move(index, MoveResult::kFault, a.lost ? Reason::kHeartbeatLost : Reason::kNotEnabled);
+  if (!controllable && a.phase != Phase::kHolding)
+    finish_move(index, MoveResult::kFault, a.lost ? Reason::kHeartbeatLost : Reason::kNotEnabled);
   if (a.was_controllable && !controllable && f.fresh_tpdos > 0 && !enabled_state(f.state)) {
     Event e{};
     e.type = Event::Type::kLeftEnabled;
@@ -644,8 +656,10 @@ void Cycle::run_axis(std::size_t index, TimePoint now) noexcept {
   a.ref_history[0] = a.ref_position;
   std::rotate(a.acc_history.rbegin(), a.acc_history.rbegin() + 1, a.acc_history.rend());
   a.acc_history[0] = a.ref_acceleration;
-  if (controllable) check_limits(index);
-  else a.ref_history.fill(a.ref_position);
+  if (controllable)
+    check_limits(index);
+  else
+    a.ref_history.fill(a.ref_position);
 
   if (a.disable_after_stop && a.phase == Phase::kHolding) {
     a.drive.disable();
@@ -672,11 +686,12 @@ void Cycle::run_axis(std::size_t index, TimePoint now) noexcept {
 
   if (a.phase == Phase::kSettling) {
     const double error = std::abs(a.start_rad + a.profile.theta() - f.position_rad);
-    const auto timeout_cycles = static_cast<std::uint64_t>(std::chrono::duration<double>(a.setup.settle_timeout).count() / dt());
+    const auto timeout_cycles =
+        static_cast<std::uint64_t>(std::chrono::duration<double>(a.setup.settle_timeout).count() / dt());
     // At rest within the tolerance for a few samples: the drive interpolates its setpoints a
     // period or two late, and the move's energy runs until it has stopped.
-    const bool at_rest = error <= a.setup.position_tolerance_rad &&
-                         std::abs(f.velocity_rad_s) * dt() <= a.setup.position_tolerance_rad;
+    const bool at_rest =
+        error <= a.setup.position_tolerance_rad && std::abs(f.velocity_rad_s) * dt() <= a.setup.position_tolerance_rad;
     a.rest_cycles = at_rest ? a.rest_cycles + 1 : 0;
     if (a.rest_cycles >= kRestCycles) {
       a.m.settled = true;
@@ -687,8 +702,10 @@ void Cycle::run_axis(std::size_t index, TimePoint now) noexcept {
   }
 
   if (trace_enabled_) {
-    TraceSample s{cycle_, static_cast<std::uint8_t>(index), a.ref_position, setpoint, f.position_rad, f.velocity_rad_s,
-                  f.current_a, f.statusword};
+    TraceSample s{cycle_,         static_cast<std::uint8_t>(index),
+                  a.ref_position, setpoint,
+                  f.position_rad, f.velocity_rad_s,
+                  f.current_a,    f.statusword};
     if (!trace_.push(s)) ++stats_.trace_dropped;
   }
 }
@@ -708,7 +725,8 @@ void Cycle::step(TimePoint now) noexcept {
     // jouled's heartbeat: while it comes, the drives (0x1016) know their master is alive.
     const std::array<std::uint8_t, 1> operational{0x05};
     std::error_code ec;
-    const canopen::Frame hb = canopen::Frame::data(0x700U + master_node_, operational, canopen::IdFormat::kStandard, ec);
+    const canopen::Frame hb =
+        canopen::Frame::data(0x700U + master_node_, operational, canopen::IdFormat::kStandard, ec);
     if (!ec) send(hb);
     next_heartbeat_ = now + master_heartbeat_;
   }
@@ -724,7 +742,8 @@ void Cycle::step(TimePoint now) noexcept {
       moving = moving || a.phase != Phase::kHolding;
       enabled = enabled || (enabled_state(a.drive.feedback().state) && !a.lost);
     }
-    const auto limit = static_cast<std::uint64_t>(std::chrono::duration<double>(kShutdownDisableTimeout).count() / dt());
+    const auto limit =
+        static_cast<std::uint64_t>(std::chrono::duration<double>(kShutdownDisableTimeout).count() / dt());
     if (!moving && (!enabled || shutdown_cycles_ > limit)) {
       shutdown_complete_.store(true, std::memory_order_release);
       Event e{};

@@ -66,8 +66,10 @@ void Daemon::retry_reconfigurations() {
         std::unique_ptr<canopen::Bus> bus;
         try {
           bus = open_bus(false);
-          const std::array<canopen::Filter, 1> answers{canopen::Filter::standard(canopen::cob::sdo_tx(static_cast<canopen::NodeId>(a.node)))};
-          if (auto ec = bus->set_filters(answers)) throw std::runtime_error("cannot set its CAN filter: " + ec.message());
+          const std::array<canopen::Filter, 1> answers{
+              canopen::Filter::standard(canopen::cob::sdo_tx(static_cast<canopen::NodeId>(a.node)))};
+          if (auto ec = bus->set_filters(answers))
+            throw std::runtime_error("cannot set its CAN filter: " + ec.message());
           (void)bus->set_error_frames(false);
         } catch (const std::exception& e) {
           r.job->error = e.what();
@@ -110,8 +112,8 @@ void Daemon::retry_reconfigurations() {
       if (r.attempts > 1) log(5, who + ": configured again after " + std::to_string(r.attempts) + " attempts");
       it = reconfigure_.erase(it);
     } else {
-      log(3, who + ": reconfiguration failed (attempt " + std::to_string(r.attempts) + "): " + job->error + "; next in " +
-                 std::to_string(r.delay.count()) + " ms");
+      log(3, who + ": reconfiguration failed (attempt " + std::to_string(r.attempts) + "): " + job->error +
+                 "; next in " + std::to_string(r.delay.count()) + " ms");
       r.next = now + r.delay;
       r.delay = std::min(2 * r.delay, std::chrono::milliseconds{30000});
       ++it;
@@ -132,15 +134,17 @@ void Daemon::report_bus_health() {
   const canopen::BusStats& s = cycle_->status().bus_stats;
   const std::string& bus = config_.bus.interface;
   if (s.error_passive > seen_bus_.error_passive) {
-    log_limited(4, "passive", bus + ": the CAN controller is error-passive (" + std::to_string(s.error_passive) +
-                                   " times so far): check termination, wiring and bit rate");
+    log_limited(4, "passive",
+                bus + ": the CAN controller is error-passive (" + std::to_string(s.error_passive) +
+                    " times so far): check termination, wiring and bit rate");
   }
   if (s.error_warning > seen_bus_.error_warning) {
     log_limited(5, "warning", bus + ": the CAN controller reached its error warning level");
   }
   if (s.tx_failed > seen_bus_.tx_failed) {
-    log_limited(4, "tx", bus + ": " + std::to_string(s.tx_failed - seen_bus_.tx_failed) + " frames could not be sent (" +
-                              std::to_string(s.tx_failed) + " so far): the transmit queue is full or the bus is down");
+    log_limited(4, "tx",
+                bus + ": " + std::to_string(s.tx_failed - seen_bus_.tx_failed) + " frames could not be sent (" +
+                    std::to_string(s.tx_failed) + " so far): the transmit queue is full or the bus is down");
   }
   seen_bus_ = s;
 }
@@ -173,9 +177,10 @@ void Daemon::loop() {
   rt_->stop();
   // A setup still running on its thread uses the bus (the simulated one lives in this object):
   // given a bounded time to end.
-  for (int i = 0; i < 300 && std::any_of(reconfigure_.begin(), reconfigure_.end(), [](const auto& r) {
-                    return r.second.job && !r.second.job->done.load(std::memory_order_acquire);
-                  });
+  for (int i = 0; i < 300 && std::any_of(reconfigure_.begin(), reconfigure_.end(),
+                                         [](const auto& r) {
+                                           return r.second.job && !r.second.job->done.load(std::memory_order_acquire);
+                                         });
        ++i) {
     ::usleep(10000);
   }
@@ -233,8 +238,9 @@ void Daemon::update_notify() {
     lost += a.lost;
   }
   char b[200];
-  std::snprintf(b, sizeof b, "%u/%zu axes enabled, %u moving, %u fault, %u lost; worst latency %lld us, %llu overruns", enabled,
-                config_.axes.size(), moving, faults, lost, static_cast<long long>(s.stats.worst_latency_ns / 1000),
+  std::snprintf(b, sizeof b, "%u/%zu axes enabled, %u moving, %u fault, %u lost; worst latency %lld us, %llu overruns",
+                enabled, config_.axes.size(), moving, faults, lost,
+                static_cast<long long>(s.stats.worst_latency_ns / 1000),
                 static_cast<unsigned long long>(s.stats.overruns));
   notify_.status(b);
 }
@@ -279,14 +285,17 @@ void Daemon::handle_events() {
 }
 
 void Daemon::handle_event(const Event& e) {
-  const std::string name = e.type == Event::Type::kShutdownComplete || e.type == Event::Type::kMoveRefused ? "" : config_.axes[e.axis].name;
-  const std::string who = "axis '" + name + "' (node " + (name.empty() ? "?" : std::to_string(config_.axes[e.axis].node)) + ")";
+  const std::string name =
+      e.type == Event::Type::kShutdownComplete || e.type == Event::Type::kMoveRefused ? "" : config_.axes[e.axis].name;
+  const std::string who =
+      "axis '" + name + "' (node " + (name.empty() ? "?" : std::to_string(config_.axes[e.axis].node)) + ")";
   switch (e.type) {
     case Event::Type::kMoveFinished: finish_record(e); break;
     case Event::Type::kMoveRefused: {
       auto it = in_flight_.find(e.move_id);
       if (it == in_flight_.end()) break;
-      const std::string why = "move refused by the cycle: axis '" + config_.axes[e.axis].name + "': " + std::string(to_string(e.reason));
+      const std::string why =
+          "move refused by the cycle: axis '" + config_.axes[e.axis].name + "': " + std::string(to_string(e.reason));
       if (it->second.client) reply(*it->second.client, it->second.request_id, {{"ok", false}, {"error", why}});
       in_flight_.erase(it);
       break;
@@ -302,14 +311,22 @@ void Daemon::handle_event(const Event& e) {
       break;
     }
     case Event::Type::kDriveFault:
-      log_limited(3, "fault " + name, who + ": drive fault, error code " + canopen::hex16(e.error_code) + " " + canopen::error_code_name(e.error_code) +
-                 "; the other axes ramp down");
-      broadcast({{"event", "fault"}, {"axis", name}, {"error_code", canopen::hex16(e.error_code)}, {"error", canopen::error_code_name(e.error_code)}});
+      log_limited(3, "fault " + name,
+                  who + ": drive fault, error code " + canopen::hex16(e.error_code) + " " +
+                      canopen::error_code_name(e.error_code) + "; the other axes ramp down");
+      broadcast({{"event", "fault"},
+                 {"axis", name},
+                 {"error_code", canopen::hex16(e.error_code)},
+                 {"error", canopen::error_code_name(e.error_code)}});
       break;
     case Event::Type::kEmcy:
-      log_limited(e.error_code == 0 ? 6 : 4, "emcy " + name, who + ": EMCY " + canopen::hex16(e.error_code) + " " + canopen::error_code_name(e.error_code) +
-                                         ", error register " + canopen::hex8(e.error_register));
-      broadcast({{"event", "emcy"}, {"axis", name}, {"error_code", canopen::hex16(e.error_code)}, {"error", canopen::error_code_name(e.error_code)}});
+      log_limited(e.error_code == 0 ? 6 : 4, "emcy " + name,
+                  who + ": EMCY " + canopen::hex16(e.error_code) + " " + canopen::error_code_name(e.error_code) +
+                      ", error register " + canopen::hex8(e.error_register));
+      broadcast({{"event", "emcy"},
+                 {"axis", name},
+                 {"error_code", canopen::hex16(e.error_code)},
+                 {"error", canopen::error_code_name(e.error_code)}});
       break;
     case Event::Type::kHeartbeatLost:
       log(3, who + ": heartbeat lost; the axis refuses moves until it returns, the others ramp down");
@@ -331,24 +348,29 @@ void Daemon::handle_event(const Event& e) {
       break;
     case Event::Type::kFeedbackRejected: {
       const std::string why(drives::to_string(static_cast<drives::FeedbackFault>(e.error_code)));
-      log_limited(4, "feedback " + name, who + ": feedback rejected (" + why + "; " + std::to_string(e.move_id) +
-                                               " so far): not used, never sent back; a moving axis is stopped");
+      log_limited(4, "feedback " + name,
+                  who + ": feedback rejected (" + why + "; " + std::to_string(e.move_id) +
+                      " so far): not used, never sent back; a moving axis is stopped");
       broadcast({{"event", "feedback-rejected"}, {"axis", name}, {"error", why}, {"count", e.move_id}});
       break;
     }
     case Event::Type::kLeftEnabled: {
       const std::string state(drives::to_string(drives::decode_state(e.error_code)));
-      log_limited(4, "left " + name, who + ": left Operation Enabled (statusword " + canopen::hex16(e.error_code) + ", " + state + ")");
+      log_limited(4, "left " + name,
+                  who + ": left Operation Enabled (statusword " + canopen::hex16(e.error_code) + ", " + state + ")");
       broadcast({{"event", "left-enabled"}, {"axis", name}, {"state", state}});
       break;
     }
     case Event::Type::kPositionJump: {
       char b[240];
-      std::snprintf(b, sizeof b, "%s: the drive's position changed from %.6g to %.6g rad (a reboot or a rehoming: an encoder "
-                    "that is not absolute counts from a new origin); check the position before the next move", who.c_str(),
-                    e.measurement.start_position_rad, e.measurement.final_position_rad);
+      std::snprintf(b, sizeof b,
+                    "%s: the drive's position changed from %.6g to %.6g rad (a reboot or a rehoming: an encoder "
+                    "that is not absolute counts from a new origin); check the position before the next move",
+                    who.c_str(), e.measurement.start_position_rad, e.measurement.final_position_rad);
       log(4, b);
-      broadcast({{"event", "position-jump"}, {"axis", name}, {"from_rad", e.measurement.start_position_rad},
+      broadcast({{"event", "position-jump"},
+                 {"axis", name},
+                 {"from_rad", e.measurement.start_position_rad},
                  {"to_rad", e.measurement.final_position_rad}});
       break;
     }
@@ -366,9 +388,11 @@ void Daemon::handle_event(const Event& e) {
     }
     case Event::Type::kOtherMaster: {
       char b[200];
-      std::snprintf(b, sizeof b, "another master on %s: %s (COB-ID 0x%03X) that jouled did not send; every moving axis ramps down. "
-                    "One bus has one master: stop the other one", config_.bus.interface.c_str(),
-                    e.error_code == canopen::cob::kSync ? "a SYNC" : "an NMT command", e.error_code);
+      std::snprintf(b, sizeof b,
+                    "another master on %s: %s (COB-ID 0x%03X) that jouled did not send; every moving axis ramps down. "
+                    "One bus has one master: stop the other one",
+                    config_.bus.interface.c_str(), e.error_code == canopen::cob::kSync ? "a SYNC" : "an NMT command",
+                    e.error_code);
       log_limited(2, "other master", b);
       broadcast({{"event", "other-master"}, {"cob_id", e.error_code}});
       break;
@@ -388,7 +412,8 @@ void Daemon::finish_record(const Event& e) {
     reason = std::string(to_string(e.reason));
   }
   for (std::size_t k = 0; k < f.plan.axes.size(); ++k) {
-    if (f.plan.axes[k].index == e.axis) f.records[k] = MoveLog::record(e, f.plan.axes[k], reason, f.started_at, utc_timestamp());
+    if (f.plan.axes[k].index == e.axis)
+      f.records[k] = MoveLog::record(e, f.plan.axes[k], reason, f.started_at, utc_timestamp());
   }
   for (const auto& r : f.records) {
     if (!r) return;

@@ -30,13 +30,17 @@ const char* enable_name(drives::EnableStatus s) {
 
 }  // namespace
 
-void Daemon::reply(ClientId client, const Json& id, const Json& body) { control_->send(client, protocol::reply_line(id, body)); }
+void Daemon::reply(ClientId client, const Json& id, const Json& body) {
+  control_->send(client, protocol::reply_line(id, body));
+}
 
 void Daemon::broadcast(const Json& event) {
   for (const auto& [client, w] : watchers_) control_->send(client, protocol::reply_line(w.first, event));
 }
 
-void Daemon::on_oversized(ClientId client) { reply(client, nullptr, protocol::oversized_body(ControlServer::kMaxLine)); }
+void Daemon::on_oversized(ClientId client) {
+  reply(client, nullptr, protocol::oversized_body(ControlServer::kMaxLine));
+}
 
 void Daemon::on_close(ClientId client) {
   watchers_.erase(client);
@@ -107,12 +111,17 @@ Daemon::Json Daemon::handle(ClientId client, const Json& id, const protocol::Mov
   const Json axes = protocol::planned_axes(plan);
   InFlight f{std::move(plan), std::nullopt, id, {}, utc_timestamp()};
   f.records.resize(f.plan.axes.size());
-  Json accepted = {{"ok", true}, {"move", move_id}, {"duration_s", f.plan.duration_s}, {"deadline_bound", f.plan.deadline_bound}, {"axes", axes}};
+  Json accepted = {{"ok", true},
+                   {"move", move_id},
+                   {"duration_s", f.plan.duration_s},
+                   {"deadline_bound", f.plan.deadline_bound},
+                   {"axes", axes}};
   if (r.wait) {
     f.client = client;
     deferred = true;
     // The plan goes out with the final answer too, so the waiting client sees both.
-    reply(client, id, {{"ok", true}, {"accepted", true}, {"move", move_id}, {"duration_s", f.plan.duration_s}, {"axes", axes}});
+    reply(client, id,
+          {{"ok", true}, {"accepted", true}, {"move", move_id}, {"duration_s", f.plan.duration_s}, {"axes", axes}});
   }
   in_flight_.emplace(move_id, std::move(f));
   return accepted;
@@ -122,7 +131,8 @@ Daemon::Json Daemon::handle(ClientId, const Json&, const protocol::EnergyQuery& 
   const Status& s = cycle_->status();
   Json totals = Json::array();
   for (std::size_t i = 0; i < config_.axes.size(); ++i) {
-    totals.push_back({{"axis", config_.axes[i].name}, {"copper_j", s.axes[i].copper_j}, {"electrical_j", s.axes[i].electrical_j}});
+    totals.push_back(
+        {{"axis", config_.axes[i].name}, {"copper_j", s.axes[i].copper_j}, {"electrical_j", s.axes[i].electrical_j}});
   }
   return {{"ok", true}, {"moves", moves_.last(r.last)}, {"since_start", totals}};
 }
@@ -133,7 +143,8 @@ Daemon::Json Daemon::handle(ClientId, const Json&, const protocol::NmtRequest& r
 }
 
 Daemon::Json Daemon::handle(ClientId client, const Json& id, const protocol::SdoRequest& r, bool& deferred) {
-  if (!worker_->has_node(r.node)) throw std::invalid_argument("node " + std::to_string(r.node) + " is not an axis of this configuration");
+  if (!worker_->has_node(r.node))
+    throw std::invalid_argument("node " + std::to_string(r.node) + " is not an axis of this configuration");
   sdo_jobs_.push(client, id, r);
   deferred = true;
   run_sdo_jobs();
@@ -151,8 +162,9 @@ Daemon::Json Daemon::handle(ClientId client, const Json&, const protocol::Unwatc
 }
 
 void Daemon::run_sdo_jobs() {
-  sdo_jobs_.run(*worker_, [this](canopen::NodeId node) { return reconfiguring(node); }, Clock::now(),
-                [this](ClientId client, const Json& id, const Json& body) { reply(client, id, body); });
+  sdo_jobs_.run(
+      *worker_, [this](canopen::NodeId node) { return reconfiguring(node); }, Clock::now(),
+      [this](ClientId client, const Json& id, const Json& body) { reply(client, id, body); });
 }
 
 void Daemon::check_waiters() {
@@ -167,7 +179,10 @@ void Daemon::check_waiters() {
       const AxisStatus& a = s.axes[i];
       switch (w.kind) {
         case Waiter::Kind::kEnabled:
-          if (a.enable == drives::EnableStatus::kFailed) failure = "axis '" + config_.axes[i].name + "' cannot be enabled (state " + std::string(drives::to_string(a.state)) + ", error code " + canopen::hex16(a.last_error_code) + ")";
+          if (a.enable == drives::EnableStatus::kFailed)
+            failure = "axis '" + config_.axes[i].name + "' cannot be enabled (state " +
+                      std::string(drives::to_string(a.state)) + ", error code " + canopen::hex16(a.last_error_code) +
+                      ")";
           done = done && a.state == drives::State::kOperationEnabled && a.enable == drives::EnableStatus::kEnabled;
           break;
         case Waiter::Kind::kDisabled: done = done && a.state != drives::State::kOperationEnabled; break;
@@ -208,12 +223,24 @@ Daemon::Json Daemon::status_json() {
   for (std::size_t i = 0; i < config_.axes.size(); ++i) {
     const AxisStatus& a = s.axes[i];
     const config::AxisConfig& c = config_.axes[i];
-    axes.push_back({{"axis", c.name}, {"node_id", c.node}, {"mode", mode_name(c.mode)}, {"state", std::string(drives::to_string(a.state))},
-                    {"statusword", canopen::hex16(a.statusword)}, {"enable", enable_name(a.enable)},
-                    {"nmt", a.nmt_heard ? std::string(canopen::to_string(static_cast<canopen::NmtState>(a.nmt_state))) : "unknown"},
-                    {"lost", a.lost}, {"position_unverified", a.position_unverified}, {"phase", std::string(to_string(a.phase))}, {"move", a.move_id}, {"position_rad", a.position_rad},
-                    {"velocity_rad_s", a.velocity_rad_s}, {"current_a", std::isfinite(a.current_a) ? Json(a.current_a) : Json()},
-                    {"reference_rad", a.reference_rad}, {"last_error_code", canopen::hex16(a.last_error_code)}, {"copper_j", a.copper_j},
+    axes.push_back({{"axis", c.name},
+                    {"node_id", c.node},
+                    {"mode", mode_name(c.mode)},
+                    {"state", std::string(drives::to_string(a.state))},
+                    {"statusword", canopen::hex16(a.statusword)},
+                    {"enable", enable_name(a.enable)},
+                    {"nmt", a.nmt_heard ? std::string(canopen::to_string(static_cast<canopen::NmtState>(a.nmt_state)))
+                                        : "unknown"},
+                    {"lost", a.lost},
+                    {"position_unverified", a.position_unverified},
+                    {"phase", std::string(to_string(a.phase))},
+                    {"move", a.move_id},
+                    {"position_rad", a.position_rad},
+                    {"velocity_rad_s", a.velocity_rad_s},
+                    {"current_a", std::isfinite(a.current_a) ? Json(a.current_a) : Json()},
+                    {"reference_rad", a.reference_rad},
+                    {"last_error_code", canopen::hex16(a.last_error_code)},
+                    {"copper_j", a.copper_j},
                     {"electrical_j", a.electrical_j}});
   }
   // Percentiles of the wake-up latency, each the upper edge of its bin (1 µs wide to 200 µs).
@@ -221,11 +248,15 @@ Daemon::Json Daemon::status_json() {
   auto us = [](std::int64_t ns) { return static_cast<double>(ns) / 1000.0; };
   Json bins = Json::array();  // [upper edge µs, count] of the bins that are not empty
   for (std::size_t b = 0; b < h.counts.size(); ++b) {
-    if (h.counts[b] != 0) bins.push_back({b + 1 < h.counts.size() ? us(LatencyHistogram::upper_ns(b)) : -1.0, h.counts[b]});
+    if (h.counts[b] != 0)
+      bins.push_back({b + 1 < h.counts.size() ? us(LatencyHistogram::upper_ns(b)) : -1.0, h.counts[b]});
   }
-  const Json latency = {{"p50_us", us(h.quantile_ns(0.5))}, {"p99_us", us(h.quantile_ns(0.99))},
-                        {"p999_us", us(h.quantile_ns(0.999))}, {"max_us", us(s.stats.worst_latency_ns)},
-                        {"samples", h.total}, {"histogram", bins}};
+  const Json latency = {{"p50_us", us(h.quantile_ns(0.5))},
+                        {"p99_us", us(h.quantile_ns(0.99))},
+                        {"p999_us", us(h.quantile_ns(0.999))},
+                        {"max_us", us(s.stats.worst_latency_ns)},
+                        {"samples", h.total},
+                        {"histogram", bins}};
   Json sync = {{"source", std::string(to_string(s.sync_source))}, {"counter", config_.bus.sync_counter}};
   if (s.sync_source == SyncSource::kKernel) {
     sync["heard"] = s.stats.own_syncs;
@@ -245,13 +276,22 @@ Daemon::Json Daemon::status_json() {
           {"bus_load", config_.bus_load},
           {"sync", sync},
           {"moves_log", {{"held_lines", moves_.held()}, {"dropped_lines", moves_.dropped()}}},
-          {"stats", {{"cycles", s.stats.cycles}, {"overruns", s.stats.overruns}, {"worst_latency_us", static_cast<double>(s.stats.worst_latency_ns) / 1000.0},
-                     {"last_latency_us", static_cast<double>(s.stats.last_latency_ns) / 1000.0}, {"worst_work_us", static_cast<double>(s.stats.worst_work_ns) / 1000.0},
-                     {"latency", latency}, {"late_cycles", s.stats.late_cycles}, {"skipped_periods", s.stats.skipped_periods},
-                     {"event_queue_full", s.stats.event_queue_full},
-                     {"trace_dropped", s.stats.trace_dropped}, {"send_errors", s.stats.send_errors},
-                     {"tx_failed", s.bus_stats.tx_failed}, {"rx_dropped", s.bus_stats.rx_dropped},
-                     {"bus_off", s.bus_stats.bus_off}, {"error_passive", s.bus_stats.error_passive}}},
+          {"stats",
+           {{"cycles", s.stats.cycles},
+            {"overruns", s.stats.overruns},
+            {"worst_latency_us", static_cast<double>(s.stats.worst_latency_ns) / 1000.0},
+            {"last_latency_us", static_cast<double>(s.stats.last_latency_ns) / 1000.0},
+            {"worst_work_us", static_cast<double>(s.stats.worst_work_ns) / 1000.0},
+            {"latency", latency},
+            {"late_cycles", s.stats.late_cycles},
+            {"skipped_periods", s.stats.skipped_periods},
+            {"event_queue_full", s.stats.event_queue_full},
+            {"trace_dropped", s.stats.trace_dropped},
+            {"send_errors", s.stats.send_errors},
+            {"tx_failed", s.bus_stats.tx_failed},
+            {"rx_dropped", s.bus_stats.rx_dropped},
+            {"bus_off", s.bus_stats.bus_off},
+            {"error_passive", s.bus_stats.error_passive}}},
           {"axes", axes}};
 }
 

@@ -43,8 +43,8 @@ void EnergySums::add(const EnergySums& o) noexcept {
   intervals += o.intervals;
 }
 
-EnergySums EnergyMeter::sample(std::int32_t position_increments, double current_a, double mean_current_a, unsigned periods,
-                               double hidden_current_a) noexcept {
+EnergySums EnergyMeter::sample(std::int32_t position_increments, double current_a, double mean_current_a,
+                               unsigned periods, double hidden_current_a) noexcept {
   EnergySums e;
   if (!std::isfinite(current_a)) return e;
   periods = std::max(1U, periods);

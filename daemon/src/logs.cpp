@@ -32,7 +32,10 @@ bool LogLimiter::allow(const std::string& key, Clock::time_point now, std::uint6
 LogFile::LogFile(std::string path, std::string header) : path_(std::move(path)), header_(std::move(header)) {}
 LogFile::~LogFile() { close(); }
 LogFile::LogFile(LogFile&& o) noexcept
-    : path_(std::move(o.path_)), header_(std::move(o.header_)), fd_(std::exchange(o.fd_, -1)), held_(std::move(o.held_)),
+    : path_(std::move(o.path_)),
+      header_(std::move(o.header_)),
+      fd_(std::exchange(o.fd_, -1)),
+      held_(std::move(o.held_)),
       dropped_(o.dropped_) {}
 LogFile& LogFile::operator=(LogFile&& o) noexcept {
   if (this != &o) {
@@ -108,8 +111,8 @@ std::string trace_csv_header() {
 
 std::string trace_csv_row(const TraceSample& s, const std::string& axis) {
   char b[256];
-  std::snprintf(b, sizeof b, "%llu,%s,%.9g,%.9g,%.9g,%.9g,%.6g,0x%04X", static_cast<unsigned long long>(s.cycle), axis.c_str(),
-                s.reference_rad, s.setpoint, s.position_rad, s.velocity_rad_s, s.current_a, s.statusword);
+  std::snprintf(b, sizeof b, "%llu,%s,%.9g,%.9g,%.9g,%.9g,%.6g,0x%04X", static_cast<unsigned long long>(s.cycle),
+                axis.c_str(), s.reference_rad, s.setpoint, s.position_rad, s.velocity_rad_s, s.current_a, s.statusword);
   return b;
 }
 

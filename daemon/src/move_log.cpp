@@ -15,8 +15,8 @@ std::string utc_timestamp() {
   tm t{};
   gmtime_r(&ts.tv_sec, &t);
   char b[64];
-  std::snprintf(b, sizeof b, "%04d-%02d-%02dT%02d:%02d:%02d.%03ldZ", t.tm_year + 1900, t.tm_mon + 1, t.tm_mday, t.tm_hour,
-                t.tm_min, t.tm_sec, ts.tv_nsec / 1000000);
+  std::snprintf(b, sizeof b, "%04d-%02d-%02dT%02d:%02d:%02d.%03ldZ", t.tm_year + 1900, t.tm_mon + 1, t.tm_mday,
+                t.tm_hour, t.tm_min, t.tm_sec, ts.tv_nsec / 1000000);
   return b;
 }
 
@@ -34,8 +34,8 @@ void MoveLog::open() {
   }
 }
 
-MoveLog::Json MoveLog::record(const Event& e, const PlannedAxis& p, const std::string& reason, const std::string& started_at,
-                              const std::string& finished_at) {
+MoveLog::Json MoveLog::record(const Event& e, const PlannedAxis& p, const std::string& reason,
+                              const std::string& started_at, const std::string& finished_at) {
   const MoveMeasurement& m = e.measurement;
   const profiles::Timing& t = p.plan.profile.timing();
   Json r = {{"move", e.move_id},

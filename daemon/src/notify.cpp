@@ -7,8 +7,8 @@
 
 #include <algorithm>
 #include <cerrno>
-#include <cstdlib>
 #include <cstddef>
+#include <cstdlib>
 #include <cstring>
 
 namespace joule::daemon {
@@ -58,10 +58,12 @@ bool Notifier::flush() {
   sockaddr_un a{};
   a.sun_family = AF_UNIX;
   std::memcpy(a.sun_path, address_.data(), address_.size());
-  const auto length = static_cast<socklen_t>(offsetof(sockaddr_un, sun_path) + address_.size() + (address_[0] == '\0' ? 0 : 1));
+  const auto length =
+      static_cast<socklen_t>(offsetof(sockaddr_un, sun_path) + address_.size() + (address_[0] == '\0' ? 0 : 1));
   while (!pending_.empty()) {
     const std::string& m = pending_.front();
-    if (::sendto(fd_, m.data(), m.size(), MSG_DONTWAIT | MSG_NOSIGNAL, reinterpret_cast<const sockaddr*>(&a), length) < 0) {
+    if (::sendto(fd_, m.data(), m.size(), MSG_DONTWAIT | MSG_NOSIGNAL, reinterpret_cast<const sockaddr*>(&a), length) <
+        0) {
       if (errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR) return false;  // the manager is busy: later
     }
     pending_.pop_front();  // sent, or refused for good (no manager any more)

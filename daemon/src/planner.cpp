@@ -2,11 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
-#include <utility>
-#include <numbers>
-#include <limits>
 #include <cstdio>
+#include <limits>
+#include <numbers>
 #include <set>
+#include <utility>
 
 namespace joule::daemon {
 namespace {
@@ -26,17 +26,21 @@ void check_ready(const config::AxisConfig& a, const AxisStatus& s) {
   if (s.lost) throw MoveRefused("axis '" + a.name + "' is lost: no heartbeat from node " + std::to_string(a.node));
   if (s.needs_setup) throw MoveRefused("axis '" + a.name + "' rebooted and is being configured again");
   if (s.position_unverified) {
-    throw MoveRefused("axis '" + a.name + "' rebooted and its incremental encoder counts from a new origin (now " + fmt(s.position_rad) +
+    throw MoveRefused("axis '" + a.name + "' rebooted and its incremental encoder counts from a new origin (now " +
+                      fmt(s.position_rad) +
                       " rad): check where it is, then confirm-position (or set encoder_type: absolute)");
   }
-  if (s.phase != Phase::kHolding) throw MoveRefused("axis '" + a.name + "' is " + std::string(to_string(s.phase)) + " (move " + std::to_string(s.move_id) + "); moves are refused, not queued");
+  if (s.phase != Phase::kHolding)
+    throw MoveRefused("axis '" + a.name + "' is " + std::string(to_string(s.phase)) + " (move " +
+                      std::to_string(s.move_id) + "); moves are refused, not queued");
   if (s.state == drives::State::kFault || s.state == drives::State::kFaultReactionActive) {
     char code[16];
     std::snprintf(code, sizeof code, "0x%04X", s.last_error_code);
     throw MoveRefused("axis '" + a.name + "' is in Fault (error code " + code + "): fault-reset first");
   }
   if (s.state != drives::State::kOperationEnabled || s.enable != drives::EnableStatus::kEnabled) {
-    throw MoveRefused("axis '" + a.name + "' is not enabled (state " + std::string(drives::to_string(s.state)) + "): enable it first");
+    throw MoveRefused("axis '" + a.name + "' is not enabled (state " + std::string(drives::to_string(s.state)) +
+                      "): enable it first");
   }
 }
 
@@ -56,7 +60,8 @@ profiles::Limits planning_limits(const config::AxisConfig& a, const profiles::Li
   const profiles::Motor m = axis_motor(a);
   if (std::isfinite(a.limits.current_a) && m.inertia_kg_m2 > 0) {
     const double omega_m = l.has_velocity() ? l.velocity * m.gear_ratio : 0.0;
-    const double torque = m.torque_constant_nm_a * a.limits.current_a - m.constant_torque_nm - m.viscous_nm_s_rad * omega_m;
+    const double torque =
+        m.torque_constant_nm_a * a.limits.current_a - m.constant_torque_nm - m.viscous_nm_s_rad * omega_m;
     const double accel = torque / (m.inertia_kg_m2 * m.gear_ratio);
     if (accel > 0) l.acceleration = std::min(l.acceleration, accel);
   }
@@ -69,7 +74,8 @@ double predicted_peak_current_a(const profiles::Profile& p, const profiles::Moto
   const double sign = p.theta() >= 0 ? 1.0 : -1.0;
   auto at = [&](double t) {
     const profiles::State s = p.at(t);
-    const double torque = m.inertia_kg_m2 * s.acceleration * m.gear_ratio + m.viscous_nm_s_rad * s.velocity * m.gear_ratio +
+    const double torque = m.inertia_kg_m2 * s.acceleration * m.gear_ratio +
+                          m.viscous_nm_s_rad * s.velocity * m.gear_ratio +
                           (p.theta() != 0 ? sign * m.constant_torque_nm : 0.0);
     peak = std::max(peak, std::abs(torque / m.torque_constant_nm_a));
   };
@@ -98,10 +104,12 @@ PlannedMove plan_move(const config::Config& c, const Status& status, const MoveR
   // Every number a client sends is bounded: the duration and the deadline by the shortest
   // max_duration_s of the axes named, the target by the drive's 32-bit position.
   double max_duration_s = std::numeric_limits<double>::infinity();
-  for (const MoveTarget& t : r.targets) max_duration_s = std::min(max_duration_s, c.axes[find_axis(c, t.axis)].limits.max_duration_s);
+  for (const MoveTarget& t : r.targets)
+    max_duration_s = std::min(max_duration_s, c.axes[find_axis(c, t.axis)].limits.max_duration_s);
   for (const auto& [what, v] : {std::pair{"duration", r.duration_s}, std::pair{"deadline", r.deadline_s}}) {
     if (v && !(*v <= max_duration_s)) {
-      throw MoveRefused(std::string(what) + " = " + fmt(*v) + " s is above limits.max_duration_s = " + fmt(max_duration_s) + " s");
+      throw MoveRefused(std::string(what) + " = " + fmt(*v) +
+                        " s is above limits.max_duration_s = " + fmt(max_duration_s) + " s");
     }
   }
   PlannedMove out;
@@ -122,8 +130,9 @@ PlannedMove plan_move(const config::Config& c, const Status& status, const MoveR
     p.target_rad = r.relative ? p.start_rad + t.value_rad : t.value_rad;
     const double increments = p.target_rad * a.encoder_increments * a.gear_ratio / (2.0 * std::numbers::pi);
     if (!(std::abs(increments) < 2147483647.0)) {
-      throw MoveRefused("axis '" + a.name + "': target " + fmt(p.target_rad) + " rad does not fit the drive's 32-bit position (" +
-                        fmt(2147483647.0 / (a.encoder_increments * a.gear_ratio / (2.0 * std::numbers::pi))) + " rad at most)");
+      throw MoveRefused(
+          "axis '" + a.name + "': target " + fmt(p.target_rad) + " rad does not fit the drive's 32-bit position (" +
+          fmt(2147483647.0 / (a.encoder_increments * a.gear_ratio / (2.0 * std::numbers::pi))) + " rad at most)");
     }
     if (p.target_rad < a.limits.position_min_rad || p.target_rad > a.limits.position_max_rad) {
       throw MoveRefused("axis '" + a.name + "': target " + fmt(p.target_rad) + " rad is outside its position limits " +
@@ -141,7 +150,8 @@ PlannedMove plan_move(const config::Config& c, const Status& status, const MoveR
   try {
     if (r.timing) {
       for (std::size_t k = 0; k < moves.size(); ++k) {
-        out.axes[k].plan = profiles::plan_move(moves[k].kind, *r.timing, moves[k].theta_rad, *r.duration_s, moves[k].limits);
+        out.axes[k].plan =
+            profiles::plan_move(moves[k].kind, *r.timing, moves[k].theta_rad, *r.duration_s, moves[k].limits);
       }
       out.duration_s = *r.duration_s;
     } else if (r.duration_s) {
@@ -170,12 +180,15 @@ PlannedMove plan_move(const config::Config& c, const Status& status, const MoveR
     const config::AxisConfig& a = c.axes[p.index];
     p.predicted = profiles::energy(p.plan.profile, moves[k].motor);
     for (double v : {p.predicted.copper_j, p.predicted.electrical_j, p.predicted.total_j()}) {
-      if (!std::isfinite(v)) throw MoveRefused("axis '" + a.name + "': the predicted energy is not finite; the move is refused");
+      if (!std::isfinite(v))
+        throw MoveRefused("axis '" + a.name + "': the predicted energy is not finite; the move is refused");
     }
     p.peak_current_a = predicted_peak_current_a(p.plan.profile, moves[k].motor);
     if (p.peak_current_a > a.limits.current_a * (1 + 1e-9)) {
-      throw MoveRefused("axis '" + a.name + "': the move needs " + fmt(p.peak_current_a) + " A, above its current limit " +
-                        fmt(a.limits.current_a) + " A; take longer or choose another profile", std::nullopt, "current");
+      throw MoveRefused("axis '" + a.name + "': the move needs " + fmt(p.peak_current_a) +
+                            " A, above its current limit " + fmt(a.limits.current_a) +
+                            " A; take longer or choose another profile",
+                        std::nullopt, "current");
     }
   }
   return out;

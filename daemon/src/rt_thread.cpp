@@ -16,7 +16,9 @@
 namespace joule::daemon {
 namespace {
 
-std::int64_t to_ns(const timespec& t) noexcept { return static_cast<std::int64_t>(t.tv_sec) * 1'000'000'000 + t.tv_nsec; }
+std::int64_t to_ns(const timespec& t) noexcept {
+  return static_cast<std::int64_t>(t.tv_sec) * 1'000'000'000 + t.tv_nsec;
+}
 timespec from_ns(std::int64_t ns) noexcept {
   timespec t{};
   t.tv_sec = static_cast<time_t>(ns / 1'000'000'000);
@@ -85,7 +87,8 @@ void RealtimeThread::run() noexcept {
   if (kernel != nullptr) {
     origin = monotonic_ns();
     const auto interval = std::chrono::microseconds{period / 1000};
-    if (!kernel->start(interval, options_.sync_counter)) steering.emplace(cycle_.period(), std::chrono::nanoseconds{origin});
+    if (!kernel->start(interval, options_.sync_counter))
+      steering.emplace(cycle_.period(), std::chrono::nanoseconds{origin});
   }
   const std::int64_t offset = kernel != nullptr ? options_.phase.count() : 0;
   std::uint64_t k = kernel != nullptr ? 0 : 1;
@@ -101,8 +104,7 @@ void RealtimeThread::run() noexcept {
     const std::int64_t due = std::max({origin + static_cast<std::int64_t>(k) * period + offset,
                                        last_sync > 0 ? last_sync + period + offset : 0, done > 0 ? done + min_gap : 0});
     const timespec deadline = from_ns(due);
-    while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &deadline, nullptr) == EINTR) {
-    }
+    while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &deadline, nullptr) == EINTR) {}
     const std::int64_t woke = monotonic_ns();
     cycle_.step(std::chrono::steady_clock::time_point{std::chrono::nanoseconds{woke}});
     done = monotonic_ns();
@@ -124,7 +126,8 @@ void RealtimeThread::run() noexcept {
     // More than two periods behind: on to the next instant of the grid, the missed ones counted.
     std::uint64_t next = k + 1;
     std::uint64_t skipped = 0;
-    const std::int64_t behind = done - std::max(origin + static_cast<std::int64_t>(next) * period + offset, due + period);
+    const std::int64_t behind =
+        done - std::max(origin + static_cast<std::int64_t>(next) * period + offset, due + period);
     if (behind > 2 * period) {
       skipped = static_cast<std::uint64_t>(behind / period);
       next += skipped;

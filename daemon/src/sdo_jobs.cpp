@@ -33,7 +33,8 @@ void SdoJobQueue::run(canopen::Master& master, const Busy& busy, std::chrono::st
     canopen::SdoClient* c = master.sdo(node);
     if (c == nullptr) {
       for (const Job& j : jobs) {
-        reply(j.client, j.id, protocol::error_body("node " + std::to_string(node) + " is not an axis of this configuration"));
+        reply(j.client, j.id,
+              protocol::error_body("node " + std::to_string(node) + " is not an axis of this configuration"));
       }
       jobs.clear();
       continue;
@@ -53,7 +54,8 @@ void SdoJobQueue::run(canopen::Master& master, const Busy& busy, std::chrono::st
         jobs.pop_front();
         continue;
       }
-      const std::error_code ec = r.upload ? c->start_upload(r.index, r.sub, now) : c->start_download(r.index, r.sub, r.data, now);
+      const std::error_code ec =
+          r.upload ? c->start_upload(r.index, r.sub, now) : c->start_download(r.index, r.sub, r.data, now);
       if (ec) {
         reply(j.client, j.id, protocol::error_body(ec.message()));
         jobs.pop_front();

@@ -35,19 +35,21 @@ std::string simulated_drives(const config::Config& config) {
   for (const config::AxisConfig& a : config.axes) {
     const profiles::Motor& m = a.motor.model;
     const double rated = a.motor.rated_current_a > 0 ? a.motor.rated_current_a : 3.0;
-    const double limit = std::isfinite(a.limits.current_a) && a.limits.current_a < 1e6 ? a.limits.current_a : 3.0 * rated;
+    const double limit =
+        std::isfinite(a.limits.current_a) && a.limits.current_a < 1e6 ? a.limits.current_a : 3.0 * rated;
     y << "  - node: " << a.node << "\n    name: " << a.name << "\n    encoder: " << a.encoder_increments
       << "\n    rated_current: " << rated << "\n    heartbeat_ms: 0\n    motor: {inertia: " << m.inertia_kg_m2
       << ", resistance: " << m.resistance_ohm << ", torque_constant: " << m.torque_constant_nm_a
-      << ", viscous: " << m.viscous_nm_s_rad << ", coulomb: " << m.constant_torque_nm << ", current_limit: " << limit << "}\n";
+      << ", viscous: " << m.viscous_nm_s_rad << ", coulomb: " << m.constant_torque_nm << ", current_limit: " << limit
+      << "}\n";
   }
   return y.str();
 }
 
 Simulation::Simulation(const config::Config& config)
     : network_([] {
-        return canopen::Timestamp{std::chrono::duration_cast<std::chrono::nanoseconds>(
-            std::chrono::system_clock::now().time_since_epoch())};
+        return canopen::Timestamp{
+            std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch())};
       }) {
   std::string tried;
   for (const std::string& path : module_candidates()) {
@@ -56,13 +58,17 @@ Simulation::Simulation(const config::Config& config)
       continue;
     }
     module_ = ::dlopen(path.c_str(), RTLD_NOW | RTLD_LOCAL);
-    if (module_ == nullptr) throw std::runtime_error("bus.interface is sim, but the simulation module " + path + " cannot be loaded: " + ::dlerror());
+    if (module_ == nullptr)
+      throw std::runtime_error("bus.interface is sim, but the simulation module " + path +
+                               " cannot be loaded: " + ::dlerror());
     path_ = path;
     break;
   }
   if (module_ == nullptr) {
-    throw std::runtime_error("bus.interface is sim, but the simulation module (joule-sim.so, built with joule-vdrive) is not installed; tried " +
-                             (tried.empty() ? std::string("nothing") : tried) + " (set JOULE_SIM_MODULE to its path)");
+    throw std::runtime_error(
+        "bus.interface is sim, but the simulation module (joule-sim.so, built with joule-vdrive) is not installed; "
+        "tried " +
+        (tried.empty() ? std::string("nothing") : tried) + " (set JOULE_SIM_MODULE to its path)");
   }
   auto* create = reinterpret_cast<canopen::CreateSimulation*>(::dlsym(module_, canopen::kCreateSimulationSymbol));
   if (create == nullptr) {

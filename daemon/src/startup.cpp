@@ -64,8 +64,8 @@ int Daemon::run() {
   enable_all();
   char ready[200];
   std::snprintf(ready, sizeof ready, "%zu axes enabled, SYNC every %.3g ms on %s from %s", config_.axes.size(),
-                std::chrono::duration<double, std::milli>(config_.bus.sync_period).count(), config_.bus.interface.c_str(),
-                kernel_sync_ ? "the kernel (CAN_BCM)" : "user space");
+                std::chrono::duration<double, std::milli>(config_.bus.sync_period).count(),
+                config_.bus.interface.c_str(), kernel_sync_ ? "the kernel (CAN_BCM)" : "user space");
   log(6, std::string("ready: ") + ready + ", control socket " + config_.control.socket);
   notify_.ready(ready);
   loop();
@@ -112,7 +112,8 @@ void Daemon::open_buses() {
 
 void Daemon::listen_for_other_masters() {
   const auto listen = std::max<std::chrono::milliseconds>(
-      std::chrono::milliseconds{300}, std::chrono::duration_cast<std::chrono::milliseconds>(3 * config_.bus.sync_period));
+      std::chrono::milliseconds{300},
+      std::chrono::duration_cast<std::chrono::milliseconds>(3 * config_.bus.sync_period));
   const auto deadline = Clock::now() + listen;
   const unsigned own_heartbeat = canopen::cob::heartbeat(static_cast<canopen::NodeId>(config_.bus.master_node_id));
   while (Clock::now() < deadline) {
@@ -123,17 +124,18 @@ void Daemon::listen_for_other_masters() {
       const canopen::Frame& f = r.frame;
       if (f.kind() != canopen::FrameKind::kData || f.extended()) continue;
       const std::uint32_t id = f.id();
-      const char* what = id == canopen::cob::kSync ? "a SYNC"
-                         : id == canopen::cob::kNmt  ? "an NMT command"
+      const char* what = id == canopen::cob::kSync     ? "a SYNC"
+                         : id == canopen::cob::kNmt    ? "an NMT command"
                          : canopen::cob::is_sdo_rx(id) ? "an SDO request"
-                         : id == own_heartbeat       ? "a heartbeat from bus.master_node_id"
-                                                     : nullptr;
+                         : id == own_heartbeat         ? "a heartbeat from bus.master_node_id"
+                                                       : nullptr;
       if (what == nullptr) continue;
       char b[320];
-      std::snprintf(b, sizeof b,
-                    "another master is on %s: it sent %s (COB-ID 0x%03X) while jouled listened before sending anything; "
-                    "stop it (another jouled? systemctl status jouled), or give this jouled its own bus",
-                    config_.bus.interface.c_str(), what, id);
+      std::snprintf(
+          b, sizeof b,
+          "another master is on %s: it sent %s (COB-ID 0x%03X) while jouled listened before sending anything; "
+          "stop it (another jouled? systemctl status jouled), or give this jouled its own bus",
+          config_.bus.interface.c_str(), what, id);
       throw std::runtime_error(b);
     }
   }
@@ -145,7 +147,8 @@ void Daemon::wait_for_boot() {
   for (int attempt = 0; attempt < 2 && !missing.empty(); ++attempt) {
     // The master resets the nodes it owns, so each starts from its power-on state.
     for (unsigned n : missing) {
-      if (auto ec = worker_bus_->send(canopen::nmt_frame(canopen::NmtCommand::kResetNode, static_cast<canopen::NodeId>(n)))) {
+      if (auto ec =
+              worker_bus_->send(canopen::nmt_frame(canopen::NmtCommand::kResetNode, static_cast<canopen::NodeId>(n)))) {
         throw std::runtime_error("cannot send on " + config_.bus.interface + ": " + ec.message());
       }
     }
@@ -159,15 +162,17 @@ void Daemon::wait_for_boot() {
         if (heard && heard->state == canopen::NmtState::kBootUp) missing.erase(heard->node);
       }
     }
-    if (!missing.empty() && attempt == 0) log(4, "no boot-up yet from " + std::to_string(missing.size()) + " node(s); resetting them again");
+    if (!missing.empty() && attempt == 0)
+      log(4, "no boot-up yet from " + std::to_string(missing.size()) + " node(s); resetting them again");
   }
   if (!missing.empty()) {
     std::string nodes;
     for (unsigned n : missing) nodes += (nodes.empty() ? "" : ", ") + std::to_string(n);
-    throw std::runtime_error("no boot-up from node " + nodes + " on " + config_.bus.interface + " within " +
-                             std::to_string(config_.bus.boot_timeout.count()) +
-                             " ms after two NMT resets: check power, wiring, termination, node ids and bus.bitrate (candump " +
-                             config_.bus.interface + " shows what is there)");
+    throw std::runtime_error(
+        "no boot-up from node " + nodes + " on " + config_.bus.interface + " within " +
+        std::to_string(config_.bus.boot_timeout.count()) +
+        " ms after two NMT resets: check power, wiring, termination, node ids and bus.bitrate (candump " +
+        config_.bus.interface + " shows what is there)");
   }
 }
 
@@ -205,13 +210,13 @@ void Daemon::start_cycle() {
   setup.period = config_.bus.sync_period;
   setup.master_node = static_cast<canopen::NodeId>(config_.bus.master_node_id);
   setup.master_heartbeat = config_.bus.master_heartbeat;
-  for (std::size_t i = 0; i < config_.axes.size(); ++i) setup.axes.push_back(axis_setup(config_.axes[i], units_[i], current_actual_[i]));
+  for (std::size_t i = 0; i < config_.axes.size(); ++i)
+    setup.axes.push_back(axis_setup(config_.axes[i], units_[i], current_actual_[i]));
   // What the cycle's socket queued during set-up (jouled's own resets, the boot-ups) is old news.
   {
     canopen::ReceivedFrame old;
     std::error_code ec;
-    for (int i = 0; i < 100000 && rt_bus_->receive(old, ec); ++i) {
-    }
+    for (int i = 0; i < 100000 && rt_bus_->receive(old, ec); ++i) {}
   }
   // The SYNC from the kernel's timer where it can (CAN_BCM), else from the cycle.
   if (config_.bus.sync != config::BusConfig::SyncSource::kUser && !config_.bus.simulated()) {
@@ -231,9 +236,12 @@ void Daemon::start_cycle() {
   for (const auto& a : config_.axes) send_nmt(canopen::NmtCommand::kStart, a.node);
 
   // Only SDO answers reach the worker's socket from now on.
-  const std::array<canopen::Filter, 1> sdo_filter{canopen::Filter::standard(canopen::cob::kSdoTxBase, canopen::cob::kFunctionCodeMask)};
-  if (auto ec = worker_bus_->set_filters(sdo_filter)) throw std::runtime_error("cannot set CAN filters: " + ec.message());
-  if (auto ec = worker_bus_->set_error_frames(false)) throw std::runtime_error("cannot turn error frames off: " + ec.message());
+  const std::array<canopen::Filter, 1> sdo_filter{
+      canopen::Filter::standard(canopen::cob::kSdoTxBase, canopen::cob::kFunctionCodeMask)};
+  if (auto ec = worker_bus_->set_filters(sdo_filter))
+    throw std::runtime_error("cannot set CAN filters: " + ec.message());
+  if (auto ec = worker_bus_->set_error_frames(false))
+    throw std::runtime_error("cannot turn error frames off: " + ec.message());
   worker_ = std::make_unique<canopen::Master>(*worker_bus_);
   canopen::SdoConfig sdo;
   sdo.timeout = config_.bus.sdo_timeout;
@@ -279,18 +287,21 @@ Configured setup_axis(canopen::Bus& bus, const config::AxisConfig& a, const conf
   u.increments_per_revolution = a.encoder_increments;
   u.gear_ratio = a.gear_ratio;
   if (dc.master_node != 0 && !info.supervised) {
-    out.notes.emplace_back(4, "axis '" + a.name + "': the drive does not consume jouled's heartbeat (" + info.supervision_problem +
-                                  "): it will not stop by itself if jouled dies");
+    out.notes.emplace_back(4, "axis '" + a.name + "': the drive does not consume jouled's heartbeat (" +
+                                  info.supervision_problem + "): it will not stop by itself if jouled dies");
   }
   double rated = info.rated_current_ma / 1000.0;
   if (rated <= 0) rated = a.motor.rated_current_a;
   if (rated <= 0) {
-    throw std::runtime_error("axis '" + a.name + "': node " + std::to_string(a.node) +
-                             " reports rated current 0 (0x6075) and motor.rated_current is not set: the current feedback cannot be scaled");
+    throw std::runtime_error(
+        "axis '" + a.name + "': node " + std::to_string(a.node) +
+        " reports rated current 0 (0x6075) and motor.rated_current is not set: the current feedback cannot be scaled");
   }
   if (a.motor.rated_current_a > 0 && std::abs(a.motor.rated_current_a - rated) > 0.01 * rated) {
     char m[200];
-    std::snprintf(m, sizeof m, "axis '%s': motor.rated_current %.4g A differs from the drive's 0x6075 %.4g A; the drive's value scales the feedback",
+    std::snprintf(m, sizeof m,
+                  "axis '%s': motor.rated_current %.4g A differs from the drive's 0x6075 %.4g A; the drive's value "
+                  "scales the feedback",
                   a.name.c_str(), a.motor.rated_current_a, rated);
     out.notes.emplace_back(4, m);
   }
@@ -300,7 +311,9 @@ Configured setup_axis(canopen::Bus& bus, const config::AxisConfig& a, const conf
     if (!canopen::sdo_upload(bus, dc.node, 0x6076, 0, bytes, sdo) && bytes.size() >= 4) {
       u.rated_torque_nm = static_cast<double>(canopen::load_le32(bytes)) / 1000.0;
     }
-    out.notes.emplace_back(4, "axis '" + a.name + "': the drive has no current actual value (0x6078); current is estimated from torque (0x6077)");
+    out.notes.emplace_back(
+        4, "axis '" + a.name +
+               "': the drive has no current actual value (0x6078); current is estimated from torque (0x6077)");
   }
   if (const std::string bad = u.validate(); !bad.empty()) throw std::runtime_error("axis '" + a.name + "': " + bad);
   out.current_actual = info.has_current_actual;
@@ -340,7 +353,9 @@ void Daemon::enable_all() {
         throw std::runtime_error("axis '" + config_.axes[e.axis].name + "' cannot be enabled: " +
                                  drives::describe(e.failure, drives::EnablerConfig{}.state_timeout));
       }
-      if (e.type == Event::Type::kEmcy) log(4, "axis '" + config_.axes[e.axis].name + "': EMCY " + canopen::hex16(e.error_code) + " " + canopen::error_code_name(e.error_code));
+      if (e.type == Event::Type::kEmcy)
+        log(4, "axis '" + config_.axes[e.axis].name + "': EMCY " + canopen::hex16(e.error_code) + " " +
+                   canopen::error_code_name(e.error_code));
     }
     ::usleep(5000);
   }

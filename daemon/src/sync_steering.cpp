@@ -47,7 +47,8 @@ std::chrono::microseconds SyncSteering::observe(std::uint64_t index, Ns at, bool
   last_index_ = index;
   ++stats_.observed;
   stats_.last_phase_ns = e;
-  if (at - origin_ > std::chrono::seconds{1}) stats_.worst_phase_ns = std::max<std::int64_t>(stats_.worst_phase_ns, std::llabs(e));
+  if (at - origin_ > std::chrono::seconds{1})
+    stats_.worst_phase_ns = std::max<std::int64_t>(stats_.worst_phase_ns, std::llabs(e));
   stats_.latency_estimate_ns = static_cast<std::int64_t>(latency_ns_);
   // The pull moves an interval by no more than the usual latency (a drive sees that jitter
   // anyway), and never by more than 5 % of the period.
@@ -55,7 +56,8 @@ std::chrono::microseconds SyncSteering::observe(std::uint64_t index, Ns at, bool
   const double pull = std::clamp(kKp * static_cast<double>(e), -max_pull, max_pull);
   const double wanted_us = (static_cast<double>(t) - latency_ns_ - pull) / 1000.0 + carry_us_;
   // Within a quarter of the period: the cycle's check for another SYNC producer relies on it.
-  const double bounded = std::clamp(wanted_us, 0.75 * static_cast<double>(t) / 1000.0, 1.25 * static_cast<double>(t) / 1000.0);
+  const double bounded =
+      std::clamp(wanted_us, 0.75 * static_cast<double>(t) / 1000.0, 1.25 * static_cast<double>(t) / 1000.0);
   const double whole = std::max(1.0, std::round(bounded));
   carry_us_ = std::clamp(bounded - whole, -1.0, 1.0);
   stats_.interval_us = static_cast<std::int64_t>(whole);

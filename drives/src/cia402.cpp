@@ -41,14 +41,14 @@ State decode_state(std::uint16_t sw) noexcept {
 
 std::optional<Command> command_towards_enabled(State state) noexcept {
   switch (state) {
-    case State::kSwitchOnDisabled: return Command::kShutdown;              // transition 2
-    case State::kReadyToSwitchOn: return Command::kSwitchOn;               // 3
-    case State::kSwitchedOn: return Command::kEnableOperation;             // 4
-    case State::kOperationEnabled: return Command::kEnableOperation;       // hold
-    case State::kQuickStopActive: return Command::kDisableVoltage;         // 12, then from the start
-    case State::kFault: return Command::kFaultReset;                       // 15
-    case State::kNotReadyToSwitchOn:                                       // 1 happens by itself
-    case State::kFaultReactionActive:                                      // 14 happens by itself
+    case State::kSwitchOnDisabled: return Command::kShutdown;         // transition 2
+    case State::kReadyToSwitchOn: return Command::kSwitchOn;          // 3
+    case State::kSwitchedOn: return Command::kEnableOperation;        // 4
+    case State::kOperationEnabled: return Command::kEnableOperation;  // hold
+    case State::kQuickStopActive: return Command::kDisableVoltage;    // 12, then from the start
+    case State::kFault: return Command::kFaultReset;                  // 15
+    case State::kNotReadyToSwitchOn:                                  // 1 happens by itself
+    case State::kFaultReactionActive:                                 // 14 happens by itself
       return std::nullopt;
   }
   return std::nullopt;

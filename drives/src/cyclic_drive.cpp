@@ -21,7 +21,13 @@ std::int32_t le32(const Frame& f, std::size_t at) noexcept {
 
 CyclicDrive::CyclicDrive(NodeId node, StreamMode mode, const DriveUnits& units, bool current_actual, unsigned pdo,
                          const EnablerConfig& enabler) noexcept
-    : node_(node), mode_(mode), units_(units), current_actual_(current_actual), pdo_(pdo), enabler_config_(enabler), enabler_(enabler) {}
+    : node_(node),
+      mode_(mode),
+      units_(units),
+      current_actual_(current_actual),
+      pdo_(pdo),
+      enabler_config_(enabler),
+      enabler_(enabler) {}
 
 std::string_view to_string(FeedbackFault fault) noexcept {
   switch (fault) {
@@ -46,26 +52,31 @@ bool plausible_transition(State from, State to) noexcept {
     }
   };
   switch (from) {
-    case State::kNotReadyToSwitchOn: return to == State::kSwitchOnDisabled;                 // 1
-    case State::kFault: return to == State::kSwitchOnDisabled;                              // 15
-    case State::kFaultReactionActive: return false;                                         // only 14
+    case State::kNotReadyToSwitchOn: return to == State::kSwitchOnDisabled;                                 // 1
+    case State::kFault: return to == State::kSwitchOnDisabled;                                              // 15
+    case State::kFaultReactionActive: return false;                                                         // only 14
     case State::kQuickStopActive: return to == State::kSwitchOnDisabled || to == State::kOperationEnabled;  // 12, 16
     case State::kOperationEnabled:
-      if (to == State::kQuickStopActive) return true;                                       // 11
+      if (to == State::kQuickStopActive) return true;  // 11
       [[fallthrough]];
-    default:
-      return rank(to) > 0 && rank(from) > 0;  // 2-10: forward along the chain or back down it
+    default: return rank(to) > 0 && rank(from) > 0;  // 2-10: forward along the chain or back down it
   }
 }
 
 namespace {
 bool defined_statusword(std::uint16_t sw) noexcept {
   switch (sw & 0x4F) {
-    case 0x00: case 0x40: case 0x0F: case 0x08: return true;
+    case 0x00:
+    case 0x40:
+    case 0x0F:
+    case 0x08: return true;
     default: break;
   }
   switch (sw & 0x6F) {
-    case 0x21: case 0x23: case 0x27: case 0x07: return true;
+    case 0x21:
+    case 0x23:
+    case 0x27:
+    case 0x07: return true;
     default: return false;
   }
 }
@@ -100,14 +111,14 @@ bool CyclicDrive::on_frame(const Frame& f, TimePoint now) noexcept {
     if (!first && !plausible_transition(feedback_.state, state)) return reject(FeedbackFault::kTransition);
     const std::int32_t position = le32(f, 2);
     if (have_position_ && max_step_ > 0.0) {
-      const auto step = static_cast<double>(static_cast<std::int32_t>(static_cast<std::uint32_t>(position) -
-                                                                      static_cast<std::uint32_t>(feedback_.position_increments)));
+      const auto step = static_cast<double>(static_cast<std::int32_t>(
+          static_cast<std::uint32_t>(position) - static_cast<std::uint32_t>(feedback_.position_increments)));
       const double allowed = max_step_ * (1.0 + cycles_since_sample_);
       if (std::abs(step) > allowed) {
         // A drive that truly jumped shows the new position again and again, each next to the
         // last; garbage does not.
-        const auto from_jump = static_cast<double>(static_cast<std::int32_t>(static_cast<std::uint32_t>(position) -
-                                                                             static_cast<std::uint32_t>(jump_position_)));
+        const auto from_jump = static_cast<double>(static_cast<std::int32_t>(
+            static_cast<std::uint32_t>(position) - static_cast<std::uint32_t>(jump_position_)));
         agreeing_jumps_ = agreeing_jumps_ > 0 && std::abs(from_jump) <= 2.0 * max_step_ ? agreeing_jumps_ + 1 : 1;
         jump_position_ = position;
         if (agreeing_jumps_ < 3) return reject(FeedbackFault::kPositionJump);
@@ -146,7 +157,7 @@ bool CyclicDrive::on_frame(const Frame& f, TimePoint now) noexcept {
     feedback_.velocity_rad_s = units_.velocity_from_drive(feedback_.velocity_units);
     if (current_mean_) {
       feedback_.current_mean_a = le32(f, 4) / 1000.0;  // mA
-      feedback_.mean_tpdos = feedback_.tpdos;  // the mean of the period that TPDO 1 ended
+      feedback_.mean_tpdos = feedback_.tpdos;          // the mean of the period that TPDO 1 ended
     }
     return true;
   }
@@ -176,7 +187,8 @@ CycleResult CyclicDrive::make_rpdo(double setpoint, TimePoint now, Frame& out) n
     target = mode_ == StreamMode::kCsp ? hold_ : 0;
     if (result == CycleResult::kOk) result = CycleResult::kNotEnabled;
   } else {
-    const bool ok = mode_ == StreamMode::kCsp ? units_.position_to_drive(setpoint, target) : units_.velocity_to_drive(setpoint, target);
+    const bool ok = mode_ == StreamMode::kCsp ? units_.position_to_drive(setpoint, target)
+                                              : units_.velocity_to_drive(setpoint, target);
     if (!ok) {
       target = last_target_;
       result = CycleResult::kSetpointOutOfRange;
@@ -186,9 +198,10 @@ CycleResult CyclicDrive::make_rpdo(double setpoint, TimePoint now, Frame& out) n
   if (streaming && mode_ == StreamMode::kCsp) hold_ = target;  // a later hold keeps the last target
   streaming_ = streaming;
   const auto t = static_cast<std::uint32_t>(target);
-  const std::array<std::uint8_t, 6> bytes{static_cast<std::uint8_t>(controlword), static_cast<std::uint8_t>(controlword >> 8),
-                                          static_cast<std::uint8_t>(t),           static_cast<std::uint8_t>(t >> 8),
-                                          static_cast<std::uint8_t>(t >> 16),     static_cast<std::uint8_t>(t >> 24)};
+  const std::array<std::uint8_t, 6> bytes{
+      static_cast<std::uint8_t>(controlword), static_cast<std::uint8_t>(controlword >> 8),
+      static_cast<std::uint8_t>(t),           static_cast<std::uint8_t>(t >> 8),
+      static_cast<std::uint8_t>(t >> 16),     static_cast<std::uint8_t>(t >> 24)};
   std::error_code ec;
   out = Frame::data(cob::rpdo(pdo_, node_), bytes, IdFormat::kStandard, ec);
   return result;
@@ -197,8 +210,7 @@ CycleResult CyclicDrive::make_rpdo(double setpoint, TimePoint now, Frame& out) n
 std::uint16_t NewSetpointHandshake::step(std::uint16_t statusword) noexcept {
   const bool ack = (statusword & statusword::kSetpointAcknowledge) != 0;
   switch (phase_) {
-    case Phase::kIdle:
-      return 0;
+    case Phase::kIdle: return 0;
     case Phase::kRaised:
       if (!ack) return controlword::kNewSetpoint;
       phase_ = Phase::kLowered;

@@ -31,7 +31,8 @@ std::uint16_t Enabler::step(std::uint16_t statusword, TimePoint now) noexcept {
   }
   if (status_ != EnableStatus::kInProgress) {
     if (status_ == EnableStatus::kEnabled && s != State::kOperationEnabled) status_ = EnableStatus::kIdle;
-    return static_cast<std::uint16_t>(s == State::kOperationEnabled ? Command::kEnableOperation : Command::kDisableVoltage);
+    return static_cast<std::uint16_t>(s == State::kOperationEnabled ? Command::kEnableOperation
+                                                                    : Command::kDisableVoltage);
   }
   if (s == State::kOperationEnabled) {
     status_ = EnableStatus::kEnabled;

@@ -20,16 +20,16 @@ std::string modes_list(std::uint32_t bits) {
   return out.empty() ? "none" : out;
 }
 
-std::uint32_t read_u32(Bus& bus, NodeId node, std::uint16_t index, std::uint8_t sub, const SdoConfig& sdo, const char* what,
-                       std::error_code* soft = nullptr) {
+std::uint32_t read_u32(Bus& bus, NodeId node, std::uint16_t index, std::uint8_t sub, const SdoConfig& sdo,
+                       const char* what, std::error_code* soft = nullptr) {
   std::vector<std::uint8_t> v;
   if (std::error_code ec = sdo_upload(bus, node, index, sub, v, sdo, SdoMode::kSegmented)) {
     if (soft) {
       *soft = ec;
       return 0;
     }
-    throw DriveSetupError("node " + std::to_string(node) + ": reading " + what + " " + object_address(index, sub) + ": " +
-                          ec.message());
+    throw DriveSetupError("node " + std::to_string(node) + ": reading " + what + " " + object_address(index, sub) +
+                          ": " + ec.message());
   }
   std::uint32_t out = 0;
   for (std::size_t i = 0; i < v.size() && i < 4; ++i) out |= std::uint32_t{v[i]} << (8 * i);
@@ -64,8 +64,8 @@ PdoConfig cycle_rpdo(const DriveSetupConfig& c) {
   p.direction = PdoDirection::kReceive;
   p.number = c.pdo;
   p.transmission_type = 1;  // act on every SYNC
-  p.mapping = PdoMapping::of({{od::kControlword, 0, 16},
-                              {c.mode == StreamMode::kCsp ? od::kTargetPosition : od::kTargetVelocity, 0, 32}});
+  p.mapping = PdoMapping::of(
+      {{od::kControlword, 0, 16}, {c.mode == StreamMode::kCsp ? od::kTargetPosition : od::kTargetVelocity, 0, 32}});
   return p;
 }
 
@@ -113,8 +113,10 @@ DriveInfo setup_drive(Bus& bus, const DriveSetupConfig& c, const SdoConfig& sdo)
   // The node must be the drive this axis is configured for: a swapped drive must not move with
   // another drive's tuning.
   const std::pair<const std::optional<std::uint32_t>*, std::pair<std::uint8_t, const char*>> identity[] = {
-      {&c.identity.vendor_id, {1, "vendor-ID"}}, {&c.identity.product_code, {2, "product code"}},
-      {&c.identity.revision, {3, "revision number"}}, {&c.identity.serial, {4, "serial number"}}};
+      {&c.identity.vendor_id, {1, "vendor-ID"}},
+      {&c.identity.product_code, {2, "product code"}},
+      {&c.identity.revision, {3, "revision number"}},
+      {&c.identity.serial, {4, "serial number"}}};
   if (c.identity.device_type && *c.identity.device_type != info.device_type) {
     throw DriveSetupError(who + " is not the drive this axis is configured for: its device type 0x1000 is " +
                           hex32(info.device_type) + ", identity.device_type says " + hex32(*c.identity.device_type));
@@ -124,8 +126,8 @@ DriveInfo setup_drive(Bus& bus, const DriveSetupConfig& c, const SdoConfig& sdo)
     const std::uint32_t actual = read_u32(bus, c.node, canopen::od::kIdentityObject, what.first, sdo, what.second);
     if (actual != **expected) {
       throw DriveSetupError(who + " is not the drive this axis is configured for: its " + what.second + " (0x1018:0" +
-                            std::to_string(what.first) + ") is " + hex32(actual) + ", the config says " + hex32(**expected) +
-                            "; a swapped drive must not move with another drive's tuning");
+                            std::to_string(what.first) + ") is " + hex32(actual) + ", the config says " +
+                            hex32(**expected) + "; a swapped drive must not move with another drive's tuning");
     }
   }
   if ((info.device_type & 0xFFFF) != 402) {
@@ -135,8 +137,8 @@ DriveInfo setup_drive(Bus& bus, const DriveSetupConfig& c, const SdoConfig& sdo)
   info.supported_modes = read_u32(bus, c.node, od::kSupportedDriveModes, 0, sdo, "the supported drive modes");
   const Mode mode = to_mode(c.mode);
   if ((info.supported_modes & supported_mode_bit(mode)) == 0) {
-    throw DriveSetupError(who + " does not support " + std::string(to_string(mode)) + "; 0x6502 = " +
-                          hex32(info.supported_modes) + " (" + modes_list(info.supported_modes) + ")");
+    throw DriveSetupError(who + " does not support " + std::string(to_string(mode)) +
+                          "; 0x6502 = " + hex32(info.supported_modes) + " (" + modes_list(info.supported_modes) + ")");
   }
   info.rated_current_ma = read_u32(bus, c.node, od::kMotorRatedCurrent, 0, sdo, "the motor rated current");
   std::error_code no_current;
@@ -147,10 +149,11 @@ DriveInfo setup_drive(Bus& bus, const DriveSetupConfig& c, const SdoConfig& sdo)
   }
   if (c.current_mean_index != 0) {
     std::vector<std::uint8_t> v;
-    if (std::error_code ec = sdo_upload(bus, c.node, c.current_mean_index, c.current_mean_sub, v, sdo, SdoMode::kSegmented)) {
-      throw DriveSetupError(who + ": the configured current_mean object " + object_address(c.current_mean_index, c.current_mean_sub) +
-                            " cannot be read: " + ec.message() +
-                            " (remove current_mean to use 0x6078 alone)");
+    if (std::error_code ec =
+            sdo_upload(bus, c.node, c.current_mean_index, c.current_mean_sub, v, sdo, SdoMode::kSegmented)) {
+      throw DriveSetupError(who + ": the configured current_mean object " +
+                            object_address(c.current_mean_index, c.current_mean_sub) +
+                            " cannot be read: " + ec.message() + " (remove current_mean to use 0x6078 alone)");
     }
     if (v.size() != 4) {
       throw DriveSetupError(who + ": the configured current_mean object holds " + std::to_string(v.size()) +
@@ -164,7 +167,8 @@ DriveInfo setup_drive(Bus& bus, const DriveSetupConfig& c, const SdoConfig& sdo)
   if (c.master_node != 0 && c.master_timeout.count() > 0) {
     const auto ms = static_cast<std::uint32_t>(std::min<long long>(c.master_timeout.count(), 0xFFFF));
     const SdoWrite consumer{canopen::od::kConsumerHeartbeatTime, 1, (std::uint32_t{c.master_node} << 16) | ms, 4};
-    const SdoWrite reaction{od::kAbortConnectionOptionCode, 0, static_cast<std::uint16_t>(c.abort_connection_option), 2};
+    const SdoWrite reaction{od::kAbortConnectionOptionCode, 0, static_cast<std::uint16_t>(c.abort_connection_option),
+                            2};
     info.supervised = true;
     for (const SdoWrite& w : {consumer, reaction}) {
       if (std::error_code ec = perform(bus, c.node, w, sdo)) {

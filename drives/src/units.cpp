@@ -9,7 +9,8 @@ namespace {
 
 bool to_int32(double v, std::int32_t& out) noexcept {
   const double r = std::nearbyint(v);
-  if (!std::isfinite(r) || r < std::numeric_limits<std::int32_t>::min() || r > std::numeric_limits<std::int32_t>::max()) {
+  if (!std::isfinite(r) || r < std::numeric_limits<std::int32_t>::min() ||
+      r > std::numeric_limits<std::int32_t>::max()) {
     return false;
   }
   out = static_cast<std::int32_t>(r);
@@ -41,14 +42,20 @@ bool DriveUnits::velocity_to_drive(double velocity_rad_s, std::int32_t& out) con
   return to_int32(velocity_rad_s * increments_per_rad() * velocity_factor, out);
 }
 
-double DriveUnits::position_from_drive(std::int32_t increments) const noexcept { return increments / increments_per_rad(); }
+double DriveUnits::position_from_drive(std::int32_t increments) const noexcept {
+  return increments / increments_per_rad();
+}
 
 double DriveUnits::velocity_from_drive(std::int32_t units) const noexcept {
   return units / (increments_per_rad() * velocity_factor);
 }
 
-double DriveUnits::current_from_drive(std::int16_t per_mille) const noexcept { return per_mille / 1000.0 * rated_current_a; }
+double DriveUnits::current_from_drive(std::int16_t per_mille) const noexcept {
+  return per_mille / 1000.0 * rated_current_a;
+}
 
-double DriveUnits::torque_from_drive(std::int16_t per_mille) const noexcept { return per_mille / 1000.0 * rated_torque_nm; }
+double DriveUnits::torque_from_drive(std::int16_t per_mille) const noexcept {
+  return per_mille / 1000.0 * rated_torque_nm;
+}
 
 }  // namespace joule::drives

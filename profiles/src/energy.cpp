@@ -31,17 +31,21 @@ double gauss5(F&& f, double a, double b) {
 }  // namespace
 
 std::string Motor::validate() const {
-  if (!(inertia_kg_m2 >= 0.0) || !std::isfinite(inertia_kg_m2)) return range_error("inertia", inertia_kg_m2, "0 <= J (kg m^2)");
-  if (!(resistance_ohm >= 0.0) || !std::isfinite(resistance_ohm)) return range_error("resistance", resistance_ohm, "0 <= r (ohm)");
+  if (!(inertia_kg_m2 >= 0.0) || !std::isfinite(inertia_kg_m2))
+    return range_error("inertia", inertia_kg_m2, "0 <= J (kg m^2)");
+  if (!(resistance_ohm >= 0.0) || !std::isfinite(resistance_ohm))
+    return range_error("resistance", resistance_ohm, "0 <= r (ohm)");
   if (!(torque_constant_nm_a > 0.0) || !std::isfinite(torque_constant_nm_a)) {
     return range_error("torque_constant", torque_constant_nm_a, "0 < K_M (N m/A)");
   }
-  if (!(viscous_nm_s_rad >= 0.0) || !std::isfinite(viscous_nm_s_rad)) return range_error("viscous", viscous_nm_s_rad, "0 <= b (N m s/rad)");
+  if (!(viscous_nm_s_rad >= 0.0) || !std::isfinite(viscous_nm_s_rad))
+    return range_error("viscous", viscous_nm_s_rad, "0 <= b (N m s/rad)");
   if (!(constant_torque_nm >= 0.0) || !std::isfinite(constant_torque_nm)) {
     return range_error("constant_torque", constant_torque_nm, "0 <= tau0 (N m)");
   }
   if (!(gear_ratio > 0.0) || !std::isfinite(gear_ratio)) return range_error("gear_ratio", gear_ratio, "0 < n");
-  if (!(standby_power_w >= 0.0) || !std::isfinite(standby_power_w)) return range_error("standby_power", standby_power_w, "0 <= P0 (W)");
+  if (!(standby_power_w >= 0.0) || !std::isfinite(standby_power_w))
+    return range_error("standby_power", standby_power_w, "0 <= P0 (W)");
   return {};
 }
 

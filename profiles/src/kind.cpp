@@ -20,18 +20,12 @@ bool finite(const Timing& t) { return std::isfinite(t.x1) && std::isfinite(t.x2)
 
 std::string_view to_string(Kind kind) noexcept {
   switch (kind) {
-    case Kind::kParabolic:
-      return "parabolic";
-    case Kind::kTrapezoid:
-      return "trapezoid";
-    case Kind::kQuadraticSpline:
-      return "quadratic-spline";
-    case Kind::kSCurve:
-      return "s-curve";
-    case Kind::kAsCurve:
-      return "as-curve";
-    case Kind::kOptimal:
-      return "optimal";
+    case Kind::kParabolic: return "parabolic";
+    case Kind::kTrapezoid: return "trapezoid";
+    case Kind::kQuadraticSpline: return "quadratic-spline";
+    case Kind::kSCurve: return "s-curve";
+    case Kind::kAsCurve: return "as-curve";
+    case Kind::kOptimal: return "optimal";
   }
   return "unknown";
 }
@@ -48,8 +42,7 @@ std::string validate(Kind kind, const Timing& t) {
   if (!finite(t)) return k + ": timing parameters must be finite numbers";
   switch (kind) {
     case Kind::kParabolic:
-    case Kind::kOptimal:
-      return {};
+    case Kind::kOptimal: return {};
     case Kind::kTrapezoid:
       if (!(t.x1 > 0.0 && t.x1 <= 0.5)) return k + ": x1 = " + number(t.x1) + " is outside 0 < x1 <= 1/2";
       return {};
@@ -80,17 +73,12 @@ std::string validate(Kind kind, const Timing& t) {
 
 Timing paper_timing(Kind kind) noexcept {
   switch (kind) {
-    case Kind::kTrapezoid:
-      return {1.0 / 3.0, 0.0, 1.0};
-    case Kind::kQuadraticSpline:
-      return {1.0 / 6.0, 0.0, 1.0};
-    case Kind::kSCurve:
-      return {0.01, 0.32, 1.0};
-    case Kind::kAsCurve:
-      return {0.01, 0.35, 0.98};
+    case Kind::kTrapezoid: return {1.0 / 3.0, 0.0, 1.0};
+    case Kind::kQuadraticSpline: return {1.0 / 6.0, 0.0, 1.0};
+    case Kind::kSCurve: return {0.01, 0.32, 1.0};
+    case Kind::kAsCurve: return {0.01, 0.35, 0.98};
     case Kind::kParabolic:
-    case Kind::kOptimal:
-      break;
+    case Kind::kOptimal: break;
   }
   return {};
 }

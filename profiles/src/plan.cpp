@@ -71,7 +71,8 @@ double spline_minimum(double th, const Limits& l) noexcept {
   const double v_j = l.has_jerk() ? std::pow(th * std::sqrt(l.jerk) / 2.0, 2.0 / 3.0) : kInf;
   const double v = std::min({l.velocity, v_a, v_j});
   if (std::isinf(v)) return 0.0;
-  const double t1 = std::max(l.has_acceleration() ? v / l.acceleration : 0.0, l.has_jerk() ? std::sqrt(v / l.jerk) : 0.0);
+  const double t1 =
+      std::max(l.has_acceleration() ? v / l.acceleration : 0.0, l.has_jerk() ? std::sqrt(v / l.jerk) : 0.0);
   return 2.0 * t1 + th / v;
 }
 
@@ -83,7 +84,8 @@ struct TimingMinimum {
 };
 TimingMinimum timing_minimum(Kind kind, const Timing& t, double th, const Limits& l) noexcept {
   const detail::Peaks p = detail::peaks(kind, t);
-  return {l.has_velocity() ? p.v * th / l.velocity : 0.0, l.has_acceleration() ? std::sqrt(p.a * th / l.acceleration) : 0.0,
+  return {l.has_velocity() ? p.v * th / l.velocity : 0.0,
+          l.has_acceleration() ? std::sqrt(p.a * th / l.acceleration) : 0.0,
           l.has_jerk() ? std::cbrt(p.j * th / l.jerk) : 0.0};
 }
 
@@ -100,17 +102,12 @@ double shortest(Kind kind, double th, const Limits& l, TimingMode mode) noexcept
   if (steps_acceleration(kind) && l.has_jerk()) return kInf;
   if (mode == TimingMode::kPaper && kind != Kind::kOptimal) return paper_minimum(kind, th, l);
   switch (kind) {
-    case Kind::kOptimal:
-      return time_optimal_duration(th, l);
-    case Kind::kParabolic:
-      return paper_minimum(kind, th, l);
-    case Kind::kTrapezoid:
-      return time_optimal_duration(th, {l.velocity, l.acceleration, kInf});
-    case Kind::kQuadraticSpline:
-      return spline_minimum(th, l);
+    case Kind::kOptimal: return time_optimal_duration(th, l);
+    case Kind::kParabolic: return paper_minimum(kind, th, l);
+    case Kind::kTrapezoid: return time_optimal_duration(th, {l.velocity, l.acceleration, kInf});
+    case Kind::kQuadraticSpline: return spline_minimum(th, l);
     case Kind::kSCurve:
-    case Kind::kAsCurve:
-      break;
+    case Kind::kAsCurve: break;
   }
   double lo = time_optimal_duration(th, l);
   double hi = std::max(lo, 1e-300) * 2.0;
@@ -130,7 +127,8 @@ double shortest(Kind kind, double th, const Limits& l, TimingMode mode) noexcept
 // "a", "a and b", "a, b and c".
 std::string join_names(const std::array<const char*, 3>& names, int count) {
   std::string out;
-  for (int i = 0; i < count; ++i) out += (i == 0 ? "" : i + 1 == count ? " and " : ", ") + std::string(names[static_cast<std::size_t>(i)]);
+  for (int i = 0; i < count; ++i)
+    out += (i == 0 ? "" : i + 1 == count ? " and " : ", ") + std::string(names[static_cast<std::size_t>(i)]);
   return out;
 }
 
@@ -157,7 +155,8 @@ std::string binding_at_minimum(Kind kind, double th, const Limits& l, TimingMode
       what += " (its acceleration steps, so its jerk is unbounded; use s-curve, quadratic-spline or optimal)";
     }
   } else {
-    what += " exceeds the " + min.binding_limit + (min.binding_limit.find(" and ") == std::string::npos ? " limit" : " limits") +
+    what += " exceeds the " + min.binding_limit +
+            (min.binding_limit.find(" and ") == std::string::npos ? " limit" : " limits") +
             "; the shortest feasible duration is " + fmt(min.duration_s) + " s";
   }
   throw InfeasibleMove(what, min.binding_limit, min.duration_s);
@@ -165,7 +164,8 @@ std::string binding_at_minimum(Kind kind, double th, const Limits& l, TimingMode
 
 // A feasible timing of a paper kind at a duration just above its minimum, for a T the solver
 // refused only by rounding: the shape is feasible at any longer duration (peaks scale as 1/T^k).
-detail::TimingResult frontier_timing(Kind kind, double th, const Limits& limits, double t_min, const Weights& w) noexcept {
+detail::TimingResult frontier_timing(Kind kind, double th, const Limits& limits, double t_min,
+                                     const Weights& w) noexcept {
   for (double rel = 1e-15; rel <= 1e-9; rel *= 10.0) {
     const NormLimits lim = normalise(limits, th, t_min * (1.0 + rel));
     const detail::TimingResult r = detail::best_timing(kind, lim, w);
@@ -193,7 +193,8 @@ std::string Plan::note() const {
   auto add = [&out](const char* text) { out += (out.empty() ? "" : "; ") + std::string(text); };
   if (notes & kZeroMove) add("zero move: nothing moves");
   if (notes & kViscousNotInShape) {
-    add("optimal minimises the inertial copper loss (integral of acceleration squared); viscous friction is not in its shape");
+    add("optimal minimises the inertial copper loss (integral of acceleration squared); viscous friction is not in its "
+        "shape");
   }
   if (notes & kPaperTiming) add("the paper's published timing");
   if (notes & kJerkTimeFromLimit) add("x1 is the shortest jerk time the jerk limit allows");
@@ -236,7 +237,8 @@ Plan plan_move(Kind kind, double theta, double T, const Limits& limits, const st
     if (motor && motor->viscous_nm_s_rad > 0.0) plan.notes |= Plan::kViscousNotInShape;
   } else if (mode == TimingMode::kPaper && kind != Kind::kParabolic) {
     const Timing t = paper_timing(kind);
-    if (!within_limits(kind, t, lim) && T < paper_minimum(kind, th, limits)) throw_infeasible(kind, theta, T, limits, mode);
+    if (!within_limits(kind, t, lim) && T < paper_minimum(kind, th, limits))
+      throw_infeasible(kind, theta, T, limits, mode);
     plan.profile = build(kind, t, theta, T);
     plan.notes |= Plan::kPaperTiming;
   } else {
@@ -267,8 +269,8 @@ Plan plan_move(Kind kind, const Timing& timing, double theta, double T, const Li
     const TimingMinimum m = timing_minimum(kind, timing, std::abs(theta), limits);
     const double tmin = m.longest();
     const char* binding = tmin == m.velocity_s ? "velocity" : tmin == m.acceleration_s ? "acceleration" : "jerk";
-    std::string what = std::string(to_string(kind)) + " with this timing: a move of " + fmt(theta) + " rad in " + fmt(T) +
-                       " s exceeds the " + binding + " limit";
+    std::string what = std::string(to_string(kind)) + " with this timing: a move of " + fmt(theta) + " rad in " +
+                       fmt(T) + " s exceeds the " + binding + " limit";
     what += std::isinf(tmin) ? " at any duration" : "; the shortest feasible duration is " + fmt(tmin) + " s";
     throw InfeasibleMove(what, binding, tmin);
   }
@@ -294,7 +296,8 @@ namespace {
 // Brent over log T on [T_lo, T_hi] of the summed energy of `plan_at(T)`.
 template <typename EnergyAt>
 double minimise_over_duration(EnergyAt&& energy_at, double t_lo, double t_hi) {
-  const auto r = minimize_bracketed([&](double u) { return energy_at(std::exp(u)); }, std::log(t_lo), std::log(t_hi), 1e-10);
+  const auto r =
+      minimize_bracketed([&](double u) { return energy_at(std::exp(u)); }, std::log(t_lo), std::log(t_hi), 1e-10);
   return std::exp(r.x);
 }
 
@@ -316,9 +319,10 @@ MultiAxisPlan plan_axes(std::span<const AxisMove> axes, double T, TimingMode mod
     } catch (const InfeasibleMove& e) {
       if (axes.size() == 1) throw;
       double longest = 0.0;
-      for (const AxisMove& b : axes) longest = std::max(longest, minimum_duration(b.kind, b.theta_rad, b.limits, mode).duration_s);
-      throw InfeasibleMove("axis " + std::to_string(i) + ": " + e.what() + "; the shortest feasible shared duration is " +
-                               fmt(longest) + " s",
+      for (const AxisMove& b : axes)
+        longest = std::max(longest, minimum_duration(b.kind, b.theta_rad, b.limits, mode).duration_s);
+      throw InfeasibleMove("axis " + std::to_string(i) + ": " + e.what() +
+                               "; the shortest feasible shared duration is " + fmt(longest) + " s",
                            e.binding_limit(), longest);
     }
   }
@@ -342,9 +346,9 @@ MultiAxisPlan optimize_axes_duration(std::span<const AxisMove> axes, std::option
       throw std::invalid_argument("deadline = " + fmt(*deadline) + " s is outside 0 < deadline < infinity");
     }
     if (*deadline < t_min) {
-      throw InfeasibleMove("the deadline " + fmt(*deadline) + " s is shorter than the shortest feasible duration " +
-                               fmt(t_min) + " s",
-                           minimum_duration(axes[0].kind, axes[0].theta_rad, axes[0].limits, mode).binding_limit, t_min);
+      throw InfeasibleMove(
+          "the deadline " + fmt(*deadline) + " s is shorter than the shortest feasible duration " + fmt(t_min) + " s",
+          minimum_duration(axes[0].kind, axes[0].theta_rad, axes[0].limits, mode).binding_limit, t_min);
     }
   }
   if (!(fixed > 0.0)) {

@@ -10,9 +10,7 @@ namespace joule::profiles {
 namespace {
 
 // ∫(a0 + jτ)² dτ over [0, d].
-double acc_sq(double a0, double j, double d) noexcept {
-  return a0 * a0 * d + a0 * j * d * d + j * j * d * d * d / 3.0;
-}
+double acc_sq(double a0, double j, double d) noexcept { return a0 * a0 * d + a0 * j * d * d + j * j * d * d * d / 3.0; }
 
 // ∫(v0 + a0τ + jτ²/2)² dτ over [0, d].
 double vel_sq(double v0, double a0, double j, double d) noexcept {
@@ -62,7 +60,8 @@ Profile Profile::from_shape(Kind kind, const Timing& timing, std::span<const Pie
     p.peak_velocity_ = std::max({p.peak_velocity_, std::abs(s.velocity), std::abs(end.velocity)});
     if (s.jerk != 0.0) {
       const double tau = -s.acceleration / s.jerk;
-      if (tau > 0.0 && tau < s.duration_s) p.peak_velocity_ = std::max(p.peak_velocity_, std::abs(eval(s, tau).velocity));
+      if (tau > 0.0 && tau < s.duration_s)
+        p.peak_velocity_ = std::max(p.peak_velocity_, std::abs(eval(s, tau).velocity));
     }
     p.segments_[p.count_++] = s;
     t += piece.duration;
@@ -94,9 +93,7 @@ State Profile::at(double t_s) const noexcept {
 std::size_t paper_shape(Kind kind, const Timing& timing, std::array<Piece, kMaxSegments>& out) noexcept {
   const double x1 = timing.x1, x2 = timing.x2, r2 = timing.r2;
   switch (kind) {
-    case Kind::kParabolic:
-      out[0] = {1.0, 6.0, -12.0};
-      return 1;
+    case Kind::kParabolic: out[0] = {1.0, 6.0, -12.0}; return 1;
     case Kind::kTrapezoid: {
       const double a = 1.0 / (x1 * (1.0 - x1));
       out[0] = {x1, a, 0.0};
@@ -121,8 +118,7 @@ std::size_t paper_shape(Kind kind, const Timing& timing, std::array<Piece, kMaxS
       out[6] = {r * x1, -a / r, j / (r * r)};
       return 7;
     }
-    case Kind::kOptimal:
-      return 0;
+    case Kind::kOptimal: return 0;
   }
   return 0;
 }
@@ -151,20 +147,15 @@ Profile make_profile(Kind kind, const Timing& timing, double theta_rad, double d
 double closed_form_m(Kind kind, const Timing& t) noexcept {
   const double x1 = t.x1, x2 = t.x2, r2 = t.r2;
   switch (kind) {
-    case Kind::kParabolic:
-      return 12.0;
-    case Kind::kTrapezoid:
-      return 2.0 / (x1 * (1.0 - x1) * (1.0 - x1));
-    case Kind::kQuadraticSpline:
-      return 4.0 / (3.0 * x1 * (1.0 - 2.0 * x1) * (1.0 - 2.0 * x1));
-    case Kind::kSCurve:
-      return 2.0 * (3.0 * x2 - x1) / (3.0 * x2 * x2 * (1.0 - x1 - x2) * (1.0 - x1 - x2));
+    case Kind::kParabolic: return 12.0;
+    case Kind::kTrapezoid: return 2.0 / (x1 * (1.0 - x1) * (1.0 - x1));
+    case Kind::kQuadraticSpline: return 4.0 / (3.0 * x1 * (1.0 - 2.0 * x1) * (1.0 - 2.0 * x1));
+    case Kind::kSCurve: return 2.0 * (3.0 * x2 - x1) / (3.0 * x2 * x2 * (1.0 - x1 - x2) * (1.0 - x1 - x2));
     case Kind::kAsCurve: {
       const double d = 2.0 - (x1 + x2) * (r2 + 1.0);
       return 4.0 / (d * d) * (3.0 * x2 - x1) / (3.0 * x2 * x2) * (1.0 + 1.0 / r2);
     }
-    case Kind::kOptimal:
-      break;
+    case Kind::kOptimal: break;
   }
   return std::numeric_limits<double>::quiet_NaN();
 }

@@ -24,7 +24,8 @@ ShapeMetrics measure_shape(std::span<const Piece> shape) noexcept {
     s.peak_velocity = std::max({s.peak_velocity, std::abs(v), std::abs(v_end)});
     if (j != 0.0) {
       const double tau = -a / j;
-      if (tau > 0.0 && tau < d) s.peak_velocity = std::max(s.peak_velocity, std::abs(v + a * tau + j * tau * tau / 2.0));
+      if (tau > 0.0 && tau < d)
+        s.peak_velocity = std::max(s.peak_velocity, std::abs(v + a * tau + j * tau * tau / 2.0));
       s.peak_jerk = std::max(s.peak_jerk, std::abs(j));
     }
     p += v * d + a * d2 / 2.0 + j * d3 / 6.0;

@@ -111,9 +111,9 @@ TimingResult spline(const NormLimits& lim, const Weights& w) noexcept {
 struct Curve {
   const NormLimits& lim;
   double r2;
-  double R = 1.0 + r2;             // the acceleration plus deceleration phase is (x1 + x2)·R
-  double kappa = 0.0;              // x1·x2·(2 − (x1 + x2)·R) >= kappa holds the jerk limit
-  double q_min = 0.0;              // x2·(2 − (x1 + x2)·R) >= q_min holds the acceleration limit
+  double R = 1.0 + r2;  // the acceleration plus deceleration phase is (x1 + x2)·R
+  double kappa = 0.0;   // x1·x2·(2 − (x1 + x2)·R) >= kappa holds the jerk limit
+  double q_min = 0.0;   // x2·(2 − (x1 + x2)·R) >= q_min holds the acceleration limit
 
   Curve(const NormLimits& l, double r) : lim(l), r2(r) {
     kappa = std::isfinite(l.j) ? 2.0 * std::max(1.0, 1.0 / (r * r)) / l.j : 0.0;
@@ -184,7 +184,8 @@ struct Curve {
       const double x = kJerkTimeFloor, s = 1.0 - x, b = 3.0 * s + 4.0 * x;
       star = (b + std::sqrt(b * b - 72.0 * x * s)) / 18.0;
     }
-    const Timing t = minimise_1d(kind, [this](double x2) { return timing(x2); }, iv.lo, iv.hi, star, w, tol);
+    const Timing t = minimise_1d(
+        kind, [this](double x2) { return timing(x2); }, iv.lo, iv.hi, star, w, tol);
     if (value) *value = objective(kind, t, w);
     return {true, t};
   }
@@ -200,8 +201,8 @@ TimingResult as_curve(const NormLimits& lim, const Weights& w) noexcept {
       const double s = x1 + x2;
       return Timing{x1, x2, (-3.0 * s + std::sqrt(s * s + 16.0 * s)) / (4.0 * s)};
     };
-    const auto best = minimize_bracketed([&](double x2) { return closed_form_m(Kind::kAsCurve, make(x2)); }, x1,
-                                         0.5 - x1, 1e-11);
+    const auto best =
+        minimize_bracketed([&](double x2) { return closed_form_m(Kind::kAsCurve, make(x2)); }, x1, 0.5 - x1, 1e-11);
     const Timing t = make(best.x);
     if (worst_ratio(Kind::kAsCurve, t, lim) <= 1.0) return {true, t};
   }
@@ -219,8 +220,9 @@ TimingResult as_curve(const NormLimits& lim, const Weights& w) noexcept {
   const double u_lo = edge(std::log(kMinR2)), u_hi = edge(std::log(kMaxR2));
   auto energy_at = [&](double u) {
     double value = std::numeric_limits<double>::max();
-    return Curve(lim, std::exp(u)).best(Kind::kAsCurve, w, &value, kSearchTol).feasible ? value
-                                                                             : std::numeric_limits<double>::max();
+    return Curve(lim, std::exp(u)).best(Kind::kAsCurve, w, &value, kSearchTol).feasible
+               ? value
+               : std::numeric_limits<double>::max();
   };
   const auto best = minimize_bracketed(energy_at, u_lo, u_hi, kOuterTol);
   const TimingResult r = Curve(lim, std::exp(best.x)).best(Kind::kAsCurve, w);
@@ -231,8 +233,7 @@ TimingResult as_curve(const NormLimits& lim, const Weights& w) noexcept {
 
 Peaks peaks(Kind kind, const Timing& t) noexcept {
   switch (kind) {
-    case Kind::kParabolic:
-      return {1.5, 6.0, kInf};
+    case Kind::kParabolic: return {1.5, 6.0, kInf};
     case Kind::kTrapezoid: {
       const double v = 1.0 / (1.0 - t.x1);
       return {v, v / t.x1, kInf};
@@ -248,8 +249,7 @@ Peaks peaks(Kind kind, const Timing& t) noexcept {
       const double a = v / t.x2;
       return {v, a * std::max(1.0, 1.0 / r), a / t.x1 * std::max(1.0, 1.0 / (r * r))};
     }
-    case Kind::kOptimal:
-      break;
+    case Kind::kOptimal: break;
   }
   return {kInf, kInf, kInf};
 }
@@ -264,35 +264,24 @@ double worst_ratio(Kind kind, const Timing& t, const NormLimits& lim) noexcept {
 
 bool any_timing(Kind kind, const NormLimits& lim) noexcept {
   switch (kind) {
-    case Kind::kParabolic:
-      return std::isinf(lim.j) && lim.v >= 1.5 && lim.a >= 6.0;
-    case Kind::kTrapezoid:
-      return trapezoid_interval(lim).ok;
-    case Kind::kQuadraticSpline:
-      return spline_interval(lim).ok;
+    case Kind::kParabolic: return std::isinf(lim.j) && lim.v >= 1.5 && lim.a >= 6.0;
+    case Kind::kTrapezoid: return trapezoid_interval(lim).ok;
+    case Kind::kQuadraticSpline: return spline_interval(lim).ok;
     case Kind::kSCurve:
-    case Kind::kAsCurve:
-      return Curve(lim, 1.0).interval().ok;
-    case Kind::kOptimal:
-      break;
+    case Kind::kAsCurve: return Curve(lim, 1.0).interval().ok;
+    case Kind::kOptimal: break;
   }
   return false;
 }
 
 TimingResult best_timing(Kind kind, const NormLimits& lim, const Weights& w) noexcept {
   switch (kind) {
-    case Kind::kParabolic:
-      return {any_timing(kind, lim), {}};
-    case Kind::kTrapezoid:
-      return trapezoid(lim, w);
-    case Kind::kQuadraticSpline:
-      return spline(lim, w);
-    case Kind::kSCurve:
-      return Curve(lim, 1.0).best(Kind::kSCurve, w);
-    case Kind::kAsCurve:
-      return as_curve(lim, w);
-    case Kind::kOptimal:
-      break;
+    case Kind::kParabolic: return {any_timing(kind, lim), {}};
+    case Kind::kTrapezoid: return trapezoid(lim, w);
+    case Kind::kQuadraticSpline: return spline(lim, w);
+    case Kind::kSCurve: return Curve(lim, 1.0).best(Kind::kSCurve, w);
+    case Kind::kAsCurve: return as_curve(lim, w);
+    case Kind::kOptimal: break;
   }
   return {};
 }

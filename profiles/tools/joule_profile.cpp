@@ -53,7 +53,8 @@ std::vector<jp::Kind> kinds_of(const std::string& name, bool allow_all) {
   if (allow_all && name == "all") return {jp::kAllKinds.begin(), jp::kAllKinds.end()};
   const auto k = jp::parse_kind(name);
   if (!k) {
-    throw UsageError("unknown profile kind '" + name + "': expected one of " + known_kinds() + (allow_all ? ", all" : ""));
+    throw UsageError("unknown profile kind '" + name + "': expected one of " + known_kinds() +
+                     (allow_all ? ", all" : ""));
   }
   return {*k};
 }
@@ -72,7 +73,8 @@ std::optional<jp::Motor> motor_of(const Options& o, bool required) {
   if (!o.inertia || !o.resistance || !o.torque_constant) {
     throw UsageError("a motor needs --inertia (kg m^2), --resistance (ohm) and --torque-constant (N m/A)");
   }
-  jp::Motor m{*o.inertia, *o.resistance, *o.torque_constant, o.viscous, o.constant_torque, o.gear_ratio, o.standby_power};
+  jp::Motor m{*o.inertia,        *o.resistance, *o.torque_constant, o.viscous,
+              o.constant_torque, o.gear_ratio,  o.standby_power};
   if (std::string e = m.validate(); !e.empty()) throw UsageError(e);
   return m;
 }
@@ -198,7 +200,8 @@ void print_results(const std::vector<json>& rows) {
     std::printf("\n");
   }
   for (const json& r : rows) {
-    if (r.contains("note")) std::printf("  %s: %s\n", r["profile"].get<std::string>().c_str(), r["note"].get<std::string>().c_str());
+    if (r.contains("note"))
+      std::printf("  %s: %s\n", r["profile"].get<std::string>().c_str(), r["note"].get<std::string>().c_str());
   }
 }
 
@@ -252,8 +255,8 @@ int cmd_table(const Options& o) {
     return 0;
   }
   std::printf("Table 2 of the paper, recomputed (M = (T^3/theta^2) * integral of acceleration^2; parabola M = 12)\n\n");
-  std::printf("%-16s %-17s %-24s %10s %9s %12s %11s\n", "row", "profile", "timing (x1, x2, R2)", "M", "+%", "published M",
-              "published %");
+  std::printf("%-16s %-17s %-24s %10s %9s %12s %11s\n", "row", "profile", "timing (x1, x2, R2)", "M", "+%",
+              "published M", "published %");
   int wrong = 0;
   for (const json& r : rows) {
     std::string timing = fmt("%.4g", r["x1"].get<double>());
@@ -262,16 +265,19 @@ int cmd_table(const Options& o) {
     const bool m_ok = r["m_correct_as_published"], p_ok = r["percent_correct_as_published"];
     wrong += !m_ok || !p_ok;
     std::printf("%-16s %-17s %-24s %10.4f %9.2f %12s %11s%s\n", r["row"].get<std::string>().c_str(),
-                r["profile"].get<std::string>().c_str(), timing.c_str(), r["m"].get<double>(), r["percent"].get<double>(),
-                fmt("%g", r["published_m"].get<double>()).c_str(), fmt("%g", r["published_percent"].get<double>()).c_str(),
+                r["profile"].get<std::string>().c_str(), timing.c_str(), r["m"].get<double>(),
+                r["percent"].get<double>(), fmt("%g", r["published_m"].get<double>()).c_str(),
+                fmt("%g", r["published_percent"].get<double>()).c_str(),
                 m_ok && p_ok ? "" : "   <- WRONG in the paper");
   }
-  std::printf("\n%d published value(s) wrong. Energy-optimal timing (this project; S/AS x1 at the paper's 0.01 floor):\n\n",
-              wrong);
+  std::printf(
+      "\n%d published value(s) wrong. Energy-optimal timing (this project; S/AS x1 at the paper's 0.01 floor):\n\n",
+      wrong);
   std::printf("%-17s %9s %9s %9s %11s %8s\n", "profile", "x1", "x2", "r2", "M", "+%");
   for (const json& r : optimal) {
-    std::printf("%-17s %9.5f %9.5f %9.5f %11.6f %8.2f\n", r["profile"].get<std::string>().c_str(), r["x1"].get<double>(),
-                r["x2"].get<double>(), r["r2"].get<double>(), r["m"].get<double>(), r["percent"].get<double>());
+    std::printf("%-17s %9.5f %9.5f %9.5f %11.6f %8.2f\n", r["profile"].get<std::string>().c_str(),
+                r["x1"].get<double>(), r["x2"].get<double>(), r["r2"].get<double>(), r["m"].get<double>(),
+                r["percent"].get<double>());
   }
   return 0;
 }
@@ -372,8 +378,8 @@ int cmd_plot(const Options& o) {
   }
   std::ofstream out(o.svg);
   if (!out) throw UsageError("cannot write " + o.svg);
-  out << jp::tools::plot_svg(curves, "theta " + fmt("%g", o.theta) + " rad in " + fmt("%g", o.duration) +
-                                                    " s" + (motor ? ", copper loss in the legend" : ""));
+  out << jp::tools::plot_svg(curves, "theta " + fmt("%g", o.theta) + " rad in " + fmt("%g", o.duration) + " s" +
+                                         (motor ? ", copper loss in the legend" : ""));
   if (!out.flush()) throw UsageError("cannot write " + o.svg);
   if (!o.json) std::printf("wrote %s (%zu curves)\n", o.svg.c_str(), curves.size());
   return emit(o, rows, kinds.size() == 1);
@@ -405,15 +411,17 @@ void add_move(CLI::App* c, Options& o, bool timing_params) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"joule-profile: energy-optimal acc/dec profiles (parabolic, trapezoid, quadratic-spline, s-curve, "
-               "as-curve, optimal)"};
+  CLI::App app{
+      "joule-profile: energy-optimal acc/dec profiles (parabolic, trapezoid, quadratic-spline, s-curve, "
+      "as-curve, optimal)"};
   app.require_subcommand(1);
   Options o;
   auto* table = app.add_subcommand("table", "the paper's Table 2 recomputed beside the published values");
   table->add_flag("--json", o.json, "machine-readable output");
   auto* energy = app.add_subcommand(
-      "energy", "M, its numeric check and, with a motor, the energy of one profile (at the energy-optimal timing unless "
-                "--x1/--x2/--r2 are given)");
+      "energy",
+      "M, its numeric check and, with a motor, the energy of one profile (at the energy-optimal timing unless "
+      "--x1/--x2/--r2 are given)");
   add_move(energy, o, true);
   auto* optimize = app.add_subcommand("optimize", "energy-optimal timing of one kind or all");
   add_move(optimize, o, false);

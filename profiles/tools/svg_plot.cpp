@@ -43,8 +43,8 @@ void axes(std::ostringstream& o, const Panel& p, const std::string& label) {
   const double ys = tick_step(p.hi - p.lo);
   for (double v = std::ceil(p.lo / ys) * ys; v <= p.hi + 1e-12; v += ys) {
     o << "<line x1='" << kLeft << "' x2='" << right << "' y1='" << p.y(v) << "' y2='" << p.y(v)
-      << "' stroke='#ddd'/><text x='" << kLeft - 6 << "' y='" << p.y(v) + 4 << "' text-anchor='end'>" << num(std::abs(v) < ys * 1e-9 ? 0.0 : v)
-      << "</text>\n";
+      << "' stroke='#ddd'/><text x='" << kLeft - 6 << "' y='" << p.y(v) + 4 << "' text-anchor='end'>"
+      << num(std::abs(v) < ys * 1e-9 ? 0.0 : v) << "</text>\n";
   }
   const double ts = tick_step(p.t_end);
   for (double t = 0.0; t <= p.t_end + 1e-12; t += ts) {
@@ -52,7 +52,8 @@ void axes(std::ostringstream& o, const Panel& p, const std::string& label) {
       << "' stroke='#eee'/><text x='" << p.x(t) << "' y='" << p.y0 + kPanelHeight + 16 << "' text-anchor='middle'>"
       << num(t) << "</text>\n";
   }
-  o << "<text x='" << (kLeft + right) / 2 << "' y='" << p.y0 + kPanelHeight + 34 << "' text-anchor='middle'>time (s)</text>\n";
+  o << "<text x='" << (kLeft + right) / 2 << "' y='" << p.y0 + kPanelHeight + 34
+    << "' text-anchor='middle'>time (s)</text>\n";
   o << "<text transform='translate(22," << p.y0 + kPanelHeight / 2 << ") rotate(-90)' text-anchor='middle'>" << label
     << "</text>\n";
 }
@@ -94,9 +95,9 @@ std::string plot_svg(const std::vector<Curve>& curves, const std::string& title)
       o << "'/>\n";
     }
     const double ly = kTop + 12 + 20.0 * static_cast<double>(i);
-    o << "<line x1='" << kWidth - kRight + 14 << "' x2='" << kWidth - kRight + 38 << "' y1='" << ly - 4 << "' y2='" << ly - 4
-      << "' stroke='" << colour << "' stroke-width='3'/><text x='" << kWidth - kRight + 44 << "' y='" << ly << "'>"
-      << curves[i].label << "</text>\n";
+    o << "<line x1='" << kWidth - kRight + 14 << "' x2='" << kWidth - kRight + 38 << "' y1='" << ly - 4 << "' y2='"
+      << ly - 4 << "' stroke='" << colour << "' stroke-width='3'/><text x='" << kWidth - kRight + 44 << "' y='" << ly
+      << "'>" << curves[i].label << "</text>\n";
   }
   o << "</svg>\n";
   return o.str();

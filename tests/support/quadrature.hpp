@@ -31,7 +31,8 @@ double integrate(F&& f, double a, double b, double tol = 1e-12, int max_depth = 
   for (int i = 0; i < kPanels; ++i) {
     const double lo = a + (b - a) * i / kPanels, hi = a + (b - a) * (i + 1) / kPanels, mid = (lo + hi) / 2;
     const double flo = f(lo), fm = f(mid), fhi = f(hi);
-    sum += detail::simpson_step(f, lo, hi, flo, fm, fhi, (hi - lo) / 6 * (flo + 4 * fm + fhi), tol / kPanels, max_depth);
+    sum +=
+        detail::simpson_step(f, lo, hi, flo, fm, fhi, (hi - lo) / 6 * (flo + 4 * fm + fhi), tol / kPanels, max_depth);
   }
   return sum;
 }

@@ -12,8 +12,8 @@
 
 namespace {
 
-using ::testing::HasSubstr;
 using nlohmann::json;
+using ::testing::HasSubstr;
 
 struct CliResult {
   int status;
@@ -56,8 +56,8 @@ TEST(JouleProfileCli, table_flags_the_papers_errors_and_shows_the_correct_values
 TEST(JouleProfileCli, energy_reports_closed_form_and_numeric_m_and_joules) {
   const json j = run_json({"energy", "--profile", "trapezoid", "--x1", "0.25", "--theta", "3", "--duration", "1.5",
                            "--inertia", "2e-4", "--resistance", "1.1", "--torque-constant", "0.08"});
-  for (const char* key : {"profile", "x1", "x2", "r2", "m", "m_numeric", "theta", "duration", "energy_j", "peak_velocity",
-                          "peak_acceleration", "peak_jerk"}) {
+  for (const char* key : {"profile", "x1", "x2", "r2", "m", "m_numeric", "theta", "duration", "energy_j",
+                          "peak_velocity", "peak_acceleration", "peak_jerk"}) {
     EXPECT_TRUE(j.contains(key)) << key;
   }
   const double m = 2.0 / (0.25 * 0.75 * 0.75);
@@ -126,7 +126,8 @@ TEST(JouleProfileCli, bad_input_exits_nonzero_naming_the_parameter_and_its_range
 }
 
 TEST(JouleProfileCli, sample_writes_csv_from_rest_to_theta) {
-  const CliResult r = run({"sample", "--profile", "trapezoid", "--x1", "0.25", "--theta", "2", "--duration", "1", "--dt", "0.1"});
+  const CliResult r =
+      run({"sample", "--profile", "trapezoid", "--x1", "0.25", "--theta", "2", "--duration", "1", "--dt", "0.1"});
   ASSERT_EQ(r.status, 0) << r.output;
   std::istringstream in(r.output);
   std::string line, last;
@@ -140,8 +141,8 @@ TEST(JouleProfileCli, sample_writes_csv_from_rest_to_theta) {
 
 TEST(JouleProfileCli, plot_writes_an_svg_with_every_curve_and_its_energy) {
   const std::string file = ::testing::TempDir() + "joule_profile_plot.svg";
-  const CliResult r = run({"plot", "--profile", "all", "--theta", "3", "--duration", "2", "--svg", file, "--inertia", "1e-4",
-                     "--resistance", "1", "--torque-constant", "0.1"});
+  const CliResult r = run({"plot", "--profile", "all", "--theta", "3", "--duration", "2", "--svg", file, "--inertia",
+                           "1e-4", "--resistance", "1", "--torque-constant", "0.1"});
   ASSERT_EQ(r.status, 0) << r.output;
   std::ifstream in(file);
   std::stringstream svg;
@@ -156,8 +157,8 @@ TEST(JouleProfileCli, plot_writes_an_svg_with_every_curve_and_its_energy) {
 }
 
 TEST(JouleProfileCli, duration_finds_the_fourth_root_optimum) {
-  const json d = run_json({"duration", "--profile", "optimal", "--theta", "2", "--standby-power", "3", "--inertia", "1e-3",
-                           "--resistance", "1.5", "--torque-constant", "0.2"});
+  const json d = run_json({"duration", "--profile", "optimal", "--theta", "2", "--standby-power", "3", "--inertia",
+                           "1e-3", "--resistance", "1.5", "--torque-constant", "0.2"});
   const double c = 1.5 * 1e-6 / 0.04;
   EXPECT_NEAR(d["duration"].get<double>(), std::pow(3.0 * 12.0 * c * 4.0 / 3.0, 0.25), 1e-6);
   const json capped = run_json({"duration", "--profile", "optimal", "--theta", "2", "--standby-power", "3", "--inertia",

@@ -71,7 +71,8 @@ class ScriptedNode {
       if ((cs == 2 || cs == 1) && it == objects_.end()) {
         reply({0x80, f[1], f[2], f[3], 0x00, 0x00, 0x02, 0x06});
       } else if (cs == 2 && it->second.size() <= 4) {
-        std::array<std::uint8_t, 8> b{static_cast<std::uint8_t>(0x43 | ((4 - it->second.size()) << 2)), f[1], f[2], f[3]};
+        std::array<std::uint8_t, 8> b{static_cast<std::uint8_t>(0x43 | ((4 - it->second.size()) << 2)), f[1], f[2],
+                                      f[3]};
         std::copy(it->second.begin(), it->second.end(), b.begin() + 4);
         reply(b);
       } else if (cs == 2) {
@@ -147,7 +148,8 @@ TEST(JoulectlDirect, an_abort_exits_nonzero_with_its_code_and_name) {
   ScriptedNode node;
   auto r = joulectl({"sdo", "read", "5", "0x6000", "0"});
   EXPECT_EQ(r.status, 1);
-  EXPECT_THAT(r.out, HasSubstr("node 5 0x6000:00: SDO abort 0x06020000: Object does not exist in the object dictionary"));
+  EXPECT_THAT(r.out,
+              HasSubstr("node 5 0x6000:00: SDO abort 0x06020000: Object does not exist in the object dictionary"));
   r = joulectl({"sdo", "write", "5", "0x1017", "0", "u32", "1"});
   EXPECT_EQ(r.status, 1);
   EXPECT_THAT(r.out, HasSubstr("0x06070010"));

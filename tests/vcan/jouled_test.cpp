@@ -30,8 +30,8 @@ namespace joule {
 namespace {
 
 using namespace std::chrono_literals;
-using ::testing::HasSubstr;
 using testing::Control;
+using ::testing::HasSubstr;
 using testing::Subprocess;
 using Json = nlohmann::json;
 
@@ -119,8 +119,8 @@ class Jouled : public ::testing::Test {
       daemon->signal(SIGTERM);
       const int status = daemon->wait(15s);
       EXPECT_EQ(status, 0) << "jouled did not stop cleanly on SIGTERM:\n" << output();
-      std::printf("jouled stopped in %.2f s, %zu bytes of log\n", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(),
-                  output().size());
+      std::printf("jouled stopped in %.2f s, %zu bytes of log\n",
+                  std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), output().size());
     }
     if (vdrive) {
       vdrive->signal(SIGTERM);
@@ -132,7 +132,7 @@ class Jouled : public ::testing::Test {
   // user-mode-linux jouled's SYNC comes as late as its cycle, and a drive on its own clock would
   // see that as ragged setpoints. --real-time is what a real drive does.
   std::vector<std::string> vdrive_extra{"--sync-stepped"};
-  std::string sync = "user";              // bus.sync
+  std::string sync = "user";  // bus.sync
   // The final answer (not the "accepted" one) to a request sent with send_raw and this id.
   std::optional<Json> final_reply(int id, std::chrono::seconds timeout) {
     while (auto a = control->next(timeout)) {
@@ -141,7 +141,8 @@ class Jouled : public ::testing::Test {
     return std::nullopt;
   }
 
-  void start(const std::vector<AxisSpec>& axes, const std::string& limits = "{velocity: 200, acceleration: 4000, current: 9}") {
+  void start(const std::vector<AxisSpec>& axes,
+             const std::string& limits = "{velocity: 200, acceleration: 4000, current: 9}") {
     // The emulated drive is hardware with its own clock: where we may, it runs above the daemon's
     // real-time priority so that a shared, single-CPU test machine does not make it late.
     std::vector<std::string> v;
@@ -159,8 +160,8 @@ class Jouled : public ::testing::Test {
     ::setenv("NOTIFY_SOCKET", (dir + "/notify").c_str(), 1);
     ::setenv("WATCHDOG_USEC", "1000000", 1);
     // jouled's log goes to a file: a pipe nobody reads would fill and block the daemon's logging.
-    daemon = std::make_unique<Subprocess>(
-        std::vector<std::string>{"sh", "-c", std::string("exec ") + JOULED_EXE + " --config " + dir + "/joule.yaml 2>" + dir + "/jouled.log"});
+    daemon = std::make_unique<Subprocess>(std::vector<std::string>{
+        "sh", "-c", std::string("exec ") + JOULED_EXE + " --config " + dir + "/joule.yaml 2>" + dir + "/jouled.log"});
     ::unsetenv("NOTIFY_SOCKET");
     ::unsetenv("WATCHDOG_USEC");
     ASSERT_TRUE(notify->until("READY=1", 20s)) << "jouled did not become ready:\n" << output();
@@ -174,7 +175,8 @@ class Jouled : public ::testing::Test {
     return s.str();
   }
   double true_energy(unsigned node, unsigned sub) {
-    const Json a = control->call({{"cmd", "sdo-read"}, {"node", node}, {"index", "0x2000"}, {"sub", sub}, {"type", "f64"}});
+    const Json a =
+        control->call({{"cmd", "sdo-read"}, {"node", node}, {"index", "0x2000"}, {"sub", sub}, {"type", "f64"}});
     EXPECT_TRUE(a.value("ok", false)) << a.dump();
     return std::stod(a.value("value", "nan"));
   }
@@ -213,27 +215,30 @@ TEST_P(EveryKind, every_kind_reaches_its_target_and_measures_its_energy_within_1
     const auto after = truth();
     ASSERT_TRUE(a.value("ok", false)) << kind << ": " << a.dump();
     const Json& r = a["records"][0];
-    for (const char* field : {"axis", "profile", "result"}) ASSERT_TRUE(r.contains(field) && r[field].is_string()) << field;
+    for (const char* field : {"axis", "profile", "result"})
+      ASSERT_TRUE(r.contains(field) && r[field].is_string()) << field;
     if (r.contains("note")) {
       EXPECT_FALSE(r["note"].get<std::string>().empty()) << "an empty note: " << r.dump();
     }
-    for (const char* field : {"node_id", "x1", "x2", "r2", "theta_rad", "duration_s", "predicted_copper_j",
-                              "measured_copper_j", "measured_mechanical_j", "measured_electrical_j",
-                              "measured_electrical_noregen_j", "measured_copper_j_uncertainty",
-                              "measured_mechanical_j_uncertainty", "measured_electrical_j_uncertainty",
-                              "measured_electrical_noregen_j_uncertainty", "feedback_samples", "peak_current_a",
-                              "max_following_error_rad"}) {
+    for (const char* field :
+         {"node_id", "x1", "x2", "r2", "theta_rad", "duration_s", "predicted_copper_j", "measured_copper_j",
+          "measured_mechanical_j", "measured_electrical_j", "measured_electrical_noregen_j",
+          "measured_copper_j_uncertainty", "measured_mechanical_j_uncertainty", "measured_electrical_j_uncertainty",
+          "measured_electrical_noregen_j_uncertainty", "feedback_samples", "peak_current_a",
+          "max_following_error_rad"}) {
       ASSERT_TRUE(r.contains(field) && r[field].is_number()) << field << " in " << r.dump();
     }
     const double copper = after[0] - before[0], mech = after[1] - before[1];
     const double elec = after[2] - before[2], noregen = after[3] - before[3];
     const double m_copper = r["measured_copper_j"].get<double>(), m_mech = r["measured_mechanical_j"].get<double>();
-    const double m_elec = r["measured_electrical_j"].get<double>(), m_noregen = r["measured_electrical_noregen_j"].get<double>();
-    std::printf("%s %-16s copper %.5f J (%+.2f %% ±%.2f %%), mechanical %+.2f %% of copper, electrical %+.2f %%, without "
-                "regeneration %+.2f %%; predicted copper %.5f J\n",
-                GetParam().c_str(), kind, m_copper, (m_copper / copper - 1) * 100,
-                r["measured_copper_j_uncertainty"].get<double>() / copper * 100, (m_mech - mech) / copper * 100,
-                (m_elec / elec - 1) * 100, (m_noregen / noregen - 1) * 100, r["predicted_copper_j"].get<double>());
+    const double m_elec = r["measured_electrical_j"].get<double>(),
+                 m_noregen = r["measured_electrical_noregen_j"].get<double>();
+    std::printf(
+        "%s %-16s copper %.5f J (%+.2f %% ±%.2f %%), mechanical %+.2f %% of copper, electrical %+.2f %%, without "
+        "regeneration %+.2f %%; predicted copper %.5f J\n",
+        GetParam().c_str(), kind, m_copper, (m_copper / copper - 1) * 100,
+        r["measured_copper_j_uncertainty"].get<double>() / copper * 100, (m_mech - mech) / copper * 100,
+        (m_elec / elec - 1) * 100, (m_noregen / noregen - 1) * 100, r["predicted_copper_j"].get<double>());
     EXPECT_EQ(r["result"], "completed");
     EXPECT_NEAR(r["final_position_rad"].get<double>(), target, 2e-3) << kind;
     EXPECT_NEAR(m_copper, copper, 0.01 * copper) << kind;
@@ -292,10 +297,19 @@ TEST_F(Jouled, a_config_with_a_typo_is_refused_with_its_line_before_the_bus_is_t
 
 TEST_F(Jouled, a_drive_fault_in_a_two_axis_move_ramps_the_other_axis_down_and_fault_reset_recovers) {
   ASSERT_NO_FATAL_FAILURE(start({{"a", 2}, {"b", 3, "csv"}}));
-  control->send_raw(Json{{"id", 99}, {"cmd", "move"}, {"targets", {{"a", 20.0}, {"b", -20.0}}}, {"duration", 1.0}, {"wait", true}}.dump() + "\n");
+  control->send_raw(
+      Json{{"id", 99}, {"cmd", "move"}, {"targets", {{"a", 20.0}, {"b", -20.0}}}, {"duration", 1.0}, {"wait", true}}
+          .dump() +
+      "\n");
   std::this_thread::sleep_for(400ms);
   Control other(dir + "/jouled.sock");  // a second client at the same time
-  EXPECT_TRUE(other.call({{"cmd", "sdo-write"}, {"node", 2}, {"index", "0x2100"}, {"sub", 3}, {"type", "u16"}, {"value", "0x5530"}})
+  EXPECT_TRUE(other
+                  .call({{"cmd", "sdo-write"},
+                         {"node", 2},
+                         {"index", "0x2100"},
+                         {"sub", 3},
+                         {"type", "u16"},
+                         {"value", "0x5530"}})
                   .value("ok", false));
   std::optional<Json> end = final_reply(99, 10s);
   ASSERT_TRUE(end) << output();
@@ -314,7 +328,9 @@ TEST_F(Jouled, a_drive_fault_in_a_two_axis_move_ramps_the_other_axis_down_and_fa
 
 TEST_F(Jouled, a_lost_heartbeat_marks_the_axis_lost_and_refuses_moves_until_it_returns) {
   ASSERT_NO_FATAL_FAILURE(start({{"a", 2}, {"b", 3}}));
-  ASSERT_TRUE(control->call({{"cmd", "sdo-write"}, {"node", 3}, {"index", "0x2100"}, {"sub", 1}, {"type", "u8"}, {"value", 0}}).value("ok", false));
+  ASSERT_TRUE(
+      control->call({{"cmd", "sdo-write"}, {"node", 3}, {"index", "0x2100"}, {"sub", 1}, {"type", "u8"}, {"value", 0}})
+          .value("ok", false));
   bool lost = false;
   for (int i = 0; i < 80 && !lost; ++i) {
     std::this_thread::sleep_for(50ms);
@@ -324,7 +340,9 @@ TEST_F(Jouled, a_lost_heartbeat_marks_the_axis_lost_and_refuses_moves_until_it_r
   const Json refused = move({{"b", 1.0}}, {{"duration", 0.5}});
   EXPECT_FALSE(refused.value("ok", true));
   EXPECT_THAT(refused.value("error", ""), HasSubstr("lost"));
-  ASSERT_TRUE(control->call({{"cmd", "sdo-write"}, {"node", 3}, {"index", "0x2100"}, {"sub", 1}, {"type", "u8"}, {"value", 1}}).value("ok", false));
+  ASSERT_TRUE(
+      control->call({{"cmd", "sdo-write"}, {"node", 3}, {"index", "0x2100"}, {"sub", 1}, {"type", "u8"}, {"value", 1}})
+          .value("ok", false));
   for (int i = 0; i < 80 && lost; ++i) {
     std::this_thread::sleep_for(50ms);
     lost = control->call({{"cmd", "status"}})["axes"][1].value("lost", false);
@@ -418,7 +436,8 @@ TEST_F(Jouled, with_the_kernels_sync_moves_complete_another_producer_is_caught_a
   EXPECT_NEAR(a["records"][0]["final_position_rad"].get<double>(), 6.0, 2e-3);
   EXPECT_GT(control->call({{"cmd", "status"}})["sync"]["heard"].get<double>(), 100.0);
 
-  control->send_raw(Json{{"id", 8}, {"cmd", "move"}, {"targets", {{"a", 0.0}}}, {"duration", 2.0}, {"wait", true}}.dump() + "\n");
+  control->send_raw(
+      Json{{"id", 8}, {"cmd", "move"}, {"targets", {{"a", 0.0}}}, {"duration", 2.0}, {"wait", true}}.dump() + "\n");
   std::this_thread::sleep_for(300ms);
   // A burst: in user-mode-linux a paced producer's gaps stretch to the kernel's SYNC period, and
   // a foreign SYNC is told by the SYNCs coming faster than jouled's own.
@@ -440,7 +459,8 @@ TEST_F(Jouled, with_the_kernels_sync_moves_complete_another_producer_is_caught_a
 // while it is down, and after a fault reset the axis moves again.
 TEST_F(Jouled, the_interface_going_down_in_a_move_is_named_in_the_record_and_the_log) {
   ASSERT_NO_FATAL_FAILURE(start({{"a", 2}}));
-  control->send_raw(Json{{"id", 7}, {"cmd", "move"}, {"targets", {{"a", 30.0}}}, {"duration", 3.0}, {"wait", true}}.dump() + "\n");
+  control->send_raw(
+      Json{{"id", 7}, {"cmd", "move"}, {"targets", {{"a", 30.0}}}, {"duration", 3.0}, {"wait", true}}.dump() + "\n");
   std::this_thread::sleep_for(500ms);
   ASSERT_EQ(std::system("ip link set vcan0 down"), 0);
   std::this_thread::sleep_for(700ms);
@@ -455,7 +475,8 @@ TEST_F(Jouled, the_interface_going_down_in_a_move_is_named_in_the_record_and_the
   EXPECT_EQ(r["reason"], "vcan0 is down") << r.dump();
   EXPECT_FALSE(refused.value("ok", true));
   EXPECT_THAT(refused.value("error", ""), HasSubstr("vcan0 is down")) << refused.dump();
-  for (int i = 0; i < 40 && output().find("vcan0 is up again") == std::string::npos; ++i) std::this_thread::sleep_for(100ms);
+  for (int i = 0; i < 40 && output().find("vcan0 is up again") == std::string::npos; ++i)
+    std::this_thread::sleep_for(100ms);
   EXPECT_THAT(output(), HasSubstr("vcan0 is down: every move ended"));
   EXPECT_THAT(output(), HasSubstr("vcan0 is up again"));
   // The drive lost jouled's heartbeat meanwhile and quick-stopped: reset, and it moves again.
@@ -473,7 +494,8 @@ TEST_F(Jouled, the_interface_going_down_in_a_move_is_named_in_the_record_and_the
 // SYNC (cansend) in a move ramps the axis down with the reason named.
 TEST_F(Jouled, another_master_is_refused_at_start_and_a_foreign_sync_stops_the_move) {
   ASSERT_NO_FATAL_FAILURE(start({{"a", 2}}));
-  control->send_raw(Json{{"id", 7}, {"cmd", "move"}, {"targets", {{"a", 20.0}}}, {"duration", 2.0}, {"wait", true}}.dump() + "\n");
+  control->send_raw(
+      Json{{"id", 7}, {"cmd", "move"}, {"targets", {{"a", 20.0}}}, {"duration", 2.0}, {"wait", true}}.dump() + "\n");
   const std::string second = dir + "/second";
   std::filesystem::create_directories(second);
   std::ofstream(second + "/joule.yaml") << config_text(second, {{"a", 2}}, "{velocity: 200}");
@@ -486,7 +508,8 @@ TEST_F(Jouled, another_master_is_refused_at_start_and_a_foreign_sync_stops_the_m
   ASSERT_TRUE(end) << output();
   EXPECT_EQ((*end)["records"][0]["result"], "completed") << end->dump();  // the second jouled sent nothing
   // A SYNC jouled did not send, in the middle of a move.
-  control->send_raw(Json{{"id", 8}, {"cmd", "move"}, {"targets", {{"a", 0.0}}}, {"duration", 2.0}, {"wait", true}}.dump() + "\n");
+  control->send_raw(
+      Json{{"id", 8}, {"cmd", "move"}, {"targets", {{"a", 0.0}}}, {"duration", 2.0}, {"wait", true}}.dump() + "\n");
   std::this_thread::sleep_for(500ms);
   ASSERT_EQ(std::system("cansend vcan0 080#"), 0);
   end = final_reply(8, 10s);
@@ -506,12 +529,15 @@ TEST_F(Jouled, a_rebooted_drive_is_configured_and_enabled_again_and_its_position
   vdrive->wait(5s);
   std::this_thread::sleep_for(500ms);
   std::vector<std::string> v;
-  for (const char* a : {JOULE_VDRIVE_EXE, "--iface", "vcan0", "--encoder", "1048576", "--node", "2", "--sync-stepped"}) v.push_back(a);
+  for (const char* a : {JOULE_VDRIVE_EXE, "--iface", "vcan0", "--encoder", "1048576", "--node", "2", "--sync-stepped"})
+    v.push_back(a);
   vdrive = std::make_unique<Subprocess>(v);
   // The reconfiguration runs on its own thread and socket: a client's SDO request for the node
   // meanwhile waits for it, then gets its answer (none is lost to the setup's traffic).
   for (int i = 0; i < 100 && output().find("booted again") == std::string::npos; ++i) std::this_thread::sleep_for(50ms);
-  control->send_raw(Json{{"id", 41}, {"cmd", "sdo-read"}, {"node", 2}, {"index", "0x1018"}, {"sub", 1}, {"type", "u32"}}.dump() + "\n");
+  control->send_raw(
+      Json{{"id", 41}, {"cmd", "sdo-read"}, {"node", 2}, {"index", "0x1018"}, {"sub", 1}, {"type", "u32"}}.dump() +
+      "\n");
   const std::optional<Json> identity = final_reply(41, 20s);
   ASSERT_TRUE(identity) << output();
   EXPECT_TRUE(identity->value("ok", false)) << identity->dump();
@@ -521,7 +547,8 @@ TEST_F(Jouled, a_rebooted_drive_is_configured_and_enabled_again_and_its_position
     std::this_thread::sleep_for(100ms);
     st = control->call({{"cmd", "status"}});
     const Json& a = st["axes"][0];
-    enabled = a.value("state", "") == "Operation enabled" && a.value("enable", "") == "enabled" && !a.value("lost", true);
+    enabled =
+        a.value("state", "") == "Operation enabled" && a.value("enable", "") == "enabled" && !a.value("lost", true);
   }
   EXPECT_TRUE(enabled) << st.dump() << "\n" << output();
   EXPECT_THAT(output(), HasSubstr("booted again"));
@@ -541,7 +568,8 @@ TEST_F(Jouled, a_rebooted_drive_is_configured_and_enabled_again_and_its_position
 // the bus is read back), counts them in the record, and limits its log lines about them.
 TEST_F(Jouled, garbage_on_the_drives_tpdo_id_is_rejected_and_never_becomes_a_target) {
   ASSERT_NO_FATAL_FAILURE(start({{"a", 2}}));
-  control->send_raw(Json{{"id", 7}, {"cmd", "move"}, {"targets", {{"a", 12.0}}}, {"duration", 3.0}, {"wait", true}}.dump() + "\n");
+  control->send_raw(
+      Json{{"id", 7}, {"cmd", "move"}, {"targets", {{"a", 12.0}}}, {"duration", 3.0}, {"wait", true}}.dump() + "\n");
   std::this_thread::sleep_for(500ms);
   const auto flood_start = std::chrono::steady_clock::now();
   ASSERT_EQ(std::system("cangen vcan0 -g 0 -I 182 -L 8 -D r -n 20000"), 0);
@@ -566,7 +594,9 @@ TEST_F(Jouled, garbage_on_the_drives_tpdo_id_is_rejected_and_never_becomes_a_tar
     if (at == std::string::npos || line.size() < at + 17) continue;
     const std::string data = line.substr(at + 5);
     std::uint32_t t = 0;
-    for (int k = 3; k >= 0; --k) t = t << 8 | static_cast<std::uint32_t>(std::stoul(data.substr(4 + 2 * static_cast<std::size_t>(k), 2), nullptr, 16));
+    for (int k = 3; k >= 0; --k)
+      t = t << 8 |
+          static_cast<std::uint32_t>(std::stoul(data.substr(4 + 2 * static_cast<std::size_t>(k), 2), nullptr, 16));
     const double rad = static_cast<std::int32_t>(t) / (1048576.0 / (2 * 3.141592653589793));
     lo = std::min(lo, rad);
     hi = std::max(hi, rad);
@@ -606,14 +636,16 @@ TEST(JouledIdentity, a_node_that_is_not_the_configured_drive_is_refused_with_bot
   Subprocess drive({JOULE_VDRIVE_EXE, "--iface", "vcan0", "--node", "2"});
   std::this_thread::sleep_for(300ms);
   std::string config = config_text(dir, {{"a", 2}}, "{velocity: 200}");
-  config.replace(config.find("    heartbeat_timeout_ms"), 0, "    identity: {vendor_id: 0x4A4F554C, product_code: 0x403}\n");
+  config.replace(config.find("    heartbeat_timeout_ms"), 0,
+                 "    identity: {vendor_id: 0x4A4F554C, product_code: 0x403}\n");
   std::ofstream(dir + "/joule.yaml") << config;
   Subprocess jouled({"sh", "-c", std::string("exec ") + JOULED_EXE + " --config " + dir + "/joule.yaml 2>&1"});
   std::string said;
   while (auto line = jouled.read_line(15s)) said += *line + "\n";
   EXPECT_EQ(jouled.wait(15s), 1) << said;
-  EXPECT_THAT(said, HasSubstr("is not the drive this axis is configured for: its product code (0x1018:02) is 0x00000402, "
-                              "the config says 0x00000403"));
+  EXPECT_THAT(said,
+              HasSubstr("is not the drive this axis is configured for: its product code (0x1018:02) is 0x00000402, "
+                        "the config says 0x00000403"));
   drive.signal(SIGTERM);
   drive.wait(5s);
 }
@@ -622,10 +654,19 @@ TEST_F(Jouled, a_thousand_random_and_malformed_lines_are_answered_or_dropped_and
   ASSERT_NO_FATAL_FAILURE(start({{"a", 2}}));
   const std::uint64_t seed = testing::test_seed("control_socket_garbage");
   std::mt19937_64 rng(seed);
-  const std::vector<std::string> samples{"{", "}", "[]", "null", "{\"cmd\":1}", "{\"cmd\":\"move\"}", "{\"cmd\":\"move\",\"targets\":{\"a\":\"x\"}}",
-                                         "{\"cmd\":\"move\",\"targets\":{\"a\":1e400}}", "{\"cmd\":\"sdo-read\",\"node\":200}",
-                                         "{\"cmd\":\"nmt\",\"command\":\"explode\",\"node\":2}", "{\"cmd\":\"energy\",\"last\":-1}",
-                                         "\xff\xfe\x00garbage", "{\"id\":{\"nested\":[1,2]},\"cmd\":\"nope\"}"};
+  const std::vector<std::string> samples{"{",
+                                         "}",
+                                         "[]",
+                                         "null",
+                                         "{\"cmd\":1}",
+                                         "{\"cmd\":\"move\"}",
+                                         "{\"cmd\":\"move\",\"targets\":{\"a\":\"x\"}}",
+                                         "{\"cmd\":\"move\",\"targets\":{\"a\":1e400}}",
+                                         "{\"cmd\":\"sdo-read\",\"node\":200}",
+                                         "{\"cmd\":\"nmt\",\"command\":\"explode\",\"node\":2}",
+                                         "{\"cmd\":\"energy\",\"last\":-1}",
+                                         "\xff\xfe\x00garbage",
+                                         "{\"id\":{\"nested\":[1,2]},\"cmd\":\"nope\"}"};
   std::size_t sent = 0;
   std::string batch;
   for (int i = 0; i < 1000; ++i) {
@@ -656,7 +697,8 @@ TEST_F(Jouled, a_thousand_random_and_malformed_lines_are_answered_or_dropped_and
   EXPECT_GE(answers, sent * 9 / 10);  // blank or whitespace-only lines are dropped, all else answered
   EXPECT_LE(answers, sent + 1);
   const Json ok = move({{"a", 3.0}}, {{"duration", 0.5}});
-  std::printf("move answered after %.2f s\n", std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  std::printf("move answered after %.2f s\n",
+              std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
   EXPECT_TRUE(ok.value("ok", false)) << ok.dump() << "\njouled said:\n" << output();
 }
 

@@ -35,10 +35,9 @@ TEST(SocketCanBus, two_endpoints_exchange_every_frame_kind) {
   const std::array filter{Filter::standard(0x321), Filter::extended(0x1BADCAFE)};
   ASSERT_FALSE(b.set_filters(filter));
   const std::array<std::uint8_t, 8> bytes{1, 2, 3, 4, 5, 6, 7, 8};
-  const std::vector<Frame> frames{
-      Frame::data(0x321, bytes), Frame::data(0x321, {}), Frame::remote(0x321, 2),
-      Frame::data(0x1BADCAFE, std::span(bytes.data(), 3), IdFormat::kExtended),
-      Frame::remote(0x1BADCAFE, 0, IdFormat::kExtended)};
+  const std::vector<Frame> frames{Frame::data(0x321, bytes), Frame::data(0x321, {}), Frame::remote(0x321, 2),
+                                  Frame::data(0x1BADCAFE, std::span(bytes.data(), 3), IdFormat::kExtended),
+                                  Frame::remote(0x1BADCAFE, 0, IdFormat::kExtended)};
   const auto before = std::chrono::system_clock::now();
   for (const Frame& f : frames) ASSERT_FALSE(a.send(f));
   for (const Frame& f : frames) {
@@ -113,8 +112,14 @@ TEST(SocketCanBus, a_burst_of_10000_frames_arrives_complete_and_in_order) {
   });
   const auto start = std::chrono::steady_clock::now();
   for (std::uint32_t i = 0; i < kCount; ++i) {
-    const std::array<std::uint8_t, 8> b{static_cast<std::uint8_t>(i >> 24), static_cast<std::uint8_t>(i >> 16),
-                                        static_cast<std::uint8_t>(i >> 8), static_cast<std::uint8_t>(i), 0xA5, 0x5A, 0, 0};
+    const std::array<std::uint8_t, 8> b{static_cast<std::uint8_t>(i >> 24),
+                                        static_cast<std::uint8_t>(i >> 16),
+                                        static_cast<std::uint8_t>(i >> 8),
+                                        static_cast<std::uint8_t>(i),
+                                        0xA5,
+                                        0x5A,
+                                        0,
+                                        0};
     ASSERT_FALSE(tx.send(Frame::data(0x555, b))) << "frame " << i;
   }
   reader.join();

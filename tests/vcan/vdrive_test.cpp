@@ -26,7 +26,8 @@ using testing::Subprocess;
 std::string energy_path() { return ::testing::TempDir() + "vdrive_energy.jsonl"; }
 
 Subprocess start_vdrive(const char* iface = "vcan0") {
-  return Subprocess({JOULE_VDRIVE_EXE, "--iface", iface, "--node", "2", "--heartbeat-ms", "50", "--energy-file", energy_path()});
+  return Subprocess(
+      {JOULE_VDRIVE_EXE, "--iface", iface, "--node", "2", "--heartbeat-ms", "50", "--energy-file", energy_path()});
 }
 
 // joulectl direct mode on vcan0: exit status and output.
@@ -40,7 +41,8 @@ std::pair<int, std::string> run(std::vector<std::string> args) {
 
 // Reads candump lines until one contains `what`, poking the bus with `poke` after each read that
 // did not find it (never before: a reset node would also reset the drive's heartbeat time).
-std::optional<std::string> candump_until(Subprocess& candump, const std::string& what, const std::vector<std::string>& poke) {
+std::optional<std::string> candump_until(Subprocess& candump, const std::string& what,
+                                         const std::vector<std::string>& poke) {
   for (int attempt = 0; attempt < 50; ++attempt) {
     // A bounded read: heartbeats keep coming while the line looked for may have been missed.
     for (int lines = 0; lines < 20; ++lines) {

@@ -16,10 +16,8 @@ bool enable_operation(std::uint16_t cw) noexcept { return (cw & 0x000F) == 0x000
 State slave_next_state(State s, std::uint16_t cw, const SlaveEvents& e) noexcept {
   if (e.fault && s != State::kFault && s != State::kFaultReactionActive) return State::kFaultReactionActive;  // 13
   switch (s) {
-    case State::kNotReadyToSwitchOn:
-      return State::kSwitchOnDisabled;  // 1: initialisation done
-    case State::kSwitchOnDisabled:
-      return shutdown(cw) ? State::kReadyToSwitchOn : s;  // 2
+    case State::kNotReadyToSwitchOn: return State::kSwitchOnDisabled;                  // 1: initialisation done
+    case State::kSwitchOnDisabled: return shutdown(cw) ? State::kReadyToSwitchOn : s;  // 2
     case State::kReadyToSwitchOn:
       if (disable_voltage(cw) || quick_stop(cw)) return State::kSwitchOnDisabled;  // 7
       if (switch_on(cw) || enable_operation(cw)) return State::kSwitchedOn;        // 3
@@ -31,19 +29,18 @@ State slave_next_state(State s, std::uint16_t cw, const SlaveEvents& e) noexcept
       return s;
     case State::kOperationEnabled:
       if (disable_voltage(cw)) return State::kSwitchOnDisabled;  // 9
-      if (quick_stop(cw)) return State::kQuickStopActive;         // 11
-      if (shutdown(cw)) return State::kReadyToSwitchOn;           // 8
-      if (switch_on(cw)) return State::kSwitchedOn;               // 5
+      if (quick_stop(cw)) return State::kQuickStopActive;        // 11
+      if (shutdown(cw)) return State::kReadyToSwitchOn;          // 8
+      if (switch_on(cw)) return State::kSwitchedOn;              // 5
       return s;
     case State::kQuickStopActive:
       if (disable_voltage(cw)) return State::kSwitchOnDisabled;  // 12
       if (e.quick_stop_done && e.quick_stop_option >= 1 && e.quick_stop_option <= 4) return State::kSwitchOnDisabled;
-      if (e.quick_stop_option >= 5 && e.quick_stop_option <= 8 && enable_operation(cw)) return State::kOperationEnabled;  // 16
+      if (e.quick_stop_option >= 5 && e.quick_stop_option <= 8 && enable_operation(cw))
+        return State::kOperationEnabled;  // 16
       return s;
-    case State::kFaultReactionActive:
-      return e.fault_reaction_done ? State::kFault : s;  // 14
-    case State::kFault:
-      return e.fault_reset_edge && !e.fault ? State::kSwitchOnDisabled : s;  // 15
+    case State::kFaultReactionActive: return e.fault_reaction_done ? State::kFault : s;        // 14
+    case State::kFault: return e.fault_reset_edge && !e.fault ? State::kSwitchOnDisabled : s;  // 15
   }
   return s;
 }

@@ -22,13 +22,15 @@ std::vector<DriveEntry> parse_config(const std::string& text, const std::string&
     const double node = r.at_least(d["node"], "node", 1);
     if (node > 127 || node != std::floor(node)) r.fail(d["node"], "node must be an integer 1..127");
     e.config.node = static_cast<canopen::NodeId>(node);
-    if (!nodes.insert(e.config.node).second) r.fail(d["node"], "node " + std::to_string(e.config.node) + " is defined twice");
+    if (!nodes.insert(e.config.node).second)
+      r.fail(d["node"], "node " + std::to_string(e.config.node) + " is defined twice");
     e.config.serial = e.config.node;
     if (d["name"]) e.config.name = r.text(d["name"], "name");
     if (d["encoder"]) e.config.increments_per_revolution = r.above(d["encoder"], "encoder", 0);
     if (d["rated_current"]) e.config.rated_current_a = r.above(d["rated_current"], "rated_current", 0);
     if (d["rated_torque"]) e.config.rated_torque_nm = r.above(d["rated_torque"], "rated_torque", 0);
-    if (d["heartbeat_ms"]) e.heartbeat_ms = static_cast<unsigned>(r.integer(d["heartbeat_ms"], "heartbeat_ms", 0, 65535));
+    if (d["heartbeat_ms"])
+      e.heartbeat_ms = static_cast<unsigned>(r.integer(d["heartbeat_ms"], "heartbeat_ms", 0, 65535));
     e.config.motor.current_limit_a = 3.0 * e.config.rated_current_a;
     if (const YAML::Node m = d["motor"]) {
       r.keys(m, "motor", {"inertia", "resistance", "torque_constant", "viscous", "coulomb", "load", "current_limit"});

@@ -22,7 +22,8 @@ struct Motion {
   double integral_sq(double t) const noexcept {  // ∫0^t ω²
     if (k == 0.0) return w0 * w0 * t + w0 * a * t * t + a * a * t * t * t / 3.0;
     const double w_inf = a / k, d = w0 - w_inf;
-    return w_inf * w_inf * t + 2.0 * w_inf * d * -std::expm1(-k * t) / k + d * d * -std::expm1(-2.0 * k * t) / (2.0 * k);
+    return w_inf * w_inf * t + 2.0 * w_inf * d * -std::expm1(-k * t) / k +
+           d * d * -std::expm1(-2.0 * k * t) / (2.0 * k);
   }
   // The first time in (0, h) at which ω = target, or h when it does not get there.
   double time_to(double target, double h) const noexcept {

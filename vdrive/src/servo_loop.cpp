@@ -59,10 +59,15 @@ void ServoLoop::step(double dt) noexcept {
     const double u2 = u * u, u3 = u2 * u;
     demand_position_ = (2 * u3 - 3 * u2 + 1) * p1 + (u3 - 2 * u2 + u) * m1 + (-2 * u3 + 3 * u2) * p2 + (u3 - u2) * m2;
     const bool resting = segment_time_s_ >= T && knots_[3] == knots_[2];
-    demand_velocity_ = resting ? 0.0 : ((6 * u2 - 6 * u) * p1 + (3 * u2 - 4 * u + 1) * m1 + (-6 * u2 + 6 * u) * p2 + (3 * u2 - 2 * u) * m2) / T;
-    demand_acceleration_ = resting ? 0.0 : ((12 * u - 6) * p1 + (6 * u - 4) * m1 + (-12 * u + 6) * p2 + (6 * u - 2) * m2) / (T * T);
+    demand_velocity_ =
+        resting
+            ? 0.0
+            : ((6 * u2 - 6 * u) * p1 + (3 * u2 - 4 * u + 1) * m1 + (-6 * u2 + 6 * u) * p2 + (3 * u2 - 2 * u) * m2) / T;
+    demand_acceleration_ =
+        resting ? 0.0 : ((12 * u - 6) * p1 + (6 * u - 4) * m1 + (-12 * u + 6) * p2 + (6 * u - 2) * m2) / (T * T);
     accel = demand_acceleration_;
-    velocity_command = (feed_forward_ ? demand_velocity_ : 0.0) + kp_position_ * (demand_position_ - motor_.position_rad());
+    velocity_command =
+        (feed_forward_ ? demand_velocity_ : 0.0) + kp_position_ * (demand_position_ - motor_.position_rad());
   } else {
     if (velocity_ramp_s_ > 0.0 && segment_time_s_ < velocity_ramp_s_) {
       segment_time_s_ = std::min(segment_time_s_ + dt, velocity_ramp_s_);
@@ -79,8 +84,10 @@ void ServoLoop::step(double dt) noexcept {
   const double error = velocity_command - motor_.velocity_rad_s();
   const double limit = motor_.parameters().current_limit_a;
   double command = kp_velocity_ * error + integral_ + J * accel_ff / K;
-  if (std::abs(command) < limit) integral_ += ki_velocity_ * error * dt;  // no wind-up at the limit
-  else saturated_s_ += dt;
+  if (std::abs(command) < limit)
+    integral_ += ki_velocity_ * error * dt;  // no wind-up at the limit
+  else
+    saturated_s_ += dt;
   command = std::clamp(command, -limit, limit);
   current_ += (command - current_) * std::min(1.0, dt / tau_current_);
   motor_.step(current_, dt);

@@ -100,16 +100,19 @@ void VirtualDrive::build_dictionary() {
   od_.add(string_entry(canopen::od::kManufacturerDeviceName, "Manufacturer device name", config_.name));
   od_.add(string_entry(canopen::od::kManufacturerHardwareVersion, "Manufacturer hardware version", "virtual"));
   od_.add(string_entry(canopen::od::kManufacturerSoftwareVersion, "Manufacturer software version", "joule 0.1"));
-  od_.add(canopen::od::kProducerHeartbeatTime, 0, "Producer heartbeat time", DataType::kUnsigned16, Access::kReadWrite, 0);
+  od_.add(canopen::od::kProducerHeartbeatTime, 0, "Producer heartbeat time", DataType::kUnsigned16, Access::kReadWrite,
+          0);
   od_.add(canopen::od::kIdentityObject, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly, 4);
-  od_.add(canopen::od::kIdentityObject, 1, "Vendor-ID", DataType::kUnsigned32, Access::kReadOnly, 0x4A4F554C);  // "JOUL"
+  od_.add(canopen::od::kIdentityObject, 1, "Vendor-ID", DataType::kUnsigned32, Access::kReadOnly,
+          0x4A4F554C);  // "JOUL"
   od_.add(canopen::od::kIdentityObject, 2, "Product code", DataType::kUnsigned32, Access::kReadOnly, 0x00000402);
   od_.add(canopen::od::kIdentityObject, 3, "Revision number", DataType::kUnsigned32, Access::kReadOnly, 0x00010000);
   od_.add(canopen::od::kIdentityObject, 4, "Serial number", DataType::kUnsigned32, Access::kReadOnly, config_.serial);
 
   od_.add(dod::kErrorCode, 0, "Error code", DataType::kUnsigned16, Access::kReadOnly, 0, true);
   // Heartbeat consumer: one entry, node id in bits 16-23 and the time in ms in bits 0-15.
-  od_.add(canopen::od::kConsumerHeartbeatTime, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly, 1);
+  od_.add(canopen::od::kConsumerHeartbeatTime, 0, "Highest sub-index supported", DataType::kUnsigned8,
+          Access::kReadOnly, 1);
   auto& consumer = od_.add(canopen::od::kConsumerHeartbeatTime, 1, "Consumer heartbeat time", DataType::kUnsigned32,
                            Access::kReadWrite, 0);
   consumer.on_write = [this](const ObjectEntry& e) -> std::error_code {
@@ -140,27 +143,35 @@ void VirtualDrive::build_dictionary() {
     e.value = {static_cast<std::uint8_t>(w), static_cast<std::uint8_t>(w >> 8)};
   };
   od_.add(dod::kQuickStopOptionCode, 0, "Quick stop option code", DataType::kInteger16, Access::kReadWrite, 2);
-  auto& mode = od_.add(dod::kModesOfOperation, 0, "Modes of operation", DataType::kInteger8, Access::kReadWrite, 8, true);
+  auto& mode =
+      od_.add(dod::kModesOfOperation, 0, "Modes of operation", DataType::kInteger8, Access::kReadWrite, 8, true);
   mode.on_write = [this](const ObjectEntry& e) -> std::error_code {
     const auto m = static_cast<std::int8_t>(e.value[0]);
     if (m != 1 && m != 3 && m != 8 && m != 9) return SdoAbort::kInvalidValue;
     od_.set_int(dod::kModesOfOperationDisplay, 0, m);
     return {};
   };
-  od_.add(dod::kModesOfOperationDisplay, 0, "Modes of operation display", DataType::kInteger8, Access::kReadOnly, 8, true);
-  auto& pos = od_.add(dod::kPositionActualValue, 0, "Position actual value", DataType::kInteger32, Access::kReadOnly, 0, true);
+  od_.add(dod::kModesOfOperationDisplay, 0, "Modes of operation display", DataType::kInteger8, Access::kReadOnly, 8,
+          true);
+  auto& pos =
+      od_.add(dod::kPositionActualValue, 0, "Position actual value", DataType::kInteger32, Access::kReadOnly, 0, true);
   pos.on_read = [this, inc_per_rad](ObjectEntry& e) {
-    const auto v = static_cast<std::uint32_t>(static_cast<std::int32_t>(std::floor(motor().position_rad() * inc_per_rad)));
-    e.value = {static_cast<std::uint8_t>(v), static_cast<std::uint8_t>(v >> 8), static_cast<std::uint8_t>(v >> 16), static_cast<std::uint8_t>(v >> 24)};
+    const auto v =
+        static_cast<std::uint32_t>(static_cast<std::int32_t>(std::floor(motor().position_rad() * inc_per_rad)));
+    e.value = {static_cast<std::uint8_t>(v), static_cast<std::uint8_t>(v >> 8), static_cast<std::uint8_t>(v >> 16),
+               static_cast<std::uint8_t>(v >> 24)};
   };
   od_.add(dod::kFollowingErrorWindow, 0, "Following error window", DataType::kUnsigned32, Access::kReadWrite,
           static_cast<std::int64_t>(config_.following_error_window_rad * inc_per_rad));
   od_.add(dod::kFollowingErrorTimeOut, 0, "Following error time out", DataType::kUnsigned16, Access::kReadWrite,
           config_.following_error_timeout.count());
-  auto& vel = od_.add(dod::kVelocityActualValue, 0, "Velocity actual value", DataType::kInteger32, Access::kReadOnly, 0, true);
+  auto& vel =
+      od_.add(dod::kVelocityActualValue, 0, "Velocity actual value", DataType::kInteger32, Access::kReadOnly, 0, true);
   vel.on_read = [this, inc_per_rad](ObjectEntry& e) {
-    const auto v = static_cast<std::uint32_t>(static_cast<std::int32_t>(std::lround(motor().velocity_rad_s() * inc_per_rad)));
-    e.value = {static_cast<std::uint8_t>(v), static_cast<std::uint8_t>(v >> 8), static_cast<std::uint8_t>(v >> 16), static_cast<std::uint8_t>(v >> 24)};
+    const auto v =
+        static_cast<std::uint32_t>(static_cast<std::int32_t>(std::lround(motor().velocity_rad_s() * inc_per_rad)));
+    e.value = {static_cast<std::uint8_t>(v), static_cast<std::uint8_t>(v >> 8), static_cast<std::uint8_t>(v >> 16),
+               static_cast<std::uint8_t>(v >> 24)};
   };
   od_.add(dod::kMotorRatedCurrent, 0, "Motor rated current", DataType::kUnsigned32, Access::kReadWrite,
           std::lround(config_.rated_current_a * 1000.0));
@@ -171,11 +182,13 @@ void VirtualDrive::build_dictionary() {
     const auto v = static_cast<std::uint16_t>(static_cast<std::int16_t>(pm));
     e.value = {static_cast<std::uint8_t>(v), static_cast<std::uint8_t>(v >> 8)};
   };
-  auto& torque = od_.add(dod::kTorqueActualValue, 0, "Torque actual value", DataType::kInteger16, Access::kReadOnly, 0, true);
+  auto& torque =
+      od_.add(dod::kTorqueActualValue, 0, "Torque actual value", DataType::kInteger16, Access::kReadOnly, 0, true);
   torque.on_read = [this, per_mille](ObjectEntry& e) {
     per_mille(e, motor().torque_nm(), static_cast<double>(od_.get_int(dod::kMotorRatedTorque, 0)) / 1000.0);
   };
-  auto& current = od_.add(dod::kCurrentActualValue, 0, "Current actual value", DataType::kInteger16, Access::kReadOnly, 0, true);
+  auto& current =
+      od_.add(dod::kCurrentActualValue, 0, "Current actual value", DataType::kInteger16, Access::kReadOnly, 0, true);
   current.on_read = [this, per_mille](ObjectEntry& e) {
     per_mille(e, motor().current_a(), static_cast<double>(od_.get_int(dod::kMotorRatedCurrent, 0)) / 1000.0);
   };
@@ -184,11 +197,13 @@ void VirtualDrive::build_dictionary() {
   auto& mean = od_.add(kCurrentMeanObject, 0, "Current actual value averaged over the SYNC period (mA)",
                        DataType::kInteger32, Access::kReadOnly, 0, true);
   mean.on_read = [this](ObjectEntry& e) {
-    const auto v = static_cast<std::uint32_t>(static_cast<std::int32_t>(std::clamp(std::round(mean_current_a_ * 1000.0), -2e9, 2e9)));
+    const auto v = static_cast<std::uint32_t>(
+        static_cast<std::int32_t>(std::clamp(std::round(mean_current_a_ * 1000.0), -2e9, 2e9)));
     e.value = {static_cast<std::uint8_t>(v), static_cast<std::uint8_t>(v >> 8), static_cast<std::uint8_t>(v >> 16),
                static_cast<std::uint8_t>(v >> 24)};
   };
-  od_.add(dod::kDcLinkCircuitVoltage, 0, "DC link circuit voltage", DataType::kUnsigned32, Access::kReadOnly, 48000, true);
+  od_.add(dod::kDcLinkCircuitVoltage, 0, "DC link circuit voltage", DataType::kUnsigned32, Access::kReadOnly, 48000,
+          true);
   od_.add(dod::kTargetPosition, 0, "Target position", DataType::kInteger32, Access::kReadWriteWrite, 0, true);
   od_.add(dod::kSoftwarePositionLimit, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly, 2);
   od_.add(dod::kSoftwarePositionLimit, 1, "Min position limit", DataType::kInteger32, Access::kReadWrite, INT32_MIN);
@@ -197,29 +212,34 @@ void VirtualDrive::build_dictionary() {
   od_.add(dod::kProfileAcceleration, 0, "Profile acceleration", DataType::kUnsigned32, Access::kReadWrite, 400000);
   od_.add(dod::kProfileDeceleration, 0, "Profile deceleration", DataType::kUnsigned32, Access::kReadWrite, 400000);
   od_.add(dod::kQuickStopDeceleration, 0, "Quick stop deceleration", DataType::kUnsigned32, Access::kReadWrite, 800000);
-  od_.add(dod::kPositionEncoderResolution, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly, 2);
+  od_.add(dod::kPositionEncoderResolution, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly,
+          2);
   od_.add(dod::kPositionEncoderResolution, 1, "Encoder increments", DataType::kUnsigned32, Access::kReadOnly,
           std::lround(config_.increments_per_revolution));
   od_.add(dod::kPositionEncoderResolution, 2, "Motor revolutions", DataType::kUnsigned32, Access::kReadOnly, 1);
   od_.add(dod::kInterpolationTimePeriod, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly, 2);
-  od_.add(dod::kInterpolationTimePeriod, 1, "Interpolation time period value", DataType::kUnsigned8, Access::kReadWrite, 1);
-  auto& idx = od_.add(dod::kInterpolationTimePeriod, 2, "Interpolation time index", DataType::kInteger8, Access::kReadWrite, -3);
+  od_.add(dod::kInterpolationTimePeriod, 1, "Interpolation time period value", DataType::kUnsigned8, Access::kReadWrite,
+          1);
+  auto& idx = od_.add(dod::kInterpolationTimePeriod, 2, "Interpolation time index", DataType::kInteger8,
+                      Access::kReadWrite, -3);
   idx.min = -6;
   idx.max = 0;
   od_.add(dod::kTargetVelocity, 0, "Target velocity", DataType::kInteger32, Access::kReadWriteWrite, 0, true);
   od_.add(dod::kSupportedDriveModes, 0, "Supported drive modes", DataType::kUnsigned32, Access::kReadOnly,
           supported_mode_bit(Mode::kProfilePosition) | supported_mode_bit(Mode::kProfileVelocity) |
-              supported_mode_bit(Mode::kCyclicSynchronousPosition) | supported_mode_bit(Mode::kCyclicSynchronousVelocity));
+              supported_mode_bit(Mode::kCyclicSynchronousPosition) |
+              supported_mode_bit(Mode::kCyclicSynchronousVelocity));
 
   od_.add(0x2000, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly, 8);
-  const char* energy_names[] = {"Copper loss", "Mechanical work", "Electrical energy", "Electrical energy without regeneration",
-                                "Kinetic energy", "Viscous friction loss", "Coulomb friction loss", "Load work"};
+  const char* energy_names[] = {
+      "Copper loss",    "Mechanical work",       "Electrical energy",     "Electrical energy without regeneration",
+      "Kinetic energy", "Viscous friction loss", "Coulomb friction loss", "Load work"};
   for (std::uint8_t s = 1; s <= 8; ++s) {
     auto& e = od_.add(real64_entry(0x2000, s, energy_names[s - 1]));
     e.on_read = [this, s](ObjectEntry& entry) {
       const MotorEnergy& m = motor().energy();
-      const double values[] = {m.copper_j, m.mechanical_j, m.electrical_j, m.electrical_noregen_j, motor().kinetic_j(),
-                               m.viscous_j, m.coulomb_j, m.load_j};
+      const double values[] = {m.copper_j,          m.mechanical_j, m.electrical_j, m.electrical_noregen_j,
+                               motor().kinetic_j(), m.viscous_j,    m.coulomb_j,    m.load_j};
       store_real64(entry, values[s - 1]);
     };
   }
@@ -231,11 +251,11 @@ void VirtualDrive::build_dictionary() {
   };
   // 0x2200: one read-write object of every CiA 301 type, for commissioning tools and their tests.
   od_.add(0x2200, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly, 12);
-  const std::pair<DataType, const char*> types[] = {
-      {DataType::kUnsigned8, "u8"},   {DataType::kUnsigned16, "u16"}, {DataType::kUnsigned32, "u32"},
-      {DataType::kUnsigned64, "u64"}, {DataType::kInteger8, "i8"},    {DataType::kInteger16, "i16"},
-      {DataType::kInteger32, "i32"},  {DataType::kInteger64, "i64"},  {DataType::kReal32, "f32"},
-      {DataType::kReal64, "f64"}};
+  const std::pair<DataType, const char*> types[] = {{DataType::kUnsigned8, "u8"},   {DataType::kUnsigned16, "u16"},
+                                                    {DataType::kUnsigned32, "u32"}, {DataType::kUnsigned64, "u64"},
+                                                    {DataType::kInteger8, "i8"},    {DataType::kInteger16, "i16"},
+                                                    {DataType::kInteger32, "i32"},  {DataType::kInteger64, "i64"},
+                                                    {DataType::kReal32, "f32"},     {DataType::kReal64, "f64"}};
   std::uint8_t sub = 1;
   auto test_entry = [](std::uint8_t s, std::string name, DataType type) {
     ObjectEntry e;
@@ -410,7 +430,8 @@ void VirtualDrive::step_sync(TimePoint now) {
     const double window = static_cast<double>(od_.get_int(dod::kFollowingErrorWindow, 0)) / inc_per_rad;
     if (std::abs(servo_.following_error_rad()) > window) {
       if (following_error_since_s_ < 0.0) following_error_since_s_ = time_s_;
-      if (time_s_ - following_error_since_s_ >= static_cast<double>(od_.get_int(dod::kFollowingErrorTimeOut, 0)) / 1000.0) {
+      if (time_s_ - following_error_since_s_ >=
+          static_cast<double>(od_.get_int(dod::kFollowingErrorTimeOut, 0)) / 1000.0) {
         raise_fault(0x8611, now);
       }
     } else {
@@ -446,8 +467,9 @@ void VirtualDrive::advance_to(TimePoint now) {
   // At most one second per call: a drive process that was stopped for longer does not replay it.
   const int steps = static_cast<int>(std::min(std::floor(behind / dt), config_.servo_rate_hz));
   servo_steps(steps, dt);
-  physics_at_ = behind > 1.0 ? now : physics_at_ + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-                                                        std::chrono::duration<double>(steps * dt));
+  physics_at_ = behind > 1.0 ? now
+                             : physics_at_ + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                                 std::chrono::duration<double>(steps * dt));
 }
 
 VirtualDrive::Consumer VirtualDrive::heartbeat_consumer() const noexcept {
@@ -463,8 +485,15 @@ void VirtualDrive::supervise(TimePoint now) {
   emcy_.raise(0x8130, error_register::kCommunication, now);  // heartbeat error
   if (state_ != State::kOperationEnabled) return;
   switch (od_.get_int(dod::kAbortConnectionOptionCode, 0)) {
-    case 1: raise_fault(0x8130, now); state_ = State::kFault; servo_.release(); break;
-    case 2: state_ = State::kSwitchOnDisabled; servo_.release(); break;
+    case 1:
+      raise_fault(0x8130, now);
+      state_ = State::kFault;
+      servo_.release();
+      break;
+    case 2:
+      state_ = State::kSwitchOnDisabled;
+      servo_.release();
+      break;
     case 3:
       state_ = State::kQuickStopActive;
       quick_stop_velocity_ = motor().velocity_rad_s();  // the ramp starts where the motor is
@@ -487,11 +516,16 @@ void VirtualDrive::poll(TimePoint now) {
 
 std::string VirtualDrive::energy_report() const {
   const MotorEnergy& e = motor().energy();
-  const nlohmann::json report = {{"node", config_.node},          {"copper_j", e.copper_j},
-                                 {"mechanical_j", e.mechanical_j}, {"electrical_j", e.electrical_j},
-                                 {"electrical_noregen_j", e.electrical_noregen_j}, {"kinetic_j", motor().kinetic_j()},
-                                 {"viscous_j", e.viscous_j},       {"coulomb_j", e.coulomb_j},
-                                 {"load_j", e.load_j},             {"position_rad", motor().position_rad()}};
+  const nlohmann::json report = {{"node", config_.node},
+                                 {"copper_j", e.copper_j},
+                                 {"mechanical_j", e.mechanical_j},
+                                 {"electrical_j", e.electrical_j},
+                                 {"electrical_noregen_j", e.electrical_noregen_j},
+                                 {"kinetic_j", motor().kinetic_j()},
+                                 {"viscous_j", e.viscous_j},
+                                 {"coulomb_j", e.coulomb_j},
+                                 {"load_j", e.load_j},
+                                 {"position_rad", motor().position_rad()}};
   return report.dump();
 }
 

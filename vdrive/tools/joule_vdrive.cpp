@@ -6,11 +6,11 @@
 
 #include <CLI/CLI.hpp>
 
+#include <array>
 #include <csignal>
 #include <cstdio>
 #include <fstream>
 #include <memory>
-#include <array>
 #include <span>
 #include <vector>
 
@@ -62,7 +62,8 @@ int main(int argc, char** argv) {
   app.add_option("--iface,-i", iface, "CAN interface");
   auto* node_opt = app.add_option("--node,-n", nodes, "node id of a drive (repeat for several)");
   app.add_option("--energy-file", energy_file, "where SIGUSR1 and exit write the true energy (JSON lines)");
-  app.add_option("--heartbeat-ms", heartbeat_ms, "initial producer heartbeat time 0x1017 (0: off, as the standard's default)");
+  app.add_option("--heartbeat-ms", heartbeat_ms,
+                 "initial producer heartbeat time 0x1017 (0: off, as the standard's default)");
   app.add_option("--inertia", base.motor.inertia_kg_m2, "rotor plus load inertia, kg m^2");
   app.add_option("--resistance", base.motor.resistance_ohm, "winding resistance, ohm");
   app.add_option("--torque-constant", base.motor.torque_constant_nm_a, "N m/A");
@@ -107,7 +108,8 @@ int main(int argc, char** argv) {
     std::vector<joule::vdrive::DriveEntry> entries;
     if (!config_file.empty()) entries = joule::vdrive::load_config(config_file);
     for (unsigned n : nodes) {
-      if (!joule::canopen::valid_node_id(n)) throw std::invalid_argument("node " + std::to_string(n) + " is outside 1..127");
+      if (!joule::canopen::valid_node_id(n))
+        throw std::invalid_argument("node " + std::to_string(n) + " is outside 1..127");
       joule::vdrive::DriveEntry e{base, heartbeat_ms};
       e.config.node = static_cast<joule::canopen::NodeId>(n);
       e.config.serial = n;
@@ -129,16 +131,19 @@ int main(int argc, char** argv) {
       if (no_heartbeat) od.write(0x2100, 1, std::span(&off, 1));
       if (silent) od.write(0x2100, 2, std::span(&on, 1));
       if (ignore_rpdos > 0) {
-        const std::array<std::uint8_t, 4> n{static_cast<std::uint8_t>(ignore_rpdos), static_cast<std::uint8_t>(ignore_rpdos >> 8),
-                                            static_cast<std::uint8_t>(ignore_rpdos >> 16), static_cast<std::uint8_t>(ignore_rpdos >> 24)};
+        const std::array<std::uint8_t, 4> n{
+            static_cast<std::uint8_t>(ignore_rpdos), static_cast<std::uint8_t>(ignore_rpdos >> 8),
+            static_cast<std::uint8_t>(ignore_rpdos >> 16), static_cast<std::uint8_t>(ignore_rpdos >> 24)};
         od.write(0x2100, 4, n);
       }
       if (raise_fault > 0) {
-        const std::array<std::uint8_t, 2> c{static_cast<std::uint8_t>(raise_fault), static_cast<std::uint8_t>(raise_fault >> 8)};
+        const std::array<std::uint8_t, 2> c{static_cast<std::uint8_t>(raise_fault),
+                                            static_cast<std::uint8_t>(raise_fault >> 8)};
         od.write(0x2100, 3, c);
       }
       if (sdo_delay_ms > 0) {
-        const std::array<std::uint8_t, 2> delay{static_cast<std::uint8_t>(sdo_delay_ms), static_cast<std::uint8_t>(sdo_delay_ms >> 8)};
+        const std::array<std::uint8_t, 2> delay{static_cast<std::uint8_t>(sdo_delay_ms),
+                                                static_cast<std::uint8_t>(sdo_delay_ms >> 8)};
         od.write(0x2100, 5, delay);
       }
     }
@@ -155,7 +160,8 @@ int main(int argc, char** argv) {
       for (auto& d : drives) d->poll(now);
       if (g_dump) {
         g_dump = 0;
-        if (!write_energy(energy_file, drives)) std::fprintf(stderr, "joule-vdrive: cannot write %s\n", energy_file.c_str());
+        if (!write_energy(energy_file, drives))
+          std::fprintf(stderr, "joule-vdrive: cannot write %s\n", energy_file.c_str());
       }
     }
     if (!write_energy(energy_file, drives)) {

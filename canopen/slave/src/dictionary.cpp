@@ -34,7 +34,8 @@ bool fixed_size(DataType type) { return bit_size(type).has_value(); }
 
 ObjectEntry& Dictionary::add(ObjectEntry entry) {
   const std::string where = object_address(entry.index, entry.sub);
-  if (entries_.count(key(entry.index, entry.sub)) != 0) throw std::invalid_argument("object " + where + " defined twice");
+  if (entries_.count(key(entry.index, entry.sub)) != 0)
+    throw std::invalid_argument("object " + where + " defined twice");
   if (const auto bits = bit_size(entry.type); bits && entry.value.size() != std::max(1U, *bits / 8)) {
     throw std::invalid_argument("object " + where + ": a " + to_string(entry.type) + " value has " +
                                 std::to_string(std::max(1U, *bits / 8)) + " bytes");
@@ -104,10 +105,12 @@ std::error_code Dictionary::write(std::uint16_t index, std::uint8_t sub, std::sp
     if (data.size() > e->value.size()) return SdoAbort::kLengthTooHigh;
     if (data.size() < e->value.size()) return SdoAbort::kLengthTooLow;
     const std::int64_t v = to_int(e->type, data);
-    if (e->min && (is_signed(e->type) ? v < *e->min : static_cast<std::uint64_t>(v) < static_cast<std::uint64_t>(*e->min))) {
+    if (e->min &&
+        (is_signed(e->type) ? v < *e->min : static_cast<std::uint64_t>(v) < static_cast<std::uint64_t>(*e->min))) {
       return SdoAbort::kValueTooLow;
     }
-    if (e->max && (is_signed(e->type) ? v > *e->max : static_cast<std::uint64_t>(v) > static_cast<std::uint64_t>(*e->max))) {
+    if (e->max &&
+        (is_signed(e->type) ? v > *e->max : static_cast<std::uint64_t>(v) > static_cast<std::uint64_t>(*e->max))) {
       return SdoAbort::kValueTooHigh;
     }
   }
@@ -135,12 +138,15 @@ namespace joule::canopen::slave {
 
 void write_eds(std::ostream& out, const Dictionary& d, const std::string& product, const std::string& vendor) {
   std::map<std::uint16_t, std::vector<std::pair<const ObjectEntry*, std::vector<std::uint8_t>>>> by_index;
-  d.for_each([&](const ObjectEntry& e, const std::vector<std::uint8_t>& def) { by_index[e.index].push_back({&e, def}); });
+  d.for_each([&](const ObjectEntry& e, const std::vector<std::uint8_t>& def) {
+    by_index[e.index].push_back({&e, def});
+  });
   out << "; Generated from the object dictionary by joule (canopen::write_eds)\n"
       << "[FileInfo]\nFileName=" << product << ".eds\nFileVersion=1\nDescription=" << product << "\n\n"
       << "[DeviceInfo]\nVendorName=" << vendor << "\nProductName=" << product << "\n";
   // The identity (0x1018:1-3) as DS 306 names it, so that a master can check a node against it.
-  const std::pair<const char*, std::uint8_t> identity[] = {{"VendorNumber", 1}, {"ProductNumber", 2}, {"RevisionNumber", 3}};
+  const std::pair<const char*, std::uint8_t> identity[] = {
+      {"VendorNumber", 1}, {"ProductNumber", 2}, {"RevisionNumber", 3}};
   for (const auto& [key, sub] : identity) {
     if (d.find(od::kIdentityObject, sub) == nullptr) continue;
     char hex[16];
@@ -151,9 +157,12 @@ void write_eds(std::ostream& out, const Dictionary& d, const std::string& produc
       << "BaudRate_500=1\nBaudRate_1000=1\nSimpleBootUpSlave=1\nGranularity=8\nNrOfRXPDO=4\nNrOfTXPDO=4\n\n";
   std::vector<std::uint16_t> mandatory, optional, manufacturer;
   for (const auto& [index, _] : by_index) {
-    if (index == 0x1000 || index == 0x1001 || index == 0x1018) mandatory.push_back(index);
-    else if (index >= 0x2000 && index < 0x6000) manufacturer.push_back(index);
-    else optional.push_back(index);
+    if (index == 0x1000 || index == 0x1001 || index == 0x1018)
+      mandatory.push_back(index);
+    else if (index >= 0x2000 && index < 0x6000)
+      manufacturer.push_back(index);
+    else
+      optional.push_back(index);
   }
   auto list = [&](const char* name, const std::vector<std::uint16_t>& v) {
     out << "[" << name << "]\nSupportedObjects=" << v.size() << "\n";
@@ -195,8 +204,8 @@ void write_eds(std::ostream& out, const Dictionary& d, const std::string& produc
       body(*entries.front().first, entries.front().second);
       continue;
     }
-    out << "[" << name << "]\nParameterName=" << entries.front().first->name << "\nObjectType=0x9\nSubNumber=" << entries.size()
-        << "\n\n";
+    out << "[" << name << "]\nParameterName=" << entries.front().first->name
+        << "\nObjectType=0x9\nSubNumber=" << entries.size() << "\n\n";
     for (const auto& [e, def] : entries) {
       char sub[8];
       std::snprintf(sub, sizeof sub, "%X", e->sub);

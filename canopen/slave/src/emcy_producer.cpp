@@ -3,7 +3,8 @@
 namespace joule::canopen::slave {
 
 EmcyProducer::EmcyProducer(Bus& bus, NodeId node, Dictionary& d) : bus_(bus), node_(node), od_(d) {
-  if (!d.find(od::kErrorRegister, 0)) d.add(od::kErrorRegister, 0, "Error register", DataType::kUnsigned8, Access::kReadOnly, 0, true);
+  if (!d.find(od::kErrorRegister, 0))
+    d.add(od::kErrorRegister, 0, "Error register", DataType::kUnsigned8, Access::kReadOnly, 0, true);
   auto& count = d.add(od::kPreDefinedErrorField, 0, "Number of errors", DataType::kUnsigned8, Access::kReadWrite, 0);
   count.on_write = [this](const ObjectEntry& e) -> std::error_code {
     if (e.value[0] != 0) return SdoAbort::kInvalidValue;  // only 0 may be written: clear the history
@@ -21,7 +22,8 @@ void EmcyProducer::send(std::uint16_t code, std::uint8_t reg, const std::array<s
   last_sent_ = now;
   const auto id = static_cast<std::uint32_t>(od_.get_int(od::kCobIdEmcy, 0));
   if (silent_ || (id & 0x8000'0000U) != 0) return;
-  const std::array<std::uint8_t, 8> b{static_cast<std::uint8_t>(code), static_cast<std::uint8_t>(code >> 8), reg, m[0], m[1], m[2], m[3], m[4]};
+  const std::array<std::uint8_t, 8> b{
+      static_cast<std::uint8_t>(code), static_cast<std::uint8_t>(code >> 8), reg, m[0], m[1], m[2], m[3], m[4]};
   std::error_code ec;
   (void)bus_.send(Frame::data(id & kMaxStandardId, b, IdFormat::kStandard, ec));
 }
@@ -33,7 +35,8 @@ void EmcyProducer::raise(std::uint16_t code, std::uint8_t bits, TimePoint now, s
     od_.set_int(od::kPreDefinedErrorField, s, od_.get_int(od::kPreDefinedErrorField, static_cast<std::uint8_t>(s - 1)));
   }
   od_.set_int(od::kPreDefinedErrorField, 1, code);
-  od_.set_int(od::kPreDefinedErrorField, 0, std::min<std::int64_t>(kHistory, od_.get_int(od::kPreDefinedErrorField, 0) + 1));
+  od_.set_int(od::kPreDefinedErrorField, 0,
+              std::min<std::int64_t>(kHistory, od_.get_int(od::kPreDefinedErrorField, 0) + 1));
   const auto inhibit = std::chrono::microseconds{100 * od_.get_int(od::kInhibitTimeEmcy, 0)};
   if (last_sent_ && now - *last_sent_ < inhibit) {
     pending_ = Pending{code, reg, m};

@@ -33,15 +33,9 @@ bool NmtSlave::on_frame(const Frame& f, TimePoint now) noexcept {
   if (f[1] != 0 && f[1] != node_) return true;
   ++stats_.commands;
   switch (f[0]) {
-    case static_cast<std::uint8_t>(NmtCommand::kStart):
-      state_ = NmtState::kOperational;
-      break;
-    case static_cast<std::uint8_t>(NmtCommand::kStop):
-      state_ = NmtState::kStopped;
-      break;
-    case static_cast<std::uint8_t>(NmtCommand::kEnterPreOperational):
-      state_ = NmtState::kPreOperational;
-      break;
+    case static_cast<std::uint8_t>(NmtCommand::kStart): state_ = NmtState::kOperational; break;
+    case static_cast<std::uint8_t>(NmtCommand::kStop): state_ = NmtState::kStopped; break;
+    case static_cast<std::uint8_t>(NmtCommand::kEnterPreOperational): state_ = NmtState::kPreOperational; break;
     case static_cast<std::uint8_t>(NmtCommand::kResetNode):
       od_.reset();
       if (on_reset) on_reset(NmtCommand::kResetNode);

@@ -46,7 +46,8 @@ PdoSlave::PdoSlave(Bus& bus, NodeId node, Dictionary& d) : bus_(bus), node_(node
         auto& entry = d.add(map, s, kind + " mapping entry", DataType::kUnsigned32, Access::kReadWrite, 0);
         entry.on_write = [this, map](const ObjectEntry&) -> std::error_code {
           // Entries change only while the mapping is disabled (sub-index 0 = 0).
-          return od_.get_int(map, 0) == 0 ? std::error_code() : std::error_code(SdoAbort::kDataNotTransferredDeviceState);
+          return od_.get_int(map, 0) == 0 ? std::error_code()
+                                          : std::error_code(SdoAbort::kDataNotTransferredDeviceState);
         };
       }
     }
@@ -62,7 +63,8 @@ std::error_code PdoSlave::check_mapping(std::uint16_t map, std::size_t count, bo
     const auto length = static_cast<std::uint8_t>(entry);
     const ObjectEntry* o = od_.find(index, sub);
     if (!o) return od_.has_index(index) ? SdoAbort::kSubIndexDoesNotExist : SdoAbort::kObjectDoesNotExist;
-    if (!o->pdo_mappable || (rx ? !is_writable(o->access) : !is_readable(o->access))) return SdoAbort::kObjectNotMappable;
+    if (!o->pdo_mappable || (rx ? !is_writable(o->access) : !is_readable(o->access)))
+      return SdoAbort::kObjectNotMappable;
     if (length != o->value.size() * 8) return SdoAbort::kLengthMismatch;
     bits += length;
   }

@@ -25,9 +25,13 @@ void SdoServer::respond(std::uint8_t command, std::span<const std::uint8_t, 7> r
 }
 
 void SdoServer::respond_multiplexed(std::uint8_t command, std::uint32_t value) {
-  const std::array<std::uint8_t, 7> rest{static_cast<std::uint8_t>(index_), static_cast<std::uint8_t>(index_ >> 8), sub_,
-                                         static_cast<std::uint8_t>(value),  static_cast<std::uint8_t>(value >> 8),
-                                         static_cast<std::uint8_t>(value >> 16), static_cast<std::uint8_t>(value >> 24)};
+  const std::array<std::uint8_t, 7> rest{static_cast<std::uint8_t>(index_),
+                                         static_cast<std::uint8_t>(index_ >> 8),
+                                         sub_,
+                                         static_cast<std::uint8_t>(value),
+                                         static_cast<std::uint8_t>(value >> 8),
+                                         static_cast<std::uint8_t>(value >> 16),
+                                         static_cast<std::uint8_t>(value >> 24)};
   respond(command, rest);
 }
 
@@ -130,8 +134,8 @@ void SdoServer::handle(const Frame& f) {
       const bool last = offset_ + len == data_.size();
       std::array<std::uint8_t, 7> rest{};
       std::copy_n(data_.begin() + static_cast<std::ptrdiff_t>(offset_), len, rest.begin());
-      respond(static_cast<std::uint8_t>(sdo::kScsUploadSegment | (toggle_ ? sdo::kToggle : 0) | sdo::unused_bytes(7 - len, 1) |
-                                        (last ? sdo::kNoMoreSegments : 0)),
+      respond(static_cast<std::uint8_t>(sdo::kScsUploadSegment | (toggle_ ? sdo::kToggle : 0) |
+                                        sdo::unused_bytes(7 - len, 1) | (last ? sdo::kNoMoreSegments : 0)),
               rest);
       offset_ += len;
       toggle_ = !toggle_;
@@ -143,7 +147,8 @@ void SdoServer::handle(const Frame& f) {
       sub_ = sub;
       if ((b0 & sdo::kExpedited) != 0) {
         const std::size_t n = (b0 & sdo::kSizeIndicated) != 0 ? 4U - ((b0 >> 2) & 3U) : 4U;
-        if (std::error_code ec = od_.write(index_, sub_, f.payload().subspan(4, n))) return abort(static_cast<SdoAbort>(ec.value()));
+        if (std::error_code ec = od_.write(index_, sub_, f.payload().subspan(4, n)))
+          return abort(static_cast<SdoAbort>(ec.value()));
         respond_multiplexed(sdo::kScsDownloadInitiate, 0);
         return finish();
       }
@@ -207,7 +212,8 @@ void SdoServer::handle(const Frame& f) {
           block_size_ = f[4];
           data_.clear();
           if (std::error_code ec = od_.read(index_, sub_, data_)) return abort(static_cast<SdoAbort>(ec.value()));
-          respond_multiplexed(sdo::kScsBlockUpload | sdo::kBlockCrc | sdo::kBlockSizeIndicated, static_cast<std::uint32_t>(data_.size()));
+          respond_multiplexed(sdo::kScsBlockUpload | sdo::kBlockCrc | sdo::kBlockSizeIndicated,
+                              static_cast<std::uint32_t>(data_.size()));
           offset_ = 0;
           last_seen_ = false;
           state_ = State::kBlockUploadStart;
@@ -231,7 +237,8 @@ void SdoServer::handle(const Frame& f) {
             const std::size_t unused = data_.empty() ? 7 : (tail == 0 ? 0 : 7 - tail);
             const std::uint16_t crc = client_crc_ ? sdo_block_crc(data_) : 0;
             const std::array<std::uint8_t, 7> rest{static_cast<std::uint8_t>(crc), static_cast<std::uint8_t>(crc >> 8)};
-            respond(static_cast<std::uint8_t>(sdo::kScsBlockUpload | sdo::kBlockEnd | sdo::unused_bytes(unused, 2)), rest);
+            respond(static_cast<std::uint8_t>(sdo::kScsBlockUpload | sdo::kBlockEnd | sdo::unused_bytes(unused, 2)),
+                    rest);
             state_ = State::kBlockUploadEnd;
             return;
           }

@@ -11,9 +11,7 @@ namespace {
 
 Frame error_frame(std::uint32_t cls, std::array<std::uint8_t, 8> d) { return Frame::error(cls, d); }
 
-TEST(BusError, data_frames_are_not_bus_errors) {
-  EXPECT_FALSE(decode_bus_error(Frame::data(0x123, {})));
-}
+TEST(BusError, data_frames_are_not_bus_errors) { EXPECT_FALSE(decode_bus_error(Frame::data(0x123, {}))); }
 
 TEST(BusError, bus_off_is_the_most_severe_state) {
   const auto e = decode_bus_error(error_frame(CAN_ERR_BUSOFF | CAN_ERR_CRTL, {0, CAN_ERR_CRTL_TX_PASSIVE}));
@@ -25,8 +23,8 @@ TEST(BusError, bus_off_is_the_most_severe_state) {
 }
 
 TEST(BusError, controller_warning_and_passive_with_counters) {
-  const auto e = decode_bus_error(
-      error_frame(CAN_ERR_CRTL | CAN_ERR_CNT, {0, CAN_ERR_CRTL_RX_WARNING | CAN_ERR_CRTL_RX_PASSIVE, 0, 0, 0, 0, 3, 130}));
+  const auto e = decode_bus_error(error_frame(
+      CAN_ERR_CRTL | CAN_ERR_CNT, {0, CAN_ERR_CRTL_RX_WARNING | CAN_ERR_CRTL_RX_PASSIVE, 0, 0, 0, 0, 3, 130}));
   ASSERT_TRUE(e);
   EXPECT_EQ(e->state(), ControllerState::kPassive);
   EXPECT_EQ(e->rx_error_count, 130);
@@ -42,8 +40,8 @@ TEST(BusError, lost_arbitration_names_the_bit) {
 }
 
 TEST(BusError, tx_timeout_no_ack_and_protocol_violations) {
-  const auto e = decode_bus_error(error_frame(CAN_ERR_TX_TIMEOUT | CAN_ERR_ACK | CAN_ERR_PROT,
-                                              {0, 0, CAN_ERR_PROT_BIT, CAN_ERR_PROT_LOC_ACK}));
+  const auto e = decode_bus_error(
+      error_frame(CAN_ERR_TX_TIMEOUT | CAN_ERR_ACK | CAN_ERR_PROT, {0, 0, CAN_ERR_PROT_BIT, CAN_ERR_PROT_LOC_ACK}));
   ASSERT_TRUE(e);
   EXPECT_TRUE(e->tx_timeout);
   EXPECT_TRUE(e->no_ack);

@@ -17,7 +17,8 @@ std::vector<Frame> every_kind_of_frame() {
   const std::array<std::uint8_t, 8> bytes{0x01, 0x23, 0x45, 0x67, 0x89, 0xAB, 0xCD, 0xEF};
   for (std::size_t n = 0; n <= 8; ++n) {
     frames.push_back(Frame::data(0x123, std::span(bytes.data(), n)));
-    frames.push_back(Frame::data(0x1ABCDEF0U + static_cast<std::uint32_t>(n), std::span(bytes.data(), n), IdFormat::kExtended));
+    frames.push_back(
+        Frame::data(0x1ABCDEF0U + static_cast<std::uint32_t>(n), std::span(bytes.data(), n), IdFormat::kExtended));
     frames.push_back(Frame::remote(0x7FF, static_cast<std::uint8_t>(n)));
     frames.push_back(Frame::remote(0x00000042, static_cast<std::uint8_t>(n), IdFormat::kExtended));
   }

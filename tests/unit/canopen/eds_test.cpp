@@ -77,8 +77,9 @@ TEST(Eds, a_csp_mapping_fits_the_drive) {
 }
 
 TEST(Eds, mapping_problems_are_named) {
-  const auto p = check_mapping(
-      drive(), PdoMapping::of({{0x6041, 0, 16}, {0x6064, 0, 16}, {0x2000, 0, 8}, {0x6060, 0, 8}}), PdoDirection::kReceive);
+  const auto p =
+      check_mapping(drive(), PdoMapping::of({{0x6041, 0, 16}, {0x6064, 0, 16}, {0x2000, 0, 8}, {0x6060, 0, 8}}),
+                    PdoDirection::kReceive);
   EXPECT_EQ(p, (std::vector<std::string>{
                    "0x6041:00 (Statusword) is ro: an RPDO needs a writable object",
                    "0x6064:00 (Position actual value) is ro: an RPDO needs a writable object",

@@ -127,9 +127,7 @@ TEST(LoopbackBus, wait_and_native_handle_signal_pending_frames) {
 TEST(LoopbackBus, an_endpoint_can_leave_the_network) {
   LoopbackNetwork net;
   auto a = net.connect();
-  {
-    auto b = net.connect();
-  }
+  { auto b = net.connect(); }
   EXPECT_FALSE(a->send(numbered(1)));
 }
 

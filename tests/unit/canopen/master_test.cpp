@@ -15,7 +15,9 @@ struct Listener final : MasterListener {
   void OnEmcy(const Emergency& e) noexcept override { events.push_back(describe(e)); }
   void OnBusError(const BusError& e) noexcept override { events.push_back("bus: " + describe(e)); }
   void OnFrame(const ReceivedFrame& r) noexcept override { events.push_back("frame " + format_frame(r.frame)); }
-  void OnState(NodeId n, NmtState s) noexcept override { events.push_back("state " + std::to_string(n) + " " + std::string(to_string(s))); }
+  void OnState(NodeId n, NmtState s) noexcept override {
+    events.push_back("state " + std::to_string(n) + " " + std::string(to_string(s)));
+  }
 };
 
 TEST(Master, every_frame_goes_to_its_owner_and_strays_are_counted) {
@@ -37,9 +39,10 @@ TEST(Master, every_frame_goes_to_its_owner_and_strays_are_counted) {
   EXPECT_EQ(m.stats().sdo_unexpected_node, 1U);  // node 3 has no client
   EXPECT_EQ(m.stats().emcy_malformed, 1U);
   EXPECT_EQ(m.stats().frames, 7U);
-  EXPECT_EQ(l.events, (std::vector<std::string>{"state 2 pre-operational",
-                                                "node 2: EMCY 0x8611 Following error, error register 0x21, manufacturer 00 00 00 00 00",
-                                                "frame 182#37060000", "bus: bus-off"}));
+  EXPECT_EQ(l.events, (std::vector<std::string>{
+                          "state 2 pre-operational",
+                          "node 2: EMCY 0x8611 Following error, error register 0x21, manufacturer 00 00 00 00 00",
+                          "frame 182#37060000", "bus: bus-off"}));
   EXPECT_FALSE(m.nmt().heartbeat_lost(2));
   m.process(t + 150ms);
   EXPECT_TRUE(m.nmt().heartbeat_lost(2));

@@ -65,8 +65,8 @@ TEST_F(NmtTest, states_follow_boot_up_and_heartbeats) {
   EXPECT_TRUE(nmt.on_frame(parse_frame("702#05"), t + 150ms));
   EXPECT_TRUE(nmt.on_frame(parse_frame("702#85"), t + 200ms));  // node guarding toggle bit ignored
   EXPECT_EQ(nmt.state(2), NmtState::kOperational);
-  EXPECT_EQ(recorder.events, (std::vector<std::string>{"boot 2", "state 2 boot-up", "state 2 pre-operational",
-                                                       "state 2 operational"}));
+  EXPECT_EQ(recorder.events,
+            (std::vector<std::string>{"boot 2", "state 2 boot-up", "state 2 pre-operational", "state 2 operational"}));
   EXPECT_EQ(nmt.stats().boot_ups, 1U);
   EXPECT_EQ(nmt.stats().heartbeats, 4U);
 }
@@ -91,13 +91,13 @@ TEST_F(NmtTest, heartbeat_loss_and_recovery_with_an_injected_clock) {
 
 TEST_F(NmtTest, bad_and_unknown_heartbeats_are_counted_and_ignored) {
   nmt.watch(2, 100ms);
-  EXPECT_TRUE(nmt.on_frame(parse_frame("705#05"), t));     // node 5 is not watched
-  EXPECT_TRUE(nmt.on_frame(parse_frame("702#0500"), t));   // DLC 2
-  EXPECT_TRUE(nmt.on_frame(parse_frame("702#"), t));       // DLC 0
-  EXPECT_TRUE(nmt.on_frame(parse_frame("702#33"), t));     // no such state
-  EXPECT_FALSE(nmt.on_frame(parse_frame("700#05"), t));    // 0x700 is no node
+  EXPECT_TRUE(nmt.on_frame(parse_frame("705#05"), t));    // node 5 is not watched
+  EXPECT_TRUE(nmt.on_frame(parse_frame("702#0500"), t));  // DLC 2
+  EXPECT_TRUE(nmt.on_frame(parse_frame("702#"), t));      // DLC 0
+  EXPECT_TRUE(nmt.on_frame(parse_frame("702#33"), t));    // no such state
+  EXPECT_FALSE(nmt.on_frame(parse_frame("700#05"), t));   // 0x700 is no node
   EXPECT_FALSE(nmt.on_frame(parse_frame("582#05"), t));
-  EXPECT_FALSE(nmt.on_frame(parse_frame("702#R1"), t));    // a node guarding request is not a heartbeat
+  EXPECT_FALSE(nmt.on_frame(parse_frame("702#R1"), t));  // a node guarding request is not a heartbeat
   EXPECT_EQ(nmt.stats().unknown_nodes, 1U);
   EXPECT_EQ(nmt.stats().bad_frames, 3U);
   EXPECT_FALSE(nmt.state(2));
@@ -127,14 +127,14 @@ TEST(Emcy, decodes_code_register_and_manufacturer_data_with_names) {
   EXPECT_STREQ(error_code_name(0x2310), "Continuous over-current");
   EXPECT_STREQ(error_code_name(0x2311), "Continuous over-current");  // sub-class
   EXPECT_STREQ(error_code_name(0x3215), "DC link over-voltage");
-  EXPECT_STREQ(error_code_name(0x4999), "Temperature");               // group
+  EXPECT_STREQ(error_code_name(0x4999), "Temperature");  // group
   EXPECT_STREQ(error_code_name(0x8130), "Life guard error or heartbeat error");
   EXPECT_STREQ(error_code_name(0x0000), "Error reset or no error");
 }
 
 TEST(Emcy, other_frames_and_malformed_emcy_are_not_emergencies) {
-  EXPECT_FALSE(decode_emcy(parse_frame("080#")));          // SYNC
-  EXPECT_FALSE(decode_emcy(parse_frame("082#118621")));    // DLC 3
+  EXPECT_FALSE(decode_emcy(parse_frame("080#")));        // SYNC
+  EXPECT_FALSE(decode_emcy(parse_frame("082#118621")));  // DLC 3
   EXPECT_TRUE(is_emcy_id(parse_frame("082#118621")));
   EXPECT_FALSE(decode_emcy(parse_frame("100#1186210102030405")));
 }

@@ -44,16 +44,11 @@ TEST(Pdo, remote_configuration_follows_the_standards_order) {
   c.transmission_type = 1;
   c.mapping = PdoMapping::of({{0x6041, 0, 16}, {0x6064, 0, 32}, {0x6078, 0, 16}});
   const std::vector<SdoWrite> expected{
-      {0x1800, 1, 0x80000182, 4},  // invalidate
-      {0x1800, 2, 1, 1},           // every SYNC
-      {0x1800, 3, 0, 2},
-      {0x1800, 5, 0, 2},
-      {0x1A00, 0, 0, 1},           // no entries while they change
-      {0x1A00, 1, 0x60410010, 4},
-      {0x1A00, 2, 0x60640020, 4},
-      {0x1A00, 3, 0x60780010, 4},
-      {0x1A00, 0, 3, 1},
-      {0x1800, 1, 0x00000182, 4},  // valid again
+      {0x1800, 1, 0x80000182, 4},                                                 // invalidate
+      {0x1800, 2, 1, 1},                                                          // every SYNC
+      {0x1800, 3, 0, 2},          {0x1800, 5, 0, 2},          {0x1A00, 0, 0, 1},  // no entries while they change
+      {0x1A00, 1, 0x60410010, 4}, {0x1A00, 2, 0x60640020, 4}, {0x1A00, 3, 0x60780010, 4},
+      {0x1A00, 0, 3, 1},          {0x1800, 1, 0x00000182, 4},  // valid again
   };
   EXPECT_EQ(pdo_configuration(c, 2), expected);
   c.transmission_type = 241;
@@ -66,7 +61,8 @@ TEST(Pdo, remote_configuration_follows_the_standards_order) {
 // A node that answers every SDO download, or aborts the write to one object.
 class ScriptedNode {
  public:
-  ScriptedNode(LoopbackNetwork& net, std::uint32_t abort_entry = 0) : bus_(net.connect("node")), abort_entry_(abort_entry) {
+  ScriptedNode(LoopbackNetwork& net, std::uint32_t abort_entry = 0)
+      : bus_(net.connect("node")), abort_entry_(abort_entry) {
     thread_ = std::thread([this] { run(); });
   }
   ~ScriptedNode() {
@@ -84,7 +80,8 @@ class ScriptedNode {
       if (r.frame.id() != 0x602) continue;
       requests.push_back(format_frame(r.frame));
       const auto& f = r.frame;
-      const std::uint32_t value = std::uint32_t{f[4]} | std::uint32_t{f[5]} << 8 | std::uint32_t{f[6]} << 16 | std::uint32_t{f[7]} << 24;
+      const std::uint32_t value =
+          std::uint32_t{f[4]} | std::uint32_t{f[5]} << 8 | std::uint32_t{f[6]} << 16 | std::uint32_t{f[7]} << 24;
       std::array<std::uint8_t, 8> reply{0x60, f[1], f[2], f[3], 0, 0, 0, 0};
       if (abort_entry_ != 0 && value == abort_entry_) reply = {0x80, f[1], f[2], f[3], 0x41, 0x00, 0x04, 0x06};
       bus_->send(Frame::data(0x582, reply));

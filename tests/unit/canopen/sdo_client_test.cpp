@@ -44,8 +44,10 @@ TEST(SdoBlockCrc, is_crc16_xmodem) {
 }
 
 TEST(SdoAbortCodes, have_the_standards_names) {
-  EXPECT_EQ(to_string(SdoAbort::kObjectDoesNotExist), "SDO abort 0x06020000: Object does not exist in the object dictionary");
-  EXPECT_EQ(std::error_code(SdoAbort::kToggleBitNotAlternated).message(), "SDO abort 0x05030000: Toggle bit not alternated");
+  EXPECT_EQ(to_string(SdoAbort::kObjectDoesNotExist),
+            "SDO abort 0x06020000: Object does not exist in the object dictionary");
+  EXPECT_EQ(std::error_code(SdoAbort::kToggleBitNotAlternated).message(),
+            "SDO abort 0x05030000: Toggle bit not alternated");
   EXPECT_STREQ(description(static_cast<SdoAbort>(0x12345678)), "Unknown SDO abort code");
 }
 
@@ -204,7 +206,7 @@ TEST_F(SdoClientTest, block_upload_with_crc) {
   const auto data = bytes(20);
   ASSERT_FALSE(client.start_upload(0x2002, 0, t, SdoMode::kBlock));
   EXPECT_EQ(sent(), "602#A40220007F000000");  // blksize 127, no protocol switch
-  reply("582#C602200014000000");             // CRC, size 20
+  reply("582#C602200014000000");              // CRC, size 20
   EXPECT_EQ(sent(), "602#A300000000000000");
   reply("582#0101020304050607");
   reply("582#0208090A0B0C0D0E");
@@ -252,7 +254,7 @@ TEST_F(SdoClientTest, block_upload_detects_a_crc_error) {
 }
 
 TEST_F(SdoClientTest, bad_frames_never_crash_and_are_counted) {
-  EXPECT_TRUE(client.on_frame(parse_frame("582#4300100092010200"), t));  // nothing running
+  EXPECT_TRUE(client.on_frame(parse_frame("582#4300100092010200"), t));   // nothing running
   EXPECT_FALSE(client.on_frame(parse_frame("583#4300100092010200"), t));  // another node's
   ASSERT_FALSE(client.start_upload(0x1000, 0, t));
   sent();

@@ -98,18 +98,18 @@ TEST_F(PdoSlaveTest, mappings_that_cannot_be_are_refused_with_their_codes) {
     for (std::size_t k = 0; k < n; ++k) b[k] = static_cast<std::uint8_t>(v >> (8 * k));
     return od.write(i, s, b);
   };
-  ASSERT_FALSE(write(0x1A00, 1, 0x10000020, 4));                           // 0x1000 is not mappable
+  ASSERT_FALSE(write(0x1A00, 1, 0x10000020, 4));  // 0x1000 is not mappable
   EXPECT_EQ(write(0x1A00, 0, 1, 1), SdoAbort::kObjectNotMappable);
-  ASSERT_FALSE(write(0x1A00, 1, 0x60410020, 4));                           // 32 bits of a 16-bit object
+  ASSERT_FALSE(write(0x1A00, 1, 0x60410020, 4));  // 32 bits of a 16-bit object
   EXPECT_EQ(write(0x1A00, 0, 1, 1), SdoAbort::kLengthMismatch);
-  ASSERT_FALSE(write(0x1A00, 1, 0x60400010, 4));                           // entries alone are not checked
+  ASSERT_FALSE(write(0x1A00, 1, 0x60400010, 4));  // entries alone are not checked
   ASSERT_FALSE(write(0x1A00, 1, 0x60640020, 4));
   ASSERT_FALSE(write(0x1A00, 2, 0x60640020, 4));
   ASSERT_FALSE(write(0x1A00, 3, 0x60410010, 4));
-  EXPECT_EQ(write(0x1A00, 0, 3, 1), SdoAbort::kPdoLengthExceeded);         // 80 bits
+  EXPECT_EQ(write(0x1A00, 0, 3, 1), SdoAbort::kPdoLengthExceeded);  // 80 bits
   EXPECT_EQ(write(0x1600, 0, 9, 1), SdoAbort::kValueTooHigh);
   ASSERT_FALSE(write(0x1600, 1, 0x60410010, 4));
-  EXPECT_EQ(write(0x1600, 0, 1, 1), SdoAbort::kObjectNotMappable);         // read-only into an RPDO
+  EXPECT_EQ(write(0x1600, 0, 1, 1), SdoAbort::kObjectNotMappable);  // read-only into an RPDO
   ASSERT_FALSE(write(0x1A00, 0, 2, 1));
   EXPECT_EQ(write(0x1A00, 1, 0x60410010, 4), SdoAbort::kDataNotTransferredDeviceState);  // sub 0 first
   EXPECT_EQ(write(0x1800, 2, 241, 1), SdoAbort::kInvalidValue);

@@ -3,8 +3,8 @@
 #include <gtest/gtest.h>
 
 #include "joule/canopen/candump_log.hpp"
-#include "joule/canopen/slave/dictionary.hpp"
 #include "joule/canopen/loopback_bus.hpp"
+#include "joule/canopen/slave/dictionary.hpp"
 #include "joule/canopen/slave/nmt_slave.hpp"
 
 namespace joule::canopen::slave {

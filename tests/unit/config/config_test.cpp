@@ -56,29 +56,36 @@ TEST(Config, a_typo_is_refused_with_its_line_column_and_the_keys_expected) {
   - name: lift
     node: 2
     motr: {}
-)"), HasSubstr("jouled.yaml:4:5: unknown key 'motr' in an axis"));
+)"),
+              HasSubstr("jouled.yaml:4:5: unknown key 'motr' in an axis"));
   EXPECT_THAT(error_of(kAxis + "realtime: {priorty: 3}\n"), HasSubstr("unknown key 'priorty' in realtime"));
 }
 
 TEST(Config, wrong_values_name_the_key_and_what_was_expected) {
   EXPECT_THAT(error_of(kAxis + "bus: {bitrate: 300000}\n"), HasSubstr("not a CiA 301 bit rate"));
-  EXPECT_THAT(error_of(kAxis + "bus: {sync_period_ms: fast}\n"), HasSubstr("bus.sync_period_ms: expected a number, got 'fast'"));
+  EXPECT_THAT(error_of(kAxis + "bus: {sync_period_ms: fast}\n"),
+              HasSubstr("bus.sync_period_ms: expected a number, got 'fast'"));
   EXPECT_THAT(error_of(R"(axes:
   - {name: a, node: 200, motor: {torque_constant: 0.1}}
-)"), HasSubstr("jouled.yaml:2:21: node = 200 is outside 1..127"));
+)"),
+              HasSubstr("jouled.yaml:2:21: node = 200 is outside 1..127"));
   EXPECT_THAT(error_of(R"(axes:
   - {name: a, node: 2, mode: cst, motor: {torque_constant: 0.1}}
-)"), HasSubstr("mode = cst: expected csp or csv"));
+)"),
+              HasSubstr("mode = cst: expected csp or csv"));
   EXPECT_THAT(error_of(R"(axes:
   - {name: a, node: 2, motor: {torque_constant: 0.1}}
   - {name: b, node: 2, motor: {torque_constant: 0.1}}
-)"), HasSubstr("jouled.yaml:3:21: node 2 is used by two axes"));
+)"),
+              HasSubstr("jouled.yaml:3:21: node 2 is used by two axes"));
   EXPECT_THAT(error_of(R"(axes:
   - {name: a, node: 2, profile: spline, motor: {torque_constant: 0.1}}
-)"), HasSubstr("profile = spline: expected parabolic"));
+)"),
+              HasSubstr("profile = spline: expected parabolic"));
   EXPECT_THAT(error_of(R"(axes:
   - {name: a, node: 2, motor: {inertia: 1e-4}}
-)"), HasSubstr("motor.torque_constant is required"));
+)"),
+              HasSubstr("motor.torque_constant is required"));
   EXPECT_THAT(error_of(kAxis + "control: {mode: \"0999\"}\n"), HasSubstr("expected an octal mode"));
   EXPECT_THAT(error_of(kAxis + "log: {trace_csv: maybe}\n"), HasSubstr("log.trace_csv: expected true or false"));
   EXPECT_THAT(error_of("axes: [\n"), HasSubstr("jouled.yaml:"));
@@ -106,11 +113,13 @@ TEST(Config, the_mapping_is_checked_against_the_axis_eds) {
 }
 
 TEST(Config, the_current_feedback_names_a_manufacturer_object_checked_against_the_eds) {
-  const Config c = parse(kAxis + "    feedback: {current_mean: \"0x2010:00\", current_delay_us: 31.25}\n", "jouled.yaml", "");
+  const Config c =
+      parse(kAxis + "    feedback: {current_mean: \"0x2010:00\", current_delay_us: 31.25}\n", "jouled.yaml", "");
   EXPECT_EQ(c.axes[0].current_mean_index, 0x2010);
   EXPECT_EQ(c.axes[0].current_mean_sub, 0);
   EXPECT_DOUBLE_EQ(c.axes[0].current_delay_s, 31.25e-6);
-  EXPECT_EQ(parse(kAxis + "    feedback: {current_mean: \"0x2010\"}\n", "jouled.yaml", "").axes[0].current_mean_index, 0x2010);
+  EXPECT_EQ(parse(kAxis + "    feedback: {current_mean: \"0x2010\"}\n", "jouled.yaml", "").axes[0].current_mean_index,
+            0x2010);
   for (const char* bad : {"0x20100", "0x1000:00", "0x2010:", "2010:00", "0x2010:00 x", "current"}) {
     EXPECT_THAT(error_of(kAxis + "    feedback: {current_mean: \"" + bad + "\"}\n"),
                 HasSubstr("expected a manufacturer object as 0xIIII:SS"))
@@ -119,7 +128,8 @@ TEST(Config, the_current_feedback_names_a_manufacturer_object_checked_against_th
   EXPECT_THAT(error_of(kAxis + "    feedback: {current_delay_us: -1}\n"), HasSubstr("feedback.current_delay_us"));
   EXPECT_THAT(error_of(kAxis + "    feedback: {delay: 1}\n"), HasSubstr("delay"));
   // The vdrive's EDS has 0x2010 PDO-mappable; an object it lacks is refused.
-  EXPECT_EQ(error_of(kAxis + "    eds: ../drives/joule-vdrive.eds\n    feedback: {current_mean: \"0x2010:00\"}\n"), "(accepted)");
+  EXPECT_EQ(error_of(kAxis + "    eds: ../drives/joule-vdrive.eds\n    feedback: {current_mean: \"0x2010:00\"}\n"),
+            "(accepted)");
   EXPECT_THAT(error_of(kAxis + "    eds: ../drives/joule-vdrive.eds\n    feedback: {current_mean: \"0x2011:00\"}\n"),
               HasSubstr("0x2011:00"));
   // The mean current makes the second TPDO 8 bytes long.
@@ -128,16 +138,18 @@ TEST(Config, the_current_feedback_names_a_manufacturer_object_checked_against_th
 }
 
 TEST(Config, supervision_and_encoder_keys_are_read_and_checked) {
-  const Config c = parse("bus: {master_node_id: 100, master_heartbeat_ms: 50}\n" + kAxis +
-                             "    on_master_lost: disable\n    encoder_type: absolute\n    limits: {max_duration_s: 20}\n",
-                         "jouled.yaml", "");
+  const Config c =
+      parse("bus: {master_node_id: 100, master_heartbeat_ms: 50}\n" + kAxis +
+                "    on_master_lost: disable\n    encoder_type: absolute\n    limits: {max_duration_s: 20}\n",
+            "jouled.yaml", "");
   EXPECT_EQ(c.bus.master_node_id, 100U);
   EXPECT_EQ(c.bus.master_heartbeat, 50ms);
   EXPECT_EQ(c.axes[0].on_master_lost, MasterLost::kDisable);
   EXPECT_TRUE(c.axes[0].absolute_encoder);
   EXPECT_DOUBLE_EQ(c.axes[0].limits.max_duration_s, 20.0);
   EXPECT_FALSE(parse(kAxis, "jouled.yaml", "").axes[0].absolute_encoder);  // incremental unless said
-  EXPECT_THAT(error_of(kAxis + "    on_master_lost: explode\n"), HasSubstr("expected quick_stop, disable, fault or none"));
+  EXPECT_THAT(error_of(kAxis + "    on_master_lost: explode\n"),
+              HasSubstr("expected quick_stop, disable, fault or none"));
   EXPECT_THAT(error_of(kAxis + "    encoder_type: optical\n"), HasSubstr("expected absolute or incremental"));
   EXPECT_THAT(error_of("bus: {master_node_id: 2}\n" + kAxis), HasSubstr("is jouled's own (bus.master_node_id)"));
   EXPECT_THAT(error_of("bus: {master_node_id: 0}\n" + kAxis), HasSubstr("bus.master_node_id"));
@@ -145,7 +157,8 @@ TEST(Config, supervision_and_encoder_keys_are_read_and_checked) {
 }
 
 TEST(Config, an_axis_names_the_identity_of_its_drive_and_its_eds_adds_to_it) {
-  const Config c = parse(kAxis + "    identity: {vendor_id: 0x4A4F554C, product_code: 1026, serial: \"0x2\"}\n", "jouled.yaml", "");
+  const Config c =
+      parse(kAxis + "    identity: {vendor_id: 0x4A4F554C, product_code: 1026, serial: \"0x2\"}\n", "jouled.yaml", "");
   EXPECT_EQ(c.axes[0].identity.vendor_id, 0x4A4F554Cu);
   EXPECT_EQ(c.axes[0].identity.product_code, 1026u);
   EXPECT_EQ(c.axes[0].identity.serial, 2u);
@@ -168,7 +181,8 @@ TEST(Config, the_bus_load_is_computed_warned_and_refused) {
   EXPECT_NEAR(c.bus_load, (frame_bits(0) + frame_bits(6) + frame_bits(8) + frame_bits(4)) / 1000.0, 1e-12);
   EXPECT_TRUE(c.warnings.empty());
   std::string many = "bus: {bitrate: 500000, sync_period_ms: 2}\naxes:\n";
-  for (int n = 2; n <= 3; ++n) many += "  - {name: a" + std::to_string(n) + ", node: " + std::to_string(n) + ", motor: {torque_constant: 0.1}}\n";
+  for (int n = 2; n <= 3; ++n)
+    many += "  - {name: a" + std::to_string(n) + ", node: " + std::to_string(n) + ", motor: {torque_constant: 0.1}}\n";
   c = parse(many);
   ASSERT_EQ(c.warnings.size(), 1U);
   EXPECT_THAT(c.warnings[0], HasSubstr("above 70 %"));
@@ -176,8 +190,9 @@ TEST(Config, the_bus_load_is_computed_warned_and_refused) {
   many += "  - {name: a4, node: 4, motor: {torque_constant: 0.1}}\n";
   EXPECT_THAT(error_of(many), HasSubstr("exceeds the bus (2 such axes fit)"));
   // At 1 Mbit/s: an axis with the mean current takes 115 + 135 + 135 bits, the SYNC 55.
-  const std::string mean = "bus: {bitrate: 1000000, sync_period_ms: PERIOD}\naxes:\n  - {name: a, node: 2, motor: {torque_constant: 0.1}, "
-                           "feedback: {current_mean: \"0x2010:00\"}}\n";
+  const std::string mean =
+      "bus: {bitrate: 1000000, sync_period_ms: PERIOD}\naxes:\n  - {name: a, node: 2, motor: {torque_constant: 0.1}, "
+      "feedback: {current_mean: \"0x2010:00\"}}\n";
   auto with_period = [&](const char* p) { return std::regex_replace(mean, std::regex("PERIOD"), p); };
   EXPECT_EQ(max_axes(parse(with_period("1"))), 2U);
   EXPECT_EQ(max_axes(parse(with_period("2"))), 5U);
@@ -189,7 +204,8 @@ TEST(Config, the_sync_source_and_counter_are_read_and_checked) {
   EXPECT_EQ(parse(kAxis + "bus: {sync: kernel, sync_counter: 16}\n").bus.sync, BusConfig::SyncSource::kKernel);
   EXPECT_EQ(parse(kAxis + "bus: {sync: user}\n").bus.sync, BusConfig::SyncSource::kUser);
   EXPECT_EQ(parse(kAxis + "bus: {sync_counter: 240}\n").bus.sync_counter, 240U);
-  EXPECT_THAT(error_of(kAxis + "bus: {sync: bcm}\n"), HasSubstr("bus.sync = bcm: expected auto, kernel (CAN_BCM) or user"));
+  EXPECT_THAT(error_of(kAxis + "bus: {sync: bcm}\n"),
+              HasSubstr("bus.sync = bcm: expected auto, kernel (CAN_BCM) or user"));
   EXPECT_THAT(error_of(kAxis + "bus: {sync_counter: 1}\n"), HasSubstr("overflow is 2..240"));
   EXPECT_THAT(error_of(kAxis + "bus: {sync_counter: 241}\n"), HasSubstr("bus.sync_counter"));
   EXPECT_THAT(error_of(kAxis + "bus: {interface: sim, sync: kernel}\n"), HasSubstr("needs a CAN interface"));

@@ -86,7 +86,8 @@ TEST(ControlProtocol, a_move_is_parsed_with_every_option_and_each_bad_field_is_n
   ASSERT_TRUE(m.move.timing);
   EXPECT_EQ(m.move.timing->r2, 0.5);
   EXPECT_EQ(m.move.limits.jerk, 50);
-  const auto a = body_of<MoveCommand>({{"cmd", "move"}, {"targets", {{"lift", 1}}}, {"duration", "auto"}, {"deadline", 2}, {"timing", "paper"}});
+  const auto a = body_of<MoveCommand>(
+      {{"cmd", "move"}, {"targets", {{"lift", 1}}}, {"duration", "auto"}, {"deadline", 2}, {"timing", "paper"}});
   EXPECT_FALSE(a.move.duration_s);
   EXPECT_EQ(a.move.deadline_s, 2.0);
   EXPECT_EQ(a.move.timing_mode, profiles::TimingMode::kPaper);
@@ -128,8 +129,10 @@ TEST(ControlProtocol, axis_commands_resolve_names_to_a_mask_and_refuse_unknown_a
   EXPECT_EQ(body_of<AxesCommand>({{"cmd", "disable"}, {"axes", Json::array()}}).axes, 0b11U);
   EXPECT_EQ(body_of<AxesCommand>({{"cmd", "fault-reset"}}).type, Command::Type::kFaultReset);
   EXPECT_EQ(body_of<ConfirmPosition>({{"cmd", "confirm-position"}, {"axes", {"lift"}}}).axes, 0b01U);
-  EXPECT_THAT(error_of({{"id", 2}, {"cmd", "enable"}, {"axes", "lift"}}), HasSubstr("\"axes\" must be a list of axis names"));
-  EXPECT_THAT(error_of({{"id", 2}, {"cmd", "enable"}, {"axes", {1}}}), HasSubstr("\"axes\" must be a list of axis names"));
+  EXPECT_THAT(error_of({{"id", 2}, {"cmd", "enable"}, {"axes", "lift"}}),
+              HasSubstr("\"axes\" must be a list of axis names"));
+  EXPECT_THAT(error_of({{"id", 2}, {"cmd", "enable"}, {"axes", {1}}}),
+              HasSubstr("\"axes\" must be a list of axis names"));
   EXPECT_THAT(error_of({{"id", 2}, {"cmd", "disable"}, {"axes", {"arm"}}}), HasSubstr("unknown axis 'arm'"));
   EXPECT_THAT(error_of({{"id", 2}, {"cmd", "stop"}, {"wait", "no"}}), HasSubstr("wait must be true or false"));
 }
@@ -153,20 +156,25 @@ TEST(ControlProtocol, energy_watch_and_nmt_are_range_checked) {
   EXPECT_THAT(error_of({{"id", 6}, {"cmd", "nmt"}, {"command", "jump"}, {"node", 5}}), HasSubstr("nmt command 'jump'"));
   EXPECT_THAT(error_of({{"id", 6}, {"cmd", "nmt"}, {"command", 1}, {"node", 5}}), HasSubstr("nmt command '1'"));
   EXPECT_THAT(error_of({{"id", 6}, {"cmd", "nmt"}, {"command", "stop"}}), HasSubstr("nmt needs \"node\""));
-  EXPECT_THAT(error_of({{"id", 6}, {"cmd", "nmt"}, {"command", "stop"}, {"node", 128}}), HasSubstr("node 128 is above 127"));
+  EXPECT_THAT(error_of({{"id", 6}, {"cmd", "nmt"}, {"command", "stop"}, {"node", 128}}),
+              HasSubstr("node 128 is above 127"));
 }
 
 TEST(ControlProtocol, sdo_requests_carry_their_address_type_and_bytes_and_each_bad_field_is_named) {
-  const auto read = body_of<SdoRequest>({{"cmd", "sdo-read"}, {"node", 2}, {"index", "0x6041"}, {"sub", 0}, {"type", "u16"}});
+  const auto read =
+      body_of<SdoRequest>({{"cmd", "sdo-read"}, {"node", 2}, {"index", "0x6041"}, {"sub", 0}, {"type", "u16"}});
   EXPECT_TRUE(read.upload);
   EXPECT_EQ(read.node, 2);
   EXPECT_EQ(read.index, 0x6041);
   EXPECT_EQ(read.type, canopen::DataType::kUnsigned16);
-  EXPECT_EQ(body_of<SdoRequest>({{"cmd", "sdo-read"}, {"node", 2}, {"index", 0x1008}}).type, canopen::DataType::kDomain);
-  const auto write = body_of<SdoRequest>({{"cmd", "sdo-write"}, {"node", "3"}, {"index", "0x6060"}, {"type", "i8"}, {"value", 8}});
+  EXPECT_EQ(body_of<SdoRequest>({{"cmd", "sdo-read"}, {"node", 2}, {"index", 0x1008}}).type,
+            canopen::DataType::kDomain);
+  const auto write =
+      body_of<SdoRequest>({{"cmd", "sdo-write"}, {"node", "3"}, {"index", "0x6060"}, {"type", "i8"}, {"value", 8}});
   EXPECT_FALSE(write.upload);
   EXPECT_EQ(write.data, std::vector<std::uint8_t>({8}));
-  const auto domain = body_of<SdoRequest>({{"cmd", "sdo-write"}, {"node", 3}, {"index", 0x2001}, {"sub", 1}, {"type", "domain"}, {"value", "0aFF"}});
+  const auto domain = body_of<SdoRequest>(
+      {{"cmd", "sdo-write"}, {"node", 3}, {"index", 0x2001}, {"sub", 1}, {"type", "domain"}, {"value", "0aFF"}});
   EXPECT_EQ(domain.data, std::vector<std::uint8_t>({0x0A, 0xFF}));
 
   const Json base = {{"id", 7}, {"cmd", "sdo-write"}, {"node", 3}, {"index", 0x6060}, {"type", "i8"}, {"value", 1}};
@@ -224,10 +232,12 @@ TEST(ControlProtocol, replies_echo_the_id_and_the_sdo_answers_say_what_came_back
 TEST(ControlProtocol, seeded_random_lines_never_throw_and_always_get_a_request_or_an_error) {
   const std::uint64_t seed = joule::testing::test_seed("control_protocol_random");
   std::mt19937_64 rng(seed);
-  const std::vector<std::string> keys{"id", "cmd", "targets", "axes", "node", "index", "sub", "type", "value", "duration",
-                                      "deadline", "profile", "timing", "limits", "wait", "last", "period_ms", "command", "relative"};
-  const std::vector<std::string> cmds{"status", "move", "stop", "enable", "disable", "fault-reset", "confirm-position",
-                                      "energy", "nmt", "sdo-read", "sdo-write", "watch", "unwatch", "bogus"};
+  const std::vector<std::string> keys{"id",   "cmd",   "targets",   "axes",     "node",    "index",  "sub",
+                                      "type", "value", "duration",  "deadline", "profile", "timing", "limits",
+                                      "wait", "last",  "period_ms", "command",  "relative"};
+  const std::vector<std::string> cmds{"status",           "move",   "stop", "enable",   "disable",   "fault-reset",
+                                      "confirm-position", "energy", "nmt",  "sdo-read", "sdo-write", "watch",
+                                      "unwatch",          "bogus"};
   auto random_value = [&](int depth, auto&& self) -> Json {
     switch (rng() % (depth > 1 ? 6 : 8)) {
       case 0: return nullptr;
@@ -257,7 +267,8 @@ TEST(ControlProtocol, seeded_random_lines_never_throw_and_always_get_a_request_o
     if (rng() % 10 == 0) line.resize(rng() % (line.size() + 1));  // cut short
     Parsed p;
     ASSERT_NO_THROW(p = parse(line)) << "seed " << seed << ": " << line;
-    EXPECT_TRUE(p.request.has_value() != p.error_reply.has_value() || line.find_first_not_of(" \t") == std::string::npos)
+    EXPECT_TRUE(p.request.has_value() != p.error_reply.has_value() ||
+                line.find_first_not_of(" \t") == std::string::npos)
         << "seed " << seed << ": " << line;
   }
 }

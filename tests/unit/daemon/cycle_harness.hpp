@@ -21,7 +21,6 @@ namespace joule::daemon::testing {
 using namespace std::chrono_literals;
 using Clock = std::chrono::steady_clock;
 
-
 struct Node {
   std::unique_ptr<canopen::LoopbackBus> bus;
   std::unique_ptr<vdrive::VirtualDrive> drive;
@@ -33,7 +32,7 @@ class CycleTest : public ::testing::Test {
   // Called for each drive before it boots (motor, encoder), and for each axis before the cycle starts.
   std::function<void(vdrive::VirtualDriveConfig&)> customise_drive;
   std::function<void(AxisSetup&)> customise_axis;
-  bool use_current_mean = false;  // stream joule-vdrive's period-mean current (0x2010)
+  bool use_current_mean = false;                              // stream joule-vdrive's period-mean current (0x2010)
   std::function<void(const canopen::Frame&)> on_drive_frame;  // every frame a drive receives
   // Called each cycle after the master's step, before the drives take its frames (and sample).
   std::function<void()> before_drives;
@@ -110,8 +109,7 @@ class CycleTest : public ::testing::Test {
   void drain_master() {
     canopen::ReceivedFrame r;
     std::error_code ec;
-    while (master_bus->receive(r, ec)) {
-    }
+    while (master_bus->receive(r, ec)) {}
   }
   void drain_drives() {
     for (auto& n : nodes) {

@@ -7,8 +7,8 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
-#include <cstdio>
 #include <cmath>
+#include <cstdio>
 #include <thread>
 
 #include "joule/canopen/loopback_bus.hpp"
@@ -34,7 +34,8 @@ profiles::Motor vdrive_motor() {
   return m;
 }
 
-class EveryKind : public CycleTest, public ::testing::WithParamInterface<std::tuple<drives::StreamMode, profiles::Kind>> {};
+class EveryKind : public CycleTest,
+                  public ::testing::WithParamInterface<std::tuple<drives::StreamMode, profiles::Kind>> {};
 
 TEST_P(EveryKind, reaches_the_target_and_measures_the_copper_loss_within_3_percent_of_the_truth) {
   const auto [mode, kind] = GetParam();
@@ -64,16 +65,17 @@ TEST_P(EveryKind, reaches_the_target_and_measures_the_copper_loss_within_3_perce
   EXPECT_GT(e.measurement.electrical_noregen_j, e.measurement.electrical_j - 1e-9);
 }
 
-INSTANTIATE_TEST_SUITE_P(
-    CspAndCsv, EveryKind,
-    ::testing::Combine(::testing::Values(drives::StreamMode::kCsp, drives::StreamMode::kCsv),
-                       ::testing::ValuesIn(profiles::kAllKinds)),
-    [](const auto& param_info) {
-      std::string name = std::string(std::get<0>(param_info.param) == drives::StreamMode::kCsp ? "csp_" : "csv_") +
-                         std::string(profiles::to_string(std::get<1>(param_info.param)));
-      for (char& c : name) c = c == '-' ? '_' : c;
-      return name;
-    });
+INSTANTIATE_TEST_SUITE_P(CspAndCsv, EveryKind,
+                         ::testing::Combine(::testing::Values(drives::StreamMode::kCsp, drives::StreamMode::kCsv),
+                                            ::testing::ValuesIn(profiles::kAllKinds)),
+                         [](const auto& param_info) {
+                           std::string name =
+                               std::string(std::get<0>(param_info.param) == drives::StreamMode::kCsp ? "csp_"
+                                                                                                     : "csv_") +
+                               std::string(profiles::to_string(std::get<1>(param_info.param)));
+                           for (char& c : name) c = c == '-' ? '_' : c;
+                           return name;
+                         });
 
 TEST_F(CycleTest, refuses_a_move_to_a_moving_axis_and_stops_within_the_limits) {
   profiles::Limits limits;
@@ -92,12 +94,14 @@ TEST_F(CycleTest, refuses_a_move_to_a_moving_axis_and_stops_within_the_limits) {
   command(Command::Type::kStop, 1);
   double last_v = cycle->status().axes[0].velocity_rad_s;
   double peak_decel = 0;
-  ASSERT_TRUE(run_until([&] {
-    const double v = cycle->status().axes[0].velocity_rad_s;
-    peak_decel = std::max(peak_decel, (last_v - v) / 0.002);
-    last_v = v;
-    return finished(first, 0) != nullptr;
-  }, 2s));
+  ASSERT_TRUE(run_until(
+      [&] {
+        const double v = cycle->status().axes[0].velocity_rad_s;
+        peak_decel = std::max(peak_decel, (last_v - v) / 0.002);
+        last_v = v;
+        return finished(first, 0) != nullptr;
+      },
+      2s));
   EXPECT_EQ(finished(first, 0)->result, MoveResult::kStopped);
   EXPECT_EQ(finished(first, 0)->reason, Reason::kStopCommand);
   EXPECT_LT(finished(first, 0)->measurement.final_position_rad, 6.0);

@@ -30,10 +30,10 @@ EnergyMeterSetup setup() {
 
 TEST(EnergyMeter, a_line_of_current_over_exact_increments_is_integrated_exactly) {
   EnergyMeter m(setup());
-  EXPECT_EQ(m.sample(1000, 1.0, kNaN, 1).intervals, 0U);  // the first sample opens the first interval
+  EXPECT_EQ(m.sample(1000, 1.0, kNaN, 1).intervals, 0U);     // the first sample opens the first interval
   const EnergySums e = m.sample(1000 + 4096, 3.0, kNaN, 1);  // one turn while the current ramps 1 → 3 A
   EXPECT_EQ(e.intervals, 1U);
-  EXPECT_NEAR(e.copper_j, 2.0 * 0.002 * (1 + 3 + 9) / 3.0, 1e-15);  // r·h·(a² + ab + b²)/3
+  EXPECT_NEAR(e.copper_j, 2.0 * 0.002 * (1 + 3 + 9) / 3.0, 1e-15);       // r·h·(a² + ab + b²)/3
   EXPECT_NEAR(e.mechanical_j, 0.1 * 2.0 * 2 * std::numbers::pi, 1e-12);  // K·(a + b)/2·Δθ
   EXPECT_NEAR(e.electrical_j, e.copper_j + e.mechanical_j, 1e-15);
   EXPECT_NEAR(e.electrical_noregen_j, e.electrical_j, 1e-15);  // the power never reverses here

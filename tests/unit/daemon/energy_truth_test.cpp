@@ -104,21 +104,23 @@ TEST_P(EnergyTruth, every_figure_within_1_percent_or_inside_its_uncertainty) {
         plan = profiles::plan_move(c.kind, sign * theta, duration, {}, motor);
       } else {
         for (const auto& row : profiles::paper_table2()) {
-          if (row.kind == c.kind && row.row == c.timing) plan = profiles::plan_move(c.kind, row.timing, sign * theta, duration);
+          if (row.kind == c.kind && row.row == c.timing)
+            plan = profiles::plan_move(c.kind, row.timing, sign * theta, duration);
         }
       }
       sign = -sign;
       const std::uint32_t id = move(1, {plan.profile});
-      const bool done = run_until([&] { return finished(id, 0) != nullptr; }, std::chrono::milliseconds(
-                                                                                  static_cast<int>(duration * 1000) + 2000));
+      const bool done = run_until([&] { return finished(id, 0) != nullptr; },
+                                  std::chrono::milliseconds(static_cast<int>(duration * 1000) + 2000));
       ASSERT_TRUE(done) << profiles::to_string(c.kind) << " " << c.timing;
       run_until([] { return false; }, 20ms);  // hold a moment between moves
       const Event& e = *finished(id, 0);
       const MoveMeasurement& m = e.measurement;
       if (e.result != MoveResult::kCompleted) {
         ++w.skipped;
-        std::printf("  %-16s %-15s %4.1f rad: %s (%s), not compared\n", std::string(profiles::to_string(c.kind)).c_str(),
-                    c.timing.c_str(), theta, std::string(to_string(e.result)).c_str(), std::string(to_string(e.reason)).c_str());
+        std::printf("  %-16s %-15s %4.1f rad: %s (%s), not compared\n",
+                    std::string(profiles::to_string(c.kind)).c_str(), c.timing.c_str(), theta,
+                    std::string(to_string(e.result)).c_str(), std::string(to_string(e.reason)).c_str());
         continue;
       }
       // The record's intervals end at the sample the finishing cycle took, sent a cycle before.
@@ -149,20 +151,22 @@ TEST_P(EnergyTruth, every_figure_within_1_percent_or_inside_its_uncertainty) {
       // Electrical energy nets the load's work against the copper loss and can be near zero (a
       // load lowered): its error is taken against the larger of itself and the copper loss.
       const double elec_scale = std::max(std::abs(elec), copper);
-      std::printf("  %-16s %-15s %4.1f rad peak %.2f A: copper %+.3f %% (±%.3f), mech %+.3f %% of copper (±%.3f), "
-                  "elec %+.3f %% (±%.3f), noregen %+.3f %% (±%.3f)\n",
-                  std::string(profiles::to_string(c.kind)).c_str(), c.timing.c_str(), theta, m.peak_current_a,
-                  (m.copper_j / copper - 1) * 100, m.copper_uncertainty_j / copper * 100,
-                  (m.mechanical_j - mech) / copper * 100, m.mechanical_uncertainty_j / copper * 100,
-                  (m.electrical_j / elec - 1) * 100, m.electrical_uncertainty_j / std::abs(elec) * 100,
-                  (m.electrical_noregen_j / noregen - 1) * 100, m.electrical_noregen_uncertainty_j / noregen * 100);
+      std::printf(
+          "  %-16s %-15s %4.1f rad peak %.2f A: copper %+.3f %% (±%.3f), mech %+.3f %% of copper (±%.3f), "
+          "elec %+.3f %% (±%.3f), noregen %+.3f %% (±%.3f)\n",
+          std::string(profiles::to_string(c.kind)).c_str(), c.timing.c_str(), theta, m.peak_current_a,
+          (m.copper_j / copper - 1) * 100, m.copper_uncertainty_j / copper * 100,
+          (m.mechanical_j - mech) / copper * 100, m.mechanical_uncertainty_j / copper * 100,
+          (m.electrical_j / elec - 1) * 100, m.electrical_uncertainty_j / std::abs(elec) * 100,
+          (m.electrical_noregen_j / noregen - 1) * 100, m.electrical_noregen_uncertainty_j / noregen * 100);
       if (large) {
         ++w.checked;
         w.copper = std::max(w.copper, std::abs(m.copper_j / copper - 1));
         w.mechanical = std::max(w.mechanical, std::abs(m.mechanical_j - mech) / copper);
         w.electrical = std::max(w.electrical, std::abs(m.electrical_j - elec) / elec_scale);
         w.noregen = std::max(w.noregen, std::abs(m.electrical_noregen_j / noregen - 1));
-        const std::string what = std::string(profiles::to_string(c.kind)) + " " + c.timing + " " + std::to_string(theta);
+        const std::string what =
+            std::string(profiles::to_string(c.kind)) + " " + c.timing + " " + std::to_string(theta);
         if (mean) {  // with 0x6078 alone the figures carry the bound of what the samples miss
           EXPECT_NEAR(m.copper_j, copper, tol * copper) << what;
           EXPECT_NEAR(m.mechanical_j, mech, 0.01 * copper) << what;
@@ -179,22 +183,24 @@ TEST_P(EnergyTruth, every_figure_within_1_percent_or_inside_its_uncertainty) {
       EXPECT_LE(std::abs(m.electrical_noregen_j - noregen), m.electrical_noregen_uncertainty_j) << what;
     }
   }
-  std::printf("%s %s SYNC %d ms %s: %d moves compared at >= 10 %% rated, %d small, %d at the current limit, %d with a phase under 5 periods, %d not completed; worst copper %.3f %%, "
-              "mechanical %.3f %% of copper, electrical %.3f %%, without regeneration %.3f %%\n",
-              mode == drives::StreamMode::kCsp ? "CSP" : "CSV", name(load), period_ms,
-              mean ? "with the mean current" : "with 0x6078 alone", w.checked, w.small, w.saturated, w.unresolved, w.skipped,
-              w.copper * 100, w.mechanical * 100, w.electrical * 100, w.noregen * 100);
+  std::printf(
+      "%s %s SYNC %d ms %s: %d moves compared at >= 10 %% rated, %d small, %d at the current limit, %d with a phase "
+      "under 5 periods, %d not completed; worst copper %.3f %%, "
+      "mechanical %.3f %% of copper, electrical %.3f %%, without regeneration %.3f %%\n",
+      mode == drives::StreamMode::kCsp ? "CSP" : "CSV", name(load), period_ms,
+      mean ? "with the mean current" : "with 0x6078 alone", w.checked, w.small, w.saturated, w.unresolved, w.skipped,
+      w.copper * 100, w.mechanical * 100, w.electrical * 100, w.noregen * 100);
 }
 
-INSTANTIATE_TEST_SUITE_P(
-    Matrix, EnergyTruth,
-    ::testing::Combine(::testing::Values(drives::StreamMode::kCsp, drives::StreamMode::kCsv),
-                       ::testing::Values(Load::kNone, Load::kFriction, Load::kGravity), ::testing::Values(1, 2, 4),
-                       ::testing::Bool()),
-    [](const auto& p) {
-      return std::string(std::get<0>(p.param) == drives::StreamMode::kCsp ? "csp_" : "csv_") + name(std::get<1>(p.param)) +
-             "_" + std::to_string(std::get<2>(p.param)) + "ms" + (std::get<3>(p.param) ? "_mean" : "_samples");
-    });
+INSTANTIATE_TEST_SUITE_P(Matrix, EnergyTruth,
+                         ::testing::Combine(::testing::Values(drives::StreamMode::kCsp, drives::StreamMode::kCsv),
+                                            ::testing::Values(Load::kNone, Load::kFriction, Load::kGravity),
+                                            ::testing::Values(1, 2, 4), ::testing::Bool()),
+                         [](const auto& p) {
+                           return std::string(std::get<0>(p.param) == drives::StreamMode::kCsp ? "csp_" : "csv_") +
+                                  name(std::get<1>(p.param)) + "_" + std::to_string(std::get<2>(p.param)) + "ms" +
+                                  (std::get<3>(p.param) ? "_mean" : "_samples");
+                         });
 
 }  // namespace
 }  // namespace joule::daemon

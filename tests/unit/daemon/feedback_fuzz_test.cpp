@@ -6,8 +6,8 @@
 
 #include <cstdio>
 #include <map>
-#include <string>
 #include <random>
+#include <string>
 
 #include "cycle_harness.hpp"
 #include "joule/canopen/cia301.hpp"
@@ -32,7 +32,8 @@ TEST_F(FeedbackFuzz, a_million_random_frames_never_make_a_target_outside_the_pla
   on_drive_frame = [&](const canopen::Frame& f) {
     if (f.id() != canopen::cob::rpdo(1, 2) || f.dlc() < 6) return;
     ++rpdos;
-    const auto target = static_cast<std::int32_t>(f[2] | f[3] << 8 | f[4] << 16 | static_cast<std::uint32_t>(f[5]) << 24);
+    const auto target =
+        static_cast<std::int32_t>(f[2] | f[3] << 8 | f[4] << 16 | static_cast<std::uint32_t>(f[5]) << 24);
     const double lo = lo_rad * inc_per_rad - 0.01 * inc_per_rad, hi = hi_rad * inc_per_rad + 0.01 * inc_per_rad;
     const double outside = std::max(lo - target, target - hi);
     worst_outside = std::max<std::int64_t>(worst_outside, static_cast<std::int64_t>(outside));
@@ -75,8 +76,8 @@ TEST_F(FeedbackFuzz, a_million_random_frames_never_make_a_target_outside_the_pla
       const int len = any_len(rng);
       for (int i = 0; i < len; ++i) b[static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(any_byte(rng));
       std::error_code ec;
-      const canopen::Frame f =
-          canopen::Frame::data(fid, std::span(b.data(), static_cast<std::size_t>(len)), canopen::IdFormat::kStandard, ec);
+      const canopen::Frame f = canopen::Frame::data(fid, std::span(b.data(), static_cast<std::size_t>(len)),
+                                                    canopen::IdFormat::kStandard, ec);
       if (!ec) (void)garbage->send(f);
       ++sent;
     }

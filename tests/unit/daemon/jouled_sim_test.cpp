@@ -19,8 +19,8 @@ namespace joule {
 namespace {
 
 using namespace std::chrono_literals;
-using ::testing::HasSubstr;
 using testing::Control;
+using ::testing::HasSubstr;
 using testing::Json;
 using testing::Subprocess;
 
@@ -43,13 +43,12 @@ class JouledSim : public ::testing::Test {
     }
   }
   void start(const std::string& bus_extra = "") {
-    std::ofstream(dir + "/joule.yaml")
-        << "bus: {interface: sim, sync_period_ms: 2" << bus_extra << "}\n"
-        << "axes:\n";
+    std::ofstream(dir + "/joule.yaml") << "bus: {interface: sim, sync_period_ms: 2" << bus_extra << "}\n"
+                                       << "axes:\n";
     for (const char* name : {"lift", "turn"}) {
       std::ofstream(dir + "/joule.yaml", std::ios::app)
-          << "  - name: " << name << "\n    node: " << (name[0] == 'l' ? 2 : 3) << "\n    mode: " << (name[0] == 'l' ? "csp" : "csv")
-          << "\n    encoder_increments: 1048576\n"
+          << "  - name: " << name << "\n    node: " << (name[0] == 'l' ? 2 : 3)
+          << "\n    mode: " << (name[0] == 'l' ? "csp" : "csv") << "\n    encoder_increments: 1048576\n"
           << "    motor: {inertia: 1.0e-4, resistance: 1.0, torque_constant: 0.1, rated_current: 3.0}\n"
           << "    limits: {velocity: 200, acceleration: 4000, current: 9}\n"
           << "    feedback: {current_mean: \"0x2010:00\", current_delay_us: 31.25}\n";
@@ -58,10 +57,11 @@ class JouledSim : public ::testing::Test {
         << "control: {socket: " << dir << "/jouled.sock, mode: \"0660\", group: root}\n"
         << "log: {directory: " << dir << "/log}\n"
         << "realtime: {priority: 50}\n";
-    daemon = std::make_unique<Subprocess>(
-        std::vector<std::string>{"sh", "-c", std::string("exec ") + JOULED_EXE + " --config " + dir + "/joule.yaml 2>" + dir + "/jouled.log"});
+    daemon = std::make_unique<Subprocess>(std::vector<std::string>{
+        "sh", "-c", std::string("exec ") + JOULED_EXE + " --config " + dir + "/joule.yaml 2>" + dir + "/jouled.log"});
     for (int i = 0; i < 200 && !std::filesystem::exists(dir + "/jouled.sock"); ++i) std::this_thread::sleep_for(50ms);
-    for (int i = 0; i < 300 && output().find("ready:") == std::string::npos && output().find("error") == std::string::npos; ++i) {
+    for (int i = 0;
+         i < 300 && output().find("ready:") == std::string::npos && output().find("error") == std::string::npos; ++i) {
       std::this_thread::sleep_for(50ms);
     }
     ASSERT_THAT(output(), HasSubstr("ready:"));
@@ -75,7 +75,8 @@ class JouledSim : public ::testing::Test {
     return s.str();
   }
   double truth(unsigned node, unsigned sub) {
-    const Json a = control->call({{"cmd", "sdo-read"}, {"node", node}, {"index", "0x2000"}, {"sub", sub}, {"type", "f64"}});
+    const Json a =
+        control->call({{"cmd", "sdo-read"}, {"node", node}, {"index", "0x2000"}, {"sub", sub}, {"type", "f64"}});
     EXPECT_TRUE(a.value("ok", false)) << a.dump();
     return std::stod(a.value("value", "nan"));
   }
@@ -90,7 +91,8 @@ TEST_F(JouledSim, moves_two_simulated_drives_and_measures_their_energy_against_t
   ASSERT_EQ(st["axes"].size(), 2U);
   for (const auto& a : st["axes"]) EXPECT_EQ(a["state"], "Operation enabled") << a.dump();
   const double before_lift = truth(2, 1), before_turn = truth(3, 1);
-  const Json m = control->call({{"cmd", "move"}, {"targets", {{"lift", 8.0}, {"turn", -5.0}}}, {"duration", 0.4}, {"wait", true}}, 20s);
+  const Json m = control->call(
+      {{"cmd", "move"}, {"targets", {{"lift", 8.0}, {"turn", -5.0}}}, {"duration", 0.4}, {"wait", true}}, 20s);
   ASSERT_TRUE(m.value("ok", false)) << m.dump();
   ASSERT_EQ(m["records"].size(), 2U);
   const double true_lift = truth(2, 1) - before_lift, true_turn = truth(3, 1) - before_turn;
@@ -99,13 +101,15 @@ TEST_F(JouledSim, moves_two_simulated_drives_and_measures_their_energy_against_t
     const double truth_j = r["axis"] == "lift" ? true_lift : true_turn;
     EXPECT_NEAR(r["measured_copper_j"].get<double>(), truth_j, 0.01 * truth_j) << r.dump();
   }
-  EXPECT_NEAR(m["records"][0]["final_position_rad"].get<double>(), m["records"][0]["axis"] == "lift" ? 8.0 : -5.0, 2e-3);
+  EXPECT_NEAR(m["records"][0]["final_position_rad"].get<double>(), m["records"][0]["axis"] == "lift" ? 8.0 : -5.0,
+              2e-3);
   const Json after = control->call({{"cmd", "status"}});
   EXPECT_GT(after["stats"]["latency"]["samples"].get<double>(), 100.0) << after.dump();
 }
 
 TEST_F(JouledSim, a_missing_module_and_a_kernel_sync_on_the_simulated_bus_are_refused_with_what_to_do) {
-  std::ofstream(dir + "/bad.yaml") << "bus: {interface: sim, sync: kernel}\naxes:\n  - {name: a, node: 2, motor: {inertia: 1e-4, resistance: 1, torque_constant: 0.1}}\n";
+  std::ofstream(dir + "/bad.yaml") << "bus: {interface: sim, sync: kernel}\naxes:\n  - {name: a, node: 2, motor: "
+                                      "{inertia: 1e-4, resistance: 1, torque_constant: 0.1}}\n";
   Subprocess check({"sh", "-c", std::string(JOULED_EXE) + " --check --config " + dir + "/bad.yaml 2>&1"});
   std::string said;
   while (auto line = check.read_line(5s)) said += *line;
@@ -125,7 +129,8 @@ TEST_F(JouledSim, a_log_that_cannot_be_written_is_reported_to_the_client_and_the
   std::filesystem::create_symlink("/dev/full", dir + "/log/moves.jsonl");
   ASSERT_NO_FATAL_FAILURE(start());
   for (int move = 0; move < 2; ++move) {
-    const Json m = control->call({{"cmd", "move"}, {"targets", {{"lift", move == 0 ? 2.0 : 0.0}}}, {"duration", 0.3}, {"wait", true}}, 20s);
+    const Json m = control->call(
+        {{"cmd", "move"}, {"targets", {{"lift", move == 0 ? 2.0 : 0.0}}}, {"duration", 0.3}, {"wait", true}}, 20s);
     ASSERT_TRUE(m.value("ok", false)) << m.dump();
     EXPECT_THAT(m.value("log_error", ""), HasSubstr("No space left on device")) << m.dump();
   }

@@ -64,7 +64,8 @@ TEST(MoveLog, records_are_appended_read_back_at_start_and_kept_to_the_history_le
   {
     MoveLog log(path);
     log.open();
-    for (std::uint32_t m = 1; m <= 3; ++m) EXPECT_FALSE(log.append({MoveLog::record(finished(m), planned(), "", "a", "b")}));
+    for (std::uint32_t m = 1; m <= 3; ++m)
+      EXPECT_FALSE(log.append({MoveLog::record(finished(m), planned(), "", "a", "b")}));
     EXPECT_EQ(log.last(2).size(), 2U);
     EXPECT_EQ(log.last(2)[1]["move"], 3);
   }
@@ -87,8 +88,8 @@ TEST(MoveLog, a_full_disk_is_reported_and_the_records_stay_in_memory_and_queued)
   ASSERT_TRUE(std::filesystem::exists("/dev/full"));
   MoveLog log("/dev/full");
   log.open();  // a device: opened for writing, never read (it would read zeros forever)
-  const std::error_code ec = log.append({MoveLog::record(finished(1), planned(), "", "a", "b"),
-                                         MoveLog::record(finished(1), planned(), "", "a", "b")});
+  const std::error_code ec = log.append(
+      {MoveLog::record(finished(1), planned(), "", "a", "b"), MoveLog::record(finished(1), planned(), "", "a", "b")});
   EXPECT_EQ(ec, std::errc::no_space_on_device) << ec.message();
   EXPECT_EQ(log.held(), 2U);
   EXPECT_EQ(log.last(10).size(), 2U) << "energy still answers with the records";

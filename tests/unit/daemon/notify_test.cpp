@@ -43,7 +43,9 @@ class Manager {
   int fd_ = -1;
 };
 
-std::string socket_path(const char* name) { return ::testing::TempDir() + "joule-notify-" + std::to_string(::getpid()) + name; }
+std::string socket_path(const char* name) {
+  return ::testing::TempDir() + "joule-notify-" + std::to_string(::getpid()) + name;
+}
 
 TEST(Notify, sends_ready_status_watchdog_and_stopping_as_sd_notify_does) {
   const std::string path = socket_path("a");
@@ -56,7 +58,7 @@ TEST(Notify, sends_ready_status_watchdog_and_stopping_as_sd_notify_does) {
   n.watchdog();
   n.stopping("ramping down");
   EXPECT_EQ(m.received(), (std::vector<std::string>{"READY=1\nSTATUS=1 axes enabled", "STATUS=moving", "WATCHDOG=1",
-                                                   "STOPPING=1\nSTATUS=ramping down"}));
+                                                    "STOPPING=1\nSTATUS=ramping down"}));
 }
 
 TEST(Notify, reaches_a_socket_in_the_abstract_namespace) {

@@ -82,7 +82,9 @@ TEST(Planner, random_requests_are_planned_finite_or_refused_with_a_reason) {
   auto wild = [&] {
     const double v = std::pow(10.0, exponent(rng)) * (unit(rng) < 0.3 ? -1 : 1);
     const double pick = unit(rng);
-    return pick < 0.02 ? std::numeric_limits<double>::quiet_NaN() : pick < 0.04 ? std::numeric_limits<double>::infinity() : v;
+    return pick < 0.02   ? std::numeric_limits<double>::quiet_NaN()
+           : pick < 0.04 ? std::numeric_limits<double>::infinity()
+                         : v;
   };
   const config::Config c = one_axis();
   int planned = 0, refused = 0;
@@ -93,7 +95,8 @@ TEST(Planner, random_requests_are_planned_finite_or_refused_with_a_reason) {
     try {
       const PlannedMove p = plan_move(c, ready(), r);
       ++planned;
-      ASSERT_TRUE(std::isfinite(p.duration_s) && p.duration_s > 0 && p.duration_s <= 300) << "seed " << seed << " case " << i;
+      ASSERT_TRUE(std::isfinite(p.duration_s) && p.duration_s > 0 && p.duration_s <= 300)
+          << "seed " << seed << " case " << i;
       for (const PlannedAxis& a : p.axes) {
         ASSERT_TRUE(std::isfinite(a.predicted.copper_j) && std::isfinite(a.predicted.electrical_j) &&
                     std::isfinite(a.peak_current_a) && std::isfinite(a.target_rad))

@@ -38,8 +38,11 @@ class SdoJobs : public ::testing::Test {
   void run_until(std::size_t count) {
     for (int i = 0; i < 400 && answers.size() < count; ++i) {
       master.process(std::chrono::steady_clock::now());
-      queue.run(master, [&](canopen::NodeId) { return node_busy; }, std::chrono::steady_clock::now(),
-                [&](ClientId c, const Json& id, const Json& body) { answers.push_back({c, id, body}); });
+      queue.run(
+          master, [&](canopen::NodeId) { return node_busy; }, std::chrono::steady_clock::now(),
+          [&](ClientId c, const Json& id, const Json& body) {
+            answers.push_back({c, id, body});
+          });
       std::this_thread::sleep_for(2ms);
     }
   }
@@ -98,7 +101,8 @@ TEST_F(SdoJobs, a_node_that_is_not_an_axis_is_answered_and_the_queue_is_bounded)
   run_until(1);
   ASSERT_EQ(answers.size(), 1U);
   EXPECT_THAT(answers[0].body.value("error", ""), HasSubstr("node 9 is not an axis"));
-  for (std::size_t i = 0; i < SdoJobQueue::kMaxPerNode; ++i) queue.push(1, i, read(0x6041, canopen::DataType::kUnsigned16));
+  for (std::size_t i = 0; i < SdoJobQueue::kMaxPerNode; ++i)
+    queue.push(1, i, read(0x6041, canopen::DataType::kUnsigned16));
   EXPECT_THROW(queue.push(1, 99, read(0x6041, canopen::DataType::kUnsigned16)), std::runtime_error);
 }
 

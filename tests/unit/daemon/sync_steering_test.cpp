@@ -6,9 +6,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
-#include <algorithm>
 #include <cstdio>
 #include <random>
 #include <vector>
@@ -42,12 +42,16 @@ SyncRun simulate(nanoseconds period, double mean_latency_us, std::uint32_t seed,
     const std::int64_t fired = expiry + static_cast<std::int64_t>(lat_us * 1000.0);
     times.push_back(fired);
     expiry = fired + pending_ns;
-    if (steer) pending_ns = std::chrono::duration_cast<nanoseconds>(steering.observe(static_cast<std::uint64_t>(k), nanoseconds{fired})).count();
+    if (steer)
+      pending_ns =
+          std::chrono::duration_cast<nanoseconds>(steering.observe(static_cast<std::uint64_t>(k), nanoseconds{fired}))
+              .count();
   }
   SyncRun r;
   r.mean_period_ns = static_cast<double>(times.back() - times.front()) / static_cast<double>(times.size() - 1);
   std::vector<double> errors;
-  for (std::size_t i = 1; i < times.size(); ++i) errors.push_back(std::abs(static_cast<double>(times[i] - times[i - 1] - period.count())));
+  for (std::size_t i = 1; i < times.size(); ++i)
+    errors.push_back(std::abs(static_cast<double>(times[i] - times[i - 1] - period.count())));
   std::sort(errors.begin(), errors.end());
   r.worst_period_error_ns = errors.back();
   r.p99_period_error_ns = errors[errors.size() * 99 / 100];
@@ -58,8 +62,10 @@ SyncRun simulate(nanoseconds period, double mean_latency_us, std::uint32_t seed,
 TEST(SyncSteering, HoldsTheMeanPeriodWhereThePlainKernelTimerDrifts) {
   for (const auto period : {microseconds{1000}, microseconds{2000}, microseconds{10000}}) {
     for (const double latency_us : {5.0, 60.0, 150.0}) {
-      const std::uint32_t seed = 20261215U + static_cast<std::uint32_t>(period.count()) + static_cast<std::uint32_t>(latency_us);
-      std::printf("period %lld us, mean latency %.0f us, seed %u\n", static_cast<long long>(period.count()), latency_us, seed);
+      const std::uint32_t seed =
+          20261215U + static_cast<std::uint32_t>(period.count()) + static_cast<std::uint32_t>(latency_us);
+      std::printf("period %lld us, mean latency %.0f us, seed %u\n", static_cast<long long>(period.count()), latency_us,
+                  seed);
       const SyncRun plain = simulate(period, latency_us, seed, false);
       const SyncRun steered = simulate(period, latency_us, seed, true);
       const double p = static_cast<double>(nanoseconds{period}.count());
@@ -67,7 +73,9 @@ TEST(SyncSteering, HoldsTheMeanPeriodWhereThePlainKernelTimerDrifts) {
       const double mean_latency_ns = latency_us * 1000.0 + 0.002 * 1.5e6;
       EXPECT_NEAR(plain.mean_period_ns - p, mean_latency_ns, 0.2 * mean_latency_ns);
       EXPECT_LT(std::abs(steered.mean_period_ns - p) / p, 1e-3) << "steered mean " << steered.mean_period_ns;
-      std::printf("  plain mean %.1f us p99 %.1f us; steered mean %.3f us p99 %.1f us worst phase %.0f us\n", plain.mean_period_ns / 1e3, plain.p99_period_error_ns / 1e3, steered.mean_period_ns / 1e3, steered.p99_period_error_ns / 1e3, static_cast<double>(steered.worst_phase_ns) / 1e3);
+      std::printf("  plain mean %.1f us p99 %.1f us; steered mean %.3f us p99 %.1f us worst phase %.0f us\n",
+                  plain.mean_period_ns / 1e3, plain.p99_period_error_ns / 1e3, steered.mean_period_ns / 1e3,
+                  steered.p99_period_error_ns / 1e3, static_cast<double>(steered.worst_phase_ns) / 1e3);
       // What a drive sees from one SYNC to the next is no worse than from the plain job.
       EXPECT_LE(steered.p99_period_error_ns, 1.2 * plain.p99_period_error_ns + 2000.0);
       // The phase stays bounded (a spike or two, repaid), where the plain job drifts by its mean

@@ -17,9 +17,9 @@ struct Pattern {
 };
 // CiA 402 table 30 (statusword bits 0-3, 5, 6).
 constexpr Pattern kTable[] = {
-    {0x4F, 0x00, State::kNotReadyToSwitchOn}, {0x4F, 0x40, State::kSwitchOnDisabled},
-    {0x6F, 0x21, State::kReadyToSwitchOn},    {0x6F, 0x23, State::kSwitchedOn},
-    {0x6F, 0x27, State::kOperationEnabled},   {0x6F, 0x07, State::kQuickStopActive},
+    {0x4F, 0x00, State::kNotReadyToSwitchOn},  {0x4F, 0x40, State::kSwitchOnDisabled},
+    {0x6F, 0x21, State::kReadyToSwitchOn},     {0x6F, 0x23, State::kSwitchedOn},
+    {0x6F, 0x27, State::kOperationEnabled},    {0x6F, 0x07, State::kQuickStopActive},
     {0x4F, 0x0F, State::kFaultReactionActive}, {0x4F, 0x08, State::kFault},
 };
 

@@ -27,10 +27,10 @@ DriveUnits units() {
 canopen::Frame tpdo1(std::uint16_t sw, std::int32_t pos, std::int16_t cur) {
   const auto p = static_cast<std::uint32_t>(pos);
   const auto c = static_cast<std::uint16_t>(cur);
-  const std::array<std::uint8_t, 8> b{static_cast<std::uint8_t>(sw), static_cast<std::uint8_t>(sw >> 8),
-                                      static_cast<std::uint8_t>(p),  static_cast<std::uint8_t>(p >> 8),
+  const std::array<std::uint8_t, 8> b{static_cast<std::uint8_t>(sw),      static_cast<std::uint8_t>(sw >> 8),
+                                      static_cast<std::uint8_t>(p),       static_cast<std::uint8_t>(p >> 8),
                                       static_cast<std::uint8_t>(p >> 16), static_cast<std::uint8_t>(p >> 24),
-                                      static_cast<std::uint8_t>(c),  static_cast<std::uint8_t>(c >> 8)};
+                                      static_cast<std::uint8_t>(c),       static_cast<std::uint8_t>(c >> 8)};
   return canopen::Frame::data(0x182, b);
 }
 
@@ -107,7 +107,6 @@ TEST(NewSetpointHandshake, raises_until_acknowledged_then_lowers_until_cleared) 
   EXPECT_EQ(h.step(0x0637), 0);
   EXPECT_FALSE(h.busy());
 }
-
 
 // Feedback is checked before it is used: a TPDO of the wrong length, a statusword CiA 402 does
 // not define, a state change its state machine does not have, or a position further than the

@@ -26,7 +26,8 @@ TEST(DriveSetup, interpolation_period_in_milliseconds_where_it_can_be) {
   EXPECT_EQ(interpolation_period(2500us), (std::pair<std::uint8_t, std::int8_t>{25, -4}));
   EXPECT_EQ(interpolation_period(250us), (std::pair<std::uint8_t, std::int8_t>{25, -5}));
   EXPECT_EQ(interpolation_period(std::chrono::microseconds{500'000}), (std::pair<std::uint8_t, std::int8_t>{50, -2}));
-  EXPECT_EQ(interpolation_period(std::chrono::microseconds{1'000'000}), (std::pair<std::uint8_t, std::int8_t>{100, -2}));
+  EXPECT_EQ(interpolation_period(std::chrono::microseconds{1'000'000}),
+            (std::pair<std::uint8_t, std::int8_t>{100, -2}));
   EXPECT_THROW(interpolation_period(0us), std::invalid_argument);
   EXPECT_THROW(interpolation_period(std::chrono::microseconds{300'500}), std::invalid_argument);
 }
@@ -68,7 +69,9 @@ TEST(DriveSetup, a_csp_drive_is_checked_then_configured_in_order) {
   EXPECT_EQ(node.object(0x6060, 0), (std::vector<std::uint8_t>{8}));
   EXPECT_EQ(node.object(0x1017, 0), (std::vector<std::uint8_t>{100, 0}));
   EXPECT_EQ(node.object(0x1400, 1), (std::vector<std::uint8_t>{0x02, 0x02, 0x00, 0x00}));  // valid again
-  EXPECT_EQ(req.back(), "602#2B1710006400000" "0");
+  EXPECT_EQ(req.back(),
+            "602#2B1710006400000"
+            "0");
 }
 
 TEST(DriveSetup, a_drive_without_0x6078_streams_torque_instead) {

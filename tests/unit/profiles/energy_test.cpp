@@ -30,13 +30,19 @@ TEST(Energy, closed_forms_match_the_integrated_torque_for_random_motors_and_move
     const double sign = theta > 0 ? 1.0 : -1.0, n = m.gear_ratio, K = m.torque_constant_nm_a;
     auto current = [&](double t) {
       const State s = p.at(t);
-      return (m.inertia_kg_m2 * n * s.acceleration + m.viscous_nm_s_rad * n * s.velocity + m.constant_torque_nm * sign) / K;
+      return (m.inertia_kg_m2 * n * s.acceleration + m.viscous_nm_s_rad * n * s.velocity +
+              m.constant_torque_nm * sign) /
+             K;
     };
-    auto power = [&](double t) { return m.resistance_ohm * current(t) * current(t) + K * current(t) * n * p.at(t).velocity; };
+    auto power = [&](double t) {
+      return m.resistance_ohm * current(t) * current(t) + K * current(t) * n * p.at(t).velocity;
+    };
     const Energy e = energy(p, m);
     const double scale = 1e-12 * (e.copper_j + std::abs(e.mechanical_j));  // tolerance of the quadrature
-    const double copper = joule::testing::integrate([&](double t) { return m.resistance_ohm * current(t) * current(t); }, 0, T, scale);
-    const double mech = joule::testing::integrate([&](double t) { return K * current(t) * n * p.at(t).velocity; }, 0, T, scale);
+    const double copper =
+        joule::testing::integrate([&](double t) { return m.resistance_ohm * current(t) * current(t); }, 0, T, scale);
+    const double mech =
+        joule::testing::integrate([&](double t) { return K * current(t) * n * p.at(t).velocity; }, 0, T, scale);
     const double noregen = joule::testing::integrate([&](double t) { return std::max(0.0, power(t)); }, 0, T, scale);
     SCOPED_TRACE(std::string(to_string(kind)) + " case " + std::to_string(i));
     EXPECT_NEAR(e.copper_j, copper, 1e-8 * copper + 1e-15);

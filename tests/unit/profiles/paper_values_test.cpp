@@ -35,8 +35,8 @@ TEST(PaperValues, quadratic_spline_is_best_at_one_sixth_with_m_18) {
 
 TEST(PaperValues, table1_grid_values) {
   EXPECT_NEAR(m_of(Kind::kSCurve, {0.1, 0.2, 1}), 17.007, 5e-4);
-  EXPECT_NEAR(m_of(Kind::kSCurve, {0.1, 0.3, 1}), 16.461, 5e-4);  // the step-0.10 grid's true minimum
-  EXPECT_NEAR(m_of(Kind::kSCurve, {0.05, 0.30, 1}), 14.903, 6e-4);  // 14.90248, printed rounded up
+  EXPECT_NEAR(m_of(Kind::kSCurve, {0.1, 0.3, 1}), 16.461, 5e-4);     // the step-0.10 grid's true minimum
+  EXPECT_NEAR(m_of(Kind::kSCurve, {0.05, 0.30, 1}), 14.903, 6e-4);   // 14.90248, printed rounded up
   EXPECT_NEAR(m_of(Kind::kSCurve, {0.01, 0.32, 1}), 13.7779, 5e-5);  // published as 13.779
   EXPECT_NEAR(m_of(Kind::kSCurve, {0.01, 0.33, 1}), 13.7727, 5e-5);  // the step-0.01 grid's minimum
   EXPECT_LT(m_of(Kind::kSCurve, {0.1, 0.3, 1}), m_of(Kind::kSCurve, {0.1, 0.2, 1}));
@@ -167,7 +167,8 @@ TEST(PaperValues, friction_does_not_change_the_shape_and_the_optimal_duration_is
   m.standby_power_w = 3.0;
   m.constant_torque_nm = 0.02;
   const double theta = 6.0;
-  const double c = m.resistance_ohm * m.inertia_kg_m2 * m.inertia_kg_m2 / (m.torque_constant_nm_a * m.torque_constant_nm_a);
+  const double c =
+      m.resistance_ohm * m.inertia_kg_m2 * m.inertia_kg_m2 / (m.torque_constant_nm_a * m.torque_constant_nm_a);
   const double pf = m.standby_power_w + m.resistance_ohm * 0.02 * 0.02 / (0.12 * 0.12);
   for (Kind k : {Kind::kOptimal, Kind::kTrapezoid, Kind::kQuadraticSpline}) {
     const DurationPlan d = optimize_duration(k, theta, {}, m);

@@ -7,9 +7,9 @@
 #include <cstdio>
 #include <cstdlib>
 
+#include "allocation_counter.hpp"
 #include "joule/profiles/optimal.hpp"
 #include "joule/profiles/plan.hpp"
-#include "allocation_counter.hpp"
 #include "seed.hpp"
 
 namespace joule::profiles {
@@ -62,9 +62,9 @@ double m_jerk(double jn) {
   const double slack = 1e-9;
   if (!(q.peak_velocity() <= l.velocity * (1 + slack)) || !(q.peak_acceleration() <= l.acceleration * (1 + slack)) ||
       !(q.peak_jerk() <= l.jerk * (1 + slack))) {
-    return ::testing::AssertionFailure() << "a limit is exceeded: v " << q.peak_velocity() << "/" << l.velocity << ", a "
-                                         << q.peak_acceleration() << "/" << l.acceleration << ", j " << q.peak_jerk()
-                                         << "/" << l.jerk;
+    return ::testing::AssertionFailure() << "a limit is exceeded: v " << q.peak_velocity() << "/" << l.velocity
+                                         << ", a " << q.peak_acceleration() << "/" << l.acceleration << ", j "
+                                         << q.peak_jerk() << "/" << l.jerk;
   }
   const Segment& last = q.segments().back();
   const double d = last.duration_s;
@@ -78,9 +78,10 @@ double m_jerk(double jn) {
   }
   if (!(std::abs(q.duration() - T) <= 1e-12 * T)) return ::testing::AssertionFailure() << "duration " << q.duration();
   const double th = std::abs(theta);
-  const double bound = std::max({m_velocity(l.velocity * T / th), m_acceleration(l.acceleration * T * T / th),
-                                 m_jerk(l.jerk * T * T * T / th)});
-  if (!(q.m() >= bound * (1 - 1e-9))) return ::testing::AssertionFailure() << "M " << q.m() << " below the bound " << bound;
+  const double bound = std::max(
+      {m_velocity(l.velocity * T / th), m_acceleration(l.acceleration * T * T / th), m_jerk(l.jerk * T * T * T / th)});
+  if (!(q.m() >= bound * (1 - 1e-9)))
+    return ::testing::AssertionFailure() << "M " << q.m() << " below the bound " << bound;
   return ::testing::AssertionSuccess();
 }
 
@@ -88,7 +89,8 @@ class EveryKind : public ::testing::TestWithParam<Kind> {};
 
 TEST_P(EveryKind, plans_every_move_at_or_above_its_shortest_duration_and_refuses_every_one_below) {
   const Kind kind = GetParam();
-  std::mt19937_64 rng(joule::testing::test_seed((std::string("plan_property_") + std::string(to_string(kind))).c_str()));
+  std::mt19937_64 rng(
+      joule::testing::test_seed((std::string("plan_property_") + std::string(to_string(kind))).c_str()));
   const int n = cases_per_kind();
   int planned = 0, refused = 0, failures = 0;
   for (int i = 0; i < n && failures < 10; ++i) {
@@ -99,8 +101,8 @@ TEST_P(EveryKind, plans_every_move_at_or_above_its_shortest_duration_and_refuses
     const double T = t_min * (1.0 + over);
     auto describe = [&] {
       char buf[256];
-      std::snprintf(buf, sizeof buf, "case %d: --theta %.17g --duration %.17g --vmax %.17g --amax %.17g --jmax %.17g", i,
-                    m.theta, T, m.limits.velocity, m.limits.acceleration, m.limits.jerk);
+      std::snprintf(buf, sizeof buf, "case %d: --theta %.17g --duration %.17g --vmax %.17g --amax %.17g --jmax %.17g",
+                    i, m.theta, T, m.limits.velocity, m.limits.acceleration, m.limits.jerk);
       return std::string(buf);
     };
     if (!(std::isfinite(t_min) && t_min > 0.0) || t_min < time_optimal_duration(m.theta, m.limits) * (1 - 1e-12)) {
@@ -141,12 +143,11 @@ TEST_P(EveryKind, plans_every_move_at_or_above_its_shortest_duration_and_refuses
   EXPECT_EQ(failures, 0);
 }
 
-INSTANTIATE_TEST_SUITE_P(Property, EveryKind, ::testing::ValuesIn(kAllKinds),
-                         [](const auto& param_info) {
-                           std::string s(to_string(param_info.param));
-                           for (char& c : s) c = c == '-' ? '_' : c;
-                           return s;
-                         });
+INSTANTIATE_TEST_SUITE_P(Property, EveryKind, ::testing::ValuesIn(kAllKinds), [](const auto& param_info) {
+  std::string s(to_string(param_info.param));
+  for (char& c : s) c = c == '-' ? '_' : c;
+  return s;
+});
 
 TEST(PlanEdges, planning_a_feasible_move_allocates_nothing) {
   std::mt19937_64 rng(joule::testing::test_seed("plan_property_allocations"));

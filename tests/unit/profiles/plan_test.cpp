@@ -11,9 +11,9 @@
 namespace joule::profiles {
 namespace {
 
-using ::testing::HasSubstr;
 using joule::testing::log_uniform;
 using joule::testing::uniform;
+using ::testing::HasSubstr;
 
 bool within(const Profile& p, const Limits& l, double slack = 1e-9) {
   return p.peak_velocity() <= l.velocity * (1 + slack) && p.peak_acceleration() <= l.acceleration * (1 + slack) &&
@@ -84,8 +84,7 @@ std::optional<double> brute_force(Kind kind, double theta, double T, const Limit
         }
       }
       break;
-    default:
-      break;
+    default: break;
   }
   return best;
 }
@@ -141,8 +140,7 @@ TEST(Plan, optimal_kind_is_never_above_any_other_kind_under_the_same_limits) {
         const Plan p = plan_move(k, theta, T, l);
         EXPECT_LE(opt, p.profile.integral_acceleration_squared() * (1 + 1e-9)) << to_string(k) << " case " << i;
         ++compared;
-      } catch (const InfeasibleMove&) {
-      }
+      } catch (const InfeasibleMove&) {}
     }
   }
   std::printf("optimal compared against %d feasible plans of other kinds\n", compared);
@@ -160,8 +158,10 @@ TEST(Plan, the_general_search_agrees_with_every_closed_form) {
     const OptimalShape general = solve_optimal_shape(c.v, c.a, c.j, false);
     ASSERT_TRUE(closed.feasible);
     ASSERT_TRUE(general.feasible);
-    const Profile pc = Profile::from_shape(Kind::kOptimal, closed.timing, std::span(closed.pieces.data(), closed.count), 1, 1);
-    const Profile pg = Profile::from_shape(Kind::kOptimal, general.timing, std::span(general.pieces.data(), general.count), 1, 1);
+    const Profile pc =
+        Profile::from_shape(Kind::kOptimal, closed.timing, std::span(closed.pieces.data(), closed.count), 1, 1);
+    const Profile pg =
+        Profile::from_shape(Kind::kOptimal, general.timing, std::span(general.pieces.data(), general.count), 1, 1);
     EXPECT_NEAR(pg.m(), pc.m(), 1e-9 * pc.m()) << c.v << " " << c.a << " " << c.j;
     EXPECT_NEAR(pg.at(1.0 - 1e-15).position, 1.0, 1e-9);
   }
@@ -237,7 +237,8 @@ TEST(Plan, a_binding_limit_moves_the_optimum_onto_it) {
   EXPECT_NEAR(p.profile.peak_velocity(), 2.6, 1e-9);
   EXPECT_NEAR(p.profile.timing().x1, 1.0 - 1.0 / 1.3, 1e-9);
   EXPECT_THAT(p.note(), HasSubstr("velocity limit binds"));
-  const double free_a = plan_move(Kind::kSCurve, 1.0, 1.0, Limits{Limits::kNone, Limits::kNone, 300.0}).profile.peak_acceleration();
+  const double free_a =
+      plan_move(Kind::kSCurve, 1.0, 1.0, Limits{Limits::kNone, Limits::kNone, 300.0}).profile.peak_acceleration();
   const Plan s = plan_move(Kind::kSCurve, 1.0, 1.0, Limits{Limits::kNone, 0.98 * free_a, 300.0});
   EXPECT_NEAR(s.profile.peak_acceleration(), 0.98 * free_a, 1e-8);
   EXPECT_NEAR(s.profile.peak_jerk(), 300.0, 1e-6);
@@ -250,8 +251,9 @@ TEST(Plan, paper_timing_gives_the_published_parameters) {
     EXPECT_EQ(p.profile.timing(), paper_timing(k));
   }
   EXPECT_NEAR(plan_move(Kind::kAsCurve, 1.0, 1.0, {}, std::nullopt, TimingMode::kPaper).profile.m(), 13.8033, 5e-5);
-  EXPECT_THROW(plan_move(Kind::kSCurve, 1.0, 1.0, Limits{1.4, Limits::kNone, Limits::kNone}, std::nullopt, TimingMode::kPaper),
-               InfeasibleMove);
+  EXPECT_THROW(
+      plan_move(Kind::kSCurve, 1.0, 1.0, Limits{1.4, Limits::kNone, Limits::kNone}, std::nullopt, TimingMode::kPaper),
+      InfeasibleMove);
 }
 
 TEST(Plan, explicit_timing_is_checked_against_the_limits) {
@@ -277,7 +279,8 @@ TEST(Plan, zero_and_negative_moves) {
 
 TEST(Plan, bad_limits_and_motors_are_refused) {
   EXPECT_THROW(plan_move(Kind::kOptimal, 1.0, 1.0, Limits{-1.0, Limits::kNone, Limits::kNone}), std::invalid_argument);
-  EXPECT_THROW(plan_move(Kind::kOptimal, 1.0, 1.0, Limits{std::nan(""), Limits::kNone, Limits::kNone}), std::invalid_argument);
+  EXPECT_THROW(plan_move(Kind::kOptimal, 1.0, 1.0, Limits{std::nan(""), Limits::kNone, Limits::kNone}),
+               std::invalid_argument);
   Motor m;
   EXPECT_THAT(m.validate(), HasSubstr("torque_constant"));
   EXPECT_THROW(plan_move(Kind::kOptimal, 1.0, 1.0, {}, m), std::invalid_argument);
@@ -288,14 +291,16 @@ TEST(Plan, the_energy_optimal_duration_respects_a_deadline_and_needs_fixed_losse
   m.inertia_kg_m2 = 1e-4;
   m.resistance_ohm = 1.0;
   m.torque_constant_nm_a = 0.1;
-  EXPECT_THAT([&] {
-    try {
-      optimize_duration(Kind::kOptimal, 1.0, {}, m);
-    } catch (const std::invalid_argument& e) {
-      return std::string(e.what());
-    }
-    return std::string();
-  }(), HasSubstr("no fixed losses"));
+  EXPECT_THAT(
+      [&] {
+        try {
+          optimize_duration(Kind::kOptimal, 1.0, {}, m);
+        } catch (const std::invalid_argument& e) {
+          return std::string(e.what());
+        }
+        return std::string();
+      }(),
+      HasSubstr("no fixed losses"));
   const DurationPlan at_deadline = optimize_duration(Kind::kOptimal, 1.0, {}, m, 2.0);
   EXPECT_DOUBLE_EQ(at_deadline.plan.profile.duration(), 2.0);
   EXPECT_TRUE(at_deadline.deadline_bound);
@@ -312,7 +317,8 @@ TEST(Plan, the_energy_optimal_duration_respects_a_deadline_and_needs_fixed_losse
     const Plan p = plan_move(Kind::kSCurve, 1.0, T * f, Limits{Limits::kNone, Limits::kNone, 1e6}, m);
     EXPECT_GT(energy(p.profile, m).total_j(), visc.energy.total_j());
   }
-  EXPECT_THROW(optimize_duration(Kind::kOptimal, 10.0, Limits{1.0, Limits::kNone, Limits::kNone}, m, 5.0), InfeasibleMove);
+  EXPECT_THROW(optimize_duration(Kind::kOptimal, 10.0, Limits{1.0, Limits::kNone, Limits::kNone}, m, 5.0),
+               InfeasibleMove);
 }
 
 TEST(Plan, axes_share_one_duration_and_the_slowest_sets_the_minimum) {

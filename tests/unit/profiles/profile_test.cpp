@@ -11,16 +11,14 @@
 namespace joule::profiles {
 namespace {
 
-using ::testing::HasSubstr;
 using joule::testing::uniform;
+using ::testing::HasSubstr;
 
 // A random valid timing for a paper kind.
 Timing random_timing(Kind kind, std::mt19937_64& rng) {
   switch (kind) {
-    case Kind::kTrapezoid:
-      return {uniform(rng, 0.01, 0.5), 0.0, 1.0};
-    case Kind::kQuadraticSpline:
-      return {uniform(rng, 0.01, 0.25), 0.0, 1.0};
+    case Kind::kTrapezoid: return {uniform(rng, 0.01, 0.5), 0.0, 1.0};
+    case Kind::kQuadraticSpline: return {uniform(rng, 0.01, 0.25), 0.0, 1.0};
     case Kind::kSCurve: {
       const double x2 = uniform(rng, 0.02, 0.49);
       return {uniform(rng, 0.005, std::min(x2, 0.5 - x2)), x2, 1.0};
@@ -31,12 +29,12 @@ Timing random_timing(Kind kind, std::mt19937_64& rng) {
       const double x1 = uniform(rng, 0.005, std::min(x2, 1.0 / (1.0 + r2) - x2));
       return {x1, x2, r2};
     }
-    default:
-      return {};
+    default: return {};
   }
 }
 
-constexpr std::array kPaperKinds{Kind::kParabolic, Kind::kTrapezoid, Kind::kQuadraticSpline, Kind::kSCurve, Kind::kAsCurve};
+constexpr std::array kPaperKinds{Kind::kParabolic, Kind::kTrapezoid, Kind::kQuadraticSpline, Kind::kSCurve,
+                                 Kind::kAsCurve};
 
 TEST(Profile, closed_forms_match_an_independent_quadrature_for_1000_random_timings_per_kind) {
   std::mt19937_64 rng(joule::testing::test_seed("closed_forms"));
@@ -70,7 +68,9 @@ TEST(Profile, every_kind_ends_at_theta_and_at_rest) {
       const double theta = uniform(rng, -100.0, 100.0), T = uniform(rng, 0.01, 30.0);
       const Profile p = make_profile(kind, t, theta, T);
       const auto& last = p.segments().back();
-      const double end_p = last.position + last.duration_s * (last.velocity + last.duration_s * (last.acceleration / 2 + last.duration_s * last.jerk / 6));
+      const double end_p =
+          last.position + last.duration_s * (last.velocity + last.duration_s * (last.acceleration / 2 +
+                                                                                last.duration_s * last.jerk / 6));
       const double end_v = last.velocity + last.duration_s * (last.acceleration + last.duration_s * last.jerk / 2);
       EXPECT_NEAR(end_p, theta, 1e-12 * std::abs(theta));
       EXPECT_NEAR(end_v, 0.0, 1e-12 * p.peak_velocity());

@@ -68,7 +68,8 @@ TEST(Cia402Slave, statuswords_decode_back_to_their_state) {
   for (State s : {State::kNotReadyToSwitchOn, State::kSwitchOnDisabled, State::kReadyToSwitchOn, State::kSwitchedOn,
                   State::kOperationEnabled, State::kQuickStopActive, State::kFaultReactionActive, State::kFault}) {
     EXPECT_EQ(decode_state(slave_statusword(s)), s) << to_string(s);
-    EXPECT_EQ(decode_state(slave_statusword(s, statusword::kRemote | statusword::kTargetReached | statusword::kWarning)), s);
+    EXPECT_EQ(
+        decode_state(slave_statusword(s, statusword::kRemote | statusword::kTargetReached | statusword::kWarning)), s);
   }
   EXPECT_EQ(slave_statusword(State::kOperationEnabled), 0x0237);
   EXPECT_EQ(slave_statusword(State::kSwitchOnDisabled), 0x0240);

@@ -64,8 +64,8 @@ TEST(ServoLoop, tracks_every_profile_kind_in_csp_with_bounded_following_error) {
     const Tracked t = track(plan.profile, m, 1e-3, 8);
     const double predicted = profiles::energy(plan.profile, motor).copper_j;
     std::printf("%-16s max following error %.5f rad, final %.2e rad, copper %.5f J (model %.5f J, %+.1f %%)\n",
-                std::string(profiles::to_string(k)).c_str(), t.max_following_error, t.final_error, t.copper_j, predicted,
-                (t.copper_j / predicted - 1) * 100);
+                std::string(profiles::to_string(k)).c_str(), t.max_following_error, t.final_error, t.copper_j,
+                predicted, (t.copper_j / predicted - 1) * 100);
     EXPECT_LT(t.max_following_error, 0.02) << profiles::to_string(k);
     EXPECT_LT(std::abs(t.final_error), 1e-3) << profiles::to_string(k);
     EXPECT_NEAR(t.copper_j, predicted, 0.03 * predicted) << profiles::to_string(k);

@@ -34,7 +34,8 @@ TEST(Vdrive, the_shipped_eds_is_the_dictionarys_and_the_reader_accepts_it) {
   EXPECT_EQ(eds.device_info("ProductName"), "joule-vdrive");
   EXPECT_EQ(canopen::evaluate_eds_value(eds.find(0x1000, 0)->default_value, 2), 0x00020192);
   drives::DriveSetupConfig c;
-  EXPECT_THAT(canopen::check_mapping(eds, drives::cycle_rpdo(c).mapping, canopen::PdoDirection::kReceive), ::testing::IsEmpty());
+  EXPECT_THAT(canopen::check_mapping(eds, drives::cycle_rpdo(c).mapping, canopen::PdoDirection::kReceive),
+              ::testing::IsEmpty());
   EXPECT_THAT(canopen::check_mapping(eds, drives::cycle_tpdo(c, true).mapping, canopen::PdoDirection::kTransmit),
               ::testing::IsEmpty());
   EXPECT_EQ(eds.find(0x6041, 0)->access, canopen::Access::kReadOnly);
@@ -77,7 +78,8 @@ TEST_F(VdriveUnit, answers_the_standard_sdo_requests_and_aborts) {
   EXPECT_EQ(exchange({"602#2300100001000000"}), (std::vector<std::string>{"582#8000100002000106"}));  // read-only
   EXPECT_EQ(exchange({"602#4001200000000000"}), (std::vector<std::string>{"582#8001200001000106"}));  // write-only
   EXPECT_EQ(exchange({"602#2F60600005000000"}), (std::vector<std::string>{"582#8060600030000906"}));  // mode 5
-  EXPECT_EQ(exchange({"602#2B60600008000000"}), (std::vector<std::string>{"582#8060600012000706"}));  // 2 bytes to an i8
+  EXPECT_EQ(exchange({"602#2B60600008000000"}),
+            (std::vector<std::string>{"582#8060600012000706"}));  // 2 bytes to an i8
 }
 
 TEST_F(VdriveUnit, is_enabled_by_hand_faults_on_request_with_its_emcy_and_resets) {
@@ -92,7 +94,7 @@ TEST_F(VdriveUnit, is_enabled_by_hand_faults_on_request_with_its_emcy_and_resets
   const auto out = exchange({"602#2B00210311860000"});  // 0x2100:3 = 0x8611: a following error
   ASSERT_EQ(out.size(), 2U);
   EXPECT_EQ(out[0], "082#1186210000000000");  // EMCY, error register: generic + device profile
-  exchange({"080#", "080#"});                  // fault reaction, then Fault
+  exchange({"080#", "080#"});                 // fault reaction, then Fault
   EXPECT_EQ(drive.state(), drives::State::kFault);
   EXPECT_EQ(exchange({"602#403F600000000000"}), (std::vector<std::string>{"582#4B3F600011860000"}));  // 0x603F
   exchange({"602#2B40600000000000", "080#"});
@@ -153,7 +155,7 @@ TEST(VdriveSupervision, a_lost_master_heartbeat_quick_stops_the_drive_on_its_own
   }
   EXPECT_NEAR(v_at_timeout, 4 * 3.141592653589793, 0.2);  // still running before the timeout
   EXPECT_EQ(drive.state(), drives::State::kQuickStopActive);
-  EXPECT_NEAR(drive.motor().velocity_rad_s(), 0.0, 0.05);   // 0x6085 = 800 000 inc/s²: stopped in ~70 ms
+  EXPECT_NEAR(drive.motor().velocity_rad_s(), 0.0, 0.05);  // 0x6085 = 800 000 inc/s²: stopped in ~70 ms
   ASSERT_FALSE(frames.empty());
   EXPECT_EQ(frames.front().substr(0, 10), "082#308111");  // EMCY 0x8130, error register communication
 }
@@ -161,10 +163,11 @@ TEST(VdriveSupervision, a_lost_master_heartbeat_quick_stops_the_drive_on_its_own
 TEST_F(VdriveUnit, profile_position_runs_the_new_setpoint_handshake_to_the_target) {
   drive.boot(t);
   exchange({"000#0102", "602#2F60600001000000"});  // pp
-  for (const char* cw : {"602#2B40600006000000", "602#2B40600007000000", "602#2B4060000F000000"}) exchange({cw, "080#"});
+  for (const char* cw : {"602#2B40600006000000", "602#2B40600007000000", "602#2B4060000F000000"})
+    exchange({cw, "080#"});
   ASSERT_EQ(drive.state(), drives::State::kOperationEnabled);
-  exchange({"602#237A600000200000"});              // target 8192 increments: two turns
-  exchange({"602#2B4060001F000000", "080#"});      // new setpoint (bit 4)
+  exchange({"602#237A600000200000"});          // target 8192 increments: two turns
+  exchange({"602#2B4060001F000000", "080#"});  // new setpoint (bit 4)
   EXPECT_EQ(exchange({"602#4041600000000000"})[0].substr(0, 16), "582#4B4160003712");  // bit 12: acknowledged, moving
   exchange({"602#2B4060000F000000", "080#"});
   for (int k = 0; k < 3000; ++k) drive.on_frame(canopen::parse_frame("080#"), t);
@@ -175,7 +178,8 @@ TEST_F(VdriveUnit, profile_position_runs_the_new_setpoint_handshake_to_the_targe
 TEST_F(VdriveUnit, profile_velocity_ramps_to_the_target) {
   drive.boot(t);
   exchange({"000#0102", "602#2F60600003000000"});  // pv
-  for (const char* cw : {"602#2B40600006000000", "602#2B40600007000000", "602#2B4060000F000000"}) exchange({cw, "080#"});
+  for (const char* cw : {"602#2B40600006000000", "602#2B40600007000000", "602#2B4060000F000000"})
+    exchange({cw, "080#"});
   exchange({"602#23FF600000100000"});  // 4096 inc/s
   drive.on_frame(canopen::parse_frame("080#"), t);
   EXPECT_LT(drive.motor().velocity_rad_s(), 1.0);  // the ramp has only begun
@@ -186,7 +190,8 @@ TEST_F(VdriveUnit, profile_velocity_ramps_to_the_target) {
 TEST_F(VdriveUnit, a_following_error_outside_the_window_trips_fault_8611_with_its_emcy) {
   drive.boot(t);
   exchange({"000#0102", "602#2F60600008000000", "602#2365600001000000"});  // csp, window 1 increment
-  for (const char* cw : {"602#2B40600006000000", "602#2B40600007000000", "602#2B4060000F000000"}) exchange({cw, "080#"});
+  for (const char* cw : {"602#2B40600006000000", "602#2B40600007000000", "602#2B4060000F000000"})
+    exchange({cw, "080#"});
   ASSERT_EQ(drive.state(), drives::State::kOperationEnabled);
   exchange({"602#237A600010270000"});  // 10000 increments away in one SYNC
   std::vector<std::string> out;
@@ -248,10 +253,12 @@ TEST(VdriveConfig, mistakes_are_refused_with_file_line_column_and_key) {
     }
     return std::string("(accepted)");
   };
-  EXPECT_THAT(message("drives:\n  - node: 2\n    motor: {inertai: 1e-4}\n"), HasSubstr("vdrive.yaml:3:13: unknown key 'inertai' in motor"));
+  EXPECT_THAT(message("drives:\n  - node: 2\n    motor: {inertai: 1e-4}\n"),
+              HasSubstr("vdrive.yaml:3:13: unknown key 'inertai' in motor"));
   EXPECT_THAT(message("drives:\n  - node: 2\n  - node: 2\n"), HasSubstr("vdrive.yaml:3:11: node 2 is defined twice"));
   EXPECT_THAT(message("drives:\n  - node: 200\n"), HasSubstr("node must be an integer 1..127"));
-  EXPECT_THAT(message("drives:\n  - node: 2\n    motor: {resistance: -1}\n"), HasSubstr("resistance = -1 must be >= 0"));
+  EXPECT_THAT(message("drives:\n  - node: 2\n    motor: {resistance: -1}\n"),
+              HasSubstr("resistance = -1 must be >= 0"));
   EXPECT_THAT(message("drivers: []\n"), HasSubstr("unknown key 'drivers'"));
   EXPECT_THAT(message("drives: [\n"), HasSubstr("vdrive.yaml:"));
 }

@@ -52,9 +52,9 @@ bool matches_any(std::span<const Filter> filters, const Frame& frame) noexcept;
 struct BusStats {
   std::uint64_t tx_frames = 0;
   std::uint64_t rx_frames = 0;
-  std::uint64_t tx_retries = 0;   // sends repeated after ENOBUFS/EAGAIN (full TX queue)
-  std::uint64_t tx_failed = 0;    // sends given up after the retry budget, reported to the caller
-  std::uint64_t rx_dropped = 0;   // frames the kernel dropped for a full receive queue
+  std::uint64_t tx_retries = 0;  // sends repeated after ENOBUFS/EAGAIN (full TX queue)
+  std::uint64_t tx_failed = 0;   // sends given up after the retry budget, reported to the caller
+  std::uint64_t rx_dropped = 0;  // frames the kernel dropped for a full receive queue
   std::uint64_t error_frames = 0;
   std::uint64_t bus_off = 0;
   std::uint64_t error_passive = 0;

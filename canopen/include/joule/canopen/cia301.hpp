@@ -15,12 +15,12 @@ constexpr bool valid_node_id(unsigned id) noexcept { return id >= 1 && id <= kMa
 namespace cob {
 inline constexpr std::uint32_t kNmt = 0x000;
 inline constexpr std::uint32_t kSync = 0x080;
-inline constexpr std::uint32_t kEmcyBase = 0x080;         // + node
-inline constexpr std::uint32_t kTpdo1Base = 0x180;        // + node; TPDO2 0x280, TPDO3 0x380, TPDO4 0x480
-inline constexpr std::uint32_t kRpdo1Base = 0x200;        // + node; RPDO2 0x300, RPDO3 0x400, RPDO4 0x500
-inline constexpr std::uint32_t kSdoTxBase = 0x580;        // server -> client, + node
-inline constexpr std::uint32_t kSdoRxBase = 0x600;        // client -> server, + node
-inline constexpr std::uint32_t kHeartbeatBase = 0x700;    // NMT error control, + node
+inline constexpr std::uint32_t kEmcyBase = 0x080;          // + node
+inline constexpr std::uint32_t kTpdo1Base = 0x180;         // + node; TPDO2 0x280, TPDO3 0x380, TPDO4 0x480
+inline constexpr std::uint32_t kRpdo1Base = 0x200;         // + node; RPDO2 0x300, RPDO3 0x400, RPDO4 0x500
+inline constexpr std::uint32_t kSdoTxBase = 0x580;         // server -> client, + node
+inline constexpr std::uint32_t kSdoRxBase = 0x600;         // client -> server, + node
+inline constexpr std::uint32_t kHeartbeatBase = 0x700;     // NMT error control, + node
 inline constexpr std::uint32_t kFunctionCodeMask = 0x780;  // the 4-bit function code of an 11-bit COB-ID
 
 constexpr std::uint32_t emcy(NodeId n) noexcept { return kEmcyBase + n; }
@@ -61,14 +61,16 @@ inline constexpr std::uint8_t kScsBlockUpload = 0xC0;
 inline constexpr std::uint8_t kToggle = 0x10;
 inline constexpr std::uint8_t kExpedited = 0x02;
 inline constexpr std::uint8_t kSizeIndicated = 0x01;
-inline constexpr std::uint8_t kNoMoreSegments = 0x01;       // c, in a segment's command byte
-inline constexpr std::uint8_t kBlockCrc = 0x04;             // cc / sc: CRC supported
-inline constexpr std::uint8_t kBlockSizeIndicated = 0x02;   // s, in a block download initiate
-inline constexpr std::uint8_t kBlockEnd = 0x01;             // cs/ss 1: end of a block download or upload
-inline constexpr std::uint8_t kBlockUploadStart = 0x03;     // cs 3
-inline constexpr std::uint8_t kBlockAck = 0x02;             // cs/ss 2: a block's acknowledgement
-inline constexpr std::uint8_t kLastBlockSegment = 0x80;     // bit 7 of a block data segment
-constexpr std::uint8_t unused_bytes(std::size_t n, unsigned shift) noexcept { return static_cast<std::uint8_t>(n << shift); }
+inline constexpr std::uint8_t kNoMoreSegments = 0x01;      // c, in a segment's command byte
+inline constexpr std::uint8_t kBlockCrc = 0x04;            // cc / sc: CRC supported
+inline constexpr std::uint8_t kBlockSizeIndicated = 0x02;  // s, in a block download initiate
+inline constexpr std::uint8_t kBlockEnd = 0x01;            // cs/ss 1: end of a block download or upload
+inline constexpr std::uint8_t kBlockUploadStart = 0x03;    // cs 3
+inline constexpr std::uint8_t kBlockAck = 0x02;            // cs/ss 2: a block's acknowledgement
+inline constexpr std::uint8_t kLastBlockSegment = 0x80;    // bit 7 of a block data segment
+constexpr std::uint8_t unused_bytes(std::size_t n, unsigned shift) noexcept {
+  return static_cast<std::uint8_t>(n << shift);
+}
 }  // namespace sdo
 
 // NMT module control command specifiers (CiA 301, 7.2.8.3.1).

@@ -21,7 +21,8 @@ enum class Access { kReadOnly, kWriteOnly, kReadWrite, kReadWriteRead, kReadWrit
 const char* to_string(Access access) noexcept;
 constexpr bool is_readable(Access a) noexcept { return a != Access::kWriteOnly; }
 constexpr bool is_writable(Access a) noexcept {
-  return a == Access::kWriteOnly || a == Access::kReadWrite || a == Access::kReadWriteRead || a == Access::kReadWriteWrite;
+  return a == Access::kWriteOnly || a == Access::kReadWrite || a == Access::kReadWriteRead ||
+         a == Access::kReadWriteWrite;
 }
 
 struct EdsObject {
@@ -31,7 +32,7 @@ struct EdsObject {
   std::uint8_t object_type = 0x7;  // 0x7 VAR, 0x8 ARRAY, 0x9 RECORD
   DataType type = DataType::kUnsigned8;
   Access access = Access::kReadOnly;
-  std::string default_value;      // as written, e.g. "$NODEID+0x180"
+  std::string default_value;  // as written, e.g. "$NODEID+0x180"
   bool pdo_mappable = false;
   bool readable() const noexcept { return is_readable(access); }
   bool writable() const noexcept { return is_writable(access); }

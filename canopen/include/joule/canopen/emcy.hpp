@@ -14,8 +14,8 @@ namespace joule::canopen {
 
 struct Emergency {
   NodeId node = 0;
-  std::uint16_t error_code = 0;      // 0x0000: error reset or no error
-  std::uint8_t error_register = 0;   // 0x1001
+  std::uint16_t error_code = 0;     // 0x0000: error reset or no error
+  std::uint8_t error_register = 0;  // 0x1001
   std::array<std::uint8_t, 5> manufacturer{};
 };
 

@@ -33,15 +33,12 @@ class Frame {
   // noexcept factories for the real-time path: on bad input `ec` is set and an empty frame returned.
   static Frame data(std::uint32_t id, std::span<const std::uint8_t> payload, IdFormat format,
                     std::error_code& ec) noexcept;
-  static Frame remote(std::uint32_t id, std::uint8_t dlc, IdFormat format,
-                      std::error_code& ec) noexcept;
+  static Frame remote(std::uint32_t id, std::uint8_t dlc, IdFormat format, std::error_code& ec) noexcept;
   // `error_class` is the CAN_ERR_* class mask (29 bits); data as in linux/can/error.h.
-  static Frame error(std::uint32_t error_class, std::span<const std::uint8_t, 8> payload,
-                     std::error_code& ec) noexcept;
+  static Frame error(std::uint32_t error_class, std::span<const std::uint8_t, 8> payload, std::error_code& ec) noexcept;
 
   // Throwing factories for setup code and tools; the message names the bad value and its range.
-  static Frame data(std::uint32_t id, std::span<const std::uint8_t> payload,
-                    IdFormat format = IdFormat::kStandard);
+  static Frame data(std::uint32_t id, std::span<const std::uint8_t> payload, IdFormat format = IdFormat::kStandard);
   static Frame remote(std::uint32_t id, std::uint8_t dlc, IdFormat format = IdFormat::kStandard);
   static Frame error(std::uint32_t error_class, std::span<const std::uint8_t, 8> payload);
 

@@ -59,8 +59,8 @@ bool valid_transmission_type(std::uint8_t type) noexcept;
 
 struct PdoConfig {
   PdoDirection direction = PdoDirection::kReceive;
-  unsigned number = 1;                 // 1..512; the predefined COB-IDs exist for 1..4
-  std::uint32_t cob_id = 0;            // 0: the predefined one for the node
+  unsigned number = 1;       // 1..512; the predefined COB-IDs exist for 1..4
+  std::uint32_t cob_id = 0;  // 0: the predefined one for the node
   std::uint8_t transmission_type = 1;
   std::uint16_t inhibit_time_100us = 0;  // TPDO only
   std::uint16_t event_timer_ms = 0;

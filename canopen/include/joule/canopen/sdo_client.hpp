@@ -32,7 +32,7 @@ struct SdoStats {
   std::uint64_t aborted_by_server = 0;
   std::uint64_t aborted_locally = 0;  // protocol errors and timeouts; an abort frame was sent
   std::uint64_t retries = 0;
-  std::uint64_t bad_frames = 0;       // wrong DLC, or an answer that fits no transfer
+  std::uint64_t bad_frames = 0;  // wrong DLC, or an answer that fits no transfer
 };
 
 // The 16-bit CRC of block transfers (CRC-16/XMODEM: polynomial 0x1021, initial value 0).
@@ -99,16 +99,16 @@ class SdoClient {
   bool block_ = false;
   std::uint16_t index_ = 0;
   std::uint8_t sub_ = 0;
-  std::vector<std::uint8_t> data_;   // download source or upload destination
-  std::size_t offset_ = 0;           // download: bytes sent and acknowledged
-  std::size_t expected_size_ = 0;    // upload: size the server indicated
+  std::vector<std::uint8_t> data_;  // download source or upload destination
+  std::size_t offset_ = 0;          // download: bytes sent and acknowledged
+  std::size_t expected_size_ = 0;   // upload: size the server indicated
   bool size_indicated_ = false;
   bool toggle_ = false;
   bool server_crc_ = false;
-  std::uint8_t block_size_ = 0;      // segments in the current block
-  std::uint8_t sequence_ = 0;        // block upload: last segment received in order
+  std::uint8_t block_size_ = 0;  // segments in the current block
+  std::uint8_t sequence_ = 0;    // block upload: last segment received in order
   bool last_segment_seen_ = false;
-  std::size_t block_start_ = 0;      // block download: offset of the current block
+  std::size_t block_start_ = 0;  // block download: offset of the current block
   unsigned retries_left_ = 0;
   TimePoint now_{};
   TimePoint deadline_{};

@@ -25,7 +25,7 @@ class SimulatedNodes {
   virtual std::string describe() const = 0;  // e.g. "2 joule-vdrive drives: nodes 2, 3"
 };
 
-using CreateSimulation = SimulatedNodes* (LoopbackNetwork& network, const std::string& description, std::string& error);
+using CreateSimulation = SimulatedNodes*(LoopbackNetwork& network, const std::string& description, std::string& error);
 inline constexpr const char* kCreateSimulationSymbol = "joule_create_simulation";
 
 }  // namespace joule::canopen

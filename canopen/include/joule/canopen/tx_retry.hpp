@@ -23,9 +23,7 @@ struct TxRetryPolicy {
 // The worst-case time a send may spend pausing under `policy`.
 std::chrono::microseconds worst_case_backoff(const TxRetryPolicy& policy) noexcept;
 
-inline bool is_queue_full(int err) noexcept {
-  return err == ENOBUFS || err == EAGAIN || err == EWOULDBLOCK;
-}
+inline bool is_queue_full(int err) noexcept { return err == ENOBUFS || err == EAGAIN || err == EWOULDBLOCK; }
 
 // Calls `write_once()` (returns 0 or an errno value) until it succeeds, fails with something other
 // than a full queue, or the retries are used up. Counts into `stats`; `pause` sleeps.

@@ -42,38 +42,38 @@ enum class MasterLost : std::int16_t { kNone = 0, kFault = 1, kDisable = 2, kQui
 
 struct AxisLimits {
   double position_min_rad = -1e300, position_max_rad = 1e300;
-  profiles::Limits motion{};                  // velocity, acceleration, jerk (axis side)
+  profiles::Limits motion{};  // velocity, acceleration, jerk (axis side)
   double current_a = 1e300;
-  double following_error_rad = 0.5;           // reference minus actual; above it the axis stops
-  double max_duration_s = 300.0;              // no move (nor an auto duration, nor a deadline) is longer
+  double following_error_rad = 0.5;  // reference minus actual; above it the axis stops
+  double max_duration_s = 300.0;     // no move (nor an auto duration, nor a deadline) is longer
 };
 
 struct MotorConfig {
-  profiles::Motor model{};        // inertia, resistance, torque constant, friction, gear, standby
-  double rated_current_a = 0.0;   // 0: read 0x6075 from the drive
+  profiles::Motor model{};       // inertia, resistance, torque constant, friction, gear, standby
+  double rated_current_a = 0.0;  // 0: read 0x6075 from the drive
 };
 
 struct AxisConfig {
   std::string name;
   unsigned node = 0;
   drives::StreamMode mode = drives::StreamMode::kCsp;
-  std::string eds;                // optional: the mapping is checked against it
+  std::string eds;  // optional: the mapping is checked against it
   double encoder_increments = 4096;
   double gear_ratio = 1.0;
   MotorConfig motor{};
   AxisLimits limits{};
   std::chrono::milliseconds heartbeat_timeout{300};
-  double position_tolerance_rad = 2e-3;       // a move is complete within this of its target
+  double position_tolerance_rad = 2e-3;           // a move is complete within this of its target
   std::chrono::milliseconds settle_timeout{500};  // after T, how long the axis may take to get there
   profiles::Kind profile = profiles::Kind::kOptimal;
   profiles::TimingMode timing = profiles::TimingMode::kOptimal;
   // How the drive's feedback describes its current, for the energy it reports.
-  std::uint16_t current_mean_index = 0;       // a vendor object: the current's mean over the SYNC period (INTEGER32 mA)
+  std::uint16_t current_mean_index = 0;  // a vendor object: the current's mean over the SYNC period (INTEGER32 mA)
   std::uint8_t current_mean_sub = 0;
-  double current_delay_s = 0.0;               // how long before the SYNC the drive samples 0x6078
+  double current_delay_s = 0.0;  // how long before the SYNC the drive samples 0x6078
   MasterLost on_master_lost = MasterLost::kQuickStop;
-  bool absolute_encoder = false;              // encoder_type: absolute (the position survives a reboot)
-  drives::ExpectedIdentity identity{};        // 0x1000 and 0x1018 the node must show
+  bool absolute_encoder = false;        // encoder_type: absolute (the position survives a reboot)
+  drives::ExpectedIdentity identity{};  // 0x1000 and 0x1018 the node must show
 };
 
 struct ControlConfig {
@@ -89,8 +89,8 @@ struct LogConfig {
 };
 
 struct RealtimeConfig {
-  int priority = 80;      // SCHED_FIFO priority, 1..99
-  int cpu = -1;           // -1: any
+  int priority = 80;  // SCHED_FIFO priority, 1..99
+  int cpu = -1;       // -1: any
 };
 
 struct Config {

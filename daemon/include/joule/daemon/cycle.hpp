@@ -18,8 +18,8 @@
 #include "joule/canopen/bus.hpp"
 #include "joule/canopen/master.hpp"
 #include "joule/config/config.hpp"
-#include "joule/daemon/spsc_queue.hpp"
 #include "joule/daemon/energy_meter.hpp"
+#include "joule/daemon/spsc_queue.hpp"
 #include "joule/drives/cyclic_drive.hpp"
 #include "joule/profiles/energy.hpp"
 #include "joule/profiles/profile.hpp"
@@ -34,16 +34,16 @@ struct AxisSetup {
   canopen::NodeId node = 1;
   drives::StreamMode mode = drives::StreamMode::kCsp;
   drives::DriveUnits units{};
-  bool current_actual = true;                 // 0x6078 is streamed (else torque 0x6077)
-  profiles::Motor motor{};                    // r, K_M and gear for the energy integral
-  double current_delay_s = 0.0;               // how long before the SYNC the drive samples its current
-  bool current_mean = false;                  // the second TPDO carries the current's period mean
-  bool absolute_encoder = false;              // its position survives a reboot (else it must be confirmed)
-  profiles::Limits motion{};                  // v/a/j: the stop ramp keeps within them
+  bool current_actual = true;     // 0x6078 is streamed (else torque 0x6077)
+  profiles::Motor motor{};        // r, K_M and gear for the energy integral
+  double current_delay_s = 0.0;   // how long before the SYNC the drive samples its current
+  bool current_mean = false;      // the second TPDO carries the current's period mean
+  bool absolute_encoder = false;  // its position survives a reboot (else it must be confirmed)
+  profiles::Limits motion{};      // v/a/j: the stop ramp keeps within them
   double position_min_rad = -1e300, position_max_rad = 1e300;
   double current_limit_a = 1e300;
-  double position_tolerance_rad = 2e-3;       // a move is complete within this of its target
-  double following_error_rad = 0.5;           // more than this between reference and actual: fault
+  double position_tolerance_rad = 2e-3;  // a move is complete within this of its target
+  double following_error_rad = 0.5;      // more than this between reference and actual: fault
   std::chrono::milliseconds settle_timeout{500};
   std::chrono::milliseconds heartbeat_timeout{300};
   drives::EnablerConfig enabler{};
@@ -53,7 +53,7 @@ struct CycleSetup {
   std::chrono::nanoseconds period{std::chrono::milliseconds{10}};
   std::vector<AxisSetup> axes;
   // The master's own heartbeat (0x700 + node, state operational), which the drives consume.
-  canopen::NodeId master_node = 0;                      // 0: none
+  canopen::NodeId master_node = 0;  // 0: none
   std::chrono::milliseconds master_heartbeat{100};
   // true: the kernel produces the SYNC (canopen::KernelSync) and the cycle runs between SYNCs;
   // false: the cycle sends it, after its RPDOs.
@@ -70,19 +70,19 @@ enum class Reason : std::uint8_t {
   kStopCommand,
   kShutdown,
   kDisabled,
-  kDriveFault,       // the drive went to Fault (its EMCY code is in the record)
+  kDriveFault,  // the drive went to Fault (its EMCY code is in the record)
   kHeartbeatLost,
   kFollowingError,
   kPositionLimit,
   kCurrentLimit,
-  kOtherAxis,        // another axis of the machine faulted or was lost
-  kNotEnabled,       // refused: an axis is not in Operation Enabled
-  kBusy,             // refused: an axis is moving
-  kLost,             // refused: an axis's heartbeat is lost
-  kSetpointRange,    // a setpoint did not fit the drive's integer
-  kFeedback,         // the drive's feedback failed its checks (the record's feedback_faults)
-  kBusDown,          // the CAN interface is down or bus-off: nothing can be sent
-  kOtherMaster,      // a SYNC or NMT command that jouled did not send
+  kOtherAxis,      // another axis of the machine faulted or was lost
+  kNotEnabled,     // refused: an axis is not in Operation Enabled
+  kBusy,           // refused: an axis is moving
+  kLost,           // refused: an axis's heartbeat is lost
+  kSetpointRange,  // a setpoint did not fit the drive's integer
+  kFeedback,       // the drive's feedback failed its checks (the record's feedback_faults)
+  kBusDown,        // the CAN interface is down or bus-off: nothing can be sent
+  kOtherMaster,    // a SYNC or NMT command that jouled did not send
 };
 
 // The bus as the cycle sees it: up, or why it is not.
@@ -103,31 +103,31 @@ struct Command {
 // The energies, their error bounds and the feedback intervals integrated come from EnergySums
 // (energy_meter.hpp); the rest is the move's.
 struct MoveMeasurement : EnergySums {
-  std::uint32_t feedback_faults = 0;   // TPDOs rejected during the move (its energy is then flagged)
+  std::uint32_t feedback_faults = 0;  // TPDOs rejected during the move (its energy is then flagged)
   double peak_current_a = 0.0;
   double max_following_error_rad = 0.0;
   double start_position_rad = 0.0;
   double final_position_rad = 0.0;
-  double elapsed_s = 0.0;              // from the first setpoint to the end, settling included
-  bool settled = false;                // ended within the position tolerance
+  double elapsed_s = 0.0;  // from the first setpoint to the end, settling included
+  bool settled = false;    // ended within the position tolerance
 };
 
 struct Event {
   enum class Type : std::uint8_t {
-    kMoveFinished,     // axis, move_id, result, reason, measurement
-    kMoveRefused,      // move_id, reason, axis (the first that refused)
-    kEnabled,          // axis
-    kEnableFailed,     // axis, failure
-    kDriveFault,       // axis, error_code (0x603F or EMCY)
-    kEmcy,             // axis, error_code, error_register
-    kHeartbeatLost,    // axis
+    kMoveFinished,   // axis, move_id, result, reason, measurement
+    kMoveRefused,    // move_id, reason, axis (the first that refused)
+    kEnabled,        // axis
+    kEnableFailed,   // axis, failure
+    kDriveFault,     // axis, error_code (0x603F or EMCY)
+    kEmcy,           // axis, error_code, error_register
+    kHeartbeatLost,  // axis
     kHeartbeatRecovered,
-    kBooted,           // axis: the node sent a boot-up and must be configured again
-    kFeedbackRejected, // axis, error_code = drives::FeedbackFault, move_id = how many so far
-    kLeftEnabled,      // axis: a holding axis left Operation Enabled (error_code = the statusword)
-    kPositionJump,     // axis: a new position origin (measurement.start/final_position_rad)
-    kBusChanged,       // error_code = the new BusState
-    kOtherMaster,      // error_code = the COB-ID of the foreign SYNC or NMT, error_register = its first byte
+    kBooted,            // axis: the node sent a boot-up and must be configured again
+    kFeedbackRejected,  // axis, error_code = drives::FeedbackFault, move_id = how many so far
+    kLeftEnabled,       // axis: a holding axis left Operation Enabled (error_code = the statusword)
+    kPositionJump,      // axis: a new position origin (measurement.start/final_position_rad)
+    kBusChanged,        // error_code = the new BusState
+    kOtherMaster,       // error_code = the COB-ID of the foreign SYNC or NMT, error_register = its first byte
     kShutdownComplete,
   };
   Type type = Type::kMoveFinished;
@@ -148,20 +148,20 @@ struct AxisStatus {
   drives::State state = drives::State::kNotReadyToSwitchOn;
   std::uint16_t statusword = 0;
   drives::EnableStatus enable = drives::EnableStatus::kIdle;
-  std::uint8_t nmt_state = 0;    // the last NMT state heard (0: boot-up or nothing yet)
+  std::uint8_t nmt_state = 0;  // the last NMT state heard (0: boot-up or nothing yet)
   bool nmt_heard = false;
-  bool lost = false;             // heartbeat lost
-  bool needs_setup = false;      // it booted again: the worker reconfigures it before it moves
+  bool lost = false;                 // heartbeat lost
+  bool needs_setup = false;          // it booted again: the worker reconfigures it before it moves
   bool position_unverified = false;  // an incremental encoder rebooted: moves wait for a confirmation
   Phase phase = Phase::kHolding;
-  std::uint32_t move_id = 0;     // while moving, settling or stopping
+  std::uint32_t move_id = 0;  // while moving, settling or stopping
   double position_rad = 0.0;
   double velocity_rad_s = 0.0;
   double current_a = 0.0;
-  double reference_rad = 0.0;    // what the cycle commands (CSP target, or the CSV reference)
+  double reference_rad = 0.0;  // what the cycle commands (CSP target, or the CSV reference)
   std::uint16_t last_error_code = 0;
   std::uint64_t tpdos = 0;
-  double copper_j = 0.0;         // since the daemon started
+  double copper_j = 0.0;  // since the daemon started
   double electrical_j = 0.0;
 };
 
@@ -184,18 +184,18 @@ std::string_view to_string(SyncSource source) noexcept;
 
 struct CycleStats {
   std::uint64_t cycles = 0;
-  std::uint64_t overruns = 0;          // cycles that started a whole period or more late
-  std::uint64_t late_cycles = 0;       // kernel SYNC: RPDOs sent after the SYNC they were for
-  std::uint64_t skipped_periods = 0;   // periods with no cycle at all (the thread was that late)
+  std::uint64_t overruns = 0;         // cycles that started a whole period or more late
+  std::uint64_t late_cycles = 0;      // kernel SYNC: RPDOs sent after the SYNC they were for
+  std::uint64_t skipped_periods = 0;  // periods with no cycle at all (the thread was that late)
   std::int64_t worst_latency_ns = 0;
   std::int64_t last_latency_ns = 0;
-  std::int64_t worst_work_ns = 0;      // time spent inside step()
+  std::int64_t worst_work_ns = 0;  // time spent inside step()
   LatencyHistogram latency{};
   // Kernel SYNC: the steering of the kernel timer (sync_steering.hpp).
-  std::uint64_t own_syncs = 0;         // jouled's SYNCs heard back
-  std::int64_t sync_phase_ns = 0;      // the last SYNC against its slot on the grid
+  std::uint64_t own_syncs = 0;     // jouled's SYNCs heard back
+  std::int64_t sync_phase_ns = 0;  // the last SYNC against its slot on the grid
   std::int64_t sync_worst_phase_ns = 0;
-  std::int64_t sync_interval_us = 0;   // the kernel timer's interval now
+  std::int64_t sync_interval_us = 0;  // the kernel timer's interval now
   std::int64_t sync_latency_estimate_ns = 0;
   std::uint64_t command_queue_full = 0;
   std::uint64_t event_queue_full = 0;
@@ -210,7 +210,7 @@ struct Status {
   bool shutting_down = false;
   BusState bus = BusState::kUp;
   SyncSource sync_source = SyncSource::kUserSpace;
-  canopen::BusStats bus_stats{};   // the cycle's socket, copied by the cycle (never read across threads)
+  canopen::BusStats bus_stats{};  // the cycle's socket, copied by the cycle (never read across threads)
   std::array<AxisStatus, kMaxAxes> axes{};
   CycleStats stats{};
 };
@@ -220,7 +220,7 @@ struct TraceSample {
   std::uint64_t cycle = 0;
   std::uint8_t axis = 0;
   double reference_rad = 0.0;
-  double setpoint = 0.0;               // rad (CSP) or rad/s (CSV) as sent
+  double setpoint = 0.0;  // rad (CSP) or rad/s (CSV) as sent
   double position_rad = 0.0;
   double velocity_rad_s = 0.0;
   double current_a = 0.0;
@@ -278,9 +278,9 @@ class Cycle final : private canopen::MasterListener {
     bool disable_after_stop = false;
     drives::EnableStatus last_enable = drives::EnableStatus::kIdle;
     std::uint16_t last_error_code = 0;
-    std::uint64_t last_tpdos = 0;         // the sample the energy integral took last
-    std::uint64_t seen_tpdos = 0;         // the sample the last cycle saw
-    std::uint64_t sample_sync = 0;        // syncs_ when the energy integral took its last sample
+    std::uint64_t last_tpdos = 0;   // the sample the energy integral took last
+    std::uint64_t seen_tpdos = 0;   // the sample the last cycle saw
+    std::uint64_t sample_sync = 0;  // syncs_ when the energy integral took its last sample
     std::uint64_t cycles_since_sample = 0;
     unsigned current_over = 0;
     // the reference (rad, rad/s, rad/s²): what the axis should do this cycle
@@ -291,21 +291,21 @@ class Cycle final : private canopen::MasterListener {
     std::uint64_t jumps_seen = 0;         // feedback_.position_jumps already reported
     double last_good_rad = 0.0;           // the last accepted position, for a jump's report
     bool was_controllable = false;
-    bool boot_report = false;             // compare the first sample after a boot-up with the last before
+    bool boot_report = false;  // compare the first sample after a boot-up with the last before
     bool position_unverified = false;
     // the move
     std::uint32_t move_id = 0;
     profiles::Profile profile{};
     double start_rad = 0.0;
-    std::uint64_t move_cycle = 0;       // cycles since the move started
+    std::uint64_t move_cycle = 0;  // cycles since the move started
     std::uint64_t settle_cycles = 0;
-    unsigned rest_cycles = 0;           // consecutive samples at rest within the tolerance
+    unsigned rest_cycles = 0;  // consecutive samples at rest within the tolerance
     MoveResult pending_result = MoveResult::kStopped;
     Reason pending_reason = Reason::kNone;
     MoveMeasurement m{};
     double stop_acceleration = 0.0;
     EnergyMeter meter{};
-    EnergySums total{};                 // since the daemon started
+    EnergySums total{};  // since the daemon started
   };
 
   void OnEmcy(const canopen::Emergency& emcy) noexcept override;
@@ -356,15 +356,15 @@ class Cycle final : private canopen::MasterListener {
   TimePoint next_heartbeat_{};
   BusState bus_state_ = BusState::kUp;
   std::atomic<unsigned> own_nmt_{0};
-  bool send_failed_down_ = false;       // a send this cycle found the interface down
-  bool sent_ok_ = false;                // a send this cycle went out
-  std::uint64_t bus_off_seen_ = 0;      // BusStats::bus_off already acted on
-  std::uint64_t rx_seen_ = 0;           // BusStats::rx_frames at the last check
+  bool send_failed_down_ = false;   // a send this cycle found the interface down
+  bool sent_ok_ = false;            // a send this cycle went out
+  std::uint64_t bus_off_seen_ = 0;  // BusStats::bus_off already acted on
+  std::uint64_t rx_seen_ = 0;       // BusStats::rx_frames at the last check
   bool kernel_sync_ = false;
   std::uint8_t sync_counter_ = 0;
   std::array<canopen::Frame, kMaxAxes + 4> tx_{};  // this cycle's frames: RPDOs, SYNC, heartbeat
   std::size_t tx_count_ = 0;
-  std::uint64_t syncs_ = 0;             // SYNCs so far: sent (user space) or heard back (kernel)
+  std::uint64_t syncs_ = 0;  // SYNCs so far: sent (user space) or heard back (kernel)
   std::uint64_t own_syncs_ = 0;
   canopen::Timestamp last_own_sync_{};
   std::uint8_t last_counter_ = 0;

@@ -32,11 +32,11 @@ namespace joule::daemon {
 struct EnergyMeterSetup {
   double resistance_ohm = 0.0;
   double torque_constant_nm_a = 0.0;
-  double radians_per_increment = 0.0;   // motor side: 2π / encoder increments per revolution
-  double current_resolution_a = 0.0;    // one count of the current feedback (per mille of rated)
-  double mean_resolution_a = 0.001;     // one count of the mean current (mA)
-  double current_delay_s = 0.0;         // how long before the SYNC the drive sampled the current
-  double period_s = 0.0;                // the SYNC period
+  double radians_per_increment = 0.0;  // motor side: 2π / encoder increments per revolution
+  double current_resolution_a = 0.0;   // one count of the current feedback (per mille of rated)
+  double mean_resolution_a = 0.001;    // one count of the mean current (mA)
+  double current_delay_s = 0.0;        // how long before the SYNC the drive sampled the current
+  double period_s = 0.0;               // the SYNC period
 };
 
 // Energies with their error bounds (J), summed over intervals.
@@ -74,10 +74,10 @@ class EnergyMeter {
   EnergyMeterSetup s_{};
   bool have_last_ = false;
   std::int32_t last_position_ = 0;
-  double last_raw_current_ = 0.0;   // as the drive reported it
-  double last_current_ = 0.0;       // moved to the SYNC instant
-  double last_step_rad_ = 0.0;      // the previous interval's Δθ per period (for the ω change)
-  double last_mean_ = 0.0;          // the previous interval's mean current
+  double last_raw_current_ = 0.0;  // as the drive reported it
+  double last_current_ = 0.0;      // moved to the SYNC instant
+  double last_step_rad_ = 0.0;     // the previous interval's Δθ per period (for the ω change)
+  double last_mean_ = 0.0;         // the previous interval's mean current
 };
 
 }  // namespace joule::daemon

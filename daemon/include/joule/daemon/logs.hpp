@@ -29,13 +29,16 @@ class LogFile {
 
   // Throws std::runtime_error naming the file when it cannot be opened.
   void open();
-  void reopen() { close(); open(); }
+  void reopen() {
+    close();
+    open();
+  }
   void close();
   // One line (the newline is added), appended whole. A line the file cannot take (a full disk)
   // is kept and written before the next one: nothing is lost while memory holds (10 000 lines;
   // beyond that the oldest are dropped and counted). Returns the error of this attempt.
   std::error_code write(const std::string& line);
-  std::error_code sync();               // the held lines, then fsync
+  std::error_code sync();  // the held lines, then fsync
   const std::string& path() const noexcept { return path_; }
   bool is_open() const noexcept { return fd_ >= 0; }
   std::size_t held() const noexcept { return held_.size(); }

@@ -35,8 +35,8 @@ class MoveLog {
   void close() { file_.close(); }
 
   // One axis's record. `reason`: why the move did not complete, empty when it did.
-  static Json record(const Event& finished, const PlannedAxis& axis, const std::string& reason, const std::string& started_at,
-                     const std::string& finished_at);
+  static Json record(const Event& finished, const PlannedAxis& axis, const std::string& reason,
+                     const std::string& started_at, const std::string& finished_at);
   // Appends the records of one move (each a line and in the history) and syncs the file; the
   // error of the write or the sync, the lines kept to be written later.
   std::error_code append(const std::vector<Json>& records);

@@ -26,12 +26,12 @@ struct MoveTarget {
 struct MoveRequest {
   std::vector<MoveTarget> targets;
   bool relative = false;
-  std::optional<double> duration_s;        // nothing: the energy-optimal duration (`auto`)
-  std::optional<double> deadline_s;        // for `auto`
-  std::optional<profiles::Kind> kind;      // default: each axis's configured profile
+  std::optional<double> duration_s;                 // nothing: the energy-optimal duration (`auto`)
+  std::optional<double> deadline_s;                 // for `auto`
+  std::optional<profiles::Kind> kind;               // default: each axis's configured profile
   std::optional<profiles::TimingMode> timing_mode;  // default: each axis's configured timing
-  std::optional<profiles::Timing> timing;  // explicit x1/x2/r2 (needs a duration and a paper kind)
-  profiles::Limits limits{};               // tightens the axes' limits for this move, never widens them
+  std::optional<profiles::Timing> timing;           // explicit x1/x2/r2 (needs a duration and a paper kind)
+  profiles::Limits limits{};                        // tightens the axes' limits for this move, never widens them
 };
 
 struct PlannedAxis {
@@ -43,7 +43,7 @@ struct PlannedAxis {
   double peak_current_a = 0.0;  // predicted by the motor model
   double start_rad = 0.0;
   double target_rad = 0.0;
-  std::string timing;           // "optimal", "paper" or "explicit"
+  std::string timing;  // "optimal", "paper" or "explicit"
 };
 
 struct PlannedMove {

@@ -20,12 +20,12 @@
 namespace joule::daemon {
 
 struct SteeringStats {
-  std::uint64_t observed = 0;     // SYNCs whose time was fed in
-  std::uint64_t reindexed = 0;    // SYNCs that were off the grid by more than half a period
+  std::uint64_t observed = 0;   // SYNCs whose time was fed in
+  std::uint64_t reindexed = 0;  // SYNCs that were off the grid by more than half a period
   std::int64_t last_phase_ns = 0;
   std::int64_t worst_phase_ns = 0;  // largest |phase error| after the first second
   std::int64_t latency_estimate_ns = 0;
-  std::int64_t interval_us = 0;   // what the kernel timer is set to now
+  std::int64_t interval_us = 0;  // what the kernel timer is set to now
 };
 
 class SyncSteering {
@@ -41,7 +41,9 @@ class SyncSteering {
   std::chrono::microseconds observe(std::uint64_t index, Ns at, bool lost = false) noexcept;
 
   Ns period() const noexcept { return period_; }
-  Ns due(std::uint64_t index) const noexcept { return origin_ + (static_cast<std::int64_t>(index) + offset_) * period_; }
+  Ns due(std::uint64_t index) const noexcept {
+    return origin_ + (static_cast<std::int64_t>(index) + offset_) * period_;
+  }
   const SteeringStats& stats() const noexcept { return stats_; }
 
  private:
@@ -54,7 +56,7 @@ class SyncSteering {
   // What observe() returned for the last two SYNCs: the older one was in force from the last
   // SYNC to this one (the kernel re-arms with the interval it has when the timer runs).
   std::array<std::int64_t, 2> returned_ns_{};
-  double carry_us_ = 0.0;    // the interval's sub-microsecond part, carried so that its mean is exact
+  double carry_us_ = 0.0;  // the interval's sub-microsecond part, carried so that its mean is exact
   SteeringStats stats_{};
 };
 

@@ -61,8 +61,8 @@ inline constexpr std::uint16_t kWarning = 1U << 7;
 inline constexpr std::uint16_t kRemote = 1U << 9;
 inline constexpr std::uint16_t kTargetReached = 1U << 10;
 inline constexpr std::uint16_t kInternalLimitActive = 1U << 11;
-inline constexpr std::uint16_t kSetpointAcknowledge = 1U << 12;   // PP; "target ignored" in CSP/CSV
-inline constexpr std::uint16_t kFollowingError = 1U << 13;        // PP and CSP
+inline constexpr std::uint16_t kSetpointAcknowledge = 1U << 12;  // PP; "target ignored" in CSP/CSV
+inline constexpr std::uint16_t kFollowingError = 1U << 13;       // PP and CSP
 }  // namespace statusword
 
 // Every statusword decodes to one of the eight states; the table is the standard's.
@@ -80,9 +80,9 @@ enum class Command : std::uint16_t {
   kFaultReset = 0x0080,  // acts on the rising edge of bit 7
 };
 namespace controlword {
-inline constexpr std::uint16_t kNewSetpoint = 1U << 4;        // PP
+inline constexpr std::uint16_t kNewSetpoint = 1U << 4;           // PP
 inline constexpr std::uint16_t kChangeSetImmediately = 1U << 5;  // PP
-inline constexpr std::uint16_t kRelative = 1U << 6;           // PP
+inline constexpr std::uint16_t kRelative = 1U << 6;              // PP
 inline constexpr std::uint16_t kHalt = 1U << 8;
 }  // namespace controlword
 

@@ -39,17 +39,17 @@ struct Feedback {
   std::int16_t current_per_mille = 0;  // 0x6078, or 0x6077 (torque) when the drive has no current object
   double position_rad = 0.0;
   double velocity_rad_s = 0.0;
-  double current_a = 0.0;              // from 0x6078; NaN when only torque is streamed
-  double torque_nm = 0.0;              // from 0x6077 when streamed
-  double current_mean_a = 0.0;         // the current's mean over the last SYNC period, where streamed
-  std::uint64_t tpdos = 0;             // accepted since start
-  std::uint64_t fresh_tpdos = 0;       // accepted since the last reset (a boot-up)
-  std::uint64_t mean_tpdos = 0;        // second TPDOs that carried the mean current
+  double current_a = 0.0;         // from 0x6078; NaN when only torque is streamed
+  double torque_nm = 0.0;         // from 0x6077 when streamed
+  double current_mean_a = 0.0;    // the current's mean over the last SYNC period, where streamed
+  std::uint64_t tpdos = 0;        // accepted since start
+  std::uint64_t fresh_tpdos = 0;  // accepted since the last reset (a boot-up)
+  std::uint64_t mean_tpdos = 0;   // second TPDOs that carried the mean current
   std::chrono::steady_clock::time_point stamp{};
   // Feedback that failed its checks: counted, never used (the last good values stay).
   std::uint64_t rejected = 0;
   FeedbackFault last_fault = FeedbackFault::kNone;
-  std::uint64_t position_jumps = 0;    // a new position origin accepted (see CyclicDrive)
+  std::uint64_t position_jumps = 0;  // a new position origin accepted (see CyclicDrive)
 };
 
 enum class CycleResult : std::uint8_t {
@@ -119,9 +119,9 @@ class CyclicDrive {
   double max_step_ = 0.0;
   bool have_position_ = false;
   bool capture_hold_ = true;
-  bool streaming_ = false;              // the last RPDO carried the setpoint
+  bool streaming_ = false;  // the last RPDO carried the setpoint
   std::int32_t hold_ = 0;
-  unsigned cycles_since_sample_ = 0;    // make_rpdo calls since the last accepted TPDO
+  unsigned cycles_since_sample_ = 0;  // make_rpdo calls since the last accepted TPDO
   // Rejected jumps that agree with each other: three in a row are a new origin (a drive that
   // rehomed or rebooted unseen), accepted and counted.
   unsigned agreeing_jumps_ = 0;

@@ -12,8 +12,8 @@
 namespace joule::drives {
 
 struct EnablerConfig {
-  std::chrono::milliseconds state_timeout{2000};  // longest stay in one state on the way
-  unsigned fault_resets = 2;                      // fault reset attempts before giving up
+  std::chrono::milliseconds state_timeout{2000};    // longest stay in one state on the way
+  unsigned fault_resets = 2;                        // fault reset attempts before giving up
   std::chrono::milliseconds fault_reset_wait{200};  // how long a reset may take to clear a fault
 };
 

@@ -6,8 +6,8 @@
 // and the heartbeat producer. Setup code: blocking, throws with the node and the step.
 
 #include <chrono>
-#include <optional>
 #include <cstdint>
+#include <optional>
 #include <stdexcept>
 #include <vector>
 
@@ -45,12 +45,12 @@ struct DriveSetupConfig {
 };
 
 struct DriveInfo {
-  std::uint32_t device_type = 0;        // 0x1000
-  std::uint32_t supported_modes = 0;    // 0x6502
-  std::uint32_t rated_current_ma = 0;   // 0x6075
-  bool has_current_actual = false;      // 0x6078 exists (else 0x6077 is streamed)
-  bool supervised = false;              // 0x1016 and 0x6007 took the master's heartbeat
-  std::string supervision_problem;      // why not, for the log
+  std::uint32_t device_type = 0;       // 0x1000
+  std::uint32_t supported_modes = 0;   // 0x6502
+  std::uint32_t rated_current_ma = 0;  // 0x6075
+  bool has_current_actual = false;     // 0x6078 exists (else 0x6077 is streamed)
+  bool supervised = false;             // 0x1016 and 0x6007 took the master's heartbeat
+  std::string supervision_problem;     // why not, for the log
 };
 
 class DriveSetupError : public std::runtime_error {

@@ -9,24 +9,24 @@
 namespace joule::profiles {
 
 struct Motor {
-  double inertia_kg_m2 = 0.0;          // J, total at the motor shaft
-  double resistance_ohm = 0.0;         // r: copper loss = r·i² of the current the drive reports
-  double torque_constant_nm_a = 0.0;   // K_M
-  double viscous_nm_s_rad = 0.0;       // b, at the motor shaft
-  double constant_torque_nm = 0.0;     // τ0: Coulomb friction plus load, at the motor shaft
-  double gear_ratio = 1.0;             // motor radians per axis radian; profiles are axis-side
-  double standby_power_w = 0.0;        // P0: electronics and holding, paid for the whole move
+  double inertia_kg_m2 = 0.0;         // J, total at the motor shaft
+  double resistance_ohm = 0.0;        // r: copper loss = r·i² of the current the drive reports
+  double torque_constant_nm_a = 0.0;  // K_M
+  double viscous_nm_s_rad = 0.0;      // b, at the motor shaft
+  double constant_torque_nm = 0.0;    // τ0: Coulomb friction plus load, at the motor shaft
+  double gear_ratio = 1.0;            // motor radians per axis radian; profiles are axis-side
+  double standby_power_w = 0.0;       // P0: electronics and holding, paid for the whole move
 
   // Empty when usable, else which parameter is wrong and its range.
   std::string validate() const;
 };
 
 struct Energy {
-  double copper_j = 0.0;               // ∫ r i² dt
-  double mechanical_j = 0.0;           // ∫ τ ω_m dt: friction and load work (kinetic energy returns)
-  double electrical_j = 0.0;           // copper + mechanical: drawn with ideal regeneration
-  double electrical_noregen_j = 0.0;   // ∫ max(0, r i² + K i ω_m) dt: braking energy burnt
-  double standby_j = 0.0;              // P0 · T
+  double copper_j = 0.0;              // ∫ r i² dt
+  double mechanical_j = 0.0;          // ∫ τ ω_m dt: friction and load work (kinetic energy returns)
+  double electrical_j = 0.0;          // copper + mechanical: drawn with ideal regeneration
+  double electrical_noregen_j = 0.0;  // ∫ max(0, r i² + K i ω_m) dt: braking energy burnt
+  double standby_j = 0.0;             // P0 · T
   double total_j() const noexcept { return electrical_j + standby_j; }
 };
 

@@ -93,8 +93,7 @@ struct DurationPlan {
   bool deadline_bound = false;  // the deadline, not the energy minimum, set T
 };
 DurationPlan optimize_duration(Kind kind, double theta_rad, const Limits& limits, const Motor& motor,
-                               std::optional<double> deadline_s = std::nullopt,
-                               TimingMode mode = TimingMode::kOptimal);
+                               std::optional<double> deadline_s = std::nullopt, TimingMode mode = TimingMode::kOptimal);
 
 // Several axes moving together share one duration; each has its own θ, limits and motor.
 struct AxisMove {

@@ -22,10 +22,10 @@ struct State {
 struct Segment {
   double start_s = 0.0;
   double duration_s = 0.0;
-  double position = 0.0;      // state at the start of the segment
+  double position = 0.0;  // state at the start of the segment
   double velocity = 0.0;
   double acceleration = 0.0;
-  double jerk = 0.0;          // constant over the segment
+  double jerk = 0.0;  // constant over the segment
 };
 
 // One piece of a shape in normalised units (θ = T = 1): duration, starting acceleration, jerk.
@@ -43,8 +43,8 @@ class Profile {
 
   // Builds the move from a normalised shape (θ = T = 1) scaled to `theta_rad` (any sign, or zero)
   // and `duration_s` > 0. The shape's pieces must end at rest at position 1.
-  static Profile from_shape(Kind kind, const Timing& timing, std::span<const Piece> shape,
-                            double theta_rad, double duration_s) noexcept;
+  static Profile from_shape(Kind kind, const Timing& timing, std::span<const Piece> shape, double theta_rad,
+                            double duration_s) noexcept;
 
   Kind kind() const noexcept { return kind_; }
   const Timing& timing() const noexcept { return timing_; }

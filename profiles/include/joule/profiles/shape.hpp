@@ -9,8 +9,8 @@
 namespace joule::profiles {
 
 struct ShapeMetrics {
-  double m = 0.0;             // ∫α² dt
-  double w = 0.0;             // ∫ω² dt
+  double m = 0.0;  // ∫α² dt
+  double w = 0.0;  // ∫ω² dt
   double peak_velocity = 0.0;
   double peak_acceleration = 0.0;
   double peak_jerk = 0.0;     // infinite where the acceleration steps

@@ -15,19 +15,19 @@ struct MotorParameters {
   double resistance_ohm = 1.0;
   double torque_constant_nm_a = 0.1;
   double viscous_nm_s_rad = 0.0;
-  double coulomb_nm = 0.0;     // dry friction, opposes motion; holds the motor still below it
-  double load_nm = 0.0;        // a constant external torque (gravity on an arm), positive opposing +ω
+  double coulomb_nm = 0.0;  // dry friction, opposes motion; holds the motor still below it
+  double load_nm = 0.0;     // a constant external torque (gravity on an arm), positive opposing +ω
   double current_limit_a = 1e9;
 };
 
 struct MotorEnergy {
-  double copper_j = 0.0;             // ∫ r i² dt
-  double electrical_j = 0.0;         // ∫ (r i² + K i ω) dt: drawn with ideal regeneration
-  double electrical_noregen_j = 0.0; // ∫ max(0, r i² + K i ω) dt: braking energy burnt
-  double mechanical_j = 0.0;         // ∫ K i ω dt: work of the motor torque
-  double viscous_j = 0.0;            // ∫ b ω² dt
-  double coulomb_j = 0.0;            // ∫ τc |ω| dt
-  double load_j = 0.0;               // ∫ τL ω dt
+  double copper_j = 0.0;              // ∫ r i² dt
+  double electrical_j = 0.0;          // ∫ (r i² + K i ω) dt: drawn with ideal regeneration
+  double electrical_noregen_j = 0.0;  // ∫ max(0, r i² + K i ω) dt: braking energy burnt
+  double mechanical_j = 0.0;          // ∫ K i ω dt: work of the motor torque
+  double viscous_j = 0.0;             // ∫ b ω² dt
+  double coulomb_j = 0.0;             // ∫ τc |ω| dt
+  double load_j = 0.0;                // ∫ τL ω dt
 };
 
 class MotorModel {

@@ -15,9 +15,9 @@
 namespace joule::vdrive {
 
 struct ServoTuning {
-  double velocity_bandwidth_hz = 150.0;  // velocity loop crossover
-  double position_bandwidth_hz = 30.0;   // position loop, well inside the velocity loop
-  double current_time_constant_s = 2e-4; // current loop lag
+  double velocity_bandwidth_hz = 150.0;   // velocity loop crossover
+  double position_bandwidth_hz = 30.0;    // position loop, well inside the velocity loop
+  double current_time_constant_s = 2e-4;  // current loop lag
   bool feed_forward = true;
 };
 
@@ -53,14 +53,14 @@ class ServoLoop {
   bool feed_forward_;
   Mode mode_ = Mode::kPosition;
   bool enabled_ = false;
-  double demand_position_ = 0.0;    // interpolated position demand
-  double demand_velocity_ = 0.0;    // its rate (feed-forward), or the CSV target
+  double demand_position_ = 0.0;  // interpolated position demand
+  double demand_velocity_ = 0.0;  // its rate (feed-forward), or the CSV target
   double demand_acceleration_ = 0.0;
-  std::array<double, 4> knots_{};   // the last four targets, oldest first; the segment is 1 -> 2
+  std::array<double, 4> knots_{};                   // the last four targets, oldest first; the segment is 1 -> 2
   double velocity_from_ = 0.0, velocity_to_ = 0.0;  // the CSV ramp of this period
   double velocity_ramp_s_ = 0.0;
   double period_s_ = 1e-3;
-  double segment_time_s_ = 0.0;     // time into the current segment
+  double segment_time_s_ = 0.0;  // time into the current segment
   double integral_ = 0.0;
   double saturated_s_ = 0.0;
   double current_ = 0.0;

@@ -52,7 +52,7 @@ struct VirtualDriveConfig {
   // as a real drive's does, so a drive nobody sends SYNC to keeps doing what it was told. false:
   // each SYNC steps it by one interpolation period (deterministic, for unit tests).
   bool real_time = false;
-  double following_error_window_rad = 0.1;    // 0x6065 default, converted to increments
+  double following_error_window_rad = 0.1;                // 0x6065 default, converted to increments
   std::chrono::milliseconds following_error_timeout{10};  // 0x6066
 };
 
@@ -85,7 +85,7 @@ class VirtualDrive {
   // The heartbeat consumer (0x1016) and the abort connection option (0x6007).
   void supervise(TimePoint now);
   struct Consumer {
-    unsigned node;                      // whose heartbeat (0: none)
+    unsigned node;  // whose heartbeat (0: none)
     std::chrono::milliseconds timeout;
   };
   Consumer heartbeat_consumer() const noexcept;
@@ -132,7 +132,7 @@ class VirtualDrive {
   double mean_current_a_ = 0.0;  // over the servo steps of the last SYNC period (0x2010)
   double current_sum_ = 0.0;     // real time: the servo steps since the last SYNC
   int current_steps_ = 0;
-  TimePoint physics_at_{};       // real time: where the physics is
+  TimePoint physics_at_{};  // real time: where the physics is
   bool physics_started_ = false;
   // The master's heartbeat as 0x1016:1 consumes it: armed by its first heartbeat (CiA 301).
   TimePoint master_heard_{};

@@ -6,8 +6,8 @@
 #include <cstdint>
 #include <functional>
 #include <map>
-#include <ostream>
 #include <optional>
+#include <ostream>
 #include <span>
 #include <string>
 #include <system_error>
@@ -26,8 +26,8 @@ struct ObjectEntry {
   DataType type = DataType::kUnsigned8;
   Access access = Access::kReadOnly;
   bool pdo_mappable = false;
-  std::vector<std::uint8_t> value;           // little-endian, as on the bus
-  std::optional<std::int64_t> min, max;      // for integer types
+  std::vector<std::uint8_t> value;       // little-endian, as on the bus
+  std::optional<std::int64_t> min, max;  // for integer types
   // Called after a checked SDO write stored the value; an error is returned to the client as
   // its abort and the old value is restored.
   std::function<std::error_code(const ObjectEntry&)> on_write;
@@ -41,8 +41,8 @@ class Dictionary final : public ObjectDictionary {
   // duplicate or a value whose length does not match the type.
   ObjectEntry& add(ObjectEntry entry);
   // Convenience for integer entries: the value from an integer.
-  ObjectEntry& add(std::uint16_t index, std::uint8_t sub, std::string name, DataType type, Access access, std::int64_t value,
-                   bool pdo_mappable = false);
+  ObjectEntry& add(std::uint16_t index, std::uint8_t sub, std::string name, DataType type, Access access,
+                   std::int64_t value, bool pdo_mappable = false);
 
   // SDO access with the standard's checks: existence, access, length, range.
   std::error_code read(std::uint16_t index, std::uint8_t sub, std::vector<std::uint8_t>& out) override;

@@ -34,7 +34,8 @@ class EmcyProducer {
 
   // Records and sends an error; the generic bit is always set with any other. Within the
   // inhibit time the newest one waits for poll().
-  void raise(std::uint16_t code, std::uint8_t register_bits, TimePoint now, std::array<std::uint8_t, 5> manufacturer = {});
+  void raise(std::uint16_t code, std::uint8_t register_bits, TimePoint now,
+             std::array<std::uint8_t, 5> manufacturer = {});
   // All errors gone: EMCY 0x0000 and an empty error register.
   void clear(TimePoint now);
   void poll(TimePoint now);

@@ -49,8 +49,16 @@ class SdoServer {
   const SdoServerStats& stats() const noexcept { return stats_; }
 
  private:
-  enum class State { kIdle, kUploadSegment, kDownloadSegment, kBlockDownload, kBlockDownloadEnd, kBlockUploadStart,
-                     kBlockUploadAck, kBlockUploadEnd };
+  enum class State {
+    kIdle,
+    kUploadSegment,
+    kDownloadSegment,
+    kBlockDownload,
+    kBlockDownloadEnd,
+    kBlockUploadStart,
+    kBlockUploadAck,
+    kBlockUploadEnd
+  };
 
   void handle(const Frame& f);
   void respond(std::uint8_t command, std::span<const std::uint8_t, 7> rest);
