@@ -1,4 +1,5 @@
-# joule::profiles: acc/dec profiles, their energy, and energy-optimal timing. Pure computation.
+# joule::profiles: acc/dec profiles, their energy, energy-optimal timing, and the motor's
+# identification from a run (Eigen). Pure computation.
 add_library(joule_profiles
   src/kind.cpp
   src/profile.cpp
@@ -7,13 +8,15 @@ add_library(joule_profiles
   src/energy.cpp
   src/plan.cpp
   src/timing_search.cpp
-  src/paper_table.cpp)
+  src/paper_table.cpp
+  src/identify.cpp)
 add_library(joule::profiles ALIAS joule_profiles)
 target_include_directories(joule_profiles PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_compile_features(joule_profiles PUBLIC cxx_std_20)
-target_link_libraries(joule_profiles PRIVATE joule::warnings)
+find_package(Eigen3 REQUIRED NO_MODULE)
+target_link_libraries(joule_profiles PRIVATE Eigen3::Eigen joule::warnings)
 
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json REQUIRED)

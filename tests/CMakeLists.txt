@@ -67,6 +67,7 @@ joule_unit_test(profiles_unit_tests
     unit/profiles/plan_property_test.cpp
     unit/profiles/allocation_counter.cpp
     unit/profiles/energy_test.cpp
+    unit/profiles/identify_test.cpp
   LIBS joule::profiles)
 target_include_directories(profiles_unit_tests PRIVATE support)
 

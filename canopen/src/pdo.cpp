@@ -1,4 +1,5 @@
 #include "joule/canopen/pdo.hpp"
+#include "joule/canopen/hex.hpp"
 
 #include <algorithm>
 #include <cstdio>
@@ -12,10 +13,8 @@ PdoMapping PdoMapping::of(std::initializer_list<MappedObject> objects) {
   unsigned bits = 0;
   for (const MappedObject& o : objects) {
     if (o.bits == 0 || o.bits % 8 != 0 || o.bits > 64) {
-      char b[96];
-      std::snprintf(b, sizeof b, "mapping of 0x%04X:%02X has %u bits: joule maps whole bytes (8..64 bits)", o.index,
-                    o.sub, o.bits);
-      throw std::invalid_argument(b);
+      throw std::invalid_argument("mapping of " + object_address(o.index, o.sub) + " has " + std::to_string(o.bits) +
+                                  " bits: joule maps whole bytes (8..64 bits)");
     }
     bits += o.bits;
     m.objects[m.count++] = o;
@@ -103,9 +102,7 @@ std::error_code perform(Bus& bus, NodeId node, const SdoWrite& w, const SdoConfi
 }
 
 std::string describe_failure(const SdoWrite& w, const std::error_code& ec) {
-  char what[64];
-  std::snprintf(what, sizeof what, "writing 0x%04X:%02X = 0x%X: ", w.index, w.sub, w.value);
-  return what + ec.message();
+  return "writing " + object_address(w.index, w.sub) + " = " + hex(w.value, 1) + ": " + ec.message();
 }
 
 void configure_pdo(Bus& bus, NodeId node, const PdoConfig& config, const SdoConfig& sdo) {

@@ -1,4 +1,5 @@
 #include "joule/canopen/sdo_abort.hpp"
+#include "joule/canopen/hex.hpp"
 
 #include <cstdio>
 
@@ -66,9 +67,7 @@ std::error_code make_error_code(SdoAbort code) noexcept {
 }
 
 std::string to_string(SdoAbort code) {
-  char buffer[32];
-  std::snprintf(buffer, sizeof buffer, "SDO abort 0x%08X: ", static_cast<unsigned>(code));
-  return buffer + std::string(description(code));
+  return "SDO abort " + hex32(static_cast<std::uint32_t>(code)) + ": " + std::string(description(code));
 }
 
 }  // namespace joule::canopen

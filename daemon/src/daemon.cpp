@@ -387,13 +387,12 @@ void Daemon::handle_event(const Event& e) {
       break;
     }
     case Event::Type::kOtherMaster: {
-      char b[200];
-      std::snprintf(b, sizeof b,
-                    "another master on %s: %s (COB-ID 0x%03X) that jouled did not send; every moving axis ramps down. "
-                    "One bus has one master: stop the other one",
-                    config_.bus.interface.c_str(), e.error_code == canopen::cob::kSync ? "a SYNC" : "an NMT command",
-                    e.error_code);
-      log_limited(2, "other master", b);
+      log_limited(2, "other master",
+                  "another master on " + config_.bus.interface + ": " +
+                      (e.error_code == canopen::cob::kSync ? "a SYNC" : "an NMT command") + " (COB-ID " +
+                      canopen::cob_id_hex(e.error_code) +
+                      ") that jouled did not send; every moving axis ramps down. One bus has one master: stop the "
+                      "other one");
       broadcast({{"event", "other-master"}, {"cob_id", e.error_code}});
       break;
     }

@@ -1,4 +1,5 @@
 #include "joule/daemon/planner.hpp"
+#include "joule/canopen/hex.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -34,9 +35,8 @@ void check_ready(const config::AxisConfig& a, const AxisStatus& s) {
     throw MoveRefused("axis '" + a.name + "' is " + std::string(to_string(s.phase)) + " (move " +
                       std::to_string(s.move_id) + "); moves are refused, not queued");
   if (s.state == drives::State::kFault || s.state == drives::State::kFaultReactionActive) {
-    char code[16];
-    std::snprintf(code, sizeof code, "0x%04X", s.last_error_code);
-    throw MoveRefused("axis '" + a.name + "' is in Fault (error code " + code + "): fault-reset first");
+    throw MoveRefused("axis '" + a.name + "' is in Fault (error code " + canopen::hex16(s.last_error_code) +
+                      "): fault-reset first");
   }
   if (s.state != drives::State::kOperationEnabled || s.enable != drives::EnableStatus::kEnabled) {
     throw MoveRefused("axis '" + a.name + "' is not enabled (state " + std::string(drives::to_string(s.state)) +

@@ -130,13 +130,10 @@ void Daemon::listen_for_other_masters() {
                          : id == own_heartbeat         ? "a heartbeat from bus.master_node_id"
                                                        : nullptr;
       if (what == nullptr) continue;
-      char b[320];
-      std::snprintf(
-          b, sizeof b,
-          "another master is on %s: it sent %s (COB-ID 0x%03X) while jouled listened before sending anything; "
-          "stop it (another jouled? systemctl status jouled), or give this jouled its own bus",
-          config_.bus.interface.c_str(), what, id);
-      throw std::runtime_error(b);
+      throw std::runtime_error("another master is on " + config_.bus.interface + ": it sent " + what + " (COB-ID " +
+                               canopen::cob_id_hex(id) +
+                               ") while jouled listened before sending anything; stop it (another jouled? systemctl "
+                               "status jouled), or give this jouled its own bus");
     }
   }
 }

@@ -1,12 +1,12 @@
 #include "joule/drives/enabler.hpp"
+#include "joule/canopen/hex.hpp"
 
 #include <cstdio>
 
 namespace joule::drives {
 
 std::string describe(const EnableFailure& f, std::chrono::milliseconds timeout) {
-  char code[32] = "";
-  if (f.error_code != 0) std::snprintf(code, sizeof code, " (error code 0x%04X)", f.error_code);
+  const std::string code = f.error_code != 0 ? " (error code " + canopen::hex16(f.error_code) + ")" : "";
   if (f.fault && !f.timed_out) return std::string("Fault not cleared by fault reset") + code;
   return "timed out in state " + std::string(to_string(f.state)) + " after " + std::to_string(timeout.count()) + " ms" +
          (f.fault ? " with a fault" : "") + code;

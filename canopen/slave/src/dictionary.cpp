@@ -149,9 +149,7 @@ void write_eds(std::ostream& out, const Dictionary& d, const std::string& produc
       {"VendorNumber", 1}, {"ProductNumber", 2}, {"RevisionNumber", 3}};
   for (const auto& [key, sub] : identity) {
     if (d.find(od::kIdentityObject, sub) == nullptr) continue;
-    char hex[16];
-    std::snprintf(hex, sizeof hex, "0x%08X", static_cast<unsigned>(d.get_int(od::kIdentityObject, sub)));
-    out << key << "=" << hex << "\n";
+    out << key << "=" << hex32(static_cast<std::uint32_t>(d.get_int(od::kIdentityObject, sub))) << "\n";
   }
   out << "BaudRate_125=1\nBaudRate_250=1\n"
       << "BaudRate_500=1\nBaudRate_1000=1\nSimpleBootUpSlave=1\nGranularity=8\nNrOfRXPDO=4\nNrOfTXPDO=4\n\n";
@@ -166,11 +164,7 @@ void write_eds(std::ostream& out, const Dictionary& d, const std::string& produc
   }
   auto list = [&](const char* name, const std::vector<std::uint16_t>& v) {
     out << "[" << name << "]\nSupportedObjects=" << v.size() << "\n";
-    char b[16];
-    for (std::size_t i = 0; i < v.size(); ++i) {
-      std::snprintf(b, sizeof b, "0x%04X", v[i]);
-      out << i + 1 << "=" << b << "\n";
-    }
+    for (std::size_t i = 0; i < v.size(); ++i) out << i + 1 << "=" << hex16(v[i]) << "\n";
     out << "\n";
   };
   list("MandatoryObjects", mandatory);
@@ -190,10 +184,9 @@ void write_eds(std::ostream& out, const Dictionary& d, const std::string& produc
     return std::string(b);
   };
   auto body = [&](const ObjectEntry& e, const std::vector<std::uint8_t>& def) {
-    char t[16];
-    std::snprintf(t, sizeof t, "0x%04X", static_cast<unsigned>(e.type));
-    out << "ParameterName=" << e.name << "\nObjectType=0x7\nDataType=" << t << "\nAccessType=" << to_string(e.access)
-        << "\nDefaultValue=" << value_text(e, def) << "\nPDOMapping=" << (e.pdo_mappable ? 1 : 0) << "\n\n";
+    out << "ParameterName=" << e.name << "\nObjectType=0x7\nDataType=" << hex16(static_cast<std::uint16_t>(e.type))
+        << "\nAccessType=" << to_string(e.access) << "\nDefaultValue=" << value_text(e, def)
+        << "\nPDOMapping=" << (e.pdo_mappable ? 1 : 0) << "\n\n";
   };
   for (const auto& [index, entries] : by_index) {
     char name[16];
