@@ -9,6 +9,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstring>
+#include <fstream>
 #include <stdexcept>
 
 namespace joule::joulectl {
@@ -127,6 +128,21 @@ bool print_human(const Json& cmd, const Json& a) {
       std::printf("since start %-10s copper %s J, electrical %s J\n", t.value("axis", "").c_str(),
                   num(t["copper_j"], "%.5g").c_str(), num(t["electrical_j"], "%.5g").c_str());
     }
+  } else if (cmd == "identify") {
+    auto row = [&](const char* what, const char* key, const char* unit) {
+      std::printf("  %-18s %12s ± %-10s %s\n", what, num(a[key], "%.5g").c_str(),
+                  num(a[std::string(key) + "_stderr"], "%.2g").c_str(), unit);
+    };
+    std::printf("%s, from %s of %s samples (R² %s, top speed %s rad/s at the motor):\n", a.value("axis", "").c_str(),
+                num(a["samples_used"], "%g").c_str(), num(a["samples"], "%g").c_str(), num(a["r2"], "%.5f").c_str(),
+                num(a["max_speed_rad_s"], "%.3g").c_str());
+    row("inertia", "inertia_kg_m2", "kg·m²");
+    row("viscous friction", "viscous_nm_s_rad", "N·m·s/rad");
+    row("Coulomb friction", "coulomb_nm", "N·m");
+    row("constant load", "load_nm", "N·m");
+    if (a.contains("problem")) std::printf("not determined: %s\n", a.value("problem", "").c_str());
+    if (a.contains("svg")) std::printf("plot: %s\n", a.value("svg", "").c_str());
+    std::printf("%s", a.value("applied", false) ? "applied: jouled plans with it now\n" : "");
   } else if (cmd == "sdo-read") {
     std::printf("%s\n", a.contains("value")
                             ? (a["value"].is_string() ? a["value"].get<std::string>() : a["value"].dump()).c_str()
@@ -183,9 +199,22 @@ int request(const ClientOptions& o, Json req, bool stream, std::optional<unsigne
       if (a.is_discarded()) continue;
       if (o.json) std::printf("%s\n", text.c_str());
       if (waiting_for_end && a.value("accepted", false)) {
-        if (!o.json) print_plan(a);
+        if (a.contains("duration_s") && a["duration_s"].is_number()) timeout += a["duration_s"].get<double>();
+        if (cmd == "identify") {
+          if (!o.json)
+            std::printf("identifying %s: %s moves, about %s s\n", a.value("axis", "").c_str(),
+                        num(a["moves"], "%g").c_str(), num(a["duration_s"], "%.3g").c_str());
+        } else if (!o.json) {
+          print_plan(a);
+        }
         std::fflush(stdout);
         continue;
+      }
+      if (cmd == "identify" && !o.write_file.empty() && a.contains("motor_yaml") && a["motor_yaml"].is_string()) {
+        std::ofstream out(o.write_file);
+        out << a["motor_yaml"].get<std::string>();
+        if (!out) throw std::runtime_error("cannot write " + o.write_file);
+        if (!o.json) std::printf("wrote %s\n", o.write_file.c_str());
       }
       const bool good = o.json ? a.value("ok", true) : print_human(cmd, a);
       if (!good && o.json && a.contains("error"))

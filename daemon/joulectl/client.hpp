@@ -13,6 +13,7 @@ struct ClientOptions {
   std::string socket = "/run/joule/jouled.sock";
   bool json = false;
   double timeout_s = 30.0;  // for an answer (a --wait move: its duration is added)
+  std::string write_file;   // identify: where the motor: YAML fragment goes
 };
 
 // Sends `request` and prints the answer (or, with `stream`, every line until `count` lines or

@@ -111,6 +111,15 @@ int main(int argc, char** argv) {
   move->add_option("--amax", amax, "tighten the acceleration limit, rad/s^2");
   move->add_option("--jmax", jmax, "tighten the jerk limit, rad/s^3");
   move->add_flag("--wait", wait, "wait for the end and print the measured energy");
+  auto* identify = app.add_subcommand(
+      "identify", "jouled: move AXIS out and back within --travel and fit its inertia, friction and load");
+  std::string identify_axis, write_file;
+  double travel = 1.0;
+  bool apply = false;
+  identify->add_option("axis", identify_axis, "the axis")->required();
+  identify->add_option("--travel", travel, "rad each way from where it stands (axis side)")->capture_default_str();
+  identify->add_flag("--apply", apply, "replace the axis's model in jouled when the fit is determined");
+  identify->add_option("--write", write_file, "write the axis's motor: YAML fragment to this file");
   auto* energy = app.add_subcommand("energy", "jouled: the last moves' predicted and measured energy");
   unsigned last = 10;
   energy->add_option("--last", last, "how many moves");
@@ -140,6 +149,12 @@ int main(int argc, char** argv) {
       if (reset->parsed()) return joule::joulectl::request(c, {{"cmd", "fault-reset"}, {"axes", axes_json()}});
       if (confirm->parsed()) return joule::joulectl::request(c, {{"cmd", "confirm-position"}, {"axes", axes_json()}});
       if (energy->parsed()) return joule::joulectl::request(c, {{"cmd", "energy"}, {"last", last}});
+      if (identify->parsed()) {
+        c.write_file = write_file;
+        return joule::joulectl::request(
+            c,
+            {{"cmd", "identify"}, {"axis", identify_axis}, {"travel_rad", travel}, {"apply", apply}, {"wait", true}});
+      }
       if (watch->parsed()) {
         return joule::joulectl::request(c, {{"cmd", "watch"}, {"period_ms", watch_period}}, true, count, seconds);
       }
@@ -205,7 +220,7 @@ int main(int argc, char** argv) {
       if (scan->parsed()) throw std::invalid_argument("scan talks to the bus: give --iface");
       return 2;
     }
-    for (auto* s : {status, enable, disable, stop, reset, move, energy}) {
+    for (auto* s : {status, enable, disable, stop, reset, move, energy, identify}) {
       if (s->parsed()) throw std::invalid_argument(s->get_name() + " is a jouled command: leave out --iface");
     }
     joule::canopen::SocketCanBus bus(o.iface);

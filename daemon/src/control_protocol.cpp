@@ -1,5 +1,6 @@
 #include "joule/daemon/control_protocol.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <stdexcept>
@@ -207,6 +208,23 @@ Body parse_body(const std::string& cmd, const Json& r, std::span<const std::stri
     return Watch{std::chrono::milliseconds{std::max(ms, 10UL)}};
   }
   if (cmd == "unwatch") return Unwatch{};
+  if (cmd == "identify") {
+    Identify out;
+    if (!r.contains("axis") || !r["axis"].is_string()) throw std::invalid_argument("identify needs \"axis\": its name");
+    const std::string name = r["axis"].get<std::string>();
+    const auto it = std::find(axes.begin(), axes.end(), name);
+    if (it == axes.end()) throw std::invalid_argument("unknown axis '" + name + "'");
+    out.axis = static_cast<std::size_t>(it - axes.begin());
+    if (r.contains("travel_rad")) {
+      if (!r["travel_rad"].is_number()) throw std::invalid_argument("travel_rad must be a number (rad)");
+      out.travel_rad = r["travel_rad"].get<double>();
+      if (!(out.travel_rad > 0 && out.travel_rad <= 1e6))
+        throw std::invalid_argument("travel_rad must be in (0, 1e6] rad");
+    }
+    if (r.contains("apply") && !r["apply"].is_boolean()) throw std::invalid_argument("apply must be true or false");
+    out.apply = r.value("apply", false);
+    return out;
+  }
   throw std::invalid_argument("unknown cmd '" + cmd + "': " + kCommands);
 }
 

@@ -701,11 +701,18 @@ void Cycle::run_axis(std::size_t index, TimePoint now) noexcept {
     }
   }
 
-  if (trace_enabled_) {
-    TraceSample s{cycle_,         static_cast<std::uint8_t>(index),
-                  a.ref_position, setpoint,
-                  f.position_rad, f.velocity_rad_s,
-                  f.current_a,    f.statusword};
+  if (trace_enabled_ || (sample_axes_.load(std::memory_order_acquire) & (AxisMask{1} << index)) != 0) {
+    TraceSample s{
+        cycle_,
+        static_cast<std::uint8_t>(index),
+        a.ref_position,
+        setpoint,
+        f.position_rad,
+        f.velocity_rad_s,
+        f.current_a,
+        f.statusword,
+        f.tpdos,
+        a.setup.current_mean && f.mean_tpdos == f.tpdos ? f.current_mean_a : std::numeric_limits<double>::quiet_NaN()};
     if (!trace_.push(s)) ++stats_.trace_dropped;
   }
 }

@@ -206,6 +206,7 @@ void Daemon::handle_signals() {
     } else if (!stopping_) {
       stopping_ = true;
       stop_deadline_ = Clock::now() + kShutdownTimeout;
+      identify_abort("jouled is stopping");
       notify_.stopping("ramping down and disabling the drives");
       log(6, "stopping: ramping moving axes down and disabling the drives");
       Command c;
@@ -254,6 +255,8 @@ void Daemon::drain_traces() {
   TraceSample t;
   std::string lines;
   for (std::size_t n = 0; n < kSamplesPerPass && cycle_->next_trace(t); ++n) {
+    if (identify_) identify_sample(t);
+    if (!trace_csv_.is_open()) continue;
     if (!lines.empty()) lines += '\n';
     lines += trace_csv_row(t, config_.axes[t.axis].name);
   }
@@ -298,6 +301,7 @@ void Daemon::handle_event(const Event& e) {
           "move refused by the cycle: axis '" + config_.axes[e.axis].name + "': " + std::string(to_string(e.reason));
       if (it->second.client) reply(*it->second.client, it->second.request_id, {{"ok", false}, {"error", why}});
       in_flight_.erase(it);
+      if (identify_ && identify_->move == e.move_id) identify_abort(why);
       break;
     }
     case Event::Type::kEnabled:
@@ -446,6 +450,7 @@ void Daemon::finish_record(const Event& e) {
     reply(*f.client, f.request_id, answer);
   }
   in_flight_.erase(it);
+  if (identify_ && identify_->move == e.move_id) identify_move_ended(all);
 }
 
 }  // namespace joule::daemon

@@ -49,6 +49,10 @@ void Daemon::on_close(ClientId client) {
   }
   std::erase_if(waiters_, [&](const Waiter& w) { return w.client == client; });
   sdo_jobs_.drop_client(client);  // a job already on the bus finishes; the others are dropped
+  if (identify_ && identify_->client == client) {
+    identify_->client.reset();
+    identify_abort("the client that asked for it went away");
+  }
 }
 
 void Daemon::on_line(ClientId client, std::string_view line) {

@@ -18,7 +18,8 @@ std::string g(double v) {
 }  // namespace
 
 MotorFit identify_motor(std::span<const IdentifySample> samples, const IdentifyOptions& o) {
-  if (!(o.period_s > 0) || !std::isfinite(o.period_s)) throw std::invalid_argument("identify: the period must be > 0 s");
+  if (!(o.period_s > 0) || !std::isfinite(o.period_s))
+    throw std::invalid_argument("identify: the period must be > 0 s");
   if (o.half_window < 1 || o.half_window > 1000) throw std::invalid_argument("identify: half_window must be 1..1000");
   if (!(o.dead_band >= 0 && o.dead_band < 1)) throw std::invalid_argument("identify: dead_band must be in [0, 1)");
   if (!(o.current_lead_s >= 0 && o.current_lead_s <= o.period_s)) {
@@ -33,7 +34,8 @@ MotorFit identify_motor(std::span<const IdentifySample> samples, const IdentifyO
   std::vector<double> w(2 * m + 1);
   double sum = 0.0, sum2 = 0.0;
   for (std::size_t k = 0; k < w.size(); ++k) {
-    w[k] = 0.5 - 0.5 * std::cos(2.0 * 3.141592653589793 * static_cast<double>(k + 1) / static_cast<double>(w.size() + 1));
+    w[k] =
+        0.5 - 0.5 * std::cos(2.0 * 3.141592653589793 * static_cast<double>(k + 1) / static_cast<double>(w.size() + 1));
     sum += w[k];
   }
   for (double& x : w) {
@@ -44,6 +46,8 @@ MotorFit identify_motor(std::span<const IdentifySample> samples, const IdentifyO
   // The current sampled `current_lead_s` before the position: interpolated forward to the
   // position's instant (a misalignment of a few tens of µs biases the viscous term by percents).
   const double lead = o.current_lead_s / dt;
+  bool means = n > 2;
+  for (const IdentifySample& s : samples) means = means && (!s.valid || std::isfinite(s.torque_mean_nm));
   std::vector<double> omega(n, 0.0), alpha(n, 0.0), torque(n, 0.0);
   std::vector<bool> ok(n, false);
   for (std::size_t k = 1; k + 1 < n; ++k) {
@@ -51,7 +55,8 @@ MotorFit identify_motor(std::span<const IdentifySample> samples, const IdentifyO
             std::isfinite(samples[k + 1].torque_nm) && std::isfinite(samples[k - 1].position_rad) &&
             std::isfinite(samples[k + 1].position_rad);
     if (!ok[k]) continue;
-    torque[k] = samples[k].torque_nm + lead * (samples[k + 1].torque_nm - samples[k].torque_nm);
+    torque[k] = means ? 0.5 * (samples[k].torque_mean_nm + samples[k + 1].torque_mean_nm)
+                      : samples[k].torque_nm + lead * (samples[k + 1].torque_nm - samples[k].torque_nm);
     omega[k] = (samples[k + 1].position_rad - samples[k - 1].position_rad) / (2 * dt);
     alpha[k] = (samples[k + 1].position_rad - 2 * samples[k].position_rad + samples[k - 1].position_rad) / (dt * dt);
   }
@@ -153,11 +158,11 @@ MotorFit identify_motor(std::span<const IdentifySample> samples, const IdentifyO
                   " N·m·s/rad): the excitation never reached speed (top " + g(top_speed) +
                   " rad/s at the motor); allow more travel";
   } else if (fit.coulomb_stderr > o.max_friction_stderr * torque_scale) {
-    fit.problem = "Coulomb friction is not determined (± " + g(fit.coulomb_stderr) +
-                  " N·m): too few moves in each direction";
+    fit.problem =
+        "Coulomb friction is not determined (± " + g(fit.coulomb_stderr) + " N·m): too few moves in each direction";
   } else if (fit.load_stderr > o.max_friction_stderr * torque_scale) {
-    fit.problem = "the constant load is not determined (± " + g(fit.load_stderr) +
-                  " N·m): too few moves in each direction";
+    fit.problem =
+        "the constant load is not determined (± " + g(fit.load_stderr) + " N·m): too few moves in each direction";
   }
   return fit;
 }

@@ -9,10 +9,12 @@
 #include <csignal>
 #include <filesystem>
 #include <fstream>
+#include <random>
 #include <sstream>
 #include <string>
 
 #include "control_client.hpp"
+#include "seed.hpp"
 #include "subprocess.hpp"
 
 namespace joule {
@@ -42,14 +44,15 @@ class JouledSim : public ::testing::Test {
       EXPECT_EQ(daemon->wait(15s), 0) << output();
     }
   }
-  void start(const std::string& bus_extra = "") {
+  void start(const std::string& bus_extra = "",
+             const std::string& motor = "inertia: 1.0e-4, resistance: 1.0, torque_constant: 0.1, rated_current: 3.0") {
     std::ofstream(dir + "/joule.yaml") << "bus: {interface: sim, sync_period_ms: 2" << bus_extra << "}\n"
                                        << "axes:\n";
     for (const char* name : {"lift", "turn"}) {
       std::ofstream(dir + "/joule.yaml", std::ios::app)
           << "  - name: " << name << "\n    node: " << (name[0] == 'l' ? 2 : 3)
           << "\n    mode: " << (name[0] == 'l' ? "csp" : "csv") << "\n    encoder_increments: 1048576\n"
-          << "    motor: {inertia: 1.0e-4, resistance: 1.0, torque_constant: 0.1, rated_current: 3.0}\n"
+          << "    motor: {" << motor << "}\n"
           << "    limits: {velocity: 200, acceleration: 4000, current: 9}\n"
           << "    feedback: {current_mean: \"0x2010:00\", current_delay_us: 31.25}\n";
     }
@@ -140,6 +143,66 @@ TEST_F(JouledSim, a_log_that_cannot_be_written_is_reported_to_the_client_and_the
   ASSERT_EQ(energy["moves"].size(), 2U) << energy.dump();
   EXPECT_EQ(energy["moves"][1]["target_rad"], 0.0);
   EXPECT_THAT(output(), HasSubstr("cannot write " + dir + "/log/moves.jsonl: No space left on device"));
+}
+
+// joulectl identify's request on the simulated drives, whose motors are the configured ones: J,
+// b and τc over wide seeded ranges come back within the tolerances, the plot is written,
+// --apply replaces the model the planner uses, and what is not allowed is refused.
+TEST_F(JouledSim, identify_recovers_the_simulated_motors_mechanics_and_applies_them) {
+  const std::uint64_t seed = joule::testing::test_seed("jouled_sim_identify");
+  std::mt19937_64 rng(seed);
+  const double inertia = joule::testing::log_uniform(rng, 1e-5, 1e-2);
+  const double viscous = joule::testing::uniform(rng, 0.0, 1e-3);
+  const double coulomb = joule::testing::uniform(rng, 0.0, 0.05);
+  char motor[200];
+  std::snprintf(motor, sizeof motor,
+                "inertia: %.9g, resistance: 1.0, torque_constant: 0.1, rated_current: 3.0, viscous: %.9g, "
+                "constant_torque: %.9g",
+                inertia, viscous, coulomb);
+  ASSERT_NO_FATAL_FAILURE(start("", motor));
+  SCOPED_TRACE(::testing::Message() << "seed " << seed << ": J " << inertia << " b " << viscous << " tc " << coulomb);
+  const Json refused = control->call({{"cmd", "identify"}, {"axis", "lift"}, {"travel_rad", 1e9}});
+  EXPECT_THAT(refused.value("error", ""), HasSubstr("travel_rad must be in"));
+  const Json unknown = control->call({{"cmd", "identify"}, {"axis", "arm"}});
+  EXPECT_THAT(unknown.value("error", ""), HasSubstr("unknown axis 'arm'"));
+
+  control->send_raw(
+      Json{{"id", 77}, {"cmd", "identify"}, {"axis", "lift"}, {"travel_rad", 3.0}, {"apply", true}}.dump() + "\n");
+  Control other(dir + "/jouled.sock");
+  bool accepted = false;
+  std::optional<Json> fit;
+  for (int i = 0; i < 120 && !fit; ++i) {
+    const auto a = control->next(1s);
+    if (!a || !a->is_object() || a->value("id", 0) != 77) continue;
+    if (!a->value("accepted", false)) {
+      fit = *a;
+    } else if (!accepted) {
+      accepted = true;
+      EXPECT_THAT(other.call({{"cmd", "identify"}, {"axis", "turn"}}).value("error", ""), HasSubstr("one at a time"));
+    }
+  }
+  EXPECT_TRUE(accepted);
+  ASSERT_TRUE(fit) << output();
+  std::printf("identified: %s\n", fit->dump().c_str());
+  EXPECT_TRUE(fit->value("ok", false)) << fit->dump();
+  EXPECT_TRUE(fit->value("applied", false)) << fit->dump();
+  EXPECT_FALSE(fit->contains("problem")) << fit->dump();
+  EXPECT_NEAR((*fit)["inertia_kg_m2"].get<double>(), inertia, 0.02 * inertia);
+  auto within = [](double got, double want, double stderr_, double floor) {
+    return std::abs(got - want) <= std::max({0.05 * std::abs(want), 2 * stderr_, floor});
+  };
+  const double top = (*fit)["max_speed_rad_s"].get<double>();
+  EXPECT_TRUE(within((*fit)["viscous_nm_s_rad"].get<double>(), viscous, (*fit)["viscous_nm_s_rad_stderr"].get<double>(),
+                     3e-4 / top));
+  EXPECT_TRUE(within((*fit)["coulomb_nm"].get<double>(), coulomb, (*fit)["coulomb_nm_stderr"].get<double>(), 3e-4));
+  EXPECT_TRUE(within((*fit)["load_nm"].get<double>(), 0.0, (*fit)["load_nm_stderr"].get<double>(), 3e-4));
+  EXPECT_GT((*fit)["r2"].get<double>(), 0.99);
+  EXPECT_TRUE(std::filesystem::exists((*fit)["svg"].get<std::string>()));
+  EXPECT_THAT((*fit)["motor_yaml"].get<std::string>(), HasSubstr("motor: {inertia: "));
+  EXPECT_THAT(output(), HasSubstr("axis 'lift': identified J"));
+  // The excitation moves are moves like any other: in moves.jsonl with their energy.
+  const Json energy = control->call({{"cmd", "energy"}, {"last", 8}});
+  EXPECT_EQ(energy["moves"].size(), 8U);
 }
 
 }  // namespace

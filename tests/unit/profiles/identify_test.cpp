@@ -23,8 +23,10 @@ struct Truth {
 
 // Moves of ±travel at several durations, with holds; returns the samples at `period`.
 // `lead_steps`: the current is sampled that many integration steps before the position.
+// `ripple_nm`: a torque ripple at the SYNC rate (a drive's interpolation between setpoints),
+// really applied; the period's mean current is reported beside the sampled one.
 std::vector<IdentifySample> run(const Truth& m, double travel, double fastest_s, double period, double increments,
-                                std::mt19937_64& rng, int lead_steps = 0) {
+                                std::mt19937_64& rng, int lead_steps = 0, double ripple_nm = 0.0) {
   std::vector<Profile> moves;
   for (double f : {1.0, 1.6, 2.5, 4.0}) {
     moves.push_back(plan_move(Kind::kSCurve, travel, f * fastest_s).profile);
@@ -34,12 +36,12 @@ std::vector<IdentifySample> run(const Truth& m, double travel, double fastest_s,
   const double h = period / sub;
   double theta = 0, omega = 0, start = 0;
   std::vector<IdentifySample> out;
-  const double wn = 2 * 3.141592653589793 * 60.0;  // a stiff loop: 60 Hz
+  const double wn = 2 * 3.141592653589793 * 60.0;    // a stiff loop: 60 Hz
   std::normal_distribution<double> noise(0.0, 0.3);  // ±0.3 per mille of current noise before quantising
   for (const Profile& p : moves) {
     const int steps = static_cast<int>(std::ceil((p.duration() + 0.15) / period));
     for (int k = 0; k < steps; ++k) {
-      double tau_cmd = 0, tau_sampled = 0;
+      double tau_cmd = 0, tau_sampled = 0, tau_sum = 0;
       for (int s = 0; s < sub; ++s) {
         const double t = (k * sub + s) * h;
         const State r = p.at(std::min(t, p.duration()));
@@ -47,7 +49,12 @@ std::vector<IdentifySample> run(const Truth& m, double travel, double fastest_s,
         const double ref_acc = t < p.duration() ? r.acceleration : 0.0;
         // Feedforward of the true model plus PD: the current the drive would command.
         tau_cmd = m.inertia * (ref_acc + 2 * 0.9 * wn * (ref_vel - omega) + wn * wn * (ref_pos - theta)) +
-                  m.viscous * omega + m.load + m.coulomb * (ref_vel > 0 ? 1 : ref_vel < 0 ? -1 : 0);
+                  m.viscous * omega + m.load +
+                  m.coulomb * (ref_vel > 0   ? 1
+                               : ref_vel < 0 ? -1
+                                             : 0);
+        tau_cmd += ripple_nm * std::sin(2 * 3.141592653589793 * (s + 0.5) / sub + 1.0);
+        tau_sum += tau_cmd;
         if (s == sub - lead_steps) tau_sampled = tau_cmd;
         const double friction = m.viscous * omega + m.coulomb * (omega > 1e-9 ? 1 : omega < -1e-9 ? -1 : 0);
         const double accel = (tau_cmd - friction - m.load) / m.inertia;
@@ -60,14 +67,20 @@ std::vector<IdentifySample> run(const Truth& m, double travel, double fastest_s,
         const double ref_pos = start + r.position, ref_vel = t < p.duration() ? r.velocity : 0.0;
         const double ref_acc = t < p.duration() ? r.acceleration : 0.0;
         tau_cmd = m.inertia * (ref_acc + 2 * 0.9 * wn * (ref_vel - omega) + wn * wn * (ref_pos - theta)) +
-                  m.viscous * omega + m.load + m.coulomb * (ref_vel > 0 ? 1 : ref_vel < 0 ? -1 : 0);
-        if (lead_steps == 0) tau_sampled = tau_cmd;
+                  m.viscous * omega + m.load +
+                  m.coulomb * (ref_vel > 0   ? 1
+                               : ref_vel < 0 ? -1
+                                             : 0);
+        if (lead_steps == 0) tau_sampled = tau_cmd + ripple_nm * std::sin(1.0);
       }
       const double quantum = m.rated_current / 1000.0;
       const double current = std::round((tau_sampled / m.torque_constant) / quantum + noise(rng)) * quantum;
       IdentifySample s;
       s.position_rad = std::round(theta / (2 * 3.141592653589793) * increments) * 2 * 3.141592653589793 / increments;
       s.torque_nm = current * m.torque_constant;
+      s.torque_mean_nm = ripple_nm != 0.0
+                             ? std::round((tau_sum / sub / m.torque_constant) / quantum) * quantum * m.torque_constant
+                             : std::numeric_limits<double>::quiet_NaN();
       out.push_back(s);
     }
     start += p.theta();
@@ -85,7 +98,7 @@ TEST(Identify, random_motors_over_wide_ranges_are_identified_within_the_issues_t
     // A travel and speed such that the acceleration torque is a fair share of the rated torque.
     const double rated_torque = m.rated_current * m.torque_constant;
     const double travel = 6.0;
-    const double accel = 0.4 * rated_torque / m.inertia;   // rad/s² at the motor
+    const double accel = 0.4 * rated_torque / m.inertia;  // rad/s² at the motor
     const double fastest = std::max(0.15, 2.2 * std::sqrt(travel / accel));
     const auto samples = run(m, travel, fastest, 0.002, 1 << 20, rng);
     const MotorFit f = identify_motor(samples, IdentifyOptions{});
@@ -98,7 +111,8 @@ TEST(Identify, random_motors_over_wide_ranges_are_identified_within_the_issues_t
     };
     EXPECT_TRUE(within(f.viscous_nm_s_rad, m.viscous, f.viscous_stderr, rated_torque / f.max_speed_rad_s))
         << f.viscous_nm_s_rad << " ± " << f.viscous_stderr;
-    EXPECT_TRUE(within(f.coulomb_nm, m.coulomb, f.coulomb_stderr, rated_torque)) << f.coulomb_nm << " ± " << f.coulomb_stderr;
+    EXPECT_TRUE(within(f.coulomb_nm, m.coulomb, f.coulomb_stderr, rated_torque))
+        << f.coulomb_nm << " ± " << f.coulomb_stderr;
     EXPECT_TRUE(within(f.load_nm, m.load, f.load_stderr, rated_torque)) << f.load_nm << " ± " << f.load_stderr;
     EXPECT_GT(f.r2, 0.99);
     ++cases;
@@ -128,11 +142,26 @@ TEST(Identify, a_current_sampled_before_the_position_is_moved_to_the_positions_i
   const MotorFit naive = identify_motor(samples);
   const MotorFit shifted = identify_motor(samples, IdentifyOptions{.current_lead_s = 0.002 * lead / 32});
   const MotorFit aligned = identify_motor(run(m, 6.0, 0.15, 0.002, 1 << 20, rng, 0));
-  std::printf("viscous: true %.4g, aligned %.4g, %d steps early %.4g, shifted %.4g\n", m.viscous, aligned.viscous_nm_s_rad,
-              lead, naive.viscous_nm_s_rad, shifted.viscous_nm_s_rad);
+  std::printf("viscous: true %.4g, aligned %.4g, %d steps early %.4g, shifted %.4g\n", m.viscous,
+              aligned.viscous_nm_s_rad, lead, naive.viscous_nm_s_rad, shifted.viscous_nm_s_rad);
   EXPECT_GT(std::abs(naive.viscous_nm_s_rad - m.viscous), 0.05 * m.viscous) << "the test must show the bias";
   EXPECT_NEAR(shifted.viscous_nm_s_rad, m.viscous, 0.05 * m.viscous);
   EXPECT_NEAR(shifted.inertia_kg_m2, m.inertia, 0.02 * m.inertia);
+}
+
+TEST(Identify, a_ripple_at_the_sync_rate_is_averaged_out_by_the_periods_mean_current) {
+  std::mt19937_64 rng(13);
+  const Truth m{2e-4, 3e-4, 0.02, 0.01};
+  auto samples = run(m, 6.0, 0.3, 0.002, 1 << 20, rng, 0, 0.03);
+  const MotorFit mean = identify_motor(samples);
+  for (auto& s : samples) s.torque_mean_nm = std::numeric_limits<double>::quiet_NaN();
+  const MotorFit sampled = identify_motor(samples);
+  std::printf("load: true %.4g, from the mean current %.4g, from the sampled one %.4g\n", m.load, mean.load_nm,
+              sampled.load_nm);
+  EXPECT_GT(std::abs(sampled.load_nm - m.load), 0.1 * m.load) << "the test must show what the ripple does";
+  EXPECT_NEAR(mean.load_nm, m.load, std::max(0.05 * m.load, 2 * mean.load_stderr));
+  EXPECT_NEAR(mean.inertia_kg_m2, m.inertia, 0.02 * m.inertia);
+  EXPECT_NEAR(mean.viscous_nm_s_rad, m.viscous, std::max(0.05 * m.viscous, 2 * mean.viscous_stderr));
 }
 
 TEST(Identify, missing_feedback_is_left_out_not_differentiated) {

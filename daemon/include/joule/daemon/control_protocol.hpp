@@ -59,9 +59,15 @@ struct Watch {
   std::chrono::milliseconds period{200};  // 10 ms .. 60 s
 };
 struct Unwatch {};
+// Moves one axis back and forth within `travel_rad` of where it stands and fits its mechanics.
+struct Identify {
+  std::size_t axis = 0;
+  double travel_rad = 1.0;  // axis side, each way from the start (0 < travel ≤ 1e6)
+  bool apply = false;       // replace the axis's model in jouled when the fit is determined
+};
 
 using Body = std::variant<StatusRequest, MoveCommand, AxesCommand, ConfirmPosition, EnergyQuery, NmtRequest, SdoRequest,
-                          Watch, Unwatch>;
+                          Watch, Unwatch, Identify>;
 
 struct Request {
   Json id;          // echoed in every reply (null when the client sent none)

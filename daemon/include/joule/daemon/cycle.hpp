@@ -225,6 +225,8 @@ struct TraceSample {
   double velocity_rad_s = 0.0;
   double current_a = 0.0;
   std::uint16_t statusword = 0;
+  std::uint64_t feedback = 0;   // the drive's samples accepted so far (one per SYNC): their index
+  double current_mean_a = 0.0;  // the current's mean over the period this sample ends; NaN when not streamed
 };
 
 class Cycle final : private canopen::MasterListener {
@@ -257,6 +259,8 @@ class Cycle final : private canopen::MasterListener {
   bool submit(const Command& command) noexcept;
   bool next_event(Event& out) noexcept { return events_.pop(out); }
   bool next_trace(TraceSample& out) noexcept { return trace_.pop(out); }
+  // Worker: trace these axes every cycle as well (an identification run), whatever the config says.
+  void sample_axes(AxisMask axes) noexcept { sample_axes_.store(axes, std::memory_order_release); }
   const Status& status() noexcept { return status_.read(); }
   // The worker sends an NMT command: the cycle hears it too, and must not take it for another
   // master's. Called before the send.
@@ -341,6 +345,7 @@ class Cycle final : private canopen::MasterListener {
   canopen::Master master_;
   std::vector<Axis> axes_;
   bool trace_enabled_;
+  std::atomic<AxisMask> sample_axes_{0};
   SpscQueue<Command, 8> commands_;
   SpscQueue<Event, 256> events_;
   SpscQueue<TraceSample, 8192> trace_;

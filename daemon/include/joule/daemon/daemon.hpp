@@ -33,6 +33,7 @@
 #include "joule/daemon/rt_thread.hpp"
 #include "joule/daemon/sdo_jobs.hpp"
 #include "joule/daemon/simulation.hpp"
+#include "joule/profiles/identify.hpp"
 
 namespace joule::daemon {
 
@@ -114,6 +115,27 @@ class Daemon final : private ControlHandler {
   Json handle(ClientId client, const Json& id, const protocol::SdoRequest& r, bool& deferred);
   Json handle(ClientId client, const Json& id, const protocol::Watch& r, bool& deferred);
   Json handle(ClientId client, const Json& id, const protocol::Unwatch& r, bool& deferred);
+  Json handle(ClientId client, const Json& id, const protocol::Identify& r, bool& deferred);
+  // identification (daemon_identify.cpp): excitation moves one after the other, the drive's
+  // samples collected by their index, then the fit, its plot, and the answer.
+  struct IdentifyJob {
+    std::size_t axis = 0;
+    std::optional<ClientId> client;
+    Json id;
+    bool apply = false;
+    std::vector<std::pair<double, double>> steps;  // target (rad, axis side), duration (s)
+    std::size_t next = 0;
+    std::uint32_t move = 0;  // the move on its way
+    std::vector<profiles::IdentifySample> samples;
+    std::uint64_t first_feedback = 0;
+    bool sampling = false;
+  };
+  std::optional<IdentifyJob> identify_;
+  void identify_next();
+  void identify_sample(const TraceSample& t);
+  void identify_move_ended(const Json& records);
+  void identify_abort(const std::string& why);
+  void identify_finish();
   Json status_json();
   void reply(ClientId client, const Json& id, const Json& body);
   void broadcast(const Json& event);

@@ -12,6 +12,7 @@
 // errors allow for the correlation the smoothing window puts between neighbouring residuals.
 
 #include <cstddef>
+#include <limits>
 #include <span>
 #include <string>
 #include <vector>
@@ -20,15 +21,20 @@ namespace joule::profiles {
 
 struct IdentifySample {
   double position_rad = 0.0;  // motor shaft
-  double torque_nm = 0.0;     // K·i at the motor shaft
+  double torque_nm = 0.0;     // K·i at the motor shaft, i as sampled with the position
   bool valid = true;          // false: missing or repeated feedback for this period
+  // K·ī, ī the current's mean over the period that ends at this sample, where the drive streams
+  // it (NaN otherwise). Preferred: a drive's current ripples within the period (its interpolation
+  // between SYNCs), and the mean of the two periods around a sample is what the central
+  // difference of the positions describes.
+  double torque_mean_nm = std::numeric_limits<double>::quiet_NaN();
 };
 
 struct IdentifyOptions {
-  double period_s = 0.002;           // between samples
-  double current_lead_s = 0.0;       // how long before the position the drive samples its current (0..period)
-  std::size_t half_window = 8;       // the smoothing window has 2·half_window + 1 samples
-  double dead_band = 0.05;           // |ω| below this fraction of the largest |ω| is left out
+  double period_s = 0.002;      // between samples
+  double current_lead_s = 0.0;  // how long before the position the drive samples its current (0..period)
+  std::size_t half_window = 8;  // the smoothing window has 2·half_window + 1 samples
+  double dead_band = 0.05;      // |ω| below this fraction of the largest |ω| is left out
   double max_inertia_rel_stderr = 0.05;
   double max_friction_stderr = 0.05;  // b·ω_rms, τc and τL: stderr at most this fraction of the torque's rms
   double max_condition = 1e6;         // of the column-scaled regressor matrix
