@@ -43,11 +43,13 @@ std::string torque_svg(const profiles::MotorFit& f, const std::string& title) {
   auto line = [&](const std::vector<double>& v, const char* colour) {
     std::string pts;
     for (std::size_t i = 0; i < n; i += step) {
-      const double x = pad + (w - 2 * pad) * static_cast<double>(i) / static_cast<double>(std::max<std::size_t>(1, n - 1));
+      const double x =
+          pad + (w - 2 * pad) * static_cast<double>(i) / static_cast<double>(std::max<std::size_t>(1, n - 1));
       const double y = h - pad - (h - 2 * pad) * (v[i] - lo) / (hi - lo);
       pts += g(x) + "," + g(y) + " ";
     }
-    return "<polyline fill=\"none\" stroke=\"" + std::string(colour) + "\" stroke-width=\"1\" points=\"" + pts + "\"/>\n";
+    return "<polyline fill=\"none\" stroke=\"" + std::string(colour) + "\" stroke-width=\"1\" points=\"" + pts +
+           "\"/>\n";
   };
   std::string svg = "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" + g(w) + "\" height=\"" + g(h) + "\">\n";
   svg += "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
@@ -187,7 +189,9 @@ void Daemon::identify_abort(const std::string& why) {
     cycle_->submit(c);
   }
   log(4, "axis '" + name + "': identification abandoned: " + why);
-  if (identify_->client) reply(*identify_->client, identify_->id, protocol::error_body("identification of '" + name + "' abandoned: " + why));
+  if (identify_->client)
+    reply(*identify_->client, identify_->id,
+          protocol::error_body("identification of '" + name + "' abandoned: " + why));
   identify_.reset();
 }
 
@@ -218,7 +222,8 @@ void Daemon::identify_finish() {
                {"rms_residual_nm", f.rms_residual_nm}};
   const profiles::Motor& m = a.motor.model;
   std::string yaml = "motor: {inertia: " + g(f.inertia_kg_m2) + ", resistance: " + g(m.resistance_ohm) +
-                     ", torque_constant: " + g(m.torque_constant_nm_a) + ", viscous: " + g(std::max(0.0, f.viscous_nm_s_rad)) +
+                     ", torque_constant: " + g(m.torque_constant_nm_a) +
+                     ", viscous: " + g(std::max(0.0, f.viscous_nm_s_rad)) +
                      ", constant_torque: " + g(std::max(0.0, f.coulomb_nm));
   if (a.motor.rated_current_a > 0) yaml += ", rated_current: " + g(a.motor.rated_current_a);
   if (m.standby_power_w > 0) yaml += ", standby_power: " + g(m.standby_power_w);
@@ -267,12 +272,11 @@ void Daemon::identify_finish() {
   }
   body["ok"] = ok;
   body["applied"] = applied;
-  log(f.problem.empty() ? 5 : 4, "axis '" + a.name + "': identified J " + g(f.inertia_kg_m2) + " ± " + g(f.inertia_stderr) +
-                                     " kg·m², b " + g(f.viscous_nm_s_rad) + " ± " + g(f.viscous_stderr) + ", τc " +
-                                     g(f.coulomb_nm) + " ± " + g(f.coulomb_stderr) + " N·m, τL " + g(f.load_nm) + " ± " +
-                                     g(f.load_stderr) + " N·m, R² " + g(f.r2) +
-                                     (f.problem.empty() ? "" : "; " + f.problem) +
-                                     (applied ? "; the planner now uses it" : ""));
+  log(f.problem.empty() ? 5 : 4,
+      "axis '" + a.name + "': identified J " + g(f.inertia_kg_m2) + " ± " + g(f.inertia_stderr) + " kg·m², b " +
+          g(f.viscous_nm_s_rad) + " ± " + g(f.viscous_stderr) + ", τc " + g(f.coulomb_nm) + " ± " +
+          g(f.coulomb_stderr) + " N·m, τL " + g(f.load_nm) + " ± " + g(f.load_stderr) + " N·m, R² " + g(f.r2) +
+          (f.problem.empty() ? "" : "; " + f.problem) + (applied ? "; the planner now uses it" : ""));
   if (j.client) reply(*j.client, j.id, body);
 }
 

@@ -138,7 +138,8 @@ class Jouled : public ::testing::Test {
   // user-mode-linux jouled's SYNC comes as late as its cycle, and a drive on its own clock would
   // see that as ragged setpoints. --real-time is what a real drive does.
   std::vector<std::string> vdrive_extra{"--sync-stepped"};
-  std::string sync = "user";  // bus.sync
+  bool drives_from_config = false;  // joule-vdrive's drives come from a --config file in vdrive_extra
+  std::string sync = "user";        // bus.sync
   // The final answer (not the "accepted" one) to a request sent with send_raw and this id.
   std::optional<Json> final_reply(int id, std::chrono::seconds timeout) {
     while (auto a = control->next(timeout)) {
@@ -156,6 +157,7 @@ class Jouled : public ::testing::Test {
     for (const char* a : {JOULE_VDRIVE_EXE, "--iface", "vcan0", "--encoder", "1048576"}) v.push_back(a);
     for (const auto& a : vdrive_extra) v.push_back(a);
     for (const auto& a : axes) {
+      if (drives_from_config) break;
       v.push_back("--node");
       v.push_back(std::to_string(a.node));
     }
@@ -706,6 +708,47 @@ TEST_F(Jouled, a_thousand_random_and_malformed_lines_are_answered_or_dropped_and
   std::printf("move answered after %.2f s\n",
               std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
   EXPECT_TRUE(ok.value("ok", false)) << ok.dump() << "\njouled said:\n" << output();
+}
+
+// The identification check on vcan, through jouled: joule-vdrive's motor (seeded random
+// J, b, τc and a constant load τL, as joule-vdrive's own config sets them; the current quantised
+// per mille of rated) is not what jouled's config says; `identify` finds it, J within 2 %, the
+// others within 5 % or two standard errors (or the current's resolution).
+TEST_F(Jouled, identify_finds_the_emulated_motors_inertia_friction_and_load) {
+  const std::uint64_t seed = joule::testing::test_seed("vcan_identify");
+  std::mt19937_64 rng(seed);
+  const double inertia = joule::testing::log_uniform(rng, 2e-5, 1e-3);
+  const double viscous = joule::testing::uniform(rng, 0.0, 1e-3);
+  const double coulomb = joule::testing::uniform(rng, 0.0, 0.05);
+  const double load = joule::testing::uniform(rng, -0.05, 0.05);
+  std::ofstream(dir + "/drives.yaml") << "drives:\n  - node: 2\n    encoder: 1048576\n    rated_current: 3.0\n"
+                                      << "    motor: {inertia: " << inertia
+                                      << ", resistance: 1.0, torque_constant: 0.1, "
+                                      << "viscous: " << viscous << ", coulomb: " << coulomb << ", load: " << load
+                                      << ", current_limit: 9}\n";
+  vdrive_extra = {"--sync-stepped", "--config", dir + "/drives.yaml"};
+  drives_from_config = true;
+  // Limits the integrator would set for this motor: a third of the current limit for acceleration.
+  const double acceleration = 0.3 * 0.9 / inertia;
+  ASSERT_NO_FATAL_FAILURE(
+      start({{"a", 2}}, "{velocity: 60, acceleration: " + std::to_string(acceleration) + ", current: 9}"));
+  SCOPED_TRACE(::testing::Message() << "seed " << seed << ": J " << inertia << " b " << viscous << " tc " << coulomb
+                                    << " tl " << load);
+  const Json fit = control->call({{"cmd", "identify"}, {"axis", "a"}, {"travel_rad", 3.0}}, 120s);
+  std::printf("truth: J %.6g b %.6g tc %.6g tl %.6g\nidentified: %s\n", inertia, viscous, coulomb, load,
+              fit.dump().c_str());
+  ASSERT_TRUE(fit.contains("inertia_kg_m2")) << fit.dump() << output();
+  EXPECT_TRUE(fit.value("ok", false)) << fit.dump();
+  EXPECT_FALSE(fit.contains("problem")) << fit.dump();
+  EXPECT_NEAR(fit["inertia_kg_m2"].get<double>(), inertia, 0.02 * inertia);
+  const double resolution = 0.1 * 3.0 / 1000;  // N·m per per-mille step of the current
+  auto within = [](double got, double want, double stderr_, double floor) {
+    return std::abs(got - want) <= std::max({0.05 * std::abs(want), 2 * stderr_, floor});
+  };
+  EXPECT_TRUE(within(fit["viscous_nm_s_rad"].get<double>(), viscous, fit["viscous_nm_s_rad_stderr"].get<double>(),
+                     resolution / fit["max_speed_rad_s"].get<double>()));
+  EXPECT_TRUE(within(fit["coulomb_nm"].get<double>(), coulomb, fit["coulomb_nm_stderr"].get<double>(), resolution));
+  EXPECT_TRUE(within(fit["load_nm"].get<double>(), load, fit["load_nm_stderr"].get<double>(), resolution));
 }
 
 }  // namespace
