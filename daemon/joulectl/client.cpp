@@ -98,12 +98,30 @@ void print_plan(const Json& a) {
   }
 }
 
+void print_identify(const Json& a) {
+  auto row = [&](const char* what, const char* key, const char* unit) {
+    std::printf("  %-18s %12s ± %-10s %s\n", what, num(a[key], "%.5g").c_str(),
+                num(a[std::string(key) + "_stderr"], "%.2g").c_str(), unit);
+  };
+  std::printf("%s, from %s of %s samples (R² %s, top speed %s rad/s at the motor):\n", a.value("axis", "").c_str(),
+              num(a["samples_used"], "%g").c_str(), num(a["samples"], "%g").c_str(), num(a["r2"], "%.5f").c_str(),
+              num(a["max_speed_rad_s"], "%.3g").c_str());
+  row("inertia", "inertia_kg_m2", "kg·m²");
+  row("viscous friction", "viscous_nm_s_rad", "N·m·s/rad");
+  row("Coulomb friction", "coulomb_nm", "N·m");
+  row("constant load", "load_nm", "N·m");
+  if (a.contains("problem")) std::printf("not determined: %s\n", a.value("problem", "").c_str());
+  if (a.contains("svg")) std::printf("plot: %s\n", a.value("svg", "").c_str());
+  std::printf("%s", a.value("applied", false) ? "applied: jouled plans with it now\n" : "");
+}
+
 // A human reading of one answer; false when it says something failed.
 bool print_human(const Json& cmd, const Json& a) {
   if (!a.value("ok", true)) {
     std::string msg = a.value("error", "failed");
     if (a.contains("minimum_duration_s")) msg += " (shortest feasible duration " + num(a["minimum_duration_s"]) + " s)";
     if (a.contains("records")) print_records(a["records"]);
+    if (cmd == "identify" && a.contains("inertia_kg_m2")) print_identify(a);
     std::fprintf(stderr, "joulectl: %s\n", msg.c_str());
     return false;
   }
@@ -129,20 +147,7 @@ bool print_human(const Json& cmd, const Json& a) {
                   num(t["copper_j"], "%.5g").c_str(), num(t["electrical_j"], "%.5g").c_str());
     }
   } else if (cmd == "identify") {
-    auto row = [&](const char* what, const char* key, const char* unit) {
-      std::printf("  %-18s %12s ± %-10s %s\n", what, num(a[key], "%.5g").c_str(),
-                  num(a[std::string(key) + "_stderr"], "%.2g").c_str(), unit);
-    };
-    std::printf("%s, from %s of %s samples (R² %s, top speed %s rad/s at the motor):\n", a.value("axis", "").c_str(),
-                num(a["samples_used"], "%g").c_str(), num(a["samples"], "%g").c_str(), num(a["r2"], "%.5f").c_str(),
-                num(a["max_speed_rad_s"], "%.3g").c_str());
-    row("inertia", "inertia_kg_m2", "kg·m²");
-    row("viscous friction", "viscous_nm_s_rad", "N·m·s/rad");
-    row("Coulomb friction", "coulomb_nm", "N·m");
-    row("constant load", "load_nm", "N·m");
-    if (a.contains("problem")) std::printf("not determined: %s\n", a.value("problem", "").c_str());
-    if (a.contains("svg")) std::printf("plot: %s\n", a.value("svg", "").c_str());
-    std::printf("%s", a.value("applied", false) ? "applied: jouled plans with it now\n" : "");
+    print_identify(a);
   } else if (cmd == "sdo-read") {
     std::printf("%s\n", a.contains("value")
                             ? (a["value"].is_string() ? a["value"].get<std::string>() : a["value"].dump()).c_str()

@@ -203,6 +203,9 @@ void Daemon::identify_finish() {
   profiles::IdentifyOptions o;
   o.period_s = std::chrono::duration<double>(config_.bus.sync_period).count();
   o.current_lead_s = std::clamp(a.current_delay_s, 0.0, o.period_s);
+  if (std::isfinite(a.limits.motion.velocity) && a.limits.motion.velocity < 1e9) {
+    o.speed_rad_s = a.limits.motion.velocity * axis_motor(a).gear_ratio;
+  }
   const profiles::MotorFit f = profiles::identify_motor(j.samples, o);
   Json body = {{"axis", a.name},
                {"inertia_kg_m2", f.inertia_kg_m2},

@@ -144,7 +144,7 @@ MotorFit identify_motor(std::span<const IdentifySample> samples, const IdentifyO
   fit.measured_nm.assign(y.data(), y.data() + rn);
   fit.fitted_nm.assign(fitted.data(), fitted.data() + rn);
 
-  const double omega_rms = std::sqrt(a.col(1).squaredNorm() / static_cast<double>(rn));
+  const double omega_rms = std::max(std::sqrt(a.col(1).squaredNorm() / static_cast<double>(rn)), o.speed_rad_s);
   const double torque_scale = std::max(fit.rms_torque_nm, 1e-12);
   if (!std::isfinite(fit.condition) || fit.condition > o.max_condition) {
     fit.problem = "the motion does not separate the parameters (condition number " + g(fit.condition) +
@@ -155,8 +155,8 @@ MotorFit identify_motor(std::span<const IdentifySample> samples, const IdentifyO
                   "acceleration";
   } else if (fit.viscous_stderr * omega_rms > o.max_friction_stderr * torque_scale) {
     fit.problem = "viscous friction is not determined (± " + g(fit.viscous_stderr) +
-                  " N·m·s/rad): the excitation never reached speed (top " + g(top_speed) +
-                  " rad/s at the motor); allow more travel";
+                  " N·m·s/rad): the excitation never reached speed (top " + g(top_speed) + " rad/s at the motor" +
+                  (o.speed_rad_s > 0 ? " of the axis's " + g(o.speed_rad_s) : std::string()) + "); allow more travel";
   } else if (fit.coulomb_stderr > o.max_friction_stderr * torque_scale) {
     fit.problem =
         "Coulomb friction is not determined (± " + g(fit.coulomb_stderr) + " N·m): too few moves in each direction";

@@ -36,8 +36,11 @@ struct IdentifyOptions {
   std::size_t half_window = 8;  // the smoothing window has 2·half_window + 1 samples
   double dead_band = 0.05;      // |ω| below this fraction of the largest |ω| is left out
   double max_inertia_rel_stderr = 0.05;
-  double max_friction_stderr = 0.05;  // b·ω_rms, τc and τL: stderr at most this fraction of the torque's rms
-  double max_condition = 1e6;         // of the column-scaled regressor matrix
+  double max_friction_stderr = 0.05;  // b·ω, τc and τL: stderr at most this fraction of the torque's rms
+  // The speed the model will be used at (the axis's limit, at the motor): b's error counts there.
+  // 0: the excitation's rms speed.
+  double speed_rad_s = 0.0;
+  double max_condition = 1e6;  // of the column-scaled regressor matrix
 };
 
 struct MotorFit {
