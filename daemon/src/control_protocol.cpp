@@ -304,26 +304,28 @@ Json sdo_abort_body(std::error_code abort, bool by_server) {
           {"by_server", by_server}};
 }
 
+Json planned_axis(const PlannedAxis& p) {
+  const profiles::Timing& t = p.plan.profile.timing();
+  Json a = {{"axis", p.name},
+            {"profile", std::string(profiles::to_string(p.plan.profile.kind()))},
+            {"timing", p.timing},
+            {"x1", t.x1},
+            {"x2", t.x2},
+            {"r2", t.r2},
+            {"m", p.plan.profile.m()},
+            {"theta_rad", p.plan.profile.theta()},
+            {"start_rad", p.start_rad},
+            {"target_rad", p.target_rad},
+            {"predicted_copper_j", p.predicted.copper_j},
+            {"predicted_electrical_j", p.predicted.electrical_j},
+            {"predicted_peak_current_a", p.peak_current_a}};
+  if (p.plan.notes != 0) a["note"] = p.plan.note();
+  return a;
+}
+
 Json planned_axes(const PlannedMove& plan) {
   Json axes = Json::array();
-  for (const PlannedAxis& p : plan.axes) {
-    const profiles::Timing& t = p.plan.profile.timing();
-    Json a = {{"axis", p.name},
-              {"profile", std::string(profiles::to_string(p.plan.profile.kind()))},
-              {"timing", p.timing},
-              {"x1", t.x1},
-              {"x2", t.x2},
-              {"r2", t.r2},
-              {"m", p.plan.profile.m()},
-              {"theta_rad", p.plan.profile.theta()},
-              {"start_rad", p.start_rad},
-              {"target_rad", p.target_rad},
-              {"predicted_copper_j", p.predicted.copper_j},
-              {"predicted_electrical_j", p.predicted.electrical_j},
-              {"predicted_peak_current_a", p.peak_current_a}};
-    if (p.plan.notes != 0) a["note"] = p.plan.note();
-    axes.push_back(std::move(a));
-  }
+  for (const PlannedAxis& p : plan.axes) axes.push_back(planned_axis(p));
   return axes;
 }
 

@@ -6,6 +6,7 @@
 
 #include "joule/canopen/emcy.hpp"
 #include "joule/canopen/hex.hpp"
+#include "joule/daemon/control_protocol.hpp"
 
 namespace joule::daemon {
 
@@ -37,48 +38,35 @@ void MoveLog::open() {
 MoveLog::Json MoveLog::record(const Event& e, const PlannedAxis& p, const std::string& reason,
                               const std::string& started_at, const std::string& finished_at) {
   const MoveMeasurement& m = e.measurement;
-  const profiles::Timing& t = p.plan.profile.timing();
-  Json r = {{"move", e.move_id},
-            {"axis", p.name},
-            {"node_id", p.node},
-            {"profile", std::string(profiles::to_string(p.plan.profile.kind()))},
-            {"timing", p.timing},
-            {"x1", t.x1},
-            {"x2", t.x2},
-            {"r2", t.r2},
-            {"m", p.plan.profile.m()},
-            {"theta_rad", p.plan.profile.theta()},
-            {"duration_s", p.plan.profile.duration()},
-            {"start_rad", p.start_rad},
-            {"target_rad", p.target_rad},
-            {"predicted_copper_j", p.predicted.copper_j},
-            {"predicted_electrical_j", p.predicted.electrical_j},
-            {"predicted_peak_current_a", p.peak_current_a},
-            {"measured_copper_j", m.copper_j},
-            {"measured_mechanical_j", m.mechanical_j},
-            {"measured_electrical_j", m.electrical_j},
-            {"measured_electrical_noregen_j", m.electrical_noregen_j},
-            {"measured_copper_j_uncertainty", m.copper_uncertainty_j},
-            {"measured_mechanical_j_uncertainty", m.mechanical_uncertainty_j},
-            {"measured_electrical_j_uncertainty", m.electrical_uncertainty_j},
-            {"measured_electrical_noregen_j_uncertainty", m.electrical_noregen_uncertainty_j},
-            {"feedback_samples", m.intervals},
-            {"feedback_faults", m.feedback_faults},
-            {"measured_energy_reliable", m.feedback_faults == 0},
-            {"peak_current_a", m.peak_current_a},
-            {"max_following_error_rad", m.max_following_error_rad},
-            {"final_position_rad", m.final_position_rad},
-            {"settled", m.settled},
-            {"elapsed_s", m.elapsed_s},
-            {"result", std::string(to_string(e.result))},
-            {"started_at", started_at},
-            {"finished_at", finished_at}};
+  Json r = protocol::planned_axis(p);  // what was planned, then what happened
+  const Json happened = {{"move", e.move_id},
+                         {"node_id", p.node},
+                         {"duration_s", p.plan.profile.duration()},
+                         {"measured_copper_j", m.copper_j},
+                         {"measured_mechanical_j", m.mechanical_j},
+                         {"measured_electrical_j", m.electrical_j},
+                         {"measured_electrical_noregen_j", m.electrical_noregen_j},
+                         {"measured_copper_j_uncertainty", m.copper_uncertainty_j},
+                         {"measured_mechanical_j_uncertainty", m.mechanical_uncertainty_j},
+                         {"measured_electrical_j_uncertainty", m.electrical_uncertainty_j},
+                         {"measured_electrical_noregen_j_uncertainty", m.electrical_noregen_uncertainty_j},
+                         {"feedback_samples", m.intervals},
+                         {"feedback_faults", m.feedback_faults},
+                         {"measured_energy_reliable", m.feedback_faults == 0},
+                         {"peak_current_a", m.peak_current_a},
+                         {"max_following_error_rad", m.max_following_error_rad},
+                         {"final_position_rad", m.final_position_rad},
+                         {"settled", m.settled},
+                         {"elapsed_s", m.elapsed_s},
+                         {"result", std::string(to_string(e.result))},
+                         {"started_at", started_at},
+                         {"finished_at", finished_at}};
+  for (const auto& [k, v] : happened.items()) r[k] = v;
   if (!reason.empty()) r["reason"] = reason;
   if (e.error_code != 0) {
     r["emcy_code"] = canopen::hex16(e.error_code);
     r["emcy"] = canopen::error_code_name(e.error_code);
   }
-  if (p.plan.notes != 0) r["note"] = p.plan.note();
   return r;
 }
 

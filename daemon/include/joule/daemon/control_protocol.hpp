@@ -99,7 +99,8 @@ Json oversized_body(std::size_t max_line);
 Json sdo_upload_body(canopen::DataType type, std::span<const std::uint8_t> data);
 Json sdo_abort_body(std::error_code abort, bool by_server);
 
-// The plan of each axis, as the move's acceptance shows it.
+// The plan of an axis, as the move's acceptance and its record show it; of each axis.
+Json planned_axis(const PlannedAxis& axis);
 Json planned_axes(const PlannedMove& plan);
 
 // Hex digits, two per byte, to bytes. Throws std::invalid_argument.
