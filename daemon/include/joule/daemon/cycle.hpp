@@ -30,6 +30,8 @@ inline constexpr std::size_t kMaxAxes = config::kMaxAxes;
 using AxisMask = std::uint32_t;
 static_assert(kMaxAxes <= 32);
 
+// The cycle's view of an axis: filled from its configuration by axis_setup() (daemon.hpp), its
+// defaults the configuration's own.
 struct AxisSetup {
   canopen::NodeId node = 1;
   drives::StreamMode mode = drives::StreamMode::kCsp;
@@ -42,10 +44,10 @@ struct AxisSetup {
   profiles::Limits motion{};      // v/a/j: the stop ramp keeps within them
   double position_min_rad = -1e300, position_max_rad = 1e300;
   double current_limit_a = 1e300;
-  double position_tolerance_rad = 2e-3;  // a move is complete within this of its target
-  double following_error_rad = 0.5;      // more than this between reference and actual: fault
-  std::chrono::milliseconds settle_timeout{500};
-  std::chrono::milliseconds heartbeat_timeout{300};
+  double position_tolerance_rad = config::AxisConfig{}.position_tolerance_rad;  // a move is complete within this
+  double following_error_rad = config::AxisLimits{}.following_error_rad;        // reference minus actual: fault above
+  std::chrono::milliseconds settle_timeout = config::AxisConfig{}.settle_timeout;
+  std::chrono::milliseconds heartbeat_timeout = config::AxisConfig{}.heartbeat_timeout;
   drives::EnablerConfig enabler{};
 };
 
