@@ -234,8 +234,6 @@ bool allowed_while_stopping(std::string_view cmd) noexcept {
   return cmd == "status" || cmd == "energy" || cmd == "watch" || cmd == "unwatch";
 }
 
-bool Request::allowed_while_stopping() const noexcept { return protocol::allowed_while_stopping(cmd); }
-
 Parsed parse_request(std::string_view line, std::span<const std::string> axes) {
   Parsed out;
   if (line.find_first_not_of(" \t") == std::string_view::npos) return out;

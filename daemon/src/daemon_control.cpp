@@ -16,8 +16,6 @@ namespace {
 
 constexpr auto kEnableWait = std::chrono::seconds{10};
 
-const char* mode_name(drives::StreamMode m) { return m == drives::StreamMode::kCsp ? "csp" : "csv"; }
-
 const char* enable_name(drives::EnableStatus s) {
   switch (s) {
     case drives::EnableStatus::kIdle: return "idle";
@@ -229,7 +227,7 @@ Daemon::Json Daemon::status_json() {
     const config::AxisConfig& c = config_.axes[i];
     axes.push_back({{"axis", c.name},
                     {"node_id", c.node},
-                    {"mode", mode_name(c.mode)},
+                    {"mode", std::string(drives::to_string(c.mode))},
                     {"state", std::string(drives::to_string(a.state))},
                     {"statusword", canopen::hex16(a.statusword)},
                     {"enable", enable_name(a.enable)},

@@ -104,9 +104,11 @@ Daemon::Json Daemon::handle(ClientId client, const Json& id, const protocol::Ide
     job.steps.emplace_back(start, f * fastest);
     total += 2 * (f * fastest + 0.2);
   }
+  const profiles::Motor motor = axis_motor(a);
+  job.gear_ratio = motor.gear_ratio;
+  job.torque_constant_nm_a = motor.torque_constant_nm_a;
   identify_ = std::move(job);
   cycle_->sample_axes(AxisMask{1} << r.axis);
-  identify_->sampling = true;
   log(5, "axis '" + a.name + "': identifying: 8 moves of " + g(std::abs(target - start)) + " rad from " + g(start) +
              " rad, about " + g(total) + " s");
   try {
@@ -143,17 +145,16 @@ void Daemon::identify_next() {
 
 void Daemon::identify_sample(const TraceSample& t) {
   IdentifyJob& j = *identify_;
-  if (!j.sampling || t.axis != j.axis || t.feedback == 0) return;
+  if (t.axis != j.axis || t.feedback == 0) return;
   if (j.samples.empty()) j.first_feedback = t.feedback;
   if (t.feedback < j.first_feedback) return;
   const std::uint64_t index = t.feedback - j.first_feedback;
   if (index >= kMaxSamples) return;
   if (index >= j.samples.size()) j.samples.resize(index + 1, profiles::IdentifySample{0.0, 0.0, false});
-  const profiles::Motor motor = axis_motor(config_.axes[j.axis]);
   profiles::IdentifySample& s = j.samples[index];
-  s.position_rad = t.position_rad * motor.gear_ratio;
-  s.torque_nm = t.current_a * motor.torque_constant_nm_a;
-  s.torque_mean_nm = t.current_mean_a * motor.torque_constant_nm_a;  // NaN when the drive does not stream it
+  s.position_rad = t.position_rad * j.gear_ratio;
+  s.torque_nm = t.current_a * j.torque_constant_nm_a;
+  s.torque_mean_nm = t.current_mean_a * j.torque_constant_nm_a;  // NaN when the drive does not stream it
   s.valid = std::isfinite(t.position_rad) && std::isfinite(t.current_a) &&
             (config_.axes[j.axis].current_mean_index == 0 || std::isfinite(t.current_mean_a));
 }

@@ -24,8 +24,6 @@ namespace {
 
 constexpr auto kEnableWait = std::chrono::seconds{10};
 
-const char* mode_name(drives::StreamMode m) { return m == drives::StreamMode::kCsp ? "csp" : "csv"; }
-
 }  // namespace
 
 Daemon::Daemon(config::Config config) : config_(std::move(config)) {
@@ -322,7 +320,8 @@ void Daemon::apply(std::size_t i, const Configured& c) {
   for (const auto& [priority, message] : c.notes) log(priority, message);
   units_[i] = c.units;
   current_actual_[i] = c.current_actual;
-  log(6, "axis '" + a.name + "' (node " + std::to_string(a.node) + ", " + mode_name(a.mode) + "): configured");
+  log(6, "axis '" + a.name + "' (node " + std::to_string(a.node) + ", " + std::string(drives::to_string(a.mode)) +
+             "): configured");
 }
 
 void Daemon::configure(std::size_t i) { apply(i, setup_axis(*worker_bus_, config_.axes[i], config_.bus)); }

@@ -73,8 +73,6 @@ struct Request {
   Json id;          // echoed in every reply (null when the client sent none)
   std::string cmd;  // as sent
   Body body;
-  // status, energy, watch and unwatch are answered while jouled stops; the others are refused.
-  bool allowed_while_stopping() const noexcept;
 };
 
 // What a line is: nothing (blank), a request, or the error reply to send (with the request's id
@@ -84,6 +82,7 @@ struct Parsed {
   std::optional<Request> request;
   std::optional<Json> error_reply;
 };
+// status, energy, watch and unwatch are answered while jouled stops; the others are refused.
 bool allowed_while_stopping(std::string_view cmd) noexcept;
 
 // `axes` are the configured axis names, in order (an AxisMask bit per axis).

@@ -128,7 +128,7 @@ class Daemon final : private ControlHandler {
     std::uint32_t move = 0;  // the move on its way
     std::vector<profiles::IdentifySample> samples;
     std::uint64_t first_feedback = 0;
-    bool sampling = false;
+    double gear_ratio = 1.0, torque_constant_nm_a = 0.0;  // the axis's, to the motor side
   };
   std::optional<IdentifyJob> identify_;
   void identify_next();

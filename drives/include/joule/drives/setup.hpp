@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <optional>
 #include <stdexcept>
+#include <string_view>
 #include <vector>
 
 #include "joule/canopen/bus.hpp"
@@ -20,6 +21,7 @@ namespace joule::drives {
 
 enum class StreamMode { kCsp, kCsv };
 Mode to_mode(StreamMode mode) noexcept;
+constexpr std::string_view to_string(StreamMode mode) noexcept { return mode == StreamMode::kCsp ? "csp" : "csv"; }
 
 // What a node must be (0x1000, 0x1018:1-4) for an axis to use it; an unset field is not checked.
 struct ExpectedIdentity {
