@@ -12,10 +12,9 @@ namespace joule::profiles::detail {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-constexpr double kMinR2 = 1.0 / 64.0;
 constexpr double kMaxR2 = 64.0;
 constexpr double kSearchTol = 1e-6;
-constexpr double kOuterTol = 1e-5;
+constexpr double kOuterTol = 1e-4;
 
 double ratio(double value, double limit) noexcept { return std::isinf(limit) ? 0.0 : value / limit; }
 
@@ -34,8 +33,10 @@ double cubic_lower_root(double c, double k) noexcept {
     if (f == 0.0) return x;
     (f < 0.0 ? lo : hi) = x;
     double next = x - f / (x * (2.0 - 3.0 * k * x));
+    if (std::abs(next - x) <= 4e-16 * x) return x;  // within rounding of the root
+    // Outside the bracket (a step from rounding noise, or from the flat top): bisect.
     if (!(next > lo && next < hi)) next = 0.5 * (lo + hi);
-    const bool done = std::abs(next - x) <= 4e-16 * x;
+    const bool done = hi - lo <= 4e-16 * hi;
     x = next;
     if (done) break;
   }
@@ -130,6 +131,31 @@ struct Curve {
 
   Timing timing(double x2) const noexcept { return {x1(x2), x2, r2}; }
 
+  // d(ln M)/dx2 along the curve, M the closed form (3x2 − x1)/(x2²·d²)·const, d = 2 − (x1 + x2)·R;
+  // x1' from differentiating x1·x2·d = kappa (0 without a jerk limit).
+  double log_m_slope(double x2) const noexcept {
+    const double a = x1(x2), d = 2.0 - (a + x2) * R;
+    const double da = kappa == 0.0 ? 0.0 : a * (x2 * R - d) / (x2 * (d - a * R));
+    return (3.0 - da) / (3.0 * x2 - a) - 2.0 / x2 + 2.0 * R * (1.0 + da) / d;
+  }
+
+  // The x2 of least M on [lo, hi] as the zero of M's slope where M falls and then rises: a few
+  // evaluations where the minimiser needs a dozen. The slope is zero at the x1 = x2 end (x1' = −1
+  // there), so the falling side is looked for just inside it. NaN when M does not fall from the
+  // lower end: the caller then minimises M itself.
+  double least_m(double lo, double hi, double tol) const noexcept {
+    if (!(hi > lo)) return lo;
+    const double in = lo + 1e-6 * (hi - lo);
+    const double g_in = log_m_slope(in);
+    if (!(g_in < 0.0)) return kNaN;
+    const double g_hi = log_m_slope(hi);
+    if (std::isnan(g_hi)) return kNaN;
+    const double x =
+        g_hi <= 0.0 ? hi
+                    : find_root_from([this](double x2) { return log_m_slope(x2); }, in, g_in, hi, g_hi, tol, 100).x;
+    return closed_form_m(Kind::kAsCurve, timing(lo)) < closed_form_m(Kind::kAsCurve, timing(x)) ? lo : x;
+  }
+
   // The x2 where every limit and the structure hold: x1 <= x2 gives a lower end, the velocity
   // limit and a non-negative cruise an upper end ((x1 + x2) grows with x2 along the curve), and
   // the acceleration limit, x2·(2 − (x1 + x2)·R) >= q_min, an interval in closed form.
@@ -151,6 +177,34 @@ struct Curve {
       hi = std::min(hi, a.hi);
     }
     return {lo <= hi, lo, hi};
+  }
+
+  // Whether interval() is non-empty, without its cubic root: x²(1 − R·x) increases up to
+  // 2/(3R), so the x1 = x2 end lies at or below an upper end X exactly where X is past the top of
+  // that branch or X²(1 − R·X) >= kappa/2.
+  bool feasible() const noexcept {
+    const double d_max = std::min(1.0, 2.0 - 2.0 / lim.v);
+    if (!(d_max > 0.0)) return false;
+    const double sigma = d_max / R;
+    double lo = kJerkTimeFloor, hi = sigma - kJerkTimeFloor;
+    if (kappa > 0.0) {
+      const double top = 2.0 / (3.0 * R), c = kappa / 2.0;
+      if (!(c <= top * top * (1.0 - R * top))) return false;  // no x1 = x2 at all
+      const double disc = sigma * sigma - 4.0 * kappa / (2.0 - d_max);
+      if (!(disc >= 0.0)) return false;
+      hi = (sigma + std::sqrt(disc)) / 2.0;
+      lo = 0.0;  // checked against the final upper end below
+    }
+    if (q_min > 0.0) {
+      const Interval a = accel_interval();
+      if (!a.ok) return false;
+      lo = std::max(lo, a.lo);
+      hi = std::min(hi, a.hi);
+    }
+    if (!(lo <= hi)) return false;
+    if (kappa == 0.0) return true;
+    const double top = 2.0 / (3.0 * R);
+    return hi >= top || hi * hi * (1.0 - R * hi) >= kappa / 2.0;
   }
 
   // The acceleration limit's x2. Without a jerk limit x1 is constant and the margin a concave
@@ -184,6 +238,14 @@ struct Curve {
       const double x = kJerkTimeFloor, s = 1.0 - x, b = 3.0 * s + 4.0 * x;
       star = (b + std::sqrt(b * b - 72.0 * x * s)) / 18.0;
     }
+    if (w.vel == 0.0 && std::isnan(star)) {
+      const double x2 = least_m(iv.lo, iv.hi, tol);
+      if (!std::isnan(x2)) {
+        const Timing t = timing(x2);
+        if (value) *value = w.acc * closed_form_m(kind, t);
+        return {true, t};
+      }
+    }
     const Timing t = minimise_1d(
         kind, [this](double x2) { return timing(x2); }, iv.lo, iv.hi, star, w, tol);
     if (value) *value = objective(kind, t, w);
@@ -206,8 +268,11 @@ TimingResult as_curve(const NormLimits& lim, const Weights& w) noexcept {
     const Timing t = make(best.x);
     if (worst_ratio(Kind::kAsCurve, t, lim) <= 1.0) return {true, t};
   }
-  // r2 from its feasible interval around 1 (bisected in log r2), then Brent on the energy.
-  auto feasible_at = [&](double u) { return Curve(lim, std::exp(u)).interval().ok; };
+  // r2 = e^u. The limits scale with max(1, 1/r2) and max(1, 1/r2²), so the energy has a kink at
+  // r2 = 1, and the optimum often sits on it: r2 = 1 is tried first with a step to either side;
+  // otherwise Brent searches the falling side, out to the edge of its feasible interval
+  // (bisected), where the energy is smooth.
+  auto feasible_at = [&](double u) { return Curve(lim, std::exp(u)).feasible(); };
   auto edge = [&](double far) {
     if (feasible_at(far)) return far;
     double in = 0.0, out = far;
@@ -217,15 +282,21 @@ TimingResult as_curve(const NormLimits& lim, const Weights& w) noexcept {
     }
     return in;
   };
-  const double u_lo = edge(std::log(kMinR2)), u_hi = edge(std::log(kMaxR2));
+  constexpr double kHuge = std::numeric_limits<double>::max();
   auto energy_at = [&](double u) {
-    double value = std::numeric_limits<double>::max();
-    return Curve(lim, std::exp(u)).best(Kind::kAsCurve, w, &value, kSearchTol).feasible
-               ? value
-               : std::numeric_limits<double>::max();
+    double value = kHuge;
+    return Curve(lim, std::exp(u)).best(Kind::kAsCurve, w, &value, kSearchTol).feasible ? value : kHuge;
   };
-  const auto best = minimize_bracketed(energy_at, u_lo, u_hi, kOuterTol);
-  const TimingResult r = Curve(lim, std::exp(best.x)).best(Kind::kAsCurve, w);
+  constexpr double kStep = 1e-4;
+  double u_best = 0.0, e_best = energy_at(0.0);
+  for (const double side : {1.0, -1.0}) {
+    if (!(energy_at(side * kStep) < e_best)) continue;
+    const double far = edge(side * std::log(kMaxR2));
+    const auto found = side > 0.0 ? minimize_bracketed(energy_at, kStep, std::max(kStep, far), kOuterTol)
+                                  : minimize_bracketed(energy_at, std::min(-kStep, far), -kStep, kOuterTol);
+    if (found.value < e_best) u_best = found.x, e_best = found.value;
+  }
+  const TimingResult r = Curve(lim, std::exp(u_best)).best(Kind::kAsCurve, w);
   return r.feasible ? r : Curve(lim, 1.0).best(Kind::kAsCurve, w);
 }
 

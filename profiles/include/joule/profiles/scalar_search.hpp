@@ -91,11 +91,14 @@ SearchResult minimize_bracketed(F&& f, double a, double b, double tol = 1e-10, i
 // A root of f in [a, b] where f(a) and f(b) differ in sign (or one is zero), to |Δx| <= tol.
 // Returns NaN in x when the bracket does not hold a sign change.
 template <typename F>
-SearchResult find_root(F&& f, double a, double b, double tol = 1e-13, int max_iter = 200) {
+SearchResult find_root(F&& f, double a, double b, double tol = 1e-13, int max_iter = 200);
+
+// The same, with f(a) and f(b) already known.
+template <typename F>
+SearchResult find_root_from(F&& f, double a, double fa, double b, double fb, double tol = 1e-13, int max_iter = 200) {
   constexpr double kEps = std::numeric_limits<double>::epsilon();
   SearchResult r;
-  double fa = f(a), fb = f(b);
-  int n = 2;
+  int n = 0;
   if (fa == 0.0) return {a, 0.0, n};
   if (fb == 0.0) return {b, 0.0, n};
   if ((fa > 0.0) == (fb > 0.0) || std::isnan(fa) || std::isnan(fb)) {
@@ -147,6 +150,14 @@ SearchResult find_root(F&& f, double a, double b, double tol = 1e-13, int max_it
   r.x = b;
   r.value = fb;
   r.evaluations = n;
+  return r;
+}
+
+template <typename F>
+SearchResult find_root(F&& f, double a, double b, double tol, int max_iter) {
+  const double fa = f(a), fb = f(b);
+  SearchResult r = find_root_from(f, a, fa, b, fb, tol, max_iter);
+  r.evaluations += 2;
   return r;
 }
 
