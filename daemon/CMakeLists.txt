@@ -19,6 +19,7 @@ add_library(joule_daemon
   src/control_protocol.cpp
   src/sdo_jobs.cpp
   src/move_log.cpp
+  src/metrics.cpp
   src/startup.cpp
   src/daemon.cpp
   src/daemon_control.cpp

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <set>
 #include <sstream>
@@ -258,8 +259,9 @@ std::chrono::nanoseconds cycle_phase(const Config& c) noexcept {
 Config parse(const std::string& text, const std::string& source, const std::string& base_dir) {
   const Reader r(source);
   const YAML::Node root = r.parse(text);
-  if (!root.IsMap()) throw ConfigError(source + ": the file must be a mapping with bus, axes, control, log, realtime");
-  r.keys(root, "the file", {"bus", "axes", "control", "log", "realtime"});
+  if (!root.IsMap())
+    throw ConfigError(source + ": the file must be a mapping with bus, axes, control, log, realtime, metrics");
+  r.keys(root, "the file", {"bus", "axes", "control", "log", "realtime", "metrics"});
   Config c;
   if (root["bus"]) read_bus(r, root["bus"], c.bus);
   const YAML::Node axes = root["axes"];
@@ -347,6 +349,17 @@ Config parse(const std::string& text, const std::string& source, const std::stri
     r.keys(n, "realtime", {"priority", "cpu"});
     if (n["priority"]) c.realtime.priority = static_cast<int>(r.integer(n["priority"], "realtime.priority", 1, 99));
     if (n["cpu"]) c.realtime.cpu = static_cast<int>(r.integer(n["cpu"], "realtime.cpu", -1, 1023));
+  }
+  if (const YAML::Node n = root["metrics"]) {
+    r.keys(n, "metrics", {"textfile", "period_ms"});
+    if (!n["textfile"]) r.fail(n, "metrics: textfile is required (e.g. /var/lib/prometheus/node-exporter/joule.prom)");
+    c.metrics.textfile = r.text(n["textfile"], "metrics.textfile");
+    const std::filesystem::path file(c.metrics.textfile);
+    if (!file.is_absolute() || file.extension() != ".prom")
+      r.fail(n["textfile"], "metrics.textfile = " + c.metrics.textfile +
+                                ": expected an absolute path ending in .prom (node-exporter reads only those)");
+    if (n["period_ms"])
+      c.metrics.period = std::chrono::milliseconds{r.integer(n["period_ms"], "metrics.period_ms", 100, 3600000)};
   }
   c.bus_load = cycle_bus_load(c);
   char load[160];

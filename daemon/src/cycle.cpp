@@ -472,6 +472,8 @@ void Cycle::integrate_energy(Axis& a) noexcept {
       m.torque_constant_nm_a > 0.0 ? m.inertia_kg_m2 * m.gear_ratio * (*hi - *lo) / m.torque_constant_nm_a : 0.0;
   const EnergySums e = a.meter.sample(f.position_increments, i, mean, periods, hidden);
   a.total.add(e);
+  a.mechanical_returned_j += std::max(0.0, -e.mechanical_j);
+  a.electrical_returned_j += std::max(0.0, -e.electrical_j);
   if (a.phase == Phase::kHolding) return;
   a.m.add(e);
   a.m.peak_current_a = std::max(a.m.peak_current_a, std::abs(i));
@@ -800,6 +802,7 @@ void LatencyHistogram::add(std::int64_t ns) noexcept {
   std::uint32_t& c = counts[bin(ns)];
   if (c < std::numeric_limits<std::uint32_t>::max()) ++c;
   ++total;
+  sum_ns += std::max<std::int64_t>(0, ns);
 }
 
 std::int64_t LatencyHistogram::quantile_ns(double q) const noexcept {
@@ -852,6 +855,10 @@ void Cycle::publish() noexcept {
     o.tpdos = f.tpdos;
     o.copper_j = a.total.copper_j;
     o.electrical_j = a.total.electrical_j;
+    o.mechanical_j = a.total.mechanical_j;
+    o.electrical_noregen_j = a.total.electrical_noregen_j;
+    o.mechanical_returned_j = a.mechanical_returned_j;
+    o.electrical_returned_j = a.electrical_returned_j;
   }
   s.stats = stats_;
   status_.publish();

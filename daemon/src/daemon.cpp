@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <stdexcept>
 #include <thread>
 
@@ -169,6 +170,7 @@ void Daemon::loop() {
     check_waiters();
     send_watch_updates();
     update_notify();
+    write_metrics(false);
     if (stopping_ && (cycle_->shutdown_complete() || Clock::now() > stop_deadline_)) {
       handle_events();
       stopped_ = true;
@@ -192,7 +194,20 @@ void Daemon::loop() {
   moves_.close();
   trace_csv_.close();
   trace_candump_.close();
+  write_metrics(true);  // the final counts
   log(6, "stopped: drives disabled");
+}
+
+void Daemon::write_metrics(bool now) {
+  if (config_.metrics.textfile.empty()) return;
+  const auto t = Clock::now();
+  if (!now && t < next_metrics_) return;
+  next_metrics_ = t + config_.metrics.period;
+  if (const std::error_code ec = metrics_->write(config_.metrics.textfile, cycle_->status())) {
+    log_limited(4, "metrics",
+                "cannot write the metrics to " + config_.metrics.textfile + ": " + ec.message() +
+                    " (jouled needs write access to its directory: a temporary file is renamed over it)");
+  }
 }
 
 void Daemon::handle_signals() {
@@ -333,6 +348,7 @@ void Daemon::handle_event(const Event& e) {
                  {"error", canopen::error_code_name(e.error_code)}});
       break;
     case Event::Type::kHeartbeatLost:
+      metrics_->count_heartbeat_lost(e.axis);
       log(3, who + ": heartbeat lost; the axis refuses moves until it returns, the others ramp down");
       broadcast({{"event", "heartbeat-lost"}, {"axis", name}});
       break;
@@ -425,6 +441,16 @@ void Daemon::finish_record(const Event& e) {
   records.reserve(f.records.size());
   for (auto& r : f.records) records.push_back(std::move(*r));
   const std::error_code log_error = moves_.append(records);
+  auto figure = [](const Json& r, const char* key) {
+    const auto found = r.find(key);
+    return found != r.end() && found->is_number() ? found->get<double>() : std::numeric_limits<double>::quiet_NaN();
+  };
+  for (const Json& r : records) {
+    metrics_->count_move(r.value("axis", std::string("?")), r.value("profile", std::string("?")),
+                         r.value("result", std::string("?")), figure(r, "predicted_copper_j"),
+                         figure(r, "measured_copper_j"), figure(r, "predicted_electrical_j"),
+                         figure(r, "measured_electrical_j"));
+  }
   for (const Json& r : records) {
     char b[300];
     std::snprintf(b, sizeof b, "move %u %s: %s, copper %.4g J measured, %.4g J predicted, %.3g s", e.move_id,

@@ -8,8 +8,11 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
+#include <filesystem>
 #include <set>
 #include <stdexcept>
 
@@ -74,6 +77,16 @@ void Daemon::open_logs() {
   make_directories(config_.log.directory);
   moves_ = MoveLog(config_.log.directory + "/moves.jsonl");
   moves_.open();
+  metrics_ = std::make_unique<Metrics>(axis_names_, config_.bus.interface);
+  if (!config_.metrics.textfile.empty()) {
+    const std::string dir = std::filesystem::path(config_.metrics.textfile).parent_path().string();
+    if (::access(dir.c_str(), W_OK) != 0) {
+      throw std::runtime_error("metrics.textfile " + config_.metrics.textfile + ": cannot write into " + dir + ": " +
+                               std::strerror(errno) +
+                               " (create the directory and let jouled's user write there, e.g. node-exporter's "
+                               "textfile directory with group joule)");
+    }
+  }
   if (config_.log.trace_csv) {
     trace_csv_ = LogFile(config_.log.directory + "/trace.csv", trace_csv_header());
     trace_csv_.open();

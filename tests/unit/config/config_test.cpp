@@ -92,6 +92,21 @@ TEST(Config, wrong_values_name_the_key_and_what_was_expected) {
   EXPECT_THAT(error_of("bus: {}\n"), HasSubstr("axes: expected a list"));
 }
 
+TEST(Config, metrics_take_an_absolute_prom_file_and_a_bounded_period) {
+  const Config c =
+      parse(kAxis + "metrics: {textfile: /var/lib/prometheus/node-exporter/joule.prom, period_ms: 5000}\n");
+  EXPECT_EQ(c.metrics.textfile, "/var/lib/prometheus/node-exporter/joule.prom");
+  EXPECT_EQ(c.metrics.period, 5000ms);
+  EXPECT_EQ(parse(kAxis).metrics.textfile, "");
+  EXPECT_THAT(error_of(kAxis + "metrics: {textfile: joule.prom}\n"),
+              HasSubstr("expected an absolute path ending in .prom"));
+  EXPECT_THAT(error_of(kAxis + "metrics: {textfile: /tmp/joule.txt}\n"), HasSubstr("ending in .prom"));
+  EXPECT_THAT(error_of(kAxis + "metrics: {period_ms: 1000}\n"), HasSubstr("metrics: textfile is required"));
+  EXPECT_THAT(error_of(kAxis + "metrics: {textfile: /tmp/j.prom, period_ms: 10}\n"),
+              HasSubstr("metrics.period_ms = 10 is outside 100.."));
+  EXPECT_THAT(error_of(kAxis + "metrics: {textfile: /tmp/j.prom, port: 9100}\n"), HasSubstr("port"));
+}
+
 TEST(Config, the_mapping_is_checked_against_the_axis_eds) {
   EXPECT_EQ(error_of(kAxis + "    eds: ../drives/joule-vdrive.eds\n"), "(accepted)");
   EXPECT_THAT(error_of(kAxis + "    eds: ../tests/data/missing.eds\n"), HasSubstr("eds: cannot open EDS file"));

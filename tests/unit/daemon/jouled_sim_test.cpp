@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <csignal>
 #include <filesystem>
 #include <fstream>
@@ -31,6 +32,8 @@ class JouledSim : public ::testing::Test {
   std::string dir;
   std::unique_ptr<Subprocess> daemon;
   std::unique_ptr<Control> control;
+  std::string extra_yaml;  // more top-level keys for joule.yaml
+  std::string launcher;    // a command jouled runs under (sh syntax), e.g. unshare
 
   void SetUp() override {
     dir = ::testing::TempDir() + "jouled-sim-" + std::to_string(::getpid());
@@ -59,9 +62,11 @@ class JouledSim : public ::testing::Test {
     std::ofstream(dir + "/joule.yaml", std::ios::app)
         << "control: {socket: " << dir << "/jouled.sock, mode: \"0660\", group: root}\n"
         << "log: {directory: " << dir << "/log}\n"
-        << "realtime: {priority: 50}\n";
+        << "realtime: {priority: 50}\n"
+        << extra_yaml;
     daemon = std::make_unique<Subprocess>(std::vector<std::string>{
-        "sh", "-c", std::string("exec ") + JOULED_EXE + " --config " + dir + "/joule.yaml 2>" + dir + "/jouled.log"});
+        "sh", "-c",
+        launcher + std::string(" exec ") + JOULED_EXE + " --config " + dir + "/joule.yaml 2>" + dir + "/jouled.log"});
     for (int i = 0; i < 200 && !std::filesystem::exists(dir + "/jouled.sock"); ++i) std::this_thread::sleep_for(50ms);
     for (int i = 0;
          i < 300 && output().find("ready:") == std::string::npos && output().find("error") == std::string::npos; ++i) {
@@ -143,6 +148,66 @@ TEST_F(JouledSim, a_log_that_cannot_be_written_is_reported_to_the_client_and_the
   ASSERT_EQ(energy["moves"].size(), 2U) << energy.dump();
   EXPECT_EQ(energy["moves"][1]["target_rad"], 0.0);
   EXPECT_THAT(output(), HasSubstr("cannot write " + dir + "/log/moves.jsonl: No space left on device"));
+}
+
+std::string read_file(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+// The value of one sample line (name{labels}) in a text exposition; NaN when it is not there.
+double sample_value(const std::string& text, const std::string& series) {
+  const std::size_t at = text.find("\n" + series + " ");
+  if (at == std::string::npos) return std::nan("");
+  return std::stod(text.substr(at + series.size() + 2));
+}
+
+// metrics.textfile: the exposition node-exporter's textfile collector reads, rewritten atomically
+// every period_ms, passes `promtool check metrics` (Debian's prometheus package), and its figures
+// are jouled's own: the moves counted by result, the energy as status has it, the drives' states.
+TEST_F(JouledSim, metrics_for_the_textfile_collector_pass_promtool_and_count_what_happened) {
+  std::filesystem::create_directories(dir + "/metrics");
+  const std::string prom = dir + "/metrics/joule.prom";
+  extra_yaml = "metrics: {textfile: " + prom + ", period_ms: 200}\n";
+  ASSERT_NO_FATAL_FAILURE(start());
+  const Json m = control->call({{"cmd", "move"}, {"targets", {{"lift", 3.0}}}, {"duration", 0.4}, {"wait", true}}, 20s);
+  ASSERT_TRUE(m.value("ok", false)) << m.dump();
+  const Json refused = control->call({{"cmd", "move"}, {"targets", {{"lift", 1e6}}}, {"duration", 0.1}});
+  EXPECT_FALSE(refused.value("ok", true));
+  const std::string moved = "joule_moves_total{axis=\"lift\",profile=\"optimal\",result=\"completed\"}";
+  std::string text;
+  for (int i = 0; i < 100 && std::isnan(sample_value(text, moved)); ++i) {
+    std::this_thread::sleep_for(50ms);
+    text = read_file(prom);
+  }
+  EXPECT_EQ(sample_value(text, moved), 1.0) << text;
+  EXPECT_FALSE(std::filesystem::exists(prom + ".tmp"));
+
+  // promtool reads the file as node-exporter would; it prints nothing when the file is clean.
+  Subprocess check({"sh", "-c", "promtool check metrics < " + prom + " 2>&1"});
+  std::string said;
+  while (auto line = check.read_line(10s)) said += *line + "\n";
+  EXPECT_EQ(check.wait(20s), 0) << said;
+  EXPECT_EQ(said, "") << text;
+
+  const Json st = control->call({{"cmd", "status"}});
+  std::this_thread::sleep_for(500ms);  // two more periods: the file now has the same energy
+  text = read_file(prom);
+  const double copper = sample_value(text, "joule_energy_joules_total{axis=\"lift\",kind=\"copper\"}");
+  EXPECT_NEAR(copper, st["axes"][0]["copper_j"].get<double>(), 1e-3 * copper + 1e-9) << text;
+  EXPECT_GT(copper, 0.0);
+  const double delivered = sample_value(text, "joule_energy_joules_total{axis=\"lift\",kind=\"electrical\"}");
+  const double returned = sample_value(text, "joule_energy_returned_joules_total{axis=\"lift\",kind=\"electrical\"}");
+  EXPECT_GT(returned, 0.0) << "the deceleration gives energy back";
+  EXPECT_NEAR(delivered - returned, st["axes"][0]["electrical_j"].get<double>(), 1e-3 * delivered) << text;
+  EXPECT_EQ(sample_value(text, "joule_drive_state{axis=\"turn\",state=\"operation_enabled\"}"), 1.0) << text;
+  EXPECT_EQ(sample_value(text, "joule_drive_state{axis=\"turn\",state=\"fault\"}"), 0.0) << text;
+  EXPECT_EQ(sample_value(text, "joule_heartbeat_lost_total{axis=\"lift\"}"), 0.0) << text;
+  EXPECT_GT(sample_value(text, "joule_cycle_latency_seconds_count"), 100.0) << text;
+  EXPECT_EQ(sample_value(text, "joule_move_energy_error_ratio_count{kind=\"copper\"}"), 1.0) << text;
+  EXPECT_GT(sample_value(text, "joule_bus_frames_total{bus=\"sim\",direction=\"tx\"}"), 100.0) << text;
 }
 
 // joulectl identify's request on the simulated drives, whose motors are the configured ones: J,

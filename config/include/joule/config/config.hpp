@@ -88,6 +88,13 @@ struct LogConfig {
   bool trace_candump = false;
 };
 
+// Prometheus text-format metrics for node-exporter's textfile collector, rewritten atomically
+// (a temporary file renamed over it) every period. Empty textfile: none.
+struct MetricsConfig {
+  std::string textfile;
+  std::chrono::milliseconds period{10000};
+};
+
 struct RealtimeConfig {
   int priority = 80;  // SCHED_FIFO priority, 1..99
   int cpu = -1;       // -1: any
@@ -99,6 +106,7 @@ struct Config {
   ControlConfig control;
   LogConfig log;
   RealtimeConfig realtime;
+  MetricsConfig metrics;
   std::vector<std::string> warnings;  // e.g. a bus load above 70 %
   double bus_load = 0.0;              // fraction of the bitrate the cycle needs
 };

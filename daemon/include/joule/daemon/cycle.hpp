@@ -165,6 +165,10 @@ struct AxisStatus {
   std::uint64_t tpdos = 0;
   double copper_j = 0.0;  // since the daemon started
   double electrical_j = 0.0;
+  double mechanical_j = 0.0;  // net: delivered less returned
+  double electrical_noregen_j = 0.0;
+  double mechanical_returned_j = 0.0;
+  double electrical_returned_j = 0.0;
 };
 
 // The cycle's wake-up latency against its absolute deadline: 1 µs bins to 200 µs, 10 µs bins to
@@ -173,6 +177,7 @@ struct LatencyHistogram {
   static constexpr std::size_t kBins = 200 + 180 + 180 + 1;
   std::array<std::uint32_t, kBins> counts{};
   std::uint64_t total = 0;
+  std::int64_t sum_ns = 0;  // of the latencies (a negative one, an early wake-up, as 0)
 
   static std::size_t bin(std::int64_t ns) noexcept;
   static std::int64_t upper_ns(std::size_t bin) noexcept;  // the bin's upper edge (max for the last)
@@ -312,6 +317,9 @@ class Cycle final : private canopen::MasterListener {
     double stop_acceleration = 0.0;
     EnergyMeter meter{};
     EnergySums total{};  // since the daemon started
+    // What the intervals of negative mechanical and electrical energy returned (a lowered load,
+    // braking), so that the energy delivered and the energy returned are both non-decreasing.
+    double mechanical_returned_j = 0.0, electrical_returned_j = 0.0;
   };
 
   void OnEmcy(const canopen::Emergency& emcy) noexcept override;

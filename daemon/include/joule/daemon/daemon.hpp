@@ -27,6 +27,7 @@
 #include "joule/daemon/control_server.hpp"
 #include "joule/daemon/cycle.hpp"
 #include "joule/daemon/logs.hpp"
+#include "joule/daemon/metrics.hpp"
 #include "joule/daemon/move_log.hpp"
 #include "joule/daemon/notify.hpp"
 #include "joule/daemon/planner.hpp"
@@ -179,6 +180,9 @@ class Daemon final : private ControlHandler {
   std::vector<drives::DriveUnits> units_;
   MoveLog moves_;
   LogFile trace_csv_, trace_candump_;
+  std::unique_ptr<Metrics> metrics_;  // counters for metrics.textfile (always kept)
+  Clock::time_point next_metrics_{};
+  void write_metrics(bool now);
   LogLimiter limiter_;
   // A line of a kind that may repeat fast (EMCY, faults, feedback), through the limiter.
   void log_limited(int priority, const std::string& key, const std::string& message);
