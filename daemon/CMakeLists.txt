@@ -20,6 +20,7 @@ add_library(joule_daemon
   src/sdo_jobs.cpp
   src/move_log.cpp
   src/metrics.cpp
+  src/journal.cpp
   src/startup.cpp
   src/daemon.cpp
   src/daemon_control.cpp

@@ -32,13 +32,15 @@ std::error_code Daemon::send_nmt(canopen::NmtCommand command, unsigned node) {
   return worker_bus_->send(canopen::nmt_frame(command, static_cast<canopen::NodeId>(node)));
 }
 
-void Daemon::log_limited(int priority, const std::string& key, const std::string& message) {
+void Daemon::log_limited(int priority, const std::string& key, const std::string& message, const LogFields& fields) {
   std::uint64_t suppressed = 0;
   if (!limiter_.allow(key, Clock::now(), suppressed)) return;
-  log(priority, suppressed == 0 ? message : message + " (" + std::to_string(suppressed) + " more like it suppressed)");
+  log(priority, suppressed == 0 ? message : message + " (" + std::to_string(suppressed) + " more like it suppressed)",
+      fields);
 }
 
-void Daemon::log(int priority, const std::string& message) {
+void Daemon::log(int priority, const std::string& message, const LogFields& fields) {
+  if (journal_ && Journal::send(priority, message, fields)) return;
   // Under systemd the <N> prefix sets the journal priority (sd-daemon(3)); elsewhere, a word.
   if (std::getenv("JOURNAL_STREAM") != nullptr) {
     std::fprintf(stderr, "<%d>%s\n", priority, message.c_str());
@@ -47,6 +49,16 @@ void Daemon::log(int priority, const std::string& message) {
     std::fprintf(stderr, "jouled: %s%s\n", word, message.c_str());
   }
   std::fflush(stderr);
+}
+
+LogFields Daemon::axis_fields(std::size_t axis, std::string_view message_id) const {
+  LogFields f;
+  f.message_id = message_id;
+  if (axis < config_.axes.size()) {
+    f.axis = config_.axes[axis].name;
+    f.node = static_cast<int>(config_.axes[axis].node);
+  }
+  return f;
 }
 
 // A node that booted again is configured again, on a thread of its own with its own socket (its
@@ -195,7 +207,7 @@ void Daemon::loop() {
   trace_csv_.close();
   trace_candump_.close();
   write_metrics(true);  // the final counts
-  log(6, "stopped: drives disabled");
+  log(6, "stopped: drives disabled", with_id(message_id::kStopped));
 }
 
 void Daemon::write_metrics(bool now) {
@@ -206,7 +218,8 @@ void Daemon::write_metrics(bool now) {
   if (const std::error_code ec = metrics_->write(config_.metrics.textfile, cycle_->status())) {
     log_limited(4, "metrics",
                 "cannot write the metrics to " + config_.metrics.textfile + ": " + ec.message() +
-                    " (jouled needs write access to its directory: a temporary file is renamed over it)");
+                    " (jouled needs write access to its directory: a temporary file is renamed over it)",
+                with_id(message_id::kLogError));
   }
 }
 
@@ -223,7 +236,7 @@ void Daemon::handle_signals() {
       stop_deadline_ = Clock::now() + kShutdownTimeout;
       identify_abort("jouled is stopping");
       notify_.stopping("ramping down and disabling the drives");
-      log(6, "stopping: ramping moving axes down and disabling the drives");
+      log(6, "stopping: ramping moving axes down and disabling the drives", with_id(message_id::kStopping));
       Command c;
       c.type = Command::Type::kShutdown;
       cycle_->submit(c);
@@ -320,45 +333,55 @@ void Daemon::handle_event(const Event& e) {
       break;
     }
     case Event::Type::kEnabled:
-      log(6, who + ": Operation Enabled");
+      log(6, who + ": Operation Enabled", axis_fields(e.axis, message_id::kEnabled));
       broadcast({{"event", "enabled"}, {"axis", name}});
       break;
     case Event::Type::kEnableFailed: {
       const std::string why = drives::describe(e.failure, drives::EnablerConfig{}.state_timeout);
-      log(3, who + ": cannot be enabled: " + why);
+      log(3, who + ": cannot be enabled: " + why, axis_fields(e.axis, message_id::kEnableFailed));
       broadcast({{"event", "enable-failed"}, {"axis", name}, {"error", why}});
       break;
     }
-    case Event::Type::kDriveFault:
+    case Event::Type::kDriveFault: {
+      LogFields fields = axis_fields(e.axis, message_id::kDriveFault);
+      fields.emcy = e.error_code;
       log_limited(3, "fault " + name,
                   who + ": drive fault, error code " + canopen::hex16(e.error_code) + " " +
-                      canopen::error_code_name(e.error_code) + "; the other axes ramp down");
+                      canopen::error_code_name(e.error_code) + "; the other axes ramp down",
+                  fields);
       broadcast({{"event", "fault"},
                  {"axis", name},
                  {"error_code", canopen::hex16(e.error_code)},
                  {"error", canopen::error_code_name(e.error_code)}});
       break;
-    case Event::Type::kEmcy:
+    }
+    case Event::Type::kEmcy: {
+      LogFields fields = axis_fields(e.axis, message_id::kEmcy);
+      fields.emcy = e.error_code;
       log_limited(e.error_code == 0 ? 6 : 4, "emcy " + name,
                   who + ": EMCY " + canopen::hex16(e.error_code) + " " + canopen::error_code_name(e.error_code) +
-                      ", error register " + canopen::hex8(e.error_register));
+                      ", error register " + canopen::hex8(e.error_register),
+                  fields);
       broadcast({{"event", "emcy"},
                  {"axis", name},
                  {"error_code", canopen::hex16(e.error_code)},
                  {"error", canopen::error_code_name(e.error_code)}});
       break;
+    }
     case Event::Type::kHeartbeatLost:
       metrics_->count_heartbeat_lost(e.axis);
-      log(3, who + ": heartbeat lost; the axis refuses moves until it returns, the others ramp down");
+      log(3, who + ": heartbeat lost; the axis refuses moves until it returns, the others ramp down",
+          axis_fields(e.axis, message_id::kHeartbeatLost));
       broadcast({{"event", "heartbeat-lost"}, {"axis", name}});
       break;
     case Event::Type::kHeartbeatRecovered:
-      log(6, who + ": heartbeat back");
+      log(6, who + ": heartbeat back", axis_fields(e.axis, message_id::kHeartbeatBack));
       broadcast({{"event", "heartbeat-recovered"}, {"axis", name}});
       break;
     case Event::Type::kBooted:
       if (stopping_) break;
-      log(4, who + ": booted again (reset or power cycle); configuring it again");
+      log(4, who + ": booted again (reset or power cycle); configuring it again",
+          axis_fields(e.axis, message_id::kBooted));
       if (auto it = reconfigure_.find(e.axis); it != reconfigure_.end()) {
         if (it->second.job) it->second.again = true;  // what the running setup did is lost with the reboot
       } else {
@@ -370,14 +393,16 @@ void Daemon::handle_event(const Event& e) {
       const std::string why(drives::to_string(static_cast<drives::FeedbackFault>(e.error_code)));
       log_limited(4, "feedback " + name,
                   who + ": feedback rejected (" + why + "; " + std::to_string(e.move_id) +
-                      " so far): not used, never sent back; a moving axis is stopped");
+                      " so far): not used, never sent back; a moving axis is stopped",
+                  axis_fields(e.axis, message_id::kFeedbackRejected));
       broadcast({{"event", "feedback-rejected"}, {"axis", name}, {"error", why}, {"count", e.move_id}});
       break;
     }
     case Event::Type::kLeftEnabled: {
       const std::string state(drives::to_string(drives::decode_state(e.error_code)));
       log_limited(4, "left " + name,
-                  who + ": left Operation Enabled (statusword " + canopen::hex16(e.error_code) + ", " + state + ")");
+                  who + ": left Operation Enabled (statusword " + canopen::hex16(e.error_code) + ", " + state + ")",
+                  axis_fields(e.axis));
       broadcast({{"event", "left-enabled"}, {"axis", name}, {"state", state}});
       break;
     }
@@ -387,7 +412,7 @@ void Daemon::handle_event(const Event& e) {
                     "%s: the drive's position changed from %.6g to %.6g rad (a reboot or a rehoming: an encoder "
                     "that is not absolute counts from a new origin); check the position before the next move",
                     who.c_str(), e.measurement.start_position_rad, e.measurement.final_position_rad);
-      log(4, b);
+      log(4, b, axis_fields(e.axis, message_id::kPositionJump));
       broadcast({{"event", "position-jump"},
                  {"axis", name},
                  {"from_rad", e.measurement.start_position_rad},
@@ -398,10 +423,13 @@ void Daemon::handle_event(const Event& e) {
       const auto state = static_cast<BusState>(e.error_code);
       const std::string& bus = config_.bus.interface;
       if (state == BusState::kUp) {
-        log(5, bus + " is up again; enable or fault-reset the axes that stopped before moving them");
+        log(5, bus + " is up again; enable or fault-reset the axes that stopped before moving them",
+            with_id(message_id::kBusState));
       } else {
-        log(2, bus + (state == BusState::kDown ? " is down" : " is bus-off") +
-                   ": every move ended, moves are refused until it returns (check the link, the wiring, termination)");
+        log(2,
+            bus + (state == BusState::kDown ? " is down" : " is bus-off") +
+                ": every move ended, moves are refused until it returns (check the link, the wiring, termination)",
+            with_id(message_id::kBusState));
       }
       broadcast({{"event", "bus"}, {"interface", bus}, {"state", std::string(to_string(state))}});
       break;
@@ -412,7 +440,8 @@ void Daemon::handle_event(const Event& e) {
                       (e.error_code == canopen::cob::kSync ? "a SYNC" : "an NMT command") + " (COB-ID " +
                       canopen::cob_id_hex(e.error_code) +
                       ") that jouled did not send; every moving axis ramps down. One bus has one master: stop the "
-                      "other one");
+                      "other one",
+                  with_id(message_id::kOtherMaster));
       broadcast({{"event", "other-master"}, {"cob_id", e.error_code}});
       break;
     }
@@ -451,12 +480,20 @@ void Daemon::finish_record(const Event& e) {
                          figure(r, "measured_copper_j"), figure(r, "predicted_electrical_j"),
                          figure(r, "measured_electrical_j"));
   }
-  for (const Json& r : records) {
+  for (std::size_t k = 0; k < records.size(); ++k) {
+    const Json& r = records[k];
+    const std::string result = r.value("result", std::string("?"));
     char b[300];
-    std::snprintf(b, sizeof b, "move %u %s: %s, copper %.4g J measured, %.4g J predicted, %.3g s", e.move_id,
-                  r.value("axis", std::string("?")).c_str(), r.value("result", std::string("?")).c_str(),
-                  r.value("measured_copper_j", 0.0), r.value("predicted_copper_j", 0.0), r.value("elapsed_s", 0.0));
-    log(6, b);
+    std::snprintf(b, sizeof b,
+                  "move %u %s: %s, copper %.4g J measured, %.4g J predicted, electrical %.4g J measured, %.3g s",
+                  e.move_id, r.value("axis", std::string("?")).c_str(), result.c_str(), figure(r, "measured_copper_j"),
+                  figure(r, "predicted_copper_j"), figure(r, "measured_electrical_j"), figure(r, "elapsed_s"));
+    LogFields fields = axis_fields(f.plan.axes[k].index, message_id::kMoveEnded);
+    fields.move = e.move_id;
+    fields.result = result;
+    fields.energy_j = figure(r, "measured_electrical_j");
+    fields.has_energy = std::isfinite(fields.energy_j);
+    log(result == "completed" ? 6 : 4, b, fields);
   }
   Json all(records);
   Json event = {{"event", "move"}, {"move", e.move_id}, {"records", all}};
@@ -464,7 +501,7 @@ void Daemon::finish_record(const Event& e) {
   if (log_error) {
     log_problem = "cannot write " + moves_.path() + ": " + log_error.message() + "; " + std::to_string(moves_.held()) +
                   " lines held in memory and written when it can take them (joulectl energy has the records)";
-    log_limited(3, "moves.jsonl", log_problem);
+    log_limited(3, "moves.jsonl", log_problem, with_id(message_id::kLogError));
     event["log_error"] = log_problem;
   }
   broadcast(event);

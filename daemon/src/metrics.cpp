@@ -57,9 +57,7 @@ class Writer {
     out_ += value;
     out_ += '\n';
   }
-  void sample(const std::string& name, const std::string& labels, double value) {
-    sample(name, labels, number(value));
-  }
+  void sample(const std::string& name, const std::string& labels, double value) { sample(name, labels, number(value)); }
   void sample(const std::string& name, const std::string& labels, std::uint64_t value) {
     sample(name, labels, std::to_string(value));
   }
@@ -164,8 +162,7 @@ std::string Metrics::render(const Status& s) const {
     w.sample("joule_move_energy_error_ratio_count", std::string("kind=\"") + kind + "\"", h->count);
   }
 
-  w.family("joule_cycle_latency_seconds", "histogram",
-           "Wake-up latency of the real-time cycle against its deadline.");
+  w.family("joule_cycle_latency_seconds", "histogram", "Wake-up latency of the real-time cycle against its deadline.");
   const LatencyHistogram& lat = s.stats.latency;
   std::uint64_t below = 0;
   std::size_t bin = 0;
@@ -190,12 +187,12 @@ std::string Metrics::render(const Status& s) const {
   w.sample("joule_bus_frames_total", bus + ",direction=\"rx\"", b.rx_frames);
   w.sample("joule_bus_frames_total", bus + ",direction=\"tx\"", b.tx_frames);
   w.family("joule_bus_errors_total", "counter", "CAN bus errors and lost frames, per kind.");
-  for (const auto& [kind, n] : {std::pair{"error_frame", b.error_frames}, std::pair{"bus_off", b.bus_off},
-                                std::pair{"error_passive", b.error_passive}, std::pair{"error_warning", b.error_warning},
-                                std::pair{"lost_arbitration", b.lost_arbitration},
-                                std::pair{"tx_timeout", b.tx_timeouts},
-                                std::pair{"controller_problem", b.controller_problems},
-                                std::pair{"rx_dropped", b.rx_dropped}, std::pair{"tx_failed", b.tx_failed}}) {
+  for (const auto& [kind, n] :
+       {std::pair{"error_frame", b.error_frames}, std::pair{"bus_off", b.bus_off},
+        std::pair{"error_passive", b.error_passive}, std::pair{"error_warning", b.error_warning},
+        std::pair{"lost_arbitration", b.lost_arbitration}, std::pair{"tx_timeout", b.tx_timeouts},
+        std::pair{"controller_problem", b.controller_problems}, std::pair{"rx_dropped", b.rx_dropped},
+        std::pair{"tx_failed", b.tx_failed}}) {
     w.sample("joule_bus_errors_total", bus + ",kind=\"" + kind + "\"", n);
   }
   w.family("joule_bus_up", "gauge", "1 while the CAN interface is up and not bus-off.");
@@ -205,7 +202,8 @@ std::string Metrics::render(const Status& s) const {
   for (std::size_t i = 0; i < axes_.size() && i < s.axes.size(); ++i) {
     const std::string axis = label("axis", axes_[i]);
     for (const auto& [state, name] : kStates)
-      w.sample("joule_drive_state", axis + ",state=\"" + name + "\"", std::uint64_t{s.axes[i].state == state ? 1U : 0U});
+      w.sample("joule_drive_state", axis + ",state=\"" + name + "\"",
+               std::uint64_t{s.axes[i].state == state ? 1U : 0U});
   }
   w.family("joule_heartbeat_lost_total", "counter", "Times the axis's drive heartbeat was lost.");
   for (std::size_t i = 0; i < axes_.size(); ++i)

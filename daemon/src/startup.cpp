@@ -30,6 +30,7 @@ constexpr auto kEnableWait = std::chrono::seconds{10};
 }  // namespace
 
 Daemon::Daemon(config::Config config) : config_(std::move(config)) {
+  journal_ = Journal::stderr_is_journal();
   for (const auto& a : config_.axes) axis_names_.push_back(a.name);
 }
 
@@ -67,7 +68,7 @@ int Daemon::run() {
   std::snprintf(ready, sizeof ready, "%zu axes enabled, SYNC every %.3g ms on %s from %s", config_.axes.size(),
                 std::chrono::duration<double, std::milli>(config_.bus.sync_period).count(),
                 config_.bus.interface.c_str(), kernel_sync_ ? "the kernel (CAN_BCM)" : "user space");
-  log(6, std::string("ready: ") + ready + ", control socket " + config_.control.socket);
+  log(6, std::string("ready: ") + ready + ", control socket " + config_.control.socket, with_id(message_id::kReady));
   notify_.ready(ready);
   loop();
   return 0;
@@ -330,11 +331,13 @@ Configured setup_axis(canopen::Bus& bus, const config::AxisConfig& a, const conf
 
 void Daemon::apply(std::size_t i, const Configured& c) {
   const config::AxisConfig& a = config_.axes[i];
-  for (const auto& [priority, message] : c.notes) log(priority, message);
+  for (const auto& [priority, message] : c.notes) log(priority, message, axis_fields(i));
   units_[i] = c.units;
   current_actual_[i] = c.current_actual;
-  log(6, "axis '" + a.name + "' (node " + std::to_string(a.node) + ", " + std::string(drives::to_string(a.mode)) +
-             "): configured");
+  log(6,
+      "axis '" + a.name + "' (node " + std::to_string(a.node) + ", " + std::string(drives::to_string(a.mode)) +
+          "): configured",
+      axis_fields(i));
 }
 
 void Daemon::configure(std::size_t i) { apply(i, setup_axis(*worker_bus_, config_.axes[i], config_.bus)); }
@@ -362,9 +365,14 @@ void Daemon::enable_all() {
         throw std::runtime_error("axis '" + config_.axes[e.axis].name + "' cannot be enabled: " +
                                  drives::describe(e.failure, drives::EnablerConfig{}.state_timeout));
       }
-      if (e.type == Event::Type::kEmcy)
-        log(4, "axis '" + config_.axes[e.axis].name + "': EMCY " + canopen::hex16(e.error_code) + " " +
-                   canopen::error_code_name(e.error_code));
+      if (e.type == Event::Type::kEmcy) {
+        LogFields fields = axis_fields(e.axis, message_id::kEmcy);
+        fields.emcy = e.error_code;
+        log(4,
+            "axis '" + config_.axes[e.axis].name + "': EMCY " + canopen::hex16(e.error_code) + " " +
+                canopen::error_code_name(e.error_code),
+            fields);
+      }
     }
     ::usleep(5000);
   }

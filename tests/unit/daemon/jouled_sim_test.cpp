@@ -4,12 +4,18 @@
 // simulated drives' own integrals (0x2000, read through jouled's sdo-read) are the truth.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <sys/un.h>
 #include <unistd.h>
 
 #include <cmath>
 #include <csignal>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <optional>
 #include <random>
 #include <sstream>
 #include <string>
@@ -32,8 +38,9 @@ class JouledSim : public ::testing::Test {
   std::string dir;
   std::unique_ptr<Subprocess> daemon;
   std::unique_ptr<Control> control;
-  std::string extra_yaml;  // more top-level keys for joule.yaml
-  std::string launcher;    // a command jouled runs under (sh syntax), e.g. unshare
+  std::string extra_yaml;    // more top-level keys for joule.yaml
+  std::string command;       // how jouled is started (sh), when not the usual way
+  bool ready_in_log = true;  // wait for "ready:" on jouled's stderr
 
   void SetUp() override {
     dir = ::testing::TempDir() + "jouled-sim-" + std::to_string(::getpid());
@@ -64,15 +71,18 @@ class JouledSim : public ::testing::Test {
         << "log: {directory: " << dir << "/log}\n"
         << "realtime: {priority: 50}\n"
         << extra_yaml;
-    daemon = std::make_unique<Subprocess>(std::vector<std::string>{
-        "sh", "-c",
-        launcher + std::string(" exec ") + JOULED_EXE + " --config " + dir + "/joule.yaml 2>" + dir + "/jouled.log"});
+    if (command.empty())
+      command = std::string("exec ") + JOULED_EXE + " --config " + dir + "/joule.yaml 2>" + dir + "/jouled.log";
+    daemon = std::make_unique<Subprocess>(std::vector<std::string>{"sh", "-c", command});
     for (int i = 0; i < 200 && !std::filesystem::exists(dir + "/jouled.sock"); ++i) std::this_thread::sleep_for(50ms);
-    for (int i = 0;
-         i < 300 && output().find("ready:") == std::string::npos && output().find("error") == std::string::npos; ++i) {
+    for (int i = 0; ready_in_log && i < 300 && output().find("ready:") == std::string::npos &&
+                    output().find("error") == std::string::npos;
+         ++i) {
       std::this_thread::sleep_for(50ms);
     }
-    ASSERT_THAT(output(), HasSubstr("ready:"));
+    if (ready_in_log) {
+      ASSERT_THAT(output(), HasSubstr("ready:"));
+    }
     control = std::make_unique<Control>(dir + "/jouled.sock");
     ASSERT_TRUE(control->connected());
   }
@@ -208,6 +218,128 @@ TEST_F(JouledSim, metrics_for_the_textfile_collector_pass_promtool_and_count_wha
   EXPECT_GT(sample_value(text, "joule_cycle_latency_seconds_count"), 100.0) << text;
   EXPECT_EQ(sample_value(text, "joule_move_energy_error_ratio_count{kind=\"copper\"}"), 1.0) << text;
   EXPECT_GT(sample_value(text, "joule_bus_frames_total{bus=\"sim\",direction=\"tx\"}"), 100.0) << text;
+}
+
+// A datagram socket standing in for journald's /run/systemd/journal/socket: it reads the native
+// protocol (KEY=value lines, and KEY, a 64-bit little-endian length and the bytes for a value
+// with a newline) into one map per entry.
+class FakeJournal {
+ public:
+  using Entry = std::map<std::string, std::string>;
+  explicit FakeJournal(const std::string& path) {
+    fd_ = ::socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+    sockaddr_un a{};
+    a.sun_family = AF_UNIX;
+    std::snprintf(a.sun_path, sizeof a.sun_path, "%s", path.c_str());
+    ok_ = fd_ >= 0 && ::bind(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
+  }
+  ~FakeJournal() {
+    if (fd_ >= 0) ::close(fd_);
+  }
+  bool ok() const { return ok_; }
+  std::optional<Entry> next(std::chrono::milliseconds timeout) {
+    pollfd p{fd_, POLLIN, 0};
+    if (::poll(&p, 1, static_cast<int>(timeout.count())) != 1) return std::nullopt;
+    std::string buf(256 * 1024, '\0');
+    const ssize_t n = ::recv(fd_, buf.data(), buf.size(), 0);
+    if (n <= 0) return std::nullopt;
+    buf.resize(static_cast<std::size_t>(n));
+    Entry e;
+    std::size_t at = 0;
+    while (at < buf.size()) {
+      const std::size_t eq = buf.find_first_of("=\n", at);
+      if (eq == std::string::npos) break;
+      const std::string key = buf.substr(at, eq - at);
+      if (buf[eq] == '=') {
+        const std::size_t end = buf.find('\n', eq);
+        e[key] = buf.substr(eq + 1, end - eq - 1);
+        at = end == std::string::npos ? buf.size() : end + 1;
+      } else {
+        std::uint64_t len = 0;
+        for (std::size_t k = 8; k-- > 0;) len = len << 8 | static_cast<unsigned char>(buf[eq + 1 + k]);
+        e[key] = buf.substr(eq + 9, len);
+        at = eq + 9 + len + 1;
+      }
+    }
+    return e;
+  }
+  // The next entry with this MESSAGE_ID (others are kept in `seen`).
+  std::optional<Entry> wait_for(const std::string& id, std::chrono::milliseconds timeout) {
+    const auto end = std::chrono::steady_clock::now() + timeout;
+    while (std::chrono::steady_clock::now() < end) {
+      auto e = next(std::chrono::duration_cast<std::chrono::milliseconds>(end - std::chrono::steady_clock::now()));
+      if (!e) break;
+      seen.push_back(*e);
+      if ((*e)["MESSAGE_ID"] == id) return e;
+    }
+    return std::nullopt;
+  }
+  std::vector<Entry> seen;
+
+ private:
+  int fd_ = -1;
+  bool ok_ = false;
+};
+
+// Under systemd (JOURNAL_STREAM names jouled's stderr) every message is a journal entry with
+// fields: jouled runs in a private mount namespace whose /run/systemd/journal is this test's
+// directory, so sd_journal_sendv reaches the test's socket as it would reach journald. The start,
+// a move (AXIS, NODE, MOVE, RESULT, ENERGY_J), a drive fault with its EMCY code, and the stop are
+// read back with their MESSAGE_IDs and priorities; nothing goes to stderr.
+TEST_F(JouledSim, under_systemd_each_message_is_a_journal_entry_with_fields) {
+  ASSERT_EQ(::geteuid(), 0U) << "a private mount namespace needs root (CI runs as root)";
+  std::filesystem::create_directories(dir + "/journal");
+  FakeJournal journal(dir + "/journal/socket");
+  ASSERT_TRUE(journal.ok()) << std::strerror(errno);
+  std::ofstream(dir + "/run.sh") << "set -e\n"
+                                    "mount -t tmpfs tmpfs /run\n"
+                                    "mkdir -p /run/systemd/journal\n"
+                                    "mount --bind \"$1/journal\" /run/systemd/journal\n"
+                                    "exec 2>\"$1/jouled.log\"\n"
+                                    "JOURNAL_STREAM=$(stat -L -c %d:%i /proc/self/fd/2)\n"
+                                    "export JOURNAL_STREAM\n"
+                                    "exec \"$2\" --config \"$1/joule.yaml\"\n";
+  command = "exec unshare -m --propagation private sh " + dir + "/run.sh " + dir + " " + JOULED_EXE;
+  ready_in_log = false;
+  ASSERT_NO_FATAL_FAILURE(start());
+  auto ready = journal.wait_for("8479f83c6d3a4d78a1eb9f325386d8c8", 20s);
+  ASSERT_TRUE(ready) << output();
+  EXPECT_THAT((*ready)["MESSAGE"], HasSubstr("ready: 2 axes enabled"));
+  EXPECT_EQ((*ready)["PRIORITY"], "6");
+  EXPECT_EQ((*ready)["SYSLOG_IDENTIFIER"], "jouled");
+  bool configured = false;
+  for (auto& e : journal.seen) configured = configured || (e["AXIS"] == "turn" && e["NODE"] == "3");
+  EXPECT_TRUE(configured) << "the set-up messages name their axis";
+
+  const Json m = control->call({{"cmd", "move"}, {"targets", {{"lift", 2.0}}}, {"duration", 0.3}, {"wait", true}}, 20s);
+  ASSERT_TRUE(m.value("ok", false)) << m.dump();
+  auto moved = journal.wait_for("52eb440886784a2a9f4363af2ecdc366", 10s);
+  ASSERT_TRUE(moved);
+  EXPECT_EQ((*moved)["AXIS"], "lift");
+  EXPECT_EQ((*moved)["NODE"], "2");
+  EXPECT_EQ((*moved)["MOVE"], std::to_string(m["move"].get<int>()));
+  EXPECT_EQ((*moved)["RESULT"], "completed");
+  EXPECT_NEAR(std::stod((*moved)["ENERGY_J"]), m["records"][0]["measured_electrical_j"].get<double>(), 1e-6);
+
+  // A drive fault (the simulated drive's test object raises one): EMCY and fault entries.
+  const Json w = control->call(
+      {{"cmd", "sdo-write"}, {"node", 3}, {"index", "0x2100"}, {"sub", 3}, {"type", "u16"}, {"value", 0x2310}});
+  ASSERT_TRUE(w.value("ok", false)) << w.dump();
+  auto fault = journal.wait_for("16fa738b8ebe4e5ba15f1eb48714c7a5", 10s);
+  ASSERT_TRUE(fault);
+  EXPECT_EQ((*fault)["AXIS"], "turn");
+  EXPECT_EQ((*fault)["EMCY"], "0x2310");
+  EXPECT_EQ((*fault)["PRIORITY"], "3");
+  bool emcy = false;
+  for (auto& e : journal.seen)
+    emcy = emcy || (e["MESSAGE_ID"] == "d7e31a67af9049a9b2d05c27390f37e1" && e["EMCY"] == "0x2310");
+  EXPECT_TRUE(emcy);
+
+  daemon->signal(SIGTERM);
+  EXPECT_EQ(daemon->wait(15s), 0);
+  daemon.reset();
+  EXPECT_TRUE(journal.wait_for("91d1fa59571a47cea2e91976a819106e", 5s)) << "the stop is an entry";
+  EXPECT_EQ(output(), "") << "stderr stays empty under the journal";
 }
 
 // joulectl identify's request on the simulated drives, whose motors are the configured ones: J,

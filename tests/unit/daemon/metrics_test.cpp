@@ -29,9 +29,9 @@ TEST(Metrics, label_values_are_escaped_as_the_text_format_says) {
 TEST(Metrics, error_histogram_is_cumulative_and_counts_only_completed_moves) {
   Metrics m({"a"}, "can0");
   m.count_move("a", "s-curve", "completed", 1.0, 1.003, 1.0, 0.97);  // +0.3 %, −3 %
-  m.count_move("a", "s-curve", "completed", 1.0, 1.5, 1.0, 1.0);      // +50 %: only in +Inf
-  m.count_move("a", "s-curve", "stopped", 1.0, 0.1, 1.0, 0.1);        // counted, not in the histogram
-  m.count_move("a", "optimal", "completed", 0.0, 0.1, 0.0, 0.1);      // nothing predicted: no ratio
+  m.count_move("a", "s-curve", "completed", 1.0, 1.5, 1.0, 1.0);     // +50 %: only in +Inf
+  m.count_move("a", "s-curve", "stopped", 1.0, 0.1, 1.0, 0.1);       // counted, not in the histogram
+  m.count_move("a", "optimal", "completed", 0.0, 0.1, 0.0, 0.1);     // nothing predicted: no ratio
   const std::string t = m.render(Status{});
   EXPECT_EQ(value(t, "joule_moves_total{axis=\"a\",profile=\"s-curve\",result=\"completed\"}"), 2.0);
   EXPECT_EQ(value(t, "joule_moves_total{axis=\"a\",profile=\"s-curve\",result=\"stopped\"}"), 1.0);

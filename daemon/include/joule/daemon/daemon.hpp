@@ -26,6 +26,7 @@
 #include "joule/daemon/control_protocol.hpp"
 #include "joule/daemon/control_server.hpp"
 #include "joule/daemon/cycle.hpp"
+#include "joule/daemon/journal.hpp"
 #include "joule/daemon/logs.hpp"
 #include "joule/daemon/metrics.hpp"
 #include "joule/daemon/move_log.hpp"
@@ -140,7 +141,9 @@ class Daemon final : private ControlHandler {
   Json status_json();
   void reply(ClientId client, const Json& id, const Json& body);
   void broadcast(const Json& event);
-  void log(int priority, const std::string& message);
+  void log(int priority, const std::string& message, const LogFields& fields = {});
+  LogFields axis_fields(std::size_t axis, std::string_view message_id = {}) const;
+  bool journal_ = false;  // stderr is the journal: entries with fields
   // Every NMT command jouled sends, so that the cycle can tell it from another master's.
   std::error_code send_nmt(canopen::NmtCommand command, unsigned node);
   // Before jouled sends anything: another master's SYNC, NMT, SDO requests or heartbeat on
@@ -185,7 +188,7 @@ class Daemon final : private ControlHandler {
   void write_metrics(bool now);
   LogLimiter limiter_;
   // A line of a kind that may repeat fast (EMCY, faults, feedback), through the limiter.
-  void log_limited(int priority, const std::string& key, const std::string& message);
+  void log_limited(int priority, const std::string& key, const std::string& message, const LogFields& fields = {});
   std::map<std::uint32_t, InFlight> in_flight_;
   std::uint32_t next_move_id_ = 1;
   std::vector<Waiter> waiters_;

@@ -34,11 +34,11 @@ namespace joule::daemon {
 class Metrics {
  public:
   // The buckets' upper bounds of the energy error histogram (+Inf added).
-  static constexpr std::array<double, 13> kErrorBuckets{-0.2,  -0.1,  -0.05, -0.02, -0.01, -0.005, 0.0,
-                                                        0.005, 0.01,  0.02,  0.05,  0.1,   0.2};
+  static constexpr std::array<double, 13> kErrorBuckets{-0.2,  -0.1, -0.05, -0.02, -0.01, -0.005, 0.0,
+                                                        0.005, 0.01, 0.02,  0.05,  0.1,   0.2};
   // The cycle latency's, in seconds: edges of LatencyHistogram's bins.
-  static constexpr std::array<double, 11> kLatencyBuckets{10e-6,  20e-6, 50e-6, 100e-6, 200e-6, 500e-6,
-                                                          1e-3,   2e-3,  5e-3,  10e-3,  20e-3};
+  static constexpr std::array<double, 11> kLatencyBuckets{10e-6, 20e-6, 50e-6, 100e-6, 200e-6, 500e-6,
+                                                          1e-3,  2e-3,  5e-3,  10e-3,  20e-3};
 
   explicit Metrics(std::vector<std::string> axis_names, std::string bus_name);
 
