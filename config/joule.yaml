@@ -58,3 +58,9 @@ log:
 realtime:
   priority: 80
   cpu: 1
+
+# Prometheus metrics for node-exporter's textfile collector (the directory must be writable by
+# the joule user: install -d -g joule -m 2775 /var/lib/prometheus/node-exporter).
+# metrics:
+#   textfile: /var/lib/prometheus/node-exporter/joule.prom
+#   period_ms: 10000

@@ -122,6 +122,7 @@ joule_unit_test(daemon_unit_tests
           unit/daemon/notify_test.cpp unit/daemon/sync_steering_test.cpp unit/daemon/metrics_test.cpp
   LIBS joule::daemon joule::vdrive)
 target_include_directories(daemon_unit_tests PRIVATE support)
+target_compile_definitions(daemon_unit_tests PRIVATE JOULE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 joule_vcan_test(jouled_vcan_tests
   SOURCES vcan/jouled_test.cpp

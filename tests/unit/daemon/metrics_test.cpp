@@ -4,10 +4,13 @@
 #include "joule/daemon/metrics.hpp"
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <regex>
+#include <set>
 #include <sstream>
 
 namespace joule::daemon {
@@ -93,6 +96,32 @@ TEST(Metrics, a_write_that_fails_reports_it_and_leaves_the_old_file) {
   EXPECT_FALSE(std::filesystem::exists(dir + "/joule.prom.tmp"));
   const std::error_code ec = m.write(dir + "/missing/joule.prom", Status{});
   EXPECT_EQ(ec, std::errc::no_such_file_or_directory) << ec.message();
+}
+
+// The Grafana dashboard asks only for series jouled writes: every joule_* name in its queries is a
+// family (or a histogram's _bucket) of the exposition.
+TEST(Metrics, the_grafana_dashboard_queries_only_metrics_jouled_writes) {
+  std::ifstream in(JOULE_SOURCE_DIR "/contrib/grafana-joule.json");
+  ASSERT_TRUE(in) << "contrib/grafana-joule.json";
+  const nlohmann::json dash = nlohmann::json::parse(in);
+  Metrics m({"a"}, "can0");
+  m.count_move("a", "optimal", "completed", 1.0, 1.0, 1.0, 1.0);
+  const std::string text = m.render(Status{});
+  std::set<std::string> written;
+  const std::regex sample(R"((?:^|\n)(joule_[a-z_]+)[{ ])");
+  for (auto it = std::sregex_iterator(text.begin(), text.end(), sample); it != std::sregex_iterator(); ++it)
+    written.insert((*it)[1]);
+  int queries = 0;
+  const std::regex name(R"(joule_[a-z_]+)");
+  for (const auto& panel : dash.at("panels")) {
+    for (const auto& target : panel.at("targets")) {
+      const std::string expr = target.at("expr");
+      ++queries;
+      for (auto it = std::sregex_iterator(expr.begin(), expr.end(), name); it != std::sregex_iterator(); ++it)
+        EXPECT_TRUE(written.count(it->str())) << it->str() << " in " << expr;
+    }
+  }
+  EXPECT_GE(queries, 8);
 }
 
 }  // namespace
