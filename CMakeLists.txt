@@ -33,6 +33,7 @@ add_subdirectory(config)
 add_subdirectory(vdrive)
 add_subdirectory(daemon)
 add_subdirectory(systemd)
+add_subdirectory(contrib)
 
 # jouled and joulectl link no emulator code (the simulated bus loads joule-sim.so at run time).
 include(cmake/JouleLinkCheck.cmake)

@@ -137,8 +137,9 @@ joule_unit_test(jouled_sim_tests
   SOURCES unit/daemon/jouled_sim_test.cpp
   LIBS joule_test_support nlohmann_json::nlohmann_json)
 target_include_directories(jouled_sim_tests PRIVATE support)
-target_compile_definitions(jouled_sim_tests PRIVATE JOULED_EXE="$<TARGET_FILE:jouled>")
-add_dependencies(jouled_sim_tests jouled)
+target_compile_definitions(jouled_sim_tests PRIVATE JOULED_EXE="$<TARGET_FILE:jouled>"
+  JOULECTL_EXE="$<TARGET_FILE:joulectl>" JOULE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(jouled_sim_tests jouled joulectl)
 
 # The systemd unit: verify prints nothing; the offline security exposure stays low (1.6 today).
 add_test(NAME unit.systemd_unit COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/systemd/check_unit.sh

@@ -342,6 +342,35 @@ TEST_F(JouledSim, under_systemd_each_message_is_a_journal_entry_with_fields) {
   EXPECT_EQ(output(), "") << "stderr stays empty under the journal";
 }
 
+// joulectl's bash completion, run by bash as it would be on a Tab: subcommands, options and their
+// values, and the axis names, which come from the running jouled (through joulectl status).
+TEST_F(JouledSim, bash_completion_offers_subcommands_options_and_the_running_jouleds_axes) {
+  ASSERT_NO_FATAL_FAILURE(start());
+  auto complete = [&](const std::string& words) {
+    const std::string script = "PATH=" + std::filesystem::path(JOULECTL_EXE).parent_path().string() +
+                               ":$PATH; source " JOULE_SOURCE_DIR "/contrib/joulectl.bash-completion; COMP_WORDS=(" +
+                               words + "); COMP_CWORD=$((${#COMP_WORDS[@]} - 1)); _joulectl; echo \"${COMPREPLY[*]}\"";
+    std::ofstream(dir + "/complete.sh") << script << "\n";
+    Subprocess bash({"bash", dir + "/complete.sh"});
+    std::string said;
+    while (auto line = bash.read_line(10s)) said += *line;
+    EXPECT_EQ(bash.wait(10s), 0) << words;
+    return said;
+  };
+  const std::string socket = dir + "/jouled.sock";
+  EXPECT_EQ(complete("joulectl mo"), "move");
+  EXPECT_EQ(complete("joulectl --socket " + socket + " enable ''"),
+            "lift turn --iface -i --socket -s --json --timeout --retries --block --no-block --help");
+  EXPECT_EQ(complete("joulectl -s " + socket + " move l"), "lift");
+  EXPECT_EQ(complete("joulectl -s " + socket + " move lift --to 1 --profile s-"), "s-curve");
+  EXPECT_EQ(complete("joulectl -s " + socket + " identify t"), "turn");
+  EXPECT_EQ(complete("joulectl -s " + socket + " identify turn ''"), "") << "one axis only";
+  EXPECT_EQ(complete("joulectl sdo read 2 0x6041 0 u1"), "u16");
+  EXPECT_EQ(complete("joulectl nmt reset-"), "reset-comm");
+  EXPECT_EQ(complete("joulectl -s " + dir + "/nowhere.sock stop ''").find("lift"), std::string::npos)
+      << "no jouled there: no axes, and no error";
+}
+
 // joulectl identify's request on the simulated drives, whose motors are the configured ones: J,
 // b and τc over wide seeded ranges come back within the tolerances, the plot is written,
 // --apply replaces the model the planner uses, and what is not allowed is refused.
