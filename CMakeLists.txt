@@ -34,6 +34,7 @@ add_subdirectory(vdrive)
 add_subdirectory(daemon)
 add_subdirectory(systemd)
 add_subdirectory(contrib)
+add_subdirectory(man)
 
 # jouled and joulectl link no emulator code (the simulated bus loads joule-sim.so at run time).
 include(cmake/JouleLinkCheck.cmake)

@@ -141,6 +141,11 @@ target_compile_definitions(jouled_sim_tests PRIVATE JOULED_EXE="$<TARGET_FILE:jo
   JOULECTL_EXE="$<TARGET_FILE:joulectl>" JOULE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(jouled_sim_tests jouled joulectl)
 
+# The man pages built from man/*.md and the README.
+add_test(NAME unit.man_pages COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/man/check_pages.sh ${JOULE_MAN_DIR}
+  ${PROJECT_SOURCE_DIR}/README.md)
+set_tests_properties(unit.man_pages PROPERTIES LABELS unit)
+
 # The systemd unit: verify prints nothing; the offline security exposure stays low (1.6 today).
 add_test(NAME unit.systemd_unit COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/systemd/check_unit.sh
   ${PROJECT_SOURCE_DIR}/systemd/jouled.service $<TARGET_FILE:jouled> 2.0)
