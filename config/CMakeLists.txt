@@ -7,4 +7,10 @@ target_include_directories(joule_config PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(joule_config PUBLIC joule::profiles joule::drives yaml-cpp PRIVATE joule::warnings)
-install(FILES joule.yaml demo.yaml DESTINATION ${CMAKE_INSTALL_SYSCONFDIR}/joule)
+# The installed demo.yaml names the installed EDS (in the tree it is ../drives/joule-vdrive.eds).
+file(READ demo.yaml demo)
+string(REPLACE "../drives/joule-vdrive.eds" "${CMAKE_INSTALL_FULL_DATADIR}/joule/joule-vdrive.eds" demo "${demo}")
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/demo.yaml "${demo}")
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS demo.yaml)
+install(FILES joule.yaml ${CMAKE_CURRENT_BINARY_DIR}/demo.yaml DESTINATION ${CMAKE_INSTALL_SYSCONFDIR}/joule)
+install(FILES ${PROJECT_SOURCE_DIR}/drives/joule-vdrive.eds DESTINATION ${CMAKE_INSTALL_DATADIR}/joule)

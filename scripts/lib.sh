@@ -39,7 +39,7 @@ joule_tsan_tests() {
   [ -f "$dir/CMakeCache.txt" ] || generator=(-G Ninja)
   cmake -S "$JOULE_ROOT" -B "$dir" "${generator[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DJOULE_BUILD_BENCHMARKS=OFF \
     -DCMAKE_CXX_FLAGS="$flags" -DCMAKE_EXE_LINKER_FLAGS="$flags" -DCMAKE_MODULE_LINKER_FLAGS="$flags" >/dev/null
-  cmake --build "$dir" --parallel "$(nproc)" --target canopen_unit_tests daemon_unit_tests jouled_sim_tests jouled joule-sim
+  cmake --build "$dir" --parallel "$(nproc)" --target canopen_unit_tests daemon_unit_tests jouled_sim_tests jouled joulectl joule-sim
   for t in canopen_unit_tests daemon_unit_tests jouled_sim_tests; do
     joule_log "ThreadSanitizer: $t"
     TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1" "$dir/tests/$t" --gtest_brief=1 || return 1

@@ -146,6 +146,12 @@ add_test(NAME unit.man_pages COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/man/check_pages
   ${PROJECT_SOURCE_DIR}/README.md)
 set_tests_properties(unit.man_pages PROPERTIES LABELS unit)
 
+# The Debian package: scripts/package builds it (its own release tree, build-package/), then it is
+# linted, installed into a throw-away root, checked and purged. Label `package`: scripts/test runs
+# it after the rest, in CI or with JOULE_PACKAGE=1.
+add_test(NAME package.debian COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/package/check_deb.sh --build ${PROJECT_SOURCE_DIR})
+set_tests_properties(package.debian PROPERTIES LABELS package TIMEOUT 1800)
+
 # The systemd unit: verify prints nothing; the offline security exposure stays low (1.6 today).
 add_test(NAME unit.systemd_unit COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/systemd/check_unit.sh
   ${PROJECT_SOURCE_DIR}/systemd/jouled.service $<TARGET_FILE:jouled> 2.0)

@@ -24,8 +24,11 @@ constexpr TypeName kTypeNames[] = {
 std::string range_of(DataType t) {
   const unsigned bits = *bit_size(t);
   if (is_signed(t)) {
-    return "-" + std::to_string(std::uint64_t{1} << (bits - 1)) + ".." +
-           std::to_string((std::uint64_t{1} << (bits - 1)) - 1);
+    std::string range = "-";  // appended, not "-" + string&& (GCC 12's false -Wrestrict)
+    range += std::to_string(std::uint64_t{1} << (bits - 1));
+    range += "..";
+    range += std::to_string((std::uint64_t{1} << (bits - 1)) - 1);
+    return range;
   }
   return "0.." +
          std::to_string(bits == 64 ? std::numeric_limits<std::uint64_t>::max() : (std::uint64_t{1} << bits) - 1);
@@ -158,7 +161,8 @@ std::string format_value(DataType type, std::span<const std::uint8_t> bytes) {
     char b[4];
     for (std::uint8_t x : bytes) {
       std::snprintf(b, sizeof b, "%02X", x);
-      hex += (hex.empty() ? "" : " ") + std::string(b);
+      if (!hex.empty()) hex += ' ';
+      hex += b;
     }
     return hex;
   }

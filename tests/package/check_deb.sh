@@ -1,0 +1,52 @@
+#!/bin/sh
+# The Debian package in a throw-away root (dpkg --root, maintainer scripts run chrootless with
+# DPKG_ROOT): lintian finds no error; it installs; its postinst creates the joule user in that root;
+# the /etc/joule files are conffiles; the installed jouled checks the installed configuration;
+# the man pages open; a purge leaves nothing behind.
+# usage: check_deb.sh joule_VERSION_ARCH.deb, or check_deb.sh --build SOURCE_DIR (scripts/package first)
+set -eu
+if [ "$1" = --build ]; then
+  deb=$("$2/scripts/package" | tail -n 1)
+else
+  deb=$(realpath "$1")
+fi
+root=$(mktemp -d /tmp/joule-deb-root.XXXXXX)
+trap 'rm -rf "$root"' EXIT
+fail() { echo "FAIL: $*"; exit 1; }
+
+echo "== lintian"
+lintian --fail-on error "$deb" 2>/dev/null || fail "lintian reports errors: $(lintian "$deb" 2>/dev/null)"
+
+echo "== dpkg --root $root -i"
+mkdir -p "$root/var/lib/dpkg/info" "$root/var/lib/dpkg/updates" "$root/etc"
+: >"$root/var/lib/dpkg/status"
+# The root has no libc of its own: the binaries run with the host's, so dependencies are forced.
+dpkg --root="$root" --log=/dev/null --force-script-chrootless --force-depends -i "$deb" >"$root/dpkg.out" 2>&1 ||
+  fail "dpkg could not install $deb: $(cat "$root/dpkg.out")"
+grep -i "warning\|error" "$root/dpkg.out" | grep -v "dependency problems\|depends on" || true
+grep -q '^joule:' "$root/etc/passwd" || fail "postinst did not create the joule user in the root"
+grep -q '^joule:' "$root/etc/group" || fail "postinst did not create the joule group in the root"
+status=$(dpkg --root="$root" -s joule)
+echo "$status" | grep -q '^Status: install ok installed' || fail "not installed: $status"
+echo "$status" | grep -q '/etc/joule/joule.yaml [0-9a-f]' || fail "/etc/joule/joule.yaml is not a conffile"
+for f in usr/sbin/jouled usr/bin/joulectl usr/bin/joule-profile usr/bin/joule-vdrive lib/systemd/system/jouled.service \
+  usr/lib/sysusers.d/joule.conf usr/share/bash-completion/completions/joulectl usr/share/man/man5/joule.yaml.5.gz; do
+  [ -e "$root/$f" ] || fail "$f is not in the package"
+done
+
+echo "== the installed jouled checks the installed configuration"
+"$root/usr/sbin/jouled" --check --config "$root/etc/joule/joule.yaml" || fail "jouled --check refused the shipped joule.yaml"
+# demo.yaml names the installed EDS by its absolute path: checked where /usr/share is the root's.
+unshare -m --propagation private sh -c 'mount -t tmpfs tmpfs /usr/share && mkdir /usr/share/joule &&
+  mount --bind "$1/usr/share/joule" /usr/share/joule && exec "$1/usr/sbin/jouled" --check --config "$1/etc/joule/demo.yaml"' \
+  _ "$root" || fail "jouled --check refused the shipped demo.yaml with the shipped EDS"
+printf 'axes: [{name: a, node: 2, motor: {torque_constant: 0.1}, typo: 1}]\n' >"$root/bad.yaml"
+if "$root/usr/sbin/jouled" --check --config "$root/bad.yaml" 2>/dev/null; then fail "a typo passed --check"; fi
+man -l "$root/usr/share/man/man8/jouled.8.gz" >/dev/null 2>&1 || fail "jouled(8) does not open"
+
+echo "== dpkg --purge"
+dpkg --root="$root" --log=/dev/null --force-script-chrootless --purge joule >"$root/dpkg.out" 2>&1 ||
+  fail "purge failed: $(cat "$root/dpkg.out")"
+[ ! -e "$root/usr/sbin/jouled" ] || fail "jouled is still there after the purge"
+[ ! -e "$root/etc/joule/joule.yaml" ] || fail "the conffile is still there after the purge"
+echo "package: $(basename "$deb") installs, checks its configuration and purges cleanly"
