@@ -73,7 +73,7 @@ void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {
   r.keys(n, "an axis",
          {"name", "node", "mode", "eds", "encoder_increments", "gear_ratio", "motor", "limits", "heartbeat_timeout_ms",
           "profile", "timing", "position_tolerance", "settle_timeout_ms", "feedback", "on_master_lost", "encoder_type",
-          "identity"});
+          "identity", "brake", "quick_stop"});
   if (!n["name"]) r.fail(n, "an axis needs 'name'");
   if (!n["node"]) r.fail(n, "an axis needs 'node' (1..127)");
   a.name = r.text(n["name"], "name");
@@ -152,6 +152,29 @@ void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {
       a.on_master_lost = MasterLost::kNone;
     else
       r.fail(n["on_master_lost"], "on_master_lost = " + m + ": expected quick_stop, disable, fault or none");
+  }
+  if (const YAML::Node b = n["brake"]) {
+    r.keys(b, "brake", {"control", "engage_delay_ms", "release_delay_ms"});
+    if (!b["control"]) r.fail(b, "brake: control is required (drive: the drive switches the brake; jouled: 0x60FE)");
+    const std::string c = r.text(b["control"], "brake.control");
+    if (c == "drive")
+      a.brake.control = BrakeConfig::Control::kDrive;
+    else if (c == "jouled")
+      a.brake.control = BrakeConfig::Control::kJouled;
+    else
+      r.fail(b["control"], "brake.control = " + c + ": expected drive or jouled");
+    if (b["engage_delay_ms"])
+      a.brake.engage_delay =
+          std::chrono::milliseconds{r.integer(b["engage_delay_ms"], "brake.engage_delay_ms", 0, 10000)};
+    if (b["release_delay_ms"])
+      a.brake.release_delay =
+          std::chrono::milliseconds{r.integer(b["release_delay_ms"], "brake.release_delay_ms", 0, 10000)};
+  }
+  if (const YAML::Node q = n["quick_stop"]) {
+    r.keys(q, "quick_stop", {"deceleration", "option_code"});
+    if (q["deceleration"]) a.quick_stop.deceleration_rad_s2 = r.above(q["deceleration"], "quick_stop.deceleration", 0);
+    if (q["option_code"])
+      a.quick_stop.option_code = static_cast<int>(r.integer(q["option_code"], "quick_stop.option_code", 0, 8));
   }
   if (const YAML::Node f = n["feedback"]) {
     r.keys(f, "feedback", {"current_mean", "current_delay_us"});

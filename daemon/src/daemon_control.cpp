@@ -83,7 +83,17 @@ Daemon::Json Daemon::handle(ClientId client, const Json& id, const protocol::Axe
   Command c;
   c.type = r.type;
   c.axes = r.axes;
-  if (!cycle_->submit(c)) throw std::runtime_error("the cycle's command queue is full; try again");
+  if (r.type == Command::Type::kDisable) {
+    // An axis with a brake comes to rest and is held until the brake has engaged.
+    AxisMask braked = 0;
+    for (std::size_t i = 0; i < config_.axes.size(); ++i) {
+      if ((c.axes & (AxisMask{1} << i)) != 0 && has_brake(i)) braked |= AxisMask{1} << i;
+    }
+    engage_then_disable(braked);
+    c.axes &= ~braked;
+  }
+  if (c.axes != 0 && !cycle_->submit(c)) throw std::runtime_error("the cycle's command queue is full; try again");
+  c.axes = r.axes;
   if (!r.wait) return {{"ok", true}};
   Waiter w{r.type == Command::Type::kDisable ? Waiter::Kind::kDisabled
            : r.type == Command::Type::kStop  ? Waiter::Kind::kHolding
@@ -107,6 +117,9 @@ Daemon::Json Daemon::handle(ClientId, const Json&, const protocol::ConfirmPositi
 
 Daemon::Json Daemon::handle(ClientId client, const Json& id, const protocol::MoveCommand& r, bool& deferred) {
   PlannedMove plan = plan_move(config_, cycle_->status(), r.move);
+  for (const PlannedAxis& p : plan.axes) {
+    if (std::string why = brake_refusal(p.index); !why.empty()) throw std::runtime_error(why);
+  }
   const std::uint32_t move_id = next_move_id_++;
   const Command c = move_command(plan, move_id);
   if (!cycle_->submit(c)) throw std::runtime_error("the cycle's command queue is full; try again");
@@ -166,7 +179,13 @@ Daemon::Json Daemon::handle(ClientId client, const Json&, const protocol::Unwatc
 void Daemon::run_sdo_jobs() {
   sdo_jobs_.run(
       *worker_, [this](canopen::NodeId node) { return reconfiguring(node); }, Clock::now(),
-      [this](ClientId client, const Json& id, const Json& body) { reply(client, id, body); });
+      [this](ClientId client, const Json& id, const Json& body) {
+        if (client == kBrakeClient) {
+          brake_written(id, body);
+        } else {
+          reply(client, id, body);
+        }
+      });
 }
 
 void Daemon::check_waiters() {
@@ -244,6 +263,10 @@ Daemon::Json Daemon::status_json() {
                     {"last_error_code", canopen::hex16(a.last_error_code)},
                     {"copper_j", a.copper_j},
                     {"electrical_j", a.electrical_j}});
+    if (has_brake(i)) {
+      static constexpr const char* kBrake[] = {"engaged", "releasing", "released", "stopping", "engaging"};
+      axes.back()["brake"] = kBrake[static_cast<int>(brakes_[i].phase)];
+    }
   }
   // Percentiles of the wake-up latency, each the upper edge of its bin (1 µs wide to 200 µs).
   const LatencyHistogram& h = s.stats.latency;

@@ -13,6 +13,7 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <numbers>
 #include <set>
 #include <stdexcept>
 
@@ -31,6 +32,7 @@ constexpr auto kEnableWait = std::chrono::seconds{10};
 
 Daemon::Daemon(config::Config config) : config_(std::move(config)) {
   journal_ = Journal::stderr_is_journal();
+  brakes_.resize(config_.axes.size());
   for (const auto& a : config_.axes) axis_names_.push_back(a.name);
 }
 
@@ -283,6 +285,13 @@ Configured setup_axis(canopen::Bus& bus, const config::AxisConfig& a, const conf
     dc.abort_connection_option = static_cast<std::int16_t>(a.on_master_lost);
   }
   dc.current_mean_sub = a.current_mean_sub;
+  if (a.quick_stop.deceleration_rad_s2) {
+    const double inc_per_rad_s2 = a.encoder_increments * a.gear_ratio / (2.0 * std::numbers::pi);
+    dc.quick_stop_deceleration = static_cast<std::uint32_t>(
+        std::clamp(std::round(*a.quick_stop.deceleration_rad_s2 * inc_per_rad_s2), 1.0, 4294967295.0));
+  }
+  if (a.quick_stop.option_code) dc.quick_stop_option = static_cast<std::int16_t>(*a.quick_stop.option_code);
+  dc.brake_output = a.brake.control == config::BrakeConfig::Control::kJouled;
   canopen::SdoConfig sdo;
   sdo.timeout = b.sdo_timeout;
   sdo.retries = 2;

@@ -103,6 +103,13 @@ std::vector<SdoWrite> setup_writes(const DriveSetupConfig& c, bool current_actua
   w.push_back({od::kInterpolationTimePeriod, 2, static_cast<std::uint8_t>(index), 1});
   w.push_back({od::kModesOfOperation, 0, static_cast<std::uint8_t>(static_cast<std::int8_t>(to_mode(c.mode))), 1});
   w.push_back({canopen::od::kProducerHeartbeatTime, 0, static_cast<std::uint32_t>(c.heartbeat.count()), 2});
+  if (c.quick_stop_deceleration != 0) w.push_back({od::kQuickStopDeceleration, 0, c.quick_stop_deceleration, 4});
+  if (c.quick_stop_option >= 0)
+    w.push_back({od::kQuickStopOptionCode, 0, static_cast<std::uint16_t>(c.quick_stop_option), 2});
+  if (c.brake_output) {
+    w.push_back({od::kDigitalOutputs, 2, od::kSetBrake, 4});  // the mask: jouled owns bit 0
+    w.push_back({od::kDigitalOutputs, 1, od::kSetBrake, 4});  // engaged until jouled releases it
+  }
   return w;
 }
 

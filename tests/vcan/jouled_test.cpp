@@ -39,6 +39,7 @@ struct AxisSpec {
   std::string name;
   unsigned node;
   std::string mode = "csp";
+  std::string extra = "";  // more of the axis's YAML, each line indented by four spaces
 };
 
 // sync: user unless a test asks for the kernel's: in user-mode-linux the cycle often wakes more
@@ -60,7 +61,8 @@ std::string config_text(const std::string& dir, const std::vector<AxisSpec>& axe
       << "\n    encoder_increments: 1048576\n"
       << "    motor: {inertia: 1.0e-4, resistance: 1.0, torque_constant: 0.1, rated_current: 3.0, standby_power: 0.5}\n"
       << "    limits: " << lim << "\n    heartbeat_timeout_ms: 300\n"
-      << "    feedback: {current_mean: \"0x2010:00\", current_delay_us: 31.25}\n";
+      << "    feedback: {current_mean: \"0x2010:00\", current_delay_us: 31.25}\n"
+      << a.extra;
   }
   y << "control: {socket: " << dir << "/jouled.sock, mode: \"0660\", group: root}\n"
     << "log: {directory: " << dir << "/log, trace_candump: true}\n"
@@ -749,6 +751,126 @@ TEST_F(Jouled, identify_finds_the_emulated_motors_inertia_friction_and_load) {
                      resolution / fit["max_speed_rad_s"].get<double>()));
   EXPECT_TRUE(within(fit["coulomb_nm"].get<double>(), coulomb, fit["coulomb_nm_stderr"].get<double>(), resolution));
   EXPECT_TRUE(within(fit["load_nm"].get<double>(), load, fit["load_nm_stderr"].get<double>(), resolution));
+}
+
+// A vertical axis: a constant load of 0.05 N·m on J = 1e-4 kg·m² (500 rad/s² if nothing holds it)
+// on three drives with their own clocks and a spring-applied brake (closed without power, in
+// 30 ms). Node 2's brake is jouled's to switch (0x60FE; the drive powers off at once), node 3's
+// the drive's (it holds the motor 150 ms while the brake closes); node 4 powers off at once and
+// its axis has no brake in joule.yaml, so nothing holds the load while the brake closes. Through
+// a disable and jouled's SIGTERM axes a and b stay where they were (the emulator's own position,
+// read through its energy file) while c sags: the check can fail. Moves wait for the release.
+class VerticalAxis : public Jouled {
+ protected:
+  void start_vertical() {
+    std::ofstream(dir + "/drives.yaml") << "drives:\n"
+                                           "  - {node: 2, encoder: 1048576, motor: "
+                                        << kMotor
+                                        << ", brake: {torque: 0.5, engage_ms: 30, release_ms: 50}}\n"
+                                           "  - {node: 3, encoder: 1048576, motor: "
+                                        << kMotor
+                                        << ", brake: {torque: 0.5, engage_ms: 30, release_ms: 50, power_off_delay_ms: "
+                                           "150}}\n"
+                                           "  - {node: 4, encoder: 1048576, motor: "
+                                        << kMotor << ", brake: {torque: 0.5, engage_ms: 30, release_ms: 50}}\n";
+    vdrive_extra = {"--real-time", "--config", dir + "/drives.yaml", "--energy-file", dir + "/truth.jsonl"};
+    drives_from_config = true;
+    const std::string holding = "    quick_stop: {option_code: 6}\n";
+    ASSERT_NO_FATAL_FAILURE(
+        start({{"a", 2, "csp", "    brake: {control: jouled, engage_delay_ms: 100, release_delay_ms: 100}\n" + holding},
+               {"b", 3, "csp", "    brake: {control: drive, engage_delay_ms: 100, release_delay_ms: 100}\n" + holding},
+               {"c", 4, "csp"}}));
+  }
+  // The emulator's positions (rad, motor side) by node.
+  std::map<unsigned, double> truth_positions() {
+    std::filesystem::remove(dir + "/truth.jsonl");
+    vdrive->signal(SIGUSR1);
+    std::map<unsigned, double> p;
+    for (int i = 0; i < 100 && p.size() < 3; ++i) {
+      std::this_thread::sleep_for(20ms);
+      std::ifstream in(dir + "/truth.jsonl");
+      std::string line;
+      p.clear();
+      while (std::getline(in, line)) {
+        const Json j = Json::parse(line, nullptr, false);
+        if (j.is_object()) p[j.value("node", 0U)] = j.value("position_rad", 0.0);
+      }
+    }
+    EXPECT_EQ(p.size(), 3U);
+    return p;
+  }
+  bool brakes_released(std::chrono::seconds timeout) {
+    for (auto end = std::chrono::steady_clock::now() + timeout; std::chrono::steady_clock::now() < end;) {
+      const Json st = control->call({{"cmd", "status"}});
+      if (st["axes"][0].value("brake", "") == "released" && st["axes"][1].value("brake", "") == "released") return true;
+      std::this_thread::sleep_for(50ms);
+    }
+    return false;
+  }
+  static constexpr const char* kMotor =
+      "{inertia: 1.0e-4, resistance: 1.0, torque_constant: 0.1, load: 0.05, current_limit: 9}";
+  static constexpr double kHeld = 0.01;  // rad at the motor
+};
+
+TEST_F(VerticalAxis, a_disable_and_jouleds_stop_never_drop_a_braked_axis) {
+  ASSERT_NO_FATAL_FAILURE(start_vertical());
+  ASSERT_TRUE(brakes_released(5s)) << control->call({{"cmd", "status"}}).dump();
+  const Json m = move({{"a", 1.0}, {"b", 1.0}, {"c", 1.0}}, {{"duration", 0.5}});
+  ASSERT_TRUE(m.value("ok", false)) << m.dump() << output();
+
+  const auto moved = truth_positions();
+  const Json off = control->call({{"cmd", "disable"}, {"wait", true}}, 10s);
+  EXPECT_TRUE(off.value("ok", false)) << off.dump();
+  const Json st = control->call({{"cmd", "status"}});
+  EXPECT_EQ(st["axes"][0]["brake"], "engaged") << st.dump();
+  std::this_thread::sleep_for(1s);
+  const auto later = truth_positions();
+  EXPECT_NEAR(moved.at(2), 1.0, 0.05);
+  EXPECT_NEAR(later.at(2), moved.at(2), kHeld) << "jouled's brake";
+  EXPECT_NEAR(later.at(3), moved.at(3), kHeld) << "the drive's brake";
+  EXPECT_GT(std::abs(later.at(4) - moved.at(4)), 5 * kHeld) << "powered off before its brake closed: it sags";
+  std::printf("disable: a moved %.5f rad, b %.5f, c (no brake sequence) %.4f\n", later.at(2) - moved.at(2),
+              later.at(3) - moved.at(3), later.at(4) - moved.at(4));
+
+  const Json on = control->call({{"cmd", "enable"}, {"axes", {"a", "b"}}, {"wait", true}}, 10s);
+  ASSERT_TRUE(on.value("ok", false)) << on.dump();
+  const Json early = move({{"a", 0.5}}, {{"duration", 0.5}});
+  EXPECT_THAT(early.value("error", ""), HasSubstr("brake")) << "a move before the brake is released: " << early.dump();
+  ASSERT_TRUE(brakes_released(5s));
+  const Json back = move({{"a", 0.5}, {"b", 0.5}}, {{"duration", 0.5}});
+  EXPECT_TRUE(back.value("ok", false)) << back.dump();
+
+  daemon->signal(SIGTERM);
+  EXPECT_EQ(daemon->wait(15s), 0) << output();
+  daemon.reset();
+  const auto stopped = truth_positions();
+  std::this_thread::sleep_for(1s);
+  const auto after = truth_positions();
+  EXPECT_NEAR(stopped.at(2), 0.5, 0.05);
+  EXPECT_NEAR(after.at(2), stopped.at(2), kHeld) << "jouled's brake through SIGTERM";
+  EXPECT_NEAR(after.at(3), stopped.at(3), kHeld) << "the drive's brake through SIGTERM";
+  EXPECT_THAT(output(), HasSubstr("brake engaged"));
+  std::printf("SIGTERM: a moved %.5f rad, b %.5f\n", after.at(2) - stopped.at(2), after.at(3) - stopped.at(3));
+}
+
+// jouled dies (kill -9): the drives lose its heartbeat and quick-stop (0x6007 = 3); with 0x605A =
+// 6 from quick_stop.option_code they stay in Quick Stop Active holding the load, while the
+// drive without it (0x605A = 2: disable once stopped) lets its load sag before its brake closes.
+TEST_F(VerticalAxis, a_dead_jouled_leaves_the_axes_held_by_their_quick_stop) {
+  ASSERT_NO_FATAL_FAILURE(start_vertical());
+  ASSERT_TRUE(brakes_released(5s));
+  ASSERT_TRUE(move({{"a", 1.0}, {"b", 1.0}, {"c", 1.0}}, {{"duration", 0.5}}).value("ok", false));
+  const auto before = truth_positions();
+  daemon->signal(SIGKILL);
+  daemon->wait(5s);
+  daemon.reset();
+  std::this_thread::sleep_for(1500ms);  // 300 ms to notice, then the quick stop and what follows
+  const auto after = truth_positions();
+  EXPECT_NEAR(after.at(2), before.at(2), kHeld);
+  EXPECT_NEAR(after.at(3), before.at(3), kHeld);
+  EXPECT_GT(std::abs(after.at(4) - before.at(4)), 5 * kHeld) << "0x605A = 2: disabled at once, the load sags";
+  std::printf("kill -9: a moved %.5f rad, b %.5f, c %.4f\n", after.at(2) - before.at(2), after.at(3) - before.at(3),
+              after.at(4) - before.at(4));
 }
 
 }  // namespace

@@ -16,7 +16,8 @@ std::vector<DriveEntry> parse_config(const std::string& text, const std::string&
   std::vector<DriveEntry> out;
   std::set<unsigned> nodes;
   for (const YAML::Node& d : list) {
-    r.keys(d, "a drive", {"node", "name", "motor", "encoder", "rated_current", "rated_torque", "heartbeat_ms"});
+    r.keys(d, "a drive",
+           {"node", "name", "motor", "encoder", "rated_current", "rated_torque", "heartbeat_ms", "brake"});
     DriveEntry e;
     if (!d["node"]) r.fail(d, "a drive needs 'node' (1..127)");
     const double node = r.at_least(d["node"], "node", 1);
@@ -42,6 +43,18 @@ std::vector<DriveEntry> parse_config(const std::string& text, const std::string&
       if (m["coulomb"]) p.coulomb_nm = r.at_least(m["coulomb"], "coulomb", 0);
       if (m["load"]) p.load_nm = r.number(m["load"], "load", -1e6, 1e6);
       if (m["current_limit"]) p.current_limit_a = r.above(m["current_limit"], "current_limit", 0);
+    }
+    if (const YAML::Node b = d["brake"]) {
+      r.keys(b, "brake", {"torque", "engage_ms", "release_ms", "power_off_delay_ms"});
+      auto& k = e.config.brake;
+      if (!b["torque"]) r.fail(b, "brake: torque (N m, its holding torque) is required");
+      k.torque_nm = r.above(b["torque"], "brake.torque", 0);
+      auto ms = [&](const char* key, std::chrono::milliseconds& v) {
+        if (b[key]) v = std::chrono::milliseconds{r.integer(b[key], std::string("brake.") + key, 0, 10000)};
+      };
+      ms("engage_ms", k.engage);
+      ms("release_ms", k.release);
+      ms("power_off_delay_ms", k.power_off_delay);
     }
     out.push_back(e);
   }

@@ -52,12 +52,12 @@ void MotorModel::piece(double i, double h, int sign) noexcept {
     velocity_ = 0.0;
     return;
   }
-  const Motion m{velocity_, (K * i - p_.coulomb_nm * sign - p_.load_nm) / J, p_.viscous_nm_s_rad / J};
+  const Motion m{velocity_, (K * i - coulomb() * sign - p_.load_nm) / J, p_.viscous_nm_s_rad / J};
   const double w_int = m.integral(h);
   energy_.mechanical_j += K * i * w_int;
   energy_.electrical_j += copper + K * i * w_int;
   energy_.viscous_j += p_.viscous_nm_s_rad * m.integral_sq(h);
-  energy_.coulomb_j += p_.coulomb_nm * sign * w_int;
+  energy_.coulomb_j += coulomb() * sign * w_int;
   energy_.load_j += p_.load_nm * w_int;
   // P(t) = r i² + K i ω(t) is monotone in t: split where it crosses zero, keep the positive part.
   if (i == 0.0) {
@@ -80,7 +80,7 @@ void MotorModel::step(double current_a, double dt_s) noexcept {
   double left = dt_s;
   for (int pieces = 0; pieces < 4 && left > 0.0; ++pieces) {
     if (velocity_ == 0.0) {
-      if (std::abs(drive) <= p_.coulomb_nm) {  // stiction holds
+      if (std::abs(drive) <= coulomb()) {  // stiction (or the brake) holds
         piece(i, left, 0);
         return;
       }
@@ -90,7 +90,7 @@ void MotorModel::step(double current_a, double dt_s) noexcept {
       return;
     }
     const int sign = velocity_ > 0.0 ? 1 : -1;
-    const Motion m{velocity_, (p_.torque_constant_nm_a * i - p_.coulomb_nm * sign - p_.load_nm) / p_.inertia_kg_m2,
+    const Motion m{velocity_, (p_.torque_constant_nm_a * i - coulomb() * sign - p_.load_nm) / p_.inertia_kg_m2,
                    p_.viscous_nm_s_rad / p_.inertia_kg_m2};
     const double tz = m.time_to(0.0, left);  // where the velocity would cross zero
     piece(i, tz, sign);

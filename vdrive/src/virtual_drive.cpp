@@ -81,7 +81,7 @@ VirtualDrive::VirtualDrive(Bus& bus, const VirtualDriveConfig& config)
     if (c == NmtCommand::kResetNode) {
       state_ = State::kSwitchOnDisabled;
       fault_ = false;
-      servo_.release();
+      power_off();
     }
   };
   pdo_.on_error = [this](std::uint16_t code) { emcy_.raise(code, error_register::kCommunication, sdo_bus_.now); };
@@ -212,6 +212,9 @@ void VirtualDrive::build_dictionary() {
   od_.add(dod::kProfileAcceleration, 0, "Profile acceleration", DataType::kUnsigned32, Access::kReadWrite, 400000);
   od_.add(dod::kProfileDeceleration, 0, "Profile deceleration", DataType::kUnsigned32, Access::kReadWrite, 400000);
   od_.add(dod::kQuickStopDeceleration, 0, "Quick stop deceleration", DataType::kUnsigned32, Access::kReadWrite, 800000);
+  od_.add(dod::kDigitalOutputs, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly, 2);
+  od_.add(dod::kDigitalOutputs, 1, "Physical outputs", DataType::kUnsigned32, Access::kReadWrite, 0);
+  od_.add(dod::kDigitalOutputs, 2, "Bit mask", DataType::kUnsigned32, Access::kReadWrite, 0);
   od_.add(dod::kPositionEncoderResolution, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly,
           2);
   od_.add(dod::kPositionEncoderResolution, 1, "Encoder increments", DataType::kUnsigned32, Access::kReadOnly,
@@ -367,7 +370,8 @@ void VirtualDrive::step_sync(TimePoint now) {
   const double inc_per_rad = config_.increments_per_revolution / (2.0 * std::numbers::pi);
   const auto mode = static_cast<int>(od_.get_int(dod::kModesOfOperationDisplay, 0));
   if (state_ == State::kOperationEnabled) {
-    if (!was_enabled_) servo_.hold();
+    if (!was_enabled_ || power_off_at_s_ >= 0.0) servo_.hold();
+    power_off_at_s_ = -1.0;
     was_enabled_ = true;
     if (mode == 8) {
       servo_.set_position_target(static_cast<double>(od_.get_int(dod::kTargetPosition, 0)) / inc_per_rad, T);
@@ -408,7 +412,7 @@ void VirtualDrive::step_sync(TimePoint now) {
     const double v = motor().velocity_rad_s();
     servo_.set_velocity_target(v - std::clamp(v, -a * T, a * T));
   } else {
-    servo_.release();
+    power_off();
     was_enabled_ = false;
     pv_velocity_ = 0.0;
   }
@@ -440,14 +444,59 @@ void VirtualDrive::step_sync(TimePoint now) {
   }
 }
 
+void VirtualDrive::power_off() {
+  const BrakeConfig& b = config_.brake;
+  if (b.torque_nm > 0.0 && b.power_off_delay.count() > 0 && servo_.enabled()) {
+    // The drive manages its brake: it holds the motor where it is while the brake closes.
+    if (power_off_at_s_ < 0.0) {
+      servo_.hold();
+      power_off_at_s_ = brake_clock_s_ + std::chrono::duration<double>(b.power_off_delay).count();
+    }
+    return;
+  }
+  servo_.release();
+}
+
+void VirtualDrive::update_brake(double dt) {
+  const BrakeConfig& b = config_.brake;
+  brake_clock_s_ += dt;
+  if (power_off_at_s_ >= 0.0 && brake_clock_s_ >= power_off_at_s_) {
+    servo_.release();
+    power_off_at_s_ = -1.0;
+  }
+  if (b.torque_nm <= 0.0) return;
+  const auto outputs = static_cast<std::uint32_t>(od_.get_int(dod::kDigitalOutputs, 1));
+  const auto mask = static_cast<std::uint32_t>(od_.get_int(dod::kDigitalOutputs, 2));
+  const bool set_brake = (outputs & mask & 1U) != 0;
+  const bool controlled =
+      power_off_at_s_ < 0.0 && (state_ == State::kOperationEnabled || state_ == State::kQuickStopActive);
+  const bool release = servo_.enabled() && controlled && !set_brake;
+  if (release != brake_release_command_) {
+    brake_release_command_ = release;
+    brake_switched_at_s_ = brake_clock_s_;
+  }
+  const double since = brake_clock_s_ - brake_switched_at_s_;
+  const bool open = release ? since >= std::chrono::duration<double>(b.release).count()
+                            : since < std::chrono::duration<double>(b.engage).count();
+  servo_.motor().set_brake_torque(open ? 0.0 : b.torque_nm);
+}
+
 void VirtualDrive::servo_steps(int steps, double dt) {
   for (int s = 0; s < steps; ++s) {
+    update_brake(dt);
     if (state_ == State::kQuickStopActive && master_lost_) {
-      // A quick stop with nobody sending SYNC: the drive ramps down on its own clock.
+      // A quick stop with nobody sending SYNC: the drive ramps down on its own clock, and once
+      // stopped does what 0x605A says (1-4: disable, 5-8: stay in Quick Stop Active, holding).
       const double a = static_cast<double>(od_.get_int(dod::kQuickStopDeceleration, 0)) * 2.0 * std::numbers::pi /
                        config_.increments_per_revolution;
       quick_stop_velocity_ -= std::clamp(quick_stop_velocity_, -a * dt, a * dt);
       servo_.set_velocity_target(quick_stop_velocity_);
+      const auto option = od_.get_int(dod::kQuickStopOptionCode, 0);
+      if (quick_stop_velocity_ == 0.0 && std::abs(motor().velocity_rad_s()) < 1e-3 && option >= 1 && option <= 4) {
+        state_ = State::kSwitchOnDisabled;
+        was_enabled_ = false;
+        power_off();
+      }
     }
     servo_.step(dt);
     current_sum_ += motor().current_a();
@@ -488,11 +537,11 @@ void VirtualDrive::supervise(TimePoint now) {
     case 1:
       raise_fault(0x8130, now);
       state_ = State::kFault;
-      servo_.release();
+      power_off();
       break;
     case 2:
       state_ = State::kSwitchOnDisabled;
-      servo_.release();
+      power_off();
       break;
     case 3:
       state_ = State::kQuickStopActive;

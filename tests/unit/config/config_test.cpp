@@ -107,6 +107,24 @@ TEST(Config, metrics_take_an_absolute_prom_file_and_a_bounded_period) {
   EXPECT_THAT(error_of(kAxis + "metrics: {textfile: /tmp/j.prom, port: 9100}\n"), HasSubstr("port"));
 }
 
+TEST(Config, a_brake_and_the_quick_stop_are_read_and_checked) {
+  const Config c = parse(kAxis +
+                         "    brake: {control: jouled, engage_delay_ms: 150}\n"
+                         "    quick_stop: {deceleration: 20, option_code: 6}\n");
+  EXPECT_EQ(c.axes[0].brake.control, BrakeConfig::Control::kJouled);
+  EXPECT_EQ(c.axes[0].brake.engage_delay, 150ms);
+  EXPECT_EQ(c.axes[0].brake.release_delay, 100ms);
+  EXPECT_EQ(c.axes[0].quick_stop.deceleration_rad_s2, 20.0);
+  EXPECT_EQ(c.axes[0].quick_stop.option_code, 6);
+  EXPECT_EQ(parse(kAxis).axes[0].brake.control, BrakeConfig::Control::kNone);
+  EXPECT_FALSE(parse(kAxis).axes[0].quick_stop.option_code);
+  EXPECT_THAT(error_of(kAxis + "    brake: {engage_delay_ms: 10}\n"), HasSubstr("brake: control is required"));
+  EXPECT_THAT(error_of(kAxis + "    brake: {control: plc}\n"), HasSubstr("expected drive or jouled"));
+  EXPECT_THAT(error_of(kAxis + "    brake: {control: drive, engage_delay_ms: 20000}\n"), HasSubstr("engage_delay_ms"));
+  EXPECT_THAT(error_of(kAxis + "    quick_stop: {option_code: 9}\n"), HasSubstr("quick_stop.option_code = 9"));
+  EXPECT_THAT(error_of(kAxis + "    quick_stop: {deceleration: 0}\n"), HasSubstr("quick_stop.deceleration"));
+}
+
 TEST(Config, the_mapping_is_checked_against_the_axis_eds) {
   EXPECT_EQ(error_of(kAxis + "    eds: ../drives/joule-vdrive.eds\n"), "(accepted)");
   EXPECT_THAT(error_of(kAxis + "    eds: ../tests/data/missing.eds\n"), HasSubstr("eds: cannot open EDS file"));

@@ -4,6 +4,8 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include "scripted_sdo_node.hpp"
 
 namespace joule::drives {
@@ -72,6 +74,38 @@ TEST(DriveSetup, a_csp_drive_is_checked_then_configured_in_order) {
   EXPECT_EQ(req.back(),
             "602#2B1710006400000"
             "0");
+}
+
+// The quick stop and jouled's brake output, byte for byte: 0x6085, 0x605A, then 0x60FE's mask
+// before its output (the brake engaged until jouled releases it).
+TEST(DriveSetup, the_quick_stop_and_the_brake_output_are_written_after_the_mapping) {
+  canopen::LoopbackNetwork net;
+  auto master = net.connect("master");
+  joule::testing::ScriptedSdoNode node(net, 2, drive_objects());
+  DriveSetupConfig c;
+  c.node = 2;
+  c.quick_stop_deceleration = 0x00123456;
+  c.quick_stop_option = 6;
+  c.brake_output = true;
+  setup_drive(*master, c);
+  const auto req = node.requests();
+  auto at = [&](const std::string& frame) { return std::find(req.begin(), req.end(), frame) - req.begin(); };
+  const auto decel = at("602#2385600056341200"), option = at("602#2B5A600006000000");
+  const auto mask = at("602#23FE600201000000"), output = at("602#23FE600101000000");
+  ASSERT_LT(static_cast<std::size_t>(output), req.size()) << "0x60FE:01 was not written";
+  EXPECT_LT(decel, option);
+  EXPECT_LT(option, mask);
+  EXPECT_LT(mask, output);
+  EXPECT_LT(at("602#2B1710006400000"
+               "0"),
+            decel)
+      << "after the heartbeat";
+  DriveSetupConfig plain;
+  plain.node = 2;
+  for (const auto& w : setup_writes(plain, true)) {
+    EXPECT_NE(w.index, od::kQuickStopOptionCode) << "unset: the drive's own";
+    EXPECT_NE(w.index, od::kDigitalOutputs);
+  }
 }
 
 TEST(DriveSetup, a_drive_without_0x6078_streams_torque_instead) {

@@ -53,6 +53,26 @@ struct MotorConfig {
   double rated_current_a = 0.0;  // 0: read 0x6075 from the drive
 };
 
+// A holding brake (a vertical axis): the drive switches it (it engages the brake itself when it
+// leaves Operation Enabled, holding the motor meanwhile), or jouled does through 0x60FE:01 bit 0
+// "set brake". Either way jouled moves the axis only release_delay after Operation Enabled, and a
+// disable or a stop of jouled first brings the axis to rest, engages the brake and waits
+// engage_delay with the motor held before the drive is disabled.
+struct BrakeConfig {
+  enum class Control : std::uint8_t { kNone, kDrive, kJouled };
+  Control control = Control::kNone;
+  std::chrono::milliseconds engage_delay{100};
+  std::chrono::milliseconds release_delay{100};
+};
+
+// The drive's own quick stop (CiA 402): its deceleration 0x6085 and what it does once stopped
+// (0x605A: 1-4 disable afterwards, 5-8 stay in Quick Stop Active holding the axis, as a vertical
+// axis needs). Unset: the drive's own values.
+struct QuickStopConfig {
+  std::optional<double> deceleration_rad_s2;  // axis side
+  std::optional<int> option_code;
+};
+
 struct AxisConfig {
   std::string name;
   unsigned node = 0;
@@ -74,6 +94,8 @@ struct AxisConfig {
   MasterLost on_master_lost = MasterLost::kQuickStop;
   bool absolute_encoder = false;        // encoder_type: absolute (the position survives a reboot)
   drives::ExpectedIdentity identity{};  // 0x1000 and 0x1018 the node must show
+  BrakeConfig brake{};
+  QuickStopConfig quick_stop{};
 };
 
 struct ControlConfig {

@@ -183,6 +183,23 @@ class Daemon final : private ControlHandler {
   std::vector<drives::DriveUnits> units_;
   MoveLog moves_;
   LogFile trace_csv_, trace_candump_;
+  // Holding brakes (daemon_brakes.cpp).
+  enum class BrakePhase : std::uint8_t { kEngaged, kReleasing, kReleased, kStopping, kEngaging };
+  struct BrakeState {
+    BrakePhase phase = BrakePhase::kEngaged;
+    Clock::time_point until{};
+  };
+  static constexpr ClientId kBrakeClient = ~ClientId{0};  // the brake's SDO writes in the job queue
+  std::vector<BrakeState> brakes_;
+  bool shutdown_pending_ = false;  // jouled's stop waits for the brakes before disabling
+  Clock::time_point brake_deadline_{};
+  bool has_brake(std::size_t axis) const;
+  std::string brake_refusal(std::size_t axis) const;
+  void write_brake(std::size_t axis, bool engage);
+  void brake_written(const Json& id, const Json& body);
+  void engage_then_disable(AxisMask axes);
+  bool brakes_busy() const;
+  void update_brakes();
   std::unique_ptr<Metrics> metrics_;  // counters for metrics.textfile (always kept)
   Clock::time_point next_metrics_{};
   void write_metrics(bool now);

@@ -38,6 +38,8 @@ inline constexpr std::uint16_t kQuickStopDeceleration = 0x6085;
 inline constexpr std::uint16_t kPositionEncoderResolution = 0x608F;
 inline constexpr std::uint16_t kGearRatio = 0x6091;
 inline constexpr std::uint16_t kInterpolationTimePeriod = 0x60C2;
+inline constexpr std::uint16_t kDigitalOutputs = 0x60FE;  // :01 physical outputs (bit 0 set brake), :02 bit mask
+inline constexpr std::uint32_t kSetBrake = 0x00000001;    // 0x60FE:01 and :02 bit 0
 inline constexpr std::uint16_t kTargetVelocity = 0x60FF;
 inline constexpr std::uint16_t kSupportedDriveModes = 0x6502;
 }  // namespace od

@@ -44,6 +44,13 @@ struct DriveSetupConfig {
   std::chrono::milliseconds master_timeout{0};
   std::int16_t abort_connection_option = 3;
   ExpectedIdentity identity{};
+  // The quick stop: 0x6085 in increments/s² at the motor (0: the drive's own) and 0x605A (-1: the
+  // drive's own).
+  std::uint32_t quick_stop_deceleration = 0;
+  std::int16_t quick_stop_option = -1;
+  // jouled switches the brake through 0x60FE:01 bit 0: enabled in the mask 0x60FE:02 and set
+  // (engaged) at setup.
+  bool brake_output = false;
 };
 
 struct DriveInfo {

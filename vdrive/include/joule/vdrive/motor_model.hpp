@@ -36,6 +36,10 @@ class MotorModel {
 
   // Applies `current_a` (clamped to the limit) for `dt_s` seconds.
   void step(double current_a, double dt_s) noexcept;
+  // A holding brake's friction torque (0: released): dry friction on top of coulomb_nm, so an
+  // engaged brake holds the motor while the net torque stays below it (its work counts as Coulomb).
+  void set_brake_torque(double nm) noexcept { brake_nm_ = nm > 0.0 ? nm : 0.0; }
+  double brake_torque_nm() const noexcept { return brake_nm_; }
 
   double position_rad() const noexcept { return position_; }
   double velocity_rad_s() const noexcept { return velocity_; }
@@ -51,6 +55,8 @@ class MotorModel {
   void piece(double i, double h, int sign) noexcept;
 
   MotorParameters p_;
+  double coulomb() const noexcept { return p_.coulomb_nm + brake_nm_; }
+  double brake_nm_ = 0.0;
   double position_ = 0.0;
   double velocity_ = 0.0;
   double current_ = 0.0;

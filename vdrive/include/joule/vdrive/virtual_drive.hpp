@@ -36,6 +36,19 @@ namespace joule::vdrive {
 
 inline constexpr std::uint16_t kCurrentMeanObject = 0x2010;
 
+// A holding brake on the motor (a spring-applied friction brake: engaged without power). The
+// drive releases it while its power stage holds the motor in Operation Enabled or Quick Stop
+// Active and the master does not set it (0x60FE:01 bit 0 "set brake", enabled by 0x60FE:02);
+// it closes and opens in its mechanical times. A drive that manages the brake keeps the motor
+// under control for power_off_delay after leaving those states, so the brake is closed before the
+// load hangs on it; 0 is a drive that switches its power stage off at once.
+struct BrakeConfig {
+  double torque_nm = 0.0;  // holding torque; 0: no brake
+  std::chrono::milliseconds engage{30};
+  std::chrono::milliseconds release{50};
+  std::chrono::milliseconds power_off_delay{0};
+};
+
 struct VirtualDriveConfig {
   canopen::NodeId node = 2;
   std::string name = "joule-vdrive";
@@ -54,6 +67,7 @@ struct VirtualDriveConfig {
   bool real_time = false;
   double following_error_window_rad = 0.1;                // 0x6065 default, converted to increments
   std::chrono::milliseconds following_error_timeout{10};  // 0x6066
+  BrakeConfig brake{};
 };
 
 class VirtualDrive {
@@ -139,6 +153,13 @@ class VirtualDrive {
   bool master_armed_ = false;
   bool master_lost_ = false;
   double quick_stop_velocity_ = 0.0;  // the quick stop's demand when no SYNC drives it
+  // The brake (config_.brake): the servo clock, the command's last change, the power-off instant.
+  void power_off();
+  void update_brake(double dt);
+  double brake_clock_s_ = 0.0;
+  bool brake_release_command_ = false;
+  double brake_switched_at_s_ = -1e9;
+  double power_off_at_s_ = -1.0;
   bool was_enabled_ = false;
   bool prev_bit7_ = false;
   bool prev_bit4_ = false;
