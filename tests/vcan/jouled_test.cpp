@@ -391,11 +391,15 @@ TEST_F(Jouled, sigterm_in_the_middle_of_a_move_ramps_down_logs_it_stopped_and_ex
 TEST_F(Jouled, kill_9_in_a_move_and_the_drive_stops_itself_when_the_master_heartbeat_is_lost) {
   vdrive_extra = {"--real-time"};  // a real drive: it keeps going without SYNC, until its own reaction
   ASSERT_NO_FATAL_FAILURE(start({{"a", 2, "csv"}}));
+  // joulectl's own CANopen client; in user-mode-linux a process may start late for its
+  // timeout, so an unanswered read is tried again (three times at most).
   auto direct = [](const std::string& index, const char* type) {
-    Subprocess p({JOULECTL_EXE, "--iface", "vcan0", "--timeout", "500", "sdo", "read", "2", index, "0", type});
     std::string out;
-    while (auto line = p.read_line(3s)) out += *line;
-    p.wait(5s);
+    for (int attempt = 0; attempt < 3 && out.empty(); ++attempt) {
+      Subprocess p({JOULECTL_EXE, "--iface", "vcan0", "--timeout", "500", "sdo", "read", "2", index, "0", type});
+      while (auto line = p.read_line(3s)) out += *line;
+      p.wait(5s);
+    }
     return out;
   };
   EXPECT_EQ(direct("0x6007", "i16"), "3");  // jouled configured the reaction: quick stop

@@ -154,7 +154,8 @@ TEST(VdriveSupervision, a_lost_master_heartbeat_quick_stops_the_drive_on_its_own
     if (k == 90) v_at_timeout = drive.motor().velocity_rad_s();
   }
   EXPECT_NEAR(v_at_timeout, 4 * 3.141592653589793, 0.2);  // still running before the timeout
-  EXPECT_EQ(drive.state(), drives::State::kQuickStopActive);
+  // 0x605A = 2, its default: once stopped, Switch On Disabled (as a real drive, without SYNC).
+  EXPECT_EQ(drive.state(), drives::State::kSwitchOnDisabled);
   EXPECT_NEAR(drive.motor().velocity_rad_s(), 0.0, 0.05);  // 0x6085 = 800 000 inc/s²: stopped in ~70 ms
   ASSERT_FALSE(frames.empty());
   EXPECT_EQ(frames.front().substr(0, 10), "082#308111");  // EMCY 0x8130, error register communication
