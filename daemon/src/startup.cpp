@@ -292,6 +292,7 @@ Configured setup_axis(canopen::Bus& bus, const config::AxisConfig& a, const conf
   }
   if (a.quick_stop.option_code) dc.quick_stop_option = static_cast<std::int16_t>(*a.quick_stop.option_code);
   dc.brake_output = a.brake.control == config::BrakeConfig::Control::kJouled;
+  dc.rated_current_ma = static_cast<std::uint32_t>(std::clamp(std::round(a.motor.rated_current_a * 1000.0), 0.0, 4e9));
   canopen::SdoConfig sdo;
   sdo.timeout = b.sdo_timeout;
   sdo.retries = 2;
@@ -307,6 +308,11 @@ Configured setup_axis(canopen::Bus& bus, const config::AxisConfig& a, const conf
   if (dc.master_node != 0 && !info.supervised) {
     out.notes.emplace_back(4, "axis '" + a.name + "': the drive does not consume jouled's heartbeat (" +
                                   info.supervision_problem + "): it will not stop by itself if jouled dies");
+  }
+  if (!info.has_rated_current) {
+    out.notes.emplace_back(5, "axis '" + a.name +
+                                  "': the drive has no motor rated current (0x6075): motor.rated_current " +
+                                  std::to_string(a.motor.rated_current_a) + " A scales its current feedback");
   }
   double rated = info.rated_current_ma / 1000.0;
   if (rated <= 0) rated = a.motor.rated_current_a;

@@ -147,7 +147,19 @@ DriveInfo setup_drive(Bus& bus, const DriveSetupConfig& c, const SdoConfig& sdo)
     throw DriveSetupError(who + " does not support " + std::string(to_string(mode)) +
                           "; 0x6502 = " + hex32(info.supported_modes) + " (" + modes_list(info.supported_modes) + ")");
   }
-  info.rated_current_ma = read_u32(bus, c.node, od::kMotorRatedCurrent, 0, sdo, "the motor rated current");
+  // A drive without 0x6075 (some offer less) takes the configured rated current instead.
+  std::error_code no_rated;
+  info.rated_current_ma = read_u32(bus, c.node, od::kMotorRatedCurrent, 0, sdo, "the motor rated current", &no_rated);
+  info.has_rated_current = !no_rated;
+  if (no_rated) {
+    if (no_rated != SdoAbort::kObjectDoesNotExist || c.rated_current_ma == 0) {
+      throw DriveSetupError(who + ": reading the motor rated current 0x6075:00: " + no_rated.message() +
+                            (no_rated == SdoAbort::kObjectDoesNotExist
+                                 ? "; the drive lacks it: set motor.rated_current for this axis"
+                                 : ""));
+    }
+    info.rated_current_ma = c.rated_current_ma;
+  }
   std::error_code no_current;
   read_u32(bus, c.node, od::kCurrentActualValue, 0, sdo, "the current actual value", &no_current);
   info.has_current_actual = !no_current;

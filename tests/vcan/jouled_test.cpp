@@ -757,6 +757,23 @@ TEST_F(Jouled, identify_finds_the_emulated_motors_inertia_friction_and_load) {
   EXPECT_TRUE(within(fit["load_nm"].get<double>(), load, fit["load_nm_stderr"].get<double>(), resolution));
 }
 
+// A drive that offers less, as a widely used open-source mock drive does: no motor rated current
+// 0x6075 and a statusword of 0 until the first controlword. jouled takes the rated current from
+// the config, says so, enables it and moves it, the energy measured as for any drive.
+TEST_F(Jouled, a_drive_without_0x6075_and_a_silent_statusword_is_enabled_and_moved) {
+  std::ofstream(dir + "/drives.yaml") << "drives:\n  - {node: 2, encoder: 1048576, hide: [0x6075], "
+                                         "statusword_after_controlword: true}\n";
+  vdrive_extra = {"--sync-stepped", "--config", dir + "/drives.yaml"};
+  drives_from_config = true;
+  ASSERT_NO_FATAL_FAILURE(start({{"a", 2}}));
+  EXPECT_THAT(output(), HasSubstr("the drive has no motor rated current (0x6075): motor.rated_current 3"));
+  const double before = true_copper(2);
+  const Json m = move({{"a", 3.0}}, {{"duration", 0.5}});
+  ASSERT_TRUE(m.value("ok", false)) << m.dump() << output();
+  const double truth = true_copper(2) - before;
+  EXPECT_NEAR(m["records"][0]["measured_copper_j"].get<double>(), truth, 0.02 * truth) << m.dump();
+}
+
 // A vertical axis: a constant load of 0.05 N·m on J = 1e-4 kg·m² (500 rad/s² if nothing holds it)
 // on three drives with their own clocks and a spring-applied brake (closed without power, in
 // 30 ms). Node 2's brake is jouled's to switch (0x60FE; the drive powers off at once), node 3's

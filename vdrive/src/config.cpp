@@ -1,6 +1,7 @@
 #include "joule/vdrive/config.hpp"
 
 #include <cmath>
+#include <cstdlib>
 #include <set>
 
 #include "joule/config/strict_yaml.hpp"
@@ -17,7 +18,8 @@ std::vector<DriveEntry> parse_config(const std::string& text, const std::string&
   std::set<unsigned> nodes;
   for (const YAML::Node& d : list) {
     r.keys(d, "a drive",
-           {"node", "name", "motor", "encoder", "rated_current", "rated_torque", "heartbeat_ms", "brake"});
+           {"node", "name", "motor", "encoder", "rated_current", "rated_torque", "heartbeat_ms", "brake", "hide",
+            "statusword_after_controlword"});
     DriveEntry e;
     if (!d["node"]) r.fail(d, "a drive needs 'node' (1..127)");
     const double node = r.at_least(d["node"], "node", 1);
@@ -44,6 +46,20 @@ std::vector<DriveEntry> parse_config(const std::string& text, const std::string&
       if (m["load"]) p.load_nm = r.number(m["load"], "load", -1e6, 1e6);
       if (m["current_limit"]) p.current_limit_a = r.above(m["current_limit"], "current_limit", 0);
     }
+    if (const YAML::Node h = d["hide"]) {
+      if (!h.IsSequence()) r.fail(h, "hide: a list of object indices, e.g. [0x6075, 0x6077, 0x6078]");
+      for (const YAML::Node& x : h) {
+        const std::string text = r.text(x, "hide[]");
+        char* end = nullptr;
+        const unsigned long index = std::strtoul(text.c_str(), &end, 0);
+        if (text.empty() || *end != '\0' || index < 0x2000 || index > 0xFFFF)
+          r.fail(x, "hide: " + text + ": expected an object index 0x2000..0xFFFF (an application object)");
+        e.config.hidden_objects.push_back(static_cast<std::uint16_t>(index));
+      }
+    }
+    if (d["statusword_after_controlword"])
+      e.config.statusword_after_controlword =
+          r.boolean(d["statusword_after_controlword"], "statusword_after_controlword");
     if (const YAML::Node b = d["brake"]) {
       r.keys(b, "brake", {"torque", "engage_ms", "release_ms", "power_off_delay_ms"});
       auto& k = e.config.brake;

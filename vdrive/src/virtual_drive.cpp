@@ -77,6 +77,7 @@ VirtualDrive::VirtualDrive(Bus& bus, const VirtualDriveConfig& config)
       emcy_(bus, config.node, od_),
       servo_(config.motor, config.tuning) {
   build_dictionary();
+  for (const std::uint16_t index : config_.hidden_objects) od_.remove(index);
   nmt_.on_reset = [this](NmtCommand c) {
     if (c == NmtCommand::kResetNode) {
       state_ = State::kSwitchOnDisabled;
@@ -130,6 +131,7 @@ void VirtualDrive::build_dictionary() {
   auto& cw = od_.add(dod::kControlword, 0, "Controlword", DataType::kUnsigned16, Access::kReadWriteWrite, 0, true);
   cw.on_write = [this](const ObjectEntry& e) -> std::error_code {
     last_controlword_ = static_cast<std::uint16_t>(e.value[0] | e.value[1] << 8);
+    controlword_seen_ = true;
     return {};
   };
   auto& sw = od_.add(dod::kStatusword, 0, "Statusword", DataType::kUnsigned16, Access::kReadOnly, 0, true);
@@ -139,7 +141,8 @@ void VirtualDrive::build_dictionary() {
     const bool settled = std::abs(servo_.following_error_rad()) < 0.01 && std::abs(motor().velocity_rad_s()) < 0.05;
     if (settled && (!pp || pp_position_ == pp_target_)) other |= statusword::kTargetReached;
     if (pp && setpoint_ack_) other |= statusword::kSetpointAcknowledge;
-    const std::uint16_t w = slave_statusword(state_, other);
+    const std::uint16_t w =
+        config_.statusword_after_controlword && !controlword_seen_ ? 0 : slave_statusword(state_, other);
     e.value = {static_cast<std::uint8_t>(w), static_cast<std::uint8_t>(w >> 8)};
   };
   od_.add(dod::kQuickStopOptionCode, 0, "Quick stop option code", DataType::kInteger16, Access::kReadWrite, 2);
@@ -185,12 +188,19 @@ void VirtualDrive::build_dictionary() {
   auto& torque =
       od_.add(dod::kTorqueActualValue, 0, "Torque actual value", DataType::kInteger16, Access::kReadOnly, 0, true);
   torque.on_read = [this, per_mille](ObjectEntry& e) {
-    per_mille(e, motor().torque_nm(), static_cast<double>(od_.get_int(dod::kMotorRatedTorque, 0)) / 1000.0);
+    const double rated = od_.has_index(dod::kMotorRatedTorque)
+                             ? static_cast<double>(od_.get_int(dod::kMotorRatedTorque, 0)) / 1000.0
+                             : config_.rated_torque_nm;
+    per_mille(e, motor().torque_nm(), rated);
   };
   auto& current =
       od_.add(dod::kCurrentActualValue, 0, "Current actual value", DataType::kInteger16, Access::kReadOnly, 0, true);
   current.on_read = [this, per_mille](ObjectEntry& e) {
-    per_mille(e, motor().current_a(), static_cast<double>(od_.get_int(dod::kMotorRatedCurrent, 0)) / 1000.0);
+    // Per mille of the rated current: 0x6075, or the drive's own rating where it does not show it.
+    const double rated = od_.has_index(dod::kMotorRatedCurrent)
+                             ? static_cast<double>(od_.get_int(dod::kMotorRatedCurrent, 0)) / 1000.0
+                             : config_.rated_current_a;
+    per_mille(e, motor().current_a(), rated);
   };
   // A vendor object as drives with an averaging current measurement offer it (e.g. an "averaged
   // current actual value" in mA): the current's mean over the last SYNC period, INTEGER32 mA.

@@ -108,6 +108,29 @@ TEST(DriveSetup, the_quick_stop_and_the_brake_output_are_written_after_the_mappi
   }
 }
 
+// A drive that offers less: without 0x6075 the configured rated current is taken, and without
+// one configured the refusal says what to set.
+TEST(DriveSetup, a_drive_without_0x6075_takes_the_configured_rated_current) {
+  canopen::LoopbackNetwork net;
+  auto master = net.connect("master");
+  Objects objects = drive_objects();
+  objects.erase({0x6075, 0});
+  joule::testing::ScriptedSdoNode node(net, 2, objects);
+  DriveSetupConfig c;
+  c.node = 2;
+  try {
+    setup_drive(*master, c);
+    ADD_FAILURE() << "accepted without a rated current";
+  } catch (const DriveSetupError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("0x6075:00"));
+    EXPECT_THAT(e.what(), HasSubstr("set motor.rated_current"));
+  }
+  c.rated_current_ma = 2500;
+  const DriveInfo info = setup_drive(*master, c);
+  EXPECT_EQ(info.rated_current_ma, 2500U);
+  EXPECT_FALSE(info.has_rated_current);
+}
+
 TEST(DriveSetup, a_drive_without_0x6078_streams_torque_instead) {
   canopen::LoopbackNetwork net;
   auto master = net.connect("master");

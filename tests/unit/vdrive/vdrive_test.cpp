@@ -69,6 +69,37 @@ class VdriveUnit : public ::testing::Test {
   }
 };
 
+// A drive that offers less (hidden objects, a statusword of 0 until the first controlword): the
+// hidden object aborts as absent, the statusword shows its state once a controlword came, and a
+// reset node boots it up again with the object still absent.
+TEST(VdriveLess, hidden_objects_abort_and_the_statusword_waits_for_a_controlword) {
+  canopen::LoopbackNetwork net;
+  auto drive_bus = net.connect("drive");
+  auto master = net.connect("master");
+  VirtualDriveConfig config;
+  config.hidden_objects = {0x6075};
+  config.statusword_after_controlword = true;
+  VirtualDrive drive(*drive_bus, config);
+  VirtualDrive::TimePoint t{};
+  auto exchange = [&](std::vector<std::string> frames) {
+    for (const auto& f : frames) drive.on_frame(canopen::parse_frame(f), t);
+    drive.poll(t);
+    std::vector<std::string> out;
+    canopen::ReceivedFrame r;
+    std::error_code ec;
+    while (master->receive(r, ec)) out.push_back(canopen::format_frame(r.frame));
+    return out;
+  };
+  drive.boot(t);
+  EXPECT_EQ(exchange({}), (std::vector<std::string>{"702#00"}));
+  EXPECT_EQ(exchange({"602#4075600000000000"}), (std::vector<std::string>{"582#8075600000000206"}));
+  EXPECT_EQ(exchange({"602#4041600000000000"}), (std::vector<std::string>{"582#4B41600000000000"}));
+  EXPECT_EQ(exchange({"602#2B40600000000000"}), (std::vector<std::string>{"582#6040600000000000"}));
+  EXPECT_EQ(exchange({"602#4041600000000000"})[0].substr(0, 14), "582#4B41600040");  // Switch On Disabled
+  EXPECT_EQ(exchange({"000#8102"}), (std::vector<std::string>{"702#00"}));           // reset node
+  EXPECT_EQ(exchange({"602#4075600000000000"}), (std::vector<std::string>{"582#8075600000000206"}));
+}
+
 TEST_F(VdriveUnit, answers_the_standard_sdo_requests_and_aborts) {
   drive.boot(t);
   EXPECT_EQ(exchange({}), (std::vector<std::string>{"702#00"}));

@@ -51,12 +51,15 @@ struct DriveSetupConfig {
   // jouled switches the brake through 0x60FE:01 bit 0: enabled in the mask 0x60FE:02 and set
   // (engaged) at setup.
   bool brake_output = false;
+  // The rated current the config gives (mA; 0: none), used where the drive lacks 0x6075.
+  std::uint32_t rated_current_ma = 0;
 };
 
 struct DriveInfo {
   std::uint32_t device_type = 0;       // 0x1000
   std::uint32_t supported_modes = 0;   // 0x6502
-  std::uint32_t rated_current_ma = 0;  // 0x6075
+  std::uint32_t rated_current_ma = 0;  // 0x6075, or the config's where the drive lacks it
+  bool has_rated_current = true;       // the drive has 0x6075
   bool has_current_actual = false;     // 0x6078 exists (else 0x6077 is streamed)
   bool supervised = false;             // 0x1016 and 0x6007 took the master's heartbeat
   std::string supervision_problem;     // why not, for the log

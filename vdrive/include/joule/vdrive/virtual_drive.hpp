@@ -22,6 +22,7 @@
 #include <cstdint>
 #include <deque>
 #include <string>
+#include <vector>
 
 #include "joule/canopen/bus.hpp"
 #include "joule/canopen/slave/dictionary.hpp"
@@ -68,6 +69,10 @@ struct VirtualDriveConfig {
   double following_error_window_rad = 0.1;                // 0x6065 default, converted to increments
   std::chrono::milliseconds following_error_timeout{10};  // 0x6066
   BrakeConfig brake{};
+  // A drive that offers less (a widely used open-source mock drive does): objects it lacks, and
+  // a statusword that reads 0 until the first controlword arrives.
+  std::vector<std::uint16_t> hidden_objects;
+  bool statusword_after_controlword = false;
 };
 
 class VirtualDrive {
@@ -160,6 +165,7 @@ class VirtualDrive {
   bool brake_release_command_ = false;
   double brake_switched_at_s_ = -1e9;
   double power_off_at_s_ = -1.0;
+  bool controlword_seen_ = false;
   bool was_enabled_ = false;
   bool prev_bit7_ = false;
   bool prev_bit4_ = false;

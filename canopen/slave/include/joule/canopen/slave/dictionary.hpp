@@ -59,6 +59,15 @@ class Dictionary final : public ObjectDictionary {
   // communication: 0x1000-0x1FFF).
   void reset(std::uint16_t first = 0x0000, std::uint16_t last = 0xFFFF);
 
+  // Takes every sub-index of `index` out (a drive model that lacks an object); false when absent.
+  bool remove(std::uint16_t index) noexcept {
+    const auto first = entries_.lower_bound(std::uint32_t{index} << 8);
+    const auto last = entries_.lower_bound((std::uint32_t{index} + 1) << 8);
+    const bool any = first != last;
+    entries_.erase(first, last);
+    return any;
+  }
+
   std::size_t size() const noexcept { return entries_.size(); }
   // Every entry in index/sub-index order, with its power-on value.
   template <typename F>
