@@ -50,12 +50,14 @@ TEST(Vdrive, the_shipped_eds_is_the_dictionarys_and_the_reader_accepts_it) {
               ::testing::IsEmpty());
 }
 
+// A drive and a master on a loopback bus: frames in, the drive's answers out.
 class VdriveUnit : public ::testing::Test {
  protected:
+  explicit VdriveUnit(const VirtualDriveConfig& config = {}) : drive(*drive_bus, config) {}
   canopen::LoopbackNetwork net;
   std::unique_ptr<canopen::LoopbackBus> drive_bus = net.connect("drive");
   std::unique_ptr<canopen::LoopbackBus> master = net.connect("master");
-  VirtualDrive drive{*drive_bus, VirtualDriveConfig{}};
+  VirtualDrive drive;
   VirtualDrive::TimePoint t{};
 
   std::vector<std::string> exchange(const std::vector<std::string>& frames) {
@@ -69,27 +71,21 @@ class VdriveUnit : public ::testing::Test {
   }
 };
 
-// A drive that offers less (hidden objects, a statusword of 0 until the first controlword): the
-// hidden object aborts as absent, the statusword shows its state once a controlword came, and a
-// reset node boots it up again with the object still absent.
-TEST(VdriveLess, hidden_objects_abort_and_the_statusword_waits_for_a_controlword) {
-  canopen::LoopbackNetwork net;
-  auto drive_bus = net.connect("drive");
-  auto master = net.connect("master");
+VirtualDriveConfig offering_less() {
   VirtualDriveConfig config;
   config.hidden_objects = {0x6075};
   config.statusword_after_controlword = true;
-  VirtualDrive drive(*drive_bus, config);
-  VirtualDrive::TimePoint t{};
-  auto exchange = [&](std::vector<std::string> frames) {
-    for (const auto& f : frames) drive.on_frame(canopen::parse_frame(f), t);
-    drive.poll(t);
-    std::vector<std::string> out;
-    canopen::ReceivedFrame r;
-    std::error_code ec;
-    while (master->receive(r, ec)) out.push_back(canopen::format_frame(r.frame));
-    return out;
-  };
+  return config;
+}
+class VdriveLess : public VdriveUnit {
+ protected:
+  VdriveLess() : VdriveUnit(offering_less()) {}
+};
+
+// A drive that offers less (hidden objects, a statusword of 0 until the first controlword): the
+// hidden object aborts as absent, the statusword shows its state once a controlword came, and a
+// reset node boots it up again with the object still absent.
+TEST_F(VdriveLess, hidden_objects_abort_and_the_statusword_waits_for_a_controlword) {
   drive.boot(t);
   EXPECT_EQ(exchange({}), (std::vector<std::string>{"702#00"}));
   EXPECT_EQ(exchange({"602#4075600000000000"}), (std::vector<std::string>{"582#8075600000000206"}));
