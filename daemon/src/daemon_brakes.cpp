@@ -5,7 +5,9 @@
 // set; a drive that switches its brake does so itself) and keeps the motor held for engage_delay
 // before the drive is disabled. The brake writes go through the SDO job queue like a client's.
 #include <algorithm>
+#include <string>
 
+#include "joule/canopen/data_type.hpp"
 #include "joule/daemon/daemon.hpp"
 
 namespace joule::daemon {
@@ -37,9 +39,7 @@ void Daemon::write_brake(std::size_t axis, bool engage) {
   r.index = drives::od::kDigitalOutputs;
   r.sub = 1;
   r.type = canopen::DataType::kUnsigned32;
-  const std::uint32_t v = engage ? drives::od::kSetBrake : 0U;
-  r.data = {static_cast<std::uint8_t>(v), static_cast<std::uint8_t>(v >> 8), static_cast<std::uint8_t>(v >> 16),
-            static_cast<std::uint8_t>(v >> 24)};
+  r.data = canopen::encode_value(r.type, std::to_string(engage ? drives::od::kSetBrake : 0U));
   try {
     sdo_jobs_.push(kBrakeClient, Json{{"axis", axis}, {"engage", engage}}, std::move(r));
   } catch (const std::exception& e) {
