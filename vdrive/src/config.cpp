@@ -49,11 +49,11 @@ std::vector<DriveEntry> parse_config(const std::string& text, const std::string&
     if (const YAML::Node h = d["hide"]) {
       if (!h.IsSequence()) r.fail(h, "hide: a list of object indices, e.g. [0x6075, 0x6077, 0x6078]");
       for (const YAML::Node& x : h) {
-        const std::string text = r.text(x, "hide[]");
+        const std::string value = r.text(x, "hide[]");
         char* end = nullptr;
-        const unsigned long index = std::strtoul(text.c_str(), &end, 0);
-        if (text.empty() || *end != '\0' || index < 0x2000 || index > 0xFFFF)
-          r.fail(x, "hide: " + text + ": expected an object index 0x2000..0xFFFF (an application object)");
+        const unsigned long index = std::strtoul(value.c_str(), &end, 0);
+        if (value.empty() || *end != '\0' || index < 0x2000 || index > 0xFFFF)
+          r.fail(x, "hide: " + value + ": expected an object index 0x2000..0xFFFF (an application object)");
         e.config.hidden_objects.push_back(static_cast<std::uint16_t>(index));
       }
     }
