@@ -160,51 +160,44 @@ struct Curve {
   // limit and a non-negative cruise an upper end ((x1 + x2) grows with x2 along the curve), and
   // the acceleration limit, x2·(2 − (x1 + x2)·R) >= q_min, an interval in closed form.
   Interval interval() const noexcept {
-    double lo = kJerkTimeFloor;
+    Interval b = bounds();
+    if (!b.ok || kappa == 0.0) return b;
+    const double x1_is_x2 = cubic_lower_root(kappa / 2.0, R);
+    if (std::isnan(x1_is_x2)) return {};
+    b.lo = std::max(b.lo, x1_is_x2);
+    return {b.lo <= b.hi, b.lo, b.hi};
+  }
+
+  // Whether interval() is non-empty, without its cubic root: x²(1 − R·x) increases up to
+  // 2/(3R), so the x1 = x2 end lies at or below the upper end exactly where that end is past the
+  // top of the branch or hi²(1 − R·hi) >= kappa/2.
+  bool feasible() const noexcept {
+    const Interval b = bounds();
+    if (!b.ok || kappa == 0.0) return b.ok;
+    const double top = 2.0 / (3.0 * R), c = kappa / 2.0;
+    if (!(c <= top * top * (1.0 - R * top))) return false;  // no x1 = x2 at all
+    return b.hi >= top || b.hi * b.hi * (1.0 - R * b.hi) >= c;
+  }
+
+  // interval() without the jerk limit's x1 = x2 end (the one part that needs a cubic root).
+  Interval bounds() const noexcept {
     const double d_max = std::min(1.0, 2.0 - 2.0 / lim.v);  // (x1 + x2)·R at most
     if (!(d_max > 0.0)) return {};
     const double sigma = d_max / R;
-    double hi = sigma - kJerkTimeFloor;
+    double lo = kJerkTimeFloor, hi = sigma - kJerkTimeFloor;
     if (kappa > 0.0) {
-      lo = cubic_lower_root(kappa / 2.0, R);  // x1 = x2
       const double disc = sigma * sigma - 4.0 * kappa / (2.0 - d_max);
-      if (std::isnan(lo) || !(disc >= 0.0)) return {};
+      if (!(disc >= 0.0)) return {};
       hi = (sigma + std::sqrt(disc)) / 2.0;
+      lo = 0.0;  // the x1 = x2 end comes on top
     }
     if (q_min > 0.0) {
       const Interval a = accel_interval();
+      if (!a.ok) return {};
       lo = std::max(lo, a.lo);
       hi = std::min(hi, a.hi);
     }
     return {lo <= hi, lo, hi};
-  }
-
-  // Whether interval() is non-empty, without its cubic root: x²(1 − R·x) increases up to
-  // 2/(3R), so the x1 = x2 end lies at or below an upper end X exactly where X is past the top of
-  // that branch or X²(1 − R·X) >= kappa/2.
-  bool feasible() const noexcept {
-    const double d_max = std::min(1.0, 2.0 - 2.0 / lim.v);
-    if (!(d_max > 0.0)) return false;
-    const double sigma = d_max / R;
-    double lo = kJerkTimeFloor, hi = sigma - kJerkTimeFloor;
-    if (kappa > 0.0) {
-      const double top = 2.0 / (3.0 * R), c = kappa / 2.0;
-      if (!(c <= top * top * (1.0 - R * top))) return false;  // no x1 = x2 at all
-      const double disc = sigma * sigma - 4.0 * kappa / (2.0 - d_max);
-      if (!(disc >= 0.0)) return false;
-      hi = (sigma + std::sqrt(disc)) / 2.0;
-      lo = 0.0;  // checked against the final upper end below
-    }
-    if (q_min > 0.0) {
-      const Interval a = accel_interval();
-      if (!a.ok) return false;
-      lo = std::max(lo, a.lo);
-      hi = std::min(hi, a.hi);
-    }
-    if (!(lo <= hi)) return false;
-    if (kappa == 0.0) return true;
-    const double top = 2.0 / (3.0 * R);
-    return hi >= top || hi * hi * (1.0 - R * hi) >= kappa / 2.0;
   }
 
   // The acceleration limit's x2. Without a jerk limit x1 is constant and the margin a concave
