@@ -52,13 +52,17 @@ void ServoLoop::step(double dt) noexcept {
   double velocity_command = 0.0, accel = 0.0;
   if (mode_ == Mode::kPosition) {
     // Catmull-Rom segment from knot 1 to knot 2; past its end the demand rests at knot 2.
-    segment_time_s_ = std::min(segment_time_s_ + dt, period_s_);
-    const double T = period_s_, u = segment_time_s_ / T;
+    // The demand rests at knot 2 only once it has run past the segment's end with no new target:
+    // at the end itself the next SYNC starts the next segment with the same tangent.
+    const double T = period_s_, next = segment_time_s_ + dt;
+    const bool past_end = next > T * (1.0 + 1e-9);
+    segment_time_s_ = std::min(next, T);
+    const double u = segment_time_s_ / T;
     const double p1 = knots_[1], p2 = knots_[2];
     const double m1 = (knots_[2] - knots_[0]) / 2.0, m2 = (knots_[3] - knots_[1]) / 2.0;  // per segment
     const double u2 = u * u, u3 = u2 * u;
     demand_position_ = (2 * u3 - 3 * u2 + 1) * p1 + (u3 - 2 * u2 + u) * m1 + (-2 * u3 + 3 * u2) * p2 + (u3 - u2) * m2;
-    const bool resting = segment_time_s_ >= T && knots_[3] == knots_[2];
+    const bool resting = past_end && knots_[3] == knots_[2];
     demand_velocity_ =
         resting
             ? 0.0

@@ -144,10 +144,7 @@ TEST_P(EnergyTruth, every_figure_within_1_percent_or_inside_its_uncertainty) {
       // period or two behind the setpoints, so ending at the target position is not enough).
       // (1e-7 J: the servo's own jitter at rest, 0.05 rad/s.)
       EXPECT_LE(kinetic_at[finish_tick - 1], 1e-3 * copper + 1e-7) << "the record ended before the drive stopped";
-      // CSP at SYNC 4 ms misses the 1 % by a little where the profile steps its acceleration (the
-      // line inside a 4 ms period does not hold the servo's reaction to the step): up to 1.03 %
-      // copper and 1.15 % without regeneration. That is asserted as measured, not as asked.
-      const double tol = mode == drives::StreamMode::kCsp && period_ms == 4 ? 0.0125 : 0.01;
+      const double tol = 0.01;
       // Electrical energy nets the load's work against the copper loss and can be near zero (a
       // load lowered): its error is taken against the larger of itself and the copper loss.
       const double elec_scale = std::max(std::abs(elec), copper);

@@ -72,6 +72,30 @@ TEST(ServoLoop, tracks_every_profile_kind_in_csp_with_bounded_following_error) {
   }
 }
 
+// The demand is continuous across every SYNC, also where the targets stop changing: the segment
+// that ends at the last target must not drop its velocity before the next SYNC (it once did, on
+// its last servo step, a current spike no real interpolator makes).
+TEST(ServoLoop, csp_demand_is_continuous_when_the_targets_stop) {
+  ServoLoop loop(small_servo());
+  loop.hold();
+  constexpr double sync_s = 4e-3, v = 20.0;
+  constexpr int substeps = 64;
+  double previous = 0.0, worst_jump = 0.0;
+  for (int k = 1; k <= 30; ++k) {
+    loop.set_position_target(v * sync_s * std::min(k, 15), sync_s);  // a ramp, then the same target
+    for (int s = 0; s < substeps; ++s) {
+      loop.step(sync_s / substeps);
+      worst_jump = std::max(worst_jump, std::abs(loop.demand_velocity_rad_s() - previous));
+      previous = loop.demand_velocity_rad_s();
+    }
+  }
+  // Catmull-Rom over the ramp's corner keeps |a| <= 2v/T, so one servo step changes the velocity
+  // by at most 2v/64 (0.63 rad/s); the old drop at the segment's end was v/2 = 10 rad/s at once.
+  EXPECT_LE(worst_jump, 2.0 * v / substeps * 1.01);
+  EXPECT_EQ(loop.demand_velocity_rad_s(), 0.0);
+  EXPECT_DOUBLE_EQ(loop.demand_position_rad(), v * sync_s * 15);
+}
+
 TEST(ServoLoop, csv_reaches_the_commanded_velocity) {
   ServoLoop loop(small_servo());
   loop.hold();

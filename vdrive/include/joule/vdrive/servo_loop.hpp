@@ -41,6 +41,7 @@ class ServoLoop {
 
   double following_error_rad() const noexcept { return demand_position_ - motor_.position_rad(); }
   double demand_position_rad() const noexcept { return demand_position_; }
+  double demand_velocity_rad_s() const noexcept { return demand_velocity_; }
   // Time the current command spent at the current limit since start: the drive saturated.
   double saturated_s() const noexcept { return saturated_s_; }
   const MotorModel& motor() const noexcept { return motor_; }
