@@ -68,8 +68,11 @@ joule_unit_test(profiles_unit_tests
     unit/profiles/allocation_counter.cpp
     unit/profiles/energy_test.cpp
     unit/profiles/identify_test.cpp
+    unit/profiles/friction_optimum_test.cpp
   LIBS joule::profiles)
 target_include_directories(profiles_unit_tests PRIVATE support)
+find_package(Eigen3 REQUIRED NO_MODULE)
+target_link_libraries(profiles_unit_tests PRIVATE Eigen3::Eigen)
 
 find_package(nlohmann_json REQUIRED)
 joule_unit_test(tools_unit_tests

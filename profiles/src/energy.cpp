@@ -1,5 +1,6 @@
 #include "joule/profiles/energy.hpp"
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdio>
@@ -67,13 +68,13 @@ Energy energy(const Profile& profile, const Motor& motor) noexcept {
   double noregen = 0.0;
   for (const Segment& s : profile.segments()) {
     auto power = [&](double tau) {
-      const double alpha = s.acceleration + s.jerk * tau;
-      const double omega = s.velocity + tau * (s.acceleration + tau * s.jerk / 2.0);
-      const double i = (J * n * alpha + b * n * omega + tau0 * sign) / K;
-      return r * i * i + K * i * n * omega;
+      const State q = segment_state(s, tau);
+      const double i = (J * n * q.acceleration + b * n * q.velocity + tau0 * sign) / K;
+      return r * i * i + K * i * n * q.velocity;
     };
     auto positive = [&](double tau) { return std::max(0.0, power(tau)); };
-    constexpr int kPieces = 64;
+    // An arc's exponentials change by e per 1/rate: pieces short enough to integrate them.
+    const int kPieces = static_cast<int>(std::clamp(std::ceil(2.0 * s.rate * s.duration_s), 64.0, 4096.0));
     const double h = s.duration_s / kPieces;
     for (int k = 0; k < kPieces; ++k) {
       const double lo = k * h, hi = (k + 1) * h;

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <limits>
 
+#include "arc.hpp"
+#include "joule/profiles/scalar_search.hpp"
 #include "joule/profiles/shape.hpp"
 
 namespace joule::profiles {
@@ -134,6 +136,193 @@ OptimalShape general(double vn, double an, double jn) noexcept {
   return assemble(jn, an, f > 0.0 ? an / f : kInf, t0);
 }
 
+// The root of an increasing f on [a, b], or the end it is nearest when rounding leaves no sign
+// change at an end.
+template <typename F>
+double clamped_root(F&& f, double a, double b, double tol) noexcept {
+  const double fa = f(a), fb = f(b);
+  if (fb <= 0.0) return b;
+  if (fa >= 0.0) return a;
+  return find_root_from(f, a, fa, b, fb, tol).x;
+}
+
+// The root of f on [a, b] where f(a) <= 0, or b when f stays below zero.
+template <typename F>
+double clamped_root_of(F&& f, double a, double b) noexcept {
+  const double fa = f(a), fb = f(b);
+  if (fb <= 0.0) return b;
+  if (fa >= 0.0) return a;
+  return find_root_from(f, a, fa, b, fb, 1e-15).x;
+}
+
+// With viscous friction (rate κ = bT/J > 0) the singular arc is α'' = κ²α instead of a line
+// (its jerk is κ²ω − c, c the position multiplier), steepest where it starts. The acceleration
+// phase is: a rise at +J for r (or a jump without a jerk limit), a hold at A for h when it binds,
+// and a fall of F down to α = 0 at t0 (1/2, or the start of a cruise at V). The fall is the arc,
+// preceded, where the arc alone would start steeper than J, by a bang at −J for g, with the jerk
+// continuous where the arc takes over. Each case is one bracketed root (or two nested), every
+// state of the arc in closed form.
+class FrictionPhase {
+ public:
+  FrictionPhase(double jn, double kappa) noexcept : jn_(jn), kappa_(kappa) {}
+
+  struct End {
+    double v = kNaN, p = kNaN;
+  };
+  // The bang before the arc of a fall of F from `peak` (NaN when no fall meets the limits). The
+  // optimum is the L2 projection of F(s) = λ(1 − s)/2 − κ²∫ω onto the limits, with F'' = κ²α: on
+  // the arc α = F; on a bang g at −J ending where the arc starts (acceleration a, jerk j >= −J)
+  // the jerk limit's multiplier vanishes at both ends, so ∫(α − F) = 0 over it:
+  //     12(J + j) = κ² g (4a + J g)
+  // (κ = 0: the jerk is continuous). Below the g where the arc's own jerk reaches −J the arc
+  // breaks the limit; above, the condition has its root. With strong friction and a low jerk
+  // limit the bang passes α = 0 and the arc rises back to 0 (the velocity overshoots).
+  double bang(double F, double peak) const noexcept {
+    if (std::isinf(jn_) || peak * arc_jerk(F) <= jn_) return 0.0;
+    auto share = [&](double g) {  // the arc's starting jerk as a share of −J (negative: rising)
+      const double a = peak - jn_ * g, d = F - g;
+      if (d <= 0.0) return a > 0.0 ? kInf : a < 0.0 ? -kInf : 0.0;
+      return a * arc_jerk(d) / jn_;
+    };
+    // (Where rounding leaves a sliver of arc at α = 0, the fall is the bang alone.)
+    const double g_zero = std::min(F, peak / jn_);
+    const double g_cont = clamped_root_of([&](double g) { return 1.0 - share(g); }, 0.0, g_zero);
+    auto balance = [&](double g) {
+      return 12.0 * jn_ * (1.0 - share(g)) - kappa_ * kappa_ * g * (4.0 * (peak - jn_ * g) + jn_ * g);
+    };
+    const double g = clamped_root_of(balance, g_cont, F * (1.0 - 1e-12));
+    // Past α = 0 the arc rises: its jerk within +J, its start within −A is checked by the caller.
+    if (!(share(g) >= -1.0 - 1e-9)) return kNaN;
+    return g;
+  }
+  // The state at t0 of a rise r, hold h at `peak`, and a fall of F.
+  End end(double r, double h, double F, double peak) const noexcept {
+    const double vr = std::isinf(jn_) ? 0.0 : jn_ * r * r / 2.0, pr = std::isinf(jn_) ? 0.0 : jn_ * r * r * r / 6.0;
+    const double vh = vr + peak * h, ph = pr + vr * h + peak * h * h / 2.0;
+    const double g = bang(F, peak);
+    if (std::isnan(g)) return {};
+    const double jg = g > 0.0 ? jn_ : 0.0;
+    const double vg = vh + peak * g - jg * g * g / 2.0, pg = ph + vh * g + peak * g * g / 2.0 - jg * g * g * g / 6.0;
+    const double as = peak - jg * g, d = F - g;
+    const detail::ArcState f = d > 0.0 ? detail::Arc(kappa_, d, 0.0, 1.0, 0.0).at(d) : detail::ArcState{};
+    return {vg + as * f.velocity, pg + vg * d + as * f.position};
+  }
+  OptimalShape assemble(double r, double h, double F, double peak) const noexcept {
+    OptimalShape s;
+    const double g = bang(F, peak);
+    if (std::isnan(g)) return s;
+    std::size_t n = 0;
+    if (r > 0.0) s.pieces[n++] = {r, 0.0, jn_};
+    if (h > 0.0) s.pieces[n++] = {h, peak, 0.0};
+    if (g > 0.0) s.pieces[n++] = {g, peak, -jn_};
+    const double as = g > 0.0 ? peak - jn_ * g : peak;
+    if (F - g > 0.0) s.pieces[n++] = {F - g, as, 0.0, kappa_, 0.0};
+    const std::size_t accel_count = n;
+    const double t0 = r + h + F, cruise = 1.0 - 2.0 * t0;
+    if (cruise > 0.0) s.pieces[n++] = {cruise, 0.0, 0.0};
+    s.count = append_mirror(std::span(s.pieces.data(), accel_count), s.pieces, n);
+    s.feasible = true;
+    s.c = as * arc_jerk(F - g);
+    s.timing = {r, t0, 1.0};
+    return s;
+  }
+
+ private:
+  // The arc's steepest jerk (at its start) over d, per unit starting acceleration.
+  double arc_jerk(double d) const noexcept {
+    return d > 0.0 ? std::abs(detail::Arc(kappa_, d, 0.0, 1.0, 0.0).at(0.0).jerk) : kInf;
+  }
+  double jn_, kappa_;
+};
+
+OptimalShape friction_general(double vn, double an, double jn, double kappa) noexcept {
+  const OptimalShape none;
+  const FrictionPhase ph(jn, kappa);
+  const bool j_inf = std::isinf(jn), a_inf = std::isinf(an);
+  constexpr double kTol = 1e-15, kSlack = 1.0 + 1e-9;
+  const double rho = j_inf || a_inf ? 0.0 : an / jn;  // the rise to the plateau
+  // Every case's answer is checked: the move ends at 1 and the peaks are within the limits.
+  auto accept = [&](double r, double h, double d, double peak) -> OptimalShape {
+    if (!(peak <= an * kSlack) || h < 0.0 || d < 0.0) return none;
+    const double t0 = r + h + d;
+    const FrictionPhase::End e = ph.end(r, h, d, peak);
+    if (!(e.v <= vn * kSlack) || !(std::abs(2.0 * e.p + e.v * (1.0 - 2.0 * t0) - 1.0) <= 1e-9)) return none;
+    OptimalShape shape = ph.assemble(r, h, d, peak);
+    const ShapeMetrics m = measure_shape(std::span(shape.pieces.data(), shape.count));
+    if (!(m.peak_velocity <= vn * kSlack && m.peak_acceleration <= an * kSlack && m.peak_jerk <= jn * kSlack))
+      return none;  // (an overshooting velocity above the limit: a structure not built here)
+    return shape;
+  };
+  // t0 = 1/2: p(1/2) = 1/2.
+  {
+    double r = 0.0, h = 0.0, d = 0.5, peak = kNaN;
+    if (j_inf) {
+      peak = 0.5 / ph.end(0.0, 0.0, 0.5, 1.0).p;
+    } else {
+      // r <= 1/4: the fall needs at least as long as the rise (a bang down at −J).
+      const auto root = find_root([&](double x) { return ph.end(x, 0.0, 0.5 - x, jn * x).p - 0.5; }, 0.0, 0.25, kTol);
+      if (!std::isnan(root.x)) {
+        r = root.x;
+        d = 0.5 - r;
+        peak = jn * r;
+      }
+    }
+    if (!(peak <= an * kSlack) && !a_inf && 2.0 * rho <= 0.5) {  // the plateau binds
+      const auto root =
+          find_root([&](double x) { return ph.end(rho, x, 0.5 - rho - x, an).p - 0.5; }, 0.0, 0.5 - 2.0 * rho, kTol);
+      if (!std::isnan(root.x)) {
+        r = rho;
+        h = root.x;
+        d = 0.5 - rho - h;
+        peak = an;
+      }
+    }
+    if (std::isnan(peak)) return none;
+    if (ph.end(r, h, d, peak).v <= vn) return accept(r, h, d, peak);
+  }
+  // A cruise at vn from t0: for each t0 the phase reaches vn there, and 2p(t0) + vn(1 − 2t0) = 1.
+  if (!(vn > 1.0)) return none;
+  auto cruise_gap = [&](double t0, double r, double h, double peak) {
+    return 2.0 * ph.end(r, h, t0 - r - h, peak).p + vn * (1.0 - 2.0 * t0) - 1.0;
+  };
+  // Without a plateau: the rise r (or, without a jerk limit, the peak) that reaches vn at t0.
+  auto rise_for = [&](double t0) {
+    if (j_inf) return vn / ph.end(0.0, 0.0, t0, 1.0).v;
+    return clamped_root([&](double x) { return ph.end(x, 0.0, t0 - x, jn * x).v - vn; }, 0.0, t0 / 2.0, kTol);
+  };
+  {
+    const double lo = j_inf ? 1e-12 : 2.0 * std::sqrt(vn / jn);  // a jump, or a triangle at ±J
+    if (lo < 0.5) {
+      auto gap = [&](double t0) {
+        const double x = rise_for(t0);
+        return j_inf ? cruise_gap(t0, 0.0, 0.0, x) : cruise_gap(t0, x, 0.0, jn * x);
+      };
+      const auto root = find_root(gap, lo, 0.5, kTol);
+      if (!std::isnan(root.x)) {
+        const double t0 = root.x, x = rise_for(t0);
+        const double r = j_inf ? 0.0 : x, peak = j_inf ? x : jn * x;
+        if (peak <= an * kSlack) return accept(r, 0.0, t0 - r, peak);
+      }
+    }
+  }
+  if (a_inf) return none;
+  // With the plateau: its hold h reaches vn at t0 (v rises with h: the hold gains A per unit, the
+  // shorter fall loses at most A/2).
+  auto hold_for = [&](double t0) {
+    return clamped_root([&](double x) { return ph.end(rho, x, t0 - rho - x, an).v - vn; }, 0.0, t0 - 2.0 * rho, kTol);
+  };
+  const double lo = vn / an + rho;  // rise, hold and a bang down at −J reach vn
+  if (!(lo < 0.5)) return none;
+  // ... up to where the fall from A alone reaches vn (later, the peak is below A: no plateau).
+  double hi = 0.5;
+  if (ph.end(rho, 0.0, 0.5 - rho, an).v > vn)
+    hi = clamped_root([&](double t0) { return ph.end(rho, 0.0, t0 - rho, an).v - vn; }, lo, 0.5, kTol);
+  const auto root = find_root([&](double t0) { return cruise_gap(t0, rho, hold_for(t0), an); }, lo, hi, kTol);
+  if (std::isnan(root.x)) return none;
+  const double t0 = root.x, h = hold_for(t0);
+  return accept(rho, h, t0 - rho - h, an);
+}
+
 }  // namespace
 
 OptimalShape solve_optimal_shape(double vn, double an, double jn, bool closed_forms) noexcept {
@@ -160,6 +349,12 @@ OptimalShape solve_optimal_shape(double vn, double an, double jn, bool closed_fo
     }
   }
   return general(vn, an, jn);
+}
+
+OptimalShape solve_friction_optimal_shape(double vn, double an, double jn, double kappa) noexcept {
+  if (!(kappa > 0.0)) return solve_optimal_shape(vn, an, jn);
+  if (!(vn > 0.0) || !(an > 0.0) || !(jn > 0.0) || !std::isfinite(kappa)) return {};
+  return friction_general(vn, an, jn, std::min(kappa, kMaxRate));
 }
 
 namespace {

@@ -33,6 +33,14 @@ Weights weights_for(const std::optional<Motor>& motor, double T) noexcept {
   return w;
 }
 
+// κ = bT/J of the motor (the inertia and the viscous friction both at the motor, so the gear
+// cancels); 0 without a motor or friction, kMaxRate for a motor without inertia.
+double viscous_rate(const std::optional<Motor>& motor, double T) noexcept {
+  if (!motor || !(motor->viscous_nm_s_rad > 0.0)) return 0.0;
+  if (!(motor->inertia_kg_m2 > 0.0)) return kMaxRate;
+  return std::min(kMaxRate, motor->viscous_nm_s_rad * T / motor->inertia_kg_m2);
+}
+
 std::string fmt(double v) { return format_number(v); }
 
 void check_inputs(double theta, double T, const Limits& limits, const std::optional<Motor>& motor) {
@@ -193,8 +201,8 @@ std::string Plan::note() const {
   auto add = [&out](const char* text) { out += (out.empty() ? "" : "; ") + std::string(text); };
   if (notes & kZeroMove) add("zero move: nothing moves");
   if (notes & kViscousNotInShape) {
-    add("optimal minimises the inertial copper loss (integral of acceleration squared); viscous friction is not in its "
-        "shape");
+    add("so close to the shortest duration the friction-aware arcs cannot meet the jerk limit: the shape is the "
+        "frictionless optimum (viscous friction is in the energy, not in the shape)");
   }
   if (notes & kPaperTiming) add("the paper's published timing");
   if (notes & kJerkTimeFromLimit) add("x1 is the shortest jerk time the jerk limit allows");
@@ -230,11 +238,20 @@ Plan plan_move(Kind kind, double theta, double T, const Limits& limits, const st
   const double th = std::abs(theta);
   const NormLimits lim = normalise(limits, theta, T);
   if (kind == Kind::kOptimal) {
-    OptimalShape s = solve_optimal_shape(lim.v, lim.a, lim.j);
-    if (!s.feasible && T >= time_optimal_duration(th, limits)) s = time_optimal_shape(th, limits);
+    // With viscous friction the shape minimises the copper loss of J·α + b·ω: its rate κ = bT/J.
+    const double kappa = viscous_rate(motor, T);
+    OptimalShape s = kappa > 0.0 ? solve_friction_optimal_shape(lim.v, lim.a, lim.j, kappa)
+                                 : solve_optimal_shape(lim.v, lim.a, lim.j);
+    if (!s.feasible && kappa > 0.0) {
+      s = solve_optimal_shape(lim.v, lim.a, lim.j);
+      if (s.feasible) plan.notes |= Plan::kViscousNotInShape;
+    }
+    if (!s.feasible && T >= time_optimal_duration(th, limits)) {
+      s = time_optimal_shape(th, limits);
+      if (kappa > 0.0) plan.notes |= Plan::kViscousNotInShape;
+    }
     if (!s.feasible) throw_infeasible(kind, theta, T, limits, mode);
     plan.profile = build(s, theta, T);
-    if (motor && motor->viscous_nm_s_rad > 0.0) plan.notes |= Plan::kViscousNotInShape;
   } else if (mode == TimingMode::kPaper && kind != Kind::kParabolic) {
     const Timing t = paper_timing(kind);
     if (!within_limits(kind, t, lim) && T < paper_minimum(kind, th, limits))

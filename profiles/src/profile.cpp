@@ -6,6 +6,8 @@
 #include <limits>
 #include <stdexcept>
 
+#include "arc.hpp"
+
 namespace joule::profiles {
 namespace {
 
@@ -18,12 +20,35 @@ double vel_sq(double v0, double a0, double j, double d) noexcept {
   return v0 * v0 * d + v0 * a0 * d2 + (a0 * a0 + v0 * j) * d3 / 3.0 + a0 * j * d4 / 4.0 + j * j * d5 / 20.0;
 }
 
+detail::Arc arc_of(const Segment& s) noexcept {
+  return {s.rate, s.duration_s, s.velocity, s.acceleration, s.end_acceleration};
+}
+
 State eval(const Segment& s, double tau) noexcept {
+  if (s.rate > 0.0) {
+    const detail::ArcState a = arc_of(s).at(tau);
+    return {s.position + a.position, a.velocity, a.acceleration, a.jerk};
+  }
   return {s.position + tau * (s.velocity + tau * (s.acceleration / 2.0 + tau * s.jerk / 6.0)),
           s.velocity + tau * (s.acceleration + tau * s.jerk / 2.0), s.acceleration + tau * s.jerk, s.jerk};
 }
 
+// Where the acceleration of an arc crosses zero inside it (a velocity extremum), by bisection;
+// negative when it does not.
+double arc_zero(const Segment& s) noexcept {
+  if (!(s.acceleration * s.end_acceleration < 0.0)) return -1.0;
+  const detail::Arc arc = arc_of(s);
+  double lo = 0.0, hi = s.duration_s;
+  for (int i = 0; i < 60; ++i) {
+    const double mid = (lo + hi) / 2.0;
+    ((arc.at(mid).acceleration > 0.0) == (s.acceleration > 0.0) ? lo : hi) = mid;
+  }
+  return (lo + hi) / 2.0;
+}
+
 }  // namespace
+
+State segment_state(const Segment& s, double tau_s) noexcept { return eval(s, tau_s); }
 
 Profile Profile::from_shape(Kind kind, const Timing& timing, std::span<const Piece> shape, double theta_rad,
                             double duration_s) noexcept {
@@ -43,31 +68,41 @@ Profile Profile::from_shape(Kind kind, const Timing& timing, std::span<const Pie
   // that ends at zero (short jerk times make the normalised accelerations large).
   double scale = 1.0;
   for (const Piece& piece : shape) {
-    scale = std::max({scale, std::abs(piece.acceleration), std::abs(piece.acceleration + piece.jerk * piece.duration)});
+    scale = std::max({scale, std::abs(piece.acceleration), std::abs(piece.end_acceleration_of())});
   }
   double peak_j = 0.0;
   for (const Piece& piece : shape) {
     if (piece.duration <= 0.0 || p.count_ == kMaxSegments) continue;
-    m += acc_sq(piece.acceleration, piece.jerk, piece.duration);
     Segment s{t * T, piece.duration * T, pos, vel, piece.acceleration * a_scale, piece.jerk * j_scale};
     const double tol = 1e-9 * scale;
     if (std::abs(piece.acceleration - prev_acc_end) > tol) steps = true;
-    peak_j = std::max(peak_j, std::abs(s.jerk));
+    if (piece.rate > 0.0) {
+      // ∫α² of an arc does not depend on its starting velocity.
+      m += detail::Arc(piece.rate, piece.duration, 0.0, piece.acceleration, piece.end_acceleration)
+               .acceleration_squared();
+      s.rate = piece.rate / T;
+      s.end_acceleration = piece.end_acceleration * a_scale;
+      const detail::Arc arc = arc_of(s);
+      s.jerk = arc.at(0.0).jerk;
+      peak_j = std::max({peak_j, std::abs(s.jerk), std::abs(arc.at(s.duration_s).jerk)});
+      p.int_acc_sq_ += arc.acceleration_squared();
+      p.int_vel_sq_ += arc.velocity_squared();
+    } else {
+      m += acc_sq(piece.acceleration, piece.jerk, piece.duration);
+      peak_j = std::max(peak_j, std::abs(s.jerk));
+      p.int_acc_sq_ += acc_sq(s.acceleration, s.jerk, s.duration_s);
+      p.int_vel_sq_ += vel_sq(s.velocity, s.acceleration, s.jerk, s.duration_s);
+    }
     const State end = eval(s, s.duration_s);
-    p.int_acc_sq_ += acc_sq(s.acceleration, s.jerk, s.duration_s);
-    p.int_vel_sq_ += vel_sq(s.velocity, s.acceleration, s.jerk, s.duration_s);
     p.peak_acceleration_ = std::max({p.peak_acceleration_, std::abs(s.acceleration), std::abs(end.acceleration)});
     p.peak_velocity_ = std::max({p.peak_velocity_, std::abs(s.velocity), std::abs(end.velocity)});
-    if (s.jerk != 0.0) {
-      const double tau = -s.acceleration / s.jerk;
-      if (tau > 0.0 && tau < s.duration_s)
-        p.peak_velocity_ = std::max(p.peak_velocity_, std::abs(eval(s, tau).velocity));
-    }
+    const double tau = s.rate > 0.0 ? arc_zero(s) : s.jerk != 0.0 ? -s.acceleration / s.jerk : -1.0;
+    if (tau > 0.0 && tau < s.duration_s) p.peak_velocity_ = std::max(p.peak_velocity_, std::abs(eval(s, tau).velocity));
     p.segments_[p.count_++] = s;
     t += piece.duration;
     pos = end.position;
     vel = end.velocity;
-    prev_acc_end = piece.acceleration + piece.jerk * piece.duration;
+    prev_acc_end = piece.end_acceleration_of();
   }
   if (std::abs(prev_acc_end) > 1e-9 * scale) steps = true;
   p.m_ = m;

@@ -189,6 +189,81 @@ TEST_P(EnergyTruth, every_figure_within_1_percent_or_inside_its_uncertainty) {
       w.copper * 100, w.mechanical * 100, w.electrical * 100, w.noregen * 100);
 }
 
+// Issue 15: on a drive with strong viscous friction (b·T/J >= 2) the friction-aware `optimal`
+// (J·α + b·ω in its shape) costs less copper than the frictionless optimum, as the emulator
+// measures it, by the margin the model predicts (within 1 % of the energy).
+class FrictionAwareOptimum : public testing::CycleTest {
+ protected:
+  std::vector<vdrive::MotorEnergy> truth_at;
+  static constexpr double kViscous = 1e-3;  // N·m·s/rad on J = 1e-4 kg·m²: b/J = 10 /s
+
+  void SetUp() override {
+    kPeriod = 1ms;
+    use_current_mean = true;
+    customise_drive = [](vdrive::VirtualDriveConfig& vc) {
+      vc.motor.current_limit_a = 3.0 * vc.rated_current_a;
+      vc.motor.viscous_nm_s_rad = kViscous;
+    };
+    customise_axis = [](AxisSetup& a) { a.current_delay_s = 0.5 / 16000.0; };
+    before_drives = [this] { truth_at.push_back(nodes[0].drive->motor().energy()); };
+  }
+
+  // The drive's own copper and electrical energy over the move's record.
+  std::pair<double, double> measure(const profiles::Profile& p) {
+    const std::uint32_t id = move(1, {p});
+    const bool done = run_until([&] { return finished(id, 0) != nullptr; },
+                                std::chrono::milliseconds(static_cast<int>(p.duration() * 1000) + 2000));
+    EXPECT_TRUE(done);
+    if (!done) return {0.0, 0.0};
+    run_until([] { return false; }, 20ms);
+    const Event& e = *finished(id, 0);
+    EXPECT_EQ(e.result, MoveResult::kCompleted);
+    const std::size_t tick = event_ticks[static_cast<std::size_t>(&e - events.data())];
+    const vdrive::MotorEnergy& a = truth_at[tick - 1 - e.measurement.intervals];
+    const vdrive::MotorEnergy& b = truth_at[tick - 1];
+    return {b.copper_j - a.copper_j, b.electrical_j - a.electrical_j};
+  }
+};
+
+TEST_F(FrictionAwareOptimum, measures_below_the_frictionless_optimum_by_the_predicted_margin) {
+  start({drives::StreamMode::kCsp});
+  run_until([] { return false; }, 200ms);
+  profiles::Motor motor;
+  motor.inertia_kg_m2 = 1e-4;
+  motor.resistance_ohm = 1.0;
+  motor.torque_constant_nm_a = 0.1;
+  motor.viscous_nm_s_rad = kViscous;
+  struct Case {
+    double theta, duration;
+    profiles::Limits limits;
+  };
+  const double none = profiles::Limits::kNone;
+  double sign = 1.0;
+  for (const Case& c : {Case{12.0, 0.4, {}}, Case{6.0, 0.2, {}}, Case{20.0, 1.0, {}}, Case{20.0, 2.0, {}},
+                        Case{12.0, 0.5, {40.0, none, none}}, Case{12.0, 0.5, {none, 400.0, 20000.0}}}) {
+    const profiles::Plan plain = profiles::plan_move(profiles::Kind::kOptimal, sign * c.theta, c.duration, c.limits);
+    const profiles::Plan aware =
+        profiles::plan_move(profiles::Kind::kOptimal, sign * c.theta, c.duration, c.limits, motor);
+    sign = -sign;
+    ASSERT_EQ(aware.notes & profiles::Plan::kViscousNotInShape, 0U);
+    const double predicted_plain = profiles::energy(plain.profile, motor).copper_j;
+    const double predicted_aware = profiles::energy(aware.profile, motor).copper_j;
+    const auto [plain_j, plain_elec_j] = measure(plain.profile);
+    const auto [aware_j, aware_elec_j] = measure(aware.profile);
+    const double predicted = predicted_plain - predicted_aware, measured = plain_j - aware_j;
+    std::printf(
+        "  %4.1f rad in %.1f s (bT/J %.0f): copper %.5f -> %.5f J measured (saved %.2f %%), predicted "
+        "%.5f -> %.5f J (%.2f %%); electrical %.5f -> %.5f J\n",
+        c.theta, c.duration, kViscous * c.duration / motor.inertia_kg_m2, plain_j, aware_j, measured / plain_j * 100,
+        predicted_plain, predicted_aware, predicted / predicted_plain * 100, plain_elec_j, aware_elec_j);
+    EXPECT_GE(kViscous * c.duration / motor.inertia_kg_m2, 2.0);
+    EXPECT_GT(predicted, 0.0);
+    EXPECT_LT(aware_j, plain_j);
+    EXPECT_NEAR(measured, predicted, 0.01 * plain_j);
+    EXPECT_NEAR(aware_j, predicted_aware, 0.01 * predicted_aware);  // the model the shape rests on holds
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(Matrix, EnergyTruth,
                          ::testing::Combine(::testing::Values(drives::StreamMode::kCsp, drives::StreamMode::kCsv),
                                             ::testing::Values(Load::kNone, Load::kFriction, Load::kGravity),

@@ -32,6 +32,15 @@ struct OptimalShape {
 // `closed_forms` = false forces the general search even where a closed form exists (for tests).
 OptimalShape solve_optimal_shape(double vn, double an, double jn, bool closed_forms = true) noexcept;
 
+// With viscous friction: the minimum of ∫α² + κ²∫ω² (the copper loss of J·α + b·ω at κ = bT/J)
+// under the same limits. The singular arc becomes α'' = κ²α (without limits the cosh shape
+// ω ∝ 1 − cosh(κ(t − 1/2))/cosh(κ/2)); κ = 0 is the frictionless optimum above. κ is capped at
+// kMaxRate (the arcs' boundary layers are then 1/1000 of the move). Not feasible where the arc
+// structure cannot meet the jerk limit (just above the time optimum); the caller falls back to
+// the frictionless shape there.
+inline constexpr double kMaxRate = 1000.0;
+OptimalShape solve_friction_optimal_shape(double vn, double an, double jn, double kappa) noexcept;
+
 // The shortest duration of any rest-to-rest move of |θ| under the limits (the classic
 // 7-segment time optimum). With only a velocity limit it is an infimum (θ/V), never reached.
 double time_optimal_duration(double theta_rad, const Limits& limits) noexcept;

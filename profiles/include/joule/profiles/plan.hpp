@@ -14,6 +14,9 @@
 //   x1 is the shortest jerk time the limit allows (for the AS-curve the limit applies to both the
 //   acceleration and the R2-scaled deceleration jerk).
 // - The parabola and the trapezoid step their acceleration: no finite jerk limit can be met.
+// - `optimal` with a motor whose viscous friction b > 0 minimises J²∫α² + b²∫ω² (the arcs of
+//   optimal.hpp at κ = bT/J); where those arcs cannot meet the jerk limit (just above the
+//   shortest duration) it falls back to the frictionless optimum and the note says so.
 // - The AS-curve's R2 is searched within [1/64, 64], in the feasible interval around 1: the
 //   limits are symmetric, so an AS-curve is feasible only where the S-curve is, and both share
 //   one shortest duration.

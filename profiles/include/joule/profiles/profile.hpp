@@ -1,5 +1,6 @@
 #pragma once
-// A rest-to-rest move as a sequence of constant-jerk segments. Acceleration may step between
+// A rest-to-rest move as a sequence of constant-jerk segments (and, for the energy optimum with
+// viscous friction, arcs α'' = k²α). Acceleration may step between
 // segments (parabola, trapezoid, unlimited-jerk optimum); such steps make the peak jerk infinite.
 // Evaluation is exact and allocates nothing.
 
@@ -25,17 +26,29 @@ struct Segment {
   double position = 0.0;  // state at the start of the segment
   double velocity = 0.0;
   double acceleration = 0.0;
-  double jerk = 0.0;  // constant over the segment
+  double jerk = 0.0;  // constant over the segment, or at its start on an arc
+  // An arc of the energy optimum with viscous friction (rate k = b/J > 0, 1/s): α'' = k²α from
+  // `acceleration` to `end_acceleration`. 0: constant jerk.
+  double rate = 0.0;
+  double end_acceleration = 0.0;
 };
 
-// One piece of a shape in normalised units (θ = T = 1): duration, starting acceleration, jerk.
+// One piece of a shape in normalised units (θ = T = 1): duration, starting acceleration, jerk;
+// or, with a rate κ = kT > 0, an arc α'' = κ²α from `acceleration` to `end_acceleration` (the
+// jerk is then ignored).
 struct Piece {
   double duration = 0.0;
   double acceleration = 0.0;
   double jerk = 0.0;
+  double rate = 0.0;
+  double end_acceleration = 0.0;
+  double end_acceleration_of() const noexcept { return rate > 0.0 ? end_acceleration : acceleration + jerk * duration; }
 };
 
-inline constexpr std::size_t kMaxSegments = 8;
+inline constexpr std::size_t kMaxSegments = 9;  // the friction optimum: 4 + cruise + 4
+
+// A segment's state `tau_s` into it (position from the move's start).
+State segment_state(const Segment& s, double tau_s) noexcept;
 
 class Profile {
  public:
