@@ -11,8 +11,8 @@ constexpr double kTwoSidedFrom = 0.5;  // k·d above which the exponentials are 
 // sinh(y)/y, and (sinh(y) − y)/y³ by its series (|y| <= 0.5 here: 7 terms reach rounding).
 double sinhc(double y) noexcept { return std::abs(y) < 1e-4 ? 1.0 + y * y / 6.0 : std::sinh(y) / y; }
 double sinh_minus_y_over_y3(double y) noexcept {
-  static constexpr std::array<double, 7> c{1.0 / 6, 1.0 / 120, 1.0 / 5040, 1.0 / 362880, 1.0 / 39916800,
-                                           1.0 / 6227020800, 1.0 / 1307674368000};
+  static constexpr std::array<double, 7> c{1.0 / 6,        1.0 / 120,        1.0 / 5040,         1.0 / 362880,
+                                           1.0 / 39916800, 1.0 / 6227020800, 1.0 / 1307674368000};
   const double y2 = y * y;
   double s = 0.0;
   for (auto it = c.rbegin(); it != c.rend(); ++it) s = s * y2 + *it;
@@ -56,11 +56,10 @@ ArcState Arc::at(double tau) const noexcept {
             k * (q_ * e2 - p_ * e1), k * k * (p_ * e1 + q_ * e2)};
   }
   const double y = k * tau, ch = std::cosh(y);
-  const double s1 = tau * sinhc(y);                         // sinh(kτ)/k
+  const double s1 = tau * sinhc(y);                                 // sinh(kτ)/k
   const double c2 = tau * tau / 2.0 * std::pow(sinhc(y / 2.0), 2);  // (cosh(kτ) − 1)/k²
-  const double s3 = tau * tau * tau * sinh_minus_y_over_y3(y);       // (sinh(kτ) − kτ)/k³
-  return {v0_ * tau + a0_ * c2 + j0_ * s3, v0_ + a0_ * s1 + j0_ * c2, a0_ * ch + j0_ * s1,
-          j0_ * ch + a0_ * k * k * s1};
+  const double s3 = tau * tau * tau * sinh_minus_y_over_y3(y);      // (sinh(kτ) − kτ)/k³
+  return {v0_ * tau + a0_ * c2 + j0_ * s3, v0_ + a0_ * s1 + j0_ * c2, a0_ * ch + j0_ * s1, j0_ * ch + a0_ * k * k * s1};
 }
 
 double Arc::acceleration_squared() const noexcept {
@@ -68,7 +67,12 @@ double Arc::acceleration_squared() const noexcept {
     const double s = -std::expm1(-2.0 * k_ * d_) / (2.0 * k_);
     return k_ * k_ * ((p_ * p_ + q_ * q_) * s - 2.0 * p_ * q_ * d_ * e_);
   }
-  return gauss8([&](double t) { const double a = at(t).acceleration; return a * a; }, d_);
+  return gauss8(
+      [&](double t) {
+        const double a = at(t).acceleration;
+        return a * a;
+      },
+      d_);
 }
 
 double Arc::velocity_squared() const noexcept {
@@ -76,7 +80,12 @@ double Arc::velocity_squared() const noexcept {
     const double s = -std::expm1(-2.0 * k_ * d_) / (2.0 * k_), e1 = -std::expm1(-k_ * d_) / k_;
     return w_inf_ * w_inf_ * d_ + 2.0 * w_inf_ * (p_ + q_) * e1 + (p_ * p_ + q_ * q_) * s + 2.0 * p_ * q_ * d_ * e_;
   }
-  return gauss8([&](double t) { const double v = at(t).velocity; return v * v; }, d_);
+  return gauss8(
+      [&](double t) {
+        const double v = at(t).velocity;
+        return v * v;
+      },
+      d_);
 }
 
 }  // namespace joule::profiles::detail

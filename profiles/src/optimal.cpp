@@ -169,60 +169,72 @@ class FrictionPhase {
   struct End {
     double v = kNaN, p = kNaN;
   };
-  // The bang before the arc of a fall of F from `peak` (NaN when no fall meets the limits). The
-  // optimum is the L2 projection of F(s) = λ(1 − s)/2 − κ²∫ω onto the limits, with F'' = κ²α: on
-  // the arc α = F; on a bang g at −J ending where the arc starts (acceleration a, jerk j >= −J)
-  // the jerk limit's multiplier vanishes at both ends, so ∫(α − F) = 0 over it:
+  // The bangs before the arc of a fall of F from `peak`: g1 at −J, then g2 at +J (NaN when no
+  // fall meets the limits). The optimum is the L2 projection of F(s) = λ(1 − s)/2 − κ²∫ω onto
+  // the limits, with F'' = κ²α: on the arc α = F; on a bang the jerk limit's multiplier vanishes
+  // at both ends, so ∫(α − F) = 0 over each bang. For one bang ending where the arc starts
+  // (acceleration a, jerk j >= −J) that is
   //     12(J + j) = κ² g (4a + J g)
-  // (κ = 0: the jerk is continuous). Below the g where the arc's own jerk reaches −J the arc
-  // breaks the limit; above, the condition has its root. With strong friction and a low jerk
-  // limit the bang passes α = 0 and the arc rises back to 0 (the velocity overshoots).
-  double bang(double F, double peak) const noexcept {
-    if (std::isinf(jn_) || peak * arc_jerk(F) <= jn_) return 0.0;
-    auto share = [&](double g) {  // the arc's starting jerk as a share of −J (negative: rising)
-      const double a = peak - jn_ * g, d = F - g;
-      if (d <= 0.0) return a > 0.0 ? kInf : a < 0.0 ? -kInf : 0.0;
-      return a * arc_jerk(d) / jn_;
-    };
-    // (Where rounding leaves a sliver of arc at α = 0, the fall is the bang alone.)
-    const double g_zero = std::min(F, peak / jn_);
-    const double g_cont = clamped_root_of([&](double g) { return 1.0 - share(g); }, 0.0, g_zero);
-    auto balance = [&](double g) {
-      return 12.0 * jn_ * (1.0 - share(g)) - kappa_ * kappa_ * g * (4.0 * (peak - jn_ * g) + jn_ * g);
-    };
-    const double g = clamped_root_of(balance, g_cont, F * (1.0 - 1e-12));
-    // Past α = 0 the arc rises: its jerk within +J, its start within −A is checked by the caller.
-    if (!(share(g) >= -1.0 - 1e-9)) return kNaN;
-    return g;
+  // (κ = 0: the jerk is continuous); below the g where the arc's own jerk reaches −J the arc
+  // breaks the limit, above it the condition has its first root. With strong friction and a low
+  // jerk limit that root passes α = 0 so far that the arc would rise back steeper than +J: then
+  // a bang at +J (g2) brings α back up to where the arc starts, each bang with its own condition.
+  struct Fall {
+    double g1 = 0.0, g2 = 0.0;
+  };
+  Fall fall(double F, double peak) const noexcept {
+    if (std::isinf(jn_) || peak * arc_jerk(F) <= jn_) return {};
+    const double g1 = one_bang(F, peak);
+    if (share(F, peak, g1, 0.0) >= -1.0 - 1e-9) return {g1, 0.0};
+    // Two bangs: for each g1 (α down to a1 = peak − J·g1 < 0) the +J bang's condition gives g2;
+    // the −J bang's condition then gives g1.
+    auto g2_for = [&](double x) { return second_bang(F, peak, x); };
+    auto first_condition = [&](double x) { return bang_integrals(F, peak, x, g2_for(x)).first; };
+    const double lo = std::min(F, peak / jn_), hi = F * (1.0 - 1e-12);
+    const double x = first_root(first_condition, lo, hi);
+    if (std::isnan(x)) return {kNaN, kNaN};
+    return {x, g2_for(x)};
   }
   // The state at t0 of a rise r, hold h at `peak`, and a fall of F.
   End end(double r, double h, double F, double peak) const noexcept {
     const double vr = std::isinf(jn_) ? 0.0 : jn_ * r * r / 2.0, pr = std::isinf(jn_) ? 0.0 : jn_ * r * r * r / 6.0;
-    const double vh = vr + peak * h, ph = pr + vr * h + peak * h * h / 2.0;
-    const double g = bang(F, peak);
-    if (std::isnan(g)) return {};
-    const double jg = g > 0.0 ? jn_ : 0.0;
-    const double vg = vh + peak * g - jg * g * g / 2.0, pg = ph + vh * g + peak * g * g / 2.0 - jg * g * g * g / 6.0;
-    const double as = peak - jg * g, d = F - g;
-    const detail::ArcState f = d > 0.0 ? detail::Arc(kappa_, d, 0.0, 1.0, 0.0).at(d) : detail::ArcState{};
-    return {vg + as * f.velocity, pg + vg * d + as * f.position};
+    double v = vr + peak * h, p = pr + vr * h + peak * h * h / 2.0, a = peak;
+    const Fall f = fall(F, peak);
+    if (std::isnan(f.g1) || std::isnan(f.g2)) return {};
+    for (const auto& [g, j] : {std::pair{f.g1, -jn_}, std::pair{f.g2, jn_}}) {
+      if (!(g > 0.0)) continue;
+      p += v * g + a * g * g / 2.0 + j * g * g * g / 6.0;
+      v += a * g + j * g * g / 2.0;
+      a += j * g;
+    }
+    const double d = F - f.g1 - f.g2;
+    const detail::ArcState arc = d > 0.0 ? detail::Arc(kappa_, d, 0.0, 1.0, 0.0).at(d) : detail::ArcState{};
+    return {v + a * arc.velocity, p + v * d + a * arc.position};
   }
   OptimalShape assemble(double r, double h, double F, double peak) const noexcept {
     OptimalShape s;
-    const double g = bang(F, peak);
-    if (std::isnan(g)) return s;
+    const Fall f = fall(F, peak);
+    if (std::isnan(f.g1) || std::isnan(f.g2)) return s;
     std::size_t n = 0;
     if (r > 0.0) s.pieces[n++] = {r, 0.0, jn_};
     if (h > 0.0) s.pieces[n++] = {h, peak, 0.0};
-    if (g > 0.0) s.pieces[n++] = {g, peak, -jn_};
-    const double as = g > 0.0 ? peak - jn_ * g : peak;
-    if (F - g > 0.0) s.pieces[n++] = {F - g, as, 0.0, kappa_, 0.0};
+    double a = peak;
+    if (f.g1 > 0.0) {
+      s.pieces[n++] = {f.g1, a, -jn_};
+      a -= jn_ * f.g1;
+    }
+    if (f.g2 > 0.0) {
+      s.pieces[n++] = {f.g2, a, jn_};
+      a += jn_ * f.g2;
+    }
+    const double d = F - f.g1 - f.g2;
+    if (d > 0.0) s.pieces[n++] = {d, a, 0.0, kappa_, 0.0};
     const std::size_t accel_count = n;
     const double t0 = r + h + F, cruise = 1.0 - 2.0 * t0;
     if (cruise > 0.0) s.pieces[n++] = {cruise, 0.0, 0.0};
     s.count = append_mirror(std::span(s.pieces.data(), accel_count), s.pieces, n);
     s.feasible = true;
-    s.c = as * arc_jerk(F - g);
+    s.c = a * arc_jerk(d);
     s.timing = {r, t0, 1.0};
     return s;
   }
@@ -231,6 +243,61 @@ class FrictionPhase {
   // The arc's steepest jerk (at its start) over d, per unit starting acceleration.
   double arc_jerk(double d) const noexcept {
     return d > 0.0 ? std::abs(detail::Arc(kappa_, d, 0.0, 1.0, 0.0).at(0.0).jerk) : kInf;
+  }
+  // The arc's starting jerk after the bangs, as a share of −J (negative: the arc rises).
+  double share(double F, double peak, double g1, double g2) const noexcept {
+    const double a = peak - jn_ * g1 + jn_ * g2, d = F - g1 - g2;
+    if (d <= 0.0) return a > 0.0 ? kInf : a < 0.0 ? -kInf : 0.0;
+    return a * arc_jerk(d) / jn_;
+  }
+  // ∫(α − F) over the −J bang and over the +J bang, from the arc's start backwards: there D =
+  // α − F is 0 and D' = F' − α' (F' is the arc's jerk), D'' = −κ²α on a bang, and D' steps by
+  // the change of jerk between the bangs.
+  std::pair<double, double> bang_integrals(double F, double peak, double g1, double g2) const noexcept {
+    const double a_s = peak - jn_ * g1 + jn_ * g2, j_s = -jn_ * share(F, peak, g1, g2), k2 = kappa_ * kappa_;
+    double D = 0.0, D1 = j_s - (g2 > 0.0 ? jn_ : -jn_), A = a_s, second = 0.0;
+    if (g2 > 0.0) {  // backwards over the +J bang: α = A − J·τ
+      const double u = jn_, g = g2;
+      second = D * g + D1 * g * g / 2.0 - k2 * (A * g * g * g / 6.0 - u * g * g * g * g / 24.0);
+      D += D1 * g - k2 * (A * g * g / 2.0 - u * g * g * g / 6.0);
+      D1 += -k2 * (A * g - u * g * g / 2.0) + 2.0 * jn_;  // into the −J bang: α' from +J to −J
+      A -= u * g;
+    }
+    const double u = -jn_, g = g1;
+    const double first = D * g + D1 * g * g / 2.0 - k2 * (A * g * g * g / 6.0 - u * g * g * g * g / 24.0);
+    return {first, second};
+  }
+  // The −J bang alone: the first root of its condition above where the arc's jerk is within −J.
+  double one_bang(double F, double peak) const noexcept {
+    // (Where rounding leaves a sliver of arc at α = 0, the fall is the bang alone.)
+    const double g_zero = std::min(F, peak / jn_);
+    const double g_cont = clamped_root_of([&](double g) { return 1.0 - share(F, peak, g, 0.0); }, 0.0, g_zero);
+    const double g =
+        first_root([&](double x) { return bang_integrals(F, peak, x, 0.0).first; }, g_cont, F * (1.0 - 1e-12));
+    return std::isnan(g) ? F * (1.0 - 1e-12) : g;
+  }
+  // The +J bang after a −J bang g1 that took α below 0: the first root of its condition above
+  // where the arc's rising jerk is within +J.
+  double second_bang(double F, double peak, double g1) const noexcept {
+    const double left = F - g1;
+    if (!(left > 0.0) || peak - jn_ * g1 >= 0.0) return 0.0;
+    const double g_cont = clamped_root_of([&](double x) { return 1.0 + share(F, peak, g1, x); }, 0.0, left);
+    const double g =
+        first_root([&](double x) { return -bang_integrals(F, peak, g1, x).second; }, g_cont, left * (1.0 - 1e-12));
+    return std::isnan(g) ? kNaN : g;
+  }
+  // The first sign change of f from below on [lo, hi] (32 steps, then bracketed); NaN if none.
+  template <typename Fn>
+  static double first_root(Fn&& f, double lo, double hi) noexcept {
+    double a = lo, fa = f(a);
+    if (fa >= 0.0) return a;
+    for (int k = 1; k <= 32; ++k) {
+      const double b = lo + (hi - lo) * k / 32.0, fb = f(b);
+      if (fb >= 0.0) return find_root_from(f, a, fa, b, fb, 1e-15).x;
+      a = b;
+      fa = fb;
+    }
+    return kNaN;
   }
   double jn_, kappa_;
 };
@@ -241,6 +308,9 @@ OptimalShape friction_general(double vn, double an, double jn, double kappa) noe
   const bool j_inf = std::isinf(jn), a_inf = std::isinf(an);
   constexpr double kTol = 1e-15, kSlack = 1.0 + 1e-9;
   const double rho = j_inf || a_inf ? 0.0 : an / jn;  // the rise to the plateau
+  // Where the fall has no valid structure (the peak is so high that the arc would rise back
+  // steeper than J) the searches treat it as too far: they stop at the edge, and accept() checks.
+  auto over = [](double gap) { return std::isnan(gap) ? 1.0 : gap; };
   // Every case's answer is checked: the move ends at 1 and the peaks are within the limits.
   auto accept = [&](double r, double h, double d, double peak) -> OptimalShape {
     if (!(peak <= an * kSlack) || h < 0.0 || d < 0.0) return none;
@@ -260,7 +330,8 @@ OptimalShape friction_general(double vn, double an, double jn, double kappa) noe
       peak = 0.5 / ph.end(0.0, 0.0, 0.5, 1.0).p;
     } else {
       // r <= 1/4: the fall needs at least as long as the rise (a bang down at −J).
-      const auto root = find_root([&](double x) { return ph.end(x, 0.0, 0.5 - x, jn * x).p - 0.5; }, 0.0, 0.25, kTol);
+      const auto root =
+          find_root([&](double x) { return over(ph.end(x, 0.0, 0.5 - x, jn * x).p - 0.5); }, 0.0, 0.25, kTol);
       if (!std::isnan(root.x)) {
         r = root.x;
         d = 0.5 - r;
@@ -268,8 +339,8 @@ OptimalShape friction_general(double vn, double an, double jn, double kappa) noe
       }
     }
     if (!(peak <= an * kSlack) && !a_inf && 2.0 * rho <= 0.5) {  // the plateau binds
-      const auto root =
-          find_root([&](double x) { return ph.end(rho, x, 0.5 - rho - x, an).p - 0.5; }, 0.0, 0.5 - 2.0 * rho, kTol);
+      const auto root = find_root([&](double x) { return over(ph.end(rho, x, 0.5 - rho - x, an).p - 0.5); }, 0.0,
+                                  0.5 - 2.0 * rho, kTol);
       if (!std::isnan(root.x)) {
         r = rho;
         h = root.x;
@@ -283,12 +354,12 @@ OptimalShape friction_general(double vn, double an, double jn, double kappa) noe
   // A cruise at vn from t0: for each t0 the phase reaches vn there, and 2p(t0) + vn(1 − 2t0) = 1.
   if (!(vn > 1.0)) return none;
   auto cruise_gap = [&](double t0, double r, double h, double peak) {
-    return 2.0 * ph.end(r, h, t0 - r - h, peak).p + vn * (1.0 - 2.0 * t0) - 1.0;
+    return over(2.0 * ph.end(r, h, t0 - r - h, peak).p + vn * (1.0 - 2.0 * t0) - 1.0);
   };
   // Without a plateau: the rise r (or, without a jerk limit, the peak) that reaches vn at t0.
   auto rise_for = [&](double t0) {
     if (j_inf) return vn / ph.end(0.0, 0.0, t0, 1.0).v;
-    return clamped_root([&](double x) { return ph.end(x, 0.0, t0 - x, jn * x).v - vn; }, 0.0, t0 / 2.0, kTol);
+    return clamped_root([&](double x) { return over(ph.end(x, 0.0, t0 - x, jn * x).v - vn); }, 0.0, t0 / 2.0, kTol);
   };
   {
     const double lo = j_inf ? 1e-12 : 2.0 * std::sqrt(vn / jn);  // a jump, or a triangle at ±J
@@ -309,14 +380,15 @@ OptimalShape friction_general(double vn, double an, double jn, double kappa) noe
   // With the plateau: its hold h reaches vn at t0 (v rises with h: the hold gains A per unit, the
   // shorter fall loses at most A/2).
   auto hold_for = [&](double t0) {
-    return clamped_root([&](double x) { return ph.end(rho, x, t0 - rho - x, an).v - vn; }, 0.0, t0 - 2.0 * rho, kTol);
+    return clamped_root([&](double x) { return over(ph.end(rho, x, t0 - rho - x, an).v - vn); }, 0.0, t0 - 2.0 * rho,
+                        kTol);
   };
   const double lo = vn / an + rho;  // rise, hold and a bang down at −J reach vn
   if (!(lo < 0.5)) return none;
   // ... up to where the fall from A alone reaches vn (later, the peak is below A: no plateau).
   double hi = 0.5;
   if (ph.end(rho, 0.0, 0.5 - rho, an).v > vn)
-    hi = clamped_root([&](double t0) { return ph.end(rho, 0.0, t0 - rho, an).v - vn; }, lo, 0.5, kTol);
+    hi = clamped_root([&](double t0) { return over(ph.end(rho, 0.0, t0 - rho, an).v - vn); }, lo, 0.5, kTol);
   const auto root = find_root([&](double t0) { return cruise_gap(t0, rho, hold_for(t0), an); }, lo, hi, kTol);
   if (std::isnan(root.x)) return none;
   const double t0 = root.x, h = hold_for(t0);

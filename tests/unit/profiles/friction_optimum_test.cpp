@@ -11,9 +11,9 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
-#include <tuple>
 #include <limits>
 #include <random>
+#include <tuple>
 #include <vector>
 
 #include "joule/profiles/energy.hpp"
@@ -53,7 +53,8 @@ double qp_optimum(double vn, double an, double jn, double kappa, int N) {
       th.emplace_back(r, c, 2.0 * h / 6.0 * w);  // the factor 2 of ½xᵀHx
     for (int q = 0; q < 3; ++q) {
       const double tau = h * (1.0 + gx[q]) / 2.0, w = gw[q] * h / 2.0;
-      const double cv = 1.0, ca = tau - tau * tau / (2.0 * h), cb = tau * tau / (2.0 * h);  // ω = v_i + ca a_i + cb a_{i+1}
+      const double cv = 1.0, ca = tau - tau * tau / (2.0 * h),
+                   cb = tau * tau / (2.0 * h);  // ω = v_i + ca a_i + cb a_{i+1}
       const int idx[3] = {vi, ai, aj};
       const double co[3] = {cv, ca, cb};
       for (int r = 0; r < 3; ++r)
@@ -62,6 +63,10 @@ double qp_optimum(double vn, double an, double jn, double kappa, int N) {
   }
   Sparse H(n, n);
   H.setFromTriplets(th.begin(), th.end());
+  // Strong friction makes the cost κ² times larger: scaled back to order 1 there (the method's
+  // tolerances are relative to it).
+  const double cost_scale = kappa > 30.0 ? kappa * kappa : 1.0;
+  H /= cost_scale;
 
   // Equalities E x = e: rest at both ends, the velocity as the integral of α, the travel.
   std::vector<T> te;
@@ -77,7 +82,8 @@ double qp_optimum(double vn, double an, double jn, double kappa, int N) {
     eq_row({{Aidx(0), 1.0}}, 0.0);
     eq_row({{Aidx(N), 1.0}}, 0.0);
   }
-  for (int i = 0; i < N; ++i) eq_row({{V(i + 1), 1.0}, {V(i), -1.0}, {Aidx(i), -h / 2.0}, {Aidx(i + 1), -h / 2.0}}, 0.0);
+  for (int i = 0; i < N; ++i)
+    eq_row({{V(i + 1), 1.0}, {V(i), -1.0}, {Aidx(i), -h / 2.0}, {Aidx(i + 1), -h / 2.0}}, 0.0);
   {
     const int row = static_cast<int>(e.size());
     for (int i = 0; i < N; ++i) {  // ∫ω over the interval = h(v_i + v_{i+1})/2 − h²(a_{i+1} − a_i)/12
@@ -132,8 +138,9 @@ double qp_optimum(double vn, double an, double jn, double kappa, int N) {
                   re.lpNorm<Eigen::Infinity>(), rows ? ri.lpNorm<Eigen::Infinity>() : 0.0, mu);
     // The cost is what is compared: converged once the duality gap is far below 1e-6 of it.
     if (rd.lpNorm<Eigen::Infinity>() < 1e-6 * scale && re.lpNorm<Eigen::Infinity>() < 1e-12 &&
-        (rows == 0 || (ri.lpNorm<Eigen::Infinity>() < 1e-12 && mu * rows < 1e-11 * (1.0 + cost))))
-      return cost;
+        (rows == 0 || (ri.lpNorm<Eigen::Infinity>() < 1e-12 && mu * rows < 1e-11 * (1.0 + cost)))) {
+      return cost * cost_scale;
+    }
     const Vector w = rows > 0 ? Vector(z.cwiseQuotient(s)) : Vector();
     Sparse K = H;
     if (rows > 0) K += Sparse(Gt * w.asDiagonal() * G);
@@ -148,6 +155,9 @@ double qp_optimum(double vn, double an, double jn, double kappa, int N) {
     Sparse KKT(n + m, n + m);
     KKT.setFromTriplets(tk.begin(), tk.end());
     if (!analysed) {
+      // The KKT matrix is quasi-definite: diagonal pivots are stable and keep the fill-in of
+      // its banded pattern (partial pivoting on the badly scaled rows of strong friction did not).
+      lu.setPivotThreshold(0.0);
       lu.analyzePattern(KKT);
       analysed = true;
     }
@@ -213,7 +223,8 @@ TEST(FrictionOptimum, without_limits_is_the_cosh_shape_of_the_notes) {
     const OptimalShape s = solve_friction_optimal_shape(kInf, kInf, kInf, kappa);
     ASSERT_TRUE(s.feasible) << kappa;
     // E = κ²/(1 − (2/κ)·tanh(κ/2)) (→ 12 + κ²·6/5 as κ → 0).
-    const double exact = kappa < 1e-2 ? 12.0 + 1.2 * kappa * kappa : kappa * kappa / (1.0 - 2.0 / kappa * std::tanh(kappa / 2.0));
+    const double exact =
+        kappa < 1e-2 ? 12.0 + 1.2 * kappa * kappa : kappa * kappa / (1.0 - 2.0 / kappa * std::tanh(kappa / 2.0));
     EXPECT_NEAR(shape_cost(s, kappa), exact, 1e-12 * exact) << kappa;
     const ShapeMetrics m = measure_shape(std::span(s.pieces.data(), s.count));
     EXPECT_NEAR(m.end_position, 1.0, 1e-13);
@@ -232,10 +243,10 @@ TEST(FrictionOptimum, the_interior_point_check_finds_the_known_optima) {
 TEST(FrictionOptimum, matches_a_discretised_qp_on_random_limits_to_1e_6) {
   std::mt19937_64 rng(joule::testing::test_seed("friction_optimum_qp"));
   auto uniform = [&](double lo, double hi) { return std::uniform_real_distribution<double>(lo, hi)(rng); };
-  int compared = 0, refused = 0;
+  int compared = 0, refused = 0, misses = 0;
   double worst = 0.0;
   for (int k = 0; k < 24; ++k) {
-    const double kappa = std::exp(uniform(std::log(0.05), std::log(40.0)));
+    const double kappa = std::exp(uniform(std::log(0.05), std::log(500.0)));  // b·T/J
     const int which = k % 8;  // every subset of limits, each three times
     const double vn = which & 1 ? uniform(1.05, 2.0) : kInf;
     const double an = which & 2 ? uniform(4.2, 16.0) : kInf;
@@ -243,8 +254,9 @@ TEST(FrictionOptimum, matches_a_discretised_qp_on_random_limits_to_1e_6) {
     const OptimalShape s = solve_friction_optimal_shape(vn, an, jn, kappa);
     if (!s.feasible) {
       ++refused;
-      std::printf("  κ %.17g vn %.17g an %.17g jn %.17g: no arc structure (frictionless feasible: %d)\n", kappa, vn, an, jn,
-                  solve_optimal_shape(vn, an, jn).feasible);
+      misses += solve_optimal_shape(vn, an, jn).feasible;
+      std::printf("  κ %.17g vn %.17g an %.17g jn %.17g: no arc structure (frictionless feasible: %d)\n", kappa, vn, an,
+                  jn, solve_optimal_shape(vn, an, jn).feasible);
       continue;
     }
     const ShapeMetrics m = measure_shape(std::span(s.pieces.data(), s.count));
@@ -263,8 +275,12 @@ TEST(FrictionOptimum, matches_a_discretised_qp_on_random_limits_to_1e_6) {
     worst = std::max(worst, std::abs(rel));
     ++compared;
   }
-  std::printf("%d compared (worst %.1e), %d without an arc structure\n", compared, worst, refused);
-  EXPECT_GE(compared, 18);
+  std::printf(
+      "%d compared (worst %.1e), %d without an arc structure (%d of them feasible without friction: the "
+      "planner falls back to the frictionless shape there)\n",
+      compared, worst, refused, misses);
+  EXPECT_GE(compared, 16);
+  EXPECT_LE(misses, 3);
 }
 
 }  // namespace

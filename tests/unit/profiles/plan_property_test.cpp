@@ -8,6 +8,7 @@
 #include <cstdlib>
 
 #include "allocation_counter.hpp"
+#include "joule/profiles/energy.hpp"
 #include "joule/profiles/optimal.hpp"
 #include "joule/profiles/plan.hpp"
 #include "seed.hpp"
@@ -67,10 +68,8 @@ double m_jerk(double jn) {
                                          << q.peak_jerk() << "/" << l.jerk;
   }
   const Segment& last = q.segments().back();
-  const double d = last.duration_s;
-  const double end_p = last.position + d * (last.velocity + d * (last.acceleration / 2 + d * last.jerk / 6));
-  const double end_v = last.velocity + d * (last.acceleration + d * last.jerk / 2);
-  const double end_a = last.acceleration + d * last.jerk;
+  const State end = segment_state(last, last.duration_s);
+  const double end_p = end.position, end_v = end.velocity, end_a = end.acceleration;
   if (!(std::abs(end_p - theta) <= 1e-9 * std::abs(theta))) return ::testing::AssertionFailure() << "ends at " << end_p;
   if (!(std::abs(end_v) <= 1e-9 * q.peak_velocity())) return ::testing::AssertionFailure() << "end velocity " << end_v;
   if (std::isfinite(q.peak_jerk()) && !(std::abs(end_a) <= 1e-9 * q.peak_acceleration())) {
@@ -140,6 +139,59 @@ TEST_P(EveryKind, plans_every_move_at_or_above_its_shortest_duration_and_refuses
   }
   std::printf("%s: %d planned, %d refused, %d failures\n", std::string(to_string(kind)).c_str(), planned, refused,
               failures);
+  EXPECT_EQ(failures, 0);
+}
+
+// `optimal` on a motor with viscous friction (κ = bT/J from 0.01 to 1000): every feasible move
+// planned within the limits, ending at θ at rest, and costing no more copper than the
+// frictionless optimum of the same move (it minimises that cost over a set holding it).
+TEST(FrictionAwareProperty, plans_every_feasible_move_at_no_more_copper_than_the_frictionless_optimum) {
+  std::mt19937_64 rng(joule::testing::test_seed("plan_property_friction"));
+  const int n = cases_per_kind() / 5;
+  int planned = 0, fallback = 0, failures = 0;
+  double best_saving = 0.0;
+  for (int i = 0; i < n && failures < 10; ++i) {
+    const Move m = random_move(rng, Kind::kOptimal);
+    Motor motor;
+    motor.inertia_kg_m2 = log_uniform(rng, 1e-5, 1e-2);
+    motor.resistance_ohm = 1.0;
+    motor.torque_constant_nm_a = 0.1;
+    const double t_min = minimum_duration(Kind::kOptimal, m.theta, m.limits).duration_s;
+    const double T = t_min * (1.0 + (i % 10 == 0 ? 1e-12 : log_uniform(rng, 1e-6, 2.0)));
+    motor.viscous_nm_s_rad = log_uniform(rng, 0.01, 1000.0) * motor.inertia_kg_m2 / T;
+    auto describe = [&] {
+      char buf[320];
+      std::snprintf(buf, sizeof buf,
+                    "case %d: --theta %.17g --duration %.17g --vmax %.17g --amax %.17g --jmax %.17g --inertia %.17g "
+                    "--viscous %.17g",
+                    i, m.theta, T, m.limits.velocity, m.limits.acceleration, m.limits.jerk, motor.inertia_kg_m2,
+                    motor.viscous_nm_s_rad);
+      return std::string(buf);
+    };
+    try {
+      const Plan aware = plan_move(Kind::kOptimal, m.theta, T, m.limits, motor);
+      const Plan plain = plan_move(Kind::kOptimal, m.theta, T, m.limits);
+      const auto ok = holds(aware, m.theta, T, m.limits);
+      const double e_aware = energy(aware.profile, motor).copper_j, e_plain = energy(plain.profile, motor).copper_j;
+      if (!ok) {
+        ADD_FAILURE() << describe() << ": " << ok.message();
+        ++failures;
+      } else if (!(e_aware <= e_plain * (1 + 1e-9))) {
+        ADD_FAILURE() << describe() << ": copper " << e_aware << " J above the frictionless optimum's " << e_plain;
+        ++failures;
+      }
+      fallback += (aware.notes & Plan::kViscousNotInShape) != 0;
+      best_saving = std::max(best_saving, 1.0 - e_aware / e_plain);
+      ++planned;
+    } catch (const std::exception& e) {
+      ADD_FAILURE() << describe() << ": refused a feasible move: " << e.what();
+      ++failures;
+    }
+  }
+  std::printf(
+      "optimal with friction: %d planned (%d with the frictionless shape near the shortest duration), "
+      "largest saving %.1f %%, %d failures\n",
+      planned, fallback, best_saving * 100, failures);
   EXPECT_EQ(failures, 0);
 }
 
