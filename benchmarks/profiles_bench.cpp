@@ -113,6 +113,50 @@ void BM_PlanRandomLimited(benchmark::State& state) {
 }
 BENCHMARK(BM_PlanRandomLimited)->ArgsProduct({{0, 1, 2, 3, 4, 5}, {0, 1}})->Unit(benchmark::kMillisecond);
 
+// `optimal` with viscous friction: the same random limited moves on a motor with b·T/J drawn
+// log-uniform in [0.1, 100] (range(0) = 1: unlimited moves instead), each call timed on its own.
+void BM_PlanFriction(benchmark::State& state) {
+  const bool limited = state.range(0) == 0;
+  struct Move {
+    double theta, T;
+    jp::Limits limits;
+    jp::Motor motor;
+  };
+  std::vector<Move> moves;
+  std::mt19937_64 rng(20261217);
+  auto log_uniform = [&](double lo, double hi) {
+    return std::exp(std::uniform_real_distribution<double>(std::log(lo), std::log(hi))(rng));
+  };
+  for (int i = 0; i < 2000; ++i) {
+    Move m{log_uniform(0.1, 20.0), 0.0, {}, {}};
+    if (limited) m.limits = {log_uniform(0.5, 10.0), log_uniform(1.0, 50.0), log_uniform(5.0, 500.0)};
+    m.T = limited ? jp::minimum_duration(jp::Kind::kOptimal, m.theta, m.limits).duration_s *
+                        (1.0 + std::uniform_real_distribution<double>(1e-9, 1.0)(rng))
+                  : log_uniform(0.05, 5.0);
+    m.motor.inertia_kg_m2 = 1e-4;
+    m.motor.resistance_ohm = 1.0;
+    m.motor.torque_constant_nm_a = 0.1;
+    m.motor.viscous_nm_s_rad = log_uniform(0.1, 100.0) * m.motor.inertia_kg_m2 / m.T;
+    moves.push_back(m);
+  }
+  std::vector<double> ns;
+  ns.reserve(moves.size());
+  for (auto _ : state) {
+    ns.clear();
+    for (const Move& m : moves) {
+      const auto t0 = std::chrono::steady_clock::now();
+      benchmark::DoNotOptimize(jp::plan_move(jp::Kind::kOptimal, m.theta, m.T, m.limits, m.motor));
+      ns.push_back(std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count());
+    }
+  }
+  std::sort(ns.begin(), ns.end());
+  state.counters["median_us"] = ns[ns.size() / 2] / 1e3;
+  state.counters["p99_us"] = ns[ns.size() * 99 / 100] / 1e3;
+  state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(moves.size()));
+  state.SetLabel(limited ? "optimal, b·T/J 0.1-100, random v, a, j" : "optimal, b·T/J 0.1-100, no limits");
+}
+BENCHMARK(BM_PlanFriction)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+
 }  // namespace
 
 BENCHMARK_MAIN();
