@@ -14,7 +14,7 @@ using namespace joule;
 
 void BM_CyclicDriveCycle(benchmark::State& state) {
   drives::DriveUnits units;
-  drives::CyclicDrive drive(2, drives::StreamMode::kCsp, units, true);
+  drives::CyclicDrive drive(2, drives::StreamMode::kCsp, units, drives::CurrentFeedback::kCurrent);
   const auto t = std::chrono::steady_clock::time_point{};
   const canopen::Frame tpdo1 = canopen::parse_frame("182#3706E8030000FA00");
   const canopen::Frame tpdo2 = canopen::parse_frame("282#00100000");

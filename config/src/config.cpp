@@ -12,7 +12,9 @@
 #include <set>
 #include <sstream>
 
+#include "joule/canopen/cia301.hpp"
 #include "joule/canopen/eds.hpp"
+#include "joule/canopen/hex.hpp"
 #include "joule/config/strict_yaml.hpp"
 
 namespace joule::config {
@@ -279,6 +281,54 @@ std::chrono::nanoseconds cycle_phase(const Config& c) noexcept {
   return std::chrono::nanoseconds{static_cast<std::int64_t>(phase)};
 }
 
+namespace {
+
+// What the EDS says the drive offers for each of jouled's features, and what jouled does
+// without it (for `jouled --check`).
+std::vector<std::string> eds_features(const canopen::Eds& eds, const AxisConfig& a, drives::CurrentFeedback current) {
+  namespace od = drives::od;
+  auto has = [&](std::uint16_t index) { return eds.find(index, 0) != nullptr || eds.find(index, 1) != nullptr; };
+  std::vector<std::string> f;
+  auto line = [&](const std::string& feature, bool yes, const std::string& detail) {
+    f.push_back(feature + ": " + (yes ? "yes" : "no") + (detail.empty() ? "" : " (" + detail + ")"));
+  };
+  const canopen::EdsObject* modes = eds.find(od::kSupportedDriveModes, 0);
+  const std::string mode = "mode " + std::string(drives::to_string(a.mode));
+  if (modes == nullptr) {
+    line(mode, false, "no 0x6502: checked on the drive at start-up");
+  } else {
+    char* end = nullptr;
+    const unsigned long bits = std::strtoul(modes->default_value.c_str(), &end, 0);
+    const bool known = end != modes->default_value.c_str() && *end == '\0';
+    line(mode, !known || (bits & drives::supported_mode_bit(drives::to_mode(a.mode))) != 0,
+         "0x6502 = " + (modes->default_value.empty() ? std::string("?") : modes->default_value) +
+             (known ? "" : ", checked on the drive at start-up"));
+  }
+  switch (current) {
+    case drives::CurrentFeedback::kCurrent: line("measured energy", true, "current actual value 0x6078"); break;
+    case drives::CurrentFeedback::kTorque: line("measured energy", true, "from the torque 0x6077 over K"); break;
+    case drives::CurrentFeedback::kNone:
+      line("measured energy", false, "neither 0x6078 nor 0x6077: moves run, measured_* null");
+      break;
+  }
+  if (a.current_mean_index != 0) {
+    line("period-mean current", eds.find(a.current_mean_index, a.current_mean_sub) != nullptr,
+         canopen::object_address(a.current_mean_index, a.current_mean_sub));
+  }
+  line("rated current 0x6075", has(od::kMotorRatedCurrent),
+       has(od::kMotorRatedCurrent)   ? ""
+       : a.motor.rated_current_a > 0 ? "motor.rated_current used"
+                                     : "set motor.rated_current");
+  line("master supervision", has(canopen::od::kConsumerHeartbeatTime) && has(od::kAbortConnectionOptionCode),
+       "0x1016 heartbeat consumer, 0x6007 abort connection");
+  line("quick stop settings", has(od::kQuickStopOptionCode) && has(od::kQuickStopDeceleration), "0x605A, 0x6085");
+  if (a.brake.control == BrakeConfig::Control::kJouled) line("brake output", has(od::kDigitalOutputs), "0x60FE");
+  line("identity", has(canopen::od::kIdentityObject), "0x1018");
+  return f;
+}
+
+}  // namespace
+
 Config parse(const std::string& text, const std::string& source, const std::string& base_dir) {
   const Reader r(source);
   const YAML::Node root = r.parse(text);
@@ -336,7 +386,11 @@ Config parse(const std::string& text, const std::string& source, const std::stri
       dc.current_mean_sub = a.current_mean_sub;
       std::vector<std::string> problems =
           canopen::check_mapping(eds, drives::cycle_rpdo(dc).mapping, canopen::PdoDirection::kReceive);
-      const bool current = eds.find(0x6078, 0) != nullptr;
+      const drives::CurrentFeedback current =
+          eds.find(drives::od::kCurrentActualValue, 0) != nullptr  ? drives::CurrentFeedback::kCurrent
+          : eds.find(drives::od::kTorqueActualValue, 0) != nullptr ? drives::CurrentFeedback::kTorque
+                                                                   : drives::CurrentFeedback::kNone;
+      a.eds_features = eds_features(eds, a, current);
       for (const auto& pdo : {drives::cycle_tpdo(dc, current), drives::cycle_velocity_tpdo(dc)}) {
         for (auto& p : canopen::check_mapping(eds, pdo.mapping, canopen::PdoDirection::kTransmit))
           problems.push_back(std::move(p));

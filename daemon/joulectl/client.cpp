@@ -64,7 +64,7 @@ void print_status(const Json& s) {
 std::string with_bound(const Json& r, const char* field) {
   std::string out = num(r[field], "%.5g");
   const std::string bound = std::string(field) + "_uncertainty";
-  if (r.contains(bound)) out += "±" + num(r[bound], "%.2g");
+  if (r.contains(bound) && r[bound].is_number()) out += "±" + num(r[bound], "%.2g");
   return out;
 }
 

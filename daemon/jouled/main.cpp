@@ -30,6 +30,11 @@ int main(int argc, char** argv) {
                 path.c_str(), config.axes.size(), config.bus.interface.c_str(),
                 static_cast<double>(config.bus.sync_period.count()) / 1000.0, config.bus_load * 100.0,
                 joule::config::max_axes(config), config.bus.bitrate);
+    for (const auto& a : config.axes) {
+      if (a.eds_features.empty()) continue;
+      std::printf("axis '%s' (node %u, %s):\n", a.name.c_str(), a.node, a.eds.c_str());
+      for (const auto& f : a.eds_features) std::printf("  %s\n", f.c_str());
+    }
     return 0;
   }
   try {

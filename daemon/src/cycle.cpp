@@ -100,14 +100,14 @@ Cycle::Cycle(canopen::Bus& bus, const CycleSetup& setup, bool trace)
       throw std::invalid_argument("node " + std::to_string(s.node) + ": " + bad);
     }
     master_.add_node(s.node, {}, s.heartbeat_timeout);
-    axes_.push_back(Axis{s, drives::CyclicDrive(s.node, s.mode, s.units, s.current_actual, 1, s.enabler)});
+    axes_.push_back(Axis{s, drives::CyclicDrive(s.node, s.mode, s.units, s.current_feedback, 1, s.enabler)});
     EnergyMeterSetup e;
     e.resistance_ohm = s.motor.resistance_ohm;
     e.torque_constant_nm_a = s.motor.torque_constant_nm_a;
     e.radians_per_increment = 2.0 * std::numbers::pi / s.units.increments_per_revolution;
     // One count of 0x6078 is a per mille of the rated current; of 0x6077 a per mille of the
     // rated torque, over K.
-    e.current_resolution_a = s.current_actual ? s.units.rated_current_a / 1000.0
+    e.current_resolution_a = s.current_feedback == drives::CurrentFeedback::kCurrent ? s.units.rated_current_a / 1000.0
                              : s.motor.torque_constant_nm_a > 0.0
                                  ? s.units.rated_torque_nm / 1000.0 / s.motor.torque_constant_nm_a
                                  : 0.0;
@@ -384,6 +384,7 @@ void Cycle::start_move(const Command& c) noexcept {
     a.settle_cycles = 0;
     a.rest_cycles = 0;
     a.m = MoveMeasurement{};
+    a.m.energy_measured = a.setup.current_feedback != drives::CurrentFeedback::kNone;
     a.m.start_position_rad = a.drive.feedback().position_rad;
     a.m.mechanical_uncertainty_j = a.m.electrical_uncertainty_j = a.m.electrical_noregen_uncertainty_j =
         a.meter.boundary_uncertainty_j();
@@ -461,6 +462,10 @@ void Cycle::integrate_energy(Axis& a) noexcept {
   const auto periods = static_cast<unsigned>(std::clamp<std::uint64_t>(syncs_ - a.sample_sync, 1, 1000));
   a.sample_sync = syncs_;
   const profiles::Motor& m = a.setup.motor;
+  if (a.setup.current_feedback == drives::CurrentFeedback::kNone) {  // nothing to measure with
+    if (a.phase != Phase::kHolding) a.m.energy_measured = false;
+    return;
+  }
   double i = f.current_a;
   if (!std::isfinite(i)) i = m.torque_constant_nm_a > 0 ? f.torque_nm / m.torque_constant_nm_a : 0.0;
   const double mean =

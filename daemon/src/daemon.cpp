@@ -499,10 +499,16 @@ void Daemon::finish_record(const Event& e) {
     const Json& r = records[k];
     const std::string result = r.value("result", std::string("?"));
     char b[300];
-    std::snprintf(b, sizeof b,
-                  "move %u %s: %s, copper %.4g J measured, %.4g J predicted, electrical %.4g J measured, %.3g s",
-                  e.move_id, r.value("axis", std::string("?")).c_str(), result.c_str(), figure(r, "measured_copper_j"),
-                  figure(r, "predicted_copper_j"), figure(r, "measured_electrical_j"), figure(r, "elapsed_s"));
+    if (r.contains("measured_energy_unavailable")) {
+      std::snprintf(b, sizeof b, "move %u %s: %s, %.4g J copper predicted, energy not measured (%s), %.3g s", e.move_id,
+                    r.value("axis", std::string("?")).c_str(), result.c_str(), figure(r, "predicted_copper_j"),
+                    r["measured_energy_unavailable"].get<std::string>().c_str(), figure(r, "elapsed_s"));
+    } else {
+      std::snprintf(
+          b, sizeof b, "move %u %s: %s, copper %.4g J measured, %.4g J predicted, electrical %.4g J measured, %.3g s",
+          e.move_id, r.value("axis", std::string("?")).c_str(), result.c_str(), figure(r, "measured_copper_j"),
+          figure(r, "predicted_copper_j"), figure(r, "measured_electrical_j"), figure(r, "elapsed_s"));
+    }
     LogFields fields = axis_fields(f.plan.axes[k].index, message_id::kMoveEnded);
     fields.move = e.move_id;
     fields.result = result;

@@ -62,6 +62,15 @@ MoveLog::Json MoveLog::record(const Event& e, const PlannedAxis& p, const std::s
                          {"started_at", started_at},
                          {"finished_at", finished_at}};
   for (const auto& [k, v] : happened.items()) r[k] = v;
+  if (!m.energy_measured) {  // a drive that streams neither current nor torque: nothing measured
+    for (const char* k :
+         {"measured_copper_j", "measured_mechanical_j", "measured_electrical_j", "measured_electrical_noregen_j",
+          "measured_copper_j_uncertainty", "measured_mechanical_j_uncertainty", "measured_electrical_j_uncertainty",
+          "measured_electrical_noregen_j_uncertainty", "peak_current_a"})
+      r[k] = nullptr;
+    r["measured_energy_reliable"] = false;
+    r["measured_energy_unavailable"] = "the drive streams neither current (0x6078) nor torque (0x6077) actual value";
+  }
   if (!reason.empty()) r["reason"] = reason;
   if (e.error_code != 0) {
     r["emcy_code"] = canopen::hex16(e.error_code);

@@ -62,7 +62,7 @@ int Daemon::run() {
   notify_.status("waiting for boot-up");
   wait_for_boot();
   units_.resize(config_.axes.size());
-  current_actual_.resize(config_.axes.size());
+  current_feedback_.resize(config_.axes.size(), drives::CurrentFeedback::kCurrent);
   for (std::size_t i = 0; i < config_.axes.size(); ++i) configure(i);
   start_cycle();
   enable_all();
@@ -195,12 +195,13 @@ std::unique_ptr<canopen::Bus> Daemon::open_bus(bool realtime) const {
   return std::make_unique<canopen::SocketCanBus>(config_.bus.interface, options);
 }
 
-AxisSetup axis_setup(const config::AxisConfig& a, const drives::DriveUnits& units, bool current_actual) {
+AxisSetup axis_setup(const config::AxisConfig& a, const drives::DriveUnits& units,
+                     drives::CurrentFeedback current_feedback) {
   AxisSetup s;
   s.node = static_cast<canopen::NodeId>(a.node);
   s.mode = a.mode;
   s.units = units;
-  s.current_actual = current_actual;
+  s.current_feedback = current_feedback;
   s.current_mean = a.current_mean_index != 0;
   s.absolute_encoder = a.absolute_encoder;
   s.current_delay_s = a.current_delay_s;
@@ -222,7 +223,7 @@ void Daemon::start_cycle() {
   setup.master_node = static_cast<canopen::NodeId>(config_.bus.master_node_id);
   setup.master_heartbeat = config_.bus.master_heartbeat;
   for (std::size_t i = 0; i < config_.axes.size(); ++i)
-    setup.axes.push_back(axis_setup(config_.axes[i], units_[i], current_actual_[i]));
+    setup.axes.push_back(axis_setup(config_.axes[i], units_[i], current_feedback_[i]));
   // What the cycle's socket queued during set-up (jouled's own resets, the boot-ups) is old news.
   {
     canopen::ReceivedFrame old;
@@ -330,17 +331,21 @@ Configured setup_axis(canopen::Bus& bus, const config::AxisConfig& a, const conf
     out.notes.emplace_back(4, m);
   }
   u.rated_current_a = rated;
-  if (!info.has_current_actual) {
+  if (info.current_feedback == drives::CurrentFeedback::kTorque) {
     std::vector<std::uint8_t> bytes;
-    if (!canopen::sdo_upload(bus, dc.node, 0x6076, 0, bytes, sdo) && bytes.size() >= 4) {
+    if (!canopen::sdo_upload(bus, dc.node, drives::od::kMotorRatedTorque, 0, bytes, sdo) && bytes.size() >= 4) {
       u.rated_torque_nm = static_cast<double>(canopen::load_le32(bytes)) / 1000.0;
     }
     out.notes.emplace_back(
         4, "axis '" + a.name +
                "': the drive has no current actual value (0x6078); current is estimated from torque (0x6077)");
+  } else if (info.current_feedback == drives::CurrentFeedback::kNone) {
+    out.notes.emplace_back(4, "axis '" + a.name +
+                                  "': the drive has neither current (0x6078) nor torque (0x6077) actual value: it "
+                                  "moves, but its moves' energy is not measured (measured_* null in moves.jsonl)");
   }
   if (const std::string bad = u.validate(); !bad.empty()) throw std::runtime_error("axis '" + a.name + "': " + bad);
-  out.current_actual = info.has_current_actual;
+  out.current_feedback = info.current_feedback;
   return out;
 }
 
@@ -348,7 +353,7 @@ void Daemon::apply(std::size_t i, const Configured& c) {
   const config::AxisConfig& a = config_.axes[i];
   for (const auto& [priority, message] : c.notes) log(priority, message, axis_fields(i));
   units_[i] = c.units;
-  current_actual_[i] = c.current_actual;
+  current_feedback_[i] = c.current_feedback;
   log(6,
       "axis '" + a.name + "' (node " + std::to_string(a.node) + ", " + std::string(drives::to_string(a.mode)) +
           "): configured",

@@ -19,12 +19,12 @@ std::int32_t le32(const Frame& f, std::size_t at) noexcept {
 
 }  // namespace
 
-CyclicDrive::CyclicDrive(NodeId node, StreamMode mode, const DriveUnits& units, bool current_actual, unsigned pdo,
+CyclicDrive::CyclicDrive(NodeId node, StreamMode mode, const DriveUnits& units, CurrentFeedback current, unsigned pdo,
                          const EnablerConfig& enabler) noexcept
     : node_(node),
       mode_(mode),
       units_(units),
-      current_actual_(current_actual),
+      current_(current),
       pdo_(pdo),
       enabler_config_(enabler),
       enabler_(enabler) {}
@@ -103,7 +103,8 @@ bool CyclicDrive::on_frame(const Frame& f, TimePoint now) noexcept {
     return true;
   };
   if (f.id() == cob::tpdo(pdo_, node_)) {
-    if (f.dlc() != 8) return reject(FeedbackFault::kLength);  // statusword 2 + position 4 + current 2
+    // statusword 2 + position 4 + current 2 (nothing for a drive without current and torque)
+    if (f.dlc() != (current_ == CurrentFeedback::kNone ? 6 : 8)) return reject(FeedbackFault::kLength);
     const auto sw = static_cast<std::uint16_t>(f[0] | f[1] << 8);
     if (!defined_statusword(sw)) return reject(FeedbackFault::kStatusword);
     const State state = decode_state(sw);
@@ -130,12 +131,13 @@ bool CyclicDrive::on_frame(const Frame& f, TimePoint now) noexcept {
     feedback_.statusword = sw;
     feedback_.state = state;
     feedback_.position_increments = position;
-    feedback_.current_per_mille = static_cast<std::int16_t>(f[6] | f[7] << 8);
+    feedback_.current_per_mille = current_ == CurrentFeedback::kNone ? 0 : static_cast<std::int16_t>(f[6] | f[7] << 8);
     feedback_.position_rad = units_.position_from_drive(feedback_.position_increments);
-    if (current_actual_) {
+    feedback_.current_a = std::numeric_limits<double>::quiet_NaN();
+    feedback_.torque_nm = std::numeric_limits<double>::quiet_NaN();
+    if (current_ == CurrentFeedback::kCurrent) {
       feedback_.current_a = units_.current_from_drive(feedback_.current_per_mille);
-    } else {
-      feedback_.current_a = std::numeric_limits<double>::quiet_NaN();
+    } else if (current_ == CurrentFeedback::kTorque) {
       feedback_.torque_nm = units_.torque_from_drive(feedback_.current_per_mille);
     }
     have_position_ = true;

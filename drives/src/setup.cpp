@@ -69,14 +69,28 @@ PdoConfig cycle_rpdo(const DriveSetupConfig& c) {
   return p;
 }
 
-PdoConfig cycle_tpdo(const DriveSetupConfig& c, bool current_actual) {
+std::string_view to_string(CurrentFeedback f) noexcept {
+  switch (f) {
+    case CurrentFeedback::kCurrent: return "current actual value 0x6078";
+    case CurrentFeedback::kTorque: return "torque actual value 0x6077";
+    case CurrentFeedback::kNone: return "none";
+  }
+  return "none";
+}
+
+PdoConfig cycle_tpdo(const DriveSetupConfig& c, CurrentFeedback feedback) {
   PdoConfig p;
   p.direction = PdoDirection::kTransmit;
   p.number = c.pdo;
   p.transmission_type = 1;  // answer every SYNC
-  p.mapping = PdoMapping::of({{od::kStatusword, 0, 16},
-                              {od::kPositionActualValue, 0, 32},
-                              {current_actual ? od::kCurrentActualValue : od::kTorqueActualValue, 0, 16}});
+  if (feedback == CurrentFeedback::kNone) {
+    p.mapping = PdoMapping::of({{od::kStatusword, 0, 16}, {od::kPositionActualValue, 0, 32}});
+  } else {
+    p.mapping = PdoMapping::of(
+        {{od::kStatusword, 0, 16},
+         {od::kPositionActualValue, 0, 32},
+         {feedback == CurrentFeedback::kCurrent ? od::kCurrentActualValue : od::kTorqueActualValue, 0, 16}});
+  }
   return p;
 }
 
@@ -92,9 +106,9 @@ PdoConfig cycle_velocity_tpdo(const DriveSetupConfig& c) {
   return p;
 }
 
-std::vector<SdoWrite> setup_writes(const DriveSetupConfig& c, bool current_actual) {
+std::vector<SdoWrite> setup_writes(const DriveSetupConfig& c, CurrentFeedback feedback) {
   std::vector<SdoWrite> w = pdo_configuration(cycle_rpdo(c), c.node);
-  const auto t = pdo_configuration(cycle_tpdo(c, current_actual), c.node);
+  const auto t = pdo_configuration(cycle_tpdo(c, feedback), c.node);
   w.insert(w.end(), t.begin(), t.end());
   const auto tv = pdo_configuration(cycle_velocity_tpdo(c), c.node);
   w.insert(w.end(), tv.begin(), tv.end());
@@ -166,6 +180,17 @@ DriveInfo setup_drive(Bus& bus, const DriveSetupConfig& c, const SdoConfig& sdo)
   if (!info.has_current_actual && no_current != SdoAbort::kObjectDoesNotExist) {
     throw DriveSetupError(who + ": reading the current actual value 0x6078:00: " + no_current.message());
   }
+  if (!info.has_current_actual) {  // the torque instead, or neither (the energy is then unmeasured)
+    std::error_code no_torque;
+    read_u32(bus, c.node, od::kTorqueActualValue, 0, sdo, "the torque actual value", &no_torque);
+    info.has_torque_actual = !no_torque;
+    if (no_torque && no_torque != SdoAbort::kObjectDoesNotExist) {
+      throw DriveSetupError(who + ": reading the torque actual value 0x6077:00: " + no_torque.message());
+    }
+  }
+  info.current_feedback = info.has_current_actual  ? CurrentFeedback::kCurrent
+                          : info.has_torque_actual ? CurrentFeedback::kTorque
+                                                   : CurrentFeedback::kNone;
   if (c.current_mean_index != 0) {
     std::vector<std::uint8_t> v;
     if (std::error_code ec =
@@ -179,7 +204,7 @@ DriveInfo setup_drive(Bus& bus, const DriveSetupConfig& c, const SdoConfig& sdo)
                             " bytes; it must be an INTEGER32 in mA");
     }
   }
-  for (const SdoWrite& w : setup_writes(c, info.has_current_actual)) {
+  for (const SdoWrite& w : setup_writes(c, info.current_feedback)) {
     if (std::error_code ec = perform(bus, c.node, w, sdo)) throw DriveSetupError(who + ": " + describe_failure(w, ec));
   }
   // Supervision of the master: a drive without 0x1016 or 0x6007 still runs, and is reported.

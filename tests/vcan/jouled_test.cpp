@@ -774,6 +774,27 @@ TEST_F(Jouled, a_drive_without_0x6075_and_a_silent_statusword_is_enabled_and_mov
   EXPECT_NEAR(m["records"][0]["measured_copper_j"].get<double>(), truth, 0.02 * truth) << m.dump();
 }
 
+// The drive an integrator tried (a widely used open-source mock drive): no 0x6075-0x6078 and a
+// statusword of 0 until the first controlword. jouled enables and moves it, says at start-up
+// that its energy is not measured, and logs its moves with measured_* null and the reason.
+TEST_F(Jouled, a_drive_with_neither_current_nor_torque_is_moved_and_its_energy_marked_unavailable) {
+  std::ofstream(dir + "/drives.yaml") << "drives:\n  - {node: 2, encoder: 1048576, hide: [0x6075, 0x6076, 0x6077, "
+                                         "0x6078], statusword_after_controlword: true}\n";
+  vdrive_extra = {"--sync-stepped", "--config", dir + "/drives.yaml"};
+  drives_from_config = true;
+  ASSERT_NO_FATAL_FAILURE(start({{"a", 2}}));
+  EXPECT_THAT(output(), HasSubstr("neither current (0x6078) nor torque (0x6077) actual value: it moves"));
+  const Json m = move({{"a", 3.0}}, {{"duration", 0.5}});
+  ASSERT_TRUE(m.value("ok", false)) << m.dump() << output();
+  const Json& r = m["records"][0];
+  EXPECT_EQ(r["result"], "completed") << r.dump();
+  EXPECT_NEAR(r["final_position_rad"].get<double>(), 3.0, 2e-3) << r.dump();
+  EXPECT_TRUE(r["measured_copper_j"].is_null()) << r.dump();
+  EXPECT_TRUE(r["measured_electrical_j"].is_null()) << r.dump();
+  EXPECT_THAT(r.value("measured_energy_unavailable", ""), HasSubstr("neither current (0x6078) nor torque"));
+  EXPECT_GT(r["predicted_copper_j"].get<double>(), 0.0) << r.dump();
+}
+
 // A vertical axis: a constant load of 0.05 N·m on J = 1e-4 kg·m² (500 rad/s² if nothing holds it)
 // on three drives with their own clocks and a spring-applied brake (closed without power, in
 // 30 ms). Node 2's brake is jouled's to switch (0x60FE; the drive powers off at once), node 3's

@@ -164,7 +164,7 @@ class VdriveMaster : public ::testing::Test {
     drives::DriveUnits units;
     units.increments_per_revolution = 4096;
     units.rated_current_a = info.rated_current_ma / 1000.0;
-    drives::CyclicDrive drive(2, mode, units, info.has_current_actual);
+    drives::CyclicDrive drive(2, mode, units, info.current_feedback);
     auto t = std::chrono::steady_clock::now();
     drive.enable(t);
     canopen::ReceivedFrame r;

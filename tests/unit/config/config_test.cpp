@@ -145,6 +145,38 @@ TEST(Config, the_mapping_is_checked_against_the_axis_eds) {
   EXPECT_THAT(e, HasSubstr("0x607A:00 (Target position) is not PDO-mappable"));
 }
 
+// With an EDS, what the drive offers for each of jouled's features (for `jouled --check`): a
+// drive with no 0x6075-0x6078 (as a widely used open-source mock drive is) is accepted, and its
+// energy is said to be unmeasured.
+TEST(Config, the_eds_lists_what_the_drive_offers) {
+  const Config full = parse(kAxis + "    eds: ../drives/joule-vdrive.eds\n", "jouled.yaml", JOULE_SOURCE_DIR "/config");
+  auto joined = [](const std::vector<std::string>& lines) {
+    std::string all;
+    for (const auto& l : lines) all += l + "\n";
+    return all;
+  };
+  const std::string vdrive = joined(full.axes[0].eds_features);
+  EXPECT_THAT(vdrive, HasSubstr("measured energy: yes (current actual value 0x6078)"));
+  EXPECT_THAT(vdrive, HasSubstr("rated current 0x6075: yes"));
+  EXPECT_THAT(vdrive, HasSubstr("master supervision: yes"));
+  const std::string eds = ::testing::TempDir() + "mock.eds";
+  {
+    std::ofstream f(eds);
+    f << "[1000]\nParameterName=Device type\nDataType=0x0007\nAccessType=ro\n"
+         "[6040]\nParameterName=Controlword\nDataType=0x0006\nAccessType=rww\nPDOMapping=1\n"
+         "[607A]\nParameterName=Target position\nDataType=0x0004\nAccessType=rww\nPDOMapping=1\n"
+         "[6041]\nParameterName=Statusword\nDataType=0x0006\nAccessType=ro\nPDOMapping=1\n"
+         "[6064]\nParameterName=Position actual value\nDataType=0x0004\nAccessType=ro\nPDOMapping=1\n"
+         "[606C]\nParameterName=Velocity actual value\nDataType=0x0004\nAccessType=ro\nPDOMapping=1\n";
+  }
+  const Config mock = parse(kAxis + "    eds: " + eds + "\n", "jouled.yaml", "");
+  const std::string offers = joined(mock.axes[0].eds_features);
+  EXPECT_THAT(offers, HasSubstr("measured energy: no (neither 0x6078 nor 0x6077: moves run, measured_* null)"));
+  EXPECT_THAT(offers, HasSubstr("rated current 0x6075: no"));
+  EXPECT_THAT(offers, HasSubstr("master supervision: no"));
+  EXPECT_THAT(offers, HasSubstr("mode csp: no (no 0x6502: checked on the drive at start-up)"));
+}
+
 TEST(Config, the_current_feedback_names_a_manufacturer_object_checked_against_the_eds) {
   const Config c =
       parse(kAxis + "    feedback: {current_mean: \"0x2010:00\", current_delay_us: 31.25}\n", "jouled.yaml", "");

@@ -87,7 +87,7 @@ class CycleTest : public ::testing::Test {
       a.mode = modes[i];
       a.units.rated_current_a = info.rated_current_ma / 1000.0;
       a.units.increments_per_revolution = vc.increments_per_revolution;
-      a.current_actual = info.has_current_actual;
+      a.current_feedback = info.current_feedback;
       a.current_mean = use_current_mean;
       a.motor.inertia_kg_m2 = vc.motor.inertia_kg_m2;
       a.motor.resistance_ohm = vc.motor.resistance_ohm;

@@ -77,6 +77,23 @@ INSTANTIATE_TEST_SUITE_P(CspAndCsv, EveryKind,
                            return name;
                          });
 
+// Issue 16: a drive that offers neither current nor torque actual value (joule-vdrive hiding
+// them, and the rated current) is set up, enabled and moved to its target; its move's energy is
+// marked unmeasured rather than reported as zero.
+TEST_F(CycleTest, a_drive_without_current_or_torque_moves_with_its_energy_marked_unmeasured) {
+  customise_drive = [](vdrive::VirtualDriveConfig& vc) { vc.hidden_objects = {0x6077, 0x6078}; };
+  start({drives::StreamMode::kCsp});
+  ASSERT_EQ(count(Event::Type::kEnabled), 1U);
+  const auto plan = profiles::plan_move(profiles::Kind::kOptimal, 2.0, 0.4);
+  const std::uint32_t id = move(1, {plan.profile});
+  ASSERT_TRUE(run_until([&] { return finished(id, 0) != nullptr; }, 2s));
+  const Event& e = *finished(id, 0);
+  EXPECT_EQ(e.result, MoveResult::kCompleted);
+  EXPECT_FALSE(e.measurement.energy_measured);
+  EXPECT_EQ(e.measurement.copper_j, 0.0);
+  EXPECT_NEAR(nodes[0].drive->motor().position_rad(), 2.0, 2e-3);
+}
+
 TEST_F(CycleTest, refuses_a_move_to_a_moving_axis_and_stops_within_the_limits) {
   profiles::Limits limits;
   limits.acceleration = 200;

@@ -58,6 +58,19 @@ TEST(MoveLog, a_record_has_the_plan_and_the_measurement_and_no_nan) {
   EXPECT_FALSE(MoveLog::record(finished(5), planned(), "", "t0", "t1").contains("reason"));
 }
 
+TEST(MoveLog, a_move_of_a_drive_without_current_feedback_has_null_energy_and_the_reason) {
+  Event e = finished(6);
+  e.measurement.energy_measured = false;
+  const Json r = MoveLog::record(e, planned(), "", "t0", "t1");
+  for (const char* k : {"measured_copper_j", "measured_mechanical_j", "measured_electrical_j",
+                        "measured_electrical_noregen_j", "measured_copper_j_uncertainty", "peak_current_a"})
+    EXPECT_TRUE(r[k].is_null()) << k;
+  EXPECT_EQ(r["measured_energy_reliable"], false);
+  EXPECT_THAT(r["measured_energy_unavailable"].get<std::string>(), HasSubstr("neither current (0x6078) nor torque"));
+  EXPECT_EQ(r["predicted_copper_j"], 0.5);  // the prediction stands
+  EXPECT_FALSE(MoveLog::record(finished(7), planned(), "", "t0", "t1").contains("measured_energy_unavailable"));
+}
+
 TEST(MoveLog, records_are_appended_read_back_at_start_and_kept_to_the_history_length) {
   const std::string path = ::testing::TempDir() + "move_log_test.jsonl";
   std::filesystem::remove(path);

@@ -35,7 +35,7 @@ canopen::Frame tpdo1(std::uint16_t sw, std::int32_t pos, std::int16_t cur) {
 }
 
 TEST(CyclicDrive, decodes_feedback_into_si_units) {
-  CyclicDrive d(2, StreamMode::kCsp, units(), true);
+  CyclicDrive d(2, StreamMode::kCsp, units(), CurrentFeedback::kCurrent);
   const auto t = CyclicDrive::TimePoint{};
   EXPECT_TRUE(d.on_frame(tpdo1(0x0637, 1024, 250), t));
   EXPECT_TRUE(d.on_frame(parse_frame("282#00100000"), t));  // velocity 4096 inc/s
@@ -49,8 +49,23 @@ TEST(CyclicDrive, decodes_feedback_into_si_units) {
   EXPECT_EQ(f.tpdos, 1U);
 }
 
+// A drive with neither current nor torque: its TPDO is statusword and position, 6 bytes; the
+// current is unknown (NaN), never a zero that would read as a measurement.
+TEST(CyclicDrive, a_drive_without_current_feedback_sends_six_bytes_and_no_current) {
+  CyclicDrive d(2, StreamMode::kCsp, units(), CurrentFeedback::kNone);
+  const auto t = CyclicDrive::TimePoint{};
+  EXPECT_TRUE(d.on_frame(parse_frame("182#370600040000"), t));  // Operation Enabled at 1024
+  EXPECT_NEAR(d.feedback().position_rad, std::numbers::pi / 2, 1e-12);
+  EXPECT_TRUE(std::isnan(d.feedback().current_a));
+  EXPECT_TRUE(std::isnan(d.feedback().torque_nm));
+  EXPECT_EQ(d.feedback().tpdos, 1U);
+  EXPECT_TRUE(d.on_frame(tpdo1(0x0637, 2048, 250), t));  // 8 bytes: not this mapping
+  EXPECT_EQ(d.feedback().tpdos, 1U);
+  EXPECT_NEAR(d.feedback().position_rad, std::numbers::pi / 2, 1e-12);
+}
+
 TEST(CyclicDrive, csp_holds_the_actual_position_until_enabled_then_streams_the_setpoint) {
-  CyclicDrive d(2, StreamMode::kCsp, units(), true);
+  CyclicDrive d(2, StreamMode::kCsp, units(), CurrentFeedback::kCurrent);
   auto t = CyclicDrive::TimePoint{};
   canopen::Frame out;
   EXPECT_EQ(d.make_rpdo(1.0, t, out), CycleResult::kNoFeedback);
@@ -81,7 +96,7 @@ TEST(CyclicDrive, csp_holds_the_actual_position_until_enabled_then_streams_the_s
 }
 
 TEST(CyclicDrive, csv_sends_zero_velocity_until_enabled) {
-  CyclicDrive d(2, StreamMode::kCsv, units(), false);
+  CyclicDrive d(2, StreamMode::kCsv, units(), CurrentFeedback::kTorque);
   auto t = CyclicDrive::TimePoint{};
   canopen::Frame out;
   d.on_frame(tpdo1(0x0233, 5000, 100), t);
@@ -112,7 +127,7 @@ TEST(NewSetpointHandshake, raises_until_acknowledged_then_lowers_until_cleared) 
 // not define, a state change its state machine does not have, or a position further than the
 // axis can move is counted and dropped; nothing received is ever sent back as the target.
 TEST(CyclicDrive, implausible_feedback_is_rejected_and_never_becomes_a_target) {
-  CyclicDrive d(2, StreamMode::kCsp, units(), true);
+  CyclicDrive d(2, StreamMode::kCsp, units(), CurrentFeedback::kCurrent);
   d.set_max_step(100.0);  // increments per period
   auto t = CyclicDrive::TimePoint{};
   canopen::Frame out;
@@ -154,7 +169,7 @@ TEST(CyclicDrive, implausible_feedback_is_rejected_and_never_becomes_a_target) {
 }
 
 TEST(CyclicDrive, a_reset_forgets_the_drive_until_a_fresh_sample) {
-  CyclicDrive d(2, StreamMode::kCsp, units(), true);
+  CyclicDrive d(2, StreamMode::kCsp, units(), CurrentFeedback::kCurrent);
   auto t = CyclicDrive::TimePoint{};
   canopen::Frame out;
   d.enable(t);

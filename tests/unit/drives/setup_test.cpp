@@ -41,8 +41,9 @@ TEST(DriveSetup, csp_maps_target_position_and_streams_current) {
   EXPECT_EQ(r.mapping.entries()[1].index, od::kTargetPosition);
   c.mode = StreamMode::kCsv;
   EXPECT_EQ(cycle_rpdo(c).mapping.entries()[1].index, od::kTargetVelocity);
-  EXPECT_EQ(cycle_tpdo(c, true).mapping.entries()[2].index, od::kCurrentActualValue);
-  EXPECT_EQ(cycle_tpdo(c, false).mapping.entries()[2].index, od::kTorqueActualValue);
+  EXPECT_EQ(cycle_tpdo(c, CurrentFeedback::kCurrent).mapping.entries()[2].index, od::kCurrentActualValue);
+  EXPECT_EQ(cycle_tpdo(c, CurrentFeedback::kTorque).mapping.entries()[2].index, od::kTorqueActualValue);
+  EXPECT_EQ(cycle_tpdo(c, CurrentFeedback::kNone).mapping.entries().size(), 2U);  // statusword, position
 }
 
 TEST(DriveSetup, a_csp_drive_is_checked_then_configured_in_order) {
@@ -102,7 +103,7 @@ TEST(DriveSetup, the_quick_stop_and_the_brake_output_are_written_after_the_mappi
       << "after the heartbeat";
   DriveSetupConfig plain;
   plain.node = 2;
-  for (const auto& w : setup_writes(plain, true)) {
+  for (const auto& w : setup_writes(plain, CurrentFeedback::kCurrent)) {
     EXPECT_NE(w.index, od::kQuickStopOptionCode) << "unset: the drive's own";
     EXPECT_NE(w.index, od::kDigitalOutputs);
   }
@@ -136,12 +137,31 @@ TEST(DriveSetup, a_drive_without_0x6078_streams_torque_instead) {
   auto master = net.connect("master");
   auto objects = drive_objects();
   objects.erase({0x6078, 0});
+  objects[{0x6077, 0}] = {0x00, 0x00};
   joule::testing::ScriptedSdoNode node(net, 3, objects);
   DriveSetupConfig c;
   c.node = 3;
   const DriveInfo info = setup_drive(*master, c);
   EXPECT_FALSE(info.has_current_actual);
+  EXPECT_EQ(info.current_feedback, CurrentFeedback::kTorque);
   EXPECT_EQ(node.object(0x1A00, 3), (std::vector<std::uint8_t>{0x10, 0x00, 0x77, 0x60}));
+}
+
+// A drive with neither current nor torque actual value (as a widely used open-source mock drive
+// is): set up all the same, its first TPDO without them.
+TEST(DriveSetup, a_drive_with_neither_current_nor_torque_is_set_up_without_them) {
+  canopen::LoopbackNetwork net;
+  auto master = net.connect("master");
+  auto objects = drive_objects();
+  objects.erase({0x6078, 0});
+  objects.erase({0x6077, 0});
+  joule::testing::ScriptedSdoNode node(net, 3, objects);
+  DriveSetupConfig c;
+  c.node = 3;
+  const DriveInfo info = setup_drive(*master, c);
+  EXPECT_EQ(info.current_feedback, CurrentFeedback::kNone);
+  EXPECT_EQ(node.object(0x1A00, 0), (std::vector<std::uint8_t>{0x02}));
+  EXPECT_EQ(node.object(0x1A00, 2), (std::vector<std::uint8_t>{0x20, 0x00, 0x64, 0x60}));
 }
 
 TEST(DriveSetup, a_node_that_is_not_a_402_drive_or_lacks_the_mode_is_refused_by_name) {

@@ -36,7 +36,8 @@ TEST(Vdrive, the_shipped_eds_is_the_dictionarys_and_the_reader_accepts_it) {
   drives::DriveSetupConfig c;
   EXPECT_THAT(canopen::check_mapping(eds, drives::cycle_rpdo(c).mapping, canopen::PdoDirection::kReceive),
               ::testing::IsEmpty());
-  EXPECT_THAT(canopen::check_mapping(eds, drives::cycle_tpdo(c, true).mapping, canopen::PdoDirection::kTransmit),
+  EXPECT_THAT(canopen::check_mapping(eds, drives::cycle_tpdo(c, drives::CurrentFeedback::kCurrent).mapping,
+                                     canopen::PdoDirection::kTransmit),
               ::testing::IsEmpty());
   EXPECT_EQ(eds.find(0x6041, 0)->access, canopen::Access::kReadOnly);
   EXPECT_TRUE(eds.find(0x607A, 0)->pdo_mappable);

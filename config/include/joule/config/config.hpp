@@ -96,6 +96,9 @@ struct AxisConfig {
   drives::ExpectedIdentity identity{};  // 0x1000 and 0x1018 the node must show
   BrakeConfig brake{};
   QuickStopConfig quick_stop{};
+  // With an EDS: what the drive offers for each of jouled's features, one line each (for
+  // `jouled --check`), and the current feedback the cycle will map.
+  std::vector<std::string> eds_features;
 };
 
 struct ControlConfig {

@@ -36,7 +36,7 @@ struct AxisSetup {
   canopen::NodeId node = 1;
   drives::StreamMode mode = drives::StreamMode::kCsp;
   drives::DriveUnits units{};
-  bool current_actual = true;     // 0x6078 is streamed (else torque 0x6077)
+  drives::CurrentFeedback current_feedback = drives::CurrentFeedback::kCurrent;  // 0x6078, 0x6077 or none
   profiles::Motor motor{};        // r, K_M and gear for the energy integral
   double current_delay_s = 0.0;   // how long before the SYNC the drive samples its current
   bool current_mean = false;      // the second TPDO carries the current's period mean
@@ -105,6 +105,7 @@ struct Command {
 // The energies, their error bounds and the feedback intervals integrated come from EnergySums
 // (energy_meter.hpp); the rest is the move's.
 struct MoveMeasurement : EnergySums {
+  bool energy_measured = true;        // false: the drive streams neither current nor torque
   std::uint32_t feedback_faults = 0;  // TPDOs rejected during the move (its energy is then flagged)
   double peak_current_a = 0.0;
   double max_following_error_rad = 0.0;

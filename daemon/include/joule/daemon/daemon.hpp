@@ -39,10 +39,10 @@
 
 namespace joule::daemon {
 
-// What setting up a drive found (its units, whether it has 0x6078) and what to log about it.
+// What setting up a drive found (its units, which current it streams) and what to log about it.
 struct Configured {
   drives::DriveUnits units{};
-  bool current_actual = true;
+  drives::CurrentFeedback current_feedback = drives::CurrentFeedback::kCurrent;
   std::vector<std::pair<int, std::string>> notes;  // priority, message
 };
 
@@ -53,7 +53,8 @@ Configured setup_axis(canopen::Bus& bus, const config::AxisConfig& axis, const c
 
 // The cycle's view of an axis, from its configuration and what its setup found: the one place
 // AxisSetup is filled.
-AxisSetup axis_setup(const config::AxisConfig& axis, const drives::DriveUnits& units, bool current_actual);
+AxisSetup axis_setup(const config::AxisConfig& axis, const drives::DriveUnits& units,
+                     drives::CurrentFeedback current_feedback);
 
 class Daemon final : private ControlHandler {
  public:
@@ -179,7 +180,7 @@ class Daemon final : private ControlHandler {
   std::unique_ptr<canopen::KernelSync> kernel_sync_;  // before the cycle: the RT thread uses it
   std::unique_ptr<Cycle> cycle_;
   std::unique_ptr<RealtimeThread> rt_;
-  std::vector<bool> current_actual_;
+  std::vector<drives::CurrentFeedback> current_feedback_;
   std::vector<drives::DriveUnits> units_;
   MoveLog moves_;
   LogFile trace_csv_, trace_candump_;

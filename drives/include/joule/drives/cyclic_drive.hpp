@@ -63,7 +63,7 @@ class CyclicDrive {
  public:
   using TimePoint = std::chrono::steady_clock::time_point;
 
-  CyclicDrive(canopen::NodeId node, StreamMode mode, const DriveUnits& units, bool current_actual, unsigned pdo = 1,
+  CyclicDrive(canopen::NodeId node, StreamMode mode, const DriveUnits& units, CurrentFeedback current, unsigned pdo = 1,
               const EnablerConfig& enabler = {}) noexcept;
 
   // The drive's TPDOs; true when the frame was one of them.
@@ -107,7 +107,7 @@ class CyclicDrive {
   canopen::NodeId node_;
   StreamMode mode_;
   DriveUnits units_;
-  bool current_actual_;
+  CurrentFeedback current_;
   unsigned pdo_;
   EnablerConfig enabler_config_;
   Enabler enabler_;

@@ -55,14 +55,21 @@ struct DriveSetupConfig {
   std::uint32_t rated_current_ma = 0;
 };
 
+// What the first TPDO carries as the motor's current: 0x6078, the torque 0x6077 (over K), or
+// nothing, for a drive that offers neither: it moves all the same, its energy is not measured.
+enum class CurrentFeedback : std::uint8_t { kCurrent, kTorque, kNone };
+std::string_view to_string(CurrentFeedback feedback) noexcept;
+
 struct DriveInfo {
   std::uint32_t device_type = 0;       // 0x1000
   std::uint32_t supported_modes = 0;   // 0x6502
   std::uint32_t rated_current_ma = 0;  // 0x6075, or the config's where the drive lacks it
   bool has_rated_current = true;       // the drive has 0x6075
   bool has_current_actual = false;     // 0x6078 exists (else 0x6077 is streamed)
-  bool supervised = false;             // 0x1016 and 0x6007 took the master's heartbeat
-  std::string supervision_problem;     // why not, for the log
+  bool has_torque_actual = false;      // 0x6077 exists (probed only without 0x6078)
+  CurrentFeedback current_feedback = CurrentFeedback::kNone;
+  bool supervised = false;          // 0x1016 and 0x6007 took the master's heartbeat
+  std::string supervision_problem;  // why not, for the log
 };
 
 class DriveSetupError : public std::runtime_error {
@@ -75,13 +82,13 @@ class DriveSetupError : public std::runtime_error {
 std::pair<std::uint8_t, std::int8_t> interpolation_period(std::chrono::microseconds period);
 
 canopen::PdoConfig cycle_rpdo(const DriveSetupConfig& config);
-canopen::PdoConfig cycle_tpdo(const DriveSetupConfig& config, bool current_actual);
+canopen::PdoConfig cycle_tpdo(const DriveSetupConfig& config, CurrentFeedback feedback);
 // The second TPDO: velocity actual value (the first has no room for it), and the mean current
 // where the config names its object.
 canopen::PdoConfig cycle_velocity_tpdo(const DriveSetupConfig& config);
 
 // Every SDO write of the setup in order, after the checks.
-std::vector<canopen::SdoWrite> setup_writes(const DriveSetupConfig& config, bool current_actual);
+std::vector<canopen::SdoWrite> setup_writes(const DriveSetupConfig& config, CurrentFeedback feedback);
 
 DriveInfo setup_drive(canopen::Bus& bus, const DriveSetupConfig& config, const canopen::SdoConfig& sdo = {});
 
