@@ -201,8 +201,8 @@ std::string Plan::note() const {
   auto add = [&out](const char* text) { out += (out.empty() ? "" : "; ") + std::string(text); };
   if (notes & kZeroMove) add("zero move: nothing moves");
   if (notes & kViscousNotInShape) {
-    add("so close to the shortest duration the friction-aware arcs cannot meet the jerk limit: the shape is the "
-        "frictionless optimum (viscous friction is in the energy, not in the shape)");
+    add("the friction-aware arc structure does not fit these limits (mostly just above the shortest duration): the "
+        "shape is the frictionless optimum (viscous friction is in the energy, not in the shape)");
   }
   if (notes & kPaperTiming) add("the paper's published timing");
   if (notes & kJerkTimeFromLimit) add("x1 is the shortest jerk time the jerk limit allows");

@@ -35,9 +35,10 @@ OptimalShape solve_optimal_shape(double vn, double an, double jn, bool closed_fo
 // With viscous friction: the minimum of ∫α² + κ²∫ω² (the copper loss of J·α + b·ω at κ = bT/J)
 // under the same limits. The singular arc becomes α'' = κ²α (without limits the cosh shape
 // ω ∝ 1 − cosh(κ(t − 1/2))/cosh(κ/2)); κ = 0 is the frictionless optimum above. κ is capped at
-// kMaxRate (the arcs' boundary layers are then 1/1000 of the move). Not feasible where the arc
-// structure cannot meet the jerk limit (just above the time optimum); the caller falls back to
-// the frictionless shape there.
+// kMaxRate (the arcs' boundary layers are then 1/1000 of the move). The acceleration phase is a
+// rise at +J, a hold at A, a bang at −J (and, with strong friction, back at +J), the arc and the
+// cruise (optimal.cpp derives each junction). Not feasible where that structure does not fit the
+// limits (mostly just above the time optimum); the caller falls back to the frictionless shape.
 inline constexpr double kMaxRate = 1000.0;
 OptimalShape solve_friction_optimal_shape(double vn, double an, double jn, double kappa) noexcept;
 
