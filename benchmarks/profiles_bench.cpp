@@ -67,6 +67,26 @@ void BM_OptimizeWithMotor(benchmark::State& state) {
 }
 BENCHMARK(BM_OptimizeWithMotor)->DenseRange(0, 5)->Unit(benchmark::kMicrosecond);
 
+// Each call of `plan` on each move timed on its own: the counters are the median and p99 of one
+// call.
+template <typename Move, typename Plan>
+void time_each(benchmark::State& state, const std::vector<Move>& moves, Plan&& plan) {
+  std::vector<double> ns;
+  ns.reserve(moves.size());
+  for (auto _ : state) {
+    ns.clear();
+    for (const Move& m : moves) {
+      const auto t0 = std::chrono::steady_clock::now();
+      benchmark::DoNotOptimize(plan(m));
+      ns.push_back(std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count());
+    }
+  }
+  std::sort(ns.begin(), ns.end());
+  state.counters["median_us"] = ns[ns.size() / 2] / 1e3;
+  state.counters["p99_us"] = ns[ns.size() * 99 / 100] / 1e3;
+  state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(moves.size()));
+}
+
 // The random limited moves (θ in [0.1, 20] rad, V in [0.5, 10], A in [1, 50], J in
 // [5, 500], T between 1 and 2 times the kind's shortest duration), each call timed on its own:
 // the counters are the median and p99 of one plan_move. range(1) = 1 keeps the moves where the
@@ -95,20 +115,7 @@ void BM_PlanRandomLimited(benchmark::State& state) {
     state.SkipWithError("the velocity limit (almost) never binds for this kind");
     return;
   }
-  std::vector<double> ns;
-  ns.reserve(moves.size());
-  for (auto _ : state) {
-    ns.clear();
-    for (const Move& m : moves) {
-      const auto t0 = std::chrono::steady_clock::now();
-      benchmark::DoNotOptimize(jp::plan_move(k, m.theta, m.T, m.limits));
-      ns.push_back(std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count());
-    }
-  }
-  std::sort(ns.begin(), ns.end());
-  state.counters["median_us"] = ns[ns.size() / 2] / 1e3;
-  state.counters["p99_us"] = ns[ns.size() * 99 / 100] / 1e3;
-  state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(moves.size()));
+  time_each(state, moves, [&](const Move& m) { return jp::plan_move(k, m.theta, m.T, m.limits); });
   label(state, velocity_binds ? " (random v, a, j; velocity binds)" : " (random v, a, j; velocity free)");
 }
 BENCHMARK(BM_PlanRandomLimited)->ArgsProduct({{0, 1, 2, 3, 4, 5}, {0, 1}})->Unit(benchmark::kMillisecond);
@@ -139,20 +146,8 @@ void BM_PlanFriction(benchmark::State& state) {
     m.motor.viscous_nm_s_rad = log_uniform(0.1, 100.0) * m.motor.inertia_kg_m2 / m.T;
     moves.push_back(m);
   }
-  std::vector<double> ns;
-  ns.reserve(moves.size());
-  for (auto _ : state) {
-    ns.clear();
-    for (const Move& m : moves) {
-      const auto t0 = std::chrono::steady_clock::now();
-      benchmark::DoNotOptimize(jp::plan_move(jp::Kind::kOptimal, m.theta, m.T, m.limits, m.motor));
-      ns.push_back(std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count());
-    }
-  }
-  std::sort(ns.begin(), ns.end());
-  state.counters["median_us"] = ns[ns.size() / 2] / 1e3;
-  state.counters["p99_us"] = ns[ns.size() * 99 / 100] / 1e3;
-  state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(moves.size()));
+  time_each(state, moves,
+            [](const Move& m) { return jp::plan_move(jp::Kind::kOptimal, m.theta, m.T, m.limits, m.motor); });
   state.SetLabel(limited ? "optimal, b·T/J 0.1-100, random v, a, j" : "optimal, b·T/J 0.1-100, no limits");
 }
 BENCHMARK(BM_PlanFriction)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
