@@ -79,4 +79,24 @@ std::uint32_t supported_mode_bit(Mode mode) noexcept {
   return 1U << static_cast<unsigned>(static_cast<int>(mode) - 1);
 }
 
+HomingStatus decode_homing(std::uint16_t sw) noexcept {
+  const bool reached = (sw & statusword::kTargetReached) != 0;
+  if ((sw & statusword::kHomingError) != 0) return reached ? HomingStatus::kError : HomingStatus::kErrorMoving;
+  if ((sw & statusword::kHomingAttained) != 0)
+    return reached ? HomingStatus::kCompleted : HomingStatus::kAttainedMoving;
+  return reached ? HomingStatus::kInterrupted : HomingStatus::kInProgress;
+}
+
+std::string_view to_string(HomingStatus s) noexcept {
+  switch (s) {
+    case HomingStatus::kInProgress: return "homing in progress";
+    case HomingStatus::kInterrupted: return "homing interrupted or not started";
+    case HomingStatus::kAttainedMoving: return "homing attained, not yet at rest";
+    case HomingStatus::kCompleted: return "homing completed";
+    case HomingStatus::kErrorMoving: return "homing error, still moving";
+    case HomingStatus::kError: return "homing error";
+  }
+  return "?";
+}
+
 }  // namespace joule::drives

@@ -19,7 +19,7 @@ std::vector<DriveEntry> parse_config(const std::string& text, const std::string&
   for (const YAML::Node& d : list) {
     r.keys(d, "a drive",
            {"node", "name", "motor", "encoder", "rated_current", "rated_torque", "heartbeat_ms", "brake", "hide",
-            "statusword_after_controlword"});
+            "statusword_after_controlword", "switches"});
     DriveEntry e;
     if (!d["node"]) r.fail(d, "a drive needs 'node' (1..127)");
     const double node = r.at_least(d["node"], "node", 1);
@@ -71,6 +71,18 @@ std::vector<DriveEntry> parse_config(const std::string& text, const std::string&
       ms("engage_ms", k.engage);
       ms("release_ms", k.release);
       ms("power_off_delay_ms", k.power_off_delay);
+    }
+    if (const YAML::Node sw = d["switches"]) {
+      r.keys(sw, "switches", {"negative_limit", "positive_limit", "home", "index_phase"});
+      auto& k = e.config.switches;
+      if (sw["negative_limit"])
+        k.negative_limit_rad = r.number(sw["negative_limit"], "switches.negative_limit", -1e6, 1e6);
+      if (sw["positive_limit"])
+        k.positive_limit_rad = r.number(sw["positive_limit"], "switches.positive_limit", -1e6, 1e6);
+      if (sw["home"]) k.home_switch_rad = r.number(sw["home"], "switches.home", -1e6, 1e6);
+      if (sw["index_phase"]) k.index_phase_rad = r.number(sw["index_phase"], "switches.index_phase", -1e6, 1e6);
+      if (k.negative_limit_rad && k.positive_limit_rad && !(*k.negative_limit_rad < *k.positive_limit_rad))
+        r.fail(sw, "switches: negative_limit must lie below positive_limit");
     }
     out.push_back(e);
   }

@@ -75,13 +75,15 @@ VirtualDrive::VirtualDrive(Bus& bus, const VirtualDriveConfig& config)
       nmt_(bus, config.node, od_),
       pdo_(bus, config.node, od_),
       emcy_(bus, config.node, od_),
-      servo_(config.motor, config.tuning) {
+      servo_(config.motor, config.tuning),
+      homing_(config.switches) {
   build_dictionary();
   for (const std::uint16_t index : config_.hidden_objects) od_.remove(index);
   nmt_.on_reset = [this](NmtCommand c) {
     if (c == NmtCommand::kResetNode) {
       state_ = State::kSwitchOnDisabled;
       fault_ = false;
+      homing_.reset();
       power_off();
     }
   };
@@ -137,9 +139,15 @@ void VirtualDrive::build_dictionary() {
   auto& sw = od_.add(dod::kStatusword, 0, "Statusword", DataType::kUnsigned16, Access::kReadOnly, 0, true);
   sw.on_read = [this](ObjectEntry& e) {
     std::uint16_t other = statusword::kRemote;
-    const bool pp = od_.get_int(dod::kModesOfOperationDisplay, 0) == 1;
-    const bool settled = std::abs(servo_.following_error_rad()) < 0.01 && std::abs(motor().velocity_rad_s()) < 0.05;
-    if (settled && (!pp || pp_position_ == pp_target_)) other |= statusword::kTargetReached;
+    const auto display = od_.get_int(dod::kModesOfOperationDisplay, 0);
+    const bool pp = display == 1;
+    const bool at_rest = std::abs(motor().velocity_rad_s()) < 0.05;
+    const bool settled = std::abs(servo_.following_error_rad()) < 0.01 && at_rest;
+    if (display == 6) {
+      other |= homing_.statusword_bits(at_rest && !homing_moving_);
+    } else if (settled && (!pp || pp_position_ == pp_target_)) {
+      other |= statusword::kTargetReached;
+    }
     if (pp && setpoint_ack_) other |= statusword::kSetpointAcknowledge;
     const std::uint16_t w =
         config_.statusword_after_controlword && !controlword_seen_ ? 0 : slave_statusword(state_, other);
@@ -150,7 +158,7 @@ void VirtualDrive::build_dictionary() {
       od_.add(dod::kModesOfOperation, 0, "Modes of operation", DataType::kInteger8, Access::kReadWrite, 8, true);
   mode.on_write = [this](const ObjectEntry& e) -> std::error_code {
     const auto m = static_cast<std::int8_t>(e.value[0]);
-    if (m != 1 && m != 3 && m != 8 && m != 9) return SdoAbort::kInvalidValue;
+    if (m != 1 && m != 3 && m != 6 && m != 8 && m != 9) return SdoAbort::kInvalidValue;
     od_.set_int(dod::kModesOfOperationDisplay, 0, m);
     return {};
   };
@@ -160,7 +168,7 @@ void VirtualDrive::build_dictionary() {
       od_.add(dod::kPositionActualValue, 0, "Position actual value", DataType::kInteger32, Access::kReadOnly, 0, true);
   pos.on_read = [this, inc_per_rad](ObjectEntry& e) {
     const auto v =
-        static_cast<std::uint32_t>(static_cast<std::int32_t>(std::floor(motor().position_rad() * inc_per_rad)));
+        static_cast<std::uint32_t>(static_cast<std::int32_t>(std::floor(reported_position_rad() * inc_per_rad)));
     e.value = {static_cast<std::uint8_t>(v), static_cast<std::uint8_t>(v >> 8), static_cast<std::uint8_t>(v >> 16),
                static_cast<std::uint8_t>(v >> 24)};
   };
@@ -240,8 +248,28 @@ void VirtualDrive::build_dictionary() {
   od_.add(dod::kTargetVelocity, 0, "Target velocity", DataType::kInteger32, Access::kReadWriteWrite, 0, true);
   od_.add(dod::kSupportedDriveModes, 0, "Supported drive modes", DataType::kUnsigned32, Access::kReadOnly,
           supported_mode_bit(Mode::kProfilePosition) | supported_mode_bit(Mode::kProfileVelocity) |
-              supported_mode_bit(Mode::kCyclicSynchronousPosition) |
+              supported_mode_bit(Mode::kHoming) | supported_mode_bit(Mode::kCyclicSynchronousPosition) |
               supported_mode_bit(Mode::kCyclicSynchronousVelocity));
+  // Homing (mode 6): method, speeds (increments/s), acceleration (increments/s²), offset (increments).
+  auto& method = od_.add(dod::kHomingMethod, 0, "Homing method", DataType::kInteger8, Access::kReadWrite, 37);
+  method.on_write = [](const ObjectEntry& e) -> std::error_code {
+    return homing_method_supported(static_cast<std::int8_t>(e.value[0])) ? std::error_code()
+                                                                         : std::error_code(SdoAbort::kInvalidValue);
+  };
+  od_.add(dod::kHomingSpeeds, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly, 2);
+  od_.add(dod::kHomingSpeeds, 1, "Speed during search for switch", DataType::kUnsigned32, Access::kReadWrite,
+          std::lround(inc_per_rad * 2.0));
+  od_.add(dod::kHomingSpeeds, 2, "Speed during search for zero", DataType::kUnsigned32, Access::kReadWrite,
+          std::lround(inc_per_rad * 0.5));
+  od_.add(dod::kHomingAcceleration, 0, "Homing acceleration", DataType::kUnsigned32, Access::kReadWrite,
+          std::lround(inc_per_rad * 20.0));
+  od_.add(dod::kHomeOffset, 0, "Home offset", DataType::kInteger32, Access::kReadWrite, 0);
+  auto& inputs = od_.add(dod::kDigitalInputs, 0, "Digital inputs", DataType::kUnsigned32, Access::kReadOnly, 0, true);
+  inputs.on_read = [this](ObjectEntry& e) {
+    const std::uint32_t v = digital_inputs(config_.switches, motor().position_rad());
+    e.value = {static_cast<std::uint8_t>(v), static_cast<std::uint8_t>(v >> 8), static_cast<std::uint8_t>(v >> 16),
+               static_cast<std::uint8_t>(v >> 24)};
+  };
 
   od_.add(0x2000, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly, 8);
   const char* energy_names[] = {
@@ -379,12 +407,27 @@ void VirtualDrive::step_sync(TimePoint now) {
 
   const double inc_per_rad = config_.increments_per_revolution / (2.0 * std::numbers::pi);
   const auto mode = static_cast<int>(od_.get_int(dod::kModesOfOperationDisplay, 0));
+  if (state_ != State::kOperationEnabled && homing_.active()) {
+    homing_.reset();  // leaving Operation Enabled interrupts a homing
+    homing_moving_ = false;
+  }
   if (state_ == State::kOperationEnabled) {
-    if (!was_enabled_ || power_off_at_s_ >= 0.0) servo_.hold();
+    // A new mode starts from where the motor is, at rest; homing starts afresh in its mode.
+    const bool mode_changed = was_enabled_ && mode != active_mode_;
+    if (!was_enabled_ || power_off_at_s_ >= 0.0 || mode_changed) servo_.hold();
+    if (mode_changed || !was_enabled_) {
+      homing_.reset();
+      homing_moving_ = false;
+      prev_home_bit4_ = (last_controlword_ & controlword::kHomingOperationStart) != 0;
+    }
+    active_mode_ = mode;
     power_off_at_s_ = -1.0;
     was_enabled_ = true;
-    if (mode == 8) {
-      servo_.set_position_target(static_cast<double>(od_.get_int(dod::kTargetPosition, 0)) / inc_per_rad, T);
+    if (mode == 6) {
+      step_homing(last_controlword_);
+    } else if (mode == 8) {
+      servo_.set_position_target(static_cast<double>(od_.get_int(dod::kTargetPosition, 0)) / inc_per_rad + origin_rad_,
+                                 T);
     } else if (mode == 9) {
       servo_.set_velocity_target(static_cast<double>(od_.get_int(dod::kTargetVelocity, 0)) / inc_per_rad, T);
     } else if (mode == 3) {  // pv: ramp to the target with the profile acceleration
@@ -396,7 +439,7 @@ void VirtualDrive::step_sync(TimePoint now) {
       const bool bit4 = (last_controlword_ & 0x10) != 0;
       if (bit4 && !prev_bit4_) {
         pp_target_ = static_cast<double>(od_.get_int(dod::kTargetPosition, 0)) / inc_per_rad;
-        if ((last_controlword_ & controlword::kRelative) != 0) pp_target_ += pp_position_;
+        pp_target_ += (last_controlword_ & controlword::kRelative) != 0 ? pp_position_ : origin_rad_;
         pp_velocity_ = 0.0;
         setpoint_ack_ = true;
       }
@@ -491,8 +534,40 @@ void VirtualDrive::update_brake(double dt) {
   servo_.motor().set_brake_torque(open ? 0.0 : b.torque_nm);
 }
 
+void VirtualDrive::step_homing(std::uint16_t cw) {
+  const bool bit4 = (cw & controlword::kHomingOperationStart) != 0;
+  const bool halt = (cw & controlword::kHalt) != 0;
+  if (bit4 && !prev_home_bit4_ && !halt) {
+    const double inc_per_rad = config_.increments_per_revolution / (2.0 * std::numbers::pi);
+    Homing::Parameters p;
+    p.method = static_cast<int>(od_.get_int(dod::kHomingMethod, 0));
+    p.speed_search_rad_s = static_cast<double>(od_.get_int(dod::kHomingSpeeds, 1)) / inc_per_rad;
+    p.speed_zero_rad_s = static_cast<double>(od_.get_int(dod::kHomingSpeeds, 2)) / inc_per_rad;
+    p.acceleration_rad_s2 = static_cast<double>(od_.get_int(dod::kHomingAcceleration, 0)) / inc_per_rad;
+    homing_.start(p, motor().position_rad(), motor().velocity_rad_s());
+    homing_moving_ = true;
+  } else if (!bit4 || halt) {
+    homing_.interrupt();
+  }
+  prev_home_bit4_ = bit4;
+}
+
 void VirtualDrive::servo_steps(int steps, double dt) {
+  const bool homing = state_ == State::kOperationEnabled && active_mode_ == 6;
   for (int s = 0; s < steps; ++s) {
+    if (homing && homing_moving_) {
+      servo_.set_velocity_target(homing_.step(motor().position_rad(), dt));
+      if (homing_.homes() != homes_applied_ && homing_.home_rad()) {
+        // CiA 402: the zero is the home position plus the home offset (0x607C).
+        const double inc_per_rad = config_.increments_per_revolution / (2.0 * std::numbers::pi);
+        homes_applied_ = homing_.homes();
+        origin_rad_ = *homing_.home_rad() + static_cast<double>(od_.get_int(dod::kHomeOffset, 0)) / inc_per_rad;
+      }
+      if (!homing_.active()) {
+        homing_moving_ = false;
+        servo_.hold();
+      }
+    }
     update_brake(dt);
     if (state_ == State::kQuickStopActive && master_lost_) {
       // A quick stop with nobody sending SYNC: the drive ramps down on its own clock, and once

@@ -72,6 +72,15 @@ int main(int argc, char** argv) {
   app.add_option("--load", base.motor.load_nm, "constant load torque, N m");
   app.add_option("--current-limit", base.motor.current_limit_a, "A");
   app.add_option("--encoder", base.increments_per_revolution, "increments per motor revolution");
+  double negative_limit = 0, positive_limit = 0, home_switch = 0;
+  auto* neg_opt = app.add_option("--negative-limit", negative_limit,
+                                 "negative limit switch (0x60FD bit 0) at this motor position, rad from power-on");
+  auto* pos_opt = app.add_option("--positive-limit", positive_limit,
+                                 "positive limit switch (0x60FD bit 1) at this motor position, rad from power-on");
+  auto* home_opt = app.add_option("--home-switch", home_switch,
+                                  "home switch (0x60FD bit 2, active above it) at this motor position, rad");
+  app.add_option("--index-phase", base.switches.index_phase_rad,
+                 "where the encoder's index pulse lies in each motor revolution, rad");
   // The physics runs on the drive's own clock, as a real drive's does. --sync-stepped steps it by
   // 0x60C2 per SYNC instead: deterministic, for a master whose setpoints come late (user-mode-linux).
   base.real_time = true;
@@ -82,6 +91,9 @@ int main(int argc, char** argv) {
                "that cannot keep time (user-mode-linux)");
   CLI11_PARSE(app, argc, argv);
   if (sync_stepped) base.real_time = false;
+  if (neg_opt->count() > 0) base.switches.negative_limit_rad = negative_limit;
+  if (pos_opt->count() > 0) base.switches.positive_limit_rad = positive_limit;
+  if (home_opt->count() > 0) base.switches.home_switch_rad = home_switch;
   if (!eds_out.empty()) {
     joule::canopen::LoopbackNetwork net;
     auto bus = net.connect();

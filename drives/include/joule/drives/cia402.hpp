@@ -29,6 +29,7 @@ inline constexpr std::uint16_t kTorqueActualValue = 0x6077;
 inline constexpr std::uint16_t kCurrentActualValue = 0x6078;
 inline constexpr std::uint16_t kDcLinkCircuitVoltage = 0x6079;
 inline constexpr std::uint16_t kTargetPosition = 0x607A;
+inline constexpr std::uint16_t kHomeOffset = 0x607C;
 inline constexpr std::uint16_t kSoftwarePositionLimit = 0x607D;
 inline constexpr std::uint16_t kMaxMotorSpeed = 0x6080;
 inline constexpr std::uint16_t kProfileVelocity = 0x6081;
@@ -37,7 +38,11 @@ inline constexpr std::uint16_t kProfileDeceleration = 0x6084;
 inline constexpr std::uint16_t kQuickStopDeceleration = 0x6085;
 inline constexpr std::uint16_t kPositionEncoderResolution = 0x608F;
 inline constexpr std::uint16_t kGearRatio = 0x6091;
+inline constexpr std::uint16_t kHomingMethod = 0x6098;
+inline constexpr std::uint16_t kHomingSpeeds = 0x6099;  // :01 during search for switch, :02 during search for zero
+inline constexpr std::uint16_t kHomingAcceleration = 0x609A;
 inline constexpr std::uint16_t kInterpolationTimePeriod = 0x60C2;
+inline constexpr std::uint16_t kDigitalInputs = 0x60FD;   // bit 0 negative limit, 1 positive limit, 2 home switch
 inline constexpr std::uint16_t kDigitalOutputs = 0x60FE;  // :01 physical outputs (bit 0 set brake), :02 bit mask
 inline constexpr std::uint32_t kSetBrake = 0x00000001;    // 0x60FE:01 and :02 bit 0
 inline constexpr std::uint16_t kTargetVelocity = 0x60FF;
@@ -65,7 +70,21 @@ inline constexpr std::uint16_t kTargetReached = 1U << 10;
 inline constexpr std::uint16_t kInternalLimitActive = 1U << 11;
 inline constexpr std::uint16_t kSetpointAcknowledge = 1U << 12;  // PP; "target ignored" in CSP/CSV
 inline constexpr std::uint16_t kFollowingError = 1U << 13;       // PP and CSP
+inline constexpr std::uint16_t kHomingAttained = 1U << 12;       // homing mode
+inline constexpr std::uint16_t kHomingError = 1U << 13;          // homing mode
 }  // namespace statusword
+
+// What a drive in homing mode says with bits 10, 12 and 13 (CiA 402-2, homing mode).
+enum class HomingStatus : std::uint8_t {
+  kInProgress,      // 0 0 0
+  kInterrupted,     // bit 10: interrupted or not started
+  kAttainedMoving,  // bit 12: home found, not yet at rest
+  kCompleted,       // bits 10 and 12
+  kErrorMoving,     // bit 13
+  kError,           // bits 10 and 13
+};
+HomingStatus decode_homing(std::uint16_t statusword) noexcept;
+std::string_view to_string(HomingStatus status) noexcept;
 
 // Every statusword decodes to one of the eight states; the table is the standard's.
 State decode_state(std::uint16_t statusword) noexcept;
@@ -85,6 +104,7 @@ namespace controlword {
 inline constexpr std::uint16_t kNewSetpoint = 1U << 4;           // PP
 inline constexpr std::uint16_t kChangeSetImmediately = 1U << 5;  // PP
 inline constexpr std::uint16_t kRelative = 1U << 6;              // PP
+inline constexpr std::uint16_t kHomingOperationStart = 1U << 4;  // homing mode: starts on the rising edge
 inline constexpr std::uint16_t kHalt = 1U << 8;
 }  // namespace controlword
 

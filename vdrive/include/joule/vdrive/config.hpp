@@ -11,6 +11,8 @@
 //       rated_current: 3.0       # A (0x6075)
 //       rated_torque: 0.33       # N m (0x6076)
 //       heartbeat_ms: 100        # initial 0x1017
+//       switches: {negative_limit: -3, positive_limit: 9, home: 1.2, index_phase: 0.3}
+//                                # motor rad from where it powers on (homing mode 6)
 
 #include <string>
 #include <vector>

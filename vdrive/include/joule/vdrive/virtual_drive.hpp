@@ -31,6 +31,7 @@
 #include "joule/canopen/slave/pdo_slave.hpp"
 #include "joule/canopen/slave/sdo_server.hpp"
 #include "joule/drives/cia402.hpp"
+#include "joule/vdrive/homing.hpp"
 #include "joule/vdrive/servo_loop.hpp"
 
 namespace joule::vdrive {
@@ -73,6 +74,10 @@ struct VirtualDriveConfig {
   // a statusword that reads 0 until the first controlword arrives.
   std::vector<std::uint16_t> hidden_objects;
   bool statusword_after_controlword = false;
+  // The machine's limit and home switches and the encoder's index pulse (homing mode 6), at motor
+  // positions where the motor is at 0 at power-on; the encoder is incremental: 0x6064 counts from
+  // there until a homing sets the origin.
+  HomingSwitches switches{};
 };
 
 class VirtualDrive {
@@ -172,6 +177,15 @@ class VirtualDrive {
   bool setpoint_ack_ = false;
   double pp_target_ = 0.0, pp_position_ = 0.0, pp_velocity_ = 0.0;
   double pv_velocity_ = 0.0;
+  // Homing (mode 6): the drive's own moves, and the origin 0x6064 counts from (motor rad).
+  void step_homing(std::uint16_t controlword);
+  double reported_position_rad() const noexcept { return motor().position_rad() - origin_rad_; }
+  Homing homing_;
+  double origin_rad_ = 0.0;
+  std::uint32_t homes_applied_ = 0;
+  bool homing_moving_ = false;  // the servo follows the homing's velocity demand
+  bool prev_home_bit4_ = false;
+  int active_mode_ = 0;  // the mode the last SYNC ran in Operation Enabled
 };
 
 }  // namespace joule::vdrive
