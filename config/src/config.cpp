@@ -71,11 +71,75 @@ void read_bus(const Reader& r, const YAML::Node& n, BusConfig& b) {
   }
 }
 
+// The methods CiA 402 defines: 1-14 (limit or home switch and index), 17-30 (the same without
+// the index), 33-34 (the index), 35 and 37 (the present position).
+bool cia402_homing_method(long long m) {
+  return (m >= 1 && m <= 14) || (m >= 17 && m <= 30) || (m >= 33 && m <= 35) || m == 37;
+}
+
+void read_homing(const Reader& r, const YAML::Node& h, AxisConfig& a) {
+  r.keys(h, "homing", {"method", "speed_search", "speed_zero", "acceleration", "offset", "timeout_ms", "on_start"});
+  HomingConfig c;
+  if (!h["method"])
+    r.fail(h, "homing: method is required (0x6098: e.g. 1 negative limit switch and index, 19 home switch, 37 here)");
+  const long long m = r.integer(h["method"], "homing.method", -128, 127);
+  if (!cia402_homing_method(m))
+    r.fail(h["method"],
+           "homing.method = " + std::to_string(m) + ": expected a CiA 402 method (1-14, 17-30, 33, 34, 35 or 37)");
+  c.method = static_cast<int>(m);
+  const bool moves = homing_moves(c.method);
+  auto speed = [&](const char* key, double& out) {
+    const std::string name = std::string("homing.") + key;
+    if (!h[key]) {
+      if (moves)
+        r.fail(h, "homing: " + std::string(key) + " (rad/s at the axis) is required for method " + std::to_string(m));
+      return;
+    }
+    out = r.above(h[key], name, 0);
+    if (a.limits.motion.has_velocity() && out > a.limits.motion.velocity)
+      r.fail(h[key], name + " = " + profiles::format_number(out) + " rad/s is above limits.velocity (" +
+                         profiles::format_number(a.limits.motion.velocity) + ")");
+  };
+  speed("speed_search", c.speed_search_rad_s);
+  speed("speed_zero", c.speed_zero_rad_s);
+  if (h["acceleration"]) {
+    c.acceleration_rad_s2 = r.above(h["acceleration"], "homing.acceleration", 0);
+    if (a.limits.motion.has_acceleration() && c.acceleration_rad_s2 > a.limits.motion.acceleration)
+      r.fail(h["acceleration"], "homing.acceleration = " + profiles::format_number(c.acceleration_rad_s2) +
+                                    " rad/s^2 is above limits.acceleration (" +
+                                    profiles::format_number(a.limits.motion.acceleration) + ")");
+  } else if (moves) {
+    r.fail(h, "homing: acceleration (rad/s^2 at the axis) is required for method " + std::to_string(m));
+  }
+  if (h["offset"]) c.offset_rad = r.number(h["offset"], "homing.offset", -1e9, 1e9);
+  if (h["timeout_ms"])
+    c.timeout = std::chrono::milliseconds{r.integer(h["timeout_ms"], "homing.timeout_ms", 100, 3600000)};
+  if (h["on_start"]) c.on_start = r.boolean(h["on_start"], "homing.on_start");
+  a.homing = c;
+}
+
 void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {
   r.keys(n, "an axis",
-         {"name", "node", "mode", "eds", "encoder_increments", "gear_ratio", "motor", "limits", "heartbeat_timeout_ms",
-          "profile", "timing", "position_tolerance", "settle_timeout_ms", "feedback", "on_master_lost", "encoder_type",
-          "identity", "brake", "quick_stop"});
+         {"name",
+          "node",
+          "mode",
+          "eds",
+          "encoder_increments",
+          "gear_ratio",
+          "motor",
+          "limits",
+          "heartbeat_timeout_ms",
+          "profile",
+          "timing",
+          "position_tolerance",
+          "settle_timeout_ms",
+          "feedback",
+          "on_master_lost",
+          "encoder_type",
+          "identity",
+          "brake",
+          "quick_stop",
+          "homing"});
   if (!n["name"]) r.fail(n, "an axis needs 'name'");
   if (!n["node"]) r.fail(n, "an axis needs 'node' (1..127)");
   a.name = r.text(n["name"], "name");
@@ -178,6 +242,7 @@ void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {
     if (q["option_code"])
       a.quick_stop.option_code = static_cast<int>(r.integer(q["option_code"], "quick_stop.option_code", 0, 8));
   }
+  if (const YAML::Node h = n["homing"]) read_homing(r, h, a);
   if (const YAML::Node f = n["feedback"]) {
     r.keys(f, "feedback", {"current_mean", "current_delay_us"});
     if (f["current_mean"]) {
@@ -323,6 +388,18 @@ std::vector<std::string> eds_features(const canopen::Eds& eds, const AxisConfig&
        "0x1016 heartbeat consumer, 0x6007 abort connection");
   line("quick stop settings", has(od::kQuickStopOptionCode) && has(od::kQuickStopDeceleration), "0x605A, 0x6085");
   if (a.brake.control == BrakeConfig::Control::kJouled) line("brake output", has(od::kDigitalOutputs), "0x60FE");
+  if (a.homing) {
+    bool mode_ok = true;
+    if (modes != nullptr) {
+      char* end = nullptr;
+      const unsigned long bits = std::strtoul(modes->default_value.c_str(), &end, 0);
+      if (end != modes->default_value.c_str() && *end == '\0')
+        mode_ok = (bits & drives::supported_mode_bit(drives::Mode::kHoming)) != 0;
+    }
+    line("homing", mode_ok && has(od::kHomingMethod) && has(od::kHomingSpeeds) && has(od::kHomingAcceleration),
+         "mode 6 in 0x6502, 0x6098, 0x6099, 0x609A" +
+             std::string(has(od::kHomeOffset) ? ", 0x607C" : "; no 0x607C: offset must be 0"));
+  }
   line("identity", has(canopen::od::kIdentityObject), "0x1018");
   return f;
 }

@@ -115,9 +115,22 @@ void print_identify(const Json& a) {
   std::printf("%s", a.value("applied", false) ? "applied: jouled plans with it now\n" : "");
 }
 
+void print_homing(const Json& a) {
+  if (!a.contains("axes") || !a["axes"].is_array()) return;
+  for (const Json& x : a["axes"]) {
+    if (x.value("homed", false)) {
+      std::printf("%-10s homed in %s s, now at %s rad\n", x.value("axis", "").c_str(),
+                  num(x["elapsed_s"], "%.2f").c_str(), num(x["position_rad"], "%.5f").c_str());
+    } else {
+      std::printf("%-10s not homed: %s\n", x.value("axis", "").c_str(), x.value("error", "?").c_str());
+    }
+  }
+}
+
 // A human reading of one answer; false when it says something failed.
 bool print_human(const Json& cmd, const Json& a) {
   if (!a.value("ok", true)) {
+    if (cmd == "home") print_homing(a);
     std::string msg = a.value("error", "failed");
     if (a.contains("minimum_duration_s")) msg += " (shortest feasible duration " + num(a["minimum_duration_s"]) + " s)";
     if (a.contains("records")) print_records(a["records"]);
@@ -148,6 +161,8 @@ bool print_human(const Json& cmd, const Json& a) {
     }
   } else if (cmd == "identify") {
     print_identify(a);
+  } else if (cmd == "home") {
+    print_homing(a);
   } else if (cmd == "sdo-read") {
     std::printf("%s\n", a.contains("value")
                             ? (a["value"].is_string() ? a["value"].get<std::string>() : a["value"].dump()).c_str()
@@ -173,6 +188,7 @@ int request(const ClientOptions& o, Json req, bool stream, std::optional<unsigne
   double timeout = o.timeout_s;
   if (req.contains("duration") && req["duration"].is_number()) timeout += req["duration"].get<double>();
   if (req.contains("deadline") && req["deadline"].is_number()) timeout += req["deadline"].get<double>();
+  if (cmd == "home") timeout += 3600.0;  // jouled ends every homing within its homing.timeout_ms (at most 1 h)
   const auto start = std::chrono::steady_clock::now();
   std::string buffer;
   unsigned long lines = 0;

@@ -88,7 +88,9 @@ int main(int argc, char** argv) {
   auto* reset = app.add_subcommand("fault-reset", "jouled: reset a fault and enable again");
   auto* confirm = app.add_subcommand("confirm-position",
                                      "jouled: the position of axes that rebooted is right (incremental encoders)");
+  auto* home = app.add_subcommand("home", "jouled: home axes with their drives' homing method (CiA 402 mode 6)");
   for (auto* s : {enable, disable, stop, reset, confirm}) s->add_option("axes", axes, "axis names");
+  home->add_option("axes", axes, "axis names")->required();
   auto* move =
       app.add_subcommand("move", "jouled: move lift --to 1.57 --duration 2, or move lift=1.0 turn=-0.5 --auto");
   std::vector<std::string> targets;
@@ -148,6 +150,7 @@ int main(int argc, char** argv) {
       if (stop->parsed()) return joule::joulectl::request(c, {{"cmd", "stop"}, {"axes", axes_json()}});
       if (reset->parsed()) return joule::joulectl::request(c, {{"cmd", "fault-reset"}, {"axes", axes_json()}});
       if (confirm->parsed()) return joule::joulectl::request(c, {{"cmd", "confirm-position"}, {"axes", axes_json()}});
+      if (home->parsed()) return joule::joulectl::request(c, {{"cmd", "home"}, {"axes", axes_json()}});
       if (energy->parsed()) return joule::joulectl::request(c, {{"cmd", "energy"}, {"last", last}});
       if (identify->parsed()) {
         c.write_file = write_file;
@@ -220,7 +223,7 @@ int main(int argc, char** argv) {
       if (scan->parsed()) throw std::invalid_argument("scan talks to the bus: give --iface");
       return 2;
     }
-    for (auto* s : {status, enable, disable, stop, reset, move, energy, identify}) {
+    for (auto* s : {status, enable, disable, stop, reset, move, energy, identify, home}) {
       if (s->parsed()) throw std::invalid_argument(s->get_name() + " is a jouled command: leave out --iface");
     }
     joule::canopen::SocketCanBus bus(o.iface);

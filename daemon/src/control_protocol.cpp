@@ -13,7 +13,7 @@ namespace {
 
 constexpr const char* kCommands =
     "status, enable, disable, move, stop, fault-reset, confirm-position, energy, watch, unwatch, nmt, sdo-read, "
-    "sdo-write";
+    "sdo-write, identify, home";
 
 // A number, or a string in decimal or 0x hex.
 unsigned long parse_unsigned(const Json& v, const char* what, unsigned long max) {
@@ -198,6 +198,12 @@ Body parse_body(const std::string& cmd, const Json& r, std::span<const std::stri
   if (cmd == "disable") return axes_command(Command::Type::kDisable);
   if (cmd == "fault-reset") return axes_command(Command::Type::kFaultReset);
   if (cmd == "confirm-position") return ConfirmPosition{axes_of(r, axes)};
+  if (cmd == "home") {
+    // Named, never "all": a homing moves the axes by themselves to their switches.
+    if (!r.contains("axes") || !r["axes"].is_array() || r["axes"].empty())
+      throw std::invalid_argument("home needs \"axes\": the names of the axes to home");
+    return Home{axes_of(r, axes)};
+  }
   if (cmd == "energy")
     return EnergyQuery{r.contains("last") ? parse_unsigned(r["last"], "last", kMaxEnergyRecords) : 10};
   if (cmd == "nmt") return parse_nmt(r);

@@ -66,6 +66,9 @@ std::string_view to_string(Reason reason) noexcept {
     case Reason::kBusy: return "axis is moving";
     case Reason::kLost: return "axis heartbeat lost";
     case Reason::kSetpointRange: return "setpoint outside the drive's range";
+    case Reason::kNotHomed: return "axis not homed";
+    case Reason::kHomingError: return "the drive reported a homing error";
+    case Reason::kHomingTimeout: return "homing took longer than homing.timeout_ms";
   }
   return "?";
 }
@@ -76,6 +79,7 @@ std::string_view to_string(Phase phase) noexcept {
     case Phase::kMoving: return "moving";
     case Phase::kSettling: return "settling";
     case Phase::kStopping: return "stopping";
+    case Phase::kHoming: return "homing";
   }
   return "?";
 }
@@ -114,6 +118,7 @@ Cycle::Cycle(canopen::Bus& bus, const CycleSetup& setup, bool trace)
     e.current_delay_s = s.current_delay_s;
     e.period_s = dt();
     axes_.back().meter = EnergyMeter(e);
+    axes_.back().homed = !s.needs_homing;
     axes_.back().drive.stream_current_mean(s.current_mean);
     // A sample further than the axis can move in a period is not believed: 1.5 times the
     // velocity limit, or 20 000 rpm at the motor without one, plus two increments.
@@ -281,7 +286,8 @@ void Cycle::OnBoot(canopen::NodeId node) noexcept {
   a->drive.reset();  // nothing from before the boot: statusword, position, enabler
   a->boot_report = true;
   if (!a->setup.absolute_encoder) a->position_unverified = true;  // it counts from a new origin
-  a->meter.restart();                                             // its position counts from a new origin
+  if (a->setup.needs_homing) a->homed = false;
+  a->meter.restart();  // its position counts from a new origin
   Event e{};
   e.type = Event::Type::kBooted;
   e.axis = static_cast<std::uint8_t>(a - axes_.data());
@@ -322,7 +328,7 @@ void Cycle::execute(const Command& c, TimePoint now) noexcept {
     if (c.type != T::kShutdown && (c.axes & (AxisMask{1} << i)) == 0) continue;
     switch (c.type) {
       case T::kStop:
-        if (a.phase == Phase::kMoving || a.phase == Phase::kSettling)
+        if (a.phase == Phase::kMoving || a.phase == Phase::kSettling || a.phase == Phase::kHoming)
           stop(a, MoveResult::kStopped, Reason::kStopCommand);
         break;
       case T::kEnable:
@@ -334,12 +340,21 @@ void Cycle::execute(const Command& c, TimePoint now) noexcept {
         break;
       case T::kDisable:
       case T::kShutdown:
-        if (a.phase == Phase::kMoving || a.phase == Phase::kSettling) {
+        if (a.phase == Phase::kMoving || a.phase == Phase::kSettling || a.phase == Phase::kHoming) {
           stop(a, MoveResult::kStopped, c.type == T::kShutdown ? Reason::kShutdown : Reason::kDisabled);
         }
         a.disable_after_stop = true;
         break;
       case T::kConfirmPosition: a.position_unverified = false; break;
+      case T::kHome: start_homing(i); break;
+      case T::kHomeDone:
+        if (a.phase == Phase::kHoming && a.homing_step == Axis::HomingStep::kDone) {
+          a.phase = Phase::kHolding;
+          a.drive.set_homing(false, false);  // the hold is captured from the next sample
+          a.was_controllable = false;        // and the reference restarts there
+          if (!c.ok) a.homed = false;
+        }
+        break;
       case T::kMove: break;
     }
   }
@@ -361,6 +376,8 @@ void Cycle::start_move(const Command& c) noexcept {
       r = Reason::kShutdown;
     else if (!enabled_state(a.drive.feedback().state) || a.drive.enabler().status() != drives::EnableStatus::kEnabled)
       r = Reason::kNotEnabled;
+    else if (!a.homed)
+      r = Reason::kNotHomed;
     if (r != Reason::kNone) {
       refused.axis = static_cast<std::uint8_t>(i);
       refused.reason = r;
@@ -392,6 +409,15 @@ void Cycle::start_move(const Command& c) noexcept {
 }
 
 void Cycle::stop(Axis& a, MoveResult result, Reason reason) noexcept {
+  if (a.phase == Phase::kHoming) {  // the drive stops its own homing when bit 4 falls
+    if (a.homing_step == Axis::HomingStep::kEdge || a.homing_step == Axis::HomingStep::kRunning) {
+      a.pending_result = result;
+      a.pending_reason = reason;
+      a.homing_step = Axis::HomingStep::kEnding;
+      a.homing_ending_cycles = 0;
+    }
+    return;
+  }
   if (a.phase == Phase::kHolding || a.phase == Phase::kStopping) return;
   a.pending_result = result;
   a.pending_reason = reason;
@@ -407,6 +433,10 @@ void Cycle::stop(Axis& a, MoveResult result, Reason reason) noexcept {
 void Cycle::finish_move(std::size_t index, MoveResult result, Reason reason) noexcept {
   Axis& a = axes_[index];
   if (a.phase == Phase::kHolding) return;
+  if (a.phase == Phase::kHoming) {
+    if (a.homing_step != Axis::HomingStep::kDone) end_homing(index, result, reason);
+    return;
+  }
   a.m.final_position_rad = a.drive.feedback().position_rad;
   const double boundary = a.meter.boundary_uncertainty_j();
   a.m.mechanical_uncertainty_j += boundary;
@@ -488,6 +518,7 @@ void Cycle::advance_reference(Axis& a) noexcept {
   const double h = dt();
   switch (a.phase) {
     case Phase::kHolding:
+    case Phase::kHoming:  // the drive moves itself (run_homing)
       a.ref_velocity = 0.0;
       a.ref_acceleration = 0.0;
       break;
@@ -536,6 +567,117 @@ void Cycle::advance_reference(Axis& a) noexcept {
   if (a.phase != Phase::kHolding) ++a.move_cycle;
 }
 
+void Cycle::start_homing(std::size_t index) noexcept {
+  Axis& a = axes_[index];
+  Reason r = Reason::kNone;
+  if (a.lost || a.needs_setup)
+    r = Reason::kLost;
+  else if (a.phase != Phase::kHolding)
+    r = Reason::kBusy;
+  else if (shutting_down_)
+    r = Reason::kShutdown;
+  else if (!enabled_state(a.drive.feedback().state) || a.drive.enabler().status() != drives::EnableStatus::kEnabled ||
+           !a.drive.hold_captured())
+    r = Reason::kNotEnabled;
+  if (r != Reason::kNone) {
+    Event e{};
+    e.type = Event::Type::kHomingRefused;
+    e.axis = static_cast<std::uint8_t>(index);
+    e.reason = r;
+    emit(e);
+    return;
+  }
+  a.phase = Phase::kHoming;
+  a.homing_step = Axis::HomingStep::kEdge;
+  a.homing_progress = false;
+  a.homing_ending_cycles = 0;
+  a.homed = false;  // the drive is about to set a new origin
+  a.move_cycle = 0;
+  a.move_id = 0;
+  a.pending_result = MoveResult::kCompleted;
+  a.pending_reason = Reason::kNone;
+  a.m = MoveMeasurement{};
+  a.m.energy_measured = a.setup.current_feedback != drives::CurrentFeedback::kNone;
+  a.m.start_position_rad = a.drive.feedback().position_rad;
+}
+
+// The drive homes itself (mode 6); the cycle gives it the edge of bit 4, watches the statusword
+// and gives up after the timeout. A drive's statusword before it has seen the edge can still show
+// the end of an earlier homing: an end counts once the drive has shown it is homing, or from the
+// third sample after the edge (the first sample taken after it is the second).
+void Cycle::run_homing(std::size_t index) noexcept {
+  Axis& a = axes_[index];
+  const drives::Feedback& f = a.drive.feedback();
+  a.ref_position = f.position_rad;  // no reference of jouled's: the drive moves itself
+  a.ref_velocity = a.ref_acceleration = 0.0;
+  a.ref_history.fill(a.ref_position);
+  ++a.move_cycle;
+  const drives::HomingStatus status = drives::decode_homing(f.statusword);
+  using Step = Axis::HomingStep;
+  switch (a.homing_step) {
+    case Step::kEdge:
+      a.drive.set_homing(true, false);
+      a.homing_step = Step::kRunning;
+      a.homing_edge_tpdos = f.tpdos + 1;
+      break;
+    case Step::kRunning: {
+      a.drive.set_homing(true, true);
+      const bool after_edge = f.tpdos >= a.homing_edge_tpdos + 3;
+      if (f.tpdos > a.homing_edge_tpdos &&
+          (status == drives::HomingStatus::kInProgress || status == drives::HomingStatus::kAttainedMoving))
+        a.homing_progress = true;
+      const bool believed = a.homing_progress || after_edge;
+      const auto timeout =
+          static_cast<std::uint64_t>(std::chrono::duration<double>(a.setup.homing_timeout).count() / dt());
+      if (believed && status == drives::HomingStatus::kCompleted) {
+        end_homing(index, MoveResult::kCompleted, Reason::kNone);
+      } else if (believed && (status == drives::HomingStatus::kError || status == drives::HomingStatus::kErrorMoving)) {
+        stop(a, MoveResult::kFault, Reason::kHomingError);  // and wait until it rests
+      } else if (a.move_cycle > timeout) {
+        stop(a, MoveResult::kFault, Reason::kHomingTimeout);
+      }
+      break;
+    }
+    case Step::kEnding: {
+      a.drive.set_homing(true, false);  // bit 4 low: the drive stops its homing
+      ++a.homing_ending_cycles;
+      const bool at_rest = (f.statusword & drives::statusword::kTargetReached) != 0 && a.homing_ending_cycles >= 3;
+      const auto limit = static_cast<std::uint64_t>(2.0 / dt()) + 3;
+      if (at_rest || a.homing_ending_cycles > limit) end_homing(index, a.pending_result, a.pending_reason);
+      break;
+    }
+    case Step::kDone:
+      a.drive.set_homing(true, false);
+      if (shutting_down_) {  // the worker may not switch the mode back: jouled disables it as it is
+        a.phase = Phase::kHolding;
+        a.drive.set_homing(false, false);
+        a.was_controllable = false;
+      }
+      break;
+  }
+}
+
+void Cycle::end_homing(std::size_t index, MoveResult result, Reason reason) noexcept {
+  Axis& a = axes_[index];
+  a.homing_step = Axis::HomingStep::kDone;
+  a.drive.set_homing(true, false);
+  const drives::Feedback& f = a.drive.feedback();
+  if (result == MoveResult::kCompleted) {
+    a.homed = true;
+    a.position_unverified = false;  // the homing gave it a reference
+  }
+  a.m.final_position_rad = f.position_rad;
+  a.m.elapsed_s = static_cast<double>(a.move_cycle) * dt();
+  Event e{};
+  e.type = Event::Type::kHomingFinished;
+  e.axis = static_cast<std::uint8_t>(index);
+  e.result = result;
+  e.reason = reason;
+  e.error_code = f.statusword;
+  e.measurement = a.m;
+  emit(e);
+}
+
 // Feedback the drive layer rejected (wrong length, undefined statusword, impossible state
 // change, a jump the axis cannot make): reported, and a moving axis is stopped from its
 // reference with a ramp. A new origin the drive showed three times in a row is reported too.
@@ -553,6 +695,12 @@ void Cycle::check_feedback(std::size_t index) noexcept {
     e.move_id = static_cast<std::uint32_t>(std::min<std::uint64_t>(f.rejected, UINT32_MAX));
     emit(e);
     if (a.phase == Phase::kMoving || a.phase == Phase::kSettling) fault_axis(index, Reason::kFeedback, 0);
+  }
+  if (f.position_jumps != a.jumps_seen && a.phase == Phase::kHoming) {
+    a.jumps_seen = f.position_jumps;  // the homing set the drive's origin: expected, not reported
+    a.meter.restart();
+    a.ref_position = f.position_rad;
+    a.ref_history.fill(a.ref_position);
   }
   if (f.position_jumps != a.jumps_seen) {
     a.jumps_seen = f.position_jumps;
@@ -586,6 +734,11 @@ void Cycle::check_limits(std::size_t index) noexcept {
   const double error = std::abs(a.ref_history[feedback_delay(a)] - f.position_rad);
   if (a.phase == Phase::kHolding) {
     a.current_over = 0;
+    return;
+  }
+  if (a.phase == Phase::kHoming) {  // the drive moves itself, in coordinates not yet trusted
+    a.current_over = std::abs(f.current_a) > a.setup.current_limit_a ? a.current_over + 1 : 0;
+    if (a.current_over >= kCurrentOverCycles) fault_axis(index, Reason::kCurrentLimit, 0);
     return;
   }
   a.m.max_following_error_rad = std::max(a.m.max_following_error_rad, error);
@@ -656,6 +809,8 @@ void Cycle::run_axis(std::size_t index, TimePoint now) noexcept {
 
   if (!controllable) {
     a.ref_velocity = a.ref_acceleration = 0.0;  // the position holds; it restarts from the drive's hold
+  } else if (a.phase == Phase::kHoming) {
+    run_homing(index);
   } else {
     advance_reference(a);
   }
@@ -844,6 +999,7 @@ void Cycle::publish() noexcept {
     o.state = f.state;
     o.statusword = f.statusword;
     o.position_unverified = a.position_unverified;
+    o.homed = a.homed;
     o.enable = a.drive.enabler().status();
     const auto nmt = master_.nmt().state(a.setup.node);
     o.nmt_heard = nmt.has_value();

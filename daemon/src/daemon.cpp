@@ -175,6 +175,7 @@ void Daemon::loop() {
     worker_->process(Clock::now());
     run_sdo_jobs();
     if (!brakes_.empty()) update_brakes();
+    update_homing();
     control_->handle(fds, *this);
     handle_events();
     if (!stopping_) retry_reconfigurations();
@@ -395,7 +396,12 @@ void Daemon::handle_event(const Event& e) {
       break;
     case Event::Type::kBooted:
       if (stopping_) break;
-      log(4, who + ": booted again (reset or power cycle); configuring it again",
+      log(4,
+          who + ": booted again (reset or power cycle); configuring it again" +
+              (config_.axes[e.axis].needs_homing()
+                   ? "; its incremental encoder lost its reference: it moves again once homed (joulectl home " + name +
+                         ")"
+                   : ""),
           axis_fields(e.axis, message_id::kBooted));
       if (auto it = reconfigure_.find(e.axis); it != reconfigure_.end()) {
         if (it->second.job) it->second.again = true;  // what the running setup did is lost with the reboot
@@ -461,6 +467,8 @@ void Daemon::handle_event(const Event& e) {
       break;
     }
     case Event::Type::kShutdownComplete: break;
+    case Event::Type::kHomingFinished:
+    case Event::Type::kHomingRefused: homing_event(e); break;
   }
 }
 

@@ -46,6 +46,9 @@ void Daemon::on_close(ClientId client) {
     if (f.client == client) f.client.reset();
   }
   std::erase_if(waiters_, [&](const Waiter& w) { return w.client == client; });
+  for (HomingRequest& r : homing_requests_) {
+    if (r.client == client) r.client.reset();  // the homing goes on; nobody is answered
+  }
   sdo_jobs_.drop_client(client);  // a job already on the bus finishes; the others are dropped
   if (identify_ && identify_->client == client) {
     identify_->client.reset();
@@ -182,6 +185,8 @@ void Daemon::run_sdo_jobs() {
       [this](ClientId client, const Json& id, const Json& body) {
         if (client == kBrakeClient) {
           brake_written(id, body);
+        } else if (client == kHomingClient) {
+          homing_written(id, body);
         } else {
           reply(client, id, body);
         }
@@ -254,6 +259,7 @@ Daemon::Json Daemon::status_json() {
                                         : "unknown"},
                     {"lost", a.lost},
                     {"position_unverified", a.position_unverified},
+                    {"homed", a.homed},
                     {"phase", std::string(to_string(a.phase))},
                     {"move", a.move_id},
                     {"position_rad", a.position_rad},

@@ -26,6 +26,11 @@ std::size_t find_axis(const config::Config& c, const std::string& name) {
 void check_ready(const config::AxisConfig& a, const AxisStatus& s) {
   if (s.lost) throw MoveRefused("axis '" + a.name + "' is lost: no heartbeat from node " + std::to_string(a.node));
   if (s.needs_setup) throw MoveRefused("axis '" + a.name + "' rebooted and is being configured again");
+  if (!s.homed) {
+    throw MoveRefused("axis '" + a.name + "' is not homed: its incremental encoder has no reference since " +
+                      (s.phase == Phase::kHoming ? "the homing now running" : "it powered up") + " (joulectl home " +
+                      a.name + "); its position limits are not trusted until then");
+  }
   if (s.position_unverified) {
     throw MoveRefused("axis '" + a.name + "' rebooted and its incremental encoder counts from a new origin (now " +
                       fmt(s.position_rad) +

@@ -66,6 +66,11 @@ int Daemon::run() {
   for (std::size_t i = 0; i < config_.axes.size(); ++i) configure(i);
   start_cycle();
   enable_all();
+  AxisMask home_now = 0;  // homing: on_start, once every axis is enabled (the loop runs it)
+  for (std::size_t i = 0; i < config_.axes.size(); ++i) {
+    if (config_.axes[i].homing && config_.axes[i].homing->on_start) home_now |= AxisMask{1} << i;
+  }
+  if (home_now != 0) start_homing(home_now, std::nullopt, nullptr);
   char ready[200];
   std::snprintf(ready, sizeof ready, "%zu axes enabled, SYNC every %.3g ms on %s from %s", config_.axes.size(),
                 std::chrono::duration<double, std::milli>(config_.bus.sync_period).count(),
@@ -204,6 +209,8 @@ AxisSetup axis_setup(const config::AxisConfig& a, const drives::DriveUnits& unit
   s.current_feedback = current_feedback;
   s.current_mean = a.current_mean_index != 0;
   s.absolute_encoder = a.absolute_encoder;
+  s.needs_homing = a.needs_homing();
+  if (a.homing) s.homing_timeout = a.homing->timeout;
   s.current_delay_s = a.current_delay_s;
   s.motor = axis_motor(a);
   s.motion = a.limits.motion;
@@ -271,6 +278,21 @@ void Daemon::start_cycle() {
 
 // Drive setup over SDO on `bus`: blocking, and it touches nothing of the daemon's, so that a
 // node that booted again is configured on its own thread. What it would log comes back with it.
+drives::HomingSetup homing_setup(const config::AxisConfig& a) {
+  const config::HomingConfig& h = *a.homing;
+  const double inc_per_rad = a.encoder_increments * a.gear_ratio / (2.0 * std::numbers::pi);
+  auto u32 = [&](double v) {
+    return static_cast<std::uint32_t>(std::clamp(std::round(v * inc_per_rad), 0.0, 4294967295.0));
+  };
+  drives::HomingSetup s;
+  s.method = static_cast<std::int8_t>(h.method);
+  s.speed_search = u32(h.speed_search_rad_s);
+  s.speed_zero = u32(h.speed_zero_rad_s);
+  s.acceleration = u32(h.acceleration_rad_s2);
+  s.offset = static_cast<std::int32_t>(std::clamp(std::round(h.offset_rad * inc_per_rad), -2147483648.0, 2147483647.0));
+  return s;
+}
+
 Configured setup_axis(canopen::Bus& bus, const config::AxisConfig& a, const config::BusConfig& b) {
   Configured out;
   drives::DriveSetupConfig dc;
@@ -293,6 +315,7 @@ Configured setup_axis(canopen::Bus& bus, const config::AxisConfig& a, const conf
   }
   if (a.quick_stop.option_code) dc.quick_stop_option = static_cast<std::int16_t>(*a.quick_stop.option_code);
   dc.brake_output = a.brake.control == config::BrakeConfig::Control::kJouled;
+  if (a.homing) dc.homing = homing_setup(a);
   dc.rated_current_ma = static_cast<std::uint32_t>(std::clamp(std::round(a.motor.rated_current_a * 1000.0), 0.0, 4e9));
   canopen::SdoConfig sdo;
   sdo.timeout = b.sdo_timeout;

@@ -92,6 +92,7 @@ void CyclicDrive::reset() noexcept {
   agreeing_jumps_ = 0;
   want_enabled_ = false;
   quick_stop_ = false;
+  homing_ = homing_start_ = false;  // a booted drive is in its power-on mode
   enabler_ = Enabler(enabler_config_);
 }
 
@@ -115,7 +116,9 @@ bool CyclicDrive::on_frame(const Frame& f, TimePoint now) noexcept {
       const auto step = static_cast<double>(static_cast<std::int32_t>(
           static_cast<std::uint32_t>(position) - static_cast<std::uint32_t>(feedback_.position_increments)));
       const double allowed = max_step_ * (1.0 + cycles_since_sample_);
-      if (std::abs(step) > allowed) {
+      if (std::abs(step) > allowed && homing_) {
+        ++feedback_.position_jumps;  // the homing set the drive's origin
+      } else if (std::abs(step) > allowed) {
         // A drive that truly jumped shows the new position again and again, each next to the
         // last; garbage does not.
         const auto from_jump = static_cast<double>(static_cast<std::int32_t>(
@@ -175,6 +178,7 @@ CycleResult CyclicDrive::make_rpdo(double setpoint, TimePoint now, Frame& out) n
     controlword = static_cast<std::uint16_t>(Command::kQuickStop);
   } else if (want_enabled_) {
     controlword = enabler_.step(feedback_.statusword, now);
+    if (homing_start_ && feedback_.state == State::kOperationEnabled) controlword |= controlword::kHomingOperationStart;
   } else {
     controlword = static_cast<std::uint16_t>(command_towards_disabled(feedback_.state));
   }
@@ -184,7 +188,8 @@ CycleResult CyclicDrive::make_rpdo(double setpoint, TimePoint now, Frame& out) n
   // is the hold position (captured from the first checked sample after enable, else the last
   // target sent), so that nothing jumps when the drive is (re-)enabled or stopping, and nothing
   // received is sent back as a target.
-  const bool streaming = want_enabled_ && !quick_stop_ && feedback_.state == State::kOperationEnabled && !capture_hold_;
+  const bool streaming =
+      want_enabled_ && !quick_stop_ && !homing_ && feedback_.state == State::kOperationEnabled && !capture_hold_;
   if (!streaming || result == CycleResult::kNoFeedback) {
     target = mode_ == StreamMode::kCsp ? hold_ : 0;
     if (result == CycleResult::kOk) result = CycleResult::kNotEnabled;

@@ -124,6 +124,14 @@ std::vector<SdoWrite> setup_writes(const DriveSetupConfig& c, CurrentFeedback fe
     w.push_back({od::kDigitalOutputs, 2, od::kSetBrake, 4});  // the mask: jouled owns bit 0
     w.push_back({od::kDigitalOutputs, 1, od::kSetBrake, 4});  // engaged until jouled releases it
   }
+  if (c.homing) {
+    const HomingSetup& h = *c.homing;
+    w.push_back({od::kHomingMethod, 0, static_cast<std::uint8_t>(h.method), 1});
+    if (h.speed_search != 0) w.push_back({od::kHomingSpeeds, 1, h.speed_search, 4});
+    if (h.speed_zero != 0) w.push_back({od::kHomingSpeeds, 2, h.speed_zero, 4});
+    if (h.acceleration != 0) w.push_back({od::kHomingAcceleration, 0, h.acceleration, 4});
+    if (h.offset != 0) w.push_back({od::kHomeOffset, 0, static_cast<std::uint32_t>(h.offset), 4});
+  }
   return w;
 }
 
@@ -160,6 +168,11 @@ DriveInfo setup_drive(Bus& bus, const DriveSetupConfig& c, const SdoConfig& sdo)
   if ((info.supported_modes & supported_mode_bit(mode)) == 0) {
     throw DriveSetupError(who + " does not support " + std::string(to_string(mode)) +
                           "; 0x6502 = " + hex32(info.supported_modes) + " (" + modes_list(info.supported_modes) + ")");
+  }
+  if (c.homing && (info.supported_modes & supported_mode_bit(Mode::kHoming)) == 0) {
+    throw DriveSetupError(who + " does not support homing mode (0x6502 bit 5); 0x6502 = " +
+                          hex32(info.supported_modes) + " (" + modes_list(info.supported_modes) +
+                          "): remove homing from this axis, or home it another way and set encoder_type: absolute");
   }
   // A drive without 0x6075 (some offer less) takes the configured rated current instead.
   std::error_code no_rated;

@@ -45,7 +45,7 @@ struct AxisSpec {
 // sync: user unless a test asks for the kernel's: in user-mode-linux the cycle often wakes more
 // than a period late, and with a kernel SYNC the SYNC-stepped emulator would then miss setpoints.
 std::string config_text(const std::string& dir, const std::vector<AxisSpec>& axes, const std::string& limits,
-                        const std::string& sync = "user") {
+                        const std::string& sync = "user", const std::string& period_ms = "2") {
   // A loaded host can starve the SYNC-stepped emulator in user-mode-linux for tens of ms; its
   // feedback then lags the reference and the default 0.5 rad following-error check would fault a
   // healthy move. The check itself is tested SYNC by SYNC in the cycle's unit tests.
@@ -53,8 +53,8 @@ std::string config_text(const std::string& dir, const std::vector<AxisSpec>& axe
   if (lim.find("following_error") == std::string::npos && lim.size() > 1)
     lim.insert(lim.size() - 1, ", following_error: 5");
   std::ostringstream y;
-  y << "bus: {interface: vcan0, bitrate: 1000000, sync_period_ms: 2, boot_timeout_ms: 3000, sdo_timeout_ms: 500, sync: "
-    << sync << "}\n"
+  y << "bus: {interface: vcan0, bitrate: 1000000, sync_period_ms: " << period_ms
+    << ", boot_timeout_ms: 3000, sdo_timeout_ms: 500, sync: " << sync << "}\n"
     << "axes:\n";
   for (const auto& a : axes) {
     y << "  - name: " << a.name << "\n    node: " << a.node << "\n    mode: " << a.mode
@@ -142,6 +142,7 @@ class Jouled : public ::testing::Test {
   std::vector<std::string> vdrive_extra{"--sync-stepped"};
   bool drives_from_config = false;  // joule-vdrive's drives come from a --config file in vdrive_extra
   std::string sync = "user";        // bus.sync
+  std::string sync_period_ms = "2";
   // The final answer (not the "accepted" one) to a request sent with send_raw and this id.
   std::optional<Json> final_reply(int id, std::chrono::seconds timeout) {
     while (auto a = control->next(timeout)) {
@@ -165,7 +166,7 @@ class Jouled : public ::testing::Test {
     }
     vdrive = std::make_unique<Subprocess>(v);
     std::this_thread::sleep_for(300ms);
-    std::ofstream(dir + "/joule.yaml") << config_text(dir, axes, limits, sync);
+    std::ofstream(dir + "/joule.yaml") << config_text(dir, axes, limits, sync, sync_period_ms);
     notify = std::make_unique<NotifySocket>(dir + "/notify");
     ::setenv("NOTIFY_SOCKET", (dir + "/notify").c_str(), 1);
     ::setenv("WATCHDOG_USEC", "1000000", 1);
@@ -195,6 +196,24 @@ class Jouled : public ::testing::Test {
     Json r = {{"cmd", "move"}, {"targets", targets}, {"wait", true}};
     for (auto& [k, v] : extra.items()) r[k] = v;
     return control->call(r, 20s);
+  }
+  // The emulator's positions (rad, motor side) by node, from its energy file (--energy-file).
+  std::map<unsigned, double> truth_positions(std::size_t drives = 3) {
+    std::filesystem::remove(dir + "/truth.jsonl");
+    vdrive->signal(SIGUSR1);
+    std::map<unsigned, double> p;
+    for (int i = 0; i < 100 && p.size() < drives; ++i) {
+      std::this_thread::sleep_for(20ms);
+      std::ifstream in(dir + "/truth.jsonl");
+      std::string line;
+      p.clear();
+      while (std::getline(in, line)) {
+        const Json j = Json::parse(line, nullptr, false);
+        if (j.is_object()) p[j.value("node", 0U)] = j.value("position_rad", 0.0);
+      }
+    }
+    EXPECT_EQ(p.size(), drives);
+    return p;
   }
   std::size_t logged_moves() {
     std::ifstream in(dir + "/log/moves.jsonl");
@@ -823,24 +842,6 @@ class VerticalAxis : public Jouled {
                {"b", 3, "csp", "    brake: {control: drive, engage_delay_ms: 100, release_delay_ms: 100}\n" + holding},
                {"c", 4, "csp"}}));
   }
-  // The emulator's positions (rad, motor side) by node.
-  std::map<unsigned, double> truth_positions() {
-    std::filesystem::remove(dir + "/truth.jsonl");
-    vdrive->signal(SIGUSR1);
-    std::map<unsigned, double> p;
-    for (int i = 0; i < 100 && p.size() < 3; ++i) {
-      std::this_thread::sleep_for(20ms);
-      std::ifstream in(dir + "/truth.jsonl");
-      std::string line;
-      p.clear();
-      while (std::getline(in, line)) {
-        const Json j = Json::parse(line, nullptr, false);
-        if (j.is_object()) p[j.value("node", 0U)] = j.value("position_rad", 0.0);
-      }
-    }
-    EXPECT_EQ(p.size(), 3U);
-    return p;
-  }
   bool brakes_released(std::chrono::seconds timeout) {
     for (auto end = std::chrono::steady_clock::now() + timeout; std::chrono::steady_clock::now() < end;) {
       const Json st = control->call({{"cmd", "status"}});
@@ -913,6 +914,86 @@ TEST_F(VerticalAxis, a_dead_jouled_leaves_the_axes_held_by_their_quick_stop) {
   EXPECT_GT(std::abs(after.at(4) - before.at(4)), 5 * kHeld) << "0x605A = 2: disabled at once, the load sags";
   std::printf("kill -9: a moved %.5f rad, b %.5f, c %.4f\n", after.at(2) - before.at(2), after.at(3) - before.at(3),
               after.at(4) - before.at(4));
+}
+
+// Homing on vcan through jouled and joulectl: one joule-vdrive drive per method (1-4, 17-20, 33,
+// 34, 35, 37) on the same machine (limit switches at -6 and 7 rad, home switch at 3 rad, index
+// pulse at 0.4 rad in every turn, the motor at 0 at power-on), homed at once with `joulectl
+// home`; one drive without a home switch (method 19 runs into the positive limit: a homing error)
+// and one without a negative limit switch (method 17 searches until homing.timeout_ms). Until an
+// axis is homed its moves are refused; afterwards jouled's position is the emulator's own less
+// the home the standard defines for the method and the offset, and a move to 0 goes to the zero.
+TEST_F(Jouled, every_homing_method_homes_on_vcan_and_moves_wait_for_it) {
+  const double kTwoPi = 2.0 * 3.14159265358979323846;
+  const double neg = -6.0, pos = 7.0, home = 3.0, phase = 0.4, offset = 0.25;
+  auto above = [&](double p) { return phase + (std::floor((p - phase) / kTwoPi) + 1.0) * kTwoPi; };
+  auto below = [&](double p) { return phase + std::ceil((p - phase) / kTwoPi - 1.0) * kTwoPi; };
+  const std::vector<std::pair<int, double>> methods = {
+      {1, above(neg)}, {2, below(pos)}, {3, below(home)}, {4, above(home)}, {17, neg}, {18, pos},
+      {19, home},      {20, home},      {33, below(0)},   {34, above(0)},   {35, 0.0}, {37, 0.0}};
+  std::ostringstream drives;
+  drives << "drives:\n";
+  std::vector<AxisSpec> axes;
+  std::vector<std::string> names;
+  const std::string speeds = "speed_search: 8, speed_zero: 2, acceleration: 100, offset: 0.25";
+  for (std::size_t i = 0; i < methods.size(); ++i) {
+    const unsigned node = 2 + static_cast<unsigned>(i);
+    drives << "  - {node: " << node << ", encoder: 1048576, switches: {negative_limit: -6, positive_limit: 7, home: 3, "
+           << "index_phase: 0.4}}\n";
+    names.push_back("m" + std::to_string(methods[i].first));
+    axes.push_back({names.back(), node, "csp",
+                    "    homing: {method: " + std::to_string(methods[i].first) + ", " + speeds + "}\n"});
+  }
+  drives << "  - {node: 14, encoder: 1048576, switches: {negative_limit: -6, positive_limit: 7, index_phase: 0.4}}\n"
+         << "  - {node: 15, encoder: 1048576, switches: {positive_limit: 7, home: 3, index_phase: 0.4}}\n";
+  axes.push_back({"noswitch", 14, "csp", "    homing: {method: 19, " + speeds + "}\n"});
+  axes.push_back({"nolimit", 15, "csp", "    homing: {method: 17, " + speeds + ", timeout_ms: 1500}\n"});
+  std::ofstream(dir + "/drives.yaml") << drives.str();
+  vdrive_extra = {"--sync-stepped", "--config", dir + "/drives.yaml", "--energy-file", dir + "/truth.jsonl"};
+  drives_from_config = true;
+  sync_period_ms = "10";  // 14 axes
+  ASSERT_NO_FATAL_FAILURE(start(axes));
+
+  Json st = control->call({{"cmd", "status"}});
+  for (const Json& a : st["axes"]) EXPECT_FALSE(a.value("homed", true)) << a.dump();
+  const Json refused = move({{"m19", 1.0}}, {{"duration", 0.5}});
+  EXPECT_FALSE(refused.value("ok", true));
+  EXPECT_THAT(refused.value("error", ""), HasSubstr("is not homed")) << refused.dump();
+
+  std::vector<std::string> argv{JOULECTL_EXE, "--socket", dir + "/jouled.sock", "home"};
+  for (const auto& n : names) argv.push_back(n);
+  argv.push_back("noswitch");
+  argv.push_back("nolimit");
+  Subprocess ctl(argv);
+  std::string printed;
+  while (auto line = ctl.read_line(120s)) printed += *line + "\n";
+  EXPECT_EQ(ctl.wait(5s), 1) << printed;  // two axes were not homed
+  std::printf("%s", printed.c_str());
+  EXPECT_THAT(printed, HasSubstr("noswitch   not homed: the drive reported a homing error"));
+  EXPECT_THAT(printed, HasSubstr("nolimit    not homed: homing took longer than homing.timeout_ms"));
+
+  st = control->call({{"cmd", "status"}});
+  const auto truth = truth_positions(14);
+  for (std::size_t i = 0; i < methods.size(); ++i) {
+    const Json& a = st["axes"][i];
+    SCOPED_TRACE(names[i]);
+    EXPECT_THAT(printed, HasSubstr(names[i] + std::string(10 - names[i].size(), ' ') + " homed in"));
+    EXPECT_TRUE(a.value("homed", false)) << a.dump();
+    EXPECT_EQ(a.value("phase", ""), "holding");
+    // Methods 35 and 37 home where the motor is: 0 here.
+    const double expected = truth.at(2 + static_cast<unsigned>(i)) - methods[i].second - offset;
+    EXPECT_NEAR(a["position_rad"].get<double>(), expected, 1e-4) << a.dump();
+  }
+  EXPECT_FALSE(st["axes"][12].value("homed", true));
+  EXPECT_FALSE(st["axes"][13].value("homed", true));
+  EXPECT_EQ(st["axes"][12].value("phase", ""), "holding");
+  // A homed axis moves in its new coordinates: 0 is a quarter radian above the home.
+  const Json m = move({{"m3", 0.0}}, {{"duration", 1.0}});
+  ASSERT_TRUE(m.value("ok", false)) << m.dump() << output();
+  EXPECT_NEAR(truth_positions(14).at(4), below(home) + offset, 2e-3);
+  const Json still = move({{"nolimit", 1.0}}, {{"duration", 0.5}});
+  EXPECT_FALSE(still.value("ok", true)) << still.dump();
+  EXPECT_THAT(output(), HasSubstr("axis 'm1': homed (method 1)"));
 }
 
 }  // namespace

@@ -125,6 +125,42 @@ TEST(Config, a_brake_and_the_quick_stop_are_read_and_checked) {
   EXPECT_THAT(error_of(kAxis + "    quick_stop: {deceleration: 0}\n"), HasSubstr("quick_stop.deceleration"));
 }
 
+TEST(Config, homing_is_read_checked_against_the_limits_and_makes_an_incremental_axis_wait) {
+  const Config c = parse(kAxis +
+                         "    limits: {velocity: 10, acceleration: 200}\n"
+                         "    homing: {method: 1, speed_search: 5, speed_zero: 0.5, acceleration: 50, offset: -0.2, "
+                         "timeout_ms: 20000, on_start: true}\n");
+  ASSERT_TRUE(c.axes[0].homing);
+  const HomingConfig& h = *c.axes[0].homing;
+  EXPECT_EQ(h.method, 1);
+  EXPECT_EQ(h.speed_search_rad_s, 5.0);
+  EXPECT_EQ(h.speed_zero_rad_s, 0.5);
+  EXPECT_EQ(h.acceleration_rad_s2, 50.0);
+  EXPECT_EQ(h.offset_rad, -0.2);
+  EXPECT_EQ(h.timeout, 20000ms);
+  EXPECT_TRUE(h.on_start);
+  EXPECT_TRUE(c.axes[0].needs_homing());
+  EXPECT_FALSE(parse(kAxis).axes[0].needs_homing());
+  // Homing on an absolute encoder is allowed, and not required before moves.
+  EXPECT_FALSE(parse(kAxis + "    encoder_type: absolute\n    homing: {method: 37}\n").axes[0].needs_homing());
+  EXPECT_THAT(error_of(kAxis + "    homing: {speed_search: 1}\n"), HasSubstr("homing: method is required"));
+  EXPECT_THAT(error_of(kAxis + "    homing: {method: 15}\n"),
+              HasSubstr("homing.method = 15: expected a CiA 402 method"));
+  EXPECT_THAT(error_of(kAxis + "    homing: {method: 19, speed_search: 1, acceleration: 10}\n"),
+              HasSubstr("homing: speed_zero (rad/s at the axis) is required for method 19"));
+  EXPECT_THAT(error_of(kAxis + "    limits: {velocity: 2}\n    homing: {method: 19, speed_search: 5, speed_zero: 1, "
+                               "acceleration: 10}\n"),
+              HasSubstr("homing.speed_search = 5 rad/s is above limits.velocity (2)"));
+  EXPECT_THAT(error_of(kAxis + "    homing: {method: 37, timeout_ms: 10}\n"), HasSubstr("homing.timeout_ms"));
+  EXPECT_THAT(error_of(kAxis + "    homing: {method: 37, speed: 1}\n"), HasSubstr("speed"));
+  // With the EDS: what the drive offers for homing.
+  const Config e = parse(kAxis + "    eds: ../drives/joule-vdrive.eds\n    homing: {method: 37}\n", "jouled.yaml",
+                         JOULE_SOURCE_DIR "/config");
+  std::string all;
+  for (const auto& l : e.axes[0].eds_features) all += l + "\n";
+  EXPECT_THAT(all, HasSubstr("homing: yes (mode 6 in 0x6502, 0x6098, 0x6099, 0x609A, 0x607C)"));
+}
+
 TEST(Config, the_mapping_is_checked_against_the_axis_eds) {
   EXPECT_EQ(error_of(kAxis + "    eds: ../drives/joule-vdrive.eds\n"), "(accepted)");
   EXPECT_THAT(error_of(kAxis + "    eds: ../tests/data/missing.eds\n"), HasSubstr("eds: cannot open EDS file"));

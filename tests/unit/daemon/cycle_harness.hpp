@@ -32,8 +32,9 @@ class CycleTest : public ::testing::Test {
   // Called for each drive before it boots (motor, encoder), and for each axis before the cycle starts.
   std::function<void(vdrive::VirtualDriveConfig&)> customise_drive;
   std::function<void(AxisSetup&)> customise_axis;
-  bool use_current_mean = false;                              // stream joule-vdrive's period-mean current (0x2010)
-  std::function<void(const canopen::Frame&)> on_drive_frame;  // every frame a drive receives
+  std::function<void(drives::DriveSetupConfig&)> customise_setup;  // the drive setup over SDO
+  bool use_current_mean = false;                                   // stream joule-vdrive's period-mean current (0x2010)
+  std::function<void(const canopen::Frame&)> on_drive_frame;       // every frame a drive receives
   // Called each cycle after the master's step, before the drives take its frames (and sample).
   std::function<void()> before_drives;
   canopen::LoopbackNetwork net;
@@ -79,6 +80,7 @@ class CycleTest : public ::testing::Test {
       dc.sync_period = kPeriod;
       dc.heartbeat = 100ms;
       if (use_current_mean) dc.current_mean_index = vdrive::kCurrentMeanObject;
+      if (customise_setup) customise_setup(dc);
       const drives::DriveInfo info = drives::setup_drive(*master_bus, dc);
       done = true;
       server.join();

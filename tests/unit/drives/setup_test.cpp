@@ -109,6 +109,40 @@ TEST(DriveSetup, the_quick_stop_and_the_brake_output_are_written_after_the_mappi
   }
 }
 
+// Homing: the parameters after the mapping, byte for byte; a drive without homing mode refused.
+TEST(DriveSetup, homing_parameters_are_written_and_a_drive_without_homing_mode_is_refused) {
+  canopen::LoopbackNetwork net;
+  auto master = net.connect("master");
+  DriveSetupConfig c;
+  c.node = 2;
+  HomingSetup h;
+  h.method = 19;
+  h.speed_search = 0x00010000;
+  h.speed_zero = 0x00001000;
+  h.acceleration = 0x00200000;
+  h.offset = -256;
+  c.homing = h;
+  {
+    joule::testing::ScriptedSdoNode node(net, 2, drive_objects(0x000003A5));  // with homing (bit 5)
+    setup_drive(*master, c);
+    const auto req = node.requests();
+    for (const char* f : {"602#2F98600013000000", "602#2399600100000100", "602#2399600200100000",
+                          "602#239A600000002000", "602#237C600000FFFFFF"}) {
+      EXPECT_NE(std::find(req.begin(), req.end(), f), req.end()) << f;
+    }
+  }
+  c.homing->offset = 0;  // not written: a drive without 0x607C homes with offset 0
+  for (const auto& w : setup_writes(c, CurrentFeedback::kCurrent)) EXPECT_NE(w.index, od::kHomeOffset);
+  joule::testing::ScriptedSdoNode csp_only(net, 3, drive_objects(0x00000180));  // csp and csv
+  c.node = 3;
+  try {
+    setup_drive(*master, c);
+    FAIL();
+  } catch (const DriveSetupError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("node 3 does not support homing mode (0x6502 bit 5)"));
+  }
+}
+
 // A drive that offers less: without 0x6075 the configured rated current is taken, and without
 // one configured the refusal says what to set.
 TEST(DriveSetup, a_drive_without_0x6075_takes_the_configured_rated_current) {

@@ -210,7 +210,7 @@ TEST_F(VdriveHoming, halt_interrupts_and_a_homing_error_shows_bit_13) {
   EXPECT_EQ(read(0x6041, 0) & 0x3400, 0x0400);  // interrupted, at rest
   EXPECT_NEAR(drive.motor().velocity_rad_s(), 0.0, 0.05);
   EXPECT_EQ(read(0x6064, 0) != 0, true);  // no origin was set: it still counts from power-on
-  frame("602#2F98600001000000");  // method 1: the negative limit at -6 rad, found going down
+  frame("602#2F98600001000000");          // method 1: the negative limit at -6 rad, found going down
   frame("602#2B4060000F000000");
   frame("080#");
   frame("602#2B4060001F000000");

@@ -73,6 +73,23 @@ struct QuickStopConfig {
   std::optional<int> option_code;
 };
 
+// Homing (CiA 402 homing mode 6): the drive finds its home with one of its methods (0x6098) at
+// these speeds (0x6099:1-2) and acceleration (0x609A), all at the axis; the zero lies `offset`
+// from the home (0x607C: zero = home + offset, so the home reads -offset). An axis with homing
+// and an incremental encoder refuses moves until it is homed (and again after a reboot);
+// `on_start` homes it once jouled has enabled it.
+struct HomingConfig {
+  int method = 37;
+  double speed_search_rad_s = 0.0;  // 0x6099:1, towards the switch
+  double speed_zero_rad_s = 0.0;    // 0x6099:2, towards the zero (index, edge)
+  double acceleration_rad_s2 = 0.0;
+  double offset_rad = 0.0;
+  std::chrono::milliseconds timeout{30000};  // jouled gives up and stops it
+  bool on_start = false;
+};
+// Whether the method moves the axis (35 and 37 take the present position).
+constexpr bool homing_moves(int method) noexcept { return method != 35 && method != 37; }
+
 struct AxisConfig {
   std::string name;
   unsigned node = 0;
@@ -96,6 +113,9 @@ struct AxisConfig {
   drives::ExpectedIdentity identity{};  // 0x1000 and 0x1018 the node must show
   BrakeConfig brake{};
   QuickStopConfig quick_stop{};
+  std::optional<HomingConfig> homing;
+  // Moves wait for a homing: the axis homes and its encoder forgets its position at power-off.
+  bool needs_homing() const noexcept { return homing.has_value() && !absolute_encoder; }
   // With an EDS: what the drive offers for each of jouled's features, one line each (for
   // `jouled --check`), and the current feedback the cycle will map.
   std::vector<std::string> eds_features;

@@ -40,6 +40,10 @@ struct AxesCommand {
 struct ConfirmPosition {
   AxisMask axes = 0;
 };
+// The drives home themselves (CiA 402 homing mode 6); answered when every axis has ended.
+struct Home {
+  AxisMask axes = 0;
+};
 struct EnergyQuery {
   std::size_t last = 10;
 };
@@ -67,7 +71,7 @@ struct Identify {
 };
 
 using Body = std::variant<StatusRequest, MoveCommand, AxesCommand, ConfirmPosition, EnergyQuery, NmtRequest, SdoRequest,
-                          Watch, Unwatch, Identify>;
+                          Watch, Unwatch, Identify, Home>;
 
 struct Request {
   Json id;          // echoed in every reply (null when the client sent none)

@@ -41,7 +41,9 @@ struct AxisSetup {
   double current_delay_s = 0.0;   // how long before the SYNC the drive samples its current
   bool current_mean = false;      // the second TPDO carries the current's period mean
   bool absolute_encoder = false;  // its position survives a reboot (else it must be confirmed)
-  profiles::Limits motion{};      // v/a/j: the stop ramp keeps within them
+  bool needs_homing = false;      // moves wait for a homing (after start-up and every reboot)
+  std::chrono::milliseconds homing_timeout{30000};
+  profiles::Limits motion{};  // v/a/j: the stop ramp keeps within them
   double position_min_rad = -1e300, position_max_rad = 1e300;
   double current_limit_a = 1e300;
   double position_tolerance_rad = config::AxisConfig{}.position_tolerance_rad;  // a move is complete within this
@@ -85,6 +87,9 @@ enum class Reason : std::uint8_t {
   kFeedback,       // the drive's feedback failed its checks (the record's feedback_faults)
   kBusDown,        // the CAN interface is down or bus-off: nothing can be sent
   kOtherMaster,    // a SYNC or NMT command that jouled did not send
+  kNotHomed,       // refused: the axis must be homed first
+  kHomingError,    // the drive reported a homing error (statusword bit 13)
+  kHomingTimeout,  // the homing took longer than homing.timeout_ms
 };
 
 // The bus as the cycle sees it: up, or why it is not.
@@ -95,10 +100,23 @@ std::string_view to_string(Reason reason) noexcept;
 // What the worker asks of the cycle. A move carries every axis's profile, planned by the worker
 // (profiles are values: fixed-size segments), and starts them all in the same cycle.
 struct Command {
-  enum class Type : std::uint8_t { kMove, kStop, kEnable, kDisable, kFaultReset, kShutdown, kConfirmPosition };
+  // kHome: the worker has switched the axes' drives to homing mode; kHomeDone: back to the
+  // streaming mode (ok: the switch succeeded).
+  enum class Type : std::uint8_t {
+    kMove,
+    kStop,
+    kEnable,
+    kDisable,
+    kFaultReset,
+    kShutdown,
+    kConfirmPosition,
+    kHome,
+    kHomeDone
+  };
   Type type = Type::kStop;
   std::uint32_t move_id = 0;
   AxisMask axes = 0;
+  bool ok = true;  // kHomeDone: false when the mode could not be switched back (the axis stays unhomed)
   std::array<profiles::Profile, kMaxAxes> profiles{};
 };
 
@@ -131,6 +149,9 @@ struct Event {
     kPositionJump,      // axis: a new position origin (measurement.start/final_position_rad)
     kBusChanged,        // error_code = the new BusState
     kOtherMaster,       // error_code = the COB-ID of the foreign SYNC or NMT, error_register = its first byte
+    kHomingFinished,    // axis, result (completed: homed), reason, error_code = the statusword,
+                        // measurement.final_position_rad
+    kHomingRefused,     // axis, reason
     kShutdownComplete,
   };
   Type type = Type::kMoveFinished;
@@ -144,7 +165,7 @@ struct Event {
   MoveMeasurement measurement{};
 };
 
-enum class Phase : std::uint8_t { kHolding, kMoving, kSettling, kStopping };
+enum class Phase : std::uint8_t { kHolding, kMoving, kSettling, kStopping, kHoming };
 std::string_view to_string(Phase phase) noexcept;
 
 struct AxisStatus {
@@ -156,6 +177,7 @@ struct AxisStatus {
   bool lost = false;                 // heartbeat lost
   bool needs_setup = false;          // it booted again: the worker reconfigures it before it moves
   bool position_unverified = false;  // an incremental encoder rebooted: moves wait for a confirmation
+  bool homed = true;                 // false: it needs homing and has not been homed since its boot
   Phase phase = Phase::kHolding;
   std::uint32_t move_id = 0;  // while moving, settling or stopping
   double position_rad = 0.0;
@@ -305,6 +327,14 @@ class Cycle final : private canopen::MasterListener {
     bool was_controllable = false;
     bool boot_report = false;  // compare the first sample after a boot-up with the last before
     bool position_unverified = false;
+    bool homed = true;
+    // Homing (Phase::kHoming): one cycle with bit 4 low, then high until the drive reports its
+    // end; after a timeout or a stop, low again until it rests; then done, until kHomeDone.
+    enum class HomingStep : std::uint8_t { kEdge, kRunning, kEnding, kDone };
+    HomingStep homing_step = HomingStep::kDone;
+    std::uint64_t homing_edge_tpdos = 0;  // the samples when bit 4 first went out high
+    bool homing_progress = false;         // the drive has shown it is homing
+    std::uint64_t homing_ending_cycles = 0;
     // the move
     std::uint32_t move_id = 0;
     profiles::Profile profile{};
@@ -340,6 +370,9 @@ class Cycle final : private canopen::MasterListener {
   void report_position_jump(std::size_t index) noexcept;
   void check_limits(std::size_t index) noexcept;
   void advance_reference(Axis& a) noexcept;
+  void start_homing(std::size_t index) noexcept;
+  void run_homing(std::size_t index) noexcept;
+  void end_homing(std::size_t index, MoveResult result, Reason reason) noexcept;
   void stop(Axis& a, MoveResult result, Reason reason) noexcept;
   void fault_axis(std::size_t index, Reason reason, std::uint16_t code) noexcept;
   void finish_move(std::size_t index, MoveResult result, Reason reason) noexcept;

@@ -51,6 +51,9 @@ struct Configured {
 // Throws std::runtime_error naming the axis.
 Configured setup_axis(canopen::Bus& bus, const config::AxisConfig& axis, const config::BusConfig& bus_config);
 
+// The axis's homing parameters in the drive's units (0x6098, 0x6099, 0x609A, 0x607C).
+drives::HomingSetup homing_setup(const config::AxisConfig& axis);
+
 // The cycle's view of an axis, from its configuration and what its setup found: the one place
 // AxisSetup is filled.
 AxisSetup axis_setup(const config::AxisConfig& axis, const drives::DriveUnits& units,
@@ -119,6 +122,36 @@ class Daemon final : private ControlHandler {
   Json handle(ClientId client, const Json& id, const protocol::Watch& r, bool& deferred);
   Json handle(ClientId client, const Json& id, const protocol::Unwatch& r, bool& deferred);
   Json handle(ClientId client, const Json& id, const protocol::Identify& r, bool& deferred);
+  Json handle(ClientId client, const Json& id, const protocol::Home& r, bool& deferred);
+  // homing (daemon_homing.cpp): per axis, the drive switched to homing mode over SDO, the cycle's
+  // homing, the drive switched back; a request is answered when all its axes have ended.
+  struct HomingJob {
+    // kStart: in homing mode, for the cycle's next kHome; kDone: back, for its next kHomeDone
+    // (one command per loop pass for every axis that got there: the cycle's queue is short).
+    enum class Step : std::uint8_t { kWaiting, kToHoming, kStart, kHoming, kBack, kDone };
+    Step step = Step::kWaiting;
+    Clock::time_point since{};
+    Clock::time_point started{};
+    bool ok = false;
+    bool mode_back = false;  // the streaming mode was restored
+    std::string error;       // why it failed
+    double position_rad = 0.0;
+  };
+  struct HomingRequest {
+    std::optional<ClientId> client;
+    Json id;
+    AxisMask axes = 0;
+    Json results = Json::array();
+  };
+  static constexpr ClientId kHomingClient = ~ClientId{0} - 1;  // the homing's SDO writes
+  std::map<std::size_t, HomingJob> homing_;
+  std::vector<HomingRequest> homing_requests_;
+  void start_homing(AxisMask axes, std::optional<ClientId> client, const Json& id);
+  void update_homing();
+  void homing_event(const Event& e);
+  void homing_written(const Json& id, const Json& body);
+  bool write_mode(std::size_t axis, drives::Mode mode);  // false (logged): the node's SDO queue is full
+  void finish_homing(std::size_t axis);
   // identification (daemon_identify.cpp): excitation moves one after the other, the drive's
   // samples collected by their index, then the fit, its plot, and the answer.
   struct IdentifyJob {

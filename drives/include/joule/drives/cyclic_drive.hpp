@@ -79,6 +79,16 @@ class CyclicDrive {
     quick_stop_ = false;
   }
   void quick_stop() noexcept { quick_stop_ = true; }
+  // Homing mode (the worker switched 0x6060 to 6): the controlword carries bit 4 "homing operation
+  // start" while `start`, the target follows the actual position (the drive ignores it; it is
+  // where CSP resumes), and a jump of the position is the drive's new origin, taken at once.
+  // Leaving it, the hold is captured from the next checked sample.
+  void set_homing(bool homing, bool start) noexcept {
+    if (homing_ && !homing) capture_hold_ = true;
+    homing_ = homing;
+    homing_start_ = homing && start;
+  }
+  bool homing() const noexcept { return homing_; }
   // The second TPDO carries the mean current after the velocity (setup maps it).
   void stream_current_mean(bool on) noexcept { current_mean_ = on; }
   // The largest position change per SYNC period a real sample can show (from the velocity
@@ -115,6 +125,7 @@ class CyclicDrive {
   bool want_enabled_ = false;
   bool quick_stop_ = false;
   bool current_mean_ = false;
+  bool homing_ = false, homing_start_ = false;
   std::int32_t last_target_ = 0;
   double max_step_ = 0.0;
   bool have_position_ = false;

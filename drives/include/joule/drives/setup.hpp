@@ -28,6 +28,14 @@ struct ExpectedIdentity {
   std::optional<std::uint32_t> device_type, vendor_id, product_code, revision, serial;
 };
 
+// Homing (mode 6) parameters in the drive's units: 0x6098, 0x6099:1-2 (velocity units), 0x609A
+// (increments/s²), 0x607C (increments; written when not 0).
+struct HomingSetup {
+  std::int8_t method = 37;
+  std::uint32_t speed_search = 0, speed_zero = 0, acceleration = 0;
+  std::int32_t offset = 0;
+};
+
 struct DriveSetupConfig {
   canopen::NodeId node = 1;
   StreamMode mode = StreamMode::kCsp;
@@ -53,6 +61,8 @@ struct DriveSetupConfig {
   bool brake_output = false;
   // The rated current the config gives (mA; 0: none), used where the drive lacks 0x6075.
   std::uint32_t rated_current_ma = 0;
+  // The drive must support homing mode (0x6502 bit 5), and gets these parameters.
+  std::optional<HomingSetup> homing;
 };
 
 // What the first TPDO carries as the motor's current: 0x6078, the torque 0x6077 (over K), or

@@ -1,0 +1,127 @@
+// The cycle's side of homing (CiA 402 mode 6) against joule-vdrive on a loopback bus, SYNC by
+// SYNC, with the worker's mode switches done by hand: moves wait for the homing, the drive gets
+// its edge of bit 4, the end is taken from the statusword (completed, error, or jouled's
+// timeout), the new origin is no position fault, and CSP resumes at the new position without a
+// jump. A reboot forgets the home.
+#include <cmath>
+#include <numbers>
+
+#include "cycle_harness.hpp"
+
+namespace joule::daemon::testing {
+namespace {
+
+constexpr double kTwoPi = 2.0 * std::numbers::pi;
+
+class CycleHoming : public CycleTest {
+ protected:
+  void start_homing_axis(int method, double home_switch_rad, std::chrono::milliseconds timeout = 5000ms) {
+    customise_drive = [=](vdrive::VirtualDriveConfig& vc) {
+      vc.switches.home_switch_rad = home_switch_rad;
+      vc.switches.positive_limit_rad = 6.0;
+      vc.switches.index_phase_rad = 0.5;
+    };
+    customise_setup = [=](drives::DriveSetupConfig& dc) {
+      const double inc_per_rad = (1 << 20) / kTwoPi;
+      drives::HomingSetup h;
+      h.method = static_cast<std::int8_t>(method);
+      h.speed_search = static_cast<std::uint32_t>(4.0 * inc_per_rad);
+      h.speed_zero = static_cast<std::uint32_t>(1.0 * inc_per_rad);
+      h.acceleration = static_cast<std::uint32_t>(50.0 * inc_per_rad);
+      h.offset = static_cast<std::int32_t>(0.1 * inc_per_rad);
+      dc.homing = h;
+    };
+    customise_axis = [=](AxisSetup& a) {
+      a.needs_homing = true;
+      a.homing_timeout = timeout;
+    };
+    start({drives::StreamMode::kCsp});
+  }
+  void set_mode(drives::Mode mode) {
+    const auto m = static_cast<std::uint8_t>(static_cast<std::int8_t>(mode));
+    ASSERT_FALSE(nodes[0].drive->dictionary().write(drives::od::kModesOfOperation, 0, std::span(&m, 1)));
+  }
+  const Event* homing_end() const {
+    for (const Event& e : events) {
+      if (e.type == Event::Type::kHomingFinished) return &e;
+    }
+    return nullptr;
+  }
+  // What the worker does: homing mode, the cycle's homing, back to CSP.
+  const Event* home() {
+    set_mode(drives::Mode::kHoming);
+    command(Command::Type::kHome, 1);
+    if (!run_until([&] { return homing_end() != nullptr; }, 20s)) return nullptr;
+    set_mode(drives::Mode::kCyclicSynchronousPosition);
+    command(Command::Type::kHomeDone, 1);
+    run_until([] { return false; }, 20ms);
+    return homing_end();
+  }
+};
+
+TEST_F(CycleHoming, moves_wait_for_the_homing_and_csp_resumes_at_the_new_origin_without_a_jump) {
+  start_homing_axis(19, 1.5);
+  EXPECT_FALSE(cycle->status().axes[0].homed);
+  const auto plan = profiles::plan_move(profiles::Kind::kOptimal, 1.0, 0.5);
+  move(1, {plan.profile});
+  tick();
+  ASSERT_EQ(count(Event::Type::kMoveRefused), 1U);
+  EXPECT_EQ(events.back().reason, Reason::kNotHomed);
+
+  double worst_step = 0.0, last = nodes[0].drive->motor().position_rad();
+  before_drives = [&] {
+    const double p = nodes[0].drive->motor().position_rad();
+    worst_step = std::max(worst_step, std::abs(p - last));
+    last = p;
+  };
+  const Event* e = home();
+  ASSERT_NE(e, nullptr);
+  EXPECT_EQ(e->result, MoveResult::kCompleted);
+  EXPECT_EQ(count(Event::Type::kPositionJump), 0U);  // the new origin is the homing's, not a fault
+  EXPECT_EQ(count(Event::Type::kFeedbackRejected), 0U);
+  EXPECT_TRUE(cycle->status().axes[0].homed);
+  EXPECT_EQ(cycle->status().axes[0].phase, Phase::kHolding);
+  // The home is the switch edge at 1.5 rad; the zero 0.1 rad above it.
+  const double physical = nodes[0].drive->motor().position_rad();
+  EXPECT_NEAR(cycle->status().axes[0].position_rad, physical - 1.6, 1e-5);
+  EXPECT_LT(worst_step, 4.0 * 0.002 * 1.01);  // never faster than the search speed: no jump back to CSP
+
+  const std::uint32_t id = move(1, {profiles::plan_move(profiles::Kind::kOptimal, -0.6, 0.5).profile});
+  ASSERT_TRUE(run_until([&] { return finished(id, 0) != nullptr; }, 3s));
+  EXPECT_EQ(finished(id, 0)->result, MoveResult::kCompleted);
+  EXPECT_NEAR(nodes[0].drive->motor().position_rad(), 1.6 + (physical - 1.6) - 0.6, 2e-3);
+
+  // A reboot: the encoder lost its reference, and the axis its home.
+  nodes[0].drive->on_frame(canopen::nmt_frame(canopen::NmtCommand::kResetNode, 2), t);
+  run_until([&] { return count(Event::Type::kBooted) > 0; }, 200ms);
+  EXPECT_FALSE(cycle->status().axes[0].homed);
+}
+
+TEST_F(CycleHoming, a_homing_error_and_a_timeout_end_the_homing_stopped_and_unhomed) {
+  start_homing_axis(19, 8.0);  // the home switch lies beyond the positive limit at 6 rad
+  const Event* e = home();
+  ASSERT_NE(e, nullptr);
+  EXPECT_EQ(e->result, MoveResult::kFault);
+  EXPECT_EQ(e->reason, Reason::kHomingError);
+  EXPECT_EQ(drives::decode_homing(e->error_code), drives::HomingStatus::kError);
+  EXPECT_FALSE(cycle->status().axes[0].homed);
+  EXPECT_NEAR(nodes[0].drive->motor().velocity_rad_s(), 0.0, 0.05);
+  EXPECT_GE(nodes[0].drive->motor().position_rad(), 6.0);
+}
+
+TEST_F(CycleHoming, jouleds_timeout_stops_a_homing_that_never_ends) {
+  start_homing_axis(17, 1.5, 400ms);  // no negative limit switch: it would search for ever
+  const Event* e = home();
+  ASSERT_NE(e, nullptr);
+  EXPECT_EQ(e->reason, Reason::kHomingTimeout);
+  EXPECT_FALSE(cycle->status().axes[0].homed);
+  EXPECT_NEAR(nodes[0].drive->motor().velocity_rad_s(), 0.0, 0.05);  // bit 4 fell: the drive stopped
+  EXPECT_LT(e->measurement.elapsed_s, 0.4 + 0.5);
+  // Still refused afterwards, and a stop during a homing ends it too.
+  move(1, {profiles::plan_move(profiles::Kind::kOptimal, 1.0, 0.5).profile});
+  tick();
+  EXPECT_EQ(events.back().reason, Reason::kNotHomed);
+}
+
+}  // namespace
+}  // namespace joule::daemon::testing
