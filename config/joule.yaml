@@ -35,6 +35,14 @@ axes:
       # current_mean: "0x2010:00"      # a vendor object: the current's mean over the SYNC period
       #                                # (INTEGER32 mA); without it the energy bounds are wider
       current_delay_us: 0              # how long before the SYNC it samples 0x6078
+    homing:                            # its incremental encoder: moves wait for `joulectl home lift`
+      method: 1                        # 0x6098: negative limit switch, then the next index pulse
+      speed_search: 0.2                # rad/s towards the switch (0x6099:1)
+      speed_zero: 0.02                 # rad/s towards the index pulse (0x6099:2)
+      acceleration: 1.0                # rad/s^2 (0x609A)
+      offset: 0.05                     # rad: the zero lies this far above the home (0x607C)
+      timeout_ms: 60000
+      on_start: false                  # true: home as soon as jouled has enabled it
 
   - name: turn
     node: 3

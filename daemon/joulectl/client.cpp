@@ -52,6 +52,7 @@ void print_status(const Json& s) {
               "position_rad", "velocity", "current_a", "");
   for (const Json& a : s["axes"]) {
     std::string flags = a.value("lost", false) ? "LOST" : "";
+    if (!a.value("homed", true)) flags += " not homed";
     if (a.value("last_error_code", "0x0000") != "0x0000") flags += " last error " + a.value("last_error_code", "");
     std::printf("%-10s %4s %4s %-22s %-8s %-9s %12s %12s %9s %s\n", a.value("axis", "").c_str(),
                 num(a["node_id"], "%.0f").c_str(), a.value("mode", "").c_str(), a.value("state", "").c_str(),

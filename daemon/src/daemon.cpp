@@ -274,17 +274,19 @@ void Daemon::update_notify() {
   }
   if (now < next_status_ || stopping_) return;
   next_status_ = now + std::chrono::seconds{1};
-  unsigned enabled = 0, moving = 0, faults = 0, lost = 0;
+  unsigned enabled = 0, moving = 0, faults = 0, lost = 0, unhomed = 0;
   for (std::size_t i = 0; i < config_.axes.size(); ++i) {
     const AxisStatus& a = s.axes[i];
     enabled += a.state == drives::State::kOperationEnabled;
     moving += a.phase != Phase::kHolding;
     faults += a.state == drives::State::kFault;
     lost += a.lost;
+    unhomed += !a.homed;
   }
-  char b[200];
-  std::snprintf(b, sizeof b, "%u/%zu axes enabled, %u moving, %u fault, %u lost; worst latency %lld us, %llu overruns",
-                enabled, config_.axes.size(), moving, faults, lost,
+  char b[220];
+  std::snprintf(b, sizeof b,
+                "%u/%zu axes enabled, %u moving, %u fault, %u lost, %u not homed; worst latency %lld us, %llu overruns",
+                enabled, config_.axes.size(), moving, faults, lost, unhomed,
                 static_cast<long long>(s.stats.worst_latency_ns / 1000),
                 static_cast<unsigned long long>(s.stats.overruns));
   notify_.status(b);

@@ -27,12 +27,13 @@ Daemon::Json Daemon::handle(ClientId client, const Json& id, const protocol::Hom
       throw std::invalid_argument("axis '" + a.name + "' has no homing: give it homing: {method, ...} in the config");
     if (homing_.count(i) != 0) throw std::runtime_error("axis '" + a.name + "' is homing already");
     const AxisStatus& s = cycle_->status().axes[i];
-    if (s.lost) throw std::runtime_error("axis '" + a.name + "' is lost: no heartbeat from node " + std::to_string(a.node));
+    if (s.lost)
+      throw std::runtime_error("axis '" + a.name + "' is lost: no heartbeat from node " + std::to_string(a.node));
     if (s.phase != Phase::kHolding)
       throw std::runtime_error("axis '" + a.name + "' is " + std::string(to_string(s.phase)) + "; home it at rest");
     if (s.state != drives::State::kOperationEnabled)
-      throw std::runtime_error("axis '" + a.name + "' is not enabled (state " + std::string(drives::to_string(s.state)) +
-                               "): enable it first");
+      throw std::runtime_error("axis '" + a.name + "' is not enabled (state " +
+                               std::string(drives::to_string(s.state)) + "): enable it first");
   }
   start_homing(r.axes, client, id);
   deferred = true;
@@ -147,8 +148,8 @@ void Daemon::homing_written(const Json& id, const Json& body) {
     if (!ok) {
       job.error = "the drive refused homing mode (0x6060 = 6): " + why;
       // Whatever it did, back to streaming.
-      job.step = write_mode(axis, drives::to_mode(config_.axes[axis].mode)) ? HomingJob::Step::kBack
-                                                                           : HomingJob::Step::kDone;
+      job.step =
+          write_mode(axis, drives::to_mode(config_.axes[axis].mode)) ? HomingJob::Step::kBack : HomingJob::Step::kDone;
       return;
     }
     job.step = HomingJob::Step::kStart;
