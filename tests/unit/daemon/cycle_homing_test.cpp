@@ -15,6 +15,7 @@ constexpr double kTwoPi = 2.0 * std::numbers::pi;
 
 class CycleHoming : public CycleTest {
  protected:
+  drives::StreamMode mode = drives::StreamMode::kCsp;
   void start_homing_axis(int method, double home_switch_rad, std::chrono::milliseconds timeout = 5000ms) {
     customise_drive = [=](vdrive::VirtualDriveConfig& vc) {
       vc.switches.home_switch_rad = home_switch_rad;
@@ -35,10 +36,10 @@ class CycleHoming : public CycleTest {
       a.needs_homing = true;
       a.homing_timeout = timeout;
     };
-    start({drives::StreamMode::kCsp});
+    start({mode});
   }
-  void set_mode(drives::Mode mode) {
-    const auto m = static_cast<std::uint8_t>(static_cast<std::int8_t>(mode));
+  void set_mode(drives::Mode to) {
+    const auto m = static_cast<std::uint8_t>(static_cast<std::int8_t>(to));
     ASSERT_FALSE(nodes[0].drive->dictionary().write(drives::od::kModesOfOperation, 0, std::span(&m, 1)));
   }
   const Event* homing_end() const {
@@ -52,14 +53,17 @@ class CycleHoming : public CycleTest {
     set_mode(drives::Mode::kHoming);
     command(Command::Type::kHome, 1);
     if (!run_until([&] { return homing_end() != nullptr; }, 20s)) return nullptr;
-    set_mode(drives::Mode::kCyclicSynchronousPosition);
+    set_mode(drives::to_mode(mode));
     command(Command::Type::kHomeDone, 1);
     run_until([] { return false; }, 20ms);
     return homing_end();
   }
 };
 
-TEST_F(CycleHoming, moves_wait_for_the_homing_and_csp_resumes_at_the_new_origin_without_a_jump) {
+class CycleHomingModes : public CycleHoming, public ::testing::WithParamInterface<drives::StreamMode> {};
+
+TEST_P(CycleHomingModes, moves_wait_for_the_homing_and_streaming_resumes_at_the_new_origin_without_a_jump) {
+  mode = GetParam();
   start_homing_axis(19, 1.5);
   EXPECT_FALSE(cycle->status().axes[0].homed);
   const auto plan = profiles::plan_move(profiles::Kind::kOptimal, 1.0, 0.5);
@@ -96,6 +100,10 @@ TEST_F(CycleHoming, moves_wait_for_the_homing_and_csp_resumes_at_the_new_origin_
   run_until([&] { return count(Event::Type::kBooted) > 0; }, 200ms);
   EXPECT_FALSE(cycle->status().axes[0].homed);
 }
+
+INSTANTIATE_TEST_SUITE_P(CspAndCsv, CycleHomingModes,
+                         ::testing::Values(drives::StreamMode::kCsp, drives::StreamMode::kCsv),
+                         [](const auto& param_info) { return std::string(drives::to_string(param_info.param)); });
 
 TEST_F(CycleHoming, a_homing_error_and_a_timeout_end_the_homing_stopped_and_unhomed) {
   start_homing_axis(19, 8.0);  // the home switch lies beyond the positive limit at 6 rad

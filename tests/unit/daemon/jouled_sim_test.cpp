@@ -39,6 +39,7 @@ class JouledSim : public ::testing::Test {
   std::unique_ptr<Subprocess> daemon;
   std::unique_ptr<Control> control;
   std::string extra_yaml;    // more top-level keys for joule.yaml
+  std::string lift_yaml;     // more keys for the axis lift (four spaces in)
   std::string command;       // how jouled is started (sh), when not the usual way
   bool ready_in_log = true;  // wait for "ready:" on jouled's stderr
 
@@ -64,7 +65,8 @@ class JouledSim : public ::testing::Test {
           << "\n    mode: " << (name[0] == 'l' ? "csp" : "csv") << "\n    encoder_increments: 1048576\n"
           << "    motor: {" << motor << "}\n"
           << "    limits: {velocity: 200, acceleration: 4000, current: 9}\n"
-          << "    feedback: {current_mean: \"0x2010:00\", current_delay_us: 31.25}\n";
+          << "    feedback: {current_mean: \"0x2010:00\", current_delay_us: 31.25}\n"
+          << (name[0] == 'l' ? lift_yaml : "");
     }
     std::ofstream(dir + "/joule.yaml", std::ios::app)
         << "control: {socket: " << dir << "/jouled.sock, mode: \"0660\", group: root}\n"
@@ -123,6 +125,35 @@ TEST_F(JouledSim, moves_two_simulated_drives_and_measures_their_energy_against_t
               2e-3);
   const Json after = control->call({{"cmd", "status"}});
   EXPECT_GT(after["stats"]["latency"]["samples"].get<double>(), 100.0) << after.dump();
+}
+
+// homing.on_start: jouled homes the axis once it is enabled (method 34: the next index pulse,
+// one motor turn up from where the simulated drive powers on), identify waits for it like a
+// move, and the other axis is never held back.
+TEST_F(JouledSim, homing_on_start_homes_the_axis_once_it_is_enabled_and_moves_follow) {
+  lift_yaml = "    homing: {method: 34, speed_search: 20, speed_zero: 20, acceleration: 400, on_start: true}\n";
+  ASSERT_NO_FATAL_FAILURE(start());
+  Json st;
+  for (int i = 0; i < 200; ++i) {
+    st = control->call({{"cmd", "status"}});
+    if (st["axes"][0].value("homed", false)) break;
+    std::this_thread::sleep_for(50ms);
+  }
+  ASSERT_TRUE(st["axes"][0].value("homed", false)) << st.dump() << output();
+  EXPECT_TRUE(st["axes"][1].value("homed", false));  // no homing: nothing to wait for
+  EXPECT_THAT(output(), HasSubstr("axis 'lift': homed (method 34)"));
+  // It stopped just past the index pulse at 2π, which now reads 0.
+  EXPECT_GE(st["axes"][0]["position_rad"].get<double>(), 0.0);
+  EXPECT_LT(st["axes"][0]["position_rad"].get<double>(), 2.0);
+  const Json m = control->call(
+      {{"cmd", "move"}, {"targets", {{"lift", -1.0}, {"turn", 1.0}}}, {"duration", 0.5}, {"wait", true}}, 20s);
+  ASSERT_TRUE(m.value("ok", false)) << m.dump();
+  EXPECT_EQ(m["records"][0]["result"], "completed");
+  EXPECT_NEAR(m["records"][0]["final_position_rad"].get<double>(), -1.0, 2e-3);
+  const Json again = control->call({{"cmd", "home"}, {"axes", {"turn"}}});
+  EXPECT_THAT(again.value("error", ""), HasSubstr("axis 'turn' has no homing"));
+  const Json none = control->call({{"cmd", "home"}});
+  EXPECT_THAT(none.value("error", ""), HasSubstr("home needs \"axes\""));
 }
 
 TEST_F(JouledSim, a_missing_module_and_a_kernel_sync_on_the_simulated_bus_are_refused_with_what_to_do) {
