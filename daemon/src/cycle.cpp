@@ -360,6 +360,15 @@ void Cycle::execute(const Command& c, TimePoint now) noexcept {
   }
 }
 
+Reason Cycle::not_ready(const Axis& a) const noexcept {
+  if (a.lost || a.needs_setup) return Reason::kLost;
+  if (a.phase != Phase::kHolding) return Reason::kBusy;
+  if (shutting_down_) return Reason::kShutdown;
+  if (!enabled_state(a.drive.feedback().state) || a.drive.enabler().status() != drives::EnableStatus::kEnabled)
+    return Reason::kNotEnabled;
+  return Reason::kNone;
+}
+
 void Cycle::start_move(const Command& c) noexcept {
   Event refused{};
   refused.type = Event::Type::kMoveRefused;
@@ -367,17 +376,8 @@ void Cycle::start_move(const Command& c) noexcept {
   for (std::size_t i = 0; i < axes_.size(); ++i) {
     if ((c.axes & (AxisMask{1} << i)) == 0) continue;
     const Axis& a = axes_[i];
-    Reason r = Reason::kNone;
-    if (a.lost || a.needs_setup)
-      r = Reason::kLost;
-    else if (a.phase != Phase::kHolding)
-      r = Reason::kBusy;
-    else if (shutting_down_)
-      r = Reason::kShutdown;
-    else if (!enabled_state(a.drive.feedback().state) || a.drive.enabler().status() != drives::EnableStatus::kEnabled)
-      r = Reason::kNotEnabled;
-    else if (!a.homed)
-      r = Reason::kNotHomed;
+    Reason r = not_ready(a);
+    if (r == Reason::kNone && !a.homed) r = Reason::kNotHomed;
     if (r != Reason::kNone) {
       refused.axis = static_cast<std::uint8_t>(i);
       refused.reason = r;
@@ -569,16 +569,8 @@ void Cycle::advance_reference(Axis& a) noexcept {
 
 void Cycle::start_homing(std::size_t index) noexcept {
   Axis& a = axes_[index];
-  Reason r = Reason::kNone;
-  if (a.lost || a.needs_setup)
-    r = Reason::kLost;
-  else if (a.phase != Phase::kHolding)
-    r = Reason::kBusy;
-  else if (shutting_down_)
-    r = Reason::kShutdown;
-  else if (!enabled_state(a.drive.feedback().state) || a.drive.enabler().status() != drives::EnableStatus::kEnabled ||
-           !a.drive.hold_captured())
-    r = Reason::kNotEnabled;
+  Reason r = not_ready(a);
+  if (r == Reason::kNone && !a.drive.hold_captured()) r = Reason::kNotEnabled;
   if (r != Reason::kNone) {
     Event e{};
     e.type = Event::Type::kHomingRefused;

@@ -116,35 +116,26 @@ void Homing::reset() noexcept {
 std::optional<double> Homing::found(const Stage& s, double before, double now) const noexcept {
   const double moved = now - before;
   if (moved * s.direction <= 0.0) return std::nullopt;  // the event counts only moving the stage's way
-  const std::uint32_t was = digital_inputs(switches_, before), is = digital_inputs(switches_, now);
-  auto rose = [&](std::uint32_t bit) { return (was & bit) == 0 && (is & bit) != 0; };
-  auto fell = [&](std::uint32_t bit) { return (was & bit) != 0 && (is & bit) == 0; };
-  switch (s.seek) {
-    case Seek::kNegativeLimitOn:
-      if (rose(digital_input::kNegativeLimitSwitch)) return switches_.negative_limit_rad;
-      break;
-    case Seek::kNegativeLimitOff:
-      if (fell(digital_input::kNegativeLimitSwitch)) return switches_.negative_limit_rad;
-      break;
-    case Seek::kPositiveLimitOn:
-      if (rose(digital_input::kPositiveLimitSwitch)) return switches_.positive_limit_rad;
-      break;
-    case Seek::kPositiveLimitOff:
-      if (fell(digital_input::kPositiveLimitSwitch)) return switches_.positive_limit_rad;
-      break;
-    case Seek::kHomeOn:
-      if (rose(digital_input::kHomeSwitch)) return switches_.home_switch_rad;
-      break;
-    case Seek::kHomeOff:
-      if (fell(digital_input::kHomeSwitch)) return switches_.home_switch_rad;
-      break;
-    case Seek::kIndex: {
-      const double k_before = std::floor((before - switches_.index_phase_rad) / kTwoPi);
-      const double k_now = std::floor((now - switches_.index_phase_rad) / kTwoPi);
-      if (k_now > k_before) return switches_.index_phase_rad + (k_before + 1.0) * kTwoPi;
-      if (k_now < k_before) return switches_.index_phase_rad + k_before * kTwoPi;
-      break;
-    }
+  if (s.seek == Seek::kIndex) {
+    const double k_before = std::floor((before - switches_.index_phase_rad) / kTwoPi);
+    const double k_now = std::floor((now - switches_.index_phase_rad) / kTwoPi);
+    if (k_now > k_before) return switches_.index_phase_rad + (k_before + 1.0) * kTwoPi;
+    if (k_now < k_before) return switches_.index_phase_rad + k_before * kTwoPi;
+    return std::nullopt;
+  }
+  // A switch edge: which switch, and whether it is looked for turning on or off.
+  const bool negative = s.seek == Seek::kNegativeLimitOn || s.seek == Seek::kNegativeLimitOff;
+  const bool positive = s.seek == Seek::kPositiveLimitOn || s.seek == Seek::kPositiveLimitOff;
+  const bool on = s.seek == Seek::kNegativeLimitOn || s.seek == Seek::kPositiveLimitOn || s.seek == Seek::kHomeOn;
+  const std::uint32_t bit = negative   ? digital_input::kNegativeLimitSwitch
+                            : positive ? digital_input::kPositiveLimitSwitch
+                                       : digital_input::kHomeSwitch;
+  const bool was = (digital_inputs(switches_, before) & bit) != 0;
+  const bool is = (digital_inputs(switches_, now) & bit) != 0;
+  if (was != is && is == on) {
+    return negative   ? switches_.negative_limit_rad
+           : positive ? switches_.positive_limit_rad
+                      : switches_.home_switch_rad;
   }
   return std::nullopt;
 }

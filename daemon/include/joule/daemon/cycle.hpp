@@ -363,6 +363,8 @@ class Cycle final : private canopen::MasterListener {
 
   Axis* axis_of(canopen::NodeId node) noexcept;
   void execute(const Command& command, TimePoint now) noexcept;
+  // Why an axis cannot start a move or a homing now (kNone: it can).
+  Reason not_ready(const Axis& a) const noexcept;
   void start_move(const Command& command) noexcept;
   void run_axis(std::size_t index, TimePoint now) noexcept;
   void integrate_energy(Axis& a) noexcept;
