@@ -114,12 +114,8 @@ void Daemon::update_homing() {
     for (auto& [axis, job] : homing_) {
       if ((c->axes & (AxisMask{1} << axis)) == 0) continue;
       if (sent) {
-        if (c == &start) {
-          job.step = HomingJob::Step::kHoming;
-          job.since = now;
-        } else {
-          finished.push_back(axis);
-        }
+        job.step = c == &start ? HomingJob::Step::kHoming : HomingJob::Step::kClosing;
+        job.since = now;
       } else if (now - job.since > kReadyWait) {
         job.error = "the cycle's command queue stayed full";
         if (c == &start && write_mode(axis, drives::to_mode(config_.axes[axis].mode))) {
@@ -130,9 +126,12 @@ void Daemon::update_homing() {
       }
     }
   }
-  // Jobs that failed before the drive left its mode end here.
+  // Jobs that failed before the drive left its mode end here, and those the cycle has closed.
   for (const auto& [axis, job] : homing_) {
     if (job.step == HomingJob::Step::kWaiting && !job.error.empty()) finished.push_back(axis);
+    if (job.step == HomingJob::Step::kClosing &&
+        (s.axes[axis].phase != Phase::kHoming || now - job.since > std::chrono::seconds{1}))
+      finished.push_back(axis);
   }
   for (std::size_t axis : finished) finish_homing(axis);
 }

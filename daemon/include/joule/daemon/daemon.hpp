@@ -128,7 +128,9 @@ class Daemon final : private ControlHandler {
   struct HomingJob {
     // kStart: in homing mode, for the cycle's next kHome; kDone: back, for its next kHomeDone
     // (one command per loop pass for every axis that got there: the cycle's queue is short).
-    enum class Step : std::uint8_t { kWaiting, kToHoming, kStart, kHoming, kBack, kDone };
+    // kClosing: kHomeDone is in the cycle's queue; the answer waits until its status shows the
+    // axis out of homing, so that a status right after it agrees.
+    enum class Step : std::uint8_t { kWaiting, kToHoming, kStart, kHoming, kBack, kDone, kClosing };
     Step step = Step::kWaiting;
     Clock::time_point since{};
     Clock::time_point started{};
