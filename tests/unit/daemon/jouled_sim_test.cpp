@@ -133,15 +133,19 @@ TEST_F(JouledSim, moves_two_simulated_drives_and_measures_their_energy_against_t
 TEST_F(JouledSim, homing_on_start_homes_the_axis_once_it_is_enabled_and_moves_follow) {
   lift_yaml = "    homing: {method: 34, speed_search: 20, speed_zero: 20, acceleration: 400, on_start: true}\n";
   ASSERT_NO_FATAL_FAILURE(start());
-  Json st;
-  for (int i = 0; i < 200; ++i) {
-    st = control->call({{"cmd", "status"}});
-    if (st["axes"][0].value("homed", false)) break;
+  // The homing ends when the drive is back in CSP: then jouled logs it, and the axis holds.
+  for (int i = 0; i < 400 && output().find("axis 'lift': homed (method 34)") == std::string::npos; ++i)
     std::this_thread::sleep_for(50ms);
+  ASSERT_THAT(output(), HasSubstr("axis 'lift': homed (method 34)"));
+  Json st;
+  for (int i = 0; i < 100; ++i) {
+    st = control->call({{"cmd", "status"}});
+    if (st["axes"][0].value("phase", "") == "holding") break;
+    std::this_thread::sleep_for(20ms);
   }
   ASSERT_TRUE(st["axes"][0].value("homed", false)) << st.dump() << output();
+  EXPECT_EQ(st["axes"][0].value("phase", ""), "holding");
   EXPECT_TRUE(st["axes"][1].value("homed", false));  // no homing: nothing to wait for
-  EXPECT_THAT(output(), HasSubstr("axis 'lift': homed (method 34)"));
   // It stopped just past the index pulse at 2π, which now reads 0.
   EXPECT_GE(st["axes"][0]["position_rad"].get<double>(), 0.0);
   EXPECT_LT(st["axes"][0]["position_rad"].get<double>(), 2.0);
