@@ -606,14 +606,13 @@ void Cycle::run_homing(std::size_t index) noexcept {
   ++a.move_cycle;
   const drives::HomingStatus status = drives::decode_homing(f.statusword);
   using Step = Axis::HomingStep;
+  const Step entry = a.homing_step;
   switch (a.homing_step) {
-    case Step::kEdge:
-      a.drive.set_homing(true, false);
+    case Step::kEdge:  // one cycle with bit 4 low, for the edge
       a.homing_step = Step::kRunning;
       a.homing_edge_tpdos = f.tpdos + 1;
       break;
     case Step::kRunning: {
-      a.drive.set_homing(true, true);
       const bool after_edge = f.tpdos >= a.homing_edge_tpdos + 3;
       if (f.tpdos > a.homing_edge_tpdos &&
           (status == drives::HomingStatus::kInProgress || status == drives::HomingStatus::kAttainedMoving))
@@ -630,8 +629,7 @@ void Cycle::run_homing(std::size_t index) noexcept {
       }
       break;
     }
-    case Step::kEnding: {
-      a.drive.set_homing(true, false);  // bit 4 low: the drive stops its homing
+    case Step::kEnding: {  // bit 4 low: the drive stops its homing
       ++a.homing_ending_cycles;
       const bool at_rest = (f.statusword & drives::statusword::kTargetReached) != 0 && a.homing_ending_cycles >= 3;
       const auto limit = static_cast<std::uint64_t>(2.0 / dt()) + 3;
@@ -639,14 +637,16 @@ void Cycle::run_homing(std::size_t index) noexcept {
       break;
     }
     case Step::kDone:
-      a.drive.set_homing(true, false);
       if (shutting_down_) {  // the worker may not switch the mode back: jouled disables it as it is
         a.phase = Phase::kHolding;
         a.drive.set_homing(false, false);
         a.was_controllable = false;
+        return;
       }
       break;
   }
+  // Bit 4 is high from the cycle after the edge until the homing has ended.
+  a.drive.set_homing(true, entry == Step::kRunning && a.homing_step != Step::kDone);
 }
 
 void Cycle::end_homing(std::size_t index, MoveResult result, Reason reason) noexcept {
@@ -688,18 +688,14 @@ void Cycle::check_feedback(std::size_t index) noexcept {
     emit(e);
     if (a.phase == Phase::kMoving || a.phase == Phase::kSettling) fault_axis(index, Reason::kFeedback, 0);
   }
-  if (f.position_jumps != a.jumps_seen && a.phase == Phase::kHoming) {
-    a.jumps_seen = f.position_jumps;  // the homing set the drive's origin: expected, not reported
-    a.meter.restart();
-    a.ref_position = f.position_rad;
-    a.ref_history.fill(a.ref_position);
-  }
   if (f.position_jumps != a.jumps_seen) {
     a.jumps_seen = f.position_jumps;
     a.meter.restart();
-    report_position_jump(index);
     // The reference meant the old origin: a move ends, and the hold restarts where the drive is.
-    if (a.phase != Phase::kHolding) finish_move(index, MoveResult::kFault, Reason::kFeedback);
+    // A homing's new origin is what it is for: not reported, and the homing goes on.
+    if (a.phase != Phase::kHoming) report_position_jump(index);
+    if (a.phase != Phase::kHolding && a.phase != Phase::kHoming)
+      finish_move(index, MoveResult::kFault, Reason::kFeedback);
     a.ref_position = f.position_rad;
     a.ref_history.fill(a.ref_position);
   }

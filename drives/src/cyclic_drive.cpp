@@ -116,16 +116,14 @@ bool CyclicDrive::on_frame(const Frame& f, TimePoint now) noexcept {
       const auto step = static_cast<double>(static_cast<std::int32_t>(
           static_cast<std::uint32_t>(position) - static_cast<std::uint32_t>(feedback_.position_increments)));
       const double allowed = max_step_ * (1.0 + cycles_since_sample_);
-      if (std::abs(step) > allowed && homing_) {
-        ++feedback_.position_jumps;  // the homing set the drive's origin
-      } else if (std::abs(step) > allowed) {
+      if (std::abs(step) > allowed) {
         // A drive that truly jumped shows the new position again and again, each next to the
-        // last; garbage does not.
+        // last; garbage does not. In homing mode a jump is the origin the homing set.
         const auto from_jump = static_cast<double>(static_cast<std::int32_t>(
             static_cast<std::uint32_t>(position) - static_cast<std::uint32_t>(jump_position_)));
         agreeing_jumps_ = agreeing_jumps_ > 0 && std::abs(from_jump) <= 2.0 * max_step_ ? agreeing_jumps_ + 1 : 1;
         jump_position_ = position;
-        if (agreeing_jumps_ < 3) return reject(FeedbackFault::kPositionJump);
+        if (agreeing_jumps_ < 3 && !homing_) return reject(FeedbackFault::kPositionJump);
         ++feedback_.position_jumps;
         capture_hold_ = true;  // the hold position is where the drive now is
       }
