@@ -8,6 +8,7 @@ find_package(Threads REQUIRED)
 
 add_library(joule_daemon
   src/cycle.cpp
+  src/machine.cpp
   src/energy_meter.cpp
   src/rt_thread.cpp
   src/sync_steering.cpp

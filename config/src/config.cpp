@@ -3,6 +3,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -22,12 +23,18 @@ namespace {
 
 using Reader = StrictYaml;
 
-void read_bus(const Reader& r, const YAML::Node& n, BusConfig& b) {
-  r.keys(n, "bus",
-         {"interface", "bitrate", "sync_period_ms", "boot_timeout_ms", "sdo_timeout_ms", "master_node_id",
-          "master_heartbeat_ms", "sync", "sync_counter"});
+// `key` names the bus in messages: "bus" for the single one, "buses[i]" in the list (which
+// also has `name`).
+void read_bus(const Reader& r, const YAML::Node& n, BusConfig& b, const std::string& key) {
+  const bool listed = key != "bus";
+  if (!n.IsMap()) r.fail(n, key + ": expected a mapping (interface, bitrate, sync_period_ms, ...)");
+  std::set<std::string> allowed{"interface",           "bitrate",        "sync_period_ms",
+                                "boot_timeout_ms",     "sdo_timeout_ms", "master_node_id",
+                                "master_heartbeat_ms", "sync",           "sync_counter"};
+  if (listed) allowed.insert("name");
+  r.keys(n, key, allowed);
   if (n["sync"]) {
-    const std::string v = r.text(n["sync"], "bus.sync");
+    const std::string v = r.text(n["sync"], key + ".sync");
     if (v == "auto")
       b.sync = BusConfig::SyncSource::kAuto;
     else if (v == "kernel")
@@ -35,39 +42,48 @@ void read_bus(const Reader& r, const YAML::Node& n, BusConfig& b) {
     else if (v == "user")
       b.sync = BusConfig::SyncSource::kUser;
     else
-      r.fail(n["sync"], "bus.sync = " + v + ": expected auto, kernel (CAN_BCM) or user");
+      r.fail(n["sync"], key + ".sync = " + v + ": expected auto, kernel (CAN_BCM) or user");
   }
   if (n["sync_counter"]) {
-    b.sync_counter = static_cast<unsigned>(r.integer(n["sync_counter"], "bus.sync_counter", 0, 240));
+    b.sync_counter = static_cast<unsigned>(r.integer(n["sync_counter"], key + ".sync_counter", 0, 240));
     if (b.sync_counter == 1)
-      r.fail(n["sync_counter"], "bus.sync_counter = 1: the counter's overflow is 2..240, or 0 for none");
+      r.fail(n["sync_counter"], key + ".sync_counter = 1: the counter's overflow is 2..240, or 0 for none");
   }
   if (n["master_node_id"])
-    b.master_node_id = static_cast<unsigned>(r.integer(n["master_node_id"], "bus.master_node_id", 1, 127));
+    b.master_node_id = static_cast<unsigned>(r.integer(n["master_node_id"], key + ".master_node_id", 1, 127));
   if (n["master_heartbeat_ms"]) {
     b.master_heartbeat =
-        std::chrono::milliseconds{r.integer(n["master_heartbeat_ms"], "bus.master_heartbeat_ms", 0, 20000)};
+        std::chrono::milliseconds{r.integer(n["master_heartbeat_ms"], key + ".master_heartbeat_ms", 0, 20000)};
   }
-  if (n["interface"]) b.interface = r.text(n["interface"], "bus.interface");
-  if (b.interface.empty() || b.interface.size() > 15) r.fail(n, "bus.interface must have 1..15 characters");
+  if (n["interface"]) b.interface = r.text(n["interface"], key + ".interface");
+  b.name = b.interface;
+  if (listed) {
+    if (!n["name"]) r.fail(n, key + " needs 'name' (what its axes' bus: names)");
+    b.name = r.text(n["name"], key + ".name");
+    const bool word = !b.name.empty() && b.name.size() <= 32 && std::all_of(b.name.begin(), b.name.end(), [](char ch) {
+      return std::isalnum(static_cast<unsigned char>(ch)) || ch == '_' || ch == '-';
+    });
+    if (!word) r.fail(n["name"], key + ".name = '" + b.name + "': expected 1..32 letters, digits, '_' or '-'");
+  }
+  if (b.interface.empty() || b.interface.size() > 15) r.fail(n, key + ".interface must have 1..15 characters");
   if (n["bitrate"]) {
-    b.bitrate = static_cast<unsigned>(r.integer(n["bitrate"], "bus.bitrate", 10000, 1000000));
+    b.bitrate = static_cast<unsigned>(r.integer(n["bitrate"], key + ".bitrate", 10000, 1000000));
     static const std::set<unsigned> standard{10000, 20000, 50000, 125000, 250000, 500000, 800000, 1000000};
     if (standard.count(b.bitrate) == 0)
-      r.fail(n["bitrate"], "bus.bitrate = " + std::to_string(b.bitrate) +
+      r.fail(n["bitrate"], key + ".bitrate = " + std::to_string(b.bitrate) +
                                " is not a CiA 301 bit rate (10k, 20k, 50k, 125k, 250k, 500k, 800k, 1M)");
   }
   if (n["sync_period_ms"]) {
     b.sync_period = std::chrono::microseconds{
-        std::lround(r.number(n["sync_period_ms"], "bus.sync_period_ms", 0.25, 1000) * 1000.0)};
+        std::lround(r.number(n["sync_period_ms"], key + ".sync_period_ms", 0.25, 1000) * 1000.0)};
   }
   if (n["boot_timeout_ms"])
-    b.boot_timeout = std::chrono::milliseconds{r.integer(n["boot_timeout_ms"], "bus.boot_timeout_ms", 1, 600000)};
+    b.boot_timeout = std::chrono::milliseconds{r.integer(n["boot_timeout_ms"], key + ".boot_timeout_ms", 1, 600000)};
   if (n["sdo_timeout_ms"])
-    b.sdo_timeout = std::chrono::milliseconds{r.integer(n["sdo_timeout_ms"], "bus.sdo_timeout_ms", 1, 60000)};
+    b.sdo_timeout = std::chrono::milliseconds{r.integer(n["sdo_timeout_ms"], key + ".sdo_timeout_ms", 1, 60000)};
   if (b.simulated() && b.sync == BusConfig::SyncSource::kKernel) {
     r.fail(n["sync"],
-           "bus.sync = kernel needs a CAN interface; the simulated bus (interface: sim) has jouled's own SYNC");
+           key + ".sync = kernel needs a CAN interface; the simulated bus (interface: sim) has jouled's own SYNC");
   }
 }
 
@@ -121,6 +137,7 @@ void read_homing(const Reader& r, const YAML::Node& h, AxisConfig& a) {
 void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {
   r.keys(n, "an axis",
          {"name",
+          "bus",
           "node",
           "mode",
           "eds",
@@ -302,10 +319,11 @@ struct CycleBits {
 };
 // SYNC (with its counter where configured), then per axis the RPDO (6 bytes), TPDO 1 (8) and
 // TPDO 2 (velocity, and the mean current where configured).
-CycleBits cycle_bits(const Config& c) noexcept {
+CycleBits cycle_bits(const Config& c, std::size_t bus) noexcept {
   CycleBits b;
-  b.sync = frame_bits(c.bus.sync_counter != 0 ? 1 : 0);
+  b.sync = frame_bits(c.buses[bus].sync_counter != 0 ? 1 : 0);
   for (const AxisConfig& a : c.axes) {
+    if (a.bus != bus) continue;
     b.rpdos += frame_bits(6);
     b.tpdos += frame_bits(8) + frame_bits(a.current_mean_index != 0 ? 8 : 4);
   }
@@ -313,31 +331,42 @@ CycleBits cycle_bits(const Config& c) noexcept {
 }
 }  // namespace
 
-double cycle_bus_load(const Config& c) noexcept {
-  const CycleBits b = cycle_bits(c);
-  const double period_s = static_cast<double>(c.bus.sync_period.count()) / 1e6;
-  return (b.sync + b.tpdos + b.rpdos) / (static_cast<double>(c.bus.bitrate) * period_s);
+std::vector<std::size_t> Config::axes_on(std::size_t bus) const {
+  std::vector<std::size_t> on;
+  for (std::size_t i = 0; i < axes.size(); ++i) {
+    if (axes[i].bus == bus) on.push_back(i);
+  }
+  return on;
 }
 
-std::size_t max_axes(const Config& c) noexcept {
-  const CycleBits b = cycle_bits(c);
+double cycle_bus_load(const Config& c, std::size_t bus) noexcept {
+  const CycleBits b = cycle_bits(c, bus);
+  const BusConfig& bc = c.buses[bus];
+  const double period_s = static_cast<double>(bc.sync_period.count()) / 1e6;
+  return (b.sync + b.tpdos + b.rpdos) / (static_cast<double>(bc.bitrate) * period_s);
+}
+
+std::size_t max_axes(const Config& c, std::size_t bus) noexcept {
+  const CycleBits b = cycle_bits(c, bus);
+  const BusConfig& bc = c.buses[bus];
   double heaviest = 0.0;
-  for (const AxisConfig& a : c.axes)
+  for (const AxisConfig& a : c.axes) {
+    if (a.bus != bus) continue;
     heaviest =
         std::max(heaviest, double(frame_bits(6) + frame_bits(8) + frame_bits(a.current_mean_index != 0 ? 8 : 4)));
+  }
   if (heaviest <= 0.0) return 0;
-  const double budget =
-      static_cast<double>(c.bus.bitrate) * static_cast<double>(c.bus.sync_period.count()) / 1e6 - b.sync;
+  const double budget = static_cast<double>(bc.bitrate) * static_cast<double>(bc.sync_period.count()) / 1e6 - b.sync;
   return budget <= 0.0 ? 0 : static_cast<std::size_t>(budget / heaviest);
 }
 
-std::chrono::nanoseconds cycle_phase(const Config& c) noexcept {
+std::chrono::nanoseconds cycle_phase(const Config& c, std::size_t bus) noexcept {
   // As early as the TPDOs allow: the RPDOs then go in the synchronous window after the SYNC, as
   // CiA 301 has synchronous PDOs, and a late wake-up has the rest of the period before it misses
   // the next SYNC.
-  const CycleBits b = cycle_bits(c);
-  const double period_ns = static_cast<double>(c.bus.sync_period.count()) * 1e3;
-  const double ns_per_bit = 1e9 / static_cast<double>(c.bus.bitrate);
+  const CycleBits b = cycle_bits(c, bus);
+  const double period_ns = static_cast<double>(c.buses[bus].sync_period.count()) * 1e3;
+  const double ns_per_bit = 1e9 / static_cast<double>(c.buses[bus].bitrate);
   const double tpdos_end = (b.sync + b.tpdos) * ns_per_bit;
   const double rpdos = b.rpdos * ns_per_bit;
   const double margin = std::max(100e3, 0.1 * period_ns);
@@ -411,22 +440,53 @@ Config parse(const std::string& text, const std::string& source, const std::stri
   const YAML::Node root = r.parse(text);
   if (!root.IsMap())
     throw ConfigError(source + ": the file must be a mapping with bus, axes, control, log, realtime, metrics");
-  r.keys(root, "the file", {"bus", "axes", "control", "log", "realtime", "metrics"});
+  r.keys(root, "the file", {"bus", "buses", "stop_all_on_fault", "axes", "control", "log", "realtime", "metrics"});
   Config c;
-  if (root["bus"]) read_bus(r, root["bus"], c.bus);
+  if (root["bus"] && root["buses"]) r.fail(root["buses"], "bus and buses: give one bus as bus: or a list as buses:");
+  if (root["bus"]) read_bus(r, root["bus"], c.buses.front(), "bus");
+  if (const YAML::Node list = root["buses"]) {
+    if (!list.IsSequence() || list.size() == 0 || list.size() > kMaxBuses)
+      r.fail(list, "buses: expected a list of 1.." + std::to_string(kMaxBuses) + " buses (name, interface, ...)");
+    c.buses.clear();
+    std::set<std::string> bus_names, interfaces;
+    for (std::size_t i = 0; i < list.size(); ++i) {
+      BusConfig b;
+      read_bus(r, list[i], b, "buses[" + std::to_string(i) + "]");
+      if (!bus_names.insert(b.name).second) r.fail(list[i]["name"], "bus name '" + b.name + "' is used twice");
+      if (!b.simulated() && !interfaces.insert(b.interface).second)
+        r.fail(list[i]["interface"], "interface " + b.interface + " is given to two buses");
+      c.buses.push_back(std::move(b));
+    }
+  }
+  if (root["stop_all_on_fault"]) c.stop_all_on_fault = r.boolean(root["stop_all_on_fault"], "stop_all_on_fault");
   const YAML::Node axes = root["axes"];
   if (!axes || !axes.IsSequence() || axes.size() == 0)
     r.fail(axes ? axes : root, "axes: expected a list of at least one axis");
   if (axes.size() > kMaxAxes)
     r.fail(axes, "axes: at most " + std::to_string(kMaxAxes) + " axes, got " + std::to_string(axes.size()));
-  std::set<unsigned> nodes;
+  std::set<std::pair<std::size_t, unsigned>> nodes;  // per bus
   std::set<std::string> names;
   for (const YAML::Node& n : axes) {
     AxisConfig a;
     read_axis(r, n, a);
-    if (!nodes.insert(a.node).second) r.fail(n["node"], "node " + std::to_string(a.node) + " is used by two axes");
-    if (a.node == c.bus.master_node_id) {
-      r.fail(n["node"], "node " + std::to_string(a.node) + " is jouled's own (bus.master_node_id); choose another");
+    if (n["bus"]) {
+      const std::string b = r.text(n["bus"], "bus");
+      const auto it = std::find_if(c.buses.begin(), c.buses.end(), [&](const BusConfig& x) { return x.name == b; });
+      if (it == c.buses.end()) {
+        std::string known;
+        for (const auto& x : c.buses) known += (known.empty() ? "" : ", ") + x.name;
+        r.fail(n["bus"], "axis '" + a.name + "': bus '" + b + "' is not configured (buses: " + known + ")");
+      }
+      a.bus = static_cast<std::size_t>(it - c.buses.begin());
+    } else if (c.buses.size() > 1) {
+      r.fail(n, "axis '" + a.name + "' needs 'bus' (the name of one of the buses)");
+    }
+    const BusConfig& bus = c.buses[a.bus];
+    if (!nodes.insert({a.bus, a.node}).second)
+      r.fail(n["node"], "node " + std::to_string(a.node) + " is used by two axes on bus '" + bus.name + "'");
+    if (a.node == bus.master_node_id) {
+      r.fail(n["node"], "node " + std::to_string(a.node) + " is jouled's own on bus '" + bus.name +
+                            "' (master_node_id); choose another");
     }
     if (!names.insert(a.name).second) r.fail(n["name"], "axis name '" + a.name + "' is used twice");
     if (!a.eds.empty()) {
@@ -515,15 +575,22 @@ Config parse(const std::string& text, const std::string& source, const std::stri
     if (n["period_ms"])
       c.metrics.period = std::chrono::milliseconds{r.integer(n["period_ms"], "metrics.period_ms", 100, 3600000)};
   }
-  c.bus_load = cycle_bus_load(c);
-  char load[160];
-  std::snprintf(load, sizeof load, "bus load %.0f %% (%zu axes, SYNC every %.3g ms at %u bit/s)", c.bus_load * 100.0,
-                c.axes.size(), static_cast<double>(c.bus.sync_period.count()) / 1000.0, c.bus.bitrate);
-  if (c.bus_load > 1.0) {
-    throw ConfigError(source + ": " + load + " exceeds the bus (" + std::to_string(max_axes(c)) +
-                      " such axes fit): lengthen bus.sync_period_ms, raise bus.bitrate or use fewer axes");
+  for (std::size_t i = 0; i < c.buses.size(); ++i) {
+    BusConfig& b = c.buses[i];
+    const std::vector<std::size_t> on = c.axes_on(i);
+    if (on.empty()) {
+      throw ConfigError(source + ": bus '" + b.name + "' has no axis: remove it or give an axis 'bus: " + b.name + "'");
+    }
+    b.load = cycle_bus_load(c, i);
+    char load[200];
+    std::snprintf(load, sizeof load, "bus '%s' load %.0f %% (%zu axes, SYNC every %.3g ms at %u bit/s)", b.name.c_str(),
+                  b.load * 100.0, on.size(), static_cast<double>(b.sync_period.count()) / 1000.0, b.bitrate);
+    if (b.load > 1.0) {
+      throw ConfigError(source + ": " + load + " exceeds the bus (" + std::to_string(max_axes(c, i)) +
+                        " such axes fit): lengthen its sync_period_ms, raise its bitrate or use fewer axes");
+    }
+    if (b.load > 0.7) c.warnings.push_back(std::string(load) + " is above 70 %: SDO and EMCY traffic may be delayed");
   }
-  if (c.bus_load > 0.7) c.warnings.push_back(std::string(load) + " is above 70 %: SDO and EMCY traffic may be delayed");
   return c;
 }
 

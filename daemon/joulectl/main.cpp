@@ -44,6 +44,9 @@ int main(int argc, char** argv) {
   app.add_option("--retries", o.sdo.retries, "re-sends of an unanswered SDO request");
   app.add_flag("--block", block, "force SDO block transfer");
   app.add_flag("--no-block", no_block, "never use SDO block transfer");
+  std::string bus_name;
+  app.add_option("--bus,-b", bus_name,
+                 "jouled's bus, by its name in buses: (nmt, sdo; needed when a node id is on two)");
 
   auto* nmt = app.add_subcommand("nmt", "NMT command: start|stop|preop|reset|reset-comm NODE|all");
   std::string nmt_cmd, nmt_node;
@@ -211,13 +214,16 @@ int main(int argc, char** argv) {
       }
       if (nmt->parsed()) {
         const Json target = nmt_node == "all" ? Json("all") : Json(nmt_node);
-        return joule::joulectl::request(c, {{"cmd", "nmt"}, {"command", nmt_cmd}, {"node", target}});
+        Json r = {{"cmd", "nmt"}, {"command", nmt_cmd}, {"node", target}};
+        if (!bus_name.empty()) r["bus"] = bus_name;
+        return joule::joulectl::request(c, r);
       }
       if (read->parsed() || write->parsed()) {
         Json r = {
             {"cmd", read->parsed() ? "sdo-read" : "sdo-write"}, {"node", node}, {"index", index_s}, {"sub", sub_s}};
         if (!type.empty()) r["type"] = type;
         if (write->parsed()) r["value"] = value;
+        if (!bus_name.empty()) r["bus"] = bus_name;
         return joule::joulectl::request(c, r);
       }
       if (scan->parsed()) throw std::invalid_argument("scan talks to the bus: give --iface");

@@ -26,13 +26,20 @@ int main(int argc, char** argv) {
   }
   if (check) {
     for (const auto& w : config.warnings) std::fprintf(stderr, "jouled: warning: %s\n", w.c_str());
-    std::printf("%s: %zu axes on %s, SYNC every %.3g ms, bus load %.1f %% (at most %zu such axes at %u bit/s)\n",
-                path.c_str(), config.axes.size(), config.bus.interface.c_str(),
-                static_cast<double>(config.bus.sync_period.count()) / 1000.0, config.bus_load * 100.0,
-                joule::config::max_axes(config), config.bus.bitrate);
+    // One line per bus: its axes, SYNC and load.
+    for (std::size_t b = 0; b < config.buses.size(); ++b) {
+      const auto& bus = config.buses[b];
+      const std::string named =
+          bus.name == bus.interface ? bus.interface : "bus '" + bus.name + "' (" + bus.interface + ")";
+      std::printf("%s: %zu axes on %s, SYNC every %.3g ms, bus load %.1f %% (at most %zu such axes at %u bit/s)\n",
+                  path.c_str(), config.axes_on(b).size(), named.c_str(),
+                  static_cast<double>(bus.sync_period.count()) / 1000.0, bus.load * 100.0,
+                  joule::config::max_axes(config, b), bus.bitrate);
+    }
     for (const auto& a : config.axes) {
       if (a.eds_features.empty()) continue;
-      std::printf("axis '%s' (node %u, %s):\n", a.name.c_str(), a.node, a.eds.c_str());
+      std::printf("axis '%s' (node %u on %s, %s):\n", a.name.c_str(), a.node, config.bus_of(a).name.c_str(),
+                  a.eds.c_str());
       for (const auto& f : a.eds_features) std::printf("  %s\n", f.c_str());
     }
     return 0;

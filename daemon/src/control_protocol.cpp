@@ -137,6 +137,15 @@ MoveCommand parse_move(const Json& r) {
   return out;
 }
 
+// The optional "bus": a bus's name (the configuration checks it exists).
+std::string parse_bus(const Json& r) {
+  if (!r.contains("bus")) return {};
+  const Json& b = r["bus"];
+  if (!b.is_string() || b.get<std::string>().empty() || b.get<std::string>().size() > 32)
+    throw std::invalid_argument("bus must be a bus's name");
+  return b.get<std::string>();
+}
+
 NmtRequest parse_nmt(const Json& r) {
   const Json& command = r.contains("command") ? r["command"] : Json();
   const std::string c = command.is_string() ? command.get<std::string>() : command.is_null() ? "" : command.dump();
@@ -154,6 +163,7 @@ NmtRequest parse_nmt(const Json& r) {
   else
     throw std::invalid_argument("nmt command '" + c + "': expected start, stop, preop, reset or reset-comm");
   if (!r.contains("node")) throw std::invalid_argument("nmt needs \"node\": 1..127 or \"all\"");
+  out.bus = parse_bus(r);
   if (r["node"] == "all") return out;
   out.node = static_cast<unsigned>(parse_unsigned(r["node"], "node", 127));  // 0 is every node, as on the bus
   return out;
@@ -163,6 +173,7 @@ SdoRequest parse_sdo(const Json& r, bool upload) {
   if (!r.contains("node") || !r.contains("index"))
     throw std::invalid_argument("sdo needs \"node\", \"index\", \"sub\" and \"type\"");
   SdoRequest j;
+  j.bus = parse_bus(r);
   j.upload = upload;
   j.node = static_cast<canopen::NodeId>(parse_unsigned(r["node"], "node", 127));
   if (j.node == 0) throw std::invalid_argument("node must be 1..127");

@@ -62,6 +62,7 @@ std::string_view to_string(Reason reason) noexcept {
     case Reason::kBusDown: return "the CAN bus is down";
     case Reason::kOtherMaster: return "another master on the bus";
     case Reason::kOtherAxis: return "another axis faulted";
+    case Reason::kOtherBus: return "an axis on another bus faulted";
     case Reason::kNotEnabled: return "axis not in Operation Enabled";
     case Reason::kBusy: return "axis is moving";
     case Reason::kLost: return "axis heartbeat lost";
@@ -181,6 +182,8 @@ void Cycle::update_bus_state() noexcept {
   e.error_code = static_cast<std::uint16_t>(next);
   emit(e);
   if (next != BusState::kUp) {
+    ++faults_;
+    cancel_pending(Reason::kBusDown, ~AxisMask{0});
     for (std::size_t i = 0; i < axes_.size(); ++i) {
       if (axes_[i].phase != Phase::kHolding) finish_move(i, MoveResult::kFault, Reason::kBusDown);
     }
@@ -319,10 +322,40 @@ void Cycle::OnHeartbeatRecovered(canopen::NodeId node) noexcept {
 void Cycle::execute(const Command& c, TimePoint now) noexcept {
   using T = Command::Type;
   if (c.type == T::kMove) {
-    start_move(c);
+    if (c.start_at <= tick_ || c.start_at == TimePoint{}) {
+      start_move(c);
+      return;
+    }
+    // Refused now if it would be refused then; else it waits (one at a time).
+    Event refused{};
+    refused.type = Event::Type::kMoveRefused;
+    refused.move_id = c.move_id;
+    for (std::size_t i = 0; i < axes_.size() && !has_pending_; ++i) {
+      if ((c.axes & (AxisMask{1} << i)) == 0) continue;
+      Reason r = not_ready(axes_[i]);
+      if (r == Reason::kNone && !axes_[i].homed) r = Reason::kNotHomed;
+      if (r == Reason::kNone) continue;
+      refused.axis = static_cast<std::uint8_t>(i);
+      refused.reason = r;
+      emit(refused);
+      return;
+    }
+    if (has_pending_) {
+      refused.reason = Reason::kBusy;
+      emit(refused);
+      return;
+    }
+    pending_ = c;
+    has_pending_ = true;
     return;
   }
   if (c.type == T::kShutdown) shutting_down_ = true;
+  if (c.type == T::kStop || c.type == T::kDisable || c.type == T::kShutdown) {
+    cancel_pending(c.type == T::kStop      ? Reason::kStopCommand
+                   : c.type == T::kDisable ? Reason::kDisabled
+                                           : Reason::kShutdown,
+                   c.type == T::kShutdown ? ~AxisMask{0} : c.axes);
+  }
   for (std::size_t i = 0; i < axes_.size(); ++i) {
     Axis& a = axes_[i];
     if (c.type != T::kShutdown && (c.axes & (AxisMask{1} << i)) == 0) continue;
@@ -369,10 +402,42 @@ Reason Cycle::not_ready(const Axis& a) const noexcept {
   return Reason::kNone;
 }
 
+void Cycle::cancel_pending(Reason reason, AxisMask axes) noexcept {
+  if (!has_pending_ || (pending_.axes & axes) == 0) return;
+  has_pending_ = false;
+  Event refused{};
+  refused.type = Event::Type::kMoveRefused;
+  refused.move_id = pending_.move_id;
+  refused.reason = reason;
+  for (std::size_t i = 0; i < axes_.size(); ++i) {
+    if ((pending_.axes & axes & (AxisMask{1} << i)) != 0) {
+      refused.axis = static_cast<std::uint8_t>(i);
+      break;
+    }
+  }
+  emit(refused);
+}
+
+void Cycle::stop_for_other_bus() noexcept {
+  cancel_pending(Reason::kOtherBus, ~AxisMask{0});
+  for (Axis& a : axes_) stop(a, MoveResult::kStopped, Reason::kOtherBus);
+}
+
 void Cycle::start_move(const Command& c) noexcept {
   Event refused{};
   refused.type = Event::Type::kMoveRefused;
   refused.move_id = c.move_id;
+  if (has_pending_ && (pending_.axes & c.axes) != 0) {
+    refused.reason = Reason::kBusy;
+    for (std::size_t i = 0; i < axes_.size(); ++i) {
+      if ((pending_.axes & c.axes & (AxisMask{1} << i)) != 0) {
+        refused.axis = static_cast<std::uint8_t>(i);
+        break;
+      }
+    }
+    emit(refused);
+    return;
+  }
   for (std::size_t i = 0; i < axes_.size(); ++i) {
     if ((c.axes & (AxisMask{1} << i)) == 0) continue;
     const Axis& a = axes_[i];
@@ -477,7 +542,10 @@ void Cycle::fault_axis(std::size_t index, Reason reason, std::uint16_t code) noe
     e.error_code = code;
     emit(e);
   }
-  // One axis of a machine failing stops the others with a ramp.
+  // One axis of a machine failing stops the others with a ramp (and, through Machine, the other
+  // buses' axes).
+  ++faults_;
+  cancel_pending(Reason::kOtherAxis, ~AxisMask{0});
   for (std::size_t i = 0; i < axes_.size(); ++i) {
     if (i != index) stop(axes_[i], MoveResult::kStopped, Reason::kOtherAxis);
   }
@@ -867,12 +935,17 @@ void Cycle::run_axis(std::size_t index, TimePoint now) noexcept {
   }
 }
 
-void Cycle::step(TimePoint now) noexcept {
+void Cycle::step(TimePoint now, TimePoint tick) noexcept {
   now_ = now;
+  tick_ = tick;
   ++cycle_;
   master_.process(now);
   Command c;
   while (commands_.pop(c)) execute(c, now);
+  if (has_pending_ && pending_.start_at <= tick) {
+    has_pending_ = false;
+    start_move(pending_);
+  }
   for (std::size_t i = 0; i < axes_.size(); ++i) run_axis(i, now);
   if (!kernel_sync_) {
     send(master_.sync().next());  // after the RPDOs, in the same batch
@@ -988,6 +1061,7 @@ void Cycle::publish() noexcept {
     o.statusword = f.statusword;
     o.position_unverified = a.position_unverified;
     o.homed = a.homed;
+    o.bus = bus_state_;
     o.enable = a.drive.enabler().status();
     const auto nmt = master_.nmt().state(a.setup.node);
     o.nmt_heard = nmt.has_value();

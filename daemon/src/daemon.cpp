@@ -27,9 +27,31 @@ constexpr auto kShutdownTimeout = std::chrono::seconds{10};
 
 }  // namespace
 
-std::error_code Daemon::send_nmt(canopen::NmtCommand command, unsigned node) {
-  if (cycle_) cycle_->expect_own_nmt();  // the cycle hears it and must know it is jouled's
-  return worker_bus_->send(canopen::nmt_frame(command, static_cast<canopen::NodeId>(node)));
+std::error_code Daemon::send_nmt(std::size_t bus, canopen::NmtCommand command, unsigned node) {
+  if (machine_) machine_->cycle(bus).expect_own_nmt();  // the cycle hears it and must know it is jouled's
+  return buses_[bus].worker_bus->send(canopen::nmt_frame(command, static_cast<canopen::NodeId>(node)));
+}
+
+std::size_t Daemon::bus_for(const std::string& name, std::optional<unsigned> node) const {
+  std::string known;
+  for (const auto& b : config_.buses) known += (known.empty() ? "" : ", ") + b.name;
+  if (!name.empty()) {
+    for (std::size_t b = 0; b < config_.buses.size(); ++b) {
+      if (config_.buses[b].name == name) return b;
+    }
+    throw std::runtime_error("no bus '" + name + "' (buses: " + known + ")");
+  }
+  if (config_.buses.size() == 1) return 0;
+  std::optional<std::size_t> found;
+  for (const auto& a : config_.axes) {
+    if (!node || a.node != *node) continue;
+    if (found && *found != a.bus)
+      throw std::runtime_error("node " + std::to_string(*node) + " is on more than one bus: name the bus (" + known +
+                               ")");
+    found = a.bus;
+  }
+  if (!found) throw std::runtime_error("several buses: name the bus (" + known + ")");
+  return *found;
 }
 
 void Daemon::log_limited(int priority, const std::string& key, const std::string& message, const LogFields& fields) {
@@ -78,7 +100,7 @@ void Daemon::retry_reconfigurations() {
         r.job = std::make_shared<ReconfigureJob>();
         std::unique_ptr<canopen::Bus> bus;
         try {
-          bus = open_bus(false);
+          bus = open_bus(a.bus, false);
           const std::array<canopen::Filter, 1> answers{
               canopen::Filter::standard(canopen::cob::sdo_tx(static_cast<canopen::NodeId>(a.node)))};
           if (auto ec = bus->set_filters(answers))
@@ -90,7 +112,7 @@ void Daemon::retry_reconfigurations() {
         }
         if (bus) {
           // The thread owns copies of what it needs and the job's state: it may outlive the loop.
-          std::thread([job = r.job, bus = std::move(bus), axis_config = a, bus_config = config_.bus]() mutable {
+          std::thread([job = r.job, bus = std::move(bus), axis_config = a, bus_config = bus_config(axis)]() mutable {
             try {
               job->result = setup_axis(*bus, axis_config, bus_config);
             } catch (const std::exception& e) {
@@ -117,11 +139,11 @@ void Daemon::retry_reconfigurations() {
     }
     if (job->error.empty()) {
       apply(axis, job->result);
-      send_nmt(canopen::NmtCommand::kStart, a.node);
+      send_nmt(a.bus, canopen::NmtCommand::kStart, a.node);
       Command c;
       c.type = Command::Type::kEnable;
       c.axes = AxisMask{1} << axis;
-      cycle_->submit(c);
+      machine_->submit(c);
       if (r.attempts > 1) log(5, who + ": configured again after " + std::to_string(r.attempts) + " attempts");
       it = reconfigure_.erase(it);
     } else {
@@ -134,9 +156,9 @@ void Daemon::retry_reconfigurations() {
   }
 }
 
-bool Daemon::reconfiguring(canopen::NodeId node) const {
+bool Daemon::reconfiguring(std::size_t bus, canopen::NodeId node) const {
   for (const auto& [axis, r] : reconfigure_) {
-    if (r.job && config_.axes[axis].node == node) return true;
+    if (r.job && config_.axes[axis].bus == bus && config_.axes[axis].node == node) return true;
   }
   return false;
 }
@@ -144,22 +166,26 @@ bool Daemon::reconfiguring(canopen::NodeId node) const {
 // The cycle's socket, as the cycle copied its counters: error-passive and bus-off episodes and
 // failed sends are named in the log (rate limited), not only counted in status.
 void Daemon::report_bus_health() {
-  const canopen::BusStats& s = cycle_->status().bus_stats;
-  const std::string& bus = config_.bus.interface;
-  if (s.error_passive > seen_bus_.error_passive) {
-    log_limited(4, "passive",
-                bus + ": the CAN controller is error-passive (" + std::to_string(s.error_passive) +
-                    " times so far): check termination, wiring and bit rate");
+  (void)machine_->status();  // every bus's, as of now
+  for (std::size_t b = 0; b < buses_.size(); ++b) {
+    const canopen::BusStats& s = machine_->bus_status(b).bus_stats;
+    const std::string& bus = config_.buses[b].interface;
+    canopen::BusStats& seen_bus_ = buses_[b].seen;
+    if (s.error_passive > seen_bus_.error_passive) {
+      log_limited(4, "passive " + bus,
+                  bus + ": the CAN controller is error-passive (" + std::to_string(s.error_passive) +
+                      " times so far): check termination, wiring and bit rate");
+    }
+    if (s.error_warning > seen_bus_.error_warning) {
+      log_limited(5, "warning " + bus, bus + ": the CAN controller reached its error warning level");
+    }
+    if (s.tx_failed > seen_bus_.tx_failed) {
+      log_limited(4, "tx " + bus,
+                  bus + ": " + std::to_string(s.tx_failed - seen_bus_.tx_failed) + " frames could not be sent (" +
+                      std::to_string(s.tx_failed) + " so far): the transmit queue is full or the bus is down");
+    }
+    seen_bus_ = s;
   }
-  if (s.error_warning > seen_bus_.error_warning) {
-    log_limited(5, "warning", bus + ": the CAN controller reached its error warning level");
-  }
-  if (s.tx_failed > seen_bus_.tx_failed) {
-    log_limited(4, "tx",
-                bus + ": " + std::to_string(s.tx_failed - seen_bus_.tx_failed) + " frames could not be sent (" +
-                    std::to_string(s.tx_failed) + " so far): the transmit queue is full or the bus is down");
-  }
-  seen_bus_ = s;
 }
 
 void Daemon::loop() {
@@ -167,12 +193,14 @@ void Daemon::loop() {
   while (!stopped_) {
     fds.clear();
     fds.push_back({signal_fd_, POLLIN, 0});
-    fds.push_back({worker_bus_->native_handle(), POLLIN, 0});
-    if (trace_bus_) fds.push_back({trace_bus_->native_handle(), POLLIN, 0});
+    for (const BusLink& b : buses_) {
+      fds.push_back({b.worker_bus->native_handle(), POLLIN, 0});
+      if (b.trace) fds.push_back({b.trace->native_handle(), POLLIN, 0});
+    }
     control_->add_pollfds(fds);
     (void)::poll(fds.data(), fds.size(), static_cast<int>(kLoopTick.count()));
     if (fds[0].revents) handle_signals();
-    worker_->process(Clock::now());
+    for (BusLink& b : buses_) b.worker->process(Clock::now());
     run_sdo_jobs();
     if (!brakes_.empty()) update_brakes();
     update_homing();
@@ -185,7 +213,7 @@ void Daemon::loop() {
     send_watch_updates();
     update_notify();
     write_metrics(false);
-    if (stopping_ && (cycle_->shutdown_complete() || Clock::now() > stop_deadline_)) {
+    if (stopping_ && (machine_->shutdown_complete() || Clock::now() > stop_deadline_)) {
       handle_events();
       stopped_ = true;
     }
@@ -217,12 +245,18 @@ void Daemon::write_metrics(bool now) {
   const auto t = Clock::now();
   if (!now && t < next_metrics_) return;
   next_metrics_ = t + config_.metrics.period;
-  if (const std::error_code ec = metrics_->write(config_.metrics.textfile, cycle_->status())) {
+  if (const std::error_code ec = metrics_->write(config_.metrics.textfile, machine_->status(), bus_statuses())) {
     log_limited(4, "metrics",
                 "cannot write the metrics to " + config_.metrics.textfile + ": " + ec.message() +
                     " (jouled needs write access to its directory: a temporary file is renamed over it)",
                 with_id(message_id::kLogError));
   }
+}
+
+std::vector<const Status*> Daemon::bus_statuses() const {
+  std::vector<const Status*> out;
+  for (std::size_t b = 0; b < buses_.size(); ++b) out.push_back(&machine_->bus_status(b));
+  return out;
 }
 
 void Daemon::handle_signals() {
@@ -262,7 +296,7 @@ void Daemon::handle_signals() {
 
 void Daemon::update_notify() {
   notify_.flush();
-  const Status& s = cycle_->status();
+  const Status& s = machine_->status();
   const auto now = Clock::now();
   if (const auto interval = notify_.watchdog_interval()) {
     // WATCHDOG=1 only while the cycle makes progress: a stuck RT thread lets systemd restart us.
@@ -300,29 +334,31 @@ void Daemon::drain_traces() {
   constexpr std::size_t kFramesPerPass = 1024;
   TraceSample t;
   std::string lines;
-  for (std::size_t n = 0; n < kSamplesPerPass && cycle_->next_trace(t); ++n) {
+  for (std::size_t n = 0; n < kSamplesPerPass && machine_->next_trace(t); ++n) {
     if (identify_) identify_sample(t);
     if (!trace_csv_.is_open()) continue;
     if (!lines.empty()) lines += '\n';
     lines += trace_csv_row(t, config_.axes[t.axis].name);
   }
   if (!lines.empty()) (void)trace_csv_.write(lines);  // a failure keeps the lines (LogFile holds them)
-  if (!trace_bus_) return;
   std::array<canopen::ReceivedFrame, 64> batch;
   lines.clear();
   std::error_code ec;
-  for (std::size_t total = 0; total < kFramesPerPass;) {
-    const std::size_t got = trace_bus_->receive_batch(batch, ec);
-    for (std::size_t k = 0; k < got; ++k) {
-      canopen::LogEntry e;
-      e.timestamp = batch[k].timestamp;
-      e.interface = config_.bus.interface;
-      e.frame = batch[k].frame;
-      if (!lines.empty()) lines += '\n';
-      lines += canopen::format_log_line(e);
+  for (std::size_t b = 0; b < buses_.size(); ++b) {
+    if (!buses_[b].trace) continue;
+    for (std::size_t total = 0; total < kFramesPerPass;) {
+      const std::size_t got = buses_[b].trace->receive_batch(batch, ec);
+      for (std::size_t k = 0; k < got; ++k) {
+        canopen::LogEntry e;
+        e.timestamp = batch[k].timestamp;
+        e.interface = config_.buses[b].interface;
+        e.frame = batch[k].frame;
+        if (!lines.empty()) lines += '\n';
+        lines += canopen::format_log_line(e);
+      }
+      total += got;
+      if (got < batch.size()) break;
     }
-    total += got;
-    if (got < batch.size()) break;
   }
   if (!lines.empty()) (void)trace_candump_.write(lines);
 }
@@ -330,7 +366,7 @@ void Daemon::drain_traces() {
 void Daemon::handle_events() {
   Event e;
   // Bounded per pass: a flood of events (EMCYs, rejected feedback) leaves the loop its signals.
-  for (int n = 0; n < 4096 && cycle_->next_event(e); ++n) handle_event(e);
+  for (int n = 0; n < 4096 && machine_->next_event(e); ++n) handle_event(e);
 }
 
 void Daemon::handle_event(const Event& e) {
@@ -343,9 +379,40 @@ void Daemon::handle_event(const Event& e) {
     case Event::Type::kMoveRefused: {
       auto it = in_flight_.find(e.move_id);
       if (it == in_flight_.end()) break;
+      InFlight& f = it->second;
       const std::string why =
           "move refused by the cycle: axis '" + config_.axes[e.axis].name + "': " + std::string(to_string(e.reason));
-      if (it->second.client) reply(*it->second.client, it->second.request_id, {{"ok", false}, {"error", why}});
+      // Over several buses, the others may have started it: they ramp down, and the move ends
+      // (refused) with their records.
+      AxisMask started = 0;
+      for (std::size_t k = 0; k < f.plan.axes.size(); ++k) {
+        const std::size_t i = f.plan.axes[k].index;
+        if (bus_of(i) == e.bus) {
+          f.records[k] = Json{{"axis", config_.axes[i].name}, {"result", "refused"}, {"reason", why}};
+        } else if (!f.records[k]) {
+          started |= AxisMask{1} << i;
+        }
+      }
+      if (f.refused.empty()) f.refused = why;
+      if (started != 0) {
+        Command stop;
+        stop.type = Command::Type::kStop;
+        stop.axes = started;
+        if (!machine_->submit(stop))
+          log(3, "move " + std::to_string(e.move_id) +
+                     ": cannot stop its other axes: the "
+                     "cycle's command queue is full");
+        break;
+      }
+      const bool logged = std::any_of(f.records.begin(), f.records.end(),
+                                      [](const auto& r) { return r && r->value("result", "") != "refused"; });
+      if (logged) {
+        Event last = e;
+        last.type = Event::Type::kMoveFinished;
+        finish_record(last);  // every record is in: what ran is logged, the answer says why
+        break;
+      }
+      if (f.client) reply(*f.client, f.request_id, {{"ok", false}, {"error", f.refused}});
       in_flight_.erase(it);
       if (identify_ && identify_->move == e.move_id) identify_abort(why);
       break;
@@ -444,28 +511,36 @@ void Daemon::handle_event(const Event& e) {
     }
     case Event::Type::kBusChanged: {
       const auto state = static_cast<BusState>(e.error_code);
-      const std::string& bus = config_.bus.interface;
+      const std::string& bus = config_.buses[e.bus].interface;
       if (state == BusState::kUp) {
         log(5, bus + " is up again; enable or fault-reset the axes that stopped before moving them",
             with_id(message_id::kBusState));
       } else {
         log(2,
             bus + (state == BusState::kDown ? " is down" : " is bus-off") +
-                ": every move ended, moves are refused until it returns (check the link, the wiring, termination)",
+                ": every move on it ended, moves on it are refused until it returns (check the link, the wiring, "
+                "termination)" +
+                (config_.buses.size() > 1 ? config_.stop_all_on_fault ? "; the other buses' axes ramp down"
+                                                                      : "; the other buses move on (stop_all_on_fault "
+                                                                        "is false)"
+                                          : ""),
             with_id(message_id::kBusState));
       }
-      broadcast({{"event", "bus"}, {"interface", bus}, {"state", std::string(to_string(state))}});
+      broadcast({{"event", "bus"},
+                 {"bus", config_.buses[e.bus].name},
+                 {"interface", bus},
+                 {"state", std::string(to_string(state))}});
       break;
     }
     case Event::Type::kOtherMaster: {
       log_limited(2, "other master",
-                  "another master on " + config_.bus.interface + ": " +
+                  "another master on " + config_.buses[e.bus].interface + ": " +
                       (e.error_code == canopen::cob::kSync ? "a SYNC" : "an NMT command") + " (COB-ID " +
                       canopen::cob_id_hex(e.error_code) +
                       ") that jouled did not send; every moving axis ramps down. One bus has one master: stop the "
                       "other one",
                   with_id(message_id::kOtherMaster));
-      broadcast({{"event", "other-master"}, {"cob_id", e.error_code}});
+      broadcast({{"event", "other-master"}, {"bus", config_.buses[e.bus].name}, {"cob_id", e.error_code}});
       break;
     }
     case Event::Type::kShutdownComplete: break;
@@ -480,20 +555,30 @@ void Daemon::finish_record(const Event& e) {
   InFlight& f = it->second;
   std::string reason;
   if (e.reason == Reason::kBusDown) {
-    reason = config_.bus.interface + (cycle_->status().bus == BusState::kBusOff ? " is bus-off" : " is down");
+    reason = bus_config(e.axis).interface +
+             (machine_->status().axes[e.axis].bus == BusState::kBusOff ? " is bus-off" : " is down");
   } else if (e.reason != Reason::kNone) {
     reason = std::string(to_string(e.reason));
   }
   for (std::size_t k = 0; k < f.plan.axes.size(); ++k) {
-    if (f.plan.axes[k].index == e.axis)
+    if (f.plan.axes[k].index == e.axis && e.type == Event::Type::kMoveFinished && !f.records[k])
       f.records[k] = MoveLog::record(e, f.plan.axes[k], reason, f.started_at, utc_timestamp());
   }
   for (const auto& r : f.records) {
     if (!r) return;
   }
-  std::vector<Json> records;
+  // What ran is logged; the axes of a bus that refused the move have no record but the answer's.
+  std::vector<Json> records, refused;
+  std::vector<std::size_t> record_axes;
   records.reserve(f.records.size());
-  for (auto& r : f.records) records.push_back(std::move(*r));
+  for (std::size_t k = 0; k < f.records.size(); ++k) {
+    if (f.records[k]->value("result", "") == "refused") {
+      refused.push_back(std::move(*f.records[k]));
+      continue;
+    }
+    records.push_back(std::move(*f.records[k]));
+    record_axes.push_back(f.plan.axes[k].index);
+  }
   const std::error_code log_error = moves_.append(records);
   auto figure = [](const Json& r, const char* key) {
     const auto found = r.find(key);
@@ -519,7 +604,7 @@ void Daemon::finish_record(const Event& e) {
           e.move_id, r.value("axis", std::string("?")).c_str(), result.c_str(), figure(r, "measured_copper_j"),
           figure(r, "predicted_copper_j"), figure(r, "measured_electrical_j"), figure(r, "elapsed_s"));
     }
-    LogFields fields = axis_fields(f.plan.axes[k].index, message_id::kMoveEnded);
+    LogFields fields = axis_fields(record_axes[k], message_id::kMoveEnded);
     fields.move = e.move_id;
     fields.result = result;
     fields.energy_j = figure(r, "measured_electrical_j");
@@ -537,9 +622,13 @@ void Daemon::finish_record(const Event& e) {
   }
   broadcast(event);
   if (f.client) {
-    bool completed = true;
+    bool completed = refused.empty();
     for (const auto& r : all) completed = completed && r["result"] == "completed";
     Json answer = {{"ok", completed}, {"move", e.move_id}, {"records", all}};
+    if (!refused.empty()) {
+      answer["error"] = f.refused;
+      answer["refused"] = refused;
+    }
     if (!log_problem.empty()) answer["log_error"] = log_problem;
     reply(*f.client, f.request_id, answer);
   }

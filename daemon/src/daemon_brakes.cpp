@@ -41,7 +41,7 @@ void Daemon::write_brake(std::size_t axis, bool engage) {
   r.type = canopen::DataType::kUnsigned32;
   r.data = canopen::encode_value(r.type, std::to_string(engage ? drives::od::kSetBrake : 0U));
   try {
-    sdo_jobs_.push(kBrakeClient, Json{{"axis", axis}, {"engage", engage}}, std::move(r));
+    sdo_jobs(axis).push(kBrakeClient, Json{{"axis", axis}, {"engage", engage}}, std::move(r));
   } catch (const std::exception& e) {
     log(3, "axis '" + a.name + "': cannot queue the brake command: " + e.what(), axis_fields(axis));
   }
@@ -64,11 +64,12 @@ void Daemon::engage_then_disable(AxisMask axes) {
   for (std::size_t i = 0; i < config_.axes.size(); ++i) {
     if ((axes & (AxisMask{1} << i)) == 0 || !has_brake(i)) continue;
     BrakeState& b = brakes_[i];
-    if (b.phase == BrakePhase::kEngaged && !enabled(cycle_->status().axes[i])) continue;  // already
+    if (b.phase == BrakePhase::kEngaged && !enabled(machine_->status().axes[i])) continue;  // already
     b.phase = BrakePhase::kStopping;
     stop.axes |= AxisMask{1} << i;
   }
-  if (stop.axes != 0 && !cycle_->submit(stop)) throw std::runtime_error("the cycle's command queue is full; try again");
+  if (stop.axes != 0 && !machine_->submit(stop))
+    throw std::runtime_error("the cycle's command queue is full; try again");
 }
 
 bool Daemon::brakes_busy() const {
@@ -78,7 +79,7 @@ bool Daemon::brakes_busy() const {
 }
 
 void Daemon::update_brakes() {
-  const Status& s = cycle_->status();
+  const Status& s = machine_->status();
   const auto now = Clock::now();
   Command disable;
   disable.type = Command::Type::kDisable;
@@ -123,7 +124,7 @@ void Daemon::update_brakes() {
         break;
     }
   }
-  if (disable.axes != 0 && !cycle_->submit(disable)) {
+  if (disable.axes != 0 && !machine_->submit(disable)) {
     log(3, "the cycle's command queue is full: the braked axes are disabled at the next pass");
     for (std::size_t i = 0; i < brakes_.size(); ++i) {
       if (disable.axes & (AxisMask{1} << i)) brakes_[i].phase = BrakePhase::kEngaging;
@@ -134,7 +135,7 @@ void Daemon::update_brakes() {
     shutdown_pending_ = false;
     Command c;
     c.type = Command::Type::kShutdown;
-    (void)cycle_->submit(c);
+    (void)machine_->submit(c);
   }
 }
 

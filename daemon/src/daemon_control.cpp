@@ -49,7 +49,7 @@ void Daemon::on_close(ClientId client) {
   for (HomingRequest& r : homing_requests_) {
     if (r.client == client) r.client.reset();  // the homing goes on; nobody is answered
   }
-  sdo_jobs_.drop_client(client);  // a job already on the bus finishes; the others are dropped
+  for (BusLink& b : buses_) b.sdo_jobs.drop_client(client);  // one already on the bus finishes; the others are dropped
   if (identify_ && identify_->client == client) {
     identify_->client.reset();
     identify_abort("the client that asked for it went away");
@@ -95,7 +95,7 @@ Daemon::Json Daemon::handle(ClientId client, const Json& id, const protocol::Axe
     engage_then_disable(braked);
     c.axes &= ~braked;
   }
-  if (c.axes != 0 && !cycle_->submit(c)) throw std::runtime_error("the cycle's command queue is full; try again");
+  if (c.axes != 0 && !machine_->submit(c)) throw std::runtime_error("the cycle's command queue is full; try again");
   c.axes = r.axes;
   if (!r.wait) return {{"ok", true}};
   Waiter w{r.type == Command::Type::kDisable ? Waiter::Kind::kDisabled
@@ -111,7 +111,7 @@ Daemon::Json Daemon::handle(ClientId, const Json&, const protocol::ConfirmPositi
   Command c;
   c.type = Command::Type::kConfirmPosition;
   c.axes = r.axes;
-  if (!cycle_->submit(c)) throw std::runtime_error("the cycle's command queue is full; try again");
+  if (!machine_->submit(c)) throw std::runtime_error("the cycle's command queue is full; try again");
   for (std::size_t i = 0; i < config_.axes.size(); ++i) {
     if (c.axes & (AxisMask{1} << i)) log(5, "axis '" + config_.axes[i].name + "': position confirmed by a client");
   }
@@ -119,15 +119,14 @@ Daemon::Json Daemon::handle(ClientId, const Json&, const protocol::ConfirmPositi
 }
 
 Daemon::Json Daemon::handle(ClientId client, const Json& id, const protocol::MoveCommand& r, bool& deferred) {
-  PlannedMove plan = plan_move(config_, cycle_->status(), r.move);
+  PlannedMove plan = plan_move(config_, machine_->status(), r.move);
   for (const PlannedAxis& p : plan.axes) {
     if (std::string why = brake_refusal(p.index); !why.empty()) throw std::runtime_error(why);
   }
   const std::uint32_t move_id = next_move_id_++;
-  const Command c = move_command(plan, move_id);
-  if (!cycle_->submit(c)) throw std::runtime_error("the cycle's command queue is full; try again");
+  if (!submit_move(plan, move_id)) throw std::runtime_error("the cycle's command queue is full; try again");
   const Json axes = protocol::planned_axes(plan);
-  InFlight f{std::move(plan), std::nullopt, id, {}, utc_timestamp()};
+  InFlight f{std::move(plan), std::nullopt, id, {}, utc_timestamp(), {}};
   f.records.resize(f.plan.axes.size());
   Json accepted = {{"ok", true},
                    {"move", move_id},
@@ -145,8 +144,22 @@ Daemon::Json Daemon::handle(ClientId client, const Json& id, const protocol::Mov
   return accepted;
 }
 
+bool Daemon::submit_move(const PlannedMove& plan, std::uint32_t move_id) {
+  Command c = move_command(plan, move_id);
+  // Over several buses: every bus's cycle starts it at the same instant of the real-time grid,
+  // far enough ahead for each to have it by then (it takes its commands once per period).
+  std::chrono::nanoseconds longest{0};
+  AxisMask buses = 0;
+  for (const PlannedAxis& p : plan.axes) {
+    buses |= AxisMask{1} << bus_of(p.index);
+    longest = std::max<std::chrono::nanoseconds>(longest, bus_config(p.index).sync_period);
+  }
+  if ((buses & (buses - 1)) != 0) c.start_at = Clock::now() + 3 * longest + std::chrono::milliseconds{2};
+  return machine_->submit(c);
+}
+
 Daemon::Json Daemon::handle(ClientId, const Json&, const protocol::EnergyQuery& r, bool&) {
-  const Status& s = cycle_->status();
+  const Status& s = machine_->status();
   Json totals = Json::array();
   for (std::size_t i = 0; i < config_.axes.size(); ++i) {
     totals.push_back(
@@ -156,14 +169,25 @@ Daemon::Json Daemon::handle(ClientId, const Json&, const protocol::EnergyQuery& 
 }
 
 Daemon::Json Daemon::handle(ClientId, const Json&, const protocol::NmtRequest& r, bool&) {
-  if (auto ec = send_nmt(r.command, r.node)) throw std::runtime_error(ec.message());
+  // "all" without a bus: every node on every bus.
+  if (r.node == 0 && r.bus.empty()) {
+    for (std::size_t b = 0; b < buses_.size(); ++b) {
+      if (auto ec = send_nmt(b, r.command, 0))
+        throw std::runtime_error(config_.buses[b].interface + ": " + ec.message());
+    }
+    return {{"ok", true}};
+  }
+  const std::size_t b = bus_for(r.bus, r.node == 0 ? std::nullopt : std::optional<unsigned>(r.node));
+  if (auto ec = send_nmt(b, r.command, r.node)) throw std::runtime_error(ec.message());
   return {{"ok", true}};
 }
 
 Daemon::Json Daemon::handle(ClientId client, const Json& id, const protocol::SdoRequest& r, bool& deferred) {
-  if (!worker_->has_node(r.node))
-    throw std::invalid_argument("node " + std::to_string(r.node) + " is not an axis of this configuration");
-  sdo_jobs_.push(client, id, r);
+  const std::size_t b = bus_for(r.bus, r.node);
+  if (!buses_[b].worker->has_node(r.node))
+    throw std::invalid_argument("node " + std::to_string(r.node) + " is not an axis of this configuration" +
+                                (config_.buses.size() > 1 ? " on bus '" + config_.buses[b].name + "'" : ""));
+  buses_[b].sdo_jobs.push(client, id, r);
   deferred = true;
   run_sdo_jobs();
   return {};
@@ -180,22 +204,24 @@ Daemon::Json Daemon::handle(ClientId client, const Json&, const protocol::Unwatc
 }
 
 void Daemon::run_sdo_jobs() {
-  sdo_jobs_.run(
-      *worker_, [this](canopen::NodeId node) { return reconfiguring(node); }, Clock::now(),
-      [this](ClientId client, const Json& id, const Json& body) {
-        if (client == kBrakeClient) {
-          brake_written(id, body);
-        } else if (client == kHomingClient) {
-          homing_written(id, body);
-        } else {
-          reply(client, id, body);
-        }
-      });
+  for (std::size_t b = 0; b < buses_.size(); ++b) {
+    buses_[b].sdo_jobs.run(
+        *buses_[b].worker, [this, b](canopen::NodeId node) { return reconfiguring(b, node); }, Clock::now(),
+        [this](ClientId client, const Json& id, const Json& body) {
+          if (client == kBrakeClient) {
+            brake_written(id, body);
+          } else if (client == kHomingClient) {
+            homing_written(id, body);
+          } else {
+            reply(client, id, body);
+          }
+        });
+  }
 }
 
 void Daemon::check_waiters() {
   if (waiters_.empty()) return;
-  const Status& s = cycle_->status();
+  const Status& s = machine_->status();
   const auto now = Clock::now();
   std::erase_if(waiters_, [&](const Waiter& w) {
     bool done = true;
@@ -244,12 +270,13 @@ void Daemon::send_watch_updates() {
 }
 
 Daemon::Json Daemon::status_json() {
-  const Status& s = cycle_->status();
+  const Status& s = machine_->status();
   Json axes = Json::array();
   for (std::size_t i = 0; i < config_.axes.size(); ++i) {
     const AxisStatus& a = s.axes[i];
     const config::AxisConfig& c = config_.axes[i];
     axes.push_back({{"axis", c.name},
+                    {"bus", config_.buses[c.bus].name},
                     {"node_id", c.node},
                     {"mode", std::string(drives::to_string(c.mode))},
                     {"state", std::string(drives::to_string(a.state))},
@@ -274,6 +301,28 @@ Daemon::Json Daemon::status_json() {
       axes.back()["brake"] = kBrake[static_cast<int>(brakes_[i].phase)];
     }
   }
+  Json buses = Json::array();
+  for (std::size_t b = 0; b < buses_.size(); ++b) buses.push_back(bus_json(b, machine_->bus_status(b)));
+  // The top level: the whole machine (the worst bus state, every bus's counters), with the first
+  // bus's interface, period and SYNC (one bus: its own); `buses` has each.
+  Json all = bus_json(0, s);
+  all["ok"] = true;
+  all["bus"] = std::string(to_string(s.bus));
+  all["interface"] = config_.buses.front().interface;
+  all["sync"] = buses[0]["sync"];
+  all["realtime"] = rt_ && rt_->realtime();
+  all["stopping"] = stopping_;
+  all["moves_log"] = {{"held_lines", moves_.held()}, {"dropped_lines", moves_.dropped()}};
+  all["stop_all_on_fault"] = config_.stop_all_on_fault;
+  all["buses"] = buses;
+  all["axes"] = axes;
+  all.erase("name");
+  return all;
+}
+
+// One bus (or, from status_json, the machine's merged status): its state, SYNC and counters.
+Daemon::Json Daemon::bus_json(std::size_t bus, const Status& s) const {
+  const config::BusConfig& bc = config_.buses[bus];
   // Percentiles of the wake-up latency, each the upper edge of its bin (1 µs wide to 200 µs).
   const LatencyHistogram& h = s.stats.latency;
   auto us = [](std::int64_t ns) { return static_cast<double>(ns) / 1000.0; };
@@ -288,25 +337,22 @@ Daemon::Json Daemon::status_json() {
                         {"max_us", us(s.stats.worst_latency_ns)},
                         {"samples", h.total},
                         {"histogram", bins}};
-  Json sync = {{"source", std::string(to_string(s.sync_source))}, {"counter", config_.bus.sync_counter}};
+  Json sync = {{"source", std::string(to_string(s.sync_source))}, {"counter", bc.sync_counter}};
   if (s.sync_source == SyncSource::kKernel) {
     sync["heard"] = s.stats.own_syncs;
     sync["interval_us"] = s.stats.sync_interval_us;
     sync["phase_us"] = us(s.stats.sync_phase_ns);
     sync["worst_phase_us"] = us(s.stats.sync_worst_phase_ns);
     sync["timer_latency_us"] = us(s.stats.sync_latency_estimate_ns);
-    sync["cycle_offset_us"] = us(config::cycle_phase(config_).count());
+    sync["cycle_offset_us"] = us(config::cycle_phase(config_, bus).count());
   }
-  return {{"ok", true},
-          {"interface", config_.bus.interface},
+  return {{"name", bc.name},
+          {"interface", bc.interface},
           {"bus", std::string(to_string(s.bus))},
-          {"period_ms", std::chrono::duration<double, std::milli>(cycle_->period()).count()},
-          {"realtime", rt_ && rt_->realtime()},
-          {"stopping", stopping_},
+          {"period_ms", std::chrono::duration<double, std::milli>(bc.sync_period).count()},
           {"cycle", s.cycle},
-          {"bus_load", config_.bus_load},
+          {"bus_load", bc.load},
           {"sync", sync},
-          {"moves_log", {{"held_lines", moves_.held()}, {"dropped_lines", moves_.dropped()}}},
           {"stats",
            {{"cycles", s.stats.cycles},
             {"overruns", s.stats.overruns},
@@ -322,8 +368,7 @@ Daemon::Json Daemon::status_json() {
             {"tx_failed", s.bus_stats.tx_failed},
             {"rx_dropped", s.bus_stats.rx_dropped},
             {"bus_off", s.bus_stats.bus_off},
-            {"error_passive", s.bus_stats.error_passive}}},
-          {"axes", axes}};
+            {"error_passive", s.bus_stats.error_passive}}}};
 }
 
 }  // namespace joule::daemon

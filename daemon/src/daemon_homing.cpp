@@ -26,7 +26,7 @@ Daemon::Json Daemon::handle(ClientId client, const Json& id, const protocol::Hom
     if (!a.homing)
       throw std::invalid_argument("axis '" + a.name + "' has no homing: give it homing: {method, ...} in the config");
     if (homing_.count(i) != 0) throw std::runtime_error("axis '" + a.name + "' is homing already");
-    const AxisStatus& s = cycle_->status().axes[i];
+    const AxisStatus& s = machine_->status().axes[i];
     if (s.lost)
       throw std::runtime_error("axis '" + a.name + "' is lost: no heartbeat from node " + std::to_string(a.node));
     if (s.phase != Phase::kHolding)
@@ -62,7 +62,7 @@ bool Daemon::write_mode(std::size_t axis, drives::Mode mode) {
   r.type = canopen::DataType::kInteger8;
   r.data = {static_cast<std::uint8_t>(static_cast<std::int8_t>(mode))};
   try {
-    sdo_jobs_.push(kHomingClient, Json{{"axis", axis}}, std::move(r));
+    sdo_jobs(axis).push(kHomingClient, Json{{"axis", axis}}, std::move(r));
   } catch (const std::exception& e) {  // the node's SDO queue is full
     log(3, "axis '" + config_.axes[axis].name + "': cannot queue the mode switch (0x6060): " + e.what(),
         axis_fields(axis));
@@ -73,7 +73,7 @@ bool Daemon::write_mode(std::size_t axis, drives::Mode mode) {
 
 void Daemon::update_homing() {
   if (homing_.empty()) return;
-  const Status& s = cycle_->status();
+  const Status& s = machine_->status();
   const auto now = Clock::now();
   for (auto& [axis, job] : homing_) {
     if (job.step != HomingJob::Step::kWaiting) continue;
@@ -110,7 +110,7 @@ void Daemon::update_homing() {
   std::vector<std::size_t> finished;
   for (Command* c : {&start, &done_ok, &done_failed}) {
     if (c->axes == 0) continue;
-    const bool sent = cycle_->submit(*c);
+    const bool sent = machine_->submit(*c);
     for (auto& [axis, job] : homing_) {
       if ((c->axes & (AxisMask{1} << axis)) == 0) continue;
       if (sent) {

@@ -71,7 +71,7 @@ Daemon::Json Daemon::handle(ClientId client, const Json& id, const protocol::Ide
     throw std::runtime_error("axis '" + config_.axes[identify_->axis].name + "' is being identified: one at a time");
   }
   const config::AxisConfig& a = config_.axes[r.axis];
-  const AxisStatus& s = cycle_->status().axes[r.axis];
+  const AxisStatus& s = machine_->status().axes[r.axis];
   if (s.state != drives::State::kOperationEnabled || s.enable != drives::EnableStatus::kEnabled) {
     throw std::runtime_error("axis '" + a.name + "' is not enabled (" + std::string(drives::to_string(s.state)) +
                              "): enable it first");
@@ -93,7 +93,7 @@ Daemon::Json Daemon::handle(ClientId client, const Json& id, const protocol::Ide
                              g(a.limits.position_max_rad) + "]: give a smaller --travel");
   }
   const profiles::Limits limits = planning_limits(a, {});
-  const double period_s = std::chrono::duration<double>(config_.bus.sync_period).count();
+  const double period_s = std::chrono::duration<double>(bus_config(r.axis).sync_period).count();
   const double fastest = std::max(
       profiles::minimum_duration(profiles::Kind::kSCurve, r.travel_rad, limits).duration_s * 1.02, 60 * period_s);
   IdentifyJob job;
@@ -111,13 +111,13 @@ Daemon::Json Daemon::handle(ClientId client, const Json& id, const protocol::Ide
   job.gear_ratio = motor.gear_ratio;
   job.torque_constant_nm_a = motor.torque_constant_nm_a;
   identify_ = std::move(job);
-  cycle_->sample_axes(AxisMask{1} << r.axis);
+  machine_->sample_axes(AxisMask{1} << r.axis);
   log(5, "axis '" + a.name + "': identifying: 8 moves of " + g(std::abs(target - start)) + " rad from " + g(start) +
              " rad, about " + g(total) + " s");
   try {
     identify_next();
   } catch (...) {
-    cycle_->sample_axes(0);
+    machine_->sample_axes(0);
     identify_.reset();
     throw;
   }
@@ -137,10 +137,10 @@ void Daemon::identify_next() {
   m.targets.push_back({config_.axes[j.axis].name, target});
   m.duration_s = duration;
   m.kind = profiles::Kind::kSCurve;
-  PlannedMove plan = plan_move(config_, cycle_->status(), m);  // throws MoveRefused, with why
+  PlannedMove plan = plan_move(config_, machine_->status(), m);  // throws MoveRefused, with why
   const std::uint32_t move_id = next_move_id_++;
-  if (!cycle_->submit(move_command(plan, move_id))) throw std::runtime_error("the cycle's command queue is full");
-  InFlight f{std::move(plan), std::nullopt, Json(), {}, utc_timestamp()};
+  if (!machine_->submit(move_command(plan, move_id))) throw std::runtime_error("the cycle's command queue is full");
+  InFlight f{std::move(plan), std::nullopt, Json(), {}, utc_timestamp(), {}};
   f.records.resize(f.plan.axes.size());
   in_flight_.emplace(move_id, std::move(f));
   j.move = move_id;
@@ -184,13 +184,13 @@ void Daemon::identify_move_ended(const Json& records) {
 
 void Daemon::identify_abort(const std::string& why) {
   if (!identify_) return;
-  cycle_->sample_axes(0);
+  machine_->sample_axes(0);
   const std::string name = config_.axes[identify_->axis].name;
   if (in_flight_.count(identify_->move) != 0) {
     Command c;
     c.type = Command::Type::kStop;
     c.axes = AxisMask{1} << identify_->axis;
-    cycle_->submit(c);
+    machine_->submit(c);
   }
   log(4, "axis '" + name + "': identification abandoned: " + why);
   if (identify_->client)
@@ -202,10 +202,10 @@ void Daemon::identify_abort(const std::string& why) {
 void Daemon::identify_finish() {
   IdentifyJob j = std::move(*identify_);
   identify_.reset();
-  cycle_->sample_axes(0);
+  machine_->sample_axes(0);
   config::AxisConfig& a = config_.axes[j.axis];
   profiles::IdentifyOptions o;
-  o.period_s = std::chrono::duration<double>(config_.bus.sync_period).count();
+  o.period_s = std::chrono::duration<double>(bus_config(j.axis).sync_period).count();
   o.current_lead_s = std::clamp(a.current_delay_s, 0.0, o.period_s);
   if (std::isfinite(a.limits.motion.velocity) && a.limits.motion.velocity < 1e9) {
     o.speed_rad_s = a.limits.motion.velocity * axis_motor(a).gear_ratio;

@@ -100,7 +100,10 @@ void Metrics::Histogram::add(double v) {
 }
 
 Metrics::Metrics(std::vector<std::string> axis_names, std::string bus_name)
-    : axes_(std::move(axis_names)), bus_(std::move(bus_name)), heartbeat_lost_(axes_.size(), 0) {}
+    : Metrics(std::move(axis_names), std::vector<std::string>{std::move(bus_name)}) {}
+
+Metrics::Metrics(std::vector<std::string> axis_names, std::vector<std::string> bus_names)
+    : axes_(std::move(axis_names)), buses_(std::move(bus_names)), heartbeat_lost_(axes_.size(), 0) {}
 
 void Metrics::count_move(const std::string& axis, const std::string& profile, const std::string& result,
                          double predicted_copper_j, double measured_copper_j, double predicted_electrical_j,
@@ -120,7 +123,7 @@ void Metrics::count_heartbeat_lost(std::size_t axis) {
   if (axis < heartbeat_lost_.size()) ++heartbeat_lost_[axis];
 }
 
-std::string Metrics::render(const Status& s) const {
+std::string Metrics::render(const Status& s, const std::vector<const Status*>& buses) const {
   Writer w;
   w.family("joule_energy_joules_total", "counter",
            "Energy the axis's drive delivered since jouled started, from its current and encoder feedback "
@@ -181,22 +184,30 @@ std::string Metrics::render(const Status& s) const {
   w.family("joule_cycle_overruns_total", "counter", "Cycles that started a whole SYNC period or more late.");
   w.sample("joule_cycle_overruns_total", "", s.stats.overruns);
 
-  const std::string bus = label("bus", bus_);
-  const canopen::BusStats& b = s.bus_stats;
+  std::vector<std::pair<std::string, const Status*>> per_bus;
+  for (std::size_t k = 0; k < buses_.size(); ++k)
+    per_bus.emplace_back(label("bus", buses_[k]), buses.empty() ? &s : k < buses.size() ? buses[k] : nullptr);
+  std::erase_if(per_bus, [](const auto& p) { return p.second == nullptr; });
   w.family("joule_bus_frames_total", "counter", "CAN frames the real-time cycle sent (tx) and received (rx).");
-  w.sample("joule_bus_frames_total", bus + ",direction=\"rx\"", b.rx_frames);
-  w.sample("joule_bus_frames_total", bus + ",direction=\"tx\"", b.tx_frames);
+  for (const auto& [bus, st] : per_bus) {
+    w.sample("joule_bus_frames_total", bus + ",direction=\"rx\"", st->bus_stats.rx_frames);
+    w.sample("joule_bus_frames_total", bus + ",direction=\"tx\"", st->bus_stats.tx_frames);
+  }
   w.family("joule_bus_errors_total", "counter", "CAN bus errors and lost frames, per kind.");
-  for (const auto& [kind, n] :
-       {std::pair{"error_frame", b.error_frames}, std::pair{"bus_off", b.bus_off},
-        std::pair{"error_passive", b.error_passive}, std::pair{"error_warning", b.error_warning},
-        std::pair{"lost_arbitration", b.lost_arbitration}, std::pair{"tx_timeout", b.tx_timeouts},
-        std::pair{"controller_problem", b.controller_problems}, std::pair{"rx_dropped", b.rx_dropped},
-        std::pair{"tx_failed", b.tx_failed}}) {
-    w.sample("joule_bus_errors_total", bus + ",kind=\"" + kind + "\"", n);
+  for (const auto& [bus, st] : per_bus) {
+    const canopen::BusStats& b = st->bus_stats;
+    for (const auto& [kind, n] :
+         {std::pair{"error_frame", b.error_frames}, std::pair{"bus_off", b.bus_off},
+          std::pair{"error_passive", b.error_passive}, std::pair{"error_warning", b.error_warning},
+          std::pair{"lost_arbitration", b.lost_arbitration}, std::pair{"tx_timeout", b.tx_timeouts},
+          std::pair{"controller_problem", b.controller_problems}, std::pair{"rx_dropped", b.rx_dropped},
+          std::pair{"tx_failed", b.tx_failed}}) {
+      w.sample("joule_bus_errors_total", bus + ",kind=\"" + kind + "\"", n);
+    }
   }
   w.family("joule_bus_up", "gauge", "1 while the CAN interface is up and not bus-off.");
-  w.sample("joule_bus_up", bus, std::uint64_t{s.bus == BusState::kUp ? 1U : 0U});
+  for (const auto& [bus, st] : per_bus)
+    w.sample("joule_bus_up", bus, std::uint64_t{st->bus == BusState::kUp ? 1U : 0U});
 
   w.family("joule_drive_state", "gauge", "1 for the CiA 402 state the axis's drive reports, 0 for the others.");
   for (std::size_t i = 0; i < axes_.size() && i < s.axes.size(); ++i) {
@@ -211,8 +222,9 @@ std::string Metrics::render(const Status& s) const {
   return w.take();
 }
 
-std::error_code Metrics::write(const std::string& path, const Status& status) const {
-  const std::string text = render(status);
+std::error_code Metrics::write(const std::string& path, const Status& status,
+                               const std::vector<const Status*>& buses) const {
+  const std::string text = render(status, buses);
   const std::string tmp = path + ".tmp";  // the collector reads only *.prom
   const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd < 0) return {errno, std::system_category()};

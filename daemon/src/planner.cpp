@@ -95,9 +95,6 @@ double predicted_peak_current_a(const profiles::Profile& p, const profiles::Moto
 
 PlannedMove plan_move(const config::Config& c, const Status& status, const MoveRequest& r) {
   if (r.targets.empty()) throw MoveRefused("a move needs at least one axis and target");
-  if (status.bus != BusState::kUp) {
-    throw MoveRefused(c.bus.interface + " is " + std::string(to_string(status.bus)) + ": no move until it returns");
-  }
   if (r.duration_s && !(std::isfinite(*r.duration_s) && *r.duration_s > 0)) {
     throw MoveRefused("duration = " + fmt(*r.duration_s) + " s is outside 0 < duration < infinity");
   }
@@ -125,6 +122,10 @@ PlannedMove plan_move(const config::Config& c, const Status& status, const MoveR
     const std::size_t i = find_axis(c, t.axis);
     if (!seen.insert(i).second) throw MoveRefused("axis '" + t.axis + "' is named twice");
     const config::AxisConfig& a = c.axes[i];
+    if (status.axes[i].bus != BusState::kUp) {
+      throw MoveRefused(c.bus_of(a).interface + " is " + std::string(to_string(status.axes[i].bus)) +
+                        ": no move until it returns (axis '" + a.name + "')");
+    }
     check_ready(a, status.axes[i]);
     if (!std::isfinite(t.value_rad)) throw MoveRefused("axis '" + a.name + "': the target is not a number");
     PlannedAxis p;

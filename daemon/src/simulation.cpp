@@ -28,11 +28,12 @@ std::vector<std::string> module_candidates() {
 
 }  // namespace
 
-std::string simulated_drives(const config::Config& config) {
+std::string simulated_drives(const config::Config& config, std::size_t bus) {
   std::ostringstream y;
   y.precision(17);
   y << "drives:\n";
   for (const config::AxisConfig& a : config.axes) {
+    if (a.bus != bus) continue;
     const profiles::Motor& m = a.motor.model;
     const double rated = a.motor.rated_current_a > 0 ? a.motor.rated_current_a : 3.0;
     const double limit =
@@ -46,7 +47,7 @@ std::string simulated_drives(const config::Config& config) {
   return y.str();
 }
 
-Simulation::Simulation(const config::Config& config)
+Simulation::Simulation(const config::Config& config, std::size_t bus)
     : network_([] {
         return canopen::Timestamp{
             std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch())};
@@ -76,7 +77,7 @@ Simulation::Simulation(const config::Config& config)
     throw std::runtime_error(path_ + " is not a joule simulation module: no " + canopen::kCreateSimulationSymbol);
   }
   std::string error;
-  nodes_.reset(create(network_, simulated_drives(config), error));
+  nodes_.reset(create(network_, simulated_drives(config, bus), error));
   if (!nodes_) {
     ::dlclose(module_);
     throw std::runtime_error("the simulated drives did not start: " + error);

@@ -71,10 +71,14 @@ int Daemon::run() {
     if (config_.axes[i].homing && config_.axes[i].homing->on_start) home_now |= AxisMask{1} << i;
   }
   if (home_now != 0) start_homing(home_now, std::nullopt, nullptr);
-  char ready[200];
-  std::snprintf(ready, sizeof ready, "%zu axes enabled, SYNC every %.3g ms on %s from %s", config_.axes.size(),
-                std::chrono::duration<double, std::milli>(config_.bus.sync_period).count(),
-                config_.bus.interface.c_str(), kernel_sync_ ? "the kernel (CAN_BCM)" : "user space");
+  std::string ready = std::to_string(config_.axes.size()) + " axes enabled";
+  for (std::size_t b = 0; b < config_.buses.size(); ++b) {
+    char one[200];
+    std::snprintf(one, sizeof one, "%s SYNC every %.3g ms on %s from %s", b == 0 ? "," : ";",
+                  std::chrono::duration<double, std::milli>(config_.buses[b].sync_period).count(),
+                  config_.buses[b].interface.c_str(), buses_[b].kernel_sync ? "the kernel (CAN_BCM)" : "user space");
+    ready += one;
+  }
   log(6, std::string("ready: ") + ready + ", control socket " + config_.control.socket, with_id(message_id::kReady));
   notify_.ready(ready);
   loop();
@@ -85,7 +89,9 @@ void Daemon::open_logs() {
   make_directories(config_.log.directory);
   moves_ = MoveLog(config_.log.directory + "/moves.jsonl");
   moves_.open();
-  metrics_ = std::make_unique<Metrics>(axis_names_, config_.bus.interface);
+  std::vector<std::string> interfaces;
+  for (const auto& b : config_.buses) interfaces.push_back(b.interface);
+  metrics_ = std::make_unique<Metrics>(axis_names_, interfaces);
   if (!config_.metrics.textfile.empty()) {
     const std::string dir = std::filesystem::path(config_.metrics.textfile).parent_path().string();
     if (::access(dir.c_str(), W_OK) != 0) {
@@ -106,98 +112,128 @@ void Daemon::open_logs() {
 }
 
 void Daemon::open_buses() {
-  notify_.status("opening " + config_.bus.interface);
-  if (config_.bus.simulated()) {
-    notify_.status("starting the simulated drives");
-    simulation_ = std::make_unique<Simulation>(config_);
-    log(5, "bus.interface is sim: " + simulation_->describe());
+  buses_.resize(config_.buses.size());
+  for (std::size_t b = 0; b < config_.buses.size(); ++b) {
+    const config::BusConfig& bc = config_.buses[b];
+    BusLink& link = buses_[b];
+    notify_.status("opening " + bc.interface);
+    if (bc.simulated()) {
+      notify_.status("starting the simulated drives");
+      link.simulation = std::make_unique<Simulation>(config_, b);
+      log(5, "bus '" + bc.name + "' is simulated: " + link.simulation->describe());
+    }
+    link.worker_bus = open_bus(b, false);
+    link.rt = open_bus(b, true);
+    if (config_.log.trace_candump) link.trace = open_bus(b, false);
+    // The cycle's socket sees what the cycle uses: NMT, SYNC and EMCY, the four TPDOs, heartbeats
+    // (and error frames), never the SDO traffic of the worker and of commissioning tools.
+    namespace cob = canopen::cob;
+    const std::array<canopen::Filter, 7> rt_filters{
+        canopen::Filter::standard(cob::kNmt, 0x7FF),
+        canopen::Filter::standard(cob::kSync, cob::kFunctionCodeMask),
+        canopen::Filter::standard(cob::kTpdo1Base, cob::kFunctionCodeMask),
+        canopen::Filter::standard(cob::tpdo(2, 0), cob::kFunctionCodeMask),
+        canopen::Filter::standard(cob::tpdo(3, 0), cob::kFunctionCodeMask),
+        canopen::Filter::standard(cob::tpdo(4, 0), cob::kFunctionCodeMask),
+        canopen::Filter::standard(cob::kHeartbeatBase, cob::kFunctionCodeMask)};
+    if (auto ec = link.rt->set_filters(rt_filters))
+      throw std::runtime_error(bc.interface + ": cannot set CAN filters: " + ec.message());
   }
-  worker_bus_ = open_bus(false);
-  rt_bus_ = open_bus(true);
-  if (config_.log.trace_candump) trace_bus_ = open_bus(false);
-  // The cycle's socket sees what the cycle uses: NMT, SYNC and EMCY, the four TPDOs, heartbeats
-  // (and error frames), never the SDO traffic of the worker and of commissioning tools.
-  namespace cob = canopen::cob;
-  const std::array<canopen::Filter, 7> rt_filters{
-      canopen::Filter::standard(cob::kNmt, 0x7FF),
-      canopen::Filter::standard(cob::kSync, cob::kFunctionCodeMask),
-      canopen::Filter::standard(cob::kTpdo1Base, cob::kFunctionCodeMask),
-      canopen::Filter::standard(cob::tpdo(2, 0), cob::kFunctionCodeMask),
-      canopen::Filter::standard(cob::tpdo(3, 0), cob::kFunctionCodeMask),
-      canopen::Filter::standard(cob::tpdo(4, 0), cob::kFunctionCodeMask),
-      canopen::Filter::standard(cob::kHeartbeatBase, cob::kFunctionCodeMask)};
-  if (auto ec = rt_bus_->set_filters(rt_filters)) throw std::runtime_error("cannot set CAN filters: " + ec.message());
 }
 
+// Every bus at once: each is listened to for the same window.
 void Daemon::listen_for_other_masters() {
-  const auto listen = std::max<std::chrono::milliseconds>(
-      std::chrono::milliseconds{300},
-      std::chrono::duration_cast<std::chrono::milliseconds>(3 * config_.bus.sync_period));
+  std::chrono::milliseconds listen{300};
+  for (const auto& bc : config_.buses)
+    listen = std::max(listen, std::chrono::duration_cast<std::chrono::milliseconds>(3 * bc.sync_period));
   const auto deadline = Clock::now() + listen;
-  const unsigned own_heartbeat = canopen::cob::heartbeat(static_cast<canopen::NodeId>(config_.bus.master_node_id));
   while (Clock::now() < deadline) {
-    std::error_code ec;
-    if (!worker_bus_->wait(std::chrono::milliseconds{10}, ec)) continue;
-    canopen::ReceivedFrame r;
-    for (int i = 0; i < 10000 && worker_bus_->receive(r, ec); ++i) {
-      const canopen::Frame& f = r.frame;
-      if (f.kind() != canopen::FrameKind::kData || f.extended()) continue;
-      const std::uint32_t id = f.id();
-      const char* what = id == canopen::cob::kSync     ? "a SYNC"
-                         : id == canopen::cob::kNmt    ? "an NMT command"
-                         : canopen::cob::is_sdo_rx(id) ? "an SDO request"
-                         : id == own_heartbeat         ? "a heartbeat from bus.master_node_id"
-                                                       : nullptr;
-      if (what == nullptr) continue;
-      throw std::runtime_error("another master is on " + config_.bus.interface + ": it sent " + what + " (COB-ID " +
-                               canopen::cob_id_hex(id) +
-                               ") while jouled listened before sending anything; stop it (another jouled? systemctl "
-                               "status jouled), or give this jouled its own bus");
-    }
-  }
-}
-
-void Daemon::wait_for_boot() {
-  std::set<unsigned> missing;
-  for (const auto& a : config_.axes) missing.insert(a.node);
-  for (int attempt = 0; attempt < 2 && !missing.empty(); ++attempt) {
-    // The master resets the nodes it owns, so each starts from its power-on state.
-    for (unsigned n : missing) {
-      if (auto ec =
-              worker_bus_->send(canopen::nmt_frame(canopen::NmtCommand::kResetNode, static_cast<canopen::NodeId>(n)))) {
-        throw std::runtime_error("cannot send on " + config_.bus.interface + ": " + ec.message());
-      }
-    }
-    const auto deadline = Clock::now() + config_.bus.boot_timeout;
-    while (!missing.empty() && Clock::now() < deadline) {
+    for (std::size_t b = 0; b < buses_.size(); ++b) {
+      const config::BusConfig& bc = config_.buses[b];
+      canopen::Bus& bus = *buses_[b].worker_bus;
+      const unsigned own_heartbeat = canopen::cob::heartbeat(static_cast<canopen::NodeId>(bc.master_node_id));
       std::error_code ec;
-      if (!worker_bus_->wait(std::chrono::milliseconds{20}, ec)) continue;
+      if (!bus.wait(std::chrono::milliseconds{10 / static_cast<int>(buses_.size()) + 1}, ec)) continue;
       canopen::ReceivedFrame r;
-      for (int i = 0; i < 10000 && worker_bus_->receive(r, ec); ++i) {
-        const auto heard = canopen::parse_error_control(r.frame);
-        if (heard && heard->state == canopen::NmtState::kBootUp) missing.erase(heard->node);
+      for (int i = 0; i < 10000 && bus.receive(r, ec); ++i) {
+        const canopen::Frame& f = r.frame;
+        if (f.kind() != canopen::FrameKind::kData || f.extended()) continue;
+        const std::uint32_t id = f.id();
+        const char* what = id == canopen::cob::kSync     ? "a SYNC"
+                           : id == canopen::cob::kNmt    ? "an NMT command"
+                           : canopen::cob::is_sdo_rx(id) ? "an SDO request"
+                           : id == own_heartbeat         ? "a heartbeat from its master_node_id"
+                                                         : nullptr;
+        if (what == nullptr) continue;
+        throw std::runtime_error("another master is on " + bc.interface + ": it sent " + what + " (COB-ID " +
+                                 canopen::cob_id_hex(id) +
+                                 ") while jouled listened before sending anything; stop it (another jouled? "
+                                 "systemctl status jouled), or give this jouled its own bus");
       }
     }
-    if (!missing.empty() && attempt == 0)
-      log(4, "no boot-up yet from " + std::to_string(missing.size()) + " node(s); resetting them again");
-  }
-  if (!missing.empty()) {
-    std::string nodes;
-    for (unsigned n : missing) nodes += (nodes.empty() ? "" : ", ") + std::to_string(n);
-    throw std::runtime_error(
-        "no boot-up from node " + nodes + " on " + config_.bus.interface + " within " +
-        std::to_string(config_.bus.boot_timeout.count()) +
-        " ms after two NMT resets: check power, wiring, termination, node ids and bus.bitrate (candump " +
-        config_.bus.interface + " shows what is there)");
   }
 }
 
-std::unique_ptr<canopen::Bus> Daemon::open_bus(bool realtime) const {
-  if (simulation_) return simulation_->connect(realtime ? "jouled-rt" : "jouled");
+// Every bus at once: each bus's nodes are reset and their boot-ups awaited within its own
+// boot_timeout, twice at most.
+void Daemon::wait_for_boot() {
+  const std::size_t n = buses_.size();
+  std::vector<std::set<unsigned>> missing(n);
+  for (const auto& a : config_.axes) missing[a.bus].insert(a.node);
+  auto any_missing = [&] {
+    return std::any_of(missing.begin(), missing.end(), [](const auto& m) { return !m.empty(); });
+  };
+  for (int attempt = 0; attempt < 2 && any_missing(); ++attempt) {
+    std::vector<Clock::time_point> deadline(n);
+    for (std::size_t b = 0; b < n; ++b) {
+      // The master resets the nodes it owns, so each starts from its power-on state.
+      for (unsigned node : missing[b]) {
+        if (auto ec = buses_[b].worker_bus->send(
+                canopen::nmt_frame(canopen::NmtCommand::kResetNode, static_cast<canopen::NodeId>(node)))) {
+          throw std::runtime_error("cannot send on " + config_.buses[b].interface + ": " + ec.message());
+        }
+      }
+      deadline[b] = Clock::now() + config_.buses[b].boot_timeout;
+    }
+    for (bool waiting = true; waiting;) {
+      waiting = false;
+      for (std::size_t b = 0; b < n; ++b) {
+        if (missing[b].empty() || Clock::now() >= deadline[b]) continue;
+        waiting = true;
+        std::error_code ec;
+        if (!buses_[b].worker_bus->wait(std::chrono::milliseconds{20 / static_cast<int>(n) + 1}, ec)) continue;
+        canopen::ReceivedFrame r;
+        for (int i = 0; i < 10000 && buses_[b].worker_bus->receive(r, ec); ++i) {
+          const auto heard = canopen::parse_error_control(r.frame);
+          if (heard && heard->state == canopen::NmtState::kBootUp) missing[b].erase(heard->node);
+        }
+      }
+    }
+    for (std::size_t b = 0; b < n; ++b) {
+      if (!missing[b].empty() && attempt == 0)
+        log(4, "no boot-up yet from " + std::to_string(missing[b].size()) + " node(s) on " +
+                   config_.buses[b].interface + "; resetting them again");
+    }
+  }
+  for (std::size_t b = 0; b < n; ++b) {
+    if (missing[b].empty()) continue;
+    const config::BusConfig& bc = config_.buses[b];
+    std::string nodes;
+    for (unsigned node : missing[b]) nodes += (nodes.empty() ? "" : ", ") + std::to_string(node);
+    throw std::runtime_error("no boot-up from node " + nodes + " on " + bc.interface + " within " +
+                             std::to_string(bc.boot_timeout.count()) +
+                             " ms after two NMT resets: check power, wiring, termination, node ids and the bus's "
+                             "bitrate (candump " +
+                             bc.interface + " shows what is there)");
+  }
+}
+
+std::unique_ptr<canopen::Bus> Daemon::open_bus(std::size_t bus, bool realtime) const {
+  if (buses_[bus].simulation) return buses_[bus].simulation->connect(realtime ? "jouled-rt" : "jouled");
   canopen::SocketCanOptions options;
   // The cycle never waits: a full transmit queue fails its send at once (counted), no retry pause.
   if (realtime) options.tx_retry.max_retries = 0;
-  return std::make_unique<canopen::SocketCanBus>(config_.bus.interface, options);
+  return std::make_unique<canopen::SocketCanBus>(config_.buses[bus].interface, options);
 }
 
 AxisSetup axis_setup(const config::AxisConfig& a, const drives::DriveUnits& units,
@@ -225,54 +261,69 @@ AxisSetup axis_setup(const config::AxisConfig& a, const drives::DriveUnits& unit
 }
 
 void Daemon::start_cycle() {
-  CycleSetup setup;
-  setup.period = config_.bus.sync_period;
-  setup.master_node = static_cast<canopen::NodeId>(config_.bus.master_node_id);
-  setup.master_heartbeat = config_.bus.master_heartbeat;
-  for (std::size_t i = 0; i < config_.axes.size(); ++i)
-    setup.axes.push_back(axis_setup(config_.axes[i], units_[i], current_feedback_[i]));
-  // What the cycle's socket queued during set-up (jouled's own resets, the boot-ups) is old news.
-  {
-    canopen::ReceivedFrame old;
-    std::error_code ec;
-    for (int i = 0; i < 100000 && rt_bus_->receive(old, ec); ++i) {}
-  }
-  // The SYNC from the kernel's timer where it can (CAN_BCM), else from the cycle.
-  if (config_.bus.sync != config::BusConfig::SyncSource::kUser && !config_.bus.simulated()) {
-    try {
-      kernel_sync_ = std::make_unique<canopen::KernelSync>(config_.bus.interface);
-    } catch (const std::system_error& e) {
-      if (config_.bus.sync == config::BusConfig::SyncSource::kKernel) {
-        throw std::runtime_error(std::string("bus.sync is kernel but ") + e.what());
-      }
-      log(4, std::string("SYNC from user space: ") + e.what() + "; a late cycle then delays its SYNC");
-    }
-  }
-  setup.kernel_sync = kernel_sync_ != nullptr;
-  setup.sync_counter = static_cast<std::uint8_t>(config_.bus.sync_counter);
-  cycle_ = std::make_unique<Cycle>(*rt_bus_, setup, config_.log.trace_csv);
-  cycle_->assume_booted(Clock::now());  // a node silent from now on is lost after its timeout
-  for (const auto& a : config_.axes) send_nmt(canopen::NmtCommand::kStart, a.node);
-
-  // Only SDO answers reach the worker's socket from now on.
-  const std::array<canopen::Filter, 1> sdo_filter{
-      canopen::Filter::standard(canopen::cob::kSdoTxBase, canopen::cob::kFunctionCodeMask)};
-  if (auto ec = worker_bus_->set_filters(sdo_filter))
-    throw std::runtime_error("cannot set CAN filters: " + ec.message());
-  if (auto ec = worker_bus_->set_error_frames(false))
-    throw std::runtime_error("cannot turn error frames off: " + ec.message());
-  worker_ = std::make_unique<canopen::Master>(*worker_bus_);
-  canopen::SdoConfig sdo;
-  sdo.timeout = config_.bus.sdo_timeout;
-  for (const auto& a : config_.axes) worker_->add_node(static_cast<canopen::NodeId>(a.node), sdo);
-
+  std::vector<std::unique_ptr<Cycle>> cycles;
+  std::vector<std::vector<std::size_t>> axes;
   RealtimeOptions rto;
   rto.priority = config_.realtime.priority;
   rto.cpu = config_.realtime.cpu;
-  rto.kernel_sync = kernel_sync_.get();
-  rto.phase = config::cycle_phase(config_);
-  rto.sync_counter = static_cast<std::uint8_t>(config_.bus.sync_counter);
-  rt_ = std::make_unique<RealtimeThread>(*cycle_, rto);
+  for (std::size_t b = 0; b < buses_.size(); ++b) {
+    const config::BusConfig& bc = config_.buses[b];
+    BusLink& link = buses_[b];
+    CycleSetup setup;
+    setup.period = bc.sync_period;
+    setup.master_node = static_cast<canopen::NodeId>(bc.master_node_id);
+    setup.master_heartbeat = bc.master_heartbeat;
+    axes.push_back(config_.axes_on(b));
+    for (std::size_t i : axes.back())
+      setup.axes.push_back(axis_setup(config_.axes[i], units_[i], current_feedback_[i]));
+    // What the cycle's socket queued during set-up (jouled's own resets, the boot-ups) is old news.
+    {
+      canopen::ReceivedFrame old;
+      std::error_code ec;
+      for (int i = 0; i < 100000 && link.rt->receive(old, ec); ++i) {}
+    }
+    // The SYNC from the kernel's timer where it can (CAN_BCM), else from the cycle.
+    if (bc.sync != config::BusConfig::SyncSource::kUser && !bc.simulated()) {
+      try {
+        link.kernel_sync = std::make_unique<canopen::KernelSync>(bc.interface);
+      } catch (const std::system_error& e) {
+        if (bc.sync == config::BusConfig::SyncSource::kKernel) {
+          throw std::runtime_error("bus '" + bc.name + "': sync is kernel but " + e.what());
+        }
+        log(4, bc.interface + ": SYNC from user space: " + e.what() + "; a late cycle then delays its SYNC");
+      }
+    }
+    setup.kernel_sync = link.kernel_sync != nullptr;
+    setup.sync_counter = static_cast<std::uint8_t>(bc.sync_counter);
+    cycles.push_back(std::make_unique<Cycle>(*link.rt, setup, config_.log.trace_csv));
+    RealtimeLane lane;
+    lane.kernel_sync = link.kernel_sync.get();
+    lane.phase = config::cycle_phase(config_, b);
+    lane.sync_counter = static_cast<std::uint8_t>(bc.sync_counter);
+    rto.lanes.push_back(lane);
+  }
+  machine_ = std::make_unique<Machine>(std::move(cycles), axes, config_.stop_all_on_fault);
+  machine_->assume_booted(Clock::now());  // a node silent from now on is lost after its timeout
+  for (const auto& a : config_.axes) send_nmt(a.bus, canopen::NmtCommand::kStart, a.node);
+
+  for (std::size_t b = 0; b < buses_.size(); ++b) {
+    BusLink& link = buses_[b];
+    const std::string& name = config_.buses[b].interface;
+    // Only SDO answers reach the worker's socket from now on.
+    const std::array<canopen::Filter, 1> sdo_filter{
+        canopen::Filter::standard(canopen::cob::kSdoTxBase, canopen::cob::kFunctionCodeMask)};
+    if (auto ec = link.worker_bus->set_filters(sdo_filter))
+      throw std::runtime_error(name + ": cannot set CAN filters: " + ec.message());
+    if (auto ec = link.worker_bus->set_error_frames(false))
+      throw std::runtime_error(name + ": cannot turn error frames off: " + ec.message());
+    link.worker = std::make_unique<canopen::Master>(*link.worker_bus);
+    canopen::SdoConfig sdo;
+    sdo.timeout = config_.buses[b].sdo_timeout;
+    for (const auto& a : config_.axes) {
+      if (a.bus == b) link.worker->add_node(static_cast<canopen::NodeId>(a.node), sdo);
+    }
+  }
+  rt_ = std::make_unique<RealtimeThread>(*machine_, rto);
   for (const auto& w : rt_->warnings()) log(4, w);
 }
 
@@ -383,13 +434,15 @@ void Daemon::apply(std::size_t i, const Configured& c) {
       axis_fields(i));
 }
 
-void Daemon::configure(std::size_t i) { apply(i, setup_axis(*worker_bus_, config_.axes[i], config_.bus)); }
+void Daemon::configure(std::size_t i) {
+  apply(i, setup_axis(*buses_[bus_of(i)].worker_bus, config_.axes[i], bus_config(i)));
+}
 
 void Daemon::enable_all() {
   Command c;
   c.type = Command::Type::kEnable;
   c.axes = static_cast<AxisMask>((AxisMask{1} << config_.axes.size()) - 1);
-  cycle_->submit(c);
+  machine_->submit(c);
   notify_.status("enabling the drives");
   const auto deadline = Clock::now() + kEnableWait;
   std::set<std::size_t> enabled;
@@ -402,7 +455,7 @@ void Daemon::enable_all() {
       throw std::runtime_error("axes not enabled within " + std::to_string(kEnableWait.count()) + " s: " + names);
     }
     Event e;
-    while (cycle_->next_event(e)) {
+    while (machine_->next_event(e)) {
       if (e.type == Event::Type::kEnabled) enabled.insert(e.axis);
       if (e.type == Event::Type::kEnableFailed) {
         throw std::runtime_error("axis '" + config_.axes[e.axis].name + "' cannot be enabled: " +

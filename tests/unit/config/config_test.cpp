@@ -33,8 +33,8 @@ const std::string kAxis = R"(axes:
 TEST(Config, the_shipped_examples_load) {
   const Config real = load(JOULE_SOURCE_DIR "/config/joule.yaml");
   ASSERT_EQ(real.axes.size(), 2U);
-  EXPECT_EQ(real.bus.interface, "can0");
-  EXPECT_EQ(real.bus.sync_period, 5ms);
+  EXPECT_EQ(real.buses[0].interface, "can0");
+  EXPECT_EQ(real.buses[0].sync_period, 5ms);
   EXPECT_EQ(real.axes[0].name, "lift");
   EXPECT_EQ(real.axes[0].mode, drives::StreamMode::kCsp);
   EXPECT_DOUBLE_EQ(real.axes[0].motor.model.gear_ratio, 50);
@@ -45,7 +45,7 @@ TEST(Config, the_shipped_examples_load) {
   EXPECT_EQ(real.realtime.cpu, 1);
   EXPECT_TRUE(real.warnings.empty());
   const Config demo = load(JOULE_SOURCE_DIR "/config/demo.yaml");
-  EXPECT_EQ(demo.bus.interface, "vcan0");
+  EXPECT_EQ(demo.buses[0].interface, "vcan0");
   EXPECT_THAT(demo.axes[0].eds, HasSubstr("drives/joule-vdrive.eds"));  // checked against the vdrive's EDS
 }
 
@@ -234,8 +234,8 @@ TEST(Config, the_current_feedback_names_a_manufacturer_object_checked_against_th
   EXPECT_THAT(error_of(kAxis + "    eds: ../drives/joule-vdrive.eds\n    feedback: {current_mean: \"0x2011:00\"}\n"),
               HasSubstr("0x2011:00"));
   // The mean current makes the second TPDO 8 bytes long.
-  EXPECT_GT(parse(kAxis + "    feedback: {current_mean: \"0x2010:00\"}\n", "jouled.yaml", "").bus_load,
-            parse(kAxis, "jouled.yaml", "").bus_load);
+  EXPECT_GT(parse(kAxis + "    feedback: {current_mean: \"0x2010:00\"}\n", "jouled.yaml", "").buses[0].load,
+            parse(kAxis, "jouled.yaml", "").buses[0].load);
 }
 
 TEST(Config, supervision_and_encoder_keys_are_read_and_checked) {
@@ -243,8 +243,8 @@ TEST(Config, supervision_and_encoder_keys_are_read_and_checked) {
       parse("bus: {master_node_id: 100, master_heartbeat_ms: 50}\n" + kAxis +
                 "    on_master_lost: disable\n    encoder_type: absolute\n    limits: {max_duration_s: 20}\n",
             "jouled.yaml", "");
-  EXPECT_EQ(c.bus.master_node_id, 100U);
-  EXPECT_EQ(c.bus.master_heartbeat, 50ms);
+  EXPECT_EQ(c.buses[0].master_node_id, 100U);
+  EXPECT_EQ(c.buses[0].master_heartbeat, 50ms);
   EXPECT_EQ(c.axes[0].on_master_lost, MasterLost::kDisable);
   EXPECT_TRUE(c.axes[0].absolute_encoder);
   EXPECT_DOUBLE_EQ(c.axes[0].limits.max_duration_s, 20.0);
@@ -252,7 +252,8 @@ TEST(Config, supervision_and_encoder_keys_are_read_and_checked) {
   EXPECT_THAT(error_of(kAxis + "    on_master_lost: explode\n"),
               HasSubstr("expected quick_stop, disable, fault or none"));
   EXPECT_THAT(error_of(kAxis + "    encoder_type: optical\n"), HasSubstr("expected absolute or incremental"));
-  EXPECT_THAT(error_of("bus: {master_node_id: 2}\n" + kAxis), HasSubstr("is jouled's own (bus.master_node_id)"));
+  EXPECT_THAT(error_of("bus: {master_node_id: 2}\n" + kAxis),
+              HasSubstr("is jouled's own on bus 'can0' (master_node_id)"));
   EXPECT_THAT(error_of("bus: {master_node_id: 0}\n" + kAxis), HasSubstr("bus.master_node_id"));
   EXPECT_THAT(error_of(kAxis + "    limits: {max_duration_s: 1e9}\n"), HasSubstr("limits.max_duration_s"));
 }
@@ -279,7 +280,7 @@ TEST(Config, an_axis_names_the_identity_of_its_drive_and_its_eds_adds_to_it) {
 TEST(Config, the_bus_load_is_computed_warned_and_refused) {
   EXPECT_EQ(frame_bits(8), 34U + 64U + (34U + 64U - 1U) / 4U + 13U);
   Config c = parse(kAxis + "bus: {bitrate: 1000000, sync_period_ms: 1}\n");
-  EXPECT_NEAR(c.bus_load, (frame_bits(0) + frame_bits(6) + frame_bits(8) + frame_bits(4)) / 1000.0, 1e-12);
+  EXPECT_NEAR(c.buses[0].load, (frame_bits(0) + frame_bits(6) + frame_bits(8) + frame_bits(4)) / 1000.0, 1e-12);
   EXPECT_TRUE(c.warnings.empty());
   std::string many = "bus: {bitrate: 500000, sync_period_ms: 2}\naxes:\n";
   for (int n = 2; n <= 3; ++n)
@@ -301,10 +302,10 @@ TEST(Config, the_bus_load_is_computed_warned_and_refused) {
 }
 
 TEST(Config, the_sync_source_and_counter_are_read_and_checked) {
-  EXPECT_EQ(parse(kAxis).bus.sync, BusConfig::SyncSource::kAuto);
-  EXPECT_EQ(parse(kAxis + "bus: {sync: kernel, sync_counter: 16}\n").bus.sync, BusConfig::SyncSource::kKernel);
-  EXPECT_EQ(parse(kAxis + "bus: {sync: user}\n").bus.sync, BusConfig::SyncSource::kUser);
-  EXPECT_EQ(parse(kAxis + "bus: {sync_counter: 240}\n").bus.sync_counter, 240U);
+  EXPECT_EQ(parse(kAxis).buses[0].sync, BusConfig::SyncSource::kAuto);
+  EXPECT_EQ(parse(kAxis + "bus: {sync: kernel, sync_counter: 16}\n").buses[0].sync, BusConfig::SyncSource::kKernel);
+  EXPECT_EQ(parse(kAxis + "bus: {sync: user}\n").buses[0].sync, BusConfig::SyncSource::kUser);
+  EXPECT_EQ(parse(kAxis + "bus: {sync_counter: 240}\n").buses[0].sync_counter, 240U);
   EXPECT_THAT(error_of(kAxis + "bus: {sync: bcm}\n"),
               HasSubstr("bus.sync = bcm: expected auto, kernel (CAN_BCM) or user"));
   EXPECT_THAT(error_of(kAxis + "bus: {sync_counter: 1}\n"), HasSubstr("overflow is 2..240"));
@@ -313,10 +314,68 @@ TEST(Config, the_sync_source_and_counter_are_read_and_checked) {
   // The counter's byte counts in the load; the cycle's phase after a kernel SYNC lies after the
   // TPDOs and before the period's end.
   const Config c = parse(kAxis + "bus: {bitrate: 1000000, sync_period_ms: 2, sync_counter: 10}\n");
-  EXPECT_NEAR(c.bus_load, (frame_bits(1) + frame_bits(6) + frame_bits(8) + frame_bits(4)) / 2000.0, 1e-12);
+  EXPECT_NEAR(c.buses[0].load, (frame_bits(1) + frame_bits(6) + frame_bits(8) + frame_bits(4)) / 2000.0, 1e-12);
   const auto phase = cycle_phase(c);
   EXPECT_GT(phase, std::chrono::nanoseconds{(frame_bits(1) + frame_bits(8) + frame_bits(4)) * 1000});
   EXPECT_LT(phase, std::chrono::microseconds{2000});
+}
+
+TEST(Config, several_buses_each_with_its_axes_sync_and_load) {
+  const std::string two = R"(buses:
+  - {name: base, interface: can0, bitrate: 1000000, sync_period_ms: 2}
+  - {name: arm, interface: can1, bitrate: 500000, sync_period_ms: 4, master_node_id: 100}
+stop_all_on_fault: false
+axes:
+  - {name: left, bus: base, node: 2, motor: {torque_constant: 0.1}}
+  - {name: right, bus: base, node: 3, motor: {torque_constant: 0.1}}
+  - {name: shoulder, bus: arm, node: 2, motor: {torque_constant: 0.1}}
+)";
+  const Config c = parse(two);
+  ASSERT_EQ(c.buses.size(), 2U);
+  EXPECT_EQ(c.buses[1].name, "arm");
+  EXPECT_EQ(c.buses[1].interface, "can1");
+  EXPECT_EQ(c.buses[1].sync_period, 4ms);
+  EXPECT_EQ(c.buses[1].master_node_id, 100U);
+  EXPECT_FALSE(c.stop_all_on_fault);
+  EXPECT_EQ(c.axes[2].bus, 1U);  // node 2 on another bus is another node
+  EXPECT_EQ(c.axes_on(0), (std::vector<std::size_t>{0, 1}));
+  EXPECT_EQ(c.axes_on(1), (std::vector<std::size_t>{2}));
+  // Each bus's load counts its own axes at its own rate and period.
+  EXPECT_NEAR(c.buses[0].load, (frame_bits(0) + 2 * (frame_bits(6) + frame_bits(8) + frame_bits(4))) / 2000.0, 1e-12);
+  EXPECT_NEAR(c.buses[1].load, (frame_bits(0) + frame_bits(6) + frame_bits(8) + frame_bits(4)) / 2000.0, 1e-12);
+  EXPECT_TRUE(parse(kAxis).stop_all_on_fault);    // the default: one machine
+  EXPECT_EQ(parse(kAxis).buses[0].name, "can0");  // the single bus is named after its interface
+  EXPECT_EQ(parse("bus: {interface: can1}\n" + kAxis + "    bus: can1\n").axes[0].bus, 0U);
+
+  auto replace_in = [](std::string text, const std::string& from, const std::string& to) {
+    const auto at = text.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    if (at != std::string::npos) text.replace(at, from.size(), to);
+    return text;
+  };
+  auto replace = [&](const std::string& from, const std::string& to) { return replace_in(two, from, to); };
+  EXPECT_THAT(error_of(replace("bus: arm", "bus: wrist")),
+              HasSubstr("bus 'wrist' is not configured (buses: base, arm)"));
+  EXPECT_THAT(error_of(replace(", bus: arm", "")), HasSubstr("axis 'shoulder' needs 'bus'"));
+  EXPECT_THAT(error_of(replace("name: arm, interface: can1", "name: arm, interface: can0")),
+              HasSubstr("interface can0 is given to two buses"));
+  EXPECT_THAT(error_of(replace("name: arm,", "name: base,")), HasSubstr("bus name 'base' is used twice"));
+  EXPECT_THAT(error_of(replace("name: arm,", "")), HasSubstr("buses[1] needs 'name'"));
+  EXPECT_THAT(error_of(replace("name: arm,", "name: \"a b\",")), HasSubstr("expected 1..32 letters"));
+  EXPECT_THAT(error_of(replace("right, bus: base, node: 3", "right, bus: base, node: 2")),
+              HasSubstr("node 2 is used by two axes on bus 'base'"));
+  EXPECT_THAT(error_of(replace("shoulder, bus: arm, node: 2", "shoulder, bus: arm, node: 100")),
+              HasSubstr("node 100 is jouled's own on bus 'arm'"));
+  EXPECT_THAT(error_of(replace("bitrate: 500000,", "bitrat: 500000,")), HasSubstr("unknown key 'bitrat' in buses[1]"));
+  EXPECT_THAT(error_of(replace("sync_period_ms: 4", "sync_period_ms: 0")), HasSubstr("buses[1].sync_period_ms"));
+  EXPECT_THAT(error_of(replace("  - {name: shoulder, bus: arm, node: 2, motor: {torque_constant: 0.1}}\n", "")),
+              HasSubstr("bus 'arm' has no axis"));
+  EXPECT_THAT(error_of("bus: {interface: can0}\n" + two), HasSubstr("give one bus as bus: or a list as buses:"));
+  EXPECT_THAT(error_of("buses: []\n" + kAxis), HasSubstr("buses: expected a list of 1..8 buses"));
+  // Two simulated buses are two in-process networks.
+  const std::string sims =
+      replace_in(replace("interface: can0", "interface: sim"), "interface: can1", "interface: sim");
+  EXPECT_EQ(parse(sims).buses[1].interface, "sim");
 }
 
 }  // namespace

@@ -19,7 +19,10 @@ namespace joule::config {
 
 inline constexpr std::size_t kMaxAxes = 16;  // the real-time cycle's fixed capacity
 
+// One CAN bus: its own interface, bit rate, SYNC and master heartbeat. jouled keeps every bus's
+// cycle in one real-time thread; each axis names its bus.
 struct BusConfig {
+  std::string name = "can0";  // what axes and commands call it (the single `bus:` is named after its interface)
   std::string interface = "can0";
   unsigned bitrate = 500000;
   std::chrono::microseconds sync_period{10000};
@@ -33,9 +36,11 @@ struct BusConfig {
   enum class SyncSource : std::uint8_t { kAuto, kKernel, kUser };
   SyncSource sync = SyncSource::kAuto;
   unsigned sync_counter = 0;  // the SYNC counter's overflow value 2..240 (0x1019); 0: no counter
+  double load = 0.0;          // fraction of the bitrate the cycle needs (cycle_bus_load)
   // A simulated bus (interface: sim): in-process virtual drives instead of CAN.
   bool simulated() const noexcept { return interface == "sim"; }
 };
+inline constexpr std::size_t kMaxBuses = 8;
 
 // What a drive does when it loses jouled's heartbeat (0x6007, CiA 402).
 enum class MasterLost : std::int16_t { kNone = 0, kFault = 1, kDisable = 2, kQuickStop = 3 };
@@ -92,6 +97,7 @@ constexpr bool homing_moves(int method) noexcept { return method != 35 && method
 
 struct AxisConfig {
   std::string name;
+  std::size_t bus = 0;  // index into Config::buses
   unsigned node = 0;
   drives::StreamMode mode = drives::StreamMode::kCsp;
   std::string eds;  // optional: the mapping is checked against it
@@ -146,14 +152,20 @@ struct RealtimeConfig {
 };
 
 struct Config {
-  BusConfig bus;
+  std::vector<BusConfig> buses{BusConfig{}};  // `bus:` (one) or `buses:` (a list), never empty
   std::vector<AxisConfig> axes;
+  // A fault on one bus (a drive fault, a lost node, bus-off) stops that bus's axes; with this
+  // set, every other bus's moving axes ramp down as well (one machine), else they move on.
+  bool stop_all_on_fault = true;
   ControlConfig control;
   LogConfig log;
   RealtimeConfig realtime;
   MetricsConfig metrics;
   std::vector<std::string> warnings;  // e.g. a bus load above 70 %
-  double bus_load = 0.0;              // fraction of the bitrate the cycle needs
+
+  const BusConfig& bus_of(const AxisConfig& axis) const { return buses.at(axis.bus); }
+  // The axes on bus `bus`, as indices into axes, in order.
+  std::vector<std::size_t> axes_on(std::size_t bus) const;
 };
 
 // Parses and checks; throws ConfigError. `source` names the file in messages; relative EDS paths
@@ -163,14 +175,14 @@ Config load(const std::string& path);
 
 // Bits on the wire for a classic frame of `dlc` bytes with an 11-bit id, worst-case stuffing.
 unsigned frame_bits(unsigned dlc) noexcept;
-// The cycle's bus load: per SYNC the SYNC frame and, per axis, its RPDO (6 bytes) and two TPDOs
-// (8 and 4 bytes), as drive setup configures them.
-double cycle_bus_load(const Config& config) noexcept;
-// How many axes like the configured ones (the heaviest of them) fit in a SYNC period at the
-// bitrate, by the arithmetic of cycle_bus_load.
-std::size_t max_axes(const Config& config) noexcept;
-// With a kernel SYNC, how long after each SYNC the cycle runs: once every TPDO of that SYNC has
-// had its time on the wire, plus a margin (a tenth of the period, 100 µs at least).
-std::chrono::nanoseconds cycle_phase(const Config& config) noexcept;
+// The cycle's load of bus `bus`: per SYNC the SYNC frame and, per axis on it, its RPDO (6 bytes)
+// and two TPDOs (8 and 4 bytes), as drive setup configures them.
+double cycle_bus_load(const Config& config, std::size_t bus = 0) noexcept;
+// How many axes like the bus's (the heaviest of them) fit in its SYNC period at its bitrate, by
+// the arithmetic of cycle_bus_load.
+std::size_t max_axes(const Config& config, std::size_t bus = 0) noexcept;
+// With a kernel SYNC, how long after each SYNC the bus's cycle runs: once every TPDO of that SYNC
+// has had its time on the wire, plus a margin (a tenth of the period, 100 µs at least).
+std::chrono::nanoseconds cycle_phase(const Config& config, std::size_t bus = 0) noexcept;
 
 }  // namespace joule::config

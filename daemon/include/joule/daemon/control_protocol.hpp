@@ -50,9 +50,11 @@ struct EnergyQuery {
 struct NmtRequest {
   canopen::NmtCommand command = canopen::NmtCommand::kStart;
   unsigned node = 0;  // 0: all nodes
+  std::string bus;    // the bus's name; empty: the one bus, or the one the node is on
 };
 struct SdoRequest {
   canopen::NodeId node = 0;
+  std::string bus;  // as NmtRequest's
   bool upload = true;
   std::uint16_t index = 0;
   std::uint8_t sub = 0;

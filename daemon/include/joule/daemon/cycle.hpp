@@ -90,6 +90,7 @@ enum class Reason : std::uint8_t {
   kNotHomed,       // refused: the axis must be homed first
   kHomingError,    // the drive reported a homing error (statusword bit 13)
   kHomingTimeout,  // the homing took longer than homing.timeout_ms
+  kOtherBus,       // a fault on another bus stopped the machine (stop_all_on_fault)
 };
 
 // The bus as the cycle sees it: up, or why it is not.
@@ -117,6 +118,10 @@ struct Command {
   std::uint32_t move_id = 0;
   AxisMask axes = 0;
   bool ok = true;  // kHomeDone: false when the mode could not be switched back (the axis stays unhomed)
+  // kMove: the first cycle whose tick (its instant on the real-time grid) is at or after this
+  // starts it; the epoch: the next cycle. A move over several buses gives each bus's cycle the
+  // same instant, so that they start in the same period on a shared grid.
+  std::chrono::steady_clock::time_point start_at{};
   std::array<profiles::Profile, kMaxAxes> profiles{};
 };
 
@@ -155,6 +160,7 @@ struct Event {
     kShutdownComplete,
   };
   Type type = Type::kMoveFinished;
+  std::uint8_t bus = 0;  // the bus whose cycle sent it (set by Machine; a Cycle knows only its own)
   std::uint8_t axis = 0;
   std::uint32_t move_id = 0;
   MoveResult result = MoveResult::kCompleted;
@@ -178,6 +184,7 @@ struct AxisStatus {
   bool needs_setup = false;          // it booted again: the worker reconfigures it before it moves
   bool position_unverified = false;  // an incremental encoder rebooted: moves wait for a confirmation
   bool homed = true;                 // false: it needs homing and has not been homed since its boot
+  BusState bus = BusState::kUp;      // its bus's state
   Phase phase = Phase::kHolding;
   std::uint32_t move_id = 0;  // while moving, settling or stopping
   double position_rad = 0.0;
@@ -267,7 +274,15 @@ class Cycle final : private canopen::MasterListener {
   Cycle(canopen::Bus& bus, const CycleSetup& setup, bool trace = false);
 
   // --- the real-time side
-  void step(TimePoint now) noexcept;
+  // `tick` is the cycle's instant on the real-time grid (origin + k·period), which a move's
+  // start_at is compared with; `now` when the cycle has no grid of its own.
+  void step(TimePoint now, TimePoint tick) noexcept;
+  void step(TimePoint now) noexcept { step(now, now); }
+  // How often a fault stopped this bus's axes (a drive fault, a lost node, a limit, the bus
+  // down or bus-off, another master): Machine stops the other buses when it grows.
+  std::uint64_t faults() const noexcept { return faults_; }
+  // Another bus faulted: every moving or homing axis ramps down (Reason::kOtherBus).
+  void stop_for_other_bus() noexcept;
   // The RT thread reports how late this cycle woke and how long step() took, whether it missed
   // the SYNC its RPDOs were for, and how many periods before it had no cycle.
   void record_timing(std::chrono::nanoseconds latency, std::chrono::nanoseconds work, bool late = false,
@@ -287,6 +302,7 @@ class Cycle final : private canopen::MasterListener {
 
   // --- the worker side
   bool submit(const Command& command) noexcept;
+  bool can_submit() const noexcept { return !commands_.full(); }  // the next submit succeeds
   bool next_event(Event& out) noexcept { return events_.pop(out); }
   bool next_trace(TraceSample& out) noexcept { return trace_.pop(out); }
   // Worker: trace these axes every cycle as well (an identification run), whatever the config says.
@@ -366,6 +382,8 @@ class Cycle final : private canopen::MasterListener {
   // Why an axis cannot start a move or a homing now (kNone: it can).
   Reason not_ready(const Axis& a) const noexcept;
   void start_move(const Command& command) noexcept;
+  // Refuses a move that waits for its start_at (a stop, a fault): kMoveRefused with `reason`.
+  void cancel_pending(Reason reason, AxisMask axes) noexcept;
   void run_axis(std::size_t index, TimePoint now) noexcept;
   void integrate_energy(Axis& a) noexcept;
   void check_feedback(std::size_t index) noexcept;
@@ -393,6 +411,10 @@ class Cycle final : private canopen::MasterListener {
   bool trace_enabled_;
   std::atomic<AxisMask> sample_axes_{0};
   SpscQueue<Command, 8> commands_;
+  Command pending_{};  // a move waiting for its start_at
+  bool has_pending_ = false;
+  TimePoint tick_{};
+  std::uint64_t faults_ = 0;
   SpscQueue<Event, 256> events_;
   SpscQueue<TraceSample, 8192> trace_;
   TripleBuffer<Status> status_;

@@ -28,6 +28,7 @@
 #include "joule/daemon/cycle.hpp"
 #include "joule/daemon/journal.hpp"
 #include "joule/daemon/logs.hpp"
+#include "joule/daemon/machine.hpp"
 #include "joule/daemon/metrics.hpp"
 #include "joule/daemon/move_log.hpp"
 #include "joule/daemon/notify.hpp"
@@ -76,6 +77,7 @@ class Daemon final : private ControlHandler {
     Json request_id;
     std::vector<std::optional<Json>> records;  // per planned axis
     std::string started_at;
+    std::string refused;  // a bus's cycle refused it (over several buses: the others were stopped)
   };
   struct Waiter {
     enum class Kind { kEnabled, kDisabled, kHolding };
@@ -88,13 +90,13 @@ class Daemon final : private ControlHandler {
   // start-up
   void open_logs();
   void open_buses();
-  void start_cycle();  // the cycle, its SYNC, the worker's master and the real-time thread
+  void start_cycle();  // every bus's cycle and SYNC, the workers' masters and the real-time thread
   void wait_for_boot();
   void configure(std::size_t axis);
   void apply(std::size_t axis, const Configured& configured);
-  // A bus endpoint: a SocketCAN socket on bus.interface, or one on the simulated network.
-  std::unique_ptr<canopen::Bus> open_bus(bool realtime) const;
-  bool reconfiguring(canopen::NodeId node) const;
+  // An endpoint on bus `bus`: a SocketCAN socket on its interface, or one on its simulated network.
+  std::unique_ptr<canopen::Bus> open_bus(std::size_t bus, bool realtime) const;
+  bool reconfiguring(std::size_t bus, canopen::NodeId node) const;
   void enable_all();
   // the loop
   void loop();
@@ -175,19 +177,27 @@ class Daemon final : private ControlHandler {
   void identify_abort(const std::string& why);
   void identify_finish();
   Json status_json();
+  Json bus_json(std::size_t bus, const Status& status) const;
+  // A planned move to the cycles; over several buses, with a start instant they share. False:
+  // a queue is full (nothing was sent).
+  bool submit_move(const PlannedMove& plan, std::uint32_t move_id);
+  // Each bus's status as of the machine's last status().
+  std::vector<const Status*> bus_statuses() const;
   void reply(ClientId client, const Json& id, const Json& body);
   void broadcast(const Json& event);
   void log(int priority, const std::string& message, const LogFields& fields = {});
   LogFields axis_fields(std::size_t axis, std::string_view message_id = {}) const;
   bool journal_ = false;  // stderr is the journal: entries with fields
-  // Every NMT command jouled sends, so that the cycle can tell it from another master's.
-  std::error_code send_nmt(canopen::NmtCommand command, unsigned node);
+  // Every NMT command jouled sends, so that the bus's cycle can tell it from another master's.
+  std::error_code send_nmt(std::size_t bus, canopen::NmtCommand command, unsigned node);
+  // The bus a client names (empty: the one bus, or the one that has the node); throws with the
+  // choices when it is ambiguous or unknown.
+  std::size_t bus_for(const std::string& name, std::optional<unsigned> node) const;
   // Before jouled sends anything: another master's SYNC, NMT, SDO requests or heartbeat on
   // the bus make it refuse to start.
   void listen_for_other_masters();
   void retry_reconfigurations();
   void report_bus_health();
-  canopen::BusStats seen_bus_{};
   // A setup running on its own thread; `done` is set last.
   struct ReconfigureJob {
     std::atomic<bool> done{false};
@@ -207,14 +217,23 @@ class Daemon final : private ControlHandler {
   std::vector<std::string> axis_names_;  // config_.axes' names, in order, for the protocol
   Notifier notify_;
   std::unique_ptr<ControlServer> control_;
-  std::unique_ptr<Simulation> simulation_;  // bus.interface: sim (before the buses that use it)
-  std::unique_ptr<canopen::Bus> rt_bus_;
-  std::unique_ptr<canopen::Bus> worker_bus_;
-  std::unique_ptr<canopen::Bus> trace_bus_;
-  std::unique_ptr<canopen::Master> worker_;
-  std::unique_ptr<canopen::KernelSync> kernel_sync_;  // before the cycle: the RT thread uses it
-  std::unique_ptr<Cycle> cycle_;
+  // One CAN bus: its sockets, its worker's master (SDO), its SYNC and the clients' SDO jobs.
+  struct BusLink {
+    std::unique_ptr<Simulation> simulation;  // interface: sim (before the sockets that use it)
+    std::unique_ptr<canopen::Bus> rt;
+    std::unique_ptr<canopen::Bus> worker_bus;
+    std::unique_ptr<canopen::Bus> trace;
+    std::unique_ptr<canopen::Master> worker;
+    std::unique_ptr<canopen::KernelSync> kernel_sync;  // before the cycle: the RT thread uses it
+    canopen::BusStats seen{};                          // the health last reported
+    SdoJobQueue sdo_jobs;
+  };
+  std::vector<BusLink> buses_;
+  std::unique_ptr<Machine> machine_;  // every bus's cycle (after the sockets they use)
   std::unique_ptr<RealtimeThread> rt_;
+  std::size_t bus_of(std::size_t axis) const { return config_.axes[axis].bus; }
+  const config::BusConfig& bus_config(std::size_t axis) const { return config_.buses[bus_of(axis)]; }
+  SdoJobQueue& sdo_jobs(std::size_t axis) { return buses_[bus_of(axis)].sdo_jobs; }
   std::vector<drives::CurrentFeedback> current_feedback_;
   std::vector<drives::DriveUnits> units_;
   MoveLog moves_;
@@ -245,7 +264,6 @@ class Daemon final : private ControlHandler {
   std::map<std::uint32_t, InFlight> in_flight_;
   std::uint32_t next_move_id_ = 1;
   std::vector<Waiter> waiters_;
-  SdoJobQueue sdo_jobs_;
   std::map<ClientId, std::pair<Json, std::chrono::milliseconds>> watchers_;
   Clock::time_point next_watch_{};
   int signal_fd_ = -1;

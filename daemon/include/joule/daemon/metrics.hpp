@@ -40,7 +40,9 @@ class Metrics {
   static constexpr std::array<double, 11> kLatencyBuckets{10e-6, 20e-6, 50e-6, 100e-6, 200e-6, 500e-6,
                                                           1e-3,  2e-3,  5e-3,  10e-3,  20e-3};
 
-  explicit Metrics(std::vector<std::string> axis_names, std::string bus_name);
+  Metrics(std::vector<std::string> axis_names, std::string bus_name);
+  // Several buses: the interfaces, in the configuration's order.
+  Metrics(std::vector<std::string> axis_names, std::vector<std::string> bus_names);
 
   // A finished move's record for one axis (the moves.jsonl object).
   void count_move(const std::string& axis, const std::string& profile, const std::string& result,
@@ -49,11 +51,14 @@ class Metrics {
   void count_heartbeat_lost(std::size_t axis);
 
   // The whole exposition.
-  std::string render(const Status& status) const;
+  // `status` is the machine's (every axis); `buses` each bus's own, in order (empty: one bus,
+  // `status`'s).
+  std::string render(const Status& status, const std::vector<const Status*>& buses = {}) const;
 
   // render() written to `path` through a temporary file and a rename; the error when it could not
   // be (the old file stays as it was).
-  std::error_code write(const std::string& path, const Status& status) const;
+  std::error_code write(const std::string& path, const Status& status,
+                        const std::vector<const Status*>& buses = {}) const;
 
  private:
   struct Histogram {
@@ -63,7 +68,7 @@ class Metrics {
     void add(double v);
   };
   std::vector<std::string> axes_;
-  std::string bus_;
+  std::vector<std::string> buses_;
   std::map<std::tuple<std::string, std::string, std::string>, std::uint64_t> moves_;
   std::vector<std::uint64_t> heartbeat_lost_;
   Histogram copper_error_, electrical_error_;

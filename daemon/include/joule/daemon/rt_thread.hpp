@@ -1,5 +1,5 @@
 #pragma once
-// The thread that runs the cycle: SCHED_FIFO at the configured priority where permitted (else a
+// The thread that runs every bus's cycle (one Machine): SCHED_FIFO at the configured priority where permitted (else a
 // warning and normal scheduling), pinned to a CPU when asked, woken at absolute deadlines by
 // clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME) on a fixed grid origin + k·period. Memory is
 // locked (mlockall) before the thread starts.
@@ -12,6 +12,11 @@
 // cycle runs at once so that the SYNC keeps its mean rate. Either way a thread more than two
 // periods behind skips to the next instant of the grid (the skipped periods are counted): it
 // never makes them up in a burst.
+//
+// Each bus is a lane on the same grid (one origin; its own period and, with a kernel SYNC, its
+// own phase and steering): the thread sleeps until the earliest lane is due and steps every lane
+// that is due then, so that buses with the same period run in the same wake-up and a move's
+// start_at, compared with each lane's grid instant, starts them in the same period.
 
 #include <atomic>
 #include <string>
@@ -19,23 +24,28 @@
 #include <vector>
 
 #include "joule/canopen/kernel_sync.hpp"
-#include "joule/daemon/cycle.hpp"
+#include "joule/daemon/machine.hpp"
 
 namespace joule::daemon {
+
+// One bus's SYNC, as the thread drives it.
+struct RealtimeLane {
+  canopen::KernelSync* kernel_sync = nullptr;  // with a kernel SYNC (the bus's cycle must be set up for it)
+  std::chrono::nanoseconds phase{0};           // kernel SYNC: how long after each SYNC the cycle runs
+  std::uint8_t sync_counter = 0;
+};
 
 struct RealtimeOptions {
   int priority = 80;  // SCHED_FIFO 1..99; 0: normal scheduling
   int cpu = -1;       // -1: any
   bool lock_memory = true;
-  canopen::KernelSync* kernel_sync = nullptr;  // with a kernel SYNC (the cycle must be set up for it)
-  std::chrono::nanoseconds phase{0};           // kernel SYNC: how long after each SYNC the cycle runs
-  std::uint8_t sync_counter = 0;
+  std::vector<RealtimeLane> lanes;  // one per bus of the machine (missing: the cycle sends its SYNC)
 };
 
 class RealtimeThread {
  public:
   // Starts the thread; what could not be had (priority, memory lock, CPU) is in warnings().
-  RealtimeThread(Cycle& cycle, const RealtimeOptions& options);
+  RealtimeThread(Machine& machine, const RealtimeOptions& options);
   ~RealtimeThread();
   RealtimeThread(const RealtimeThread&) = delete;
   RealtimeThread& operator=(const RealtimeThread&) = delete;
@@ -49,7 +59,7 @@ class RealtimeThread {
  private:
   void run() noexcept;
 
-  Cycle& cycle_;
+  Machine& machine_;
   RealtimeOptions options_;
   std::atomic<bool> stop_{false};
   std::atomic<bool> running_{true};

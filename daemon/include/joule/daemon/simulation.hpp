@@ -19,13 +19,14 @@
 
 namespace joule::daemon {
 
-// The joule-vdrive YAML (drives: ...) for the configured axes.
-std::string simulated_drives(const config::Config& config);
+// The joule-vdrive YAML (drives: ...) for the axes on bus `bus`.
+std::string simulated_drives(const config::Config& config, std::size_t bus = 0);
 
 class Simulation {
  public:
-  // Loads the module and starts the drives; throws std::runtime_error saying what is missing.
-  explicit Simulation(const config::Config& config);
+  // Loads the module and starts the drives of bus `bus` (each simulated bus is a network of its
+  // own); throws std::runtime_error saying what is missing.
+  Simulation(const config::Config& config, std::size_t bus);
   ~Simulation();
   Simulation(const Simulation&) = delete;
   Simulation& operator=(const Simulation&) = delete;

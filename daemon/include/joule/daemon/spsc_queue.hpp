@@ -31,6 +31,10 @@ class SpscQueue {
     return true;
   }
   bool empty() const noexcept { return head_.load(std::memory_order_acquire) == tail_.load(std::memory_order_acquire); }
+  // Producer side: false means the next push succeeds (only the producer adds).
+  bool full() const noexcept {
+    return head_.load(std::memory_order_relaxed) - tail_.load(std::memory_order_acquire) == Capacity;
+  }
 
  private:
   alignas(64) std::atomic<std::size_t> head_{0};

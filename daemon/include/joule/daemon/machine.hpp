@@ -1,0 +1,76 @@
+#pragma once
+// Every bus's cycle as one machine. The worker addresses axes by their index in the
+// configuration: a command over axes on several buses reaches each bus's cycle (all or none), and
+// the events, traces and status come back in the same indices. The real-time thread steps each
+// bus's cycle through it; a fault on one bus (Cycle::faults) stops the other buses' axes with a
+// ramp in the same thread, at once, when stop_all_on_fault is set.
+
+#include <array>
+#include <chrono>
+#include <cstddef>
+#include <memory>
+#include <vector>
+
+#include "joule/daemon/cycle.hpp"
+
+namespace joule::daemon {
+
+class Machine {
+ public:
+  using TimePoint = Cycle::TimePoint;
+
+  // cycles[b] runs bus b; axes[b][j] is the configuration's index of its axis j. Throws
+  // std::invalid_argument for an index used twice or out of range, or a count that differs from
+  // the cycle's.
+  Machine(std::vector<std::unique_ptr<Cycle>> cycles, const std::vector<std::vector<std::size_t>>& axes,
+          bool stop_all_on_fault);
+
+  std::size_t bus_count() const noexcept { return buses_.size(); }
+  std::size_t axis_count() const noexcept { return axis_count_; }
+  std::size_t bus_of(std::size_t axis) const noexcept { return where_[axis].bus; }
+  // The axes of bus `bus` as a mask over the configuration's indices.
+  AxisMask bus_axes(std::size_t bus) const noexcept { return buses_[bus].mask; }
+  Cycle& cycle(std::size_t bus) noexcept { return *buses_[bus].cycle; }
+
+  // --- the real-time side
+  // Steps bus `bus`'s cycle; when it faulted, the other buses' axes ramp down.
+  void step(std::size_t bus, TimePoint now, TimePoint tick) noexcept;
+  bool shutdown_complete() const noexcept;
+
+  // --- the worker side
+  // Every bus the command names gets its part; false (nothing sent) when a queue is full.
+  bool submit(const Command& command) noexcept;
+  bool next_event(Event& out) noexcept;  // round robin over the buses; axis in configuration order
+  bool next_trace(TraceSample& out) noexcept;
+  void sample_axes(AxisMask axes) noexcept;
+  // Every axis in configuration order; the bus figures are the worst over the buses (bus state),
+  // their sums (counters) or their minimum (cycles: every bus must make progress).
+  const Status& status() noexcept;
+  // A bus's own, as of the last status().
+  const Status& bus_status(std::size_t bus) const noexcept { return *buses_[bus].last; }
+  void assume_booted(TimePoint now) noexcept;
+
+ private:
+  struct Where {
+    std::size_t bus = 0;
+    std::size_t local = 0;
+  };
+  struct Bus {
+    std::unique_ptr<Cycle> cycle;
+    std::vector<std::size_t> axes;  // configuration index per local axis
+    AxisMask mask = 0;
+    std::uint64_t faults_seen = 0;
+    const Status* last = nullptr;
+  };
+  AxisMask local_mask(const Bus& b, AxisMask global) const noexcept;
+
+  std::vector<Bus> buses_;
+  std::array<Where, kMaxAxes> where_{};
+  std::size_t axis_count_ = 0;
+  bool stop_all_on_fault_;
+  std::size_t next_event_bus_ = 0;
+  std::size_t next_trace_bus_ = 0;
+  Status merged_{};
+};
+
+}  // namespace joule::daemon

@@ -1,0 +1,167 @@
+#include "joule/daemon/machine.hpp"
+
+#include <algorithm>
+#include <stdexcept>
+#include <string>
+
+namespace joule::daemon {
+
+Machine::Machine(std::vector<std::unique_ptr<Cycle>> cycles, const std::vector<std::vector<std::size_t>>& axes,
+                 bool stop_all_on_fault)
+    : stop_all_on_fault_(stop_all_on_fault) {
+  if (cycles.empty() || cycles.size() != axes.size())
+    throw std::invalid_argument("a machine needs one cycle and one axis list per bus");
+  std::array<bool, kMaxAxes> used{};
+  for (std::size_t b = 0; b < cycles.size(); ++b) {
+    if (!cycles[b] || cycles[b]->axis_count() != axes[b].size())
+      throw std::invalid_argument("bus " + std::to_string(b) + ": its cycle has another number of axes");
+    Bus bus;
+    bus.cycle = std::move(cycles[b]);
+    bus.axes = axes[b];
+    for (std::size_t j = 0; j < axes[b].size(); ++j) {
+      const std::size_t i = axes[b][j];
+      if (i >= kMaxAxes || used[i]) throw std::invalid_argument("axis " + std::to_string(i) + " twice or out of range");
+      used[i] = true;
+      where_[i] = {b, j};
+      bus.mask |= AxisMask{1} << i;
+      ++axis_count_;
+    }
+    buses_.push_back(std::move(bus));
+  }
+  for (std::size_t i = 0; i < axis_count_; ++i) {
+    if (!used[i]) throw std::invalid_argument("axis " + std::to_string(i) + " is on no bus");
+  }
+  for (auto& b : buses_) b.last = &b.cycle->status();
+}
+
+AxisMask Machine::local_mask(const Bus& b, AxisMask global) const noexcept {
+  AxisMask local = 0;
+  for (std::size_t j = 0; j < b.axes.size(); ++j) {
+    if ((global & (AxisMask{1} << b.axes[j])) != 0) local |= AxisMask{1} << j;
+  }
+  return local;
+}
+
+void Machine::step(std::size_t bus, TimePoint now, TimePoint tick) noexcept {
+  Bus& b = buses_[bus];
+  b.cycle->step(now, tick);
+  const std::uint64_t faults = b.cycle->faults();
+  if (faults == b.faults_seen) return;
+  b.faults_seen = faults;
+  if (!stop_all_on_fault_) return;
+  for (std::size_t other = 0; other < buses_.size(); ++other) {
+    if (other != bus) buses_[other].cycle->stop_for_other_bus();
+  }
+}
+
+bool Machine::shutdown_complete() const noexcept {
+  return std::all_of(buses_.begin(), buses_.end(), [](const Bus& b) { return b.cycle->shutdown_complete(); });
+}
+
+bool Machine::submit(const Command& command) noexcept {
+  const bool every_bus = command.type == Command::Type::kShutdown;
+  for (const Bus& b : buses_) {
+    if ((every_bus || (command.axes & b.mask) != 0) && !b.cycle->can_submit()) return false;
+  }
+  for (Bus& b : buses_) {
+    if (!every_bus && (command.axes & b.mask) == 0) continue;
+    Command part = command;
+    part.axes = local_mask(b, command.axes);
+    for (std::size_t j = 0; j < b.axes.size(); ++j) part.profiles[j] = command.profiles[b.axes[j]];
+    for (std::size_t j = b.axes.size(); j < kMaxAxes; ++j) part.profiles[j] = profiles::Profile{};
+    (void)b.cycle->submit(part);  // it had room
+  }
+  return true;
+}
+
+bool Machine::next_event(Event& out) noexcept {
+  for (std::size_t n = 0; n < buses_.size(); ++n) {
+    const std::size_t bus = next_event_bus_;
+    next_event_bus_ = (next_event_bus_ + 1) % buses_.size();
+    Bus& b = buses_[bus];
+    if (!b.cycle->next_event(out)) continue;
+    out.bus = static_cast<std::uint8_t>(bus);
+    if (out.axis < b.axes.size()) out.axis = static_cast<std::uint8_t>(b.axes[out.axis]);
+    return true;
+  }
+  return false;
+}
+
+bool Machine::next_trace(TraceSample& out) noexcept {
+  for (std::size_t n = 0; n < buses_.size(); ++n) {
+    const std::size_t bus = next_trace_bus_;
+    next_trace_bus_ = (next_trace_bus_ + 1) % buses_.size();
+    Bus& b = buses_[bus];
+    if (!b.cycle->next_trace(out)) continue;
+    if (out.axis < b.axes.size()) out.axis = static_cast<std::uint8_t>(b.axes[out.axis]);
+    return true;
+  }
+  return false;
+}
+
+void Machine::sample_axes(AxisMask axes) noexcept {
+  for (Bus& b : buses_) b.cycle->sample_axes(local_mask(b, axes));
+}
+
+void Machine::assume_booted(TimePoint now) noexcept {
+  for (Bus& b : buses_) b.cycle->assume_booted(now);
+}
+
+const Status& Machine::status() noexcept {
+  Status& m = merged_;
+  m = Status{};
+  bool first = true;
+  for (Bus& b : buses_) {
+    const Status& s = b.cycle->status();
+    b.last = &s;
+    for (std::size_t j = 0; j < b.axes.size(); ++j) m.axes[b.axes[j]] = s.axes[j];
+    m.shutting_down = m.shutting_down || s.shutting_down;
+    if (first || static_cast<int>(s.bus) > static_cast<int>(m.bus)) m.bus = s.bus;  // up < down < bus-off
+    if (first) m.sync_source = s.sync_source;
+    const CycleStats& x = s.stats;
+    CycleStats& y = m.stats;
+    if (first) {
+      m.cycle = s.cycle;
+      m.bus_stats = s.bus_stats;
+      y = x;
+    } else {
+      m.cycle = std::min(m.cycle, s.cycle);
+      y.cycles = std::min(y.cycles, x.cycles);
+      y.overruns += x.overruns;
+      y.late_cycles += x.late_cycles;
+      y.skipped_periods += x.skipped_periods;
+      y.worst_latency_ns = std::max(y.worst_latency_ns, x.worst_latency_ns);
+      y.last_latency_ns = std::max(y.last_latency_ns, x.last_latency_ns);
+      y.worst_work_ns = std::max(y.worst_work_ns, x.worst_work_ns);
+      for (std::size_t k = 0; k < LatencyHistogram::kBins; ++k) y.latency.counts[k] += x.latency.counts[k];
+      y.latency.total += x.latency.total;
+      y.latency.sum_ns += x.latency.sum_ns;
+      y.own_syncs += x.own_syncs;
+      y.sync_worst_phase_ns = std::max(y.sync_worst_phase_ns, x.sync_worst_phase_ns);
+      y.command_queue_full += x.command_queue_full;
+      y.event_queue_full += x.event_queue_full;
+      y.trace_dropped += x.trace_dropped;
+      y.send_errors += x.send_errors;
+      y.setpoint_range_errors += x.setpoint_range_errors;
+      canopen::BusStats& bs = m.bus_stats;
+      const canopen::BusStats& o = s.bus_stats;
+      bs.tx_frames += o.tx_frames;
+      bs.rx_frames += o.rx_frames;
+      bs.tx_retries += o.tx_retries;
+      bs.tx_failed += o.tx_failed;
+      bs.rx_dropped += o.rx_dropped;
+      bs.error_frames += o.error_frames;
+      bs.bus_off += o.bus_off;
+      bs.error_passive += o.error_passive;
+      bs.error_warning += o.error_warning;
+      bs.lost_arbitration += o.lost_arbitration;
+      bs.tx_timeouts += o.tx_timeouts;
+      bs.controller_problems += o.controller_problems;
+    }
+    first = false;
+  }
+  m.axis_count = static_cast<std::uint8_t>(axis_count_);
+  return m;
+}
+
+}  // namespace joule::daemon
