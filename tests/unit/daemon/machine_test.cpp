@@ -1,0 +1,202 @@
+// Two buses as one machine: each bus a loopback network with its own joule-vdrive drives and its
+// own cycle, stepped through Machine in the order the real-time thread does (bus 0, then bus 1,
+// in one wake-up). A move over both buses starts in the same period on both however its command
+// falls between their steps; a fault on one bus ramps the other's axes down (stop_all_on_fault).
+#include "joule/daemon/machine.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <random>
+
+#include "cycle_harness.hpp"
+#include "joule/canopen/sdo_client.hpp"
+#include "seed.hpp"
+#include "joule/profiles/plan.hpp"
+
+namespace joule::daemon {
+namespace {
+
+using namespace std::chrono_literals;
+
+// The harness's bus with its drives, set up and enabled; its cycle goes to the machine.
+struct Rig : testing::CycleTest {
+  void TestBody() override {}
+  using CycleTest::cycle;
+  using CycleTest::drain_drives;
+  using CycleTest::master_bus;
+  using CycleTest::nodes;
+  using CycleTest::start;
+  using CycleTest::t;
+};
+
+class MachineTest : public ::testing::Test {
+ protected:
+  std::unique_ptr<Rig> base_ = std::make_unique<Rig>(), arm_ = std::make_unique<Rig>();
+  Rig& base = *base_;
+  Rig& arm = *arm_;  // bus 0: axes 0 and 1 (nodes 2, 3); bus 1: axis 2 (node 2 on its own network)
+  std::unique_ptr<Machine> machine;
+  std::vector<Event> events;
+  std::size_t ticks = 0;
+  std::array<long, 3> started{-1, -1, -1};  // the tick each axis was first seen moving
+  // Called between the two buses' steps in a tick (a command that lands there).
+  std::function<void()> between;
+
+  void make(bool stop_all = true) {
+    base.start({drives::StreamMode::kCsp, drives::StreamMode::kCsv});
+    arm.start({drives::StreamMode::kCsp});
+    arm.t = base.t = std::max(base.t, arm.t);
+    std::vector<std::unique_ptr<Cycle>> cycles;
+    cycles.push_back(std::move(base.cycle));
+    cycles.push_back(std::move(arm.cycle));
+    machine = std::make_unique<Machine>(std::move(cycles), std::vector<std::vector<std::size_t>>{{0, 1}, {2}}, stop_all);
+  }
+  void fault_on_bus_1(bool stop_all);
+  void tick() {
+    const auto t = base.t;
+    machine->step(0, t, t);
+    base.drain_drives();
+    if (between) between();
+    machine->step(1, t, t);
+    arm.drain_drives();
+    base.t = arm.t = t + std::chrono::milliseconds{2};
+    Event e;
+    while (machine->next_event(e)) events.push_back(e);
+    const Status& s = machine->status();
+    for (std::size_t i = 0; i < 3; ++i) {
+      if (started[i] < 0 && s.axes[i].phase != Phase::kHolding) started[i] = static_cast<long>(ticks);
+    }
+    ++ticks;
+  }
+  template <typename F>
+  bool run_until(F done, int limit) {
+    for (int n = 0; n < limit; ++n) {
+      if (done()) return true;
+      tick();
+    }
+    return done();
+  }
+  const Event* finished(std::uint32_t move, std::uint8_t axis) const {
+    for (const Event& e : events) {
+      if (e.type == Event::Type::kMoveFinished && e.move_id == move && e.axis == axis) return &e;
+    }
+    return nullptr;
+  }
+  Command move_all(std::uint32_t id, Cycle::TimePoint start_at) const {
+    Command c;
+    c.type = Command::Type::kMove;
+    c.move_id = id;
+    c.axes = 0b111;
+    c.start_at = start_at;
+    for (std::size_t i = 0; i < 3; ++i)
+      c.profiles[i] = profiles::plan_move(profiles::Kind::kSCurve, i == 1 ? -2.0 : 2.0, 0.5).profile;
+    return c;
+  }
+};
+
+TEST_F(MachineTest, axes_events_and_status_come_back_in_the_configurations_order) {
+  make();
+  const Status& s = machine->status();
+  EXPECT_EQ(s.axis_count, 3);
+  for (std::size_t i = 0; i < 3; ++i) EXPECT_EQ(s.axes[i].state, drives::State::kOperationEnabled) << i;
+  EXPECT_EQ(machine->bus_of(2), 1U);
+  EXPECT_EQ(machine->bus_axes(0), 0b011U);
+  // A stop of axis 2 reaches bus 1's only axis; its refusal names axis 2 and bus 1.
+  Command disable;
+  disable.type = Command::Type::kDisable;
+  disable.axes = 0b100;
+  ASSERT_TRUE(machine->submit(disable));
+  ASSERT_TRUE(run_until([&] { return machine->status().axes[2].state != drives::State::kOperationEnabled; }, 500));
+  EXPECT_EQ(machine->status().axes[0].state, drives::State::kOperationEnabled);
+  Command m = move_all(7, {});
+  ASSERT_TRUE(machine->submit(m));
+  ASSERT_TRUE(run_until([&] { return !events.empty() && events.back().type == Event::Type::kMoveRefused; }, 5));
+  EXPECT_EQ(events.back().axis, 2);
+  EXPECT_EQ(events.back().bus, 1);
+  EXPECT_EQ(events.back().reason, Reason::kNotEnabled);
+  // Bus 0 took its part: the daemon stops it (Daemon::handle_event); here it is stopped by hand.
+  Command stop;
+  stop.type = Command::Type::kStop;
+  stop.axes = 0b011;
+  ASSERT_TRUE(machine->submit(stop));
+  ASSERT_TRUE(run_until([&] { return finished(7, 0) && finished(7, 1); }, 2000));
+  EXPECT_EQ(finished(7, 0)->bus, 0);
+  EXPECT_EQ(finished(7, 1)->reason, Reason::kStopCommand);
+}
+
+// The command lands at a random point: before the tick, or between bus 0's step and bus 1's.
+// With a start instant both buses start in the same tick, wherever it landed; without one, a
+// command between the steps starts bus 1 a period before bus 0 (the case the instant is for).
+TEST_F(MachineTest, a_move_over_two_buses_starts_in_the_same_period_on_both) {
+  make();
+  std::mt19937_64 rng(joule::testing::test_seed("MachineTest.a_move_over_two_buses_starts_in_the_same_period_on_both"));
+  std::uint32_t id = 100;
+  for (int round = 0; round < 40; ++round) {
+    const bool with_instant = round % 4 != 3;
+    const bool lands_between = round % 2 == 1;
+    run_until([] { return false; }, static_cast<int>(std::uniform_int_distribution<>(1, 7)(rng)));
+    started = {-1, -1, -1};
+    const Command c = move_all(++id, with_instant ? base.t + 6ms : Cycle::TimePoint{});
+    if (lands_between) {
+      between = [&] {
+        EXPECT_TRUE(machine->submit(c));
+        between = nullptr;
+      };
+    } else {
+      ASSERT_TRUE(machine->submit(c));
+    }
+    ASSERT_TRUE(run_until([&] { return finished(id, 0) && finished(id, 1) && finished(id, 2); }, 1000));
+    for (std::uint8_t i = 0; i < 3; ++i) EXPECT_EQ(finished(id, i)->result, MoveResult::kCompleted) << round;
+    EXPECT_EQ(started[0], started[1]) << round;
+    if (with_instant || !lands_between) {
+      EXPECT_EQ(started[0], started[2]) << "round " << round << (with_instant ? " with" : " without") << " an instant";
+    } else {
+      EXPECT_EQ(started[2] + 1, started[0]) << "round " << round << ": bus 1 took it one step before bus 0";
+    }
+    between = nullptr;
+  }
+}
+
+// Node 2 on bus 1 raises 0x2310 in the middle of a move over both buses (0x2100:3, joule-vdrive's
+// fault injection, over SDO as a client would).
+void MachineTest::fault_on_bus_1(bool stop_all) {
+  make(stop_all);
+  ASSERT_TRUE(machine->submit(move_all(1, base.t + 6ms)));
+  run_until([] { return false; }, 100);
+  canopen::SdoClient sdo(*arm.master_bus, 2);
+  const std::vector<std::uint8_t> code{0x10, 0x23};
+  ASSERT_FALSE(sdo.start_download(0x2100, 3, code, arm.t));
+  ASSERT_TRUE(run_until([&] { return finished(1, 0) && finished(1, 1) && finished(1, 2); }, 2000));
+  EXPECT_EQ(finished(1, 2)->reason, Reason::kDriveFault);
+  EXPECT_EQ(finished(1, 2)->bus, 1);
+  for (std::uint8_t i = 0; i < 2; ++i) {
+    if (stop_all) {
+      EXPECT_EQ(finished(1, i)->result, MoveResult::kStopped) << int(i);
+      EXPECT_EQ(finished(1, i)->reason, Reason::kOtherBus) << int(i);
+      EXPECT_LT(std::abs(finished(1, i)->measurement.final_position_rad), 2.0 - 0.1);  // stopped short
+    } else {
+      EXPECT_EQ(finished(1, i)->result, MoveResult::kCompleted) << int(i);
+    }
+  }
+}
+
+TEST_F(MachineTest, a_fault_on_one_bus_ramps_the_other_bus_down) { fault_on_bus_1(true); }
+
+TEST_F(MachineTest, without_stop_all_on_fault_the_other_bus_moves_on) { fault_on_bus_1(false); }
+
+TEST_F(MachineTest, a_command_is_sent_to_every_bus_it_names_or_to_none) {
+  make();
+  Command c;
+  c.type = Command::Type::kConfirmPosition;
+  c.axes = 0b001;
+  int sent = 0;
+  while (machine->submit(c)) ++sent;  // bus 0's queue fills, nobody steps it
+  EXPECT_EQ(sent, 8);
+  c.axes = 0b101;  // bus 0 full: bus 1 gets nothing either
+  EXPECT_FALSE(machine->submit(c));
+  c.axes = 0b100;
+  EXPECT_TRUE(machine->submit(c));
+}
+
+}  // namespace
+}  // namespace joule::daemon
