@@ -518,7 +518,7 @@ void Daemon::handle_event(const Event& e) {
       } else {
         log(2,
             bus + (state == BusState::kDown ? " is down" : " is bus-off") +
-                ": every move on it ended, moves on it are refused until it returns (check the link, the wiring, "
+                ": every move ended on it, moves on it are refused until it returns (check the link, the wiring, "
                 "termination)" +
                 (config_.buses.size() > 1 ? config_.stop_all_on_fault ? "; the other buses' axes ramp down"
                                                                       : "; the other buses move on (stop_all_on_fault "

@@ -16,6 +16,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <random>
 #include <sstream>
 #include <thread>
@@ -110,7 +111,7 @@ class NotifySocket {
 class Jouled : public ::testing::Test {
  protected:
   std::string dir;
-  std::unique_ptr<Subprocess> vdrive, daemon;
+  std::unique_ptr<Subprocess> vdrive, vdrive1, daemon;  // vdrive1: the drives on vcan1
   std::unique_ptr<NotifySocket> notify;
   std::unique_ptr<Control> control;
 
@@ -130,9 +131,10 @@ class Jouled : public ::testing::Test {
       std::printf("jouled stopped in %.2f s, %zu bytes of log\n",
                   std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), output().size());
     }
-    if (vdrive) {
-      vdrive->signal(SIGTERM);
-      vdrive->wait(5s);
+    for (auto* v : {&vdrive, &vdrive1}) {
+      if (!*v) continue;
+      (*v)->signal(SIGTERM);
+      (*v)->wait(5s);
     }
   }
 
@@ -166,7 +168,11 @@ class Jouled : public ::testing::Test {
     }
     vdrive = std::make_unique<Subprocess>(v);
     std::this_thread::sleep_for(300ms);
-    std::ofstream(dir + "/joule.yaml") << config_text(dir, axes, limits, sync, sync_period_ms);
+    start_jouled(config_text(dir, axes, limits, sync, sync_period_ms));
+  }
+  // jouled with this configuration, its drives already there: READY, and a control client.
+  void start_jouled(const std::string& yaml) {
+    std::ofstream(dir + "/joule.yaml") << yaml;
     notify = std::make_unique<NotifySocket>(dir + "/notify");
     ::setenv("NOTIFY_SOCKET", (dir + "/notify").c_str(), 1);
     ::setenv("WATCHDOG_USEC", "1000000", 1);
@@ -994,6 +1000,124 @@ TEST_F(Jouled, every_homing_method_homes_on_vcan_and_moves_wait_for_it) {
   const Json still = move({{"nolimit", 1.0}}, {{"duration", 0.5}});
   EXPECT_FALSE(still.value("ok", true)) << still.dump();
   EXPECT_THAT(output(), HasSubstr("axis 'm1': homed (method 1)"));
+}
+
+// Issue 16 item 2: a base on vcan0 (two axes) and an arm on vcan1 (one axis, node 2 like the
+// base's first: another bus, another node), one jouled. A move over both buses completes on both;
+// vcan1 going down in a move ends the arm's axis as a fault naming vcan1 and ramps the base down
+// (stop_all_on_fault); the base moves while vcan1 is down, the arm is refused; once vcan1 is back
+// the arm is reset and moves again. SDO and NMT requests name their bus where a node id is on two.
+TEST_F(Jouled, a_base_on_vcan0_and_an_arm_on_vcan1_move_together_and_fault_apart) {
+  std::vector<std::string> chrt;
+  if (::geteuid() == 0) chrt = {"chrt", "-f", "70"};
+  auto drives = [&](const char* iface, std::vector<const char*> nodes) {
+    std::vector<std::string> v = chrt;
+    for (const char* a : {JOULE_VDRIVE_EXE, "--iface", iface, "--encoder", "1048576", "--sync-stepped"}) v.push_back(a);
+    for (const char* n : nodes) {
+      v.push_back("--node");
+      v.push_back(n);
+    }
+    return std::make_unique<Subprocess>(v);
+  };
+  vdrive = drives("vcan0", {"2", "3"});
+  vdrive1 = drives("vcan1", {"2"});
+  std::this_thread::sleep_for(300ms);
+  const std::string axis_tail =
+      "    encoder_increments: 1048576\n"
+      "    motor: {inertia: 1.0e-4, resistance: 1.0, torque_constant: 0.1, rated_current: 3.0}\n"
+      // Three emulated drives in two processes share user-mode-linux's one slow CPU with jouled:
+      // their feedback lags by seconds' worth of radians at times. Tracking is not what this
+      // test is about (the cycle's unit tests check it SYNC by SYNC).
+      "    limits: {velocity: 200, acceleration: 4000, current: 9, following_error: 100}\n"
+      "    feedback: {current_mean: \"0x2010:00\", current_delay_us: 31.25}\n";
+  std::ostringstream y;
+  y << "buses:\n"
+    << "  - {name: base, interface: vcan0, bitrate: 1000000, sync_period_ms: 2, boot_timeout_ms: 3000, sync: user}\n"
+    << "  - {name: arm, interface: vcan1, bitrate: 1000000, sync_period_ms: 2, boot_timeout_ms: 3000, sync: user}\n"
+    << "axes:\n";
+  for (const char* axis : {"left, bus: base, node: 2, mode: csp", "right, bus: base, node: 3, mode: csv",
+                           "shoulder, bus: arm, node: 2, mode: csp"}) {
+    std::string keys = axis;
+    for (std::size_t at; (at = keys.find(", ")) != std::string::npos;) keys.replace(at, 2, "\n    ");
+    y << "  - name: " << keys << "\n" << axis_tail;
+  }
+  y << "control: {socket: " << dir << "/jouled.sock, mode: \"0660\", group: root}\n"
+    << "log: {directory: " << dir << "/log, trace_candump: true}\n"
+    << "realtime: {priority: 50}\n";
+  const std::string yaml = y.str();
+  ASSERT_NO_FATAL_FAILURE(start_jouled(yaml));
+
+  const Json status = control->call({{"cmd", "status"}});
+  ASSERT_EQ(status["buses"].size(), 2U) << status.dump();
+  EXPECT_EQ(status["buses"][1]["interface"], "vcan1");
+  EXPECT_EQ(status["axes"][2]["bus"], "arm");
+  EXPECT_EQ(status["axes"][2]["state"], "Operation enabled");
+
+  // Together: the base's left wheel and the arm's shoulder in one move.
+  const Json both = move({{"left", 6.0}, {"shoulder", -6.0}}, {{"duration", 1.0}});
+  ASSERT_TRUE(both.value("ok", false)) << both.dump() << output();
+  ASSERT_EQ(both["records"].size(), 2U);
+  for (const Json& r : both["records"]) EXPECT_EQ(r["result"], "completed") << r.dump();
+  // Node 2 is on both buses: an SDO request must say which.
+  const Json ambiguous = control->call({{"cmd", "sdo-read"}, {"node", 2}, {"index", "0x6064"}, {"type", "i32"}});
+  EXPECT_THAT(ambiguous.value("error", ""), HasSubstr("node 2 is on more than one bus")) << ambiguous.dump();
+  auto position = [&](const char* bus) {
+    const Json a =
+        control->call({{"cmd", "sdo-read"}, {"bus", bus}, {"node", 2}, {"index", "0x6064"}, {"type", "i32"}});
+    EXPECT_TRUE(a.value("ok", false)) << a.dump();
+    return std::stod(a.value("value", "nan")) * 2.0 * 3.14159265358979 / 1048576.0;
+  };
+  EXPECT_NEAR(position("base"), 6.0, 0.01);
+  EXPECT_NEAR(position("arm"), -6.0, 0.01);
+
+  // vcan1 goes down in a move over all three: the arm faults, the base ramps down.
+  control->send_raw(Json{{"id", 9},
+                         {"cmd", "move"},
+                         {"targets", {{"left", 30.0}, {"right", 30.0}, {"shoulder", 30.0}}},
+                         {"duration", 3.0},
+                         {"wait", true}}
+                        .dump() +
+                    "\n");
+  std::this_thread::sleep_for(700ms);
+  ASSERT_EQ(std::system("ip link set vcan1 down"), 0);
+  std::optional<Json> end = final_reply(9, 15s);
+  ASSERT_TRUE(end) << output();
+  std::map<std::string, Json> by_axis;
+  for (const Json& r : (*end)["records"]) by_axis[r.value("axis", "")] = r;
+  EXPECT_EQ(by_axis["shoulder"]["result"], "fault") << end->dump();
+  EXPECT_EQ(by_axis["shoulder"]["reason"], "vcan1 is down") << end->dump();
+  for (const char* a : {"left", "right"}) {
+    EXPECT_EQ(by_axis[a]["result"], "stopped") << end->dump();
+    EXPECT_EQ(by_axis[a]["reason"], "an axis on another bus faulted") << end->dump();
+  }
+  // While vcan1 is down the base moves and the arm is refused.
+  Control other(dir + "/jouled.sock");
+  const Json refused = other.call({{"cmd", "move"}, {"targets", {{"shoulder", 0.0}}}, {"duration", 1.0}});
+  EXPECT_THAT(refused.value("error", ""), HasSubstr("vcan1 is down")) << refused.dump();
+  const Json base_alone = move({{"left", 0.0}, {"right", 0.0}}, {{"duration", 2.0}});
+  EXPECT_TRUE(base_alone.value("ok", false)) << base_alone.dump() << output();
+  ASSERT_EQ(std::system("ip link set vcan1 up"), 0);
+  for (int i = 0; i < 40 && output().find("vcan1 is up again") == std::string::npos; ++i)
+    std::this_thread::sleep_for(100ms);
+  EXPECT_THAT(output(), HasSubstr("vcan1 is down: every move ended on it"));
+  EXPECT_THAT(output(), HasSubstr("the other buses' axes ramp down"));
+  // The arm's drive lost jouled's heartbeat meanwhile and quick-stopped: reset, and it moves.
+  bool moved = false;
+  for (int i = 0; i < 20 && !moved; ++i) {
+    control->call({{"cmd", "fault-reset"}, {"axes", {"shoulder"}}});
+    std::this_thread::sleep_for(300ms);
+    moved = move({{"shoulder", 0.0}}, {{"duration", 1.0}}).value("ok", false);
+  }
+  EXPECT_TRUE(moved) << output();
+  // Both buses' frames are in the candump trace, each line with its interface.
+  std::ifstream trace(dir + "/log/bus.log");
+  std::string line;
+  bool seen0 = false, seen1 = false;
+  while (std::getline(trace, line)) {
+    seen0 = seen0 || line.find(" vcan0 ") != std::string::npos;
+    seen1 = seen1 || line.find(" vcan1 ") != std::string::npos;
+  }
+  EXPECT_TRUE(seen0 && seen1);
 }
 
 }  // namespace

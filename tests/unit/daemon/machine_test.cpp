@@ -11,8 +11,8 @@
 
 #include "cycle_harness.hpp"
 #include "joule/canopen/sdo_client.hpp"
-#include "seed.hpp"
 #include "joule/profiles/plan.hpp"
+#include "seed.hpp"
 
 namespace joule::daemon {
 namespace {
@@ -49,7 +49,8 @@ class MachineTest : public ::testing::Test {
     std::vector<std::unique_ptr<Cycle>> cycles;
     cycles.push_back(std::move(base.cycle));
     cycles.push_back(std::move(arm.cycle));
-    machine = std::make_unique<Machine>(std::move(cycles), std::vector<std::vector<std::size_t>>{{0, 1}, {2}}, stop_all);
+    machine =
+        std::make_unique<Machine>(std::move(cycles), std::vector<std::vector<std::size_t>>{{0, 1}, {2}}, stop_all);
   }
   void fault_on_bus_1(bool stop_all);
   void tick() {
