@@ -42,6 +42,9 @@ class JouledSim : public ::testing::Test {
   std::string lift_yaml;     // more keys for the axis lift (four spaces in)
   std::string command;       // how jouled is started (sh), when not the usual way
   bool ready_in_log = true;  // wait for "ready:" on jouled's stderr
+  // Two simulated buses (buses:): lift on "base" (SYNC every 2 ms), turn on "arm" (every 4 ms),
+  // both node 2.
+  bool two_buses = false;
 
   void SetUp() override {
     dir = ::testing::TempDir() + "jouled-sim-" + std::to_string(::getpid());
@@ -57,11 +60,19 @@ class JouledSim : public ::testing::Test {
   }
   void start(const std::string& bus_extra = "",
              const std::string& motor = "inertia: 1.0e-4, resistance: 1.0, torque_constant: 0.1, rated_current: 3.0") {
-    std::ofstream(dir + "/joule.yaml") << "bus: {interface: sim, sync_period_ms: 2" << bus_extra << "}\n"
-                                       << "axes:\n";
+    if (two_buses) {
+      std::ofstream(dir + "/joule.yaml") << "buses:\n  - {name: base, interface: sim, sync_period_ms: 2" << bus_extra
+                                         << "}\n  - {name: arm, interface: sim, sync_period_ms: 4" << bus_extra
+                                         << "}\naxes:\n";
+    } else {
+      std::ofstream(dir + "/joule.yaml") << "bus: {interface: sim, sync_period_ms: 2" << bus_extra << "}\n"
+                                         << "axes:\n";
+    }
     for (const char* name : {"lift", "turn"}) {
+      const bool lift = name[0] == 'l';
       std::ofstream(dir + "/joule.yaml", std::ios::app)
-          << "  - name: " << name << "\n    node: " << (name[0] == 'l' ? 2 : 3)
+          << "  - name: " << name << (two_buses ? lift ? "\n    bus: base" : "\n    bus: arm" : "")
+          << "\n    node: " << (lift || two_buses ? 2 : 3)
           << "\n    mode: " << (name[0] == 'l' ? "csp" : "csv") << "\n    encoder_increments: 1048576\n"
           << "    motor: {" << motor << "}\n"
           << "    limits: {velocity: 200, acceleration: 4000, current: 9}\n"
@@ -94,9 +105,10 @@ class JouledSim : public ::testing::Test {
     s << in.rdbuf();
     return s.str();
   }
-  double truth(unsigned node, unsigned sub) {
-    const Json a =
-        control->call({{"cmd", "sdo-read"}, {"node", node}, {"index", "0x2000"}, {"sub", sub}, {"type", "f64"}});
+  double truth(unsigned node, unsigned sub, const std::string& bus = "") {
+    Json r = {{"cmd", "sdo-read"}, {"node", node}, {"index", "0x2000"}, {"sub", sub}, {"type", "f64"}};
+    if (!bus.empty()) r["bus"] = bus;
+    const Json a = control->call(r);
     EXPECT_TRUE(a.value("ok", false)) << a.dump();
     return std::stod(a.value("value", "nan"));
   }
@@ -125,6 +137,42 @@ TEST_F(JouledSim, moves_two_simulated_drives_and_measures_their_energy_against_t
               2e-3);
   const Json after = control->call({{"cmd", "status"}});
   EXPECT_GT(after["stats"]["latency"]["samples"].get<double>(), 100.0) << after.dump();
+}
+
+// Two simulated buses with different SYNC periods under one real-time thread: a move over both
+// completes on both with each axis's energy against its own simulation's truth; each bus has its
+// status; node 2 is on both, so SDO and NMT requests for it name the bus.
+TEST_F(JouledSim, two_simulated_buses_with_their_own_periods_move_together) {
+  two_buses = true;
+  ASSERT_NO_FATAL_FAILURE(start());
+  const Json st = control->call({{"cmd", "status"}});
+  ASSERT_EQ(st["buses"].size(), 2U) << st.dump();
+  EXPECT_EQ(st["buses"][0]["name"], "base");
+  EXPECT_EQ(st["buses"][1]["period_ms"], 4.0);
+  EXPECT_EQ(st["axes"][1]["bus"], "arm");
+  for (const auto& a : st["axes"]) EXPECT_EQ(a["state"], "Operation enabled") << a.dump();
+  EXPECT_THAT(control->call({{"cmd", "sdo-read"}, {"node", 2}, {"index", "0x2000"}, {"sub", 1}, {"type", "f64"}})
+                  .value("error", ""),
+              HasSubstr("node 2 is on more than one bus: name the bus (base, arm)"));
+  EXPECT_THAT(control->call({{"cmd", "nmt"}, {"command", "start"}, {"node", 2}, {"bus", "wrist"}}).value("error", ""),
+              HasSubstr("no bus 'wrist' (buses: base, arm)"));
+  const double before_lift = truth(2, 1, "base"), before_turn = truth(2, 1, "arm");
+  const Json m = control->call(
+      {{"cmd", "move"}, {"targets", {{"lift", 8.0}, {"turn", -5.0}}}, {"duration", 0.6}, {"wait", true}}, 20s);
+  ASSERT_TRUE(m.value("ok", false)) << m.dump() << output();
+  ASSERT_EQ(m["records"].size(), 2U);
+  const double true_lift = truth(2, 1, "base") - before_lift, true_turn = truth(2, 1, "arm") - before_turn;
+  for (const auto& r : m["records"]) {
+    EXPECT_EQ(r["result"], "completed") << r.dump();
+    const double truth_j = r["axis"] == "lift" ? true_lift : true_turn;
+    EXPECT_NEAR(r["measured_copper_j"].get<double>(), truth_j, 0.01 * truth_j) << r.dump();
+  }
+  const Json after = control->call({{"cmd", "status"}});
+  // Each bus's cycle ran at its own period: the arm's half as often as the base's.
+  const double base_cycles = after["buses"][0]["cycle"].get<double>();
+  const double arm_cycles = after["buses"][1]["cycle"].get<double>();
+  EXPECT_NEAR(arm_cycles / base_cycles, 0.5, 0.05) << after.dump();
+  EXPECT_THAT(output(), HasSubstr("SYNC every 2 ms on sim from user space; SYNC every 4 ms on sim"));
 }
 
 // homing.on_start: jouled homes the axis once it is enabled (method 34: the next index pulse,
