@@ -83,6 +83,23 @@ TEST(Metrics, energy_is_split_into_delivered_and_returned_so_both_only_grow) {
   EXPECT_EQ(value(t, "joule_bus_up{bus=\"can1\"}"), 1.0);
 }
 
+TEST(Metrics, each_bus_has_its_own_samples_in_one_family) {
+  Status machine, base, arm;
+  base.bus_stats.tx_frames = 10;
+  arm.bus_stats.tx_frames = 20;
+  arm.bus_stats.bus_off = 1;
+  arm.bus = BusState::kBusOff;
+  const std::string t = Metrics({"left", "shoulder"}, std::vector<std::string>{"can0", "can1"}).render(machine, {&base, &arm});
+  EXPECT_EQ(value(t, "joule_bus_up{bus=\"can0\"}"), 1.0) << t;
+  EXPECT_EQ(value(t, "joule_bus_up{bus=\"can1\"}"), 0.0);
+  EXPECT_EQ(value(t, "joule_bus_frames_total{bus=\"can1\",direction=\"tx\"}"), 20.0);
+  EXPECT_EQ(value(t, "joule_bus_errors_total{bus=\"can1\",kind=\"bus_off\"}"), 1.0);
+  EXPECT_EQ(value(t, "joule_bus_errors_total{bus=\"can0\",kind=\"bus_off\"}"), 0.0);
+  // The text format wants a family's samples together, after its one TYPE line.
+  EXPECT_EQ(t.find("# TYPE joule_bus_up"), t.rfind("# TYPE joule_bus_up"));
+  EXPECT_LT(t.find("joule_bus_up{bus=\"can1\"}"), t.find("# TYPE", t.find("# TYPE joule_bus_up") + 1));
+}
+
 TEST(Metrics, a_write_that_fails_reports_it_and_leaves_the_old_file) {
   const std::string dir = ::testing::TempDir() + "metrics-test";
   std::filesystem::remove_all(dir);
