@@ -157,6 +157,13 @@ add_test(NAME package.debian COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/package/check_d
 set_tests_properties(package.debian PROPERTIES LABELS package TIMEOUT 1800)
 
 # The systemd unit: verify prints nothing; the offline security exposure stays low (1.6 today).
+# The shipped configuration, a two-bus robot (a base on can0, an arm's vertical lift with brake and
+# homing on can1), is what `jouled --check` accepts, bus by bus.
+add_test(NAME unit.shipped_config_checks COMMAND $<TARGET_FILE:jouled> --check --config ${PROJECT_SOURCE_DIR}/config/joule.yaml)
+set_tests_properties(unit.shipped_config_checks PROPERTIES LABELS unit
+  PASS_REGULAR_EXPRESSION "joule.yaml: 2 axes on bus 'base' .can0., SYNC every 5 ms.*joule.yaml: 1 axes on bus 'arm' .can1., SYNC every 5 ms"
+  FAIL_REGULAR_EXPRESSION "warning|error")
+
 add_test(NAME unit.systemd_unit COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/systemd/check_unit.sh
   ${PROJECT_SOURCE_DIR}/systemd/jouled.service $<TARGET_FILE:jouled> 2.0)
 set_tests_properties(unit.systemd_unit PROPERTIES LABELS unit)

@@ -31,16 +31,32 @@ const std::string kAxis = R"(axes:
 )";
 
 TEST(Config, the_shipped_examples_load) {
+  // A mobile manipulator: two wheels on can0, the arm's vertical lift on can1.
   const Config real = load(JOULE_SOURCE_DIR "/config/joule.yaml");
-  ASSERT_EQ(real.axes.size(), 2U);
+  ASSERT_EQ(real.buses.size(), 2U);
   EXPECT_EQ(real.buses[0].interface, "can0");
+  EXPECT_EQ(real.buses[1].interface, "can1");
+  EXPECT_EQ(real.buses[1].name, "arm");
   EXPECT_EQ(real.buses[0].sync_period, 5ms);
-  EXPECT_EQ(real.axes[0].name, "lift");
-  EXPECT_EQ(real.axes[0].mode, drives::StreamMode::kCsp);
-  EXPECT_DOUBLE_EQ(real.axes[0].motor.model.gear_ratio, 50);
-  EXPECT_DOUBLE_EQ(real.axes[0].limits.motion.jerk, 20.0);
-  EXPECT_EQ(real.axes[1].mode, drives::StreamMode::kCsv);
+  EXPECT_EQ(real.buses[1].sync_period, 5ms);  // the same: moves over both start in the same cycle
+  EXPECT_TRUE(real.stop_all_on_fault);
+  ASSERT_EQ(real.axes.size(), 3U);
+  EXPECT_EQ(real.axes_on(0), (std::vector<std::size_t>{0, 1}));
+  EXPECT_EQ(real.axes[0].mode, drives::StreamMode::kCsv);
   EXPECT_EQ(real.axes[1].profile, profiles::Kind::kSCurve);
+  const AxisConfig& lift = real.axes[2];
+  EXPECT_EQ(lift.name, "lift");
+  EXPECT_EQ(lift.bus, 1U);
+  EXPECT_EQ(lift.node, real.axes[0].node);  // node 2 on each bus
+  EXPECT_EQ(lift.mode, drives::StreamMode::kCsp);
+  EXPECT_DOUBLE_EQ(lift.motor.model.gear_ratio, 50);
+  EXPECT_DOUBLE_EQ(lift.limits.motion.jerk, 20.0);
+  EXPECT_GT(lift.motor.model.constant_torque_nm, 0.0);  // its load
+  EXPECT_EQ(lift.brake.control, BrakeConfig::Control::kDrive);
+  EXPECT_EQ(lift.quick_stop.option_code, 6);
+  ASSERT_TRUE(lift.homing.has_value());
+  EXPECT_TRUE(lift.homing->on_start);
+  EXPECT_TRUE(lift.needs_homing());
   EXPECT_EQ(real.control.mode, 0660U);
   EXPECT_EQ(real.realtime.cpu, 1);
   EXPECT_TRUE(real.warnings.empty());
