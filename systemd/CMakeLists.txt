@@ -1,4 +1,4 @@
 # systemd/: the unit, the CAN link for systemd-networkd, the daemon's user.
 install(FILES jouled.service DESTINATION lib/systemd/system)
-install(FILES 80-can0.network DESTINATION lib/systemd/network)
+install(FILES 80-can0.network 80-can1.network DESTINATION lib/systemd/network)
 install(FILES joule.sysusers DESTINATION lib/sysusers.d RENAME joule.conf)

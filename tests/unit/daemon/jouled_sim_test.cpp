@@ -72,8 +72,8 @@ class JouledSim : public ::testing::Test {
       const bool lift = name[0] == 'l';
       std::ofstream(dir + "/joule.yaml", std::ios::app)
           << "  - name: " << name << (two_buses ? lift ? "\n    bus: base" : "\n    bus: arm" : "")
-          << "\n    node: " << (lift || two_buses ? 2 : 3)
-          << "\n    mode: " << (name[0] == 'l' ? "csp" : "csv") << "\n    encoder_increments: 1048576\n"
+          << "\n    node: " << (lift || two_buses ? 2 : 3) << "\n    mode: " << (name[0] == 'l' ? "csp" : "csv")
+          << "\n    encoder_increments: 1048576\n"
           << "    motor: {" << motor << "}\n"
           << "    limits: {velocity: 200, acceleration: 4000, current: 9}\n"
           << "    feedback: {current_mean: \"0x2010:00\", current_delay_us: 31.25}\n"
@@ -443,7 +443,7 @@ TEST_F(JouledSim, bash_completion_offers_subcommands_options_and_the_running_jou
   const std::string socket = dir + "/jouled.sock";
   EXPECT_EQ(complete("joulectl mo"), "move");
   EXPECT_EQ(complete("joulectl --socket " + socket + " enable ''"),
-            "lift turn --iface -i --socket -s --json --timeout --retries --block --no-block --help");
+            "lift turn --iface -i --socket -s --json --timeout --retries --block --no-block --bus -b --help");
   EXPECT_EQ(complete("joulectl -s " + socket + " move l"), "lift");
   EXPECT_EQ(complete("joulectl -s " + socket + " move lift --to 1 --profile s-"), "s-curve");
   EXPECT_EQ(complete("joulectl -s " + socket + " identify t"), "turn");

@@ -89,7 +89,8 @@ TEST(Metrics, each_bus_has_its_own_samples_in_one_family) {
   arm.bus_stats.tx_frames = 20;
   arm.bus_stats.bus_off = 1;
   arm.bus = BusState::kBusOff;
-  const std::string t = Metrics({"left", "shoulder"}, std::vector<std::string>{"can0", "can1"}).render(machine, {&base, &arm});
+  const std::string t =
+      Metrics({"left", "shoulder"}, std::vector<std::string>{"can0", "can1"}).render(machine, {&base, &arm});
   EXPECT_EQ(value(t, "joule_bus_up{bus=\"can0\"}"), 1.0) << t;
   EXPECT_EQ(value(t, "joule_bus_up{bus=\"can1\"}"), 0.0);
   EXPECT_EQ(value(t, "joule_bus_frames_total{bus=\"can1\",direction=\"tx\"}"), 20.0);

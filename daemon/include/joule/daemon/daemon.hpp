@@ -1,6 +1,7 @@
 #pragma once
-// jouled: start-up (startup.cpp: boot-up of every configured node, with NMT reset and one retry;
-// drive setup over SDO; NMT start; the real-time cycle; enabling), then the worker loop
+// jouled: start-up (startup.cpp: on every bus at once, boot-up of every configured node, with NMT
+// reset and one retry; drive setup over SDO; NMT start; each bus's cycle in one Machine and one
+// real-time thread; enabling), then the worker loop
 // (daemon.cpp: the cycle's events, faults, lost and recovered nodes, the traces, systemd
 // notification) and the control socket's requests (daemon_control.cpp, parsed by
 // control_protocol.hpp), with the SDO job queue (sdo_jobs.hpp) and the move records
