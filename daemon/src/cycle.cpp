@@ -543,8 +543,9 @@ void Cycle::fault_axis(std::size_t index, Reason reason, std::uint16_t code) noe
     emit(e);
   }
   // One axis of a machine failing stops the others with a ramp (and, through Machine, the other
-  // buses' axes).
-  ++faults_;
+  // buses' axes). What follows from this bus being down or bus-off (its nodes' heartbeats lost)
+  // was counted when it went: the other buses may move meanwhile.
+  if (bus_state_ == BusState::kUp) ++faults_;
   cancel_pending(Reason::kOtherAxis, ~AxisMask{0});
   for (std::size_t i = 0; i < axes_.size(); ++i) {
     if (i != index) stop(axes_[i], MoveResult::kStopped, Reason::kOtherAxis);

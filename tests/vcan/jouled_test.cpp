@@ -1025,15 +1025,15 @@ TEST_F(Jouled, a_base_on_vcan0_and_an_arm_on_vcan1_move_together_and_fault_apart
   const std::string axis_tail =
       "    encoder_increments: 1048576\n"
       "    motor: {inertia: 1.0e-4, resistance: 1.0, torque_constant: 0.1, rated_current: 3.0}\n"
-      // Three emulated drives in two processes share user-mode-linux's one slow CPU with jouled:
-      // their feedback lags by seconds' worth of radians at times. Tracking is not what this
-      // test is about (the cycle's unit tests check it SYNC by SYNC).
-      "    limits: {velocity: 200, acceleration: 4000, current: 9, following_error: 100}\n"
+      // Three emulated drives in two processes share user-mode-linux's one slow CPU with jouled
+      // (hence SYNC every 5 ms, as the example robot has): their feedback lags at times. Tracking
+      // is not what this test is about (the cycle's unit tests check it SYNC by SYNC).
+      "    limits: {velocity: 200, acceleration: 4000, current: 9, following_error: 20}\n"
       "    feedback: {current_mean: \"0x2010:00\", current_delay_us: 31.25}\n";
   std::ostringstream y;
   y << "buses:\n"
-    << "  - {name: base, interface: vcan0, bitrate: 1000000, sync_period_ms: 2, boot_timeout_ms: 3000, sync: user}\n"
-    << "  - {name: arm, interface: vcan1, bitrate: 1000000, sync_period_ms: 2, boot_timeout_ms: 3000, sync: user}\n"
+    << "  - {name: base, interface: vcan0, bitrate: 1000000, sync_period_ms: 5, boot_timeout_ms: 3000, sync: user}\n"
+    << "  - {name: arm, interface: vcan1, bitrate: 1000000, sync_period_ms: 5, boot_timeout_ms: 3000, sync: user}\n"
     << "axes:\n";
   for (const char* axis : {"left, bus: base, node: 2, mode: csp", "right, bus: base, node: 3, mode: csv",
                            "shoulder, bus: arm, node: 2, mode: csp"}) {
@@ -1090,7 +1090,9 @@ TEST_F(Jouled, a_base_on_vcan0_and_an_arm_on_vcan1_move_together_and_fault_apart
     EXPECT_EQ(by_axis[a]["result"], "stopped") << end->dump();
     EXPECT_EQ(by_axis[a]["reason"], "an axis on another bus faulted") << end->dump();
   }
-  // While vcan1 is down the base moves and the arm is refused.
+  // While vcan1 is down the base moves and the arm is refused. The arm's heartbeat is lost in
+  // the base's move (300 ms after vcan1 went): that follows from the bus being down and does
+  // not stop the base again.
   Control other(dir + "/jouled.sock");
   const Json refused = other.call({{"cmd", "move"}, {"targets", {{"shoulder", 0.0}}}, {"duration", 1.0}});
   EXPECT_THAT(refused.value("error", ""), HasSubstr("vcan1 is down")) << refused.dump();

@@ -279,7 +279,8 @@ class Cycle final : private canopen::MasterListener {
   void step(TimePoint now, TimePoint tick) noexcept;
   void step(TimePoint now) noexcept { step(now, now); }
   // How often a fault stopped this bus's axes (a drive fault, a lost node, a limit, the bus
-  // down or bus-off, another master): Machine stops the other buses when it grows.
+  // down or bus-off, another master; not what follows from the bus being down, such as its
+  // nodes' heartbeats lost): Machine stops the other buses when it grows.
   std::uint64_t faults() const noexcept { return faults_; }
   // Another bus faulted: every moving or homing axis ramps down (Reason::kOtherBus).
   void stop_for_other_bus() noexcept;
