@@ -75,28 +75,15 @@ bool Machine::submit(const Command& command) noexcept {
 }
 
 bool Machine::next_event(Event& out) noexcept {
-  for (std::size_t n = 0; n < buses_.size(); ++n) {
-    const std::size_t bus = next_event_bus_;
-    next_event_bus_ = (next_event_bus_ + 1) % buses_.size();
-    Bus& b = buses_[bus];
-    if (!b.cycle->next_event(out)) continue;
-    out.bus = static_cast<std::uint8_t>(bus);
-    if (out.axis < b.axes.size()) out.axis = static_cast<std::uint8_t>(b.axes[out.axis]);
-    return true;
-  }
-  return false;
+  std::size_t bus = 0;
+  if (!take(next_event_bus_, out, bus, [](Cycle& c, Event& e) { return c.next_event(e); })) return false;
+  out.bus = static_cast<std::uint8_t>(bus);
+  return true;
 }
 
 bool Machine::next_trace(TraceSample& out) noexcept {
-  for (std::size_t n = 0; n < buses_.size(); ++n) {
-    const std::size_t bus = next_trace_bus_;
-    next_trace_bus_ = (next_trace_bus_ + 1) % buses_.size();
-    Bus& b = buses_[bus];
-    if (!b.cycle->next_trace(out)) continue;
-    if (out.axis < b.axes.size()) out.axis = static_cast<std::uint8_t>(b.axes[out.axis]);
-    return true;
-  }
-  return false;
+  std::size_t bus = 0;
+  return take(next_trace_bus_, out, bus, [](Cycle& c, TraceSample& t) { return c.next_trace(t); });
 }
 
 void Machine::sample_axes(AxisMask axes) noexcept {

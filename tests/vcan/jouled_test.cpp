@@ -198,6 +198,19 @@ class Jouled : public ::testing::Test {
     return std::stod(a.value("value", "nan"));
   }
   double true_copper(unsigned node) { return true_energy(node, 1); }
+  // After `iface` was down: jouled logs it up again, and the axis, whose drive lost jouled's
+  // heartbeat meanwhile and quick-stopped, moves again after a fault reset.
+  bool moves_again_once_up(const std::string& iface, const std::string& axis) {
+    for (int i = 0; i < 40 && output().find(iface + " is up again") == std::string::npos; ++i)
+      std::this_thread::sleep_for(100ms);
+    EXPECT_THAT(output(), HasSubstr(iface + " is up again"));
+    for (int i = 0; i < 20; ++i) {
+      control->call({{"cmd", "fault-reset"}, {"axes", {axis}}});
+      std::this_thread::sleep_for(300ms);
+      if (move({{axis, 0.0}}, {{"duration", 1.0}}).value("ok", false)) return true;
+    }
+    return false;
+  }
   Json move(Json targets, Json extra = Json::object()) {
     Json r = {{"cmd", "move"}, {"targets", targets}, {"wait", true}};
     for (auto& [k, v] : extra.items()) r[k] = v;
@@ -500,7 +513,12 @@ TEST_F(Jouled, the_interface_going_down_in_a_move_is_named_in_the_record_and_the
   ASSERT_NO_FATAL_FAILURE(start({{"a", 2}}));
   control->send_raw(
       Json{{"id", 7}, {"cmd", "move"}, {"targets", {{"a", 30.0}}}, {"duration", 3.0}, {"wait", true}}.dump() + "\n");
-  std::this_thread::sleep_for(500ms);
+  // Down once the move runs (a loaded user-mode-linux may take its time to accept it).
+  const std::optional<Json> accepted = control->next(10s);
+  ASSERT_TRUE(accepted && accepted->value("accepted", false)) << (accepted ? accepted->dump() : output());
+  for (int i = 0; i < 100 && control->call({{"cmd", "status"}})["axes"][0].value("phase", "") != "moving"; ++i)
+    std::this_thread::sleep_for(20ms);
+  std::this_thread::sleep_for(300ms);
   ASSERT_EQ(std::system("ip link set vcan0 down"), 0);
   std::this_thread::sleep_for(700ms);
   Control other(dir + "/jouled.sock");  // the first client waits for its move's end
@@ -514,18 +532,8 @@ TEST_F(Jouled, the_interface_going_down_in_a_move_is_named_in_the_record_and_the
   EXPECT_EQ(r["reason"], "vcan0 is down") << r.dump();
   EXPECT_FALSE(refused.value("ok", true));
   EXPECT_THAT(refused.value("error", ""), HasSubstr("vcan0 is down")) << refused.dump();
-  for (int i = 0; i < 40 && output().find("vcan0 is up again") == std::string::npos; ++i)
-    std::this_thread::sleep_for(100ms);
   EXPECT_THAT(output(), HasSubstr("vcan0 is down: every move ended"));
-  EXPECT_THAT(output(), HasSubstr("vcan0 is up again"));
-  // The drive lost jouled's heartbeat meanwhile and quick-stopped: reset, and it moves again.
-  bool moved = false;
-  for (int i = 0; i < 20 && !moved; ++i) {
-    control->call({{"cmd", "fault-reset"}, {"axes", {"a"}}});
-    std::this_thread::sleep_for(300ms);
-    moved = move({{"a", 0.0}}, {{"duration", 1.0}}).value("ok", false);
-  }
-  EXPECT_TRUE(moved) << output();
+  EXPECT_TRUE(moves_again_once_up("vcan0", "a")) << output();
 }
 
 // The case 4: a second master. Another jouled (its own socket) on the same bus listens
@@ -1099,18 +1107,9 @@ TEST_F(Jouled, a_base_on_vcan0_and_an_arm_on_vcan1_move_together_and_fault_apart
   const Json base_alone = move({{"left", 0.0}, {"right", 0.0}}, {{"duration", 2.0}});
   EXPECT_TRUE(base_alone.value("ok", false)) << base_alone.dump() << output();
   ASSERT_EQ(std::system("ip link set vcan1 up"), 0);
-  for (int i = 0; i < 40 && output().find("vcan1 is up again") == std::string::npos; ++i)
-    std::this_thread::sleep_for(100ms);
   EXPECT_THAT(output(), HasSubstr("vcan1 is down: every move ended on it"));
   EXPECT_THAT(output(), HasSubstr("the other buses' axes ramp down"));
-  // The arm's drive lost jouled's heartbeat meanwhile and quick-stopped: reset, and it moves.
-  bool moved = false;
-  for (int i = 0; i < 20 && !moved; ++i) {
-    control->call({{"cmd", "fault-reset"}, {"axes", {"shoulder"}}});
-    std::this_thread::sleep_for(300ms);
-    moved = move({{"shoulder", 0.0}}, {{"duration", 1.0}}).value("ok", false);
-  }
-  EXPECT_TRUE(moved) << output();
+  EXPECT_TRUE(moves_again_once_up("vcan1", "shoulder")) << output();
   // Both buses' frames are in the candump trace, each line with its interface.
   std::ifstream trace(dir + "/log/bus.log");
   std::string line;

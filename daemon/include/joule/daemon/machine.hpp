@@ -63,6 +63,20 @@ class Machine {
     const Status* last = nullptr;
   };
   AxisMask local_mask(const Bus& b, AxisMask global) const noexcept;
+  // The next of the buses' queued items, each bus in turn from `turn`; its axis in configuration
+  // order, `bus` the one it came from.
+  template <typename T, typename Pop>
+  bool take(std::size_t& turn, T& out, std::size_t& bus, Pop pop) noexcept {
+    for (std::size_t n = 0; n < buses_.size(); ++n) {
+      bus = turn;
+      turn = (turn + 1) % buses_.size();
+      const Bus& b = buses_[bus];
+      if (!pop(*b.cycle, out)) continue;
+      if (out.axis < b.axes.size()) out.axis = static_cast<std::uint8_t>(b.axes[out.axis]);
+      return true;
+    }
+    return false;
+  }
 
   std::vector<Bus> buses_;
   std::array<Where, kMaxAxes> where_{};
