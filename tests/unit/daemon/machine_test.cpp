@@ -6,6 +6,8 @@
 
 #include <gtest/gtest.h>
 
+#include <linux/can/error.h>
+
 #include <cstdio>
 #include <random>
 
@@ -25,6 +27,7 @@ struct Rig : testing::CycleTest {
   using CycleTest::cycle;
   using CycleTest::drain_drives;
   using CycleTest::master_bus;
+  using CycleTest::net;
   using CycleTest::nodes;
   using CycleTest::start;
   using CycleTest::t;
@@ -184,6 +187,35 @@ void MachineTest::fault_on_bus_1(bool stop_all) {
 TEST_F(MachineTest, a_fault_on_one_bus_ramps_the_other_bus_down) { fault_on_bus_1(true); }
 
 TEST_F(MachineTest, without_stop_all_on_fault_the_other_bus_moves_on) { fault_on_bus_1(false); }
+
+// The case: can1 (bus 1) goes bus-off in a move over both buses. Its axis ends as a fault
+// naming the bus, bus 0's axes ramp down; once bus 1's frames flow again it is up, its move
+// refusals end, and a move over both runs again.
+TEST_F(MachineTest, a_bus_off_on_one_bus_ends_its_moves_and_ramps_the_other_bus) {
+  make();
+  ASSERT_TRUE(machine->submit(move_all(1, base.t + 6ms)));
+  run_until([] { return false; }, 100);
+  const std::array<std::uint8_t, 8> none{};
+  arm.net.inject(canopen::Frame::error(CAN_ERR_BUSOFF, none));
+  ASSERT_TRUE(run_until([&] { return finished(1, 0) && finished(1, 1) && finished(1, 2); }, 2000));
+  EXPECT_EQ(finished(1, 2)->result, MoveResult::kFault);
+  EXPECT_EQ(finished(1, 2)->reason, Reason::kBusDown);
+  for (std::uint8_t i = 0; i < 2; ++i) EXPECT_EQ(finished(1, i)->reason, Reason::kOtherBus) << int(i);
+  std::size_t changes = 0;
+  for (const Event& e : events) {
+    if (e.type != Event::Type::kBusChanged) continue;
+    EXPECT_EQ(e.bus, 1);
+    ++changes;
+  }
+  EXPECT_GE(changes, 1U);
+  EXPECT_EQ(machine->status().axes[0].bus, BusState::kUp);
+  // The drive's next frames show the controller is back: up, and both buses move together again.
+  ASSERT_TRUE(run_until([&] { return machine->status().axes[2].bus == BusState::kUp; }, 100));
+  EXPECT_EQ(machine->status().bus, BusState::kUp);
+  ASSERT_TRUE(machine->submit(move_all(2, base.t + 6ms)));
+  ASSERT_TRUE(run_until([&] { return finished(2, 0) && finished(2, 1) && finished(2, 2); }, 2000));
+  for (std::uint8_t i = 0; i < 3; ++i) EXPECT_EQ(finished(2, i)->result, MoveResult::kCompleted) << int(i);
+}
 
 TEST_F(MachineTest, a_command_is_sent_to_every_bus_it_names_or_to_none) {
   make();
