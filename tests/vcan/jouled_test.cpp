@@ -198,6 +198,52 @@ class Jouled : public ::testing::Test {
     return std::stod(a.value("value", "nan"));
   }
   double true_copper(unsigned node) { return true_energy(node, 1); }
+  // Issue 16's robot on vcan: a base on vcan0 (left: node 2, csp; right: node 3, csv) and an arm
+  // on vcan1 (shoulder: node 2, csp), each bus's drives a joule-vdrive of their own, one jouled
+  // with `source` as both buses' SYNC (bus.sync).
+  void start_two_buses(const std::string& source) {
+    std::vector<std::string> chrt;
+    if (::geteuid() == 0) chrt = {"chrt", "-f", "70"};
+    auto drives = [&](const char* iface, std::vector<const char*> nodes) {
+      std::vector<std::string> v = chrt;
+      for (const char* a : {JOULE_VDRIVE_EXE, "--iface", iface, "--encoder", "1048576", "--sync-stepped"})
+        v.push_back(a);
+      for (const char* n : nodes) {
+        v.push_back("--node");
+        v.push_back(n);
+      }
+      return std::make_unique<Subprocess>(v);
+    };
+    vdrive = drives("vcan0", {"2", "3"});
+    vdrive1 = drives("vcan1", {"2"});
+    std::this_thread::sleep_for(300ms);
+    const std::string axis_tail =
+        "    encoder_increments: 1048576\n"
+        "    motor: {inertia: 1.0e-4, resistance: 1.0, torque_constant: 0.1, rated_current: 3.0}\n"
+        // Three emulated drives in two processes share user-mode-linux's one slow CPU with jouled
+        // (hence SYNC every 5 ms, as the example robot has): their feedback lags at times. Tracking
+        // is not what this test is about (the cycle's unit tests check it SYNC by SYNC).
+        "    limits: {velocity: 200, acceleration: 4000, current: 9, following_error: 20}\n"
+        "    feedback: {current_mean: \"0x2010:00\", current_delay_us: 31.25}\n";
+    std::ostringstream y;
+    y << "buses:\n"
+      << "  - {name: base, interface: vcan0, bitrate: 1000000, sync_period_ms: 5, boot_timeout_ms: 3000, sync: "
+      << source << "}\n"
+      << "  - {name: arm, interface: vcan1, bitrate: 1000000, sync_period_ms: 5, boot_timeout_ms: 3000, sync: "
+      << source << "}\n"
+      << "axes:\n";
+    for (const char* axis : {"left, bus: base, node: 2, mode: csp", "right, bus: base, node: 3, mode: csv",
+                             "shoulder, bus: arm, node: 2, mode: csp"}) {
+      std::string keys = axis;
+      for (std::size_t at; (at = keys.find(", ")) != std::string::npos;) keys.replace(at, 2, "\n    ");
+      y << "  - name: " << keys << "\n" << axis_tail;
+    }
+    y << "control: {socket: " << dir << "/jouled.sock, mode: \"0660\", group: root}\n"
+      << "log: {directory: " << dir << "/log, trace_candump: true}\n"
+      << "realtime: {priority: 50}\n";
+    const std::string yaml = y.str();
+    ASSERT_NO_FATAL_FAILURE(start_jouled(yaml));
+  }
   // After `iface` was down: jouled logs it up again, and the axis, whose drive lost jouled's
   // heartbeat meanwhile and quick-stopped, moves again after a fault reset.
   bool moves_again_once_up(const std::string& iface, const std::string& axis) {
@@ -1016,44 +1062,7 @@ TEST_F(Jouled, every_homing_method_homes_on_vcan_and_moves_wait_for_it) {
 // (stop_all_on_fault); the base moves while vcan1 is down, the arm is refused; once vcan1 is back
 // the arm is reset and moves again. SDO and NMT requests name their bus where a node id is on two.
 TEST_F(Jouled, a_base_on_vcan0_and_an_arm_on_vcan1_move_together_and_fault_apart) {
-  std::vector<std::string> chrt;
-  if (::geteuid() == 0) chrt = {"chrt", "-f", "70"};
-  auto drives = [&](const char* iface, std::vector<const char*> nodes) {
-    std::vector<std::string> v = chrt;
-    for (const char* a : {JOULE_VDRIVE_EXE, "--iface", iface, "--encoder", "1048576", "--sync-stepped"}) v.push_back(a);
-    for (const char* n : nodes) {
-      v.push_back("--node");
-      v.push_back(n);
-    }
-    return std::make_unique<Subprocess>(v);
-  };
-  vdrive = drives("vcan0", {"2", "3"});
-  vdrive1 = drives("vcan1", {"2"});
-  std::this_thread::sleep_for(300ms);
-  const std::string axis_tail =
-      "    encoder_increments: 1048576\n"
-      "    motor: {inertia: 1.0e-4, resistance: 1.0, torque_constant: 0.1, rated_current: 3.0}\n"
-      // Three emulated drives in two processes share user-mode-linux's one slow CPU with jouled
-      // (hence SYNC every 5 ms, as the example robot has): their feedback lags at times. Tracking
-      // is not what this test is about (the cycle's unit tests check it SYNC by SYNC).
-      "    limits: {velocity: 200, acceleration: 4000, current: 9, following_error: 20}\n"
-      "    feedback: {current_mean: \"0x2010:00\", current_delay_us: 31.25}\n";
-  std::ostringstream y;
-  y << "buses:\n"
-    << "  - {name: base, interface: vcan0, bitrate: 1000000, sync_period_ms: 5, boot_timeout_ms: 3000, sync: user}\n"
-    << "  - {name: arm, interface: vcan1, bitrate: 1000000, sync_period_ms: 5, boot_timeout_ms: 3000, sync: user}\n"
-    << "axes:\n";
-  for (const char* axis : {"left, bus: base, node: 2, mode: csp", "right, bus: base, node: 3, mode: csv",
-                           "shoulder, bus: arm, node: 2, mode: csp"}) {
-    std::string keys = axis;
-    for (std::size_t at; (at = keys.find(", ")) != std::string::npos;) keys.replace(at, 2, "\n    ");
-    y << "  - name: " << keys << "\n" << axis_tail;
-  }
-  y << "control: {socket: " << dir << "/jouled.sock, mode: \"0660\", group: root}\n"
-    << "log: {directory: " << dir << "/log, trace_candump: true}\n"
-    << "realtime: {priority: 50}\n";
-  const std::string yaml = y.str();
-  ASSERT_NO_FATAL_FAILURE(start_jouled(yaml));
+  ASSERT_NO_FATAL_FAILURE(start_two_buses("user"));
 
   const Json status = control->call({{"cmd", "status"}});
   ASSERT_EQ(status["buses"].size(), 2U) << status.dump();
@@ -1119,6 +1128,43 @@ TEST_F(Jouled, a_base_on_vcan0_and_an_arm_on_vcan1_move_together_and_fault_apart
     seen1 = seen1 || line.find(" vcan1 ") != std::string::npos;
   }
   EXPECT_TRUE(seen0 && seen1);
+}
+
+// Both buses' SYNC from the kernel (CAN_BCM), each steered onto the one real-time grid by its own
+// lane: each bus carries its SYNC, a move over both completes, and both SYNCs die with jouled.
+TEST_F(Jouled, two_buses_with_the_kernels_sync_each_carry_their_sync_and_move_together) {
+  ASSERT_NO_FATAL_FAILURE(start_two_buses("kernel"));
+  const Json st = control->call({{"cmd", "status"}});
+  ASSERT_EQ(st["buses"].size(), 2U) << st.dump();
+  for (const Json& b : st["buses"]) EXPECT_EQ(b["sync"]["source"], "kernel (CAN_BCM)") << b.dump();
+  auto count_syncs = [](std::chrono::milliseconds for_how_long) {
+    Subprocess dump({"candump", "-L", "vcan0,080:7FF", "vcan1,080:7FF"});
+    std::this_thread::sleep_for(for_how_long);
+    dump.signal(SIGINT);
+    std::array<std::size_t, 2> n{};
+    while (auto line = dump.read_line(500ms)) {
+      n[0] += line->find(" vcan0 080#") != std::string::npos;
+      n[1] += line->find(" vcan1 080#") != std::string::npos;
+    }
+    dump.wait(2s);
+    return n;
+  };
+  const auto syncs = count_syncs(1000ms);
+  for (std::size_t b = 0; b < 2; ++b) {
+    EXPECT_GT(syncs[b], 50U) << "a 5 ms SYNC for 1 s on vcan" << b;
+    EXPECT_LT(syncs[b], 400U) << "vcan" << b;
+  }
+  const Json both = move({{"left", 6.0}, {"shoulder", -6.0}}, {{"duration", 1.0}, {"profile", "s-curve"}});
+  ASSERT_TRUE(both.value("ok", false)) << both.dump() << output();
+  for (const Json& r : both["records"]) EXPECT_EQ(r["result"], "completed") << r.dump();
+  const Json after = control->call({{"cmd", "status"}});
+  for (const Json& b : after["buses"]) EXPECT_GT(b["sync"]["heard"].get<double>(), 50.0) << b.dump();
+  daemon->signal(SIGKILL);
+  daemon->wait(5s);
+  daemon.reset();
+  std::this_thread::sleep_for(100ms);
+  const auto left = count_syncs(500ms);
+  EXPECT_EQ(left[0] + left[1], 0U) << "a SYNC outlived jouled";
 }
 
 }  // namespace
