@@ -8,7 +8,10 @@
 
 #include <linux/can/error.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
+#include <map>
 #include <random>
 
 #include "cycle_harness.hpp"
@@ -65,7 +68,10 @@ class MachineTest : public ::testing::Test {
     arm.drain_drives();
     base.t = arm.t = t + std::chrono::milliseconds{2};
     Event e;
-    while (machine->next_event(e)) events.push_back(e);
+    while (machine->next_event(e)) {
+      events.push_back(e);
+      event_ticks.push_back(static_cast<long>(ticks));
+    }
     const Status& s = machine->status();
     for (std::size_t i = 0; i < 3; ++i) {
       if (started[i] < 0 && s.axes[i].phase != Phase::kHolding) started[i] = static_cast<long>(ticks);
@@ -80,6 +86,8 @@ class MachineTest : public ::testing::Test {
     }
     return done();
   }
+  std::vector<long> event_ticks;  // the tick each event came out of
+  long completed_tick(const Event& e) const { return event_ticks[static_cast<std::size_t>(&e - events.data())]; }
   const Event* finished(std::uint32_t move, std::uint8_t axis) const {
     for (const Event& e : events) {
       if (e.type == Event::Type::kMoveFinished && e.move_id == move && e.axis == axis) return &e;
@@ -215,6 +223,119 @@ TEST_F(MachineTest, a_bus_off_on_one_bus_ends_its_moves_and_ramps_the_other_bus)
   ASSERT_TRUE(machine->submit(move_all(2, base.t + 6ms)));
   ASSERT_TRUE(run_until([&] { return finished(2, 0) && finished(2, 1) && finished(2, 2); }, 2000));
   for (std::uint8_t i = 0; i < 3; ++i) EXPECT_EQ(finished(2, i)->result, MoveResult::kCompleted) << int(i);
+}
+
+// Seeded random runs: moves over random axes of both buses, stops, drive faults on either bus and
+// fault resets at random ticks. Every axis of every move ends exactly once (finished, or refused
+// with its bus); a move over both buses starts in the same tick on every axis; a move that was
+// running when another bus faulted does not complete when stop_all_on_fault is set; no
+// measurement is NaN.
+TEST_F(MachineTest, random_moves_stops_and_faults_on_either_bus_keep_the_machine_consistent) {
+  std::mt19937_64 rng(joule::testing::test_seed("MachineTest.random_moves_stops_and_faults"));
+  const bool stop_all = std::uniform_int_distribution<>(0, 1)(rng) == 1;
+  std::printf("stop_all_on_fault %s\n", stop_all ? "true" : "false");
+  make(stop_all);
+  auto pick = [&](int lo, int hi) { return std::uniform_int_distribution<>(lo, hi)(rng); };
+  std::map<std::uint32_t, AxisMask> moves;  // id: its axes
+  std::map<std::pair<std::uint32_t, std::size_t>, long> start_tick;
+  std::vector<std::pair<long, std::uint8_t>> faults;  // tick, bus
+  std::uint32_t id = 1000;
+  std::size_t seen_events = 0;
+  auto observe = [&] {
+    const Status& st = machine->status();
+    for (std::size_t i = 0; i < 3; ++i) {
+      if (st.axes[i].move_id != 0) start_tick.emplace(std::pair{st.axes[i].move_id, i}, static_cast<long>(ticks));
+    }
+    for (; seen_events < events.size(); ++seen_events) {
+      if (events[seen_events].type == Event::Type::kDriveFault)
+        faults.emplace_back(static_cast<long>(ticks), events[seen_events].bus);
+    }
+  };
+  auto step_for = [&](int n) {
+    for (int k = 0; k < n; ++k) {
+      tick();
+      observe();
+    }
+  };
+  for (int round = 0; round < 60; ++round) {
+    const int action = pick(0, 9);
+    if (action <= 4) {
+      Command c;
+      c.type = Command::Type::kMove;
+      c.move_id = ++id;
+      c.axes = static_cast<AxisMask>(pick(1, 7));
+      for (std::size_t i = 0; i < 3; ++i) {
+        const double d = (pick(0, 1) ? 1 : -1) * std::uniform_real_distribution<>(0.3, 3.0)(rng);
+        c.profiles[i] =
+            profiles::plan_move(profiles::Kind::kSCurve, d, std::uniform_real_distribution<>(0.1, 0.6)(rng)).profile;
+      }
+      if ((c.axes & 0b011) != 0 && (c.axes & 0b100) != 0) c.start_at = base.t + 6ms;  // as jouled does
+      if (machine->submit(c)) moves[c.move_id] = c.axes;
+    } else if (action == 5) {
+      Command c;
+      c.type = Command::Type::kStop;
+      c.axes = static_cast<AxisMask>(pick(1, 7));
+      (void)machine->submit(c);
+    } else if (action == 6) {
+      Rig& rig = pick(0, 1) == 0 ? base : arm;
+      const auto node = static_cast<canopen::NodeId>(&rig == &base ? pick(2, 3) : 2);
+      canopen::SdoClient sdo(*rig.master_bus, node);
+      const std::vector<std::uint8_t> code{0x10, 0x23};
+      (void)sdo.start_download(0x2100, 3, code, rig.t);
+    } else if (action == 7) {
+      Command c;
+      c.type = Command::Type::kFaultReset;
+      c.axes = 0b111;
+      (void)machine->submit(c);
+    }
+    step_for(pick(1, 120));
+  }
+  Command stop;
+  stop.type = Command::Type::kStop;
+  stop.axes = 0b111;
+  ASSERT_TRUE(machine->submit(stop));
+  step_for(1500);
+
+  std::map<std::pair<std::uint32_t, std::size_t>, int> ends;
+  for (const Event& e : events) {
+    if (e.type == Event::Type::kMoveFinished) {
+      ++ends[{e.move_id, e.axis}];
+      const MoveMeasurement& m = e.measurement;
+      for (double v : {m.copper_j, m.electrical_j, m.mechanical_j, m.final_position_rad, m.elapsed_s})
+        EXPECT_TRUE(std::isfinite(v)) << "move " << e.move_id << " axis " << int(e.axis);
+      if (!stop_all || e.result != MoveResult::kCompleted) continue;
+      const auto s0 = start_tick.find({e.move_id, e.axis});
+      ASSERT_NE(s0, start_tick.end());
+      for (const auto& [at, bus] : faults) {
+        // A fault on another bus after this axis started and well before it completed.
+        if (bus != machine->bus_of(e.axis) && at > s0->second + 1 && at + 2 < completed_tick(e)) {
+          ADD_FAILURE() << "move " << e.move_id << " axis " << int(e.axis) << " completed through a fault on bus "
+                        << int(bus) << " at tick " << at;
+        }
+      }
+    } else if (e.type == Event::Type::kMoveRefused) {
+      for (std::size_t i = 0; i < 3; ++i) {
+        if (machine->bus_of(i) == e.bus) ++ends[{e.move_id, i}];
+      }
+    }
+  }
+  std::size_t both = 0;
+  for (const auto& [move, axes] : moves) {
+    long tick_of_start = -1;
+    bool over_both = (axes & 0b011) != 0 && (axes & 0b100) != 0;
+    for (std::size_t i = 0; i < 3; ++i) {
+      if ((axes & (1U << i)) == 0) continue;
+      EXPECT_EQ(ends[(std::pair<std::uint32_t, std::size_t>(move, i))], 1) << "move " << move << " axis " << i;
+      const auto s = start_tick.find({move, i});
+      if (s == start_tick.end()) continue;
+      if (tick_of_start >= 0) {
+        EXPECT_EQ(s->second, tick_of_start) << "move " << move << " axis " << i;
+      }
+      tick_of_start = s->second;
+    }
+    both += over_both && tick_of_start >= 0;
+  }
+  std::printf("%zu moves (%zu started over both buses), %zu drive faults\n", moves.size(), both, faults.size());
 }
 
 TEST_F(MachineTest, a_command_is_sent_to_every_bus_it_names_or_to_none) {
