@@ -1,6 +1,7 @@
 #include "joule/daemon/cycle.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <limits>
 #include <numbers>
@@ -324,29 +325,10 @@ void Cycle::execute(const Command& c, TimePoint now) noexcept {
   if (c.type == T::kMove) {
     if (c.start_at <= tick_ || c.start_at == TimePoint{}) {
       start_move(c);
-      return;
+    } else if (!refuse_move(c, true)) {  // refused now if it would be refused then; else it waits
+      pending_ = c;
+      has_pending_ = true;
     }
-    // Refused now if it would be refused then; else it waits (one at a time).
-    Event refused{};
-    refused.type = Event::Type::kMoveRefused;
-    refused.move_id = c.move_id;
-    for (std::size_t i = 0; i < axes_.size() && !has_pending_; ++i) {
-      if ((c.axes & (AxisMask{1} << i)) == 0) continue;
-      Reason r = not_ready(axes_[i]);
-      if (r == Reason::kNone && !axes_[i].homed) r = Reason::kNotHomed;
-      if (r == Reason::kNone) continue;
-      refused.axis = static_cast<std::uint8_t>(i);
-      refused.reason = r;
-      emit(refused);
-      return;
-    }
-    if (has_pending_) {
-      refused.reason = Reason::kBusy;
-      emit(refused);
-      return;
-    }
-    pending_ = c;
-    has_pending_ = true;
     return;
   }
   if (c.type == T::kShutdown) shutting_down_ = true;
@@ -402,6 +384,13 @@ Reason Cycle::not_ready(const Axis& a) const noexcept {
   return Reason::kNone;
 }
 
+namespace {
+// The lowest axis of a mask (0 for none): the one a refusal names.
+std::uint8_t first_axis(AxisMask axes) noexcept {
+  return static_cast<std::uint8_t>(axes == 0 ? 0 : std::countr_zero(axes));
+}
+}  // namespace
+
 void Cycle::cancel_pending(Reason reason, AxisMask axes) noexcept {
   if (!has_pending_ || (pending_.axes & axes) == 0) return;
   has_pending_ = false;
@@ -409,13 +398,30 @@ void Cycle::cancel_pending(Reason reason, AxisMask axes) noexcept {
   refused.type = Event::Type::kMoveRefused;
   refused.move_id = pending_.move_id;
   refused.reason = reason;
-  for (std::size_t i = 0; i < axes_.size(); ++i) {
-    if ((pending_.axes & axes & (AxisMask{1} << i)) != 0) {
-      refused.axis = static_cast<std::uint8_t>(i);
-      break;
-    }
-  }
+  refused.axis = first_axis(pending_.axes & axes);
   emit(refused);
+}
+
+bool Cycle::refuse_move(const Command& c, bool to_wait) noexcept {
+  Event refused{};
+  refused.type = Event::Type::kMoveRefused;
+  refused.move_id = c.move_id;
+  auto refuse = [&](Reason reason, AxisMask axes) {
+    refused.reason = reason;
+    refused.axis = first_axis(axes);
+    emit(refused);
+    return true;
+  };
+  // One move waits at a time, and its axes are taken.
+  if (has_pending_ && (to_wait || (pending_.axes & c.axes) != 0)) return refuse(Reason::kBusy, pending_.axes & c.axes);
+  for (std::size_t i = 0; i < axes_.size(); ++i) {
+    if ((c.axes & (AxisMask{1} << i)) == 0) continue;
+    Reason r = not_ready(axes_[i]);
+    if (r == Reason::kNone && !axes_[i].homed) r = Reason::kNotHomed;
+    if (r != Reason::kNone) return refuse(r, AxisMask{1} << i);
+  }
+  if ((c.axes >> axes_.size()) != 0 || c.axes == 0) return refuse(Reason::kNone, 0);
+  return false;
 }
 
 void Cycle::stop_for_other_bus() noexcept {
@@ -424,37 +430,7 @@ void Cycle::stop_for_other_bus() noexcept {
 }
 
 void Cycle::start_move(const Command& c) noexcept {
-  Event refused{};
-  refused.type = Event::Type::kMoveRefused;
-  refused.move_id = c.move_id;
-  if (has_pending_ && (pending_.axes & c.axes) != 0) {
-    refused.reason = Reason::kBusy;
-    for (std::size_t i = 0; i < axes_.size(); ++i) {
-      if ((pending_.axes & c.axes & (AxisMask{1} << i)) != 0) {
-        refused.axis = static_cast<std::uint8_t>(i);
-        break;
-      }
-    }
-    emit(refused);
-    return;
-  }
-  for (std::size_t i = 0; i < axes_.size(); ++i) {
-    if ((c.axes & (AxisMask{1} << i)) == 0) continue;
-    const Axis& a = axes_[i];
-    Reason r = not_ready(a);
-    if (r == Reason::kNone && !a.homed) r = Reason::kNotHomed;
-    if (r != Reason::kNone) {
-      refused.axis = static_cast<std::uint8_t>(i);
-      refused.reason = r;
-      emit(refused);
-      return;
-    }
-  }
-  if ((c.axes >> axes_.size()) != 0 || c.axes == 0) {
-    refused.reason = Reason::kNone;
-    emit(refused);
-    return;
-  }
+  if (refuse_move(c, false)) return;
   for (std::size_t i = 0; i < axes_.size(); ++i) {
     if ((c.axes & (AxisMask{1} << i)) == 0) continue;
     Axis& a = axes_[i];

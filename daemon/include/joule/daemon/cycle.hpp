@@ -383,6 +383,10 @@ class Cycle final : private canopen::MasterListener {
   // Why an axis cannot start a move or a homing now (kNone: it can).
   Reason not_ready(const Axis& a) const noexcept;
   void start_move(const Command& command) noexcept;
+  // Emits kMoveRefused and is true when the move cannot start now: an axis is busy (moving, or in
+  // the move that waits for its start; `to_wait`: any move waiting), not ready or not homed, or
+  // the command names axes the cycle lacks.
+  bool refuse_move(const Command& command, bool to_wait) noexcept;
   // Refuses a move that waits for its start_at (a stop, a fault): kMoveRefused with `reason`.
   void cancel_pending(Reason reason, AxisMask axes) noexcept;
   void run_axis(std::size_t index, TimePoint now) noexcept;
