@@ -170,21 +170,21 @@ void Daemon::report_bus_health() {
   for (std::size_t b = 0; b < buses_.size(); ++b) {
     const canopen::BusStats& s = machine_->bus_status(b).bus_stats;
     const std::string& bus = config_.buses[b].interface;
-    canopen::BusStats& seen_bus_ = buses_[b].seen;
-    if (s.error_passive > seen_bus_.error_passive) {
+    canopen::BusStats& seen = buses_[b].seen;
+    if (s.error_passive > seen.error_passive) {
       log_limited(4, "passive " + bus,
                   bus + ": the CAN controller is error-passive (" + std::to_string(s.error_passive) +
                       " times so far): check termination, wiring and bit rate");
     }
-    if (s.error_warning > seen_bus_.error_warning) {
+    if (s.error_warning > seen.error_warning) {
       log_limited(5, "warning " + bus, bus + ": the CAN controller reached its error warning level");
     }
-    if (s.tx_failed > seen_bus_.tx_failed) {
+    if (s.tx_failed > seen.tx_failed) {
       log_limited(4, "tx " + bus,
-                  bus + ": " + std::to_string(s.tx_failed - seen_bus_.tx_failed) + " frames could not be sent (" +
+                  bus + ": " + std::to_string(s.tx_failed - seen.tx_failed) + " frames could not be sent (" +
                       std::to_string(s.tx_failed) + " so far): the transmit queue is full or the bus is down");
     }
-    seen_bus_ = s;
+    seen = s;
   }
 }
 
@@ -399,9 +399,8 @@ void Daemon::handle_event(const Event& e) {
         stop.type = Command::Type::kStop;
         stop.axes = started;
         if (!machine_->submit(stop))
-          log(3, "move " + std::to_string(e.move_id) +
-                     ": cannot stop its other axes: the "
-                     "cycle's command queue is full");
+          log(3,
+              "move " + std::to_string(e.move_id) + ": cannot stop its other axes: the cycle's command queue is full");
         break;
       }
       const bool logged = std::any_of(f.records.begin(), f.records.end(),
