@@ -18,11 +18,10 @@ Machine::Machine(std::vector<std::unique_ptr<Cycle>> cycles, const std::vector<s
     Bus bus;
     bus.cycle = std::move(cycles[b]);
     bus.axes = axes[b];
-    for (std::size_t j = 0; j < axes[b].size(); ++j) {
-      const std::size_t i = axes[b][j];
+    for (const std::size_t i : axes[b]) {
       if (i >= kMaxAxes || used[i]) throw std::invalid_argument("axis " + std::to_string(i) + " twice or out of range");
       used[i] = true;
-      where_[i] = {b, j};
+      bus_of_[i] = b;
       bus.mask |= AxisMask{1} << i;
       ++axis_count_;
     }

@@ -27,7 +27,7 @@ class Machine {
 
   std::size_t bus_count() const noexcept { return buses_.size(); }
   std::size_t axis_count() const noexcept { return axis_count_; }
-  std::size_t bus_of(std::size_t axis) const noexcept { return where_[axis].bus; }
+  std::size_t bus_of(std::size_t axis) const noexcept { return bus_of_[axis]; }
   // The axes of bus `bus` as a mask over the configuration's indices.
   AxisMask bus_axes(std::size_t bus) const noexcept { return buses_[bus].mask; }
   Cycle& cycle(std::size_t bus) noexcept { return *buses_[bus].cycle; }
@@ -51,10 +51,6 @@ class Machine {
   void assume_booted(TimePoint now) noexcept;
 
  private:
-  struct Where {
-    std::size_t bus = 0;
-    std::size_t local = 0;
-  };
   struct Bus {
     std::unique_ptr<Cycle> cycle;
     std::vector<std::size_t> axes;  // configuration index per local axis
@@ -79,7 +75,7 @@ class Machine {
   }
 
   std::vector<Bus> buses_;
-  std::array<Where, kMaxAxes> where_{};
+  std::array<std::size_t, kMaxAxes> bus_of_{};  // per axis in configuration order
   std::size_t axis_count_ = 0;
   bool stop_all_on_fault_;
   std::size_t next_event_bus_ = 0;
