@@ -1149,17 +1149,12 @@ TEST_F(Jouled, two_buses_with_the_kernels_sync_each_carry_their_sync_and_move_to
     dump.wait(2s);
     return n;
   };
-  // Each bus carries its own SYNC. Its rate is not asserted: under load, user-mode-linux's timers
-  // stretch a 5 ms CAN_BCM job to tens of ms (27 a second seen in CI).
-  const auto syncs = count_syncs(1000ms);
-  for (std::size_t b = 0; b < 2; ++b) {
-    EXPECT_GT(syncs[b], 5U) << "a 5 ms SYNC for 1 s on vcan" << b;
-    EXPECT_LT(syncs[b], 400U) << "vcan" << b;
-  }
-  std::printf("SYNCs in 1 s: vcan0 %zu, vcan1 %zu\n", syncs[0], syncs[1]);
   const Json both = move({{"left", 6.0}, {"shoulder", -6.0}}, {{"duration", 1.0}, {"profile", "s-curve"}});
   ASSERT_TRUE(both.value("ok", false)) << both.dump() << output();
   for (const Json& r : both["records"]) EXPECT_EQ(r["result"], "completed") << r.dump();
+  // Each bus carries its own SYNC: its cycle heard its own CAN_BCM job's frames. (Counting them
+  // with a candump started for a second is no instrument under CI's load in user-mode-linux: it
+  // saw 27, 4 and 0 of 200.)
   const Json after = control->call({{"cmd", "status"}});
   for (const Json& b : after["buses"]) EXPECT_GT(b["sync"]["heard"].get<double>(), 50.0) << b.dump();
   daemon->signal(SIGKILL);
