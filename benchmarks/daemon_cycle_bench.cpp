@@ -53,8 +53,10 @@ void run_cycle(benchmark::State& state, canopen::Bus& bus, canopen::Bus& drive_s
   daemon::Command enable;
   enable.type = daemon::Command::Type::kEnable;
   enable.axes = static_cast<daemon::AxisMask>((1U << axes) - 1);
-  cycle.submit(enable);
-  for (int k = 0; k < 5; ++k, t += setup.period) {
+  if (!cycle.submit(enable)) state.SkipWithError("the command queue is full");
+  cycle.step(t);  // the first SYNC: the drives answer from now on, one TPDO each a SYNC
+  t += setup.period;
+  for (int k = 0; k < 8; ++k, t += setup.period) {
     feed();
     cycle.step(t);
     drain();
@@ -65,7 +67,7 @@ void run_cycle(benchmark::State& state, canopen::Bus& bus, canopen::Bus& drive_s
   move.axes = enable.axes;
   for (std::size_t i = 0; i < axes; ++i)
     move.profiles[i] = profiles::plan_move(profiles::Kind::kOptimal, 1e6, 1e6).profile;
-  cycle.submit(move);
+  if (!cycle.submit(move)) state.SkipWithError("the command queue is full");
   for (auto _ : state) {
     state.PauseTiming();
     feed();

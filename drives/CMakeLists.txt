@@ -4,6 +4,7 @@ add_library(joule_drives
   src/enabler.cpp
   src/units.cpp
   src/setup.cpp
+  src/feedback_trust.cpp
   src/cyclic_drive.cpp)
 add_library(joule::drives ALIAS joule_drives)
 target_include_directories(joule_drives PUBLIC

@@ -83,7 +83,7 @@ add_dependencies(tools_unit_tests joule-profile)
 
 joule_unit_test(drives_unit_tests
   SOURCES unit/drives/cia402_test.cpp unit/drives/units_test.cpp unit/drives/setup_test.cpp
-          unit/drives/cyclic_drive_test.cpp
+          unit/drives/cyclic_drive_test.cpp unit/drives/feedback_trust_test.cpp
   LIBS joule::drives joule::profiles)
 
 joule_unit_test(vdrive_unit_tests

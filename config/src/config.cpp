@@ -146,6 +146,7 @@ void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {
           "motor",
           "limits",
           "heartbeat_timeout_ms",
+          "feedback_timeout_ms",
           "profile",
           "timing",
           "position_tolerance",
@@ -282,6 +283,9 @@ void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {
     a.position_tolerance_rad = r.number(n["position_tolerance"], "position_tolerance", 1e-9, 1e3);
   if (n["settle_timeout_ms"])
     a.settle_timeout = std::chrono::milliseconds{r.integer(n["settle_timeout_ms"], "settle_timeout_ms", 0, 60000)};
+  if (n["feedback_timeout_ms"])
+    a.feedback_timeout =
+        std::chrono::milliseconds{r.integer(n["feedback_timeout_ms"], "feedback_timeout_ms", 1, 60000)};
   if (n["heartbeat_timeout_ms"])
     a.heartbeat_timeout =
         std::chrono::milliseconds{r.integer(n["heartbeat_timeout_ms"], "heartbeat_timeout_ms", 1, 60000)};

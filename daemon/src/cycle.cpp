@@ -21,6 +21,10 @@ constexpr std::size_t kCspFeedbackDelayCycles = 3;
 constexpr unsigned kRestCycles = 3;
 // Consecutive cycles above the current limit before the axis is stopped: one sample is noise.
 constexpr unsigned kCurrentOverCycles = 5;
+// Without feedback_timeout_ms, this many SYNC periods without a trusted sample lose the feedback.
+constexpr unsigned kFeedbackTimeoutPeriods = 10;
+// Trusted samples at rest that end a quick stop (Disable Operation after it).
+constexpr unsigned kQuickStopRestSamples = 3;
 // How long shutdown waits for the drives to leave Operation Enabled.
 constexpr std::chrono::milliseconds kShutdownDisableTimeout{1000};
 
@@ -71,8 +75,23 @@ std::string_view to_string(Reason reason) noexcept {
     case Reason::kNotHomed: return "axis not homed";
     case Reason::kHomingError: return "the drive reported a homing error";
     case Reason::kHomingTimeout: return "homing took longer than homing.timeout_ms";
+    case Reason::kFeedbackLost: return "feedback lost";
+    case Reason::kTwoSources: return "two nodes answer on the drive's COB-ID";
+    case Reason::kPositionJump: return "the position of an enabled drive jumped";
   }
   return "?";
+}
+
+bool needs_quick_stop(Reason reason) noexcept {
+  switch (reason) {
+    case Reason::kFeedback:
+    case Reason::kFeedbackLost:
+    case Reason::kTwoSources:
+    case Reason::kPositionJump:
+    case Reason::kFollowingError:
+    case Reason::kPositionLimit: return true;
+    default: return false;
+  }
 }
 
 std::string_view to_string(Phase phase) noexcept {
@@ -125,8 +144,19 @@ Cycle::Cycle(canopen::Bus& bus, const CycleSetup& setup, bool trace)
     // A sample further than the axis can move in a period is not believed: 1.5 times the
     // velocity limit, or 20 000 rpm at the motor without one, plus two increments.
     const double v_motor = s.motion.has_velocity() ? 1.5 * s.motion.velocity * s.units.gear_ratio + 0.5 : 2094.0;
-    axes_.back().drive.set_max_step(v_motor * dt() * s.units.increments_per_revolution / (2.0 * std::numbers::pi) +
-                                    2.0);
+    const double inc_per_motor_rad = s.units.increments_per_revolution / (2.0 * std::numbers::pi);
+    drives::CyclicDrive& d = axes_.back().drive;
+    d.set_max_step(v_motor * dt() * inc_per_motor_rad + 2.0);
+    d.set_max_velocity(v_motor * inc_per_motor_rad * s.units.velocity_factor + 2.0);
+    const auto timeout = s.feedback_timeout.count() > 0
+                             ? std::chrono::duration<double>(s.feedback_timeout).count() / dt()
+                             : static_cast<double>(kFeedbackTimeoutPeriods);
+    d.set_feedback_timeout(static_cast<unsigned>(std::clamp(std::ceil(timeout), 1.0, 1e6)));
+    // Turning when enabled: faster than 2 % of the velocity limit (or 0.1 rad/s) in two agreeing
+    // samples; the cycle then brings it to rest from its motion.
+    const double v_turning = std::max(0.1, s.motion.has_velocity() ? 0.02 * s.motion.velocity : 0.1);
+    d.set_turning_step(v_turning * s.units.gear_ratio * dt() * inc_per_motor_rad + 2.0, dt());
+    d.set_quick_stop_supported(s.quick_stop);
   }
   status_.back().axis_count = static_cast<std::uint8_t>(axes_.size());
 }
@@ -193,8 +223,36 @@ void Cycle::update_bus_state() noexcept {
 
 bool Cycle::submit(const Command& command) noexcept { return commands_.push(command); }
 
+namespace {
+// Reports may be dropped under a flood (and are counted); outcomes never are.
+bool report(Event::Type t) noexcept {
+  using T = Event::Type;
+  return t == T::kEmcy || t == T::kFeedbackRejected || t == T::kGarbageState || t == T::kLeftEnabled ||
+         t == T::kOtherMaster;
+}
+}  // namespace
+
 void Cycle::emit(const Event& event) noexcept {
-  if (!events_.push(event)) ++stats_.event_queue_full;
+  if (report(event.type)) {
+    if (events_.size() >= kReportRoom || !events_.push(event)) ++stats_.event_queue_full;
+    return;
+  }
+  flush_backlog();
+  if (backlog_count_ == 0 && events_.push(event)) return;
+  if (backlog_count_ < backlog_.size()) {
+    backlog_[backlog_count_++] = event;
+  } else {
+    ++stats_.event_queue_full;  // only if the worker took nothing for 64 outcomes on
+  }
+}
+
+void Cycle::flush_backlog() noexcept {
+  std::size_t sent = 0;
+  while (sent < backlog_count_ && events_.push(backlog_[sent])) ++sent;
+  if (sent == 0) return;
+  std::copy(backlog_.begin() + static_cast<std::ptrdiff_t>(sent),
+            backlog_.begin() + static_cast<std::ptrdiff_t>(backlog_count_), backlog_.begin());
+  backlog_count_ -= sent;
 }
 
 Cycle::Axis* Cycle::axis_of(canopen::NodeId node) noexcept {
@@ -222,11 +280,15 @@ void Cycle::OnFrame(const canopen::ReceivedFrame& frame) noexcept {
     nmt = expected == 0;
   }
   if (sync || nmt) {
-    Event e{};
-    e.type = Event::Type::kOtherMaster;
-    e.error_code = static_cast<std::uint16_t>(f.id());
-    e.error_register = f.dlc() > 0 ? f[0] : 0;
-    emit(e);
+    if (sync) {
+      for (Axis& a : axes_) a.drive.on_foreign_sync();  // the drives answer it too
+    }
+    if (other_master_count_++ == 0) {  // one event a cycle, with the count
+      other_master_ = Event{};
+      other_master_.type = Event::Type::kOtherMaster;
+      other_master_.error_code = static_cast<std::uint16_t>(f.id());
+      other_master_.error_register = f.dlc() > 0 ? f[0] : 0;
+    }
     for (std::size_t i = 0; i < axes_.size(); ++i) {
       if (axes_[i].phase == Phase::kMoving || axes_[i].phase == Phase::kSettling)
         fault_axis(i, Reason::kOtherMaster, 0);
@@ -264,6 +326,7 @@ bool Cycle::own_sync(const canopen::ReceivedFrame& frame) noexcept {
   if (counter) last_counter_ = f[0];
   ++own_syncs_;
   ++syncs_;
+  for (Axis& a : axes_) a.drive.on_sync();  // each drive may answer it
   last_own_sync_ = frame.timestamp;
   return true;
 }
@@ -275,11 +338,22 @@ void Cycle::OnEmcy(const canopen::Emergency& emcy) noexcept {
     a->last_error_code = emcy.error_code;
     a->drive.enabler().set_error_code(emcy.error_code);
   }
+  // Coalesced per node and code: a flood is one event a cycle (or a code) with its count.
+  if (a->emcy_count > 0 && (a->emcy_code != emcy.error_code || a->emcy_register != emcy.error_register)) flush_emcy(*a);
+  a->emcy_code = emcy.error_code;
+  a->emcy_register = emcy.error_register;
+  if (a->emcy_count < UINT32_MAX) ++a->emcy_count;
+}
+
+void Cycle::flush_emcy(Axis& a) noexcept {
+  if (a.emcy_count == 0) return;
   Event e{};
   e.type = Event::Type::kEmcy;
-  e.axis = static_cast<std::uint8_t>(a - axes_.data());
-  e.error_code = emcy.error_code;
-  e.error_register = emcy.error_register;
+  e.axis = static_cast<std::uint8_t>(&a - axes_.data());
+  e.error_code = a.emcy_code;
+  e.error_register = a.emcy_register;
+  e.count = a.emcy_count;
+  a.emcy_count = 0;
   emit(e);
 }
 
@@ -347,12 +421,23 @@ void Cycle::execute(const Command& c, TimePoint now) noexcept {
           stop(a, MoveResult::kStopped, Reason::kStopCommand);
         break;
       case T::kEnable:
-      case T::kFaultReset:
+      case T::kFaultReset: {
         if (shutting_down_) break;
         a.needs_setup = false;
         a.faulted = false;
+        a.two_sources = false;
+        if (a.drive.reaction() == drives::Reaction::kQuickStop) {  // still braking: enabling now would cut it short
+          Event e{};
+          e.type = Event::Type::kEnableFailed;
+          e.axis = static_cast<std::uint8_t>(i);
+          e.failure.state = a.drive.feedback().state;
+          e.failure.quick_stop = true;
+          emit(e);
+          break;
+        }
         a.drive.enable(now);
         break;
+      }
       case T::kDisable:
       case T::kShutdown:
         if (a.phase == Phase::kMoving || a.phase == Phase::kSettling || a.phase == Phase::kHoming) {
@@ -378,6 +463,8 @@ void Cycle::execute(const Command& c, TimePoint now) noexcept {
 Reason Cycle::not_ready(const Axis& a) const noexcept {
   if (a.lost || a.needs_setup) return Reason::kLost;
   if (a.phase != Phase::kHolding) return Reason::kBusy;
+  if (a.two_sources) return Reason::kTwoSources;
+  if (!a.drive.trusted()) return Reason::kFeedbackLost;
   if (shutting_down_) return Reason::kShutdown;
   if (!enabled_state(a.drive.feedback().state) || a.drive.enabler().status() != drives::EnableStatus::kEnabled)
     return Reason::kNotEnabled;
@@ -471,9 +558,32 @@ void Cycle::stop(Axis& a, MoveResult result, Reason reason) noexcept {
   a.phase = Phase::kStopping;
 }
 
+// Enabled while it turned: the reference starts with the motor's velocity (the drive layer kept
+// the target moving with it) and ramps to rest within the limits; no move, no record.
+void Cycle::catch_motion(Axis& a) noexcept {
+  a.ref_velocity = a.drive.coast_step() / a.setup.units.increments_per_rad() / dt();
+  a.ref_acceleration = 0.0;
+  a.phase = Phase::kStopping;
+  a.catching = true;
+  a.move_id = 0;
+  a.move_cycle = 0;
+  a.m = MoveMeasurement{};
+  a.pending_result = MoveResult::kStopped;
+  a.pending_reason = Reason::kNone;
+  a.stop_acceleration = a.setup.motion.has_acceleration()            ? a.setup.motion.acceleration
+                        : a.setup.quick_stop_deceleration_rad_s2 > 0 ? a.setup.quick_stop_deceleration_rad_s2
+                                                                     : 10.0 * std::abs(a.ref_velocity) + 1.0;
+}
+
 void Cycle::finish_move(std::size_t index, MoveResult result, Reason reason) noexcept {
   Axis& a = axes_[index];
   if (a.phase == Phase::kHolding) return;
+  if (a.catching) {
+    a.catching = false;
+    a.phase = Phase::kHolding;
+    a.ref_velocity = a.ref_acceleration = 0.0;
+    return;
+  }
   if (a.phase == Phase::kHoming) {
     if (a.homing_step != Axis::HomingStep::kDone) end_homing(index, result, reason);
     return;
@@ -502,9 +612,27 @@ void Cycle::finish_move(std::size_t index, MoveResult result, Reason reason) noe
 void Cycle::fault_axis(std::size_t index, Reason reason, std::uint16_t code) noexcept {
   Axis& a = axes_[index];
   const bool uncontrollable = reason == Reason::kDriveFault || reason == Reason::kHeartbeatLost;
+  const drives::State state = a.drive.feedback().state;
+  const bool powered = state == drives::State::kOperationEnabled || state == drives::State::kQuickStopActive;
   if (uncontrollable) {
     finish_move(index, MoveResult::kFault, reason);
-    a.ref_position = a.drive.feedback().position_rad;
+    a.ref_position = a.setup.units.position_from_drive(a.drive.hold_increments());
+  } else if (needs_quick_stop(reason) && (powered || a.drive.reaction() != drives::Reaction::kNone)) {
+    // The drive brakes on its own encoder: the move ends here, its record with what it cost so far.
+    if (a.drive.reaction() == drives::Reaction::kNone) {
+      a.drive.quick_stop();
+      a.rest_samples = 0;
+      a.quick_stop_cycles = 0;
+      Event e{};
+      e.type = Event::Type::kQuickStop;
+      e.axis = static_cast<std::uint8_t>(index);
+      e.reason = reason;
+      emit(e);
+    }
+    // A fault that already stops it stays the move's reason: this one follows from it.
+    const bool first = !(a.phase == Phase::kStopping && a.pending_result == MoveResult::kFault);
+    finish_move(index, MoveResult::kFault, first ? reason : a.pending_reason);
+    a.ref_velocity = a.ref_acceleration = 0.0;
   } else if (a.phase == Phase::kStopping) {
     a.pending_result = MoveResult::kFault;
     a.pending_reason = reason;
@@ -715,34 +843,83 @@ void Cycle::end_homing(std::size_t index, MoveResult result, Reason reason) noex
   emit(e);
 }
 
-// Feedback the drive layer rejected (wrong length, undefined statusword, impossible state
-// change, a jump the axis cannot make): reported, and a moving axis is stopped from its
-// reference with a ramp. A new origin the drive showed three times in a row is reported too.
+// What the drive layer made of this cycle's samples. Rejected frames and single-frame states
+// are reported and counted in the move's record (its energy is then flagged); nothing of them
+// steers the axis. A jump of a powered drive, two sources on its COB-ID and lost feedback are
+// faults: the drive quick-stops on its own encoder, since jouled's feedback cannot steer a ramp.
+// A new origin (power stage off, or a homing) restarts the energy account and, unless a homing
+// set it, leaves the position to be confirmed.
 void Cycle::check_feedback(std::size_t index) noexcept {
   Axis& a = axes_[index];
   const drives::Feedback& f = a.drive.feedback();
+  const auto axis = static_cast<std::uint8_t>(index);
   if (f.rejected != a.rejected_seen) {
-    const auto fresh = static_cast<std::uint32_t>(f.rejected - a.rejected_seen);
+    const auto fresh = static_cast<std::uint32_t>(std::min<std::uint64_t>(f.rejected - a.rejected_seen, UINT32_MAX));
     a.rejected_seen = f.rejected;
     if (a.phase != Phase::kHolding) a.m.feedback_faults += fresh;
     Event e{};
     e.type = Event::Type::kFeedbackRejected;
-    e.axis = static_cast<std::uint8_t>(index);
+    e.axis = axis;
     e.error_code = static_cast<std::uint16_t>(f.last_fault);
-    e.move_id = static_cast<std::uint32_t>(std::min<std::uint64_t>(f.rejected, UINT32_MAX));
+    e.count = static_cast<std::uint32_t>(std::min<std::uint64_t>(f.rejected, UINT32_MAX));
     emit(e);
-    if (a.phase == Phase::kMoving || a.phase == Phase::kSettling) fault_axis(index, Reason::kFeedback, 0);
+  }
+  if (f.garbage_states != a.garbage_seen) {
+    a.garbage_seen = f.garbage_states;
+    Event e{};
+    e.type = Event::Type::kGarbageState;
+    e.axis = axis;
+    e.state = a.drive.trust().garbage_state();
+    e.count = static_cast<std::uint32_t>(std::min<std::uint64_t>(f.garbage_states, UINT32_MAX));
+    emit(e);
+  }
+  if (f.second_source != a.second_source_seen) {
+    a.second_source_seen = f.second_source;
+    if (!a.two_sources) {
+      a.two_sources = true;  // until a fault reset: neither source is followed
+      Event e{};
+      e.type = Event::Type::kTwoSources;
+      e.axis = axis;
+      e.error_code = static_cast<std::uint16_t>(canopen::cob::tpdo(1, a.setup.node));
+      emit(e);
+      fault_axis(index, Reason::kTwoSources, 0);
+    }
+  }
+  if (f.enabled_jumps != a.enabled_jumps_seen) {
+    const bool first = a.drive.reaction() == drives::Reaction::kNone;
+    a.enabled_jumps_seen = f.enabled_jumps;
+    if (first) {  // one report a fault: the rest are the same jump seen again
+      Event e{};
+      e.type = Event::Type::kEnabledJump;
+      e.axis = axis;
+      e.measurement.start_position_rad = a.setup.units.position_from_drive(a.drive.trust().jump_from());
+      e.measurement.final_position_rad = a.setup.units.position_from_drive(a.drive.trust().jump_to());
+      emit(e);
+      fault_axis(index, Reason::kPositionJump, 0);
+    }
+  }
+  if (f.losses != a.losses_seen) {
+    a.losses_seen = f.losses;
+    Event e{};
+    e.type = Event::Type::kFeedbackLost;
+    e.axis = axis;
+    e.count = a.drive.lost_age_periods();
+    e.measurement.elapsed_s = static_cast<double>(e.count) * dt();
+    e.measurement.final_position_rad = f.position_rad;
+    emit(e);
+    fault_axis(index, Reason::kFeedbackLost, 0);
   }
   if (f.position_jumps != a.jumps_seen) {
     a.jumps_seen = f.position_jumps;
     a.meter.restart();
-    // The reference meant the old origin: a move ends, and the hold restarts where the drive is.
-    // A homing's new origin is what it is for: not reported, and the homing goes on.
-    if (a.phase != Phase::kHoming) report_position_jump(index);
+    // The power stage was off (or the drive homes): the drive counts from a new origin. A
+    // homing's is what it is for; any other must be confirmed before the next move.
+    if (a.phase != Phase::kHoming) {
+      report_position_jump(index);
+      a.position_unverified = true;
+    }
     if (a.phase != Phase::kHolding && a.phase != Phase::kHoming)
       finish_move(index, MoveResult::kFault, Reason::kFeedback);
-    a.ref_position = f.position_rad;
-    a.ref_history.fill(a.ref_position);
   }
   // The first sample after a boot-up: where the drive now says it is, against where it was.
   if (a.boot_report && f.fresh_tpdos > 0) {
@@ -750,6 +927,39 @@ void Cycle::check_feedback(std::size_t index) noexcept {
     if (std::abs(f.position_rad - a.last_good_rad) > a.setup.position_tolerance_rad) report_position_jump(index);
   }
   if (f.fresh_tpdos > 0) a.last_good_rad = f.position_rad;
+}
+
+// jouled commanded Quick Stop: the drive brakes on its own. It rests once it has left Operation
+// Enabled (option codes 1-4 end in Switch On Disabled, 5-8 hold in Quick Stop Active) and its
+// trusted samples show no motion; then Disable Operation.
+void Cycle::run_quick_stop(std::size_t index) noexcept {
+  Axis& a = axes_[index];
+  const drives::Reaction r = a.drive.reaction();
+  if (r != a.last_reaction && r == drives::Reaction::kRested) {
+    Event e{};
+    e.type = Event::Type::kQuickStopRested;
+    e.axis = static_cast<std::uint8_t>(index);
+    emit(e);
+  }
+  a.last_reaction = r;
+  if (r != drives::Reaction::kQuickStop) return;
+  ++a.quick_stop_cycles;
+  const drives::Feedback& f = a.drive.feedback();
+  const bool fresh = a.drive.trusted() && a.cycles_since_sample == 0 && !a.two_sources;
+  const bool off = f.state == drives::State::kSwitchOnDisabled || f.state == drives::State::kReadyToSwitchOn ||
+                   f.state == drives::State::kSwitchedOn || fault_state(f.state);
+  const bool still =
+      a.drive.trust().has_step() && std::abs(a.setup.units.position_from_drive(a.drive.trust().last_step()) -
+                                             a.setup.units.position_from_drive(0)) <= a.setup.position_tolerance_rad;
+  const bool resting = fresh && (off || (f.state == drives::State::kQuickStopActive && still));
+  a.rest_samples = resting ? a.rest_samples + 1 : 0;
+  // Without feedback to tell, the longest a quick stop can take: from the velocity limit at the
+  // quick stop deceleration, with half again and half a second to spare (3 s when either is unknown).
+  const double v = a.setup.motion.has_velocity() ? a.setup.motion.velocity : 0.0;
+  const double q = a.setup.quick_stop_deceleration_rad_s2;
+  const double longest_s = v > 0.0 && q > 0.0 ? 1.5 * v / q + 0.5 : 3.0;
+  if (a.rest_samples >= kQuickStopRestSamples || static_cast<double>(a.quick_stop_cycles) * dt() > longest_s)
+    a.drive.quick_stop_rested();
 }
 
 void Cycle::report_position_jump(std::size_t index) noexcept {
@@ -792,9 +1002,11 @@ void Cycle::check_limits(std::size_t index) noexcept {
 void Cycle::run_axis(std::size_t index, TimePoint now) noexcept {
   Axis& a = axes_[index];
   const drives::Feedback& f = a.drive.feedback();
-  check_feedback(index);
+  flush_emcy(a);
   a.cycles_since_sample = f.tpdos != a.seen_tpdos ? 0 : a.cycles_since_sample + 1;
   a.seen_tpdos = f.tpdos;
+  check_feedback(index);
+  run_quick_stop(index);
   integrate_energy(a);  // a sample still without its mean current (it did not come)
 
   // The drive's state machine: faults, and leaving Operation Enabled in the middle of a move.
@@ -807,7 +1019,8 @@ void Cycle::run_axis(std::size_t index, TimePoint now) noexcept {
   } else if (a.faulted && !fault_state(f.state)) {
     a.faulted = false;
   }
-  const bool controllable = enabled_state(f.state) && !a.lost && !a.needs_setup && a.drive.hold_captured();
+  const bool controllable = enabled_state(f.state) && !a.lost && !a.needs_setup && a.drive.hold_captured() &&
+                            a.drive.trusted() && a.drive.reaction() == drives::Reaction::kNone && !a.two_sources;
   if (!controllable && a.phase != Phase::kHolding)
     finish_move(index, MoveResult::kFault, a.lost ? Reason::kHeartbeatLost : Reason::kNotEnabled);
   if (a.was_controllable && !controllable && f.fresh_tpdos > 0 && !enabled_state(f.state)) {
@@ -822,6 +1035,7 @@ void Cycle::run_axis(std::size_t index, TimePoint now) noexcept {
   if (controllable && !a.was_controllable) {
     a.ref_position = a.setup.units.position_from_drive(a.drive.hold_increments());
     a.ref_history.fill(a.ref_position);
+    if (a.drive.coast_step() != 0.0 && a.phase == Phase::kHolding) catch_motion(a);
   }
   a.was_controllable = controllable;
 
@@ -862,15 +1076,7 @@ void Cycle::run_axis(std::size_t index, TimePoint now) noexcept {
   }
 
   double setpoint = a.ref_position;
-  if (a.setup.mode == drives::StreamMode::kCsv) {
-    // While the reference moves, the velocity alone: a position loop closed over the bus would
-    // act on feedback of unknown age (a late TPDO) and push the axis. Once the reference rests,
-    // age does not matter, and a gentle position correction brings the axis onto its target.
-    const double gain = std::min(25.0, 0.05 / dt());
-    const bool resting = a.phase == Phase::kHolding || a.phase == Phase::kSettling;
-    setpoint = resting ? gain * (a.ref_position - f.position_rad) : a.ref_velocity;
-    if (!controllable) setpoint = 0.0;
-  }
+  if (a.setup.mode == drives::StreamMode::kCsv) setpoint = controllable ? csv_setpoint(a) : 0.0;
   canopen::Frame rpdo;
   const drives::CycleResult r = a.drive.make_rpdo(setpoint, now, rpdo);
   if (r == drives::CycleResult::kSetpointOutOfRange) {
@@ -912,11 +1118,36 @@ void Cycle::run_axis(std::size_t index, TimePoint now) noexcept {
   }
 }
 
+// CSV: while the reference moves, the velocity alone: a position loop closed over the bus would
+// act on feedback of unknown age (a late TPDO) and push the axis. Once the reference rests, a
+// gentle position correction brings the axis onto its target, from this cycle's trusted sample
+// only and bounded to a tenth of the velocity limit. Whatever it adds, the setpoint stays within
+// the velocity limit.
+double Cycle::csv_setpoint(const Axis& a) const noexcept {
+  const double limit = a.setup.motion.has_velocity() ? a.setup.motion.velocity : 2094.0 / a.setup.units.gear_ratio;
+  const bool resting = a.phase == Phase::kHolding || a.phase == Phase::kSettling;
+  double v = a.ref_velocity;
+  if (resting) {
+    const double gain = std::min(25.0, 0.05 / dt());
+    const bool fresh = a.cycles_since_sample == 0 && a.drive.trusted();
+    const double bound = 0.1 * limit;
+    v = fresh ? std::clamp(gain * (a.ref_position - a.drive.feedback().position_rad), -bound, bound) : 0.0;
+  }
+  if (!std::isfinite(v)) return 0.0;
+  return std::clamp(v, -limit, limit);
+}
+
 void Cycle::step(TimePoint now, TimePoint tick) noexcept {
   now_ = now;
   tick_ = tick;
   ++cycle_;
   master_.process(now);
+  flush_backlog();
+  if (other_master_count_ > 0) {
+    other_master_.count = other_master_count_;
+    other_master_count_ = 0;
+    emit(other_master_);
+  }
   Command c;
   while (commands_.pop(c)) execute(c, now);
   if (has_pending_ && pending_.start_at <= tick) {
@@ -927,6 +1158,7 @@ void Cycle::step(TimePoint now, TimePoint tick) noexcept {
   if (!kernel_sync_) {
     send(master_.sync().next());  // after the RPDOs, in the same batch
     ++syncs_;
+    for (Axis& a : axes_) a.drive.on_sync();  // each drive may answer it
   }
   if (master_node_ != 0 && master_heartbeat_.count() > 0 && now >= next_heartbeat_) {
     // jouled's heartbeat: while it comes, the drives (0x1016) know their master is alive.
@@ -1045,6 +1277,9 @@ void Cycle::publish() noexcept {
     o.nmt_state = nmt ? static_cast<std::uint8_t>(*nmt) : 0;
     o.lost = a.lost;
     o.needs_setup = a.needs_setup;
+    o.feedback_trusted = a.drive.trusted();
+    o.quick_stop = a.drive.reaction();
+    o.two_sources = a.two_sources;
     o.phase = a.phase;
     o.move_id = a.move_id;
     o.position_rad = f.position_rad;

@@ -94,6 +94,13 @@ void Daemon::retry_reconfigurations() {
     const std::size_t axis = it->first;
     const config::AxisConfig& a = config_.axes[axis];
     const std::string who = "axis '" + a.name + "' (node " + std::to_string(a.node) + ")";
+    if (r.enable_only && !r.job) {
+      Command c;
+      c.type = Command::Type::kEnable;
+      c.axes = AxisMask{1} << axis;
+      it = machine_->submit(c) ? reconfigure_.erase(it) : std::next(it);
+      continue;
+    }
     if (!r.job) {
       if (now >= r.next) {
         ++r.attempts;
@@ -143,7 +150,13 @@ void Daemon::retry_reconfigurations() {
       Command c;
       c.type = Command::Type::kEnable;
       c.axes = AxisMask{1} << axis;
-      machine_->submit(c);
+      if (!machine_->submit(c)) {  // configured: only the enable is missing, tried again on the next pass
+        log(4, who + ": configured, but the cycle's command queue is full: enabling it on the next pass");
+        r.next = now;
+        r.enable_only = true;
+        ++it;
+        continue;
+      }
       if (r.attempts > 1) log(5, who + ": configured again after " + std::to_string(r.attempts) + " attempts");
       it = reconfigure_.erase(it);
     } else {
@@ -237,7 +250,14 @@ void Daemon::loop() {
   trace_csv_.close();
   trace_candump_.close();
   write_metrics(true);  // the final counts
-  log(6, "stopped: drives disabled", with_id(message_id::kStopped));
+  if (machine_->shutdown_complete()) {
+    log(6, "stopped: drives disabled", with_id(message_id::kStopped));
+  } else {
+    log(3,
+        "stopped without the drives' confirmation that they left Operation Enabled (the cycle did not finish its "
+        "shutdown in time); each drive's own reaction to the lost master heartbeat (0x6007) takes over",
+        with_id(message_id::kStopped));
+  }
 }
 
 void Daemon::write_metrics(bool now) {
@@ -444,12 +464,14 @@ void Daemon::handle_event(const Event& e) {
       fields.emcy = e.error_code;
       log_limited(e.error_code == 0 ? 6 : 4, "emcy " + name,
                   who + ": EMCY " + canopen::hex16(e.error_code) + " " + canopen::error_code_name(e.error_code) +
-                      ", error register " + canopen::hex8(e.error_register),
+                      ", error register " + canopen::hex8(e.error_register) +
+                      (e.count > 1 ? " (" + std::to_string(e.count) + " in one cycle)" : ""),
                   fields);
       broadcast({{"event", "emcy"},
                  {"axis", name},
                  {"error_code", canopen::hex16(e.error_code)},
-                 {"error", canopen::error_code_name(e.error_code)}});
+                 {"error", canopen::error_code_name(e.error_code)},
+                 {"count", e.count}});
       break;
     }
     case Event::Type::kHeartbeatLost:
@@ -473,6 +495,7 @@ void Daemon::handle_event(const Event& e) {
           axis_fields(e.axis, message_id::kBooted));
       if (auto it = reconfigure_.find(e.axis); it != reconfigure_.end()) {
         if (it->second.job) it->second.again = true;  // what the running setup did is lost with the reboot
+        it->second.enable_only = false;               // configured before this boot: again
       } else {
         reconfigure_[e.axis] = Reconfigure{Clock::now(), std::chrono::milliseconds{500}, 0, nullptr};
       }
@@ -480,13 +503,69 @@ void Daemon::handle_event(const Event& e) {
       break;
     case Event::Type::kFeedbackRejected: {
       const std::string why(drives::to_string(static_cast<drives::FeedbackFault>(e.error_code)));
-      log_limited(4, "feedback " + name,
-                  who + ": feedback rejected (" + why + "; " + std::to_string(e.move_id) +
-                      " so far): not used, never sent back; a moving axis is stopped",
-                  axis_fields(e.axis, message_id::kFeedbackRejected));
-      broadcast({{"event", "feedback-rejected"}, {"axis", name}, {"error", why}, {"count", e.move_id}});
+      log_limited(
+          4, "feedback " + name,
+          who + ": feedback rejected (" + why + "; " + std::to_string(e.count) + " so far): not used, never sent back",
+          axis_fields(e.axis, message_id::kFeedbackRejected));
+      broadcast({{"event", "feedback-rejected"}, {"axis", name}, {"error", why}, {"count", e.count}});
       break;
     }
+    case Event::Type::kGarbageState: {
+      const std::string state(drives::to_string(e.state));
+      log_limited(4, "garbage " + name,
+                  who + ": one frame said '" + state +
+                      "' and the next samples did not: taken for garbage, not acted on (" + std::to_string(e.count) +
+                      " so far)",
+                  axis_fields(e.axis, message_id::kFeedbackRejected));
+      broadcast({{"event", "feedback-garbage"}, {"axis", name}, {"state", state}, {"count", e.count}});
+      break;
+    }
+    case Event::Type::kEnabledJump: {
+      char b[300];
+      std::snprintf(b, sizeof b,
+                    "%s: the position of the enabled drive jumped from %.6g to %.6g rad: a sample no drive can show "
+                    "(garbage or another node on its COB-ID); not used, the drive quick-stops",
+                    who.c_str(), e.measurement.start_position_rad, e.measurement.final_position_rad);
+      log(3, b, axis_fields(e.axis, message_id::kPositionJump));
+      broadcast({{"event", "position-jump"},
+                 {"axis", name},
+                 {"enabled", true},
+                 {"from_rad", e.measurement.start_position_rad},
+                 {"to_rad", e.measurement.final_position_rad}});
+      break;
+    }
+    case Event::Type::kFeedbackLost: {
+      char b[300];
+      std::snprintf(b, sizeof b,
+                    "%s: feedback lost: no trusted sample for %.0f ms (last at %.6g rad) while jouled drove the "
+                    "drive; it quick-stops, and its samples must confirm each other before they are used again",
+                    who.c_str(), e.measurement.elapsed_s * 1000.0, e.measurement.final_position_rad);
+      log(3, b, axis_fields(e.axis, message_id::kFeedbackLost));
+      broadcast({{"event", "feedback-lost"}, {"axis", name}, {"age_ms", e.measurement.elapsed_s * 1000.0}});
+      break;
+    }
+    case Event::Type::kTwoSources: {
+      const auto node = static_cast<unsigned>(config_.axes[e.axis].node);
+      log(2,
+          "two nodes answer as node " + std::to_string(node) + " (COB-ID " + canopen::cob_id_hex(e.error_code) +
+              ") on " + bus_config(e.axis).interface + ": " + who +
+              " quick-stops and follows neither until a fault reset; give each node its own id",
+          axis_fields(e.axis, message_id::kTwoSources));
+      broadcast({{"event", "two-sources"}, {"axis", name}, {"node", node}, {"cob_id", e.error_code}});
+      break;
+    }
+    case Event::Type::kQuickStop: {
+      const std::string why(to_string(e.reason));
+      log(4, who + ": Quick Stop (" + why + "): the drive brakes on its own ramp (0x6085)",
+          axis_fields(e.axis, message_id::kQuickStop));
+      broadcast({{"event", "quick-stop"}, {"axis", name}, {"reason", why}});
+      break;
+    }
+    case Event::Type::kQuickStopRested:
+      log(5, who + ": at rest after its quick stop; Disable Operation. Fault-reset it to move again",
+          axis_fields(e.axis, message_id::kQuickStop));
+      broadcast({{"event", "quick-stop-rested"}, {"axis", name}});
+      break;
     case Event::Type::kLeftEnabled: {
       const std::string state(drives::to_string(drives::decode_state(e.error_code)));
       log_limited(4, "left " + name,

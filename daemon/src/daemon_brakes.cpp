@@ -132,10 +132,10 @@ void Daemon::update_brakes() {
   }
   // jouled's stop waits for the brakes before it disables everything.
   if (stopping_ && shutdown_pending_ && (!brakes_busy() || now > brake_deadline_)) {
-    shutdown_pending_ = false;
     Command c;
     c.type = Command::Type::kShutdown;
-    (void)machine_->submit(c);
+    // A full queue takes it on a later pass: the shutdown is never lost.
+    if (machine_->submit(c)) shutdown_pending_ = false;
   }
 }
 

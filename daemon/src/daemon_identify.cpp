@@ -190,7 +190,9 @@ void Daemon::identify_abort(const std::string& why) {
     Command c;
     c.type = Command::Type::kStop;
     c.axes = AxisMask{1} << identify_->axis;
-    machine_->submit(c);
+    if (!machine_->submit(c))
+      log(3, "axis '" + config_.axes[identify_->axis].name +
+                 "': cannot stop the identification move: the cycle's command queue is full; it ends by itself");
   }
   log(4, "axis '" + name + "': identification abandoned: " + why);
   if (identify_->client)

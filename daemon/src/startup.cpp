@@ -63,6 +63,7 @@ int Daemon::run() {
   wait_for_boot();
   units_.resize(config_.axes.size());
   current_feedback_.resize(config_.axes.size(), drives::CurrentFeedback::kCurrent);
+  quick_stop_.resize(config_.axes.size(), 1);
   for (std::size_t i = 0; i < config_.axes.size(); ++i) configure(i);
   start_cycle();
   enable_all();
@@ -236,8 +237,13 @@ std::unique_ptr<canopen::Bus> Daemon::open_bus(std::size_t bus, bool realtime) c
   return std::make_unique<canopen::SocketCanBus>(config_.buses[bus].interface, options);
 }
 
+double quick_stop_deceleration(const config::AxisConfig& a) noexcept {
+  if (a.quick_stop.deceleration_rad_s2) return *a.quick_stop.deceleration_rad_s2;
+  return a.limits.motion.has_acceleration() ? a.limits.motion.acceleration : 0.0;
+}
+
 AxisSetup axis_setup(const config::AxisConfig& a, const drives::DriveUnits& units,
-                     drives::CurrentFeedback current_feedback) {
+                     drives::CurrentFeedback current_feedback, bool quick_stop) {
   AxisSetup s;
   s.node = static_cast<canopen::NodeId>(a.node);
   s.mode = a.mode;
@@ -257,6 +263,9 @@ AxisSetup axis_setup(const config::AxisConfig& a, const drives::DriveUnits& unit
   s.following_error_rad = a.limits.following_error_rad;
   s.settle_timeout = a.settle_timeout;
   s.heartbeat_timeout = a.heartbeat_timeout;
+  s.feedback_timeout = a.feedback_timeout;
+  s.quick_stop = quick_stop;
+  s.quick_stop_deceleration_rad_s2 = quick_stop_deceleration(a);
   return s;
 }
 
@@ -275,7 +284,7 @@ void Daemon::start_cycle() {
     setup.master_heartbeat = bc.master_heartbeat;
     axes.push_back(config_.axes_on(b));
     for (std::size_t i : axes.back())
-      setup.axes.push_back(axis_setup(config_.axes[i], units_[i], current_feedback_[i]));
+      setup.axes.push_back(axis_setup(config_.axes[i], units_[i], current_feedback_[i], quick_stop_[i] != 0));
     // What the cycle's socket queued during set-up (jouled's own resets, the boot-ups) is old news.
     {
       canopen::ReceivedFrame old;
@@ -359,10 +368,10 @@ Configured setup_axis(canopen::Bus& bus, const config::AxisConfig& a, const conf
     dc.abort_connection_option = static_cast<std::int16_t>(a.on_master_lost);
   }
   dc.current_mean_sub = a.current_mean_sub;
-  if (a.quick_stop.deceleration_rad_s2) {
+  if (const double q = quick_stop_deceleration(a); q > 0.0) {
     const double inc_per_rad_s2 = a.encoder_increments * a.gear_ratio / (2.0 * std::numbers::pi);
-    dc.quick_stop_deceleration = static_cast<std::uint32_t>(
-        std::clamp(std::round(*a.quick_stop.deceleration_rad_s2 * inc_per_rad_s2), 1.0, 4294967295.0));
+    dc.quick_stop_deceleration =
+        static_cast<std::uint32_t>(std::clamp(std::round(q * inc_per_rad_s2), 1.0, 4294967295.0));
   }
   if (a.quick_stop.option_code) dc.quick_stop_option = static_cast<std::int16_t>(*a.quick_stop.option_code);
   dc.brake_output = a.brake.control == config::BrakeConfig::Control::kJouled;
@@ -383,6 +392,12 @@ Configured setup_axis(canopen::Bus& bus, const config::AxisConfig& a, const conf
   if (dc.master_node != 0 && !info.supervised) {
     out.notes.emplace_back(4, "axis '" + a.name + "': the drive does not consume jouled's heartbeat (" +
                                   info.supervision_problem + "): it will not stop by itself if jouled dies");
+  }
+  out.quick_stop = info.quick_stop;
+  if (!info.quick_stop) {
+    out.notes.emplace_back(4, "axis '" + a.name +
+                                  "': the drive has no quick stop (0x605A/0x6085): a fault jouled detects disables "
+                                  "its voltage instead, and the motor coasts");
   }
   if (!info.has_rated_current) {
     out.notes.emplace_back(5, "axis '" + a.name +
@@ -428,6 +443,7 @@ void Daemon::apply(std::size_t i, const Configured& c) {
   for (const auto& [priority, message] : c.notes) log(priority, message, axis_fields(i));
   units_[i] = c.units;
   current_feedback_[i] = c.current_feedback;
+  quick_stop_[i] = c.quick_stop ? 1 : 0;
   log(6,
       "axis '" + a.name + "' (node " + std::to_string(a.node) + ", " + std::string(drives::to_string(a.mode)) +
           "): configured",
@@ -442,7 +458,10 @@ void Daemon::enable_all() {
   Command c;
   c.type = Command::Type::kEnable;
   c.axes = static_cast<AxisMask>((AxisMask{1} << config_.axes.size()) - 1);
-  machine_->submit(c);
+  for (int tries = 0; !machine_->submit(c); ++tries) {  // the cycle runs meanwhile: it empties the queue
+    if (tries >= 100) throw std::runtime_error("the cycle takes no command (its queue stays full): cannot enable");
+    ::usleep(1000);
+  }
   notify_.status("enabling the drives");
   const auto deadline = Clock::now() + kEnableWait;
   std::set<std::size_t> enabled;

@@ -2,6 +2,7 @@
 
 #include "joule/canopen/little_endian.hpp"
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <limits>
@@ -36,31 +37,13 @@ std::string_view to_string(FeedbackFault fault) noexcept {
     case FeedbackFault::kStatusword: return "a statusword CiA 402 does not define";
     case FeedbackFault::kTransition: return "a state change CiA 402 does not have";
     case FeedbackFault::kPositionJump: return "a position jump faster than the axis can move";
+    case FeedbackFault::kUnconfirmedState: return "a state from one frame that the next samples contradicted";
+    case FeedbackFault::kExtraTpdo: return "more TPDOs than SYNCs";
+    case FeedbackFault::kPoweredAfterBoot: return "Operation Enabled after a boot-up before jouled enabled the drive";
+    case FeedbackFault::kUnpaired: return "a second TPDO without the first of its SYNC";
+    case FeedbackFault::kVelocity: return "a velocity faster than the axis can move";
   }
   return "?";
-}
-
-bool plausible_transition(State from, State to) noexcept {
-  if (from == to || to == State::kFault || to == State::kFaultReactionActive) return true;
-  auto rank = [](State s) {  // the enabling chain
-    switch (s) {
-      case State::kSwitchOnDisabled: return 1;
-      case State::kReadyToSwitchOn: return 2;
-      case State::kSwitchedOn: return 3;
-      case State::kOperationEnabled: return 4;
-      default: return 0;
-    }
-  };
-  switch (from) {
-    case State::kNotReadyToSwitchOn: return to == State::kSwitchOnDisabled;                                 // 1
-    case State::kFault: return to == State::kSwitchOnDisabled;                                              // 15
-    case State::kFaultReactionActive: return false;                                                         // only 14
-    case State::kQuickStopActive: return to == State::kSwitchOnDisabled || to == State::kOperationEnabled;  // 12, 16
-    case State::kOperationEnabled:
-      if (to == State::kQuickStopActive) return true;  // 11
-      [[fallthrough]];
-    default: return rank(to) > 0 && rank(from) > 0;  // 2-10: forward along the chain or back down it
-  }
 }
 
 namespace {
@@ -89,74 +72,125 @@ void CyclicDrive::reset() noexcept {
   feedback_.fresh_tpdos = 0;
   have_position_ = false;
   capture_hold_ = true;
-  agreeing_jumps_ = 0;
   want_enabled_ = false;
-  quick_stop_ = false;
+  reaction_ = Reaction::kNone;
+  lost_ = false;
+  enable_sent_ = false;
+  pair_ = Pair::kNone;
   homing_ = homing_start_ = false;  // a booted drive is in its power-on mode
+  trust_.set_homing(false);
+  trust_.reset(true);  // it counts from a new origin
   enabler_ = Enabler(enabler_config_);
+}
+
+bool CyclicDrive::reject(FeedbackFault why) noexcept {
+  ++feedback_.rejected;
+  feedback_.last_fault = why;
+  return true;
+}
+
+void CyclicDrive::on_sync() noexcept {
+  sync_credit_ = std::min(sync_credit_ + 1, kMaxSyncCredit);
+  pair_ = Pair::kNone;
+  trust_.period();
+  // A drive jouled drives that has not been heard for the timeout: its feedback is lost, and
+  // what comes next must confirm itself. One that applies torque is quick-stopped at once.
+  const bool driven = want_enabled_ || reaction_ == Reaction::kQuickStop ||
+                      feedback_.state == State::kOperationEnabled || feedback_.state == State::kQuickStopActive;
+  if (!lost_ && timeout_periods_ > 0 && feedback_.fresh_tpdos > 0 && driven &&
+      trust_.age_periods() > timeout_periods_) {
+    lost_ = true;
+    lost_age_ = trust_.age_periods();
+    ++feedback_.losses;
+    trust_.reset(false);
+    if (feedback_.state == State::kOperationEnabled || feedback_.state == State::kQuickStopActive) quick_stop();
+  }
+}
+
+double CyclicDrive::agreed_step() const noexcept {
+  if (!trust_.has_step() || !trust_.has_previous_step()) return 0.0;
+  const double a = trust_.last_step(), b = trust_.previous_step();
+  if (a * b <= 0.0) return 0.0;
+  return std::abs(a) < std::abs(b) ? a : b;  // the smaller of the two: both show at least this
+}
+
+void CyclicDrive::apply(const Frame& f, std::uint16_t sw, State state, std::int32_t position, TimePoint now) noexcept {
+  feedback_.statusword = sw;
+  feedback_.state = state;
+  feedback_.position_increments = position;
+  feedback_.current_per_mille = current_ == CurrentFeedback::kNone ? 0 : static_cast<std::int16_t>(f[6] | f[7] << 8);
+  feedback_.position_rad = units_.position_from_drive(feedback_.position_increments);
+  feedback_.current_a = std::numeric_limits<double>::quiet_NaN();
+  feedback_.torque_nm = std::numeric_limits<double>::quiet_NaN();
+  if (current_ == CurrentFeedback::kCurrent) {
+    feedback_.current_a = units_.current_from_drive(feedback_.current_per_mille);
+  } else if (current_ == CurrentFeedback::kTorque) {
+    feedback_.torque_nm = units_.torque_from_drive(feedback_.current_per_mille);
+  }
+  have_position_ = true;
+  // While the drive does not follow the setpoint, the hold is where it is (a trusted sample),
+  // so that enabling it does not make it jump; while it follows, the last target sent. During a
+  // quick stop nothing received becomes the hold: the drive brakes by itself.
+  if ((capture_hold_ || !streaming_) && reaction_ == Reaction::kNone) {
+    hold_ = position;
+    capture_hold_ = false;
+  }
+  lost_ = false;
+  ++feedback_.tpdos;
+  ++feedback_.fresh_tpdos;
+  feedback_.stamp = now;
 }
 
 bool CyclicDrive::on_frame(const Frame& f, TimePoint now) noexcept {
   if (f.kind() != FrameKind::kData || f.extended()) return false;
-  auto reject = [this](FeedbackFault why) {
-    ++feedback_.rejected;
-    feedback_.last_fault = why;
-    return true;
-  };
   if (f.id() == cob::tpdo(pdo_, node_)) {
+    pair_ = Pair::kUntrusted;
+    if (sync_credit_ == 0) {  // no SYNC asked for it
+      ++feedback_.second_source;
+      return reject(FeedbackFault::kExtraTpdo);
+    }
+    --sync_credit_;
     // statusword 2 + position 4 + current 2 (nothing for a drive without current and torque)
     if (f.dlc() != (current_ == CurrentFeedback::kNone ? 6 : 8)) return reject(FeedbackFault::kLength);
     const auto sw = static_cast<std::uint16_t>(f[0] | f[1] << 8);
     if (!defined_statusword(sw)) return reject(FeedbackFault::kStatusword);
     const State state = decode_state(sw);
-    const bool first = feedback_.fresh_tpdos == 0;
-    if (!first && !plausible_transition(feedback_.state, state)) return reject(FeedbackFault::kTransition);
-    const std::int32_t position = le32(f, 2);
-    if (have_position_ && max_step_ > 0.0) {
-      const auto step = static_cast<double>(static_cast<std::int32_t>(
-          static_cast<std::uint32_t>(position) - static_cast<std::uint32_t>(feedback_.position_increments)));
-      const double allowed = max_step_ * (1.0 + cycles_since_sample_);
-      if (std::abs(step) > allowed) {
-        // A drive that truly jumped shows the new position again and again, each next to the
-        // last; garbage does not. In homing mode a jump is the origin the homing set.
-        const auto from_jump = static_cast<double>(static_cast<std::int32_t>(
-            static_cast<std::uint32_t>(position) - static_cast<std::uint32_t>(jump_position_)));
-        agreeing_jumps_ = agreeing_jumps_ > 0 && std::abs(from_jump) <= 2.0 * max_step_ ? agreeing_jumps_ + 1 : 1;
-        jump_position_ = position;
-        if (agreeing_jumps_ < 3 && !homing_) return reject(FeedbackFault::kPositionJump);
-        ++feedback_.position_jumps;
-        capture_hold_ = true;  // the hold position is where the drive now is
-      }
+    // A rebooted drive is not powered until jouled enables it: another node is.
+    if (!enable_sent_ && (state == State::kOperationEnabled || state == State::kQuickStopActive)) {
+      ++feedback_.second_source;
+      return reject(FeedbackFault::kPoweredAfterBoot);
     }
-    agreeing_jumps_ = 0;
-    feedback_.statusword = sw;
-    feedback_.state = state;
-    feedback_.position_increments = position;
-    feedback_.current_per_mille = current_ == CurrentFeedback::kNone ? 0 : static_cast<std::int16_t>(f[6] | f[7] << 8);
-    feedback_.position_rad = units_.position_from_drive(feedback_.position_increments);
-    feedback_.current_a = std::numeric_limits<double>::quiet_NaN();
-    feedback_.torque_nm = std::numeric_limits<double>::quiet_NaN();
-    if (current_ == CurrentFeedback::kCurrent) {
-      feedback_.current_a = units_.current_from_drive(feedback_.current_per_mille);
-    } else if (current_ == CurrentFeedback::kTorque) {
-      feedback_.torque_nm = units_.torque_from_drive(feedback_.current_per_mille);
+    const FeedbackTrust::Counts before = trust_.counts();
+    const Verdict v = trust_.take(Sample{state, sw, le32(f, 2)});
+    const FeedbackTrust::Counts& after = trust_.counts();
+    feedback_.enabled_jumps = after.enabled_jumps;
+    feedback_.garbage_states = after.garbage_states;
+    feedback_.position_jumps = after.new_origins;
+    feedback_.second_source += after.alternations - before.alternations;
+    if (after.garbage_states != before.garbage_states) {
+      ++feedback_.rejected;
+      feedback_.last_fault = FeedbackFault::kUnconfirmedState;
     }
-    have_position_ = true;
-    // While the drive does not follow the setpoint, the hold is where it is (a checked sample),
-    // so that enabling it does not make it jump; while it follows, the last target sent.
-    if (capture_hold_ || !streaming_) {
-      hold_ = position;
-      capture_hold_ = false;
+    if (v == Verdict::kRejected) return reject(FeedbackFault::kPositionJump);
+    if (v == Verdict::kPending) {
+      ++feedback_.pending;
+      return true;
     }
-    cycles_since_sample_ = 0;
-    ++feedback_.tpdos;
-    ++feedback_.fresh_tpdos;
-    feedback_.stamp = now;
+    if (after.new_origins != before.new_origins) capture_hold_ = true;  // the hold is where the drive now is
+    apply(f, sw, state, le32(f, 2), now);
+    pair_ = Pair::kTrusted;
     return true;
   }
   if (f.id() == cob::tpdo(pdo_ + 1, node_)) {
+    const Pair pair = pair_;
+    pair_ = Pair::kNone;
+    if (pair == Pair::kNone) return reject(FeedbackFault::kUnpaired);
     if (f.dlc() != (current_mean_ ? 8 : 4)) return reject(FeedbackFault::kLength);
-    feedback_.velocity_units = le32(f, 0);
+    if (pair != Pair::kTrusted) return true;  // its first TPDO was not believed: neither is this one
+    const std::int32_t v = le32(f, 0);
+    if (max_velocity_units_ > 0.0 && std::abs(static_cast<double>(v)) > max_velocity_units_)
+      return reject(FeedbackFault::kVelocity);
+    feedback_.velocity_units = v;
     feedback_.velocity_rad_s = units_.velocity_from_drive(feedback_.velocity_units);
     if (current_mean_) {
       feedback_.current_mean_a = le32(f, 4) / 1000.0;  // mA
@@ -167,29 +201,53 @@ bool CyclicDrive::on_frame(const Frame& f, TimePoint now) noexcept {
   return false;
 }
 
-CycleResult CyclicDrive::make_rpdo(double setpoint, TimePoint now, Frame& out) noexcept {
-  CycleResult result = CycleResult::kOk;
-  std::uint16_t controlword = static_cast<std::uint16_t>(Command::kDisableVoltage);
-  if (feedback_.fresh_tpdos == 0) {
-    result = CycleResult::kNoFeedback;
-  } else if (quick_stop_ && feedback_.state == State::kOperationEnabled) {
-    controlword = static_cast<std::uint16_t>(Command::kQuickStop);
-  } else if (want_enabled_) {
-    controlword = enabler_.step(feedback_.statusword, now);
-    if (homing_start_ && feedback_.state == State::kOperationEnabled) controlword |= controlword::kHomingOperationStart;
-  } else {
-    controlword = static_cast<std::uint16_t>(command_towards_disabled(feedback_.state));
+std::uint16_t CyclicDrive::controlword(TimePoint now) noexcept {
+  const State s = feedback_.state;
+  const bool fault = s == State::kFault || s == State::kFaultReactionActive;
+  if (reaction_ == Reaction::kQuickStop) {
+    // Whatever the feedback says (it may be lost): a drive in fault is already off.
+    if (!quick_stop_supported_ || (fault && trusted())) return static_cast<std::uint16_t>(Command::kDisableVoltage);
+    return static_cast<std::uint16_t>(Command::kQuickStop);
   }
+  if (reaction_ == Reaction::kRested) {
+    return static_cast<std::uint16_t>(want_enabled_ ? Command::kDisableOperation : command_towards_disabled(s));
+  }
+  if (feedback_.fresh_tpdos == 0 || lost_) return static_cast<std::uint16_t>(Command::kDisableVoltage);
+  if (!want_enabled_) return static_cast<std::uint16_t>(command_towards_disabled(s));
+  std::uint16_t cw = enabler_.step(feedback_.statusword, now);
+  // Enabling a turning motor (a falling load, a coasting wheel): into its motion, not onto the hold.
+  if (cw == static_cast<std::uint16_t>(Command::kEnableOperation) && s != State::kOperationEnabled)
+    coast_step_ = turning_step_ > 0.0 && std::abs(agreed_step()) > turning_step_ ? agreed_step() : 0.0;
+  if (homing_start_ && s == State::kOperationEnabled) cw |= controlword::kHomingOperationStart;
+  return cw;
+}
+
+CycleResult CyclicDrive::make_rpdo(double setpoint, TimePoint now, Frame& out) noexcept {
+  CycleResult result = feedback_.fresh_tpdos == 0 ? CycleResult::kNoFeedback : CycleResult::kOk;
+  const std::uint16_t controlword = this->controlword(now);
+  if (controlword == static_cast<std::uint16_t>(Command::kEnableOperation)) enable_sent_ = true;
   std::int32_t target = 0;
-  ++cycles_since_sample_;
-  // Only an enabled drive that is wanted enabled follows the setpoint; otherwise a CSP target
-  // is the hold position (captured from the first checked sample after enable, else the last
-  // target sent), so that nothing jumps when the drive is (re-)enabled or stopping, and nothing
-  // received is sent back as a target.
-  const bool streaming =
-      want_enabled_ && !quick_stop_ && !homing_ && feedback_.state == State::kOperationEnabled && !capture_hold_;
+  // Only an enabled drive that is wanted enabled, and whose feedback is trusted, follows the
+  // setpoint; otherwise a CSP target is the hold position (captured from a trusted sample after
+  // enable, else the last target sent), so that nothing jumps when the drive is (re-)enabled or
+  // stopping, and nothing received is sent back as a target.
+  const bool streaming = want_enabled_ && reaction_ == Reaction::kNone && !homing_ && !lost_ &&
+                         feedback_.state == State::kOperationEnabled && !capture_hold_;
+  if (!streaming && (!want_enabled_ || reaction_ != Reaction::kNone)) coast_step_ = 0.0;
   if (!streaming || result == CycleResult::kNoFeedback) {
     target = mode_ == StreamMode::kCsp ? hold_ : 0;
+    if (coast_step_ != 0.0 && result != CycleResult::kNoFeedback) {
+      // Where the motor is by the time the drive acts (its sample is a period or two old), and on.
+      constexpr double kLeadPeriods = 2.0;
+      const double step = coast_step_ * (static_cast<double>(trust_.age_periods()) + kLeadPeriods);
+      if (mode_ == StreamMode::kCsp) {
+        target = static_cast<std::int32_t>(static_cast<std::uint32_t>(feedback_.position_increments) +
+                                           static_cast<std::uint32_t>(static_cast<std::int32_t>(std::lround(step))));
+        hold_ = target;
+      } else if (period_s_ > 0.0) {
+        target = static_cast<std::int32_t>(std::lround(coast_step_ / period_s_ * units_.velocity_factor));
+      }
+    }
     if (result == CycleResult::kOk) result = CycleResult::kNotEnabled;
   } else {
     const bool ok = mode_ == StreamMode::kCsp ? units_.position_to_drive(setpoint, target)
@@ -200,6 +258,7 @@ CycleResult CyclicDrive::make_rpdo(double setpoint, TimePoint now, Frame& out) n
     }
   }
   last_target_ = target;
+  if (streaming && !streaming_) coast_step_ = 0.0;             // read by the master this cycle, then done
   if (streaming && mode_ == StreamMode::kCsp) hold_ = target;  // a later hold keeps the last target
   streaming_ = streaming;
   const auto t = static_cast<std::uint32_t>(target);

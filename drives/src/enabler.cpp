@@ -7,6 +7,7 @@ namespace joule::drives {
 
 std::string describe(const EnableFailure& f, std::chrono::milliseconds timeout) {
   const std::string code = f.error_code != 0 ? " (error code " + canopen::hex16(f.error_code) + ")" : "";
+  if (f.quick_stop) return "the drive still brakes from a quick stop; enable it once it rests";
   if (f.fault && !f.timed_out) return std::string("Fault not cleared by fault reset") + code;
   return "timed out in state " + std::string(to_string(f.state)) + " after " + std::to_string(timeout.count()) + " ms" +
          (f.fault ? " with a fault" : "") + code;
@@ -31,6 +32,8 @@ std::uint16_t Enabler::step(std::uint16_t statusword, TimePoint now) noexcept {
   }
   if (status_ != EnableStatus::kInProgress) {
     if (status_ == EnableStatus::kEnabled && s != State::kOperationEnabled) status_ = EnableStatus::kIdle;
+    // A drive that quick-stops by itself finishes its stop: disabling its voltage would let it coast.
+    if (s == State::kQuickStopActive) return static_cast<std::uint16_t>(Command::kQuickStop);
     return static_cast<std::uint16_t>(s == State::kOperationEnabled ? Command::kEnableOperation
                                                                     : Command::kDisableVoltage);
   }

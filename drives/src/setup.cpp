@@ -218,7 +218,19 @@ DriveInfo setup_drive(Bus& bus, const DriveSetupConfig& c, const SdoConfig& sdo)
     }
   }
   for (const SdoWrite& w : setup_writes(c, info.current_feedback)) {
-    if (std::error_code ec = perform(bus, c.node, w, sdo)) throw DriveSetupError(who + ": " + describe_failure(w, ec));
+    std::error_code ec = perform(bus, c.node, w, sdo);
+    // A drive without a quick stop still runs: jouled disables its voltage on a fault instead.
+    if (ec == SdoAbort::kObjectDoesNotExist &&
+        (w.index == od::kQuickStopOptionCode || w.index == od::kQuickStopDeceleration)) {
+      info.quick_stop = false;
+      continue;
+    }
+    if (ec) throw DriveSetupError(who + ": " + describe_failure(w, ec));
+  }
+  if (c.quick_stop_option < 0 && info.quick_stop) {  // not written: it must exist all the same
+    std::error_code none;
+    read_u32(bus, c.node, od::kQuickStopOptionCode, 0, sdo, "the quick stop option code", &none);
+    if (none == SdoAbort::kObjectDoesNotExist) info.quick_stop = false;
   }
   // Supervision of the master: a drive without 0x1016 or 0x6007 still runs, and is reported.
   if (c.master_node != 0 && c.master_timeout.count() > 0) {

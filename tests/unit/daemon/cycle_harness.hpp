@@ -5,8 +5,10 @@
 
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <functional>
 #include <memory>
+#include <numbers>
 #include <thread>
 #include <vector>
 
@@ -80,6 +82,10 @@ class CycleTest : public ::testing::Test {
       dc.sync_period = kPeriod;
       dc.heartbeat = 100ms;
       if (use_current_mean) dc.current_mean_index = vdrive::kCurrentMeanObject;
+      // The quick stop brakes as hard as the axis may accelerate (jouled's default), else 400 rad/s².
+      const double quick_stop_rad_s2 = limits.has_acceleration() ? limits.acceleration : 400.0;
+      dc.quick_stop_deceleration = static_cast<std::uint32_t>(
+          std::round(quick_stop_rad_s2 * vc.increments_per_revolution / (2.0 * std::numbers::pi)));
       if (customise_setup) customise_setup(dc);
       const drives::DriveInfo info = drives::setup_drive(*master_bus, dc);
       done = true;
@@ -95,6 +101,7 @@ class CycleTest : public ::testing::Test {
       a.motor.resistance_ohm = vc.motor.resistance_ohm;
       a.motor.torque_constant_nm_a = vc.motor.torque_constant_nm_a;
       a.motion = limits;
+      a.quick_stop_deceleration_rad_s2 = quick_stop_rad_s2;
       if (customise_axis) customise_axis(a);
       setup.axes.push_back(a);
     }

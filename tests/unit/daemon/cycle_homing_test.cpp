@@ -212,6 +212,10 @@ TEST_F(CycleHoming, random_methods_and_interruptions_always_end_and_home_where_t
     run_until([] { return false; }, 20ms);
     EXPECT_EQ(count(Event::Type::kPositionJump), 0U);
     EXPECT_EQ(count(Event::Type::kFeedbackRejected), 0U);
+    for (const Event& r : events) {
+      if (r.type == Event::Type::kFeedbackRejected)
+        ADD_FAILURE() << drives::to_string(static_cast<drives::FeedbackFault>(r.error_code));
+    }
     EXPECT_EQ(cycle->status().axes[0].homed, e.result == MoveResult::kCompleted);
     EXPECT_TRUE(std::isfinite(e.measurement.final_position_rad));
     if (e.result == MoveResult::kCompleted) {

@@ -152,9 +152,20 @@ TEST_F(CycleTest, a_drive_fault_in_a_two_axis_move_stops_the_other_axis_and_faul
   EXPECT_EQ(events.back().type, Event::Type::kMoveRefused);
   EXPECT_EQ(events.back().move_id, refused);
   command(Command::Type::kFaultReset, 1);
-  ASSERT_TRUE(run_until([&] { return cycle->status().axes[0].state == drives::State::kOperationEnabled; }, 2s));
+  // The motor coasted in the fault: enabled into its motion, ramped to rest, then free to move.
+  ASSERT_TRUE(run_until(
+      [&] {
+        const AxisStatus& s = cycle->status().axes[0];
+        return s.state == drives::State::kOperationEnabled && s.phase == Phase::kHolding;
+      },
+      2s));
+  EXPECT_FALSE(finished(id, 0)->measurement.settled);
   const std::uint32_t again = move(1, {a.profile});
-  ASSERT_TRUE(run_until([&] { return finished(again, 0) != nullptr; }, 3s));
+  const bool done = run_until([&] { return finished(again, 0) != nullptr; }, 3s);
+  for (const Event& e : events) {
+    if (!done && e.move_id == again) ADD_FAILURE() << "event " << int(e.type) << ": " << to_string(e.reason);
+  }
+  ASSERT_TRUE(done);
   EXPECT_EQ(finished(again, 0)->result, MoveResult::kCompleted);
 }
 

@@ -112,6 +112,11 @@ TEST_P(EnergyTruth, every_figure_within_1_percent_or_inside_its_uncertainty) {
       const std::uint32_t id = move(1, {plan.profile});
       const bool done = run_until([&] { return finished(id, 0) != nullptr; },
                                   std::chrono::milliseconds(static_cast<int>(duration * 1000) + 2000));
+      if (!done) {
+        for (const Event& ev : events)
+          std::printf("  event %d reason '%s' code %u\n", static_cast<int>(ev.type),
+                      std::string(to_string(ev.reason)).c_str(), ev.error_code);
+      }
       ASSERT_TRUE(done) << profiles::to_string(c.kind) << " " << c.timing;
       run_until([] { return false; }, 20ms);  // hold a moment between moves
       const Event& e = *finished(id, 0);

@@ -34,53 +34,71 @@ canopen::Frame tpdo1(std::uint16_t sw, std::int32_t pos, std::int16_t cur) {
   return canopen::Frame::data(0x182, b);
 }
 
-TEST(CyclicDrive, decodes_feedback_into_si_units) {
+// One SYNC period: the SYNC goes out, the drive answers with these frames.
+void period(CyclicDrive& d, std::initializer_list<canopen::Frame> frames, CyclicDrive::TimePoint t = {}) {
+  d.on_sync();
+  for (const auto& f : frames) d.on_frame(f, t);
+}
+
+TEST(CyclicDrive, decodes_feedback_into_si_units_once_three_samples_agree) {
   CyclicDrive d(2, StreamMode::kCsp, units(), CurrentFeedback::kCurrent);
   const auto t = CyclicDrive::TimePoint{};
+  for (int i = 0; i < 2; ++i) {
+    period(d, {tpdo1(0x0637, 1024, 250)});
+    EXPECT_EQ(d.feedback().tpdos, 0U) << "untrusted until confirmed";
+  }
+  d.on_sync();
   EXPECT_TRUE(d.on_frame(tpdo1(0x0637, 1024, 250), t));
   EXPECT_TRUE(d.on_frame(parse_frame("282#00100000"), t));  // velocity 4096 inc/s
   EXPECT_FALSE(d.on_frame(parse_frame("183#3706000400000000"), t));
-  EXPECT_TRUE(d.on_frame(parse_frame("182#3706"), t));  // short: consumed, ignored
   const Feedback& f = d.feedback();
   EXPECT_EQ(f.state, State::kOperationEnabled);
   EXPECT_NEAR(f.position_rad, std::numbers::pi / 2, 1e-12);
   EXPECT_NEAR(f.velocity_rad_s, 2 * std::numbers::pi, 1e-12);
   EXPECT_DOUBLE_EQ(f.current_a, 0.5);
   EXPECT_EQ(f.tpdos, 1U);
+  EXPECT_EQ(f.pending, 2U);
+  d.on_sync();
+  EXPECT_TRUE(d.on_frame(parse_frame("182#3706"), d.feedback().stamp));  // short: consumed, rejected
+  EXPECT_EQ(d.feedback().last_fault, FeedbackFault::kLength);
 }
 
 // A drive with neither current nor torque: its TPDO is statusword and position, 6 bytes; the
 // current is unknown (NaN), never a zero that would read as a measurement.
 TEST(CyclicDrive, a_drive_without_current_feedback_sends_six_bytes_and_no_current) {
   CyclicDrive d(2, StreamMode::kCsp, units(), CurrentFeedback::kNone);
-  const auto t = CyclicDrive::TimePoint{};
-  EXPECT_TRUE(d.on_frame(parse_frame("182#370600040000"), t));  // Operation Enabled at 1024
+  for (int i = 0; i < 3; ++i) period(d, {parse_frame("182#370600040000")});  // Operation Enabled at 1024
   EXPECT_NEAR(d.feedback().position_rad, std::numbers::pi / 2, 1e-12);
   EXPECT_TRUE(std::isnan(d.feedback().current_a));
   EXPECT_TRUE(std::isnan(d.feedback().torque_nm));
   EXPECT_EQ(d.feedback().tpdos, 1U);
-  EXPECT_TRUE(d.on_frame(tpdo1(0x0637, 2048, 250), t));  // 8 bytes: not this mapping
+  period(d, {tpdo1(0x0637, 2048, 250)});  // 8 bytes: not this mapping
   EXPECT_EQ(d.feedback().tpdos, 1U);
+  EXPECT_EQ(d.feedback().last_fault, FeedbackFault::kLength);
   EXPECT_NEAR(d.feedback().position_rad, std::numbers::pi / 2, 1e-12);
 }
 
-TEST(CyclicDrive, csp_holds_the_actual_position_until_enabled_then_streams_the_setpoint) {
+// The enabling chain, byte for byte: each state is acted on once two samples show it.
+TEST(CyclicDrive, csp_holds_the_last_trusted_position_until_enabled_then_streams_the_setpoint) {
   CyclicDrive d(2, StreamMode::kCsp, units(), CurrentFeedback::kCurrent);
   auto t = CyclicDrive::TimePoint{};
   canopen::Frame out;
   EXPECT_EQ(d.make_rpdo(1.0, t, out), CycleResult::kNoFeedback);
   EXPECT_EQ(format_frame(out), "202#000000000000");
   d.enable(t);
-  d.on_frame(tpdo1(0x0250, 1000, 0), t);  // switch on disabled, at 1000 increments
+  for (int i = 0; i < 3; ++i) period(d, {tpdo1(0x0250, 1000, 0)});  // switch on disabled, at 1000 increments
   EXPECT_EQ(d.make_rpdo(1.0, t, out), CycleResult::kNotEnabled);
-  EXPECT_EQ(format_frame(out), "202#0600E8030000");  // shutdown, target = actual
-  d.on_frame(tpdo1(0x0231, 1000, 0), t += 10ms);
+  EXPECT_EQ(format_frame(out), "202#0600E8030000");  // shutdown, target = the trusted position
+  period(d, {tpdo1(0x0231, 1000, 0)}, t += 10ms);
+  d.make_rpdo(1.0, t, out);
+  EXPECT_EQ(format_frame(out), "202#0600E8030000");  // one sample is not yet a state
+  period(d, {tpdo1(0x0231, 1000, 0)}, t += 10ms);
   d.make_rpdo(1.0, t, out);
   EXPECT_EQ(format_frame(out), "202#0700E8030000");  // switch on
-  d.on_frame(tpdo1(0x0233, 1000, 0), t += 10ms);
+  for (int i = 0; i < 2; ++i) period(d, {tpdo1(0x0233, 1000, 0)}, t += 10ms);
   d.make_rpdo(1.0, t, out);
   EXPECT_EQ(format_frame(out), "202#0F00E8030000");  // enable operation
-  d.on_frame(tpdo1(0x0637, 1000, 0), t += 10ms);
+  for (int i = 0; i < 2; ++i) period(d, {tpdo1(0x0637, 1000, 0)}, t += 10ms);
   EXPECT_EQ(d.make_rpdo(std::numbers::pi, t, out), CycleResult::kOk);
   EXPECT_EQ(format_frame(out), "202#0F0000080000");  // half a turn: 2048
   EXPECT_EQ(d.enabler().status(), EnableStatus::kEnabled);
@@ -90,22 +108,25 @@ TEST(CyclicDrive, csp_holds_the_actual_position_until_enabled_then_streams_the_s
   d.make_rpdo(std::numbers::pi, t, out);
   EXPECT_EQ(format_frame(out), "202#020000080000");  // quick stop: the drive ramps; the target holds the last one sent
   d.disable();
-  d.on_frame(tpdo1(0x0637, 2048, 0), t += 10ms);
+  for (int i = 0; i < 2; ++i) period(d, {tpdo1(0x0617, 2048, 0)}, t += 10ms);  // quick stop active
   d.make_rpdo(0.0, t, out);
-  EXPECT_EQ(format_frame(out), "202#070000080000");  // disable operation first
+  EXPECT_EQ(format_frame(out), "202#020000080000");  // disabling does not cut the quick stop short
+  d.quick_stop_rested();
+  d.make_rpdo(0.0, t, out);
+  EXPECT_EQ(format_frame(out), "202#000000080000");  // at rest: Disable Voltage (12), towards Switch On Disabled
 }
 
 TEST(CyclicDrive, csv_sends_zero_velocity_until_enabled) {
   CyclicDrive d(2, StreamMode::kCsv, units(), CurrentFeedback::kTorque);
   auto t = CyclicDrive::TimePoint{};
   canopen::Frame out;
-  d.on_frame(tpdo1(0x0233, 5000, 100), t);
+  for (int i = 0; i < 3; ++i) period(d, {tpdo1(0x0233, 5000, 100)});
   EXPECT_TRUE(std::isnan(d.feedback().current_a));
   EXPECT_DOUBLE_EQ(d.feedback().torque_nm, 0.05);
   d.enable(t);
   d.make_rpdo(10.0, t, out);
   EXPECT_EQ(format_frame(out), "202#0F0000000000");
-  d.on_frame(tpdo1(0x0637, 5000, 100), t += 10ms);
+  for (int i = 0; i < 2; ++i) period(d, {tpdo1(0x0637, 5000, 100)}, t += 10ms);
   EXPECT_EQ(d.make_rpdo(2 * std::numbers::pi, t, out), CycleResult::kOk);
   EXPECT_EQ(format_frame(out), "202#0F0000100000");  // one turn per second: 4096 inc/s
 }
@@ -123,67 +144,138 @@ TEST(NewSetpointHandshake, raises_until_acknowledged_then_lowers_until_cleared) 
   EXPECT_FALSE(h.busy());
 }
 
-// Feedback is checked before it is used: a TPDO of the wrong length, a statusword CiA 402 does
-// not define, a state change its state machine does not have, or a position further than the
-// axis can move is counted and dropped; nothing received is ever sent back as the target.
-TEST(CyclicDrive, implausible_feedback_is_rejected_and_never_becomes_a_target) {
+// An enabled drive at 1000 increments, streaming; 100 increments a period is the most it can move.
+CyclicDrive enabled_drive(CyclicDrive::TimePoint& t) {
   CyclicDrive d(2, StreamMode::kCsp, units(), CurrentFeedback::kCurrent);
-  d.set_max_step(100.0);  // increments per period
-  auto t = CyclicDrive::TimePoint{};
+  d.set_max_step(100.0);
+  d.set_feedback_timeout(10);
   canopen::Frame out;
   d.enable(t);
-  d.on_frame(tpdo1(0x0250, 1000, 0), t);
-  d.make_rpdo(0.0, t, out);
-  d.on_frame(tpdo1(0x0231, 1000, 0), t);
-  d.make_rpdo(0.0, t, out);
-  d.on_frame(tpdo1(0x0233, 1000, 0), t);
-  d.make_rpdo(0.0, t, out);
-  d.on_frame(tpdo1(0x0637, 1000, 0), t);
-  ASSERT_EQ(d.make_rpdo(1000.0 / 651.8986469044033, t, out), CycleResult::kOk);  // 1000 increments = the hold
+  for (std::uint16_t sw : {0x0250, 0x0231, 0x0233, 0x0637}) {
+    for (int i = 0; i < 3; ++i) {
+      period(d, {tpdo1(sw, 1000, 0)}, t += 10ms);
+      d.make_rpdo(1000.0 / 651.8986469044033, t, out);
+    }
+  }
+  return d;
+}
+
+// Feedback is checked before it is used: a TPDO of the wrong length, a statusword CiA 402 does
+// not define, a position further than the axis can move, or more TPDOs than SYNCs is counted and
+// dropped; a state from one frame is not acted on; nothing received is sent back as the target.
+TEST(CyclicDrive, implausible_feedback_is_rejected_and_never_becomes_a_target) {
+  auto t = CyclicDrive::TimePoint{};
+  CyclicDrive d = enabled_drive(t);
+  canopen::Frame out;
+  ASSERT_EQ(d.make_rpdo(1000.0 / 651.8986469044033, t, out), CycleResult::kOk);
   EXPECT_EQ(d.feedback().rejected, 0U);
-  // A far-off position: rejected; the state and position stay the last good ones.
-  d.on_frame(tpdo1(0x0637, 5'000'000, 0), t);
-  EXPECT_EQ(d.feedback().rejected, 1U);
+  // A far-off position: rejected; the state and position stay the last trusted ones.
+  period(d, {tpdo1(0x0637, 5'000'000, 0)});
   EXPECT_EQ(d.feedback().last_fault, FeedbackFault::kPositionJump);
+  EXPECT_EQ(d.feedback().enabled_jumps, 1U);
   EXPECT_EQ(d.feedback().position_increments, 1000);
-  // Operation Enabled → Not Ready To Switch On does not exist; 0x0001 is no CiA 402 pattern.
-  d.on_frame(tpdo1(0x0200, 1000, 0), t);
-  EXPECT_EQ(d.feedback().last_fault, FeedbackFault::kTransition);
-  d.on_frame(tpdo1(0x0001, 1000, 0), t);
+  period(d, {tpdo1(0x0001, 1000, 0)});  // no CiA 402 pattern
   EXPECT_EQ(d.feedback().last_fault, FeedbackFault::kStatusword);
   std::error_code ec;
   const std::array<std::uint8_t, 6> short_pdo{0x37, 0x06, 0xE8, 0x03, 0, 0};
-  d.on_frame(canopen::Frame::data(canopen::cob::tpdo(1, 2), short_pdo, canopen::IdFormat::kStandard, ec), t);
+  period(d, {canopen::Frame::data(canopen::cob::tpdo(1, 2), short_pdo, canopen::IdFormat::kStandard, ec)});
   EXPECT_EQ(d.feedback().last_fault, FeedbackFault::kLength);
-  EXPECT_EQ(d.feedback().rejected, 4U);
+  EXPECT_EQ(d.feedback().rejected, 3U);
+  // One frame saying Switch On Disabled: not acted on; the next sample contradicts it: garbage.
+  period(d, {tpdo1(0x0250, 1010, 0)});
   EXPECT_EQ(d.feedback().state, State::kOperationEnabled);
-  // A fault in between (garbage saying "Switch On Disabled" is plausible): the target is the
-  // last one sent, not the sample.
-  d.on_frame(tpdo1(0x0250, 1010, 0), t);
-  d.make_rpdo(0.0, t, out);
-  EXPECT_EQ(format_frame(out), "202#0000E8030000");  // the drive left Operation Enabled: target the held 1000
-  // A drive that truly moved (three agreeing samples at a new origin) is accepted and counted.
-  for (int i = 0; i < 3; ++i) d.on_frame(tpdo1(0x0250, 900'000 + i, 0), t);
-  EXPECT_EQ(d.feedback().position_jumps, 1U);
-  EXPECT_EQ(d.feedback().position_increments, 900'002);
+  d.make_rpdo(1000.0 / 651.8986469044033, t, out);
+  EXPECT_EQ(format_frame(out), "202#0F00E8030000");  // still enable operation, the planned target
+  period(d, {tpdo1(0x0637, 1000, 0)});
+  EXPECT_EQ(d.feedback().garbage_states, 1U);
+  EXPECT_EQ(d.feedback().last_fault, FeedbackFault::kUnconfirmedState);
+  // Two TPDOs for one SYNC: a second source.
+  period(d, {tpdo1(0x0637, 1000, 0), tpdo1(0x0637, 1001, 0)});
+  EXPECT_EQ(d.feedback().second_source, 1U);
+  EXPECT_EQ(d.feedback().last_fault, FeedbackFault::kExtraTpdo);
+  // Enabled, a jump is never a new origin, however often it agrees with itself.
+  for (int i = 0; i < 5; ++i) period(d, {tpdo1(0x0637, 900'000, 0)});
+  EXPECT_EQ(d.feedback().position_jumps, 0U);
+  EXPECT_EQ(d.feedback().position_increments, 1000);
+  EXPECT_EQ(d.hold_increments(), 1000);
 }
 
-TEST(CyclicDrive, a_reset_forgets_the_drive_until_a_fresh_sample) {
+// With the power stage off a drive that truly moved (agreeing samples at a new position) is
+// its new origin, counted; before that it stays untrusted.
+TEST(CyclicDrive, a_disabled_drive_takes_agreeing_jumps_as_a_new_origin) {
   CyclicDrive d(2, StreamMode::kCsp, units(), CurrentFeedback::kCurrent);
+  d.set_max_step(100.0);
+  for (int i = 0; i < 3; ++i) period(d, {tpdo1(0x0250, 1000, 0)});
+  for (int i = 0; i < 2; ++i) period(d, {tpdo1(0x0250, 900'000 + i, 0)});
+  EXPECT_EQ(d.feedback().position_increments, 1000);
+  period(d, {tpdo1(0x0250, 900'002, 0)});
+  EXPECT_EQ(d.feedback().position_jumps, 1U);
+  EXPECT_EQ(d.feedback().position_increments, 900'002);
+  EXPECT_EQ(d.hold_increments(), 900'002);
+}
+
+// Samples gone for the timeout while the drive is enabled: the feedback is lost, the drive is
+// quick-stopped (never Disable Voltage), and what comes next must confirm itself again.
+TEST(CyclicDrive, lost_feedback_quick_stops_and_must_be_confirmed_again) {
+  auto t = CyclicDrive::TimePoint{};
+  CyclicDrive d = enabled_drive(t);
+  canopen::Frame out;
+  for (int i = 0; i < 10; ++i) period(d, {});
+  EXPECT_EQ(d.feedback().losses, 0U);
+  period(d, {});
+  EXPECT_EQ(d.feedback().losses, 1U);
+  EXPECT_FALSE(d.trusted());
+  d.make_rpdo(3.0, t, out);
+  EXPECT_EQ(format_frame(out), "202#0200E8030000");  // quick stop, the last target
+  for (int i = 0; i < 2; ++i) period(d, {tpdo1(0x0617, 1050, 0)});
+  EXPECT_FALSE(d.trusted());
+  period(d, {tpdo1(0x0617, 1050, 0)});
+  EXPECT_TRUE(d.trusted());
+  EXPECT_EQ(d.feedback().state, State::kQuickStopActive);
+  d.make_rpdo(3.0, t, out);
+  EXPECT_EQ(format_frame(out), "202#0200E8030000");  // the quick stop goes on until the master saw it rest
+}
+
+// Enabling a turning motor (two agreeing steps): the target moves on with it, two periods
+// ahead of its last sample, instead of stopping it dead on the hold.
+TEST(CyclicDrive, enabling_a_turning_motor_enables_it_into_its_motion) {
+  CyclicDrive d(2, StreamMode::kCsp, units(), CurrentFeedback::kCurrent);
+  d.set_max_step(100.0);
+  d.set_turning_step(5.0, 0.01);
   auto t = CyclicDrive::TimePoint{};
   canopen::Frame out;
   d.enable(t);
-  d.on_frame(tpdo1(0x0637, 1000, 0), t);
+  std::int32_t p = 0;
+  for (std::uint16_t sw : {0x0250, 0x0231, 0x0233}) {
+    for (int i = 0; i < 3; ++i) {
+      period(d, {tpdo1(sw, p += 20, 0)}, t += 10ms);
+      d.make_rpdo(0.0, t, out);
+    }
+  }
+  EXPECT_EQ(d.coast_step(), 20.0);
+  EXPECT_EQ(format_frame(out), "202#0F00DC000000");  // enable operation, target 180 + 2 x 20
+  period(d, {tpdo1(0x0637, p += 20, 0)}, t += 10ms);
+  d.make_rpdo(0.0, t, out);
+  EXPECT_EQ(format_frame(out), "202#0F00F0000000");  // 180 + 3 x 20 (200 not yet trusted): with the motor
+}
+
+TEST(CyclicDrive, a_reset_forgets_the_drive_until_fresh_samples_confirm_each_other) {
+  auto t = CyclicDrive::TimePoint{};
+  CyclicDrive d = enabled_drive(t);
+  canopen::Frame out;
   EXPECT_EQ(d.make_rpdo(1000.0 / 651.8986469044033, t, out), CycleResult::kOk);
   d.reset();  // a boot-up
   EXPECT_EQ(d.make_rpdo(0.0, t, out), CycleResult::kNoFeedback);
   EXPECT_EQ(format_frame(out), "202#0000E8030000");  // disable voltage; the target the last held
   EXPECT_FALSE(d.hold_captured());
+  // Powered before jouled enabled it: another node answers as this one.
+  period(d, {tpdo1(0x0637, 0, 0)});
+  EXPECT_EQ(d.feedback().last_fault, FeedbackFault::kPoweredAfterBoot);
+  EXPECT_EQ(d.feedback().second_source, 1U);
   d.enable(t);
-  d.on_frame(tpdo1(0x0250, 0, 0), t);  // after the boot the drive counts from 0: a new origin, no jump
+  for (int i = 0; i < 3; ++i) period(d, {tpdo1(0x0250, 0, 0)});  // counts from 0: a new origin, no jump
   EXPECT_TRUE(d.hold_captured());
   EXPECT_EQ(d.hold_increments(), 0);
-  EXPECT_EQ(d.feedback().rejected, 0U);
 }
 
 }  // namespace

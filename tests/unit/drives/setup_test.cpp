@@ -72,9 +72,12 @@ TEST(DriveSetup, a_csp_drive_is_checked_then_configured_in_order) {
   EXPECT_EQ(node.object(0x6060, 0), (std::vector<std::uint8_t>{8}));
   EXPECT_EQ(node.object(0x1017, 0), (std::vector<std::uint8_t>{100, 0}));
   EXPECT_EQ(node.object(0x1400, 1), (std::vector<std::uint8_t>{0x02, 0x02, 0x00, 0x00}));  // valid again
-  EXPECT_EQ(req.back(),
-            "602#2B1710006400000"
-            "0");
+  // The heartbeat is the last write; then jouled asks whether the drive has a quick stop (this
+  // one has no 0x605A: a fault it detects disables the voltage instead).
+  ASSERT_GE(req.size(), 2U);
+  EXPECT_EQ(req[req.size() - 2], "602#2B17100064000000");
+  EXPECT_EQ(req.back(), "602#405A600000000000");
+  EXPECT_FALSE(info.quick_stop);
 }
 
 // The quick stop and jouled's brake output, byte for byte: 0x6085, 0x605A, then 0x60FE's mask

@@ -106,6 +106,9 @@ struct AxisConfig {
   MotorConfig motor{};
   AxisLimits limits{};
   std::chrono::milliseconds heartbeat_timeout{300};
+  // No trusted TPDO for this long while jouled drives the drive: "feedback lost", a quick stop.
+  // 0: ten SYNC periods.
+  std::chrono::milliseconds feedback_timeout{0};
   double position_tolerance_rad = 2e-3;           // a move is complete within this of its target
   std::chrono::milliseconds settle_timeout{500};  // after T, how long the axis may take to get there
   profiles::Kind profile = profiles::Kind::kOptimal;

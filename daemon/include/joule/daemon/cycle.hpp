@@ -50,6 +50,13 @@ struct AxisSetup {
   double following_error_rad = config::AxisLimits{}.following_error_rad;        // reference minus actual: fault above
   std::chrono::milliseconds settle_timeout = config::AxisConfig{}.settle_timeout;
   std::chrono::milliseconds heartbeat_timeout = config::AxisConfig{}.heartbeat_timeout;
+  // No trusted sample for this long while jouled drives the drive: its feedback is lost (0: ten
+  // periods).
+  std::chrono::milliseconds feedback_timeout{0};
+  // The drive's quick stop (0x605A/0x6085 written at setup): a master-side fault of an enabled
+  // axis whose feedback cannot be trusted commands it; without it, Disable Voltage.
+  bool quick_stop = true;
+  double quick_stop_deceleration_rad_s2 = 0.0;  // 0: unknown (the rest is then judged by the samples alone)
   drives::EnablerConfig enabler{};
 };
 
@@ -91,7 +98,13 @@ enum class Reason : std::uint8_t {
   kHomingError,    // the drive reported a homing error (statusword bit 13)
   kHomingTimeout,  // the homing took longer than homing.timeout_ms
   kOtherBus,       // a fault on another bus stopped the machine (stop_all_on_fault)
+  kFeedbackLost,   // no trusted sample for feedback_timeout_ms while jouled drove the drive
+  kTwoSources,     // two nodes answer on the drive's COB-ID
+  kPositionJump,   // the position of a drive that applies torque jumped
 };
+// The faults after which the feedback cannot be trusted to steer a ramp: the drive brakes
+// itself (Quick Stop) instead of jouled's stop ramp.
+bool needs_quick_stop(Reason reason) noexcept;
 
 // The bus as the cycle sees it: up, or why it is not.
 enum class BusState : std::uint8_t { kUp, kDown, kBusOff };
@@ -158,6 +171,12 @@ struct Event {
                         // measurement.final_position_rad
     kHomingRefused,     // axis, reason
     kShutdownComplete,
+    kEnabledJump,      // axis: the position of a powered drive jumped (measurement.start/final_position_rad): a fault
+    kFeedbackLost,     // axis, count = the last sample's age in SYNC periods
+    kTwoSources,       // axis, error_code = the COB-ID two nodes answer on
+    kGarbageState,     // axis, state = what one frame said, count = how many so far
+    kQuickStop,        // axis, reason: jouled commanded Quick Stop
+    kQuickStopRested,  // axis: the drive rests after its quick stop (Disable Operation from now on)
   };
   Type type = Type::kMoveFinished;
   std::uint8_t bus = 0;  // the bus whose cycle sent it (set by Machine; a Cycle knows only its own)
@@ -167,6 +186,8 @@ struct Event {
   Reason reason = Reason::kNone;
   std::uint16_t error_code = 0;
   std::uint8_t error_register = 0;
+  std::uint32_t count = 0;  // kEmcy: how many of this code since the last event; kFeedbackRejected: so far
+  drives::State state = drives::State::kNotReadyToSwitchOn;
   drives::EnableFailure failure{};
   MoveMeasurement measurement{};
 };
@@ -180,8 +201,11 @@ struct AxisStatus {
   drives::EnableStatus enable = drives::EnableStatus::kIdle;
   std::uint8_t nmt_state = 0;  // the last NMT state heard (0: boot-up or nothing yet)
   bool nmt_heard = false;
-  bool lost = false;                 // heartbeat lost
-  bool needs_setup = false;          // it booted again: the worker reconfigures it before it moves
+  bool lost = false;              // heartbeat lost
+  bool needs_setup = false;       // it booted again: the worker reconfigures it before it moves
+  bool feedback_trusted = false;  // its samples agree (see drives/feedback_trust.hpp) and are not lost
+  drives::Reaction quick_stop = drives::Reaction::kNone;  // jouled's quick stop: braking, or rested
+  bool two_sources = false;                               // two nodes answer on its COB-ID (until a fault reset)
   bool position_unverified = false;  // an incremental encoder rebooted: moves wait for a confirmation
   bool homed = true;                 // false: it needs homing and has not been homed since its boot
   BusState bus = BusState::kUp;      // its bus's state
@@ -235,7 +259,7 @@ struct CycleStats {
   std::int64_t sync_interval_us = 0;  // the kernel timer's interval now
   std::int64_t sync_latency_estimate_ns = 0;
   std::uint64_t command_queue_full = 0;
-  std::uint64_t event_queue_full = 0;
+  std::uint64_t event_queue_full = 0;  // events not queued: only reports (EMCY, rejected feedback), never an outcome
   std::uint64_t trace_dropped = 0;
   std::uint64_t send_errors = 0;
   std::uint64_t setpoint_range_errors = 0;
@@ -302,7 +326,7 @@ class Cycle final : private canopen::MasterListener {
   bool shutdown_complete() const noexcept { return shutdown_complete_.load(std::memory_order_acquire); }
 
   // --- the worker side
-  bool submit(const Command& command) noexcept;
+  [[nodiscard]] bool submit(const Command& command) noexcept;
   bool can_submit() const noexcept { return !commands_.full(); }  // the next submit succeeds
   bool next_event(Event& out) noexcept { return events_.pop(out); }
   bool next_trace(TraceSample& out) noexcept { return trace_.pop(out); }
@@ -340,7 +364,17 @@ class Cycle final : private canopen::MasterListener {
     std::array<double, 4> acc_history{};  // reference accelerations of the last cycles, for the energy bound
     std::uint64_t rejected_seen = 0;      // feedback_.rejected already reported
     std::uint64_t jumps_seen = 0;         // feedback_.position_jumps already reported
-    double last_good_rad = 0.0;           // the last accepted position, for a jump's report
+    std::uint64_t enabled_jumps_seen = 0, garbage_seen = 0, second_source_seen = 0, losses_seen = 0;
+    bool two_sources = false;  // latched until a fault reset: nothing follows either source
+    bool catching = false;     // ramping a motor that turned when it was enabled (no move)
+    drives::Reaction last_reaction = drives::Reaction::kNone;
+    unsigned rest_samples = 0;  // trusted samples at rest during a quick stop
+    std::uint64_t quick_stop_cycles = 0;
+    // EMCYs of this cycle, coalesced per code: one event with the count
+    std::uint16_t emcy_code = 0;
+    std::uint8_t emcy_register = 0;
+    std::uint32_t emcy_count = 0;
+    double last_good_rad = 0.0;  // the last accepted position, for a jump's report
     bool was_controllable = false;
     bool boot_report = false;  // compare the first sample after a boot-up with the last before
     bool position_unverified = false;
@@ -401,7 +435,14 @@ class Cycle final : private canopen::MasterListener {
   void stop(Axis& a, MoveResult result, Reason reason) noexcept;
   void fault_axis(std::size_t index, Reason reason, std::uint16_t code) noexcept;
   void finish_move(std::size_t index, MoveResult result, Reason reason) noexcept;
+  // Outcomes (a move's end, a fault, a refusal) are never dropped: they have the queue's last
+  // quarter to themselves and a backlog behind it; reports (EMCY, rejected feedback) go when there is room.
   void emit(const Event& event) noexcept;
+  void flush_backlog() noexcept;
+  void flush_emcy(Axis& a) noexcept;
+  void run_quick_stop(std::size_t index) noexcept;
+  void catch_motion(Axis& a) noexcept;
+  double csv_setpoint(const Axis& a) const noexcept;
   // Every send of the cycle is queued and flushed as one batch at the end of step(): an
   // interface that is down or bus-off is a bus state, not a count.
   void send(const canopen::Frame& frame) noexcept;
@@ -421,6 +462,11 @@ class Cycle final : private canopen::MasterListener {
   TimePoint tick_{};
   std::uint64_t faults_ = 0;
   SpscQueue<Event, 256> events_;
+  static constexpr std::size_t kReportRoom = 192;  // reports only below this many queued events
+  std::array<Event, 64> backlog_{};                // outcomes waiting for room, in order
+  std::size_t backlog_count_ = 0;
+  std::uint32_t other_master_count_ = 0;  // foreign SYNC/NMT frames this cycle, one event for them
+  Event other_master_{};
   SpscQueue<TraceSample, 8192> trace_;
   TripleBuffer<Status> status_;
   CycleStats stats_{};

@@ -45,6 +45,7 @@ namespace joule::daemon {
 struct Configured {
   drives::DriveUnits units{};
   drives::CurrentFeedback current_feedback = drives::CurrentFeedback::kCurrent;
+  bool quick_stop = true;                          // the drive has 0x605A/0x6085
   std::vector<std::pair<int, std::string>> notes;  // priority, message
 };
 
@@ -59,7 +60,10 @@ drives::HomingSetup homing_setup(const config::AxisConfig& axis);
 // The cycle's view of an axis, from its configuration and what its setup found: the one place
 // AxisSetup is filled.
 AxisSetup axis_setup(const config::AxisConfig& axis, const drives::DriveUnits& units,
-                     drives::CurrentFeedback current_feedback);
+                     drives::CurrentFeedback current_feedback, bool quick_stop = true);
+// The drive's quick stop deceleration (axis side, rad/s²): quick_stop.deceleration, else the
+// axis's acceleration limit (0: neither, the drive's own is left).
+double quick_stop_deceleration(const config::AxisConfig& axis) noexcept;
 
 class Daemon final : private ControlHandler {
  public:
@@ -211,6 +215,7 @@ class Daemon final : private ControlHandler {
     unsigned attempts;
     std::shared_ptr<ReconfigureJob> job;  // while one runs
     bool again = false;                   // it booted again meanwhile: configure it once more
+    bool enable_only = false;             // configured and started: its enable waits for room in the queue
   };
   std::map<std::size_t, Reconfigure> reconfigure_;  // axes that booted again, until configured
 
@@ -236,6 +241,7 @@ class Daemon final : private ControlHandler {
   const config::BusConfig& bus_config(std::size_t axis) const { return config_.buses[bus_of(axis)]; }
   SdoJobQueue& sdo_jobs(std::size_t axis) { return buses_[bus_of(axis)].sdo_jobs; }
   std::vector<drives::CurrentFeedback> current_feedback_;
+  std::vector<char> quick_stop_;  // per axis: the drive has a quick stop
   std::vector<drives::DriveUnits> units_;
   MoveLog moves_;
   LogFile trace_csv_, trace_candump_;

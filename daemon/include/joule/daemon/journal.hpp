@@ -30,6 +30,9 @@ inline constexpr std::string_view kBusState = "c27da902939e4c8bb50b42e0116444e4"
 inline constexpr std::string_view kOtherMaster = "c21ba548f8a745beadd349265146923d";
 inline constexpr std::string_view kFeedbackRejected = "7cc96d801f64436e8805bd710852d6ce";
 inline constexpr std::string_view kPositionJump = "b653d962a54c428bb63d2bf22cbfddda";
+inline constexpr std::string_view kFeedbackLost = "9b84fea407b441ef9ae7581fd3289e93";
+inline constexpr std::string_view kTwoSources = "ce742a8049bf4453a495cd682ef4a90c";
+inline constexpr std::string_view kQuickStop = "79fe070db6744e128ebaa56c31baa904";
 inline constexpr std::string_view kLogError = "e1aa601a76ed4452a1c92da09beeb341";
 }  // namespace message_id
 

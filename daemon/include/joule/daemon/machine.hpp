@@ -39,7 +39,7 @@ class Machine {
 
   // --- the worker side
   // Every bus the command names gets its part; false (nothing sent) when a queue is full.
-  bool submit(const Command& command) noexcept;
+  [[nodiscard]] bool submit(const Command& command) noexcept;
   bool next_event(Event& out) noexcept;  // round robin over the buses; axis in configuration order
   bool next_trace(TraceSample& out) noexcept;
   void sample_axes(AxisMask axes) noexcept;

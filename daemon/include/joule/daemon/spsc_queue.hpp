@@ -30,6 +30,10 @@ class SpscQueue {
     tail_.store(tail + 1, std::memory_order_release);
     return true;
   }
+  // Producer side: how many are queued (at most this many; the consumer may have taken some).
+  std::size_t size() const noexcept {
+    return head_.load(std::memory_order_relaxed) - tail_.load(std::memory_order_acquire);
+  }
   bool empty() const noexcept { return head_.load(std::memory_order_acquire) == tail_.load(std::memory_order_acquire); }
   // Producer side: false means the next push succeeds (only the producer adds).
   bool full() const noexcept {

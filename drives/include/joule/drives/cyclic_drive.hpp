@@ -4,6 +4,7 @@
 // builds the RPDO with the controlword and this cycle's target. Allocation-free and noexcept:
 // the real-time cycle calls it directly. The PDO layout is the one drive setup configured.
 
+#include <algorithm>
 #include <chrono>
 #include <cstdint>
 #include <string_view>
@@ -11,6 +12,7 @@
 #include "joule/canopen/cia301.hpp"
 #include "joule/canopen/frame.hpp"
 #include "joule/drives/enabler.hpp"
+#include "joule/drives/feedback_trust.hpp"
 #include "joule/drives/setup.hpp"
 #include "joule/drives/units.hpp"
 
@@ -19,17 +21,17 @@ namespace joule::drives {
 // Why a TPDO was not used.
 enum class FeedbackFault : std::uint8_t {
   kNone,
-  kLength,        // shorter or longer than the configured mapping
-  kStatusword,    // a pattern CiA 402 does not define
-  kTransition,    // a state change the CiA 402 state machine does not have
-  kPositionJump,  // further than the velocity bound allows since the last sample
+  kLength,            // shorter or longer than the configured mapping
+  kStatusword,        // a pattern CiA 402 does not define
+  kTransition,        // a state change CiA 402 does not have (kept for the log's older records)
+  kPositionJump,      // further than the axis can move in the time since the last trusted sample
+  kUnconfirmedState,  // a state from one frame that the next samples contradicted: garbage
+  kExtraTpdo,         // more TPDOs than SYNCs: a second node sends on this COB-ID
+  kPoweredAfterBoot,  // Operation Enabled after a boot-up before jouled enabled it: a second node
+  kUnpaired,          // a second TPDO without the first of its SYNC
+  kVelocity,          // a velocity above what the axis can do
 };
 std::string_view to_string(FeedbackFault fault) noexcept;
-
-// Whether CiA 402's state machine can go from `from` to `to` between two samples: along the
-// enabling chain (a drive may take several steps in one period), back towards Switch On
-// Disabled, into quick stop from Operation Enabled, and from anywhere into fault handling.
-bool plausible_transition(State from, State to) noexcept;
 
 struct Feedback {
   std::uint16_t statusword = 0;
@@ -42,22 +44,31 @@ struct Feedback {
   double current_a = 0.0;         // from 0x6078; NaN when only torque is streamed
   double torque_nm = 0.0;         // from 0x6077 when streamed
   double current_mean_a = 0.0;    // the current's mean over the last SYNC period, where streamed
-  std::uint64_t tpdos = 0;        // accepted since start
-  std::uint64_t fresh_tpdos = 0;  // accepted since the last reset (a boot-up)
+  std::uint64_t tpdos = 0;        // trusted since start
+  std::uint64_t fresh_tpdos = 0;  // trusted since the last reset (a boot-up)
   std::uint64_t mean_tpdos = 0;   // second TPDOs that carried the mean current
   std::chrono::steady_clock::time_point stamp{};
-  // Feedback that failed its checks: counted, never used (the last good values stay).
+  // Feedback that failed its checks: counted, never used (the last trusted values stay).
   std::uint64_t rejected = 0;
+  std::uint64_t pending = 0;  // samples not yet confirmed (a new state, or trust being established)
   FeedbackFault last_fault = FeedbackFault::kNone;
-  std::uint64_t position_jumps = 0;  // a new position origin accepted (see CyclicDrive)
+  std::uint64_t position_jumps = 0;  // a new origin taken (power stage off or homing: see FeedbackTrust)
+  std::uint64_t enabled_jumps = 0;   // a jump of a drive that applies torque: a fault
+  std::uint64_t garbage_states = 0;  // single-frame states the next samples contradicted
+  std::uint64_t second_source = 0;   // evidence of two nodes on the COB-ID (extra TPDOs, alternation, boot)
+  std::uint64_t losses = 0;          // feedback lost while jouled drove the drive
 };
 
 enum class CycleResult : std::uint8_t {
   kOk,
-  kNoFeedback,          // no TPDO yet: the target follows nothing, the drive is held disabled
+  kNoFeedback,          // no trusted TPDO yet: the target follows nothing, the drive is held disabled
   kSetpointOutOfRange,  // the setpoint does not fit the drive's integer; the last target is kept
-  kNotEnabled,          // the drive is not in Operation Enabled: the target holds the actual position
+  kNotEnabled,          // the drive is not in Operation Enabled: the target holds the last trusted position
 };
+
+// jouled's own reaction to a fault of the master's side (CiA 402): Quick Stop, so that the
+// drive brakes on its own encoder at 0x6085, until it rests; then Disable Operation.
+enum class Reaction : std::uint8_t { kNone, kQuickStop, kRested };
 
 class CyclicDrive {
  public:
@@ -68,43 +79,81 @@ class CyclicDrive {
 
   // The drive's TPDOs; true when the frame was one of them.
   bool on_frame(const canopen::Frame& frame, TimePoint now) noexcept;
+  // A SYNC went out (or was heard): the drive may answer it with one TPDO each, and the
+  // feedback is a period older.
+  void on_sync() noexcept;
+  // Another master's SYNC: the drive answers it too (its TPDO is not a second source).
+  void on_foreign_sync() noexcept { sync_credit_ = std::min(sync_credit_ + 1, kMaxSyncCredit); }
 
   void enable(TimePoint now) noexcept {
     want_enabled_ = true;
     capture_hold_ = true;
+    reaction_ = Reaction::kNone;
+    enable_sent_ = true;  // an enable of jouled's: the drive may be powered from now on
     enabler_.start(now);
   }
-  void disable() noexcept {
-    want_enabled_ = false;
-    quick_stop_ = false;
+  // Towards Switch On Disabled; a quick stop in progress finishes first (no coasting).
+  void disable() noexcept { want_enabled_ = false; }
+  // Quick Stop now (the drive brakes on its own ramp), or Disable Voltage for a drive without it.
+  void quick_stop() noexcept {
+    if (reaction_ == Reaction::kNone) reaction_ = Reaction::kQuickStop;
   }
-  void quick_stop() noexcept { quick_stop_ = true; }
+  // The master saw the drive rest after its quick stop: Disable Operation from now on.
+  void quick_stop_rested() noexcept {
+    if (reaction_ == Reaction::kQuickStop) reaction_ = Reaction::kRested;
+  }
+  Reaction reaction() const noexcept { return reaction_; }
+  // false: the drive has no quick stop (0x605A/0x6085 missing): a fault disables its voltage.
+  void set_quick_stop_supported(bool supported) noexcept { quick_stop_supported_ = supported; }
   // Homing mode (the worker switched 0x6060 to 6): the controlword carries bit 4 "homing operation
-  // start" while `start`, the target follows the actual position (the drive ignores it; it is
-  // where CSP resumes), and a jump of the position is the drive's new origin, taken at once.
-  // Leaving it, the hold is captured from the next checked sample.
+  // start" while `start`, the target follows the last trusted position (the drive ignores it; it is
+  // where CSP resumes), and agreeing jumps of the position are the drive's new origin.
+  // Leaving it, the hold is captured from the next trusted sample.
   void set_homing(bool homing, bool start) noexcept {
     if (homing_ && !homing) capture_hold_ = true;
     homing_ = homing;
     homing_start_ = homing && start;
+    trust_.set_homing(homing);
   }
   bool homing() const noexcept { return homing_; }
   // The second TPDO carries the mean current after the velocity (setup maps it).
   void stream_current_mean(bool on) noexcept { current_mean_ = on; }
   // The largest position change per SYNC period a real sample can show (from the velocity
-  // limit); 0 turns the check off.
-  void set_max_step(double increments_per_period) noexcept { max_step_ = increments_per_period; }
-  // The node booted again: forget its statusword, position and enabler; enabling waits for a
-  // fresh TPDO.
+  // limit); 0 turns the check off. `max_velocity_units`: the same for the velocity feedback.
+  void set_max_step(double increments_per_period) noexcept { trust_.set_max_step(increments_per_period); }
+  void set_max_velocity(double drive_units) noexcept { max_velocity_units_ = drive_units; }
+  // SYNC periods without a trusted sample after which the feedback of a drive jouled drives is
+  // lost (0: never).
+  void set_feedback_timeout(unsigned periods) noexcept { timeout_periods_ = periods; }
+  // A motor that two agreeing sample steps show turning faster than this (increments per
+  // period; 0: not checked) is enabled into its motion, not stopped dead on the hold: the
+  // target moves on with it (CSP) or is its velocity (CSV) until the master streams, and the
+  // master ramps it down from there (coast_step()). `period_s` converts it for CSV.
+  void set_turning_step(double increments_per_period, double period_s) noexcept {
+    turning_step_ = increments_per_period;
+    period_s_ = period_s;
+  }
+  // The step the motor turned at when it was enabled, until the master streams (0: at rest).
+  double coast_step() const noexcept { return coast_step_; }
+  // The node booted again: forget its statusword, position and enabler; enabling waits for
+  // fresh TPDOs that confirm each other.
   void reset() noexcept;
   // The CSP target while the drive does not follow the setpoint: its position from the last
-  // checked sample while it does not follow (so that enabling does not make it jump), the last
-  // target sent once it did. Never a sample that failed its checks.
+  // trusted sample while it does not follow (so that enabling does not make it jump), the last
+  // target sent once it did. Never a sample that was not trusted.
   std::int32_t hold_increments() const noexcept { return hold_; }
   bool hold_captured() const noexcept { return !capture_hold_ && have_position_; }
+  // The feedback is trusted and not lost: what the master may act on.
+  bool trusted() const noexcept { return trust_.established() && !lost_; }
+  unsigned feedback_age_periods() const noexcept { return trust_.age_periods(); }
+  unsigned lost_age_periods() const noexcept { return lost_age_; }  // the age at the last loss
+  const FeedbackTrust& trust() const noexcept { return trust_; }
+  // The velocity two agreeing, consecutive trusted samples show (increments per period; 0 when
+  // they do not agree or are not consecutive).
+  double agreed_step() const noexcept;
 
   // The RPDO for this cycle. `setpoint` is rad (CSP) or rad/s (CSV). While the drive is not
-  // enabled a CSP target is the actual position (no jump on enable) and a CSV target is zero.
+  // enabled a CSP target is the last trusted position (no jump on enable) and a CSV target is zero.
   CycleResult make_rpdo(double setpoint, TimePoint now, canopen::Frame& out) noexcept;
 
   const Feedback& feedback() const noexcept { return feedback_; }
@@ -114,6 +163,10 @@ class CyclicDrive {
   StreamMode mode() const noexcept { return mode_; }
 
  private:
+  bool reject(FeedbackFault why) noexcept;
+  void apply(const canopen::Frame& f, std::uint16_t sw, State state, std::int32_t position, TimePoint now) noexcept;
+  std::uint16_t controlword(TimePoint now) noexcept;
+
   canopen::NodeId node_;
   StreamMode mode_;
   DriveUnits units_;
@@ -121,22 +174,33 @@ class CyclicDrive {
   unsigned pdo_;
   EnablerConfig enabler_config_;
   Enabler enabler_;
+  FeedbackTrust trust_{};
   Feedback feedback_{};
   bool want_enabled_ = false;
-  bool quick_stop_ = false;
+  Reaction reaction_ = Reaction::kNone;
+  bool quick_stop_supported_ = true;
   bool current_mean_ = false;
   bool homing_ = false, homing_start_ = false;
   std::int32_t last_target_ = 0;
-  double max_step_ = 0.0;
   bool have_position_ = false;
   bool capture_hold_ = true;
   bool streaming_ = false;  // the last RPDO carried the setpoint
   std::int32_t hold_ = 0;
-  unsigned cycles_since_sample_ = 0;  // make_rpdo calls since the last accepted TPDO
-  // Rejected jumps that agree with each other: three in a row are a new origin (a drive that
-  // rehomed or rebooted unseen), accepted and counted.
-  unsigned agreeing_jumps_ = 0;
-  std::int32_t jump_position_ = 0;
+  double max_velocity_units_ = 0.0;
+  double turning_step_ = 0.0;
+  double period_s_ = 0.0;
+  double coast_step_ = 0.0;
+  unsigned timeout_periods_ = 0;
+  bool lost_ = false;
+  unsigned lost_age_ = 0;
+  // One TPDO a SYNC: a TPDO beyond the SYNCs that asked for it is a second source. A drive
+  // may answer a few SYNCs late, all at once; the credit covers that.
+  static constexpr unsigned kMaxSyncCredit = 16;
+  unsigned sync_credit_ = 0;
+  enum class Pair : std::uint8_t { kNone, kTrusted, kUntrusted };
+  Pair pair_ = Pair::kNone;  // the first TPDO of this SYNC, for its second
+  // After a boot-up the drive is not powered until jouled enables it.
+  bool enable_sent_ = true;
 };
 
 // Profile position (pp) new-setpoint handshake (CiA 402, 12.2): raise bit 4 with the target in

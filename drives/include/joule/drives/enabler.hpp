@@ -24,8 +24,10 @@ struct EnableFailure {
   bool timed_out = false;
   bool fault = false;
   std::uint16_t error_code = 0;  // 0x603F or the last EMCY; 0 when unknown
+  bool quick_stop = false;       // refused: the drive still brakes from jouled's quick stop
 };
-// "timed out in state Switched on after 2000 ms" or "Fault not cleared by 2 fault resets (error code 0x8611)"
+// "timed out in state Switched on after 2000 ms" or "Fault not cleared by 2 fault resets (error code 0x8611)";
+// a turning motor's speed is the caller's to describe (it knows the units).
 std::string describe(const EnableFailure& failure, std::chrono::milliseconds timeout);
 
 class Enabler {

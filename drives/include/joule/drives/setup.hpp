@@ -79,6 +79,7 @@ struct DriveInfo {
   bool has_torque_actual = false;      // 0x6077 exists (probed only without 0x6078)
   CurrentFeedback current_feedback = CurrentFeedback::kNone;
   bool supervised = false;          // 0x1016 and 0x6007 took the master's heartbeat
+  bool quick_stop = true;           // 0x605A and 0x6085 exist (else a fault disables the voltage)
   std::string supervision_problem;  // why not, for the log
 };
 
