@@ -278,6 +278,12 @@ void Cycle::OnFrame(const canopen::ReceivedFrame& frame) noexcept {
     unsigned expected = own_nmt_.load(std::memory_order_acquire);
     while (expected > 0 && !own_nmt_.compare_exchange_weak(expected, expected - 1, std::memory_order_acq_rel)) {}
     nmt = expected == 0;
+    // jouled starts a node (after its boot-up): its PDOs are its own from now on.
+    if (!nmt && f.dlc() >= 2 && f[0] == 0x01) {
+      for (Axis& a : axes_) {
+        if (f[1] == 0 || f[1] == a.setup.node) a.drive.started();
+      }
+    }
   }
   if (sync || nmt) {
     if (sync) {
@@ -338,23 +344,29 @@ void Cycle::OnEmcy(const canopen::Emergency& emcy) noexcept {
     a->last_error_code = emcy.error_code;
     a->drive.enabler().set_error_code(emcy.error_code);
   }
-  // Coalesced per node and code: a flood is one event a cycle (or a code) with its count.
-  if (a->emcy_count > 0 && (a->emcy_code != emcy.error_code || a->emcy_register != emcy.error_register)) flush_emcy(*a);
-  a->emcy_code = emcy.error_code;
-  a->emcy_register = emcy.error_register;
-  if (a->emcy_count < UINT32_MAX) ++a->emcy_count;
+  // Coalesced per node and code: a flood is one event a cycle for each of its codes, with the count.
+  for (std::size_t i = 0; i < a->emcy_codes; ++i) {
+    Axis::EmcyTally& t = a->emcy[i];
+    if (t.code == emcy.error_code && t.error_register == emcy.error_register) {
+      if (t.count < UINT32_MAX) ++t.count;
+      return;
+    }
+  }
+  if (a->emcy_codes == a->emcy.size()) flush_emcy(*a);  // more codes than it tallies: out with these
+  a->emcy[a->emcy_codes++] = Axis::EmcyTally{emcy.error_code, emcy.error_register, 1};
 }
 
 void Cycle::flush_emcy(Axis& a) noexcept {
-  if (a.emcy_count == 0) return;
-  Event e{};
-  e.type = Event::Type::kEmcy;
-  e.axis = static_cast<std::uint8_t>(&a - axes_.data());
-  e.error_code = a.emcy_code;
-  e.error_register = a.emcy_register;
-  e.count = a.emcy_count;
-  a.emcy_count = 0;
-  emit(e);
+  for (std::size_t i = 0; i < a.emcy_codes; ++i) {
+    Event e{};
+    e.type = Event::Type::kEmcy;
+    e.axis = static_cast<std::uint8_t>(&a - axes_.data());
+    e.error_code = a.emcy[i].code;
+    e.error_register = a.emcy[i].error_register;
+    e.count = a.emcy[i].count;
+    emit(e);
+  }
+  a.emcy_codes = 0;
 }
 
 void Cycle::OnBoot(canopen::NodeId node) noexcept {
@@ -425,16 +437,20 @@ void Cycle::execute(const Command& c, TimePoint now) noexcept {
         if (shutting_down_) break;
         a.needs_setup = false;
         a.faulted = false;
-        a.two_sources = false;
-        if (a.drive.reaction() == drives::Reaction::kQuickStop) {  // still braking: enabling now would cut it short
+        // Still braking from a quick stop (enabling now would cut it short), or two nodes still answer.
+        const bool braking = a.drive.reaction() == drives::Reaction::kQuickStop;
+        const bool two = a.two_sources && !a.drive.single_source();
+        if (braking || two) {
           Event e{};
           e.type = Event::Type::kEnableFailed;
           e.axis = static_cast<std::uint8_t>(i);
           e.failure.state = a.drive.feedback().state;
-          e.failure.quick_stop = true;
+          e.failure.quick_stop = braking;
+          e.failure.two_sources = two;
           emit(e);
           break;
         }
+        a.two_sources = false;
         a.drive.enable(now);
         break;
       }
@@ -907,7 +923,9 @@ void Cycle::check_feedback(std::size_t index) noexcept {
     e.measurement.elapsed_s = static_cast<double>(e.count) * dt();
     e.measurement.final_position_rad = f.position_rad;
     emit(e);
-    fault_axis(index, Reason::kFeedbackLost, 0);
+    // A drive jouled drives (the drive layer quick-stops it): a fault; one left disabled: a report.
+    if (a.drive.reaction() != drives::Reaction::kNone || a.phase != Phase::kHolding)
+      fault_axis(index, Reason::kFeedbackLost, 0);
   }
   if (f.position_jumps != a.jumps_seen) {
     a.jumps_seen = f.position_jumps;
@@ -1078,7 +1096,9 @@ void Cycle::run_axis(std::size_t index, TimePoint now) noexcept {
   double setpoint = a.ref_position;
   if (a.setup.mode == drives::StreamMode::kCsv) setpoint = controllable ? csv_setpoint(a) : 0.0;
   canopen::Frame rpdo;
-  const drives::CycleResult r = a.drive.make_rpdo(setpoint, now, rpdo);
+  // Homing: the drive ignores the target (it holds where CSP resumes), jouled's reference follows it.
+  const bool follow = controllable && a.phase != Phase::kHoming;
+  const drives::CycleResult r = a.drive.make_rpdo(setpoint, follow, now, rpdo);
   if (r == drives::CycleResult::kSetpointOutOfRange) {
     ++stats_.setpoint_range_errors;
     if (a.phase != Phase::kHolding && a.phase != Phase::kStopping) fault_axis(index, Reason::kSetpointRange, 0);

@@ -42,6 +42,7 @@ std::string_view to_string(FeedbackFault fault) noexcept {
     case FeedbackFault::kPoweredAfterBoot: return "Operation Enabled after a boot-up before jouled enabled the drive";
     case FeedbackFault::kUnpaired: return "a second TPDO without the first of its SYNC";
     case FeedbackFault::kVelocity: return "a velocity faster than the axis can move";
+    case FeedbackFault::kBeforeStart: return "a TPDO after a boot-up before jouled started the node";
   }
   return "?";
 }
@@ -76,11 +77,20 @@ void CyclicDrive::reset() noexcept {
   reaction_ = Reaction::kNone;
   lost_ = false;
   enable_sent_ = false;
+  awaiting_start_ = true;
   pair_ = Pair::kNone;
   homing_ = homing_start_ = false;  // a booted drive is in its power-on mode
   trust_.set_homing(false);
   trust_.reset(true);  // it counts from a new origin
   enabler_ = Enabler(enabler_config_);
+}
+
+// Two sources answer as this node: what was trusted may have been either, so nothing is until
+// they have been quiet for a while, and then only where the drive can have got to.
+void CyclicDrive::second_source() noexcept {
+  ++feedback_.second_source;
+  quiet_ = 0;
+  trust_.reset(false);
 }
 
 bool CyclicDrive::reject(FeedbackFault why) noexcept {
@@ -93,17 +103,16 @@ void CyclicDrive::on_sync() noexcept {
   sync_credit_ = std::min(sync_credit_ + 1, kMaxSyncCredit);
   pair_ = Pair::kNone;
   trust_.period();
-  // A drive jouled drives that has not been heard for the timeout: its feedback is lost, and
+  if (quiet_ < kQuietPeriods) ++quiet_;
+  // A drive that has not given a trusted sample for the timeout: its feedback is lost, and
   // what comes next must confirm itself. One that applies torque is quick-stopped at once.
-  const bool driven = want_enabled_ || reaction_ == Reaction::kQuickStop ||
-                      feedback_.state == State::kOperationEnabled || feedback_.state == State::kQuickStopActive;
-  if (!lost_ && timeout_periods_ > 0 && feedback_.fresh_tpdos > 0 && driven &&
-      trust_.age_periods() > timeout_periods_) {
+  if (!lost_ && timeout_periods_ > 0 && feedback_.fresh_tpdos > 0 && trust_.age_periods() > timeout_periods_) {
     lost_ = true;
     lost_age_ = trust_.age_periods();
     ++feedback_.losses;
     trust_.reset(false);
-    if (feedback_.state == State::kOperationEnabled || feedback_.state == State::kQuickStopActive) quick_stop();
+    const bool powered = feedback_.state == State::kOperationEnabled || feedback_.state == State::kQuickStopActive;
+    if (powered || want_enabled_) quick_stop();
   }
 }
 
@@ -143,10 +152,15 @@ void CyclicDrive::apply(const Frame& f, std::uint16_t sw, State state, std::int3
 
 bool CyclicDrive::on_frame(const Frame& f, TimePoint now) noexcept {
   if (f.kind() != FrameKind::kData || f.extended()) return false;
-  if (f.id() == cob::tpdo(pdo_, node_)) {
+  const bool tpdo1 = f.id() == cob::tpdo(pdo_, node_);
+  if ((tpdo1 || f.id() == cob::tpdo(pdo_ + 1, node_)) && awaiting_start_) {
+    second_source();
+    return reject(FeedbackFault::kBeforeStart);
+  }
+  if (tpdo1) {
     pair_ = Pair::kUntrusted;
     if (sync_credit_ == 0) {  // no SYNC asked for it
-      ++feedback_.second_source;
+      second_source();
       return reject(FeedbackFault::kExtraTpdo);
     }
     --sync_credit_;
@@ -157,8 +171,12 @@ bool CyclicDrive::on_frame(const Frame& f, TimePoint now) noexcept {
     const State state = decode_state(sw);
     // A rebooted drive is not powered until jouled enables it: another node is.
     if (!enable_sent_ && (state == State::kOperationEnabled || state == State::kQuickStopActive)) {
-      ++feedback_.second_source;
+      second_source();
       return reject(FeedbackFault::kPoweredAfterBoot);
+    }
+    if (!single_source()) {
+      ++feedback_.pending;
+      return true;
     }
     const FeedbackTrust::Counts before = trust_.counts();
     const Verdict v = trust_.take(Sample{state, sw, le32(f, 2)});
@@ -166,7 +184,7 @@ bool CyclicDrive::on_frame(const Frame& f, TimePoint now) noexcept {
     feedback_.enabled_jumps = after.enabled_jumps;
     feedback_.garbage_states = after.garbage_states;
     feedback_.position_jumps = after.new_origins;
-    feedback_.second_source += after.alternations - before.alternations;
+    if (after.alternations != before.alternations) second_source();
     if (after.garbage_states != before.garbage_states) {
       ++feedback_.rejected;
       feedback_.last_fault = FeedbackFault::kUnconfirmedState;
@@ -212,7 +230,10 @@ std::uint16_t CyclicDrive::controlword(TimePoint now) noexcept {
   if (reaction_ == Reaction::kRested) {
     return static_cast<std::uint16_t>(want_enabled_ ? Command::kDisableOperation : command_towards_disabled(s));
   }
-  if (feedback_.fresh_tpdos == 0 || lost_) return static_cast<std::uint16_t>(Command::kDisableVoltage);
+  // Nothing trusted to go by: Quick Stop, which leaves a disabled drive as it is and brakes one
+  // that still runs (after a boot-up another node sent, say) instead of letting it coast.
+  if (feedback_.fresh_tpdos == 0 || lost_)
+    return static_cast<std::uint16_t>(quick_stop_supported_ ? Command::kQuickStop : Command::kDisableVoltage);
   if (!want_enabled_) return static_cast<std::uint16_t>(command_towards_disabled(s));
   std::uint16_t cw = enabler_.step(feedback_.statusword, now);
   // Enabling a turning motor (a falling load, a coasting wheel): into its motion, not onto the hold.
@@ -222,7 +243,7 @@ std::uint16_t CyclicDrive::controlword(TimePoint now) noexcept {
   return cw;
 }
 
-CycleResult CyclicDrive::make_rpdo(double setpoint, TimePoint now, Frame& out) noexcept {
+CycleResult CyclicDrive::make_rpdo(double setpoint, bool follow, TimePoint now, Frame& out) noexcept {
   CycleResult result = feedback_.fresh_tpdos == 0 ? CycleResult::kNoFeedback : CycleResult::kOk;
   const std::uint16_t controlword = this->controlword(now);
   if (controlword == static_cast<std::uint16_t>(Command::kEnableOperation)) enable_sent_ = true;
@@ -231,7 +252,7 @@ CycleResult CyclicDrive::make_rpdo(double setpoint, TimePoint now, Frame& out) n
   // setpoint; otherwise a CSP target is the hold position (captured from a trusted sample after
   // enable, else the last target sent), so that nothing jumps when the drive is (re-)enabled or
   // stopping, and nothing received is sent back as a target.
-  const bool streaming = want_enabled_ && reaction_ == Reaction::kNone && !homing_ && !lost_ &&
+  const bool streaming = follow && want_enabled_ && reaction_ == Reaction::kNone && !homing_ && !lost_ &&
                          feedback_.state == State::kOperationEnabled && !capture_hold_;
   if (!streaming && (!want_enabled_ || reaction_ != Reaction::kNone)) coast_step_ = 0.0;
   if (!streaming || result == CycleResult::kNoFeedback) {

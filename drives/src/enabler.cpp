@@ -7,6 +7,7 @@ namespace joule::drives {
 
 std::string describe(const EnableFailure& f, std::chrono::milliseconds timeout) {
   const std::string code = f.error_code != 0 ? " (error code " + canopen::hex16(f.error_code) + ")" : "";
+  if (f.two_sources) return "two nodes still answer on the drive's COB-ID; give each node its own id";
   if (f.quick_stop) return "the drive still brakes from a quick stop; enable it once it rests";
   if (f.fault && !f.timed_out) return std::string("Fault not cleared by fault reset") + code;
   return "timed out in state " + std::string(to_string(f.state)) + " after " + std::to_string(timeout.count()) + " ms" +

@@ -64,9 +64,10 @@ void FeedbackTrust::step_from(const Sample& s) noexcept {
   has_previous_step_ = consecutive && has_step_;
   previous_step_ = last_step_;
   has_step_ = consecutive;
-  last_step_ = consecutive ? static_cast<std::int32_t>(static_cast<std::uint32_t>(s.position) -
-                                                       static_cast<std::uint32_t>(last_sample_))
-                           : 0;
+  last_step_ =
+      consecutive
+          ? static_cast<std::int32_t>(static_cast<std::uint32_t>(s.position) - static_cast<std::uint32_t>(last_sample_))
+          : 0;
   last_sample_ = s.position;
   sample_age_ = 0;
 }
@@ -82,20 +83,27 @@ void FeedbackTrust::accept(const Sample& s) noexcept {
 
 Verdict FeedbackTrust::take(const Sample& s) noexcept {
   const double chain = config_.max_step * std::max(config_.window_periods, 1U);  // between candidates
+  // Candidates confirm each other one SYNC period apart: frames of one period are one sample.
+  if (candidate_count_ > 0 && candidate_age_ == 0) return Verdict::kPending;
   if (!established_) {
-    // Untrusted: a chain of samples that agree with each other.
+    // Untrusted: a chain of samples that agree with each other, period by period.
+    const double step = config_.max_step * std::clamp(candidate_age_, 1U, std::max(config_.window_periods, 1U));
     const bool agrees =
-        candidate_count_ > 0 && same_state(candidate_.state, s.state) && near(s.position, candidate_.position, chain);
+        candidate_count_ > 0 && same_state(candidate_.state, s.state) && near(s.position, candidate_.position, step);
     candidate_count_ = agrees ? candidate_count_ + 1 : 1;
     candidate_ = s;
+    candidate_age_ = 0;
     if (candidate_count_ < config_.establish) return Verdict::kPending;
-    // After a loss the old origin still holds: a drive that applies torque cannot have gone
-    // further than its speed allows in the time it was not heard.
-    if (had_trusted_ && !origin_open_ && !homing_ && powered(s.state) &&
+    // After a loss the old origin still holds: no drive can have gone further than its speed
+    // allows in the time it was not heard. Samples that agree on a position beyond that are not
+    // the drive's (a new origin needs a boot-up or a homing): the chain starts again.
+    if (had_trusted_ && !origin_open_ && !homing_ &&
         !near(s.position, trusted_.position, config_.max_step * std::max(age_, 1U))) {
-      ++counts_.enabled_jumps;
+      ++counts_.far_chains;
       jump_from_ = trusted_.position;
       jump_to_ = s.position;
+      drop_candidate();
+      return Verdict::kRejected;
     }
     drop_candidate();
     accept(s);
@@ -104,13 +112,14 @@ Verdict FeedbackTrust::take(const Sample& s) noexcept {
     return Verdict::kTrusted;
   }
   if (!near(s.position, trusted_.position, window())) {
-    if (homing_ || !powered(trusted_.state)) {
-      // The power stage is off or the drive homes: agreeing jumps are its new origin.
+    if (homing_) {
+      // The drive homes: agreeing jumps are its new origin.
       const bool agrees = candidate_count_ > 0 && !candidate_state_change_ && same_state(candidate_.state, s.state) &&
                           near(s.position, candidate_.position, chain);
       candidate_count_ = agrees ? candidate_count_ + 1 : 1;
       candidate_state_change_ = false;
       candidate_ = s;
+      candidate_age_ = 0;
       if (candidate_count_ < config_.establish) return Verdict::kPending;
       ++counts_.new_origins;
       jump_from_ = trusted_.position;
@@ -122,7 +131,10 @@ Verdict FeedbackTrust::take(const Sample& s) noexcept {
       sample_age_ = 0;
       return Verdict::kTrusted;
     }
-    // A drive that applies torque does not jump: this sample is not its position.
+    // A drive does not jump: this sample is not its position. With the power stage off that is
+    // all (a drive that truly moved is lost after the timeout, and found again from agreeing
+    // samples); one that applies torque is a fault.
+    if (!powered(trusted_.state)) return Verdict::kRejected;
     ++counts_.enabled_jumps;
     jump_from_ = trusted_.position;
     jump_to_ = s.position;
@@ -152,6 +164,7 @@ Verdict FeedbackTrust::take(const Sample& s) noexcept {
   candidate_count_ = agrees ? candidate_count_ + 1 : 1;
   candidate_state_change_ = true;
   candidate_ = s;
+  candidate_age_ = 0;
   const unsigned needed = config_.confirm + (plausible_transition(trusted_.state, s.state) ? 0U : 1U);
   if (candidate_count_ < needed) return Verdict::kPending;
   drop_candidate();

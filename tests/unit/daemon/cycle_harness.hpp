@@ -23,8 +23,35 @@ namespace joule::daemon::testing {
 using namespace std::chrono_literals;
 using Clock = std::chrono::steady_clock;
 
+// A drive's side of the bus, through which a test can take frames the drive sends off the wire
+// (a sample that never arrives) before they reach the master.
+class TapBus final : public canopen::Bus {
+ public:
+  TapBus(canopen::Bus& inner, std::function<bool(const canopen::Frame&)>& drop) : inner_(inner), drop_(drop) {}
+  std::error_code send(const canopen::Frame& frame) noexcept override {
+    if (drop_ && drop_(frame)) return {};
+    return inner_.send(frame);
+  }
+  bool receive(canopen::ReceivedFrame& out, std::error_code& ec) noexcept override { return inner_.receive(out, ec); }
+  bool wait(std::chrono::nanoseconds timeout, std::error_code& ec) noexcept override {
+    return inner_.wait(timeout, ec);
+  }
+  std::error_code set_filters(std::span<const canopen::Filter> filters) noexcept override {
+    return inner_.set_filters(filters);
+  }
+  std::error_code set_error_frames(bool enabled) noexcept override { return inner_.set_error_frames(enabled); }
+  const canopen::BusStats& stats() const noexcept override { return inner_.stats(); }
+  std::string_view name() const noexcept override { return inner_.name(); }
+  int native_handle() const noexcept override { return inner_.native_handle(); }
+
+ private:
+  canopen::Bus& inner_;
+  std::function<bool(const canopen::Frame&)>& drop_;
+};
+
 struct Node {
   std::unique_ptr<canopen::LoopbackBus> bus;
+  std::unique_ptr<TapBus> tap;
   std::unique_ptr<vdrive::VirtualDrive> drive;
 };
 
@@ -37,6 +64,7 @@ class CycleTest : public ::testing::Test {
   std::function<void(drives::DriveSetupConfig&)> customise_setup;  // the drive setup over SDO
   bool use_current_mean = false;                                   // stream joule-vdrive's period-mean current (0x2010)
   std::function<void(const canopen::Frame&)> on_drive_frame;       // every frame a drive receives
+  std::function<bool(const canopen::Frame&)> drop_from_drive;      // true: a frame a drive sends never arrives
   // Called each cycle after the master's step, before the drives take its frames (and sample).
   std::function<void()> before_drives;
   canopen::LoopbackNetwork net;
@@ -59,8 +87,9 @@ class CycleTest : public ::testing::Test {
       vc.node = id;
       vc.increments_per_revolution = 1 << 20;  // a 20-bit encoder: 4096 increments make the CSP target jitter
       if (customise_drive) customise_drive(vc);
-      nodes.push_back({net.connect("drive"), nullptr});
-      nodes.back().drive = std::make_unique<vdrive::VirtualDrive>(*nodes.back().bus, vc);
+      nodes.push_back({net.connect("drive"), nullptr, nullptr});
+      nodes.back().tap = std::make_unique<TapBus>(*nodes.back().bus, drop_from_drive);
+      nodes.back().drive = std::make_unique<vdrive::VirtualDrive>(*nodes.back().tap, vc);
       nodes.back().drive->boot(t);
       drain_drives();
       // Setup is blocking SDO with the steady clock: serve the drive from a thread meanwhile.

@@ -84,7 +84,7 @@ TEST(CyclicDrive, csp_holds_the_last_trusted_position_until_enabled_then_streams
   auto t = CyclicDrive::TimePoint{};
   canopen::Frame out;
   EXPECT_EQ(d.make_rpdo(1.0, t, out), CycleResult::kNoFeedback);
-  EXPECT_EQ(format_frame(out), "202#000000000000");
+  EXPECT_EQ(format_frame(out), "202#020000000000");  // nothing known: Quick Stop (harmless when disabled)
   d.enable(t);
   for (int i = 0; i < 3; ++i) period(d, {tpdo1(0x0250, 1000, 0)});  // switch on disabled, at 1000 increments
   EXPECT_EQ(d.make_rpdo(1.0, t, out), CycleResult::kNotEnabled);
@@ -200,18 +200,26 @@ TEST(CyclicDrive, implausible_feedback_is_rejected_and_never_becomes_a_target) {
   EXPECT_EQ(d.hold_increments(), 1000);
 }
 
-// With the power stage off a drive that truly moved (agreeing samples at a new position) is
-// its new origin, counted; before that it stays untrusted.
-TEST(CyclicDrive, a_disabled_drive_takes_agreeing_jumps_as_a_new_origin) {
+// A drive that truly moved without a boot-up or a homing (pushed by hand, say) is not taken at
+// its word: its samples are rejected until the feedback is lost, then found again from agreeing
+// samples, but only once it can have got there in the time since its last trusted sample.
+TEST(CyclicDrive, a_disabled_drive_that_moved_is_found_again_only_where_it_can_have_got_to) {
   CyclicDrive d(2, StreamMode::kCsp, units(), CurrentFeedback::kCurrent);
   d.set_max_step(100.0);
+  d.set_feedback_timeout(10);
   for (int i = 0; i < 3; ++i) period(d, {tpdo1(0x0250, 1000, 0)});
-  for (int i = 0; i < 2; ++i) period(d, {tpdo1(0x0250, 900'000 + i, 0)});
-  EXPECT_EQ(d.feedback().position_increments, 1000);
-  period(d, {tpdo1(0x0250, 900'002, 0)});
-  EXPECT_EQ(d.feedback().position_jumps, 1U);
-  EXPECT_EQ(d.feedback().position_increments, 900'002);
-  EXPECT_EQ(d.hold_increments(), 900'002);
+  int periods = 0;
+  for (; periods < 100 && !(d.trusted() && d.feedback().position_increments == 6000); ++periods) {
+    period(d, {tpdo1(0x0250, 6000, 0)});
+    if (periods < 10) EXPECT_EQ(d.feedback().last_fault, FeedbackFault::kPositionJump);
+  }
+  EXPECT_EQ(d.feedback().enabled_jumps, 0U);  // no power: not a fault
+  EXPECT_EQ(d.feedback().losses, 1U);
+  EXPECT_EQ(d.reaction(), Reaction::kNone);  // nothing to stop
+  EXPECT_GT(d.trust().counts().far_chains, 0U);
+  EXPECT_GE(periods, 50);  // 5000 increments at 100 a period
+  EXPECT_LE(periods, 53);
+  EXPECT_EQ(d.hold_increments(), 6000);
 }
 
 // Samples gone for the timeout while the drive is enabled: the feedback is lost, the drive is
@@ -266,13 +274,19 @@ TEST(CyclicDrive, a_reset_forgets_the_drive_until_fresh_samples_confirm_each_oth
   EXPECT_EQ(d.make_rpdo(1000.0 / 651.8986469044033, t, out), CycleResult::kOk);
   d.reset();  // a boot-up
   EXPECT_EQ(d.make_rpdo(0.0, t, out), CycleResult::kNoFeedback);
-  EXPECT_EQ(format_frame(out), "202#0000E8030000");  // disable voltage; the target the last held
+  EXPECT_EQ(format_frame(out), "202#0200E8030000");  // quick stop (a fake boot-up must not let it coast)
   EXPECT_FALSE(d.hold_captured());
+  // A PDO before jouled started the booted node: another node's.
+  period(d, {tpdo1(0x0250, 0, 0)});
+  EXPECT_EQ(d.feedback().last_fault, FeedbackFault::kBeforeStart);
+  EXPECT_EQ(d.feedback().second_source, 1U);
+  d.started();
   // Powered before jouled enabled it: another node answers as this one.
   period(d, {tpdo1(0x0637, 0, 0)});
   EXPECT_EQ(d.feedback().last_fault, FeedbackFault::kPoweredAfterBoot);
-  EXPECT_EQ(d.feedback().second_source, 1U);
+  EXPECT_EQ(d.feedback().second_source, 2U);
   d.enable(t);
+  for (int i = 0; i < 25; ++i) period(d, {});                    // the two answered: a while with one only
   for (int i = 0; i < 3; ++i) period(d, {tpdo1(0x0250, 0, 0)});  // counts from 0: a new origin, no jump
   EXPECT_TRUE(d.hold_captured());
   EXPECT_EQ(d.hold_increments(), 0);

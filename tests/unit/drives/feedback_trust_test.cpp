@@ -109,12 +109,13 @@ TEST(FeedbackTrust, agreeing_jumps_of_a_powered_drive_are_faults_and_alternation
   EXPECT_EQ(t.counts().alternations, 3U);
 }
 
-TEST(FeedbackTrust, with_the_power_stage_off_or_homing_agreeing_jumps_are_a_new_origin) {
+TEST(FeedbackTrust, only_a_homing_takes_agreeing_jumps_as_a_new_origin) {
   FeedbackTrust t = trusted_at(kSod);
-  run(t, {{kSod, 90'000, Verdict::kPending, kSod},
-          {kSod, 90'010, Verdict::kPending, kSod},
-          {kSod, 90'020, Verdict::kTrusted, kSod}});
-  EXPECT_EQ(t.counts().new_origins, 1U);
+  run(t, {{kSod, 90'000, Verdict::kRejected, kSod},
+          {kSod, 90'010, Verdict::kRejected, kSod},
+          {kSod, 90'020, Verdict::kRejected, kSod}});
+  EXPECT_EQ(t.counts().new_origins, 0U);
+  EXPECT_EQ(t.counts().enabled_jumps, 0U);  // the power stage is off: no fault either
   FeedbackTrust h = trusted_at(kOe);
   h.set_homing(true);
   run(h, {{kOe, -5000, Verdict::kPending, kOe},
@@ -130,20 +131,34 @@ TEST(FeedbackTrust, after_a_reset_samples_confirm_each_other_and_a_loss_keeps_th
   run(t, {{kQsa, 1010, Verdict::kPending, kOe},
           {kQsa, 1020, Verdict::kPending, kOe},
           {kQsa, 1030, Verdict::kTrusted, kQsa}});
-  EXPECT_EQ(t.counts().enabled_jumps, 0U);  // near where it was
-  t.reset(false);
+  EXPECT_EQ(t.counts().far_chains, 0U);  // near where it was
+  // Lost again: samples that agree on a place no drive can have reached in the time are not it,
+  // powered or not; the chain starts again, as often as they come.
+  for (const State s : {kOe, kSod}) {
+    t.reset(false);
+    for (int i = 0; i < 6; ++i) {
+      t.period();
+      const Verdict v = t.take(at(s, 10'000'000));
+      EXPECT_EQ(v, i % 3 == 2 ? Verdict::kRejected : Verdict::kPending) << i;
+    }
+    EXPECT_FALSE(t.established());
+  }
+  EXPECT_EQ(t.counts().far_chains, 4U);
+  // Where it can have got to in the time (15 periods at 100 increments): trusted again.
   for (int i = 0; i < 3; ++i) {
     t.period();
-    t.take(at(kOe, 10'000'000));
+    t.take(at(kSod, 1030 + 1000));
   }
-  EXPECT_EQ(t.counts().enabled_jumps, 1U);  // a powered drive cannot have gone that far in 3 periods
+  EXPECT_TRUE(t.established());
   t.reset(true);  // a boot-up: a new origin is what it is
   for (int i = 0; i < 3; ++i) {
     t.period();
-    t.take(at(kSod, 0));
+    t.take(at(kSod, -5'000'000));
   }
-  EXPECT_EQ(t.counts().enabled_jumps, 1U);
-  EXPECT_EQ(t.trusted().position, 0);
+  EXPECT_TRUE(t.established());
+  EXPECT_EQ(t.counts().far_chains, 4U);
+  EXPECT_EQ(t.trusted().position, -5'000'000);
+  EXPECT_EQ(t.counts().new_origins, 0U);
 }
 
 TEST(FeedbackTrust, two_agreeing_steps_give_the_velocity) {
@@ -172,7 +187,7 @@ TEST(FeedbackTrust, random_garbage_never_becomes_the_position_and_never_locks_th
   unsigned untrusted_run = 0, worst_run = 0;
   for (int k = 0; k < 200'000; ++k) {
     t.period();
-    real += 25;  // a quarter of the bound: 16 garbage samples in a row would outrun the window
+    real += 25;            // a quarter of the bound: 16 garbage samples in a row would outrun the window
     if (coin(rng) == 0) {  // garbage replaces the sample
       t.take(at(states[any_state(rng)], any_pos(rng)));
     } else {

@@ -370,10 +370,14 @@ class Cycle final : private canopen::MasterListener {
     drives::Reaction last_reaction = drives::Reaction::kNone;
     unsigned rest_samples = 0;  // trusted samples at rest during a quick stop
     std::uint64_t quick_stop_cycles = 0;
-    // EMCYs of this cycle, coalesced per code: one event with the count
-    std::uint16_t emcy_code = 0;
-    std::uint8_t emcy_register = 0;
-    std::uint32_t emcy_count = 0;
+    // EMCYs of this cycle, coalesced per code: one event each, with its count
+    struct EmcyTally {
+      std::uint16_t code = 0;
+      std::uint8_t error_register = 0;
+      std::uint32_t count = 0;
+    };
+    std::array<EmcyTally, 4> emcy{};
+    std::size_t emcy_codes = 0;
     double last_good_rad = 0.0;  // the last accepted position, for a jump's report
     bool was_controllable = false;
     bool boot_report = false;  // compare the first sample after a boot-up with the last before

@@ -30,6 +30,7 @@ enum class FeedbackFault : std::uint8_t {
   kPoweredAfterBoot,  // Operation Enabled after a boot-up before jouled enabled it: a second node
   kUnpaired,          // a second TPDO without the first of its SYNC
   kVelocity,          // a velocity above what the axis can do
+  kBeforeStart,       // a TPDO after a boot-up before jouled started the node: a second node
 };
 std::string_view to_string(FeedbackFault fault) noexcept;
 
@@ -136,8 +137,10 @@ class CyclicDrive {
   // The step the motor turned at when it was enabled, until the master streams (0: at rest).
   double coast_step() const noexcept { return coast_step_; }
   // The node booted again: forget its statusword, position and enabler; enabling waits for
-  // fresh TPDOs that confirm each other.
+  // fresh TPDOs that confirm each other. A booted node sends no PDO until it is started: one
+  // that comes before started() is another node's.
   void reset() noexcept;
+  void started() noexcept { awaiting_start_ = false; }
   // The CSP target while the drive does not follow the setpoint: its position from the last
   // trusted sample while it does not follow (so that enabling does not make it jump), the last
   // target sent once it did. Never a sample that was not trusted.
@@ -147,6 +150,8 @@ class CyclicDrive {
   bool trusted() const noexcept { return trust_.established() && !lost_; }
   unsigned feedback_age_periods() const noexcept { return trust_.age_periods(); }
   unsigned lost_age_periods() const noexcept { return lost_age_; }  // the age at the last loss
+  // No sign of a second node on the COB-ID for long enough to trust one source again.
+  bool single_source() const noexcept { return quiet_ >= kQuietPeriods; }
   const FeedbackTrust& trust() const noexcept { return trust_; }
   // The velocity two agreeing, consecutive trusted samples show (increments per period; 0 when
   // they do not agree or are not consecutive).
@@ -154,7 +159,12 @@ class CyclicDrive {
 
   // The RPDO for this cycle. `setpoint` is rad (CSP) or rad/s (CSV). While the drive is not
   // enabled a CSP target is the last trusted position (no jump on enable) and a CSV target is zero.
-  CycleResult make_rpdo(double setpoint, TimePoint now, canopen::Frame& out) noexcept;
+  // `follow`: the master has the axis under control this cycle; when it has not, the drive
+  // holds whatever this layer would allow.
+  CycleResult make_rpdo(double setpoint, bool follow, TimePoint now, canopen::Frame& out) noexcept;
+  CycleResult make_rpdo(double setpoint, TimePoint now, canopen::Frame& out) noexcept {
+    return make_rpdo(setpoint, true, now, out);
+  }
 
   const Feedback& feedback() const noexcept { return feedback_; }
   const Enabler& enabler() const noexcept { return enabler_; }
@@ -201,6 +211,12 @@ class CyclicDrive {
   Pair pair_ = Pair::kNone;  // the first TPDO of this SYNC, for its second
   // After a boot-up the drive is not powered until jouled enables it.
   bool enable_sent_ = true;
+  bool awaiting_start_ = false;
+  // Periods since the last sign of a second source: until there have been this many, no sample
+  // is trusted (which of the two is the drive is unknowable while both answer).
+  static constexpr unsigned kQuietPeriods = 25;
+  unsigned quiet_ = kQuietPeriods;
+  void second_source() noexcept;
 };
 
 // Profile position (pp) new-setpoint handshake (CiA 402, 12.2): raise bit 4 with the target in

@@ -25,6 +25,7 @@ struct EnableFailure {
   bool fault = false;
   std::uint16_t error_code = 0;  // 0x603F or the last EMCY; 0 when unknown
   bool quick_stop = false;       // refused: the drive still brakes from jouled's quick stop
+  bool two_sources = false;      // refused: two nodes still answer on the drive's COB-ID
 };
 // "timed out in state Switched on after 2000 ms" or "Fault not cleared by 2 fault resets (error code 0x8611)";
 // a turning motor's speed is the caller's to describe (it knows the units).

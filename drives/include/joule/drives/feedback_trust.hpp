@@ -6,9 +6,10 @@
 // - another state is a candidate until the next sample shows it too (two in a row; three for a
 //   change CiA 402 does not have), so no single frame can change what the master does, and a
 //   state that came from one frame and is contradicted is reported as garbage;
-// - a position outside the window is a jump. While the drive applies torque it is a fault, never
-//   a new origin; with the power stage off, or homing, agreeing jumps are the drive's new origin;
-// - after a reset (a boot-up, a feedback loss) samples confirm each other before they count.
+// - a position outside the window is a jump: never the position. While the drive applies torque
+//   it is a fault; during a homing agreeing jumps are the drive's new origin;
+// - after a reset (a boot-up, a feedback loss) samples confirm each other, one period apart,
+//   before they count; after a loss only where the drive can have got to since its last sample.
 // Pure and allocation-free: CyclicDrive feeds it on the real-time path; tested on its own.
 
 #include <cstdint>
@@ -57,6 +58,7 @@ class FeedbackTrust {
   void period() noexcept {
     if (age_ < 0xFFFFFFFFU) ++age_;
     if (sample_age_ < 0xFFFFFFFFU) ++sample_age_;
+    if (candidate_age_ < 0xFFFFFFFFU) ++candidate_age_;
   }
   Verdict take(const Sample& sample) noexcept;
 
@@ -74,7 +76,8 @@ class FeedbackTrust {
   struct Counts {
     std::uint64_t garbage_states = 0;  // a state from one frame that the next samples contradicted
     std::uint64_t enabled_jumps = 0;   // position jumps of a drive that applies torque (a fault)
-    std::uint64_t new_origins = 0;     // agreeing jumps taken as a new origin (power stage off, or homing)
+    std::uint64_t new_origins = 0;     // agreeing jumps in a homing: its new origin
+    std::uint64_t far_chains = 0;      // after a loss, samples agreeing on a place the drive cannot have reached
     std::uint64_t alternations = 0;    // jumps that go back and forth between two positions: two sources
   };
   const Counts& counts() const noexcept { return counts_; }
@@ -104,13 +107,14 @@ class FeedbackTrust {
   // that may be a new origin.
   Sample candidate_{};
   unsigned candidate_count_ = 0;
+  unsigned candidate_age_ = 0;           // periods since the last candidate
   bool candidate_state_change_ = false;  // the candidate differs from the trusted state
   // The last jump rejected: a trusted sample between it and the next that agrees with it is a
   // second source.
   bool have_jump_ = false;
   bool trusted_since_jump_ = false;
   std::int32_t last_jump_ = 0;
-  unsigned sample_age_ = 0;     // periods since the last sample within the window
+  unsigned sample_age_ = 0;       // periods since the last sample within the window
   std::int32_t last_sample_ = 0;  // its position
   bool has_step_ = false, has_previous_step_ = false;
   std::int32_t last_step_ = 0, previous_step_ = 0;
