@@ -235,7 +235,9 @@ void Daemon::check_waiters() {
             failure = "axis '" + config_.axes[i].name + "' cannot be enabled (state " +
                       std::string(drives::to_string(a.state)) + ", error code " + canopen::hex16(a.last_error_code) +
                       ")";
-          done = done && a.state == drives::State::kOperationEnabled && a.enable == drives::EnableStatus::kEnabled;
+          // Enabled, and at rest (a motor that turned when it was enabled is ramped down first).
+          done = done && a.state == drives::State::kOperationEnabled && a.enable == drives::EnableStatus::kEnabled &&
+                 a.phase == Phase::kHolding;
           break;
         case Waiter::Kind::kDisabled: done = done && a.state != drives::State::kOperationEnabled; break;
         case Waiter::Kind::kHolding: done = done && a.phase == Phase::kHolding; break;

@@ -36,6 +36,9 @@ void check_ready(const config::AxisConfig& a, const AxisStatus& s) {
                       fmt(s.position_rad) +
                       " rad): check where it is, then confirm-position (or set encoder_type: absolute)");
   }
+  if (s.phase == Phase::kStopping && s.move_id == 0)
+    throw MoveRefused("axis '" + a.name +
+                      "' is being brought to rest: it turned when it was enabled; moves are refused, not queued");
   if (s.phase != Phase::kHolding)
     throw MoveRefused("axis '" + a.name + "' is " + std::string(to_string(s.phase)) + " (move " +
                       std::to_string(s.move_id) + "); moves are refused, not queued");

@@ -43,6 +43,34 @@ struct AxisSpec {
   std::string extra = "";  // more of the axis's YAML, each line indented by four spaces
 };
 
+// An SDO upload straight from a drive over the bus (joulectl's direct mode, no jouled needed):
+// its value as joulectl prints it, empty when the drive did not answer in three tries.
+std::string direct_sdo(const std::string& iface, unsigned node, const std::string& index, const char* type) {
+  std::string out;
+  for (int attempt = 0; attempt < 3 && out.empty(); ++attempt) {
+    Subprocess p({JOULECTL_EXE, "--iface", iface, "--timeout", "500", "sdo", "read", std::to_string(node), index, "0",
+                  type});
+    while (auto line = p.read_line(3s)) out += *line;
+    p.wait(5s);
+  }
+  return out;
+}
+
+// After jouled died: no SYNC reaches these drives any more, judged by the drives themselves
+// (joule-vdrive counts the SYNCs it receives in 0x2002): a candump started under user-mode-linux's
+// load is no instrument for "none" (it saw 27, 4 and 0 of 200).
+void expect_no_sync_reaches(const std::vector<std::pair<std::string, unsigned>>& drives) {
+  std::vector<std::string> before;
+  for (const auto& [iface, node] : drives) before.push_back(direct_sdo(iface, node, "0x2002", "u32"));
+  std::this_thread::sleep_for(500ms);
+  for (std::size_t i = 0; i < drives.size(); ++i) {
+    const std::string after = direct_sdo(drives[i].first, drives[i].second, "0x2002", "u32");
+    ASSERT_FALSE(before[i].empty() || after.empty()) << drives[i].first << " node " << drives[i].second;
+    EXPECT_EQ(after, before[i]) << "SYNCs still reach node " << drives[i].second << " on " << drives[i].first
+                                << " after jouled died";
+  }
+}
+
 // sync: user unless a test asks for the kernel's: in user-mode-linux the cycle often wakes more
 // than a period late, and with a kernel SYNC the SYNC-stepped emulator would then miss setpoints.
 std::string config_text(const std::string& dir, const std::vector<AxisSpec>& axes, const std::string& limits,
@@ -62,6 +90,8 @@ std::string config_text(const std::string& dir, const std::vector<AxisSpec>& axe
       << "\n    encoder_increments: 1048576\n"
       << "    motor: {inertia: 1.0e-4, resistance: 1.0, torque_constant: 0.1, rated_current: 3.0, standby_power: 0.5}\n"
       << "    limits: " << lim << "\n    heartbeat_timeout_ms: 300\n"
+      // ... and its TPDOs with it: 10 SYNC periods without one would be a lost feedback there.
+      << "    feedback_timeout_ms: 300\n"
       << "    feedback: {current_mean: \"0x2010:00\", current_delay_us: 31.25}\n"
       << a.extra;
   }
@@ -224,6 +254,7 @@ class Jouled : public ::testing::Test {
         // (hence SYNC every 5 ms, as the example robot has): their feedback lags at times. Tracking
         // is not what this test is about (the cycle's unit tests check it SYNC by SYNC).
         "    limits: {velocity: 200, acceleration: 4000, current: 9, following_error: 20}\n"
+        "    feedback_timeout_ms: 300\n"
         "    feedback: {current_mean: \"0x2010:00\", current_delay_us: 31.25}\n";
     std::ostringstream y;
     y << "buses:\n"
@@ -516,18 +547,16 @@ TEST_F(Jouled, with_the_kernels_sync_moves_complete_another_producer_is_caught_a
   ASSERT_NO_FATAL_FAILURE(start({{"a", 2, "csv"}}));
   const Json st = control->call({{"cmd", "status"}});
   ASSERT_EQ(st["sync"]["source"], "kernel (CAN_BCM)") << st.dump();
-  auto count_syncs = [](std::chrono::milliseconds for_how_long) {
-    Subprocess dump({"candump", "-L", "vcan0,080:7FF"});
-    std::this_thread::sleep_for(for_how_long);
-    dump.signal(SIGINT);
-    std::size_t n = 0;
-    while (auto line = dump.read_line(500ms)) n += line->find(" vcan0 080#") != std::string::npos;
-    dump.wait(2s);
-    return n;
-  };
-  const std::size_t syncs = count_syncs(1000ms);
-  EXPECT_GT(syncs, 100U) << "a 2 ms SYNC for 1 s";
-  EXPECT_LT(syncs, 1000U);
+  // The drive counts the SYNCs it receives (0x2002): they come, at no more than the period's rate.
+  const std::string before = direct_sdo("vcan0", 2, "0x2002", "u32");
+  const auto from = std::chrono::steady_clock::now();
+  std::this_thread::sleep_for(1s);
+  const std::string after = direct_sdo("vcan0", 2, "0x2002", "u32");
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - from).count();
+  ASSERT_FALSE(before.empty() || after.empty());
+  const double syncs = std::stod(after) - std::stod(before);
+  EXPECT_GT(syncs, 50.0) << "a 2 ms SYNC for 1 s";
+  EXPECT_LT(syncs, seconds / 0.002 * 1.1 + 20);
   const Json a = move({{"a", 6.0}}, {{"duration", 0.6}, {"profile", "s-curve"}});
   ASSERT_TRUE(a.value("ok", false)) << a.dump();
   EXPECT_EQ(a["records"][0]["result"], "completed") << a.dump();
@@ -548,8 +577,7 @@ TEST_F(Jouled, with_the_kernels_sync_moves_complete_another_producer_is_caught_a
   daemon->signal(SIGKILL);
   daemon->wait(5s);
   daemon.reset();
-  std::this_thread::sleep_for(100ms);
-  EXPECT_EQ(count_syncs(500ms), 0U) << "the SYNC outlived jouled";
+  expect_no_sync_reaches({{"vcan0", 2}});
 }
 
 // The issue's case 6: `ip link set vcan0 down` for 1.5 s in a move. The move ends as a fault
@@ -670,7 +698,9 @@ TEST_F(Jouled, garbage_on_the_drives_tpdo_id_is_rejected_and_never_becomes_a_tar
   ASSERT_TRUE(end) << output();
   const Json& r = (*end)["records"][0];
   EXPECT_EQ(r["result"], "fault") << r.dump();
-  EXPECT_EQ(r["reason"], "implausible feedback from the drive") << r.dump();
+  // More TPDOs than SYNCs: another node sends on the drive's COB-ID; the drive quick-stops.
+  EXPECT_EQ(r["reason"], "two nodes answer on the drive's COB-ID") << r.dump();
+  EXPECT_THAT(output(), HasSubstr("two nodes answer as node 2 (COB-ID 0x182)"));
   EXPECT_GT(r["feedback_faults"].get<int>(), 0);
   EXPECT_LT(r["final_position_rad"].get<double>(), 12.5);
   daemon->signal(SIGTERM);
@@ -1137,18 +1167,6 @@ TEST_F(Jouled, two_buses_with_the_kernels_sync_each_carry_their_sync_and_move_to
   const Json st = control->call({{"cmd", "status"}});
   ASSERT_EQ(st["buses"].size(), 2U) << st.dump();
   for (const Json& b : st["buses"]) EXPECT_EQ(b["sync"]["source"], "kernel (CAN_BCM)") << b.dump();
-  auto count_syncs = [](std::chrono::milliseconds for_how_long) {
-    Subprocess dump({"candump", "-L", "vcan0,080:7FF", "vcan1,080:7FF"});
-    std::this_thread::sleep_for(for_how_long);
-    dump.signal(SIGINT);
-    std::array<std::size_t, 2> n{};
-    while (auto line = dump.read_line(500ms)) {
-      n[0] += line->find(" vcan0 080#") != std::string::npos;
-      n[1] += line->find(" vcan1 080#") != std::string::npos;
-    }
-    dump.wait(2s);
-    return n;
-  };
   const Json both = move({{"left", 6.0}, {"shoulder", -6.0}}, {{"duration", 1.0}, {"profile", "s-curve"}});
   ASSERT_TRUE(both.value("ok", false)) << both.dump() << output();
   for (const Json& r : both["records"]) EXPECT_EQ(r["result"], "completed") << r.dump();
@@ -1160,9 +1178,7 @@ TEST_F(Jouled, two_buses_with_the_kernels_sync_each_carry_their_sync_and_move_to
   daemon->signal(SIGKILL);
   daemon->wait(5s);
   daemon.reset();
-  std::this_thread::sleep_for(100ms);
-  const auto left = count_syncs(500ms);
-  EXPECT_EQ(left[0] + left[1], 0U) << "a SYNC outlived jouled";
+  expect_no_sync_reaches({{"vcan0", 2}, {"vcan0", 3}, {"vcan1", 2}});
 }
 
 }  // namespace

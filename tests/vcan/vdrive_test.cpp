@@ -175,6 +175,7 @@ class VdriveMaster : public ::testing::Test {
       drive.make_rpdo(setpoint, t, rpdo);
       bus.send(rpdo);
       bus.send(master.sync().next());
+      drive.on_sync();  // the drive answers it with one TPDO each
       std::this_thread::sleep_for(5ms);
       t = std::chrono::steady_clock::now();
       while (bus.receive(r, ec)) drive.on_frame(r.frame, t);

@@ -284,6 +284,12 @@ void VirtualDrive::build_dictionary() {
       store_real64(entry, values[s - 1]);
     };
   }
+  auto& syncs = od_.add(0x2002, 0, "SYNCs received", DataType::kUnsigned32, Access::kReadOnly, 0);
+  syncs.on_read = [this](ObjectEntry& entry) {
+    const auto n = static_cast<std::uint32_t>(syncs_received_);
+    entry.value = {static_cast<std::uint8_t>(n), static_cast<std::uint8_t>(n >> 8), static_cast<std::uint8_t>(n >> 16),
+                   static_cast<std::uint8_t>(n >> 24)};
+  };
   auto& reset = od_.add(0x2001, 0, "Reset energy", DataType::kUnsigned8, Access::kWriteOnly, 0);
   reset.on_write = [this](const ObjectEntry& e) -> std::error_code {
     if (e.value[0] != 1) return SdoAbort::kInvalidValue;
@@ -377,6 +383,7 @@ void VirtualDrive::on_frame(const Frame& frame, TimePoint now) {
   }
   if (sdo_.on_frame(frame, now)) return;
   if (nmt_.on_frame(frame, now)) return;
+  if (frame.id() == cob::kSync && frame.kind() == FrameKind::kData) ++syncs_received_;
   if (config_.real_time && frame.id() == cob::kSync && nmt_.state() == NmtState::kOperational) {
     // The mean current of the period that this SYNC ends, for the TPDO it triggers.
     if (current_steps_ > 0) mean_current_a_ = current_sum_ / current_steps_;

@@ -192,6 +192,10 @@ TEST_P(EnergyTruth, every_figure_within_1_percent_or_inside_its_uncertainty) {
       mode == drives::StreamMode::kCsp ? "CSP" : "CSV", name(load), period_ms,
       mean ? "with the mean current" : "with 0x6078 alone", w.checked, w.small, w.saturated, w.unresolved, w.skipped,
       w.copper * 100, w.mechanical * 100, w.electrical * 100, w.noregen * 100);
+  // Every move completed, and the 1 % was checked on most of them: a run in which every move
+  // faulted, or none was large enough, checks nothing and must not pass.
+  EXPECT_EQ(w.skipped, 0);
+  EXPECT_GE(w.checked, 13);
 }
 
 // Issue 15: on a drive with strong viscous friction (b·T/J >= 2) the friction-aware `optimal`

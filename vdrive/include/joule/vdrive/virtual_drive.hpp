@@ -9,6 +9,8 @@
 //   0x2000 true energy since power-on or reset, REAL64 J, read-only: 1 copper, 2 mechanical,
 //          3 electrical with regeneration, 4 electrical without, 5 kinetic now, 6 viscous,
 //          7 Coulomb, 8 load.  0x2001 (UNSIGNED8, wo): writing 1 resets them.
+//   0x2002 SYNCs received since power-on (UNSIGNED32, ro): a test tells from it whether a SYNC
+//          still reaches the drive, which a candump under load cannot.
 //   0x2100 fault injection: 1 heartbeat on (u8 rw), 2 silent (u8 rw), 3 raise a fault with this
 //          EMCY code (u16 wo), 4 ignore RPDOs for N SYNC cycles (u32 wo), 5 delay SDO answers by
 //          N ms (u16 rw).
@@ -153,6 +155,7 @@ class VirtualDrive {
   std::uint16_t fault_code_ = 0;
   double following_error_since_s_ = -1.0;
   double time_s_ = 0.0;
+  std::uint64_t syncs_received_ = 0;  // 0x2002
   double mean_current_a_ = 0.0;  // over the servo steps of the last SYNC period (0x2010)
   double current_sum_ = 0.0;     // real time: the servo steps since the last SYNC
   int current_steps_ = 0;
