@@ -48,8 +48,8 @@ struct AxisSpec {
 std::string direct_sdo(const std::string& iface, unsigned node, const std::string& index, const char* type) {
   std::string out;
   for (int attempt = 0; attempt < 3 && out.empty(); ++attempt) {
-    Subprocess p({JOULECTL_EXE, "--iface", iface, "--timeout", "500", "sdo", "read", std::to_string(node), index, "0",
-                  type});
+    Subprocess p(
+        {JOULECTL_EXE, "--iface", iface, "--timeout", "500", "sdo", "read", std::to_string(node), index, "0", type});
     while (auto line = p.read_line(3s)) out += *line;
     p.wait(5s);
   }
@@ -89,7 +89,8 @@ std::string config_text(const std::string& dir, const std::vector<AxisSpec>& axe
     y << "  - name: " << a.name << "\n    node: " << a.node << "\n    mode: " << a.mode
       << "\n    encoder_increments: 1048576\n"
       << "    motor: {inertia: 1.0e-4, resistance: 1.0, torque_constant: 0.1, rated_current: 3.0, standby_power: 0.5}\n"
-      << "    limits: " << lim << "\n    heartbeat_timeout_ms: 300\n"
+      << "    limits: " << lim
+      << "\n    heartbeat_timeout_ms: 300\n"
       // ... and its TPDOs with it: 10 SYNC periods without one would be a lost feedback there.
       << "    feedback_timeout_ms: 300\n"
       << "    feedback: {current_mean: \"0x2010:00\", current_delay_us: 31.25}\n"

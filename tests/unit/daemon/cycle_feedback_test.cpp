@@ -25,10 +25,14 @@ std::int32_t increments(double rad) { return static_cast<std::int32_t>(std::llro
 
 canopen::Frame tpdo1(std::uint16_t sw, double position_rad, std::uint32_t id = 0x182) {
   const auto p = static_cast<std::uint32_t>(increments(position_rad));
-  const std::array<std::uint8_t, 8> b{static_cast<std::uint8_t>(sw),      static_cast<std::uint8_t>(sw >> 8),
-                                      static_cast<std::uint8_t>(p),       static_cast<std::uint8_t>(p >> 8),
-                                      static_cast<std::uint8_t>(p >> 16), static_cast<std::uint8_t>(p >> 24),
-                                      0,                                  0};
+  const std::array<std::uint8_t, 8> b{static_cast<std::uint8_t>(sw),
+                                      static_cast<std::uint8_t>(sw >> 8),
+                                      static_cast<std::uint8_t>(p),
+                                      static_cast<std::uint8_t>(p >> 8),
+                                      static_cast<std::uint8_t>(p >> 16),
+                                      static_cast<std::uint8_t>(p >> 24),
+                                      0,
+                                      0};
   return canopen::Frame::data(id, b);
 }
 
@@ -52,8 +56,9 @@ class FeedbackCases : public testing::CycleTest {
     limits.jerk = 4e6;
     on_drive_frame = [this](const canopen::Frame& f) {
       if (f.id() != 0x202 || f.dlc() < 6) return;
-      rpdos.push_back({ticks, static_cast<std::uint16_t>(f[0] | f[1] << 8),
-                       static_cast<std::int32_t>(f[2] | f[3] << 8 | f[4] << 16 | static_cast<std::uint32_t>(f[5]) << 24)});
+      rpdos.push_back(
+          {ticks, static_cast<std::uint16_t>(f[0] | f[1] << 8),
+           static_cast<std::int32_t>(f[2] | f[3] << 8 | f[4] << 16 | static_cast<std::uint32_t>(f[5]) << 24)});
     };
     start({mode}, limits);
     run_until([] { return false; }, 50ms);
@@ -71,8 +76,8 @@ class FeedbackCases : public testing::CycleTest {
     double worst = 0.0;
     for (const Rpdo& r : rpdos) {
       if (r.tick < from) continue;
-      const double t = r.target / kIncPerRad;
-      worst = std::max({worst, lo - t, t - hi});
+      const double rad = r.target / kIncPerRad;
+      worst = std::max({worst, lo - rad, rad - hi});
     }
     return worst;
   }
@@ -101,7 +106,7 @@ TEST_F(FeedbackCases, a_fault_reaction_frame_is_garbage_and_a_jump_to_minus_253_
   };
   before_drives = [&] {
     if (ticks == garbage_at) send_garbage(tpdo1(0x061F, position() + 0.07));  // Fault Reaction Active
-    if (ticks == jump_at) send_garbage(tpdo1(0x0008, -253.0));                 // Fault far away
+    if (ticks == jump_at) send_garbage(tpdo1(0x0008, -253.0));                // Fault far away
   };
   const std::uint32_t id = move_by(12.0, 2.0);
   garbage_at = move_tick + 500;
@@ -144,7 +149,9 @@ TEST_F(FeedbackCases, agreeing_foreign_frames_never_become_the_origin_of_an_enab
   const std::size_t now = ticks;
   run_until([] { return false; }, 200ms);
   for (const Rpdo& r : rpdos) {
-    if (r.tick >= now) EXPECT_EQ(r.target, rpdos.back().target);
+    if (r.tick >= now) {
+      EXPECT_EQ(r.target, rpdos.back().target);
+    }
   }
 }
 
@@ -152,7 +159,8 @@ TEST_F(FeedbackCases, agreeing_foreign_frames_never_become_the_origin_of_an_enab
 // Enabled half a radian off: the move goes on, with Enable Operation in every RPDO.
 TEST_F(FeedbackCases, one_unconfirmed_frame_of_another_state_is_not_acted_on) {
   start_axis(drives::StreamMode::kCsp);
-  for (const std::uint16_t sw : {0x0617, 0x0250, 0x0233, 0x0208}) {  // QSA, SOD, Switched On, Fault
+  for (const std::uint16_t sw : {std::uint16_t{0x0617}, std::uint16_t{0x0250}, std::uint16_t{0x0233},
+                                 std::uint16_t{0x0208}}) {  // QSA, SOD, Switched On, Fault
     SCOPED_TRACE(sw);
     const double p0 = position();
     std::size_t at = 0;
@@ -166,7 +174,9 @@ TEST_F(FeedbackCases, one_unconfirmed_frame_of_another_state_is_not_acted_on) {
     ASSERT_TRUE(run_until([&] { return finished(id, 0) != nullptr; }, 3s));
     EXPECT_EQ(finished(id, 0)->result, MoveResult::kCompleted);
     for (const Rpdo& r : rpdos) {
-      if (r.tick > move_tick) EXPECT_EQ(r.controlword, 0x000F) << "tick " << r.tick;
+      if (r.tick > move_tick) {
+        EXPECT_EQ(r.controlword, 0x000F) << "tick " << r.tick;
+      }
     }
     EXPECT_LE(worst_target_outside(p0, p0 + 12.0, move_tick), 1e-3);
     EXPECT_NEAR(position(), p0 + 12.0, 0.01);
@@ -184,7 +194,11 @@ TEST_F(FeedbackCases, csv_setpoints_stay_within_the_velocity_limit_whatever_the_
     command(Command::Type::kFaultReset, 1);
     tick();  // the status before it still says enabled
     ASSERT_TRUE(run_until(
-        [&] { return cycle->status().axes[0].enable == drives::EnableStatus::kEnabled && cycle->status().axes[0].phase == Phase::kHolding; }, 2s));
+        [&] {
+          return cycle->status().axes[0].enable == drives::EnableStatus::kEnabled &&
+                 cycle->status().axes[0].phase == Phase::kHolding;
+        },
+        2s));
     const double m0 = motor();
     const std::size_t from = ticks + 10;
     drop_from_drive = [&](const canopen::Frame& f) {

@@ -151,7 +151,8 @@ CyclicDrive enabled_drive(CyclicDrive::TimePoint& t) {
   d.set_feedback_timeout(10);
   canopen::Frame out;
   d.enable(t);
-  for (std::uint16_t sw : {0x0250, 0x0231, 0x0233, 0x0637}) {
+  for (const std::uint16_t sw :
+       {std::uint16_t{0x0250}, std::uint16_t{0x0231}, std::uint16_t{0x0233}, std::uint16_t{0x0637}}) {
     for (int i = 0; i < 3; ++i) {
       period(d, {tpdo1(sw, 1000, 0)}, t += 10ms);
       d.make_rpdo(1000.0 / 651.8986469044033, t, out);
@@ -211,7 +212,9 @@ TEST(CyclicDrive, a_disabled_drive_that_moved_is_found_again_only_where_it_can_h
   int periods = 0;
   for (; periods < 100 && !(d.trusted() && d.feedback().position_increments == 6000); ++periods) {
     period(d, {tpdo1(0x0250, 6000, 0)});
-    if (periods < 10) EXPECT_EQ(d.feedback().last_fault, FeedbackFault::kPositionJump);
+    if (periods < 10) {
+      EXPECT_EQ(d.feedback().last_fault, FeedbackFault::kPositionJump);
+    }
   }
   EXPECT_EQ(d.feedback().enabled_jumps, 0U);  // no power: not a fault
   EXPECT_EQ(d.feedback().losses, 1U);
@@ -254,7 +257,7 @@ TEST(CyclicDrive, enabling_a_turning_motor_enables_it_into_its_motion) {
   canopen::Frame out;
   d.enable(t);
   std::int32_t p = 0;
-  for (std::uint16_t sw : {0x0250, 0x0231, 0x0233}) {
+  for (const std::uint16_t sw : {std::uint16_t{0x0250}, std::uint16_t{0x0231}, std::uint16_t{0x0233}}) {
     for (int i = 0; i < 3; ++i) {
       period(d, {tpdo1(sw, p += 20, 0)}, t += 10ms);
       d.make_rpdo(0.0, t, out);

@@ -156,8 +156,8 @@ class VirtualDrive {
   double following_error_since_s_ = -1.0;
   double time_s_ = 0.0;
   std::uint64_t syncs_received_ = 0;  // 0x2002
-  double mean_current_a_ = 0.0;  // over the servo steps of the last SYNC period (0x2010)
-  double current_sum_ = 0.0;     // real time: the servo steps since the last SYNC
+  double mean_current_a_ = 0.0;       // over the servo steps of the last SYNC period (0x2010)
+  double current_sum_ = 0.0;          // real time: the servo steps since the last SYNC
   int current_steps_ = 0;
   TimePoint physics_at_{};  // real time: where the physics is
   bool physics_started_ = false;
