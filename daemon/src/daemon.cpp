@@ -520,20 +520,6 @@ void Daemon::handle_event(const Event& e) {
       broadcast({{"event", "feedback-garbage"}, {"axis", name}, {"state", state}, {"count", e.count}});
       break;
     }
-    case Event::Type::kEnabledJump: {
-      char b[300];
-      std::snprintf(b, sizeof b,
-                    "%s: the position of the enabled drive jumped from %.6g to %.6g rad: a sample no drive can show "
-                    "(garbage or another node on its COB-ID); not used, the drive quick-stops",
-                    who.c_str(), e.measurement.start_position_rad, e.measurement.final_position_rad);
-      log(3, b, axis_fields(e.axis, message_id::kPositionJump));
-      broadcast({{"event", "position-jump"},
-                 {"axis", name},
-                 {"enabled", true},
-                 {"from_rad", e.measurement.start_position_rad},
-                 {"to_rad", e.measurement.final_position_rad}});
-      break;
-    }
     case Event::Type::kFeedbackLost: {
       char b[300];
       std::snprintf(b, sizeof b,
@@ -549,7 +535,8 @@ void Daemon::handle_event(const Event& e) {
       log(2,
           "two nodes answer as node " + std::to_string(node) + " (COB-ID " + canopen::cob_id_hex(e.error_code) +
               ") on " + bus_config(e.axis).interface + ": " + who +
-              " quick-stops and follows neither until a fault reset; give each node its own id",
+              " quick-stops and follows neither; a fault reset takes once one of them has been alone for 25 periods. "
+              "Give each node its own id",
           axis_fields(e.axis, message_id::kTwoSources));
       broadcast({{"event", "two-sources"}, {"axis", name}, {"node", node}, {"cob_id", e.error_code}});
       break;
@@ -574,15 +561,20 @@ void Daemon::handle_event(const Event& e) {
       broadcast({{"event", "left-enabled"}, {"axis", name}, {"state", state}});
       break;
     }
-    case Event::Type::kPositionJump: {
-      char b[240];
+    case Event::Type::kPositionJump:
+    case Event::Type::kEnabledJump: {
+      const bool enabled = e.type == Event::Type::kEnabledJump;
+      char b[300];
       std::snprintf(b, sizeof b,
-                    "%s: the drive's position changed from %.6g to %.6g rad (a reboot or a rehoming: an encoder "
-                    "that is not absolute counts from a new origin); check the position before the next move",
+                    enabled ? "%s: the position of the enabled drive jumped from %.6g to %.6g rad: a sample no drive "
+                              "can show (garbage or another node on its COB-ID); not used, the drive quick-stops"
+                            : "%s: the drive's position changed from %.6g to %.6g rad (a reboot: an encoder that is "
+                              "not absolute counts from a new origin); check the position before the next move",
                     who.c_str(), e.measurement.start_position_rad, e.measurement.final_position_rad);
-      log(4, b, axis_fields(e.axis, message_id::kPositionJump));
+      log(enabled ? 3 : 4, b, axis_fields(e.axis, message_id::kPositionJump));
       broadcast({{"event", "position-jump"},
                  {"axis", name},
+                 {"enabled", enabled},
                  {"from_rad", e.measurement.start_position_rad},
                  {"to_rad", e.measurement.final_position_rad}});
       break;

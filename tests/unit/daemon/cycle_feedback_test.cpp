@@ -23,17 +23,8 @@ constexpr double kIncPerRad = (1 << 20) / (2.0 * std::numbers::pi);
 
 std::int32_t increments(double rad) { return static_cast<std::int32_t>(std::llround(rad * kIncPerRad)); }
 
-canopen::Frame tpdo1(std::uint16_t sw, double position_rad, std::uint32_t id = 0x182) {
-  const auto p = static_cast<std::uint32_t>(increments(position_rad));
-  const std::array<std::uint8_t, 8> b{static_cast<std::uint8_t>(sw),
-                                      static_cast<std::uint8_t>(sw >> 8),
-                                      static_cast<std::uint8_t>(p),
-                                      static_cast<std::uint8_t>(p >> 8),
-                                      static_cast<std::uint8_t>(p >> 16),
-                                      static_cast<std::uint8_t>(p >> 24),
-                                      0,
-                                      0};
-  return canopen::Frame::data(id, b);
+canopen::Frame tpdo1(std::uint16_t sw, double position_rad) {
+  return testing::tpdo1_frame(sw, increments(position_rad));
 }
 
 struct Rpdo {

@@ -55,6 +55,21 @@ struct Node {
   std::unique_ptr<vdrive::VirtualDrive> drive;
 };
 
+// TPDO 1 as jouled maps it (statusword, position in increments, current), on `id`.
+inline canopen::Frame tpdo1_frame(std::uint16_t sw, std::int32_t position, std::uint8_t current = 0,
+                                  std::uint32_t id = 0x182) {
+  const auto p = static_cast<std::uint32_t>(position);
+  const std::array<std::uint8_t, 8> b{static_cast<std::uint8_t>(sw),
+                                      static_cast<std::uint8_t>(sw >> 8),
+                                      static_cast<std::uint8_t>(p),
+                                      static_cast<std::uint8_t>(p >> 8),
+                                      static_cast<std::uint8_t>(p >> 16),
+                                      static_cast<std::uint8_t>(p >> 24),
+                                      current,
+                                      0};
+  return canopen::Frame::data(id, b);
+}
+
 class CycleTest : public ::testing::Test {
  protected:
   std::chrono::milliseconds kPeriod{2};

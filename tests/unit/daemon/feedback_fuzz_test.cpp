@@ -98,16 +98,10 @@ TEST_P(FeedbackFuzz, a_million_wrong_frames_never_make_a_target_outside_the_plan
   };
   auto plausible_tpdo = [&] {
     const double at = cycle->status().axes[0].position_rad + (percent(rng) < 70 ? near_rad(rng) : 50.0 * near_rad(rng));
-    const auto p = static_cast<std::uint32_t>(static_cast<std::int32_t>(std::llround(at * kIncPerRad)));
-    const std::uint16_t sw = statuswords[which_sw(rng)];
-    const std::array<std::uint8_t, 8> b{static_cast<std::uint8_t>(sw),
-                                        static_cast<std::uint8_t>(sw >> 8),
-                                        static_cast<std::uint8_t>(p),
-                                        static_cast<std::uint8_t>(p >> 8),
-                                        static_cast<std::uint8_t>(p >> 16),
-                                        static_cast<std::uint8_t>(p >> 24),
-                                        static_cast<std::uint8_t>(any_byte(rng)),
-                                        0};
+    const canopen::Frame f =
+        testing::tpdo1_frame(statuswords[which_sw(rng)], static_cast<std::int32_t>(std::llround(at * kIncPerRad)),
+                             static_cast<std::uint8_t>(any_byte(rng)));
+    const std::span<const std::uint8_t> b = f.payload();
     send(0x182, b, "plausible TPDO 1");
   };
   std::size_t moves = 0;
