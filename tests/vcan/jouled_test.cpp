@@ -176,6 +176,20 @@ class Jouled : public ::testing::Test {
   bool drives_from_config = false;  // joule-vdrive's drives come from a --config file in vdrive_extra
   std::string sync = "user";        // bus.sync
   std::string sync_period_ms = "2";
+  // Waits until jouled's status shows `axis` moving, on a connection of its own (the test's
+  // client may be waiting for the move's answer), then `into` more: what the test does next lands
+  // in the move however long a loaded user-mode-linux takes to start it. Bounded: 10 s.
+  void into_the_move(const std::string& axis, std::chrono::milliseconds into = 100ms) {
+    Control poll(dir + "/jouled.sock");
+    const auto until = std::chrono::steady_clock::now() + 10s;
+    for (bool moving = false; !moving; std::this_thread::sleep_for(10ms)) {
+      const Json st = poll.call({{"cmd", "status"}});
+      for (const Json& a : st.value("axes", Json::array()))
+        moving = moving || (a.value("axis", "") == axis && a.value("phase", "") == "moving");
+      ASSERT_LT(std::chrono::steady_clock::now(), until) << "axis " << axis << " never moved: " << output();
+    }
+    std::this_thread::sleep_for(into);
+  }
   // The final answer (not the "accepted" one) to a request sent with send_raw and this id.
   std::optional<Json> final_reply(int id, std::chrono::seconds timeout) {
     while (auto a = control->next(timeout)) {
@@ -427,7 +441,7 @@ TEST_F(Jouled, a_drive_fault_in_a_two_axis_move_ramps_the_other_axis_down_and_fa
       Json{{"id", 99}, {"cmd", "move"}, {"targets", {{"a", 20.0}, {"b", -20.0}}}, {"duration", 1.0}, {"wait", true}}
           .dump() +
       "\n");
-  std::this_thread::sleep_for(400ms);
+  ASSERT_NO_FATAL_FAILURE(into_the_move("a", 200ms));
   Control other(dir + "/jouled.sock");  // a second client at the same time
   EXPECT_TRUE(other
                   .call({{"cmd", "sdo-write"},
@@ -520,7 +534,7 @@ TEST_F(Jouled, kill_9_in_a_move_and_the_drive_stops_itself_when_the_master_heart
   };
   EXPECT_EQ(direct("0x6007", "i16"), "3");  // jouled configured the reaction: quick stop
   control->send_raw(Json{{"id", 7}, {"cmd", "move"}, {"targets", {{"a", 40.0}}}, {"duration", 4.0}}.dump() + "\n");
-  std::this_thread::sleep_for(1s);
+  ASSERT_NO_FATAL_FAILURE(into_the_move("a", 500ms));
   daemon->signal(SIGKILL);
   daemon->wait(5s);
   daemon.reset();
@@ -566,7 +580,7 @@ TEST_F(Jouled, with_the_kernels_sync_moves_complete_another_producer_is_caught_a
 
   control->send_raw(
       Json{{"id", 8}, {"cmd", "move"}, {"targets", {{"a", 0.0}}}, {"duration", 2.0}, {"wait", true}}.dump() + "\n");
-  std::this_thread::sleep_for(300ms);
+  ASSERT_NO_FATAL_FAILURE(into_the_move("a"));
   // A burst: in user-mode-linux a paced producer's gaps stretch to the kernel's SYNC period, and
   // a foreign SYNC is told by the SYNCs coming faster than jouled's own.
   ASSERT_EQ(testing::run({"cangen", "vcan0", "-I", "080", "-L", "0", "-g", "0", "-i", "-n", "100"}), 0);
@@ -589,11 +603,7 @@ TEST_F(Jouled, the_interface_going_down_in_a_move_is_named_in_the_record_and_the
   control->send_raw(
       Json{{"id", 7}, {"cmd", "move"}, {"targets", {{"a", 30.0}}}, {"duration", 3.0}, {"wait", true}}.dump() + "\n");
   // Down once the move runs (a loaded user-mode-linux may take its time to accept it).
-  const std::optional<Json> accepted = control->next(10s);
-  ASSERT_TRUE(accepted && accepted->value("accepted", false)) << (accepted ? accepted->dump() : output());
-  for (int i = 0; i < 100 && control->call({{"cmd", "status"}})["axes"][0].value("phase", "") != "moving"; ++i)
-    std::this_thread::sleep_for(20ms);
-  std::this_thread::sleep_for(300ms);
+  ASSERT_NO_FATAL_FAILURE(into_the_move("a", 300ms));
   ASSERT_EQ(std::system("ip link set vcan0 down"), 0);
   std::this_thread::sleep_for(700ms);
   Control other(dir + "/jouled.sock");  // the first client waits for its move's end
@@ -632,7 +642,7 @@ TEST_F(Jouled, another_master_is_refused_at_start_and_a_foreign_sync_stops_the_m
   // A SYNC jouled did not send, in the middle of a move.
   control->send_raw(
       Json{{"id", 8}, {"cmd", "move"}, {"targets", {{"a", 0.0}}}, {"duration", 2.0}, {"wait", true}}.dump() + "\n");
-  std::this_thread::sleep_for(500ms);
+  ASSERT_NO_FATAL_FAILURE(into_the_move("a", 200ms));
   ASSERT_EQ(std::system("cansend vcan0 080#"), 0);
   end = final_reply(8, 10s);
   ASSERT_TRUE(end) << output();
@@ -692,7 +702,7 @@ TEST_F(Jouled, garbage_on_the_drives_tpdo_id_is_rejected_and_never_becomes_a_tar
   ASSERT_NO_FATAL_FAILURE(start({{"a", 2}}));
   control->send_raw(
       Json{{"id", 7}, {"cmd", "move"}, {"targets", {{"a", 12.0}}}, {"duration", 3.0}, {"wait", true}}.dump() + "\n");
-  std::this_thread::sleep_for(500ms);
+  ASSERT_NO_FATAL_FAILURE(into_the_move("a", 200ms));
   const auto flood_start = std::chrono::steady_clock::now();
   ASSERT_EQ(std::system("cangen vcan0 -g 0 -I 182 -L 8 -D r -n 20000"), 0);
   std::optional<Json> end = final_reply(7, 15s);
@@ -1126,7 +1136,7 @@ TEST_F(Jouled, a_base_on_vcan0_and_an_arm_on_vcan1_move_together_and_fault_apart
                          {"wait", true}}
                         .dump() +
                     "\n");
-  std::this_thread::sleep_for(700ms);
+  ASSERT_NO_FATAL_FAILURE(into_the_move("shoulder", 300ms));
   ASSERT_EQ(std::system("ip link set vcan1 down"), 0);
   std::optional<Json> end = final_reply(9, 15s);
   ASSERT_TRUE(end) << output();
