@@ -145,8 +145,13 @@ bool print_human(const Json& cmd, const Json& a) {
   } else if (event == "move") {
     print_records(a["records"]);
   } else if (!event.empty()) {
-    std::printf("%s %s %s %s\n", event.c_str(), a.value("axis", "").c_str(), a.value("error_code", "").c_str(),
-                a.value("error", "").c_str());
+    // An event's string fields in a fixed order (numbers, such as counts, stay in the JSON).
+    std::string line = event;
+    for (const char* key : {"axis", "error_code", "error", "reason", "state"}) {
+      if (a.contains(key) && a[key].is_string() && !a[key].get<std::string>().empty())
+        line += " " + a[key].get<std::string>();
+    }
+    std::printf("%s\n", line.c_str());
   } else if (cmd == "status") {
     print_status(a);
   } else if (cmd == "move") {

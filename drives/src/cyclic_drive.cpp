@@ -79,6 +79,7 @@ void CyclicDrive::reset() noexcept {
   enable_sent_ = false;
   awaiting_start_ = true;
   pair_ = Pair::kNone;
+  extra_score_ = 0;
   homing_ = homing_start_ = false;  // a booted drive is in its power-on mode
   trust_.set_homing(false);
   trust_.reset(true);  // it counts from a new origin
@@ -104,6 +105,7 @@ void CyclicDrive::on_sync() noexcept {
   pair_ = Pair::kNone;
   trust_.period();
   if (quiet_ < kQuietPeriods) ++quiet_;
+  if (extra_score_ > 0) --extra_score_;
   // A drive that has not given a trusted sample for the timeout: its feedback is lost, and
   // what comes next must confirm itself. One that applies torque is quick-stopped at once.
   if (!lost_ && timeout_periods_ > 0 && feedback_.fresh_tpdos > 0 && trust_.age_periods() > timeout_periods_) {
@@ -160,7 +162,11 @@ bool CyclicDrive::on_frame(const Frame& f, TimePoint now) noexcept {
   if (tpdo1) {
     pair_ = Pair::kUntrusted;
     if (sync_credit_ == 0) {  // no SYNC asked for it
-      second_source();
+      extra_score_ += kExtraScore;
+      if (extra_score_ >= kExtraThreshold) {
+        extra_score_ = 0;
+        second_source();
+      }
       return reject(FeedbackFault::kExtraTpdo);
     }
     --sync_credit_;

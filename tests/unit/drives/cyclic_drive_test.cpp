@@ -190,10 +190,15 @@ TEST(CyclicDrive, implausible_feedback_is_rejected_and_never_becomes_a_target) {
   period(d, {tpdo1(0x0637, 1000, 0)});
   EXPECT_EQ(d.feedback().garbage_states, 1U);
   EXPECT_EQ(d.feedback().last_fault, FeedbackFault::kUnconfirmedState);
-  // Two TPDOs for one SYNC: a second source.
+  // One TPDO more than the SYNCs asked for (a host that delayed an answer): dropped, forgotten.
   period(d, {tpdo1(0x0637, 1000, 0), tpdo1(0x0637, 1001, 0)});
-  EXPECT_EQ(d.feedback().second_source, 1U);
   EXPECT_EQ(d.feedback().last_fault, FeedbackFault::kExtraTpdo);
+  EXPECT_EQ(d.feedback().second_source, 0U);
+  for (int i = 0; i < 10; ++i) period(d, {tpdo1(0x0637, 1000, 0)});
+  EXPECT_EQ(d.feedback().second_source, 0U);
+  // Two TPDOs for every SYNC, as a second node with this id sends: a second source within 4 SYNCs.
+  for (int i = 0; i < 4; ++i) period(d, {tpdo1(0x0637, 1000, 0), tpdo1(0x0637, 1000, 0)});
+  EXPECT_EQ(d.feedback().second_source, 1U);
   // Enabled, a jump is never a new origin, however often it agrees with itself.
   for (int i = 0; i < 5; ++i) period(d, {tpdo1(0x0637, 900'000, 0)});
   EXPECT_EQ(d.feedback().position_jumps, 0U);

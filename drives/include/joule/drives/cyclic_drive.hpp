@@ -207,6 +207,11 @@ class CyclicDrive {
   // may answer a few SYNCs late, all at once; the credit covers that.
   static constexpr unsigned kMaxSyncCredit = 16;
   unsigned sync_credit_ = 0;
+  // Extra TPDOs add to a score that every SYNC lowers by one: a node that answers every SYNC
+  // beside the drive (or a burst) reaches the threshold within a few periods; one stray frame
+  // (a host that delayed a SYNC's answer past its credit) is dropped and forgotten.
+  static constexpr unsigned kExtraScore = 8, kExtraThreshold = 3 * kExtraScore;
+  unsigned extra_score_ = 0;
   enum class Pair : std::uint8_t { kNone, kTrusted, kUntrusted };
   Pair pair_ = Pair::kNone;  // the first TPDO of this SYNC, for its second
   // After a boot-up the drive is not powered until jouled enables it.
