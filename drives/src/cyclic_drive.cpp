@@ -35,7 +35,6 @@ std::string_view to_string(FeedbackFault fault) noexcept {
     case FeedbackFault::kNone: return "none";
     case FeedbackFault::kLength: return "a TPDO of the wrong length";
     case FeedbackFault::kStatusword: return "a statusword CiA 402 does not define";
-    case FeedbackFault::kTransition: return "a state change CiA 402 does not have";
     case FeedbackFault::kPositionJump: return "a position jump faster than the axis can move";
     case FeedbackFault::kUnconfirmedState: return "a state from one frame that the next samples contradicted";
     case FeedbackFault::kExtraTpdo: return "more TPDOs than SYNCs";

@@ -523,15 +523,7 @@ TEST_F(Jouled, kill_9_in_a_move_and_the_drive_stops_itself_when_the_master_heart
   ASSERT_NO_FATAL_FAILURE(start({{"a", 2, "csv"}}));
   // joulectl's own CANopen client; in user-mode-linux a process may start late for its
   // timeout, so an unanswered read is tried again (three times at most).
-  auto direct = [](const std::string& index, const char* type) {
-    std::string out;
-    for (int attempt = 0; attempt < 3 && out.empty(); ++attempt) {
-      Subprocess p({JOULECTL_EXE, "--iface", "vcan0", "--timeout", "500", "sdo", "read", "2", index, "0", type});
-      while (auto line = p.read_line(3s)) out += *line;
-      p.wait(5s);
-    }
-    return out;
-  };
+  auto direct = [](const std::string& index, const char* type) { return direct_sdo("vcan0", 2, index, type); };
   EXPECT_EQ(direct("0x6007", "i16"), "3");  // jouled configured the reaction: quick stop
   control->send_raw(Json{{"id", 7}, {"cmd", "move"}, {"targets", {{"a", 40.0}}}, {"duration", 4.0}}.dump() + "\n");
   ASSERT_NO_FATAL_FAILURE(into_the_move("a", 500ms));

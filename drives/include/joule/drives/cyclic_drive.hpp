@@ -23,7 +23,6 @@ enum class FeedbackFault : std::uint8_t {
   kNone,
   kLength,            // shorter or longer than the configured mapping
   kStatusword,        // a pattern CiA 402 does not define
-  kTransition,        // a state change CiA 402 does not have (kept for the log's older records)
   kPositionJump,      // further than the axis can move in the time since the last trusted sample
   kUnconfirmedState,  // a state from one frame that the next samples contradicted: garbage
   kExtraTpdo,         // more TPDOs than SYNCs: a second node sends on this COB-ID
