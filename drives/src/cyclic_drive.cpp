@@ -100,7 +100,7 @@ bool CyclicDrive::reject(FeedbackFault why) noexcept {
 }
 
 void CyclicDrive::on_sync() noexcept {
-  sync_credit_ = std::min(sync_credit_ + 1, kMaxSyncCredit);
+  sync_credit_ = std::min(sync_credit_ + 1, max_credit());
   pair_ = Pair::kNone;
   trust_.period();
   if (quiet_ < kQuietPeriods) ++quiet_;

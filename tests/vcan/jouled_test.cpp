@@ -49,7 +49,7 @@ std::string direct_sdo(const std::string& iface, unsigned node, const std::strin
   std::string out;
   for (int attempt = 0; attempt < 3 && out.empty(); ++attempt) {
     Subprocess p(
-        {JOULECTL_EXE, "--iface", iface, "--timeout", "500", "sdo", "read", std::to_string(node), index, "0", type});
+        {JOULECTL_EXE, "--iface", iface, "--timeout", "1500", "sdo", "read", std::to_string(node), index, "0", type});
     while (auto line = p.read_line(3s)) out += *line;
     p.wait(5s);
   }
@@ -83,16 +83,18 @@ std::string config_text(const std::string& dir, const std::vector<AxisSpec>& axe
     lim.insert(lim.size() - 1, ", following_error: 5");
   std::ostringstream y;
   y << "bus: {interface: vcan0, bitrate: 1000000, sync_period_ms: " << period_ms
-    << ", boot_timeout_ms: 3000, sdo_timeout_ms: 500, sync: " << sync << "}\n"
+    << ", boot_timeout_ms: 3000, sdo_timeout_ms: 1500, sync: " << sync << "}\n"
     << "axes:\n";
   for (const auto& a : axes) {
     y << "  - name: " << a.name << "\n    node: " << a.node << "\n    mode: " << a.mode
       << "\n    encoder_increments: 1048576\n"
       << "    motor: {inertia: 1.0e-4, resistance: 1.0, torque_constant: 0.1, rated_current: 3.0, standby_power: 0.5}\n"
-      << "    limits: " << lim
-      << "\n    heartbeat_timeout_ms: 300\n"
-      // ... and its TPDOs with it: 10 SYNC periods without one would be a lost feedback there.
-      << "    feedback_timeout_ms: 300\n"
+      << "    limits: "
+      << lim
+      // ... and its heartbeat and TPDOs with it, for up to about a second (the tests of a lost
+      // heartbeat or feedback wait for its event; the cycle's unit tests time them SYNC by SYNC).
+      << "\n    heartbeat_timeout_ms: 1000\n"
+      << "    feedback_timeout_ms: 1000\n"
       << "    feedback: {current_mean: \"0x2010:00\", current_delay_us: 31.25}\n"
       << a.extra;
   }
@@ -269,7 +271,7 @@ class Jouled : public ::testing::Test {
         // (hence SYNC every 5 ms, as the example robot has): their feedback lags at times. Tracking
         // is not what this test is about (the cycle's unit tests check it SYNC by SYNC).
         "    limits: {velocity: 200, acceleration: 4000, current: 9, following_error: 20}\n"
-        "    feedback_timeout_ms: 300\n"
+        "    feedback_timeout_ms: 1000\n"
         "    feedback: {current_mean: \"0x2010:00\", current_delay_us: 31.25}\n";
     std::ostringstream y;
     y << "buses:\n"

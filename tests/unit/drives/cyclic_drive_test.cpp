@@ -206,6 +206,29 @@ TEST(CyclicDrive, implausible_feedback_is_rejected_and_never_becomes_a_target) {
   EXPECT_EQ(d.hold_increments(), 1000);
 }
 
+// A drive that answers SYNCs late, all at once (an emulator starved by its host, a USB
+// adapter's batch): as many answers as SYNCs went out within its feedback timeout are its own,
+// not a second source; beyond at least 16 of them, the rest are extra TPDOs.
+TEST(CyclicDrive, late_answers_within_the_feedback_timeout_are_not_a_second_source) {
+  for (const unsigned timeout : {10U, 60U}) {
+    SCOPED_TRACE(timeout);
+    auto t = CyclicDrive::TimePoint{};
+    CyclicDrive d = enabled_drive(t);
+    d.set_feedback_timeout(timeout);
+    for (int i = 0; i < 40; ++i) d.on_sync();
+    for (int i = 0; i < 40; ++i) d.on_frame(tpdo1(0x0637, 1000 + i, 0), t);
+    if (timeout == 60) {
+      EXPECT_EQ(d.feedback().second_source, 0U);
+      EXPECT_EQ(d.feedback().losses, 0U);
+      EXPECT_TRUE(d.trusted());
+      EXPECT_EQ(d.feedback().position_increments, 1039);
+    } else {
+      EXPECT_EQ(d.feedback().losses, 1U);         // 40 periods without a sample: lost at 10
+      EXPECT_GE(d.feedback().second_source, 1U);  // 24 answers beyond the 16 the credit allows
+    }
+  }
+}
+
 // A drive that truly moved without a boot-up or a homing (pushed by hand, say) is not taken at
 // its word: its samples are rejected until the feedback is lost, then found again from agreeing
 // samples, but only once it can have got there in the time since its last trusted sample.

@@ -83,7 +83,7 @@ class CyclicDrive {
   // feedback is a period older.
   void on_sync() noexcept;
   // Another master's SYNC: the drive answers it too (its TPDO is not a second source).
-  void on_foreign_sync() noexcept { sync_credit_ = std::min(sync_credit_ + 1, kMaxSyncCredit); }
+  void on_foreign_sync() noexcept { sync_credit_ = std::min(sync_credit_ + 1, max_credit()); }
 
   void enable(TimePoint now) noexcept {
     want_enabled_ = true;
@@ -203,8 +203,10 @@ class CyclicDrive {
   bool lost_ = false;
   unsigned lost_age_ = 0;
   // One TPDO a SYNC: a TPDO beyond the SYNCs that asked for it is a second source. A drive
-  // may answer a few SYNCs late, all at once; the credit covers that.
-  static constexpr unsigned kMaxSyncCredit = 16;
+  // may answer SYNCs late, all at once (a starved emulator, a USB adapter's batches), as late
+  // as its feedback timeout allows and at least 16 periods; the credit covers that.
+  static constexpr unsigned kMinSyncCredit = 16;
+  unsigned max_credit() const noexcept { return std::max(kMinSyncCredit, timeout_periods_); }
   unsigned sync_credit_ = 0;
   // Extra TPDOs add to a score that every SYNC lowers by one: a node that answers every SYNC
   // beside the drive (or a burst) reaches the threshold within a few periods; one stray frame
