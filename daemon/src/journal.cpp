@@ -22,12 +22,12 @@ bool Journal::stderr_is_journal() noexcept {
   return device == static_cast<std::uintmax_t>(st.st_dev) && inode == static_cast<std::uintmax_t>(st.st_ino);
 }
 
-bool Journal::send(int priority, std::string_view message, const LogFields& f) noexcept {
+bool Journal::send(Priority priority, std::string_view message, const LogFields& f) noexcept {
   try {
     std::array<std::string, 10> fields;
     std::size_t n = 0;
     fields[n++] = "MESSAGE=" + std::string(message);
-    fields[n++] = "PRIORITY=" + std::to_string(priority < 0 ? 0 : priority > 7 ? 7 : priority);
+    fields[n++] = "PRIORITY=" + std::to_string(static_cast<int>(priority));
     fields[n++] = "SYSLOG_IDENTIFIER=jouled";
     if (!f.message_id.empty()) fields[n++] = "MESSAGE_ID=" + std::string(f.message_id);
     if (!f.axis.empty()) fields[n++] = "AXIS=" + f.axis;

@@ -42,7 +42,7 @@ Daemon::~Daemon() {
 }
 
 int Daemon::run() {
-  for (const auto& w : config_.warnings) log(4, w);
+  for (const auto& w : config_.warnings) log(Priority::kWarning, w);
   // Signals are taken through a signalfd in the worker loop; the RT thread inherits the mask.
   sigset_t mask;
   sigemptyset(&mask);
@@ -80,7 +80,8 @@ int Daemon::run() {
                   config_.buses[b].interface.c_str(), buses_[b].kernel_sync ? "the kernel (CAN_BCM)" : "user space");
     ready += one;
   }
-  log(6, std::string("ready: ") + ready + ", control socket " + config_.control.socket, with_id(message_id::kReady));
+  log(Priority::kInfo, std::string("ready: ") + ready + ", control socket " + config_.control.socket,
+      with_id(message_id::kReady));
   notify_.ready(ready);
   loop();
   return 0;
@@ -121,7 +122,7 @@ void Daemon::open_buses() {
     if (bc.simulated()) {
       notify_.status("starting the simulated drives");
       link.simulation = std::make_unique<Simulation>(config_, b);
-      log(5, "bus '" + bc.name + "' is simulated: " + link.simulation->describe());
+      log(Priority::kNotice, "bus '" + bc.name + "' is simulated: " + link.simulation->describe());
     }
     link.worker_bus = open_bus(b, false);
     link.rt = open_bus(b, true);
@@ -212,8 +213,8 @@ void Daemon::wait_for_boot() {
     }
     for (std::size_t b = 0; b < n; ++b) {
       if (!missing[b].empty() && attempt == 0)
-        log(4, "no boot-up yet from " + std::to_string(missing[b].size()) + " node(s) on " +
-                   config_.buses[b].interface + "; resetting them again");
+        log(Priority::kWarning, "no boot-up yet from " + std::to_string(missing[b].size()) + " node(s) on " +
+                                    config_.buses[b].interface + "; resetting them again");
     }
   }
   for (std::size_t b = 0; b < n; ++b) {
@@ -299,7 +300,8 @@ void Daemon::start_cycle() {
         if (bc.sync == config::BusConfig::SyncSource::kKernel) {
           throw std::runtime_error("bus '" + bc.name + "': sync is kernel but " + e.what());
         }
-        log(4, bc.interface + ": SYNC from user space: " + e.what() + "; a late cycle then delays its SYNC");
+        log(Priority::kWarning,
+            bc.interface + ": SYNC from user space: " + e.what() + "; a late cycle then delays its SYNC");
       }
     }
     setup.kernel_sync = link.kernel_sync != nullptr;
@@ -333,7 +335,7 @@ void Daemon::start_cycle() {
     }
   }
   rt_ = std::make_unique<RealtimeThread>(*machine_, rto);
-  for (const auto& w : rt_->warnings()) log(4, w);
+  for (const auto& w : rt_->warnings()) log(Priority::kWarning, w);
 }
 
 // Drive setup over SDO on `bus`: blocking, and it touches nothing of the daemon's, so that a
@@ -390,19 +392,22 @@ Configured setup_axis(canopen::Bus& bus, const config::AxisConfig& a, const conf
   u.increments_per_revolution = a.encoder_increments;
   u.gear_ratio = a.gear_ratio;
   if (dc.master_node != 0 && !info.supervised) {
-    out.notes.emplace_back(4, "axis '" + a.name + "': the drive does not consume jouled's heartbeat (" +
-                                  info.supervision_problem + "): it will not stop by itself if jouled dies");
+    out.notes.emplace_back(Priority::kWarning,
+                           "axis '" + a.name + "': the drive does not consume jouled's heartbeat (" +
+                               info.supervision_problem + "): it will not stop by itself if jouled dies");
   }
   out.quick_stop = info.quick_stop;
   if (!info.quick_stop) {
-    out.notes.emplace_back(4, "axis '" + a.name +
-                                  "': the drive has no quick stop (0x605A/0x6085): a fault jouled detects disables "
-                                  "its voltage instead, and the motor coasts");
+    out.notes.emplace_back(Priority::kWarning,
+                           "axis '" + a.name +
+                               "': the drive has no quick stop (0x605A/0x6085): a fault jouled detects disables "
+                               "its voltage instead, and the motor coasts");
   }
   if (!info.has_rated_current) {
-    out.notes.emplace_back(5, "axis '" + a.name +
-                                  "': the drive has no motor rated current (0x6075): motor.rated_current " +
-                                  std::to_string(a.motor.rated_current_a) + " A scales its current feedback");
+    out.notes.emplace_back(Priority::kNotice,
+                           "axis '" + a.name +
+                               "': the drive has no motor rated current (0x6075): motor.rated_current " +
+                               std::to_string(a.motor.rated_current_a) + " A scales its current feedback");
   }
   double rated = info.rated_current_ma / 1000.0;
   if (rated <= 0) rated = a.motor.rated_current_a;
@@ -417,7 +422,7 @@ Configured setup_axis(canopen::Bus& bus, const config::AxisConfig& a, const conf
                   "axis '%s': motor.rated_current %.4g A differs from the drive's 0x6075 %.4g A; the drive's value "
                   "scales the feedback",
                   a.name.c_str(), a.motor.rated_current_a, rated);
-    out.notes.emplace_back(4, m);
+    out.notes.emplace_back(Priority::kWarning, m);
   }
   u.rated_current_a = rated;
   if (info.current_feedback == drives::CurrentFeedback::kTorque) {
@@ -426,12 +431,14 @@ Configured setup_axis(canopen::Bus& bus, const config::AxisConfig& a, const conf
       u.rated_torque_nm = static_cast<double>(canopen::load_le32(bytes)) / 1000.0;
     }
     out.notes.emplace_back(
-        4, "axis '" + a.name +
-               "': the drive has no current actual value (0x6078); current is estimated from torque (0x6077)");
+        Priority::kWarning,
+        "axis '" + a.name +
+            "': the drive has no current actual value (0x6078); current is estimated from torque (0x6077)");
   } else if (info.current_feedback == drives::CurrentFeedback::kNone) {
-    out.notes.emplace_back(4, "axis '" + a.name +
-                                  "': the drive has neither current (0x6078) nor torque (0x6077) actual value: it "
-                                  "moves, but its moves' energy is not measured (measured_* null in moves.jsonl)");
+    out.notes.emplace_back(Priority::kWarning,
+                           "axis '" + a.name +
+                               "': the drive has neither current (0x6078) nor torque (0x6077) actual value: it "
+                               "moves, but its moves' energy is not measured (measured_* null in moves.jsonl)");
   }
   if (const std::string bad = u.validate(); !bad.empty()) throw std::runtime_error("axis '" + a.name + "': " + bad);
   out.current_feedback = info.current_feedback;
@@ -444,7 +451,7 @@ void Daemon::apply(std::size_t i, const Configured& c) {
   units_[i] = c.units;
   current_feedback_[i] = c.current_feedback;
   quick_stop_[i] = c.quick_stop ? 1 : 0;
-  log(6,
+  log(Priority::kInfo,
       "axis '" + a.name + "' (node " + std::to_string(a.node) + ", " + std::string(drives::to_string(a.mode)) +
           "): configured",
       axis_fields(i));
@@ -483,7 +490,7 @@ void Daemon::enable_all() {
       if (e.type == Event::Type::kEmcy) {
         LogFields fields = axis_fields(e.axis, message_id::kEmcy);
         fields.emcy = e.error_code;
-        log(4,
+        log(Priority::kWarning,
             "axis '" + config_.axes[e.axis].name + "': EMCY " + canopen::hex16(e.error_code) + " " +
                 canopen::error_code_name(e.error_code),
             fields);

@@ -45,8 +45,8 @@ namespace joule::daemon {
 struct Configured {
   drives::DriveUnits units{};
   drives::CurrentFeedback current_feedback = drives::CurrentFeedback::kCurrent;
-  bool quick_stop = true;                          // the drive has 0x605A/0x6085
-  std::vector<std::pair<int, std::string>> notes;  // priority, message
+  bool quick_stop = true;  // the drive has 0x605A/0x6085
+  std::vector<std::pair<Priority, std::string>> notes;
 };
 
 // Drive setup over SDO on `bus` (blocking): mapping, heartbeats, units, the notes to log. It
@@ -190,7 +190,7 @@ class Daemon final : private ControlHandler {
   std::vector<const Status*> bus_statuses() const;
   void reply(ClientId client, const Json& id, const Json& body);
   void broadcast(const Json& event);
-  void log(int priority, const std::string& message, const LogFields& fields = {});
+  void log(Priority priority, const std::string& message, const LogFields& fields = {});
   LogFields axis_fields(std::size_t axis, std::string_view message_id = {}) const;
   bool journal_ = false;  // stderr is the journal: entries with fields
   // Every NMT command jouled sends, so that the bus's cycle can tell it from another master's.
@@ -267,7 +267,7 @@ class Daemon final : private ControlHandler {
   void write_metrics(bool now);
   LogLimiter limiter_;
   // A line of a kind that may repeat fast (EMCY, faults, feedback), through the limiter.
-  void log_limited(int priority, const std::string& key, const std::string& message, const LogFields& fields = {});
+  void log_limited(Priority priority, const std::string& key, const std::string& message, const LogFields& fields = {});
   std::map<std::uint32_t, InFlight> in_flight_;
   std::uint32_t next_move_id_ = 1;
   std::vector<Waiter> waiters_;

@@ -36,6 +36,9 @@ inline constexpr std::string_view kQuickStop = "79fe070db6744e128ebaa56c31baa904
 inline constexpr std::string_view kLogError = "e1aa601a76ed4452a1c92da09beeb341";
 }  // namespace message_id
 
+// syslog(3)'s priorities, by name (the journal's PRIORITY field, sd-daemon(3)'s <N> prefix).
+enum class Priority : int { kCritical = 2, kError = 3, kWarning = 4, kNotice = 5, kInfo = 6, kDebug = 7 };
+
 // The structured part of a message; empty members are left out.
 struct LogFields {
   std::string_view message_id;
@@ -60,7 +63,7 @@ class Journal {
   static bool stderr_is_journal() noexcept;
 
   // One entry; false when the journal did not take it (the caller then writes stderr).
-  static bool send(int priority, std::string_view message, const LogFields& fields) noexcept;
+  static bool send(Priority priority, std::string_view message, const LogFields& fields) noexcept;
 };
 
 }  // namespace joule::daemon
