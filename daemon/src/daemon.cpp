@@ -54,36 +54,6 @@ std::size_t Daemon::bus_for(const std::string& name, std::optional<unsigned> nod
   return *found;
 }
 
-void Daemon::log_limited(Priority priority, const std::string& key, const std::string& message,
-                         const LogFields& fields) {
-  std::uint64_t suppressed = 0;
-  if (!limiter_.allow(key, Clock::now(), suppressed)) return;
-  log(priority, suppressed == 0 ? message : message + " (" + std::to_string(suppressed) + " more like it suppressed)",
-      fields);
-}
-
-void Daemon::log(Priority priority, const std::string& message, const LogFields& fields) {
-  if (journal_ && Journal::send(priority, message, fields)) return;
-  // Under systemd the <N> prefix sets the journal priority (sd-daemon(3)); elsewhere, a word.
-  if (std::getenv("JOURNAL_STREAM") != nullptr) {
-    std::fprintf(stderr, "<%d>%s\n", static_cast<int>(priority), message.c_str());
-  } else {
-    const char* word = priority <= Priority::kError ? "error: " : priority == Priority::kWarning ? "warning: " : "";
-    std::fprintf(stderr, "jouled: %s%s\n", word, message.c_str());
-  }
-  std::fflush(stderr);
-}
-
-LogFields Daemon::axis_fields(std::size_t axis, std::string_view message_id) const {
-  LogFields f;
-  f.message_id = message_id;
-  if (axis < config_.axes.size()) {
-    f.axis = config_.axes[axis].name;
-    f.node = static_cast<int>(config_.axes[axis].node);
-  }
-  return f;
-}
-
 // A node that booted again is configured again, on a thread of its own with its own socket (its
 // ~25 SDO transfers would stall the control socket and the watchdog); clients' SDO jobs for that
 // node wait until it is done. A failure (another master, a drive still starting) is retried with
@@ -152,19 +122,19 @@ void Daemon::retry_reconfigurations() {
       c.type = Command::Type::kEnable;
       c.axes = AxisMask{1} << axis;
       if (!machine_->submit(c)) {  // configured: only the enable is missing, tried again on the next pass
-        log(Priority::kWarning,
-            who + ": configured, but the cycle's command queue is full: enabling it on the next pass");
+        log_.log(Priority::kWarning,
+                 who + ": configured, but the cycle's command queue is full: enabling it on the next pass");
         r.next = now;
         r.enable_only = true;
         ++it;
         continue;
       }
       if (r.attempts > 1)
-        log(Priority::kNotice, who + ": configured again after " + std::to_string(r.attempts) + " attempts");
+        log_.log(Priority::kNotice, who + ": configured again after " + std::to_string(r.attempts) + " attempts");
       it = reconfigure_.erase(it);
     } else {
-      log(Priority::kError, who + ": reconfiguration failed (attempt " + std::to_string(r.attempts) +
-                                "): " + job->error + "; next in " + std::to_string(r.delay.count()) + " ms");
+      log_.log(Priority::kError, who + ": reconfiguration failed (attempt " + std::to_string(r.attempts) +
+                                     "): " + job->error + "; next in " + std::to_string(r.delay.count()) + " ms");
       r.next = now + r.delay;
       r.delay = std::min(2 * r.delay, std::chrono::milliseconds{30000});
       ++it;
@@ -188,17 +158,17 @@ void Daemon::report_bus_health() {
     const std::string& bus = config_.buses[b].interface;
     canopen::BusStats& seen = buses_[b].seen;
     if (s.error_passive > seen.error_passive) {
-      log_limited(Priority::kWarning, "passive " + bus,
-                  bus + ": the CAN controller is error-passive (" + std::to_string(s.error_passive) +
-                      " times so far): check termination, wiring and bit rate");
+      log_.limited(Priority::kWarning, "passive " + bus,
+                   bus + ": the CAN controller is error-passive (" + std::to_string(s.error_passive) +
+                       " times so far): check termination, wiring and bit rate");
     }
     if (s.error_warning > seen.error_warning) {
-      log_limited(Priority::kNotice, "warning " + bus, bus + ": the CAN controller reached its error warning level");
+      log_.limited(Priority::kNotice, "warning " + bus, bus + ": the CAN controller reached its error warning level");
     }
     if (s.tx_failed > seen.tx_failed) {
-      log_limited(Priority::kWarning, "tx " + bus,
-                  bus + ": " + std::to_string(s.tx_failed - seen.tx_failed) + " frames could not be sent (" +
-                      std::to_string(s.tx_failed) + " so far): the transmit queue is full or the bus is down");
+      log_.limited(Priority::kWarning, "tx " + bus,
+                   bus + ": " + std::to_string(s.tx_failed - seen.tx_failed) + " frames could not be sent (" +
+                       std::to_string(s.tx_failed) + " so far): the transmit queue is full or the bus is down");
     }
     seen = s;
   }
@@ -254,12 +224,12 @@ void Daemon::loop() {
   trace_candump_.close();
   write_metrics(true);  // the final counts
   if (machine_->shutdown_complete()) {
-    log(Priority::kInfo, "stopped: drives disabled", with_id(message_id::kStopped));
+    log_.log(Priority::kInfo, "stopped: drives disabled", with_id(message_id::kStopped));
   } else {
-    log(Priority::kError,
-        "stopped without the drives' confirmation that they left Operation Enabled (the cycle did not finish its "
-        "shutdown in time); each drive's own reaction to the lost master heartbeat (0x6007) takes over",
-        with_id(message_id::kStopped));
+    log_.log(Priority::kError,
+             "stopped without the drives' confirmation that they left Operation Enabled (the cycle did not finish its "
+             "shutdown in time); each drive's own reaction to the lost master heartbeat (0x6007) takes over",
+             with_id(message_id::kStopped));
   }
 }
 
@@ -269,10 +239,10 @@ void Daemon::write_metrics(bool now) {
   if (!now && t < next_metrics_) return;
   next_metrics_ = t + config_.metrics.period;
   if (const std::error_code ec = metrics_->write(config_.metrics.textfile, machine_->status(), bus_statuses())) {
-    log_limited(Priority::kWarning, "metrics",
-                "cannot write the metrics to " + config_.metrics.textfile + ": " + ec.message() +
-                    " (jouled needs write access to its directory: a temporary file is renamed over it)",
-                with_id(message_id::kLogError));
+    log_.limited(Priority::kWarning, "metrics",
+                 "cannot write the metrics to " + config_.metrics.textfile + ": " + ec.message() +
+                     " (jouled needs write access to its directory: a temporary file is renamed over it)",
+                 with_id(message_id::kLogError));
   }
 }
 
@@ -289,14 +259,14 @@ void Daemon::handle_signals() {
       moves_.reopen();
       if (trace_csv_.is_open()) trace_csv_.reopen();
       if (trace_candump_.is_open()) trace_candump_.reopen();
-      log(Priority::kInfo, "SIGHUP: logs reopened");
+      log_.log(Priority::kInfo, "SIGHUP: logs reopened");
     } else if (!stopping_) {
       stopping_ = true;
       stop_deadline_ = Clock::now() + kShutdownTimeout;
       identify_abort("jouled is stopping");
       notify_.stopping("ramping down and disabling the drives");
-      log(Priority::kInfo, "stopping: ramping moving axes down and disabling the drives",
-          with_id(message_id::kStopping));
+      log_.log(Priority::kInfo, "stopping: ramping moving axes down and disabling the drives",
+               with_id(message_id::kStopping));
       // Axes with a brake come to rest and are held until it has engaged; then all are disabled.
       AxisMask braked = 0;
       std::chrono::milliseconds longest{0};
@@ -308,7 +278,7 @@ void Daemon::handle_signals() {
       try {
         engage_then_disable(braked);
       } catch (const std::exception& e) {
-        log(Priority::kError, std::string("stopping: ") + e.what());
+        log_.log(Priority::kError, std::string("stopping: ") + e.what());
       }
       shutdown_pending_ = true;
       brake_deadline_ = Clock::now() + longest + std::chrono::seconds{5};  // the stop ramp and the brake
@@ -423,8 +393,8 @@ void Daemon::handle_event(const Event& e) {
         stop.type = Command::Type::kStop;
         stop.axes = started;
         if (!machine_->submit(stop))
-          log(Priority::kError,
-              "move " + std::to_string(e.move_id) + ": cannot stop its other axes: the cycle's command queue is full");
+          log_.log(Priority::kError, "move " + std::to_string(e.move_id) +
+                                         ": cannot stop its other axes: the cycle's command queue is full");
         break;
       }
       const bool logged = std::any_of(f.records.begin(), f.records.end(),
@@ -441,22 +411,23 @@ void Daemon::handle_event(const Event& e) {
       break;
     }
     case Event::Type::kEnabled:
-      log(Priority::kInfo, who + ": Operation Enabled", axis_fields(e.axis, message_id::kEnabled));
+      log_.log(Priority::kInfo, who + ": Operation Enabled", log_.axis_fields(e.axis, message_id::kEnabled));
       broadcast({{"event", "enabled"}, {"axis", name}});
       break;
     case Event::Type::kEnableFailed: {
       const std::string why = drives::describe(e.failure, drives::EnablerConfig{}.state_timeout);
-      log(Priority::kError, who + ": cannot be enabled: " + why, axis_fields(e.axis, message_id::kEnableFailed));
+      log_.log(Priority::kError, who + ": cannot be enabled: " + why,
+               log_.axis_fields(e.axis, message_id::kEnableFailed));
       broadcast({{"event", "enable-failed"}, {"axis", name}, {"error", why}});
       break;
     }
     case Event::Type::kDriveFault: {
-      LogFields fields = axis_fields(e.axis, message_id::kDriveFault);
+      LogFields fields = log_.axis_fields(e.axis, message_id::kDriveFault);
       fields.emcy = e.error_code;
-      log_limited(Priority::kError, "fault " + name,
-                  who + ": drive fault, error code " + canopen::hex16(e.error_code) + " " +
-                      canopen::error_code_name(e.error_code) + "; the other axes ramp down",
-                  fields);
+      log_.limited(Priority::kError, "fault " + name,
+                   who + ": drive fault, error code " + canopen::hex16(e.error_code) + " " +
+                       canopen::error_code_name(e.error_code) + "; the other axes ramp down",
+                   fields);
       broadcast({{"event", "fault"},
                  {"axis", name},
                  {"error_code", canopen::hex16(e.error_code)},
@@ -464,13 +435,13 @@ void Daemon::handle_event(const Event& e) {
       break;
     }
     case Event::Type::kEmcy: {
-      LogFields fields = axis_fields(e.axis, message_id::kEmcy);
+      LogFields fields = log_.axis_fields(e.axis, message_id::kEmcy);
       fields.emcy = e.error_code;
-      log_limited(e.error_code == 0 ? Priority::kInfo : Priority::kWarning, "emcy " + name,
-                  who + ": EMCY " + canopen::hex16(e.error_code) + " " + canopen::error_code_name(e.error_code) +
-                      ", error register " + canopen::hex8(e.error_register) +
-                      (e.count > 1 ? " (" + std::to_string(e.count) + " in one cycle)" : ""),
-                  fields);
+      log_.limited(e.error_code == 0 ? Priority::kInfo : Priority::kWarning, "emcy " + name,
+                   who + ": EMCY " + canopen::hex16(e.error_code) + " " + canopen::error_code_name(e.error_code) +
+                       ", error register " + canopen::hex8(e.error_register) +
+                       (e.count > 1 ? " (" + std::to_string(e.count) + " in one cycle)" : ""),
+                   fields);
       broadcast({{"event", "emcy"},
                  {"axis", name},
                  {"error_code", canopen::hex16(e.error_code)},
@@ -480,23 +451,24 @@ void Daemon::handle_event(const Event& e) {
     }
     case Event::Type::kHeartbeatLost:
       metrics_->count_heartbeat_lost(e.axis);
-      log(Priority::kError, who + ": heartbeat lost; the axis refuses moves until it returns, the others ramp down",
-          axis_fields(e.axis, message_id::kHeartbeatLost));
+      log_.log(Priority::kError,
+               who + ": heartbeat lost; the axis refuses moves until it returns, the others ramp down",
+               log_.axis_fields(e.axis, message_id::kHeartbeatLost));
       broadcast({{"event", "heartbeat-lost"}, {"axis", name}});
       break;
     case Event::Type::kHeartbeatRecovered:
-      log(Priority::kInfo, who + ": heartbeat back", axis_fields(e.axis, message_id::kHeartbeatBack));
+      log_.log(Priority::kInfo, who + ": heartbeat back", log_.axis_fields(e.axis, message_id::kHeartbeatBack));
       broadcast({{"event", "heartbeat-recovered"}, {"axis", name}});
       break;
     case Event::Type::kBooted:
       if (stopping_) break;
-      log(Priority::kWarning,
-          who + ": booted again (reset or power cycle); configuring it again" +
-              (config_.axes[e.axis].needs_homing()
-                   ? "; its incremental encoder lost its reference: it moves again once homed (joulectl home " + name +
-                         ")"
-                   : ""),
-          axis_fields(e.axis, message_id::kBooted));
+      log_.log(Priority::kWarning,
+               who + ": booted again (reset or power cycle); configuring it again" +
+                   (config_.axes[e.axis].needs_homing()
+                        ? "; its incremental encoder lost its reference: it moves again once homed (joulectl home " +
+                              name + ")"
+                        : ""),
+               log_.axis_fields(e.axis, message_id::kBooted));
       if (auto it = reconfigure_.find(e.axis); it != reconfigure_.end()) {
         if (it->second.job) it->second.again = true;  // what the running setup did is lost with the reboot
         it->second.enable_only = false;               // configured before this boot: again
@@ -507,20 +479,20 @@ void Daemon::handle_event(const Event& e) {
       break;
     case Event::Type::kFeedbackRejected: {
       const std::string why(drives::to_string(static_cast<drives::FeedbackFault>(e.error_code)));
-      log_limited(
+      log_.limited(
           Priority::kWarning, "feedback " + name,
           who + ": feedback rejected (" + why + "; " + std::to_string(e.count) + " so far): not used, never sent back",
-          axis_fields(e.axis, message_id::kFeedbackRejected));
+          log_.axis_fields(e.axis, message_id::kFeedbackRejected));
       broadcast({{"event", "feedback-rejected"}, {"axis", name}, {"error", why}, {"count", e.count}});
       break;
     }
     case Event::Type::kGarbageState: {
       const std::string state(drives::to_string(e.state));
-      log_limited(Priority::kWarning, "garbage " + name,
-                  who + ": one frame said '" + state +
-                      "' and the next samples did not: taken for garbage, not acted on (" + std::to_string(e.count) +
-                      " so far)",
-                  axis_fields(e.axis, message_id::kFeedbackRejected));
+      log_.limited(Priority::kWarning, "garbage " + name,
+                   who + ": one frame said '" + state +
+                       "' and the next samples did not: taken for garbage, not acted on (" + std::to_string(e.count) +
+                       " so far)",
+                   log_.axis_fields(e.axis, message_id::kFeedbackRejected));
       broadcast({{"event", "feedback-garbage"}, {"axis", name}, {"state", state}, {"count", e.count}});
       break;
     }
@@ -530,38 +502,40 @@ void Daemon::handle_event(const Event& e) {
                     "%s: feedback lost: no trusted sample for %.0f ms (last at %.6g rad) while jouled drove the "
                     "drive; it quick-stops, and its samples must confirm each other before they are used again",
                     who.c_str(), e.measurement.elapsed_s * 1000.0, e.measurement.final_position_rad);
-      log(Priority::kError, b, axis_fields(e.axis, message_id::kFeedbackLost));
+      log_.log(Priority::kError, b, log_.axis_fields(e.axis, message_id::kFeedbackLost));
       broadcast({{"event", "feedback-lost"}, {"axis", name}, {"age_ms", e.measurement.elapsed_s * 1000.0}});
       break;
     }
     case Event::Type::kTwoSources: {
       const auto node = static_cast<unsigned>(config_.axes[e.axis].node);
-      log(Priority::kCritical,
+      log_.log(
+          Priority::kCritical,
           "two nodes answer as node " + std::to_string(node) + " (COB-ID " + canopen::cob_id_hex(e.error_code) +
               ") on " + bus_config(e.axis).interface + ": " + who +
               " quick-stops and follows neither; a fault reset takes once one of them has been alone for 25 periods. "
               "Give each node its own id",
-          axis_fields(e.axis, message_id::kTwoSources));
+          log_.axis_fields(e.axis, message_id::kTwoSources));
       broadcast({{"event", "two-sources"}, {"axis", name}, {"node", node}, {"cob_id", e.error_code}});
       break;
     }
     case Event::Type::kQuickStop: {
       const std::string why(to_string(e.reason));
-      log(Priority::kWarning, who + ": Quick Stop (" + why + "): the drive brakes on its own ramp (0x6085)",
-          axis_fields(e.axis, message_id::kQuickStop));
+      log_.log(Priority::kWarning, who + ": Quick Stop (" + why + "): the drive brakes on its own ramp (0x6085)",
+               log_.axis_fields(e.axis, message_id::kQuickStop));
       broadcast({{"event", "quick-stop"}, {"axis", name}, {"reason", why}});
       break;
     }
     case Event::Type::kQuickStopRested:
-      log(Priority::kNotice, who + ": at rest after its quick stop; Disable Operation. Fault-reset it to move again",
-          axis_fields(e.axis, message_id::kQuickStop));
+      log_.log(Priority::kNotice,
+               who + ": at rest after its quick stop; Disable Operation. Fault-reset it to move again",
+               log_.axis_fields(e.axis, message_id::kQuickStop));
       broadcast({{"event", "quick-stop-rested"}, {"axis", name}});
       break;
     case Event::Type::kLeftEnabled: {
       const std::string state(drives::to_string(drives::decode_state(e.error_code)));
-      log_limited(Priority::kWarning, "left " + name,
-                  who + ": left Operation Enabled (statusword " + canopen::hex16(e.error_code) + ", " + state + ")",
-                  axis_fields(e.axis));
+      log_.limited(Priority::kWarning, "left " + name,
+                   who + ": left Operation Enabled (statusword " + canopen::hex16(e.error_code) + ", " + state + ")",
+                   log_.axis_fields(e.axis));
       broadcast({{"event", "left-enabled"}, {"axis", name}, {"state", state}});
       break;
     }
@@ -575,7 +549,7 @@ void Daemon::handle_event(const Event& e) {
                             : "%s: the drive's position changed from %.6g to %.6g rad (a reboot: an encoder that is "
                               "not absolute counts from a new origin); check the position before the next move",
                     who.c_str(), e.measurement.start_position_rad, e.measurement.final_position_rad);
-      log(enabled ? Priority::kError : Priority::kWarning, b, axis_fields(e.axis, message_id::kPositionJump));
+      log_.log(enabled ? Priority::kError : Priority::kWarning, b, log_.axis_fields(e.axis, message_id::kPositionJump));
       broadcast({{"event", "position-jump"},
                  {"axis", name},
                  {"enabled", enabled},
@@ -587,10 +561,12 @@ void Daemon::handle_event(const Event& e) {
       const auto state = static_cast<BusState>(e.error_code);
       const std::string& bus = config_.buses[e.bus].interface;
       if (state == BusState::kUp) {
-        log(Priority::kNotice, bus + " is up again; enable or fault-reset the axes that stopped before moving them",
-            with_id(message_id::kBusState));
+        log_.log(Priority::kNotice,
+                 bus + " is up again; enable or fault-reset the axes that stopped before moving them",
+                 with_id(message_id::kBusState));
       } else {
-        log(Priority::kCritical,
+        log_.log(
+            Priority::kCritical,
             bus + (state == BusState::kDown ? " is down" : " is bus-off") +
                 ": every move ended on it, moves on it are refused until it returns (check the link, the wiring, "
                 "termination)" +
@@ -607,13 +583,13 @@ void Daemon::handle_event(const Event& e) {
       break;
     }
     case Event::Type::kOtherMaster: {
-      log_limited(Priority::kCritical, "other master",
-                  "another master on " + config_.buses[e.bus].interface + ": " +
-                      (e.error_code == canopen::cob::kSync ? "a SYNC" : "an NMT command") + " (COB-ID " +
-                      canopen::cob_id_hex(e.error_code) +
-                      ") that jouled did not send; every moving axis ramps down. One bus has one master: stop the "
-                      "other one",
-                  with_id(message_id::kOtherMaster));
+      log_.limited(Priority::kCritical, "other master",
+                   "another master on " + config_.buses[e.bus].interface + ": " +
+                       (e.error_code == canopen::cob::kSync ? "a SYNC" : "an NMT command") + " (COB-ID " +
+                       canopen::cob_id_hex(e.error_code) +
+                       ") that jouled did not send; every moving axis ramps down. One bus has one master: stop the "
+                       "other one",
+                   with_id(message_id::kOtherMaster));
       broadcast({{"event", "other-master"}, {"bus", config_.buses[e.bus].name}, {"cob_id", e.error_code}});
       break;
     }
@@ -678,12 +654,12 @@ void Daemon::finish_record(const Event& e) {
           e.move_id, r.value("axis", std::string("?")).c_str(), result.c_str(), figure(r, "measured_copper_j"),
           figure(r, "predicted_copper_j"), figure(r, "measured_electrical_j"), figure(r, "elapsed_s"));
     }
-    LogFields fields = axis_fields(record_axes[k], message_id::kMoveEnded);
+    LogFields fields = log_.axis_fields(record_axes[k], message_id::kMoveEnded);
     fields.move = e.move_id;
     fields.result = result;
     fields.energy_j = figure(r, "measured_electrical_j");
     fields.has_energy = std::isfinite(fields.energy_j);
-    log(result == "completed" ? Priority::kInfo : Priority::kWarning, b, fields);
+    log_.log(result == "completed" ? Priority::kInfo : Priority::kWarning, b, fields);
   }
   Json all(records);
   Json event = {{"event", "move"}, {"move", e.move_id}, {"records", all}};
@@ -691,7 +667,7 @@ void Daemon::finish_record(const Event& e) {
   if (log_error) {
     log_problem = "cannot write " + moves_.path() + ": " + log_error.message() + "; " + std::to_string(moves_.held()) +
                   " lines held in memory and written when it can take them (joulectl energy has the records)";
-    log_limited(Priority::kError, "moves.jsonl", log_problem, with_id(message_id::kLogError));
+    log_.limited(Priority::kError, "moves.jsonl", log_problem, with_id(message_id::kLogError));
     event["log_error"] = log_problem;
   }
   broadcast(event);

@@ -43,17 +43,18 @@ void Daemon::write_brake(std::size_t axis, bool engage) {
   try {
     sdo_jobs(axis).push(kBrakeClient, Json{{"axis", axis}, {"engage", engage}}, std::move(r));
   } catch (const std::exception& e) {
-    log(Priority::kError, "axis '" + a.name + "': cannot queue the brake command: " + e.what(), axis_fields(axis));
+    log_.log(Priority::kError, "axis '" + a.name + "': cannot queue the brake command: " + e.what(),
+             log_.axis_fields(axis));
   }
 }
 
 void Daemon::brake_written(const Json& id, const Json& body) {
   const auto axis = id.value("axis", std::size_t{0});
   if (axis >= config_.axes.size() || body.value("ok", false)) return;
-  log(Priority::kCritical,
-      "axis '" + config_.axes[axis].name + "': the brake (0x60FE:01) could not be " +
-          (id.value("engage", true) ? "engaged" : "released") + ": " + body.value("error", std::string("?")),
-      axis_fields(axis));
+  log_.log(Priority::kCritical,
+           "axis '" + config_.axes[axis].name + "': the brake (0x60FE:01) could not be " +
+               (id.value("engage", true) ? "engaged" : "released") + ": " + body.value("error", std::string("?")),
+           log_.axis_fields(axis));
 }
 
 // Brings the brake axes in `axes` to rest, engages their brakes and then disables them (or, for
@@ -103,7 +104,7 @@ void Daemon::update_brakes() {
           b.phase = BrakePhase::kEngaged;
         } else if (b.phase == BrakePhase::kReleasing && now >= b.until) {
           b.phase = BrakePhase::kReleased;
-          log(Priority::kInfo, "axis '" + config_.axes[i].name + "': brake released", axis_fields(i));
+          log_.log(Priority::kInfo, "axis '" + config_.axes[i].name + "': brake released", log_.axis_fields(i));
         }
         break;
       case BrakePhase::kStopping:
@@ -119,13 +120,14 @@ void Daemon::update_brakes() {
         if (now >= b.until || !enabled(a)) {
           b.phase = BrakePhase::kEngaged;
           if (!stopping_) disable.axes |= AxisMask{1} << i;  // at the stop the shutdown disables them
-          log(Priority::kInfo, "axis '" + config_.axes[i].name + "': brake engaged, disabling", axis_fields(i));
+          log_.log(Priority::kInfo, "axis '" + config_.axes[i].name + "': brake engaged, disabling",
+                   log_.axis_fields(i));
         }
         break;
     }
   }
   if (disable.axes != 0 && !machine_->submit(disable)) {
-    log(Priority::kError, "the cycle's command queue is full: the braked axes are disabled at the next pass");
+    log_.log(Priority::kError, "the cycle's command queue is full: the braked axes are disabled at the next pass");
     for (std::size_t i = 0; i < brakes_.size(); ++i) {
       if (disable.axes & (AxisMask{1} << i)) brakes_[i].phase = BrakePhase::kEngaging;
     }

@@ -114,7 +114,7 @@ Daemon::Json Daemon::handle(ClientId, const Json&, const protocol::ConfirmPositi
   if (!machine_->submit(c)) throw std::runtime_error("the cycle's command queue is full; try again");
   for (std::size_t i = 0; i < config_.axes.size(); ++i) {
     if (c.axes & (AxisMask{1} << i))
-      log(Priority::kNotice, "axis '" + config_.axes[i].name + "': position confirmed by a client");
+      log_.log(Priority::kNotice, "axis '" + config_.axes[i].name + "': position confirmed by a client");
   }
   return {{"ok", true}};
 }

@@ -47,9 +47,10 @@ void Daemon::start_homing(AxisMask axes, std::optional<ClientId> client, const J
     HomingJob job;
     job.since = job.started = now;
     homing_.emplace(i, job);
-    log(Priority::kInfo,
+    log_.log(
+        Priority::kInfo,
         "axis '" + config_.axes[i].name + "': homing with method " + std::to_string(config_.axes[i].homing->method),
-        axis_fields(i));
+        log_.axis_fields(i));
   }
   homing_requests_.push_back({client, id, axes, Json::array()});
 }
@@ -65,8 +66,9 @@ bool Daemon::write_mode(std::size_t axis, drives::Mode mode) {
   try {
     sdo_jobs(axis).push(kHomingClient, Json{{"axis", axis}}, std::move(r));
   } catch (const std::exception& e) {  // the node's SDO queue is full
-    log(Priority::kError, "axis '" + config_.axes[axis].name + "': cannot queue the mode switch (0x6060): " + e.what(),
-        axis_fields(axis));
+    log_.log(Priority::kError,
+             "axis '" + config_.axes[axis].name + "': cannot queue the mode switch (0x6060): " + e.what(),
+             log_.axis_fields(axis));
     return false;
   }
   return true;
@@ -198,13 +200,13 @@ void Daemon::finish_homing(std::size_t axis) {
   const config::AxisConfig& a = config_.axes[axis];
   const double elapsed = std::chrono::duration<double>(Clock::now() - job.started).count();
   if (job.ok) {
-    log(Priority::kNotice,
-        "axis '" + a.name + "': homed (method " + std::to_string(a.homing->method) + ") in " +
-            profiles::format_number(std::round(elapsed * 100) / 100) + " s, at " +
-            profiles::format_number(job.position_rad) + " rad",
-        axis_fields(axis));
+    log_.log(Priority::kNotice,
+             "axis '" + a.name + "': homed (method " + std::to_string(a.homing->method) + ") in " +
+                 profiles::format_number(std::round(elapsed * 100) / 100) + " s, at " +
+                 profiles::format_number(job.position_rad) + " rad",
+             log_.axis_fields(axis));
   } else {
-    log(Priority::kError, "axis '" + a.name + "': homing failed: " + job.error, axis_fields(axis));
+    log_.log(Priority::kError, "axis '" + a.name + "': homing failed: " + job.error, log_.axis_fields(axis));
   }
   Json result = {{"axis", a.name}, {"homed", job.ok}, {"elapsed_s", elapsed}};
   if (job.ok) result["position_rad"] = job.position_rad;

@@ -112,8 +112,8 @@ Daemon::Json Daemon::handle(ClientId client, const Json& id, const protocol::Ide
   job.torque_constant_nm_a = motor.torque_constant_nm_a;
   identify_ = std::move(job);
   machine_->sample_axes(AxisMask{1} << r.axis);
-  log(Priority::kNotice, "axis '" + a.name + "': identifying: 8 moves of " + g(std::abs(target - start)) +
-                             " rad from " + g(start) + " rad, about " + g(total) + " s");
+  log_.log(Priority::kNotice, "axis '" + a.name + "': identifying: 8 moves of " + g(std::abs(target - start)) +
+                                  " rad from " + g(start) + " rad, about " + g(total) + " s");
   try {
     identify_next();
   } catch (...) {
@@ -191,11 +191,11 @@ void Daemon::identify_abort(const std::string& why) {
     c.type = Command::Type::kStop;
     c.axes = AxisMask{1} << identify_->axis;
     if (!machine_->submit(c))
-      log(Priority::kError,
-          "axis '" + config_.axes[identify_->axis].name +
-              "': cannot stop the identification move: the cycle's command queue is full; it ends by itself");
+      log_.log(Priority::kError,
+               "axis '" + config_.axes[identify_->axis].name +
+                   "': cannot stop the identification move: the cycle's command queue is full; it ends by itself");
   }
-  log(Priority::kWarning, "axis '" + name + "': identification abandoned: " + why);
+  log_.log(Priority::kWarning, "axis '" + name + "': identification abandoned: " + why);
   if (identify_->client)
     reply(*identify_->client, identify_->id,
           protocol::error_body("identification of '" + name + "' abandoned: " + why));
@@ -282,11 +282,11 @@ void Daemon::identify_finish() {
   }
   body["ok"] = ok;
   body["applied"] = applied;
-  log(f.problem.empty() ? Priority::kNotice : Priority::kWarning,
-      "axis '" + a.name + "': identified J " + g(f.inertia_kg_m2) + " ± " + g(f.inertia_stderr) + " kg·m², b " +
-          g(f.viscous_nm_s_rad) + " ± " + g(f.viscous_stderr) + ", τc " + g(f.coulomb_nm) + " ± " +
-          g(f.coulomb_stderr) + " N·m, τL " + g(f.load_nm) + " ± " + g(f.load_stderr) + " N·m, R² " + g(f.r2) +
-          (f.problem.empty() ? "" : "; " + f.problem) + (applied ? "; the planner now uses it" : ""));
+  log_.log(f.problem.empty() ? Priority::kNotice : Priority::kWarning,
+           "axis '" + a.name + "': identified J " + g(f.inertia_kg_m2) + " ± " + g(f.inertia_stderr) + " kg·m², b " +
+               g(f.viscous_nm_s_rad) + " ± " + g(f.viscous_stderr) + ", τc " + g(f.coulomb_nm) + " ± " +
+               g(f.coulomb_stderr) + " N·m, τL " + g(f.load_nm) + " ± " + g(f.load_stderr) + " N·m, R² " + g(f.r2) +
+               (f.problem.empty() ? "" : "; " + f.problem) + (applied ? "; the planner now uses it" : ""));
   if (j.client) reply(*j.client, j.id, body);
 }
 

@@ -31,7 +31,7 @@ constexpr auto kEnableWait = std::chrono::seconds{10};
 }  // namespace
 
 Daemon::Daemon(config::Config config) : config_(std::move(config)) {
-  journal_ = Journal::stderr_is_journal();
+  log_.use_journal_if_connected();
   brakes_.resize(config_.axes.size());
   for (const auto& a : config_.axes) axis_names_.push_back(a.name);
 }
@@ -42,7 +42,7 @@ Daemon::~Daemon() {
 }
 
 int Daemon::run() {
-  for (const auto& w : config_.warnings) log(Priority::kWarning, w);
+  for (const auto& w : config_.warnings) log_.log(Priority::kWarning, w);
   // Signals are taken through a signalfd in the worker loop; the RT thread inherits the mask.
   sigset_t mask;
   sigemptyset(&mask);
@@ -80,8 +80,8 @@ int Daemon::run() {
                   config_.buses[b].interface.c_str(), buses_[b].kernel_sync ? "the kernel (CAN_BCM)" : "user space");
     ready += one;
   }
-  log(Priority::kInfo, std::string("ready: ") + ready + ", control socket " + config_.control.socket,
-      with_id(message_id::kReady));
+  log_.log(Priority::kInfo, std::string("ready: ") + ready + ", control socket " + config_.control.socket,
+           with_id(message_id::kReady));
   notify_.ready(ready);
   loop();
   return 0;
@@ -122,7 +122,7 @@ void Daemon::open_buses() {
     if (bc.simulated()) {
       notify_.status("starting the simulated drives");
       link.simulation = std::make_unique<Simulation>(config_, b);
-      log(Priority::kNotice, "bus '" + bc.name + "' is simulated: " + link.simulation->describe());
+      log_.log(Priority::kNotice, "bus '" + bc.name + "' is simulated: " + link.simulation->describe());
     }
     link.worker_bus = open_bus(b, false);
     link.rt = open_bus(b, true);
@@ -213,8 +213,8 @@ void Daemon::wait_for_boot() {
     }
     for (std::size_t b = 0; b < n; ++b) {
       if (!missing[b].empty() && attempt == 0)
-        log(Priority::kWarning, "no boot-up yet from " + std::to_string(missing[b].size()) + " node(s) on " +
-                                    config_.buses[b].interface + "; resetting them again");
+        log_.log(Priority::kWarning, "no boot-up yet from " + std::to_string(missing[b].size()) + " node(s) on " +
+                                         config_.buses[b].interface + "; resetting them again");
     }
   }
   for (std::size_t b = 0; b < n; ++b) {
@@ -300,8 +300,8 @@ void Daemon::start_cycle() {
         if (bc.sync == config::BusConfig::SyncSource::kKernel) {
           throw std::runtime_error("bus '" + bc.name + "': sync is kernel but " + e.what());
         }
-        log(Priority::kWarning,
-            bc.interface + ": SYNC from user space: " + e.what() + "; a late cycle then delays its SYNC");
+        log_.log(Priority::kWarning,
+                 bc.interface + ": SYNC from user space: " + e.what() + "; a late cycle then delays its SYNC");
       }
     }
     setup.kernel_sync = link.kernel_sync != nullptr;
@@ -335,7 +335,7 @@ void Daemon::start_cycle() {
     }
   }
   rt_ = std::make_unique<RealtimeThread>(*machine_, rto);
-  for (const auto& w : rt_->warnings()) log(Priority::kWarning, w);
+  for (const auto& w : rt_->warnings()) log_.log(Priority::kWarning, w);
 }
 
 // Drive setup over SDO on `bus`: blocking, and it touches nothing of the daemon's, so that a
@@ -447,14 +447,14 @@ Configured setup_axis(canopen::Bus& bus, const config::AxisConfig& a, const conf
 
 void Daemon::apply(std::size_t i, const Configured& c) {
   const config::AxisConfig& a = config_.axes[i];
-  for (const auto& [priority, message] : c.notes) log(priority, message, axis_fields(i));
+  for (const auto& [priority, message] : c.notes) log_.log(priority, message, log_.axis_fields(i));
   units_[i] = c.units;
   current_feedback_[i] = c.current_feedback;
   quick_stop_[i] = c.quick_stop ? 1 : 0;
-  log(Priority::kInfo,
-      "axis '" + a.name + "' (node " + std::to_string(a.node) + ", " + std::string(drives::to_string(a.mode)) +
-          "): configured",
-      axis_fields(i));
+  log_.log(Priority::kInfo,
+           "axis '" + a.name + "' (node " + std::to_string(a.node) + ", " + std::string(drives::to_string(a.mode)) +
+               "): configured",
+           log_.axis_fields(i));
 }
 
 void Daemon::configure(std::size_t i) {
@@ -488,12 +488,12 @@ void Daemon::enable_all() {
                                  drives::describe(e.failure, drives::EnablerConfig{}.state_timeout));
       }
       if (e.type == Event::Type::kEmcy) {
-        LogFields fields = axis_fields(e.axis, message_id::kEmcy);
+        LogFields fields = log_.axis_fields(e.axis, message_id::kEmcy);
         fields.emcy = e.error_code;
-        log(Priority::kWarning,
-            "axis '" + config_.axes[e.axis].name + "': EMCY " + canopen::hex16(e.error_code) + " " +
-                canopen::error_code_name(e.error_code),
-            fields);
+        log_.log(Priority::kWarning,
+                 "axis '" + config_.axes[e.axis].name + "': EMCY " + canopen::hex16(e.error_code) + " " +
+                     canopen::error_code_name(e.error_code),
+                 fields);
       }
     }
     ::usleep(5000);

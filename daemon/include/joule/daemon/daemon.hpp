@@ -27,6 +27,7 @@
 #include "joule/daemon/control_protocol.hpp"
 #include "joule/daemon/control_server.hpp"
 #include "joule/daemon/cycle.hpp"
+#include "joule/daemon/jouled_log.hpp"
 #include "joule/daemon/journal.hpp"
 #include "joule/daemon/logs.hpp"
 #include "joule/daemon/machine.hpp"
@@ -190,9 +191,6 @@ class Daemon final : private ControlHandler {
   std::vector<const Status*> bus_statuses() const;
   void reply(ClientId client, const Json& id, const Json& body);
   void broadcast(const Json& event);
-  void log(Priority priority, const std::string& message, const LogFields& fields = {});
-  LogFields axis_fields(std::size_t axis, std::string_view message_id = {}) const;
-  bool journal_ = false;  // stderr is the journal: entries with fields
   // Every NMT command jouled sends, so that the bus's cycle can tell it from another master's.
   std::error_code send_nmt(std::size_t bus, canopen::NmtCommand command, unsigned node);
   // The bus a client names (empty: the one bus, or the one that has the node); throws with the
@@ -220,6 +218,7 @@ class Daemon final : private ControlHandler {
   std::map<std::size_t, Reconfigure> reconfigure_;  // axes that booted again, until configured
 
   config::Config config_;
+  JouledLog log_{config_};
   std::vector<std::string> axis_names_;  // config_.axes' names, in order, for the protocol
   Notifier notify_;
   std::unique_ptr<ControlServer> control_;
@@ -265,9 +264,6 @@ class Daemon final : private ControlHandler {
   std::unique_ptr<Metrics> metrics_;  // counters for metrics.textfile (always kept)
   Clock::time_point next_metrics_{};
   void write_metrics(bool now);
-  LogLimiter limiter_;
-  // A line of a kind that may repeat fast (EMCY, faults, feedback), through the limiter.
-  void log_limited(Priority priority, const std::string& key, const std::string& message, const LogFields& fields = {});
   std::map<std::uint32_t, InFlight> in_flight_;
   std::uint32_t next_move_id_ = 1;
   std::vector<Waiter> waiters_;
