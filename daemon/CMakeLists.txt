@@ -26,7 +26,7 @@ add_library(joule_daemon
   src/daemon.cpp
   src/daemon_control.cpp
   src/daemon_identify.cpp
-  src/daemon_brakes.cpp src/daemon_homing.cpp
+  src/daemon_homing.cpp
   src/jouled_log.cpp src/sdo_port.cpp src/brakes.cpp)
 add_library(joule::daemon ALIAS joule_daemon)
 target_include_directories(joule_daemon PUBLIC include)

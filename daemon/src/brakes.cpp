@@ -119,7 +119,8 @@ void BrakeSequencer::update(const Status& s, Clock::time_point now) {
     const config::BrakeConfig& c = config_.axes[i].brake;
     switch (b.phase) {
       case Phase::kEngaged:
-        if (enabled(a) && !shutdown_ && !a.needs_setup) {
+        if (!enabled(a)) b.disabling = false;
+        if (enabled(a) && !b.disabling && !shutdown_ && !a.needs_setup) {
           write(i, false);
           b.phase = Phase::kReleasing;
           b.until = now + c.release_delay;
@@ -153,10 +154,17 @@ void BrakeSequencer::update(const Status& s, Clock::time_point now) {
         break;
     }
   }
-  if (disable.axes != 0 && !cycle_.submit(disable)) {
-    log_.log(Priority::kError, "the cycle's command queue is full: the braked axes are disabled at the next pass");
+  if (disable.axes != 0) {
+    const bool sent = cycle_.submit(disable);
+    if (!sent)
+      log_.log(Priority::kError, "the cycle's command queue is full: the braked axes are disabled at the next pass");
     for (std::size_t i = 0; i < brakes_.size(); ++i) {
-      if ((disable.axes & bit(i)) != 0) brakes_[i].phase = Phase::kEngaging;
+      if ((disable.axes & bit(i)) == 0) continue;
+      if (sent) {
+        brakes_[i].disabling = true;
+      } else {
+        brakes_[i].phase = Phase::kEngaging;
+      }
     }
   }
   // jouled's stop waits for the brakes before it disables everything; a full queue takes the

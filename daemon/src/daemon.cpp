@@ -188,7 +188,7 @@ void Daemon::loop() {
     if (fds[0].revents) handle_signals();
     for (BusLink& b : buses_) b.worker->process(Clock::now());
     run_sdo_jobs();
-    if (!brakes_.empty()) update_brakes();
+    brakes_->update(machine_->status(), Clock::now());
     update_homing();
     control_->handle(fds, *this);
     handle_events();
@@ -268,22 +268,7 @@ void Daemon::handle_signals() {
       log_.log(Priority::kInfo, "stopping: ramping moving axes down and disabling the drives",
                with_id(message_id::kStopping));
       // Axes with a brake come to rest and are held until it has engaged; then all are disabled.
-      AxisMask braked = 0;
-      std::chrono::milliseconds longest{0};
-      for (std::size_t i = 0; i < config_.axes.size(); ++i) {
-        if (!has_brake(i)) continue;
-        braked |= AxisMask{1} << i;
-        longest = std::max(longest, config_.axes[i].brake.engage_delay);
-      }
-      try {
-        engage_then_disable(braked);
-      } catch (const std::exception& e) {
-        log_.log(Priority::kError, std::string("stopping: ") + e.what());
-      }
-      shutdown_pending_ = true;
-      brake_deadline_ = Clock::now() + longest + std::chrono::seconds{5};  // the stop ramp and the brake
-      stop_deadline_ = brake_deadline_ + kShutdownTimeout;
-      update_brakes();
+      stop_deadline_ = brakes_->begin_shutdown(machine_->status(), Clock::now()) + kShutdownTimeout;
     }
   }
 }

@@ -88,11 +88,8 @@ Daemon::Json Daemon::handle(ClientId client, const Json& id, const protocol::Axe
   c.axes = r.axes;
   if (r.type == Command::Type::kDisable) {
     // An axis with a brake comes to rest and is held until the brake has engaged.
-    AxisMask braked = 0;
-    for (std::size_t i = 0; i < config_.axes.size(); ++i) {
-      if ((c.axes & (AxisMask{1} << i)) != 0 && has_brake(i)) braked |= AxisMask{1} << i;
-    }
-    engage_then_disable(braked);
+    const AxisMask braked = brakes_->braked(c.axes);
+    brakes_->stop_then_disable(braked, machine_->status());
     c.axes &= ~braked;
   }
   if (c.axes != 0 && !machine_->submit(c)) throw std::runtime_error("the cycle's command queue is full; try again");
@@ -122,7 +119,7 @@ Daemon::Json Daemon::handle(ClientId, const Json&, const protocol::ConfirmPositi
 Daemon::Json Daemon::handle(ClientId client, const Json& id, const protocol::MoveCommand& r, bool& deferred) {
   PlannedMove plan = plan_move(config_, machine_->status(), r.move);
   for (const PlannedAxis& p : plan.axes) {
-    if (std::string why = brake_refusal(p.index); !why.empty()) throw std::runtime_error(why);
+    if (std::string why = brakes_->refusal(p.index); !why.empty()) throw std::runtime_error(why);
   }
   const std::uint32_t move_id = next_move_id_++;
   if (!submit_move(plan, move_id)) throw std::runtime_error("the cycle's command queue is full; try again");
@@ -210,7 +207,7 @@ void Daemon::run_sdo_jobs() {
         *buses_[b].worker, [this, b](canopen::NodeId node) { return reconfiguring(b, node); }, Clock::now(),
         [this](ClientId client, const Json& id, const Json& body) {
           if (client == kBrakeClient) {
-            brake_written(id, body);
+            brake_sdo_->completed(id, body);
           } else if (client == kHomingClient) {
             homing_written(id, body);
           } else {
@@ -299,10 +296,7 @@ Daemon::Json Daemon::status_json() {
                     {"last_error_code", canopen::hex16(a.last_error_code)},
                     {"copper_j", a.copper_j},
                     {"electrical_j", a.electrical_j}});
-    if (has_brake(i)) {
-      static constexpr const char* kBrake[] = {"engaged", "releasing", "released", "stopping", "engaging"};
-      axes.back()["brake"] = kBrake[static_cast<int>(brakes_[i].phase)];
-    }
+    if (brakes_->has_brake(i)) axes.back()["brake"] = BrakeSequencer::to_string(brakes_->phase(i));
   }
   Json buses = Json::array();
   for (std::size_t b = 0; b < buses_.size(); ++b) buses.push_back(bus_json(b, machine_->bus_status(b)));

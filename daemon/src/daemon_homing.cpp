@@ -82,7 +82,7 @@ void Daemon::update_homing() {
     if (job.step != HomingJob::Step::kWaiting) continue;
     const AxisStatus& a = s.axes[axis];
     const bool ready = a.state == drives::State::kOperationEnabled && a.enable == drives::EnableStatus::kEnabled &&
-                       a.phase == Phase::kHolding && !a.lost && !a.needs_setup && brake_refusal(axis).empty();
+                       a.phase == Phase::kHolding && !a.lost && !a.needs_setup && brakes_->refusal(axis).empty();
     if (ready && !stopping_) {
       if (write_mode(axis, drives::Mode::kHoming)) {
         job.step = HomingJob::Step::kToHoming;
@@ -95,7 +95,7 @@ void Daemon::update_homing() {
     } else if (now - job.since > kReadyWait) {
       job.error = "not ready to home within " + std::to_string(kReadyWait.count()) + " s (state " +
                   std::string(drives::to_string(a.state)) + ", phase " + std::string(to_string(a.phase)) +
-                  (brake_refusal(axis).empty() ? "" : ", " + brake_refusal(axis)) + ")";
+                  (brakes_->refusal(axis).empty() ? "" : ", " + brakes_->refusal(axis)) + ")";
     }
   }
   // The cycle's commands: one for the axes that are in homing mode, one for those back, one pair

@@ -78,7 +78,7 @@ Daemon::Json Daemon::handle(ClientId client, const Json& id, const protocol::Ide
   }
   if (s.phase != Phase::kHolding) throw std::runtime_error("axis '" + a.name + "' is moving: stop it first");
   // The excitation is moves like a client's: the same gates.
-  if (std::string why = brake_refusal(r.axis); !why.empty()) throw std::runtime_error(why);
+  if (std::string why = brakes_->refusal(r.axis); !why.empty()) throw std::runtime_error(why);
   if (!s.homed) throw std::runtime_error("axis '" + a.name + "' is not homed: joulectl home " + a.name + " first");
   if (!(a.motor.model.torque_constant_nm_a > 0)) {
     throw std::runtime_error("axis '" + a.name + "': motor.torque_constant is needed to turn current into torque");

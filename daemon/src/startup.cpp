@@ -32,7 +32,6 @@ constexpr auto kEnableWait = std::chrono::seconds{10};
 
 Daemon::Daemon(config::Config config) : config_(std::move(config)) {
   log_.use_journal_if_connected();
-  brakes_.resize(config_.axes.size());
   for (const auto& a : config_.axes) axis_names_.push_back(a.name);
 }
 
@@ -314,6 +313,11 @@ void Daemon::start_cycle() {
     rto.lanes.push_back(lane);
   }
   machine_ = std::make_unique<Machine>(std::move(cycles), axes, config_.stop_all_on_fault);
+  brake_sdo_ = std::make_unique<SdoPort>(
+      kBrakeClient, [this](std::size_t axis) -> SdoJobQueue& { return sdo_jobs(axis); },
+      [this](std::size_t axis) { return static_cast<canopen::NodeId>(config_.axes[axis].node); });
+  brakes_ = std::make_unique<BrakeSequencer>(config_, *machine_, *brake_sdo_, log_);
+  brake_sdo_->deliver_to([this](const SdoCompletion& done) { brakes_->written(done); });
   machine_->assume_booted(Clock::now());  // a node silent from now on is lost after its timeout
   for (const auto& a : config_.axes) send_nmt(a.bus, canopen::NmtCommand::kStart, a.node);
 

@@ -53,6 +53,9 @@ class BrakeSequencer {
   struct Brake {
     Phase phase = Phase::kEngaged;
     Clock::time_point until{};
+    // Its disable went to the cycle: until the status shows it disabled, an enabled status is
+    // the old one, not a new enable to release the brake for.
+    bool disabling = false;
   };
   void write(std::size_t axis, bool engage);
   const std::string& name(std::size_t axis) const { return config_.axes[axis].name; }

@@ -24,6 +24,7 @@
 #include "joule/canopen/master.hpp"
 #include "joule/canopen/socketcan_bus.hpp"
 #include "joule/config/config.hpp"
+#include "joule/daemon/brakes.hpp"
 #include "joule/daemon/control_protocol.hpp"
 #include "joule/daemon/control_server.hpp"
 #include "joule/daemon/cycle.hpp"
@@ -37,6 +38,7 @@
 #include "joule/daemon/planner.hpp"
 #include "joule/daemon/rt_thread.hpp"
 #include "joule/daemon/sdo_jobs.hpp"
+#include "joule/daemon/sdo_port.hpp"
 #include "joule/daemon/simulation.hpp"
 #include "joule/profiles/identify.hpp"
 
@@ -244,23 +246,10 @@ class Daemon final : private ControlHandler {
   std::vector<drives::DriveUnits> units_;
   MoveLog moves_;
   LogFile trace_csv_, trace_candump_;
-  // Holding brakes (daemon_brakes.cpp).
-  enum class BrakePhase : std::uint8_t { kEngaged, kReleasing, kReleased, kStopping, kEngaging };
-  struct BrakeState {
-    BrakePhase phase = BrakePhase::kEngaged;
-    Clock::time_point until{};
-  };
-  static constexpr ClientId kBrakeClient = ~ClientId{0};  // the brake's SDO writes in the job queue
-  std::vector<BrakeState> brakes_;
-  bool shutdown_pending_ = false;  // jouled's stop waits for the brakes before disabling
-  Clock::time_point brake_deadline_{};
-  bool has_brake(std::size_t axis) const;
-  std::string brake_refusal(std::size_t axis) const;
-  void write_brake(std::size_t axis, bool engage);
-  void brake_written(const Json& id, const Json& body);
-  void engage_then_disable(AxisMask axes);
-  bool brakes_busy() const;
-  void update_brakes();
+  // Holding brakes, their SDO writes under a client id of their own.
+  static constexpr ClientId kBrakeClient = ~ClientId{0};
+  std::unique_ptr<SdoPort> brake_sdo_;
+  std::unique_ptr<BrakeSequencer> brakes_;
   std::unique_ptr<Metrics> metrics_;  // counters for metrics.textfile (always kept)
   Clock::time_point next_metrics_{};
   void write_metrics(bool now);

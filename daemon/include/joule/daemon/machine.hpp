@@ -12,10 +12,11 @@
 #include <vector>
 
 #include "joule/daemon/cycle.hpp"
+#include "joule/daemon/ports.hpp"
 
 namespace joule::daemon {
 
-class Machine {
+class Machine final : public CommandSink, public StatusView {
  public:
   using TimePoint = Cycle::TimePoint;
 
@@ -39,13 +40,13 @@ class Machine {
 
   // --- the worker side
   // Every bus the command names gets its part; false (nothing sent) when a queue is full.
-  [[nodiscard]] bool submit(const Command& command) noexcept;
+  [[nodiscard]] bool submit(const Command& command) noexcept override;
   bool next_event(Event& out) noexcept;  // round robin over the buses; axis in configuration order
   bool next_trace(TraceSample& out) noexcept;
   void sample_axes(AxisMask axes) noexcept;
   // Every axis in configuration order; the bus figures are the worst over the buses (bus state),
   // their sums (counters) or their minimum (cycles: every bus must make progress).
-  const Status& status() noexcept;
+  const Status& status() noexcept override;
   // A bus's own, as of the last status().
   const Status& bus_status(std::size_t bus) const noexcept { return *buses_[bus].last; }
   void assume_booted(TimePoint now) noexcept;

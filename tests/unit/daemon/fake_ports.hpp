@@ -1,0 +1,82 @@
+#pragma once
+// Fakes of the daemon's ports for its components' tests: a command sink that records what it was
+// given (and can be full), an SDO writer whose writes are completed by the test (or refused), a
+// logger that keeps its lines, and a status the test sets axis by axis.
+
+#include <deque>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "joule/daemon/ports.hpp"
+
+namespace joule::daemon::testing {
+
+class FakeCycle final : public CommandSink, public StatusView {
+ public:
+  explicit FakeCycle(std::size_t axes) { status_.axis_count = static_cast<std::uint8_t>(axes); }
+  bool submit(const Command& c) noexcept override {
+    if (full) return false;
+    commands.push_back(c);
+    return true;
+  }
+  const Status& status() noexcept override { return status_; }
+  AxisStatus& axis(std::size_t i) { return status_.axes[i]; }
+  // An axis enabled and at rest, as the cycle reports it.
+  void enable(std::size_t i) {
+    axis(i).state = drives::State::kOperationEnabled;
+    axis(i).enable = drives::EnableStatus::kEnabled;
+    axis(i).phase = Phase::kHolding;
+  }
+  void disable(std::size_t i) {
+    axis(i).state = drives::State::kSwitchOnDisabled;
+    axis(i).enable = drives::EnableStatus::kIdle;
+  }
+  // The commands of one type taken so far.
+  std::vector<Command> of(Command::Type type) const {
+    std::vector<Command> out;
+    for (const Command& c : commands)
+      if (c.type == type) out.push_back(c);
+    return out;
+  }
+  bool full = false;
+  std::vector<Command> commands;
+
+ private:
+  Status status_{};
+};
+
+class FakeSdo final : public SdoWriter {
+ public:
+  bool write(const SdoWrite& w) override {
+    if (full) return false;
+    queued.push_back(w);
+    return true;
+  }
+  // The oldest queued write ends, as the drive answered it.
+  SdoCompletion complete(bool ok, std::string error = {}) {
+    SdoCompletion c{queued.front(), ok, std::move(error)};
+    queued.pop_front();
+    return c;
+  }
+  bool full = false;
+  std::deque<SdoWrite> queued;
+};
+
+class FakeLog final : public Logger {
+ public:
+  void log(Priority p, const std::string& m, std::size_t axis) override { lines.push_back({p, m, axis}); }
+  struct Line {
+    Priority priority;
+    std::string message;
+    std::size_t axis;
+  };
+  bool has(Priority p, const std::string& part) const {
+    for (const Line& l : lines)
+      if (l.priority == p && l.message.find(part) != std::string::npos) return true;
+    return false;
+  }
+  std::vector<Line> lines;
+};
+
+}  // namespace joule::daemon::testing
