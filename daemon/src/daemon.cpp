@@ -189,7 +189,7 @@ void Daemon::loop() {
     for (BusLink& b : buses_) b.worker->process(Clock::now());
     run_sdo_jobs();
     brakes_->update(machine_->status(), Clock::now());
-    update_homing();
+    homing_->update(machine_->status(), Clock::now(), stopping_);
     control_->handle(fds, *this);
     handle_events();
     if (!stopping_) retry_reconfigurations();
@@ -580,7 +580,7 @@ void Daemon::handle_event(const Event& e) {
     }
     case Event::Type::kShutdownComplete: break;
     case Event::Type::kHomingFinished:
-    case Event::Type::kHomingRefused: homing_event(e); break;
+    case Event::Type::kHomingRefused: homing_->on_event(e, Clock::now()); break;
   }
 }
 

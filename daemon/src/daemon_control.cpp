@@ -46,9 +46,7 @@ void Daemon::on_close(ClientId client) {
     if (f.client == client) f.client.reset();
   }
   std::erase_if(waiters_, [&](const Waiter& w) { return w.client == client; });
-  for (HomingRequest& r : homing_requests_) {
-    if (r.client == client) r.client.reset();  // the homing goes on; nobody is answered
-  }
+  homing_->forget(client);                                   // the homing goes on; nobody is answered
   for (BusLink& b : buses_) b.sdo_jobs.drop_client(client);  // one already on the bus finishes; the others are dropped
   if (identify_ && identify_->client == client) {
     identify_->client.reset();
@@ -196,6 +194,12 @@ Daemon::Json Daemon::handle(ClientId client, const Json& id, const protocol::Wat
   return {{"ok", true}, {"watching", true}, {"period_ms", r.period.count()}};
 }
 
+Daemon::Json Daemon::handle(ClientId client, const Json& id, const protocol::Home& r, bool& deferred) {
+  homing_->request(r.axes, client, id, machine_->status(), Clock::now());
+  deferred = true;
+  return {};
+}
+
 Daemon::Json Daemon::handle(ClientId client, const Json&, const protocol::Unwatch&, bool&) {
   watchers_.erase(client);
   return {{"ok", true}, {"watching", false}};
@@ -209,7 +213,7 @@ void Daemon::run_sdo_jobs() {
           if (client == kBrakeClient) {
             brake_sdo_->completed(id, body);
           } else if (client == kHomingClient) {
-            homing_written(id, body);
+            homing_sdo_->completed(id, body);
           } else {
             reply(client, id, body);
           }

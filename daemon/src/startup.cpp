@@ -70,7 +70,7 @@ int Daemon::run() {
   for (std::size_t i = 0; i < config_.axes.size(); ++i) {
     if (config_.axes[i].homing && config_.axes[i].homing->on_start) home_now |= AxisMask{1} << i;
   }
-  if (home_now != 0) start_homing(home_now, std::nullopt, nullptr);
+  if (home_now != 0) homing_->start(home_now, std::nullopt, nullptr, Clock::now());
   std::string ready = std::to_string(config_.axes.size()) + " axes enabled";
   for (std::size_t b = 0; b < config_.buses.size(); ++b) {
     char one[200];
@@ -318,6 +318,13 @@ void Daemon::start_cycle() {
       [this](std::size_t axis) { return static_cast<canopen::NodeId>(config_.axes[axis].node); });
   brakes_ = std::make_unique<BrakeSequencer>(config_, *machine_, *brake_sdo_, log_);
   brake_sdo_->deliver_to([this](const SdoCompletion& done) { brakes_->written(done); });
+  homing_sdo_ = std::make_unique<SdoPort>(
+      kHomingClient, [this](std::size_t axis) -> SdoJobQueue& { return sdo_jobs(axis); },
+      [this](std::size_t axis) { return static_cast<canopen::NodeId>(config_.axes[axis].node); });
+  homing_ = std::make_unique<HomingCoordinator>(
+      config_, *machine_, *homing_sdo_, log_, *brakes_,
+      [this](ClientId client, const Json& id, const Json& body) { reply(client, id, body); });
+  homing_sdo_->deliver_to([this](const SdoCompletion& done) { homing_->written(done, Clock::now()); });
   machine_->assume_booted(Clock::now());  // a node silent from now on is lost after its timeout
   for (const auto& a : config_.axes) send_nmt(a.bus, canopen::NmtCommand::kStart, a.node);
 

@@ -28,6 +28,7 @@
 #include "joule/daemon/control_protocol.hpp"
 #include "joule/daemon/control_server.hpp"
 #include "joule/daemon/cycle.hpp"
+#include "joule/daemon/homing_coordinator.hpp"
 #include "joule/daemon/jouled_log.hpp"
 #include "joule/daemon/journal.hpp"
 #include "joule/daemon/logs.hpp"
@@ -133,37 +134,6 @@ class Daemon final : private ControlHandler {
   Json handle(ClientId client, const Json& id, const protocol::Unwatch& r, bool& deferred);
   Json handle(ClientId client, const Json& id, const protocol::Identify& r, bool& deferred);
   Json handle(ClientId client, const Json& id, const protocol::Home& r, bool& deferred);
-  // homing (daemon_homing.cpp): per axis, the drive switched to homing mode over SDO, the cycle's
-  // homing, the drive switched back; a request is answered when all its axes have ended.
-  struct HomingJob {
-    // kStart: in homing mode, for the cycle's next kHome; kDone: back, for its next kHomeDone
-    // (one command per loop pass for every axis that got there: the cycle's queue is short).
-    // kClosing: kHomeDone is in the cycle's queue; the answer waits until its status shows the
-    // axis out of homing, so that a status right after it agrees.
-    enum class Step : std::uint8_t { kWaiting, kToHoming, kStart, kHoming, kBack, kDone, kClosing };
-    Step step = Step::kWaiting;
-    Clock::time_point since{};
-    Clock::time_point started{};
-    bool ok = false;
-    bool mode_back = false;  // the streaming mode was restored
-    std::string error;       // why it failed
-    double position_rad = 0.0;
-  };
-  struct HomingRequest {
-    std::optional<ClientId> client;
-    Json id;
-    AxisMask axes = 0;
-    Json results = Json::array();
-  };
-  static constexpr ClientId kHomingClient = ~ClientId{0} - 1;  // the homing's SDO writes
-  std::map<std::size_t, HomingJob> homing_;
-  std::vector<HomingRequest> homing_requests_;
-  void start_homing(AxisMask axes, std::optional<ClientId> client, const Json& id);
-  void update_homing();
-  void homing_event(const Event& e);
-  void homing_written(const Json& id, const Json& body);
-  bool write_mode(std::size_t axis, drives::Mode mode);  // false (logged): the node's SDO queue is full
-  void finish_homing(std::size_t axis);
   // identification (daemon_identify.cpp): excitation moves one after the other, the drive's
   // samples collected by their index, then the fit, its plot, and the answer.
   struct IdentifyJob {
@@ -250,6 +220,9 @@ class Daemon final : private ControlHandler {
   static constexpr ClientId kBrakeClient = ~ClientId{0};
   std::unique_ptr<SdoPort> brake_sdo_;
   std::unique_ptr<BrakeSequencer> brakes_;
+  static constexpr ClientId kHomingClient = ~ClientId{0} - 1;  // the homing's SDO writes
+  std::unique_ptr<SdoPort> homing_sdo_;
+  std::unique_ptr<HomingCoordinator> homing_;
   std::unique_ptr<Metrics> metrics_;  // counters for metrics.textfile (always kept)
   Clock::time_point next_metrics_{};
   void write_metrics(bool now);
