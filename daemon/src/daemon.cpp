@@ -216,9 +216,7 @@ void Daemon::loop() {
   }
   handle_events();
   drain_traces();
-  for (auto& [id, f] : in_flight_) {
-    if (f.client) reply(*f.client, f.request_id, {{"ok", false}, {"error", "jouled stopped before the move ended"}});
-  }
+  tracker_->abandon("jouled stopped before the move ended");
   moves_.close();
   trace_csv_.close();
   trace_candump_.close();
@@ -354,47 +352,8 @@ void Daemon::handle_event(const Event& e) {
   const std::string who =
       "axis '" + name + "' (node " + (name.empty() ? "?" : std::to_string(config_.axes[e.axis].node)) + ")";
   switch (e.type) {
-    case Event::Type::kMoveFinished: finish_record(e); break;
-    case Event::Type::kMoveRefused: {
-      auto it = in_flight_.find(e.move_id);
-      if (it == in_flight_.end()) break;
-      InFlight& f = it->second;
-      const std::string why =
-          "move refused by the cycle: axis '" + config_.axes[e.axis].name + "': " + std::string(to_string(e.reason));
-      // Over several buses, the others may have started it: they ramp down, and the move ends
-      // (refused) with their records.
-      AxisMask started = 0;
-      for (std::size_t k = 0; k < f.plan.axes.size(); ++k) {
-        const std::size_t i = f.plan.axes[k].index;
-        if (bus_of(i) == e.bus) {
-          f.records[k] = Json{{"axis", config_.axes[i].name}, {"result", "refused"}, {"reason", why}};
-        } else if (!f.records[k]) {
-          started |= AxisMask{1} << i;
-        }
-      }
-      if (f.refused.empty()) f.refused = why;
-      if (started != 0) {
-        Command stop;
-        stop.type = Command::Type::kStop;
-        stop.axes = started;
-        if (!machine_->submit(stop))
-          log_.log(Priority::kError, "move " + std::to_string(e.move_id) +
-                                         ": cannot stop its other axes: the cycle's command queue is full");
-        break;
-      }
-      const bool logged = std::any_of(f.records.begin(), f.records.end(),
-                                      [](const auto& r) { return r && r->value("result", "") != "refused"; });
-      if (logged) {
-        Event last = e;
-        last.type = Event::Type::kMoveFinished;
-        finish_record(last);  // every record is in: what ran is logged, the answer says why
-        break;
-      }
-      if (f.client) reply(*f.client, f.request_id, {{"ok", false}, {"error", f.refused}});
-      in_flight_.erase(it);
-      if (identify_ && identify_->move == e.move_id) identify_abort(why);
-      break;
-    }
+    case Event::Type::kMoveFinished: tracker_->on_finished(e, machine_->status()); break;
+    case Event::Type::kMoveRefused: tracker_->on_refused(e); break;
     case Event::Type::kEnabled:
       log_.log(Priority::kInfo, who + ": Operation Enabled", log_.axis_fields(e.axis, message_id::kEnabled));
       broadcast({{"event", "enabled"}, {"axis", name}});
@@ -582,93 +541,6 @@ void Daemon::handle_event(const Event& e) {
     case Event::Type::kHomingFinished:
     case Event::Type::kHomingRefused: homing_->on_event(e, Clock::now()); break;
   }
-}
-
-void Daemon::finish_record(const Event& e) {
-  auto it = in_flight_.find(e.move_id);
-  if (it == in_flight_.end()) return;
-  InFlight& f = it->second;
-  std::string reason;
-  if (e.reason == Reason::kBusDown) {
-    reason = bus_config(e.axis).interface +
-             (machine_->status().axes[e.axis].bus == BusState::kBusOff ? " is bus-off" : " is down");
-  } else if (e.reason != Reason::kNone) {
-    reason = std::string(to_string(e.reason));
-  }
-  for (std::size_t k = 0; k < f.plan.axes.size(); ++k) {
-    if (f.plan.axes[k].index == e.axis && e.type == Event::Type::kMoveFinished && !f.records[k])
-      f.records[k] = MoveLog::record(e, f.plan.axes[k], reason, f.started_at, utc_timestamp());
-  }
-  for (const auto& r : f.records) {
-    if (!r) return;
-  }
-  // What ran is logged; the axes of a bus that refused the move have no record but the answer's.
-  std::vector<Json> records, refused;
-  std::vector<std::size_t> record_axes;
-  records.reserve(f.records.size());
-  for (std::size_t k = 0; k < f.records.size(); ++k) {
-    if (f.records[k]->value("result", "") == "refused") {
-      refused.push_back(std::move(*f.records[k]));
-      continue;
-    }
-    records.push_back(std::move(*f.records[k]));
-    record_axes.push_back(f.plan.axes[k].index);
-  }
-  const std::error_code log_error = moves_.append(records);
-  auto figure = [](const Json& r, const char* key) {
-    const auto found = r.find(key);
-    return found != r.end() && found->is_number() ? found->get<double>() : std::numeric_limits<double>::quiet_NaN();
-  };
-  for (const Json& r : records) {
-    metrics_->count_move(r.value("axis", std::string("?")), r.value("profile", std::string("?")),
-                         r.value("result", std::string("?")), figure(r, "predicted_copper_j"),
-                         figure(r, "measured_copper_j"), figure(r, "predicted_electrical_j"),
-                         figure(r, "measured_electrical_j"));
-  }
-  for (std::size_t k = 0; k < records.size(); ++k) {
-    const Json& r = records[k];
-    const std::string result = r.value("result", std::string("?"));
-    char b[300];
-    if (r.contains("measured_energy_unavailable")) {
-      std::snprintf(b, sizeof b, "move %u %s: %s, %.4g J copper predicted, energy not measured (%s), %.3g s", e.move_id,
-                    r.value("axis", std::string("?")).c_str(), result.c_str(), figure(r, "predicted_copper_j"),
-                    r["measured_energy_unavailable"].get<std::string>().c_str(), figure(r, "elapsed_s"));
-    } else {
-      std::snprintf(
-          b, sizeof b, "move %u %s: %s, copper %.4g J measured, %.4g J predicted, electrical %.4g J measured, %.3g s",
-          e.move_id, r.value("axis", std::string("?")).c_str(), result.c_str(), figure(r, "measured_copper_j"),
-          figure(r, "predicted_copper_j"), figure(r, "measured_electrical_j"), figure(r, "elapsed_s"));
-    }
-    LogFields fields = log_.axis_fields(record_axes[k], message_id::kMoveEnded);
-    fields.move = e.move_id;
-    fields.result = result;
-    fields.energy_j = figure(r, "measured_electrical_j");
-    fields.has_energy = std::isfinite(fields.energy_j);
-    log_.log(result == "completed" ? Priority::kInfo : Priority::kWarning, b, fields);
-  }
-  Json all(records);
-  Json event = {{"event", "move"}, {"move", e.move_id}, {"records", all}};
-  std::string log_problem;
-  if (log_error) {
-    log_problem = "cannot write " + moves_.path() + ": " + log_error.message() + "; " + std::to_string(moves_.held()) +
-                  " lines held in memory and written when it can take them (joulectl energy has the records)";
-    log_.limited(Priority::kError, "moves.jsonl", log_problem, with_id(message_id::kLogError));
-    event["log_error"] = log_problem;
-  }
-  broadcast(event);
-  if (f.client) {
-    bool completed = refused.empty();
-    for (const auto& r : all) completed = completed && r["result"] == "completed";
-    Json answer = {{"ok", completed}, {"move", e.move_id}, {"records", all}};
-    if (!refused.empty()) {
-      answer["error"] = f.refused;
-      answer["refused"] = refused;
-    }
-    if (!log_problem.empty()) answer["log_error"] = log_problem;
-    reply(*f.client, f.request_id, answer);
-  }
-  in_flight_.erase(it);
-  if (identify_ && identify_->move == e.move_id) identify_move_ended(all);
 }
 
 }  // namespace joule::daemon

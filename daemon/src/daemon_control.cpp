@@ -42,9 +42,7 @@ void Daemon::on_oversized(ClientId client) {
 
 void Daemon::on_close(ClientId client) {
   watchers_.erase(client);
-  for (auto& [id, f] : in_flight_) {
-    if (f.client == client) f.client.reset();
-  }
+  tracker_->forget(client);
   std::erase_if(waiters_, [&](const Waiter& w) { return w.client == client; });
   homing_->forget(client);                                   // the homing goes on; nobody is answered
   for (BusLink& b : buses_) b.sdo_jobs.drop_client(client);  // one already on the bus finishes; the others are dropped
@@ -119,39 +117,25 @@ Daemon::Json Daemon::handle(ClientId client, const Json& id, const protocol::Mov
   for (const PlannedAxis& p : plan.axes) {
     if (std::string why = brakes_->refusal(p.index); !why.empty()) throw std::runtime_error(why);
   }
-  const std::uint32_t move_id = next_move_id_++;
-  if (!submit_move(plan, move_id)) throw std::runtime_error("the cycle's command queue is full; try again");
+  const std::uint32_t move_id = tracker_->next_id();
+  if (!tracker_->submit(plan, move_id, Clock::now()))
+    throw std::runtime_error("the cycle's command queue is full; try again");
   const Json axes = protocol::planned_axes(plan);
-  InFlight f{std::move(plan), std::nullopt, id, {}, utc_timestamp(), {}};
-  f.records.resize(f.plan.axes.size());
-  Json accepted = {{"ok", true},
-                   {"move", move_id},
-                   {"duration_s", f.plan.duration_s},
-                   {"deadline_bound", f.plan.deadline_bound},
-                   {"axes", axes}};
+  const Json accepted = {{"ok", true},
+                         {"move", move_id},
+                         {"duration_s", plan.duration_s},
+                         {"deadline_bound", plan.deadline_bound},
+                         {"axes", axes}};
+  std::optional<ClientId> waiting;
   if (r.wait) {
-    f.client = client;
+    waiting = client;
     deferred = true;
     // The plan goes out with the final answer too, so the waiting client sees both.
     reply(client, id,
-          {{"ok", true}, {"accepted", true}, {"move", move_id}, {"duration_s", f.plan.duration_s}, {"axes", axes}});
+          {{"ok", true}, {"accepted", true}, {"move", move_id}, {"duration_s", plan.duration_s}, {"axes", axes}});
   }
-  in_flight_.emplace(move_id, std::move(f));
+  tracker_->track(move_id, std::move(plan), waiting, id);
   return accepted;
-}
-
-bool Daemon::submit_move(const PlannedMove& plan, std::uint32_t move_id) {
-  Command c = move_command(plan, move_id);
-  // Over several buses: every bus's cycle starts it at the same instant of the real-time grid,
-  // far enough ahead for each to have it by then (it takes its commands once per period).
-  std::chrono::nanoseconds longest{0};
-  AxisMask buses = 0;
-  for (const PlannedAxis& p : plan.axes) {
-    buses |= AxisMask{1} << bus_of(p.index);
-    longest = std::max<std::chrono::nanoseconds>(longest, bus_config(p.index).sync_period);
-  }
-  if ((buses & (buses - 1)) != 0) c.start_at = Clock::now() + 3 * longest + std::chrono::milliseconds{2};
-  return machine_->submit(c);
 }
 
 Daemon::Json Daemon::handle(ClientId, const Json&, const protocol::EnergyQuery& r, bool&) {

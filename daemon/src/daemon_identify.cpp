@@ -138,11 +138,9 @@ void Daemon::identify_next() {
   m.duration_s = duration;
   m.kind = profiles::Kind::kSCurve;
   PlannedMove plan = plan_move(config_, machine_->status(), m);  // throws MoveRefused, with why
-  const std::uint32_t move_id = next_move_id_++;
-  if (!machine_->submit(move_command(plan, move_id))) throw std::runtime_error("the cycle's command queue is full");
-  InFlight f{std::move(plan), std::nullopt, Json(), {}, utc_timestamp(), {}};
-  f.records.resize(f.plan.axes.size());
-  in_flight_.emplace(move_id, std::move(f));
+  const std::uint32_t move_id = tracker_->next_id();
+  if (!tracker_->submit(plan, move_id, Clock::now())) throw std::runtime_error("the cycle's command queue is full");
+  tracker_->track(move_id, std::move(plan), std::nullopt, Json());
   j.move = move_id;
 }
 
@@ -162,13 +160,13 @@ void Daemon::identify_sample(const TraceSample& t) {
             (config_.axes[j.axis].current_mean_index == 0 || std::isfinite(t.current_mean_a));
 }
 
-void Daemon::identify_move_ended(const Json& records) {
+void Daemon::identify_move_ended(const std::vector<MoveRecord>& records) {
   bool completed = !records.empty();
   std::string why;
-  for (const Json& r : records) {
-    if (r.value("result", "") != "completed") {
+  for (const MoveRecord& r : records) {
+    if (r.result != MoveRecord::Result::kCompleted) {
       completed = false;
-      why = r.value("result", std::string("?")) + (r.contains("reason") ? ": " + r.value("reason", std::string()) : "");
+      why = std::string(to_string(r.result)) + (r.reason.empty() ? "" : ": " + r.reason);
     }
   }
   if (!completed) {
@@ -186,7 +184,7 @@ void Daemon::identify_abort(const std::string& why) {
   if (!identify_) return;
   machine_->sample_axes(0);
   const std::string name = config_.axes[identify_->axis].name;
-  if (in_flight_.count(identify_->move) != 0) {
+  if (tracker_->tracking(identify_->move)) {
     Command c;
     c.type = Command::Type::kStop;
     c.axes = AxisMask{1} << identify_->axis;

@@ -43,10 +43,9 @@ void HomingCoordinator::start(AxisMask axes, std::optional<ClientId> client, con
     Job job;
     job.since = job.started = now;
     jobs_.emplace(i, job);
-    log_.log(Priority::kInfo,
-             "axis '" + config_.axes[i].name + "': homing with method " +
-                 std::to_string(config_.axes[i].homing->method),
-             i);
+    log_.log(
+        Priority::kInfo,
+        "axis '" + config_.axes[i].name + "': homing with method " + std::to_string(config_.axes[i].homing->method), i);
   }
   requests_.push_back({client, id, axes, Json::array()});
 }
@@ -65,9 +64,10 @@ bool HomingCoordinator::write_mode(std::size_t axis, drives::Mode mode) {
   w.type = canopen::DataType::kInteger8;
   w.value = static_cast<std::int8_t>(mode);
   if (sdo_.write(w)) return true;
-  log_.log(Priority::kError,
-           "axis '" + config_.axes[axis].name + "': cannot queue the mode switch (0x6060): the node's SDO queue is full",
-           axis);
+  log_.log(
+      Priority::kError,
+      "axis '" + config_.axes[axis].name + "': cannot queue the mode switch (0x6060): the node's SDO queue is full",
+      axis);
   return false;
 }
 

@@ -324,6 +324,19 @@ void Daemon::start_cycle() {
   homing_ = std::make_unique<HomingCoordinator>(
       config_, *machine_, *homing_sdo_, log_, *brakes_,
       [this](ClientId client, const Json& id, const Json& body) { reply(client, id, body); });
+  tracker_ = std::make_unique<MoveTracker>(
+      config_,
+      MoveTracker::Ports{*machine_, log_, moves_, *metrics_,
+                         [this](ClientId client, const Json& id, const Json& body) { reply(client, id, body); },
+                         [this](const Json& event) { broadcast(event); }});
+  tracker_->on_ended([this](std::uint32_t move, const std::vector<MoveRecord>& records, const std::string& refused) {
+    if (!identify_ || identify_->move != move) return;
+    if (records.empty()) {
+      identify_abort(refused);
+    } else {
+      identify_move_ended(records);
+    }
+  });
   homing_sdo_->deliver_to([this](const SdoCompletion& done) { homing_->written(done, Clock::now()); });
   machine_->assume_booted(Clock::now());  // a node silent from now on is lost after its timeout
   for (const auto& a : config_.axes) send_nmt(a.bus, canopen::NmtCommand::kStart, a.node);

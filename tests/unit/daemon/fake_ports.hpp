@@ -65,11 +65,16 @@ class FakeSdo final : public SdoWriter {
 
 class FakeLog final : public Logger {
  public:
-  void log(Priority p, const std::string& m, std::size_t axis) override { lines.push_back({p, m, axis}); }
+  void log(Priority p, const std::string& m, std::size_t axis) override { lines.push_back({p, m, axis, {}}); }
+  void log(Priority p, const std::string& m, const LogFields& f) override { lines.push_back({p, m, kNoAxis, f}); }
+  void limited(Priority p, const std::string&, const std::string& m, const LogFields& f) override {
+    lines.push_back({p, m, kNoAxis, f});
+  }
   struct Line {
     Priority priority;
     std::string message;
     std::size_t axis;
+    LogFields fields;
   };
   bool has(Priority p, const std::string& part) const {
     for (const Line& l : lines)

@@ -38,8 +38,9 @@ struct Homing : ::testing::Test {
   FakeSdo brake_sdo;
   BrakeSequencer brakes{config, cycle, brake_sdo, log};
   std::vector<std::pair<ClientId, Json>> replies;
-  HomingCoordinator homing{config, cycle, sdo, log, brakes,
-                           [this](ClientId c, const Json&, const Json& body) { replies.emplace_back(c, body); }};
+  HomingCoordinator homing{
+      config, cycle,  sdo,
+      log,    brakes, [this](ClientId c, const Json&, const Json& body) { replies.emplace_back(c, body); }};
   Clock::time_point t{};
   void SetUp() override { cycle.enable(0); }
   void pass(std::chrono::milliseconds dt = 10ms) { homing.update(cycle.status(), t += dt, false); }

@@ -35,6 +35,7 @@
 #include "joule/daemon/machine.hpp"
 #include "joule/daemon/metrics.hpp"
 #include "joule/daemon/move_log.hpp"
+#include "joule/daemon/move_tracker.hpp"
 #include "joule/daemon/notify.hpp"
 #include "joule/daemon/planner.hpp"
 #include "joule/daemon/rt_thread.hpp"
@@ -80,14 +81,6 @@ class Daemon final : private ControlHandler {
   using Clock = std::chrono::steady_clock;
   using Json = nlohmann::json;
 
-  struct InFlight {
-    PlannedMove plan;
-    std::optional<ClientId> client;  // waiting for the end
-    Json request_id;
-    std::vector<std::optional<Json>> records;  // per planned axis
-    std::string started_at;
-    std::string refused;  // a bus's cycle refused it (over several buses: the others were stopped)
-  };
   struct Waiter {
     enum class Kind { kEnabled, kDisabled, kHolding };
     Kind kind;
@@ -111,7 +104,6 @@ class Daemon final : private ControlHandler {
   void loop();
   void handle_events();
   void handle_event(const Event& e);
-  void finish_record(const Event& e);
   void check_waiters();
   void run_sdo_jobs();
   void send_watch_updates();
@@ -151,14 +143,11 @@ class Daemon final : private ControlHandler {
   std::optional<IdentifyJob> identify_;
   void identify_next();
   void identify_sample(const TraceSample& t);
-  void identify_move_ended(const Json& records);
+  void identify_move_ended(const std::vector<MoveRecord>& records);
   void identify_abort(const std::string& why);
   void identify_finish();
   Json status_json();
   Json bus_json(std::size_t bus, const Status& status) const;
-  // A planned move to the cycles; over several buses, with a start instant they share. False:
-  // a queue is full (nothing was sent).
-  bool submit_move(const PlannedMove& plan, std::uint32_t move_id);
   // Each bus's status as of the machine's last status().
   std::vector<const Status*> bus_statuses() const;
   void reply(ClientId client, const Json& id, const Json& body);
@@ -226,8 +215,7 @@ class Daemon final : private ControlHandler {
   std::unique_ptr<Metrics> metrics_;  // counters for metrics.textfile (always kept)
   Clock::time_point next_metrics_{};
   void write_metrics(bool now);
-  std::map<std::uint32_t, InFlight> in_flight_;
-  std::uint32_t next_move_id_ = 1;
+  std::unique_ptr<MoveTracker> tracker_;
   std::vector<Waiter> waiters_;
   std::map<ClientId, std::pair<Json, std::chrono::milliseconds>> watchers_;
   Clock::time_point next_watch_{};

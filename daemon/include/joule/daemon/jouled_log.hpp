@@ -21,10 +21,11 @@ class JouledLog final : public Logger {
   void use_journal_if_connected() noexcept { journal_ = Journal::stderr_is_journal(); }
 
   void log(Priority priority, const std::string& message, std::size_t axis = kNoAxis) override;
-  void log(Priority priority, const std::string& message, const LogFields& fields);
+  void log(Priority priority, const std::string& message, const LogFields& fields) override;
   // A line of a kind that may repeat fast (EMCY, faults, feedback): at most a burst per window
   // per `key`, the next one saying how many were held back.
-  void limited(Priority priority, const std::string& key, const std::string& message, const LogFields& fields = {});
+  void limited(Priority priority, const std::string& key, const std::string& message,
+               const LogFields& fields = {}) override;
   // An axis's fields: its name and node.
   LogFields axis_fields(std::size_t axis, std::string_view message_id = {}) const;
 

@@ -57,6 +57,10 @@ class Logger {
   static constexpr std::size_t kNoAxis = ~std::size_t{0};
   virtual ~Logger() = default;
   virtual void log(Priority priority, const std::string& message, std::size_t axis = kNoAxis) = 0;
+  virtual void log(Priority priority, const std::string& message, const LogFields& fields) = 0;
+  // A line of a kind that may repeat fast: at most a burst per window per `key`.
+  virtual void limited(Priority priority, const std::string& key, const std::string& message,
+                       const LogFields& fields = {}) = 0;
 };
 
 }  // namespace joule::daemon
