@@ -25,8 +25,8 @@ add_library(joule_daemon
   src/startup.cpp
   src/daemon.cpp
   src/daemon_control.cpp
-  src/daemon_identify.cpp
-  src/jouled_log.cpp src/sdo_port.cpp src/brakes.cpp src/homing_coordinator.cpp src/move_tracker.cpp)
+  src/jouled_log.cpp src/sdo_port.cpp src/brakes.cpp src/homing_coordinator.cpp src/move_tracker.cpp src/identification.cpp
+  src/identify_files.cpp)
 add_library(joule::daemon ALIAS joule_daemon)
 target_include_directories(joule_daemon PUBLIC include)
 target_link_libraries(joule_daemon PUBLIC joule::drives joule::profiles joule::canopen joule::config

@@ -261,7 +261,7 @@ void Daemon::handle_signals() {
     } else if (!stopping_) {
       stopping_ = true;
       stop_deadline_ = Clock::now() + kShutdownTimeout;
-      identify_abort("jouled is stopping");
+      identification_->abort("jouled is stopping");
       notify_.stopping("ramping down and disabling the drives");
       log_.log(Priority::kInfo, "stopping: ramping moving axes down and disabling the drives",
                with_id(message_id::kStopping));
@@ -312,7 +312,7 @@ void Daemon::drain_traces() {
   TraceSample t;
   std::string lines;
   for (std::size_t n = 0; n < kSamplesPerPass && machine_->next_trace(t); ++n) {
-    if (identify_) identify_sample(t);
+    identification_->on_sample(t);
     if (!trace_csv_.is_open()) continue;
     if (!lines.empty()) lines += '\n';
     lines += trace_csv_row(t, config_.axes[t.axis].name);

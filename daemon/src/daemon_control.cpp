@@ -46,10 +46,7 @@ void Daemon::on_close(ClientId client) {
   std::erase_if(waiters_, [&](const Waiter& w) { return w.client == client; });
   homing_->forget(client);                                   // the homing goes on; nobody is answered
   for (BusLink& b : buses_) b.sdo_jobs.drop_client(client);  // one already on the bus finishes; the others are dropped
-  if (identify_ && identify_->client == client) {
-    identify_->client.reset();
-    identify_abort("the client that asked for it went away");
-  }
+  identification_->forget(client);
 }
 
 void Daemon::on_line(ClientId client, std::string_view line) {
@@ -180,6 +177,12 @@ Daemon::Json Daemon::handle(ClientId client, const Json& id, const protocol::Wat
 
 Daemon::Json Daemon::handle(ClientId client, const Json& id, const protocol::Home& r, bool& deferred) {
   homing_->request(r.axes, client, id, machine_->status(), Clock::now());
+  deferred = true;
+  return {};
+}
+
+Daemon::Json Daemon::handle(ClientId client, const Json& id, const protocol::Identify& r, bool& deferred) {
+  identification_->request(r, client, id);
   deferred = true;
   return {};
 }

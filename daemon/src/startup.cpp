@@ -329,13 +329,12 @@ void Daemon::start_cycle() {
       MoveTracker::Ports{*machine_, log_, moves_, *metrics_,
                          [this](ClientId client, const Json& id, const Json& body) { reply(client, id, body); },
                          [this](const Json& event) { broadcast(event); }});
+  identification_ = std::make_unique<Identification>(
+      config_,
+      Identification::Ports{*machine_, *machine_, *machine_, *tracker_, *brakes_, log_,
+                            [this](ClientId client, const Json& id, const Json& body) { reply(client, id, body); }});
   tracker_->on_ended([this](std::uint32_t move, const std::vector<MoveRecord>& records, const std::string& refused) {
-    if (!identify_ || identify_->move != move) return;
-    if (records.empty()) {
-      identify_abort(refused);
-    } else {
-      identify_move_ended(records);
-    }
+    identification_->on_move_ended(move, records, refused);
   });
   homing_sdo_->deliver_to([this](const SdoCompletion& done) { homing_->written(done, Clock::now()); });
   machine_->assume_booted(Clock::now());  // a node silent from now on is lost after its timeout

@@ -12,7 +12,7 @@
 
 namespace joule::daemon::testing {
 
-class FakeCycle final : public CommandSink, public StatusView {
+class FakeCycle final : public CommandSink, public StatusView, public SampleControl {
  public:
   explicit FakeCycle(std::size_t axes) { status_.axis_count = static_cast<std::uint8_t>(axes); }
   bool submit(const Command& c) noexcept override {
@@ -21,6 +21,8 @@ class FakeCycle final : public CommandSink, public StatusView {
     return true;
   }
   const Status& status() noexcept override { return status_; }
+  void sample_axes(AxisMask axes) noexcept override { sampled = axes; }
+  AxisMask sampled = 0;
   AxisStatus& axis(std::size_t i) { return status_.axes[i]; }
   // An axis enabled and at rest, as the cycle reports it.
   void enable(std::size_t i) {

@@ -29,6 +29,7 @@
 #include "joule/daemon/control_server.hpp"
 #include "joule/daemon/cycle.hpp"
 #include "joule/daemon/homing_coordinator.hpp"
+#include "joule/daemon/identification.hpp"
 #include "joule/daemon/jouled_log.hpp"
 #include "joule/daemon/journal.hpp"
 #include "joule/daemon/logs.hpp"
@@ -126,26 +127,6 @@ class Daemon final : private ControlHandler {
   Json handle(ClientId client, const Json& id, const protocol::Unwatch& r, bool& deferred);
   Json handle(ClientId client, const Json& id, const protocol::Identify& r, bool& deferred);
   Json handle(ClientId client, const Json& id, const protocol::Home& r, bool& deferred);
-  // identification (daemon_identify.cpp): excitation moves one after the other, the drive's
-  // samples collected by their index, then the fit, its plot, and the answer.
-  struct IdentifyJob {
-    std::size_t axis = 0;
-    std::optional<ClientId> client;
-    Json id;
-    bool apply = false;
-    std::vector<std::pair<double, double>> steps;  // target (rad, axis side), duration (s)
-    std::size_t next = 0;
-    std::uint32_t move = 0;  // the move on its way
-    std::vector<profiles::IdentifySample> samples;
-    std::uint64_t first_feedback = 0;
-    double gear_ratio = 1.0, torque_constant_nm_a = 0.0;  // the axis's, to the motor side
-  };
-  std::optional<IdentifyJob> identify_;
-  void identify_next();
-  void identify_sample(const TraceSample& t);
-  void identify_move_ended(const std::vector<MoveRecord>& records);
-  void identify_abort(const std::string& why);
-  void identify_finish();
   Json status_json();
   Json bus_json(std::size_t bus, const Status& status) const;
   // Each bus's status as of the machine's last status().
@@ -216,6 +197,7 @@ class Daemon final : private ControlHandler {
   Clock::time_point next_metrics_{};
   void write_metrics(bool now);
   std::unique_ptr<MoveTracker> tracker_;
+  std::unique_ptr<Identification> identification_;
   std::vector<Waiter> waiters_;
   std::map<ClientId, std::pair<Json, std::chrono::milliseconds>> watchers_;
   Clock::time_point next_watch_{};

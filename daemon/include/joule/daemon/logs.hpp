@@ -14,6 +14,7 @@
 
 #include "joule/canopen/bus.hpp"
 #include "joule/daemon/cycle.hpp"
+#include "joule/profiles/identify.hpp"
 
 namespace joule::daemon {
 
@@ -79,5 +80,13 @@ void make_directories(const std::string& path);
 
 std::string trace_csv_header();
 std::string trace_csv_row(const TraceSample& s, const std::string& axis);
+
+// identify's files in the log directory: the raw samples (identify-AXIS.csv, for a fit of one's
+// own) and the measured against the fitted torque (identify-AXIS.svg). Each returns the path it
+// wrote, empty when it could not write it.
+std::string write_identify_samples(const std::string& directory, const std::string& axis,
+                                   const std::vector<profiles::IdentifySample>& samples);
+std::string write_identify_plot(const std::string& directory, const std::string& axis, const profiles::MotorFit& fit,
+                                const std::string& title);
 
 }  // namespace joule::daemon

@@ -16,7 +16,7 @@
 
 namespace joule::daemon {
 
-class Machine final : public CommandSink, public StatusView {
+class Machine final : public CommandSink, public StatusView, public SampleControl {
  public:
   using TimePoint = Cycle::TimePoint;
 
@@ -43,7 +43,7 @@ class Machine final : public CommandSink, public StatusView {
   [[nodiscard]] bool submit(const Command& command) noexcept override;
   bool next_event(Event& out) noexcept;  // round robin over the buses; axis in configuration order
   bool next_trace(TraceSample& out) noexcept;
-  void sample_axes(AxisMask axes) noexcept;
+  void sample_axes(AxisMask axes) noexcept override;
   // Every axis in configuration order; the bus figures are the worst over the buses (bus state),
   // their sums (counters) or their minimum (cycles: every bus must make progress).
   const Status& status() noexcept override;

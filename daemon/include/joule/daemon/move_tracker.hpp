@@ -45,8 +45,8 @@ class MoveTracker {
   using Broadcast = std::function<void(const Json& event)>;
   // A tracked move ended: its records (none when it was refused before any axis ran), and
   // why it was refused (empty when it was not).
-  using Ended = std::function<void(std::uint32_t move, const std::vector<MoveRecord>& records,
-                                   const std::string& refused)>;
+  using Ended =
+      std::function<void(std::uint32_t move, const std::vector<MoveRecord>& records, const std::string& refused)>;
   struct Ports {
     CommandSink& cycle;
     Logger& log;

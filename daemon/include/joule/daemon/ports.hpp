@@ -28,6 +28,13 @@ class StatusView {
   virtual const Status& status() noexcept = 0;
 };
 
+// Which axes' samples the cycle queues for the worker, every SYNC (0: none).
+class SampleControl {
+ public:
+  virtual ~SampleControl() = default;
+  virtual void sample_axes(AxisMask axes) noexcept = 0;
+};
+
 // One SDO download to an axis's drive, and how it ended. `tag` is the component's own.
 struct SdoWrite {
   std::size_t axis = 0;
