@@ -486,6 +486,9 @@ Config parse(const std::string& text, const std::string& source, const std::stri
       r.fail(n, "axis '" + a.name + "' needs 'bus' (the name of one of the buses)");
     }
     const BusConfig& bus = c.buses[a.bus];
+    // The simulated bus's drives run on a thread of jouled's that an ordinary (not real-time)
+    // host can hold up for tens of milliseconds: ten periods would be a false "feedback lost".
+    if (bus.simulated() && a.feedback_timeout.count() == 0) a.feedback_timeout = kSimulatedFeedbackTimeout;
     if (!nodes.insert({a.bus, a.node}).second)
       r.fail(n["node"], "node " + std::to_string(a.node) + " is used by two axes on bus '" + bus.name + "'");
     if (a.node == bus.master_node_id) {

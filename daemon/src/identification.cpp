@@ -239,8 +239,8 @@ void Identification::finish() {
   ports_.log.log(f.problem.empty() ? Priority::kNotice : Priority::kWarning,
                  "axis '" + a.name + "': identified J " + g(f.inertia_kg_m2) + " ± " + g(f.inertia_stderr) +
                      " kg·m², b " + g(f.viscous_nm_s_rad) + " ± " + g(f.viscous_stderr) + ", τc " + g(f.coulomb_nm) +
-                     " ± " + g(f.coulomb_stderr) + " N·m, τL " + g(f.load_nm) + " ± " + g(f.load_stderr) +
-                     " N·m, R² " + g(f.r2) + (f.problem.empty() ? "" : "; " + f.problem) +
+                     " ± " + g(f.coulomb_stderr) + " N·m, τL " + g(f.load_nm) + " ± " + g(f.load_stderr) + " N·m, R² " +
+                     g(f.r2) + (f.problem.empty() ? "" : "; " + f.problem) +
                      (applied ? "; the planner now uses it" : ""));
   if (j.client) ports_.reply(*j.client, j.id, body);
 }

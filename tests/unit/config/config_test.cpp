@@ -392,6 +392,14 @@ axes:
   const std::string sims =
       replace_in(replace("interface: can0", "interface: sim"), "interface: can1", "interface: sim");
   EXPECT_EQ(parse(sims).buses[1].interface, "sim");
+  // Its drives run on an ordinary thread: a lost feedback takes 500 ms there unless configured.
+  const Config one_sim = parse(replace("interface: can0", "interface: sim"));
+  for (const AxisConfig& a : one_sim.axes) {
+    EXPECT_EQ(a.feedback_timeout, a.bus == 0 ? kSimulatedFeedbackTimeout : std::chrono::milliseconds{0}) << a.name;
+  }
+  const Config set = parse(replace_in(replace("interface: can0", "interface: sim"), "right, bus: base, node: 3",
+                                      "right, bus: base, node: 3, feedback_timeout_ms: 40"));
+  EXPECT_EQ(set.axes[1].feedback_timeout, std::chrono::milliseconds{40});
 }
 
 }  // namespace

@@ -15,10 +15,10 @@
 namespace joule::daemon {
 namespace {
 
-using ::testing::HasSubstr;
 using testing::FakeCycle;
 using testing::FakeLog;
 using testing::FakeSdo;
+using ::testing::HasSubstr;
 using Json = nlohmann::json;
 
 config::Config one_axis(const std::string& dir) {

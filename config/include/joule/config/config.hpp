@@ -95,6 +95,8 @@ struct HomingConfig {
 // Whether the method moves the axis (35 and 37 take the present position).
 constexpr bool homing_moves(int method) noexcept { return method != 35 && method != 37; }
 
+inline constexpr std::chrono::milliseconds kSimulatedFeedbackTimeout{500};
+
 struct AxisConfig {
   std::string name;
   std::size_t bus = 0;  // index into Config::buses
@@ -107,7 +109,7 @@ struct AxisConfig {
   AxisLimits limits{};
   std::chrono::milliseconds heartbeat_timeout{300};
   // No trusted TPDO for this long while jouled drives the drive: "feedback lost", a quick stop.
-  // 0: ten SYNC periods.
+  // 0: ten SYNC periods (on the simulated bus, kSimulatedFeedbackTimeout).
   std::chrono::milliseconds feedback_timeout{0};
   double position_tolerance_rad = 2e-3;           // a move is complete within this of its target
   std::chrono::milliseconds settle_timeout{500};  // after T, how long the axis may take to get there
