@@ -195,7 +195,7 @@ void Daemon::loop() {
     if (!stopping_) retry_reconfigurations();
     report_bus_health();
     drain_traces();
-    check_waiters();
+    waiters_.update(machine_->status(), Clock::now());
     send_watch_updates();
     update_notify();
     write_metrics(false);

@@ -14,8 +14,6 @@
 namespace joule::daemon {
 namespace {
 
-constexpr auto kEnableWait = std::chrono::seconds{10};
-
 const char* enable_name(drives::EnableStatus s) {
   switch (s) {
     case drives::EnableStatus::kIdle: return "idle";
@@ -43,7 +41,7 @@ void Daemon::on_oversized(ClientId client) {
 void Daemon::on_close(ClientId client) {
   watchers_.erase(client);
   tracker_->forget(client);
-  std::erase_if(waiters_, [&](const Waiter& w) { return w.client == client; });
+  waiters_.forget(client);
   homing_->forget(client);                                   // the homing goes on; nobody is answered
   for (BusLink& b : buses_) b.sdo_jobs.drop_client(client);  // one already on the bus finishes; the others are dropped
   identification_->forget(client);
@@ -88,11 +86,10 @@ Daemon::Json Daemon::handle(ClientId client, const Json& id, const protocol::Axe
   if (c.axes != 0 && !machine_->submit(c)) throw std::runtime_error("the cycle's command queue is full; try again");
   c.axes = r.axes;
   if (!r.wait) return {{"ok", true}};
-  Waiter w{r.type == Command::Type::kDisable ? Waiter::Kind::kDisabled
-           : r.type == Command::Type::kStop  ? Waiter::Kind::kHolding
-                                             : Waiter::Kind::kEnabled,
-           client, id, c.axes, Clock::now() + kEnableWait};
-  waiters_.push_back(w);
+  waiters_.add(r.type == Command::Type::kDisable ? AxisWaiters::Until::kDisabled
+               : r.type == Command::Type::kStop  ? AxisWaiters::Until::kHolding
+                                                 : AxisWaiters::Until::kEnabled,
+               client, id, c.axes, Clock::now() + kEnableWait);
   deferred = true;
   return {};
 }
@@ -206,46 +203,6 @@ void Daemon::run_sdo_jobs() {
           }
         });
   }
-}
-
-void Daemon::check_waiters() {
-  if (waiters_.empty()) return;
-  const Status& s = machine_->status();
-  const auto now = Clock::now();
-  std::erase_if(waiters_, [&](const Waiter& w) {
-    bool done = true;
-    std::string failure;
-    for (std::size_t i = 0; i < config_.axes.size(); ++i) {
-      if ((w.axes & (AxisMask{1} << i)) == 0) continue;
-      const AxisStatus& a = s.axes[i];
-      switch (w.kind) {
-        case Waiter::Kind::kEnabled:
-          if (a.enable == drives::EnableStatus::kFailed)
-            failure = "axis '" + config_.axes[i].name + "' cannot be enabled (state " +
-                      std::string(drives::to_string(a.state)) + ", error code " + canopen::hex16(a.last_error_code) +
-                      ")";
-          // Enabled, and at rest (a motor that turned when it was enabled is ramped down first).
-          done = done && a.state == drives::State::kOperationEnabled && a.enable == drives::EnableStatus::kEnabled &&
-                 a.phase == Phase::kHolding;
-          break;
-        case Waiter::Kind::kDisabled: done = done && a.state != drives::State::kOperationEnabled; break;
-        case Waiter::Kind::kHolding: done = done && a.phase == Phase::kHolding; break;
-      }
-    }
-    if (!failure.empty()) {
-      reply(w.client, w.id, {{"ok", false}, {"error", failure}});
-      return true;
-    }
-    if (done) {
-      reply(w.client, w.id, {{"ok", true}});
-      return true;
-    }
-    if (now > w.deadline) {
-      reply(w.client, w.id, {{"ok", false}, {"error", "timed out waiting for the axes"}});
-      return true;
-    }
-    return false;
-  });
 }
 
 void Daemon::send_watch_updates() {

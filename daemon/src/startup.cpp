@@ -24,11 +24,6 @@
 #include "joule/drives/setup.hpp"
 
 namespace joule::daemon {
-namespace {
-
-constexpr auto kEnableWait = std::chrono::seconds{10};
-
-}  // namespace
 
 Daemon::Daemon(config::Config config) : config_(std::move(config)) {
   log_.use_journal_if_connected();

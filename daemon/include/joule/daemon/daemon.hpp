@@ -24,6 +24,7 @@
 #include "joule/canopen/master.hpp"
 #include "joule/canopen/socketcan_bus.hpp"
 #include "joule/config/config.hpp"
+#include "joule/daemon/axis_waiters.hpp"
 #include "joule/daemon/brakes.hpp"
 #include "joule/daemon/control_protocol.hpp"
 #include "joule/daemon/control_server.hpp"
@@ -82,14 +83,6 @@ class Daemon final : private ControlHandler {
   using Clock = std::chrono::steady_clock;
   using Json = nlohmann::json;
 
-  struct Waiter {
-    enum class Kind { kEnabled, kDisabled, kHolding };
-    Kind kind;
-    ClientId client;
-    Json id;
-    AxisMask axes;
-    Clock::time_point deadline;
-  };
   // start-up
   void open_logs();
   void open_buses();
@@ -105,7 +98,6 @@ class Daemon final : private ControlHandler {
   void loop();
   void handle_events();
   void handle_event(const Event& e);
-  void check_waiters();
   void run_sdo_jobs();
   void send_watch_updates();
   void drain_traces();
@@ -198,7 +190,7 @@ class Daemon final : private ControlHandler {
   void write_metrics(bool now);
   std::unique_ptr<MoveTracker> tracker_;
   std::unique_ptr<Identification> identification_;
-  std::vector<Waiter> waiters_;
+  AxisWaiters waiters_{config_, [this](ClientId c, const Json& id, const Json& body) { reply(c, id, body); }};
   std::map<ClientId, std::pair<Json, std::chrono::milliseconds>> watchers_;
   Clock::time_point next_watch_{};
   int signal_fd_ = -1;
