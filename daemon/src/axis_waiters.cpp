@@ -25,8 +25,7 @@ bool AxisWaiters::answer(const Waiter& w, const Status& s, Clock::time_point now
       case Until::kEnabled:
         if (a.enable == drives::EnableStatus::kFailed)
           failure = "axis '" + config_.axes[i].name + "' cannot be enabled (state " +
-                    std::string(drives::to_string(a.state)) + ", error code " + canopen::hex16(a.last_error_code) +
-                    ")";
+                    std::string(drives::to_string(a.state)) + ", error code " + canopen::hex16(a.last_error_code) + ")";
         done = done && a.state == drives::State::kOperationEnabled && a.enable == drives::EnableStatus::kEnabled &&
                a.phase == Phase::kHolding;
         break;

@@ -347,70 +347,17 @@ void Daemon::handle_events() {
 }
 
 void Daemon::handle_event(const Event& e) {
-  const std::string name =
-      e.type == Event::Type::kShutdownComplete || e.type == Event::Type::kMoveRefused ? "" : config_.axes[e.axis].name;
-  const std::string who =
-      "axis '" + name + "' (node " + (name.empty() ? "?" : std::to_string(config_.axes[e.axis].node)) + ")";
   switch (e.type) {
     case Event::Type::kMoveFinished: tracker_->on_finished(e, machine_->status()); break;
     case Event::Type::kMoveRefused: tracker_->on_refused(e); break;
-    case Event::Type::kEnabled:
-      log_.log(Priority::kInfo, who + ": Operation Enabled", log_.axis_fields(e.axis, message_id::kEnabled));
-      broadcast({{"event", "enabled"}, {"axis", name}});
-      break;
-    case Event::Type::kEnableFailed: {
-      const std::string why = drives::describe(e.failure, drives::EnablerConfig{}.state_timeout);
-      log_.log(Priority::kError, who + ": cannot be enabled: " + why,
-               log_.axis_fields(e.axis, message_id::kEnableFailed));
-      broadcast({{"event", "enable-failed"}, {"axis", name}, {"error", why}});
-      break;
-    }
-    case Event::Type::kDriveFault: {
-      LogFields fields = log_.axis_fields(e.axis, message_id::kDriveFault);
-      fields.emcy = e.error_code;
-      log_.limited(Priority::kError, "fault " + name,
-                   who + ": drive fault, error code " + canopen::hex16(e.error_code) + " " +
-                       canopen::error_code_name(e.error_code) + "; the other axes ramp down",
-                   fields);
-      broadcast({{"event", "fault"},
-                 {"axis", name},
-                 {"error_code", canopen::hex16(e.error_code)},
-                 {"error", canopen::error_code_name(e.error_code)}});
-      break;
-    }
-    case Event::Type::kEmcy: {
-      LogFields fields = log_.axis_fields(e.axis, message_id::kEmcy);
-      fields.emcy = e.error_code;
-      log_.limited(e.error_code == 0 ? Priority::kInfo : Priority::kWarning, "emcy " + name,
-                   who + ": EMCY " + canopen::hex16(e.error_code) + " " + canopen::error_code_name(e.error_code) +
-                       ", error register " + canopen::hex8(e.error_register) +
-                       (e.count > 1 ? " (" + std::to_string(e.count) + " in one cycle)" : ""),
-                   fields);
-      broadcast({{"event", "emcy"},
-                 {"axis", name},
-                 {"error_code", canopen::hex16(e.error_code)},
-                 {"error", canopen::error_code_name(e.error_code)},
-                 {"count", e.count}});
-      break;
-    }
-    case Event::Type::kHeartbeatLost:
-      metrics_->count_heartbeat_lost(e.axis);
-      log_.log(Priority::kError,
-               who + ": heartbeat lost; the axis refuses moves until it returns, the others ramp down",
-               log_.axis_fields(e.axis, message_id::kHeartbeatLost));
-      broadcast({{"event", "heartbeat-lost"}, {"axis", name}});
-      break;
-    case Event::Type::kHeartbeatRecovered:
-      log_.log(Priority::kInfo, who + ": heartbeat back", log_.axis_fields(e.axis, message_id::kHeartbeatBack));
-      broadcast({{"event", "heartbeat-recovered"}, {"axis", name}});
-      break;
     case Event::Type::kBooted:
       if (stopping_) break;
       log_.log(Priority::kWarning,
-               who + ": booted again (reset or power cycle); configuring it again" +
+               "axis '" + config_.axes[e.axis].name + "' (node " + std::to_string(config_.axes[e.axis].node) +
+                   "): booted again (reset or power cycle); configuring it again" +
                    (config_.axes[e.axis].needs_homing()
                         ? "; its incremental encoder lost its reference: it moves again once homed (joulectl home " +
-                              name + ")"
+                              config_.axes[e.axis].name + ")"
                         : ""),
                log_.axis_fields(e.axis, message_id::kBooted));
       if (auto it = reconfigure_.find(e.axis); it != reconfigure_.end()) {
@@ -421,125 +368,10 @@ void Daemon::handle_event(const Event& e) {
       }
       retry_reconfigurations();
       break;
-    case Event::Type::kFeedbackRejected: {
-      const std::string why(drives::to_string(static_cast<drives::FeedbackFault>(e.error_code)));
-      log_.limited(
-          Priority::kWarning, "feedback " + name,
-          who + ": feedback rejected (" + why + "; " + std::to_string(e.count) + " so far): not used, never sent back",
-          log_.axis_fields(e.axis, message_id::kFeedbackRejected));
-      broadcast({{"event", "feedback-rejected"}, {"axis", name}, {"error", why}, {"count", e.count}});
-      break;
-    }
-    case Event::Type::kGarbageState: {
-      const std::string state(drives::to_string(e.state));
-      log_.limited(Priority::kWarning, "garbage " + name,
-                   who + ": one frame said '" + state +
-                       "' and the next samples did not: taken for garbage, not acted on (" + std::to_string(e.count) +
-                       " so far)",
-                   log_.axis_fields(e.axis, message_id::kFeedbackRejected));
-      broadcast({{"event", "feedback-garbage"}, {"axis", name}, {"state", state}, {"count", e.count}});
-      break;
-    }
-    case Event::Type::kFeedbackLost: {
-      char b[300];
-      std::snprintf(b, sizeof b,
-                    "%s: feedback lost: no trusted sample for %.0f ms (last at %.6g rad) while jouled drove the "
-                    "drive; it quick-stops, and its samples must confirm each other before they are used again",
-                    who.c_str(), e.measurement.elapsed_s * 1000.0, e.measurement.final_position_rad);
-      log_.log(Priority::kError, b, log_.axis_fields(e.axis, message_id::kFeedbackLost));
-      broadcast({{"event", "feedback-lost"}, {"axis", name}, {"age_ms", e.measurement.elapsed_s * 1000.0}});
-      break;
-    }
-    case Event::Type::kTwoSources: {
-      const auto node = static_cast<unsigned>(config_.axes[e.axis].node);
-      log_.log(
-          Priority::kCritical,
-          "two nodes answer as node " + std::to_string(node) + " (COB-ID " + canopen::cob_id_hex(e.error_code) +
-              ") on " + bus_config(e.axis).interface + ": " + who +
-              " quick-stops and follows neither; a fault reset takes once one of them has been alone for 25 periods. "
-              "Give each node its own id",
-          log_.axis_fields(e.axis, message_id::kTwoSources));
-      broadcast({{"event", "two-sources"}, {"axis", name}, {"node", node}, {"cob_id", e.error_code}});
-      break;
-    }
-    case Event::Type::kQuickStop: {
-      const std::string why(to_string(e.reason));
-      log_.log(Priority::kWarning, who + ": Quick Stop (" + why + "): the drive brakes on its own ramp (0x6085)",
-               log_.axis_fields(e.axis, message_id::kQuickStop));
-      broadcast({{"event", "quick-stop"}, {"axis", name}, {"reason", why}});
-      break;
-    }
-    case Event::Type::kQuickStopRested:
-      log_.log(Priority::kNotice,
-               who + ": at rest after its quick stop; Disable Operation. Fault-reset it to move again",
-               log_.axis_fields(e.axis, message_id::kQuickStop));
-      broadcast({{"event", "quick-stop-rested"}, {"axis", name}});
-      break;
-    case Event::Type::kLeftEnabled: {
-      const std::string state(drives::to_string(drives::decode_state(e.error_code)));
-      log_.limited(Priority::kWarning, "left " + name,
-                   who + ": left Operation Enabled (statusword " + canopen::hex16(e.error_code) + ", " + state + ")",
-                   log_.axis_fields(e.axis));
-      broadcast({{"event", "left-enabled"}, {"axis", name}, {"state", state}});
-      break;
-    }
-    case Event::Type::kPositionJump:
-    case Event::Type::kEnabledJump: {
-      const bool enabled = e.type == Event::Type::kEnabledJump;
-      char b[300];
-      std::snprintf(b, sizeof b,
-                    enabled ? "%s: the position of the enabled drive jumped from %.6g to %.6g rad: a sample no drive "
-                              "can show (garbage or another node on its COB-ID); not used, the drive quick-stops"
-                            : "%s: the drive's position changed from %.6g to %.6g rad (a reboot: an encoder that is "
-                              "not absolute counts from a new origin); check the position before the next move",
-                    who.c_str(), e.measurement.start_position_rad, e.measurement.final_position_rad);
-      log_.log(enabled ? Priority::kError : Priority::kWarning, b, log_.axis_fields(e.axis, message_id::kPositionJump));
-      broadcast({{"event", "position-jump"},
-                 {"axis", name},
-                 {"enabled", enabled},
-                 {"from_rad", e.measurement.start_position_rad},
-                 {"to_rad", e.measurement.final_position_rad}});
-      break;
-    }
-    case Event::Type::kBusChanged: {
-      const auto state = static_cast<BusState>(e.error_code);
-      const std::string& bus = config_.buses[e.bus].interface;
-      if (state == BusState::kUp) {
-        log_.log(Priority::kNotice,
-                 bus + " is up again; enable or fault-reset the axes that stopped before moving them",
-                 with_id(message_id::kBusState));
-      } else {
-        log_.log(
-            Priority::kCritical,
-            bus + (state == BusState::kDown ? " is down" : " is bus-off") +
-                ": every move ended on it, moves on it are refused until it returns (check the link, the wiring, "
-                "termination)" +
-                (config_.buses.size() > 1 ? config_.stop_all_on_fault ? "; the other buses' axes ramp down"
-                                                                      : "; the other buses move on (stop_all_on_fault "
-                                                                        "is false)"
-                                          : ""),
-            with_id(message_id::kBusState));
-      }
-      broadcast({{"event", "bus"},
-                 {"bus", config_.buses[e.bus].name},
-                 {"interface", bus},
-                 {"state", std::string(to_string(state))}});
-      break;
-    }
-    case Event::Type::kOtherMaster: {
-      log_.limited(Priority::kCritical, "other master",
-                   "another master on " + config_.buses[e.bus].interface + ": " +
-                       (e.error_code == canopen::cob::kSync ? "a SYNC" : "an NMT command") + " (COB-ID " +
-                       canopen::cob_id_hex(e.error_code) +
-                       ") that jouled did not send; every moving axis ramps down. One bus has one master: stop the "
-                       "other one",
-                   with_id(message_id::kOtherMaster));
-      broadcast({{"event", "other-master"}, {"bus", config_.buses[e.bus].name}, {"cob_id", e.error_code}});
-      break;
-    }
     case Event::Type::kShutdownComplete: break;
     case Event::Type::kHomingFinished:
     case Event::Type::kHomingRefused: homing_->on_event(e, Clock::now()); break;
+    default: (void)reporter_->report(e); break;  // news: the journal and the watchers
   }
 }
 

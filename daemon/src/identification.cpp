@@ -8,15 +8,12 @@
 #include "joule/daemon/logs.hpp"
 #include "joule/daemon/move_log.hpp"
 #include "joule/daemon/planner.hpp"
+#include "joule/profiles/kind.hpp"
 
 namespace joule::daemon {
 namespace {
 
-std::string g(double v) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%.6g", v);
-  return b;
-}
+std::string g(double v) { return profiles::format_number(v); }
 
 }  // namespace
 

@@ -4,15 +4,12 @@
 #include <fstream>
 
 #include "joule/daemon/logs.hpp"
+#include "joule/profiles/kind.hpp"
 
 namespace joule::daemon {
 namespace {
 
-std::string g(double v) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%.6g", v);
-  return b;
-}
+std::string g(double v) { return profiles::format_number(v); }
 
 std::string exact(double v) {
   char b[32];

@@ -324,6 +324,7 @@ void Daemon::start_cycle() {
       MoveTracker::Ports{*machine_, log_, moves_, *metrics_,
                          [this](ClientId client, const Json& id, const Json& body) { reply(client, id, body); },
                          [this](const Json& event) { broadcast(event); }});
+  reporter_ = std::make_unique<EventReporter>(config_, log_, *metrics_, [this](const Json& e) { broadcast(e); });
   identification_ = std::make_unique<Identification>(
       config_,
       Identification::Ports{*machine_, *machine_, *machine_, *tracker_, *brakes_, log_,

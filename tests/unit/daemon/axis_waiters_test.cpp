@@ -11,8 +11,8 @@ namespace joule::daemon {
 namespace {
 
 using namespace std::chrono_literals;
-using ::testing::HasSubstr;
 using testing::FakeCycle;
+using ::testing::HasSubstr;
 using Json = nlohmann::json;
 using Until = AxisWaiters::Until;
 

@@ -76,10 +76,16 @@ struct Tracker : ::testing::Test {
   std::vector<std::pair<ClientId, Json>> replies;
   std::vector<Json> events;
   std::vector<std::pair<std::uint32_t, std::string>> ended;
-  MoveTracker tracker{config,
-                      MoveTracker::Ports{cycle, log, moves, metrics,
-                                         [this](ClientId c, const Json&, const Json& b) { replies.emplace_back(c, b); },
-                                         [this](const Json& e) { events.push_back(e); }}};
+  // The tracker's ports, its records going to `to`.
+  MoveTracker::Ports ports(MoveLog& to) {
+    return {cycle,
+            log,
+            to,
+            metrics,
+            [this](ClientId c, const Json&, const Json& b) { replies.emplace_back(c, b); },
+            [this](const Json& e) { events.push_back(e); }};
+  }
+  MoveTracker tracker{config, ports(moves)};
   void SetUp() override {
     std::filesystem::remove(path);
     moves.open();
@@ -188,10 +194,7 @@ TEST_F(Tracker, a_full_queue_for_the_other_buses_stop_is_logged) {
 TEST_F(Tracker, a_moves_file_that_cannot_be_written_is_said_in_the_answer_and_nothing_is_lost) {
   MoveLog full("/dev/full");
   full.open();
-  MoveTracker t{config,
-                MoveTracker::Ports{cycle, log, full, metrics,
-                                   [this](ClientId c, const Json&, const Json& b) { replies.emplace_back(c, b); },
-                                   [this](const Json& e) { events.push_back(e); }}};
+  MoveTracker t{config, ports(full)};
   t.track(1, plan({0}), 7, 1);
   t.on_finished(finished(1, 0), cycle.status());
   ASSERT_EQ(replies.size(), 1U);

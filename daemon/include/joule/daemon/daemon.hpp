@@ -29,6 +29,7 @@
 #include "joule/daemon/control_protocol.hpp"
 #include "joule/daemon/control_server.hpp"
 #include "joule/daemon/cycle.hpp"
+#include "joule/daemon/event_reporter.hpp"
 #include "joule/daemon/homing_coordinator.hpp"
 #include "joule/daemon/identification.hpp"
 #include "joule/daemon/jouled_log.hpp"
@@ -190,6 +191,7 @@ class Daemon final : private ControlHandler {
   void write_metrics(bool now);
   std::unique_ptr<MoveTracker> tracker_;
   std::unique_ptr<Identification> identification_;
+  std::unique_ptr<EventReporter> reporter_;
   AxisWaiters waiters_{config_, [this](ClientId c, const Json& id, const Json& body) { reply(c, id, body); }};
   std::map<ClientId, std::pair<Json, std::chrono::milliseconds>> watchers_;
   Clock::time_point next_watch_{};
