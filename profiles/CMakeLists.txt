@@ -2,6 +2,7 @@
 # identification from a run (Eigen). Pure computation.
 add_library(joule_profiles
   src/kind.cpp
+  src/stop_ramp.cpp
   src/arc.cpp
   src/profile.cpp
   src/shape.cpp

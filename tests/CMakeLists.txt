@@ -64,6 +64,7 @@ joule_unit_test(profiles_unit_tests
     unit/profiles/profile_test.cpp
     unit/profiles/paper_values_test.cpp
     unit/profiles/plan_test.cpp
+    unit/profiles/stop_ramp_test.cpp
     unit/profiles/plan_property_test.cpp
     unit/profiles/allocation_counter.cpp
     unit/profiles/energy_test.cpp

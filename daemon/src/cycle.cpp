@@ -1,4 +1,5 @@
 #include "joule/daemon/cycle.hpp"
+#include "joule/profiles/stop_ramp.hpp"
 
 #include <algorithm>
 #include <bit>
@@ -726,25 +727,13 @@ void Cycle::advance_reference(Axis& a) noexcept {
       a.ref_acceleration = 0.0;
       break;
     case Phase::kStopping: {
-      // Brake to rest: the acceleration follows -sign(v)·min(A, sqrt(2J|v|)), so it reaches zero
-      // with the velocity, and changes by at most J·h per cycle.
-      const double A = a.stop_acceleration;
-      const double J = a.setup.motion.jerk;
-      const double v = a.ref_velocity, acc = a.ref_acceleration;
-      const double sign = v > 0 ? 1.0 : v < 0 ? -1.0 : 0.0;
-      double target = -sign * A;
-      if (std::isfinite(J)) target = -sign * std::min(A, std::sqrt(2.0 * J * std::abs(v)));
-      const double step = std::isfinite(J) ? J * h : 1e300;
-      double acc_next = acc + std::clamp(target - acc, -step, step);
-      double v_next = v + 0.5 * (acc + acc_next) * h;
-      if (sign == 0.0 || v_next * sign <= 0.0) {
-        v_next = 0.0;
-        if (std::abs(acc_next) <= step || !std::isfinite(J)) acc_next = 0.0;
-      }
-      a.ref_position += 0.5 * (v + v_next) * h;
-      a.ref_velocity = v_next;
-      a.ref_acceleration = acc_next;
-      if (v_next == 0.0 && acc_next == 0.0) {
+      // Brake to rest (profiles/stop_ramp.hpp), jerk-limited, from the reference state.
+      const profiles::RampState next = profiles::stop_ramp_step({a.ref_position, a.ref_velocity, a.ref_acceleration},
+                                                                a.stop_acceleration, a.setup.motion.jerk, h);
+      a.ref_position = next.position;
+      a.ref_velocity = next.velocity;
+      a.ref_acceleration = next.acceleration;
+      if (next.at_rest()) {
         const auto index = static_cast<std::size_t>(&a - axes_.data());
         ++a.move_cycle;
         finish_move(index, a.pending_result, a.pending_reason);

@@ -17,9 +17,7 @@ LogFields EventReporter::axis_fields(std::size_t axis, std::string_view message_
   return f;
 }
 
-bool EventReporter::report(const Event& e) {
-  return report_drive(e) || report_feedback(e) || report_bus(e);
-}
+bool EventReporter::report(const Event& e) { return report_drive(e) || report_feedback(e) || report_bus(e); }
 
 bool EventReporter::report_drive(const Event& e) {
   if (e.axis >= config_.axes.size()) return false;
@@ -32,8 +30,7 @@ bool EventReporter::report_drive(const Event& e) {
       return true;
     case Event::Type::kEnableFailed: {
       const std::string why = drives::describe(e.failure, drives::EnablerConfig{}.state_timeout);
-      log_.log(Priority::kError, who + ": cannot be enabled: " + why,
-               axis_fields(e.axis, message_id::kEnableFailed));
+      log_.log(Priority::kError, who + ": cannot be enabled: " + why, axis_fields(e.axis, message_id::kEnableFailed));
       broadcast_({{"event", "enable-failed"}, {"axis", name}, {"error", why}});
       return true;
     }
@@ -45,9 +42,9 @@ bool EventReporter::report_drive(const Event& e) {
                        canopen::error_code_name(e.error_code) + "; the other axes ramp down",
                    fields);
       broadcast_({{"event", "fault"},
-                 {"axis", name},
-                 {"error_code", canopen::hex16(e.error_code)},
-                 {"error", canopen::error_code_name(e.error_code)}});
+                  {"axis", name},
+                  {"error_code", canopen::hex16(e.error_code)},
+                  {"error", canopen::error_code_name(e.error_code)}});
       return true;
     }
     case Event::Type::kEmcy: {
@@ -59,10 +56,10 @@ bool EventReporter::report_drive(const Event& e) {
                        (e.count > 1 ? " (" + std::to_string(e.count) + " in one cycle)" : ""),
                    fields);
       broadcast_({{"event", "emcy"},
-                 {"axis", name},
-                 {"error_code", canopen::hex16(e.error_code)},
-                 {"error", canopen::error_code_name(e.error_code)},
-                 {"count", e.count}});
+                  {"axis", name},
+                  {"error_code", canopen::hex16(e.error_code)},
+                  {"error", canopen::error_code_name(e.error_code)},
+                  {"count", e.count}});
       return true;
     }
     case Event::Type::kHeartbeatLost:
@@ -159,10 +156,10 @@ bool EventReporter::report_feedback(const Event& e) {
                     who.c_str(), e.measurement.start_position_rad, e.measurement.final_position_rad);
       log_.log(enabled ? Priority::kError : Priority::kWarning, b, axis_fields(e.axis, message_id::kPositionJump));
       broadcast_({{"event", "position-jump"},
-                 {"axis", name},
-                 {"enabled", enabled},
-                 {"from_rad", e.measurement.start_position_rad},
-                 {"to_rad", e.measurement.final_position_rad}});
+                  {"axis", name},
+                  {"enabled", enabled},
+                  {"from_rad", e.measurement.start_position_rad},
+                  {"to_rad", e.measurement.final_position_rad}});
       return true;
     }
     default: return false;
@@ -191,9 +188,9 @@ bool EventReporter::report_bus(const Event& e) {
             with_id(message_id::kBusState));
       }
       broadcast_({{"event", "bus"},
-                 {"bus", config_.buses[e.bus].name},
-                 {"interface", bus},
-                 {"state", std::string(to_string(state))}});
+                  {"bus", config_.buses[e.bus].name},
+                  {"interface", bus},
+                  {"state", std::string(to_string(state))}});
       return true;
     }
     case Event::Type::kOtherMaster: {

@@ -11,8 +11,8 @@
 namespace joule::daemon {
 namespace {
 
-using ::testing::HasSubstr;
 using testing::FakeLog;
+using ::testing::HasSubstr;
 using Json = nlohmann::json;
 
 struct Reporter : ::testing::Test {
