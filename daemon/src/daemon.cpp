@@ -54,99 +54,30 @@ std::size_t Daemon::bus_for(const std::string& name, std::optional<unsigned> nod
   return *found;
 }
 
-// A node that booted again is configured again, on a thread of its own with its own socket (its
-// ~25 SDO transfers would stall the control socket and the watchdog); clients' SDO jobs for that
-// node wait until it is done. A failure (another master, a drive still starting) is retried with
-// a growing pause (0.5 s doubling to 30 s) and each attempt logged.
-void Daemon::retry_reconfigurations() {
-  const auto now = Clock::now();
-  for (auto it = reconfigure_.begin(); it != reconfigure_.end();) {
-    Reconfigure& r = it->second;
-    const std::size_t axis = it->first;
-    const config::AxisConfig& a = config_.axes[axis];
-    const std::string who = "axis '" + a.name + "' (node " + std::to_string(a.node) + ")";
-    if (r.enable_only && !r.job) {
-      Command c;
-      c.type = Command::Type::kEnable;
-      c.axes = AxisMask{1} << axis;
-      it = machine_->submit(c) ? reconfigure_.erase(it) : std::next(it);
-      continue;
-    }
-    if (!r.job) {
-      if (now >= r.next) {
-        ++r.attempts;
-        r.job = std::make_shared<ReconfigureJob>();
-        std::unique_ptr<canopen::Bus> bus;
-        try {
-          bus = open_bus(a.bus, false);
-          const std::array<canopen::Filter, 1> answers{
-              canopen::Filter::standard(canopen::cob::sdo_tx(static_cast<canopen::NodeId>(a.node)))};
-          if (auto ec = bus->set_filters(answers))
-            throw std::runtime_error("cannot set its CAN filter: " + ec.message());
-          (void)bus->set_error_frames(false);
-        } catch (const std::exception& e) {
-          r.job->error = e.what();
-          r.job->done.store(true, std::memory_order_release);
-        }
-        if (bus) {
-          // The thread owns copies of what it needs and the job's state: it may outlive the loop.
-          std::thread([job = r.job, bus = std::move(bus), axis_config = a, bus_config = bus_config(axis)]() mutable {
-            try {
-              job->result = setup_axis(*bus, axis_config, bus_config);
-            } catch (const std::exception& e) {
-              job->error = e.what();
-            }
-            job->done.store(true, std::memory_order_release);
-          }).detach();
-        }
-      }
-      ++it;
-      continue;
-    }
-    if (!r.job->done.load(std::memory_order_acquire)) {
-      ++it;
-      continue;
-    }
-    const std::shared_ptr<ReconfigureJob> job = std::move(r.job);
-    r.job.reset();
-    if (r.again) {
-      r.again = false;
-      r.next = now;  // at once, on the next pass
-      ++it;
-      continue;
-    }
-    if (job->error.empty()) {
-      apply(axis, job->result);
-      send_nmt(a.bus, canopen::NmtCommand::kStart, a.node);
-      Command c;
-      c.type = Command::Type::kEnable;
-      c.axes = AxisMask{1} << axis;
-      if (!machine_->submit(c)) {  // configured: only the enable is missing, tried again on the next pass
-        log_.log(Priority::kWarning,
-                 who + ": configured, but the cycle's command queue is full: enabling it on the next pass");
-        r.next = now;
-        r.enable_only = true;
-        ++it;
-        continue;
-      }
-      if (r.attempts > 1)
-        log_.log(Priority::kNotice, who + ": configured again after " + std::to_string(r.attempts) + " attempts");
-      it = reconfigure_.erase(it);
-    } else {
-      log_.log(Priority::kError, who + ": reconfiguration failed (attempt " + std::to_string(r.attempts) +
-                                     "): " + job->error + "; next in " + std::to_string(r.delay.count()) + " ms");
-      r.next = now + r.delay;
-      r.delay = std::min(2 * r.delay, std::chrono::milliseconds{30000});
-      ++it;
-    }
+// A node that booted again is set up on a thread of its own with its own socket (reconfigurer.hpp).
+// The thread owns copies of what it needs and the job's state: it may outlive the loop.
+void Daemon::start_setup(std::size_t axis, std::shared_ptr<Reconfigurer::Job> job) {
+  const config::AxisConfig& a = config_.axes[axis];
+  std::unique_ptr<canopen::Bus> bus;
+  try {
+    bus = open_bus(a.bus, false);
+    const std::array<canopen::Filter, 1> answers{
+        canopen::Filter::standard(canopen::cob::sdo_tx(static_cast<canopen::NodeId>(a.node)))};
+    if (auto ec = bus->set_filters(answers)) throw std::runtime_error("cannot set its CAN filter: " + ec.message());
+    (void)bus->set_error_frames(false);
+  } catch (const std::exception& e) {
+    job->error = e.what();
+    job->done.store(true, std::memory_order_release);
+    return;
   }
-}
-
-bool Daemon::reconfiguring(std::size_t bus, canopen::NodeId node) const {
-  for (const auto& [axis, r] : reconfigure_) {
-    if (r.job && config_.axes[axis].bus == bus && config_.axes[axis].node == node) return true;
-  }
-  return false;
+  std::thread([job = std::move(job), bus = std::move(bus), axis_config = a, bus_config = bus_config(axis)]() mutable {
+    try {
+      job->result = setup_axis(*bus, axis_config, bus_config);
+    } catch (const std::exception& e) {
+      job->error = e.what();
+    }
+    job->done.store(true, std::memory_order_release);
+  }).detach();
 }
 
 // The cycle's socket, as the cycle copied its counters: error-passive and bus-off episodes and
@@ -192,7 +123,7 @@ void Daemon::loop() {
     homing_->update(machine_->status(), Clock::now(), stopping_);
     control_->handle(fds, *this);
     handle_events();
-    if (!stopping_) retry_reconfigurations();
+    if (!stopping_) reconfigurer_->update(Clock::now());
     report_bus_health();
     drain_traces();
     waiters_.update(machine_->status(), Clock::now());
@@ -207,13 +138,7 @@ void Daemon::loop() {
   rt_->stop();
   // A setup still running on its thread uses the bus (the simulated one lives in this object):
   // given a bounded time to end.
-  for (int i = 0; i < 300 && std::any_of(reconfigure_.begin(), reconfigure_.end(),
-                                         [](const auto& r) {
-                                           return r.second.job && !r.second.job->done.load(std::memory_order_acquire);
-                                         });
-       ++i) {
-    ::usleep(10000);
-  }
+  for (int i = 0; i < 300 && reconfigurer_->running(); ++i) ::usleep(10000);
   handle_events();
   drain_traces();
   tracker_->abandon("jouled stopped before the move ended");
@@ -360,13 +285,7 @@ void Daemon::handle_event(const Event& e) {
                               config_.axes[e.axis].name + ")"
                         : ""),
                log_.axis_fields(e.axis, message_id::kBooted));
-      if (auto it = reconfigure_.find(e.axis); it != reconfigure_.end()) {
-        if (it->second.job) it->second.again = true;  // what the running setup did is lost with the reboot
-        it->second.enable_only = false;               // configured before this boot: again
-      } else {
-        reconfigure_[e.axis] = Reconfigure{Clock::now(), std::chrono::milliseconds{500}, 0, nullptr};
-      }
-      retry_reconfigurations();
+      reconfigurer_->booted(e.axis, Clock::now());
       break;
     case Event::Type::kShutdownComplete: break;
     case Event::Type::kHomingFinished:

@@ -192,7 +192,7 @@ Daemon::Json Daemon::handle(ClientId client, const Json&, const protocol::Unwatc
 void Daemon::run_sdo_jobs() {
   for (std::size_t b = 0; b < buses_.size(); ++b) {
     buses_[b].sdo_jobs.run(
-        *buses_[b].worker, [this, b](canopen::NodeId node) { return reconfiguring(b, node); }, Clock::now(),
+        *buses_[b].worker, [this, b](canopen::NodeId node) { return reconfigurer_->busy(b, node); }, Clock::now(),
         [this](ClientId client, const Json& id, const Json& body) {
           if (client == kBrakeClient) {
             brake_sdo_->completed(id, body);

@@ -324,6 +324,16 @@ void Daemon::start_cycle() {
       MoveTracker::Ports{*machine_, log_, moves_, *metrics_,
                          [this](ClientId client, const Json& id, const Json& body) { reply(client, id, body); },
                          [this](const Json& event) { broadcast(event); }});
+  reconfigurer_ = std::make_unique<Reconfigurer>(
+      config_, Reconfigurer::Ports{*machine_, log_,
+                                   [this](std::size_t axis, std::shared_ptr<Reconfigurer::Job> job) {
+                                     start_setup(axis, std::move(job));
+                                   },
+                                   [this](std::size_t axis, const Configured& c) { apply(axis, c); },
+                                   [this](std::size_t axis) {
+                                     const config::AxisConfig& a = config_.axes[axis];
+                                     (void)send_nmt(a.bus, canopen::NmtCommand::kStart, a.node);
+                                   }});
   reporter_ = std::make_unique<EventReporter>(config_, log_, *metrics_, [this](const Json& e) { broadcast(e); });
   identification_ = std::make_unique<Identification>(
       config_,

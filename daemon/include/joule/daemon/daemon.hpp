@@ -41,6 +41,7 @@
 #include "joule/daemon/move_tracker.hpp"
 #include "joule/daemon/notify.hpp"
 #include "joule/daemon/planner.hpp"
+#include "joule/daemon/reconfigurer.hpp"
 #include "joule/daemon/rt_thread.hpp"
 #include "joule/daemon/sdo_jobs.hpp"
 #include "joule/daemon/sdo_port.hpp"
@@ -48,14 +49,6 @@
 #include "joule/profiles/identify.hpp"
 
 namespace joule::daemon {
-
-// What setting up a drive found (its units, which current it streams) and what to log about it.
-struct Configured {
-  drives::DriveUnits units{};
-  drives::CurrentFeedback current_feedback = drives::CurrentFeedback::kCurrent;
-  bool quick_stop = true;  // the drive has 0x605A/0x6085
-  std::vector<std::pair<Priority, std::string>> notes;
-};
 
 // Drive setup over SDO on `bus` (blocking): mapping, heartbeats, units, the notes to log. It
 // touches nothing of the daemon's, so that a node that booted again is set up on its own thread.
@@ -93,7 +86,6 @@ class Daemon final : private ControlHandler {
   void apply(std::size_t axis, const Configured& configured);
   // An endpoint on bus `bus`: a SocketCAN socket on its interface, or one on its simulated network.
   std::unique_ptr<canopen::Bus> open_bus(std::size_t bus, bool realtime) const;
-  bool reconfiguring(std::size_t bus, canopen::NodeId node) const;
   void enable_all();
   // the loop
   void loop();
@@ -134,23 +126,7 @@ class Daemon final : private ControlHandler {
   // Before jouled sends anything: another master's SYNC, NMT, SDO requests or heartbeat on
   // the bus make it refuse to start.
   void listen_for_other_masters();
-  void retry_reconfigurations();
   void report_bus_health();
-  // A setup running on its own thread; `done` is set last.
-  struct ReconfigureJob {
-    std::atomic<bool> done{false};
-    Configured result;
-    std::string error;
-  };
-  struct Reconfigure {
-    std::chrono::steady_clock::time_point next;
-    std::chrono::milliseconds delay;
-    unsigned attempts;
-    std::shared_ptr<ReconfigureJob> job;  // while one runs
-    bool again = false;                   // it booted again meanwhile: configure it once more
-    bool enable_only = false;             // configured and started: its enable waits for room in the queue
-  };
-  std::map<std::size_t, Reconfigure> reconfigure_;  // axes that booted again, until configured
 
   config::Config config_;
   JouledLog log_{config_};
@@ -192,6 +168,9 @@ class Daemon final : private ControlHandler {
   std::unique_ptr<MoveTracker> tracker_;
   std::unique_ptr<Identification> identification_;
   std::unique_ptr<EventReporter> reporter_;
+  std::unique_ptr<Reconfigurer> reconfigurer_;
+  // A node that booted again: its setup on a thread of its own, with a socket of its own.
+  void start_setup(std::size_t axis, std::shared_ptr<Reconfigurer::Job> job);
   AxisWaiters waiters_{config_, [this](ClientId c, const Json& id, const Json& body) { reply(c, id, body); }};
   std::map<ClientId, std::pair<Json, std::chrono::milliseconds>> watchers_;
   Clock::time_point next_watch_{};
