@@ -30,16 +30,12 @@ void Daemon::reply(ClientId client, const Json& id, const Json& body) {
   control_->send(client, protocol::reply_line(id, body));
 }
 
-void Daemon::broadcast(const Json& event) {
-  for (const auto& [client, w] : watchers_) control_->send(client, protocol::reply_line(w.first, event));
-}
-
 void Daemon::on_oversized(ClientId client) {
   reply(client, nullptr, protocol::oversized_body(ControlServer::kMaxLine));
 }
 
 void Daemon::on_close(ClientId client) {
-  watchers_.erase(client);
+  watchers_.unwatch(client);
   tracker_->forget(client);
   waiters_.forget(client);
   homing_->forget(client);                                   // the homing goes on; nobody is answered
@@ -168,7 +164,7 @@ Daemon::Json Daemon::handle(ClientId client, const Json& id, const protocol::Sdo
 }
 
 Daemon::Json Daemon::handle(ClientId client, const Json& id, const protocol::Watch& r, bool&) {
-  watchers_[client] = {id, r.period};
+  watchers_.watch(client, id, r.period);
   return {{"ok", true}, {"watching", true}, {"period_ms", r.period.count()}};
 }
 
@@ -185,7 +181,7 @@ Daemon::Json Daemon::handle(ClientId client, const Json& id, const protocol::Ide
 }
 
 Daemon::Json Daemon::handle(ClientId client, const Json&, const protocol::Unwatch&, bool&) {
-  watchers_.erase(client);
+  watchers_.unwatch(client);
   return {{"ok", true}, {"watching", false}};
 }
 
@@ -206,15 +202,11 @@ void Daemon::run_sdo_jobs() {
 }
 
 void Daemon::send_watch_updates() {
-  const auto now = Clock::now();
-  if (watchers_.empty() || now < next_watch_) return;
-  std::chrono::milliseconds shortest{60000};
-  for (const auto& [c, w] : watchers_) shortest = std::min(shortest, w.second);
-  next_watch_ = now + shortest;
+  if (!watchers_.status_due(Clock::now())) return;
   Json s = status_json();
   s.erase("ok");
   s["event"] = "status";
-  broadcast(s);
+  watchers_.broadcast(s);
 }
 
 Daemon::Json Daemon::status_json() {

@@ -24,9 +24,8 @@ bool Reconfigurer::busy(std::size_t bus, canopen::NodeId node) const {
 }
 
 bool Reconfigurer::running() const {
-  return std::any_of(axes_.begin(), axes_.end(), [](const auto& a) {
-    return a.second.job && !a.second.job->done.load(std::memory_order_acquire);
-  });
+  return std::any_of(axes_.begin(), axes_.end(),
+                     [](const auto& a) { return a.second.job && !a.second.job->done.load(std::memory_order_acquire); });
 }
 
 bool Reconfigurer::enable(std::size_t axis) {
@@ -47,8 +46,9 @@ bool Reconfigurer::finished(std::size_t axis, Axis& r, Clock::time_point now) {
     return false;
   }
   if (!job->error.empty()) {
-    ports_.log.log(Priority::kError, who + ": reconfiguration failed (attempt " + std::to_string(r.attempts) +
-                                         "): " + job->error + "; next in " + std::to_string(r.delay.count()) + " ms",
+    ports_.log.log(Priority::kError,
+                   who + ": reconfiguration failed (attempt " + std::to_string(r.attempts) + "): " + job->error +
+                       "; next in " + std::to_string(r.delay.count()) + " ms",
                    axis);
     r.next = now + r.delay;
     r.delay = std::min(2 * r.delay, kLongestDelay);

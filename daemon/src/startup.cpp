@@ -323,7 +323,7 @@ void Daemon::start_cycle() {
       config_,
       MoveTracker::Ports{*machine_, log_, moves_, *metrics_,
                          [this](ClientId client, const Json& id, const Json& body) { reply(client, id, body); },
-                         [this](const Json& event) { broadcast(event); }});
+                         [this](const Json& event) { watchers_.broadcast(event); }});
   reconfigurer_ = std::make_unique<Reconfigurer>(
       config_, Reconfigurer::Ports{*machine_, log_,
                                    [this](std::size_t axis, std::shared_ptr<Reconfigurer::Job> job) {
@@ -334,7 +334,8 @@ void Daemon::start_cycle() {
                                      const config::AxisConfig& a = config_.axes[axis];
                                      (void)send_nmt(a.bus, canopen::NmtCommand::kStart, a.node);
                                    }});
-  reporter_ = std::make_unique<EventReporter>(config_, log_, *metrics_, [this](const Json& e) { broadcast(e); });
+  reporter_ =
+      std::make_unique<EventReporter>(config_, log_, *metrics_, [this](const Json& e) { watchers_.broadcast(e); });
   identification_ = std::make_unique<Identification>(
       config_,
       Identification::Ports{*machine_, *machine_, *machine_, *tracker_, *brakes_, log_,

@@ -22,11 +22,12 @@ struct Reconfigure : ::testing::Test {
   FakeLog log;
   std::vector<std::shared_ptr<Reconfigurer::Job>> jobs;  // started, in order
   std::vector<std::size_t> applied, started;
-  Reconfigurer r{config, Reconfigurer::Ports{
-                             cycle, log,
-                             [this](std::size_t, std::shared_ptr<Reconfigurer::Job> j) { jobs.push_back(std::move(j)); },
-                             [this](std::size_t axis, const Configured&) { applied.push_back(axis); },
-                             [this](std::size_t axis) { started.push_back(axis); }}};
+  Reconfigurer r{config, Reconfigurer::Ports{cycle, log,
+                                             [this](std::size_t, std::shared_ptr<Reconfigurer::Job> j) {
+                                               jobs.push_back(std::move(j));
+                                             },
+                                             [this](std::size_t axis, const Configured&) { applied.push_back(axis); },
+                                             [this](std::size_t axis) { started.push_back(axis); }}};
   Clock::time_point t{};
   void SetUp() override {
     config.axes.resize(2);
@@ -70,8 +71,8 @@ TEST_F(Reconfigure, a_failure_is_retried_after_a_pause_that_doubles_to_thirty_se
     end("another master answers");
     pass(1ms);
     EXPECT_TRUE(log.has(Priority::kError, "reconfiguration failed (attempt " + std::to_string(attempt) +
-                                              "): another master answers; next in " +
-                                              std::to_string(expected.count()) + " ms"));
+                                              "): another master answers; next in " + std::to_string(expected.count()) +
+                                              " ms"));
     pass(expected - 2ms);
     EXPECT_EQ(jobs.size(), static_cast<std::size_t>(attempt)) << "not before the pause";
     pass(2ms);

@@ -46,6 +46,7 @@
 #include "joule/daemon/sdo_jobs.hpp"
 #include "joule/daemon/sdo_port.hpp"
 #include "joule/daemon/simulation.hpp"
+#include "joule/daemon/watchers.hpp"
 #include "joule/profiles/identify.hpp"
 
 namespace joule::daemon {
@@ -117,7 +118,6 @@ class Daemon final : private ControlHandler {
   // Each bus's status as of the machine's last status().
   std::vector<const Status*> bus_statuses() const;
   void reply(ClientId client, const Json& id, const Json& body);
-  void broadcast(const Json& event);
   // Every NMT command jouled sends, so that the bus's cycle can tell it from another master's.
   std::error_code send_nmt(std::size_t bus, canopen::NmtCommand command, unsigned node);
   // The bus a client names (empty: the one bus, or the one that has the node); throws with the
@@ -172,8 +172,7 @@ class Daemon final : private ControlHandler {
   // A node that booted again: its setup on a thread of its own, with a socket of its own.
   void start_setup(std::size_t axis, std::shared_ptr<Reconfigurer::Job> job);
   AxisWaiters waiters_{config_, [this](ClientId c, const Json& id, const Json& body) { reply(c, id, body); }};
-  std::map<ClientId, std::pair<Json, std::chrono::milliseconds>> watchers_;
-  Clock::time_point next_watch_{};
+  Watchers watchers_{[this](ClientId c, const std::string& line) { control_->send(c, line); }};
   int signal_fd_ = -1;
   bool stopping_ = false;
   bool stopped_ = false;
