@@ -211,7 +211,7 @@ void Cycle::update_bus_state() noexcept {
   bus_state_ = next;
   Event e{};
   e.type = Event::Type::kBusChanged;
-  e.error_code = static_cast<std::uint16_t>(next);
+  e.bus_state = next;
   emit(e);
   if (next != BusState::kUp) {
     ++faults_;
@@ -293,7 +293,7 @@ void Cycle::OnFrame(const canopen::ReceivedFrame& frame) noexcept {
     if (other_master_count_++ == 0) {  // one event a cycle, with the count
       other_master_ = Event{};
       other_master_.type = Event::Type::kOtherMaster;
-      other_master_.error_code = static_cast<std::uint16_t>(f.id());
+      other_master_.cob_id = static_cast<std::uint16_t>(f.id());
       other_master_.error_register = f.dlc() > 0 ? f[0] : 0;
     }
     for (std::size_t i = 0; i < axes_.size(); ++i) {
@@ -843,7 +843,7 @@ void Cycle::end_homing(std::size_t index, MoveResult result, Reason reason) noex
   e.axis = static_cast<std::uint8_t>(index);
   e.result = result;
   e.reason = reason;
-  e.error_code = f.statusword;
+  e.statusword = f.statusword;
   e.measurement = a.m;
   emit(e);
 }
@@ -865,7 +865,7 @@ void Cycle::check_feedback(std::size_t index) noexcept {
     Event e{};
     e.type = Event::Type::kFeedbackRejected;
     e.axis = axis;
-    e.error_code = static_cast<std::uint16_t>(f.last_fault);
+    e.feedback_fault = f.last_fault;
     e.count = static_cast<std::uint32_t>(std::min<std::uint64_t>(f.rejected, UINT32_MAX));
     emit(e);
   }
@@ -885,7 +885,7 @@ void Cycle::check_feedback(std::size_t index) noexcept {
       Event e{};
       e.type = Event::Type::kTwoSources;
       e.axis = axis;
-      e.error_code = static_cast<std::uint16_t>(canopen::cob::tpdo(1, a.setup.node));
+      e.cob_id = static_cast<std::uint16_t>(canopen::cob::tpdo(1, a.setup.node));
       emit(e);
       fault_axis(index, Reason::kTwoSources, 0);
     }
@@ -1034,7 +1034,7 @@ void Cycle::run_axis(std::size_t index, TimePoint now) noexcept {
     Event e{};
     e.type = Event::Type::kLeftEnabled;
     e.axis = static_cast<std::uint8_t>(index);
-    e.error_code = f.statusword;
+    e.statusword = f.statusword;
     emit(e);
   }
   // Coming back under control: the reference starts at the position the drive layer captured

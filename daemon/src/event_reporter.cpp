@@ -83,7 +83,7 @@ bool EventReporter::report_feedback(const Event& e) {
   const std::string who = "axis '" + name + "' (node " + std::to_string(config_.axes[e.axis].node) + ")";
   switch (e.type) {
     case Event::Type::kFeedbackRejected: {
-      const std::string why(drives::to_string(static_cast<drives::FeedbackFault>(e.error_code)));
+      const std::string why(drives::to_string(e.feedback_fault));
       log_.limited(
           Priority::kWarning, "feedback " + name,
           who + ": feedback rejected (" + why + "; " + std::to_string(e.count) + " so far): not used, never sent back",
@@ -115,12 +115,12 @@ bool EventReporter::report_feedback(const Event& e) {
       const auto node = static_cast<unsigned>(config_.axes[e.axis].node);
       log_.log(
           Priority::kCritical,
-          "two nodes answer as node " + std::to_string(node) + " (COB-ID " + canopen::cob_id_hex(e.error_code) +
-              ") on " + config_.buses[config_.axes[e.axis].bus].interface + ": " + who +
+          "two nodes answer as node " + std::to_string(node) + " (COB-ID " + canopen::cob_id_hex(e.cob_id) + ") on " +
+              config_.buses[config_.axes[e.axis].bus].interface + ": " + who +
               " quick-stops and follows neither; a fault reset takes once one of them has been alone for 25 periods. "
               "Give each node its own id",
           axis_fields(e.axis, message_id::kTwoSources));
-      broadcast_({{"event", "two-sources"}, {"axis", name}, {"node", node}, {"cob_id", e.error_code}});
+      broadcast_({{"event", "two-sources"}, {"axis", name}, {"node", node}, {"cob_id", e.cob_id}});
       return true;
     }
     case Event::Type::kQuickStop: {
@@ -137,9 +137,9 @@ bool EventReporter::report_feedback(const Event& e) {
       broadcast_({{"event", "quick-stop-rested"}, {"axis", name}});
       return true;
     case Event::Type::kLeftEnabled: {
-      const std::string state(drives::to_string(drives::decode_state(e.error_code)));
+      const std::string state(drives::to_string(drives::decode_state(e.statusword)));
       log_.limited(Priority::kWarning, "left " + name,
-                   who + ": left Operation Enabled (statusword " + canopen::hex16(e.error_code) + ", " + state + ")",
+                   who + ": left Operation Enabled (statusword " + canopen::hex16(e.statusword) + ", " + state + ")",
                    axis_fields(e.axis));
       broadcast_({{"event", "left-enabled"}, {"axis", name}, {"state", state}});
       return true;
@@ -169,7 +169,7 @@ bool EventReporter::report_feedback(const Event& e) {
 bool EventReporter::report_bus(const Event& e) {
   switch (e.type) {
     case Event::Type::kBusChanged: {
-      const auto state = static_cast<BusState>(e.error_code);
+      const auto state = e.bus_state;
       const std::string& bus = config_.buses[e.bus].interface;
       if (state == BusState::kUp) {
         log_.log(Priority::kNotice,
@@ -196,12 +196,12 @@ bool EventReporter::report_bus(const Event& e) {
     case Event::Type::kOtherMaster: {
       log_.limited(Priority::kCritical, "other master",
                    "another master on " + config_.buses[e.bus].interface + ": " +
-                       (e.error_code == canopen::cob::kSync ? "a SYNC" : "an NMT command") + " (COB-ID " +
-                       canopen::cob_id_hex(e.error_code) +
+                       (e.cob_id == canopen::cob::kSync ? "a SYNC" : "an NMT command") + " (COB-ID " +
+                       canopen::cob_id_hex(e.cob_id) +
                        ") that jouled did not send; every moving axis ramps down. One bus has one master: stop the "
                        "other one",
                    with_id(message_id::kOtherMaster));
-      broadcast_({{"event", "other-master"}, {"bus", config_.buses[e.bus].name}, {"cob_id", e.error_code}});
+      broadcast_({{"event", "other-master"}, {"bus", config_.buses[e.bus].name}, {"cob_id", e.cob_id}});
       return true;
     }
     default: return false;

@@ -178,8 +178,8 @@ void HomingCoordinator::on_event(const Event& e, Clock::time_point) {
     job.ok = e.result == MoveResult::kCompleted;
     job.position_rad = e.measurement.final_position_rad;
     if (!job.ok) {
-      job.error = std::string(to_string(e.reason)) + " (statusword " + canopen::hex16(e.error_code) + ": " +
-                  std::string(drives::to_string(drives::decode_homing(e.error_code))) + ")";
+      job.error = std::string(to_string(e.reason)) + " (statusword " + canopen::hex16(e.statusword) + ": " +
+                  std::string(drives::to_string(drives::decode_homing(e.statusword))) + ")";
     }
   }
   if (write_mode(e.axis, drives::to_mode(config_.axes[e.axis].mode))) {

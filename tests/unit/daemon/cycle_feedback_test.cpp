@@ -326,7 +326,7 @@ TEST_F(FeedbackCases, a_second_node_on_the_same_id_is_two_sources_and_neither_is
   ASSERT_EQ(count(Event::Type::kTwoSources), 1U);
   for (const Event& e : events) {
     if (e.type == Event::Type::kTwoSources) {
-      EXPECT_EQ(e.error_code, 0x182);
+      EXPECT_EQ(e.cob_id, 0x182);
     }
   }
   const std::size_t at = ticks;

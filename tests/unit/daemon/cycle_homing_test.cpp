@@ -114,7 +114,7 @@ TEST_F(CycleHoming, a_homing_error_and_a_timeout_end_the_homing_stopped_and_unho
   ASSERT_NE(e, nullptr);
   EXPECT_EQ(e->result, MoveResult::kFault);
   EXPECT_EQ(e->reason, Reason::kHomingError);
-  EXPECT_EQ(drives::decode_homing(e->error_code), drives::HomingStatus::kError);
+  EXPECT_EQ(drives::decode_homing(e->statusword), drives::HomingStatus::kError);
   EXPECT_FALSE(cycle->status().axes[0].homed);
   EXPECT_NEAR(nodes[0].drive->motor().velocity_rad_s(), 0.0, 0.05);
   EXPECT_GE(nodes[0].drive->motor().position_rad(), 6.0);
@@ -213,8 +213,7 @@ TEST_F(CycleHoming, random_methods_and_interruptions_always_end_and_home_where_t
     EXPECT_EQ(count(Event::Type::kPositionJump), 0U);
     EXPECT_EQ(count(Event::Type::kFeedbackRejected), 0U);
     for (const Event& r : events) {
-      if (r.type == Event::Type::kFeedbackRejected)
-        ADD_FAILURE() << drives::to_string(static_cast<drives::FeedbackFault>(r.error_code));
+      if (r.type == Event::Type::kFeedbackRejected) ADD_FAILURE() << drives::to_string(r.feedback_fault);
     }
     EXPECT_EQ(cycle->status().axes[0].homed, e.result == MoveResult::kCompleted);
     EXPECT_TRUE(std::isfinite(e.measurement.final_position_rad));

@@ -101,13 +101,13 @@ TEST_F(Reporter, emcy_faults_and_rejected_feedback_go_through_the_limiter_with_t
 TEST_F(Reporter, the_bus_and_another_master_name_the_interface) {
   Event down = event(Event::Type::kBusChanged);
   down.bus = 0;
-  down.error_code = static_cast<std::uint16_t>(BusState::kBusOff);
+  down.bus_state = BusState::kBusOff;
   ASSERT_TRUE(reporter.report(down));
   EXPECT_EQ(log.lines.back().priority, Priority::kCritical);
   EXPECT_THAT(log.lines.back().message, HasSubstr("can0 is bus-off"));
   EXPECT_EQ(events.back()["state"], std::string(to_string(BusState::kBusOff)));
   Event other = event(Event::Type::kOtherMaster);
-  other.error_code = 0x080;
+  other.cob_id = 0x080;
   ASSERT_TRUE(reporter.report(other));
   EXPECT_THAT(log.lines.back().message, HasSubstr("another master on can0: a SYNC (COB-ID 0x080)"));
 }

@@ -153,18 +153,17 @@ struct Event {
     kHeartbeatLost,  // axis
     kHeartbeatRecovered,
     kBooted,            // axis: the node sent a boot-up and must be configured again
-    kFeedbackRejected,  // axis, error_code = drives::FeedbackFault, move_id = how many so far
-    kLeftEnabled,       // axis: a holding axis left Operation Enabled (error_code = the statusword)
+    kFeedbackRejected,  // axis, feedback_fault (the last), count = how many so far
+    kLeftEnabled,       // axis, statusword: a holding axis left Operation Enabled
     kPositionJump,      // axis: a new position origin (measurement.start/final_position_rad)
-    kBusChanged,        // error_code = the new BusState
-    kOtherMaster,       // error_code = the COB-ID of the foreign SYNC or NMT, error_register = its first byte
-    kHomingFinished,    // axis, result (completed: homed), reason, error_code = the statusword,
-                        // measurement.final_position_rad
+    kBusChanged,        // bus_state: the new one
+    kOtherMaster,       // cob_id of the foreign SYNC or NMT, error_register = its first byte, count
+    kHomingFinished,    // axis, result (completed: homed), reason, statusword, measurement.final_position_rad
     kHomingRefused,     // axis, reason
     kShutdownComplete,
     kEnabledJump,      // axis: the position of a powered drive jumped (measurement.start/final_position_rad): a fault
     kFeedbackLost,     // axis, count = the last sample's age in SYNC periods
-    kTwoSources,       // axis, error_code = the COB-ID two nodes answer on
+    kTwoSources,       // axis, cob_id: the one two nodes answer on
     kGarbageState,     // axis, state = what one frame said, count = how many so far
     kQuickStop,        // axis, reason: jouled commanded Quick Stop
     kQuickStopRested,  // axis: the drive rests after its quick stop (Disable Operation from now on)
@@ -175,8 +174,12 @@ struct Event {
   std::uint32_t move_id = 0;
   MoveResult result = MoveResult::kCompleted;
   Reason reason = Reason::kNone;
-  std::uint16_t error_code = 0;
+  std::uint16_t error_code = 0;  // an EMCY's or 0x603F's error code (kDriveFault, kEmcy, kMoveFinished)
   std::uint8_t error_register = 0;
+  std::uint16_t statusword = 0;
+  std::uint16_t cob_id = 0;
+  BusState bus_state = BusState::kUp;
+  drives::FeedbackFault feedback_fault = drives::FeedbackFault::kNone;
   std::uint32_t count = 0;  // kEmcy: how many of this code since the last event; kFeedbackRejected: so far
   drives::State state = drives::State::kNotReadyToSwitchOn;
   drives::EnableFailure failure{};

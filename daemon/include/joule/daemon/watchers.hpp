@@ -20,7 +20,9 @@ class Watchers {
   using Send = std::function<void(ClientId client, const std::string& line)>;
 
   explicit Watchers(Send send) : send_(std::move(send)) {}
-  void watch(ClientId client, Json id, std::chrono::milliseconds period) { watchers_[client] = {std::move(id), period}; }
+  void watch(ClientId client, Json id, std::chrono::milliseconds period) {
+    watchers_[client] = {std::move(id), period};
+  }
   void unwatch(ClientId client) { watchers_.erase(client); }
   // To every watcher, as an answer to its watch request.
   void broadcast(const Json& event) const;
