@@ -66,6 +66,15 @@ Event finished(std::uint32_t move, std::size_t axis, MoveResult result = MoveRes
   return e;
 }
 
+Event refusal(std::uint32_t move, std::size_t axis, Reason reason = Reason::kNotEnabled) {
+  Event e;
+  e.type = Event::Type::kMoveRefused;
+  e.move_id = move;
+  e.axis = static_cast<std::uint8_t>(axis);
+  e.reason = reason;
+  return e;
+}
+
 struct Tracker : ::testing::Test {
   config::Config config = two_buses();
   std::string path = ::testing::TempDir() + "move_tracker_test.jsonl";
@@ -139,12 +148,7 @@ TEST_F(Tracker, a_move_over_two_buses_starts_at_one_instant_and_a_refusal_stops_
   ASSERT_TRUE(tracker.submit(plan({0, 2}), id, now));
   EXPECT_GT(cycle.of(Command::Type::kMove)[0].start_at, now);
   tracker.track(id, plan({0, 2}), 7, 1);
-  Event refused;
-  refused.type = Event::Type::kMoveRefused;
-  refused.move_id = id;
-  refused.axis = 2;
-  refused.reason = Reason::kFeedbackLost;
-  tracker.on_refused(refused);
+  tracker.on_refused(refusal(id, 2, Reason::kFeedbackLost));
   ASSERT_EQ(cycle.of(Command::Type::kStop).size(), 1U);
   EXPECT_EQ(cycle.of(Command::Type::kStop)[0].axes, 0b001U) << "the other bus's axis";
   EXPECT_TRUE(replies.empty());
@@ -162,13 +166,8 @@ TEST_F(Tracker, a_move_over_two_buses_starts_at_one_instant_and_a_refusal_stops_
 TEST_F(Tracker, a_move_refused_before_any_axis_ran_is_answered_and_logged_nowhere) {
   const std::uint32_t id = tracker.next_id();
   tracker.track(id, plan({0, 1}), 7, 1);
-  Event refused;
-  refused.type = Event::Type::kMoveRefused;
-  refused.move_id = id;
-  refused.axis = 1;
-  refused.reason = Reason::kTwoSources;
   cycle.full = true;
-  tracker.on_refused(refused);
+  tracker.on_refused(refusal(id, 1, Reason::kTwoSources));
   EXPECT_TRUE(cycle.commands.empty()) << "nothing else to stop";
   ASSERT_EQ(replies.size(), 1U);
   EXPECT_FALSE(replies[0].second.value("ok", true));
@@ -180,12 +179,8 @@ TEST_F(Tracker, a_move_refused_before_any_axis_ran_is_answered_and_logged_nowher
 TEST_F(Tracker, a_full_queue_for_the_other_buses_stop_is_logged) {
   const std::uint32_t id = tracker.next_id();
   tracker.track(id, plan({0, 2}), 7, 1);
-  Event refused;
-  refused.type = Event::Type::kMoveRefused;
-  refused.move_id = id;
-  refused.axis = 0;
   cycle.full = true;
-  tracker.on_refused(refused);
+  tracker.on_refused(refusal(id, 0));
   EXPECT_TRUE(log.has(Priority::kError, "cannot stop its other axes"));
   tracker.on_finished(finished(id, 2), cycle.status());
   EXPECT_EQ(replies.size(), 1U) << "the move ends with the other axis's own end";
