@@ -27,7 +27,8 @@ add_library(joule_daemon
   src/daemon_control.cpp
   src/jouled_log.cpp src/sdo_port.cpp src/brakes.cpp src/homing_coordinator.cpp src/move_tracker.cpp src/identification.cpp
   src/identify_files.cpp src/axis_waiters.cpp src/event_reporter.cpp
-  src/reconfigurer.cpp src/watchers.cpp)
+  src/reconfigurer.cpp src/watchers.cpp
+  src/control_service.cpp)
 add_library(joule::daemon ALIAS joule_daemon)
 target_include_directories(joule_daemon PUBLIC include)
 target_link_libraries(joule_daemon PUBLIC joule::drives joule::profiles joule::canopen joule::config

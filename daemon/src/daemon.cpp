@@ -32,28 +32,6 @@ std::error_code Daemon::send_nmt(std::size_t bus, canopen::NmtCommand command, u
   return buses_[bus].worker_bus->send(canopen::nmt_frame(command, static_cast<canopen::NodeId>(node)));
 }
 
-std::size_t Daemon::bus_for(const std::string& name, std::optional<unsigned> node) const {
-  std::string known;
-  for (const auto& b : config_.buses) known += (known.empty() ? "" : ", ") + b.name;
-  if (!name.empty()) {
-    for (std::size_t b = 0; b < config_.buses.size(); ++b) {
-      if (config_.buses[b].name == name) return b;
-    }
-    throw std::runtime_error("no bus '" + name + "' (buses: " + known + ")");
-  }
-  if (config_.buses.size() == 1) return 0;
-  std::optional<std::size_t> found;
-  for (const auto& a : config_.axes) {
-    if (!node || a.node != *node) continue;
-    if (found && *found != a.bus)
-      throw std::runtime_error("node " + std::to_string(*node) + " is on more than one bus: name the bus (" + known +
-                               ")");
-    found = a.bus;
-  }
-  if (!found) throw std::runtime_error("several buses: name the bus (" + known + ")");
-  return *found;
-}
-
 // A node that booted again is set up on a thread of its own with its own socket (reconfigurer.hpp).
 // The thread owns copies of what it needs and the job's state: it may outlive the loop.
 void Daemon::start_setup(std::size_t axis, std::shared_ptr<Reconfigurer::Job> job) {
@@ -121,13 +99,12 @@ void Daemon::loop() {
     run_sdo_jobs();
     brakes_->update(machine_->status(), Clock::now());
     homing_->update(machine_->status(), Clock::now(), stopping_);
-    control_->handle(fds, *this);
+    control_->handle(fds, *control_service_);
     handle_events();
     if (!stopping_) reconfigurer_->update(Clock::now());
     report_bus_health();
     drain_traces();
-    waiters_.update(machine_->status(), Clock::now());
-    send_watch_updates();
+    control_service_->update(Clock::now());
     update_notify();
     write_metrics(false);
     if (stopping_ && (machine_->shutdown_complete() || Clock::now() > stop_deadline_)) {

@@ -1,192 +1,22 @@
+// The daemon's buses as the control requests reach them (control_service.hpp's BusPort), and the
+// SDO job queues run on each bus's worker master, their answers routed to whoever asked.
 #include "joule/daemon/daemon.hpp"
 
-// The control socket's requests, carried out: the protocol (control_protocol.hpp) has checked
-// them; what needs the daemon's state (is the node an axis, is jouled stopping, the cycle's
-// command queue) is checked here.
-
-#include <algorithm>
-#include <cmath>
-#include <stdexcept>
-
-#include "joule/canopen/hex.hpp"
-#include "joule/canopen/nmt.hpp"
-
 namespace joule::daemon {
-namespace {
 
-const char* enable_name(drives::EnableStatus s) {
-  switch (s) {
-    case drives::EnableStatus::kIdle: return "idle";
-    case drives::EnableStatus::kInProgress: return "enabling";
-    case drives::EnableStatus::kEnabled: return "enabled";
-    case drives::EnableStatus::kFailed: return "failed";
-  }
-  return "?";
-}
+bool Daemon::has_node(std::size_t bus, canopen::NodeId node) const { return buses_[bus].worker->has_node(node); }
 
-}  // namespace
-
-void Daemon::reply(ClientId client, const Json& id, const Json& body) {
-  control_->send(client, protocol::reply_line(id, body));
-}
-
-void Daemon::on_oversized(ClientId client) {
-  reply(client, nullptr, protocol::oversized_body(ControlServer::kMaxLine));
-}
-
-void Daemon::on_close(ClientId client) {
-  watchers_.unwatch(client);
-  tracker_->forget(client);
-  waiters_.forget(client);
-  homing_->forget(client);                                   // the homing goes on; nobody is answered
-  for (BusLink& b : buses_) b.sdo_jobs.drop_client(client);  // one already on the bus finishes; the others are dropped
-  identification_->forget(client);
-}
-
-void Daemon::on_line(ClientId client, std::string_view line) {
-  protocol::Parsed parsed = protocol::parse_request(line, axis_names_);
-  if (!parsed.request && !parsed.error_reply) return;  // a blank line
-  if (stopping_ && !parsed.cmd.empty() && !protocol::allowed_while_stopping(parsed.cmd)) {
-    reply(client, parsed.request ? parsed.request->id : Json(), protocol::error_body("jouled is stopping"));
-    return;
-  }
-  if (!parsed.request) {
-    reply(client, nullptr, *parsed.error_reply);
-    return;
-  }
-  const protocol::Request& request = *parsed.request;
-  bool deferred = false;
-  Json body;
-  try {
-    body = std::visit([&](const auto& r) { return handle(client, request.id, r, deferred); }, request.body);
-  } catch (const MoveRefused& e) {
-    body = protocol::refused_body(e);
-  } catch (const std::exception& e) {
-    body = protocol::error_body(e.what());
-  }
-  if (!deferred) reply(client, request.id, body);
-}
-
-Daemon::Json Daemon::handle(ClientId, const Json&, const protocol::StatusRequest&, bool&) { return status_json(); }
-
-Daemon::Json Daemon::handle(ClientId client, const Json& id, const protocol::AxesCommand& r, bool& deferred) {
-  Command c;
-  c.type = r.type;
-  c.axes = r.axes;
-  if (r.type == Command::Type::kDisable) {
-    // An axis with a brake comes to rest and is held until the brake has engaged.
-    const AxisMask braked = brakes_->braked(c.axes);
-    brakes_->stop_then_disable(braked, machine_->status());
-    c.axes &= ~braked;
-  }
-  if (c.axes != 0 && !machine_->submit(c)) throw std::runtime_error("the cycle's command queue is full; try again");
-  c.axes = r.axes;
-  if (!r.wait) return {{"ok", true}};
-  waiters_.add(r.type == Command::Type::kDisable ? AxisWaiters::Until::kDisabled
-               : r.type == Command::Type::kStop  ? AxisWaiters::Until::kHolding
-                                                 : AxisWaiters::Until::kEnabled,
-               client, id, c.axes, Clock::now() + kEnableWait);
-  deferred = true;
-  return {};
-}
-
-Daemon::Json Daemon::handle(ClientId, const Json&, const protocol::ConfirmPosition& r, bool&) {
-  Command c;
-  c.type = Command::Type::kConfirmPosition;
-  c.axes = r.axes;
-  if (!machine_->submit(c)) throw std::runtime_error("the cycle's command queue is full; try again");
-  for (std::size_t i = 0; i < config_.axes.size(); ++i) {
-    if (c.axes & (AxisMask{1} << i))
-      log_.log(Priority::kNotice, "axis '" + config_.axes[i].name + "': position confirmed by a client");
-  }
-  return {{"ok", true}};
-}
-
-Daemon::Json Daemon::handle(ClientId client, const Json& id, const protocol::MoveCommand& r, bool& deferred) {
-  PlannedMove plan = plan_move(config_, machine_->status(), r.move);
-  for (const PlannedAxis& p : plan.axes) {
-    if (std::string why = brakes_->refusal(p.index); !why.empty()) throw std::runtime_error(why);
-  }
-  const std::uint32_t move_id = tracker_->next_id();
-  if (!tracker_->submit(plan, move_id, Clock::now()))
-    throw std::runtime_error("the cycle's command queue is full; try again");
-  const Json axes = protocol::planned_axes(plan);
-  const Json accepted = {{"ok", true},
-                         {"move", move_id},
-                         {"duration_s", plan.duration_s},
-                         {"deadline_bound", plan.deadline_bound},
-                         {"axes", axes}};
-  std::optional<ClientId> waiting;
-  if (r.wait) {
-    waiting = client;
-    deferred = true;
-    // The plan goes out with the final answer too, so the waiting client sees both.
-    reply(client, id,
-          {{"ok", true}, {"accepted", true}, {"move", move_id}, {"duration_s", plan.duration_s}, {"axes", axes}});
-  }
-  tracker_->track(move_id, std::move(plan), waiting, id);
-  return accepted;
-}
-
-Daemon::Json Daemon::handle(ClientId, const Json&, const protocol::EnergyQuery& r, bool&) {
-  const Status& s = machine_->status();
-  Json totals = Json::array();
-  for (std::size_t i = 0; i < config_.axes.size(); ++i) {
-    totals.push_back(
-        {{"axis", config_.axes[i].name}, {"copper_j", s.axes[i].copper_j}, {"electrical_j", s.axes[i].electrical_j}});
-  }
-  return {{"ok", true}, {"moves", moves_.last(r.last)}, {"since_start", totals}};
-}
-
-Daemon::Json Daemon::handle(ClientId, const Json&, const protocol::NmtRequest& r, bool&) {
-  // "all" without a bus: every node on every bus.
-  if (r.node == 0 && r.bus.empty()) {
-    for (std::size_t b = 0; b < buses_.size(); ++b) {
-      if (auto ec = send_nmt(b, r.command, 0))
-        throw std::runtime_error(config_.buses[b].interface + ": " + ec.message());
-    }
-    return {{"ok", true}};
-  }
-  const std::size_t b = bus_for(r.bus, r.node == 0 ? std::nullopt : std::optional<unsigned>(r.node));
-  if (auto ec = send_nmt(b, r.command, r.node)) throw std::runtime_error(ec.message());
-  return {{"ok", true}};
-}
-
-Daemon::Json Daemon::handle(ClientId client, const Json& id, const protocol::SdoRequest& r, bool& deferred) {
-  const std::size_t b = bus_for(r.bus, r.node);
-  if (!buses_[b].worker->has_node(r.node))
-    throw std::invalid_argument("node " + std::to_string(r.node) + " is not an axis of this configuration" +
-                                (config_.buses.size() > 1 ? " on bus '" + config_.buses[b].name + "'" : ""));
-  buses_[b].sdo_jobs.push(client, id, r);
-  deferred = true;
+void Daemon::queue_sdo(std::size_t bus, ClientId client, const Json& id, const protocol::SdoRequest& request) {
+  buses_[bus].sdo_jobs.push(client, id, request);
   run_sdo_jobs();
-  return {};
 }
 
-Daemon::Json Daemon::handle(ClientId client, const Json& id, const protocol::Watch& r, bool&) {
-  watchers_.watch(client, id, r.period);
-  return {{"ok", true}, {"watching", true}, {"period_ms", r.period.count()}};
-}
-
-Daemon::Json Daemon::handle(ClientId client, const Json& id, const protocol::Home& r, bool& deferred) {
-  homing_->request(r.axes, client, id, machine_->status(), Clock::now());
-  deferred = true;
-  return {};
-}
-
-Daemon::Json Daemon::handle(ClientId client, const Json& id, const protocol::Identify& r, bool& deferred) {
-  identification_->request(r, client, id);
-  deferred = true;
-  return {};
-}
-
-Daemon::Json Daemon::handle(ClientId client, const Json&, const protocol::Unwatch&, bool&) {
-  watchers_.unwatch(client);
-  return {{"ok", true}, {"watching", false}};
+void Daemon::drop_client(ClientId client) {
+  for (BusLink& b : buses_) b.sdo_jobs.drop_client(client);
 }
 
 void Daemon::run_sdo_jobs() {
-  for (std::size_t b = 0; b < buses_.size(); ++b) {
+  for (std::size_t b = 0; b < config_.buses.size(); ++b) {
     buses_[b].sdo_jobs.run(
         *buses_[b].worker, [this, b](canopen::NodeId node) { return reconfigurer_->busy(b, node); }, Clock::now(),
         [this](ClientId client, const Json& id, const Json& body) {
@@ -195,117 +25,10 @@ void Daemon::run_sdo_jobs() {
           } else if (client == kHomingClient) {
             homing_sdo_->completed(id, body);
           } else {
-            reply(client, id, body);
+            control_service_->reply(client, id, body);
           }
         });
   }
-}
-
-void Daemon::send_watch_updates() {
-  if (!watchers_.status_due(Clock::now())) return;
-  Json s = status_json();
-  s.erase("ok");
-  s["event"] = "status";
-  watchers_.broadcast(s);
-}
-
-Daemon::Json Daemon::status_json() {
-  const Status& s = machine_->status();
-  Json axes = Json::array();
-  for (std::size_t i = 0; i < config_.axes.size(); ++i) {
-    const AxisStatus& a = s.axes[i];
-    const config::AxisConfig& c = config_.axes[i];
-    axes.push_back({{"axis", c.name},
-                    {"bus", config_.buses[c.bus].name},
-                    {"node_id", c.node},
-                    {"mode", std::string(drives::to_string(c.mode))},
-                    {"state", std::string(drives::to_string(a.state))},
-                    {"statusword", canopen::hex16(a.statusword)},
-                    {"enable", enable_name(a.enable)},
-                    {"nmt", a.nmt_heard ? std::string(canopen::to_string(static_cast<canopen::NmtState>(a.nmt_state)))
-                                        : "unknown"},
-                    {"lost", a.lost},
-                    {"position_unverified", a.position_unverified},
-                    {"homed", a.homed},
-                    {"phase", std::string(to_string(a.phase))},
-                    {"move", a.move_id},
-                    {"position_rad", a.position_rad},
-                    {"velocity_rad_s", a.velocity_rad_s},
-                    {"current_a", std::isfinite(a.current_a) ? Json(a.current_a) : Json()},
-                    {"reference_rad", a.reference_rad},
-                    {"last_error_code", canopen::hex16(a.last_error_code)},
-                    {"copper_j", a.copper_j},
-                    {"electrical_j", a.electrical_j}});
-    if (brakes_->has_brake(i)) axes.back()["brake"] = BrakeSequencer::to_string(brakes_->phase(i));
-  }
-  Json buses = Json::array();
-  for (std::size_t b = 0; b < buses_.size(); ++b) buses.push_back(bus_json(b, machine_->bus_status(b)));
-  // The top level: the whole machine (the worst bus state, every bus's counters), with the first
-  // bus's interface, period and SYNC (one bus: its own); `buses` has each.
-  Json all = bus_json(0, s);
-  all["ok"] = true;
-  all["bus"] = std::string(to_string(s.bus));
-  all["interface"] = config_.buses.front().interface;
-  all["sync"] = buses[0]["sync"];
-  all["realtime"] = rt_ && rt_->realtime();
-  all["stopping"] = stopping_;
-  all["moves_log"] = {{"held_lines", moves_.held()}, {"dropped_lines", moves_.dropped()}};
-  all["stop_all_on_fault"] = config_.stop_all_on_fault;
-  all["buses"] = buses;
-  all["axes"] = axes;
-  all.erase("name");
-  return all;
-}
-
-// One bus (or, from status_json, the machine's merged status): its state, SYNC and counters.
-Daemon::Json Daemon::bus_json(std::size_t bus, const Status& s) const {
-  const config::BusConfig& bc = config_.buses[bus];
-  // Percentiles of the wake-up latency, each the upper edge of its bin (1 µs wide to 200 µs).
-  const LatencyHistogram& h = s.stats.latency;
-  auto us = [](std::int64_t ns) { return static_cast<double>(ns) / 1000.0; };
-  Json bins = Json::array();  // [upper edge µs, count] of the bins that are not empty
-  for (std::size_t b = 0; b < h.counts.size(); ++b) {
-    if (h.counts[b] != 0)
-      bins.push_back({b + 1 < h.counts.size() ? us(LatencyHistogram::upper_ns(b)) : -1.0, h.counts[b]});
-  }
-  const Json latency = {{"p50_us", us(h.quantile_ns(0.5))},
-                        {"p99_us", us(h.quantile_ns(0.99))},
-                        {"p999_us", us(h.quantile_ns(0.999))},
-                        {"max_us", us(s.stats.worst_latency_ns)},
-                        {"samples", h.total},
-                        {"histogram", bins}};
-  Json sync = {{"source", std::string(to_string(s.sync_source))}, {"counter", bc.sync_counter}};
-  if (s.sync_source == SyncSource::kKernel) {
-    sync["heard"] = s.stats.own_syncs;
-    sync["interval_us"] = s.stats.sync_interval_us;
-    sync["phase_us"] = us(s.stats.sync_phase_ns);
-    sync["worst_phase_us"] = us(s.stats.sync_worst_phase_ns);
-    sync["timer_latency_us"] = us(s.stats.sync_latency_estimate_ns);
-    sync["cycle_offset_us"] = us(config::cycle_phase(config_, bus).count());
-  }
-  return {{"name", bc.name},
-          {"interface", bc.interface},
-          {"bus", std::string(to_string(s.bus))},
-          {"period_ms", std::chrono::duration<double, std::milli>(bc.sync_period).count()},
-          {"cycle", s.cycle},
-          {"bus_load", bc.load},
-          {"sync", sync},
-          {"stats",
-           {{"cycles", s.stats.cycles},
-            {"overruns", s.stats.overruns},
-            {"worst_latency_us", static_cast<double>(s.stats.worst_latency_ns) / 1000.0},
-            {"last_latency_us", static_cast<double>(s.stats.last_latency_ns) / 1000.0},
-            {"worst_work_us", static_cast<double>(s.stats.worst_work_ns) / 1000.0},
-            {"latency", latency},
-            {"late_cycles", s.stats.late_cycles},
-            {"skipped_periods", s.stats.skipped_periods},
-            {"event_queue_full", s.stats.event_queue_full},
-            {"trace_dropped", s.stats.trace_dropped},
-            {"send_errors", s.stats.send_errors},
-            {"tx_failed", s.bus_stats.tx_failed},
-            {"rx_dropped", s.bus_stats.rx_dropped},
-            {"bus_off", s.bus_stats.bus_off},
-            {"error_passive", s.bus_stats.error_passive}}}};
 }
 
 }  // namespace joule::daemon

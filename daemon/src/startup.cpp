@@ -25,10 +25,7 @@
 
 namespace joule::daemon {
 
-Daemon::Daemon(config::Config config) : config_(std::move(config)) {
-  log_.use_journal_if_connected();
-  for (const auto& a : config_.axes) axis_names_.push_back(a.name);
-}
+Daemon::Daemon(config::Config config) : config_(std::move(config)) { log_.use_journal_if_connected(); }
 
 Daemon::~Daemon() {
   if (rt_) rt_->stop();
@@ -87,7 +84,9 @@ void Daemon::open_logs() {
   moves_.open();
   std::vector<std::string> interfaces;
   for (const auto& b : config_.buses) interfaces.push_back(b.interface);
-  metrics_ = std::make_unique<Metrics>(axis_names_, interfaces);
+  std::vector<std::string> names;
+  for (const auto& a : config_.axes) names.push_back(a.name);
+  metrics_ = std::make_unique<Metrics>(names, interfaces);
   if (!config_.metrics.textfile.empty()) {
     const std::string dir = std::filesystem::path(config_.metrics.textfile).parent_path().string();
     if (::access(dir.c_str(), W_OK) != 0) {
@@ -308,42 +307,7 @@ void Daemon::start_cycle() {
     rto.lanes.push_back(lane);
   }
   machine_ = std::make_unique<Machine>(std::move(cycles), axes, config_.stop_all_on_fault);
-  brake_sdo_ = std::make_unique<SdoPort>(
-      kBrakeClient, [this](std::size_t axis) -> SdoJobQueue& { return sdo_jobs(axis); },
-      [this](std::size_t axis) { return static_cast<canopen::NodeId>(config_.axes[axis].node); });
-  brakes_ = std::make_unique<BrakeSequencer>(config_, *machine_, *brake_sdo_, log_);
-  brake_sdo_->deliver_to([this](const SdoCompletion& done) { brakes_->written(done); });
-  homing_sdo_ = std::make_unique<SdoPort>(
-      kHomingClient, [this](std::size_t axis) -> SdoJobQueue& { return sdo_jobs(axis); },
-      [this](std::size_t axis) { return static_cast<canopen::NodeId>(config_.axes[axis].node); });
-  homing_ = std::make_unique<HomingCoordinator>(
-      config_, *machine_, *homing_sdo_, log_, *brakes_,
-      [this](ClientId client, const Json& id, const Json& body) { reply(client, id, body); });
-  tracker_ = std::make_unique<MoveTracker>(
-      config_,
-      MoveTracker::Ports{*machine_, log_, moves_, *metrics_,
-                         [this](ClientId client, const Json& id, const Json& body) { reply(client, id, body); },
-                         [this](const Json& event) { watchers_.broadcast(event); }});
-  reconfigurer_ = std::make_unique<Reconfigurer>(
-      config_, Reconfigurer::Ports{*machine_, log_,
-                                   [this](std::size_t axis, std::shared_ptr<Reconfigurer::Job> job) {
-                                     start_setup(axis, std::move(job));
-                                   },
-                                   [this](std::size_t axis, const Configured& c) { apply(axis, c); },
-                                   [this](std::size_t axis) {
-                                     const config::AxisConfig& a = config_.axes[axis];
-                                     (void)send_nmt(a.bus, canopen::NmtCommand::kStart, a.node);
-                                   }});
-  reporter_ =
-      std::make_unique<EventReporter>(config_, log_, *metrics_, [this](const Json& e) { watchers_.broadcast(e); });
-  identification_ = std::make_unique<Identification>(
-      config_,
-      Identification::Ports{*machine_, *machine_, *machine_, *tracker_, *brakes_, log_,
-                            [this](ClientId client, const Json& id, const Json& body) { reply(client, id, body); }});
-  tracker_->on_ended([this](std::uint32_t move, const std::vector<MoveRecord>& records, const std::string& refused) {
-    identification_->on_move_ended(move, records, refused);
-  });
-  homing_sdo_->deliver_to([this](const SdoCompletion& done) { homing_->written(done, Clock::now()); });
+  make_components();
   machine_->assume_booted(Clock::now());  // a node silent from now on is lost after its timeout
   for (const auto& a : config_.axes) send_nmt(a.bus, canopen::NmtCommand::kStart, a.node);
 
@@ -528,6 +492,55 @@ void Daemon::enable_all() {
     }
     ::usleep(5000);
   }
+}
+
+// The worker's components, each with the ports it talks through (after the machine: the cycle
+// is their command sink).
+void Daemon::make_components() {
+  brake_sdo_ = std::make_unique<SdoPort>(
+      kBrakeClient, [this](std::size_t axis) -> SdoJobQueue& { return sdo_jobs(axis); },
+      [this](std::size_t axis) { return static_cast<canopen::NodeId>(config_.axes[axis].node); });
+  brakes_ = std::make_unique<BrakeSequencer>(config_, *machine_, *brake_sdo_, log_);
+  brake_sdo_->deliver_to([this](const SdoCompletion& done) { brakes_->written(done); });
+  homing_sdo_ = std::make_unique<SdoPort>(
+      kHomingClient, [this](std::size_t axis) -> SdoJobQueue& { return sdo_jobs(axis); },
+      [this](std::size_t axis) { return static_cast<canopen::NodeId>(config_.axes[axis].node); });
+  homing_ = std::make_unique<HomingCoordinator>(
+      config_, *machine_, *homing_sdo_, log_, *brakes_,
+      [this](ClientId client, const Json& id, const Json& body) { control_service_->reply(client, id, body); });
+  tracker_ = std::make_unique<MoveTracker>(
+      config_, MoveTracker::Ports{*machine_, log_, moves_, *metrics_,
+                                  [this](ClientId client, const Json& id, const Json& body) {
+                                    control_service_->reply(client, id, body);
+                                  },
+                                  [this](const Json& event) { control_service_->broadcast(event); }});
+  reconfigurer_ = std::make_unique<Reconfigurer>(
+      config_, Reconfigurer::Ports{*machine_, log_,
+                                   [this](std::size_t axis, std::shared_ptr<Reconfigurer::Job> job) {
+                                     start_setup(axis, std::move(job));
+                                   },
+                                   [this](std::size_t axis, const Configured& c) { apply(axis, c); },
+                                   [this](std::size_t axis) {
+                                     const config::AxisConfig& a = config_.axes[axis];
+                                     (void)send_nmt(a.bus, canopen::NmtCommand::kStart, a.node);
+                                   }});
+  reporter_ = std::make_unique<EventReporter>(config_, log_, *metrics_,
+                                              [this](const Json& e) { control_service_->broadcast(e); });
+  identification_ = std::make_unique<Identification>(
+      config_, Identification::Ports{*machine_, *machine_, *machine_, *tracker_, *brakes_, log_,
+                                     [this](ClientId client, const Json& id, const Json& body) {
+                                       control_service_->reply(client, id, body);
+                                     }});
+  tracker_->on_ended([this](std::uint32_t move, const std::vector<MoveRecord>& records, const std::string& refused) {
+    identification_->on_move_ended(move, records, refused);
+  });
+  homing_sdo_->deliver_to([this](const SdoCompletion& done) { homing_->written(done, Clock::now()); });
+  control_service_ = std::make_unique<ControlService>(
+      config_, ControlService::Ports{*machine_, *machine_,
+                                     [this](std::size_t bus) -> const Status& { return machine_->bus_status(bus); },
+                                     *this, *brakes_, *homing_, *tracker_, *identification_, moves_, log_,
+                                     [this](ClientId c, const std::string& line) { control_->send(c, line); },
+                                     [this] { return stopping_; }, [this] { return rt_ && rt_->realtime(); }});
 }
 
 }  // namespace joule::daemon

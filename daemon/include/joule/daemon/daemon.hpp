@@ -28,6 +28,7 @@
 #include "joule/daemon/brakes.hpp"
 #include "joule/daemon/control_protocol.hpp"
 #include "joule/daemon/control_server.hpp"
+#include "joule/daemon/control_service.hpp"
 #include "joule/daemon/cycle.hpp"
 #include "joule/daemon/event_reporter.hpp"
 #include "joule/daemon/homing_coordinator.hpp"
@@ -67,7 +68,7 @@ AxisSetup axis_setup(const config::AxisConfig& axis, const drives::DriveUnits& u
 // axis's acceleration limit (0: neither, the drive's own is left).
 double quick_stop_deceleration(const config::AxisConfig& axis) noexcept;
 
-class Daemon final : private ControlHandler {
+class Daemon final : private BusPort {
  public:
   explicit Daemon(config::Config config);
   ~Daemon() override;
@@ -93,36 +94,17 @@ class Daemon final : private ControlHandler {
   void handle_events();
   void handle_event(const Event& e);
   void run_sdo_jobs();
-  void send_watch_updates();
   void drain_traces();
   void handle_signals();
   void update_notify();
-  // control
-  void on_line(ClientId client, std::string_view line) override;
-  void on_oversized(ClientId client) override;
-  void on_close(ClientId client) override;
-  // One per request type; `deferred` when the answer comes later (a wait, an SDO transfer).
-  Json handle(ClientId client, const Json& id, const protocol::StatusRequest& r, bool& deferred);
-  Json handle(ClientId client, const Json& id, const protocol::MoveCommand& r, bool& deferred);
-  Json handle(ClientId client, const Json& id, const protocol::AxesCommand& r, bool& deferred);
-  Json handle(ClientId client, const Json& id, const protocol::ConfirmPosition& r, bool& deferred);
-  Json handle(ClientId client, const Json& id, const protocol::EnergyQuery& r, bool& deferred);
-  Json handle(ClientId client, const Json& id, const protocol::NmtRequest& r, bool& deferred);
-  Json handle(ClientId client, const Json& id, const protocol::SdoRequest& r, bool& deferred);
-  Json handle(ClientId client, const Json& id, const protocol::Watch& r, bool& deferred);
-  Json handle(ClientId client, const Json& id, const protocol::Unwatch& r, bool& deferred);
-  Json handle(ClientId client, const Json& id, const protocol::Identify& r, bool& deferred);
-  Json handle(ClientId client, const Json& id, const protocol::Home& r, bool& deferred);
-  Json status_json();
-  Json bus_json(std::size_t bus, const Status& status) const;
   // Each bus's status as of the machine's last status().
   std::vector<const Status*> bus_statuses() const;
-  void reply(ClientId client, const Json& id, const Json& body);
   // Every NMT command jouled sends, so that the bus's cycle can tell it from another master's.
-  std::error_code send_nmt(std::size_t bus, canopen::NmtCommand command, unsigned node);
-  // The bus a client names (empty: the one bus, or the one that has the node); throws with the
-  // choices when it is ambiguous or unknown.
-  std::size_t bus_for(const std::string& name, std::optional<unsigned> node) const;
+  std::error_code send_nmt(std::size_t bus, canopen::NmtCommand command, unsigned node) override;
+  // BusPort, for the control requests
+  bool has_node(std::size_t bus, canopen::NodeId node) const override;
+  void queue_sdo(std::size_t bus, ClientId client, const Json& id, const protocol::SdoRequest& request) override;
+  void drop_client(ClientId client) override;
   // Before jouled sends anything: another master's SYNC, NMT, SDO requests or heartbeat on
   // the bus make it refuse to start.
   void listen_for_other_masters();
@@ -130,7 +112,6 @@ class Daemon final : private ControlHandler {
 
   config::Config config_;
   JouledLog log_{config_};
-  std::vector<std::string> axis_names_;  // config_.axes' names, in order, for the protocol
   Notifier notify_;
   std::unique_ptr<ControlServer> control_;
   // One CAN bus: its sockets, its worker's master (SDO), its SYNC and the clients' SDO jobs.
@@ -169,10 +150,10 @@ class Daemon final : private ControlHandler {
   std::unique_ptr<Identification> identification_;
   std::unique_ptr<EventReporter> reporter_;
   std::unique_ptr<Reconfigurer> reconfigurer_;
+  std::unique_ptr<ControlService> control_service_;
+  void make_components();
   // A node that booted again: its setup on a thread of its own, with a socket of its own.
   void start_setup(std::size_t axis, std::shared_ptr<Reconfigurer::Job> job);
-  AxisWaiters waiters_{config_, [this](ClientId c, const Json& id, const Json& body) { reply(c, id, body); }};
-  Watchers watchers_{[this](ClientId c, const std::string& line) { control_->send(c, line); }};
   int signal_fd_ = -1;
   bool stopping_ = false;
   bool stopped_ = false;
