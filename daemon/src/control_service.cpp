@@ -1,6 +1,5 @@
 #include "joule/daemon/control_service.hpp"
 
-
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -43,7 +42,7 @@ void ControlService::on_close(ClientId client) {
   watchers_.unwatch(client);
   ports_.moves.forget(client);
   waiters_.forget(client);
-  ports_.homing.forget(client);                                   // the homing goes on; nobody is answered
+  ports_.homing.forget(client);      // the homing goes on; nobody is answered
   ports_.buses.drop_client(client);  // one already on the bus finishes; the others are dropped
   ports_.identification.forget(client);
 }
@@ -72,9 +71,12 @@ void ControlService::on_line(ClientId client, std::string_view line) {
   if (!deferred) reply(client, request.id, body);
 }
 
-ControlService::Json ControlService::handle(ClientId, const Json&, const protocol::StatusRequest&, bool&) { return status_json(); }
+ControlService::Json ControlService::handle(ClientId, const Json&, const protocol::StatusRequest&, bool&) {
+  return status_json();
+}
 
-ControlService::Json ControlService::handle(ClientId client, const Json& id, const protocol::AxesCommand& r, bool& deferred) {
+ControlService::Json ControlService::handle(ClientId client, const Json& id, const protocol::AxesCommand& r,
+                                            bool& deferred) {
   Command c;
   c.type = r.type;
   c.axes = r.axes;
@@ -107,7 +109,8 @@ ControlService::Json ControlService::handle(ClientId, const Json&, const protoco
   return {{"ok", true}};
 }
 
-ControlService::Json ControlService::handle(ClientId client, const Json& id, const protocol::MoveCommand& r, bool& deferred) {
+ControlService::Json ControlService::handle(ClientId client, const Json& id, const protocol::MoveCommand& r,
+                                            bool& deferred) {
   PlannedMove plan = plan_move(config_, ports_.status.status(), r.move);
   for (const PlannedAxis& p : plan.axes) {
     if (std::string why = ports_.brakes.refusal(p.index); !why.empty()) throw std::runtime_error(why);
@@ -157,7 +160,8 @@ ControlService::Json ControlService::handle(ClientId, const Json&, const protoco
   return {{"ok", true}};
 }
 
-ControlService::Json ControlService::handle(ClientId client, const Json& id, const protocol::SdoRequest& r, bool& deferred) {
+ControlService::Json ControlService::handle(ClientId client, const Json& id, const protocol::SdoRequest& r,
+                                            bool& deferred) {
   const std::size_t b = bus_for(r.bus, r.node);
   if (!ports_.buses.has_node(b, r.node))
     throw std::invalid_argument("node " + std::to_string(r.node) + " is not an axis of this configuration" +
@@ -178,7 +182,8 @@ ControlService::Json ControlService::handle(ClientId client, const Json& id, con
   return {};
 }
 
-ControlService::Json ControlService::handle(ClientId client, const Json& id, const protocol::Identify& r, bool& deferred) {
+ControlService::Json ControlService::handle(ClientId client, const Json& id, const protocol::Identify& r,
+                                            bool& deferred) {
   ports_.identification.request(r, client, id);
   deferred = true;
   return {};
@@ -188,7 +193,6 @@ ControlService::Json ControlService::handle(ClientId client, const Json&, const 
   watchers_.unwatch(client);
   return {{"ok", true}, {"watching", false}};
 }
-
 
 void ControlService::update(Clock::time_point now) {
   waiters_.update(ports_.status.status(), now);

@@ -52,9 +52,7 @@ int Daemon::run() {
   listen_for_other_masters();
   notify_.status("waiting for boot-up");
   wait_for_boot();
-  units_.resize(config_.axes.size());
-  current_feedback_.resize(config_.axes.size(), drives::CurrentFeedback::kCurrent);
-  quick_stop_.resize(config_.axes.size(), 1);
+  drives_.resize(config_.axes.size());
   for (std::size_t i = 0; i < config_.axes.size(); ++i) configure(i);
   start_cycle();
   enable_all();
@@ -278,7 +276,8 @@ void Daemon::start_cycle() {
     setup.master_heartbeat = bc.master_heartbeat;
     axes.push_back(config_.axes_on(b));
     for (std::size_t i : axes.back())
-      setup.axes.push_back(axis_setup(config_.axes[i], units_[i], current_feedback_[i], quick_stop_[i] != 0));
+      setup.axes.push_back(
+          axis_setup(config_.axes[i], drives_[i].units, drives_[i].current_feedback, drives_[i].quick_stop));
     // What the cycle's socket queued during set-up (jouled's own resets, the boot-ups) is old news.
     {
       canopen::ReceivedFrame old;
@@ -442,9 +441,8 @@ Configured setup_axis(canopen::Bus& bus, const config::AxisConfig& a, const conf
 void Daemon::apply(std::size_t i, const Configured& c) {
   const config::AxisConfig& a = config_.axes[i];
   for (const auto& [priority, message] : c.notes) log_.log(priority, message, log_.axis_fields(i));
-  units_[i] = c.units;
-  current_feedback_[i] = c.current_feedback;
-  quick_stop_[i] = c.quick_stop ? 1 : 0;
+  drives_[i] = c;
+  drives_[i].notes.clear();  // logged
   log_.log(Priority::kInfo,
            "axis '" + a.name + "' (node " + std::to_string(a.node) + ", " + std::string(drives::to_string(a.mode)) +
                "): configured",

@@ -14,10 +14,10 @@
 namespace joule::daemon {
 namespace {
 
-using ::testing::HasSubstr;
 using testing::FakeCycle;
 using testing::FakeLog;
 using testing::FakeSdo;
+using ::testing::HasSubstr;
 using Json = nlohmann::json;
 
 class FakeBuses final : public BusPort {
@@ -90,12 +90,11 @@ struct Service : ::testing::Test {
     std::filesystem::create_directories(dir);
     moves.open();
     service = std::make_unique<ControlService>(
-        config, ControlService::Ports{cycle, cycle, [this](std::size_t) -> const Status& { return cycle.status(); },
-                                      buses, brakes, homing, tracker, identification, moves, log,
-                                      [this](ClientId c, const std::string& line) {
-                                        sent.emplace_back(c, Json::parse(line));
-                                      },
-                                      [this] { return stopping; }, [] { return false; }});
+        config,
+        ControlService::Ports{cycle, cycle, [this](std::size_t) -> const Status& { return cycle.status(); }, buses,
+                              brakes, homing, tracker, identification, moves, log,
+                              [this](ClientId c, const std::string& line) { sent.emplace_back(c, Json::parse(line)); },
+                              [this] { return stopping; }, [] { return false; }});
   }
   // One request line from client 7; the answers it got.
   std::vector<Json> ask(const Json& request, ClientId client = 7) {

@@ -131,9 +131,7 @@ class Daemon final : private BusPort {
   std::size_t bus_of(std::size_t axis) const { return config_.axes[axis].bus; }
   const config::BusConfig& bus_config(std::size_t axis) const { return config_.buses[bus_of(axis)]; }
   SdoJobQueue& sdo_jobs(std::size_t axis) { return buses_[bus_of(axis)].sdo_jobs; }
-  std::vector<drives::CurrentFeedback> current_feedback_;
-  std::vector<char> quick_stop_;  // per axis: the drive has a quick stop
-  std::vector<drives::DriveUnits> units_;
+  std::vector<Configured> drives_;  // per axis: what its drive's setup found
   MoveLog moves_;
   LogFile trace_csv_, trace_candump_;
   // Holding brakes, their SDO writes under a client id of their own.
