@@ -139,11 +139,11 @@ void VirtualDrive::build_dictionary() {
   auto& sw = od_.add(dod::kStatusword, 0, "Statusword", DataType::kUnsigned16, Access::kReadOnly, 0, true);
   sw.on_read = [this](ObjectEntry& e) {
     std::uint16_t other = statusword::kRemote;
-    const auto display = od_.get_int(dod::kModesOfOperationDisplay, 0);
-    const bool pp = display == 1;
+    const auto display = static_cast<drives::Mode>(od_.get_int(dod::kModesOfOperationDisplay, 0));
+    const bool pp = display == drives::Mode::kProfilePosition;
     const bool at_rest = std::abs(motor().velocity_rad_s()) < 0.05;
     const bool settled = std::abs(servo_.following_error_rad()) < 0.01 && at_rest;
-    if (display == 6) {
+    if (display == drives::Mode::kHoming) {
       other |= homing_.statusword_bits(at_rest && !homing_moving_);
     } else if (settled && (!pp || pp_position_ == pp_target_)) {
       other |= statusword::kTargetReached;
@@ -413,7 +413,7 @@ void VirtualDrive::step_sync(TimePoint now) {
   state_ = slave_next_state(state_, last_controlword_, e);
 
   const double inc_per_rad = config_.increments_per_revolution / (2.0 * std::numbers::pi);
-  const auto mode = static_cast<int>(od_.get_int(dod::kModesOfOperationDisplay, 0));
+  const auto mode = static_cast<drives::Mode>(od_.get_int(dod::kModesOfOperationDisplay, 0));
   if (state_ != State::kOperationEnabled && homing_.active()) {
     homing_.reset();  // leaving Operation Enabled interrupts a homing
     homing_moving_ = false;
@@ -430,19 +430,20 @@ void VirtualDrive::step_sync(TimePoint now) {
     active_mode_ = mode;
     power_off_at_s_ = -1.0;
     was_enabled_ = true;
-    if (mode == 6) {
+    if (mode == drives::Mode::kHoming) {
       step_homing(last_controlword_);
-    } else if (mode == 8) {
+    } else if (mode == drives::Mode::kCyclicSynchronousPosition) {
       servo_.set_position_target(static_cast<double>(od_.get_int(dod::kTargetPosition, 0)) / inc_per_rad + origin_rad_,
                                  T);
-    } else if (mode == 9) {
+    } else if (mode == drives::Mode::kCyclicSynchronousVelocity) {
       servo_.set_velocity_target(static_cast<double>(od_.get_int(dod::kTargetVelocity, 0)) / inc_per_rad, T);
-    } else if (mode == 3) {  // pv: ramp to the target with the profile acceleration
+    } else if (mode == drives::Mode::kProfileVelocity) {  // pv: ramp to the target with the profile acceleration
       const double target = static_cast<double>(od_.get_int(dod::kTargetVelocity, 0)) / inc_per_rad;
       const double a = static_cast<double>(od_.get_int(dod::kProfileAcceleration, 0)) / inc_per_rad;
       pv_velocity_ += std::clamp(target - pv_velocity_, -a * T, a * T);
       servo_.set_velocity_target(pv_velocity_);
-    } else if (mode == 1) {  // pp: new setpoint on the rising edge of bit 4, trapezoid to it
+    } else if (mode ==
+               drives::Mode::kProfilePosition) {  // pp: new setpoint on the rising edge of bit 4, trapezoid to it
       const bool bit4 = (last_controlword_ & 0x10) != 0;
       if (bit4 && !prev_bit4_) {
         pp_target_ = static_cast<double>(od_.get_int(dod::kTargetPosition, 0)) / inc_per_rad;
@@ -476,7 +477,8 @@ void VirtualDrive::step_sync(TimePoint now) {
     was_enabled_ = false;
     pv_velocity_ = 0.0;
   }
-  if (state_ != State::kOperationEnabled || mode != 1) {  // pp starts from where the motor is
+  if (state_ != State::kOperationEnabled ||
+      mode != drives::Mode::kProfilePosition) {  // pp starts from where the motor is
     pp_position_ = motor().position_rad();
     pp_target_ = pp_position_;
   }
@@ -490,7 +492,8 @@ void VirtualDrive::step_sync(TimePoint now) {
   time_s_ += T;
 
   // Following error: outside the window (0x6065) for longer than 0x6066 is a fault.
-  if (state_ == State::kOperationEnabled && (mode == 8 || mode == 1)) {
+  if (state_ == State::kOperationEnabled &&
+      (mode == drives::Mode::kCyclicSynchronousPosition || mode == drives::Mode::kProfilePosition)) {
     const double window = static_cast<double>(od_.get_int(dod::kFollowingErrorWindow, 0)) / inc_per_rad;
     if (std::abs(servo_.following_error_rad()) > window) {
       if (following_error_since_s_ < 0.0) following_error_since_s_ = time_s_;
@@ -560,7 +563,7 @@ void VirtualDrive::step_homing(std::uint16_t cw) {
 }
 
 void VirtualDrive::servo_steps(int steps, double dt) {
-  const bool homing = state_ == State::kOperationEnabled && active_mode_ == 6;
+  const bool homing = state_ == State::kOperationEnabled && active_mode_ == drives::Mode::kHoming;
   for (int s = 0; s < steps; ++s) {
     if (homing && homing_moving_) {
       servo_.set_velocity_target(homing_.step(motor().position_rad(), dt));

@@ -188,7 +188,7 @@ class VirtualDrive {
   std::uint32_t homes_applied_ = 0;
   bool homing_moving_ = false;  // the servo follows the homing's velocity demand
   bool prev_home_bit4_ = false;
-  int active_mode_ = 0;  // the mode the last SYNC ran in Operation Enabled
+  drives::Mode active_mode_{};  // the mode the last SYNC ran in Operation Enabled (none: 0)
 };
 
 }  // namespace joule::vdrive
