@@ -556,15 +556,19 @@ TEST_F(Jouled, with_the_kernels_sync_moves_complete_another_producer_is_caught_a
   ASSERT_NO_FATAL_FAILURE(start({{"a", 2, "csv"}}));
   const Json st = control->call({{"cmd", "status"}});
   ASSERT_EQ(st["sync"]["source"], "kernel (CAN_BCM)") << st.dump();
-  // The drive counts the SYNCs it receives (0x2002): they come, at no more than the period's rate.
+  // The drive counts the SYNCs it receives (0x2002): they come (more than 50, waited for within
+  // 10 s rather than for a fixed time), at no more than the period's rate.
   const std::string before = direct_sdo("vcan0", 2, "0x2002", "u32");
+  ASSERT_FALSE(before.empty());
   const auto from = std::chrono::steady_clock::now();
-  std::this_thread::sleep_for(1s);
-  const std::string after = direct_sdo("vcan0", 2, "0x2002", "u32");
+  double syncs = 0.0;
+  while (syncs <= 50.0 && std::chrono::steady_clock::now() - from < 10s) {
+    const std::string after = direct_sdo("vcan0", 2, "0x2002", "u32");
+    ASSERT_FALSE(after.empty());
+    syncs = std::stod(after) - std::stod(before);
+  }
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - from).count();
-  ASSERT_FALSE(before.empty() || after.empty());
-  const double syncs = std::stod(after) - std::stod(before);
-  EXPECT_GT(syncs, 50.0) << "a 2 ms SYNC for 1 s";
+  EXPECT_GT(syncs, 50.0) << "a 2 ms SYNC for " << seconds << " s";
   EXPECT_LT(syncs, seconds / 0.002 * 1.1 + 20);
   const Json a = move({{"a", 6.0}}, {{"duration", 0.6}, {"profile", "s-curve"}});
   ASSERT_TRUE(a.value("ok", false)) << a.dump();

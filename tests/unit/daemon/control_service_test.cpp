@@ -48,18 +48,7 @@ config::Config two_axes(const std::string& dir) {
   c.buses.resize(1);
   c.buses[0].name = "base";
   c.buses[0].interface = "can0";
-  c.axes.resize(2);
-  for (std::size_t i = 0; i < 2; ++i) {
-    config::AxisConfig& a = c.axes[i];
-    a.name = i == 0 ? "left" : "right";
-    a.node = static_cast<unsigned>(2 + i);
-    a.motor.model.inertia_kg_m2 = 1e-4;
-    a.motor.model.resistance_ohm = 1.0;
-    a.motor.model.torque_constant_nm_a = 0.1;
-    a.limits.motion.velocity = 50;
-    a.limits.motion.acceleration = 500;
-    a.limits.motion.jerk = 50000;
-  }
+  c.axes = {testing::plannable_axis("left", 2), testing::plannable_axis("right", 3)};
   c.log.directory = dir;
   return c;
 }

@@ -8,9 +8,24 @@
 #include <utility>
 #include <vector>
 
+#include "joule/config/config.hpp"
 #include "joule/daemon/ports.hpp"
 
 namespace joule::daemon::testing {
+
+// An axis that can be planned: 1e-4 kg·m², 1 Ω, 0.1 N·m/A, 50 rad/s, 500 rad/s², 50 000 rad/s³.
+inline config::AxisConfig plannable_axis(std::string name, unsigned node) {
+  config::AxisConfig a;
+  a.name = std::move(name);
+  a.node = node;
+  a.motor.model.inertia_kg_m2 = 1e-4;
+  a.motor.model.resistance_ohm = 1.0;
+  a.motor.model.torque_constant_nm_a = 0.1;
+  a.limits.motion.velocity = 50;
+  a.limits.motion.acceleration = 500;
+  a.limits.motion.jerk = 50000;
+  return a;
+}
 
 class FakeCycle final : public CommandSink, public StatusView, public SampleControl {
  public:

@@ -26,16 +26,8 @@ config::Config one_axis(const std::string& dir) {
   c.buses.resize(1);
   c.buses[0].interface = "vcan0";
   c.buses[0].sync_period = std::chrono::milliseconds{2};
-  c.axes.resize(1);
+  c.axes.push_back(testing::plannable_axis("lift", 2));
   config::AxisConfig& a = c.axes[0];
-  a.name = "lift";
-  a.node = 2;
-  a.motor.model.inertia_kg_m2 = 1e-4;
-  a.motor.model.resistance_ohm = 1.0;
-  a.motor.model.torque_constant_nm_a = 0.1;
-  a.limits.motion.velocity = 50;
-  a.limits.motion.acceleration = 500;
-  a.limits.motion.jerk = 50000;
   a.limits.position_min_rad = -5;
   a.limits.position_max_rad = 5;
   c.log.directory = dir;
