@@ -677,10 +677,23 @@ void Cycle::integrate_energy(Axis& a) noexcept {
   const drives::Feedback& f = a.drive.feedback();
   if (f.tpdos == a.last_tpdos) return;
   a.last_tpdos = f.tpdos;
-  // A missed TPDO leaves a gap the next sample covers (its bound grows with the gap): the SYNCs
-  // since the last sample, one at least.
-  const auto periods = static_cast<unsigned>(std::clamp<std::uint64_t>(syncs_ - a.sample_sync, 1, 1000));
-  a.sample_sync = syncs_;
+  // The SYNC this sample answers. A drive answers its SYNCs in order, one TPDO each: one it still
+  // owes beyond what it owes for good is answered late (a burst after a starved moment, an
+  // adapter's batching), and each late answer is one period. What it owes for good (the fewest
+  // it owed over the last samples) is an answer that never came: a gap the next sample covers,
+  // its bound growing with the gap.
+  const unsigned owed = a.drive.unanswered_syncs();
+  a.owed_low = std::min(a.owed_low, owed);
+  if (++a.owed_samples >= kOwedWindow) {
+    a.owed_floor = a.owed_low;
+    a.owed_low = UINT_MAX;
+    a.owed_samples = 0;
+  }
+  const std::uint64_t late = std::min<std::uint64_t>(owed - std::min(owed, a.owed_floor), syncs_);
+  const std::uint64_t answered = syncs_ - late;
+  const auto periods = static_cast<unsigned>(
+      answered > a.sample_sync ? std::clamp<std::uint64_t>(answered - a.sample_sync, 1, 1000) : 1);
+  a.sample_sync = std::max(answered, a.sample_sync + 1);
   const profiles::Motor& m = a.setup.motor;
   if (a.setup.current_feedback == drives::CurrentFeedback::kNone) {  // nothing to measure with
     if (a.phase != Phase::kHolding) a.m.energy_measured = false;

@@ -377,10 +377,11 @@ TEST_P(EveryKind, every_kind_reaches_its_target_and_measures_its_energy_within_1
                  m_noregen = r["measured_electrical_noregen_j"].get<double>();
     std::printf(
         "%s %-16s copper %.5f J (%+.2f %% ±%.2f %%), mechanical %+.2f %% of copper, electrical %+.2f %%, without "
-        "regeneration %+.2f %%; predicted copper %.5f J\n",
+        "regeneration %+.2f %%; predicted copper %.5f J; %d samples, %d rejected\n",
         GetParam().c_str(), kind, m_copper, (m_copper / copper - 1) * 100,
         r["measured_copper_j_uncertainty"].get<double>() / copper * 100, (m_mech - mech) / copper * 100,
-        (m_elec / elec - 1) * 100, (m_noregen / noregen - 1) * 100, r["predicted_copper_j"].get<double>());
+        (m_elec / elec - 1) * 100, (m_noregen / noregen - 1) * 100, r["predicted_copper_j"].get<double>(),
+        r.value("feedback_samples", 0), r.value("feedback_faults", 0));
     EXPECT_EQ(r["result"], "completed");
     EXPECT_NEAR(r["final_position_rad"].get<double>(), target, 2e-3) << kind;
     EXPECT_NEAR(m_copper, copper, 0.01 * copper) << kind;

@@ -273,6 +273,82 @@ TEST_F(FrictionAwareOptimum, measures_below_the_frictionless_optimum_by_the_pred
   }
 }
 
+// A drive that answers late (a starved emulator, a USB adapter batching frames): every fifth SYNC's
+// answer comes only after the next SYNC, just before that one's own. Each answer is still one
+// period of the drive's energy (a late answer is not a gap the next one covers): the copper and
+// electrical energy measured match the same moves answered on time, and the drive's truth.
+class LateAnswers : public testing::CycleTest {
+ protected:
+  std::vector<vdrive::MotorEnergy> truth_at;
+  std::vector<canopen::Frame> held;
+  bool late = false, holding = false;
+  std::size_t delayed = 0;
+
+  void SetUp() override {
+    use_current_mean = true;
+    customise_drive = [](vdrive::VirtualDriveConfig& vc) { vc.motor.current_limit_a = 3.0 * vc.rated_current_a; };
+    customise_axis = [](AxisSetup& a) { a.current_delay_s = 0.5 / 16000.0; };
+    drop_from_drive = [this](const canopen::Frame& f) {
+      const bool tpdo = f.id() >= 0x180 && f.id() < 0x500;
+      if (!holding || !tpdo) return false;
+      held.push_back(f);
+      ++delayed;
+      return true;
+    };
+    before_drives = [this] {
+      truth_at.push_back(nodes[0].drive->motor().energy());
+      for (const canopen::Frame& f : held) EXPECT_FALSE(nodes[0].bus->send(f));  // late, in their order
+      held.clear();
+      holding = late && ticks % 5 == 0;
+    };
+  }
+  // Copper and electrical energy, measured and true, of a move from the command to 20 ms after its end.
+  std::array<double, 4> measure(const profiles::Profile& p) {
+    const std::size_t from = truth_at.size();
+    const std::uint32_t id = move(1, {p});
+    const bool done = run_until([&] { return finished(id, 0) != nullptr; },
+                                std::chrono::milliseconds(static_cast<int>(p.duration() * 1000) + 2000));
+    EXPECT_TRUE(done);
+    if (!done) return {};
+    run_until([] { return false; }, 20ms);
+    const Event& e = *finished(id, 0);
+    EXPECT_EQ(e.result, MoveResult::kCompleted) << to_string(e.reason);
+    EXPECT_EQ(e.measurement.feedback_faults, 0U);
+    const vdrive::MotorEnergy& a = truth_at[from];
+    const vdrive::MotorEnergy& b = truth_at.back();
+    return {e.measurement.copper_j, b.copper_j - a.copper_j, e.measurement.electrical_j,
+            b.electrical_j - a.electrical_j};
+  }
+};
+
+TEST_F(LateAnswers, each_late_answer_is_one_period_of_energy) {
+  start({drives::StreamMode::kCsp});
+  run_until([] { return false; }, 200ms);
+  profiles::Motor motor;
+  motor.inertia_kg_m2 = 1e-4;
+  motor.resistance_ohm = 1.0;
+  motor.torque_constant_nm_a = 0.1;
+  double sign = 1.0;
+  for (profiles::Kind kind : {profiles::Kind::kParabolic, profiles::Kind::kSCurve, profiles::Kind::kOptimal}) {
+    const profiles::Plan plan = profiles::plan_move(kind, 12.0, 0.3, {}, motor);
+    const profiles::Plan back = profiles::plan_move(kind, -12.0, 0.3, {}, motor);
+    late = false;
+    const auto on_time = measure(sign > 0 ? plan.profile : back.profile);
+    late = true;
+    const std::size_t before = delayed;
+    const auto late_j = measure(sign > 0 ? back.profile : plan.profile);
+    late = false;
+    sign = -sign;
+    std::printf("  %-10s copper on time %.5f J (truth %.5f), late %.5f J (truth %.5f), %zu answers late\n",
+                std::string(profiles::to_string(kind)).c_str(), on_time[0], on_time[1], late_j[0], late_j[1],
+                delayed - before);
+    EXPECT_GT(delayed - before, 20U);
+    EXPECT_NEAR(late_j[0], late_j[1], 0.01 * late_j[1]) << profiles::to_string(kind);
+    EXPECT_NEAR(late_j[2], late_j[3], 0.01 * late_j[1]) << profiles::to_string(kind);
+    EXPECT_NEAR(late_j[0], on_time[0], 0.01 * on_time[0]) << profiles::to_string(kind);
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(Matrix, EnergyTruth,
                          ::testing::Combine(::testing::Values(drives::StreamMode::kCsp, drives::StreamMode::kCsv),
                                             ::testing::Values(Load::kNone, Load::kFriction, Load::kGravity),

@@ -10,6 +10,7 @@
 #include <array>
 #include <atomic>
 #include <chrono>
+#include <climits>
 #include <cstdint>
 #include <optional>
 #include <string_view>
@@ -92,7 +93,10 @@ class Cycle final : private canopen::MasterListener {
     std::uint16_t last_error_code = 0;
     std::uint64_t last_tpdos = 0;   // the sample the energy integral took last
     std::uint64_t seen_tpdos = 0;   // the sample the last cycle saw
-    std::uint64_t sample_sync = 0;  // syncs_ when the energy integral took its last sample
+    std::uint64_t sample_sync = 0;  // the SYNC the energy integral's last sample answered
+    // What the drive owes for good (answers lost, not late): the fewest SYNCs it owed at a sample
+    // over the last window of kOwedWindow samples.
+    unsigned owed_floor = 0, owed_low = UINT_MAX, owed_samples = 0;
     std::uint64_t cycles_since_sample = 0;
     unsigned current_over = 0;
     // the reference (rad, rad/s, rad/s²): what the axis should do this cycle
@@ -204,6 +208,7 @@ class Cycle final : private canopen::MasterListener {
   std::uint64_t faults_ = 0;
   SpscQueue<Event, 256> events_;
   static constexpr std::size_t kReportRoom = 192;  // reports only below this many queued events
+  static constexpr unsigned kOwedWindow = 16;      // samples over which a drive's lost answers show
   std::array<Event, 64> backlog_{};                // outcomes waiting for room, in order
   std::size_t backlog_count_ = 0;
   std::uint32_t other_master_count_ = 0;  // foreign SYNC/NMT frames this cycle, one event for them

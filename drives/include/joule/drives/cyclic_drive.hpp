@@ -84,6 +84,8 @@ class CyclicDrive {
   void on_sync() noexcept;
   // Another master's SYNC: the drive answers it too (its TPDO is not a second source).
   void on_foreign_sync() noexcept { sync_credit_ = std::min(sync_credit_ + 1, max_credit()); }
+  // SYNCs the drive has not answered yet: answers it still owes (late, or never to come).
+  unsigned unanswered_syncs() const noexcept { return sync_credit_; }
 
   void enable(TimePoint now) noexcept {
     want_enabled_ = true;
