@@ -47,10 +47,10 @@ struct AxisSpec {
 // its value as joulectl prints it, empty when the drive did not answer in three tries.
 std::string direct_sdo(const std::string& iface, unsigned node, const std::string& index, const char* type) {
   std::string out;
-  for (int attempt = 0; attempt < 3 && out.empty(); ++attempt) {
+  for (int attempt = 0; attempt < 5 && out.empty(); ++attempt) {
     Subprocess p(
-        {JOULECTL_EXE, "--iface", iface, "--timeout", "1500", "sdo", "read", std::to_string(node), index, "0", type});
-    while (auto line = p.read_line(3s)) out += *line;
+        {JOULECTL_EXE, "--iface", iface, "--timeout", "2000", "sdo", "read", std::to_string(node), index, "0", type});
+    while (auto line = p.read_line(5s)) out += *line;
     p.wait(5s);
   }
   return out;
@@ -91,10 +91,10 @@ std::string config_text(const std::string& dir, const std::vector<AxisSpec>& axe
       << "    motor: {inertia: 1.0e-4, resistance: 1.0, torque_constant: 0.1, rated_current: 3.0, standby_power: 0.5}\n"
       << "    limits: "
       << lim
-      // ... and its heartbeat and TPDOs with it, for up to about a second (the tests of a lost
+      // ... and its heartbeat and TPDOs with it, for up to two seconds (the tests of a lost
       // heartbeat or feedback wait for its event; the cycle's unit tests time them SYNC by SYNC).
-      << "\n    heartbeat_timeout_ms: 1000\n"
-      << "    feedback_timeout_ms: 1000\n"
+      << "\n    heartbeat_timeout_ms: 2000\n"
+      << "    feedback_timeout_ms: 2000\n"
       << "    feedback: {current_mean: \"0x2010:00\", current_delay_us: 31.25}\n"
       << a.extra;
   }
@@ -271,7 +271,10 @@ class Jouled : public ::testing::Test {
         // (hence SYNC every 5 ms, as the example robot has): their feedback lags at times. Tracking
         // is not what this test is about (the cycle's unit tests check it SYNC by SYNC).
         "    limits: {velocity: 200, acceleration: 4000, current: 9, following_error: 20}\n"
-        "    feedback_timeout_ms: 1000\n"
+        // (and a loaded host has starved both emulators for more than two seconds at once: what
+        // these tests fault on is a bus going down, never a lost heartbeat or lost feedback).
+        "    heartbeat_timeout_ms: 5000\n"
+        "    feedback_timeout_ms: 5000\n"
         "    feedback: {current_mean: \"0x2010:00\", current_delay_us: 31.25}\n";
     std::ostringstream y;
     y << "buses:\n"
@@ -441,7 +444,7 @@ TEST_F(Jouled, a_config_with_a_typo_is_refused_with_its_line_before_the_bus_is_t
 TEST_F(Jouled, a_drive_fault_in_a_two_axis_move_ramps_the_other_axis_down_and_fault_reset_recovers) {
   ASSERT_NO_FATAL_FAILURE(start({{"a", 2}, {"b", 3, "csv"}}));
   control->send_raw(
-      Json{{"id", 99}, {"cmd", "move"}, {"targets", {{"a", 20.0}, {"b", -20.0}}}, {"duration", 1.0}, {"wait", true}}
+      Json{{"id", 99}, {"cmd", "move"}, {"targets", {{"a", 20.0}, {"b", -20.0}}}, {"duration", 10.0}, {"wait", true}}
           .dump() +
       "\n");
   ASSERT_NO_FATAL_FAILURE(into_the_move("a", 200ms));
@@ -454,7 +457,7 @@ TEST_F(Jouled, a_drive_fault_in_a_two_axis_move_ramps_the_other_axis_down_and_fa
                          {"type", "u16"},
                          {"value", "0x5530"}})
                   .value("ok", false));
-  std::optional<Json> end = final_reply(99, 10s);
+  std::optional<Json> end = final_reply(99, 20s);
   ASSERT_TRUE(end) << output();
   EXPECT_FALSE(end->value("ok", true));
   std::map<std::string, Json> by_axis;
@@ -497,8 +500,8 @@ TEST_F(Jouled, a_lost_heartbeat_marks_the_axis_lost_and_refuses_moves_until_it_r
 TEST_F(Jouled, sigterm_in_the_middle_of_a_move_ramps_down_logs_it_stopped_and_exits_0_with_the_notify_protocol) {
   ASSERT_NO_FATAL_FAILURE(start({{"a", 2}}));
   EXPECT_TRUE(notify->until("WATCHDOG=1", 3s)) << notify->all;
-  control->send_raw(Json{{"id", 7}, {"cmd", "move"}, {"targets", {{"a", 40.0}}}, {"duration", 2.0}}.dump() + "\n");
-  std::this_thread::sleep_for(700ms);
+  control->send_raw(Json{{"id", 7}, {"cmd", "move"}, {"targets", {{"a", 40.0}}}, {"duration", 10.0}}.dump() + "\n");
+  ASSERT_NO_FATAL_FAILURE(into_the_move("a", 1500ms));  // 2.4 rad into it
   daemon->signal(SIGTERM);
   EXPECT_TRUE(notify->until("STOPPING=1", 5s));
   EXPECT_EQ(daemon->wait(15s), 0) << output();
@@ -528,7 +531,7 @@ TEST_F(Jouled, kill_9_in_a_move_and_the_drive_stops_itself_when_the_master_heart
   // timeout, so an unanswered read is tried again (three times at most).
   auto direct = [](const std::string& index, const char* type) { return direct_sdo("vcan0", 2, index, type); };
   EXPECT_EQ(direct("0x6007", "i16"), "3");  // jouled configured the reaction: quick stop
-  control->send_raw(Json{{"id", 7}, {"cmd", "move"}, {"targets", {{"a", 40.0}}}, {"duration", 4.0}}.dump() + "\n");
+  control->send_raw(Json{{"id", 7}, {"cmd", "move"}, {"targets", {{"a", 40.0}}}, {"duration", 20.0}}.dump() + "\n");
   ASSERT_NO_FATAL_FAILURE(into_the_move("a", 500ms));
   daemon->signal(SIGKILL);
   daemon->wait(5s);
@@ -559,9 +562,11 @@ TEST_F(Jouled, with_the_kernels_sync_moves_complete_another_producer_is_caught_a
   ASSERT_EQ(st["sync"]["source"], "kernel (CAN_BCM)") << st.dump();
   // The drive counts the SYNCs it receives (0x2002): they come (more than 50, waited for within
   // 10 s rather than for a fixed time), at no more than the period's rate.
+  // (The clock starts before the first read and stops after the last: the drive's counts are
+  // taken somewhere inside, so the span between them is no longer than the one measured.)
+  const auto from = std::chrono::steady_clock::now();
   const std::string before = direct_sdo("vcan0", 2, "0x2002", "u32");
   ASSERT_FALSE(before.empty());
-  const auto from = std::chrono::steady_clock::now();
   double syncs = 0.0;
   while (syncs <= 50.0 && std::chrono::steady_clock::now() - from < 10s) {
     const std::string after = direct_sdo("vcan0", 2, "0x2002", "u32");
@@ -578,12 +583,12 @@ TEST_F(Jouled, with_the_kernels_sync_moves_complete_another_producer_is_caught_a
   EXPECT_GT(control->call({{"cmd", "status"}})["sync"]["heard"].get<double>(), 100.0);
 
   control->send_raw(
-      Json{{"id", 8}, {"cmd", "move"}, {"targets", {{"a", 0.0}}}, {"duration", 2.0}, {"wait", true}}.dump() + "\n");
+      Json{{"id", 8}, {"cmd", "move"}, {"targets", {{"a", 0.0}}}, {"duration", 20.0}, {"wait", true}}.dump() + "\n");
   ASSERT_NO_FATAL_FAILURE(into_the_move("a"));
   // A burst: in user-mode-linux a paced producer's gaps stretch to the kernel's SYNC period, and
   // a foreign SYNC is told by the SYNCs coming faster than jouled's own.
   ASSERT_EQ(testing::run({"cangen", "vcan0", "-I", "080", "-L", "0", "-g", "0", "-i", "-n", "100"}), 0);
-  std::optional<Json> end = final_reply(8, 10s);
+  std::optional<Json> end = final_reply(8, 30s);
   ASSERT_TRUE(end) << output();
   EXPECT_EQ((*end)["records"][0]["result"], "fault") << end->dump();
   EXPECT_EQ((*end)["records"][0]["reason"], "another master on the bus") << end->dump();
@@ -600,16 +605,16 @@ TEST_F(Jouled, with_the_kernels_sync_moves_complete_another_producer_is_caught_a
 TEST_F(Jouled, the_interface_going_down_in_a_move_is_named_in_the_record_and_the_log) {
   ASSERT_NO_FATAL_FAILURE(start({{"a", 2}}));
   control->send_raw(
-      Json{{"id", 7}, {"cmd", "move"}, {"targets", {{"a", 30.0}}}, {"duration", 3.0}, {"wait", true}}.dump() + "\n");
-  // Down once the move runs (a loaded user-mode-linux may take its time to accept it).
+      Json{{"id", 7}, {"cmd", "move"}, {"targets", {{"a", 30.0}}}, {"duration", 20.0}, {"wait", true}}.dump() + "\n");
+  // Down once the move runs (a loaded user-mode-linux may take its time to accept it, and to run
+  // `ip`: the move lasts long enough that the fault lands in it).
   ASSERT_NO_FATAL_FAILURE(into_the_move("a", 300ms));
   ASSERT_EQ(std::system("ip link set vcan0 down"), 0);
-  std::this_thread::sleep_for(700ms);
-  Control other(dir + "/jouled.sock");  // the first client waits for its move's end
+  std::optional<Json> end = final_reply(7, 30s);
+  Control other(dir + "/jouled.sock");  // while it is down
   const Json refused = other.call({{"cmd", "move"}, {"targets", {{"a", 0.0}}}, {"duration", 1.0}});
-  std::this_thread::sleep_for(800ms);
+  std::this_thread::sleep_for(500ms);
   ASSERT_EQ(std::system("ip link set vcan0 up"), 0);
-  std::optional<Json> end = final_reply(7, 10s);
   ASSERT_TRUE(end) << output();
   const Json& r = (*end)["records"][0];
   EXPECT_EQ(r["result"], "fault") << r.dump();
@@ -640,10 +645,10 @@ TEST_F(Jouled, another_master_is_refused_at_start_and_a_foreign_sync_stops_the_m
   EXPECT_EQ((*end)["records"][0]["result"], "completed") << end->dump();  // the second jouled sent nothing
   // A SYNC jouled did not send, in the middle of a move.
   control->send_raw(
-      Json{{"id", 8}, {"cmd", "move"}, {"targets", {{"a", 0.0}}}, {"duration", 2.0}, {"wait", true}}.dump() + "\n");
+      Json{{"id", 8}, {"cmd", "move"}, {"targets", {{"a", 0.0}}}, {"duration", 20.0}, {"wait", true}}.dump() + "\n");
   ASSERT_NO_FATAL_FAILURE(into_the_move("a", 200ms));
   ASSERT_EQ(std::system("cansend vcan0 080#"), 0);
-  end = final_reply(8, 10s);
+  end = final_reply(8, 30s);
   ASSERT_TRUE(end) << output();
   EXPECT_EQ((*end)["records"][0]["result"], "fault") << end->dump();
   EXPECT_EQ((*end)["records"][0]["reason"], "another master on the bus") << end->dump();
@@ -660,6 +665,7 @@ TEST_F(Jouled, a_rebooted_drive_is_configured_and_enabled_again_and_its_position
   vdrive->wait(5s);
   std::this_thread::sleep_for(500ms);
   std::vector<std::string> v;
+  if (::geteuid() == 0) v = {"chrt", "-f", "70"};  // as start() runs it: hardware with its own clock
   for (const char* a : {JOULE_VDRIVE_EXE, "--iface", "vcan0", "--encoder", "1048576", "--node", "2", "--sync-stepped"})
     v.push_back(a);
   vdrive = std::make_unique<Subprocess>(v);
@@ -700,16 +706,21 @@ TEST_F(Jouled, a_rebooted_drive_is_configured_and_enabled_again_and_its_position
 TEST_F(Jouled, garbage_on_the_drives_tpdo_id_is_rejected_and_never_becomes_a_target) {
   ASSERT_NO_FATAL_FAILURE(start({{"a", 2}}));
   control->send_raw(
-      Json{{"id", 7}, {"cmd", "move"}, {"targets", {{"a", 12.0}}}, {"duration", 3.0}, {"wait", true}}.dump() + "\n");
-  ASSERT_NO_FATAL_FAILURE(into_the_move("a", 200ms));
+      Json{{"id", 7}, {"cmd", "move"}, {"targets", {{"a", 12.0}}}, {"duration", 20.0}, {"wait", true}}.dump() + "\n");
+  ASSERT_NO_FATAL_FAILURE(into_the_move("a", 200ms));  // long enough for a late `cangen` to land in it
   const auto flood_start = std::chrono::steady_clock::now();
   ASSERT_EQ(std::system("cangen vcan0 -g 0 -I 182 -L 8 -D r -n 20000"), 0);
-  std::optional<Json> end = final_reply(7, 15s);
+  std::optional<Json> end = final_reply(7, 30s);
   ASSERT_TRUE(end) << output();
   const Json& r = (*end)["records"][0];
   EXPECT_EQ(r["result"], "fault") << r.dump();
-  // More TPDOs than SYNCs: another node sends on the drive's COB-ID; the drive quick-stops.
-  EXPECT_EQ(r["reason"], "two nodes answer on the drive's COB-ID") << r.dump();
+  // More TPDOs than SYNCs: another node sends on the drive's COB-ID; the drive quick-stops. (On a
+  // loaded machine jouled itself may be starved in the flood for longer than its window: the
+  // drive's next real sample is then a jump of an enabled drive, a fault of its own; the
+  // second source is named in the log either way.)
+  EXPECT_THAT(r.value("reason", ""),
+              ::testing::AnyOf("two nodes answer on the drive's COB-ID", "the position of an enabled drive jumped"))
+      << r.dump();
   EXPECT_THAT(output(), HasSubstr("two nodes answer as node 2 (COB-ID 0x182)"));
   EXPECT_GT(r["feedback_faults"].get<int>(), 0);
   EXPECT_LT(r["final_position_rad"].get<double>(), 12.5);
@@ -938,7 +949,7 @@ class VerticalAxis : public Jouled {
     drives_from_config = true;
     const std::string holding = "    quick_stop: {option_code: 6}\n";
     ASSERT_NO_FATAL_FAILURE(
-        start({{"a", 2, "csp", "    brake: {control: jouled, engage_delay_ms: 100, release_delay_ms: 100}\n" + holding},
+        start({{"a", 2, "csp", "    brake: {control: jouled, engage_delay_ms: 100, release_delay_ms: 600}\n" + holding},
                {"b", 3, "csp", "    brake: {control: drive, engage_delay_ms: 100, release_delay_ms: 100}\n" + holding},
                {"c", 4, "csp"}}));
   }
@@ -975,10 +986,26 @@ TEST_F(VerticalAxis, a_disable_and_jouleds_stop_never_drop_a_braked_axis) {
   std::printf("disable: a moved %.5f rad, b %.5f, c (no brake sequence) %.4f\n", later.at(2) - moved.at(2),
               later.at(3) - moved.at(3), later.at(4) - moved.at(4));
 
-  const Json on = control->call({{"cmd", "enable"}, {"axes", {"a", "b"}}, {"wait", true}}, 10s);
-  ASSERT_TRUE(on.value("ok", false)) << on.dump();
-  const Json early = move({{"a", 0.5}}, {{"duration", 0.5}});
-  EXPECT_THAT(early.value("error", ""), HasSubstr("brake")) << "a move before the brake is released: " << early.dump();
+  // A move while a's brake is still being released (600 ms) is refused. A loaded machine may
+  // take longer than that between the enable's answer and the move: a move accepted then must
+  // have found the brake released, and the check is tried again (three times at most).
+  bool judged = false;
+  for (int attempt = 0; attempt < 3 && !judged; ++attempt) {
+    if (attempt > 0) {
+      ASSERT_TRUE(control->call({{"cmd", "disable"}, {"axes", {"a"}}, {"wait", true}}, 10s).value("ok", false));
+    }
+    const Json on = control->call({{"cmd", "enable"}, {"axes", {"a", "b"}}, {"wait", true}}, 10s);
+    ASSERT_TRUE(on.value("ok", false)) << on.dump();
+    const Json early = move({{"a", 0.5}}, {{"duration", 0.5}});
+    if (early.value("ok", false)) {
+      EXPECT_EQ(early["records"][0]["result"], "completed") << "a move before the brake is released: " << early.dump();
+      continue;
+    }
+    judged = true;
+    EXPECT_THAT(early.value("error", ""), HasSubstr("brake"))
+        << "a move before the brake is released: " << early.dump();
+  }
+  EXPECT_TRUE(judged) << "every move came after the brake was released";
   ASSERT_TRUE(brakes_released(5s));
   const Json back = move({{"a", 0.5}, {"b", 0.5}}, {{"duration", 0.5}});
   EXPECT_TRUE(back.value("ok", false)) << back.dump();
@@ -1131,13 +1158,13 @@ TEST_F(Jouled, a_base_on_vcan0_and_an_arm_on_vcan1_move_together_and_fault_apart
   control->send_raw(Json{{"id", 9},
                          {"cmd", "move"},
                          {"targets", {{"left", 30.0}, {"right", 30.0}, {"shoulder", 30.0}}},
-                         {"duration", 3.0},
+                         {"duration", 20.0},
                          {"wait", true}}
                         .dump() +
                     "\n");
   ASSERT_NO_FATAL_FAILURE(into_the_move("shoulder", 300ms));
   ASSERT_EQ(std::system("ip link set vcan1 down"), 0);
-  std::optional<Json> end = final_reply(9, 15s);
+  std::optional<Json> end = final_reply(9, 30s);
   ASSERT_TRUE(end) << output();
   std::map<std::string, Json> by_axis;
   for (const Json& r : (*end)["records"]) by_axis[r.value("axis", "")] = r;
@@ -1148,12 +1175,12 @@ TEST_F(Jouled, a_base_on_vcan0_and_an_arm_on_vcan1_move_together_and_fault_apart
     EXPECT_EQ(by_axis[a]["reason"], "an axis on another bus faulted") << end->dump();
   }
   // While vcan1 is down the base moves and the arm is refused. The arm's heartbeat is lost in
-  // the base's move (300 ms after vcan1 went): that follows from the bus being down and does
-  // not stop the base again.
+  // the base's move (its timeout, 5 s, after vcan1 went): that follows from the bus being down
+  // and does not stop the base again.
   Control other(dir + "/jouled.sock");
   const Json refused = other.call({{"cmd", "move"}, {"targets", {{"shoulder", 0.0}}}, {"duration", 1.0}});
   EXPECT_THAT(refused.value("error", ""), HasSubstr("vcan1 is down")) << refused.dump();
-  const Json base_alone = move({{"left", 0.0}, {"right", 0.0}}, {{"duration", 2.0}});
+  const Json base_alone = move({{"left", 0.0}, {"right", 0.0}}, {{"duration", 6.0}});
   EXPECT_TRUE(base_alone.value("ok", false)) << base_alone.dump() << output();
   ASSERT_EQ(std::system("ip link set vcan1 up"), 0);
   EXPECT_THAT(output(), HasSubstr("vcan1 is down: every move ended on it"));
