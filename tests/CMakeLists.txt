@@ -89,7 +89,7 @@ joule_unit_test(drives_unit_tests
 
 joule_unit_test(vdrive_unit_tests
   SOURCES unit/vdrive/cia402_slave_test.cpp unit/vdrive/motor_model_test.cpp unit/vdrive/servo_loop_test.cpp
-          unit/vdrive/vdrive_test.cpp unit/vdrive/homing_test.cpp
+          unit/vdrive/vdrive_test.cpp unit/vdrive/homing_test.cpp unit/vdrive/profile_modes_test.cpp
   LIBS joule::vdrive joule::drives joule::profiles)
 target_compile_definitions(vdrive_unit_tests PRIVATE JOULE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_include_directories(drives_unit_tests PRIVATE support)

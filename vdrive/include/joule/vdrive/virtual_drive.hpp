@@ -34,6 +34,7 @@
 #include "joule/canopen/slave/sdo_server.hpp"
 #include "joule/drives/cia402.hpp"
 #include "joule/vdrive/homing.hpp"
+#include "joule/vdrive/profile_modes.hpp"
 #include "joule/vdrive/servo_loop.hpp"
 
 namespace joule::vdrive {
@@ -104,7 +105,17 @@ class VirtualDrive {
 
  private:
   void build_dictionary();
+  void add_identity();
+  void add_device_control();
+  void add_feedback();
+  void add_motion();
+  void add_homing();
+  void add_truth();
+  void add_type_tests();
+  void add_fault_injection();
   void step_sync(TimePoint now);
+  void advance_state(TimePoint now);
+  void check_following_error(drives::Mode mode, TimePoint now);
   // Real time: the servo from the last step to `now`, in servo steps (bounded per call).
   void advance_to(TimePoint now);
   void servo_steps(int steps, double dt);
@@ -176,10 +187,8 @@ class VirtualDrive {
   bool controlword_seen_ = false;
   bool was_enabled_ = false;
   bool prev_bit7_ = false;
-  bool prev_bit4_ = false;
-  bool setpoint_ack_ = false;
-  double pp_target_ = 0.0, pp_position_ = 0.0, pp_velocity_ = 0.0;
-  double pv_velocity_ = 0.0;
+  ProfilePosition pp_;
+  ProfileVelocity pv_;
   // Homing (mode 6): the drive's own moves, and the origin 0x6064 counts from (motor rad).
   void step_homing(std::uint16_t controlword);
   double reported_position_rad() const noexcept { return motor().position_rad() - origin_rad_; }

@@ -1,0 +1,77 @@
+// joule-vdrive's own profile generators, stepped period by period without a bus.
+#include "joule/vdrive/profile_modes.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "joule/drives/cia402.hpp"
+
+namespace joule::vdrive {
+namespace {
+
+namespace cw = drives::controlword;
+constexpr std::uint16_t kEnabled = 0x000F;
+constexpr double kT = 0.002;
+
+TEST(ProfilePosition, a_rising_edge_of_bit_4_takes_the_target_and_a_trapezoid_within_the_limits_reaches_it) {
+  ProfilePosition pp;
+  pp.follow(1.0);
+  const ProfilePosition::Parameters p{10.0, 100.0};
+  // No edge, no set-point: the target written is not taken.
+  EXPECT_DOUBLE_EQ(pp.step(kEnabled, 5.0, 0.0, p, kT), 1.0);
+  EXPECT_FALSE(pp.setpoint_acknowledged());
+  double prev = 1.0, prev_v = 0.0, peak_v = 0.0;
+  int periods = 0;
+  for (; periods < 5000 && !(periods > 0 && pp.at_target()); ++periods) {
+    const std::uint16_t word = periods < 3 ? kEnabled | cw::kNewSetpoint : kEnabled;
+    const double x = pp.step(word, 5.0, 0.0, p, kT);
+    EXPECT_EQ(pp.setpoint_acknowledged(), periods < 3) << periods;  // while bit 4 stays high
+    const double v = (x - prev) / kT;
+    EXPECT_LE(std::abs(v), p.velocity_rad_s + 1e-9) << periods;
+    if (!pp.at_target()) {
+      EXPECT_LE(std::abs(v - prev_v), p.acceleration_rad_s2 * kT + 1e-9) << periods;
+    }
+    peak_v = std::max(peak_v, v);
+    prev = x;
+    prev_v = v;
+  }
+  EXPECT_TRUE(pp.at_target());
+  EXPECT_DOUBLE_EQ(prev, 5.0);
+  EXPECT_NEAR(peak_v, p.velocity_rad_s, 1e-9);  // 4 rad at 10 rad/s, 100 rad/s²: it cruises
+  // About 4/10 + 10/100 s (a trapezoid with its ramps).
+  EXPECT_NEAR(periods * kT, 0.5, 0.02);
+}
+
+TEST(ProfilePosition, an_absolute_target_counts_from_the_origin_and_a_relative_one_from_where_it_is) {
+  const ProfilePosition::Parameters p{50.0, 1000.0};
+  ProfilePosition pp;
+  pp.follow(0.0);
+  auto run = [&](std::uint16_t extra, double target, double origin) {
+    double x = pp.step(kEnabled | cw::kNewSetpoint | extra, target, origin, p, kT);
+    for (int i = 0; i < 5000 && !pp.at_target(); ++i) x = pp.step(kEnabled | extra, target, origin, p, kT);
+    return x;
+  };
+  EXPECT_DOUBLE_EQ(run(0, 2.0, 0.5), 2.5);
+  EXPECT_DOUBLE_EQ(run(cw::kRelative, -1.0, 0.5), 1.5);
+  // Leaving profile position: the generator sits where the motor is.
+  pp.follow(7.0);
+  EXPECT_TRUE(pp.at_target());
+  EXPECT_DOUBLE_EQ(pp.step(kEnabled, 2.0, 0.0, p, kT), 7.0);
+}
+
+TEST(ProfileVelocity, ramps_to_the_target_at_the_profile_acceleration_and_resets_to_rest) {
+  ProfileVelocity pv;
+  double v = 0.0;
+  for (int i = 0; i < 10; ++i) v = pv.step(4.0, 100.0, kT);
+  EXPECT_NEAR(v, 2.0, 1e-12);  // 10 periods of 0.2 rad/s
+  for (int i = 0; i < 20; ++i) v = pv.step(4.0, 100.0, kT);
+  EXPECT_DOUBLE_EQ(v, 4.0);
+  v = pv.step(-4.0, 100.0, kT);
+  EXPECT_NEAR(v, 3.8, 1e-12);
+  pv.reset();
+  EXPECT_NEAR(pv.step(0.0, 100.0, kT), 0.0, 1e-15);
+}
+
+}  // namespace
+}  // namespace joule::vdrive

@@ -1,0 +1,359 @@
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstring>
+#include <numbers>
+
+#include "joule/canopen/little_endian.hpp"
+#include "joule/vdrive/cia402_slave.hpp"
+#include "joule/vdrive/virtual_drive.hpp"
+
+// joule-vdrive's object dictionary, built in named pieces.
+namespace joule::vdrive {
+
+using namespace joule::canopen;
+using namespace joule::canopen::slave;
+using namespace joule::drives;
+namespace dod = joule::drives::od;
+
+namespace {
+
+ObjectEntry string_entry(std::uint16_t index, const std::string& name, const std::string& value) {
+  ObjectEntry e;
+  e.index = index;
+  e.name = name;
+  e.type = DataType::kVisibleString;
+  e.access = Access::kConst;
+  e.value.assign(value.begin(), value.end());
+  return e;
+}
+
+ObjectEntry real64_entry(std::uint16_t index, std::uint8_t sub, const std::string& name) {
+  ObjectEntry e;
+  e.index = index;
+  e.sub = sub;
+  e.name = name;
+  e.type = DataType::kReal64;
+  e.access = Access::kReadOnly;
+  e.value.assign(8, 0);
+  return e;
+}
+
+// The modes of operation the drive offers (0x6502), and the only ones 0x6060 takes.
+constexpr std::array kOfferedModes{Mode::kProfilePosition, Mode::kProfileVelocity, Mode::kHoming,
+                                   Mode::kCyclicSynchronousPosition, Mode::kCyclicSynchronousVelocity};
+
+bool offered(std::int8_t mode) noexcept {
+  return std::any_of(kOfferedModes.begin(), kOfferedModes.end(),
+                     [mode](Mode m) { return static_cast<std::int8_t>(m) == mode; });
+}
+
+std::uint32_t offered_mode_bits() noexcept {
+  std::uint32_t bits = 0;
+  for (Mode m : kOfferedModes) bits |= supported_mode_bit(m);
+  return bits;
+}
+
+void store_real64(ObjectEntry& e, double v) {
+  std::uint64_t raw = 0;
+  std::memcpy(&raw, &v, 8);
+  for (std::size_t i = 0; i < 8; ++i) e.value[i] = static_cast<std::uint8_t>(raw >> (8 * i));
+}
+
+}  // namespace
+
+void VirtualDrive::build_dictionary() {
+  add_identity();
+  add_device_control();
+  add_feedback();
+  add_motion();
+  add_homing();
+  add_truth();
+  add_type_tests();
+  add_fault_injection();
+}
+
+// CiA 301: device type, names, identity and the producer heartbeat.
+void VirtualDrive::add_identity() {
+  od_.add(canopen::od::kDeviceType, 0, "Device type", DataType::kUnsigned32, Access::kReadOnly, 0x00020192);
+  od_.add(string_entry(canopen::od::kManufacturerDeviceName, "Manufacturer device name", config_.name));
+  od_.add(string_entry(canopen::od::kManufacturerHardwareVersion, "Manufacturer hardware version", "virtual"));
+  od_.add(string_entry(canopen::od::kManufacturerSoftwareVersion, "Manufacturer software version", "joule 0.1"));
+  od_.add(canopen::od::kProducerHeartbeatTime, 0, "Producer heartbeat time", DataType::kUnsigned16, Access::kReadWrite,
+          0);
+  od_.add(canopen::od::kIdentityObject, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly, 4);
+  od_.add(canopen::od::kIdentityObject, 1, "Vendor-ID", DataType::kUnsigned32, Access::kReadOnly,
+          0x4A4F554C);  // "JOUL"
+  od_.add(canopen::od::kIdentityObject, 2, "Product code", DataType::kUnsigned32, Access::kReadOnly, 0x00000402);
+  od_.add(canopen::od::kIdentityObject, 3, "Revision number", DataType::kUnsigned32, Access::kReadOnly, 0x00010000);
+  od_.add(canopen::od::kIdentityObject, 4, "Serial number", DataType::kUnsigned32, Access::kReadOnly, config_.serial);
+}
+
+// The CiA 402 state machine: error code, heartbeat consumer, controlword, statusword, modes, the
+// quick stop and what losing the master does.
+void VirtualDrive::add_device_control() {
+  od_.add(dod::kErrorCode, 0, "Error code", DataType::kUnsigned16, Access::kReadOnly, 0, true);
+  // Heartbeat consumer: one entry, node id in bits 16-23 and the time in ms in bits 0-15.
+  od_.add(canopen::od::kConsumerHeartbeatTime, 0, "Highest sub-index supported", DataType::kUnsigned8,
+          Access::kReadOnly, 1);
+  auto& consumer = od_.add(canopen::od::kConsumerHeartbeatTime, 1, "Consumer heartbeat time", DataType::kUnsigned32,
+                           Access::kReadWrite, 0);
+  consumer.on_write = [this](const ObjectEntry& e) -> std::error_code {
+    const std::uint32_t v = load_le32(e.value);
+    const unsigned node = (v >> 16) & 0xFF;
+    if ((v >> 24) != 0 || (node == 0 && (v & 0xFFFF) != 0) || node > 127) return SdoAbort::kInvalidValue;
+    master_armed_ = master_lost_ = false;
+    return {};
+  };
+  // What losing the master does (CiA 402): 0 nothing, 1 fault, 2 disable voltage, 3 quick stop.
+  auto& abort = od_.add(dod::kAbortConnectionOptionCode, 0, "Abort connection option code", DataType::kInteger16,
+                        Access::kReadWrite, 1);
+  abort.min = 0;
+  abort.max = 3;
+  auto& cw = od_.add(dod::kControlword, 0, "Controlword", DataType::kUnsigned16, Access::kReadWriteWrite, 0, true);
+  cw.on_write = [this](const ObjectEntry& e) -> std::error_code {
+    last_controlword_ = static_cast<std::uint16_t>(e.value[0] | e.value[1] << 8);
+    controlword_seen_ = true;
+    return {};
+  };
+  auto& sw = od_.add(dod::kStatusword, 0, "Statusword", DataType::kUnsigned16, Access::kReadOnly, 0, true);
+  sw.on_read = [this](ObjectEntry& e) {
+    std::uint16_t other = statusword::kRemote;
+    const auto display = static_cast<drives::Mode>(od_.get_int(dod::kModesOfOperationDisplay, 0));
+    const bool pp = display == drives::Mode::kProfilePosition;
+    const bool at_rest = std::abs(motor().velocity_rad_s()) < 0.05;
+    const bool settled = std::abs(servo_.following_error_rad()) < 0.01 && at_rest;
+    if (display == drives::Mode::kHoming) {
+      other |= homing_.statusword_bits(at_rest && !homing_moving_);
+    } else if (settled && (!pp || pp_.at_target())) {
+      other |= statusword::kTargetReached;
+    }
+    if (pp && pp_.setpoint_acknowledged()) other |= statusword::kSetpointAcknowledge;
+    const std::uint16_t w =
+        config_.statusword_after_controlword && !controlword_seen_ ? 0 : slave_statusword(state_, other);
+    e.value = {static_cast<std::uint8_t>(w), static_cast<std::uint8_t>(w >> 8)};
+  };
+  od_.add(dod::kQuickStopOptionCode, 0, "Quick stop option code", DataType::kInteger16, Access::kReadWrite, 2);
+  auto& mode =
+      od_.add(dod::kModesOfOperation, 0, "Modes of operation", DataType::kInteger8, Access::kReadWrite, 8, true);
+  mode.on_write = [this](const ObjectEntry& e) -> std::error_code {
+    const auto m = static_cast<std::int8_t>(e.value[0]);
+    if (!offered(m)) return SdoAbort::kInvalidValue;
+    od_.set_int(dod::kModesOfOperationDisplay, 0, m);
+    return {};
+  };
+  od_.add(dod::kModesOfOperationDisplay, 0, "Modes of operation display", DataType::kInteger8, Access::kReadOnly, 8,
+          true);
+}
+
+// What the drive measures: position, velocity, torque and current (and its period mean).
+void VirtualDrive::add_feedback() {
+  const double inc_per_rad = config_.increments_per_revolution / (2.0 * std::numbers::pi);
+  auto& pos =
+      od_.add(dod::kPositionActualValue, 0, "Position actual value", DataType::kInteger32, Access::kReadOnly, 0, true);
+  pos.on_read = [this, inc_per_rad](ObjectEntry& e) {
+    const auto v =
+        static_cast<std::uint32_t>(static_cast<std::int32_t>(std::floor(reported_position_rad() * inc_per_rad)));
+    e.value = {static_cast<std::uint8_t>(v), static_cast<std::uint8_t>(v >> 8), static_cast<std::uint8_t>(v >> 16),
+               static_cast<std::uint8_t>(v >> 24)};
+  };
+  od_.add(dod::kFollowingErrorWindow, 0, "Following error window", DataType::kUnsigned32, Access::kReadWrite,
+          static_cast<std::int64_t>(config_.following_error_window_rad * inc_per_rad));
+  od_.add(dod::kFollowingErrorTimeOut, 0, "Following error time out", DataType::kUnsigned16, Access::kReadWrite,
+          config_.following_error_timeout.count());
+  auto& vel =
+      od_.add(dod::kVelocityActualValue, 0, "Velocity actual value", DataType::kInteger32, Access::kReadOnly, 0, true);
+  vel.on_read = [this, inc_per_rad](ObjectEntry& e) {
+    const auto v =
+        static_cast<std::uint32_t>(static_cast<std::int32_t>(std::lround(motor().velocity_rad_s() * inc_per_rad)));
+    e.value = {static_cast<std::uint8_t>(v), static_cast<std::uint8_t>(v >> 8), static_cast<std::uint8_t>(v >> 16),
+               static_cast<std::uint8_t>(v >> 24)};
+  };
+  od_.add(dod::kMotorRatedCurrent, 0, "Motor rated current", DataType::kUnsigned32, Access::kReadWrite,
+          std::lround(config_.rated_current_a * 1000.0));
+  od_.add(dod::kMotorRatedTorque, 0, "Motor rated torque", DataType::kUnsigned32, Access::kReadWrite,
+          std::lround(config_.rated_torque_nm * 1000.0));
+  auto per_mille = [](ObjectEntry& e, double value, double rated) {
+    const double pm = std::clamp(std::round(value / rated * 1000.0), -32768.0, 32767.0);
+    const auto v = static_cast<std::uint16_t>(static_cast<std::int16_t>(pm));
+    e.value = {static_cast<std::uint8_t>(v), static_cast<std::uint8_t>(v >> 8)};
+  };
+  auto& torque =
+      od_.add(dod::kTorqueActualValue, 0, "Torque actual value", DataType::kInteger16, Access::kReadOnly, 0, true);
+  torque.on_read = [this, per_mille](ObjectEntry& e) {
+    const double rated = od_.has_index(dod::kMotorRatedTorque)
+                             ? static_cast<double>(od_.get_int(dod::kMotorRatedTorque, 0)) / 1000.0
+                             : config_.rated_torque_nm;
+    per_mille(e, motor().torque_nm(), rated);
+  };
+  auto& current =
+      od_.add(dod::kCurrentActualValue, 0, "Current actual value", DataType::kInteger16, Access::kReadOnly, 0, true);
+  current.on_read = [this, per_mille](ObjectEntry& e) {
+    // Per mille of the rated current: 0x6075, or the drive's own rating where it does not show it.
+    const double rated = od_.has_index(dod::kMotorRatedCurrent)
+                             ? static_cast<double>(od_.get_int(dod::kMotorRatedCurrent, 0)) / 1000.0
+                             : config_.rated_current_a;
+    per_mille(e, motor().current_a(), rated);
+  };
+  // A vendor object as drives with an averaging current measurement offer it (e.g. an "averaged
+  // current actual value" in mA): the current's mean over the last SYNC period, INTEGER32 mA.
+  auto& mean = od_.add(kCurrentMeanObject, 0, "Current actual value averaged over the SYNC period (mA)",
+                       DataType::kInteger32, Access::kReadOnly, 0, true);
+  mean.on_read = [this](ObjectEntry& e) {
+    const auto v = static_cast<std::uint32_t>(
+        static_cast<std::int32_t>(std::clamp(std::round(mean_current_a_ * 1000.0), -2e9, 2e9)));
+    e.value = {static_cast<std::uint8_t>(v), static_cast<std::uint8_t>(v >> 8), static_cast<std::uint8_t>(v >> 16),
+               static_cast<std::uint8_t>(v >> 24)};
+  };
+}
+
+// Targets, limits, profile parameters, the encoder, the interpolation period and the modes.
+void VirtualDrive::add_motion() {
+  od_.add(dod::kDcLinkCircuitVoltage, 0, "DC link circuit voltage", DataType::kUnsigned32, Access::kReadOnly, 48000,
+          true);
+  od_.add(dod::kTargetPosition, 0, "Target position", DataType::kInteger32, Access::kReadWriteWrite, 0, true);
+  od_.add(dod::kSoftwarePositionLimit, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly, 2);
+  od_.add(dod::kSoftwarePositionLimit, 1, "Min position limit", DataType::kInteger32, Access::kReadWrite, INT32_MIN);
+  od_.add(dod::kSoftwarePositionLimit, 2, "Max position limit", DataType::kInteger32, Access::kReadWrite, INT32_MAX);
+  od_.add(dod::kProfileVelocity, 0, "Profile velocity", DataType::kUnsigned32, Access::kReadWrite, 40000);
+  od_.add(dod::kProfileAcceleration, 0, "Profile acceleration", DataType::kUnsigned32, Access::kReadWrite, 400000);
+  od_.add(dod::kProfileDeceleration, 0, "Profile deceleration", DataType::kUnsigned32, Access::kReadWrite, 400000);
+  od_.add(dod::kQuickStopDeceleration, 0, "Quick stop deceleration", DataType::kUnsigned32, Access::kReadWrite, 800000);
+  od_.add(dod::kDigitalOutputs, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly, 2);
+  od_.add(dod::kDigitalOutputs, 1, "Physical outputs", DataType::kUnsigned32, Access::kReadWrite, 0);
+  od_.add(dod::kDigitalOutputs, 2, "Bit mask", DataType::kUnsigned32, Access::kReadWrite, 0);
+  od_.add(dod::kPositionEncoderResolution, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly,
+          2);
+  od_.add(dod::kPositionEncoderResolution, 1, "Encoder increments", DataType::kUnsigned32, Access::kReadOnly,
+          std::lround(config_.increments_per_revolution));
+  od_.add(dod::kPositionEncoderResolution, 2, "Motor revolutions", DataType::kUnsigned32, Access::kReadOnly, 1);
+  od_.add(dod::kInterpolationTimePeriod, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly, 2);
+  od_.add(dod::kInterpolationTimePeriod, 1, "Interpolation time period value", DataType::kUnsigned8, Access::kReadWrite,
+          1);
+  auto& idx = od_.add(dod::kInterpolationTimePeriod, 2, "Interpolation time index", DataType::kInteger8,
+                      Access::kReadWrite, -3);
+  idx.min = -6;
+  idx.max = 0;
+  od_.add(dod::kTargetVelocity, 0, "Target velocity", DataType::kInteger32, Access::kReadWriteWrite, 0, true);
+  od_.add(dod::kSupportedDriveModes, 0, "Supported drive modes", DataType::kUnsigned32, Access::kReadOnly,
+          offered_mode_bits());
+}
+
+// Homing (mode 6): method, speeds, acceleration, offset and the switches.
+void VirtualDrive::add_homing() {
+  const double inc_per_rad = config_.increments_per_revolution / (2.0 * std::numbers::pi);
+  // Homing (mode 6): method, speeds (increments/s), acceleration (increments/s²), offset (increments).
+  auto& method = od_.add(dod::kHomingMethod, 0, "Homing method", DataType::kInteger8, Access::kReadWrite, 37);
+  method.on_write = [](const ObjectEntry& e) -> std::error_code {
+    return homing_method_supported(static_cast<std::int8_t>(e.value[0])) ? std::error_code()
+                                                                         : std::error_code(SdoAbort::kInvalidValue);
+  };
+  od_.add(dod::kHomingSpeeds, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly, 2);
+  od_.add(dod::kHomingSpeeds, 1, "Speed during search for switch", DataType::kUnsigned32, Access::kReadWrite,
+          std::lround(inc_per_rad * 2.0));
+  od_.add(dod::kHomingSpeeds, 2, "Speed during search for zero", DataType::kUnsigned32, Access::kReadWrite,
+          std::lround(inc_per_rad * 0.5));
+  od_.add(dod::kHomingAcceleration, 0, "Homing acceleration", DataType::kUnsigned32, Access::kReadWrite,
+          std::lround(inc_per_rad * 20.0));
+  od_.add(dod::kHomeOffset, 0, "Home offset", DataType::kInteger32, Access::kReadWrite, 0);
+  auto& inputs = od_.add(dod::kDigitalInputs, 0, "Digital inputs", DataType::kUnsigned32, Access::kReadOnly, 0, true);
+  inputs.on_read = [this](ObjectEntry& e) {
+    const std::uint32_t v = digital_inputs(config_.switches, motor().position_rad());
+    e.value = {static_cast<std::uint8_t>(v), static_cast<std::uint8_t>(v >> 8), static_cast<std::uint8_t>(v >> 16),
+               static_cast<std::uint8_t>(v >> 24)};
+  };
+}
+
+// The truth for tests and the demo (0x2000...): the motor's energy integrals, the SYNCs received
+// and their reset. jouled never reads these.
+void VirtualDrive::add_truth() {
+  od_.add(0x2000, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly, 8);
+  const char* energy_names[] = {
+      "Copper loss",    "Mechanical work",       "Electrical energy",     "Electrical energy without regeneration",
+      "Kinetic energy", "Viscous friction loss", "Coulomb friction loss", "Load work"};
+  for (std::uint8_t s = 1; s <= 8; ++s) {
+    auto& e = od_.add(real64_entry(0x2000, s, energy_names[s - 1]));
+    e.on_read = [this, s](ObjectEntry& entry) {
+      const MotorEnergy& m = motor().energy();
+      const double values[] = {m.copper_j,          m.mechanical_j, m.electrical_j, m.electrical_noregen_j,
+                               motor().kinetic_j(), m.viscous_j,    m.coulomb_j,    m.load_j};
+      store_real64(entry, values[s - 1]);
+    };
+  }
+  auto& syncs = od_.add(0x2002, 0, "SYNCs received", DataType::kUnsigned32, Access::kReadOnly, 0);
+  syncs.on_read = [this](ObjectEntry& entry) {
+    const auto n = static_cast<std::uint32_t>(syncs_received_);
+    entry.value = {static_cast<std::uint8_t>(n), static_cast<std::uint8_t>(n >> 8), static_cast<std::uint8_t>(n >> 16),
+                   static_cast<std::uint8_t>(n >> 24)};
+  };
+  auto& reset = od_.add(0x2001, 0, "Reset energy", DataType::kUnsigned8, Access::kWriteOnly, 0);
+  reset.on_write = [this](const ObjectEntry& e) -> std::error_code {
+    if (e.value[0] != 1) return SdoAbort::kInvalidValue;
+    servo_.motor().reset_energy();
+    return {};
+  };
+}
+
+// 0x2200: one read-write object of every CiA 301 type, for commissioning tools and their tests.
+void VirtualDrive::add_type_tests() {
+  // 0x2200: one read-write object of every CiA 301 type, for commissioning tools and their tests.
+  od_.add(0x2200, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly, 12);
+  const std::pair<DataType, const char*> types[] = {{DataType::kUnsigned8, "u8"},   {DataType::kUnsigned16, "u16"},
+                                                    {DataType::kUnsigned32, "u32"}, {DataType::kUnsigned64, "u64"},
+                                                    {DataType::kInteger8, "i8"},    {DataType::kInteger16, "i16"},
+                                                    {DataType::kInteger32, "i32"},  {DataType::kInteger64, "i64"},
+                                                    {DataType::kReal32, "f32"},     {DataType::kReal64, "f64"}};
+  std::uint8_t sub = 1;
+  auto test_entry = [](std::uint8_t s, std::string name, DataType type) {
+    ObjectEntry e;
+    e.index = 0x2200;
+    e.sub = s;
+    e.name = std::move(name);
+    e.type = type;
+    e.access = Access::kReadWrite;
+    if (const auto bits = bit_size(type)) e.value.assign(*bits / 8, 0);
+    return e;
+  };
+  for (const auto& [type, label] : types) od_.add(test_entry(sub++, std::string("Test ") + label, type));
+  od_.add(test_entry(11, "Test string", DataType::kVisibleString));
+  ObjectEntry domain = test_entry(12, "Test domain (up to 64 KiB)", DataType::kDomain);
+  domain.on_write = [](const ObjectEntry& e) -> std::error_code {
+    return e.value.size() <= 65536 ? std::error_code() : std::error_code(SdoAbort::kLengthTooHigh);
+  };
+  od_.add(std::move(domain));
+}
+
+// 0x2100: faults a test injects (heartbeat off, silence, a fault, ignored RPDOs, SDO delay).
+void VirtualDrive::add_fault_injection() {
+  od_.add(0x2100, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly, 5);
+  auto& hb = od_.add(0x2100, 1, "Heartbeat enabled", DataType::kUnsigned8, Access::kReadWrite, 1);
+  hb.on_write = [this](const ObjectEntry& e) -> std::error_code {
+    nmt_.set_heartbeat_enabled(e.value[0] != 0);
+    return {};
+  };
+  auto& silent = od_.add(0x2100, 2, "Silent", DataType::kUnsigned8, Access::kReadWrite, 0);
+  silent.on_write = [this](const ObjectEntry& e) -> std::error_code {
+    const bool s = e.value[0] != 0;
+    nmt_.set_silent(s);
+    emcy_.set_silent(s);
+    sdo_bus_.silent = s;
+    return {};
+  };
+  auto& fault = od_.add(0x2100, 3, "Raise fault", DataType::kUnsigned16, Access::kWriteOnly, 0);
+  fault.on_write = [this](const ObjectEntry& e) -> std::error_code {
+    raise_fault(static_cast<std::uint16_t>(e.value[0] | e.value[1] << 8), sdo_bus_.now);
+    return {};
+  };
+  auto& ignore = od_.add(0x2100, 4, "Ignore RPDOs for cycles", DataType::kUnsigned32, Access::kWriteOnly, 0);
+  ignore.on_write = [this](const ObjectEntry& e) -> std::error_code {
+    pdo_.ignore_rpdos_for(load_le32(e.value));
+    return {};
+  };
+  auto& delay = od_.add(0x2100, 5, "SDO response delay ms", DataType::kUnsigned16, Access::kReadWrite, 0);
+  delay.on_write = [this](const ObjectEntry& e) -> std::error_code {
+    sdo_bus_.delay = std::chrono::milliseconds{e.value[0] | e.value[1] << 8};
+    return {};
+  };
+}
+
+}  // namespace joule::vdrive
