@@ -1,7 +1,7 @@
 # joule::config: jouled's YAML configuration into plain structs, checked before the bus is touched,
 # and the strict YAML reader that joule-vdrive's file uses too.
 find_package(yaml-cpp REQUIRED)
-add_library(joule_config src/config.cpp src/strict_yaml.cpp)
+add_library(joule_config src/config.cpp src/bus_timing.cpp src/strict_yaml.cpp)
 add_library(joule::config ALIAS joule_config)
 target_include_directories(joule_config PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

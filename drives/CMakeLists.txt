@@ -5,7 +5,8 @@ add_library(joule_drives
   src/units.cpp
   src/setup.cpp
   src/feedback_trust.cpp
-  src/cyclic_drive.cpp)
+  src/cyclic_drive.cpp
+  src/eds_check.cpp)
 add_library(joule::drives ALIAS joule_drives)
 target_include_directories(joule_drives PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

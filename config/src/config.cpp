@@ -17,6 +17,7 @@
 #include "joule/canopen/eds.hpp"
 #include "joule/canopen/hex.hpp"
 #include "joule/config/strict_yaml.hpp"
+#include "joule/drives/eds_check.hpp"
 
 namespace joule::config {
 namespace {
@@ -134,6 +135,160 @@ void read_homing(const Reader& r, const YAML::Node& h, AxisConfig& a) {
   a.homing = c;
 }
 
+// motor: the model, the rating, standby power (torque_constant required).
+void read_motor(const Reader& r, const YAML::Node& n, AxisConfig& a) {
+  if (const YAML::Node m = n["motor"]) {
+    r.keys(
+        m, "motor",
+        {"inertia", "resistance", "torque_constant", "rated_current", "viscous", "constant_torque", "standby_power"});
+    auto& p = a.motor.model;
+    if (m["inertia"]) p.inertia_kg_m2 = r.number(m["inertia"], "motor.inertia", 0, 1e3);
+    if (m["resistance"]) p.resistance_ohm = r.number(m["resistance"], "motor.resistance", 0, 1e4);
+    if (m["torque_constant"])
+      p.torque_constant_nm_a = r.number(m["torque_constant"], "motor.torque_constant", 1e-9, 1e3);
+    if (m["rated_current"]) a.motor.rated_current_a = r.number(m["rated_current"], "motor.rated_current", 0, 1e4);
+    if (m["viscous"]) p.viscous_nm_s_rad = r.number(m["viscous"], "motor.viscous", 0, 1e3);
+    if (m["constant_torque"]) p.constant_torque_nm = r.number(m["constant_torque"], "motor.constant_torque", 0, 1e4);
+    if (m["standby_power"]) p.standby_power_w = r.number(m["standby_power"], "motor.standby_power", 0, 1e6);
+  } else {
+    r.fail(n, "axis '" + a.name + "' needs 'motor' (at least inertia, resistance, torque_constant)");
+  }
+  if (a.motor.model.torque_constant_nm_a <= 0) r.fail(n["motor"], "motor.torque_constant is required and must be > 0");
+}
+
+// limits: position range, velocity, acceleration, jerk, current, following error, duration.
+void read_limits(const Reader& r, const YAML::Node& n, AxisConfig& a) {
+  if (const YAML::Node l = n["limits"]) {
+    r.keys(l, "limits",
+           {"position_min", "position_max", "velocity", "acceleration", "jerk", "current", "following_error",
+            "max_duration_s"});
+    if (l["position_min"]) a.limits.position_min_rad = r.number(l["position_min"], "limits.position_min", -1e12, 1e12);
+    if (l["position_max"]) a.limits.position_max_rad = r.number(l["position_max"], "limits.position_max", -1e12, 1e12);
+    if (a.limits.position_min_rad >= a.limits.position_max_rad)
+      r.fail(l, "limits.position_min must be below limits.position_max");
+    if (l["velocity"]) a.limits.motion.velocity = r.number(l["velocity"], "limits.velocity", 1e-9, 1e9);
+    if (l["acceleration"])
+      a.limits.motion.acceleration = r.number(l["acceleration"], "limits.acceleration", 1e-9, 1e12);
+    if (l["jerk"]) a.limits.motion.jerk = r.number(l["jerk"], "limits.jerk", 1e-9, 1e15);
+    if (l["current"]) a.limits.current_a = r.number(l["current"], "limits.current", 1e-9, 1e4);
+    if (l["max_duration_s"])
+      a.limits.max_duration_s = r.number(l["max_duration_s"], "limits.max_duration_s", 0.001, 86400);
+    if (l["following_error"])
+      a.limits.following_error_rad = r.number(l["following_error"], "limits.following_error", 1e-9, 1e6);
+  }
+}
+
+// identity (checked at start-up), encoder_type and on_master_lost.
+void read_identity_and_encoder(const Reader& r, const YAML::Node& n, AxisConfig& a) {
+  if (const YAML::Node id = n["identity"]) {
+    r.keys(id, "identity", {"device_type", "vendor_id", "product_code", "revision", "serial"});
+    if (id["device_type"]) a.identity.device_type = r.u32(id["device_type"], "identity.device_type");
+    if (id["vendor_id"]) a.identity.vendor_id = r.u32(id["vendor_id"], "identity.vendor_id");
+    if (id["product_code"]) a.identity.product_code = r.u32(id["product_code"], "identity.product_code");
+    if (id["revision"]) a.identity.revision = r.u32(id["revision"], "identity.revision");
+    if (id["serial"]) a.identity.serial = r.u32(id["serial"], "identity.serial");
+  }
+  if (n["encoder_type"]) {
+    const std::string e = r.text(n["encoder_type"], "encoder_type");
+    if (e != "absolute" && e != "incremental")
+      r.fail(n["encoder_type"], "encoder_type = " + e + ": expected absolute or incremental");
+    a.absolute_encoder = e == "absolute";
+  }
+  if (n["on_master_lost"]) {
+    const std::string m = r.text(n["on_master_lost"], "on_master_lost");
+    if (m == "quick_stop")
+      a.on_master_lost = MasterLost::kQuickStop;
+    else if (m == "disable")
+      a.on_master_lost = MasterLost::kDisable;
+    else if (m == "fault")
+      a.on_master_lost = MasterLost::kFault;
+    else if (m == "none")
+      a.on_master_lost = MasterLost::kNone;
+    else
+      r.fail(n["on_master_lost"], "on_master_lost = " + m + ": expected quick_stop, disable, fault or none");
+  }
+}
+
+// brake (who switches it, its delays) and quick_stop (deceleration, 0x605A).
+void read_brake_and_quick_stop(const Reader& r, const YAML::Node& n, AxisConfig& a) {
+  if (const YAML::Node b = n["brake"]) {
+    r.keys(b, "brake", {"control", "engage_delay_ms", "release_delay_ms"});
+    if (!b["control"]) r.fail(b, "brake: control is required (drive: the drive switches the brake; jouled: 0x60FE)");
+    const std::string c = r.text(b["control"], "brake.control");
+    if (c == "drive")
+      a.brake.control = BrakeConfig::Control::kDrive;
+    else if (c == "jouled")
+      a.brake.control = BrakeConfig::Control::kJouled;
+    else
+      r.fail(b["control"], "brake.control = " + c + ": expected drive or jouled");
+    if (b["engage_delay_ms"])
+      a.brake.engage_delay =
+          std::chrono::milliseconds{r.integer(b["engage_delay_ms"], "brake.engage_delay_ms", 0, 10000)};
+    if (b["release_delay_ms"])
+      a.brake.release_delay =
+          std::chrono::milliseconds{r.integer(b["release_delay_ms"], "brake.release_delay_ms", 0, 10000)};
+  }
+  if (const YAML::Node q = n["quick_stop"]) {
+    r.keys(q, "quick_stop", {"deceleration", "option_code"});
+    if (q["deceleration"]) a.quick_stop.deceleration_rad_s2 = r.above(q["deceleration"], "quick_stop.deceleration", 0);
+    if (q["option_code"])
+      a.quick_stop.option_code = static_cast<int>(r.integer(q["option_code"], "quick_stop.option_code", 0, 8));
+  }
+}
+
+// feedback: the period-mean current object and the current sample's delay.
+void read_feedback(const Reader& r, const YAML::Node& n, AxisConfig& a) {
+  if (const YAML::Node f = n["feedback"]) {
+    r.keys(f, "feedback", {"current_mean", "current_delay_us"});
+    if (f["current_mean"]) {
+      const std::string text = r.text(f["current_mean"], "feedback.current_mean");
+      unsigned index = 0, sub = 0;
+      int used = -1;
+      const bool with_sub = std::sscanf(text.c_str(), "0x%4x:%2x%n", &index, &sub, &used) == 2;
+      if (!with_sub) std::sscanf(text.c_str(), "0x%4x%n", &index, &used);
+      if (used != static_cast<int>(text.size()) || index < 0x2000 || index > 0xFFFF) {
+        r.fail(f["current_mean"], "feedback.current_mean = " + text +
+                                      ": expected a manufacturer object as 0xIIII:SS (0x2000..0xFFFF), e.g. 0x2010:00");
+      }
+      a.current_mean_index = static_cast<std::uint16_t>(index);
+      a.current_mean_sub = static_cast<std::uint8_t>(sub);
+    }
+    if (f["current_delay_us"])
+      a.current_delay_s = r.number(f["current_delay_us"], "feedback.current_delay_us", 0, 1e5) * 1e-6;
+  }
+}
+
+// Tolerances, timeouts, and the default profile kind and timing.
+void read_timing(const Reader& r, const YAML::Node& n, AxisConfig& a) {
+  if (n["position_tolerance"])
+    a.position_tolerance_rad = r.number(n["position_tolerance"], "position_tolerance", 1e-9, 1e3);
+  if (n["settle_timeout_ms"])
+    a.settle_timeout = std::chrono::milliseconds{r.integer(n["settle_timeout_ms"], "settle_timeout_ms", 0, 60000)};
+  if (n["feedback_timeout_ms"])
+    a.feedback_timeout =
+        std::chrono::milliseconds{r.integer(n["feedback_timeout_ms"], "feedback_timeout_ms", 1, 60000)};
+  if (n["heartbeat_timeout_ms"])
+    a.heartbeat_timeout =
+        std::chrono::milliseconds{r.integer(n["heartbeat_timeout_ms"], "heartbeat_timeout_ms", 1, 60000)};
+  if (n["profile"]) {
+    const std::string k = r.text(n["profile"], "profile");
+    const auto kind = profiles::parse_kind(k);
+    if (!kind)
+      r.fail(n["profile"],
+             "profile = " + k + ": expected parabolic, trapezoid, quadratic-spline, s-curve, as-curve or optimal");
+    a.profile = *kind;
+  }
+  if (n["timing"]) {
+    const std::string t = r.text(n["timing"], "timing");
+    if (t == "optimal")
+      a.timing = profiles::TimingMode::kOptimal;
+    else if (t == "paper")
+      a.timing = profiles::TimingMode::kPaper;
+    else
+      r.fail(n["timing"], "timing = " + t + ": expected optimal or paper");
+  }
+}
+
 void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {
   r.keys(n, "an axis",
          {"name",
@@ -175,277 +330,17 @@ void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {
   if (n["encoder_increments"]) a.encoder_increments = r.number(n["encoder_increments"], "encoder_increments", 1, 1e12);
   if (n["gear_ratio"]) a.gear_ratio = r.number(n["gear_ratio"], "gear_ratio", 1e-6, 1e6);
   a.motor.model.gear_ratio = a.gear_ratio;
-  if (const YAML::Node m = n["motor"]) {
-    r.keys(
-        m, "motor",
-        {"inertia", "resistance", "torque_constant", "rated_current", "viscous", "constant_torque", "standby_power"});
-    auto& p = a.motor.model;
-    if (m["inertia"]) p.inertia_kg_m2 = r.number(m["inertia"], "motor.inertia", 0, 1e3);
-    if (m["resistance"]) p.resistance_ohm = r.number(m["resistance"], "motor.resistance", 0, 1e4);
-    if (m["torque_constant"])
-      p.torque_constant_nm_a = r.number(m["torque_constant"], "motor.torque_constant", 1e-9, 1e3);
-    if (m["rated_current"]) a.motor.rated_current_a = r.number(m["rated_current"], "motor.rated_current", 0, 1e4);
-    if (m["viscous"]) p.viscous_nm_s_rad = r.number(m["viscous"], "motor.viscous", 0, 1e3);
-    if (m["constant_torque"]) p.constant_torque_nm = r.number(m["constant_torque"], "motor.constant_torque", 0, 1e4);
-    if (m["standby_power"]) p.standby_power_w = r.number(m["standby_power"], "motor.standby_power", 0, 1e6);
-  } else {
-    r.fail(n, "axis '" + a.name + "' needs 'motor' (at least inertia, resistance, torque_constant)");
-  }
-  if (a.motor.model.torque_constant_nm_a <= 0) r.fail(n["motor"], "motor.torque_constant is required and must be > 0");
-  if (const YAML::Node l = n["limits"]) {
-    r.keys(l, "limits",
-           {"position_min", "position_max", "velocity", "acceleration", "jerk", "current", "following_error",
-            "max_duration_s"});
-    if (l["position_min"]) a.limits.position_min_rad = r.number(l["position_min"], "limits.position_min", -1e12, 1e12);
-    if (l["position_max"]) a.limits.position_max_rad = r.number(l["position_max"], "limits.position_max", -1e12, 1e12);
-    if (a.limits.position_min_rad >= a.limits.position_max_rad)
-      r.fail(l, "limits.position_min must be below limits.position_max");
-    if (l["velocity"]) a.limits.motion.velocity = r.number(l["velocity"], "limits.velocity", 1e-9, 1e9);
-    if (l["acceleration"])
-      a.limits.motion.acceleration = r.number(l["acceleration"], "limits.acceleration", 1e-9, 1e12);
-    if (l["jerk"]) a.limits.motion.jerk = r.number(l["jerk"], "limits.jerk", 1e-9, 1e15);
-    if (l["current"]) a.limits.current_a = r.number(l["current"], "limits.current", 1e-9, 1e4);
-    if (l["max_duration_s"])
-      a.limits.max_duration_s = r.number(l["max_duration_s"], "limits.max_duration_s", 0.001, 86400);
-    if (l["following_error"])
-      a.limits.following_error_rad = r.number(l["following_error"], "limits.following_error", 1e-9, 1e6);
-  }
-  if (const YAML::Node id = n["identity"]) {
-    r.keys(id, "identity", {"device_type", "vendor_id", "product_code", "revision", "serial"});
-    if (id["device_type"]) a.identity.device_type = r.u32(id["device_type"], "identity.device_type");
-    if (id["vendor_id"]) a.identity.vendor_id = r.u32(id["vendor_id"], "identity.vendor_id");
-    if (id["product_code"]) a.identity.product_code = r.u32(id["product_code"], "identity.product_code");
-    if (id["revision"]) a.identity.revision = r.u32(id["revision"], "identity.revision");
-    if (id["serial"]) a.identity.serial = r.u32(id["serial"], "identity.serial");
-  }
-  if (n["encoder_type"]) {
-    const std::string e = r.text(n["encoder_type"], "encoder_type");
-    if (e != "absolute" && e != "incremental")
-      r.fail(n["encoder_type"], "encoder_type = " + e + ": expected absolute or incremental");
-    a.absolute_encoder = e == "absolute";
-  }
-  if (n["on_master_lost"]) {
-    const std::string m = r.text(n["on_master_lost"], "on_master_lost");
-    if (m == "quick_stop")
-      a.on_master_lost = MasterLost::kQuickStop;
-    else if (m == "disable")
-      a.on_master_lost = MasterLost::kDisable;
-    else if (m == "fault")
-      a.on_master_lost = MasterLost::kFault;
-    else if (m == "none")
-      a.on_master_lost = MasterLost::kNone;
-    else
-      r.fail(n["on_master_lost"], "on_master_lost = " + m + ": expected quick_stop, disable, fault or none");
-  }
-  if (const YAML::Node b = n["brake"]) {
-    r.keys(b, "brake", {"control", "engage_delay_ms", "release_delay_ms"});
-    if (!b["control"]) r.fail(b, "brake: control is required (drive: the drive switches the brake; jouled: 0x60FE)");
-    const std::string c = r.text(b["control"], "brake.control");
-    if (c == "drive")
-      a.brake.control = BrakeConfig::Control::kDrive;
-    else if (c == "jouled")
-      a.brake.control = BrakeConfig::Control::kJouled;
-    else
-      r.fail(b["control"], "brake.control = " + c + ": expected drive or jouled");
-    if (b["engage_delay_ms"])
-      a.brake.engage_delay =
-          std::chrono::milliseconds{r.integer(b["engage_delay_ms"], "brake.engage_delay_ms", 0, 10000)};
-    if (b["release_delay_ms"])
-      a.brake.release_delay =
-          std::chrono::milliseconds{r.integer(b["release_delay_ms"], "brake.release_delay_ms", 0, 10000)};
-  }
-  if (const YAML::Node q = n["quick_stop"]) {
-    r.keys(q, "quick_stop", {"deceleration", "option_code"});
-    if (q["deceleration"]) a.quick_stop.deceleration_rad_s2 = r.above(q["deceleration"], "quick_stop.deceleration", 0);
-    if (q["option_code"])
-      a.quick_stop.option_code = static_cast<int>(r.integer(q["option_code"], "quick_stop.option_code", 0, 8));
-  }
+  read_motor(r, n, a);
+  read_limits(r, n, a);
+  read_identity_and_encoder(r, n, a);
+  read_brake_and_quick_stop(r, n, a);
   if (const YAML::Node h = n["homing"]) read_homing(r, h, a);
-  if (const YAML::Node f = n["feedback"]) {
-    r.keys(f, "feedback", {"current_mean", "current_delay_us"});
-    if (f["current_mean"]) {
-      const std::string text = r.text(f["current_mean"], "feedback.current_mean");
-      unsigned index = 0, sub = 0;
-      int used = -1;
-      const bool with_sub = std::sscanf(text.c_str(), "0x%4x:%2x%n", &index, &sub, &used) == 2;
-      if (!with_sub) std::sscanf(text.c_str(), "0x%4x%n", &index, &used);
-      if (used != static_cast<int>(text.size()) || index < 0x2000 || index > 0xFFFF) {
-        r.fail(f["current_mean"], "feedback.current_mean = " + text +
-                                      ": expected a manufacturer object as 0xIIII:SS (0x2000..0xFFFF), e.g. 0x2010:00");
-      }
-      a.current_mean_index = static_cast<std::uint16_t>(index);
-      a.current_mean_sub = static_cast<std::uint8_t>(sub);
-    }
-    if (f["current_delay_us"])
-      a.current_delay_s = r.number(f["current_delay_us"], "feedback.current_delay_us", 0, 1e5) * 1e-6;
-  }
-  if (n["position_tolerance"])
-    a.position_tolerance_rad = r.number(n["position_tolerance"], "position_tolerance", 1e-9, 1e3);
-  if (n["settle_timeout_ms"])
-    a.settle_timeout = std::chrono::milliseconds{r.integer(n["settle_timeout_ms"], "settle_timeout_ms", 0, 60000)};
-  if (n["feedback_timeout_ms"])
-    a.feedback_timeout =
-        std::chrono::milliseconds{r.integer(n["feedback_timeout_ms"], "feedback_timeout_ms", 1, 60000)};
-  if (n["heartbeat_timeout_ms"])
-    a.heartbeat_timeout =
-        std::chrono::milliseconds{r.integer(n["heartbeat_timeout_ms"], "heartbeat_timeout_ms", 1, 60000)};
-  if (n["profile"]) {
-    const std::string k = r.text(n["profile"], "profile");
-    const auto kind = profiles::parse_kind(k);
-    if (!kind)
-      r.fail(n["profile"],
-             "profile = " + k + ": expected parabolic, trapezoid, quadratic-spline, s-curve, as-curve or optimal");
-    a.profile = *kind;
-  }
-  if (n["timing"]) {
-    const std::string t = r.text(n["timing"], "timing");
-    if (t == "optimal")
-      a.timing = profiles::TimingMode::kOptimal;
-    else if (t == "paper")
-      a.timing = profiles::TimingMode::kPaper;
-    else
-      r.fail(n["timing"], "timing = " + t + ": expected optimal or paper");
-  }
+  read_feedback(r, n, a);
+  read_timing(r, n, a);
 }
 
-}  // namespace
-
-unsigned frame_bits(unsigned dlc) noexcept {
-  // SOF, 11-bit id, RTR, IDE, r0, DLC, data, CRC 15 = 34 + 8 dlc bits that are stuffed, plus CRC
-  // delimiter, ACK, EOF and interframe space (13); worst case one stuff bit per 4 bits.
-  const unsigned stuffed = 34 + 8 * dlc;
-  return stuffed + (stuffed - 1) / 4 + 13;
-}
-
-namespace {
-struct CycleBits {
-  double sync = 0, tpdos = 0, rpdos = 0;
-};
-// SYNC (with its counter where configured), then per axis the RPDO (6 bytes), TPDO 1 (8) and
-// TPDO 2 (velocity, and the mean current where configured).
-CycleBits cycle_bits(const Config& c, std::size_t bus) noexcept {
-  CycleBits b;
-  b.sync = frame_bits(c.buses[bus].sync_counter != 0 ? 1 : 0);
-  for (const AxisConfig& a : c.axes) {
-    if (a.bus != bus) continue;
-    b.rpdos += frame_bits(6);
-    b.tpdos += frame_bits(8) + frame_bits(a.current_mean_index != 0 ? 8 : 4);
-  }
-  return b;
-}
-}  // namespace
-
-std::vector<std::size_t> Config::axes_on(std::size_t bus) const {
-  std::vector<std::size_t> on;
-  for (std::size_t i = 0; i < axes.size(); ++i) {
-    if (axes[i].bus == bus) on.push_back(i);
-  }
-  return on;
-}
-
-double cycle_bus_load(const Config& c, std::size_t bus) noexcept {
-  const CycleBits b = cycle_bits(c, bus);
-  const BusConfig& bc = c.buses[bus];
-  const double period_s = static_cast<double>(bc.sync_period.count()) / 1e6;
-  return (b.sync + b.tpdos + b.rpdos) / (static_cast<double>(bc.bitrate) * period_s);
-}
-
-std::size_t max_axes(const Config& c, std::size_t bus) noexcept {
-  const CycleBits b = cycle_bits(c, bus);
-  const BusConfig& bc = c.buses[bus];
-  double heaviest = 0.0;
-  for (const AxisConfig& a : c.axes) {
-    if (a.bus != bus) continue;
-    heaviest =
-        std::max(heaviest, double(frame_bits(6) + frame_bits(8) + frame_bits(a.current_mean_index != 0 ? 8 : 4)));
-  }
-  if (heaviest <= 0.0) return 0;
-  const double budget = static_cast<double>(bc.bitrate) * static_cast<double>(bc.sync_period.count()) / 1e6 - b.sync;
-  return budget <= 0.0 ? 0 : static_cast<std::size_t>(budget / heaviest);
-}
-
-std::chrono::nanoseconds cycle_phase(const Config& c, std::size_t bus) noexcept {
-  // As early as the TPDOs allow: the RPDOs then go in the synchronous window after the SYNC, as
-  // CiA 301 has synchronous PDOs, and a late wake-up has the rest of the period before it misses
-  // the next SYNC.
-  const CycleBits b = cycle_bits(c, bus);
-  const double period_ns = static_cast<double>(c.buses[bus].sync_period.count()) * 1e3;
-  const double ns_per_bit = 1e9 / static_cast<double>(c.buses[bus].bitrate);
-  const double tpdos_end = (b.sync + b.tpdos) * ns_per_bit;
-  const double rpdos = b.rpdos * ns_per_bit;
-  const double margin = std::max(100e3, 0.1 * period_ns);
-  const double phase =
-      std::clamp(tpdos_end + margin, 0.1 * period_ns, std::max(0.1 * period_ns, period_ns - rpdos - margin));
-  return std::chrono::nanoseconds{static_cast<std::int64_t>(phase)};
-}
-
-namespace {
-
-// What the EDS says the drive offers for each of jouled's features, and what jouled does
-// without it (for `jouled --check`).
-std::vector<std::string> eds_features(const canopen::Eds& eds, const AxisConfig& a, drives::CurrentFeedback current) {
-  namespace od = drives::od;
-  auto has = [&](std::uint16_t index) { return eds.find(index, 0) != nullptr || eds.find(index, 1) != nullptr; };
-  std::vector<std::string> f;
-  auto line = [&](const std::string& feature, bool yes, const std::string& detail) {
-    f.push_back(feature + ": " + (yes ? "yes" : "no") + (detail.empty() ? "" : " (" + detail + ")"));
-  };
-  const canopen::EdsObject* modes = eds.find(od::kSupportedDriveModes, 0);
-  const std::string mode = "mode " + std::string(drives::to_string(a.mode));
-  if (modes == nullptr) {
-    line(mode, false, "no 0x6502: checked on the drive at start-up");
-  } else {
-    char* end = nullptr;
-    const unsigned long bits = std::strtoul(modes->default_value.c_str(), &end, 0);
-    const bool known = end != modes->default_value.c_str() && *end == '\0';
-    line(mode, !known || (bits & drives::supported_mode_bit(drives::to_mode(a.mode))) != 0,
-         "0x6502 = " + (modes->default_value.empty() ? std::string("?") : modes->default_value) +
-             (known ? "" : ", checked on the drive at start-up"));
-  }
-  switch (current) {
-    case drives::CurrentFeedback::kCurrent: line("measured energy", true, "current actual value 0x6078"); break;
-    case drives::CurrentFeedback::kTorque: line("measured energy", true, "from the torque 0x6077 over K"); break;
-    case drives::CurrentFeedback::kNone:
-      line("measured energy", false, "neither 0x6078 nor 0x6077: moves run, measured_* null");
-      break;
-  }
-  if (a.current_mean_index != 0) {
-    line("period-mean current", eds.find(a.current_mean_index, a.current_mean_sub) != nullptr,
-         canopen::object_address(a.current_mean_index, a.current_mean_sub));
-  }
-  line("rated current 0x6075", has(od::kMotorRatedCurrent),
-       has(od::kMotorRatedCurrent)   ? ""
-       : a.motor.rated_current_a > 0 ? "motor.rated_current used"
-                                     : "set motor.rated_current");
-  line("master supervision", has(canopen::od::kConsumerHeartbeatTime) && has(od::kAbortConnectionOptionCode),
-       "0x1016 heartbeat consumer, 0x6007 abort connection");
-  line("quick stop settings", has(od::kQuickStopOptionCode) && has(od::kQuickStopDeceleration), "0x605A, 0x6085");
-  if (a.brake.control == BrakeConfig::Control::kJouled) line("brake output", has(od::kDigitalOutputs), "0x60FE");
-  if (a.homing) {
-    bool mode_ok = true;
-    if (modes != nullptr) {
-      char* end = nullptr;
-      const unsigned long bits = std::strtoul(modes->default_value.c_str(), &end, 0);
-      if (end != modes->default_value.c_str() && *end == '\0')
-        mode_ok = (bits & drives::supported_mode_bit(drives::Mode::kHoming)) != 0;
-    }
-    line("homing", mode_ok && has(od::kHomingMethod) && has(od::kHomingSpeeds) && has(od::kHomingAcceleration),
-         "mode 6 in 0x6502, 0x6098, 0x6099, 0x609A" +
-             std::string(has(od::kHomeOffset) ? ", 0x607C" : "; no 0x607C: offset must be 0"));
-  }
-  line("identity", has(canopen::od::kIdentityObject), "0x1018");
-  return f;
-}
-
-}  // namespace
-
-Config parse(const std::string& text, const std::string& source, const std::string& base_dir) {
-  const Reader r(source);
-  const YAML::Node root = r.parse(text);
-  if (!root.IsMap())
-    throw ConfigError(source + ": the file must be a mapping with bus, axes, control, log, realtime, metrics");
-  r.keys(root, "the file", {"bus", "buses", "stop_all_on_fault", "axes", "control", "log", "realtime", "metrics"});
-  Config c;
+// bus: or buses: (names and interfaces unique).
+void read_buses(const Reader& r, const YAML::Node& root, Config& c) {
   if (root["bus"] && root["buses"]) r.fail(root["buses"], "bus and buses: give one bus as bus: or a list as buses:");
   if (root["bus"]) read_bus(r, root["bus"], c.buses.front(), "bus");
   if (const YAML::Node list = root["buses"]) {
@@ -462,7 +357,56 @@ Config parse(const std::string& text, const std::string& source, const std::stri
       c.buses.push_back(std::move(b));
     }
   }
-  if (root["stop_all_on_fault"]) c.stop_all_on_fault = r.boolean(root["stop_all_on_fault"], "stop_all_on_fault");
+}
+
+// The axis's EDS (relative to base_dir): the identity it names, what the drive offers, and the
+// cycle's PDO mappings checked against it.
+void read_eds(const Reader& r, const YAML::Node& n, AxisConfig& a, const std::string& base_dir) {
+  if (a.eds.front() != '/' && !base_dir.empty()) a.eds = base_dir + "/" + a.eds;
+  canopen::Eds eds;
+  try {
+    eds = canopen::Eds::load(a.eds);
+  } catch (const canopen::EdsError& e) {
+    r.fail(n["eds"], std::string("eds: ") + e.what());
+  }
+  // The EDS names the drive the axis is for: its identity is checked at start-up as well.
+  const std::pair<const char*, std::optional<std::uint32_t>*> from_eds[] = {{"VendorNumber", &a.identity.vendor_id},
+                                                                            {"ProductNumber", &a.identity.product_code},
+                                                                            {"RevisionNumber", &a.identity.revision}};
+  for (const auto& [key, field] : from_eds) {
+    const std::string v = eds.device_info(key);
+    if (v.empty()) continue;
+    char* end = nullptr;
+    const unsigned long long value = std::strtoull(v.c_str(), &end, 0);
+    if (end == v.c_str() || *end != '\0' || value == 0 || value > 0xFFFFFFFFULL) continue;  // 0: not given
+    if (*field && **field != value) {
+      char b[240];
+      std::snprintf(b, sizeof b, "axis '%s': identity says 0x%08X but the EDS's %s is 0x%08llX", a.name.c_str(),
+                    **field, key, value);
+      r.fail(n["eds"], b);
+    }
+    *field = static_cast<std::uint32_t>(value);
+  }
+  drives::EdsNeeds needs;
+  needs.node = static_cast<canopen::NodeId>(a.node);
+  needs.mode = a.mode;
+  needs.current_mean_index = a.current_mean_index;
+  needs.current_mean_sub = a.current_mean_sub;
+  needs.rated_current_configured = a.motor.rated_current_a > 0;
+  needs.brake_output = a.brake.control == BrakeConfig::Control::kJouled;
+  needs.homing = a.homing.has_value();
+  drives::EdsFit fit = drives::check_eds(eds, needs);
+  a.eds_features = std::move(fit.features);
+  const std::vector<std::string>& problems = fit.problems;
+  if (!problems.empty()) {
+    std::string all;
+    for (const auto& p : problems) all += "\n  " + p;
+    r.fail(n["eds"], "axis '" + a.name + "': the cycle's PDO mapping does not fit " + a.eds + ":" + all);
+  }
+}
+
+// axes: each read, placed on its bus (nodes and names unique, not jouled's own), its EDS checked.
+void read_axes(const Reader& r, const YAML::Node& root, Config& c, const std::string& base_dir) {
   const YAML::Node axes = root["axes"];
   if (!axes || !axes.IsSequence() || axes.size() == 0)
     r.fail(axes ? axes : root, "axes: expected a list of at least one axis");
@@ -496,57 +440,13 @@ Config parse(const std::string& text, const std::string& source, const std::stri
                             "' (master_node_id); choose another");
     }
     if (!names.insert(a.name).second) r.fail(n["name"], "axis name '" + a.name + "' is used twice");
-    if (!a.eds.empty()) {
-      if (a.eds.front() != '/' && !base_dir.empty()) a.eds = base_dir + "/" + a.eds;
-      canopen::Eds eds;
-      try {
-        eds = canopen::Eds::load(a.eds);
-      } catch (const canopen::EdsError& e) {
-        r.fail(n["eds"], std::string("eds: ") + e.what());
-      }
-      // The EDS names the drive the axis is for: its identity is checked at start-up as well.
-      const std::pair<const char*, std::optional<std::uint32_t>*> from_eds[] = {
-          {"VendorNumber", &a.identity.vendor_id},
-          {"ProductNumber", &a.identity.product_code},
-          {"RevisionNumber", &a.identity.revision}};
-      for (const auto& [key, field] : from_eds) {
-        const std::string v = eds.device_info(key);
-        if (v.empty()) continue;
-        char* end = nullptr;
-        const unsigned long long value = std::strtoull(v.c_str(), &end, 0);
-        if (end == v.c_str() || *end != '\0' || value == 0 || value > 0xFFFFFFFFULL) continue;  // 0: not given
-        if (*field && **field != value) {
-          char b[240];
-          std::snprintf(b, sizeof b, "axis '%s': identity says 0x%08X but the EDS's %s is 0x%08llX", a.name.c_str(),
-                        **field, key, value);
-          r.fail(n["eds"], b);
-        }
-        *field = static_cast<std::uint32_t>(value);
-      }
-      drives::DriveSetupConfig dc;
-      dc.node = static_cast<canopen::NodeId>(a.node);
-      dc.mode = a.mode;
-      dc.current_mean_index = a.current_mean_index;
-      dc.current_mean_sub = a.current_mean_sub;
-      std::vector<std::string> problems =
-          canopen::check_mapping(eds, drives::cycle_rpdo(dc).mapping, canopen::PdoDirection::kReceive);
-      const drives::CurrentFeedback current =
-          eds.find(drives::od::kCurrentActualValue, 0) != nullptr  ? drives::CurrentFeedback::kCurrent
-          : eds.find(drives::od::kTorqueActualValue, 0) != nullptr ? drives::CurrentFeedback::kTorque
-                                                                   : drives::CurrentFeedback::kNone;
-      a.eds_features = eds_features(eds, a, current);
-      for (const auto& pdo : {drives::cycle_tpdo(dc, current), drives::cycle_velocity_tpdo(dc)}) {
-        for (auto& p : canopen::check_mapping(eds, pdo.mapping, canopen::PdoDirection::kTransmit))
-          problems.push_back(std::move(p));
-      }
-      if (!problems.empty()) {
-        std::string all;
-        for (const auto& p : problems) all += "\n  " + p;
-        r.fail(n["eds"], "axis '" + a.name + "': the cycle's PDO mapping does not fit " + a.eds + ":" + all);
-      }
-    }
+    if (!a.eds.empty()) read_eds(r, n, a, base_dir);
     c.axes.push_back(a);
   }
+}
+
+// control:, log:, realtime: and metrics:.
+void read_services(const Reader& r, const YAML::Node& root, Config& c) {
   if (const YAML::Node n = root["control"]) {
     r.keys(n, "control", {"socket", "mode", "group"});
     if (n["socket"]) c.control.socket = r.text(n["socket"], "control.socket");
@@ -582,6 +482,10 @@ Config parse(const std::string& text, const std::string& source, const std::stri
     if (n["period_ms"])
       c.metrics.period = std::chrono::milliseconds{r.integer(n["period_ms"], "metrics.period_ms", 100, 3600000)};
   }
+}
+
+// Each bus has an axis and room for its cycle (warned above 70 %, refused above 100 %).
+void check_bus_loads(Config& c, const std::string& source) {
   for (std::size_t i = 0; i < c.buses.size(); ++i) {
     BusConfig& b = c.buses[i];
     const std::vector<std::size_t> on = c.axes_on(i);
@@ -598,6 +502,30 @@ Config parse(const std::string& text, const std::string& source, const std::stri
     }
     if (b.load > 0.7) c.warnings.push_back(std::string(load) + " is above 70 %: SDO and EMCY traffic may be delayed");
   }
+}
+
+}  // namespace
+
+std::vector<std::size_t> Config::axes_on(std::size_t bus) const {
+  std::vector<std::size_t> on;
+  for (std::size_t i = 0; i < axes.size(); ++i) {
+    if (axes[i].bus == bus) on.push_back(i);
+  }
+  return on;
+}
+
+Config parse(const std::string& text, const std::string& source, const std::string& base_dir) {
+  const Reader r(source);
+  const YAML::Node root = r.parse(text);
+  if (!root.IsMap())
+    throw ConfigError(source + ": the file must be a mapping with bus, axes, control, log, realtime, metrics");
+  r.keys(root, "the file", {"bus", "buses", "stop_all_on_fault", "axes", "control", "log", "realtime", "metrics"});
+  Config c;
+  read_buses(r, root, c);
+  if (root["stop_all_on_fault"]) c.stop_all_on_fault = r.boolean(root["stop_all_on_fault"], "stop_all_on_fault");
+  read_axes(r, root, c, base_dir);
+  read_services(r, root, c);
+  check_bus_loads(c, source);
   return c;
 }
 
