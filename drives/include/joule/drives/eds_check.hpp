@@ -6,8 +6,8 @@
 #include <string>
 #include <vector>
 
-#include "joule/canopen/eds.hpp"
 #include "joule/canopen/cia301.hpp"
+#include "joule/canopen/eds.hpp"
 #include "joule/drives/setup.hpp"
 
 namespace joule::drives {
