@@ -66,6 +66,13 @@ class SdoServer {
   void abort(SdoAbort code);
   void finish() noexcept;
   void send_upload_block();
+  void on_block_download_segment(const Frame& f, std::uint8_t b0);
+  void on_initiate_upload(std::uint16_t index, std::uint8_t sub);
+  void on_upload_segment(std::uint8_t b0);
+  void on_initiate_download(const Frame& f, std::uint8_t b0, std::uint16_t index, std::uint8_t sub);
+  void on_download_segment(const Frame& f, std::uint8_t b0);
+  void on_block_download(const Frame& f, std::uint8_t b0, std::uint16_t index, std::uint8_t sub);
+  void on_block_upload(const Frame& f, std::uint8_t b0, std::uint16_t index, std::uint8_t sub);
 
   Bus& bus_;
   NodeId node_;
