@@ -211,139 +211,18 @@ void SdoClient::handle(const Frame& f) noexcept {
   const bool multiplexer_ok = (std::uint16_t{f[1]} | std::uint16_t{f[2]} << 8) == index_ && f[3] == sub_;
   try {
     switch (state_) {
-      case State::kUploadInitiate: {
-        if ((b0 & kScsMask) != kScsUploadInitiate) return fail(SdoAbort::kInvalidCommandSpecifier);
-        if (!multiplexer_ok) return fail(SdoAbort::kGeneralError);
-        const bool expedited = (b0 & 0x02) != 0, sized = (b0 & 0x01) != 0;
-        if (expedited) {
-          const std::size_t n = sized ? 4U - ((b0 >> 2) & 0x03U) : 4U;
-          data_.assign(f.payload().begin() + 4, f.payload().begin() + 4 + static_cast<std::ptrdiff_t>(n));
-          return finish({}, false);
-        }
-        size_indicated_ = sized;
-        expected_size_ = sized ? le32(f, 4) : 0;
-        data_.reserve(std::min(expected_size_, kMaxReserve));
-        toggle_ = false;
-        state_ = State::kUploadSegment;
-        const std::array<std::uint8_t, 7> reserved{};
-        if (send(kUploadSegment, reserved)) return fail(SdoAbort::kGeneralError);
-        return;
-      }
-      case State::kUploadSegment: {
-        if ((b0 & kScsMask) != kScsUploadSegment) return fail(SdoAbort::kInvalidCommandSpecifier);
-        if (((b0 & 0x10) != 0) != toggle_) return fail(SdoAbort::kToggleBitNotAlternated);
-        const std::size_t len = 7U - ((b0 >> 1) & 0x07U);
-        data_.insert(data_.end(), f.payload().begin() + 1, f.payload().begin() + 1 + static_cast<std::ptrdiff_t>(len));
-        if (size_indicated_ && data_.size() > expected_size_) return fail(SdoAbort::kLengthTooHigh);
-        if ((b0 & 0x01) != 0) {
-          if (size_indicated_ && data_.size() != expected_size_) return fail(SdoAbort::kLengthTooLow);
-          return finish({}, false);
-        }
-        toggle_ = !toggle_;
-        const std::array<std::uint8_t, 7> none{};
-        if (send(static_cast<std::uint8_t>(kUploadSegment | (toggle_ ? 0x10 : 0x00)), none))
-          return fail(SdoAbort::kGeneralError);
-        return;
-      }
-      case State::kDownloadInitiate: {
-        if (b0 != kScsDownloadInitiate) return fail(SdoAbort::kInvalidCommandSpecifier);
-        if (!multiplexer_ok) return fail(SdoAbort::kGeneralError);
-        if (data_.size() >= 1 && data_.size() <= 4) return finish({}, false);
-        toggle_ = false;
-        state_ = State::kDownloadSegment;
-        if (send_download_segment()) return fail(SdoAbort::kGeneralError);
-        return;
-      }
-      case State::kDownloadSegment: {
-        if ((b0 & 0xEF) != kScsDownloadSegment) return fail(SdoAbort::kInvalidCommandSpecifier);
-        if (((b0 & 0x10) != 0) != toggle_) return fail(SdoAbort::kToggleBitNotAlternated);
-        offset_ += std::min<std::size_t>(7, data_.size() - offset_);
-        if (offset_ == data_.size()) return finish({}, false);
-        toggle_ = !toggle_;
-        if (send_download_segment()) return fail(SdoAbort::kGeneralError);
-        return;
-      }
-      case State::kBlockDownloadInitiate: {
-        if ((b0 & 0xFB) != kScsBlockDownload) return fail(SdoAbort::kInvalidCommandSpecifier);
-        if (!multiplexer_ok) return fail(SdoAbort::kGeneralError);
-        if (f[4] < 1 || f[4] > 127) return fail(SdoAbort::kInvalidBlockSize);
-        server_crc_ = (b0 & 0x04) != 0;
-        block_size_ = f[4];
-        block_start_ = 0;
-        state_ = State::kBlockDownloadAck;
-        if (send_block()) return fail(SdoAbort::kGeneralError);
-        return;
-      }
-      case State::kBlockDownloadAck: {
-        if (b0 != (kScsBlockDownload | 0x02)) return fail(SdoAbort::kInvalidCommandSpecifier);
-        const std::uint8_t ackseq = f[1];
-        if (ackseq > sequence_) return fail(SdoAbort::kInvalidSequenceNumber);
-        if (f[2] < 1 || f[2] > 127) return fail(SdoAbort::kInvalidBlockSize);
-        const bool all_acked = last_segment_seen_ && ackseq == sequence_;
-        block_start_ = std::min(data_.size(), block_start_ + 7U * ackseq);
-        block_size_ = f[2];
-        if (all_acked) {
-          const std::size_t tail = data_.size() % 7;
-          const std::size_t unused = data_.empty() ? 7 : (tail == 0 ? 0 : 7 - tail);
-          const std::uint16_t crc = server_crc_ ? sdo_block_crc(data_) : 0;
-          const std::array<std::uint8_t, 7> rest{static_cast<std::uint8_t>(crc), static_cast<std::uint8_t>(crc >> 8)};
-          state_ = State::kBlockDownloadEnd;
-          if (send(static_cast<std::uint8_t>(kBlockDownloadEnd | (unused << 2)), rest))
-            return fail(SdoAbort::kGeneralError);
-          return;
-        }
-        if (send_block()) return fail(SdoAbort::kGeneralError);
-        return;
-      }
+      case State::kUploadInitiate: return on_upload_initiate(f, b0, multiplexer_ok);
+      case State::kUploadSegment: return on_upload_segment(f, b0);
+      case State::kDownloadInitiate: return on_download_initiate(b0, multiplexer_ok);
+      case State::kDownloadSegment: return on_download_segment(b0);
+      case State::kBlockDownloadInitiate: return on_block_download_initiate(f, b0, multiplexer_ok);
+      case State::kBlockDownloadAck: return on_block_download_ack(f, b0);
       case State::kBlockDownloadEnd:
         if (b0 != (kScsBlockDownload | 0x01)) return fail(SdoAbort::kInvalidCommandSpecifier);
         return finish({}, false);
-      case State::kBlockUploadInitiate: {
-        if ((b0 & 0xF9) != kScsBlockUpload) return fail(SdoAbort::kInvalidCommandSpecifier);
-        if (!multiplexer_ok) return fail(SdoAbort::kGeneralError);
-        server_crc_ = (b0 & 0x04) != 0;
-        size_indicated_ = (b0 & 0x02) != 0;
-        expected_size_ = size_indicated_ ? le32(f, 4) : 0;
-        data_.reserve(std::min(expected_size_, kMaxReserve));
-        sequence_ = 0;
-        last_segment_seen_ = false;
-        state_ = State::kBlockUploadData;
-        const std::array<std::uint8_t, 7> none{};
-        if (send(kBlockUploadStart, none)) return fail(SdoAbort::kGeneralError);
-        return;
-      }
-      case State::kBlockUploadData: {
-        const std::uint8_t seq = b0 & 0x7F;
-        const bool last = (b0 & 0x80) != 0;
-        if (seq == sequence_ + 1) {
-          data_.insert(data_.end(), f.payload().begin() + 1, f.payload().end());
-          sequence_ = seq;
-          last_segment_seen_ = last;
-        } else {
-          ++stats_.bad_frames;  // lost or repeated: acknowledged below, the server repeats the rest
-        }
-        if (seq >= config_.block_size || last) {
-          const std::array<std::uint8_t, 7> rest{sequence_, config_.block_size};
-          const bool done = last_segment_seen_;
-          state_ = done ? State::kBlockUploadEnd : State::kBlockUploadData;
-          sequence_ = 0;
-          if (send(kBlockUploadAck, rest)) return fail(SdoAbort::kGeneralError);
-        }
-        return;
-      }
-      case State::kBlockUploadEnd: {
-        if ((b0 & 0xE3) != (kScsBlockUpload | 0x01)) return fail(SdoAbort::kInvalidCommandSpecifier);
-        const std::size_t unused = (b0 >> 2) & 0x07U;
-        if (unused > data_.size()) return fail(SdoAbort::kLengthTooLow);
-        data_.resize(data_.size() - unused);
-        if (size_indicated_ && data_.size() != expected_size_) return fail(SdoAbort::kLengthMismatch);
-        if (server_crc_ && sdo_block_crc(data_) != (std::uint16_t{f[1]} | std::uint16_t{f[2]} << 8)) {
-          return fail(SdoAbort::kCrcError);
-        }
-        const std::array<std::uint8_t, 7> none{};
-        (void)send(kBlockUploadEnd, none);
-        return finish({}, false);
-      }
+      case State::kBlockUploadInitiate: return on_block_upload_initiate(f, b0, multiplexer_ok);
+      case State::kBlockUploadData: return on_block_upload_data(f, b0);
+      case State::kBlockUploadEnd: return on_block_upload_end(f, b0);
       case State::kIdle: return;
     }
   } catch (const std::bad_alloc&) {
@@ -351,6 +230,145 @@ void SdoClient::handle(const Frame& f) noexcept {
   } catch (const std::length_error&) {
     fail(SdoAbort::kOutOfMemory);
   }
+}
+
+// The server's answer to an upload: expedited data, or the size before segments.
+void SdoClient::on_upload_initiate(const Frame& f, std::uint8_t b0, bool multiplexer_ok) {
+  if ((b0 & kScsMask) != kScsUploadInitiate) return fail(SdoAbort::kInvalidCommandSpecifier);
+  if (!multiplexer_ok) return fail(SdoAbort::kGeneralError);
+  const bool expedited = (b0 & 0x02) != 0, sized = (b0 & 0x01) != 0;
+  if (expedited) {
+    const std::size_t n = sized ? 4U - ((b0 >> 2) & 0x03U) : 4U;
+    data_.assign(f.payload().begin() + 4, f.payload().begin() + 4 + static_cast<std::ptrdiff_t>(n));
+    return finish({}, false);
+  }
+  size_indicated_ = sized;
+  expected_size_ = sized ? le32(f, 4) : 0;
+  data_.reserve(std::min(expected_size_, kMaxReserve));
+  toggle_ = false;
+  state_ = State::kUploadSegment;
+  const std::array<std::uint8_t, 7> reserved{};
+  if (send(kUploadSegment, reserved)) return fail(SdoAbort::kGeneralError);
+}
+
+// An upload segment: appended; the last ends the transfer.
+void SdoClient::on_upload_segment(const Frame& f, std::uint8_t b0) {
+  if ((b0 & kScsMask) != kScsUploadSegment) return fail(SdoAbort::kInvalidCommandSpecifier);
+  if (((b0 & 0x10) != 0) != toggle_) return fail(SdoAbort::kToggleBitNotAlternated);
+  const std::size_t len = 7U - ((b0 >> 1) & 0x07U);
+  data_.insert(data_.end(), f.payload().begin() + 1, f.payload().begin() + 1 + static_cast<std::ptrdiff_t>(len));
+  if (size_indicated_ && data_.size() > expected_size_) return fail(SdoAbort::kLengthTooHigh);
+  if ((b0 & 0x01) != 0) {
+    if (size_indicated_ && data_.size() != expected_size_) return fail(SdoAbort::kLengthTooLow);
+    return finish({}, false);
+  }
+  toggle_ = !toggle_;
+  const std::array<std::uint8_t, 7> none{};
+  if (send(static_cast<std::uint8_t>(kUploadSegment | (toggle_ ? 0x10 : 0x00)), none))
+    return fail(SdoAbort::kGeneralError);
+}
+
+// The server took the download: done if expedited, else the first segment.
+void SdoClient::on_download_initiate(std::uint8_t b0, bool multiplexer_ok) {
+  if (b0 != kScsDownloadInitiate) return fail(SdoAbort::kInvalidCommandSpecifier);
+  if (!multiplexer_ok) return fail(SdoAbort::kGeneralError);
+  if (data_.size() >= 1 && data_.size() <= 4) return finish({}, false);
+  toggle_ = false;
+  state_ = State::kDownloadSegment;
+  if (send_download_segment()) return fail(SdoAbort::kGeneralError);
+}
+
+// A download segment acknowledged: the next one, or done.
+void SdoClient::on_download_segment(std::uint8_t b0) {
+  if ((b0 & 0xEF) != kScsDownloadSegment) return fail(SdoAbort::kInvalidCommandSpecifier);
+  if (((b0 & 0x10) != 0) != toggle_) return fail(SdoAbort::kToggleBitNotAlternated);
+  offset_ += std::min<std::size_t>(7, data_.size() - offset_);
+  if (offset_ == data_.size()) return finish({}, false);
+  toggle_ = !toggle_;
+  if (send_download_segment()) return fail(SdoAbort::kGeneralError);
+}
+
+// The server took a block download, with its block size: the first block.
+void SdoClient::on_block_download_initiate(const Frame& f, std::uint8_t b0, bool multiplexer_ok) {
+  if ((b0 & 0xFB) != kScsBlockDownload) return fail(SdoAbort::kInvalidCommandSpecifier);
+  if (!multiplexer_ok) return fail(SdoAbort::kGeneralError);
+  if (f[4] < 1 || f[4] > 127) return fail(SdoAbort::kInvalidBlockSize);
+  server_crc_ = (b0 & 0x04) != 0;
+  block_size_ = f[4];
+  block_start_ = 0;
+  state_ = State::kBlockDownloadAck;
+  if (send_block()) return fail(SdoAbort::kGeneralError);
+}
+
+// A block acknowledged: the next block from the first segment not received, or the end.
+void SdoClient::on_block_download_ack(const Frame& f, std::uint8_t b0) {
+  if (b0 != (kScsBlockDownload | 0x02)) return fail(SdoAbort::kInvalidCommandSpecifier);
+  const std::uint8_t ackseq = f[1];
+  if (ackseq > sequence_) return fail(SdoAbort::kInvalidSequenceNumber);
+  if (f[2] < 1 || f[2] > 127) return fail(SdoAbort::kInvalidBlockSize);
+  const bool all_acked = last_segment_seen_ && ackseq == sequence_;
+  block_start_ = std::min(data_.size(), block_start_ + 7U * ackseq);
+  block_size_ = f[2];
+  if (all_acked) {
+    const std::size_t tail = data_.size() % 7;
+    const std::size_t unused = data_.empty() ? 7 : (tail == 0 ? 0 : 7 - tail);
+    const std::uint16_t crc = server_crc_ ? sdo_block_crc(data_) : 0;
+    const std::array<std::uint8_t, 7> rest{static_cast<std::uint8_t>(crc), static_cast<std::uint8_t>(crc >> 8)};
+    state_ = State::kBlockDownloadEnd;
+    if (send(static_cast<std::uint8_t>(kBlockDownloadEnd | (unused << 2)), rest)) return fail(SdoAbort::kGeneralError);
+    return;
+  }
+  if (send_block()) return fail(SdoAbort::kGeneralError);
+}
+
+// The server took a block upload: start it.
+void SdoClient::on_block_upload_initiate(const Frame& f, std::uint8_t b0, bool multiplexer_ok) {
+  if ((b0 & 0xF9) != kScsBlockUpload) return fail(SdoAbort::kInvalidCommandSpecifier);
+  if (!multiplexer_ok) return fail(SdoAbort::kGeneralError);
+  server_crc_ = (b0 & 0x04) != 0;
+  size_indicated_ = (b0 & 0x02) != 0;
+  expected_size_ = size_indicated_ ? le32(f, 4) : 0;
+  data_.reserve(std::min(expected_size_, kMaxReserve));
+  sequence_ = 0;
+  last_segment_seen_ = false;
+  state_ = State::kBlockUploadData;
+  const std::array<std::uint8_t, 7> none{};
+  if (send(kBlockUploadStart, none)) return fail(SdoAbort::kGeneralError);
+}
+
+// A block upload segment, by its sequence number: a block's last one is acknowledged.
+void SdoClient::on_block_upload_data(const Frame& f, std::uint8_t b0) {
+  const std::uint8_t seq = b0 & 0x7F;
+  const bool last = (b0 & 0x80) != 0;
+  if (seq == sequence_ + 1) {
+    data_.insert(data_.end(), f.payload().begin() + 1, f.payload().end());
+    sequence_ = seq;
+    last_segment_seen_ = last;
+  } else {
+    ++stats_.bad_frames;  // lost or repeated: acknowledged below, the server repeats the rest
+  }
+  if (seq >= config_.block_size || last) {
+    const std::array<std::uint8_t, 7> rest{sequence_, config_.block_size};
+    const bool done = last_segment_seen_;
+    state_ = done ? State::kBlockUploadEnd : State::kBlockUploadData;
+    sequence_ = 0;
+    if (send(kBlockUploadAck, rest)) return fail(SdoAbort::kGeneralError);
+  }
+}
+
+// The block upload's end: unused bytes, size and CRC checked.
+void SdoClient::on_block_upload_end(const Frame& f, std::uint8_t b0) {
+  if ((b0 & 0xE3) != (kScsBlockUpload | 0x01)) return fail(SdoAbort::kInvalidCommandSpecifier);
+  const std::size_t unused = (b0 >> 2) & 0x07U;
+  if (unused > data_.size()) return fail(SdoAbort::kLengthTooLow);
+  data_.resize(data_.size() - unused);
+  if (size_indicated_ && data_.size() != expected_size_) return fail(SdoAbort::kLengthMismatch);
+  if (server_crc_ && sdo_block_crc(data_) != (std::uint16_t{f[1]} | std::uint16_t{f[2]} << 8)) {
+    return fail(SdoAbort::kCrcError);
+  }
+  const std::array<std::uint8_t, 7> none{};
+  (void)send(kBlockUploadEnd, none);
+  return finish({}, false);
 }
 
 namespace {

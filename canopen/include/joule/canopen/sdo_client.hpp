@@ -89,6 +89,16 @@ class SdoClient {
   std::error_code send_download_segment() noexcept;
   std::error_code send_block() noexcept;
   void handle(const Frame& frame) noexcept;
+  // handle()'s steps by state (a std::bad_alloc they throw, handle() turns into an abort)
+  void on_upload_initiate(const Frame& f, std::uint8_t b0, bool multiplexer_ok);
+  void on_upload_segment(const Frame& f, std::uint8_t b0);
+  void on_download_initiate(std::uint8_t b0, bool multiplexer_ok);
+  void on_download_segment(std::uint8_t b0);
+  void on_block_download_initiate(const Frame& f, std::uint8_t b0, bool multiplexer_ok);
+  void on_block_download_ack(const Frame& f, std::uint8_t b0);
+  void on_block_upload_initiate(const Frame& f, std::uint8_t b0, bool multiplexer_ok);
+  void on_block_upload_data(const Frame& f, std::uint8_t b0);
+  void on_block_upload_end(const Frame& f, std::uint8_t b0);
   void finish(std::error_code result, bool remote) noexcept;
   void fail(SdoAbort code) noexcept;  // local abort: frame to the server, transfer over
 
