@@ -82,8 +82,10 @@ std::string config_text(const std::string& dir, const std::vector<AxisSpec>& axe
   if (lim.find("following_error") == std::string::npos && lim.size() > 1)
     lim.insert(lim.size() - 1, ", following_error: 5");
   std::ostringstream y;
-  y << "bus: {interface: vcan0, bitrate: 1000000, sync_period_ms: " << period_ms
-    << ", boot_timeout_ms: 3000, sdo_timeout_ms: 1500, sync: " << sync << "}\n"
+  y << "bus: {interface: vcan0, bitrate: 1000000, sync_period_ms: "
+    << period_ms
+    // jouled's heartbeat every 500 ms: the drives give it 1.5 s (0x1016) before they stop themselves.
+    << ", boot_timeout_ms: 3000, sdo_timeout_ms: 1500, master_heartbeat_ms: 500, sync: " << sync << "}\n"
     << "axes:\n";
   for (const auto& a : axes) {
     y << "  - name: " << a.name << "\n    node: " << a.node << "\n    mode: " << a.mode
@@ -278,9 +280,11 @@ class Jouled : public ::testing::Test {
         "    feedback: {current_mean: \"0x2010:00\", current_delay_us: 31.25}\n";
     std::ostringstream y;
     y << "buses:\n"
-      << "  - {name: base, interface: vcan0, bitrate: 1000000, sync_period_ms: 5, boot_timeout_ms: 3000, sync: "
+      << "  - {name: base, interface: vcan0, bitrate: 1000000, sync_period_ms: 5, boot_timeout_ms: 3000, "
+         "master_heartbeat_ms: 500, sync: "
       << source << "}\n"
-      << "  - {name: arm, interface: vcan1, bitrate: 1000000, sync_period_ms: 5, boot_timeout_ms: 3000, sync: "
+      << "  - {name: arm, interface: vcan1, bitrate: 1000000, sync_period_ms: 5, boot_timeout_ms: 3000, "
+         "master_heartbeat_ms: 500, sync: "
       << source << "}\n"
       << "axes:\n";
     for (const char* axis : {"left, bus: base, node: 2, mode: csp", "right, bus: base, node: 3, mode: csv",
@@ -295,7 +299,7 @@ class Jouled : public ::testing::Test {
     const std::string yaml = y.str();
     ASSERT_NO_FATAL_FAILURE(start_jouled(yaml));
   }
-  // After `iface` was down: jouled logs it up again, and the axis, whose drive lost jouled's
+  // After `iface` was down: jouled logs it up again, and the axis, whose drive may have lost jouled's
   // heartbeat meanwhile and quick-stopped, moves again after a fault reset.
   bool moves_again_once_up(const std::string& iface, const std::string& axis) {
     for (int i = 0; i < 40 && output().find(iface + " is up again") == std::string::npos; ++i)
@@ -522,7 +526,7 @@ TEST_F(Jouled, sigterm_in_the_middle_of_a_move_ramps_down_logs_it_stopped_and_ex
 }
 
 // The case 3: kill -9 jouled in the middle of a move. The drive runs on its own clock
-// (--real-time), consumes jouled's heartbeat (0x1016, set up by jouled: 3 x 100 ms) and quick
+// (--real-time), consumes jouled's heartbeat (0x1016, set up by jouled: 3 x 500 ms here) and quick
 // stops itself (0x6007 = 3) once it is gone. Read back over the bus by joulectl's direct mode.
 TEST_F(Jouled, kill_9_in_a_move_and_the_drive_stops_itself_when_the_master_heartbeat_is_lost) {
   vdrive_extra = {"--real-time"};  // a real drive: it keeps going without SYNC, until its own reaction
@@ -1034,7 +1038,7 @@ TEST_F(VerticalAxis, a_dead_jouled_leaves_the_axes_held_by_their_quick_stop) {
   daemon->signal(SIGKILL);
   daemon->wait(5s);
   daemon.reset();
-  std::this_thread::sleep_for(1500ms);  // 300 ms to notice, then the quick stop and what follows
+  std::this_thread::sleep_for(3000ms);  // 1.5 s to notice, then the quick stop and what follows
   const auto after = truth_positions();
   EXPECT_NEAR(after.at(2), before.at(2), kHeld);
   EXPECT_NEAR(after.at(3), before.at(3), kHeld);
