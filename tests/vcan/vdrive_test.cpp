@@ -2,6 +2,7 @@
 // and brought to Operation Enabled in CSP and CSV by joule's own master side.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <csignal>
 #include <cstdio>
@@ -25,9 +26,16 @@ using testing::Subprocess;
 
 std::string energy_path() { return ::testing::TempDir() + "vdrive_energy.jsonl"; }
 
+// The emulated drive is hardware with its own clock: where we may, it runs at a real-time priority
+// so that a loaded, single-CPU user-mode-linux does not hold it up.
 Subprocess start_vdrive(const char* iface = "vcan0") {
-  return Subprocess(
-      {JOULE_VDRIVE_EXE, "--iface", iface, "--node", "2", "--heartbeat-ms", "50", "--energy-file", energy_path()});
+  std::vector<std::string> v;
+  if (::geteuid() == 0) v = {"chrt", "-f", "70"};
+  for (const std::string& a : {std::string(JOULE_VDRIVE_EXE), std::string("--iface"), std::string(iface),
+                               std::string("--node"), std::string("2"), std::string("--heartbeat-ms"),
+                               std::string("50"), std::string("--energy-file"), energy_path()})
+    v.push_back(a);
+  return Subprocess(v);
 }
 
 // joulectl direct mode on vcan0: exit status and output.
@@ -165,6 +173,9 @@ class VdriveMaster : public ::testing::Test {
     units.increments_per_revolution = 4096;
     units.rated_current_a = info.rated_current_ma / 1000.0;
     drives::CyclicDrive drive(2, mode, units, info.current_feedback);
+    // As jouled's vcan tests allow: a loaded user-mode-linux may hold the drive for up to 2 s (400
+    // SYNCs), and its late answers are its own, not a second source.
+    drive.set_feedback_timeout(400);
     auto t = std::chrono::steady_clock::now();
     drive.enable(t);
     canopen::ReceivedFrame r;
