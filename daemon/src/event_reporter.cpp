@@ -79,8 +79,13 @@ bool EventReporter::report_drive(const Event& e) {
 
 bool EventReporter::report_feedback(const Event& e) {
   if (e.axis >= config_.axes.size()) return false;
-  const std::string name = config_.axes[e.axis].name;
+  const std::string& name = config_.axes[e.axis].name;
   const std::string who = "axis '" + name + "' (node " + std::to_string(config_.axes[e.axis].node) + ")";
+  return report_samples(e, name, who) || report_reaction(e, name, who);
+}
+
+// What the drive's samples showed: rejected, garbage, lost, two sources, a jump.
+bool EventReporter::report_samples(const Event& e, const std::string& name, const std::string& who) {
   switch (e.type) {
     case Event::Type::kFeedbackRejected: {
       const std::string why(drives::to_string(e.feedback_fault));
@@ -123,6 +128,31 @@ bool EventReporter::report_feedback(const Event& e) {
       broadcast_({{"event", "two-sources"}, {"axis", name}, {"node", node}, {"cob_id", e.cob_id}});
       return true;
     }
+    case Event::Type::kPositionJump:
+    case Event::Type::kEnabledJump: {
+      const bool enabled = e.type == Event::Type::kEnabledJump;
+      char b[300];
+      std::snprintf(b, sizeof b,
+                    enabled ? "%s: the position of the enabled drive jumped from %.6g to %.6g rad: a sample no drive "
+                              "can show (garbage or another node on its COB-ID); not used, the drive quick-stops"
+                            : "%s: the drive's position changed from %.6g to %.6g rad (a reboot: an encoder that is "
+                              "not absolute counts from a new origin); check the position before the next move",
+                    who.c_str(), e.measurement.start_position_rad, e.measurement.final_position_rad);
+      log_.log(enabled ? Priority::kError : Priority::kWarning, b, axis_fields(e.axis, message_id::kPositionJump));
+      broadcast_({{"event", "position-jump"},
+                  {"axis", name},
+                  {"enabled", enabled},
+                  {"from_rad", e.measurement.start_position_rad},
+                  {"to_rad", e.measurement.final_position_rad}});
+      return true;
+    }
+    default: return false;
+  }
+}
+
+// What jouled had the drive do about it: a quick stop and its rest, leaving Operation Enabled.
+bool EventReporter::report_reaction(const Event& e, const std::string& name, const std::string& who) {
+  switch (e.type) {
     case Event::Type::kQuickStop: {
       const std::string why(to_string(e.reason));
       log_.log(Priority::kWarning, who + ": Quick Stop (" + why + "): the drive brakes on its own ramp (0x6085)",
@@ -142,24 +172,6 @@ bool EventReporter::report_feedback(const Event& e) {
                    who + ": left Operation Enabled (statusword " + canopen::hex16(e.statusword) + ", " + state + ")",
                    axis_fields(e.axis));
       broadcast_({{"event", "left-enabled"}, {"axis", name}, {"state", state}});
-      return true;
-    }
-    case Event::Type::kPositionJump:
-    case Event::Type::kEnabledJump: {
-      const bool enabled = e.type == Event::Type::kEnabledJump;
-      char b[300];
-      std::snprintf(b, sizeof b,
-                    enabled ? "%s: the position of the enabled drive jumped from %.6g to %.6g rad: a sample no drive "
-                              "can show (garbage or another node on its COB-ID); not used, the drive quick-stops"
-                            : "%s: the drive's position changed from %.6g to %.6g rad (a reboot: an encoder that is "
-                              "not absolute counts from a new origin); check the position before the next move",
-                    who.c_str(), e.measurement.start_position_rad, e.measurement.final_position_rad);
-      log_.log(enabled ? Priority::kError : Priority::kWarning, b, axis_fields(e.axis, message_id::kPositionJump));
-      broadcast_({{"event", "position-jump"},
-                  {"axis", name},
-                  {"enabled", enabled},
-                  {"from_rad", e.measurement.start_position_rad},
-                  {"to_rad", e.measurement.final_position_rad}});
       return true;
     }
     default: return false;

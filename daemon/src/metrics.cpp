@@ -123,14 +123,16 @@ void Metrics::count_heartbeat_lost(std::size_t axis) {
   if (axis < heartbeat_lost_.size()) ++heartbeat_lost_[axis];
 }
 
-std::string Metrics::render(const Status& s, const std::vector<const Status*>& buses) const {
-  Writer w;
+namespace {
+
+// What each axis's drive delivered and got back since jouled started.
+void energy_families(Writer& w, const std::vector<std::string>& axes, const Status& s) {
   w.family("joule_energy_joules_total", "counter",
            "Energy the axis's drive delivered since jouled started, from its current and encoder feedback "
            "(mechanical and electrical: without what was returned).");
-  for (std::size_t i = 0; i < axes_.size() && i < s.axes.size(); ++i) {
+  for (std::size_t i = 0; i < axes.size() && i < s.axes.size(); ++i) {
     const AxisStatus& a = s.axes[i];
-    const std::string axis = label("axis", axes_[i]);
+    const std::string axis = label("axis", axes[i]);
     w.sample("joule_energy_joules_total", axis + ",kind=\"copper\"", a.copper_j);
     w.sample("joule_energy_joules_total", axis + ",kind=\"mechanical\"", a.mechanical_j + a.mechanical_returned_j);
     w.sample("joule_energy_joules_total", axis + ",kind=\"electrical\"", a.electrical_j + a.electrical_returned_j);
@@ -138,11 +140,75 @@ std::string Metrics::render(const Status& s, const std::vector<const Status*>& b
   }
   w.family("joule_energy_returned_joules_total", "counter",
            "Energy that came back from the axis (a lowered load, braking): net = delivered - returned.");
-  for (std::size_t i = 0; i < axes_.size() && i < s.axes.size(); ++i) {
-    const std::string axis = label("axis", axes_[i]);
+  for (std::size_t i = 0; i < axes.size() && i < s.axes.size(); ++i) {
+    const std::string axis = label("axis", axes[i]);
     w.sample("joule_energy_returned_joules_total", axis + ",kind=\"mechanical\"", s.axes[i].mechanical_returned_j);
     w.sample("joule_energy_returned_joules_total", axis + ",kind=\"electrical\"", s.axes[i].electrical_returned_j);
   }
+}
+
+// The real-time cycle: its wake-up latency, cycles and overruns.
+void cycle_families(Writer& w, const Status& s) {
+  w.family("joule_cycle_latency_seconds", "histogram", "Wake-up latency of the real-time cycle against its deadline.");
+  const LatencyHistogram& lat = s.stats.latency;
+  std::uint64_t below = 0;
+  std::size_t bin = 0;
+  for (const double edge : Metrics::kLatencyBuckets) {
+    const auto edge_ns = static_cast<std::int64_t>(std::llround(edge * 1e9));
+    for (; bin + 1 < LatencyHistogram::kBins && LatencyHistogram::upper_ns(bin) <= edge_ns; ++bin)
+      below += lat.counts[bin];
+    w.sample("joule_cycle_latency_seconds_bucket", "le=\"" + number(edge) + "\"", below);
+  }
+  w.sample("joule_cycle_latency_seconds_bucket", "le=\"+Inf\"", lat.total);
+  w.sample("joule_cycle_latency_seconds_sum", "", static_cast<double>(lat.sum_ns) * 1e-9);
+  w.sample("joule_cycle_latency_seconds_count", "", lat.total);
+
+  w.family("joule_cycles_total", "counter", "Real-time cycles run.");
+  w.sample("joule_cycles_total", "", s.stats.cycles);
+  w.family("joule_cycle_overruns_total", "counter", "Cycles that started a whole SYNC period or more late.");
+  w.sample("joule_cycle_overruns_total", "", s.stats.overruns);
+}
+
+// Per bus: frames, errors by kind, up.
+void bus_families(Writer& w, const std::vector<std::pair<std::string, const Status*>>& per_bus) {
+  w.family("joule_bus_frames_total", "counter", "CAN frames the real-time cycle sent (tx) and received (rx).");
+  for (const auto& [bus, st] : per_bus) {
+    w.sample("joule_bus_frames_total", bus + ",direction=\"rx\"", st->bus_stats.rx_frames);
+    w.sample("joule_bus_frames_total", bus + ",direction=\"tx\"", st->bus_stats.tx_frames);
+  }
+  w.family("joule_bus_errors_total", "counter", "CAN bus errors and lost frames, per kind.");
+  for (const auto& [bus, st] : per_bus) {
+    const canopen::BusStats& b = st->bus_stats;
+    for (const auto& [kind, n] :
+         {std::pair{"error_frame", b.error_frames}, std::pair{"bus_off", b.bus_off},
+          std::pair{"error_passive", b.error_passive}, std::pair{"error_warning", b.error_warning},
+          std::pair{"lost_arbitration", b.lost_arbitration}, std::pair{"tx_timeout", b.tx_timeouts},
+          std::pair{"controller_problem", b.controller_problems}, std::pair{"rx_dropped", b.rx_dropped},
+          std::pair{"tx_failed", b.tx_failed}}) {
+      w.sample("joule_bus_errors_total", bus + ",kind=\"" + kind + "\"", n);
+    }
+  }
+  w.family("joule_bus_up", "gauge", "1 while the CAN interface is up and not bus-off.");
+  for (const auto& [bus, st] : per_bus)
+    w.sample("joule_bus_up", bus, std::uint64_t{st->bus == BusState::kUp ? 1U : 0U});
+}
+
+// The CiA 402 state each axis's drive reports.
+void drive_families(Writer& w, const std::vector<std::string>& axes, const Status& s) {
+  w.family("joule_drive_state", "gauge", "1 for the CiA 402 state the axis's drive reports, 0 for the others.");
+  for (std::size_t i = 0; i < axes.size() && i < s.axes.size(); ++i) {
+    const std::string axis = label("axis", axes[i]);
+    for (const auto& [state, name] : kStates)
+      w.sample("joule_drive_state", axis + ",state=\"" + name + "\"",
+               std::uint64_t{s.axes[i].state == state ? 1U : 0U});
+  }
+}
+
+}  // namespace
+
+std::string Metrics::render(const Status& s, const std::vector<const Status*>& buses) const {
+  Writer w;
+  energy_families(w, axes_, s);
 
   w.family("joule_moves_total", "counter", "Moves that ended, per axis, profile and result.");
   for (const auto& [key, n] : moves_) {
@@ -165,57 +231,13 @@ std::string Metrics::render(const Status& s, const std::vector<const Status*>& b
     w.sample("joule_move_energy_error_ratio_count", std::string("kind=\"") + kind + "\"", h->count);
   }
 
-  w.family("joule_cycle_latency_seconds", "histogram", "Wake-up latency of the real-time cycle against its deadline.");
-  const LatencyHistogram& lat = s.stats.latency;
-  std::uint64_t below = 0;
-  std::size_t bin = 0;
-  for (const double edge : kLatencyBuckets) {
-    const auto edge_ns = static_cast<std::int64_t>(std::llround(edge * 1e9));
-    for (; bin + 1 < LatencyHistogram::kBins && LatencyHistogram::upper_ns(bin) <= edge_ns; ++bin)
-      below += lat.counts[bin];
-    w.sample("joule_cycle_latency_seconds_bucket", "le=\"" + number(edge) + "\"", below);
-  }
-  w.sample("joule_cycle_latency_seconds_bucket", "le=\"+Inf\"", lat.total);
-  w.sample("joule_cycle_latency_seconds_sum", "", static_cast<double>(lat.sum_ns) * 1e-9);
-  w.sample("joule_cycle_latency_seconds_count", "", lat.total);
-
-  w.family("joule_cycles_total", "counter", "Real-time cycles run.");
-  w.sample("joule_cycles_total", "", s.stats.cycles);
-  w.family("joule_cycle_overruns_total", "counter", "Cycles that started a whole SYNC period or more late.");
-  w.sample("joule_cycle_overruns_total", "", s.stats.overruns);
-
+  cycle_families(w, s);
   std::vector<std::pair<std::string, const Status*>> per_bus;
   for (std::size_t k = 0; k < buses_.size(); ++k)
     per_bus.emplace_back(label("bus", buses_[k]), buses.empty() ? &s : k < buses.size() ? buses[k] : nullptr);
   std::erase_if(per_bus, [](const auto& p) { return p.second == nullptr; });
-  w.family("joule_bus_frames_total", "counter", "CAN frames the real-time cycle sent (tx) and received (rx).");
-  for (const auto& [bus, st] : per_bus) {
-    w.sample("joule_bus_frames_total", bus + ",direction=\"rx\"", st->bus_stats.rx_frames);
-    w.sample("joule_bus_frames_total", bus + ",direction=\"tx\"", st->bus_stats.tx_frames);
-  }
-  w.family("joule_bus_errors_total", "counter", "CAN bus errors and lost frames, per kind.");
-  for (const auto& [bus, st] : per_bus) {
-    const canopen::BusStats& b = st->bus_stats;
-    for (const auto& [kind, n] :
-         {std::pair{"error_frame", b.error_frames}, std::pair{"bus_off", b.bus_off},
-          std::pair{"error_passive", b.error_passive}, std::pair{"error_warning", b.error_warning},
-          std::pair{"lost_arbitration", b.lost_arbitration}, std::pair{"tx_timeout", b.tx_timeouts},
-          std::pair{"controller_problem", b.controller_problems}, std::pair{"rx_dropped", b.rx_dropped},
-          std::pair{"tx_failed", b.tx_failed}}) {
-      w.sample("joule_bus_errors_total", bus + ",kind=\"" + kind + "\"", n);
-    }
-  }
-  w.family("joule_bus_up", "gauge", "1 while the CAN interface is up and not bus-off.");
-  for (const auto& [bus, st] : per_bus)
-    w.sample("joule_bus_up", bus, std::uint64_t{st->bus == BusState::kUp ? 1U : 0U});
-
-  w.family("joule_drive_state", "gauge", "1 for the CiA 402 state the axis's drive reports, 0 for the others.");
-  for (std::size_t i = 0; i < axes_.size() && i < s.axes.size(); ++i) {
-    const std::string axis = label("axis", axes_[i]);
-    for (const auto& [state, name] : kStates)
-      w.sample("joule_drive_state", axis + ",state=\"" + name + "\"",
-               std::uint64_t{s.axes[i].state == state ? 1U : 0U});
-  }
+  bus_families(w, per_bus);
+  drive_families(w, axes_, s);
   w.family("joule_heartbeat_lost_total", "counter", "Times the axis's drive heartbeat was lost.");
   for (std::size_t i = 0; i < axes_.size(); ++i)
     w.sample("joule_heartbeat_lost_total", label("axis", axes_[i]), heartbeat_lost_[i]);

@@ -348,8 +348,10 @@ drives::HomingSetup homing_setup(const config::AxisConfig& a) {
   return s;
 }
 
-Configured setup_axis(canopen::Bus& bus, const config::AxisConfig& a, const config::BusConfig& b) {
-  Configured out;
+namespace {
+
+// What the drive is to be set up with, from the axis and its bus.
+drives::DriveSetupConfig drive_setup_config(const config::AxisConfig& a, const config::BusConfig& b) {
   drives::DriveSetupConfig dc;
   dc.node = static_cast<canopen::NodeId>(a.node);
   dc.mode = a.mode;
@@ -372,24 +374,17 @@ Configured setup_axis(canopen::Bus& bus, const config::AxisConfig& a, const conf
   dc.brake_output = a.brake.control == config::BrakeConfig::Control::kJouled;
   if (a.homing) dc.homing = homing_setup(a);
   dc.rated_current_ma = static_cast<std::uint32_t>(std::clamp(std::round(a.motor.rated_current_a * 1000.0), 0.0, 4e9));
-  canopen::SdoConfig sdo;
-  sdo.timeout = b.sdo_timeout;
-  sdo.retries = 2;
-  drives::DriveInfo info;
-  try {
-    info = drives::setup_drive(bus, dc, sdo);
-  } catch (const std::exception& e) {
-    throw std::runtime_error("axis '" + a.name + "': " + e.what());
-  }
-  drives::DriveUnits& u = out.units;
-  u.increments_per_revolution = a.encoder_increments;
-  u.gear_ratio = a.gear_ratio;
+  return dc;
+}
+
+// What the drive lacks, in notes: supervision of the master, a quick stop, its rated current.
+void note_what_is_missing(const config::AxisConfig& a, const drives::DriveSetupConfig& dc,
+                          const drives::DriveInfo& info, Configured& out) {
   if (dc.master_node != 0 && !info.supervised) {
     out.notes.emplace_back(Priority::kWarning,
                            "axis '" + a.name + "': the drive does not consume jouled's heartbeat (" +
                                info.supervision_problem + "): it will not stop by itself if jouled dies");
   }
-  out.quick_stop = info.quick_stop;
   if (!info.quick_stop) {
     out.notes.emplace_back(Priority::kWarning,
                            "axis '" + a.name +
@@ -402,6 +397,10 @@ Configured setup_axis(canopen::Bus& bus, const config::AxisConfig& a, const conf
                                "': the drive has no motor rated current (0x6075): motor.rated_current " +
                                std::to_string(a.motor.rated_current_a) + " A scales its current feedback");
   }
+}
+
+// The current that scales the drive's current feedback: 0x6075, else motor.rated_current.
+double rated_current(const config::AxisConfig& a, const drives::DriveInfo& info, Configured& out) {
   double rated = info.rated_current_ma / 1000.0;
   if (rated <= 0) rated = a.motor.rated_current_a;
   if (rated <= 0) {
@@ -417,7 +416,13 @@ Configured setup_axis(canopen::Bus& bus, const config::AxisConfig& a, const conf
                   a.name.c_str(), a.motor.rated_current_a, rated);
     out.notes.emplace_back(Priority::kWarning, m);
   }
-  u.rated_current_a = rated;
+  return rated;
+}
+
+// How the drive measures current: 0x6078, the torque 0x6077 over K (its rated torque read), or not at all.
+void current_feedback_units(canopen::Bus& bus, const config::AxisConfig& a, const drives::DriveSetupConfig& dc,
+                            const canopen::SdoConfig& sdo, const drives::DriveInfo& info, Configured& out) {
+  drives::DriveUnits& u = out.units;
   if (info.current_feedback == drives::CurrentFeedback::kTorque) {
     std::vector<std::uint8_t> bytes;
     if (!canopen::sdo_upload(bus, dc.node, drives::od::kMotorRatedTorque, 0, bytes, sdo) && bytes.size() >= 4) {
@@ -433,6 +438,29 @@ Configured setup_axis(canopen::Bus& bus, const config::AxisConfig& a, const conf
                                "': the drive has neither current (0x6078) nor torque (0x6077) actual value: it "
                                "moves, but its moves' energy is not measured (measured_* null in moves.jsonl)");
   }
+}
+
+}  // namespace
+
+Configured setup_axis(canopen::Bus& bus, const config::AxisConfig& a, const config::BusConfig& b) {
+  Configured out;
+  const drives::DriveSetupConfig dc = drive_setup_config(a, b);
+  canopen::SdoConfig sdo;
+  sdo.timeout = b.sdo_timeout;
+  sdo.retries = 2;
+  drives::DriveInfo info;
+  try {
+    info = drives::setup_drive(bus, dc, sdo);
+  } catch (const std::exception& e) {
+    throw std::runtime_error("axis '" + a.name + "': " + e.what());
+  }
+  drives::DriveUnits& u = out.units;
+  u.increments_per_revolution = a.encoder_increments;
+  u.gear_ratio = a.gear_ratio;
+  out.quick_stop = info.quick_stop;
+  note_what_is_missing(a, dc, info, out);
+  u.rated_current_a = rated_current(a, info, out);
+  current_feedback_units(bus, a, dc, sdo, info, out);
   if (const std::string bad = u.validate(); !bad.empty()) throw std::runtime_error("axis '" + a.name + "': " + bad);
   out.current_feedback = info.current_feedback;
   return out;

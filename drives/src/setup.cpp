@@ -135,9 +135,12 @@ std::vector<SdoWrite> setup_writes(const DriveSetupConfig& c, CurrentFeedback fe
   return w;
 }
 
-DriveInfo setup_drive(Bus& bus, const DriveSetupConfig& c, const SdoConfig& sdo) {
+namespace {
+
+// The device type, and the identity the config names: a swapped drive must not move with another
+// drive's tuning.
+void check_identity(Bus& bus, const DriveSetupConfig& c, const SdoConfig& sdo, DriveInfo& info) {
   const std::string who = "node " + std::to_string(c.node);
-  DriveInfo info;
   info.device_type = read_u32(bus, c.node, canopen::od::kDeviceType, 0, sdo, "the device type");
   // The node must be the drive this axis is configured for: a swapped drive must not move with
   // another drive's tuning.
@@ -163,6 +166,11 @@ DriveInfo setup_drive(Bus& bus, const DriveSetupConfig& c, const SdoConfig& sdo)
     throw DriveSetupError(who + " is not a CiA 402 drive (0x1000 = " + hex32(info.device_type) + ", profile " +
                           std::to_string(info.device_type & 0xFFFF) + ")");
   }
+}
+
+// The mode of operation (and homing where configured) among the drive's modes (0x6502).
+void check_modes(Bus& bus, const DriveSetupConfig& c, const SdoConfig& sdo, DriveInfo& info) {
+  const std::string who = "node " + std::to_string(c.node);
   info.supported_modes = read_u32(bus, c.node, od::kSupportedDriveModes, 0, sdo, "the supported drive modes");
   const Mode mode = to_mode(c.mode);
   if ((info.supported_modes & supported_mode_bit(mode)) == 0) {
@@ -174,6 +182,11 @@ DriveInfo setup_drive(Bus& bus, const DriveSetupConfig& c, const SdoConfig& sdo)
                           hex32(info.supported_modes) + " (" + modes_list(info.supported_modes) +
                           "): remove homing from this axis, or home it another way and set encoder_type: absolute");
   }
+}
+
+// The rated current (or the configured one) and what the drive measures current with.
+void read_current_feedback(Bus& bus, const DriveSetupConfig& c, const SdoConfig& sdo, DriveInfo& info) {
+  const std::string who = "node " + std::to_string(c.node);
   // A drive without 0x6075 (some offer less) takes the configured rated current instead.
   std::error_code no_rated;
   info.rated_current_ma = read_u32(bus, c.node, od::kMotorRatedCurrent, 0, sdo, "the motor rated current", &no_rated);
@@ -204,6 +217,11 @@ DriveInfo setup_drive(Bus& bus, const DriveSetupConfig& c, const SdoConfig& sdo)
   info.current_feedback = info.has_current_actual  ? CurrentFeedback::kCurrent
                           : info.has_torque_actual ? CurrentFeedback::kTorque
                                                    : CurrentFeedback::kNone;
+}
+
+// The configured period-mean current object: readable, an INTEGER32.
+void check_current_mean(Bus& bus, const DriveSetupConfig& c, const SdoConfig& sdo, DriveInfo& /*info*/) {
+  const std::string who = "node " + std::to_string(c.node);
   if (c.current_mean_index != 0) {
     std::vector<std::uint8_t> v;
     if (std::error_code ec =
@@ -217,6 +235,11 @@ DriveInfo setup_drive(Bus& bus, const DriveSetupConfig& c, const SdoConfig& sdo)
                             " bytes; it must be an INTEGER32 in mA");
     }
   }
+}
+
+// The PDOs, the period, the mode, the heartbeat, the quick stop, the brake and homing.
+void write_setup(Bus& bus, const DriveSetupConfig& c, const SdoConfig& sdo, DriveInfo& info) {
+  const std::string who = "node " + std::to_string(c.node);
   for (const SdoWrite& w : setup_writes(c, info.current_feedback)) {
     std::error_code ec = perform(bus, c.node, w, sdo);
     // A drive without a quick stop still runs: jouled disables its voltage on a fault instead.
@@ -232,6 +255,9 @@ DriveInfo setup_drive(Bus& bus, const DriveSetupConfig& c, const SdoConfig& sdo)
     read_u32(bus, c.node, od::kQuickStopOptionCode, 0, sdo, "the quick stop option code", &none);
     if (none == SdoAbort::kObjectDoesNotExist) info.quick_stop = false;
   }
+}
+
+void supervise_master(Bus& bus, const DriveSetupConfig& c, const SdoConfig& sdo, DriveInfo& info) {
   // Supervision of the master: a drive without 0x1016 or 0x6007 still runs, and is reported.
   if (c.master_node != 0 && c.master_timeout.count() > 0) {
     const auto ms = static_cast<std::uint32_t>(std::min<long long>(c.master_timeout.count(), 0xFFFF));
@@ -247,7 +273,18 @@ DriveInfo setup_drive(Bus& bus, const DriveSetupConfig& c, const SdoConfig& sdo)
       }
     }
   }
-  return info;
 }
 
+}  // namespace
+
+DriveInfo setup_drive(Bus& bus, const DriveSetupConfig& c, const SdoConfig& sdo) {
+  DriveInfo info;
+  check_identity(bus, c, sdo, info);
+  check_modes(bus, c, sdo, info);
+  read_current_feedback(bus, c, sdo, info);
+  check_current_mean(bus, c, sdo, info);
+  write_setup(bus, c, sdo, info);
+  supervise_master(bus, c, sdo, info);
+  return info;
+}
 }  // namespace joule::drives

@@ -26,6 +26,8 @@ class EventReporter {
  private:
   bool report_drive(const Event& e);
   bool report_feedback(const Event& e);
+  bool report_samples(const Event& e, const std::string& name, const std::string& who);
+  bool report_reaction(const Event& e, const std::string& name, const std::string& who);
   bool report_bus(const Event& e);
   LogFields axis_fields(std::size_t axis, std::string_view message_id = {}) const;
 
