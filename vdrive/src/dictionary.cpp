@@ -180,20 +180,17 @@ void VirtualDrive::add_feedback() {
   };
   auto& torque =
       od_.add(dod::kTorqueActualValue, 0, "Torque actual value", DataType::kInteger16, Access::kReadOnly, 0, true);
-  torque.on_read = [this, per_mille](ObjectEntry& e) {
-    const double rated = od_.has_index(dod::kMotorRatedTorque)
-                             ? static_cast<double>(od_.get_int(dod::kMotorRatedTorque, 0)) / 1000.0
-                             : config_.rated_torque_nm;
-    per_mille(e, motor().torque_nm(), rated);
+  // Per mille of the rating the drive shows (0x6075, 0x6076), or its own where it does not.
+  auto rated = [this](std::uint16_t index, double own) {
+    return od_.has_index(index) ? static_cast<double>(od_.get_int(index, 0)) / 1000.0 : own;
+  };
+  torque.on_read = [this, per_mille, rated](ObjectEntry& e) {
+    per_mille(e, motor().torque_nm(), rated(dod::kMotorRatedTorque, config_.rated_torque_nm));
   };
   auto& current =
       od_.add(dod::kCurrentActualValue, 0, "Current actual value", DataType::kInteger16, Access::kReadOnly, 0, true);
-  current.on_read = [this, per_mille](ObjectEntry& e) {
-    // Per mille of the rated current: 0x6075, or the drive's own rating where it does not show it.
-    const double rated = od_.has_index(dod::kMotorRatedCurrent)
-                             ? static_cast<double>(od_.get_int(dod::kMotorRatedCurrent, 0)) / 1000.0
-                             : config_.rated_current_a;
-    per_mille(e, motor().current_a(), rated);
+  current.on_read = [this, per_mille, rated](ObjectEntry& e) {
+    per_mille(e, motor().current_a(), rated(dod::kMotorRatedCurrent, config_.rated_current_a));
   };
   // A vendor object as drives with an averaging current measurement offer it (e.g. an "averaged
   // current actual value" in mA): the current's mean over the last SYNC period, INTEGER32 mA.

@@ -42,6 +42,15 @@ double shortest_phase_s(const profiles::Profile& p) {
   return shortest;
 }
 
+// joule-vdrive's default motor, as the plans see it.
+profiles::Motor emulated_motor() {
+  profiles::Motor m;
+  m.inertia_kg_m2 = 1e-4;
+  m.resistance_ohm = 1.0;
+  m.torque_constant_nm_a = 0.1;
+  return m;
+}
+
 struct Worst {
   double copper = 0, mechanical = 0, electrical = 0, noregen = 0;  // relative to truth (mechanical: to copper)
   int checked = 0, small = 0, skipped = 0, saturated = 0, unresolved = 0;
@@ -82,10 +91,7 @@ TEST_P(EnergyTruth, every_figure_within_1_percent_or_inside_its_uncertainty) {
   start({mode});
   run_until([] { return false; }, 500ms);  // a drive just enabled settles under its load first
   const double rated_a = 3.0;
-  profiles::Motor motor;
-  motor.inertia_kg_m2 = 1e-4;
-  motor.resistance_ohm = 1.0;
-  motor.torque_constant_nm_a = 0.1;
+  const profiles::Motor motor = emulated_motor();
   struct Case {
     profiles::Kind kind;
     std::string timing;
@@ -237,10 +243,7 @@ class FrictionAwareOptimum : public testing::CycleTest {
 TEST_F(FrictionAwareOptimum, measures_below_the_frictionless_optimum_by_the_predicted_margin) {
   start({drives::StreamMode::kCsp});
   run_until([] { return false; }, 200ms);
-  profiles::Motor motor;
-  motor.inertia_kg_m2 = 1e-4;
-  motor.resistance_ohm = 1.0;
-  motor.torque_constant_nm_a = 0.1;
+  profiles::Motor motor = emulated_motor();
   motor.viscous_nm_s_rad = kViscous;
   struct Case {
     double theta, duration;
@@ -324,10 +327,7 @@ class LateAnswers : public testing::CycleTest {
 TEST_F(LateAnswers, each_late_answer_is_one_period_of_energy) {
   start({drives::StreamMode::kCsp});
   run_until([] { return false; }, 200ms);
-  profiles::Motor motor;
-  motor.inertia_kg_m2 = 1e-4;
-  motor.resistance_ohm = 1.0;
-  motor.torque_constant_nm_a = 0.1;
+  const profiles::Motor motor = emulated_motor();
   double sign = 1.0;
   for (profiles::Kind kind : {profiles::Kind::kParabolic, profiles::Kind::kSCurve, profiles::Kind::kOptimal}) {
     const profiles::Plan plan = profiles::plan_move(kind, 12.0, 0.3, {}, motor);
