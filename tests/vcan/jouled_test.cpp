@@ -605,9 +605,9 @@ TEST_F(Jouled, with_the_kernels_sync_moves_complete_another_producer_is_caught_a
   expect_no_sync_reaches({{"vcan0", 2}});
 }
 
-// The case 6: `ip link set vcan0 down` for 1.5 s in a move. The move ends as a fault
-// whose reason names the interface, the log says so and when it returns, moves are refused
-// while it is down, and after a fault reset the axis moves again.
+// The case 6: `ip link set vcan0 down` in a move, until the move has ended and a move was refused. The move
+// ends as a fault whose reason names the interface, the log says so and when it returns, moves are refused while it is
+// down, and after a fault reset the axis moves again.
 TEST_F(Jouled, the_interface_going_down_in_a_move_is_named_in_the_record_and_the_log) {
   ASSERT_NO_FATAL_FAILURE(start({{"a", 2}}));
   control->send_raw(
@@ -619,7 +619,6 @@ TEST_F(Jouled, the_interface_going_down_in_a_move_is_named_in_the_record_and_the
   std::optional<Json> end = final_reply(7, 30s);
   Control other(dir + "/jouled.sock");  // while it is down
   const Json refused = other.call({{"cmd", "move"}, {"targets", {{"a", 0.0}}}, {"duration", 1.0}});
-  std::this_thread::sleep_for(500ms);
   ASSERT_EQ(std::system("ip link set vcan0 up"), 0);
   ASSERT_TRUE(end) << output();
   const Json& r = (*end)["records"][0];
@@ -642,9 +641,9 @@ TEST_F(Jouled, another_master_is_refused_at_start_and_a_foreign_sync_stops_the_m
   std::filesystem::create_directories(second);
   std::ofstream(second + "/joule.yaml") << config_text(second, {{"a", 2}}, "{velocity: 200}");
   Subprocess other({"sh", "-c", std::string("exec ") + JOULED_EXE + " --config " + second + "/joule.yaml 2>&1"});
-  std::string said;
-  while (auto line = other.read_line(10s)) said += *line + "\n";
-  EXPECT_EQ(other.wait(10s), 1) << said;
+  std::string said;  // (a loaded user-mode-linux has taken more than 10 s to start a process)
+  while (auto line = other.read_line(30s)) said += *line + "\n";
+  EXPECT_EQ(other.wait(30s), 1) << said;
   EXPECT_THAT(said, HasSubstr("another master is on vcan0: it sent a SYNC (COB-ID 0x080)"));
   std::optional<Json> end = final_reply(7, 10s);
   ASSERT_TRUE(end) << output();
@@ -1040,8 +1039,15 @@ TEST_F(VerticalAxis, a_dead_jouled_leaves_the_axes_held_by_their_quick_stop) {
   daemon->signal(SIGKILL);
   daemon->wait(5s);
   daemon.reset();
-  std::this_thread::sleep_for(3000ms);  // 1.5 s to notice, then the quick stop and what follows
-  const auto after = truth_positions();
+  // The drives notice in 1.5 s, then quick-stop and do what 0x605A says: waited for until c, which
+  // powers off at once, has sagged (10 s at most); a second later a and b are still where they were.
+  auto after = truth_positions();
+  for (int i = 0; i < 100 && std::abs(after.at(4) - before.at(4)) <= 5 * kHeld; ++i) {
+    std::this_thread::sleep_for(100ms);
+    after = truth_positions();
+  }
+  std::this_thread::sleep_for(1s);  // ... and stay there, held by their quick stop
+  after = truth_positions();
   EXPECT_NEAR(after.at(2), before.at(2), kHeld);
   EXPECT_NEAR(after.at(3), before.at(3), kHeld);
   EXPECT_GT(std::abs(after.at(4) - before.at(4)), 5 * kHeld) << "0x605A = 2: disabled at once, the load sags";
