@@ -370,6 +370,13 @@ drives::DriveSetupConfig drive_setup_config(const config::AxisConfig& a, const c
     dc.quick_stop_deceleration =
         static_cast<std::uint32_t>(std::clamp(std::round(q * inc_per_rad_s2), 1.0, 4294967295.0));
   }
+  // The drive's own window, twice jouled's limit: jouled reacts first while it steers, the drive
+  // on its own encoder once nobody does.
+  if (a.limits.following_error_rad > 0.0) {
+    const double inc_per_rad = a.encoder_increments * a.gear_ratio / (2.0 * std::numbers::pi);
+    dc.following_error_window = static_cast<std::uint32_t>(
+        std::clamp(std::round(2.0 * a.limits.following_error_rad * inc_per_rad), 1.0, 4294967295.0));
+  }
   if (a.quick_stop.option_code) dc.quick_stop_option = static_cast<std::int16_t>(*a.quick_stop.option_code);
   dc.brake_output = a.brake.control == config::BrakeConfig::Control::kJouled;
   if (a.homing) dc.homing = homing_setup(a);

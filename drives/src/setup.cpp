@@ -120,6 +120,7 @@ std::vector<SdoWrite> setup_writes(const DriveSetupConfig& c, CurrentFeedback fe
   if (c.quick_stop_deceleration != 0) w.push_back({od::kQuickStopDeceleration, 0, c.quick_stop_deceleration, 4});
   if (c.quick_stop_option >= 0)
     w.push_back({od::kQuickStopOptionCode, 0, static_cast<std::uint16_t>(c.quick_stop_option), 2});
+  if (c.following_error_window != 0) w.push_back({od::kFollowingErrorWindow, 0, c.following_error_window, 4});
   if (c.brake_output) {
     w.push_back({od::kDigitalOutputs, 2, od::kSetBrake, 4});  // the mask: jouled owns bit 0
     w.push_back({od::kDigitalOutputs, 1, od::kSetBrake, 4});  // engaged until jouled releases it
@@ -248,6 +249,12 @@ void write_setup(Bus& bus, const DriveSetupConfig& c, const SdoConfig& sdo, Driv
       info.quick_stop = false;
       continue;
     }
+    // A drive without its own following-error window (or a fixed one) keeps jouled's check alone.
+    if (w.index == od::kFollowingErrorWindow &&
+        (ec == SdoAbort::kObjectDoesNotExist || ec == SdoAbort::kWriteOfReadOnly)) {
+      continue;
+    }
+    if (w.index == od::kFollowingErrorWindow && !ec) info.following_error_window = true;
     if (ec) throw DriveSetupError(who + ": " + describe_failure(w, ec));
   }
   if (c.quick_stop_option < 0 && info.quick_stop) {  // not written: it must exist all the same

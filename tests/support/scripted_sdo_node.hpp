@@ -6,6 +6,7 @@
 #include <chrono>
 #include <map>
 #include <mutex>
+#include <set>
 #include <string>
 #include <thread>
 #include <vector>
@@ -31,6 +32,11 @@ class ScriptedSdoNode {
     std::lock_guard lock(mutex_);
     return requests_;
   }
+  // Writes of this object are refused as a read-only object's (abort 0x06010002).
+  void make_read_only(std::uint16_t index, std::uint8_t sub) {
+    std::lock_guard lock(mutex_);
+    read_only_.insert({index, sub});
+  }
   std::vector<std::uint8_t> object(std::uint16_t index, std::uint8_t sub) {
     std::lock_guard lock(mutex_);
     return objects_[{index, sub}];
@@ -54,6 +60,8 @@ class ScriptedSdoNode {
       if (it != objects_.end() && cs == 2 && it->second.size() <= 4) {
         reply = {static_cast<std::uint8_t>(0x43 | ((4 - it->second.size()) << 2)), f[1], f[2], f[3], 0, 0, 0, 0};
         std::copy(it->second.begin(), it->second.end(), reply.begin() + 4);
+      } else if (cs == 1 && read_only_.count(key) != 0) {
+        reply = {0x80, f[1], f[2], f[3], 0x02, 0x00, 0x01, 0x06};
       } else if (cs == 1 && (f[0] & 0x02) != 0) {
         const std::size_t n = (f[0] & 0x01) != 0 ? 4 - ((f[0] >> 2) & 3) : 4;
         objects_[key].assign(f.payload().begin() + 4, f.payload().begin() + 4 + static_cast<std::ptrdiff_t>(n));
@@ -67,6 +75,7 @@ class ScriptedSdoNode {
   canopen::NodeId node_;
   std::mutex mutex_;
   std::map<Key, std::vector<std::uint8_t>> objects_;
+  std::set<Key> read_only_;
   std::vector<std::string> requests_;
   std::atomic<bool> stop_{false};
   std::thread thread_;

@@ -11,6 +11,7 @@
 #include <stdexcept>
 #include <system_error>
 #include <thread>
+#include <utility>
 
 extern char** environ;
 
@@ -59,7 +60,11 @@ std::optional<std::string> Subprocess::read_line(std::chrono::milliseconds timeo
     if (::poll(&pfd, 1, static_cast<int>(left.count())) <= 0) continue;
     char chunk[4096];
     const ssize_t n = ::read(out_fd_, chunk, sizeof chunk);
-    if (n <= 0) return std::nullopt;
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {  // the end: what is left is the last line, without its newline
+      if (buffer_.empty()) return std::nullopt;
+      return std::exchange(buffer_, std::string{});
+    }
     buffer_.append(chunk, static_cast<std::size_t>(n));
   }
 }
@@ -80,6 +85,15 @@ int Subprocess::wait(std::chrono::milliseconds timeout) {
   exited_ = true;
   status_ = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
   return status_;
+}
+
+bool Subprocess::exited() {
+  if (exited_) return true;
+  int raw = 0;
+  if (::waitpid(pid_, &raw, WNOHANG) != pid_) return false;
+  exited_ = true;
+  status_ = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+  return true;
 }
 
 void Subprocess::signal(int sig) {

@@ -19,11 +19,13 @@ class Subprocess {
   Subprocess(const Subprocess&) = delete;
   Subprocess& operator=(const Subprocess&) = delete;
 
-  // The next line of output without its newline, or nothing if none came within `timeout`
-  // or the child closed its output.
+  // The next line of output without its newline (the last one may lack it), or nothing if none
+  // came within `timeout` or the child closed its output.
   std::optional<std::string> read_line(std::chrono::milliseconds timeout);
   // Waits for the exit status (kills the child after `timeout`); -1 if it was killed.
   int wait(std::chrono::milliseconds timeout);
+  // Whether the child has ended (its status is then what wait() returns), without waiting.
+  bool exited();
   // Sends a signal (SIGTERM, SIGUSR1, ...).
   void signal(int sig);
 

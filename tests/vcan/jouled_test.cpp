@@ -47,9 +47,16 @@ struct AxisSpec {
 // its value as joulectl prints it, empty when the drive did not answer in three tries.
 std::string direct_sdo(const std::string& iface, unsigned node, const std::string& index, const char* type) {
   std::string out;
+  // Where we may, above jouled's real-time priority (50) and below the emulator's (70): with a
+  // kernel SYNC both run every period, and a loaded user-mode-linux left a plain process no time.
+  std::vector<std::string> argv;
+  if (::geteuid() == 0) argv = {"chrt", "-f", "60"};
+  for (const std::string& a :
+       {std::string(JOULECTL_EXE), std::string("--iface"), iface, std::string("--timeout"), std::string("2000"),
+        std::string("sdo"), std::string("read"), std::to_string(node), index, std::string("0"), std::string(type)})
+    argv.push_back(a);
   for (int attempt = 0; attempt < 5 && out.empty(); ++attempt) {
-    Subprocess p(
-        {JOULECTL_EXE, "--iface", iface, "--timeout", "2000", "sdo", "read", std::to_string(node), index, "0", type});
+    Subprocess p(argv);
     while (auto line = p.read_line(5s)) out += *line;
     p.wait(5s);
   }
@@ -563,6 +570,7 @@ TEST_F(Jouled, kill_9_in_a_move_and_the_drive_stops_itself_when_the_master_heart
 // job with its socket). Timing is measured by scripts/measure-sync, never asserted here.
 TEST_F(Jouled, with_the_kernels_sync_moves_complete_another_producer_is_caught_and_the_sync_dies_with_jouled) {
   sync = "kernel";
+  sync_period_ms = "5";  // as the example robot has: the kernel's SYNC does not wait for a starved emulator
   ASSERT_NO_FATAL_FAILURE(start({{"a", 2, "csv"}}));
   const Json st = control->call({{"cmd", "status"}});
   ASSERT_EQ(st["sync"]["source"], "kernel (CAN_BCM)") << st.dump();
@@ -580,13 +588,13 @@ TEST_F(Jouled, with_the_kernels_sync_moves_complete_another_producer_is_caught_a
     syncs = std::stod(after) - std::stod(before);
   }
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - from).count();
-  EXPECT_GT(syncs, 50.0) << "a 2 ms SYNC for " << seconds << " s";
-  EXPECT_LT(syncs, seconds / 0.002 * 1.1 + 20);
+  EXPECT_GT(syncs, 50.0) << "a 5 ms SYNC for " << seconds << " s";
+  EXPECT_LT(syncs, seconds / 0.005 * 1.1 + 20);
   const Json a = move({{"a", 6.0}}, {{"duration", 0.6}, {"profile", "s-curve"}});
   ASSERT_TRUE(a.value("ok", false)) << a.dump();
   EXPECT_EQ(a["records"][0]["result"], "completed") << a.dump();
   EXPECT_NEAR(a["records"][0]["final_position_rad"].get<double>(), 6.0, 2e-3);
-  EXPECT_GT(control->call({{"cmd", "status"}})["sync"]["heard"].get<double>(), 100.0);
+  EXPECT_GT(control->call({{"cmd", "status"}})["sync"]["heard"].get<double>(), 100.0);  // 0.6 s of them at least
 
   control->send_raw(
       Json{{"id", 8}, {"cmd", "move"}, {"targets", {{"a", 0.0}}}, {"duration", 20.0}, {"wait", true}}.dump() + "\n");
@@ -641,8 +649,14 @@ TEST_F(Jouled, another_master_is_refused_at_start_and_a_foreign_sync_stops_the_m
   std::filesystem::create_directories(second);
   std::ofstream(second + "/joule.yaml") << config_text(second, {{"a", 2}}, "{velocity: 200}");
   Subprocess other({"sh", "-c", std::string("exec ") + JOULED_EXE + " --config " + second + "/joule.yaml 2>&1"});
-  std::string said;  // (a loaded user-mode-linux has taken more than 10 s to start a process)
-  while (auto line = other.read_line(30s)) said += *line + "\n";
+  std::string said;  // all it says until it ends (a loaded user-mode-linux has taken more than 10 s to start it)
+  const auto said_by = std::chrono::steady_clock::now() + 60s;
+  while (std::chrono::steady_clock::now() < said_by) {
+    const auto line = other.read_line(1s);
+    if (line) said += *line + "\n";
+    if (!line && other.exited()) break;
+    if (!line) std::this_thread::sleep_for(10ms);
+  }
   EXPECT_EQ(other.wait(30s), 1) << said;
   EXPECT_THAT(said, HasSubstr("another master is on vcan0: it sent a SYNC (COB-ID 0x080)"));
   std::optional<Json> end = final_reply(7, 10s);

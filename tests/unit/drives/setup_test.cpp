@@ -112,6 +112,34 @@ TEST(DriveSetup, the_quick_stop_and_the_brake_output_are_written_after_the_mappi
   }
 }
 
+// The drive's own following-error window (0x6065) where jouled is given one, byte for byte; a
+// drive whose window is fixed (read-only) or absent is set up all the same, with jouled's check alone.
+TEST(DriveSetup, the_following_error_window_is_written_where_the_drive_takes_it) {
+  canopen::LoopbackNetwork net;
+  auto master = net.connect("master");
+  DriveSetupConfig c;
+  c.node = 2;
+  c.following_error_window = 0x00054321;
+  {
+    joule::testing::ScriptedSdoNode node(net, 2, drive_objects());
+    const DriveInfo info = setup_drive(*master, c);
+    const auto req = node.requests();
+    EXPECT_NE(std::find(req.begin(), req.end(), "602#2365600021430500"), req.end());
+    EXPECT_TRUE(info.following_error_window);
+  }
+  {
+    joule::testing::ScriptedSdoNode node(net, 2, drive_objects());
+    node.make_read_only(0x6065, 0);
+    DriveInfo info;
+    ASSERT_NO_THROW(info = setup_drive(*master, c));
+    EXPECT_FALSE(info.following_error_window);
+    EXPECT_EQ(node.requests().back(), "602#405A600000000000");  // and the setup went on after it
+  }
+  DriveSetupConfig plain;
+  for (const auto& w : setup_writes(plain, CurrentFeedback::kCurrent))
+    EXPECT_NE(w.index, od::kFollowingErrorWindow) << "unset: the drive's own";
+}
+
 // Homing: the parameters after the mapping, byte for byte; a drive without homing mode refused.
 TEST(DriveSetup, homing_parameters_are_written_and_a_drive_without_homing_mode_is_refused) {
   canopen::LoopbackNetwork net;

@@ -56,6 +56,9 @@ struct DriveSetupConfig {
   // drive's own).
   std::uint32_t quick_stop_deceleration = 0;
   std::int16_t quick_stop_option = -1;
+  // The drive's own following-error window 0x6065 in increments at the motor (0: the drive's
+  // own): its check on its own encoder, the backstop behind jouled's.
+  std::uint32_t following_error_window = 0;
   // jouled switches the brake through 0x60FE:01 bit 0: enabled in the mask 0x60FE:02 and set
   // (engaged) at setup.
   bool brake_output = false;
@@ -78,9 +81,10 @@ struct DriveInfo {
   bool has_current_actual = false;     // 0x6078 exists (else 0x6077 is streamed)
   bool has_torque_actual = false;      // 0x6077 exists (probed only without 0x6078)
   CurrentFeedback current_feedback = CurrentFeedback::kNone;
-  bool supervised = false;          // 0x1016 and 0x6007 took the master's heartbeat
-  bool quick_stop = true;           // 0x605A and 0x6085 exist (else a fault disables the voltage)
-  std::string supervision_problem;  // why not, for the log
+  bool supervised = false;              // 0x1016 and 0x6007 took the master's heartbeat
+  bool quick_stop = true;               // 0x605A and 0x6085 exist (else a fault disables the voltage)
+  bool following_error_window = false;  // 0x6065 took the configured window
+  std::string supervision_problem;      // why not, for the log
 };
 
 class DriveSetupError : public std::runtime_error {
