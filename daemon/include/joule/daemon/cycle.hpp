@@ -1,7 +1,10 @@
 #pragma once
-// jouled's real-time cycle, one SYNC period per step(): take the drives' TPDOs, heartbeats and
-// EMCYs; run every axis (its move, stop ramp or hold, the CiA 402 state machine, the energy
-// integral of its current feedback, following-error and limit checks); send the RPDOs, then SYNC.
+// jouled's real-time cycle of one bus, one SYNC period per step(): take the drives' TPDOs,
+// heartbeats and EMCYs and route them to their axes; step every axis (axis_controller.hpp: its
+// move, stop ramp or hold, homing, the CiA 402 state machine, the energy integral, the checks);
+// send the RPDOs, then SYNC and the master's heartbeat, as one batch. The cycle keeps the bus
+// level (its state, SYNC and NMT ownership), the queues, the dispatch of commands, the fault
+// policy across axes and the status it publishes.
 // The worker thread talks to it only through lock-free queues and a triple-buffered status, so
 // step() allocates nothing, never waits and never throws. It knows nothing of threads or clocks:
 // the real-time thread (rt_thread.hpp) calls it, and so do the tests, with a virtual drive on a
@@ -10,7 +13,6 @@
 #include <array>
 #include <atomic>
 #include <chrono>
-#include <climits>
 #include <cstdint>
 #include <optional>
 #include <string_view>
@@ -19,16 +21,13 @@
 #include "joule/canopen/bus.hpp"
 #include "joule/canopen/master.hpp"
 #include "joule/config/config.hpp"
+#include "joule/daemon/axis_controller.hpp"
 #include "joule/daemon/cycle_messages.hpp"
-#include "joule/daemon/energy_meter.hpp"
 #include "joule/daemon/spsc_queue.hpp"
-#include "joule/drives/cyclic_drive.hpp"
-#include "joule/profiles/energy.hpp"
-#include "joule/profiles/profile.hpp"
 
 namespace joule::daemon {
 
-class Cycle final : private canopen::MasterListener {
+class Cycle final : private canopen::MasterListener, private AxisPort {
  public:
   using TimePoint = std::chrono::steady_clock::time_point;
 
@@ -81,74 +80,6 @@ class Cycle final : private canopen::MasterListener {
   std::size_t axis_count() const noexcept { return axes_.size(); }
 
  private:
-  struct Axis {
-    AxisSetup setup;
-    drives::CyclicDrive drive;
-    Phase phase = Phase::kHolding;
-    bool lost = false;
-    bool needs_setup = false;
-    bool faulted = false;
-    bool disable_after_stop = false;
-    drives::EnableStatus last_enable = drives::EnableStatus::kIdle;
-    std::uint16_t last_error_code = 0;
-    std::uint64_t last_tpdos = 0;   // the sample the energy integral took last
-    std::uint64_t seen_tpdos = 0;   // the sample the last cycle saw
-    std::uint64_t sample_sync = 0;  // the SYNC the energy integral's last sample answered
-    // What the drive owes for good (answers lost, not late): the fewest SYNCs it owed at a sample
-    // over the last window of kOwedWindow samples.
-    unsigned owed_floor = 0, owed_low = UINT_MAX, owed_samples = 0;
-    std::uint64_t cycles_since_sample = 0;
-    unsigned current_over = 0;
-    // the reference (rad, rad/s, rad/s²): what the axis should do this cycle
-    double ref_position = 0.0, ref_velocity = 0.0, ref_acceleration = 0.0;
-    std::array<double, 8> ref_history{};  // reference positions of the last cycles, for following error
-    std::array<double, 4> acc_history{};  // reference accelerations of the last cycles, for the energy bound
-    std::uint64_t rejected_seen = 0;      // feedback_.rejected already reported
-    std::uint64_t jumps_seen = 0;         // feedback_.position_jumps already reported
-    std::uint64_t enabled_jumps_seen = 0, garbage_seen = 0, second_source_seen = 0, losses_seen = 0;
-    bool two_sources = false;  // latched until a fault reset: nothing follows either source
-    bool catching = false;     // ramping a motor that turned when it was enabled (no move)
-    drives::Reaction last_reaction = drives::Reaction::kNone;
-    unsigned rest_samples = 0;  // trusted samples at rest during a quick stop
-    std::uint64_t quick_stop_cycles = 0;
-    // EMCYs of this cycle, coalesced per code: one event each, with its count
-    struct EmcyTally {
-      std::uint16_t code = 0;
-      std::uint8_t error_register = 0;
-      std::uint32_t count = 0;
-    };
-    std::array<EmcyTally, 4> emcy{};
-    std::size_t emcy_codes = 0;
-    double last_good_rad = 0.0;  // the last accepted position, for a jump's report
-    bool was_controllable = false;
-    bool boot_report = false;  // compare the first sample after a boot-up with the last before
-    bool position_unverified = false;
-    bool homed = true;
-    // Homing (Phase::kHoming): one cycle with bit 4 low, then high until the drive reports its
-    // end; after a timeout or a stop, low again until it rests; then done, until kHomeDone.
-    enum class HomingStep : std::uint8_t { kEdge, kRunning, kEnding, kDone };
-    HomingStep homing_step = HomingStep::kDone;
-    std::uint64_t homing_edge_tpdos = 0;  // the samples when bit 4 first went out high
-    bool homing_progress = false;         // the drive has shown it is homing
-    std::uint64_t homing_ending_cycles = 0;
-    // the move
-    std::uint32_t move_id = 0;
-    profiles::Profile profile{};
-    double start_rad = 0.0;
-    std::uint64_t move_cycle = 0;  // cycles since the move started
-    std::uint64_t settle_cycles = 0;
-    unsigned rest_cycles = 0;  // consecutive samples at rest within the tolerance
-    MoveResult pending_result = MoveResult::kStopped;
-    Reason pending_reason = Reason::kNone;
-    MoveMeasurement m{};
-    double stop_acceleration = 0.0;
-    EnergyMeter meter{};
-    EnergySums total{};  // since the daemon started
-    // What the intervals of negative mechanical and electrical energy returned (a lowered load,
-    // braking), so that the energy delivered and the energy returned are both non-decreasing.
-    double mechanical_returned_j = 0.0, electrical_returned_j = 0.0;
-  };
-
   void OnEmcy(const canopen::Emergency& emcy) noexcept override;
   void OnFrame(const canopen::ReceivedFrame& frame) noexcept override;
   void OnBoot(canopen::NodeId node) noexcept override;
@@ -157,10 +88,8 @@ class Cycle final : private canopen::MasterListener {
   void OnHeartbeatLost(canopen::NodeId node) noexcept override;
   void OnHeartbeatRecovered(canopen::NodeId node) noexcept override;
 
-  Axis* axis_of(canopen::NodeId node) noexcept;
+  AxisController* axis_of(canopen::NodeId node) noexcept;
   void execute(const Command& command, TimePoint now) noexcept;
-  // Why an axis cannot start a move or a homing now (kNone: it can).
-  Reason not_ready(const Axis& a) const noexcept;
   void start_move(const Command& command) noexcept;
   // Emits kMoveRefused and is true when the move cannot start now: an axis is busy (moving, or in
   // the move that waits for its start; `to_wait`: any move waiting), not ready or not homed, or
@@ -168,26 +97,16 @@ class Cycle final : private canopen::MasterListener {
   bool refuse_move(const Command& command, bool to_wait) noexcept;
   // Refuses a move that waits for its start_at (a stop, a fault): kMoveRefused with `reason`.
   void cancel_pending(Reason reason, AxisMask axes) noexcept;
-  void run_axis(std::size_t index, TimePoint now) noexcept;
-  void integrate_energy(Axis& a) noexcept;
-  void check_feedback(std::size_t index) noexcept;
-  void report_position_jump(std::size_t index) noexcept;
-  void check_limits(std::size_t index) noexcept;
-  void advance_reference(Axis& a) noexcept;
-  void start_homing(std::size_t index) noexcept;
-  void run_homing(std::size_t index) noexcept;
-  void end_homing(std::size_t index, MoveResult result, Reason reason) noexcept;
-  void stop(Axis& a, MoveResult result, Reason reason) noexcept;
-  void fault_axis(std::size_t index, Reason reason, std::uint16_t code) noexcept;
-  void finish_move(std::size_t index, MoveResult result, Reason reason) noexcept;
-  // Outcomes (a move's end, a fault, a refusal) are never dropped: they have the queue's last
-  // quarter to themselves and a backlog behind it; reports (EMCY, rejected feedback) go when there is room.
-  void emit(const Event& event) noexcept;
+  // Every axis steps: its RPDO queued, its trace sample taken.
+  void run_axes(TimePoint now) noexcept;
+  void check_shutdown() noexcept;
+  // AxisPort. Outcomes (a move's end, a fault, a refusal) are never dropped: they have the
+  // queue's last quarter to themselves and a backlog behind it; reports (EMCY, rejected
+  // feedback) go when there is room.
+  void emit(const Event& event) noexcept override;
+  // The fault policy across axes: the others ramp down, and Machine hears of it (faults()).
+  void axis_faulted(std::size_t index, Reason reason) noexcept override;
   void flush_backlog() noexcept;
-  void flush_emcy(Axis& a) noexcept;
-  void run_quick_stop(std::size_t index) noexcept;
-  void catch_motion(Axis& a) noexcept;
-  double csv_setpoint(const Axis& a) const noexcept;
   // Every send of the cycle is queued and flushed as one batch at the end of step(): an
   // interface that is down or bus-off is a bus state, not a count.
   void send(const canopen::Frame& frame) noexcept;
@@ -198,7 +117,7 @@ class Cycle final : private canopen::MasterListener {
 
   std::chrono::nanoseconds period_;
   canopen::Master master_;
-  std::vector<Axis> axes_;
+  std::vector<AxisController> axes_;
   bool trace_enabled_;
   std::atomic<AxisMask> sample_axes_{0};
   SpscQueue<Command, 8> commands_;
@@ -208,7 +127,6 @@ class Cycle final : private canopen::MasterListener {
   std::uint64_t faults_ = 0;
   SpscQueue<Event, 256> events_;
   static constexpr std::size_t kReportRoom = 192;  // reports only below this many queued events
-  static constexpr unsigned kOwedWindow = 16;      // samples over which a drive's lost answers show
   std::array<Event, 64> backlog_{};                // outcomes waiting for room, in order
   std::size_t backlog_count_ = 0;
   std::uint32_t other_master_count_ = 0;  // foreign SYNC/NMT frames this cycle, one event for them
