@@ -8,6 +8,7 @@ find_package(Threads REQUIRED)
 
 add_library(joule_daemon
   src/cycle.cpp src/cycle_messages.cpp src/axis_controller.cpp src/axis_feedback.cpp src/axis_homing.cpp
+  src/bus_supervisor.cpp
   src/machine.cpp
   src/energy_meter.cpp
   src/rt_thread.cpp

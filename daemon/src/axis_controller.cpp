@@ -437,8 +437,8 @@ void AxisController::advance_reference() noexcept {
       break;
     case Phase::kStopping: {
       // Brake to rest (profiles/stop_ramp.hpp), jerk-limited, from the reference state.
-      const profiles::RampState next = profiles::stop_ramp_step(
-          {s_.ref_position, s_.ref_velocity, s_.ref_acceleration}, s_.stop_acceleration, s_.setup.motion.jerk, h);
+      const profiles::RampState next = profiles::stop_ramp_step({s_.ref_position, s_.ref_velocity, s_.ref_acceleration},
+                                                                s_.stop_acceleration, s_.setup.motion.jerk, h);
       s_.ref_position = next.position;
       s_.ref_velocity = next.velocity;
       s_.ref_acceleration = next.acceleration;
@@ -492,8 +492,8 @@ void AxisController::check_settled() noexcept {
   const double error = std::abs(s_.start_rad + s_.profile.theta() - f.position_rad);
   const auto timeout_cycles =
       static_cast<std::uint64_t>(std::chrono::duration<double>(s_.setup.settle_timeout).count() / dt());
-  const bool at_rest = error <= s_.setup.position_tolerance_rad &&
-                       std::abs(f.velocity_rad_s) * dt() <= s_.setup.position_tolerance_rad;
+  const bool at_rest =
+      error <= s_.setup.position_tolerance_rad && std::abs(f.velocity_rad_s) * dt() <= s_.setup.position_tolerance_rad;
   s_.rest_cycles = at_rest ? s_.rest_cycles + 1 : 0;
   if (s_.rest_cycles >= kRestCycles) {
     s_.m.settled = true;
@@ -509,8 +509,7 @@ void AxisController::check_settled() noexcept {
 // only and bounded to a tenth of the velocity limit. Whatever it adds, the setpoint stays within
 // the velocity limit.
 double AxisController::csv_setpoint() const noexcept {
-  const double limit =
-      s_.setup.motion.has_velocity() ? s_.setup.motion.velocity : 2094.0 / s_.setup.units.gear_ratio;
+  const double limit = s_.setup.motion.has_velocity() ? s_.setup.motion.velocity : 2094.0 / s_.setup.units.gear_ratio;
   const bool resting = s_.phase == Phase::kHolding || s_.phase == Phase::kSettling;
   double v = s_.ref_velocity;
   if (resting) {
@@ -525,9 +524,7 @@ double AxisController::csv_setpoint() const noexcept {
 
 // --- what it shows
 
-bool AxisController::enabled_and_heard() const noexcept {
-  return enabled_state(drive_.feedback().state) && !s_.lost;
-}
+bool AxisController::enabled_and_heard() const noexcept { return enabled_state(drive_.feedback().state) && !s_.lost; }
 
 void AxisController::publish(AxisStatus& o) const noexcept {
   const drives::Feedback& f = drive_.feedback();

@@ -78,8 +78,7 @@ void AxisController::check_feedback() noexcept {
     e.measurement.final_position_rad = f.position_rad;
     emit(e);
     // A drive jouled drives (the drive layer quick-stops it): a fault; one left disabled: a report.
-    if (drive_.reaction() != drives::Reaction::kNone || s_.phase != Phase::kHolding)
-      fault(Reason::kFeedbackLost, 0);
+    if (drive_.reaction() != drives::Reaction::kNone || s_.phase != Phase::kHolding) fault(Reason::kFeedbackLost, 0);
   }
   if (f.position_jumps != s_.jumps_seen) {
     s_.jumps_seen = f.position_jumps;
@@ -90,8 +89,7 @@ void AxisController::check_feedback() noexcept {
       report_position_jump();
       s_.position_unverified = true;
     }
-    if (s_.phase != Phase::kHolding && s_.phase != Phase::kHoming)
-      finish_move(MoveResult::kFault, Reason::kFeedback);
+    if (s_.phase != Phase::kHolding && s_.phase != Phase::kHoming) finish_move(MoveResult::kFault, Reason::kFeedback);
   }
   // The first sample after a boot-up: where the drive now says it is, against where it was.
   if (s_.boot_report && f.fresh_tpdos > 0) {
@@ -128,7 +126,7 @@ void AxisController::run_quick_stop() noexcept {
                    f.state == drives::State::kSwitchedOn || fault_state(f.state);
   const bool still =
       drive_.trust().has_step() && std::abs(s_.setup.units.position_from_drive(drive_.trust().last_step()) -
-                                             s_.setup.units.position_from_drive(0)) <= s_.setup.position_tolerance_rad;
+                                            s_.setup.units.position_from_drive(0)) <= s_.setup.position_tolerance_rad;
   const bool resting = fresh && (off || (f.state == drives::State::kQuickStopActive && still));
   s_.rest_samples = resting ? s_.rest_samples + 1 : 0;
   // Without feedback to tell, the longest a quick stop can take: from the velocity limit at the

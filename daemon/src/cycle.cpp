@@ -18,10 +18,8 @@ Cycle::Cycle(canopen::Bus& bus, const CycleSetup& setup, bool trace)
     : period_(setup.period),
       master_(bus, this, setup.sync_counter),
       trace_enabled_(trace),
-      master_node_(setup.master_node),
-      master_heartbeat_(setup.master_heartbeat),
-      kernel_sync_(setup.kernel_sync),
-      sync_counter_(setup.sync_counter) {
+      bus_(bus, setup),
+      kernel_sync_(setup.kernel_sync) {
   if (setup.axes.empty()) throw std::invalid_argument("the cycle needs at least one axis");
   if (setup.axes.size() > kMaxAxes) {
     throw std::invalid_argument("at most " + std::to_string(kMaxAxes) + " axes, got " +
@@ -38,47 +36,16 @@ Cycle::Cycle(canopen::Bus& bus, const CycleSetup& setup, bool trace)
 
 double Cycle::dt() const noexcept { return std::chrono::duration<double>(period_).count(); }
 
-void Cycle::send(const canopen::Frame& frame) noexcept {
-  if (tx_count_ == tx_.size()) flush();
-  tx_[tx_count_++] = frame;
-}
-
-// The cycle's frames go out together, in order (one sendmmsg on SocketCAN).
-void Cycle::flush() noexcept {
-  if (tx_count_ == 0) return;
-  std::error_code ec;
-  const std::size_t sent = master_.bus().send_batch(std::span<const canopen::Frame>(tx_.data(), tx_count_), ec);
-  if (sent > 0) sent_ok_ = true;
-  stats_.send_errors += tx_count_ - sent;
-  tx_count_ = 0;
-  if (ec == std::errc::network_down || ec == std::errc::no_such_device || ec == std::errc::network_unreachable) {
-    send_failed_down_ = true;
-  }
-}
-
-// Once per cycle, after its sends: the interface down (sends fail with ENETDOWN), or the
-// controller bus-off (an error frame said so, and nothing has been received since), ends every
-// move with a named reason; the return is reported too.
+// Once per cycle, after its sends: the interface down or the controller bus-off ends every move
+// with a named reason; the return is reported too.
 void Cycle::update_bus_state() noexcept {
-  const canopen::BusStats& s = master_.bus().stats();
-  BusState next = bus_state_;
-  if (send_failed_down_ && !sent_ok_) {
-    next = BusState::kDown;
-  } else if (s.bus_off != bus_off_seen_) {
-    bus_off_seen_ = s.bus_off;
-    next = BusState::kBusOff;
-  } else if (sent_ok_ && (bus_state_ == BusState::kDown || s.rx_frames != rx_seen_)) {
-    next = BusState::kUp;  // frames go out again (down), or come in again (bus-off recovered)
-  }
-  rx_seen_ = s.rx_frames;
-  send_failed_down_ = sent_ok_ = false;
-  if (next == bus_state_) return;
-  bus_state_ = next;
+  const std::optional<BusState> next = bus_.update();
+  if (!next) return;
   Event e{};
   e.type = Event::Type::kBusChanged;
-  e.bus_state = next;
+  e.bus_state = *next;
   emit(e);
-  if (next != BusState::kUp) {
+  if (*next != BusState::kUp) {
     ++faults_;
     cancel_pending(Reason::kBusDown, ~AxisMask{0});
     for (AxisController& a : axes_) a.end_move(MoveResult::kFault, Reason::kBusDown);
@@ -136,7 +103,10 @@ void Cycle::OnFrame(const canopen::ReceivedFrame& frame) noexcept {
   // NMT command is, when the worker said it would send one. Anything else is another master:
   // every axis ramps down.
   const bool sync = f.kind() == canopen::FrameKind::kData && !f.extended() && f.id() == canopen::cob::kSync;
-  if (sync && kernel_sync_ && own_sync(frame)) return;
+  if (sync && kernel_sync_ && bus_.own_sync(frame)) {
+    for (AxisController& a : axes_) a.on_sync();  // each drive may answer it
+    return;
+  }
   bool nmt = f.kind() == canopen::FrameKind::kData && !f.extended() && f.id() == 0x000;
   if (nmt) {
     unsigned expected = own_nmt_.load(std::memory_order_acquire);
@@ -165,35 +135,8 @@ void Cycle::OnFrame(const canopen::ReceivedFrame& frame) noexcept {
     return;
   }
   for (AxisController& a : axes_) {
-    if (a.on_frame(f, now_, syncs_)) return;
+    if (a.on_frame(f, now_, bus_.syncs())) return;
   }
-}
-
-// jouled's kernel SYNC comes back from this host (on a real bus, a SYNC from the wire is never
-// jouled's), with jouled's length and counter sequence, and no faster than the kernel timer can
-// send it: the steering keeps its interval above 3/4 of the period, so 16 of them span at least
-// 11 periods; another producer at any rate near ours packs 16 into fewer than 9.
-bool Cycle::own_sync(const canopen::ReceivedFrame& frame) noexcept {
-  const canopen::Frame& f = frame.frame;
-  if (!frame.local) return false;
-  const bool counter = sync_counter_ >= 2 && sync_counter_ <= 240;
-  if (f.dlc() != (counter ? 1U : 0U)) return false;
-  if (counter && own_syncs_ > 0) {
-    const std::uint8_t next = last_counter_ >= sync_counter_ ? 1 : static_cast<std::uint8_t>(last_counter_ + 1);
-    if (f[0] != next) return false;
-  }
-  const std::size_t slot = own_syncs_ % recent_syncs_.size();
-  if (own_syncs_ >= recent_syncs_.size() && frame.timestamp != canopen::Timestamp{}) {
-    const auto span = frame.timestamp - recent_syncs_[slot];  // over the last 16 intervals
-    if (span < 9 * period_) return false;
-  }
-  recent_syncs_[slot] = frame.timestamp;
-  if (counter) last_counter_ = f[0];
-  ++own_syncs_;
-  ++syncs_;
-  for (AxisController& a : axes_) a.on_sync();  // each drive may answer it
-  last_own_sync_ = frame.timestamp;
-  return true;
 }
 
 void Cycle::OnEmcy(const canopen::Emergency& emcy) noexcept {
@@ -304,7 +247,7 @@ void Cycle::start_move(const Command& c) noexcept {
 // buses' axes). What follows from this bus being down or bus-off (its nodes' heartbeats lost)
 // was counted when it went: the other buses may move meanwhile.
 void Cycle::axis_faulted(std::size_t index, Reason /*reason*/) noexcept {
-  if (bus_state_ == BusState::kUp) ++faults_;
+  if (bus_.state() == BusState::kUp) ++faults_;
   cancel_pending(Reason::kOtherAxis, ~AxisMask{0});
   for (std::size_t i = 0; i < axes_.size(); ++i) {
     if (i != index) axes_[i].stop(MoveResult::kStopped, Reason::kOtherAxis);
@@ -312,12 +255,12 @@ void Cycle::axis_faulted(std::size_t index, Reason /*reason*/) noexcept {
 }
 
 void Cycle::run_axes(TimePoint now) noexcept {
-  const AxisTick tick{now, cycle_, syncs_, shutting_down_};
+  const AxisTick tick{now, cycle_, bus_.syncs(), shutting_down_};
   const AxisMask sampled = sample_axes_.load(std::memory_order_acquire);
   for (std::size_t i = 0; i < axes_.size(); ++i) {
     canopen::Frame rpdo;
     if (axes_[i].step(tick, rpdo) == drives::CycleResult::kSetpointOutOfRange) ++stats_.setpoint_range_errors;
-    send(rpdo);
+    bus_.send(rpdo);
     if (trace_enabled_ || (sampled & (AxisMask{1} << i)) != 0) {
       if (!trace_.push(axes_[i].trace(cycle_))) ++stats_.trace_dropped;
     }
@@ -343,20 +286,12 @@ void Cycle::step(TimePoint now, TimePoint tick) noexcept {
   }
   run_axes(now);
   if (!kernel_sync_) {
-    send(master_.sync().next());  // after the RPDOs, in the same batch
-    ++syncs_;
+    bus_.send(master_.sync().next());  // after the RPDOs, in the same batch
+    bus_.sent_sync();
     for (AxisController& a : axes_) a.on_sync();  // each drive may answer it
   }
-  if (master_node_ != 0 && master_heartbeat_.count() > 0 && now >= next_heartbeat_) {
-    // jouled's heartbeat: while it comes, the drives (0x1016) know their master is alive.
-    const std::array<std::uint8_t, 1> operational{0x05};
-    std::error_code ec;
-    const canopen::Frame hb =
-        canopen::Frame::data(0x700U + master_node_, operational, canopen::IdFormat::kStandard, ec);
-    if (!ec) send(hb);
-    next_heartbeat_ = now + master_heartbeat_;
-  }
-  flush();
+  bus_.heartbeat(now);
+  bus_.flush();
   update_bus_state();
   if (shutting_down_) check_shutdown();
   publish();
@@ -406,15 +341,16 @@ void Cycle::publish() noexcept {
   s.cycle = cycle_;
   s.axis_count = static_cast<std::uint8_t>(axes_.size());
   s.shutting_down = shutting_down_;
-  s.bus = bus_state_;
+  s.bus = bus_.state();
   s.sync_source = kernel_sync_ ? SyncSource::kKernel : SyncSource::kUserSpace;
-  stats_.own_syncs = own_syncs_;
+  stats_.own_syncs = bus_.own_syncs();
+  stats_.send_errors = bus_.send_errors();
   s.bus_stats = master_.bus().stats();
   stats_.cycles = cycle_;
   for (std::size_t i = 0; i < axes_.size(); ++i) {
     AxisStatus& o = s.axes[i];
     axes_[i].publish(o);
-    o.bus = bus_state_;
+    o.bus = bus_.state();
     const auto nmt = master_.nmt().state(axes_[i].node());
     o.nmt_heard = nmt.has_value();
     o.nmt_state = nmt ? static_cast<std::uint8_t>(*nmt) : 0;

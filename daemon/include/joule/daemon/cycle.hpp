@@ -22,6 +22,7 @@
 #include "joule/canopen/master.hpp"
 #include "joule/config/config.hpp"
 #include "joule/daemon/axis_controller.hpp"
+#include "joule/daemon/bus_supervisor.hpp"
 #include "joule/daemon/cycle_messages.hpp"
 #include "joule/daemon/spsc_queue.hpp"
 
@@ -55,7 +56,7 @@ class Cycle final : private canopen::MasterListener, private AxisPort {
     std::uint64_t count = 0;
     canopen::Timestamp at{};
   };
-  OwnSync own_sync() const noexcept { return {own_syncs_, last_own_sync_}; }
+  OwnSync own_sync() const noexcept { return {bus_.own_syncs(), bus_.last_own_sync()}; }
   void record_steering(std::int64_t phase_ns, std::int64_t worst_phase_ns, std::int64_t interval_us,
                        std::int64_t latency_estimate_ns) noexcept;
   bool kernel_sync() const noexcept { return kernel_sync_; }
@@ -83,8 +84,6 @@ class Cycle final : private canopen::MasterListener, private AxisPort {
   void OnEmcy(const canopen::Emergency& emcy) noexcept override;
   void OnFrame(const canopen::ReceivedFrame& frame) noexcept override;
   void OnBoot(canopen::NodeId node) noexcept override;
-  // A SYNC on the cycle's socket: jouled's own (kernel SYNC) or another master's.
-  bool own_sync(const canopen::ReceivedFrame& frame) noexcept;
   void OnHeartbeatLost(canopen::NodeId node) noexcept override;
   void OnHeartbeatRecovered(canopen::NodeId node) noexcept override;
 
@@ -107,10 +106,7 @@ class Cycle final : private canopen::MasterListener, private AxisPort {
   // The fault policy across axes: the others ramp down, and Machine hears of it (faults()).
   void axis_faulted(std::size_t index, Reason reason) noexcept override;
   void flush_backlog() noexcept;
-  // Every send of the cycle is queued and flushed as one batch at the end of step(): an
-  // interface that is down or bus-off is a bus state, not a count.
-  void send(const canopen::Frame& frame) noexcept;
-  void flush() noexcept;
+  // The bus supervisor's verdict on this cycle's sends, acted on.
   void update_bus_state() noexcept;
   void publish() noexcept;
   double dt() const noexcept;
@@ -139,24 +135,9 @@ class Cycle final : private canopen::MasterListener, private AxisPort {
   std::atomic<bool> shutdown_complete_{false};
   std::uint64_t shutdown_cycles_ = 0;
   TimePoint now_{};
-  canopen::NodeId master_node_ = 0;
-  std::chrono::milliseconds master_heartbeat_{0};
-  TimePoint next_heartbeat_{};
-  BusState bus_state_ = BusState::kUp;
   std::atomic<unsigned> own_nmt_{0};
-  bool send_failed_down_ = false;   // a send this cycle found the interface down
-  bool sent_ok_ = false;            // a send this cycle went out
-  std::uint64_t bus_off_seen_ = 0;  // BusStats::bus_off already acted on
-  std::uint64_t rx_seen_ = 0;       // BusStats::rx_frames at the last check
+  BusSupervisor bus_;  // every send of the cycle goes through it, as one batch at the end of step()
   bool kernel_sync_ = false;
-  std::uint8_t sync_counter_ = 0;
-  std::array<canopen::Frame, kMaxAxes + 4> tx_{};  // this cycle's frames: RPDOs, SYNC, heartbeat
-  std::size_t tx_count_ = 0;
-  std::uint64_t syncs_ = 0;  // SYNCs so far: sent (user space) or heard back (kernel)
-  std::uint64_t own_syncs_ = 0;
-  canopen::Timestamp last_own_sync_{};
-  std::uint8_t last_counter_ = 0;
-  std::array<canopen::Timestamp, 16> recent_syncs_{};  // ring of the last own SYNCs' times
 };
 
 }  // namespace joule::daemon
