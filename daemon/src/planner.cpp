@@ -96,7 +96,12 @@ double predicted_peak_current_a(const profiles::Profile& p, const profiles::Moto
   return peak;
 }
 
-PlannedMove plan_move(const config::Config& c, const Status& status, const MoveRequest& r) {
+namespace {
+
+// The request's own numbers, bounded; returns the longest duration its axes allow (every number a
+// client sends is bounded: the duration and the deadline by the shortest max_duration_s of the
+// axes named, the target by the drive's 32-bit position).
+double check_request(const config::Config& c, const MoveRequest& r) {
   if (r.targets.empty()) throw MoveRefused("a move needs at least one axis and target");
   if (r.duration_s && !(std::isfinite(*r.duration_s) && *r.duration_s > 0)) {
     throw MoveRefused("duration = " + fmt(*r.duration_s) + " s is outside 0 < duration < infinity");
@@ -106,8 +111,6 @@ PlannedMove plan_move(const config::Config& c, const Status& status, const MoveR
   for (double l : {r.limits.velocity, r.limits.acceleration, r.limits.jerk}) {
     if (!(l > 0)) throw MoveRefused("a move's limits must be > 0, got " + fmt(l));
   }
-  // Every number a client sends is bounded: the duration and the deadline by the shortest
-  // max_duration_s of the axes named, the target by the drive's 32-bit position.
   double max_duration_s = std::numeric_limits<double>::infinity();
   for (const MoveTarget& t : r.targets)
     max_duration_s = std::min(max_duration_s, c.axes[find_axis(c, t.axis)].limits.max_duration_s);
@@ -117,45 +120,43 @@ PlannedMove plan_move(const config::Config& c, const Status& status, const MoveR
                         " s is above limits.max_duration_s = " + fmt(max_duration_s) + " s");
     }
   }
-  PlannedMove out;
-  std::set<std::size_t> seen;
-  std::vector<profiles::AxisMove> moves;
-  std::vector<profiles::TimingMode> modes;
-  for (const MoveTarget& t : r.targets) {
-    const std::size_t i = find_axis(c, t.axis);
-    if (!seen.insert(i).second) throw MoveRefused("axis '" + t.axis + "' is named twice");
-    const config::AxisConfig& a = c.axes[i];
-    if (status.axes[i].bus != BusState::kUp) {
-      throw MoveRefused(c.bus_of(a).interface + " is " + std::string(to_string(status.axes[i].bus)) +
-                        ": no move until it returns (axis '" + a.name + "')");
-    }
-    check_ready(a, status.axes[i]);
-    if (!std::isfinite(t.value_rad)) throw MoveRefused("axis '" + a.name + "': the target is not a number");
-    PlannedAxis p;
-    p.index = i;
-    p.name = a.name;
-    p.node = static_cast<canopen::NodeId>(a.node);
-    p.start_rad = status.axes[i].reference_rad;
-    p.target_rad = r.relative ? p.start_rad + t.value_rad : t.value_rad;
-    const double increments = p.target_rad * a.encoder_increments * a.gear_ratio / (2.0 * std::numbers::pi);
-    if (!(std::abs(increments) < 2147483647.0)) {
-      throw MoveRefused(
-          "axis '" + a.name + "': target " + fmt(p.target_rad) + " rad does not fit the drive's 32-bit position (" +
-          fmt(2147483647.0 / (a.encoder_increments * a.gear_ratio / (2.0 * std::numbers::pi))) + " rad at most)");
-    }
-    if (p.target_rad < a.limits.position_min_rad || p.target_rad > a.limits.position_max_rad) {
-      throw MoveRefused("axis '" + a.name + "': target " + fmt(p.target_rad) + " rad is outside its position limits " +
-                        fmt(a.limits.position_min_rad) + " .. " + fmt(a.limits.position_max_rad) + " rad");
-    }
-    const profiles::Kind kind = r.kind.value_or(a.profile);
-    const profiles::TimingMode mode = r.timing_mode.value_or(a.timing);
-    p.timing = r.timing ? "explicit" : mode == profiles::TimingMode::kPaper ? "paper" : "optimal";
-    moves.push_back({kind, p.target_rad - p.start_rad, planning_limits(a, r.limits), axis_motor(a)});
-    modes.push_back(mode);
-    out.axes.push_back(std::move(p));
+  return max_duration_s;
+}
+
+// One axis of the move: ready, its target within what the drive and the limits allow.
+PlannedAxis plan_axis(const config::Config& c, const Status& status, const MoveRequest& r, const MoveTarget& t,
+                      std::size_t i) {
+  const config::AxisConfig& a = c.axes[i];
+  if (status.axes[i].bus != BusState::kUp) {
+    throw MoveRefused(c.bus_of(a).interface + " is " + std::string(to_string(status.axes[i].bus)) +
+                      ": no move until it returns (axis '" + a.name + "')");
   }
-  // Axes of one move share the timing mode of the first (the request's, or the first axis's).
-  const profiles::TimingMode mode = modes.front();
+  check_ready(a, status.axes[i]);
+  if (!std::isfinite(t.value_rad)) throw MoveRefused("axis '" + a.name + "': the target is not a number");
+  PlannedAxis p;
+  p.index = i;
+  p.name = a.name;
+  p.node = static_cast<canopen::NodeId>(a.node);
+  p.start_rad = status.axes[i].reference_rad;
+  p.target_rad = r.relative ? p.start_rad + t.value_rad : t.value_rad;
+  const double inc_per_rad = a.encoder_increments * a.gear_ratio / (2.0 * std::numbers::pi);
+  if (!(std::abs(p.target_rad * inc_per_rad) < 2147483647.0)) {
+    throw MoveRefused("axis '" + a.name + "': target " + fmt(p.target_rad) +
+                      " rad does not fit the drive's 32-bit position (" + fmt(2147483647.0 / inc_per_rad) +
+                      " rad at most)");
+  }
+  if (p.target_rad < a.limits.position_min_rad || p.target_rad > a.limits.position_max_rad) {
+    throw MoveRefused("axis '" + a.name + "': target " + fmt(p.target_rad) + " rad is outside its position limits " +
+                      fmt(a.limits.position_min_rad) + " .. " + fmt(a.limits.position_max_rad) + " rad");
+  }
+  const profiles::TimingMode mode = r.timing_mode.value_or(a.timing);
+  p.timing = r.timing ? "explicit" : mode == profiles::TimingMode::kPaper ? "paper" : "optimal";
+  return p;
+}
+
+// The plans of every axis, at the request's timing, duration or (auto) the energy-optimal one.
+void plan_profiles(const MoveRequest& r, const std::vector<profiles::AxisMove>& moves, profiles::TimingMode mode,
+                   PlannedMove& out) {
   try {
     if (r.timing) {
       for (std::size_t k = 0; k < moves.size(); ++k) {
@@ -180,10 +181,10 @@ PlannedMove plan_move(const config::Config& c, const Status& status, const MoveR
   } catch (const std::invalid_argument& e) {
     throw MoveRefused(e.what());
   }
-  if (!(out.duration_s <= max_duration_s)) {
-    throw MoveRefused("the energy-optimal duration " + fmt(out.duration_s) + " s is above limits.max_duration_s = " +
-                      fmt(max_duration_s) + " s; give a duration or a deadline");
-  }
+}
+
+// What each axis's plan costs, and the current it needs within its limit.
+void predict(const config::Config& c, const std::vector<profiles::AxisMove>& moves, PlannedMove& out) {
   for (std::size_t k = 0; k < moves.size(); ++k) {
     PlannedAxis& p = out.axes[k];
     const config::AxisConfig& a = c.axes[p.index];
@@ -200,6 +201,31 @@ PlannedMove plan_move(const config::Config& c, const Status& status, const MoveR
                         std::nullopt, "current");
     }
   }
+}
+
+}  // namespace
+
+PlannedMove plan_move(const config::Config& c, const Status& status, const MoveRequest& r) {
+  const double max_duration_s = check_request(c, r);
+  PlannedMove out;
+  std::set<std::size_t> seen;
+  std::vector<profiles::AxisMove> moves;
+  for (const MoveTarget& t : r.targets) {
+    const std::size_t i = find_axis(c, t.axis);
+    if (!seen.insert(i).second) throw MoveRefused("axis '" + t.axis + "' is named twice");
+    const config::AxisConfig& a = c.axes[i];
+    PlannedAxis p = plan_axis(c, status, r, t, i);
+    moves.push_back(
+        {r.kind.value_or(a.profile), p.target_rad - p.start_rad, planning_limits(a, r.limits), axis_motor(a)});
+    out.axes.push_back(std::move(p));
+  }
+  // Axes of one move share the timing mode of the first (the request's, or the first axis's).
+  plan_profiles(r, moves, r.timing_mode.value_or(c.axes[out.axes.front().index].timing), out);
+  if (!(out.duration_s <= max_duration_s)) {
+    throw MoveRefused("the energy-optimal duration " + fmt(out.duration_s) + " s is above limits.max_duration_s = " +
+                      fmt(max_duration_s) + " s; give a duration or a deadline");
+  }
+  predict(c, moves, out);
   return out;
 }
 

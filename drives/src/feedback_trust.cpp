@@ -82,69 +82,79 @@ void FeedbackTrust::accept(const Sample& s) noexcept {
 }
 
 Verdict FeedbackTrust::take(const Sample& s) noexcept {
-  const double chain = config_.max_step * std::max(config_.window_periods, 1U);  // between candidates
   // Candidates confirm each other one SYNC period apart: frames of one period are one sample.
   if (candidate_count_ > 0 && candidate_age_ == 0) return Verdict::kPending;
-  if (!established_) {
-    // Untrusted: a chain of samples that agree with each other, period by period.
-    const double step = config_.max_step * std::clamp(candidate_age_, 1U, std::max(config_.window_periods, 1U));
-    const bool agrees =
-        candidate_count_ > 0 && same_state(candidate_.state, s.state) && near(s.position, candidate_.position, step);
+  if (!established_) return take_untrusted(s);
+  if (!near(s.position, trusted_.position, window())) return take_jump(s);
+  step_from(s);
+  return take_state(s);
+}
+
+// Untrusted: a chain of samples that agree with each other, period by period.
+Verdict FeedbackTrust::take_untrusted(const Sample& s) noexcept {
+  const double step = config_.max_step * std::clamp(candidate_age_, 1U, std::max(config_.window_periods, 1U));
+  const bool agrees =
+      candidate_count_ > 0 && same_state(candidate_.state, s.state) && near(s.position, candidate_.position, step);
+  candidate_count_ = agrees ? candidate_count_ + 1 : 1;
+  candidate_ = s;
+  candidate_age_ = 0;
+  if (candidate_count_ < config_.establish) return Verdict::kPending;
+  // After a loss the old origin still holds: no drive can have gone further than its speed
+  // allows in the time it was not heard. Samples that agree on a position beyond that are not
+  // the drive's (a new origin needs a boot-up or a homing): the chain starts again.
+  if (had_trusted_ && !origin_open_ && !homing_ &&
+      !near(s.position, trusted_.position, config_.max_step * std::max(age_, 1U))) {
+    ++counts_.far_chains;
+    jump_from_ = trusted_.position;
+    jump_to_ = s.position;
+    drop_candidate();
+    return Verdict::kRejected;
+  }
+  drop_candidate();
+  accept(s);
+  last_sample_ = s.position;
+  sample_age_ = 0;
+  return Verdict::kTrusted;
+}
+
+// A sample outside the window around the trusted position.
+Verdict FeedbackTrust::take_jump(const Sample& s) noexcept {
+  if (homing_) {
+    // The drive homes: agreeing jumps are its new origin.
+    const bool agrees = candidate_count_ > 0 && !candidate_state_change_ && same_state(candidate_.state, s.state) &&
+                        near(s.position, candidate_.position, chain());
     candidate_count_ = agrees ? candidate_count_ + 1 : 1;
+    candidate_state_change_ = false;
     candidate_ = s;
     candidate_age_ = 0;
     if (candidate_count_ < config_.establish) return Verdict::kPending;
-    // After a loss the old origin still holds: no drive can have gone further than its speed
-    // allows in the time it was not heard. Samples that agree on a position beyond that are not
-    // the drive's (a new origin needs a boot-up or a homing): the chain starts again.
-    if (had_trusted_ && !origin_open_ && !homing_ &&
-        !near(s.position, trusted_.position, config_.max_step * std::max(age_, 1U))) {
-      ++counts_.far_chains;
-      jump_from_ = trusted_.position;
-      jump_to_ = s.position;
-      drop_candidate();
-      return Verdict::kRejected;
-    }
+    ++counts_.new_origins;
+    jump_from_ = trusted_.position;
+    jump_to_ = s.position;
     drop_candidate();
     accept(s);
+    has_step_ = has_previous_step_ = false;
     last_sample_ = s.position;
     sample_age_ = 0;
     return Verdict::kTrusted;
   }
-  if (!near(s.position, trusted_.position, window())) {
-    if (homing_) {
-      // The drive homes: agreeing jumps are its new origin.
-      const bool agrees = candidate_count_ > 0 && !candidate_state_change_ && same_state(candidate_.state, s.state) &&
-                          near(s.position, candidate_.position, chain);
-      candidate_count_ = agrees ? candidate_count_ + 1 : 1;
-      candidate_state_change_ = false;
-      candidate_ = s;
-      candidate_age_ = 0;
-      if (candidate_count_ < config_.establish) return Verdict::kPending;
-      ++counts_.new_origins;
-      jump_from_ = trusted_.position;
-      jump_to_ = s.position;
-      drop_candidate();
-      accept(s);
-      has_step_ = has_previous_step_ = false;
-      last_sample_ = s.position;
-      sample_age_ = 0;
-      return Verdict::kTrusted;
-    }
-    // A drive does not jump: this sample is not its position. With the power stage off that is
-    // all (a drive that truly moved is lost after the timeout, and found again from agreeing
-    // samples); one that applies torque is a fault.
-    if (!powered(trusted_.state)) return Verdict::kRejected;
-    ++counts_.enabled_jumps;
-    jump_from_ = trusted_.position;
-    jump_to_ = s.position;
-    if (have_jump_ && trusted_since_jump_ && near(s.position, last_jump_, chain)) ++counts_.alternations;
-    have_jump_ = true;
-    trusted_since_jump_ = false;
-    last_jump_ = s.position;
-    return Verdict::kRejected;
-  }
-  step_from(s);
+  // A drive does not jump: this sample is not its position. With the power stage off that is
+  // all (a drive that truly moved is lost after the timeout, and found again from agreeing
+  // samples); one that applies torque is a fault.
+  if (!powered(trusted_.state)) return Verdict::kRejected;
+  ++counts_.enabled_jumps;
+  jump_from_ = trusted_.position;
+  jump_to_ = s.position;
+  if (have_jump_ && trusted_since_jump_ && near(s.position, last_jump_, chain())) ++counts_.alternations;
+  have_jump_ = true;
+  trusted_since_jump_ = false;
+  last_jump_ = s.position;
+  return Verdict::kRejected;
+}
+
+// A sample within the window: the same state is trusted; another is believed once the next
+// sample shows it too (one more for a transition the state machine does not allow).
+Verdict FeedbackTrust::take_state(const Sample& s) noexcept {
   if (same_state(s.state, trusted_.state)) {
     if (candidate_count_ > 0 && candidate_state_change_) {  // one frame said otherwise: garbage
       ++counts_.garbage_states;
@@ -154,9 +164,8 @@ Verdict FeedbackTrust::take(const Sample& s) noexcept {
     accept(s);
     return Verdict::kTrusted;
   }
-  // Another state: believed once the next sample shows it too.
   const bool agrees = candidate_count_ > 0 && candidate_state_change_ && same_state(candidate_.state, s.state) &&
-                      near(s.position, candidate_.position, chain);
+                      near(s.position, candidate_.position, chain());
   if (!agrees && candidate_count_ > 0 && candidate_state_change_) {
     ++counts_.garbage_states;
     garbage_state_ = candidate_.state;

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 
 #include "arc.hpp"
 #include "joule/profiles/scalar_search.hpp"
@@ -302,97 +303,125 @@ class FrictionPhase {
   double jn_, kappa_;
 };
 
-OptimalShape friction_general(double vn, double an, double jn, double kappa) noexcept {
-  const OptimalShape none;
-  const FrictionPhase ph(jn, kappa);
-  const bool j_inf = std::isinf(jn), a_inf = std::isinf(an);
-  constexpr double kTol = 1e-15, kSlack = 1.0 + 1e-9;
-  const double rho = j_inf || a_inf ? 0.0 : an / jn;  // the rise to the plateau
-  // Where the fall has no valid structure (the peak is so high that the arc would rise back
-  // steeper than J) the searches treat it as too far: they stop at the edge, and accept() checks.
-  auto over = [](double gap) { return std::isnan(gap) ? 1.0 : gap; };
-  // Every case's answer is checked: the move ends at 1 and the peaks are within the limits.
-  auto accept = [&](double r, double h, double d, double peak) -> OptimalShape {
-    if (!(peak <= an * kSlack) || h < 0.0 || d < 0.0) return none;
-    const double t0 = r + h + d;
-    const FrictionPhase::End e = ph.end(r, h, d, peak);
-    if (!(e.v <= vn * kSlack) || !(std::abs(2.0 * e.p + e.v * (1.0 - 2.0 * t0) - 1.0) <= 1e-9)) return none;
-    OptimalShape shape = ph.assemble(r, h, d, peak);
-    const ShapeMetrics m = measure_shape(std::span(shape.pieces.data(), shape.count));
-    if (!(m.peak_velocity <= vn * kSlack && m.peak_acceleration <= an * kSlack && m.peak_jerk <= jn * kSlack))
-      return none;  // (an overshooting velocity above the limit: a structure not built here)
-    return shape;
-  };
-  // t0 = 1/2: p(1/2) = 1/2.
-  {
+// The cases of the optimum with friction, in the order friction_general tries them: without a
+// cruise (t0 = 1/2), a cruise at vn without a plateau of acceleration, a cruise with one. Where
+// the fall has no valid structure (the peak is so high that the arc would rise back steeper than
+// J) the searches treat it as too far: they stop at the edge, and accept() checks. Every case's
+// answer is checked: the move ends at 1 and the peaks are within the limits.
+class FrictionCases {
+ public:
+  FrictionCases(double vn, double an, double jn, double kappa) noexcept
+      : vn_(vn),
+        an_(an),
+        jn_(jn),
+        ph_(jn, kappa),
+        j_inf_(std::isinf(jn)),
+        a_inf_(std::isinf(an)),
+        rho_(j_inf_ || a_inf_ ? 0.0 : an / jn) {}
+
+  // t0 = 1/2: p(1/2) = 1/2. Nothing when its velocity passes vn (a cruise is needed).
+  std::optional<OptimalShape> without_cruise() const noexcept {
     double r = 0.0, h = 0.0, d = 0.5, peak = kNaN;
-    if (j_inf) {
-      peak = 0.5 / ph.end(0.0, 0.0, 0.5, 1.0).p;
+    if (j_inf_) {
+      peak = 0.5 / ph_.end(0.0, 0.0, 0.5, 1.0).p;
     } else {
       // r <= 1/4: the fall needs at least as long as the rise (a bang down at −J).
       const auto root =
-          find_root([&](double x) { return over(ph.end(x, 0.0, 0.5 - x, jn * x).p - 0.5); }, 0.0, 0.25, kTol);
+          find_root([&](double x) { return over(ph_.end(x, 0.0, 0.5 - x, jn_ * x).p - 0.5); }, 0.0, 0.25, kTol);
       if (!std::isnan(root.x)) {
         r = root.x;
         d = 0.5 - r;
-        peak = jn * r;
+        peak = jn_ * r;
       }
     }
-    if (!(peak <= an * kSlack) && !a_inf && 2.0 * rho <= 0.5) {  // the plateau binds
-      const auto root = find_root([&](double x) { return over(ph.end(rho, x, 0.5 - rho - x, an).p - 0.5); }, 0.0,
-                                  0.5 - 2.0 * rho, kTol);
+    if (!(peak <= an_ * kSlack) && !a_inf_ && 2.0 * rho_ <= 0.5) {  // the plateau binds
+      const auto root = find_root([&](double x) { return over(ph_.end(rho_, x, 0.5 - rho_ - x, an_).p - 0.5); }, 0.0,
+                                  0.5 - 2.0 * rho_, kTol);
       if (!std::isnan(root.x)) {
-        r = rho;
+        r = rho_;
         h = root.x;
-        d = 0.5 - rho - h;
-        peak = an;
+        d = 0.5 - rho_ - h;
+        peak = an_;
       }
     }
-    if (std::isnan(peak)) return none;
-    if (ph.end(r, h, d, peak).v <= vn) return accept(r, h, d, peak);
+    if (std::isnan(peak)) return OptimalShape{};
+    if (ph_.end(r, h, d, peak).v <= vn_) return accept(r, h, d, peak);
+    return std::nullopt;
   }
-  // A cruise at vn from t0: for each t0 the phase reaches vn there, and 2p(t0) + vn(1 − 2t0) = 1.
-  if (!(vn > 1.0)) return none;
-  auto cruise_gap = [&](double t0, double r, double h, double peak) {
-    return over(2.0 * ph.end(r, h, t0 - r - h, peak).p + vn * (1.0 - 2.0 * t0) - 1.0);
-  };
-  // Without a plateau: the rise r (or, without a jerk limit, the peak) that reaches vn at t0.
-  auto rise_for = [&](double t0) {
-    if (j_inf) return vn / ph.end(0.0, 0.0, t0, 1.0).v;
-    return clamped_root([&](double x) { return over(ph.end(x, 0.0, t0 - x, jn * x).v - vn); }, 0.0, t0 / 2.0, kTol);
-  };
-  {
-    const double lo = j_inf ? 1e-12 : 2.0 * std::sqrt(vn / jn);  // a jump, or a triangle at ±J
-    if (lo < 0.5) {
-      auto gap = [&](double t0) {
-        const double x = rise_for(t0);
-        return j_inf ? cruise_gap(t0, 0.0, 0.0, x) : cruise_gap(t0, x, 0.0, jn * x);
-      };
-      const auto root = find_root(gap, lo, 0.5, kTol);
-      if (!std::isnan(root.x)) {
-        const double t0 = root.x, x = rise_for(t0);
-        const double r = j_inf ? 0.0 : x, peak = j_inf ? x : jn * x;
-        if (peak <= an * kSlack) return accept(r, 0.0, t0 - r, peak);
-      }
-    }
+
+  // A cruise at vn from t0, without a plateau: for each t0 the rise reaches vn there, and
+  // 2p(t0) + vn(1 − 2t0) = 1. Nothing when the peak it needs is above A.
+  std::optional<OptimalShape> cruise_without_plateau() const noexcept {
+    const double lo = j_inf_ ? 1e-12 : 2.0 * std::sqrt(vn_ / jn_);  // a jump, or a triangle at ±J
+    if (!(lo < 0.5)) return std::nullopt;
+    auto gap = [&](double t0) {
+      const double x = rise_for(t0);
+      return j_inf_ ? cruise_gap(t0, 0.0, 0.0, x) : cruise_gap(t0, x, 0.0, jn_ * x);
+    };
+    const auto root = find_root(gap, lo, 0.5, kTol);
+    if (std::isnan(root.x)) return std::nullopt;
+    const double t0 = root.x, x = rise_for(t0);
+    const double r = j_inf_ ? 0.0 : x, peak = j_inf_ ? x : jn_ * x;
+    if (peak <= an_ * kSlack) return accept(r, 0.0, t0 - r, peak);
+    return std::nullopt;
   }
-  if (a_inf) return none;
+
   // With the plateau: its hold h reaches vn at t0 (v rises with h: the hold gains A per unit, the
   // shorter fall loses at most A/2).
-  auto hold_for = [&](double t0) {
-    return clamped_root([&](double x) { return over(ph.end(rho, x, t0 - rho - x, an).v - vn); }, 0.0, t0 - 2.0 * rho,
-                        kTol);
-  };
-  const double lo = vn / an + rho;  // rise, hold and a bang down at −J reach vn
-  if (!(lo < 0.5)) return none;
-  // ... up to where the fall from A alone reaches vn (later, the peak is below A: no plateau).
-  double hi = 0.5;
-  if (ph.end(rho, 0.0, 0.5 - rho, an).v > vn)
-    hi = clamped_root([&](double t0) { return over(ph.end(rho, 0.0, t0 - rho, an).v - vn); }, lo, 0.5, kTol);
-  const auto root = find_root([&](double t0) { return cruise_gap(t0, rho, hold_for(t0), an); }, lo, hi, kTol);
-  if (std::isnan(root.x)) return none;
-  const double t0 = root.x, h = hold_for(t0);
-  return accept(rho, h, t0 - rho - h, an);
+  OptimalShape cruise_with_plateau() const noexcept {
+    auto hold_for = [&](double t0) {
+      return clamped_root([&](double x) { return over(ph_.end(rho_, x, t0 - rho_ - x, an_).v - vn_); }, 0.0,
+                          t0 - 2.0 * rho_, kTol);
+    };
+    const double lo = vn_ / an_ + rho_;  // rise, hold and a bang down at −J reach vn
+    if (!(lo < 0.5)) return {};
+    // ... up to where the fall from A alone reaches vn (later, the peak is below A: no plateau).
+    double hi = 0.5;
+    if (ph_.end(rho_, 0.0, 0.5 - rho_, an_).v > vn_)
+      hi = clamped_root([&](double t0) { return over(ph_.end(rho_, 0.0, t0 - rho_, an_).v - vn_); }, lo, 0.5, kTol);
+    const auto root = find_root([&](double t0) { return cruise_gap(t0, rho_, hold_for(t0), an_); }, lo, hi, kTol);
+    if (std::isnan(root.x)) return {};
+    const double t0 = root.x, h = hold_for(t0);
+    return accept(rho_, h, t0 - rho_ - h, an_);
+  }
+
+ private:
+  static constexpr double kTol = 1e-15, kSlack = 1.0 + 1e-9;
+  static double over(double gap) noexcept { return std::isnan(gap) ? 1.0 : gap; }
+
+  OptimalShape accept(double r, double h, double d, double peak) const noexcept {
+    if (!(peak <= an_ * kSlack) || h < 0.0 || d < 0.0) return {};
+    const double t0 = r + h + d;
+    const FrictionPhase::End e = ph_.end(r, h, d, peak);
+    if (!(e.v <= vn_ * kSlack) || !(std::abs(2.0 * e.p + e.v * (1.0 - 2.0 * t0) - 1.0) <= 1e-9)) return {};
+    OptimalShape shape = ph_.assemble(r, h, d, peak);
+    const ShapeMetrics m = measure_shape(std::span(shape.pieces.data(), shape.count));
+    if (!(m.peak_velocity <= vn_ * kSlack && m.peak_acceleration <= an_ * kSlack && m.peak_jerk <= jn_ * kSlack))
+      return {};  // (an overshooting velocity above the limit: a structure not built here)
+    return shape;
+  }
+  double cruise_gap(double t0, double r, double h, double peak) const noexcept {
+    return over(2.0 * ph_.end(r, h, t0 - r - h, peak).p + vn_ * (1.0 - 2.0 * t0) - 1.0);
+  }
+  // Without a plateau: the rise r (or, without a jerk limit, the peak) that reaches vn at t0.
+  double rise_for(double t0) const noexcept {
+    if (j_inf_) return vn_ / ph_.end(0.0, 0.0, t0, 1.0).v;
+    return clamped_root([&](double x) { return over(ph_.end(x, 0.0, t0 - x, jn_ * x).v - vn_); }, 0.0, t0 / 2.0, kTol);
+  }
+
+  double vn_, an_, jn_;
+  FrictionPhase ph_;
+  bool j_inf_, a_inf_;
+  double rho_;  // the rise to the plateau
+};
+
+OptimalShape friction_general(double vn, double an, double jn, double kappa) noexcept {
+  const FrictionCases cases(vn, an, jn, kappa);
+  if (auto shape = cases.without_cruise()) return *shape;
+  if (!(vn > 1.0)) return {};
+  if (auto shape = cases.cruise_without_plateau()) return *shape;
+  if (std::isinf(an)) return {};
+  return cases.cruise_with_plateau();
 }
 
 }  // namespace

@@ -12,6 +12,7 @@
 //   before they count; after a loss only where the drive can have got to since its last sample.
 // Pure and allocation-free: CyclicDrive feeds it on the real-time path; tested on its own.
 
+#include <algorithm>
 #include <cstdint>
 
 #include "joule/drives/cia402.hpp"
@@ -93,6 +94,11 @@ class FeedbackTrust {
   double window() const noexcept;
   bool near(std::int32_t a, std::int32_t b, double limit) const noexcept;
   void accept(const Sample& s) noexcept;
+  Verdict take_untrusted(const Sample& s) noexcept;
+  Verdict take_jump(const Sample& s) noexcept;
+  Verdict take_state(const Sample& s) noexcept;
+  // How far apart two candidates may be and still agree.
+  double chain() const noexcept { return config_.max_step * std::max(config_.window_periods, 1U); }
   void step_from(const Sample& s) noexcept;
   void drop_candidate() noexcept;
 
