@@ -570,7 +570,6 @@ TEST_F(Jouled, kill_9_in_a_move_and_the_drive_stops_itself_when_the_master_heart
 // job with its socket). Timing is measured by scripts/measure-sync, never asserted here.
 TEST_F(Jouled, with_the_kernels_sync_moves_complete_another_producer_is_caught_and_the_sync_dies_with_jouled) {
   sync = "kernel";
-  sync_period_ms = "5";  // as the example robot has: the kernel's SYNC does not wait for a starved emulator
   ASSERT_NO_FATAL_FAILURE(start({{"a", 2, "csv"}}));
   const Json st = control->call({{"cmd", "status"}});
   ASSERT_EQ(st["sync"]["source"], "kernel (CAN_BCM)") << st.dump();
@@ -588,13 +587,15 @@ TEST_F(Jouled, with_the_kernels_sync_moves_complete_another_producer_is_caught_a
     syncs = std::stod(after) - std::stod(before);
   }
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - from).count();
-  EXPECT_GT(syncs, 50.0) << "a 5 ms SYNC for " << seconds << " s";
-  EXPECT_LT(syncs, seconds / 0.005 * 1.1 + 20);
-  const Json a = move({{"a", 6.0}}, {{"duration", 0.6}, {"profile", "s-curve"}});
+  EXPECT_GT(syncs, 50.0) << "a 2 ms SYNC for " << seconds << " s";
+  EXPECT_LT(syncs, seconds / 0.002 * 1.1 + 20);
+  // (2 s: a loaded user-mode-linux starves the SYNC-stepped emulator, and a fast move then ends
+  // its settling time before the drive is back on its target.)
+  const Json a = move({{"a", 6.0}}, {{"duration", 2.0}, {"profile", "s-curve"}});
   ASSERT_TRUE(a.value("ok", false)) << a.dump();
   EXPECT_EQ(a["records"][0]["result"], "completed") << a.dump();
-  EXPECT_NEAR(a["records"][0]["final_position_rad"].get<double>(), 6.0, 2e-3);
-  EXPECT_GT(control->call({{"cmd", "status"}})["sync"]["heard"].get<double>(), 100.0);  // 0.6 s of them at least
+  EXPECT_NEAR(a["records"][0]["final_position_rad"].get<double>(), 6.0, 2e-3) << a.dump();
+  EXPECT_GT(control->call({{"cmd", "status"}})["sync"]["heard"].get<double>(), 100.0);  // 2 s of them at least
 
   control->send_raw(
       Json{{"id", 8}, {"cmd", "move"}, {"targets", {{"a", 0.0}}}, {"duration", 20.0}, {"wait", true}}.dump() + "\n");

@@ -345,6 +345,10 @@ void VirtualDrive::supervise(TimePoint now) {
   }
 }
 
+void VirtualDrive::resumed_after_stall(TimePoint since, TimePoint now) noexcept {
+  if (master_armed_ && !master_lost_ && master_heard_ <= since) master_heard_ = now;
+}
+
 void VirtualDrive::poll(TimePoint now) {
   sdo_bus_.now = now;
   sdo_bus_.flush(now);

@@ -159,13 +159,22 @@ int run(joule::canopen::SocketCanBus& bus, std::vector<std::unique_ptr<joule::vd
         const std::string& energy_file) {
   joule::canopen::ReceivedFrame r;
   std::error_code ec;
+  // The loop wakes at least every millisecond; a gap longer than this one is the host not
+  // running the emulator (a loaded machine, a paused virtual machine), never the bus.
+  constexpr std::chrono::milliseconds kStall{100};
+  auto last = std::chrono::steady_clock::now();
   while (!g_stop) {
     bus.wait(std::chrono::milliseconds{1}, ec);
+    const auto woke = std::chrono::steady_clock::now();
     while (bus.receive(r, ec)) {
       const auto now = std::chrono::steady_clock::now();
       for (auto& d : drives) d->on_frame(r.frame, now);
     }
     const auto now = std::chrono::steady_clock::now();
+    if (woke - last > kStall) {
+      for (auto& d : drives) d->resumed_after_stall(last, now);
+    }
+    last = now;
     for (auto& d : drives) d->poll(now);
     if (g_dump) {
       g_dump = 0;
@@ -202,7 +211,11 @@ int main(int argc, char** argv) {
   std::signal(SIGTERM, on_signal);
   std::signal(SIGUSR1, on_signal);
   try {
-    joule::canopen::SocketCanBus bus(o.iface);
+    // A deep receive queue: what came while the host did not run the emulator is still heard
+    // (a real drive's controller takes every frame as it comes).
+    joule::canopen::SocketCanOptions bus_options;
+    bus_options.receive_buffer_bytes = 8 << 20;
+    joule::canopen::SocketCanBus bus(o.iface, bus_options);
     auto drives = start_drives(bus, o);
     std::fprintf(stderr, "joule-vdrive: %zu drive(s) on %s\n", drives.size(), o.iface.c_str());
     return run(bus, drives, o.energy_file);

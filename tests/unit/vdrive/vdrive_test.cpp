@@ -189,6 +189,44 @@ TEST(VdriveSupervision, a_lost_master_heartbeat_quick_stops_the_drive_on_its_own
   EXPECT_EQ(frames.front().substr(0, 10), "082#308111");  // EMCY 0x8130, error register communication
 }
 
+// The emulator's process not scheduled for a while (a loaded host) is not the master going
+// silent: it could hear nothing meanwhile, and its consumer counts from when it runs again. A
+// master that stays silent after that is still lost, one consumer time later.
+TEST(VdriveSupervision, a_stall_of_the_emulator_itself_does_not_lose_the_master) {
+  canopen::LoopbackNetwork net;
+  auto drive_bus = net.connect("drive");
+  auto master = net.connect("master");
+  VirtualDriveConfig config;
+  config.real_time = true;
+  VirtualDrive drive(*drive_bus, config);
+  using namespace std::chrono_literals;
+  VirtualDrive::TimePoint t{};
+  auto send = [&](const char* f) { drive.on_frame(canopen::parse_frame(f), t); };
+  auto emcys = [&] {
+    std::size_t n = 0;
+    canopen::ReceivedFrame r;
+    std::error_code ec;
+    while (master->receive(r, ec)) n += canopen::format_frame(r.frame).rfind("082#3081", 0) == 0 ? 1U : 0U;
+    return n;
+  };
+  drive.boot(t);
+  send("000#0102");
+  send("602#2316100164007F00");  // node 127's heartbeat within 100 ms
+  send("77F#05");
+  drive.poll(t);
+  emcys();
+  const auto since = t;
+  t += 500ms;  // not scheduled for half a second
+  drive.resumed_after_stall(since, t);
+  drive.poll(t);
+  t += 50ms;
+  drive.poll(t);
+  EXPECT_EQ(emcys(), 0U) << "the stall is not the master's";
+  t += 100ms;
+  drive.poll(t);
+  EXPECT_EQ(emcys(), 1U) << "silent a consumer time after the stall: lost";
+}
+
 TEST_F(VdriveUnit, profile_position_runs_the_new_setpoint_handshake_to_the_target) {
   drive.boot(t);
   exchange({"000#0102", "602#2F60600001000000"});  // pp

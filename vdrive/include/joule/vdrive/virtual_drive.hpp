@@ -94,6 +94,10 @@ class VirtualDrive {
   void on_frame(const canopen::Frame& frame, TimePoint now);
   // Heartbeats, event TPDOs, delayed SDO answers, timeouts.
   void poll(TimePoint now);
+  // The process hosting the drive was not scheduled from `since` to `now` (a real drive's
+  // controller never stops): it could hear nothing meanwhile, so its heartbeat consumer counts
+  // from `now` rather than blaming a master it could not hear. Called before poll().
+  void resumed_after_stall(TimePoint since, TimePoint now) noexcept;
 
   drives::State state() const noexcept { return state_; }
   const vdrive::MotorModel& motor() const noexcept { return servo_.motor(); }
