@@ -23,7 +23,7 @@ add_library(joule_daemon
   src/move_log.cpp
   src/metrics.cpp
   src/journal.cpp
-  src/startup.cpp
+  src/startup.cpp src/axis_setup.cpp
   src/daemon.cpp
   src/daemon_control.cpp
   src/jouled_log.cpp src/sdo_port.cpp src/brakes.cpp src/homing_coordinator.cpp src/move_tracker.cpp src/identification.cpp

@@ -8,8 +8,11 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
+#include <filesystem>
 #include <limits>
 #include <stdexcept>
 #include <thread>
@@ -27,9 +30,131 @@ constexpr auto kShutdownTimeout = std::chrono::seconds{10};
 
 }  // namespace
 
+Daemon::Daemon(config::Config config) : config_(std::move(config)) { log_.use_journal_if_connected(); }
+
+Daemon::~Daemon() {
+  if (plant_.rt) plant_.rt->stop();
+  if (signal_fd_ >= 0) ::close(signal_fd_);
+}
+
+int Daemon::run() {
+  for (const auto& w : config_.warnings) log_.log(Priority::kWarning, w);
+  // Signals are taken through a signalfd in the worker loop; the RT thread inherits the mask.
+  sigset_t mask;
+  sigemptyset(&mask);
+  sigaddset(&mask, SIGTERM);
+  sigaddset(&mask, SIGINT);
+  sigaddset(&mask, SIGHUP);
+  pthread_sigmask(SIG_BLOCK, &mask, nullptr);
+  signal_fd_ = ::signalfd(-1, &mask, SFD_NONBLOCK | SFD_CLOEXEC);
+  ::signal(SIGPIPE, SIG_IGN);
+
+  // Everything that can fail without the bus is checked before it is touched.
+  open_logs();
+  control_ = std::make_unique<ControlServer>(config_.control.socket, config_.control.mode, config_.control.group);
+  Startup(config_, log_, notify_, plant_, *this, [this] { make_components(); }).run();
+  AxisMask home_now = 0;  // homing: on_start, once every axis is enabled (the loop runs it)
+  for (std::size_t i = 0; i < config_.axes.size(); ++i) {
+    if (config_.axes[i].homing && config_.axes[i].homing->on_start) home_now |= AxisMask{1} << i;
+  }
+  if (home_now != 0) homing_->start(home_now, std::nullopt, nullptr, Clock::now());
+  std::string ready = std::to_string(config_.axes.size()) + " axes enabled";
+  for (std::size_t b = 0; b < config_.buses.size(); ++b) {
+    char one[200];
+    std::snprintf(one, sizeof one, "%s SYNC every %.3g ms on %s from %s", b == 0 ? "," : ";",
+                  std::chrono::duration<double, std::milli>(config_.buses[b].sync_period).count(),
+                  config_.buses[b].interface.c_str(),
+                  plant_.buses[b].kernel_sync ? "the kernel (CAN_BCM)" : "user space");
+    ready += one;
+  }
+  log_.log(Priority::kInfo, std::string("ready: ") + ready + ", control socket " + config_.control.socket,
+           with_id(message_id::kReady));
+  notify_.ready(ready);
+  loop();
+  return 0;
+}
+
+void Daemon::open_logs() {
+  make_directories(config_.log.directory);
+  moves_ = MoveLog(config_.log.directory + "/moves.jsonl");
+  moves_.open();
+  std::vector<std::string> interfaces;
+  for (const auto& b : config_.buses) interfaces.push_back(b.interface);
+  std::vector<std::string> names;
+  for (const auto& a : config_.axes) names.push_back(a.name);
+  metrics_ = std::make_unique<Metrics>(names, interfaces);
+  if (!config_.metrics.textfile.empty()) {
+    const std::string dir = std::filesystem::path(config_.metrics.textfile).parent_path().string();
+    if (::access(dir.c_str(), W_OK) != 0) {
+      throw std::runtime_error("metrics.textfile " + config_.metrics.textfile + ": cannot write into " + dir + ": " +
+                               std::strerror(errno) +
+                               " (create the directory and let jouled's user write there, e.g. node-exporter's "
+                               "textfile directory with group joule)");
+    }
+  }
+  if (config_.log.trace_csv) {
+    trace_csv_ = LogFile(config_.log.directory + "/trace.csv", trace_csv_header());
+    trace_csv_.open();
+  }
+  if (config_.log.trace_candump) {
+    trace_candump_ = LogFile(config_.log.directory + "/bus.log");
+    trace_candump_.open();
+  }
+}
+
+// The worker's components, each with the ports it talks through (after the machine: the cycle
+// is their command sink).
+void Daemon::make_components() {
+  brake_sdo_ = std::make_unique<SdoPort>(
+      kBrakeClient, [this](std::size_t axis) -> SdoJobQueue& { return sdo_jobs(axis); },
+      [this](std::size_t axis) { return static_cast<canopen::NodeId>(config_.axes[axis].node); });
+  brakes_ = std::make_unique<BrakeSequencer>(config_, *plant_.machine, *brake_sdo_, log_);
+  brake_sdo_->deliver_to([this](const SdoCompletion& done) { brakes_->written(done); });
+  homing_sdo_ = std::make_unique<SdoPort>(
+      kHomingClient, [this](std::size_t axis) -> SdoJobQueue& { return sdo_jobs(axis); },
+      [this](std::size_t axis) { return static_cast<canopen::NodeId>(config_.axes[axis].node); });
+  homing_ = std::make_unique<HomingCoordinator>(
+      config_, *plant_.machine, *homing_sdo_, log_, *brakes_,
+      [this](ClientId client, const Json& id, const Json& body) { control_service_->reply(client, id, body); });
+  tracker_ = std::make_unique<MoveTracker>(
+      config_, MoveTracker::Ports{*plant_.machine, log_, moves_, *metrics_,
+                                  [this](ClientId client, const Json& id, const Json& body) {
+                                    control_service_->reply(client, id, body);
+                                  },
+                                  [this](const Json& event) { control_service_->broadcast(event); }});
+  reconfigurer_ = std::make_unique<Reconfigurer>(
+      config_,
+      Reconfigurer::Ports{
+          *plant_.machine, log_,
+          [this](std::size_t axis, std::shared_ptr<Reconfigurer::Job> job) { start_setup(axis, std::move(job)); },
+          [this](std::size_t axis, const Configured& c) { apply_setup(config_, log_, plant_, axis, c); },
+          [this](std::size_t axis) {
+            const config::AxisConfig& a = config_.axes[axis];
+            (void)send_nmt(a.bus, canopen::NmtCommand::kStart, a.node);
+          }});
+  reporter_ = std::make_unique<EventReporter>(config_, log_, *metrics_,
+                                              [this](const Json& e) { control_service_->broadcast(e); });
+  identification_ = std::make_unique<Identification>(
+      config_, Identification::Ports{*plant_.machine, *plant_.machine, *plant_.machine, *tracker_, *brakes_, log_,
+                                     [this](ClientId client, const Json& id, const Json& body) {
+                                       control_service_->reply(client, id, body);
+                                     }});
+  tracker_->on_ended([this](std::uint32_t move, const std::vector<MoveRecord>& records, const std::string& refused) {
+    identification_->on_move_ended(move, records, refused);
+  });
+  homing_sdo_->deliver_to([this](const SdoCompletion& done) { homing_->written(done, Clock::now()); });
+  control_service_ = std::make_unique<ControlService>(
+      config_,
+      ControlService::Ports{*plant_.machine, *plant_.machine,
+                            [this](std::size_t bus) -> const Status& { return plant_.machine->bus_status(bus); }, *this,
+                            *brakes_, *homing_, *tracker_, *identification_, moves_, log_,
+                            [this](ClientId c, const std::string& line) { control_->send(c, line); },
+                            [this] { return stopping_; }, [this] { return plant_.rt && plant_.rt->realtime(); }});
+}
+
 std::error_code Daemon::send_nmt(std::size_t bus, canopen::NmtCommand command, unsigned node) {
-  if (machine_) machine_->cycle(bus).expect_own_nmt();  // the cycle hears it and must know it is jouled's
-  return buses_[bus].worker_bus->send(canopen::nmt_frame(command, static_cast<canopen::NodeId>(node)));
+  if (plant_.machine) plant_.machine->cycle(bus).expect_own_nmt();  // the cycle hears it and must know it is jouled's
+  return plant_.buses[bus].worker_bus->send(canopen::nmt_frame(command, static_cast<canopen::NodeId>(node)));
 }
 
 // A node that booted again is set up on a thread of its own with its own socket (reconfigurer.hpp).
@@ -38,7 +163,7 @@ void Daemon::start_setup(std::size_t axis, std::shared_ptr<Reconfigurer::Job> jo
   const config::AxisConfig& a = config_.axes[axis];
   std::unique_ptr<canopen::Bus> bus;
   try {
-    bus = open_bus(a.bus, false);
+    bus = open_bus(config_, plant_, a.bus, false);
     const std::array<canopen::Filter, 1> answers{
         canopen::Filter::standard(canopen::cob::sdo_tx(static_cast<canopen::NodeId>(a.node)))};
     if (auto ec = bus->set_filters(answers)) throw std::runtime_error("cannot set its CAN filter: " + ec.message());
@@ -61,11 +186,11 @@ void Daemon::start_setup(std::size_t axis, std::shared_ptr<Reconfigurer::Job> jo
 // The cycle's socket, as the cycle copied its counters: error-passive and bus-off episodes and
 // failed sends are named in the log (rate limited), not only counted in status.
 void Daemon::report_bus_health() {
-  (void)machine_->status();  // every bus's, as of now
-  for (std::size_t b = 0; b < buses_.size(); ++b) {
-    const canopen::BusStats& s = machine_->bus_status(b).bus_stats;
+  (void)plant_.machine->status();  // every bus's, as of now
+  for (std::size_t b = 0; b < plant_.buses.size(); ++b) {
+    const canopen::BusStats& s = plant_.machine->bus_status(b).bus_stats;
     const std::string& bus = config_.buses[b].interface;
-    canopen::BusStats& seen = buses_[b].seen;
+    canopen::BusStats& seen = plant_.buses[b].seen;
     if (s.error_passive > seen.error_passive) {
       log_.limited(Priority::kWarning, "passive " + bus,
                    bus + ": the CAN controller is error-passive (" + std::to_string(s.error_passive) +
@@ -88,17 +213,17 @@ void Daemon::loop() {
   while (!stopped_) {
     fds.clear();
     fds.push_back({signal_fd_, POLLIN, 0});
-    for (const BusLink& b : buses_) {
+    for (const BusLink& b : plant_.buses) {
       fds.push_back({b.worker_bus->native_handle(), POLLIN, 0});
       if (b.trace) fds.push_back({b.trace->native_handle(), POLLIN, 0});
     }
     control_->add_pollfds(fds);
     (void)::poll(fds.data(), fds.size(), static_cast<int>(kLoopTick.count()));
     if (fds[0].revents) handle_signals();
-    for (BusLink& b : buses_) b.worker->process(Clock::now());
+    for (BusLink& b : plant_.buses) b.worker->process(Clock::now());
     run_sdo_jobs();
-    brakes_->update(machine_->status(), Clock::now());
-    homing_->update(machine_->status(), Clock::now(), stopping_);
+    brakes_->update(plant_.machine->status(), Clock::now());
+    homing_->update(plant_.machine->status(), Clock::now(), stopping_);
     control_->handle(fds, *control_service_);
     handle_events();
     if (!stopping_) reconfigurer_->update(Clock::now());
@@ -107,12 +232,12 @@ void Daemon::loop() {
     control_service_->update(Clock::now());
     update_notify();
     write_metrics(false);
-    if (stopping_ && (machine_->shutdown_complete() || Clock::now() > stop_deadline_)) {
+    if (stopping_ && (plant_.machine->shutdown_complete() || Clock::now() > stop_deadline_)) {
       handle_events();
       stopped_ = true;
     }
   }
-  rt_->stop();
+  plant_.rt->stop();
   // A setup still running on its thread uses the bus (the simulated one lives in this object):
   // given a bounded time to end.
   for (int i = 0; i < 300 && reconfigurer_->running(); ++i) ::usleep(10000);
@@ -123,7 +248,7 @@ void Daemon::loop() {
   trace_csv_.close();
   trace_candump_.close();
   write_metrics(true);  // the final counts
-  if (machine_->shutdown_complete()) {
+  if (plant_.machine->shutdown_complete()) {
     log_.log(Priority::kInfo, "stopped: drives disabled", with_id(message_id::kStopped));
   } else {
     log_.log(Priority::kError,
@@ -138,7 +263,7 @@ void Daemon::write_metrics(bool now) {
   const auto t = Clock::now();
   if (!now && t < next_metrics_) return;
   next_metrics_ = t + config_.metrics.period;
-  if (const std::error_code ec = metrics_->write(config_.metrics.textfile, machine_->status(), bus_statuses())) {
+  if (const std::error_code ec = metrics_->write(config_.metrics.textfile, plant_.machine->status(), bus_statuses())) {
     log_.limited(Priority::kWarning, "metrics",
                  "cannot write the metrics to " + config_.metrics.textfile + ": " + ec.message() +
                      " (jouled needs write access to its directory: a temporary file is renamed over it)",
@@ -148,7 +273,7 @@ void Daemon::write_metrics(bool now) {
 
 std::vector<const Status*> Daemon::bus_statuses() const {
   std::vector<const Status*> out;
-  for (std::size_t b = 0; b < buses_.size(); ++b) out.push_back(&machine_->bus_status(b));
+  for (std::size_t b = 0; b < plant_.buses.size(); ++b) out.push_back(&plant_.machine->bus_status(b));
   return out;
 }
 
@@ -168,14 +293,14 @@ void Daemon::handle_signals() {
       log_.log(Priority::kInfo, "stopping: ramping moving axes down and disabling the drives",
                with_id(message_id::kStopping));
       // Axes with a brake come to rest and are held until it has engaged; then all are disabled.
-      stop_deadline_ = brakes_->begin_shutdown(machine_->status(), Clock::now()) + kShutdownTimeout;
+      stop_deadline_ = brakes_->begin_shutdown(plant_.machine->status(), Clock::now()) + kShutdownTimeout;
     }
   }
 }
 
 void Daemon::update_notify() {
   notify_.flush();
-  const Status& s = machine_->status();
+  const Status& s = plant_.machine->status();
   const auto now = Clock::now();
   if (const auto interval = notify_.watchdog_interval()) {
     // WATCHDOG=1 only while the cycle makes progress: a stuck RT thread lets systemd restart us.
@@ -213,7 +338,7 @@ void Daemon::drain_traces() {
   constexpr std::size_t kFramesPerPass = 1024;
   TraceSample t;
   std::string lines;
-  for (std::size_t n = 0; n < kSamplesPerPass && machine_->next_trace(t); ++n) {
+  for (std::size_t n = 0; n < kSamplesPerPass && plant_.machine->next_trace(t); ++n) {
     identification_->on_sample(t);
     if (!trace_csv_.is_open()) continue;
     if (!lines.empty()) lines += '\n';
@@ -223,10 +348,10 @@ void Daemon::drain_traces() {
   std::array<canopen::ReceivedFrame, 64> batch;
   lines.clear();
   std::error_code ec;
-  for (std::size_t b = 0; b < buses_.size(); ++b) {
-    if (!buses_[b].trace) continue;
+  for (std::size_t b = 0; b < plant_.buses.size(); ++b) {
+    if (!plant_.buses[b].trace) continue;
     for (std::size_t total = 0; total < kFramesPerPass;) {
-      const std::size_t got = buses_[b].trace->receive_batch(batch, ec);
+      const std::size_t got = plant_.buses[b].trace->receive_batch(batch, ec);
       for (std::size_t k = 0; k < got; ++k) {
         canopen::LogEntry e;
         e.timestamp = batch[k].timestamp;
@@ -245,12 +370,12 @@ void Daemon::drain_traces() {
 void Daemon::handle_events() {
   Event e;
   // Bounded per pass: a flood of events (EMCYs, rejected feedback) leaves the loop its signals.
-  for (int n = 0; n < 4096 && machine_->next_event(e); ++n) handle_event(e);
+  for (int n = 0; n < 4096 && plant_.machine->next_event(e); ++n) handle_event(e);
 }
 
 void Daemon::handle_event(const Event& e) {
   switch (e.type) {
-    case Event::Type::kMoveFinished: tracker_->on_finished(e, machine_->status()); break;
+    case Event::Type::kMoveFinished: tracker_->on_finished(e, plant_.machine->status()); break;
     case Event::Type::kMoveRefused: tracker_->on_refused(e); break;
     case Event::Type::kBooted:
       if (stopping_) break;

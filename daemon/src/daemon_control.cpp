@@ -4,21 +4,21 @@
 
 namespace joule::daemon {
 
-bool Daemon::has_node(std::size_t bus, canopen::NodeId node) const { return buses_[bus].worker->has_node(node); }
+bool Daemon::has_node(std::size_t bus, canopen::NodeId node) const { return plant_.buses[bus].worker->has_node(node); }
 
 void Daemon::queue_sdo(std::size_t bus, ClientId client, const Json& id, const protocol::SdoRequest& request) {
-  buses_[bus].sdo_jobs.push(client, id, request);
+  plant_.buses[bus].sdo_jobs.push(client, id, request);
   run_sdo_jobs();
 }
 
 void Daemon::drop_client(ClientId client) {
-  for (BusLink& b : buses_) b.sdo_jobs.drop_client(client);
+  for (BusLink& b : plant_.buses) b.sdo_jobs.drop_client(client);
 }
 
 void Daemon::run_sdo_jobs() {
   for (std::size_t b = 0; b < config_.buses.size(); ++b) {
-    buses_[b].sdo_jobs.run(
-        *buses_[b].worker, [this, b](canopen::NodeId node) { return reconfigurer_->busy(b, node); }, Clock::now(),
+    plant_.buses[b].sdo_jobs.run(
+        *plant_.buses[b].worker, [this, b](canopen::NodeId node) { return reconfigurer_->busy(b, node); }, Clock::now(),
         [this](ClientId client, const Json& id, const Json& body) {
           if (client == kBrakeClient) {
             brake_sdo_->completed(id, body);

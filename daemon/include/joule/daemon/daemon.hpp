@@ -1,7 +1,7 @@
 #pragma once
-// jouled: start-up (startup.cpp: on every bus at once, boot-up of every configured node, with NMT
-// reset and one retry; drive setup over SDO; NMT start; each bus's cycle in one Machine and one
-// real-time thread; enabling), then the worker loop
+// jouled: start-up (Startup, startup.hpp: on every bus at once, boot-up of every configured node,
+// with NMT reset and one retry; drive setup over SDO; NMT start; each bus's cycle in one Machine and
+// one real-time thread; enabling), then the worker loop
 // (daemon.cpp: the cycle's events, faults, lost and recovered nodes, the traces, systemd
 // notification) and the control socket's requests (daemon_control.cpp, parsed by
 // control_protocol.hpp), with the SDO job queue (sdo_jobs.hpp) and the move records
@@ -47,26 +47,11 @@
 #include "joule/daemon/sdo_jobs.hpp"
 #include "joule/daemon/sdo_port.hpp"
 #include "joule/daemon/simulation.hpp"
+#include "joule/daemon/startup.hpp"
 #include "joule/daemon/watchers.hpp"
 #include "joule/profiles/identify.hpp"
 
 namespace joule::daemon {
-
-// Drive setup over SDO on `bus` (blocking): mapping, heartbeats, units, the notes to log. It
-// touches nothing of the daemon's, so that a node that booted again is set up on its own thread.
-// Throws std::runtime_error naming the axis.
-Configured setup_axis(canopen::Bus& bus, const config::AxisConfig& axis, const config::BusConfig& bus_config);
-
-// The axis's homing parameters in the drive's units (0x6098, 0x6099, 0x609A, 0x607C).
-drives::HomingSetup homing_setup(const config::AxisConfig& axis);
-
-// The cycle's view of an axis, from its configuration and what its setup found: the one place
-// AxisSetup is filled.
-AxisSetup axis_setup(const config::AxisConfig& axis, const drives::DriveUnits& units,
-                     drives::CurrentFeedback current_feedback, bool quick_stop = true);
-// The drive's quick stop deceleration (axis side, rad/s²): quick_stop.deceleration, else the
-// axis's acceleration limit (0: neither, the drive's own is left).
-double quick_stop_deceleration(const config::AxisConfig& axis) noexcept;
 
 class Daemon final : private BusPort {
  public:
@@ -79,16 +64,8 @@ class Daemon final : private BusPort {
   using Clock = std::chrono::steady_clock;
   using Json = nlohmann::json;
 
-  // start-up
+  // start-up: the logs, then Startup (startup.hpp) builds the plant
   void open_logs();
-  void open_buses();
-  void start_cycle();  // every bus's cycle and SYNC, the workers' masters and the real-time thread
-  void wait_for_boot();
-  void configure(std::size_t axis);
-  void apply(std::size_t axis, const Configured& configured);
-  // An endpoint on bus `bus`: a SocketCAN socket on its interface, or one on its simulated network.
-  std::unique_ptr<canopen::Bus> open_bus(std::size_t bus, bool realtime) const;
-  void enable_all();
   // the loop
   void loop();
   void handle_events();
@@ -105,33 +82,16 @@ class Daemon final : private BusPort {
   bool has_node(std::size_t bus, canopen::NodeId node) const override;
   void queue_sdo(std::size_t bus, ClientId client, const Json& id, const protocol::SdoRequest& request) override;
   void drop_client(ClientId client) override;
-  // Before jouled sends anything: another master's SYNC, NMT, SDO requests or heartbeat on
-  // the bus make it refuse to start.
-  void listen_for_other_masters();
   void report_bus_health();
 
   config::Config config_;
   JouledLog log_{config_};
   Notifier notify_;
   std::unique_ptr<ControlServer> control_;
-  // One CAN bus: its sockets, its worker's master (SDO), its SYNC and the clients' SDO jobs.
-  struct BusLink {
-    std::unique_ptr<Simulation> simulation;  // interface: sim (before the sockets that use it)
-    std::unique_ptr<canopen::Bus> rt;
-    std::unique_ptr<canopen::Bus> worker_bus;
-    std::unique_ptr<canopen::Bus> trace;
-    std::unique_ptr<canopen::Master> worker;
-    std::unique_ptr<canopen::KernelSync> kernel_sync;  // before the cycle: the RT thread uses it
-    canopen::BusStats seen{};                          // the health last reported
-    SdoJobQueue sdo_jobs;
-  };
-  std::vector<BusLink> buses_;
-  std::unique_ptr<Machine> machine_;  // every bus's cycle (after the sockets they use)
-  std::unique_ptr<RealtimeThread> rt_;
+  Plant plant_;  // the buses, every bus's cycle, the real-time thread, what each drive's setup found
   std::size_t bus_of(std::size_t axis) const { return config_.axes[axis].bus; }
   const config::BusConfig& bus_config(std::size_t axis) const { return config_.buses[bus_of(axis)]; }
-  SdoJobQueue& sdo_jobs(std::size_t axis) { return buses_[bus_of(axis)].sdo_jobs; }
-  std::vector<Configured> drives_;  // per axis: what its drive's setup found
+  SdoJobQueue& sdo_jobs(std::size_t axis) { return plant_.buses[bus_of(axis)].sdo_jobs; }
   MoveLog moves_;
   LogFile trace_csv_, trace_candump_;
   // Holding brakes, their SDO writes under a client id of their own.
