@@ -52,7 +52,7 @@ int Daemon::run() {
   // Everything that can fail without the bus is checked before it is touched.
   open_logs();
   control_ = std::make_unique<ControlServer>(config_.control.socket, config_.control.mode, config_.control.group);
-  Startup(config_, log_, notify_, plant_, *this, [this] { make_components(); }).run();
+  Startup(config_, log_, service_.notifier(), plant_, *this, [this] { make_components(); }).run();
   AxisMask home_now = 0;  // homing: on_start, once every axis is enabled (the loop runs it)
   for (std::size_t i = 0; i < config_.axes.size(); ++i) {
     if (config_.axes[i].homing && config_.axes[i].homing->on_start) home_now |= AxisMask{1} << i;
@@ -69,7 +69,7 @@ int Daemon::run() {
   }
   log_.log(Priority::kInfo, std::string("ready: ") + ready + ", control socket " + config_.control.socket,
            with_id(message_id::kReady));
-  notify_.ready(ready);
+  service_.notifier().ready(ready);
   loop();
   return 0;
 }
@@ -230,7 +230,7 @@ void Daemon::loop() {
     report_bus_health();
     drain_traces();
     control_service_->update(Clock::now());
-    update_notify();
+    service_.update(plant_.machine->status(), config_.axes.size(), Clock::now(), stopping_);
     write_metrics(false);
     if (stopping_ && (plant_.machine->shutdown_complete() || Clock::now() > stop_deadline_)) {
       handle_events();
@@ -289,45 +289,13 @@ void Daemon::handle_signals() {
       stopping_ = true;
       stop_deadline_ = Clock::now() + kShutdownTimeout;
       identification_->abort("jouled is stopping");
-      notify_.stopping("ramping down and disabling the drives");
+      service_.notifier().stopping("ramping down and disabling the drives");
       log_.log(Priority::kInfo, "stopping: ramping moving axes down and disabling the drives",
                with_id(message_id::kStopping));
       // Axes with a brake come to rest and are held until it has engaged; then all are disabled.
       stop_deadline_ = brakes_->begin_shutdown(plant_.machine->status(), Clock::now()) + kShutdownTimeout;
     }
   }
-}
-
-void Daemon::update_notify() {
-  notify_.flush();
-  const Status& s = plant_.machine->status();
-  const auto now = Clock::now();
-  if (const auto interval = notify_.watchdog_interval()) {
-    // WATCHDOG=1 only while the cycle makes progress: a stuck RT thread lets systemd restart us.
-    if (now - last_watchdog_ >= *interval && s.cycle != watchdog_cycle_) {
-      notify_.watchdog();
-      last_watchdog_ = now;
-      watchdog_cycle_ = s.cycle;
-    }
-  }
-  if (now < next_status_ || stopping_) return;
-  next_status_ = now + std::chrono::seconds{1};
-  unsigned enabled = 0, moving = 0, faults = 0, lost = 0, unhomed = 0;
-  for (std::size_t i = 0; i < config_.axes.size(); ++i) {
-    const AxisStatus& a = s.axes[i];
-    enabled += a.state == drives::State::kOperationEnabled;
-    moving += a.phase != Phase::kHolding;
-    faults += a.state == drives::State::kFault;
-    lost += a.lost;
-    unhomed += !a.homed;
-  }
-  char b[220];
-  std::snprintf(b, sizeof b,
-                "%u/%zu axes enabled, %u moving, %u fault, %u lost, %u not homed; worst latency %lld us, %llu overruns",
-                enabled, config_.axes.size(), moving, faults, lost, unhomed,
-                static_cast<long long>(s.stats.worst_latency_ns / 1000),
-                static_cast<unsigned long long>(s.stats.overruns));
-  notify_.status(b);
 }
 
 // Bounded per pass of the loop: a bus busier than the trace can be written (a slow disk, a slow

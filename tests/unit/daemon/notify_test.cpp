@@ -2,6 +2,7 @@
 // it: the messages byte for byte, the abstract namespace, and that a manager that does not read
 // never blocks the daemon and still gets READY and the newest status once it reads again.
 #include "joule/daemon/notify.hpp"
+#include "joule/daemon/service_status.hpp"
 
 #include <gtest/gtest.h>
 #include <sys/socket.h>
@@ -93,6 +94,39 @@ TEST(Notify, does_nothing_without_a_notify_socket) {
   n.ready("x");
   EXPECT_TRUE(n.flush());
   EXPECT_FALSE(Notifier("relative/path").enabled());  // sd_notify accepts only absolute or '@' names
+}
+
+// The worker's cadence: WATCHDOG=1 at the interval only while the cycle makes progress (a stuck
+// real-time thread is left to systemd), a STATUS= line once a second with the axes' counts, and
+// none while stopping.
+TEST(ServiceStatus, the_watchdog_follows_the_cycle_and_the_status_comes_once_a_second) {
+  using namespace std::chrono_literals;
+  const std::string path = socket_path("s");
+  Manager m(path);
+  ServiceStatus service(path, std::chrono::microseconds{500'000});
+  Status s{};
+  s.axes[0].state = drives::State::kOperationEnabled;
+  s.axes[0].phase = Phase::kMoving;
+  s.axes[1].lost = true;
+  s.stats.worst_latency_ns = 123'000;
+  const ServiceStatus::Clock::time_point t0{std::chrono::seconds{100}};
+  s.cycle = 1;
+  service.update(s, 2, t0, false);
+  EXPECT_EQ(m.received(), (std::vector<std::string>{
+                              "WATCHDOG=1",
+                              "STATUS=1/2 axes enabled, 1 moving, 0 fault, 1 lost, 0 not homed; worst latency 123 us, "
+                              "0 overruns"}));
+  service.update(s, 2, t0 + 600ms, false);  // the cycle did not move on: no watchdog
+  EXPECT_TRUE(m.received().empty());
+  s.cycle = 2;
+  s.axes[0].phase = Phase::kHolding;
+  service.update(s, 2, t0 + 700ms, false);
+  EXPECT_EQ(m.received(), std::vector<std::string>{"WATCHDOG=1"});
+  service.update(s, 2, t0 + 1100ms, true);  // stopping: the STOPPING line stands
+  EXPECT_TRUE(m.received().empty());
+  service.update(s, 2, t0 + 1100ms, false);
+  EXPECT_EQ(m.received(), (std::vector<std::string>{"STATUS=1/2 axes enabled, 0 moving, 0 fault, 1 lost, 0 not "
+                                                    "homed; worst latency 123 us, 0 overruns"}));
 }
 
 }  // namespace

@@ -46,6 +46,7 @@
 #include "joule/daemon/rt_thread.hpp"
 #include "joule/daemon/sdo_jobs.hpp"
 #include "joule/daemon/sdo_port.hpp"
+#include "joule/daemon/service_status.hpp"
 #include "joule/daemon/simulation.hpp"
 #include "joule/daemon/startup.hpp"
 #include "joule/daemon/watchers.hpp"
@@ -73,7 +74,6 @@ class Daemon final : private BusPort {
   void run_sdo_jobs();
   void drain_traces();
   void handle_signals();
-  void update_notify();
   // Each bus's status as of the machine's last status().
   std::vector<const Status*> bus_statuses() const;
   // Every NMT command jouled sends, so that the bus's cycle can tell it from another master's.
@@ -86,7 +86,7 @@ class Daemon final : private BusPort {
 
   config::Config config_;
   JouledLog log_{config_};
-  Notifier notify_;
+  ServiceStatus service_;  // what systemd hears: READY, STATUS, WATCHDOG, STOPPING
   std::unique_ptr<ControlServer> control_;
   Plant plant_;  // the buses, every bus's cycle, the real-time thread, what each drive's setup found
   std::size_t bus_of(std::size_t axis) const { return config_.axes[axis].bus; }
@@ -116,9 +116,6 @@ class Daemon final : private BusPort {
   bool stopping_ = false;
   bool stopped_ = false;
   Clock::time_point stop_deadline_{};
-  Clock::time_point last_watchdog_{};
-  std::uint64_t watchdog_cycle_ = 0;
-  Clock::time_point next_status_{};
 };
 
 }  // namespace joule::daemon
