@@ -92,14 +92,7 @@ void Daemon::open_logs() {
                                "textfile directory with group joule)");
     }
   }
-  if (config_.log.trace_csv) {
-    trace_csv_ = LogFile(config_.log.directory + "/trace.csv", trace_csv_header());
-    trace_csv_.open();
-  }
-  if (config_.log.trace_candump) {
-    trace_candump_ = LogFile(config_.log.directory + "/bus.log");
-    trace_candump_.open();
-  }
+  traces_.open();
 }
 
 // The worker's components, each with the ports it talks through (after the machine: the cycle
@@ -245,8 +238,7 @@ void Daemon::loop() {
   drain_traces();
   tracker_->abandon("jouled stopped before the move ended");
   moves_.close();
-  trace_csv_.close();
-  trace_candump_.close();
+  traces_.close();
   write_metrics(true);  // the final counts
   if (plant_.machine->shutdown_complete()) {
     log_.log(Priority::kInfo, "stopped: drives disabled", with_id(message_id::kStopped));
@@ -282,8 +274,7 @@ void Daemon::handle_signals() {
   while (::read(signal_fd_, &si, sizeof si) == static_cast<ssize_t>(sizeof si)) {
     if (si.ssi_signo == SIGHUP) {
       moves_.reopen();
-      if (trace_csv_.is_open()) trace_csv_.reopen();
-      if (trace_candump_.is_open()) trace_candump_.reopen();
+      traces_.reopen();
       log_.log(Priority::kInfo, "SIGHUP: logs reopened");
     } else if (!stopping_) {
       stopping_ = true;
@@ -298,41 +289,12 @@ void Daemon::handle_signals() {
   }
 }
 
-// Bounded per pass of the loop: a bus busier than the trace can be written (a slow disk, a slow
-// CPU) must not keep the loop from signals and clients. What the trace socket cannot hold, the
-// kernel drops; what the cycle's trace queue cannot, the cycle counts (trace_dropped).
 void Daemon::drain_traces() {
-  constexpr std::size_t kSamplesPerPass = 4096;
-  constexpr std::size_t kFramesPerPass = 1024;
-  TraceSample t;
-  std::string lines;
-  for (std::size_t n = 0; n < kSamplesPerPass && plant_.machine->next_trace(t); ++n) {
-    identification_->on_sample(t);
-    if (!trace_csv_.is_open()) continue;
-    if (!lines.empty()) lines += '\n';
-    lines += trace_csv_row(t, config_.axes[t.axis].name);
-  }
-  if (!lines.empty()) (void)trace_csv_.write(lines);  // a failure keeps the lines (LogFile holds them)
-  std::array<canopen::ReceivedFrame, 64> batch;
-  lines.clear();
-  std::error_code ec;
-  for (std::size_t b = 0; b < plant_.buses.size(); ++b) {
-    if (!plant_.buses[b].trace) continue;
-    for (std::size_t total = 0; total < kFramesPerPass;) {
-      const std::size_t got = plant_.buses[b].trace->receive_batch(batch, ec);
-      for (std::size_t k = 0; k < got; ++k) {
-        canopen::LogEntry e;
-        e.timestamp = batch[k].timestamp;
-        e.interface = config_.buses[b].interface;
-        e.frame = batch[k].frame;
-        if (!lines.empty()) lines += '\n';
-        lines += canopen::format_log_line(e);
-      }
-      total += got;
-      if (got < batch.size()) break;
-    }
-  }
-  if (!lines.empty()) (void)trace_candump_.write(lines);
+  std::array<canopen::Bus*, config::kMaxBuses> sockets{};
+  for (std::size_t b = 0; b < plant_.buses.size() && b < sockets.size(); ++b) sockets[b] = plant_.buses[b].trace.get();
+  traces_.drain([this](TraceSample& t) { return plant_.machine->next_trace(t); },
+                [this](const TraceSample& t) { identification_->on_sample(t); },
+                std::span<canopen::Bus* const>(sockets.data(), std::min(plant_.buses.size(), sockets.size())));
 }
 
 void Daemon::handle_events() {

@@ -49,6 +49,7 @@
 #include "joule/daemon/service_status.hpp"
 #include "joule/daemon/simulation.hpp"
 #include "joule/daemon/startup.hpp"
+#include "joule/daemon/trace_writer.hpp"
 #include "joule/daemon/watchers.hpp"
 #include "joule/profiles/identify.hpp"
 
@@ -93,7 +94,7 @@ class Daemon final : private BusPort {
   const config::BusConfig& bus_config(std::size_t axis) const { return config_.buses[bus_of(axis)]; }
   SdoJobQueue& sdo_jobs(std::size_t axis) { return plant_.buses[bus_of(axis)].sdo_jobs; }
   MoveLog moves_;
-  LogFile trace_csv_, trace_candump_;
+  TraceWriter traces_{config_};
   // Holding brakes, their SDO writes under a client id of their own.
   static constexpr ClientId kBrakeClient = ~ClientId{0};
   std::unique_ptr<SdoPort> brake_sdo_;
