@@ -39,7 +39,8 @@ TEST(TraceWriter, samples_and_frames_are_written_in_bounded_passes) {
   auto sender = net.connect("drive");
   auto trace = net.connect("trace");
   const std::size_t frames = TraceWriter::kFramesPerPass + 10;
-  for (std::size_t k = 0; k < frames; ++k) (void)sender->send(canopen::Frame::data(0x182, std::array<std::uint8_t, 1>{7}));
+  for (std::size_t k = 0; k < frames; ++k)
+    (void)sender->send(canopen::Frame::data(0x182, std::array<std::uint8_t, 1>{7}));
   std::uint64_t left = TraceWriter::kSamplesPerPass + 5;
   std::size_t handed = 0;
   auto next = [&](TraceSample& t) {
@@ -49,10 +50,12 @@ TEST(TraceWriter, samples_and_frames_are_written_in_bounded_passes) {
     return true;
   };
   std::array<canopen::Bus*, 1> sockets{trace.get()};
-  w.drain(next, [&](const TraceSample&) { ++handed; }, sockets);
+  w.drain(
+      next, [&](const TraceSample&) { ++handed; }, sockets);
   EXPECT_EQ(handed, TraceWriter::kSamplesPerPass) << "one pass is bounded";
   EXPECT_EQ(left, 5U);
-  w.drain(next, [&](const TraceSample&) { ++handed; }, sockets);
+  w.drain(
+      next, [&](const TraceSample&) { ++handed; }, sockets);
   EXPECT_EQ(handed, TraceWriter::kSamplesPerPass + 5);
   w.close();
   const auto csv = lines_of(c.log.directory + "/trace.csv");

@@ -131,26 +131,34 @@ TEST_F(VdriveUnit, is_enabled_by_hand_faults_on_request_with_its_emcy_and_resets
   EXPECT_EQ(reset.back(), "082#0000000000000000");  // error reset EMCY
 }
 
-// The master's heartbeat consumed (0x1016): when it stops, EMCY 0x8130 and the reaction of
-// 0x6007, here quick stop, on the drive's own clock: a CSV axis told to run at 2 turns/s, whose
-// master then died, ramps to rest by itself.
-TEST(VdriveSupervision, a_lost_master_heartbeat_quick_stops_the_drive_on_its_own_clock) {
-  canopen::LoopbackNetwork net;
-  auto drive_bus = net.connect("drive");
-  auto master = net.connect("master");
-  VirtualDriveConfig config;
-  config.real_time = true;
-  VirtualDrive drive(*drive_bus, config);
-  using namespace std::chrono_literals;
-  VirtualDrive::TimePoint t{};
-  auto send = [&](const char* f) { drive.on_frame(canopen::parse_frame(f), t); };
-  auto drain = [&] {
+// A real-time drive (its own clock) on a loopback bus, with the master's side of it.
+class VdriveSupervision : public ::testing::Test {
+ protected:
+  static VirtualDriveConfig on_its_own_clock() {
+    VirtualDriveConfig config;
+    config.real_time = true;
+    return config;
+  }
+  void send(const char* f) { drive.on_frame(canopen::parse_frame(f), t); }
+  std::vector<std::string> drain() {
     std::vector<std::string> out;
     canopen::ReceivedFrame r;
     std::error_code ec;
     while (master->receive(r, ec)) out.push_back(canopen::format_frame(r.frame));
     return out;
-  };
+  }
+  canopen::LoopbackNetwork net;
+  std::unique_ptr<canopen::LoopbackBus> drive_bus = net.connect("drive");
+  std::unique_ptr<canopen::LoopbackBus> master = net.connect("master");
+  VirtualDrive drive{*drive_bus, on_its_own_clock()};
+  VirtualDrive::TimePoint t{};
+};
+
+// The master's heartbeat consumed (0x1016): when it stops, EMCY 0x8130 and the reaction of
+// 0x6007, here quick stop, on the drive's own clock: a CSV axis told to run at 2 turns/s, whose
+// master then died, ramps to rest by itself.
+TEST_F(VdriveSupervision, a_lost_master_heartbeat_quick_stops_the_drive_on_its_own_clock) {
+  using namespace std::chrono_literals;
   drive.boot(t);
   send("000#0102");
   send("602#2B07600003000000");  // 0x6007 = 3: quick stop
@@ -192,21 +200,11 @@ TEST(VdriveSupervision, a_lost_master_heartbeat_quick_stops_the_drive_on_its_own
 // The emulator's process not scheduled for a while (a loaded host) is not the master going
 // silent: it could hear nothing meanwhile, and its consumer counts from when it runs again. A
 // master that stays silent after that is still lost, one consumer time later.
-TEST(VdriveSupervision, a_stall_of_the_emulator_itself_does_not_lose_the_master) {
-  canopen::LoopbackNetwork net;
-  auto drive_bus = net.connect("drive");
-  auto master = net.connect("master");
-  VirtualDriveConfig config;
-  config.real_time = true;
-  VirtualDrive drive(*drive_bus, config);
+TEST_F(VdriveSupervision, a_stall_of_the_emulator_itself_does_not_lose_the_master) {
   using namespace std::chrono_literals;
-  VirtualDrive::TimePoint t{};
-  auto send = [&](const char* f) { drive.on_frame(canopen::parse_frame(f), t); };
   auto emcys = [&] {
     std::size_t n = 0;
-    canopen::ReceivedFrame r;
-    std::error_code ec;
-    while (master->receive(r, ec)) n += canopen::format_frame(r.frame).rfind("082#3081", 0) == 0 ? 1U : 0U;
+    for (const std::string& f : drain()) n += f.rfind("082#3081", 0) == 0 ? 1U : 0U;
     return n;
   };
   drive.boot(t);
