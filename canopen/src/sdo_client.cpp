@@ -48,6 +48,22 @@ std::uint16_t sdo_block_crc(std::span<const std::uint8_t> data, std::uint16_t cr
   return crc;
 }
 
+std::optional<SdoAbort> sdo_block_ack_error(const Frame& ack, std::uint8_t sent) noexcept {
+  if (ack[1] > sent) return SdoAbort::kInvalidSequenceNumber;
+  if (ack[2] < 1 || ack[2] > 127) return SdoAbort::kInvalidBlockSize;
+  return std::nullopt;
+}
+
+SdoBlockEnd sdo_block_end(std::span<const std::uint8_t> data, bool with_crc) noexcept {
+  const std::size_t tail = data.size() % 7;
+  SdoBlockEnd end;
+  end.unused = static_cast<std::uint8_t>(data.empty() ? 7 : (tail == 0 ? 0 : 7 - tail));
+  const std::uint16_t crc = with_crc ? sdo_block_crc(data) : 0;
+  end.rest[0] = static_cast<std::uint8_t>(crc);
+  end.rest[1] = static_cast<std::uint8_t>(crc >> 8);
+  return end;
+}
+
 SdoClient::SdoClient(Bus& bus, NodeId server, const SdoConfig& config) : bus_(bus), server_(server), config_(config) {}
 
 std::error_code SdoClient::send(std::uint8_t command, std::span<const std::uint8_t, 7> rest) noexcept {
@@ -303,19 +319,16 @@ void SdoClient::on_block_download_initiate(const Frame& f, std::uint8_t b0, bool
 // A block acknowledged: the next block from the first segment not received, or the end.
 void SdoClient::on_block_download_ack(const Frame& f, std::uint8_t b0) {
   if (b0 != (kScsBlockDownload | 0x02)) return fail(SdoAbort::kInvalidCommandSpecifier);
+  if (const auto bad = sdo_block_ack_error(f, sequence_)) return fail(*bad);
   const std::uint8_t ackseq = f[1];
-  if (ackseq > sequence_) return fail(SdoAbort::kInvalidSequenceNumber);
-  if (f[2] < 1 || f[2] > 127) return fail(SdoAbort::kInvalidBlockSize);
   const bool all_acked = last_segment_seen_ && ackseq == sequence_;
   block_start_ = std::min(data_.size(), block_start_ + 7U * ackseq);
   block_size_ = f[2];
   if (all_acked) {
-    const std::size_t tail = data_.size() % 7;
-    const std::size_t unused = data_.empty() ? 7 : (tail == 0 ? 0 : 7 - tail);
-    const std::uint16_t crc = server_crc_ ? sdo_block_crc(data_) : 0;
-    const std::array<std::uint8_t, 7> rest{static_cast<std::uint8_t>(crc), static_cast<std::uint8_t>(crc >> 8)};
+    const SdoBlockEnd end = sdo_block_end(data_, server_crc_);
     state_ = State::kBlockDownloadEnd;
-    if (send(static_cast<std::uint8_t>(kBlockDownloadEnd | (unused << 2)), rest)) return fail(SdoAbort::kGeneralError);
+    if (send(static_cast<std::uint8_t>(kBlockDownloadEnd | (end.unused << 2)), end.rest))
+      return fail(SdoAbort::kGeneralError);
     return;
   }
   if (send_block()) return fail(SdoAbort::kGeneralError);

@@ -4,7 +4,7 @@
 #include <array>
 
 #include "joule/canopen/little_endian.hpp"
-#include "joule/canopen/sdo_client.hpp"  // sdo_block_crc
+#include "joule/canopen/sdo_client.hpp"  // sdo_block_crc, sdo_block_ack_error, sdo_block_end
 
 namespace joule::canopen::slave {
 namespace {
@@ -247,18 +247,15 @@ void SdoServer::on_block_upload(const Frame& f, std::uint8_t b0, std::uint16_t i
       return;
     case 2: {
       if (state_ != State::kBlockUploadAck) return abort(SdoAbort::kInvalidCommandSpecifier);
+      if (const auto bad = sdo_block_ack_error(f, sent_in_block_)) return abort(*bad);
       const std::uint8_t ackseq = f[1];
-      if (ackseq > sent_in_block_) return abort(SdoAbort::kInvalidSequenceNumber);
-      if (f[2] < 1 || f[2] > 127) return abort(SdoAbort::kInvalidBlockSize);
       const bool all = last_seen_ && ackseq == sent_in_block_;
       offset_ = std::min(data_.size(), offset_ + 7U * ackseq);
       block_size_ = f[2];
       if (all) {
-        const std::size_t tail = data_.size() % 7;
-        const std::size_t unused = data_.empty() ? 7 : (tail == 0 ? 0 : 7 - tail);
-        const std::uint16_t crc = client_crc_ ? sdo_block_crc(data_) : 0;
-        const std::array<std::uint8_t, 7> rest{static_cast<std::uint8_t>(crc), static_cast<std::uint8_t>(crc >> 8)};
-        respond(static_cast<std::uint8_t>(sdo::kScsBlockUpload | sdo::kBlockEnd | sdo::unused_bytes(unused, 2)), rest);
+        const SdoBlockEnd end = sdo_block_end(data_, client_crc_);
+        respond(static_cast<std::uint8_t>(sdo::kScsBlockUpload | sdo::kBlockEnd | sdo::unused_bytes(end.unused, 2)),
+                end.rest);
         state_ = State::kBlockUploadEnd;
         return;
       }

@@ -4,8 +4,10 @@
 // poll it for timeouts. One transfer per server at a time; a client per node lets several nodes
 // transfer concurrently. Transfer buffers are allocated when a transfer starts, never per frame.
 
+#include <array>
 #include <chrono>
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <system_error>
 #include <vector>
@@ -37,6 +39,17 @@ struct SdoStats {
 
 // The 16-bit CRC of block transfers (CRC-16/XMODEM: polynomial 0x1021, initial value 0).
 std::uint16_t sdo_block_crc(std::span<const std::uint8_t> data, std::uint16_t crc = 0) noexcept;
+
+// Both sides of a block transfer, in one place: a block acknowledgement (ackseq in byte 1, the next
+// block size in byte 2) checked against the segments sent in the block, and the end of a transfer
+// of `data`: the unused bytes of its last segment (n, for bits 4..2 of the command byte) and the
+// CRC in bytes 1-2 when the other side asked for it.
+std::optional<SdoAbort> sdo_block_ack_error(const Frame& ack, std::uint8_t sent) noexcept;
+struct SdoBlockEnd {
+  std::uint8_t unused = 0;
+  std::array<std::uint8_t, 7> rest{};
+};
+SdoBlockEnd sdo_block_end(std::span<const std::uint8_t> data, bool with_crc) noexcept;
 
 class SdoClient {
  public:
