@@ -16,7 +16,7 @@ add_library(joule_daemon
   src/planner.cpp
   src/logs.cpp
   src/control_server.cpp
-  src/notify.cpp src/service_status.cpp src/trace_writer.cpp
+  src/notify.cpp src/service_status.cpp src/trace_writer.cpp src/lifecycle.cpp
   src/simulation.cpp
   src/control_protocol.cpp
   src/sdo_jobs.cpp

@@ -34,20 +34,11 @@ Daemon::Daemon(config::Config config) : config_(std::move(config)) { log_.use_jo
 
 Daemon::~Daemon() {
   if (plant_.rt) plant_.rt->stop();
-  if (signal_fd_ >= 0) ::close(signal_fd_);
 }
 
 int Daemon::run() {
   for (const auto& w : config_.warnings) log_.log(Priority::kWarning, w);
-  // Signals are taken through a signalfd in the worker loop; the RT thread inherits the mask.
-  sigset_t mask;
-  sigemptyset(&mask);
-  sigaddset(&mask, SIGTERM);
-  sigaddset(&mask, SIGINT);
-  sigaddset(&mask, SIGHUP);
-  pthread_sigmask(SIG_BLOCK, &mask, nullptr);
-  signal_fd_ = ::signalfd(-1, &mask, SFD_NONBLOCK | SFD_CLOEXEC);
-  ::signal(SIGPIPE, SIG_IGN);
+  life_.take_signals();  // before any thread starts: the real-time thread inherits the mask
 
   // Everything that can fail without the bus is checked before it is touched.
   open_logs();
@@ -137,12 +128,12 @@ void Daemon::make_components() {
   });
   homing_sdo_->deliver_to([this](const SdoCompletion& done) { homing_->written(done, Clock::now()); });
   control_service_ = std::make_unique<ControlService>(
-      config_,
-      ControlService::Ports{*plant_.machine, *plant_.machine,
-                            [this](std::size_t bus) -> const Status& { return plant_.machine->bus_status(bus); }, *this,
-                            *brakes_, *homing_, *tracker_, *identification_, moves_, log_,
-                            [this](ClientId c, const std::string& line) { control_->send(c, line); },
-                            [this] { return stopping_; }, [this] { return plant_.rt && plant_.rt->realtime(); }});
+      config_, ControlService::Ports{
+                   *plant_.machine, *plant_.machine,
+                   [this](std::size_t bus) -> const Status& { return plant_.machine->bus_status(bus); }, *this,
+                   *brakes_, *homing_, *tracker_, *identification_, moves_, log_,
+                   [this](ClientId c, const std::string& line) { control_->send(c, line); },
+                   [this] { return life_.stopping(); }, [this] { return plant_.rt && plant_.rt->realtime(); }});
 }
 
 std::error_code Daemon::send_nmt(std::size_t bus, canopen::NmtCommand command, unsigned node) {
@@ -203,9 +194,9 @@ void Daemon::report_bus_health() {
 
 void Daemon::loop() {
   std::vector<pollfd> fds;
-  while (!stopped_) {
+  while (!life_.stopped()) {
     fds.clear();
-    fds.push_back({signal_fd_, POLLIN, 0});
+    fds.push_back({life_.signal_fd(), POLLIN, 0});
     for (const BusLink& b : plant_.buses) {
       fds.push_back({b.worker_bus->native_handle(), POLLIN, 0});
       if (b.trace) fds.push_back({b.trace->native_handle(), POLLIN, 0});
@@ -216,19 +207,16 @@ void Daemon::loop() {
     for (BusLink& b : plant_.buses) b.worker->process(Clock::now());
     run_sdo_jobs();
     brakes_->update(plant_.machine->status(), Clock::now());
-    homing_->update(plant_.machine->status(), Clock::now(), stopping_);
+    homing_->update(plant_.machine->status(), Clock::now(), life_.stopping());
     control_->handle(fds, *control_service_);
     handle_events();
-    if (!stopping_) reconfigurer_->update(Clock::now());
+    if (!life_.stopping()) reconfigurer_->update(Clock::now());
     report_bus_health();
     drain_traces();
     control_service_->update(Clock::now());
-    service_.update(plant_.machine->status(), config_.axes.size(), Clock::now(), stopping_);
+    service_.update(plant_.machine->status(), config_.axes.size(), Clock::now(), life_.stopping());
     write_metrics(false);
-    if (stopping_ && (plant_.machine->shutdown_complete() || Clock::now() > stop_deadline_)) {
-      handle_events();
-      stopped_ = true;
-    }
+    if (life_.end_stop_if(plant_.machine->shutdown_complete(), Clock::now())) handle_events();
   }
   plant_.rt->stop();
   // A setup still running on its thread uses the bus (the simulated one lives in this object):
@@ -270,22 +258,20 @@ std::vector<const Status*> Daemon::bus_statuses() const {
 }
 
 void Daemon::handle_signals() {
-  signalfd_siginfo si{};
-  while (::read(signal_fd_, &si, sizeof si) == static_cast<ssize_t>(sizeof si)) {
-    if (si.ssi_signo == SIGHUP) {
-      moves_.reopen();
-      traces_.reopen();
-      log_.log(Priority::kInfo, "SIGHUP: logs reopened");
-    } else if (!stopping_) {
-      stopping_ = true;
-      stop_deadline_ = Clock::now() + kShutdownTimeout;
-      identification_->abort("jouled is stopping");
-      service_.notifier().stopping("ramping down and disabling the drives");
-      log_.log(Priority::kInfo, "stopping: ramping moving axes down and disabling the drives",
-               with_id(message_id::kStopping));
-      // Axes with a brake come to rest and are held until it has engaged; then all are disabled.
-      stop_deadline_ = brakes_->begin_shutdown(plant_.machine->status(), Clock::now()) + kShutdownTimeout;
-    }
+  const Lifecycle::Received r = life_.read_signals();
+  if (r.hang_up) {
+    moves_.reopen();
+    traces_.reopen();
+    log_.log(Priority::kInfo, "SIGHUP: logs reopened");
+  }
+  if (r.stop) {
+    life_.stop_by(Clock::now() + kShutdownTimeout);
+    identification_->abort("jouled is stopping");
+    service_.notifier().stopping("ramping down and disabling the drives");
+    log_.log(Priority::kInfo, "stopping: ramping moving axes down and disabling the drives",
+             with_id(message_id::kStopping));
+    // Axes with a brake come to rest and are held until it has engaged; then all are disabled.
+    life_.stop_by(brakes_->begin_shutdown(plant_.machine->status(), Clock::now()) + kShutdownTimeout);
   }
 }
 
@@ -308,7 +294,7 @@ void Daemon::handle_event(const Event& e) {
     case Event::Type::kMoveFinished: tracker_->on_finished(e, plant_.machine->status()); break;
     case Event::Type::kMoveRefused: tracker_->on_refused(e); break;
     case Event::Type::kBooted:
-      if (stopping_) break;
+      if (life_.stopping()) break;
       log_.log(Priority::kWarning,
                "axis '" + config_.axes[e.axis].name + "' (node " + std::to_string(config_.axes[e.axis].node) +
                    "): booted again (reset or power cycle); configuring it again" +

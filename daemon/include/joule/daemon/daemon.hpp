@@ -35,6 +35,7 @@
 #include "joule/daemon/identification.hpp"
 #include "joule/daemon/jouled_log.hpp"
 #include "joule/daemon/journal.hpp"
+#include "joule/daemon/lifecycle.hpp"
 #include "joule/daemon/logs.hpp"
 #include "joule/daemon/machine.hpp"
 #include "joule/daemon/metrics.hpp"
@@ -113,10 +114,7 @@ class Daemon final : private BusPort {
   void make_components();
   // A node that booted again: its setup on a thread of its own, with a socket of its own.
   void start_setup(std::size_t axis, std::shared_ptr<Reconfigurer::Job> job);
-  int signal_fd_ = -1;
-  bool stopping_ = false;
-  bool stopped_ = false;
-  Clock::time_point stop_deadline_{};
+  Lifecycle life_;  // the signals and the stop they start
 };
 
 }  // namespace joule::daemon
