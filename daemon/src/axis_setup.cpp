@@ -12,6 +12,15 @@
 #include "joule/canopen/little_endian.hpp"
 
 namespace joule::daemon {
+namespace {
+
+// Increments at the motor per radian of the axis: what every position, speed and acceleration
+// written to the drive is scaled by.
+double increments_per_rad(const config::AxisConfig& a) noexcept {
+  return a.encoder_increments * a.gear_ratio / (2.0 * std::numbers::pi);
+}
+
+}  // namespace
 
 double quick_stop_deceleration(const config::AxisConfig& a) noexcept {
   if (a.quick_stop.deceleration_rad_s2) return *a.quick_stop.deceleration_rad_s2;
@@ -49,7 +58,7 @@ AxisSetup axis_setup(const config::AxisConfig& a, const drives::DriveUnits& unit
 // node that booted again is configured on its own thread. What it would log comes back with it.
 drives::HomingSetup homing_setup(const config::AxisConfig& a) {
   const config::HomingConfig& h = *a.homing;
-  const double inc_per_rad = a.encoder_increments * a.gear_ratio / (2.0 * std::numbers::pi);
+  const double inc_per_rad = increments_per_rad(a);
   auto u32 = [&](double v) {
     return static_cast<std::uint32_t>(std::clamp(std::round(v * inc_per_rad), 0.0, 4294967295.0));
   };
@@ -80,16 +89,15 @@ drives::DriveSetupConfig drive_setup_config(const config::AxisConfig& a, const c
   }
   dc.current_mean_sub = a.current_mean_sub;
   if (const double q = quick_stop_deceleration(a); q > 0.0) {
-    const double inc_per_rad_s2 = a.encoder_increments * a.gear_ratio / (2.0 * std::numbers::pi);
+    const double inc_per_rad_s2 = increments_per_rad(a);
     dc.quick_stop_deceleration =
         static_cast<std::uint32_t>(std::clamp(std::round(q * inc_per_rad_s2), 1.0, 4294967295.0));
   }
   // The drive's own window, twice jouled's limit: jouled reacts first while it steers, the drive
   // on its own encoder once nobody does.
   if (a.limits.following_error_rad > 0.0) {
-    const double inc_per_rad = a.encoder_increments * a.gear_ratio / (2.0 * std::numbers::pi);
     dc.following_error_window = static_cast<std::uint32_t>(
-        std::clamp(std::round(2.0 * a.limits.following_error_rad * inc_per_rad), 1.0, 4294967295.0));
+        std::clamp(std::round(2.0 * a.limits.following_error_rad * increments_per_rad(a)), 1.0, 4294967295.0));
   }
   if (a.quick_stop.option_code) dc.quick_stop_option = static_cast<std::int16_t>(*a.quick_stop.option_code);
   dc.brake_output = a.brake.control == config::BrakeConfig::Control::kJouled;
