@@ -30,20 +30,26 @@ constexpr auto kShutdownTimeout = std::chrono::seconds{10};
 
 }  // namespace
 
-Daemon::Daemon(config::Config config) : config_(std::move(config)) { log_.use_journal_if_connected(); }
+Daemon::Daemon(config::Config config)
+    : config_(std::move(config)),
+      records_(config_, [this](const Json& e) { broadcast(e); }),
+      sdo_(config_, [this](std::size_t bus) -> canopen::Master& { return *plant_.buses[bus].worker; }) {
+  records_.log().use_journal_if_connected();
+}
 
 Daemon::~Daemon() {
   if (plant_.rt) plant_.rt->stop();
 }
 
 int Daemon::run() {
-  for (const auto& w : config_.warnings) log_.log(Priority::kWarning, w);
+  JouledLog& log = records_.log();
+  for (const auto& w : config_.warnings) log.log(Priority::kWarning, w);
   life_.take_signals();  // before any thread starts: the real-time thread inherits the mask
 
   // Everything that can fail without the bus is checked before it is touched.
-  open_logs();
+  records_.open();
   control_ = std::make_unique<ControlServer>(config_.control.socket, config_.control.mode, config_.control.group);
-  Startup(config_, log_, service_.notifier(), plant_, *this, [this] { make_components(); }).run();
+  Startup(config_, log, life_.service().notifier(), plant_, *this, [this] { make_components(); }).run();
   AxisMask home_now = 0;  // homing: on_start, once every axis is enabled (the loop runs it)
   for (std::size_t i = 0; i < config_.axes.size(); ++i) {
     if (config_.axes[i].homing && config_.axes[i].homing->on_start) home_now |= AxisMask{1} << i;
@@ -58,82 +64,54 @@ int Daemon::run() {
                   plant_.buses[b].kernel_sync ? "the kernel (CAN_BCM)" : "user space");
     ready += one;
   }
-  log_.log(Priority::kInfo, std::string("ready: ") + ready + ", control socket " + config_.control.socket,
-           with_id(message_id::kReady));
-  service_.notifier().ready(ready);
+  log.log(Priority::kInfo, std::string("ready: ") + ready + ", control socket " + config_.control.socket,
+          with_id(message_id::kReady));
+  life_.service().notifier().ready(ready);
   loop();
   return 0;
-}
-
-void Daemon::open_logs() {
-  make_directories(config_.log.directory);
-  moves_ = MoveLog(config_.log.directory + "/moves.jsonl");
-  moves_.open();
-  std::vector<std::string> interfaces;
-  for (const auto& b : config_.buses) interfaces.push_back(b.interface);
-  std::vector<std::string> names;
-  for (const auto& a : config_.axes) names.push_back(a.name);
-  metrics_ = std::make_unique<Metrics>(names, interfaces);
-  if (!config_.metrics.textfile.empty()) {
-    const std::string dir = std::filesystem::path(config_.metrics.textfile).parent_path().string();
-    if (::access(dir.c_str(), W_OK) != 0) {
-      throw std::runtime_error("metrics.textfile " + config_.metrics.textfile + ": cannot write into " + dir + ": " +
-                               std::strerror(errno) +
-                               " (create the directory and let jouled's user write there, e.g. node-exporter's "
-                               "textfile directory with group joule)");
-    }
-  }
-  traces_.open();
 }
 
 // The worker's components, each with the ports it talks through (after the machine: the cycle
 // is their command sink).
 void Daemon::make_components() {
-  brake_sdo_ = std::make_unique<SdoPort>(
-      kBrakeClient, [this](std::size_t axis) -> SdoJobQueue& { return sdo_jobs(axis); },
-      [this](std::size_t axis) { return static_cast<canopen::NodeId>(config_.axes[axis].node); });
-  brakes_ = std::make_unique<BrakeSequencer>(config_, *plant_.machine, *brake_sdo_, log_);
-  brake_sdo_->deliver_to([this](const SdoCompletion& done) { brakes_->written(done); });
-  homing_sdo_ = std::make_unique<SdoPort>(
-      kHomingClient, [this](std::size_t axis) -> SdoJobQueue& { return sdo_jobs(axis); },
-      [this](std::size_t axis) { return static_cast<canopen::NodeId>(config_.axes[axis].node); });
-  homing_ = std::make_unique<HomingCoordinator>(
-      config_, *plant_.machine, *homing_sdo_, log_, *brakes_,
-      [this](ClientId client, const Json& id, const Json& body) { control_service_->reply(client, id, body); });
+  JouledLog& log = records_.log();
+  Machine& machine = *plant_.machine;
+  const auto reply_to = [this](ClientId client, const Json& id, const Json& body) { reply(client, id, body); };
+  brakes_ = std::make_unique<BrakeSequencer>(config_, machine, sdo_.brakes(), log);
+  sdo_.brakes().deliver_to([this](const SdoCompletion& done) { brakes_->written(done); });
+  homing_ = std::make_unique<HomingCoordinator>(config_, machine, sdo_.homing(), log, *brakes_, reply_to);
+  sdo_.homing().deliver_to([this](const SdoCompletion& done) { homing_->written(done, Clock::now()); });
   tracker_ = std::make_unique<MoveTracker>(
-      config_, MoveTracker::Ports{*plant_.machine, log_, moves_, *metrics_,
-                                  [this](ClientId client, const Json& id, const Json& body) {
-                                    control_service_->reply(client, id, body);
-                                  },
-                                  [this](const Json& event) { control_service_->broadcast(event); }});
+      config_, MoveTracker::Ports{machine, log, records_.moves(), records_.metrics(), reply_to,
+                                  [this](const Json& event) { broadcast(event); }});
   reconfigurer_ = std::make_unique<Reconfigurer>(
       config_,
       Reconfigurer::Ports{
-          *plant_.machine, log_,
+          machine, log,
           [this](std::size_t axis, std::shared_ptr<Reconfigurer::Job> job) { start_setup(axis, std::move(job)); },
-          [this](std::size_t axis, const Configured& c) { apply_setup(config_, log_, plant_, axis, c); },
+          [this](std::size_t axis, const Configured& c) { apply_setup(config_, records_.log(), plant_, axis, c); },
           [this](std::size_t axis) {
             const config::AxisConfig& a = config_.axes[axis];
             (void)send_nmt(a.bus, canopen::NmtCommand::kStart, a.node);
           }});
-  reporter_ = std::make_unique<EventReporter>(config_, log_, *metrics_,
-                                              [this](const Json& e) { control_service_->broadcast(e); });
   identification_ = std::make_unique<Identification>(
-      config_, Identification::Ports{*plant_.machine, *plant_.machine, *plant_.machine, *tracker_, *brakes_, log_,
-                                     [this](ClientId client, const Json& id, const Json& body) {
-                                       control_service_->reply(client, id, body);
-                                     }});
+      config_, Identification::Ports{machine, machine, machine, *tracker_, *brakes_, log, reply_to});
   tracker_->on_ended([this](std::uint32_t move, const std::vector<MoveRecord>& records, const std::string& refused) {
     identification_->on_move_ended(move, records, refused);
   });
-  homing_sdo_->deliver_to([this](const SdoCompletion& done) { homing_->written(done, Clock::now()); });
   control_service_ = std::make_unique<ControlService>(
-      config_, ControlService::Ports{
-                   *plant_.machine, *plant_.machine,
-                   [this](std::size_t bus) -> const Status& { return plant_.machine->bus_status(bus); }, *this,
-                   *brakes_, *homing_, *tracker_, *identification_, moves_, log_,
-                   [this](ClientId c, const std::string& line) { control_->send(c, line); },
-                   [this] { return life_.stopping(); }, [this] { return plant_.rt && plant_.rt->realtime(); }});
+      config_,
+      ControlService::Ports{
+          machine, machine, [this](std::size_t bus) -> const Status& { return plant_.machine->bus_status(bus); }, *this,
+          *brakes_, *homing_, *tracker_, *identification_, records_.moves(), log,
+          [this](ClientId c, const std::string& line) { control_->send(c, line); }, [this] { return life_.stopping(); },
+          [this] { return plant_.rt && plant_.rt->realtime(); }});
+}
+
+void Daemon::reply(ClientId client, const Json& id, const Json& body) { control_service_->reply(client, id, body); }
+
+void Daemon::broadcast(const Json& event) {
+  if (control_service_) control_service_->broadcast(event);
 }
 
 std::error_code Daemon::send_nmt(std::size_t bus, canopen::NmtCommand command, unsigned node) {
@@ -157,7 +135,8 @@ void Daemon::start_setup(std::size_t axis, std::shared_ptr<Reconfigurer::Job> jo
     job->done.store(true, std::memory_order_release);
     return;
   }
-  std::thread([job = std::move(job), bus = std::move(bus), axis_config = a, bus_config = bus_config(axis)]() mutable {
+  std::thread([job = std::move(job), bus = std::move(bus), axis_config = a,
+               bus_config = config_.buses[a.bus]]() mutable {
     try {
       job->result = setup_axis(*bus, axis_config, bus_config);
     } catch (const std::exception& e) {
@@ -175,18 +154,19 @@ void Daemon::report_bus_health() {
     const canopen::BusStats& s = plant_.machine->bus_status(b).bus_stats;
     const std::string& bus = config_.buses[b].interface;
     canopen::BusStats& seen = plant_.buses[b].seen;
+    JouledLog& log = records_.log();
     if (s.error_passive > seen.error_passive) {
-      log_.limited(Priority::kWarning, "passive " + bus,
-                   bus + ": the CAN controller is error-passive (" + std::to_string(s.error_passive) +
-                       " times so far): check termination, wiring and bit rate");
+      log.limited(Priority::kWarning, "passive " + bus,
+                  bus + ": the CAN controller is error-passive (" + std::to_string(s.error_passive) +
+                      " times so far): check termination, wiring and bit rate");
     }
     if (s.error_warning > seen.error_warning) {
-      log_.limited(Priority::kNotice, "warning " + bus, bus + ": the CAN controller reached its error warning level");
+      log.limited(Priority::kNotice, "warning " + bus, bus + ": the CAN controller reached its error warning level");
     }
     if (s.tx_failed > seen.tx_failed) {
-      log_.limited(Priority::kWarning, "tx " + bus,
-                   bus + ": " + std::to_string(s.tx_failed - seen.tx_failed) + " frames could not be sent (" +
-                       std::to_string(s.tx_failed) + " so far): the transmit queue is full or the bus is down");
+      log.limited(Priority::kWarning, "tx " + bus,
+                  bus + ": " + std::to_string(s.tx_failed - seen.tx_failed) + " frames could not be sent (" +
+                      std::to_string(s.tx_failed) + " so far): the transmit queue is full or the bus is down");
     }
     seen = s;
   }
@@ -214,8 +194,8 @@ void Daemon::loop() {
     report_bus_health();
     drain_traces();
     control_service_->update(Clock::now());
-    service_.update(plant_.machine->status(), config_.axes.size(), Clock::now(), life_.stopping());
-    write_metrics(false);
+    life_.service().update(plant_.machine->status(), config_.axes.size(), Clock::now(), life_.stopping());
+    records_.write_metrics(plant_.machine->status(), bus_statuses(), Clock::now(), false);
     if (life_.end_stop_if(plant_.machine->shutdown_complete(), Clock::now())) handle_events();
   }
   plant_.rt->stop();
@@ -225,29 +205,16 @@ void Daemon::loop() {
   handle_events();
   drain_traces();
   tracker_->abandon("jouled stopped before the move ended");
-  moves_.close();
-  traces_.close();
-  write_metrics(true);  // the final counts
+  records_.close();
+  records_.write_metrics(plant_.machine->status(), bus_statuses(), Clock::now(), true);  // the final counts
   if (plant_.machine->shutdown_complete()) {
-    log_.log(Priority::kInfo, "stopped: drives disabled", with_id(message_id::kStopped));
+    records_.log().log(Priority::kInfo, "stopped: drives disabled", with_id(message_id::kStopped));
   } else {
-    log_.log(Priority::kError,
-             "stopped without the drives' confirmation that they left Operation Enabled (the cycle did not finish its "
-             "shutdown in time); each drive's own reaction to the lost master heartbeat (0x6007) takes over",
-             with_id(message_id::kStopped));
-  }
-}
-
-void Daemon::write_metrics(bool now) {
-  if (config_.metrics.textfile.empty()) return;
-  const auto t = Clock::now();
-  if (!now && t < next_metrics_) return;
-  next_metrics_ = t + config_.metrics.period;
-  if (const std::error_code ec = metrics_->write(config_.metrics.textfile, plant_.machine->status(), bus_statuses())) {
-    log_.limited(Priority::kWarning, "metrics",
-                 "cannot write the metrics to " + config_.metrics.textfile + ": " + ec.message() +
-                     " (jouled needs write access to its directory: a temporary file is renamed over it)",
-                 with_id(message_id::kLogError));
+    records_.log().log(
+        Priority::kError,
+        "stopped without the drives' confirmation that they left Operation Enabled (the cycle did not finish its "
+        "shutdown in time); each drive's own reaction to the lost master heartbeat (0x6007) takes over",
+        with_id(message_id::kStopped));
   }
 }
 
@@ -259,17 +226,13 @@ std::vector<const Status*> Daemon::bus_statuses() const {
 
 void Daemon::handle_signals() {
   const Lifecycle::Received r = life_.read_signals();
-  if (r.hang_up) {
-    moves_.reopen();
-    traces_.reopen();
-    log_.log(Priority::kInfo, "SIGHUP: logs reopened");
-  }
+  if (r.hang_up) records_.reopen();
   if (r.stop) {
     life_.stop_by(Clock::now() + kShutdownTimeout);
     identification_->abort("jouled is stopping");
-    service_.notifier().stopping("ramping down and disabling the drives");
-    log_.log(Priority::kInfo, "stopping: ramping moving axes down and disabling the drives",
-             with_id(message_id::kStopping));
+    life_.service().notifier().stopping("ramping down and disabling the drives");
+    records_.log().log(Priority::kInfo, "stopping: ramping moving axes down and disabling the drives",
+                       with_id(message_id::kStopping));
     // Axes with a brake come to rest and are held until it has engaged; then all are disabled.
     life_.stop_by(brakes_->begin_shutdown(plant_.machine->status(), Clock::now()) + kShutdownTimeout);
   }
@@ -278,9 +241,9 @@ void Daemon::handle_signals() {
 void Daemon::drain_traces() {
   std::array<canopen::Bus*, config::kMaxBuses> sockets{};
   for (std::size_t b = 0; b < plant_.buses.size() && b < sockets.size(); ++b) sockets[b] = plant_.buses[b].trace.get();
-  traces_.drain([this](TraceSample& t) { return plant_.machine->next_trace(t); },
-                [this](const TraceSample& t) { identification_->on_sample(t); },
-                std::span<canopen::Bus* const>(sockets.data(), std::min(plant_.buses.size(), sockets.size())));
+  records_.drain_traces([this](TraceSample& t) { return plant_.machine->next_trace(t); },
+                        [this](const TraceSample& t) { identification_->on_sample(t); },
+                        std::span<canopen::Bus* const>(sockets.data(), std::min(plant_.buses.size(), sockets.size())));
 }
 
 void Daemon::handle_events() {
@@ -295,20 +258,21 @@ void Daemon::handle_event(const Event& e) {
     case Event::Type::kMoveRefused: tracker_->on_refused(e); break;
     case Event::Type::kBooted:
       if (life_.stopping()) break;
-      log_.log(Priority::kWarning,
-               "axis '" + config_.axes[e.axis].name + "' (node " + std::to_string(config_.axes[e.axis].node) +
-                   "): booted again (reset or power cycle); configuring it again" +
-                   (config_.axes[e.axis].needs_homing()
-                        ? "; its incremental encoder lost its reference: it moves again once homed (joulectl home " +
-                              config_.axes[e.axis].name + ")"
-                        : ""),
-               log_.axis_fields(e.axis, message_id::kBooted));
+      records_.log().log(
+          Priority::kWarning,
+          "axis '" + config_.axes[e.axis].name + "' (node " + std::to_string(config_.axes[e.axis].node) +
+              "): booted again (reset or power cycle); configuring it again" +
+              (config_.axes[e.axis].needs_homing()
+                   ? "; its incremental encoder lost its reference: it moves again once homed (joulectl home " +
+                         config_.axes[e.axis].name + ")"
+                   : ""),
+          records_.log().axis_fields(e.axis, message_id::kBooted));
       reconfigurer_->booted(e.axis, Clock::now());
       break;
     case Event::Type::kShutdownComplete: break;
     case Event::Type::kHomingFinished:
     case Event::Type::kHomingRefused: homing_->on_event(e, Clock::now()); break;
-    default: (void)reporter_->report(e); break;  // news: the journal and the watchers
+    default: (void)records_.report(e); break;  // news: the journal and the watchers
   }
 }
 

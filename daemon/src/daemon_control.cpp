@@ -7,28 +7,16 @@ namespace joule::daemon {
 bool Daemon::has_node(std::size_t bus, canopen::NodeId node) const { return plant_.buses[bus].worker->has_node(node); }
 
 void Daemon::queue_sdo(std::size_t bus, ClientId client, const Json& id, const protocol::SdoRequest& request) {
-  plant_.buses[bus].sdo_jobs.push(client, id, request);
+  sdo_.queue(bus, client, id, request);
   run_sdo_jobs();
 }
 
-void Daemon::drop_client(ClientId client) {
-  for (BusLink& b : plant_.buses) b.sdo_jobs.drop_client(client);
-}
+void Daemon::drop_client(ClientId client) { sdo_.drop_client(client); }
 
 void Daemon::run_sdo_jobs() {
-  for (std::size_t b = 0; b < config_.buses.size(); ++b) {
-    plant_.buses[b].sdo_jobs.run(
-        *plant_.buses[b].worker, [this, b](canopen::NodeId node) { return reconfigurer_->busy(b, node); }, Clock::now(),
-        [this](ClientId client, const Json& id, const Json& body) {
-          if (client == kBrakeClient) {
-            brake_sdo_->completed(id, body);
-          } else if (client == kHomingClient) {
-            homing_sdo_->completed(id, body);
-          } else {
-            control_service_->reply(client, id, body);
-          }
-        });
-  }
+  sdo_.run(
+      Clock::now(), [this](std::size_t bus, canopen::NodeId node) { return reconfigurer_->busy(bus, node); },
+      [this](ClientId client, const Json& id, const Json& body) { reply(client, id, body); });
 }
 
 }  // namespace joule::daemon

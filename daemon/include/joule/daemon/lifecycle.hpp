@@ -2,16 +2,19 @@
 // jouled's life as a service: its signals, taken through a signalfd in the worker loop (the
 // real-time thread inherits the mask), and the stop they start. SIGTERM or SIGINT asks for the
 // stop once (later ones change nothing); SIGHUP asks for the logs to be reopened. The stop ends
-// when the cycle has finished its shutdown, or at its deadline.
+// when the cycle has finished its shutdown, or at its deadline. What systemd hears of it (READY,
+// STATUS, WATCHDOG, STOPPING) goes through its ServiceStatus.
 
 #include <chrono>
+
+#include "joule/daemon/service_status.hpp"
 
 namespace joule::daemon {
 
 class Lifecycle {
  public:
   using Clock = std::chrono::steady_clock;
-  Lifecycle() = default;
+  Lifecycle() = default;  // the notifier from the environment
   ~Lifecycle();
   Lifecycle(const Lifecycle&) = delete;
   Lifecycle& operator=(const Lifecycle&) = delete;
@@ -27,6 +30,8 @@ class Lifecycle {
   // What came since the last call (never blocks).
   Received read_signals() noexcept;
 
+  ServiceStatus& service() noexcept { return service_; }
+
   bool stopping() const noexcept { return stopping_; }
   bool stopped() const noexcept { return stopped_; }
   // The stop's deadline (set when it begins; a later, longer one where brakes must engage first).
@@ -39,6 +44,7 @@ class Lifecycle {
 
  private:
   int fd_ = -1;
+  ServiceStatus service_;
   bool stopping_ = false;
   bool stopped_ = false;
   Clock::time_point deadline_{};

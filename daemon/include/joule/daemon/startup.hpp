@@ -19,7 +19,6 @@
 #include "joule/daemon/notify.hpp"
 #include "joule/daemon/reconfigurer.hpp"
 #include "joule/daemon/rt_thread.hpp"
-#include "joule/daemon/sdo_jobs.hpp"
 #include "joule/daemon/simulation.hpp"
 #include "joule/drives/setup.hpp"
 
@@ -34,7 +33,6 @@ struct BusLink {
   std::unique_ptr<canopen::Master> worker;
   std::unique_ptr<canopen::KernelSync> kernel_sync;  // before the cycle: the RT thread uses it
   canopen::BusStats seen{};                          // the health last reported
-  SdoJobQueue sdo_jobs;
 };
 
 // What the worker runs on: the buses, every bus's cycle (after the sockets they use), the
