@@ -13,8 +13,7 @@ SdoRouter::SdoRouter(const config::Config& config, MasterOf master_of)
           kHomingClient, [this](std::size_t axis) -> SdoJobQueue& { return queues_[config_.axes[axis].bus]; },
           [this](std::size_t axis) { return static_cast<canopen::NodeId>(config_.axes[axis].node); }) {}
 
-void SdoRouter::queue(std::size_t bus, ClientId client, const nlohmann::json& id,
-                      const protocol::SdoRequest& request) {
+void SdoRouter::queue(std::size_t bus, ClientId client, const nlohmann::json& id, const protocol::SdoRequest& request) {
   queues_.at(bus).push(client, id, request);
 }
 

@@ -130,7 +130,9 @@ TEST_F(Jouled, kill_9_in_a_move_and_the_drive_stops_itself_when_the_master_heart
 // job with its socket). Timing is measured by scripts/measure-sync, never asserted here.
 TEST_F(Jouled, with_the_kernels_sync_moves_complete_another_producer_is_caught_and_the_sync_dies_with_jouled) {
   sync = "kernel";
-  ASSERT_NO_FATAL_FAILURE(start({{"a", 2, "csv"}}));
+  // The kernel's SYNC goes on while user-mode-linux starves jouled and the SYNC-stepped emulator:
+  // the axis may need longer than the default 0.5 s after T to settle on its target.
+  ASSERT_NO_FATAL_FAILURE(start({{"a", 2, "csv", "    settle_timeout_ms: 5000\n"}}));
   const Json st = control->call({{"cmd", "status"}});
   ASSERT_EQ(st["sync"]["source"], "kernel (CAN_BCM)") << st.dump();
   // The drive counts the SYNCs it receives (0x2002): they come (more than 50, waited for within
@@ -154,6 +156,7 @@ TEST_F(Jouled, with_the_kernels_sync_moves_complete_another_producer_is_caught_a
   const Json a = move({{"a", 6.0}}, {{"duration", 2.0}, {"profile", "s-curve"}});
   ASSERT_TRUE(a.value("ok", false)) << a.dump();
   EXPECT_EQ(a["records"][0]["result"], "completed") << a.dump();
+  EXPECT_TRUE(a["records"][0]["settled"].get<bool>()) << a.dump();
   EXPECT_NEAR(a["records"][0]["final_position_rad"].get<double>(), 6.0, 2e-3) << a.dump();
   EXPECT_GT(control->call({{"cmd", "status"}})["sync"]["heard"].get<double>(), 100.0);  // 2 s of them at least
 

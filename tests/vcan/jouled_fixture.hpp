@@ -79,7 +79,7 @@ inline void expect_no_sync_reaches(const std::vector<std::pair<std::string, unsi
 // sync: user unless a test asks for the kernel's: in user-mode-linux the cycle often wakes more
 // than a period late, and with a kernel SYNC the SYNC-stepped emulator would then miss setpoints.
 inline std::string config_text(const std::string& dir, const std::vector<AxisSpec>& axes, const std::string& limits,
-                        const std::string& sync = "user", const std::string& period_ms = "2") {
+                               const std::string& sync = "user", const std::string& period_ms = "2") {
   // A loaded host can starve the SYNC-stepped emulator in user-mode-linux for tens of ms; its
   // feedback then lags the reference and the default 0.5 rad following-error check would fault a
   // healthy move. The check itself is tested SYNC by SYNC in the cycle's unit tests.
@@ -348,6 +348,5 @@ class Jouled : public ::testing::Test {
     return n;
   }
 };
-
 
 }  // namespace joule::vcan

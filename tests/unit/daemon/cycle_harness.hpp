@@ -80,6 +80,7 @@ class CycleTest : public ::testing::Test {
   bool use_current_mean = false;                                   // stream joule-vdrive's period-mean current (0x2010)
   std::function<void(const canopen::Frame&)> on_drive_frame;       // every frame a drive receives
   std::function<bool(const canopen::Frame&)> drop_from_drive;      // true: a frame a drive sends never arrives
+  std::function<bool(const canopen::Frame&)> drop_to_drive;        // true: a frame for the drives never arrives
   // Called each cycle after the master's step, before the drives take its frames (and sample).
   std::function<void()> before_drives;
   canopen::LoopbackNetwork net;
@@ -170,6 +171,7 @@ class CycleTest : public ::testing::Test {
       std::error_code ec;
       while (n.bus->receive(r, ec)) {
         if (on_drive_frame) on_drive_frame(r.frame);
+        if (drop_to_drive && drop_to_drive(r.frame)) continue;
         n.drive->on_frame(r.frame, t);
       }
       n.drive->poll(t);

@@ -9,6 +9,8 @@
 #include <atomic>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
+#include <numbers>
 #include <thread>
 
 #include "joule/canopen/loopback_bus.hpp"
@@ -76,6 +78,41 @@ INSTANTIATE_TEST_SUITE_P(CspAndCsv, EveryKind,
                            for (char& c : name) c = c == '-' ? '_' : c;
                            return name;
                          });
+
+// A CSV drive integrates whatever velocity it holds at each SYNC: a setpoint that does not arrive in
+// time (a cycle that missed the kernel's SYNC, a lost RPDO) leaves the drive on the old velocity for
+// a period. With bursts of 8 RPDOs lost in every 40 (a starved cycle), the axis still follows the
+// reference and rests on its target, and every setpoint stays within the velocity limit.
+TEST_F(CycleTest, csv_with_setpoints_lost_follows_the_reference_and_rests_on_its_target) {
+  profiles::Limits limits;
+  limits.velocity = 150.0;
+  start({drives::StreamMode::kCsv}, limits);
+  const double theta = 30.0;
+  const profiles::Plan plan = profiles::plan_move(profiles::Kind::kOptimal, theta, 0.4, limits, vdrive_motor());
+  const double start_rad = cycle->status().axes[0].position_rad;
+  std::size_t rpdos = 0, lost = 0;
+  double worst_setpoint = 0.0;
+  drop_to_drive = [&](const canopen::Frame& f) {
+    if (f.id() != canopen::cob::rpdo(1, 2)) return false;
+    std::int32_t v = 0;
+    std::memcpy(&v, f.payload().data() + 2, 4);  // controlword, then 0x60FF
+    worst_setpoint = std::max(worst_setpoint, std::abs(v) * 2.0 * std::numbers::pi / (1 << 20));
+    const bool drop = ++rpdos % 40 >= 32;
+    lost += drop;
+    return drop;
+  };
+  const std::uint32_t id = move(1, {plan.profile});
+  ASSERT_TRUE(run_until([&] { return finished(id, 0) != nullptr; }, 3s));
+  const Event& e = *finished(id, 0);
+  std::printf("%zu of %zu RPDOs lost: following error %.4f rad, final %.5f rad from the target\n", lost, rpdos,
+              e.measurement.max_following_error_rad, e.measurement.final_position_rad - start_rad - theta);
+  EXPECT_GT(lost, 25U);
+  EXPECT_EQ(e.result, MoveResult::kCompleted) << to_string(e.reason);
+  EXPECT_TRUE(e.measurement.settled);
+  EXPECT_NEAR(e.measurement.final_position_rad, start_rad + theta, 2e-3);
+  EXPECT_LT(e.measurement.max_following_error_rad, 0.5);
+  EXPECT_LE(worst_setpoint, limits.velocity + 1e-3);
+}
 
 // Issue 16: a drive that offers neither current nor torque actual value (joule-vdrive hiding
 // them, and the rated current) is set up, enabled and moved to its target; its move's energy is

@@ -65,15 +65,17 @@ class SdoRouting : public ::testing::Test {
       master1.process(now);
       router.run(
           now, [this](std::size_t, canopen::NodeId) { return busy; },
-          [this](ClientId c, const Json& id, const Json& body) { answers.push_back({c, id, body}); });
+          [this](ClientId c, const Json& id, const Json& body) {
+            answers.push_back({c, id, body});
+          });
       std::this_thread::sleep_for(2ms);
     }
   }
 };
 
 TEST_F(SdoRouting, each_write_reaches_its_axis_on_its_bus_and_ends_where_it_was_queued) {
-  ASSERT_TRUE(router.brakes().write({.axis = 0, .index = 0x60FE, .sub = 1, .type = canopen::DataType::kUnsigned32,
-                                     .value = 1, .tag = 7}));
+  ASSERT_TRUE(router.brakes().write(
+      {.axis = 0, .index = 0x60FE, .sub = 1, .type = canopen::DataType::kUnsigned32, .value = 1, .tag = 7}));
   ASSERT_TRUE(router.homing().write(
       {.axis = 1, .index = 0x6060, .sub = 0, .type = canopen::DataType::kInteger8, .value = 6, .tag = 3}));
   protocol::SdoRequest read;
