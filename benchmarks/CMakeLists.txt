@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 find_package(benchmark REQUIRED)
 add_executable(profiles_bench profiles_bench.cpp)
 target_link_libraries(profiles_bench PRIVATE joule::profiles benchmark::benchmark joule::warnings)

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The per-SYNC work on the master side and in the virtual drive: ns per call.
 // Run: build/benchmarks/cycle_bench
 #include <benchmark/benchmark.h>

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // jouled's whole cycle for N axes in the middle of a move: TPDOs taken, each axis run (profile,
 // state machine, energy, checks), RPDOs and SYNC sent. The bus is part of the figure: the
 // in-process loopback (its locks and eventfd), or SocketCAN on vcan0 where there is one (the

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Sampling (ns per sample) and energy-optimal timing (µs per call) for every kind.
 // Run: build/benchmarks/profiles_bench
 #include <benchmark/benchmark.h>

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # joule::canopen: the master side of CANopen: CAN transport and the CiA 301 services a master uses.
 # Standard library and Linux headers only. The drive side (joule::canopen_slave) is in slave/.
 add_library(joule_canopen

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # joule_forbid_links(TARGETS t... FORBIDDEN f...): fails the configure when a target's link closure
 # (LINK_LIBRARIES and INTERFACE_LINK_LIBRARIES, followed through every library it reaches) holds a
 # forbidden target. Production code must never link the emulator.

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Warning flags as an INTERFACE target that every joule target links privately.
 add_library(joule_warnings INTERFACE)
 add_library(joule::warnings ALIAS joule_warnings)

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # joule::config: jouled's YAML configuration into plain structs, checked before the bus is touched,
 # and the strict YAML reader that joule-vdrive's file uses too.
 find_package(yaml-cpp REQUIRED)

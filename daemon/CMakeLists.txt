@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # daemon/: joule::daemon (the real-time cycle, move planning, the energy log, the control
 # protocol, systemd notification), and on it the executables jouled and joulectl.
 find_package(CLI11 REQUIRED)

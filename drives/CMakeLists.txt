@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # joule::drives: the master-side CiA 402 driver, on top of joule::canopen.
 add_library(joule_drives
   src/cia402.cpp

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # man/: the man pages, built from man/*.md and the README sections they include (scripts/man,
 # go-md2man): jouled(8), joulectl(1), joule-vdrive(1), joule-profile(1), joule.yaml(5).
 find_program(JOULE_GO_MD2MAN go-md2man)

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # joule::profiles: acc/dec profiles, their energy, energy-optimal timing, and the motor's
 # identification from a run (Eigen). Pure computation.
 add_library(joule_profiles

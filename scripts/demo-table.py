@@ -1,4 +1,5 @@
 #!/usr/bin/env python3
+# SPDX-License-Identifier: Apache-2.0
 """The paper's Table 2 measured on the emulated drive, through jouled's control socket.
 
 The same move (12 rad in 0.3 s, back and forth) with every profile at its energy-optimal

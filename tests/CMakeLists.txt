@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Two kinds of tests, told apart by ctest label:
 #   unit  - in-process, on LoopbackBus and pure functions; one ctest entry per GoogleTest case;
 #   vcan  - on real SocketCAN; each binary runs under tests/harness/vcan-run, natively where the

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # joule::vdrive: the emulator: the drive side of CiA 402, the motor and servo models, the virtual
 # drive on joule::canopen_slave, and joule-vdrive. Production code never links it.
 find_package(nlohmann_json REQUIRED)

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # joule::canopen_slave: the drive side of CiA 301 (object dictionary, SDO server, NMT slave, PDO
 # slave, EMCY producer). Only the emulator uses it: jouled and joulectl must not link it.
 add_library(joule_canopen_slave

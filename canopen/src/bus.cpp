@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "joule/canopen/bus.hpp"
 
 #include "joule/canopen/bus_error.hpp"

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "joule/canopen/kernel_sync.hpp"
 
 #include <linux/can.h>

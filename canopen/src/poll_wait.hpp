@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Waiting for a descriptor to become readable, shared by the bus implementations.
 

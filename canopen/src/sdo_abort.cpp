@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "joule/canopen/sdo_abort.hpp"
 #include "joule/canopen/hex.hpp"
 

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "joule/canopen/sdo_client.hpp"
 
 #include "joule/canopen/little_endian.hpp"

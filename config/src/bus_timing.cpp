@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The cycle's frames against the bus's bitrate and SYNC period: its load, how many axes fit, and
 // when in the period a kernel-SYNC cycle runs.
 #include <algorithm>

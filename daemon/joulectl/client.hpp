@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // joulectl's daemon mode: one request to jouled's control socket (JSON lines), the answer as a
 // table, or as the daemon's JSON with --json.

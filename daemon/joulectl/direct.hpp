@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // joulectl's direct mode: commissioning and debugging on the bus itself, without the daemon.
 

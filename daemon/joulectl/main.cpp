@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // joulectl: commands jouled over its control socket (status, enable, disable, move, stop,
 // fault-reset, energy, watch, nmt, sdo) and, with --iface, talks to the bus directly for
 // commissioning and debugging (nmt, sdo read/write, scan, watch) without the daemon.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // jouled: the joule daemon. Reads the YAML configuration, brings the drives up and runs the
 // real-time cycle until SIGTERM. `--check` validates a configuration without touching the bus.
 

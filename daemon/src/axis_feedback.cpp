@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // AxisController's feedback part: what the drive layer made of the samples, the quick stop
 // jouled commanded, and the energy account of the current feedback (axis_controller.hpp).
 

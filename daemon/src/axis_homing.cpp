@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // AxisController's homing part: the drive homes itself (mode 6), the axis gives it the edge of
 // bit 4 and watches its statusword (axis_controller.hpp).
 

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "joule/daemon/startup.hpp"
 
 // The setup of an axis's drive over SDO, and the cycle's view of an axis: what jouled's

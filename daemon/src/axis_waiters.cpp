@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "joule/daemon/axis_waiters.hpp"
 
 #include <algorithm>

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The cycle's messages: names and the latency histogram (cycle_messages.hpp).
 
 #include <algorithm>

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "joule/daemon/daemon.hpp"
 
 // jouled's worker loop: signals, the cycle's events (moves that ended, faults, nodes that booted

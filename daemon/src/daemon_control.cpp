@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The daemon's buses as the control requests reach them (control_service.hpp's BusPort), and the
 // SDO job queues run on each bus's worker master, their answers routed to whoever asked.
 #include "joule/daemon/daemon.hpp"

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // identify's files: the samples as CSV and the torque plot as SVG (logs.hpp).
 #include <algorithm>
 #include <cstdio>

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "joule/daemon/startup.hpp"
 
 // jouled's start-up: the buses, another master, the boot-up of every node, the drives' setup

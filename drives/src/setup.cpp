@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "joule/drives/setup.hpp"
 #include "joule/canopen/hex.hpp"
 

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // A singular arc of the energy optimum with viscous friction: the acceleration obeys α'' = k²α
 // on [0, d] (k = b/J, or its normalised κ = kT), from α(0) = a0 to α(d) = a1; with k = 0 it is

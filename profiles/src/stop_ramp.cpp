@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "joule/profiles/stop_ramp.hpp"
 
 #include <algorithm>

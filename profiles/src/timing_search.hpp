@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The feasible timings of the paper's kinds under normalised limits (θ = T = 1), and the
 // energy-optimal one among them. Private to joule::profiles.

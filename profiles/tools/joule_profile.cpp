@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // joule-profile: the acc/dec profiles, their energy and their energy-optimal timing, from the
 // command line. Human-readable by default, --json for machines (the field names are stable).
 

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // A small SVG writer for velocity and acceleration against time, one curve per profile.
 

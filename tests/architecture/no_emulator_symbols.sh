@@ -1,4 +1,5 @@
 #!/usr/bin/env bash
+# SPDX-License-Identifier: Apache-2.0
 # Production binaries carry no emulator code: no symbol of joule::vdrive or joule::canopen::slave
 # is defined in them. Each binary must define some joule symbol (so the check cannot pass on an
 # empty or stripped file).

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 /* LD_PRELOAD shim for Debian 12's user-mode-linux (6.1) on hosts whose XSAVE area is larger than
  * the 832 bytes (x87, SSE, AVX) that this UML saves per thread, e.g. any AVX-512 CPU.
  *

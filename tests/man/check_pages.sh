@@ -1,4 +1,5 @@
 #!/bin/sh
+# SPDX-License-Identifier: Apache-2.0
 # The built man pages: each renders with man(1) without a groff error (line-adjustment and table
 # width notes aside), names itself, carries the README section it includes (no include marker
 # left), and the reference keys of joule.yaml(5) are the README's.

@@ -1,4 +1,5 @@
 #!/bin/sh
+# SPDX-License-Identifier: Apache-2.0
 # The Debian package in a throw-away root (dpkg --root, maintainer scripts run chrootless with
 # DPKG_ROOT): lintian finds no error; it installs; its postinst creates the joule user in that root;
 # the /etc/joule files are conffiles; the installed jouled checks the installed configuration;
@@ -33,6 +34,9 @@ for f in usr/sbin/jouled usr/bin/joulectl usr/bin/joule-profile usr/bin/joule-vd
   usr/lib/sysusers.d/joule.conf usr/share/bash-completion/completions/joulectl usr/share/man/man5/joule.yaml.5.gz; do
   [ -e "$root/$f" ] || fail "$f is not in the package"
 done
+copyright=$root/usr/share/doc/joule/copyright
+grep -q '^Format: https://www.debian.org/doc/packaging-manuals/copyright-format/1.0/' "$copyright" &&
+  grep -q '^License: Apache-2.0' "$copyright" || fail "the copyright file is not DEP-5 with License: Apache-2.0"
 
 echo "== the installed jouled checks the installed configuration"
 "$root/usr/sbin/jouled" --check --config "$root/etc/joule/joule.yaml" || fail "jouled --check refused the shipped joule.yaml"

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // A client of jouled's control socket for the tests: JSON lines over a Unix stream socket, as
 // joulectl speaks them.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Adaptive Simpson quadrature: an integrator that knows nothing of the profiles' structure, so
 // the closed forms can be checked against it. It refines around steps and kinks by itself.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // A node on a LoopbackNetwork that answers expedited SDO from a small object map and records
 // every request: the scripted peer of master-side unit tests (the full server is joule-vdrive's).

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Seeded randomness for tests: the seed is printed so that any failure can be replayed with
 // JOULE_TEST_SEED=<seed>.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Child processes for tests that run can-utils beside the project: spawn with stdout captured,
 // read lines with a timeout, and never leave a child behind.

@@ -1,4 +1,5 @@
 #!/bin/bash
+# SPDX-License-Identifier: Apache-2.0
 # jouled.service against systemd itself: `systemd-analyze verify` prints nothing, and the
 # offline security analysis keeps the exposure at or below $2 (systemd's scale: 0 best, 10 worst).
 set -u

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // joule-profile as a user meets it: exit codes, messages naming the bad parameter, the stable
 // JSON names, and the files it writes.
 #include <gmock/gmock.h>

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // joulectl's direct mode on real SocketCAN against a scripted CANopen node (node 5) that answers
 // expedited and segmented SDO and records NMT commands. The full drive is joule-vdrive's (issue 5).
 #include <gmock/gmock.h>

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // jouled's axes and buses on real SocketCAN (jouled_fixture.hpp): a vertical axis and its holding
 // brake, every homing method, and two buses moving together and faulting apart.
 #include "jouled_fixture.hpp"

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // jouled's faults on real SocketCAN (jouled_fixture.hpp): a drive fault in a two-axis move, a lost
 // heartbeat, SIGTERM and kill -9 in a move, the kernel's SYNC and another producer, the interface
 // going down, another master, a rebooted drive and garbage on the drive's TPDO id.

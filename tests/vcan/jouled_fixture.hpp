@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The fixture of jouled's tests on real SocketCAN: joule-vdrive drives, the daemon with a YAML
 // config, its control socket (as joulectl speaks it) and a real systemd notify socket.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // jouled end to end on real SocketCAN (jouled_fixture.hpp): moves of every kind in CSP and CSV,
 // the energy estimate against the emulator's true energy, refusals, a config with a typo, a node
 // that is not the configured drive, garbage on the control socket, identification and drives

@@ -1,4 +1,5 @@
 #!/usr/bin/python3
+# SPDX-License-Identifier: Apache-2.0
 """An independent client for joule-vdrive: python-can on raw frames, no joule code.
 
 Checks the boot-up after an NMT reset, an expedited SDO upload of 0x1000, an SDO download of

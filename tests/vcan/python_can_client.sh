@@ -1,4 +1,5 @@
 #!/bin/bash
+# SPDX-License-Identifier: Apache-2.0
 # Runs joule-vdrive and the python-can client against it on vcan0 (under tests/harness/vcan-run).
 set -u
 VDRIVE=$1

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // SocketCanBus on real SocketCAN (vcan0, vcan1), against itself and against can-utils.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // joule-vdrive on real SocketCAN: seen by candump, answered to cansend, commissioned by joulectl,
 // and brought to Operation Enabled in CSP and CSV by joule's own master side.
 #include <gmock/gmock.h>

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // joule-sim.so: joule-vdrive's drives as a simulation module for jouled (bus.interface: sim).
 // One thread serves every drive on its loopback endpoint, as joule-vdrive's main loop does on a
 // SocketCAN interface: frames as they come, heartbeats and timers every 200 µs.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "joule/vdrive/cia402_slave.hpp"
 
 namespace joule::vdrive {

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "joule/vdrive/profile_modes.hpp"
 
 #include <algorithm>

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // joule-vdrive: virtual CiA 402 servo drives on a SocketCAN interface, for tests, the demo and
 // debugging with candump/cansend. Each --node is a full CANopen slave with motor physics.
 //   joule-vdrive --iface vcan0 --node 2 --node 3 [--energy-file FILE]

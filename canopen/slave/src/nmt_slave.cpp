@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "joule/canopen/slave/nmt_slave.hpp"
 
 namespace joule::canopen::slave {

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "joule/canopen/slave/pdo_slave.hpp"
 
 #include "joule/canopen/little_endian.hpp"

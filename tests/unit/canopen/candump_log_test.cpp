@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #include "joule/canopen/candump_log.hpp"
 
 #include <gmock/gmock.h>

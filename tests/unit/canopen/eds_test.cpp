@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The EDS reader on a CiA 402 drive-style EDS (tests/data/cia402_drive.eds), $NODEID
 // expressions, errors with their line, and mapping checks.
 #include "joule/canopen/eds.hpp"

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // NMT master, heartbeat consumer, SYNC producer and EMCY decoding, byte for byte, with an
 // injected clock.
 #include "joule/canopen/nmt.hpp"

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // PDO mapping, encoding, and the remote configuration sequence byte for byte.
 #include "joule/canopen/pdo.hpp"
 

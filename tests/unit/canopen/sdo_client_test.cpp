@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // SDO client, byte for byte against a scripted server (CiA 301, 7.2.4.3). Frames are written in
 // candump notation: what the client sends on 0x602, what the server answers on 0x582.
 #include "joule/canopen/sdo_client.hpp"

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The slave's PDOs: remapped by the master's configure_pdo over a real SDO server, then SYNC
 // gives the mapped data byte for byte; refused mappings carry their abort codes.
 #include "joule/canopen/slave/pdo_slave.hpp"

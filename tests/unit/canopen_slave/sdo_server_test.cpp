@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // SDO server against the SDO client on a loopback bus: every transfer type and size in both
 // directions, aborts with their codes, lost block segments repeated, and byte-exact answers.
 #include "joule/canopen/slave/sdo_server.hpp"

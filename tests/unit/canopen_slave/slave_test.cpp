@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The slave side that joule-vdrive builds on: the object dictionary's SDO checks and the NMT
 // slave, byte for byte with an injected clock.
 #include <gtest/gtest.h>

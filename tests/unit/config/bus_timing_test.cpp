@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The bus timing on its own: the cycle's frames against a bus's bitrate and SYNC period, for
 // configurations built in code (no YAML).
 #include <gtest/gtest.h>

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // jouled's configuration: the shipped examples, every kind of mistake with its file:line:column,
 // the EDS check, and the bus load.
 #include "joule/config/config.hpp"

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // One AxisController through every phase, without a bus: a scripted CiA 402 drive answers each
 // RPDO the controller makes with the TPDOs of the next SYNC, and a recording port stands in for
 // the cycle (its events, and the faults it would fan out to the other axes).

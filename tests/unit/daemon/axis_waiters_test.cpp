@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Clients waiting for axes: answered when they get there, at the first failure with why, or at
 // the deadline; a client that went away is never answered.
 #include "joule/daemon/axis_waiters.hpp"

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The holding-brake sequences on their own, against a fake cycle, SDO writer and log: release
 // after Operation Enabled, stop-hold-engage-disable, the shutdown that waits for the brakes,
 // a full command queue, a full SDO queue and a failed brake write.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The control protocol on its own: every request type parsed into its typed form, and every
 // error reply a client can get, with its id echoed. Seeded random lines never throw.
 #include "joule/daemon/control_protocol.hpp"

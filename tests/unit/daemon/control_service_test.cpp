@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The control requests carried out, on their own: lines in, answers and commands out, against a
 // fake cycle, buses, SDO writer and log and the real components. Garbage, a blank line, a full
 // command queue, a stopping jouled, an SDO to a node that is not an axis, waiting and watching

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // What jouled sends when what it receives is wrong: each case of the feedback trust issue on the
 // loopback bus, SYNC by SYNC, with the vcan tests' limits (200 rad/s, 4000 rad/s², following
 // error 5 rad, SYNC every 2 ms, 2^20 increments a turn). Every RPDO to the drive is recorded

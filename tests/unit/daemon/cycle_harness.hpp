@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // jouled's real-time cycle against joule-vdrive's drives on a loopback bus, stepped SYNC by SYNC in
 // virtual time: drives configured over SDO as jouled does, then enabled.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The cycle's side of homing (CiA 402 mode 6) against joule-vdrive on a loopback bus, SYNC by
 // SYNC, with the worker's mode switches done by hand: moves wait for the homing, the drive gets
 // its edge of bit 4, the end is taken from the statusword (completed, error, or jouled's

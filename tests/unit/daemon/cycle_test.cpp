@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // jouled's real-time cycle against joule-vdrive's drive on a loopback bus, stepped SYNC by SYNC
 // in virtual time: moves of every kind in CSP and CSV, the energy estimate against the drive's
 // true energy, refusals, stop ramps, faults and lost heartbeats.

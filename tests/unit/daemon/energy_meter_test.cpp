@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The energy meter on synthetic feedback whose integrals are known in closed form: a line of
 // current inside each period, with and without the period's mean, the encoder's wrap at 32 bits,
 // lost samples, non-finite currents, the sample delay, and bounds that hold the quantisation.

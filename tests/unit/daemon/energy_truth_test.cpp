@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The energy jouled measures against the truth: joule-vdrive's exact integrals, over exactly the
 // feedback intervals a move's record integrates. The whole matrix: CSP and CSV ×
 // frictionless, viscous + Coulomb, a constant (gravity-like) load × SYNC 1, 2 and 4 ms × every

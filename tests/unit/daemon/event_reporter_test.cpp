@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The cycle's news as journal entries and watchers' events: each kind with its priority,
 // MESSAGE_ID and event name; floods through the limiter; a lost heartbeat counted; the events
 // that are work (moves, homing, boot-ups) left to the daemon.

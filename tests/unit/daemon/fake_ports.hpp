@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Fakes of the daemon's ports for its components' tests: a command sink that records what it was
 // given (and can be full), an SDO writer whose writes are completed by the test (or refused), a

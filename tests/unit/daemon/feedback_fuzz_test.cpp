@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // jouled's cycle under a seeded flood of wrong frames while it moves a drive back and forth, in
 // CSP and CSV: random frames on every id, and on every COB-ID of the node (EMCY, its four TPDOs,
 // SDO, heartbeat) both random and plausible ones (a defined statusword, a position near the

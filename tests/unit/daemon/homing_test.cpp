@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The worker's homing on its own, against a fake cycle, SDO writer and log: the mode switches
 // around the cycle's homing, refusals, a drive that refuses homing mode or does not go back,
 // a full command queue and a full SDO queue, a drive that never gets ready, and the answers.

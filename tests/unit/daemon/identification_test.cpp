@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Identification on its own: the excitation moves through a real MoveTracker into a fake cycle,
 // samples of a known motor fed as the cycle would queue them (with holes), the fit, its files
 // and `apply`; the refusals, an excitation that faults, a client gone and a full queue.

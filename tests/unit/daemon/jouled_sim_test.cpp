@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // jouled without CAN (bus.interface: sim), end to end and natively: the daemon loads the
 // simulation module, brings two simulated drives to Operation Enabled over the same CANopen it
 // speaks on a real bus, moves them, logs the energy, answers status and stops on SIGTERM. The

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // jouled's signals through its signalfd, and the stop they start: SIGHUP reopens, the first
 // SIGTERM starts the stop and a second changes nothing, and the stop ends with the cycle's
 // shutdown or at its deadline.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The control socket's line framing, byte by byte and in chunks: lines cut at '\n', CR LF
 // accepted, an oversized line reported once and skipped to its end, the next line intact.
 #include "joule/daemon/line_framer.hpp"

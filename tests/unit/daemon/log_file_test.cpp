@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // moves.jsonl and the traces: lines appended whole, a header once, and a file that cannot take
 // a line (a full disk: /dev/full) reports it and keeps the line instead of losing it.
 #include "joule/daemon/logs.hpp"

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Repeated log lines: a burst per window per kind, then silence, and the next line that gets
 // through says how many were held back. Time is injected.
 #include "joule/daemon/logs.hpp"

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Two buses as one machine: each bus a loopback network with its own joule-vdrive drives and its
 // own cycle, stepped through Machine in the order the real-time thread does (bus 0, then bus 1,
 // in one wake-up). A move over both buses starts in the same period on both however its command

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The Prometheus exposition on its own: label escaping, cumulative buckets, the latency
 // histogram against its bins, the moves by result, the energy's delivered and returned parts,
 // and a write that cannot happen leaving the old file alone.

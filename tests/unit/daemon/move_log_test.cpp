@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The move records: every field from the plan and the measurement, no NaN written as a number,
 // the history read back at start (a device is never read), and a full disk reported while the
 // records stay in memory and in the file's queue.

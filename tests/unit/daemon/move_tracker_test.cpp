@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The moves on their way, on their own: every axis's end to one answer, the records in
 // moves.jsonl, the metrics and the journal; a refusal by one bus's cycle (the other buses' axes
 // stopped, through a full queue too); a moves.jsonl that cannot be written; clients gone.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The systemd notify protocol against a real AF_UNIX datagram socket, as systemd's manager binds
 // it: the messages byte for byte, the abstract namespace, and that a manager that does not read
 // never blocks the daemon and still gets READY and the newest status once it reads again.

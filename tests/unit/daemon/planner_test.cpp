@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // jouled's move planner: every number a client sends is bounded and checked before anything
 // moves (durations, deadlines, targets, limits), refusals say why, and no plan carries a value
 // that is not finite. Seeded random requests over wide ranges, the seed printed.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The queues between the real-time cycle and the worker: SpscQueue keeps order, refuses when
 // full and never loses or duplicates an element across threads; TripleBuffer always hands the
 // reader a whole value the writer published, the newest one once it has been published.

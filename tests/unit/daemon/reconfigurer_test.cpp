@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // A node that booted again, set up again on its own, against a scripted setup: applied, started
 // and enabled; a failure retried with a pause that doubles to 30 s; a boot-up during a setup
 // runs it again; a full command queue retries only the enable; its SDO server busy meanwhile.

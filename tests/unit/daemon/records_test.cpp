@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // What jouled writes down, on its own in a temporary directory: the log directory made and
 // moves.jsonl opened; a metrics textfile whose directory is missing stops the start with its path;
 // the textfile at most once a metrics.period unless forced; SIGHUP's reopen after logrotate moved

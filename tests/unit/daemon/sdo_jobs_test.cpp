@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Clients' SDO jobs against a scripted node on the loopback bus: one transfer at a time per
 // node, each answered (value, abort), a busy node left alone, a departed client's waiting jobs
 // dropped, and the queue bounded.

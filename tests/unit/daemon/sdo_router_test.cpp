@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The SDO routing on two loopback buses with a scripted node on each: a brake write and a homing
 // write reach their axis's node on its own bus and end at their own component; a control client's
 // read ends at the client; a refused write comes back failed with the drive's reason; a busy node

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The kernel SYNC's steering against a model of the kernel's timer: each SYNC goes out when the
 // timer runs, `latency` after it expired, and the timer is re-armed from then by the interval in
 // force (the one the steering returned a SYNC earlier, as the RT thread applies it after the

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The traces: the cycle's samples as CSV rows (each also handed on, traced or not) and a bus's
 // frames as candump -L lines with the bus's interface, in passes bounded however much is waiting.
 #include "joule/daemon/trace_writer.hpp"

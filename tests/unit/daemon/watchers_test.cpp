@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Watching clients: each event to every watcher as an answer to its own request; the status at
 // the shortest period asked for; a watcher gone gets nothing more.
 #include "joule/daemon/watchers.hpp"

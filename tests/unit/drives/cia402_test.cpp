@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The CiA 402 state machine: statusword decoding against the standard's table for every one of
 // the 65 536 statuswords, controlword commands, and the enabler against a model drive.
 #include "joule/drives/cia402.hpp"

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The cyclic CSP/CSV driver, byte for byte: TPDOs in, RPDOs out, enabled SYNC by SYNC.
 #include "joule/drives/cyclic_drive.hpp"
 

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The trust model on its own, sample by sample: what becomes feedback, what waits, what is a
 // fault, and that nothing a single frame says can lock the real drive out.
 #include "joule/drives/feedback_trust.hpp"

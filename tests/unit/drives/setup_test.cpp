@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Drive setup: the checks and the SDO writes, against a scripted node.
 #include "joule/drives/setup.hpp"
 

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Replaces global operator new to count allocations; kept in its own translation unit so that
 // the compiler never sees a delete inlined against a new it did not write.
 #include "allocation_counter.hpp"

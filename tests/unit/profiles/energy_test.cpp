@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The energy model against an independent integration of the torque the profile needs.
 #include "joule/profiles/energy.hpp"
 

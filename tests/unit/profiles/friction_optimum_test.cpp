@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The energy optimum with viscous friction against an independent numerical optimisation: the
 // same problem, min ∫α² + κ²∫ω² over a rest-to-rest move under v/a/j limits (θ = T = 1), as a
 // discretised quadratic programme (α piecewise linear on a grid), solved by a primal-dual

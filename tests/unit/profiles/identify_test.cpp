@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The motor identification against an independent simulation: a rigid motor with viscous and
 // Coulomb friction and a constant load, integrated finely, tracking s-curve moves back and forth
 // under a stiff PD loop; the samples are what a drive reports at each SYNC (the encoder's

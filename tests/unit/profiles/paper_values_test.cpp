@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Every value of ../shared/paper-notes.md: the paper's correct ones, its misprints corrected, and
 // the optima beyond it.
 #include <gtest/gtest.h>

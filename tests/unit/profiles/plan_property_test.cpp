@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Seeded random moves over wide ranges, every kind: each move at or above its kind's shortest
 // duration is planned within every limit, ends at θ at rest, and costs at least the single-limit
 // optima of ../shared/paper-notes.md; each one below is refused with that shortest duration.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Energy-optimal timing under limits: against a dense brute-force search, the optimal kind
 // against every other kind, limits respected, infeasible moves explained.
 #include "joule/profiles/plan.hpp"

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // Profiles as value types: closed forms against an independent quadrature of the sampled
 // profile, boundary conditions, signs, and the validation of bad timing.
 #include "joule/profiles/profile.hpp"

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // jouled's stop ramp from seeded random states: it comes to rest, never turns back, keeps its
 // acceleration within the deceleration limit (once there) and its jerk within the limit, and
 // without a jerk limit it brakes at the full deceleration.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The drive-side state machine, table by table, and the master's enabler driving it.
 #include "joule/vdrive/cia402_slave.hpp"
 

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // joule-vdrive's homing (mode 6): every method finds the home CiA 402 defines for it, from random
 // switch positions, index phases and starting points (seeded), latched exactly; the homing
 // errors; and the drive itself: 0x6064 reads -0x607C at the home, the statusword shows bits 10,

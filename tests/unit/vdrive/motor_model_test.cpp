@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The virtual drive's motor against analytic solutions and its own energy balance.
 #include "joule/vdrive/motor_model.hpp"
 

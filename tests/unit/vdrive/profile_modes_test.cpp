@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // joule-vdrive's own profile generators, stepped period by period without a bus.
 #include "joule/vdrive/profile_modes.hpp"
 

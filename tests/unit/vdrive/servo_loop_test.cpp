@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // The virtual drive's cascade tracking joule's own profiles in CSP, SYNC by SYNC.
 #include "joule/vdrive/servo_loop.hpp"
 

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 // joule-vdrive's drive on a loopback bus: its EDS, SDO aborts of its dictionary, fault
 // injection and the following-error fault with its EMCY, deterministic SYNC by SYNC.
 #include "joule/vdrive/virtual_drive.hpp"

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The CAN bus as the protocol layers see it. Every call is non-blocking except wait(), never
 // throws and never allocates, so the real-time cycle can use it directly.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Decoding of SocketCAN error frames (linux/can/error.h) into what an operator needs to know:
 // is the controller bus-off or error-passive, did a transmission time out, was arbitration lost.

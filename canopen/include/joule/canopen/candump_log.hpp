@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The can-utils log format, as written by `candump -L` / `candump -l` and read by `canplayer`:
 //   (1436509052.249713) vcan0 123#DEADBEEF

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // CiA 301 names in one place: function codes and COB-IDs of the predefined connection set, NMT
 // commands and states, and the communication objects of the object dictionary.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The CiA 301 data types (7.4.7.1) and their encoding: little-endian integers and IEEE floats,
 // strings and domains as their bytes. Text forms for tools: "u8 u16 u32 u64 i8 i16 i32 i64 f32

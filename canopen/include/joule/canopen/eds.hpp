@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Electronic data sheets (CiA 306): the INI file a drive's vendor ships. Read to learn a
 // device's objects (type, access, PDO-mappable, default value with $NODEID expressions) and to

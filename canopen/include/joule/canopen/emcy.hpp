@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Emergency messages (CiA 301, 7.2.7): decoding, and the names of the common error codes of
 // CiA 301 and CiA 402.

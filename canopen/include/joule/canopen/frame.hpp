@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // A classic CAN 2.0 frame: 11- or 29-bit identifier, data or remote, DLC 0-8, or an error frame
 // as SocketCAN reports it. A Frame is always valid: the factories check their input.

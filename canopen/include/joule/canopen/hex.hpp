@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The one place numbers become hex text: COB-IDs, object addresses, CiA codes and raw bytes, as
 // the standards and candump print them (upper-case digits, 0x prefix, fixed width).

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // SYNC produced by the kernel: a CAN_BCM cyclic transmission on one interface, so that the SYNC
 // keeps the kernel's timer whatever user space does, and stops when the socket closes (jouled

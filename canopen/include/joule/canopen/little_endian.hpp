@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // CANopen puts every multi-byte value on the bus little-endian (CiA 301, 7.1.4); one reader for
 // all the places that take a UNSIGNED32 out of a frame or a byte buffer.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // An in-process CAN bus for unit tests and jouled's simulated bus: every frame sent on one
 // endpoint is delivered, in send order, to every other endpoint whose filters pass it, stamped by

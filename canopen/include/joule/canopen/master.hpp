@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The CANopen master's front door: one bus, the NMT master, an SDO client per configured node,
 // the SYNC producer, and the dispatch of every received frame to whoever owns it. Frames nobody

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // NMT master (CiA 301, 7.2.8): module control commands, and every node's NMT state tracked from
 // its boot-up and heartbeat messages, with a heartbeat consumer timeout per node. Events reach a

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Process data objects (CiA 301, 7.2.2): a mapping description, the encoding of mapped values
 // into a frame and back, and the SDO writes that configure a PDO on a remote node in the

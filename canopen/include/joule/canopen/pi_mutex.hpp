@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // A mutex with priority inheritance (PTHREAD_PRIO_INHERIT): a real-time thread that waits for it
 // lends its priority to the holder, so a normal thread preempted inside the critical section

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // SDO abort codes (CiA 301, 7.2.4.3.17) as an error_code enum with the standard's names.
 

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // SDO client (CiA 301, 7.2.4): expedited, segmented and block transfers, upload and download,
 // for one server node. Non-blocking: start a transfer, feed it the frames the bus receives and

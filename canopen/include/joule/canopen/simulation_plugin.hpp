@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The interface of a simulation plugin: simulated CANopen nodes on an in-process loopback network,
 // in a shared module that jouled loads at run time (bus.interface: sim), so that no production

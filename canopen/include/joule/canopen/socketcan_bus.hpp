@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // SocketCAN raw socket bound to one named interface (can0, vcan0, ...).
 

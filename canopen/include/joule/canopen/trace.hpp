@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // A frame in CANopen terms, for `joulectl watch` and logs: "NMT start node 2", "SYNC 3",
 // "EMCY node 2 0x8611 Following error ...", "node 2 heartbeat operational",

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Bounded retry of a send that meets a full transmit queue (ENOBUFS from the qdisc, EAGAIN from a
 // full socket buffer). Kept apart from the socket so the policy can be tested with a fake writer.

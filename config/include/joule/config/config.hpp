@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // jouled's configuration: the YAML file, read into plain structs and checked before anything
 // touches the bus. Unknown keys are errors (typos must not pass silently); every error names

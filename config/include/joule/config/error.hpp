@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // What a configuration file that cannot be used throws: the message names file:line:column, the
 // key and what was expected.

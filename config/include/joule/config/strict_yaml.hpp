@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Strict YAML for joule's configuration files (jouled's joule.yaml, joule-vdrive's drives file):
 // every key known, every value checked, every error a ConfigError naming file:line:column, the

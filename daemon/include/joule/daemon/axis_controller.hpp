@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // One axis of the real-time cycle: it owns the axis's state and steps it once a cycle. In: the
 // drive's frames (the cycle routes them by node), the commands for this axis and the cycle's

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Clients that wait for axes to reach a state (`enable --wait`, `disable --wait`, `stop --wait`):
 // each answered once its axes are there, at the first failure (an enable that failed, with why),

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Holding brakes (a vertical axis must never drop): the sequences around Operation Enabled.
 // After the drive is enabled, jouled releases the brake (0x60FE:01 bit 0 cleared, where jouled

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The bus level of one cycle: its frames sent as one batch, the interface's state (down, bus-off,
 // up again) judged from those sends and the controller's counters, jouled's own kernel SYNC told

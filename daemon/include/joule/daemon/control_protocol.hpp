@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The control protocol: one JSON object per line, in and out. parse_request turns a line into a
 // typed request (every field range-checked, axis names resolved) or into the error reply the

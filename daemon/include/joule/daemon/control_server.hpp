@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The control socket: a Unix stream socket speaking JSON lines, several clients at once, driven
 // by the daemon's poll loop. A line longer than kMaxLine gets an error reply and is discarded to

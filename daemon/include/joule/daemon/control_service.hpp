@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The control socket's requests carried out: the protocol (control_protocol.hpp) has parsed and
 // checked them; what needs jouled's state (is the node an axis, is jouled stopping, the cycle's

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // jouled's real-time cycle of one bus, one SYNC period per step(): take the drives' TPDOs,
 // heartbeats and EMCYs and route them to their axes; step every axis (axis_controller.hpp: its

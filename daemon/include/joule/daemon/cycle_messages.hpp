@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // What the worker and the real-time cycle exchange: the axes' setup, the commands the worker
 // sends (a lock-free queue), the events and trace samples that come back (queues) and the status

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // jouled: start-up (Startup, startup.hpp: on every bus at once, boot-up of every configured node,
 // with NMT reset and one retry; drive setup over SDO; NMT start; each bus's cycle in one Machine and

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The energy a drive spent, from its cyclic feedback: the encoder position (0x6064, exact
 // increments at the motor) and the current (0x6078, or the torque 0x6077 over K) sampled at each

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The cycle's events that are news, not work: enables, faults, EMCYs, heartbeats, rejected or
 // lost feedback, two sources, quick stops, position jumps, the bus's state, another master. Each

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Homing (CiA 402 homing mode 6), the worker's side: the drive's own homing between two mode
 // switches. Per axis: wait until it is enabled, holding and its brake released; write 0x6060 = 6

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // `identify`: an excitation within the travel the client allows (s-curve moves out and back at
 // four speeds, each followed by its settling hold), the drive's samples of that axis collected

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // jouled's messages: journal entries with fields under systemd (journal.hpp), else lines on
 // stderr ("jouled: error: ..."); lines of a kind that can repeat fast go through a limiter.

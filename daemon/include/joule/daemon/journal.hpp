@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // jouled's messages as journal entries. Under systemd (stderr connected to the journal: systemd
 // sets JOURNAL_STREAM to its device and inode) each message goes through sd_journal_sendv with

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // jouled's life as a service: its signals, taken through a signalfd in the worker loop (the
 // real-time thread inherits the mask), and the stop they start. SIGTERM or SIGINT asks for the

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The control socket's framing: bytes as they arrive, in chunks of any size, cut into lines at
 // '\n' (a '\r' before it is dropped). A line longer than the limit is reported once and

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // jouled's files in the log directory: moves.jsonl (one JSON object per finished move and axis,
 // flushed and fsync'd as the move ends, so a power cut loses no finished move), the optional

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Every bus's cycle as one machine. The worker addresses axes by their index in the
 // configuration: a command over axes on several buses reaches each bus's cycle (all or none), and

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // jouled's metrics in the Prometheus text exposition format, for node-exporter's textfile
 // collector (the service keeps no network socket): the counters the worker keeps from the move

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The record of every finished move and axis: built from the plan and the cycle's measurement,
 // appended to moves.jsonl (one JSON object per line, synced when the move's lines are written)

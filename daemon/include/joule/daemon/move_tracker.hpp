@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The moves on their way: from the cycle's acceptance to every axis's end, each axis's end a
 // typed MoveRecord (what was planned, what the cycle measured, why it ended). When the last is

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The systemd notification protocol (sd_notify(3)): READY=1, STATUS=, WATCHDOG=1, STOPPING=1
 // as datagrams to the socket in $NOTIFY_SOCKET (a path, or '@' for the abstract namespace).

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Move planning on the worker thread: a request (axes and targets in SI units, absolute or
 // relative, a duration or `auto` within a deadline, a profile kind and timing) checked against

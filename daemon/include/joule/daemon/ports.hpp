@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The small interfaces through which the daemon's components (brakes, homing, moves, ...) reach
 // the cycle, the drives' SDO servers and the log, so that each is tested on its own against a

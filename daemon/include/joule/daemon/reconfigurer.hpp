@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // A node that booted again (a reset, a power cycle) is configured again, on a thread of its own
 // with its own socket (its ~25 SDO transfers would stall the control socket and the watchdog),

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // What jouled writes down: its journal (JouledLog), moves.jsonl (MoveLog), the traces
 // (TraceWriter), the metrics textfile every metrics.period (Metrics), and the cycle's news as

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The thread that runs every bus's cycle (one Machine): SCHED_FIFO at the configured priority where permitted (else a
 // warning and normal scheduling), pinned to a CPU when asked, woken at absolute deadlines by

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Clients' SDO transfers (sdo-read, sdo-write), queued per node and run one at a time per node on
 // the worker's master: a node's SDO server answers one transfer at a time. A job is answered when

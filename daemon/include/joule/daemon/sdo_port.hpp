@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // A component's SDO writer on the worker's SDO job queues (sdo_jobs.hpp), under a client id of
 // its own: each write is queued like a client's request, and its end comes back as a typed

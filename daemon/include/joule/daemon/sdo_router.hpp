@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The worker's SDO routing: one SDO job queue per bus (sdo_jobs.hpp), run on that bus's worker
 // master, and every job's end sent back to whoever queued it: the brakes' or the homing's SdoPort

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // What systemd hears of jouled once it runs (sd_notify(3) through a Notifier it owns): WATCHDOG=1
 // only while the cycle makes progress, so that a stuck real-time thread lets systemd restart the

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // bus.interface: sim. jouled runs its configured axes against simulated drives on an in-process
 // loopback network: the same cycle, planner, energy log and control socket, on any Linux machine

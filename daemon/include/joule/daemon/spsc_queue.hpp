@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // A bounded single-producer single-consumer queue: the real-time cycle and the daemon's worker
 // thread talk through these. Fixed storage, no locks, no allocation after construction; push

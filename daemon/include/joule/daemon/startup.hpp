@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // jouled's start-up, as a component of its own: on every bus at once, another master listened
 // for, the boot-up of every configured node (NMT reset, one retry), each drive's setup over SDO,

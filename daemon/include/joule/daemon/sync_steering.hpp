@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Holds a kernel-timed SYNC (canopen::KernelSync) on an absolute schedule. The kernel re-arms its
 // timer from when the timer ran, so each SYNC is late by the timer's latency and the late

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The traces jouled keeps beside its moves (log.trace_csv, log.trace_candump): the cycle's samples
 // as CSV rows, and every bus's frames as candump -L lines. Drained in bounded passes of the worker

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Clients that `watch`: every event goes to each of them as a line answering its watch request,
 // and the status at the shortest period any of them asked for. Worker thread only.

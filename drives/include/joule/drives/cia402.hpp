@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // CiA 402 (IEC 61800-7-201) names in one place, and the drive state machine as pure functions:
 // statusword 0x6041 decoded to its eight states, controlword 0x6040 commands, and the command

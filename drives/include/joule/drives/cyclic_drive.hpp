@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The master side of one CiA 402 drive in cyclic synchronous position (CSP) or velocity (CSV)
 // mode, SYNC by SYNC: it decodes the drive's TPDOs into SI feedback, runs the enabler, and

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // A drive's EDS against what jouled's cycle needs of it, before the bus is touched (`jouled
 // --check`): what the drive offers for each feature, and every PDO mapping entry that does not fit.

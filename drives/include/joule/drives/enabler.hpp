@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Brings a drive from any state to Operation Enabled, one controlword per cycle, or says exactly
 // why it cannot: a fault that a reset does not clear (with its error code), or a state the drive

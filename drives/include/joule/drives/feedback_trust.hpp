@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Which of a drive's samples (TPDO 1: statusword and position) the master may believe. A sample
 // is trusted only when it agrees with the last trusted one: the same state, and a position the

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Drive setup over SDO, before the cycle starts: check that the node is a CiA 402 drive that
 // supports the streaming mode, read its rated current, then configure the PDOs the cycle uses

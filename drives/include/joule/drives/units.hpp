@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Conversion between SI units at the axis (rad, rad/s, A) and a CiA 402 drive's units: position
 // in encoder increments at the motor, velocity in increments per second times a factor, current

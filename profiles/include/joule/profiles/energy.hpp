@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The energy a move costs a motor: the model of the paper extended by friction, load and
 // standby power. Torque at the motor τ = J·α_m + b·ω_m + τ0·sign(θ), current i = τ/K_M.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The motor's mechanics from a run: inertia J, viscous friction b, Coulomb friction τc and a
 // constant load τL (gravity: it does not change sign with the motion), fitted by linear least

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The acc/dec profile kinds and their time parameters, as the paper names them. Times are
 // fractions of the move duration T ("x = t/T").

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The energy optimum (minimum ∫α² dt) of a rest-to-rest move of fixed duration under any subset
 // of velocity, acceleration and jerk limits.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Table 2 of the paper (Li Zhiguo et al., "Research on Acc/Dec Algorithms Based on Energy
 // Optimization") with its published values, so that they can be shown beside the correct ones.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Energy-optimal timing: for a kind, a move (θ, T), the axis limits and optionally the motor,
 // the time parameters that minimise the copper energy (the motor's J²∫α² + b²∫ω²; ∫α² alone

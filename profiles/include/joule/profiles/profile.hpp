@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // A rest-to-rest move as a sequence of constant-jerk segments (and, for the energy optimum with
 // viscous friction, arcs α'' = k²α). Acceleration may step between

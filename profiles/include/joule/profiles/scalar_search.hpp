@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Bracketed one-dimensional search: Brent's minimiser and root finder. The profile optimiser
 // composes these; nothing in joule searches a grid.

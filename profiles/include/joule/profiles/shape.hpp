@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // Measures of a normalised shape (θ = T = 1). A move of θ in T scales them: ∫α² = M θ²/T³,
 // ∫ω² = W θ²/T, peaks v·θ/T, a·θ/T², j·θ/T³.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // jouled's own stop ramp (a stop command, a fault where the feedback is trusted): from any
 // reference state, brake to rest with the acceleration following -sign(v)·min(A, sqrt(2J|v|)),

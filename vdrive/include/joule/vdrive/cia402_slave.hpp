@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The drive side of the CiA 402 state machine (figure 40 of IEC 61800-7-201), as pure functions
 // for joule-vdrive: the next state for a controlword, and the statusword of a state.

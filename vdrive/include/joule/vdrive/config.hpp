@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // joule-vdrive's YAML file: one entry per drive with its motor, for emulating a machine whose
 // axes differ. Unknown keys are errors; every error names file:line:column and the key.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The drive's own homing (CiA 402 homing mode 6), as a servo drive runs it at its servo rate:
 // the search and zero moves of the method (0x6098) at the speeds of 0x6099:1-2 with the

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The motor physics of joule-vdrive, and the true energy the daemon's estimate is judged by:
 // J·dω/dt = K·i − b·ω − τc·sign(ω) − τL with current held constant over each step and the

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The drive's own profile generators, as parts beside Homing: profile position (CiA 402 mode 1)
 // and profile velocity (mode 3), stepped once a SYNC period in the motor's units (rad, rad/s,

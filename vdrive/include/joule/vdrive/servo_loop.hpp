@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The virtual drive's own control cascade, as a real servo drive runs it at its internal rate:
 // position loop (P, with velocity feed-forward) → velocity loop (PI, with torque feed-forward)

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // joule-vdrive's drive: a CiA 402 servo on a CAN bus that any standard CANopen master can use.
 // It is a full CiA 301 slave (NMT, heartbeat, node guarding, SDO server, dynamic PDOs, EMCY with

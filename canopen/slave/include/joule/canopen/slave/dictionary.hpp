@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // A node's object dictionary: typed entries with access rights, PDO-mappable flags, value
 // ranges, power-on defaults and optional hooks for side effects. The SDO server reads and writes

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The slave's emergency producer (CiA 301, 7.2.7): the EMCY frame on 0x1014's COB-ID with the
 // inhibit time of 0x1015, the error register 0x1001 and the pre-defined error field 0x1003

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // NMT slave (CiA 301, 7.3.2): the node's state machine, its boot-up message, the heartbeat
 // producer (period from 0x1017) and the node guarding response. Reset node and reset

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The slave's PDOs (CiA 301, 7.2.2): RPDO and TPDO 1-4 with their communication (0x1400-0x1403,
 // 0x1800-0x1803) and mapping (0x1600-0x1603, 0x1A00-0x1A03) objects in the dictionary, mapping

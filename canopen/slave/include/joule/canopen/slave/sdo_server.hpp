@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: Apache-2.0
 #pragma once
 // SDO server (CiA 301, 7.2.4), the slave twin of SdoClient: expedited, segmented and block
 // transfers in both directions over an object dictionary the application provides. Driven by
