@@ -27,6 +27,7 @@ option(JOULE_WERROR "Treat compiler warnings as errors (default ON when CI=true)
 include(cmake/JouleWarnings.cmake)
 
 # Dependencies point one way: profiles and canopen at the bottom, daemon on top.
+add_subdirectory(cli)
 add_subdirectory(profiles)
 add_subdirectory(canopen)
 add_subdirectory(drives)

@@ -44,9 +44,9 @@ target_compile_definitions(joule_daemon PRIVATE
 
 add_executable(jouled jouled/main.cpp)
 add_dependencies(jouled joule-sim)
-target_link_libraries(jouled PRIVATE joule::daemon CLI11::CLI11 joule::warnings)
+target_link_libraries(jouled PRIVATE joule::daemon joule::cli joule::warnings)
 install(TARGETS jouled RUNTIME DESTINATION ${CMAKE_INSTALL_SBINDIR})
 
 add_executable(joulectl joulectl/main.cpp joulectl/direct.cpp joulectl/client.cpp)
-target_link_libraries(joulectl PRIVATE joule::canopen joule::drives CLI11::CLI11 nlohmann_json::nlohmann_json joule::warnings)
+target_link_libraries(joulectl PRIVATE joule::canopen joule::drives joule::cli nlohmann_json::nlohmann_json joule::warnings)
 install(TARGETS joulectl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

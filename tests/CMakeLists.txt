@@ -180,3 +180,11 @@ add_test(NAME architecture.the_symbol_check_finds_the_emulator
 set_tests_properties(architecture.the_symbol_check_finds_the_emulator PROPERTIES WILL_FAIL TRUE)
 set_tests_properties(architecture.production_holds_no_emulator_code architecture.the_symbol_check_finds_the_emulator
   PROPERTIES LABELS unit)
+
+# The tools' command lines: joule::cli, and each binary's --version and usage errors.
+joule_unit_test(cli_unit_tests
+  SOURCES unit/cli/cli_test.cpp
+  LIBS joule::cli)
+target_compile_definitions(cli_unit_tests PRIVATE JOULED_EXE="$<TARGET_FILE:jouled>" JOULECTL_EXE="$<TARGET_FILE:joulectl>"
+  JOULE_PROFILE_EXE="$<TARGET_FILE:joule-profile>" JOULE_VDRIVE_EXE="$<TARGET_FILE:joule-vdrive>")
+add_dependencies(cli_unit_tests jouled joulectl joule-profile joule-vdrive)

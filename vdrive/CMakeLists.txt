@@ -12,7 +12,7 @@ target_link_libraries(joule_vdrive PUBLIC joule::drives joule::canopen_slave jou
 
 find_package(CLI11 REQUIRED)
 add_executable(joule-vdrive tools/joule_vdrive.cpp)
-target_link_libraries(joule-vdrive PRIVATE joule::vdrive CLI11::CLI11 joule::warnings)
+target_link_libraries(joule-vdrive PRIVATE joule::vdrive joule::cli joule::warnings)
 install(TARGETS joule-vdrive RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
 # joule-sim.so: the drives as a module that jouled loads for bus.interface: sim (it links none

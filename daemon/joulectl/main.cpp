@@ -12,6 +12,7 @@
 #include "client.hpp"
 #include "direct.hpp"
 #include "joule/canopen/socketcan_bus.hpp"
+#include "joule/cli/cli.hpp"
 
 namespace {
 
@@ -112,17 +113,19 @@ void add_move(Cli& x) {
   x.move->add_option("--to", m.to, "absolute target, rad");
   x.move->add_option("--by", m.by, "relative distance, rad");
   x.move->add_flag("--relative", m.relative, "AXIS=VALUE are distances");
-  x.move->add_option("--duration", m.duration, "seconds");
+  x.move->add_option("--duration", m.duration, "seconds")->check(joule::cli::positive("s"));
   x.move->add_flag("--auto", m.auto_duration, "the energy-optimal duration (the default without --duration)");
-  x.move->add_option("--deadline", m.deadline, "with --auto: at most this long, s");
+  x.move->add_option("--deadline", m.deadline, "with --auto: at most this long, s")->check(joule::cli::positive("s"));
   x.move->add_option("--profile", m.profile, "parabolic trapezoid quadratic-spline s-curve as-curve optimal");
   x.move->add_option("--timing", m.timing, "optimal or paper");
   x.move->add_option("--x1", m.x1, "explicit timing");
   x.move->add_option("--x2", m.x2, "explicit timing");
   x.move->add_option("--r2", m.r2, "explicit timing");
-  x.move->add_option("--vmax", m.vmax, "tighten the velocity limit for this move, rad/s");
-  x.move->add_option("--amax", m.amax, "tighten the acceleration limit, rad/s^2");
-  x.move->add_option("--jmax", m.jmax, "tighten the jerk limit, rad/s^3");
+  x.move->add_option("--vmax", m.vmax, "tighten the velocity limit for this move, rad/s")
+      ->check(joule::cli::positive("rad/s"));
+  x.move->add_option("--amax", m.amax, "tighten the acceleration limit, rad/s^2")
+      ->check(joule::cli::positive("rad/s^2"));
+  x.move->add_option("--jmax", m.jmax, "tighten the jerk limit, rad/s^3")->check(joule::cli::positive("rad/s^3"));
   x.move->add_flag("--wait", m.wait, "wait for the end and print the measured energy");
 }
 
@@ -272,7 +275,8 @@ int main(int argc, char** argv) {
   add_global_options(x);
   add_bus_commands(x);
   add_daemon_commands(x);
-  CLI11_PARSE(x.app, argc, argv);
+  joule::cli::add_version(x.app, "joulectl");
+  if (const auto status = joule::cli::parse(x.app, argc, argv, "joulectl")) return *status;
   x.o.sdo.timeout = std::chrono::milliseconds{x.timeout_ms};
   if (x.block && x.no_block) {
     std::fprintf(stderr, "joulectl: --block and --no-block exclude each other\n");

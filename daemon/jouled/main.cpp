@@ -6,6 +6,7 @@
 
 #include <cstdio>
 
+#include "joule/cli/cli.hpp"
 #include "joule/config/config.hpp"
 #include "joule/daemon/daemon.hpp"
 
@@ -15,8 +16,8 @@ int main(int argc, char** argv) {
   bool check = false;
   app.add_option("--config,-c", path, "the YAML configuration")->capture_default_str();
   app.add_flag("--check", check, "check the configuration (and the bus load it implies) and exit");
-  app.set_version_flag("--version", "jouled 0.1.0");
-  CLI11_PARSE(app, argc, argv);
+  joule::cli::add_version(app, "jouled");
+  if (const auto status = joule::cli::parse(app, argc, argv, "jouled")) return *status;
 
   joule::config::Config config;
   try {

@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "joule/cli/cli.hpp"
 #include "joule/profiles/energy.hpp"
 #include "joule/profiles/kind.hpp"
 #include "joule/profiles/paper_table.hpp"
@@ -435,15 +436,18 @@ int main(int argc, char** argv) {
   auto* plot = app.add_subcommand("plot", "SVG of velocity and acceleration");
   add_move(plot, o, true);
   plot->add_option("--svg", o.svg, "output file")->required();
+  joule::cli::add_version(app, "joule-profile");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     if (o.json && e.get_exit_code() != 0) {
-      std::cout << json{{"error", e.what()}}.dump() << '\n';
-      return 2;
+      std::cout << json{{"error", joule::cli::usage_message(app, e, argc, argv)}}.dump() << '\n';
+      return joule::cli::kUsageError;
     }
-    const int code = app.exit(e);
-    return code == 0 ? 0 : 2;
+    if (e.get_exit_code() == 0) return app.exit(e);  // --help, --version
+    std::fprintf(stderr, "joule-profile: %s; see joule-profile --help\n",
+                 joule::cli::usage_message(app, e, argc, argv).c_str());
+    return joule::cli::kUsageError;
   }
   try {
     if (app.got_subcommand(table)) return cmd_table(o);

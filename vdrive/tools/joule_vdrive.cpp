@@ -17,6 +17,7 @@
 
 #include "joule/canopen/loopback_bus.hpp"
 #include "joule/canopen/socketcan_bus.hpp"
+#include "joule/cli/cli.hpp"
 #include "joule/vdrive/config.hpp"
 #include "joule/vdrive/virtual_drive.hpp"
 
@@ -196,7 +197,8 @@ int main(int argc, char** argv) {
   CLI::App app{"joule-vdrive: virtual CiA 402 servo drives with motor physics on SocketCAN"};
   Options o;
   add_options(app, o);
-  CLI11_PARSE(app, argc, argv);
+  joule::cli::add_version(app, "joule-vdrive");
+  if (const auto status = joule::cli::parse(app, argc, argv, "joule-vdrive")) return *status;
   if (o.sync_stepped) o.base.real_time = false;
   if (o.neg_opt->count() > 0) o.base.switches.negative_limit_rad = o.negative_limit;
   if (o.pos_opt->count() > 0) o.base.switches.positive_limit_rad = o.positive_limit;
