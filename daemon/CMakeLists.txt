@@ -27,7 +27,7 @@ add_library(joule_daemon
   src/startup.cpp src/axis_setup.cpp
   src/daemon.cpp
   src/daemon_control.cpp
-  src/jouled_log.cpp src/records.cpp src/sdo_router.cpp src/sdo_port.cpp src/brakes.cpp src/homing_coordinator.cpp src/move_tracker.cpp src/identification.cpp
+  src/jouled_log.cpp src/preflight.cpp src/records.cpp src/sdo_router.cpp src/sdo_port.cpp src/brakes.cpp src/homing_coordinator.cpp src/move_tracker.cpp src/identification.cpp
   src/identify_files.cpp src/axis_waiters.cpp src/event_reporter.cpp
   src/reconfigurer.cpp src/watchers.cpp
   src/control_service.cpp)

@@ -9,8 +9,10 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <set>
 #include <sstream>
 
@@ -24,6 +26,22 @@ namespace joule::config {
 namespace {
 
 using Reader = StrictYaml;
+
+// A CiA 301 bit rate, in bit/s or as the reference writes them: 10k 20k 50k 125k 250k 500k 800k 1M.
+unsigned bitrate(const Reader& r, const YAML::Node& n, const std::string& key) {
+  static const std::set<unsigned> standard{10000, 20000, 50000, 125000, 250000, 500000, 800000, 1000000};
+  const std::string text = n.IsScalar() ? n.as<std::string>() : std::string();
+  const char last = text.empty() ? '\0' : text.back();
+  const unsigned scale = last == 'k' || last == 'K' ? 1000U : last == 'M' ? 1000000U : 1U;
+  const std::string digits = scale == 1 ? text : text.substr(0, text.size() - 1);
+  const bool whole = !digits.empty() && digits.size() <= 7 &&
+                     std::all_of(digits.begin(), digits.end(), [](char c) { return c >= '0' && c <= '9'; });
+  const unsigned long v = whole ? std::stoul(digits) * scale : 0;
+  if (!whole || standard.count(static_cast<unsigned>(v)) == 0)
+    r.fail(n, key + " = " + (text.empty() ? std::string("(not a value)") : text) +
+                  " is not a CiA 301 bit rate (10k, 20k, 50k, 125k, 250k, 500k, 800k, 1M, or the same in bit/s)");
+  return static_cast<unsigned>(v);
+}
 
 // `key` names the bus in messages: "bus" for the single one, "buses[i]" in the list (which
 // also has `name`).
@@ -69,11 +87,7 @@ void read_bus(const Reader& r, const YAML::Node& n, BusConfig& b, const std::str
   }
   if (b.interface.empty() || b.interface.size() > 15) r.fail(n, key + ".interface must have 1..15 characters");
   if (n["bitrate"]) {
-    b.bitrate = static_cast<unsigned>(r.integer(n["bitrate"], key + ".bitrate", 10000, 1000000));
-    static const std::set<unsigned> standard{10000, 20000, 50000, 125000, 250000, 500000, 800000, 1000000};
-    if (standard.count(b.bitrate) == 0)
-      r.fail(n["bitrate"], key + ".bitrate = " + std::to_string(b.bitrate) +
-                               " is not a CiA 301 bit rate (10k, 20k, 50k, 125k, 250k, 500k, 800k, 1M)");
+    b.bitrate = bitrate(r, n["bitrate"], key + ".bitrate");
   }
   if (n["sync_period_ms"]) {
     b.sync_period = std::chrono::microseconds{
@@ -413,7 +427,7 @@ void read_axes(const Reader& r, const YAML::Node& root, Config& c, const std::st
     r.fail(axes ? axes : root, "axes: expected a list of at least one axis");
   if (axes.size() > kMaxAxes)
     r.fail(axes, "axes: at most " + std::to_string(kMaxAxes) + " axes, got " + std::to_string(axes.size()));
-  std::set<std::pair<std::size_t, unsigned>> nodes;  // per bus
+  std::map<std::pair<std::size_t, unsigned>, std::string> nodes;  // per bus: the axis on each node
   std::set<std::string> names;
   for (const YAML::Node& n : axes) {
     AxisConfig a;
@@ -434,8 +448,10 @@ void read_axes(const Reader& r, const YAML::Node& root, Config& c, const std::st
     // The simulated bus's drives run on a thread of jouled's that an ordinary (not real-time)
     // host can hold up for tens of milliseconds: ten periods would be a false "feedback lost".
     if (bus.simulated() && a.feedback_timeout.count() == 0) a.feedback_timeout = kSimulatedFeedbackTimeout;
-    if (!nodes.insert({a.bus, a.node}).second)
-      r.fail(n["node"], "node " + std::to_string(a.node) + " is used by two axes on bus '" + bus.name + "'");
+    if (const auto [it, fresh] = nodes.emplace(std::make_pair(a.bus, a.node), a.name); !fresh) {
+      r.fail(n["node"], "node " + std::to_string(a.node) + " is used by two axes on bus '" + bus.name + "': '" +
+                            it->second + "' and '" + a.name + "'");
+    }
     if (a.node == bus.master_node_id) {
       r.fail(n["node"], "node " + std::to_string(a.node) + " is jouled's own on bus '" + bus.name +
                             "' (master_node_id); choose another");
@@ -532,7 +548,7 @@ Config parse(const std::string& text, const std::string& source, const std::stri
 
 Config load(const std::string& path) {
   std::ifstream in(path);
-  if (!in) throw ConfigError("cannot read the configuration file '" + path + "'");
+  if (!in) throw ConfigError("cannot read the configuration file '" + path + "': " + std::strerror(errno));
   std::stringstream s;
   s << in.rdbuf();
   const auto slash = path.find_last_of('/');

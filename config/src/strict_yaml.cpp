@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <fstream>
 #include <sstream>
 
@@ -15,6 +16,36 @@ std::string shortest(double v) {
   char b[32];
   std::snprintf(b, sizeof b, "%g", v);
   return b;
+}
+
+// The unit of a key's value, as the configuration reference gives it (" ms", " rad/s³"), from
+// its last part: a unit suffix (_ms, _us, _s) or a quantity's name. Empty for counts.
+std::string unit_of(const std::string& key) {
+  std::string last = key.substr(key.find_last_of('.') == std::string::npos ? 0 : key.find_last_of('.') + 1);
+  const auto ends = [&last](const char* suffix) {
+    const std::string x(suffix);
+    return last.size() > x.size() && last.compare(last.size() - x.size(), x.size(), x) == 0;
+  };
+  if (ends("_ms")) return " ms";
+  if (ends("_us")) return " µs";
+  if (ends("_s")) return " s";
+  static const std::pair<const char*, const char*> named[] = {
+      {"velocity", " rad/s"},      {"acceleration", " rad/s²"},
+      {"jerk", " rad/s³"},         {"deceleration", " rad/s²"},
+      {"speed_search", " rad/s"},  {"speed_zero", " rad/s"},
+      {"position_min", " rad"},    {"position_max", " rad"},
+      {"following_error", " rad"}, {"position_tolerance", " rad"},
+      {"offset", " rad"},          {"current", " A"},
+      {"rated_current", " A"},     {"inertia", " kg·m²"},
+      {"resistance", " Ω"},        {"torque_constant", " N·m/A"},
+      {"viscous", " N·m·s/rad"},   {"constant_torque", " N·m"},
+      {"standby_power", " W"},     {"bitrate", " bit/s"},
+      {"travel", " rad"},          {"gear_ratio", ""},
+  };
+  for (const auto& [name, unit] : named) {
+    if (last == name) return unit;
+  }
+  return "";
 }
 
 }  // namespace
@@ -30,7 +61,7 @@ YAML::Node StrictYaml::parse(const std::string& text) const {
 
 std::string StrictYaml::read_file(const std::string& path) {
   std::ifstream in(path);
-  if (!in) throw ConfigError("cannot read " + path);
+  if (!in) throw ConfigError("cannot read " + path + ": " + std::strerror(errno));
   std::stringstream s;
   s << in.rdbuf();
   return s.str();
@@ -65,19 +96,22 @@ double StrictYaml::any_number(const YAML::Node& n, const std::string& key) const
 
 double StrictYaml::number(const YAML::Node& n, const std::string& key, double lo, double hi) const {
   const double v = any_number(n, key);
-  if (v < lo || v > hi) fail(n, key + " = " + scalar(n) + " is outside " + shortest(lo) + ".." + shortest(hi));
+  if (v < lo || v > hi) {
+    const std::string unit = unit_of(key);
+    fail(n, key + " = " + scalar(n) + unit + " is outside " + shortest(lo) + ".." + shortest(hi) + unit);
+  }
   return v;
 }
 
 double StrictYaml::above(const YAML::Node& n, const std::string& key, double min) const {
   const double v = any_number(n, key);
-  if (v <= min) fail(n, key + " = " + scalar(n) + " must be > " + shortest(min));
+  if (v <= min) fail(n, key + " = " + scalar(n) + unit_of(key) + " must be > " + shortest(min) + unit_of(key));
   return v;
 }
 
 double StrictYaml::at_least(const YAML::Node& n, const std::string& key, double min) const {
   const double v = any_number(n, key);
-  if (v < min) fail(n, key + " = " + scalar(n) + " must be >= " + shortest(min));
+  if (v < min) fail(n, key + " = " + scalar(n) + unit_of(key) + " must be >= " + shortest(min) + unit_of(key));
   return v;
 }
 

@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: Apache-2.0
 // jouled: the joule daemon. Reads the YAML configuration, brings the drives up and runs the
-// real-time cycle until SIGTERM. `--check` validates a configuration without touching the bus.
+// real-time cycle until SIGTERM. `--check` validates a configuration without touching the bus
+// (exit 2 when it is not valid) and what start-up needs from this machine (exit 1 when it lacks it).
 
 #include <CLI/CLI.hpp>
 
@@ -9,6 +10,7 @@
 #include "joule/cli/cli.hpp"
 #include "joule/config/config.hpp"
 #include "joule/daemon/daemon.hpp"
+#include "joule/daemon/preflight.hpp"
 
 int main(int argc, char** argv) {
   CLI::App app{"jouled: CAN-bus drive controller daemon with energy-optimal motion profiles"};
@@ -44,7 +46,10 @@ int main(int argc, char** argv) {
                   a.eds.c_str());
       for (const auto& f : a.eds_features) std::printf("  %s\n", f.c_str());
     }
-    return 0;
+    // The configuration is valid; what start-up needs from this machine, each problem named.
+    const std::vector<std::string> problems = joule::daemon::startup_problems(config);
+    for (const auto& p : problems) std::fprintf(stderr, "jouled: cannot start here: %s\n", p.c_str());
+    return problems.empty() ? 0 : 1;
   }
   try {
     joule::daemon::Daemon daemon(std::move(config));

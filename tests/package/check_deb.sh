@@ -39,7 +39,13 @@ grep -q '^Format: https://www.debian.org/doc/packaging-manuals/copyright-format/
   grep -q '^License: Apache-2.0' "$copyright" || fail "the copyright file is not DEP-5 with License: Apache-2.0"
 
 echo "== the installed jouled checks the installed configuration"
-"$root/usr/sbin/jouled" --check --config "$root/etc/joule/joule.yaml" || fail "jouled --check refused the shipped joule.yaml"
+# It also checks what start-up needs: the group joule, which postinst made in the root's /etc/group.
+unshare -m --propagation private sh -c 'mount --bind "$1/etc/group" /etc/group &&
+  exec "$1/usr/sbin/jouled" --check --config "$1/etc/joule/joule.yaml"' _ "$root" ||
+  fail "jouled --check refused the shipped joule.yaml"
+printf 'axes: [{name: a, node: 2, motor: {torque_constant: 0.1}}]\ncontrol: {group: no-such-group}\n' >"$root/nogroup.yaml"
+why=$("$root/usr/sbin/jouled" --check --config "$root/nogroup.yaml" 2>&1) && fail "a missing control.group passed --check"
+echo "$why" | grep -q "control.group 'no-such-group' does not exist" || fail "--check did not name the missing group: $why"
 # demo.yaml names the installed EDS by its absolute path: checked where /usr/share is the root's.
 unshare -m --propagation private sh -c 'mount -t tmpfs tmpfs /usr/share && mkdir /usr/share/joule &&
   mount --bind "$1/usr/share/joule" /usr/share/joule && exec "$1/usr/sbin/jouled" --check --config "$1/etc/joule/demo.yaml"' \

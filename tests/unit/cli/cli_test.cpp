@@ -59,7 +59,8 @@ TEST(Cli, a_usage_error_says_what_was_wrong) {
   EXPECT_EQ(parse_line({"move", "lift", "--duration", "0"}).message, "--duration: 0 is not above 0 s");
   EXPECT_EQ(parse_line({"move", "lift", "--duration", "nan"}).message, "--duration: nan is not above 0 s");
   EXPECT_EQ(parse_line({"move", "lift", "--duration", "2x"}).message, "--duration: '2x' is not a number");
-  EXPECT_EQ(parse_line({"move", "lift", "--durtion", "2"}).message, "unknown option '--durtion'; did you mean '--duration'?");
+  EXPECT_EQ(parse_line({"move", "lift", "--durtion", "2"}).message,
+            "unknown option '--durtion'; did you mean '--duration'?");
   EXPECT_EQ(parse_line({"move", "lift", "--duration", "2"}).message, "");
 }
 
@@ -75,9 +76,10 @@ std::pair<int, std::string> run(const std::string& command) {
 }
 
 TEST(Cli, every_tool_has_its_version_and_exits_2_on_a_usage_error) {
-  const std::vector<std::pair<std::string, std::string>> tools{
-      {"jouled", JOULED_EXE}, {"joulectl", JOULECTL_EXE}, {"joule-profile", JOULE_PROFILE_EXE},
-      {"joule-vdrive", JOULE_VDRIVE_EXE}};
+  const std::vector<std::pair<std::string, std::string>> tools{{"jouled", JOULED_EXE},
+                                                               {"joulectl", JOULECTL_EXE},
+                                                               {"joule-profile", JOULE_PROFILE_EXE},
+                                                               {"joule-vdrive", JOULE_VDRIVE_EXE}};
   for (const auto& [name, exe] : tools) {
     SCOPED_TRACE(name);
     const auto [status, out] = run(exe + " --version");

@@ -78,8 +78,29 @@ TEST(Config, a_typo_is_refused_with_its_line_column_and_the_keys_expected) {
   EXPECT_THAT(error_of(kAxis + "realtime: {priorty: 3}\n"), HasSubstr("unknown key 'priorty' in realtime"));
 }
 
+TEST(Config, a_file_that_cannot_be_read_is_named_with_the_reason) {
+  try {
+    (void)load("/nonexistent/joule.yaml");
+    FAIL() << "no such file";
+  } catch (const ConfigError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("'/nonexistent/joule.yaml': No such file or directory"));
+  }
+}
+
 TEST(Config, wrong_values_name_the_key_and_what_was_expected) {
   EXPECT_THAT(error_of(kAxis + "bus: {bitrate: 300000}\n"), HasSubstr("not a CiA 301 bit rate"));
+  EXPECT_THAT(error_of(kAxis + "bus: {bitrate: 2M}\n"), HasSubstr("bus.bitrate = 2M is not a CiA 301 bit rate"));
+  EXPECT_THAT(error_of(kAxis + "bus: {bitrate: fast}\n"), HasSubstr("bus.bitrate = fast is not a CiA 301 bit rate"));
+  EXPECT_EQ(parse(kAxis + "bus: {bitrate: 1M}\n").buses[0].bitrate, 1000000U);
+  EXPECT_EQ(parse(kAxis + "bus: {bitrate: 500k}\n").buses[0].bitrate, 500000U);
+  EXPECT_EQ(parse(kAxis + "bus: {bitrate: 125K}\n").buses[0].bitrate, 125000U);
+  EXPECT_EQ(parse(kAxis + "bus: {bitrate: 250000}\n").buses[0].bitrate, 250000U);
+  EXPECT_THAT(error_of(kAxis + "bus: {sync_period_ms: 0.002}\n"),
+              HasSubstr("bus.sync_period_ms = 0.002 ms is outside 0.25..1000 ms"));
+  EXPECT_THAT(error_of(R"(axes:
+  - {name: a, node: 2, motor: {torque_constant: 0.1}, limits: {jerk: -400}}
+)"),
+              HasSubstr("limits.jerk = -400 rad/s³"));
   EXPECT_THAT(error_of(kAxis + "bus: {sync_period_ms: fast}\n"),
               HasSubstr("bus.sync_period_ms: expected a number, got 'fast'"));
   EXPECT_THAT(error_of(R"(axes:
@@ -94,7 +115,7 @@ TEST(Config, wrong_values_name_the_key_and_what_was_expected) {
   - {name: a, node: 2, motor: {torque_constant: 0.1}}
   - {name: b, node: 2, motor: {torque_constant: 0.1}}
 )"),
-              HasSubstr("jouled.yaml:3:21: node 2 is used by two axes"));
+              HasSubstr("jouled.yaml:3:21: node 2 is used by two axes on bus 'can0': 'a' and 'b'"));
   EXPECT_THAT(error_of(R"(axes:
   - {name: a, node: 2, profile: spline, motor: {torque_constant: 0.1}}
 )"),
@@ -120,7 +141,7 @@ TEST(Config, metrics_take_an_absolute_prom_file_and_a_bounded_period) {
   EXPECT_THAT(error_of(kAxis + "metrics: {textfile: /tmp/joule.txt}\n"), HasSubstr("ending in .prom"));
   EXPECT_THAT(error_of(kAxis + "metrics: {period_ms: 1000}\n"), HasSubstr("metrics: textfile is required"));
   EXPECT_THAT(error_of(kAxis + "metrics: {textfile: /tmp/j.prom, period_ms: 10}\n"),
-              HasSubstr("metrics.period_ms = 10 is outside 100.."));
+              HasSubstr("metrics.period_ms = 10 ms is outside 100..3.6e+06 ms"));
   EXPECT_THAT(error_of(kAxis + "metrics: {textfile: /tmp/j.prom, port: 9100}\n"), HasSubstr("port"));
 }
 

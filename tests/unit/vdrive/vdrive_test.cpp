@@ -324,7 +324,7 @@ TEST(VdriveConfig, mistakes_are_refused_with_file_line_column_and_key) {
   EXPECT_THAT(message("drives:\n  - node: 2\n  - node: 2\n"), HasSubstr("vdrive.yaml:3:11: node 2 is defined twice"));
   EXPECT_THAT(message("drives:\n  - node: 200\n"), HasSubstr("node must be an integer 1..127"));
   EXPECT_THAT(message("drives:\n  - node: 2\n    motor: {resistance: -1}\n"),
-              HasSubstr("resistance = -1 must be >= 0"));
+              HasSubstr("resistance = -1 Ω must be >= 0 Ω"));
   EXPECT_THAT(message("drivers: []\n"), HasSubstr("unknown key 'drivers'"));
   EXPECT_THAT(message("drives: [\n"), HasSubstr("vdrive.yaml:"));
 }
