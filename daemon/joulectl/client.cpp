@@ -1,8 +1,10 @@
 // SPDX-License-Identifier: Apache-2.0
 #include "client.hpp"
 
+#include <grp.h>
 #include <poll.h>
 #include <sys/socket.h>
+#include <sys/stat.h>
 #include <sys/un.h>
 #include <unistd.h>
 
@@ -25,8 +27,18 @@ int connect_to(const std::string& path) {
   std::memcpy(a.sun_path, path.c_str(), path.size() + 1);
   const int fd = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
   if (fd < 0 || ::connect(fd, reinterpret_cast<const sockaddr*>(&a), sizeof a) != 0) {
-    const std::string e = std::strerror(errno);
+    const int err = errno;
+    const std::string e = std::strerror(err);
     if (fd >= 0) ::close(fd);
+    struct stat st {};
+    if (err == EACCES && ::stat(path.c_str(), &st) == 0) {
+      // The socket is there, and not for this user: not in its group (control.group).
+      const struct group* g = ::getgrgid(st.st_gid);
+      const std::string group = g != nullptr ? g->gr_name : std::to_string(st.st_gid);
+      throw std::runtime_error("cannot reach jouled at " + path + " (" + e + "): the socket is for group '" + group +
+                               "' (control.group); add yourself with: sudo usermod -aG " + group +
+                               " $USER (then log in again)");
+    }
     throw std::runtime_error("cannot reach jouled at " + path + " (" + e +
                              "): is it running (systemctl status jouled)? --socket or $JOULE_SOCKET name another; "
                              "--iface talks to the bus directly");

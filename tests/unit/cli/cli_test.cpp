@@ -5,8 +5,13 @@
 #include "joule/cli/cli.hpp"
 
 #include <gmock/gmock.h>
+#include <grp.h>
 #include <gtest/gtest.h>
+#include <sys/socket.h>
+#include <sys/stat.h>
+#include <sys/un.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <array>
 #include <cstdio>
@@ -101,6 +106,32 @@ TEST(Cli, every_tool_has_its_version_and_exits_2_on_a_usage_error) {
   const auto [profile, profile_why] = run(std::string(JOULE_PROFILE_EXE) + " optimise");
   EXPECT_EQ(profile, kUsageError);
   EXPECT_THAT(profile_why, HasSubstr("did you mean 'optimize'?"));
+}
+
+// A user outside the socket's group is told which group to join, not asked whether jouled runs.
+TEST(Cli, a_socket_of_another_group_names_the_group_to_join) {
+  if (::geteuid() != 0) GTEST_SKIP() << "needs root to run joulectl as another user";
+  const std::string dir = ::testing::TempDir() + "cli_socket_" + std::to_string(::getpid());
+  ::mkdir(dir.c_str(), 0755);
+  const std::string path = dir + "/jouled.sock";
+  const int fd = ::socket(AF_UNIX, SOCK_STREAM, 0);
+  sockaddr_un a{};
+  a.sun_family = AF_UNIX;
+  std::snprintf(a.sun_path, sizeof a.sun_path, "%s", path.c_str());
+  ASSERT_EQ(::bind(fd, reinterpret_cast<const sockaddr*>(&a), sizeof a), 0);
+  ASSERT_EQ(::listen(fd, 1), 0);
+  ASSERT_EQ(::chmod(path.c_str(), 0660), 0);
+  const struct group* g = ::getgrnam("root");
+  ASSERT_NE(g, nullptr);
+  ASSERT_EQ(::chown(path.c_str(), 0, g->gr_gid), 0);
+  const auto [status, out] = run("setpriv --reuid=65534 --regid=65534 --clear-groups " + std::string(JOULECTL_EXE) +
+                                 " --socket " + path + " status");
+  ::close(fd);
+  ::unlink(path.c_str());
+  ::rmdir(dir.c_str());
+  EXPECT_EQ(status, 1) << out;
+  EXPECT_THAT(out, HasSubstr("Permission denied): the socket is for group 'root' (control.group)"));
+  EXPECT_THAT(out, HasSubstr("usermod -aG root"));
 }
 
 }  // namespace

@@ -45,7 +45,8 @@ TEST_F(Preflight, each_missing_piece_is_named) {
   ASSERT_EQ(p.size(), 3U) << ::testing::PrintToString(p);
   EXPECT_THAT(p[0], HasSubstr("log.directory " + root + "/file/log: " + root + "/file is not a directory"));
   EXPECT_THAT(p[1], HasSubstr("control.group 'no-such-group-here' does not exist"));
-  EXPECT_THAT(p[2], HasSubstr("metrics.textfile " + root + "/textfile/joule.prom: " + root + "/textfile does not exist"));
+  EXPECT_THAT(p[2],
+              HasSubstr("metrics.textfile " + root + "/textfile/joule.prom: " + root + "/textfile does not exist"));
 }
 
 }  // namespace
