@@ -145,7 +145,17 @@ void print_homing(const Json& a) {
 bool print_human(const Json& cmd, const Json& a) {
   if (!a.value("ok", true)) {
     if (cmd == "home") print_homing(a);
-    std::string msg = a.value("error", "failed");
+    std::string msg = a.value("error", "");
+    if (msg.empty() && a.contains("records") && a["records"].is_array()) {
+      // A move that did not complete: each axis that did not, with its result and why.
+      for (const Json& r : a["records"]) {
+        if (!r.is_object() || r.value("result", "") == "completed") continue;
+        msg += std::string(msg.empty() ? "move " + num(a.value("move", Json())) + " did not complete: " : "; ") +
+               "axis '" + r.value("axis", "?") + "' " + r.value("result", "ended");
+        if (!r.value("reason", "").empty()) msg += " (" + r.value("reason", "") + ")";
+      }
+    }
+    if (msg.empty()) msg = "failed (jouled gave no reason)";
     if (a.contains("minimum_duration_s")) msg += " (shortest feasible duration " + num(a["minimum_duration_s"]) + " s)";
     if (a.contains("records")) print_records(a["records"]);
     if (cmd == "identify" && a.contains("inertia_kg_m2")) print_identify(a);

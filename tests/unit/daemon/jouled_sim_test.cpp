@@ -140,6 +140,32 @@ TEST_F(JouledSim, moves_two_simulated_drives_and_measures_their_energy_against_t
   EXPECT_GT(after["stats"]["latency"]["samples"].get<double>(), 100.0) << after.dump();
 }
 
+// A client waiting on a move that another client stops learns why it ended (joulectl's message
+// names the axis, its result and the reason), with exit status 1.
+TEST_F(JouledSim, a_waiting_joulectl_learns_why_its_move_ended) {
+  ASSERT_NO_FATAL_FAILURE(start());
+  const std::string ctl = std::string(JOULECTL_EXE) + " --socket " + dir + "/jouled.sock ";
+  Subprocess waiting(
+      {"sh", "-c",
+       ctl + "move lift --to 20 --duration 5 --wait >" + dir + "/wait.out 2>&1; echo $? >" + dir + "/wait.rc"});
+  // Into the move, then another client's stop.
+  bool moving = false;
+  for (int i = 0; i < 100 && !moving; ++i) {
+    std::this_thread::sleep_for(50ms);
+    const Json st = control->call({{"cmd", "status"}});
+    moving = st["axes"][0].value("phase", "") == "moving";
+  }
+  ASSERT_TRUE(moving) << "the move never started";
+  ASSERT_TRUE(control->call({{"cmd", "stop"}}).value("ok", false));
+  for (int i = 0; i < 200 && !std::filesystem::exists(dir + "/wait.rc"); ++i) std::this_thread::sleep_for(50ms);
+  std::ifstream rc_in(dir + "/wait.rc"), out_in(dir + "/wait.out");
+  std::stringstream rc, out;
+  rc << rc_in.rdbuf();
+  out << out_in.rdbuf();
+  EXPECT_EQ(rc.str(), "1\n") << out.str();
+  EXPECT_THAT(out.str(), HasSubstr("did not complete: axis 'lift' stopped (stop command)"));
+}
+
 // Two simulated buses with different SYNC periods under one real-time thread: a move over both
 // completes on both with each axis's energy against its own simulation's truth; each bus has its
 // status; node 2 is on both, so SDO and NMT requests for it name the bus.
