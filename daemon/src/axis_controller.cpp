@@ -504,22 +504,22 @@ void AxisController::check_settled() noexcept {
   }
 }
 
-// CSV: the reference's velocity, and a position correction that keeps the axis on the reference:
-// the drive integrates whatever velocity it holds at each SYNC, so a setpoint that came late (a
-// cycle that missed its SYNC) leaves an offset that nothing else takes back. The correction
-// compares the trusted sample of this cycle only (never an older one) with the reference it
-// belongs to (the pipeline's delay back, as the following-error check does), with a gain well
-// inside the loop's delay margin and bounded to a tenth of the velocity limit. Whatever it adds,
-// the setpoint stays within the velocity limit.
+// CSV: while the reference moves, the velocity alone: a position loop closed over the bus would
+// act on feedback of unknown age (a late TPDO) and push the axis (tried: with a gain of 25/s on the
+// delay-compensated reference, a starved emulator's late samples made the correction spike and a
+// move cost 5.6 times its energy). Once the reference rests, a
+// gentle position correction brings the axis onto its target, from this cycle's trusted sample
+// only and bounded to a tenth of the velocity limit. Whatever it adds, the setpoint stays within
+// the velocity limit.
 double AxisController::csv_setpoint() const noexcept {
   const double limit = s_.setup.motion.has_velocity() ? s_.setup.motion.velocity : 2094.0 / s_.setup.units.gear_ratio;
+  const bool resting = s_.phase == Phase::kHolding || s_.phase == Phase::kSettling;
   double v = s_.ref_velocity;
-  const bool fresh = s_.cycles_since_sample == 0 && drive_.trusted();
-  if (fresh && s_.phase != Phase::kHoming) {
+  if (resting) {
     const double gain = std::min(25.0, 0.05 / dt());
+    const bool fresh = s_.cycles_since_sample == 0 && drive_.trusted();
     const double bound = 0.1 * limit;
-    const double reference = s_.ref_history[std::min(kCsvFeedbackDelayCycles, s_.ref_history.size() - 1)];
-    v += std::clamp(gain * (reference - drive_.feedback().position_rad), -bound, bound);
+    v = fresh ? std::clamp(gain * (s_.ref_position - drive_.feedback().position_rad), -bound, bound) : 0.0;
   }
   if (!std::isfinite(v)) return 0.0;
   return std::clamp(v, -limit, limit);
