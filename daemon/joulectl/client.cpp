@@ -109,6 +109,13 @@ void print_plan(const Json& a) {
                 num(x["start_rad"]).c_str(), num(x["target_rad"]).c_str(), num(x["predicted_copper_j"], "%.5g").c_str(),
                 num(x["predicted_peak_current_a"], "%.3g").c_str());
     if (x.contains("note")) std::printf("  %-10s note: %s\n", "", x["note"].get<std::string>().c_str());
+    if (x.contains("looser_limits") && x["looser_limits"].is_array()) {
+      for (const Json& l : x["looser_limits"]) {
+        if (l.is_string())
+          std::fprintf(stderr, "joulectl: warning: axis '%s': %s\n", x.value("axis", "").c_str(),
+                       l.get<std::string>().c_str());
+      }
+    }
   }
 }
 

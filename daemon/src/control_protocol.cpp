@@ -336,6 +336,7 @@ Json planned_axis(const PlannedAxis& p) {
             {"predicted_electrical_j", p.predicted.electrical_j},
             {"predicted_peak_current_a", p.peak_current_a}};
   if (p.plan.notes != 0) a["note"] = p.plan.note();
+  if (!p.looser_limits.empty()) a["looser_limits"] = p.looser_limits;
   return a;
 }
 

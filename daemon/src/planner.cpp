@@ -206,6 +206,20 @@ void predict(const config::Config& c, const std::vector<profiles::AxisMove>& mov
 
 }  // namespace
 
+std::vector<std::string> looser_limits(const config::AxisConfig& a, const profiles::Limits& t) {
+  std::vector<std::string> out;
+  const auto check = [&out](const char* what, double requested, double own, const char* unit) {
+    if (std::isfinite(requested) && requested > own) {
+      out.push_back(std::string(what) + " " + fmt(requested) + " " + unit + " is looser than the axis's " + fmt(own) +
+                    " " + unit + ", which applies");
+    }
+  };
+  check("velocity", t.velocity, a.limits.motion.velocity, "rad/s");
+  check("acceleration", t.acceleration, a.limits.motion.acceleration, "rad/s²");
+  check("jerk", t.jerk, a.limits.motion.jerk, "rad/s³");
+  return out;
+}
+
 PlannedMove plan_move(const config::Config& c, const Status& status, const MoveRequest& r) {
   const double max_duration_s = check_request(c, r);
   PlannedMove out;
@@ -216,6 +230,7 @@ PlannedMove plan_move(const config::Config& c, const Status& status, const MoveR
     if (!seen.insert(i).second) throw MoveRefused("axis '" + t.axis + "' is named twice");
     const config::AxisConfig& a = c.axes[i];
     PlannedAxis p = plan_axis(c, status, r, t, i);
+    p.looser_limits = looser_limits(a, r.limits);
     moves.push_back(
         {r.kind.value_or(a.profile), p.target_rad - p.start_rad, planning_limits(a, r.limits), axis_motor(a)});
     out.axes.push_back(std::move(p));

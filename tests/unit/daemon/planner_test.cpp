@@ -76,6 +76,21 @@ TEST(Planner, durations_deadlines_and_targets_are_bounded) {
   EXPECT_THAT(refusal(slow, to(1.0, std::nullopt)), HasSubstr("is above limits.max_duration_s = 2 s"));
 }
 
+TEST(Planner, a_requested_limit_looser_than_the_axis_is_named_and_the_axis_applies) {
+  const config::Config c = one_axis();  // 150 rad/s, 3000 rad/s², no jerk limit
+  MoveRequest r = to(1.0, 1.0);
+  r.limits.velocity = 500;
+  r.limits.acceleration = 1000;  // tighter: applies, no word
+  const PlannedMove m = plan_move(c, ready(), r);
+  ASSERT_EQ(m.axes.size(), 1U);
+  EXPECT_THAT(m.axes[0].looser_limits,
+              ::testing::ElementsAre("velocity 500 rad/s is looser than the axis's 150 rad/s, which applies"));
+  EXPECT_LE(m.axes[0].plan.profile.peak_velocity(), 150.0 + 1e-9);
+  MoveRequest tight = to(1.0, 1.0);
+  tight.limits.jerk = 5000;  // the axis has none: any jerk limit tightens
+  EXPECT_TRUE(plan_move(c, ready(), tight).axes[0].looser_limits.empty());
+}
+
 TEST(Planner, random_requests_are_planned_finite_or_refused_with_a_reason) {
   const std::uint64_t seed = joule::testing::test_seed("planner_random");
   std::mt19937_64 rng(seed);

@@ -45,6 +45,8 @@ struct PlannedAxis {
   double start_rad = 0.0;
   double target_rad = 0.0;
   std::string timing;  // "optimal", "paper" or "explicit"
+  // The request's limits that were looser than the axis's (which then apply), each named.
+  std::vector<std::string> looser_limits;
 };
 
 struct PlannedMove {
@@ -71,6 +73,9 @@ profiles::Motor axis_motor(const config::AxisConfig& axis);
 // The axis limits for planning: the configured v/a/j, tightened by the request, and an
 // acceleration limit implied by the current limit (K·I − τ0 − b·ω_max at the motor over J·gear).
 profiles::Limits planning_limits(const config::AxisConfig& axis, const profiles::Limits& tighten);
+// Those of `requested` that are looser than the axis's own limits, as "jerk 5000 rad/s³ is looser
+// than the axis's 400 rad/s³" (the axis's apply: a request only tightens).
+std::vector<std::string> looser_limits(const config::AxisConfig& axis, const profiles::Limits& requested);
 // The largest motor current the model predicts for a profile.
 double predicted_peak_current_a(const profiles::Profile& profile, const profiles::Motor& motor);
 
