@@ -37,9 +37,12 @@ target_link_libraries(joule_daemon PUBLIC joule::drives joule::profiles joule::c
   nlohmann_json::nlohmann_json Threads::Threads PRIVATE PkgConfig::SYSTEMD joule::warnings)
 
 # Where bus.interface: sim finds the simulation module: a path, not a link (jouled links no
-# emulator code); building jouled builds the module too.
+# emulator code); building jouled builds the module too. In the build tree it lies at the same
+# place relative to every executable there (build/daemon/jouled, build/tests/...), so the
+# binaries carry no build path; installed, in libdir/joule.
+file(RELATIVE_PATH _joule_sim_relative ${CMAKE_CURRENT_BINARY_DIR} ${PROJECT_BINARY_DIR}/vdrive/joule-sim.so)
 target_compile_definitions(joule_daemon PRIVATE
-  JOULE_SIM_MODULE_BUILD="$<TARGET_FILE:joule-sim>"
+  JOULE_SIM_MODULE_BESIDE="${_joule_sim_relative}"
   JOULE_SIM_MODULE_INSTALLED="${CMAKE_INSTALL_FULL_LIBDIR}/joule/joule-sim.so")
 
 add_executable(jouled jouled/main.cpp)

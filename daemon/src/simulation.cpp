@@ -18,8 +18,14 @@ namespace {
 std::vector<std::string> module_candidates() {
   std::vector<std::string> out;
   if (const char* env = std::getenv("JOULE_SIM_MODULE"); env != nullptr && *env != '\0') out.emplace_back(env);
-#ifdef JOULE_SIM_MODULE_BUILD
-  out.emplace_back(JOULE_SIM_MODULE_BUILD);
+#ifdef JOULE_SIM_MODULE_BESIDE
+  // In the build tree: relative to the running executable's directory.
+  std::error_code ec;
+  const std::filesystem::path exe = std::filesystem::read_symlink("/proc/self/exe", ec);
+  if (!ec) {
+    const std::filesystem::path beside = exe.parent_path() / JOULE_SIM_MODULE_BESIDE;
+    if (std::filesystem::exists(beside, ec)) out.emplace_back(beside.lexically_normal().string());
+  }
 #endif
 #ifdef JOULE_SIM_MODULE_INSTALLED
   out.emplace_back(JOULE_SIM_MODULE_INSTALLED);

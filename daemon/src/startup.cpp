@@ -10,6 +10,7 @@
 #include <set>
 #include <stdexcept>
 #include <string>
+#include <system_error>
 
 #include "joule/canopen/emcy.hpp"
 #include "joule/canopen/hex.hpp"
@@ -270,7 +271,14 @@ std::unique_ptr<canopen::Bus> open_bus(const config::Config& config, const Plant
   canopen::SocketCanOptions options;
   // The cycle never waits: a full transmit queue fails its send at once (counted), no retry pause.
   if (realtime) options.tx_retry.max_retries = 0;
-  return std::make_unique<canopen::SocketCanBus>(config.buses[bus].interface, options);
+  try {
+    return std::make_unique<canopen::SocketCanBus>(config.buses[bus].interface, options);
+  } catch (const std::system_error& e) {
+    if (e.code() != std::errc::address_family_not_supported) throw;
+    throw std::runtime_error(std::string(e.what()) +
+                             "; to try jouled without CAN, run it on simulated drives: bus.interface: sim "
+                             "(config/sim.yaml is the example robot)");
+  }
 }
 
 void apply_setup(const config::Config& config, JouledLog& log, Plant& plant, std::size_t i, const Configured& c) {

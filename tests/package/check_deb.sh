@@ -34,6 +34,10 @@ for f in usr/sbin/jouled usr/bin/joulectl usr/bin/joule-profile usr/bin/joule-vd
   usr/lib/sysusers.d/joule.conf usr/share/bash-completion/completions/joulectl usr/share/man/man5/joule.yaml.5.gz; do
   [ -e "$root/$f" ] || fail "$f is not in the package"
 done
+# No path of the tree it was built in: the simulation module is looked for where it is installed.
+if grep -aq "build-package" "$root/usr/sbin/jouled"; then fail "jouled carries a build-tree path"; fi
+[ -e "$root/usr/lib/$(dpkg-architecture -qDEB_HOST_MULTIARCH 2>/dev/null || echo x86_64-linux-gnu)/joule/joule-sim.so" ] ||
+  fail "joule-sim.so is not in libdir/joule"
 copyright=$root/usr/share/doc/joule/copyright
 grep -q '^Format: https://www.debian.org/doc/packaging-manuals/copyright-format/1.0/' "$copyright" &&
   grep -q '^License: Apache-2.0' "$copyright" || fail "the copyright file is not DEP-5 with License: Apache-2.0"

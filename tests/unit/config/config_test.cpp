@@ -64,6 +64,14 @@ TEST(Config, the_shipped_examples_load) {
   const Config demo = load(JOULE_SOURCE_DIR "/config/demo.yaml");
   EXPECT_EQ(demo.buses[0].interface, "vcan0");
   EXPECT_THAT(demo.axes[0].eds, HasSubstr("drives/joule-vdrive.eds"));  // checked against the vdrive's EDS
+  // The quick start's: the example robot on simulated buses, its socket the user's own.
+  const Config sim = load(JOULE_SOURCE_DIR "/config/sim.yaml");
+  ASSERT_EQ(sim.buses.size(), 2U);
+  for (const auto& b : sim.buses) EXPECT_TRUE(b.simulated()) << b.name;
+  ASSERT_EQ(sim.axes.size(), real.axes.size());
+  for (std::size_t i = 0; i < sim.axes.size(); ++i) EXPECT_EQ(sim.axes[i].name, real.axes[i].name);
+  EXPECT_EQ(sim.control.group, "");
+  EXPECT_TRUE(sim.warnings.empty());
 }
 
 TEST(Config, a_typo_is_refused_with_its_line_column_and_the_keys_expected) {

@@ -5,6 +5,7 @@
 // simulated drives' own integrals (0x2000, read through jouled's sdo-read) are the truth.
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <linux/can.h>
 #include <poll.h>
 #include <sys/socket.h>
 #include <sys/un.h>
@@ -138,6 +139,28 @@ TEST_F(JouledSim, moves_two_simulated_drives_and_measures_their_energy_against_t
               2e-3);
   const Json after = control->call({{"cmd", "status"}});
   EXPECT_GT(after["stats"]["latency"]["samples"].get<double>(), 100.0) << after.dump();
+}
+
+// On a kernel without SocketCAN (this machine's, natively), a CAN interface says how to try
+// jouled without CAN.
+TEST_F(JouledSim, a_kernel_without_can_points_to_the_simulated_bus) {
+  const int fd = ::socket(PF_CAN, SOCK_RAW, CAN_RAW);
+  if (fd >= 0) {
+    ::close(fd);
+    GTEST_SKIP() << "this kernel has SocketCAN";
+  }
+  std::ofstream(dir + "/can.yaml")
+      << "bus: {interface: can0}\naxes: [{name: a, node: 2, motor: {torque_constant: 0.1}}]\n"
+      << "control: {socket: " << dir << "/can.sock, group: root}\n"
+      << "log: {directory: " << dir << "/canlog}\n";
+  Subprocess run({"sh", "-c", std::string(JOULED_EXE) + " --config " + dir + "/can.yaml 2>&1; echo rc=$?"});
+  std::string out;
+  for (int i = 0; i < 20 && out.find("rc=") == std::string::npos; ++i) {
+    if (const auto line = run.read_line(std::chrono::milliseconds{500})) out += *line + "\n";
+  }
+  EXPECT_THAT(out, HasSubstr("this kernel has no SocketCAN support"));
+  EXPECT_THAT(out, HasSubstr("bus.interface: sim (config/sim.yaml is the example robot)"));
+  EXPECT_THAT(out, HasSubstr("rc=1"));
 }
 
 // A client waiting on a move that another client stops learns why it ended (joulectl's message
