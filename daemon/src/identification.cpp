@@ -196,6 +196,14 @@ Identification::Json Identification::report(const Job& j, const profiles::MotorF
   if (auto p = write_identify_plot(config_.log.directory, a.name, f, title); !p.empty()) body["svg"] = p;
   bool ok = true;
   applied = false;
+  // Below zero within three standard errors: zero, and the answer says that 0 is what is used.
+  std::string zeroed;
+  if (f.problem.empty() && f.viscous_nm_s_rad < 0)
+    zeroed = "viscous friction " + g(f.viscous_nm_s_rad) + " ± " + g(f.viscous_stderr) + " N·m·s/rad";
+  if (f.problem.empty() && f.coulomb_nm < 0)
+    zeroed +=
+        (zeroed.empty() ? "" : ", ") + ("Coulomb friction " + g(f.coulomb_nm) + " ± " + g(f.coulomb_stderr) + " N·m");
+  if (!zeroed.empty()) body["note"] = zeroed + ": zero within three standard errors; 0 is used";
   if (!f.problem.empty()) {
     body["problem"] = f.problem;
     if (j.apply) {

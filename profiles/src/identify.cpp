@@ -184,6 +184,17 @@ std::string judge(const MotorFit& fit, const IdentifyOptions& o, double omega_rm
     return "Coulomb friction is not determined (± " + g(fit.coulomb_stderr) + " N·m): too few moves in each direction";
   if (fit.load_stderr > o.max_friction_stderr * torque_scale)
     return "the constant load is not determined (± " + g(fit.load_stderr) + " N·m): too few moves in each direction";
+  // Friction takes energy out, never puts it in: a value below zero by more than three standard
+  // errors says the measured current or its timing is biased, not that the motor is odd.
+  const char* biased =
+      ", which no motor has: the measured current or its timing is biased (feedback.current_delay_us, the drive's "
+      "current scaling, its servo's tuning)";
+  if (fit.viscous_nm_s_rad < -3.0 * fit.viscous_stderr)
+    return "viscous friction came out negative (" + g(fit.viscous_nm_s_rad) + " ± " + g(fit.viscous_stderr) +
+           " N·m·s/rad)" + biased;
+  if (fit.coulomb_nm < -3.0 * fit.coulomb_stderr)
+    return "Coulomb friction came out negative (" + g(fit.coulomb_nm) + " ± " + g(fit.coulomb_stderr) + " N·m)" +
+           biased;
   return "";
 }
 

@@ -121,6 +121,22 @@ TEST(Identify, random_motors_over_wide_ranges_are_identified_within_the_issues_t
   EXPECT_EQ(cases, 40);
 }
 
+// A friction below zero by more than three standard errors is not a motor's: the fit names it as
+// a biased measurement, and nothing is clamped to zero silently.
+TEST(Identify, a_negative_friction_is_named_as_a_biased_measurement) {
+  std::mt19937_64 rng(7);
+  const double travel = 6.0, rated_torque = 0.3;
+  const double fastest = std::max(0.15, 2.2 * std::sqrt(travel / (0.4 * rated_torque / 1e-4)));
+  const MotorFit b = identify_motor(run({1e-4, -2e-4, 0.01, 0.0}, travel, fastest, 0.002, 1 << 20, rng));
+  EXPECT_LT(b.viscous_nm_s_rad, -3 * b.viscous_stderr);
+  EXPECT_THAT(b.problem, ::testing::HasSubstr("viscous friction came out negative"));
+  EXPECT_THAT(b.problem, ::testing::HasSubstr("which no motor has"));
+  const MotorFit c = identify_motor(run({1e-4, 1e-4, -0.01, 0.0}, travel, fastest, 0.002, 1 << 20, rng));
+  EXPECT_THAT(c.problem, ::testing::HasSubstr("Coulomb friction came out negative"));
+  const MotorFit fine = identify_motor(run({1e-4, 1e-4, 0.01, 0.0}, travel, fastest, 0.002, 1 << 20, rng));
+  EXPECT_TRUE(fine.problem.empty()) << fine.problem;
+}
+
 TEST(Identify, an_excitation_that_never_moves_or_never_accelerates_is_refused_with_the_reason) {
   std::vector<IdentifySample> still(2000);
   for (auto& s : still) s.torque_nm = 0.01;
