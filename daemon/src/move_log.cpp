@@ -1,6 +1,8 @@
 // SPDX-License-Identifier: Apache-2.0
 #include "joule/daemon/move_log.hpp"
 
+#include <cmath>
+#include <cstdio>
 #include <ctime>
 #include <filesystem>
 #include <fstream>
@@ -36,6 +38,30 @@ void MoveLog::open() {
   }
 }
 
+std::string energy_doubt(const MoveMeasurement& m) {
+  if (!m.energy_measured) return "nothing measured";
+  if (m.feedback_faults > 0)
+    return std::to_string(m.feedback_faults) + " feedback samples were rejected during the move";
+  if (!(m.copper_uncertainty_j <= 0.5 * std::abs(m.copper_j))) {
+    char b[160];
+    std::snprintf(b, sizeof b, "the uncertainty (± %.3g J) is comparable to the value (%.3g J)", m.copper_uncertainty_j,
+                  m.copper_j);
+    return b;
+  }
+  return {};
+}
+
+std::string energy_warning(const MoveMeasurement& m, double predicted_copper_j) {
+  if (!m.energy_measured || !(m.copper_j > 1e-9) || !(predicted_copper_j >= 0)) return {};
+  if (!(m.copper_j - m.copper_uncertainty_j > 3.0 * predicted_copper_j)) return {};
+  char b[300];
+  std::snprintf(b, sizeof b,
+                "the measured copper (%.3g J) is %.3g times the prediction (%.3g J): the servo's tuning, friction or a "
+                "load the model lacks (joulectl identify), or the motor parameters (motor:) are likely off",
+                m.copper_j, predicted_copper_j > 0 ? m.copper_j / predicted_copper_j : 0.0, predicted_copper_j);
+  return b;
+}
+
 MoveLog::Json MoveLog::record(const Event& e, const PlannedAxis& p, const std::string& reason,
                               const std::string& started_at, const std::string& finished_at) {
   const MoveMeasurement& m = e.measurement;
@@ -53,7 +79,7 @@ MoveLog::Json MoveLog::record(const Event& e, const PlannedAxis& p, const std::s
                          {"measured_electrical_noregen_j_uncertainty", m.electrical_noregen_uncertainty_j},
                          {"feedback_samples", m.intervals},
                          {"feedback_faults", m.feedback_faults},
-                         {"measured_energy_reliable", m.feedback_faults == 0},
+                         {"measured_energy_reliable", energy_doubt(m).empty()},
                          {"peak_current_a", m.peak_current_a},
                          {"max_following_error_rad", m.max_following_error_rad},
                          {"final_position_rad", m.final_position_rad},
@@ -63,6 +89,9 @@ MoveLog::Json MoveLog::record(const Event& e, const PlannedAxis& p, const std::s
                          {"started_at", started_at},
                          {"finished_at", finished_at}};
   for (const auto& [k, v] : happened.items()) r[k] = v;
+  if (const std::string doubt = energy_doubt(m); !doubt.empty() && m.energy_measured)
+    r["measured_energy_doubt"] = doubt;
+  if (const std::string w = energy_warning(m, p.predicted.copper_j); !w.empty()) r["energy_warning"] = w;
   if (!m.energy_measured) {  // a drive that streams neither current nor torque: nothing measured
     for (const char* k :
          {"measured_copper_j", "measured_mechanical_j", "measured_electrical_j", "measured_electrical_noregen_j",

@@ -158,6 +158,9 @@ void MoveTracker::log_record(const MoveRecord& r) {
                   r.move, r.planned.name.c_str(), result.c_str(), m.copper_j, r.planned.predicted.copper_j,
                   m.electrical_j, m.elapsed_s);
   }
+  const std::string warning = energy_warning(m, r.planned.predicted.copper_j);
+  std::string line = b;
+  if (!warning.empty()) line += "; " + warning;
   LogFields fields;
   fields.message_id = message_id::kMoveEnded;
   fields.axis = r.planned.name;
@@ -166,7 +169,8 @@ void MoveTracker::log_record(const MoveRecord& r) {
   fields.result = result;
   fields.energy_j = measured_electrical;
   fields.has_energy = std::isfinite(measured_electrical);
-  ports_.log.log(r.result == MoveRecord::Result::kCompleted ? Priority::kInfo : Priority::kWarning, b, fields);
+  ports_.log.log(r.result == MoveRecord::Result::kCompleted && warning.empty() ? Priority::kInfo : Priority::kWarning,
+                 line, fields);
 }
 
 void MoveTracker::finish(std::map<std::uint32_t, InFlight>::iterator it) {

@@ -72,6 +72,33 @@ TEST(MoveLog, a_move_of_a_drive_without_current_feedback_has_null_energy_and_the
   EXPECT_FALSE(MoveLog::record(finished(7), planned(), "", "t0", "t1").contains("measured_energy_unavailable"));
 }
 
+// The record says when its energy is not to be relied on, and warns when the measured copper is far
+// above the prediction (a servo tuned for another encoder, friction the model lacks).
+TEST(MoveLog, an_uncertain_or_far_off_measurement_is_flagged_with_why) {
+  Event e = finished(8);
+  e.measurement.copper_uncertainty_j = 0.01;
+  Json r = MoveLog::record(e, planned(), "", "t0", "t1");
+  EXPECT_EQ(r["measured_energy_reliable"], true);
+  EXPECT_FALSE(r.contains("measured_energy_doubt"));
+  EXPECT_FALSE(r.contains("energy_warning"));
+  e.measurement.copper_uncertainty_j = 0.33;  // ± 0.33 J on 0.51 J
+  r = MoveLog::record(e, planned(), "", "t0", "t1");
+  EXPECT_EQ(r["measured_energy_reliable"], false);
+  EXPECT_THAT(r["measured_energy_doubt"].get<std::string>(), HasSubstr("comparable to the value"));
+  e.measurement.copper_uncertainty_j = 0.01;
+  e.measurement.feedback_faults = 3;
+  r = MoveLog::record(e, planned(), "", "t0", "t1");
+  EXPECT_EQ(r["measured_energy_reliable"], false);
+  EXPECT_THAT(r["measured_energy_doubt"].get<std::string>(), HasSubstr("3 feedback samples were rejected"));
+  e.measurement.feedback_faults = 0;
+  e.measurement.copper_j = 8.0;  // 16 times the 0.5 J predicted
+  r = MoveLog::record(e, planned(), "", "t0", "t1");
+  EXPECT_THAT(r["energy_warning"].get<std::string>(), HasSubstr("is 16 times the prediction"));
+  EXPECT_THAT(r["energy_warning"].get<std::string>(), HasSubstr("servo's tuning"));
+  e.measurement.copper_j = 1.4;  // under three times: no warning
+  EXPECT_FALSE(MoveLog::record(e, planned(), "", "t0", "t1").contains("energy_warning"));
+}
+
 TEST(MoveLog, records_are_appended_read_back_at_start_and_kept_to_the_history_length) {
   const std::string path = ::testing::TempDir() + "move_log_test.jsonl";
   std::filesystem::remove(path);

@@ -22,6 +22,13 @@ namespace joule::daemon {
 // Now, in UTC, as 2026-12-17T02:03:04.567Z.
 std::string utc_timestamp();
 
+// Why a move's measured energy is not to be relied on (rejected feedback during it, an
+// uncertainty more than half the value), or empty.
+std::string energy_doubt(const MoveMeasurement& m);
+// A warning when the measured copper is far above the prediction (more than 3 times, beyond its
+// uncertainty), naming the likely causes; else empty.
+std::string energy_warning(const MoveMeasurement& m, double predicted_copper_j);
+
 class MoveLog {
  public:
   using Json = nlohmann::json;
