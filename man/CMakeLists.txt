@@ -11,8 +11,9 @@ set(JOULE_MAN_DIR ${CMAKE_CURRENT_BINARY_DIR} PARENT_SCOPE)
 list(TRANSFORM JOULE_MAN_PAGES PREPEND ${CMAKE_CURRENT_BINARY_DIR}/ OUTPUT_VARIABLE outputs)
 file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.md)
 add_custom_command(OUTPUT ${outputs}
-  COMMAND Python3::Interpreter ${PROJECT_SOURCE_DIR}/scripts/man ${CMAKE_CURRENT_BINARY_DIR} ${PROJECT_VERSION}
-  DEPENDS ${sources} ${PROJECT_SOURCE_DIR}/README.md ${PROJECT_SOURCE_DIR}/scripts/man
+  COMMAND ${CMAKE_COMMAND} -E env JOULECTL=$<TARGET_FILE:joulectl>
+    $<TARGET_FILE:Python3::Interpreter> ${PROJECT_SOURCE_DIR}/scripts/man ${CMAKE_CURRENT_BINARY_DIR} ${PROJECT_VERSION}
+  DEPENDS ${sources} ${PROJECT_SOURCE_DIR}/README.md ${PROJECT_SOURCE_DIR}/scripts/man joulectl
   COMMENT "man pages from man/*.md and the README")
 add_custom_target(man ALL DEPENDS ${outputs})
 foreach(page ${JOULE_MAN_PAGES})
