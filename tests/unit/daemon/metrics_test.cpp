@@ -4,6 +4,7 @@
 // and a write that cannot happen leaving the old file alone.
 #include "joule/daemon/metrics.hpp"
 
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -138,9 +139,19 @@ TEST(Metrics, the_grafana_dashboard_queries_only_metrics_jouled_writes) {
       ++queries;
       for (auto it = std::sregex_iterator(expr.begin(), expr.end(), name); it != std::sregex_iterator(); ++it)
         EXPECT_TRUE(written.count(it->str())) << it->str() << " in " << expr;
+      // A fleet: every series chosen by the job and instance variables, every sum kept per robot.
+      const std::regex selector(R"(joule_[a-z_]+(\{[^}]*\})?)");
+      for (auto it = std::sregex_iterator(expr.begin(), expr.end(), selector); it != std::sregex_iterator(); ++it)
+        EXPECT_THAT(it->str(), ::testing::HasSubstr(R"(job=~"$job",instance=~"$instance")")) << expr;
+      const std::regex by(R"(by \(([^)]*)\))");
+      for (auto it = std::sregex_iterator(expr.begin(), expr.end(), by); it != std::sregex_iterator(); ++it)
+        EXPECT_THAT((*it)[1].str(), ::testing::HasSubstr("instance")) << expr;
     }
   }
   EXPECT_GE(queries, 8);
+  std::set<std::string> variables;
+  for (const auto& v : dash.at("templating").at("list")) variables.insert(v.at("name").get<std::string>());
+  EXPECT_TRUE(variables.count("job") && variables.count("instance") && variables.count("axis"));
 }
 
 }  // namespace
