@@ -498,6 +498,8 @@ TEST_F(JouledSim, bash_completion_offers_subcommands_options_and_the_running_jou
   EXPECT_EQ(complete("joulectl -s " + socket + " move lift --to 1 --profile s-"), "s-curve");
   EXPECT_EQ(complete("joulectl -s " + socket + " identify t"), "turn");
   EXPECT_EQ(complete("joulectl -s " + socket + " identify turn ''"), "") << "one axis only";
+  EXPECT_EQ(complete("joulectl -s " + socket + " --bus ''"), "sim") << "the buses by name";
+  EXPECT_EQ(complete("joulectl -s " + socket + " --bus sim sd"), "sdo") << "the bus's name is not the command";
   EXPECT_EQ(complete("joulectl sdo read 2 0x6041 0 u1"), "u16");
   EXPECT_EQ(complete("joulectl nmt reset-"), "reset-comm");
   EXPECT_EQ(complete("joulectl -s " + dir + "/nowhere.sock stop ''").find("lift"), std::string::npos)
