@@ -6,12 +6,6 @@
 namespace joule::vcan {
 namespace {
 
-using namespace std::chrono_literals;
-using testing::Control;
-using ::testing::HasSubstr;
-using testing::Subprocess;
-using Json = nlohmann::json;
-
 class VerticalAxis : public Jouled {
  protected:
   void start_vertical() {

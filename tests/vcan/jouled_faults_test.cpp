@@ -7,12 +7,6 @@
 namespace joule::vcan {
 namespace {
 
-using namespace std::chrono_literals;
-using testing::Control;
-using ::testing::HasSubstr;
-using testing::Subprocess;
-using Json = nlohmann::json;
-
 TEST_F(Jouled, a_drive_fault_in_a_two_axis_move_ramps_the_other_axis_down_and_fault_reset_recovers) {
   ASSERT_NO_FATAL_FAILURE(start({{"a", 2}, {"b", 3, "csv"}}));
   control->send_raw(

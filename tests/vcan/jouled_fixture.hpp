@@ -29,6 +29,7 @@
 
 namespace joule::vcan {
 
+// For the fixture and the test files that include it.
 using namespace std::chrono_literals;
 using testing::Control;
 using ::testing::HasSubstr;

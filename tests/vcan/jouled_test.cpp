@@ -8,12 +8,6 @@
 namespace joule::vcan {
 namespace {
 
-using namespace std::chrono_literals;
-using testing::Control;
-using ::testing::HasSubstr;
-using testing::Subprocess;
-using Json = nlohmann::json;
-
 class EveryKind : public Jouled, public ::testing::WithParamInterface<std::string> {};
 
 TEST_P(EveryKind, every_kind_reaches_its_target_and_measures_its_energy_within_1_percent_of_the_emulators_truth) {
