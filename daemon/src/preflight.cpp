@@ -44,18 +44,24 @@ std::vector<std::string> startup_problems(const config::Config& config) {
     add("control.group '" + config.control.group +
         "' does not exist: create it (the package's systemd-sysusers makes 'joule') or change control.group");
   }
-  if (!config.metrics.textfile.empty()) {
-    const fs::path dir = fs::path(config.metrics.textfile).parent_path();
-    std::error_code ec;
-    if (!fs::is_directory(dir, ec)) {
-      add("metrics.textfile " + config.metrics.textfile + ": " + dir.string() +
-          " does not exist (node-exporter's textfile directory, made by its package or by hand)");
-    } else if (::access(dir.c_str(), W_OK | X_OK) != 0) {
-      add("metrics.textfile " + config.metrics.textfile + ": cannot write into " + dir.string() + ": " +
-          std::strerror(errno));
-    }
-  }
+  add(metrics_directory_problem(config));
   return problems;
+}
+
+std::string metrics_directory_problem(const config::Config& config) {
+  if (config.metrics.textfile.empty()) return {};
+  const fs::path dir = fs::path(config.metrics.textfile).parent_path();
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) {
+    return "metrics.textfile " + config.metrics.textfile + ": " + dir.string() + " does not exist (" +
+           std::strerror(ec ? ec.value() : ENOENT) +
+           "; node-exporter's textfile directory, made by its package or by hand)";
+  }
+  if (::access(dir.c_str(), W_OK | X_OK) != 0) {
+    return "metrics.textfile " + config.metrics.textfile + ": cannot write into " + dir.string() + ": " +
+           std::strerror(errno) + " (let jouled's user write there, e.g. with group joule)";
+  }
+  return {};
 }
 
 }  // namespace joule::daemon

@@ -1,12 +1,9 @@
 // SPDX-License-Identifier: Apache-2.0
 #include "joule/daemon/records.hpp"
 
-#include <unistd.h>
-
-#include <cerrno>
-#include <cstring>
-#include <filesystem>
 #include <stdexcept>
+
+#include "joule/daemon/preflight.hpp"
 
 namespace joule::daemon {
 namespace {
@@ -36,16 +33,8 @@ Records::Records(const config::Config& config, EventReporter::Broadcast broadcas
 void Records::open() {
   make_directories(config_.log.directory);
   moves_.open();
-  if (!config_.metrics.textfile.empty()) {
-    std::string dir = std::filesystem::path(config_.metrics.textfile).parent_path().string();
-    if (dir.empty()) dir = ".";
-    if (::access(dir.c_str(), W_OK) != 0) {
-      throw std::runtime_error("metrics.textfile " + config_.metrics.textfile + ": cannot write into " + dir + ": " +
-                               std::strerror(errno) +
-                               " (create the directory and let jouled's user write there, e.g. node-exporter's "
-                               "textfile directory with group joule)");
-    }
-  }
+  if (const std::string problem = metrics_directory_problem(config_); !problem.empty())
+    throw std::runtime_error(problem);
   traces_.open();
 }
 

@@ -7,12 +7,14 @@ SdoRouter::SdoRouter(const config::Config& config, MasterOf master_of)
     : config_(config),
       master_of_(std::move(master_of)),
       queues_(config.buses.size()),
-      brakes_(
-          kBrakeClient, [this](std::size_t axis) -> SdoJobQueue& { return queues_[config_.axes[axis].bus]; },
-          [this](std::size_t axis) { return static_cast<canopen::NodeId>(config_.axes[axis].node); }),
-      homing_(
-          kHomingClient, [this](std::size_t axis) -> SdoJobQueue& { return queues_[config_.axes[axis].bus]; },
-          [this](std::size_t axis) { return static_cast<canopen::NodeId>(config_.axes[axis].node); }) {}
+      brakes_(port(kBrakeClient)),
+      homing_(port(kHomingClient)) {}
+
+SdoPort SdoRouter::port(ClientId client) {
+  return SdoPort(
+      client, [this](std::size_t axis) -> SdoJobQueue& { return queues_[config_.axes[axis].bus]; },
+      [this](std::size_t axis) { return static_cast<canopen::NodeId>(config_.axes[axis].node); });
+}
 
 void SdoRouter::queue(std::size_t bus, ClientId client, const nlohmann::json& id, const protocol::SdoRequest& request) {
   queues_.at(bus).push(client, id, request);

@@ -24,6 +24,7 @@
 #include <nlohmann/json.hpp>
 
 #include "control_client.hpp"
+#include "read_file.hpp"
 #include "seed.hpp"
 #include "subprocess.hpp"
 
@@ -241,12 +242,7 @@ class Jouled : public ::testing::Test {
     control = std::make_unique<Control>(dir + "/jouled.sock");
     ASSERT_TRUE(control->connected());
   }
-  std::string output() {
-    std::ifstream in(dir + "/jouled.log");
-    std::stringstream s;
-    s << in.rdbuf();
-    return s.str();
-  }
+  std::string output() { return testing::read_file(dir + "/jouled.log"); }
   double true_energy(unsigned node, unsigned sub) {
     const Json a =
         control->call({{"cmd", "sdo-read"}, {"node", node}, {"index", "0x2000"}, {"sub", sub}, {"type", "f64"}});

@@ -23,6 +23,7 @@
 #include <string>
 
 #include "control_client.hpp"
+#include "read_file.hpp"
 #include "seed.hpp"
 #include "subprocess.hpp"
 
@@ -33,6 +34,7 @@ using namespace std::chrono_literals;
 using testing::Control;
 using ::testing::HasSubstr;
 using testing::Json;
+using testing::read_file;
 using testing::Subprocess;
 
 class JouledSim : public ::testing::Test {
@@ -101,12 +103,7 @@ class JouledSim : public ::testing::Test {
     control = std::make_unique<Control>(dir + "/jouled.sock");
     ASSERT_TRUE(control->connected());
   }
-  std::string output() {
-    std::ifstream in(dir + "/jouled.log");
-    std::stringstream s;
-    s << in.rdbuf();
-    return s.str();
-  }
+  std::string output() { return read_file(dir + "/jouled.log"); }
   double truth(unsigned node, unsigned sub, const std::string& bus = "") {
     Json r = {{"cmd", "sdo-read"}, {"node", node}, {"index", "0x2000"}, {"sub", sub}, {"type", "f64"}};
     if (!bus.empty()) r["bus"] = bus;
@@ -181,12 +178,9 @@ TEST_F(JouledSim, a_waiting_joulectl_learns_why_its_move_ended) {
   ASSERT_TRUE(moving) << "the move never started";
   ASSERT_TRUE(control->call({{"cmd", "stop"}}).value("ok", false));
   for (int i = 0; i < 200 && !std::filesystem::exists(dir + "/wait.rc"); ++i) std::this_thread::sleep_for(50ms);
-  std::ifstream rc_in(dir + "/wait.rc"), out_in(dir + "/wait.out");
-  std::stringstream rc, out;
-  rc << rc_in.rdbuf();
-  out << out_in.rdbuf();
-  EXPECT_EQ(rc.str(), "1\n") << out.str();
-  EXPECT_THAT(out.str(), HasSubstr("did not complete: axis 'lift' stopped (stop command)"));
+  const std::string out = read_file(dir + "/wait.out");
+  EXPECT_EQ(read_file(dir + "/wait.rc"), "1\n") << out;
+  EXPECT_THAT(out, HasSubstr("did not complete: axis 'lift' stopped (stop command)"));
 }
 
 // Two simulated buses with different SYNC periods under one real-time thread: a move over both
@@ -291,13 +285,6 @@ TEST_F(JouledSim, a_log_that_cannot_be_written_is_reported_to_the_client_and_the
   ASSERT_EQ(energy["moves"].size(), 2U) << energy.dump();
   EXPECT_EQ(energy["moves"][1]["target_rad"], 0.0);
   EXPECT_THAT(output(), HasSubstr("cannot write " + dir + "/log/moves.jsonl: No space left on device"));
-}
-
-std::string read_file(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
 }
 
 // The value of one sample line (name{labels}) in a text exposition; NaN when it is not there.

@@ -13,19 +13,15 @@
 #include <fstream>
 #include <sstream>
 
+#include "read_file.hpp"
+
 namespace joule::daemon {
 namespace {
 
 using namespace std::chrono_literals;
 using ::testing::HasSubstr;
 namespace fs = std::filesystem;
-
-std::string read_all(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+using joule::testing::read_file;
 
 struct RecordsTest : ::testing::Test {
   std::string root = ::testing::TempDir() + "records_" + std::to_string(::getpid()) + "_" +
@@ -77,7 +73,7 @@ TEST_F(RecordsTest, the_metrics_textfile_is_written_once_a_period_unless_forced)
   const Status s = one_axis();
   r.write_metrics(s, {}, t0, false);
   ASSERT_TRUE(fs::exists(config.metrics.textfile));
-  EXPECT_THAT(read_all(config.metrics.textfile), HasSubstr("joule_"));
+  EXPECT_THAT(read_file(config.metrics.textfile), HasSubstr("joule_"));
   fs::remove(config.metrics.textfile);
   r.write_metrics(s, {}, t0 + 500ms, false);
   EXPECT_FALSE(fs::exists(config.metrics.textfile)) << "not before metrics.period has passed";
@@ -96,8 +92,8 @@ TEST_F(RecordsTest, reopen_after_logrotate_writes_a_new_file_and_news_is_reporte
   fs::rename(moves, moves + ".1");
   r.reopen();
   ASSERT_FALSE(r.moves().append({nlohmann::json{{"axis", "lift"}, {"result", "completed"}}}));
-  EXPECT_THAT(read_all(moves), HasSubstr("\"completed\""));
-  EXPECT_EQ(read_all(moves + ".1"), "");
+  EXPECT_THAT(read_file(moves), HasSubstr("\"completed\""));
+  EXPECT_EQ(read_file(moves + ".1"), "");
 
   Event lost;
   lost.type = Event::Type::kHeartbeatLost;

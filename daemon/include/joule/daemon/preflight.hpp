@@ -15,5 +15,7 @@ namespace joule::daemon {
 
 // Each problem as a line that names the path or group, the reason and what to do; empty: none.
 std::vector<std::string> startup_problems(const config::Config& config);
+// metrics.textfile's directory (set: it exists and this user can write into it), or empty.
+std::string metrics_directory_problem(const config::Config& config);
 
 }  // namespace joule::daemon

@@ -45,6 +45,9 @@ class SdoRouter {
   std::size_t pending() const noexcept;
 
  private:
+  // A component's port under `client`, on the queue of its axis's bus.
+  SdoPort port(ClientId client);
+
   const config::Config& config_;
   MasterOf master_of_;
   std::vector<SdoJobQueue> queues_;  // per bus
