@@ -5,9 +5,10 @@
 #   build/daemon/jouled --config config/sim.yaml &
 #   build/daemon/joulectl --socket /tmp/joule-sim/jouled.sock move lift --to 1 --duration 2 --wait
 #
-# Every encoder here has 2^20 increments per motor turn: the simulated drives' servo is tuned like
-# a drive on a fine encoder, and on a coarse one (4096, as joule.yaml's lift) its current, and so
-# the measured energy, is far from a tuned real drive's.
+# Every encoder here has 2^20 increments per motor turn. A simulated drive tunes itself for its
+# encoder as a drive's auto-tuning does: on a coarse one (4096, as joule.yaml's lift) it filters the
+# staircase of whole-increment targets (13 Hz at 4096 on a small motor) and lags it by 2/w, which a
+# fast move sees as following error.
 buses:
   - name: base
     interface: sim

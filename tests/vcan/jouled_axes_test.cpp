@@ -286,7 +286,8 @@ TEST_F(Jouled, two_buses_with_the_kernels_sync_each_carry_their_sync_and_move_to
   ASSERT_EQ(st["buses"].size(), 2U) << st.dump();
   for (const Json& b : st["buses"]) EXPECT_EQ(b["sync"]["source"], "kernel (CAN_BCM)") << b.dump();
   const Json both = move({{"left", 6.0}, {"shoulder", -6.0}}, {{"duration", 1.0}, {"profile", "s-curve"}});
-  ASSERT_TRUE(both.value("ok", false)) << both.dump() << output();
+  // (On a failure, the status says how late the cycle ran: a starved jouled's heartbeat stops.)
+  ASSERT_TRUE(both.value("ok", false)) << both.dump() << output() << control->call({{"cmd", "status"}}).dump();
   for (const Json& r : both["records"]) EXPECT_EQ(r["result"], "completed") << r.dump();
   // Each bus carries its own SYNC: its cycle heard its own CAN_BCM job's frames. (Counting them
   // with a candump started for a second is no instrument under CI's load in user-mode-linux: it

@@ -2,9 +2,27 @@
 #include "joule/vdrive/servo_loop.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <numbers>
 
 namespace joule::vdrive {
+
+ServoTuning tuned_for_encoder(ServoTuning base, const MotorParameters& motor, double increments_per_revolution,
+                              double rated_current_a) noexcept {
+  base.feed_forward_filter_hz = 0.0;
+  if (!(increments_per_revolution > 0.0) || !(rated_current_a > 0.0) || !(motor.inertia_kg_m2 > 0.0)) return base;
+  // The staircase's quantisation noise (q/sqrt(12)) through the filter's curvature (w^2) is the
+  // acceleration feed-forward's noise; as current, J/K of it, held to a thousandth of rated.
+  const double q = 2.0 * std::numbers::pi / increments_per_revolution;
+  const double budget_a = 1e-3 * rated_current_a;
+  const double w = std::sqrt(budget_a * motor.torque_constant_nm_a * std::sqrt(12.0) / (motor.inertia_kg_m2 * q));
+  // The filter lags the demand by 2/w: never slower than a third of the position loop's bandwidth
+  // (10 Hz by default, 32 ms), where a heavy motor on a coarse encoder would ask for less.
+  const double floor = 2.0 * std::numbers::pi * base.position_bandwidth_hz / 3.0;
+  if (w < 2.0 * std::numbers::pi * base.velocity_bandwidth_hz)
+    base.feed_forward_filter_hz = std::max(w, floor) / (2.0 * std::numbers::pi);
+  return base;
+}
 
 ServoLoop::ServoLoop(const MotorParameters& motor, const ServoTuning& t) noexcept
     : motor_(motor),
@@ -12,11 +30,18 @@ ServoLoop::ServoLoop(const MotorParameters& motor, const ServoTuning& t) noexcep
       kp_velocity_(motor.inertia_kg_m2 * 2.0 * std::numbers::pi * t.velocity_bandwidth_hz / motor.torque_constant_nm_a),
       ki_velocity_(kp_velocity_ * 2.0 * std::numbers::pi * t.velocity_bandwidth_hz / 4.0),
       tau_current_(t.current_time_constant_s),
-      feed_forward_(t.feed_forward) {}
+      feed_forward_(t.feed_forward),
+      filter_rad_s_(2.0 * std::numbers::pi * std::max(0.0, t.feed_forward_filter_hz)) {}
 
-void ServoLoop::set_position_target(double target_rad, double period_s) noexcept {
+void ServoLoop::set_position_target(double target_rad, double period_s, bool whole_increments) noexcept {
   if (!enabled_) hold();
   mode_ = Mode::kPosition;
+  const bool filter = whole_increments && filter_rad_s_ > 0.0;
+  if (filter && !filter_on_) {  // from the demand as it stands: no step
+    filtered_position_ = demand_position_;
+    filtered_velocity_ = demand_velocity_;
+  }
+  filter_on_ = filter;
   period_s_ = std::max(period_s, 1e-6);
   knots_ = {knots_[1], knots_[2], knots_[3], target_rad};
   segment_time_s_ = 0.0;
@@ -42,6 +67,8 @@ void ServoLoop::hold() noexcept {
   knots_.fill(demand_position_);
   segment_time_s_ = period_s_;
   integral_ = 0.0;
+  filtered_position_ = demand_position_;
+  filtered_velocity_ = 0.0;
 }
 
 void ServoLoop::step(double dt) noexcept {
@@ -70,9 +97,18 @@ void ServoLoop::step(double dt) noexcept {
             : ((6 * u2 - 6 * u) * p1 + (3 * u2 - 4 * u + 1) * m1 + (-6 * u2 + 6 * u) * p2 + (3 * u2 - 2 * u) * m2) / T;
     demand_acceleration_ =
         resting ? 0.0 : ((12 * u - 6) * p1 + (6 * u - 4) * m1 + (-12 * u + 6) * p2 + (6 * u - 2) * m2) / (T * T);
+    double position = demand_position_, velocity = demand_velocity_;
     accel = demand_acceleration_;
-    velocity_command =
-        (feed_forward_ ? demand_velocity_ : 0.0) + kp_position_ * (demand_position_ - motor_.position_rad());
+    if (filter_on_) {
+      // The feed-forward filter, integrated exactly enough at the servo rate (w·dt < 0.01).
+      const double w = filter_rad_s_;
+      accel = w * w * (demand_position_ - filtered_position_) - 2.0 * w * filtered_velocity_;
+      filtered_velocity_ += accel * dt;
+      filtered_position_ += filtered_velocity_ * dt;
+      position = filtered_position_;
+      velocity = filtered_velocity_;
+    }
+    velocity_command = (feed_forward_ ? velocity : 0.0) + kp_position_ * (position - motor_.position_rad());
   } else {
     if (velocity_ramp_s_ > 0.0 && segment_time_s_ < velocity_ramp_s_) {
       segment_time_s_ = std::min(segment_time_s_ + dt, velocity_ramp_s_);
@@ -83,6 +119,9 @@ void ServoLoop::step(double dt) noexcept {
     }
     velocity_command = demand_velocity_;
     demand_position_ = motor_.position_rad();
+    filter_on_ = false;
+    filtered_position_ = demand_position_;  // a switch back to position starts from here
+    filtered_velocity_ = demand_velocity_;
   }
   const double J = motor_.parameters().inertia_kg_m2, K = motor_.parameters().torque_constant_nm_a;
   const double accel_ff = feed_forward_ ? accel : 0.0;

@@ -45,7 +45,8 @@ VirtualDrive::VirtualDrive(Bus& bus, const VirtualDriveConfig& config)
       nmt_(bus, config.node, od_),
       pdo_(bus, config.node, od_),
       emcy_(bus, config.node, od_),
-      servo_(config.motor, config.tuning),
+      servo_(config.motor,
+             tuned_for_encoder(config.tuning, config.motor, config.increments_per_revolution, config.rated_current_a)),
       homing_(config.switches) {
   build_dictionary();
   for (const std::uint16_t index : config_.hidden_objects) od_.remove(index);
@@ -164,7 +165,7 @@ void VirtualDrive::step_sync(TimePoint now) {
       const ProfilePosition::Parameters p{static_cast<double>(od_.get_int(dod::kProfileVelocity, 0)) / inc_per_rad,
                                           static_cast<double>(od_.get_int(dod::kProfileAcceleration, 0)) / inc_per_rad};
       const double target = static_cast<double>(od_.get_int(dod::kTargetPosition, 0)) / inc_per_rad;
-      servo_.set_position_target(pp_.step(last_controlword_, target, origin_rad_, p, T), T);
+      servo_.set_position_target(pp_.step(last_controlword_, target, origin_rad_, p, T), T, false);
     }
   } else if (state_ == State::kQuickStopActive) {
     const double a = static_cast<double>(od_.get_int(dod::kQuickStopDeceleration, 0)) / inc_per_rad;

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <numbers>
 
 #include "joule/profiles/energy.hpp"
 #include "joule/profiles/plan.hpp"
@@ -95,6 +96,48 @@ TEST(ServoLoop, csp_demand_is_continuous_when_the_targets_stop) {
   EXPECT_LE(worst_jump, 2.0 * v / substeps * 1.01);
   EXPECT_EQ(loop.demand_velocity_rad_s(), 0.0);
   EXPECT_DOUBLE_EQ(loop.demand_position_rad(), v * sync_s * 15);
+}
+
+// Issue 28: CSP targets come in whole increments. On a 4096-count encoder a drive tuned for a fine
+// one (no feed-forward filter) turns that staircase into current: a gentle 1 rad move in 1 s (a
+// predicted peak of 6 mA) cost many times its copper. Tuned for its encoder, the drive's copper
+// is the plan's, within 60 %, at every resolution from 4096 to 2^20, with the lag its filter adds.
+TEST(ServoLoop, tuned_for_its_encoder_a_coarse_staircase_of_targets_costs_the_plans_copper) {
+  MotorParameters m;  // the issue's axis: 1e-4 kg m^2, 1 ohm, 0.1 N m/A, rated 3 A
+  m.current_limit_a = 9.0;
+  profiles::Motor motor;
+  motor.inertia_kg_m2 = m.inertia_kg_m2;
+  motor.resistance_ohm = m.resistance_ohm;
+  motor.torque_constant_nm_a = m.torque_constant_nm_a;
+  const auto plan = profiles::plan_move(profiles::Kind::kOptimal, 1.0, 1.0, profiles::Limits{});
+  const double predicted = profiles::energy(plan.profile, motor).copper_j;
+  constexpr double sync_s = 2e-3;
+  constexpr int substeps = 32;  // the drive's 16 kHz
+  for (const double counts : {4096.0, 16384.0, 65536.0, 1048576.0}) {
+    const double q = 2.0 * std::numbers::pi / counts;
+    double copper[2] = {0.0, 0.0}, worst_error[2] = {0.0, 0.0};
+    for (int tuned = 0; tuned < 2; ++tuned) {
+      ServoLoop loop(m, tuned == 1 ? tuned_for_encoder({}, m, counts, 3.0) : ServoTuning{});
+      loop.hold();
+      const auto cycles = static_cast<int>(plan.profile.duration() / sync_s) + 100;
+      for (int k = 1; k <= cycles; ++k) {
+        const double target = plan.profile.at(std::min(k * sync_s, plan.profile.duration())).position;
+        loop.set_position_target(std::round(target / q) * q, sync_s);  // as the bus carries it
+        for (int s = 0; s < substeps; ++s) loop.step(sync_s / substeps);
+        worst_error[tuned] = std::max(worst_error[tuned], std::abs(loop.following_error_rad()));
+      }
+      copper[tuned] = loop.motor().energy().copper_j;
+    }
+    const ServoTuning t = tuned_for_encoder({}, m, counts, 3.0);
+    std::printf(
+        "%8.0f counts: filter %5.1f Hz, copper %.3g J tuned, %.3g J untuned (plan %.3g J), "
+        "following error %.4f rad\n",
+        counts, t.feed_forward_filter_hz, copper[1], copper[0], predicted, worst_error[1]);
+    EXPECT_NEAR(copper[1], predicted, 0.6 * predicted) << counts;
+    EXPECT_LT(worst_error[1], 0.03) << counts;  // the filter's lag at 1.5 rad/s, and a count
+    if (counts <= 16384.0) EXPECT_GT(copper[0], 10.0 * predicted) << counts;  // what the issue saw
+    if (counts >= 1048576.0) EXPECT_EQ(t.feed_forward_filter_hz, 0.0);        // finer than the loops follow
+  }
 }
 
 TEST(ServoLoop, csv_reaches_the_commanded_velocity) {
