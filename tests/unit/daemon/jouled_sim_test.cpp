@@ -31,6 +31,7 @@ namespace joule {
 namespace {
 
 using namespace std::chrono_literals;
+using ::testing::AnyOf;
 using testing::Control;
 using ::testing::HasSubstr;
 using testing::Json;
@@ -49,6 +50,8 @@ class JouledSim : public ::testing::Test {
   // Two simulated buses (buses:): lift on "base" (SYNC every 2 ms), turn on "arm" (every 4 ms),
   // both node 2.
   bool two_buses = false;
+  std::string encoder = "1048576";  // increments per turn of both axes' encoders
+  std::string limits_extra;         // more limits of both axes (", key: value")
 
   void SetUp() override {
     dir = ::testing::TempDir() + "jouled-sim-" + std::to_string(::getpid());
@@ -77,9 +80,9 @@ class JouledSim : public ::testing::Test {
       std::ofstream(dir + "/joule.yaml", std::ios::app)
           << "  - name: " << name << (two_buses ? lift ? "\n    bus: base" : "\n    bus: arm" : "")
           << "\n    node: " << (lift || two_buses ? 2 : 3) << "\n    mode: " << (name[0] == 'l' ? "csp" : "csv")
-          << "\n    encoder_increments: 1048576\n"
+          << "\n    encoder_increments: " << encoder << "\n"
           << "    motor: {" << motor << "}\n"
-          << "    limits: {velocity: 200, acceleration: 4000, current: 9}\n"
+          << "    limits: {velocity: 200, acceleration: 4000, current: 9" << limits_extra << "}\n"
           << "    feedback: {current_mean: \"0x2010:00\", current_delay_us: 31.25}\n"
           << (name[0] == 'l' ? lift_yaml : "");
     }
@@ -552,6 +555,58 @@ TEST_F(JouledSim, identify_recovers_the_simulated_motors_mechanics_and_applies_t
   const Json energy = control->call({{"cmd", "energy"}, {"last", 8}});
   EXPECT_EQ(energy["moves"].size(), 8U);
 }
+
+// Issue 28: identify on the simulated bus at 4096, 16 384 and 2^20 counts (the issue found b 3.7
+// times the configured 1e-5 and a negative one written as 0). At every resolution the inertia is
+// found; with the default travel (1 rad) the viscous friction is found or the answer says why not
+// and it is not applied; with 6 rad of travel it is found, within 5 % or three standard errors.
+// (On a coarse encoder the simulated drive filters its targets and lags them by 2/w, 24 ms at
+// 4096 counts: the faster excitation needs a following error limit that allows that lag.)
+struct EncoderCase {
+  const char* counts;
+  const char* following_error;
+};
+
+class JouledSimEncoder : public JouledSim, public ::testing::WithParamInterface<EncoderCase> {
+ protected:
+  Json identify(double travel_rad) {
+    control->send_raw(
+        Json{{"id", 5}, {"cmd", "identify"}, {"axis", "lift"}, {"apply", true}, {"travel_rad", travel_rad}}.dump() +
+        "\n");
+    for (int i = 0; i < 120; ++i) {
+      const auto a = control->next(1s);
+      if (a && a->is_object() && a->value("id", 0) == 5 && !a->value("accepted", false)) return *a;
+    }
+    return Json{};
+  }
+};
+
+TEST_P(JouledSimEncoder, identify_finds_the_friction_or_says_why_not) {
+  encoder = GetParam().counts;
+  limits_extra = std::string(", following_error: ") + GetParam().following_error;
+  ASSERT_NO_FATAL_FAILURE(
+      start("", "inertia: 1.0e-4, resistance: 1.0, torque_constant: 0.1, rated_current: 3.0, viscous: 1.0e-5"));
+  for (const double travel : {1.0, 6.0}) {
+    const Json fit = identify(travel);
+    std::printf("%s counts, %g rad: %s\n", encoder.c_str(), travel, fit.dump().c_str());
+    ASSERT_TRUE(fit.contains("inertia_kg_m2")) << fit.dump() << output();
+    EXPECT_NEAR(fit["inertia_kg_m2"].get<double>(), 1e-4, 2e-6) << fit.dump();
+    const double b = fit["viscous_nm_s_rad"].get<double>(), b_stderr = fit["viscous_nm_s_rad_stderr"].get<double>();
+    if (!fit.value("ok", false)) {
+      EXPECT_LT(travel, 6.0) << fit.dump();
+      EXPECT_FALSE(fit.value("applied", true)) << fit.dump();
+      EXPECT_THAT(fit.value("error", ""), AnyOf(HasSubstr("not determined"), HasSubstr("negative"))) << fit.dump();
+    } else {
+      EXPECT_TRUE(fit.value("applied", false)) << fit.dump();
+      EXPECT_LE(std::abs(b - 1e-5), std::max(0.05e-5, 3.0 * b_stderr)) << fit.dump();
+      EXPECT_GE(b, 0.0);
+    }
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Encoders, JouledSimEncoder,
+                         ::testing::Values(EncoderCase{"4096", "3"}, EncoderCase{"16384", "1.5"},
+                                           EncoderCase{"1048576", "0.5"}));
 
 }  // namespace
 }  // namespace joule
