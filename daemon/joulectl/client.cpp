@@ -10,8 +10,10 @@
 
 #include <cerrno>
 #include <chrono>
+#include <cstdarg>
 #include <cstdio>
 #include <cstring>
+#include <deque>
 #include <fstream>
 #include <stdexcept>
 
@@ -54,60 +56,119 @@ std::string num(const Json& v, const char* f = "%.4g") {
   std::snprintf(b, sizeof b, f, v.get<double>());
   return b;
 }
+// A table row without its trailing blanks (an empty last column).
+__attribute__((format(printf, 1, 2))) void row(const char* format, ...) {
+  char line[1024];
+  va_list args;
+  va_start(args, format);
+  std::vsnprintf(line, sizeof line, format, args);
+  va_end(args);
+  std::string text = line;
+  while (!text.empty() && (text.back() == ' ' || text.back() == '\n')) text.pop_back();
+  std::printf("%s\n", text.c_str());
+}
 #pragma GCC diagnostic pop
 
-void print_status(const Json& s) {
-  std::printf("%s, SYNC %s ms, cycle %s, %s; latency worst %s us, %s overruns\n", s.value("interface", "?").c_str(),
-              num(s["period_ms"]).c_str(), num(s["cycle"], "%.0f").c_str(),
+// One line per bus, one for the machine, then the axes: within 100 columns, and all of it with
+// --wide (the reference and the statusword too).
+void print_status(const Json& s, bool wide) {
+  const Json& buses = s.contains("buses") && s["buses"].is_array() ? s["buses"] : Json::array({s});
+  for (const Json& b : buses) {
+    std::printf("bus %s (%s): %s, SYNC %s ms from %s, load %s %%, cycle %s\n", b.value("name", "-").c_str(),
+                b.value("interface", "?").c_str(), b.value("bus", "?").c_str(), num(b["period_ms"]).c_str(),
+                b.contains("sync") ? b["sync"].value("source", "?").c_str() : "?",
+                b["bus_load"].is_number() ? num(Json(100.0 * b["bus_load"].get<double>()), "%.1f").c_str() : "-",
+                num(b["cycle"], "%.0f").c_str());
+  }
+  unsigned enabled = 0, moving = 0, faults = 0, lost = 0, total = 0;
+  for (const Json& a : s["axes"]) {
+    ++total;
+    enabled += a.value("enable", "") == "enabled" ? 1U : 0U;
+    moving += a.value("phase", "holding") != "holding" ? 1U : 0U;
+    faults += a.value("state", "").find("ault") != std::string::npos ? 1U : 0U;
+    lost += a.value("lost", false) ? 1U : 0U;
+  }
+  std::printf("%u/%u axes enabled, %u moving, %u in fault, %u lost%s; %s, latency worst %s us, %s overruns\n", enabled,
+              total, moving, faults, lost, s.value("stopping", false) ? ", stopping" : "",
               s.value("realtime", false) ? "SCHED_FIFO" : "not real-time",
               num(s["stats"]["worst_latency_us"], "%.0f").c_str(), num(s["stats"]["overruns"], "%.0f").c_str());
-  std::printf("%-10s %4s %4s %-22s %-8s %-9s %12s %12s %9s %s\n", "axis", "node", "mode", "state", "nmt", "phase",
-              "position_rad", "velocity", "current_a", "");
+  row("%-11s %4s %4s %-21s %-11s %-8s %11s %10s %8s%s %s\n", "axis", "node", "mode", "state", "nmt", "phase",
+      "position", "rad/s", "A", wide ? "    reference statusword" : "", "");
   for (const Json& a : s["axes"]) {
     std::string flags = a.value("lost", false) ? "LOST" : "";
     if (!a.value("homed", true)) flags += " not homed";
     if (a.value("last_error_code", "0x0000") != "0x0000") flags += " last error " + a.value("last_error_code", "");
-    std::printf("%-10s %4s %4s %-22s %-8s %-9s %12s %12s %9s %s\n", a.value("axis", "").c_str(),
-                num(a["node_id"], "%.0f").c_str(), a.value("mode", "").c_str(), a.value("state", "").c_str(),
-                a.value("nmt", "").c_str(), a.value("phase", "").c_str(), num(a["position_rad"], "%.5f").c_str(),
-                num(a["velocity_rad_s"], "%.4f").c_str(), num(a["current_a"], "%.3f").c_str(), flags.c_str());
+    std::string extra;
+    if (wide) {
+      char b[64];
+      std::snprintf(b, sizeof b, " %12s %10s", num(a["reference_rad"], "%.5f").c_str(),
+                    a.value("statusword", "-").c_str());
+      extra = b;
+    }
+    row("%-11s %4s %4s %-21s %-11s %-8s %11s %10s %8s%s %s\n", a.value("axis", "").c_str(),
+        num(a["node_id"], "%.0f").c_str(), a.value("mode", "").c_str(), a.value("state", "").c_str(),
+        a.value("nmt", "").c_str(), a.value("phase", "").c_str(), num(a["position_rad"], "%.5f").c_str(),
+        num(a["velocity_rad_s"], "%.4f").c_str(), num(a["current_a"], "%.3f").c_str(), extra.c_str(), flags.c_str());
   }
 }
 
 // "0.1234±0.0012": a measured energy with its bound.
-std::string with_bound(const Json& r, const char* field) {
-  std::string out = num(r[field], "%.5g");
+std::string with_bound(const Json& r, const char* field, const char* format = "%.5g") {
+  std::string out = num(r[field], format);
   const std::string bound = std::string(field) + "_uncertainty";
   if (r.contains(bound) && r[bound].is_number()) out += "±" + num(r[bound], "%.2g");
   return out;
 }
 
-void print_records(const Json& records) {
-  std::printf("%-5s %-10s %-16s %-8s %8s %7s %12s %18s %18s %18s %8s %9s %-9s\n", "move", "axis", "profile", "timing",
-              "theta", "T_s", "predicted_J", "copper_J", "electric_J", "no_regen_J", "peak_A", "final", "result");
+// The moves: within 100 columns (what they cost, predicted and measured); --wide adds the timing,
+// the distance, the energy without regeneration, the peak current and the final position.
+void print_records(const Json& records, bool wide) {
+  if (wide) {
+    row("%-5s %-10s %-16s %-8s %8s %7s %12s %18s %18s %18s %8s %9s %-9s\n", "move", "axis", "profile", "timing",
+        "theta", "T_s", "predicted_J", "copper_J", "electric_J", "no_regen_J", "peak_A", "final", "result");
+  } else {
+    row("%-5s %-10s %-16s %6s %11s %17s %17s %-9s\n", "move", "axis", "profile", "T_s", "predicted_J", "copper_J",
+        "electric_J", "result");
+  }
   for (const Json& r : records) {
-    std::printf("%-5s %-10s %-16s %-8s %8s %7s %12s %18s %18s %18s %8s %9s %-9s %s\n", num(r["move"], "%.0f").c_str(),
-                r.value("axis", "").c_str(), r.value("profile", "").c_str(), r.value("timing", "").c_str(),
-                num(r["theta_rad"]).c_str(), num(r["duration_s"]).c_str(), num(r["predicted_copper_j"], "%.5g").c_str(),
-                with_bound(r, "measured_copper_j").c_str(), with_bound(r, "measured_electrical_j").c_str(),
-                with_bound(r, "measured_electrical_noregen_j").c_str(), num(r["peak_current_a"], "%.3g").c_str(),
-                num(r["final_position_rad"], "%.4f").c_str(), r.value("result", "").c_str(),
-                r.contains("reason") ? ("(" + r["reason"].get<std::string>() +
-                                        (r.contains("emcy_code") ? " " + r["emcy_code"].get<std::string>() : "") + ")")
-                                           .c_str()
-                                     : "");
+    const std::string reason =
+        r.contains("reason") && r["reason"].is_string()
+            ? "(" + r["reason"].get<std::string>() +
+                  (r.contains("emcy_code") && r["emcy_code"].is_string() ? " " + r["emcy_code"].get<std::string>()
+                                                                         : "") +
+                  ")"
+            : "";
+    if (wide) {
+      row("%-5s %-10s %-16s %-8s %8s %7s %12s %18s %18s %18s %8s %9s %-9s %s\n", num(r["move"], "%.0f").c_str(),
+          r.value("axis", "").c_str(), r.value("profile", "").c_str(), r.value("timing", "").c_str(),
+          num(r["theta_rad"]).c_str(), num(r["duration_s"]).c_str(), num(r["predicted_copper_j"], "%.5g").c_str(),
+          with_bound(r, "measured_copper_j").c_str(), with_bound(r, "measured_electrical_j").c_str(),
+          with_bound(r, "measured_electrical_noregen_j").c_str(), num(r["peak_current_a"], "%.3g").c_str(),
+          num(r["final_position_rad"], "%.4f").c_str(), r.value("result", "").c_str(), reason.c_str());
+    } else {
+      row("%-5s %-10s %-16s %6s %11s %17s %17s %-9s %s\n", num(r["move"], "%.0f").c_str(), r.value("axis", "").c_str(),
+          r.value("profile", "").c_str(), num(r["duration_s"]).c_str(), num(r["predicted_copper_j"], "%.4g").c_str(),
+          with_bound(r, "measured_copper_j", "%.4g").c_str(), with_bound(r, "measured_electrical_j", "%.4g").c_str(),
+          r.value("result", "").c_str(), reason.c_str());
+    }
   }
 }
 
-void print_plan(const Json& a) {
+void print_plan(const Json& a, bool wide) {
   std::printf("move %s accepted: %s s%s\n", num(a["move"], "%.0f").c_str(), num(a["duration_s"]).c_str(),
               a.value("deadline_bound", false) ? " (the deadline)" : "");
   for (const Json& x : a["axes"]) {
-    std::printf("  %-10s %-16s %-8s x1 %.4g x2 %.4g r2 %.4g  M %.5g  %s -> %s rad, predicted copper %s J, peak %s A\n",
-                x.value("axis", "").c_str(), x.value("profile", "").c_str(), x.value("timing", "").c_str(),
-                x.value("x1", 0.0), x.value("x2", 0.0), x.value("r2", 0.0), x.value("m", 0.0),
-                num(x["start_rad"]).c_str(), num(x["target_rad"]).c_str(), num(x["predicted_copper_j"], "%.5g").c_str(),
-                num(x["predicted_peak_current_a"], "%.3g").c_str());
+    std::string timing;
+    if (wide) {
+      char b[160];
+      std::snprintf(b, sizeof b, "  %s timing x1 %.4g x2 %.4g r2 %.4g M %.5g", x.value("timing", "").c_str(),
+                    x.value("x1", 0.0), x.value("x2", 0.0), x.value("r2", 0.0), x.value("m", 0.0));
+      timing = b;
+    }
+    std::printf("  %-10s %-16s %s -> %s rad, predicted copper %s J, peak %s A%s\n", x.value("axis", "").c_str(),
+                x.value("profile", "").c_str(), num(x["start_rad"]).c_str(), num(x["target_rad"]).c_str(),
+                num(x["predicted_copper_j"], "%.5g").c_str(), num(x["predicted_peak_current_a"], "%.3g").c_str(),
+                timing.c_str());
     if (x.contains("note")) std::printf("  %-10s note: %s\n", "", x["note"].get<std::string>().c_str());
     if (x.contains("looser_limits") && x["looser_limits"].is_array()) {
       for (const Json& l : x["looser_limits"]) {
@@ -149,7 +210,20 @@ void print_homing(const Json& a) {
 }
 
 // A human reading of one answer; false when it says something failed.
-bool print_human(const Json& cmd, const Json& a) {
+// watch on a terminal: the latest status redrawn in place, the last events below it.
+struct Screen {
+  Json status;
+  std::deque<std::string> events;
+  void draw(bool wide) const {
+    std::printf("\x1b[H\x1b[J");  // home, clear to the end
+    if (!status.is_null()) print_status(status, wide);
+    if (!events.empty()) std::printf("\nlast events:\n");
+    for (const std::string& e : events) std::printf("%s\n", e.c_str());
+  }
+};
+
+bool print_human(const Json& cmd, const Json& a, const ClientOptions& o, Screen& screen) {
+  const bool wide = o.wide;
   if (!a.value("ok", true)) {
     if (cmd == "home") print_homing(a);
     std::string msg = a.value("error", "");
@@ -163,34 +237,53 @@ bool print_human(const Json& cmd, const Json& a) {
       }
     }
     if (msg.empty()) msg = "failed (jouled gave no reason)";
-    if (a.contains("minimum_duration_s")) msg += " (shortest feasible duration " + num(a["minimum_duration_s"]) + " s)";
-    if (a.contains("records")) print_records(a["records"]);
+    if (a.contains("minimum_duration_s") && msg.find("shortest feasible duration") == std::string::npos)
+      msg += " (shortest feasible duration " + num(a["minimum_duration_s"]) + " s)";
+    if (a.contains("records")) print_records(a["records"], wide);
     if (cmd == "identify" && a.contains("inertia_kg_m2")) print_identify(a);
     std::fprintf(stderr, "joulectl: %s\n", msg.c_str());
     return false;
   }
   const std::string event = a.value("event", "");
   if (event == "status") {
-    print_status(a);
-  } else if (event == "move") {
-    print_records(a["records"]);
+    if (o.redraw) {
+      screen.status = a;
+      screen.draw(wide);
+    } else {
+      print_status(a, wide);
+    }
   } else if (!event.empty()) {
     // An event's string fields in a fixed order (numbers, such as counts, stay in the JSON).
     std::string line = event;
+    if (event == "move" && a.contains("records") && a["records"].is_array()) {
+      for (const Json& r : a["records"]) {
+        if (!r.is_object()) continue;
+        line += " " + r.value("axis", "?") + " " + r.value("result", "") + " copper " +
+                with_bound(r, "measured_copper_j", "%.4g") + " J (predicted " + num(r["predicted_copper_j"]) + ")";
+      }
+    }
     for (const char* key : {"axis", "error_code", "error", "reason", "state"}) {
       if (a.contains(key) && a[key].is_string() && !a[key].get<std::string>().empty())
         line += " " + a[key].get<std::string>();
     }
-    std::printf("%s\n", line.c_str());
+    if (o.redraw) {
+      screen.events.push_back(line);
+      while (screen.events.size() > 10) screen.events.pop_front();
+      screen.draw(wide);
+    } else if (event == "move") {
+      print_records(a["records"], wide);
+    } else {
+      std::printf("%s\n", line.c_str());
+    }
   } else if (cmd == "status") {
-    print_status(a);
+    print_status(a, wide);
   } else if (cmd == "move") {
     if (a.contains("records"))
-      print_records(a["records"]);
+      print_records(a["records"], wide);
     else
-      print_plan(a);
+      print_plan(a, o.wide);
   } else if (cmd == "energy") {
-    print_records(a["moves"]);
+    print_records(a["moves"], wide);
     for (const Json& t : a["since_start"]) {
       std::printf("since start %-10s copper %s J, electrical %s J\n", t.value("axis", "").c_str(),
                   num(t["copper_j"], "%.5g").c_str(), num(t["electrical_j"], "%.5g").c_str());
@@ -230,6 +323,7 @@ int request(const ClientOptions& o, Json req, bool stream, std::optional<unsigne
   unsigned long lines = 0;
   bool ok = true;
   bool waiting_for_end = req.value("wait", false);
+  Screen screen;
   for (;;) {
     const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     const double limit = stream ? seconds.value_or(1e9) : timeout;
@@ -244,8 +338,9 @@ int request(const ClientOptions& o, Json req, bool stream, std::optional<unsigne
     const ssize_t n = ::read(fd, chunk, sizeof chunk);
     if (n <= 0) {
       ::close(fd);
-      if (stream) break;
-      throw std::runtime_error("jouled closed the connection");
+      // (A stream that got what it asked for has returned already: this is jouled going away.)
+      throw std::runtime_error(stream ? "jouled went away (it stopped, or restarted): the watch has ended"
+                                      : "jouled closed the connection");
     }
     buffer.append(chunk, static_cast<std::size_t>(n));
     std::size_t nl;
@@ -262,7 +357,7 @@ int request(const ClientOptions& o, Json req, bool stream, std::optional<unsigne
             std::printf("identifying %s: %s moves, about %s s\n", a.value("axis", "").c_str(),
                         num(a["moves"], "%g").c_str(), num(a["duration_s"], "%.3g").c_str());
         } else if (!o.json) {
-          print_plan(a);
+          print_plan(a, o.wide);
         }
         std::fflush(stdout);
         continue;
@@ -273,7 +368,7 @@ int request(const ClientOptions& o, Json req, bool stream, std::optional<unsigne
         if (!out) throw std::runtime_error("cannot write " + o.write_file);
         if (!o.json) std::printf("wrote %s\n", o.write_file.c_str());
       }
-      const bool good = o.json ? a.value("ok", true) : print_human(cmd, a);
+      const bool good = o.json ? a.value("ok", true) : print_human(cmd, a, o, screen);
       if (!good && o.json && a.contains("error"))
         std::fprintf(stderr, "joulectl: %s\n", a["error"].get<std::string>().c_str());
       ok = ok && good;

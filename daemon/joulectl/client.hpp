@@ -15,6 +15,8 @@ struct ClientOptions {
   bool json = false;
   double timeout_s = 30.0;  // for an answer (a --wait move: its duration is added)
   std::string write_file;   // identify: where the motor: YAML fragment goes
+  bool wide = false;        // every column of the tables; by default they fit in 100 columns
+  bool redraw = false;      // watch: redraw the status in place (a terminal), else plain lines
 };
 
 // Sends `request` and prints the answer (or, with `stream`, every line until `count` lines or

@@ -5,6 +5,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include <unistd.h>
 #include <cstdio>
 #include <cstdlib>
 #include <memory>
@@ -71,6 +72,7 @@ void add_global_options(Cli& x) {
   x.app.add_option("--iface,-i", x.o.iface, "direct mode on this CAN interface (can0, vcan0), without jouled");
   x.app.add_option("--socket,-s", x.c.socket, "jouled's control socket ($JOULE_SOCKET)")->capture_default_str();
   x.app.add_flag("--json", x.c.json, "print jouled's answers as JSON lines");
+  x.app.add_flag("--wide", x.c.wide, "every column of status and energy (by default they fit in 100 columns)");
   x.app.add_option("--timeout", x.timeout_ms, "SDO timeout in ms");
   x.app.add_option("--retries", x.o.sdo.retries, "re-sends of an unanswered SDO request");
   x.app.add_flag("--block", x.block, "force SDO block transfer");
@@ -226,8 +228,10 @@ int run_daemon(Cli& x) {
         x.c,
         {{"cmd", "identify"}, {"axis", x.identify_axis}, {"travel_rad", x.travel}, {"apply", x.apply}, {"wait", true}});
   }
-  if (x.watch->parsed())
+  if (x.watch->parsed()) {
+    x.c.redraw = !x.c.json && ::isatty(STDOUT_FILENO) == 1;  // piped: plain lines
     return ctl::request(x.c, {{"cmd", "watch"}, {"period_ms", x.watch_period}}, true, x.count, x.seconds);
+  }
   if (x.move->parsed()) return ctl::request(x.c, move_request(x.m));
   if (x.nmt->parsed()) {
     const Json target = x.nmt_node == "all" ? Json("all") : Json(x.nmt_node);

@@ -186,6 +186,58 @@ TEST_F(JouledSim, a_waiting_joulectl_learns_why_its_move_ended) {
   EXPECT_THAT(out, HasSubstr("did not complete: axis 'lift' stopped (stop command)"));
 }
 
+// Issue 28: joulectl's tables fit an 80-to-100-column terminal (status, a move's energy, energy),
+// --wide shows every column; watch prints plain lines into a pipe, redraws in place on a terminal,
+// and fails, saying so, when jouled goes away.
+TEST_F(JouledSim, joulectl_tables_fit_100_columns_and_watch_fails_when_jouled_goes_away) {
+  ASSERT_NO_FATAL_FAILURE(start());
+  const std::string ctl = std::string(JOULECTL_EXE) + " --socket " + dir + "/jouled.sock ";
+  auto run = [&](const std::string& args) {
+    Subprocess p({"sh", "-c", ctl + args + " 2>&1"});
+    std::string out;
+    while (auto line = p.read_line(20s)) out += *line + "\n";
+    EXPECT_EQ(p.wait(10s), 0) << args << ": " << out;
+    return out;
+  };
+  auto widest = [](const std::string& text) {
+    std::size_t w = 0;
+    std::istringstream in(text);
+    for (std::string line; std::getline(in, line);) w = std::max(w, line.size());
+    return w;
+  };
+  const std::string moved = run("move lift --to 2 --duration 1 --wait");
+  const std::string status = run("status"), energy = run("energy");
+  for (const std::string* out : {&moved, &status, &energy}) EXPECT_LE(widest(*out), 100U) << *out;
+  EXPECT_THAT(status, HasSubstr("2/2 axes enabled, 0 moving"));
+  EXPECT_THAT(status, HasSubstr("SYNC 2 ms from user space"));
+  EXPECT_THAT(energy, HasSubstr("completed"));
+  const std::string wide = run("--wide energy");
+  EXPECT_THAT(wide, HasSubstr("no_regen_J"));
+  EXPECT_GT(widest(wide), 100U);
+
+  // Into a pipe: plain status lines, no escape sequences.
+  const std::string piped = run("watch --seconds 0.6 --period-ms 200");
+  EXPECT_THAT(piped, HasSubstr("axes enabled"));
+  EXPECT_EQ(piped.find('\x1b'), std::string::npos);
+  // On a terminal (script(1) gives it one): each status drawn from the top of a cleared screen.
+  Subprocess terminal({"script", "-qec", ctl + "watch --seconds 0.6 --period-ms 200", "/dev/null"});
+  std::string tty;
+  while (auto line = terminal.read_line(20s)) tty += *line + "\n";
+  EXPECT_EQ(terminal.wait(10s), 0) << tty;
+  EXPECT_THAT(tty, HasSubstr("\x1b[H\x1b[J"));
+  EXPECT_THAT(tty, HasSubstr("axes enabled"));
+
+  // jouled goes away under a watch: it fails, and says why.
+  Subprocess watching(
+      {"sh", "-c", ctl + "watch --period-ms 100 >" + dir + "/watch.out 2>&1; echo $? >" + dir + "/watch.rc"});
+  std::this_thread::sleep_for(500ms);
+  daemon->signal(SIGTERM);
+  daemon->wait(10s);
+  for (int i = 0; i < 200 && !std::filesystem::exists(dir + "/watch.rc"); ++i) std::this_thread::sleep_for(50ms);
+  EXPECT_EQ(read_file(dir + "/watch.rc"), "1\n");
+  EXPECT_THAT(read_file(dir + "/watch.out"), HasSubstr("jouled went away"));
+}
+
 // Two simulated buses with different SYNC periods under one real-time thread: a move over both
 // completes on both with each axis's energy against its own simulation's truth; each bus has its
 // status; node 2 is on both, so SDO and NMT requests for it name the bus.
@@ -483,7 +535,7 @@ TEST_F(JouledSim, bash_completion_offers_subcommands_options_and_the_running_jou
   const std::string socket = dir + "/jouled.sock";
   EXPECT_EQ(complete("joulectl mo"), "move");
   EXPECT_EQ(complete("joulectl --socket " + socket + " enable ''"),
-            "lift turn --iface -i --socket -s --json --timeout --retries --block --no-block --bus -b --help");
+            "lift turn --iface -i --socket -s --json --wide --timeout --retries --block --no-block --bus -b --help");
   EXPECT_EQ(complete("joulectl -s " + socket + " move l"), "lift");
   EXPECT_EQ(complete("joulectl -s " + socket + " move lift --to 1 --profile s-"), "s-curve");
   EXPECT_EQ(complete("joulectl -s " + socket + " identify t"), "turn");
