@@ -129,8 +129,30 @@ void VirtualDrive::advance_state(TimePoint now) {
   state_ = slave_next_state(state_, last_controlword_, e);
 }
 
+// The interpolation period the targets come at. On its own clock the drive measures the SYNC
+// interval (the median of the last three, so one late SYNC does not count) and, where 0x60C2 says
+// otherwise by more than a fifth (a master that left it at its default), follows the targets at
+// the interval they really come at, as drives that synchronise to the SYNC do: a target is reached
+// over the time until the next one, not in 0x60C2 and then waited at. SYNC-stepped, each SYNC is
+// one 0x60C2 period by definition.
+double VirtualDrive::interpolation_period_s(TimePoint now) noexcept {
+  const double configured = period_s();
+  if (!config_.real_time) return configured;
+  if (last_sync_at_ != TimePoint{}) {
+    sync_intervals_s_[sync_interval_count_++ % sync_intervals_s_.size()] =
+        std::chrono::duration<double>(now - last_sync_at_).count();
+  }
+  last_sync_at_ = now;
+  if (sync_interval_count_ < sync_intervals_s_.size()) return configured;
+  std::array<double, 3> v = sync_intervals_s_;
+  std::sort(v.begin(), v.end());
+  const double measured = v[1];
+  if (!(measured > 0.0) || measured > 1.0) return configured;  // a pause, not a period
+  return std::abs(measured - configured) > 0.2 * configured ? measured : configured;
+}
+
 void VirtualDrive::step_sync(TimePoint now) {
-  const double T = period_s();
+  const double T = interpolation_period_s(now);
   advance_state(now);
   const double inc_per_rad = config_.increments_per_revolution / (2.0 * std::numbers::pi);
   const auto mode = static_cast<drives::Mode>(od_.get_int(dod::kModesOfOperationDisplay, 0));

@@ -198,6 +198,50 @@ TEST_F(VdriveSupervision, a_lost_master_heartbeat_quick_stops_the_drive_on_its_o
   EXPECT_EQ(frames.front().substr(0, 10), "082#308111");  // EMCY 0x8130, error register communication
 }
 
+// Issue 28: a master that leaves 0x60C2 at its default (1 ms) and sends SYNC every 20 ms. The
+// drive measures the SYNC interval and follows each target over it, as drives that synchronise
+// to the SYNC do: mid-ramp it moves at the targets' own speed (50 increments per 20 ms, 2500
+// inc/s), rather than reaching each target within 1 ms and waiting there, and it ends on the last.
+TEST_F(VdriveSupervision, with_0x60c2_at_its_default_the_drive_follows_at_the_measured_sync_interval) {
+  using namespace std::chrono_literals;
+  drive.boot(t);
+  send("000#0102");
+  send("602#2F60600008000000");  // CSP; 0x60C2 left alone
+  for (const char* cw : {"602#2B40600006000000", "602#2B40600007000000", "602#2B4060000F000000"}) {
+    send(cw);
+    t += 20ms;
+    drive.poll(t);
+    send("080#");
+  }
+  ASSERT_EQ(drive.state(), drives::State::kOperationEnabled);
+  const double inc_per_rad = 4096.0 / (2.0 * 3.141592653589793);
+  const double start = drive.motor().position_rad() * inc_per_rad;
+  double slowest = 1e9, fastest = 0.0;
+  for (int k = 1; k <= 40 + 25; ++k) {
+    const auto target = static_cast<std::int32_t>(std::lround(start + 50.0 * std::min(k, 40)));
+    char f[40];
+    std::snprintf(f, sizeof f, "602#237A6000%02X%02X%02X%02X", target & 0xFF, (target >> 8) & 0xFF,
+                  (target >> 16) & 0xFF, (static_cast<std::uint32_t>(target) >> 24) & 0xFF);
+    send(f);
+    for (int ms = 0; ms < 20; ++ms) {  // the drive's own clock, a millisecond at a time
+      t += 1ms;
+      drive.poll(t);
+      if (k >= 10 && k <= 30) {
+        const double v = drive.motor().velocity_rad_s() * inc_per_rad;
+        slowest = std::min(slowest, v);
+        fastest = std::max(fastest, v);
+      }
+    }
+    send("080#");
+  }
+  std::printf("mid-ramp speed %.0f to %.0f inc/s (the targets' 2500)\n", slowest, fastest);
+  // (Following 0x60C2's 1 ms instead, through its feed-forward filter: 2035 to 2779 inc/s.)
+  EXPECT_GT(slowest, 0.95 * 2500.0);
+  EXPECT_LT(fastest, 1.05 * 2500.0);
+  EXPECT_NEAR(drive.motor().position_rad() * inc_per_rad - start, 2000.0, 1.0);
+  EXPECT_EQ(drive.state(), drives::State::kOperationEnabled);
+}
+
 // The emulator's process not scheduled for a while (a loaded host) is not the master going
 // silent: it could hear nothing meanwhile, and its consumer counts from when it runs again. A
 // master that stays silent after that is still lost, one consumer time later.

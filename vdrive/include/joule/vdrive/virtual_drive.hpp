@@ -133,6 +133,7 @@ class VirtualDrive {
   Consumer heartbeat_consumer() const noexcept;
   void raise_fault(std::uint16_t code, TimePoint now);
   double period_s() const noexcept;
+  double interpolation_period_s(TimePoint now) noexcept;
 
   // SDO answers can be delayed (fault injection): the drive's server speaks through this bus.
   class DelayBus final : public canopen::Bus {
@@ -172,8 +173,11 @@ class VirtualDrive {
   double following_error_since_s_ = -1.0;
   double time_s_ = 0.0;
   std::uint64_t syncs_received_ = 0;  // 0x2002
-  double mean_current_a_ = 0.0;       // over the servo steps of the last SYNC period (0x2010)
-  double current_sum_ = 0.0;          // real time: the servo steps since the last SYNC
+  TimePoint last_sync_at_{};          // real time: the SYNC interval as measured
+  std::array<double, 3> sync_intervals_s_{};
+  std::size_t sync_interval_count_ = 0;
+  double mean_current_a_ = 0.0;  // over the servo steps of the last SYNC period (0x2010)
+  double current_sum_ = 0.0;     // real time: the servo steps since the last SYNC
   int current_steps_ = 0;
   TimePoint physics_at_{};  // real time: where the physics is
   bool physics_started_ = false;
