@@ -278,6 +278,24 @@ void VirtualDrive::add_truth() {
       store_real64(entry, values[s - 1]);
     };
   }
+  od_.add(0x2003, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly, 10);
+  for (std::uint8_t s = 1; s <= 9; ++s) {
+    auto& e = od_.add(real64_entry(0x2003, s, s <= 8 ? energy_names[s - 1] : "Move duration"));
+    e.on_read = [this, s](ObjectEntry& entry) {
+      const MoveTruth t = move_truth();
+      const MotorEnergy& m = t.energy;
+      const double values[] = {m.copper_j,         m.mechanical_j, m.electrical_j, m.electrical_noregen_j,
+                               t.kinetic_change_j, m.viscous_j,    m.coulomb_j,    m.load_j,
+                               t.duration_s};
+      store_real64(entry, values[s - 1]);
+    };
+  }
+  auto& moves = od_.add(0x2003, 10, "Moves", DataType::kUnsigned32, Access::kReadOnly, 0);
+  moves.on_read = [this](ObjectEntry& entry) {
+    const std::uint32_t n = move_truth().moves;
+    entry.value = {static_cast<std::uint8_t>(n), static_cast<std::uint8_t>(n >> 8), static_cast<std::uint8_t>(n >> 16),
+                   static_cast<std::uint8_t>(n >> 24)};
+  };
   auto& syncs = od_.add(0x2002, 0, "SYNCs received", DataType::kUnsigned32, Access::kReadOnly, 0);
   syncs.on_read = [this](ObjectEntry& entry) {
     const auto n = static_cast<std::uint32_t>(syncs_received_);

@@ -151,9 +151,84 @@ double VirtualDrive::interpolation_period_s(TimePoint now) noexcept {
   return std::abs(measured - configured) > 0.2 * configured ? measured : configured;
 }
 
+namespace {
+MotorEnergy minus(const MotorEnergy& a, const MotorEnergy& b) noexcept {
+  return {a.copper_j - b.copper_j,
+          a.electrical_j - b.electrical_j,
+          a.electrical_noregen_j - b.electrical_noregen_j,
+          a.mechanical_j - b.mechanical_j,
+          a.viscous_j - b.viscous_j,
+          a.coulomb_j - b.coulomb_j,
+          a.load_j - b.load_j};
+}
+}  // namespace
+
+// 0x2003's window, at each SYNC before the period's physics: a changed target opens it, and it
+// closes at the first SYNC of a rest that lasts (the target unchanged, the motor still).
+void VirtualDrive::track_move_truth(double period_s) noexcept {
+  MoveWindow& w = window_;
+  const std::int64_t p = od_.get_int(dod::kTargetPosition, 0), v = od_.get_int(dod::kTargetVelocity, 0);
+  const bool position_changed = p != w.position_target, changed = position_changed || v != w.velocity_target;
+  w.position_target = p;
+  w.velocity_target = v;
+  const MotorEnergy& e = motor().energy();
+  if (!w.active) {
+    if (!changed || state_ != State::kOperationEnabled) return;
+    const MoveTruth last = w.latched;
+    w = MoveWindow{};
+    w.active = true;
+    w.position_target = p;
+    w.velocity_target = v;
+    w.start = w.at_rest = e;
+    w.kinetic_start_j = w.kinetic_at_rest_j = motor().kinetic_j();
+    w.position_start_rad = w.position_at_rest_rad = motor().position_rad();
+    w.latched = last;
+    return;
+  }
+  // At rest: the target unchanged and the motor below a hundredth of the move's top speed, for
+  // 50 ms (three SYNCs at least), so that a slow start on a coarse encoder, whose target stays for
+  // a few SYNCs while the motor follows the last step, does not end the move.
+  const double increment_rad = 2.0 * std::numbers::pi / config_.increments_per_revolution;
+  w.travelled = w.travelled || std::abs(motor().position_rad() - w.position_start_rad) >= 10.0 * increment_rad;
+  const double speed = std::abs(motor().velocity_rad_s());
+  w.peak_speed_rad_s = std::max(w.peak_speed_rad_s, speed);
+  // (A position target must stay; a velocity target, which a master's position correction keeps
+  // nudging by an increment per second, must be as slow as the motor.)
+  const double slow = 0.01 * w.peak_speed_rad_s + 1e-9;
+  const bool resting = speed <= slow && !position_changed &&
+                       std::abs(static_cast<double>(v)) * increment_rad <= std::max(slow, increment_rad);
+  if (!resting) {
+    w.rest_syncs = 0;
+  } else if (w.rest_syncs++ == 0) {
+    w.at_rest = e;
+    w.kinetic_at_rest_j = motor().kinetic_j();
+    w.elapsed_at_rest_s = w.elapsed_s;
+    w.position_at_rest_rad = motor().position_rad();
+  }
+  if (w.rest_syncs >= std::max(3, static_cast<int>(std::ceil(0.05 / period_s)))) {
+    w.active = false;
+    // Less than ten increments of travel is a servo holding (a CSV master's position correction),
+    // not a move: the last move's truth stays.
+    if (w.travelled) {
+      w.latched = MoveTruth{minus(w.at_rest, w.start), w.kinetic_at_rest_j - w.kinetic_start_j, w.elapsed_at_rest_s,
+                            w.latched.moves + 1, false};
+    }
+    w.latched.running = false;
+  }
+  w.elapsed_s += period_s;
+}
+
+VirtualDrive::MoveTruth VirtualDrive::move_truth() const noexcept {
+  const MoveWindow& w = window_;
+  if (!w.active || !w.travelled) return w.latched;  // (a window that may yet prove to be holding: the last move)
+  return MoveTruth{minus(motor().energy(), w.start), motor().kinetic_j() - w.kinetic_start_j, w.elapsed_s,
+                   w.latched.moves, true};
+}
+
 void VirtualDrive::step_sync(TimePoint now) {
   const double T = interpolation_period_s(now);
   advance_state(now);
+  track_move_truth(T);
   const double inc_per_rad = config_.increments_per_revolution / (2.0 * std::numbers::pi);
   const auto mode = static_cast<drives::Mode>(od_.get_int(dod::kModesOfOperationDisplay, 0));
   if (state_ != State::kOperationEnabled && homing_.active()) {

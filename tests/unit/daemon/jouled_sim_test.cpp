@@ -107,8 +107,9 @@ class JouledSim : public ::testing::Test {
     ASSERT_TRUE(control->connected());
   }
   std::string output() { return read_file(dir + "/jouled.log"); }
-  double truth(unsigned node, unsigned sub, const std::string& bus = "") {
-    Json r = {{"cmd", "sdo-read"}, {"node", node}, {"index", "0x2000"}, {"sub", sub}, {"type", "f64"}};
+  // The simulated drive's truth: 0x2000 since power-on, 0x2003 the last move alone.
+  double truth(unsigned node, unsigned sub, const std::string& bus = "", const char* index = "0x2000") {
+    Json r = {{"cmd", "sdo-read"}, {"node", node}, {"index", index}, {"sub", sub}, {"type", "f64"}};
     if (!bus.empty()) r["bus"] = bus;
     const Json a = control->call(r);
     EXPECT_TRUE(a.value("ok", false)) << a.dump();
@@ -184,6 +185,30 @@ TEST_F(JouledSim, a_waiting_joulectl_learns_why_its_move_ended) {
   const std::string out = read_file(dir + "/wait.out");
   EXPECT_EQ(read_file(dir + "/wait.rc"), "1\n") << out;
   EXPECT_THAT(out, HasSubstr("did not complete: axis 'lift' stopped (stop command)"));
+}
+
+// Issue 28: the drive's own window of a move (0x2003, latched from the first changed target to
+// the first SYNC of a lasting rest) against jouled's record of it: the same move, so the same
+// copper, within 2 % or the record's bound, in CSP and CSV, with friction. (Under a load, where
+// the drive holds current around the move, 0x2000 would not be the move's: vdrive_unit_tests
+// checks the window there.)
+TEST_F(JouledSim, the_record_matches_the_drives_own_window_of_the_move) {
+  ASSERT_NO_FATAL_FAILURE(start("",
+                                "inertia: 1.0e-4, resistance: 1.0, torque_constant: 0.1, rated_current: 3.0, "
+                                "viscous: 1e-4, constant_torque: 0.005"));
+  for (const auto& [axis, node] : {std::pair<const char*, unsigned>{"lift", 2}, {"turn", 3}}) {
+    const Json m = control->call({{"cmd", "move"}, {"targets", {{axis, 6.0}}}, {"duration", 0.6}, {"wait", true}}, 20s);
+    ASSERT_TRUE(m.value("ok", false)) << m.dump();
+    std::this_thread::sleep_for(300ms);  // the drive's window closes after 50 ms at rest
+    const Json& r = m["records"][0];
+    const double window = truth(node, 1, "", "0x2003");
+    const double measured = r["measured_copper_j"].get<double>(),
+                 bound = r["measured_copper_j_uncertainty"].get<double>();
+    std::printf("%s: measured %.6g ± %.2g J, the drive's window %.6g J over %.3f s\n", axis, measured, bound, window,
+                truth(node, 9, "", "0x2003"));
+    EXPECT_NEAR(measured, window, std::max(0.02 * window, bound)) << r.dump();
+    EXPECT_NEAR(truth(node, 9, "", "0x2003"), 0.6, 0.1);  // the move and its settling
+  }
 }
 
 // Issue 28: joulectl's tables fit an 80-to-100-column terminal (status, a move's energy, energy),

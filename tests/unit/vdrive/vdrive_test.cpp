@@ -13,6 +13,7 @@
 #include "joule/canopen/eds.hpp"
 #include "joule/canopen/loopback_bus.hpp"
 #include "joule/drives/setup.hpp"
+#include "joule/profiles/plan.hpp"
 #include "joule/vdrive/config.hpp"
 
 namespace joule::vdrive {
@@ -240,6 +241,65 @@ TEST_F(VdriveSupervision, with_0x60c2_at_its_default_the_drive_follows_at_the_me
   EXPECT_LT(fastest, 1.05 * 2500.0);
   EXPECT_NEAR(drive.motor().position_rad() * inc_per_rad - start, 2000.0, 1.0);
   EXPECT_EQ(drive.state(), drives::State::kOperationEnabled);
+}
+
+// Issue 28: 0x2003 latches the truth of a move alone. A CSP axis under a constant load holds
+// current at rest before and after the move; the move's window runs from the SYNC whose target
+// changed to the first of three at which it rests, and its copper is the motor's over exactly
+// that window, which the test takes from the motor SYNC by SYNC.
+TEST(VdriveMoveTruth, latches_the_moves_own_window_without_the_holding_current_around_it) {
+  VirtualDriveConfig config;  // SYNC-stepped
+  config.motor.load_nm = 0.05;
+  canopen::LoopbackNetwork net;
+  auto drive_bus = net.connect("drive");
+  VirtualDrive drive{*drive_bus, config};
+  VirtualDrive::TimePoint t{};
+  auto send = [&](const std::string& f) { drive.on_frame(canopen::parse_frame(f), t); };
+  drive.boot(t);
+  send("000#0102");
+  send("602#2F60600008000000");  // CSP
+  for (const char* cw : {"602#2B40600006000000", "602#2B40600007000000", "602#2B4060000F000000"}) {
+    send(cw);
+    send("080#");
+  }
+  ASSERT_EQ(drive.state(), drives::State::kOperationEnabled);
+  for (int k = 0; k < 100; ++k) send("080#");  // holding against the load
+  const double inc_per_rad = 4096.0 / (2.0 * 3.141592653589793);
+  const double start = std::round(drive.motor().position_rad() * inc_per_rad);
+  const auto plan = profiles::plan_move(profiles::Kind::kSCurve, 3.0, 0.5, profiles::Limits{});
+  double copper_at_start = -1.0, copper_at_rest = -1.0, candidate = 0.0, peak = 0.0;
+  int rest = 0;
+  std::int32_t last = static_cast<std::int32_t>(start);
+  for (int k = 1; k <= 900; ++k) {  // the move, then 0.4 s holding
+    const auto target = static_cast<std::int32_t>(
+        std::lround(start + plan.profile.at(std::min(k * 1e-3, plan.profile.duration())).position * inc_per_rad));
+    char f[40];
+    std::snprintf(f, sizeof f, "602#237A6000%02X%02X%02X%02X", target & 0xFF, (target >> 8) & 0xFF,
+                  (target >> 16) & 0xFF, (static_cast<std::uint32_t>(target) >> 24) & 0xFF);
+    send(f);
+    // What the window should be, from the motor before this SYNC's period.
+    const double copper = drive.motor().energy().copper_j;
+    if (copper_at_start < 0.0 && target != last) copper_at_start = copper;
+    const double speed = std::abs(drive.motor().velocity_rad_s());
+    if (copper_at_start >= 0.0) peak = std::max(peak, speed);
+    const bool at_rest = target == last && speed <= 0.01 * peak + 1e-9;
+    rest = copper_at_start >= 0.0 && copper_at_rest < 0.0 && at_rest ? rest + 1 : 0;
+    if (rest == 1) candidate = copper;
+    if (rest == 50) copper_at_rest = candidate;  // 50 ms at rest: the window closed at its first SYNC
+    last = target;
+    send("080#");
+  }
+  const VirtualDrive::MoveTruth truth = drive.move_truth();
+  EXPECT_EQ(truth.moves, 1U);
+  EXPECT_FALSE(truth.running);
+  ASSERT_GT(copper_at_start, 0.0);  // the load's holding current before the move
+  ASSERT_GT(copper_at_rest, copper_at_start);
+  EXPECT_NEAR(truth.energy.copper_j, copper_at_rest - copper_at_start, 1e-12);
+  EXPECT_GT(truth.duration_s, 0.5);
+  EXPECT_LT(truth.duration_s, 0.6);  // the move and the servo's settling, not the rest after it
+  // Holding 0.05 N·m at 0.1 N·m/A and 1 ohm is 0.25 W: 0.1 s before and 0.35 s after the window.
+  EXPECT_NEAR(drive.motor().energy().copper_j - truth.energy.copper_j, 0.25 * 0.45, 0.25 * 0.1);
+  EXPECT_NEAR(truth.energy.load_j, config.motor.load_nm * 3.0, 0.05 * config.motor.load_nm * 3.0);
 }
 
 // The emulator's process not scheduled for a while (a loaded host) is not the master going

@@ -12,6 +12,13 @@
 //          7 Coulomb, 8 load.  0x2001 (UNSIGNED8, wo): writing 1 resets them.
 //   0x2002 SYNCs received since power-on (UNSIGNED32, ro): a test tells from it whether a SYNC
 //          still reaches the drive, which a candump under load cannot.
+//   0x2003 the truth of the last move alone, latched at its boundaries: subs 1-8 as 0x2000 (5:
+//          the change of kinetic energy), 9 its length in s (REAL64), 10 moves so far (u32). A
+//          move begins at the SYNC whose target (0x607A or 0x60FF) differs from the last one and
+//          ends at the first SYNC of a rest of 50 ms (three SYNCs at least: the target unchanged,
+//          the motor below a hundredth of the move's top speed), so a load's holding current
+//          before and after is not in it. A window of less than ten increments' travel is a servo
+//          holding, not a move, and leaves the last move's truth as it was.
 //   0x2100 fault injection: 1 heartbeat on (u8 rw), 2 silent (u8 rw), 3 raise a fault with this
 //          EMCY code (u16 wo), 4 ignore RPDOs for N SYNC cycles (u32 wo), 5 delay SDO answers by
 //          N ms (u16 rw).
@@ -102,6 +109,15 @@ class VirtualDrive {
 
   drives::State state() const noexcept { return state_; }
   const vdrive::MotorModel& motor() const noexcept { return servo_.motor(); }
+  // 0x2003: the last move's truth (while one runs, the move so far).
+  struct MoveTruth {
+    MotorEnergy energy{};
+    double kinetic_change_j = 0.0;
+    double duration_s = 0.0;
+    std::uint32_t moves = 0;
+    bool running = false;
+  };
+  MoveTruth move_truth() const noexcept;
   const vdrive::ServoLoop& servo() const noexcept { return servo_; }
   canopen::slave::Dictionary& dictionary() noexcept { return od_; }
   canopen::NodeId node() const noexcept { return config_.node; }
@@ -116,6 +132,7 @@ class VirtualDrive {
   void add_motion();
   void add_homing();
   void add_truth();
+  void track_move_truth(double period_s) noexcept;
   void add_type_tests();
   void add_fault_injection();
   void step_sync(TimePoint now);
@@ -173,7 +190,18 @@ class VirtualDrive {
   double following_error_since_s_ = -1.0;
   double time_s_ = 0.0;
   std::uint64_t syncs_received_ = 0;  // 0x2002
-  TimePoint last_sync_at_{};          // real time: the SYNC interval as measured
+  struct MoveWindow {                 // 0x2003
+    bool active = false;
+    std::int64_t position_target = 0, velocity_target = 0;
+    MotorEnergy start{}, at_rest{};
+    double kinetic_start_j = 0.0, kinetic_at_rest_j = 0.0;
+    double elapsed_s = 0.0, elapsed_at_rest_s = 0.0, peak_speed_rad_s = 0.0;
+    double position_start_rad = 0.0, position_at_rest_rad = 0.0;
+    bool travelled = false;  // ten increments or more from where it began: a move
+    int rest_syncs = 0;
+    MoveTruth latched{};
+  } window_{};
+  TimePoint last_sync_at_{};  // real time: the SYNC interval as measured
   std::array<double, 3> sync_intervals_s_{};
   std::size_t sync_interval_count_ = 0;
   double mean_current_a_ = 0.0;  // over the servo steps of the last SYNC period (0x2010)
