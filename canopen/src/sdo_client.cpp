@@ -178,9 +178,20 @@ bool SdoClient::on_frame(const Frame& frame, TimePoint now) noexcept {
     return true;
   }
   now_ = now;
+  const TimePoint before = deadline_;
   deadline_ = now + config_.timeout;
+  stale_ = false;
   handle(frame);
+  if (stale_) deadline_ = before;  // a stale answer is no progress: the transfer's timeout stands
   return true;
+}
+
+// An answer that belongs to an earlier transfer (one that timed out, answered late by a starved
+// server): a segment, or an initiate answer for another object, while this transfer waits for its
+// own initiate answer. Counted and ignored, so the late answer does not abort the new transfer.
+void SdoClient::stale() noexcept {
+  ++stats_.bad_frames;
+  stale_ = true;
 }
 
 void SdoClient::poll(TimePoint now) noexcept {
@@ -251,8 +262,9 @@ void SdoClient::handle(const Frame& f) noexcept {
 
 // The server's answer to an upload: expedited data, or the size before segments.
 void SdoClient::on_upload_initiate(const Frame& f, std::uint8_t b0, bool multiplexer_ok) {
+  if ((b0 & kScsMask) == kScsUploadSegment || ((b0 & kScsMask) == kScsUploadInitiate && !multiplexer_ok))
+    return stale();
   if ((b0 & kScsMask) != kScsUploadInitiate) return fail(SdoAbort::kInvalidCommandSpecifier);
-  if (!multiplexer_ok) return fail(SdoAbort::kGeneralError);
   const bool expedited = (b0 & 0x02) != 0, sized = (b0 & 0x01) != 0;
   if (expedited) {
     const std::size_t n = sized ? 4U - ((b0 >> 2) & 0x03U) : 4U;
@@ -287,8 +299,8 @@ void SdoClient::on_upload_segment(const Frame& f, std::uint8_t b0) {
 
 // The server took the download: done if expedited, else the first segment.
 void SdoClient::on_download_initiate(std::uint8_t b0, bool multiplexer_ok) {
+  if ((b0 & 0xEF) == kScsDownloadSegment || (b0 == kScsDownloadInitiate && !multiplexer_ok)) return stale();
   if (b0 != kScsDownloadInitiate) return fail(SdoAbort::kInvalidCommandSpecifier);
-  if (!multiplexer_ok) return fail(SdoAbort::kGeneralError);
   if (data_.size() >= 1 && data_.size() <= 4) return finish({}, false);
   toggle_ = false;
   state_ = State::kDownloadSegment;

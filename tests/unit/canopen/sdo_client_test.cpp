@@ -267,12 +267,39 @@ TEST_F(SdoClientTest, bad_frames_never_crash_and_are_counted) {
   EXPECT_EQ(sent(), "602#8000100001000405");
 }
 
-TEST_F(SdoClientTest, an_answer_for_another_object_aborts) {
+// A starved server answers a transfer that already timed out: its late segment, or its late
+// initiate answer for another object, reaches the next transfer while it waits for its own
+// initiate answer. Ignored and counted, not taken for a protocol error (loaded user-mode-linux
+// turned a late segment into "command specifier not valid" for the next read); the transfer
+// still ends at its own timeout, which the stale frames do not extend.
+TEST_F(SdoClientTest, a_late_answer_of_an_earlier_transfer_is_ignored_not_an_abort) {
   ASSERT_FALSE(client.start_upload(0x1000, 0, t));
   sent();
-  reply("582#4318100001000000");
-  EXPECT_EQ(client.result(), SdoAbort::kGeneralError);
-  EXPECT_EQ(sent(), "602#8000100000000008");
+  reply("582#4318100001000000");  // the initiate answer for 0x1018:1
+  reply("582#00C0FFEE00000000");  // an upload segment
+  EXPECT_TRUE(client.busy());
+  EXPECT_EQ(client.stats().bad_frames, 2U);
+  EXPECT_EQ(sent(), "(nothing)");  // no abort
+  reply("582#4300100092010200");   // its own answer
+  EXPECT_FALSE(client.busy());
+  EXPECT_EQ(client.result(), std::error_code{});
+  ASSERT_FALSE(client.start_download(0x1017, 0, std::vector<std::uint8_t>{0x64, 0x00}, t));
+  sent();
+  reply("582#2000000000000000");  // a download segment acknowledged: stale
+  reply("582#6018100000000000");  // a download of 0x1018 acknowledged: stale
+  EXPECT_TRUE(client.busy());
+  reply("582#6017100000000000");
+  EXPECT_EQ(client.result(), std::error_code{});
+  // Stale frames are no progress: the timeout counts from the request.
+  ASSERT_FALSE(client.start_upload(0x1000, 0, t));
+  sent();
+  for (int i = 0; i < 30; ++i) {  // 2.7 s of stale segments, against 1 s, a retry and 1 s
+    t += std::chrono::milliseconds{90};
+    reply("582#00C0FFEE00000000");
+    client.poll(t);
+  }
+  EXPECT_FALSE(client.busy());
+  EXPECT_EQ(client.result(), SdoAbort::kProtocolTimedOut);
 }
 
 TEST_F(SdoClientTest, one_transfer_per_server_at_a_time_but_nodes_in_parallel) {

@@ -35,7 +35,7 @@ struct SdoStats {
   std::uint64_t aborted_by_server = 0;
   std::uint64_t aborted_locally = 0;  // protocol errors and timeouts; an abort frame was sent
   std::uint64_t retries = 0;
-  std::uint64_t bad_frames = 0;  // wrong DLC, or an answer that fits no transfer
+  std::uint64_t bad_frames = 0;  // wrong DLC, an answer that fits no transfer, or a late one of an earlier transfer
 };
 
 // The 16-bit CRC of block transfers (CRC-16/XMODEM: polynomial 0x1021, initial value 0).
@@ -115,6 +115,7 @@ class SdoClient {
   void on_block_upload_end(const Frame& f, std::uint8_t b0);
   void finish(std::error_code result, bool remote) noexcept;
   void fail(SdoAbort code) noexcept;  // local abort: frame to the server, transfer over
+  void stale() noexcept;              // an earlier transfer's late answer: ignored, counted
 
   Bus& bus_;
   NodeId server_;
@@ -138,6 +139,7 @@ class SdoClient {
   TimePoint deadline_{};
   std::error_code result_{};
   bool remote_abort_ = false;
+  bool stale_ = false;  // the frame being handled belonged to an earlier transfer
   SdoStats stats_{};
 };
 
