@@ -135,8 +135,12 @@ TEST(ServoLoop, tuned_for_its_encoder_a_coarse_staircase_of_targets_costs_the_pl
         counts, t.feed_forward_filter_hz, copper[1], copper[0], predicted, worst_error[1]);
     EXPECT_NEAR(copper[1], predicted, 0.6 * predicted) << counts;
     EXPECT_LT(worst_error[1], 0.03) << counts;  // the filter's lag at 1.5 rad/s, and a count
-    if (counts <= 16384.0) EXPECT_GT(copper[0], 10.0 * predicted) << counts;  // what the issue saw
-    if (counts >= 1048576.0) EXPECT_EQ(t.feed_forward_filter_hz, 0.0);        // finer than the loops follow
+    if (counts <= 16384.0) {
+      EXPECT_GT(copper[0], 10.0 * predicted) << counts;  // what the issue saw
+    }
+    if (counts >= 1048576.0) {
+      EXPECT_EQ(t.feed_forward_filter_hz, 0.0);  // finer than the loops follow
+    }
   }
 }
 
