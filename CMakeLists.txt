@@ -28,6 +28,7 @@ include(cmake/JouleWarnings.cmake)
 
 # Dependencies point one way: profiles and canopen at the bottom, daemon on top.
 add_subdirectory(cli)
+add_subdirectory(plot)
 add_subdirectory(profiles)
 add_subdirectory(canopen)
 add_subdirectory(drives)
@@ -37,6 +38,7 @@ add_subdirectory(daemon)
 add_subdirectory(systemd)
 add_subdirectory(contrib)
 add_subdirectory(man)
+add_subdirectory(python)
 
 # jouled and joulectl link no emulator code (the simulated bus loads joule-sim.so at run time).
 include(cmake/JouleLinkCheck.cmake)

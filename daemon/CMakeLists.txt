@@ -34,7 +34,7 @@ add_library(joule_daemon
 add_library(joule::daemon ALIAS joule_daemon)
 target_include_directories(joule_daemon PUBLIC include)
 target_link_libraries(joule_daemon PUBLIC joule::drives joule::profiles joule::canopen joule::config
-  nlohmann_json::nlohmann_json Threads::Threads PRIVATE PkgConfig::SYSTEMD joule::warnings)
+  nlohmann_json::nlohmann_json Threads::Threads PRIVATE joule::plot PkgConfig::SYSTEMD joule::warnings)
 
 # Where bus.interface: sim finds the simulation module: a path, not a link (jouled links no
 # emulator code); building jouled builds the module too. In the build tree it lies at the same

@@ -10,6 +10,9 @@ against the emulator's true integrals (0x2000:1, 3, 4, read over SDO before and 
 An SVG of velocity and current against time for each profile goes to the path given."""
 import json, socket, sys, os
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "python"))
+from joule import plot  # noqa: E402
+
 SOCK, TRACE, SVG = sys.argv[1], sys.argv[2], sys.argv[3]
 THETA, T = 12.0, 0.3
 
@@ -90,26 +93,23 @@ for kind, label, r, true_j in results:
 print(f"worst error against the truth: copper {worst[0] * 100:.2f} %, electrical {worst[1] * 100:.2f} %, "
       f"without regeneration {worst[2] * 100:.2f} %")
 
-# The SVG: velocity and current against time, one line per profile at its optimal timing.
-W, H, PAD = 900, 300, 50
-colors = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2"]
-def panel(y0, col, label, unit):
-    series = []
+# The SVG: velocity and current against time (signed: the moves go back and forth), one line per
+# profile at its optimal timing, time from the move's first traced cycle.
+bus = call({"cmd": "status"}).get("buses", [{}])[0]
+period_s = float(bus.get("period_ms", 2.0)) / 1000.0
+def series(col):
+    out = []
     for name, samples in curves.items():
-        pts = [(i * 0.002, abs(float(x[col]))) for i, x in enumerate(samples) if len(x) > col and x[col] not in ("nan", "")]
-        series.append((name, pts))
-    tmax = max((p[-1][0] for _, p in series if p), default=1) or 1
-    vmax = max((y for _, p in series for _, y in p), default=1) or 1
-    out = [f'<text x="{PAD}" y="{y0 - 8}" font-size="14">{label} ({unit}), |value| against time (s)</text>',
-           f'<rect x="{PAD}" y="{y0}" width="{W - 2 * PAD}" height="{H - 2 * PAD}" fill="none" stroke="#999"/>']
-    for k, (name, pts) in enumerate(series):
-        d = " ".join(f"{PAD + t / tmax * (W - 2 * PAD):.1f},{y0 + (H - 2 * PAD) * (1 - y / vmax):.1f}" for t, y in pts)
-        out.append(f'<polyline fill="none" stroke="{colors[k % len(colors)]}" stroke-width="1.5" points="{d}"/>')
-        out.append(f'<text x="{W - PAD + 5}" y="{y0 + 15 + 15 * k}" font-size="11" fill="{colors[k % len(colors)]}">{name}</text>')
-    out.append(f'<text x="{PAD - 5}" y="{y0 + 10}" font-size="10" text-anchor="end">{vmax:.3g}</text>')
-    out.append(f'<text x="{W - PAD}" y="{y0 + H - 2 * PAD + 14}" font-size="10" text-anchor="end">{tmax:.3g}</text>')
-    return out
-body = panel(PAD, 5, "velocity measured", "rad/s") + panel(H + PAD, 6, "current measured", "A")
+        rows = [x for x in samples if len(x) > col]
+        if not rows:
+            continue
+        c0 = int(rows[0][0])
+        out.append((name, [(int(x[0]) - c0) * period_s for x in rows],
+                    [float(x[col]) if x[col] not in ("", "nan") else float("nan") for x in rows]))
+    return plot.distinguishable(out)
 with open(SVG, "w") as out:
-    out.write(f'<svg xmlns="http://www.w3.org/2000/svg" width="{W + 200}" height="{2 * H + PAD}">\n' + "\n".join(body) + "\n</svg>\n")
+    out.write(plot.chart(f"{THETA:g} rad in {T:g} s, every profile at its energy-optimal timing, as the drive reported it",
+                         "time from the move's start (s)",
+                         [("velocity measured (rad/s)", series(5)), ("current measured (A)", series(6))],
+                         f"joule-vdrive through jouled; SYNC {period_s * 1000:g} ms; trace {TRACE}"))
 print(f"\nvelocity and current of every profile, as the drive reported them: {SVG}")

@@ -147,6 +147,18 @@ target_compile_definitions(jouled_sim_tests PRIVATE JOULED_EXE="$<TARGET_FILE:jo
   JOULECTL_EXE="$<TARGET_FILE:joulectl>" JOULE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(jouled_sim_tests jouled joulectl)
 
+# The Python client (python/joule) against jouled on the simulated bus.
+add_test(NAME unit.python_client
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python/test_client.py)
+set_tests_properties(unit.python_client PROPERTIES LABELS unit TIMEOUT 300
+  ENVIRONMENT "PYTHONPATH=${PROJECT_SOURCE_DIR}/python;JOULED=$<TARGET_FILE:jouled>;PYTHONDONTWRITEBYTECODE=1")
+
+# Every plot joule writes, rendered by rsvg-convert and read back as pixels.
+add_test(NAME unit.plots_render
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/plots/test_plots.py $<TARGET_FILE:joule-profile>
+          $<TARGET_FILE:jouled> ${PROJECT_SOURCE_DIR})
+set_tests_properties(unit.plots_render PROPERTIES LABELS unit TIMEOUT 600 ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1")
+
 # The man pages built from man/*.md and the README.
 add_test(NAME unit.man_pages COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/man/check_pages.sh ${JOULE_MAN_DIR}
   ${PROJECT_SOURCE_DIR}/README.md)
@@ -182,6 +194,10 @@ set_tests_properties(architecture.production_holds_no_emulator_code architecture
   PROPERTIES LABELS unit)
 
 # The tools' command lines: joule::cli, and each binary's --version and usage errors.
+joule_unit_test(plot_unit_tests
+  SOURCES unit/plot/svg_chart_test.cpp
+  LIBS joule::plot)
+
 joule_unit_test(cli_unit_tests
   SOURCES unit/cli/cli_test.cpp
   LIBS joule::cli)

@@ -5,6 +5,7 @@
 #include <fstream>
 
 #include "joule/daemon/logs.hpp"
+#include "joule/plot/svg_chart.hpp"
 #include "joule/profiles/kind.hpp"
 
 namespace joule::daemon {
@@ -18,39 +19,29 @@ std::string exact(double v) {
   return b;
 }
 
-// Measured (grey) and fitted (blue) torque against the sample, at most 2000 points each.
+// The fitted torque (wide, blue) under the measured one (thin, dark) against the used samples, and
+// the residual below: at most 2000 points each.
 std::string torque_svg(const profiles::MotorFit& f, const std::string& title) {
-  const std::size_t n = f.measured_nm.size();
-  double lo = 0, hi = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    lo = std::min({lo, f.measured_nm[i], f.fitted_nm[i]});
-    hi = std::max({hi, f.measured_nm[i], f.fitted_nm[i]});
-  }
-  if (hi <= lo) hi = lo + 1e-9;
-  const double w = 900, h = 360, pad = 40;
+  const std::size_t n = std::min(f.measured_nm.size(), f.fitted_nm.size());
   const std::size_t step = std::max<std::size_t>(1, n / 2000);
-  auto line = [&](const std::vector<double>& v, const char* colour) {
-    std::string pts;
-    for (std::size_t i = 0; i < n; i += step) {
-      const double x =
-          pad + (w - 2 * pad) * static_cast<double>(i) / static_cast<double>(std::max<std::size_t>(1, n - 1));
-      const double y = h - pad - (h - 2 * pad) * (v[i] - lo) / (hi - lo);
-      pts += g(x) + "," + g(y) + " ";
-    }
-    return "<polyline fill=\"none\" stroke=\"" + std::string(colour) + "\" stroke-width=\"1\" points=\"" + pts +
-           "\"/>\n";
-  };
-  std::string svg = "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" + g(w) + "\" height=\"" + g(h) + "\">\n";
-  svg += "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n";
-  svg += "<text x=\"" + g(pad) + "\" y=\"20\" font-family=\"sans-serif\" font-size=\"13\">" + title + "</text>\n";
-  svg += "<text x=\"" + g(pad) + "\" y=\"" + g(h - 10) +
-         "\" font-family=\"sans-serif\" font-size=\"11\">torque at the motor, N·m (grey: K·i measured, blue: fitted), "
-         "against the samples used; " +
-         g(lo) + " .. " + g(hi) + " N·m</text>\n";
-  svg += line(f.measured_nm, "#999999");
-  svg += line(f.fitted_nm, "#1f5fbf");
-  svg += "</svg>\n";
-  return svg;
+  plot::Series fitted{"fitted: J, b, τc, τL", {}, {}, "#6fa8ff", 3.5, ""};
+  plot::Series measured{"measured: K·i (smoothed)", {}, {}, "#222222", 1.0, ""};
+  plot::Series residual{"measured − fitted", {}, {}, "#d62728", 1.0, ""};
+  for (std::size_t i = 0; i < n; i += step) {
+    const auto k = static_cast<double>(i);
+    fitted.x.push_back(k);
+    fitted.y.push_back(f.fitted_nm[i]);
+    measured.x.push_back(k);
+    measured.y.push_back(f.measured_nm[i]);
+    residual.x.push_back(k);
+    residual.y.push_back(f.measured_nm[i] - f.fitted_nm[i]);
+  }
+  const plot::Chart chart{title,
+                          "sample (the used ones, in order)",
+                          {{"torque at the motor (N·m)", {fitted, measured}}, {"residual (N·m)", {residual}}},
+                          "RMS torque " + g(f.rms_torque_nm) + " N·m, RMS residual " + g(f.rms_residual_nm) + " N·m, " +
+                              std::to_string(f.used) + " of " + std::to_string(f.samples) + " samples"};
+  return plot::svg(chart);
 }
 
 }  // namespace

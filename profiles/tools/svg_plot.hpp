@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: Apache-2.0
 #pragma once
-// A small SVG writer for velocity and acceleration against time, one curve per profile.
+// joule-profile's plot: velocity and acceleration against time, one curve per profile (joule::plot).
 
 #include <string>
 #include <vector>
@@ -14,7 +14,9 @@ struct Curve {
   std::string label;  // shown in the legend, e.g. "trapezoid  M 13.5  0.42 J"
 };
 
-// Velocity (rad/s) above, acceleration (rad/s²) below, time in s on both.
+// Velocity (rad/s) above, acceleration (rad/s²) below, time in s on both; signed. Curves that
+// coincide (the parabola and the optimum without limits) stay visible: each is drawn narrower and
+// with its own dash over the one before.
 std::string plot_svg(const std::vector<Curve>& curves, const std::string& title);
 
 }  // namespace joule::profiles::tools

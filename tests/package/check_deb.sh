@@ -31,7 +31,7 @@ status=$(dpkg --root="$root" -s joule)
 echo "$status" | grep -q '^Status: install ok installed' || fail "not installed: $status"
 echo "$status" | grep -q '/etc/joule/joule.yaml [0-9a-f]' || fail "/etc/joule/joule.yaml is not a conffile"
 for f in usr/sbin/jouled usr/bin/joulectl usr/bin/joule-profile usr/bin/joule-vdrive lib/systemd/system/jouled.service \
-  usr/lib/sysusers.d/joule.conf usr/share/bash-completion/completions/joulectl usr/share/man/man5/joule.yaml.5.gz; do
+  usr/lib/sysusers.d/joule.conf usr/share/bash-completion/completions/joulectl usr/share/man/man5/joule.yaml.5.gz usr/lib/python3/dist-packages/joule/__init__.py; do
   [ -e "$root/$f" ] || fail "$f is not in the package"
 done
 # No path of the tree it was built in: the simulation module is looked for where it is installed.
@@ -57,6 +57,39 @@ unshare -m --propagation private sh -c 'mount -t tmpfs tmpfs /usr/share && mkdir
 printf 'axes: [{name: a, node: 2, motor: {torque_constant: 0.1}, typo: 1}]\n' >"$root/bad.yaml"
 if "$root/usr/sbin/jouled" --check --config "$root/bad.yaml" 2>/dev/null; then fail "a typo passed --check"; fi
 man -l "$root/usr/share/man/man8/jouled.8.gz" >/dev/null 2>&1 || fail "jouled(8) does not open"
+
+echo "== the installed Python client moves an axis of the installed jouled on the simulated bus"
+multiarch=$(dpkg-architecture -qDEB_HOST_MULTIARCH 2>/dev/null || echo x86_64-linux-gnu)
+sim=$root/sim
+mkdir -p "$sim"
+sed "s|/tmp/joule-sim|$sim|" "$root/etc/joule/sim.yaml" >"$sim/sim.yaml"
+JOULE_SIM_MODULE=$root/usr/lib/$multiarch/joule/joule-sim.so "$root/usr/sbin/jouled" --config "$sim/sim.yaml" \
+  >"$sim/jouled.out" 2>&1 &
+jouled=$!
+PYTHONPATH=$root/usr/lib/python3/dist-packages /usr/bin/python3 - "$root" "$sim/jouled.sock" <<'EOF' ||
+import sys, time
+import joule
+root, sock = sys.argv[1], sys.argv[2]
+assert joule.__file__.startswith(root), f"joule imported from {joule.__file__}, not from the package"
+end = time.monotonic() + 30
+while True:
+    try:
+        with joule.Client(sock, timeout=2) as j:
+            if all(a["enable"] == "enabled" for a in j.status()["axes"]):
+                break
+    except joule.JouleError:
+        pass
+    assert time.monotonic() < end, "jouled did not enable its axes in 30 s"
+    time.sleep(0.2)
+with joule.Client(sock) as j:
+    (r,) = j.move({"lift": 0.5}, duration=3)
+    assert r["result"] == "completed", r
+    print(f"moved lift 0.5 rad: predicted {r['predicted_copper_j']:.4g} J, measured {r['measured_copper_j']:.4g} J")
+EOF
+  { kill "$jouled" 2>/dev/null; fail "the installed Python client could not move an axis: $(cat "$sim/jouled.out")"; }
+kill -TERM "$jouled"
+wait "$jouled" || fail "the installed jouled did not end cleanly on SIGTERM: $(cat "$sim/jouled.out")"
+grep -q '^/etc/joule/sim.yaml$' "$root/var/lib/dpkg/info/joule.conffiles" || fail "/etc/joule/sim.yaml is not a conffile"
 
 echo "== dpkg --purge"
 dpkg --root="$root" --log=/dev/null --force-script-chrootless --purge joule >"$root/dpkg.out" 2>&1 ||
