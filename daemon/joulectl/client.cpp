@@ -281,7 +281,7 @@ bool print_human(const Json& cmd, const Json& a, const ClientOptions& o, Screen&
     if (a.contains("records"))
       print_records(a["records"], wide);
     else
-      print_plan(a, o.wide);
+      print_plan(a, wide);
   } else if (cmd == "energy") {
     print_records(a["moves"], wide);
     for (const Json& t : a["since_start"]) {

@@ -88,9 +88,9 @@ void ticks(std::ostringstream& o, const Frame& f, const std::string& x_label, co
     if (v > f.x.hi + xs * 1e-6) break;
     const double x = f.sx(v), shown = std::abs(v) < xs * 1e-6 ? 0.0 : v;
     o << "<line x1='" << px(x) << "' x2='" << px(x) << "' y1='" << f.top << "' y2='" << bottom
-      << "' stroke='#e2e2e2'/><line x1='" << px(x) << "' x2='" << px(x) << "' y1='" << bottom << "' y2='"
-      << bottom + 5 << "' stroke='#444'/><text class='tick' x='" << px(x) << "' y='" << bottom + 18
-      << "' text-anchor='middle'>" << num(shown) << "</text>\n";
+      << "' stroke='#e2e2e2'/><line x1='" << px(x) << "' x2='" << px(x) << "' y1='" << bottom << "' y2='" << bottom + 5
+      << "' stroke='#444'/><text class='tick' x='" << px(x) << "' y='" << bottom + 18 << "' text-anchor='middle'>"
+      << num(shown) << "</text>\n";
   }
   o << "<rect x='" << kLeft << "' y='" << f.top << "' width='" << right - kLeft << "' height='" << kPanelHeight
     << "' fill='none' stroke='#444'/>\n";
@@ -132,8 +132,7 @@ std::string svg(const Chart& chart) {
     }
   }
   const Range xr = x.lo <= x.hi && x.hi > x.lo ? Range{x.lo, x.hi} : x.nice(true);
-  const double height =
-      kTop + static_cast<double>(chart.panels.size()) * (kPanelHeight + kGap) - kGap + kBottom + 20;
+  const double height = kTop + static_cast<double>(chart.panels.size()) * (kPanelHeight + kGap) - kGap + kBottom + 20;
   std::ostringstream o;
   o << "<svg xmlns='http://www.w3.org/2000/svg' width='" << kWidth << "' height='" << height
     << "' font-family='sans-serif' font-size='12'>\n<style>.tick{font-size:11px;fill:#333}</style>\n"

@@ -55,6 +55,11 @@ std::uint32_t offered_mode_bits() noexcept {
   return bits;
 }
 
+void store_u32(ObjectEntry& e, std::uint32_t v) {
+  e.value = {static_cast<std::uint8_t>(v), static_cast<std::uint8_t>(v >> 8), static_cast<std::uint8_t>(v >> 16),
+             static_cast<std::uint8_t>(v >> 24)};
+}
+
 void store_real64(ObjectEntry& e, double v) {
   std::uint64_t raw = 0;
   std::memcpy(&raw, &v, 8);
@@ -291,17 +296,9 @@ void VirtualDrive::add_truth() {
     };
   }
   auto& moves = od_.add(0x2003, 10, "Moves", DataType::kUnsigned32, Access::kReadOnly, 0);
-  moves.on_read = [this](ObjectEntry& entry) {
-    const std::uint32_t n = move_truth().moves;
-    entry.value = {static_cast<std::uint8_t>(n), static_cast<std::uint8_t>(n >> 8), static_cast<std::uint8_t>(n >> 16),
-                   static_cast<std::uint8_t>(n >> 24)};
-  };
+  moves.on_read = [this](ObjectEntry& entry) { store_u32(entry, move_truth().moves); };
   auto& syncs = od_.add(0x2002, 0, "SYNCs received", DataType::kUnsigned32, Access::kReadOnly, 0);
-  syncs.on_read = [this](ObjectEntry& entry) {
-    const auto n = static_cast<std::uint32_t>(syncs_received_);
-    entry.value = {static_cast<std::uint8_t>(n), static_cast<std::uint8_t>(n >> 8), static_cast<std::uint8_t>(n >> 16),
-                   static_cast<std::uint8_t>(n >> 24)};
-  };
+  syncs.on_read = [this](ObjectEntry& entry) { store_u32(entry, static_cast<std::uint32_t>(syncs_received_)); };
   auto& reset = od_.add(0x2001, 0, "Reset energy", DataType::kUnsigned8, Access::kWriteOnly, 0);
   reset.on_write = [this](const ObjectEntry& e) -> std::error_code {
     if (e.value[0] != 1) return SdoAbort::kInvalidValue;

@@ -11,24 +11,24 @@
 namespace joule::plot {
 
 struct Series {
-  std::string label;        // in the legend
-  std::vector<double> x;    // the same length as y; a point whose x or y is not finite breaks the line
+  std::string label;      // in the legend
+  std::vector<double> x;  // the same length as y; a point whose x or y is not finite breaks the line
   std::vector<double> y;
-  std::string colour;       // an SVG colour; empty: the palette's, by the series' place in its panel
-  double width = 1.5;       // px
-  std::string dash;         // an SVG stroke-dasharray ("6 3"); empty: solid
+  std::string colour;  // an SVG colour; empty: the palette's, by the series' place in its panel
+  double width = 1.5;  // px
+  std::string dash;    // an SVG stroke-dasharray ("6 3"); empty: solid
 };
 
 struct Panel {
-  std::string y_label;      // with its unit: "velocity (rad/s)"
+  std::string y_label;  // with its unit: "velocity (rad/s)"
   std::vector<Series> series;
 };
 
 struct Chart {
   std::string title;
-  std::string x_label;      // with its unit: "time (s)"
+  std::string x_label;  // with its unit: "time (s)"
   std::vector<Panel> panels;
-  std::string caption;      // a line under the chart; may be empty
+  std::string caption;  // a line under the chart; may be empty
 };
 
 // The SVG document. Labels are escaped; an empty panel, or one whose values are all equal, still

@@ -18,6 +18,7 @@
 
 #include <array>
 #include <cstdint>
+#include <numbers>
 
 #include "joule/vdrive/motor_model.hpp"
 
@@ -62,7 +63,7 @@ class ServoLoop {
   double following_error_rad() const noexcept {
     return (filter_on_ ? filtered_position_ : demand_position_) - motor_.position_rad();
   }
-  double feed_forward_filter_hz() const noexcept { return filter_rad_s_ / (2.0 * 3.141592653589793); }
+  double feed_forward_filter_hz() const noexcept { return filter_rad_s_ / (2.0 * std::numbers::pi); }
   double demand_position_rad() const noexcept { return demand_position_; }
   double demand_velocity_rad_s() const noexcept { return demand_velocity_; }
   // Time the current command spent at the current limit since start: the drive saturated.
