@@ -1,7 +1,7 @@
 #!/bin/sh
 # SPDX-License-Identifier: Apache-2.0
 # The built man pages: each renders with man(1) without a groff error (line-adjustment and table
-# width notes aside), names itself, carries the README section it includes (no include marker
+# width notes aside), fits 80 columns, names itself, carries the README section it includes (no include marker
 # left), and the reference keys of joule.yaml(5) are the README's.
 # usage: check_pages.sh MANDIR README
 set -eu
@@ -16,6 +16,10 @@ for page in jouled.8 joulectl.1 joule-vdrive.1 joule-profile.1 joule.yaml.5; do
   echo "$text" | grep -q "^NAME" || fail "$page has no NAME"
   echo "$text" | grep -q "$name - " || fail "$page does not name $name"
   grep -q "include README" "$f" && fail "$page: an include marker is left"
+  # Read at 80 columns: no line wider (characters, not bytes).
+  wide=$(MANWIDTH=80 man -l "$f" 2>/dev/null | /usr/bin/python3 -c 'import sys
+print("\n".join(l.rstrip("\n") for l in sys.stdin if len(l.rstrip("\n")) > 80))')
+  [ -z "$wide" ] || fail "$page has lines over 80 columns: $wide"
   problems=$(groff -k -man -Tutf8 -ww -z "$f" 2>&1 | grep -v "cannot adjust line\|table wider" || true)
   [ -z "$problems" ] || fail "$page: $problems"
 done
