@@ -8,6 +8,7 @@
 #include <random>
 #include <vector>
 
+#include "joule/profiles/from_state.hpp"
 #include "joule/profiles/plan.hpp"
 
 namespace jp = joule::profiles;
@@ -154,5 +155,35 @@ void BM_PlanFriction(benchmark::State& state) {
 BENCHMARK(BM_PlanFriction)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 }  // namespace
+
+// Plans from any state (from_state.hpp) on the random states: limits v 0.5-10, a 1-50,
+// j 5-500; |v0| <= V, |a0| <= 0.9 A; targets within ±20 rad; end velocity 0 or random; T between
+// 1 and 2 times the state's shortest duration (feasible ones only). range(0) = 1 keeps the states
+// whose plan cruises at the velocity limit, 0 the others. Median and p99 of one plan.
+void BM_PlanFromState(benchmark::State& state) {
+  const bool cruising = state.range(0) == 1;
+  struct Case {
+    jp::MotionState start;
+    jp::Target target;
+    double T;
+    jp::Limits limits;
+  };
+  std::vector<Case> cases;
+  std::mt19937_64 rng(20261224);
+  auto uniform = [&](double lo, double hi) { return std::uniform_real_distribution<double>(lo, hi)(rng); };
+  auto log_uniform = [&](double lo, double hi) { return std::exp(uniform(std::log(lo), std::log(hi))); };
+  for (int tries = 0; tries < 20000 && cases.size() < 2000; ++tries) {
+    Case c;
+    c.limits = {log_uniform(0.5, 10.0), log_uniform(1.0, 50.0), log_uniform(5.0, 500.0)};
+    c.start = {uniform(-1.0, 1.0) * c.limits.velocity, uniform(-0.9, 0.9) * c.limits.acceleration};
+    c.target = {uniform(-20.0, 20.0), uniform(0, 1) < 0.5 ? 0.0 : uniform(-1.0, 1.0) * c.limits.velocity};
+    c.T = jp::shortest_from_state(c.start, c.target, c.limits) * uniform(1.0 + 1e-9, 2.0);
+    const jp::FromStatePlan p = jp::plan_from_state(c.start, c.target, c.T, c.limits);
+    if (p.result == jp::FromStateResult::kOk && p.velocity_binds == cruising) cases.push_back(c);
+  }
+  time_each(state, cases, [&](const Case& c) { return jp::plan_from_state(c.start, c.target, c.T, c.limits); });
+  state.SetLabel(cruising ? "from any state, cruising at V" : "from any state, velocity free");
+}
+BENCHMARK(BM_PlanFromState)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 BENCHMARK_MAIN();

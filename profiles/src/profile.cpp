@@ -112,18 +112,50 @@ Profile Profile::from_shape(Kind kind, const Timing& timing, std::span<const Pie
 }
 
 State Profile::at(double t_s) const noexcept {
-  if (count_ == 0 || !(t_s > 0.0)) {
-    State rest;
-    if (count_ > 0 && t_s == 0.0) {  // the start belongs to the first segment: an acceleration step shows
-      rest.acceleration = segments_[0].acceleration;
-      rest.jerk = segments_[0].jerk;
-    }
-    return rest;
-  }
-  if (t_s >= duration_) return {theta_, 0.0, 0.0, 0.0};
+  if (count_ == 0) return {};
+  if (!(t_s >= 0.0)) return {0.0, start_velocity_, start_acceleration_, 0.0};
+  if (t_s >= duration_) return {theta_ + end_velocity_ * (t_s - duration_), end_velocity_, 0.0, 0.0};
   std::size_t i = 0;
   while (i + 1 < count_ && t_s >= segments_[i + 1].start_s) ++i;
   return eval(segments_[i], t_s - segments_[i].start_s);
+}
+
+Profile Profile::from_segments(Kind kind, std::span<const Segment> segments) noexcept {
+  Profile p;
+  p.kind_ = kind;
+  double peak_j = 0.0, t = 0.0;
+  double prev_acc = segments.empty() ? 0.0 : segments[0].acceleration;
+  bool steps = false;
+  for (const Segment& in : segments) {
+    if (!(in.duration_s > 0.0) || p.count_ == kMaxSegments) continue;
+    Segment s = in;
+    s.start_s = t;
+    s.rate = 0.0;
+    const double scale = std::max({1.0, std::abs(prev_acc), std::abs(s.acceleration)});
+    if (std::abs(s.acceleration - prev_acc) > 1e-9 * scale) steps = true;
+    peak_j = std::max(peak_j, std::abs(s.jerk));
+    p.int_acc_sq_ += acc_sq(s.acceleration, s.jerk, s.duration_s);
+    p.int_vel_sq_ += vel_sq(s.velocity, s.acceleration, s.jerk, s.duration_s);
+    const State end = eval(s, s.duration_s);
+    p.peak_acceleration_ = std::max({p.peak_acceleration_, std::abs(s.acceleration), std::abs(end.acceleration)});
+    p.peak_velocity_ = std::max({p.peak_velocity_, std::abs(s.velocity), std::abs(end.velocity)});
+    const double tau = s.jerk != 0.0 ? -s.acceleration / s.jerk : -1.0;
+    if (tau > 0.0 && tau < s.duration_s) p.peak_velocity_ = std::max(p.peak_velocity_, std::abs(eval(s, tau).velocity));
+    if (p.count_ == 0) {
+      p.start_velocity_ = s.velocity;
+      p.start_acceleration_ = s.acceleration;
+    }
+    p.segments_[p.count_++] = s;
+    t += s.duration_s;
+    prev_acc = end.acceleration;
+    p.theta_ = end.position;
+    p.end_velocity_ = end.velocity;
+  }
+  if (std::abs(prev_acc) > 1e-9 * std::max(1.0, p.peak_acceleration_)) steps = true;
+  p.duration_ = t;
+  p.peak_jerk_ = steps ? std::numeric_limits<double>::infinity() : peak_j;
+  p.m_ = p.theta_ != 0.0 ? t * t * t / (p.theta_ * p.theta_) * p.int_acc_sq_ : 0.0;
+  return p;
 }
 
 std::size_t paper_shape(Kind kind, const Timing& timing, std::array<Piece, kMaxSegments>& out) noexcept {

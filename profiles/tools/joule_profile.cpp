@@ -15,6 +15,7 @@
 
 #include "joule/cli/cli.hpp"
 #include "joule/profiles/energy.hpp"
+#include "joule/profiles/from_state.hpp"
 #include "joule/profiles/kind.hpp"
 #include "joule/profiles/paper_table.hpp"
 #include "joule/profiles/plan.hpp"
@@ -38,6 +39,7 @@ struct Options {
   double dt = 0.001;
   std::string svg;
   bool json = false;
+  double v0 = 0.0, a0 = 0.0, v1 = 0.0;  // from-state
 };
 
 class UsageError : public std::invalid_argument {
@@ -387,6 +389,68 @@ int cmd_plot(const Options& o) {
   return emit(o, rows, kinds.size() == 1);
 }
 
+// The least-∫α² move from a moving state (from_state.hpp): its segments, or why not and the
+// durations that work.
+int cmd_from_state(const Options& o) {
+  const jp::Limits lim = limits_of(o);
+  const jp::MotionState start{o.v0, o.a0};
+  const jp::Target target{o.theta, o.v1};
+  const jp::FromStatePlan p = jp::plan_from_state(start, target, o.duration, lim);
+  if (p.result == jp::FromStateResult::kBadInput) {
+    throw UsageError(
+        "from-state: a value is not finite, --duration is not above 0, a limit is not above 0, or "
+        "|--v1| is above --vmax");
+  }
+  if (p.result != jp::FromStateResult::kOk) {
+    const double first = jp::shortest_from_state(start, target, lim);
+    const double next = jp::shortest_from_state(start, target, lim, o.duration);
+    std::string why = "from-state: no move within the limits reaches " + fmt("%g", o.theta) + " rad at " +
+                      fmt("%g", o.v1) + " rad/s in " + fmt("%g", o.duration) +
+                      " s; the shortest feasible duration is " + fmt("%.6g", first) + " s";
+    if (next > o.duration && next != first && std::isfinite(next))
+      why += ", and the next above this one " + fmt("%.6g", next) + " s";
+    if (o.json) {
+      std::cout << json{{"error", why}, {"minimum_duration", first}, {"next_duration", next}}.dump() << '\n';
+      return 2;
+    }
+    throw UsageError(why);
+  }
+  json segs = json::array();
+  for (const jp::Segment& s : p.profile.segments()) {
+    segs.push_back({{"start_s", s.start_s},
+                    {"duration_s", s.duration_s},
+                    {"position", s.position},
+                    {"velocity", s.velocity},
+                    {"acceleration", s.acceleration},
+                    {"jerk", s.jerk}});
+  }
+  const double peak_j = p.profile.peak_jerk();
+  const json out = {{"duration", p.profile.duration()},
+                    {"integral_acceleration_squared", p.profile.integral_acceleration_squared()},
+                    {"brake_s", p.brake_s},
+                    {"velocity_binds", p.velocity_binds},
+                    {"peak_velocity", p.profile.peak_velocity()},
+                    {"peak_acceleration", p.profile.peak_acceleration()},
+                    {"peak_jerk", std::isfinite(peak_j) ? json(peak_j) : json(nullptr)},
+                    {"segments", segs}};
+  if (o.json) {
+    std::cout << out.dump() << '\n';
+    return 0;
+  }
+  std::printf(
+      "from v0 %g rad/s, a0 %g rad/s^2 to %g rad at %g rad/s in %g s: integral of alpha^2 %.6g rad^2/s^3%s%s\n", o.v0,
+      o.a0, o.theta, o.v1, o.duration, p.profile.integral_acceleration_squared(),
+      p.velocity_binds ? ", cruising at the velocity limit" : "",
+      p.brake_s > 0.0 ? (", braking inside the limits first for " + fmt("%.4g", p.brake_s) + " s").c_str() : "");
+  std::printf("%10s %10s %12s %12s %12s %12s\n", "start_s", "duration_s", "position", "velocity", "acceleration",
+              "jerk");
+  for (const jp::Segment& s : p.profile.segments()) {
+    std::printf("%10.5f %10.5f %12.6f %12.6f %12.6f %12.6g\n", s.start_s, s.duration_s, s.position, s.velocity,
+                s.acceleration, s.jerk);
+  }
+  return 0;
+}
+
 void add_move(CLI::App* c, Options& o, bool timing_params) {
   c->add_option("--profile", o.profile, "profile kind: " + known_kinds());
   c->add_option("--theta", o.theta, "move distance in rad (any sign)");
@@ -436,6 +500,17 @@ int main(int argc, char** argv) {
   auto* plot = app.add_subcommand("plot", "SVG of velocity and acceleration");
   add_move(plot, o, true);
   plot->add_option("--svg", o.svg, "output file")->required();
+  auto* from_state = app.add_subcommand(
+      "from-state", "the least-energy move from a moving state (--v0, --a0) to --theta at --v1 in --duration");
+  from_state->add_option("--v0", o.v0, "start velocity, rad/s");
+  from_state->add_option("--a0", o.a0, "start acceleration, rad/s^2");
+  from_state->add_option("--theta", o.theta, "target position from the start, rad");
+  from_state->add_option("--v1", o.v1, "end velocity, rad/s (the end acceleration is 0)");
+  from_state->add_option("--duration", o.duration, "move duration in s");
+  from_state->add_option("--vmax", o.vmax, "velocity limit, rad/s");
+  from_state->add_option("--amax", o.amax, "acceleration limit, rad/s^2");
+  from_state->add_option("--jmax", o.jmax, "jerk limit, rad/s^3");
+  from_state->add_flag("--json", o.json, "machine-readable output");
   joule::cli::add_version(app, "joule-profile");
   try {
     app.parse(argc, argv);
@@ -456,6 +531,7 @@ int main(int argc, char** argv) {
     if (app.got_subcommand(duration)) return cmd_duration(o);
     if (app.got_subcommand(sample)) return cmd_sample(o);
     if (app.got_subcommand(plot)) return cmd_plot(o);
+    if (app.got_subcommand(from_state)) return cmd_from_state(o);
   } catch (const std::exception& e) {
     if (o.json) {
       std::cout << error_json(e).dump() << '\n';

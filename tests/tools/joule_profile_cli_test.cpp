@@ -169,3 +169,22 @@ TEST(JouleProfileCli, duration_finds_the_fourth_root_optimum) {
 }
 
 }  // namespace
+
+TEST(JouleProfileCli, from_state_plans_from_a_moving_state_or_names_the_durations_that_work) {
+  const json j = run_json(
+      {"from-state", "--v0", "3", "--theta", "1", "--duration", "1", "--vmax", "4", "--amax", "5", "--jmax", "50"});
+  const json& segs = j["segments"];
+  ASSERT_GE(segs.size(), 2U);
+  EXPECT_DOUBLE_EQ(segs[0]["velocity"].get<double>(), 3.0);
+  EXPECT_NEAR(j["duration"].get<double>(), 1.0, 1e-12);
+  EXPECT_LE(j["peak_acceleration"].get<double>(), 5.0 * (1 + 1e-9));
+  EXPECT_LE(j["peak_jerk"].get<double>(), 50.0 * (1 + 1e-9));
+  // Too fast to stop at 1 rad within 0.3 s: refused, with the durations that work.
+  const CliResult r = run(
+      {"from-state", "--v0", "3", "--theta", "0.5", "--duration", "0.3", "--vmax", "4", "--amax", "5", "--jmax", "50"});
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.output.find("shortest feasible duration"), std::string::npos) << r.output;
+  const CliResult bad = run({"from-state", "--v1", "9", "--vmax", "4"});
+  EXPECT_EQ(bad.status, 2);
+  EXPECT_NE(bad.output.find("--v1"), std::string::npos) << bad.output;
+}

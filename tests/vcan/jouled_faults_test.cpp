@@ -67,7 +67,7 @@ TEST_F(Jouled, sigterm_in_the_middle_of_a_move_ramps_down_logs_it_stopped_and_ex
   ASSERT_NO_FATAL_FAILURE(start({{"a", 2}}));
   EXPECT_TRUE(notify->until("WATCHDOG=1", 3s)) << notify->all;
   control->send_raw(Json{{"id", 7}, {"cmd", "move"}, {"targets", {{"a", 40.0}}}, {"duration", 10.0}}.dump() + "\n");
-  ASSERT_NO_FATAL_FAILURE(into_the_move("a", 1500ms));  // 2.4 rad into it
+  ASSERT_NO_FATAL_FAILURE(into_the_move_past("a", 1.5));
   daemon->signal(SIGTERM);
   EXPECT_TRUE(notify->until("STOPPING=1", 5s));
   EXPECT_EQ(daemon->wait(15s), 0) << output();

@@ -202,6 +202,20 @@ class Jouled : public ::testing::Test {
     }
     std::this_thread::sleep_for(into);
   }
+  // Until the axis's reported position has gone past `rad` (by the daemon's own feedback, not the
+  // clock: a loaded user-mode-linux runs the SYNC-stepped bus slower than the wall clock).
+  void into_the_move_past(const std::string& axis, double rad) {
+    Control poll(dir + "/jouled.sock");
+    const auto until = std::chrono::steady_clock::now() + 30s;
+    for (double at = 0.0; at < rad; std::this_thread::sleep_for(10ms)) {
+      const Json st = poll.call({{"cmd", "status"}});
+      for (const Json& a : st.value("axes", Json::array())) {
+        if (a.value("axis", "") == axis && a["position_rad"].is_number()) at = a["position_rad"].get<double>();
+      }
+      ASSERT_LT(std::chrono::steady_clock::now(), until)
+          << "axis " << axis << " never passed " << rad << " rad: " << output();
+    }
+  }
   // The final answer (not the "accepted" one) to a request sent with send_raw and this id.
   std::optional<Json> final_reply(int id, std::chrono::seconds timeout) {
     while (auto a = control->next(timeout)) {

@@ -46,7 +46,9 @@ struct Piece {
   double end_acceleration_of() const noexcept { return rate > 0.0 ? end_acceleration : acceleration + jerk * duration; }
 };
 
-inline constexpr std::size_t kMaxSegments = 9;  // the friction optimum: 4 + cruise + 4
+// The friction optimum: 4 + cruise + 4; a plan from any state: a brake phase, then the envelope's
+// and the multiplier's pieces (from_state.hpp).
+inline constexpr std::size_t kMaxSegments = 16;
 
 // A segment's state `tau_s` into it (position from the move's start).
 State segment_state(const Segment& s, double tau_s) noexcept;
@@ -60,15 +62,25 @@ class Profile {
   static Profile from_shape(Kind kind, const Timing& timing, std::span<const Piece> shape, double theta_rad,
                             double duration_s) noexcept;
 
+  // A move given as its segments in SI units, each with its start state, positions from the move's
+  // start, one after another from t = 0 (plans from any state, from_state.hpp). Before 0 it is
+  // in its start state; after T it goes on at its end velocity. At most kMaxSegments are kept.
+  static Profile from_segments(Kind kind, std::span<const Segment> segments) noexcept;
+
   Kind kind() const noexcept { return kind_; }
   const Timing& timing() const noexcept { return timing_; }
   double theta() const noexcept { return theta_; }
   double duration() const noexcept { return duration_; }
   std::span<const Segment> segments() const noexcept { return {segments_.data(), count_}; }
 
-  // Position, velocity, acceleration and jerk at `t_s`; at rest before 0 and after T.
+  // Position, velocity, acceleration and jerk at `t_s`; before 0 the start state (at rest for a
+  // rest-to-rest move), after T the end position moving on at the end velocity (at rest).
   // At a segment boundary the later segment's values are returned.
   State at(double t_s) const noexcept;
+
+  double start_velocity() const noexcept { return start_velocity_; }
+  double start_acceleration() const noexcept { return start_acceleration_; }
+  double end_velocity() const noexcept { return end_velocity_; }
 
   double peak_velocity() const noexcept { return peak_velocity_; }
   double peak_acceleration() const noexcept { return peak_acceleration_; }
@@ -96,6 +108,7 @@ class Profile {
   double int_acc_sq_ = 0.0;
   double int_vel_sq_ = 0.0;
   double m_ = 0.0;
+  double start_velocity_ = 0.0, start_acceleration_ = 0.0, end_velocity_ = 0.0;
 };
 
 // The normalised shape of a paper kind (not `optimal`, whose shape depends on the limits).

@@ -1,0 +1,624 @@
+// SPDX-License-Identifier: Apache-2.0
+// Plans from any state (from_state.hpp): the acceleration is clamp(ℓ(t), L(t), U(t)), a piecewise
+// linear function whose nodes are the crossings of ℓ's pieces with the envelope's lines; its
+// moments are exact sums over those pieces.
+#include "joule/profiles/from_state.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <limits>
+
+#include "joule/profiles/scalar_search.hpp"
+
+namespace joule::profiles {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+struct Line {
+  double p = 0.0, q = 0.0;  // p + q·t
+  double at(double t) const noexcept { return p + q * t; }
+};
+
+// The bounds the jerk limit (from a0 at 0, to 0 at T) and the acceleration limit leave.
+struct Envelope {
+  std::array<Line, 3> up{}, dn{};
+  std::size_t n_up = 0, n_dn = 0;
+  double upper(double t) const noexcept {
+    double u = kInf;
+    for (std::size_t i = 0; i < n_up; ++i) u = std::min(u, up[i].at(t));
+    return u;
+  }
+  double lower(double t) const noexcept {
+    double l = -kInf;
+    for (std::size_t i = 0; i < n_dn; ++i) l = std::max(l, dn[i].at(t));
+    return l;
+  }
+};
+
+Envelope envelope_of(double a0, double T, const Limits& lim) noexcept {
+  Envelope e;
+  if (lim.has_jerk()) {
+    const double j = lim.jerk;
+    e.up[e.n_up++] = {a0, j};
+    e.up[e.n_up++] = {j * T, -j};
+    e.dn[e.n_dn++] = {a0, -j};
+    e.dn[e.n_dn++] = {-j * T, j};
+  }
+  if (lim.has_acceleration()) {
+    e.up[e.n_up++] = {lim.acceleration, 0.0};
+    e.dn[e.n_dn++] = {-lim.acceleration, 0.0};
+  }
+  return e;
+}
+
+// The multiplier: affine (one piece), or zero over [ta, tb] with slope s on either side.
+struct Multiplier {
+  std::array<Line, 3> piece{};
+  std::array<double, 2> breaks{};
+  std::size_t n_breaks = 0;
+  double at(double t) const noexcept {
+    std::size_t k = 0;
+    while (k < n_breaks && t >= breaks[k]) ++k;
+    return piece[k].at(t);
+  }
+};
+
+Multiplier affine(double c0, double c1) noexcept {
+  Multiplier m;
+  m.piece[0] = {c0, c1};
+  return m;
+}
+
+Multiplier cruise(double s, double ta, double tb) noexcept {
+  Multiplier m;
+  m.piece[0] = {-s * ta, s};
+  m.piece[1] = {0.0, 0.0};
+  m.piece[2] = {-s * tb, s};
+  m.breaks = {ta, tb};
+  m.n_breaks = 2;
+  return m;
+}
+
+constexpr std::size_t kMaxNodes = 48;
+
+// α at the nodes of [0, T]; linear between them. `free` marks the pieces where α = ℓ.
+struct Nodes {
+  std::array<double, kMaxNodes> t{}, a{};
+  std::array<bool, kMaxNodes> free{};
+  std::size_t n = 0;
+};
+
+void add_candidate(std::array<double, kMaxNodes>& c, std::size_t& n, double t, double T) noexcept {
+  if (t > 0.0 && t < T && n < kMaxNodes - 1) c[n++] = t;
+}
+
+double crossing(const Line& x, const Line& y) noexcept {
+  return x.q != y.q ? (y.p - x.p) / (x.q - y.q) : -1.0;
+}
+
+void nodes_of(const Envelope& e, const Multiplier& m, double T, double a0, bool jerk_limited, Nodes& out) noexcept {
+  std::array<double, kMaxNodes> c{};
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < m.n_breaks; ++i) add_candidate(c, n, m.breaks[i], T);
+  std::array<Line, 6> lines{};
+  std::size_t nl = 0;
+  for (std::size_t i = 0; i < e.n_up; ++i) lines[nl++] = e.up[i];
+  for (std::size_t i = 0; i < e.n_dn; ++i) lines[nl++] = e.dn[i];
+  for (std::size_t i = 0; i < nl; ++i) {
+    for (std::size_t k = i + 1; k < nl; ++k) add_candidate(c, n, crossing(lines[i], lines[k]), T);
+  }
+  for (std::size_t k = 0; k <= m.n_breaks; ++k) {
+    for (std::size_t i = 0; i < nl; ++i) add_candidate(c, n, crossing(m.piece[k], lines[i]), T);
+  }
+  std::sort(c.begin(), c.begin() + static_cast<std::ptrdiff_t>(n));
+  auto alpha = [&](double t) { return std::clamp(m.at(t), e.lower(t), std::max(e.lower(t), e.upper(t))); };
+  out.n = 0;
+  out.t[out.n] = 0.0;
+  out.a[out.n++] = jerk_limited ? a0 : alpha(0.0);
+  for (std::size_t i = 0; i < n; ++i) {
+    if (c[i] - out.t[out.n - 1] <= 1e-14 * T) continue;
+    out.t[out.n] = c[i];
+    out.a[out.n++] = alpha(c[i]);
+  }
+  if (T - out.t[out.n - 1] <= 1e-14 * T && out.n > 1) --out.n;
+  out.t[out.n] = T;
+  out.a[out.n++] = jerk_limited ? 0.0 : alpha(T);
+  for (std::size_t i = 0; i + 1 < out.n; ++i) {
+    const double tm = 0.5 * (out.t[i] + out.t[i + 1]);
+    const double l = m.at(tm);
+    out.free[i] = l > e.lower(tm) && l < e.upper(tm);
+  }
+}
+
+struct Moments {
+  double dv = 0.0;  // ∫α
+  double dp = 0.0;  // ∫(T − t)α: the position made up beyond v0·T
+  // Over the free pieces: ∫1, ∫t, ∫(T − t), ∫t(T − t) (the Jacobian of (dv, dp) in (c0, c1)).
+  double f0 = 0.0, f1 = 0.0, g0 = 0.0, g1 = 0.0;
+};
+
+Moments moments_of(const Nodes& x, double T, double from = 0.0, double to = kInf) noexcept {
+  Moments r;
+  for (std::size_t i = 0; i + 1 < x.n; ++i) {
+    double t0 = x.t[i], t1 = x.t[i + 1], a0 = x.a[i], a1 = x.a[i + 1];
+    if (t1 <= from || t0 >= to) continue;
+    const double slope = (a1 - a0) / (t1 - t0);
+    if (t0 < from) {
+      a0 += slope * (from - t0);
+      t0 = from;
+    }
+    if (t1 > to) {
+      a1 -= slope * (t1 - to);
+      t1 = to;
+    }
+    const double d = t1 - t0, g0 = T - t0, g1 = T - t1;
+    r.dv += d * (a0 + a1) / 2.0;
+    r.dp += d / 6.0 * (2.0 * g0 * a0 + g0 * a1 + g1 * a0 + 2.0 * g1 * a1);
+    if (x.free[i]) {
+      r.f0 += d;
+      r.f1 += d * (t0 + t1) / 2.0;
+      r.g0 += d * (g0 + g1) / 2.0;
+      r.g1 += d / 6.0 * (2.0 * t0 * g0 + t0 * g1 + t1 * g0 + 2.0 * t1 * g1);
+    }
+  }
+  return r;
+}
+
+// The lowest and highest v over the nodes (v0 + ∫α), with the extrema inside pieces.
+void velocity_range(const Nodes& x, double v0, double& lo, double& hi) noexcept {
+  double v = v0;
+  lo = hi = v0;
+  for (std::size_t i = 0; i + 1 < x.n; ++i) {
+    const double d = x.t[i + 1] - x.t[i], a0 = x.a[i], a1 = x.a[i + 1];
+    if (a0 * a1 < 0.0) {
+      const double tau = d * a0 / (a0 - a1), ve = v + tau * a0 / 2.0;
+      lo = std::min(lo, ve);
+      hi = std::max(hi, ve);
+    }
+    v += d * (a0 + a1) / 2.0;
+    lo = std::min(lo, v);
+    hi = std::max(hi, v);
+  }
+}
+
+double peak_speed(const Nodes& x, double v0) noexcept {
+  double lo = 0.0, hi = 0.0;
+  velocity_range(x, v0, lo, hi);
+  return std::max(-lo, hi);
+}
+
+struct Problem {
+  double v0, a0, T, dv, dp;  // dv = v1 − v0, dp = θ − v0·T
+  Limits lim;
+  Envelope env;
+  bool jerk_limited;
+  double scale_v, scale_p;  // for the residuals
+};
+
+Problem problem_of(double v0, double a0, double theta, double v1, double T, const Limits& lim) noexcept {
+  Problem p{v0, a0, T, v1 - v0, theta - v0 * T, lim, envelope_of(a0, T, lim), lim.has_jerk(), 0.0, 0.0};
+  p.scale_v = std::max({std::abs(v0), std::abs(v1), std::abs(p.dp) / T, 1e-12});
+  if (lim.has_velocity()) p.scale_v = std::min(p.scale_v, lim.velocity);
+  p.scale_p = std::max({std::abs(theta), p.scale_v * T, 1e-12});
+  return p;
+}
+
+Moments evaluate(const Problem& p, const Multiplier& m, Nodes& x) noexcept {
+  nodes_of(p.env, m, p.T, p.a0, p.jerk_limited, x);
+  return moments_of(x, p.T);
+}
+
+bool converged(const Problem& p, const Moments& r) noexcept {
+  return std::abs(r.dv - p.dv) <= 1e-11 * p.scale_v && std::abs(r.dp - p.dp) <= 1e-11 * p.scale_p;
+}
+
+// The slope bound of an affine multiplier: the jerk limit, or (without one) steep enough to be a
+// step at the pieces' resolution.
+double slope_bound(const Problem& p) noexcept {
+  if (p.jerk_limited) return p.lim.jerk;
+  const double a = p.lim.has_acceleration() ? p.lim.acceleration : p.scale_v / p.T;
+  return 1e9 * a / p.T;
+}
+
+// c0 such that ∫α = dv at slope c1 (∫α rises with c0): bracketed.
+double c0_for(const Problem& p, double c1, Nodes& x) noexcept {
+  const double amax = (p.lim.has_acceleration() ? p.lim.acceleration : 0.0) + std::abs(p.a0) +
+                      std::abs(p.dv) / p.T * 4.0 + std::abs(c1) * p.T + 1.0;
+  const auto f = [&](double c0) { return evaluate(p, affine(c0, c1), x).dv - p.dv; };
+  const SearchResult r = find_root(f, -amax - std::abs(c1) * p.T, amax + std::abs(c1) * p.T, 1e-13 * amax, 200);
+  return r.x;
+}
+
+// The affine family by safeguarded Newton; false when it did not converge (or no affine ℓ fits).
+bool solve_affine(const Problem& p, double& c0, double& c1, Nodes& x) noexcept {
+  const double T = p.T, smax = slope_bound(p);
+  // The unconstrained optimum (α linear) as the start.
+  c1 = std::clamp((p.dv * T / 2.0 - p.dp) * 12.0 / (T * T * T), -smax, smax);
+  c0 = p.dv / T - c1 * T / 2.0;
+  Moments r = evaluate(p, affine(c0, c1), x);
+  for (int iter = 0; iter < 40; ++iter) {
+    if (converged(p, r)) return true;
+    const double ev = r.dv - p.dv, ep = r.dp - p.dp;
+    const double det = r.f0 * r.g1 - r.f1 * r.g0;
+    double d0, d1;
+    if (std::abs(det) > 1e-14 * std::max(1e-300, r.f0 * r.g1)) {
+      d0 = -(r.g1 * ev - r.f1 * ep) / det;
+      d1 = -(-r.g0 * ev + r.f0 * ep) / det;
+    } else if (r.f0 > 0.0) {
+      d0 = -ev / r.f0;
+      d1 = 0.0;
+    } else {
+      return false;
+    }
+    const double norm0 = std::hypot(ev / p.scale_v, ep / p.scale_p);
+    double step = 1.0;
+    bool improved = false;
+    for (std::size_t k = 0; k < 30; ++k, step *= 0.5) {
+      const double n0 = c0 + step * d0, n1 = std::clamp(c1 + step * d1, -smax, smax);
+      const Moments rn = evaluate(p, affine(n0, n1), x);
+      if (std::hypot((rn.dv - p.dv) / p.scale_v, (rn.dp - p.dp) / p.scale_p) < norm0) {
+        c0 = n0;
+        c1 = n1;
+        r = rn;
+        improved = true;
+        break;
+      }
+    }
+    if (!improved) return false;
+  }
+  return converged(p, r);
+}
+
+// The fallback: for each slope the c0 that makes up the velocity, then the slope that makes up
+// the position (∫(T − t)α falls as the slope rises). False when no slope within the bound does.
+bool solve_affine_nested(const Problem& p, double& c0, double& c1, Nodes& x) noexcept {
+  const double smax = slope_bound(p);
+  const auto g = [&](double s) {
+    const double c = c0_for(p, s, x);
+    return evaluate(p, affine(c, s), x).dp - p.dp;
+  };
+  const double glo = g(-smax), ghi = g(smax);
+  if (glo < -1e-11 * p.scale_p || ghi > 1e-11 * p.scale_p) return false;
+  const SearchResult r = find_root_from(g, -smax, glo, smax, ghi, 1e-15 * smax, 300);
+  if (std::isnan(r.x)) return false;
+  c1 = r.x;
+  c0 = c0_for(p, c1, x);
+  return converged(p, evaluate(p, affine(c0, c1), x));
+}
+
+// ∫ of f(t) = c0 + c1·t + c2·t² over the free pieces within [lo, hi] (Simpson: exact).
+double free_integral(const Nodes& x, double lo, double hi, double c0, double c1, double c2) noexcept {
+  double sum = 0.0;
+  for (std::size_t i = 0; i + 1 < x.n; ++i) {
+    if (!x.free[i]) continue;
+    const double t0 = std::max(lo, x.t[i]), t1 = std::min(hi, x.t[i + 1]);
+    if (!(t1 > t0)) continue;
+    const auto f = [&](double t) { return c0 + t * (c1 + t * c2); };
+    sum += (t1 - t0) / 6.0 * (f(t0) + 4.0 * f(0.5 * (t0 + t1)) + f(t1));
+  }
+  return sum;
+}
+
+// The cruise family by Newton's method on (s, ta, tb) from a guess; false when it does not settle
+// (the nested searches below then decide).
+bool solve_cruise_newton(const Problem& p, double vc, double c1_guess, double& s, double& ta, double& tb,
+                         Nodes& x) noexcept {
+  const double T = p.T, sign = vc > 0.0 ? 1.0 : -1.0, smax = slope_bound(p);
+  const double d1 = vc - p.v0, d2 = p.v0 + p.dv - vc;
+  double mag = std::clamp(std::abs(c1_guess), smax * 1e-6, smax);
+  for (int k = 0; k < 20; ++k, mag = std::min(smax, mag * 4.0)) {
+    ta = std::sqrt(2.0 * std::abs(d1) / mag);
+    tb = T - std::sqrt(2.0 * std::abs(d2) / mag);
+    if (ta <= tb || mag == smax) break;
+  }
+  s = -sign * mag;
+  if (!(ta <= tb)) return false;
+  const auto residual = [&](double ss, double a, double b, std::array<double, 3>& r) {
+    nodes_of(p.env, cruise(ss, a, b), T, p.a0, p.jerk_limited, x);
+    r[0] = (moments_of(x, T, 0.0, a).dv - d1) / p.scale_v;
+    r[1] = (moments_of(x, T, b, T).dv - d2) / p.scale_v;
+    r[2] = (moments_of(x, T).dp - p.dp) / p.scale_p;
+    return std::sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
+  };
+  std::array<double, 3> r{};
+  double norm = residual(s, ta, tb, r);
+  for (int iter = 0; iter < 40; ++iter) {
+    if (norm <= 1e-12) return true;
+    // The Jacobian (x holds this iterate's nodes), rows scaled as the residuals.
+    const double at_a = std::clamp(0.0, p.env.lower(ta), p.env.upper(ta));
+    const double at_b = std::clamp(0.0, p.env.lower(tb), p.env.upper(tb));
+    double m[3][3] = {
+        {free_integral(x, 0.0, ta, -ta, 1.0, 0.0), at_a - s * free_integral(x, 0.0, ta, 1.0, 0.0, 0.0), 0.0},
+        {free_integral(x, tb, T, -tb, 1.0, 0.0), 0.0, -at_b - s * free_integral(x, tb, T, 1.0, 0.0, 0.0)},
+        {free_integral(x, 0.0, ta, -T * ta, T + ta, -1.0) + free_integral(x, tb, T, -T * tb, T + tb, -1.0),
+         -s * free_integral(x, 0.0, ta, T, -1.0, 0.0), -s * free_integral(x, tb, T, T, -1.0, 0.0)}};
+    for (int j = 0; j < 3; ++j) {
+      m[0][j] /= p.scale_v;
+      m[1][j] /= p.scale_v;
+      m[2][j] /= p.scale_p;
+    }
+    const double det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) -
+                       m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
+                       m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+    if (!(std::abs(det) > 1e-300)) return false;
+    // Cramer's rule for m·d = −r.
+    std::array<double, 3> d{};
+    for (int c = 0; c < 3; ++c) {
+      double q[3][3];
+      for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) q[i][j] = j == c ? -r[static_cast<std::size_t>(i)] : m[i][j];
+      }
+      d[static_cast<std::size_t>(c)] = (q[0][0] * (q[1][1] * q[2][2] - q[1][2] * q[2][1]) -
+                                        q[0][1] * (q[1][0] * q[2][2] - q[1][2] * q[2][0]) +
+                                        q[0][2] * (q[1][0] * q[2][1] - q[1][1] * q[2][0])) /
+                                       det;
+    }
+    double step = 1.0;
+    bool improved = false;
+    for (int k = 0; k < 20; ++k, step *= 0.5) {
+      const double ns = -sign * std::clamp(-sign * (s + step * d[0]), smax * 1e-12, smax);
+      const double na = std::clamp(ta + step * d[1], 0.0, T), nb = std::clamp(tb + step * d[2], 0.0, T);
+      if (na > nb) continue;
+      std::array<double, 3> nr{};
+      const double nn = residual(ns, na, nb, nr);
+      if (nn < norm) {
+        s = ns;
+        ta = na;
+        tb = nb;
+        r = nr;
+        norm = nn;
+        improved = true;
+        break;
+      }
+    }
+    if (!improved) return false;
+    residual(s, ta, tb, r);  // the nodes of the accepted iterate, for the next Jacobian
+  }
+  return norm <= 1e-12;
+}
+
+// The cruise family at velocity vc (±V): s from the position, ta and tb from the velocity to make
+// up before and after the cruise. False when it does not fit.
+bool solve_cruise(const Problem& p, double vc, double& s_out, double& ta, double& tb, Nodes& x) noexcept {
+  const double T = p.T, sign = vc > 0.0 ? 1.0 : -1.0, smax = slope_bound(p);
+  const double v1 = p.v0 + p.dv;
+  // ∫α over [0, ta] with ℓ = s(t − ta): rises with ta (for s of the cruise's sign).
+  const auto before = [&](double s, double t) {
+    nodes_of(p.env, affine(-s * t, s), T, p.a0, p.jerk_limited, x);
+    return moments_of(x, T, 0.0, t).dv - (vc - p.v0);
+  };
+  const auto after = [&](double s, double t) {
+    nodes_of(p.env, affine(-s * t, s), T, p.a0, p.jerk_limited, x);
+    return moments_of(x, T, t, T).dv - (v1 - vc);
+  };
+  const auto times = [&](double s, double& a, double& b) {
+    a = (vc == p.v0 && p.a0 == 0.0) ? 0.0 : find_root([&](double t) { return before(s, t); }, 0.0, T, 1e-15 * T).x;
+    b = vc == v1 ? T : find_root([&](double t) { return after(s, t); }, 0.0, T, 1e-15 * T).x;
+  };
+  // The position made up, against the slope's size: more slope, shorter ramps, a longer cruise.
+  const auto h = [&](double mag) {
+    const double s = -sign * mag;
+    double a = 0.0, b = 0.0;
+    times(s, a, b);
+    if (std::isnan(a) || std::isnan(b)) return -sign * kInf;
+    if (a > b) return -sign * p.scale_p * (1.0 + (a - b) / T);  // no room for a cruise
+    return evaluate(p, cruise(s, a, b), x).dp - p.dp;
+  };
+  const double lo = smax * 1e-9, hlo = h(lo), hhi = h(smax);
+  if (!(sign * hhi >= -1e-11 * p.scale_p) || !(sign * hlo <= 0.0)) return false;
+  const SearchResult r = find_root_from(h, lo, hlo, smax, hhi, 1e-15 * smax, 300);
+  if (std::isnan(r.x)) return false;
+  s_out = -sign * r.x;
+  times(s_out, ta, tb);
+  if (!(ta <= tb)) return false;
+  return converged(p, evaluate(p, cruise(s_out, ta, tb), x));
+}
+
+// The brake phase: appends constant-jerk segments bringing (v, a) inside the limits as fast as
+// they allow; returns the time it took.
+struct Brake {
+  std::array<Segment, 4> seg{};
+  std::size_t n = 0;
+  double t = 0.0, p = 0.0, v = 0.0, a = 0.0;
+  void run(double jerk, double d) noexcept {
+    if (!(d > 0.0)) return;
+    seg[n++] = {t, d, p, v, a, jerk, 0.0, 0.0};
+    p += d * (v + d * (a / 2.0 + d * jerk / 6.0));
+    v += d * (a + d * jerk / 2.0);
+    a += d * jerk;
+    t += d;
+  }
+  void step_to(double acc) noexcept { a = acc; }  // without a jerk limit
+};
+
+void brake_inside(Brake& b, const Limits& lim) noexcept {
+  const double J = lim.jerk, A = lim.acceleration, V = lim.velocity;
+  const bool jl = lim.has_jerk();
+  if (std::abs(b.a) > A) {
+    const double to = std::copysign(A, b.a);
+    if (jl) {
+      b.run(-std::copysign(J, b.a), (std::abs(b.a) - A) / J);
+      b.a = to;
+    } else {
+      b.step_to(to);
+    }
+  }
+  if (!lim.has_velocity()) return;
+  // The velocity the acceleration's return to zero leads to at the fastest.
+  const double drift = jl ? b.a * std::abs(b.a) / (2.0 * J) : 0.0;
+  const double reach = b.v + drift;
+  if (std::abs(reach) <= V && std::abs(b.v) <= V) return;
+  const double side = reach > V || b.v > V ? 1.0 : -1.0;  // brake toward side·V from above
+  const double goal = side * V;
+  // Time-optimal change to (goal, 0): jerk −side·J down to −side·ap, hold at −side·A if needed, back up.
+  const double a = side * b.a, over = side * (b.v - goal);  // in the braking direction
+  if (jl) {
+    double ap = std::sqrt(std::max(0.0, (a * a + 2.0 * J * over) / 2.0));
+    if (ap < -a) {
+      // Already braking harder than the fastest change needs: releasing it ends below the limit.
+      b.run(side * J, -a / J);
+      b.a = 0.0;
+      return;
+    }
+    double hold = 0.0;
+    if (lim.has_acceleration() && ap > A) {
+      ap = A;
+      hold = ((a * a - 2.0 * A * A) / (2.0 * J) + over) / A;
+    }
+    b.run(-side * J, (a + ap) / J);
+    b.a = -side * ap;
+    b.run(0.0, hold);
+    b.run(side * J, ap / J);
+  } else {
+    const double dec = lim.has_acceleration() ? A : kInf;
+    b.step_to(-side * dec);
+    b.run(0.0, std::isfinite(dec) ? over / dec : 0.0);
+  }
+  b.a = 0.0;
+  b.v = goal;
+}
+
+// The plan after the brake: nodes to segments, merging pieces of one jerk.
+void append_nodes(const Nodes& x, double v0, double t0, double p0, std::array<Segment, kMaxSegments + 4>& out,
+                  std::size_t& n) noexcept {
+  double v = v0, p = p0;
+  for (std::size_t i = 0; i + 1 < x.n; ++i) {
+    const double d = x.t[i + 1] - x.t[i];
+    if (!(d > 0.0)) continue;
+    const double a = x.a[i], j = (x.a[i + 1] - x.a[i]) / d;
+    Segment* last = n > 0 ? &out[n - 1] : nullptr;
+    if (last != nullptr && std::abs(last->jerk - j) <= 1e-12 * std::max(1.0, std::abs(j)) &&
+        std::abs(last->acceleration + last->jerk * last->duration_s - a) <= 1e-12 * std::max(1.0, std::abs(a))) {
+      last->duration_s += d;
+    } else if (n < out.size()) {
+      last = &out[n++];
+      *last = {t0 + x.t[i], d, p, v, a, j, 0.0, 0.0};
+    } else {
+      return;
+    }
+    // The next segment starts where this one ends, exactly.
+    const State e = segment_state(*last, last->duration_s);
+    p = e.position;
+    v = e.velocity;
+  }
+}
+
+bool finite(double v) noexcept { return std::isfinite(v); }
+
+}  // namespace
+
+const char* to_string(FromStateResult r) noexcept {
+  switch (r) {
+    case FromStateResult::kOk: return "ok";
+    case FromStateResult::kBadInput: return "bad input";
+    case FromStateResult::kInfeasible: return "infeasible";
+    case FromStateResult::kNoConvergence: return "no convergence";
+  }
+  return "?";
+}
+
+FromStatePlan plan_from_state(const MotionState& start, const Target& target, double duration_s,
+                              const Limits& limits) noexcept {
+  FromStatePlan out;
+  const Limits& L = limits;
+  if (!finite(start.velocity) || !finite(start.acceleration) || !finite(target.position) ||
+      !finite(target.velocity) || !(duration_s > 0.0) || !finite(duration_s) || !(L.velocity > 0.0) ||
+      !(L.acceleration > 0.0) || !(L.jerk > 0.0) || std::abs(target.velocity) > L.velocity) {
+    return out;
+  }
+  Brake b;
+  b.v = start.velocity;
+  b.a = start.acceleration;
+  brake_inside(b, L);
+  out.brake_s = b.t;
+  const double T = duration_s - b.t;
+  // What is left must return the acceleration to zero in time.
+  if (!(T > 0.0) || (L.has_jerk() && std::abs(b.a) > L.jerk * T)) {
+    out.result = FromStateResult::kInfeasible;
+    return out;
+  }
+  const Problem p = problem_of(b.v, b.a, target.position - b.p, target.velocity, T, L);
+  Nodes x;
+  double c0 = 0.0, c1 = 0.0;
+  bool ok = false;
+  if (!L.has_jerk() && !L.has_acceleration()) {
+    // No envelope: α is the line itself.
+    c1 = (p.dv * T / 2.0 - p.dp) * 12.0 / (T * T * T);
+    c0 = p.dv / T - c1 * T / 2.0;
+    evaluate(p, affine(c0, c1), x);
+    ok = true;
+  } else {
+    ok = solve_affine(p, c0, c1, x) || solve_affine_nested(p, c0, c1, x);
+    if (ok) evaluate(p, affine(c0, c1), x);
+  }
+  const double vtol = 1e-9 * (L.has_velocity() ? L.velocity : 1.0);
+  if (L.has_velocity() && (!ok || peak_speed(x, p.v0) > L.velocity + vtol)) {
+    // Cruise at the limit on the side the affine plan crossed (or toward the target).
+    double vmin = 0.0, vmax = 0.0;
+    velocity_range(x, p.v0, vmin, vmax);
+    const double vc = ok ? (vmax > L.velocity ? L.velocity : -L.velocity)
+                         : (p.dp >= 0.0 ? L.velocity : -L.velocity);
+    double s = 0.0, ta = 0.0, tb = 0.0;
+    if (solve_cruise_newton(p, vc, c1, s, ta, tb, x) || solve_cruise(p, vc, s, ta, tb, x)) {
+      evaluate(p, cruise(s, ta, tb), x);
+      out.velocity_binds = true;
+      ok = peak_speed(x, p.v0) <= L.velocity + vtol;
+      if (!ok) {
+        out.result = FromStateResult::kNoConvergence;
+        return out;
+      }
+    } else {
+      out.result = FromStateResult::kInfeasible;
+      return out;
+    }
+  }
+  if (!ok) {
+    out.result = FromStateResult::kInfeasible;
+    return out;
+  }
+  std::array<Segment, kMaxSegments + 4> segs{};
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < b.n; ++i) segs[n++] = b.seg[i];
+  append_nodes(x, p.v0, b.t, b.p, segs, n);
+  if (n > kMaxSegments) {
+    out.result = FromStateResult::kNoConvergence;
+    return out;
+  }
+  out.profile = Profile::from_segments(Kind::kOptimal, std::span<const Segment>(segs.data(), n));
+  out.result = FromStateResult::kOk;
+  return out;
+}
+
+double shortest_from_state(const MotionState& start, const Target& target, const Limits& limits, double from_s,
+                           double horizon_s) noexcept {
+  const auto feasible = [&](double T) {
+    return plan_from_state(start, target, T, limits).result == FromStateResult::kOk;
+  };
+  if (plan_from_state(start, target, horizon_s, limits).result == FromStateResult::kBadInput) {
+    return std::numeric_limits<double>::quiet_NaN();
+  }
+  // The first feasible duration on a geometric scan (steps of 2 %, finer than any gap's ends move
+  // apart), then bisection below it.
+  // No move is shorter than the distance at the velocity limit or the velocity change at the
+  // acceleration limit take.
+  double bound = 1e-6;
+  if (limits.has_velocity()) bound = std::max(bound, std::abs(target.position) / limits.velocity);
+  if (limits.has_acceleration())
+    bound = std::max(bound, std::abs(target.velocity - start.velocity) / limits.acceleration);
+  double lo = std::max(0.0, from_s), hi = std::max(bound, from_s);
+  if (from_s > 0.0 && feasible(from_s)) return from_s;
+  while (hi <= horizon_s && !feasible(hi)) {
+    lo = hi;
+    hi *= 1.02;
+  }
+  if (hi > horizon_s) return kInf;
+  for (std::size_t i = 0; i < 200 && hi - lo > 1e-10 * hi; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (feasible(mid) ? hi : lo) = mid;
+  }
+  return hi;
+}
+
+}  // namespace joule::profiles

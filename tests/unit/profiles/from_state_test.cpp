@@ -1,0 +1,248 @@
+// SPDX-License-Identifier: Apache-2.0
+// Plans from any state (from_state.hpp), on seeded random states over the ranges (v 0.5-10,
+// a 1-50, j 5-500; |v0| <= V, |a0| <= 0.9 A; targets within ±20 rad; end velocity 0 or random):
+// continuous at the start, exact at the end, within every limit, no more ∫α² than any other
+// profile of the same family would need (the rest-to-rest optimum where the state is at rest),
+// refused exactly below the shortest duration, and never unconverged.
+// JOULE_PROPERTY_CASES sets the number of states (default 3 000).
+#include "joule/profiles/from_state.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+
+#include "allocation_counter.hpp"
+#include "grid_qp.hpp"
+#include "joule/profiles/optimal.hpp"
+#include "joule/profiles/plan.hpp"
+#include "seed.hpp"
+
+namespace joule::profiles {
+namespace {
+
+using joule::testing::log_uniform;
+using joule::testing::uniform;
+
+int cases() {
+  if (const char* env = std::getenv("JOULE_PROPERTY_CASES")) return std::max(1, std::atoi(env));
+  return 3000;
+}
+
+struct Case {
+  MotionState start;
+  Target target;
+  Limits limits;
+};
+
+Case random_case(std::mt19937_64& rng) {
+  Case c;
+  c.limits = {log_uniform(rng, 0.5, 10.0), log_uniform(rng, 1.0, 50.0), log_uniform(rng, 5.0, 500.0)};
+  c.start.velocity = uniform(rng, -1.0, 1.0) * c.limits.velocity;
+  c.start.acceleration = uniform(rng, -0.9, 0.9) * c.limits.acceleration;
+  c.target.position = uniform(rng, -20.0, 20.0);
+  c.target.velocity = uniform(rng, 0, 1) < 0.5 ? 0.0 : uniform(rng, -1.0, 1.0) * c.limits.velocity;
+  return c;
+}
+
+// Checks the plan's invariants; returns an empty string or what failed.
+std::string check(const Case& c, const FromStatePlan& p, double T) {
+  char b[256];
+  const Profile& f = p.profile;
+  if (std::abs(f.duration() - T) > 1e-9 * T) {
+    std::snprintf(b, sizeof b, "duration %.12g, asked %.12g", f.duration(), T);
+    return b;
+  }
+  const auto segs = f.segments();
+  const Segment& first = segs.front();
+  if (p.brake_s == 0.0 &&
+      (std::abs(first.velocity - c.start.velocity) > 1e-12 * std::max(1.0, std::abs(c.start.velocity)) ||
+       std::abs(first.acceleration - c.start.acceleration) > 1e-9 * std::max(1.0, std::abs(c.start.acceleration)))) {
+    std::snprintf(b, sizeof b, "starts at v %.9g a %.9g, not v %.9g a %.9g", first.velocity, first.acceleration,
+                  c.start.velocity, c.start.acceleration);
+    return b;
+  }
+  const State end = segment_state(segs.back(), segs.back().duration_s);
+  const double pscale = std::max({1.0, std::abs(c.target.position), c.limits.velocity * T});
+  if (std::abs(end.position - c.target.position) > 1e-8 * pscale ||
+      std::abs(end.velocity - c.target.velocity) > 1e-8 * std::max(1.0, c.limits.velocity) ||
+      std::abs(end.acceleration) > 1e-8 * std::max(1.0, c.limits.acceleration)) {
+    std::snprintf(b, sizeof b, "ends at p %.9g v %.9g a %.3g, not p %.9g v %.9g", end.position, end.velocity,
+                  end.acceleration, c.target.position, c.target.velocity);
+    return b;
+  }
+  // Continuity between segments and every limit, at the segments' ends and extrema.
+  for (std::size_t i = 0; i < segs.size(); ++i) {
+    const Segment& s = segs[i];
+    const State e = segment_state(s, s.duration_s);
+    if (i + 1 < segs.size()) {
+      const Segment& n = segs[i + 1];
+      if (std::abs(n.velocity - e.velocity) > 1e-9 * std::max(1.0, c.limits.velocity) ||
+          std::abs(n.acceleration - e.acceleration) > 1e-7 * std::max(1.0, c.limits.acceleration)) {
+        std::snprintf(b, sizeof b, "jumps at segment %zu: v %.9g -> %.9g, a %.9g -> %.9g", i, e.velocity,
+                      n.velocity, e.acceleration, n.acceleration);
+        return b;
+      }
+    }
+    if (std::abs(s.jerk) > c.limits.jerk * (1.0 + 1e-9) || std::abs(s.acceleration) > c.limits.acceleration * (1 + 1e-9) ||
+        std::abs(e.acceleration) > c.limits.acceleration * (1 + 1e-9)) {
+      std::snprintf(b, sizeof b, "segment %zu: a %.9g j %.9g beyond A %.9g J %.9g", i, s.acceleration, s.jerk,
+                    c.limits.acceleration, c.limits.jerk);
+      return b;
+    }
+  }
+  // After the brake phase (an overshoot the jerk limit cannot avoid), within the velocity limit.
+  for (const Segment& s : segs) {
+    if (s.start_s < p.brake_s - 1e-12) continue;
+    const State e = segment_state(s, s.duration_s);
+    double peak = std::max(std::abs(s.velocity), std::abs(e.velocity));
+    const double tau = s.jerk != 0.0 ? -s.acceleration / s.jerk : -1.0;
+    if (tau > 0.0 && tau < s.duration_s) peak = std::max(peak, std::abs(segment_state(s, tau).velocity));
+    if (peak > c.limits.velocity * (1.0 + 1e-9)) {
+      std::snprintf(b, sizeof b, "velocity %.12g beyond V %.12g at %.6g s", peak, c.limits.velocity, s.start_s);
+      return b;
+    }
+  }
+  return {};
+}
+
+TEST(FromState, rest_to_rest_is_the_optimum_of_plan_move) {
+  std::mt19937_64 rng(joule::testing::test_seed("FromState.rest_to_rest"));
+  int compared = 0;
+  for (int k = 0; k < 2000; ++k) {
+    const double theta = log_uniform(rng, 0.1, 20.0) * (uniform(rng, 0, 1) < 0.5 ? -1.0 : 1.0);
+    const Limits lim{log_uniform(rng, 0.5, 10.0), log_uniform(rng, 1.0, 50.0), log_uniform(rng, 5.0, 500.0)};
+    const double T = time_optimal_duration(theta, lim) * uniform(rng, 1.01, 3.0);
+    const Plan ref = plan_move(Kind::kOptimal, theta, T, lim);
+    const FromStatePlan p = plan_from_state({}, {theta, 0.0}, T, lim);
+    ASSERT_EQ(p.result, FromStateResult::kOk) << "theta " << theta << " T " << T << " V " << lim.velocity << " A " << lim.acceleration << " J " << lim.jerk;
+    const double a = p.profile.integral_acceleration_squared(), r = ref.profile.integral_acceleration_squared();
+    ASSERT_NEAR(a / r, 1.0, 1e-7) << "theta " << theta << " T " << T << " V " << lim.velocity << " A "
+                                  << lim.acceleration << " J " << lim.jerk;
+    ++compared;
+  }
+  EXPECT_EQ(compared, 2000);
+}
+
+TEST(FromState, random_states_end_exactly_within_every_limit) {
+  std::mt19937_64 rng(joule::testing::test_seed("FromState.random_states"));
+  const int n = cases();
+  int planned = 0, infeasible = 0, cruising = 0, compared = 0;
+  for (int k = 0; k < n; ++k) {
+    const Case c = random_case(rng);
+    const double t_min = shortest_from_state(c.start, c.target, c.limits);
+    ASSERT_TRUE(std::isfinite(t_min)) << k;
+    const double T = t_min * uniform(rng, 1.0 + 1e-6, 3.0);
+    const FromStatePlan p = plan_from_state(c.start, c.target, T, c.limits);
+    ASSERT_NE(p.result, FromStateResult::kNoConvergence)
+        << "case " << k << ": v0 " << c.start.velocity << " a0 " << c.start.acceleration << " to "
+        << c.target.position << " at " << c.target.velocity << " in " << T << " (V " << c.limits.velocity << " A "
+        << c.limits.acceleration << " J " << c.limits.jerk << ")";
+    if (p.result != FromStateResult::kOk) {
+      // A gap in the feasible durations: the next feasible one lies above, and plans.
+      const double next = shortest_from_state(c.start, c.target, c.limits, T);
+      ASSERT_GT(next, T) << "case " << k;
+      ASSERT_EQ(plan_from_state(c.start, c.target, next * (1.0 + 1e-8), c.limits).result, FromStateResult::kOk)
+          << "case " << k << " at " << next;
+      if (++infeasible <= 5)
+        std::printf("refused: v0 %.17g a0 %.17g to %.17g at %.17g in %.17g (shortest %.17g; V %.17g A %.17g J %.17g)\n",
+                    c.start.velocity, c.start.acceleration, c.target.position, c.target.velocity, T, t_min,
+                    c.limits.velocity, c.limits.acceleration, c.limits.jerk);
+      continue;
+    }
+    ++planned;
+    cruising += p.velocity_binds ? 1 : 0;
+    const std::string why = check(c, p, T);
+    ASSERT_TRUE(why.empty()) << "case " << k << ": " << why << " (v0 " << c.start.velocity << " a0 "
+                             << c.start.acceleration << " to " << c.target.position << " at " << c.target.velocity
+                             << " in " << T << ", V " << c.limits.velocity << " A " << c.limits.acceleration << " J "
+                             << c.limits.jerk << ")";
+    // Any other move within the limits costs at least as much: the optimum under tighter limits is
+    // one of them (where it is feasible).
+    const Limits tight{c.limits.velocity * 0.97, c.limits.acceleration * 0.9, c.limits.jerk * 0.9};
+    const FromStatePlan q = plan_from_state(c.start, c.target, T, tight);
+    if (q.result == FromStateResult::kOk && p.brake_s == 0.0 && q.brake_s == 0.0) {
+      ++compared;
+      ASSERT_GE(q.profile.integral_acceleration_squared(), p.profile.integral_acceleration_squared() * (1.0 - 1e-9))
+          << "case " << k << ": a plan within tighter limits costs less";
+    }
+    // Just below the shortest duration: refused.
+    if (k % 10 == 0) {
+      EXPECT_NE(plan_from_state(c.start, c.target, t_min * (1.0 - 1e-6), c.limits).result, FromStateResult::kOk)
+          << "case " << k << " below " << t_min;
+    }
+  }
+  std::printf("%d states: %d planned (%d cruising at the velocity limit), %d in a gap of the feasible durations; "
+              "%d compared with a plan under tighter limits\n",
+              n, planned, cruising, infeasible, compared);
+  EXPECT_GT(compared, n / 2);
+  EXPECT_GT(planned, n * 9 / 10);
+}
+
+// Against an independent numerical optimum (grid_qp.hpp: the same problem on 1500 intervals, an
+// interior point method): the grid never below the plan, and within 3e-4 above it (3.3e-5 on
+// 3000 intervals over 16 states).
+TEST(FromState, matches_a_discretised_qp_on_random_states) {
+  std::mt19937_64 rng(joule::testing::test_seed("FromState.matches_a_discretised_qp"));
+  int checked = 0;
+  double worst = 0.0;
+  for (int k = 0; k < 400 && checked < 8; ++k) {
+    const Case c = random_case(rng);
+    const double T = shortest_from_state(c.start, c.target, c.limits) * uniform(rng, 1.05, 2.5);
+    const FromStatePlan p = plan_from_state(c.start, c.target, T, c.limits);
+    if (p.result != FromStateResult::kOk || p.brake_s > 0.0) continue;
+    const double T2 = T * T, T3 = T2 * T;
+    const testing::GridBoundary b{c.start.velocity * T, c.start.acceleration * T2, c.target.velocity * T,
+                                  c.target.position};
+    const double grid = testing::qp_optimum(c.limits.velocity * T, c.limits.acceleration * T2, c.limits.jerk * T3, 0.0,
+                                            1500, b);
+    if (std::isnan(grid)) continue;  // the grid's own limits at the nodes can be too tight
+    const double plan = p.profile.integral_acceleration_squared() * T3;
+    const double excess = grid / plan - 1.0;
+    worst = std::max(worst, excess);
+    EXPECT_GT(excess, -1e-7) << "case " << k << ": the grid finds less, " << grid << " against " << plan;
+    EXPECT_LT(excess, 3e-4) << "case " << k << ": the grid finds more, " << grid << " against " << plan;
+    ++checked;
+  }
+  std::printf("%d states against the grid: worst excess of the grid %.3g\n", checked, worst);
+  EXPECT_GE(checked, 8);
+}
+
+TEST(FromState, plans_allocate_nothing) {
+  const Limits lim{4.0, 20.0, 200.0};
+  const long before = joule::testing::allocations();
+  double sum = 0.0;
+  for (int k = 0; k < 100; ++k) {
+    const FromStatePlan p = plan_from_state({2.0, 5.0}, {3.0 + 0.01 * k, 0.0}, 2.5, lim);
+    sum += p.profile.duration();
+  }
+  EXPECT_EQ(joule::testing::allocations() - before, 0);
+  EXPECT_GT(sum, 0.0);
+}
+
+TEST(FromState, bad_input_is_refused) {
+  const Limits lim{4.0, 20.0, 200.0};
+  EXPECT_EQ(plan_from_state({NAN, 0.0}, {1.0, 0.0}, 1.0, lim).result, FromStateResult::kBadInput);
+  EXPECT_EQ(plan_from_state({}, {1.0, 0.0}, 0.0, lim).result, FromStateResult::kBadInput);
+  EXPECT_EQ(plan_from_state({}, {1.0, 5.0}, 1.0, lim).result, FromStateResult::kBadInput);  // |v1| > V
+  EXPECT_EQ(plan_from_state({}, {1.0, 0.0}, 1.0, {4.0, -1.0, 200.0}).result, FromStateResult::kBadInput);
+}
+
+TEST(FromState, an_overspeed_brakes_back_inside_first) {
+  const Limits lim{2.0, 10.0, 100.0};
+  const FromStatePlan p = plan_from_state({3.0, 4.0}, {6.0, 0.0}, 5.0, lim);  // above V, and accelerating
+  ASSERT_EQ(p.result, FromStateResult::kOk);
+  EXPECT_GT(p.brake_s, 0.0);
+  const auto segs = p.profile.segments();
+  EXPECT_DOUBLE_EQ(segs.front().velocity, 3.0);
+  EXPECT_DOUBLE_EQ(segs.front().acceleration, 4.0);
+  EXPECT_LE(std::abs(segs.front().jerk), 100.0);
+  // After the brake, within the limit for good.
+  for (double t = p.brake_s; t < p.profile.duration(); t += 1e-3) {
+    ASSERT_LE(std::abs(p.profile.at(t).velocity), 2.0 * (1 + 1e-9)) << t;
+  }
+}
+
+}  // namespace
+}  // namespace joule::profiles
