@@ -94,9 +94,7 @@ void add_candidate(std::array<double, kMaxNodes>& c, std::size_t& n, double t, d
   if (t > 0.0 && t < T && n < kMaxNodes - 1) c[n++] = t;
 }
 
-double crossing(const Line& x, const Line& y) noexcept {
-  return x.q != y.q ? (y.p - x.p) / (x.q - y.q) : -1.0;
-}
+double crossing(const Line& x, const Line& y) noexcept { return x.q != y.q ? (y.p - x.p) / (x.q - y.q) : -1.0; }
 
 void nodes_of(const Envelope& e, const Multiplier& m, double T, double a0, bool jerk_limited, Nodes& out) noexcept {
   std::array<double, kMaxNodes> c{};
@@ -350,10 +348,10 @@ bool solve_cruise_newton(const Problem& p, double vc, double c1_guess, double& s
       for (int i = 0; i < 3; ++i) {
         for (int j = 0; j < 3; ++j) q[i][j] = j == c ? -r[static_cast<std::size_t>(i)] : m[i][j];
       }
-      d[static_cast<std::size_t>(c)] = (q[0][0] * (q[1][1] * q[2][2] - q[1][2] * q[2][1]) -
-                                        q[0][1] * (q[1][0] * q[2][2] - q[1][2] * q[2][0]) +
-                                        q[0][2] * (q[1][0] * q[2][1] - q[1][1] * q[2][0])) /
-                                       det;
+      d[static_cast<std::size_t>(c)] =
+          (q[0][0] * (q[1][1] * q[2][2] - q[1][2] * q[2][1]) - q[0][1] * (q[1][0] * q[2][2] - q[1][2] * q[2][0]) +
+           q[0][2] * (q[1][0] * q[2][1] - q[1][1] * q[2][0])) /
+          det;
     }
     double step = 1.0;
     bool improved = false;
@@ -523,9 +521,9 @@ FromStatePlan plan_from_state(const MotionState& start, const Target& target, do
                               const Limits& limits) noexcept {
   FromStatePlan out;
   const Limits& L = limits;
-  if (!finite(start.velocity) || !finite(start.acceleration) || !finite(target.position) ||
-      !finite(target.velocity) || !(duration_s > 0.0) || !finite(duration_s) || !(L.velocity > 0.0) ||
-      !(L.acceleration > 0.0) || !(L.jerk > 0.0) || std::abs(target.velocity) > L.velocity) {
+  if (!finite(start.velocity) || !finite(start.acceleration) || !finite(target.position) || !finite(target.velocity) ||
+      !(duration_s > 0.0) || !finite(duration_s) || !(L.velocity > 0.0) || !(L.acceleration > 0.0) || !(L.jerk > 0.0) ||
+      std::abs(target.velocity) > L.velocity) {
     return out;
   }
   Brake b;
@@ -558,8 +556,7 @@ FromStatePlan plan_from_state(const MotionState& start, const Target& target, do
     // Cruise at the limit on the side the affine plan crossed (or toward the target).
     double vmin = 0.0, vmax = 0.0;
     velocity_range(x, p.v0, vmin, vmax);
-    const double vc = ok ? (vmax > L.velocity ? L.velocity : -L.velocity)
-                         : (p.dp >= 0.0 ? L.velocity : -L.velocity);
+    const double vc = ok ? (vmax > L.velocity ? L.velocity : -L.velocity) : (p.dp >= 0.0 ? L.velocity : -L.velocity);
     double s = 0.0, ta = 0.0, tb = 0.0;
     if (solve_cruise_newton(p, vc, c1, s, ta, tb, x) || solve_cruise(p, vc, s, ta, tb, x)) {
       evaluate(p, cruise(s, ta, tb), x);

@@ -7,6 +7,7 @@
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <filesystem>
 
@@ -55,7 +56,7 @@ config::Config two_axes(const std::string& dir) {
 }
 
 struct Service : ::testing::Test {
-  std::string dir = ::testing::TempDir() + "control_service_test";
+  std::string dir = ::testing::TempDir() + "control_service_test-" + std::to_string(::getpid());
   config::Config config = two_axes(dir);
   FakeCycle cycle{2};
   FakeLog log;
@@ -75,6 +76,7 @@ struct Service : ::testing::Test {
                                                  [this](const Json& e) { service->broadcast(e); }}};
   Identification identification{config, Identification::Ports{cycle, cycle, cycle, tracker, brakes, log, reply()}};
 
+  void TearDown() override { std::filesystem::remove_all(dir); }
   void SetUp() override {
     std::filesystem::remove_all(dir);
     std::filesystem::create_directories(dir);

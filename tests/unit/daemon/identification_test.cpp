@@ -6,6 +6,7 @@
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <filesystem>
@@ -36,7 +37,7 @@ config::Config one_axis(const std::string& dir) {
 }
 
 struct Identify : ::testing::Test {
-  std::string dir = ::testing::TempDir() + "identification_test";
+  std::string dir = ::testing::TempDir() + "identification_test-" + std::to_string(::getpid());
   config::Config config = one_axis(dir);
   FakeCycle cycle{1};
   FakeLog log;
@@ -50,6 +51,7 @@ struct Identify : ::testing::Test {
   Identification id{config, Identification::Ports{cycle, cycle, cycle, tracker, brakes, log, reply}};
   std::uint64_t feedback = 100;
 
+  void TearDown() override { std::filesystem::remove_all(dir); }
   void SetUp() override {
     std::filesystem::remove_all(dir);
     std::filesystem::create_directories(dir);

@@ -4,6 +4,7 @@
 #include "joule/daemon/logs.hpp"
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
@@ -13,7 +14,7 @@ namespace joule::daemon {
 namespace {
 
 TEST(LogFile, appends_whole_lines_and_writes_the_header_once) {
-  const std::string path = ::testing::TempDir() + "log_file_test.csv";
+  const std::string path = ::testing::TempDir() + "log_file_test-" + std::to_string(::getpid()) + ".csv";
   std::filesystem::remove(path);
   {
     LogFile f(path, "a,b");

@@ -6,6 +6,7 @@
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <unistd.h>
 #include <nlohmann/json.hpp>
 
 #include <cmath>
@@ -104,7 +105,7 @@ TEST(Metrics, each_bus_has_its_own_samples_in_one_family) {
 }
 
 TEST(Metrics, a_write_that_fails_reports_it_and_leaves_the_old_file) {
-  const std::string dir = ::testing::TempDir() + "metrics-test";
+  const std::string dir = ::testing::TempDir() + "metrics-test-" + std::to_string(::getpid());
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
   const Metrics m({"a"}, "can0");

@@ -6,6 +6,7 @@
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <filesystem>
@@ -100,7 +101,7 @@ TEST(MoveLog, an_uncertain_or_far_off_measurement_is_flagged_with_why) {
 }
 
 TEST(MoveLog, records_are_appended_read_back_at_start_and_kept_to_the_history_length) {
-  const std::string path = ::testing::TempDir() + "move_log_test.jsonl";
+  const std::string path = ::testing::TempDir() + "move_log_test-" + std::to_string(::getpid()) + ".jsonl";
   std::filesystem::remove(path);
   {
     MoveLog log(path);

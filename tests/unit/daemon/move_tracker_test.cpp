@@ -6,6 +6,7 @@
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
@@ -78,7 +79,7 @@ Event refusal(std::uint32_t move, std::size_t axis, Reason reason = Reason::kNot
 
 struct Tracker : ::testing::Test {
   config::Config config = two_buses();
-  std::string path = ::testing::TempDir() + "move_tracker_test.jsonl";
+  std::string path = ::testing::TempDir() + "move_tracker_test-" + std::to_string(::getpid()) + ".jsonl";
   FakeCycle cycle{3};
   FakeLog log;
   MoveLog moves{path};
@@ -103,6 +104,7 @@ struct Tracker : ::testing::Test {
       ended.emplace_back(m, r.empty() ? "refused: " + why : std::to_string(r.size()) + " records");
     });
   }
+  void TearDown() override { std::filesystem::remove(path); }
   std::vector<Json> lines() {
     std::ifstream in(path);
     std::vector<Json> out;

@@ -80,12 +80,13 @@ std::string check(const Case& c, const FromStatePlan& p, double T) {
       const Segment& n = segs[i + 1];
       if (std::abs(n.velocity - e.velocity) > 1e-9 * std::max(1.0, c.limits.velocity) ||
           std::abs(n.acceleration - e.acceleration) > 1e-7 * std::max(1.0, c.limits.acceleration)) {
-        std::snprintf(b, sizeof b, "jumps at segment %zu: v %.9g -> %.9g, a %.9g -> %.9g", i, e.velocity,
-                      n.velocity, e.acceleration, n.acceleration);
+        std::snprintf(b, sizeof b, "jumps at segment %zu: v %.9g -> %.9g, a %.9g -> %.9g", i, e.velocity, n.velocity,
+                      e.acceleration, n.acceleration);
         return b;
       }
     }
-    if (std::abs(s.jerk) > c.limits.jerk * (1.0 + 1e-9) || std::abs(s.acceleration) > c.limits.acceleration * (1 + 1e-9) ||
+    if (std::abs(s.jerk) > c.limits.jerk * (1.0 + 1e-9) ||
+        std::abs(s.acceleration) > c.limits.acceleration * (1 + 1e-9) ||
         std::abs(e.acceleration) > c.limits.acceleration * (1 + 1e-9)) {
       std::snprintf(b, sizeof b, "segment %zu: a %.9g j %.9g beyond A %.9g J %.9g", i, s.acceleration, s.jerk,
                     c.limits.acceleration, c.limits.jerk);
@@ -116,7 +117,8 @@ TEST(FromState, rest_to_rest_is_the_optimum_of_plan_move) {
     const double T = time_optimal_duration(theta, lim) * uniform(rng, 1.01, 3.0);
     const Plan ref = plan_move(Kind::kOptimal, theta, T, lim);
     const FromStatePlan p = plan_from_state({}, {theta, 0.0}, T, lim);
-    ASSERT_EQ(p.result, FromStateResult::kOk) << "theta " << theta << " T " << T << " V " << lim.velocity << " A " << lim.acceleration << " J " << lim.jerk;
+    ASSERT_EQ(p.result, FromStateResult::kOk)
+        << "theta " << theta << " T " << T << " V " << lim.velocity << " A " << lim.acceleration << " J " << lim.jerk;
     const double a = p.profile.integral_acceleration_squared(), r = ref.profile.integral_acceleration_squared();
     ASSERT_NEAR(a / r, 1.0, 1e-7) << "theta " << theta << " T " << T << " V " << lim.velocity << " A "
                                   << lim.acceleration << " J " << lim.jerk;
@@ -136,9 +138,9 @@ TEST(FromState, random_states_end_exactly_within_every_limit) {
     const double T = t_min * uniform(rng, 1.0 + 1e-6, 3.0);
     const FromStatePlan p = plan_from_state(c.start, c.target, T, c.limits);
     ASSERT_NE(p.result, FromStateResult::kNoConvergence)
-        << "case " << k << ": v0 " << c.start.velocity << " a0 " << c.start.acceleration << " to "
-        << c.target.position << " at " << c.target.velocity << " in " << T << " (V " << c.limits.velocity << " A "
-        << c.limits.acceleration << " J " << c.limits.jerk << ")";
+        << "case " << k << ": v0 " << c.start.velocity << " a0 " << c.start.acceleration << " to " << c.target.position
+        << " at " << c.target.velocity << " in " << T << " (V " << c.limits.velocity << " A " << c.limits.acceleration
+        << " J " << c.limits.jerk << ")";
     if (p.result != FromStateResult::kOk) {
       // A gap in the feasible durations: the next feasible one lies above, and plans.
       const double next = shortest_from_state(c.start, c.target, c.limits, T);
@@ -173,9 +175,10 @@ TEST(FromState, random_states_end_exactly_within_every_limit) {
           << "case " << k << " below " << t_min;
     }
   }
-  std::printf("%d states: %d planned (%d cruising at the velocity limit), %d in a gap of the feasible durations; "
-              "%d compared with a plan under tighter limits\n",
-              n, planned, cruising, infeasible, compared);
+  std::printf(
+      "%d states: %d planned (%d cruising at the velocity limit), %d in a gap of the feasible durations; "
+      "%d compared with a plan under tighter limits\n",
+      n, planned, cruising, infeasible, compared);
   EXPECT_GT(compared, n / 2);
   EXPECT_GT(planned, n * 9 / 10);
 }
@@ -195,8 +198,8 @@ TEST(FromState, matches_a_discretised_qp_on_random_states) {
     const double T2 = T * T, T3 = T2 * T;
     const testing::GridBoundary b{c.start.velocity * T, c.start.acceleration * T2, c.target.velocity * T,
                                   c.target.position};
-    const double grid = testing::qp_optimum(c.limits.velocity * T, c.limits.acceleration * T2, c.limits.jerk * T3, 0.0,
-                                            1500, b);
+    const double grid =
+        testing::qp_optimum(c.limits.velocity * T, c.limits.acceleration * T2, c.limits.jerk * T3, 0.0, 1500, b);
     if (std::isnan(grid)) continue;  // the grid's own limits at the nodes can be too tight
     const double plan = p.profile.integral_acceleration_squared() * T3;
     const double excess = grid / plan - 1.0;

@@ -63,7 +63,8 @@ inline double qp_optimum(double vn, double an, double jn, double kappa, int N, c
   const double cost_scale = kappa > 30.0 ? kappa * kappa : 1.0;
   H /= cost_scale;
 
-  // Equalities E x = e: the boundary states (rest at both ends by default), the velocity as the integral of α, the travel.
+  // Equalities E x = e: the boundary states (rest at both ends by default), the velocity as the integral of α, the
+  // travel.
   std::vector<T> te;
   std::vector<double> e;
   auto eq_row = [&](std::initializer_list<std::pair<int, double>> terms, double value) {
@@ -199,6 +200,5 @@ inline double qp_optimum(double vn, double an, double jn, double kappa, int N, c
   }
   return std::numeric_limits<double>::quiet_NaN();
 }
-
 
 }  // namespace joule::profiles::testing

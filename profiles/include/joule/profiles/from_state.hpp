@@ -46,8 +46,8 @@ enum class FromStateResult : std::uint8_t {
 
 struct FromStatePlan {
   FromStateResult result = FromStateResult::kBadInput;
-  Profile profile;           // kind kOptimal; position from the start, any start and end velocity
-  double brake_s = 0.0;      // the part spent bringing the state inside the limits first
+  Profile profile;              // kind kOptimal; position from the start, any start and end velocity
+  double brake_s = 0.0;         // the part spent bringing the state inside the limits first
   bool velocity_binds = false;  // the plan cruises at ±V
 };
 
@@ -60,8 +60,8 @@ FromStatePlan plan_from_state(const MotionState& start, const Target& target, do
 // feasible durations can have a gap (a state that is too fast to stop short of the target in a
 // middle duration, but can in a shorter one by passing it at speed, or a longer one by coming
 // back): a refusal inside it names both ends, shortest_from_state(from 0) and from the duration.
-double shortest_from_state(const MotionState& start, const Target& target, const Limits& limits,
-                           double from_s = 0.0, double horizon_s = 3600.0) noexcept;
+double shortest_from_state(const MotionState& start, const Target& target, const Limits& limits, double from_s = 0.0,
+                           double horizon_s = 3600.0) noexcept;
 
 const char* to_string(FromStateResult r) noexcept;
 
