@@ -86,19 +86,12 @@ Profile Profile::from_shape(Kind kind, const Timing& timing, std::span<const Pie
       const detail::Arc arc = arc_of(s);
       s.jerk = arc.at(0.0).jerk;
       peak_j = std::max({peak_j, std::abs(s.jerk), std::abs(arc.at(s.duration_s).jerk)});
-      p.int_acc_sq_ += arc.acceleration_squared();
-      p.int_vel_sq_ += arc.velocity_squared();
     } else {
       m += acc_sq(piece.acceleration, piece.jerk, piece.duration);
       peak_j = std::max(peak_j, std::abs(s.jerk));
-      p.int_acc_sq_ += acc_sq(s.acceleration, s.jerk, s.duration_s);
-      p.int_vel_sq_ += vel_sq(s.velocity, s.acceleration, s.jerk, s.duration_s);
     }
+    p.take_segment(s);
     const State end = eval(s, s.duration_s);
-    p.peak_acceleration_ = std::max({p.peak_acceleration_, std::abs(s.acceleration), std::abs(end.acceleration)});
-    p.peak_velocity_ = std::max({p.peak_velocity_, std::abs(s.velocity), std::abs(end.velocity)});
-    const double tau = s.rate > 0.0 ? arc_zero(s) : s.jerk != 0.0 ? -s.acceleration / s.jerk : -1.0;
-    if (tau > 0.0 && tau < s.duration_s) p.peak_velocity_ = std::max(p.peak_velocity_, std::abs(eval(s, tau).velocity));
     p.segments_[p.count_++] = s;
     t += piece.duration;
     pos = end.position;
@@ -109,6 +102,22 @@ Profile Profile::from_shape(Kind kind, const Timing& timing, std::span<const Pie
   p.m_ = m;
   p.peak_jerk_ = (steps && theta_rad != 0.0) ? std::numeric_limits<double>::infinity() : peak_j;
   return p;
+}
+
+void Profile::take_segment(const Segment& s) noexcept {
+  if (s.rate > 0.0) {
+    const detail::Arc arc = arc_of(s);
+    int_acc_sq_ += arc.acceleration_squared();
+    int_vel_sq_ += arc.velocity_squared();
+  } else {
+    int_acc_sq_ += acc_sq(s.acceleration, s.jerk, s.duration_s);
+    int_vel_sq_ += vel_sq(s.velocity, s.acceleration, s.jerk, s.duration_s);
+  }
+  const State end = eval(s, s.duration_s);
+  peak_acceleration_ = std::max({peak_acceleration_, std::abs(s.acceleration), std::abs(end.acceleration)});
+  peak_velocity_ = std::max({peak_velocity_, std::abs(s.velocity), std::abs(end.velocity)});
+  const double tau = s.rate > 0.0 ? arc_zero(s) : s.jerk != 0.0 ? -s.acceleration / s.jerk : -1.0;
+  if (tau > 0.0 && tau < s.duration_s) peak_velocity_ = std::max(peak_velocity_, std::abs(eval(s, tau).velocity));
 }
 
 State Profile::at(double t_s) const noexcept {
@@ -134,13 +143,8 @@ Profile Profile::from_segments(Kind kind, std::span<const Segment> segments) noe
     const double scale = std::max({1.0, std::abs(prev_acc), std::abs(s.acceleration)});
     if (std::abs(s.acceleration - prev_acc) > 1e-9 * scale) steps = true;
     peak_j = std::max(peak_j, std::abs(s.jerk));
-    p.int_acc_sq_ += acc_sq(s.acceleration, s.jerk, s.duration_s);
-    p.int_vel_sq_ += vel_sq(s.velocity, s.acceleration, s.jerk, s.duration_s);
+    p.take_segment(s);
     const State end = eval(s, s.duration_s);
-    p.peak_acceleration_ = std::max({p.peak_acceleration_, std::abs(s.acceleration), std::abs(end.acceleration)});
-    p.peak_velocity_ = std::max({p.peak_velocity_, std::abs(s.velocity), std::abs(end.velocity)});
-    const double tau = s.jerk != 0.0 ? -s.acceleration / s.jerk : -1.0;
-    if (tau > 0.0 && tau < s.duration_s) p.peak_velocity_ = std::max(p.peak_velocity_, std::abs(eval(s, tau).velocity));
     if (p.count_ == 0) {
       p.start_velocity_ = s.velocity;
       p.start_acceleration_ = s.acceleration;

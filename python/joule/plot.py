@@ -27,6 +27,16 @@ def tick_step(span, target=6):
     return 10.0 * mag
 
 
+def _ticks(lo, hi):
+    """The ticks from lo to hi (both on the step): (value, value as shown, -0 and rounding as 0)."""
+    step = tick_step(hi - lo)
+    for k in range(1001):
+        v = lo + step * k
+        if v > hi + step * 1e-6:
+            return
+        yield v, 0.0 if abs(v) < step * 1e-6 else v
+
+
 def _nice(lo, hi, include_zero=True):
     if not lo <= hi:
         lo, hi = 0.0, 1.0
@@ -73,22 +83,12 @@ def chart(title, x_label, panels, caption=""):
         y0, y1 = _nice(min(ys, default=0.0), max(ys, default=1.0))
         sx = lambda v: _LEFT + (right - _LEFT) * (v - x0) / (x1 - x0)
         sy = lambda v: top + _PANEL * (y1 - v) / (y1 - y0)
-        step = tick_step(y1 - y0)
-        for k in range(1001):
-            v = y0 + step * k
-            if v > y1 + step * 1e-6:
-                break
-            shown = 0.0 if abs(v) < step * 1e-6 else v
+        for v, shown in _ticks(y0, y1):
             out.append(f"<line x1='{_LEFT}' x2='{right}' y1='{sy(v):.1f}' y2='{sy(v):.1f}' "
                        f"stroke='{'#888' if shown == 0 else '#e2e2e2'}'/><line x1='{_LEFT - 5}' x2='{_LEFT}' "
                        f"y1='{sy(v):.1f}' y2='{sy(v):.1f}' stroke='#444'/><text class='tick' x='{_LEFT - 8}' "
                        f"y='{sy(v) + 4:.1f}' text-anchor='end'>{shown:.4g}</text>")
-        step = tick_step(x1 - x0)
-        for k in range(1001):
-            v = x0 + step * k
-            if v > x1 + step * 1e-6:
-                break
-            shown = 0.0 if abs(v) < step * 1e-6 else v
+        for v, shown in _ticks(x0, x1):
             out.append(f"<line x1='{sx(v):.1f}' x2='{sx(v):.1f}' y1='{top}' y2='{bottom}' stroke='#e2e2e2'/>"
                        f"<line x1='{sx(v):.1f}' x2='{sx(v):.1f}' y1='{bottom}' y2='{bottom + 5}' stroke='#444'/>"
                        f"<text class='tick' x='{sx(v):.1f}' y='{bottom + 18}' text-anchor='middle'>{shown:.4g}</text>")

@@ -96,6 +96,9 @@ class Profile {
   double m() const noexcept { return m_; }
 
  private:
+  // A segment's part of the integrals and the peaks.
+  void take_segment(const Segment& s) noexcept;
+
   Kind kind_ = Kind::kParabolic;
   Timing timing_{};
   double theta_ = 0.0;
