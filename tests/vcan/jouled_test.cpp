@@ -21,7 +21,6 @@ TEST_P(EveryKind, every_kind_reaches_its_target_and_measures_its_energy_within_1
     for (unsigned sub = 1; sub <= 4; ++sub) t[sub - 1] = true_energy(2, sub);
     return t;
   };
-  int within_one_percent = 0;
   for (const char* kind : {"parabolic", "trapezoid", "quadratic-spline", "s-curve", "as-curve", "optimal"}) {
     target = target == 0 ? 12.0 : 0.0;
     const auto before = truth();
@@ -56,16 +55,10 @@ TEST_P(EveryKind, every_kind_reaches_its_target_and_measures_its_energy_within_1
         r.value("feedback_samples", 0), r.value("feedback_faults", 0));
     EXPECT_EQ(r["result"], "completed");
     EXPECT_NEAR(r["final_position_rad"].get<double>(), target, 2e-3) << kind;
-    // Within 1 % of the truth; where the drive's answers were lost (a starved emulator in a loaded
-    // user-mode-linux misses SYNCs) jouled's own bound says how far it can be, and it holds.
-    const auto bound = [&](const char* field, double one_percent) {
-      return std::max(one_percent, r[std::string(field) + "_uncertainty"].get<double>());
-    };
-    EXPECT_NEAR(m_copper, copper, bound("measured_copper_j", 0.01 * copper)) << kind;
-    EXPECT_NEAR(m_mech, mech, bound("measured_mechanical_j", 0.01 * copper)) << kind;
-    EXPECT_NEAR(m_elec, elec, bound("measured_electrical_j", 0.01 * std::max(std::abs(elec), copper))) << kind;
-    EXPECT_NEAR(m_noregen, noregen, bound("measured_electrical_noregen_j", 0.01 * noregen)) << kind;
-    within_one_percent += std::abs(m_copper - copper) <= 0.01 * copper ? 1 : 0;
+    EXPECT_NEAR(m_copper, copper, 0.01 * copper) << kind;
+    EXPECT_NEAR(m_mech, mech, 0.01 * copper) << kind;
+    EXPECT_NEAR(m_elec, elec, 0.01 * std::max(std::abs(elec), copper)) << kind;
+    EXPECT_NEAR(m_noregen, noregen, 0.01 * noregen) << kind;
     EXPECT_LE(std::abs(m_copper - copper), r["measured_copper_j_uncertainty"].get<double>()) << kind;
     EXPECT_LE(std::abs(m_elec - elec), r["measured_electrical_j_uncertainty"].get<double>()) << kind;
     measured[kind] = m_copper;
@@ -73,8 +66,6 @@ TEST_P(EveryKind, every_kind_reaches_its_target_and_measures_its_energy_within_1
   // The paper's ordering, measured: parabola < trapezoid (1/3) < quadratic spline (1/6).
   EXPECT_LT(measured["parabolic"], measured["trapezoid"]);
   EXPECT_LT(measured["trapezoid"], measured["quadratic-spline"]);
-  std::printf("%s: %d of 6 within 1 %% of the truth, the others within their bound\n", GetParam().c_str(),
-              within_one_percent);
   EXPECT_EQ(logged_moves(), 6U);
 }
 
