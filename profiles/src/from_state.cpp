@@ -305,7 +305,12 @@ bool solve_cruise_newton(const Problem& p, double vc, double c1_guess, double& s
                          Nodes& x) noexcept {
   const double T = p.T, sign = vc > 0.0 ? 1.0 : -1.0, smax = slope_bound(p);
   const double d1 = vc - p.v0, d2 = p.v0 + p.dv - vc;
+  // The guess: triangular ramps (the envelope not binding), for which ta = √(2|d1|/|s|),
+  // T − tb = √(2|d2|/|s|) and the position made up is T|d1| − (|d1|·ta + |d2|·(T − tb))/3.
   double mag = std::clamp(std::abs(c1_guess), smax * 1e-6, smax);
+  const double w = std::sqrt(2.0) * (std::pow(std::abs(d1), 1.5) + std::pow(std::abs(d2), 1.5)) / 3.0;
+  const double root = w > 0.0 ? (T * std::abs(d1) - sign * p.dp) / w : -1.0;  // 1/√|s|
+  if (root > 0.0) mag = std::clamp(1.0 / (root * root), smax * 1e-9, smax);
   for (int k = 0; k < 20; ++k, mag = std::min(smax, mag * 4.0)) {
     ta = std::sqrt(2.0 * std::abs(d1) / mag);
     tb = T - std::sqrt(2.0 * std::abs(d2) / mag);
