@@ -42,6 +42,7 @@ void EnergySums::add(const EnergySums& o) noexcept {
   electrical_uncertainty_j += o.electrical_uncertainty_j;
   electrical_noregen_uncertainty_j += o.electrical_noregen_uncertainty_j;
   intervals += o.intervals;
+  periods += o.periods;
 }
 
 EnergySums EnergyMeter::sample(std::int32_t position_increments, double current_a, double mean_current_a,
@@ -78,6 +79,7 @@ EnergySums EnergyMeter::sample(std::int32_t position_increments, double current_
   e.electrical_j = e.copper_j + e.mechanical_j;
   e.electrical_noregen_j = positive_power_integral(r, K * dtheta / h, start, b, h);
   e.intervals = 1;
+  e.periods = periods;
 
   // The bounds. Rounding moves each current by at most half a count; the encoder's floor moves
   // each position by less than one increment, and that error telescopes, so only the change of

@@ -78,6 +78,7 @@ MoveLog::Json MoveLog::record(const Event& e, const PlannedAxis& p, const std::s
                          {"measured_electrical_j_uncertainty", m.electrical_uncertainty_j},
                          {"measured_electrical_noregen_j_uncertainty", m.electrical_noregen_uncertainty_j},
                          {"feedback_samples", m.intervals},
+                         {"feedback_periods", m.periods},
                          {"feedback_faults", m.feedback_faults},
                          {"measured_energy_reliable", energy_doubt(m).empty()},
                          {"peak_current_a", m.peak_current_a},

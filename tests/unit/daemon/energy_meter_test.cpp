@@ -72,6 +72,8 @@ TEST(EnergyMeter, a_lost_sample_widens_the_interval_and_a_bad_current_is_skipped
   const EnergySums e = m.sample(300, 1.0, 1.0, 3);  // three periods: a mean of one period does not apply
   EXPECT_NEAR(e.copper_j, 2.0 * 0.006 * 1.0, 1e-15);
   EXPECT_TRUE(std::isfinite(e.copper_uncertainty_j));
+  EXPECT_EQ(e.intervals, 1U);
+  EXPECT_EQ(e.periods, 3U);  // the record's feedback_periods: more than its samples
   m.restart();
   EXPECT_EQ(m.sample(-5000, 1.0, kNaN, 1).intervals, 0U);  // a new origin: no interval across it
 }

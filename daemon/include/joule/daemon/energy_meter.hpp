@@ -46,6 +46,7 @@ struct EnergySums {
   double copper_uncertainty_j = 0.0, mechanical_uncertainty_j = 0.0;
   double electrical_uncertainty_j = 0.0, electrical_noregen_uncertainty_j = 0.0;
   std::uint32_t intervals = 0;
+  std::uint32_t periods = 0;  // the SYNC periods the intervals span (more than intervals: lost samples)
   void add(const EnergySums& o) noexcept;
 };
 
