@@ -34,7 +34,7 @@ struct MoveArgs {
   std::vector<std::string> targets;
   std::optional<double> to, by, duration, deadline, x1, x2, r2, vmax, amax, jmax;
   std::string profile, timing;
-  bool auto_duration = false, wait = false, relative = false;
+  bool auto_duration = false, wait = false, relative = false, replace = false;
 };
 
 // The command line: the options, and the subcommands by name.
@@ -128,6 +128,7 @@ void add_move(Cli& x) {
   x.move->add_option("--amax", m.amax, "tighten the acceleration limit, rad/s^2")
       ->check(joule::cli::positive("rad/s^2"));
   x.move->add_option("--jmax", m.jmax, "tighten the jerk limit, rad/s^3")->check(joule::cli::positive("rad/s^3"));
+  x.move->add_flag("--replace", m.replace, "retarget: take over a moving axis from where it is (optimal)");
   x.move->add_flag("--wait", m.wait, "wait for the end and print the measured energy");
 }
 
@@ -191,6 +192,7 @@ Json move_request(const MoveArgs& m) {
   if (m.duration && m.auto_duration) throw std::invalid_argument("--duration and --auto exclude each other");
   r["duration"] = m.duration ? Json(*m.duration) : Json("auto");
   if (m.deadline) r["deadline"] = *m.deadline;
+  if (m.replace) r["replace"] = true;
   if (!m.profile.empty()) r["profile"] = m.profile;
   if (m.x1 || m.x2 || m.r2) {
     Json tm = Json::object();

@@ -8,6 +8,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "joule/profiles/from_state.hpp"
 #include "joule/profiles/stop_ramp.hpp"
 
 namespace joule::daemon {
@@ -162,22 +163,51 @@ void AxisController::on_heartbeat_recovered() noexcept {
 
 Reason AxisController::not_ready(Activity what, bool shutting_down) const noexcept {
   if (s_.lost || s_.needs_setup) return Reason::kLost;
-  if (s_.phase != Phase::kHolding) return Reason::kBusy;
+  const bool replaceable = what == Activity::kReplace && (s_.phase == Phase::kMoving || s_.phase == Phase::kSettling);
+  if (s_.phase != Phase::kHolding && !replaceable) return Reason::kBusy;
   if (s_.two_sources) return Reason::kTwoSources;
   if (!drive_.trusted()) return Reason::kFeedbackLost;
   if (shutting_down) return Reason::kShutdown;
   if (!enabled_state(drive_.feedback().state) || drive_.enabler().status() != drives::EnableStatus::kEnabled)
     return Reason::kNotEnabled;
-  if (what == Activity::kMove && !s_.homed) return Reason::kNotHomed;
+  if (what != Activity::kHoming && !s_.homed) return Reason::kNotHomed;
   if (what == Activity::kHoming && !drive_.hold_captured()) return Reason::kNotEnabled;
   return Reason::kNone;
 }
 
 void AxisController::start_move(std::uint32_t move_id, const profiles::Profile& profile) noexcept {
+  begin_move(move_id, profile, s_.ref_position);
+}
+
+Reason AxisController::plan_replace(double target_rad, double duration_s, const profiles::Limits& limits,
+                                    profiles::Profile& out, double& start_rad) const noexcept {
+  // What advance_reference() would make of this cycle: the running move's next state, or rest.
+  profiles::MotionState state{};
+  start_rad = s_.ref_position;
+  if (s_.phase == Phase::kMoving) {
+    const double t = std::min(static_cast<double>(s_.move_cycle) * dt(), s_.profile.duration());
+    const profiles::State st = s_.profile.at(t);
+    start_rad = s_.start_rad + st.position;
+    state = {st.velocity, st.acceleration};
+  } else if (s_.phase == Phase::kSettling) {
+    start_rad = s_.start_rad + s_.profile.theta();
+  }
+  const profiles::FromStatePlan p = profiles::plan_from_state(state, {target_rad - start_rad, 0.0}, duration_s, limits);
+  if (p.result != profiles::FromStateResult::kOk) return Reason::kInfeasible;
+  out = p.profile;
+  return Reason::kNone;
+}
+
+void AxisController::replace_move(std::uint32_t move_id, const profiles::Profile& profile, double start_rad) noexcept {
+  if (s_.phase == Phase::kMoving || s_.phase == Phase::kSettling) finish_move(MoveResult::kReplaced, Reason::kReplaced);
+  begin_move(move_id, profile, start_rad);
+}
+
+void AxisController::begin_move(std::uint32_t move_id, const profiles::Profile& profile, double start_rad) noexcept {
   s_.phase = Phase::kMoving;
   s_.move_id = move_id;
   s_.profile = profile;
-  s_.start_rad = s_.ref_position;
+  s_.start_rad = start_rad;
   s_.move_cycle = 0;
   s_.settle_cycles = 0;
   s_.rest_cycles = 0;
@@ -547,6 +577,8 @@ void AxisController::publish(AxisStatus& o) const noexcept {
   o.velocity_rad_s = f.velocity_rad_s;
   o.current_a = f.current_a;
   o.reference_rad = s_.ref_position;
+  o.reference_velocity_rad_s = s_.ref_velocity;
+  o.reference_acceleration_rad_s2 = s_.ref_acceleration;
   o.last_error_code = s_.last_error_code;
   o.tpdos = f.tpdos;
   o.copper_j = s_.total.copper_j;

@@ -73,6 +73,8 @@ MoveCommand parse_move(const Json& r) {
   if (r.contains("relative") && !r["relative"].is_boolean())
     throw std::invalid_argument("relative must be true or false");
   m.relative = r.value("relative", false);
+  if (r.contains("replace") && !r["replace"].is_boolean()) throw std::invalid_argument("replace must be true or false");
+  m.replace = r.value("replace", false);
   if (r.contains("duration")) {
     const Json& d = r["duration"];
     if (d.is_number()) {
@@ -335,6 +337,10 @@ Json planned_axis(const PlannedAxis& p) {
             {"predicted_copper_j", p.predicted.copper_j},
             {"predicted_electrical_j", p.predicted.electrical_j},
             {"predicted_peak_current_a", p.peak_current_a}};
+  if (p.timing == "from-state") {
+    a["start_velocity_rad_s"] = p.start_velocity_rad_s;
+    a["start_acceleration_rad_s2"] = p.start_acceleration_rad_s2;
+  }
   if (p.plan.notes != 0) a["note"] = p.plan.note();
   if (!p.looser_limits.empty()) a["looser_limits"] = p.looser_limits;
   return a;

@@ -225,7 +225,8 @@ bool Cycle::refuse_move(const Command& c, bool to_wait) noexcept {
   if (has_pending_ && (to_wait || (pending_.axes & c.axes) != 0)) return refuse(Reason::kBusy, pending_.axes & c.axes);
   for (std::size_t i = 0; i < axes_.size(); ++i) {
     if ((c.axes & (AxisMask{1} << i)) == 0) continue;
-    if (const Reason r = axes_[i].not_ready(Activity::kMove, shutting_down_); r != Reason::kNone)
+    const Activity what = c.replace ? Activity::kReplace : Activity::kMove;
+    if (const Reason r = axes_[i].not_ready(what, shutting_down_); r != Reason::kNone)
       return refuse(r, AxisMask{1} << i);
   }
   if ((c.axes >> axes_.size()) != 0 || c.axes == 0) return refuse(Reason::kNone, 0);
@@ -238,9 +239,30 @@ void Cycle::stop_for_other_bus() noexcept {
 }
 
 void Cycle::start_move(const Command& c) noexcept {
+  if (c.replace) return replace_move(c);
   if (refuse_move(c, false)) return;
   for (std::size_t i = 0; i < axes_.size(); ++i) {
     if ((c.axes & (AxisMask{1} << i)) != 0) axes_[i].start_move(c.move_id, c.profiles[i]);
+  }
+}
+
+void Cycle::replace_move(const Command& c) noexcept {
+  if (refuse_move(c, false)) return;
+  for (std::size_t i = 0; i < axes_.size(); ++i) {
+    if ((c.axes & (AxisMask{1} << i)) == 0) continue;
+    if (axes_[i].plan_replace(c.target_rad[i], c.duration_s, c.limits[i], replans_[i], replan_starts_[i]) !=
+        Reason::kNone) {
+      Event refused{};
+      refused.type = Event::Type::kMoveRefused;
+      refused.move_id = c.move_id;
+      refused.reason = Reason::kInfeasible;
+      refused.axis = static_cast<std::uint8_t>(i);
+      emit(refused);
+      return;
+    }
+  }
+  for (std::size_t i = 0; i < axes_.size(); ++i) {
+    if ((c.axes & (AxisMask{1} << i)) != 0) axes_[i].replace_move(c.move_id, replans_[i], replan_starts_[i]);
   }
 }
 

@@ -14,6 +14,7 @@ std::string_view to_string(MoveResult result) noexcept {
     case MoveResult::kCompleted: return "completed";
     case MoveResult::kStopped: return "stopped";
     case MoveResult::kFault: return "fault";
+    case MoveResult::kReplaced: return "replaced";
   }
   return "?";
 }
@@ -44,6 +45,8 @@ std::string_view to_string(Reason reason) noexcept {
     case Reason::kFeedbackLost: return "feedback lost";
     case Reason::kTwoSources: return "two nodes answer on the drive's COB-ID";
     case Reason::kPositionJump: return "the position of an enabled drive jumped";
+    case Reason::kReplaced: return "replaced by a new move";
+    case Reason::kInfeasible: return "the new target cannot be reached in the duration from the axis's state";
   }
   return "?";
 }

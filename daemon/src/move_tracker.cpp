@@ -14,6 +14,7 @@ MoveRecord::Result result_of(MoveResult r) noexcept {
     case MoveResult::kCompleted: return MoveRecord::Result::kCompleted;
     case MoveResult::kStopped: return MoveRecord::Result::kStopped;
     case MoveResult::kFault: return MoveRecord::Result::kFault;
+    case MoveResult::kReplaced: return MoveRecord::Result::kReplaced;
   }
   return MoveRecord::Result::kFault;
 }
@@ -26,6 +27,7 @@ std::string_view to_string(MoveRecord::Result result) noexcept {
     case MoveRecord::Result::kStopped: return "stopped";
     case MoveRecord::Result::kFault: return "fault";
     case MoveRecord::Result::kRefused: return "refused";
+    case MoveRecord::Result::kReplaced: return "replaced";
   }
   return "?";
 }

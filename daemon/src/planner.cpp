@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: Apache-2.0
 #include "joule/daemon/planner.hpp"
 #include "joule/canopen/hex.hpp"
+#include "joule/profiles/from_state.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -24,7 +25,7 @@ std::size_t find_axis(const config::Config& c, const std::string& name) {
   throw MoveRefused("unknown axis '" + name + "' (axes: " + names + ")");
 }
 
-void check_ready(const config::AxisConfig& a, const AxisStatus& s) {
+void check_ready(const config::AxisConfig& a, const AxisStatus& s, bool replace) {
   if (s.lost) throw MoveRefused("axis '" + a.name + "' is lost: no heartbeat from node " + std::to_string(a.node));
   if (s.needs_setup) throw MoveRefused("axis '" + a.name + "' rebooted and is being configured again");
   if (!s.homed) {
@@ -40,9 +41,13 @@ void check_ready(const config::AxisConfig& a, const AxisStatus& s) {
   if (s.phase == Phase::kStopping && s.move_id == 0)
     throw MoveRefused("axis '" + a.name +
                       "' is being brought to rest: it turned when it was enabled; moves are refused, not queued");
-  if (s.phase != Phase::kHolding)
+  const bool replaceable = replace && (s.phase == Phase::kMoving || s.phase == Phase::kSettling);
+  if (s.phase != Phase::kHolding && !replaceable)
     throw MoveRefused("axis '" + a.name + "' is " + std::string(to_string(s.phase)) + " (move " +
-                      std::to_string(s.move_id) + "); moves are refused, not queued");
+                      std::to_string(s.move_id) + "); moves are refused, not queued" +
+                      (s.phase == Phase::kMoving || s.phase == Phase::kSettling ? " (\"replace\": true takes it over)"
+                       : replace ? " (a retarget takes over a move, not a " + std::string(to_string(s.phase)) + ")"
+                                 : ""));
   if (s.state == drives::State::kFault || s.state == drives::State::kFaultReactionActive) {
     throw MoveRefused("axis '" + a.name + "' is in Fault (error code " + canopen::hex16(s.last_error_code) +
                       "): fault-reset first");
@@ -132,7 +137,7 @@ PlannedAxis plan_axis(const config::Config& c, const Status& status, const MoveR
     throw MoveRefused(c.bus_of(a).interface + " is " + std::string(to_string(status.axes[i].bus)) +
                       ": no move until it returns (axis '" + a.name + "')");
   }
-  check_ready(a, status.axes[i]);
+  check_ready(a, status.axes[i], r.replace);
   if (!std::isfinite(t.value_rad)) throw MoveRefused("axis '" + a.name + "': the target is not a number");
   PlannedAxis p;
   p.index = i;
@@ -204,6 +209,136 @@ void predict(const config::Config& c, const std::vector<profiles::AxisMove>& mov
   }
 }
 
+// A retarget's axes, each from its reference state.
+struct FromStateAxis {
+  profiles::MotionState state;
+  profiles::Target target;
+  profiles::Limits limits;
+  profiles::Motor motor;
+};
+
+// The shortest duration at or above `from_s` that every axis can do (their feasible durations can
+// have gaps, so each axis's next feasible one is taken until they agree; bounded).
+double shortest_for_all(const std::vector<FromStateAxis>& axes, double from_s) {
+  double t = from_s;
+  for (int round = 0; round < 16; ++round) {
+    double next = t;
+    for (const FromStateAxis& a : axes)
+      next = std::max(next, profiles::shortest_from_state(a.state, a.target, a.limits, t));
+    if (!std::isfinite(next) || next == t) return next;
+    t = next;
+  }
+  return t;
+}
+
+double summed_energy_j(const std::vector<FromStateAxis>& axes, double duration_s) {
+  double sum = 0.0;
+  for (const FromStateAxis& a : axes) {
+    const profiles::FromStatePlan p = profiles::plan_from_state(a.state, a.target, duration_s, a.limits);
+    if (p.result != profiles::FromStateResult::kOk) return std::numeric_limits<double>::infinity();
+    sum += profiles::energy(p.profile, a.motor).total_j();
+  }
+  return sum;
+}
+
+// The retarget's duration: the request's, or (auto) the one of least summed energy (electrical
+// plus standby) at or above the shortest, within the deadline.
+double replace_duration(const MoveRequest& r, const std::vector<FromStateAxis>& axes, double max_duration_s,
+                        bool& deadline_bound) {
+  const double shortest = shortest_for_all(axes, 0.0);
+  auto refuse_below = [&](double t, const std::string& what) {
+    const double next = shortest_for_all(axes, t);
+    throw MoveRefused(what + " " + fmt(t) + " s is too short to reach the target from the axes' state within their " +
+                          "limits; the shortest that does is " + fmt(std::isfinite(next) ? next : shortest) + " s",
+                      std::isfinite(next) ? next : shortest, "velocity, acceleration or jerk");
+  };
+  if (!std::isfinite(shortest))
+    throw MoveRefused("no duration reaches the target from the axes' state within their limits");
+  if (r.duration_s) {
+    if (summed_energy_j(axes, *r.duration_s) == std::numeric_limits<double>::infinity())
+      refuse_below(*r.duration_s, "duration");
+    return *r.duration_s;
+  }
+  double fixed_w = 0.0;
+  for (const FromStateAxis& a : axes) fixed_w += a.motor.standby_power_w + a.motor.constant_torque_nm;
+  const double hi_limit = r.deadline_s.value_or(max_duration_s);
+  if (r.deadline_s && *r.deadline_s < shortest) refuse_below(*r.deadline_s, "the deadline");
+  if (!(fixed_w > 0.0)) {
+    if (!r.deadline_s) {
+      throw MoveRefused(
+          "no fixed losses (standby_power and constant_torque are 0): the energy keeps falling as the move "
+          "lengthens, so there is no optimal duration; give a duration or a deadline");
+    }
+    deadline_bound = true;
+    return *r.deadline_s;
+  }
+  // Golden section on the summed energy between the shortest duration and the deadline (or ten
+  // times the shortest); the energy of a duration in a gap is infinite and is never chosen.
+  double lo = shortest * (1.0 + 1e-9), hi = std::min(hi_limit, std::max(10.0 * lo, lo + 1.0));
+  const double g = (std::sqrt(5.0) - 1.0) / 2.0;
+  double x1 = hi - g * (hi - lo), x2 = lo + g * (hi - lo);
+  double f1 = summed_energy_j(axes, x1), f2 = summed_energy_j(axes, x2);
+  for (int k = 0; k < 60 && hi - lo > 1e-6 * hi; ++k) {
+    if (f1 <= f2) {
+      hi = x2, x2 = x1, f2 = f1, x1 = hi - g * (hi - lo), f1 = summed_energy_j(axes, x1);
+    } else {
+      lo = x1, x1 = x2, f1 = f2, x2 = lo + g * (hi - lo), f2 = summed_energy_j(axes, x2);
+    }
+  }
+  const double best = f1 <= f2 ? x1 : x2;
+  deadline_bound = r.deadline_s && best >= *r.deadline_s * (1.0 - 1e-6);
+  if (summed_energy_j(axes, best) == std::numeric_limits<double>::infinity()) return shortest;
+  return best;
+}
+
+PlannedMove plan_replace(const config::Config& c, const Status& status, const MoveRequest& r, double max_duration_s) {
+  if (r.timing) throw MoveRefused("explicit timing (x1/x2/r2) is for a paper kind from rest; a retarget plans optimal");
+  if (r.kind && *r.kind != profiles::Kind::kOptimal) {
+    throw MoveRefused("a " + std::string(profiles::to_string(*r.kind)) +
+                      " cannot start from a moving state (its shape starts at rest); a retarget plans optimal, the "
+                      "least copper from any state");
+  }
+  PlannedMove out;
+  out.replace = true;
+  std::set<std::size_t> seen;
+  std::vector<FromStateAxis> axes;
+  for (const MoveTarget& t : r.targets) {
+    const std::size_t i = find_axis(c, t.axis);
+    if (!seen.insert(i).second) throw MoveRefused("axis '" + t.axis + "' is named twice");
+    const config::AxisConfig& a = c.axes[i];
+    PlannedAxis p = plan_axis(c, status, r, t, i);
+    p.looser_limits = looser_limits(a, r.limits);
+    p.timing = "from-state";
+    const AxisStatus& s = status.axes[i];
+    const bool moving = s.phase == Phase::kMoving;
+    p.start_velocity_rad_s = moving ? s.reference_velocity_rad_s : 0.0;
+    p.start_acceleration_rad_s2 = moving ? s.reference_acceleration_rad_s2 : 0.0;
+    p.limits = planning_limits(a, r.limits);
+    axes.push_back({{p.start_velocity_rad_s, p.start_acceleration_rad_s2},
+                    {p.target_rad - p.start_rad, 0.0},
+                    p.limits,
+                    axis_motor(a)});
+    out.axes.push_back(std::move(p));
+  }
+  out.duration_s = replace_duration(r, axes, max_duration_s, out.deadline_bound);
+  if (!(out.duration_s <= max_duration_s)) {
+    throw MoveRefused("the energy-optimal duration " + fmt(out.duration_s) + " s is above limits.max_duration_s = " +
+                      fmt(max_duration_s) + " s; give a duration or a deadline");
+  }
+  for (std::size_t k = 0; k < axes.size(); ++k) {
+    PlannedAxis& p = out.axes[k];
+    const profiles::FromStatePlan f =
+        profiles::plan_from_state(axes[k].state, axes[k].target, out.duration_s, p.limits);
+    if (f.result != profiles::FromStateResult::kOk) {
+      throw MoveRefused("axis '" + p.name + "': " + profiles::to_string(f.result) + " from its state in " +
+                        fmt(out.duration_s) + " s");
+    }
+    p.plan.profile = f.profile;
+    if (f.velocity_binds) p.plan.notes |= profiles::Plan::kVelocityBinds;
+  }
+  return out;
+}
+
 }  // namespace
 
 std::vector<std::string> looser_limits(const config::AxisConfig& a, const profiles::Limits& t) {
@@ -222,6 +357,16 @@ std::vector<std::string> looser_limits(const config::AxisConfig& a, const profil
 
 PlannedMove plan_move(const config::Config& c, const Status& status, const MoveRequest& r) {
   const double max_duration_s = check_request(c, r);
+  if (r.replace) {
+    PlannedMove out = plan_replace(c, status, r, max_duration_s);
+    std::vector<profiles::AxisMove> moves;
+    for (const PlannedAxis& p : out.axes) {
+      const config::AxisConfig& a = c.axes[p.index];
+      moves.push_back({profiles::Kind::kOptimal, p.target_rad - p.start_rad, p.limits, axis_motor(a)});
+    }
+    predict(c, moves, out);
+    return out;
+  }
   PlannedMove out;
   std::set<std::size_t> seen;
   std::vector<profiles::AxisMove> moves;
@@ -249,9 +394,13 @@ Command move_command(const PlannedMove& move, std::uint32_t move_id) {
   Command c;
   c.type = Command::Type::kMove;
   c.move_id = move_id;
+  c.replace = move.replace;
+  c.duration_s = move.duration_s;
   for (const PlannedAxis& p : move.axes) {
     c.axes |= AxisMask{1} << p.index;
     c.profiles[p.index] = p.plan.profile;
+    c.target_rad[p.index] = p.target_rad;
+    c.limits[p.index] = p.limits;
   }
   return c;
 }

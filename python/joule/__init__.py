@@ -211,12 +211,14 @@ class Client:
         return {a["axis"]: a for a in self.status().get("axes", [])}
 
     def move(self, targets, duration=None, deadline=None, profile=None, timing=None, limits=None, relative=False,
-             wait=True, on_plan=None):
+             wait=True, on_plan=None, replace=False):
         """Move axes to `targets` ({axis: rad}, or the distance with `relative=True`) in `duration` s
         (None: the axis's default; "auto": the energy-optimal duration, with `deadline` s as its
         bound). `profile`: parabolic, trapezoid, quadratic-spline, s-curve, as-curve, optimal;
         `timing`: "optimal", "paper" or {"x1", "x2", "r2"}; `limits`: {velocity, acceleration,
-        jerk} tighter than the axis's.
+        jerk} tighter than the axis's. `replace=True` retargets: an axis that moves is taken over
+        where it is (position, velocity and acceleration continuous) with an optimal plan, and the
+        replaced move's records end "replaced".
 
         With `wait` (the default) it returns the records of the finished move, one per axis
         (predicted and measured energy, result), and raises `MoveFailed` if any axis did not
@@ -227,6 +229,8 @@ class Client:
         req = {"targets": {str(k): _number(f"targets.{k}", v) for k, v in targets.items()}, "wait": bool(wait)}
         if relative:
             req["relative"] = True
+        if replace:
+            req["replace"] = True
         extra = 0.0
         if duration == "auto":
             req["duration"] = "auto"

@@ -211,6 +211,74 @@ TEST_F(JouledSim, the_record_matches_the_drives_own_window_of_the_move) {
   }
 }
 
+// Issue 27: a retarget through the control protocol. A waiting client's two-axis move is taken
+// over in the middle by another client's move with "replace": the first client's answer has both
+// records ended `replaced` with their energy so far, the second's starts where the axes were
+// (velocity included) and completes; the records, end to end, hold the drives' true copper.
+TEST_F(JouledSim, a_retarget_takes_over_a_moving_two_axis_move_and_the_records_add_up_to_the_truth) {
+  ASSERT_NO_FATAL_FAILURE(start());
+  const double before_lift = truth(2, 1), before_turn = truth(3, 1);
+  control->send_raw(
+      Json{
+          {"cmd", "move"}, {"id", 7}, {"targets", {{"lift", 20.0}, {"turn", -15.0}}}, {"duration", 1.0}, {"wait", true}}
+          .dump() +
+      "\n");
+  Control other(dir + "/jouled.sock");
+  // Into the move, by the daemon's own feedback.
+  for (double at = 0.0; at < 6.0; std::this_thread::sleep_for(5ms)) {
+    const Json st = other.call({{"cmd", "status"}});
+    for (const Json& a : st["axes"])
+      if (a["axis"] == "lift") at = a["position_rad"].get<double>();
+  }
+  const Json r = other.call({{"cmd", "move"},
+                             {"targets", {{"lift", 4.0}, {"turn", 0.0}}},
+                             {"duration", 0.8},
+                             {"replace", true},
+                             {"wait", true}},
+                            20s);
+  ASSERT_TRUE(r.value("ok", false)) << r.dump();
+  std::optional<Json> first;
+  while (auto a = control->next(5s)) {
+    if (a->value("id", 0) == 7 && !a->value("accepted", false)) {
+      first = a;
+      break;
+    }
+  }
+  ASSERT_TRUE(first) << "the replaced move's client got no answer";
+  EXPECT_FALSE(first->value("ok", true)) << "a replaced move did not complete: " << first->dump();
+  double measured_lift = 0.0, measured_turn = 0.0;
+  for (const Json& rec : (*first)["records"]) {
+    EXPECT_EQ(rec["result"], "replaced") << rec.dump();
+    EXPECT_EQ(rec["reason"], "replaced by a new move") << rec.dump();
+    (rec["axis"] == "lift" ? measured_lift : measured_turn) += rec["measured_copper_j"].get<double>();
+  }
+  for (const Json& rec : r["records"]) {
+    EXPECT_EQ(rec["result"], "completed") << rec.dump();
+    EXPECT_EQ(rec["timing"], "from-state") << rec.dump();
+    EXPECT_GT(std::abs(rec["start_velocity_rad_s"].get<double>()), 5.0) << rec.dump();
+    EXPECT_NEAR(rec["final_position_rad"].get<double>(), rec["axis"] == "lift" ? 4.0 : 0.0, 2e-3) << rec.dump();
+    (rec["axis"] == "lift" ? measured_lift : measured_turn) += rec["measured_copper_j"].get<double>();
+  }
+  const double true_lift = truth(2, 1) - before_lift, true_turn = truth(3, 1) - before_turn;
+  std::printf("lift: %.5f J in the records, %.5f J true; turn: %.5f J, %.5f J\n", measured_lift, true_lift,
+              measured_turn, true_turn);
+  EXPECT_NEAR(measured_lift, true_lift, 0.01 * true_lift);
+  EXPECT_NEAR(measured_turn, true_turn, 0.01 * true_turn);
+  // A paper kind cannot start from a moving state: refused, saying so.
+  control->send_raw(Json{{"cmd", "move"}, {"id", 8}, {"targets", {{"lift", 20.0}}}, {"duration", 1.0}}.dump() + "\n");
+  for (double at = 0.0; at < 6.0; std::this_thread::sleep_for(5ms)) {
+    const Json st = other.call({{"cmd", "status"}});
+    for (const Json& a : st["axes"])
+      if (a["axis"] == "lift") at = a["position_rad"].get<double>();
+  }
+  const Json t = other.call(
+      {{"cmd", "move"}, {"targets", {{"lift", 0.0}}}, {"duration", 1.0}, {"replace", true}, {"profile", "trapezoid"}});
+  EXPECT_FALSE(t.value("ok", true));
+  EXPECT_THAT(t.value("error", ""), HasSubstr("cannot start from a moving state")) << t.dump();
+  const Json n = other.call({{"cmd", "move"}, {"targets", {{"lift", 0.0}}}, {"duration", 1.0}});
+  EXPECT_THAT(n.value("error", ""), HasSubstr("\"replace\": true takes it over")) << n.dump();
+}
+
 // Issue 28: joulectl's tables fit an 80-to-100-column terminal (status, a move's energy, energy),
 // --wide shows every column; watch prints plain lines into a pipe, redraws in place on a terminal,
 // and fails, saying so, when jouled goes away.

@@ -57,6 +57,15 @@ std::string refusal(const config::Config& c, const MoveRequest& r) {
   return "(planned)";
 }
 
+std::string refusal_from(const config::Config& c, const Status& s, const MoveRequest& r) {
+  try {
+    plan_move(c, s, r);
+  } catch (const MoveRefused& e) {
+    return e.what();
+  }
+  return "(planned)";
+}
+
 TEST(Planner, durations_deadlines_and_targets_are_bounded) {
   const config::Config c = one_axis();
   EXPECT_EQ(refusal(c, to(1.0, 1.0)), "(planned)");
@@ -125,6 +134,77 @@ TEST(Planner, random_requests_are_planned_finite_or_refused_with_a_reason) {
   }
   std::printf("%d planned, %d refused\n", planned, refused);
   EXPECT_GT(planned, 10);
+}
+
+// Retargets (issue 27): planned from the axis's reference state, refused below the shortest
+// duration from that state (which the refusal names), and `auto` at the least energy with the
+// axis's standby power.
+Status moving(double position_rad, double velocity_rad_s, double acceleration_rad_s2) {
+  Status s = ready();
+  s.axes[0].phase = Phase::kMoving;
+  s.axes[0].move_id = 1;
+  s.axes[0].reference_rad = position_rad;
+  s.axes[0].reference_velocity_rad_s = velocity_rad_s;
+  s.axes[0].reference_acceleration_rad_s2 = acceleration_rad_s2;
+  return s;
+}
+
+TEST(Planner, a_retarget_plans_from_the_moving_state_and_refuses_below_its_shortest_duration) {
+  const config::Config c = one_axis();
+  MoveRequest r = to(0.0, 0.5);
+  r.replace = true;
+  const PlannedMove p = plan_move(c, moving(5.0, 100.0, 0.0), r);
+  ASSERT_EQ(p.axes.size(), 1U);
+  EXPECT_TRUE(p.replace);
+  EXPECT_EQ(p.axes[0].timing, "from-state");
+  EXPECT_DOUBLE_EQ(p.axes[0].start_rad, 5.0);
+  EXPECT_DOUBLE_EQ(p.axes[0].start_velocity_rad_s, 100.0);
+  const profiles::Profile& prof = p.axes[0].plan.profile;
+  EXPECT_NEAR(prof.at(0.0).velocity, 100.0, 1e-9);
+  EXPECT_NEAR(prof.theta(), -5.0, 1e-9);
+  EXPECT_NEAR(prof.at(prof.duration()).velocity, 0.0, 1e-9);
+  const Command cmd = move_command(p, 9);
+  EXPECT_TRUE(cmd.replace);
+  EXPECT_DOUBLE_EQ(cmd.duration_s, 0.5);
+  EXPECT_DOUBLE_EQ(cmd.target_rad[0], 0.0);
+  EXPECT_DOUBLE_EQ(cmd.limits[0].velocity, 150.0);
+
+  // At 100 rad/s and 3000 rad/s², stopping alone takes 33 ms: 20 ms is refused with the shortest.
+  r.duration_s = 0.02;
+  try {
+    plan_move(c, moving(5.0, 100.0, 0.0), r);
+    FAIL() << "planned below the shortest duration";
+  } catch (const MoveRefused& e) {
+    ASSERT_TRUE(e.minimum_duration_s());
+    EXPECT_GT(*e.minimum_duration_s(), 0.02);
+    EXPECT_THAT(e.what(), HasSubstr("the shortest that does is"));
+    r.duration_s = *e.minimum_duration_s() * (1 + 1e-6);
+    EXPECT_NO_THROW(plan_move(c, moving(5.0, 100.0, 0.0), r));
+  }
+
+  // auto: the least electrical plus standby energy (0.5 W): cheaper than both a shorter and a
+  // longer duration.
+  r.duration_s.reset();
+  const PlannedMove a = plan_move(c, moving(5.0, 100.0, 0.0), r);
+  auto total = [&](double T) {
+    MoveRequest q = r;
+    q.duration_s = T;
+    const PlannedMove m = plan_move(c, moving(5.0, 100.0, 0.0), q);
+    return m.axes[0].predicted.total_j();
+  };
+  EXPECT_LT(a.axes[0].predicted.total_j(), total(a.duration_s * 0.8));
+  EXPECT_LT(a.axes[0].predicted.total_j(), total(a.duration_s * 1.25));
+
+  // Kinds that start at rest, explicit timing and axes that are not moving a move's way.
+  r.duration_s = 0.5;
+  r.kind = profiles::Kind::kTrapezoid;
+  EXPECT_THAT(refusal_from(c, moving(5.0, 100.0, 0.0), r), HasSubstr("cannot start from a moving state"));
+  r.kind.reset();
+  Status stopping = moving(5.0, 100.0, 0.0);
+  stopping.axes[0].phase = Phase::kStopping;
+  EXPECT_THAT(refusal_from(c, stopping, r), HasSubstr("a retarget takes over a move, not a stopping"));
+  r.replace = false;
+  EXPECT_THAT(refusal_from(c, moving(5.0, 100.0, 0.0), r), HasSubstr("\"replace\": true takes it over"));
 }
 
 }  // namespace

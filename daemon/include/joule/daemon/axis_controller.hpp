@@ -34,8 +34,8 @@ class AxisPort {
   ~AxisPort() = default;
 };
 
-// What may start on an axis.
-enum class Activity : std::uint8_t { kMove, kHoming };
+// What may start on an axis: kReplace is a move that may also take over a moving or settling axis.
+enum class Activity : std::uint8_t { kMove, kHoming, kReplace };
 
 // What one step of an axis is given by the cycle.
 struct AxisTick {
@@ -69,6 +69,14 @@ class AxisController {
   Reason not_ready(Activity what, bool shutting_down) const noexcept;
   // A move (checked with not_ready first) of `profile` from the reference.
   void start_move(std::uint32_t move_id, const profiles::Profile& profile) noexcept;
+  // A retarget (checked with not_ready(kReplace) first): the least-copper plan to `target_rad`
+  // (absolute, at rest) in `duration_s` from the reference state this cycle would have without
+  // it, so that position, velocity and acceleration are continuous where it takes over.
+  // kInfeasible when the limits do not allow it from that state.
+  Reason plan_replace(double target_rad, double duration_s, const profiles::Limits& limits, profiles::Profile& out,
+                      double& start_rad) const noexcept;
+  // The plan of plan_replace() takes over this cycle: a running move's record ends kReplaced.
+  void replace_move(std::uint32_t move_id, const profiles::Profile& profile, double start_rad) noexcept;
   // Homing: refused with kHomingRefused when not ready; else the drive homes itself.
   void start_homing(bool shutting_down) noexcept;
   // The worker switched the mode back after a homing (ok: the homing gave a reference).
@@ -189,6 +197,7 @@ class AxisController {
   double csv_setpoint() const noexcept;
   void catch_motion() noexcept;
   void finish_move(MoveResult result, Reason reason) noexcept;
+  void begin_move(std::uint32_t move_id, const profiles::Profile& profile, double start_rad) noexcept;
   void run_homing(bool shutting_down) noexcept;
   void end_homing(MoveResult result, Reason reason) noexcept;
   double dt() const noexcept { return period_s_; }

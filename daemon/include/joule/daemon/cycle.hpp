@@ -95,6 +95,8 @@ class Cycle final : private canopen::MasterListener, private AxisPort {
   // the move that waits for its start; `to_wait`: any move waiting), not ready or not homed, or
   // the command names axes the cycle lacks.
   bool refuse_move(const Command& command, bool to_wait) noexcept;
+  // A retarget: every axis planned from its state this cycle, then all taken over, or none.
+  void replace_move(const Command& command) noexcept;
   // Refuses a move that waits for its start_at (a stop, a fault): kMoveRefused with `reason`.
   void cancel_pending(Reason reason, AxisMask axes) noexcept;
   // Every axis steps: its RPDO queued, its trace sample taken.
@@ -118,6 +120,8 @@ class Cycle final : private canopen::MasterListener, private AxisPort {
   bool trace_enabled_;
   std::atomic<AxisMask> sample_axes_{0};
   SpscQueue<Command, 8> commands_;
+  std::array<profiles::Profile, kMaxAxes> replans_{};  // a retarget's plans, before they take over
+  std::array<double, kMaxAxes> replan_starts_{};
   Command pending_{};  // a move waiting for its start_at
   bool has_pending_ = false;
   TimePoint tick_{};

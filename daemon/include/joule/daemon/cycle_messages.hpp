@@ -64,7 +64,8 @@ struct CycleSetup {
   std::uint8_t sync_counter = 0;  // SYNC counter overflow 2..240 (0x1019); 0: no counter
 };
 
-enum class MoveResult : std::uint8_t { kCompleted, kStopped, kFault };
+// kReplaced: a retarget (`replace`) took over the axis; the record holds what the move cost so far.
+enum class MoveResult : std::uint8_t { kCompleted, kStopped, kFault, kReplaced };
 std::string_view to_string(MoveResult result) noexcept;
 
 // Why a move ended other than by completing, or why the cycle refused one.
@@ -93,6 +94,8 @@ enum class Reason : std::uint8_t {
   kFeedbackLost,   // no trusted sample for feedback_timeout_ms while jouled drove the drive
   kTwoSources,     // two nodes answer on the drive's COB-ID
   kPositionJump,   // the position of a drive that applies torque jumped
+  kReplaced,       // a retarget took the axis over
+  kInfeasible,     // refused: a retarget cannot reach its target in time from the state it meets
 };
 // The faults after which the feedback cannot be trusted to steer a ramp: the drive brakes
 // itself (Quick Stop) instead of jouled's stop ramp.
@@ -128,6 +131,14 @@ struct Command {
   // same instant, so that they start in the same period on a shared grid.
   std::chrono::steady_clock::time_point start_at{};
   std::array<profiles::Profile, kMaxAxes> profiles{};
+  // kMove with replace: the axes that move are replanned by the cycle from their reference state
+  // of the cycle it takes effect in (position, velocity and acceleration continuous), to these
+  // targets in `duration_s` under these limits; every axis in the same cycle, or none (the move
+  // is then refused with kInfeasible). Axes at rest start their planned profile as any move.
+  bool replace = false;
+  double duration_s = 0.0;
+  std::array<double, kMaxAxes> target_rad{};
+  std::array<profiles::Limits, kMaxAxes> limits{};
 };
 
 // The energies, their error bounds and the feedback intervals integrated come from EnergySums
@@ -210,6 +221,7 @@ struct AxisStatus {
   double velocity_rad_s = 0.0;
   double current_a = 0.0;
   double reference_rad = 0.0;  // what the cycle commands (CSP target, or the CSV reference)
+  double reference_velocity_rad_s = 0.0, reference_acceleration_rad_s2 = 0.0;  // and its derivatives
   std::uint16_t last_error_code = 0;
   std::uint64_t tpdos = 0;
   double copper_j = 0.0;  // since the daemon started

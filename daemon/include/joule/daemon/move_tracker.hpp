@@ -26,7 +26,7 @@
 namespace joule::daemon {
 
 struct MoveRecord {
-  enum class Result : std::uint8_t { kCompleted, kStopped, kFault, kRefused };
+  enum class Result : std::uint8_t { kCompleted, kStopped, kFault, kRefused, kReplaced };
   std::size_t axis = 0;  // configuration index
   std::uint32_t move = 0;
   Result result = Result::kCompleted;

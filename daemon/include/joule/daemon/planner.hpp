@@ -33,6 +33,10 @@ struct MoveRequest {
   std::optional<profiles::TimingMode> timing_mode;  // default: each axis's configured timing
   std::optional<profiles::Timing> timing;           // explicit x1/x2/r2 (needs a duration and a paper kind)
   profiles::Limits limits{};                        // tightens the axes' limits for this move, never widens them
+  // A retarget: axes that move are taken over where they are, each planned `optimal` from its
+  // reference state (position, velocity, acceleration) to the target at rest; those at rest start
+  // as in any move. The cycle replans from the state of the cycle it takes effect in.
+  bool replace = false;
 };
 
 struct PlannedAxis {
@@ -44,7 +48,10 @@ struct PlannedAxis {
   double peak_current_a = 0.0;  // predicted by the motor model
   double start_rad = 0.0;
   double target_rad = 0.0;
-  std::string timing;  // "optimal", "paper" or "explicit"
+  std::string timing;  // "optimal", "paper", "explicit" or "from-state" (a retarget)
+  // A retarget: the reference state it was planned from (the cycle's own is a few cycles on).
+  double start_velocity_rad_s = 0.0, start_acceleration_rad_s2 = 0.0;
+  profiles::Limits limits{};  // what it was planned under (the cycle replans under the same)
   // The request's limits that were looser than the axis's (which then apply), each named.
   std::vector<std::string> looser_limits;
 };
@@ -52,6 +59,7 @@ struct PlannedAxis {
 struct PlannedMove {
   double duration_s = 0.0;
   bool deadline_bound = false;
+  bool replace = false;
   std::vector<PlannedAxis> axes;
 };
 
