@@ -321,6 +321,7 @@ void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {
           "timing",
           "position_tolerance",
           "settle_timeout_ms",
+          "velocity_commands",
           "feedback",
           "on_master_lost",
           "encoder_type",
@@ -350,6 +351,14 @@ void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {
   read_identity_and_encoder(r, n, a);
   read_brake_and_quick_stop(r, n, a);
   if (const YAML::Node h = n["homing"]) read_homing(r, h, a);
+  if (const YAML::Node v = n["velocity_commands"]) {
+    r.keys(v, "velocity_commands", {"timeout_ms", "acceleration"});
+    if (v["timeout_ms"])
+      a.velocity_commands.timeout =
+          std::chrono::milliseconds{r.integer(v["timeout_ms"], "velocity_commands.timeout_ms", 1, 60000)};
+    if (v["acceleration"])
+      a.velocity_commands.acceleration_rad_s2 = r.above(v["acceleration"], "velocity_commands.acceleration", 0);
+  }
   read_feedback(r, n, a);
   read_timing(r, n, a);
 }

@@ -179,19 +179,27 @@ void AxisController::start_move(std::uint32_t move_id, const profiles::Profile& 
   begin_move(move_id, profile, s_.ref_position);
 }
 
+double AxisController::upcoming_reference(profiles::MotionState& state) const noexcept {
+  // What advance_reference() would make of this cycle: the running move's next state, or rest.
+  state = {};
+  if (s_.phase == Phase::kMoving) {
+    const double t = static_cast<double>(s_.move_cycle - s_.profile_cycle) * dt();
+    if (s_.jogging && t > s_.profile.duration()) {  // cruising at the commanded velocity
+      state.velocity = s_.jog_velocity;
+      return s_.ref_position + s_.jog_velocity * dt();
+    }
+    const profiles::State st = s_.profile.at(std::min(t, s_.profile.duration()));
+    state = {st.velocity, st.acceleration};
+    return s_.start_rad + st.position;
+  }
+  if (s_.phase == Phase::kSettling) return s_.start_rad + s_.profile.theta();
+  return s_.ref_position;
+}
+
 Reason AxisController::plan_replace(double target_rad, double duration_s, const profiles::Limits& limits,
                                     profiles::Profile& out, double& start_rad) const noexcept {
-  // What advance_reference() would make of this cycle: the running move's next state, or rest.
   profiles::MotionState state{};
-  start_rad = s_.ref_position;
-  if (s_.phase == Phase::kMoving) {
-    const double t = std::min(static_cast<double>(s_.move_cycle) * dt(), s_.profile.duration());
-    const profiles::State st = s_.profile.at(t);
-    start_rad = s_.start_rad + st.position;
-    state = {st.velocity, st.acceleration};
-  } else if (s_.phase == Phase::kSettling) {
-    start_rad = s_.start_rad + s_.profile.theta();
-  }
+  start_rad = upcoming_reference(state);
   const profiles::FromStatePlan p = profiles::plan_from_state(state, {target_rad - start_rad, 0.0}, duration_s, limits);
   if (p.result != profiles::FromStateResult::kOk) return Reason::kInfeasible;
   out = p.profile;
@@ -203,12 +211,82 @@ void AxisController::replace_move(std::uint32_t move_id, const profiles::Profile
   begin_move(move_id, profile, start_rad);
 }
 
+Reason AxisController::command_velocity(std::uint32_t move_id, double velocity_rad_s,
+                                        std::uint64_t timeout_cycles) noexcept {
+  const profiles::Limits& lim = s_.setup.motion;
+  if (!std::isfinite(velocity_rad_s) || (lim.has_velocity() && std::abs(velocity_rad_s) > lim.velocity))
+    return Reason::kInfeasible;
+  profiles::MotionState state{};
+  const double start = upcoming_reference(state);
+  const double pace = s_.setup.jog_acceleration_rad_s2 > 0.0 ? s_.setup.jog_acceleration_rad_s2
+                      : lim.has_acceleration()               ? 0.5 * lim.acceleration
+                                                             : 0.0;
+  const double T = profiles::velocity_change_duration(state, velocity_rad_s, pace, lim);
+  if (!std::isfinite(T)) return Reason::kInfeasible;
+  const profiles::FromStatePlan p = profiles::plan_velocity_change(state, velocity_rad_s, T, lim);
+  if (p.result != profiles::FromStateResult::kOk) return Reason::kInfeasible;
+  if (s_.phase == Phase::kMoving && s_.jogging) {  // the jog goes on, replanned from here
+    s_.profile = p.profile;
+    s_.start_rad = start;
+    s_.profile_cycle = s_.move_cycle;
+  } else {
+    if (s_.phase == Phase::kMoving || s_.phase == Phase::kSettling)
+      finish_move(MoveResult::kReplaced, Reason::kReplaced);
+    begin_move(move_id, p.profile, start);
+    s_.jogging = true;
+    Event e{};
+    e.type = Event::Type::kJogStarted;
+    e.move_id = move_id;
+    emit(e);
+  }
+  s_.jog_velocity = velocity_rad_s;
+  s_.jog_timed_out = false;
+  s_.jog_cycles_left = std::max<std::uint64_t>(timeout_cycles, 1);
+  return Reason::kNone;
+}
+
+// A jog's watchdog, and its brake before the position limits; each cycle before the reference moves on.
+void AxisController::run_jog() noexcept {
+  const profiles::Limits& lim = s_.setup.motion;
+  if (!s_.jog_timed_out && s_.jog_cycles_left > 0 && --s_.jog_cycles_left == 0) {
+    profiles::MotionState state{};
+    const double start = upcoming_reference(state);
+    const double pace = s_.setup.jog_acceleration_rad_s2 > 0.0 ? s_.setup.jog_acceleration_rad_s2
+                        : lim.has_acceleration()               ? 0.5 * lim.acceleration
+                                                               : 0.0;
+    const double T = profiles::velocity_change_duration(state, 0.0, pace, lim);
+    const profiles::FromStatePlan p =
+        std::isfinite(T) ? profiles::plan_velocity_change(state, 0.0, T, lim) : profiles::FromStatePlan{};
+    s_.jog_timed_out = true;
+    s_.jog_velocity = 0.0;
+    if (p.result != profiles::FromStateResult::kOk) return stop(MoveResult::kStopped, Reason::kVelocityTimeout);
+    s_.profile = p.profile;
+    s_.start_rad = start;
+    s_.profile_cycle = s_.move_cycle;
+  }
+  // The distance a stop at the limits takes from this state, bounded from above: the
+  // acceleration taken back to zero (the velocity it adds), then an S-curve stop.
+  if (!lim.has_acceleration()) return;
+  const double J = lim.has_jerk() ? lim.jerk : 1e300;
+  const double v = s_.ref_velocity, a = s_.ref_acceleration;
+  const double reach = v + a * std::abs(a) / (2.0 * J);
+  const double speed = std::abs(reach);
+  const double brake_rad = std::abs(v) * std::abs(a) / J + speed * lim.acceleration / J +
+                           speed * speed / (2.0 * lim.acceleration) + 2.0 * std::abs(v) * dt();
+  const bool toward_max = reach > 0.0;
+  const double room =
+      toward_max ? s_.setup.position_max_rad - s_.ref_position : s_.ref_position - s_.setup.position_min_rad;
+  if (speed > 0.0 && room <= brake_rad) stop(MoveResult::kStopped, Reason::kPositionLimit);
+}
+
 void AxisController::begin_move(std::uint32_t move_id, const profiles::Profile& profile, double start_rad) noexcept {
   s_.phase = Phase::kMoving;
   s_.move_id = move_id;
   s_.profile = profile;
   s_.start_rad = start_rad;
   s_.move_cycle = 0;
+  s_.profile_cycle = 0;
+  s_.jogging = false;
   s_.settle_cycles = 0;
   s_.rest_cycles = 0;
   s_.m = MoveMeasurement{};
@@ -312,6 +390,7 @@ void AxisController::finish_move(MoveResult result, Reason reason) noexcept {
   s_.ref_velocity = 0.0;
   s_.ref_acceleration = 0.0;
   s_.move_id = 0;
+  s_.jogging = false;
 }
 
 void AxisController::fault(Reason reason, std::uint16_t code) noexcept {
@@ -446,6 +525,7 @@ void AxisController::report_enable() noexcept {
 
 void AxisController::advance_reference() noexcept {
   const double h = dt();
+  if (s_.phase == Phase::kMoving && s_.jogging) run_jog();  // its watchdog; it may brake (kStopping)
   switch (s_.phase) {
     case Phase::kHolding:
     case Phase::kHoming:  // the drive moves itself (run_homing)
@@ -453,12 +533,22 @@ void AxisController::advance_reference() noexcept {
       s_.ref_acceleration = 0.0;
       break;
     case Phase::kMoving: {
-      const double t = static_cast<double>(s_.move_cycle) * h;
+      const double t = static_cast<double>(s_.move_cycle - s_.profile_cycle) * h;
+      if (s_.jogging && t > s_.profile.duration()) {  // at the commanded velocity until the next command
+        if (s_.jog_timed_out) {
+          finish_move(MoveResult::kStopped, Reason::kVelocityTimeout);
+          return;
+        }
+        s_.ref_position += s_.jog_velocity * h;
+        s_.ref_velocity = s_.jog_velocity;
+        s_.ref_acceleration = 0.0;
+        break;
+      }
       const profiles::State st = s_.profile.at(t);
       s_.ref_position = s_.start_rad + st.position;
       s_.ref_velocity = st.velocity;
       s_.ref_acceleration = st.acceleration;
-      if (t >= s_.profile.duration()) s_.phase = Phase::kSettling;
+      if (!s_.jogging && t >= s_.profile.duration()) s_.phase = Phase::kSettling;
       break;
     }
     case Phase::kSettling:
@@ -572,6 +662,7 @@ void AxisController::publish(AxisStatus& o) const noexcept {
   o.quick_stop = drive_.reaction();
   o.two_sources = s_.two_sources;
   o.phase = s_.phase;
+  o.jogging = s_.jogging;
   o.move_id = s_.move_id;
   o.position_rad = f.position_rad;
   o.velocity_rad_s = f.velocity_rad_s;

@@ -48,6 +48,7 @@ AxisSetup axis_setup(const config::AxisConfig& a, const drives::DriveUnits& unit
   s.position_tolerance_rad = a.position_tolerance_rad;
   s.following_error_rad = a.limits.following_error_rad;
   s.settle_timeout = a.settle_timeout;
+  s.jog_acceleration_rad_s2 = a.velocity_commands.acceleration_rad_s2;
   s.heartbeat_timeout = a.heartbeat_timeout;
   s.feedback_timeout = a.feedback_timeout;
   s.quick_stop = quick_stop;

@@ -188,6 +188,7 @@ void Cycle::execute(const Command& c, TimePoint now) noexcept {
       case T::kConfirmPosition: a.confirm_position(); break;
       case T::kHome: a.start_homing(shutting_down_); break;
       case T::kHomeDone: a.home_done(c.ok); break;
+      case T::kVelocity: command_velocity(c, i); break;
       case T::kMove: break;
     }
   }
@@ -244,6 +245,24 @@ void Cycle::start_move(const Command& c) noexcept {
   for (std::size_t i = 0; i < axes_.size(); ++i) {
     if ((c.axes & (AxisMask{1} << i)) != 0) axes_[i].start_move(c.move_id, c.profiles[i]);
   }
+}
+
+void Cycle::command_velocity(const Command& c, std::size_t i) noexcept {
+  Reason why = has_pending_ && (pending_.axes & (AxisMask{1} << i)) != 0
+                   ? Reason::kBusy
+                   : axes_[i].not_ready(Activity::kReplace, shutting_down_);
+  if (why == Reason::kNone) {
+    const auto cycles = static_cast<std::uint64_t>(std::max<std::int64_t>(
+        1, std::chrono::duration_cast<std::chrono::nanoseconds>(c.timeout).count() / period_.count()));
+    why = axes_[i].command_velocity(c.move_id, c.velocity_rad_s[i], cycles);
+  }
+  if (why == Reason::kNone) return;
+  Event refused{};
+  refused.type = Event::Type::kMoveRefused;
+  refused.move_id = c.move_id;
+  refused.reason = why;
+  refused.axis = static_cast<std::uint8_t>(i);
+  emit(refused);
 }
 
 void Cycle::replace_move(const Command& c) noexcept {

@@ -47,6 +47,7 @@ std::string_view to_string(Reason reason) noexcept {
     case Reason::kPositionJump: return "the position of an enabled drive jumped";
     case Reason::kReplaced: return "replaced by a new move";
     case Reason::kInfeasible: return "the new target cannot be reached in the duration from the axis's state";
+    case Reason::kVelocityTimeout: return "velocity command timed out";
   }
   return "?";
 }

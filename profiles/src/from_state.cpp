@@ -593,6 +593,85 @@ FromStatePlan plan_from_state(const MotionState& start, const Target& target, do
   return out;
 }
 
+FromStatePlan plan_velocity_change(const MotionState& start, double v1, double duration_s,
+                                   const Limits& limits) noexcept {
+  FromStatePlan out;
+  const Limits& L = limits;
+  if (!finite(start.velocity) || !finite(start.acceleration) || !finite(v1) || !(duration_s > 0.0) ||
+      !finite(duration_s) || !(L.velocity > 0.0) || !(L.acceleration > 0.0) || !(L.jerk > 0.0) ||
+      std::abs(v1) > L.velocity) {
+    return out;
+  }
+  Brake b;
+  b.v = start.velocity;
+  b.a = start.acceleration;
+  brake_inside(b, L);
+  out.brake_s = b.t;
+  const double T = duration_s - b.t;
+  if (!(T > 0.0) || (L.has_jerk() && std::abs(b.a) > L.jerk * T)) {
+    out.result = FromStateResult::kInfeasible;
+    return out;
+  }
+  // The position is free: only ∫α = v1 − v0 is made up (dp is not used).
+  const Problem p = problem_of(b.v, b.a, 0.0, v1, T, L);
+  Nodes x;
+  // ∫α rises with the constant; its reachable range is the envelope's own.
+  auto integral = [&](double c) { return evaluate(p, affine(c, 0.0), x).dv; };
+  const double amax = (L.has_acceleration() ? L.acceleration : std::abs(p.dv) / T * 4.0) + std::abs(b.a) + 1.0;
+  const double lo_dv = integral(-amax), hi_dv = integral(amax);
+  const double tol = 1e-12 * std::max({std::abs(p.dv), std::abs(b.v), 1e-9});
+  if (p.dv < lo_dv - tol || p.dv > hi_dv + tol) {
+    out.result = FromStateResult::kInfeasible;
+    return out;
+  }
+  double lo = -amax, hi = amax;
+  for (int k = 0; k < 200 && hi - lo > 1e-15 * amax; ++k) {
+    const double mid = 0.5 * (lo + hi);
+    (integral(mid) < p.dv ? lo : hi) = mid;
+  }
+  evaluate(p, affine(0.5 * (lo + hi), 0.0), x);
+  if (L.has_velocity() && peak_speed(x, p.v0) > L.velocity * (1.0 + 1e-9)) {
+    out.result = FromStateResult::kInfeasible;
+    return out;
+  }
+  std::array<Segment, kMaxSegments + 4> segs{};
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < b.n; ++i) segs[n++] = b.seg[i];
+  append_nodes(x, p.v0, b.t, b.p, segs, n);
+  if (n > kMaxSegments) {
+    out.result = FromStateResult::kNoConvergence;
+    return out;
+  }
+  out.profile = Profile::from_segments(Kind::kOptimal, std::span<const Segment>(segs.data(), n));
+  out.result = FromStateResult::kOk;
+  return out;
+}
+
+double velocity_change_duration(const MotionState& start, double v1, double acceleration,
+                                const Limits& limits) noexcept {
+  const double a = std::min(acceleration > 0.0 ? acceleration : limits.acceleration, limits.acceleration);
+  if (!(a > 0.0) || !finite(v1) || !finite(start.velocity)) return std::numeric_limits<double>::quiet_NaN();
+  double T = std::abs(v1 - start.velocity) / a + (limits.has_jerk() ? a / limits.jerk : 0.0);
+  T = std::max(T, 1e-6);
+  const auto feasible = [&](double t) {
+    return plan_velocity_change(start, v1, t, limits).result == FromStateResult::kOk;
+  };
+  if (feasible(T)) return T;
+  // Longer until it is feasible (the acceleration to take back first, a brake phase), then the
+  // least feasible by bisection.
+  double lo = T, hi = T;
+  for (int k = 0; k < 200 && !feasible(hi); ++k) {
+    lo = hi;
+    hi *= 1.25;
+  }
+  if (!feasible(hi)) return std::numeric_limits<double>::infinity();
+  for (int k = 0; k < 100 && hi - lo > 1e-9 * hi; ++k) {
+    const double mid = 0.5 * (lo + hi);
+    (feasible(mid) ? hi : lo) = mid;
+  }
+  return hi;
+}
+
 double shortest_from_state(const MotionState& start, const Target& target, const Limits& limits, double from_s,
                            double horizon_s) noexcept {
   const auto feasible = [&](double T) {

@@ -12,9 +12,9 @@
 #include <random>
 
 #include "cycle_harness.hpp"
-#include "seed.hpp"
 #include "joule/profiles/from_state.hpp"
 #include "joule/profiles/plan.hpp"
+#include "seed.hpp"
 
 namespace joule::daemon {
 namespace {
@@ -152,10 +152,11 @@ TEST_P(EveryCycle, for_two_seconds_keeps_the_jerk_within_the_limit_and_the_energ
     completed += e.result == MoveResult::kCompleted;
   }
   const double truth = nodes[0].drive->motor().energy().copper_j - before;
-  std::printf("%s%s: %zu replaced, %zu completed, %zu refused; copper %.5f J measured (±%.2f %%), %.5f J true "
-              "(%+.2f %%); worst jerk %.0f rad/s³\n",
-              mode == drives::StreamMode::kCsp ? "csp" : "csv", mean ? " with the period-mean current" : "", replaced,
-              completed, refusals, measured, bound / truth * 100, truth, (measured / truth - 1) * 100, worst_jerk());
+  std::printf(
+      "%s%s: %zu replaced, %zu completed, %zu refused; copper %.5f J measured (±%.2f %%), %.5f J true "
+      "(%+.2f %%); worst jerk %.0f rad/s³\n",
+      mode == drives::StreamMode::kCsp ? "csp" : "csv", mean ? " with the period-mean current" : "", replaced,
+      completed, refusals, measured, bound / truth * 100, truth, (measured / truth - 1) * 100, worst_jerk());
   EXPECT_GT(replaced, 500U);
   EXPECT_EQ(replaced + refusals, 999U + (refused(last) != nullptr ? 1U : 0U));
   EXPECT_EQ(completed, refused(last) != nullptr ? 0U : 1U);
@@ -169,9 +170,10 @@ TEST_P(EveryCycle, for_two_seconds_keeps_the_jerk_within_the_limit_and_the_energ
 INSTANTIATE_TEST_SUITE_P(Modes, EveryCycle,
                          ::testing::Combine(::testing::Values(drives::StreamMode::kCsp, drives::StreamMode::kCsv),
                                             ::testing::Bool()),
-                         [](const auto& info) {
-                           return std::string(std::get<0>(info.param) == drives::StreamMode::kCsp ? "csp" : "csv") +
-                                  (std::get<1>(info.param) ? "_with_mean" : "_samples");
+                         [](const auto& param_info) {
+                           return std::string(std::get<0>(param_info.param) == drives::StreamMode::kCsp ? "csp"
+                                                                                                        : "csv") +
+                                  (std::get<1>(param_info.param) ? "_with_mean" : "_samples");
                          });
 
 TEST_F(Retarget, one_that_cannot_reach_its_target_in_time_is_refused_and_the_running_move_goes_on) {
@@ -210,6 +212,114 @@ TEST_F(Retarget, of_an_axis_at_rest_is_a_move_from_rest_and_a_stopping_axis_is_n
   ASSERT_TRUE(run_until([&] { return finished(b, 0) != nullptr; }, 2s));
   EXPECT_EQ(finished(b, 0)->result, MoveResult::kStopped);
 }
+
+// Velocity commands (issue 27): a 50 Hz client, then silence.
+class Jog : public Retarget {
+ protected:
+  void velocity(double v, std::uint32_t id, std::chrono::milliseconds timeout = 500ms) {
+    Command c;
+    c.type = Command::Type::kVelocity;
+    c.move_id = id;
+    c.axes = 1;
+    c.velocity_rad_s[0] = v;
+    c.timeout = timeout;
+    ASSERT_TRUE(cycle->submit(c));
+  }
+};
+
+TEST_F(Jog, follows_50_hz_velocity_commands_and_ramps_to_rest_within_the_timeout_when_they_stop) {
+  use_current_mean = true;
+  start({drives::StreamMode::kCsv}, kLimits);
+  const double before = nodes[0].drive->motor().energy().copper_j;
+  std::uint32_t id = 5000;
+  // 2 s of commands every 20 ms: 30 rad/s, then -20 rad/s from 1 s on.
+  for (int k = 0; k < 1000; ++k) {
+    if (k % 10 == 0) velocity(k < 500 ? 30.0 : -20.0, ++id);
+    step();
+    if (k == 450) {
+      EXPECT_NEAR(refs.back().v, 30.0, 1e-9) << "not at the commanded velocity after 0.9 s";
+    }
+  }
+  EXPECT_NEAR(refs.back().v, -20.0, 1e-9);
+  EXPECT_EQ(count(Event::Type::kJogStarted), 1U);
+  // Silent from here: the watchdog (500 ms after the last command, 20 ms ago) then the ramp.
+  const std::size_t silent_from = refs.size();
+  for (int k = 0; k < 1000 && cycle->status().axes[0].phase != Phase::kHolding; ++k) step();
+  ASSERT_EQ(cycle->status().axes[0].phase, Phase::kHolding);
+  const double stopped_after_s = static_cast<double>(refs.size() - silent_from) * 0.002;
+  // 20 rad/s at the jog pace (half of 4000 rad/s²) takes 10 ms, plus the jerk ramps.
+  std::printf("at rest %.3f s after the commands stopped\n", stopped_after_s);
+  EXPECT_GT(stopped_after_s, 0.45);
+  EXPECT_LT(stopped_after_s, 0.48 + 0.02 + 0.01);
+  EXPECT_LE(worst_jerk(), kLimits.jerk * (1.0 + 1e-6));
+  const Event* end = nullptr;
+  for (const Event& e : events) {
+    if (e.type == Event::Type::kMoveFinished) end = &e;
+  }
+  ASSERT_NE(end, nullptr);
+  EXPECT_EQ(end->move_id, 5001U);  // one record, under the first command's id
+  EXPECT_EQ(end->result, MoveResult::kStopped);
+  EXPECT_EQ(end->reason, Reason::kVelocityTimeout);
+  EXPECT_EQ(count(Event::Type::kMoveFinished), 1U);
+  for (int k = 0; k < 20; ++k) step();
+  const double truth = nodes[0].drive->motor().energy().copper_j - before;
+  std::printf("jog copper %.5f J measured, %.5f J true (%+.2f %%)\n", end->measurement.copper_j, truth,
+              (end->measurement.copper_j / truth - 1) * 100);
+  EXPECT_NEAR(end->measurement.copper_j, truth, 0.01 * truth);
+}
+
+TEST_F(Jog, a_retarget_replaces_a_jog_and_a_jog_replaces_a_move) {
+  start({drives::StreamMode::kCsp}, kLimits);
+  const double start_rad = cycle->status().axes[0].reference_rad;
+  velocity(150.0, 6000);
+  for (int k = 0; k < 40; ++k) step();
+  const std::uint32_t move = retarget(start_rad + 1.0, 0.5, 6001);
+  step();
+  ASSERT_NE(finished(6000, 0), nullptr);
+  EXPECT_EQ(finished(6000, 0)->result, MoveResult::kReplaced);
+  for (int k = 0; k < 30; ++k) step();
+  velocity(-10.0, 6002);  // a jog replaces the move
+  step();
+  ASSERT_NE(finished(move, 0), nullptr);
+  EXPECT_EQ(finished(move, 0)->result, MoveResult::kReplaced);
+  EXPECT_EQ(count(Event::Type::kJogStarted), 2U);
+  command(Command::Type::kStop, 1);
+  for (int k = 0; k < 200 && cycle->status().axes[0].phase != Phase::kHolding; ++k) step();
+  ASSERT_NE(finished(6002, 0), nullptr);
+  EXPECT_EQ(finished(6002, 0)->result, MoveResult::kStopped);
+  EXPECT_EQ(finished(6002, 0)->reason, Reason::kStopCommand);
+  EXPECT_LE(worst_jerk(), kLimits.jerk * (1.0 + 1e-6));
+}
+
+class JogLimit : public Retarget, public ::testing::WithParamInterface<double> {};
+
+TEST_P(JogLimit, a_jog_toward_a_position_limit_rests_before_it) {
+  const double v = GetParam();
+  customise_axis = [&](AxisSetup& a) {
+    a.position_max_rad = 10.0;
+    a.position_min_rad = -10.0;
+  };
+  start({drives::StreamMode::kCsp}, kLimits);
+  Command c;
+  c.type = Command::Type::kVelocity;
+  c.move_id = 7000;
+  c.axes = 1;
+  c.velocity_rad_s[0] = v;
+  c.timeout = 60000ms;
+  ASSERT_TRUE(cycle->submit(c));
+  step();
+  for (int k = 0; k < 3000 && cycle->status().axes[0].phase != Phase::kHolding; ++k) step();
+  ASSERT_NE(finished(7000, 0), nullptr);
+  EXPECT_EQ(finished(7000, 0)->reason, Reason::kPositionLimit);
+  double extreme = 0.0;
+  for (const Reference& r : refs) extreme = v > 0 ? std::max(extreme, r.p) : std::min(extreme, r.p);
+  std::printf("at %g rad/s: the reference went to %.4f rad (limit %s10)\n", v, extreme, v > 0 ? "+" : "-");
+  EXPECT_LE(std::abs(extreme), 10.0);
+  EXPECT_GT(std::abs(extreme), 5.0);  // not absurdly early
+  EXPECT_LE(worst_jerk(), kLimits.jerk * (1.0 + 1e-6));
+}
+
+INSTANTIATE_TEST_SUITE_P(Speeds, JogLimit, ::testing::Values(200.0, -150.0, 40.0, -5.0));
 
 }  // namespace
 }  // namespace joule::daemon

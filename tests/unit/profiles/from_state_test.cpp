@@ -183,6 +183,41 @@ TEST(FromState, random_states_end_exactly_within_every_limit) {
   EXPECT_GT(planned, n * 9 / 10);
 }
 
+// Velocity commands: the change ends exactly at the commanded velocity at rest acceleration, in
+// the duration, within every limit; no plan that also fixes where it ends (the same end position)
+// costs less; and velocity_change_duration() gives a feasible duration that a slightly shorter
+// one is not (where it is the shortest).
+TEST(FromState, velocity_changes_end_at_the_velocity_within_the_limits_with_the_least_copper) {
+  std::mt19937_64 rng(joule::testing::test_seed("FromState.velocity_changes"));
+  const int n = cases();
+  int planned = 0, at_shortest = 0;
+  for (int k = 0; k < n; ++k) {
+    Case c = random_case(rng);
+    const double v1 = uniform(rng, -1.0, 1.0) * c.limits.velocity;
+    const double accel = uniform(rng, 0.1, 1.2) * c.limits.acceleration;
+    const double T = velocity_change_duration(c.start, v1, accel, c.limits);
+    ASSERT_TRUE(std::isfinite(T) && T > 0.0) << "case " << k;
+    const FromStatePlan p = plan_velocity_change(c.start, v1, T, c.limits);
+    ASSERT_EQ(p.result, FromStateResult::kOk)
+        << "case " << k << ": v0 " << c.start.velocity << " a0 " << c.start.acceleration << " to " << v1 << " in " << T;
+    ++planned;
+    const auto segs = p.profile.segments();
+    const State end = segment_state(segs.back(), segs.back().duration_s);
+    c.target = {end.position, v1};  // the same end, with the position fixed: never cheaper
+    const std::string why = check(c, p, T);
+    ASSERT_TRUE(why.empty()) << "case " << k << ": " << why;
+    const FromStatePlan fixed = plan_from_state(c.start, c.target, T, c.limits);
+    if (fixed.result == FromStateResult::kOk && p.brake_s == 0.0) {
+      ASSERT_LE(p.profile.integral_acceleration_squared(), fixed.profile.integral_acceleration_squared() * (1.0 + 1e-7))
+          << "case " << k;
+    }
+    if (plan_velocity_change(c.start, v1, T * (1.0 - 1e-6), c.limits).result != FromStateResult::kOk) ++at_shortest;
+  }
+  std::printf("%d velocity changes planned, %d of them at the shortest feasible duration\n", planned, at_shortest);
+  EXPECT_EQ(plan_velocity_change({}, 1e9, 1.0, {10.0, 10.0, 10.0}).result, FromStateResult::kBadInput);
+  EXPECT_EQ(plan_velocity_change({}, 5.0, 0.01, {10.0, 10.0, 10.0}).result, FromStateResult::kInfeasible);
+}
+
 // Against an independent numerical optimum (grid_qp.hpp: the same problem on 1500 intervals, an
 // interior point method): the grid never below the plan, and within 3e-4 above it (3.3e-5 on
 // 3000 intervals over 16 states).

@@ -93,6 +93,11 @@ struct HomingConfig {
   std::chrono::milliseconds timeout{30000};  // jouled gives up and stops it
   bool on_start = false;
 };
+// Velocity commands (`velocity`, joulectl jog): a watchdog and how briskly a change is made.
+struct VelocityCommandConfig {
+  std::chrono::milliseconds timeout{500};  // no new command for this long: the axis ramps to rest
+  double acceleration_rad_s2 = 0.0;        // a change's pace (0: half the acceleration limit)
+};
 // Whether the method moves the axis (35 and 37 take the present position).
 constexpr bool homing_moves(int method) noexcept { return method != 35 && method != 37; }
 
@@ -114,6 +119,7 @@ struct AxisConfig {
   std::chrono::milliseconds feedback_timeout{0};
   double position_tolerance_rad = 2e-3;           // a move is complete within this of its target
   std::chrono::milliseconds settle_timeout{500};  // after T, how long the axis may take to get there
+  VelocityCommandConfig velocity_commands{};
   profiles::Kind profile = profiles::Kind::kOptimal;
   profiles::TimingMode timing = profiles::TimingMode::kOptimal;
   // How the drive's feedback describes its current, for the energy it reports.

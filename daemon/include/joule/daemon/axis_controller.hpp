@@ -19,6 +19,7 @@
 #include "joule/daemon/cycle_messages.hpp"
 #include "joule/daemon/energy_meter.hpp"
 #include "joule/drives/cyclic_drive.hpp"
+#include "joule/profiles/from_state.hpp"
 #include "joule/profiles/profile.hpp"
 
 namespace joule::daemon {
@@ -77,6 +78,14 @@ class AxisController {
                       double& start_rad) const noexcept;
   // The plan of plan_replace() takes over this cycle: a running move's record ends kReplaced.
   void replace_move(std::uint32_t move_id, const profiles::Profile& profile, double start_rad) noexcept;
+  // A velocity command (checked with not_ready(kReplace) first): the least-copper, jerk-limited
+  // change to `velocity_rad_s` from the reference state of this cycle, at the axis's jog pace,
+  // then that velocity until the next command. A jog already running goes on under its own
+  // record; a move is replaced; an axis at rest starts a jog under `move_id` (kJogStarted). No
+  // command for `timeout_cycles`: it ramps to rest and the record ends kVelocityTimeout. It
+  // brakes in time to rest inside its position limits. kInfeasible: no change within the limits.
+  Reason command_velocity(std::uint32_t move_id, double velocity_rad_s, std::uint64_t timeout_cycles) noexcept;
+  bool jogging() const noexcept { return s_.jogging; }
   // Homing: refused with kHomingRefused when not ready; else the drive homes itself.
   void start_homing(bool shutting_down) noexcept;
   // The worker switched the mode back after a homing (ok: the homing gave a reference).
@@ -163,6 +172,11 @@ class AxisController {
     Reason pending_reason = Reason::kNone;
     MoveMeasurement m{};
     double stop_acceleration = 0.0;
+    std::uint64_t profile_cycle = 0;  // the move_cycle the profile started at (a jog replans mid-record)
+    // a jog
+    bool jogging = false, jog_timed_out = false;
+    double jog_velocity = 0.0;
+    std::uint64_t jog_cycles_left = 0;
     // homing
     HomingStep homing_step = HomingStep::kDone;
     std::uint64_t homing_edge_tpdos = 0;  // the samples when bit 4 first went out high
@@ -198,6 +212,9 @@ class AxisController {
   void catch_motion() noexcept;
   void finish_move(MoveResult result, Reason reason) noexcept;
   void begin_move(std::uint32_t move_id, const profiles::Profile& profile, double start_rad) noexcept;
+  // The reference this cycle would have without a new command (position, and velocity and acceleration).
+  double upcoming_reference(profiles::MotionState& state) const noexcept;
+  void run_jog() noexcept;
   void run_homing(bool shutting_down) noexcept;
   void end_homing(MoveResult result, Reason reason) noexcept;
   double dt() const noexcept { return period_s_; }

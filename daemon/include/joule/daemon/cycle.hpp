@@ -97,6 +97,7 @@ class Cycle final : private canopen::MasterListener, private AxisPort {
   bool refuse_move(const Command& command, bool to_wait) noexcept;
   // A retarget: every axis planned from its state this cycle, then all taken over, or none.
   void replace_move(const Command& command) noexcept;
+  void command_velocity(const Command& command, std::size_t axis) noexcept;
   // Refuses a move that waits for its start_at (a stop, a fault): kMoveRefused with `reason`.
   void cancel_pending(Reason reason, AxisMask axes) noexcept;
   // Every axis steps: its RPDO queued, its trace sample taken.

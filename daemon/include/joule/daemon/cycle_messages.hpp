@@ -49,6 +49,7 @@ struct AxisSetup {
   // axis whose feedback cannot be trusted commands it; without it, Disable Voltage.
   bool quick_stop = true;
   double quick_stop_deceleration_rad_s2 = 0.0;  // 0: unknown (the rest is then judged by the samples alone)
+  double jog_acceleration_rad_s2 = 0.0;         // a velocity command's pace (0: half the acceleration limit)
   drives::EnablerConfig enabler{};
 };
 
@@ -79,23 +80,24 @@ enum class Reason : std::uint8_t {
   kFollowingError,
   kPositionLimit,
   kCurrentLimit,
-  kOtherAxis,      // another axis of the machine faulted or was lost
-  kNotEnabled,     // refused: an axis is not in Operation Enabled
-  kBusy,           // refused: an axis is moving
-  kLost,           // refused: an axis's heartbeat is lost
-  kSetpointRange,  // a setpoint did not fit the drive's integer
-  kFeedback,       // the drive's feedback failed its checks (the record's feedback_faults)
-  kBusDown,        // the CAN interface is down or bus-off: nothing can be sent
-  kOtherMaster,    // a SYNC or NMT command that jouled did not send
-  kNotHomed,       // refused: the axis must be homed first
-  kHomingError,    // the drive reported a homing error (statusword bit 13)
-  kHomingTimeout,  // the homing took longer than homing.timeout_ms
-  kOtherBus,       // a fault on another bus stopped the machine (stop_all_on_fault)
-  kFeedbackLost,   // no trusted sample for feedback_timeout_ms while jouled drove the drive
-  kTwoSources,     // two nodes answer on the drive's COB-ID
-  kPositionJump,   // the position of a drive that applies torque jumped
-  kReplaced,       // a retarget took the axis over
-  kInfeasible,     // refused: a retarget cannot reach its target in time from the state it meets
+  kOtherAxis,        // another axis of the machine faulted or was lost
+  kNotEnabled,       // refused: an axis is not in Operation Enabled
+  kBusy,             // refused: an axis is moving
+  kLost,             // refused: an axis's heartbeat is lost
+  kSetpointRange,    // a setpoint did not fit the drive's integer
+  kFeedback,         // the drive's feedback failed its checks (the record's feedback_faults)
+  kBusDown,          // the CAN interface is down or bus-off: nothing can be sent
+  kOtherMaster,      // a SYNC or NMT command that jouled did not send
+  kNotHomed,         // refused: the axis must be homed first
+  kHomingError,      // the drive reported a homing error (statusword bit 13)
+  kHomingTimeout,    // the homing took longer than homing.timeout_ms
+  kOtherBus,         // a fault on another bus stopped the machine (stop_all_on_fault)
+  kFeedbackLost,     // no trusted sample for feedback_timeout_ms while jouled drove the drive
+  kTwoSources,       // two nodes answer on the drive's COB-ID
+  kPositionJump,     // the position of a drive that applies torque jumped
+  kReplaced,         // a retarget took the axis over
+  kInfeasible,       // refused: a retarget cannot reach its target in time from the state it meets
+  kVelocityTimeout,  // no velocity command came within the timeout: the axis ramped to rest
 };
 // The faults after which the feedback cannot be trusted to steer a ramp: the drive brakes
 // itself (Quick Stop) instead of jouled's stop ramp.
@@ -120,7 +122,8 @@ struct Command {
     kShutdown,
     kConfirmPosition,
     kHome,
-    kHomeDone
+    kHomeDone,
+    kVelocity,  // velocity_rad_s per axis of `axes`, with the watchdog `timeout`
   };
   Type type = Type::kStop;
   std::uint32_t move_id = 0;
@@ -139,6 +142,10 @@ struct Command {
   double duration_s = 0.0;
   std::array<double, kMaxAxes> target_rad{};
   std::array<profiles::Limits, kMaxAxes> limits{};
+  // kVelocity: each axis changes to its velocity from its reference state (a jog: one record from
+  // its start, under move_id, until it rests); no new command within `timeout`: it ramps to rest.
+  std::array<double, kMaxAxes> velocity_rad_s{};
+  std::chrono::milliseconds timeout{500};
 };
 
 // The energies, their error bounds and the feedback intervals integrated come from EnergySums
@@ -179,6 +186,7 @@ struct Event {
     kGarbageState,     // axis, state = what one frame said, count = how many so far
     kQuickStop,        // axis, reason: jouled commanded Quick Stop
     kQuickStopRested,  // axis: the drive rests after its quick stop (Disable Operation from now on)
+    kJogStarted,       // axis, move_id: a velocity command started a jog (its record ends with kMoveFinished)
   };
   Type type = Type::kMoveFinished;
   std::uint8_t bus = 0;  // the bus whose cycle sent it (set by Machine; a Cycle knows only its own)
@@ -216,6 +224,7 @@ struct AxisStatus {
   bool homed = true;                 // false: it needs homing and has not been homed since its boot
   BusState bus = BusState::kUp;      // its bus's state
   Phase phase = Phase::kHolding;
+  bool jogging = false;       // moving under velocity commands
   std::uint32_t move_id = 0;  // while moving, settling or stopping
   double position_rad = 0.0;
   double velocity_rad_s = 0.0;

@@ -63,6 +63,18 @@ FromStatePlan plan_from_state(const MotionState& start, const Target& target, do
 double shortest_from_state(const MotionState& start, const Target& target, const Limits& limits, double from_s = 0.0,
                            double horizon_s = 3600.0) noexcept;
 
+// A velocity command's change: from `start` to the velocity v1 at acceleration 0 in
+// `duration_s`, the position free, with the least ∫α² under the limits. With one moment to make
+// up (∫α = v1 − v0) the multiplier is a constant, so α is that constant clipped to the envelope
+// (a trapezoid of acceleration with jerk-limited ramps): found by bisection, bounded, allocation
+// free. A state outside the limits is brought inside them first, as plan_from_state() does.
+FromStatePlan plan_velocity_change(const MotionState& start, double v1, double duration_s,
+                                   const Limits& limits) noexcept;
+// How long a velocity command's change takes: |Δv| at `acceleration` (at most the limit) with the
+// jerk limit's ramps, and never less than the shortest the limits allow (found to 1e-9).
+double velocity_change_duration(const MotionState& start, double v1, double acceleration,
+                                const Limits& limits) noexcept;
+
 const char* to_string(FromStateResult r) noexcept;
 
 }  // namespace joule::profiles
