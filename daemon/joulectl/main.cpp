@@ -56,7 +56,10 @@ struct Cli {
   unsigned watch_period = 200;
   // daemon only
   CLI::App *status = nullptr, *enable = nullptr, *disable = nullptr, *stop = nullptr, *reset = nullptr,
-           *confirm = nullptr, *home = nullptr, *move = nullptr, *identify = nullptr, *energy = nullptr;
+           *confirm = nullptr, *home = nullptr, *move = nullptr, *identify = nullptr, *energy = nullptr, *jog = nullptr;
+  std::string jog_axis;
+  double jog_velocity = 0.0;
+  std::optional<unsigned> jog_timeout_ms;
   std::vector<std::string> axes;
   MoveArgs m;
   std::string identify_axis, write_file;
@@ -151,6 +154,11 @@ void add_daemon_commands(Cli& x) {
   x.identify->add_option("--travel", x.travel, "rad each way from where it stands (axis side)")->capture_default_str();
   x.identify->add_flag("--apply", x.apply, "replace the axis's model in jouled when the fit is determined");
   x.identify->add_option("--write", x.write_file, "write the axis's motor: YAML fragment to this file");
+  x.jog = x.app.add_subcommand("jog", "jouled: turn AXIS at VELOCITY rad/s until the timeout (a velocity command)");
+  x.jog->add_option("axis", x.jog_axis, "the axis")->required();
+  x.jog->add_option("velocity", x.jog_velocity, "rad/s at the axis (0 ramps to rest)")->required();
+  x.jog->add_option("--timeout-ms", x.jog_timeout_ms, "ramp to rest this long after it (default: the axis's)")
+      ->check(CLI::Range(1U, 60000U));
   x.energy = x.app.add_subcommand("energy", "jouled: the last moves' predicted and measured energy");
   x.energy->add_option("--last", x.last, "how many moves");
 }
@@ -235,6 +243,11 @@ int run_daemon(Cli& x) {
     return ctl::request(x.c, {{"cmd", "watch"}, {"period_ms", x.watch_period}}, true, x.count, x.seconds);
   }
   if (x.move->parsed()) return ctl::request(x.c, move_request(x.m));
+  if (x.jog->parsed()) {
+    Json r = {{"cmd", "velocity"}, {"velocities", {{x.jog_axis, x.jog_velocity}}}};
+    if (x.jog_timeout_ms) r["timeout_ms"] = *x.jog_timeout_ms;
+    return ctl::request(x.c, r);
+  }
   if (x.nmt->parsed()) {
     const Json target = x.nmt_node == "all" ? Json("all") : Json(x.nmt_node);
     Json r = {{"cmd", "nmt"}, {"command", x.nmt_cmd}, {"node", target}};
@@ -256,7 +269,7 @@ int run_daemon(Cli& x) {
 // On the bus itself (--iface), without jouled.
 int run_direct(Cli& x) {
   namespace ctl = joule::joulectl;
-  for (auto* s : {x.status, x.enable, x.disable, x.stop, x.reset, x.move, x.energy, x.identify, x.home}) {
+  for (auto* s : {x.status, x.enable, x.disable, x.stop, x.reset, x.move, x.energy, x.identify, x.home, x.jog}) {
     if (s->parsed()) throw std::invalid_argument(s->get_name() + " is a jouled command: leave out --iface");
   }
   joule::canopen::SocketCanBus bus(x.o.iface);

@@ -26,6 +26,8 @@ constexpr unsigned kRestCycles = 3;
 constexpr unsigned kCurrentOverCycles = 5;
 // Without feedback_timeout_ms, this many SYNC periods without a trusted sample lose the feedback.
 constexpr unsigned kFeedbackTimeoutPeriods = 10;
+// The longest a velocity command's change is spread over to meet the next command.
+constexpr double kJogBlendMax_s = 0.25;
 
 bool enabled_state(drives::State s) noexcept { return s == drives::State::kOperationEnabled; }
 bool fault_state(drives::State s) noexcept {
@@ -221,11 +223,19 @@ Reason AxisController::command_velocity(std::uint32_t move_id, double velocity_r
   const double pace = s_.setup.jog_acceleration_rad_s2 > 0.0 ? s_.setup.jog_acceleration_rad_s2
                       : lim.has_acceleration()               ? 0.5 * lim.acceleration
                                                              : 0.0;
-  const double T = profiles::velocity_change_duration(state, velocity_rad_s, pace, lim);
+  double T = profiles::velocity_change_duration(state, velocity_rad_s, pace, lim);
   if (!std::isfinite(T)) return Reason::kInfeasible;
+  // Commands that come every so often (a navigation stack's 10-50 Hz) each change the velocity
+  // over the time until the next is due: the commands blend into one ramp instead of steps, and
+  // the copper of a change falls with its length (∫α² = Δv²/T for a constant α).
+  const bool jogging = s_.phase == Phase::kMoving && s_.jogging;
+  if (jogging) {
+    const double interval_s = static_cast<double>(s_.move_cycle - s_.jog_command_cycle) * dt();
+    T = std::max(T, std::min({interval_s, kJogBlendMax_s, 0.5 * static_cast<double>(timeout_cycles) * dt()}));
+  }
   const profiles::FromStatePlan p = profiles::plan_velocity_change(state, velocity_rad_s, T, lim);
   if (p.result != profiles::FromStateResult::kOk) return Reason::kInfeasible;
-  if (s_.phase == Phase::kMoving && s_.jogging) {  // the jog goes on, replanned from here
+  if (jogging) {  // the jog goes on, replanned from here
     s_.profile = p.profile;
     s_.start_rad = start;
     s_.profile_cycle = s_.move_cycle;
@@ -240,6 +250,7 @@ Reason AxisController::command_velocity(std::uint32_t move_id, double velocity_r
     emit(e);
   }
   s_.jog_velocity = velocity_rad_s;
+  s_.jog_command_cycle = s_.move_cycle;
   s_.jog_timed_out = false;
   s_.jog_cycles_left = std::max<std::uint64_t>(timeout_cycles, 1);
   return Reason::kNone;

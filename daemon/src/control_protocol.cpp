@@ -212,6 +212,24 @@ Body parse_body(const std::string& cmd, const Json& r, std::span<const std::stri
   if (cmd == "disable") return axes_command(Command::Type::kDisable);
   if (cmd == "fault-reset") return axes_command(Command::Type::kFaultReset);
   if (cmd == "confirm-position") return ConfirmPosition{axes_of(r, axes)};
+  if (cmd == "velocity") {
+    VelocityCommand v;
+    if (!r.contains("velocities") || !r["velocities"].is_object() || r["velocities"].empty())
+      throw std::invalid_argument("velocity needs \"velocities\": {\"axis\": rad/s, ...}");
+    for (auto& [name, value] : r["velocities"].items()) {
+      const auto it = std::find(axes.begin(), axes.end(), name);
+      if (it == axes.end()) throw std::invalid_argument("unknown axis '" + name + "'");
+      if (!value.is_number() || !std::isfinite(value.get<double>()))
+        throw std::invalid_argument("velocity of '" + name + "' must be a number (rad/s)");
+      v.velocities.emplace_back(static_cast<std::size_t>(it - axes.begin()), value.get<double>());
+    }
+    if (r.contains("timeout_ms")) {
+      const unsigned long ms = parse_unsigned(r["timeout_ms"], "timeout_ms", 60000);
+      if (ms == 0) throw std::invalid_argument("timeout_ms must be 1 .. 60000");
+      v.timeout = std::chrono::milliseconds{ms};
+    }
+    return v;
+  }
   if (cmd == "home") {
     // Named, never "all": a homing moves the axes by themselves to their switches.
     if (!r.contains("axes") || !r["axes"].is_array() || r["axes"].empty())
@@ -325,7 +343,8 @@ Json sdo_abort_body(std::error_code abort, bool by_server) {
 Json planned_axis(const PlannedAxis& p) {
   const profiles::Timing& t = p.plan.profile.timing();
   Json a = {{"axis", p.name},
-            {"profile", std::string(profiles::to_string(p.plan.profile.kind()))},
+            {"profile", p.timing == "velocity" ? std::string("velocity")
+                                               : std::string(profiles::to_string(p.plan.profile.kind()))},
             {"timing", p.timing},
             {"x1", t.x1},
             {"x2", t.x2},

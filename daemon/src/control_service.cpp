@@ -183,6 +183,31 @@ ControlService::Json ControlService::handle(ClientId client, const Json& id, con
   return {};
 }
 
+ControlService::Json ControlService::handle(ClientId, const Json&, const protocol::VelocityCommand& r, bool&) {
+  const Status& status = ports_.status.status();
+  Command c;
+  c.type = Command::Type::kVelocity;
+  std::chrono::milliseconds timeout{60000};
+  Json axes = Json::array();
+  for (const auto& [i, v] : r.velocities) {
+    if ((c.axes & (AxisMask{1} << i)) != 0) throw MoveRefused("axis '" + config_.axes[i].name + "' is named twice");
+    check_velocity(config_, status, i, v);
+    if (std::string why = ports_.brakes.refusal(i); !why.empty()) throw std::runtime_error(why);
+    c.axes |= AxisMask{1} << i;
+    c.velocity_rad_s[i] = v;
+    timeout = std::min(timeout, config_.axes[i].velocity_commands.timeout);
+    axes.push_back({{"axis", config_.axes[i].name},
+                    {"velocity_rad_s", v},
+                    {"jogging", status.axes[i].jogging},
+                    {"move", status.axes[i].jogging ? Json(status.axes[i].move_id) : Json()}});
+  }
+  c.timeout = r.timeout.value_or(timeout);
+  // A jog's record is opened when the cycle starts it (kJogStarted), under this id.
+  c.move_id = ports_.moves.next_id();
+  if (!ports_.cycle.submit(c)) throw std::runtime_error("the cycle's command queue is full; try again");
+  return {{"ok", true}, {"move", c.move_id}, {"timeout_ms", c.timeout.count()}, {"axes", axes}};
+}
+
 ControlService::Json ControlService::handle(ClientId client, const Json& id, const protocol::Identify& r,
                                             bool& deferred) {
   ports_.identification.request(r, client, id);
@@ -222,7 +247,7 @@ ControlService::Json ControlService::status_json() {
                     {"lost", a.lost},
                     {"position_unverified", a.position_unverified},
                     {"homed", a.homed},
-                    {"phase", std::string(to_string(a.phase))},
+                    {"phase", a.jogging ? std::string("jogging") : std::string(to_string(a.phase))},
                     {"move", a.move_id},
                     {"position_rad", a.position_rad},
                     {"velocity_rad_s", a.velocity_rad_s},

@@ -256,6 +256,7 @@ void Daemon::handle_events() {
 void Daemon::handle_event(const Event& e) {
   switch (e.type) {
     case Event::Type::kMoveFinished: tracker_->on_finished(e, plant_.machine->status()); break;
+    case Event::Type::kJogStarted: tracker_->track_jog(e.move_id, e.axis, plant_.machine->status()); break;
     case Event::Type::kMoveRefused: tracker_->on_refused(e); break;
     case Event::Type::kBooted:
       if (life_.stopping()) break;

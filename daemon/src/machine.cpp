@@ -67,7 +67,12 @@ bool Machine::submit(const Command& command) noexcept {
     if (!every_bus && (command.axes & b.mask) == 0) continue;
     Command part = command;
     part.axes = local_mask(b, command.axes);
-    for (std::size_t j = 0; j < b.axes.size(); ++j) part.profiles[j] = command.profiles[b.axes[j]];
+    for (std::size_t j = 0; j < b.axes.size(); ++j) {
+      part.profiles[j] = command.profiles[b.axes[j]];
+      part.target_rad[j] = command.target_rad[b.axes[j]];
+      part.limits[j] = command.limits[b.axes[j]];
+      part.velocity_rad_s[j] = command.velocity_rad_s[b.axes[j]];
+    }
     for (std::size_t j = b.axes.size(); j < kMaxAxes; ++j) part.profiles[j] = profiles::Profile{};
     (void)b.cycle->submit(part);  // it had room
   }

@@ -59,6 +59,26 @@ void MoveTracker::track(std::uint32_t move, PlannedMove plan, std::optional<Clie
   moves_.emplace(move, std::move(f));
 }
 
+void MoveTracker::track_jog(std::uint32_t move, std::size_t axis, const Status& status) {
+  PlannedAxis p;
+  p.index = axis;
+  p.name = config_.axes[axis].name;
+  p.node = static_cast<canopen::NodeId>(config_.axes[axis].node);
+  p.timing = "velocity";
+  p.start_rad = status.axes[axis].reference_rad;
+  p.target_rad = kNaN;  // wherever the commands take it
+  p.predicted = {kNaN, kNaN, kNaN, kNaN, 0.0};
+  auto it = moves_.find(move);
+  if (it == moves_.end()) {
+    PlannedMove plan;
+    plan.axes.push_back(std::move(p));
+    track(move, std::move(plan), std::nullopt, nullptr);
+    return;
+  }
+  it->second.plan.axes.push_back(std::move(p));
+  it->second.records.resize(it->second.plan.axes.size());
+}
+
 void MoveTracker::forget(ClientId client) {
   for (auto& [id, f] : moves_) {
     if (f.client == client) f.client.reset();

@@ -355,8 +355,25 @@ std::vector<std::string> looser_limits(const config::AxisConfig& a, const profil
   return out;
 }
 
-PlannedMove plan_move(const config::Config& c, const Status& status, const MoveRequest& r) {
-  const double max_duration_s = check_request(c, r);
+void check_velocity(const config::Config& c, const Status& status, std::size_t i, double v) {
+  const config::AxisConfig& a = c.axes[i];
+  if (status.axes[i].bus != BusState::kUp) {
+    throw MoveRefused(c.bus_of(a).interface + " is " + std::string(to_string(status.axes[i].bus)) +
+                      ": no velocity command until it returns (axis '" + a.name + "')");
+  }
+  check_ready(a, status.axes[i], true);
+  const double limit = planning_limits(a, {}).velocity;
+  if (!std::isfinite(v) || std::abs(v) > limit) {
+    throw MoveRefused(
+        "axis '" + a.name + "': velocity " + fmt(v) + " rad/s is beyond its limit " + fmt(limit) + " rad/s",
+        std::nullopt, "velocity");
+  }
+}
+
+PlannedMove plan_move(const config::Config& c, const Status& status, const MoveRequest& request) {
+  const double max_duration_s = check_request(c, request);
+  MoveRequest r = request;
+  for (const MoveTarget& t : r.targets) r.replace = r.replace || status.axes[find_axis(c, t.axis)].jogging;
   if (r.replace) {
     PlannedMove out = plan_replace(c, status, r, max_duration_s);
     std::vector<profiles::AxisMove> moves;

@@ -249,6 +249,18 @@ class Client:
         a = self.request("move", extra_wait_s=extra, accepted=on_plan, **req)
         return a.get("records", []) if wait else a
 
+    def velocity(self, velocities, timeout_ms=None):
+        """A velocity command ({axis: rad/s}): each axis changes to its velocity from where it is
+        (least copper, jerk-limited) and keeps it; with no new command within `timeout_ms` (or the
+        axis's velocity_commands.timeout_ms) it ramps to rest. Send it again, at 10-50 Hz as a
+        navigation stack does, to keep going. The jog's record ends when it rests."""
+        if not isinstance(velocities, dict) or not velocities:
+            raise ValueError("velocities: give {axis: rad/s}, at least one axis")
+        req = {"velocities": {str(k): _number(f"velocities.{k}", v) for k, v in velocities.items()}}
+        if timeout_ms is not None:
+            req["timeout_ms"] = int(_number("timeout_ms", timeout_ms, 1, 60000))
+        return self.request("velocity", **req)
+
     def stop(self, *axes):
         """Ramp the axes (all by default) to rest; a move they were in ends `stopped`."""
         return self.request("stop", **({"axes": list(axes)} if axes else {}))

@@ -279,6 +279,75 @@ TEST_F(JouledSim, a_retarget_takes_over_a_moving_two_axis_move_and_the_records_a
   EXPECT_THAT(n.value("error", ""), HasSubstr("\"replace\": true takes it over")) << n.dump();
 }
 
+// Issue 27: velocity commands through the control protocol, as a navigation stack sends them:
+// both axes at 50 Hz for 10 s (a velocity that changes each second), then silence. The axes stop
+// by themselves within the timeout plus the ramp, one record per axis ends "velocity command timed
+// out", its copper the drives' truth within 1 %; a move during a jog replaces it.
+TEST_F(JouledSim, a_50_hz_velocity_client_drives_both_axes_and_when_it_falls_silent_they_stop) {
+  lift_yaml = "    velocity_commands: {timeout_ms: 300}\n";
+  // A jerk limit, as a robot's base has: without one a change starts with a step of acceleration,
+  // whose current the drive's samples cannot follow inside a period (the record says so).
+  limits_extra = ", jerk: 100000";
+  ASSERT_NO_FATAL_FAILURE(start());
+  const double before_lift = truth(2, 1), before_turn = truth(3, 1);
+  Control events(dir + "/jouled.sock");
+  ASSERT_TRUE(events.call({{"cmd", "watch"}, {"period_ms", 60000}}).value("ok", false));
+  const auto t0 = std::chrono::steady_clock::now();
+  std::uint32_t first = 0;
+  for (int k = 0; k < 500; ++k) {
+    const double s = std::sin(0.5 * k / 50.0);
+    const Json a = control->call({{"cmd", "velocity"}, {"velocities", {{"lift", 40.0 * s}, {"turn", -25.0 * s}}}});
+    ASSERT_TRUE(a.value("ok", false)) << a.dump();
+    if (k == 0) first = a["move"].get<std::uint32_t>();
+    std::this_thread::sleep_until(t0 + std::chrono::milliseconds{20 * (k + 1)});
+  }
+  const auto silent = std::chrono::steady_clock::now();
+  std::optional<Json> done;
+  while (auto e = events.next(5s)) {
+    if (e->value("event", "") == "move" && e->value("move", 0U) == first) {
+      done = e;
+      break;
+    }
+  }
+  ASSERT_TRUE(done) << "no record of the jog";
+  const double stopped_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - silent).count();
+  ASSERT_EQ((*done)["records"].size(), 2U) << done->dump();
+  const double true_lift = truth(2, 1) - before_lift, true_turn = truth(3, 1) - before_turn;
+  for (const Json& r : (*done)["records"]) {
+    EXPECT_EQ(r["result"], "stopped") << r.dump();
+    EXPECT_EQ(r["reason"], "velocity command timed out") << r.dump();
+    EXPECT_EQ(r["profile"], "velocity") << r.dump();
+    const double t = r["axis"] == "lift" ? true_lift : true_turn;
+    std::printf("%s: jog of %.2f s, copper %.5f J measured, %.5f J true\n", r["axis"].get<std::string>().c_str(),
+                r["elapsed_s"].get<double>(), r["measured_copper_j"].get<double>(), t);
+    EXPECT_NEAR(r["measured_copper_j"].get<double>(), t, 0.01 * t) << r.dump();
+    EXPECT_GT(r["elapsed_s"].get<double>(), 9.9);
+  }
+  // The lift's timeout is 300 ms, the turn's the default 500 ms: one command takes the shorter.
+  std::printf("at rest %.3f s after the last command\n", stopped_s);
+  EXPECT_LT(stopped_s, 0.3 + 0.2 + 1.0);  // the timeout, the ramp, and a loaded machine's slack
+  const Json st = control->call({{"cmd", "status"}});
+  for (const Json& a : st["axes"]) EXPECT_EQ(a["phase"], "holding") << a.dump();
+
+  // A jog, then a plain move: the move replaces it.
+  ASSERT_TRUE(
+      control->call({{"cmd", "velocity"}, {"velocities", {{"lift", 20.0}}}, {"timeout_ms", 5000}}).value("ok", false));
+  std::this_thread::sleep_for(200ms);
+  const Json m = control->call({{"cmd", "move"}, {"targets", {{"lift", 0.0}}}, {"duration", 1.5}, {"wait", true}}, 20s);
+  ASSERT_TRUE(m.value("ok", false)) << m.dump();
+  EXPECT_EQ(m["records"][0]["timing"], "from-state");
+  // Refused with why: beyond the limit, an unknown axis, no number.
+  EXPECT_THAT(control->call({{"cmd", "velocity"}, {"velocities", {{"lift", 500.0}}}}).value("error", ""),
+              HasSubstr("beyond its limit 200 rad/s"));
+  EXPECT_THAT(control->call({{"cmd", "velocity"}, {"velocities", {{"nope", 1.0}}}}).value("error", ""),
+              HasSubstr("unknown axis 'nope'"));
+  EXPECT_THAT(control->call({{"cmd", "velocity"}, {"velocities", {{"lift", "fast"}}}}).value("error", ""),
+              HasSubstr("must be a number"));
+  EXPECT_THAT(
+      control->call({{"cmd", "velocity"}, {"velocities", {{"lift", 1.0}}}, {"timeout_ms", 0}}).value("error", ""),
+      HasSubstr("timeout_ms"));
+}
+
 // Issue 28: joulectl's tables fit an 80-to-100-column terminal (status, a move's energy, energy),
 // --wide shows every column; watch prints plain lines into a pipe, redraws in place on a terminal,
 // and fails, saying so, when jouled goes away.

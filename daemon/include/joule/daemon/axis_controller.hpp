@@ -177,6 +177,7 @@ class AxisController {
     bool jogging = false, jog_timed_out = false;
     double jog_velocity = 0.0;
     std::uint64_t jog_cycles_left = 0;
+    std::uint64_t jog_command_cycle = 0;  // the move_cycle of the last velocity command
     // homing
     HomingStep homing_step = HomingStep::kDone;
     std::uint64_t homing_edge_tpdos = 0;  // the samples when bit 4 first went out high

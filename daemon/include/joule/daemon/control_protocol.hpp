@@ -73,8 +73,16 @@ struct Identify {
   bool apply = false;       // replace the axis's model in jouled when the fit is determined
 };
 
+// Velocity commands: {axis: rad/s}, each a change from where the axis is; with no new command
+// within the timeout (the request's timeout_ms, or each axis's velocity_commands.timeout_ms) the
+// axes ramp to rest.
+struct VelocityCommand {
+  std::vector<std::pair<std::size_t, double>> velocities;  // axis index, rad/s
+  std::optional<std::chrono::milliseconds> timeout;        // 1 ms .. 60 s
+};
+
 using Body = std::variant<StatusRequest, MoveCommand, AxesCommand, ConfirmPosition, EnergyQuery, NmtRequest, SdoRequest,
-                          Watch, Unwatch, Identify, Home>;
+                          Watch, Unwatch, Identify, Home, VelocityCommand>;
 
 struct Request {
   Json id;          // echoed in every reply (null when the client sent none)

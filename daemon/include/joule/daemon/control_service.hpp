@@ -89,6 +89,7 @@ class ControlService final : public ControlHandler {
   Json handle(ClientId client, const Json& id, const protocol::Unwatch& r, bool& deferred);
   Json handle(ClientId client, const Json& id, const protocol::Identify& r, bool& deferred);
   Json handle(ClientId client, const Json& id, const protocol::Home& r, bool& deferred);
+  Json handle(ClientId client, const Json& id, const protocol::VelocityCommand& r, bool& deferred);
   Json bus_json(std::size_t bus, const Status& status) const;
   // The bus a client names (empty: the one bus, or the one that has the node); throws with the
   // choices when it is ambiguous or unknown.

@@ -67,6 +67,8 @@ class MoveTracker {
   [[nodiscard]] bool submit(const PlannedMove& plan, std::uint32_t move, std::chrono::steady_clock::time_point now);
   // A move the cycle took, and who waits for its end (nobody: the answer was the acceptance).
   void track(std::uint32_t move, PlannedMove plan, std::optional<ClientId> waiting, Json request_id);
+  // A velocity command started a jog on this axis (kJogStarted): its record, under `move`, from here.
+  void track_jog(std::uint32_t move, std::size_t axis, const Status& status);
   bool tracking(std::uint32_t move) const { return moves_.count(move) != 0; }
   // The cycle's kMoveFinished for one axis; `status` for the bus state it may name.
   void on_finished(const Event& e, const Status& status);

@@ -87,7 +87,11 @@ std::vector<std::string> looser_limits(const config::AxisConfig& axis, const pro
 // The largest motor current the model predicts for a profile.
 double predicted_peak_current_a(const profiles::Profile& profile, const profiles::Motor& motor);
 
-// Throws MoveRefused.
+// A velocity command for axis `index`: its bus up, the axis ready (at rest, moving or jogging),
+// the velocity within its limit. Throws MoveRefused.
+void check_velocity(const config::Config& config, const Status& status, std::size_t index, double velocity_rad_s);
+
+// Throws MoveRefused. A move to a jogging axis replaces the jog (as "replace" does).
 PlannedMove plan_move(const config::Config& config, const Status& status, const MoveRequest& request);
 Command move_command(const PlannedMove& move, std::uint32_t move_id);
 
