@@ -186,4 +186,38 @@ void BM_PlanFromState(benchmark::State& state) {
 }
 BENCHMARK(BM_PlanFromState)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
+// A velocity command's change (plan_velocity_change), at the duration jouled gives it
+// (velocity_change_duration at half the acceleration limit), on the same random states: what the
+// cycle runs when a command comes (the duration's own search included, Arg 1).
+void BM_PlanVelocityChange(benchmark::State& state) {
+  const bool with_duration = state.range(0) == 1;
+  struct Case {
+    jp::MotionState start;
+    double v1, T;
+    jp::Limits limits;
+  };
+  std::vector<Case> cases;
+  std::mt19937_64 rng(20261224);
+  auto uniform = [&](double lo, double hi) { return std::uniform_real_distribution<double>(lo, hi)(rng); };
+  auto log_uniform = [&](double lo, double hi) { return std::exp(uniform(std::log(lo), std::log(hi))); };
+  for (int k = 0; k < 2000; ++k) {
+    Case c;
+    c.limits = {log_uniform(0.5, 10.0), log_uniform(1.0, 50.0), log_uniform(5.0, 500.0)};
+    c.start = {uniform(-1.0, 1.0) * c.limits.velocity, uniform(-0.9, 0.9) * c.limits.acceleration};
+    c.v1 = uniform(-1.0, 1.0) * c.limits.velocity;
+    c.T = jp::velocity_change_duration(c.start, c.v1, 0.5 * c.limits.acceleration, c.limits);
+    cases.push_back(c);
+  }
+  if (with_duration) {
+    time_each(state, cases, [&](const Case& c) {
+      const double T = jp::velocity_change_duration(c.start, c.v1, 0.5 * c.limits.acceleration, c.limits);
+      return jp::plan_velocity_change(c.start, c.v1, T, c.limits);
+    });
+  } else {
+    time_each(state, cases, [&](const Case& c) { return jp::plan_velocity_change(c.start, c.v1, c.T, c.limits); });
+  }
+  state.SetLabel(with_duration ? "velocity change with its duration" : "velocity change");
+}
+BENCHMARK(BM_PlanVelocityChange)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+
 BENCHMARK_MAIN();

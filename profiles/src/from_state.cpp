@@ -510,6 +510,26 @@ void append_nodes(const Nodes& x, double v0, double t0, double p0, std::array<Se
 
 bool finite(double v) noexcept { return std::isfinite(v); }
 
+// Beyond this constant the clipped multiplier is the envelope itself.
+double velocity_change_bound(const Problem& p) noexcept {
+  return (p.lim.has_acceleration() ? p.lim.acceleration : std::abs(p.dv) / p.T * 4.0) + std::abs(p.a0) + 1.0;
+}
+
+// Whether a velocity change fits in T: the envelope's integrals bracket it (after the brake).
+bool velocity_change_fits(const MotionState& start, double v1, double T, const Limits& L) noexcept {
+  Brake b;
+  b.v = start.velocity;
+  b.a = start.acceleration;
+  brake_inside(b, L);
+  const double rest = T - b.t;
+  if (!(rest > 0.0) || (L.has_jerk() && std::abs(b.a) > L.jerk * rest)) return false;
+  const Problem p = problem_of(b.v, b.a, 0.0, v1, rest, L);
+  Nodes x;
+  const double amax = velocity_change_bound(p);
+  const double tol = 1e-12 * std::max({std::abs(p.dv), std::abs(b.v), 1e-9});
+  return evaluate(p, affine(-amax, 0.0), x).dv <= p.dv + tol && evaluate(p, affine(amax, 0.0), x).dv >= p.dv - tol;
+}
+
 }  // namespace
 
 const char* to_string(FromStateResult r) noexcept {
@@ -615,21 +635,19 @@ FromStatePlan plan_velocity_change(const MotionState& start, double v1, double d
   // The position is free: only ∫α = v1 − v0 is made up (dp is not used).
   const Problem p = problem_of(b.v, b.a, 0.0, v1, T, L);
   Nodes x;
-  // ∫α rises with the constant; its reachable range is the envelope's own.
-  auto integral = [&](double c) { return evaluate(p, affine(c, 0.0), x).dv; };
-  const double amax = (L.has_acceleration() ? L.acceleration : std::abs(p.dv) / T * 4.0) + std::abs(b.a) + 1.0;
-  const double lo_dv = integral(-amax), hi_dv = integral(amax);
+  // ∫α rises with the constant; its reachable range is the envelope's own, [∫L, ∫U].
+  const double amax = velocity_change_bound(p);
+  const auto f = [&](double c) { return evaluate(p, affine(c, 0.0), x).dv - p.dv; };
+  const double f_lo = f(-amax), f_hi = f(amax);
   const double tol = 1e-12 * std::max({std::abs(p.dv), std::abs(b.v), 1e-9});
-  if (p.dv < lo_dv - tol || p.dv > hi_dv + tol) {
+  if (f_lo > tol || f_hi < -tol) {
     out.result = FromStateResult::kInfeasible;
     return out;
   }
-  double lo = -amax, hi = amax;
-  for (int k = 0; k < 200 && hi - lo > 1e-15 * amax; ++k) {
-    const double mid = 0.5 * (lo + hi);
-    (integral(mid) < p.dv ? lo : hi) = mid;
-  }
-  evaluate(p, affine(0.5 * (lo + hi), 0.0), x);
+  const double c = f_lo >= 0.0   ? -amax
+                   : f_hi <= 0.0 ? amax
+                                 : find_root_from(f, -amax, f_lo, amax, f_hi, 1e-14 * amax, 100).x;
+  evaluate(p, affine(c, 0.0), x);
   if (L.has_velocity() && peak_speed(x, p.v0) > L.velocity * (1.0 + 1e-9)) {
     out.result = FromStateResult::kInfeasible;
     return out;
@@ -653,21 +671,20 @@ double velocity_change_duration(const MotionState& start, double v1, double acce
   if (!(a > 0.0) || !finite(v1) || !finite(start.velocity)) return std::numeric_limits<double>::quiet_NaN();
   double T = std::abs(v1 - start.velocity) / a + (limits.has_jerk() ? a / limits.jerk : 0.0);
   T = std::max(T, 1e-6);
-  const auto feasible = [&](double t) {
-    return plan_velocity_change(start, v1, t, limits).result == FromStateResult::kOk;
-  };
-  if (feasible(T)) return T;
-  // Longer until it is feasible (the acceleration to take back first, a brake phase), then the
-  // least feasible by bisection.
-  double lo = T, hi = T;
-  for (int k = 0; k < 200 && !feasible(hi); ++k) {
+  // The envelope widens with T, so feasibility is monotone in it: the pace's duration when it
+  // fits, else (an acceleration to take back first, a brake phase) the least that fits, by
+  // doubling and bisection on the envelope's integrals alone (two evaluations each).
+  const auto fits = [&](double t) { return velocity_change_fits(start, v1, t, limits); };
+  if (fits(T)) return T;
+  double lo = T, hi = 2.0 * T;
+  for (int k = 0; k < 60 && !fits(hi); ++k) {
     lo = hi;
-    hi *= 1.25;
+    hi *= 2.0;
   }
-  if (!feasible(hi)) return std::numeric_limits<double>::infinity();
-  for (int k = 0; k < 100 && hi - lo > 1e-9 * hi; ++k) {
+  if (!fits(hi)) return std::numeric_limits<double>::infinity();
+  for (int k = 0; k < 60 && hi - lo > 1e-9 * hi; ++k) {
     const double mid = 0.5 * (lo + hi);
-    (feasible(mid) ? hi : lo) = mid;
+    (fits(mid) ? hi : lo) = mid;
   }
   return hi;
 }
