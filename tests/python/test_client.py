@@ -97,6 +97,38 @@ class AgainstJouled(unittest.TestCase):
                 self.assertLess(time.monotonic(), end)
                 time.sleep(0.05)
 
+    def test_velocity_commands_jog_a_wheel_until_they_stop_coming(self):
+        with self.client() as j:
+            events = j.watch(period_ms=60000, timeout=20)
+            answer = None
+            for _ in range(25):  # 0.5 s of commands at 50 Hz
+                a = j.velocity({"left_wheel": 2.0})
+                answer = answer or a
+                time.sleep(0.02)
+            self.assertEqual(j.axes()["left_wheel"]["phase"], "jogging")
+            move = answer["move"]
+            for e in events:
+                if e.get("event") == "move" and e.get("move") == move:
+                    (r,) = e["records"]
+                    break
+            self.assertEqual((r["axis"], r["result"], r["reason"]), ("left_wheel", "stopped", "velocity command timed out"))
+            self.assertGreater(r["measured_copper_j"], 0)
+            with self.assertRaises(ValueError):
+                j.velocity({"left_wheel": float("nan")})
+            with self.assertRaises(joule.Refused):
+                j.velocity({"left_wheel": 1e6})
+
+    def test_a_retarget_takes_over_a_moving_axis(self):
+        with self.client() as j:
+            start = j.axes()["lift"]["position_rad"]
+            first = j.move({"lift": 2.0 if start < 1.0 else 0.0}, duration=6, wait=False)
+            time.sleep(1.0)
+            records = j.move({"lift": start}, duration=6, replace=True)
+            (r,) = records
+            self.assertEqual((r["result"], r["timing"]), ("completed", "from-state"))
+            old = [m for m in j.energy(last=5)["moves"] if m["move"] == first["move"]]
+            self.assertEqual(old[0]["result"], "replaced")
+
     def test_a_stop_from_another_client_ends_the_wait_with_why(self):
         with self.client() as j, self.client() as other:
             start = j.axes()["lift"]["position_rad"]
