@@ -30,9 +30,14 @@ TEST_P(EveryKind, every_kind_reaches_its_target_and_measures_its_energy_within_1
   for (const char* kind : {"parabolic", "trapezoid", "quadratic-spline", "s-curve", "as-curve", "optimal"}) {
     target = target == 0 ? 12.0 : 0.0;
     const auto before = truth();
+    // jouled's own account of the bus over the move: frames it could not send, periods it skipped.
+    auto bus_stats = [&] { return control->call({{"cmd", "status"}})["stats"]; };
+    const Json stats_before = bus_stats();
     const double syncs_before = sdo("0x2002", 0, "u32");
     const Json a = move({{"a", target}}, {{"duration", 0.3}, {"profile", kind}});
     const double syncs_after = sdo("0x2002", 0, "u32");
+    const Json stats_after = bus_stats();
+    auto grew = [&](const char* key) { return stats_after.value(key, 0.0) - stats_before.value(key, 0.0); };
     const auto after = truth();
     ASSERT_TRUE(a.value("ok", false)) << kind << ": " << a.dump();
     const Json& r = a["records"][0];
@@ -66,6 +71,11 @@ TEST_P(EveryKind, every_kind_reaches_its_target_and_measures_its_energy_within_1
         "%.5f J over %.3f s\n",
         r.value("feedback_periods", 0), syncs_after - syncs_before, r.value("elapsed_s", 0.0), sdo("0x2003", 1, "f64"),
         sdo("0x2003", 9, "f64"));
+    std::printf(
+        "  jouled meanwhile: %.0f cycles, %.0f late, %.0f periods skipped, %.0f send errors, %.0f frames not "
+        "sent, %.0f received frames dropped\n",
+        grew("cycles"), grew("late_cycles"), grew("skipped_periods"), grew("send_errors"), grew("tx_failed"),
+        grew("rx_dropped"));
     EXPECT_EQ(r["result"], "completed");
     EXPECT_NEAR(r["final_position_rad"].get<double>(), target, 2e-3) << kind;
     EXPECT_NEAR(m_copper, copper, 0.01 * copper) << kind;
