@@ -209,6 +209,19 @@ void predict(const config::Config& c, const std::vector<profiles::AxisMove>& mov
   }
 }
 
+// The request's axes, each named once, ready and its target checked.
+std::vector<PlannedAxis> named_axes(const config::Config& c, const Status& status, const MoveRequest& r) {
+  std::set<std::size_t> seen;
+  std::vector<PlannedAxis> out;
+  for (const MoveTarget& t : r.targets) {
+    const std::size_t i = find_axis(c, t.axis);
+    if (!seen.insert(i).second) throw MoveRefused("axis '" + t.axis + "' is named twice");
+    out.push_back(plan_axis(c, status, r, t, i));
+    out.back().looser_limits = looser_limits(c.axes[i], r.limits);
+  }
+  return out;
+}
+
 // A retarget's axes, each from its reference state.
 struct FromStateAxis {
   profiles::MotionState state;
@@ -300,14 +313,10 @@ PlannedMove plan_replace(const config::Config& c, const Status& status, const Mo
   }
   PlannedMove out;
   out.replace = true;
-  std::set<std::size_t> seen;
   std::vector<FromStateAxis> axes;
-  for (const MoveTarget& t : r.targets) {
-    const std::size_t i = find_axis(c, t.axis);
-    if (!seen.insert(i).second) throw MoveRefused("axis '" + t.axis + "' is named twice");
+  for (PlannedAxis& p : named_axes(c, status, r)) {
+    const std::size_t i = p.index;
     const config::AxisConfig& a = c.axes[i];
-    PlannedAxis p = plan_axis(c, status, r, t, i);
-    p.looser_limits = looser_limits(a, r.limits);
     p.timing = "from-state";
     const AxisStatus& s = status.axes[i];
     const bool moving = s.phase == Phase::kMoving;
@@ -385,14 +394,9 @@ PlannedMove plan_move(const config::Config& c, const Status& status, const MoveR
     return out;
   }
   PlannedMove out;
-  std::set<std::size_t> seen;
   std::vector<profiles::AxisMove> moves;
-  for (const MoveTarget& t : r.targets) {
-    const std::size_t i = find_axis(c, t.axis);
-    if (!seen.insert(i).second) throw MoveRefused("axis '" + t.axis + "' is named twice");
-    const config::AxisConfig& a = c.axes[i];
-    PlannedAxis p = plan_axis(c, status, r, t, i);
-    p.looser_limits = looser_limits(a, r.limits);
+  for (PlannedAxis& p : named_axes(c, status, r)) {
+    const config::AxisConfig& a = c.axes[p.index];
     moves.push_back(
         {r.kind.value_or(a.profile), p.target_rad - p.start_rad, planning_limits(a, r.limits), axis_motor(a)});
     out.axes.push_back(std::move(p));

@@ -510,6 +510,20 @@ void append_nodes(const Nodes& x, double v0, double t0, double p0, std::array<Se
 
 bool finite(double v) noexcept { return std::isfinite(v); }
 
+// The brake's segments and the nodes' as the plan's profile (kNoConvergence if they do not fit).
+void finish_plan(const Brake& b, const Nodes& x, double v0, FromStatePlan& out) noexcept {
+  std::array<Segment, kMaxSegments + 4> segs{};
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < b.n; ++i) segs[n++] = b.seg[i];
+  append_nodes(x, v0, b.t, b.p, segs, n);
+  if (n > kMaxSegments) {
+    out.result = FromStateResult::kNoConvergence;
+    return;
+  }
+  out.profile = Profile::from_segments(Kind::kOptimal, std::span<const Segment>(segs.data(), n));
+  out.result = FromStateResult::kOk;
+}
+
 // Beyond this constant the clipped multiplier is the envelope itself.
 double velocity_change_bound(const Problem& p) noexcept {
   return (p.lim.has_acceleration() ? p.lim.acceleration : std::abs(p.dv) / p.T * 4.0) + std::abs(p.a0) + 1.0;
@@ -600,16 +614,7 @@ FromStatePlan plan_from_state(const MotionState& start, const Target& target, do
     out.result = FromStateResult::kInfeasible;
     return out;
   }
-  std::array<Segment, kMaxSegments + 4> segs{};
-  std::size_t n = 0;
-  for (std::size_t i = 0; i < b.n; ++i) segs[n++] = b.seg[i];
-  append_nodes(x, p.v0, b.t, b.p, segs, n);
-  if (n > kMaxSegments) {
-    out.result = FromStateResult::kNoConvergence;
-    return out;
-  }
-  out.profile = Profile::from_segments(Kind::kOptimal, std::span<const Segment>(segs.data(), n));
-  out.result = FromStateResult::kOk;
+  finish_plan(b, x, p.v0, out);
   return out;
 }
 
@@ -652,16 +657,7 @@ FromStatePlan plan_velocity_change(const MotionState& start, double v1, double d
     out.result = FromStateResult::kInfeasible;
     return out;
   }
-  std::array<Segment, kMaxSegments + 4> segs{};
-  std::size_t n = 0;
-  for (std::size_t i = 0; i < b.n; ++i) segs[n++] = b.seg[i];
-  append_nodes(x, p.v0, b.t, b.p, segs, n);
-  if (n > kMaxSegments) {
-    out.result = FromStateResult::kNoConvergence;
-    return out;
-  }
-  out.profile = Profile::from_segments(Kind::kOptimal, std::span<const Segment>(segs.data(), n));
-  out.result = FromStateResult::kOk;
+  finish_plan(b, x, p.v0, out);
   return out;
 }
 
