@@ -50,7 +50,6 @@ EnergySums EnergyMeter::sample(std::int32_t position_increments, double current_
   EnergySums e;
   if (!std::isfinite(current_a)) return e;
   periods = std::max(1U, periods);
-  const double h = s_.period_s * periods;
   if (!have_last_) {
     have_last_ = true;
     last_position_ = position_increments;
@@ -58,6 +57,21 @@ EnergySums EnergyMeter::sample(std::int32_t position_increments, double current_
     last_step_rad_ = 0.0;
     return e;
   }
+  // Position increments wrap at 32 bits; their difference does not (unsigned arithmetic).
+  const auto steps = static_cast<std::int32_t>(static_cast<std::uint32_t>(position_increments) -
+                                               static_cast<std::uint32_t>(last_position_));
+  const double dtheta = steps * s_.radians_per_increment;
+  // The SYNC count cannot tell an answer that never came (a gap of `periods`) from answers that
+  // come a period later from now on (the first of them looks the same). While the axis moves the
+  // encoder can: a gap's interval holds as many steps as periods, a late answer's one.
+  if (periods > 1) {
+    const double previous = std::abs(last_step_rad_);
+    if (previous >= kStepsToJudge * s_.radians_per_increment) {
+      const double ratio = std::abs(dtheta) / previous, k = std::round(ratio);
+      if (k >= 1.0 && k < periods && std::abs(ratio - k) < 0.25) periods = static_cast<unsigned>(k);
+    }
+  }
+  const double h = s_.period_s * periods;
   // A mean describes one period: after a gap the samples are all there is.
   const bool have_mean = std::isfinite(mean_current_a) && periods == 1;
   // The sample was taken current_delay_s before the SYNC: continue its slope to the SYNC. With a
@@ -65,10 +79,6 @@ EnergySums EnergyMeter::sample(std::int32_t position_increments, double current_
   // the samples.
   const double slope_h = have_mean ? 2.0 * (current_a - mean_current_a) : current_a - last_raw_current_;
   const double b = current_a + slope_h * std::min(1.0, s_.current_delay_s / h);
-  // Position increments wrap at 32 bits; their difference does not (unsigned arithmetic).
-  const auto steps = static_cast<std::int32_t>(static_cast<std::uint32_t>(position_increments) -
-                                               static_cast<std::uint32_t>(last_position_));
-  const double dtheta = steps * s_.radians_per_increment;
   const double r = s_.resistance_ohm, K = s_.torque_constant_nm_a;
   const double qi = 0.5 * s_.current_resolution_a, qp = s_.radians_per_increment;
   const double mean = have_mean ? mean_current_a : 0.5 * (last_current_ + b);

@@ -111,6 +111,7 @@ class AgainstJouled(unittest.TestCase):
                 if e.get("event") == "move" and e.get("move") == move:
                     (r,) = e["records"]
                     break
+            events.close()
             self.assertEqual((r["axis"], r["result"], r["reason"]), ("left_wheel", "stopped", "velocity command timed out"))
             self.assertGreater(r["measured_copper_j"], 0)
             with self.assertRaises(ValueError):
@@ -198,7 +199,7 @@ class AgainstJouled(unittest.TestCase):
                 if e["event"] == "move" and e["move"] == plan["move"]:
                     move_event = e
                     break
-            self.assertIn("status", kinds)
+            self.assertIn("status", kinds, move_event)
             self.assertIsNotNone(move_event)
             self.assertEqual(move_event["records"][0]["result"], "completed")
 

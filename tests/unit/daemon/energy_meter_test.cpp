@@ -78,6 +78,25 @@ TEST(EnergyMeter, a_lost_sample_widens_the_interval_and_a_bad_current_is_skipped
   EXPECT_EQ(m.sample(-5000, 1.0, kNaN, 1).intervals, 0U);  // a new origin: no interval across it
 }
 
+// The SYNC count says two periods; the encoder says whether they were (an answer lost) or the
+// answer only came a period late (one period of motion).
+TEST(EnergyMeter, while_the_axis_moves_the_encoder_tells_a_late_answer_from_a_lost_one) {
+  EnergyMeter m(setup());
+  m.sample(0, 1.0, kNaN, 1);
+  m.sample(100, 1.0, kNaN, 1);  // 100 increments a period
+  const EnergySums late = m.sample(200, 1.0, kNaN, 2);
+  EXPECT_EQ(late.periods, 1U);
+  EXPECT_NEAR(late.copper_j, 2.0 * 0.002 * 1.0, 1e-15);  // r·h·i²: one period
+  const EnergySums lost = m.sample(400, 1.0, kNaN, 2);
+  EXPECT_EQ(lost.periods, 2U);
+  EXPECT_NEAR(lost.copper_j, 2.0 * 0.004 * 1.0, 1e-15);
+  // At rest the encoder cannot tell: the SYNC count stands.
+  EnergyMeter still(setup());
+  still.sample(0, 0.1, kNaN, 1);
+  still.sample(2, 0.1, kNaN, 1);
+  EXPECT_EQ(still.sample(4, 0.1, kNaN, 3).periods, 3U);
+}
+
 TEST(EnergyMeter, a_sample_taken_before_the_sync_is_moved_to_it) {
   EnergyMeterSetup s = setup();
   s.current_delay_s = 0.001;  // half a period

@@ -46,6 +46,13 @@ TEST(Watchers, the_status_is_due_at_the_shortest_period_asked_for) {
   EXPECT_TRUE(w.status_due(t + 100ms));
   EXPECT_FALSE(w.status_due(t + 299ms));  // now every 200 ms
   EXPECT_TRUE(w.status_due(t + 300ms));
+  // A watcher joining with a short period does not wait for the long one's next status.
+  w.watch(7, 1, 60000ms);
+  EXPECT_TRUE(w.status_due(t + 301ms));
+  EXPECT_FALSE(w.status_due(t + 400ms));
+  w.watch(9, 3, 50ms);
+  EXPECT_TRUE(w.status_due(t + 401ms));
+  EXPECT_TRUE(w.status_due(t + 451ms));
 }
 
 }  // namespace

@@ -56,10 +56,11 @@ class EnergyMeter {
   explicit EnergyMeter(const EnergyMeterSetup& s) noexcept : s_(s) {}
 
   // One sample, `periods` SYNC periods after the previous one (a lost TPDO makes it more than
-  // one). `mean_current_a` is the current's mean over the last period (NaN when the drive does
-  // not report it); `hidden_current_a` bounds how far the current inside the interval can leave
-  // the line between the samples (used without a mean). Returns the interval's energies (empty
-  // for the first sample after a restart).
+  // one; while the axis moves, an interval whose encoder steps show fewer periods is taken as
+  // those: a late answer the SYNC count took for a gap). `mean_current_a` is the current's mean over the last period
+  // (NaN when the drive does not report it); `hidden_current_a` bounds how far the current inside the interval can
+  // leave the line between the samples (used without a mean). Returns the interval's energies (empty for the first
+  // sample after a restart).
   EnergySums sample(std::int32_t position_increments, double current_a, double mean_current_a, unsigned periods,
                     double hidden_current_a = 0.0) noexcept;
 
@@ -71,6 +72,9 @@ class EnergyMeter {
 
   // Forget the previous sample (the drive booted again, or its position jumped).
   void restart() noexcept { have_last_ = false; }
+
+  // Below this many increments a period the encoder cannot tell a gap from a late answer.
+  static constexpr double kStepsToJudge = 8.0;
 
  private:
   EnergyMeterSetup s_{};

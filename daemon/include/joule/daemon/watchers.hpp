@@ -21,8 +21,10 @@ class Watchers {
   using Send = std::function<void(ClientId client, const std::string& line)>;
 
   explicit Watchers(Send send) : send_(std::move(send)) {}
+  // A new watcher gets a status at the next update, whatever the others' period had scheduled.
   void watch(ClientId client, Json id, std::chrono::milliseconds period) {
     watchers_[client] = {std::move(id), period};
+    next_ = Clock::time_point{};
   }
   void unwatch(ClientId client) { watchers_.erase(client); }
   // To every watcher, as an answer to its watch request.
