@@ -524,6 +524,28 @@ void finish_plan(const Brake& b, const Nodes& x, double v0, FromStatePlan& out) 
   out.result = FromStateResult::kOk;
 }
 
+// Valid input, then the brake phase bringing the state inside the limits: false for bad input
+// (out.result stays kBadInput) or for no time left after the brake to take the acceleration
+// back to zero (kInfeasible).
+bool brake_first(const MotionState& start, double v1, double duration_s, const Limits& L, Brake& b, double& rest,
+                 FromStatePlan& out) noexcept {
+  if (!finite(start.velocity) || !finite(start.acceleration) || !finite(v1) || !(duration_s > 0.0) ||
+      !finite(duration_s) || !(L.velocity > 0.0) || !(L.acceleration > 0.0) || !(L.jerk > 0.0) ||
+      std::abs(v1) > L.velocity) {
+    return false;
+  }
+  b.v = start.velocity;
+  b.a = start.acceleration;
+  brake_inside(b, L);
+  out.brake_s = b.t;
+  rest = duration_s - b.t;
+  if (!(rest > 0.0) || (L.has_jerk() && std::abs(b.a) > L.jerk * rest)) {
+    out.result = FromStateResult::kInfeasible;
+    return false;
+  }
+  return true;
+}
+
 // Beyond this constant the clipped multiplier is the envelope itself.
 double velocity_change_bound(const Problem& p) noexcept {
   return (p.lim.has_acceleration() ? p.lim.acceleration : std::abs(p.dv) / p.T * 4.0) + std::abs(p.a0) + 1.0;
@@ -532,11 +554,9 @@ double velocity_change_bound(const Problem& p) noexcept {
 // Whether a velocity change fits in T: the envelope's integrals bracket it (after the brake).
 bool velocity_change_fits(const MotionState& start, double v1, double T, const Limits& L) noexcept {
   Brake b;
-  b.v = start.velocity;
-  b.a = start.acceleration;
-  brake_inside(b, L);
-  const double rest = T - b.t;
-  if (!(rest > 0.0) || (L.has_jerk() && std::abs(b.a) > L.jerk * rest)) return false;
+  double rest = 0.0;
+  FromStatePlan unused;
+  if (!brake_first(start, v1, T, L, b, rest, unused)) return false;
   const Problem p = problem_of(b.v, b.a, 0.0, v1, rest, L);
   Nodes x;
   const double amax = velocity_change_bound(p);
@@ -560,22 +580,9 @@ FromStatePlan plan_from_state(const MotionState& start, const Target& target, do
                               const Limits& limits) noexcept {
   FromStatePlan out;
   const Limits& L = limits;
-  if (!finite(start.velocity) || !finite(start.acceleration) || !finite(target.position) || !finite(target.velocity) ||
-      !(duration_s > 0.0) || !finite(duration_s) || !(L.velocity > 0.0) || !(L.acceleration > 0.0) || !(L.jerk > 0.0) ||
-      std::abs(target.velocity) > L.velocity) {
-    return out;
-  }
   Brake b;
-  b.v = start.velocity;
-  b.a = start.acceleration;
-  brake_inside(b, L);
-  out.brake_s = b.t;
-  const double T = duration_s - b.t;
-  // What is left must return the acceleration to zero in time.
-  if (!(T > 0.0) || (L.has_jerk() && std::abs(b.a) > L.jerk * T)) {
-    out.result = FromStateResult::kInfeasible;
-    return out;
-  }
+  double T = 0.0;
+  if (!finite(target.position) || !brake_first(start, target.velocity, duration_s, L, b, T, out)) return out;
   const Problem p = problem_of(b.v, b.a, target.position - b.p, target.velocity, T, L);
   Nodes x;
   double c0 = 0.0, c1 = 0.0;
@@ -622,21 +629,9 @@ FromStatePlan plan_velocity_change(const MotionState& start, double v1, double d
                                    const Limits& limits) noexcept {
   FromStatePlan out;
   const Limits& L = limits;
-  if (!finite(start.velocity) || !finite(start.acceleration) || !finite(v1) || !(duration_s > 0.0) ||
-      !finite(duration_s) || !(L.velocity > 0.0) || !(L.acceleration > 0.0) || !(L.jerk > 0.0) ||
-      std::abs(v1) > L.velocity) {
-    return out;
-  }
   Brake b;
-  b.v = start.velocity;
-  b.a = start.acceleration;
-  brake_inside(b, L);
-  out.brake_s = b.t;
-  const double T = duration_s - b.t;
-  if (!(T > 0.0) || (L.has_jerk() && std::abs(b.a) > L.jerk * T)) {
-    out.result = FromStateResult::kInfeasible;
-    return out;
-  }
+  double T = 0.0;
+  if (!brake_first(start, v1, duration_s, L, b, T, out)) return out;
   // The position is free: only ∫α = v1 − v0 is made up (dp is not used).
   const Problem p = problem_of(b.v, b.a, 0.0, v1, T, L);
   Nodes x;
