@@ -21,21 +21,13 @@ TEST_P(EveryKind, every_kind_reaches_its_target_and_measures_its_energy_within_1
     for (unsigned sub = 1; sub <= 4; ++sub) t[sub - 1] = true_energy(2, sub);
     return t;
   };
-  // The SYNCs the drive received (0x2002) and the copper of its own last-move window (0x2003:1):
-  // printed beside the record, so a failure tells lost SYNCs from a misplaced window.
-  auto sdo = [&](const char* index, unsigned sub, const char* type) {
-    const Json a = control->call({{"cmd", "sdo-read"}, {"node", 2}, {"index", index}, {"sub", sub}, {"type", type}});
-    return a.value("ok", false) ? std::stod(a.value("value", "nan")) : std::nan("");
-  };
   for (const char* kind : {"parabolic", "trapezoid", "quadratic-spline", "s-curve", "as-curve", "optimal"}) {
     target = target == 0 ? 12.0 : 0.0;
     const auto before = truth();
     // jouled's own account of the bus over the move: frames it could not send, periods it skipped.
     auto bus_stats = [&] { return control->call({{"cmd", "status"}})["stats"]; };
     const Json stats_before = bus_stats();
-    const double syncs_before = sdo("0x2002", 0, "u32");
     const Json a = move({{"a", target}}, {{"duration", 0.3}, {"profile", kind}});
-    const double syncs_after = sdo("0x2002", 0, "u32");
     const Json stats_after = bus_stats();
     auto grew = [&](const char* key) { return stats_after.value(key, 0.0) - stats_before.value(key, 0.0); };
     const auto after = truth();
@@ -66,11 +58,7 @@ TEST_P(EveryKind, every_kind_reaches_its_target_and_measures_its_energy_within_1
         r["measured_copper_j_uncertainty"].get<double>() / copper * 100, (m_mech - mech) / copper * 100,
         (m_elec / elec - 1) * 100, (m_noregen / noregen - 1) * 100, r["predicted_copper_j"].get<double>(),
         r.value("feedback_samples", 0), r.value("feedback_faults", 0));
-    std::printf(
-        "  %d periods integrated, %.0f SYNCs at the drive, elapsed %.3f s; the drive's move window: copper "
-        "%.5f J over %.3f s\n",
-        r.value("feedback_periods", 0), syncs_after - syncs_before, r.value("elapsed_s", 0.0), sdo("0x2003", 1, "f64"),
-        sdo("0x2003", 9, "f64"));
+    std::printf("  %d periods integrated, elapsed %.3f s\n", r.value("feedback_periods", 0), r.value("elapsed_s", 0.0));
     std::printf(
         "  jouled meanwhile: %.0f cycles, %.0f late, %.0f periods skipped, %.0f send errors, %.0f frames not "
         "sent, %.0f received frames dropped\n",
