@@ -461,8 +461,7 @@ drives::CycleResult AxisController::step(const AxisTick& tick, canopen::Frame& r
   } else {
     advance_reference();
   }
-  std::rotate(s_.ref_history.rbegin(), s_.ref_history.rbegin() + 1, s_.ref_history.rend());
-  s_.ref_history[0] = s_.ref_position;
+  s_.ref_history.push(s_.ref_position);
   std::rotate(s_.acc_history.rbegin(), s_.acc_history.rbegin() + 1, s_.acc_history.rend());
   s_.acc_history[0] = s_.ref_acceleration;
   if (controllable)
@@ -587,12 +586,17 @@ void AxisController::advance_reference() noexcept {
 
 void AxisController::check_limits() noexcept {
   const drives::Feedback& f = drive_.feedback();
-  // The reference the latest feedback sample belongs to: the pipeline delay, plus the cycles since
-  // that sample came (a TPDO that missed its cycle is older than it looks).
+  // The reference the latest feedback sample belongs to: the pipeline delay, plus the SYNCs the
+  // drive still owes an answer (a late answer is older than it looks; a starved drive answers
+  // many at once) or the cycles since that sample came. Which of those references it is, the
+  // SYNC count cannot say (a lost answer counts as one owed), so the error is the distance to
+  // the span of them all; a drive that does not follow leaves it within the feedback timeout.
   const std::size_t base =
       s_.setup.mode == drives::StreamMode::kCsp ? kCspFeedbackDelayCycles : kCsvFeedbackDelayCycles;
-  const std::size_t delay = std::min<std::size_t>(base + s_.cycles_since_sample, s_.ref_history.size() - 1);
-  const double error = std::abs(s_.ref_history[delay] - f.position_rad);
+  const std::size_t owed = std::max<std::size_t>(
+      static_cast<std::size_t>(std::min<std::uint64_t>(s_.cycles_since_sample, RefHistory::kSize)),
+      drive_.unanswered_syncs());
+  const double error = s_.ref_history.distance(f.position_rad, base, base + owed);
   if (s_.phase == Phase::kHolding) {
     s_.current_over = 0;
     return;

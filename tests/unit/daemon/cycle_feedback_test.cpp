@@ -40,8 +40,12 @@ class FeedbackCases : public testing::CycleTest {
   std::unique_ptr<canopen::LoopbackBus> garbage = net.connect("garbage");
   std::size_t move_tick = 0;  // the tick a move starts in
 
-  void start_axis(drives::StreamMode mode, double following_error_rad = 5.0) {
-    customise_axis = [following_error_rad](AxisSetup& a) { a.following_error_rad = following_error_rad; };
+  void start_axis(drives::StreamMode mode, double following_error_rad = 5.0,
+                  std::chrono::milliseconds feedback_timeout = 0ms) {
+    customise_axis = [following_error_rad, feedback_timeout](AxisSetup& a) {
+      a.following_error_rad = following_error_rad;
+      a.feedback_timeout = feedback_timeout;
+    };
     profiles::Limits limits;
     limits.velocity = 200.0;
     limits.acceleration = 4000.0;
@@ -311,6 +315,28 @@ TEST_F(FeedbackCases, a_following_error_quick_stops_then_disables_operation_at_r
   EXPECT_EQ(cycle->status().axes[0].state, drives::State::kQuickStopActive);
   EXPECT_NEAR(nodes[0].drive->motor().velocity_rad_s(), 0.0, 1e-2);
   EXPECT_LE(worst_target_outside(p0, p0 + 20.0), 1e-3);
+}
+
+// A starved drive (a loaded host) answers its SYNCs late, 40 at once: until they come, its last
+// sample belongs to a reference older than the pipeline's delay. That is no following error at
+// 90 rad/s (7.2 rad of travel against 5); a drive that does not follow still is (the case above).
+TEST_F(FeedbackCases, the_late_answers_of_a_starved_drive_are_no_following_error) {
+  start_axis(drives::StreamMode::kCsp, 5.0, 200ms);  // the vcan tests' feedback timeout is longer still
+  const double p0 = position();
+  const std::uint32_t id = move_by(30.0, 0.5);
+  for (const std::size_t from : {100U, 160U}) {
+    run_until([&] { return ticks >= move_tick + from; }, 1s);
+    drives_starved = true;
+    run_until([&] { return ticks >= move_tick + from + 40; }, 1s);
+    drives_starved = false;
+  }
+  ASSERT_TRUE(run_until([&] { return finished(id, 0) != nullptr; }, 2s));
+  const Event& e = *finished(id, 0);
+  EXPECT_EQ(e.result, MoveResult::kCompleted) << to_string(e.reason);
+  EXPECT_EQ(count(Event::Type::kQuickStop), 0U);
+  EXPECT_NEAR(motor(), p0 + 30.0, 1e-3);
+  EXPECT_LE(worst_target_outside(p0, p0 + 30.0), 1e-3);
+  EXPECT_LT(e.measurement.max_following_error_rad, 0.5);
 }
 
 // Case 9: a second node answers as node 2 (a replay of one frame, each SYNC, beside the real

@@ -82,6 +82,8 @@ class CycleTest : public ::testing::Test {
   std::function<void(const canopen::Frame&)> on_drive_frame;       // every frame a drive receives
   std::function<bool(const canopen::Frame&)> drop_from_drive;      // true: a frame a drive sends never arrives
   std::function<bool(const canopen::Frame&)> drop_to_drive;        // true: a frame for the drives never arrives
+  // true: the drives are starved (a loaded host): what the master sends waits in their queues.
+  bool drives_starved = false;
   // Called each cycle after the master's step, before the drives take its frames (and sample).
   std::function<void()> before_drives;
   canopen::LoopbackNetwork net;
@@ -167,6 +169,7 @@ class CycleTest : public ::testing::Test {
     while (master_bus->receive(r, ec)) {}
   }
   void drain_drives() {
+    if (drives_starved) return;
     for (auto& n : nodes) {
       canopen::ReceivedFrame r;
       std::error_code ec;

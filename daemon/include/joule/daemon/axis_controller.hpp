@@ -9,6 +9,7 @@
 // policy across axes stops the others). Like the cycle it allocates nothing, never waits and
 // never throws once built.
 
+#include <algorithm>
 #include <array>
 #include <chrono>
 #include <climits>
@@ -125,6 +126,32 @@ class AxisController {
     std::uint8_t error_register = 0;
     std::uint32_t count = 0;
   };
+  // The reference positions of the last cycles, for the following error of a sample that may be
+  // late: a drive starved or batched answers SYNCs many periods after they went out.
+  class RefHistory {
+   public:
+    static constexpr std::size_t kSize = 64;
+    void push(double rad) noexcept {
+      head_ = (head_ + 1) % kSize;
+      v_[head_] = rad;
+    }
+    void fill(double rad) noexcept { v_.fill(rad); }
+    // How far `rad` lies outside the span of the references from `from` to `to` cycles ago.
+    double distance(double rad, std::size_t from, std::size_t to) const noexcept {
+      to = std::min(to, kSize - 1);
+      double lo = at(from), hi = lo;
+      for (std::size_t k = from + 1; k <= to; ++k) {
+        lo = std::min(lo, at(k));
+        hi = std::max(hi, at(k));
+      }
+      return rad < lo ? lo - rad : (rad > hi ? rad - hi : 0.0);
+    }
+
+   private:
+    double at(std::size_t ago) const noexcept { return v_[(head_ + kSize - ago % kSize) % kSize]; }
+    std::array<double, kSize> v_{};
+    std::size_t head_ = 0;
+  };
   // The axis's state, in the groups its parts use.
   struct State {
     AxisSetup setup;
@@ -158,7 +185,7 @@ class AxisController {
     std::uint64_t quick_stop_cycles = 0;
     // the reference (rad, rad/s, rad/s²): what the axis should do this cycle
     double ref_position = 0.0, ref_velocity = 0.0, ref_acceleration = 0.0;
-    std::array<double, 8> ref_history{};  // reference positions of the last cycles, for following error
+    RefHistory ref_history{};             // reference positions of the last cycles, for following error
     std::array<double, 4> acc_history{};  // reference accelerations of the last cycles, for the energy bound
     double setpoint = 0.0;                // what the last RPDO carried (rad, or rad/s in CSV)
     // the move
