@@ -4,6 +4,7 @@
 // jouled's start-up: the buses, another master, the boot-up of every node, the drives' setup
 // over SDO, the cycle and its SYNC, enabling.
 
+#include <sys/socket.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -19,6 +20,24 @@
 #include "joule/daemon/axis_waiters.hpp"
 
 namespace joule::daemon {
+namespace {
+// Four seconds of a 1 Mbit/s bus at full load (about 8 000 frames a second, a kilobyte each in
+// the kernel's accounting).
+constexpr int kReceiveBufferBytes = 32 << 20;
+
+// What the kernel granted the cycle's socket (it reports twice the bytes set: its bookkeeping).
+void check_receive_buffer(const canopen::Bus& bus, const std::string& interface, JouledLog& log) {
+  int granted = 0;
+  socklen_t size = sizeof granted;
+  if (bus.native_handle() < 0 || ::getsockopt(bus.native_handle(), SOL_SOCKET, SO_RCVBUF, &granted, &size) != 0) return;
+  if (granted >= kReceiveBufferBytes) return;
+  log.log(Priority::kWarning,
+          interface + ": the receive buffer is " + std::to_string(granted / 2048) + " KiB, not the " +
+              std::to_string(kReceiveBufferBytes >> 20) +
+              " MiB jouled asks for: a cycle held up for longer than the frames it holds loses samples (net.core."
+              "rmem_max; the package's /usr/lib/sysctl.d/60-joule.conf raises it: sysctl --system)");
+}
+}  // namespace
 
 Startup::Startup(const config::Config& config, JouledLog& log, Notifier& notify, Plant& plant, BusPort& nmt,
                  std::function<void()> on_machine)
@@ -52,6 +71,7 @@ void Startup::open_buses() {
     }
     link.worker_bus = open_bus(config_, plant_, b, false);
     link.rt = open_bus(config_, plant_, b, true);
+    if (!bc.simulated()) check_receive_buffer(*link.rt, bc.interface, log_);
     if (config_.log.trace_candump) link.trace = open_bus(config_, plant_, b, false);
     // The cycle's socket sees what the cycle uses: NMT, SYNC and EMCY, the four TPDOs, heartbeats
     // (and error frames), never the SDO traffic of the worker and of commissioning tools.
@@ -271,6 +291,10 @@ std::unique_ptr<canopen::Bus> open_bus(const config::Config& config, const Plant
   canopen::SocketCanOptions options;
   // The cycle never waits: a full transmit queue fails its send at once (counted), no retry pause.
   if (realtime) options.tx_retry.max_retries = 0;
+  // A cycle that was held up (a loaded host) finds every frame that came meanwhile: the kernel's
+  // default (about 200 kB, a few hundred frames) is a fraction of a second of a busy bus, and the
+  // samples it drops are gaps no drive made. Above net.core.rmem_max it needs CAP_NET_ADMIN.
+  options.receive_buffer_bytes = kReceiveBufferBytes;
   try {
     return std::make_unique<canopen::SocketCanBus>(config.buses[bus].interface, options);
   } catch (const std::system_error& e) {

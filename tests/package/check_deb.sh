@@ -31,7 +31,8 @@ status=$(dpkg --root="$root" -s joule)
 echo "$status" | grep -q '^Status: install ok installed' || fail "not installed: $status"
 echo "$status" | grep -q '/etc/joule/joule.yaml [0-9a-f]' || fail "/etc/joule/joule.yaml is not a conffile"
 for f in usr/sbin/jouled usr/bin/joulectl usr/bin/joule-profile usr/bin/joule-vdrive lib/systemd/system/jouled.service \
-  usr/lib/sysusers.d/joule.conf usr/share/bash-completion/completions/joulectl usr/share/man/man5/joule.yaml.5.gz usr/lib/python3/dist-packages/joule/__init__.py; do
+  usr/lib/sysusers.d/joule.conf usr/lib/sysctl.d/60-joule.conf usr/share/bash-completion/completions/joulectl \
+  usr/share/man/man5/joule.yaml.5.gz usr/lib/python3/dist-packages/joule/__init__.py; do
   [ -e "$root/$f" ] || fail "$f is not in the package"
 done
 # No path of the tree it was built in: the simulation module is looked for where it is installed.

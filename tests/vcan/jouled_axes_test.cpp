@@ -248,7 +248,15 @@ TEST_F(Jouled, a_base_on_vcan0_and_an_arm_on_vcan1_move_together_and_fault_apart
   std::optional<Json> end = final_reply(9, 30s);
   ASSERT_TRUE(end) << output();
   std::map<std::string, Json> by_axis;
-  for (const Json& r : (*end)["records"]) by_axis[r.value("axis", "")] = r;
+  for (const Json& r : (*end)["records"]) {
+    by_axis[r.value("axis", "")] = r;
+    std::printf("%-8s %s (%s)\n", r.value("axis", "").c_str(), r.value("result", "").c_str(),
+                r.value("reason", "").c_str());
+  }
+  const Json stats = control->call({{"cmd", "status"}})["stats"];
+  std::printf("jouled so far: %.0f cycles, %.0f late, %.0f periods skipped, %.0f received frames dropped\n",
+              stats.value("cycles", 0.0), stats.value("late_cycles", 0.0), stats.value("skipped_periods", 0.0),
+              stats.value("rx_dropped", 0.0));
   EXPECT_EQ(by_axis["shoulder"]["result"], "fault") << end->dump();
   EXPECT_EQ(by_axis["shoulder"]["reason"], "vcan1 is down") << end->dump();
   for (const char* a : {"left", "right"}) {
