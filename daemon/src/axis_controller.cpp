@@ -213,6 +213,13 @@ void AxisController::replace_move(std::uint32_t move_id, const profiles::Profile
   begin_move(move_id, profile, start_rad);
 }
 
+// The acceleration a velocity command changes at: `velocity_commands.acceleration`, else half the
+// acceleration limit. Without either it is 0 and the command is refused (no duration to change in).
+double AxisController::jog_pace() const noexcept {
+  if (s_.setup.jog_acceleration_rad_s2 > 0.0) return s_.setup.jog_acceleration_rad_s2;
+  return s_.setup.motion.has_acceleration() ? 0.5 * s_.setup.motion.acceleration : 0.0;
+}
+
 Reason AxisController::command_velocity(std::uint32_t move_id, double velocity_rad_s,
                                         std::uint64_t timeout_cycles) noexcept {
   const profiles::Limits& lim = s_.setup.motion;
@@ -220,10 +227,7 @@ Reason AxisController::command_velocity(std::uint32_t move_id, double velocity_r
     return Reason::kInfeasible;
   profiles::MotionState state{};
   const double start = upcoming_reference(state);
-  const double pace = s_.setup.jog_acceleration_rad_s2 > 0.0 ? s_.setup.jog_acceleration_rad_s2
-                      : lim.has_acceleration()               ? 0.5 * lim.acceleration
-                                                             : 0.0;
-  double T = profiles::velocity_change_duration(state, velocity_rad_s, pace, lim);
+  double T = profiles::velocity_change_duration(state, velocity_rad_s, jog_pace(), lim);
   if (!std::isfinite(T)) return Reason::kInfeasible;
   // Commands that come every so often (a navigation stack's 10-50 Hz) each change the velocity
   // over the time until the next is due: the commands blend into one ramp instead of steps, and
@@ -262,10 +266,7 @@ void AxisController::run_jog() noexcept {
   if (!s_.jog_timed_out && s_.jog_cycles_left > 0 && --s_.jog_cycles_left == 0) {
     profiles::MotionState state{};
     const double start = upcoming_reference(state);
-    const double pace = s_.setup.jog_acceleration_rad_s2 > 0.0 ? s_.setup.jog_acceleration_rad_s2
-                        : lim.has_acceleration()               ? 0.5 * lim.acceleration
-                                                               : 0.0;
-    const double T = profiles::velocity_change_duration(state, 0.0, pace, lim);
+    const double T = profiles::velocity_change_duration(state, 0.0, jog_pace(), lim);
     const profiles::FromStatePlan p =
         std::isfinite(T) ? profiles::plan_velocity_change(state, 0.0, T, lim) : profiles::FromStatePlan{};
     s_.jog_timed_out = true;

@@ -243,6 +243,7 @@ class AxisController {
   // The reference this cycle would have without a new command (position, and velocity and acceleration).
   double upcoming_reference(profiles::MotionState& state) const noexcept;
   void run_jog() noexcept;
+  double jog_pace() const noexcept;
   void run_homing(bool shutting_down) noexcept;
   void end_homing(MoveResult result, Reason reason) noexcept;
   double dt() const noexcept { return period_s_; }

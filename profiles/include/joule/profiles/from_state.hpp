@@ -66,7 +66,7 @@ double shortest_from_state(const MotionState& start, const Target& target, const
 // A velocity command's change: from `start` to the velocity v1 at acceleration 0 in
 // `duration_s`, the position free, with the least ∫α² under the limits. With one moment to make
 // up (∫α = v1 − v0) the multiplier is a constant, so α is that constant clipped to the envelope
-// (a trapezoid of acceleration with jerk-limited ramps): found by bisection, bounded, allocation
+// (a trapezoid of acceleration with jerk-limited ramps): found by Brent's method, bounded, allocation
 // free. A state outside the limits is brought inside them first, as plan_from_state() does.
 FromStatePlan plan_velocity_change(const MotionState& start, double v1, double duration_s,
                                    const Limits& limits) noexcept;
