@@ -49,7 +49,8 @@ std::pair<int, std::string> run(std::vector<std::string> args) {
 }
 
 // Reads candump lines until one contains `what`, poking the bus with `poke` after each read that
-// did not find it (never before: a reset node would also reset the drive's heartbeat time).
+// did not find it (never before: the answer may be on its way). A reset node keeps the drive's
+// --heartbeat-ms: its power-on value, as a real drive's stored 0x1017.
 std::optional<std::string> candump_until(Subprocess& candump, const std::string& what,
                                          const std::vector<std::string>& poke) {
   for (int attempt = 0; attempt < 50; ++attempt) {

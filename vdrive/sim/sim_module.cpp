@@ -6,6 +6,7 @@
 #include <pthread.h>
 #include <sched.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <memory>
@@ -23,9 +24,9 @@ class Drives final : public joule::canopen::SimulatedNodes {
  public:
   Drives(joule::canopen::LoopbackNetwork& network, std::vector<joule::vdrive::DriveEntry> entries)
       : bus_(network.connect("joule-sim")) {
-    for (const auto& e : entries) {
+    for (auto& e : entries) {
+      e.config.heartbeat_ms = static_cast<std::uint16_t>(std::min(e.heartbeat_ms, 0xFFFFU));
       drives_.push_back(std::make_unique<joule::vdrive::VirtualDrive>(*bus_, e.config));
-      drives_.back()->dictionary().set_int(joule::canopen::od::kProducerHeartbeatTime, 0, e.heartbeat_ms);
       nodes_ += (nodes_.empty() ? "" : ", ") + std::to_string(e.config.node);
     }
     const auto now = std::chrono::steady_clock::now();

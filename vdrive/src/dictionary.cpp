@@ -86,7 +86,7 @@ void VirtualDrive::add_identity() {
   od_.add(string_entry(canopen::od::kManufacturerHardwareVersion, "Manufacturer hardware version", "virtual"));
   od_.add(string_entry(canopen::od::kManufacturerSoftwareVersion, "Manufacturer software version", "joule 0.1"));
   od_.add(canopen::od::kProducerHeartbeatTime, 0, "Producer heartbeat time", DataType::kUnsigned16, Access::kReadWrite,
-          0);
+          config_.heartbeat_ms);
   od_.add(canopen::od::kIdentityObject, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly, 4);
   od_.add(canopen::od::kIdentityObject, 1, "Vendor-ID", DataType::kUnsigned32, Access::kReadOnly,
           0x4A4F554C);  // "JOUL"

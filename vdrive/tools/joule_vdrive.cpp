@@ -7,6 +7,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include <algorithm>
 #include <array>
 #include <csignal>
 #include <cstdio>
@@ -90,7 +91,8 @@ void add_options(CLI::App& app, Options& o) {
   o.node_opt = app.add_option("--node,-n", o.nodes, "node id of a drive (repeat for several)");
   app.add_option("--energy-file", o.energy_file, "where SIGUSR1 and exit write the true energy (JSON lines)");
   app.add_option("--heartbeat-ms", o.heartbeat_ms,
-                 "initial producer heartbeat time 0x1017 (0: off, as the standard's default)");
+                 "power-on producer heartbeat time 0x1017, kept by a reset node (0: off, as the standard's default)")
+      ->check(CLI::Range(0, 65535));
   add_machine_options(app, o);
   // The physics runs on the drive's own clock, as a real drive's does. --sync-stepped steps it by
   // 0x60C2 per SYNC instead: deterministic, for a master whose setpoints come late (user-mode-linux).
@@ -145,8 +147,8 @@ std::vector<std::unique_ptr<joule::vdrive::VirtualDrive>> start_drives(joule::ca
   std::vector<std::unique_ptr<joule::vdrive::VirtualDrive>> drives;
   for (auto& e : entries) {
     e.config.real_time = o.base.real_time;
+    e.config.heartbeat_ms = static_cast<std::uint16_t>(std::min(e.heartbeat_ms, 0xFFFFU));
     drives.push_back(std::make_unique<joule::vdrive::VirtualDrive>(bus, e.config));
-    drives.back()->dictionary().set_int(joule::canopen::od::kProducerHeartbeatTime, 0, e.heartbeat_ms);
   }
   const auto start = std::chrono::steady_clock::now();
   for (auto& d : drives) {

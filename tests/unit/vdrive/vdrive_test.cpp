@@ -12,6 +12,7 @@
 #include "joule/canopen/candump_log.hpp"
 #include "joule/canopen/eds.hpp"
 #include "joule/canopen/loopback_bus.hpp"
+#include "joule/canopen/nmt.hpp"
 #include "joule/drives/setup.hpp"
 #include "joule/profiles/plan.hpp"
 #include "joule/vdrive/config.hpp"
@@ -51,6 +52,23 @@ TEST(Vdrive, the_shipped_eds_is_the_dictionarys_and_the_reader_accepts_it) {
   c.current_mean_index = kCurrentMeanObject;
   EXPECT_THAT(canopen::check_mapping(eds, drives::cycle_velocity_tpdo(c).mapping, canopen::PdoDirection::kTransmit),
               ::testing::IsEmpty());
+}
+
+// --heartbeat-ms is the drive's power-on 0x1017, as a real drive's stored value: a reset node
+// (a test that boots it again because candump bound late) brings it back, not the standard's 0.
+TEST(Vdrive, its_power_on_heartbeat_time_comes_back_after_a_reset_node) {
+  canopen::LoopbackNetwork net;
+  auto bus = net.connect();
+  VirtualDriveConfig config;
+  config.heartbeat_ms = 50;
+  VirtualDrive drive(*bus, config);
+  const std::chrono::steady_clock::time_point t{};
+  drive.boot(t);
+  EXPECT_EQ(drive.dictionary().get_int(canopen::od::kProducerHeartbeatTime, 0), 50);
+  drive.dictionary().set_int(canopen::od::kProducerHeartbeatTime, 0, 1000);
+  drive.on_frame(canopen::nmt_frame(canopen::NmtCommand::kResetNode, config.node), t);
+  drive.poll(t + 10ms);
+  EXPECT_EQ(drive.dictionary().get_int(canopen::od::kProducerHeartbeatTime, 0), 50);
 }
 
 // A drive and a master on a loopback bus: frames in, the drive's answers out.

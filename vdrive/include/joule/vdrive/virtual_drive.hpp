@@ -66,6 +66,9 @@ struct VirtualDriveConfig {
   canopen::NodeId node = 2;
   std::string name = "joule-vdrive";
   std::uint32_t serial = 1;
+  // The producer heartbeat time 0x1017 at power-on and after a reset node (ms, 0: off, the
+  // standard's default): what a drive configured and stored (0x1010) comes up with.
+  std::uint16_t heartbeat_ms = 0;
   vdrive::MotorParameters motor{};
   vdrive::ServoTuning tuning{};
   double increments_per_revolution = 4096.0;  // encoder resolution (0x608F)
