@@ -10,6 +10,7 @@
 
 #include "joule/profiles/from_state.hpp"
 #include "joule/profiles/plan.hpp"
+#include "joule/profiles/waypoints.hpp"
 
 namespace jp = joule::profiles;
 
@@ -219,5 +220,36 @@ void BM_PlanVelocityChange(benchmark::State& state) {
   state.SetLabel(with_duration ? "velocity change with its duration" : "velocity change");
 }
 BENCHMARK(BM_PlanVelocityChange)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+
+// A move through waypoints (waypoints.hpp) on seeded random ones (2, 4 or 8 of them, each
+// interval 0.1-1 s, positions within ±10 rad, friction rate 0-10 /s, velocity 50 and acceleration
+// 500 limits): the times given (Arg 1 = 0), or chosen (Arg 1 = 1).
+void BM_PlanWaypoints(benchmark::State& state) {
+  const auto count = static_cast<std::size_t>(state.range(0));
+  const bool free_times = state.range(1) == 1;
+  struct Case {
+    std::vector<jp::Waypoint> w;
+    double k;
+  };
+  std::vector<Case> cases;
+  std::mt19937_64 rng(20261224);
+  auto uniform = [&](double lo, double hi) { return std::uniform_real_distribution<double>(lo, hi)(rng); };
+  for (int n = 0; n < (free_times ? 100 : 2000); ++n) {
+    Case c;
+    double at = 0.0;
+    for (std::size_t i = 0; i < count; ++i) c.w.push_back({at += uniform(0.1, 1.0), uniform(-10.0, 10.0)});
+    c.k = uniform(0.0, 10.0);
+    cases.push_back(c);
+  }
+  jp::Limits limits;
+  limits.velocity = 50.0;
+  limits.acceleration = 500.0;
+  time_each(state, cases, [&](const Case& c) {
+    return free_times ? jp::plan_waypoints_free_times(c.w, c.k, limits).result
+                      : jp::plan_waypoints(c.w, c.k, limits).result;
+  });
+  state.SetLabel(std::to_string(count) + (free_times ? " waypoints, times chosen" : " waypoints at their times"));
+}
+BENCHMARK(BM_PlanWaypoints)->ArgsProduct({{2, 4, 8}, {0, 1}})->Unit(benchmark::kMillisecond);
 
 BENCHMARK_MAIN();

@@ -139,9 +139,14 @@ Profile Profile::from_segments(Kind kind, std::span<const Segment> segments) noe
     if (!(in.duration_s > 0.0) || p.count_ == kMaxSegments) continue;
     Segment s = in;
     s.start_s = t;
-    s.rate = 0.0;
+    if (!(s.rate > 0.0)) s.rate = 0.0;
     const double scale = std::max({1.0, std::abs(prev_acc), std::abs(s.acceleration)});
     if (std::abs(s.acceleration - prev_acc) > 1e-9 * scale) steps = true;
+    if (s.rate > 0.0) {  // an arc: its jerk at the start is its own, the largest at an end
+      const detail::Arc arc = arc_of(s);
+      s.jerk = arc.at(0.0).jerk;
+      peak_j = std::max({peak_j, std::abs(s.jerk), std::abs(arc.at(s.duration_s).jerk)});
+    }
     peak_j = std::max(peak_j, std::abs(s.jerk));
     p.take_segment(s);
     const State end = eval(s, s.duration_s);

@@ -63,8 +63,10 @@ class Profile {
                             double duration_s) noexcept;
 
   // A move given as its segments in SI units, each with its start state, positions from the move's
-  // start, one after another from t = 0 (plans from any state, from_state.hpp). Before 0 it is
-  // in its start state; after T it goes on at its end velocity. At most kMaxSegments are kept.
+  // start, one after another from t = 0 (plans from any state, from_state.hpp; waypoints,
+  // waypoints.hpp). A segment with a rate is an arc to its end_acceleration (its jerk is then
+  // computed). Before 0 it is in its start state; after T it goes on at its end velocity. At most
+  // kMaxSegments are kept.
   static Profile from_segments(Kind kind, std::span<const Segment> segments) noexcept;
 
   Kind kind() const noexcept { return kind_; }

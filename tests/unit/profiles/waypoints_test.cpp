@@ -1,0 +1,247 @@
+// SPDX-License-Identifier: Apache-2.0
+// Moves through timed waypoints (waypoints.hpp): the paper's optimum for one waypoint, every
+// waypoint passed at its time with continuous velocity and acceleration, the least copper against
+// an independent grid QP (α piecewise linear on a fine grid, the waypoints as equality
+// constraints, solved as one KKT system with Eigen), refusals that name the limit, the waypoint
+// and a shortest timing that is exact, free times that beat any nearby timing, no allocation.
+#include <gtest/gtest.h>
+
+#include <Eigen/Sparse>
+#include <Eigen/SparseLU>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <random>
+#include <vector>
+
+#include "allocation_counter.hpp"
+#include "joule/profiles/waypoints.hpp"
+#include "seed.hpp"
+
+namespace joule::profiles {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// min ∫α² + k²∫ω² over α piecewise linear on `n` equal intervals of [0, T], from rest at 0 to
+// rest at the last waypoint, through each waypoint (its time on a node). Position and velocity
+// are exact for the grid function, ω² by 3-point Gauss (exact for its quartic). Independent of
+// the arcs: a plain equality-constrained QP, its KKT system solved by sparse LU.
+double grid_optimum(const std::vector<Waypoint>& w, double k, int n) {
+  const double T = w.back().at_s, h = T / n;
+  const int m = n + 1;  // nodes
+  auto P = [](int i) { return i; };
+  auto V = [m](int i) { return m + i; };
+  auto A = [m](int i) { return 2 * m + i; };
+  const int vars = 3 * m;
+  using Tr = Eigen::Triplet<double>;
+  std::vector<Tr> kkt;
+  constexpr double gx[3] = {-0.7745966692414834, 0.0, 0.7745966692414834};
+  constexpr double gw[3] = {5.0 / 9.0, 8.0 / 9.0, 5.0 / 9.0};
+  for (int i = 0; i < n; ++i) {
+    const int ai = A(i), aj = A(i + 1);
+    for (auto [r, c, x] : {std::tuple{ai, ai, 2.0}, {aj, aj, 2.0}, {ai, aj, 1.0}, {aj, ai, 1.0}})
+      kkt.emplace_back(r, c, 2.0 * h / 6.0 * x);
+    for (int q = 0; q < 3; ++q) {
+      const double tau = h * (1.0 + gx[q]) / 2.0, wt = gw[q] * h / 2.0;
+      const int idx[3] = {V(i), ai, aj};
+      const double co[3] = {1.0, tau - tau * tau / (2.0 * h), tau * tau / (2.0 * h)};
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) kkt.emplace_back(idx[r], idx[c], 2.0 * k * k * wt * co[r] * co[c]);
+    }
+  }
+  std::vector<double> rhs(static_cast<std::size_t>(vars), 0.0);
+  int row = vars;
+  auto eq = [&](std::initializer_list<std::pair<int, double>> terms, double value) {
+    for (auto [c, x] : terms) {
+      kkt.emplace_back(row, c, x);
+      kkt.emplace_back(c, row, x);
+    }
+    rhs.push_back(value);
+    ++row;
+  };
+  eq({{P(0), 1.0}}, 0.0);
+  eq({{V(0), 1.0}}, 0.0);
+  eq({{V(n), 1.0}}, 0.0);
+  for (int i = 0; i < n; ++i) {
+    eq({{V(i + 1), 1.0}, {V(i), -1.0}, {A(i), -h / 2.0}, {A(i + 1), -h / 2.0}}, 0.0);
+    eq({{P(i + 1), 1.0}, {P(i), -1.0}, {V(i), -h}, {A(i), -h * h / 3.0}, {A(i + 1), -h * h / 6.0}}, 0.0);
+  }
+  for (const Waypoint& p : w) eq({{P(static_cast<int>(std::lround(p.at_s / h))), 1.0}}, p.position_rad);
+  Eigen::SparseMatrix<double> K(row, row);
+  K.setFromTriplets(kkt.begin(), kkt.end());
+  Eigen::SparseLU<Eigen::SparseMatrix<double>> lu(K);
+  const Eigen::VectorXd x = lu.solve(Eigen::Map<const Eigen::VectorXd>(rhs.data(), row));
+  // The cost ½xᵀHx of the primal part.
+  Eigen::SparseMatrix<double> H = K.topLeftCorner(vars, vars);
+  const Eigen::VectorXd xp = x.head(vars);
+  return 0.5 * xp.dot(H * xp);
+}
+
+// Seeded random waypoints: 1-6, each interval 0.1-1 s on a grid of 1/100 s, positions within ±10 rad.
+std::vector<Waypoint> random_waypoints(std::mt19937_64& rng) {
+  std::uniform_int_distribution<int> count(1, 6), ticks(10, 100);
+  std::uniform_real_distribution<double> pos(-10.0, 10.0);
+  std::vector<Waypoint> w(static_cast<std::size_t>(count(rng)));
+  int at = 0;
+  for (Waypoint& p : w) {
+    at += ticks(rng);
+    p = {at / 100.0, pos(rng)};
+  }
+  return w;
+}
+
+TEST(Waypoints, one_waypoint_is_the_unlimited_optimum_with_and_without_friction) {
+  const std::vector<Waypoint> w{{2.0, 6.0}};
+  const WaypointPlan p = plan_waypoints(w, 0.0, Limits{});
+  ASSERT_EQ(p.result, WaypointResult::kOk);
+  EXPECT_NEAR(p.profile.m(), 12.0, 1e-12);  // the parabolic velocity: M = 12
+  EXPECT_NEAR(p.profile.at(1.0).velocity, 1.5 * 6.0 / 2.0, 1e-12);
+  for (double kappa : {0.1, 1.0, 5.0, 50.0}) {
+    const double T = 2.0, k = kappa / T;
+    const WaypointPlan f = plan_waypoints(w, k, Limits{});
+    ASSERT_EQ(f.result, WaypointResult::kOk);
+    // E = κ²/(1 − (2/κ)·tanh(κ/2)) in θ = T = 1 units (the notes), times θ²/T³.
+    const double exact = kappa * kappa / (1.0 - 2.0 / kappa * std::tanh(kappa / 2.0)) * 36.0 / 8.0;
+    EXPECT_NEAR(f.copper_integral, exact, 1e-9 * exact) << kappa;
+  }
+}
+
+TEST(Waypoints, every_waypoint_is_passed_at_its_time_with_continuous_velocity_and_acceleration) {
+  std::mt19937_64 rng(joule::testing::test_seed("Waypoints.passed"));
+  std::uniform_real_distribution<double> friction(0.0, 20.0);
+  for (int trial = 0; trial < 2000; ++trial) {
+    const std::vector<Waypoint> w = random_waypoints(rng);
+    const double k = trial % 2 == 0 ? 0.0 : friction(rng);
+    const WaypointPlan p = plan_waypoints(w, k, Limits{});
+    ASSERT_EQ(p.result, WaypointResult::kOk) << trial;
+    double scale = 1.0;
+    for (const Waypoint& q : w) scale = std::max(scale, std::abs(q.position_rad));
+    for (std::size_t i = 0; i < w.size(); ++i) {
+      const double t = w[i].at_s;
+      EXPECT_NEAR(p.profile.at(t).position, w[i].position_rad, 1e-9 * scale) << trial << " waypoint " << i;
+      if (i + 1 == w.size()) break;
+      const State before = p.profile.at(t - 1e-9), after = p.profile.at(t + 1e-9);
+      EXPECT_NEAR(before.velocity, after.velocity, 1e-5 * scale) << trial;
+      EXPECT_NEAR(before.acceleration, after.acceleration, 1e-4 * scale * (1.0 + k * k)) << trial;
+    }
+    EXPECT_NEAR(p.profile.duration(), w.back().at_s, 1e-12);
+    EXPECT_NEAR(p.profile.theta(), w.back().position_rad, 1e-9 * scale);
+    EXPECT_NEAR(p.profile.end_velocity(), 0.0, 1e-9 * scale);
+  }
+}
+
+TEST(Waypoints, the_copper_is_the_least_any_path_through_the_waypoints_has_by_a_grid_qp) {
+  std::mt19937_64 rng(joule::testing::test_seed("Waypoints.grid_qp"));
+  std::uniform_real_distribution<double> friction(0.1, 10.0);
+  for (int trial = 0; trial < 40; ++trial) {
+    const std::vector<Waypoint> w = random_waypoints(rng);
+    const double k = trial % 2 == 0 ? 0.0 : friction(rng);
+    const WaypointPlan p = plan_waypoints(w, k, Limits{});
+    ASSERT_EQ(p.result, WaypointResult::kOk);
+    const int n = static_cast<int>(std::lround(w.back().at_s * 100.0)) * 8;
+    const double grid = grid_optimum(w, k, n);
+    // Without friction the spline's α is on the grid (piecewise linear, knots on nodes): the
+    // same optimum. With friction the grid's α is only close to the arcs: above them.
+    if (k == 0.0) {
+      EXPECT_NEAR(p.copper_integral, grid, 1e-7 * grid) << trial;
+    } else {
+      EXPECT_LE(p.copper_integral, grid * (1.0 + 1e-9)) << trial << " k " << k;
+      EXPECT_GE(p.copper_integral, grid * (1.0 - 1e-3)) << trial << " k " << k;
+    }
+  }
+}
+
+TEST(Waypoints, a_limit_that_binds_is_named_with_its_waypoint_and_the_exact_shortest_timing) {
+  std::mt19937_64 rng(joule::testing::test_seed("Waypoints.limits"));
+  std::uniform_real_distribution<double> v(1.0, 40.0), a(5.0, 400.0), friction(0.0, 10.0);
+  int refused = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    std::vector<Waypoint> w = random_waypoints(rng);
+    Limits L;
+    L.velocity = v(rng);
+    L.acceleration = a(rng);
+    const double k = trial % 2 == 0 ? 0.0 : friction(rng);
+    const WaypointPlan p = plan_waypoints(w, k, L);
+    if (p.result == WaypointResult::kOk) {
+      EXPECT_LE(p.profile.peak_velocity(), L.velocity * (1 + 1e-9));
+      EXPECT_LE(p.profile.peak_acceleration(), L.acceleration * (1 + 1e-9));
+      continue;
+    }
+    ASSERT_EQ(p.result, WaypointResult::kInfeasible);
+    ++refused;
+    EXPECT_LT(p.binding_waypoint, w.size());
+    EXPECT_TRUE(p.binding_limit == WaypointLimit::kVelocity || p.binding_limit == WaypointLimit::kAcceleration);
+    ASSERT_GT(p.shortest_scale, 1.0);
+    auto stretched = [&](double s) {
+      std::vector<Waypoint> x = w;
+      for (Waypoint& q : x) q.at_s *= s;
+      return plan_waypoints(x, k, L).result;
+    };
+    EXPECT_EQ(stretched(p.shortest_scale * (1.0 + 1e-6)), WaypointResult::kOk) << trial;
+    EXPECT_EQ(stretched(p.shortest_scale * (1.0 - 1e-4)), WaypointResult::kInfeasible) << trial;
+  }
+  std::printf("%d of 400 random waypoint moves refused, each at its exact shortest timing\n", refused);
+  EXPECT_GT(refused, 50);
+  // The acceleration steps at the ends: a jerk limit never holds.
+  Limits jerk;
+  jerk.jerk = 1e6;
+  const WaypointPlan j = plan_waypoints(std::vector<Waypoint>{{1.0, 1.0}, {2.0, 0.0}}, 0.0, jerk);
+  EXPECT_EQ(j.result, WaypointResult::kInfeasible);
+  EXPECT_EQ(j.binding_limit, WaypointLimit::kJerk);
+  EXPECT_TRUE(std::isinf(j.shortest_scale));
+}
+
+TEST(Waypoints, bad_input_is_invalid) {
+  const Limits none;
+  EXPECT_EQ(plan_waypoints({}, 0.0, none).result, WaypointResult::kInvalid);
+  EXPECT_EQ(plan_waypoints(std::vector<Waypoint>{{0.0, 1.0}}, 0.0, none).result, WaypointResult::kInvalid);
+  EXPECT_EQ(plan_waypoints(std::vector<Waypoint>{{1.0, 1.0}, {1.0, 2.0}}, 0.0, none).result, WaypointResult::kInvalid);
+  EXPECT_EQ(plan_waypoints(std::vector<Waypoint>{{1.0, std::nan("")}}, 0.0, none).result, WaypointResult::kInvalid);
+  EXPECT_EQ(plan_waypoints(std::vector<Waypoint>{{kInf, 1.0}}, 0.0, none).result, WaypointResult::kInvalid);
+  EXPECT_EQ(plan_waypoints(std::vector<Waypoint>(kMaxWaypoints + 1, {1.0, 1.0}), 0.0, none).result,
+            WaypointResult::kInvalid);
+  EXPECT_EQ(plan_waypoints_free_times(std::vector<Waypoint>{{-1.0, 1.0}}, 0.0, none).result, WaypointResult::kInvalid);
+}
+
+TEST(Waypoints, free_times_cost_less_than_the_given_ones_and_than_any_nearby_timing) {
+  std::mt19937_64 rng(joule::testing::test_seed("Waypoints.free_times"));
+  std::uniform_real_distribution<double> friction(0.0, 10.0), nudge(-0.02, 0.02);
+  for (int trial = 0; trial < 100; ++trial) {
+    std::vector<Waypoint> w = random_waypoints(rng);
+    const double k = trial % 2 == 0 ? 0.0 : friction(rng);
+    const WaypointPlan fixed = plan_waypoints(w, k, Limits{});
+    const WaypointPlan free = plan_waypoints_free_times(w, k, Limits{});
+    ASSERT_EQ(free.result, WaypointResult::kOk);
+    EXPECT_LE(free.copper_integral, fixed.copper_integral * (1.0 + 1e-9)) << trial;
+    EXPECT_DOUBLE_EQ(free.times_s[w.size() - 1], w.back().at_s);
+    // Nearby timings (each interior time moved by up to 2 % of the duration) cost more.
+    for (int n = 0; n < 10 && w.size() > 1; ++n) {
+      std::vector<Waypoint> x = w;
+      for (std::size_t i = 0; i < x.size(); ++i) x[i].at_s = free.times_s[i];
+      for (std::size_t i = 0; i + 1 < x.size(); ++i) {
+        const double lo = i == 0 ? 0.0 : x[i - 1].at_s;
+        x[i].at_s = std::clamp(x[i].at_s + nudge(rng) * w.back().at_s, lo + 1e-3, x[i + 1].at_s - 1e-3);
+      }
+      const WaypointPlan near = plan_waypoints(x, k, Limits{});
+      if (near.result != WaypointResult::kOk) continue;
+      EXPECT_GE(near.copper_integral, free.copper_integral * (1.0 - 1e-6)) << trial;
+    }
+  }
+}
+
+TEST(Waypoints, planning_allocates_nothing) {
+  const std::vector<Waypoint> w{{0.5, 1.0}, {1.0, -2.0}, {1.7, 4.0}, {2.5, 0.0}};
+  Limits L;
+  L.velocity = 5.0;
+  L.acceleration = 50.0;
+  const long before = joule::testing::allocations();
+  const WaypointPlan p = plan_waypoints(w, 2.0, L);
+  const WaypointPlan f = plan_waypoints_free_times(w, 0.0, Limits{});
+  EXPECT_EQ(joule::testing::allocations() - before, 0);
+  EXPECT_NE(p.result, WaypointResult::kInvalid);
+  EXPECT_EQ(f.result, WaypointResult::kOk);
+}
+
+}  // namespace
+}  // namespace joule::profiles
