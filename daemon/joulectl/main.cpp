@@ -32,6 +32,7 @@ std::uint16_t parse_u16(const std::string& s, const char* what) {
 // What `move` takes on the command line.
 struct MoveArgs {
   std::vector<std::string> targets;
+  std::vector<std::string> through;  // [SECONDS:]AXIS=POSITION[,AXIS=POSITION...]
   std::optional<double> to, by, duration, deadline, x1, x2, r2, vmax, amax, jmax;
   std::string profile, timing;
   bool auto_duration = false, wait = false, relative = false, replace = false;
@@ -132,6 +133,9 @@ void add_move(Cli& x) {
       ->check(joule::cli::positive("rad/s^2"));
   x.move->add_option("--jmax", m.jmax, "tighten the jerk limit, rad/s^3")->check(joule::cli::positive("rad/s^3"));
   x.move->add_flag("--replace", m.replace, "retarget: take over a moving axis from where it is (optimal)");
+  x.move->add_option("--through", m.through,
+                     "a waypoint before the targets, SECONDS:AXIS=POSITION[,AXIS=POSITION...] (the targets then at "
+                     "--duration), or without SECONDS on all of them: the times chosen for the least copper");
   x.move->add_flag("--wait", m.wait, "wait for the end and print the measured energy");
 }
 
@@ -199,6 +203,43 @@ Json move_request(const MoveArgs& m) {
   }
   if (m.duration && m.auto_duration) throw std::invalid_argument("--duration and --auto exclude each other");
   r["duration"] = m.duration ? Json(*m.duration) : Json("auto");
+  if (!m.through.empty()) {
+    // The waypoints, then the targets as the last one, at the duration when the others have times.
+    Json w = Json::array();
+    bool timed = false;
+    for (const std::string& p : m.through) {
+      const auto colon = p.find(':');
+      Json point = Json::object();
+      if (colon != std::string::npos) {
+        std::size_t end = 0;
+        double at = 0;
+        try {
+          at = std::stod(p.substr(0, colon), &end);
+        } catch (const std::logic_error&) {
+          end = 0;
+        }
+        if (end == 0 || end != colon) throw std::invalid_argument("--through '" + p + "': the time is not a number");
+        point["at_s"] = at;
+        timed = true;
+      }
+      std::vector<std::string> pairs;
+      std::string rest = colon == std::string::npos ? p : p.substr(colon + 1);
+      for (std::size_t comma; (comma = rest.find(',')) != std::string::npos; rest.erase(0, comma + 1))
+        pairs.push_back(rest.substr(0, comma));
+      pairs.push_back(rest);
+      point["targets"] = targets_of(pairs);
+      w.push_back(point);
+    }
+    Json last = {{"targets", r["targets"]}};
+    if (timed) {
+      if (!m.duration) throw std::invalid_argument("--through with times needs --duration (the targets' time)");
+      last["at_s"] = *m.duration;
+      r.erase("duration");
+    }
+    w.push_back(last);
+    r.erase("targets");
+    r["waypoints"] = w;
+  }
   if (m.deadline) r["deadline"] = *m.deadline;
   if (m.replace) r["replace"] = true;
   if (!m.profile.empty()) r["profile"] = m.profile;

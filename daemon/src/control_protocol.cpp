@@ -8,6 +8,7 @@
 
 #include "joule/canopen/hex.hpp"
 #include "joule/profiles/kind.hpp"
+#include "joule/profiles/waypoints.hpp"
 
 namespace joule::daemon::protocol {
 namespace {
@@ -63,12 +64,45 @@ AxisMask axes_of(const Json& r, std::span<const std::string> names) {
 MoveCommand parse_move(const Json& r) {
   MoveCommand out;
   MoveRequest& m = out.move;
-  if (!r.contains("targets") || !r["targets"].is_object() || r["targets"].empty()) {
-    throw std::invalid_argument("move needs \"targets\": {\"axis\": position_rad, ...}");
-  }
-  for (auto& [name, v] : r["targets"].items()) {
-    if (!v.is_number()) throw std::invalid_argument("target of '" + name + "' must be a number (rad)");
-    m.targets.push_back({name, v.get<double>()});
+  auto targets_of = [](const Json& t, const std::string& where) {
+    std::vector<MoveTarget> v;
+    for (auto& [name, x] : t.items()) {
+      if (!x.is_number()) throw std::invalid_argument(where + "target of '" + name + "' must be a number (rad)");
+      v.push_back({name, x.get<double>()});
+    }
+    return v;
+  };
+  if (r.contains("waypoints")) {
+    const Json& w = r["waypoints"];
+    if (r.contains("targets"))
+      throw std::invalid_argument("a move through waypoints ends at its last waypoint: give no \"targets\"");
+    if (!w.is_array() || w.empty() || w.size() > profiles::kMaxWaypoints) {
+      throw std::invalid_argument("waypoints must be a list of 1 to " + std::to_string(profiles::kMaxWaypoints) +
+                                  " {\"at_s\": s, \"targets\": {\"axis\": rad}}");
+    }
+    for (std::size_t i = 0; i < w.size(); ++i) {
+      const std::string where = "waypoint " + std::to_string(i + 1) + ": ";
+      const Json& p = w[i];
+      if (!p.is_object() || !p.contains("targets") || !p["targets"].is_object() || p["targets"].empty())
+        throw std::invalid_argument(where + "needs \"targets\": {\"axis\": position_rad, ...}");
+      for (auto& [k, v] : p.items()) {
+        if (k != "at_s" && k != "targets")
+          throw std::invalid_argument(where + "unknown key '" + k + "' (at_s, targets)");
+      }
+      MoveRequest::Waypoint q;
+      if (p.contains("at_s")) {
+        if (!p["at_s"].is_number()) throw std::invalid_argument(where + "at_s must be seconds");
+        q.at_s = p["at_s"].get<double>();
+      }
+      q.targets = targets_of(p["targets"], where);
+      m.waypoints.push_back(std::move(q));
+    }
+    m.targets = m.waypoints.back().targets;
+  } else {
+    if (!r.contains("targets") || !r["targets"].is_object() || r["targets"].empty()) {
+      throw std::invalid_argument("move needs \"targets\": {\"axis\": position_rad, ...}");
+    }
+    m.targets = targets_of(r["targets"], "");
   }
   if (r.contains("relative") && !r["relative"].is_boolean())
     throw std::invalid_argument("relative must be true or false");

@@ -2,6 +2,7 @@
 #include "joule/daemon/planner.hpp"
 #include "joule/canopen/hex.hpp"
 #include "joule/profiles/from_state.hpp"
+#include "joule/profiles/waypoints.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -348,6 +349,99 @@ PlannedMove plan_replace(const config::Config& c, const Status& status, const Mo
   return out;
 }
 
+// A move through timed waypoints: each axis's least-copper plan through its own targets at the
+// shared times (profiles/waypoints.hpp), from rest to rest.
+PlannedMove plan_waypoint_move(const config::Config& c, const Status& status, const MoveRequest& r,
+                               double max_duration_s) {
+  if (r.replace)
+    throw MoveRefused("waypoints start from rest: not with replace (a moving axis is retargeted to one target)");
+  if (r.kind && *r.kind != profiles::Kind::kOptimal) {
+    throw MoveRefused("a move through waypoints is planned optimal (the least copper through them), not " +
+                      std::string(profiles::to_string(*r.kind)));
+  }
+  if (r.timing || r.timing_mode) throw MoveRefused("a move through waypoints takes its times from them: no timing");
+  if (r.deadline_s) throw MoveRefused("a move through waypoints takes its times from them: no deadline");
+  const bool free_times = !r.waypoints.front().at_s;
+  for (std::size_t j = 0; j < r.waypoints.size(); ++j) {
+    if (r.waypoints[j].at_s.has_value() == free_times) {
+      throw MoveRefused("waypoint " + std::to_string(j + 1) +
+                        ": give at_s on every waypoint, or on none (the times then chosen within the duration)");
+    }
+  }
+  double end_s = 0.0;
+  if (free_times) {
+    if (!r.duration_s)
+      throw MoveRefused("waypoints without times need a duration (the last one's time); auto is not built for them");
+    end_s = *r.duration_s;
+  } else {
+    end_s = *r.waypoints.back().at_s;
+    if (r.duration_s && std::abs(*r.duration_s - end_s) > 1e-9 * end_s) {
+      throw MoveRefused("duration " + fmt(*r.duration_s) + " s is not the last waypoint's time " + fmt(end_s) +
+                        " s (give either)");
+    }
+  }
+  if (!(end_s <= max_duration_s)) {
+    throw MoveRefused("the last waypoint at " + fmt(end_s) +
+                      " s is above limits.max_duration_s = " + fmt(max_duration_s) + " s");
+  }
+  PlannedMove out;
+  out.duration_s = end_s;
+  std::vector<profiles::AxisMove> moves;
+  for (PlannedAxis& p : named_axes(c, status, r)) {
+    const config::AxisConfig& a = c.axes[p.index];
+    if (free_times && !out.axes.empty())
+      throw MoveRefused("waypoint times are chosen for one axis: give at_s for a move of several");
+    p.timing = "waypoints";
+    p.limits = planning_limits(a, r.limits);
+    const profiles::Motor motor = axis_motor(a);
+    std::vector<profiles::Waypoint> w;
+    for (std::size_t j = 0; j < r.waypoints.size(); ++j) {
+      const std::string where = "waypoint " + std::to_string(j + 1);
+      const MoveRequest::Waypoint& q = r.waypoints[j];
+      if (q.targets.size() != r.targets.size())
+        throw MoveRefused(where + " names " + std::to_string(q.targets.size()) + " axes, the last " +
+                          std::to_string(r.targets.size()) + ": every waypoint names every axis of the move");
+      const auto t =
+          std::find_if(q.targets.begin(), q.targets.end(), [&](const MoveTarget& x) { return x.axis == p.name; });
+      if (t == q.targets.end()) throw MoveRefused(where + " has no target for axis '" + p.name + "'");
+      const double at = r.relative ? p.start_rad + t->value_rad : t->value_rad;
+      if (!std::isfinite(at) || at < a.limits.position_min_rad || at > a.limits.position_max_rad) {
+        throw MoveRefused("axis '" + p.name + "': " + where + " at " + fmt(at) +
+                          " rad is outside its position limits " + fmt(a.limits.position_min_rad) + " .. " +
+                          fmt(a.limits.position_max_rad) + " rad");
+      }
+      w.push_back({free_times ? (j + 1 == r.waypoints.size() ? end_s : 0.0) : *q.at_s, at - p.start_rad});
+    }
+    const double friction = motor.inertia_kg_m2 > 0.0 ? motor.viscous_nm_s_rad / motor.inertia_kg_m2 : 0.0;
+    const profiles::WaypointPlan plan = free_times ? profiles::plan_waypoints_free_times(w, friction, p.limits)
+                                                   : profiles::plan_waypoints(w, friction, p.limits);
+    if (plan.result == profiles::WaypointResult::kInvalid)
+      throw MoveRefused("the waypoints' times must increase from above 0 s, each a number");
+    if (plan.result == profiles::WaypointResult::kInfeasible) {
+      const std::size_t j = plan.binding_waypoint;
+      const std::string limit = profiles::to_string(plan.binding_limit);
+      if (plan.binding_limit == profiles::WaypointLimit::kJerk) {
+        throw MoveRefused("axis '" + p.name +
+                              "': the least-copper path through waypoints steps its acceleration at the "
+                              "start and the end, beyond its jerk limit " +
+                              fmt(p.limits.jerk) + " rad/s³",
+                          std::nullopt, limit);
+      }
+      const double shortest = end_s * plan.shortest_scale;
+      throw MoveRefused("axis '" + p.name + "': waypoint " + std::to_string(j + 1) + " (at " + fmt(plan.times_s[j]) +
+                            " s) is beyond its " + limit +
+                            " limit; the same waypoints in the same proportions fit with the last at " + fmt(shortest) +
+                            " s",
+                        shortest, limit);
+    }
+    p.plan.profile = plan.profile;
+    moves.push_back({profiles::Kind::kOptimal, p.target_rad - p.start_rad, p.limits, motor});
+    out.axes.push_back(std::move(p));
+  }
+  predict(c, moves, out);
+  return out;
+}
+
 }  // namespace
 
 std::vector<std::string> looser_limits(const config::AxisConfig& a, const profiles::Limits& t) {
@@ -381,6 +475,7 @@ void check_velocity(const config::Config& c, const Status& status, std::size_t i
 
 PlannedMove plan_move(const config::Config& c, const Status& status, const MoveRequest& request) {
   const double max_duration_s = check_request(c, request);
+  if (!request.waypoints.empty()) return plan_waypoint_move(c, status, request, max_duration_s);
   MoveRequest r = request;
   for (const MoveTarget& t : r.targets) r.replace = r.replace || status.axes[find_axis(c, t.axis)].jogging;
   if (r.replace) {

@@ -117,7 +117,8 @@ Excess excess(const Profile& p, const Limits& L) noexcept {
   for (std::size_t i = 0; i < segs.size(); ++i) {
     const Profile one = Profile::from_segments(Kind::kOptimal, segs.subspan(i, 1));
     if (L.has_velocity()) take(one.peak_velocity() / L.velocity, i, WaypointLimit::kVelocity);
-    if (L.has_acceleration()) take(std::sqrt(one.peak_acceleration() / L.acceleration), i, WaypointLimit::kAcceleration);
+    if (L.has_acceleration())
+      take(std::sqrt(one.peak_acceleration() / L.acceleration), i, WaypointLimit::kAcceleration);
     if (L.has_jerk()) take(std::cbrt(one.peak_jerk() / L.jerk), i, WaypointLimit::kJerk);
   }
   return worst;

@@ -249,6 +249,32 @@ class Client:
         a = self.request("move", extra_wait_s=extra, accepted=on_plan, **req)
         return a.get("records", []) if wait else a
 
+    def move_through(self, waypoints, duration=None, relative=False, limits=None, wait=True, on_plan=None):
+        """Move through waypoints: [(at_s, {axis: rad}), ...], the last one the end, every axis of the
+        move in each (at_s None on all of them, and a `duration`: the times chosen for the least
+        copper, one axis). Each axis passes each waypoint at its time with the velocity that costs
+        least, from rest to rest; the records are one per axis, `timing` "waypoints"."""
+        if not isinstance(waypoints, (list, tuple)) or not waypoints:
+            raise ValueError("waypoints: give [(at_s, {axis: rad}), ...], at least one")
+        points = []
+        for i, w in enumerate(waypoints):
+            if not isinstance(w, (list, tuple)) or len(w) != 2 or not isinstance(w[1], dict) or not w[1]:
+                raise ValueError(f"waypoint {i + 1}: give (at_s, {{axis: rad}})")
+            p = {"targets": {str(k): _number(f"waypoint {i + 1}.{k}", v) for k, v in w[1].items()}}
+            if w[0] is not None:
+                p["at_s"] = _number(f"waypoint {i + 1}.at_s", w[0], positive=True)
+            points.append(p)
+        req = {"waypoints": points, "wait": bool(wait)}
+        if relative:
+            req["relative"] = True
+        if duration is not None:
+            req["duration"] = _number("duration", duration, positive=True)
+        if limits is not None:
+            req["limits"] = {str(k): _number(f"limits.{k}", v, positive=True) for k, v in limits.items()}
+        extra = max([p.get("at_s", 0.0) for p in points] + [duration or 0.0])
+        a = self.request("move", extra_wait_s=extra, accepted=on_plan, **req)
+        return a.get("records", []) if wait else a
+
     def velocity(self, velocities, timeout_ms=None):
         """A velocity command ({axis: rad/s}): each axis changes to its velocity from where it is
         (least copper, jerk-limited) and keeps it; with no new command within `timeout_ms` (or the

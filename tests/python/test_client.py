@@ -130,6 +130,19 @@ class AgainstJouled(unittest.TestCase):
             old = [m for m in j.energy(last=5)["moves"] if m["move"] == first["move"]]
             self.assertEqual(old[0]["result"], "replaced")
 
+    def test_waypoints_go_out_as_the_protocol_says_and_a_jerk_limit_refuses_them(self):
+        # The example robot's axes have jerk limits, and a least-copper path through waypoints steps
+        # its acceleration at both ends: refused, naming the limit (the move itself is run on the
+        # simulated bus by jouled_sim_tests, on axes without one).
+        with self.client() as j:
+            with self.assertRaises(joule.Refused) as refused:
+                j.move_through([(0.8, {"lift": 1.0}), (2.0, {"lift": 0.5})])
+            self.assertIn("beyond its jerk limit", str(refused.exception))
+            with self.assertRaises(ValueError):
+                j.move_through([(0.8, {"lift": float("nan")})])
+            with self.assertRaises(ValueError):
+                j.move_through([])
+
     def test_a_stop_from_another_client_ends_the_wait_with_why(self):
         with self.client() as j, self.client() as other:
             start = j.axes()["lift"]["position_rad"]

@@ -279,6 +279,93 @@ TEST_F(JouledSim, a_retarget_takes_over_a_moving_two_axis_move_and_the_records_a
   EXPECT_THAT(n.value("error", ""), HasSubstr("\"replace\": true takes it over")) << n.dump();
 }
 
+// Issue 27: a move through timed waypoints, both axes, as a motion planner sends a joint
+// trajectory: one record per axis ("timing": "waypoints") that completes at the last waypoint,
+// its copper the drives' truth within 1 % and the prediction's within 2 %; one axis at free times
+// costs no more; a waypoint beyond a limit is refused naming it, the limit and the shortest end.
+TEST_F(JouledSim, a_move_through_timed_waypoints_passes_them_and_measures_its_copper) {
+  ASSERT_NO_FATAL_FAILURE(start());
+  const Json waypoints = Json::array({Json{{"at_s", 0.4}, {"targets", {{"lift", 5.0}, {"turn", -3.0}}}},
+                                      Json{{"at_s", 0.9}, {"targets", {{"lift", 2.0}, {"turn", 4.0}}}},
+                                      Json{{"at_s", 1.5}, {"targets", {{"lift", 8.0}, {"turn", 0.0}}}}});
+  const double before_lift = truth(2, 1), before_turn = truth(3, 1);
+  const Json m = control->call({{"cmd", "move"}, {"waypoints", waypoints}, {"wait", true}}, 20s);
+  ASSERT_TRUE(m.value("ok", false)) << m.dump();
+  const double true_lift = truth(2, 1) - before_lift, true_turn = truth(3, 1) - before_turn;
+  ASSERT_EQ(m["records"].size(), 2U);
+  for (const Json& r : m["records"]) {
+    const bool lift = r["axis"] == "lift";
+    EXPECT_EQ(r["result"], "completed") << r.dump();
+    EXPECT_EQ(r["timing"], "waypoints") << r.dump();
+    EXPECT_NEAR(r["duration_s"].get<double>(), 1.5, 1e-9) << r.dump();
+    EXPECT_NEAR(r["final_position_rad"].get<double>(), lift ? 8.0 : 0.0, 2e-3) << r.dump();
+    const double measured = r["measured_copper_j"].get<double>(), predicted = r["predicted_copper_j"].get<double>();
+    const double truth_j = lift ? true_lift : true_turn;
+    std::printf("%s through 3 waypoints: %.5f J measured, %.5f J true, %.5f J predicted\n",
+                r["axis"].get<std::string>().c_str(), measured, truth_j, predicted);
+    EXPECT_NEAR(measured, truth_j, 0.01 * truth_j) << r.dump();
+    EXPECT_NEAR(predicted, truth_j, 0.02 * truth_j) << r.dump();
+  }
+  // One axis, the times left to jouled: no more copper than at the times given.
+  const Json back = control->call(
+      {{"cmd", "move"}, {"targets", {{"lift", 0.0}, {"turn", 0.0}}}, {"duration", 1.0}, {"wait", true}}, 20s);
+  ASSERT_TRUE(back.value("ok", false)) << back.dump();
+  const Json timed = Json::array(
+      {Json{{"at_s", 0.3}, {"targets", {{"lift", 6.0}}}}, Json{{"at_s", 1.2}, {"targets", {{"lift", 0.0}}}}});
+  const Json free = Json::array({Json{{"targets", {{"lift", 6.0}}}}, Json{{"targets", {{"lift", 0.0}}}}});
+  const Json t = control->call({{"cmd", "move"}, {"waypoints", timed}, {"wait", true}}, 20s);
+  const Json f = control->call({{"cmd", "move"}, {"waypoints", free}, {"duration", 1.2}, {"wait", true}}, 20s);
+  ASSERT_TRUE(t.value("ok", false)) << t.dump();
+  ASSERT_TRUE(f.value("ok", false)) << f.dump();
+  EXPECT_LT(f["records"][0]["predicted_copper_j"].get<double>(), t["records"][0]["predicted_copper_j"].get<double>());
+  // Refusals: a waypoint beyond the velocity limit (200 rad/s), free times for two axes, a
+  // waypoint without every axis, times that do not increase.
+  const Json fast = control->call({{"cmd", "move"},
+                                   {"waypoints", Json::array({Json{{"at_s", 0.05}, {"targets", {{"lift", 40.0}}}},
+                                                              Json{{"at_s", 0.5}, {"targets", {{"lift", 0.0}}}}})}});
+  EXPECT_THAT(fast.value("error", ""), HasSubstr("waypoint 1 (at 0.05 s) is beyond its velocity limit")) << fast.dump();
+  EXPECT_EQ(fast.value("binding_limit", ""), "velocity") << fast.dump();
+  ASSERT_TRUE(fast.contains("minimum_duration_s")) << fast.dump();
+  const Json stretched = control->call(
+      {{"cmd", "move"},
+       {"waypoints",
+        Json::array({Json{{"at_s", 0.05 * fast["minimum_duration_s"].get<double>() / 0.5 * 1.001},
+                          {"targets", {{"lift", 40.0}}}},
+                     Json{{"at_s", fast["minimum_duration_s"].get<double>() * 1.001}, {"targets", {{"lift", 0.0}}}}})},
+       {"wait", true}},
+      20s);
+  EXPECT_TRUE(stretched.value("ok", false)) << stretched.dump();
+  const Json two_free = control->call({{"cmd", "move"},
+                                       {"waypoints", Json::array({Json{{"targets", {{"lift", 1.0}, {"turn", 1.0}}}}})},
+                                       {"duration", 1.0}});
+  EXPECT_THAT(two_free.value("error", ""), HasSubstr("give at_s for a move of several")) << two_free.dump();
+  const Json missing =
+      control->call({{"cmd", "move"},
+                     {"waypoints", Json::array({Json{{"at_s", 0.5}, {"targets", {{"lift", 1.0}}}},
+                                                Json{{"at_s", 1.0}, {"targets", {{"lift", 0.0}, {"turn", 1.0}}}}})}});
+  EXPECT_THAT(missing.value("error", ""), HasSubstr("every waypoint names every axis")) << missing.dump();
+  const Json backwards =
+      control->call({{"cmd", "move"},
+                     {"waypoints", Json::array({Json{{"at_s", 1.0}, {"targets", {{"lift", 1.0}}}},
+                                                Json{{"at_s", 0.5}, {"targets", {{"lift", 0.0}}}}})}});
+  EXPECT_THAT(backwards.value("error", ""), HasSubstr("must increase")) << backwards.dump();
+  const Json both =
+      control->call({{"cmd", "move"}, {"targets", {{"lift", 1.0}}}, {"waypoints", free}, {"duration", 1.0}});
+  EXPECT_THAT(both.value("error", ""), HasSubstr("give no \"targets\"")) << both.dump();
+  // joulectl: the targets the end, --through the waypoints before them.
+  Subprocess ctl({"sh", "-c",
+                  std::string(JOULECTL_EXE) + " --socket " + dir +
+                      "/jouled.sock move lift=0 turn=1 --through 0.3:lift=2,turn=-1 --duration 0.8 --wait 2>&1; "
+                      "echo rc=$?"});
+  std::string out;
+  for (int i = 0; i < 40 && out.find("rc=") == std::string::npos; ++i) {
+    if (const auto line = ctl.read_line(std::chrono::milliseconds{500})) out += *line + "\n";
+  }
+  EXPECT_THAT(out, HasSubstr("rc=0")) << out;
+  const Json last = control->call({{"cmd", "energy"}, {"last", 2}});
+  for (const Json& r : last["moves"]) EXPECT_EQ(r.value("timing", ""), "waypoints") << r.dump();
+}
+
 // Issue 27: velocity commands through the control protocol, as a navigation stack sends them:
 // both axes at 50 Hz for 10 s (a velocity that changes each second), then silence. The axes stop
 // by themselves within the timeout plus the ramp, one record per axis ends "velocity command timed

@@ -37,6 +37,14 @@ struct MoveRequest {
   // reference state (position, velocity, acceleration) to the target at rest; those at rest start
   // as in any move. The cycle replans from the state of the cycle it takes effect in.
   bool replace = false;
+  // Through timed waypoints (profiles/waypoints.hpp): each with its targets for every axis of the
+  // move, the last one the end (`targets` are then its); no time on any of them: times chosen for
+  // the least copper within `duration_s` (one axis).
+  struct Waypoint {
+    std::optional<double> at_s;
+    std::vector<MoveTarget> targets;
+  };
+  std::vector<Waypoint> waypoints;
 };
 
 struct PlannedAxis {
@@ -48,7 +56,7 @@ struct PlannedAxis {
   double peak_current_a = 0.0;  // predicted by the motor model
   double start_rad = 0.0;
   double target_rad = 0.0;
-  std::string timing;  // "optimal", "paper", "explicit" or "from-state" (a retarget)
+  std::string timing;  // "optimal", "paper", "explicit", "from-state" (a retarget) or "waypoints"
   // A retarget: the reference state it was planned from (the cycle's own is a few cycles on).
   double start_velocity_rad_s = 0.0, start_acceleration_rad_s2 = 0.0;
   profiles::Limits limits{};  // what it was planned under (the cycle replans under the same)

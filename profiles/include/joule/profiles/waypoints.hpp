@@ -41,7 +41,7 @@ enum class WaypointLimit : std::uint8_t { kNone, kVelocity, kAcceleration, kJerk
 
 struct WaypointPlan {
   WaypointResult result = WaypointResult::kInvalid;
-  Profile profile{};  // kOk: the move; kInfeasible: the plan that broke the limit
+  Profile profile{};                // kOk: the move; kInfeasible: the plan that broke the limit
   double times_s[kMaxWaypoints]{};  // the waypoints' times the plan uses (chosen, with free times)
   std::size_t count = 0;
   // kInfeasible: the waypoint (0-based) that ends the interval where the limit binds most, the
