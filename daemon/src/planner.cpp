@@ -349,6 +349,20 @@ PlannedMove plan_replace(const config::Config& c, const Status& status, const Mo
   return out;
 }
 
+// The lowest and highest position of a plan (from its start), each segment sampled 256 times.
+std::pair<double, double> position_span(const profiles::Profile& plan) {
+  double lo = 0.0, hi = 0.0;
+  for (const profiles::Segment& seg : plan.segments()) {
+    constexpr int kSamples = 256;
+    for (int i = 0; i <= kSamples; ++i) {
+      const double x = profiles::segment_state(seg, seg.duration_s * i / kSamples).position;
+      lo = std::min(lo, x);
+      hi = std::max(hi, x);
+    }
+  }
+  return {lo, hi};
+}
+
 // A move through timed waypoints: each axis's least-copper plan through its own targets at the
 // shared times (profiles/waypoints.hpp), from rest to rest.
 PlannedMove plan_waypoint_move(const config::Config& c, const Status& status, const MoveRequest& r,
@@ -394,6 +408,7 @@ PlannedMove plan_waypoint_move(const config::Config& c, const Status& status, co
     p.timing = "waypoints";
     p.limits = planning_limits(a, r.limits);
     const profiles::Motor motor = axis_motor(a);
+    const double inc_per_rad = a.encoder_increments * a.gear_ratio / (2.0 * std::numbers::pi);
     std::vector<profiles::Waypoint> w;
     for (std::size_t j = 0; j < r.waypoints.size(); ++j) {
       const std::string where = "waypoint " + std::to_string(j + 1);
@@ -405,7 +420,12 @@ PlannedMove plan_waypoint_move(const config::Config& c, const Status& status, co
           std::find_if(q.targets.begin(), q.targets.end(), [&](const MoveTarget& x) { return x.axis == p.name; });
       if (t == q.targets.end()) throw MoveRefused(where + " has no target for axis '" + p.name + "'");
       const double at = r.relative ? p.start_rad + t->value_rad : t->value_rad;
-      if (!std::isfinite(at) || at < a.limits.position_min_rad || at > a.limits.position_max_rad) {
+      if (!(std::abs(at * inc_per_rad) < 2147483647.0)) {
+        throw MoveRefused("axis '" + p.name + "': " + where + " at " + fmt(at) +
+                          " rad does not fit the drive's 32-bit position (" + fmt(2147483647.0 / inc_per_rad) +
+                          " rad at most)");
+      }
+      if (at < a.limits.position_min_rad || at > a.limits.position_max_rad) {
         throw MoveRefused("axis '" + p.name + "': " + where + " at " + fmt(at) +
                           " rad is outside its position limits " + fmt(a.limits.position_min_rad) + " .. " +
                           fmt(a.limits.position_max_rad) + " rad");
@@ -433,6 +453,14 @@ PlannedMove plan_waypoint_move(const config::Config& c, const Status& status, co
                             " limit; the same waypoints in the same proportions fit with the last at " + fmt(shortest) +
                             " s",
                         shortest, limit);
+    }
+    // Between waypoints the path may swing past them: it stays within the position limits too.
+    const auto [lowest, highest] = position_span(plan.profile);
+    if (p.start_rad + lowest < a.limits.position_min_rad || p.start_rad + highest > a.limits.position_max_rad) {
+      throw MoveRefused("axis '" + p.name + "': between the waypoints the path reaches " +
+                        fmt(p.start_rad + (p.start_rad + lowest < a.limits.position_min_rad ? lowest : highest)) +
+                        " rad, outside its position limits " + fmt(a.limits.position_min_rad) + " .. " +
+                        fmt(a.limits.position_max_rad) + " rad; add a waypoint or give more time");
     }
     p.plan.profile = plan.profile;
     moves.push_back({profiles::Kind::kOptimal, p.target_rad - p.start_rad, p.limits, motor});

@@ -85,6 +85,31 @@ TEST(Planner, durations_deadlines_and_targets_are_bounded) {
   EXPECT_THAT(refusal(slow, to(1.0, std::nullopt)), HasSubstr("is above limits.max_duration_s = 2 s"));
 }
 
+// Waypoints: each target bounded as the end is (32 bits, position limits), and the path between
+// them too (a cubic swings past a waypoint next to a limit); the times checked.
+TEST(Planner, waypoints_and_the_path_between_them_are_bounded) {
+  config::Config c = one_axis();
+  c.axes[0].limits.position_min_rad = -1.0;
+  c.axes[0].limits.position_max_rad = 10.0;
+  auto through = [](std::vector<std::pair<double, double>> points) {
+    MoveRequest r;
+    for (const auto& [at, rad] : points) r.waypoints.push_back({at, {{"lift", rad}}});
+    r.targets = r.waypoints.back().targets;
+    return r;
+  };
+  EXPECT_EQ(refusal(c, through({{0.5, 5.0}, {1.0, 0.0}})), "(planned)");
+  EXPECT_THAT(refusal(c, through({{0.5, 9.99}, {2.0, 0.0}})), HasSubstr("between the waypoints the path reaches"));
+  EXPECT_THAT(refusal(c, through({{0.5, 20.0}, {1.0, 0.0}})), HasSubstr("waypoint 1 at 20 rad is outside"));
+  config::Config wide = one_axis();
+  EXPECT_THAT(refusal(wide, through({{0.5, 1e12}, {1.0, 0.0}})), HasSubstr("does not fit the drive's 32-bit"));
+  EXPECT_THAT(refusal(wide, through({{0.5, std::nan("")}, {1.0, 0.0}})), HasSubstr("32-bit"));
+  EXPECT_THAT(refusal(c, through({{1.0, 1.0}, {0.5, 0.0}})), HasSubstr("must increase"));
+  EXPECT_THAT(refusal(c, through({{0.5, 1.0}, {1e9, 0.0}})), HasSubstr("above limits.max_duration_s"));
+  MoveRequest both = through({{0.5, 1.0}, {1.0, 0.0}});
+  both.duration_s = 2.0;
+  EXPECT_THAT(refusal(c, both), HasSubstr("is not the last waypoint's time"));
+}
+
 TEST(Planner, a_requested_limit_looser_than_the_axis_is_named_and_the_axis_applies) {
   const config::Config c = one_axis();  // 150 rad/s, 3000 rad/s², no jerk limit
   MoveRequest r = to(1.0, 1.0);
