@@ -130,6 +130,21 @@ double check_request(const config::Config& c, const MoveRequest& r) {
   return max_duration_s;
 }
 
+// A position the axis is sent to (`what`: "target", "waypoint 2 at"): it fits the drive's 32-bit
+// position and lies within the position limits.
+void check_position(const config::AxisConfig& a, const std::string& what, double rad) {
+  const double inc_per_rad = a.encoder_increments * a.gear_ratio / (2.0 * std::numbers::pi);
+  if (!(std::abs(rad * inc_per_rad) < 2147483647.0)) {
+    throw MoveRefused("axis '" + a.name + "': " + what + " " + fmt(rad) +
+                      " rad does not fit the drive's 32-bit position (" + fmt(2147483647.0 / inc_per_rad) +
+                      " rad at most)");
+  }
+  if (rad < a.limits.position_min_rad || rad > a.limits.position_max_rad) {
+    throw MoveRefused("axis '" + a.name + "': " + what + " " + fmt(rad) + " rad is outside its position limits " +
+                      fmt(a.limits.position_min_rad) + " .. " + fmt(a.limits.position_max_rad) + " rad");
+  }
+}
+
 // One axis of the move: ready, its target within what the drive and the limits allow.
 PlannedAxis plan_axis(const config::Config& c, const Status& status, const MoveRequest& r, const MoveTarget& t,
                       std::size_t i) {
@@ -146,16 +161,7 @@ PlannedAxis plan_axis(const config::Config& c, const Status& status, const MoveR
   p.node = static_cast<canopen::NodeId>(a.node);
   p.start_rad = status.axes[i].reference_rad;
   p.target_rad = r.relative ? p.start_rad + t.value_rad : t.value_rad;
-  const double inc_per_rad = a.encoder_increments * a.gear_ratio / (2.0 * std::numbers::pi);
-  if (!(std::abs(p.target_rad * inc_per_rad) < 2147483647.0)) {
-    throw MoveRefused("axis '" + a.name + "': target " + fmt(p.target_rad) +
-                      " rad does not fit the drive's 32-bit position (" + fmt(2147483647.0 / inc_per_rad) +
-                      " rad at most)");
-  }
-  if (p.target_rad < a.limits.position_min_rad || p.target_rad > a.limits.position_max_rad) {
-    throw MoveRefused("axis '" + a.name + "': target " + fmt(p.target_rad) + " rad is outside its position limits " +
-                      fmt(a.limits.position_min_rad) + " .. " + fmt(a.limits.position_max_rad) + " rad");
-  }
+  check_position(a, "target", p.target_rad);
   const profiles::TimingMode mode = r.timing_mode.value_or(a.timing);
   p.timing = r.timing ? "explicit" : mode == profiles::TimingMode::kPaper ? "paper" : "optimal";
   return p;
@@ -408,7 +414,6 @@ PlannedMove plan_waypoint_move(const config::Config& c, const Status& status, co
     p.timing = "waypoints";
     p.limits = planning_limits(a, r.limits);
     const profiles::Motor motor = axis_motor(a);
-    const double inc_per_rad = a.encoder_increments * a.gear_ratio / (2.0 * std::numbers::pi);
     std::vector<profiles::Waypoint> w;
     for (std::size_t j = 0; j < r.waypoints.size(); ++j) {
       const std::string where = "waypoint " + std::to_string(j + 1);
@@ -420,16 +425,7 @@ PlannedMove plan_waypoint_move(const config::Config& c, const Status& status, co
           std::find_if(q.targets.begin(), q.targets.end(), [&](const MoveTarget& x) { return x.axis == p.name; });
       if (t == q.targets.end()) throw MoveRefused(where + " has no target for axis '" + p.name + "'");
       const double at = r.relative ? p.start_rad + t->value_rad : t->value_rad;
-      if (!(std::abs(at * inc_per_rad) < 2147483647.0)) {
-        throw MoveRefused("axis '" + p.name + "': " + where + " at " + fmt(at) +
-                          " rad does not fit the drive's 32-bit position (" + fmt(2147483647.0 / inc_per_rad) +
-                          " rad at most)");
-      }
-      if (at < a.limits.position_min_rad || at > a.limits.position_max_rad) {
-        throw MoveRefused("axis '" + p.name + "': " + where + " at " + fmt(at) +
-                          " rad is outside its position limits " + fmt(a.limits.position_min_rad) + " .. " +
-                          fmt(a.limits.position_max_rad) + " rad");
-      }
+      check_position(a, where + " at", at);
       w.push_back({free_times ? (j + 1 == r.waypoints.size() ? end_s : 0.0) : *q.at_s, at - p.start_rad});
     }
     const double friction = motor.inertia_kg_m2 > 0.0 ? motor.viscous_nm_s_rad / motor.inertia_kg_m2 : 0.0;
