@@ -436,13 +436,6 @@ PlannedMove plan_waypoint_move(const config::Config& c, const Status& status, co
     if (plan.result == profiles::WaypointResult::kInfeasible) {
       const std::size_t j = plan.binding_waypoint;
       const std::string limit = profiles::to_string(plan.binding_limit);
-      if (plan.binding_limit == profiles::WaypointLimit::kJerk) {
-        throw MoveRefused("axis '" + p.name +
-                              "': the least-copper path through waypoints steps its acceleration at the "
-                              "start and the end, beyond its jerk limit " +
-                              fmt(p.limits.jerk) + " rad/s³",
-                          std::nullopt, limit);
-      }
       const double shortest = end_s * plan.shortest_scale;
       throw MoveRefused("axis '" + p.name + "': waypoint " + std::to_string(j + 1) + " (at " + fmt(plan.times_s[j]) +
                             " s) is beyond its " + limit +

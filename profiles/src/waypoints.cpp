@@ -92,7 +92,7 @@ double copper(const Profile& p, double k) noexcept {
   return p.integral_acceleration_squared() + k * k * p.integral_velocity_squared();
 }
 
-// The plan at the knots' times: the optimum, its copper, or false.
+// The plan at the knots' times without a jerk limit: the optimum, or false.
 bool plan_at(Knots& q, double k, Profile& out) noexcept {
   const std::span<const double> t(q.t.data(), q.n + 1), theta(q.theta.data(), q.n + 1);
   if (!solve(t, theta, k, std::span<double>(q.acc.data(), q.n + 1), std::span<double>(q.vel.data(), q.n + 1)))
@@ -101,25 +101,268 @@ bool plan_at(Knots& q, double k, Profile& out) noexcept {
   return true;
 }
 
+// ---- With a jerk limit ------------------------------------------------------------------------
+// The acceleration must start and end at 0 and change at most J per second, so every feasible α
+// lies in the envelope |α(t)| <= U(t) = J·min(t, T − t). The multiplier of the waypoints'
+// moments, ℓ(t) = p_0 + Σ_j p_j·(t_j − t)_+ (piecewise linear, a kink at each waypoint), makes
+// α = clip(ℓ, −U, U) the least ∫α² among all α in the envelope with the same moments, since ∫ℓα
+// is the same for all of them: where ℓ's slope is within J wherever it is not clipped, that α is
+// jerk-limited and so the optimum under the jerk limit (the cubic spline with jerk-limited ramps
+// at its ends). p is the minimiser of the convex dual Φ(p) = ∫ψ(ℓ) − p·b (ψ(ℓ) = ℓα − α²/2), whose
+// gradient is the moments' error and whose Hessian is the Gram matrix of the moments' functions
+// where ℓ is not clipped: Newton's method with a backtracking line search, at most 60 steps.
+// Where ℓ's slope exceeds J the jerk binds inside the move as well: refused, as a binding
+// acceleration or velocity limit is.
+
+struct JerkPiece {
+  double from_s = 0.0, to_s = 0.0;
+  double alpha_from = 0.0, alpha_to = 0.0;  // α, linear over the piece
+  double ell_from = 0.0, ell_to = 0.0;      // ℓ
+  bool active = false;                      // α = ℓ (not clipped to the envelope)
+  std::size_t interval = 0;                 // the waypoints' interval it lies in
+};
+constexpr std::size_t kMaxJerkPieces = 3 * (kMaxWaypoints + 2);
+constexpr std::size_t kMaxMoments = kMaxWaypoints + 1;
+using MomentVector = Eigen::Matrix<double, Eigen::Dynamic, 1, Eigen::ColMajor, kMaxMoments, 1>;
+using MomentMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, kMaxMoments, kMaxMoments>;
+
+struct JerkShape {
+  std::array<JerkPiece, kMaxJerkPieces> pieces{};
+  std::size_t count = 0;
+};
+
+// The moments' functions: g_0 = 1 (the velocity change), g_j = (t_j − t)_+ (the position at t_j).
+double moment_fn(const Knots& q, std::size_t j, double t) noexcept { return j == 0 ? 1.0 : std::max(q.t[j] - t, 0.0); }
+double multiplier(const Knots& q, const MomentVector& p, double t) noexcept {
+  double ell = p(0);
+  for (std::size_t j = 1; j <= q.n; ++j) ell += p(static_cast<Eigen::Index>(j)) * std::max(q.t[j] - t, 0.0);
+  return ell;
+}
+
+// α = clip(ℓ, −U, U) as pieces on which α, ℓ and the moments' functions are all linear.
+void clip_shape(const Knots& q, double jerk, const MomentVector& p, JerkShape& out) noexcept {
+  const double T = q.t[q.n];
+  const auto env = [&](double t) { return jerk * std::min(t, T - t); };
+  std::array<double, kMaxWaypoints + 2> cuts{};
+  std::size_t nc = 0;
+  for (std::size_t i = 0; i <= q.n; ++i) {
+    if (nc > 0 && q.t[i] > 0.5 * T && cuts[nc - 1] < 0.5 * T) cuts[nc++] = 0.5 * T;
+    cuts[nc++] = q.t[i];
+  }
+  out.count = 0;
+  std::size_t interval = 0;
+  for (std::size_t c = 0; c + 1 < nc; ++c) {
+    const double a = cuts[c], b = cuts[c + 1];
+    if (!(b > a)) continue;
+    while (interval + 1 < q.n && a >= q.t[interval + 1]) ++interval;
+    const double la = multiplier(q, p, a), lb = multiplier(q, p, b), ua = env(a), ub = env(b);
+    std::array<double, 4> at{a, 0.0, 0.0, 0.0};
+    std::size_t na = 1;
+    for (const double sign : {1.0, -1.0}) {  // where ℓ crosses +U, then −U
+      const double da = la - sign * ua, db = lb - sign * ub;
+      if ((da < 0.0 && db > 0.0) || (da > 0.0 && db < 0.0)) at[na++] = a + (b - a) * da / (da - db);
+    }
+    if (na == 3 && at[2] < at[1]) std::swap(at[1], at[2]);
+    at[na++] = b;
+    for (std::size_t k = 0; k + 1 < na; ++k) {
+      const double x0 = at[k], x1 = at[k + 1];
+      if (!(x1 > x0) || out.count == kMaxJerkPieces) continue;
+      const auto lin = [&](double x) { return la + (lb - la) * (x - a) / (b - a); };
+      const auto envl = [&](double x) { return ua + (ub - ua) * (x - a) / (b - a); };
+      const double xm = 0.5 * (x0 + x1), lm = lin(xm), um = envl(xm);
+      JerkPiece& piece = out.pieces[out.count++];
+      piece.from_s = x0;
+      piece.to_s = x1;
+      piece.ell_from = lin(x0);
+      piece.ell_to = lin(x1);
+      piece.active = lm > -um && lm < um;
+      piece.interval = interval;
+      if (piece.active) {
+        piece.alpha_from = piece.ell_from;
+        piece.alpha_to = piece.ell_to;
+      } else {
+        const double sign = lm >= um ? 1.0 : -1.0;
+        piece.alpha_from = sign * envl(x0);
+        piece.alpha_to = sign * envl(x1);
+      }
+    }
+  }
+}
+
+// Simpson's rule: exact for the products of two linear functions integrated here.
+template <class F>
+double simpson(const JerkPiece& s, F f) noexcept {
+  const double m = 0.5 * (s.from_s + s.to_s);
+  return (s.to_s - s.from_s) / 6.0 * (f(s.from_s, 0.0) + 4.0 * f(m, 0.5) + f(s.to_s, 1.0));
+}
+
+// The dual's value Φ, its gradient (the moments' errors) and, with `gram`, its Hessian.
+double dual(const Knots& q, const JerkShape& shape, const MomentVector& p, const MomentVector& b,
+            MomentVector& gradient, MomentMatrix* gram) noexcept {
+  const auto n = static_cast<Eigen::Index>(q.n + 1);
+  gradient.setZero(n);
+  if (gram) gram->setZero(n, n);
+  double phi = 0.0;
+  for (std::size_t s = 0; s < shape.count; ++s) {
+    const JerkPiece& piece = shape.pieces[s];
+    const auto alpha = [&](double u) { return piece.alpha_from + (piece.alpha_to - piece.alpha_from) * u; };
+    const auto ell = [&](double u) { return piece.ell_from + (piece.ell_to - piece.ell_from) * u; };
+    phi += simpson(piece, [&](double, double u) { return ell(u) * alpha(u) - 0.5 * alpha(u) * alpha(u); });
+    for (Eigen::Index j = 0; j < n; ++j) {
+      const auto gj = static_cast<std::size_t>(j);
+      gradient(j) += simpson(piece, [&](double t, double u) { return moment_fn(q, gj, t) * alpha(u); });
+      if (!gram || !piece.active) continue;
+      for (Eigen::Index k = 0; k <= j; ++k) {
+        const auto gk = static_cast<std::size_t>(k);
+        (*gram)(j, k) += simpson(piece, [&](double t, double) { return moment_fn(q, gj, t) * moment_fn(q, gk, t); });
+      }
+    }
+  }
+  if (gram) *gram = gram->selfadjointView<Eigen::Lower>();
+  gradient -= b;
+  return phi - p.dot(b);
+}
+
+enum class JerkSolve : std::uint8_t { kOk, kSlopeBeyondJerk, kUnreachable };
+
+// The jerk-limited optimum at the knots' times as pieces; kSlopeBeyondJerk sets `interval` to
+// where ℓ's slope is steepest beyond J, kUnreachable to the waypoint with the largest error.
+JerkSolve solve_jerk(const Knots& q, double jerk, JerkShape& shape, std::size_t& interval) noexcept {
+  const auto n = static_cast<Eigen::Index>(q.n + 1);
+  MomentVector b(n), p = MomentVector::Zero(n), g(n), g_try(n), step(n), p_try(n);
+  b(0) = 0.0;
+  double scale = 0.0;
+  for (std::size_t j = 1; j <= q.n; ++j) {
+    b(static_cast<Eigen::Index>(j)) = q.theta[j];
+    scale = std::max(scale, std::abs(q.theta[j]));
+  }
+  const double T = q.t[q.n];
+  const double tolerance = 1e-12 * std::max(scale, 1e-9);
+  MomentMatrix gram(n, n);
+  bool settled = false;
+  double last_err = std::numeric_limits<double>::infinity();
+  for (int it = 0; it < 60 && !settled; ++it) {
+    clip_shape(q, jerk, p, shape);
+    const double phi = dual(q, shape, p, b, g, &gram);
+    double err = std::abs(g(0)) * T;
+    for (Eigen::Index j = 1; j < n; ++j) err = std::max(err, std::abs(g(j)));
+    // Settled at the tolerance, or where rounding stops the error falling within 1000 times it.
+    if (err <= tolerance || (err <= 1e3 * tolerance && err >= 0.5 * last_err)) {
+      settled = true;
+      break;
+    }
+    last_err = err;
+    const double ridge = 1e-13 * std::max(gram.trace(), 1e-300);
+    gram.diagonal().array() += ridge;
+    step = -gram.ldlt().solve(g);
+    if (!step.allFinite()) break;
+    const double slope = g.dot(step);
+    double t = 1.0;
+    bool moved = false;
+    for (int ls = 0; ls < 50; ++ls, t *= 0.5) {
+      p_try = p + t * step;
+      clip_shape(q, jerk, p_try, shape);
+      const double phi_try = dual(q, shape, p_try, b, g_try, nullptr);
+      // Near the optimum Φ's decrease is below its rounding: a step that shrinks the error will do.
+      double err_try = std::abs(g_try(0)) * T;
+      for (Eigen::Index j = 1; j < n; ++j) err_try = std::max(err_try, std::abs(g_try(j)));
+      if (phi_try <= phi + 1e-4 * t * slope || err_try < 0.5 * err) {
+        moved = true;
+        break;
+      }
+    }
+    if (!moved) break;
+    p = p_try;
+  }
+  clip_shape(q, jerk, p, shape);
+  if (!settled) {
+    (void)dual(q, shape, p, b, g, nullptr);
+    Eigen::Index worst = 0;
+    g.cwiseAbs().maxCoeff(&worst);
+    interval = worst == 0 ? q.n - 1 : static_cast<std::size_t>(worst) - 1;
+    return JerkSolve::kUnreachable;
+  }
+  double steepest = jerk * (1.0 + 1e-9);
+  bool beyond = false;
+  for (std::size_t s = 0; s < shape.count; ++s) {
+    const JerkPiece& piece = shape.pieces[s];
+    if (!piece.active) continue;
+    const double slope = std::abs(piece.ell_to - piece.ell_from) / (piece.to_s - piece.from_s);
+    if (slope > steepest) {
+      steepest = slope;
+      interval = piece.interval;
+      beyond = true;
+    }
+  }
+  return beyond ? JerkSolve::kSlopeBeyondJerk : JerkSolve::kOk;
+}
+
+// The pieces as a profile (constant jerk each, equal neighbours merged); false when more than
+// kMaxSegments remain.
+bool build_jerk(const JerkShape& shape, Profile& out) noexcept {
+  std::array<Segment, kMaxSegments> segs{};
+  std::size_t count = 0;
+  double pos = 0.0, vel = 0.0;
+  for (std::size_t s = 0; s < shape.count; ++s) {
+    const JerkPiece& piece = shape.pieces[s];
+    const double h = piece.to_s - piece.from_s;
+    const double jerk = (piece.alpha_to - piece.alpha_from) / h;
+    if (count > 0) {
+      Segment& last = segs[count - 1];
+      if (std::abs(last.jerk - jerk) <= 1e-9 * std::max(1.0, std::abs(jerk))) {
+        last.duration_s += h;
+        pos += vel * h + piece.alpha_from * h * h / 2.0 + jerk * h * h * h / 6.0;
+        vel += 0.5 * (piece.alpha_from + piece.alpha_to) * h;
+        continue;
+      }
+    }
+    if (count == kMaxSegments) return false;
+    Segment& seg = segs[count++];
+    seg.duration_s = h;
+    seg.position = pos;
+    seg.velocity = vel;
+    seg.acceleration = piece.alpha_from;
+    seg.jerk = jerk;
+    pos += vel * h + piece.alpha_from * h * h / 2.0 + jerk * h * h * h / 6.0;
+    vel += 0.5 * (piece.alpha_from + piece.alpha_to) * h;
+  }
+  out = Profile::from_segments(Kind::kOptimal, std::span<const Segment>(segs.data(), count));
+  return true;
+}
+
+// Any plan at the knots' times: with a jerk limit the jerk-limited shape (solve_jerk), else the
+// optimum with friction. kJerkBinds still leaves the plan that breaks the limit in `out`, and
+// `interval` where it does.
+enum class At : std::uint8_t { kOk, kSingular, kJerkBinds };
+At plan_any(Knots& q, double k, const Limits& L, Profile& out, std::size_t& interval) noexcept {
+  if (!L.has_jerk()) return plan_at(q, k, out) ? At::kOk : At::kSingular;
+  JerkShape shape;
+  const JerkSolve r = solve_jerk(q, L.jerk, shape, interval);
+  const bool built = build_jerk(shape, out);
+  if (r != JerkSolve::kOk) return At::kJerkBinds;
+  return built ? At::kOk : At::kSingular;
+}
+
 // How far each limit is exceeded in the interval, as the factor its time would have to stretch
-// by (exact without friction: velocity ∝ 1/s, acceleration 1/s², jerk 1/s³).
+// by (exact without friction and jerk limit: velocity ∝ 1/s, acceleration 1/s², jerk 1/s³).
 struct Excess {
   double scale = 0.0;
   std::size_t interval = 0;
   WaypointLimit limit = WaypointLimit::kNone;
 };
-Excess excess(const Profile& p, const Limits& L) noexcept {
+Excess excess(const Profile& p, const Knots& q, const Limits& L) noexcept {
   Excess worst;
   const auto segs = p.segments();
-  auto take = [&](double s, std::size_t i, WaypointLimit what) {
-    if (s > worst.scale) worst = {s, i, what};
+  std::size_t interval = 0;
+  auto take = [&](double s, WaypointLimit what) {
+    if (s > worst.scale) worst = {s, interval, what};
   };
   for (std::size_t i = 0; i < segs.size(); ++i) {
+    while (interval + 1 < q.n && segs[i].start_s >= q.t[interval + 1] * (1.0 - 1e-12)) ++interval;
     const Profile one = Profile::from_segments(Kind::kOptimal, segs.subspan(i, 1));
-    if (L.has_velocity()) take(one.peak_velocity() / L.velocity, i, WaypointLimit::kVelocity);
-    if (L.has_acceleration())
-      take(std::sqrt(one.peak_acceleration() / L.acceleration), i, WaypointLimit::kAcceleration);
-    if (L.has_jerk()) take(std::cbrt(one.peak_jerk() / L.jerk), i, WaypointLimit::kJerk);
+    if (L.has_velocity()) take(one.peak_velocity() / L.velocity, WaypointLimit::kVelocity);
+    if (L.has_acceleration()) take(std::sqrt(one.peak_acceleration() / L.acceleration), WaypointLimit::kAcceleration);
+    if (L.has_jerk()) take(std::cbrt(one.peak_jerk() / L.jerk), WaypointLimit::kJerk);
   }
   return worst;
 }
@@ -131,15 +374,16 @@ bool within(const Profile& p, const Limits& L) noexcept {
          !(L.has_jerk() && p.peak_jerk() > L.jerk * tol);
 }
 
-// The least uniform stretch of the times that meets the limits: closed form without friction,
-// bisection on it with (the optimum's shape changes with the times).
+// The least uniform stretch of the times that meets the limits: closed form without friction and
+// jerk limit, else bisection on it (the optimum's shape changes with the times).
 double shortest_scale(const Knots& q, double k, const Limits& L, double first_guess) noexcept {
-  if (!(k > 0.0)) return first_guess;
+  if (!(k > 0.0) && !L.has_jerk()) return first_guess;
   Knots s = q;
   Profile p;
   auto feasible = [&](double f) {
     for (std::size_t i = 0; i <= q.n; ++i) s.t[i] = q.t[i] * f;
-    return plan_at(s, k, p) && within(p, L);
+    std::size_t interval = 0;
+    return plan_any(s, k, L, p, interval) == At::kOk && within(p, L);
   };
   double lo = 1.0, hi = std::max(first_guess, 1.0 + 1e-12);
   for (int i = 0; i < 60 && !feasible(hi); ++i) {
@@ -170,22 +414,15 @@ WaypointPlan finish(Knots& q, double k, const Limits& L) noexcept {
   WaypointPlan out;
   out.count = q.n;
   for (std::size_t i = 0; i < q.n; ++i) out.times_s[i] = q.t[i + 1];
-  if (!plan_at(q, k, out.profile)) return out;  // kInvalid
+  std::size_t interval = 0;
+  const At at = plan_any(q, k, L, out.profile, interval);
+  if (at == At::kSingular) return out;  // kInvalid
   out.copper_integral = copper(out.profile, k);
-  // The acceleration steps at both ends (from rest and back to it): no jerk limit holds there.
-  const double a_ends = std::max(std::abs(q.acc[0]), std::abs(q.acc[q.n]));
-  if (L.has_jerk() && a_ends > 1e-9 * std::max(1.0, out.profile.peak_acceleration())) {
-    out.result = WaypointResult::kInfeasible;
-    out.binding_waypoint = std::abs(q.acc[0]) >= std::abs(q.acc[q.n]) ? 0 : q.n - 1;
-    out.binding_limit = WaypointLimit::kJerk;
-    out.shortest_scale = std::numeric_limits<double>::infinity();
-    return out;
-  }
-  if (within(out.profile, L)) {
+  if (at == At::kOk && within(out.profile, L)) {
     out.result = WaypointResult::kOk;
     return out;
   }
-  const Excess e = excess(out.profile, L);
+  const Excess e = at == At::kJerkBinds ? Excess{1.0, interval, WaypointLimit::kJerk} : excess(out.profile, q, L);
   out.result = WaypointResult::kInfeasible;
   out.binding_waypoint = e.interval;
   out.binding_limit = e.limit;
@@ -255,7 +492,8 @@ WaypointPlan plan_waypoints_free_times(std::span<const Waypoint> waypoints, doub
       q.t[i + 1] = at;
     }
     q.t[n] = T;
-    return plan_at(q, k, p) ? copper(p, k) : std::numeric_limits<double>::infinity();
+    std::size_t interval = 0;
+    return plan_any(q, k, limits, p, interval) == At::kOk ? copper(p, k) : std::numeric_limits<double>::infinity();
   };
   Small z(nn);
   for (std::size_t i = 0; i < n; ++i) z(static_cast<Eigen::Index>(i)) = std::log(share[i] / total);

@@ -130,14 +130,22 @@ class AgainstJouled(unittest.TestCase):
             old = [m for m in j.energy(last=5)["moves"] if m["move"] == first["move"]]
             self.assertEqual(old[0]["result"], "replaced")
 
-    def test_waypoints_go_out_as_the_protocol_says_and_a_jerk_limit_refuses_them(self):
-        # The example robot's axes have jerk limits, and a least-copper path through waypoints steps
-        # its acceleration at both ends: refused, naming the limit (the move itself is run on the
-        # simulated bus by jouled_sim_tests, on axes without one).
+    def test_waypoints_under_a_jerk_limit_run_and_a_refusal_gives_the_timing_that_fits(self):
+        # The example robot's lift has a jerk limit (20 rad/s³): the path through the waypoints
+        # ramps its acceleration at both ends. Too fast a timing is refused with the shortest that
+        # fits the limits; that one runs, one record, timing "waypoints".
         with self.client() as j:
+            start = j.axes()["lift"]["position_rad"]
+            mid, end = (1.0, 0.4) if start < 1.5 else (start - 0.8, start - 0.4)
             with self.assertRaises(joule.Refused) as refused:
-                j.move_through([(0.8, {"lift": 1.0}), (2.0, {"lift": 0.5})])
-            self.assertIn("beyond its jerk limit", str(refused.exception))
+                j.move_through([(0.8, {"lift": mid}), (1.6, {"lift": end})])
+            self.assertIn("waypoint", str(refused.exception))
+            shortest = refused.exception.minimum_duration_s
+            self.assertGreater(shortest, 1.6)
+            scale = shortest * 1.001 / 1.6
+            (r,) = j.move_through([(0.8 * scale, {"lift": mid}), (1.6 * scale, {"lift": end})])
+            self.assertEqual((r["result"], r["timing"]), ("completed", "waypoints"))
+            self.assertAlmostEqual(j.axes()["lift"]["position_rad"], end, delta=0.01)
             with self.assertRaises(ValueError):
                 j.move_through([(0.8, {"lift": float("nan")})])
             with self.assertRaises(ValueError):

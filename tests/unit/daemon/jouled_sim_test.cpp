@@ -366,6 +366,52 @@ TEST_F(JouledSim, a_move_through_timed_waypoints_passes_them_and_measures_its_co
   for (const Json& r : last["moves"]) EXPECT_EQ(r.value("timing", ""), "waypoints") << r.dump();
 }
 
+// Issue 27: an arm's joint through 10 timed waypoints under a jerk limit, as a motion planner's
+// trajectory: one record that completes at the last one, its copper the drive's truth within 1 %;
+// against the same path as stop-and-go (a rest-to-rest move to each waypoint in its interval), on
+// the same drive, measured the same way, it costs less.
+TEST_F(JouledSim, ten_waypoints_under_a_jerk_limit_cost_less_than_stopping_at_each) {
+  limits_extra = ", jerk: 20000";
+  ASSERT_NO_FATAL_FAILURE(start());
+  Json waypoints = Json::array();
+  std::vector<std::pair<double, double>> path;
+  for (int i = 1; i <= 10; ++i) {
+    const double at = 0.25 * i, rad = i == 10 ? 0.0 : 2.5 * std::sin(0.8 * i) + 0.3 * i;
+    path.emplace_back(at, rad);
+    waypoints.push_back(Json{{"at_s", at}, {"targets", {{"lift", rad}}}});
+  }
+  const double before = truth(2, 1);
+  const Json m = control->call({{"cmd", "move"}, {"waypoints", waypoints}, {"wait", true}}, 30s);
+  ASSERT_TRUE(m.value("ok", false)) << m.dump();
+  const double through_truth = truth(2, 1) - before;
+  const Json& r = m["records"][0];
+  EXPECT_EQ(r["result"], "completed") << r.dump();
+  EXPECT_EQ(r["timing"], "waypoints") << r.dump();
+  EXPECT_NEAR(r["duration_s"].get<double>(), 2.5, 1e-9) << r.dump();
+  EXPECT_NEAR(r["final_position_rad"].get<double>(), 0.0, 2e-3) << r.dump();
+  const double through = r["measured_copper_j"].get<double>();
+  EXPECT_NEAR(through, through_truth, 0.01 * through_truth) << r.dump();
+  EXPECT_NEAR(r["predicted_copper_j"].get<double>(), through_truth, 0.02 * through_truth) << r.dump();
+  // Stop and go: each waypoint a rest-to-rest optimal move in its interval's time.
+  double stop_and_go = 0.0, stop_and_go_truth = 0.0, last_at = 0.0;
+  for (const auto& [at, rad] : path) {
+    const double b = truth(2, 1);
+    const Json s =
+        control->call({{"cmd", "move"}, {"targets", {{"lift", rad}}}, {"duration", at - last_at}, {"wait", true}}, 30s);
+    ASSERT_TRUE(s.value("ok", false)) << s.dump();
+    EXPECT_EQ(s["records"][0]["result"], "completed") << s.dump();
+    stop_and_go += s["records"][0]["measured_copper_j"].get<double>();
+    stop_and_go_truth += truth(2, 1) - b;
+    last_at = at;
+  }
+  std::printf(
+      "10 waypoints in 2.5 s, jerk limit 20000 rad/s³: %.4f J measured (%.4f J true) through them, "
+      "%.4f J (%.4f J true) stopping at each: %.2f times\n",
+      through, through_truth, stop_and_go, stop_and_go_truth, stop_and_go_truth / through_truth);
+  EXPECT_LT(through_truth, 0.5 * stop_and_go_truth);
+  EXPECT_NEAR(stop_and_go, stop_and_go_truth, 0.01 * stop_and_go_truth);
+}
+
 // Issue 27: velocity commands through the control protocol, as a navigation stack sends them:
 // both axes at 50 Hz for 10 s (a velocity that changes each second), then silence. The axes stop
 // by themselves within the timeout plus the ramp, one record per axis ends "velocity command timed

@@ -183,13 +183,192 @@ TEST(Waypoints, a_limit_that_binds_is_named_with_its_waypoint_and_the_exact_shor
   }
   std::printf("%d of 400 random waypoint moves refused, each at its exact shortest timing\n", refused);
   EXPECT_GT(refused, 50);
-  // The acceleration steps at the ends: a jerk limit never holds.
-  Limits jerk;
-  jerk.jerk = 1e6;
-  const WaypointPlan j = plan_waypoints(std::vector<Waypoint>{{1.0, 1.0}, {2.0, 0.0}}, 0.0, jerk);
-  EXPECT_EQ(j.result, WaypointResult::kInfeasible);
-  EXPECT_EQ(j.binding_limit, WaypointLimit::kJerk);
-  EXPECT_TRUE(std::isinf(j.shortest_scale));
+}
+
+// The same grid QP with the jerk limit: α starts and ends at 0 and |α_(i+1) − α_i| <= J·h, solved
+// by ADMM (the equalities exact in each step's KKT solve, the jerk's boxes by projection), a
+// method that knows nothing of envelopes or multipliers. Returns ∫α² of the grid's solution.
+double grid_optimum_jerk(const std::vector<Waypoint>& w, double jerk, int n, int iterations) {
+  const double T = w.back().at_s, h = T / n;
+  const int m = n + 1;
+  auto P = [](int i) { return i; };
+  auto V = [m](int i) { return m + i; };
+  auto A = [m](int i) { return 2 * m + i; };
+  const int vars = 3 * m;
+  using Tr = Eigen::Triplet<double>;
+  std::vector<Tr> hess, eqs;
+  for (int i = 0; i < n; ++i) {
+    const int ai = A(i), aj = A(i + 1);
+    for (auto [r, c, x] : {std::tuple{ai, ai, 2.0}, {aj, aj, 2.0}, {ai, aj, 1.0}, {aj, ai, 1.0}})
+      hess.emplace_back(r, c, h / 6.0 * x);  // ½xᵀHx = ½∫α²
+  }
+  std::vector<double> b;
+  int row = 0;
+  auto eq = [&](std::initializer_list<std::pair<int, double>> terms, double value) {
+    for (auto [c, x] : terms) eqs.emplace_back(row, c, x);
+    b.push_back(value);
+    ++row;
+  };
+  eq({{P(0), 1.0}}, 0.0);
+  eq({{V(0), 1.0}}, 0.0);
+  eq({{V(n), 1.0}}, 0.0);
+  eq({{A(0), 1.0}}, 0.0);
+  eq({{A(n), 1.0}}, 0.0);
+  for (int i = 0; i < n; ++i) {
+    eq({{V(i + 1), 1.0}, {V(i), -1.0}, {A(i), -h / 2.0}, {A(i + 1), -h / 2.0}}, 0.0);
+    eq({{P(i + 1), 1.0}, {P(i), -1.0}, {V(i), -h}, {A(i), -h * h / 3.0}, {A(i + 1), -h * h / 6.0}}, 0.0);
+  }
+  for (const Waypoint& p : w) eq({{P(static_cast<int>(std::lround(p.at_s / h))), 1.0}}, p.position_rad);
+  const int neq = row;
+  // C x = the jerk per step, boxed by ±J.
+  std::vector<Tr> cs;
+  for (int i = 0; i < n; ++i) {
+    cs.emplace_back(i, A(i + 1), 1.0 / h);
+    cs.emplace_back(i, A(i), -1.0 / h);
+  }
+  Eigen::SparseMatrix<double> H(vars, vars), E(neq, vars), C(n, vars);
+  H.setFromTriplets(hess.begin(), hess.end());
+  E.setFromTriplets(eqs.begin(), eqs.end());
+  C.setFromTriplets(cs.begin(), cs.end());
+  const double rho = 1e-4, sigma = 1e-8;
+  // [H + σI + ρCᵀC, Eᵀ; E, 0]
+  Eigen::SparseMatrix<double> top = H;
+  top += Eigen::SparseMatrix<double>((rho * Eigen::SparseMatrix<double>(C.transpose() * C)));
+  std::vector<Tr> k;
+  for (int c = 0; c < top.outerSize(); ++c)
+    for (Eigen::SparseMatrix<double>::InnerIterator it(top, c); it; ++it)
+      k.emplace_back(it.row(), it.col(), it.value());
+  for (int i = 0; i < vars; ++i) k.emplace_back(i, i, sigma);
+  for (int c = 0; c < E.outerSize(); ++c)
+    for (Eigen::SparseMatrix<double>::InnerIterator it(E, c); it; ++it) {
+      k.emplace_back(vars + it.row(), it.col(), it.value());
+      k.emplace_back(it.col(), vars + it.row(), it.value());
+    }
+  Eigen::SparseMatrix<double> K(vars + neq, vars + neq);
+  K.setFromTriplets(k.begin(), k.end());
+  Eigen::SparseLU<Eigen::SparseMatrix<double>> lu(K);
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(vars), z = Eigen::VectorXd::Zero(n), y = Eigen::VectorXd::Zero(n);
+  Eigen::VectorXd rhs(vars + neq);
+  rhs.tail(neq) = Eigen::Map<const Eigen::VectorXd>(b.data(), neq);
+  for (int it = 0; it < iterations; ++it) {
+    rhs.head(vars) = sigma * x + C.transpose() * (rho * z - y);
+    x = lu.solve(rhs).head(vars);
+    const Eigen::VectorXd cx = C * x;
+    z = (cx + y / rho).cwiseMax(-jerk).cwiseMin(jerk);
+    y += rho * (cx - z);
+  }
+  const Eigen::VectorXd a = x.segment(2 * m, m);
+  double sum = 0.0;
+  for (int i = 0; i < n; ++i) sum += h / 3.0 * (a(i) * a(i) + a(i) * a(i + 1) + a(i + 1) * a(i + 1));
+  return sum;
+}
+
+// Seeded random jerk limits, log-uniform over four decades around what random_waypoints needs.
+double random_jerk(std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> decade(2.0, 6.0);
+  return std::pow(10.0, decade(rng));
+}
+
+TEST(Waypoints, with_a_jerk_limit_every_waypoint_is_passed_and_the_jerk_holds_everywhere) {
+  std::mt19937_64 rng(joule::testing::test_seed("Waypoints.jerk"));
+  std::uniform_real_distribution<double> friction(0.0, 20.0);
+  int ok = 0, refused = 0;
+  for (int trial = 0; trial < 2000; ++trial) {
+    const std::vector<Waypoint> w = random_waypoints(rng);
+    Limits L;
+    L.jerk = random_jerk(rng);
+    const double k = trial % 2 == 0 ? 0.0 : friction(rng);
+    const WaypointPlan p = plan_waypoints(w, k, L);
+    ASSERT_NE(p.result, WaypointResult::kInvalid) << trial;
+    if (p.result == WaypointResult::kInfeasible) {
+      ++refused;
+      EXPECT_EQ(p.binding_limit, WaypointLimit::kJerk) << trial;
+      EXPECT_LT(p.binding_waypoint, w.size()) << trial;
+      EXPECT_GT(p.shortest_scale, 1.0) << trial;
+      EXPECT_TRUE(std::isfinite(p.shortest_scale)) << trial;
+      continue;
+    }
+    ++ok;
+    double scale = 1.0;
+    for (const Waypoint& q : w) scale = std::max(scale, std::abs(q.position_rad));
+    for (const Waypoint& q : w) EXPECT_NEAR(p.profile.at(q.at_s).position, q.position_rad, 1e-9 * scale) << trial;
+    EXPECT_LE(p.profile.peak_jerk(), L.jerk * (1.0 + 1e-9)) << trial;  // finite: no step anywhere
+    EXPECT_NEAR(p.profile.start_acceleration(), 0.0, 1e-12) << trial;
+    const State end = p.profile.at(w.back().at_s - 1e-12);
+    EXPECT_NEAR(end.acceleration, 0.0, 1e-9 * L.jerk) << trial;
+    EXPECT_NEAR(p.profile.end_velocity(), 0.0, 1e-9 * scale) << trial;
+    EXPECT_NEAR(p.profile.theta(), w.back().position_rad, 1e-9 * scale) << trial;
+    // Never less copper than the unlimited spline, and the same where the limit is far.
+    const WaypointPlan free = plan_waypoints(w, k, Limits{});
+    EXPECT_GE(p.copper_integral, free.copper_integral * (1.0 - 1e-9)) << trial;
+  }
+  std::printf("%d of 2000 random waypoint moves under random jerk limits planned, %d refused\n", ok, refused);
+  EXPECT_GT(ok, 400);
+  EXPECT_GT(refused, 200);
+}
+
+TEST(Waypoints, with_a_jerk_limit_the_copper_is_the_least_by_a_grid_qp_with_the_jerk_boxes) {
+  std::mt19937_64 rng(joule::testing::test_seed("Waypoints.jerk_grid"));
+  int compared = 0;
+  for (int trial = 0; trial < 200 && compared < 8; ++trial) {
+    std::vector<Waypoint> w = random_waypoints(rng);
+    if (w.size() > 4 || w.back().at_s > 2.5) continue;
+    Limits L;
+    L.jerk = random_jerk(rng);
+    const WaypointPlan p = plan_waypoints(w, 0.0, L);
+    if (p.result != WaypointResult::kOk) continue;
+    const WaypointPlan unlimited = plan_waypoints(w, 0.0, Limits{});
+    if (p.copper_integral < unlimited.copper_integral * 1.01) continue;  // the limit must matter
+    ++compared;
+    const int n = static_cast<int>(std::lround(w.back().at_s * 100.0)) * 4;
+    const double grid = grid_optimum_jerk(w, L.jerk, n, 4000);
+    std::printf("jerk %.4g: plan %.9g, grid %.9g, unlimited %.9g\n", L.jerk, p.copper_integral, grid,
+                unlimited.copper_integral);
+    // The grid's α is one of the plans in the envelope (up to its discretisation): never less.
+    EXPECT_LE(p.copper_integral, grid * (1.0 + 1e-4)) << trial;
+    EXPECT_GE(p.copper_integral, grid * (1.0 - 2e-3)) << trial;
+  }
+  EXPECT_EQ(compared, 8);
+}
+
+TEST(Waypoints, a_binding_jerk_limit_names_its_waypoint_and_the_exact_shortest_timing) {
+  std::mt19937_64 rng(joule::testing::test_seed("Waypoints.jerk_refused"));
+  int refused = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    std::vector<Waypoint> w = random_waypoints(rng);
+    Limits L;
+    L.jerk = random_jerk(rng);
+    const WaypointPlan p = plan_waypoints(w, 0.0, L);
+    if (p.result != WaypointResult::kInfeasible) continue;
+    ++refused;
+    auto stretched = [&](double s) {
+      std::vector<Waypoint> x = w;
+      for (Waypoint& q : x) q.at_s *= s;
+      return plan_waypoints(x, 0.0, L).result;
+    };
+    EXPECT_EQ(stretched(p.shortest_scale * (1.0 + 1e-6)), WaypointResult::kOk) << trial;
+    EXPECT_EQ(stretched(p.shortest_scale * (1.0 - 1e-4)), WaypointResult::kInfeasible) << trial;
+  }
+  std::printf("%d of 300 refused under a jerk limit, each at its exact shortest timing\n", refused);
+  EXPECT_GT(refused, 30);
+}
+
+TEST(Waypoints, one_waypoint_under_a_loose_jerk_limit_tends_to_the_unlimited_optimum) {
+  const std::vector<Waypoint> w{{2.0, 6.0}};
+  double last = std::numeric_limits<double>::infinity();
+  for (double jerk : {30.0, 100.0, 1e3, 1e4, 1e5, 1e6}) {
+    Limits L;
+    L.jerk = jerk;
+    const WaypointPlan p = plan_waypoints(w, 0.0, L);
+    ASSERT_EQ(p.result, WaypointResult::kOk) << jerk;
+    EXPECT_GT(p.profile.m(), 12.0) << jerk;
+    EXPECT_LT(p.profile.m(), last) << jerk;
+    last = p.profile.m();
+  }
+  EXPECT_NEAR(last, 12.0, 1e-3);
+  Limits tight;
+  tight.jerk = 20.0;  // 6 rad in 2 s from rest to rest needs a jerk of at least 24 rad/s³ (a triangle of ramps)
+  EXPECT_EQ(plan_waypoints(w, 0.0, tight).result, WaypointResult::kInfeasible);
 }
 
 TEST(Waypoints, bad_input_is_invalid) {

@@ -47,8 +47,9 @@ struct Piece {
 };
 
 // The friction optimum: 4 + cruise + 4; a plan from any state: a brake phase, then the envelope's
-// and the multiplier's pieces (from_state.hpp).
-inline constexpr std::size_t kMaxSegments = 16;
+// and the multiplier's pieces (from_state.hpp); waypoints: one per interval and, with a jerk
+// limit, the ramps at the ends (waypoints.hpp).
+inline constexpr std::size_t kMaxSegments = 20;
 
 // A segment's state `tau_s` into it (position from the move's start).
 State segment_state(const Segment& s, double tau_s) noexcept;

@@ -13,7 +13,13 @@
 // optimal's cosh shape.
 //
 // The velocity is 0 at both ends but the acceleration steps there, as the unlimited optimum's
-// does: an axis with a jerk limit cannot run it, and plan_waypoints says so.
+// does. With a jerk limit the plan is instead the least ∫α² whose acceleration starts and ends at
+// 0 and changes at most J per second: the cubic spline with jerk-limited ramps at its ends,
+// α = clip(ℓ, −J·min(t, T − t), J·min(t, T − t)) for a piecewise linear multiplier ℓ found by
+// Newton's method on the convex dual (exact, see waypoints.cpp). Its shape leaves friction out
+// (∫α², the frictionless copper; copper_integral still counts it). Where the jerk would have to
+// bind between the ends too (ℓ steeper than J), or no jerk-limited start reaches the first
+// waypoint in time, the limit binds and the plan is refused as for the others.
 
 #include <cstddef>
 #include <cstdint>
@@ -24,7 +30,7 @@
 
 namespace joule::profiles {
 
-inline constexpr std::size_t kMaxWaypoints = kMaxSegments;
+inline constexpr std::size_t kMaxWaypoints = 16;
 
 struct Waypoint {
   double at_s = 0.0;          // from the move's start
@@ -46,7 +52,7 @@ struct WaypointPlan {
   std::size_t count = 0;
   // kInfeasible: the waypoint (0-based) that ends the interval where the limit binds most, the
   // limit, and by how much every time must stretch (all of them, in proportion) for the limits to
-  // hold: the shortest feasible timing is times_s × shortest_scale (infinite for the jerk limit).
+  // hold: the shortest feasible timing is times_s × shortest_scale.
   std::size_t binding_waypoint = 0;
   WaypointLimit binding_limit = WaypointLimit::kNone;
   double shortest_scale = 1.0;
