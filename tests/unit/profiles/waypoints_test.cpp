@@ -417,7 +417,14 @@ TEST(Waypoints, planning_allocates_nothing) {
   const long before = joule::testing::allocations();
   const WaypointPlan p = plan_waypoints(w, 2.0, L);
   const WaypointPlan f = plan_waypoints_free_times(w, 0.0, Limits{});
+  Limits jerk;
+  jerk.jerk = 2000.0;
+  const WaypointPlan j = plan_waypoints(w, 0.0, jerk);
+  jerk.jerk = 20.0;
+  const WaypointPlan refused = plan_waypoints(w, 0.0, jerk);  // the bisection for its shortest timing
   EXPECT_EQ(joule::testing::allocations() - before, 0);
+  EXPECT_EQ(j.result, WaypointResult::kOk);
+  EXPECT_EQ(refused.result, WaypointResult::kInfeasible);
   EXPECT_NE(p.result, WaypointResult::kInvalid);
   EXPECT_EQ(f.result, WaypointResult::kOk);
 }
