@@ -455,33 +455,61 @@ WaypointPlan plan_waypoints(std::span<const Waypoint> waypoints, double friction
 
 WaypointPlan plan_waypoints_free_times(std::span<const Waypoint> waypoints, double friction_rate_per_s,
                                        const Limits& limits) noexcept {
-  Knots q;
-  const double k = std::max(0.0, friction_rate_per_s);
-  if (!knots_of(waypoints, q) || !finite(k)) return {};
+  const WaypointAxis axis{waypoints, friction_rate_per_s, limits, 1.0};
+  WaypointPlan out;
+  plan_waypoints_free_times(std::span<const WaypointAxis>(&axis, 1), std::span<WaypointPlan>(&out, 1));
+  return out;
+}
+
+bool plan_waypoints_free_times(std::span<const WaypointAxis> axes, std::span<WaypointPlan> out) noexcept {
+  for (WaypointPlan& o : out) o = WaypointPlan{};
+  if (axes.empty() || axes.size() > kMaxWaypointAxes || out.size() != axes.size()) return false;
+  std::array<Knots, kMaxWaypointAxes> knots{};
+  std::array<double, kMaxWaypointAxes> rate{};
+  const std::size_t count = axes.size();
+  for (std::size_t a = 0; a < count; ++a) {
+    rate[a] = std::max(0.0, axes[a].friction_rate_per_s);
+    if (!knots_of(axes[a].waypoints, knots[a]) || !finite(rate[a]) || !finite(axes[a].copper_weight) ||
+        !(axes[a].copper_weight > 0.0) || knots[a].n != knots[0].n) {
+      return false;
+    }
+  }
+  Knots& q = knots[0];
   const double T = q.t[q.n];
-  if (!(T > 0.0)) return {};
-  // A first guess: each interval's share of T grows with the root of its distance (a cubic's
-  // copper falls with the cube of its time, its distance's square), never below 1 % of a share.
+  if (!(T > 0.0)) return false;
+  const std::size_t n = q.n;
+  // The shared times, copied to every axis's knots.
+  const auto set_times = [&](const std::array<double, kMaxWaypoints + 1>& t) {
+    for (std::size_t a = 0; a < count; ++a) knots[a].t = t;
+  };
+  // A first guess: each interval's share of T grows with the root of its largest distance (a
+  // cubic's copper falls with the cube of its time, its distance's square), never below 1 % of a
+  // share.
   double total = 0.0;
   std::array<double, kMaxWaypoints> share{};
-  for (std::size_t i = 0; i < q.n; ++i) {
-    share[i] = std::sqrt(std::abs(q.theta[i + 1] - q.theta[i]));
+  for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t a = 0; a < count; ++a) {
+      const Knots& k = knots[a];
+      share[i] = std::max(share[i], std::sqrt(axes[a].copper_weight * std::abs(k.theta[i + 1] - k.theta[i])));
+    }
     total += share[i];
   }
-  const double floor_share = total > 0.0 ? 0.01 * total / static_cast<double>(q.n) : 1.0;
+  const double floor_share = total > 0.0 ? 0.01 * total / static_cast<double>(n) : 1.0;
   total = 0.0;
-  for (std::size_t i = 0; i < q.n; ++i) total += (share[i] = std::max(share[i], floor_share));
-  for (std::size_t i = 0; i < q.n; ++i) q.t[i + 1] = q.t[i] + T * share[i] / total;
-  q.t[q.n] = T;
+  for (std::size_t i = 0; i < n; ++i) total += (share[i] = std::max(share[i], floor_share));
+  std::array<double, kMaxWaypoints + 1> times{};
+  for (std::size_t i = 0; i < n; ++i) times[i + 1] = times[i] + T * share[i] / total;
+  times[n] = T;
+  set_times(times);
   // Quasi-Newton (BFGS) over the intervals' log-shares z: h_i = T·e^(z_i)/Σe^z keeps every
   // interval positive and the sum T; central differences for the gradient, a backtracking line
-  // search, at most kIterations steps.
-  const std::size_t n = q.n;
+  // search, at most kIterations steps. The cost is the axes' copper, each by its weight.
   const auto nn = static_cast<Eigen::Index>(n);
   using Small = Eigen::Matrix<double, Eigen::Dynamic, 1, Eigen::ColMajor, static_cast<int>(kMaxWaypoints), 1>;
   using SmallMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor,
                                     static_cast<int>(kMaxWaypoints), static_cast<int>(kMaxWaypoints)>;
   Profile p;
+  double unit = 1.0;
   auto cost = [&](const Small& z) {
     const double top = z.maxCoeff();
     double sum = 0.0;
@@ -489,14 +517,24 @@ WaypointPlan plan_waypoints_free_times(std::span<const Waypoint> waypoints, doub
     double at = 0.0;
     for (std::size_t i = 0; i < n; ++i) {
       at += T * std::exp(z(static_cast<Eigen::Index>(i)) - top) / sum;
-      q.t[i + 1] = at;
+      times[i + 1] = at;
     }
-    q.t[n] = T;
-    std::size_t interval = 0;
-    return plan_any(q, k, limits, p, interval) == At::kOk ? copper(p, k) : std::numeric_limits<double>::infinity();
+    times[n] = T;
+    set_times(times);
+    double c = 0.0;
+    for (std::size_t a = 0; a < count; ++a) {
+      std::size_t interval = 0;
+      if (plan_any(knots[a], rate[a], axes[a].limits, p, interval) != At::kOk)
+        return std::numeric_limits<double>::infinity();
+      c += axes[a].copper_weight * copper(p, rate[a]);
+    }
+    return c / unit;
   };
   Small z(nn);
   for (std::size_t i = 0; i < n; ++i) z(static_cast<Eigen::Index>(i)) = std::log(share[i] / total);
+  // The cost in units of the first guess's, so that the first steps are of the size of z.
+  const double first = cost(z);
+  if (std::isfinite(first) && first > 0.0) unit = first;
   auto gradient = [&](const Small& at, Small& g) {
     constexpr double kStep = 1e-6;
     Small x = at;
@@ -514,7 +552,7 @@ WaypointPlan plan_waypoints_free_times(std::span<const Waypoint> waypoints, doub
   Small g(nn), g_next(nn), step(nn), z_next(nn);
   gradient(z, g);
   SmallMatrix h = SmallMatrix::Identity(nn, nn);
-  for (int it = 0; it < kIterations && n > 1 && std::isfinite(f); ++it) {
+  for (int it = 0; it < kIterations && n > 1 && std::isfinite(f) && g.allFinite(); ++it) {
     step = -(h * g);
     double slope = g.dot(step);
     if (!(slope < 0.0)) {  // not a descent direction: start the curvature again
@@ -545,7 +583,8 @@ WaypointPlan plan_waypoints_free_times(std::span<const Waypoint> waypoints, doub
     if (gain < 1e-13 * f) break;
   }
   (void)cost(z);  // the knots at the best z
-  return finish(q, k, limits);
+  for (std::size_t a = 0; a < count; ++a) out[a] = finish(knots[a], rate[a], axes[a].limits);
+  return true;
 }
 
 }  // namespace joule::profiles

@@ -409,6 +409,73 @@ TEST(Waypoints, free_times_cost_less_than_the_given_ones_and_than_any_nearby_tim
   }
 }
 
+TEST(Waypoints, free_times_for_several_axes_cost_least_in_sum_and_follow_the_costliest_axis) {
+  std::mt19937_64 rng(joule::testing::test_seed("Waypoints.free_times_axes"));
+  std::uniform_real_distribution<double> friction(0.0, 10.0), weight(0.1, 10.0), pos(-10.0, 10.0),
+      nudge(-0.02, 0.02);
+  std::uniform_int_distribution<int> axes_count(2, 4);
+  for (int trial = 0; trial < 60; ++trial) {
+    const std::vector<Waypoint> first = random_waypoints(rng);
+    const auto count = static_cast<std::size_t>(axes_count(rng));
+    std::vector<std::vector<Waypoint>> w(count, first);
+    std::vector<WaypointAxis> axes(count);
+    for (std::size_t a = 0; a < count; ++a) {
+      if (a > 0)
+        for (Waypoint& q : w[a]) q.position_rad = pos(rng);
+      axes[a] = {w[a], trial % 2 == 0 ? 0.0 : friction(rng), Limits{}, weight(rng)};
+    }
+    std::vector<WaypointPlan> free(count);
+    ASSERT_TRUE(plan_waypoints_free_times(axes, free));
+    auto summed = [&](const std::vector<double>& times) {
+      double sum = 0.0;
+      for (std::size_t a = 0; a < count; ++a) {
+        std::vector<Waypoint> x = w[a];
+        for (std::size_t i = 0; i < x.size(); ++i) x[i].at_s = times[i];
+        const WaypointPlan p = plan_waypoints(x, axes[a].friction_rate_per_s, Limits{});
+        if (p.result != WaypointResult::kOk) return kInf;
+        sum += axes[a].copper_weight * p.copper_integral;
+      }
+      return sum;
+    };
+    std::vector<double> chosen(first.size()), given(first.size());
+    double best = 0.0;
+    for (std::size_t a = 0; a < count; ++a) {
+      ASSERT_EQ(free[a].result, WaypointResult::kOk) << trial;
+      best += axes[a].copper_weight * free[a].copper_integral;
+      for (std::size_t i = 0; i < first.size(); ++i) EXPECT_DOUBLE_EQ(free[a].times_s[i], free[0].times_s[i]);
+    }
+    for (std::size_t i = 0; i < first.size(); ++i) {
+      chosen[i] = free[0].times_s[i];
+      given[i] = first[i].at_s;
+    }
+    EXPECT_NEAR(summed(chosen), best, 1e-9 * best) << trial;
+    EXPECT_LE(best, summed(given) * (1.0 + 1e-9)) << trial;
+    for (int k = 0; k < 10 && first.size() > 1; ++k) {
+      std::vector<double> x = chosen;
+      for (std::size_t i = 0; i + 1 < x.size(); ++i) {
+        const double lo = i == 0 ? 0.0 : x[i - 1];
+        x[i] = std::clamp(x[i] + nudge(rng) * first.back().at_s, lo + 1e-3, x[i + 1] - 1e-3);
+      }
+      EXPECT_GE(summed(x), best * (1.0 - 1e-6)) << trial;
+    }
+    // Axes whose paths are scaled copies of the first's (with its friction): whatever their
+    // weights, the first's own best times are theirs too, and it costs what it costs alone.
+    for (std::size_t a = 1; a < count; ++a) {
+      const double c = pos(rng);
+      for (std::size_t i = 0; i < first.size(); ++i) w[a][i].position_rad = c * first[i].position_rad;
+      axes[a] = {w[a], axes[0].friction_rate_per_s, Limits{}, weight(rng)};
+    }
+    ASSERT_TRUE(plan_waypoints_free_times(axes, free));
+    const WaypointPlan alone = plan_waypoints_free_times(w[0], axes[0].friction_rate_per_s, Limits{});
+    EXPECT_NEAR(free[0].copper_integral, alone.copper_integral, 1e-6 * alone.copper_integral) << trial;
+  }
+  std::vector<WaypointPlan> one(1), two(2);
+  const std::vector<Waypoint> a{{1.0, 1.0}, {2.0, 0.0}}, b{{1.0, 1.0}};
+  EXPECT_FALSE(plan_waypoints_free_times(std::vector<WaypointAxis>{{a}, {b}}, two));
+  EXPECT_FALSE(plan_waypoints_free_times(std::vector<WaypointAxis>{{a}, {a}}, one));
+  EXPECT_FALSE(plan_waypoints_free_times(std::vector<WaypointAxis>{{a, 0.0, Limits{}, 0.0}}, one));
+}
+
 TEST(Waypoints, planning_allocates_nothing) {
   const std::vector<Waypoint> w{{0.5, 1.0}, {1.0, -2.0}, {1.7, 4.0}, {2.5, 0.0}};
   Limits L;

@@ -69,6 +69,20 @@ WaypointPlan plan_waypoints(std::span<const Waypoint> waypoints, double friction
 WaypointPlan plan_waypoints_free_times(std::span<const Waypoint> waypoints, double friction_rate_per_s,
                                        const Limits& limits) noexcept;
 
+// Several axes through their waypoints at shared free times, for the least summed copper: each
+// axis's copper_integral weighted by its copper_weight (r·(J·gear/K_M)², the joules of one unit
+// of it), so that the times favour the axis whose copper costs most. Every axis has the same
+// number of waypoints; the first axis's last time is the duration (the others' times are ignored).
+// out[a] is axis a's plan (kInvalid on bad input, then false). Allocation-free.
+inline constexpr std::size_t kMaxWaypointAxes = 16;
+struct WaypointAxis {
+  std::span<const Waypoint> waypoints;
+  double friction_rate_per_s = 0.0;
+  Limits limits{};
+  double copper_weight = 1.0;
+};
+bool plan_waypoints_free_times(std::span<const WaypointAxis> axes, std::span<WaypointPlan> out) noexcept;
+
 const char* to_string(WaypointLimit limit) noexcept;
 
 }  // namespace joule::profiles
