@@ -135,7 +135,8 @@ void add_move(Cli& x) {
   x.move->add_flag("--replace", m.replace, "retarget: take over a moving axis from where it is (optimal)");
   x.move->add_option("--through", m.through,
                      "a waypoint before the targets, SECONDS:AXIS=POSITION[,AXIS=POSITION...] (the targets then at "
-                     "--duration), or without SECONDS on all of them: the times chosen for the least copper");
+                     "--duration), or without SECONDS on all of them: the times chosen for the least copper within "
+                     "--duration, or with --auto the duration too");
   x.move->add_flag("--wait", m.wait, "wait for the end and print the measured energy");
 }
 

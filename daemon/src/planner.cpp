@@ -369,8 +369,105 @@ std::pair<double, double> position_span(const profiles::Profile& plan) {
   return {lo, hi};
 }
 
+// One axis of a move through waypoints, as planned.
+struct WaypointAxisInput {
+  PlannedAxis planned;
+  std::vector<profiles::Waypoint> waypoints;  // from the axis's start
+  double friction_rate_per_s = 0.0;
+  profiles::Motor motor{};
+};
+
+// Every axis's plan with the last waypoint at `end_s`: at the waypoints' own times, or (free
+// times) at the shared times of least summed copper (each axis's weighted by its motor's r·(J/K)²).
+std::vector<profiles::WaypointPlan> waypoint_plans(std::vector<WaypointAxisInput>& in, bool free_times, double end_s) {
+  std::vector<profiles::WaypointPlan> plans(in.size());
+  if (!free_times) {
+    for (std::size_t i = 0; i < in.size(); ++i)
+      plans[i] = profiles::plan_waypoints(in[i].waypoints, in[i].friction_rate_per_s, in[i].planned.limits);
+    return plans;
+  }
+  std::vector<profiles::WaypointAxis> axes;
+  for (WaypointAxisInput& a : in) {
+    a.waypoints.back().at_s = end_s;
+    const profiles::Motor& m = a.motor;
+    const double torque_per_rad_s2 = m.inertia_kg_m2 * m.gear_ratio / m.torque_constant_nm_a;
+    const double weight = m.resistance_ohm * torque_per_rad_s2 * torque_per_rad_s2;
+    axes.push_back({a.waypoints, a.friction_rate_per_s, a.planned.limits, weight > 0.0 ? weight : 1.0});
+  }
+  if (!profiles::plan_waypoints_free_times(axes, plans))
+    throw MoveRefused("the waypoints' times must increase from above 0 s, each a number");
+  return plans;
+}
+
+// The energy (electrical plus standby) of every axis's plan, infinite when any is refused.
+double waypoint_energy_j(const std::vector<WaypointAxisInput>& in, const std::vector<profiles::WaypointPlan>& plans) {
+  double sum = 0.0;
+  for (std::size_t i = 0; i < in.size(); ++i) {
+    if (plans[i].result != profiles::WaypointResult::kOk) return std::numeric_limits<double>::infinity();
+    sum += profiles::energy(plans[i].profile, in[i].motor).total_j();
+  }
+  return sum;
+}
+
+// Free times and `auto`: the last waypoint's time of least summed energy, at or above the shortest
+// that fits every axis's limits, within the deadline (or limits.max_duration_s).
+double auto_waypoint_end(std::vector<WaypointAxisInput>& in, const MoveRequest& r, double max_duration_s,
+                         bool& deadline_bound) {
+  const double top = r.deadline_s.value_or(max_duration_s);
+  auto energy_at = [&](double t) { return waypoint_energy_j(in, waypoint_plans(in, true, t)); };
+  auto fits = [&](double t) { return std::isfinite(energy_at(t)); };
+  // The shortest that fits: bracketed by halving or doubling from 1 s, then bisected to 1e-6.
+  double lo = 0.0, hi = std::min(1.0, top);
+  if (fits(hi)) {
+    for (int i = 0; i < 40 && hi > 1e-3 && fits(hi / 2.0); ++i) hi /= 2.0;
+    lo = hi / 2.0;
+  } else {
+    for (int i = 0; i < 40 && hi < top && !fits(hi); ++i) hi = std::min(2.0 * hi, top);
+    if (!fits(hi)) {
+      throw MoveRefused(std::string(r.deadline_s ? "the deadline " : "limits.max_duration_s = ") + fmt(top) +
+                            " s is too short for the waypoints within the axes' limits, at any times",
+                        std::nullopt, "velocity, acceleration or jerk");
+    }
+    lo = hi / 2.0;
+  }
+  for (int i = 0; i < 40 && hi - lo > 1e-6 * hi; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (fits(mid) ? hi : lo) = mid;
+  }
+  const double shortest = hi;
+  double fixed_w = 0.0;
+  for (const WaypointAxisInput& a : in) fixed_w += a.motor.standby_power_w + a.motor.constant_torque_nm;
+  if (!(fixed_w > 0.0)) {
+    if (!r.deadline_s) {
+      throw MoveRefused(
+          "no fixed losses (standby_power and constant_torque are 0): the energy keeps falling as the move "
+          "lengthens, so there is no optimal duration; give a duration or a deadline");
+    }
+    deadline_bound = true;
+    return *r.deadline_s;
+  }
+  // Golden section on the summed energy between the shortest and the deadline (or ten times the
+  // shortest), to 1e-4 of the duration.
+  double a = shortest, b = std::min(top, std::max(10.0 * a, a + 1.0));
+  const double g = (std::sqrt(5.0) - 1.0) / 2.0;
+  double x1 = b - g * (b - a), x2 = a + g * (b - a);
+  double f1 = energy_at(x1), f2 = energy_at(x2);
+  for (int k = 0; k < 40 && b - a > 1e-4 * b; ++k) {
+    if (f1 <= f2) {
+      b = x2, x2 = x1, f2 = f1, x1 = b - g * (b - a), f1 = energy_at(x1);
+    } else {
+      a = x1, x1 = x2, f1 = f2, x2 = a + g * (b - a), f2 = energy_at(x2);
+    }
+  }
+  double best = f1 <= f2 ? x1 : x2;
+  if (!std::isfinite(energy_at(best))) best = shortest;
+  deadline_bound = r.deadline_s && best >= *r.deadline_s * (1.0 - 1e-3);
+  return best;
+}
+
 // A move through timed waypoints: each axis's least-copper plan through its own targets at the
-// shared times (profiles/waypoints.hpp), from rest to rest.
+// shared times (profiles/waypoints.hpp), from rest to rest; without times, the times chosen for
+// the least summed copper within the duration, or (`auto`) the duration too.
 PlannedMove plan_waypoint_move(const config::Config& c, const Status& status, const MoveRequest& r,
                                double max_duration_s) {
   if (r.replace)
@@ -380,7 +477,6 @@ PlannedMove plan_waypoint_move(const config::Config& c, const Status& status, co
                       std::string(profiles::to_string(*r.kind)));
   }
   if (r.timing || r.timing_mode) throw MoveRefused("a move through waypoints takes its times from them: no timing");
-  if (r.deadline_s) throw MoveRefused("a move through waypoints takes its times from them: no deadline");
   const bool free_times = !r.waypoints.front().at_s;
   for (std::size_t j = 0; j < r.waypoints.size(); ++j) {
     if (r.waypoints[j].at_s.has_value() == free_times) {
@@ -388,11 +484,12 @@ PlannedMove plan_waypoint_move(const config::Config& c, const Status& status, co
                         ": give at_s on every waypoint, or on none (the times then chosen within the duration)");
     }
   }
+  const bool automatic = free_times && !r.duration_s;
+  if (r.deadline_s && !automatic)
+    throw MoveRefused("a deadline goes with waypoints without times and an auto duration only");
   double end_s = 0.0;
   if (free_times) {
-    if (!r.duration_s)
-      throw MoveRefused("waypoints without times need a duration (the last one's time); auto is not built for them");
-    end_s = *r.duration_s;
+    end_s = r.duration_s.value_or(0.0);
   } else {
     end_s = *r.waypoints.back().at_s;
     if (r.duration_s && std::abs(*r.duration_s - end_s) > 1e-9 * end_s) {
@@ -400,21 +497,17 @@ PlannedMove plan_waypoint_move(const config::Config& c, const Status& status, co
                         " s (give either)");
     }
   }
-  if (!(end_s <= max_duration_s)) {
+  if (!automatic && !(end_s <= max_duration_s)) {
     throw MoveRefused("the last waypoint at " + fmt(end_s) +
                       " s is above limits.max_duration_s = " + fmt(max_duration_s) + " s");
   }
-  PlannedMove out;
-  out.duration_s = end_s;
-  std::vector<profiles::AxisMove> moves;
+  std::vector<WaypointAxisInput> in;
   for (PlannedAxis& p : named_axes(c, status, r)) {
     const config::AxisConfig& a = c.axes[p.index];
-    if (free_times && !out.axes.empty())
-      throw MoveRefused("waypoint times are chosen for one axis: give at_s for a move of several");
     p.timing = "waypoints";
     p.limits = planning_limits(a, r.limits);
-    const profiles::Motor motor = axis_motor(a);
-    std::vector<profiles::Waypoint> w;
+    WaypointAxisInput x;
+    x.motor = axis_motor(a);
     for (std::size_t j = 0; j < r.waypoints.size(); ++j) {
       const std::string where = "waypoint " + std::to_string(j + 1);
       const MoveRequest::Waypoint& q = r.waypoints[j];
@@ -422,15 +515,25 @@ PlannedMove plan_waypoint_move(const config::Config& c, const Status& status, co
         throw MoveRefused(where + " names " + std::to_string(q.targets.size()) + " axes, the last " +
                           std::to_string(r.targets.size()) + ": every waypoint names every axis of the move");
       const auto t =
-          std::find_if(q.targets.begin(), q.targets.end(), [&](const MoveTarget& x) { return x.axis == p.name; });
+          std::find_if(q.targets.begin(), q.targets.end(), [&](const MoveTarget& m) { return m.axis == p.name; });
       if (t == q.targets.end()) throw MoveRefused(where + " has no target for axis '" + p.name + "'");
       const double at = r.relative ? p.start_rad + t->value_rad : t->value_rad;
       check_position(a, where + " at", at);
-      w.push_back({free_times ? (j + 1 == r.waypoints.size() ? end_s : 0.0) : *q.at_s, at - p.start_rad});
+      x.waypoints.push_back({free_times ? (j + 1 == r.waypoints.size() ? end_s : 0.0) : *q.at_s, at - p.start_rad});
     }
-    const double friction = motor.inertia_kg_m2 > 0.0 ? motor.viscous_nm_s_rad / motor.inertia_kg_m2 : 0.0;
-    const profiles::WaypointPlan plan = free_times ? profiles::plan_waypoints_free_times(w, friction, p.limits)
-                                                   : profiles::plan_waypoints(w, friction, p.limits);
+    x.friction_rate_per_s = x.motor.inertia_kg_m2 > 0.0 ? x.motor.viscous_nm_s_rad / x.motor.inertia_kg_m2 : 0.0;
+    x.planned = std::move(p);
+    in.push_back(std::move(x));
+  }
+  PlannedMove out;
+  if (automatic) end_s = auto_waypoint_end(in, r, max_duration_s, out.deadline_bound);
+  out.duration_s = end_s;
+  const std::vector<profiles::WaypointPlan> plans = waypoint_plans(in, free_times, end_s);
+  std::vector<profiles::AxisMove> moves;
+  for (std::size_t i = 0; i < in.size(); ++i) {
+    PlannedAxis& p = in[i].planned;
+    const config::AxisConfig& a = c.axes[p.index];
+    const profiles::WaypointPlan& plan = plans[i];
     if (plan.result == profiles::WaypointResult::kInvalid)
       throw MoveRefused("the waypoints' times must increase from above 0 s, each a number");
     if (plan.result == profiles::WaypointResult::kInfeasible) {
@@ -452,7 +555,7 @@ PlannedMove plan_waypoint_move(const config::Config& c, const Status& status, co
                         fmt(a.limits.position_max_rad) + " rad; add a waypoint or give more time");
     }
     p.plan.profile = plan.profile;
-    moves.push_back({profiles::Kind::kOptimal, p.target_rad - p.start_rad, p.limits, motor});
+    moves.push_back({profiles::Kind::kOptimal, p.target_rad - p.start_rad, p.limits, in[i].motor});
     out.axes.push_back(std::move(p));
   }
   predict(c, moves, out);

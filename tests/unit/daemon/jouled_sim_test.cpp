@@ -318,8 +318,8 @@ TEST_F(JouledSim, a_move_through_timed_waypoints_passes_them_and_measures_its_co
   ASSERT_TRUE(t.value("ok", false)) << t.dump();
   ASSERT_TRUE(f.value("ok", false)) << f.dump();
   EXPECT_LT(f["records"][0]["predicted_copper_j"].get<double>(), t["records"][0]["predicted_copper_j"].get<double>());
-  // Refusals: a waypoint beyond the velocity limit (200 rad/s), free times for two axes, a
-  // waypoint without every axis, times that do not increase.
+  // Refusals: a waypoint beyond the velocity limit (200 rad/s), a waypoint without every axis,
+  // times that do not increase.
   const Json fast = control->call({{"cmd", "move"},
                                    {"waypoints", Json::array({Json{{"at_s", 0.05}, {"targets", {{"lift", 40.0}}}},
                                                               Json{{"at_s", 0.5}, {"targets", {{"lift", 0.0}}}}})}});
@@ -335,10 +335,22 @@ TEST_F(JouledSim, a_move_through_timed_waypoints_passes_them_and_measures_its_co
        {"wait", true}},
       20s);
   EXPECT_TRUE(stretched.value("ok", false)) << stretched.dump();
-  const Json two_free = control->call({{"cmd", "move"},
-                                       {"waypoints", Json::array({Json{{"targets", {{"lift", 1.0}, {"turn", 1.0}}}}})},
-                                       {"duration", 1.0}});
-  EXPECT_THAT(two_free.value("error", ""), HasSubstr("give at_s for a move of several")) << two_free.dump();
+  // Two axes at free times, and at an auto duration within a deadline (no standby power here:
+  // the energy falls as the move lengthens, so the deadline sets it).
+  const Json two = Json::array(
+      {Json{{"targets", {{"lift", 3.0}, {"turn", -2.0}}}}, Json{{"targets", {{"lift", 1.0}, {"turn", 1.0}}}}});
+  const Json two_free = control->call({{"cmd", "move"}, {"waypoints", two}, {"duration", 1.0}, {"wait", true}}, 20s);
+  ASSERT_TRUE(two_free.value("ok", false)) << two_free.dump();
+  for (const Json& r : two_free["records"]) {
+    EXPECT_EQ(r["result"], "completed") << r.dump();
+    EXPECT_NEAR(r["duration_s"].get<double>(), 1.0, 1e-9) << r.dump();
+  }
+  const Json no_losses = control->call({{"cmd", "move"}, {"waypoints", two}, {"duration", "auto"}});
+  EXPECT_THAT(no_losses.value("error", ""), HasSubstr("no fixed losses")) << no_losses.dump();
+  const Json due = control->call(
+      {{"cmd", "move"}, {"waypoints", two}, {"duration", "auto"}, {"deadline", 1.5}, {"wait", true}}, 20s);
+  ASSERT_TRUE(due.value("ok", false)) << due.dump();
+  for (const Json& r : due["records"]) EXPECT_NEAR(r["duration_s"].get<double>(), 1.5, 1e-9) << r.dump();
   const Json missing =
       control->call({{"cmd", "move"},
                      {"waypoints", Json::array({Json{{"at_s", 0.5}, {"targets", {{"lift", 1.0}}}},

@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <random>
 
@@ -108,6 +109,51 @@ TEST(Planner, waypoints_and_the_path_between_them_are_bounded) {
   MoveRequest both = through({{0.5, 1.0}, {1.0, 0.0}});
   both.duration_s = 2.0;
   EXPECT_THAT(refusal(c, both), HasSubstr("is not the last waypoint's time"));
+}
+
+// Waypoints without times and an auto duration: the end of least energy (copper, friction and
+// the standby power), no less than the shortest that fits the limits, within the deadline.
+TEST(Planner, waypoints_without_times_find_their_energy_optimal_end) {
+  config::Config c = one_axis();  // standby 0.5 W
+  c.axes[0].limits.motion.jerk = 20000.0;
+  MoveRequest r;
+  for (const double rad : {4.0, -2.0, 3.0}) r.waypoints.push_back({std::nullopt, {{"lift", rad}}});
+  r.targets = r.waypoints.back().targets;
+  const PlannedMove best = plan_move(c, ready(), r);
+  ASSERT_EQ(best.axes.size(), 1U);
+  EXPECT_EQ(best.axes[0].timing, "waypoints");
+  EXPECT_NEAR(best.axes[0].plan.profile.duration(), best.duration_s, 1e-9);
+  const profiles::Motor motor = axis_motor(c.axes[0]);
+  auto energy_at = [&](double end) {
+    MoveRequest x = r;
+    x.duration_s = end;
+    const PlannedMove m = plan_move(c, ready(), x);
+    return profiles::energy(m.axes[0].plan.profile, motor).total_j();
+  };
+  const double e = profiles::energy(best.axes[0].plan.profile, motor).total_j();
+  std::printf("through 3 waypoints at auto: %.4f s, %.6f J (at 0.9x %.6f J, at 1.1x %.6f J)\n", best.duration_s, e,
+              energy_at(0.9 * best.duration_s), energy_at(1.1 * best.duration_s));
+  EXPECT_NEAR(energy_at(best.duration_s), e, 1e-6 * e);
+  EXPECT_LT(e, energy_at(0.9 * best.duration_s));
+  EXPECT_LT(e, energy_at(1.1 * best.duration_s));
+  // A deadline shorter than the optimum binds; one shorter than any fit is refused.
+  MoveRequest due = r;
+  due.deadline_s = 0.8 * best.duration_s;
+  const PlannedMove bound = plan_move(c, ready(), due);
+  EXPECT_TRUE(bound.deadline_bound);
+  EXPECT_NEAR(bound.duration_s, *due.deadline_s, 1e-3 * *due.deadline_s);
+  due.deadline_s = 0.01;
+  EXPECT_THAT(refusal(c, due), HasSubstr("too short for the waypoints"));
+  // Without fixed losses there is no optimum: a duration or a deadline is needed.
+  config::Config lossless = c;
+  lossless.axes[0].motor.model.standby_power_w = 0.0;
+  EXPECT_THAT(refusal(lossless, r), HasSubstr("no fixed losses"));
+  // With times, a deadline has nothing to bound.
+  MoveRequest timed;
+  timed.waypoints = {{0.5, {{"lift", 1.0}}}, {1.0, {{"lift", 0.0}}}};
+  timed.targets = timed.waypoints.back().targets;
+  timed.deadline_s = 2.0;
+  EXPECT_THAT(refusal(c, timed), HasSubstr("a deadline goes with waypoints without times"));
 }
 
 TEST(Planner, a_requested_limit_looser_than_the_axis_is_named_and_the_axis_applies) {

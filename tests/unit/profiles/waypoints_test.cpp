@@ -411,8 +411,7 @@ TEST(Waypoints, free_times_cost_less_than_the_given_ones_and_than_any_nearby_tim
 
 TEST(Waypoints, free_times_for_several_axes_cost_least_in_sum_and_follow_the_costliest_axis) {
   std::mt19937_64 rng(joule::testing::test_seed("Waypoints.free_times_axes"));
-  std::uniform_real_distribution<double> friction(0.0, 10.0), weight(0.1, 10.0), pos(-10.0, 10.0),
-      nudge(-0.02, 0.02);
+  std::uniform_real_distribution<double> friction(0.0, 10.0), weight(0.1, 10.0), pos(-10.0, 10.0), nudge(-0.02, 0.02);
   std::uniform_int_distribution<int> axes_count(2, 4);
   for (int trial = 0; trial < 60; ++trial) {
     const std::vector<Waypoint> first = random_waypoints(rng);
