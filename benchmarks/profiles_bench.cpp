@@ -183,9 +183,50 @@ void BM_PlanFromState(benchmark::State& state) {
     if (p.result == jp::FromStateResult::kOk && p.velocity_binds == cruising) cases.push_back(c);
   }
   time_each(state, cases, [&](const Case& c) { return jp::plan_from_state(c.start, c.target, c.T, c.limits); });
+  // The copper against the s-curve (the time-optimal generators' double S) of the same duration
+  // from the same state: its ∫α² over the plan's, median and least, where it has one.
+  std::vector<double> ratio;
+  for (const Case& c : cases) {
+    const jp::FromStatePlan p = jp::plan_from_state(c.start, c.target, c.T, c.limits);
+    const jp::FromStatePlan s = jp::plan_scurve_from_state(c.start, c.target, c.T, c.limits);
+    if (s.result == jp::FromStateResult::kOk && p.brake_s == 0.0)
+      ratio.push_back(s.profile.integral_acceleration_squared() / p.profile.integral_acceleration_squared());
+  }
+  std::sort(ratio.begin(), ratio.end());
+  if (!ratio.empty()) {
+    state.counters["scurve_copper_median"] = ratio[ratio.size() / 2];
+    state.counters["scurve_copper_min"] = ratio.front();
+    state.counters["scurve_compared"] = static_cast<double>(ratio.size());
+  }
   state.SetLabel(cruising ? "from any state, cruising at V" : "from any state, velocity free");
 }
 BENCHMARK(BM_PlanFromState)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+
+// The s-curve from any state on the same states (plan_scurve_from_state): the reference above.
+void BM_PlanSCurveFromState(benchmark::State& state) {
+  struct Case {
+    jp::MotionState start;
+    jp::Target target;
+    double T;
+    jp::Limits limits;
+  };
+  std::vector<Case> cases;
+  std::mt19937_64 rng(20261224);
+  auto uniform = [&](double lo, double hi) { return std::uniform_real_distribution<double>(lo, hi)(rng); };
+  auto log_uniform = [&](double lo, double hi) { return std::exp(uniform(std::log(lo), std::log(hi))); };
+  for (int tries = 0; tries < 20000 && cases.size() < 2000; ++tries) {
+    Case c;
+    c.limits = {log_uniform(0.5, 10.0), log_uniform(1.0, 50.0), log_uniform(5.0, 500.0)};
+    c.start = {uniform(-1.0, 1.0) * c.limits.velocity, uniform(-0.9, 0.9) * c.limits.acceleration};
+    c.target = {uniform(-20.0, 20.0), uniform(0, 1) < 0.5 ? 0.0 : uniform(-1.0, 1.0) * c.limits.velocity};
+    c.T = jp::shortest_from_state(c.start, c.target, c.limits) * uniform(1.0 + 1e-9, 2.0);
+    if (jp::plan_scurve_from_state(c.start, c.target, c.T, c.limits).result == jp::FromStateResult::kOk)
+      cases.push_back(c);
+  }
+  time_each(state, cases, [&](const Case& c) { return jp::plan_scurve_from_state(c.start, c.target, c.T, c.limits); });
+  state.SetLabel("s-curve from any state");
+}
+BENCHMARK(BM_PlanSCurveFromState)->Unit(benchmark::kMillisecond);
 
 // A velocity command's change (plan_velocity_change), at the duration jouled gives it
 // (velocity_change_duration at half the acceleration limit), on the same random states: what the
@@ -223,10 +264,11 @@ BENCHMARK(BM_PlanVelocityChange)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 // A move through waypoints (waypoints.hpp) on seeded random ones (2, 4 or 8 of them, each
 // interval 0.1-1 s, positions within ±10 rad, friction rate 0-10 /s, velocity 50 and acceleration
-// 500 limits): the times given (Arg 1 = 0), or chosen (Arg 1 = 1).
+// 500 limits): the times given (Arg 1 = 0), or chosen (Arg 1 = 1), or given under a jerk limit of
+// 20 000 rad/s³ too (Arg 1 = 2).
 void BM_PlanWaypoints(benchmark::State& state) {
   const auto count = static_cast<std::size_t>(state.range(0));
-  const bool free_times = state.range(1) == 1;
+  const bool free_times = state.range(1) == 1, jerk = state.range(1) == 2;
   struct Case {
     std::vector<jp::Waypoint> w;
     double k;
@@ -244,12 +286,15 @@ void BM_PlanWaypoints(benchmark::State& state) {
   jp::Limits limits;
   limits.velocity = 50.0;
   limits.acceleration = 500.0;
+  if (jerk) limits.jerk = 20000.0;
   time_each(state, cases, [&](const Case& c) {
     return free_times ? jp::plan_waypoints_free_times(c.w, c.k, limits).result
                       : jp::plan_waypoints(c.w, c.k, limits).result;
   });
-  state.SetLabel(std::to_string(count) + (free_times ? " waypoints, times chosen" : " waypoints at their times"));
+  state.SetLabel(std::to_string(count) + (free_times ? " waypoints, times chosen"
+                                          : jerk     ? " waypoints at their times, jerk-limited"
+                                                     : " waypoints at their times"));
 }
-BENCHMARK(BM_PlanWaypoints)->ArgsProduct({{2, 4, 8}, {0, 1}})->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_PlanWaypoints)->ArgsProduct({{2, 4, 8}, {0, 1, 2}})->Unit(benchmark::kMillisecond);
 
 BENCHMARK_MAIN();

@@ -5,6 +5,7 @@ add_library(joule_profiles
   src/kind.cpp
   src/stop_ramp.cpp
   src/from_state.cpp
+  src/scurve_from_state.cpp
   src/waypoints.cpp
   src/arc.cpp
   src/profile.cpp

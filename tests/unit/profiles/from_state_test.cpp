@@ -9,9 +9,11 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <vector>
 
 #include "allocation_counter.hpp"
 #include "grid_qp.hpp"
@@ -131,6 +133,7 @@ TEST(FromState, random_states_end_exactly_within_every_limit) {
   std::mt19937_64 rng(joule::testing::test_seed("FromState.random_states"));
   const int n = cases();
   int planned = 0, infeasible = 0, cruising = 0, compared = 0;
+  std::vector<double> scurve_ratios;
   for (int k = 0; k < n; ++k) {
     const Case c = random_case(rng);
     const double t_min = shortest_from_state(c.start, c.target, c.limits);
@@ -169,6 +172,14 @@ TEST(FromState, random_states_end_exactly_within_every_limit) {
       ASSERT_GE(q.profile.integral_acceleration_squared(), p.profile.integral_acceleration_squared() * (1.0 - 1e-9))
           << "case " << k << ": a plan within tighter limits costs less";
     }
+    // Never more copper than the s-curve (the time-optimal generators' double S) of the same
+    // duration from the same state, where that family has one.
+    const FromStatePlan sc = plan_scurve_from_state(c.start, c.target, T, c.limits);
+    if (sc.result == FromStateResult::kOk && p.brake_s == 0.0) {
+      const double ratio = sc.profile.integral_acceleration_squared() / p.profile.integral_acceleration_squared();
+      ASSERT_GE(ratio, 1.0 - 1e-9) << "case " << k << ": the s-curve costs less";
+      scurve_ratios.push_back(ratio);
+    }
     // Just below the shortest duration: refused.
     if (k % 10 == 0) {
       EXPECT_NE(plan_from_state(c.start, c.target, t_min * (1.0 - 1e-6), c.limits).result, FromStateResult::kOk)
@@ -179,8 +190,57 @@ TEST(FromState, random_states_end_exactly_within_every_limit) {
       "%d states: %d planned (%d cruising at the velocity limit), %d in a gap of the feasible durations; "
       "%d compared with a plan under tighter limits\n",
       n, planned, cruising, infeasible, compared);
+  std::sort(scurve_ratios.begin(), scurve_ratios.end());
+  if (!scurve_ratios.empty()) {
+    std::printf(
+        "%zu compared with the s-curve of the same duration: its ∫α² is %.4g times the plan's at the "
+        "median, %.6g at least\n",
+        scurve_ratios.size(), scurve_ratios[scurve_ratios.size() / 2], scurve_ratios.front());
+  }
   EXPECT_GT(compared, n / 2);
   EXPECT_GT(planned, n * 9 / 10);
+  EXPECT_GT(scurve_ratios.size(), static_cast<std::size_t>(n / 4));
+}
+
+// The s-curve from a state: it starts in the state, ends exactly at the target at rest
+// acceleration in the duration, within every limit; from rest to rest with no cruise it is the
+// time-optimal double S.
+TEST(FromState, the_s_curve_from_a_state_ends_exactly_within_every_limit) {
+  std::mt19937_64 rng(joule::testing::test_seed("FromState.scurve"));
+  int planned = 0;
+  for (int k = 0; k < 1000; ++k) {
+    const Case c = random_case(rng);
+    const double t_min = shortest_from_state(c.start, c.target, c.limits);
+    const double T = t_min * uniform(rng, 1.0 + 1e-6, 3.0);
+    const FromStatePlan p = plan_scurve_from_state(c.start, c.target, T, c.limits);
+    ASSERT_NE(p.result, FromStateResult::kBadInput) << k;
+    if (p.result != FromStateResult::kOk) continue;
+    ++planned;
+    const Profile& f = p.profile;
+    const double scale = std::max(1.0, std::abs(c.target.position));
+    ASSERT_NEAR(f.duration(), T, 1e-9 * T) << k;
+    ASSERT_NEAR(f.theta(), c.target.position, 1e-9 * scale) << k;
+    ASSERT_NEAR(f.end_velocity(), c.target.velocity, 1e-9 * std::max(1.0, c.limits.velocity)) << k;
+    ASSERT_NEAR(f.at(T * (1.0 - 1e-12)).acceleration, 0.0, 1e-6 * c.limits.acceleration) << k;
+    ASSERT_NEAR(f.start_velocity(), c.start.velocity, 1e-12 * c.limits.velocity) << k;
+    ASSERT_NEAR(f.start_acceleration(), c.start.acceleration, 1e-12 * c.limits.acceleration) << k;
+    ASSERT_LE(f.peak_velocity(), c.limits.velocity * (1.0 + 1e-9)) << k;
+    ASSERT_LE(f.peak_acceleration(), c.limits.acceleration * (1.0 + 1e-9)) << k;
+    ASSERT_LE(f.peak_jerk(), c.limits.jerk * (1.0 + 1e-9)) << k;
+  }
+  std::printf("%d of 1000 random states have an s-curve at their random duration\n", planned);
+  EXPECT_GT(planned, 500);
+  // Rest to rest, 1 rad under V 10, A 2, J 8, at its shortest: the acceleration ramps for A/J =
+  // 0.25 s, holds th, ramps back; v_peak = 0.5 + 2th, and with no cruise θ = v_peak·(0.5 + th) = 1:
+  // 2th² + 1.5th − 0.75 = 0, T = 2·(0.5 + th).
+  const Limits L{10.0, 2.0, 8.0};
+  const double th = (-1.5 + std::sqrt(1.5 * 1.5 + 4.0 * 2.0 * 0.75)) / 4.0;
+  const double T_min = 2.0 * (0.5 + th);
+  const FromStatePlan at = plan_scurve_from_state({}, {1.0, 0.0}, T_min * (1.0 + 1e-9), L);
+  ASSERT_EQ(at.result, FromStateResult::kOk);
+  EXPECT_NEAR(at.profile.peak_acceleration(), 2.0, 1e-6);
+  EXPECT_EQ(plan_scurve_from_state({}, {1.0, 0.0}, T_min * (1.0 - 1e-6), L).result, FromStateResult::kInfeasible);
+  EXPECT_EQ(plan_scurve_from_state({}, {1.0, 0.0}, 1.0, Limits{}).result, FromStateResult::kBadInput);
 }
 
 // Velocity commands: the change ends exactly at the commanded velocity at rest acceleration, in

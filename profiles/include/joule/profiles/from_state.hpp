@@ -75,6 +75,17 @@ FromStatePlan plan_velocity_change(const MotionState& start, double v1, double d
 double velocity_change_duration(const MotionState& start, double v1, double acceleration,
                                 const Limits& limits) noexcept;
 
+// The s-curve from any state, in `duration_s`: the classic double S of the time-optimal
+// jerk-limited generators (Ruckig's family for a duration longer than its shortest): the velocity
+// changed at the jerk limit to a cruise v_c (the acceleration held at the limit where it reaches
+// it), a cruise, and changed the same way to v1 at acceleration 0; v_c is the one (of all that end
+// at the target, found by bracketing and bisection) with the least ∫α². Needs all three limits and
+// a state within them (else kBadInput); kInfeasible where no cruise velocity within ±V ends at the
+// target in the duration (the family's own shortest duration is above the optimum's). What a plan
+// from state costs less than; not a kind jouled runs.
+FromStatePlan plan_scurve_from_state(const MotionState& start, const Target& target, double duration_s,
+                                     const Limits& limits) noexcept;
+
 const char* to_string(FromStateResult r) noexcept;
 
 }  // namespace joule::profiles
