@@ -492,8 +492,14 @@ void append_nodes(const Nodes& x, double v0, double t0, double p0, std::array<Se
     if (!(d > 0.0)) continue;
     const double a = x.a[i], j = (x.a[i + 1] - x.a[i]) / d;
     Segment* last = n > 0 ? &out[n - 1] : nullptr;
-    if (last != nullptr && std::abs(last->jerk - j) <= 1e-12 * std::max(1.0, std::abs(j)) &&
-        std::abs(last->acceleration + last->jerk * last->duration_s - a) <= 1e-12 * std::max(1.0, std::abs(a))) {
+    // Merged when running this piece on the last one's jerk changes its velocity by no more than
+    // rounding does (an absolute tolerance on the jerk drifted 5e-9 of V over a 300 s cruise).
+    const auto merge_error = [&] {
+      const double da = std::abs(last->acceleration + last->jerk * last->duration_s - a);
+      return da * d + std::abs(last->jerk - j) * d * d / 2.0;
+    };
+    if (last != nullptr &&
+        merge_error() <= 1e-14 * std::max({std::abs(v), std::abs(a) * d, std::abs(j) * d * d, 1e-300})) {
       last->duration_s += d;
     } else if (n < out.size()) {
       last = &out[n++];

@@ -327,6 +327,24 @@ TEST(FromState, bad_input_is_refused) {
   EXPECT_EQ(plan_from_state({}, {1.0, 0.0}, 1.0, {4.0, -1.0, 200.0}).result, FromStateResult::kBadInput);
 }
 
+// Found by the 10^6-state run (case 5628 of seed 20261214): after a brake from a0 = 30 rad/s² at
+// J = 8, a 300 s plan that cruises at −V. Pieces of nearly one jerk were merged on an absolute
+// tolerance, and the merged cruise ran 5e-9 of V beyond the limit.
+TEST(FromState, a_long_plan_after_a_brake_cruises_exactly_at_the_limit) {
+  const MotionState s{0.29446628218450455, 30.21784828215198};
+  const Target t{0.050251213164624886, -0.35069113122465795};
+  const Limits L{0.90325856791759052, 48.77220168219857, 7.9756300472473622};
+  const FromStatePlan p = plan_from_state(s, t, 675.57144579837916, L);
+  ASSERT_EQ(p.result, FromStateResult::kOk);
+  ASSERT_TRUE(p.velocity_binds);
+  for (const Segment& g : p.profile.segments()) {
+    if (g.start_s < p.brake_s) continue;
+    EXPECT_LE(std::abs(g.velocity), L.velocity * (1.0 + 1e-12)) << g.start_s;
+    EXPECT_LE(std::abs(segment_state(g, g.duration_s).velocity), L.velocity * (1.0 + 1e-12)) << g.start_s;
+  }
+  EXPECT_NEAR(p.profile.theta(), t.position, 1e-9);
+}
+
 TEST(FromState, an_overspeed_brakes_back_inside_first) {
   const Limits lim{2.0, 10.0, 100.0};
   const FromStatePlan p = plan_from_state({3.0, 4.0}, {6.0, 0.0}, 5.0, lim);  // above V, and accelerating
