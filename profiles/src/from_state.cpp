@@ -484,13 +484,17 @@ void brake_inside(Brake& b, const Limits& lim) noexcept {
 }
 
 // The plan after the brake: nodes to segments, merging pieces of one jerk.
-void append_nodes(const Nodes& x, double v0, double t0, double p0, std::array<Segment, kMaxSegments + 4>& out,
-                  std::size_t& n) noexcept {
+void append_nodes(const Nodes& x, double v0, double t0, double p0, double jerk_limit,
+                  std::array<Segment, kMaxSegments + 4>& out, std::size_t& n) noexcept {
   double v = v0, p = p0;
   for (std::size_t i = 0; i + 1 < x.n; ++i) {
     const double d = x.t[i + 1] - x.t[i];
     if (!(d > 0.0)) continue;
-    const double a = x.a[i], j = (x.a[i + 1] - x.a[i]) / d;
+    // A piece on an envelope's line has the limit's jerk; over a short piece the nodes' rounding
+    // can put it a few 1e-9 beyond: back on the limit.
+    double j = (x.a[i + 1] - x.a[i]) / d;
+    if (std::abs(j) > jerk_limit && std::abs(j) <= jerk_limit * (1.0 + 1e-6)) j = std::copysign(jerk_limit, j);
+    const double a = x.a[i];
     Segment* last = n > 0 ? &out[n - 1] : nullptr;
     // Merged when running this piece on the last one's jerk changes its velocity by no more than
     // rounding does (an absolute tolerance on the jerk drifted 5e-9 of V over a 300 s cruise).
@@ -517,11 +521,11 @@ void append_nodes(const Nodes& x, double v0, double t0, double p0, std::array<Se
 bool finite(double v) noexcept { return std::isfinite(v); }
 
 // The brake's segments and the nodes' as the plan's profile (kNoConvergence if they do not fit).
-void finish_plan(const Brake& b, const Nodes& x, double v0, FromStatePlan& out) noexcept {
+void finish_plan(const Brake& b, const Nodes& x, double v0, double jerk_limit, FromStatePlan& out) noexcept {
   std::array<Segment, kMaxSegments + 4> segs{};
   std::size_t n = 0;
   for (std::size_t i = 0; i < b.n; ++i) segs[n++] = b.seg[i];
-  append_nodes(x, v0, b.t, b.p, segs, n);
+  append_nodes(x, v0, b.t, b.p, jerk_limit, segs, n);
   if (n > kMaxSegments) {
     out.result = FromStateResult::kNoConvergence;
     return;
@@ -627,7 +631,7 @@ FromStatePlan plan_from_state(const MotionState& start, const Target& target, do
     out.result = FromStateResult::kInfeasible;
     return out;
   }
-  finish_plan(b, x, p.v0, out);
+  finish_plan(b, x, p.v0, L.jerk, out);
   return out;
 }
 
@@ -658,7 +662,7 @@ FromStatePlan plan_velocity_change(const MotionState& start, double v1, double d
     out.result = FromStateResult::kInfeasible;
     return out;
   }
-  finish_plan(b, x, p.v0, out);
+  finish_plan(b, x, p.v0, L.jerk, out);
   return out;
 }
 
