@@ -198,11 +198,13 @@ double AxisController::upcoming_reference(profiles::MotionState& state) const no
   return s_.ref_position;
 }
 
-Reason AxisController::plan_replace(double target_rad, double duration_s, const profiles::Limits& limits,
-                                    profiles::Profile& out, double& start_rad) const noexcept {
+Reason AxisController::plan_replace(profiles::Kind kind, double target_rad, double duration_s,
+                                    const profiles::Limits& limits, profiles::Profile& out,
+                                    double& start_rad) const noexcept {
   profiles::MotionState state{};
   start_rad = upcoming_reference(state);
-  const profiles::FromStatePlan p = profiles::plan_from_state(state, {target_rad - start_rad, 0.0}, duration_s, limits);
+  const profiles::FromStatePlan p =
+      profiles::plan_from_state_as(kind, state, {target_rad - start_rad, 0.0}, duration_s, limits);
   if (p.result != profiles::FromStateResult::kOk) return Reason::kInfeasible;
   out = p.profile;
   return Reason::kNone;

@@ -269,7 +269,11 @@ void Cycle::replace_move(const Command& c) noexcept {
   if (refuse_move(c, false)) return;
   for (std::size_t i = 0; i < axes_.size(); ++i) {
     if ((c.axes & (AxisMask{1} << i)) == 0) continue;
-    if (axes_[i].plan_replace(c.target_rad[i], c.duration_s, c.limits[i], replans_[i], replan_starts_[i]) !=
+    // The planner's profile says the kind (optimal, or an s-curve asked for); the cycle plans the
+    // same kind from its own state.
+    const profiles::Kind kind =
+        c.profiles[i].kind() == profiles::Kind::kSCurve ? profiles::Kind::kSCurve : profiles::Kind::kOptimal;
+    if (axes_[i].plan_replace(kind, c.target_rad[i], c.duration_s, c.limits[i], replans_[i], replan_starts_[i]) !=
         Reason::kNone) {
       Event refused{};
       refused.type = Event::Type::kMoveRefused;

@@ -235,6 +235,7 @@ struct FromStateAxis {
   profiles::Target target;
   profiles::Limits limits;
   profiles::Motor motor;
+  profiles::Kind kind = profiles::Kind::kOptimal;  // optimal or s-curve
 };
 
 // The shortest duration at or above `from_s` that every axis can do (their feasible durations can
@@ -244,7 +245,7 @@ double shortest_for_all(const std::vector<FromStateAxis>& axes, double from_s) {
   for (int round = 0; round < 16; ++round) {
     double next = t;
     for (const FromStateAxis& a : axes)
-      next = std::max(next, profiles::shortest_from_state(a.state, a.target, a.limits, t));
+      next = std::max(next, profiles::shortest_from_state_as(a.kind, a.state, a.target, a.limits, t));
     if (!std::isfinite(next) || next == t) return next;
     t = next;
   }
@@ -254,7 +255,7 @@ double shortest_for_all(const std::vector<FromStateAxis>& axes, double from_s) {
 double summed_energy_j(const std::vector<FromStateAxis>& axes, double duration_s) {
   double sum = 0.0;
   for (const FromStateAxis& a : axes) {
-    const profiles::FromStatePlan p = profiles::plan_from_state(a.state, a.target, duration_s, a.limits);
+    const profiles::FromStatePlan p = profiles::plan_from_state_as(a.kind, a.state, a.target, duration_s, a.limits);
     if (p.result != profiles::FromStateResult::kOk) return std::numeric_limits<double>::infinity();
     sum += profiles::energy(p.profile, a.motor).total_j();
   }
@@ -313,10 +314,15 @@ double replace_duration(const MoveRequest& r, const std::vector<FromStateAxis>& 
 
 PlannedMove plan_replace(const config::Config& c, const Status& status, const MoveRequest& r, double max_duration_s) {
   if (r.timing) throw MoveRefused("explicit timing (x1/x2/r2) is for a paper kind from rest; a retarget plans optimal");
-  if (r.kind && *r.kind != profiles::Kind::kOptimal) {
+  // A retarget plans optimal (the least copper from any state) unless asked for an s-curve (the
+  // double S at the limits); the other kinds' shapes start at rest.
+  const profiles::Kind kind =
+      r.kind && *r.kind == profiles::Kind::kSCurve ? profiles::Kind::kSCurve : profiles::Kind::kOptimal;
+  if (r.kind && *r.kind != profiles::Kind::kOptimal && *r.kind != profiles::Kind::kSCurve) {
     throw MoveRefused("a " + std::string(profiles::to_string(*r.kind)) +
-                      " cannot start from a moving state (its shape starts at rest); a retarget plans optimal, the "
-                      "least copper from any state");
+                      " cannot start from a moving state (its shape starts at rest, its acceleration steps or it "
+                      "has no jerk phase to take a moving acceleration over); a retarget plans optimal (the least "
+                      "copper from any state) or s-curve");
   }
   PlannedMove out;
   out.replace = true;
@@ -330,10 +336,17 @@ PlannedMove plan_replace(const config::Config& c, const Status& status, const Mo
     p.start_velocity_rad_s = moving ? s.reference_velocity_rad_s : 0.0;
     p.start_acceleration_rad_s2 = moving ? s.reference_acceleration_rad_s2 : 0.0;
     p.limits = planning_limits(a, r.limits);
+    if (kind == profiles::Kind::kSCurve &&
+        !(p.limits.has_velocity() && p.limits.has_acceleration() && p.limits.has_jerk())) {
+      throw MoveRefused("axis '" + p.name +
+                        "': an s-curve from a moving state runs at the jerk and acceleration limits up to a "
+                        "cruise below the velocity limit; give the axis all three");
+    }
     axes.push_back({{p.start_velocity_rad_s, p.start_acceleration_rad_s2},
                     {p.target_rad - p.start_rad, 0.0},
                     p.limits,
-                    axis_motor(a)});
+                    axis_motor(a),
+                    kind});
     out.axes.push_back(std::move(p));
   }
   out.duration_s = replace_duration(r, axes, max_duration_s, out.deadline_bound);
@@ -344,7 +357,7 @@ PlannedMove plan_replace(const config::Config& c, const Status& status, const Mo
   for (std::size_t k = 0; k < axes.size(); ++k) {
     PlannedAxis& p = out.axes[k];
     const profiles::FromStatePlan f =
-        profiles::plan_from_state(axes[k].state, axes[k].target, out.duration_s, p.limits);
+        profiles::plan_from_state_as(axes[k].kind, axes[k].state, axes[k].target, out.duration_s, p.limits);
     if (f.result != profiles::FromStateResult::kOk) {
       throw MoveRefused("axis '" + p.name + "': " + profiles::to_string(f.result) + " from its state in " +
                         fmt(out.duration_s) + " s");

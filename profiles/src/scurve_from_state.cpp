@@ -32,8 +32,7 @@ Change change(double v0, double a0, double vc, double J, double A) noexcept {
     hold = std::max(0.0, (D - (2.0 * A * A - u0 * u0) / (2.0 * J)) / A);
   }
   up = std::max(up, std::max(u0, 0.0));
-  const std::array<std::pair<double, double>, 3> jd{
-      {{s * J, (up - u0) / J}, {0.0, hold}, {-s * J, up / J}}};
+  const std::array<std::pair<double, double>, 3> jd{{{s * J, (up - u0) / J}, {0.0, hold}, {-s * J, up / J}}};
   double p = 0.0, v = v0, a = a0;
   for (std::size_t i = 0; i < 3; ++i) {
     const auto [j, d] = jd[i];
@@ -163,6 +162,40 @@ FromStatePlan plan_scurve_from_state(const MotionState& start, const Target& tar
     prev_e = e;
   }
   return out;
+}
+
+double shortest_scurve_from_state(const MotionState& start, const Target& target, const Limits& limits, double from_s,
+                                  double horizon_s) noexcept {
+  auto fits = [&](double T) { return plan_scurve_from_state(start, target, T, limits).result == FromStateResult::kOk; };
+  const double floor_s = shortest_from_state(start, target, limits, from_s, horizon_s);
+  if (!std::isfinite(floor_s)) return floor_s;
+  double lo = std::max(from_s, floor_s), hi = lo;
+  if (fits(lo)) return lo;
+  for (int i = 0; i < 80 && !fits(hi); ++i) {
+    lo = hi;
+    hi = hi * 1.5 + 1e-9;
+    if (hi > horizon_s) return std::numeric_limits<double>::infinity();
+  }
+  if (!fits(hi)) return std::numeric_limits<double>::infinity();
+  for (int i = 0; i < 100 && hi - lo > 1e-9 * hi; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (fits(mid) ? hi : lo) = mid;
+  }
+  return hi;
+}
+
+FromStatePlan plan_from_state_as(Kind kind, const MotionState& start, const Target& target, double duration_s,
+                                 const Limits& limits) noexcept {
+  if (kind == Kind::kOptimal) return plan_from_state(start, target, duration_s, limits);
+  if (kind == Kind::kSCurve) return plan_scurve_from_state(start, target, duration_s, limits);
+  return {};
+}
+
+double shortest_from_state_as(Kind kind, const MotionState& start, const Target& target, const Limits& limits,
+                              double from_s, double horizon_s) noexcept {
+  if (kind == Kind::kOptimal) return shortest_from_state(start, target, limits, from_s, horizon_s);
+  if (kind == Kind::kSCurve) return shortest_scurve_from_state(start, target, limits, from_s, horizon_s);
+  return kNaN;
 }
 
 }  // namespace joule::profiles

@@ -345,8 +345,8 @@ TEST(FromState, a_long_plan_after_a_brake_cruises_exactly_at_the_limit) {
   EXPECT_NEAR(p.profile.theta(), t.position, 1e-9);
   // Case 6840: a piece of 2e-7 s on the envelope's line came out at a jerk 4e-9 beyond J.
   const Limits L2{0.57761823820678204, 32.922309198865626, 92.439368250758577};
-  const FromStatePlan q = plan_from_state({0.32765380242201991, 24.508318776150166}, {8.7054374592842052, 0.0},
-                                          38.542562972580583, L2);
+  const FromStatePlan q =
+      plan_from_state({0.32765380242201991, 24.508318776150166}, {8.7054374592842052, 0.0}, 38.542562972580583, L2);
   ASSERT_EQ(q.result, FromStateResult::kOk);
   EXPECT_LE(q.profile.peak_jerk(), L2.jerk);
 }

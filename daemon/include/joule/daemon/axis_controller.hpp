@@ -71,12 +71,13 @@ class AxisController {
   Reason not_ready(Activity what, bool shutting_down) const noexcept;
   // A move (checked with not_ready first) of `profile` from the reference.
   void start_move(std::uint32_t move_id, const profiles::Profile& profile) noexcept;
-  // A retarget (checked with not_ready(kReplace) first): the least-copper plan to `target_rad`
-  // (absolute, at rest) in `duration_s` from the reference state this cycle would have without
-  // it, so that position, velocity and acceleration are continuous where it takes over.
+  // A retarget (checked with not_ready(kReplace) first): the least-copper plan (kOptimal) or the
+  // s-curve (kSCurve) to `target_rad` (absolute, at rest) in `duration_s` from the reference state
+  // this cycle would have without it, so that position, velocity and acceleration are continuous
+  // where it takes over.
   // kInfeasible when the limits do not allow it from that state.
-  Reason plan_replace(double target_rad, double duration_s, const profiles::Limits& limits, profiles::Profile& out,
-                      double& start_rad) const noexcept;
+  Reason plan_replace(profiles::Kind kind, double target_rad, double duration_s, const profiles::Limits& limits,
+                      profiles::Profile& out, double& start_rad) const noexcept;
   // The plan of plan_replace() takes over this cycle: a running move's record ends kReplaced.
   void replace_move(std::uint32_t move_id, const profiles::Profile& profile, double start_rad) noexcept;
   // A velocity command (checked with not_ready(kReplace) first): the least-copper, jerk-limited

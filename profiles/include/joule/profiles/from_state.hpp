@@ -86,6 +86,19 @@ double velocity_change_duration(const MotionState& start, double v1, double acce
 FromStatePlan plan_scurve_from_state(const MotionState& start, const Target& target, double duration_s,
                                      const Limits& limits) noexcept;
 
+// The shortest duration at or above `from_s` at which plan_scurve_from_state() finds a move, to
+// 1e-9 relative (at or above shortest_from_state(): no profile is faster than the optimum's
+// family allows); infinity when none up to `horizon_s`.
+double shortest_scurve_from_state(const MotionState& start, const Target& target, const Limits& limits,
+                                  double from_s = 0.0, double horizon_s = 3600.0) noexcept;
+
+// By kind: kOptimal plans with plan_from_state(), kSCurve with plan_scurve_from_state(); any other
+// kind cannot start from a moving state (kBadInput).
+FromStatePlan plan_from_state_as(Kind kind, const MotionState& start, const Target& target, double duration_s,
+                                 const Limits& limits) noexcept;
+double shortest_from_state_as(Kind kind, const MotionState& start, const Target& target, const Limits& limits,
+                              double from_s = 0.0, double horizon_s = 3600.0) noexcept;
+
 const char* to_string(FromStateResult r) noexcept;
 
 }  // namespace joule::profiles
