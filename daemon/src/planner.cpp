@@ -443,7 +443,7 @@ double auto_waypoint_end(std::vector<WaypointAxisInput>& in, const MoveRequest& 
     }
     lo = hi / 2.0;
   }
-  for (int i = 0; i < 40 && hi - lo > 1e-6 * hi; ++i) {
+  for (int i = 0; i < 40 && hi - lo > 1e-4 * hi; ++i) {
     const double mid = 0.5 * (lo + hi);
     (fits(mid) ? hi : lo) = mid;
   }
@@ -460,12 +460,12 @@ double auto_waypoint_end(std::vector<WaypointAxisInput>& in, const MoveRequest& 
     return *r.deadline_s;
   }
   // Golden section on the summed energy between the shortest and the deadline (or ten times the
-  // shortest), to 1e-4 of the duration.
+  // shortest), to 1e-3 of the duration (the energy is flat at its minimum: 1e-6 of it).
   double a = shortest, b = std::min(top, std::max(10.0 * a, a + 1.0));
   const double g = (std::sqrt(5.0) - 1.0) / 2.0;
   double x1 = b - g * (b - a), x2 = a + g * (b - a);
   double f1 = energy_at(x1), f2 = energy_at(x2);
-  for (int k = 0; k < 40 && b - a > 1e-4 * b; ++k) {
+  for (int k = 0; k < 40 && b - a > 1e-3 * b; ++k) {
     if (f1 <= f2) {
       b = x2, x2 = x1, f2 = f1, x1 = b - g * (b - a), f1 = energy_at(x1);
     } else {
@@ -498,6 +498,13 @@ PlannedMove plan_waypoint_move(const config::Config& c, const Status& status, co
     }
   }
   const bool automatic = free_times && !r.duration_s;
+  // Each step of the duration's search plans the free times anew (BFGS over them): bounded so that
+  // the control socket is not held for seconds (16 waypoints of 4 jerk-limited axes take ~5 s).
+  constexpr std::size_t kMaxAutoWaypoints = 8;
+  if (automatic && r.waypoints.size() > kMaxAutoWaypoints) {
+    throw MoveRefused("an auto duration with free times is searched for up to " + std::to_string(kMaxAutoWaypoints) +
+                      " waypoints, not " + std::to_string(r.waypoints.size()) + "; give a duration");
+  }
   if (r.deadline_s && !automatic)
     throw MoveRefused("a deadline goes with waypoints without times and an auto duration only");
   double end_s = 0.0;

@@ -148,6 +148,11 @@ TEST(Planner, waypoints_without_times_find_their_energy_optimal_end) {
   config::Config lossless = c;
   lossless.axes[0].motor.model.standby_power_w = 0.0;
   EXPECT_THAT(refusal(lossless, r), HasSubstr("no fixed losses"));
+  // The search is bounded: up to 8 waypoints.
+  MoveRequest many;
+  for (int i = 0; i < 9; ++i) many.waypoints.push_back({std::nullopt, {{"lift", 0.1 * i}}});
+  many.targets = many.waypoints.back().targets;
+  EXPECT_THAT(refusal(c, many), HasSubstr("up to 8 waypoints, not 9; give a duration"));
   // With times, a deadline has nothing to bound.
   MoveRequest timed;
   timed.waypoints = {{0.5, {{"lift", 1.0}}}, {1.0, {{"lift", 0.0}}}};
