@@ -309,7 +309,10 @@ bool build_jerk(const JerkShape& shape, Profile& out) noexcept {
     const double jerk = (piece.alpha_to - piece.alpha_from) / h;
     if (count > 0) {
       Segment& last = segs[count - 1];
-      if (std::abs(last.jerk - jerk) <= 1e-9 * std::max(1.0, std::abs(jerk))) {
+      // Merged only where the merged segment's acceleration stays on the piece's to rounding (a
+      // looser test left steps that made the profile's jerk infinite).
+      if (std::abs(last.jerk - jerk) * h <=
+          1e-13 * std::max({1.0, std::abs(piece.alpha_from), std::abs(piece.alpha_to)})) {
         last.duration_s += h;
         pos += vel * h + piece.alpha_from * h * h / 2.0 + jerk * h * h * h / 6.0;
         vel += 0.5 * (piece.alpha_from + piece.alpha_to) * h;
@@ -482,25 +485,7 @@ bool plan_waypoints_free_times(std::span<const WaypointAxis> axes, std::span<Way
   const auto set_times = [&](const std::array<double, kMaxWaypoints + 1>& t) {
     for (std::size_t a = 0; a < count; ++a) knots[a].t = t;
   };
-  // A first guess: each interval's share of T grows with the root of its largest distance (a
-  // cubic's copper falls with the cube of its time, its distance's square), never below 1 % of a
-  // share.
-  double total = 0.0;
-  std::array<double, kMaxWaypoints> share{};
-  for (std::size_t i = 0; i < n; ++i) {
-    for (std::size_t a = 0; a < count; ++a) {
-      const Knots& k = knots[a];
-      share[i] = std::max(share[i], std::sqrt(axes[a].copper_weight * std::abs(k.theta[i + 1] - k.theta[i])));
-    }
-    total += share[i];
-  }
-  const double floor_share = total > 0.0 ? 0.01 * total / static_cast<double>(n) : 1.0;
-  total = 0.0;
-  for (std::size_t i = 0; i < n; ++i) total += (share[i] = std::max(share[i], floor_share));
   std::array<double, kMaxWaypoints + 1> times{};
-  for (std::size_t i = 0; i < n; ++i) times[i + 1] = times[i] + T * share[i] / total;
-  times[n] = T;
-  set_times(times);
   // Quasi-Newton (BFGS) over the intervals' log-shares z: h_i = T·e^(z_i)/Σe^z keeps every
   // interval positive and the sum T; central differences for the gradient, a backtracking line
   // search, at most kIterations steps. The cost is the axes' copper, each by its weight.
@@ -530,10 +515,52 @@ bool plan_waypoints_free_times(std::span<const WaypointAxis> axes, std::span<Way
     }
     return c / unit;
   };
-  Small z(nn);
-  for (std::size_t i = 0; i < n; ++i) z(static_cast<Eigen::Index>(i)) = std::log(share[i] / total);
+  // First guesses: each interval's share of T grows with a power of its largest (weighted)
+  // distance: the root (a cubic's copper falls with the cube of its time, its distance's square),
+  // the cube root (the time a jerk limit needs), the distance itself (a velocity limit's) and none
+  // (equal shares), each share at least 1 % of the mean. The cheapest that fits the limits is
+  // where the search starts (a start beyond a limit costs infinity and cannot move).
+  Small z(nn), candidate(nn);
+  double first = std::numeric_limits<double>::infinity();
+  for (const double power : {0.5, 1.0 / 3.0, 1.0, 0.0}) {
+    std::array<double, kMaxWaypoints> share{};
+    double total = 0.0;
+    for (std::size_t i = 0; i < n; ++i) {
+      for (std::size_t a = 0; a < count; ++a) {
+        const Knots& k = knots[a];
+        const double d = std::sqrt(axes[a].copper_weight) * std::abs(k.theta[i + 1] - k.theta[i]);
+        share[i] = std::max(share[i], power == 0.0 ? 1.0 : std::pow(d, power));
+      }
+      total += share[i];
+    }
+    const double floor_share = total > 0.0 ? 0.01 * total / static_cast<double>(n) : 1.0;
+    total = 0.0;
+    for (std::size_t i = 0; i < n; ++i) total += (share[i] = std::max(share[i], floor_share));
+    for (std::size_t i = 0; i < n; ++i) candidate(static_cast<Eigen::Index>(i)) = std::log(share[i] / total);
+    const double c = cost(candidate);
+    if (c < first || (power == 0.5 && !std::isfinite(first))) {
+      first = c;
+      z = candidate;
+    }
+  }
+  // And the first axis's own times, where they increase within (0, T): free times then never cost
+  // more than they do, and are never refused where they fit.
+  const std::span<const Waypoint> given = axes[0].waypoints;
+  bool increasing = n > 1;
+  for (std::size_t i = 0; i + 1 < n && increasing; ++i)
+    increasing = given[i].at_s > (i == 0 ? 0.0 : given[i - 1].at_s) && given[i].at_s < T;
+  if (increasing) {
+    for (std::size_t i = 0; i < n; ++i) {
+      const double h = (i + 1 < n ? given[i].at_s : T) - (i == 0 ? 0.0 : given[i - 1].at_s);
+      candidate(static_cast<Eigen::Index>(i)) = std::log(h / T);
+    }
+    const double c = cost(candidate);
+    if (c < first) {
+      first = c;
+      z = candidate;
+    }
+  }
   // The cost in units of the first guess's, so that the first steps are of the size of z.
-  const double first = cost(z);
   if (std::isfinite(first) && first > 0.0) unit = first;
   auto gradient = [&](const Small& at, Small& g) {
     constexpr double kStep = 1e-6;

@@ -409,6 +409,28 @@ TEST(Waypoints, free_times_cost_less_than_the_given_ones_and_than_any_nearby_tim
   }
 }
 
+TEST(Waypoints, free_times_under_a_jerk_limit_are_never_refused_where_the_given_times_fit) {
+  std::mt19937_64 rng(joule::testing::test_seed("Waypoints.free_times_jerk"));
+  int fitted = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    const std::vector<Waypoint> w = random_waypoints(rng);
+    Limits L;
+    L.jerk = random_jerk(rng);
+    const WaypointPlan fixed = plan_waypoints(w, 0.0, L);
+    const WaypointPlan free = plan_waypoints_free_times(w, 0.0, L);
+    ASSERT_NE(free.result, WaypointResult::kInvalid) << trial;
+    if (fixed.result != WaypointResult::kOk) continue;
+    ++fitted;
+    ASSERT_EQ(free.result, WaypointResult::kOk)
+        << trial << ": " << w.size() << " waypoints, jerk " << L.jerk << ", limit " << to_string(free.binding_limit)
+        << " at " << free.binding_waypoint << ", times " << free.times_s[0] << " " << free.times_s[1];
+    EXPECT_LE(free.copper_integral, fixed.copper_integral * (1.0 + 1e-9)) << trial;
+    EXPECT_LE(free.profile.peak_jerk(), L.jerk * (1.0 + 1e-9)) << trial;
+  }
+  std::printf("%d of 300 fitted at their times; free times fitted each with no more copper\n", fitted);
+  EXPECT_GT(fitted, 100);
+}
+
 TEST(Waypoints, free_times_for_several_axes_cost_least_in_sum_and_follow_the_costliest_axis) {
   std::mt19937_64 rng(joule::testing::test_seed("Waypoints.free_times_axes"));
   std::uniform_real_distribution<double> friction(0.0, 10.0), weight(0.1, 10.0), pos(-10.0, 10.0), nudge(-0.02, 0.02);

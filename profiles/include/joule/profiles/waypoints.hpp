@@ -64,15 +64,18 @@ WaypointPlan plan_waypoints(std::span<const Waypoint> waypoints, double friction
                             const Limits& limits) noexcept;
 
 // The same with free times: only the last waypoint's time (the duration) is kept, the others are
-// chosen for the least copper (BFGS over the intervals' log-shares, at most 100 steps). The
-// limits are then checked as plan_waypoints does.
+// chosen for the least copper (BFGS over the intervals' log-shares, at most 100 steps) from the
+// cheapest of a few first guesses that fits the limits (shares growing with a power of each
+// interval's distance, and the given times where they increase within the duration: never more
+// copper than those, and never refused where they fit). The limits are then checked as
+// plan_waypoints does.
 WaypointPlan plan_waypoints_free_times(std::span<const Waypoint> waypoints, double friction_rate_per_s,
                                        const Limits& limits) noexcept;
 
 // Several axes through their waypoints at shared free times, for the least summed copper: each
 // axis's copper_integral weighted by its copper_weight (r·(J·gear/K_M)², the joules of one unit
 // of it), so that the times favour the axis whose copper costs most. Every axis has the same
-// number of waypoints; the first axis's last time is the duration (the others' times are ignored).
+// number of waypoints; the first axis's times are the duration (its last) and a first guess.
 // out[a] is axis a's plan (kInvalid on bad input, then false). Allocation-free.
 inline constexpr std::size_t kMaxWaypointAxes = 16;
 struct WaypointAxis {
