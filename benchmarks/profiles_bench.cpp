@@ -161,27 +161,38 @@ BENCHMARK(BM_PlanFriction)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 // j 5-500; |v0| <= V, |a0| <= 0.9 A; targets within ±20 rad; end velocity 0 or random; T between
 // 1 and 2 times the state's shortest duration (feasible ones only). range(0) = 1 keeps the states
 // whose plan cruises at the velocity limit, 0 the others. Median and p99 of one plan.
-void BM_PlanFromState(benchmark::State& state) {
-  const bool cruising = state.range(0) == 1;
-  struct Case {
-    jp::MotionState start;
-    jp::Target target;
-    double T;
-    jp::Limits limits;
-  };
-  std::vector<Case> cases;
+struct FromStateCase {
+  jp::MotionState start;
+  jp::Target target;
+  double T;
+  jp::Limits limits;
+};
+
+// Up to 2000 of the random states for which `keep` holds (seed 20261224).
+template <typename Keep>
+std::vector<FromStateCase> from_state_cases(Keep&& keep) {
+  std::vector<FromStateCase> cases;
   std::mt19937_64 rng(20261224);
   auto uniform = [&](double lo, double hi) { return std::uniform_real_distribution<double>(lo, hi)(rng); };
   auto log_uniform = [&](double lo, double hi) { return std::exp(uniform(std::log(lo), std::log(hi))); };
   for (int tries = 0; tries < 20000 && cases.size() < 2000; ++tries) {
-    Case c;
+    FromStateCase c;
     c.limits = {log_uniform(0.5, 10.0), log_uniform(1.0, 50.0), log_uniform(5.0, 500.0)};
     c.start = {uniform(-1.0, 1.0) * c.limits.velocity, uniform(-0.9, 0.9) * c.limits.acceleration};
     c.target = {uniform(-20.0, 20.0), uniform(0, 1) < 0.5 ? 0.0 : uniform(-1.0, 1.0) * c.limits.velocity};
     c.T = jp::shortest_from_state(c.start, c.target, c.limits) * uniform(1.0 + 1e-9, 2.0);
-    const jp::FromStatePlan p = jp::plan_from_state(c.start, c.target, c.T, c.limits);
-    if (p.result == jp::FromStateResult::kOk && p.velocity_binds == cruising) cases.push_back(c);
+    if (keep(c)) cases.push_back(c);
   }
+  return cases;
+}
+
+void BM_PlanFromState(benchmark::State& state) {
+  const bool cruising = state.range(0) == 1;
+  using Case = FromStateCase;
+  const std::vector<Case> cases = from_state_cases([&](const Case& c) {
+    const jp::FromStatePlan p = jp::plan_from_state(c.start, c.target, c.T, c.limits);
+    return p.result == jp::FromStateResult::kOk && p.velocity_binds == cruising;
+  });
   time_each(state, cases, [&](const Case& c) { return jp::plan_from_state(c.start, c.target, c.T, c.limits); });
   // The copper against the s-curve (the time-optimal generators' double S) of the same duration
   // from the same state: its ∫α² over the plan's, median and least, where it has one.
@@ -204,25 +215,10 @@ BENCHMARK(BM_PlanFromState)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 // The s-curve from any state on the same states (plan_scurve_from_state): the reference above.
 void BM_PlanSCurveFromState(benchmark::State& state) {
-  struct Case {
-    jp::MotionState start;
-    jp::Target target;
-    double T;
-    jp::Limits limits;
-  };
-  std::vector<Case> cases;
-  std::mt19937_64 rng(20261224);
-  auto uniform = [&](double lo, double hi) { return std::uniform_real_distribution<double>(lo, hi)(rng); };
-  auto log_uniform = [&](double lo, double hi) { return std::exp(uniform(std::log(lo), std::log(hi))); };
-  for (int tries = 0; tries < 20000 && cases.size() < 2000; ++tries) {
-    Case c;
-    c.limits = {log_uniform(0.5, 10.0), log_uniform(1.0, 50.0), log_uniform(5.0, 500.0)};
-    c.start = {uniform(-1.0, 1.0) * c.limits.velocity, uniform(-0.9, 0.9) * c.limits.acceleration};
-    c.target = {uniform(-20.0, 20.0), uniform(0, 1) < 0.5 ? 0.0 : uniform(-1.0, 1.0) * c.limits.velocity};
-    c.T = jp::shortest_from_state(c.start, c.target, c.limits) * uniform(1.0 + 1e-9, 2.0);
-    if (jp::plan_scurve_from_state(c.start, c.target, c.T, c.limits).result == jp::FromStateResult::kOk)
-      cases.push_back(c);
-  }
+  using Case = FromStateCase;
+  const std::vector<Case> cases = from_state_cases([](const Case& c) {
+    return jp::plan_scurve_from_state(c.start, c.target, c.T, c.limits).result == jp::FromStateResult::kOk;
+  });
   time_each(state, cases, [&](const Case& c) { return jp::plan_scurve_from_state(c.start, c.target, c.T, c.limits); });
   state.SetLabel("s-curve from any state");
 }

@@ -229,6 +229,40 @@ std::vector<PlannedAxis> named_axes(const config::Config& c, const Status& statu
   return out;
 }
 
+// Without fixed losses (standby power, constant torque) the energy keeps falling as a move
+// lengthens: an auto duration is then the deadline, or refused.
+double lossless_auto_duration(const MoveRequest& r, bool& deadline_bound) {
+  if (!r.deadline_s) {
+    throw MoveRefused(
+        "no fixed losses (standby_power and constant_torque are 0): the energy keeps falling as the move "
+        "lengthens, so there is no optimal duration; give a duration or a deadline");
+  }
+  deadline_bound = true;
+  return *r.deadline_s;
+}
+
+// Golden section on `energy_j(duration)` between the shortest duration and `top` (the deadline or
+// max_duration_s; at most ten times the shortest, or 1 s more), to `tolerance` of the duration; an
+// infinite energy (a duration that does not fit) is never chosen. Bounded.
+template <typename Energy>
+double least_energy_duration(double shortest, double top, double tolerance, const MoveRequest& r, bool& deadline_bound,
+                             Energy&& energy_j) {
+  double lo = shortest * (1.0 + 1e-9), hi = std::min(top, std::max(10.0 * lo, lo + 1.0));
+  const double g = (std::sqrt(5.0) - 1.0) / 2.0;
+  double x1 = hi - g * (hi - lo), x2 = lo + g * (hi - lo);
+  double f1 = energy_j(x1), f2 = energy_j(x2);
+  for (int k = 0; k < 60 && hi - lo > tolerance * hi; ++k) {
+    if (f1 <= f2) {
+      hi = x2, x2 = x1, f2 = f1, x1 = hi - g * (hi - lo), f1 = energy_j(x1);
+    } else {
+      lo = x1, x1 = x2, f1 = f2, x2 = lo + g * (hi - lo), f2 = energy_j(x2);
+    }
+  }
+  const double best = f1 <= f2 ? x1 : x2;
+  deadline_bound = r.deadline_s && best >= *r.deadline_s * (1.0 - tolerance);
+  return std::isfinite(energy_j(best)) ? best : shortest;
+}
+
 // A retarget's axes, each from its reference state.
 struct FromStateAxis {
   profiles::MotionState state;
@@ -284,32 +318,10 @@ double replace_duration(const MoveRequest& r, const std::vector<FromStateAxis>& 
   for (const FromStateAxis& a : axes) fixed_w += a.motor.standby_power_w + a.motor.constant_torque_nm;
   const double hi_limit = r.deadline_s.value_or(max_duration_s);
   if (r.deadline_s && *r.deadline_s < shortest) refuse_below(*r.deadline_s, "the deadline");
-  if (!(fixed_w > 0.0)) {
-    if (!r.deadline_s) {
-      throw MoveRefused(
-          "no fixed losses (standby_power and constant_torque are 0): the energy keeps falling as the move "
-          "lengthens, so there is no optimal duration; give a duration or a deadline");
-    }
-    deadline_bound = true;
-    return *r.deadline_s;
-  }
-  // Golden section on the summed energy between the shortest duration and the deadline (or ten
-  // times the shortest); the energy of a duration in a gap is infinite and is never chosen.
-  double lo = shortest * (1.0 + 1e-9), hi = std::min(hi_limit, std::max(10.0 * lo, lo + 1.0));
-  const double g = (std::sqrt(5.0) - 1.0) / 2.0;
-  double x1 = hi - g * (hi - lo), x2 = lo + g * (hi - lo);
-  double f1 = summed_energy_j(axes, x1), f2 = summed_energy_j(axes, x2);
-  for (int k = 0; k < 60 && hi - lo > 1e-6 * hi; ++k) {
-    if (f1 <= f2) {
-      hi = x2, x2 = x1, f2 = f1, x1 = hi - g * (hi - lo), f1 = summed_energy_j(axes, x1);
-    } else {
-      lo = x1, x1 = x2, f1 = f2, x2 = lo + g * (hi - lo), f2 = summed_energy_j(axes, x2);
-    }
-  }
-  const double best = f1 <= f2 ? x1 : x2;
-  deadline_bound = r.deadline_s && best >= *r.deadline_s * (1.0 - 1e-6);
-  if (summed_energy_j(axes, best) == std::numeric_limits<double>::infinity()) return shortest;
-  return best;
+  if (!(fixed_w > 0.0)) return lossless_auto_duration(r, deadline_bound);
+  // The energy of a duration in a gap of the feasible ones is infinite and is never chosen.
+  return least_energy_duration(shortest, hi_limit, 1e-6, r, deadline_bound,
+                               [&](double t) { return summed_energy_j(axes, t); });
 }
 
 PlannedMove plan_replace(const config::Config& c, const Status& status, const MoveRequest& r, double max_duration_s) {
@@ -450,32 +462,10 @@ double auto_waypoint_end(std::vector<WaypointAxisInput>& in, const MoveRequest& 
   const double shortest = hi;
   double fixed_w = 0.0;
   for (const WaypointAxisInput& a : in) fixed_w += a.motor.standby_power_w + a.motor.constant_torque_nm;
-  if (!(fixed_w > 0.0)) {
-    if (!r.deadline_s) {
-      throw MoveRefused(
-          "no fixed losses (standby_power and constant_torque are 0): the energy keeps falling as the move "
-          "lengthens, so there is no optimal duration; give a duration or a deadline");
-    }
-    deadline_bound = true;
-    return *r.deadline_s;
-  }
-  // Golden section on the summed energy between the shortest and the deadline (or ten times the
-  // shortest), to 1e-3 of the duration (the energy is flat at its minimum: 1e-6 of it).
-  double a = shortest, b = std::min(top, std::max(10.0 * a, a + 1.0));
-  const double g = (std::sqrt(5.0) - 1.0) / 2.0;
-  double x1 = b - g * (b - a), x2 = a + g * (b - a);
-  double f1 = energy_at(x1), f2 = energy_at(x2);
-  for (int k = 0; k < 40 && b - a > 1e-3 * b; ++k) {
-    if (f1 <= f2) {
-      b = x2, x2 = x1, f2 = f1, x1 = b - g * (b - a), f1 = energy_at(x1);
-    } else {
-      a = x1, x1 = x2, f1 = f2, x2 = a + g * (b - a), f2 = energy_at(x2);
-    }
-  }
-  double best = f1 <= f2 ? x1 : x2;
-  if (!std::isfinite(energy_at(best))) best = shortest;
-  deadline_bound = r.deadline_s && best >= *r.deadline_s * (1.0 - 1e-3);
-  return best;
+  if (!(fixed_w > 0.0)) return lossless_auto_duration(r, deadline_bound);
+  // To 1e-3 of the duration: the energy is flat at its minimum (1e-6 of it), and each step plans
+  // the free times anew.
+  return least_energy_duration(shortest, top, 1e-3, r, deadline_bound, energy_at);
 }
 
 // A move through timed waypoints: each axis's least-copper plan through its own targets at the
