@@ -394,6 +394,8 @@ std::pair<double, double> position_span(const profiles::Profile& plan) {
   return {lo, hi};
 }
 
+static_assert(profiles::kMaxWaypointAxes >= config::kMaxAxes, "every axis of a move can take free waypoint times");
+
 // One axis of a move through waypoints, as planned.
 struct WaypointAxisInput {
   PlannedAxis planned;
