@@ -208,8 +208,8 @@ Moments evaluate(const Problem& p, const Multiplier& m, Nodes& x) noexcept {
   return moments_of(x, p.T);
 }
 
-bool converged(const Problem& p, const Moments& r) noexcept {
-  return std::abs(r.dv - p.dv) <= 1e-11 * p.scale_v && std::abs(r.dp - p.dp) <= 1e-11 * p.scale_p;
+bool converged(const Problem& p, const Moments& r, double tolerance = 1e-11) noexcept {
+  return std::abs(r.dv - p.dv) <= tolerance * p.scale_v && std::abs(r.dp - p.dp) <= tolerance * p.scale_p;
 }
 
 // The slope bound of an affine multiplier: the jerk limit, or (without one) steep enough to be a
@@ -416,7 +416,11 @@ bool solve_cruise(const Problem& p, double vc, double& s_out, double& ta, double
   s_out = -sign * r.x;
   times(s_out, ta, tb);
   if (!(ta <= tb)) return false;
-  return converged(p, evaluate(p, cruise(s_out, ta, tb), x));
+  // The nested searches settle to about 1e-11 of the position: next to a gap of the feasible
+  // durations, where the cruise's slope barely reaches the target, the bracket's last step left
+  // 1.0e-11 and the plan flickered between feasible and not over 2e-6 of the duration (the
+  // 10^6-state run's case 261243). 1e-10 of the move is still far below any encoder's count.
+  return converged(p, evaluate(p, cruise(s_out, ta, tb), x), 1e-10);
 }
 
 // The brake phase: appends constant-jerk segments bringing (v, a) inside the limits as fast as

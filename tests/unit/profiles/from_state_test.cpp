@@ -327,8 +327,8 @@ TEST(FromState, bad_input_is_refused) {
   EXPECT_EQ(plan_from_state({}, {1.0, 0.0}, 1.0, {4.0, -1.0, 200.0}).result, FromStateResult::kBadInput);
 }
 
-// Found by the 10^6-state run (case 5628 of seed 20261214): after a brake from a0 = 30 rad/s² at
-// J = 8, a 300 s plan that cruises at −V. Pieces of nearly one jerk were merged on an absolute
+// Found by the 10^6-state run (cases 5628, 6840 and 261243 of seed 20261214). 5628: after a brake
+// from a0 = 30 rad/s² at J = 8, a 300 s plan that cruises at −V. Pieces of nearly one jerk were merged on an absolute
 // tolerance, and the merged cruise ran 5e-9 of V beyond the limit.
 TEST(FromState, a_long_plan_after_a_brake_cruises_exactly_at_the_limit) {
   const MotionState s{0.29446628218450455, 30.21784828215198};
@@ -349,6 +349,15 @@ TEST(FromState, a_long_plan_after_a_brake_cruises_exactly_at_the_limit) {
       plan_from_state({0.32765380242201991, 24.508318776150166}, {8.7054374592842052, 0.0}, 38.542562972580583, L2);
   ASSERT_EQ(q.result, FromStateResult::kOk);
   EXPECT_LE(q.profile.peak_jerk(), L2.jerk);
+  // Case 261243: the cruise's nested search settled 1.0e-11 of the position off, just beyond its
+  // tolerance: plans flickered over 2e-6 of the duration and looked like a gap.
+  const MotionState s3{-0.46588257746875411, -11.677268140557002};
+  const Target t3{-16.084419142755724, 0.18933175619475109};
+  const Limits L3{0.50063705040713169, 35.862343614565489, 175.30068557613416};
+  const double T3 = 55.765938143636447;
+  EXPECT_EQ(plan_from_state(s3, t3, T3, L3).result, FromStateResult::kOk);
+  for (int i = 0; i <= 40; ++i)
+    EXPECT_EQ(plan_from_state(s3, t3, 56.933886453543096 * (1.0 + 5e-8 * i), L3).result, FromStateResult::kOk) << i;
 }
 
 TEST(FromState, an_overspeed_brakes_back_inside_first) {
