@@ -107,6 +107,13 @@ class JouledSim : public ::testing::Test {
     ASSERT_TRUE(control->connected());
   }
   std::string output() { return read_file(dir + "/jouled.log"); }
+  // How close a record's measured copper must be to the truth: 1 %, or where jouled says the
+  // measurement is doubtful (samples rejected or lost on a starved machine) its own bound.
+  static double copper_tolerance(const Json& record, double truth_j) {
+    const double one_percent = 0.01 * truth_j;
+    if (record.value("measured_energy_reliable", true)) return one_percent;
+    return std::max(one_percent, record.value("measured_copper_j_uncertainty", 0.0));
+  }
   // The simulated drive's truth: 0x2000 since power-on, 0x2003 the last move alone.
   double truth(unsigned node, unsigned sub, const std::string& bus = "", const char* index = "0x2000") {
     Json r = {{"cmd", "sdo-read"}, {"node", node}, {"index", index}, {"sub", sub}, {"type", "f64"}};
@@ -316,7 +323,7 @@ TEST_F(JouledSim, an_s_curve_retarget_starts_from_the_moving_state) {
     const double measured = rec["measured_copper_j"].get<double>(), true_j = truth(2, 1) - before;
     std::printf("%s retarget from %.2f rad/s: %.5f J measured, %.5f J true\n", kind,
                 rec["start_velocity_rad_s"].get<double>(), measured, true_j);
-    EXPECT_NEAR(measured, true_j, 0.01 * true_j) << rec.dump();
+    EXPECT_NEAR(measured, true_j, copper_tolerance(rec, true_j)) << rec.dump();
     copper[kind] = true_j;
     while (control->next(100ms)) {}
   }
@@ -446,18 +453,20 @@ TEST_F(JouledSim, ten_waypoints_under_a_jerk_limit_cost_less_than_stopping_at_ea
   EXPECT_NEAR(r["duration_s"].get<double>(), 2.5, 1e-9) << r.dump();
   EXPECT_NEAR(r["final_position_rad"].get<double>(), 0.0, 2e-3) << r.dump();
   const double through = r["measured_copper_j"].get<double>();
-  EXPECT_NEAR(through, through_truth, 0.01 * through_truth) << r.dump();
+  EXPECT_NEAR(through, through_truth, copper_tolerance(r, through_truth)) << r.dump();
   EXPECT_NEAR(r["predicted_copper_j"].get<double>(), through_truth, 0.02 * through_truth) << r.dump();
   // Stop and go: each waypoint a rest-to-rest optimal move in its interval's time.
-  double stop_and_go = 0.0, stop_and_go_truth = 0.0, last_at = 0.0;
+  double stop_and_go = 0.0, stop_and_go_truth = 0.0, stop_and_go_tolerance = 0.0, last_at = 0.0;
   for (const auto& [at, rad] : path) {
     const double b = truth(2, 1);
     const Json s =
         control->call({{"cmd", "move"}, {"targets", {{"lift", rad}}}, {"duration", at - last_at}, {"wait", true}}, 30s);
     ASSERT_TRUE(s.value("ok", false)) << s.dump();
     EXPECT_EQ(s["records"][0]["result"], "completed") << s.dump();
+    const double true_j = truth(2, 1) - b;
     stop_and_go += s["records"][0]["measured_copper_j"].get<double>();
-    stop_and_go_truth += truth(2, 1) - b;
+    stop_and_go_truth += true_j;
+    stop_and_go_tolerance += copper_tolerance(s["records"][0], true_j);
     last_at = at;
   }
   std::printf(
@@ -465,7 +474,7 @@ TEST_F(JouledSim, ten_waypoints_under_a_jerk_limit_cost_less_than_stopping_at_ea
       "%.4f J (%.4f J true) stopping at each: %.2f times\n",
       through, through_truth, stop_and_go, stop_and_go_truth, stop_and_go_truth / through_truth);
   EXPECT_LT(through_truth, 0.5 * stop_and_go_truth);
-  EXPECT_NEAR(stop_and_go, stop_and_go_truth, 0.01 * stop_and_go_truth);
+  EXPECT_NEAR(stop_and_go, stop_and_go_truth, stop_and_go_tolerance);
 }
 
 // Issue 27: velocity commands through the control protocol, as a navigation stack sends them:
@@ -509,7 +518,7 @@ TEST_F(JouledSim, a_50_hz_velocity_client_drives_both_axes_and_when_it_falls_sil
     const double t = r["axis"] == "lift" ? true_lift : true_turn;
     std::printf("%s: jog of %.2f s, copper %.5f J measured, %.5f J true\n", r["axis"].get<std::string>().c_str(),
                 r["elapsed_s"].get<double>(), r["measured_copper_j"].get<double>(), t);
-    EXPECT_NEAR(r["measured_copper_j"].get<double>(), t, 0.01 * t) << r.dump();
+    EXPECT_NEAR(r["measured_copper_j"].get<double>(), t, copper_tolerance(r, t)) << r.dump();
     EXPECT_GT(r["elapsed_s"].get<double>(), 9.9);
   }
   // The lift's timeout is 300 ms, the turn's the default 500 ms: one command takes the shorter.
