@@ -258,9 +258,9 @@ double least_energy_duration(double shortest, double top, double tolerance, cons
       lo = x1, x1 = x2, f1 = f2, x2 = lo + g * (hi - lo), f2 = energy_j(x2);
     }
   }
-  const double best = f1 <= f2 ? x1 : x2;
+  const double best = f1 <= f2 ? x1 : x2, best_j = f1 <= f2 ? f1 : f2;
   deadline_bound = r.deadline_s && best >= *r.deadline_s * (1.0 - tolerance);
-  return std::isfinite(energy_j(best)) ? best : shortest;
+  return std::isfinite(best_j) ? best : shortest;
 }
 
 // A retarget's axes, each from its reference state.
