@@ -85,6 +85,10 @@ void VirtualDrive::add_identity() {
   od_.add(string_entry(canopen::od::kManufacturerDeviceName, "Manufacturer device name", config_.name));
   od_.add(string_entry(canopen::od::kManufacturerHardwareVersion, "Manufacturer hardware version", "virtual"));
   od_.add(string_entry(canopen::od::kManufacturerSoftwareVersion, "Manufacturer software version", "joule 0.1"));
+  // The SYNC interval in µs (CiA 301), which a SYNC-producing master writes: the drive's time step
+  // when it is stepped by the SYNC outside the interpolated modes (their step is 0x60C2).
+  od_.add(canopen::od::kCommunicationCyclePeriod, 0, "Communication cycle period", DataType::kUnsigned32,
+          Access::kReadWrite, 0);
   od_.add(canopen::od::kProducerHeartbeatTime, 0, "Producer heartbeat time", DataType::kUnsigned16, Access::kReadWrite,
           config_.heartbeat_ms);
   od_.add(canopen::od::kIdentityObject, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly, 4);

@@ -62,6 +62,14 @@ VirtualDrive::VirtualDrive(Bus& bus, const VirtualDriveConfig& config)
 }
 
 double VirtualDrive::period_s() const noexcept {
+  // Outside the interpolated modes nothing says a SYNC is one 0x60C2 period: the SYNC interval
+  // the master gave in 0x1006 is, where it gave one.
+  const auto mode = static_cast<drives::Mode>(od_.get_int(dod::kModesOfOperationDisplay, 0));
+  const bool interpolated =
+      mode == drives::Mode::kCyclicSynchronousPosition || mode == drives::Mode::kCyclicSynchronousVelocity ||
+      mode == drives::Mode::kCyclicSynchronousTorque || mode == drives::Mode::kInterpolatedPosition;
+  if (const auto cycle_us = od_.get_int(canopen::od::kCommunicationCyclePeriod, 0); !interpolated && cycle_us > 0)
+    return static_cast<double>(cycle_us) * 1e-6;
   const auto value = static_cast<double>(od_.get_int(dod::kInterpolationTimePeriod, 1));
   const auto index = static_cast<int>(od_.get_int(dod::kInterpolationTimePeriod, 2));
   const double p = value * std::pow(10.0, index);
@@ -260,7 +268,8 @@ void VirtualDrive::step_sync(TimePoint now) {
       servo_.set_velocity_target(pv_.step(target, a, T));
     } else if (mode == drives::Mode::kProfilePosition) {
       const ProfilePosition::Parameters p{static_cast<double>(od_.get_int(dod::kProfileVelocity, 0)) / inc_per_rad,
-                                          static_cast<double>(od_.get_int(dod::kProfileAcceleration, 0)) / inc_per_rad};
+                                          static_cast<double>(od_.get_int(dod::kProfileAcceleration, 0)) / inc_per_rad,
+                                          static_cast<double>(od_.get_int(dod::kProfileDeceleration, 0)) / inc_per_rad};
       const double target = static_cast<double>(od_.get_int(dod::kTargetPosition, 0)) / inc_per_rad;
       servo_.set_position_target(pp_.step(last_controlword_, target, origin_rad_, p, T), T, false);
     }

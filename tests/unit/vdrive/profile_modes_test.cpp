@@ -61,6 +61,80 @@ TEST(ProfilePosition, an_absolute_target_counts_from_the_origin_and_a_relative_o
   EXPECT_DOUBLE_EQ(pp.step(kEnabled, 2.0, 0.0, p, kT), 7.0);
 }
 
+// The generator's trapezoid is exact in time: its duration θ/V + V/(2A) + V/(2D) to within a
+// period, the deceleration its own (0x6084), and its position at each period the closed form's.
+TEST(ProfilePosition, runs_the_exact_trapezoid_with_its_own_deceleration) {
+  const ProfilePosition::Parameters p{6.0, 30.0, 60.0};
+  ProfilePosition pp;
+  pp.follow(0.0);
+  const double theta = 3.0, V = 6.0, A = 30.0, D = 60.0;
+  const double t_a = V / A, t_c = (theta - V * V / (2 * A) - V * V / (2 * D)) / V, t_d = V / D;
+  double x = 0.0;
+  int n = 0;
+  for (; n < 10000; ++n) {
+    x = pp.step(kEnabled | (n < 2 ? cw::kNewSetpoint : 0), theta, 0.0, p, kT);
+    const double t = (n + 1) * kT;
+    double want = 0.0;
+    if (t < t_a) {
+      want = 0.5 * A * t * t;
+    } else if (t < t_a + t_c) {
+      want = 0.5 * A * t_a * t_a + V * (t - t_a);
+    } else if (t < t_a + t_c + t_d) {
+      const double u = t_a + t_c + t_d - t;
+      want = theta - 0.5 * D * u * u;
+    } else {
+      want = theta;
+    }
+    ASSERT_NEAR(x, want, 1e-9) << n;
+    if (pp.at_target()) break;
+  }
+  EXPECT_NEAR((n + 1) * kT, t_a + t_c + t_d, kT);
+  EXPECT_DOUBLE_EQ(x, theta);
+}
+
+TEST(ProfilePosition, a_set_point_taken_at_once_from_motion_stops_and_comes_back_where_it_must) {
+  const ProfilePosition::Parameters p{10.0, 50.0, 50.0};
+  ProfilePosition pp;
+  pp.follow(0.0);
+  double x = 0.0;
+  for (int n = 0; n < 150; ++n) x = pp.step(kEnabled | (n < 2 ? cw::kNewSetpoint : 0), 5.0, 0.0, p, kT);
+  ASSERT_GT(pp.velocity_rad_s(), 5.0);
+  // A target behind it, taken immediately (bit 5): it brakes at D, passes its stop and comes back.
+  const double stop_at = x + pp.velocity_rad_s() * pp.velocity_rad_s() / (2 * 50.0);
+  double furthest = x;
+  for (int n = 0; n < 5000 && !(n > 2 && pp.at_target()); ++n) {
+    x = pp.step(kEnabled | cw::kChangeSetImmediately | (n < 2 ? cw::kNewSetpoint : 0), 0.5, 0.0, p, kT);
+    furthest = std::max(furthest, x);
+  }
+  EXPECT_NEAR(furthest, stop_at, 0.02);
+  EXPECT_DOUBLE_EQ(x, 0.5);
+  // Without bit 5 a new set-point waits until the running one is reached.
+  for (int n = 0; n < 20; ++n) x = pp.step(kEnabled | (n < 2 ? cw::kNewSetpoint : 0), 4.0, 0.0, p, kT);
+  for (int n = 0; n < 4; ++n) x = pp.step(kEnabled | (n < 2 ? cw::kNewSetpoint : 0), -1.0, 0.0, p, kT);
+  double top = x;
+  for (int n = 0; n < 5000 && !(pp.at_target() && x == -1.0); ++n) {
+    x = pp.step(kEnabled, -1.0, 0.0, p, kT);
+    top = std::max(top, x);
+  }
+  EXPECT_DOUBLE_EQ(top, 4.0);  // it reached 4 first
+  EXPECT_DOUBLE_EQ(x, -1.0);
+}
+
+TEST(ProfilePosition, halt_brakes_to_rest_and_its_release_goes_on_to_the_target) {
+  const ProfilePosition::Parameters p{10.0, 50.0, 25.0};
+  ProfilePosition pp;
+  pp.follow(0.0);
+  double x = 0.0;
+  for (int n = 0; n < 100; ++n) x = pp.step(kEnabled | (n < 2 ? cw::kNewSetpoint : 0), 8.0, 0.0, p, kT);
+  const double v = pp.velocity_rad_s(), stop_at = x + v * v / (2 * 25.0);
+  for (int n = 0; n < 1000; ++n) x = pp.step(kEnabled | cw::kHalt, 8.0, 0.0, p, kT);
+  EXPECT_NEAR(x, stop_at, 1e-6);
+  EXPECT_EQ(pp.velocity_rad_s(), 0.0);
+  EXPECT_FALSE(pp.at_target());
+  for (int n = 0; n < 5000 && !pp.at_target(); ++n) x = pp.step(kEnabled, 8.0, 0.0, p, kT);
+  EXPECT_DOUBLE_EQ(x, 8.0);
+}
+
 TEST(ProfileVelocity, ramps_to_the_target_at_the_profile_acceleration_and_resets_to_rest) {
   ProfileVelocity pv;
   double v = 0.0;
