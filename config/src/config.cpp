@@ -304,6 +304,24 @@ void read_timing(const Reader& r, const YAML::Node& n, AxisConfig& a) {
   }
 }
 
+// mode: pp: the drive's own generator runs each move as a trapezoid (0x6081, 0x6083, 0x6084): the
+// profile is a trapezoid (the default there), and its acceleration steps, so no jerk limit holds.
+void check_profile_position(const Reader& r, const YAML::Node& n, AxisConfig& a) {
+  if (!n["profile"]) {
+    a.profile = profiles::Kind::kTrapezoid;
+  } else if (a.profile != profiles::Kind::kTrapezoid) {
+    r.fail(n["profile"], "axis '" + a.name + "': profile " + std::string(profiles::to_string(a.profile)) +
+                             " cannot run in mode pp: the drive's own generator runs a trapezoid (0x6081 profile "
+                             "velocity, 0x6083/0x6084 acceleration and deceleration); use profile: trapezoid, or "
+                             "mode csp or csv for the other kinds");
+  }
+  if (a.limits.motion.has_jerk()) {
+    r.fail(n["limits"]["jerk"], "axis '" + a.name +
+                                    "': limits.jerk cannot be held in mode pp: the drive's own trapezoid steps its "
+                                    "acceleration; remove limits.jerk, or use mode csp or csv");
+  }
+}
+
 void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {
   r.keys(n, "an axis",
          {"name",
@@ -339,8 +357,10 @@ void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {
       a.mode = drives::StreamMode::kCsp;
     else if (m == "csv")
       a.mode = drives::StreamMode::kCsv;
+    else if (m == "pp")
+      a.mode = drives::StreamMode::kPp;
     else
-      r.fail(n["mode"], "mode = " + m + ": expected csp or csv");
+      r.fail(n["mode"], "mode = " + m + ": expected csp, csv or pp");
   }
   if (n["eds"]) a.eds = r.text(n["eds"], "eds");
   if (n["encoder_increments"]) a.encoder_increments = r.number(n["encoder_increments"], "encoder_increments", 1, 1e12);
@@ -361,6 +381,7 @@ void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {
   }
   read_feedback(r, n, a);
   read_timing(r, n, a);
+  if (a.mode == drives::StreamMode::kPp) check_profile_position(r, n, a);
 }
 
 // bus: or buses: (names and interfaces unique).

@@ -81,10 +81,14 @@ AxisController::AxisController(std::size_t index, const AxisSetup& setup, std::c
                            ? std::chrono::duration<double>(setup.feedback_timeout).count() / dt()
                            : static_cast<double>(kFeedbackTimeoutPeriods);
   drive_.set_feedback_timeout(static_cast<unsigned>(std::clamp(std::ceil(timeout), 1.0, 1e6)));
+  // PP: a drive that answers its samples acknowledges a set-point within a few periods.
+  s_.ack_timeout_cycles = static_cast<std::uint32_t>(std::clamp(std::ceil(timeout) + 5.0, 10.0, 1e6));
   // Turning when enabled: faster than 2 % of the velocity limit (or 0.1 rad/s) in two agreeing
   // samples; the axis then comes to rest from its motion.
   const double v_turning = std::max(0.1, setup.motion.has_velocity() ? 0.02 * setup.motion.velocity : 0.1);
-  drive_.set_turning_step(v_turning * setup.units.gear_ratio * dt() * inc_per_motor_rad + 2.0, dt());
+  // A PP drive holds its own position when enabled: the target stays where it is.
+  if (setup.mode != drives::StreamMode::kPp)
+    drive_.set_turning_step(v_turning * setup.units.gear_ratio * dt() * inc_per_motor_rad + 2.0, dt());
   drive_.set_quick_stop_supported(setup.quick_stop);
 }
 
@@ -203,6 +207,8 @@ Reason AxisController::plan_replace(profiles::Kind kind, double target_rad, doub
                                     double& start_rad) const noexcept {
   profiles::MotionState state{};
   start_rad = upcoming_reference(state);
+  // The drive's own generator cannot be handed a move from a moving state.
+  if (profile_position() && s_.phase != Phase::kHolding) return Reason::kInfeasible;
   const profiles::FromStatePlan p =
       profiles::plan_from_state_as(kind, state, {target_rad - start_rad, 0.0}, duration_s, limits);
   if (p.result != profiles::FromStateResult::kOk) return Reason::kInfeasible;
@@ -225,6 +231,7 @@ double AxisController::jog_pace() const noexcept {
 Reason AxisController::command_velocity(std::uint32_t move_id, double velocity_rad_s,
                                         std::uint64_t timeout_cycles) noexcept {
   const profiles::Limits& lim = s_.setup.motion;
+  if (profile_position()) return Reason::kInfeasible;  // no velocity stream to a PP drive
   if (!std::isfinite(velocity_rad_s) || (lim.has_velocity() && std::abs(velocity_rad_s) > lim.velocity))
     return Reason::kInfeasible;
   profiles::MotionState state{};
@@ -308,6 +315,14 @@ void AxisController::begin_move(std::uint32_t move_id, const profiles::Profile& 
   s_.m.start_position_rad = drive_.feedback().position_rad;
   s_.m.mechanical_uncertainty_j = s_.m.electrical_uncertainty_j = s_.m.electrical_noregen_uncertainty_j =
       s_.meter.boundary_uncertainty_j();
+  if (profile_position()) hand_to_drive(start_rad + profile.theta());
+}
+
+// PP: the drive's generator gets `target_rad` as a new set-point in this cycle's RPDO.
+void AxisController::hand_to_drive(double target_rad) noexcept {
+  s_.pp_target_rad = target_rad;
+  s_.pp_acks_before = drive_.setpoint_handshake().acknowledged();
+  drive_.new_setpoint();
 }
 
 void AxisController::enable(TimePoint now) noexcept {
@@ -354,6 +369,17 @@ void AxisController::stop(MoveResult result, Reason reason) noexcept {
                              ? s_.setup.motion.acceleration
                              : std::max(s_.profile.peak_acceleration(), std::abs(s_.ref_acceleration));
   if (!(s_.stop_acceleration > 0.0)) s_.stop_acceleration = 1.0;
+  if (profile_position()) {
+    // The drive's generator brakes at its deceleration (0x6084, the move's own) to where that
+    // ramp rests, given as a new set-point taken at once (bit 5); the reference runs the same ramp.
+    s_.stop_acceleration = s_.phase == Phase::kMoving && s_.profile.peak_acceleration() > 0.0
+                               ? s_.profile.peak_acceleration()
+                               : s_.stop_acceleration;
+    // Settling, the drive is at its target already (its generator has ended).
+    const double v = s_.ref_velocity;
+    if (s_.phase == Phase::kMoving) hand_to_drive(s_.ref_position + v * std::abs(v) / (2.0 * s_.stop_acceleration));
+    s_.ref_acceleration = 0.0;
+  }
   s_.phase = Phase::kStopping;
 }
 
@@ -479,6 +505,7 @@ drives::CycleResult AxisController::step(const AxisTick& tick, canopen::Frame& r
 
   s_.setpoint = s_.ref_position;
   if (s_.setup.mode == drives::StreamMode::kCsv) s_.setpoint = controllable ? csv_setpoint() : 0.0;
+  if (profile_position() && controllable) run_profile_position();
   // Homing: the drive ignores the target (it holds where CSP resumes), jouled's reference follows it.
   const bool follow = controllable && s_.phase != Phase::kHoming;
   const drives::CycleResult r = drive_.make_rpdo(s_.setpoint, follow, tick.now, rpdo);
@@ -486,6 +513,26 @@ drives::CycleResult AxisController::step(const AxisTick& tick, canopen::Frame& r
     fault(Reason::kSetpointRange, 0);
   if (s_.phase == Phase::kSettling) check_settled();
   return r;
+}
+
+// PP, each cycle: the RPDO carries the generator's target while the drive runs it (the reference
+// is what the drive's trapezoid should do, for the following error); a set-point the drive does
+// not acknowledge faults the axis; the first sample that shows it reached times the drive's move.
+void AxisController::run_profile_position() noexcept {
+  const bool running = s_.phase == Phase::kMoving || s_.phase == Phase::kSettling || s_.phase == Phase::kStopping;
+  if (running) s_.setpoint = s_.pp_target_rad;
+  const drives::NewSetpointHandshake& h = drive_.setpoint_handshake();
+  if (running && h.waiting() && h.raised_cycles() > s_.ack_timeout_cycles) {
+    fault(Reason::kNotAcknowledged, 0);
+    return;
+  }
+  const drives::Feedback& f = drive_.feedback();
+  if ((s_.phase == Phase::kMoving || s_.phase == Phase::kSettling) && std::isnan(s_.m.drive_duration_s) &&
+      s_.cycles_since_sample == 0 && h.acknowledged() > s_.pp_acks_before && !h.waiting() &&
+      (f.statusword & drives::statusword::kTargetReached) != 0 &&
+      std::abs(f.position_rad - s_.pp_target_rad) <= s_.setup.position_tolerance_rad) {
+    s_.m.drive_duration_s = static_cast<double>(std::max<std::uint64_t>(s_.move_cycle, 1) - 1) * dt();
+  }
 }
 
 bool AxisController::track_state() noexcept {
@@ -576,6 +623,7 @@ void AxisController::advance_reference() noexcept {
       s_.ref_position = next.position;
       s_.ref_velocity = next.velocity;
       s_.ref_acceleration = next.acceleration;
+      if (next.at_rest() && profile_position() && !s_.catching) s_.ref_position = s_.pp_target_rad;
       if (next.at_rest()) {
         ++s_.move_cycle;
         finish_move(s_.pending_result, s_.pending_reason);
@@ -594,6 +642,7 @@ void AxisController::check_limits() noexcept {
   // many at once) or the cycles since that sample came. Which of those references it is, the
   // SYNC count cannot say (a lost answer counts as one owed), so the error is the distance to
   // the span of them all; a drive that does not follow leaves it within the feedback timeout.
+  // PP: the drive's generator starts at the SYNC after the set-point, as a CSV drive's velocity does.
   const std::size_t base =
       s_.setup.mode == drives::StreamMode::kCsp ? kCspFeedbackDelayCycles : kCsvFeedbackDelayCycles;
   const std::size_t owed = std::max<std::size_t>(
@@ -631,8 +680,9 @@ void AxisController::check_settled() noexcept {
   const double error = std::abs(s_.start_rad + s_.profile.theta() - f.position_rad);
   const auto timeout_cycles =
       static_cast<std::uint64_t>(std::chrono::duration<double>(s_.setup.settle_timeout).count() / dt());
-  const bool at_rest =
-      error <= s_.setup.position_tolerance_rad && std::abs(f.velocity_rad_s) * dt() <= s_.setup.position_tolerance_rad;
+  const bool reached = !profile_position() || (f.statusword & drives::statusword::kTargetReached) != 0;
+  const bool at_rest = reached && error <= s_.setup.position_tolerance_rad &&
+                       std::abs(f.velocity_rad_s) * dt() <= s_.setup.position_tolerance_rad;
   s_.rest_cycles = at_rest ? s_.rest_cycles + 1 : 0;
   if (s_.rest_cycles >= kRestCycles) {
     s_.m.settled = true;

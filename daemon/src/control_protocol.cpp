@@ -396,6 +396,12 @@ Json planned_axis(const PlannedAxis& p) {
   }
   if (p.plan.notes != 0) a["note"] = p.plan.note();
   if (!p.looser_limits.empty()) a["looser_limits"] = p.looser_limits;
+  if (p.drive_profile) {  // mode pp: what the drive's generator is given
+    a["drive_profile"] = {{"profile_velocity", p.drive_profile->velocity},
+                          {"profile_acceleration", p.drive_profile->acceleration},
+                          {"profile_deceleration", p.drive_profile->deceleration},
+                          {"duration_s", p.drive_profile->duration_s}};
+  }
   return a;
 }
 

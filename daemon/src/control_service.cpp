@@ -81,6 +81,11 @@ ControlService::Json ControlService::handle(ClientId client, const Json& id, con
   Command c;
   c.type = r.type;
   c.axes = r.axes;
+  // A move whose trapezoid is still on its way to a PP drive does not start after a stop.
+  if (r.type == Command::Type::kStop || r.type == Command::Type::kDisable)
+    ports_.moves.cancel_loading(c.axes,
+                                "stopped before it started (a stop or disable came while its trapezoid was "
+                                "being written to the drive)");
   if (r.type == Command::Type::kDisable) {
     // An axis with a brake comes to rest and is held until the brake has engaged.
     const AxisMask braked = ports_.brakes.braked(c.axes);
@@ -115,6 +120,7 @@ ControlService::Json ControlService::handle(ClientId client, const Json& id, con
   PlannedMove plan = plan_move(config_, ports_.status.status(), r.move);
   for (const PlannedAxis& p : plan.axes) {
     if (std::string why = ports_.brakes.refusal(p.index); !why.empty()) throw std::runtime_error(why);
+    if (std::string why = ports_.moves.loading(p.index); !why.empty()) throw std::runtime_error(why);
   }
   const std::uint32_t move_id = ports_.moves.next_id();
   if (!ports_.moves.submit(plan, move_id, Clock::now()))

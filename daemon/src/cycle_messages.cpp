@@ -48,6 +48,7 @@ std::string_view to_string(Reason reason) noexcept {
     case Reason::kReplaced: return "replaced by a new move";
     case Reason::kInfeasible: return "the new target cannot be reached in the duration from the axis's state";
     case Reason::kVelocityTimeout: return "velocity command timed out";
+    case Reason::kNotAcknowledged: return "the drive did not acknowledge the new set-point (statusword bit 12)";
   }
   return "?";
 }
@@ -59,6 +60,7 @@ bool needs_quick_stop(Reason reason) noexcept {
     case Reason::kTwoSources:
     case Reason::kPositionJump:
     case Reason::kFollowingError:
+    case Reason::kNotAcknowledged:
     case Reason::kPositionLimit: return true;
     default: return false;
   }

@@ -83,8 +83,9 @@ void Daemon::make_components() {
   homing_ = std::make_unique<HomingCoordinator>(config_, machine, sdo_.homing(), log, *brakes_, reply_to);
   sdo_.homing().deliver_to([this](const SdoCompletion& done) { homing_->written(done, Clock::now()); });
   tracker_ = std::make_unique<MoveTracker>(
-      config_, MoveTracker::Ports{machine, log, records_.moves(), records_.metrics(), reply_to,
+      config_, MoveTracker::Ports{machine, sdo_.profiles(), log, records_.moves(), records_.metrics(), reply_to,
                                   [this](const Json& event) { broadcast(event); }});
+  sdo_.profiles().deliver_to([this](const SdoCompletion& done) { tracker_->written(done, Clock::now()); });
   reconfigurer_ = std::make_unique<Reconfigurer>(
       config_,
       Reconfigurer::Ports{

@@ -102,6 +102,9 @@ MoveLog::Json MoveLog::record(const Event& e, const PlannedAxis& p, const std::s
     r["measured_energy_reliable"] = false;
     r["measured_energy_unavailable"] = "the drive streams neither current (0x6078) nor torque (0x6077) actual value";
   }
+  if (p.drive_profile) {  // mode pp: the duration the drive's own generator took, against the plan
+    r["drive_duration_s"] = std::isfinite(m.drive_duration_s) ? Json(m.drive_duration_s) : Json(nullptr);
+  }
   if (!reason.empty()) r["reason"] = reason;
   if (e.error_code != 0) {
     r["emcy_code"] = canopen::hex16(e.error_code);

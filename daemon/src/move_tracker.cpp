@@ -40,8 +40,27 @@ nlohmann::json to_json(const MoveRecord& r) {
 
 bool MoveTracker::submit(const PlannedMove& plan, std::uint32_t move, std::chrono::steady_clock::time_point now) {
   Command c = move_command(plan, move);
-  // Over several buses: every bus's cycle starts it at the same instant of the real-time grid,
-  // far enough ahead for each to have it by then (it takes its commands once per period).
+  Loading load;
+  for (const PlannedAxis& p : plan.axes) {
+    if (!p.drive_profile) continue;
+    const PlannedAxis::DriveProfile& d = *p.drive_profile;
+    for (const auto& [index, value] : {std::pair{drives::od::kProfileVelocity, d.velocity},
+                                       {drives::od::kProfileAcceleration, d.acceleration},
+                                       {drives::od::kProfileDeceleration, d.deceleration}}) {
+      if (!ports_.sdo.write({p.index, index, 0, canopen::DataType::kUnsigned32, value, move})) return false;
+      ++load.pending;
+    }
+    load.axes |= AxisMask{1} << p.index;
+  }
+  if (load.pending == 0) return send(c, plan, now);
+  load.command = c;
+  loading_.emplace(move, std::move(load));
+  return true;
+}
+
+// Over several buses: every bus's cycle starts it at the same instant of the real-time grid,
+// far enough ahead for each to have it by then (it takes its commands once per period).
+bool MoveTracker::send(Command& c, const PlannedMove& plan, std::chrono::steady_clock::time_point now) {
   std::chrono::nanoseconds longest{0};
   AxisMask buses = 0;
   for (const PlannedAxis& p : plan.axes) {
@@ -51,6 +70,59 @@ bool MoveTracker::submit(const PlannedMove& plan, std::uint32_t move, std::chron
   }
   if ((buses & (buses - 1)) != 0) c.start_at = now + 3 * longest + std::chrono::milliseconds{2};
   return ports_.cycle.submit(c);
+}
+
+void MoveTracker::written(const SdoCompletion& done, std::chrono::steady_clock::time_point now) {
+  const auto it = loading_.find(done.write.tag);
+  if (it == loading_.end()) return;
+  Loading& load = it->second;
+  if (!done.ok && load.error.empty()) {
+    char b[40];
+    std::snprintf(b, sizeof b, "0x%04X", done.write.index);
+    load.error = "axis '" + config_.axes[done.write.axis].name + "': writing its trapezoid to the drive (" + b +
+                 ") failed: " + done.error;
+  }
+  if (--load.pending > 0) return;
+  const std::uint32_t move = it->first;
+  Loading finished = std::move(load);
+  loading_.erase(it);
+  if (!finished.error.empty()) return refuse(move, finished.error);
+  const auto f = moves_.find(move);
+  if (f == moves_.end()) return;  // not tracked (submit's caller gave up on it)
+  if (!send(finished.command, f->second.plan, now)) refuse(move, "the cycle's command queue is full; try again");
+}
+
+std::string MoveTracker::loading(std::size_t axis) const {
+  for (const auto& [move, load] : loading_) {
+    if ((load.axes & (AxisMask{1} << axis)) != 0)
+      return "axis '" + config_.axes[axis].name + "' is busy: move " + std::to_string(move) +
+             "'s trapezoid is being written to its drive";
+  }
+  return {};
+}
+
+void MoveTracker::cancel_loading(AxisMask axes, const std::string& why) {
+  for (auto& [move, load] : loading_) {
+    if ((load.command.axes & axes) != 0 && load.error.empty()) load.error = why;
+  }
+}
+
+// Ended before any cycle had it: every axis's record says why.
+void MoveTracker::refuse(std::uint32_t move, const std::string& why) {
+  const auto it = moves_.find(move);
+  if (it == moves_.end()) return;
+  InFlight& f = it->second;
+  for (std::size_t k = 0; k < f.plan.axes.size(); ++k) {
+    MoveRecord r;
+    r.axis = f.plan.axes[k].index;
+    r.move = move;
+    r.result = MoveRecord::Result::kRefused;
+    r.reason = why;
+    r.planned = f.plan.axes[k];
+    f.records[k] = std::move(r);
+  }
+  f.refused = why;
+  finish(it);
 }
 
 void MoveTracker::track(std::uint32_t move, PlannedMove plan, std::optional<ClientId> waiting, Json request_id) {

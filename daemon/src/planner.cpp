@@ -597,6 +597,10 @@ void check_velocity(const config::Config& c, const Status& status, std::size_t i
                       ": no velocity command until it returns (axis '" + a.name + "')");
   }
   check_ready(a, status.axes[i], true);
+  if (a.mode == drives::StreamMode::kPp) {
+    throw MoveRefused("axis '" + a.name +
+                      "' runs in mode pp: its drive's generator takes targets, not velocity commands; use csp or csv");
+  }
   const double limit = planning_limits(a, {}).velocity;
   if (!std::isfinite(v) || std::abs(v) > limit) {
     throw MoveRefused(
@@ -605,8 +609,50 @@ void check_velocity(const config::Config& c, const Status& status, std::size_t i
   }
 }
 
+PlannedAxis::DriveProfile drive_profile(const config::AxisConfig& a, const profiles::Profile& plan) {
+  const double inc_per_rad = a.encoder_increments * a.gear_ratio / (2.0 * std::numbers::pi);
+  const double theta = std::abs(plan.theta()) * inc_per_rad, T = plan.duration();
+  PlannedAxis::DriveProfile d;
+  const double v = std::round(plan.peak_velocity() * inc_per_rad);
+  // The trapezoid at velocity v that covers θ in T accelerates for T − θ/v: a = v²/(vT − θ).
+  const double a_exact = v * v / (v * T - theta);
+  if (!(v >= 1.0) || !(v * T > theta) || !(a_exact <= 4294967295.0) || !(v <= 4294967295.0)) {
+    throw MoveRefused("axis '" + a.name + "': its drive's trapezoid (0x6081 " + fmt(v) +
+                      " increments/s) does not fit the drive's integers for this move; move further or faster");
+  }
+  const double acc = std::max(1.0, std::round(a_exact));
+  d.velocity = static_cast<std::uint32_t>(v);
+  d.acceleration = d.deceleration = static_cast<std::uint32_t>(acc);
+  d.duration_s = theta == 0.0 ? 0.0 : theta / v + v / acc;
+  return d;
+}
+
+namespace {
+
+// mode pp: what the drive's generator can run is one trapezoid to a target, from rest.
+void check_profile_position(const config::Config& c, const Status& status, const MoveRequest& r) {
+  for (const MoveTarget& t : r.targets) {
+    const std::size_t i = find_axis(c, t.axis);
+    const config::AxisConfig& a = c.axes[i];
+    if (a.mode != drives::StreamMode::kPp) continue;
+    const std::string who = "axis '" + a.name + "' runs in mode pp: ";
+    if (!r.waypoints.empty())
+      throw MoveRefused(who + "its drive's own generator runs one trapezoid to a target; waypoints need csp or csv");
+    if (r.kind && *r.kind != profiles::Kind::kTrapezoid) {
+      throw MoveRefused(who + "its drive's own generator runs a trapezoid (0x6081, 0x6083, 0x6084), not " +
+                        std::string(profiles::to_string(*r.kind)));
+    }
+    if (status.axes[i].phase == Phase::kMoving || status.axes[i].phase == Phase::kSettling)
+      throw MoveRefused(who + "its drive's generator takes a move from rest only; it is " +
+                        std::string(to_string(status.axes[i].phase)));
+  }
+}
+
+}  // namespace
+
 PlannedMove plan_move(const config::Config& c, const Status& status, const MoveRequest& request) {
   const double max_duration_s = check_request(c, request);
+  check_profile_position(c, status, request);
   if (!request.waypoints.empty()) return plan_waypoint_move(c, status, request, max_duration_s);
   MoveRequest r = request;
   for (const MoveTarget& t : r.targets) r.replace = r.replace || status.axes[find_axis(c, t.axis)].jogging;
@@ -635,6 +681,11 @@ PlannedMove plan_move(const config::Config& c, const Status& status, const MoveR
                       fmt(max_duration_s) + " s; give a duration or a deadline");
   }
   predict(c, moves, out);
+  for (PlannedAxis& p : out.axes) {
+    const config::AxisConfig& a = c.axes[p.index];
+    if (a.mode == drives::StreamMode::kPp && p.target_rad != p.start_rad)
+      p.drive_profile = drive_profile(a, p.plan.profile);
+  }
   return out;
 }
 

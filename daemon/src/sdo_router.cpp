@@ -8,7 +8,8 @@ SdoRouter::SdoRouter(const config::Config& config, MasterOf master_of)
       master_of_(std::move(master_of)),
       queues_(config.buses.size()),
       brakes_(port(kBrakeClient)),
-      homing_(port(kHomingClient)) {}
+      homing_(port(kHomingClient)),
+      profiles_(port(kProfileClient)) {}
 
 SdoPort SdoRouter::port(ClientId client) {
   return SdoPort(
@@ -33,6 +34,8 @@ void SdoRouter::run(Clock::time_point now, const Busy& busy, const Reply& reply)
             brakes_.completed(id, body);
           } else if (client == kHomingClient) {
             homing_.completed(id, body);
+          } else if (client == kProfileClient) {
+            profiles_.completed(id, body);
           } else {
             reply(client, id, body);
           }

@@ -83,6 +83,7 @@ void CyclicDrive::reset() noexcept {
   homing_ = homing_start_ = false;  // a booted drive is in its power-on mode
   trust_.set_homing(false);
   trust_.reset(true);  // it counts from a new origin
+  setpoint_.cancel();
   enabler_ = Enabler(enabler_config_);
 }
 
@@ -142,7 +143,8 @@ void CyclicDrive::apply(const Frame& f, std::uint16_t sw, State state, std::int3
   // While the drive does not follow the setpoint, the hold is where it is (a trusted sample),
   // so that enabling it does not make it jump; while it follows, the last target sent. During a
   // quick stop nothing received becomes the hold: the drive brakes by itself.
-  if ((capture_hold_ || !streaming_) && reaction_ == Reaction::kNone) {
+  // A PP drive's target is where its generator ends, not where it is: its hold is always a sample.
+  if ((capture_hold_ || !streaming_ || mode_ == StreamMode::kPp) && reaction_ == Reaction::kNone) {
     hold_ = position;
     capture_hold_ = false;
   }
@@ -226,6 +228,23 @@ bool CyclicDrive::on_frame(const Frame& f, TimePoint now) noexcept {
 }
 
 std::uint16_t CyclicDrive::controlword(TimePoint now) noexcept {
+  std::uint16_t cw = state_command(now);
+  // Profile position: the new set-point's edge, only to an enabled drive that follows the target
+  // this RPDO carries; a quick stop, a disable or a drive that left Operation Enabled drops it.
+  if (mode_ == StreamMode::kPp) {
+    if (feedback_.state == State::kOperationEnabled && !homing_ && !capture_hold_ && want_enabled_ &&
+        reaction_ == Reaction::kNone && cw == static_cast<std::uint16_t>(Command::kEnableOperation)) {
+      const std::uint16_t bits = setpoint_.step(feedback_.statusword);
+      cw |= bits;
+      if (bits != 0) cw |= controlword::kChangeSetImmediately;
+    } else {
+      setpoint_.cancel();
+    }
+  }
+  return cw;
+}
+
+std::uint16_t CyclicDrive::state_command(TimePoint now) noexcept {
   const State s = feedback_.state;
   const bool fault = s == State::kFault || s == State::kFaultReactionActive;
   if (reaction_ == Reaction::kQuickStop) {
@@ -262,12 +281,12 @@ CycleResult CyclicDrive::make_rpdo(double setpoint, bool follow, TimePoint now, 
                          feedback_.state == State::kOperationEnabled && !capture_hold_;
   if (!streaming && (!want_enabled_ || reaction_ != Reaction::kNone)) coast_step_ = 0.0;
   if (!streaming || result == CycleResult::kNoFeedback) {
-    target = mode_ == StreamMode::kCsp ? hold_ : 0;
+    target = targets_position(mode_) ? hold_ : 0;
     if (coast_step_ != 0.0 && result != CycleResult::kNoFeedback) {
       // Where the motor is by the time the drive acts (its sample is a period or two old), and on.
       constexpr double kLeadPeriods = 2.0;
       const double step = coast_step_ * (static_cast<double>(trust_.age_periods()) + kLeadPeriods);
-      if (mode_ == StreamMode::kCsp) {
+      if (targets_position(mode_)) {
         target = static_cast<std::int32_t>(static_cast<std::uint32_t>(feedback_.position_increments) +
                                            static_cast<std::uint32_t>(static_cast<std::int32_t>(std::lround(step))));
         hold_ = target;
@@ -277,8 +296,8 @@ CycleResult CyclicDrive::make_rpdo(double setpoint, bool follow, TimePoint now, 
     }
     if (result == CycleResult::kOk) result = CycleResult::kNotEnabled;
   } else {
-    const bool ok = mode_ == StreamMode::kCsp ? units_.position_to_drive(setpoint, target)
-                                              : units_.velocity_to_drive(setpoint, target);
+    const bool ok = targets_position(mode_) ? units_.position_to_drive(setpoint, target)
+                                            : units_.velocity_to_drive(setpoint, target);
     if (!ok) {
       target = last_target_;
       result = CycleResult::kSetpointOutOfRange;
@@ -298,17 +317,33 @@ CycleResult CyclicDrive::make_rpdo(double setpoint, bool follow, TimePoint now, 
   return result;
 }
 
+void NewSetpointHandshake::request() noexcept {
+  if (phase_ == Phase::kLowered) {
+    again_ = true;  // the last acknowledgement must clear first, or the drive's edge is lost
+  } else {
+    phase_ = Phase::kRaised;
+    raised_cycles_ = 0;
+  }
+}
+
 std::uint16_t NewSetpointHandshake::step(std::uint16_t statusword) noexcept {
   const bool ack = (statusword & statusword::kSetpointAcknowledge) != 0;
   switch (phase_) {
     case Phase::kIdle: return 0;
     case Phase::kRaised:
-      if (!ack) return controlword::kNewSetpoint;
+      if (!ack) {
+        if (raised_cycles_ < UINT32_MAX) ++raised_cycles_;
+        return controlword::kNewSetpoint;
+      }
       phase_ = Phase::kLowered;
+      ++acknowledged_;
       return 0;
     case Phase::kLowered:
-      if (!ack) phase_ = Phase::kIdle;
-      return 0;
+      if (ack) return 0;
+      phase_ = again_ ? Phase::kRaised : Phase::kIdle;
+      raised_cycles_ = 0;
+      again_ = false;
+      return phase_ == Phase::kRaised ? controlword::kNewSetpoint : 0;
   }
   return 0;
 }

@@ -2,6 +2,7 @@
 #include "joule/drives/setup.hpp"
 #include "joule/canopen/hex.hpp"
 
+#include <algorithm>
 #include <array>
 #include <cstdio>
 
@@ -40,7 +41,12 @@ std::uint32_t read_u32(Bus& bus, NodeId node, std::uint16_t index, std::uint8_t 
 }  // namespace
 
 Mode to_mode(StreamMode mode) noexcept {
-  return mode == StreamMode::kCsp ? Mode::kCyclicSynchronousPosition : Mode::kCyclicSynchronousVelocity;
+  switch (mode) {
+    case StreamMode::kCsp: return Mode::kCyclicSynchronousPosition;
+    case StreamMode::kCsv: return Mode::kCyclicSynchronousVelocity;
+    case StreamMode::kPp: return Mode::kProfilePosition;
+  }
+  return Mode::kCyclicSynchronousPosition;
 }
 
 std::pair<std::uint8_t, std::int8_t> interpolation_period(std::chrono::microseconds period) {
@@ -66,7 +72,7 @@ PdoConfig cycle_rpdo(const DriveSetupConfig& c) {
   p.number = c.pdo;
   p.transmission_type = 1;  // act on every SYNC
   p.mapping = PdoMapping::of(
-      {{od::kControlword, 0, 16}, {c.mode == StreamMode::kCsp ? od::kTargetPosition : od::kTargetVelocity, 0, 32}});
+      {{od::kControlword, 0, 16}, {targets_position(c.mode) ? od::kTargetPosition : od::kTargetVelocity, 0, 32}});
   return p;
 }
 
@@ -113,10 +119,16 @@ std::vector<SdoWrite> setup_writes(const DriveSetupConfig& c, CurrentFeedback fe
   w.insert(w.end(), t.begin(), t.end());
   const auto tv = pdo_configuration(cycle_velocity_tpdo(c), c.node);
   w.insert(w.end(), tv.begin(), tv.end());
-  const auto [value, index] = interpolation_period(c.sync_period);
-  w.push_back({od::kInterpolationTimePeriod, 1, value, 1});
-  w.push_back({od::kInterpolationTimePeriod, 2, static_cast<std::uint8_t>(index), 1});
+  if (c.mode != StreamMode::kPp) {  // the drive's own generator needs no interpolation period
+    const auto [value, index] = interpolation_period(c.sync_period);
+    w.push_back({od::kInterpolationTimePeriod, 1, value, 1});
+    w.push_back({od::kInterpolationTimePeriod, 2, static_cast<std::uint8_t>(index), 1});
+  }
   w.push_back({od::kModesOfOperation, 0, static_cast<std::uint8_t>(static_cast<std::int8_t>(to_mode(c.mode))), 1});
+  // The SYNC interval (CiA 301): what a drive watches the SYNC with, and times itself by outside
+  // the interpolated modes. A drive without it does without.
+  w.push_back({canopen::od::kCommunicationCyclePeriod, 0,
+               static_cast<std::uint32_t>(std::clamp<long long>(c.sync_period.count(), 0, 0xFFFFFFFFLL)), 4});
   w.push_back({canopen::od::kProducerHeartbeatTime, 0, static_cast<std::uint32_t>(c.heartbeat.count()), 2});
   if (c.quick_stop_deceleration != 0) w.push_back({od::kQuickStopDeceleration, 0, c.quick_stop_deceleration, 4});
   if (c.quick_stop_option >= 0)
@@ -248,6 +260,10 @@ void write_setup(Bus& bus, const DriveSetupConfig& c, const SdoConfig& sdo, Driv
     if (ec == SdoAbort::kObjectDoesNotExist &&
         (w.index == od::kQuickStopOptionCode || w.index == od::kQuickStopDeceleration)) {
       info.quick_stop = false;
+      continue;
+    }
+    if (w.index == canopen::od::kCommunicationCyclePeriod &&
+        (ec == SdoAbort::kObjectDoesNotExist || ec == SdoAbort::kWriteOfReadOnly)) {
       continue;
     }
     // A drive without its own following-error window (or a fixed one) keeps jouled's check alone.

@@ -118,7 +118,7 @@ TEST(Config, wrong_values_name_the_key_and_what_was_expected) {
   EXPECT_THAT(error_of(R"(axes:
   - {name: a, node: 2, mode: cst, motor: {torque_constant: 0.1}}
 )"),
-              HasSubstr("mode = cst: expected csp or csv"));
+              HasSubstr("mode = cst: expected csp, csv or pp"));
   EXPECT_THAT(error_of(R"(axes:
   - {name: a, node: 2, motor: {torque_constant: 0.1}}
   - {name: b, node: 2, motor: {torque_constant: 0.1}}

@@ -63,6 +63,7 @@ struct Service : ::testing::Test {
   FakeSdo sdo;
   FakeBuses buses;
   MoveLog moves{dir + "/moves.jsonl"};
+  FakeSdo pp_sdo;
   Metrics metrics{{"left", "right"}, "can0"};
   std::vector<std::pair<ClientId, Json>> sent;
   bool stopping = false;
@@ -72,7 +73,7 @@ struct Service : ::testing::Test {
   }
   BrakeSequencer brakes{config, cycle, sdo, log};
   HomingCoordinator homing{config, cycle, sdo, log, brakes, reply()};
-  MoveTracker tracker{config, MoveTracker::Ports{cycle, log, moves, metrics, reply(),
+  MoveTracker tracker{config, MoveTracker::Ports{cycle, pp_sdo, log, moves, metrics, reply(),
                                                  [this](const Json& e) { service->broadcast(e); }}};
   Identification identification{config, Identification::Ports{cycle, cycle, cycle, tracker, brakes, log, reply()}};
 

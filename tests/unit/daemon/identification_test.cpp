@@ -42,10 +42,11 @@ struct Identify : ::testing::Test {
   FakeCycle cycle{1};
   FakeLog log;
   MoveLog moves{dir + "/moves.jsonl"};
+  FakeSdo pp_sdo;
   Metrics metrics{{"lift"}, "vcan0"};
   std::vector<Json> replies;
   MoveTracker::Reply reply = [this](ClientId, const Json&, const Json& b) { replies.push_back(b); };
-  MoveTracker tracker{config, MoveTracker::Ports{cycle, log, moves, metrics, reply, [](const Json&) {}}};
+  MoveTracker tracker{config, MoveTracker::Ports{cycle, pp_sdo, log, moves, metrics, reply, [](const Json&) {}}};
   FakeSdo brake_sdo;
   BrakeSequencer brakes{config, cycle, brake_sdo, log};
   Identification id{config, Identification::Ports{cycle, cycle, cycle, tracker, brakes, log, reply}};

@@ -52,6 +52,7 @@ class JouledSim : public ::testing::Test {
   bool two_buses = false;
   std::string encoder = "1048576";  // increments per turn of both axes' encoders
   std::string limits_extra;         // more limits of both axes (", key: value")
+  std::string lift_mode = "csp", turn_mode = "csv";
 
   void SetUp() override {
     dir = ::testing::TempDir() + "jouled-sim-" + std::to_string(::getpid());
@@ -79,7 +80,7 @@ class JouledSim : public ::testing::Test {
       const bool lift = name[0] == 'l';
       std::ofstream(dir + "/joule.yaml", std::ios::app)
           << "  - name: " << name << (two_buses ? lift ? "\n    bus: base" : "\n    bus: arm" : "")
-          << "\n    node: " << (lift || two_buses ? 2 : 3) << "\n    mode: " << (name[0] == 'l' ? "csp" : "csv")
+          << "\n    node: " << (lift || two_buses ? 2 : 3) << "\n    mode: " << (lift ? lift_mode : turn_mode)
           << "\n    encoder_increments: " << encoder << "\n"
           << "    motor: {" << motor << "}\n"
           << "    limits: {velocity: 200, acceleration: 4000, current: 9" << limits_extra << "}\n"
@@ -88,7 +89,7 @@ class JouledSim : public ::testing::Test {
     }
     std::ofstream(dir + "/joule.yaml", std::ios::app)
         << "control: {socket: " << dir << "/jouled.sock, mode: \"0660\", group: root}\n"
-        << "log: {directory: " << dir << "/log}\n"
+        << "log: {directory: " << dir << "/log" << (getenv("JOULE_SIM_TRACE") ? ", trace_candump: true" : "") << "}\n"
         << "realtime: {priority: 50}\n"
         << extra_yaml;
     if (command.empty())
@@ -147,6 +148,73 @@ TEST_F(JouledSim, moves_two_simulated_drives_and_measures_their_energy_against_t
               2e-3);
   const Json after = control->call({{"cmd", "status"}});
   EXPECT_GT(after["stats"]["latency"]["samples"].get<double>(), 100.0) << after.dump();
+}
+
+// Drives in Profile Position (mode pp): jouled plans the energy-optimal trapezoid, writes it to
+// each drive's generator (0x6081, 0x6083, 0x6084) and starts both with the new-set-point
+// handshake in one cycle. The drives take the planned duration, and the copper is the
+// trapezoid's M = 13.5 (the paper's), against the optimum's 12, measured against the truth.
+TEST_F(JouledSim, profile_position_drives_run_the_energy_optimal_trapezoid_in_the_planned_time) {
+  lift_mode = turn_mode = "pp";
+  extra_yaml = "";
+  ASSERT_NO_FATAL_FAILURE(start());
+  const double theta[2] = {8.0, -5.0}, T = 0.6, period = 0.002;
+  const double before[2] = {truth(2, 1), truth(3, 1)};
+  const Json m = control->call(
+      {{"cmd", "move"}, {"targets", {{"lift", theta[0]}, {"turn", theta[1]}}}, {"duration", T}, {"wait", true}}, 20s);
+  ASSERT_TRUE(m.value("ok", false)) << m.dump();
+  ASSERT_EQ(m["records"].size(), 2U);
+  for (const auto& r : m["records"]) {
+    const int k = r["axis"] == "lift" ? 0 : 1;
+    EXPECT_EQ(r["result"], "completed") << r.dump();
+    EXPECT_EQ(r["profile"], "trapezoid") << r.dump();
+    const double true_j = truth(2U + static_cast<unsigned>(k), 1) - before[k];
+    EXPECT_NEAR(r["measured_copper_j"].get<double>(), true_j, copper_tolerance(r, true_j)) << r.dump();
+    // The generator's trapezoid, rounded to the drive's integers, ends in the planned duration;
+    // the drive reports its target reached once its servo has settled there, a few periods on.
+    EXPECT_NEAR(r["drive_profile"]["duration_s"].get<double>(), T, 1e-6) << r.dump();
+    ASSERT_TRUE(r["drive_duration_s"].is_number()) << r.dump();
+    EXPECT_GE(r["drive_duration_s"].get<double>(), T - period) << r.dump();
+    EXPECT_LE(r["drive_duration_s"].get<double>(), T + 4 * period) << r.dump();
+    // M = copper T³ / (r (J/K)² θ²): 13.5 for the trapezoid with a third of the time accelerating.
+    const double scale = 1.0 * 1e-6 * theta[k] * theta[k] / (T * T * T);
+    std::printf("%s: M measured %.4f, true %.4f, predicted %.4f; the drive took %.4f s of %.4f\n",
+                r["axis"].get<std::string>().c_str(), r["measured_copper_j"].get<double>() / scale, true_j / scale,
+                r["predicted_copper_j"].get<double>() / scale, r["drive_duration_s"].get<double>(), T);
+    EXPECT_NEAR(r["predicted_copper_j"].get<double>() / scale, 13.5, 1e-6) << r.dump();
+    EXPECT_NEAR(true_j / scale, 13.5, 0.135) << r.dump();
+    EXPECT_NEAR(r["final_position_rad"].get<double>(), theta[k], 2e-3) << r.dump();
+  }
+  // What the drive cannot run is refused with why.
+  const Json s =
+      control->call({{"cmd", "move"}, {"targets", {{"lift", 0.0}}}, {"duration", T}, {"profile", "optimal"}});
+  EXPECT_FALSE(s.value("ok", true));
+  EXPECT_THAT(s.value("error", ""), HasSubstr("runs in mode pp"));
+  const Json j = control->call({{"cmd", "velocity"}, {"velocities", {{"lift", 1.0}}}});
+  EXPECT_FALSE(j.value("ok", true)) << j.dump();
+  EXPECT_THAT(j.value("error", ""), HasSubstr("mode pp"));
+}
+
+// The paper's point on the emulator: a PP drive's energy-optimal trapezoid against the optimum
+// a CSP drive streams, the same move on the same motor: 13.5 / 12 of its copper.
+TEST_F(JouledSim, the_trapezoid_of_a_pp_drive_costs_an_eighth_more_than_the_optimum_streamed_in_csp) {
+  lift_mode = "pp";
+  turn_mode = "csp";
+  ASSERT_NO_FATAL_FAILURE(start());
+  const double before[2] = {truth(2, 1), truth(3, 1)};
+  const Json m = control->call(
+      {{"cmd", "move"}, {"targets", {{"lift", 6.0}, {"turn", 6.0}}}, {"duration", 0.5}, {"wait", true}}, 20s);
+  ASSERT_TRUE(m.value("ok", false)) << m.dump();
+  double true_j[2] = {0, 0};
+  for (const auto& r : m["records"]) {
+    const int k = r["axis"] == "lift" ? 0 : 1;
+    EXPECT_EQ(r["profile"], k == 0 ? "trapezoid" : "optimal") << r.dump();
+    true_j[k] = truth(2U + static_cast<unsigned>(k), 1) - before[k];
+    EXPECT_NEAR(r["measured_copper_j"].get<double>(), true_j[k], copper_tolerance(r, true_j[k])) << r.dump();
+  }
+  std::printf("copper: trapezoid (pp) %.5f J, optimal (csp) %.5f J, ratio %.4f (13.5/12 = 1.125)\n", true_j[0],
+              true_j[1], true_j[0] / true_j[1]);
+  EXPECT_NEAR(true_j[0] / true_j[1], 13.5 / 12.0, 0.01);
 }
 
 // On a kernel without SocketCAN (this machine's, natively), a CAN interface says how to try

@@ -18,6 +18,7 @@ namespace {
 
 using testing::FakeCycle;
 using testing::FakeLog;
+using testing::FakeSdo;
 using ::testing::HasSubstr;
 using Json = nlohmann::json;
 
@@ -83,6 +84,7 @@ struct Tracker : ::testing::Test {
   FakeCycle cycle{3};
   FakeLog log;
   MoveLog moves{path};
+  FakeSdo sdo;
   Metrics metrics{{"left", "right", "arm"}, std::vector<std::string>{"vcan0", "vcan1"}};
   std::vector<std::pair<ClientId, Json>> replies;
   std::vector<Json> events;
@@ -90,6 +92,7 @@ struct Tracker : ::testing::Test {
   // The tracker's ports, its records going to `to`.
   MoveTracker::Ports ports(MoveLog& to) {
     return {cycle,
+            sdo,
             log,
             to,
             metrics,

@@ -114,6 +114,7 @@ class AxisController {
   // Enabled and heard: shutdown waits for it to leave Operation Enabled.
   bool enabled_and_heard() const noexcept;
   void publish(AxisStatus& out) const noexcept;
+  bool profile_position() const noexcept { return s_.setup.mode == drives::StreamMode::kPp; }
   TraceSample trace(std::uint64_t cycle) const noexcept;
   const drives::CyclicDrive& drive() const noexcept { return drive_; }
 
@@ -196,6 +197,11 @@ class AxisController {
     std::uint64_t move_cycle = 0;  // cycles since the move started
     std::uint64_t settle_cycles = 0;
     unsigned rest_cycles = 0;  // consecutive samples at rest within the tolerance
+    // PP: the target the drive's generator was given (the move's end, or where a stop rests),
+    // and the acknowledgements counted when it went out (the drive has taken it once they rise).
+    double pp_target_rad = 0.0;
+    std::uint64_t pp_acks_before = 0;
+    std::uint32_t ack_timeout_cycles = 10;
     MoveResult pending_result = MoveResult::kStopped;
     Reason pending_reason = Reason::kNone;
     MoveMeasurement m{};
@@ -237,6 +243,8 @@ class AxisController {
   void advance_reference() noexcept;
   void check_limits() noexcept;
   void check_settled() noexcept;
+  void hand_to_drive(double target_rad) noexcept;
+  void run_profile_position() noexcept;
   double csv_setpoint() const noexcept;
   void catch_motion() noexcept;
   void finish_move(MoveResult result, Reason reason) noexcept;

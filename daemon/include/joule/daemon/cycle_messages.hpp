@@ -7,6 +7,7 @@
 #include <array>
 #include <chrono>
 #include <cstdint>
+#include <limits>
 #include <optional>
 #include <string_view>
 
@@ -98,6 +99,7 @@ enum class Reason : std::uint8_t {
   kReplaced,         // a retarget took the axis over
   kInfeasible,       // refused: a retarget cannot reach its target in time from the state it meets
   kVelocityTimeout,  // no velocity command came within the timeout: the axis ramped to rest
+  kNotAcknowledged,  // PP: the drive did not acknowledge a new set-point (statusword bit 12)
 };
 // The faults after which the feedback cannot be trusted to steer a ramp: the drive brakes
 // itself (Quick Stop) instead of jouled's stop ramp.
@@ -159,6 +161,9 @@ struct MoveMeasurement : EnergySums {
   double final_position_rad = 0.0;
   double elapsed_s = 0.0;  // from the first setpoint to the end, settling included
   bool settled = false;    // ended within the position tolerance
+  // PP: from the SYNC the set-point went out with to the first sample that showed it reached
+  // (statusword bit 10), to within a period; NaN where it did not (or not in PP).
+  double drive_duration_s = std::numeric_limits<double>::quiet_NaN();
 };
 
 struct Event {

@@ -50,6 +50,7 @@ class MoveTracker {
       std::function<void(std::uint32_t move, const std::vector<MoveRecord>& records, const std::string& refused)>;
   struct Ports {
     CommandSink& cycle;
+    SdoWriter& sdo;  // mode pp: each move's trapezoid goes to the drive before the move
     Logger& log;
     MoveLog& moves;
     Metrics& metrics;
@@ -63,8 +64,16 @@ class MoveTracker {
   // The id the next move gets.
   std::uint32_t next_id() noexcept { return next_id_++; }
   // A planned move to the cycles; over several buses with a start instant they share. False: a
-  // queue is full (nothing was sent).
+  // queue is full (nothing was sent). A move with axes in mode pp first writes each one's
+  // trapezoid (0x6081, 0x6083, 0x6084) by SDO and goes to the cycle once all are in (written()).
   [[nodiscard]] bool submit(const PlannedMove& plan, std::uint32_t move, std::chrono::steady_clock::time_point now);
+  // A write of submit() ended: the move goes to the cycle when its last is in, or ends refused
+  // when one failed.
+  void written(const SdoCompletion& done, std::chrono::steady_clock::time_point now);
+  // Why `axis` cannot take a new move while a move's trapezoid is being written to it (empty: it can).
+  std::string loading(std::size_t axis) const;
+  // A stop for `axes`: a move whose trapezoid is still being written to one of them does not start.
+  void cancel_loading(AxisMask axes, const std::string& why);
   // A move the cycle took, and who waits for its end (nobody: the answer was the acceptance).
   void track(std::uint32_t move, PlannedMove plan, std::optional<ClientId> waiting, Json request_id);
   // A velocity command started a jog on this axis (kJogStarted): its record, under `move`, from here.
@@ -88,7 +97,16 @@ class MoveTracker {
     std::string started_at;
     std::string refused;  // a bus's cycle refused it (over several buses: the others were stopped)
   };
+  // A move whose PP axes' trapezoids are being written: its command waits for the last.
+  struct Loading {
+    Command command;
+    AxisMask axes = 0;  // the PP axes written to
+    std::size_t pending = 0;
+    std::string error;  // the first write that failed, or a stop
+  };
   std::string reason(const Event& e, const Status& status) const;
+  bool send(Command& c, const PlannedMove& plan, std::chrono::steady_clock::time_point now);
+  void refuse(std::uint32_t move, const std::string& why);
   void finish(std::map<std::uint32_t, InFlight>::iterator it);
   void log_record(const MoveRecord& r);
 
@@ -96,6 +114,7 @@ class MoveTracker {
   Ports ports_;
   Ended ended_;
   std::map<std::uint32_t, InFlight> moves_;
+  std::map<std::uint32_t, Loading> loading_;
   std::uint32_t next_id_ = 1;
 };
 

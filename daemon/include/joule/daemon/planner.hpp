@@ -8,6 +8,7 @@
 // the caller decides what comes next, and a queued move could start from a position nobody
 // expected.
 
+#include <cstdint>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -62,6 +63,14 @@ struct PlannedAxis {
   profiles::Limits limits{};  // what it was planned under (the cycle replans under the same)
   // The request's limits that were looser than the axis's (which then apply), each named.
   std::vector<std::string> looser_limits;
+  // mode pp: the trapezoid handed to the drive's own generator by SDO before the move starts:
+  // 0x6081 in increments/s, 0x6083 = 0x6084 in increments/s² at the motor, rounded so that it
+  // still covers the distance in the planned duration; the duration it then takes.
+  struct DriveProfile {
+    std::uint32_t velocity = 0, acceleration = 0, deceleration = 0;
+    double duration_s = 0.0;
+  };
+  std::optional<DriveProfile> drive_profile;
 };
 
 struct PlannedMove {
@@ -98,6 +107,11 @@ double predicted_peak_current_a(const profiles::Profile& profile, const profiles
 // A velocity command for axis `index`: its bus up, the axis ready (at rest, moving or jogging),
 // the velocity within its limit. Throws MoveRefused.
 void check_velocity(const config::Config& config, const Status& status, std::size_t index, double velocity_rad_s);
+
+// The trapezoid a PP drive's generator runs for `plan` (a trapezoid of `theta_rad`): its
+// velocity rounded to the drive's integer, the acceleration then chosen (and rounded) for the
+// duration. Throws MoveRefused for a move below one increment per second or beyond 32 bits.
+PlannedAxis::DriveProfile drive_profile(const config::AxisConfig& axis, const profiles::Profile& plan);
 
 // Throws MoveRefused. A move to a jogging axis replaces the jog (as "replace" does).
 PlannedMove plan_move(const config::Config& config, const Status& status, const MoveRequest& request);

@@ -1,7 +1,7 @@
 // SPDX-License-Identifier: Apache-2.0
 #pragma once
 // The worker's SDO routing: one SDO job queue per bus (sdo_jobs.hpp), run on that bus's worker
-// master, and every job's end sent back to whoever queued it: the brakes' or the homing's SdoPort
+// master, and every job's end sent back to whoever queued it: the brakes', the homing's or the PP trapezoids' SdoPort
 // (each under a client id of its own) or the control client that asked. Worker thread only.
 
 #include <chrono>
@@ -27,6 +27,7 @@ class SdoRouter {
   using Reply = SdoJobQueue::Reply;
   static constexpr ClientId kBrakeClient = ~ClientId{0};
   static constexpr ClientId kHomingClient = ~ClientId{0} - 1;
+  static constexpr ClientId kProfileClient = ~ClientId{0} - 2;  // mode pp: each move's trapezoid
 
   // `master_of(bus)`: the worker's master of each of config.buses.
   SdoRouter(const config::Config& config, MasterOf master_of);
@@ -35,6 +36,7 @@ class SdoRouter {
 
   SdoPort& brakes() noexcept { return brakes_; }
   SdoPort& homing() noexcept { return homing_; }
+  SdoPort& profiles() noexcept { return profiles_; }
   // A control client's transfer on `bus`. Throws std::runtime_error when the node's queue is full.
   void queue(std::size_t bus, ClientId client, const nlohmann::json& id, const protocol::SdoRequest& request);
   // A client that went away: its waiting jobs are dropped.
@@ -51,7 +53,7 @@ class SdoRouter {
   const config::Config& config_;
   MasterOf master_of_;
   std::vector<SdoJobQueue> queues_;  // per bus
-  SdoPort brakes_, homing_;
+  SdoPort brakes_, homing_, profiles_;
 };
 
 }  // namespace joule::daemon

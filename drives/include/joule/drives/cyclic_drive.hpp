@@ -71,6 +71,35 @@ enum class CycleResult : std::uint8_t {
 // drive brakes on its own encoder at 0x6085, until it rests; then Disable Operation.
 enum class Reaction : std::uint8_t { kNone, kQuickStop, kRested };
 
+// Profile position (pp) new-setpoint handshake (CiA 402, 12.2): raise bit 4 with the target in
+// 0x607A, hold it until the drive acknowledges (statusword bit 12), then lower it and wait for the
+// acknowledgement to clear. A request while the last acknowledgement is still high waits for it
+// to clear (the drive takes a set-point on the edge). Profile velocity (pv) takes 0x60FF without
+// a handshake.
+class NewSetpointHandshake {
+ public:
+  void request() noexcept;
+  // The drive left Operation Enabled (or jouled stopped driving it): nothing pending.
+  void cancel() noexcept {
+    phase_ = Phase::kIdle;
+    again_ = false;
+  }
+  // The mode-specific controlword bits for this cycle, given the drive's statusword.
+  std::uint16_t step(std::uint16_t statusword) noexcept;
+  bool busy() const noexcept { return phase_ != Phase::kIdle; }
+  // Raised (or about to be) and not yet acknowledged; for how many cycles it has been raised.
+  bool waiting() const noexcept { return phase_ == Phase::kRaised || again_; }
+  std::uint32_t raised_cycles() const noexcept { return raised_cycles_; }
+  std::uint64_t acknowledged() const noexcept { return acknowledged_; }  // set-points acknowledged so far
+
+ private:
+  enum class Phase { kIdle, kRaised, kLowered };
+  Phase phase_ = Phase::kIdle;
+  bool again_ = false;
+  std::uint32_t raised_cycles_ = 0;
+  std::uint64_t acknowledged_ = 0;
+};
+
 class CyclicDrive {
  public:
   using TimePoint = std::chrono::steady_clock::time_point;
@@ -168,6 +197,12 @@ class CyclicDrive {
     return make_rpdo(setpoint, true, now, out);
   }
 
+  // Profile position: the target of the RPDOs from this cycle on is a new set-point (bit 4's edge).
+  void new_setpoint() noexcept {
+    if (mode_ == StreamMode::kPp) setpoint_.request();
+  }
+  const NewSetpointHandshake& setpoint_handshake() const noexcept { return setpoint_; }
+
   const Feedback& feedback() const noexcept { return feedback_; }
   const Enabler& enabler() const noexcept { return enabler_; }
   Enabler& enabler() noexcept { return enabler_; }
@@ -178,6 +213,7 @@ class CyclicDrive {
   bool reject(FeedbackFault why) noexcept;
   void apply(const canopen::Frame& f, std::uint16_t sw, State state, std::int32_t position, TimePoint now) noexcept;
   std::uint16_t controlword(TimePoint now) noexcept;
+  std::uint16_t state_command(TimePoint now) noexcept;  // the controlword before the mode's bits
 
   canopen::NodeId node_;
   StreamMode mode_;
@@ -188,6 +224,7 @@ class CyclicDrive {
   Enabler enabler_;
   FeedbackTrust trust_{};
   Feedback feedback_{};
+  NewSetpointHandshake setpoint_{};
   bool want_enabled_ = false;
   Reaction reaction_ = Reaction::kNone;
   bool quick_stop_supported_ = true;
@@ -226,21 +263,6 @@ class CyclicDrive {
   static constexpr unsigned kQuietPeriods = 25;
   unsigned quiet_ = kQuietPeriods;
   void second_source() noexcept;
-};
-
-// Profile position (pp) new-setpoint handshake (CiA 402, 12.2): raise bit 4 with the target in
-// 0x607A, hold it until the drive acknowledges (statusword bit 12), then lower it and wait for the
-// acknowledgement to clear. Profile velocity (pv) takes 0x60FF without a handshake.
-class NewSetpointHandshake {
- public:
-  void request() noexcept { phase_ = Phase::kRaised; }
-  // The mode-specific controlword bits for this cycle, given the drive's statusword.
-  std::uint16_t step(std::uint16_t statusword) noexcept;
-  bool busy() const noexcept { return phase_ != Phase::kIdle; }
-
- private:
-  enum class Phase { kIdle, kRaised, kLowered };
-  Phase phase_ = Phase::kIdle;
 };
 
 }  // namespace joule::drives

@@ -20,9 +20,16 @@
 
 namespace joule::drives {
 
-enum class StreamMode { kCsp, kCsv };
+// How jouled moves the drive: it streams a position (CSP) or a velocity (CSV) every SYNC, or
+// hands each move to the drive's own profile generator (PP: the target in 0x607A, the trapezoid
+// in 0x6081/0x6083/0x6084, the new-set-point handshake of controlword bit 4).
+enum class StreamMode { kCsp, kCsv, kPp };
 Mode to_mode(StreamMode mode) noexcept;
-constexpr std::string_view to_string(StreamMode mode) noexcept { return mode == StreamMode::kCsp ? "csp" : "csv"; }
+constexpr std::string_view to_string(StreamMode mode) noexcept {
+  return mode == StreamMode::kCsp ? "csp" : mode == StreamMode::kCsv ? "csv" : "pp";
+}
+// The RPDO carries a target position (CSP, PP) rather than a velocity (CSV).
+constexpr bool targets_position(StreamMode mode) noexcept { return mode != StreamMode::kCsv; }
 
 // What a node must be (0x1000, 0x1018:1-4) for an axis to use it; an unset field is not checked.
 struct ExpectedIdentity {
