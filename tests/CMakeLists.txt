@@ -127,7 +127,7 @@ joule_unit_test(daemon_unit_tests
           unit/daemon/log_file_test.cpp unit/daemon/control_protocol_test.cpp unit/daemon/queues_test.cpp
           unit/daemon/line_framer_test.cpp unit/daemon/sdo_jobs_test.cpp unit/daemon/move_log_test.cpp
           unit/daemon/notify_test.cpp unit/daemon/sync_steering_test.cpp unit/daemon/metrics_test.cpp
-          unit/daemon/machine_test.cpp unit/daemon/brakes_test.cpp unit/daemon/homing_test.cpp unit/daemon/move_tracker_test.cpp unit/daemon/identification_test.cpp unit/daemon/axis_waiters_test.cpp unit/daemon/event_reporter_test.cpp unit/daemon/reconfigurer_test.cpp unit/daemon/watchers_test.cpp unit/daemon/control_service_test.cpp unit/daemon/axis_controller_test.cpp unit/daemon/trace_writer_test.cpp unit/daemon/lifecycle_test.cpp unit/daemon/sdo_router_test.cpp unit/daemon/records_test.cpp unit/daemon/preflight_test.cpp
+          unit/daemon/machine_test.cpp unit/daemon/brakes_test.cpp unit/daemon/homing_test.cpp unit/daemon/move_tracker_test.cpp unit/daemon/identification_test.cpp unit/daemon/axis_waiters_test.cpp unit/daemon/event_reporter_test.cpp unit/daemon/reconfigurer_test.cpp unit/daemon/watchers_test.cpp unit/daemon/control_service_test.cpp unit/daemon/axis_controller_test.cpp unit/daemon/cycle_profile_position_test.cpp unit/daemon/trace_writer_test.cpp unit/daemon/lifecycle_test.cpp unit/daemon/sdo_router_test.cpp unit/daemon/records_test.cpp unit/daemon/preflight_test.cpp
   LIBS joule::daemon joule::vdrive)
 target_include_directories(daemon_unit_tests PRIVATE support)
 target_compile_definitions(daemon_unit_tests PRIVATE JOULE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

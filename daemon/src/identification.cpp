@@ -89,7 +89,8 @@ void Identification::next() {
   MoveRequest m;
   m.targets.push_back({config_.axes[j.axis].name, target});
   m.duration_s = duration;
-  m.kind = profiles::Kind::kSCurve;
+  // A PP drive's generator runs trapezoids only.
+  m.kind = config_.axes[j.axis].mode == drives::StreamMode::kPp ? profiles::Kind::kTrapezoid : profiles::Kind::kSCurve;
   PlannedMove plan = plan_move(config_, ports_.status.status(), m);  // throws MoveRefused, with why
   const std::uint32_t move = ports_.moves.next_id();
   if (!ports_.moves.submit(plan, move, std::chrono::steady_clock::now()))

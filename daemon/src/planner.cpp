@@ -638,6 +638,9 @@ void check_profile_position(const config::Config& c, const Status& status, const
     const std::string who = "axis '" + a.name + "' runs in mode pp: ";
     if (!r.waypoints.empty())
       throw MoveRefused(who + "its drive's own generator runs one trapezoid to a target; waypoints need csp or csv");
+    if (r.replace)
+      throw MoveRefused(who +
+                        "its drive's generator takes a move from rest only; a retarget (replace) needs csp or csv");
     if (r.kind && *r.kind != profiles::Kind::kTrapezoid) {
       throw MoveRefused(who + "its drive's own generator runs a trapezoid (0x6081, 0x6083, 0x6084), not " +
                         std::string(profiles::to_string(*r.kind)));

@@ -44,13 +44,28 @@ TEST_P(FeedbackFuzz, a_million_wrong_frames_never_make_a_target_outside_the_plan
   const double margin_rad = 0.05;
   double worst_outside_rad = 0.0, worst_velocity = 0.0;
   std::size_t worst_tick = 0;
-  std::uint64_t rpdos = 0;
+  std::uint64_t rpdos = 0, edges = 0;
+  bool bit4 = false;
   on_drive_frame = [&](const canopen::Frame& f) {
     if (f.id() != canopen::cob::rpdo(1, 2) || f.dlc() < 6) return;
     ++rpdos;
     const auto target =
         static_cast<std::int32_t>(f[2] | f[3] << 8 | f[4] << 16 | static_cast<std::uint32_t>(f[5]) << 24);
-    if (mode == drives::StreamMode::kCsp) {
+    if (mode == drives::StreamMode::kPp) {
+      // A PP drive takes 0x607A only on the rising edge of bit 4: every edge's target is the end
+      // of a planned move or the rest point of a stop within it, whatever the samples said.
+      const bool now_bit4 = (f[0] & drives::controlword::kNewSetpoint) != 0;
+      if (now_bit4 && !bit4) {
+        ++edges;
+        const double rad = target / kIncPerRad;
+        const double outside = std::max(lo_rad - rad, rad - hi_rad);
+        if (outside > worst_outside_rad) {
+          worst_outside_rad = outside;
+          worst_tick = ticks;
+        }
+      }
+      bit4 = now_bit4;
+    } else if (mode == drives::StreamMode::kCsp) {
       // Outside the plan only where the motor itself is (joule-vdrive's truth): a drive that
       // faulted by itself and coasts is held where it is, never sent anywhere else.
       const double rad = target / kIncPerRad;
@@ -120,7 +135,14 @@ TEST_P(FeedbackFuzz, a_million_wrong_frames_never_make_a_target_outside_the_plan
       } else {
         const double to = s.position_rad - lo_rad < 2.5 ? hi_rad : lo_rad;
         if (std::abs(to - s.position_rad) > 0.01) {
-          move(1, {profiles::plan_move(profiles::Kind::kTrapezoid, to - s.position_rad, 0.5).profile});
+          const profiles::Profile p = profiles::plan_move(profiles::Kind::kTrapezoid, to - s.position_rad, 0.5).profile;
+          if (mode == drives::StreamMode::kPp) {  // the worker's SDO writes, before the move
+            auto& od = nodes[0].drive->dictionary();
+            for (const std::uint16_t index : {drives::od::kProfileAcceleration, drives::od::kProfileDeceleration})
+              ASSERT_TRUE(od.set_int(index, 0, std::lround(p.peak_acceleration() * kIncPerRad)));
+            ASSERT_TRUE(od.set_int(drives::od::kProfileVelocity, 0, std::lround(p.peak_velocity() * kIncPerRad)));
+          }
+          move(1, {p});
           ++moves;
         }
       }
@@ -175,9 +197,9 @@ TEST_P(FeedbackFuzz, a_million_wrong_frames_never_make_a_target_outside_the_plan
               static_cast<int>(last.quick_stop), last.two_sources, last.feedback_trusted,
               std::string(to_string(last.phase)).c_str());
   std::printf(
-      "\n  worst CSP target outside the plan and away from the motor %.6f rad (cycle %zu), worst CSV setpoint %.3f "
-      "rad/s (limit %.0f)\n",
-      worst_outside_rad, worst_tick, worst_velocity, kVelocityLimit);
+      "\n  worst CSP target (PP: a new set-point's) outside the plan and away from the motor %.6f rad (cycle %zu), "
+      "worst CSV setpoint %.3f rad/s (limit %.0f), %llu PP set-points\n",
+      worst_outside_rad, worst_tick, worst_velocity, kVelocityLimit, static_cast<unsigned long long>(edges));
   EXPECT_LE(worst_outside_rad, margin_rad) << "seed " << seed;
   EXPECT_LE(worst_velocity, kVelocityLimit) << "seed " << seed;
   EXPECT_EQ(nan, 0U) << "seed " << seed;
@@ -186,10 +208,14 @@ TEST_P(FeedbackFuzz, a_million_wrong_frames_never_make_a_target_outside_the_plan
   EXPECT_GT(completed, 10U) << "seed " << seed;
   EXPECT_GT(ended, completed) << "seed " << seed;
   EXPECT_GT(rpdos, 10000U);
+  if (mode == drives::StreamMode::kPp) {
+    EXPECT_GT(edges, moves / 2);  // most moves reached their drive (some were refused or faulted first)
+  }
   EXPECT_GT(count(Event::Type::kFeedbackRejected), 0U);
 }
 
-INSTANTIATE_TEST_SUITE_P(Modes, FeedbackFuzz, ::testing::Values(drives::StreamMode::kCsp, drives::StreamMode::kCsv),
+INSTANTIATE_TEST_SUITE_P(Modes, FeedbackFuzz,
+                         ::testing::Values(drives::StreamMode::kCsp, drives::StreamMode::kCsv, drives::StreamMode::kPp),
                          [](const auto& param_info) { return std::string(drives::to_string(param_info.param)); });
 
 }  // namespace

@@ -228,5 +228,58 @@ TEST_F(Tracker, a_bus_that_went_down_is_named_in_the_reason) {
   EXPECT_EQ(replies[0].second["records"][0]["reason"], "vcan1 is bus-off");
 }
 
+// mode pp: a move goes to the cycle only once every PP axis's trapezoid (0x6081, 0x6083, 0x6084)
+// is written; a write that fails ends it refused with the object and why; a stop while the
+// writes are under way keeps it from starting; an axis being written to takes no other move.
+TEST_F(Tracker, a_pp_move_starts_once_its_trapezoids_are_written_and_never_after_a_stop) {
+  auto pp_plan = [] {
+    PlannedMove m = plan({0, 1});
+    m.axes[0].drive_profile = PlannedAxis::DriveProfile{1000, 3000, 3000, 1.0};
+    return m;
+  };
+  const std::uint32_t id = tracker.next_id();
+  ASSERT_TRUE(tracker.submit(pp_plan(), id, {}));
+  tracker.track(id, pp_plan(), 7, 1);
+  EXPECT_TRUE(cycle.of(Command::Type::kMove).empty()) << "not before its trapezoid is in the drive";
+  ASSERT_EQ(sdo.queued.size(), 3U);
+  EXPECT_EQ(sdo.queued[0].index, 0x6081);
+  EXPECT_EQ(sdo.queued[0].value, 1000);
+  EXPECT_EQ(sdo.queued[1].index, 0x6083);
+  EXPECT_EQ(sdo.queued[2].index, 0x6084);
+  EXPECT_EQ(sdo.queued[2].axis, 0U);
+  EXPECT_THAT(tracker.loading(0), ::testing::HasSubstr("is busy"));
+  EXPECT_EQ(tracker.loading(1), "");
+  tracker.written(sdo.complete(true), {});
+  tracker.written(sdo.complete(true), {});
+  EXPECT_TRUE(cycle.of(Command::Type::kMove).empty());
+  tracker.written(sdo.complete(true), {});
+  ASSERT_EQ(cycle.of(Command::Type::kMove).size(), 1U);
+  EXPECT_EQ(cycle.of(Command::Type::kMove)[0].move_id, id);
+  EXPECT_EQ(tracker.loading(0), "");
+
+  // A write the drive refuses: the move ends refused, naming the object.
+  const std::uint32_t bad = tracker.next_id();
+  ASSERT_TRUE(tracker.submit(pp_plan(), bad, {}));
+  tracker.track(bad, pp_plan(), 8, 2);
+  tracker.written(sdo.complete(false, "SDO abort 0x06090030 (value range of parameter exceeded)"), {});
+  tracker.written(sdo.complete(true), {});
+  tracker.written(sdo.complete(true), {});
+  EXPECT_EQ(cycle.of(Command::Type::kMove).size(), 1U);
+  ASSERT_FALSE(replies.empty());
+  EXPECT_FALSE(replies.back().second.value("ok", true));
+  EXPECT_THAT(replies.back().second.value("error", ""), ::testing::HasSubstr("(0x6081) failed: SDO abort 0x06090030"));
+  EXPECT_FALSE(tracker.tracking(bad));
+
+  // A stop while its writes are under way: it never starts.
+  const std::uint32_t stopped = tracker.next_id();
+  ASSERT_TRUE(tracker.submit(pp_plan(), stopped, {}));
+  tracker.track(stopped, pp_plan(), 9, 3);
+  tracker.cancel_loading(AxisMask{2}, "stopped before it started");
+  while (!sdo.queued.empty()) tracker.written(sdo.complete(true), {});
+  EXPECT_EQ(cycle.of(Command::Type::kMove).size(), 1U);
+  EXPECT_THAT(replies.back().second.value("error", ""), ::testing::HasSubstr("stopped before it started"));
+  EXPECT_FALSE(tracker.tracking(stopped));
+}
+
 }  // namespace
 }  // namespace joule::daemon

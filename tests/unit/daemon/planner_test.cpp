@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <numbers>
 #include <random>
 
 #include "seed.hpp"
@@ -281,6 +282,59 @@ TEST(Planner, a_retarget_plans_from_the_moving_state_and_refuses_below_its_short
   EXPECT_THAT(refusal_from(c, stopping, r), HasSubstr("a retarget takes over a move, not a stopping"));
   r.replace = false;
   EXPECT_THAT(refusal_from(c, moving(5.0, 100.0, 0.0), r), HasSubstr("\"replace\": true takes it over"));
+}
+
+// mode pp: the trapezoid at the kind's energy-optimal timing, handed over in the drive's integers
+// (0x6081 rounded, the acceleration then chosen so that it still covers θ in T); what a PP drive
+// cannot run is refused with why.
+TEST(Planner, a_pp_axis_gets_the_trapezoid_in_the_drives_integers_and_refuses_what_it_cannot_run) {
+  config::Config c = one_axis();
+  c.axes[0].mode = drives::StreamMode::kPp;
+  c.axes[0].profile = profiles::Kind::kTrapezoid;
+  const PlannedMove m = plan_move(c, ready(), to(2.0, 0.8));
+  ASSERT_TRUE(m.axes[0].drive_profile);
+  const PlannedAxis::DriveProfile& d = *m.axes[0].drive_profile;
+  const double inc_per_rad = (1 << 20) / (2.0 * std::numbers::pi);
+  EXPECT_EQ(m.axes[0].plan.profile.kind(), profiles::Kind::kTrapezoid);
+  EXPECT_EQ(d.velocity,
+            static_cast<std::uint32_t>(std::lround(1.5 * 2.0 / 0.8 * inc_per_rad)));  // a third accelerating
+  EXPECT_EQ(d.acceleration, d.deceleration);
+  EXPECT_NEAR(static_cast<double>(d.acceleration), 4.5 * 2.0 / 0.64 * inc_per_rad, 2.0);
+  EXPECT_NEAR(d.duration_s, 0.8, 1e-6);
+  // Backwards: the same magnitudes.
+  const PlannedMove back = plan_move(c, ready(), to(-2.0, 0.8));
+  EXPECT_EQ(back.axes[0].drive_profile->velocity, d.velocity);
+  // A slow, short move still rounds within a period's worth of time.
+  const PlannedMove slow = plan_move(c, ready(), to(0.001, 5.0));
+  EXPECT_NEAR(slow.axes[0].drive_profile->duration_s, 5.0, 0.01);
+  EXPECT_THAT(
+      refusal(c,
+              [] {
+                MoveRequest r = to(1.0, 1.0);
+                r.kind = profiles::Kind::kOptimal;
+                return r;
+              }()),
+      HasSubstr("runs in mode pp: its drive's own generator runs a trapezoid (0x6081, 0x6083, 0x6084), not optimal"));
+  EXPECT_THAT(refusal(c,
+                      [] {
+                        MoveRequest r = to(1.0, 1.0);
+                        r.waypoints.push_back({0.5, {{"lift", 0.5}}});
+                        r.waypoints.push_back({1.0, {{"lift", 1.0}}});
+                        return r;
+                      }()),
+              HasSubstr("waypoints need csp or csv"));
+  Status moving = ready();
+  moving.axes[0].phase = Phase::kMoving;
+  EXPECT_THROW(plan_move(c, moving, to(1.0, 1.0)), MoveRefused);
+  MoveRequest replace = to(1.0, 1.0);
+  replace.replace = true;
+  EXPECT_THAT(refusal(c, replace), HasSubstr("a retarget (replace) needs csp or csv"));
+  try {
+    check_velocity(c, ready(), 0, 1.0);
+    ADD_FAILURE() << "a velocity command to a PP axis";
+  } catch (const MoveRefused& e) {
+    EXPECT_THAT(e.what(), HasSubstr("takes targets, not velocity commands"));
+  }
 }
 
 }  // namespace

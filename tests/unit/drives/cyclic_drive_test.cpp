@@ -162,6 +162,58 @@ CyclicDrive enabled_drive(CyclicDrive::TimePoint& t) {
   return d;
 }
 
+// Profile position, byte for byte: the target goes out as the generator's end, bit 4 (with bit 5,
+// taken at once) from the cycle it is asked for until the drive acknowledges (statusword bit 12),
+// then low until the acknowledgement clears; a second request meanwhile waits for it to clear (the
+// drive takes a set-point on the edge). A quick stop drops it; the hold stays the drive's sample.
+TEST(CyclicDrive, profile_position_hands_the_target_over_with_the_new_set_point_handshake) {
+  CyclicDrive d(2, StreamMode::kPp, units(), CurrentFeedback::kCurrent);
+  d.set_max_step(100.0);
+  d.set_feedback_timeout(10);
+  CyclicDrive::TimePoint t{};
+  canopen::Frame out;
+  d.enable(t);
+  for (const std::uint16_t sw :
+       {std::uint16_t{0x0250}, std::uint16_t{0x0231}, std::uint16_t{0x0233}, std::uint16_t{0x0637}}) {
+    for (int i = 0; i < 3; ++i) {
+      period(d, {tpdo1(sw, 1000, 0)}, t += 10ms);
+      d.make_rpdo(1000.0 / 651.8986469044033, t, out);
+    }
+  }
+  const double target = 5000.0 / 651.8986469044033;  // 5000 increments (0x1388)
+  ASSERT_EQ(d.make_rpdo(target, t, out), CycleResult::kOk);
+  EXPECT_EQ(format_frame(out), "202#0F0088130000");  // no edge: the drive keeps its target
+  d.new_setpoint();
+  EXPECT_TRUE(d.setpoint_handshake().waiting());
+  d.make_rpdo(target, t, out);
+  EXPECT_EQ(format_frame(out), "202#3F0088130000");
+  period(d, {tpdo1(0x0237, 1000, 0)}, t += 10ms);
+  d.make_rpdo(target, t, out);
+  EXPECT_EQ(format_frame(out), "202#3F0088130000");  // not yet acknowledged
+  period(d, {tpdo1(0x1237, 1010, 0)}, t += 10ms);
+  d.make_rpdo(target, t, out);
+  EXPECT_EQ(format_frame(out), "202#0F0088130000");
+  EXPECT_FALSE(d.setpoint_handshake().waiting());
+  EXPECT_EQ(d.setpoint_handshake().acknowledged(), 1U);
+  // The hold is where the drive is, not its generator's end.
+  EXPECT_EQ(d.hold_increments(), 1010);
+  // A new set-point while the acknowledgement is still high waits for it to clear.
+  d.new_setpoint();
+  period(d, {tpdo1(0x1237, 1030, 0)}, t += 10ms);
+  d.make_rpdo(target, t, out);
+  EXPECT_EQ(format_frame(out), "202#0F0088130000");
+  EXPECT_TRUE(d.setpoint_handshake().waiting());
+  period(d, {tpdo1(0x0237, 1060, 0)}, t += 10ms);
+  d.make_rpdo(target, t, out);
+  EXPECT_EQ(format_frame(out), "202#3F0088130000");
+  // A quick stop drops the set-point: no edge after it.
+  d.quick_stop();
+  period(d, {tpdo1(0x0237, 1090, 0)}, t += 10ms);
+  d.make_rpdo(target, t, out);
+  EXPECT_EQ(out[0], 0x02);
+  EXPECT_FALSE(d.setpoint_handshake().busy());
+}
+
 // Feedback is checked before it is used: a TPDO of the wrong length, a statusword CiA 402 does
 // not define, a position further than the axis can move, or more TPDOs than SYNCs is counted and
 // dropped; a state from one frame is not acted on; nothing received is sent back as the target.
