@@ -441,13 +441,21 @@ void read_eds(const Reader& r, const YAML::Node& n, AxisConfig& a, const std::st
   needs.brake_output = a.brake.control == BrakeConfig::Control::kJouled;
   needs.homing = a.homing.has_value();
   drives::EdsFit fit = drives::check_eds(eds, needs);
-  a.eds_features = std::move(fit.features);
-  const std::vector<std::string>& problems = fit.problems;
-  if (!problems.empty()) {
+  if (!fit.problems.empty()) {
+    // Everything that does not fit, what the drive offers, and the mode that would work.
     std::string all;
-    for (const auto& p : problems) all += "\n  " + p;
-    r.fail(n["eds"], "axis '" + a.name + "': the cycle's PDO mapping does not fit " + a.eds + ":" + all);
+    for (const auto& p : fit.problems) all += "\n  " + p;
+    all += "\nwhat the drive offers:";
+    for (const auto& f : fit.features) all += "\n  " + f;
+    std::string works;
+    for (drives::StreamMode m : fit.working_modes) works += (works.empty() ? "" : " or ") + std::string(to_string(m));
+    all += works.empty() ? "\nno mode jouled runs (csp, csv, pp) fits this drive as its EDS describes it"
+                         : "\nmode: " + works + " would work";
+    r.fail(n["eds"], "axis '" + a.name + "': mode " + std::string(to_string(a.mode)) + " does not fit " + a.eds + " (" +
+                         std::to_string(fit.problems.size()) + (fit.problems.size() == 1 ? " problem" : " problems") +
+                         "):" + all);
   }
+  a.eds_features = std::move(fit.features);
 }
 
 // axes: each read, placed on its bus (nodes and names unique, not jouled's own), its EDS checked.

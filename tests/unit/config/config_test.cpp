@@ -223,8 +223,13 @@ TEST(Config, the_mapping_is_checked_against_the_axis_eds) {
          "[606C]\nParameterName=Velocity actual value\nDataType=0x0004\nAccessType=ro\nPDOMapping=1\n";
   }
   const std::string e = error_of(kAxis + "    eds: " + eds + "\n");
-  EXPECT_THAT(e, HasSubstr("jouled.yaml:5:10: axis 'lift': the cycle's PDO mapping does not fit"));
-  EXPECT_THAT(e, HasSubstr("0x607A:00 (Target position) is not PDO-mappable"));
+  EXPECT_THAT(e, HasSubstr("jouled.yaml:5:10: axis 'lift': mode csp does not fit"));
+  // Every object that does not fit, not only the first, and what the drive offers.
+  EXPECT_THAT(e, HasSubstr("0x607A:00 (Target position) is not PDO-mappable (mode csp)"));
+  EXPECT_THAT(e, HasSubstr("0x60C2:01 does not exist in the EDS: jouled writes it (mode csp)"));
+  EXPECT_THAT(e, HasSubstr("0x6060:00 does not exist in the EDS"));
+  EXPECT_THAT(e, HasSubstr("what the drive offers:"));
+  EXPECT_THAT(e, HasSubstr("no mode jouled runs (csp, csv, pp) fits this drive"));
 }
 
 // With an EDS, what the drive offers for each of jouled's features (for `jouled --check`): a
@@ -249,7 +254,11 @@ TEST(Config, the_eds_lists_what_the_drive_offers) {
          "[607A]\nParameterName=Target position\nDataType=0x0004\nAccessType=rww\nPDOMapping=1\n"
          "[6041]\nParameterName=Statusword\nDataType=0x0006\nAccessType=ro\nPDOMapping=1\n"
          "[6064]\nParameterName=Position actual value\nDataType=0x0004\nAccessType=ro\nPDOMapping=1\n"
-         "[606C]\nParameterName=Velocity actual value\nDataType=0x0004\nAccessType=ro\nPDOMapping=1\n";
+         "[606C]\nParameterName=Velocity actual value\nDataType=0x0004\nAccessType=ro\nPDOMapping=1\n"
+         "[6060]\nParameterName=Modes of operation\nDataType=0x0002\nAccessType=rw\n"
+         "[60C2]\nParameterName=Interpolation time period\nObjectType=0x9\n"
+         "[60C2sub1]\nParameterName=Value\nDataType=0x0005\nAccessType=rw\n"
+         "[60C2sub2]\nParameterName=Index\nDataType=0x0002\nAccessType=rw\n";
   }
   const Config mock = parse(kAxis + "    eds: " + eds + "\n", "jouled.yaml", "");
   const std::string offers = joined(mock.axes[0].eds_features);

@@ -23,12 +23,27 @@ struct EdsNeeds {
   bool homing = false;
 };
 
+// A PDO mapping the EDS describes (0x1600+ / 0x1A00+): its entries' defaults, and whether it is
+// fixed (sub 0 or an entry `const`, or not writable): jouled cannot remap it.
+struct EdsPdo {
+  canopen::PdoDirection direction = canopen::PdoDirection::kReceive;
+  unsigned number = 1;
+  std::vector<canopen::MappedObject> entries;
+  bool fixed = false;
+};
+std::vector<EdsPdo> eds_pdos(const canopen::Eds& eds, canopen::NodeId node);
+
 struct EdsFit {
   CurrentFeedback current = CurrentFeedback::kNone;  // what the drive measures current with
   std::vector<std::string> features;                 // "feature: yes|no (detail)", one a line
-  std::vector<std::string> problems;                 // mapping entries that do not fit; empty: it fits
+  // Every object the configured mode needs that the drive lacks or cannot take (mapping entries,
+  // the objects setup writes, a fixed mapping that must be remapped); empty: it fits.
+  std::vector<std::string> problems;
+  std::vector<StreamMode> working_modes;  // the modes jouled runs that this drive fits
 };
 
 EdsFit check_eds(const canopen::Eds& eds, const EdsNeeds& needs);
+// What `mode` needs of the drive that the EDS does not offer: every object, one a line.
+std::vector<std::string> mode_problems(const canopen::Eds& eds, const EdsNeeds& needs, StreamMode mode);
 
 }  // namespace joule::drives
