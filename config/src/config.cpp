@@ -456,6 +456,7 @@ void read_eds(const Reader& r, const YAML::Node& n, AxisConfig& a, const std::st
                          "):" + all);
   }
   a.eds_features = std::move(fit.features);
+  a.pdo_layout = fit.layout;
 }
 
 // axes: each read, placed on its bus (nodes and names unique, not jouled's own), its EDS checked.

@@ -65,11 +65,12 @@ AxisController::AxisController(std::size_t index, const AxisSetup& setup, std::c
     : index_(index),
       period_s_(std::chrono::duration<double>(period).count()),
       port_(port),
-      drive_(checked(setup).node, setup.mode, setup.units, setup.current_feedback, 1, setup.enabler),
+      drive_(checked(setup).node, setup.mode, setup.units, setup.current_feedback, setup.layout, setup.enabler),
       s_{setup} {
   s_.meter = EnergyMeter(meter_setup(setup, dt()));
   s_.homed = !setup.needs_homing;
   drive_.stream_current_mean(setup.current_mean);
+  drive_.set_period_s(dt());
   // A sample further than the axis can move in a period is not believed: 1.5 times the
   // velocity limit, or 20 000 rpm at the motor without one, plus two increments.
   const double v_motor =

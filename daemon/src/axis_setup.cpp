@@ -33,6 +33,7 @@ AxisSetup axis_setup(const config::AxisConfig& a, const drives::DriveUnits& unit
   AxisSetup s;
   s.node = static_cast<canopen::NodeId>(a.node);
   s.mode = a.mode;
+  s.layout = a.pdo_layout;
   s.units = units;
   s.current_feedback = current_feedback;
   s.current_mean = a.current_mean_index != 0;
@@ -80,6 +81,7 @@ drives::DriveSetupConfig drive_setup_config(const config::AxisConfig& a, const c
   drives::DriveSetupConfig dc;
   dc.node = static_cast<canopen::NodeId>(a.node);
   dc.mode = a.mode;
+  dc.layout = a.pdo_layout;
   dc.sync_period = b.sync_period;
   dc.heartbeat = std::max(std::chrono::milliseconds{1}, a.heartbeat_timeout / 3);
   dc.current_mean_index = a.current_mean_index;

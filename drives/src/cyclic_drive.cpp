@@ -21,13 +21,13 @@ std::int32_t le32(const Frame& f, std::size_t at) noexcept {
 
 }  // namespace
 
-CyclicDrive::CyclicDrive(NodeId node, StreamMode mode, const DriveUnits& units, CurrentFeedback current, unsigned pdo,
-                         const EnablerConfig& enabler) noexcept
+CyclicDrive::CyclicDrive(NodeId node, StreamMode mode, const DriveUnits& units, CurrentFeedback current,
+                         const PdoLayout& layout, const EnablerConfig& enabler) noexcept
     : node_(node),
       mode_(mode),
       units_(units),
       current_(current),
-      pdo_(pdo),
+      layout_(layout),
       enabler_config_(enabler),
       enabler_(enabler) {}
 
@@ -148,6 +148,11 @@ void CyclicDrive::apply(const Frame& f, std::uint16_t sw, State state, std::int3
     hold_ = position;
     capture_hold_ = false;
   }
+  // Without a velocity TPDO: the change over the last period of consecutive samples.
+  if (layout_.velocity_tpdo == 0) {
+    const double step = trust_.has_step() ? static_cast<double>(trust_.last_step()) : 0.0;
+    feedback_.velocity_rad_s = period_s_ > 0.0 ? step / units_.increments_per_rad() / period_s_ : 0.0;
+  }
   lost_ = false;
   ++feedback_.tpdos;
   ++feedback_.fresh_tpdos;
@@ -156,8 +161,9 @@ void CyclicDrive::apply(const Frame& f, std::uint16_t sw, State state, std::int3
 
 bool CyclicDrive::on_frame(const Frame& f, TimePoint now) noexcept {
   if (f.kind() != FrameKind::kData || f.extended()) return false;
-  const bool tpdo1 = f.id() == cob::tpdo(pdo_, node_);
-  if ((tpdo1 || f.id() == cob::tpdo(pdo_ + 1, node_)) && awaiting_start_) {
+  const bool tpdo1 = f.id() == cob::tpdo(layout_.tpdo, node_);
+  const bool tpdo2 = layout_.velocity_tpdo != 0 && f.id() == cob::tpdo(layout_.velocity_tpdo, node_);
+  if ((tpdo1 || tpdo2) && awaiting_start_) {
     second_source();
     return reject(FeedbackFault::kBeforeStart);
   }
@@ -207,7 +213,7 @@ bool CyclicDrive::on_frame(const Frame& f, TimePoint now) noexcept {
     pair_ = Pair::kTrusted;
     return true;
   }
-  if (f.id() == cob::tpdo(pdo_ + 1, node_)) {
+  if (tpdo2) {
     const Pair pair = pair_;
     pair_ = Pair::kNone;
     if (pair == Pair::kNone) return reject(FeedbackFault::kUnpaired);
@@ -313,7 +319,7 @@ CycleResult CyclicDrive::make_rpdo(double setpoint, bool follow, TimePoint now, 
       static_cast<std::uint8_t>(t),           static_cast<std::uint8_t>(t >> 8),
       static_cast<std::uint8_t>(t >> 16),     static_cast<std::uint8_t>(t >> 24)};
   std::error_code ec;
-  out = Frame::data(cob::rpdo(pdo_, node_), bytes, IdFormat::kStandard, ec);
+  out = Frame::data(cob::rpdo(layout_.rpdo, node_), bytes, IdFormat::kStandard, ec);
   return result;
 }
 

@@ -179,7 +179,69 @@ std::vector<EdsPdo> eds_pdos(const canopen::Eds& eds, canopen::NodeId node) {
   return out;
 }
 
-std::vector<std::string> mode_problems(const canopen::Eds& eds, const EdsNeeds& needs, StreamMode mode) {
+namespace {
+
+// The drive's fixed PDOs that carry exactly what the cycle needs in `mode`: controlword and
+// target; statusword and position (then current or torque, or nothing); the velocity (optional).
+std::optional<PdoLayout> fixed_layout(const std::vector<EdsPdo>& pdos, StreamMode mode) {
+  using canopen::MappedObject;
+  using canopen::PdoDirection;
+  const std::uint16_t target = targets_position(mode) ? od::kTargetPosition : od::kTargetVelocity;
+  const std::vector<MappedObject> rx{{od::kControlword, 0, 16}, {target, 0, 32}};
+  const std::vector<MappedObject> status{{od::kStatusword, 0, 16}, {od::kPositionActualValue, 0, 32}};
+  const std::vector<MappedObject> velocity{{od::kVelocityActualValue, 0, 32}};
+  PdoLayout l;
+  l.fixed = true;
+  l.rpdo = l.tpdo = 0;
+  l.velocity_tpdo = 0;
+  for (const EdsPdo& p : pdos) {
+    if (!p.fixed) continue;
+    if (p.direction == PdoDirection::kReceive) {
+      if (l.rpdo == 0 && p.entries == rx) l.rpdo = p.number;
+      continue;
+    }
+    if (p.entries == velocity && l.velocity_tpdo == 0) l.velocity_tpdo = p.number;
+    if (l.tpdo != 0 || p.entries.size() < 2 || !std::equal(status.begin(), status.end(), p.entries.begin())) continue;
+    if (p.entries.size() == 2) {
+      l.tpdo = p.number;
+      l.current = CurrentFeedback::kNone;
+    } else if (p.entries.size() == 3 && p.entries[2].bits == 16 &&
+               (p.entries[2].index == od::kCurrentActualValue || p.entries[2].index == od::kTorqueActualValue)) {
+      l.tpdo = p.number;
+      l.current = p.entries[2].index == od::kCurrentActualValue ? CurrentFeedback::kCurrent : CurrentFeedback::kTorque;
+    }
+  }
+  if (l.rpdo == 0 || l.tpdo == 0) return std::nullopt;
+  return l;
+}
+
+// A fixed PDO must already be synchronous (transmission type 1..240) where jouled cannot set it.
+void check_fixed_transmission(const canopen::Eds& eds, canopen::NodeId node, canopen::PdoDirection direction,
+                              unsigned number, const std::string& why, std::vector<std::string>& problems) {
+  const bool rx = direction == canopen::PdoDirection::kReceive;
+  const auto index = static_cast<std::uint16_t>(
+      (rx ? canopen::od::kRpdoCommunicationBase : canopen::od::kTpdoCommunicationBase) + number - 1);
+  const std::string name = std::string(rx ? "RPDO" : "TPDO") + std::to_string(number);
+  const canopen::EdsObject* type = eds.find(index, 2);
+  if (type == nullptr) {
+    problems.push_back(name + ": " + canopen::object_address(index, 2) + " (transmission type) does not exist" + why);
+    return;
+  }
+  if (type->writable()) return;  // setup makes it synchronous
+  std::int64_t t = -1;
+  try {
+    t = canopen::evaluate_eds_value(type->default_value, node);
+  } catch (const canopen::EdsError&) {}
+  if (t < 1 || t > 240) {
+    problems.push_back(name + ": transmission type " + canopen::object_address(index, 2) + " is fixed at " +
+                       (type->default_value.empty() ? "?" : type->default_value) + ", not synchronous (1..240)" + why);
+  }
+}
+
+}  // namespace
+
+std::vector<std::string> mode_problems(const canopen::Eds& eds, const EdsNeeds& needs, StreamMode mode,
+                                       PdoLayout* layout_out) {
   std::vector<std::string> problems;
   const std::string why = " (mode " + std::string(to_string(mode)) + ")";
   if (const std::optional<std::uint32_t> bits = supported_modes(eds);
@@ -204,7 +266,7 @@ std::vector<std::string> mode_problems(const canopen::Eds& eds, const EdsNeeds& 
     else if (!o->writable())
       problems.push_back(name + " (" + o->name + ") is " + canopen::to_string(o->access) + ": jouled writes it" + why);
   }
-  // The cycle's own PDOs, where jouled maps them.
+  // The cycle's own PDOs where jouled maps them; the drive's where they are fixed and carry them.
   DriveSetupConfig dc;
   dc.node = needs.node;
   dc.mode = mode;
@@ -213,21 +275,47 @@ std::vector<std::string> mode_problems(const canopen::Eds& eds, const EdsNeeds& 
   const CurrentFeedback current = eds.find(od::kCurrentActualValue, 0) != nullptr  ? CurrentFeedback::kCurrent
                                   : eds.find(od::kTorqueActualValue, 0) != nullptr ? CurrentFeedback::kTorque
                                                                                    : CurrentFeedback::kNone;
-  const canopen::PdoConfig pdos[] = {cycle_rpdo(dc), cycle_tpdo(dc, current), cycle_velocity_tpdo(dc)};
   const std::vector<EdsPdo> described = eds_pdos(eds, needs.node);
+  std::vector<std::string> own;
+  const canopen::PdoConfig pdos[] = {cycle_rpdo(dc), cycle_tpdo(dc, current), cycle_velocity_tpdo(dc)};
   for (const canopen::PdoConfig& pdo : pdos) {
-    for (auto& p : canopen::check_mapping(eds, pdo.mapping, pdo.direction)) problems.push_back(p + why);
+    for (auto& p : canopen::check_mapping(eds, pdo.mapping, pdo.direction)) own.push_back(p + why);
     const auto it = std::find_if(described.begin(), described.end(), [&](const EdsPdo& d) {
       return d.direction == pdo.direction && d.number == pdo.number;
     });
     const std::string name =
         std::string(pdo.direction == canopen::PdoDirection::kReceive ? "RPDO" : "TPDO") + std::to_string(pdo.number);
-    if (it != described.end() && it->fixed &&
-        it->entries != std::vector<canopen::MappedObject>(pdo.mapping.entries().begin(), pdo.mapping.entries().end())) {
-      problems.push_back(name + "'s mapping is fixed (" + names(it->entries) + "): jouled maps " +
-                         names({pdo.mapping.entries().begin(), pdo.mapping.entries().end()}) + " there" + why);
+    const std::vector<canopen::MappedObject> mapped(pdo.mapping.entries().begin(), pdo.mapping.entries().end());
+    if (it != described.end() && it->fixed && it->entries != mapped) {
+      own.push_back(name + "'s mapping is fixed (" + names(it->entries) + "): jouled maps " + names(mapped) + " there" +
+                    why);
     }
   }
+  PdoLayout layout{};
+  const bool any_fixed = std::any_of(described.begin(), described.end(), [](const EdsPdo& p) { return p.fixed; });
+  const std::optional<PdoLayout> fixed = any_fixed ? fixed_layout(described, mode) : std::nullopt;
+  if (!own.empty() && fixed) {
+    // The drive's own PDOs carry what the cycle needs: used as they are.
+    layout = *fixed;
+    for (const EdsPdo& p : described) {
+      const bool used = (p.direction == canopen::PdoDirection::kReceive && p.number == layout.rpdo) ||
+                        (p.direction == canopen::PdoDirection::kTransmit &&
+                         (p.number == layout.tpdo || p.number == layout.velocity_tpdo));
+      if (!used) continue;
+      canopen::PdoMapping m;
+      for (const auto& e : p.entries) m.objects[m.count++] = e;
+      for (auto& problem : canopen::check_mapping(eds, m, p.direction)) problems.push_back(problem + why);
+      check_fixed_transmission(eds, needs.node, p.direction, p.number, why, problems);
+    }
+  } else {
+    problems.insert(problems.end(), own.begin(), own.end());
+    if (any_fixed && !own.empty()) {
+      problems.push_back(std::string("none of the drive's fixed PDOs carries exactly controlword + ") +
+                         (targets_position(mode) ? "target position" : "target velocity") +
+                         " and statusword + position actual value (+ current or torque)" + why);
+    }
+  }
+  if (layout_out) *layout_out = layout;
   return problems;
 }
 
@@ -236,8 +324,15 @@ EdsFit check_eds(const canopen::Eds& eds, const EdsNeeds& needs) {
   fit.current = eds.find(od::kCurrentActualValue, 0) != nullptr  ? CurrentFeedback::kCurrent
                 : eds.find(od::kTorqueActualValue, 0) != nullptr ? CurrentFeedback::kTorque
                                                                  : CurrentFeedback::kNone;
+  fit.problems = mode_problems(eds, needs, needs.mode, &fit.layout);
+  if (fit.layout.fixed) fit.current = fit.layout.current;  // what the drive's own TPDO carries
   fit.features = features(eds, needs, fit.current);
-  fit.problems = mode_problems(eds, needs, needs.mode);
+  if (fit.layout.fixed && fit.problems.empty()) {
+    fit.features.push_back("PDOs jouled uses: the drive's fixed RPDO" + std::to_string(fit.layout.rpdo) + " and TPDO" +
+                           std::to_string(fit.layout.tpdo) +
+                           (fit.layout.velocity_tpdo != 0 ? " and TPDO" + std::to_string(fit.layout.velocity_tpdo)
+                                                          : std::string(", the velocity from the position")));
+  }
   for (StreamMode m : {StreamMode::kCsp, StreamMode::kCsv, StreamMode::kPp}) {
     if (mode_problems(eds, needs, m).empty()) fit.working_modes.push_back(m);
   }

@@ -69,7 +69,7 @@ std::pair<std::uint8_t, std::int8_t> interpolation_period(std::chrono::microseco
 PdoConfig cycle_rpdo(const DriveSetupConfig& c) {
   PdoConfig p;
   p.direction = PdoDirection::kReceive;
-  p.number = c.pdo;
+  p.number = c.layout.rpdo;
   p.transmission_type = 1;  // act on every SYNC
   p.mapping = PdoMapping::of(
       {{od::kControlword, 0, 16}, {targets_position(c.mode) ? od::kTargetPosition : od::kTargetVelocity, 0, 32}});
@@ -88,7 +88,7 @@ std::string_view to_string(CurrentFeedback f) noexcept {
 PdoConfig cycle_tpdo(const DriveSetupConfig& c, CurrentFeedback feedback) {
   PdoConfig p;
   p.direction = PdoDirection::kTransmit;
-  p.number = c.pdo;
+  p.number = c.layout.tpdo;
   p.transmission_type = 1;  // answer every SYNC
   if (feedback == CurrentFeedback::kNone) {
     p.mapping = PdoMapping::of({{od::kStatusword, 0, 16}, {od::kPositionActualValue, 0, 32}});
@@ -105,7 +105,7 @@ PdoConfig cycle_velocity_tpdo(const DriveSetupConfig& c) {
   // 2 + 4 + 2 bytes leave no room for 0x606C in the first TPDO.
   PdoConfig p;
   p.direction = PdoDirection::kTransmit;
-  p.number = c.pdo + 1;
+  p.number = c.layout.velocity_tpdo != 0 ? c.layout.velocity_tpdo : c.layout.tpdo + 1;
   p.transmission_type = 1;
   p.mapping = c.current_mean_index == 0
                   ? PdoMapping::of({{od::kVelocityActualValue, 0, 32}})
@@ -114,11 +114,23 @@ PdoConfig cycle_velocity_tpdo(const DriveSetupConfig& c) {
 }
 
 std::vector<SdoWrite> setup_writes(const DriveSetupConfig& c, CurrentFeedback feedback) {
-  std::vector<SdoWrite> w = pdo_configuration(cycle_rpdo(c), c.node);
-  const auto t = pdo_configuration(cycle_tpdo(c, feedback), c.node);
-  w.insert(w.end(), t.begin(), t.end());
-  const auto tv = pdo_configuration(cycle_velocity_tpdo(c), c.node);
-  w.insert(w.end(), tv.begin(), tv.end());
+  std::vector<SdoWrite> w;
+  if (!c.layout.fixed) {
+    w = pdo_configuration(cycle_rpdo(c), c.node);
+    const auto t = pdo_configuration(cycle_tpdo(c, feedback), c.node);
+    w.insert(w.end(), t.begin(), t.end());
+    if (c.layout.velocity_tpdo != 0) {
+      const auto tv = pdo_configuration(cycle_velocity_tpdo(c), c.node);
+      w.insert(w.end(), tv.begin(), tv.end());
+    }
+  } else {
+    // The drive's own fixed mappings are used as they are: only made synchronous where they can
+    // be (a fixed transmission type was checked against the EDS).
+    w.push_back({static_cast<std::uint16_t>(canopen::od::kRpdoCommunicationBase + c.layout.rpdo - 1), 2, 1, 1});
+    for (unsigned n : {c.layout.tpdo, c.layout.velocity_tpdo}) {
+      if (n != 0) w.push_back({static_cast<std::uint16_t>(canopen::od::kTpdoCommunicationBase + n - 1), 2, 1, 1});
+    }
+  }
   if (c.mode != StreamMode::kPp) {  // the drive's own generator needs no interpolation period
     const auto [value, index] = interpolation_period(c.sync_period);
     w.push_back({od::kInterpolationTimePeriod, 1, value, 1});
@@ -231,6 +243,7 @@ void read_current_feedback(Bus& bus, const DriveSetupConfig& c, const SdoConfig&
   info.current_feedback = info.has_current_actual  ? CurrentFeedback::kCurrent
                           : info.has_torque_actual ? CurrentFeedback::kTorque
                                                    : CurrentFeedback::kNone;
+  if (c.layout.fixed) info.current_feedback = c.layout.current;  // what the drive's fixed TPDO carries
 }
 
 // The configured period-mean current object: readable, an INTEGER32.
@@ -262,6 +275,9 @@ void write_setup(Bus& bus, const DriveSetupConfig& c, const SdoConfig& sdo, Driv
       info.quick_stop = false;
       continue;
     }
+    const bool fixed_pdo_type = c.layout.fixed && w.sub == 2 && w.index >= canopen::od::kRpdoCommunicationBase &&
+                                w.index < canopen::od::kTpdoCommunicationBase + 0x200;
+    if (fixed_pdo_type && (ec == SdoAbort::kWriteOfReadOnly || ec == SdoAbort::kObjectDoesNotExist)) continue;
     if (w.index == canopen::od::kCommunicationCyclePeriod &&
         (ec == SdoAbort::kObjectDoesNotExist || ec == SdoAbort::kWriteOfReadOnly)) {
       continue;

@@ -268,6 +268,55 @@ TEST(Config, the_eds_lists_what_the_drive_offers) {
   EXPECT_THAT(offers, HasSubstr("mode csp: no (no 0x6502: checked on the drive at start-up)"));
 }
 
+// The drive issue 30 names (an integrated actuator: PP and homing only, every PDO mapping const,
+// no 0x60C2, 0x60FF, 0x606C, 0x6077 or 0x6078, 0x605A read-only): --check names every object a
+// mode lacks, what the drive offers and the mode that works; in pp the drive's fixed RPDO3 and
+// TPDO3 carry the cycle's objects and are used as they are.
+TEST(Config, a_pp_only_drive_with_fixed_mappings_is_described_and_runs_in_pp_through_its_own_pdos) {
+  const std::string eds = "    eds: ../tests/data/pp_actuator.eds\n";
+  for (const char* mode : {"csp", "csv"}) {
+    std::string yaml = kAxis + eds;
+    yaml.replace(yaml.find("    motor:"), 0, std::string("    mode: ") + mode + "\n");
+    const std::string e = error_of(yaml);
+    EXPECT_THAT(e, HasSubstr(std::string("mode ") + mode + " does not fit")) << e;
+    EXPECT_THAT(e, HasSubstr("does not offer cyclic synchronous")) << e;
+    EXPECT_THAT(e, HasSubstr("0x60C2:01 does not exist in the EDS: jouled writes it")) << e;
+    EXPECT_THAT(e, HasSubstr("0x60C2:02 does not exist")) << e;
+    EXPECT_THAT(e, HasSubstr("modes offered: profile position (pp), homing (hm) (0x6502)")) << e;
+    EXPECT_THAT(e, HasSubstr("homing methods: 33, 34, 37 (0x60E3)")) << e;
+    EXPECT_THAT(e, HasSubstr("quick stop settings: yes (0x605A ro, default 2: quick_stop.option_code cannot be set"))
+        << e;
+    EXPECT_THAT(e, HasSubstr("PDO mappings: fixed RPDO1 = 0x6040:00; RPDO3 = 0x6040:00, 0x607A:00; TPDO1 = "
+                             "0x6041:00; TPDO3 = 0x6041:00, 0x6064:00"))
+        << e;
+    EXPECT_THAT(e, HasSubstr("mode: pp would work")) << e;
+    if (std::string(mode) == "csv") {
+      EXPECT_THAT(e, HasSubstr("0x60FF:00 does not exist in the EDS")) << e;
+      EXPECT_THAT(e, HasSubstr("0x606C:00 does not exist in the EDS")) << e;
+      EXPECT_THAT(e, HasSubstr("RPDO1's mapping is fixed (0x6040:00)")) << e;
+    }
+  }
+  std::string yaml = kAxis + eds;
+  yaml.replace(yaml.find("    motor:"), 0, "    mode: pp\n");
+  const Config c = parse(yaml, "jouled.yaml", JOULE_SOURCE_DIR "/config");
+  const drives::PdoLayout& l = c.axes[0].pdo_layout;
+  EXPECT_TRUE(l.fixed);
+  EXPECT_EQ(l.rpdo, 3U);
+  EXPECT_EQ(l.tpdo, 3U);
+  EXPECT_EQ(l.velocity_tpdo, 0U);
+  EXPECT_EQ(l.current, drives::CurrentFeedback::kNone);
+  std::string all;
+  for (const auto& f : c.axes[0].eds_features) all += f + "\n";
+  EXPECT_THAT(all, HasSubstr("PDOs jouled uses: the drive's fixed RPDO3 and TPDO3, the velocity from the position"));
+  EXPECT_THAT(all, HasSubstr("modes jouled can run with it: pp"));
+  // The drive's own identity comes from its EDS.
+  EXPECT_EQ(c.axes[0].identity.vendor_id, 0x4D2U);
+  // jouled's own EDS: its mappings are free, jouled maps them.
+  const Config v = parse(kAxis + "    eds: ../drives/joule-vdrive.eds\n", "jouled.yaml", JOULE_SOURCE_DIR "/config");
+  EXPECT_FALSE(v.axes[0].pdo_layout.fixed);
+  EXPECT_EQ(v.axes[0].pdo_layout, drives::PdoLayout{});
+}
+
 TEST(Config, the_current_feedback_names_a_manufacturer_object_checked_against_the_eds) {
   const Config c =
       parse(kAxis + "    feedback: {current_mean: \"0x2010:00\", current_delay_us: 31.25}\n", "jouled.yaml", "");

@@ -137,6 +137,8 @@ struct AxisConfig {
   // With an EDS: what the drive offers for each of jouled's features, one line each (for
   // `jouled --check`), and the current feedback the cycle will map.
   std::vector<std::string> eds_features;
+  // The PDOs the cycle uses: jouled's own mappings, or the drive's fixed ones its EDS describes.
+  drives::PdoLayout pdo_layout{};
 };
 
 struct ControlConfig {

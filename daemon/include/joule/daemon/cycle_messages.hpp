@@ -28,6 +28,7 @@ static_assert(kMaxAxes <= 32);
 struct AxisSetup {
   canopen::NodeId node = 1;
   drives::StreamMode mode = drives::StreamMode::kCsp;
+  drives::PdoLayout layout{};  // the PDOs the cycle's objects travel in
   drives::DriveUnits units{};
   drives::CurrentFeedback current_feedback = drives::CurrentFeedback::kCurrent;  // 0x6078, 0x6077 or none
   profiles::Motor motor{};        // r, K_M and gear for the energy integral

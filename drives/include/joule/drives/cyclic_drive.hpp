@@ -104,8 +104,8 @@ class CyclicDrive {
  public:
   using TimePoint = std::chrono::steady_clock::time_point;
 
-  CyclicDrive(canopen::NodeId node, StreamMode mode, const DriveUnits& units, CurrentFeedback current, unsigned pdo = 1,
-              const EnablerConfig& enabler = {}) noexcept;
+  CyclicDrive(canopen::NodeId node, StreamMode mode, const DriveUnits& units, CurrentFeedback current,
+              const PdoLayout& layout = {}, const EnablerConfig& enabler = {}) noexcept;
 
   // The drive's TPDOs; true when the frame was one of them.
   bool on_frame(const canopen::Frame& frame, TimePoint now) noexcept;
@@ -150,6 +150,8 @@ class CyclicDrive {
   bool homing() const noexcept { return homing_; }
   // The second TPDO carries the mean current after the velocity (setup maps it).
   void stream_current_mean(bool on) noexcept { current_mean_ = on; }
+  // The SYNC period: without a velocity TPDO the velocity is the position's change over it.
+  void set_period_s(double period_s) noexcept { period_s_ = period_s; }
   // The largest position change per SYNC period a real sample can show (from the velocity
   // limit); 0 turns the check off. `max_velocity_units`: the same for the velocity feedback.
   void set_max_step(double increments_per_period) noexcept { trust_.set_max_step(increments_per_period); }
@@ -165,6 +167,7 @@ class CyclicDrive {
     turning_step_ = increments_per_period;
     period_s_ = period_s;
   }
+  const PdoLayout& layout() const noexcept { return layout_; }
   // The step the motor turned at when it was enabled, until the master streams (0: at rest).
   double coast_step() const noexcept { return coast_step_; }
   // The node booted again: forget its statusword, position and enabler; enabling waits for
@@ -219,7 +222,7 @@ class CyclicDrive {
   StreamMode mode_;
   DriveUnits units_;
   CurrentFeedback current_;
-  unsigned pdo_;
+  PdoLayout layout_;
   EnablerConfig enabler_config_;
   Enabler enabler_;
   FeedbackTrust trust_{};

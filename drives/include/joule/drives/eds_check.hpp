@@ -40,10 +40,14 @@ struct EdsFit {
   // the objects setup writes, a fixed mapping that must be remapped); empty: it fits.
   std::vector<std::string> problems;
   std::vector<StreamMode> working_modes;  // the modes jouled runs that this drive fits
+  PdoLayout layout{};                     // for the configured mode: jouled's own, or the drive's fixed PDOs
 };
 
 EdsFit check_eds(const canopen::Eds& eds, const EdsNeeds& needs);
-// What `mode` needs of the drive that the EDS does not offer: every object, one a line.
-std::vector<std::string> mode_problems(const canopen::Eds& eds, const EdsNeeds& needs, StreamMode mode);
+// What `mode` needs of the drive that the EDS does not offer: every object, one a line. `layout`
+// (when given) gets the PDOs it would use: jouled's own mappings, or, where the drive's are fixed,
+// those of its fixed PDOs that carry exactly the cycle's objects.
+std::vector<std::string> mode_problems(const canopen::Eds& eds, const EdsNeeds& needs, StreamMode mode,
+                                       PdoLayout* layout = nullptr);
 
 }  // namespace joule::drives

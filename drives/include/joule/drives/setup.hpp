@@ -31,6 +31,24 @@ constexpr std::string_view to_string(StreamMode mode) noexcept {
 // The RPDO carries a target position (CSP, PP) rather than a velocity (CSV).
 constexpr bool targets_position(StreamMode mode) noexcept { return mode != StreamMode::kCsv; }
 
+// What the first TPDO carries as the motor's current: 0x6078, the torque 0x6077 (over K), or
+// nothing, for a drive that offers neither: it moves all the same, its energy is not measured.
+enum class CurrentFeedback : std::uint8_t { kCurrent, kTorque, kNone };
+std::string_view to_string(CurrentFeedback feedback) noexcept;
+
+// Which PDOs carry the cycle's objects: jouled's own mapping (RPDO1: controlword + target; TPDO1:
+// statusword + position (+ current or torque); TPDO2: velocity (+ the mean current)), or mappings
+// the drive fixes (const in its EDS) that jouled picked because they carry exactly that.
+struct PdoLayout {
+  unsigned rpdo = 1;
+  unsigned tpdo = 1;
+  unsigned velocity_tpdo = 2;  // 0: none (the velocity is the position's change per period)
+  bool fixed = false;          // the drive's own mappings: setup leaves them as they are
+  // fixed: what the drive's TPDO carries after the position (nothing, current or torque).
+  CurrentFeedback current = CurrentFeedback::kNone;
+  friend bool operator==(const PdoLayout&, const PdoLayout&) = default;
+};
+
 // What a node must be (0x1000, 0x1018:1-4) for an axis to use it; an unset field is not checked.
 struct ExpectedIdentity {
   std::optional<std::uint32_t> device_type, vendor_id, product_code, revision, serial;
@@ -49,7 +67,7 @@ struct DriveSetupConfig {
   StreamMode mode = StreamMode::kCsp;
   std::chrono::microseconds sync_period{10000};
   std::chrono::milliseconds heartbeat{100};  // producer time 0x1017; 0 disables
-  unsigned pdo = 1;                          // which RPDO/TPDO number to use
+  PdoLayout layout{};                        // which RPDOs/TPDOs carry the cycle's objects
   // A vendor object holding the current's mean over the SYNC period (INTEGER32, mA), streamed
   // beside the velocity in the second TPDO; index 0: none.
   std::uint16_t current_mean_index = 0;
@@ -75,11 +93,6 @@ struct DriveSetupConfig {
   // The drive must support homing mode (0x6502 bit 5), and gets these parameters.
   std::optional<HomingSetup> homing;
 };
-
-// What the first TPDO carries as the motor's current: 0x6078, the torque 0x6077 (over K), or
-// nothing, for a drive that offers neither: it moves all the same, its energy is not measured.
-enum class CurrentFeedback : std::uint8_t { kCurrent, kTorque, kNone };
-std::string_view to_string(CurrentFeedback feedback) noexcept;
 
 struct DriveInfo {
   std::uint32_t device_type = 0;       // 0x1000
