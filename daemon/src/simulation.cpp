@@ -50,6 +50,8 @@ std::string simulated_drives(const config::Config& config, std::size_t bus) {
       << ", resistance: " << m.resistance_ohm << ", torque_constant: " << m.torque_constant_nm_a
       << ", viscous: " << m.viscous_nm_s_rad << ", coulomb: " << m.constant_torque_nm << ", current_limit: " << limit
       << "}\n";
+    // The simulated drive is the one the axis's EDS describes: its objects, modes and fixed PDOs.
+    if (!a.eds.empty()) y << "    eds: \"" << a.eds << "\"\n";
   }
   return y.str();
 }

@@ -297,6 +297,11 @@ std::vector<std::string> mode_problems(const canopen::Eds& eds, const EdsNeeds& 
   if (!own.empty() && fixed) {
     // The drive's own PDOs carry what the cycle needs: used as they are.
     layout = *fixed;
+    if (needs.current_mean_index != 0) {
+      problems.push_back("feedback.current_mean " +
+                         canopen::object_address(needs.current_mean_index, needs.current_mean_sub) +
+                         ": the drive's fixed TPDOs do not carry it" + why);
+    }
     for (const EdsPdo& p : described) {
       const bool used = (p.direction == canopen::PdoDirection::kReceive && p.number == layout.rpdo) ||
                         (p.direction == canopen::PdoDirection::kTransmit &&

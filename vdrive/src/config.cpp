@@ -20,7 +20,7 @@ std::vector<DriveEntry> parse_config(const std::string& text, const std::string&
   for (const YAML::Node& d : list) {
     r.keys(d, "a drive",
            {"node", "name", "motor", "encoder", "rated_current", "rated_torque", "heartbeat_ms", "brake", "hide",
-            "statusword_after_controlword", "switches"});
+            "statusword_after_controlword", "switches", "eds"});
     DriveEntry e;
     if (!d["node"]) r.fail(d, "a drive needs 'node' (1..127)");
     const double node = r.at_least(d["node"], "node", 1);
@@ -58,6 +58,7 @@ std::vector<DriveEntry> parse_config(const std::string& text, const std::string&
         e.config.hidden_objects.push_back(static_cast<std::uint16_t>(index));
       }
     }
+    if (d["eds"]) e.config.eds = r.text(d["eds"], "eds");  // the drive its EDS describes
     if (d["statusword_after_controlword"])
       e.config.statusword_after_controlword =
           r.boolean(d["statusword_after_controlword"], "statusword_after_controlword");

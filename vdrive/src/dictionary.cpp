@@ -9,6 +9,8 @@
 #include "joule/vdrive/cia402_slave.hpp"
 #include "joule/vdrive/virtual_drive.hpp"
 
+#include "joule/canopen/eds.hpp"
+
 // joule-vdrive's object dictionary, built in named pieces.
 namespace joule::vdrive {
 
@@ -148,7 +150,9 @@ void VirtualDrive::add_device_control() {
       od_.add(dod::kModesOfOperation, 0, "Modes of operation", DataType::kInteger8, Access::kReadWrite, 8, true);
   mode.on_write = [this](const ObjectEntry& e) -> std::error_code {
     const auto m = static_cast<std::int8_t>(e.value[0]);
-    if (!offered(m)) return SdoAbort::kInvalidValue;
+    // The modes this model runs, as far as 0x6502 (an EDS's, say) offers them.
+    const auto bits = static_cast<std::uint32_t>(od_.get_int(dod::kSupportedDriveModes, 0));
+    if (!offered(m) || (bits & supported_mode_bit(static_cast<Mode>(m))) == 0) return SdoAbort::kInvalidValue;
     od_.set_int(dod::kModesOfOperationDisplay, 0, m);
     return {};
   };
@@ -371,6 +375,74 @@ void VirtualDrive::add_fault_injection() {
     sdo_bus_.delay = std::chrono::milliseconds{e.value[0] | e.value[1] << 8};
     return {};
   };
+}
+
+}  // namespace joule::vdrive
+
+namespace joule::vdrive {
+
+namespace {
+bool kept_without_eds(std::uint16_t index) noexcept {
+  return (index >= 0x2000 && index <= 0x2003) || index == 0x2100;  // the truth and the test controls
+}
+bool from_eds_defaults(std::uint16_t index) noexcept {
+  return index == canopen::od::kDeviceType || index == canopen::od::kIdentityObject ||
+         index == dod::kSupportedDriveModes || index == dod::kQuickStopOptionCode ||
+         (index >= canopen::od::kRpdoCommunicationBase && index < canopen::od::kTpdoMappingBase + 0x200);
+}
+}  // namespace
+
+void VirtualDrive::take_from_eds(const std::string& path) {
+  const canopen::Eds eds = canopen::Eds::load(path);  // throws EdsError with the file and line
+  auto in_eds = [&](std::uint16_t index) { return eds.find(index, 0) != nullptr || eds.find(index, 1) != nullptr; };
+  std::vector<std::uint16_t> indices;
+  od_.for_each([&](const ObjectEntry& e, const std::vector<std::uint8_t>&) {
+    if (indices.empty() || indices.back() != e.index) indices.push_back(e.index);
+  });
+  for (const std::uint16_t index : indices) {
+    if (!kept_without_eds(index) && !in_eds(index)) od_.remove(index);
+  }
+  auto encode = [](canopen::DataType type, std::int64_t v) {
+    const unsigned bytes = canopen::bit_size(type).value_or(32) / 8;
+    std::vector<std::uint8_t> out(bytes);
+    for (unsigned i = 0; i < bytes; ++i) out[i] = static_cast<std::uint8_t>(static_cast<std::uint64_t>(v) >> (8 * i));
+    return out;
+  };
+  for (unsigned index = 0x1000; index <= 0x9FFF; ++index) {
+    for (unsigned sub = 0; sub < 256; ++sub) {
+      const canopen::EdsObject* o = eds.find(static_cast<std::uint16_t>(index), static_cast<std::uint8_t>(sub));
+      if (o == nullptr) continue;
+      const bool integer = canopen::bit_size(o->type).has_value() && o->type != canopen::DataType::kReal32 &&
+                           o->type != canopen::DataType::kReal64;
+      std::optional<std::int64_t> value;
+      if (integer && !o->default_value.empty()) {
+        try {
+          value = canopen::evaluate_eds_value(o->default_value, config_.node);
+        } catch (const canopen::EdsError&) {}
+      }
+      ObjectEntry* e = od_.find(static_cast<std::uint16_t>(index), static_cast<std::uint8_t>(sub));
+      if (e == nullptr) {
+        // What only the EDS has (supported homing methods, say): readable, with its default.
+        if (!value || (index >= 0x2000 && index < 0x6000)) continue;
+        ObjectEntry added;
+        added.index = static_cast<std::uint16_t>(index);
+        added.sub = static_cast<std::uint8_t>(sub);
+        added.name = o->name;
+        added.type = o->type;
+        added.access = o->access;
+        added.pdo_mappable = o->pdo_mappable;
+        added.value = encode(o->type, *value);
+        od_.add(std::move(added));
+        continue;
+      }
+      e->access = o->access;
+      if (value && from_eds_defaults(static_cast<std::uint16_t>(index)) &&
+          e->value.size() == encode(o->type, 0).size()) {
+        e->value = encode(o->type, *value);
+        od_.make_default(static_cast<std::uint16_t>(index), static_cast<std::uint8_t>(sub));
+      }
+    }
+  }
 }
 
 }  // namespace joule::vdrive

@@ -50,6 +50,7 @@ VirtualDrive::VirtualDrive(Bus& bus, const VirtualDriveConfig& config)
       homing_(config.switches) {
   build_dictionary();
   for (const std::uint16_t index : config_.hidden_objects) od_.remove(index);
+  if (!config_.eds.empty()) take_from_eds(config_.eds);
   nmt_.on_reset = [this](NmtCommand c) {
     if (c == NmtCommand::kResetNode) {
       state_ = State::kSwitchOnDisabled;
@@ -299,6 +300,8 @@ void VirtualDrive::step_sync(TimePoint now) {
 // Following error: outside the window (0x6065) for longer than 0x6066 is a fault.
 void VirtualDrive::check_following_error(drives::Mode mode, TimePoint now) {
   const double inc_per_rad = config_.increments_per_revolution / (2.0 * std::numbers::pi);
+  // A drive without 0x6065 (its EDS lacks it) has no following-error check of its own.
+  if (od_.find(dod::kFollowingErrorWindow, 0) == nullptr) return;
   if (state_ == State::kOperationEnabled &&
       (mode == drives::Mode::kCyclicSynchronousPosition || mode == drives::Mode::kProfilePosition)) {
     const double window = static_cast<double>(od_.get_int(dod::kFollowingErrorWindow, 0)) / inc_per_rad;

@@ -73,6 +73,9 @@ void add_machine_options(CLI::App& app, Options& o) {
   app.add_option("--load", base.motor.load_nm, "constant load torque, N m");
   app.add_option("--current-limit", base.motor.current_limit_a, "A");
   app.add_option("--encoder", base.increments_per_revolution, "increments per motor revolution");
+  app.add_option("--eds", base.eds,
+                 "be the drive this EDS describes: its objects, identity, modes and PDO mappings (const: fixed)")
+      ->check(CLI::ExistingFile);
   o.neg_opt = app.add_option("--negative-limit", o.negative_limit,
                              "negative limit switch (0x60FD bit 0) at this motor position, rad from power-on");
   o.pos_opt = app.add_option("--positive-limit", o.positive_limit,

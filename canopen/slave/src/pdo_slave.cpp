@@ -74,6 +74,8 @@ std::error_code PdoSlave::check_mapping(std::uint16_t map, std::size_t count, bo
 }
 
 std::uint32_t PdoSlave::cob_id(bool rx, unsigned n) const noexcept {
+  // A PDO whose communication parameter the node lacks does not exist: never valid.
+  if (od_.find(comm_index(rx, n), 1) == nullptr) return kInvalid;
   return static_cast<std::uint32_t>(od_.get_int(comm_index(rx, n), 1));
 }
 

@@ -53,6 +53,8 @@ class JouledSim : public ::testing::Test {
   std::string encoder = "1048576";  // increments per turn of both axes' encoders
   std::string limits_extra;         // more limits of both axes (", key: value")
   std::string lift_mode = "csp", turn_mode = "csv";
+  std::string feedback = "    feedback: {current_mean: \"0x2010:00\", current_delay_us: 31.25}\n";
+  std::string eds;  // both axes' EDS (and so their simulated drives')
 
   void SetUp() override {
     dir = ::testing::TempDir() + "jouled-sim-" + std::to_string(::getpid());
@@ -84,8 +86,7 @@ class JouledSim : public ::testing::Test {
           << "\n    encoder_increments: " << encoder << "\n"
           << "    motor: {" << motor << "}\n"
           << "    limits: {velocity: 200, acceleration: 4000, current: 9" << limits_extra << "}\n"
-          << "    feedback: {current_mean: \"0x2010:00\", current_delay_us: 31.25}\n"
-          << (name[0] == 'l' ? lift_yaml : "");
+          << feedback << (eds.empty() ? std::string() : "    eds: " + eds + "\n") << (name[0] == 'l' ? lift_yaml : "");
     }
     std::ofstream(dir + "/joule.yaml", std::ios::app)
         << "control: {socket: " << dir << "/jouled.sock, mode: \"0660\", group: root}\n"
@@ -156,7 +157,6 @@ TEST_F(JouledSim, moves_two_simulated_drives_and_measures_their_energy_against_t
 // trapezoid's M = 13.5 (the paper's), against the optimum's 12, measured against the truth.
 TEST_F(JouledSim, profile_position_drives_run_the_energy_optimal_trapezoid_in_the_planned_time) {
   lift_mode = turn_mode = "pp";
-  extra_yaml = "";
   ASSERT_NO_FATAL_FAILURE(start());
   const double theta[2] = {8.0, -5.0}, T = 0.6, period = 0.002;
   const double before[2] = {truth(2, 1), truth(3, 1)};
@@ -193,6 +193,38 @@ TEST_F(JouledSim, profile_position_drives_run_the_energy_optimal_trapezoid_in_th
   const Json j = control->call({{"cmd", "velocity"}, {"velocities", {{"lift", 1.0}}}});
   EXPECT_FALSE(j.value("ok", true)) << j.dump();
   EXPECT_THAT(j.value("error", ""), HasSubstr("mode pp"));
+}
+
+// The drive issue 30 names, simulated from its vendor's EDS: PP and homing only, its PDO mappings
+// fixed (RPDO3 controlword + target, TPDO3 statusword + position), no current feedback. jouled uses
+// its own PDOs as they are; the move ends in its planned time, its energy unmeasured and said so.
+TEST_F(JouledSim, a_pp_only_drive_with_fixed_pdos_from_its_eds_moves_through_its_own_pdos) {
+  lift_mode = turn_mode = "pp";
+  feedback = "";
+  eds = JOULE_SOURCE_DIR "/tests/data/pp_actuator.eds";
+  ASSERT_NO_FATAL_FAILURE(start());
+  const Json st = control->call({{"cmd", "status"}});
+  for (const auto& a : st["axes"]) EXPECT_EQ(a["state"], "Operation enabled") << a.dump();
+  const double before = truth(2, 1);
+  const Json m = control->call(
+      {{"cmd", "move"}, {"targets", {{"lift", 4.0}, {"turn", -2.0}}}, {"duration", 0.5}, {"wait", true}}, 20s);
+  ASSERT_TRUE(m.value("ok", false)) << m.dump() << output();
+  for (const auto& r : m["records"]) {
+    EXPECT_EQ(r["result"], "completed") << r.dump();
+    EXPECT_TRUE(r["measured_copper_j"].is_null()) << r.dump();
+    EXPECT_THAT(r.value("measured_energy_unavailable", ""), HasSubstr("neither current")) << r.dump();
+    ASSERT_TRUE(r["drive_duration_s"].is_number()) << r.dump();
+    EXPECT_GE(r["drive_duration_s"].get<double>(), 0.5 - 0.002) << r.dump();
+    EXPECT_LE(r["drive_duration_s"].get<double>(), 0.5 + 0.008) << r.dump();
+    EXPECT_NEAR(r["final_position_rad"].get<double>(), r["axis"] == "lift" ? 4.0 : -2.0, 2e-3) << r.dump();
+  }
+  // The drive's truth all the same: the trapezoid's M = 13.5.
+  const double scale = 1.0 * 1e-6 * 16.0 / 0.125;
+  EXPECT_NEAR((truth(2, 1) - before) / scale, 13.5, 0.135);
+  // jouled mapped nothing: the drive's fixed RPDO3 carries the target (0x400 + node).
+  const Json mapping =
+      control->call({{"cmd", "sdo-read"}, {"node", 2}, {"index", "0x1602"}, {"sub", 2}, {"type", "u32"}});
+  EXPECT_THAT(mapping.value("value", ""), HasSubstr("(0x607A0020)")) << mapping.dump();
 }
 
 // The paper's point on the emulator: a PP drive's energy-optimal trapezoid against the optimum

@@ -451,5 +451,40 @@ TEST(VdriveConfig, mistakes_are_refused_with_file_line_column_and_key) {
   EXPECT_THAT(message("drives: [\n"), HasSubstr("vdrive.yaml:"));
 }
 
+// joule-vdrive as the drive an EDS describes (issue 30's actuator): the objects it lacks are gone,
+// its modes and identity are the EDS's, a const mapping cannot be written (fixed PDOs), the
+// homing methods only the EDS has are readable; the truth objects stay for the tests.
+TEST(Vdrive, takes_its_objects_modes_and_fixed_mappings_from_an_eds) {
+  canopen::LoopbackNetwork net;
+  auto bus = net.connect();
+  VirtualDriveConfig c;
+  c.node = 2;
+  c.eds = JOULE_SOURCE_DIR "/tests/data/pp_actuator.eds";
+  VirtualDrive drive(*bus, c);
+  auto& od = drive.dictionary();
+  for (const std::uint16_t lacks :
+       std::initializer_list<std::uint16_t>{0x60C2, 0x60FF, 0x606C, 0x6077, 0x6078, 0x6075, 0x2010, 0x1601, 0x1A01})
+    EXPECT_FALSE(od.has_index(lacks)) << std::hex << lacks;
+  EXPECT_TRUE(od.has_index(0x2000));  // the truth stays
+  EXPECT_EQ(od.get_int(0x1000, 0), 0x00420192);
+  EXPECT_EQ(od.get_int(0x1018, 1), 0x4D2);
+  EXPECT_EQ(od.get_int(0x6502, 0), 0x21);
+  EXPECT_EQ(od.get_int(0x1602, 0), 2);
+  EXPECT_EQ(od.get_int(0x1602, 2), 0x607A0020);
+  EXPECT_EQ(od.get_int(0x1A02, 2), 0x60640020);
+  EXPECT_EQ(od.get_int(0x1402, 1), 0x402);
+  const std::array<std::uint8_t, 4> entry{0x20, 0x00, 0x7A, 0x60};
+  EXPECT_EQ(od.write(0x1600, 1, entry), canopen::SdoAbort::kWriteOfReadOnly);  // fixed: const
+  const std::array<std::uint8_t, 1> csp{8}, pp{1};
+  EXPECT_EQ(od.write(0x6060, 0, csp), canopen::SdoAbort::kInvalidValue);  // not in 0x6502
+  EXPECT_FALSE(od.write(0x6060, 0, pp));
+  const std::array<std::uint8_t, 2> option{1, 0};
+  EXPECT_EQ(od.write(0x605A, 0, option), canopen::SdoAbort::kWriteOfReadOnly);
+  EXPECT_EQ(od.get_int(0x60E3, 3), 37);
+  // A reset of communication restores the EDS's mappings, not the model's own.
+  od.reset(0x1000, 0x1FFF);
+  EXPECT_EQ(od.get_int(0x1602, 2), 0x607A0020);
+}
+
 }  // namespace
 }  // namespace joule::vdrive

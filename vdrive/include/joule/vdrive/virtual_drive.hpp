@@ -88,6 +88,11 @@ struct VirtualDriveConfig {
   // a statusword that reads 0 until the first controlword arrives.
   std::vector<std::uint16_t> hidden_objects;
   bool statusword_after_controlword = false;
+  // A drive as its vendor's EDS (CiA 306) describes it: the objects it lacks taken out (the truth
+  // and the test controls, 0x2000-0x2003 and 0x2100, stay), its identity, modes (0x6502) and PDO
+  // communication and mapping parameters with their defaults and access (a `const` mapping is
+  // fixed), the access of every object both have, and integer objects only it has (0x60E3).
+  std::string eds;
   // The machine's limit and home switches and the encoder's index pulse (homing mode 6), at motor
   // positions where the motor is at 0 at power-on; the encoder is incremental: 0x6064 counts from
   // there until a homing sets the origin.
@@ -129,6 +134,7 @@ class VirtualDrive {
 
  private:
   void build_dictionary();
+  void take_from_eds(const std::string& path);
   void add_identity();
   void add_device_control();
   void add_feedback();

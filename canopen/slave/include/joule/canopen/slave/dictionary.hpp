@@ -60,6 +60,14 @@ class Dictionary final : public ObjectDictionary {
   // communication: 0x1000-0x1FFF).
   void reset(std::uint16_t first = 0x0000, std::uint16_t last = 0xFFFF);
 
+  // The entry's value as it stands is its power-on value from now on (a model taking its
+  // defaults from an EDS); false when absent.
+  bool make_default(std::uint16_t index, std::uint8_t sub) noexcept {
+    const auto it = entries_.find(std::uint32_t{index} << 8 | sub);
+    if (it == entries_.end()) return false;
+    it->second.default_value = it->second.entry.value;
+    return true;
+  }
   // Takes every sub-index of `index` out (a drive model that lacks an object); false when absent.
   bool remove(std::uint16_t index) noexcept {
     const auto first = entries_.lower_bound(std::uint32_t{index} << 8);
