@@ -136,7 +136,7 @@ joule_vcan_test(jouled_vcan_tests
   SOURCES vcan/jouled_test.cpp vcan/jouled_faults_test.cpp vcan/jouled_axes_test.cpp
   LIBS nlohmann_json::nlohmann_json)
 target_include_directories(jouled_vcan_tests PRIVATE support)
-target_compile_definitions(jouled_vcan_tests PRIVATE JOULE_VDRIVE_EXE="$<TARGET_FILE:joule-vdrive>" JOULED_EXE="$<TARGET_FILE:jouled>"
+target_compile_definitions(jouled_vcan_tests PRIVATE JOULE_SOURCE_DIR="${PROJECT_SOURCE_DIR}" JOULE_VDRIVE_EXE="$<TARGET_FILE:joule-vdrive>" JOULED_EXE="$<TARGET_FILE:jouled>"
   JOULECTL_EXE="$<TARGET_FILE:joulectl>")
 add_dependencies(jouled_vcan_tests joule-vdrive jouled joulectl)
 

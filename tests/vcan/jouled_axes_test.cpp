@@ -209,6 +209,46 @@ TEST_F(Jouled, every_homing_method_homes_on_vcan_and_moves_wait_for_it) {
 // vcan1 going down in a move ends the arm's axis as a fault naming vcan1 and ramps the base down
 // (stop_all_on_fault); the base moves while vcan1 is down, the arm is refused; once vcan1 is back
 // the arm is reset and moves again. SDO and NMT requests name their bus where a node id is on two.
+// Issue 30's drive on vcan: joule-vdrive as its vendor's EDS describes it (PP and homing only,
+// every PDO mapping fixed, no current feedback), jouled in mode pp through the drive's own RPDO3
+// and TPDO3. A two-axis move: both generators take their set-point at the same SYNC (each drive's
+// own count, 0x2004), each ends in its planned duration, and jouled remapped nothing.
+TEST_F(Jouled, pp_only_drives_with_fixed_pdos_start_together_in_one_sync) {
+  const std::string eds = JOULE_SOURCE_DIR "/tests/data/pp_actuator.eds";
+  std::vector<std::string> v;
+  if (::geteuid() == 0) v = {"chrt", "-f", "70"};
+  for (const std::string& a :
+       {std::string(JOULE_VDRIVE_EXE), std::string("--iface"), std::string("vcan0"), std::string("--encoder"),
+        std::string("1048576"), std::string("--sync-stepped"), std::string("--eds"), eds, std::string("--node"),
+        std::string("2"), std::string("--node"), std::string("3")})
+    v.push_back(a);
+  vdrive = std::make_unique<Subprocess>(v);
+  std::this_thread::sleep_for(300ms);
+  std::string yaml =
+      config_text(dir, {{"lift", 2, "pp", "    eds: " + eds + "\n"}, {"turn", 3, "pp", "    eds: " + eds + "\n"}},
+                  "{velocity: 200, acceleration: 4000, current: 9}");
+  for (std::size_t at; (at = yaml.find("    feedback: {current_mean")) != std::string::npos;)
+    yaml.erase(at, yaml.find('\n', at) - at + 1);
+  ASSERT_NO_FATAL_FAILURE(start_jouled(yaml));
+  const std::string before2 = direct_sdo("vcan0", 2, "0x2004", "u32");
+  const Json m = control->call(
+      {{"cmd", "move"}, {"targets", {{"lift", 3.0}, {"turn", -2.0}}}, {"duration", 0.5}, {"wait", true}}, 60s);
+  ASSERT_TRUE(m.value("ok", false)) << m.dump() << output();
+  for (const auto& r : m["records"]) {
+    EXPECT_EQ(r["result"], "completed") << r.dump();
+    EXPECT_TRUE(r["measured_copper_j"].is_null()) << r.dump();  // the drive streams no current
+    ASSERT_TRUE(r["drive_duration_s"].is_number()) << r.dump();
+    EXPECT_GE(r["drive_duration_s"].get<double>(), 0.5 - 0.002) << r.dump();
+    EXPECT_NEAR(r["final_position_rad"].get<double>(), r["axis"] == "lift" ? 3.0 : -2.0, 2e-3) << r.dump();
+  }
+  const std::string at2 = direct_sdo("vcan0", 2, "0x2004", "u32"), at3 = direct_sdo("vcan0", 3, "0x2004", "u32");
+  ASSERT_FALSE(at2.empty() || at3.empty());
+  EXPECT_NE(at2, before2) << "node 2 took no set-point";
+  EXPECT_EQ(at2, at3) << "the two generators started at different SYNCs";
+  // The drive's fixed mapping is as it was: jouled wrote no mapping.
+  EXPECT_THAT(direct_sdo("vcan0", 2, "0x1602", "u32", "2"), HasSubstr("0x607A0020"));
+}
+
 TEST_F(Jouled, a_base_on_vcan0_and_an_arm_on_vcan1_move_together_and_fault_apart) {
   ASSERT_NO_FATAL_FAILURE(start_two_buses("user"));
 

@@ -46,7 +46,8 @@ struct AxisSpec {
 
 // An SDO upload straight from a drive over the bus (joulectl's direct mode, no jouled needed):
 // its value as joulectl prints it, empty when the drive did not answer in three tries.
-inline std::string direct_sdo(const std::string& iface, unsigned node, const std::string& index, const char* type) {
+inline std::string direct_sdo(const std::string& iface, unsigned node, const std::string& index, const char* type,
+                              const char* sub = "0") {
   std::string out;
   // Where we may, above jouled's real-time priority (50) and below the emulator's (70): with a
   // kernel SYNC both run every period, and a loaded user-mode-linux left a plain process no time.
@@ -54,7 +55,7 @@ inline std::string direct_sdo(const std::string& iface, unsigned node, const std
   if (::geteuid() == 0) argv = {"chrt", "-f", "60"};
   for (const std::string& a :
        {std::string(JOULECTL_EXE), std::string("--iface"), iface, std::string("--timeout"), std::string("2000"),
-        std::string("sdo"), std::string("read"), std::to_string(node), index, std::string("0"), std::string(type)})
+        std::string("sdo"), std::string("read"), std::to_string(node), index, std::string(sub), std::string(type)})
     argv.push_back(a);
   for (int attempt = 0; attempt < 5 && out.empty(); ++attempt) {
     Subprocess p(argv);

@@ -305,6 +305,10 @@ void VirtualDrive::add_truth() {
   }
   auto& moves = od_.add(0x2003, 10, "Moves", DataType::kUnsigned32, Access::kReadOnly, 0);
   moves.on_read = [this](ObjectEntry& entry) { store_u32(entry, move_truth().moves); };
+  // Profile position: the SYNC count at which the generator took its last new set-point (bit 4's
+  // edge), for tests of axes that must start together.
+  auto& taken = od_.add(0x2004, 0, "SYNC of the last set-point taken", DataType::kUnsigned32, Access::kReadOnly, 0);
+  taken.on_read = [this](ObjectEntry& entry) { store_u32(entry, static_cast<std::uint32_t>(setpoint_sync_)); };
   auto& syncs = od_.add(0x2002, 0, "SYNCs received", DataType::kUnsigned32, Access::kReadOnly, 0);
   syncs.on_read = [this](ObjectEntry& entry) { store_u32(entry, static_cast<std::uint32_t>(syncs_received_)); };
   auto& reset = od_.add(0x2001, 0, "Reset energy", DataType::kUnsigned8, Access::kWriteOnly, 0);
@@ -383,7 +387,7 @@ namespace joule::vdrive {
 
 namespace {
 bool kept_without_eds(std::uint16_t index) noexcept {
-  return (index >= 0x2000 && index <= 0x2003) || index == 0x2100;  // the truth and the test controls
+  return (index >= 0x2000 && index <= 0x2004) || index == 0x2100;  // the truth and the test controls
 }
 bool from_eds_defaults(std::uint16_t index) noexcept {
   return index == canopen::od::kDeviceType || index == canopen::od::kIdentityObject ||

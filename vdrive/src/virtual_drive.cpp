@@ -272,7 +272,9 @@ void VirtualDrive::step_sync(TimePoint now) {
                                           static_cast<double>(od_.get_int(dod::kProfileAcceleration, 0)) / inc_per_rad,
                                           static_cast<double>(od_.get_int(dod::kProfileDeceleration, 0)) / inc_per_rad};
       const double target = static_cast<double>(od_.get_int(dod::kTargetPosition, 0)) / inc_per_rad;
+      const bool had = pp_.setpoint_acknowledged();
       servo_.set_position_target(pp_.step(last_controlword_, target, origin_rad_, p, T), T, false);
+      if (!had && pp_.setpoint_acknowledged()) setpoint_sync_ = syncs_received_;
     }
   } else if (state_ == State::kQuickStopActive) {
     const double a = static_cast<double>(od_.get_int(dod::kQuickStopDeceleration, 0)) / inc_per_rad;

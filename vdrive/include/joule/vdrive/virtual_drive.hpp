@@ -234,6 +234,7 @@ class VirtualDrive {
   bool was_enabled_ = false;
   bool prev_bit7_ = false;
   ProfilePosition pp_;
+  std::uint64_t setpoint_sync_ = 0;  // 0x2004: the SYNC at which pp took its last set-point
   ProfileVelocity pv_;
   // Homing (mode 6): the drive's own moves, and the origin 0x6064 counts from (motor rad).
   void step_homing(std::uint16_t controlword);
