@@ -18,15 +18,21 @@ namespace {
 struct CycleBits {
   double sync = 0, tpdos = 0, rpdos = 0;
 };
-// SYNC (with its counter where configured), then per axis the RPDO (6 bytes), TPDO 1 (8) and
-// TPDO 2 (velocity, and the mean current where configured).
+// SYNC (with its counter where configured), then per axis the RPDO (6 bytes), TPDO 1 (8, or 6
+// without current) and TPDO 2 (velocity, and the mean current where configured; a drive's fixed
+// PDOs may have none).
+unsigned axis_tpdo_bits(const AxisConfig& a) noexcept {
+  const drives::PdoLayout& l = a.pdo_layout;
+  const bool current = !l.fixed || l.current != drives::CurrentFeedback::kNone;
+  return frame_bits(current ? 8 : 6) + (l.velocity_tpdo != 0 ? frame_bits(a.current_mean_index != 0 ? 8 : 4) : 0);
+}
 CycleBits cycle_bits(const Config& c, std::size_t bus) noexcept {
   CycleBits b;
   b.sync = frame_bits(c.buses[bus].sync_counter != 0 ? 1 : 0);
   for (const AxisConfig& a : c.axes) {
     if (a.bus != bus) continue;
     b.rpdos += frame_bits(6);
-    b.tpdos += frame_bits(8) + frame_bits(a.current_mean_index != 0 ? 8 : 4);
+    b.tpdos += axis_tpdo_bits(a);
   }
   return b;
 }
@@ -45,8 +51,7 @@ std::size_t max_axes(const Config& c, std::size_t bus) noexcept {
   double heaviest = 0.0;
   for (const AxisConfig& a : c.axes) {
     if (a.bus != bus) continue;
-    heaviest =
-        std::max(heaviest, double(frame_bits(6) + frame_bits(8) + frame_bits(a.current_mean_index != 0 ? 8 : 4)));
+    heaviest = std::max(heaviest, double(frame_bits(6) + axis_tpdo_bits(a)));
   }
   if (heaviest <= 0.0) return 0;
   const double budget = static_cast<double>(bc.bitrate) * static_cast<double>(bc.sync_period.count()) / 1e6 - b.sync;
