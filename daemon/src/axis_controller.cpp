@@ -376,9 +376,15 @@ void AxisController::stop(MoveResult result, Reason reason) noexcept {
     s_.stop_acceleration = s_.phase == Phase::kMoving && s_.profile.peak_acceleration() > 0.0
                                ? s_.profile.peak_acceleration()
                                : s_.stop_acceleration;
-    // Settling, the drive is at its target already (its generator has ended).
+    // Settling, the drive is at its target already (its generator has ended). A drive whose
+    // target goes by SDO is halted instead: it brakes at the same deceleration.
     const double v = s_.ref_velocity;
-    if (s_.phase == Phase::kMoving) hand_to_drive(s_.ref_position + v * std::abs(v) / (2.0 * s_.stop_acceleration));
+    const double rest = s_.ref_position + v * std::abs(v) / (2.0 * s_.stop_acceleration);
+    if (s_.phase == Phase::kMoving && s_.setup.layout.rpdo_target) hand_to_drive(rest);
+    if (s_.phase == Phase::kMoving && !s_.setup.layout.rpdo_target) {
+      s_.pp_target_rad = rest;
+      drive_.halt();
+    }
     s_.ref_acceleration = 0.0;
   }
   s_.phase = Phase::kStopping;

@@ -44,6 +44,11 @@ bool MoveTracker::submit(const PlannedMove& plan, std::uint32_t move, std::chron
   for (const PlannedAxis& p : plan.axes) {
     if (!p.drive_profile) continue;
     const PlannedAxis::DriveProfile& d = *p.drive_profile;
+    if (d.target) {  // the drive's PDOs cannot carry the target
+      if (!ports_.sdo.write({p.index, drives::od::kTargetPosition, 0, canopen::DataType::kInteger32, *d.target, move}))
+        return false;
+      ++load.pending;
+    }
     for (const auto& [index, value] : {std::pair{drives::od::kProfileVelocity, d.velocity},
                                        {drives::od::kProfileAcceleration, d.acceleration},
                                        {drives::od::kProfileDeceleration, d.deceleration}}) {

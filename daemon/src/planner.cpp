@@ -686,8 +686,13 @@ PlannedMove plan_move(const config::Config& c, const Status& status, const MoveR
   predict(c, moves, out);
   for (PlannedAxis& p : out.axes) {
     const config::AxisConfig& a = c.axes[p.index];
-    if (a.mode == drives::StreamMode::kPp && p.target_rad != p.start_rad)
+    if (a.mode == drives::StreamMode::kPp && p.target_rad != p.start_rad) {
       p.drive_profile = drive_profile(a, p.plan.profile);
+      if (!a.pdo_layout.rpdo_target) {  // checked to fit 32 bits with the target
+        const double inc_per_rad = a.encoder_increments * a.gear_ratio / (2.0 * std::numbers::pi);
+        p.drive_profile->target = static_cast<std::int32_t>(std::lround(p.target_rad * inc_per_rad));
+      }
+    }
   }
   return out;
 }

@@ -84,6 +84,7 @@ void CyclicDrive::reset() noexcept {
   trust_.set_homing(false);
   trust_.reset(true);  // it counts from a new origin
   setpoint_.cancel();
+  halt_ = false;
   enabler_ = Enabler(enabler_config_);
 }
 
@@ -242,7 +243,11 @@ std::uint16_t CyclicDrive::controlword(TimePoint now) noexcept {
         reaction_ == Reaction::kNone && cw == static_cast<std::uint16_t>(Command::kEnableOperation)) {
       const std::uint16_t bits = setpoint_.step(feedback_.statusword);
       cw |= bits;
-      if (bits != 0) cw |= controlword::kChangeSetImmediately;
+      if (bits != 0) {
+        cw |= controlword::kChangeSetImmediately;
+        halt_ = false;  // the new set-point takes the halt off in the same RPDO
+      }
+      if (halt_) cw |= controlword::kHalt;
     } else {
       setpoint_.cancel();
     }
@@ -319,7 +324,9 @@ CycleResult CyclicDrive::make_rpdo(double setpoint, bool follow, TimePoint now, 
       static_cast<std::uint8_t>(t),           static_cast<std::uint8_t>(t >> 8),
       static_cast<std::uint8_t>(t >> 16),     static_cast<std::uint8_t>(t >> 24)};
   std::error_code ec;
-  out = Frame::data(cob::rpdo(layout_.rpdo, node_), bytes, IdFormat::kStandard, ec);
+  // A fixed RPDO of the controlword alone (the target went by SDO).
+  const std::size_t length = layout_.rpdo_target ? bytes.size() : 2;
+  out = Frame::data(cob::rpdo(layout_.rpdo, node_), std::span(bytes.data(), length), IdFormat::kStandard, ec);
   return result;
 }
 

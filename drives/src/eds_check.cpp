@@ -188,6 +188,8 @@ std::optional<PdoLayout> fixed_layout(const std::vector<EdsPdo>& pdos, StreamMod
   using canopen::PdoDirection;
   const std::uint16_t target = targets_position(mode) ? od::kTargetPosition : od::kTargetVelocity;
   const std::vector<MappedObject> rx{{od::kControlword, 0, 16}, {target, 0, 32}};
+  const std::vector<MappedObject> controlword{{od::kControlword, 0, 16}};
+  unsigned controlword_only = 0;
   const std::vector<MappedObject> status{{od::kStatusword, 0, 16}, {od::kPositionActualValue, 0, 32}};
   const std::vector<MappedObject> velocity{{od::kVelocityActualValue, 0, 32}};
   PdoLayout l;
@@ -198,6 +200,7 @@ std::optional<PdoLayout> fixed_layout(const std::vector<EdsPdo>& pdos, StreamMod
     if (!p.fixed) continue;
     if (p.direction == PdoDirection::kReceive) {
       if (l.rpdo == 0 && p.entries == rx) l.rpdo = p.number;
+      if (controlword_only == 0 && p.entries == controlword) controlword_only = p.number;
       continue;
     }
     if (p.entries == velocity && l.velocity_tpdo == 0) l.velocity_tpdo = p.number;
@@ -210,6 +213,11 @@ std::optional<PdoLayout> fixed_layout(const std::vector<EdsPdo>& pdos, StreamMod
       l.tpdo = p.number;
       l.current = p.entries[2].index == od::kCurrentActualValue ? CurrentFeedback::kCurrent : CurrentFeedback::kTorque;
     }
+  }
+  // PP can take its target by SDO before each move: the controlword alone will do.
+  if (l.rpdo == 0 && mode == StreamMode::kPp && controlword_only != 0) {
+    l.rpdo = controlword_only;
+    l.rpdo_target = false;
   }
   if (l.rpdo == 0 || l.tpdo == 0) return std::nullopt;
   return l;
@@ -312,6 +320,11 @@ std::vector<std::string> mode_problems(const canopen::Eds& eds, const EdsNeeds& 
       for (auto& problem : canopen::check_mapping(eds, m, p.direction)) problems.push_back(problem + why);
       check_fixed_transmission(eds, needs.node, p.direction, p.number, why, problems);
     }
+    if (!layout.rpdo_target) {  // the target by SDO
+      const canopen::EdsObject* t = eds.find(od::kTargetPosition, 0);
+      if (t == nullptr || !t->writable())
+        problems.push_back("0x607A:00 must be writable by SDO: no fixed RPDO carries the target" + why);
+    }
   } else {
     problems.insert(problems.end(), own.begin(), own.end());
     if (any_fixed && !own.empty()) {
@@ -333,7 +346,8 @@ EdsFit check_eds(const canopen::Eds& eds, const EdsNeeds& needs) {
   if (fit.layout.fixed) fit.current = fit.layout.current;  // what the drive's own TPDO carries
   fit.features = features(eds, needs, fit.current);
   if (fit.layout.fixed && fit.problems.empty()) {
-    fit.features.push_back("PDOs jouled uses: the drive's fixed RPDO" + std::to_string(fit.layout.rpdo) + " and TPDO" +
+    fit.features.push_back("PDOs jouled uses: the drive's fixed RPDO" + std::to_string(fit.layout.rpdo) +
+                           (fit.layout.rpdo_target ? "" : " (the target by SDO)") + " and TPDO" +
                            std::to_string(fit.layout.tpdo) +
                            (fit.layout.velocity_tpdo != 0 ? " and TPDO" + std::to_string(fit.layout.velocity_tpdo)
                                                           : std::string(", the velocity from the position")));

@@ -311,6 +311,29 @@ TEST(Config, a_pp_only_drive_with_fixed_mappings_is_described_and_runs_in_pp_thr
   EXPECT_THAT(all, HasSubstr("modes jouled can run with it: pp"));
   // The drive's own identity comes from its EDS.
   EXPECT_EQ(c.axes[0].identity.vendor_id, 0x4D2U);
+  // Without its RPDO3 the one fixed RPDO carries the controlword alone: pp takes the target by SDO;
+  // csp cannot stream a target at all.
+  const std::string cw_only = ::testing::TempDir() + "cw_only.eds";
+  {
+    std::ifstream in(JOULE_SOURCE_DIR "/tests/data/pp_actuator.eds");
+    std::ofstream out(cw_only);
+    bool skip = false;
+    for (std::string line; std::getline(in, line);) {
+      if (!line.empty() && line[0] == '[') skip = line.rfind("[1402", 0) == 0 || line.rfind("[1602", 0) == 0;
+      if (!skip) out << line << "\n";
+    }
+  }
+  std::string cw_yaml = kAxis + "    eds: " + cw_only + "\n";
+  cw_yaml.replace(cw_yaml.find("    motor:"), 0, "    mode: pp\n");
+  const Config cw = parse(cw_yaml, "jouled.yaml", "");
+  EXPECT_EQ(cw.axes[0].pdo_layout.rpdo, 1U);
+  EXPECT_FALSE(cw.axes[0].pdo_layout.rpdo_target);
+  std::string cw_all;
+  for (const auto& f : cw.axes[0].eds_features) cw_all += f + "\n";
+  EXPECT_THAT(cw_all, HasSubstr("the drive's fixed RPDO1 (the target by SDO) and TPDO3"));
+  std::string csp_yaml = kAxis + "    eds: " + cw_only + "\n";
+  EXPECT_THAT(error_of(csp_yaml),
+              HasSubstr("RPDO1's mapping is fixed (0x6040:00): jouled maps 0x6040:00, 0x607A:00 there"));
   // jouled's own EDS: its mappings are free, jouled maps them.
   const Config v = parse(kAxis + "    eds: ../drives/joule-vdrive.eds\n", "jouled.yaml", JOULE_SOURCE_DIR "/config");
   EXPECT_FALSE(v.axes[0].pdo_layout.fixed);

@@ -227,6 +227,57 @@ TEST_F(JouledSim, a_pp_only_drive_with_fixed_pdos_from_its_eds_moves_through_its
   EXPECT_THAT(mapping.value("value", ""), HasSubstr("(0x607A0020)")) << mapping.dump();
 }
 
+// The same actuator with its RPDO3 gone: its one fixed RPDO carries the controlword alone. The
+// target goes by SDO with the trapezoid before each move, a stop is Halt (bit 8) at the move's
+// deceleration, and the next move's set-point takes the halt off.
+TEST_F(JouledSim, a_pp_drive_whose_pdos_cannot_carry_the_target_gets_it_by_sdo_and_halts_on_a_stop) {
+  lift_mode = turn_mode = "pp";
+  feedback = "";
+  eds = dir + "/cw_only.eds";
+  {
+    std::ifstream in(JOULE_SOURCE_DIR "/tests/data/pp_actuator.eds");
+    std::ofstream out(eds);
+    bool skip = false;
+    for (std::string line; std::getline(in, line);) {
+      if (!line.empty() && line[0] == '[') skip = line.rfind("[1402", 0) == 0 || line.rfind("[1602", 0) == 0;
+      if (!skip) out << line << "\n";
+    }
+  }
+  ASSERT_NO_FATAL_FAILURE(start());
+  const Json m = control->call(
+      {{"cmd", "move"}, {"targets", {{"lift", 3.0}, {"turn", -1.5}}}, {"duration", 0.4}, {"wait", true}}, 20s);
+  ASSERT_TRUE(m.value("ok", false)) << m.dump() << output();
+  for (const auto& r : m["records"]) {
+    EXPECT_EQ(r["result"], "completed") << r.dump();
+    EXPECT_TRUE(r["drive_profile"]["target_position"].is_number()) << r.dump();
+    EXPECT_NEAR(r["final_position_rad"].get<double>(), r["axis"] == "lift" ? 3.0 : -1.5, 2e-3) << r.dump();
+  }
+  // A long move, stopped in its middle: the drive halts short of its target and stays there.
+  const Json go = control->call({{"cmd", "move"}, {"targets", {{"lift", 13.0}}}, {"duration", 2.0}});
+  ASSERT_TRUE(go.value("ok", false)) << go.dump();
+  for (int i = 0; i < 200; ++i) {
+    const Json st = control->call({{"cmd", "status"}});
+    if (st["axes"][0]["position_rad"].get<double>() > 6.0) break;
+    std::this_thread::sleep_for(10ms);
+  }
+  EXPECT_TRUE(control->call({{"cmd", "stop"}, {"axes", {"lift"}}, {"wait", true}}, 10s).value("ok", false));
+  std::this_thread::sleep_for(300ms);
+  const Json after = control->call({{"cmd", "status"}});
+  const double rest = after["axes"][0]["position_rad"].get<double>();
+  EXPECT_GT(rest, 6.0);
+  EXPECT_LT(rest, 12.5);
+  std::this_thread::sleep_for(300ms);
+  EXPECT_NEAR(control->call({{"cmd", "status"}})["axes"][0]["position_rad"].get<double>(), rest, 2e-3)
+      << "a halted drive went on";
+  const Json log = control->call({{"cmd", "energy"}, {"last", 1}});
+  EXPECT_EQ(log["moves"][0]["result"], "stopped") << log.dump();
+  // The next move: its set-point takes the halt off.
+  const Json back =
+      control->call({{"cmd", "move"}, {"targets", {{"lift", 0.0}}}, {"duration", 1.0}, {"wait", true}}, 20s);
+  ASSERT_TRUE(back.value("ok", false)) << back.dump();
+  EXPECT_NEAR(back["records"][0]["final_position_rad"].get<double>(), 0.0, 2e-3) << back.dump();
+}
+
 // The paper's point on the emulator: a PP drive's energy-optimal trapezoid against the optimum
 // a CSP drive streams, the same move on the same motor: 13.5 / 12 of its copper.
 TEST_F(JouledSim, the_trapezoid_of_a_pp_drive_costs_an_eighth_more_than_the_optimum_streamed_in_csp) {

@@ -234,7 +234,7 @@ TEST_F(Tracker, a_bus_that_went_down_is_named_in_the_reason) {
 TEST_F(Tracker, a_pp_move_starts_once_its_trapezoids_are_written_and_never_after_a_stop) {
   auto pp_plan = [] {
     PlannedMove m = plan({0, 1});
-    m.axes[0].drive_profile = PlannedAxis::DriveProfile{1000, 3000, 3000, 1.0};
+    m.axes[0].drive_profile = PlannedAxis::DriveProfile{1000, 3000, 3000, 1.0, std::nullopt};
     return m;
   };
   const std::uint32_t id = tracker.next_id();

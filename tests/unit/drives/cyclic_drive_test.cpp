@@ -214,6 +214,53 @@ TEST(CyclicDrive, profile_position_hands_the_target_over_with_the_new_set_point_
   EXPECT_FALSE(d.setpoint_handshake().busy());
 }
 
+// A drive whose fixed RPDO carries the controlword alone (pp, the target by SDO): two bytes on its
+// own COB-ID; a stop is Halt (bit 8), held until the next set-point takes it off in its RPDO.
+TEST(CyclicDrive, profile_position_through_a_controlword_only_rpdo_halts_until_the_next_set_point) {
+  PdoLayout layout;
+  layout.fixed = true;
+  layout.rpdo = 1;
+  layout.tpdo = 3;
+  layout.velocity_tpdo = 0;
+  layout.rpdo_target = false;
+  CyclicDrive d(2, StreamMode::kPp, units(), CurrentFeedback::kNone, layout);
+  d.set_max_step(100.0);
+  d.set_feedback_timeout(10);
+  d.set_period_s(0.01);
+  CyclicDrive::TimePoint t{};
+  canopen::Frame out;
+  auto tpdo3 = [](std::uint16_t sw, std::int32_t pos) {
+    const auto p = static_cast<std::uint32_t>(pos);
+    const std::array<std::uint8_t, 6> b{static_cast<std::uint8_t>(sw),      static_cast<std::uint8_t>(sw >> 8),
+                                        static_cast<std::uint8_t>(p),       static_cast<std::uint8_t>(p >> 8),
+                                        static_cast<std::uint8_t>(p >> 16), static_cast<std::uint8_t>(p >> 24)};
+    return canopen::Frame::data(0x382, b);
+  };
+  d.enable(t);
+  for (const std::uint16_t sw :
+       {std::uint16_t{0x0250}, std::uint16_t{0x0231}, std::uint16_t{0x0233}, std::uint16_t{0x0637}}) {
+    for (int i = 0; i < 3; ++i) {
+      period(d, {tpdo3(sw, 1000)}, t += 10ms);
+      d.make_rpdo(1.0, t, out);
+    }
+  }
+  EXPECT_EQ(format_frame(out), "202#0F00");
+  period(d, {tpdo3(0x0237, 1010)}, t += 10ms);
+  period(d, {tpdo3(0x0237, 1020)}, t += 10ms);
+  d.make_rpdo(1.0, t, out);
+  EXPECT_NEAR(d.feedback().velocity_rad_s, 10.0 / 651.8986469044033 / 0.01, 1e-9);  // from the position
+  d.halt();
+  d.make_rpdo(1.0, t, out);
+  EXPECT_EQ(format_frame(out), "202#0F01");
+  period(d, {tpdo3(0x0237, 1020)}, t += 10ms);
+  d.make_rpdo(1.0, t, out);
+  EXPECT_EQ(format_frame(out), "202#0F01");
+  d.new_setpoint();
+  d.make_rpdo(1.0, t, out);
+  EXPECT_EQ(format_frame(out), "202#3F00");
+  EXPECT_FALSE(d.halted());
+}
+
 // Feedback is checked before it is used: a TPDO of the wrong length, a statusword CiA 402 does
 // not define, a position further than the axis can move, or more TPDOs than SYNCs is counted and
 // dropped; a state from one frame is not acted on; nothing received is sent back as the target.

@@ -69,6 +69,8 @@ struct PlannedAxis {
   struct DriveProfile {
     std::uint32_t velocity = 0, acceleration = 0, deceleration = 0;
     double duration_s = 0.0;
+    // 0x607A in increments, for a drive whose PDOs cannot carry it: written by SDO too.
+    std::optional<std::int32_t> target;
   };
   std::optional<DriveProfile> drive_profile;
 };

@@ -119,6 +119,7 @@ class CyclicDrive {
 
   void enable(TimePoint now) noexcept {
     want_enabled_ = true;
+    halt_ = false;
     capture_hold_ = true;
     reaction_ = Reaction::kNone;
     enable_sent_ = true;  // an enable of jouled's: the drive may be powered from now on
@@ -205,6 +206,10 @@ class CyclicDrive {
     if (mode_ == StreamMode::kPp) setpoint_.request();
   }
   const NewSetpointHandshake& setpoint_handshake() const noexcept { return setpoint_; }
+  // Profile position: Halt (bit 8): the drive brakes at its deceleration and rests; it stays set
+  // until the next new set-point (which takes it off in the same RPDO) or an enable.
+  void halt() noexcept { halt_ = mode_ == StreamMode::kPp; }
+  bool halted() const noexcept { return halt_; }
 
   const Feedback& feedback() const noexcept { return feedback_; }
   const Enabler& enabler() const noexcept { return enabler_; }
@@ -228,6 +233,7 @@ class CyclicDrive {
   FeedbackTrust trust_{};
   Feedback feedback_{};
   NewSetpointHandshake setpoint_{};
+  bool halt_ = false;
   bool want_enabled_ = false;
   Reaction reaction_ = Reaction::kNone;
   bool quick_stop_supported_ = true;

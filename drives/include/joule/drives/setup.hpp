@@ -46,6 +46,9 @@ struct PdoLayout {
   bool fixed = false;          // the drive's own mappings: setup leaves them as they are
   // fixed: what the drive's TPDO carries after the position (nothing, current or torque).
   CurrentFeedback current = CurrentFeedback::kNone;
+  // false (pp with a drive's fixed RPDO of the controlword alone): the target goes by SDO before
+  // each move, and a stop is Halt (controlword bit 8).
+  bool rpdo_target = true;
   friend bool operator==(const PdoLayout&, const PdoLayout&) = default;
 };
 
