@@ -285,7 +285,10 @@ std::vector<std::string> mode_problems(const canopen::Eds& eds, const EdsNeeds& 
                                                                                    : CurrentFeedback::kNone;
   const std::vector<EdsPdo> described = eds_pdos(eds, needs.node);
   std::vector<std::string> own;
-  const canopen::PdoConfig pdos[] = {cycle_rpdo(dc), cycle_tpdo(dc, current), cycle_velocity_tpdo(dc)};
+  // A drive without 0x606C: the velocity from the position (unless the mean current needs TPDO 2).
+  const bool velocity_tpdo = eds.find(od::kVelocityActualValue, 0) != nullptr || needs.current_mean_index != 0;
+  std::vector<canopen::PdoConfig> pdos{cycle_rpdo(dc), cycle_tpdo(dc, current)};
+  if (velocity_tpdo) pdos.push_back(cycle_velocity_tpdo(dc));
   for (const canopen::PdoConfig& pdo : pdos) {
     for (auto& p : canopen::check_mapping(eds, pdo.mapping, pdo.direction)) own.push_back(p + why);
     const auto it = std::find_if(described.begin(), described.end(), [&](const EdsPdo& d) {
@@ -300,6 +303,7 @@ std::vector<std::string> mode_problems(const canopen::Eds& eds, const EdsNeeds& 
     }
   }
   PdoLayout layout{};
+  if (!velocity_tpdo) layout.velocity_tpdo = 0;
   const bool any_fixed = std::any_of(described.begin(), described.end(), [](const EdsPdo& p) { return p.fixed; });
   const std::optional<PdoLayout> fixed = any_fixed ? fixed_layout(described, mode) : std::nullopt;
   if (!own.empty() && fixed) {
@@ -345,6 +349,8 @@ EdsFit check_eds(const canopen::Eds& eds, const EdsNeeds& needs) {
   fit.problems = mode_problems(eds, needs, needs.mode, &fit.layout);
   if (fit.layout.fixed) fit.current = fit.layout.current;  // what the drive's own TPDO carries
   fit.features = features(eds, needs, fit.current);
+  if (!fit.layout.fixed && fit.layout.velocity_tpdo == 0 && fit.problems.empty())
+    fit.features.push_back("velocity: no 0x606C: the velocity from the position");
   if (fit.layout.fixed && fit.problems.empty()) {
     fit.features.push_back("PDOs jouled uses: the drive's fixed RPDO" + std::to_string(fit.layout.rpdo) +
                            (fit.layout.rpdo_target ? "" : " (the target by SDO)") + " and TPDO" +

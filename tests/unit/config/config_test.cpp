@@ -9,6 +9,7 @@
 #include <regex>
 
 #include <fstream>
+#include <sstream>
 
 namespace joule::config {
 namespace {
@@ -292,8 +293,9 @@ TEST(Config, a_pp_only_drive_with_fixed_mappings_is_described_and_runs_in_pp_thr
     EXPECT_THAT(e, HasSubstr("mode: pp would work")) << e;
     if (std::string(mode) == "csv") {
       EXPECT_THAT(e, HasSubstr("0x60FF:00 does not exist in the EDS")) << e;
-      EXPECT_THAT(e, HasSubstr("0x606C:00 does not exist in the EDS")) << e;
       EXPECT_THAT(e, HasSubstr("RPDO1's mapping is fixed (0x6040:00)")) << e;
+      EXPECT_THAT(e, HasSubstr("TPDO1's mapping is fixed (0x6041:00)")) << e;
+      EXPECT_THAT(e, HasSubstr("none of the drive's fixed PDOs carries exactly controlword + target velocity")) << e;
     }
   }
   std::string yaml = kAxis + eds;
@@ -338,6 +340,60 @@ TEST(Config, a_pp_only_drive_with_fixed_mappings_is_described_and_runs_in_pp_thr
   const Config v = parse(kAxis + "    eds: ../drives/joule-vdrive.eds\n", "jouled.yaml", JOULE_SOURCE_DIR "/config");
   EXPECT_FALSE(v.axes[0].pdo_layout.fixed);
   EXPECT_EQ(v.axes[0].pdo_layout, drives::PdoLayout{});
+}
+
+// Every object a mode needs, taken out of joule-vdrive's EDS one at a time: --check names it, and
+// says which of the other modes still fit.
+TEST(Config, an_eds_without_any_one_needed_object_names_it_and_the_modes_that_still_fit) {
+  std::ifstream in(JOULE_SOURCE_DIR "/drives/joule-vdrive.eds");
+  std::stringstream whole;
+  whole << in.rdbuf();
+  const std::string full = whole.str();
+  auto without = [&](const std::string& index) {
+    std::istringstream lines(full);
+    std::ostringstream out;
+    bool skip = false;
+    for (std::string line; std::getline(lines, line);) {
+      if (!line.empty() && line[0] == '[') skip = line.rfind("[" + index, 0) == 0;
+      if (!skip) out << line << "\n";
+    }
+    const std::string path = ::testing::TempDir() + "without_" + index + ".eds";
+    std::ofstream(path) << out.str();
+    return path;
+  };
+  struct Case {
+    const char* index;
+    const char* mode;
+    const char* names;
+    const char* still;  // the modes that still fit
+  };
+  const Case cases[] = {
+      {"6040", "csp", "0x6040:00 does not exist", "no mode jouled runs"},
+      {"6041", "pp", "0x6041:00 does not exist", "no mode jouled runs"},
+      {"6064", "csv", "0x6064:00 does not exist", "no mode jouled runs"},
+      {"607A", "csp", "0x607A:00 does not exist", "mode: csv would work"},
+      {"607A", "pp", "0x607A:00 does not exist", "mode: csv would work"},
+      {"60FF", "csv", "0x60FF:00 does not exist", "mode: csp or pp would work"},
+      {"60C2", "csp", "0x60C2:01 does not exist in the EDS: jouled writes it", "mode: pp would work"},
+      {"6060", "pp", "0x6060:00 does not exist in the EDS: jouled writes it", "no mode jouled runs"},
+      {"6081", "pp", "0x6081:00 does not exist in the EDS: jouled writes it", "mode: csp or csv would work"},
+      {"6083", "pp", "0x6083:00 does not exist", "mode: csp or csv would work"},
+      {"6084", "pp", "0x6084:00 does not exist", "mode: csp or csv would work"},
+  };
+  for (const Case& c : cases) {
+    std::string yaml = kAxis + "    eds: " + without(c.index) + "\n";
+    yaml.replace(yaml.find("    motor:"), 0, std::string("    mode: ") + c.mode + "\n");
+    const std::string e = error_of(yaml);
+    EXPECT_THAT(e, HasSubstr(std::string("mode ") + c.mode + " does not fit")) << c.index << ": " << e;
+    EXPECT_THAT(e, HasSubstr(c.names)) << c.index << " in " << c.mode << ": " << e;
+    EXPECT_THAT(e, HasSubstr(c.still)) << c.index << " in " << c.mode << ": " << e;
+  }
+  // Without 0x606C every mode runs: the velocity is the position's change per period.
+  const Config v = parse(kAxis + "    eds: " + without("606C") + "\n", "jouled.yaml", "");
+  EXPECT_EQ(v.axes[0].pdo_layout.velocity_tpdo, 0U);
+  EXPECT_FALSE(v.axes[0].pdo_layout.fixed);
+  EXPECT_THAT(error_of(kAxis + "    eds: " + without("606C") + "\n    feedback: {current_mean: \"0x2010:00\"}\n"),
+              HasSubstr("0x606C:00 does not exist"));
 }
 
 TEST(Config, the_current_feedback_names_a_manufacturer_object_checked_against_the_eds) {
