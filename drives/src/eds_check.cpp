@@ -26,16 +26,6 @@ std::optional<std::uint32_t> supported_modes(const canopen::Eds& eds) {
   return static_cast<std::uint32_t>(bits);
 }
 
-std::string mode_names(std::uint32_t bits) {
-  std::string out;
-  for (Mode m : {Mode::kProfilePosition, Mode::kVelocity, Mode::kProfileVelocity, Mode::kProfileTorque, Mode::kHoming,
-                 Mode::kInterpolatedPosition, Mode::kCyclicSynchronousPosition, Mode::kCyclicSynchronousVelocity,
-                 Mode::kCyclicSynchronousTorque}) {
-    if ((bits & supported_mode_bit(m)) != 0) out += (out.empty() ? "" : ", ") + std::string(to_string(m));
-  }
-  return out.empty() ? "none" : out;
-}
-
 std::string names(const std::vector<canopen::MappedObject>& entries) {
   std::string out;
   for (const auto& e : entries) out += (out.empty() ? "" : ", ") + canopen::object_address(e.index, e.sub);
@@ -61,7 +51,7 @@ std::vector<std::string> features(const canopen::Eds& eds, const EdsNeeds& a, Cu
              (bits ? "" : ", checked on the drive at start-up"));
   }
   if (bits) {
-    f.push_back("modes offered: " + mode_names(*bits) + " (0x6502)");
+    f.push_back("modes offered: " + mode_list(*bits) + " (0x6502)");
   } else {
     // Without a default in 0x6502, the objects each mode needs say what it can be.
     std::string from_objects;
@@ -254,7 +244,7 @@ std::vector<std::string> mode_problems(const canopen::Eds& eds, const EdsNeeds& 
   const std::string why = " (mode " + std::string(to_string(mode)) + ")";
   if (const std::optional<std::uint32_t> bits = supported_modes(eds);
       bits && (*bits & supported_mode_bit(to_mode(mode))) == 0) {
-    problems.push_back("0x6502 = " + canopen::hex32(*bits) + " (" + mode_names(*bits) + ") does not offer " +
+    problems.push_back("0x6502 = " + canopen::hex32(*bits) + " (" + mode_list(*bits) + ") does not offer " +
                        std::string(to_string(to_mode(mode))));
   }
   // The objects setup and the moves write by SDO.

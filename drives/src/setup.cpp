@@ -12,16 +12,6 @@ using namespace joule::canopen;
 
 namespace {
 
-std::string modes_list(std::uint32_t bits) {
-  std::string out;
-  for (Mode m : {Mode::kProfilePosition, Mode::kVelocity, Mode::kProfileVelocity, Mode::kProfileTorque, Mode::kHoming,
-                 Mode::kInterpolatedPosition, Mode::kCyclicSynchronousPosition, Mode::kCyclicSynchronousVelocity,
-                 Mode::kCyclicSynchronousTorque}) {
-    if ((bits & supported_mode_bit(m)) != 0) out += (out.empty() ? "" : ", ") + std::string(to_string(m));
-  }
-  return out.empty() ? "none" : out;
-}
-
 std::uint32_t read_u32(Bus& bus, NodeId node, std::uint16_t index, std::uint8_t sub, const SdoConfig& sdo,
                        const char* what, std::error_code* soft = nullptr) {
   std::vector<std::uint8_t> v;
@@ -39,6 +29,16 @@ std::uint32_t read_u32(Bus& bus, NodeId node, std::uint16_t index, std::uint8_t 
 }
 
 }  // namespace
+
+std::string mode_list(std::uint32_t bits) {
+  std::string out;
+  for (Mode m : {Mode::kProfilePosition, Mode::kVelocity, Mode::kProfileVelocity, Mode::kProfileTorque, Mode::kHoming,
+                 Mode::kInterpolatedPosition, Mode::kCyclicSynchronousPosition, Mode::kCyclicSynchronousVelocity,
+                 Mode::kCyclicSynchronousTorque}) {
+    if ((bits & supported_mode_bit(m)) != 0) out += (out.empty() ? "" : ", ") + std::string(to_string(m));
+  }
+  return out.empty() ? "none" : out;
+}
 
 Mode to_mode(StreamMode mode) noexcept {
   switch (mode) {
@@ -201,11 +201,11 @@ void check_modes(Bus& bus, const DriveSetupConfig& c, const SdoConfig& sdo, Driv
   const Mode mode = to_mode(c.mode);
   if ((info.supported_modes & supported_mode_bit(mode)) == 0) {
     throw DriveSetupError(who + " does not support " + std::string(to_string(mode)) +
-                          "; 0x6502 = " + hex32(info.supported_modes) + " (" + modes_list(info.supported_modes) + ")");
+                          "; 0x6502 = " + hex32(info.supported_modes) + " (" + mode_list(info.supported_modes) + ")");
   }
   if (c.homing && (info.supported_modes & supported_mode_bit(Mode::kHoming)) == 0) {
     throw DriveSetupError(who + " does not support homing mode (0x6502 bit 5); 0x6502 = " +
-                          hex32(info.supported_modes) + " (" + modes_list(info.supported_modes) +
+                          hex32(info.supported_modes) + " (" + mode_list(info.supported_modes) +
                           "): remove homing from this axis, or home it another way and set encoder_type: absolute");
   }
 }

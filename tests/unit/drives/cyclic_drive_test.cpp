@@ -146,8 +146,8 @@ TEST(NewSetpointHandshake, raises_until_acknowledged_then_lowers_until_cleared) 
 }
 
 // An enabled drive at 1000 increments, streaming; 100 increments a period is the most it can move.
-CyclicDrive enabled_drive(CyclicDrive::TimePoint& t) {
-  CyclicDrive d(2, StreamMode::kCsp, units(), CurrentFeedback::kCurrent);
+CyclicDrive enabled_drive(CyclicDrive::TimePoint& t, StreamMode mode = StreamMode::kCsp) {
+  CyclicDrive d(2, mode, units(), CurrentFeedback::kCurrent);
   d.set_max_step(100.0);
   d.set_feedback_timeout(10);
   canopen::Frame out;
@@ -167,19 +167,9 @@ CyclicDrive enabled_drive(CyclicDrive::TimePoint& t) {
 // then low until the acknowledgement clears; a second request meanwhile waits for it to clear (the
 // drive takes a set-point on the edge). A quick stop drops it; the hold stays the drive's sample.
 TEST(CyclicDrive, profile_position_hands_the_target_over_with_the_new_set_point_handshake) {
-  CyclicDrive d(2, StreamMode::kPp, units(), CurrentFeedback::kCurrent);
-  d.set_max_step(100.0);
-  d.set_feedback_timeout(10);
   CyclicDrive::TimePoint t{};
+  CyclicDrive d = enabled_drive(t, StreamMode::kPp);
   canopen::Frame out;
-  d.enable(t);
-  for (const std::uint16_t sw :
-       {std::uint16_t{0x0250}, std::uint16_t{0x0231}, std::uint16_t{0x0233}, std::uint16_t{0x0637}}) {
-    for (int i = 0; i < 3; ++i) {
-      period(d, {tpdo1(sw, 1000, 0)}, t += 10ms);
-      d.make_rpdo(1000.0 / 651.8986469044033, t, out);
-    }
-  }
   const double target = 5000.0 / 651.8986469044033;  // 5000 increments (0x1388)
   ASSERT_EQ(d.make_rpdo(target, t, out), CycleResult::kOk);
   EXPECT_EQ(format_frame(out), "202#0F0088130000");  // no edge: the drive keeps its target

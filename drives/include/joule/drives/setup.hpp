@@ -116,6 +116,9 @@ class DriveSetupError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// The modes a 0x6502 value offers, by name ("profile position (pp), homing (hm)"; "none").
+std::string mode_list(std::uint32_t supported_modes);
+
 // 0x60C2: the period as value × 10^index s, value 1..255, index -6..0, in milliseconds where it
 // can be. Throws for a period that has no such form (e.g. 0 or 300.5 ms).
 std::pair<std::uint8_t, std::int8_t> interpolation_period(std::chrono::microseconds period);
