@@ -331,11 +331,13 @@ CycleResult CyclicDrive::make_rpdo(double setpoint, bool follow, TimePoint now, 
 }
 
 void NewSetpointHandshake::request() noexcept {
-  if (phase_ == Phase::kLowered) {
-    again_ = true;  // the last acknowledgement must clear first, or the drive's edge is lost
-  } else {
+  if (phase_ == Phase::kIdle) {
     phase_ = Phase::kRaised;
     raised_cycles_ = 0;
+  } else {
+    // Bit 4 is still high for the last set-point (the drive took that one on its edge), or its
+    // acknowledgement has not cleared: this one gets an edge of its own once it has.
+    again_ = true;
   }
 }
 

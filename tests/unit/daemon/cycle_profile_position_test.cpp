@@ -121,6 +121,25 @@ TEST_F(ProfilePositionCycle, a_stop_hands_the_drive_the_rest_point_of_its_decele
   EXPECT_EQ(edges(0).size(), 2U);
 }
 
+// A stop in the cycle right after the start, while bit 4 is still high for the move's set-point:
+// the stop's set-point gets an edge of its own, and the drive rests near where it started instead
+// of running the whole move.
+TEST_F(ProfilePositionCycle, a_stop_right_after_the_start_gets_its_own_edge) {
+  start({drives::StreamMode::kPp});
+  const profiles::Profile a = profiles::plan_move(profiles::Kind::kTrapezoid, 20.0, 1.0).profile;
+  load(0, a);
+  const double start0 = cycle->status().axes[0].reference_rad;
+  const std::uint32_t id = move(1, {a});
+  tick();
+  command(Command::Type::kStop, 1);
+  ASSERT_TRUE(run_until([&] { return finished(id, 0) != nullptr; }, 2s));
+  EXPECT_EQ(finished(id, 0)->result, MoveResult::kStopped);
+  for (int k = 0; k < 300; ++k) tick();
+  ASSERT_EQ(edges(0).size(), 2U);
+  EXPECT_GT(edges(0)[1].tick, edges(0)[0].tick + 1);  // after the first's acknowledgement cleared
+  EXPECT_NEAR(position(0), start0, 0.05);
+}
+
 // A drive that does not run profile position (its mode was changed behind jouled's back) never
 // acknowledges: the axis faults with why and the drive is quick-stopped, no further edge sent.
 TEST_F(ProfilePositionCycle, a_set_point_the_drive_never_acknowledges_faults_the_axis_with_a_quick_stop) {

@@ -143,6 +143,20 @@ TEST(NewSetpointHandshake, raises_until_acknowledged_then_lowers_until_cleared) 
   EXPECT_EQ(h.step(0x1637), 0);
   EXPECT_EQ(h.step(0x0637), 0);
   EXPECT_FALSE(h.busy());
+  // A second request while bit 4 is still high for the first (a stop right after a move's start):
+  // its own edge after the first's acknowledgement has come and gone.
+  h.request();
+  EXPECT_EQ(h.step(0x0637), controlword::kNewSetpoint);
+  h.request();
+  EXPECT_EQ(h.step(0x0637), controlword::kNewSetpoint);
+  EXPECT_EQ(h.step(0x1637), 0);  // the first acknowledged
+  EXPECT_TRUE(h.waiting());
+  EXPECT_EQ(h.step(0x1637), 0);
+  EXPECT_EQ(h.step(0x0637), controlword::kNewSetpoint);  // the second's edge
+  EXPECT_EQ(h.step(0x1637), 0);
+  EXPECT_EQ(h.step(0x0637), 0);
+  EXPECT_FALSE(h.busy());
+  EXPECT_EQ(h.acknowledged(), 3U);
 }
 
 // An enabled drive at 1000 increments, streaming; 100 increments a period is the most it can move.

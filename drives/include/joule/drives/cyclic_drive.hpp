@@ -73,9 +73,9 @@ enum class Reaction : std::uint8_t { kNone, kQuickStop, kRested };
 
 // Profile position (pp) new-setpoint handshake (CiA 402, 12.2): raise bit 4 with the target in
 // 0x607A, hold it until the drive acknowledges (statusword bit 12), then lower it and wait for the
-// acknowledgement to clear. A request while the last acknowledgement is still high waits for it
-// to clear (the drive takes a set-point on the edge). Profile velocity (pv) takes 0x60FF without
-// a handshake.
+// acknowledgement to clear. A request while bit 4 is high, or the last acknowledgement still is,
+// gets its own edge once that has cleared (the drive takes a set-point on the edge only). Profile velocity (pv) takes
+// 0x60FF without a handshake.
 class NewSetpointHandshake {
  public:
   void request() noexcept;
