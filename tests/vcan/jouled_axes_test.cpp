@@ -215,21 +215,13 @@ TEST_F(Jouled, every_homing_method_homes_on_vcan_and_moves_wait_for_it) {
 // own count, 0x2004), each ends in its planned duration, and jouled remapped nothing.
 TEST_F(Jouled, pp_only_drives_with_fixed_pdos_start_together_in_one_sync) {
   const std::string eds = JOULE_SOURCE_DIR "/tests/data/pp_actuator.eds";
-  std::vector<std::string> v;
-  if (::geteuid() == 0) v = {"chrt", "-f", "70"};
-  for (const std::string& a :
-       {std::string(JOULE_VDRIVE_EXE), std::string("--iface"), std::string("vcan0"), std::string("--encoder"),
-        std::string("1048576"), std::string("--sync-stepped"), std::string("--eds"), eds, std::string("--node"),
-        std::string("2"), std::string("--node"), std::string("3")})
-    v.push_back(a);
-  vdrive = std::make_unique<Subprocess>(v);
-  std::this_thread::sleep_for(300ms);
-  std::string yaml =
-      config_text(dir, {{"lift", 2, "pp", "    eds: " + eds + "\n"}, {"turn", 3, "pp", "    eds: " + eds + "\n"}},
-                  "{velocity: 200, acceleration: 4000, current: 9}");
-  for (std::size_t at; (at = yaml.find("    feedback: {current_mean")) != std::string::npos;)
-    yaml.erase(at, yaml.find('\n', at) - at + 1);
-  ASSERT_NO_FATAL_FAILURE(start_jouled(yaml));
+  vdrive_extra = {"--sync-stepped", "--eds", eds};
+  edit_config = [](std::string& yaml) {  // the drive's fixed TPDOs carry no mean current
+    for (std::size_t at; (at = yaml.find("    feedback: {current_mean")) != std::string::npos;)
+      yaml.erase(at, yaml.find('\n', at) - at + 1);
+  };
+  ASSERT_NO_FATAL_FAILURE(
+      start({{"lift", 2, "pp", "    eds: " + eds + "\n"}, {"turn", 3, "pp", "    eds: " + eds + "\n"}}));
   const std::string before2 = direct_sdo("vcan0", 2, "0x2004", "u32");
   const Json m = control->call(
       {{"cmd", "move"}, {"targets", {{"lift", 3.0}, {"turn", -2.0}}}, {"duration", 0.5}, {"wait", true}}, 60s);

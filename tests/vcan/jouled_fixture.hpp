@@ -16,6 +16,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <random>
 #include <sstream>
@@ -186,8 +187,9 @@ class Jouled : public ::testing::Test {
   // user-mode-linux jouled's SYNC comes as late as its cycle, and a drive on its own clock would
   // see that as ragged setpoints. --real-time is what a real drive does.
   std::vector<std::string> vdrive_extra{"--sync-stepped"};
-  bool drives_from_config = false;  // joule-vdrive's drives come from a --config file in vdrive_extra
-  std::string sync = "user";        // bus.sync
+  bool drives_from_config = false;                // joule-vdrive's drives come from a --config file in vdrive_extra
+  std::function<void(std::string&)> edit_config;  // changes to jouled's YAML before it starts
+  std::string sync = "user";                      // bus.sync
   std::string sync_period_ms = "2";
   // Waits until jouled's status shows `axis` moving, on a connection of its own (the test's
   // client may be waiting for the move's answer), then `into` more: what the test does next lands
@@ -240,7 +242,9 @@ class Jouled : public ::testing::Test {
     }
     vdrive = std::make_unique<Subprocess>(v);
     std::this_thread::sleep_for(300ms);
-    start_jouled(config_text(dir, axes, limits, sync, sync_period_ms));
+    std::string yaml = config_text(dir, axes, limits, sync, sync_period_ms);
+    if (edit_config) edit_config(yaml);
+    start_jouled(yaml);
   }
   // jouled with this configuration, its drives already there: READY, and a control client.
   void start_jouled(const std::string& yaml) {
