@@ -119,6 +119,7 @@ set_tests_properties(vcan.vdrive_python_can_client PROPERTIES LABELS vcan SKIP_R
 joule_unit_test(config_unit_tests
   SOURCES unit/config/config_test.cpp unit/config/bus_timing_test.cpp
   LIBS joule::config)
+target_include_directories(config_unit_tests PRIVATE support)
 target_compile_definitions(config_unit_tests PRIVATE JOULE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 joule_unit_test(daemon_unit_tests

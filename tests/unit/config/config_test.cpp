@@ -3,13 +3,14 @@
 // the EDS check, and the bus load.
 #include "joule/config/config.hpp"
 
+#include "eds_without.hpp"
+
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include <regex>
 
 #include <fstream>
-#include <sstream>
 
 namespace joule::config {
 namespace {
@@ -315,16 +316,8 @@ TEST(Config, a_pp_only_drive_with_fixed_mappings_is_described_and_runs_in_pp_thr
   EXPECT_EQ(c.axes[0].identity.vendor_id, 0x4D2U);
   // Without its RPDO3 the one fixed RPDO carries the controlword alone: pp takes the target by SDO;
   // csp cannot stream a target at all.
-  const std::string cw_only = ::testing::TempDir() + "cw_only.eds";
-  {
-    std::ifstream in(JOULE_SOURCE_DIR "/tests/data/pp_actuator.eds");
-    std::ofstream out(cw_only);
-    bool skip = false;
-    for (std::string line; std::getline(in, line);) {
-      if (!line.empty() && line[0] == '[') skip = line.rfind("[1402", 0) == 0 || line.rfind("[1602", 0) == 0;
-      if (!skip) out << line << "\n";
-    }
-  }
+  const std::string cw_only = joule::testing::eds_without(JOULE_SOURCE_DIR "/tests/data/pp_actuator.eds",
+                                                          ::testing::TempDir() + "cw_only.eds", {"1402", "1602"});
   std::string cw_yaml = kAxis + "    eds: " + cw_only + "\n";
   cw_yaml.replace(cw_yaml.find("    motor:"), 0, "    mode: pp\n");
   const Config cw = parse(cw_yaml, "jouled.yaml", "");
@@ -345,21 +338,9 @@ TEST(Config, a_pp_only_drive_with_fixed_mappings_is_described_and_runs_in_pp_thr
 // Every object a mode needs, taken out of joule-vdrive's EDS one at a time: --check names it, and
 // says which of the other modes still fit.
 TEST(Config, an_eds_without_any_one_needed_object_names_it_and_the_modes_that_still_fit) {
-  std::ifstream in(JOULE_SOURCE_DIR "/drives/joule-vdrive.eds");
-  std::stringstream whole;
-  whole << in.rdbuf();
-  const std::string full = whole.str();
-  auto without = [&](const std::string& index) {
-    std::istringstream lines(full);
-    std::ostringstream out;
-    bool skip = false;
-    for (std::string line; std::getline(lines, line);) {
-      if (!line.empty() && line[0] == '[') skip = line.rfind("[" + index, 0) == 0;
-      if (!skip) out << line << "\n";
-    }
-    const std::string path = ::testing::TempDir() + "without_" + index + ".eds";
-    std::ofstream(path) << out.str();
-    return path;
+  auto without = [](const std::string& index) {
+    return joule::testing::eds_without(JOULE_SOURCE_DIR "/drives/joule-vdrive.eds",
+                                       ::testing::TempDir() + "without_" + index + ".eds", {index});
   };
   struct Case {
     const char* index;

@@ -23,6 +23,7 @@
 #include <string>
 
 #include "control_client.hpp"
+#include "eds_without.hpp"
 #include "read_file.hpp"
 #include "seed.hpp"
 #include "subprocess.hpp"
@@ -233,16 +234,7 @@ TEST_F(JouledSim, a_pp_only_drive_with_fixed_pdos_from_its_eds_moves_through_its
 TEST_F(JouledSim, a_pp_drive_whose_pdos_cannot_carry_the_target_gets_it_by_sdo_and_halts_on_a_stop) {
   lift_mode = turn_mode = "pp";
   feedback = "";
-  eds = dir + "/cw_only.eds";
-  {
-    std::ifstream in(JOULE_SOURCE_DIR "/tests/data/pp_actuator.eds");
-    std::ofstream out(eds);
-    bool skip = false;
-    for (std::string line; std::getline(in, line);) {
-      if (!line.empty() && line[0] == '[') skip = line.rfind("[1402", 0) == 0 || line.rfind("[1602", 0) == 0;
-      if (!skip) out << line << "\n";
-    }
-  }
+  eds = testing::eds_without(JOULE_SOURCE_DIR "/tests/data/pp_actuator.eds", dir + "/cw_only.eds", {"1402", "1602"});
   ASSERT_NO_FATAL_FAILURE(start());
   const Json m = control->call(
       {{"cmd", "move"}, {"targets", {{"lift", 3.0}, {"turn", -1.5}}}, {"duration", 0.4}, {"wait", true}}, 20s);
