@@ -304,21 +304,28 @@ void read_timing(const Reader& r, const YAML::Node& n, AxisConfig& a) {
   }
 }
 
-// mode: pp: the drive's own generator runs each move as a trapezoid (0x6081, 0x6083, 0x6084): the
-// profile is a trapezoid (the default there), and its acceleration steps, so no jerk limit holds.
+// mode: pp: the drive's own generator runs each move: a trapezoid (0x6081, 0x6083, 0x6084; the
+// default there), or an S-curve on its jerk-limited ramp (0x6086 = 3, profile jerk 0x60A4): the
+// s-curve and the quadratic spline, its S-curve without a constant acceleration.
+bool runs_on_profile_jerk(profiles::Kind k) noexcept {
+  return k == profiles::Kind::kSCurve || k == profiles::Kind::kQuadraticSpline;
+}
+
 void check_profile_position(const Reader& r, const YAML::Node& n, AxisConfig& a) {
   if (!n["profile"]) {
     a.profile = profiles::Kind::kTrapezoid;
-  } else if (a.profile != profiles::Kind::kTrapezoid) {
+  } else if (a.profile != profiles::Kind::kTrapezoid && !runs_on_profile_jerk(a.profile)) {
     r.fail(n["profile"], "axis '" + a.name + "': profile " + std::string(profiles::to_string(a.profile)) +
                              " cannot run in mode pp: the drive's own generator runs a trapezoid (0x6081 profile "
-                             "velocity, 0x6083/0x6084 acceleration and deceleration); use profile: trapezoid, or "
+                             "velocity, 0x6083/0x6084 acceleration and deceleration) or, on its jerk-limited ramp "
+                             "(0x6086, 0x60A4 profile jerk), an s-curve or a quadratic-spline; use one of those, or "
                              "mode csp or csv for the other kinds");
   }
-  if (a.limits.motion.has_jerk()) {
+  if (a.limits.motion.has_jerk() && a.profile == profiles::Kind::kTrapezoid) {
     r.fail(n["limits"]["jerk"], "axis '" + a.name +
-                                    "': limits.jerk cannot be held in mode pp: the drive's own trapezoid steps its "
-                                    "acceleration; remove limits.jerk, or use mode csp or csv");
+                                    "': limits.jerk cannot be held by a trapezoid in mode pp: its acceleration "
+                                    "steps; use profile: s-curve (the drive's jerk-limited ramp, 0x60A4), or remove "
+                                    "limits.jerk");
   }
 }
 
@@ -440,6 +447,8 @@ void read_eds(const Reader& r, const YAML::Node& n, AxisConfig& a, const std::st
   needs.rated_current_configured = a.motor.rated_current_a > 0;
   needs.brake_output = a.brake.control == BrakeConfig::Control::kJouled;
   needs.homing = a.homing.has_value();
+  needs.profile_jerk =
+      a.mode == drives::StreamMode::kPp && (runs_on_profile_jerk(a.profile) || a.limits.motion.has_jerk());
   drives::EdsFit fit = drives::check_eds(eds, needs);
   if (!fit.problems.empty()) {
     // Everything that does not fit, what the drive offers, and the mode that would work.
@@ -457,6 +466,7 @@ void read_eds(const Reader& r, const YAML::Node& n, AxisConfig& a, const std::st
   }
   a.eds_features = std::move(fit.features);
   a.pdo_layout = fit.layout;
+  a.profile_jerk_subs = fit.profile_jerk_subs;
 }
 
 // axes: each read, placed on its bus (nodes and names unique, not jouled's own), its EDS checked.

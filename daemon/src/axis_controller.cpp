@@ -370,22 +370,31 @@ void AxisController::stop(MoveResult result, Reason reason) noexcept {
                              ? s_.setup.motion.acceleration
                              : std::max(s_.profile.peak_acceleration(), std::abs(s_.ref_acceleration));
   if (!(s_.stop_acceleration > 0.0)) s_.stop_acceleration = 1.0;
+  s_.stop_jerk = s_.setup.motion.jerk;
   if (profile_position()) {
-    // The drive's generator brakes at its deceleration (0x6084, the move's own) to where that
-    // ramp rests, given as a new set-point taken at once (bit 5); the reference runs the same ramp.
-    s_.stop_acceleration = s_.phase == Phase::kMoving && s_.profile.peak_acceleration() > 0.0
-                               ? s_.profile.peak_acceleration()
-                               : s_.stop_acceleration;
+    // The drive's generator brakes at its deceleration (0x6084, the move's own) and, on its
+    // jerk-limited ramp, its profile jerk (0x60A4, the move's own) to where that ramp rests, given
+    // as a new set-point taken at once (bit 5); the reference runs the same ramp.
+    const bool moving = s_.phase == Phase::kMoving;
+    if (moving && s_.profile.peak_acceleration() > 0.0) s_.stop_acceleration = s_.profile.peak_acceleration();
+    s_.stop_jerk = moving ? s_.profile.peak_jerk() : std::numeric_limits<double>::infinity();
+    // The drive takes this cycle's set-point in the state its generator has reached by now: the
+    // plan at this cycle (the reference still holds the last cycle's, advanced after commands).
+    const double t = std::min(static_cast<double>(s_.move_cycle - s_.profile_cycle) * dt(), s_.profile.duration());
+    const profiles::State now = moving ? s_.profile.at(t) : profiles::State{};
+    // A trapezoid's acceleration steps: its brake starts from none.
+    if (!std::isfinite(s_.stop_jerk)) s_.ref_acceleration = 0.0;
     // Settling, the drive is at its target already (its generator has ended). A drive whose
     // target goes by SDO is halted instead: it brakes at the same deceleration.
-    const double v = s_.ref_velocity;
-    const double rest = s_.ref_position + v * std::abs(v) / (2.0 * s_.stop_acceleration);
-    if (s_.phase == Phase::kMoving && s_.setup.layout.rpdo_target) hand_to_drive(rest);
-    if (s_.phase == Phase::kMoving && !s_.setup.layout.rpdo_target) {
+    const double rest =
+        s_.start_rad + now.position +
+        profiles::stop_ramp_distance({0.0, now.velocity, std::isfinite(s_.stop_jerk) ? now.acceleration : 0.0},
+                                     s_.stop_acceleration, s_.stop_jerk);
+    if (moving && s_.setup.layout.rpdo_target) hand_to_drive(rest);
+    if (moving && !s_.setup.layout.rpdo_target) {
       s_.pp_target_rad = rest;
       drive_.halt();
     }
-    s_.ref_acceleration = 0.0;
   }
   s_.phase = Phase::kStopping;
 }
@@ -405,6 +414,7 @@ void AxisController::catch_motion() noexcept {
   s_.stop_acceleration = s_.setup.motion.has_acceleration()            ? s_.setup.motion.acceleration
                          : s_.setup.quick_stop_deceleration_rad_s2 > 0 ? s_.setup.quick_stop_deceleration_rad_s2
                                                                        : 10.0 * std::abs(s_.ref_velocity) + 1.0;
+  s_.stop_jerk = s_.setup.motion.jerk;
 }
 
 void AxisController::finish_move(MoveResult result, Reason reason) noexcept {
@@ -626,7 +636,7 @@ void AxisController::advance_reference() noexcept {
     case Phase::kStopping: {
       // Brake to rest (profiles/stop_ramp.hpp), jerk-limited, from the reference state.
       const profiles::RampState next = profiles::stop_ramp_step({s_.ref_position, s_.ref_velocity, s_.ref_acceleration},
-                                                                s_.stop_acceleration, s_.setup.motion.jerk, h);
+                                                                s_.stop_acceleration, s_.stop_jerk, h);
       s_.ref_position = next.position;
       s_.ref_velocity = next.velocity;
       s_.ref_acceleration = next.acceleration;

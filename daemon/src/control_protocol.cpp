@@ -401,6 +401,7 @@ Json planned_axis(const PlannedAxis& p) {
                           {"profile_acceleration", p.drive_profile->acceleration},
                           {"profile_deceleration", p.drive_profile->deceleration},
                           {"duration_s", p.drive_profile->duration_s}};
+    if (p.drive_profile->jerk > 0) a["drive_profile"]["profile_jerk"] = p.drive_profile->jerk;
     if (p.drive_profile->target) a["drive_profile"]["target_position"] = *p.drive_profile->target;
   }
   return a;

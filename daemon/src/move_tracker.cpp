@@ -6,6 +6,10 @@
 #include <cstdio>
 #include <limits>
 
+#include "joule/canopen/hex.hpp"
+#include "joule/canopen/sdo_abort.hpp"
+#include "joule/drives/cia402.hpp"
+
 namespace joule::daemon {
 
 namespace {
@@ -55,6 +59,21 @@ bool MoveTracker::submit(const PlannedMove& plan, std::uint32_t move, std::chron
       if (!ports_.sdo.write({p.index, index, 0, canopen::DataType::kUnsigned32, value, move})) return false;
       ++load.pending;
     }
+    // The ramp: jerk-limited at the profile jerk (one jerk to every 0x60A4 sub-index the drive
+    // has), or linear again after one (a drive without 0x6086 only has that one: see written).
+    const std::uint8_t subs = config_.axes[p.index].profile_jerk_subs;
+    if (subs > 0) {
+      const std::int16_t type =
+          d.jerk > 0 ? drives::motion_profile_type::kJerkLimitedRamp : drives::motion_profile_type::kLinearRamp;
+      if (!ports_.sdo.write({p.index, drives::od::kMotionProfileType, 0, canopen::DataType::kInteger16, type, move}))
+        return false;
+      ++load.pending;
+    }
+    for (std::uint8_t sub = 1; d.jerk > 0 && sub <= subs; ++sub) {
+      if (!ports_.sdo.write({p.index, drives::od::kProfileJerk, sub, canopen::DataType::kUnsigned32, d.jerk, move}))
+        return false;
+      ++load.pending;
+    }
     load.axes |= AxisMask{1} << p.index;
   }
   if (load.pending == 0) return send(c, plan, now);
@@ -81,11 +100,14 @@ void MoveTracker::written(const SdoCompletion& done, std::chrono::steady_clock::
   const auto it = loading_.find(done.write.tag);
   if (it == loading_.end()) return;
   Loading& load = it->second;
-  if (!done.ok && load.error.empty()) {
-    char b[40];
-    std::snprintf(b, sizeof b, "0x%04X", done.write.index);
-    load.error = "axis '" + config_.axes[done.write.axis].name + "': writing its trapezoid to the drive (" + b +
-                 ") failed: " + done.error;
+  // A trapezoid's 0x6086 = 0 to a drive without 0x6086: its generator has the linear ramp only.
+  const bool linear_without_type =
+      done.write.index == drives::od::kMotionProfileType &&
+      done.write.value == drives::motion_profile_type::kLinearRamp &&
+      done.abort_code == static_cast<std::uint32_t>(canopen::SdoAbort::kObjectDoesNotExist);
+  if (!done.ok && !linear_without_type && load.error.empty()) {
+    load.error = "axis '" + config_.axes[done.write.axis].name + "': writing its profile to the drive (" +
+                 canopen::object_address(done.write.index, done.write.sub) + ") failed: " + done.error;
   }
   if (--load.pending > 0) return;
   const std::uint32_t move = it->first;
@@ -101,7 +123,7 @@ std::string MoveTracker::loading(std::size_t axis) const {
   for (const auto& [move, load] : loading_) {
     if ((load.axes & (AxisMask{1} << axis)) != 0)
       return "axis '" + config_.axes[axis].name + "' is busy: move " + std::to_string(move) +
-             "'s trapezoid is being written to its drive";
+             "'s profile is being written to its drive";
   }
   return {};
 }

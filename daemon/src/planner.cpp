@@ -609,21 +609,60 @@ void check_velocity(const config::Config& c, const Status& status, std::size_t i
   }
 }
 
+namespace {
+
+// The drive's ramp from rest to velocity v at acceleration a and jerk j (or back): how long it
+// takes, as its jerk-limited generator runs it (without a constant acceleration where v < a²/j).
+double ramp_s(double v, double a, double j) {
+  if (!std::isfinite(j)) return v / a;
+  return v >= a * a / j ? v / a + a / j : 2.0 * std::sqrt(v / j);
+}
+
+bool runs_on_profile_jerk(profiles::Kind k) noexcept {
+  return k == profiles::Kind::kSCurve || k == profiles::Kind::kQuadraticSpline;
+}
+
+}  // namespace
+
 PlannedAxis::DriveProfile drive_profile(const config::AxisConfig& a, const profiles::Profile& plan) {
   const double inc_per_rad = a.encoder_increments * a.gear_ratio / (2.0 * std::numbers::pi);
   const double theta = std::abs(plan.theta()) * inc_per_rad, T = plan.duration();
+  constexpr double kMax = 4294967295.0;
   PlannedAxis::DriveProfile d;
-  const double v = std::round(plan.peak_velocity() * inc_per_rad);
-  // The trapezoid at velocity v that covers θ in T accelerates for T − θ/v: a = v²/(vT − θ).
-  const double a_exact = v * v / (v * T - theta);
-  if (!(v >= 1.0) || !(v * T > theta) || !(a_exact <= 4294967295.0) || !(v <= 4294967295.0)) {
-    throw MoveRefused("axis '" + a.name + "': its drive's trapezoid (0x6081 " + fmt(v) +
-                      " increments/s) does not fit the drive's integers for this move; move further or faster");
+  const bool s_curve = runs_on_profile_jerk(plan.kind());
+  const std::string what = s_curve ? "S-curve" : "trapezoid";
+  // The velocity in the drive's integer; no faster than a ramp straight up and down allows.
+  double v = std::round(plan.peak_velocity() * inc_per_rad);
+  if (v * T > 2.0 * theta) v = std::floor(2.0 * theta / T);
+  auto refuse = [&](const std::string& why) {
+    throw MoveRefused("axis '" + a.name + "': its drive's " + what + " (0x6081 " + fmt(v) + " increments/s" + why +
+                      ") does not fit the drive's integers for this move; move further or faster");
+  };
+  if (!(v >= 1.0) || !(v <= kMax) || !(v * T > theta)) refuse("");
+  const double ramp = T - theta / v;  // each ramp's duration, at v, for the move to end at T
+  double acc = 0.0, jerk = std::numeric_limits<double>::infinity();
+  if (!s_curve) {
+    // The trapezoid at velocity v that covers θ in T accelerates for T − θ/v: a = v²/(vT − θ).
+    acc = std::round(v / ramp);
+  } else {
+    // The S-curve's ramp lasts v/a + a/j: the plan's jerk (at least what a ramp without a
+    // constant acceleration needs, 4v/ramp²), then the acceleration that makes it `ramp` long.
+    jerk = std::ceil(std::max(plan.peak_jerk() * inc_per_rad, 4.0 * v / (ramp * ramp)));
+    if (!(jerk <= kMax)) refuse(", 0x60A4 " + fmt(jerk) + " increments/s³");
+    const double c = ramp * jerk;
+    acc = std::max(1.0, std::round((c - std::sqrt(std::max(0.0, c * c - 4.0 * v * jerk))) / 2.0));
+    // The jerk again for that integer acceleration (the ramp's v/a part is fixed now), no lower
+    // than what reaches it (a² ≤ v·j).
+    if (ramp > v / acc) jerk = std::round(acc / (ramp - v / acc));
+    jerk = std::max(jerk, std::ceil(acc * acc / v));
+    if (!(jerk <= kMax)) refuse(", 0x60A4 " + fmt(jerk) + " increments/s³");
+    d.jerk = static_cast<std::uint32_t>(jerk);
   }
-  const double acc = std::max(1.0, std::round(a_exact));
+  acc = std::max(1.0, acc);
+  if (!(acc <= kMax)) refuse(", 0x6083 " + fmt(acc) + " increments/s²");
   d.velocity = static_cast<std::uint32_t>(v);
   d.acceleration = d.deceleration = static_cast<std::uint32_t>(acc);
-  d.duration_s = theta == 0.0 ? 0.0 : theta / v + v / acc;
+  d.duration_s = theta == 0.0 ? 0.0 : theta / v + ramp_s(v, acc, jerk);
   return d;
 }
 
@@ -641,9 +680,18 @@ void check_profile_position(const config::Config& c, const Status& status, const
     if (r.replace)
       throw MoveRefused(who +
                         "its drive's generator takes a move from rest only; a retarget (replace) needs csp or csv");
-    if (r.kind && *r.kind != profiles::Kind::kTrapezoid) {
-      throw MoveRefused(who + "its drive's own generator runs a trapezoid (0x6081, 0x6083, 0x6084), not " +
-                        std::string(profiles::to_string(*r.kind)));
+    const profiles::Kind kind = r.kind.value_or(a.profile);
+    if (kind != profiles::Kind::kTrapezoid && !runs_on_profile_jerk(kind)) {
+      throw MoveRefused(who +
+                        "its drive's own generator runs a trapezoid (0x6081, 0x6083, 0x6084) or, on its "
+                        "jerk-limited ramp (0x6086, 0x60A4), an s-curve or a quadratic-spline; not " +
+                        std::string(profiles::to_string(kind)));
+    }
+    if (runs_on_profile_jerk(kind) && a.profile_jerk_subs == 0) {
+      throw MoveRefused(who +
+                        "its drive has no profile jerk (a writable 0x6086 and 0x60A4 in its EDS), so its "
+                        "generator runs trapezoids only; not " +
+                        std::string(profiles::to_string(kind)));
     }
     if (status.axes[i].phase == Phase::kMoving || status.axes[i].phase == Phase::kSettling)
       throw MoveRefused(who + "its drive's generator takes a move from rest only; it is " +

@@ -1,6 +1,7 @@
 // SPDX-License-Identifier: Apache-2.0
 #include "joule/daemon/sdo_port.hpp"
 
+#include <cstdlib>
 #include <string>
 
 namespace joule::daemon {
@@ -32,6 +33,10 @@ void SdoPort::completed(const nlohmann::json& id, const nlohmann::json& body) {
   pending_.erase(it);
   done.ok = body.value("ok", false);
   if (!done.ok) done.error = body.value("error", std::string("no reason given"));
+  if (!done.ok && body.value("by_server", false)) {
+    const std::string code = body.value("abort_code", std::string());
+    done.abort_code = static_cast<std::uint32_t>(std::strtoul(code.c_str(), nullptr, 16));
+  }
   if (deliver_) deliver_(done);
 }
 

@@ -130,11 +130,30 @@ std::vector<std::string> features(const canopen::Eds& eds, const EdsNeeds& a, Cu
          "mode 6 in 0x6502, 0x6098, 0x6099, 0x609A" +
              std::string(has(od::kHomeOffset) ? ", 0x607C" : "; no 0x607C: offset must be 0"));
   }
+  if (a.mode == StreamMode::kPp || (bits && (*bits & supported_mode_bit(Mode::kProfilePosition)) != 0)) {
+    const std::uint8_t n = eds_profile_jerk_subs(eds);
+    line("S-curves in pp", n > 0,
+         n > 0
+             ? "0x6086 jerk-limited ramp, profile jerk 0x60A4:01" + std::string(n > 1 ? "..0" + std::to_string(n) : "")
+             : "no writable 0x6086 and 0x60A4:01: the drive's generator runs trapezoids");
+  }
   line("identity", has(canopen::od::kIdentityObject), "0x1018");
   return f;
 }
 
 }  // namespace
+
+std::uint8_t eds_profile_jerk_subs(const canopen::Eds& eds) {
+  const canopen::EdsObject* type = eds.find(od::kMotionProfileType, 0);
+  if (type == nullptr || !type->writable()) return 0;
+  std::uint8_t n = 0;
+  for (std::uint8_t sub = 1; sub <= 6; ++sub) {
+    const canopen::EdsObject* j = eds.find(od::kProfileJerk, sub);
+    if (j == nullptr || !j->writable()) break;
+    n = sub;
+  }
+  return n;
+}
 
 std::vector<EdsPdo> eds_pdos(const canopen::Eds& eds, canopen::NodeId node) {
   std::vector<EdsPdo> out;
@@ -264,6 +283,12 @@ std::vector<std::string> mode_problems(const canopen::Eds& eds, const EdsNeeds& 
     else if (!o->writable())
       problems.push_back(name + " (" + o->name + ") is " + canopen::to_string(o->access) + ": jouled writes it" + why);
   }
+  if (mode == StreamMode::kPp && needs.profile_jerk && eds_profile_jerk_subs(eds) == 0) {
+    problems.push_back(
+        "0x6086:00 and 0x60A4:01 must exist and be writable for S-curves: the axis's profile (s-curve or "
+        "quadratic-spline) or limits.jerk runs on the drive's jerk-limited ramp" +
+        why + "; use profile: trapezoid without limits.jerk");
+  }
   // The cycle's own PDOs where jouled maps them; the drive's where they are fixed and carry them.
   DriveSetupConfig dc;
   dc.node = needs.node;
@@ -337,6 +362,7 @@ EdsFit check_eds(const canopen::Eds& eds, const EdsNeeds& needs) {
                 : eds.find(od::kTorqueActualValue, 0) != nullptr ? CurrentFeedback::kTorque
                                                                  : CurrentFeedback::kNone;
   fit.problems = mode_problems(eds, needs, needs.mode, &fit.layout);
+  fit.profile_jerk_subs = eds_profile_jerk_subs(eds);
   if (fit.layout.fixed) fit.current = fit.layout.current;  // what the drive's own TPDO carries
   fit.features = features(eds, needs, fit.current);
   if (!fit.layout.fixed && fit.layout.velocity_tpdo == 0 && fit.problems.empty())

@@ -230,6 +230,21 @@ void VirtualDrive::add_motion() {
   od_.add(dod::kProfileAcceleration, 0, "Profile acceleration", DataType::kUnsigned32, Access::kReadWrite, 400000);
   od_.add(dod::kProfileDeceleration, 0, "Profile deceleration", DataType::kUnsigned32, Access::kReadWrite, 400000);
   od_.add(dod::kQuickStopDeceleration, 0, "Quick stop deceleration", DataType::kUnsigned32, Access::kReadWrite, 800000);
+  // The profile generator's ramps: linear, or jerk-limited at profile jerk 1 (this model uses it
+  // for every ramp; 2 to 4 are there for a master that writes them all).
+  auto& type = od_.add(dod::kMotionProfileType, 0, "Motion profile type", DataType::kInteger16, Access::kReadWrite,
+                       motion_profile_type::kLinearRamp);
+  type.on_write = [](const ObjectEntry& e) -> std::error_code {
+    const auto t = static_cast<std::int16_t>(e.value[0] | e.value[1] << 8);
+    if (t != motion_profile_type::kLinearRamp && t != motion_profile_type::kJerkLimitedRamp)
+      return SdoAbort::kInvalidValue;
+    return {};
+  };
+  od_.add(dod::kProfileJerk, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly, 4);
+  for (std::uint8_t sub = 1; sub <= 4; ++sub) {
+    od_.add(dod::kProfileJerk, sub, "Profile jerk " + std::to_string(sub), DataType::kUnsigned32, Access::kReadWrite,
+            40000000);
+  }
   od_.add(dod::kDigitalOutputs, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly, 2);
   od_.add(dod::kDigitalOutputs, 1, "Physical outputs", DataType::kUnsigned32, Access::kReadWrite, 0);
   od_.add(dod::kDigitalOutputs, 2, "Bit mask", DataType::kUnsigned32, Access::kReadWrite, 0);

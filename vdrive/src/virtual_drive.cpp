@@ -268,9 +268,14 @@ void VirtualDrive::step_sync(TimePoint now) {
       const double a = static_cast<double>(od_.get_int(dod::kProfileAcceleration, 0)) / inc_per_rad;
       servo_.set_velocity_target(pv_.step(target, a, T));
     } else if (mode == drives::Mode::kProfilePosition) {
-      const ProfilePosition::Parameters p{static_cast<double>(od_.get_int(dod::kProfileVelocity, 0)) / inc_per_rad,
-                                          static_cast<double>(od_.get_int(dod::kProfileAcceleration, 0)) / inc_per_rad,
-                                          static_cast<double>(od_.get_int(dod::kProfileDeceleration, 0)) / inc_per_rad};
+      const bool jerk_limited = od_.find(dod::kMotionProfileType, 0) != nullptr &&
+                                od_.get_int(dod::kMotionProfileType, 0) == motion_profile_type::kJerkLimitedRamp &&
+                                od_.find(dod::kProfileJerk, 1) != nullptr;
+      const ProfilePosition::Parameters p{
+          static_cast<double>(od_.get_int(dod::kProfileVelocity, 0)) / inc_per_rad,
+          static_cast<double>(od_.get_int(dod::kProfileAcceleration, 0)) / inc_per_rad,
+          static_cast<double>(od_.get_int(dod::kProfileDeceleration, 0)) / inc_per_rad,
+          jerk_limited ? static_cast<double>(od_.get_int(dod::kProfileJerk, 1)) / inc_per_rad : 0.0};
       const double target = static_cast<double>(od_.get_int(dod::kTargetPosition, 0)) / inc_per_rad;
       const bool had = pp_.setpoint_acknowledged();
       servo_.set_position_target(pp_.step(last_controlword_, target, origin_rad_, p, T), T, false);

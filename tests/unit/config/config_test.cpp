@@ -377,6 +377,35 @@ TEST(Config, an_eds_without_any_one_needed_object_names_it_and_the_modes_that_st
               HasSubstr("0x606C:00 does not exist"));
 }
 
+// mode pp: a trapezoid, or an S-curve on the drive's jerk-limited ramp where its EDS has a
+// writable 0x6086 and profile jerk 0x60A4 (joule-vdrive's has four); the actuator has
+// neither, and its check says so. Kinds no PP drive runs, and a jerk limit on a trapezoid, are
+// refused with what to do.
+TEST(Config, a_pp_axis_runs_s_curves_where_its_eds_offers_a_profile_jerk) {
+  auto pp = [](const std::string& extra, const std::string& eds) {
+    std::string yaml = kAxis + "    eds: " + eds + "\n";
+    yaml.replace(yaml.find("    motor:"), 0, "    mode: pp\n" + extra);
+    return yaml;
+  };
+  const std::string vdrive = JOULE_SOURCE_DIR "/drives/joule-vdrive.eds";
+  const std::string actuator = JOULE_SOURCE_DIR "/tests/data/pp_actuator.eds";
+  const Config c = parse(pp("    profile: s-curve\n    limits: {jerk: 2000}\n", vdrive), "jouled.yaml", "");
+  EXPECT_EQ(c.axes[0].profile, profiles::Kind::kSCurve);
+  EXPECT_EQ(c.axes[0].profile_jerk_subs, 4U);
+  std::string all;
+  for (const auto& f : c.axes[0].eds_features) all += f + "\n";
+  EXPECT_THAT(all, HasSubstr("S-curves in pp: yes (0x6086 jerk-limited ramp, profile jerk 0x60A4:01..04)"));
+  const std::string e = error_of(pp("    profile: s-curve\n", actuator));
+  EXPECT_THAT(e, HasSubstr("0x6086:00 and 0x60A4:01 must exist and be writable for S-curves")) << e;
+  EXPECT_THAT(e, HasSubstr("S-curves in pp: no")) << e;
+  // A trapezoid on the actuator: no profile jerk, so no 0x6086 written.
+  EXPECT_EQ(parse(pp("", actuator), "jouled.yaml", "").axes[0].profile_jerk_subs, 0U);
+  EXPECT_THAT(error_of(pp("    profile: optimal\n", vdrive)), HasSubstr("profile optimal cannot run in mode pp"));
+  EXPECT_THAT(error_of(pp("    limits: {jerk: 2000}\n", vdrive)),
+              HasSubstr("limits.jerk cannot be held by a trapezoid in mode pp"));
+  EXPECT_THAT(error_of(pp("    profile: quadratic-spline\n    limits: {jerk: 2000}\n", vdrive)), "(accepted)");
+}
+
 TEST(Config, the_current_feedback_names_a_manufacturer_object_checked_against_the_eds) {
   const Config c =
       parse(kAxis + "    feedback: {current_mean: \"0x2010:00\", current_delay_us: 31.25}\n", "jouled.yaml", "");

@@ -72,8 +72,8 @@ class FakeSdo final : public SdoWriter {
     return true;
   }
   // The oldest queued write ends, as the drive answered it.
-  SdoCompletion complete(bool ok, std::string error = {}) {
-    SdoCompletion c{queued.front(), ok, std::move(error)};
+  SdoCompletion complete(bool ok, std::string error = {}, std::uint32_t abort_code = 0) {
+    SdoCompletion c{queued.front(), ok, std::move(error), abort_code};
     queued.pop_front();
     return c;
   }

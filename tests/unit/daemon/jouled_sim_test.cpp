@@ -292,6 +292,75 @@ TEST_F(JouledSim, the_trapezoid_of_a_pp_drive_costs_an_eighth_more_than_the_opti
   EXPECT_NEAR(true_j[0] / true_j[1], 13.5 / 12.0, 0.01);
 }
 
+// An S-curve through a PP drive's jerk-limited ramp (0x6086 = 3, profile jerk 0x60A4): the same
+// S-curve as a CSP drive streams, on the same motor, costs the same copper; it ends in its planned
+// time; a stop rests where the drive's brake (its deceleration and jerk) does; a trapezoid after
+// it puts the linear ramp back.
+TEST_F(JouledSim, an_s_curve_on_a_pp_drives_jerk_limited_ramp_costs_what_the_streamed_s_curve_does) {
+  lift_mode = "pp";
+  turn_mode = "csp";
+  ASSERT_NO_FATAL_FAILURE(start());
+  const double T = 0.5;
+  const double before[2] = {truth(2, 1), truth(3, 1)};
+  const Json m = control->call({{"cmd", "move"},
+                                {"targets", {{"lift", 6.0}, {"turn", 6.0}}},
+                                {"duration", T},
+                                {"profile", "s-curve"},
+                                {"wait", true}},
+                               20s);
+  ASSERT_TRUE(m.value("ok", false)) << m.dump() << output();
+  double true_j[2] = {0, 0};
+  for (const auto& r : m["records"]) {
+    const int k = r["axis"] == "lift" ? 0 : 1;
+    EXPECT_EQ(r["result"], "completed") << r.dump();
+    EXPECT_EQ(r["profile"], "s-curve") << r.dump();
+    true_j[k] = truth(2U + static_cast<unsigned>(k), 1) - before[k];
+    EXPECT_NEAR(r["measured_copper_j"].get<double>(), true_j[k], copper_tolerance(r, true_j[k])) << r.dump();
+    EXPECT_NEAR(r["final_position_rad"].get<double>(), 6.0, 2e-3) << r.dump();
+    if (k == 0) {
+      ASSERT_TRUE(r["drive_profile"]["profile_jerk"].is_number()) << r.dump();
+      EXPECT_NEAR(r["drive_profile"]["duration_s"].get<double>(), T, 1e-6) << r.dump();
+      EXPECT_GE(r["drive_duration_s"].get<double>(), T - 0.002) << r.dump();
+      EXPECT_LE(r["drive_duration_s"].get<double>(), T + 0.008) << r.dump();
+    }
+  }
+  const double scale = 1.0 * 1e-6 * 36.0 / (T * T * T);
+  std::printf("s-curve copper: pp %.5f J (M %.3f), csp %.5f J (M %.3f), ratio %.4f\n", true_j[0], true_j[0] / scale,
+              true_j[1], true_j[1] / scale, true_j[0] / true_j[1]);
+  EXPECT_NEAR(true_j[0] / true_j[1], 1.0, 0.01);
+  const Json type = control->call({{"cmd", "sdo-read"}, {"node", 2}, {"index", "0x6086"}, {"type", "i16"}});
+  EXPECT_EQ(type.value("value", ""), "3") << type.dump();
+
+  // Stopped in the middle of a long S-curve: the drive brakes to rest at its own deceleration and
+  // jerk, where jouled's reference rests too (the record's final position), and stays there.
+  const Json go =
+      control->call({{"cmd", "move"}, {"targets", {{"lift", 20.0}}}, {"duration", 2.0}, {"profile", "s-curve"}});
+  ASSERT_TRUE(go.value("ok", false)) << go.dump();
+  for (int i = 0; i < 200; ++i) {
+    if (control->call({{"cmd", "status"}})["axes"][0]["position_rad"].get<double>() > 10.0) break;
+    std::this_thread::sleep_for(10ms);
+  }
+  const Json stop = control->call({{"cmd", "stop"}, {"axes", {"lift"}}, {"wait", true}}, 10s);
+  ASSERT_TRUE(stop.value("ok", false)) << stop.dump();
+  std::this_thread::sleep_for(300ms);
+  const Json log = control->call({{"cmd", "energy"}, {"last", 1}});
+  EXPECT_EQ(log["moves"][0]["result"], "stopped") << log.dump();
+  const double rest = control->call({{"cmd", "status"}})["axes"][0]["position_rad"].get<double>();
+  EXPECT_GT(rest, 10.0);
+  EXPECT_LT(rest, 19.0);
+  EXPECT_NEAR(log["moves"][0]["final_position_rad"].get<double>(), rest, 2e-3) << log.dump();
+  EXPECT_EQ(control->call({{"cmd", "status"}})["axes"][0]["state"], "Operation enabled");
+
+  // A trapezoid next: the linear ramp again.
+  const Json back = control->call(
+      {{"cmd", "move"}, {"targets", {{"lift", 0.0}}}, {"duration", 1.5}, {"profile", "trapezoid"}, {"wait", true}},
+      20s);
+  ASSERT_TRUE(back.value("ok", false)) << back.dump();
+  EXPECT_NEAR(back["records"][0]["final_position_rad"].get<double>(), 0.0, 2e-3) << back.dump();
+  const Json linear = control->call({{"cmd", "sdo-read"}, {"node", 2}, {"index", "0x6086"}, {"type", "i16"}});
+  EXPECT_EQ(linear.value("value", ""), "0") << linear.dump();
+}
+
 // On a kernel without SocketCAN (this machine's, natively), a CAN interface says how to try
 // jouled without CAN.
 TEST_F(JouledSim, a_kernel_without_can_points_to_the_simulated_bus) {

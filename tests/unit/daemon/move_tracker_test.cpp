@@ -234,25 +234,29 @@ TEST_F(Tracker, a_bus_that_went_down_is_named_in_the_reason) {
 TEST_F(Tracker, a_pp_move_starts_once_its_trapezoids_are_written_and_never_after_a_stop) {
   auto pp_plan = [] {
     PlannedMove m = plan({0, 1});
-    m.axes[0].drive_profile = PlannedAxis::DriveProfile{1000, 3000, 3000, 1.0, std::nullopt};
+    m.axes[0].drive_profile = PlannedAxis::DriveProfile{1000, 3000, 3000, 0, 1.0, std::nullopt};
     return m;
   };
   const std::uint32_t id = tracker.next_id();
   ASSERT_TRUE(tracker.submit(pp_plan(), id, {}));
   tracker.track(id, pp_plan(), 7, 1);
   EXPECT_TRUE(cycle.of(Command::Type::kMove).empty()) << "not before its trapezoid is in the drive";
-  ASSERT_EQ(sdo.queued.size(), 3U);
+  ASSERT_EQ(sdo.queued.size(), 4U);
   EXPECT_EQ(sdo.queued[0].index, 0x6081);
   EXPECT_EQ(sdo.queued[0].value, 1000);
   EXPECT_EQ(sdo.queued[1].index, 0x6083);
   EXPECT_EQ(sdo.queued[2].index, 0x6084);
   EXPECT_EQ(sdo.queued[2].axis, 0U);
+  EXPECT_EQ(sdo.queued[3].index, 0x6086) << "the linear ramp again (after an S-curve, say)";
+  EXPECT_EQ(sdo.queued[3].value, 0);
   EXPECT_THAT(tracker.loading(0), ::testing::HasSubstr("is busy"));
   EXPECT_EQ(tracker.loading(1), "");
   tracker.written(sdo.complete(true), {});
   tracker.written(sdo.complete(true), {});
-  EXPECT_TRUE(cycle.of(Command::Type::kMove).empty());
   tracker.written(sdo.complete(true), {});
+  EXPECT_TRUE(cycle.of(Command::Type::kMove).empty());
+  // A drive without 0x6086 has the linear ramp only: that abort is no failure.
+  tracker.written(sdo.complete(false, "SDO abort 0x06020000 (object does not exist)", 0x06020000), {});
   ASSERT_EQ(cycle.of(Command::Type::kMove).size(), 1U);
   EXPECT_EQ(cycle.of(Command::Type::kMove)[0].move_id, id);
   EXPECT_EQ(tracker.loading(0), "");
@@ -261,13 +265,13 @@ TEST_F(Tracker, a_pp_move_starts_once_its_trapezoids_are_written_and_never_after
   const std::uint32_t bad = tracker.next_id();
   ASSERT_TRUE(tracker.submit(pp_plan(), bad, {}));
   tracker.track(bad, pp_plan(), 8, 2);
-  tracker.written(sdo.complete(false, "SDO abort 0x06090030 (value range of parameter exceeded)"), {});
-  tracker.written(sdo.complete(true), {});
-  tracker.written(sdo.complete(true), {});
+  tracker.written(sdo.complete(false, "SDO abort 0x06090030 (value range of parameter exceeded)", 0x06090030), {});
+  while (!sdo.queued.empty()) tracker.written(sdo.complete(true), {});
   EXPECT_EQ(cycle.of(Command::Type::kMove).size(), 1U);
   ASSERT_FALSE(replies.empty());
   EXPECT_FALSE(replies.back().second.value("ok", true));
-  EXPECT_THAT(replies.back().second.value("error", ""), ::testing::HasSubstr("(0x6081) failed: SDO abort 0x06090030"));
+  EXPECT_THAT(replies.back().second.value("error", ""),
+              ::testing::HasSubstr("(0x6081:00) failed: SDO abort 0x06090030"));
   EXPECT_FALSE(tracker.tracking(bad));
 
   // A stop while its writes are under way: it never starts.
@@ -279,6 +283,36 @@ TEST_F(Tracker, a_pp_move_starts_once_its_trapezoids_are_written_and_never_after
   EXPECT_EQ(cycle.of(Command::Type::kMove).size(), 1U);
   EXPECT_THAT(replies.back().second.value("error", ""), ::testing::HasSubstr("stopped before it started"));
   EXPECT_FALSE(tracker.tracking(stopped));
+}
+
+// An S-curve on the drive's jerk-limited ramp: 0x6086 = 3 and the jerk to each of the drive's
+// profile jerks; a drive that lacks 0x6086 then refuses the move, naming it.
+TEST_F(Tracker, a_pp_s_curve_writes_the_jerk_limited_ramp_and_its_jerk_to_every_profile_jerk) {
+  auto s_curve = [] {
+    PlannedMove m = plan({0});
+    m.axes[0].drive_profile = PlannedAxis::DriveProfile{1000, 3000, 3000, 90000, 1.0, std::nullopt};
+    return m;
+  };
+  config.axes[0].profile_jerk_subs = 2;  // the tracker reads the config it was given
+  MoveTracker& jerk_tracker = tracker;
+  const std::uint32_t id = jerk_tracker.next_id();
+  ASSERT_TRUE(jerk_tracker.submit(s_curve(), id, {}));
+  jerk_tracker.track(id, s_curve(), 7, 1);
+  ASSERT_EQ(sdo.queued.size(), 6U);
+  EXPECT_EQ(sdo.queued[3].index, 0x6086);
+  EXPECT_EQ(sdo.queued[3].value, 3);
+  EXPECT_EQ(sdo.queued[3].type, canopen::DataType::kInteger16);
+  for (std::size_t k : {4U, 5U}) {
+    EXPECT_EQ(sdo.queued[k].index, 0x60A4);
+    EXPECT_EQ(sdo.queued[k].sub, k - 3);
+    EXPECT_EQ(sdo.queued[k].value, 90000);
+  }
+  for (int k = 0; k < 3; ++k) jerk_tracker.written(sdo.complete(true), {});
+  jerk_tracker.written(sdo.complete(false, "SDO abort 0x06020000 (object does not exist)", 0x06020000), {});
+  while (!sdo.queued.empty()) jerk_tracker.written(sdo.complete(true), {});
+  EXPECT_TRUE(cycle.of(Command::Type::kMove).empty());
+  ASSERT_FALSE(replies.empty());
+  EXPECT_THAT(replies.back().second.value("error", ""), ::testing::HasSubstr("(0x6086:00) failed"));
 }
 
 }  // namespace

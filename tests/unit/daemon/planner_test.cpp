@@ -287,6 +287,57 @@ TEST(Planner, a_retarget_plans_from_the_moving_state_and_refuses_below_its_short
 // mode pp: the trapezoid at the kind's energy-optimal timing, handed over in the drive's integers
 // (0x6081 rounded, the acceleration then chosen so that it still covers θ in T); what a PP drive
 // cannot run is refused with why.
+// mode pp, an S-curve on the drive's jerk-limited ramp: the velocity, acceleration and profile
+// jerk in the drive's integers end the move in its planned time, over seeded random moves, the
+// s-curve and the quadratic spline (its S-curve without a constant acceleration), with and
+// without a jerk limit; a drive without a profile jerk refuses them with why.
+TEST(Planner, a_pp_s_curve_gets_the_drives_integers_that_end_it_in_the_planned_time) {
+  const unsigned seed = 20261225;
+  std::printf("seed %u\n", seed);
+  std::mt19937 rng(seed);
+  auto uni = [&rng](double lo, double hi) { return std::uniform_real_distribution<double>(lo, hi)(rng); };
+  config::Config c = one_axis();
+  c.axes[0].mode = drives::StreamMode::kPp;
+  const double inc_per_rad = (1 << 20) / (2.0 * std::numbers::pi);
+  double worst_s = 0.0;
+  int planned = 0;
+  for (int n = 0; n < 2000; ++n) {
+    const bool spline = n % 2 == 1;
+    c.axes[0].profile = spline ? profiles::Kind::kQuadraticSpline : profiles::Kind::kSCurve;
+    c.axes[0].limits.motion.jerk = n % 4 < 2 ? uni(200.0, 20000.0) : profiles::Limits{}.jerk;
+    const double theta = (n % 3 == 0 ? -1.0 : 1.0) * uni(0.01, 20.0), T = uni(0.2, 5.0);
+    PlannedMove m;
+    try {
+      m = plan_move(c, ready(), to(theta, T));
+    } catch (const MoveRefused&) {
+      continue;  // beyond the jerk limit: the planner's refusal, tested elsewhere
+    }
+    SCOPED_TRACE(::testing::Message() << "move " << n << ": " << theta << " rad in " << T << " s");
+    ASSERT_TRUE(m.axes[0].drive_profile);
+    const PlannedAxis::DriveProfile& d = *m.axes[0].drive_profile;
+    ASSERT_GT(d.jerk, 0U);
+    const double v = d.velocity, a = d.acceleration, j = d.jerk;
+    // The drive's ramp v/a + a/j (a² ≤ v·j: it reaches a) and the cruise θ/v − ramp ≥ 0.
+    EXPECT_LE(a * a, v * j * (1 + 1e-9));
+    const double ramp = v / a + a / j, cruise = std::abs(theta) * inc_per_rad / v - ramp;
+    EXPECT_GE(cruise, -1e-6 * T);
+    // Within the drive's integers: a small fraction of a period (slow moves have small ones).
+    const double off = std::abs(std::abs(theta) * inc_per_rad / v + ramp - T);
+    worst_s = std::max(worst_s, off);
+    EXPECT_LE(off, 2.5e-4);
+    EXPECT_DOUBLE_EQ(d.duration_s, std::abs(theta) * inc_per_rad / v + ramp);
+    EXPECT_NEAR(v, m.axes[0].plan.profile.peak_velocity() * inc_per_rad, 1.0);
+    ++planned;
+  }
+  std::printf("%d S-curves planned: the drive's integers end them within %.2g s of their plan\n", planned, worst_s);
+  EXPECT_GT(planned, 1000);
+  c.axes[0].profile = profiles::Kind::kSCurve;
+  c.axes[0].profile_jerk_subs = 0;
+  EXPECT_THAT(refusal(c, to(1.0, 1.0)), HasSubstr("its drive has no profile jerk"));
+  c.axes[0].profile = profiles::Kind::kTrapezoid;
+  EXPECT_EQ(plan_move(c, ready(), to(1.0, 1.0)).axes[0].drive_profile->jerk, 0U);
+}
+
 TEST(Planner, a_pp_axis_gets_the_trapezoid_in_the_drives_integers_and_refuses_what_it_cannot_run) {
   config::Config c = one_axis();
   c.axes[0].mode = drives::StreamMode::kPp;
@@ -314,7 +365,8 @@ TEST(Planner, a_pp_axis_gets_the_trapezoid_in_the_drives_integers_and_refuses_wh
                 r.kind = profiles::Kind::kOptimal;
                 return r;
               }()),
-      HasSubstr("runs in mode pp: its drive's own generator runs a trapezoid (0x6081, 0x6083, 0x6084), not optimal"));
+      HasSubstr("runs in mode pp: its drive's own generator runs a trapezoid (0x6081, 0x6083, 0x6084) or, on its "
+                "jerk-limited ramp (0x6086, 0x60A4), an s-curve or a quadratic-spline; not optimal"));
   EXPECT_THAT(refusal(c,
                       [] {
                         MoveRequest r = to(1.0, 1.0);

@@ -56,5 +56,30 @@ TEST(StopRamp, without_a_jerk_limit_it_brakes_at_the_deceleration) {
   EXPECT_EQ(stop_ramp_step(RampState{}, 100.0, inf, 0.01).at_rest(), true) << "at rest stays at rest";
 }
 
+// The closed-form rest point against the ramp stepped finely from the same seeded states (where
+// the ramp does not turn, the two are the same brake).
+TEST(StopRamp, its_closed_form_rest_point_is_where_the_finely_stepped_ramp_rests) {
+  const unsigned seed = 20261225;
+  std::printf("stop_ramp distance: seed %u\n", seed);
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  for (int n = 0; n < 300; ++n) {
+    const double A = 1 + 99 * u(rng), J = 10 + 4990 * u(rng), V = 0.1 + 19.9 * u(rng);
+    RampState s{0.0, (2 * u(rng) - 1) * V, (2 * u(rng) - 1) * A};
+    SCOPED_TRACE(::testing::Message() << "case " << n << ": A " << A << " J " << J << " v0 " << s.velocity << " a0 "
+                                      << s.acceleration);
+    const double want = stop_ramp_distance(s, A, J);
+    ASSERT_TRUE(std::isfinite(want));
+    const double h = 1e-5;
+    RampState r = s;
+    for (int k = 0; k < 10'000'000 && !r.at_rest(); ++k) r = stop_ramp_step(r, A, J, h);
+    // The stepped ramp converges to it at O(h) (its last period, and its switching a period late).
+    const double a0 = s.acceleration;
+    EXPECT_NEAR(r.position, want, h * (2 * std::abs(s.velocity) + (a0 * a0 + A * A) / J) + 1e-9);
+  }
+  const double inf = std::numeric_limits<double>::infinity();
+  EXPECT_DOUBLE_EQ(stop_ramp_distance({0.0, -10.0, 3.0}, 100.0, inf), -0.5);  // steps: v²/2D
+}
+
 }  // namespace
 }  // namespace joule::profiles

@@ -5,6 +5,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
+#include <random>
 
 #include "joule/drives/cia402.hpp"
 
@@ -131,6 +133,108 @@ TEST(ProfilePosition, halt_brakes_to_rest_and_its_release_goes_on_to_the_target)
   EXPECT_NEAR(x, stop_at, 1e-6);
   EXPECT_EQ(pp.velocity_rad_s(), 0.0);
   EXPECT_FALSE(pp.at_target());
+  for (int n = 0; n < 5000 && !pp.at_target(); ++n) x = pp.step(kEnabled, 8.0, 0.0, p, kT);
+  EXPECT_DOUBLE_EQ(x, 8.0);
+}
+
+// 0x6086 = 3: the jerk-limited ramp. From rest, 7 pieces exact in time: the duration
+// θ/V + V/A + A/J (with a cruise and equal ramps), the acceleration never above A and never
+// changing faster than J, and the end exactly at the target.
+TEST(ProfilePosition, the_jerk_limited_ramp_runs_the_s_curve_exactly_in_time) {
+  const double theta = 3.0, V = 6.0, A = 30.0, J = 600.0;
+  const ProfilePosition::Parameters p{V, A, A, J};
+  ProfilePosition pp;
+  pp.follow(0.0);
+  double x = 0.0, prev_a = 0.0, peak_a = 0.0, peak_v = 0.0;
+  int n = 0;
+  for (; n < 10000; ++n) {
+    x = pp.step(kEnabled | (n < 2 ? cw::kNewSetpoint : 0), theta, 0.0, p, kT);
+    const double a = pp.acceleration_rad_s2();
+    ASSERT_LE(std::abs(a - prev_a), J * kT + 1e-9) << n;
+    peak_a = std::max(peak_a, std::abs(a));
+    peak_v = std::max(peak_v, pp.velocity_rad_s());
+    prev_a = a;
+    if (pp.at_target()) break;
+  }
+  const double duration = theta / V + V / A + A / J;  // 0.5 + 0.2 + 0.05
+  EXPECT_NEAR((n + 1) * kT, duration, kT);
+  EXPECT_DOUBLE_EQ(x, theta);
+  EXPECT_NEAR(peak_a, A, 1e-9);
+  EXPECT_NEAR(peak_v, V, 1e-9);
+  // Halfway through the cruise it is where the closed form says: V·(t − (V/A + A/J)/2).
+  ProfilePosition again;
+  again.follow(0.0);
+  const int half = static_cast<int>(std::lround(duration / 2 / kT));
+  for (int k = 0; k < half; ++k) x = again.step(kEnabled | (k < 2 ? cw::kNewSetpoint : 0), theta, 0.0, p, kT);
+  EXPECT_NEAR(x, V * (half * kT - (V / A + A / J) / 2), 1e-9);
+}
+
+// Seeded random limits, targets, halts and set-points taken at once in the middle of moves:
+// the jerk-limited generator never steps its acceleration by more than J·T, never passes the
+// profile velocity or the larger of its accelerations, and every move ends at its target.
+TEST(ProfilePosition, the_jerk_limited_ramp_holds_its_limits_through_halts_and_new_set_points) {
+  const unsigned seed = 20261225;
+  std::printf("seed %u\n", seed);
+  std::mt19937 rng(seed);
+  auto uni = [&rng](double lo, double hi) { return std::uniform_real_distribution<double>(lo, hi)(rng); };
+  int ends = 0;
+  for (int trial = 0; trial < 200; ++trial) {
+    const ProfilePosition::Parameters p{uni(0.5, 20.0), uni(1.0, 200.0), uni(1.0, 200.0), uni(5.0, 5000.0)};
+    ProfilePosition pp;
+    pp.follow(uni(-5.0, 5.0));
+    double target = uni(-20.0, 20.0), prev_a = 0.0;
+    bool halted = false;
+    std::uint16_t extra = 0;
+    int edge = 0;  // periods bit 4 stays high
+    for (int n = 0; n < 40000; ++n) {
+      const double r = uni(0.0, 1.0);
+      if (r < 0.002) {  // a new target, taken at once
+        target = uni(-20.0, 20.0);
+        extra = cw::kChangeSetImmediately;
+        edge = 2;
+      } else if (r < 0.003) {
+        halted = !halted;
+      }
+      if (n == 0) edge = 2;
+      const std::uint16_t word = kEnabled | extra | (edge > 0 ? cw::kNewSetpoint : 0) | (halted ? cw::kHalt : 0);
+      edge = edge > 0 ? edge - 1 : 0;
+      const double x = pp.step(word, target, 0.0, p, kT);
+      const double a = pp.acceleration_rad_s2();
+      ASSERT_TRUE(std::isfinite(x)) << trial << " " << n;
+      ASSERT_LE(std::abs(a - prev_a), p.jerk_rad_s3 * kT * (1 + 1e-9) + 1e-9) << trial << " " << n;
+      ASSERT_LE(std::abs(a), std::max(p.acceleration_rad_s2, p.deceleration_rad_s2) * (1 + 1e-9)) << trial;
+      ASSERT_LE(std::abs(pp.velocity_rad_s()), p.velocity_rad_s * (1 + 1e-9) + 1e-9) << trial << " " << n;
+      prev_a = a;
+      if (!halted && edge == 0 && pp.at_target() && n > 2) {
+        ASSERT_DOUBLE_EQ(x, target) << trial;
+        ++ends;
+        break;
+      }
+    }
+  }
+  EXPECT_GT(ends, 150);  // most end within 40 000 periods (80 s)
+}
+
+TEST(ProfilePosition, halt_on_the_jerk_limited_ramp_brakes_to_rest_with_the_jerk_held) {
+  const ProfilePosition::Parameters p{10.0, 50.0, 25.0, 400.0};
+  ProfilePosition pp;
+  pp.follow(0.0);
+  double x = 0.0, prev_a = 0.0;
+  for (int n = 0; n < 60; ++n) {  // still accelerating: its acceleration has to come off first
+    x = pp.step(kEnabled | (n < 2 ? cw::kNewSetpoint : 0), 8.0, 0.0, p, kT);
+    prev_a = pp.acceleration_rad_s2();
+  }
+  ASSERT_GT(prev_a, 0.0);
+  const double at = x;
+  for (int n = 0; n < 1000; ++n) {
+    x = pp.step(kEnabled | cw::kHalt, 8.0, 0.0, p, kT);
+    ASSERT_LE(std::abs(pp.acceleration_rad_s2() - prev_a), 400.0 * kT + 1e-9) << n;
+    ASSERT_GE(pp.velocity_rad_s(), -1e-9) << n;  // to rest, never back
+    prev_a = pp.acceleration_rad_s2();
+  }
+  EXPECT_EQ(pp.velocity_rad_s(), 0.0);
+  EXPECT_GT(x, at);
+  EXPECT_LT(x, 8.0);
   for (int n = 0; n < 5000 && !pp.at_target(); ++n) x = pp.step(kEnabled, 8.0, 0.0, p, kT);
   EXPECT_DOUBLE_EQ(x, 8.0);
 }

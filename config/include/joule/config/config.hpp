@@ -139,6 +139,10 @@ struct AxisConfig {
   std::vector<std::string> eds_features;
   // The PDOs the cycle uses: jouled's own mappings, or the drive's fixed ones its EDS describes.
   drives::PdoLayout pdo_layout{};
+  // mode pp: how many profile jerks (0x60A4:01..n) an S-curve move writes, the same jerk to each,
+  // with 0x6086 = 3; 0: the drive runs trapezoids only (its EDS has no writable 0x6086/0x60A4).
+  // Without an EDS, 1: CiA 402's profile jerk 1.
+  std::uint8_t profile_jerk_subs = 1;
 };
 
 struct ControlConfig {

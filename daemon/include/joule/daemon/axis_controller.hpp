@@ -15,6 +15,7 @@
 #include <climits>
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 
 #include "joule/canopen/frame.hpp"
 #include "joule/daemon/cycle_messages.hpp"
@@ -206,7 +207,9 @@ class AxisController {
     Reason pending_reason = Reason::kNone;
     MoveMeasurement m{};
     double stop_acceleration = 0.0;
-    std::uint64_t profile_cycle = 0;  // the move_cycle the profile started at (a jog replans mid-record)
+    double stop_jerk =
+        std::numeric_limits<double>::infinity();  // the stop ramp's jerk (infinite: none); PP: the drive's own
+    std::uint64_t profile_cycle = 0;              // the move_cycle the profile started at (a jog replans mid-record)
     // a jog
     bool jogging = false, jog_timed_out = false;
     double jog_velocity = 0.0;

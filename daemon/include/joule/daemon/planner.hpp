@@ -63,11 +63,13 @@ struct PlannedAxis {
   profiles::Limits limits{};  // what it was planned under (the cycle replans under the same)
   // The request's limits that were looser than the axis's (which then apply), each named.
   std::vector<std::string> looser_limits;
-  // mode pp: the trapezoid handed to the drive's own generator by SDO before the move starts:
-  // 0x6081 in increments/s, 0x6083 = 0x6084 in increments/s² at the motor, rounded so that it
-  // still covers the distance in the planned duration; the duration it then takes.
+  // mode pp: the profile handed to the drive's own generator by SDO before the move starts:
+  // 0x6081 in increments/s, 0x6083 = 0x6084 in increments/s² at the motor and, for an S-curve
+  // (0x6086 = 3, the jerk-limited ramp), the profile jerk 0x60A4 in increments/s³ (0: a trapezoid,
+  // 0x6086 = 0), rounded so that it still covers the distance in the planned duration; the
+  // duration it then takes.
   struct DriveProfile {
-    std::uint32_t velocity = 0, acceleration = 0, deceleration = 0;
+    std::uint32_t velocity = 0, acceleration = 0, deceleration = 0, jerk = 0;
     double duration_s = 0.0;
     // 0x607A in increments, for a drive whose PDOs cannot carry it: written by SDO too.
     std::optional<std::int32_t> target;

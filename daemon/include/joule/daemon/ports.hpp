@@ -48,7 +48,8 @@ struct SdoWrite {
 struct SdoCompletion {
   SdoWrite write;
   bool ok = false;
-  std::string error;  // why not (an abort code and its meaning, a timeout)
+  std::string error;             // why not (an abort code and its meaning, a timeout)
+  std::uint32_t abort_code = 0;  // the drive's SDO abort code, where it aborted (0: none, or a timeout)
 };
 
 // Queues SDO downloads to the drives; each completion comes back to whoever asked (see the

@@ -37,11 +37,13 @@ inline constexpr std::uint16_t kProfileVelocity = 0x6081;
 inline constexpr std::uint16_t kProfileAcceleration = 0x6083;
 inline constexpr std::uint16_t kProfileDeceleration = 0x6084;
 inline constexpr std::uint16_t kQuickStopDeceleration = 0x6085;
+inline constexpr std::uint16_t kMotionProfileType = 0x6086;  // see motion_profile_type
 inline constexpr std::uint16_t kPositionEncoderResolution = 0x608F;
 inline constexpr std::uint16_t kGearRatio = 0x6091;
 inline constexpr std::uint16_t kHomingMethod = 0x6098;
 inline constexpr std::uint16_t kHomingSpeeds = 0x6099;  // :01 during search for switch, :02 during search for zero
 inline constexpr std::uint16_t kHomingAcceleration = 0x609A;
+inline constexpr std::uint16_t kProfileJerk = 0x60A4;  // :01..:06 profile jerk 1..6, increments/s³
 inline constexpr std::uint16_t kInterpolationTimePeriod = 0x60C2;
 inline constexpr std::uint16_t kDigitalInputs = 0x60FD;   // bit 0 negative limit, 1 positive limit, 2 home switch
 inline constexpr std::uint16_t kDigitalOutputs = 0x60FE;  // :01 physical outputs (bit 0 set brake), :02 bit mask
@@ -49,6 +51,12 @@ inline constexpr std::uint32_t kSetBrake = 0x00000001;    // 0x60FE:01 and :02 b
 inline constexpr std::uint16_t kTargetVelocity = 0x60FF;
 inline constexpr std::uint16_t kSupportedDriveModes = 0x6502;
 }  // namespace od
+
+// 0x6086 motion profile type: how the drive's profile generator ramps (CiA 402).
+namespace motion_profile_type {
+inline constexpr std::int16_t kLinearRamp = 0;       // the trapezoid
+inline constexpr std::int16_t kJerkLimitedRamp = 3;  // the S-curve, at the profile jerk 0x60A4
+}  // namespace motion_profile_type
 
 enum class State : std::uint8_t {
   kNotReadyToSwitchOn,

@@ -21,6 +21,9 @@ struct EdsNeeds {
   bool rated_current_configured = false;  // motor.rated_current stands in for a missing 0x6075
   bool brake_output = false;              // jouled switches the brake (0x60FE)
   bool homing = false;
+  // mode pp with S-curves (profile s-curve or quadratic-spline, or limits.jerk): each move writes
+  // 0x6086 = 3 (jerk-limited ramp) and the profile jerk 0x60A4.
+  bool profile_jerk = false;
 };
 
 // A PDO mapping the EDS describes (0x1600+ / 0x1A00+): its entries' defaults, and whether it is
@@ -41,7 +44,13 @@ struct EdsFit {
   std::vector<std::string> problems;
   std::vector<StreamMode> working_modes;  // the modes jouled runs that this drive fits
   PdoLayout layout{};                     // for the configured mode: jouled's own, or the drive's fixed PDOs
+  std::uint8_t profile_jerk_subs = 0;     // see eds_profile_jerk_subs
 };
+
+// How many profile jerks (0x60A4:01..n) a move writes, one jerk to each: those present and
+// writable from sub 1 on, where 0x6086 (motion profile type) is writable; 0: the drive's generator
+// runs trapezoids only.
+std::uint8_t eds_profile_jerk_subs(const canopen::Eds& eds);
 
 EdsFit check_eds(const canopen::Eds& eds, const EdsNeeds& needs);
 // What `mode` needs of the drive that the EDS does not offer: every object, one a line. `layout`

@@ -17,4 +17,10 @@ struct RampState {
 // The state one period `h` later. `deceleration` > 0; `jerk` > 0 or infinite (no jerk limit).
 RampState stop_ramp_step(const RampState& s, double deceleration, double jerk, double h) noexcept;
 
+// Where that ramp comes to rest, relative to s.position, in continuous time: the time-optimal
+// brake under `deceleration` and `jerk` (the acceleration to −min(D, …) at J, held, back to zero
+// with the velocity), which is also what a drive's jerk-limited ramp brakes with (CiA 402 profile
+// position, 0x6086 = 3). A deceleration too strong to take off before rest ends it at rest there.
+double stop_ramp_distance(const RampState& s, double deceleration, double jerk) noexcept;
+
 }  // namespace joule::profiles

@@ -18,12 +18,18 @@ namespace joule::vdrive {
 // 0: the acceleration): up to the velocity, a cruise, down to rest at the target; from a state
 // that cannot stop short of the target, down to rest first and back. Halt (bit 8) brakes to
 // rest at the deceleration; released, the generator goes on to its target.
+// With a jerk (0x6086 = 3, jerk-limited ramp, at 0x60A4:01 for every ramp) each ramp is the
+// jerk-limited one: the acceleration rises at the jerk to 0x6083 (or as far as the velocity
+// allows), holds, and falls back; the same to rest at 0x6084. From a moving state this generator
+// brakes to rest at the deceleration and jerk first, then runs the S-curve to the target (real
+// drives blend; jouled hands a PP drive moves from rest, and its stops end where such a brake does).
 class ProfilePosition {
  public:
   struct Parameters {
     double velocity_rad_s = 0.0;       // 0x6081
     double acceleration_rad_s2 = 0.0;  // 0x6083
     double deceleration_rad_s2 = 0.0;  // 0x6084 (0: 0x6083)
+    double jerk_rad_s3 = 0.0;          // 0x60A4:01 where 0x6086 = 3; 0: the linear ramp
   };
   // Outside profile position, or not enabled: the generator sits where the motor is.
   void follow(double motor_position_rad) noexcept;
@@ -34,21 +40,30 @@ class ProfilePosition {
   bool setpoint_acknowledged() const noexcept { return acknowledged_; }
   bool at_target() const noexcept { return position_ == target_ && velocity_ == 0.0; }
   double velocity_rad_s() const noexcept { return velocity_; }
+  double acceleration_rad_s2() const noexcept { return acceleration_; }
 
  private:
-  // Constant-acceleration pieces from (position_, velocity_) at the plan's start.
+  // Constant-jerk pieces from (position_, velocity_) at the plan's start: the acceleration starts
+  // each at `acceleration` (a trapezoid's steps) and changes at `jerk`.
   struct Piece {
-    double duration_s = 0.0, acceleration = 0.0;
+    double duration_s = 0.0, acceleration = 0.0, jerk = 0.0;
+  };
+  struct State {
+    double x = 0.0, v = 0.0, a = 0.0;
   };
   void plan(const Parameters& p, bool halt) noexcept;
+  void plan_linear(const Parameters& p, bool halt) noexcept;
+  void plan_jerk_limited(const Parameters& p, bool halt) noexcept;
+  // Appends a piece, and carries `s` (the state at the plan's end so far) through it.
+  void add(State& s, double duration_s, double acceleration, double jerk) noexcept;
   bool prev_bit4_ = false;
   bool acknowledged_ = false;
   bool buffered_ = false;  // a set-point without bit 5, taken when the one it runs ends
   bool halted_ = false;
   double buffered_target_ = 0.0;
-  double target_ = 0.0, position_ = 0.0, velocity_ = 0.0;
+  double target_ = 0.0, position_ = 0.0, velocity_ = 0.0, acceleration_ = 0.0;
   Parameters last_{};
-  std::array<Piece, 4> pieces_{};
+  std::array<Piece, 16> pieces_{};
   std::size_t piece_count_ = 0;
   double p0_ = 0.0, v0_ = 0.0, t_ = 0.0;  // the plan's start state, and the time since
 };
