@@ -634,9 +634,9 @@ PlannedAxis::DriveProfile drive_profile(const config::AxisConfig& a, const profi
   // The velocity in the drive's integer; no faster than a ramp straight up and down allows.
   double v = std::round(plan.peak_velocity() * inc_per_rad);
   if (v * T > 2.0 * theta) v = std::floor(2.0 * theta / T);
-  auto refuse = [&](const std::string& why) {
+  auto refuse = [&](const std::string& why, const char* hint = "move further or faster") {
     throw MoveRefused("axis '" + a.name + "': its drive's " + what + " (0x6081 " + fmt(v) + " increments/s" + why +
-                      ") does not fit the drive's integers for this move; move further or faster");
+                      ") does not fit the drive's 32-bit integers for this move; " + hint);
   };
   if (!(v >= 1.0) || !(v <= kMax) || !(v * T > theta)) refuse("");
   const double ramp = T - theta / v;  // each ramp's duration, at v, for the move to end at T
@@ -648,14 +648,14 @@ PlannedAxis::DriveProfile drive_profile(const config::AxisConfig& a, const profi
     // The S-curve's ramp lasts v/a + a/j: the plan's jerk (at least what a ramp without a
     // constant acceleration needs, 4v/ramp²), then the acceleration that makes it `ramp` long.
     jerk = std::ceil(std::max(plan.peak_jerk() * inc_per_rad, 4.0 * v / (ramp * ramp)));
-    if (!(jerk <= kMax)) refuse(", 0x60A4 " + fmt(jerk) + " increments/s³");
+    if (!(jerk <= kMax)) refuse(", 0x60A4 " + fmt(jerk) + " increments/s³", "set a lower limits.jerk, or move slower");
     const double c = ramp * jerk;
     acc = std::max(1.0, std::round((c - std::sqrt(std::max(0.0, c * c - 4.0 * v * jerk))) / 2.0));
     // The jerk again for that integer acceleration (the ramp's v/a part is fixed now), no lower
     // than what reaches it (a² ≤ v·j).
     if (ramp > v / acc) jerk = std::round(acc / (ramp - v / acc));
     jerk = std::max(jerk, std::ceil(acc * acc / v));
-    if (!(jerk <= kMax)) refuse(", 0x60A4 " + fmt(jerk) + " increments/s³");
+    if (!(jerk <= kMax)) refuse(", 0x60A4 " + fmt(jerk) + " increments/s³", "set a lower limits.jerk, or move slower");
     d.jerk = static_cast<std::uint32_t>(jerk);
   }
   acc = std::max(1.0, acc);

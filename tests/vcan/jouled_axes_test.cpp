@@ -241,6 +241,34 @@ TEST_F(Jouled, pp_only_drives_with_fixed_pdos_start_together_in_one_sync) {
   EXPECT_THAT(direct_sdo("vcan0", 2, "0x1602", "u32", "2"), HasSubstr("0x607A0020"));
 }
 
+// S-curves through two PP drives' jerk-limited ramps on vcan: what each drive holds afterwards,
+// read back by joulectl's own SDO client, is the record's 0x6086 = 3 and its profile jerk in every
+// 0x60A4 sub-index its EDS lists; both generators take the set-point at the same SYNC (0x2004) and end in time.
+TEST_F(Jouled, pp_s_curves_write_the_jerk_limited_ramp_and_start_together_in_one_sync) {
+  vdrive_extra = {"--sync-stepped"};
+  const std::string axis = "    profile: s-curve\n    eds: " JOULE_SOURCE_DIR "/drives/joule-vdrive.eds\n";
+  ASSERT_NO_FATAL_FAILURE(start({{"lift", 2, "pp", axis}, {"turn", 3, "pp", axis}}));
+  const Json m = control->call(
+      {{"cmd", "move"}, {"targets", {{"lift", 3.0}, {"turn", -2.0}}}, {"duration", 0.5}, {"wait", true}}, 60s);
+  ASSERT_TRUE(m.value("ok", false)) << m.dump() << output();
+  for (const auto& r : m["records"]) {
+    EXPECT_EQ(r["result"], "completed") << r.dump();
+    EXPECT_EQ(r["profile"], "s-curve") << r.dump();
+    ASSERT_TRUE(r["drive_duration_s"].is_number()) << r.dump();
+    EXPECT_GE(r["drive_duration_s"].get<double>(), 0.5 - 0.002) << r.dump();
+    EXPECT_NEAR(r["final_position_rad"].get<double>(), r["axis"] == "lift" ? 3.0 : -2.0, 2e-3) << r.dump();
+    const unsigned node = r["axis"] == "lift" ? 2 : 3;
+    // joule-vdrive's EDS has four profile jerks: each gets the one jerk.
+    const std::string jerk = std::to_string(r["drive_profile"]["profile_jerk"].get<std::uint32_t>()) + " (";
+    EXPECT_EQ(direct_sdo("vcan0", node, "0x6086", "i16"), "3") << node;
+    EXPECT_THAT(direct_sdo("vcan0", node, "0x60A4", "u32", "1"), ::testing::StartsWith(jerk)) << node;
+    EXPECT_THAT(direct_sdo("vcan0", node, "0x60A4", "u32", "4"), ::testing::StartsWith(jerk)) << node;
+  }
+  const std::string at2 = direct_sdo("vcan0", 2, "0x2004", "u32"), at3 = direct_sdo("vcan0", 3, "0x2004", "u32");
+  ASSERT_FALSE(at2.empty() || at3.empty());
+  EXPECT_EQ(at2, at3) << "the two generators started at different SYNCs";
+}
+
 TEST_F(Jouled, a_base_on_vcan0_and_an_arm_on_vcan1_move_together_and_fault_apart) {
   ASSERT_NO_FATAL_FAILURE(start_two_buses("user"));
 
