@@ -135,12 +135,24 @@ TEST_P(FeedbackFuzz, a_million_wrong_frames_never_make_a_target_outside_the_plan
       } else {
         const double to = s.position_rad - lo_rad < 2.5 ? hi_rad : lo_rad;
         if (std::abs(to - s.position_rad) > 0.01) {
-          const profiles::Profile p = profiles::plan_move(profiles::Kind::kTrapezoid, to - s.position_rad, 0.5).profile;
+          // PP: every other move an S-curve on the drive's jerk-limited ramp (its stops brake at
+          // the move's jerk too).
+          const bool s_curve = mode == drives::StreamMode::kPp && moves % 2 == 1;
+          const profiles::Profile p =
+              profiles::plan_move(s_curve ? profiles::Kind::kSCurve : profiles::Kind::kTrapezoid, to - s.position_rad,
+                                  0.5)
+                  .profile;
           if (mode == drives::StreamMode::kPp) {  // the worker's SDO writes, before the move
             auto& od = nodes[0].drive->dictionary();
             for (const std::uint16_t index : {drives::od::kProfileAcceleration, drives::od::kProfileDeceleration})
               ASSERT_TRUE(od.set_int(index, 0, std::lround(p.peak_acceleration() * kIncPerRad)));
             ASSERT_TRUE(od.set_int(drives::od::kProfileVelocity, 0, std::lround(p.peak_velocity() * kIncPerRad)));
+            ASSERT_TRUE(od.set_int(
+                drives::od::kMotionProfileType, 0,
+                s_curve ? drives::motion_profile_type::kJerkLimitedRamp : drives::motion_profile_type::kLinearRamp));
+            if (s_curve) {
+              ASSERT_TRUE(od.set_int(drives::od::kProfileJerk, 1, std::lround(p.peak_jerk() * kIncPerRad)));
+            }
           }
           move(1, {p});
           ++moves;
