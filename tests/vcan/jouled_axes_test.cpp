@@ -223,9 +223,16 @@ TEST_F(Jouled, pp_only_drives_with_fixed_pdos_start_together_in_one_sync) {
   ASSERT_NO_FATAL_FAILURE(
       start({{"lift", 2, "pp", "    eds: " + eds + "\n"}, {"turn", 3, "pp", "    eds: " + eds + "\n"}}));
   const std::string before2 = direct_sdo("vcan0", 2, "0x2004", "u32");
+  // The emulator's true copper (0x2000:01), read by joulectl's own client around the move.
+  auto true_copper = [](unsigned node) { return std::stod("0" + direct_sdo("vcan0", node, "0x2000", "f64", "1")); };
+  const double copper_before = true_copper(2);
   const Json m = control->call(
       {{"cmd", "move"}, {"targets", {{"lift", 3.0}, {"turn", -2.0}}}, {"duration", 0.5}, {"wait", true}}, 60s);
   ASSERT_TRUE(m.value("ok", false)) << m.dump() << output();
+  // M = copper T³ / (R (J/K)² θ²): the trapezoid's 13.5 (the optimum's is 12), by the drive's truth.
+  const double true_m = (true_copper(2) - copper_before) / (1.0 * 1e-6 * 9.0 / 0.125);
+  std::printf("lift: true M %.3f (the trapezoid's 13.5)\n", true_m);
+  EXPECT_NEAR(true_m, 13.5, 0.135);
   for (const auto& r : m["records"]) {
     EXPECT_EQ(r["result"], "completed") << r.dump();
     EXPECT_TRUE(r["measured_copper_j"].is_null()) << r.dump();  // the drive streams no current
@@ -267,6 +274,25 @@ TEST_F(Jouled, pp_s_curves_write_the_jerk_limited_ramp_and_start_together_in_one
   const std::string at2 = direct_sdo("vcan0", 2, "0x2004", "u32"), at3 = direct_sdo("vcan0", 3, "0x2004", "u32");
   ASSERT_FALSE(at2.empty() || at3.empty());
   EXPECT_EQ(at2, at3) << "the two generators started at different SYNCs";
+  // Back as trapezoids: the linear ramp again, and the copper jouled measured from the drive's
+  // current against the emulator's truth, read by joulectl's own client: the trapezoid's M = 13.5.
+  auto true_copper = [](unsigned node) { return std::stod("0" + direct_sdo("vcan0", node, "0x2000", "f64", "1")); };
+  const double before = true_copper(2);
+  const Json back = control->call({{"cmd", "move"},
+                                   {"targets", {{"lift", 0.0}, {"turn", 0.0}}},
+                                   {"duration", 0.5},
+                                   {"profile", "trapezoid"},
+                                   {"wait", true}},
+                                  60s);
+  ASSERT_TRUE(back.value("ok", false)) << back.dump() << output();
+  const Json& lift = back["records"][0];
+  ASSERT_EQ(lift["axis"], "lift");
+  const double truth_j = true_copper(2) - before, scale = 1.0 * 1e-6 * 9.0 / 0.125;
+  std::printf("lift, trapezoid back: M measured %.3f, true %.3f (13.5)\n",
+              lift["measured_copper_j"].get<double>() / scale, truth_j / scale);
+  EXPECT_NEAR(truth_j / scale, 13.5, 0.135);
+  EXPECT_NEAR(lift["measured_copper_j"].get<double>(), truth_j, 0.01 * truth_j) << lift.dump();
+  EXPECT_EQ(direct_sdo("vcan0", 2, "0x6086", "i16"), "0");
 }
 
 TEST_F(Jouled, a_base_on_vcan0_and_an_arm_on_vcan1_move_together_and_fault_apart) {
