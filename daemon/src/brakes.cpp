@@ -49,9 +49,9 @@ std::string BrakeSequencer::refusal(std::size_t axis) const {
          std::to_string(b.release_delay.count()) + " ms after Operation Enabled, and engages it to disable)";
 }
 
-void BrakeSequencer::write(std::size_t axis, bool engage) {
+bool BrakeSequencer::write(std::size_t axis, bool engage) {
   const config::AxisConfig& a = config_.axes[axis];
-  if (a.brake.control != config::BrakeConfig::Control::kJouled) return;
+  if (a.brake.control != config::BrakeConfig::Control::kJouled) return false;
   SdoWrite w;
   w.axis = axis;
   w.index = drives::od::kDigitalOutputs;
@@ -61,16 +61,38 @@ void BrakeSequencer::write(std::size_t axis, bool engage) {
   w.tag = engage ? kEngageTag : kReleaseTag;
   // A full queue: the brake is not switched by jouled this time; the drive's own brake output
   // still closes without power, and the next disable or enable writes it again.
-  if (!sdo_.write(w)) log_.log(Priority::kError, "axis '" + a.name + "': cannot queue the brake command", axis);
+  if (!sdo_.write(w)) {
+    log_.log(Priority::kError, "axis '" + a.name + "': cannot queue the brake command", axis);
+    return false;
+  }
+  return true;
 }
 
-void BrakeSequencer::written(const SdoCompletion& done) {
+void BrakeSequencer::written(const SdoCompletion& done, Clock::time_point now) {
   const std::size_t axis = done.write.axis;
-  if (axis >= config_.axes.size() || done.ok) return;
-  log_.log(Priority::kCritical,
-           "axis '" + name(axis) + "': the brake (0x60FE:01) could not be " +
-               (done.write.tag == kEngageTag ? "engaged" : "released") + ": " + done.error,
-           axis);
+  if (axis >= config_.axes.size()) return;
+  Brake& b = brakes_[axis];
+  const bool engage = done.write.tag == kEngageTag;
+  const Phase waiting_in = engage ? Phase::kEngaging : Phase::kReleasing;
+  const bool awaited = b.awaiting && b.phase == waiting_in;
+  if (awaited) b.awaiting = false;
+  if (done.ok) {
+    if (awaited)
+      b.until = now + (engage ? config_.axes[axis].brake.engage_delay : config_.axes[axis].brake.release_delay);
+    return;
+  }
+  std::string what = "axis '" + name(axis) + "': the brake (0x60FE:01) could not be " +
+                     (engage ? "engaged" : "released") + ": " + done.error;
+  if (awaited && engage) {
+    // Not known to be closed: the axis stays powered and holding rather than dropped.
+    b.phase = Phase::kReleased;
+    what += "; the axis stays enabled, holding its position (not disabled)";
+  } else if (awaited) {
+    b.phase = Phase::kEngaged;  // moves stay refused; the next enable tries again
+    b.disabling = true;
+    what += "; moves stay refused";
+  }
+  log_.log(Priority::kCritical, what, axis);
 }
 
 void BrakeSequencer::stop_then_disable(AxisMask axes, const Status& status) {
@@ -122,7 +144,7 @@ void BrakeSequencer::update(const Status& s, Clock::time_point now) {
       case Phase::kEngaged:
         if (!enabled(a)) b.disabling = false;
         if (enabled(a) && !b.disabling && !shutdown_ && !a.needs_setup) {
-          write(i, false);
+          b.awaiting = write(i, false);
           b.phase = Phase::kReleasing;
           b.until = now + c.release_delay;
         }
@@ -132,7 +154,8 @@ void BrakeSequencer::update(const Status& s, Clock::time_point now) {
         if (!enabled(a)) {  // a fault, a lost drive: the drive's brake closes without power
           write(i, true);
           b.phase = Phase::kEngaged;
-        } else if (b.phase == Phase::kReleasing && now >= b.until) {
+          b.awaiting = false;
+        } else if (b.phase == Phase::kReleasing && !b.awaiting && now >= b.until) {
           b.phase = Phase::kReleased;
           log_.log(Priority::kInfo, "axis '" + name(i) + "': brake released", i);
         }
@@ -141,13 +164,13 @@ void BrakeSequencer::update(const Status& s, Clock::time_point now) {
         if (!enabled(a)) {
           b.phase = Phase::kEngaged;
         } else if (a.phase == daemon::Phase::kHolding) {
-          write(i, true);
+          b.awaiting = write(i, true);
           b.phase = Phase::kEngaging;
           b.until = now + c.engage_delay;
         }
         break;
       case Phase::kEngaging:
-        if (now >= b.until || !enabled(a)) {
+        if ((!b.awaiting && now >= b.until) || !enabled(a)) {
           b.phase = Phase::kEngaged;
           if (!shutdown_) disable.axes |= bit(i);  // at the stop the shutdown disables them
           log_.log(Priority::kInfo, "axis '" + name(i) + "': brake engaged, disabling", i);

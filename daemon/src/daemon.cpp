@@ -79,7 +79,7 @@ void Daemon::make_components() {
   Machine& machine = *plant_.machine;
   const auto reply_to = [this](ClientId client, const Json& id, const Json& body) { reply(client, id, body); };
   brakes_ = std::make_unique<BrakeSequencer>(config_, machine, sdo_.brakes(), log);
-  sdo_.brakes().deliver_to([this](const SdoCompletion& done) { brakes_->written(done); });
+  sdo_.brakes().deliver_to([this](const SdoCompletion& done) { brakes_->written(done, Clock::now()); });
   homing_ = std::make_unique<HomingCoordinator>(config_, machine, sdo_.homing(), log, *brakes_, reply_to);
   sdo_.homing().deliver_to([this](const SdoCompletion& done) { homing_->written(done, Clock::now()); });
   tracker_ = std::make_unique<MoveTracker>(

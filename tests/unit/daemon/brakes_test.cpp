@@ -44,7 +44,7 @@ struct Brakes : ::testing::Test {
     cycle.enable(0);
     pass();
     ASSERT_EQ(sdo.queued.size(), 1U);
-    (void)sdo.complete(true);
+    brakes.written(sdo.complete(true), t);
     pass(100ms);
     ASSERT_EQ(brakes.phase(0), Phase::kReleased);
   }
@@ -65,6 +65,9 @@ TEST_F(Brakes, a_brake_is_released_after_operation_enabled_and_moves_wait_for_it
   EXPECT_EQ(sdo.queued[0].value, 0);  // bit 0 cleared: released
   EXPECT_EQ(brakes.phase(0), Phase::kReleasing);
   EXPECT_NE(brakes.refusal(0).find("being released"), std::string::npos);
+  pass(500ms);
+  EXPECT_EQ(brakes.phase(0), Phase::kReleasing) << "the delay counts from the drive's confirmation";
+  brakes.written(sdo.complete(true), t);
   pass(50ms);
   EXPECT_EQ(brakes.phase(0), Phase::kReleasing);
   pass(50ms);
@@ -88,6 +91,11 @@ TEST_F(Brakes, a_disable_stops_holds_engages_and_disables_after_the_engage_delay
   ASSERT_EQ(sdo.queued.size(), 1U);
   EXPECT_EQ(sdo.queued[0].value, 1);  // bit 0 set: engaged
   EXPECT_EQ(brakes.phase(0), Phase::kEngaging);
+  // A slow bus: the drive confirms the brake output late; the axis stays powered until it has,
+  // and through the engage delay after.
+  pass(1s);
+  EXPECT_TRUE(cycle.of(Command::Type::kDisable).empty()) << "disabled before the brake output was set";
+  brakes.written(sdo.complete(true), t);
   pass(150ms);
   EXPECT_TRUE(cycle.of(Command::Type::kDisable).empty()) << "held through the engage delay";
   pass(60ms);
@@ -98,16 +106,44 @@ TEST_F(Brakes, a_disable_stops_holds_engages_and_disables_after_the_engage_delay
   // The cycle has not taken the disable yet: its status still says enabled. That is not a new
   // enable: the brake stays engaged.
   pass();
-  EXPECT_EQ(sdo.queued.size(), 1U);
+  EXPECT_EQ(sdo.queued.size(), 0U);
   EXPECT_EQ(brakes.phase(0), Phase::kEngaged);
   // Disabled, then enabled again: released again.
   cycle.disable(0);
   pass();
   cycle.enable(0);
   pass();
-  ASSERT_EQ(sdo.queued.size(), 2U);
-  EXPECT_EQ(sdo.queued[1].value, 0);
+  ASSERT_EQ(sdo.queued.size(), 1U);
+  EXPECT_EQ(sdo.queued[0].value, 0);
   EXPECT_EQ(brakes.phase(0), Phase::kReleasing);
+}
+
+// A brake write the drive refuses: an engage that failed leaves the axis enabled and holding
+// (its brake is not known to be closed), a release that failed keeps moves refused.
+TEST_F(Brakes, a_failed_engage_keeps_the_axis_powered_and_a_failed_release_keeps_moves_refused) {
+  ASSERT_NO_FATAL_FAILURE(released());
+  brakes.stop_then_disable(0b01, cycle.status());
+  pass();  // holding: engage
+  ASSERT_EQ(sdo.queued.size(), 1U);
+  brakes.written(sdo.complete(false, "SDO timeout"), t);
+  EXPECT_TRUE(log.has(Priority::kCritical, "could not be engaged: SDO timeout; the axis stays enabled"));
+  pass(1s);
+  EXPECT_TRUE(cycle.of(Command::Type::kDisable).empty());
+  EXPECT_FALSE(brakes.busy());
+  // Disabled some other way (its brake engaged again without power), then enabled: its release
+  // fails, and the axis is not released.
+  cycle.disable(0);
+  pass();
+  ASSERT_EQ(sdo.queued.size(), 1U);
+  brakes.written(sdo.complete(true), t);
+  cycle.enable(0);
+  pass();
+  ASSERT_EQ(sdo.queued.size(), 1U);
+  brakes.written(sdo.complete(false, "SDO abort 0x08000000 (general error)", 0x08000000), t);
+  pass(1s);
+  EXPECT_EQ(brakes.phase(0), Phase::kEngaged);
+  EXPECT_NE(brakes.refusal(0).find("engaged"), std::string::npos);
+  EXPECT_TRUE(sdo.queued.empty()) << "not written again while it stays enabled";
 }
 
 TEST_F(Brakes, a_full_command_queue_refuses_the_stop_and_retries_the_disable) {
@@ -118,6 +154,7 @@ TEST_F(Brakes, a_full_command_queue_refuses_the_stop_and_retries_the_disable) {
   cycle.full = false;
   brakes.stop_then_disable(0b01, cycle.status());
   pass();  // holding: engage
+  brakes.written(sdo.complete(true), t);
   pass(150ms);
   cycle.full = true;
   pass(60ms);  // the disable does not fit: kept for the next pass
@@ -142,7 +179,7 @@ TEST_F(Brakes, a_failed_or_unqueued_brake_write_is_logged_and_a_fault_engages_th
   ASSERT_EQ(sdo.queued.size(), 1U);
   EXPECT_EQ(sdo.queued[0].value, 1);
   EXPECT_EQ(brakes.phase(0), Phase::kEngaged);
-  brakes.written(sdo.complete(false, "SDO abort 0x06090030 (value range exceeded)"));
+  brakes.written(sdo.complete(false, "SDO abort 0x06090030 (value range exceeded)"), t);
   EXPECT_TRUE(log.has(Priority::kCritical, "could not be engaged: SDO abort 0x06090030"));
 }
 
@@ -153,6 +190,7 @@ TEST_F(Brakes, jouleds_stop_waits_for_the_brakes_then_shuts_down_even_through_a_
   EXPECT_EQ(cycle.of(Command::Type::kStop).size(), 1U);
   EXPECT_TRUE(cycle.of(Command::Type::kShutdown).empty()) << "the brake first";
   pass();  // at rest: engage
+  brakes.written(sdo.complete(true), t);
   cycle.full = true;
   pass(250ms);  // engaged; the shutdown does not fit
   EXPECT_FALSE(brakes.shutdown_sent());

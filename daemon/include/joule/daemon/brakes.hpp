@@ -41,8 +41,10 @@ class BrakeSequencer {
   Clock::time_point begin_shutdown(const Status& status, Clock::time_point now);
   // Once a pass of the worker loop.
   void update(const Status& status, Clock::time_point now);
-  // A brake write (tag kBrakeTag) ended.
-  void written(const SdoCompletion& done);
+  // A brake write (tag kReleaseTag or kEngageTag) ended. The release and engage delays count
+  // from here, when the drive has switched its output, not from when the write was queued: a
+  // slow bus keeps a move waiting and the axis powered, never the other way round.
+  void written(const SdoCompletion& done, Clock::time_point now);
   // A stop ramp or an engage delay is running.
   bool busy() const noexcept;
   // The cycle has taken jouled's kShutdown.
@@ -57,8 +59,12 @@ class BrakeSequencer {
     // Its disable went to the cycle: until the status shows it disabled, an enabled status is
     // the old one, not a new enable to release the brake for.
     bool disabling = false;
+    // Its brake write is on the way: the delay starts once the drive has confirmed it.
+    bool awaiting = false;
   };
-  void write(std::size_t axis, bool engage);
+  // Queues the brake output write; false when jouled does not switch this brake or could not
+  // queue the write (then the delay runs from now).
+  bool write(std::size_t axis, bool engage);
   const std::string& name(std::size_t axis) const { return config_.axes[axis].name; }
 
   const config::Config& config_;
