@@ -48,6 +48,10 @@ std::string Motor::validate() const {
   if (!(gear_ratio > 0.0) || !std::isfinite(gear_ratio)) return range_error("gear_ratio", gear_ratio, "0 < n");
   if (!(standby_power_w >= 0.0) || !std::isfinite(standby_power_w))
     return range_error("standby_power", standby_power_w, "0 <= P0 (W)");
+  if (!(regen_efficiency >= 0.0 && regen_efficiency <= 1.0))
+    return range_error("regen_efficiency", regen_efficiency, "0 <= regen_efficiency <= 1");
+  if (!(motoring_efficiency > 0.0 && motoring_efficiency <= 1.0))
+    return range_error("motoring_efficiency", motoring_efficiency, "0 < motoring_efficiency <= 1");
   return {};
 }
 
@@ -89,7 +93,12 @@ Energy energy(const Profile& profile, const Motor& motor) noexcept {
     }
   }
   e.electrical_noregen_j = noregen;
+  e.battery_j = noregen / motor.motoring_efficiency + motor.regen_efficiency * (e.electrical_j - noregen);
   return e;
+}
+
+double objective_j(const Energy& e, const Motor& motor) noexcept {
+  return motor.objective == Objective::kBattery ? e.battery_j + e.standby_j : e.total_j();
 }
 
 double paper_copper_j(const Profile& profile, const Motor& motor) noexcept {

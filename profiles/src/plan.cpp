@@ -26,20 +26,53 @@ NormLimits normalise(const Limits& l, double theta, double T) noexcept {
   return {l.velocity * T / th, l.acceleration * T * T / th, l.jerk * T * T * T / th};
 }
 
+// Whether the motor's objective is the battery's at other than ideal efficiencies: then the
+// energy is no quadratic of the profile and every timing is costed from its profile.
+bool battery_not_quadratic(const std::optional<Motor>& motor) noexcept {
+  return motor && motor->objective == Objective::kBattery &&
+         (motor->regen_efficiency < 1.0 || motor->motoring_efficiency < 1.0) && motor->resistance_ohm > 0.0;
+}
+
+// The viscous friction the objective weighs: b itself for the copper; for the battery at ideal
+// efficiencies, copper plus friction work, r/K²·b²∫ω² + b∫ω² = r/K²·(b² + b K²/r)∫ω².
+double weighed_viscous(const Motor& m) noexcept {
+  const double b = m.viscous_nm_s_rad;
+  if (m.objective != Objective::kBattery || !(m.resistance_ohm > 0.0) || !(b > 0.0)) return b;
+  const double K = m.torque_constant_nm_a;
+  return std::sqrt(b * b + b * K * K / m.resistance_ohm);
+}
+
 Weights weights_for(const std::optional<Motor>& motor, double T) noexcept {
   if (!motor) return {};
-  const double J = motor->inertia_kg_m2, b = motor->viscous_nm_s_rad;
+  const double J = motor->inertia_kg_m2, b = weighed_viscous(*motor);
   Weights w{J * J / (T * T * T), b * b / T};
   if (w.acc == 0.0 && w.vel == 0.0) return {};
   return w;
 }
+
+// The battery's energy of a kind at a timing, for the timing search (the move's own θ, T, motor).
+class BatteryCost final : public detail::TimingCost {
+ public:
+  BatteryCost(const Motor& motor, double theta, double T) : motor_(motor), theta_(theta), T_(T) {}
+  double of(Kind kind, const Timing& t) const noexcept override {
+    try {
+      return energy(make_profile(kind, t, theta_, T_), motor_).battery_j;
+    } catch (const std::invalid_argument&) {  // a search's step just past its interval's edge
+      return std::numeric_limits<double>::max();
+    }
+  }
+
+ private:
+  const Motor& motor_;
+  double theta_, T_;
+};
 
 // κ = bT/J of the motor (the inertia and the viscous friction both at the motor, so the gear
 // cancels); 0 without a motor or friction, kMaxRate for a motor without inertia.
 double viscous_rate(const std::optional<Motor>& motor, double T) noexcept {
   if (!motor || !(motor->viscous_nm_s_rad > 0.0)) return 0.0;
   if (!(motor->inertia_kg_m2 > 0.0)) return kMaxRate;
-  return std::min(kMaxRate, motor->viscous_nm_s_rad * T / motor->inertia_kg_m2);
+  return std::min(kMaxRate, weighed_viscous(*motor) * T / motor->inertia_kg_m2);
 }
 
 std::string fmt(double v) { return format_number(v); }
@@ -206,6 +239,11 @@ std::string Plan::note() const {
         "shape is the frictionless optimum (viscous friction is in the energy, not in the shape)");
   }
   if (notes & kPaperTiming) add("the paper's published timing");
+  if (notes & kBatteryObjective) add("objective battery: the energy drawn from the supply, not the copper alone");
+  if (notes & kBatteryShapeInFamily) {
+    add("the shape is the least battery energy of optimal's friction family (the exact battery optimum at these "
+        "efficiencies is not yet planned)");
+  }
   if (notes & kJerkTimeFromLimit) add("x1 is the shortest jerk time the jerk limit allows");
   if (notes & kJerkTimeAtFloor) {
     add("x1 held at the paper's floor 0.01: without a jerk limit the energy falls toward the trapezoid's as x1 -> 0");
@@ -239,8 +277,21 @@ Plan plan_move(Kind kind, double theta, double T, const Limits& limits, const st
   const double th = std::abs(theta);
   const NormLimits lim = normalise(limits, theta, T);
   if (kind == Kind::kOptimal) {
-    // With viscous friction the shape minimises the copper loss of J·α + b·ω: its rate κ = bT/J.
-    const double kappa = viscous_rate(motor, T);
+    // With viscous friction the shape minimises the copper loss of J·α + b·ω: its rate κ = bT/J
+    // (for the battery at ideal efficiencies, the friction work weighs in too).
+    double kappa = viscous_rate(motor, T);
+    if (battery_not_quadratic(motor)) {
+      // The battery at real efficiencies: the least-energy shape of that family, over its rate.
+      auto cost = [&](double u) {
+        const double k = std::expm1(u);
+        const OptimalShape f =
+            k > 0.0 ? solve_friction_optimal_shape(lim.v, lim.a, lim.j, k) : solve_optimal_shape(lim.v, lim.a, lim.j);
+        return f.feasible ? energy(build(f, theta, T), *motor).battery_j : std::numeric_limits<double>::max();
+      };
+      kappa = std::expm1(minimize_bracketed(cost, 0.0, std::log1p(kMaxRate), 1e-6).x);
+      if (!(cost(std::log1p(kappa)) <= cost(0.0))) kappa = 0.0;
+      plan.notes |= Plan::kBatteryShapeInFamily;
+    }
     OptimalShape s = kappa > 0.0 ? solve_friction_optimal_shape(lim.v, lim.a, lim.j, kappa)
                                  : solve_optimal_shape(lim.v, lim.a, lim.j);
     if (!s.feasible && kappa > 0.0) {
@@ -260,7 +311,9 @@ Plan plan_move(Kind kind, double theta, double T, const Limits& limits, const st
     plan.profile = build(kind, t, theta, T);
     plan.notes |= Plan::kPaperTiming;
   } else {
-    const Weights w = weights_for(motor, T);
+    Weights w = weights_for(motor, T);
+    std::optional<BatteryCost> battery;
+    if (battery_not_quadratic(motor)) w.cost = &battery.emplace(*motor, theta, T);
     detail::TimingResult r = detail::best_timing(kind, lim, w);
     if (!r.feasible || !within_limits(kind, r.timing, lim)) {
       const double t_min = shortest(kind, th, limits, mode);
@@ -273,6 +326,7 @@ Plan plan_move(Kind kind, double theta, double T, const Limits& limits, const st
     }
   }
   plan.notes |= binding_notes(plan.profile, limits);
+  if (motor && motor->objective == Objective::kBattery) plan.notes |= Plan::kBatteryObjective;
   return plan;
 }
 
@@ -387,7 +441,8 @@ MultiAxisPlan optimize_axes_duration(std::span<const AxisMove> axes, std::option
   auto total = [&](double T) {
     try {
       double sum = 0.0;
-      for (const Energy& e : plan_axes(axes, T, mode).energies) sum += e.total_j();
+      const MultiAxisPlan p = plan_axes(axes, T, mode);
+      for (std::size_t i = 0; i < axes.size(); ++i) sum += objective_j(p.energies[i], axes[i].motor);
       return sum;
     } catch (const InfeasibleMove&) {
       return std::numeric_limits<double>::max();

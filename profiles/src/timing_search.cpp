@@ -45,6 +45,7 @@ double cubic_lower_root(double c, double k) noexcept {
 }
 
 double objective(Kind kind, const Timing& t, const Weights& w) noexcept {
+  if (w.cost != nullptr) return w.cost->of(kind, t);
   if (w.vel == 0.0) return w.acc * closed_form_m(kind, t);
   std::array<Piece, kMaxSegments> pieces{};
   const std::size_t n = paper_shape(kind, t, pieces);
@@ -57,7 +58,7 @@ double objective(Kind kind, const Timing& t, const Weights& w) noexcept {
 template <typename Make>
 Timing minimise_1d(Kind kind, Make make, double lo, double hi, double star, const Weights& w,
                    double tol = 1e-9) noexcept {
-  if (w.vel == 0.0 && !std::isnan(star)) return make(std::clamp(star, lo, std::max(lo, hi)));
+  if (w.acceleration_only() && !std::isnan(star)) return make(std::clamp(star, lo, std::max(lo, hi)));
   if (!(hi > lo)) return make(lo);
   const auto best = minimize_bracketed([&](double x) { return objective(kind, make(x), w); }, lo, hi, tol);
   return make(best.x);
@@ -232,7 +233,7 @@ struct Curve {
       const double x = kJerkTimeFloor, s = 1.0 - x, b = 3.0 * s + 4.0 * x;
       star = (b + std::sqrt(b * b - 72.0 * x * s)) / 18.0;
     }
-    if (w.vel == 0.0 && std::isnan(star)) {
+    if (w.acceleration_only() && std::isnan(star)) {
       const double x2 = least_m(iv.lo, iv.hi, tol);
       if (!std::isnan(x2)) {
         const Timing t = timing(x2);
@@ -249,7 +250,7 @@ struct Curve {
 
 TimingResult as_curve(const NormLimits& lim, const Weights& w) noexcept {
   if (!Curve(lim, 1.0).interval().ok) return {};  // no r2 helps where the symmetric curve fails
-  if (w.vel == 0.0 && std::isinf(lim.j)) {
+  if (w.acceleration_only() && std::isinf(lim.j)) {
     // With x1 at the floor, ∂M/∂R2 = 0 gives 2s·R2² + 3s·R2 + s − 2 = 0 (s = x1 + x2): R2 in
     // closed form for each x2, one search; taken when no limit binds there.
     const double x1 = kJerkTimeFloor;

@@ -20,9 +20,19 @@ struct NormLimits {
   double v = kInf, a = kInf, j = kInf;
 };
 
-// Weights of ∫α² and ∫ω² in the normalised objective (the motor's J²/T³ and b²/T).
+// A timing's cost where it is not the quadratic copper loss (the battery objective): what the
+// move at that timing costs, from its profile.
+class TimingCost {
+ public:
+  virtual ~TimingCost() = default;
+  virtual double of(Kind kind, const Timing& t) const noexcept = 0;
+};
+
+// Weights of ∫α² and ∫ω² in the normalised objective (the motor's J²/T³ and b²/T), or a cost.
 struct Weights {
   double acc = 1.0, vel = 0.0;
+  const TimingCost* cost = nullptr;  // when set, it alone is the objective
+  bool acceleration_only() const noexcept { return vel == 0.0 && cost == nullptr; }
 };
 
 struct TimingResult {

@@ -9,6 +9,11 @@
 
 namespace joule::profiles {
 
+// What a plan minimises: the copper loss (the paper's objective, the default), or the energy drawn
+// from the supply (a battery): ∫ max(P, 0)/η_m + η_r·min(P, 0) dt with P = r i² + τ ω the
+// motor's electrical power (friction and load included), plus the standby power.
+enum class Objective { kCopper, kBattery };
+
 struct Motor {
   double inertia_kg_m2 = 0.0;         // J, total at the motor shaft
   double resistance_ohm = 0.0;        // r: copper loss = r·i² of the current the drive reports
@@ -17,6 +22,9 @@ struct Motor {
   double constant_torque_nm = 0.0;    // τ0: Coulomb friction plus load, at the motor shaft
   double gear_ratio = 1.0;            // motor radians per axis radian; profiles are axis-side
   double standby_power_w = 0.0;       // P0: electronics and holding, paid for the whole move
+  Objective objective = Objective::kCopper;
+  double regen_efficiency = 1.0;     // η_r in [0, 1]: the share of braking power the supply gets back (0: a resistor)
+  double motoring_efficiency = 1.0;  // η_m in (0, 1]: of the drive and supply when the motor draws power
 
   // Empty when usable, else which parameter is wrong and its range.
   std::string validate() const;
@@ -28,8 +36,14 @@ struct Energy {
   double electrical_j = 0.0;          // copper + mechanical: drawn with ideal regeneration
   double electrical_noregen_j = 0.0;  // ∫ max(0, r i² + K i ω_m) dt: braking energy burnt
   double standby_j = 0.0;             // P0 · T
+  // ∫ max(P, 0)/η_m + η_r·min(P, 0) dt: what the supply gives at the motor's efficiencies (standby apart).
+  double battery_j = 0.0;
   double total_j() const noexcept { return electrical_j + standby_j; }
 };
+
+// What the motor's objective counts, for choosing a duration: the electrical energy with ideal
+// regeneration plus standby (copper: the paper's model extended), or the battery's plus standby.
+double objective_j(const Energy& e, const Motor& motor) noexcept;
 
 // Closed forms for copper and mechanical energy, exact piecewise quadrature for the
 // no-regeneration case. A move with θ = 0 costs only standby.

@@ -50,6 +50,8 @@ struct Plan {
     kVelocityBinds = 1u << 5,
     kAccelerationBinds = 1u << 6,
     kJerkBinds = 1u << 7,
+    kBatteryObjective = 1u << 8,      // the motor's objective is the battery's
+    kBatteryShapeInFamily = 1u << 9,  // optimal's shape searched within its friction family
   };
   Profile profile;
   unsigned notes = 0;  // Note bits
@@ -89,7 +91,8 @@ MinimumDuration minimum_duration(Kind kind, double theta_rad, const Limits& limi
                                  TimingMode mode = TimingMode::kOptimal);
 
 // Energy-optimal duration: the T that minimises the energy drawn with regeneration plus standby,
-// electrical_j + P0·T, no longer than `deadline_s` when given. Needs fixed losses (standby power
+// electrical_j + P0·T (for the battery objective, battery_j + P0·T), no longer than `deadline_s`
+// when given. Needs fixed losses (standby power
 // or constant torque) or a deadline, else the energy keeps falling as T grows.
 struct DurationPlan {
   Plan plan;
