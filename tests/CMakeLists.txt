@@ -124,7 +124,7 @@ target_include_directories(config_unit_tests PRIVATE support)
 target_compile_definitions(config_unit_tests PRIVATE JOULE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 joule_unit_test(daemon_unit_tests
-  SOURCES unit/daemon/cycle_test.cpp unit/daemon/cycle_homing_test.cpp unit/daemon/energy_meter_test.cpp unit/daemon/energy_truth_test.cpp
+  SOURCES unit/daemon/cycle_test.cpp unit/daemon/cycle_homing_test.cpp unit/daemon/energy_meter_test.cpp unit/daemon/energy_truth_test.cpp unit/daemon/battery_truth_test.cpp
           unit/daemon/feedback_fuzz_test.cpp unit/daemon/cycle_feedback_test.cpp unit/daemon/cycle_retarget_test.cpp unit/daemon/planner_test.cpp unit/daemon/log_limiter_test.cpp
           unit/daemon/log_file_test.cpp unit/daemon/control_protocol_test.cpp unit/daemon/queues_test.cpp
           unit/daemon/line_framer_test.cpp unit/daemon/sdo_jobs_test.cpp unit/daemon/move_log_test.cpp

@@ -13,6 +13,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <optional>
 #include <set>
 #include <sstream>
 
@@ -353,7 +354,8 @@ void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {
           "identity",
           "brake",
           "quick_stop",
-          "homing"});
+          "homing",
+          "energy"});
   if (!n["name"]) r.fail(n, "an axis needs 'name'");
   if (!n["node"]) r.fail(n, "an axis needs 'node' (1..127)");
   a.name = r.text(n["name"], "name");
@@ -469,6 +471,52 @@ void read_eds(const Reader& r, const YAML::Node& n, AxisConfig& a, const std::st
   a.profile_jerk_subs = fit.profile_jerk_subs;
 }
 
+// energy: what each move's plan minimises (the file's energy: is every axis's default, an axis's
+// own energy: overrides it key by key): objective copper (the paper's, the default) or battery,
+// the efficiencies the battery's energy counts, and the standby power (as motor.standby_power).
+struct EnergySettings {
+  profiles::Objective objective = profiles::Objective::kCopper;
+  double regen_efficiency = 1.0, motoring_efficiency = 1.0;
+  std::optional<double> standby_power_w;
+};
+
+void read_energy(const Reader& r, const YAML::Node& e, const std::string& where, EnergySettings& out) {
+  if (!e.IsMap())
+    r.fail(e, where + ": expected a mapping (objective, regen_efficiency, motoring_efficiency, standby_power)");
+  r.keys(e, where, {"objective", "regen_efficiency", "motoring_efficiency", "standby_power"});
+  if (e["objective"]) {
+    const std::string o = r.text(e["objective"], where + ".objective");
+    if (o == "copper")
+      out.objective = profiles::Objective::kCopper;
+    else if (o == "battery")
+      out.objective = profiles::Objective::kBattery;
+    else
+      r.fail(e["objective"], where + ".objective = " + o + ": expected copper or battery");
+  }
+  if (e["regen_efficiency"]) out.regen_efficiency = r.number(e["regen_efficiency"], where + ".regen_efficiency", 0, 1);
+  if (e["motoring_efficiency"]) {
+    out.motoring_efficiency = r.number(e["motoring_efficiency"], where + ".motoring_efficiency", 0, 1);
+    if (!(out.motoring_efficiency > 0.0))
+      r.fail(e["motoring_efficiency"], where + ".motoring_efficiency = 0: expected 0 < motoring_efficiency <= 1");
+  }
+  if (e["standby_power"]) out.standby_power_w = r.number(e["standby_power"], where + ".standby_power", 0, 1e6);
+}
+
+void apply_energy(const Reader& r, const YAML::Node& n, const EnergySettings& machine, AxisConfig& a) {
+  EnergySettings e = machine;
+  if (const YAML::Node own = n["energy"]) read_energy(r, own, "energy", e);
+  profiles::Motor& m = a.motor.model;
+  m.objective = e.objective;
+  m.regen_efficiency = e.regen_efficiency;
+  m.motoring_efficiency = e.motoring_efficiency;
+  const bool motor_standby = n["motor"] && n["motor"]["standby_power"];
+  if (n["energy"] && n["energy"]["standby_power"] && motor_standby) {
+    r.fail(n["energy"]["standby_power"],
+           "axis '" + a.name + "': standby_power is given in motor: and in energy:; give it in one place");
+  }
+  if (e.standby_power_w && !motor_standby) m.standby_power_w = *e.standby_power_w;
+}
+
 // axes: each read, placed on its bus (nodes and names unique, not jouled's own), its EDS checked.
 void read_axes(const Reader& r, const YAML::Node& root, Config& c, const std::string& base_dir) {
   const YAML::Node axes = root["axes"];
@@ -478,9 +526,12 @@ void read_axes(const Reader& r, const YAML::Node& root, Config& c, const std::st
     r.fail(axes, "axes: at most " + std::to_string(kMaxAxes) + " axes, got " + std::to_string(axes.size()));
   std::map<std::pair<std::size_t, unsigned>, std::string> nodes;  // per bus: the axis on each node
   std::set<std::string> names;
+  EnergySettings machine;
+  if (const YAML::Node e = root["energy"]) read_energy(r, e, "energy", machine);
   for (const YAML::Node& n : axes) {
     AxisConfig a;
     read_axis(r, n, a);
+    apply_energy(r, n, machine, a);
     if (n["bus"]) {
       const std::string b = r.text(n["bus"], "bus");
       const auto it = std::find_if(c.buses.begin(), c.buses.end(), [&](const BusConfig& x) { return x.name == b; });
@@ -585,7 +636,8 @@ Config parse(const std::string& text, const std::string& source, const std::stri
   const YAML::Node root = r.parse(text);
   if (!root.IsMap())
     throw ConfigError(source + ": the file must be a mapping with bus, axes, control, log, realtime, metrics");
-  r.keys(root, "the file", {"bus", "buses", "stop_all_on_fault", "axes", "control", "log", "realtime", "metrics"});
+  r.keys(root, "the file",
+         {"bus", "buses", "stop_all_on_fault", "energy", "axes", "control", "log", "realtime", "metrics"});
   Config c;
   read_buses(r, root, c);
   if (root["stop_all_on_fault"]) c.stop_all_on_fault = r.boolean(root["stop_all_on_fault"], "stop_all_on_fault");

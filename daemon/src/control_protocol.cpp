@@ -389,6 +389,8 @@ Json planned_axis(const PlannedAxis& p) {
             {"target_rad", p.target_rad},
             {"predicted_copper_j", p.predicted.copper_j},
             {"predicted_electrical_j", p.predicted.electrical_j},
+            {"objective", p.objective == profiles::Objective::kBattery ? "battery" : "copper"},
+            {"predicted_battery_j", p.predicted.battery_j},
             {"predicted_peak_current_a", p.peak_current_a}};
   if (p.timing == "from-state") {
     a["start_velocity_rad_s"] = p.start_velocity_rad_s;

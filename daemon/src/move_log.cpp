@@ -90,14 +90,22 @@ MoveLog::Json MoveLog::record(const Event& e, const PlannedAxis& p, const std::s
                          {"started_at", started_at},
                          {"finished_at", finished_at}};
   for (const auto& [k, v] : happened.items()) r[k] = v;
+  // The supply's energy at the axis's efficiencies, from the measured electrical energy split by
+  // the sign of the power: motoring (no regeneration) over η_m, braking (what came back) at η_r.
+  const double braking_j = m.electrical_j - m.electrical_noregen_j;
+  r["measured_battery_j"] = m.electrical_noregen_j / p.motoring_efficiency + p.regen_efficiency * braking_j;
+  r["measured_battery_j_uncertainty"] =
+      m.electrical_noregen_uncertainty_j / p.motoring_efficiency +
+      p.regen_efficiency * (m.electrical_uncertainty_j + m.electrical_noregen_uncertainty_j);
   if (const std::string doubt = energy_doubt(m); !doubt.empty() && m.energy_measured)
     r["measured_energy_doubt"] = doubt;
   if (const std::string w = energy_warning(m, p.predicted.copper_j); !w.empty()) r["energy_warning"] = w;
   if (!m.energy_measured) {  // a drive that streams neither current nor torque: nothing measured
     for (const char* k :
          {"measured_copper_j", "measured_mechanical_j", "measured_electrical_j", "measured_electrical_noregen_j",
-          "measured_copper_j_uncertainty", "measured_mechanical_j_uncertainty", "measured_electrical_j_uncertainty",
-          "measured_electrical_noregen_j_uncertainty", "peak_current_a"})
+          "measured_battery_j", "measured_copper_j_uncertainty", "measured_mechanical_j_uncertainty",
+          "measured_electrical_j_uncertainty", "measured_electrical_noregen_j_uncertainty",
+          "measured_battery_j_uncertainty", "peak_current_a"})
       r[k] = nullptr;
     r["measured_energy_reliable"] = false;
     r["measured_energy_unavailable"] = "the drive streams neither current (0x6078) nor torque (0x6077) actual value";

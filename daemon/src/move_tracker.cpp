@@ -166,7 +166,11 @@ void MoveTracker::track_jog(std::uint32_t move, std::size_t axis, const Status& 
   p.timing = "velocity";
   p.start_rad = status.axes[axis].reference_rad;
   p.target_rad = kNaN;  // wherever the commands take it
-  p.predicted = {kNaN, kNaN, kNaN, kNaN, 0.0};
+  p.predicted = {kNaN, kNaN, kNaN, kNaN, 0.0, kNaN};
+  const profiles::Motor& motor = config_.axes[axis].motor.model;
+  p.objective = motor.objective;
+  p.regen_efficiency = motor.regen_efficiency;
+  p.motoring_efficiency = motor.motoring_efficiency;
   auto it = moves_.find(move);
   if (it == moves_.end()) {
     PlannedMove plan;

@@ -202,7 +202,10 @@ void predict(const config::Config& c, const std::vector<profiles::AxisMove>& mov
     PlannedAxis& p = out.axes[k];
     const config::AxisConfig& a = c.axes[p.index];
     p.predicted = profiles::energy(p.plan.profile, moves[k].motor);
-    for (double v : {p.predicted.copper_j, p.predicted.electrical_j, p.predicted.total_j()}) {
+    p.objective = moves[k].motor.objective;
+    p.regen_efficiency = moves[k].motor.regen_efficiency;
+    p.motoring_efficiency = moves[k].motor.motoring_efficiency;
+    for (double v : {p.predicted.copper_j, p.predicted.electrical_j, p.predicted.total_j(), p.predicted.battery_j}) {
       if (!std::isfinite(v))
         throw MoveRefused("axis '" + a.name + "': the predicted energy is not finite; the move is refused");
     }

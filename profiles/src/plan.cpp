@@ -241,8 +241,12 @@ std::string Plan::note() const {
   if (notes & kPaperTiming) add("the paper's published timing");
   if (notes & kBatteryObjective) add("objective battery: the energy drawn from the supply, not the copper alone");
   if (notes & kBatteryShapeInFamily) {
-    add("the shape is the least battery energy of optimal's friction family (the exact battery optimum at these "
-        "efficiencies is not yet planned)");
+    add((notes & kBatteryKindShape)
+            ? "the shape is the least battery energy of optimal's friction family and the kinds' families: this kind's "
+              "(the exact battery optimum at these efficiencies is not yet planned)"
+            : "the shape is the least battery energy of optimal's friction family and the kinds' families: the "
+              "friction "
+              "family's (the exact battery optimum at these efficiencies is not yet planned)");
   }
   if (notes & kJerkTimeFromLimit) add("x1 is the shortest jerk time the jerk limit allows");
   if (notes & kJerkTimeAtFloor) {
@@ -304,6 +308,25 @@ Plan plan_move(Kind kind, double theta, double T, const Limits& limits, const st
     }
     if (!s.feasible) throw_infeasible(kind, theta, T, limits, mode);
     plan.profile = build(s, theta, T);
+    if (battery_not_quadratic(motor)) {
+      // Braking that gives back less than it took favours other shapes (asymmetric ones, a short
+      // acceleration): the least battery energy of the kinds' families at their battery timings
+      // is taken where it is lower. One level: the kinds never come back here.
+      double best = energy(plan.profile, *motor).battery_j;
+      for (Kind k : {Kind::kTrapezoid, Kind::kQuadraticSpline, Kind::kSCurve, Kind::kAsCurve}) {
+        try {
+          const Plan other = plan_move(k, theta, T, limits, motor, mode);
+          const double e = energy(other.profile, *motor).battery_j;
+          if (e < best) {
+            best = e;
+            plan.profile = other.profile;
+            plan.notes = (plan.notes & ~(Plan::kJerkTimeFromLimit | Plan::kJerkTimeAtFloor)) |
+                         (other.notes & (Plan::kJerkTimeFromLimit | Plan::kJerkTimeAtFloor)) | Plan::kBatteryKindShape;
+          }
+        } catch (const InfeasibleMove&) {  // that family cannot meet these limits: not a candidate
+        }
+      }
+    }
   } else if (mode == TimingMode::kPaper && kind != Kind::kParabolic) {
     const Timing t = paper_timing(kind);
     if (!within_limits(kind, t, lim) && T < paper_minimum(kind, th, limits))

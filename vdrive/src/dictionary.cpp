@@ -320,6 +320,40 @@ void VirtualDrive::add_truth() {
   }
   auto& moves = od_.add(0x2003, 10, "Moves", DataType::kUnsigned32, Access::kReadOnly, 0);
   moves.on_read = [this](ObjectEntry& entry) { store_u32(entry, move_truth().moves); };
+  // The battery's truth at chosen efficiencies (tests set them): what a supply gives the motor,
+  // motoring power over η_m and braking power back at η_r, each instant, since power-on and over
+  // the last move. The efficiencies are this object's, not the drive's: jouled never reads them.
+  od_.add(0x2005, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly, 4);
+  for (std::uint8_t s = 1; s <= 2; ++s) {
+    ObjectEntry e = real64_entry(0x2005, s, s == 1 ? "Regeneration efficiency" : "Motoring efficiency");
+    e.access = Access::kReadWrite;
+    store_real64(e, 1.0);
+    auto& added = od_.add(std::move(e));
+    added.on_write = [](const ObjectEntry& w) -> std::error_code {
+      double v = 0.0;
+      std::uint64_t raw = 0;
+      for (std::size_t i = 0; i < 8; ++i) raw |= static_cast<std::uint64_t>(w.value[i]) << (8 * i);
+      std::memcpy(&v, &raw, 8);
+      const bool motoring = w.sub == 2;
+      if (!(v >= 0.0 && v <= 1.0) || (motoring && !(v > 0.0))) return SdoAbort::kInvalidValue;
+      return {};
+    };
+  }
+  for (std::uint8_t s = 3; s <= 4; ++s) {
+    auto& e = od_.add(real64_entry(0x2005, s, s == 3 ? "Battery energy" : "Battery energy of the last move"));
+    e.on_read = [this, s](ObjectEntry& entry) {
+      auto real = [this](std::uint8_t sub) {
+        const ObjectEntry* o = od_.find(0x2005, sub);
+        std::uint64_t raw = 0;
+        for (std::size_t i = 0; i < 8; ++i) raw |= static_cast<std::uint64_t>(o->value[i]) << (8 * i);
+        double v = 0.0;
+        std::memcpy(&v, &raw, 8);
+        return v;
+      };
+      const MotorEnergy& m = s == 3 ? motor().energy() : move_truth().energy;
+      store_real64(entry, m.electrical_noregen_j / real(2) + real(1) * (m.electrical_j - m.electrical_noregen_j));
+    };
+  }
   // Profile position: the SYNC count at which the generator took its last new set-point (bit 4's
   // edge), for tests of axes that must start together.
   auto& taken = od_.add(0x2004, 0, "SYNC of the last set-point taken", DataType::kUnsigned32, Access::kReadOnly, 0);
@@ -402,7 +436,7 @@ namespace joule::vdrive {
 
 namespace {
 bool kept_without_eds(std::uint16_t index) noexcept {
-  return (index >= 0x2000 && index <= 0x2004) || index == 0x2100;  // the truth and the test controls
+  return (index >= 0x2000 && index <= 0x2005) || index == 0x2100;  // the truth and the test controls
 }
 bool from_eds_defaults(std::uint16_t index) noexcept {
   return index == canopen::od::kDeviceType || index == canopen::od::kIdentityObject ||

@@ -406,6 +406,47 @@ TEST(Config, a_pp_axis_runs_s_curves_where_its_eds_offers_a_profile_jerk) {
   EXPECT_THAT(error_of(pp("    profile: quadratic-spline\n    limits: {jerk: 2000}\n", vdrive)), "(accepted)");
 }
 
+// energy: the machine's default objective and efficiencies, each axis's own over it key by key;
+// standby_power there or in motor:, not both; out-of-range values refused with their range.
+TEST(Config, the_energy_objective_has_a_machine_default_and_a_per_axis_override) {
+  const std::string two =
+      R"(energy: {objective: battery, regen_efficiency: 0.5, motoring_efficiency: 0.9, standby_power: 2.0}
+axes:
+  - name: lift
+    node: 2
+    motor: {inertia: 1.0e-4, resistance: 1.0, torque_constant: 0.1}
+  - name: turn
+    node: 3
+    motor: {inertia: 1.0e-4, resistance: 1.0, torque_constant: 0.1, standby_power: 0.5}
+    energy: {regen_efficiency: 0}
+)";
+  const Config c = parse(two);
+  const profiles::Motor& lift = c.axes[0].motor.model;
+  EXPECT_EQ(lift.objective, profiles::Objective::kBattery);
+  EXPECT_DOUBLE_EQ(lift.regen_efficiency, 0.5);
+  EXPECT_DOUBLE_EQ(lift.motoring_efficiency, 0.9);
+  EXPECT_DOUBLE_EQ(lift.standby_power_w, 2.0);
+  const profiles::Motor& turn = c.axes[1].motor.model;
+  EXPECT_EQ(turn.objective, profiles::Objective::kBattery);
+  EXPECT_DOUBLE_EQ(turn.regen_efficiency, 0.0);
+  EXPECT_DOUBLE_EQ(turn.motoring_efficiency, 0.9);
+  EXPECT_DOUBLE_EQ(turn.standby_power_w, 0.5) << "the axis's own motor.standby_power";
+  EXPECT_EQ(parse(kAxis).axes[0].motor.model.objective, profiles::Objective::kCopper) << "the paper's, by default";
+  auto with = [](const std::string& energy) {
+    std::string yaml = kAxis;
+    yaml.replace(yaml.find("    motor:"), 0, "    energy: " + energy + "\n");
+    return error_of(yaml);
+  };
+  EXPECT_THAT(with("{objective: money}"), HasSubstr("energy.objective = money: expected copper or battery"));
+  EXPECT_THAT(with("{regen_efficiency: 1.5}"), HasSubstr("energy.regen_efficiency"));
+  EXPECT_THAT(with("{motoring_efficiency: 0}"), HasSubstr("expected 0 < motoring_efficiency <= 1"));
+  EXPECT_THAT(with("{efficiency: 0.5}"), HasSubstr("efficiency"));
+  std::string both = kAxis;
+  both.replace(both.find("torque_constant: 0.1}"), 21, "torque_constant: 0.1, standby_power: 1}");
+  both += "    energy: {standby_power: 2}\n";
+  EXPECT_THAT(error_of(both), HasSubstr("standby_power is given in motor: and in energy:"));
+}
+
 TEST(Config, the_current_feedback_names_a_manufacturer_object_checked_against_the_eds) {
   const Config c =
       parse(kAxis + "    feedback: {current_mean: \"0x2010:00\", current_delay_us: 31.25}\n", "jouled.yaml", "");

@@ -361,6 +361,58 @@ TEST_F(JouledSim, an_s_curve_on_a_pp_drives_jerk_limited_ramp_costs_what_the_str
   EXPECT_EQ(linear.value("value", ""), "0") << linear.dump();
 }
 
+// The battery objective through jouled (issue 29): a machine whose drives regenerate nothing
+// (a brake resistor: regen_efficiency 0) plans for the battery; each record names the objective
+// and logs the predicted and measured battery energy, both against the drive's battery truth
+// (0x2005, given the same efficiencies); the battery-timed trapezoid costs less there than the
+// copper-timed one.
+TEST_F(JouledSim, a_battery_machine_logs_its_predicted_and_measured_supply_energy_against_the_truth) {
+  extra_yaml = "energy: {objective: battery, regen_efficiency: 0, motoring_efficiency: 0.9}\n";
+  ASSERT_NO_FATAL_FAILURE(start());
+  auto write_real = [&](unsigned sub, const char* value) {
+    const Json w = control->call(
+        {{"cmd", "sdo-write"}, {"node", 2}, {"index", "0x2005"}, {"sub", sub}, {"type", "f64"}, {"value", value}});
+    ASSERT_TRUE(w.value("ok", false)) << w.dump();
+  };
+  ASSERT_NO_FATAL_FAILURE(write_real(1, "0"));
+  ASSERT_NO_FATAL_FAILURE(write_real(2, "0.9"));
+  double battery_timed = 0.0;
+  for (const char* kind : {"optimal", "trapezoid"}) {
+    const double before = truth(2, 3, "", "0x2005");
+    const Json m = control->call(
+        {{"cmd", "move"}, {"targets", {{"lift", 12.0}}}, {"duration", 0.4}, {"profile", kind}, {"wait", true}}, 20s);
+    ASSERT_TRUE(m.value("ok", false)) << m.dump() << output();
+    const Json& r = m["records"][0];
+    const double true_j = truth(2, 3, "", "0x2005") - before;
+    EXPECT_EQ(r["objective"], "battery") << r.dump();
+    EXPECT_THAT(r.value("note", ""), HasSubstr("objective battery")) << r.dump();
+    std::printf("%s: battery %.5f J true, %.5f predicted, %.5f measured\n", kind, true_j,
+                r["predicted_battery_j"].get<double>(), r["measured_battery_j"].get<double>());
+    EXPECT_NEAR(r["measured_battery_j"].get<double>(), true_j, 0.01 * true_j) << r.dump();
+    // Within 1 % where the shape is smooth (optimal's own family); the kinds' families the battery
+    // may choose step or turn their acceleration, which the drive's servo overshoots.
+    const double tolerance = r["profile"] == "optimal" ? 0.01 : 0.08;
+    EXPECT_NEAR(r["predicted_battery_j"].get<double>(), true_j, tolerance * true_j) << r.dump();
+    if (std::string(kind) == "trapezoid") battery_timed = true_j;
+    ASSERT_TRUE(control->call({{"cmd", "move"}, {"targets", {{"lift", 0.0}}}, {"duration", 1.0}, {"wait", true}}, 20s)
+                    .value("ok", false));
+  }
+  // The same trapezoid at the copper's timing (the paper's third accelerating) costs the battery more.
+  const double before = truth(2, 3, "", "0x2005");
+  const Json m = control->call({{"cmd", "move"},
+                                {"targets", {{"lift", 12.0}}},
+                                {"duration", 0.4},
+                                {"profile", "trapezoid"},
+                                {"timing", "paper"},
+                                {"wait", true}},
+                               20s);
+  ASSERT_TRUE(m.value("ok", false)) << m.dump();
+  const double copper_timed = truth(2, 3, "", "0x2005") - before;
+  std::printf("trapezoid: battery %.5f J at the battery's timing, %.5f J at a third accelerating (%.1f %% less)\n",
+              battery_timed, copper_timed, (1 - battery_timed / copper_timed) * 100);
+  EXPECT_LT(battery_timed, copper_timed);
+}
+
 // On a kernel without SocketCAN (this machine's, natively), a CAN interface says how to try
 // jouled without CAN.
 TEST_F(JouledSim, a_kernel_without_can_points_to_the_simulated_bus) {

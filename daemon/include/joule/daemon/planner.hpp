@@ -54,6 +54,9 @@ struct PlannedAxis {
   canopen::NodeId node = 0;
   profiles::Plan plan;
   profiles::Energy predicted{};
+  // What the plan minimised, and the efficiencies its battery energy (predicted and measured) counts.
+  profiles::Objective objective = profiles::Objective::kCopper;
+  double regen_efficiency = 1.0, motoring_efficiency = 1.0;
   double peak_current_a = 0.0;  // predicted by the motor model
   double start_rad = 0.0;
   double target_rad = 0.0;

@@ -52,6 +52,7 @@ struct Plan {
     kJerkBinds = 1u << 7,
     kBatteryObjective = 1u << 8,      // the motor's objective is the battery's
     kBatteryShapeInFamily = 1u << 9,  // optimal's shape searched within its friction family
+    kBatteryKindShape = 1u << 10,     // ... and a kind's family cost the battery less
   };
   Profile profile;
   unsigned notes = 0;  // Note bits
