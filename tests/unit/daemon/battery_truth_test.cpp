@@ -114,17 +114,17 @@ TEST_P(BatteryTruth, predicted_and_measured_battery_energy_within_1_percent_of_t
         const std::size_t tick = event_ticks[static_cast<std::size_t>(&e - events.data())];
         ASSERT_GE(tick, r.intervals + 1U);
         const double truth = battery_at[tick - 1] - battery_at[tick - 1 - r.intervals];
-        const double measured =
-            r.electrical_noregen_j / kMotoring + regen * (r.electrical_j - r.electrical_noregen_j);
+        const double measured = r.electrical_noregen_j / kMotoring + regen * (r.electrical_j - r.electrical_noregen_j);
         const bool saturated = saturated_at[tick - 1] > saturated_at[tick - 1 - r.intervals];
         // The scale: the truth itself, or the copper where the load's work nets it near zero.
         const double scale = std::max(std::abs(truth), r.copper_j);
         const std::string what = std::string(profiles::to_string(kind)) + " " + std::to_string(sign * theta);
-        std::printf("  %-10s %+5.1f rad in %.1f s: battery %.5f J true, %.5f predicted (%+.3f %%), %.5f measured "
-                    "(%+.3f %%)%s\n",
-                    std::string(profiles::to_string(kind)).c_str(), sign * theta, duration, truth, predicted,
-                    (predicted - truth) / scale * 100, measured, (measured - truth) / scale * 100,
-                    saturated ? " at the current limit" : "");
+        std::printf(
+            "  %-10s %+5.1f rad in %.1f s: battery %.5f J true, %.5f predicted (%+.3f %%), %.5f measured "
+            "(%+.3f %%)%s\n",
+            std::string(profiles::to_string(kind)).c_str(), sign * theta, duration, truth, predicted,
+            (predicted - truth) / scale * 100, measured, (measured - truth) / scale * 100,
+            saturated ? " at the current limit" : "");
         if (saturated) continue;
         ++checked;
         worst_measured = std::max(worst_measured, std::abs(measured - truth) / scale);
@@ -149,8 +149,9 @@ TEST_P(BatteryTruth, predicted_and_measured_battery_energy_within_1_percent_of_t
     }
   }
   std::printf(
-      "%s %s SYNC %d ms eta_r %.1f: %d moves, worst measured %.3f %%, worst predicted %.3f %% (optimal's own shape, %d), "
-      "%.3f %% (trapezoid, s-curve)\n",
+      "%s %s SYNC %d ms eta_r %.1f: %d moves, worst measured %.3f %%, worst predicted %.3f %% (optimal's own shape, "
+      "%d), "
+      "%.3f %% (the kinds' shapes)\n",
       mode == drives::StreamMode::kCsp ? "CSP" : "CSV", name(load), period_ms, regen, checked, worst_measured * 100,
       worst_predicted * 100, predicted_checked, worst_stepped * 100);
   EXPECT_GE(checked, 10);
@@ -162,8 +163,8 @@ INSTANTIATE_TEST_SUITE_P(Matrix, BatteryTruth,
                                             ::testing::Values(1, 2, 4), ::testing::Values(0.0, 0.5, 1.0)),
                          [](const auto& p) {
                            return std::string(std::get<0>(p.param) == drives::StreamMode::kCsp ? "csp_" : "csv_") +
-                                  name(std::get<1>(p.param)) + "_" + std::to_string(std::get<2>(p.param)) +
-                                  "ms_regen" + std::to_string(static_cast<int>(std::get<3>(p.param) * 100));
+                                  name(std::get<1>(p.param)) + "_" + std::to_string(std::get<2>(p.param)) + "ms_regen" +
+                                  std::to_string(static_cast<int>(std::get<3>(p.param) * 100));
                          });
 
 }  // namespace
