@@ -34,6 +34,8 @@ struct Options {
   std::optional<double> vmax, amax, jmax;
   std::optional<double> inertia, resistance, torque_constant;
   double viscous = 0.0, constant_torque = 0.0, gear_ratio = 1.0, standby_power = 0.0;
+  std::string objective = "copper";
+  double regen_efficiency = 1.0, motoring_efficiency = 1.0;
   std::optional<double> deadline;
   std::string timing = "optimal";
   double dt = 0.001;
@@ -79,8 +81,23 @@ std::optional<jp::Motor> motor_of(const Options& o, bool required) {
   }
   jp::Motor m{*o.inertia,        *o.resistance, *o.torque_constant, o.viscous,
               o.constant_torque, o.gear_ratio,  o.standby_power};
+  if (o.objective == "battery")
+    m.objective = jp::Objective::kBattery;
+  else if (o.objective != "copper")
+    throw UsageError("unknown objective '" + o.objective + "': expected copper or battery");
+  m.regen_efficiency = o.regen_efficiency;
+  m.motoring_efficiency = o.motoring_efficiency;
   if (std::string e = m.validate(); !e.empty()) throw UsageError(e);
   return m;
+}
+
+// With --objective battery every plan is shown twice: for the copper (the paper's objective) and
+// for the battery, each with the battery energy at the given efficiencies.
+std::vector<std::optional<jp::Motor>> objectives_of(const std::optional<jp::Motor>& motor) {
+  if (!motor || motor->objective != jp::Objective::kBattery) return {motor};
+  jp::Motor copper = *motor;
+  copper.objective = jp::Objective::kCopper;
+  return {copper, motor};
 }
 
 jp::TimingMode mode_of(const Options& o) {
@@ -150,6 +167,9 @@ json describe(const jp::Plan& plan, const std::optional<jp::Motor>& motor) {
     j["electrical_noregen_j"] = e.electrical_noregen_j;
     j["standby_j"] = e.standby_j;
     j["total_j"] = e.total_j();
+    j["objective"] = motor->objective == jp::Objective::kBattery ? "battery" : "copper";
+    j["battery_j"] = e.battery_j;
+    j["objective_total_j"] = jp::objective_j(e, *motor);
   }
   return j;
 }
@@ -181,11 +201,13 @@ std::string cell(const json& j, const char* key, const char* f) {
 }
 
 void print_results(const std::vector<json>& rows) {
-  bool energy = false;
+  bool energy = false, battery = false;
   for (const json& r : rows) energy = energy || (r.contains("energy_j") && !r["energy_j"].is_null());
+  for (const json& r : rows) battery = battery || r.value("objective", "") == "battery";
   std::printf("%-17s %9s %9s %9s %11s %8s %10s %10s %10s", "profile", "x1", "x2", "r2", "M", "+%", "peak v", "peak a",
               "peak jerk");
   if (energy) std::printf(" %11s %11s %11s", "copper J", "elec J", "noregen J");
+  if (battery) std::printf(" %11s  %s", "battery J", "planned for");
   std::printf("\n");
   for (const json& r : rows) {
     if (r.contains("error")) {
@@ -201,6 +223,7 @@ void print_results(const std::vector<json>& rows) {
       std::printf(" %11s %11s %11s", cell(r, "copper_j", "%.6g").c_str(), cell(r, "electrical_j", "%.6g").c_str(),
                   cell(r, "electrical_noregen_j", "%.6g").c_str());
     }
+    if (battery) std::printf(" %11s  %s", cell(r, "battery_j", "%.6g").c_str(), r.value("objective", "").c_str());
     std::printf("\n");
   }
   for (const json& r : rows) {
@@ -301,40 +324,48 @@ int cmd_optimize(const Options& o) {
   const auto motor = motor_of(o, false);
   mode_of(o);
   std::vector<json> rows;
+  const auto objectives = objectives_of(motor);
   for (jp::Kind k : kinds) {
-    try {
-      rows.push_back(describe(jp::plan_move(k, o.theta, o.duration, limits_of(o), motor, mode_of(o)), motor));
-    } catch (const std::invalid_argument& e) {
-      rows.push_back(error_json(e, std::string(jp::to_string(k))));
+    for (const auto& m : objectives) {
+      try {
+        rows.push_back(describe(jp::plan_move(k, o.theta, o.duration, limits_of(o), m, mode_of(o)), m));
+      } catch (const std::invalid_argument& e) {
+        rows.push_back(error_json(e, std::string(jp::to_string(k))));
+      }
     }
   }
-  return emit(o, rows, kinds.size() == 1);
+  return emit(o, rows, kinds.size() == 1 && objectives.size() == 1);
 }
 
 int cmd_duration(const Options& o) {
   const auto kinds = kinds_of(o.profile, true);
   const jp::Motor motor = *motor_of(o, true);
   std::vector<json> rows;
+  const auto objectives = objectives_of(motor);
   for (jp::Kind k : kinds) {
-    try {
-      const jp::DurationPlan d = jp::optimize_duration(k, o.theta, limits_of(o), motor, o.deadline, mode_of(o));
-      json j = describe(d.plan, motor);
-      j["deadline_bound"] = d.deadline_bound;
-      rows.push_back(j);
-    } catch (const std::invalid_argument& e) {
-      rows.push_back(error_json(e, std::string(jp::to_string(k))));
+    for (const auto& m : objectives) {
+      try {
+        const jp::DurationPlan d = jp::optimize_duration(k, o.theta, limits_of(o), *m, o.deadline, mode_of(o));
+        json j = describe(d.plan, m);
+        j["deadline_bound"] = d.deadline_bound;
+        rows.push_back(j);
+      } catch (const std::invalid_argument& e) {
+        rows.push_back(error_json(e, std::string(jp::to_string(k))));
+      }
     }
   }
   if (!o.json) {
     for (const json& r : rows) {
       if (!r.contains("error")) {
-        std::printf("%-17s energy-optimal duration %.6g s%s, total %.6g J\n", r["profile"].get<std::string>().c_str(),
-                    r["duration"].get<double>(), r["deadline_bound"].get<bool>() ? " (set by the deadline)" : "",
-                    r["total_j"].get<double>());
+        std::printf("%-17s energy-optimal duration %.6g s%s, total %.6g J (%s)\n",
+                    r["profile"].get<std::string>().c_str(), r["duration"].get<double>(),
+                    r["deadline_bound"].get<bool>() ? " (set by the deadline)" : "",
+                    r["objective_total_j"].get<double>(),
+                    r.value("objective", "") == "battery" ? "battery + standby" : "electrical + standby");
       }
     }
   }
-  return emit(o, rows, kinds.size() == 1);
+  return emit(o, rows, kinds.size() == 1 && objectives.size() == 1);
 }
 
 int cmd_sample(const Options& o) {
@@ -471,6 +502,12 @@ void add_move(CLI::App* c, Options& o, bool timing_params) {
   c->add_option("--constant-torque", o.constant_torque, "tau0 (Coulomb + load), N m");
   c->add_option("--gear-ratio", o.gear_ratio, "motor rad per axis rad");
   c->add_option("--standby-power", o.standby_power, "P0, W");
+  c->add_option("--objective", o.objective,
+                "copper (default, the paper's) or battery: the energy drawn from the supply (then each plan is "
+                "shown for both)");
+  c->add_option("--regen-efficiency", o.regen_efficiency,
+                "share of braking power the supply gets back, 0..1 (0: a brake resistor)");
+  c->add_option("--motoring-efficiency", o.motoring_efficiency, "drive and supply efficiency when motoring, (0, 1]");
   c->add_flag("--json", o.json, "machine-readable output");
 }
 

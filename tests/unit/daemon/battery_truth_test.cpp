@@ -157,6 +157,99 @@ TEST_P(BatteryTruth, predicted_and_measured_battery_energy_within_1_percent_of_t
   EXPECT_GE(checked, 10);
 }
 
+// What planning for the battery saves, as the emulator measures it (its battery truth, 0x2005):
+// optimal for the battery against optimal for the copper, 12 rad up at the same 0.4 s and at each
+// objective's own energy-optimal duration (2 W standby), at η_r = 0 and 0.5 (η_m = 0.9),
+// frictionless and with friction and a lifted load. The README's table.
+class BatterySavings : public testing::CycleTest, public ::testing::WithParamInterface<bool> {
+ protected:
+  std::vector<double> battery_at;
+  bool loaded = false;
+  void SetUp() override {
+    loaded = GetParam();
+    kPeriod = 2ms;
+    use_current_mean = true;
+    customise_drive = [this](vdrive::VirtualDriveConfig& vc) {
+      vc.motor.current_limit_a = 3.0 * vc.rated_current_a;
+      if (loaded) {
+        vc.motor.viscous_nm_s_rad = 2e-4;
+        vc.motor.coulomb_nm = 0.01;
+        vc.motor.load_nm = 0.03;
+      }
+    };
+    customise_axis = [](AxisSetup& a) { a.current_delay_s = 0.5 / 16000.0; };
+    before_drives = [this] {
+      std::vector<std::uint8_t> out;
+      EXPECT_FALSE(nodes[0].drive->dictionary().read(0x2005, 3, out));
+      battery_at.push_back(real64(out));
+    };
+  }
+  // The battery truth of one move up (from the record's intervals), and the way back down unmeasured.
+  double measure(const profiles::Profile& up) {
+    const std::uint32_t id = move(1, {up});
+    EXPECT_TRUE(run_until([&] { return finished(id, 0) != nullptr; },
+                          std::chrono::milliseconds(static_cast<int>(up.duration() * 1000) + 2000)));
+    run_until([] { return false; }, 20ms);
+    const Event* e = finished(id, 0);
+    if (e == nullptr) return 0.0;
+    EXPECT_EQ(e->result, MoveResult::kCompleted);
+    const std::size_t tick = event_ticks[static_cast<std::size_t>(e - events.data())];
+    const double truth = battery_at[tick - 1] - battery_at[tick - 1 - e->measurement.intervals];
+    const std::uint32_t back = move(1, {profiles::plan_move(profiles::Kind::kOptimal, -up.theta(), 1.0).profile});
+    EXPECT_TRUE(run_until([&] { return finished(back, 0) != nullptr; }, 3s));
+    run_until([] { return false; }, 20ms);
+    return truth;
+  }
+};
+
+TEST_P(BatterySavings, planning_for_the_battery_costs_it_less_than_planning_for_the_copper) {
+  const bool with_load = loaded;
+  std::printf(
+      "| η_r | load | at 0.4 s: copper-optimal | battery-optimal | saved | own durations: copper-optimal | "
+      "battery-optimal | saved |\n|---|---|---|---|---|---|---|---|\n");
+  {
+    start({drives::StreamMode::kCsp});
+    run_until([] { return false; }, 500ms);
+    for (const double regen : {0.0, 0.5}) {
+      auto& od = nodes[0].drive->dictionary();
+      ASSERT_FALSE(od.write(0x2005, 1, real64(regen)));
+      ASSERT_FALSE(od.write(0x2005, 2, real64(kMotoring)));
+      // The truth's readings before each SYNC: the next move's first is one at the new efficiencies.
+      run_until([] { return false; }, 20ms);
+      profiles::Motor m;
+      m.inertia_kg_m2 = 1e-4;
+      m.resistance_ohm = 1.0;
+      m.torque_constant_nm_a = 0.1;
+      m.standby_power_w = 2.0;
+      if (with_load) {
+        m.viscous_nm_s_rad = 2e-4;
+        m.constant_torque_nm = 0.01 + 0.03;
+      }
+      m.regen_efficiency = regen;
+      m.motoring_efficiency = kMotoring;
+      profiles::Motor copper = m, battery = m;
+      battery.objective = profiles::Objective::kBattery;
+      const double same_copper = measure(profiles::plan_move(profiles::Kind::kOptimal, 12.0, 0.4, {}, copper).profile);
+      const double same_battery =
+          measure(profiles::plan_move(profiles::Kind::kOptimal, 12.0, 0.4, {}, battery).profile);
+      // At its own duration each pays its standby too: the totals are compared.
+      const profiles::DurationPlan dc = profiles::optimize_duration(profiles::Kind::kOptimal, 12.0, {}, copper);
+      const profiles::DurationPlan db = profiles::optimize_duration(profiles::Kind::kOptimal, 12.0, {}, battery);
+      const double own_copper = measure(dc.plan.profile) + 2.0 * dc.plan.profile.duration();
+      const double own_battery = measure(db.plan.profile) + 2.0 * db.plan.profile.duration();
+      std::printf("| %.1f | %s | %.4f J | %.4f J | %.1f %% | %.4f J (%.3f s) | %.4f J (%.3f s) | %.1f %% |\n", regen,
+                  with_load ? "friction + load" : "none", same_copper, same_battery,
+                  (1 - same_battery / same_copper) * 100, own_copper, dc.plan.profile.duration(), own_battery,
+                  db.plan.profile.duration(), (1 - own_battery / own_copper) * 100);
+      EXPECT_LT(same_battery, same_copper);
+      EXPECT_LT(own_battery, own_copper * 1.005);
+    }
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Loads, BatterySavings, ::testing::Bool(),
+                         [](const auto& p) { return std::string(p.param ? "friction_and_load" : "frictionless"); });
+
 INSTANTIATE_TEST_SUITE_P(Matrix, BatteryTruth,
                          ::testing::Combine(::testing::Values(drives::StreamMode::kCsp, drives::StreamMode::kCsv),
                                             ::testing::Values(Load::kNone, Load::kFriction, Load::kGravity),
