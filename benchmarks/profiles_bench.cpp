@@ -70,6 +70,23 @@ void BM_OptimizeWithMotor(benchmark::State& state) {
 }
 BENCHMARK(BM_OptimizeWithMotor)->DenseRange(0, 5)->Unit(benchmark::kMicrosecond);
 
+// The battery objective: arg 1 = η_r (0, 50 or 100 %), η_m 0.9 below 100 %, with viscous friction.
+// At ideal efficiencies a quadratic like the copper's; below, each timing costed from its profile.
+void BM_OptimizeForBattery(benchmark::State& state) {
+  jp::Motor m;
+  m.inertia_kg_m2 = 1e-4;
+  m.resistance_ohm = 1.0;
+  m.torque_constant_nm_a = 0.1;
+  m.viscous_nm_s_rad = 1e-4;
+  m.objective = jp::Objective::kBattery;
+  m.regen_efficiency = static_cast<double>(state.range(1)) / 100.0;
+  m.motoring_efficiency = state.range(1) == 100 ? 1.0 : 0.9;
+  for (auto _ : state) benchmark::DoNotOptimize(jp::plan_move(kind_of(state), 12.0, 0.4, {}, m));
+  const std::string extra = " (battery, eta_r " + std::to_string(state.range(1)) + " %)";
+  label(state, extra.c_str());
+}
+BENCHMARK(BM_OptimizeForBattery)->ArgsProduct({{0, 1, 2, 3, 4, 5}, {0, 50, 100}})->Unit(benchmark::kMicrosecond);
+
 // Each call of `plan` on each move timed on its own: the counters are the median and p99 of one
 // call.
 template <typename Move, typename Plan>

@@ -74,6 +74,7 @@ joule_unit_test(profiles_unit_tests
     unit/profiles/from_state_test.cpp
     unit/profiles/waypoints_test.cpp
     unit/profiles/battery_test.cpp
+    unit/profiles/battery_grid_test.cpp
   LIBS joule::profiles)
 target_include_directories(profiles_unit_tests PRIVATE support)
 find_package(Eigen3 REQUIRED NO_MODULE)
