@@ -12,6 +12,7 @@
 #include <string>
 
 #include "cycle_harness.hpp"
+#include "energy_loads.hpp"
 #include "joule/profiles/plan.hpp"
 
 namespace joule::daemon {
@@ -19,8 +20,8 @@ namespace {
 
 using namespace std::chrono_literals;
 
-enum class Load { kNone, kFriction, kGravity };
-const char* name(Load l) { return l == Load::kNone ? "frictionless" : l == Load::kFriction ? "friction" : "load"; }
+using testing::Load;
+using testing::name;
 
 constexpr double kMotoring = 0.9;
 
@@ -50,15 +51,7 @@ class BatteryTruth : public testing::CycleTest,
     const auto [mode, load, period_ms, regen] = GetParam();
     kPeriod = std::chrono::milliseconds{period_ms};
     use_current_mean = true;
-    customise_drive = [load = load](vdrive::VirtualDriveConfig& vc) {
-      vc.motor.current_limit_a = 3.0 * vc.rated_current_a;
-      if (load == Load::kFriction) {
-        vc.motor.viscous_nm_s_rad = 2e-4;
-        vc.motor.coulomb_nm = 0.01;
-      } else if (load == Load::kGravity) {
-        vc.motor.load_nm = 0.05;
-      }
-    };
+    customise_drive = [load = load](vdrive::VirtualDriveConfig& vc) { testing::apply(load, vc); };
     customise_axis = [](AxisSetup& a) { a.current_delay_s = 0.5 / 16000.0; };
     before_drives = [this] {
       std::vector<std::uint8_t> out;

@@ -14,6 +14,7 @@
 #include <string>
 
 #include "cycle_harness.hpp"
+#include "energy_loads.hpp"
 #include "joule/profiles/paper_table.hpp"
 #include "joule/profiles/plan.hpp"
 
@@ -22,8 +23,8 @@ namespace {
 
 using namespace std::chrono_literals;
 
-enum class Load { kNone, kFriction, kGravity };
-const char* name(Load l) { return l == Load::kNone ? "frictionless" : l == Load::kFriction ? "friction" : "gravity"; }
+using testing::Load;
+using testing::name;
 
 // The shortest acceleration or deceleration phase of a profile (a run of one sign), in s.
 double shortest_phase_s(const profiles::Profile& p) {
@@ -68,15 +69,7 @@ class EnergyTruth : public testing::CycleTest,
     const auto [mode, load, period_ms, mean] = GetParam();
     kPeriod = std::chrono::milliseconds{period_ms};
     use_current_mean = mean;
-    customise_drive = [load = load](vdrive::VirtualDriveConfig& vc) {
-      vc.motor.current_limit_a = 3.0 * vc.rated_current_a;  // as joule-vdrive's config sets it
-      if (load == Load::kFriction) {
-        vc.motor.viscous_nm_s_rad = 2e-4;
-        vc.motor.coulomb_nm = 0.01;
-      } else if (load == Load::kGravity) {
-        vc.motor.load_nm = 0.05;
-      }
-    };
+    customise_drive = [load = load](vdrive::VirtualDriveConfig& vc) { testing::apply(load, vc); };
     // joule-vdrive reports the current of its last 16 kHz servo step: half a step before the SYNC.
     customise_axis = [](AxisSetup& a) { a.current_delay_s = 0.5 / 16000.0; };
     before_drives = [this] {

@@ -39,10 +39,9 @@ struct Grid {
   // and f has its kink where P turns negative (smoothed for ε > 0; with ε = 0 the kink costs the
   // quadrature about 1e-5 of the energy at 240 intervals).
   double value(const Eigen::VectorXd& v, double eps, Eigen::VectorXd* g, std::vector<Eigen::Matrix2d>* hess) const {
-    static constexpr double x[6] = {-0.9324695142, -0.6612093865, -0.2386191861, 0.2386191861, 0.6612093865,
-                                    0.9324695142};
-    static constexpr double w[6] = {0.1713244924, 0.3607615730, 0.4679139346, 0.4679139346, 0.3607615730,
-                                    0.1713244924};
+    static constexpr double x[6] = {-0.9324695142, -0.6612093865, -0.2386191861,
+                                    0.2386191861,  0.6612093865,  0.9324695142};
+    static constexpr double w[6] = {0.1713244924, 0.3607615730, 0.4679139346, 0.4679139346, 0.3607615730, 0.1713244924};
     const double K = m.torque_constant_nm_a, r = m.resistance_ohm, gear = m.gear_ratio;
     const double ca = m.inertia_kg_m2 * gear / K, cv = m.viscous_nm_s_rad * gear / K;
     const double c0 = m.constant_torque_nm * (theta >= 0 ? 1.0 : -1.0) / K;
@@ -79,7 +78,8 @@ struct Grid {
           const Eigen::Vector2d dv(1.0 - tau / H, tau / H), da(-1.0 / H, 1.0 / H);
           const Eigen::Vector2d di = ca * da + cv * dv;
           const Eigen::Vector2d dP = (2.0 * r * i + K * om) * di + K * i * gear * dv;
-          const Eigen::Matrix2d d2P = 2.0 * r * di * di.transpose() + K * gear * (di * dv.transpose() + dv * di.transpose());
+          const Eigen::Matrix2d d2P =
+              2.0 * r * di * di.transpose() + K * gear * (di * dv.transpose() + dv * di.transpose());
           dg += wq * f1 * dP;
           dh += wq * (f2 * dP * dP.transpose() + f1 * d2P);
         }
@@ -168,7 +168,8 @@ TEST(BatteryGrid, the_battery_plan_against_the_least_battery_energy_on_a_fine_gr
     // The objective is not convex (P's τ·ω term; below full regeneration braking is nearly free):
     // two starts, the copper optimum's parabola and the plan's own profile, each scaled onto the
     // distance; the lower end point is the grid's optimum.
-    const double scale = m.resistance_ohm * std::pow(m.inertia_kg_m2 * 6.0 * theta / (T * T * m.torque_constant_nm_a), 2);
+    const double scale =
+        m.resistance_ohm * std::pow(m.inertia_kg_m2 * 6.0 * theta / (T * T * m.torque_constant_nm_a), 2);
     double best = std::numeric_limits<double>::infinity();
     for (int start = 0; start < 2; ++start) {
       Eigen::VectorXd v(grid.n - 1);
@@ -182,10 +183,11 @@ TEST(BatteryGrid, the_battery_plan_against_the_least_battery_energy_on_a_fine_gr
       best = std::min(best, grid.value(v, 0.0, nullptr, nullptr));
     }
     const double gap = planned / best - 1.0;
-    std::printf("  %2d: %5.2f rad in %.3f s, eta_r %.1f eta_m %.2f b %.1e tau0 %.1e: plan %.6g J (%s), grid %.6g J, "
-                "plan %+.2f %%\n",
-                trial, theta, T, m.regen_efficiency, m.motoring_efficiency, m.viscous_nm_s_rad, m.constant_torque_nm,
-                planned, std::string(to_string(plan.profile.kind())).c_str(), best, gap * 100);
+    std::printf(
+        "  %2d: %5.2f rad in %.3f s, eta_r %.1f eta_m %.2f b %.1e tau0 %.1e: plan %.6g J (%s), grid %.6g J, "
+        "plan %+.2f %%\n",
+        trial, theta, T, m.regen_efficiency, m.motoring_efficiency, m.viscous_nm_s_rad, m.constant_torque_nm, planned,
+        std::string(to_string(plan.profile.kind())).c_str(), best, gap * 100);
     // The grid is a fine discretisation of every profile: the plan cannot be below its optimum by
     // more than its discretisation (0.3 %).
     EXPECT_GE(planned, best * (1.0 - 3e-3)) << trial;
@@ -197,9 +199,10 @@ TEST(BatteryGrid, the_battery_plan_against_the_least_battery_energy_on_a_fine_gr
     }
   }
   std::sort(gaps.begin(), gaps.end());
-  std::printf("ideal efficiencies: plan within %.3f %% of the grid; below them the plan is above the grid's optimum "
-              "by %.2f %% at the median, %.2f %% at most\n",
-              worst_ideal * 100, gaps[gaps.size() / 2] * 100, gaps.back() * 100);
+  std::printf(
+      "ideal efficiencies: plan within %.3f %% of the grid; below them the plan is above the grid's optimum "
+      "by %.2f %% at the median, %.2f %% at most\n",
+      worst_ideal * 100, gaps[gaps.size() / 2] * 100, gaps.back() * 100);
 }
 
 }  // namespace
