@@ -390,9 +390,9 @@ namespace {
 
 // Brent over log T on [T_lo, T_hi] of the summed energy of `plan_at(T)`.
 template <typename EnergyAt>
-double minimise_over_duration(EnergyAt&& energy_at, double t_lo, double t_hi) {
+double minimise_over_duration(EnergyAt&& energy_at, double t_lo, double t_hi, double tol = 1e-10) {
   const auto r =
-      minimize_bracketed([&](double u) { return energy_at(std::exp(u)); }, std::log(t_lo), std::log(t_hi), 1e-10);
+      minimize_bracketed([&](double u) { return energy_at(std::exp(u)); }, std::log(t_lo), std::log(t_hi), tol);
   return std::exp(r.x);
 }
 
@@ -471,7 +471,13 @@ MultiAxisPlan optimize_axes_duration(std::span<const AxisMove> axes, std::option
       return std::numeric_limits<double>::max();
     }
   };
-  const double T = hi > lo ? minimise_over_duration(total, lo, hi) : hi;
+  // A battery plan costs its timings from their profiles: T to 1e-6 of itself (well inside a SYNC
+  // period) keeps the search to a few dozen plans.
+  const bool costly = std::any_of(axes.begin(), axes.end(), [](const AxisMove& a) {
+    return a.motor.objective == Objective::kBattery &&
+           (a.motor.regen_efficiency < 1.0 || a.motor.motoring_efficiency < 1.0);
+  });
+  const double T = hi > lo ? minimise_over_duration(total, lo, hi, costly ? 1e-6 : 1e-10) : hi;
   MultiAxisPlan p = plan_axes(axes, T, mode);
   p.deadline_bound = deadline && T >= *deadline * (1.0 - 1e-9);
   return p;

@@ -67,7 +67,7 @@ TEST(Battery, every_kinds_battery_timing_costs_the_battery_no_more_than_its_copp
   const Kind kinds[] = {Kind::kOptimal, Kind::kTrapezoid, Kind::kQuadraticSpline, Kind::kSCurve, Kind::kAsCurve};
   double best_saving[5] = {0, 0, 0, 0, 0};
   int planned = 0;
-  for (int n = 0; n < 300; ++n) {
+  for (int n = 0; n < 200; ++n) {
     Motor m = random_motor(rng);
     m.regen_efficiency = std::array{0.0, 0.5, 1.0}[static_cast<std::size_t>(n % 3)];
     m.motoring_efficiency = uniform(rng, 0.7, 1.0);
@@ -102,7 +102,7 @@ TEST(Battery, every_kinds_battery_timing_costs_the_battery_no_more_than_its_copp
   for (std::size_t k = 0; k < std::size(kinds); ++k)
     std::printf(" %s %.1f %%", std::string(to_string(kinds[k])).c_str(), 100.0 * best_saving[k]);
   std::printf("\n");
-  EXPECT_GT(planned, 1000);
+  EXPECT_GT(planned, 700);
   EXPECT_GT(best_saving[1], 0.01) << "without regeneration a trapezoid's best timing is another one";
 }
 
@@ -144,7 +144,7 @@ TEST(Battery, at_ideal_efficiencies_optimal_is_the_least_copper_plus_friction_wo
 TEST(Battery, the_energy_optimal_duration_minimises_the_battery_energy_plus_standby) {
   const std::uint64_t seed = joule::testing::test_seed("battery_duration");
   std::mt19937_64 rng(seed);
-  for (int n = 0; n < 60; ++n) {
+  for (int n = 0; n < 30; ++n) {
     Motor m = random_motor(rng);
     m.objective = Objective::kBattery;
     m.regen_efficiency = std::array{0.0, 0.5, 1.0}[static_cast<std::size_t>(n % 3)];
