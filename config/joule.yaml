@@ -18,6 +18,11 @@ buses:
 # A fault on one bus (a drive fault, a lost node, bus-off) ramps the other bus's axes down too.
 stop_all_on_fault: true
 
+# What each move's plan minimises: the copper loss (the paper's), or, on a battery, the energy the
+# supply gives, where braking energy comes back at regen_efficiency (0 through a brake resistor).
+energy: {objective: copper}
+# energy: {objective: battery, regen_efficiency: 0.6, motoring_efficiency: 0.9}
+
 axes:
   - name: left_wheel
     bus: base
