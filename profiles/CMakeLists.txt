@@ -13,6 +13,7 @@ add_library(joule_profiles
   src/optimal.cpp
   src/energy.cpp
   src/plan.cpp
+  src/battery_shape.cpp
   src/timing_search.cpp
   src/paper_table.cpp
   src/identify.cpp)

@@ -7,6 +7,7 @@
 #include <limits>
 #include <vector>
 
+#include "battery_shape.hpp"
 #include "joule/profiles/optimal.hpp"
 #include "joule/profiles/scalar_search.hpp"
 #include "timing_search.hpp"
@@ -240,7 +241,10 @@ std::string Plan::note() const {
   }
   if (notes & kPaperTiming) add("the paper's published timing");
   if (notes & kBatteryObjective) add("objective battery: the energy drawn from the supply, not the copper alone");
-  if (notes & kBatteryShapeInFamily) {
+  if (notes & kBatteryRefined) {
+    add("the shape is the battery's own: the least battery energy over 20 segments of linear acceleration, from the "
+        "best of optimal's friction family and the kinds' families");
+  } else if (notes & kBatteryShapeInFamily) {
     add((notes & kBatteryKindShape)
             ? "the shape is the least battery energy of optimal's friction family and the kinds' families: this kind's "
               "(the exact battery optimum at these efficiencies is not yet planned)"
@@ -261,8 +265,22 @@ std::string Plan::note() const {
   return out;
 }
 
+namespace {
+Plan plan_move_impl(Kind kind, double theta, double T, const Limits& limits, const std::optional<Motor>& motor,
+                    TimingMode mode, bool refine);
+}  // namespace
+
 Plan plan_move(Kind kind, double theta, double T, const Limits& limits, const std::optional<Motor>& motor,
                TimingMode mode) {
+  return plan_move_impl(kind, theta, T, limits, motor, mode, true);
+}
+
+namespace {
+
+// `refine`: the battery's own shape (battery_shape.hpp) for optimal below ideal efficiencies; the
+// duration search goes without it and refines at the duration it chose.
+Plan plan_move_impl(Kind kind, double theta, double T, const Limits& limits, const std::optional<Motor>& motor,
+                    TimingMode mode, bool refine) {
   check_inputs(theta, T, limits, motor);
   Plan plan;
   if (theta == 0.0) {
@@ -315,7 +333,7 @@ Plan plan_move(Kind kind, double theta, double T, const Limits& limits, const st
       double best = energy(plan.profile, *motor).battery_j;
       for (Kind k : {Kind::kTrapezoid, Kind::kQuadraticSpline, Kind::kSCurve, Kind::kAsCurve}) {
         try {
-          const Plan other = plan_move(k, theta, T, limits, motor, mode);
+          const Plan other = plan_move_impl(k, theta, T, limits, motor, mode, false);
           const double e = energy(other.profile, *motor).battery_j;
           if (e < best) {
             best = e;
@@ -324,6 +342,14 @@ Plan plan_move(Kind kind, double theta, double T, const Limits& limits, const st
                          (other.notes & (Plan::kJerkTimeFromLimit | Plan::kJerkTimeAtFloor)) | Plan::kBatteryKindShape;
           }
         } catch (const InfeasibleMove&) {  // that family cannot meet these limits: not a candidate
+        }
+      }
+      // Then the battery's own shape, from the best of those.
+      if (refine) {
+        if (const std::optional<Profile> own = detail::refine_battery_shape(plan.profile, *motor, limits)) {
+          plan.profile = *own;
+          plan.notes = (plan.notes & ~(Plan::kBatteryKindShape | Plan::kJerkTimeFromLimit | Plan::kJerkTimeAtFloor)) |
+                       Plan::kBatteryRefined;
         }
       }
     }
@@ -352,6 +378,8 @@ Plan plan_move(Kind kind, double theta, double T, const Limits& limits, const st
   if (motor && motor->objective == Objective::kBattery) plan.notes |= Plan::kBatteryObjective;
   return plan;
 }
+
+}  // namespace
 
 Plan plan_move(Kind kind, const Timing& timing, double theta, double T, const Limits& limits) {
   check_inputs(theta, T, limits, std::nullopt);
@@ -403,13 +431,14 @@ double fixed_power_w(const Motor& m) {
 
 }  // namespace
 
-MultiAxisPlan plan_axes(std::span<const AxisMove> axes, double T, TimingMode mode) {
+namespace {
+MultiAxisPlan plan_axes_impl(std::span<const AxisMove> axes, double T, TimingMode mode, bool refine) {
   MultiAxisPlan out;
   out.duration_s = T;
   for (std::size_t i = 0; i < axes.size(); ++i) {
     const AxisMove& a = axes[i];
     try {
-      out.plans.push_back(plan_move(a.kind, a.theta_rad, T, a.limits, a.motor, mode));
+      out.plans.push_back(plan_move_impl(a.kind, a.theta_rad, T, a.limits, a.motor, mode, refine));
       out.energies.push_back(energy(out.plans.back().profile, a.motor));
     } catch (const InfeasibleMove& e) {
       if (axes.size() == 1) throw;
@@ -422,6 +451,11 @@ MultiAxisPlan plan_axes(std::span<const AxisMove> axes, double T, TimingMode mod
     }
   }
   return out;
+}
+}  // namespace
+
+MultiAxisPlan plan_axes(std::span<const AxisMove> axes, double T, TimingMode mode) {
+  return plan_axes_impl(axes, T, mode, true);
 }
 
 MultiAxisPlan optimize_axes_duration(std::span<const AxisMove> axes, std::optional<double> deadline, TimingMode mode) {
@@ -464,7 +498,7 @@ MultiAxisPlan optimize_axes_duration(std::span<const AxisMove> axes, std::option
   auto total = [&](double T) {
     try {
       double sum = 0.0;
-      const MultiAxisPlan p = plan_axes(axes, T, mode);
+      const MultiAxisPlan p = plan_axes_impl(axes, T, mode, false);
       for (std::size_t i = 0; i < axes.size(); ++i) sum += objective_j(p.energies[i], axes[i].motor);
       return sum;
     } catch (const InfeasibleMove&) {

@@ -129,7 +129,12 @@ TEST_P(BatteryTruth, predicted_and_measured_battery_energy_within_1_percent_of_t
         // and the truth lies up to several percent above the plan's (printed, bounded at 8 %).
         if (load != Load::kGravity || sign > 0) {  // lowering a load: the model's τ0 has the wrong sign
           const double off = std::abs(predicted - truth) / scale;
-          if (plan.profile.kind() == profiles::Kind::kOptimal) {  // the battery may choose a kind's family
+          // Smooth: optimal's friction family (the battery may choose a kind's family, or refine
+          // its own shape, which brakes where the power is about zero: what the servo adds
+          // around it, the battery pays without regeneration).
+          const bool smooth =
+              plan.profile.kind() == profiles::Kind::kOptimal && (plan.notes & profiles::Plan::kBatteryRefined) == 0;
+          if (smooth) {
             ++predicted_checked;
             worst_predicted = std::max(worst_predicted, off);
             EXPECT_NEAR(predicted, truth, (period_ms <= 2 ? 0.01 : 0.03) * scale) << what;

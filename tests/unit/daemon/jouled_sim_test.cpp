@@ -389,9 +389,11 @@ TEST_F(JouledSim, a_battery_machine_logs_its_predicted_and_measured_supply_energ
     std::printf("%s: battery %.5f J true, %.5f predicted, %.5f measured\n", kind, true_j,
                 r["predicted_battery_j"].get<double>(), r["measured_battery_j"].get<double>());
     EXPECT_NEAR(r["measured_battery_j"].get<double>(), true_j, 0.01 * true_j) << r.dump();
-    // Within 1 % where the shape is smooth (optimal's own family); the kinds' families the battery
-    // may choose step or turn their acceleration, which the drive's servo overshoots.
-    const double tolerance = r["profile"] == "optimal" ? 0.01 : 0.08;
+    // Within 1 % where the shape is smooth (optimal's friction family); the kinds' families the
+    // battery may choose step or turn their acceleration, and its own shape brakes where the power
+    // is about zero: the drive's servo overshoots, which a battery without regeneration pays for.
+    const bool smooth = r["profile"] == "optimal" && r.value("note", "").find("the battery's own") == std::string::npos;
+    const double tolerance = smooth ? 0.01 : 0.08;
     EXPECT_NEAR(r["predicted_battery_j"].get<double>(), true_j, tolerance * true_j) << r.dump();
     if (std::string(kind) == "trapezoid") battery_timed = true_j;
     ASSERT_TRUE(control->call({{"cmd", "move"}, {"targets", {{"lift", 0.0}}}, {"duration", 1.0}, {"wait", true}}, 20s)

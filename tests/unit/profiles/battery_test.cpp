@@ -140,10 +140,13 @@ TEST(Battery, at_ideal_efficiencies_optimal_is_the_least_copper_plus_friction_wo
 }
 
 // The duration found for the battery is the least battery-plus-standby energy: no nearby duration
-// costs less.
+// costs less. For optimal the duration is searched on its families' shapes and the battery's own
+// shape refined at the one found: a nearby duration's refined shape may then cost a little less
+// (under 0.5 %; the worst is printed).
 TEST(Battery, the_energy_optimal_duration_minimises_the_battery_energy_plus_standby) {
   const std::uint64_t seed = joule::testing::test_seed("battery_duration");
   std::mt19937_64 rng(seed);
+  double worst_refined = 0.0;
   for (int n = 0; n < 30; ++n) {
     Motor m = random_motor(rng);
     m.objective = Objective::kBattery;
@@ -156,9 +159,12 @@ TEST(Battery, the_energy_optimal_duration_minimises_the_battery_energy_plus_stan
     const double at = objective_j(d.energy, m);
     for (double f : {0.97, 1.03}) {
       const double other = objective_j(energy(plan_move(kind, theta, f * T, {}, m).profile, m), m);
-      EXPECT_LE(at, other * (1 + 1e-7)) << n << " at " << f << " T = " << T;
+      const bool refined = (d.plan.notes & Plan::kBatteryRefined) != 0;
+      if (refined) worst_refined = std::max(worst_refined, at / other - 1.0);
+      EXPECT_LE(at, other * (1 + (refined ? 5e-3 : 1e-7))) << n << " at " << f << " T = " << T;
     }
   }
+  std::printf("a nearby duration's refined shape cost at most %.3f %% less\n", worst_refined * 100);
 }
 
 }  // namespace

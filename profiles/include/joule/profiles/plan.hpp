@@ -53,6 +53,7 @@ struct Plan {
     kBatteryObjective = 1u << 8,      // the motor's objective is the battery's
     kBatteryShapeInFamily = 1u << 9,  // optimal's shape searched within its friction family
     kBatteryKindShape = 1u << 10,     // ... and a kind's family cost the battery less
+    kBatteryRefined = 1u << 11,       // ... then refined to the battery's own (battery_shape.hpp)
   };
   Profile profile;
   unsigned notes = 0;  // Note bits
