@@ -2,6 +2,7 @@
 #include "battery_shape.hpp"
 
 #include <Eigen/Dense>
+#include <Eigen/QR>
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -101,24 +102,21 @@ std::optional<Profile> refine_battery_shape(const Profile& start, const Motor& m
   const double sign = start.theta() >= 0.0 ? 1.0 : -1.0;
   const Shape shape(theta, T);
   const double K = m.torque_constant_nm_a, n = m.gear_ratio;
-  const Objective f{shape,
-                    m.inertia_kg_m2 * n / K,
-                    m.viscous_nm_s_rad * n / K,
-                    m.constant_torque_nm / K,
-                    m.resistance_ohm,
-                    K,
-                    n,
-                    1.0 / m.motoring_efficiency,
-                    m.regen_efficiency};
+  const Objective f{
+      shape, m.inertia_kg_m2 * n / K,     m.viscous_nm_s_rad * n / K, m.constant_torque_nm / K, m.resistance_ohm, K,
+      n,     1.0 / m.motoring_efficiency, m.regen_efficiency};
   // The start: the plan's acceleration at the knots, projected onto the constraints.
   Vec x;
   for (int k = 0; k < kKnots; ++k) x(k) = sign * start.at(std::min(k * shape.h, T * (1.0 - 1e-12))).acceleration;
   const Eigen::Vector2d d(0.0, theta);
   const Eigen::Matrix2d cct = shape.c * shape.c.transpose();
   x -= shape.c.transpose() * cct.ldlt().solve(shape.c * x - d);
-  const Eigen::FullPivLU<Eigen::Matrix<double, 2, kKnots>> lu(shape.c);
-  const Eigen::MatrixXd Z = lu.kernel();  // kKnots × (kKnots − 2)
-  if (Z.cols() != kKnots - 2) return std::nullopt;
+  // The constraints' null space: the last columns of the QR of their transpose (fixed sizes: no
+  // allocation).
+  constexpr int kFree = kKnots - 2;
+  const Eigen::HouseholderQR<Eigen::Matrix<double, kKnots, 2>> qr(shape.c.transpose());
+  const Eigen::Matrix<double, kKnots, kKnots> Q = qr.householderQ();
+  const Eigen::Matrix<double, kKnots, kFree> Z = Q.rightCols<kFree>();
   double scale = 0.0;  // the power's size at the start
   for (int k = 0; k <= 200; ++k) {
     const State st = start.at(T * k / 200.0);
@@ -132,19 +130,21 @@ std::optional<Profile> refine_battery_shape(const Profile& start, const Motor& m
       Vec g;
       Mat H;
       const double f0 = f.value(x, eps, &g, &H);
-      const Eigen::VectorXd gy = Z.transpose() * g;
-      Eigen::MatrixXd Hy = Z.transpose() * H * Z;
-      Eigen::VectorXd dy;
+      using Reduced = Eigen::Matrix<double, kFree, kFree>;
+      const Eigen::Matrix<double, kFree, 1> gy = Z.transpose() * g;
+      const Reduced Hy = Z.transpose() * H * Z;
+      Eigen::Matrix<double, kFree, 1> dy;
+      bool solved = false;
       double shift = 0.0;
-      for (int attempt = 0; attempt < 40; ++attempt) {
-        const Eigen::LDLT<Eigen::MatrixXd> ldlt(Hy + shift * Eigen::MatrixXd::Identity(Hy.rows(), Hy.cols()));
+      for (int attempt = 0; attempt < 40 && !solved; ++attempt) {
+        const Eigen::LDLT<Reduced> ldlt(Hy + shift * Reduced::Identity());
         if (ldlt.info() == Eigen::Success && (ldlt.vectorD().array() > 0.0).all()) {
           dy = ldlt.solve(-gy);
-          break;
+          solved = true;
         }
         shift = shift == 0.0 ? 1e-10 * (1.0 + Hy.diagonal().cwiseAbs().maxCoeff()) : 10.0 * shift;
       }
-      if (dy.size() == 0) break;
+      if (!solved) break;
       const Vec dx = Z * dy;
       const double slope = g.dot(dx);
       if (!(slope < 0.0)) break;

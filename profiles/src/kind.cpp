@@ -39,32 +39,33 @@ std::optional<Kind> parse_kind(std::string_view name) noexcept {
 }
 
 std::string validate(Kind kind, const Timing& t) {
-  const std::string k(to_string(kind));
-  if (!finite(t)) return k + ": timing parameters must be finite numbers";
+  // The kind's name only for a message: a valid timing allocates nothing.
+  auto k = [kind] { return std::string(to_string(kind)); };
+  if (!finite(t)) return k() + ": timing parameters must be finite numbers";
   switch (kind) {
     case Kind::kParabolic:
     case Kind::kOptimal: return {};
     case Kind::kTrapezoid:
-      if (!(t.x1 > 0.0 && t.x1 <= 0.5)) return k + ": x1 = " + number(t.x1) + " is outside 0 < x1 <= 1/2";
+      if (!(t.x1 > 0.0 && t.x1 <= 0.5)) return k() + ": x1 = " + number(t.x1) + " is outside 0 < x1 <= 1/2";
       return {};
     case Kind::kQuadraticSpline:
-      if (!(t.x1 > 0.0 && t.x1 <= 0.25)) return k + ": x1 = " + number(t.x1) + " is outside 0 < x1 <= 1/4";
+      if (!(t.x1 > 0.0 && t.x1 <= 0.25)) return k() + ": x1 = " + number(t.x1) + " is outside 0 < x1 <= 1/4";
       return {};
     case Kind::kSCurve:
     case Kind::kAsCurve:
-      if (!(t.x1 > 0.0)) return k + ": x1 = " + number(t.x1) + " must be > 0";
+      if (!(t.x1 > 0.0)) return k() + ": x1 = " + number(t.x1) + " must be > 0";
       if (!(t.x1 <= t.x2)) {
-        return k + ": x1 = " + number(t.x1) + " must not exceed x2 = " + number(t.x2) + " (0 < x1 <= x2)";
+        return k() + ": x1 = " + number(t.x1) + " must not exceed x2 = " + number(t.x2) + " (0 < x1 <= x2)";
       }
       if (kind == Kind::kSCurve) {
         if (!(t.x1 + t.x2 <= 0.5)) {
-          return k + ": x1 + x2 = " + number(t.x1 + t.x2) + " is outside x1 + x2 <= 1/2";
+          return k() + ": x1 + x2 = " + number(t.x1 + t.x2) + " is outside x1 + x2 <= 1/2";
         }
         return {};
       }
-      if (!(t.r2 > 0.0)) return k + ": r2 = " + number(t.r2) + " must be > 0";
+      if (!(t.r2 > 0.0)) return k() + ": r2 = " + number(t.r2) + " must be > 0";
       if (!((t.x1 + t.x2) * (1.0 + t.r2) <= 1.0)) {
-        return k + ": (x1 + x2)(1 + r2) = " + number((t.x1 + t.x2) * (1.0 + t.r2)) +
+        return k() + ": (x1 + x2)(1 + r2) = " + number((t.x1 + t.x2) * (1.0 + t.r2)) +
                " is outside (x1 + x2)(1 + r2) <= 1 (the cruise would be negative)";
       }
       return {};

@@ -215,6 +215,23 @@ TEST(PlanEdges, planning_a_feasible_move_allocates_nothing) {
       ASSERT_GT(p.profile.duration(), 0.0);
     }
   }
+  // For the battery too, below ideal efficiencies (each timing costed from its profile, and
+  // optimal's own shape refined by Newton's method on fixed-size matrices).
+  Motor m;
+  m.inertia_kg_m2 = 1e-4;
+  m.resistance_ohm = 1.0;
+  m.torque_constant_nm_a = 0.1;
+  m.viscous_nm_s_rad = 1e-4;
+  m.objective = Objective::kBattery;
+  m.regen_efficiency = 0.3;
+  m.motoring_efficiency = 0.9;
+  for (Kind kind : kAllKinds) {
+    const long before = joule::testing::allocations();
+    const Plan p = plan_move(kind, 12.0, 0.4, {}, m);
+    const long made = joule::testing::allocations() - before;
+    EXPECT_EQ(made, 0) << to_string(kind) << " for the battery allocated " << made << " times";
+    EXPECT_NE(p.notes & Plan::kBatteryObjective, 0U);
+  }
 }
 
 TEST(PlanEdges, tiny_and_huge_moves_and_limits_six_decades_apart_are_planned_at_the_frontier_and_refused_below) {
