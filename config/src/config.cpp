@@ -305,13 +305,7 @@ void read_timing(const Reader& r, const YAML::Node& n, AxisConfig& a) {
   }
 }
 
-// mode: pp: the drive's own generator runs each move: a trapezoid (0x6081, 0x6083, 0x6084; the
-// default there), or an S-curve on its jerk-limited ramp (0x6086 = 3, profile jerk 0x60A4): the
-// s-curve and the quadratic spline, its S-curve without a constant acceleration.
-bool runs_on_profile_jerk(profiles::Kind k) noexcept {
-  return k == profiles::Kind::kSCurve || k == profiles::Kind::kQuadraticSpline;
-}
-
+// mode: pp: a trapezoid, or an S-curve on the drive's jerk-limited ramp (runs_on_profile_jerk).
 void check_profile_position(const Reader& r, const YAML::Node& n, AxisConfig& a) {
   if (!n["profile"]) {
     a.profile = profiles::Kind::kTrapezoid;
@@ -622,6 +616,10 @@ void check_bus_loads(Config& c, const std::string& source) {
 }
 
 }  // namespace
+
+bool runs_on_profile_jerk(profiles::Kind k) noexcept {
+  return k == profiles::Kind::kSCurve || k == profiles::Kind::kQuadraticSpline;
+}
 
 std::vector<std::size_t> Config::axes_on(std::size_t bus) const {
   std::vector<std::size_t> on;

@@ -621,10 +621,6 @@ double ramp_s(double v, double a, double j) {
   return v >= a * a / j ? v / a + a / j : 2.0 * std::sqrt(v / j);
 }
 
-bool runs_on_profile_jerk(profiles::Kind k) noexcept {
-  return k == profiles::Kind::kSCurve || k == profiles::Kind::kQuadraticSpline;
-}
-
 }  // namespace
 
 PlannedAxis::DriveProfile drive_profile(const config::AxisConfig& a, const profiles::Profile& plan) {
@@ -632,7 +628,7 @@ PlannedAxis::DriveProfile drive_profile(const config::AxisConfig& a, const profi
   const double theta = std::abs(plan.theta()) * inc_per_rad, T = plan.duration();
   constexpr double kMax = 4294967295.0;
   PlannedAxis::DriveProfile d;
-  const bool s_curve = runs_on_profile_jerk(plan.kind());
+  const bool s_curve = config::runs_on_profile_jerk(plan.kind());
   const std::string what = s_curve ? "S-curve" : "trapezoid";
   // The velocity in the drive's integer; no faster than a ramp straight up and down allows.
   double v = std::round(plan.peak_velocity() * inc_per_rad);
@@ -684,13 +680,13 @@ void check_profile_position(const config::Config& c, const Status& status, const
       throw MoveRefused(who +
                         "its drive's generator takes a move from rest only; a retarget (replace) needs csp or csv");
     const profiles::Kind kind = r.kind.value_or(a.profile);
-    if (kind != profiles::Kind::kTrapezoid && !runs_on_profile_jerk(kind)) {
+    if (kind != profiles::Kind::kTrapezoid && !config::runs_on_profile_jerk(kind)) {
       throw MoveRefused(who +
                         "its drive's own generator runs a trapezoid (0x6081, 0x6083, 0x6084) or, on its "
                         "jerk-limited ramp (0x6086, 0x60A4), an s-curve or a quadratic-spline; not " +
                         std::string(profiles::to_string(kind)));
     }
-    if (runs_on_profile_jerk(kind) && a.profile_jerk_subs == 0) {
+    if (config::runs_on_profile_jerk(kind) && a.profile_jerk_subs == 0) {
       throw MoveRefused(who +
                         "its drive has no profile jerk (a writable 0x6086 and 0x60A4 in its EDS), so its "
                         "generator runs trapezoids only; not " +

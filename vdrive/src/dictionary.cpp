@@ -62,6 +62,14 @@ void store_u32(ObjectEntry& e, std::uint32_t v) {
              static_cast<std::uint8_t>(v >> 24)};
 }
 
+double load_real64(const ObjectEntry& e) {
+  std::uint64_t raw = 0;
+  for (std::size_t i = 0; i < 8 && i < e.value.size(); ++i) raw |= static_cast<std::uint64_t>(e.value[i]) << (8 * i);
+  double v = 0.0;
+  std::memcpy(&v, &raw, 8);
+  return v;
+}
+
 void store_real64(ObjectEntry& e, double v) {
   std::uint64_t raw = 0;
   std::memcpy(&raw, &v, 8);
@@ -330,10 +338,7 @@ void VirtualDrive::add_truth() {
     store_real64(e, 1.0);
     auto& added = od_.add(std::move(e));
     added.on_write = [](const ObjectEntry& w) -> std::error_code {
-      double v = 0.0;
-      std::uint64_t raw = 0;
-      for (std::size_t i = 0; i < 8; ++i) raw |= static_cast<std::uint64_t>(w.value[i]) << (8 * i);
-      std::memcpy(&v, &raw, 8);
+      const double v = load_real64(w);
       const bool motoring = w.sub == 2;
       if (!(v >= 0.0 && v <= 1.0) || (motoring && !(v > 0.0))) return SdoAbort::kInvalidValue;
       return {};
@@ -342,14 +347,7 @@ void VirtualDrive::add_truth() {
   for (std::uint8_t s = 3; s <= 4; ++s) {
     auto& e = od_.add(real64_entry(0x2005, s, s == 3 ? "Battery energy" : "Battery energy of the last move"));
     e.on_read = [this, s](ObjectEntry& entry) {
-      auto real = [this](std::uint8_t sub) {
-        const ObjectEntry* o = od_.find(0x2005, sub);
-        std::uint64_t raw = 0;
-        for (std::size_t i = 0; i < 8; ++i) raw |= static_cast<std::uint64_t>(o->value[i]) << (8 * i);
-        double v = 0.0;
-        std::memcpy(&v, &raw, 8);
-        return v;
-      };
+      auto real = [this](std::uint8_t sub) { return load_real64(*od_.find(0x2005, sub)); };
       const MotorEnergy& m = s == 3 ? motor().energy() : move_truth().energy;
       store_real64(entry, m.electrical_noregen_j / real(2) + real(1) * (m.electrical_j - m.electrical_noregen_j));
     };

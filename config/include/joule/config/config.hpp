@@ -186,6 +186,11 @@ struct Config {
   std::vector<std::size_t> axes_on(std::size_t bus) const;
 };
 
+// mode pp: the kinds a drive's own generator runs on its jerk-limited ramp (0x6086 = 3, profile
+// jerk 0x60A4): the s-curve and the quadratic spline, its S-curve without a constant
+// acceleration. The trapezoid runs on its linear ramp; no other kind runs in pp.
+bool runs_on_profile_jerk(profiles::Kind kind) noexcept;
+
 // Parses and checks; throws ConfigError. `source` names the file in messages; relative EDS paths
 // are taken from `base_dir` (load() uses the file's own directory).
 Config parse(const std::string& yaml, const std::string& source = "config", const std::string& base_dir = "");
