@@ -197,7 +197,8 @@ void Daemon::loop() {
     drain_traces();
     control_service_->update(Clock::now());
     life_.service().update(plant_.machine->status(), config_.axes.size(), Clock::now(), life_.stopping());
-    records_.write_metrics(plant_.machine->status(), bus_statuses(), Clock::now(), false);
+    const Status& now_status = plant_.machine->status();  // first: the buses' own are copied with it
+    records_.write_metrics(now_status, bus_statuses(), Clock::now(), false);
     if (life_.end_stop_if(plant_.machine->shutdown_complete(), Clock::now())) handle_events();
   }
   plant_.rt->stop();
@@ -208,7 +209,8 @@ void Daemon::loop() {
   drain_traces();
   tracker_->abandon("jouled stopped before the move ended");
   records_.close();
-  records_.write_metrics(plant_.machine->status(), bus_statuses(), Clock::now(), true);  // the final counts
+  const Status& final_status = plant_.machine->status();                     // first: the buses' own are copied with it
+  records_.write_metrics(final_status, bus_statuses(), Clock::now(), true);  // the final counts
   if (plant_.machine->shutdown_complete()) {
     records_.log().log(Priority::kInfo, "stopped: drives disabled", with_id(message_id::kStopped));
   } else {

@@ -31,7 +31,7 @@ Machine::Machine(std::vector<std::unique_ptr<Cycle>> cycles, const std::vector<s
   for (std::size_t i = 0; i < axis_count_; ++i) {
     if (!used[i]) throw std::invalid_argument("axis " + std::to_string(i) + " is on no bus");
   }
-  for (auto& b : buses_) b.last = &b.cycle->status();
+  for (auto& b : buses_) b.last = std::make_unique<Status>(b.cycle->status());
 }
 
 AxisMask Machine::local_mask(const Bus& b, AxisMask global) const noexcept {
@@ -104,8 +104,8 @@ const Status& Machine::status() noexcept {
   m = Status{};
   bool first = true;
   for (Bus& b : buses_) {
-    const Status& s = b.cycle->status();
-    b.last = &s;
+    *b.last = b.cycle->status();
+    const Status& s = *b.last;
     for (std::size_t j = 0; j < b.axes.size(); ++j) m.axes[b.axes[j]] = s.axes[j];
     m.shutting_down = m.shutting_down || s.shutting_down;
     if (first || static_cast<int>(s.bus) > static_cast<int>(m.bus)) m.bus = s.bus;  // up < down < bus-off

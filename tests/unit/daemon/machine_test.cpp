@@ -137,6 +137,28 @@ TEST_F(MachineTest, axes_events_and_status_come_back_in_the_configurations_order
   EXPECT_EQ(finished(7, 1)->reason, Reason::kStopCommand);
 }
 
+// A bus's status is Machine's copy as of the last status(): one held across the next status()
+// and the cycles' further steps is never a slot the cycle publishes into (jouled's metrics took
+// the buses' statuses before the merged one, and ThreadSanitizer caught the cycle writing the
+// slot they pointed to).
+TEST_F(MachineTest, a_buses_status_is_a_copy_that_the_cycle_never_writes_into) {
+  make();
+  tick();
+  const Status& held = machine->bus_status(0);  // taken before the merged status, as metrics did
+  const std::uint64_t as_merged = machine->status().cycle;
+  EXPECT_EQ(&machine->bus_status(0), &held);
+  EXPECT_EQ(held.cycle, as_merged);
+  for (int i = 0; i < 6; ++i) {
+    const auto t = base.t;
+    machine->step(0, t, t);  // publishes round the triple buffer's slots
+    base.drain_drives();
+    base.t = arm.t = t + std::chrono::milliseconds{2};
+  }
+  EXPECT_EQ(held.cycle, as_merged) << "the held status changed without a status()";
+  EXPECT_EQ(machine->status().cycle, std::min(as_merged + 6, machine->bus_status(1).cycle));
+  EXPECT_EQ(held.cycle, as_merged + 6);
+}
+
 // The command lands at a random point: before the tick, or between bus 0's step and bus 1's.
 // With a start instant both buses start in the same tick, wherever it landed; without one, a
 // command between the steps starts bus 1 a period before bus 0 (the case the instant is for).

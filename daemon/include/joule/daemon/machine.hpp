@@ -48,7 +48,9 @@ class Machine final : public CommandSink, public StatusView, public SampleContro
   // Every axis in configuration order; the bus figures are the worst over the buses (bus state),
   // their sums (counters) or their minimum (cycles: every bus must make progress).
   const Status& status() noexcept override;
-  // A bus's own, as of the last status().
+  // A bus's own, as of the last status(): Machine's copy, so that it stays whole while the cycle
+  // publishes (a reference into the cycle's triple buffer would be handed back to the writer by
+  // the next status()).
   const Status& bus_status(std::size_t bus) const noexcept { return *buses_[bus].last; }
   void assume_booted(TimePoint now) noexcept;
 
@@ -58,7 +60,7 @@ class Machine final : public CommandSink, public StatusView, public SampleContro
     std::vector<std::size_t> axes;  // configuration index per local axis
     AxisMask mask = 0;
     std::uint64_t faults_seen = 0;
-    const Status* last = nullptr;
+    std::unique_ptr<Status> last;  // a copy of the cycle's, as of the last status()
   };
   AxisMask local_mask(const Bus& b, AxisMask global) const noexcept;
   // The next of the buses' queued items, each bus in turn from `turn`; its axis in configuration
