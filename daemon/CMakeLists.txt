@@ -11,6 +11,8 @@ add_library(joule_daemon
   src/cycle.cpp src/cycle_messages.cpp src/axis_controller.cpp src/axis_feedback.cpp src/axis_homing.cpp
   src/bus_supervisor.cpp
   src/machine.cpp
+  src/supply_meter.cpp
+  src/supply_log.cpp
   src/energy_meter.cpp
   src/rt_thread.cpp
   src/sync_steering.cpp

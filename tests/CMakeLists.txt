@@ -95,6 +95,7 @@ joule_unit_test(drives_unit_tests
 joule_unit_test(vdrive_unit_tests
   SOURCES unit/vdrive/cia402_slave_test.cpp unit/vdrive/motor_model_test.cpp unit/vdrive/servo_loop_test.cpp
           unit/vdrive/vdrive_test.cpp unit/vdrive/homing_test.cpp unit/vdrive/profile_modes_test.cpp
+          unit/vdrive/dc_link_test.cpp
   LIBS joule::vdrive joule::drives joule::profiles)
 target_compile_definitions(vdrive_unit_tests PRIVATE JOULE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_include_directories(drives_unit_tests PRIVATE support)
@@ -130,7 +131,7 @@ joule_unit_test(daemon_unit_tests
           unit/daemon/log_file_test.cpp unit/daemon/control_protocol_test.cpp unit/daemon/queues_test.cpp
           unit/daemon/line_framer_test.cpp unit/daemon/sdo_jobs_test.cpp unit/daemon/move_log_test.cpp
           unit/daemon/notify_test.cpp unit/daemon/sync_steering_test.cpp unit/daemon/metrics_test.cpp
-          unit/daemon/machine_test.cpp unit/daemon/brakes_test.cpp unit/daemon/homing_test.cpp unit/daemon/move_tracker_test.cpp unit/daemon/identification_test.cpp unit/daemon/axis_waiters_test.cpp unit/daemon/event_reporter_test.cpp unit/daemon/reconfigurer_test.cpp unit/daemon/watchers_test.cpp unit/daemon/control_service_test.cpp unit/daemon/axis_controller_test.cpp unit/daemon/cycle_profile_position_test.cpp unit/daemon/trace_writer_test.cpp unit/daemon/lifecycle_test.cpp unit/daemon/sdo_router_test.cpp unit/daemon/records_test.cpp unit/daemon/preflight_test.cpp
+          unit/daemon/machine_test.cpp unit/daemon/supply_test.cpp unit/daemon/brakes_test.cpp unit/daemon/homing_test.cpp unit/daemon/move_tracker_test.cpp unit/daemon/identification_test.cpp unit/daemon/axis_waiters_test.cpp unit/daemon/event_reporter_test.cpp unit/daemon/reconfigurer_test.cpp unit/daemon/watchers_test.cpp unit/daemon/control_service_test.cpp unit/daemon/axis_controller_test.cpp unit/daemon/cycle_profile_position_test.cpp unit/daemon/trace_writer_test.cpp unit/daemon/lifecycle_test.cpp unit/daemon/sdo_router_test.cpp unit/daemon/records_test.cpp unit/daemon/preflight_test.cpp
   LIBS joule::daemon joule::vdrive)
 target_include_directories(daemon_unit_tests PRIVATE support)
 target_compile_definitions(daemon_unit_tests PRIVATE JOULE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

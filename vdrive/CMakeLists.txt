@@ -3,7 +3,7 @@
 # drive on joule::canopen_slave, and joule-vdrive. Production code never links it.
 find_package(nlohmann_json REQUIRED)
 add_library(joule_vdrive src/virtual_drive.cpp src/dictionary.cpp src/profile_modes.cpp src/config.cpp src/cia402_slave.cpp src/motor_model.cpp src/homing.cpp
-  src/servo_loop.cpp)
+  src/servo_loop.cpp src/dc_link.cpp)
 add_library(joule::vdrive ALIAS joule_vdrive)
 target_include_directories(joule_vdrive PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

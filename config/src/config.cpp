@@ -349,7 +349,8 @@ void read_axis(const Reader& r, const YAML::Node& n, AxisConfig& a) {
           "brake",
           "quick_stop",
           "homing",
-          "energy"});
+          "energy",
+          "dc_bus"});
   if (!n["name"]) r.fail(n, "an axis needs 'name'");
   if (!n["node"]) r.fail(n, "an axis needs 'node' (1..127)");
   a.name = r.text(n["name"], "name");
@@ -471,6 +472,7 @@ void read_eds(const Reader& r, const YAML::Node& n, AxisConfig& a, const std::st
 struct EnergySettings {
   profiles::Objective objective = profiles::Objective::kCopper;
   double regen_efficiency = 1.0, motoring_efficiency = 1.0;
+  bool regen_given = false;  // said in the file (a brake resistor's supply takes nothing back)
   std::optional<double> standby_power_w;
 };
 
@@ -487,7 +489,10 @@ void read_energy(const Reader& r, const YAML::Node& e, const std::string& where,
     else
       r.fail(e["objective"], where + ".objective = " + o + ": expected copper or battery");
   }
-  if (e["regen_efficiency"]) out.regen_efficiency = r.number(e["regen_efficiency"], where + ".regen_efficiency", 0, 1);
+  if (e["regen_efficiency"]) {
+    out.regen_efficiency = r.number(e["regen_efficiency"], where + ".regen_efficiency", 0, 1);
+    out.regen_given = true;
+  }
   if (e["motoring_efficiency"]) {
     out.motoring_efficiency = r.number(e["motoring_efficiency"], where + ".motoring_efficiency", 0, 1);
     if (!(out.motoring_efficiency > 0.0))
@@ -496,9 +501,21 @@ void read_energy(const Reader& r, const YAML::Node& e, const std::string& where,
   if (e["standby_power"]) out.standby_power_w = r.number(e["standby_power"], where + ".standby_power", 0, 1e6);
 }
 
-void apply_energy(const Reader& r, const YAML::Node& n, const EnergySettings& machine, AxisConfig& a) {
+void apply_energy(const Reader& r, const YAML::Node& n, const EnergySettings& machine, AxisConfig& a,
+                  const std::vector<DcBusConfig>& dc_buses) {
   EnergySettings e = machine;
   if (const YAML::Node own = n["energy"]) read_energy(r, own, "energy", e);
+  if (a.dc_bus != kNoDcBus && dc_buses[a.dc_bus].brake_resistor) {
+    // Braking power the other axes do not take is burnt: none goes back to the supply.
+    if (e.regen_given && e.regen_efficiency > 0.0) {
+      r.fail(n["dc_bus"], "axis '" + a.name + "': dc bus '" + dc_buses[a.dc_bus].name +
+                              "' has a brake resistor, which burns braking energy, but regen_efficiency is " +
+                              profiles::format_number(e.regen_efficiency) +
+                              "; set it to 0 or leave it out (or brake_resistor: false for a supply that takes "
+                              "energy back)");
+    }
+    e.regen_efficiency = 0.0;
+  }
   profiles::Motor& m = a.motor.model;
   m.objective = e.objective;
   m.regen_efficiency = e.regen_efficiency;
@@ -509,6 +526,52 @@ void apply_energy(const Reader& r, const YAML::Node& n, const EnergySettings& ma
            "axis '" + a.name + "': standby_power is given in motor: and in energy:; give it in one place");
   }
   if (e.standby_power_w && !motor_standby) m.standby_power_w = *e.standby_power_w;
+}
+
+// dc_buses: a list of {name, brake_resistor, stagger}; the axes name theirs with dc_bus.
+void read_dc_buses(const Reader& r, const YAML::Node& root, Config& c) {
+  const YAML::Node list = root["dc_buses"];
+  if (!list) return;
+  if (!list.IsSequence() || list.size() == 0)
+    r.fail(list, "dc_buses: expected a list of supplies, e.g. [{name: battery, brake_resistor: false}]");
+  if (list.size() > kMaxDcBuses)
+    r.fail(list, "dc_buses: at most " + std::to_string(kMaxDcBuses) + ", got " + std::to_string(list.size()));
+  for (const YAML::Node& n : list) {
+    if (!n.IsMap()) r.fail(n, "dc_buses: each entry is a mapping {name, brake_resistor, stagger}");
+    r.keys(n, "a dc bus", {"name", "brake_resistor", "stagger"});
+    if (!n["name"]) r.fail(n, "a dc bus needs 'name'");
+    DcBusConfig d;
+    d.name = r.text(n["name"], "name");
+    for (const DcBusConfig& o : c.dc_buses) {
+      if (o.name == d.name) r.fail(n["name"], "dc bus name '" + d.name + "' is used twice");
+    }
+    if (n["brake_resistor"]) d.brake_resistor = r.boolean(n["brake_resistor"], "brake_resistor");
+    if (n["stagger"]) d.stagger = r.boolean(n["stagger"], "stagger");
+    c.dc_buses.push_back(d);
+  }
+}
+
+// Each dc bus has axes, and they agree on the supply's efficiencies.
+void check_dc_buses(const Reader& r, const YAML::Node& root, Config& c) {
+  for (std::size_t i = 0; i < c.axes.size(); ++i) {
+    if (c.axes[i].dc_bus != kNoDcBus) c.dc_buses[c.axes[i].dc_bus].axes.push_back(i);
+  }
+  for (DcBusConfig& d : c.dc_buses) {
+    if (d.axes.empty())
+      r.fail(root["dc_buses"], "dc bus '" + d.name + "' has no axis (give axes dc_bus: " + d.name + ")");
+    const profiles::Motor& first = c.axes[d.axes.front()].motor.model;
+    d.regen_efficiency = first.regen_efficiency;
+    d.motoring_efficiency = first.motoring_efficiency;
+    for (const std::size_t i : d.axes) {
+      const profiles::Motor& m = c.axes[i].motor.model;
+      if (m.regen_efficiency != d.regen_efficiency || m.motoring_efficiency != d.motoring_efficiency) {
+        r.fail(root["axes"], "axes '" + c.axes[d.axes.front()].name + "' and '" + c.axes[i].name + "' share dc bus '" +
+                                 d.name +
+                                 "' but not its efficiencies (regen_efficiency, motoring_efficiency): one supply has "
+                                 "one; give them in the file's energy: or the same in each axis's");
+      }
+    }
+  }
 }
 
 // axes: each read, placed on its bus (nodes and names unique, not jouled's own), its EDS checked.
@@ -525,7 +588,19 @@ void read_axes(const Reader& r, const YAML::Node& root, Config& c, const std::st
   for (const YAML::Node& n : axes) {
     AxisConfig a;
     read_axis(r, n, a);
-    apply_energy(r, n, machine, a);
+    if (const YAML::Node d = n["dc_bus"]) {
+      const std::string name = r.text(d, "dc_bus");
+      const auto it =
+          std::find_if(c.dc_buses.begin(), c.dc_buses.end(), [&](const DcBusConfig& x) { return x.name == name; });
+      if (it == c.dc_buses.end()) {
+        std::string known;
+        for (const auto& x : c.dc_buses) known += (known.empty() ? "" : ", ") + x.name;
+        r.fail(d, "axis '" + a.name + "': dc bus '" + name +
+                      "' is not configured (dc_buses: " + (known.empty() ? "none" : known) + ")");
+      }
+      a.dc_bus = static_cast<std::size_t>(it - c.dc_buses.begin());
+    }
+    apply_energy(r, n, machine, a, c.dc_buses);
     if (n["bus"]) {
       const std::string b = r.text(n["bus"], "bus");
       const auto it = std::find_if(c.buses.begin(), c.buses.end(), [&](const BusConfig& x) { return x.name == b; });
@@ -635,11 +710,13 @@ Config parse(const std::string& text, const std::string& source, const std::stri
   if (!root.IsMap())
     throw ConfigError(source + ": the file must be a mapping with bus, axes, control, log, realtime, metrics");
   r.keys(root, "the file",
-         {"bus", "buses", "stop_all_on_fault", "energy", "axes", "control", "log", "realtime", "metrics"});
+         {"bus", "buses", "stop_all_on_fault", "energy", "dc_buses", "axes", "control", "log", "realtime", "metrics"});
   Config c;
   read_buses(r, root, c);
   if (root["stop_all_on_fault"]) c.stop_all_on_fault = r.boolean(root["stop_all_on_fault"], "stop_all_on_fault");
+  read_dc_buses(r, root, c);
   read_axes(r, root, c, base_dir);
+  check_dc_buses(r, root, c);
   read_services(r, root, c);
   check_bus_loads(c, source);
   return c;

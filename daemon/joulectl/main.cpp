@@ -35,7 +35,7 @@ struct MoveArgs {
   std::vector<std::string> through;  // [SECONDS:]AXIS=POSITION[,AXIS=POSITION...]
   std::optional<double> to, by, duration, deadline, x1, x2, r2, vmax, amax, jmax;
   std::string profile, timing;
-  bool auto_duration = false, wait = false, relative = false, replace = false;
+  bool auto_duration = false, wait = false, relative = false, replace = false, no_stagger = false;
 };
 
 // The command line: the options, and the subcommands by name.
@@ -133,6 +133,7 @@ void add_move(Cli& x) {
       ->check(joule::cli::positive("rad/s^2"));
   x.move->add_option("--jmax", m.jmax, "tighten the jerk limit, rad/s^3")->check(joule::cli::positive("rad/s^3"));
   x.move->add_flag("--replace", m.replace, "retarget: take over a moving axis from where it is (optimal)");
+  x.move->add_flag("--no-stagger", m.no_stagger, "axes on a dc bus with stagger start together for this move");
   x.move->add_option("--through", m.through,
                      "a waypoint before the targets, SECONDS:AXIS=POSITION[,AXIS=POSITION...] (the targets then at "
                      "--duration), or without SECONDS on all of them: the times chosen for the least copper within "
@@ -243,6 +244,7 @@ Json move_request(const MoveArgs& m) {
   }
   if (m.deadline) r["deadline"] = *m.deadline;
   if (m.replace) r["replace"] = true;
+  if (m.no_stagger) r["stagger"] = false;
   if (!m.profile.empty()) r["profile"] = m.profile;
   if (m.x1 || m.x2 || m.r2) {
     Json tm = Json::object();

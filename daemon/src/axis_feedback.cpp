@@ -178,6 +178,8 @@ void AxisController::integrate_energy(std::uint64_t syncs) noexcept {
   s_.total.add(e);
   s_.mechanical_returned_j += std::max(0.0, -e.mechanical_j);
   s_.electrical_returned_j += std::max(0.0, -e.electrical_j);
+  s_.supply.electrical_j += e.electrical_j;
+  s_.supply.uncertainty_j += e.electrical_uncertainty_j;
   if (s_.phase == Phase::kHolding) return;
   s_.m.add(e);
   s_.m.peak_current_a = std::max(s_.m.peak_current_a, std::abs(i));

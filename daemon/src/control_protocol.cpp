@@ -109,6 +109,10 @@ MoveCommand parse_move(const Json& r) {
   m.relative = r.value("relative", false);
   if (r.contains("replace") && !r["replace"].is_boolean()) throw std::invalid_argument("replace must be true or false");
   m.replace = r.value("replace", false);
+  if (r.contains("stagger")) {
+    if (!r["stagger"].is_boolean()) throw std::invalid_argument("stagger must be true or false");
+    m.stagger = r["stagger"].get<bool>();
+  }
   if (r.contains("duration")) {
     const Json& d = r["duration"];
     if (d.is_number()) {

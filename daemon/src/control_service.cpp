@@ -150,7 +150,12 @@ ControlService::Json ControlService::handle(ClientId, const Json&, const protoco
     totals.push_back(
         {{"axis", config_.axes[i].name}, {"copper_j", s.axes[i].copper_j}, {"electrical_j", s.axes[i].electrical_j}});
   }
-  return {{"ok", true}, {"moves", ports_.move_log.last(r.last)}, {"since_start", totals}};
+  Json out = {{"ok", true}, {"moves", ports_.move_log.last(r.last)}, {"since_start", totals}};
+  if (!config_.dc_buses.empty() && ports_.dc_buses) {
+    out["dc_buses"] = ports_.dc_buses();
+    out["dc_bus_records"] = ports_.dc_bus_records(r.last);
+  }
+  return out;
 }
 
 ControlService::Json ControlService::handle(ClientId, const Json&, const protocol::NmtRequest& r, bool&) {
@@ -279,6 +284,7 @@ ControlService::Json ControlService::status_json() {
   all["stop_all_on_fault"] = config_.stop_all_on_fault;
   all["buses"] = buses;
   all["axes"] = axes;
+  if (!config_.dc_buses.empty() && ports_.dc_buses) all["dc_buses"] = ports_.dc_buses();
   all.erase("name");
   return all;
 }

@@ -98,16 +98,21 @@ void Daemon::make_components() {
           }});
   identification_ = std::make_unique<Identification>(
       config_, Identification::Ports{machine, machine, machine, *tracker_, *brakes_, log, reply_to});
+  supply_log_ =
+      std::make_unique<SupplyLog>(config_, records_.moves(), log, [this](const Json& event) { broadcast(event); });
+  tracker_->on_tracked([this](std::uint32_t move, const PlannedMove& plan) { supply_log_->planned(move, plan); });
   tracker_->on_ended([this](std::uint32_t move, const std::vector<MoveRecord>& records, const std::string& refused) {
     identification_->on_move_ended(move, records, refused);
   });
   control_service_ = std::make_unique<ControlService>(
       config_,
-      ControlService::Ports{
-          machine, machine, [this](std::size_t bus) -> const Status& { return plant_.machine->bus_status(bus); }, *this,
-          *brakes_, *homing_, *tracker_, *identification_, records_.moves(), log,
-          [this](ClientId c, const std::string& line) { control_->send(c, line); }, [this] { return life_.stopping(); },
-          [this] { return plant_.rt && plant_.rt->realtime(); }});
+      ControlService::Ports{machine, machine,
+                            [this](std::size_t bus) -> const Status& { return plant_.machine->bus_status(bus); }, *this,
+                            *brakes_, *homing_, *tracker_, *identification_, records_.moves(), log,
+                            [this](ClientId c, const std::string& line) { control_->send(c, line); },
+                            [this] { return life_.stopping(); }, [this] { return plant_.rt && plant_.rt->realtime(); },
+                            [this] { return supply_log_->totals_json(plant_.machine->supply_status()); },
+                            [this](std::size_t n) { return supply_log_->last(n); }});
 }
 
 void Daemon::reply(ClientId client, const Json& id, const Json& body) { control_service_->reply(client, id, body); }
@@ -198,6 +203,7 @@ void Daemon::loop() {
     control_service_->update(Clock::now());
     life_.service().update(plant_.machine->status(), config_.axes.size(), Clock::now(), life_.stopping());
     const Status& now_status = plant_.machine->status();  // first: the buses' own are copied with it
+    if (!config_.dc_buses.empty()) records_.metrics().supply_totals(plant_.machine->supply_status());
     records_.write_metrics(now_status, bus_statuses(), Clock::now(), false);
     if (life_.end_stop_if(plant_.machine->shutdown_complete(), Clock::now())) handle_events();
   }
@@ -254,6 +260,8 @@ void Daemon::handle_events() {
   Event e;
   // Bounded per pass: a flood of events (EMCYs, rejected feedback) leaves the loop its signals.
   for (int n = 0; n < 4096 && plant_.machine->next_event(e); ++n) handle_event(e);
+  SupplyWindow w;
+  for (int n = 0; n < 64 && plant_.machine->next_supply_window(w); ++n) supply_log_->on_window(w);
 }
 
 void Daemon::handle_event(const Event& e) {

@@ -42,9 +42,80 @@ AxisMask Machine::local_mask(const Bus& b, AxisMask global) const noexcept {
   return local;
 }
 
+void Machine::set_supplies(const std::vector<SupplySetup>& supplies) {
+  if (supplies.size() > config::kMaxDcBuses)
+    throw std::invalid_argument("at most " + std::to_string(config::kMaxDcBuses) + " dc buses");
+  supplies_.clear();
+  for (std::size_t d = 0; d < supplies.size(); ++d) {
+    const SupplySetup& s = supplies[d];
+    if (s.axes.empty()) throw std::invalid_argument("dc bus " + std::to_string(d) + " has no axis");
+    Supply x;
+    x.meter = SupplyMeter(static_cast<std::uint8_t>(d), s.regen_efficiency, s.motoring_efficiency, s.brake_resistor);
+    x.anchor = buses_.size();
+    for (const std::size_t axis : s.axes) {
+      if (axis >= axis_count_)
+        throw std::invalid_argument("dc bus " + std::to_string(d) + ": no axis " + std::to_string(axis));
+      const std::size_t b = bus_of_[axis];
+      const auto& list = buses_[b].axes;
+      const auto local = static_cast<std::size_t>(std::find(list.begin(), list.end(), axis) - list.begin());
+      x.members.emplace_back(b, local);
+      x.anchor = std::min(x.anchor, b);
+    }
+    supplies_.push_back(std::move(x));
+  }
+  SupplyStatus& st = supply_status_.back();
+  st = SupplyStatus{};
+  st.count = static_cast<std::uint8_t>(supplies_.size());
+  supply_status_.publish();
+}
+
+// After bus `bus`'s cycle: each supply its anchor bus's period settles takes the period's sum
+// (its axes' energies since the anchor's last period, on every bus), then this bus's axes give
+// this period's.
+void Machine::meter_supplies(std::size_t bus) noexcept {
+  bool settled = false;
+  for (Supply& s : supplies_) {
+    if (s.anchor == bus) {
+      bool busy = false;
+      std::array<std::uint32_t, kMaxAxes> moves{};
+      std::size_t n = 0;
+      for (const auto& [b, j] : s.members) {
+        const Cycle& c = *buses_[b].cycle;
+        if (!c.axis_busy(j)) continue;
+        busy = true;
+        if (n < moves.size()) moves[n++] = c.axis_move_id(j);
+      }
+      const double period_s = std::chrono::duration<double>(buses_[bus].cycle->period()).count();
+      SupplyWindow w;
+      if (s.meter.settle(busy, moves.data(), n, period_s, w) && !windows_.push(w)) ++windows_dropped_;
+      settled = true;
+    }
+    for (const auto& [b, j] : s.members) {
+      if (b != bus) continue;
+      const AxisController::SupplyShare share = buses_[b].cycle->take_supply_share(j);
+      s.meter.add(share.electrical_j, share.uncertainty_j);
+    }
+  }
+  if (!settled) return;
+  SupplyStatus& st = supply_status_.back();
+  st.count = static_cast<std::uint8_t>(supplies_.size());
+  for (std::size_t d = 0; d < supplies_.size(); ++d) {
+    st.totals[d] = supplies_[d].meter.totals();
+    st.busy[d] = supplies_[d].meter.busy();
+  }
+  st.windows_dropped = windows_dropped_;
+  supply_status_.publish();
+}
+
+const SupplyStatus& Machine::supply_status() noexcept {
+  supply_copy_ = supply_status_.read();
+  return supply_copy_;
+}
+
 void Machine::step(std::size_t bus, TimePoint now, TimePoint tick) noexcept {
   Bus& b = buses_[bus];
   b.cycle->step(now, tick);
+  if (!supplies_.empty()) meter_supplies(bus);
   const std::uint64_t faults = b.cycle->faults();
   if (faults == b.faults_seen) return;
   b.faults_seen = faults;

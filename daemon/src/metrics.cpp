@@ -239,6 +239,22 @@ std::string Metrics::render(const Status& s, const std::vector<const Status*>& b
   std::erase_if(per_bus, [](const auto& p) { return p.second == nullptr; });
   bus_families(w, per_bus);
   drive_families(w, axes_, s);
+  if (!supplies_.empty()) {
+    w.family("joule_dc_bus_energy_joules_total", "counter",
+             "A shared supply's energy from its axes' summed measured power: drawn from it, returned to it, burnt in "
+             "its brake resistor.");
+    for (std::size_t d = 0; d < supplies_.size() && d < supply_totals_.count; ++d) {
+      const SupplySums& t = supply_totals_.totals[d];
+      const std::string l = label("dc_bus", supplies_[d]);
+      w.sample("joule_dc_bus_energy_joules_total", l + ",kind=\"drawn\"", t.drawn_j);
+      w.sample("joule_dc_bus_energy_joules_total", l + ",kind=\"returned\"", t.returned_j);
+      w.sample("joule_dc_bus_energy_joules_total", l + ",kind=\"burnt\"", t.burnt_j);
+    }
+    w.family("joule_dc_bus_battery_joules", "gauge",
+             "A shared supply's net energy since jouled started: drawn over its motoring efficiency less returned.");
+    for (std::size_t d = 0; d < supplies_.size() && d < supply_totals_.count; ++d)
+      w.sample("joule_dc_bus_battery_joules", label("dc_bus", supplies_[d]), supply_totals_.totals[d].battery_j);
+  }
   w.family("joule_heartbeat_lost_total", "counter", "Times the axis's drive heartbeat was lost.");
   for (std::size_t i = 0; i < axes_.size(); ++i)
     w.sample("joule_heartbeat_lost_total", label("axis", axes_[i]), heartbeat_lost_[i]);

@@ -32,7 +32,7 @@ void MoveLog::open() {
   std::string line;
   while (std::getline(old, line)) {
     Json j = Json::parse(line, nullptr, false);
-    if (j.is_discarded() || !j.is_object()) continue;
+    if (j.is_discarded() || !j.is_object() || j.contains("record")) continue;  // a supply's, not a move's
     history_.push_back(std::move(j));
     if (history_.size() > kHistory) history_.pop_front();
   }
@@ -131,6 +131,12 @@ std::error_code MoveLog::append(const std::vector<Json>& records) {
   }
   const std::error_code synced = file_.sync();
   return synced ? synced : first;
+}
+
+std::error_code MoveLog::append_supply(const Json& record) {
+  const std::error_code ec = file_.write(record.dump(-1, ' ', false, Json::error_handler_t::replace));
+  const std::error_code synced = file_.sync();
+  return ec ? ec : synced;
 }
 
 MoveLog::Json MoveLog::last(std::size_t n) const {

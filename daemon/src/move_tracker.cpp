@@ -153,6 +153,7 @@ void MoveTracker::refuse(std::uint32_t move, const std::string& why) {
 }
 
 void MoveTracker::track(std::uint32_t move, PlannedMove plan, std::optional<ClientId> waiting, Json request_id) {
+  if (tracked_) tracked_(move, plan);
   InFlight f{std::move(plan), waiting, std::move(request_id), {}, utc_timestamp(), {}};
   f.records.resize(f.plan.axes.size());
   moves_.emplace(move, std::move(f));

@@ -83,6 +83,12 @@ profiles::Limits planning_limits(const config::AxisConfig& a, const profiles::Li
   return l;
 }
 
+namespace {
+// After the plans: the shared supplies' predictions, and staggered starts (defined below).
+void plan_supplies(const config::Config& c, const std::vector<profiles::AxisMove>& moves, profiles::TimingMode mode,
+                   std::optional<bool> may_stagger, PlannedMove& out);
+}  // namespace
+
 double predicted_peak_current_a(const profiles::Profile& p, const profiles::Motor& m) {
   if (p.duration() <= 0 || m.torque_constant_nm_a <= 0) return 0.0;
   double peak = 0.0;
@@ -577,6 +583,101 @@ PlannedMove plan_waypoint_move(const config::Config& c, const Status& status, co
   return out;
 }
 
+// The supplies the move's axes share: each one's predicted energy from their summed power; on a
+// dc bus with stagger (the battery objective, cyclic axes, two or more of them in the move) each
+// axis may take a shorter plan and start later within the move, so that one axis's braking feeds
+// another's acceleration: a search over durations (down to 55 % of the move) and starts (early,
+// centred, late), axis by axis, twice, kept when it lowers the supply's energy by 0.1 % or more.
+// may_stagger: false never, true where the dc bus staggers, nothing: the request said (or the dc bus).
+void plan_supplies(const config::Config& c, const std::vector<profiles::AxisMove>& moves, profiles::TimingMode mode,
+                   std::optional<bool> may_stagger, PlannedMove& out) {
+  for (std::size_t d = 0; d < c.dc_buses.size(); ++d) {
+    const config::DcBusConfig& bus = c.dc_buses[d];
+    PlannedSupply ps;
+    ps.dc_bus = d;
+    for (std::size_t k = 0; k < out.axes.size(); ++k) {
+      if (c.axes[out.axes[k].index].dc_bus == d) ps.axes.push_back(k);
+    }
+    if (ps.axes.empty()) continue;
+    const profiles::Supply supply{bus.regen_efficiency, bus.motoring_efficiency, bus.brake_resistor};
+    const double T = out.duration_s;
+    std::vector<profiles::Motor> motors;
+    std::vector<profiles::SupplyAxis> in;
+    motors.reserve(ps.axes.size());
+    for (const std::size_t k : ps.axes) motors.push_back(axis_motor(c.axes[out.axes[k].index]));
+    for (std::size_t m = 0; m < ps.axes.size(); ++m) in.push_back({&out.axes[ps.axes[m]].plan.profile, &motors[m]});
+    ps.together_battery_j = profiles::supply_energy(in, supply, T).battery_j;
+    bool can_stagger =
+        may_stagger.value_or(bus.stagger) && ps.axes.size() >= 2 && moves.size() == out.axes.size() && T > 0.0;
+    for (const std::size_t k : ps.axes) {
+      const config::AxisConfig& a = c.axes[out.axes[k].index];
+      can_stagger = can_stagger && a.mode != drives::StreamMode::kPp &&
+                    moves[k].motor.objective == profiles::Objective::kBattery && moves[k].theta_rad != 0.0;
+    }
+    if (can_stagger) {
+      // Each axis's candidates: a plan and its start; the first is the plan over the whole move.
+      struct Option {
+        profiles::Profile profile;
+        double start_s = 0.0;
+      };
+      std::vector<std::vector<Option>> options(ps.axes.size());
+      for (std::size_t m = 0; m < ps.axes.size(); ++m) {
+        const std::size_t k = ps.axes[m];
+        options[m].push_back({out.axes[k].plan.profile, 0.0});
+        for (const double share : {0.85, 0.7, 0.55}) {
+          profiles::Profile p;
+          try {
+            const std::array<profiles::AxisMove, 1> one{moves[k]};
+            p = profiles::plan_axes(one, share * T, mode).plans.front().profile;
+          } catch (const std::exception&) {
+            continue;  // infeasible that short: not a candidate
+          }
+          if (predicted_peak_current_a(p, motors[m]) > c.axes[out.axes[k].index].limits.current_a) continue;
+          for (const double at : {0.0, 0.5, 1.0}) {
+            const double start_s = at * (T - p.duration());
+            const profiles::Profile shifted = p.within(start_s, T);
+            if (shifted.duration() > 0.0) options[m].push_back({shifted, start_s});
+          }
+        }
+      }
+      std::vector<std::size_t> pick(ps.axes.size(), 0);
+      auto cost = [&] {
+        std::vector<profiles::SupplyAxis> x;
+        for (std::size_t m = 0; m < pick.size(); ++m) x.push_back({&options[m][pick[m]].profile, &motors[m]});
+        return profiles::supply_energy(x, supply, T, 400).battery_j;
+      };
+      const double together = cost();
+      double best = together;
+      for (int pass = 0; pass < 2; ++pass) {
+        for (std::size_t m = 0; m < pick.size(); ++m) {
+          std::size_t keep = pick[m];
+          for (std::size_t o = 0; o < options[m].size(); ++o) {
+            pick[m] = o;
+            if (const double e = cost(); e < best) {
+              best = e;
+              keep = o;
+            }
+          }
+          pick[m] = keep;
+        }
+      }
+      if (best < together * (1.0 - 1e-3)) {
+        for (std::size_t m = 0; m < pick.size(); ++m) {
+          PlannedAxis& p = out.axes[ps.axes[m]];
+          const Option& o = options[m][pick[m]];
+          p.plan.profile = o.profile;
+          p.start_offset_s = o.start_s;
+          p.predicted = profiles::energy(p.plan.profile, motors[m]);
+          p.peak_current_a = predicted_peak_current_a(p.plan.profile, motors[m]);
+        }
+        ps.staggered = true;
+      }
+    }
+    ps.predicted = profiles::supply_energy(in, supply, T);
+    out.supplies.push_back(std::move(ps));
+  }
+}
+
 }  // namespace
 
 std::vector<std::string> looser_limits(const config::AxisConfig& a, const profiles::Limits& t) {
@@ -714,6 +815,7 @@ PlannedMove plan_move(const config::Config& c, const Status& status, const MoveR
       moves.push_back({profiles::Kind::kOptimal, p.target_rad - p.start_rad, p.limits, axis_motor(a)});
     }
     predict(c, moves, out);
+    plan_supplies(c, moves, profiles::TimingMode::kOptimal, false, out);
     return out;
   }
   PlannedMove out;
@@ -725,12 +827,15 @@ PlannedMove plan_move(const config::Config& c, const Status& status, const MoveR
     out.axes.push_back(std::move(p));
   }
   // Axes of one move share the timing mode of the first (the request's, or the first axis's).
-  plan_profiles(r, moves, r.timing_mode.value_or(c.axes[out.axes.front().index].timing), out);
+  const profiles::TimingMode mode = r.timing_mode.value_or(c.axes[out.axes.front().index].timing);
+  plan_profiles(r, moves, mode, out);
   if (!(out.duration_s <= max_duration_s)) {
     throw MoveRefused("the energy-optimal duration " + fmt(out.duration_s) + " s is above limits.max_duration_s = " +
                       fmt(max_duration_s) + " s; give a duration or a deadline");
   }
   predict(c, moves, out);
+  // An explicit timing is the caller's: its axes stay over the whole move.
+  plan_supplies(c, moves, mode, r.timing ? std::optional<bool>(false) : r.stagger, out);
   for (PlannedAxis& p : out.axes) {
     const config::AxisConfig& a = c.axes[p.index];
     if (a.mode == drives::StreamMode::kPp && p.target_rad != p.start_rad) {

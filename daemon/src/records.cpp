@@ -28,7 +28,11 @@ Records::Records(const config::Config& config, EventReporter::Broadcast broadcas
       moves_(config.log.directory + "/moves.jsonl"),
       traces_(config),
       metrics_(axis_names(config), interfaces(config)),
-      reporter_(config, log_, metrics_, std::move(broadcast)) {}
+      reporter_(config, log_, metrics_, std::move(broadcast)) {
+  std::vector<std::string> supplies;
+  for (const config::DcBusConfig& d : config.dc_buses) supplies.push_back(d.name);
+  metrics_.set_supplies(std::move(supplies));
+}
 
 void Records::open() {
   make_directories(config_.log.directory);

@@ -38,6 +38,15 @@ std::vector<std::string> module_candidates() {
 std::string simulated_drives(const config::Config& config, std::size_t bus) {
   std::ostringstream y;
   y.precision(17);
+  // The machine's DC buses are the drives' shared supplies (one per name in jouled's process,
+  // shared by its simulated buses), their truth in 0x2006.
+  if (!config.dc_buses.empty()) {
+    y << "dc_links:\n";
+    for (const config::DcBusConfig& d : config.dc_buses) {
+      y << "  - {name: \"" << d.name << "\", brake_resistor: " << (d.brake_resistor ? "true" : "false")
+        << ", regen_efficiency: " << d.regen_efficiency << ", motoring_efficiency: " << d.motoring_efficiency << "}\n";
+    }
+  }
   y << "drives:\n";
   for (const config::AxisConfig& a : config.axes) {
     if (a.bus != bus) continue;
@@ -52,6 +61,7 @@ std::string simulated_drives(const config::Config& config, std::size_t bus) {
       << "}\n";
     // The simulated drive is the one the axis's EDS describes: its objects, modes and fixed PDOs.
     if (!a.eds.empty()) y << "    eds: \"" << a.eds << "\"\n";
+    if (a.dc_bus != config::kNoDcBus) y << "    dc_link: \"" << config.dc_buses[a.dc_bus].name << "\"\n";
   }
   return y.str();
 }

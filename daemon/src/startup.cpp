@@ -221,6 +221,10 @@ void Startup::start_cycle() {
     rto.lanes.push_back(lane);
   }
   plant_.machine = std::make_unique<Machine>(std::move(cycles), axes, config_.stop_all_on_fault);
+  std::vector<Machine::SupplySetup> supplies;
+  for (const config::DcBusConfig& d : config_.dc_buses)
+    supplies.push_back({d.axes, d.regen_efficiency, d.motoring_efficiency, d.brake_resistor});
+  plant_.machine->set_supplies(supplies);
   on_machine_();
   plant_.machine->assume_booted(Clock::now());  // a node silent from now on is lost after its timeout
   for (const auto& a : config_.axes) (void)nmt_.send_nmt(a.bus, canopen::NmtCommand::kStart, a.node);

@@ -97,6 +97,50 @@ Energy energy(const Profile& profile, const Motor& motor) noexcept {
   return e;
 }
 
+double electrical_power_w(const Profile& profile, const Motor& motor, double t_s) noexcept {
+  if (!(t_s >= 0.0 && t_s < profile.duration()) || profile.theta() == 0.0) return 0.0;
+  const State q = profile.at(t_s);
+  const double n = motor.gear_ratio, K = motor.torque_constant_nm_a;
+  const double sign = profile.theta() > 0.0 ? 1.0 : -1.0;
+  const double i = (motor.inertia_kg_m2 * n * q.acceleration + motor.viscous_nm_s_rad * n * q.velocity +
+                    motor.constant_torque_nm * sign) /
+                   K;
+  return motor.resistance_ohm * i * i + K * i * n * q.velocity;
+}
+
+SupplyEnergy supply_energy(std::span<const SupplyAxis> axes, const Supply& supply, double duration_s,
+                           int pieces) noexcept {
+  SupplyEnergy out;
+  for (const SupplyAxis& a : axes) out.axes_battery_j += energy(*a.profile, *a.motor).battery_j;
+  if (!(duration_s > 0.0) || pieces < 1) return out;
+  auto power = [&](double t) {
+    double p = 0.0;
+    for (const SupplyAxis& a : axes) p += electrical_power_w(*a.profile, *a.motor, t);
+    return p;
+  };
+  auto positive = [&](double t) { return std::max(0.0, power(t)); };
+  auto negative = [&](double t) { return std::max(0.0, -power(t)); };
+  double drawn = 0.0, braking = 0.0;
+  const double h = duration_s / pieces;
+  for (int k = 0; k < pieces; ++k) {
+    const double lo = k * h, hi = k + 1 == pieces ? duration_s : (k + 1) * h;
+    const double p_lo = power(lo), p_hi = power(hi - 1e-12 * h);
+    if ((p_lo > 0.0) != (p_hi > 0.0) && p_lo != 0.0 && p_hi != 0.0) {
+      const double root = find_root(power, lo, hi - 1e-12 * h, 1e-15 * (1.0 + hi)).x;
+      drawn += gauss5(positive, lo, root) + gauss5(positive, root, hi);
+      braking += gauss5(negative, lo, root) + gauss5(negative, root, hi);
+    } else {
+      drawn += gauss5(positive, lo, hi);
+      braking += gauss5(negative, lo, hi);
+    }
+  }
+  out.drawn_j = drawn;
+  out.returned_j = supply.brake_resistor ? 0.0 : supply.regen_efficiency * braking;
+  out.burnt_j = supply.brake_resistor ? braking : 0.0;
+  out.battery_j = drawn / supply.motoring_efficiency - out.returned_j;
+  return out;
+}
+
 double objective_j(const Energy& e, const Motor& motor) noexcept {
   return motor.objective == Objective::kBattery ? e.battery_j + e.standby_j : e.total_j();
 }

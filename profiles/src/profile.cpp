@@ -167,6 +167,27 @@ Profile Profile::from_segments(Kind kind, std::span<const Segment> segments) noe
   return p;
 }
 
+Profile Profile::within(double delay_s, double total_s) const noexcept {
+  const double after_s = total_s - delay_s - duration_;
+  const double still = 1e-9 * (1.0 + peak_velocity_);  // at rest, to rounding
+  if (count_ == 0 || !(delay_s >= 0.0) || after_s < -1e-12 * total_s || std::abs(start_velocity_) > still ||
+      std::abs(end_velocity_) > still || count_ + 2 > kMaxSegments)
+    return {};
+  std::array<Segment, kMaxSegments> segs{};
+  std::size_t n = 0;
+  if (delay_s > 0.0) segs[n++] = Segment{0.0, delay_s};
+  for (std::size_t i = 0; i < count_; ++i) segs[n++] = segments_[i];
+  if (after_s > 0.0) {
+    Segment rest{};
+    rest.duration_s = after_s;
+    rest.position = theta_;
+    segs[n++] = rest;
+  }
+  Profile p = from_segments(kind_, {segs.data(), n});
+  p.timing_ = timing_;
+  return p;
+}
+
 std::size_t paper_shape(Kind kind, const Timing& timing, std::array<Piece, kMaxSegments>& out) noexcept {
   const double x1 = timing.x1, x2 = timing.x2, r2 = timing.r2;
   switch (kind) {

@@ -3,6 +3,8 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <map>
+#include <memory>
 #include <set>
 
 #include "joule/config/strict_yaml.hpp"
@@ -12,7 +14,27 @@ namespace joule::vdrive {
 std::vector<DriveEntry> parse_config(const std::string& text, const std::string& source) {
   const config::StrictYaml r(source);
   const YAML::Node root = r.parse(text);
-  r.keys(root, "the file", {"drives"});
+  r.keys(root, "the file", {"drives", "dc_links"});
+  // dc_links: the supplies drives share (dc_link.hpp), each drive naming its own with dc_link.
+  std::map<std::string, std::shared_ptr<DcLink>> links;
+  if (const YAML::Node l = root["dc_links"]) {
+    if (!l.IsSequence()) r.fail(l, "dc_links: a list of {name, brake_resistor, regen_efficiency, motoring_efficiency}");
+    for (const YAML::Node& n : l) {
+      r.keys(n, "a dc link", {"name", "brake_resistor", "regen_efficiency", "motoring_efficiency"});
+      if (!n["name"]) r.fail(n, "a dc link needs 'name'");
+      const std::string name = r.text(n["name"], "name");
+      if (links.count(name) != 0) r.fail(n["name"], "dc link '" + name + "' is defined twice");
+      auto link = DcLink::named(name);
+      if (n["brake_resistor"]) link->set_brake_resistor(r.boolean(n["brake_resistor"], "brake_resistor"));
+      if (n["regen_efficiency"]) link->set_regen_efficiency(r.number(n["regen_efficiency"], "regen_efficiency", 0, 1));
+      if (n["motoring_efficiency"]) {
+        const double m = r.number(n["motoring_efficiency"], "motoring_efficiency", 0, 1);
+        if (!(m > 0.0)) r.fail(n["motoring_efficiency"], "motoring_efficiency must be above 0");
+        link->set_motoring_efficiency(m);
+      }
+      links[name] = link;
+    }
+  }
   const YAML::Node list = root["drives"];
   if (!list.IsSequence() || list.size() == 0) r.fail(list, "drives must be a non-empty list");
   std::vector<DriveEntry> out;
@@ -20,7 +42,7 @@ std::vector<DriveEntry> parse_config(const std::string& text, const std::string&
   for (const YAML::Node& d : list) {
     r.keys(d, "a drive",
            {"node", "name", "motor", "encoder", "rated_current", "rated_torque", "heartbeat_ms", "brake", "hide",
-            "statusword_after_controlword", "switches", "eds"});
+            "statusword_after_controlword", "switches", "eds", "dc_link"});
     DriveEntry e;
     if (!d["node"]) r.fail(d, "a drive needs 'node' (1..127)");
     const double node = r.at_least(d["node"], "node", 1);
@@ -85,6 +107,12 @@ std::vector<DriveEntry> parse_config(const std::string& text, const std::string&
       if (sw["index_phase"]) k.index_phase_rad = r.number(sw["index_phase"], "switches.index_phase", -1e6, 1e6);
       if (k.negative_limit_rad && k.positive_limit_rad && !(*k.negative_limit_rad < *k.positive_limit_rad))
         r.fail(sw, "switches: negative_limit must lie below positive_limit");
+    }
+    if (d["dc_link"]) {
+      const std::string name = r.text(d["dc_link"], "dc_link");
+      auto& link = links[name];
+      if (!link) link = DcLink::named(name);  // not in dc_links: its defaults (ideal, no resistor)
+      e.config.dc_link = link;
     }
     out.push_back(e);
   }

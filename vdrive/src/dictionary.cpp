@@ -352,6 +352,50 @@ void VirtualDrive::add_truth() {
       store_real64(entry, m.electrical_noregen_j / real(2) + real(1) * (m.electrical_j - m.electrical_noregen_j));
     };
   }
+  // The shared supply's truth (dc_link.hpp), on every drive of the link: its efficiencies and
+  // brake resistor (tests set them; written on one drive, every drive of the link has them), the
+  // supply's energy since power-on, what the bus drew, gave back and burnt, and its drives.
+  if (const std::shared_ptr<DcLink> link = config_.dc_link) {
+    od_.add(0x2006, 0, "Highest sub-index supported", DataType::kUnsigned8, Access::kReadOnly, 8);
+    for (std::uint8_t s = 1; s <= 2; ++s) {
+      ObjectEntry e =
+          real64_entry(0x2006, s, s == 1 ? "DC link regeneration efficiency" : "DC link motoring efficiency");
+      e.access = Access::kReadWrite;
+      auto& added = od_.add(std::move(e));
+      added.on_read = [link, s](ObjectEntry& entry) {
+        store_real64(entry, s == 1 ? link->regen_efficiency() : link->motoring_efficiency());
+      };
+      added.on_write = [link, s](const ObjectEntry& w) -> std::error_code {
+        const double v = load_real64(w);
+        if (!(v >= 0.0 && v <= 1.0) || (s == 2 && !(v > 0.0))) return SdoAbort::kInvalidValue;
+        if (s == 1)
+          link->set_regen_efficiency(v);
+        else
+          link->set_motoring_efficiency(v);
+        return {};
+      };
+    }
+    auto& resistor = od_.add(0x2006, 3, "DC link brake resistor", DataType::kUnsigned8, Access::kReadWrite,
+                             link->brake_resistor() ? 1 : 0);
+    resistor.on_read = [link](ObjectEntry& entry) { entry.value[0] = link->brake_resistor() ? 1 : 0; };
+    resistor.on_write = [link](const ObjectEntry& w) -> std::error_code {
+      if (w.value[0] > 1) return SdoAbort::kInvalidValue;
+      link->set_brake_resistor(w.value[0] == 1);
+      return {};
+    };
+    const char* names[] = {"DC link supply energy", "DC link energy drawn", "DC link energy returned",
+                           "DC link energy burnt"};
+    for (std::uint8_t s = 4; s <= 7; ++s) {
+      auto& e = od_.add(real64_entry(0x2006, s, names[s - 4]));
+      e.on_read = [link, s](ObjectEntry& entry) {
+        const DcLinkTotals t = link->totals();
+        const double values[] = {t.battery_j, t.drawn_j, t.returned_j, t.burnt_j};
+        store_real64(entry, values[s - 4]);
+      };
+    }
+    auto& members = od_.add(0x2006, 8, "DC link drives", DataType::kUnsigned8, Access::kReadOnly, 0);
+    members.on_read = [link](ObjectEntry& entry) { entry.value[0] = static_cast<std::uint8_t>(link->members()); };
+  }
   // Profile position: the SYNC count at which the generator took its last new set-point (bit 4's
   // edge), for tests of axes that must start together.
   auto& taken = od_.add(0x2004, 0, "SYNC of the last set-point taken", DataType::kUnsigned32, Access::kReadOnly, 0);
@@ -434,7 +478,7 @@ namespace joule::vdrive {
 
 namespace {
 bool kept_without_eds(std::uint16_t index) noexcept {
-  return (index >= 0x2000 && index <= 0x2005) || index == 0x2100;  // the truth and the test controls
+  return (index >= 0x2000 && index <= 0x2006) || index == 0x2100;  // the truth and the test controls
 }
 bool from_eds_defaults(std::uint16_t index) noexcept {
   return index == canopen::od::kDeviceType || index == canopen::od::kIdentityObject ||

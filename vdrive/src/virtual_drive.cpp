@@ -48,6 +48,7 @@ VirtualDrive::VirtualDrive(Bus& bus, const VirtualDriveConfig& config)
       servo_(config.motor,
              tuned_for_encoder(config.tuning, config.motor, config.increments_per_revolution, config.rated_current_a)),
       homing_(config.switches) {
+  if (config_.dc_link) link_member_ = config_.dc_link->join();
   build_dictionary();
   for (const std::uint16_t index : config_.hidden_objects) od_.remove(index);
   if (!config_.eds.empty()) take_from_eds(config_.eds);
@@ -296,7 +297,7 @@ void VirtualDrive::step_sync(TimePoint now) {
     const int steps = static_cast<int>(std::clamp(std::round(T * config_.servo_rate_hz), 1.0, 1e5));
     current_sum_ = 0.0;
     current_steps_ = 0;
-    servo_steps(steps, T / steps);
+    servo_steps(steps, T / steps, now);
     mean_current_a_ = current_sum_ / steps;
   }
   time_s_ += T;
@@ -379,7 +380,11 @@ void VirtualDrive::step_homing(std::uint16_t cw) {
   prev_home_bit4_ = bit4;
 }
 
-void VirtualDrive::servo_steps(int steps, double dt) {
+void VirtualDrive::servo_steps(int steps, double dt, TimePoint end) {
+  const auto step_at = [&](int s) {  // the end of step s
+    return end - std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                     std::chrono::duration<double>((steps - 1 - s) * dt));
+  };
   const bool homing = state_ == State::kOperationEnabled && active_mode_ == drives::Mode::kHoming;
   for (int s = 0; s < steps; ++s) {
     if (homing && homing_moving_) {
@@ -410,7 +415,9 @@ void VirtualDrive::servo_steps(int steps, double dt) {
         power_off();
       }
     }
+    const double before_j = motor().energy().electrical_j;
     servo_.step(dt);
+    if (config_.dc_link) config_.dc_link->add(link_member_, step_at(s), motor().energy().electrical_j - before_j);
     current_sum_ += motor().current_a();
     ++current_steps_;
   }
@@ -427,7 +434,9 @@ void VirtualDrive::advance_to(TimePoint now) {
   if (!(behind >= dt)) return;
   // At most one second per call: a drive process that was stopped for longer does not replay it.
   const int steps = static_cast<int>(std::min(std::floor(behind / dt), config_.servo_rate_hz));
-  servo_steps(steps, dt);
+  servo_steps(steps, dt,
+              physics_at_ + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                std::chrono::duration<double>(steps * dt)));
   physics_at_ = behind > 1.0 ? now
                              : physics_at_ + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
                                                  std::chrono::duration<double>(steps * dt));

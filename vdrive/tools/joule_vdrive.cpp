@@ -45,7 +45,8 @@ bool write_energy(const std::string& path, const std::vector<std::unique_ptr<jou
 
 // The command line.
 struct Options {
-  std::string iface = "vcan0", energy_file, eds_out, config_file;
+  std::string iface = "vcan0", energy_file, eds_out, config_file, dc_link;
+  bool brake_resistor = false;
   std::vector<unsigned> nodes;
   joule::vdrive::VirtualDriveConfig base;
   unsigned heartbeat_ms = 0;
@@ -92,6 +93,9 @@ void add_options(CLI::App& app, Options& o) {
   app.add_option("--write-eds", o.eds_out, "write the drive's EDS to FILE and exit");
   app.add_option("--iface,-i", o.iface, "CAN interface");
   o.node_opt = app.add_option("--node,-n", o.nodes, "node id of a drive (repeat for several)");
+  app.add_option("--dc-link", o.dc_link,
+                 "the --node drives share one supply of this name (its truth in 0x2006); in --config: dc_link");
+  app.add_flag("--brake-resistor", o.brake_resistor, "with --dc-link: braking power the drives do not share is burnt");
   app.add_option("--energy-file", o.energy_file, "where SIGUSR1 and exit write the true energy (JSON lines)");
   app.add_option("--heartbeat-ms", o.heartbeat_ms,
                  "power-on producer heartbeat time 0x1017, kept by a reset node (0: off, as the standard's default)")
@@ -139,12 +143,20 @@ void inject_faults(joule::canopen::slave::Dictionary& od, const Options& o) {
 std::vector<std::unique_ptr<joule::vdrive::VirtualDrive>> start_drives(joule::canopen::Bus& bus, const Options& o) {
   std::vector<joule::vdrive::DriveEntry> entries;
   if (!o.config_file.empty()) entries = joule::vdrive::load_config(o.config_file);
+  std::shared_ptr<joule::vdrive::DcLink> link;
+  if (!o.dc_link.empty()) {
+    link = joule::vdrive::DcLink::named(o.dc_link);
+    link->set_brake_resistor(o.brake_resistor);
+  } else if (o.brake_resistor) {
+    throw std::invalid_argument("--brake-resistor needs --dc-link NAME (the supply it is on)");
+  }
   for (unsigned n : o.nodes) {
     if (!joule::canopen::valid_node_id(n))
       throw std::invalid_argument("node " + std::to_string(n) + " is outside 1..127");
     joule::vdrive::DriveEntry e{o.base, o.heartbeat_ms};
     e.config.node = static_cast<joule::canopen::NodeId>(n);
     e.config.serial = n;
+    e.config.dc_link = link;
     entries.push_back(e);
   }
   std::vector<std::unique_ptr<joule::vdrive::VirtualDrive>> drives;

@@ -447,6 +447,63 @@ axes:
   EXPECT_THAT(error_of(both), HasSubstr("standby_power is given in motor: and in energy:"));
 }
 
+// dc_buses: the supplies axes share; each axis names its own with dc_bus. A brake resistor
+// takes nothing back (regen_efficiency 0, and an explicit other value is refused); the axes of
+// one supply agree on its efficiencies; an unknown or unused supply is refused with what to do.
+TEST(Config, axes_name_the_dc_bus_they_share_and_its_brake_resistor) {
+  const std::string base = R"(energy: {objective: battery, motoring_efficiency: 0.9}
+dc_buses:
+  - {name: battery, brake_resistor: true, stagger: true}
+  - {name: arm}
+axes:
+  - name: lift
+    node: 2
+    dc_bus: battery
+    motor: {inertia: 1.0e-4, resistance: 1.0, torque_constant: 0.1}
+  - name: turn
+    node: 3
+    dc_bus: battery
+    motor: {inertia: 1.0e-4, resistance: 1.0, torque_constant: 0.1}
+  - name: arm
+    node: 4
+    dc_bus: arm
+    motor: {inertia: 1.0e-4, resistance: 1.0, torque_constant: 0.1}
+)";
+  const Config c = parse(base);
+  ASSERT_EQ(c.dc_buses.size(), 2U);
+  EXPECT_EQ(c.dc_buses[0].axes, (std::vector<std::size_t>{0, 1}));
+  EXPECT_TRUE(c.dc_buses[0].brake_resistor);
+  EXPECT_TRUE(c.dc_buses[0].stagger);
+  EXPECT_DOUBLE_EQ(c.dc_buses[0].regen_efficiency, 0.0) << "a brake resistor takes nothing back";
+  EXPECT_DOUBLE_EQ(c.axes[0].motor.model.regen_efficiency, 0.0);
+  EXPECT_DOUBLE_EQ(c.dc_buses[0].motoring_efficiency, 0.9);
+  EXPECT_FALSE(c.dc_buses[1].brake_resistor);
+  EXPECT_DOUBLE_EQ(c.dc_buses[1].regen_efficiency, 1.0);
+  EXPECT_EQ(c.axes[2].dc_bus, 1U);
+  EXPECT_EQ(parse(kAxis).axes[0].dc_bus, kNoDcBus);
+  auto edited = [&](const std::string& from, const std::string& to) {
+    std::string y = base;
+    y.replace(y.find(from), from.size(), to);
+    return error_of(y);
+  };
+  EXPECT_THAT(edited("    dc_bus: arm\n", "    dc_bus: base\n"),
+              HasSubstr("dc bus 'base' is not configured (dc_buses: battery, arm)"));
+  EXPECT_THAT(edited("    dc_bus: arm\n", ""), HasSubstr("dc bus 'arm' has no axis"));
+  EXPECT_THAT(edited("  - {name: arm}", "  - {name: battery}"), HasSubstr("dc bus name 'battery' is used twice"));
+  EXPECT_THAT(edited("brake_resistor: true", "brake_resistor: maybe"), HasSubstr("brake_resistor"));
+  EXPECT_THAT(edited("  - {name: arm}", "  - {name: arm, resistor: true}"), HasSubstr("resistor"));
+  EXPECT_THAT(
+      edited("    dc_bus: battery\n    motor: {inertia: 1.0e-4, resistance: 1.0, torque_constant: 0.1}\n  - name: arm",
+             "    dc_bus: battery\n    motor: {inertia: 1.0e-4, resistance: 1.0, torque_constant: 0.1}\n    energy: "
+             "{regen_efficiency: 0.5}\n  - name: arm"),
+      HasSubstr("has a brake resistor, which burns braking energy, but regen_efficiency is 0.5"));
+  EXPECT_THAT(
+      edited("    dc_bus: battery\n    motor: {inertia: 1.0e-4, resistance: 1.0, torque_constant: 0.1}\n  - name: arm",
+             "    dc_bus: battery\n    motor: {inertia: 1.0e-4, resistance: 1.0, torque_constant: 0.1}\n    energy: "
+             "{motoring_efficiency: 0.8}\n  - name: arm"),
+      HasSubstr("axes 'lift' and 'turn' share dc bus 'battery' but not its efficiencies"));
+}
+
 TEST(Config, the_current_feedback_names_a_manufacturer_object_checked_against_the_eds) {
   const Config c =
       parse(kAxis + "    feedback: {current_mean: \"0x2010:00\", current_delay_us: 31.25}\n", "jouled.yaml", "");

@@ -84,10 +84,21 @@ struct Service : ::testing::Test {
     moves.open();
     service = std::make_unique<ControlService>(
         config,
-        ControlService::Ports{cycle, cycle, [this](std::size_t) -> const Status& { return cycle.status(); }, buses,
-                              brakes, homing, tracker, identification, moves, log,
+        ControlService::Ports{cycle,
+                              cycle,
+                              [this](std::size_t) -> const Status& { return cycle.status(); },
+                              buses,
+                              brakes,
+                              homing,
+                              tracker,
+                              identification,
+                              moves,
+                              log,
                               [this](ClientId c, const std::string& line) { sent.emplace_back(c, Json::parse(line)); },
-                              [this] { return stopping; }, [] { return false; }});
+                              [this] { return stopping; },
+                              [] { return false; },
+                              {},
+                              {}});
   }
   // One request line from client 7; the answers it got.
   std::vector<Json> ask(const Json& request, ClientId client = 7) {

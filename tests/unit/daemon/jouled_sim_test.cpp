@@ -46,6 +46,7 @@ class JouledSim : public ::testing::Test {
   std::unique_ptr<Control> control;
   std::string extra_yaml;    // more top-level keys for joule.yaml
   std::string lift_yaml;     // more keys for the axis lift (four spaces in)
+  std::string axes_yaml;     // more keys for both axes (four spaces in)
   std::string command;       // how jouled is started (sh), when not the usual way
   bool ready_in_log = true;  // wait for "ready:" on jouled's stderr
   // Two simulated buses (buses:): lift on "base" (SYNC every 2 ms), turn on "arm" (every 4 ms),
@@ -87,7 +88,8 @@ class JouledSim : public ::testing::Test {
           << "\n    encoder_increments: " << encoder << "\n"
           << "    motor: {" << motor << "}\n"
           << "    limits: {velocity: 200, acceleration: 4000, current: 9" << limits_extra << "}\n"
-          << feedback << (eds.empty() ? std::string() : "    eds: " + eds + "\n") << (name[0] == 'l' ? lift_yaml : "");
+          << feedback << (eds.empty() ? std::string() : "    eds: " + eds + "\n") << (name[0] == 'l' ? lift_yaml : "")
+          << axes_yaml;
     }
     std::ofstream(dir + "/joule.yaml", std::ios::app)
         << "control: {socket: " << dir << "/jouled.sock, mode: \"0660\", group: root}\n"
@@ -413,6 +415,87 @@ TEST_F(JouledSim, a_battery_machine_logs_its_predicted_and_measured_supply_energ
   std::printf("trapezoid: battery %.5f J at the battery's timing, %.5f J at a third accelerating (%.1f %% less)\n",
               battery_timed, copper_timed, (1 - battery_timed / copper_timed) * 100);
   EXPECT_LT(battery_timed, copper_timed);
+}
+
+// Two axes on one DC bus: the supply's energy, from their summed measured power, against
+// joule-vdrive's DC link (0x2006: both drives on one modelled link, summed each servo step), and
+// the plans' prediction. Without regeneration (a brake resistor), a move of turn started while
+// lift brakes takes lift's braking energy: the supply pays less than two supplies would. The
+// planner's staggered starts (stagger: true) are searched and not taken: shortening a move to
+// make room costs more than the braking it would share.
+TEST_F(JouledSim, axes_on_one_dc_bus_share_braking_and_record_the_supplys_energy_against_its_truth) {
+  extra_yaml =
+      "energy: {objective: battery, motoring_efficiency: 0.9}\n"
+      "dc_buses:\n  - {name: battery, brake_resistor: true, stagger: true}\n";
+  axes_yaml = "    dc_bus: battery\n";
+  ASSERT_NO_FATAL_FAILURE(start());
+  const Json st = control->call({{"cmd", "status"}});
+  ASSERT_TRUE(st.contains("dc_buses")) << st.dump();
+  EXPECT_EQ(st["dc_buses"][0]["name"], "battery");
+  const Json members =
+      control->call({{"cmd", "sdo-read"}, {"node", 3}, {"index", "0x2006"}, {"sub", 8}, {"type", "u8"}});
+  EXPECT_EQ(members.value("hex", ""), "02") << members.dump();
+  // The supply's record of the busy period that holds `move`.
+  auto record_of = [&](const Json& move) {
+    for (int i = 0; i < 100; ++i) {
+      const Json e = control->call({{"cmd", "energy"}, {"last", 8}});
+      for (const Json& r : e.value("dc_bus_records", Json::array())) {
+        for (const Json& id : r["moves"]) {
+          if (id == move) return r;
+        }
+      }
+      std::this_thread::sleep_for(50ms);
+    }
+    return Json();
+  };
+  // Both at once (the planner searched staggered starts and kept them together).
+  double before = truth(2, 4, "", "0x2006");
+  const Json both = control->call(
+      {{"cmd", "move"}, {"targets", {{"lift", 12.0}, {"turn", -12.0}}}, {"duration", 0.6}, {"wait", true}}, 20s);
+  ASSERT_TRUE(both.value("ok", false)) << both.dump() << output();
+  Json rec = record_of(both["move"]);
+  ASSERT_FALSE(rec.is_null()) << output();
+  std::this_thread::sleep_for(100ms);
+  double true_j = truth(2, 4, "", "0x2006") - before;
+  EXPECT_EQ(truth(3, 4, "", "0x2006") - before, true_j) << "both drives are on the one link";
+  EXPECT_EQ(rec["staggered"], false) << rec.dump();
+  EXPECT_EQ(rec["brake_resistor"], true);
+  std::printf("together: supply %.5f J true, %.5f measured, %.5f predicted (burnt %.5f J)\n", true_j,
+              rec["measured_battery_j"].get<double>(), rec["predicted_battery_j"].get<double>(),
+              rec["measured_burnt_j"].get<double>());
+  EXPECT_NEAR(rec["measured_battery_j"].get<double>(), true_j, 0.01 * true_j) << rec.dump();
+  EXPECT_NEAR(rec["predicted_battery_j"].get<double>(), true_j, 0.01 * true_j) << rec.dump();
+
+  // turn starts as lift brakes (the paper's symmetric s-curves): one busy period, two moves.
+  before = truth(2, 4, "", "0x2006");
+  const Json first = control->call(
+      {{"cmd", "move"}, {"targets", {{"lift", 0.0}}}, {"duration", 0.6}, {"profile", "s-curve"}, {"timing", "paper"}});
+  ASSERT_TRUE(first.value("ok", false)) << first.dump();
+  std::this_thread::sleep_for(300ms);
+  const Json second = control->call({{"cmd", "move"},
+                                     {"targets", {{"turn", 0.0}}},
+                                     {"duration", 0.6},
+                                     {"profile", "s-curve"},
+                                     {"timing", "paper"},
+                                     {"wait", true}},
+                                    20s);
+  ASSERT_TRUE(second.value("ok", false)) << second.dump();
+  rec = record_of(second["move"]);
+  ASSERT_FALSE(rec.is_null()) << output();
+  std::this_thread::sleep_for(100ms);
+  true_j = truth(2, 4, "", "0x2006") - before;
+  ASSERT_EQ(rec["moves"].size(), 2U) << rec.dump();
+  // What two supplies of their own would have paid: each axis's battery energy, measured.
+  double separate = 0.0;
+  const Json e = control->call({{"cmd", "energy"}, {"last", 2}});
+  for (const Json& r : e["moves"]) separate += r["measured_battery_j"].get<double>();
+  std::printf(
+      "turn while lift brakes: supply %.5f J true, %.5f measured; %.5f J on supplies of their own (%.1f %% "
+      "more)\n",
+      true_j, rec["measured_battery_j"].get<double>(), separate, (separate / true_j - 1) * 100);
+  EXPECT_NEAR(rec["measured_battery_j"].get<double>(), true_j, 0.01 * true_j) << rec.dump();
+  EXPECT_GT(separate, 1.05 * true_j) << "lift's braking fed turn's acceleration";
+  EXPECT_THAT(read_file(dir + "/log/moves.jsonl"), HasSubstr("\"record\":\"dc_bus\""));
 }
 
 // On a kernel without SocketCAN (this machine's, natively), a CAN interface says how to try

@@ -103,9 +103,27 @@ constexpr bool homing_moves(int method) noexcept { return method != 35 && method
 
 inline constexpr std::chrono::milliseconds kSimulatedFeedbackTimeout{500};
 
+inline constexpr std::size_t kNoDcBus = static_cast<std::size_t>(-1);
+inline constexpr std::size_t kMaxDcBuses = 8;
+
+// dc_buses: drives that share one supply (a battery and its DC link). The supply pays for the
+// axes' summed power: motoring at motoring_efficiency; braking power feeds the other axes first,
+// and what is left goes back at regen_efficiency, or into the brake resistor (nothing back).
+struct DcBusConfig {
+  std::string name;
+  bool brake_resistor = false;
+  // A multi-axis move on this supply may start each axis at its own time within the move's
+  // duration, where that lowers the supply's energy (the battery objective): off by default,
+  // since it changes the path (a base's wheels must move together).
+  bool stagger = false;
+  double regen_efficiency = 1.0, motoring_efficiency = 1.0;  // its axes' (they must agree)
+  std::vector<std::size_t> axes;                             // indices into Config::axes, in order
+};
+
 struct AxisConfig {
   std::string name;
-  std::size_t bus = 0;  // index into Config::buses
+  std::size_t bus = 0;            // index into Config::buses
+  std::size_t dc_bus = kNoDcBus;  // index into Config::dc_buses, or on a supply of its own
   unsigned node = 0;
   drives::StreamMode mode = drives::StreamMode::kCsp;
   std::string eds;  // optional: the mapping is checked against it
@@ -172,6 +190,7 @@ struct RealtimeConfig {
 struct Config {
   std::vector<BusConfig> buses{BusConfig{}};  // `bus:` (one) or `buses:` (a list), never empty
   std::vector<AxisConfig> axes;
+  std::vector<DcBusConfig> dc_buses;
   // A fault on one bus (a drive fault, a lost node, bus-off) stops that bus's axes; with this
   // set, every other bus's moving axes ramp down as well (one machine), else they move on.
   bool stop_all_on_fault = true;

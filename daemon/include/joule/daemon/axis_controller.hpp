@@ -112,6 +112,17 @@ class AxisController {
   // --- what it shows
   canopen::NodeId node() const noexcept { return s_.setup.node; }
   Phase phase() const noexcept { return s_.phase; }
+  std::uint32_t move_id() const noexcept { return s_.move_id; }
+  // The electrical energy measured since the last take (this cycle's feedback intervals) and its
+  // bound, for the supply the axis shares (Machine's SupplyMeter); taking it resets it.
+  struct SupplyShare {
+    double electrical_j = 0.0, uncertainty_j = 0.0;
+  };
+  SupplyShare take_supply_share() noexcept {
+    const SupplyShare out = s_.supply;
+    s_.supply = {};
+    return out;
+  }
   // Enabled and heard: shutdown waits for it to leave Operation Enabled.
   bool enabled_and_heard() const noexcept;
   void publish(AxisStatus& out) const noexcept;
@@ -231,6 +242,7 @@ class AxisController {
     // What the intervals of negative mechanical and electrical energy returned (a lowered load,
     // braking), so that the energy delivered and the energy returned are both non-decreasing.
     double mechanical_returned_j = 0.0, electrical_returned_j = 0.0;
+    SupplyShare supply{};  // since the last take_supply_share()
   };
   static constexpr unsigned kOwedWindow = 16;  // samples over which a drive's lost answers show
 

@@ -61,6 +61,9 @@ class ControlService final : public ControlHandler {
     std::function<void(ClientId client, const std::string& line)> send;
     std::function<bool()> stopping;  // jouled stops: only what allowed_while_stopping says is taken
     std::function<bool()> realtime;  // the cycle runs SCHED_FIFO
+    // The shared supplies (config dc_buses): their totals, and their last `n` busy periods' records.
+    std::function<nlohmann::json()> dc_buses;
+    std::function<nlohmann::json(std::size_t n)> dc_bus_records;
   };
 
   ControlService(const config::Config& config, Ports ports);

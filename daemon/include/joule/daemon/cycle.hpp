@@ -80,6 +80,11 @@ class Cycle final : private canopen::MasterListener, private AxisPort {
 
   std::chrono::nanoseconds period() const noexcept { return period_; }
   std::size_t axis_count() const noexcept { return axes_.size(); }
+  // Real-time side, after step(): an axis's electrical energy since the last take (the supply it
+  // shares), whether it moves (or homes), and the move it runs.
+  AxisController::SupplyShare take_supply_share(std::size_t axis) noexcept { return axes_[axis].take_supply_share(); }
+  bool axis_busy(std::size_t axis) const noexcept { return axes_[axis].phase() != Phase::kHolding; }
+  std::uint32_t axis_move_id(std::size_t axis) const noexcept { return axes_[axis].move_id(); }
 
  private:
   void OnEmcy(const canopen::Emergency& emcy) noexcept override;

@@ -53,6 +53,7 @@
 #include "joule/daemon/service_status.hpp"
 #include "joule/daemon/simulation.hpp"
 #include "joule/daemon/startup.hpp"
+#include "joule/daemon/supply_log.hpp"
 #include "joule/daemon/trace_writer.hpp"
 #include "joule/daemon/watchers.hpp"
 #include "joule/profiles/identify.hpp"
@@ -103,6 +104,7 @@ class Daemon final : private BusPort {
   std::unique_ptr<BrakeSequencer> brakes_;
   std::unique_ptr<HomingCoordinator> homing_;
   std::unique_ptr<MoveTracker> tracker_;
+  std::unique_ptr<SupplyLog> supply_log_;
   std::unique_ptr<Identification> identification_;
   std::unique_ptr<Reconfigurer> reconfigurer_;
   std::unique_ptr<ControlService> control_service_;

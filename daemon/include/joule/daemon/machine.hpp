@@ -14,6 +14,7 @@
 
 #include "joule/daemon/cycle.hpp"
 #include "joule/daemon/ports.hpp"
+#include "joule/daemon/supply_meter.hpp"
 
 namespace joule::daemon {
 
@@ -54,6 +55,18 @@ class Machine final : public CommandSink, public StatusView, public SampleContro
   const Status& bus_status(std::size_t bus) const noexcept { return *buses_[bus].last; }
   void assume_booted(TimePoint now) noexcept;
 
+  // --- shared supplies (config dc_buses), set up before the real-time thread runs: each its
+  // axes (configuration indices) and efficiencies. Metered each period of its first axis's bus.
+  struct SupplySetup {
+    std::vector<std::size_t> axes;
+    double regen_efficiency = 1.0, motoring_efficiency = 1.0;
+    bool brake_resistor = false;
+  };
+  void set_supplies(const std::vector<SupplySetup>& supplies);  // throws std::invalid_argument
+  // Worker: the supplies' totals as of now (a copy), and their busy periods as they end.
+  const SupplyStatus& supply_status() noexcept;
+  bool next_supply_window(SupplyWindow& out) noexcept { return windows_.pop(out); }
+
  private:
   struct Bus {
     std::unique_ptr<Cycle> cycle;
@@ -77,6 +90,18 @@ class Machine final : public CommandSink, public StatusView, public SampleContro
     }
     return false;
   }
+
+  void meter_supplies(std::size_t bus) noexcept;
+  struct Supply {
+    SupplyMeter meter;
+    std::vector<std::pair<std::size_t, std::size_t>> members;  // (bus, local axis)
+    std::size_t anchor = 0;                                    // the bus whose period settles it
+  };
+  std::vector<Supply> supplies_;
+  TripleBuffer<SupplyStatus> supply_status_;
+  SupplyStatus supply_copy_{};
+  SpscQueue<SupplyWindow, 64> windows_;
+  std::uint64_t windows_dropped_ = 0;
 
   std::vector<Bus> buses_;
   std::array<std::size_t, kMaxAxes> bus_of_{};  // per axis in configuration order

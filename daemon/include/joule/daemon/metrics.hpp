@@ -29,6 +29,7 @@
 #include <vector>
 
 #include "joule/daemon/cycle.hpp"
+#include "joule/daemon/supply_meter.hpp"
 
 namespace joule::daemon {
 
@@ -50,6 +51,9 @@ class Metrics {
                   double predicted_copper_j, double measured_copper_j, double predicted_electrical_j,
                   double measured_electrical_j);
   void count_heartbeat_lost(std::size_t axis);
+  // The shared supplies (config dc_buses), by name, and their totals as of now.
+  void set_supplies(std::vector<std::string> names) { supplies_ = std::move(names); }
+  void supply_totals(const SupplyStatus& s) { supply_totals_ = s; }
 
   // The whole exposition.
   // `status` is the machine's (every axis); `buses` each bus's own, in order (empty: one bus,
@@ -62,6 +66,8 @@ class Metrics {
                         const std::vector<const Status*>& buses = {}) const;
 
  private:
+  std::vector<std::string> supplies_;
+  SupplyStatus supply_totals_{};
   struct Histogram {
     std::array<std::uint64_t, kErrorBuckets.size()> counts{};  // non-cumulative, per bucket
     std::uint64_t count = 0;

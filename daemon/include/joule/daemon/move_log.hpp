@@ -48,6 +48,9 @@ class MoveLog {
   // Appends the records of one move (each a line and in the history) and syncs the file; the
   // error of the write or the sync, the lines kept to be written later.
   std::error_code append(const std::vector<Json>& records);
+  // A shared supply's record ("record": "dc_bus", supply_log.hpp): a line of the file, not in the
+  // moves' history.
+  std::error_code append_supply(const Json& record);
   // The last `n` records, oldest first.
   Json last(std::size_t n) const;
 

@@ -60,6 +60,8 @@ class MoveTracker {
 
   MoveTracker(const config::Config& config, Ports ports) : config_(config), ports_(std::move(ports)) {}
   void on_ended(Ended ended) { ended_ = std::move(ended); }
+  // Each move as it is tracked, with its plan (the shared supplies' predictions).
+  void on_tracked(std::function<void(std::uint32_t move, const PlannedMove& plan)> f) { tracked_ = std::move(f); }
 
   // The id the next move gets.
   std::uint32_t next_id() noexcept { return next_id_++; }
@@ -113,6 +115,7 @@ class MoveTracker {
   const config::Config& config_;
   Ports ports_;
   Ended ended_;
+  std::function<void(std::uint32_t move, const PlannedMove& plan)> tracked_;
   std::map<std::uint32_t, InFlight> moves_;
   std::map<std::uint32_t, Loading> loading_;
   std::uint32_t next_id_ = 1;

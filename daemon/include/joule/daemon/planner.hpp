@@ -38,6 +38,9 @@ struct MoveRequest {
   // reference state (position, velocity, acceleration) to the target at rest; those at rest start
   // as in any move. The cycle replans from the state of the cycle it takes effect in.
   bool replace = false;
+  // Axes on a dc bus with stagger: false keeps them starting together for this move (a path that
+  // must stay coordinated); nothing: the dc bus's setting.
+  std::optional<bool> stagger;
   // Through timed waypoints (profiles/waypoints.hpp): each with its targets for every axis of the
   // move, the last one the end (`targets` are then its); no time on any of them: times chosen for
   // the least copper within `duration_s` (one axis).
@@ -78,6 +81,20 @@ struct PlannedAxis {
     std::optional<std::int32_t> target;
   };
   std::optional<DriveProfile> drive_profile;
+  // On a dc bus that staggers: the axis starts this long into the move and rests before its end
+  // (its profile then has the rests in it).
+  double start_offset_s = 0.0;
+};
+
+// A dc bus the move's axes share (config dc_buses): the supply's predicted energy for them
+// (their summed power over the move), and, where the planner staggered their starts, what the
+// same axes cost starting together.
+struct PlannedSupply {
+  std::size_t dc_bus = 0;         // index into Config::dc_buses
+  std::vector<std::size_t> axes;  // indices into PlannedMove::axes
+  profiles::SupplyEnergy predicted{};
+  bool staggered = false;
+  double together_battery_j = 0.0;  // every axis over the whole duration, starting together
 };
 
 struct PlannedMove {
@@ -85,6 +102,7 @@ struct PlannedMove {
   bool deadline_bound = false;
   bool replace = false;
   std::vector<PlannedAxis> axes;
+  std::vector<PlannedSupply> supplies;
 };
 
 class MoveRefused : public std::runtime_error {

@@ -3,6 +3,7 @@
 // The energy a move costs a motor: the model of the paper extended by friction, load and
 // standby power. Torque at the motor τ = J·α_m + b·ω_m + τ0·sign(θ), current i = τ/K_M.
 
+#include <span>
 #include <string>
 
 #include "joule/profiles/profile.hpp"
@@ -48,6 +49,33 @@ double objective_j(const Energy& e, const Motor& motor) noexcept;
 // Closed forms for copper and mechanical energy, exact piecewise quadrature for the
 // no-regeneration case. A move with θ = 0 costs only standby.
 Energy energy(const Profile& profile, const Motor& motor) noexcept;
+
+// The motor's electrical power r i² + K i ω_m at `t_s` into the move (at rest before and after it:
+// no power, the constant torque being friction that holds).
+double electrical_power_w(const Profile& profile, const Motor& motor, double t_s) noexcept;
+
+// Axes whose drives share one supply (a DC bus): the supply pays for their summed power. Motoring
+// power is drawn at motoring_efficiency; braking power feeds the other axes first, and what is
+// left goes back at regen_efficiency, or with a brake resistor is burnt.
+struct Supply {
+  double regen_efficiency = 1.0, motoring_efficiency = 1.0;
+  bool brake_resistor = false;
+};
+struct SupplyAxis {
+  const Profile* profile = nullptr;
+  const Motor* motor = nullptr;
+};
+struct SupplyEnergy {
+  double battery_j = 0.0;       // drawn / η_m − returned: what the supply gives, net
+  double drawn_j = 0.0;         // ∫ max(ΣP, 0) dt at the bus
+  double returned_j = 0.0;      // η_r ∫ max(−ΣP, 0) dt: back into the supply
+  double burnt_j = 0.0;         // ∫ max(−ΣP, 0) dt into the brake resistor
+  double axes_battery_j = 0.0;  // the same axes each on a supply of its own (Energy::battery_j summed)
+};
+// Over [0, duration_s], in `pieces` intervals of 5-point Gauss quadrature split where ΣP changes
+// sign (each profile from its own 0; rest after its end).
+SupplyEnergy supply_energy(std::span<const SupplyAxis> axes, const Supply& supply, double duration_s,
+                           int pieces = 2000) noexcept;
 
 // Copper loss of the inertial torque alone, as the paper's model: M r J² θ_m² / (K² T³).
 double paper_copper_j(const Profile& profile, const Motor& motor) noexcept;

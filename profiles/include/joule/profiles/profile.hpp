@@ -48,8 +48,9 @@ struct Piece {
 
 // The friction optimum: 4 + cruise + 4; a plan from any state: a brake phase, then the envelope's
 // and the multiplier's pieces (from_state.hpp); waypoints: one per interval and, with a jerk
-// limit, the ramps at the ends (waypoints.hpp).
-inline constexpr std::size_t kMaxSegments = 20;
+// limit, the ramps at the ends (waypoints.hpp); a battery's own shape: 20 (battery_shape.hpp),
+// and room for a rest before and after it (a start staggered on a shared DC bus, within()).
+inline constexpr std::size_t kMaxSegments = 22;
 
 // A segment's state `tau_s` into it (position from the move's start).
 State segment_state(const Segment& s, double tau_s) noexcept;
@@ -69,6 +70,11 @@ class Profile {
   // computed). Before 0 it is in its start state; after T it goes on at its end velocity. At most
   // kMaxSegments are kept.
   static Profile from_segments(Kind kind, std::span<const Segment> segments) noexcept;
+
+  // This rest-to-rest move started `delay_s` into a move of `total_s`: at rest before, at rest at
+  // its end after (the same kind, integrals and peaks; M is the longer move's). Empty (duration
+  // 0) when it does not fit in total_s or two more segments do not fit in kMaxSegments.
+  Profile within(double delay_s, double total_s) const noexcept;
 
   Kind kind() const noexcept { return kind_; }
   const Timing& timing() const noexcept { return timing_; }

@@ -31,6 +31,7 @@
 #include <chrono>
 #include <cstdint>
 #include <deque>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -41,6 +42,7 @@
 #include "joule/canopen/slave/pdo_slave.hpp"
 #include "joule/canopen/slave/sdo_server.hpp"
 #include "joule/drives/cia402.hpp"
+#include "joule/vdrive/dc_link.hpp"
 #include "joule/vdrive/homing.hpp"
 #include "joule/vdrive/profile_modes.hpp"
 #include "joule/vdrive/servo_loop.hpp"
@@ -97,6 +99,8 @@ struct VirtualDriveConfig {
   // positions where the motor is at 0 at power-on; the encoder is incremental: 0x6064 counts from
   // there until a homing sets the origin.
   HomingSwitches switches{};
+  // The DC link this drive shares with others (dc_link.hpp), or a supply of its own.
+  std::shared_ptr<DcLink> dc_link;
 };
 
 class VirtualDrive {
@@ -149,7 +153,9 @@ class VirtualDrive {
   void check_following_error(drives::Mode mode, TimePoint now);
   // Real time: the servo from the last step to `now`, in servo steps (bounded per call).
   void advance_to(TimePoint now);
-  void servo_steps(int steps, double dt);
+  // `steps` servo steps of `dt` that end at `end` (the DC link's grid).
+  void servo_steps(int steps, double dt, TimePoint end);
+  std::size_t link_member_ = 0;
   // The heartbeat consumer (0x1016) and the abort connection option (0x6007).
   void supervise(TimePoint now);
   struct Consumer {
