@@ -51,7 +51,7 @@ void Machine::set_supplies(const std::vector<SupplySetup>& supplies) {
     if (s.axes.empty()) throw std::invalid_argument("dc bus " + std::to_string(d) + " has no axis");
     Supply x;
     x.meter = SupplyMeter(static_cast<std::uint8_t>(d), s.regen_efficiency, s.motoring_efficiency, s.brake_resistor);
-    x.anchor = buses_.size();
+    bool first = true;
     for (const std::size_t axis : s.axes) {
       if (axis >= axis_count_)
         throw std::invalid_argument("dc bus " + std::to_string(d) + ": no axis " + std::to_string(axis));
@@ -59,7 +59,11 @@ void Machine::set_supplies(const std::vector<SupplySetup>& supplies) {
       const auto& list = buses_[b].axes;
       const auto local = static_cast<std::size_t>(std::find(list.begin(), list.end(), axis) - list.begin());
       x.members.emplace_back(b, local);
-      x.anchor = std::min(x.anchor, b);
+      // The anchor: the longest period, and of those the last stepped in a wake-up (the highest
+      // index), so that the others' periods up to its instant are in when it settles.
+      const auto p = buses_[b].cycle->period(), q = buses_[x.anchor].cycle->period();
+      if (first || p > q || (p == q && b > x.anchor)) x.anchor = b;
+      first = false;
     }
     supplies_.push_back(std::move(x));
   }
@@ -69,12 +73,16 @@ void Machine::set_supplies(const std::vector<SupplySetup>& supplies) {
   supply_status_.publish();
 }
 
-// After bus `bus`'s cycle: each supply its anchor bus's period settles takes the period's sum
-// (its axes' energies since the anchor's last period, on every bus), then this bus's axes give
-// this period's.
+// After bus `bus`'s cycle: its axes on a supply give this period's energy; a supply whose anchor
+// this bus is then takes the sum of its axes' energies since its last period, on every bus.
 void Machine::meter_supplies(std::size_t bus) noexcept {
   bool settled = false;
   for (Supply& s : supplies_) {
+    for (const auto& [b, j] : s.members) {
+      if (b != bus) continue;
+      const AxisController::SupplyShare share = buses_[b].cycle->take_supply_share(j);
+      s.meter.add(share.electrical_j, share.uncertainty_j);
+    }
     if (s.anchor == bus) {
       bool busy = false;
       std::array<std::uint32_t, kMaxAxes> moves{};
@@ -89,11 +97,6 @@ void Machine::meter_supplies(std::size_t bus) noexcept {
       SupplyWindow w;
       if (s.meter.settle(busy, moves.data(), n, period_s, w) && !windows_.push(w)) ++windows_dropped_;
       settled = true;
-    }
-    for (const auto& [b, j] : s.members) {
-      if (b != bus) continue;
-      const AxisController::SupplyShare share = buses_[b].cycle->take_supply_share(j);
-      s.meter.add(share.electrical_j, share.uncertainty_j);
     }
   }
   if (!settled) return;

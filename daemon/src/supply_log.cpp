@@ -15,8 +15,10 @@ void SupplyLog::planned(std::uint32_t move, const PlannedMove& plan) {
 }
 
 SupplyLog::Json SupplyLog::sums_json(const SupplySums& s, const std::string& prefix) {
-  return {{prefix + "battery_j", s.battery_j},         {prefix + "battery_j_uncertainty", s.uncertainty_j},
-          {prefix + "drawn_j", s.drawn_j},             {prefix + "returned_j", s.returned_j},
+  return {{prefix + "battery_j", s.battery_j},
+          {prefix + "battery_j_uncertainty", s.uncertainty_j},
+          {prefix + "drawn_j", s.drawn_j},
+          {prefix + "returned_j", s.returned_j},
           {prefix + "burnt_j", s.burnt_j}};
 }
 
@@ -57,10 +59,13 @@ void SupplyLog::on_window(const SupplyWindow& w) {
             {"motoring_efficiency", bus.motoring_efficiency},
             {"duration_s", w.duration_s},
             {"finished_at", utc_timestamp()},
-            {"predicted_battery_j", known ? Json(predicted) : Json(nullptr)},
+            // Moves planned apart that overlapped: their plans knew nothing of each other, so the
+            // supply's prediction is not theirs summed (given apart).
+            {"predicted_battery_j", known && w.move_count == 1 ? Json(predicted) : Json(nullptr)},
             {"predicted_separate_supplies_battery_j", known ? Json(separate) : Json(nullptr)},
             {"staggered", staggered}};
-  if (staggered) r["predicted_together_battery_j"] = known ? Json(together) : Json(nullptr);
+  if (staggered) r["predicted_together_battery_j"] = known && w.move_count == 1 ? Json(together) : Json(nullptr);
+  if (known && w.move_count > 1) r["predicted_moves_apart_battery_j"] = predicted;
   r.update(sums_json(w.sums, "measured_"));
   const std::error_code ec = moves_.append_supply(r);
   history_.push_back(r);
@@ -72,7 +77,7 @@ void SupplyLog::on_window(const SupplyWindow& w) {
   std::snprintf(line, sizeof line, ": supply %.6g J measured (drawn %.6g J, returned %.6g J, burnt %.6g J)",
                 w.sums.battery_j, w.sums.drawn_j, w.sums.returned_j, w.sums.burnt_j);
   text += line;
-  if (known) {
+  if (known && w.move_count == 1) {
     std::snprintf(line, sizeof line, ", %.6g J predicted%s", predicted, staggered ? " (staggered starts)" : "");
     text += line;
   }

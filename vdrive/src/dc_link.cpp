@@ -38,8 +38,8 @@ void DcLink::add(std::size_t member, TimePoint at, double energy_j) {
   const std::lock_guard<std::mutex> lock(mutex_);
   if (member >= latest_.size() || !std::isfinite(energy_j)) return;
   std::int64_t slot = slot_of(at);
-  if (newest_ < 0) settled_ = slot - 1;  // the first step: nothing before it
-  if (slot <= settled_) slot = settled_ + 1;  // a late step goes to the first open slot
+  if (newest_ < 0) settled_ = slot - 1;                             // the first step: nothing before it
+  if (slot <= settled_) slot = settled_ + 1;                        // a late step goes to the first open slot
   if (slot - settled_ >= kSlots) settle_locked(slot - kSlots + 1);  // the ring is full: the oldest go
   slots_[static_cast<std::size_t>(slot % kSlots)] += energy_j;
   latest_[member] = std::max(latest_[member], slot);

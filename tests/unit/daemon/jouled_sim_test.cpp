@@ -498,6 +498,45 @@ TEST_F(JouledSim, axes_on_one_dc_bus_share_braking_and_record_the_supplys_energy
   EXPECT_THAT(read_file(dir + "/log/moves.jsonl"), HasSubstr("\"record\":\"dc_bus\""));
 }
 
+// One supply for two CAN buses of different periods (2 and 4 ms): each simulated bus's drive on
+// the one DC link of jouled's process; jouled sums the axes' energies per period of the first
+// bus. turn's move started as lift brakes: the supply's record against the link's truth.
+TEST_F(JouledSim, a_dc_bus_over_two_can_buses_of_different_periods_meters_their_summed_power) {
+  two_buses = true;
+  extra_yaml = "dc_buses:\n  - {name: battery, brake_resistor: true}\n";
+  axes_yaml = "    dc_bus: battery\n";
+  ASSERT_NO_FATAL_FAILURE(start());
+  const double before = truth(2, 4, "base", "0x2006");
+  const Json first =
+      control->call({{"cmd", "move"}, {"targets", {{"lift", 12.0}}}, {"duration", 0.6}, {"profile", "s-curve"}});
+  ASSERT_TRUE(first.value("ok", false)) << first.dump();
+  std::this_thread::sleep_for(300ms);
+  const Json second = control->call(
+      {{"cmd", "move"}, {"targets", {{"turn", -12.0}}}, {"duration", 0.6}, {"profile", "s-curve"}, {"wait", true}},
+      20s);
+  ASSERT_TRUE(second.value("ok", false)) << second.dump();
+  Json rec;
+  for (int i = 0; i < 100 && rec.is_null(); ++i) {
+    const Json e = control->call({{"cmd", "energy"}, {"last", 4}});
+    for (const Json& r : e.value("dc_bus_records", Json::array())) {
+      if (r["moves"].size() == 2 && r["moves"][1] == second["move"]) rec = r;
+    }
+    if (rec.is_null()) std::this_thread::sleep_for(50ms);
+  }
+  ASSERT_FALSE(rec.is_null()) << output();
+  std::this_thread::sleep_for(100ms);
+  const double true_j = truth(2, 4, "base", "0x2006") - before;
+  EXPECT_EQ(truth(2, 4, "arm", "0x2006") - before, true_j) << "both buses' drives are on the one link";
+  std::printf("two CAN buses, one supply: %.5f J true, %.5f measured (burnt %.5f J)\n", true_j,
+              rec["measured_battery_j"].get<double>(), rec["measured_burnt_j"].get<double>());
+  // Summed over the slower bus's 4 ms, the sharing inside it looks more complete than the link's
+  // 62.5 µs truth: within 2 % (1 % on one period, the test above).
+  EXPECT_NEAR(rec["measured_battery_j"].get<double>(), true_j, 0.02 * true_j) << rec.dump();
+  EXPECT_TRUE(rec["predicted_battery_j"].is_null()) << "two moves planned apart: no prediction of their overlap";
+  const std::string metrics = control->call({{"cmd", "status"}}).dump();
+  EXPECT_THAT(metrics, HasSubstr("\"dc_buses\""));
+}
+
 // On a kernel without SocketCAN (this machine's, natively), a CAN interface says how to try
 // jouled without CAN.
 TEST_F(JouledSim, a_kernel_without_can_points_to_the_simulated_bus) {
@@ -1064,7 +1103,8 @@ double sample_value(const std::string& text, const std::string& series) {
 TEST_F(JouledSim, metrics_for_the_textfile_collector_pass_promtool_and_count_what_happened) {
   std::filesystem::create_directories(dir + "/metrics");
   const std::string prom = dir + "/metrics/joule.prom";
-  extra_yaml = "metrics: {textfile: " + prom + ", period_ms: 200}\n";
+  extra_yaml = "metrics: {textfile: " + prom + ", period_ms: 200}\ndc_buses: [{name: battery}]\n";
+  axes_yaml = "    dc_bus: battery\n";  // its families pass promtool too
   ASSERT_NO_FATAL_FAILURE(start());
   const Json m = control->call({{"cmd", "move"}, {"targets", {{"lift", 3.0}}}, {"duration", 0.4}, {"wait", true}}, 20s);
   ASSERT_TRUE(m.value("ok", false)) << m.dump();
@@ -1102,6 +1142,11 @@ TEST_F(JouledSim, metrics_for_the_textfile_collector_pass_promtool_and_count_wha
   EXPECT_GT(sample_value(text, "joule_cycle_latency_seconds_count"), 100.0) << text;
   EXPECT_EQ(sample_value(text, "joule_move_energy_error_ratio_count{kind=\"copper\"}"), 1.0) << text;
   EXPECT_GT(sample_value(text, "joule_bus_frames_total{bus=\"sim\",direction=\"tx\"}"), 100.0) << text;
+  // The supply: the axes' summed power, drawn and returned (no brake resistor), as the status has it.
+  const double drawn = sample_value(text, "joule_dc_bus_energy_joules_total{dc_bus=\"battery\",kind=\"drawn\"}");
+  EXPECT_GT(drawn, 0.0) << text;
+  EXPECT_NEAR(drawn, st["dc_buses"][0]["drawn_j"].get<double>(), 1e-3 * drawn) << text;
+  EXPECT_GT(sample_value(text, "joule_dc_bus_energy_joules_total{dc_bus=\"battery\",kind=\"returned\"}"), 0.0);
 }
 
 // A datagram socket standing in for journald's /run/systemd/journal/socket: it reads the native

@@ -4,6 +4,12 @@
 // planner's prediction of the summed power against the axes' own energies.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <array>
+#include <cstdio>
+#include <limits>
+#include <vector>
+
 #include "joule/daemon/supply_meter.hpp"
 #include "joule/profiles/energy.hpp"
 #include "joule/profiles/plan.hpp"
@@ -74,6 +80,73 @@ TEST(SupplyEnergy, the_summed_power_of_the_axes_on_one_supply) {
   // within() refuses what does not fit.
   EXPECT_EQ(p.within(0.1, 0.6).duration(), 0.0);
   EXPECT_EQ(p.within(-0.1, 0.9).duration(), 0.0);
+}
+
+// The example robot (config/sim.yaml) on one battery without regeneration (a brake resistor):
+// both wheels and the lift, battery-optimal. Over every pairing of each axis's candidates (its
+// plan over the whole move, or over 50-90 % of it starting early, in the middle or late), none
+// costs the supply 0.1 % less than all three starting together: making room for one axis's
+// braking to feed another's acceleration shortens moves, which costs more than the braking it
+// shares. (What jouled's stagger search finds too.)
+TEST(SupplyEnergy, staggered_starts_within_the_move_do_not_beat_starting_together_on_the_example_robot) {
+  profiles::Motor wheel;
+  wheel.inertia_kg_m2 = 3.0e-4;
+  wheel.resistance_ohm = 0.6;
+  wheel.torque_constant_nm_a = 0.2;
+  wheel.viscous_nm_s_rad = 4.0e-5;
+  wheel.gear_ratio = 30;
+  profiles::Motor lift = wheel;
+  lift.inertia_kg_m2 = 1.2e-4;
+  lift.resistance_ohm = 0.9;
+  lift.torque_constant_nm_a = 0.11;
+  lift.viscous_nm_s_rad = 2.0e-5;
+  lift.gear_ratio = 50;
+  for (profiles::Motor* m : {&wheel, &lift}) {
+    m->objective = profiles::Objective::kBattery;
+    m->regen_efficiency = 0.0;
+    m->motoring_efficiency = 0.9;
+  }
+  const profiles::Supply battery{0.0, 0.9, true};
+  profiles::Limits wl, ll;
+  wl.velocity = 6.0;
+  wl.acceleration = 4.0;
+  ll.velocity = 0.5;
+  ll.acceleration = 2.0;
+  const double T = 3.0;
+  // The base drives 4 rad of wheel (both wheels the same: they move together), the lift 1 rad.
+  const std::array<profiles::AxisMove, 2> axes{profiles::AxisMove{profiles::Kind::kOptimal, 4.0, wl, wheel},
+                                               profiles::AxisMove{profiles::Kind::kOptimal, 1.0, ll, lift}};
+  std::array<std::vector<profiles::Profile>, 2> options;
+  for (std::size_t k = 0; k < 2; ++k) {
+    for (const double share : {1.0, 0.9, 0.8, 0.7, 0.6, 0.5}) {
+      profiles::Profile p;
+      try {
+        p = profiles::plan_axes(std::span(&axes[k], 1), share * T).plans.front().profile;
+      } catch (const std::exception&) {
+        continue;
+      }
+      for (const double at : {0.0, 0.5, 1.0}) {
+        const profiles::Profile q = p.within(at * (T - p.duration()), T);
+        if (q.duration() > 0.0) options[k].push_back(q);
+        if (share == 1.0) break;
+      }
+    }
+    ASSERT_GT(options[k].size(), 6U) << k;
+  }
+  auto cost = [&](const profiles::Profile& base, const profiles::Profile& up) {
+    const profiles::SupplyAxis x[] = {{&base, &wheel}, {&base, &wheel}, {&up, &lift}};
+    return profiles::supply_energy(x, battery, T, 300).battery_j;
+  };
+  const double together = cost(options[0][0], options[1][0]);
+  double best = together;
+  for (const auto& base : options[0]) {
+    for (const auto& up : options[1]) best = std::min(best, cost(base, up));
+  }
+  std::printf(
+      "the example robot on one battery: %.4f J starting together, %.4f J the best staggered (%.2f %% less), "
+      "over %zu x %zu candidates\n",
+      together, best, (1 - best / together) * 100, options[0].size(), options[1].size());
+  EXPECT_GT(best, together * (1.0 - 1e-3));
 }
 
 }  // namespace

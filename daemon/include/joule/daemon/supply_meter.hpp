@@ -18,10 +18,10 @@
 namespace joule::daemon {
 
 struct SupplySums {
-  double battery_j = 0.0;   // drawn / η_m − returned
-  double drawn_j = 0.0;     // Σ max(ΣE, 0) over the periods
-  double returned_j = 0.0;  // η_r Σ max(−ΣE, 0)
-  double burnt_j = 0.0;     // Σ max(−ΣE, 0) with a brake resistor
+  double battery_j = 0.0;      // drawn / η_m − returned
+  double drawn_j = 0.0;        // Σ max(ΣE, 0) over the periods
+  double returned_j = 0.0;     // η_r Σ max(−ΣE, 0)
+  double burnt_j = 0.0;        // Σ max(−ΣE, 0) with a brake resistor
   double uncertainty_j = 0.0;  // of the battery figure: the axes' bounds over η_m
   std::uint64_t periods = 0;
   void add(const SupplySums& o) noexcept;
