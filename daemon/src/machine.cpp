@@ -2,6 +2,7 @@
 #include "joule/daemon/machine.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <stdexcept>
 #include <string>
 
@@ -65,6 +66,14 @@ void Machine::set_supplies(const std::vector<SupplySetup>& supplies) {
       if (first || p > q || (p == q && b > x.anchor)) x.anchor = b;
       first = false;
     }
+    const auto anchor_period = buses_[x.anchor].cycle->period();
+    for (const auto& member : x.members) {
+      Delay delay;
+      const auto own = buses_[member.first].cycle->period();
+      const double behind = static_cast<double>((anchor_period - own).count()) / static_cast<double>(own.count());
+      delay.length = std::min<std::size_t>(delay.ring.size() - 1, static_cast<std::size_t>(std::llround(behind)));
+      x.delays.push_back(delay);
+    }
     supplies_.push_back(std::move(x));
   }
   SupplyStatus& st = supply_status_.back();
@@ -78,9 +87,15 @@ void Machine::set_supplies(const std::vector<SupplySetup>& supplies) {
 void Machine::meter_supplies(std::size_t bus) noexcept {
   bool settled = false;
   for (Supply& s : supplies_) {
-    for (const auto& [b, j] : s.members) {
+    for (std::size_t m = 0; m < s.members.size(); ++m) {
+      const auto [b, j] = s.members[m];
       if (b != bus) continue;
-      const AxisController::SupplyShare share = buses_[b].cycle->take_supply_share(j);
+      AxisController::SupplyShare share = buses_[b].cycle->take_supply_share(j);
+      Delay& d = s.delays[m];
+      if (d.length > 0) {  // the one `length` periods ago goes in, this one waits
+        std::swap(share, d.ring[d.head]);
+        d.head = (d.head + 1) % d.length;
+      }
       s.meter.add(share.electrical_j, share.uncertainty_j);
     }
     if (s.anchor == bus) {

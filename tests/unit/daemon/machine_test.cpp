@@ -159,6 +159,43 @@ TEST_F(MachineTest, a_buses_status_is_a_copy_that_the_cycle_never_writes_into) {
   EXPECT_EQ(held.cycle, as_merged + 6);
 }
 
+// A supply over both buses (axis 0 on bus 0, axis 2 on bus 1): with ideal efficiencies the sum
+// of its periods is the sum of its axes' measured electrical energy, and the move over both is
+// one busy period, its window, with the move's id; with a brake resistor nothing comes back.
+TEST_F(MachineTest, a_supply_over_two_buses_sums_its_axes_energy_and_records_the_busy_period) {
+  make();
+  machine->set_supplies({{{0, 2}, 1.0, 1.0, false}, {{1}, 1.0, 1.0, true}});
+  EXPECT_THROW(machine->set_supplies({{{7}, 1.0, 1.0, false}}), std::invalid_argument);
+  machine->set_supplies({{{0, 2}, 1.0, 1.0, false}, {{1}, 1.0, 1.0, true}});
+  const Status before = machine->status();
+  ASSERT_TRUE(machine->submit(move_all(5, {})));
+  std::vector<SupplyWindow> windows;
+  ASSERT_TRUE(run_until(
+      [&] {
+        SupplyWindow w;
+        while (machine->next_supply_window(w)) windows.push_back(w);
+        return windows.size() >= 2;
+      },
+      2000));
+  for (int i = 0; i < 20; ++i) tick();  // at rest: the held-back periods in
+  const Status& after = machine->status();
+  const SupplyStatus& st = machine->supply_status();
+  ASSERT_EQ(st.count, 2);
+  const double axes_j = after.axes[0].electrical_j - before.axes[0].electrical_j + after.axes[2].electrical_j -
+                        before.axes[2].electrical_j;
+  EXPECT_GT(axes_j, 0.0);
+  EXPECT_NEAR(st.totals[0].battery_j, axes_j, 1e-3 * axes_j);
+  EXPECT_GT(st.totals[0].returned_j, 0.0) << "the moves brake";
+  EXPECT_EQ(st.totals[1].returned_j, 0.0);
+  EXPECT_GT(st.totals[1].burnt_j, 0.0) << "a brake resistor burns what comes back";
+  for (const SupplyWindow& w : windows) {
+    ASSERT_EQ(w.move_count, 1) << int(w.supply);
+    EXPECT_EQ(w.moves[0], 5U);
+    EXPECT_GT(w.duration_s, 0.4);
+    EXPECT_LE(w.sums.battery_j, st.totals[w.supply].battery_j + 1e-12);
+  }
+}
+
 // The command lands at a random point: before the tick, or between bus 0's step and bus 1's.
 // With a start instant both buses start in the same tick, wherever it landed; without one, a
 // command between the steps starts bus 1 a period before bus 0 (the case the instant is for).

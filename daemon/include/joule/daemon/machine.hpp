@@ -92,9 +92,16 @@ class Machine final : public CommandSink, public StatusView, public SampleContro
   }
 
   void meter_supplies(std::size_t bus) noexcept;
+  // A member's energies held back so that they line up with the anchor's: each axis's feedback
+  // is a period of its own bus late, so a faster bus's are delayed by the difference.
+  struct Delay {
+    std::array<AxisController::SupplyShare, 16> ring{};
+    std::size_t length = 0, head = 0;
+  };
   struct Supply {
     SupplyMeter meter;
     std::vector<std::pair<std::size_t, std::size_t>> members;  // (bus, local axis)
+    std::vector<Delay> delays;                                 // per member
     std::size_t anchor = 0;                                    // the bus whose period settles it
   };
   std::vector<Supply> supplies_;
