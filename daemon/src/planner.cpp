@@ -606,7 +606,6 @@ void plan_supplies(const config::Config& c, const std::vector<profiles::AxisMove
     motors.reserve(ps.axes.size());
     for (const std::size_t k : ps.axes) motors.push_back(axis_motor(c.axes[out.axes[k].index]));
     for (std::size_t m = 0; m < ps.axes.size(); ++m) in.push_back({&out.axes[ps.axes[m]].plan.profile, &motors[m]});
-    ps.together_battery_j = profiles::supply_energy(in, supply, T).battery_j;
     bool can_stagger =
         may_stagger.value_or(bus.stagger) && ps.axes.size() >= 2 && moves.size() == out.axes.size() && T > 0.0;
     for (const std::size_t k : ps.axes) {
@@ -662,6 +661,7 @@ void plan_supplies(const config::Config& c, const std::vector<profiles::AxisMove
         }
       }
       if (best < together * (1.0 - 1e-3)) {
+        ps.together_battery_j = profiles::supply_energy(in, supply, T).battery_j;  // before they change
         for (std::size_t m = 0; m < pick.size(); ++m) {
           PlannedAxis& p = out.axes[ps.axes[m]];
           const Option& o = options[m][pick[m]];
@@ -674,6 +674,7 @@ void plan_supplies(const config::Config& c, const std::vector<profiles::AxisMove
       }
     }
     ps.predicted = profiles::supply_energy(in, supply, T);
+    if (!ps.staggered) ps.together_battery_j = ps.predicted.battery_j;
     out.supplies.push_back(std::move(ps));
   }
 }
