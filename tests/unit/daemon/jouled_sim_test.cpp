@@ -457,7 +457,8 @@ TEST_F(JouledSim, axes_on_one_dc_bus_share_braking_and_record_the_supplys_energy
   ASSERT_FALSE(rec.is_null()) << output();
   std::this_thread::sleep_for(100ms);
   double true_j = truth(2, 4, "", "0x2006") - before;
-  EXPECT_EQ(truth(3, 4, "", "0x2006") - before, true_j) << "both drives are on the one link";
+  // Read a moment apart: the link settles the holding servos' steps in between.
+  EXPECT_NEAR(truth(3, 4, "", "0x2006") - before, true_j, 1e-3 * true_j) << "both drives are on the one link";
   EXPECT_EQ(rec["staggered"], false) << rec.dump();
   EXPECT_EQ(rec["brake_resistor"], true);
   std::printf("together: supply %.5f J true, %.5f measured, %.5f predicted (burnt %.5f J)\n", true_j,
@@ -526,7 +527,7 @@ TEST_F(JouledSim, a_dc_bus_over_two_can_buses_of_different_periods_meters_their_
   ASSERT_FALSE(rec.is_null()) << output();
   std::this_thread::sleep_for(100ms);
   const double true_j = truth(2, 4, "base", "0x2006") - before;
-  EXPECT_EQ(truth(2, 4, "arm", "0x2006") - before, true_j) << "both buses' drives are on the one link";
+  EXPECT_NEAR(truth(2, 4, "arm", "0x2006") - before, true_j, 1e-3 * true_j) << "both buses' drives are on the one link";
   std::printf("two CAN buses, one supply: %.5f J true, %.5f measured (burnt %.5f J)\n", true_j,
               rec["measured_battery_j"].get<double>(), rec["measured_burnt_j"].get<double>());
   // Summed over the slower bus's 4 ms, the sharing inside it looks more complete than the link's
