@@ -21,10 +21,19 @@ struct Line {
   double at(double t) const noexcept { return p + q * t; }
 };
 
-// The bounds the jerk limit (from a0 at 0, to 0 at T) and the acceleration limit leave.
+constexpr std::size_t kMaxEnvelopePieces = 16;
+
+double crossing(const Line& x, const Line& y) noexcept { return x.q != y.q ? (y.p - x.p) / (x.q - y.q) : -1.0; }
+
+// The bounds the jerk limit (from a0 at 0, to 0 at T) and the acceleration limit leave. Over
+// (0, T) they are split once, where any two of their lines cross, into pieces on each of which
+// one line bounds α above and one below (or none: no limit on that side).
 struct Envelope {
   std::array<Line, 3> up{}, dn{};
   std::size_t n_up = 0, n_dn = 0;
+  std::array<double, kMaxEnvelopePieces + 1> at_t{};  // the pieces' ends: 0 = at_t[0] < ... < at_t[pieces] = T
+  std::array<std::int8_t, kMaxEnvelopePieces> upper_line{}, lower_line{};  // -1: none
+  std::size_t pieces = 0;
   double upper(double t) const noexcept {
     double u = kInf;
     for (std::size_t i = 0; i < n_up; ++i) u = std::min(u, up[i].at(t));
@@ -49,6 +58,45 @@ Envelope envelope_of(double a0, double T, const Limits& lim) noexcept {
   if (lim.has_acceleration()) {
     e.up[e.n_up++] = {lim.acceleration, 0.0};
     e.dn[e.n_dn++] = {-lim.acceleration, 0.0};
+  }
+  std::array<Line, 6> lines{};
+  std::size_t nl = 0;
+  for (std::size_t i = 0; i < e.n_up; ++i) lines[nl++] = e.up[i];
+  for (std::size_t i = 0; i < e.n_dn; ++i) lines[nl++] = e.dn[i];
+  std::array<double, kMaxEnvelopePieces> cut{};
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < nl; ++i) {
+    for (std::size_t k = i + 1; k < nl; ++k) {
+      const double t = crossing(lines[i], lines[k]);
+      if (t > 0.0 && t < T && n < cut.size() - 1) cut[n++] = t;
+    }
+  }
+  for (std::size_t i = 1; i < n; ++i) {  // insertion sort: a handful of crossings
+    const double v = cut[i];
+    std::size_t k = i;
+    for (; k > 0 && cut[k - 1] > v; --k) cut[k] = cut[k - 1];
+    cut[k] = v;
+  }
+  e.at_t[0] = 0.0;
+  e.pieces = 0;
+  for (std::size_t i = 0; i <= n; ++i) {
+    const double end = i < n ? cut[i] : T;
+    if (i < n && end - e.at_t[e.pieces] <= 1e-14 * T) continue;
+    const double mid = 0.5 * (e.at_t[e.pieces] + end);
+    std::int8_t u = -1, d = -1;
+    for (std::size_t k = 0; k < e.n_up; ++k) {
+      if (u < 0 || e.up[k].at(mid) < e.up[static_cast<std::size_t>(u)].at(mid)) u = static_cast<std::int8_t>(k);
+    }
+    for (std::size_t k = 0; k < e.n_dn; ++k) {
+      if (d < 0 || e.dn[k].at(mid) > e.dn[static_cast<std::size_t>(d)].at(mid)) d = static_cast<std::int8_t>(k);
+    }
+    if (e.pieces > 0 && e.upper_line[e.pieces - 1] == u && e.lower_line[e.pieces - 1] == d) {
+      e.at_t[e.pieces] = end;  // the same two lines bound on: one piece
+      continue;
+    }
+    e.upper_line[e.pieces] = u;
+    e.lower_line[e.pieces] = d;
+    e.at_t[++e.pieces] = end;
   }
   return e;
 }
@@ -90,43 +138,70 @@ struct Nodes {
   std::size_t n = 0;
 };
 
-void add_candidate(std::array<double, kMaxNodes>& c, std::size_t& n, double t, double T) noexcept {
-  if (t > 0.0 && t < T && n < kMaxNodes - 1) c[n++] = t;
-}
-
-double crossing(const Line& x, const Line& y) noexcept { return x.q != y.q ? (y.p - x.p) / (x.q - y.q) : -1.0; }
-
+// The nodes, piece by piece of the envelope and of the multiplier: within each, α is ℓ, the upper
+// line or the lower one, changing only where ℓ crosses one of those two lines; no search, no sort.
 void nodes_of(const Envelope& e, const Multiplier& m, double T, double a0, bool jerk_limited, Nodes& out) noexcept {
-  std::array<double, kMaxNodes> c{};
-  std::size_t n = 0;
-  for (std::size_t i = 0; i < m.n_breaks; ++i) add_candidate(c, n, m.breaks[i], T);
-  std::array<Line, 6> lines{};
-  std::size_t nl = 0;
-  for (std::size_t i = 0; i < e.n_up; ++i) lines[nl++] = e.up[i];
-  for (std::size_t i = 0; i < e.n_dn; ++i) lines[nl++] = e.dn[i];
-  for (std::size_t i = 0; i < nl; ++i) {
-    for (std::size_t k = i + 1; k < nl; ++k) add_candidate(c, n, crossing(lines[i], lines[k]), T);
-  }
-  for (std::size_t k = 0; k <= m.n_breaks; ++k) {
-    for (std::size_t i = 0; i < nl; ++i) add_candidate(c, n, crossing(m.piece[k], lines[i]), T);
-  }
-  std::sort(c.begin(), c.begin() + static_cast<std::ptrdiff_t>(n));
-  auto alpha = [&](double t) { return std::clamp(m.at(t), e.lower(t), std::max(e.lower(t), e.upper(t))); };
   out.n = 0;
-  out.t[out.n] = 0.0;
-  out.a[out.n++] = jerk_limited ? a0 : alpha(0.0);
-  for (std::size_t i = 0; i < n; ++i) {
-    if (c[i] - out.t[out.n - 1] <= 1e-14 * T) continue;
-    out.t[out.n] = c[i];
-    out.a[out.n++] = alpha(c[i]);
-  }
-  if (T - out.t[out.n - 1] <= 1e-14 * T && out.n > 1) --out.n;
-  out.t[out.n] = T;
-  out.a[out.n++] = jerk_limited ? 0.0 : alpha(T);
-  for (std::size_t i = 0; i + 1 < out.n; ++i) {
-    const double tm = 0.5 * (out.t[i] + out.t[i + 1]);
-    const double l = m.at(tm);
-    out.free[i] = l > e.lower(tm) && l < e.upper(tm);
+  double last = 0.0;  // the latest node
+  const double merge = 1e-14 * T;
+  // α and whether ℓ is strictly inside, with the lines of one piece (nullptr: no bound).
+  const auto alpha = [](const Line& l, const Line* up, const Line* dn, double t) {
+    const double lo = dn != nullptr ? dn->at(t) : -kInf;
+    const double hi = std::max(lo, up != nullptr ? up->at(t) : kInf);
+    return std::clamp(l.at(t), lo, hi);
+  };
+  const auto inside = [](const Line& l, const Line* up, const Line* dn, double t) {
+    const double v = l.at(t);
+    return (dn == nullptr || v > dn->at(t)) && (up == nullptr || v < up->at(t));
+  };
+  std::size_t k = 0;  // the multiplier's piece
+  bool first = true;
+  for (std::size_t i = 0; i < e.pieces; ++i) {
+    const Line* up = e.upper_line[i] >= 0 ? &e.up[static_cast<std::size_t>(e.upper_line[i])] : nullptr;
+    const Line* dn = e.lower_line[i] >= 0 ? &e.dn[static_cast<std::size_t>(e.lower_line[i])] : nullptr;
+    double s0 = e.at_t[i];
+    const double e1 = e.at_t[i + 1];
+    while (s0 < e1) {
+      while (k < m.n_breaks && m.breaks[k] <= s0) ++k;
+      const Line& l = m.piece[k];
+      const double s1 = k < m.n_breaks ? std::min(e1, m.breaks[k]) : e1;
+      if (first) {
+        out.t[0] = 0.0;
+        out.a[0] = jerk_limited ? a0 : alpha(l, up, dn, 0.0);
+        out.n = 1;
+        first = false;
+      }
+      // ℓ's crossings with the piece's two lines, in order, then the piece's end.
+      std::array<double, 3> c{kInf, kInf, s1};
+      if (up != nullptr) {
+        const double t = crossing(l, *up);
+        if (t > s0 && t < s1) c[0] = t;
+      }
+      if (dn != nullptr) {
+        const double t = crossing(l, *dn);
+        if (t > s0 && t < s1) c[1] = t;
+      }
+      if (c[1] < c[0]) std::swap(c[0], c[1]);
+      for (const double t : c) {
+        if (!(t < kInf)) continue;
+        if (t >= T) break;  // the end is added below
+        if (t - last <= merge || out.n >= kMaxNodes - 1) continue;
+        out.free[out.n - 1] = inside(l, up, dn, 0.5 * (last + t));
+        out.t[out.n] = t;
+        out.a[out.n++] = alpha(l, up, dn, t);
+        last = t;
+      }
+      if (s1 >= T) {
+        if (T - last <= merge && out.n > 1) {
+          --out.n;
+          last = out.t[out.n - 1];
+        }
+        out.free[out.n - 1] = inside(l, up, dn, 0.5 * (last + T));
+        out.t[out.n] = T;
+        out.a[out.n++] = jerk_limited ? 0.0 : alpha(l, up, dn, T);
+      }
+      s0 = s1;
+    }
   }
 }
 
@@ -160,6 +235,28 @@ Moments moments_of(const Nodes& x, double T, double from = 0.0, double to = kInf
       r.g0 += d * (g0 + g1) / 2.0;
       r.g1 += d / 6.0 * (2.0 * t0 * g0 + t0 * g1 + t1 * g0 + 2.0 * t1 * g1);
     }
+  }
+  return r;
+}
+
+// In one pass: ∫α over [0, ta] and over [tb, T], and ∫(T − t)α over [0, T].
+struct CruiseMoments {
+  double dv_before = 0.0, dv_after = 0.0, dp = 0.0;
+};
+CruiseMoments cruise_moments(const Nodes& x, double T, double ta, double tb) noexcept {
+  CruiseMoments r;
+  // ∫α over [lo, hi] within a piece from (t0, a0) at slope k.
+  const auto part = [](double t0, double a0, double k, double lo, double hi) {
+    return (hi - lo) * (a0 + k * (0.5 * (lo + hi) - t0));
+  };
+  for (std::size_t i = 0; i + 1 < x.n; ++i) {
+    const double t0 = x.t[i], t1 = x.t[i + 1], a0 = x.a[i], a1 = x.a[i + 1];
+    const double d = t1 - t0, g0 = T - t0, g1 = T - t1;
+    r.dp += d / 6.0 * (2.0 * g0 * a0 + g0 * a1 + g1 * a0 + 2.0 * g1 * a1);
+    if (!(d > 0.0)) continue;
+    const double k = (a1 - a0) / d;
+    if (t0 < ta) r.dv_before += t1 <= ta ? d * (a0 + a1) / 2.0 : part(t0, a0, k, t0, ta);
+    if (t1 > tb) r.dv_after += t0 >= tb ? d * (a0 + a1) / 2.0 : part(t0, a0, k, tb, t1);
   }
   return r;
 }
@@ -229,6 +326,12 @@ double c0_for(const Problem& p, double c1, Nodes& x) noexcept {
   return r.x;
 }
 
+// |(x, y)|: the scaled residuals are moderate, where std::hypot's care costs a tenth of a plan.
+double norm2(double x, double y) noexcept {
+  const double n = std::sqrt(x * x + y * y);
+  return std::isfinite(n) ? n : std::hypot(x, y);
+}
+
 // The affine family by safeguarded Newton; false when it did not converge (or no affine ℓ fits).
 bool solve_affine(const Problem& p, double& c0, double& c1, Nodes& x) noexcept {
   const double T = p.T, smax = slope_bound(p);
@@ -250,13 +353,13 @@ bool solve_affine(const Problem& p, double& c0, double& c1, Nodes& x) noexcept {
     } else {
       return false;
     }
-    const double norm0 = std::hypot(ev / p.scale_v, ep / p.scale_p);
+    const double norm0 = norm2(ev / p.scale_v, ep / p.scale_p);
     double step = 1.0;
     bool improved = false;
     for (std::size_t k = 0; k < 30; ++k, step *= 0.5) {
       const double n0 = c0 + step * d0, n1 = std::clamp(c1 + step * d1, -smax, smax);
       const Moments rn = evaluate(p, affine(n0, n1), x);
-      if (std::hypot((rn.dv - p.dv) / p.scale_v, (rn.dp - p.dp) / p.scale_p) < norm0) {
+      if (norm2((rn.dv - p.dv) / p.scale_v, (rn.dp - p.dp) / p.scale_p) < norm0) {
         c0 = n0;
         c1 = n1;
         r = rn;
@@ -286,21 +389,69 @@ bool solve_affine_nested(const Problem& p, double& c0, double& c1, Nodes& x) noe
   return converged(p, evaluate(p, affine(c0, c1), x));
 }
 
-// ∫ of f(t) = c0 + c1·t + c2·t² over the free pieces within [lo, hi] (Simpson: exact).
-double free_integral(const Nodes& x, double lo, double hi, double c0, double c1, double c2) noexcept {
-  double sum = 0.0;
+// ∫1, ∫t and ∫t² over the free pieces within [lo, hi].
+struct FreeSums {
+  double t0 = 0.0, t1 = 0.0, t2 = 0.0;
+};
+FreeSums free_sums(const Nodes& x, double lo, double hi) noexcept {
+  FreeSums r;
   for (std::size_t i = 0; i + 1 < x.n; ++i) {
     if (!x.free[i]) continue;
-    const double t0 = std::max(lo, x.t[i]), t1 = std::min(hi, x.t[i + 1]);
-    if (!(t1 > t0)) continue;
-    const auto f = [&](double t) { return c0 + t * (c1 + t * c2); };
-    sum += (t1 - t0) / 6.0 * (f(t0) + 4.0 * f(0.5 * (t0 + t1)) + f(t1));
+    const double a = std::max(lo, x.t[i]), b = std::min(hi, x.t[i + 1]);
+    if (!(b > a)) continue;
+    r.t0 += b - a;
+    r.t1 += (b * b - a * a) / 2.0;
+    r.t2 += (b * b * b - a * a * a) / 3.0;
   }
-  return sum;
+  return r;
+}
+
+// m·d = −r for the Newton step on (s, ta, tb), by elimination with partial pivoting. A zero row
+// of a ramp's velocity (row 0: before the cruise, 1: after it) takes that ramp's time (column 1,
+// 2) out: d is 0 there. False when what is left is singular.
+bool solve_reduced(const double (&m)[3][3], const std::array<double, 3>& r, std::array<double, 3>& d) noexcept {
+  std::array<int, 3> rows{}, cols{};
+  int n = 0, nc = 0;
+  for (int i = 0; i < 3; ++i) {
+    const bool zero = i < 2 && m[i][0] == 0.0 && m[i][1] == 0.0 && m[i][2] == 0.0;
+    if (!zero) rows[static_cast<std::size_t>(n++)] = i;
+  }
+  for (int j = 0; j < 3; ++j) {
+    const bool dropped = (j == 1 && m[0][0] == 0.0 && m[0][1] == 0.0 && m[0][2] == 0.0) ||
+                         (j == 2 && m[1][0] == 0.0 && m[1][1] == 0.0 && m[1][2] == 0.0);
+    if (!dropped) cols[static_cast<std::size_t>(nc++)] = j;
+  }
+  d = {0.0, 0.0, 0.0};
+  if (n != nc || n == 0) return false;
+  double a[3][4] = {};
+  for (int i = 0; i < n; ++i) {
+    for (int j = 0; j < n; ++j) a[i][j] = m[rows[static_cast<std::size_t>(i)]][cols[static_cast<std::size_t>(j)]];
+    a[i][n] = -r[static_cast<std::size_t>(rows[static_cast<std::size_t>(i)])];
+  }
+  for (int c = 0; c < n; ++c) {
+    int pivot = c;
+    for (int i = c + 1; i < n; ++i) {
+      if (std::abs(a[i][c]) > std::abs(a[pivot][c])) pivot = i;
+    }
+    if (!(std::abs(a[pivot][c]) > 1e-300)) return false;
+    for (int j = 0; j <= n; ++j) std::swap(a[c][j], a[pivot][j]);
+    for (int i = c + 1; i < n; ++i) {
+      const double f = a[i][c] / a[c][c];
+      for (int j = c; j <= n; ++j) a[i][j] -= f * a[c][j];
+    }
+  }
+  for (int c = n - 1; c >= 0; --c) {
+    double v = a[c][n];
+    for (int j = c + 1; j < n; ++j) v -= a[c][j] * d[static_cast<std::size_t>(cols[static_cast<std::size_t>(j)])];
+    d[static_cast<std::size_t>(cols[static_cast<std::size_t>(c)])] = v / a[c][c];
+  }
+  return true;
 }
 
 // The cruise family by Newton's method on (s, ta, tb) from a guess; false when it does not settle
 // (the nested searches below then decide).
+bool newton_cruise(const Problem& p, double vc, double& s, double& ta, double& tb, Nodes& x) noexcept;
+
 bool solve_cruise_newton(const Problem& p, double vc, double c1_guess, double& s, double& ta, double& tb,
                          Nodes& x) noexcept {
   const double T = p.T, sign = vc > 0.0 ? 1.0 : -1.0, smax = slope_bound(p);
@@ -318,11 +469,19 @@ bool solve_cruise_newton(const Problem& p, double vc, double c1_guess, double& s
   }
   s = -sign * mag;
   if (!(ta <= tb)) return false;
+  return newton_cruise(p, vc, s, ta, tb, x);
+}
+
+// Newton's method on (s, ta, tb) of the cruise family at vc from where they stand (ta <= tb).
+bool newton_cruise(const Problem& p, double vc, double& s, double& ta, double& tb, Nodes& x) noexcept {
+  const double T = p.T, sign = vc > 0.0 ? 1.0 : -1.0, smax = slope_bound(p);
+  const double d1 = vc - p.v0, d2 = p.v0 + p.dv - vc;
   const auto residual = [&](double ss, double a, double b, std::array<double, 3>& r) {
     nodes_of(p.env, cruise(ss, a, b), T, p.a0, p.jerk_limited, x);
-    r[0] = (moments_of(x, T, 0.0, a).dv - d1) / p.scale_v;
-    r[1] = (moments_of(x, T, b, T).dv - d2) / p.scale_v;
-    r[2] = (moments_of(x, T).dp - p.dp) / p.scale_p;
+    const CruiseMoments c = cruise_moments(x, T, a, b);
+    r[0] = (c.dv_before - d1) / p.scale_v;
+    r[1] = (c.dv_after - d2) / p.scale_v;
+    r[2] = (c.dp - p.dp) / p.scale_p;
     return std::sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
   };
   std::array<double, 3> r{};
@@ -332,32 +491,20 @@ bool solve_cruise_newton(const Problem& p, double vc, double c1_guess, double& s
     // The Jacobian (x holds this iterate's nodes), rows scaled as the residuals.
     const double at_a = std::clamp(0.0, p.env.lower(ta), p.env.upper(ta));
     const double at_b = std::clamp(0.0, p.env.lower(tb), p.env.upper(tb));
-    double m[3][3] = {
-        {free_integral(x, 0.0, ta, -ta, 1.0, 0.0), at_a - s * free_integral(x, 0.0, ta, 1.0, 0.0, 0.0), 0.0},
-        {free_integral(x, tb, T, -tb, 1.0, 0.0), 0.0, -at_b - s * free_integral(x, tb, T, 1.0, 0.0, 0.0)},
-        {free_integral(x, 0.0, ta, -T * ta, T + ta, -1.0) + free_integral(x, tb, T, -T * tb, T + tb, -1.0),
-         -s * free_integral(x, 0.0, ta, T, -1.0, 0.0), -s * free_integral(x, tb, T, T, -1.0, 0.0)}};
+    const FreeSums fa = free_sums(x, 0.0, ta), fb = free_sums(x, tb, T);
+    double m[3][3] = {{fa.t1 - ta * fa.t0, at_a - s * fa.t0, 0.0},
+                      {fb.t1 - tb * fb.t0, 0.0, -at_b - s * fb.t0},
+                      {-T * ta * fa.t0 + (T + ta) * fa.t1 - fa.t2 - T * tb * fb.t0 + (T + tb) * fb.t1 - fb.t2,
+                       -s * (T * fa.t0 - fa.t1), -s * (T * fb.t0 - fb.t1)}};
     for (int j = 0; j < 3; ++j) {
       m[0][j] /= p.scale_v;
       m[1][j] /= p.scale_v;
       m[2][j] /= p.scale_p;
     }
-    const double det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) -
-                       m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
-                       m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
-    if (!(std::abs(det) > 1e-300)) return false;
-    // Cramer's rule for m·d = −r.
+    // m·d = −r. Where the state starts at the cruise velocity (or ends at it) there is no ramp
+    // before (after) the cruise: its row is zero and its time stays where it is.
     std::array<double, 3> d{};
-    for (int c = 0; c < 3; ++c) {
-      double q[3][3];
-      for (int i = 0; i < 3; ++i) {
-        for (int j = 0; j < 3; ++j) q[i][j] = j == c ? -r[static_cast<std::size_t>(i)] : m[i][j];
-      }
-      d[static_cast<std::size_t>(c)] =
-          (q[0][0] * (q[1][1] * q[2][2] - q[1][2] * q[2][1]) - q[0][1] * (q[1][0] * q[2][2] - q[1][2] * q[2][0]) +
-           q[0][2] * (q[1][0] * q[2][1] - q[1][1] * q[2][0])) /
-          det;
-    }
+    if (!solve_reduced(m, r, d)) return false;
     double step = 1.0;
     bool improved = false;
     for (int k = 0; k < 20; ++k, step *= 0.5) {
@@ -377,7 +524,7 @@ bool solve_cruise_newton(const Problem& p, double vc, double c1_guess, double& s
       }
     }
     if (!improved) return false;
-    residual(s, ta, tb, r);  // the nodes of the accepted iterate, for the next Jacobian
+    // x holds the accepted iterate's nodes (the last evaluated), for the next Jacobian.
   }
   return norm <= 1e-12;
 }
@@ -601,6 +748,25 @@ FromStatePlan plan_from_state(const MotionState& start, const Target& target, do
   Nodes x;
   double c0 = 0.0, c1 = 0.0;
   bool ok = false;
+  const double vtol = 1e-9 * (L.has_velocity() ? L.velocity : 1.0);
+  // Where the line itself (no envelope) peaks well beyond the velocity limit the plan cruises:
+  // the cruise family is tried first. A solution of it within the limits is the optimum (the
+  // problem is convex and its multiplier has the cruise's sign), so the affine family's
+  // solve is skipped; otherwise the plan goes the usual way.
+  if (L.has_velocity() && (L.has_jerk() || L.has_acceleration())) {
+    const double u1 = (p.dv * T / 2.0 - p.dp) * 12.0 / (T * T * T), u0 = p.dv / T - u1 * T / 2.0;
+    const double t_peak = u1 != 0.0 ? -u0 / u1 : -1.0;
+    const double v_peak = t_peak > 0.0 && t_peak < T ? p.v0 - u0 * u0 / (2.0 * u1) : p.v0;
+    if (std::abs(v_peak) > 1.1 * L.velocity) {
+      const double vc = std::copysign(L.velocity, v_peak);
+      double s = 0.0, ta = 0.0, tb = 0.0;
+      if (solve_cruise_newton(p, vc, u1, s, ta, tb, x) && peak_speed(x, p.v0) <= L.velocity + vtol) {
+        out.velocity_binds = true;
+        finish_plan(b, x, p.v0, L.jerk, out);
+        return out;
+      }
+    }
+  }
   if (!L.has_jerk() && !L.has_acceleration()) {
     // No envelope: α is the line itself.
     c1 = (p.dv * T / 2.0 - p.dp) * 12.0 / (T * T * T);
@@ -608,18 +774,33 @@ FromStatePlan plan_from_state(const MotionState& start, const Target& target, do
     evaluate(p, affine(c0, c1), x);
     ok = true;
   } else {
+    // Either solve leaves the nodes of its solution in x.
     ok = solve_affine(p, c0, c1, x) || solve_affine_nested(p, c0, c1, x);
-    if (ok) evaluate(p, affine(c0, c1), x);
   }
-  const double vtol = 1e-9 * (L.has_velocity() ? L.velocity : 1.0);
   if (L.has_velocity() && (!ok || peak_speed(x, p.v0) > L.velocity + vtol)) {
     // Cruise at the limit on the side the affine plan crossed (or toward the target).
     double vmin = 0.0, vmax = 0.0;
     velocity_range(x, p.v0, vmin, vmax);
     const double vc = ok ? (vmax > L.velocity ? L.velocity : -L.velocity) : (p.dp >= 0.0 ? L.velocity : -L.velocity);
     double s = 0.0, ta = 0.0, tb = 0.0;
-    if (solve_cruise_newton(p, vc, c1, s, ta, tb, x) || solve_cruise(p, vc, s, ta, tb, x)) {
+    bool found = solve_cruise_newton(p, vc, c1, s, ta, tb, x);
+    if (!found && ok && c1 != 0.0) {
+      // From the affine plan itself: its multiplier is the cruise family's with a cruise of no
+      // length at its zero. Where the limit is only just crossed (the cruise is short) the
+      // triangular guess can close the cruise up; this start opens it.
+      const double t0 = -c0 / c1;
+      if (t0 > 0.0 && t0 < T && (vc > 0.0 ? -c1 : c1) > 0.0) {
+        s = c1;
+        ta = tb = t0;
+        found = newton_cruise(p, vc, s, ta, tb, x);
+      }
+    }
+    // Newton leaves the plan's nodes in x; the nested searches do not.
+    if (!found && solve_cruise(p, vc, s, ta, tb, x)) {
       evaluate(p, cruise(s, ta, tb), x);
+      found = true;
+    }
+    if (found) {
       out.velocity_binds = true;
       ok = peak_speed(x, p.v0) <= L.velocity + vtol;
       if (!ok) {

@@ -360,6 +360,48 @@ TEST(FromState, a_long_plan_after_a_brake_cruises_exactly_at_the_limit) {
     EXPECT_EQ(plan_from_state(s3, t3, 56.933886453543096 * (1.0 + 5e-8 * i), L3).result, FromStateResult::kOk) << i;
 }
 
+// Without a jerk limit the cruise's nested searches missed short cruises and refused these moves
+// as infeasible (about 2 % of random states with v and a limits only, over durations up to 20 s),
+// though each has a plan well within its limits: Newton from the affine plan itself (a cruise of
+// no length at its multiplier's zero) finds it.
+TEST(FromState, without_a_jerk_limit_a_short_cruise_is_planned_not_refused) {
+  const double none = Limits::kNone;
+  const struct {
+    MotionState start;
+    Target target;
+    double T;
+    Limits limits;
+  } cases[] = {
+      {{-0.074575838240506856, 8.6872911391895009},
+       {6.3542002255714465, -0.15260104663870186},
+       14.479433620874534,
+       {0.574792342260532, 23.93410508779689, none}},
+      {{-0.31945667527006133, -4.6200545439350833},
+       {-5.5606780428060247, -0.00047267392954229015},
+       13.572135972222764,
+       {0.54380334643552264, 6.9728386496071861, none}},
+      {{0.24672721821389909, -0.4159172460809607},
+       {7.1160268503986899, 0.0},
+       17.174116308462512,
+       {0.52034438151242413, 20.638050152939087, none}},
+  };
+  for (const auto& c : cases) {
+    const FromStatePlan p = plan_from_state(c.start, c.target, c.T, c.limits);
+    ASSERT_EQ(p.result, FromStateResult::kOk) << c.T;
+    EXPECT_TRUE(p.velocity_binds);
+    // Without a jerk limit the acceleration may step at the start: the velocity starts, the move
+    // ends exactly, within the limits.
+    const Profile& f = p.profile;
+    EXPECT_NEAR(f.duration(), c.T, 1e-9 * c.T);
+    EXPECT_DOUBLE_EQ(f.segments().front().velocity, c.start.velocity);
+    const State end = f.at(c.T);
+    EXPECT_NEAR(end.position, c.target.position, 1e-8 * std::abs(c.target.position));
+    EXPECT_NEAR(end.velocity, c.target.velocity, 1e-9);
+    EXPECT_LE(f.peak_velocity(), c.limits.velocity * (1.0 + 1e-9));
+    EXPECT_LE(f.peak_acceleration(), c.limits.acceleration);
+  }
+}
+
 TEST(FromState, an_overspeed_brakes_back_inside_first) {
   const Limits lim{2.0, 10.0, 100.0};
   const FromStatePlan p = plan_from_state({3.0, 4.0}, {6.0, 0.0}, 5.0, lim);  // above V, and accelerating

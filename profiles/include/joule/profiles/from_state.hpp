@@ -13,7 +13,11 @@
 // from ta to tb (the rest-to-rest optimum of optimal.hpp is the special case v0 = a0 = v1 = 0).
 // c0 and c1 come from a safeguarded Newton iteration on the two moments ∫α and ∫(T − t)α (the
 // velocity and position to make up), with nested bracketed searches as its fallback; the cruise's
-// s, ta, tb from nested bracketed searches. Every loop is bounded; nothing allocates or throws.
+// s, ta, tb from Newton's method on its three moments (from triangular ramps, or else from the
+// affine plan as a cruise of no length), with nested bracketed searches as the last resort. Where
+// the unclipped line already peaks beyond 1.1 V the cruise is tried first. The envelope is split
+// once per plan into pieces with one bounding line each side, so each evaluation of α is a walk
+// over them. Every loop is bounded; nothing allocates or throws.
 //
 // A state outside the limits (|v0| > V, |a0| > A, or an overshoot of V that the jerk limit cannot
 // avoid, v0 + a0·|a0|/2J > V) is first brought inside them as fast as the limits allow (as
