@@ -240,8 +240,19 @@ Moments moments_of(const Nodes& x, double T, double from = 0.0, double to = kInf
 }
 
 // In one pass: ∫α over [0, ta] and over [tb, T], and ∫(T − t)α over [0, T].
+struct FreeSums {
+  double t0 = 0.0, t1 = 0.0, t2 = 0.0;
+  void add(double a, double b) noexcept {
+    t0 += b - a;
+    t1 += (b * b - a * a) / 2.0;
+    t2 += (b * b * b - a * a * a) / 3.0;
+  }
+};
+// In one pass: ∫α over [0, ta] and over [tb, T], ∫(T − t)α over [0, T], and for the Jacobian ∫1,
+// ∫t, ∫t² over the free pieces within [0, ta] and within [tb, T].
 struct CruiseMoments {
   double dv_before = 0.0, dv_after = 0.0, dp = 0.0;
+  FreeSums free_before, free_after;
 };
 CruiseMoments cruise_moments(const Nodes& x, double T, double ta, double tb) noexcept {
   CruiseMoments r;
@@ -255,8 +266,14 @@ CruiseMoments cruise_moments(const Nodes& x, double T, double ta, double tb) noe
     r.dp += d / 6.0 * (2.0 * g0 * a0 + g0 * a1 + g1 * a0 + 2.0 * g1 * a1);
     if (!(d > 0.0)) continue;
     const double k = (a1 - a0) / d;
-    if (t0 < ta) r.dv_before += t1 <= ta ? d * (a0 + a1) / 2.0 : part(t0, a0, k, t0, ta);
-    if (t1 > tb) r.dv_after += t0 >= tb ? d * (a0 + a1) / 2.0 : part(t0, a0, k, tb, t1);
+    if (t0 < ta) {
+      r.dv_before += t1 <= ta ? d * (a0 + a1) / 2.0 : part(t0, a0, k, t0, ta);
+      if (x.free[i]) r.free_before.add(t0, std::min(t1, ta));
+    }
+    if (t1 > tb) {
+      r.dv_after += t0 >= tb ? d * (a0 + a1) / 2.0 : part(t0, a0, k, tb, t1);
+      if (x.free[i]) r.free_after.add(std::max(t0, tb), t1);
+    }
   }
   return r;
 }
@@ -389,23 +406,6 @@ bool solve_affine_nested(const Problem& p, double& c0, double& c1, Nodes& x) noe
   return converged(p, evaluate(p, affine(c0, c1), x));
 }
 
-// ∫1, ∫t and ∫t² over the free pieces within [lo, hi].
-struct FreeSums {
-  double t0 = 0.0, t1 = 0.0, t2 = 0.0;
-};
-FreeSums free_sums(const Nodes& x, double lo, double hi) noexcept {
-  FreeSums r;
-  for (std::size_t i = 0; i + 1 < x.n; ++i) {
-    if (!x.free[i]) continue;
-    const double a = std::max(lo, x.t[i]), b = std::min(hi, x.t[i + 1]);
-    if (!(b > a)) continue;
-    r.t0 += b - a;
-    r.t1 += (b * b - a * a) / 2.0;
-    r.t2 += (b * b * b - a * a * a) / 3.0;
-  }
-  return r;
-}
-
 // m·d = −r for the Newton step on (s, ta, tb), by elimination with partial pivoting. A zero row
 // of a ramp's velocity (row 0: before the cruise, 1: after it) takes that ramp's time (column 1,
 // 2) out: d is 0 there. False when what is left is singular.
@@ -476,22 +476,24 @@ bool solve_cruise_newton(const Problem& p, double vc, double c1_guess, double& s
 bool newton_cruise(const Problem& p, double vc, double& s, double& ta, double& tb, Nodes& x) noexcept {
   const double T = p.T, sign = vc > 0.0 ? 1.0 : -1.0, smax = slope_bound(p);
   const double d1 = vc - p.v0, d2 = p.v0 + p.dv - vc;
-  const auto residual = [&](double ss, double a, double b, std::array<double, 3>& r) {
+  std::array<FreeSums, 2> sums{}, trial{};  // the iterate's, for its Jacobian; a trial's
+  const auto residual = [&](double ss, double a, double b, std::array<double, 3>& r, std::array<FreeSums, 2>& free) {
     nodes_of(p.env, cruise(ss, a, b), T, p.a0, p.jerk_limited, x);
     const CruiseMoments c = cruise_moments(x, T, a, b);
+    free = {c.free_before, c.free_after};
     r[0] = (c.dv_before - d1) / p.scale_v;
     r[1] = (c.dv_after - d2) / p.scale_v;
     r[2] = (c.dp - p.dp) / p.scale_p;
     return std::sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
   };
   std::array<double, 3> r{};
-  double norm = residual(s, ta, tb, r);
+  double norm = residual(s, ta, tb, r, sums);
   for (int iter = 0; iter < 40; ++iter) {
     if (norm <= 1e-12) return true;
     // The Jacobian (x holds this iterate's nodes), rows scaled as the residuals.
     const double at_a = std::clamp(0.0, p.env.lower(ta), p.env.upper(ta));
     const double at_b = std::clamp(0.0, p.env.lower(tb), p.env.upper(tb));
-    const FreeSums fa = free_sums(x, 0.0, ta), fb = free_sums(x, tb, T);
+    const FreeSums &fa = sums[0], &fb = sums[1];
     double m[3][3] = {{fa.t1 - ta * fa.t0, at_a - s * fa.t0, 0.0},
                       {fb.t1 - tb * fb.t0, 0.0, -at_b - s * fb.t0},
                       {-T * ta * fa.t0 + (T + ta) * fa.t1 - fa.t2 - T * tb * fb.t0 + (T + tb) * fb.t1 - fb.t2,
@@ -512,8 +514,9 @@ bool newton_cruise(const Problem& p, double vc, double& s, double& ta, double& t
       const double na = std::clamp(ta + step * d[1], 0.0, T), nb = std::clamp(tb + step * d[2], 0.0, T);
       if (na > nb) continue;
       std::array<double, 3> nr{};
-      const double nn = residual(ns, na, nb, nr);
+      const double nn = residual(ns, na, nb, nr, trial);
       if (nn < norm) {
+        sums = trial;
         s = ns;
         ta = na;
         tb = nb;
