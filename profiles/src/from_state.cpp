@@ -652,12 +652,19 @@ void append_nodes(const Nodes& x, double v0, double t0, double p0, double jerk_l
     Segment* last = n > 0 ? &out[n - 1] : nullptr;
     // Merged when running this piece on the last one's jerk changes its velocity by no more than
     // rounding does (an absolute tolerance on the jerk drifted 5e-9 of V over a 300 s cruise).
+    // The acceleration must carry on too: a piece of 1.3e-8 s at another jerk merged within the
+    // velocity's rounding left a step of 2.4e-6 rad/s² at its end (a velocity change in the
+    // 200 000-state run, case 32148).
     const auto merge_error = [&] {
       const double da = std::abs(last->acceleration + last->jerk * last->duration_s - a);
       return da * d + std::abs(last->jerk - j) * d * d / 2.0;
     };
+    const auto merge_step = [&] {
+      return std::abs(last->acceleration + last->jerk * last->duration_s - a) + std::abs(last->jerk - j) * d;
+    };
     if (last != nullptr &&
-        merge_error() <= 1e-14 * std::max({std::abs(v), std::abs(a) * d, std::abs(j) * d * d, 1e-300})) {
+        merge_error() <= 1e-14 * std::max({std::abs(v), std::abs(a) * d, std::abs(j) * d * d, 1e-300}) &&
+        merge_step() <= 1e-12 * std::max({std::abs(a), std::abs(j) * d, 1e-300})) {
       last->duration_s += d;
     } else if (n < out.size()) {
       last = &out[n++];

@@ -13,6 +13,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <iomanip>
 #include <vector>
 
 #include "allocation_counter.hpp"
@@ -265,7 +266,9 @@ TEST(FromState, velocity_changes_end_at_the_velocity_within_the_limits_with_the_
     const State end = segment_state(segs.back(), segs.back().duration_s);
     c.target = {end.position, v1};  // the same end, with the position fixed: never cheaper
     const std::string why = check(c, p, T);
-    ASSERT_TRUE(why.empty()) << "case " << k << ": " << why;
+    ASSERT_TRUE(why.empty()) << "case " << k << ": " << why << std::setprecision(17) << " (v0 " << c.start.velocity
+                             << " a0 " << c.start.acceleration << " to " << v1 << " in " << T << ", V "
+                             << c.limits.velocity << " A " << c.limits.acceleration << " J " << c.limits.jerk << ")";
     const FromStatePlan fixed = plan_from_state(c.start, c.target, T, c.limits);
     if (fixed.result == FromStateResult::kOk && p.brake_s == 0.0) {
       ASSERT_LE(p.profile.integral_acceleration_squared(), fixed.profile.integral_acceleration_squared() * (1.0 + 1e-7))
@@ -358,6 +361,21 @@ TEST(FromState, a_long_plan_after_a_brake_cruises_exactly_at_the_limit) {
   EXPECT_EQ(plan_from_state(s3, t3, T3, L3).result, FromStateResult::kOk);
   for (int i = 0; i <= 40; ++i)
     EXPECT_EQ(plan_from_state(s3, t3, 56.933886453543096 * (1.0 + 5e-8 * i), L3).result, FromStateResult::kOk) << i;
+}
+
+// Case 32148 of the 200 000-state run: the velocity change's crossing with the jerk line and the
+// acceleration limit's 1.3e-8 s apart; merging the piece between them left a step of 2.4e-6
+// rad/s² in the acceleration.
+TEST(FromState, a_short_piece_at_another_jerk_is_not_merged_into_a_step) {
+  const Limits L{4.1207103183787792, 23.66183617214887, 183.77845945742072};
+  const MotionState s{-1.9539806890743152, 20.573628182332229};
+  const FromStatePlan p = plan_velocity_change(s, -3.8956749198338874, 0.37142869430149139, L);
+  ASSERT_EQ(p.result, FromStateResult::kOk);
+  const auto segs = p.profile.segments();
+  for (std::size_t i = 0; i + 1 < segs.size(); ++i) {
+    const State e = segment_state(segs[i], segs[i].duration_s);
+    EXPECT_NEAR(segs[i + 1].acceleration, e.acceleration, 1e-9 * L.acceleration) << i;
+  }
 }
 
 // Without a jerk limit the cruise's nested searches missed short cruises and refused these moves
