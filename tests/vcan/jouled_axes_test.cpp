@@ -295,6 +295,69 @@ TEST_F(Jouled, pp_s_curves_write_the_jerk_limited_ramp_and_start_together_in_one
   EXPECT_EQ(direct_sdo("vcan0", 2, "0x6086", "i16"), "0");
 }
 
+// Issue 29's shared supply on the real bus: one joule-vdrive process runs both drives on one DC
+// link (--dc-link, with a brake resistor), jouled meters the supply from their summed power per
+// period; the record against the link's truth (0x2006), read through jouled over SDO as a user
+// would, on both drives.
+TEST_F(Jouled, two_drives_on_one_dc_link_are_metered_as_one_supply_against_its_truth) {
+  vdrive_extra = {"--sync-stepped", "--dc-link", "battery", "--brake-resistor"};
+  edit_config = [](std::string& yaml) {
+    yaml +=
+        "energy: {objective: battery, motoring_efficiency: 0.9}\n"
+        "dc_buses:\n  - {name: battery, brake_resistor: true}\n";
+  };
+  ASSERT_NO_FATAL_FAILURE(
+      start({{"lift", 2, "csp", "    dc_bus: battery\n"}, {"turn", 3, "csv", "    dc_bus: battery\n"}}));
+  const Json st = control->call({{"cmd", "status"}});
+  ASSERT_TRUE(st.contains("dc_buses")) << st.dump();
+  EXPECT_EQ(st["dc_buses"][0]["name"], "battery");
+  for (const unsigned node : {2U, 3U}) {
+    const Json members =
+        control->call({{"cmd", "sdo-read"}, {"node", node}, {"index", "0x2006"}, {"sub", 8}, {"type", "u8"}});
+    EXPECT_EQ(members.value("hex", ""), "02") << members.dump();
+  }
+  // The link's motoring efficiency as jouled's config has it (written on one drive: the link's).
+  const Json wrote = control->call(
+      {{"cmd", "sdo-write"}, {"node", 2}, {"index", "0x2006"}, {"sub", 2}, {"type", "f64"}, {"value", 0.9}});
+  ASSERT_TRUE(wrote.value("ok", false)) << wrote.dump();
+  EXPECT_DOUBLE_EQ(true_energy(3, 2, "0x2006"), 0.9);
+  auto record_of = [&](const Json& move) {
+    for (int i = 0; i < 200; ++i) {
+      const Json e = control->call({{"cmd", "energy"}, {"last", 8}});
+      for (const Json& r : e.value("dc_bus_records", Json::array())) {
+        for (const Json& id : r["moves"]) {
+          if (id == move) return r;
+        }
+      }
+      std::this_thread::sleep_for(50ms);
+    }
+    return Json();
+  };
+  for (const double target : {12.0, 0.0}) {
+    const double before = true_energy(2, 4, "0x2006"), burnt_before = true_energy(2, 7, "0x2006");
+    const Json both = move({{"lift", target}, {"turn", -target}}, {{"duration", 0.6}});
+    ASSERT_TRUE(both.value("ok", false)) << both.dump() << output();
+    const Json rec = record_of(both["move"]);
+    ASSERT_FALSE(rec.is_null()) << output();
+    std::this_thread::sleep_for(200ms);  // the record closes once the axes rest; the truth is read after it
+    const double true_j = true_energy(2, 4, "0x2006") - before;
+    const double burnt_j = true_energy(2, 7, "0x2006") - burnt_before;
+    EXPECT_NEAR(true_energy(3, 4, "0x2006") - before, true_j, 1e-3 * true_j) << "both drives are on one link";
+    std::printf("to %+.0f rad: supply %.5f J true, %.5f measured, %.5f predicted; burnt %.5f J true, %.5f measured\n",
+                target, true_j, rec.value("measured_battery_j", 0.0), rec.value("predicted_battery_j", 0.0), burnt_j,
+                rec.value("measured_burnt_j", 0.0));
+    EXPECT_EQ(rec["brake_resistor"], true) << rec.dump();
+    EXPECT_NEAR(rec["measured_battery_j"].get<double>(), true_j, 0.01 * true_j) << rec.dump();
+    EXPECT_NEAR(rec["predicted_battery_j"].get<double>(), true_j, 0.01 * true_j) << rec.dump();
+    EXPECT_GT(burnt_j, 0.0) << "the braking went into the resistor";
+    EXPECT_NEAR(rec["measured_burnt_j"].get<double>(), burnt_j, 0.01 * true_j) << rec.dump();
+  }
+  // And in moves.jsonl.
+  std::ifstream log(dir + "/log/moves.jsonl");
+  const std::string text((std::istreambuf_iterator<char>(log)), std::istreambuf_iterator<char>());
+  EXPECT_THAT(text, HasSubstr("\"record\":\"dc_bus\""));
+}
+
 TEST_F(Jouled, a_base_on_vcan0_and_an_arm_on_vcan1_move_together_and_fault_apart) {
   ASSERT_NO_FATAL_FAILURE(start_two_buses("user"));
 

@@ -265,10 +265,10 @@ class Jouled : public ::testing::Test {
   // The emulator's truth, read over SDO. An instrument read, so one that timed out (a starved
   // user-mode-linux answers late), or whose late answer the server then took for a command it
   // does not know (0x05040001), is read again, twice at most; any other failure counts.
-  double true_energy(unsigned node, unsigned sub) {
+  double true_energy(unsigned node, unsigned sub, const char* index = "0x2000") {
     Json a;
     for (int attempt = 0; attempt < 3; ++attempt) {
-      a = control->call({{"cmd", "sdo-read"}, {"node", node}, {"index", "0x2000"}, {"sub", sub}, {"type", "f64"}});
+      a = control->call({{"cmd", "sdo-read"}, {"node", node}, {"index", index}, {"sub", sub}, {"type", "f64"}});
       const std::string abort = a.value("abort_code", "");
       if (a.value("ok", false) || (abort != "0x05040000" && abort != "0x05040001")) break;
     }
