@@ -66,4 +66,19 @@ class Control {
   std::string buffer_;
 };
 
+// The shared supply's record (`energy`'s dc_bus_records) of the busy period that holds the move
+// with this id, as jouled writes it once the supply's axes rest; null after 10 s without one.
+inline Json dc_bus_record_of(Control& control, const Json& move) {
+  for (int i = 0; i < 200; ++i) {
+    const Json e = control.call({{"cmd", "energy"}, {"last", 8}});
+    for (const Json& r : e.value("dc_bus_records", Json::array())) {
+      for (const Json& id : r["moves"]) {
+        if (id == move) return r;
+      }
+    }
+    ::usleep(50000);
+  }
+  return Json();
+}
+
 }  // namespace joule::testing

@@ -321,18 +321,8 @@ TEST_F(Jouled, two_drives_on_one_dc_link_are_metered_as_one_supply_against_its_t
       {{"cmd", "sdo-write"}, {"node", 2}, {"index", "0x2006"}, {"sub", 2}, {"type", "f64"}, {"value", 0.9}});
   ASSERT_TRUE(wrote.value("ok", false)) << wrote.dump();
   EXPECT_DOUBLE_EQ(true_energy(3, 2, "0x2006"), 0.9);
-  auto record_of = [&](const Json& move) {
-    for (int i = 0; i < 200; ++i) {
-      const Json e = control->call({{"cmd", "energy"}, {"last", 8}});
-      for (const Json& r : e.value("dc_bus_records", Json::array())) {
-        for (const Json& id : r["moves"]) {
-          if (id == move) return r;
-        }
-      }
-      std::this_thread::sleep_for(50ms);
-    }
-    return Json();
-  };
+  auto record_of = [&](const Json& move) { return testing::dc_bus_record_of(*control, move); };
+
   for (const double target : {12.0, 0.0}) {
     const double before = true_energy(2, 4, "0x2006"), burnt_before = true_energy(2, 7, "0x2006");
     const Json both = move({{"lift", target}, {"turn", -target}}, {{"duration", 0.6}});

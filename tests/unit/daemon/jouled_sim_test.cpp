@@ -436,18 +436,8 @@ TEST_F(JouledSim, axes_on_one_dc_bus_share_braking_and_record_the_supplys_energy
       control->call({{"cmd", "sdo-read"}, {"node", 3}, {"index", "0x2006"}, {"sub", 8}, {"type", "u8"}});
   EXPECT_EQ(members.value("hex", ""), "02") << members.dump();
   // The supply's record of the busy period that holds `move`.
-  auto record_of = [&](const Json& move) {
-    for (int i = 0; i < 100; ++i) {
-      const Json e = control->call({{"cmd", "energy"}, {"last", 8}});
-      for (const Json& r : e.value("dc_bus_records", Json::array())) {
-        for (const Json& id : r["moves"]) {
-          if (id == move) return r;
-        }
-      }
-      std::this_thread::sleep_for(50ms);
-    }
-    return Json();
-  };
+  auto record_of = [&](const Json& move) { return testing::dc_bus_record_of(*control, move); };
+
   // Both at once (the planner searched staggered starts and kept them together).
   double before = truth(2, 4, "", "0x2006");
   const Json both = control->call(
