@@ -641,13 +641,19 @@ void brake_inside(Brake& b, const Limits& lim) noexcept {
 void append_nodes(const Nodes& x, double v0, double t0, double p0, double jerk_limit,
                   std::array<Segment, kMaxSegments + 4>& out, std::size_t& n) noexcept {
   double v = v0, p = p0;
+  // The plan's acceleration scale, for what counts as rounding in it.
+  double a_scale = 1e-300;
+  for (std::size_t i = 0; i < x.n; ++i) a_scale = std::max(a_scale, std::abs(x.a[i]));
   for (std::size_t i = 0; i + 1 < x.n; ++i) {
     const double d = x.t[i + 1] - x.t[i];
     if (!(d > 0.0)) continue;
     // A piece on an envelope's line has the limit's jerk; over a short piece the nodes' rounding
-    // can put it a few 1e-9 beyond: back on the limit.
+    // can put it a few 1e-9 beyond (or, over 1e-10 s, 1.5e-6 beyond: the 10^6-state run's case
+    // 203049): back on the limit, where that moves its end by no more than rounding.
     double j = (x.a[i + 1] - x.a[i]) / d;
-    if (std::abs(j) > jerk_limit && std::abs(j) <= jerk_limit * (1.0 + 1e-6)) j = std::copysign(jerk_limit, j);
+    if (std::abs(j) > jerk_limit &&
+        (std::abs(j) <= jerk_limit * (1.0 + 1e-6) || (std::abs(j) - jerk_limit) * d <= 1e-12 * a_scale))
+      j = std::copysign(jerk_limit, j);
     const double a = x.a[i];
     Segment* last = n > 0 ? &out[n - 1] : nullptr;
     // Merged when running this piece on the last one's jerk changes its velocity by no more than
@@ -664,7 +670,7 @@ void append_nodes(const Nodes& x, double v0, double t0, double p0, double jerk_l
     };
     if (last != nullptr &&
         merge_error() <= 1e-14 * std::max({std::abs(v), std::abs(a) * d, std::abs(j) * d * d, 1e-300}) &&
-        merge_step() <= 1e-12 * std::max({std::abs(a), std::abs(j) * d, 1e-300})) {
+        merge_step() <= 1e-12 * a_scale) {
       last->duration_s += d;
     } else if (n < out.size()) {
       last = &out[n++];

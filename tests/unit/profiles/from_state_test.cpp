@@ -160,10 +160,10 @@ TEST(FromState, random_states_end_exactly_within_every_limit) {
     ++planned;
     cruising += p.velocity_binds ? 1 : 0;
     const std::string why = check(c, p, T);
-    ASSERT_TRUE(why.empty()) << "case " << k << ": " << why << " (v0 " << c.start.velocity << " a0 "
-                             << c.start.acceleration << " to " << c.target.position << " at " << c.target.velocity
-                             << " in " << T << ", V " << c.limits.velocity << " A " << c.limits.acceleration << " J "
-                             << c.limits.jerk << ")";
+    ASSERT_TRUE(why.empty()) << "case " << k << ": " << why << std::setprecision(17) << " (v0 " << c.start.velocity
+                             << " a0 " << c.start.acceleration << " to " << c.target.position << " at "
+                             << c.target.velocity << " in " << T << ", V " << c.limits.velocity << " A "
+                             << c.limits.acceleration << " J " << c.limits.jerk << ")";
     // Any other move within the limits costs at least as much: the optimum under tighter limits is
     // one of them (where it is feasible).
     const Limits tight{c.limits.velocity * 0.97, c.limits.acceleration * 0.9, c.limits.jerk * 0.9};
@@ -361,6 +361,15 @@ TEST(FromState, a_long_plan_after_a_brake_cruises_exactly_at_the_limit) {
   EXPECT_EQ(plan_from_state(s3, t3, T3, L3).result, FromStateResult::kOk);
   for (int i = 0; i <= 40; ++i)
     EXPECT_EQ(plan_from_state(s3, t3, 56.933886453543096 * (1.0 + 5e-8 * i), L3).result, FromStateResult::kOk) << i;
+  // Case 203049 of the 10^6-state run (after merges had to keep the acceleration continuous): the
+  // last piece, 3e-10 s on the jerk line back to 0, came out 1.5e-6 beyond J by rounding.
+  const Limits L4{0.69828492440389356, 4.3948534586659838, 105.1005821535711};
+  const FromStatePlan r = plan_from_state({-0.61505018779957132, -3.0375744727777954},
+                                          {-17.915786308810198, -0.596612597045446}, 29.017322011876445, L4);
+  ASSERT_EQ(r.result, FromStateResult::kOk);
+  EXPECT_LE(r.profile.peak_jerk(), L4.jerk);
+  const Segment& last = r.profile.segments().back();
+  EXPECT_NEAR(segment_state(last, last.duration_s).acceleration, 0.0, 1e-12 * L4.acceleration);
 }
 
 // Case 32148 of the 200 000-state run: the velocity change's crossing with the jerk line and the
