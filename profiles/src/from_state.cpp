@@ -423,6 +423,17 @@ bool solve_reduced(const double (&m)[3][3], const std::array<double, 3>& r, std:
   }
   d = {0.0, 0.0, 0.0};
   if (n != nc || n == 0) return false;
+  if (n == 3) {  // the usual case, by Cramer's rule
+    const auto det3 = [](double a, double b, double c, double e, double f, double g, double h, double i, double k) {
+      return a * (f * k - g * i) - b * (e * k - g * h) + c * (e * i - f * h);
+    };
+    const double det = det3(m[0][0], m[0][1], m[0][2], m[1][0], m[1][1], m[1][2], m[2][0], m[2][1], m[2][2]);
+    if (!(std::abs(det) > 1e-300)) return false;
+    d[0] = det3(-r[0], m[0][1], m[0][2], -r[1], m[1][1], m[1][2], -r[2], m[2][1], m[2][2]) / det;
+    d[1] = det3(m[0][0], -r[0], m[0][2], m[1][0], -r[1], m[1][2], m[2][0], -r[2], m[2][2]) / det;
+    d[2] = det3(m[0][0], m[0][1], -r[0], m[1][0], m[1][1], -r[1], m[2][0], m[2][1], -r[2]) / det;
+    return true;
+  }
   double a[3][4] = {};
   for (int i = 0; i < n; ++i) {
     for (int j = 0; j < n; ++j) a[i][j] = m[rows[static_cast<std::size_t>(i)]][cols[static_cast<std::size_t>(j)]];
