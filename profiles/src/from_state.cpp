@@ -239,7 +239,7 @@ Moments moments_of(const Nodes& x, double T, double from = 0.0, double to = kInf
   return r;
 }
 
-// In one pass: ∫α over [0, ta] and over [tb, T], and ∫(T − t)α over [0, T].
+// ∫1, ∫t and ∫t² over the intervals added.
 struct FreeSums {
   double t0 = 0.0, t1 = 0.0, t2 = 0.0;
   void add(double a, double b) noexcept {
@@ -488,10 +488,11 @@ bool newton_cruise(const Problem& p, double vc, double& s, double& ta, double& t
   const double T = p.T, sign = vc > 0.0 ? 1.0 : -1.0, smax = slope_bound(p);
   const double d1 = vc - p.v0, d2 = p.v0 + p.dv - vc;
   std::array<FreeSums, 2> sums{}, trial{};  // the iterate's, for its Jacobian; a trial's
-  const auto residual = [&](double ss, double a, double b, std::array<double, 3>& r, std::array<FreeSums, 2>& free) {
+  const auto residual = [&](double ss, double a, double b, std::array<double, 3>& r,
+                            std::array<FreeSums, 2>& free_sums) {
     nodes_of(p.env, cruise(ss, a, b), T, p.a0, p.jerk_limited, x);
     const CruiseMoments c = cruise_moments(x, T, a, b);
-    free = {c.free_before, c.free_after};
+    free_sums = {c.free_before, c.free_after};
     r[0] = (c.dv_before - d1) / p.scale_v;
     r[1] = (c.dv_after - d2) / p.scale_v;
     r[2] = (c.dp - p.dp) / p.scale_p;
