@@ -133,12 +133,21 @@ TEST(FromState, rest_to_rest_is_the_optimum_of_plan_move) {
 TEST(FromState, random_states_end_exactly_within_every_limit) {
   std::mt19937_64 rng(joule::testing::test_seed("FromState.random_states"));
   const int n = cases();
-  int planned = 0, infeasible = 0, cruising = 0, compared = 0;
+  int planned = 0, infeasible = 0, cruising = 0, compared = 0, beyond_the_hour = 0;
   std::vector<double> scurve_ratios;
   for (int k = 0; k < n; ++k) {
     const Case c = random_case(rng);
     const double t_min = shortest_from_state(c.start, c.target, c.limits);
-    ASSERT_TRUE(std::isfinite(t_min)) << k;
+    if (!std::isfinite(t_min)) {
+      // Beyond the search's hour: a state far outside its limits (case 800377 of the 10^6 run:
+      // a0 0.89 A with J = 5 rad/s³ overshoots to 191 rad/s before it can brake, and coming back
+      // at V = 0.57 rad/s takes 4069 s). Then the shortest is there with a longer horizon.
+      const double beyond = shortest_from_state(c.start, c.target, c.limits, 0.0, 1e7);
+      ASSERT_TRUE(std::isfinite(beyond) && beyond > 3600.0) << "case " << k << ": " << beyond;
+      ++beyond_the_hour;
+      uniform(rng, 1.0 + 1e-6, 3.0);  // the draw a duration takes, so the later cases stay the same
+      continue;
+    }
     const double T = t_min * uniform(rng, 1.0 + 1e-6, 3.0);
     const FromStatePlan p = plan_from_state(c.start, c.target, T, c.limits);
     ASSERT_NE(p.result, FromStateResult::kNoConvergence)
@@ -188,9 +197,9 @@ TEST(FromState, random_states_end_exactly_within_every_limit) {
     }
   }
   std::printf(
-      "%d states: %d planned (%d cruising at the velocity limit), %d in a gap of the feasible durations; "
-      "%d compared with a plan under tighter limits\n",
-      n, planned, cruising, infeasible, compared);
+      "%d states: %d planned (%d cruising at the velocity limit), %d in a gap of the feasible durations, %d "
+      "longer than an hour at the shortest; %d compared with a plan under tighter limits\n",
+      n, planned, cruising, infeasible, beyond_the_hour, compared);
   std::sort(scurve_ratios.begin(), scurve_ratios.end());
   if (!scurve_ratios.empty()) {
     std::printf(
