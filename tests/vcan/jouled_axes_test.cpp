@@ -329,7 +329,8 @@ TEST_F(Jouled, two_drives_on_one_dc_link_are_metered_as_one_supply_against_its_t
     ASSERT_TRUE(both.value("ok", false)) << both.dump() << output();
     const Json rec = record_of(both["move"]);
     ASSERT_FALSE(rec.is_null()) << output();
-    std::this_thread::sleep_for(200ms);  // the record closes once the axes rest; the truth is read after it
+    // The record closes once the supply's axes rest: the truth read after it holds the whole move
+    // (and a few holding periods more, far below 1 %).
     const double true_j = true_energy(2, 4, "0x2006") - before;
     const double burnt_j = true_energy(2, 7, "0x2006") - burnt_before;
     EXPECT_NEAR(true_energy(3, 4, "0x2006") - before, true_j, 1e-3 * true_j) << "both drives are on one link";
