@@ -50,6 +50,9 @@ void SupplyLog::on_window(const SupplyWindow& w) {
     separate += p->predicted.axes_battery_j;
     staggered = staggered || p->staggered;
   }
+  // Moves planned apart that overlapped: their plans knew nothing of each other, so the supply's
+  // prediction is not theirs summed (given apart); only one move's is the supply's.
+  const bool one_plan = known && w.move_count == 1;
   Json r = {{"record", "dc_bus"},
             {"dc_bus", bus.name},
             {"axes", axes},
@@ -59,12 +62,10 @@ void SupplyLog::on_window(const SupplyWindow& w) {
             {"motoring_efficiency", bus.motoring_efficiency},
             {"duration_s", w.duration_s},
             {"finished_at", utc_timestamp()},
-            // Moves planned apart that overlapped: their plans knew nothing of each other, so the
-            // supply's prediction is not theirs summed (given apart).
-            {"predicted_battery_j", known && w.move_count == 1 ? Json(predicted) : Json(nullptr)},
+            {"predicted_battery_j", one_plan ? Json(predicted) : Json(nullptr)},
             {"predicted_separate_supplies_battery_j", known ? Json(separate) : Json(nullptr)},
             {"staggered", staggered}};
-  if (staggered) r["predicted_together_battery_j"] = known && w.move_count == 1 ? Json(together) : Json(nullptr);
+  if (staggered) r["predicted_together_battery_j"] = one_plan ? Json(together) : Json(nullptr);
   if (known && w.move_count > 1) r["predicted_moves_apart_battery_j"] = predicted;
   r.update(sums_json(w.sums, "measured_"));
   const std::error_code ec = moves_.append_supply(r);
@@ -77,7 +78,7 @@ void SupplyLog::on_window(const SupplyWindow& w) {
   std::snprintf(line, sizeof line, ": supply %.6g J measured (drawn %.6g J, returned %.6g J, burnt %.6g J)",
                 w.sums.battery_j, w.sums.drawn_j, w.sums.returned_j, w.sums.burnt_j);
   text += line;
-  if (known && w.move_count == 1) {
+  if (one_plan) {
     std::snprintf(line, sizeof line, ", %.6g J predicted%s", predicted, staggered ? " (staggered starts)" : "");
     text += line;
   }
